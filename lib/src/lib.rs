@@ -1,0 +1,42 @@
+//! `find`: the library behind the FIND command-line tools.
+//!
+//! FIND (Foot Implicit Neural Deformation field, Boyne, Charles & Cipolla, BMVC 2022)
+//! deforms and colours a template foot mesh with a coordinate-based network. This crate
+//! holds all the real work of the `find-*` tools; the binaries only parse arguments and
+//! move files.
+//!
+//! - [`mesh::Mesh`]: the one mesh type (metres, +X heel→toe, +Z up), with optional
+//!   colours, normals, per-corner UVs, texture, keypoints and named attributes;
+//!   validation, topology, sampling, normals.
+//! - [`io`]: OBJ (+MTL, texture), PLY (ascii and binary), NPY.
+//! - [`geometry`]: closest points on a mesh (BVH), point-to-surface and Hausdorff distances.
+//! - [`remesh`]: quadric edge-collapse decimation and Loop / midpoint subdivision that
+//!   carry attributes across, with a map from every new vertex to the input surface.
+//! - [`shapes`]: procedural meshes (cube-spheres, tori, grids, a foot-like closed surface)
+//!   for demos, tests and benchmarks.
+//! - [`error::Error`]: the one error type; messages name the file, the place and the fix.
+//!
+//! ```
+//! use find::mesh::{Mesh, Topology};
+//! use glam::Vec3;
+//! // A tetrahedron: closed, four faces, Euler characteristic 2.
+//! let m = Mesh::new(
+//!     vec![Vec3::ZERO, Vec3::X, Vec3::Y, Vec3::Z],
+//!     vec![[0, 2, 1], [0, 1, 3], [0, 3, 2], [1, 2, 3]],
+//! );
+//! let t = Topology::of(&m);
+//! assert!(t.is_watertight());
+//! assert_eq!(t.euler_characteristic(&m), 2);
+//! assert!((m.volume() - 1.0 / 6.0).abs() < 1e-9);
+//! ```
+#![deny(missing_docs)]
+
+pub mod error;
+pub mod geometry;
+pub mod io;
+pub mod mesh;
+pub mod remesh;
+pub mod shapes;
+
+pub use error::{Error, ErrorKind, Result};
+pub use mesh::Mesh;

@@ -1,0 +1,357 @@
+//! Edges, boundary loops, manifoldness and connected components.
+
+use super::Mesh;
+
+/// The undirected edges of a mesh and the faces around each.
+///
+/// Built by sorting, not hashing: `edges` is sorted by `(min, max)` vertex index, so an
+/// edge's index is stable for a given mesh and [`EdgeMap::find`] is a binary search.
+#[derive(Debug, Clone)]
+pub struct EdgeMap {
+    /// Unique edges as `[low, high]` vertex indices, sorted.
+    pub edges: Vec<[u32; 2]>,
+    /// For every face, the edge index of its sides `(c0,c1)`, `(c1,c2)`, `(c2,c0)`.
+    pub face_edges: Vec<[u32; 3]>,
+    /// CSR offsets into `edge_face_list`: edge `e`'s faces are `edge_face_list[offsets[e]..offsets[e+1]]`.
+    pub offsets: Vec<u32>,
+    /// Faces incident to each edge, grouped by edge.
+    pub edge_face_list: Vec<u32>,
+}
+
+impl EdgeMap {
+    /// Builds the edge map of `mesh`.
+    pub fn new(mesh: &Mesh) -> Self {
+        let mut half: Vec<(u32, u32, u32)> = Vec::with_capacity(mesh.faces.len() * 3);
+        for (f, t) in mesh.faces.iter().enumerate() {
+            for k in 0..3 {
+                let (a, b) = (t[k], t[(k + 1) % 3]);
+                let key = (a.min(b), a.max(b));
+                half.push((key.0, key.1, (f * 3 + k) as u32));
+            }
+        }
+        half.sort_unstable();
+        let mut edges = Vec::with_capacity(half.len() / 2 + 1);
+        let mut offsets = Vec::with_capacity(half.len() / 2 + 2);
+        let mut edge_face_list = Vec::with_capacity(half.len());
+        let mut face_edges = vec![[0u32; 3]; mesh.faces.len()];
+        for (i, &(a, b, corner)) in half.iter().enumerate() {
+            if i == 0 || (half[i - 1].0, half[i - 1].1) != (a, b) {
+                offsets.push(edge_face_list.len() as u32);
+                edges.push([a, b]);
+            }
+            let e = (edges.len() - 1) as u32;
+            face_edges[(corner / 3) as usize][(corner % 3) as usize] = e;
+            edge_face_list.push(corner / 3);
+        }
+        offsets.push(edge_face_list.len() as u32);
+        EdgeMap { edges, face_edges, offsets, edge_face_list }
+    }
+
+    /// Number of unique edges.
+    pub fn len(&self) -> usize {
+        self.edges.len()
+    }
+
+    /// True for a mesh without faces.
+    pub fn is_empty(&self) -> bool {
+        self.edges.is_empty()
+    }
+
+    /// The faces incident to edge `e`.
+    pub fn faces_of(&self, e: usize) -> &[u32] {
+        &self.edge_face_list[self.offsets[e] as usize..self.offsets[e + 1] as usize]
+    }
+
+    /// The index of the edge between `a` and `b`, if it exists.
+    pub fn find(&self, a: u32, b: u32) -> Option<usize> {
+        self.edges.binary_search(&[a.min(b), a.max(b)]).ok()
+    }
+
+    /// True when edge `e` has exactly one face.
+    pub fn is_boundary(&self, e: usize) -> bool {
+        self.offsets[e + 1] - self.offsets[e] == 1
+    }
+}
+
+/// A summary of a mesh's connectivity.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Topology {
+    /// Unique undirected edges.
+    pub edge_count: usize,
+    /// Edges with one face.
+    pub boundary_edges: usize,
+    /// Edges with three or more faces.
+    pub non_manifold_edges: usize,
+    /// Vertices whose faces form more than one fan (bow-tie vertices).
+    pub non_manifold_vertices: usize,
+    /// Edges whose two faces traverse it in the same direction (inconsistent winding).
+    pub misoriented_edges: usize,
+    /// Closed boundary loops, as vertex cycles (only for manifold boundaries).
+    pub boundary_loops: Vec<Vec<u32>>,
+    /// Face-connected components: for each face, its component id (0 is the largest).
+    pub face_component: Vec<u32>,
+    /// Number of components.
+    pub component_count: usize,
+    /// Vertices referenced by at least one face.
+    pub referenced_vertices: usize,
+}
+
+impl Topology {
+    /// Analyses `mesh`.
+    pub fn of(mesh: &Mesh) -> Self {
+        let em = EdgeMap::new(mesh);
+        Self::with_edges(mesh, &em)
+    }
+
+    /// Analyses `mesh` given its edge map.
+    pub fn with_edges(mesh: &Mesh, em: &EdgeMap) -> Self {
+        let nv = mesh.positions.len();
+        let mut boundary_edges = 0;
+        let mut non_manifold_edges = 0;
+        let mut misoriented_edges = 0;
+        let direction = |f: u32, a: u32, b: u32| -> bool {
+            let t = mesh.faces[f as usize];
+            (0..3).any(|k| t[k] == a && t[(k + 1) % 3] == b)
+        };
+        // Union-find over faces sharing a manifold-or-not edge.
+        let mut parent: Vec<u32> = (0..mesh.faces.len() as u32).collect();
+        fn root(p: &mut [u32], mut x: u32) -> u32 {
+            while p[x as usize] != x {
+                p[x as usize] = p[p[x as usize] as usize];
+                x = p[x as usize];
+            }
+            x
+        }
+        for e in 0..em.len() {
+            let fs = em.faces_of(e);
+            match fs.len() {
+                1 => boundary_edges += 1,
+                2 => {
+                    let [a, b] = em.edges[e];
+                    if direction(fs[0], a, b) == direction(fs[1], a, b) {
+                        misoriented_edges += 1;
+                    }
+                }
+                _ => non_manifold_edges += 1,
+            }
+            for w in fs.windows(2) {
+                let (ra, rb) = (root(&mut parent, w[0]), root(&mut parent, w[1]));
+                if ra != rb {
+                    parent[ra.max(rb) as usize] = ra.min(rb);
+                }
+            }
+        }
+        // Components, numbered by decreasing size.
+        let roots: Vec<u32> = (0..mesh.faces.len() as u32).map(|f| root(&mut parent, f)).collect();
+        let mut size = vec![0u32; mesh.faces.len()];
+        for &r in &roots {
+            size[r as usize] += 1;
+        }
+        let mut order: Vec<u32> = (0..mesh.faces.len() as u32).filter(|&r| size[r as usize] > 0).collect();
+        order.sort_by_key(|&r| (std::cmp::Reverse(size[r as usize]), r));
+        let mut id = vec![0u32; mesh.faces.len()];
+        for (i, &r) in order.iter().enumerate() {
+            id[r as usize] = i as u32;
+        }
+        let face_component: Vec<u32> = roots.iter().map(|&r| id[r as usize]).collect();
+
+        // Vertex fans: count faces around each vertex and the fans joined through shared edges.
+        let mut referenced = vec![false; nv];
+        let mut vf_count = vec![0u32; nv + 1];
+        for t in &mesh.faces {
+            for &v in t {
+                referenced[v as usize] = true;
+                vf_count[v as usize + 1] += 1;
+            }
+        }
+        for i in 0..nv {
+            vf_count[i + 1] += vf_count[i];
+        }
+        let mut fill = vf_count.clone();
+        let mut vf = vec![0u32; vf_count[nv] as usize];
+        for (f, t) in mesh.faces.iter().enumerate() {
+            for &v in t {
+                vf[fill[v as usize] as usize] = f as u32;
+                fill[v as usize] += 1;
+            }
+        }
+        let mut non_manifold_vertices = 0;
+        let mut local: Vec<u32> = Vec::new();
+        for v in 0..nv {
+            let fan = &vf[vf_count[v] as usize..vf_count[v + 1] as usize];
+            if fan.len() < 2 {
+                continue;
+            }
+            // Union faces of this fan that share an edge through v.
+            local.clear();
+            local.extend(0..fan.len() as u32);
+            for (i, &fi) in fan.iter().enumerate() {
+                let t = mesh.faces[fi as usize];
+                for (j, &fj) in fan.iter().enumerate().skip(i + 1) {
+                    let s = mesh.faces[fj as usize];
+                    let shared = t.iter().filter(|&&x| x != v as u32 && s.contains(&x)).count();
+                    if shared > 0 {
+                        let (ra, rb) = (root(&mut local, i as u32), root(&mut local, j as u32));
+                        if ra != rb {
+                            local[ra.max(rb) as usize] = ra.min(rb);
+                        }
+                    }
+                }
+            }
+            let fans = (0..fan.len() as u32).filter(|&i| root(&mut local, i) == i).count();
+            if fans > 1 {
+                non_manifold_vertices += 1;
+            }
+        }
+
+        Topology {
+            edge_count: em.len(),
+            boundary_edges,
+            non_manifold_edges,
+            non_manifold_vertices,
+            misoriented_edges,
+            boundary_loops: boundary_loops(mesh, em),
+            face_component,
+            component_count: order.len(),
+            referenced_vertices: referenced.iter().filter(|&&r| r).count(),
+        }
+    }
+
+    /// True when every edge has exactly two faces (no boundary, no non-manifold edge).
+    pub fn is_closed(&self) -> bool {
+        self.boundary_edges == 0 && self.non_manifold_edges == 0
+    }
+
+    /// True when every edge has one or two faces and every vertex a single fan.
+    pub fn is_manifold(&self) -> bool {
+        self.non_manifold_edges == 0 && self.non_manifold_vertices == 0
+    }
+
+    /// True for a closed, manifold, consistently oriented mesh.
+    pub fn is_watertight(&self) -> bool {
+        self.is_closed() && self.is_manifold() && self.misoriented_edges == 0
+    }
+
+    /// Euler characteristic V − E + F over referenced vertices.
+    pub fn euler_characteristic(&self, mesh: &Mesh) -> i64 {
+        self.referenced_vertices as i64 - self.edge_count as i64 + mesh.faces.len() as i64
+    }
+}
+
+/// The boundary loops of a mesh, each a cycle of vertex indices in the direction the
+/// faces traverse them. Boundary vertices with more than two boundary edges are
+/// followed greedily, so loops through bow-tie vertices may be split differently from
+/// another tool's choice; counts and lengths still add up.
+pub fn boundary_loops(mesh: &Mesh, em: &EdgeMap) -> Vec<Vec<u32>> {
+    use std::collections::HashMap;
+    // Directed boundary half-edges a→b as the face traverses them.
+    let mut next: HashMap<u32, Vec<u32>> = HashMap::new();
+    for e in 0..em.len() {
+        if !em.is_boundary(e) {
+            continue;
+        }
+        let f = em.faces_of(e)[0] as usize;
+        let t = mesh.faces[f];
+        let [a, b] = em.edges[e];
+        let forward = (0..3).any(|k| t[k] == a && t[(k + 1) % 3] == b);
+        let (from, to) = if forward { (a, b) } else { (b, a) };
+        next.entry(from).or_default().push(to);
+    }
+    let mut starts: Vec<u32> = next.keys().copied().collect();
+    starts.sort_unstable();
+    let mut loops = Vec::new();
+    for s in starts {
+        while next.get(&s).is_some_and(|v| !v.is_empty()) {
+            let mut lp = vec![s];
+            let mut cur = s;
+            loop {
+                let Some(to) = next.get_mut(&cur).and_then(|v| v.pop()) else { break };
+                if to == s {
+                    break;
+                }
+                lp.push(to);
+                cur = to;
+            }
+            loops.push(lp);
+        }
+    }
+    loops.sort_by_key(|l| std::cmp::Reverse(l.len()));
+    loops
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use glam::Vec3;
+
+    fn grid(n: usize) -> Mesh {
+        let mut p = Vec::new();
+        for j in 0..=n {
+            for i in 0..=n {
+                p.push(Vec3::new(i as f32, j as f32, 0.0));
+            }
+        }
+        let mut f = Vec::new();
+        let w = (n + 1) as u32;
+        for j in 0..n as u32 {
+            for i in 0..n as u32 {
+                let a = j * w + i;
+                f.push([a, a + 1, a + w + 1]);
+                f.push([a, a + w + 1, a + w]);
+            }
+        }
+        Mesh::new(p, f)
+    }
+
+    #[test]
+    fn grid_has_one_boundary_loop_of_4n() {
+        let m = grid(3);
+        let t = Topology::of(&m);
+        assert_eq!(t.boundary_loops.len(), 1);
+        assert_eq!(t.boundary_loops[0].len(), 12);
+        assert_eq!(t.boundary_edges, 12);
+        assert!(t.is_manifold());
+        assert!(!t.is_closed());
+        assert_eq!(t.misoriented_edges, 0);
+        assert_eq!(t.component_count, 1);
+        assert_eq!(t.euler_characteristic(&m), 1);
+    }
+
+    #[test]
+    fn bow_tie_and_components_are_found() {
+        // Two triangles sharing only vertex 0.
+        let m = Mesh::new(
+            vec![Vec3::ZERO, Vec3::X, Vec3::Y, -Vec3::X, -Vec3::Y],
+            vec![[0, 1, 2], [0, 3, 4]],
+        );
+        let t = Topology::of(&m);
+        assert_eq!(t.non_manifold_vertices, 1);
+        assert_eq!(t.component_count, 2);
+        assert_eq!(t.boundary_loops.len(), 2);
+    }
+
+    #[test]
+    fn flipped_face_is_misoriented_and_fin_is_non_manifold() {
+        let mut m = grid(1);
+        m.faces[1] = [m.faces[1][0], m.faces[1][2], m.faces[1][1]];
+        assert_eq!(Topology::of(&m).misoriented_edges, 1);
+        let mut m = grid(1);
+        m.positions.push(Vec3::Z);
+        m.faces.push([0, 3, 4]); // third face on the diagonal 0-3
+        assert_eq!(Topology::of(&m).non_manifold_edges, 1);
+    }
+
+    #[test]
+    fn edge_map_indexes_faces() {
+        let m = grid(2);
+        let em = EdgeMap::new(&m);
+        assert_eq!(em.len(), 16);
+        for (f, t) in m.faces.iter().enumerate() {
+            for k in 0..3 {
+                let e = em.face_edges[f][k] as usize;
+                assert_eq!(Some(e), em.find(t[k], t[(k + 1) % 3]));
+                assert!(em.faces_of(e).contains(&(f as u32)));
+            }
+        }
+    }
+}

@@ -1,0 +1,147 @@
+//! Checks that a mesh is usable: indices in range, finite coordinates, per-element data
+//! of the right length; degenerate faces are reported, not rejected.
+
+use super::Mesh;
+use crate::error::{Error, Result};
+
+/// What [`Mesh::validate`] found that is legal but worth knowing.
+#[derive(Debug, Clone, Default, PartialEq)]
+pub struct ValidationReport {
+    /// Faces with a repeated vertex index.
+    pub repeated_index_faces: Vec<u32>,
+    /// Faces with three distinct vertices but (numerically) zero area.
+    pub zero_area_faces: Vec<u32>,
+    /// Vertices that no face references.
+    pub unreferenced_vertices: usize,
+}
+
+impl ValidationReport {
+    /// Total number of degenerate faces.
+    pub fn degenerate_faces(&self) -> usize {
+        self.repeated_index_faces.len() + self.zero_area_faces.len()
+    }
+}
+
+impl Mesh {
+    /// Checks the mesh and reports degenerate faces.
+    ///
+    /// Fails (with the offending element named) when a face index is out of range, a
+    /// coordinate, colour, normal or UV is not finite, or optional data does not have one
+    /// entry per vertex, face or corner.
+    pub fn validate(&self) -> Result<ValidationReport> {
+        let nv = self.positions.len();
+        for (i, p) in self.positions.iter().enumerate() {
+            if !p.is_finite() {
+                return Err(Error::invalid_data(format!("coordinate {p} is not finite"))
+                    .at(format!("vertex {i}"))
+                    .with_fix("remove or repair NaN/Inf vertices before processing"));
+            }
+        }
+        let mut referenced = vec![false; nv];
+        let mut report = ValidationReport::default();
+        let diag = self.diagonal().max(f32::MIN_POSITIVE);
+        let area_eps = (diag * 1e-7) * (diag * 1e-7);
+        for (f, t) in self.faces.iter().enumerate() {
+            for &v in t {
+                if v as usize >= nv {
+                    return Err(Error::invalid_data(format!(
+                        "vertex index {v} is out of range (the mesh has {nv} vertices)"
+                    ))
+                    .at(format!("face {f}")));
+                }
+                referenced[v as usize] = true;
+            }
+            if t[0] == t[1] || t[1] == t[2] || t[2] == t[0] {
+                report.repeated_index_faces.push(f as u32);
+            } else if self.face_area(f) <= area_eps {
+                report.zero_area_faces.push(f as u32);
+            }
+        }
+        report.unreferenced_vertices = referenced.iter().filter(|&&r| !r).count();
+        let check_len = |what: &str, len: usize, want: usize, per: &str| -> Result<()> {
+            if len != want {
+                return Err(Error::invalid_data(format!(
+                    "{what} has {len} entries but the mesh has {want} {per}"
+                )));
+            }
+            Ok(())
+        };
+        if let Some(c) = &self.colors {
+            check_len("vertex colours", c.len(), nv, "vertices")?;
+            if let Some(i) = c.iter().position(|c| !c.is_finite()) {
+                return Err(Error::invalid_data("colour is not finite").at(format!("vertex {i}")));
+            }
+        }
+        if let Some(n) = &self.normals {
+            check_len("vertex normals", n.len(), nv, "vertices")?;
+            if let Some(i) = n.iter().position(|n| !n.is_finite()) {
+                return Err(Error::invalid_data("normal is not finite").at(format!("vertex {i}")));
+            }
+        }
+        if let Some(uv) = &self.uvs {
+            check_len("UV faces", uv.faces.len(), self.faces.len(), "faces")?;
+            let nuv = uv.coords.len();
+            for (f, t) in uv.faces.iter().enumerate() {
+                if let Some(&bad) = t.iter().find(|&&i| i as usize >= nuv) {
+                    return Err(Error::invalid_data(format!(
+                        "UV index {bad} is out of range (the mesh has {nuv} UVs)"
+                    ))
+                    .at(format!("face {f}")));
+                }
+            }
+            if let Some(i) = uv.coords.iter().position(|c| !c.is_finite()) {
+                return Err(Error::invalid_data("UV is not finite").at(format!("UV {i}")));
+            }
+        }
+        for (name, a) in &self.vertex_attributes {
+            check_len(&format!("vertex attribute '{name}'"), a.element_count(), nv, "vertices")?;
+        }
+        for (name, a) in &self.face_attributes {
+            check_len(&format!("face attribute '{name}'"), a.element_count(), self.faces.len(), "faces")?;
+        }
+        for (name, &v) in &self.keypoints {
+            if v as usize >= nv {
+                return Err(Error::invalid_data(format!(
+                    "keypoint '{name}' names vertex {v} but the mesh has {nv} vertices"
+                )));
+            }
+        }
+        Ok(report)
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use crate::mesh::{Attribute, AttributeValues, Mesh};
+    use glam::Vec3;
+
+    #[test]
+    fn out_of_range_and_nan_are_errors_naming_the_element() {
+        let m = Mesh::new(vec![Vec3::ZERO, Vec3::X, Vec3::Y], vec![[0, 1, 3]]);
+        let e = m.validate().unwrap_err().to_string();
+        assert!(e.contains("face 0") && e.contains("index 3"), "{e}");
+        let m = Mesh::new(vec![Vec3::ZERO, Vec3::new(f32::NAN, 0.0, 0.0), Vec3::Y], vec![[0, 1, 2]]);
+        let e = m.validate().unwrap_err().to_string();
+        assert!(e.contains("vertex 1") && e.contains("not finite"), "{e}");
+    }
+
+    #[test]
+    fn degenerate_faces_are_reported() {
+        let m = Mesh::new(
+            vec![Vec3::ZERO, Vec3::X, Vec3::Y, Vec3::new(2.0, 0.0, 0.0), Vec3::Z],
+            vec![[0, 1, 2], [0, 0, 1], [0, 1, 3]],
+        );
+        let r = m.validate().unwrap();
+        assert_eq!(r.repeated_index_faces, vec![1]);
+        assert_eq!(r.zero_area_faces, vec![2]);
+        assert_eq!(r.unreferenced_vertices, 1);
+    }
+
+    #[test]
+    fn attribute_length_mismatch_is_an_error() {
+        let mut m = Mesh::new(vec![Vec3::ZERO, Vec3::X, Vec3::Y], vec![[0, 1, 2]]);
+        m.face_attributes.insert("cap".into(), Attribute::scalar(AttributeValues::U8(vec![1, 0])));
+        let e = m.validate().unwrap_err().to_string();
+        assert!(e.contains("'cap'") && e.contains("2 entries"), "{e}");
+    }
+}
