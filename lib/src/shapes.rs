@@ -21,7 +21,7 @@ pub fn cube_sphere(n: usize) -> Mesh {
     let faces: [(Vec3, Vec3, Vec3); 6] = [
         (Vec3::new(1.0, -1.0, -1.0), Vec3::Y, Vec3::Z),
         (Vec3::new(-1.0, 1.0, -1.0), -Vec3::Y, Vec3::Z),
-        (Vec3::new(-1.0, 1.0, -1.0), Vec3::X, -Vec3::Y) ,
+        (Vec3::new(-1.0, 1.0, -1.0), Vec3::X, -Vec3::Y),
         (Vec3::new(-1.0, -1.0, 1.0), Vec3::X, Vec3::Y),
         (Vec3::new(-1.0, -1.0, -1.0), Vec3::X, Vec3::Z),
         (Vec3::new(1.0, 1.0, -1.0), -Vec3::X, Vec3::Z),
@@ -58,7 +58,8 @@ pub fn cube_sphere(n: usize) -> Mesh {
                 let (b, c, d) = (a + 1, a + n + 2, a + n + 1);
                 // Split along the diagonal that keeps the cube corners symmetric.
                 let quad = [a, b, c, d];
-                let split = if (i < n / 2) == (j < n / 2) { [[0, 1, 2], [0, 2, 3]] } else { [[0, 1, 3], [1, 2, 3]] };
+                let split =
+                    if (i < n / 2) == (j < n / 2) { [[0, 1, 2], [0, 2, 3]] } else { [[0, 1, 3], [1, 2, 3]] };
                 for t in split {
                     let c3 = [quad[t[0]], quad[t[1]], quad[t[2]]];
                     tris.push([ids[c3[0]], ids[c3[1]], ids[c3[2]]]);
@@ -95,7 +96,8 @@ pub fn foot(n: usize) -> Mesh {
         let (u, y, z) = (p.x, p.y, p.z);
         let x = 0.13 * u;
         // Half-breadth: narrow heel, wide ball, rounded toes.
-        let w = 0.032 + 0.016 * (-((u - 0.45) / 0.35).powi(2)).exp() - 0.008 * (-((u + 0.9) / 0.3).powi(2)).exp();
+        let w =
+            0.032 + 0.016 * (-((u - 0.45) / 0.35).powi(2)).exp() - 0.008 * (-((u + 0.9) / 0.3).powi(2)).exp();
         // Height: a low forefoot and a tall ankle over the heel.
         let h = 0.035 + 0.11 * (-((u + 0.45) / 0.32).powi(2)).exp();
         let mut zz = (z + 1.0) * 0.5 * h;
@@ -114,9 +116,8 @@ pub fn foot(n: usize) -> Mesh {
         p.z -= lowest;
     }
     let cap_z = CAP_Z - lowest;
-    let cap: Vec<bool> = (0..m.faces.len())
-        .map(|f| m.triangle(f).iter().all(|p| (p.z - cap_z).abs() < 1e-6))
-        .collect();
+    let cap: Vec<bool> =
+        (0..m.faces.len()).map(|f| m.triangle(f).iter().all(|p| (p.z - cap_z).abs() < 1e-6)).collect();
     let sole: Vec<bool> = (0..m.faces.len()).map(|f| m.face_normal(f).z < -0.7).collect();
     m.set_face_mask(CAP_ATTRIBUTE, &cap);
     m.set_face_mask("sole", &sole);
@@ -130,7 +131,8 @@ pub fn foot(n: usize) -> Mesh {
             .collect(),
     );
     let argmax = |f: &dyn Fn(Vec3) -> f32| -> u32 {
-        (0..m.positions.len()).max_by(|&a, &b| f(m.positions[a]).total_cmp(&f(m.positions[b]))).unwrap() as u32
+        (0..m.positions.len()).max_by(|&a, &b| f(m.positions[a]).total_cmp(&f(m.positions[b]))).unwrap()
+            as u32
     };
     let toe = argmax(&|p| p.x);
     let heel = argmax(&|p| -p.x + 0.5 * (-p.z));

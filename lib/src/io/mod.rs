@@ -1,1 +1,106 @@
-//! placeholder
+//! Reading and writing meshes (OBJ with MTL and texture, PLY ascii/binary) and arrays (NPY).
+//!
+//! The format is chosen from the file extension (`.obj`, `.ply`, `.npy`); for streams
+//! (`-` on the command line) the caller names it with [`MeshFormat`]. Every error names
+//! the file and the line or element where reading failed.
+
+pub mod npy;
+pub mod obj;
+pub mod ply;
+
+pub use npy::{NpyArray, NpyData};
+
+use crate::error::{Error, Result};
+use crate::mesh::Mesh;
+use std::io::{BufRead, Write};
+use std::path::Path;
+
+/// A mesh file format.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum MeshFormat {
+    /// Wavefront OBJ (with MTL and texture beside it when the mesh has one).
+    Obj,
+    /// Stanford PLY; written as binary little-endian unless [`PlyEncoding`] says otherwise.
+    Ply,
+}
+
+/// How a PLY file is encoded.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+pub enum PlyEncoding {
+    /// Text.
+    Ascii,
+    /// Binary, little-endian (the default for writing).
+    #[default]
+    BinaryLittleEndian,
+    /// Binary, big-endian.
+    BinaryBigEndian,
+}
+
+impl MeshFormat {
+    /// The format a path's extension names (case-insensitive).
+    pub fn from_path(path: &Path) -> Result<Self> {
+        let ext = path.extension().and_then(|e| e.to_str()).map(str::to_ascii_lowercase);
+        match ext.as_deref() {
+            Some("obj") => Ok(MeshFormat::Obj),
+            Some("ply") => Ok(MeshFormat::Ply),
+            _ => Err(Error::invalid_argument("cannot tell the mesh format from the file name")
+                .with_path(path)
+                .with_fix("use a .obj or .ply extension, or name the format with --format")),
+        }
+    }
+
+    /// Parses `obj` or `ply` (case-insensitive).
+    pub fn from_name(name: &str) -> Result<Self> {
+        match name.to_ascii_lowercase().as_str() {
+            "obj" => Ok(MeshFormat::Obj),
+            "ply" => Ok(MeshFormat::Ply),
+            _ => {
+                Err(Error::invalid_argument(format!("unknown mesh format '{name}'"))
+                    .with_fix("use obj or ply"))
+            }
+        }
+    }
+}
+
+/// Reads a mesh from a file, choosing the format from its extension. OBJ files load their
+/// MTL and its `map_Kd` texture (resolved against the OBJ's folder) when present.
+/// The mesh is validated: out-of-range indices and non-finite values are errors.
+pub fn read_mesh(path: &Path) -> Result<Mesh> {
+    let mesh = match MeshFormat::from_path(path)? {
+        MeshFormat::Obj => obj::read_obj(path)?,
+        MeshFormat::Ply => ply::read_ply(path)?,
+    };
+    mesh.validate().map_err(|e| e.with_path(path))?;
+    Ok(mesh)
+}
+
+/// Reads a mesh from a stream in `format`; `name` is used in error messages. An OBJ read
+/// from a stream has no folder to find an MTL in, so it loads without texture.
+pub fn read_mesh_from(reader: &mut dyn BufRead, format: MeshFormat, name: &Path) -> Result<Mesh> {
+    let mesh = match format {
+        MeshFormat::Obj => obj::read_obj_from(reader, None).map_err(|e| e.with_path(name))?,
+        MeshFormat::Ply => ply::read_ply_from(reader).map_err(|e| e.with_path(name))?,
+    };
+    mesh.validate().map_err(|e| e.with_path(name))?;
+    Ok(mesh)
+}
+
+/// Writes a mesh to a file, choosing the format from its extension. PLY is written as
+/// binary little-endian. An OBJ with a texture also writes `<stem>.mtl` and the texture
+/// image (PNG) beside it, named from the OBJ's stem.
+pub fn write_mesh(path: &Path, mesh: &Mesh) -> Result<()> {
+    match MeshFormat::from_path(path)? {
+        MeshFormat::Obj => obj::write_obj(path, mesh),
+        MeshFormat::Ply => ply::write_ply(path, mesh, PlyEncoding::BinaryLittleEndian),
+    }
+    .map_err(|e| e.with_path(path))
+}
+
+/// Writes a mesh to a stream in `format` (OBJ without MTL or texture; PLY binary
+/// little-endian).
+pub fn write_mesh_to(writer: &mut dyn Write, format: MeshFormat, mesh: &Mesh) -> Result<()> {
+    match format {
+        MeshFormat::Obj => obj::write_obj_to(writer, mesh, None),
+        MeshFormat::Ply => ply::write_ply_to(writer, mesh, PlyEncoding::BinaryLittleEndian),
+    }
+}

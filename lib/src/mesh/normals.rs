@@ -37,7 +37,10 @@ mod tests {
 
     #[test]
     fn normals_of_a_flat_square_point_up() {
-        let m = Mesh::new(vec![Vec3::ZERO, Vec3::X, Vec3::new(1.0, 1.0, 0.0), Vec3::Y], vec![[0, 1, 2], [0, 2, 3]]);
+        let m = Mesh::new(
+            vec![Vec3::ZERO, Vec3::X, Vec3::new(1.0, 1.0, 0.0), Vec3::Y],
+            vec![[0, 1, 2], [0, 2, 3]],
+        );
         for n in m.compute_vertex_normals() {
             assert!((n - Vec3::Z).length() < 1e-6);
         }

@@ -56,7 +56,14 @@ mod tests {
     fn samples_follow_area_and_are_seeded() {
         // Two triangles: one with 3x the area of the other.
         let m = Mesh::new(
-            vec![Vec3::ZERO, Vec3::X, Vec3::Y, Vec3::new(10.0, 0.0, 0.0), Vec3::new(13.0, 0.0, 0.0), Vec3::new(10.0, 1.0, 0.0)],
+            vec![
+                Vec3::ZERO,
+                Vec3::X,
+                Vec3::Y,
+                Vec3::new(10.0, 0.0, 0.0),
+                Vec3::new(13.0, 0.0, 0.0),
+                Vec3::new(10.0, 1.0, 0.0),
+            ],
             vec![[0, 1, 2], [3, 4, 5]],
         );
         let s = m.sample_surface(20000, 7);

@@ -265,7 +265,9 @@ pub fn boundary_loops(mesh: &Mesh, em: &EdgeMap) -> Vec<Vec<u32>> {
             let mut lp = vec![s];
             let mut cur = s;
             loop {
-                let Some(to) = next.get_mut(&cur).and_then(|v| v.pop()) else { break };
+                let Some(to) = next.get_mut(&cur).and_then(|v| v.pop()) else {
+                    break;
+                };
                 if to == s {
                     break;
                 }
@@ -320,10 +322,7 @@ mod tests {
     #[test]
     fn bow_tie_and_components_are_found() {
         // Two triangles sharing only vertex 0.
-        let m = Mesh::new(
-            vec![Vec3::ZERO, Vec3::X, Vec3::Y, -Vec3::X, -Vec3::Y],
-            vec![[0, 1, 2], [0, 3, 4]],
-        );
+        let m = Mesh::new(vec![Vec3::ZERO, Vec3::X, Vec3::Y, -Vec3::X, -Vec3::Y], vec![[0, 1, 2], [0, 3, 4]]);
         let t = Topology::of(&m);
         assert_eq!(t.non_manifold_vertices, 1);
         assert_eq!(t.component_count, 2);

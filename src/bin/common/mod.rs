@@ -1,0 +1,178 @@
+//! Glue shared by the `find-*` binaries: the `main` wrapper and exit codes, messages on
+//! stderr prefixed with the tool's name, reading from files or stdin, atomic writes to
+//! files or stdout, and progress bars that hide themselves when nobody is watching.
+
+#![allow(dead_code)]
+
+use anyhow::{Context, Result};
+use find::io::{self, MeshFormat};
+use find::Mesh;
+use indicatif::{ProgressBar, ProgressDrawTarget, ProgressStyle};
+use std::io::{BufReader, BufWriter, IsTerminal, Read, Write};
+use std::path::{Path, PathBuf};
+use std::process::ExitCode;
+
+#[global_allocator]
+static GLOBAL: mimalloc::MiMalloc = mimalloc::MiMalloc;
+
+/// Exit status: success.
+pub const EXIT_OK: u8 = 0;
+/// Exit status: bad input (a file that does not parse, a mesh that fails validation,
+/// a target that cannot be reached).
+pub const EXIT_BAD_INPUT: u8 = 1;
+/// Exit status: usage error (clap's own status for bad flags).
+pub const EXIT_USAGE: u8 = 2;
+
+/// Runs `run`, prints any error once on stderr as `tool: message`, and turns it into the
+/// exit status. A broken pipe (the reader of our stdout went away) counts as success.
+pub fn main_with(tool: &str, run: impl FnOnce() -> Result<ExitCode>) -> ExitCode {
+    match run() {
+        Ok(code) => code,
+        Err(err) => {
+            if is_broken_pipe(&err) {
+                return ExitCode::from(EXIT_OK);
+            }
+            let usage = err.downcast_ref::<UsageError>().is_some();
+            eprintln!("{tool}: {err:#}");
+            ExitCode::from(if usage { EXIT_USAGE } else { EXIT_BAD_INPUT })
+        }
+    }
+}
+
+/// An error in how the tool was called (flags that parse but do not fit together): exit 2.
+#[derive(Debug)]
+pub struct UsageError(pub String);
+
+impl std::fmt::Display for UsageError {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.write_str(&self.0)
+    }
+}
+
+impl std::error::Error for UsageError {}
+
+/// Fails with a [`UsageError`].
+pub fn usage<T>(message: impl Into<String>) -> Result<T> {
+    Err(UsageError(message.into()).into())
+}
+
+fn is_broken_pipe(err: &anyhow::Error) -> bool {
+    err.chain().any(|e| {
+        e.downcast_ref::<std::io::Error>().is_some_and(|e| e.kind() == std::io::ErrorKind::BrokenPipe)
+            || e.downcast_ref::<find::Error>().is_some_and(|e| e.is_broken_pipe())
+    })
+}
+
+/// True for the path `-` (stdin or stdout).
+pub fn is_stdio(path: &Path) -> bool {
+    path.as_os_str() == "-"
+}
+
+/// The mesh format of `path`, or of `--format` when given (required for `-`).
+pub fn mesh_format(path: &Path, format: Option<&str>) -> Result<MeshFormat> {
+    match format {
+        Some(f) => Ok(MeshFormat::from_name(f)?),
+        None if is_stdio(path) => usage("reading or writing '-' needs --format obj|ply"),
+        None => Ok(MeshFormat::from_path(path)?),
+    }
+}
+
+/// Reads a mesh from a file or, for `-`, from stdin in the given format.
+pub fn read_mesh(path: &Path, format: Option<&str>) -> Result<Mesh> {
+    if is_stdio(path) {
+        let fmt = mesh_format(path, format)?;
+        let mut buf = Vec::new();
+        std::io::stdin().lock().read_to_end(&mut buf).context("reading stdin")?;
+        let mut r = BufReader::new(&buf[..]);
+        return Ok(io::read_mesh_from(&mut r, fmt, Path::new("<stdin>"))?);
+    }
+    if let Some(f) = format {
+        // An explicit format overrides the extension.
+        let fmt = MeshFormat::from_name(f)?;
+        let file = std::fs::File::open(path).map_err(|e| find::Error::io(e).with_path(path))?;
+        let mut r = BufReader::new(file);
+        return Ok(io::read_mesh_from(&mut r, fmt, path)?);
+    }
+    Ok(io::read_mesh(path)?)
+}
+
+/// Writes a mesh to a file atomically (see [`write_atomic`]) or, for `-`, to stdout.
+/// OBJ files with a texture get their MTL and PNG beside them.
+pub fn write_mesh(path: &Path, format: Option<&str>, mesh: &Mesh) -> Result<()> {
+    let fmt = mesh_format(path, format)?;
+    if is_stdio(path) {
+        let stdout = std::io::stdout();
+        let mut w = BufWriter::with_capacity(1 << 20, stdout.lock());
+        io::write_mesh_to(&mut w, fmt, mesh)?;
+        w.flush()?;
+        return Ok(());
+    }
+    write_atomic(path, |tmp| {
+        // Write through the library by the final name's format, into the temporary path.
+        match fmt {
+            MeshFormat::Ply => io::ply::write_ply(tmp, mesh, io::PlyEncoding::BinaryLittleEndian)?,
+            MeshFormat::Obj => io::obj::write_obj_named(tmp, path, mesh)?,
+        }
+        Ok(())
+    })
+}
+
+/// Writes `path` by calling `write` on a temporary file in the same folder and renaming
+/// it into place only when `write` succeeds, so a failure never leaves a half-written
+/// target behind (for make).
+pub fn write_atomic(path: &Path, write: impl FnOnce(&Path) -> Result<()>) -> Result<()> {
+    let dir = match path.parent() {
+        Some(d) if !d.as_os_str().is_empty() => d.to_path_buf(),
+        _ => PathBuf::from("."),
+    };
+    let name = path.file_name().map(|n| n.to_string_lossy().into_owned()).unwrap_or_default();
+    let tmp =
+        tempfile::Builder::new().prefix(&format!(".{name}.")).suffix(".tmp").tempfile_in(&dir).with_context(
+            || format!("{}: cannot create a temporary file in {}", path.display(), dir.display()),
+        )?;
+    let tmp_path = tmp.into_temp_path();
+    write(&tmp_path)?;
+    tmp_path.persist(path).map_err(|e| {
+        anyhow::anyhow!("{}: cannot move the finished file into place: {}", path.display(), e.error)
+    })?;
+    Ok(())
+}
+
+/// Writes an NPY array to a file atomically or, for `-`, to stdout.
+pub fn write_npy(path: &Path, array: &io::NpyArray) -> Result<()> {
+    if is_stdio(path) {
+        let stdout = std::io::stdout();
+        let mut w = BufWriter::new(stdout.lock());
+        io::npy::write_npy_to(&mut w, array)?;
+        w.flush()?;
+        return Ok(());
+    }
+    write_atomic(path, |tmp| Ok(io::npy::write_npy(tmp, array)?))
+}
+
+/// Progress display on stderr: a real bar only when stderr is a terminal, `--quiet` is
+/// off and `TERM` is not `dumb`; otherwise a hidden bar, so call sites never branch.
+pub fn progress(len: u64, message: &str, quiet: bool) -> ProgressBar {
+    let visible = !quiet
+        && std::io::stderr().is_terminal()
+        && std::env::var("TERM").map_or(true, |t| t != "dumb")
+        && std::env::var_os("NO_COLOR").is_none();
+    if !visible {
+        return ProgressBar::hidden();
+    }
+    let bar = ProgressBar::with_draw_target(Some(len), ProgressDrawTarget::stderr());
+    bar.set_style(
+        ProgressStyle::with_template("{prefix} {msg} [{bar:30}] {pos}/{len} {elapsed}")
+            .expect("valid template")
+            .progress_chars("=> "),
+    );
+    bar.set_message(message.to_string());
+    bar
+}
+
+/// Prints a message for people on stderr, prefixed with the tool's name, unless quiet.
+pub fn note(tool: &str, quiet: bool, message: impl std::fmt::Display) {
+    if !quiet {
+        eprintln!("{tool}: {message}");
+    }
+}

@@ -1,0 +1,1 @@
+//! The mesh core on procedural meshes: topology and measures against trimesh.

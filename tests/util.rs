@@ -1,0 +1,89 @@
+//! Shared test harness: temporary folders, the binaries, the Python venv with the
+//! reference implementations, and the shared reference data.
+
+#![allow(dead_code)]
+
+use std::path::{Path, PathBuf};
+use std::process::{Command, Output};
+
+/// The repository root.
+pub fn repo() -> PathBuf {
+    PathBuf::from(env!("CARGO_MANIFEST_DIR"))
+}
+
+/// A fresh temporary folder, removed when dropped.
+pub fn tempdir() -> tempfile::TempDir {
+    tempfile::Builder::new().prefix("find-test-").tempdir().expect("create a temporary folder")
+}
+
+/// A command running one of the project's binaries.
+pub fn bin(name: &str) -> Command {
+    let path = match name {
+        "find-template-resample" => env!("CARGO_BIN_EXE_find-template-resample"),
+        "find-info" => env!("CARGO_BIN_EXE_find-info"),
+        "find-shapes" => env!("CARGO_BIN_EXE_find-shapes"),
+        other => panic!("unknown binary {other}"),
+    };
+    let mut c = Command::new(path);
+    c.env_remove("RUST_BACKTRACE");
+    c
+}
+
+/// Runs a command and returns its output (never panics on a non-zero exit).
+pub fn run(cmd: &mut Command) -> Output {
+    cmd.output().expect("spawn the command")
+}
+
+/// The Python interpreter of the test venv (`FIND_PYTHON`, else `.venv/bin/python` in the
+/// repository, as `make venv` creates it). `None`, with a message on stderr, when there is
+/// none; under CI (`CI` set) a missing venv is a failure, not a skip.
+pub fn python() -> Option<PathBuf> {
+    let candidate =
+        std::env::var_os("FIND_PYTHON").map(PathBuf::from).unwrap_or_else(|| repo().join(".venv/bin/python"));
+    if candidate.exists() {
+        return Some(candidate);
+    }
+    if std::env::var_os("CI").is_some() {
+        panic!("CI is set but the test venv {} is missing: run `make venv`", candidate.display());
+    }
+    eprintln!(
+        "skipped: no Python venv at {} (run `make venv` for the comparison tests)",
+        candidate.display()
+    );
+    None
+}
+
+/// Runs `tests/python/<script>` with `args` in the venv and returns its stdout. Panics
+/// with the script's stderr when it fails.
+pub fn run_python(py: &Path, script: &str, args: &[&dyn AsRef<std::ffi::OsStr>]) -> String {
+    let mut c = Command::new(py);
+    c.arg(repo().join("tests/python").join(script));
+    for a in args {
+        c.arg(a.as_ref());
+    }
+    let out = c.output().expect("spawn python");
+    assert!(out.status.success(), "{script} failed:\n{}", String::from_utf8_lossy(&out.stderr));
+    String::from_utf8(out.stdout).expect("python output is UTF-8")
+}
+
+/// The shared reference data folder (`../shared/data` beside the checkout, or
+/// `FIND_SHARED_DATA`). `None`, with a message, when it is absent.
+pub fn shared_data() -> Option<PathBuf> {
+    let dir = std::env::var_os("FIND_SHARED_DATA")
+        .map(PathBuf::from)
+        .unwrap_or_else(|| repo().join("../shared/data"));
+    if dir.join("find-template/template.obj").exists() {
+        Some(dir)
+    } else {
+        eprintln!(
+            "skipped: the FIND reference data is not at {} (it lives beside the checkout in ../shared/data)",
+            dir.display()
+        );
+        None
+    }
+}
+
+/// Parses a JSON document printed by a Python helper.
+pub fn json(s: &str) -> serde_json::Value {
+    serde_json::from_str(s).unwrap_or_else(|e| panic!("bad JSON from helper ({e}): {s}"))
+}
