@@ -5,4 +5,4 @@ pub mod bvh;
 pub mod distance;
 
 pub use bvh::{ClosestHit, TriangleBvh};
-pub use distance::{hausdorff, DistanceStats, HausdorffOptions, HausdorffReport};
+pub use distance::{hausdorff, point_to_surface, DistanceStats, HausdorffOptions, HausdorffReport};
