@@ -5,3 +5,6 @@ mod util;
 
 // Mesh core on real and procedural meshes.
 mod mesh_core;
+
+// Loop and midpoint subdivision against pymeshlab, and what they carry across.
+mod subdivide;
