@@ -8,3 +8,6 @@ mod mesh_core;
 
 // Loop and midpoint subdivision against pymeshlab, and what they carry across.
 mod subdivide;
+
+// Point-to-surface and Hausdorff distances against pymeshlab.
+mod distance;

@@ -103,7 +103,7 @@ def hausdorff(d):
         r = ms.get_hausdorff_distance(
             sampledmesh=0, targetmesh=1, savesample=False, samplevert=True, sampleedge=False,
             samplefauxedge=False, sampleface=False, samplenum=len(src[0]),
-            maxdist=ml.PercentageValue(1000),
+            maxdist=ml.PercentageValue(100),
         )
         out[key] = {"min": r["min"], "max": r["max"], "mean": r["mean"], "rms": r["RMS"],
                     "samples": int(r["n_samples"])}
