@@ -59,6 +59,15 @@ pub struct TriangleBvh {
     tris: Vec<Tri>,
 }
 
+/// A triangle while building: its box, centroid and index into the source list.
+#[derive(Clone, Copy)]
+struct Item {
+    min: Vec3,
+    max: Vec3,
+    centroid: Vec3,
+    index: u32,
+}
+
 #[derive(Clone, Copy)]
 struct Aabb {
     min: Vec3,
@@ -118,16 +127,23 @@ impl TriangleBvh {
                 Tri { a, b, c, face: f }
             })
             .collect();
-        let centroids: Vec<Vec3> = src.iter().map(|t| (t.a + t.b + t.c) / 3.0).collect();
-        let boxes: Vec<Aabb> =
-            src.iter().map(|t| Aabb { min: t.a.min(t.b).min(t.c), max: t.a.max(t.b).max(t.c) }).collect();
-        let mut order: Vec<u32> = (0..n as u32).collect();
+        // Build items, partitioned in place so that every pass reads memory in order.
+        let mut items: Vec<Item> = src
+            .iter()
+            .enumerate()
+            .map(|(i, t)| Item {
+                min: t.a.min(t.b).min(t.c),
+                max: t.a.max(t.b).max(t.c),
+                centroid: (t.a + t.b + t.c) / 3.0,
+                index: i as u32,
+            })
+            .collect();
         let mut nodes: Vec<Node> = Vec::with_capacity(2 * n / MAX_LEAF + 1);
 
         // Depth-first build with an explicit stack of (parent if this is a right child,
-        // start, end). A node is allocated when it is popped: a left child is popped right
-        // after its parent, so it lands at `parent + 1`; a right child is popped after the
-        // whole left subtree and its index is written into the parent.
+        // start, end, depth). A node is allocated when it is popped: a left child is popped
+        // right after its parent, so it lands at `parent + 1`; a right child is popped after
+        // the whole left subtree and its index is written into the parent.
         let mut stack: Vec<(u32, usize, usize, usize)> = vec![(u32::MAX, 0, n, 0)];
         while let Some((parent, start, end, depth)) = stack.pop() {
             let node = nodes.len();
@@ -135,11 +151,12 @@ impl TriangleBvh {
             if parent != u32::MAX {
                 nodes[parent as usize].index = node as u32;
             }
+            let slice = &mut items[start..end];
             let mut bounds = Aabb::EMPTY;
             let mut cbounds = Aabb::EMPTY;
-            for &i in &order[start..end] {
-                bounds.merge(&boxes[i as usize]);
-                cbounds.grow(centroids[i as usize]);
+            for it in slice.iter() {
+                bounds.merge(&Aabb { min: it.min, max: it.max });
+                cbounds.grow(it.centroid);
             }
             nodes[node].min = bounds.min;
             nodes[node].max = bounds.max;
@@ -149,13 +166,12 @@ impl TriangleBvh {
                 nodes[node].count = count as u32;
                 continue;
             }
-            let slice = &mut order[start..end];
             let mut mid = 0;
-            let sah = if depth < SAH_DEPTH { sah_split(slice, &centroids, &boxes, &cbounds) } else { None };
+            let sah = if depth < SAH_DEPTH { sah_split(slice, &cbounds) } else { None };
             if let Some((axis, pos)) = sah {
                 let mut j = slice.len();
                 while mid < j {
-                    if centroids[slice[mid] as usize][axis] < pos {
+                    if slice[mid].centroid[axis] < pos {
                         mid += 1;
                     } else {
                         j -= 1;
@@ -168,14 +184,12 @@ impl TriangleBvh {
                 // split at the median of the longest axis, which bounds the depth.
                 let axis = (cbounds.max - cbounds.min).max_position();
                 mid = slice.len() / 2;
-                slice.select_nth_unstable_by(mid, |&x, &y| {
-                    centroids[x as usize][axis].total_cmp(&centroids[y as usize][axis])
-                });
+                slice.select_nth_unstable_by(mid, |x, y| x.centroid[axis].total_cmp(&y.centroid[axis]));
             }
             stack.push((node as u32, start + mid, end, depth + 1));
             stack.push((u32::MAX, start, start + mid, depth + 1));
         }
-        let tris = order.iter().map(|&i| src[i as usize]).collect();
+        let tris = items.iter().map(|it| src[it.index as usize]).collect();
         TriangleBvh { nodes, tris }
     }
 
@@ -256,7 +270,7 @@ impl TriangleBvh {
 
 /// The best binned-SAH split `(axis, position)` of the triangles `items`, or `None` when
 /// splitting is no cheaper than a leaf or the centroids cannot be separated.
-fn sah_split(items: &[u32], centroids: &[Vec3], boxes: &[Aabb], cbounds: &Aabb) -> Option<(usize, f32)> {
+fn sah_split(items: &[Item], cbounds: &Aabb) -> Option<(usize, f32)> {
     let extent = cbounds.max - cbounds.min;
     let mut best: Option<(usize, f32)> = None;
     let mut best_cost = f32::INFINITY;
@@ -268,10 +282,10 @@ fn sah_split(items: &[u32], centroids: &[Vec3], boxes: &[Aabb], cbounds: &Aabb) 
         let scale = BINS as f32 / extent[axis];
         let mut bin_box = [Aabb::EMPTY; BINS];
         let mut bin_count = [0u32; BINS];
-        for &i in items {
-            let b = (((centroids[i as usize][axis] - lo) * scale) as usize).min(BINS - 1);
+        for it in items {
+            let b = (((it.centroid[axis] - lo) * scale) as usize).min(BINS - 1);
             bin_count[b] += 1;
-            bin_box[b].merge(&boxes[i as usize]);
+            bin_box[b].merge(&Aabb { min: it.min, max: it.max });
         }
         // Sweep from the right to get suffix areas, then from the left.
         let mut right_area = [0f32; BINS];
