@@ -1,2 +1,182 @@
+//! `find-info`: what a mesh holds, and how far it is from a reference.
+
 mod common;
-fn main() {}
+
+use anyhow::Result;
+use clap::Parser;
+use find::geometry::{hausdorff, HausdorffOptions};
+use find::mesh::{Mesh, Topology};
+use serde::Serialize;
+use std::path::PathBuf;
+use std::process::ExitCode;
+
+const TOOL: &str = "find-info";
+
+/// Print a table (or JSON lines) describing meshes: counts, area, volume, topology, the
+/// attributes they carry, and with --reference the two-sided surface distance to it.
+///
+/// Examples:
+///   find-info template.obj
+///   find-info --reference full.ply low-*.ply
+///   find-info --json scan.ply | jq .watertight
+#[derive(Debug, Parser)]
+#[command(name = TOOL, version, verbatim_doc_comment)]
+struct Args {
+    /// Meshes to describe (.obj or .ply; `-` reads stdin with --format).
+    #[arg(required = true)]
+    inputs: Vec<PathBuf>,
+
+    /// Measure each input's distance to this mesh (vertex and face samples both ways,
+    /// like MeshLab's Hausdorff filter), reported in millimetres.
+    #[arg(short, long)]
+    reference: Option<PathBuf>,
+
+    /// Face samples per direction for --reference (in addition to every vertex).
+    #[arg(long, default_value_t = 100_000)]
+    samples: usize,
+
+    /// Seed of the face samples.
+    #[arg(long, default_value_t = 0)]
+    seed: u64,
+
+    /// One JSON object per mesh instead of a table.
+    #[arg(long)]
+    json: bool,
+
+    /// Format of `-` inputs: obj or ply.
+    #[arg(long, value_name = "obj|ply")]
+    format: Option<String>,
+}
+
+#[derive(Debug, Serialize)]
+struct Info {
+    file: String,
+    vertices: usize,
+    faces: usize,
+    area_m2: f64,
+    volume_m3: f64,
+    watertight: bool,
+    manifold: bool,
+    components: usize,
+    boundary_loops: usize,
+    euler_characteristic: i64,
+    degenerate_faces: usize,
+    attributes: Vec<String>,
+    #[serde(skip_serializing_if = "Option::is_none")]
+    distance_mean_mm: Option<f64>,
+    #[serde(skip_serializing_if = "Option::is_none")]
+    distance_max_mm: Option<f64>,
+}
+
+fn describe(file: String, mesh: &Mesh, reference: Option<(&Mesh, &HausdorffOptions)>) -> Result<Info> {
+    let report = mesh.validate()?;
+    let t = Topology::of(mesh);
+    let mut attributes = Vec::new();
+    if mesh.colors.is_some() {
+        attributes.push("colors".to_string());
+    }
+    if mesh.normals.is_some() {
+        attributes.push("normals".to_string());
+    }
+    if mesh.uvs.is_some() {
+        attributes.push("uvs".to_string());
+    }
+    if mesh.texture.is_some() {
+        attributes.push("texture".to_string());
+    }
+    if !mesh.keypoints.is_empty() {
+        attributes.push(format!("keypoints({})", mesh.keypoints.len()));
+    }
+    attributes.extend(mesh.vertex_attributes.keys().map(|k| format!("v:{k}")));
+    attributes.extend(mesh.face_attributes.keys().map(|k| format!("f:{k}")));
+    let (mean, max) = match reference {
+        Some((r, opts)) => {
+            let h = hausdorff(mesh, r, opts);
+            (Some(h.mean() * 1e3), Some(h.max() * 1e3))
+        }
+        None => (None, None),
+    };
+    Ok(Info {
+        file,
+        vertices: mesh.vertex_count(),
+        faces: mesh.face_count(),
+        area_m2: mesh.area(),
+        volume_m3: mesh.volume(),
+        watertight: t.is_watertight(),
+        manifold: t.is_manifold(),
+        components: t.component_count,
+        boundary_loops: t.boundary_loops.len(),
+        euler_characteristic: t.euler_characteristic(mesh),
+        degenerate_faces: report.degenerate_faces(),
+        attributes,
+        distance_mean_mm: mean,
+        distance_max_mm: max,
+    })
+}
+
+fn run() -> Result<ExitCode> {
+    let args = Args::parse();
+    let reference = match &args.reference {
+        Some(p) => Some(common::read_mesh(p, None)?),
+        None => None,
+    };
+    let opts = HausdorffOptions { sample_vertices: true, face_samples: args.samples, seed: args.seed };
+    let mut rows = Vec::new();
+    for input in &args.inputs {
+        let mesh = common::read_mesh(input, args.format.as_deref())?;
+        rows.push(describe(input.display().to_string(), &mesh, reference.as_ref().map(|r| (r, &opts)))?);
+    }
+    let stdout = std::io::stdout();
+    let mut out = std::io::BufWriter::new(stdout.lock());
+    use std::io::Write;
+    if args.json {
+        for r in &rows {
+            serde_json::to_writer(&mut out, r)?;
+            writeln!(out)?;
+        }
+    } else {
+        let wide = rows.iter().map(|r| r.file.len()).max().unwrap_or(4).max(4);
+        write!(
+            out,
+            "{:<wide$} {:>9} {:>9} {:>10} {:>10} {:>5} {:>4} {:>5}",
+            "file", "vertices", "faces", "area cm²", "vol cm³", "tight", "comp", "loops"
+        )?;
+        if reference.is_some() {
+            write!(out, " {:>10} {:>10}", "mean mm", "max mm")?;
+        }
+        writeln!(out, "  attributes")?;
+        for r in &rows {
+            write!(
+                out,
+                "{:<wide$} {:>9} {:>9} {:>10.2} {:>10.2} {:>5} {:>4} {:>5}",
+                r.file,
+                r.vertices,
+                r.faces,
+                r.area_m2 * 1e4,
+                r.volume_m3 * 1e6,
+                if r.watertight { "yes" } else { "no" },
+                r.components,
+                r.boundary_loops
+            )?;
+            if let (Some(m), Some(x)) = (r.distance_mean_mm, r.distance_max_mm) {
+                write!(out, " {m:>10.4} {x:>10.4}")?;
+            }
+            writeln!(out, "  {}", r.attributes.join(" "))?;
+        }
+    }
+    out.flush()?;
+    Ok(ExitCode::SUCCESS)
+}
+
+fn main() -> ExitCode {
+    common::main_with(TOOL, run)
+}
+
+#[cfg(test)]
+mod tests {
+    #[test]
+    fn verify_cli() {
+        use clap::CommandFactory;
+        super::Args::command().debug_assert();
+    }
+}

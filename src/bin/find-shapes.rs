@@ -1,2 +1,85 @@
+//! `find-shapes`: procedural meshes for demos, tests and benchmarks.
+
 mod common;
-fn main() {}
+
+use anyhow::Result;
+use clap::{Parser, ValueEnum};
+use find::shapes;
+use std::path::PathBuf;
+use std::process::ExitCode;
+
+const TOOL: &str = "find-shapes";
+
+#[derive(Debug, Clone, Copy, PartialEq, Eq, ValueEnum)]
+enum Shape {
+    /// A foot-like closed surface in the FIND frame (metres, +X heel→toe, +Z up) with a
+    /// flat cap (`cap` face mask), a `sole` mask, vertex colours, UVs and keypoints.
+    Foot,
+    /// A unit sphere from a subdivided cube (six UV charts, so it has seams).
+    Sphere,
+    /// An open unit square sheet with a bump in the middle (one boundary loop).
+    Grid,
+    /// A torus (genus 1).
+    Torus,
+}
+
+/// Write a procedural mesh (OBJ or PLY) of about the requested face count.
+///
+/// Examples:
+///   find-shapes foot --faces 100000 -o foot.ply
+///   find-shapes sphere --faces 5000 -o - --format obj | head
+#[derive(Debug, Parser)]
+#[command(name = TOOL, version, verbatim_doc_comment)]
+struct Args {
+    /// Which shape.
+    #[arg(value_enum)]
+    shape: Shape,
+
+    /// Approximate number of faces (the nearest the shape's grid allows).
+    #[arg(short = 'n', long, default_value_t = 20_000)]
+    faces: usize,
+
+    /// Output mesh (.obj or .ply); `-` writes stdout (needs --format).
+    #[arg(short, long)]
+    output: PathBuf,
+
+    /// Output format when writing `-`: obj or ply.
+    #[arg(long, value_name = "obj|ply")]
+    format: Option<String>,
+}
+
+fn run() -> Result<ExitCode> {
+    let args = Args::parse();
+    if args.faces < 12 {
+        return common::usage("--faces must be at least 12");
+    }
+    common::mesh_format(&args.output, args.format.as_deref())?;
+    let f = args.faces as f64;
+    let mesh = match args.shape {
+        // 12 n² faces.
+        Shape::Foot => shapes::foot(((f / 12.0).sqrt().round() as usize).max(1)),
+        Shape::Sphere => shapes::cube_sphere(((f / 12.0).sqrt().round() as usize).max(1)),
+        // 2 n² faces.
+        Shape::Grid => shapes::grid(((f / 2.0).sqrt().round() as usize).max(1), 0.2),
+        // 2 n m faces with n = 2 m.
+        Shape::Torus => {
+            let m = ((f / 4.0).sqrt().round() as usize).max(3);
+            shapes::torus(1.0, 0.35, 2 * m, m)
+        }
+    };
+    common::write_mesh(&args.output, args.format.as_deref(), &mesh)?;
+    Ok(ExitCode::SUCCESS)
+}
+
+fn main() -> ExitCode {
+    common::main_with(TOOL, run)
+}
+
+#[cfg(test)]
+mod tests {
+    #[test]
+    fn verify_cli() {
+        use clap::CommandFactory;
+        super::Args::command().debug_assert();
+    }
+}

@@ -1,2 +1,345 @@
+//! `find-template-resample`: a template mesh at any resolution.
+//!
+//! Decimates (quadric edge collapse) or subdivides (Loop, midpoint) a mesh towards a face
+//! count, carrying colours, UVs, face masks, labels and keypoints across, and optionally
+//! writes for every new vertex its source face and barycentric coordinates in the input.
+
 mod common;
-fn main() {}
+
+use anyhow::{Context, Result};
+use clap::{Parser, ValueEnum};
+use common::{note, usage};
+use find::io::{npy, NpyArray, NpyData};
+use find::remesh::{self, DecimateOptions, Resampled, SubdivideOptions, SubdivisionScheme};
+use find::Mesh;
+use std::path::PathBuf;
+use std::process::ExitCode;
+
+const TOOL: &str = "find-template-resample";
+
+/// How to change the resolution.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, ValueEnum)]
+enum Method {
+    /// Quadric edge collapse when reducing; midpoint subdivision then quadric edge
+    /// collapse to the exact count when increasing.
+    Auto,
+    /// Quadric edge-collapse decimation (Garland–Heckbert, MeshLab's controls).
+    Qem,
+    /// Loop subdivision (smooths the surface).
+    Loop,
+    /// Midpoint 1-to-4 subdivision (keeps the surface).
+    Midpoint,
+}
+
+/// Resample a mesh (OBJ or PLY) to another resolution, carrying its attributes.
+///
+/// Examples:
+///   find-template-resample template.obj -o template-10k.ply --faces 10000
+///   find-template-resample template.obj -o dense.ply --method loop --iterations 2
+///   find-template-resample in.ply -o out.ply --faces 2000 --map map.npy
+///   cat in.ply | find-template-resample - --format ply -o - --faces 5000 > out.ply
+#[derive(Debug, Parser)]
+#[command(name = TOOL, version, verbatim_doc_comment)]
+struct Args {
+    /// Input mesh (.obj or .ply); `-` reads stdin (needs --format).
+    input: PathBuf,
+
+    /// Output mesh (.obj or .ply); `-` writes stdout (needs --format or --output-format).
+    #[arg(short, long)]
+    output: PathBuf,
+
+    /// Target number of faces. Decimation lands within 1 % of it (usually exactly);
+    /// with loop/midpoint, subdivide until at least this many faces.
+    #[arg(short = 'n', long)]
+    faces: Option<usize>,
+
+    /// Resampling method.
+    #[arg(short, long, value_enum, default_value_t = Method::Auto)]
+    method: Method,
+
+    /// Number of subdivision iterations (loop/midpoint), instead of --faces.
+    #[arg(short = 'k', long)]
+    iterations: Option<usize>,
+
+    /// Write, for every output vertex, its source face and barycentric coordinates in the
+    /// input: an N×4 float64 NPY of rows [face, w0, w1, w2].
+    #[arg(long, value_name = "MAP.npy")]
+    map: Option<PathBuf>,
+
+    /// Attach a per-face mask from an NPY list of face indices (e.g. FIND's
+    /// templ_masked_faces.npy as `cap`); repeatable. The mask is carried to the output.
+    #[arg(long = "face-mask", value_name = "NAME=FACES.npy")]
+    face_masks: Vec<String>,
+
+    /// Write a face mask of the output as an NPY list of face indices (int64); repeatable.
+    #[arg(long = "write-face-mask", value_name = "NAME=FACES.npy")]
+    write_face_masks: Vec<String>,
+
+    /// Read keypoints from a FIND keypoints CSV (header `Model,<names>`, one row per model).
+    #[arg(long, value_name = "CSV")]
+    keypoints: Option<PathBuf>,
+
+    /// The row of the keypoints CSV to use.
+    #[arg(long, default_value = "FIND", value_name = "MODEL")]
+    keypoints_row: String,
+
+    /// Format of the input when it is `-` (or to override the extension): obj or ply.
+    #[arg(long, value_name = "obj|ply")]
+    format: Option<String>,
+
+    /// Format of the output when it is `-` (defaults to --format).
+    #[arg(long, value_name = "obj|ply")]
+    output_format: Option<String>,
+
+    /// QEM: keep boundary vertices in place.
+    #[arg(long)]
+    preserve_boundary: bool,
+
+    /// QEM: weight of the boundary-preserving quadrics.
+    #[arg(long, default_value_t = DecimateOptions::DEFAULT.boundary_weight)]
+    boundary_weight: f64,
+
+    /// QEM: refuse collapses that flip face normals.
+    #[arg(long)]
+    preserve_normal: bool,
+
+    /// QEM: refuse collapses that change the topology.
+    #[arg(long)]
+    preserve_topology: bool,
+
+    /// QEM: put merged vertices on an endpoint, not at the quadric's minimum.
+    #[arg(long)]
+    no_optimal_placement: bool,
+
+    /// QEM: add planar quadrics so flat regions keep well-shaped triangles.
+    #[arg(long)]
+    planar_quadric: bool,
+
+    /// QEM: weight of the planar quadrics.
+    #[arg(long, default_value_t = DecimateOptions::DEFAULT.planar_weight)]
+    planar_weight: f64,
+
+    /// QEM: penalise collapses making triangles of lower quality than this (0–1).
+    #[arg(long, default_value_t = DecimateOptions::DEFAULT.quality_threshold)]
+    quality_threshold: f64,
+
+    /// No messages on stderr except errors.
+    #[arg(short, long)]
+    quiet: bool,
+}
+
+/// What to do, after the cross-flag checks.
+#[derive(Debug)]
+struct Config {
+    args: Args,
+    plan: Plan,
+}
+
+#[derive(Debug, Clone, Copy, PartialEq)]
+enum Plan {
+    /// Decimate to the target.
+    Decimate(usize),
+    /// Subdivide by a scheme: fixed iterations, or until at least `min_faces`.
+    Subdivide { scheme: SubdivisionScheme, iterations: usize, min_faces: usize },
+    /// Midpoint-subdivide past the target, then decimate to it.
+    UpThenDown(usize),
+}
+
+impl Config {
+    fn new(args: Args, input_faces: usize) -> Result<Config> {
+        let plan = match (args.method, args.faces, args.iterations) {
+            (_, Some(0), _) => return usage("--faces must be at least 1"),
+            (Method::Qem | Method::Auto, _, Some(_)) => {
+                return usage("--iterations goes with --method loop or midpoint")
+            }
+            (_, None, None) => return usage("say how many faces with --faces N (or --iterations K)"),
+            (Method::Qem, Some(n), None) => Plan::Decimate(n),
+            (Method::Auto, Some(n), None) if n <= input_faces => Plan::Decimate(n),
+            (Method::Auto, Some(n), None) => Plan::UpThenDown(n),
+            (Method::Loop | Method::Midpoint, faces, iterations) => {
+                if faces.is_some() && iterations.is_some() {
+                    return usage("give --faces or --iterations, not both");
+                }
+                let scheme = if args.method == Method::Loop {
+                    SubdivisionScheme::Loop
+                } else {
+                    SubdivisionScheme::Midpoint
+                };
+                Plan::Subdivide { scheme, iterations: iterations.unwrap_or(0), min_faces: faces.unwrap_or(0) }
+            }
+        };
+        Ok(Config { args, plan })
+    }
+
+    fn decimate_options(&self, target: usize) -> DecimateOptions {
+        let a = &self.args;
+        DecimateOptions {
+            target_faces: target,
+            preserve_boundary: a.preserve_boundary,
+            boundary_weight: a.boundary_weight,
+            preserve_normal: a.preserve_normal,
+            preserve_topology: a.preserve_topology,
+            optimal_placement: !a.no_optimal_placement,
+            planar_quadric: a.planar_quadric,
+            planar_weight: a.planar_weight,
+            quality_threshold: a.quality_threshold,
+            ..DecimateOptions::DEFAULT
+        }
+    }
+}
+
+/// Splits `NAME=PATH`.
+fn name_and_path(spec: &str, flag: &str) -> Result<(String, PathBuf)> {
+    match spec.split_once('=') {
+        Some((n, p)) if !n.is_empty() && !p.is_empty() => Ok((n.to_string(), PathBuf::from(p))),
+        _ => usage(format!("{flag} expects NAME=FILE.npy, got '{spec}'")),
+    }
+}
+
+/// Attaches the face mask listed (as face indices) in an NPY file.
+fn attach_face_mask(mesh: &mut Mesh, name: &str, path: &std::path::Path) -> Result<()> {
+    let array = npy::read_npy(path)?;
+    let indices = array.to_i64_vec().map_err(|e| e.with_path(path))?;
+    let mut mask = vec![false; mesh.face_count()];
+    for (i, &f) in indices.iter().enumerate() {
+        if f < 0 || f as usize >= mask.len() {
+            return Err(find::Error::invalid_data(format!(
+                "face index {f} is out of range (the mesh has {} faces)",
+                mask.len()
+            ))
+            .at(format!("entry {i}"))
+            .with_path(path)
+            .with_fix("give a face list made for this mesh")
+            .into());
+        }
+        mask[f as usize] = true;
+    }
+    mesh.set_face_mask(name, &mask);
+    Ok(())
+}
+
+fn run() -> Result<ExitCode> {
+    let args = Args::parse();
+    let quiet = args.quiet;
+    // Check the flags that need no input before reading it.
+    let masks: Vec<(String, PathBuf)> =
+        args.face_masks.iter().map(|s| name_and_path(s, "--face-mask")).collect::<Result<_>>()?;
+    let out_masks: Vec<(String, PathBuf)> =
+        args.write_face_masks.iter().map(|s| name_and_path(s, "--write-face-mask")).collect::<Result<_>>()?;
+    let out_format = args.output_format.clone().or_else(|| args.format.clone());
+    common::mesh_format(&args.output, out_format.as_deref())?;
+
+    let mut mesh = common::read_mesh(&args.input, args.format.as_deref())?;
+    for (name, path) in &masks {
+        attach_face_mask(&mut mesh, name, path)?;
+    }
+    if let Some(csv) = &args.keypoints {
+        find::io::keypoints::read_keypoints_csv_into(csv, &args.keypoints_row, &mut mesh)?;
+    }
+    let report = mesh.validate().map_err(|e| e.with_path(&args.input))?;
+    if report.degenerate_faces() > 0 {
+        note(
+            TOOL,
+            quiet,
+            format!("{}: {} degenerate faces", args.input.display(), report.degenerate_faces()),
+        );
+    }
+    let config = Config::new(args, mesh.face_count())?;
+    let in_faces = mesh.face_count();
+    let started = std::time::Instant::now();
+    let bar = common::progress(1, "resampling", quiet);
+    let resampled: Resampled = match config.plan {
+        Plan::Decimate(n) => remesh::decimate(&mesh, &config.decimate_options(n))?,
+        Plan::Subdivide { scheme, iterations, min_faces } => remesh::subdivide(
+            &mesh,
+            &SubdivideOptions { scheme, iterations: if min_faces > 0 { 0 } else { iterations }, min_faces },
+        )?,
+        Plan::UpThenDown(n) => {
+            let up = remesh::subdivide(
+                &mesh,
+                &SubdivideOptions { scheme: SubdivisionScheme::Midpoint, iterations: 0, min_faces: n },
+            )?;
+            if up.mesh.face_count() * 100 <= n * 101 {
+                up
+            } else {
+                let down = remesh::decimate(&up.mesh, &config.decimate_options(n))?;
+                // The midpoint mesh lies on the input surface, so map straight onto the input.
+                let map = remesh::transfer::map_by_closest_point(&mesh, &down.mesh.positions);
+                Resampled { map, mesh: down.mesh }
+            }
+        }
+    };
+    bar.finish_and_clear();
+    let args = &config.args;
+    common::write_mesh(&args.output, out_format.as_deref(), &resampled.mesh)?;
+    if let Some(map) = &args.map {
+        common::write_npy(map, &resampled.map.to_npy())?;
+    }
+    for (name, path) in &out_masks {
+        let mask = resampled
+            .mesh
+            .face_mask(name)
+            .with_context(|| format!("--write-face-mask: the output has no face mask '{name}'"))?;
+        let idx: Vec<i64> = mask.iter().enumerate().filter(|(_, &m)| m).map(|(i, _)| i as i64).collect();
+        common::write_npy(path, &NpyArray { shape: vec![idx.len()], data: NpyData::I64(idx) })?;
+    }
+    note(
+        TOOL,
+        quiet || common::is_stdio(&args.output),
+        format!(
+            "{} faces -> {} faces, {} vertices in {:.3} s",
+            in_faces,
+            resampled.mesh.face_count(),
+            resampled.mesh.vertex_count(),
+            started.elapsed().as_secs_f64()
+        ),
+    );
+    Ok(ExitCode::SUCCESS)
+}
+
+fn main() -> ExitCode {
+    common::main_with(TOOL, run)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use clap::CommandFactory;
+
+    #[test]
+    fn verify_cli() {
+        Args::command().debug_assert();
+    }
+
+    fn config(argv: &[&str], faces: usize) -> Result<Config> {
+        let mut full = vec![TOOL, "in.ply", "-o", "out.ply"];
+        full.extend_from_slice(argv);
+        Config::new(Args::try_parse_from(full)?, faces)
+    }
+
+    #[test]
+    fn auto_decimates_down_and_goes_up_then_down() {
+        assert_eq!(config(&["--faces", "10"], 100).unwrap().plan, Plan::Decimate(10));
+        assert_eq!(config(&["--faces", "1000"], 100).unwrap().plan, Plan::UpThenDown(1000));
+        let p = config(&["--method", "loop", "-k", "2"], 100).unwrap().plan;
+        assert_eq!(p, Plan::Subdivide { scheme: SubdivisionScheme::Loop, iterations: 2, min_faces: 0 });
+    }
+
+    #[test]
+    fn conflicting_flags_are_usage_errors() {
+        for argv in [
+            &["--faces", "0"][..],
+            &[],
+            &["--method", "qem", "-k", "1"],
+            &["-m", "loop", "-n", "5", "-k", "1"],
+        ] {
+            let e = config(argv, 100).unwrap_err();
+            assert!(e.downcast_ref::<common::UsageError>().is_some(), "{argv:?}: {e}");
+        }
+        assert!(name_and_path("cap", "--face-mask").is_err());
+        assert_eq!(
+            name_and_path("cap=a.npy", "--face-mask").unwrap(),
+            ("cap".into(), PathBuf::from("a.npy"))
+        );
+    }
+}

@@ -4,6 +4,7 @@
 //! (`-` on the command line) the caller names it with [`MeshFormat`]. Every error names
 //! the file and the line or element where reading failed.
 
+pub mod keypoints;
 pub mod npy;
 pub mod obj;
 pub mod ply;

@@ -53,3 +53,10 @@ pub fn write_npy_to(writer: &mut dyn Write, array: &NpyArray) -> Result<()> {
     let _ = (writer, array);
     unimplemented!("write_npy_to")
 }
+
+impl NpyArray {
+    /// STUB (replaced by the io branch).
+    pub fn to_i64_vec(&self) -> Result<Vec<i64>> {
+        unimplemented!()
+    }
+}

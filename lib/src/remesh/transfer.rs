@@ -24,3 +24,9 @@ impl VertexMap {
         NpyArray { shape: vec![self.face.len(), 4], data: NpyData::F64(v) }
     }
 }
+
+/// STUB (replaced by the geometry branch).
+pub fn map_by_closest_point(source: &crate::mesh::Mesh, positions: &[Vec3]) -> VertexMap {
+    let _ = (source, positions);
+    unimplemented!()
+}

@@ -1,0 +1,75 @@
+# find: build, test, demo, benchmarks, and pattern rules for resampling templates.
+#
+#   make demo     the main job end to end on built-in data (procedural foot → resolutions)
+#   make test     everything CI runs: the Python venv for the comparison tests, then cargo test
+#   make bench    our tools side by side with pymeshlab and trimesh, with ratios
+#
+# Pattern rules (incremental, parallel with make -j), for a folder of templates:
+#   make resample TEMPLATES_IN=templates TEMPLATES_OUT=out/templates FACES=10000
+
+CARGO   ?= cargo
+PYTHON  ?= python3
+VENV    ?= .venv
+PY      := $(VENV)/bin/python
+RELEASE := target/release
+BIN      = $(RELEASE)/find-template-resample $(RELEASE)/find-info $(RELEASE)/find-shapes
+DEMO    ?= out/demo
+
+.PHONY: all build test venv lint doc demo bench resample clean
+.DELETE_ON_ERROR:
+
+all: build
+
+build:
+	$(CARGO) build --release --locked
+
+# The Python venv holding the reference implementations the comparison tests use.
+venv: $(VENV)/.stamp
+$(VENV)/.stamp: scripts/requirements.txt
+	bash scripts/setup-venv.sh $(VENV)
+	touch $@
+
+test: venv
+	FIND_PYTHON=$(abspath $(PY)) $(CARGO) test --workspace --locked
+
+lint:
+	$(CARGO) fmt --all -- --check
+	$(CARGO) clippy --workspace --all-targets --locked -- -D warnings
+
+doc:
+	RUSTDOCFLAGS="-D warnings" $(CARGO) doc --workspace --no-deps --locked
+
+# The main job on built-in data: a 400K-face procedural foot resampled to several
+# resolutions, up and down, with a table of counts and distances to the original.
+demo: build
+	mkdir -p $(DEMO)
+	$(RELEASE)/find-shapes foot --faces 400000 -o $(DEMO)/foot-400k.ply
+	$(RELEASE)/find-template-resample $(DEMO)/foot-400k.ply -o $(DEMO)/foot-100k.ply --faces 100000
+	$(RELEASE)/find-template-resample $(DEMO)/foot-400k.ply -o $(DEMO)/foot-20k.ply --faces 20000 --map $(DEMO)/foot-20k-map.npy
+	$(RELEASE)/find-template-resample $(DEMO)/foot-400k.ply -o $(DEMO)/foot-5k.ply --faces 5000
+	$(RELEASE)/find-template-resample $(DEMO)/foot-400k.ply -o $(DEMO)/foot-1k.ply --faces 1000
+	$(RELEASE)/find-template-resample $(DEMO)/foot-1k.ply -o $(DEMO)/foot-1k-loop.ply --method loop --iterations 2
+	$(RELEASE)/find-template-resample $(DEMO)/foot-1k.ply -o $(DEMO)/foot-1k-to-12k.ply --faces 12000
+	$(RELEASE)/find-info --reference $(DEMO)/foot-400k.ply $(DEMO)/foot-*.ply
+
+bench: build venv
+	$(PY) scripts/bench.py --bin $(RELEASE) --work out/bench
+
+# Resample every template in TEMPLATES_IN (OBJ or PLY) to FACES faces.
+TEMPLATES_IN  ?= templates
+TEMPLATES_OUT ?= out/templates
+FACES         ?= 10000
+TEMPLATE_SRC  := $(wildcard $(TEMPLATES_IN)/*.obj $(TEMPLATES_IN)/*.ply)
+TEMPLATE_DST  := $(patsubst $(TEMPLATES_IN)/%,$(TEMPLATES_OUT)/%,$(basename $(TEMPLATE_SRC)))
+resample: $(addsuffix -$(FACES).ply,$(TEMPLATE_DST))
+
+$(TEMPLATES_OUT)/%-$(FACES).ply: $(TEMPLATES_IN)/%.obj | build
+	@mkdir -p $(@D)
+	$(RELEASE)/find-template-resample $< -o $@ --faces $(FACES) --quiet
+$(TEMPLATES_OUT)/%-$(FACES).ply: $(TEMPLATES_IN)/%.ply | build
+	@mkdir -p $(@D)
+	$(RELEASE)/find-template-resample $< -o $@ --faces $(FACES) --quiet
+
+clean:
+	$(CARGO) clean
+	rm -rf out
