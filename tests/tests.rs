@@ -5,3 +5,6 @@ mod util;
 
 // Mesh core on real and procedural meshes.
 mod mesh_core;
+
+// The binaries: exit codes, pipes, errors, atomic outputs.
+mod cli;

@@ -1,0 +1,178 @@
+//! The binaries driven as a user would: success paths, pipes, exit codes, one-line
+//! errors naming the file, and no half-written outputs.
+
+use crate::util::{bin, run, tempdir};
+use std::fs;
+use std::io::Write;
+use std::path::Path;
+use std::process::Stdio;
+
+fn stderr(o: &std::process::Output) -> String {
+    String::from_utf8_lossy(&o.stderr).into_owned()
+}
+
+/// Writes a procedural foot with `faces` faces to `path` using find-shapes.
+fn shape(path: &Path, kind: &str, faces: usize) {
+    let o = run(bin("find-shapes").args([kind, "--faces", &faces.to_string(), "-o"]).arg(path));
+    assert!(o.status.success(), "find-shapes failed: {}", stderr(&o));
+}
+
+#[test]
+fn resample_decimates_and_carries_the_cap_mask() {
+    let dir = tempdir();
+    let input = dir.path().join("foot.ply");
+    shape(&input, "foot", 12_000);
+    let out = dir.path().join("foot-2k.ply");
+    let map = dir.path().join("map.npy");
+    let cap = dir.path().join("cap.npy");
+    let o = run(bin("find-template-resample")
+        .arg(&input)
+        .arg("-o")
+        .arg(&out)
+        .args(["--faces", "2000", "--map"])
+        .arg(&map)
+        .arg("--write-face-mask")
+        .arg(format!("cap={}", cap.display())));
+    assert!(o.status.success(), "{}", stderr(&o));
+    let m = find::io::read_mesh(&out).unwrap();
+    assert!((m.face_count() as f64 - 2000.0).abs() <= 20.0, "{} faces", m.face_count());
+    // The map has one row per output vertex, with a valid face and barycentrics summing to 1.
+    let a = find::io::npy::read_npy(&map).unwrap();
+    assert_eq!(a.shape, vec![m.vertex_count(), 4]);
+    let v = a.to_f64_vec().unwrap();
+    for row in v.chunks(4) {
+        assert!(row[0] >= 0.0 && row[0] < 12_000.0 * 1.01);
+        assert!((row[1] + row[2] + row[3] - 1.0).abs() < 1e-4, "{row:?}");
+    }
+    // The cap faces written out are exactly the output's cap mask, and lie on the cap plane.
+    let idx = find::io::npy::read_npy(&cap).unwrap().to_i64_vec().unwrap();
+    let mask = m.face_mask("cap").unwrap();
+    assert_eq!(idx.len(), mask.iter().filter(|&&c| c).count());
+    assert!(!idx.is_empty());
+    let top = m.bounds().unwrap().1.z;
+    for &f in &idx {
+        for p in m.triangle(f as usize) {
+            assert!((p.z - top).abs() < 1e-5, "cap face {f} off the cap plane");
+        }
+    }
+}
+
+#[test]
+fn resample_works_in_a_pipe() {
+    let dir = tempdir();
+    let input = dir.path().join("s.ply");
+    shape(&input, "sphere", 3_000);
+    let mut child = bin("find-template-resample")
+        .args(["-", "--format", "ply", "-o", "-", "--method", "midpoint", "-k", "1"])
+        .stdin(Stdio::piped())
+        .stdout(Stdio::piped())
+        .stderr(Stdio::piped())
+        .spawn()
+        .unwrap();
+    child.stdin.take().unwrap().write_all(&fs::read(&input).unwrap()).unwrap();
+    let o = child.wait_with_output().unwrap();
+    assert!(o.status.success(), "{}", stderr(&o));
+    let m = find::io::ply::read_ply_from(&mut &o.stdout[..]).unwrap();
+    let src = find::io::read_mesh(&input).unwrap();
+    assert_eq!(m.face_count(), 4 * src.face_count());
+}
+
+#[test]
+fn broken_pipe_is_not_an_error() {
+    let dir = tempdir();
+    let input = dir.path().join("s.ply");
+    shape(&input, "sphere", 50_000);
+    let mut child = bin("find-template-resample")
+        .arg(&input)
+        .args(["-o", "-", "--format", "obj", "--method", "midpoint", "-k", "1"])
+        .stdout(Stdio::piped())
+        .stderr(Stdio::piped())
+        .spawn()
+        .unwrap();
+    // Read a few bytes, then hang up.
+    let mut out = child.stdout.take().unwrap();
+    let mut buf = [0u8; 16];
+    std::io::Read::read_exact(&mut out, &mut buf).unwrap();
+    drop(out);
+    let o = child.wait_with_output().unwrap();
+    assert!(o.status.success(), "status {:?}: {}", o.status, stderr(&o));
+    assert!(stderr(&o).is_empty(), "{}", stderr(&o));
+}
+
+/// Runs the resampler on `bytes` saved as `name` and checks it fails with exit 1, one
+/// stderr line naming the file and containing `expect`, and leaves the old output intact.
+fn fails_cleanly(name: &str, bytes: &[u8], expect: &str) {
+    let dir = tempdir();
+    let input = dir.path().join(name);
+    fs::write(&input, bytes).unwrap();
+    let out = dir.path().join("out.ply");
+    fs::write(&out, b"previous contents").unwrap();
+    let o = run(bin("find-template-resample").arg(&input).arg("-o").arg(&out).args(["--faces", "10"]));
+    let err = stderr(&o);
+    assert_eq!(o.status.code(), Some(1), "{name}: {err}");
+    assert_eq!(err.lines().count(), 1, "{name}: one line expected, got: {err}");
+    assert!(err.starts_with("find-template-resample: "), "{err}");
+    assert!(err.contains(name), "{name}: error does not name the file: {err}");
+    assert!(err.to_lowercase().contains(expect), "{name}: expected '{expect}' in: {err}");
+    assert_eq!(fs::read(&out).unwrap(), b"previous contents", "{name}: the old output was touched");
+    let leftovers: Vec<_> = fs::read_dir(dir.path()).unwrap().filter_map(|e| e.ok()).collect();
+    assert_eq!(leftovers.len(), 2, "{name}: temporary files left behind: {leftovers:?}");
+}
+
+#[test]
+fn bad_inputs_fail_with_one_line_and_nothing_written() {
+    fails_cleanly("garbage.ply", b"this is not a ply file\n", "ply");
+    fails_cleanly(
+        "truncated.ply",
+        b"ply\nformat binary_little_endian 1.0\nelement vertex 3\nproperty float x\nproperty float y\nproperty float z\nelement face 1\nproperty list uchar int vertex_indices\nend_header\n\x00\x00",
+        "vertex",
+    );
+    fails_cleanly("range.obj", b"v 0 0 0\nv 1 0 0\nv 0 1 0\nf 1 2 7\n", "out of range");
+    fails_cleanly("nan.obj", b"v 0 0 0\nv nan 0 0\nv 0 1 0\nf 1 2 3\n", "finite");
+    fails_cleanly("empty.obj", b"", "");
+    fails_cleanly("words.obj", b"v 0 0 zero\n", "line 1");
+}
+
+#[test]
+fn unreachable_target_is_bad_input() {
+    let dir = tempdir();
+    let input = dir.path().join("t.ply");
+    shape(&input, "sphere", 1_000);
+    let out = dir.path().join("o.ply");
+    let o = run(bin("find-template-resample").arg(&input).arg("-o").arg(&out).args(["--faces", "1"]));
+    assert_eq!(o.status.code(), Some(1), "{}", stderr(&o));
+    assert!(stderr(&o).contains("target"), "{}", stderr(&o));
+    assert!(!out.exists());
+}
+
+#[test]
+fn usage_errors_exit_2() {
+    for argv in [&["in.ply"][..], &["in.ply", "-o", "o.ply"], &["in.ply", "-o", "o.ply", "--faces", "x"], &["in.ply", "-o", "o.ply", "--faces", "5", "-k", "2"]] {
+        let o = run(bin("find-template-resample").args(argv));
+        assert_eq!(o.status.code(), Some(2), "{argv:?}: {}", stderr(&o));
+    }
+    let o = run(bin("find-template-resample").args(["-", "-o", "o.ply", "--faces", "5"]));
+    assert_eq!(o.status.code(), Some(2), "stdin without --format: {}", stderr(&o));
+    let o = run(bin("find-template-resample").args(["missing.ply", "-o", "o.ply", "--faces", "5"]));
+    assert_eq!(o.status.code(), Some(1));
+    assert!(stderr(&o).contains("missing.ply"), "{}", stderr(&o));
+}
+
+#[test]
+fn info_reports_topology_and_distance() {
+    let dir = tempdir();
+    let a = dir.path().join("a.ply");
+    let b = dir.path().join("b.ply");
+    shape(&a, "foot", 5_000);
+    shape(&b, "torus", 2_000);
+    let o = run(bin("find-info").arg("--json").arg("--reference").arg(&a).arg(&a).arg(&b));
+    assert!(o.status.success(), "{}", stderr(&o));
+    let rows: Vec<serde_json::Value> =
+        String::from_utf8(o.stdout).unwrap().lines().map(|l| serde_json::from_str(l).unwrap()).collect();
+    assert_eq!(rows.len(), 2);
+    assert_eq!(rows[0]["watertight"], true);
+    assert_eq!(rows[0]["euler_characteristic"], 2);
+    assert!(rows[0]["distance_max_mm"].as_f64().unwrap() < 1e-3, "a mesh is at distance 0 from itself");
+    assert_eq!(rows[1]["euler_characteristic"], 0);
+    assert!(rows[1]["distance_mean_mm"].as_f64().unwrap() > 10.0);
+}
