@@ -6,6 +6,9 @@ mod util;
 // Mesh core on real and procedural meshes.
 mod mesh_core;
 
+// The binaries: exit codes, pipes, errors, atomic outputs.
+mod cli;
+
 // Loop and midpoint subdivision against pymeshlab, and what they carry across.
 mod subdivide;
 
