@@ -1,39 +1,835 @@
-//! Wavefront OBJ with MTL: read with `tobj` (positions, `v x y z r g b` colours, per-corner
-//! UVs and normals, polygons triangulated), written by hand (tobj has no writer).
+//! Wavefront OBJ with MTL and texture.
+//!
+//! # Reading
+//!
+//! The OBJ text is parsed by hand; `tobj` reads only the MTL files. `tobj` cannot read
+//! the geometry for us even with `single_index: false`: it renumbers the vertices of
+//! each object in the order the faces first use them (and drops unused ones), so vertex
+//! `i` of the file would not be vertex `i` of the mesh — fatal for the FIND template,
+//! whose keypoints and masks are vertex and face indices — and it gives every `o`/`g`
+//! its own copy of the vertices it uses, which would split a mesh along group borders.
+//! Its errors also carry no line numbers. Our parser keeps the file's order exactly:
+//!
+//! - `v x y z [w]` and `v x y z r g b [a]`: vertex `i` of the mesh is the `i`-th `v` line.
+//!   Colours are kept when any vertex has them (vertices without get white); when a
+//!   component exceeds 1 the file is taken to use 0–255 and every colour is divided by 255.
+//!   `w` and alpha are dropped.
+//! - `vt u [v [w]]`: [`Mesh::uvs`] holds every `vt` in file order and, per triangle, the
+//!   three `vt` indices, apart from the vertex indices, so UV seams survive. Faces
+//!   without UVs in a file where others have them point at one extra coordinate
+//!   (0.5, 0.5) appended after the file's own.
+//! - `vn`: per-corner normals become per-vertex [`Mesh::normals`]: when every corner of a
+//!   vertex names the same normal it is used as is; otherwise (flat-shaded exports) the
+//!   corner normals are averaged and renormalised. When only some faces have normals,
+//!   normals are dropped. Vertices no face uses get a zero normal.
+//! - `f` with `v`, `v/t`, `v//n` or `v/t/n` corners, negative (relative) indices
+//!   included; polygons are fan-triangulated (corner 0 with each following edge), so
+//!   non-convex polygons may triangulate badly. `l` and `p` elements are ignored.
+//! - `o`, `g`, `s`, `usemtl` and the other grouping statements are accepted and all
+//!   groups form one mesh over the one vertex list. Unknown statements are an error, so
+//!   that a file that is not OBJ is not read as an empty mesh.
+//! - `mtllib`: the MTL is read (relative to the OBJ's folder) and the `map_Kd` of the
+//!   first material that faces use (or else the first with one) is loaded as
+//!   [`Mesh::texture`], looked up beside the MTL and then beside the OBJ. A mesh carries
+//!   one texture: further textures are not loaded. A missing MTL or texture file is an
+//!   error naming it.
+//! - FIND's cap convention: when the last `vt` is exactly (0, 0) and some faces have all
+//!   three UV corners on it, those faces get the [`CAP_ATTRIBUTE`] face mask.
+//! - `# find-keypoint <vertex> <name>` comments (0-based vertex index, as in
+//!   `keypoints.csv`) become [`Mesh::keypoints`].
+//!
+//! # Writing
+//!
+//! `v x y z [r g b]` (shortest round-trip decimal, so f32 values read back exactly),
+//! `vt`, `vn` (per vertex, referenced with the vertex's index), `f a/t/n`, one
+//! `usemtl` and an `mtllib` naming `<stem>.mtl` with `map_Kd <stem>.png` written beside
+//! the OBJ when the mesh has UVs and a texture. A [`CAP_ATTRIBUTE`] mask on a mesh with
+//! UVs is written the FIND way: the cap faces' corners all point at a final `vt 0 0`
+//! (their own UVs are replaced, as in FIND's files). OBJ has no place for other
+//! attributes (e.g. the `sole` mask, labels) or for a cap mask on a mesh without UVs:
+//! write PLY to keep those. Keypoints are written as `# find-keypoint` comments.
 
-use crate::error::Result;
-use crate::mesh::Mesh;
+use crate::error::{Error, Result};
+use crate::mesh::{Mesh, Texture, Uvs, CAP_ATTRIBUTE};
+use glam::{Vec2, Vec3};
 use std::io::{BufRead, Write};
-use std::path::Path;
+use std::path::{Path, PathBuf};
+
+/// The comment prefix that carries a keypoint in OBJ (and, as `comment find-keypoint`, in PLY).
+pub const KEYPOINT_COMMENT: &str = "find-keypoint";
 
 /// Reads an OBJ file and, when it names one, its MTL and `map_Kd` texture.
 pub fn read_obj(path: &Path) -> Result<Mesh> {
-    let _ = path;
-    unimplemented!("read_obj")
+    let bytes = std::fs::read(path).map_err(|e| Error::io(e).with_path(path))?;
+    let folder = match path.parent() {
+        Some(p) if !p.as_os_str().is_empty() => p.to_path_buf(),
+        _ => PathBuf::from("."),
+    };
+    parse_obj(&bytes, Some(&folder)).map_err(|e| e.with_path(path))
 }
 
 /// Reads OBJ text from a stream; `folder` is where an `mtllib` would be looked for (`None`: ignored).
 pub fn read_obj_from(reader: &mut dyn BufRead, folder: Option<&Path>) -> Result<Mesh> {
-    let _ = (reader, folder);
-    unimplemented!("read_obj_from")
+    let mut bytes = Vec::new();
+    reader.read_to_end(&mut bytes)?;
+    parse_obj(&bytes, folder)
+}
+
+/// Parses OBJ text held in memory; `folder` as for [`read_obj_from`].
+pub fn parse_obj(bytes: &[u8], folder: Option<&Path>) -> Result<Mesh> {
+    Parser::default().run(bytes, folder)
+}
+
+#[derive(Default)]
+struct Parser {
+    positions: Vec<Vec3>,
+    /// Per vertex; NaN marks a vertex without colour.
+    colors: Vec<Vec3>,
+    colored: usize,
+    vts: Vec<Vec2>,
+    vns: Vec<Vec3>,
+    faces: Vec<[u32; 3]>,
+    face_vt: Vec<[u32; 3]>,
+    face_vn: Vec<[u32; 3]>,
+    faces_with_vt: usize,
+    faces_with_vn: usize,
+    mtllibs: Vec<(String, usize)>,
+    current_material: Option<String>,
+    used_materials: Vec<String>,
+    keypoints: Vec<(String, u32, usize)>,
+}
+
+const NO_INDEX: u32 = u32::MAX;
+
+fn at_line(n: usize) -> String {
+    format!("line {n}")
+}
+
+fn parse_f32(tok: &str, what: &str) -> Result<f32> {
+    let x: f32 =
+        tok.parse().map_err(|_| Error::parse(format!("expected a number for {what}, found '{tok}'")))?;
+    if !x.is_finite() {
+        return Err(Error::invalid_data(format!("{what} '{tok}' is not finite"))
+            .with_fix("remove or repair NaN/Inf values before processing"));
+    }
+    Ok(x)
+}
+
+impl Parser {
+    fn run(mut self, bytes: &[u8], folder: Option<&Path>) -> Result<Mesh> {
+        let mut corners: Vec<[u32; 3]> = Vec::with_capacity(8);
+        for (i, raw) in bytes.split(|&b| b == b'\n').enumerate() {
+            let n = i + 1;
+            let raw = raw.strip_suffix(b"\r").unwrap_or(raw);
+            let raw = raw.trim_ascii();
+            if raw.is_empty() {
+                continue;
+            }
+            if raw[0] == b'#' {
+                self.comment(raw, n)?;
+                continue;
+            }
+            let line = std::str::from_utf8(raw).map_err(|_| {
+                Error::parse("the line is not text (invalid UTF-8)")
+                    .at(at_line(n))
+                    .with_fix("give a text OBJ file; is this a binary file?")
+            })?;
+            self.statement(line, &mut corners).map_err(|e| e.at(at_line(n)))?;
+        }
+        self.finish(folder)
+    }
+
+    fn comment(&mut self, raw: &[u8], n: usize) -> Result<()> {
+        let Ok(text) = std::str::from_utf8(&raw[1..]) else { return Ok(()) };
+        let Some(rest) = text.trim_start().strip_prefix(KEYPOINT_COMMENT) else { return Ok(()) };
+        let (v, name) = parse_keypoint_comment(rest).map_err(|e| e.at(at_line(n)))?;
+        self.keypoints.push((name, v, n));
+        Ok(())
+    }
+
+    fn statement(&mut self, line: &str, corners: &mut Vec<[u32; 3]>) -> Result<()> {
+        let mut it = line.split_ascii_whitespace();
+        let kw = it.next().unwrap_or("");
+        match kw {
+            "v" => {
+                let mut c = [0f32; 7];
+                let mut k = 0;
+                for tok in it {
+                    if k == 7 {
+                        return Err(Error::parse("too many numbers on a vertex line (at most 7)"));
+                    }
+                    c[k] = parse_f32(tok, if k < 3 { "a coordinate" } else { "a colour or weight" })?;
+                    k += 1;
+                }
+                let color = match k {
+                    3 | 4 => None,
+                    6 | 7 => Some(Vec3::new(c[3], c[4], c[5])),
+                    _ => {
+                        return Err(Error::parse(format!(
+                            "a vertex needs 3 coordinates (x y z), optionally followed by r g b; found {k} numbers"
+                        ))
+                        .with_fix("the file may be truncated or not an OBJ file"))
+                    }
+                };
+                self.positions.push(Vec3::new(c[0], c[1], c[2]));
+                if let Some(col) = color {
+                    if self.colors.len() + 1 < self.positions.len() {
+                        self.colors.resize(self.positions.len() - 1, Vec3::NAN);
+                    }
+                    self.colors.push(col);
+                    self.colored += 1;
+                }
+            }
+            "vt" => {
+                let mut c = [0f32; 2];
+                let mut k = 0;
+                for tok in it {
+                    let x = parse_f32(tok, "a texture coordinate")?;
+                    if k < 2 {
+                        c[k] = x;
+                    }
+                    k += 1;
+                }
+                if !(1..=3).contains(&k) {
+                    return Err(Error::parse(format!(
+                        "a texture coordinate needs 1 to 3 numbers (u v), found {k}"
+                    )));
+                }
+                self.vts.push(Vec2::new(c[0], c[1]));
+            }
+            "vn" => {
+                let mut c = [0f32; 3];
+                let mut k = 0;
+                for tok in it {
+                    if k == 3 {
+                        return Err(Error::parse("a normal needs 3 numbers, found more"));
+                    }
+                    c[k] = parse_f32(tok, "a normal component")?;
+                    k += 1;
+                }
+                if k != 3 {
+                    return Err(Error::parse(format!("a normal needs 3 numbers (x y z), found {k}")));
+                }
+                self.vns.push(Vec3::from_array(c));
+            }
+            "f" | "fo" => {
+                corners.clear();
+                for tok in it {
+                    corners.push(self.corner(tok)?);
+                }
+                self.face(corners)?;
+            }
+            "mtllib" => {
+                let rest = line[kw.len()..].trim();
+                if rest.is_empty() {
+                    return Err(Error::parse("mtllib names no file"));
+                }
+                self.mtllibs.push((rest.to_string(), 0));
+            }
+            "usemtl" => {
+                self.current_material = Some(line[kw.len()..].trim().to_string());
+            }
+            // Grouping, smoothing and free-form statements carry nothing a mesh keeps.
+            "o" | "g" | "s" | "mg" | "l" | "p" | "vp" | "cstype" | "deg" | "bmat" | "step" | "curv"
+            | "curv2" | "surf" | "parm" | "trim" | "hole" | "scrv" | "sp" | "end" | "con" | "bevel"
+            | "c_interp" | "d_interp" | "lod" | "usemap" | "maplib" | "shadow_obj" | "trace_obj"
+            | "ctech" | "stech" | "call" | "csh" => {}
+            _ => {
+                let shown: String = kw.chars().take(20).collect();
+                return Err(Error::parse(format!("unknown OBJ statement '{shown}'"))
+                    .with_fix("is this an OBJ file? remove or comment out (#) the line"));
+            }
+        }
+        Ok(())
+    }
+
+    /// One face corner `v`, `v/t`, `v//n` or `v/t/n` as 0-based indices (`NO_INDEX` when absent).
+    fn corner(&self, tok: &str) -> Result<[u32; 3]> {
+        let mut parts = tok.split('/');
+        let mut out = [NO_INDEX; 3];
+        let limits = [
+            (self.positions.len(), "vertex"),
+            (self.vts.len(), "texture coordinate"),
+            (self.vns.len(), "normal"),
+        ];
+        for (k, &(len, what)) in limits.iter().enumerate() {
+            let Some(p) = parts.next() else { break };
+            if p.is_empty() {
+                if k == 0 {
+                    return Err(Error::parse(format!("face corner '{tok}' has no vertex index")));
+                }
+                continue;
+            }
+            let i: i64 = p.parse().map_err(|_| {
+                Error::parse(format!("expected an index in face corner '{tok}', found '{p}'"))
+                    .with_fix("the file may be truncated or not an OBJ file")
+            })?;
+            let idx = if i > 0 { i - 1 } else { len as i64 + i };
+            if i == 0 || idx < 0 || idx >= len as i64 {
+                return Err(Error::invalid_data(format!(
+                    "{what} index {i} is out of range (the file has {len} {what}s before this line)"
+                )));
+            }
+            out[k] = idx as u32;
+        }
+        if parts.next().is_some() {
+            return Err(Error::parse(format!("face corner '{tok}' has more than three indices")));
+        }
+        Ok(out)
+    }
+
+    fn face(&mut self, corners: &[[u32; 3]]) -> Result<()> {
+        if corners.len() < 3 {
+            return Err(Error::parse(format!("a face needs at least 3 vertices, found {}", corners.len()))
+                .with_fix("the file may be truncated"));
+        }
+        let has = |k: usize| corners[0][k] != NO_INDEX;
+        let (has_vt, has_vn) = (has(1), has(2));
+        if corners.iter().any(|c| (c[1] != NO_INDEX) != has_vt || (c[2] != NO_INDEX) != has_vn) {
+            return Err(Error::parse("the corners of a face mix formats (v, v/t, v//n, v/t/n)")
+                .with_fix("give every corner of a face the same form"));
+        }
+        if let Some(m) = &self.current_material {
+            if !self.used_materials.contains(m) {
+                self.used_materials.push(m.clone());
+            }
+        }
+        for i in 1..corners.len() - 1 {
+            let (a, b, c) = (corners[0], corners[i], corners[i + 1]);
+            self.faces.push([a[0], b[0], c[0]]);
+            self.face_vt.push([a[1], b[1], c[1]]);
+            self.face_vn.push([a[2], b[2], c[2]]);
+            self.faces_with_vt += has_vt as usize;
+            self.faces_with_vn += has_vn as usize;
+        }
+        Ok(())
+    }
+
+    fn finish(self, folder: Option<&Path>) -> Result<Mesh> {
+        if self.positions.is_empty() {
+            return Err(Error::invalid_data("the file holds no vertices (no 'v' lines)")
+                .with_fix("give an OBJ mesh file"));
+        }
+        let nv = self.positions.len();
+        let nf = self.faces.len();
+        let mut mesh = Mesh::new(self.positions, self.faces);
+        if self.colored > 0 {
+            let mut colors = self.colors;
+            colors.resize(nv, Vec3::NAN);
+            let byte_scale = colors.iter().any(|c| c.max_element() > 1.0);
+            for c in &mut colors {
+                if c.is_nan() {
+                    *c = Vec3::ONE;
+                } else if byte_scale {
+                    *c /= 255.0;
+                }
+            }
+            mesh.colors = Some(colors);
+        }
+        if self.faces_with_vt > 0 {
+            let mut coords = self.vts;
+            let mut faces = self.face_vt;
+            // FIND's cap convention, on the file's own last vt.
+            let last = coords.len() as u32 - 1;
+            if coords[last as usize] == Vec2::ZERO {
+                let cap: Vec<bool> = faces.iter().map(|t| *t == [last; 3]).collect();
+                if cap.iter().any(|&c| c) {
+                    mesh.set_face_mask(CAP_ATTRIBUTE, &cap);
+                }
+            }
+            if self.faces_with_vt < nf {
+                let filler = coords.len() as u32;
+                coords.push(Vec2::splat(0.5));
+                for t in faces.iter_mut().filter(|t| t[0] == NO_INDEX) {
+                    *t = [filler; 3];
+                }
+            }
+            mesh.uvs = Some(Uvs { coords, faces });
+        }
+        if self.faces_with_vn == nf && nf > 0 {
+            mesh.normals = Some(vertex_normals(nv, &mesh.faces, &self.face_vn, &self.vns));
+        }
+        for (name, v, line) in self.keypoints {
+            if v as usize >= nv {
+                return Err(Error::invalid_data(format!(
+                    "keypoint '{name}' names vertex {v} but the file has {nv} vertices"
+                ))
+                .at(at_line(line)));
+            }
+            mesh.keypoints.insert(name, v);
+        }
+        if let (Some(folder), false) = (folder, self.mtllibs.is_empty()) {
+            mesh.texture = load_texture(folder, &self.mtllibs, &self.used_materials)?;
+        }
+        Ok(mesh)
+    }
+}
+
+/// Per-vertex normals from per-corner ones: the shared normal where all corners agree,
+/// else the renormalised mean.
+fn vertex_normals(nv: usize, faces: &[[u32; 3]], face_vn: &[[u32; 3]], vns: &[Vec3]) -> Vec<Vec3> {
+    let mut chosen = vec![NO_INDEX; nv];
+    let mut consistent = true;
+    'outer: for (t, n) in faces.iter().zip(face_vn) {
+        for k in 0..3 {
+            let v = t[k] as usize;
+            if chosen[v] == NO_INDEX {
+                chosen[v] = n[k];
+            } else if chosen[v] != n[k] && vns[chosen[v] as usize] != vns[n[k] as usize] {
+                consistent = false;
+                break 'outer;
+            }
+        }
+    }
+    if consistent {
+        return chosen.iter().map(|&n| if n == NO_INDEX { Vec3::ZERO } else { vns[n as usize] }).collect();
+    }
+    let mut sum = vec![Vec3::ZERO; nv];
+    for (t, n) in faces.iter().zip(face_vn) {
+        for k in 0..3 {
+            sum[t[k] as usize] += vns[n[k] as usize];
+        }
+    }
+    sum.iter().map(|s| s.normalize_or_zero()).collect()
+}
+
+/// Parses the text after `find-keypoint`: `<vertex> <name>`.
+pub(crate) fn parse_keypoint_comment(rest: &str) -> Result<(u32, String)> {
+    let rest = rest.trim();
+    let (idx, name) = rest.split_once(|c: char| c.is_ascii_whitespace()).unwrap_or((rest, ""));
+    let v: u32 = idx.parse().map_err(|_| {
+        Error::parse(format!("a {KEYPOINT_COMMENT} comment needs '<vertex index> <name>', found '{rest}'"))
+    })?;
+    let name = name.trim();
+    if name.is_empty() {
+        return Err(Error::parse(format!("the {KEYPOINT_COMMENT} comment for vertex {v} has no name")));
+    }
+    Ok((v, name.to_string()))
+}
+
+/// Checks that a keypoint name can be written on one comment line and read back as is.
+pub(crate) fn check_keypoint_name(name: &str) -> Result<()> {
+    if name.is_empty() || name.trim() != name || name.contains(['\n', '\r']) {
+        return Err(Error::invalid_argument(format!(
+            "keypoint name {name:?} cannot be stored in a file comment (empty, surrounding spaces or a line break)"
+        ))
+        .with_fix("rename the keypoint"));
+    }
+    Ok(())
+}
+
+fn load_texture(folder: &Path, mtllibs: &[(String, usize)], used: &[String]) -> Result<Option<Texture>> {
+    let mut materials = Vec::new();
+    for (names, _) in mtllibs {
+        for name in names.split_ascii_whitespace() {
+            let mtl_path = folder.join(name);
+            let file = std::fs::File::open(&mtl_path).map_err(|e| {
+                Error::io(e)
+                    .with_path(&mtl_path)
+                    .at("mtllib")
+                    .with_fix("put the MTL file beside the OBJ, or remove the mtllib line")
+            })?;
+            let (mats, _) = tobj::load_mtl_buf(&mut std::io::BufReader::new(file)).map_err(|e| {
+                Error::parse(format!("cannot read the material file: {e}")).with_path(&mtl_path)
+            })?;
+            let dir = mtl_path.parent().map(Path::to_path_buf).unwrap_or_else(|| folder.to_path_buf());
+            materials.extend(mats.into_iter().map(|m| (m, dir.clone(), mtl_path.clone())));
+        }
+    }
+    let with_texture = |m: &&(tobj::Material, PathBuf, PathBuf)| m.0.diffuse_texture.is_some();
+    let pick = used
+        .iter()
+        .find_map(|u| materials.iter().filter(with_texture).find(|m| &m.0.name == u))
+        .or_else(|| materials.iter().find(with_texture));
+    let Some((mat, dir, mtl_path)) = pick else { return Ok(None) };
+    let spec = mat.diffuse_texture.as_deref().unwrap_or_default().trim();
+    // `map_Kd -s 1 1 1 -o 0 0 0 file.png`: options come first; the file name is last.
+    let file =
+        if spec.starts_with('-') { spec.split_ascii_whitespace().last().unwrap_or(spec) } else { spec };
+    let candidates = [dir.join(file), folder.join(file)];
+    let Some(tex_path) = candidates.iter().find(|p| p.is_file()) else {
+        return Err(Error::new(
+            crate::error::ErrorKind::Io,
+            format!(
+                "the texture '{file}' named by map_Kd of material '{}' in {} is missing (looked for {})",
+                mat.name,
+                mtl_path.display(),
+                candidates[0].display()
+            ),
+        )
+        .with_fix("put the texture image beside the MTL file, or remove the map_Kd line"));
+    };
+    let image = image::open(tex_path)
+        .map_err(|e| {
+            Error::parse(format!("cannot read the texture image: {e}"))
+                .with_path(tex_path)
+                .with_source(e)
+                .with_fix("give a PNG or JPEG texture")
+        })?
+        .to_rgb8();
+    Ok(Some(Texture { path: tex_path.clone(), image }))
 }
 
 /// Writes an OBJ file, plus its MTL and texture PNG beside it when the mesh has a texture.
 pub fn write_obj(path: &Path, mesh: &Mesh) -> Result<()> {
-    let _ = (path, mesh);
-    unimplemented!("write_obj")
+    write_obj_named(path, path, mesh)
 }
 
 /// Writes OBJ text; `mtllib` names the MTL file to reference (`None`: no material).
 pub fn write_obj_to(writer: &mut dyn Write, mesh: &Mesh, mtllib: Option<&str>) -> Result<()> {
-    let _ = (writer, mesh, mtllib);
-    unimplemented!("write_obj_to")
+    let mut w = ObjWriter { out: writer, buf: Vec::with_capacity(1 << 20), f: zmij::Buffer::new() };
+    w.mesh(mesh, mtllib)?;
+    w.flush()
 }
 
 /// Writes an OBJ to `path` whose MTL and texture are named after `name_as` (used to write
 /// a temporary file that is renamed to `name_as` afterwards). The MTL and texture are
 /// written beside `name_as`.
 pub fn write_obj_named(path: &Path, name_as: &Path, mesh: &Mesh) -> Result<()> {
-    let _ = (path, name_as, mesh);
-    unimplemented!("write_obj_named")
+    let mut mtllib = None;
+    if let (Some(tex), Some(_)) = (&mesh.texture, &mesh.uvs) {
+        let stem = name_as.file_stem().map(|s| s.to_string_lossy().into_owned()).unwrap_or("mesh".into());
+        let dir = match name_as.parent() {
+            Some(d) if !d.as_os_str().is_empty() => d.to_path_buf(),
+            _ => PathBuf::from("."),
+        };
+        let (mtl_name, png_name) = (format!("{stem}.mtl"), format!("{stem}.png"));
+        let mtl_path = dir.join(&mtl_name);
+        let mtl = format!(
+            "# written by find\nnewmtl material_0\nKa 1 1 1\nKd 1 1 1\nKs 0 0 0\nd 1\nillum 1\nmap_Kd {png_name}\n"
+        );
+        std::fs::write(&mtl_path, mtl).map_err(|e| Error::io(e).with_path(&mtl_path))?;
+        let png_path = dir.join(&png_name);
+        tex.image.save_with_format(&png_path, image::ImageFormat::Png).map_err(|e| {
+            Error::new(crate::error::ErrorKind::Io, format!("cannot write the texture: {e}"))
+                .with_path(&png_path)
+                .with_source(e)
+        })?;
+        mtllib = Some(mtl_name);
+    }
+    let file = std::fs::File::create(path).map_err(|e| Error::io(e).with_path(path))?;
+    let mut file = file;
+    write_obj_to(&mut file, mesh, mtllib.as_deref()).map_err(|e| e.with_path(path))?;
+    file.flush().map_err(|e| Error::io(e).with_path(path))
+}
+
+struct ObjWriter<'a> {
+    out: &'a mut dyn Write,
+    buf: Vec<u8>,
+    f: zmij::Buffer,
+}
+
+impl ObjWriter<'_> {
+    #[inline]
+    fn float(&mut self, x: f32) {
+        self.buf.push(b' ');
+        let s = self.f.format_finite(x);
+        // "1.0" → "1": shorter files, same value.
+        self.buf.extend_from_slice(s.strip_suffix(".0").unwrap_or(s).as_bytes());
+    }
+
+    #[inline]
+    fn index(&mut self, i: u32) {
+        self.buf.extend_from_slice(itoa::Buffer::new().format(i as u64 + 1).as_bytes());
+    }
+
+    fn maybe_flush(&mut self) -> Result<()> {
+        if self.buf.len() >= (1 << 20) - 256 {
+            self.flush()?;
+        }
+        Ok(())
+    }
+
+    fn flush(&mut self) -> Result<()> {
+        self.out.write_all(&self.buf)?;
+        self.buf.clear();
+        Ok(())
+    }
+
+    fn mesh(&mut self, mesh: &Mesh, mtllib: Option<&str>) -> Result<()> {
+        check_finite(mesh)?;
+        self.buf.extend_from_slice(b"# written by find\n");
+        if let Some(m) = mtllib {
+            self.buf.extend_from_slice(format!("mtllib {m}\n").as_bytes());
+        }
+        for (name, &v) in &mesh.keypoints {
+            check_keypoint_name(name)?;
+            self.buf.extend_from_slice(format!("# {KEYPOINT_COMMENT} {v} {name}\n").as_bytes());
+        }
+        let colors = mesh.colors.as_deref();
+        for (i, p) in mesh.positions.iter().enumerate() {
+            self.buf.push(b'v');
+            self.float(p.x);
+            self.float(p.y);
+            self.float(p.z);
+            if let Some(c) = colors {
+                let c = c[i];
+                self.float(c.x);
+                self.float(c.y);
+                self.float(c.z);
+            }
+            self.buf.push(b'\n');
+            self.maybe_flush()?;
+        }
+        // UV corners, with FIND's cap convention.
+        let uv_faces: Option<Vec<[u32; 3]>> = mesh.uvs.as_ref().map(|uv| {
+            let cap = mesh.face_mask(CAP_ATTRIBUTE).filter(|c| c.iter().any(|&x| x));
+            let last = uv.coords.len() as u32 - 1;
+            let last_is_zero = uv.coords.last() == Some(&Vec2::ZERO);
+            let on_last = |t: &[u32; 3]| *t == [last; 3];
+            let mut extra = None;
+            let mut faces = uv.faces.clone();
+            match &cap {
+                Some(cap) => {
+                    let already = last_is_zero && uv.faces.iter().zip(cap).all(|(t, &c)| on_last(t) == c);
+                    if !already {
+                        extra = Some(Vec2::ZERO);
+                        for (t, &c) in faces.iter_mut().zip(cap) {
+                            if c {
+                                *t = [last + 1; 3];
+                            }
+                        }
+                    }
+                }
+                None => {
+                    // Without a cap mask, no face may look like a cap when read back:
+                    // an unused final coordinate that is not (0, 0) disables the convention.
+                    if last_is_zero && uv.faces.iter().any(on_last) {
+                        extra = Some(Vec2::splat(0.5));
+                    }
+                }
+            }
+            for c in uv.coords.iter().chain(extra.iter()) {
+                self.buf.extend_from_slice(b"vt");
+                self.float(c.x);
+                self.float(c.y);
+                self.buf.push(b'\n');
+            }
+            faces
+        });
+        self.maybe_flush()?;
+        if let Some(n) = &mesh.normals {
+            for v in n {
+                self.buf.extend_from_slice(b"vn");
+                self.float(v.x);
+                self.float(v.y);
+                self.float(v.z);
+                self.buf.push(b'\n');
+                self.maybe_flush()?;
+            }
+        }
+        if mtllib.is_some() {
+            self.buf.extend_from_slice(b"usemtl material_0\n");
+        }
+        let has_n = mesh.normals.is_some();
+        let mut ib = itoa::Buffer::new();
+        for (f, t) in mesh.faces.iter().enumerate() {
+            self.buf.push(b'f');
+            for k in 0..3 {
+                self.buf.push(b' ');
+                self.buf.extend_from_slice(ib.format(t[k] as u64 + 1).as_bytes());
+                match (&uv_faces, has_n) {
+                    (Some(uv), _) => {
+                        self.buf.push(b'/');
+                        self.index(uv[f][k]);
+                        if has_n {
+                            self.buf.push(b'/');
+                            self.buf.extend_from_slice(ib.format(t[k] as u64 + 1).as_bytes());
+                        }
+                    }
+                    (None, true) => {
+                        self.buf.extend_from_slice(b"//");
+                        self.buf.extend_from_slice(ib.format(t[k] as u64 + 1).as_bytes());
+                    }
+                    (None, false) => {}
+                }
+            }
+            self.buf.push(b'\n');
+            self.maybe_flush()?;
+        }
+        Ok(())
+    }
+}
+
+/// Refuses to write what cannot be read back: non-finite values and out-of-range indices.
+pub(crate) fn check_finite(mesh: &Mesh) -> Result<()> {
+    mesh.validate().map(|_| ()).map_err(|e| {
+        Error::invalid_argument(format!("cannot write an invalid mesh: {}", e.message()))
+            .at(e.place().unwrap_or("mesh").to_string())
+    })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::error::ErrorKind;
+
+    fn parse(text: &str) -> Result<Mesh> {
+        parse_obj(text.as_bytes(), None)
+    }
+
+    fn write(mesh: &Mesh) -> String {
+        let mut b = Vec::new();
+        write_obj_to(&mut b, mesh, None).unwrap();
+        String::from_utf8(b).unwrap()
+    }
+
+    #[test]
+    fn vertex_order_is_the_files_even_when_faces_use_vertices_out_of_order() {
+        let m = parse("v 0 0 0\nv 1 0 0\nv 0 1 0\nv 5 5 5\nf 3 1 2\n").unwrap();
+        assert_eq!(m.positions, vec![Vec3::ZERO, Vec3::X, Vec3::Y, Vec3::splat(5.0)]);
+        assert_eq!(m.faces, vec![[2, 0, 1]]);
+    }
+
+    #[test]
+    fn seams_colours_normals_polygons_and_groups() {
+        let text = "\
+# a quad and a triangle in two groups, sharing vertices 2 and 3
+o first
+v 0 0 0 1 0 0
+v 1 0 0 0 1 0
+v 1 1 0 0 0 1
+v 0 1 0 1 1 1
+v 2 0 0 0.5 0.5 0.5
+vt 0 0
+vt 1 0
+vt 1 1
+vt 0 1
+vt 0.25 0.5
+vn 0 0 1
+g second
+f 1/1/1 2/2/1 3/3/1 4/4/1
+g third
+usemtl nothing
+s 1
+f 2/5/1 5/2/1 3/3/1
+";
+        let m = parse(text).unwrap();
+        assert_eq!(m.vertex_count(), 5);
+        assert_eq!(m.faces, vec![[0, 1, 2], [0, 2, 3], [1, 4, 2]]);
+        let uv = m.uvs.as_ref().unwrap();
+        assert_eq!(uv.coords.len(), 5);
+        assert_eq!(uv.faces, vec![[0, 1, 2], [0, 2, 3], [4, 1, 2]]);
+        // Vertex 1 has two UVs (a seam), and kept one vertex.
+        assert_ne!(uv.faces[0][1], uv.faces[2][0]);
+        assert_eq!(m.colors.as_ref().unwrap()[4], Vec3::splat(0.5));
+        assert_eq!(m.normals.as_ref().unwrap()[3], Vec3::Z);
+        assert!(m.face_attributes.is_empty(), "last vt is not (0,0): no cap");
+    }
+
+    #[test]
+    fn negative_indices_and_byte_colours() {
+        let m = parse("v 0 0 0 255 0 0\nv 1 0 0 0 255 0\nv 0 1 0 0 0 255\nf -3 -2 -1\n").unwrap();
+        assert_eq!(m.faces, vec![[0, 1, 2]]);
+        assert_eq!(m.colors.unwrap()[1], Vec3::Y);
+    }
+
+    #[test]
+    fn inconsistent_corner_normals_are_averaged() {
+        let m = parse(
+            "v 0 0 0\nv 1 0 0\nv 0 1 0\nv 1 1 0\nvn 1 0 0\nvn 0 1 0\nf 1//1 2//1 3//1\nf 2//2 4//2 3//2\n",
+        )
+        .unwrap();
+        let n = m.normals.unwrap();
+        assert_eq!(n[0], Vec3::X);
+        assert!((n[1] - Vec3::new(1.0, 1.0, 0.0).normalize()).length() < 1e-6);
+        assert_eq!(n[3], Vec3::Y);
+    }
+
+    #[test]
+    fn the_cap_convention_is_read_and_written() {
+        let text = "v 0 0 0\nv 1 0 0\nv 0 1 0\nv 0 0 1\nvt 0.5 0.5\nvt 1 0\nvt 0 0\n\
+                    f 1/1 3/1 2/2\nf 1/3 2/3 4/3\nf 1/1 4/1 3/1\nf 2/3 3/3 4/3\n";
+        let m = parse(text).unwrap();
+        assert_eq!(m.face_mask(CAP_ATTRIBUTE).unwrap(), vec![false, true, false, true]);
+        // Written back as it was: the same vt list and cap faces on the final vt.
+        let again = parse(&write(&m)).unwrap();
+        assert_eq!(again.uvs, m.uvs);
+        assert_eq!(again.face_mask(CAP_ATTRIBUTE), m.face_mask(CAP_ATTRIBUTE));
+        // A cap mask set in code gets a final `vt 0 0` that its faces use.
+        let mut m2 = m.clone();
+        m2.set_face_mask(CAP_ATTRIBUTE, &[true, false, false, false]);
+        let text2 = write(&m2);
+        assert!(text2.contains("vt 0 0\nf 1/4 3/4 2/4\n"), "{text2}");
+        let back = parse(&text2).unwrap();
+        assert_eq!(back.face_mask(CAP_ATTRIBUTE).unwrap(), vec![true, false, false, false]);
+        // Without a mask, faces on a final (0,0) must not read back as caps.
+        let mut m3 = m.clone();
+        m3.face_attributes.clear();
+        assert!(parse(&write(&m3)).unwrap().face_attributes.is_empty());
+    }
+
+    #[test]
+    fn keypoint_comments_round_trip_and_are_checked() {
+        let mut m = parse("v 0 0 0\nv 1 0 0\nv 0 1 0\nf 1 2 3\n").unwrap();
+        m.keypoints.insert("big toe".into(), 2);
+        m.keypoints.insert("heel".into(), 0);
+        let text = write(&m);
+        assert!(text.contains("# find-keypoint 2 big toe\n"));
+        assert_eq!(parse(&text).unwrap().keypoints, m.keypoints);
+        let e = parse("# find-keypoint 7 heel\nv 0 0 0\nv 1 0 0\nv 0 1 0\nf 1 2 3\n").unwrap_err();
+        assert_eq!(e.place(), Some("line 1"));
+        assert!(e.message().contains("vertex 7"), "{e}");
+        let e = parse("# find-keypoint heel\nv 0 0 0\n").unwrap_err();
+        assert!(e.message().contains("<vertex index> <name>"), "{e}");
+        m.keypoints.insert("bad\nname".into(), 1);
+        assert!(write_obj_to(&mut Vec::new(), &m, None).is_err());
+    }
+
+    #[test]
+    fn bad_input_is_an_error_naming_the_line() {
+        let cases: &[(&str, usize, &str)] = &[
+            ("v 0 0 0\nv 1 0\n", 2, "3 coordinates"),
+            ("v 0 0 0\nv 1 0 x\n", 2, "found 'x'"),
+            ("v 0 0 0\nv nan 0 0\n", 2, "not finite"),
+            ("v 0 0 0\nv inf 0 0\n", 2, "not finite"),
+            ("v 0 0 0\nv 1 0 0\nv 0 1 0\nf 1 2 4\n", 4, "vertex index 4 is out of range"),
+            ("v 0 0 0\nv 1 0 0\nv 0 1 0\nf 1 2 0\n", 4, "vertex index 0 is out of range"),
+            ("v 0 0 0\nv 1 0 0\nv 0 1 0\nf 1 2 -4\n", 4, "vertex index -4"),
+            ("v 0 0 0\nv 1 0 0\nv 0 1 0\nvt 0 0\nf 1/1 2/2 3/1\n", 5, "texture coordinate index 2"),
+            ("v 0 0 0\nv 1 0 0\nv 0 1 0\nf 1//1 2//1 3//1\n", 4, "normal index 1"),
+            ("v 0 0 0\nv 1 0 0\nv 0 1 0\nf 1 2\n", 4, "at least 3 vertices"),
+            ("v 0 0 0\nv 1 0 0\nv 0 1 0\nvt 0 0\nf 1/1 2 3\n", 5, "mix formats"),
+            ("v 0 0 0\nv 1 0 0\nv 0 1 0\nf 1 2 3a\n", 4, "found '3a'"),
+            ("v 0 0 0\nv 1 0 0\nv 0 1 0\nvt 0 0\nvn 0 0 1\nf 1/1/1/1 2 3\n", 6, "more than three"),
+            ("v 0 0 0\nvt 0 0 0 0\n", 2, "1 to 3 numbers"),
+            ("v 0 0 0\nvn 0 0\n", 2, "3 numbers"),
+            ("v 0 0 0\nhello world\n", 2, "unknown OBJ statement 'hello'"),
+            ("v 0 0 0\n\u{1}\u{2}garbage\n", 2, "unknown OBJ statement"),
+        ];
+        for &(text, line, needle) in cases {
+            let e = parse(text).unwrap_err();
+            assert_eq!(e.place(), Some(at_line(line).as_str()), "{text:?}: {e}");
+            assert!(e.message().contains(needle), "{text:?}: {e}");
+        }
+        let e = parse_obj(b"v 0 0 0\n\xff\xfe\x00binary", None).unwrap_err();
+        assert_eq!(e.kind(), ErrorKind::Parse);
+        assert!(e.message().contains("UTF-8"), "{e}");
+        let e = parse("# nothing here\n").unwrap_err();
+        assert!(e.message().contains("no vertices"), "{e}");
+    }
+
+    #[test]
+    fn missing_mtl_and_texture_files_are_errors_naming_them() {
+        let dir = std::env::temp_dir().join(format!("find-obj-test-{}", std::process::id()));
+        std::fs::create_dir_all(&dir).unwrap();
+        let obj = "mtllib gone.mtl\nv 0 0 0\nv 1 0 0\nv 0 1 0\nvt 0 0\nf 1/1 2/1 3/1\n";
+        let e = parse_obj(obj.as_bytes(), Some(&dir)).unwrap_err();
+        assert!(e.path().unwrap().ends_with("gone.mtl"), "{e}");
+        std::fs::write(dir.join("m.mtl"), "newmtl skin\nmap_Kd -s 1 1 1 skin.png\n").unwrap();
+        let obj = obj.replace("gone.mtl", "m.mtl").replace("vt 0 0", "usemtl skin\nvt 0 0");
+        let e = parse_obj(obj.as_bytes(), Some(&dir)).unwrap_err();
+        assert!(e.to_string().contains("texture 'skin.png'") && e.to_string().contains("m.mtl"), "{e}");
+        // With the image present it loads.
+        image::RgbImage::from_pixel(4, 2, image::Rgb([10, 20, 30])).save(dir.join("skin.png")).unwrap();
+        let m = parse_obj(obj.as_bytes(), Some(&dir)).unwrap();
+        let t = m.texture.unwrap();
+        assert_eq!(t.image.dimensions(), (4, 2));
+        assert_eq!(t.image.get_pixel(3, 1).0, [10, 20, 30]);
+        // A corrupt image is an error naming it.
+        std::fs::write(dir.join("skin.png"), b"not a png").unwrap();
+        let e = parse_obj(obj.as_bytes(), Some(&dir)).unwrap_err();
+        assert!(e.path().unwrap().ends_with("skin.png"), "{e}");
+        std::fs::remove_dir_all(&dir).unwrap();
+    }
 }
