@@ -5,3 +5,6 @@ mod util;
 
 // Mesh core on real and procedural meshes.
 mod mesh_core;
+
+// Mesh and array I/O: round trips, numpy/trimesh/pymeshlab cross-checks, the FIND template.
+mod io;

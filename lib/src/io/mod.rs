@@ -2,13 +2,23 @@
 //!
 //! The format is chosen from the file extension (`.obj`, `.ply`, `.npy`); for streams
 //! (`-` on the command line) the caller names it with [`MeshFormat`]. Every error names
-//! the file and the line or element where reading failed.
+//! the file and the line (OBJ, ascii PLY) or element (binary PLY: `vertex 1234`,
+//! `face 17`) where reading failed.
+//!
+//! What each format keeps: OBJ carries positions, colours, normals, per-corner UVs, the
+//! texture, keypoints (as `# find-keypoint` comments) and the `cap` mask (through FIND's
+//! UV convention, when the mesh has UVs); PLY carries all of that except the texture,
+//! plus every named per-vertex and per-face attribute. See [`obj`] and [`ply`].
 
+pub mod keypoints;
 pub mod npy;
 pub mod obj;
 pub mod ply;
 
-pub use npy::{NpyArray, NpyData};
+/// The `image` crate, whose `RgbImage` holds a [`crate::mesh::Texture`]'s pixels.
+pub use image;
+pub use keypoints::read_keypoints_csv;
+pub use npy::{read_npy, write_npy, NpyArray, NpyData};
 
 use crate::error::{Error, Result};
 use crate::mesh::Mesh;
@@ -92,6 +102,15 @@ pub fn write_mesh(path: &Path, mesh: &Mesh) -> Result<()> {
     match MeshFormat::from_path(path)? {
         MeshFormat::Obj => obj::write_obj(path, mesh),
         MeshFormat::Ply => ply::write_ply(path, mesh, PlyEncoding::BinaryLittleEndian),
+    }
+    .map_err(|e| e.with_path(path))
+}
+
+/// Writes a mesh to a file in `format` with a PLY `encoding` (ignored for OBJ).
+pub fn write_mesh_as(path: &Path, mesh: &Mesh, format: MeshFormat, encoding: PlyEncoding) -> Result<()> {
+    match format {
+        MeshFormat::Obj => obj::write_obj(path, mesh),
+        MeshFormat::Ply => ply::write_ply(path, mesh, encoding),
     }
     .map_err(|e| e.with_path(path))
 }

@@ -248,11 +248,11 @@ impl Parser {
         let mut parts = tok.split('/');
         let mut out = [NO_INDEX; 3];
         let limits = [
-            (self.positions.len(), "vertex"),
-            (self.vts.len(), "texture coordinate"),
-            (self.vns.len(), "normal"),
+            (self.positions.len(), "vertex", "vertices"),
+            (self.vts.len(), "texture coordinate", "texture coordinates"),
+            (self.vns.len(), "normal", "normals"),
         ];
-        for (k, &(len, what)) in limits.iter().enumerate() {
+        for (k, &(len, what, plural)) in limits.iter().enumerate() {
             let Some(p) = parts.next() else { break };
             if p.is_empty() {
                 if k == 0 {
@@ -267,7 +267,7 @@ impl Parser {
             let idx = if i > 0 { i - 1 } else { len as i64 + i };
             if i == 0 || idx < 0 || idx >= len as i64 {
                 return Err(Error::invalid_data(format!(
-                    "{what} index {i} is out of range (the file has {len} {what}s before this line)"
+                    "{what} index {i} is out of range (the file has {len} {plural} before this line)"
                 )));
             }
             out[k] = idx as u32;

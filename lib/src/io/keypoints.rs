@@ -1,0 +1,99 @@
+//! FIND's `keypoints.csv`: named vertex indices, one row per model.
+//!
+//! The layout is a header `model,<name>,<name>,…` (the first cell, `model` or `Model`, is
+//! matched case-insensitively) and one row per model, `<model>,<vertex>,<vertex>,…`, with
+//! 0-based vertex indices. Row `FIND` indexes the FIND template.
+
+use crate::error::{Error, Result};
+use std::collections::BTreeMap;
+use std::path::Path;
+
+/// Reads the keypoints of row `model` from a keypoints CSV file.
+pub fn read_keypoints_csv(path: &Path, model: &str) -> Result<BTreeMap<String, u32>> {
+    let text = std::fs::read_to_string(path).map_err(|e| Error::io(e).with_path(path))?;
+    parse_keypoints_csv(&text, model).map_err(|e| e.with_path(path))
+}
+
+/// The model names (first column) of a keypoints CSV text.
+pub fn keypoint_models(text: &str) -> Vec<String> {
+    text.lines()
+        .skip(1)
+        .filter_map(|l| l.split(',').next())
+        .map(|s| s.trim().to_string())
+        .filter(|s| !s.is_empty())
+        .collect()
+}
+
+/// Parses keypoints CSV text and returns row `model` as name → vertex index.
+pub fn parse_keypoints_csv(text: &str, model: &str) -> Result<BTreeMap<String, u32>> {
+    let mut lines = text.lines().enumerate().filter(|(_, l)| !l.trim().is_empty());
+    let (_, head) = lines.next().ok_or_else(|| Error::parse("the keypoints file is empty"))?;
+    let names: Vec<&str> = head.split(',').map(str::trim).collect();
+    if names.len() < 2 || !names[0].eq_ignore_ascii_case("model") {
+        return Err(Error::parse(format!(
+            "expected a header 'model,<keypoint names…>', found '{}'",
+            head.chars().take(60).collect::<String>()
+        ))
+        .at("line 1"));
+    }
+    for (i, line) in lines {
+        let cells: Vec<&str> = line.split(',').map(str::trim).collect();
+        if cells[0] != model {
+            continue;
+        }
+        let place = format!("line {}", i + 1);
+        if cells.len() != names.len() {
+            return Err(Error::parse(format!(
+                "the row has {} cells but the header names {}",
+                cells.len(),
+                names.len()
+            ))
+            .at(place));
+        }
+        let mut out = BTreeMap::new();
+        for (name, cell) in names[1..].iter().zip(&cells[1..]) {
+            let v: u32 = cell.parse().map_err(|_| {
+                Error::parse(format!("keypoint '{name}': expected a vertex index, found '{cell}'"))
+                    .at(place.clone())
+            })?;
+            if name.is_empty() {
+                return Err(Error::parse("a keypoint column has no name").at("line 1"));
+            }
+            out.insert(name.to_string(), v);
+        }
+        return Ok(out);
+    }
+    Err(Error::invalid_argument(format!("no row for model '{model}'"))
+        .with_fix(format!("use one of: {}", keypoint_models(text).join(", "))))
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    const CSV: &str = "model,big toe,heel\nFIND,2504,12309\nother,1,2\n";
+
+    #[test]
+    fn selects_the_row_by_model() {
+        let k = parse_keypoints_csv(CSV, "FIND").unwrap();
+        assert_eq!(k.len(), 2);
+        assert_eq!(k["big toe"], 2504);
+        assert_eq!(k["heel"], 12309);
+        assert_eq!(parse_keypoints_csv(CSV, "other").unwrap()["heel"], 2);
+        assert_eq!(keypoint_models(CSV), vec!["FIND", "other"]);
+    }
+
+    #[test]
+    fn bad_files_are_errors_naming_the_line() {
+        let e = parse_keypoints_csv(CSV, "nobody").unwrap_err();
+        assert!(e.to_string().contains("use one of: FIND, other"), "{e}");
+        let e = parse_keypoints_csv("model,a,b\nFIND,1,x\n", "FIND").unwrap_err();
+        assert_eq!(e.place(), Some("line 2"));
+        assert!(e.message().contains("found 'x'"), "{e}");
+        let e = parse_keypoints_csv("model,a,b\nFIND,1\n", "FIND").unwrap_err();
+        assert!(e.message().contains("2 cells"), "{e}");
+        assert!(parse_keypoints_csv("x,y\n", "FIND").is_err());
+        assert!(parse_keypoints_csv("", "FIND").is_err());
+        assert!(parse_keypoints_csv("model,a\nFIND,-1\n", "FIND").is_err());
+    }
+}

@@ -1,0 +1,393 @@
+//! Mesh and array I/O against independent implementations (numpy, trimesh, pymeshlab in
+//! the test venv) and on the real FIND template (shared data, skipped when absent).
+
+use crate::util;
+use find::io::{self, npy, obj, ply, NpyArray, NpyData, PlyEncoding};
+use find::mesh::{Mesh, Texture, Topology, CAP_ATTRIBUTE};
+use find::shapes;
+use glam::{Vec2, Vec3};
+use std::path::Path;
+
+/// The UV of corner `k` of face `f`.
+fn corner_uv(m: &Mesh, f: usize, k: usize) -> Vec2 {
+    let uv = m.uvs.as_ref().expect("mesh has UVs");
+    uv.coords[uv.faces[f][k] as usize]
+}
+
+/// A foot with every field set: colours, normals, seamed UVs, keypoints, the cap and sole
+/// masks, and a float and a multi-component attribute.
+fn rich_foot(n: usize) -> Mesh {
+    let mut m = shapes::foot(n);
+    m.update_normals();
+    let nv = m.vertex_count();
+    m.vertex_attributes.insert(
+        "weight".into(),
+        find::mesh::Attribute::scalar(find::mesh::AttributeValues::F32(
+            (0..nv).map(|i| i as f32 * 0.5).collect(),
+        )),
+    );
+    m.vertex_attributes.insert(
+        "part_prob".into(),
+        find::mesh::Attribute {
+            dim: 3,
+            values: find::mesh::AttributeValues::F32((0..3 * nv).map(|i| (i % 7) as f32 / 7.0).collect()),
+        },
+    );
+    m
+}
+
+fn assert_same_geometry(a: &Mesh, b: &Mesh, what: &str) {
+    assert_eq!(a.positions, b.positions, "{what}: positions differ");
+    assert_eq!(a.faces, b.faces, "{what}: faces differ");
+    assert_eq!(a.keypoints, b.keypoints, "{what}: keypoints differ");
+    assert_eq!(a.normals, b.normals, "{what}: normals differ");
+}
+
+#[test]
+fn ply_round_trips_every_field_in_every_encoding() {
+    let m = rich_foot(10);
+    let dir = util::tempdir();
+    for (enc, name) in [
+        (PlyEncoding::Ascii, "a.ply"),
+        (PlyEncoding::BinaryLittleEndian, "le.ply"),
+        (PlyEncoding::BinaryBigEndian, "be.ply"),
+    ] {
+        let path = dir.path().join(name);
+        ply::write_ply(&path, &m, enc).unwrap();
+        let r = io::read_mesh(&path).unwrap();
+        assert_same_geometry(&m, &r, name);
+        // Colours are stored as bytes: within half a step.
+        for (x, y) in r.colors.as_ref().unwrap().iter().zip(m.colors.as_ref().unwrap()) {
+            assert!((*x - *y).abs().max_element() <= 0.5 / 255.0 + 1e-6, "{name}: colour {x} vs {y}");
+        }
+        // Seamed UVs go per corner: every corner's UV is the same f32.
+        for f in 0..m.face_count() {
+            for k in 0..3 {
+                assert_eq!(corner_uv(&r, f, k), corner_uv(&m, f, k), "{name}: face {f} corner {k}");
+            }
+        }
+        assert_eq!(r.vertex_attributes, m.vertex_attributes, "{name}");
+        assert_eq!(r.face_attributes, m.face_attributes, "{name}");
+        assert_eq!(r.face_mask(CAP_ATTRIBUTE), m.face_mask(CAP_ATTRIBUTE));
+        assert!(r.texture.is_none());
+    }
+}
+
+#[test]
+fn obj_round_trips_with_texture_cap_and_keypoints() {
+    let mut m = rich_foot(10);
+    m.vertex_attributes.clear();
+    m.face_attributes.remove("sole"); // OBJ has no slot for it (documented)
+    let img = find::io::image::RgbImage::from_fn(16, 8, |x, y| {
+        find::io::image::Rgb([x as u8 * 10, y as u8 * 20, 99])
+    });
+    m.texture = Some(Texture { path: "skin.png".into(), image: img.clone() });
+    let dir = util::tempdir();
+    let path = dir.path().join("foot.obj");
+    io::write_mesh(&path, &m).unwrap();
+    let text = std::fs::read_to_string(&path).unwrap();
+    assert!(text.contains("mtllib foot.mtl\n") && text.contains("usemtl material_0\n"));
+    assert!(dir.path().join("foot.mtl").exists() && dir.path().join("foot.png").exists());
+    let r = io::read_mesh(&path).unwrap();
+    assert_same_geometry(&m, &r, "obj");
+    assert_eq!(r.colors, m.colors, "OBJ colours are written as shortest-round-trip floats");
+    let cap = m.face_mask(CAP_ATTRIBUTE).unwrap();
+    assert!(cap.iter().filter(|&&c| c).count() > 20);
+    assert_eq!(r.face_mask(CAP_ATTRIBUTE).unwrap(), cap);
+    // The cap faces moved to a final vt (0, 0); every other corner kept its UV exactly.
+    let ruv = r.uvs.as_ref().unwrap();
+    assert_eq!(ruv.coords.len(), m.uvs.as_ref().unwrap().coords.len() + 1);
+    assert_eq!(*ruv.coords.last().unwrap(), Vec2::ZERO);
+    for f in 0..m.face_count() {
+        for k in 0..3 {
+            let want = if cap[f] { Vec2::ZERO } else { corner_uv(&m, f, k) };
+            assert_eq!(corner_uv(&r, f, k), want, "face {f} corner {k}");
+        }
+    }
+    let t = r.texture.as_ref().expect("texture loaded");
+    assert_eq!(t.image, img);
+    assert!(t.path.ends_with("foot.png"));
+    // A second round trip is exact (the cap vt is reused, not appended again).
+    let path2 = dir.path().join("again.obj");
+    io::write_mesh(&path2, &r).unwrap();
+    let r2 = io::read_mesh(&path2).unwrap();
+    assert_eq!(r2.uvs, r.uvs);
+    assert_eq!(r2.face_attributes, r.face_attributes);
+    // Atomic-write helper: content to a temporary name, MTL and PNG named after the target.
+    let tmp = dir.path().join(".final.obj.tmp");
+    obj::write_obj_named(&tmp, &dir.path().join("final.obj"), &r).unwrap();
+    assert!(std::fs::read_to_string(&tmp).unwrap().contains("mtllib final.mtl"));
+    assert!(dir.path().join("final.png").exists());
+}
+
+#[test]
+fn streams_round_trip_without_files() {
+    let m = rich_foot(4);
+    for fmt in [io::MeshFormat::Obj, io::MeshFormat::Ply] {
+        let mut buf = Vec::new();
+        io::write_mesh_to(&mut buf, fmt, &m).unwrap();
+        let r = io::read_mesh_from(&mut &buf[..], fmt, Path::new("<stdin>")).unwrap();
+        assert_same_geometry(&m, &r, &format!("{fmt:?}"));
+    }
+    // A bad stream names the stream.
+    let e =
+        io::read_mesh_from(&mut &b"ply\nformat ascii 1.0\n"[..], io::MeshFormat::Ply, Path::new("<stdin>"))
+            .unwrap_err();
+    assert!(e.to_string().starts_with("<stdin>: "), "{e}");
+}
+
+#[test]
+fn read_mesh_errors_name_the_file() {
+    let dir = util::tempdir();
+    let p = dir.path().join("bad.obj");
+    std::fs::write(&p, "v 0 0 0\nv 1 0 0\nv 0 1 0\nf 1 2 9\n").unwrap();
+    let e = io::read_mesh(&p).unwrap_err();
+    assert_eq!(
+        e.to_string(),
+        format!(
+            "{}: line 4: vertex index 9 is out of range (the file has 3 vertices before this line)",
+            p.display()
+        )
+    );
+    let e = io::read_mesh(&dir.path().join("missing.ply")).unwrap_err();
+    assert!(e.to_string().contains("missing.ply"), "{e}");
+    let e = io::read_mesh(&dir.path().join("mesh.stl")).unwrap_err();
+    assert!(e.to_string().contains("fix: use a .obj or .ply"), "{e}");
+}
+
+#[test]
+fn numpy_reads_our_npy_files_and_we_read_numpys() {
+    let Some(py) = util::python() else { return };
+    let dir = util::tempdir();
+    let arrays = [
+        ("f32", NpyArray::from_f32(vec![1.5, -0.1, 3e-8, 7.0, 0.0, -2.0], &[2, 3]).unwrap()),
+        ("f64", NpyArray::from_f64(vec![std::f64::consts::E, -1e300], &[2]).unwrap()),
+        ("i32", NpyArray::from_i32(vec![i32::MIN, -1, 0, i32::MAX], &[4, 1]).unwrap()),
+        ("i64", NpyArray::from_i64(vec![-(1 << 40), 2, 3, 1 << 50], &[2, 2]).unwrap()),
+        ("u8", NpyArray::from_u8(vec![0, 1, 254, 255], &[4]).unwrap()),
+        ("bool", NpyArray::from_bool(vec![true, false, true], &[3]).unwrap()),
+        ("empty", NpyArray::from_f32(vec![], &[0, 3]).unwrap()),
+    ];
+    let mut paths = Vec::new();
+    for (name, a) in &arrays {
+        let p = dir.path().join(format!("{name}.npy"));
+        npy::write_npy(&p, a).unwrap();
+        paths.push(p);
+    }
+    let mut args: Vec<&dyn AsRef<std::ffi::OsStr>> = vec![&"dump"];
+    args.extend(paths.iter().map(|p| p as &dyn AsRef<std::ffi::OsStr>));
+    let out = util::json(&util::run_python(&py, "npy_check.py", &args));
+    for ((_, a), got) in arrays.iter().zip(out.as_array().unwrap()) {
+        assert_eq!(got["dtype"], a.dtype_name());
+        let shape: Vec<usize> =
+            got["shape"].as_array().unwrap().iter().map(|s| s.as_u64().unwrap() as usize).collect();
+        assert_eq!(shape, a.shape);
+        let vals = got["values"].as_array().unwrap();
+        assert_eq!(vals.len(), a.len());
+        match &a.data {
+            NpyData::Bool(v) => {
+                assert!(v.iter().zip(vals).all(|(x, y)| y.as_bool() == Some(*x)), "{got}")
+            }
+            NpyData::I64(v) => assert!(v.iter().zip(vals).all(|(x, y)| y.as_i64() == Some(*x)), "{got}"),
+            _ => {
+                let ours = a.to_f64_vec().unwrap();
+                assert!(ours.iter().zip(vals).all(|(x, y)| y.as_f64() == Some(*x)), "{got}")
+            }
+        }
+    }
+    // numpy's files, including big-endian, Fortran order and versions 2.0 and 3.0.
+    let manifest = util::json(&util::run_python(&py, "npy_check.py", &[&"write", &dir.path()]));
+    let manifest = manifest.as_object().unwrap();
+    assert!(manifest.len() >= 13);
+    for (name, want) in manifest {
+        let a =
+            npy::read_npy(&dir.path().join(format!("{name}.npy"))).unwrap_or_else(|e| panic!("{name}: {e}"));
+        let shape: Vec<usize> =
+            want["shape"].as_array().unwrap().iter().map(|s| s.as_u64().unwrap() as usize).collect();
+        assert_eq!(a.shape, shape, "{name}");
+        assert_eq!(a.dtype_name(), want["dtype"].as_str().unwrap(), "{name}");
+        let vals = want["values"].as_array().unwrap();
+        let ours = a.to_f64_vec().unwrap();
+        assert_eq!(ours.len(), vals.len(), "{name}");
+        for (x, y) in ours.iter().zip(vals) {
+            let y = y.as_f64().or_else(|| y.as_bool().map(|b| b as u8 as f64)).unwrap();
+            assert_eq!(*x, y, "{name}");
+        }
+    }
+}
+
+/// Loads `path` with trimesh and returns (json, vertices, faces, colours RGBA) as it read them.
+fn trimesh_load(
+    py: &Path,
+    path: &Path,
+    out: &Path,
+) -> (serde_json::Value, Vec<f64>, Vec<i64>, Option<Vec<u8>>) {
+    let info = util::json(&util::run_python(py, "trimesh_io.py", &[&"load", &path, &out]));
+    let v = npy::read_npy(&out.join("v.npy")).unwrap().to_f64_vec().unwrap();
+    let f = npy::read_npy(&out.join("f.npy")).unwrap().to_i64_vec().unwrap();
+    let c =
+        info["colors"].as_bool().unwrap().then(|| match npy::read_npy(&out.join("c.npy")).unwrap().data {
+            NpyData::U8(c) => c,
+            other => panic!("colours as {other:?}"),
+        });
+    (info, v, f, c)
+}
+
+#[test]
+fn trimesh_reads_our_ply_and_obj_like_we_do() {
+    let Some(py) = util::python() else { return };
+    let dir = util::tempdir();
+    let m = rich_foot(12);
+    let to_byte = |c: f32| (c.clamp(0.0, 1.0) * 255.0).round() as i32;
+    // With seamed UVs trimesh splits vertices (per-corner texcoord in PLY, v/vt pairs in OBJ),
+    // so those files are compared corner by corner; without UVs vertex for vertex.
+    for name in
+        ["foot_uv.ply", "foot_le.ply", "foot_ascii.ply", "foot_be.ply", "foot_plain.obj", "foot_uv.obj"]
+    {
+        let path = dir.path().join(name);
+        let mut mesh = m.clone();
+        if !name.contains("_uv") {
+            mesh.uvs = None;
+        }
+        match name {
+            "foot_ascii.ply" => ply::write_ply(&path, &mesh, PlyEncoding::Ascii).unwrap(),
+            "foot_be.ply" => ply::write_ply(&path, &mesh, PlyEncoding::BinaryBigEndian).unwrap(),
+            _ => io::write_mesh(&path, &mesh).unwrap(),
+        }
+        let ours = io::read_mesh(&path).unwrap();
+        let (info, v, f, c) = trimesh_load(&py, &path, dir.path());
+        assert_eq!(info["faces"].as_u64().unwrap() as usize, ours.face_count(), "{name}");
+        if name.contains("_uv") {
+            let corners = npy::read_npy(&dir.path().join("corners.npy")).unwrap().to_f64_vec().unwrap();
+            for (i, t) in ours.faces.iter().enumerate() {
+                for k in 0..3 {
+                    let p = ours.positions[t[k] as usize];
+                    for d in 0..3 {
+                        let tm = corners[(3 * i + k) * 3 + d];
+                        // OBJ text: trimesh parses to f64, we to f32 (within half an f32 ulp).
+                        assert!((tm - p[d] as f64).abs() <= 1e-7 * (1.0 + tm.abs()), "{name}: face {i}");
+                    }
+                }
+            }
+            continue;
+        }
+        assert_eq!(info["vertices"].as_u64().unwrap() as usize, ours.vertex_count(), "{name}");
+        for (i, p) in ours.positions.iter().enumerate() {
+            for d in 0..3 {
+                // trimesh holds f64; ours f32: the same number (PLY stores f32; OBJ text parses
+                // to the nearest f64 vs nearest f32 of the same shortest decimal).
+                assert!(
+                    (v[3 * i + d] - p[d] as f64).abs() <= 1e-7 * (1.0 + p[d].abs() as f64),
+                    "{name}: vertex {i}"
+                );
+            }
+        }
+        let flat: Vec<i64> = ours.faces.iter().flatten().map(|&x| x as i64).collect();
+        assert_eq!(f, flat, "{name}: faces");
+        let c = c.unwrap_or_else(|| panic!("{name}: trimesh found no vertex colours"));
+        for (i, col) in ours.colors.as_ref().unwrap().iter().enumerate() {
+            for d in 0..3 {
+                assert!((c[4 * i + d] as i32 - to_byte(col[d])).abs() <= 1, "{name}: colour of vertex {i}");
+            }
+        }
+    }
+}
+
+#[test]
+fn we_read_trimesh_exports() {
+    let Some(py) = util::python() else { return };
+    let dir = util::tempdir();
+    let info = util::json(&util::run_python(&py, "trimesh_io.py", &[&"export", &dir.path()]));
+    let v = npy::read_npy(&dir.path().join("v.npy")).unwrap().to_vec3s().unwrap();
+    let f = npy::read_npy(&dir.path().join("f.npy")).unwrap().to_i64_vec().unwrap();
+    let NpyData::U8(c) = npy::read_npy(&dir.path().join("c.npy")).unwrap().data else { panic!("colours") };
+    assert_eq!(v.len(), info["vertices"].as_u64().unwrap() as usize);
+    for file in info["files"].as_array().unwrap() {
+        let name = file.as_str().unwrap();
+        let m = io::read_mesh(&dir.path().join(name)).unwrap_or_else(|e| panic!("{e}"));
+        assert_eq!(m.vertex_count(), v.len(), "{name}");
+        let flat: Vec<i64> = m.faces.iter().flatten().map(|&x| x as i64).collect();
+        assert_eq!(flat, f, "{name}");
+        for (a, b) in m.positions.iter().zip(&v) {
+            assert!((*a - *b).length() < 1e-7, "{name}: {a} vs {b}");
+        }
+        let colors = m.colors.as_ref().unwrap_or_else(|| panic!("{name}: no colours"));
+        for (i, col) in colors.iter().enumerate() {
+            for d in 0..3 {
+                assert!((col[d] * 255.0 - c[4 * i + d] as f32).abs() < 0.51, "{name}: colour {i}");
+            }
+        }
+        assert!(Topology::of(&m).is_watertight(), "{name}");
+    }
+}
+
+#[test]
+fn meshlab_per_corner_texcoord_ply_loads() {
+    let Some(py) = util::python() else { return };
+    let dir = util::tempdir();
+    let mut m = shapes::cube_sphere(6);
+    m.positions.iter_mut().for_each(|p| *p *= 0.1);
+    let obj = dir.path().join("sphere.obj");
+    io::write_mesh(&obj, &m).unwrap();
+    let ply = dir.path().join("sphere_ml.ply");
+    let info = util::json(&util::run_python(&py, "meshlab_texcoord.py", &[&obj, &ply]));
+    let header = std::fs::read(&ply).unwrap();
+    assert!(
+        String::from_utf8_lossy(&header[..600.min(header.len())]).contains("texcoord"),
+        "MeshLab wrote no texcoord"
+    );
+    let r = io::read_mesh(&ply).unwrap();
+    assert_eq!(r.face_count(), info["faces"].as_u64().unwrap() as usize);
+    assert_eq!(r.face_count(), m.face_count());
+    // MeshLab may reorder nothing here; compare each face's corner positions and UVs.
+    for f in 0..m.face_count() {
+        let (a, b) = (m.triangle(f), r.triangle(f));
+        for k in 0..3 {
+            assert!((a[k] - b[k]).length() < 1e-6, "face {f}");
+            assert!((corner_uv(&m, f, k) - corner_uv(&r, f, k)).abs().max_element() < 1e-6, "face {f} uv");
+        }
+    }
+}
+
+#[test]
+fn the_find_template_loads_as_described() {
+    let Some(data) = util::shared_data() else { return };
+    let dir = data.join("find-template");
+    let mut m = io::read_mesh(&dir.join("template.obj")).unwrap();
+    assert_eq!(m.vertex_count(), 44_395);
+    assert_eq!(m.face_count(), 88_786);
+    assert!(Topology::of(&m).is_watertight());
+    // The file's first vertex is `v 0.044320 0.029768 -0.052881`: order kept.
+    assert_eq!(m.positions[0], Vec3::new(0.044320, 0.029768, -0.052881));
+    let masked = npy::read_npy(&dir.join("templ_masked_faces.npy")).unwrap();
+    assert_eq!(masked.shape, vec![4_833]);
+    assert_eq!(masked.dtype_name(), "int64");
+    let cap = masked.to_mask(m.face_count(), "cap face index").unwrap();
+    assert_eq!(cap.iter().filter(|&&c| c).count(), 4_833, "indices are distinct");
+    let sole = npy::read_npy(&dir.join("templ_sole_faces.npy")).unwrap();
+    assert_eq!(sole.to_indices(m.face_count(), "sole face index").unwrap().len(), 19_340);
+    m.keypoints = io::read_keypoints_csv(&dir.join("keypoints.csv"), "FIND").unwrap();
+    assert_eq!(m.keypoints.len(), 12);
+    assert_eq!(m.keypoints["big toe"], 2504);
+    m.validate().unwrap();
+    // The big toe is at the front: among the 2 % largest x.
+    let x = m.positions[m.keypoints["big toe"] as usize].x;
+    let ahead = m.positions.iter().filter(|p| p.x > x).count();
+    assert!(ahead < m.vertex_count() / 50, "{ahead} vertices ahead of the big toe");
+    // With the cap mask (and UVs for the convention), our OBJ and PLY keep it all.
+    m.set_face_mask(CAP_ATTRIBUTE, &cap);
+    let tmp = util::tempdir();
+    for name in ["t.ply", "t.obj"] {
+        let mut w = m.clone();
+        if name == "t.obj" {
+            w.uvs =
+                Some(find::mesh::Uvs { coords: vec![Vec2::splat(0.5)], faces: vec![[0; 3]; w.face_count()] });
+        }
+        io::write_mesh(&tmp.path().join(name), &w).unwrap();
+        let r = io::read_mesh(&tmp.path().join(name)).unwrap();
+        assert_eq!(r.positions, m.positions, "{name}");
+        assert_eq!(r.faces, m.faces, "{name}");
+        assert_eq!(r.keypoints, m.keypoints, "{name}");
+        assert_eq!(r.face_mask(CAP_ATTRIBUTE).unwrap(), cap, "{name}");
+    }
+}
