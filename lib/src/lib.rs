@@ -12,6 +12,8 @@
 //! - [`geometry`]: closest points on a mesh (BVH), point-to-surface and Hausdorff distances.
 //! - [`remesh`]: quadric edge-collapse decimation and Loop / midpoint subdivision that
 //!   carry attributes across, with a map from every new vertex to the input surface.
+//! - [`slice`]: FIND's scan preprocessing: shin-plane fit, canonical frame, uniform-height
+//!   cut, constrained-Delaunay cap with the `cap` face mask.
 //! - [`shapes`]: procedural meshes (cube-spheres, tori, grids, a foot-like closed surface)
 //!   for demos, tests and benchmarks.
 //! - [`error::Error`]: the one error type; messages name the file, the place and the fix.
@@ -37,6 +39,7 @@ pub mod io;
 pub mod mesh;
 pub mod remesh;
 pub mod shapes;
+pub mod slice;
 
 pub use error::{Error, ErrorKind, Result};
 pub use mesh::Mesh;

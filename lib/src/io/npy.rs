@@ -767,10 +767,3 @@ mod tests {
         assert!(write_npy_to(&mut Vec::new(), &bad).is_err());
     }
 }
-
-impl NpyArray {
-    /// STUB (replaced by the io branch).
-    pub fn to_i64_vec(&self) -> Result<Vec<i64>> {
-        unimplemented!()
-    }
-}

@@ -1,0 +1,117 @@
+//! The canonical frame of a sliced foot, as the FIND template uses it: metres, +Z along the
+//! slice plane's normal (away from the foot, up the leg), +X from heel to toes (the
+//! projection onto the plane of the vector from the plane's centre to the foot's
+//! centroid), +Y = Z × X (right-handed).
+
+use super::plane::Plane;
+use crate::error::{Error, Result};
+use crate::mesh::Mesh;
+use glam::{DMat3, DMat4, DVec3};
+
+/// A rigid transform `p ↦ R p + t` from input coordinates to canonical ones.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Frame {
+    /// The rotation; its rows are the canonical X, Y and Z axes in input coordinates.
+    pub rotation: DMat3,
+    /// The translation applied after the rotation.
+    pub translation: DVec3,
+}
+
+impl Frame {
+    /// The identity.
+    pub const IDENTITY: Frame = Frame { rotation: DMat3::IDENTITY, translation: DVec3::ZERO };
+
+    /// Maps a point.
+    pub fn apply(&self, p: DVec3) -> DVec3 {
+        self.rotation * p + self.translation
+    }
+
+    /// The 4×4 homogeneous matrix (column vectors: `q = M p`).
+    pub fn matrix(&self) -> DMat4 {
+        DMat4::from_cols(
+            self.rotation.x_axis.extend(0.0),
+            self.rotation.y_axis.extend(0.0),
+            self.rotation.z_axis.extend(0.0),
+            self.translation.extend(1.0),
+        )
+    }
+
+    /// This transform followed by a translation by `d`.
+    pub fn then_translate(&self, d: DVec3) -> Frame {
+        Frame { rotation: self.rotation, translation: self.translation + d }
+    }
+
+    /// Moves a mesh's positions (and rotates its normals) into this frame.
+    pub fn transform_mesh(&self, mesh: &mut Mesh) {
+        for p in &mut mesh.positions {
+            *p = self.apply(p.as_dvec3()).as_vec3();
+        }
+        if let Some(n) = &mut mesh.normals {
+            for v in n.iter_mut() {
+                *v = (self.rotation * v.as_dvec3()).normalize_or_zero().as_vec3();
+            }
+        }
+    }
+}
+
+/// The rotation of the canonical frame for `mesh` sliced by `plane` (normal away from the
+/// foot), with the plane's centre at the origin: Z is the normal, X the projection onto
+/// the plane of the vector from the plane's centre to the area-weighted centroid of the
+/// faces on the foot side. Fails when that vector is (nearly) along the normal, so that
+/// heel and toes cannot be told apart.
+pub fn plane_frame(mesh: &Mesh, plane: &Plane) -> Result<Frame> {
+    let z = plane.normal;
+    let mut total = 0.0;
+    let mut sum = DVec3::ZERO;
+    for f in 0..mesh.faces.len() {
+        let [a, b, c] = mesh.triangle(f).map(|p| p.as_dvec3());
+        let m = (a + b + c) / 3.0;
+        if plane.distance(m) < 0.0 {
+            let w = 0.5 * (b - a).cross(c - a).length();
+            total += w;
+            sum += w * m;
+        }
+    }
+    if total <= 0.0 {
+        return Err(Error::invalid_data("no surface lies on the foot side of the slice plane")
+            .with_fix("check the plane's normal: it points away from the foot"));
+    }
+    let centroid = sum / total;
+    let d = centroid - plane.point;
+    let along = d - d.dot(z) * z;
+    if along.length() <= 1e-3 * d.length().max(1e-12) {
+        return Err(Error::invalid_data(
+            "the foot's centroid lies straight below the slice plane's centre: cannot tell heel from toes",
+        )
+        .with_fix("check that the mesh is a foot cut at the shin"));
+    }
+    let x = along.normalize();
+    let y = z.cross(x);
+    let rotation = DMat3::from_cols(x, y, z).transpose();
+    Ok(Frame { rotation, translation: -(rotation * plane.point) })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn frame_maps_plane_to_xy_and_centroid_to_plus_x() {
+        // A tetrahedron-ish foot below a tilted plane.
+        let n = DVec3::new(0.2, 0.1, 1.0).normalize();
+        let plane = Plane::new(DVec3::new(0.1, 0.2, 0.3), n).unwrap();
+        let toe = plane.point - 0.1 * n + 0.2 * n.any_orthonormal_vector();
+        let m = Mesh::new(
+            vec![plane.point.as_vec3(), toe.as_vec3(), (toe - 0.05 * n).as_vec3()],
+            vec![[0, 1, 2]],
+        );
+        let f = plane_frame(&m, &plane).unwrap();
+        assert!(f.apply(plane.point).length() < 1e-12);
+        assert!((f.rotation * n - DVec3::Z).length() < 1e-12);
+        let t = f.apply(toe);
+        assert!(t.x > 0.199 && t.y.abs() < 1e-6, "{t:?}");
+        assert!((f.rotation.determinant() - 1.0).abs() < 1e-12);
+        let q = f.matrix().transform_point3(toe);
+        assert!((q - t).length() < 1e-12);
+    }
+}

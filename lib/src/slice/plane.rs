@@ -1,0 +1,270 @@
+//! Planes, boundary loops and the least-squares plane of the scan's open shin boundary.
+
+use crate::error::{Error, Result};
+use crate::mesh::{Mesh, CAP_ATTRIBUTE};
+use glam::DVec3;
+
+/// An oriented plane: a point on it (its centre) and a unit normal. In the slicing
+/// functions the normal points away from the foot (towards the leg): the part of the mesh
+/// on the side the normal points to is cut off.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Plane {
+    /// A point on the plane; for a fitted plane, the length-weighted centroid of the loop.
+    pub point: DVec3,
+    /// Unit normal, pointing away from the foot.
+    pub normal: DVec3,
+}
+
+impl Plane {
+    /// A plane through `point` with normal `normal` (normalised here). Fails for a zero or
+    /// non-finite normal or a non-finite point.
+    pub fn new(point: DVec3, normal: DVec3) -> Result<Plane> {
+        if !point.is_finite() || !normal.is_finite() || normal.length() < 1e-12 {
+            return Err(Error::invalid_argument(format!(
+                "the plane ({:?}, normal {:?}) needs a finite point and a non-zero finite normal",
+                point.to_array(),
+                normal.to_array()
+            ))
+            .with_fix("give px,py,pz,nx,ny,nz with a non-zero normal"));
+        }
+        Ok(Plane { point, normal: normal.normalize() })
+    }
+
+    /// Signed distance of `p` from the plane (positive on the side the normal points to).
+    pub fn distance(&self, p: DVec3) -> f64 {
+        (p - self.point).dot(self.normal)
+    }
+}
+
+/// The boundary loops of `mesh` as cycles of vertex indices, in the direction the faces
+/// traverse them, longest (by perimeter) first. A half-edge `a→b` is on the boundary when
+/// no face has `b→a`. Found by sorting half-edge keys, which is several times faster than
+/// [`crate::mesh::Topology::of`] on a scan.
+pub fn boundary_loops(mesh: &Mesh) -> Vec<Vec<u32>> {
+    let key = |a: u32, b: u32| ((a as u64) << 32) | b as u64;
+    let mut half: Vec<u64> = Vec::with_capacity(mesh.faces.len() * 3);
+    for t in &mesh.faces {
+        for k in 0..3 {
+            half.push(key(t[k], t[(k + 1) % 3]));
+        }
+    }
+    half.sort_unstable();
+    let mut next: std::collections::HashMap<u32, Vec<u32>> = std::collections::HashMap::new();
+    for &h in &half {
+        let (a, b) = ((h >> 32) as u32, h as u32);
+        if a != b && half.binary_search(&key(b, a)).is_err() {
+            next.entry(a).or_default().push(b);
+        }
+    }
+    let mut starts: Vec<u32> = next.keys().copied().collect();
+    starts.sort_unstable();
+    let mut loops = Vec::new();
+    for s in starts {
+        while next.get(&s).is_some_and(|v| !v.is_empty()) {
+            let mut lp = vec![s];
+            let mut cur = s;
+            loop {
+                let Some(to) = next.get_mut(&cur).and_then(|v| v.pop()) else { break };
+                if to == s {
+                    break;
+                }
+                lp.push(to);
+                cur = to;
+            }
+            loops.push(lp);
+        }
+    }
+    let perimeter = |l: &Vec<u32>| -> f64 {
+        (0..l.len())
+            .map(|i| {
+                let (a, b) = (l[i] as usize, l[(i + 1) % l.len()] as usize);
+                (mesh.positions[a] - mesh.positions[b]).length() as f64
+            })
+            .sum()
+    };
+    let mut keyed: Vec<(f64, Vec<u32>)> = loops.into_iter().map(|l| (perimeter(&l), l)).collect();
+    keyed.sort_by(|a, b| b.0.total_cmp(&a.0));
+    keyed.into_iter().map(|(_, l)| l).collect()
+}
+
+/// Eigen-decomposition of a symmetric 3×3 matrix by cyclic Jacobi rotations: eigenvalues
+/// in ascending order and the matching unit eigenvectors.
+pub fn symmetric_eigen(m: [[f64; 3]; 3]) -> ([f64; 3], [DVec3; 3]) {
+    let mut a = m;
+    let mut v = [[1.0, 0.0, 0.0], [0.0, 1.0, 0.0], [0.0, 0.0, 1.0]];
+    for _ in 0..50 {
+        let off = a[0][1].powi(2) + a[0][2].powi(2) + a[1][2].powi(2);
+        let scale = a[0][0].powi(2) + a[1][1].powi(2) + a[2][2].powi(2);
+        if off <= 1e-30 * scale.max(1e-300) {
+            break;
+        }
+        for (p, q) in [(0, 1), (0, 2), (1, 2)] {
+            if a[p][q].abs() < 1e-300 {
+                continue;
+            }
+            let theta = (a[q][q] - a[p][p]) / (2.0 * a[p][q]);
+            let t = theta.signum() / (theta.abs() + (theta * theta + 1.0).sqrt());
+            let t = if theta == 0.0 { 1.0 } else { t };
+            let c = 1.0 / (t * t + 1.0).sqrt();
+            let s = t * c;
+            // A ← Jᵀ A J with the rotation in the (p, q) plane.
+            for k in 0..3 {
+                let (akp, akq) = (a[k][p], a[k][q]);
+                a[k][p] = c * akp - s * akq;
+                a[k][q] = s * akp + c * akq;
+            }
+            for k in 0..3 {
+                let (apk, aqk) = (a[p][k], a[q][k]);
+                a[p][k] = c * apk - s * aqk;
+                a[q][k] = s * apk + c * aqk;
+            }
+            for row in &mut v {
+                let (vp, vq) = (row[p], row[q]);
+                row[p] = c * vp - s * vq;
+                row[q] = s * vp + c * vq;
+            }
+        }
+    }
+    let mut idx = [0usize, 1, 2];
+    idx.sort_by(|&i, &j| a[i][i].total_cmp(&a[j][j]));
+    let vals = idx.map(|i| a[i][i]);
+    let vecs = idx.map(|i| DVec3::new(v[0][i], v[1][i], v[2][i]).normalize());
+    (vals, vecs)
+}
+
+/// The least-squares plane through a closed polyline (the loop's edges weighted by length,
+/// so uneven sampling does not tilt it): centre at the length-weighted centroid, normal
+/// the direction of least spread, not yet oriented. Fails for fewer than three points or
+/// a loop with no spread in two directions (all points on a line).
+pub fn fit_loop_plane(points: &[DVec3]) -> Result<Plane> {
+    let n = points.len();
+    if n < 3 {
+        return Err(Error::invalid_data(format!("a boundary loop of {n} vertices is degenerate")));
+    }
+    let mut total = 0.0;
+    let mut centre = DVec3::ZERO;
+    for i in 0..n {
+        let (a, b) = (points[i], points[(i + 1) % n]);
+        let w = (b - a).length();
+        total += w;
+        centre += w * 0.5 * (a + b);
+    }
+    if total <= 0.0 {
+        return Err(Error::invalid_data("a boundary loop has zero length (all its vertices coincide)"));
+    }
+    centre /= total;
+    // Second moments of each edge as a uniform segment: w (m mᵀ + d dᵀ / 12).
+    let mut c = [[0.0f64; 3]; 3];
+    for i in 0..n {
+        let (a, b) = (points[i] - centre, points[(i + 1) % n] - centre);
+        let w = (b - a).length();
+        let (m, d) = (0.5 * (a + b), b - a);
+        for r in 0..3 {
+            for s in 0..3 {
+                c[r][s] += w * (m[r] * m[s] + d[r] * d[s] / 12.0);
+            }
+        }
+    }
+    let (vals, vecs) = symmetric_eigen(c);
+    if vals[1] <= 1e-9 * vals[2].max(1e-300) {
+        return Err(Error::invalid_data("a boundary loop is degenerate: its vertices lie on a line"));
+    }
+    Plane::new(centre, vecs[0])
+}
+
+/// Where a fitted slice plane came from.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum PlaneSource {
+    /// The plane was given.
+    Given,
+    /// Fitted to the longest open boundary loop of the scan.
+    OpenBoundary,
+    /// The mesh was closed; fitted to the boundary of its `cap` faces.
+    CapMask,
+}
+
+/// Area-weighted centroid of a mesh's surface (the mean vertex when the area is zero).
+pub fn surface_centroid(mesh: &Mesh) -> DVec3 {
+    let mut total = 0.0;
+    let mut sum = DVec3::ZERO;
+    for f in 0..mesh.faces.len() {
+        let [a, b, c] = mesh.triangle(f).map(|p| p.as_dvec3());
+        let w = 0.5 * (b - a).cross(c - a).length();
+        total += w;
+        sum += w * (a + b + c) / 3.0;
+    }
+    if total > 0.0 {
+        sum / total
+    } else {
+        let n = mesh.positions.len().max(1) as f64;
+        mesh.positions.iter().map(|p| p.as_dvec3()).sum::<DVec3>() / n
+    }
+}
+
+/// The slice plane of a raw scan: the least-squares plane of its longest open boundary
+/// loop (the shin cut), its normal oriented away from the foot (from the surface centroid).
+/// A closed mesh with a `cap` face mask (an already sliced scan) uses the boundary of its
+/// cap faces instead. Returns the plane, where it came from and the loop's vertices.
+pub fn scan_plane(mesh: &Mesh) -> Result<(Plane, PlaneSource, Vec<u32>)> {
+    let mut loops = boundary_loops(mesh);
+    let mut source = PlaneSource::OpenBoundary;
+    if loops.is_empty() {
+        if let Some(cap) = mesh.face_mask(CAP_ATTRIBUTE).filter(|c| c.iter().any(|&x| x)) {
+            let mut open = mesh.clone();
+            open.retain_faces(&cap.iter().map(|&c| !c).collect::<Vec<_>>());
+            loops = boundary_loops(&open);
+            source = PlaneSource::CapMask;
+        }
+    }
+    let Some(lp) = loops.into_iter().next() else {
+        return Err(Error::invalid_data(
+            "the mesh is closed: it has no open boundary (and no cap faces) to fit the slice plane to",
+        )
+        .with_fix("give the plane with --plane px,py,pz,nx,ny,nz"));
+    };
+    let pts: Vec<DVec3> = lp.iter().map(|&v| mesh.positions[v as usize].as_dvec3()).collect();
+    let mut plane =
+        fit_loop_plane(&pts).map_err(|e| e.with_fix("give the plane with --plane px,py,pz,nx,ny,nz"))?;
+    let centroid = surface_centroid(mesh);
+    if plane.distance(centroid) > 0.0 {
+        plane.normal = -plane.normal;
+    }
+    Ok((plane, source, lp))
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn jacobi_recovers_a_known_spectrum() {
+        let m = [[2.0, 1.0, 0.0], [1.0, 2.0, 0.0], [0.0, 0.0, 5.0]];
+        let (vals, vecs) = symmetric_eigen(m);
+        for (v, e) in vals.iter().zip([1.0, 3.0, 5.0]) {
+            assert!((v - e).abs() < 1e-12, "{vals:?}");
+        }
+        assert!((vecs[0].dot(DVec3::new(1.0, -1.0, 0.0).normalize())).abs() > 1.0 - 1e-12);
+        assert!((vecs[2].z.abs() - 1.0).abs() < 1e-12);
+    }
+
+    #[test]
+    fn tilted_circle_gives_its_plane_and_collinear_points_fail() {
+        let n = DVec3::new(0.3, -0.2, 0.9).normalize();
+        let u = n.any_orthonormal_vector();
+        let v = n.cross(u);
+        let c = DVec3::new(1.0, 2.0, 3.0);
+        // Uneven sampling must not tilt the plane.
+        let pts: Vec<DVec3> = (0..40)
+            .map(|i| {
+                let t = (i as f64 / 40.0).powi(2) * std::f64::consts::TAU;
+                c + 0.1 * (t.cos() * u + t.sin() * v)
+            })
+            .collect();
+        let p = fit_loop_plane(&pts).unwrap();
+        assert!(p.normal.dot(n).abs() > 1.0 - 1e-12);
+        assert!(p.distance(c).abs() < 1e-12);
+        let line: Vec<DVec3> = (0..5).map(|i| DVec3::X * i as f64).collect();
+        assert!(fit_loop_plane(&line).is_err());
+        assert!(fit_loop_plane(&line[..2]).is_err());
+    }
+}
