@@ -17,3 +17,6 @@ mod distance;
 
 // Mesh and array I/O: round trips, numpy/trimesh/pymeshlab cross-checks, the FIND template.
 mod io;
+
+// find-slice: cut, frame, cap against trimesh; frame recovery; bad input.
+mod slice;

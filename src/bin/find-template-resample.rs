@@ -234,7 +234,7 @@ fn run() -> Result<ExitCode> {
         attach_face_mask(&mut mesh, name, path)?;
     }
     if let Some(csv) = &args.keypoints {
-        find::io::keypoints::read_keypoints_csv_into(csv, &args.keypoints_row, &mut mesh)?;
+        mesh.keypoints = find::io::keypoints::read_keypoints_csv(csv, &args.keypoints_row)?;
     }
     let report = mesh.validate().map_err(|e| e.with_path(&args.input))?;
     if report.degenerate_faces() > 0 {

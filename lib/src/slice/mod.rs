@@ -178,6 +178,18 @@ pub fn slice(mesh: &Mesh, options: &SliceOptions) -> Result<Sliced> {
         Some(p) => (Plane::new(p.point, p.normal)?, PlaneSource::Given, Vec::new()),
         None => plane::scan_plane(mesh)?,
     };
+    let (lo, hi) = mesh
+        .positions
+        .iter()
+        .map(|p| plane.distance(p.as_dvec3()))
+        .fold((f64::INFINITY, f64::NEG_INFINITY), |(lo, hi), d| (lo.min(d), hi.max(d)));
+    if lo >= -tol || (options.height.is_none() && hi <= tol && source == PlaneSource::Given) {
+        let side = if lo >= -tol { "leg" } else { "foot" };
+        return Err(Error::invalid_data(format!(
+            "the slice plane does not meet the mesh: the whole mesh lies on the {side} side of it"
+        ))
+        .with_fix("check the plane's point and normal (the normal points away from the foot)"));
+    }
     let rot = frame::plane_frame(mesh, &plane)?;
     let mut m = mesh.clone();
     rot.transform_mesh(&mut m);

@@ -1,0 +1,263 @@
+//! `find-slice`: FIND's scan preprocessing. Cuts a raw foot scan at the shin, puts it in
+//! the canonical frame (metres, +Z up the leg, +X heel → toes), re-cuts it at a uniform
+//! height above its lowest point, caps the cut and marks the cap faces.
+
+mod common;
+
+use anyhow::Result;
+use clap::Parser;
+use common::{note, usage};
+use find::io::{MeshFormat, NpyArray, NpyData};
+use find::slice::{self, Plane, PlaneSource, SliceOptions};
+use glam::DVec3;
+use std::path::{Path, PathBuf};
+use std::process::ExitCode;
+
+const TOOL: &str = "find-slice";
+
+/// Slice a raw foot scan (OBJ or PLY) at the shin into FIND's canonical frame, capped.
+///
+/// The slice plane is fitted to the scan's longest open boundary (the shin cut) unless
+/// --plane gives it; the foot is then cut at --height above its lowest point and the cut
+/// is capped. The output carries the `cap` face mask (in OBJ also as FIND's UV
+/// convention: cap corners on a final `vt 0 0`).
+///
+/// Examples:
+///   find-slice scan.obj -o sliced.obj
+///   find-slice scan.ply -o sliced.ply --height 0.10 --transform sliced-T.npy
+///   find-slice closed.ply -o cut.ply --plane 0,0,0.1,0,0,1 --at-plane
+#[derive(Debug, Parser)]
+#[command(name = TOOL, version, verbatim_doc_comment)]
+struct Args {
+    /// Input scan (.obj or .ply); `-` reads stdin (needs --format).
+    input: PathBuf,
+
+    /// Output mesh (.obj or .ply); `-` writes stdout (needs --format or --output-format).
+    #[arg(short, long)]
+    output: PathBuf,
+
+    /// Cut height above the lowest point of the foot, metres.
+    #[arg(long, default_value_t = slice::DEFAULT_HEIGHT, value_name = "H")]
+    height: f64,
+
+    /// Cut at the slice plane itself instead of at --height.
+    #[arg(long, conflicts_with = "height")]
+    at_plane: bool,
+
+    /// The scan's slice plane in input coordinates: a point on it (its centre) and its
+    /// normal, pointing away from the foot (up the leg).
+    #[arg(long, value_name = "px,py,pz,nx,ny,nz", allow_hyphen_values = true)]
+    plane: Option<String>,
+
+    /// Write the 4×4 float64 matrix from input to canonical coordinates as NPY, and a JSON
+    /// sidecar (same name, .json) with the plane, the height and the ankle length.
+    #[arg(long, value_name = "T.npy")]
+    transform: Option<PathBuf>,
+
+    /// Attach an existing cap face mask from an NPY list of face indices (e.g. FIND's
+    /// templ_masked_faces.npy) before slicing: a closed mesh then gets its slice plane from
+    /// the boundary of those faces.
+    #[arg(long, value_name = "FACES.npy")]
+    cap_mask: Option<PathBuf>,
+
+    /// Refine the cap with extra vertices towards the cut's edge length.
+    #[arg(long)]
+    refine: bool,
+
+    /// Keep every connected component (by default only the largest is kept).
+    #[arg(long)]
+    keep_all: bool,
+
+    /// Vertices this close to the cut plane (metres) are moved onto it.
+    #[arg(long, default_value_t = slice::DEFAULT_TOLERANCE)]
+    tolerance: f64,
+
+    /// Format of the input when it is `-` (or to override the extension): obj or ply.
+    #[arg(long, value_name = "obj|ply")]
+    format: Option<String>,
+
+    /// Format of the output when it is `-` (defaults to --format).
+    #[arg(long, value_name = "obj|ply")]
+    output_format: Option<String>,
+
+    /// No messages on stderr except errors.
+    #[arg(short, long)]
+    quiet: bool,
+}
+
+/// What to do, after the cross-flag checks.
+#[derive(Debug)]
+struct Config {
+    options: SliceOptions,
+    sidecar: Option<PathBuf>,
+}
+
+/// Parses `px,py,pz,nx,ny,nz`.
+fn parse_plane(s: &str) -> Result<Plane> {
+    let v: Vec<f64> = match s.split(',').map(|x| x.trim().parse::<f64>()).collect::<Result<Vec<_>, _>>() {
+        Ok(v) if v.len() == 6 && v.iter().all(|x| x.is_finite()) => v,
+        _ => return usage(format!("--plane expects six finite numbers px,py,pz,nx,ny,nz, got '{s}'")),
+    };
+    match Plane::new(DVec3::new(v[0], v[1], v[2]), DVec3::new(v[3], v[4], v[5])) {
+        Ok(p) => Ok(p),
+        Err(e) => usage(format!("--plane: {}", e.message())),
+    }
+}
+
+impl Config {
+    fn new(args: &Args) -> Result<Config> {
+        if !(args.height.is_finite() && args.height > 0.0) {
+            return usage(format!("--height must be a positive number of metres, got {}", args.height));
+        }
+        if !(args.tolerance.is_finite() && args.tolerance >= 0.0) {
+            return usage("--tolerance must be a non-negative number of metres");
+        }
+        let plane = args.plane.as_deref().map(parse_plane).transpose()?;
+        let sidecar = match &args.transform {
+            Some(t) if common::is_stdio(t) => {
+                return usage("--transform needs a file name (it writes a .json beside it)")
+            }
+            Some(t) => Some(t.with_extension("json")),
+            None => None,
+        };
+        Ok(Config {
+            options: SliceOptions {
+                plane,
+                height: if args.at_plane { None } else { Some(args.height) },
+                tolerance: args.tolerance,
+                refine: args.refine,
+                keep_all_components: args.keep_all,
+            },
+            sidecar,
+        })
+    }
+}
+
+fn plane_json(p: &Plane) -> serde_json::Value {
+    serde_json::json!({ "point": p.point.to_array(), "normal": p.normal.to_array() })
+}
+
+fn write_text(path: &Path, text: &str) -> Result<()> {
+    common::write_atomic(path, |tmp| {
+        std::fs::write(tmp, text).map_err(|e| find::Error::io(e).with_path(path))?;
+        Ok(())
+    })
+}
+
+fn run() -> Result<ExitCode> {
+    let args = Args::parse();
+    let config = Config::new(&args)?;
+    let out_format = args.output_format.clone().or_else(|| args.format.clone());
+    common::mesh_format(&args.output, out_format.as_deref())?;
+    let mut mesh = common::read_mesh(&args.input, args.format.as_deref())?;
+    if let Some(path) = &args.cap_mask {
+        let mask = find::io::npy::read_npy(path)?
+            .to_mask(mesh.face_count(), "--cap-mask")
+            .map_err(|e| e.with_path(path))?;
+        mesh.set_face_mask(find::mesh::CAP_ATTRIBUTE, &mask);
+    }
+    let started = std::time::Instant::now();
+    let sliced = slice::slice(&mesh, &config.options).map_err(|e| e.with_path(&args.input))?;
+    let elapsed = started.elapsed().as_secs_f64();
+    let open = find::slice::plane::boundary_loops(&sliced.mesh).len();
+    if open > 0 {
+        note(
+            TOOL,
+            args.quiet,
+            format!(
+                "{}: warning: the result has {open} open boundary loops (the scan has holes below the cut)",
+                args.input.display()
+            ),
+        );
+    }
+    let mut out_mesh = sliced.mesh.clone();
+    if common::mesh_format(&args.output, out_format.as_deref())? == MeshFormat::Obj && out_mesh.uvs.is_none()
+    {
+        // OBJ keeps the cap mask only through FIND's UV convention: give the other faces a
+        // placeholder UV so the cap faces can point at a final `vt 0 0`.
+        out_mesh.uvs = Some(find::mesh::Uvs {
+            coords: vec![glam::Vec2::splat(0.5)],
+            faces: vec![[0; 3]; out_mesh.face_count()],
+        });
+    }
+    common::write_mesh(&args.output, out_format.as_deref(), &out_mesh)?;
+    if let (Some(t), Some(side)) = (&args.transform, &config.sidecar) {
+        let m = sliced.matrix();
+        // Row-major 4×4, as numpy reads it.
+        let rows: Vec<f64> = (0..4).flat_map(|r| (0..4).map(move |c| m.col(c)[r])).collect();
+        common::write_npy(t, &NpyArray { shape: vec![4, 4], data: NpyData::F64(rows) })?;
+        let source = match sliced.plane_source {
+            PlaneSource::Given => "given",
+            PlaneSource::OpenBoundary => "open boundary",
+            PlaneSource::CapMask => "cap faces",
+        };
+        let doc = serde_json::json!({
+            "input": args.input.display().to_string(),
+            "plane": plane_json(&sliced.plane),
+            "plane_source": source,
+            "cut_plane": plane_json(&sliced.cut_plane),
+            "height": sliced.height,
+            "ankle_length": sliced.ankle_length,
+            "cap_loops": sliced.cap.loops,
+            "cap_faces": sliced.cap.faces,
+            "dropped_components": sliced.dropped_components,
+            "transform": (0..4).map(|r| (0..4).map(|c| m.col(c)[r]).collect::<Vec<f64>>()).collect::<Vec<_>>(),
+        });
+        write_text(side, &(serde_json::to_string_pretty(&doc)? + "\n"))?;
+    }
+    note(
+        TOOL,
+        args.quiet || common::is_stdio(&args.output),
+        format!(
+            "{} faces -> {} faces ({} cap faces in {} loops), ankle length {:.4} m, in {:.3} s",
+            mesh.face_count(),
+            out_mesh.face_count(),
+            sliced.cap.faces,
+            sliced.cap.loops,
+            sliced.ankle_length,
+            elapsed
+        ),
+    );
+    Ok(ExitCode::SUCCESS)
+}
+
+fn main() -> ExitCode {
+    common::main_with(TOOL, run)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use clap::CommandFactory;
+
+    #[test]
+    fn verify_cli() {
+        Args::command().debug_assert();
+    }
+
+    fn config(argv: &[&str]) -> Result<Config> {
+        let mut full = vec![TOOL, "in.ply", "-o", "out.ply"];
+        full.extend_from_slice(argv);
+        Config::new(&Args::try_parse_from(full)?)
+    }
+
+    #[test]
+    fn flags_become_options() {
+        let c = config(&["--plane", "0,0,0.1,0,0,-2", "--at-plane", "--transform", "t.npy"]).unwrap();
+        let p = c.options.plane.unwrap();
+        assert_eq!(p.normal, DVec3::NEG_Z);
+        assert_eq!(c.options.height, None);
+        assert_eq!(c.sidecar, Some(PathBuf::from("t.json")));
+        assert_eq!(config(&[]).unwrap().options.height, Some(slice::DEFAULT_HEIGHT));
+        for bad in [
+            &["--plane", "1,2,3"][..],
+            &["--plane", "0,0,0,0,0,0"],
+            &["--plane", "0,0,nan,0,0,1"],
+            &["--height", "-1"],
+            &["--transform", "-"],
+        ] {
+            let e = config(bad).unwrap_err();
+            assert!(e.downcast_ref::<common::UsageError>().is_some(), "{bad:?}: {e}");
+        }
+    }
+}
