@@ -38,6 +38,7 @@ fn cap_faces(m: &Mesh) -> Vec<usize> {
 
 /// The cap mask is exactly the faces with all three corners on the cap plane z = h (cap
 /// vertices are snapped there exactly), within 1 µm of the expected h, and they face +Z.
+#[allow(clippy::needless_range_loop)]
 fn check_cap(m: &Mesh, h: f32) {
     let mask = m.face_mask(CAP_ATTRIBUTE).unwrap();
     let first = mask.iter().position(|&c| c).expect("cap faces");
@@ -185,7 +186,7 @@ fn slice_template_lower_matches_trimesh_and_the_cap_convention() {
     ]));
     assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
     let text = fs::read_to_string(&obj).unwrap();
-    let last_vt = text.lines().filter(|l| l.starts_with("vt ")).last().unwrap();
+    let last_vt = text.lines().rfind(|l| l.starts_with("vt ")).unwrap();
     let uv: Vec<f64> = last_vt.split_whitespace().skip(1).map(|x| x.parse().unwrap()).collect();
     assert_eq!(uv, vec![0.0, 0.0], "last vt {last_vt}");
     let back = find::io::read_mesh(&obj).unwrap();

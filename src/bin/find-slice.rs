@@ -253,7 +253,8 @@ mod tests {
             &["--plane", "1,2,3"][..],
             &["--plane", "0,0,0,0,0,0"],
             &["--plane", "0,0,nan,0,0,1"],
-            &["--height", "-1"],
+            &["--height=-1"],
+            &["--height", "0"],
             &["--transform", "-"],
         ] {
             let e = config(bad).unwrap_err();

@@ -420,7 +420,7 @@ mod tests {
     fn non_convex_loop_and_refinement() {
         // An L-shape of area 3.
         let l = vec![[0.0, 0.0], [2.0, 0.0], [2.0, 1.0], [1.0, 1.0], [1.0, 2.0], [0.0, 2.0]];
-        let mut cut = fence(&[l.clone()]);
+        let mut cut = fence(std::slice::from_ref(&l));
         cap(&mut cut, &Z, false, 1e-9).unwrap();
         assert!((cap_area(&cut) - 3.0).abs() < 1e-9);
         // A wavy non-convex disc of 96 short edges: refinement fills it with small triangles.
@@ -437,7 +437,7 @@ mod tests {
                 0.5 * (a[0] as f64 * b[1] as f64 - a[1] as f64 * b[0] as f64)
             })
             .sum();
-        let mut plain = fence(&[wavy.clone()]);
+        let mut plain = fence(std::slice::from_ref(&wavy));
         cap(&mut plain, &Z, false, 1e-9).unwrap();
         assert!((cap_area(&plain) - shoelace).abs() < 1e-5 * shoelace);
         let mut cut = fence(&[wavy]);

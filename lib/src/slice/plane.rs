@@ -63,8 +63,7 @@ pub fn boundary_loops(mesh: &Mesh) -> Vec<Vec<u32>> {
         while next.get(&s).is_some_and(|v| !v.is_empty()) {
             let mut lp = vec![s];
             let mut cur = s;
-            loop {
-                let Some(to) = next.get_mut(&cur).and_then(|v| v.pop()) else { break };
+            while let Some(to) = next.get_mut(&cur).and_then(|v| v.pop()) {
                 if to == s {
                     break;
                 }
@@ -89,6 +88,7 @@ pub fn boundary_loops(mesh: &Mesh) -> Vec<Vec<u32>> {
 
 /// Eigen-decomposition of a symmetric 3×3 matrix by cyclic Jacobi rotations: eigenvalues
 /// in ascending order and the matching unit eigenvectors.
+#[allow(clippy::needless_range_loop)]
 pub fn symmetric_eigen(m: [[f64; 3]; 3]) -> ([f64; 3], [DVec3; 3]) {
     let mut a = m;
     let mut v = [[1.0, 0.0, 0.0], [0.0, 1.0, 0.0], [0.0, 0.0, 1.0]];
