@@ -6,16 +6,17 @@
 #
 # Pattern rules (incremental, parallel with make -j), for a folder of templates:
 #   make resample TEMPLATES_IN=templates TEMPLATES_OUT=out/templates FACES=10000
+#   make slice SCANS_IN=scans SCANS_OUT=out/sliced SLICE_HEIGHT=0.08
 
 CARGO   ?= cargo
 PYTHON  ?= python3
 VENV    ?= .venv
 PY      := $(VENV)/bin/python
 RELEASE := target/release
-BIN      = $(RELEASE)/find-template-resample $(RELEASE)/find-info $(RELEASE)/find-shapes
+BIN      = $(RELEASE)/find-template-resample $(RELEASE)/find-info $(RELEASE)/find-shapes $(RELEASE)/find-slice
 DEMO    ?= out/demo
 
-.PHONY: all build test venv lint doc demo bench resample clean
+.PHONY: all build test venv lint doc demo bench bench-slice resample slice clean
 .DELETE_ON_ERROR:
 
 all: build
@@ -69,6 +70,27 @@ $(TEMPLATES_OUT)/%-$(FACES).ply: $(TEMPLATES_IN)/%.obj | build
 $(TEMPLATES_OUT)/%-$(FACES).ply: $(TEMPLATES_IN)/%.ply | build
 	@mkdir -p $(@D)
 	$(RELEASE)/find-template-resample $< -o $@ --faces $(FACES) --quiet
+
+# find-slice against trimesh slice_plane(cap=True) on a 100K-face foot.
+bench-slice: build venv
+	$(PY) scripts/bench_slice.py --bin $(RELEASE) --work out/bench
+
+# Slice every raw scan in SCANS_IN (OBJ or PLY) into the canonical frame at SLICE_HEIGHT
+# above its lowest point, capped, with its input→canonical matrix and JSON sidecar.
+# Incremental (only changed scans are redone) and parallel with make -j.
+SCANS_IN     ?= scans
+SCANS_OUT    ?= out/sliced
+SLICE_HEIGHT ?= 0.08
+SCAN_SRC     := $(wildcard $(SCANS_IN)/*.obj $(SCANS_IN)/*.ply)
+SCAN_DST     := $(patsubst $(SCANS_IN)/%,$(SCANS_OUT)/%,$(basename $(SCAN_SRC)))
+slice: $(addsuffix .ply,$(SCAN_DST))
+
+$(SCANS_OUT)/%.ply: $(SCANS_IN)/%.obj | build
+	@mkdir -p $(@D)
+	$(RELEASE)/find-slice $< -o $@ --height $(SLICE_HEIGHT) --transform $(SCANS_OUT)/$*-T.npy --quiet
+$(SCANS_OUT)/%.ply: $(SCANS_IN)/%.ply | build
+	@mkdir -p $(@D)
+	$(RELEASE)/find-slice $< -o $@ --height $(SLICE_HEIGHT) --transform $(SCANS_OUT)/$*-T.npy --quiet
 
 clean:
 	$(CARGO) clean
