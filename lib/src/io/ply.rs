@@ -152,6 +152,12 @@ trait Source {
     fn skip(&mut self, t: Ty) -> Result<()>;
     /// The place of element `i` of `element` for error messages.
     fn place(&self, element: &str, i: usize) -> String;
+    /// For binary payloads: the unread bytes and whether they are big-endian.
+    fn binary_rest(&self) -> Option<(&[u8], bool)> {
+        None
+    }
+    /// Skips `n` bytes of a binary payload (after [`Source::binary_rest`] decoded them).
+    fn advance(&mut self, _n: usize) {}
 }
 
 fn size_of(t: Ty) -> usize {
@@ -247,6 +253,12 @@ impl<const BE: bool> Source for Binary<'_, BE> {
     fn place(&self, element: &str, i: usize) -> String {
         format!("{element} {i}")
     }
+    fn binary_rest(&self) -> Option<(&[u8], bool)> {
+        Some((&self.data[self.pos..], BE))
+    }
+    fn advance(&mut self, n: usize) {
+        self.pos += n;
+    }
 }
 
 struct Ascii<'a> {
@@ -334,8 +346,40 @@ impl AttrBuf {
         AttrBuf { name: name.to_string(), values }
     }
 
+    /// Reads this attribute's column of `count` fixed-stride elements.
+    fn column(
+        &mut self,
+        data: &[u8],
+        stride: usize,
+        off: usize,
+        t: Ty,
+        be: bool,
+        count: usize,
+    ) -> Result<()> {
+        let mut overflow = None;
+        match &mut self.values {
+            AttributeValues::F32(v) => column(data, stride, off, t, be, |_, x| v.push(x as f32)),
+            AttributeValues::U8(v) => column(data, stride, off, t, be, |_, x| v.push(x as u8)),
+            AttributeValues::I32(v) => column(data, stride, off, t, be, |i, x| {
+                if x > i32::MAX as f64 && overflow.is_none() {
+                    overflow = Some((i, x));
+                }
+                v.push(x as i32)
+            }),
+        }
+        debug_assert_eq!(self.values.len() % count.max(1), 0);
+        if let Some((i, x)) = overflow {
+            return Err(Error::invalid_data(format!(
+                "property '{}' value {x} does not fit a 32-bit integer",
+                self.name
+            ))
+            .at(format!("element {i}")));
+        }
+        Ok(())
+    }
+
     #[inline]
-    fn read(&mut self, src: &mut dyn SourceDyn, t: Ty) -> Result<()> {
+    fn read<S: Source>(&mut self, src: &mut S, t: Ty) -> Result<()> {
         match &mut self.values {
             AttributeValues::F32(v) => v.push(src.f32(t)?),
             AttributeValues::U8(v) => v.push(src.i64(t)? as u8),
@@ -350,20 +394,6 @@ impl AttrBuf {
             }
         }
         Ok(())
-    }
-}
-
-/// Object-safe view of [`Source`] for the attribute reader.
-trait SourceDyn {
-    fn f32(&mut self, t: Ty) -> Result<f32>;
-    fn i64(&mut self, t: Ty) -> Result<i64>;
-}
-impl<S: Source> SourceDyn for S {
-    fn f32(&mut self, t: Ty) -> Result<f32> {
-        Source::f32(self, t)
-    }
-    fn i64(&mut self, t: Ty) -> Result<i64> {
-        Source::i64(self, t)
     }
 }
 
@@ -514,11 +544,17 @@ impl MeshReader {
         for (name, el) in &header.elements {
             match name.as_str() {
                 "vertex" => {
+                    if self.fixed_vertices(src, el.count)? {
+                        continue;
+                    }
                     for i in 0..el.count {
                         self.vertex(src).map_err(|e| e.at(src.place("vertex", i)))?;
                     }
                 }
                 "face" => {
+                    if self.fixed_faces(src, el.count)? {
+                        continue;
+                    }
                     let mut corners = Vec::with_capacity(8);
                     let mut uvs = Vec::with_capacity(16);
                     for i in 0..el.count {
@@ -534,6 +570,119 @@ impl MeshReader {
             }
         }
         Ok(())
+    }
+
+    /// Binary vertices whose properties are all scalars have a fixed stride: each
+    /// property is decoded as one column, as numpy would. Returns false (nothing read)
+    /// when the layout or the remaining length does not allow it.
+    fn fixed_vertices<S: Source>(&mut self, src: &mut S, count: usize) -> Result<bool> {
+        let Some((data, be)) = src.binary_rest() else { return Ok(false) };
+        let mut cols = Vec::new();
+        let mut stride = 0;
+        for &(pt, target) in &self.v_layout {
+            let PType::Scalar(t) = pt else { return Ok(false) };
+            cols.push((stride, t, target));
+            stride += size_of(t);
+        }
+        if stride == 0 || data.len() / stride < count {
+            return Ok(false); // truncated: the element-wise path names the element
+        }
+        let data = &data[..count * stride];
+        self.positions.resize(count, Vec3::ZERO);
+        if self.has_normals {
+            self.normals.resize(count, Vec3::ZERO);
+        }
+        if self.has_colors {
+            self.colors.resize(count, Vec3::ZERO);
+        }
+        if self.has_vertex_uv {
+            self.vertex_uv.resize(count, Vec2::ZERO);
+        }
+        for (off, t, target) in cols {
+            match target {
+                VTarget::Pos(k) => column(data, stride, off, t, be, |i, x| self.positions[i][k] = x as f32),
+                VTarget::Normal(k) => column(data, stride, off, t, be, |i, x| self.normals[i][k] = x as f32),
+                VTarget::Color(k) => {
+                    let s = self.color_scale;
+                    column(data, stride, off, t, be, |i, x| self.colors[i][k] = x as f32 * s)
+                }
+                VTarget::Uv(k) => column(data, stride, off, t, be, |i, x| self.vertex_uv[i][k] = x as f32),
+                VTarget::Attr(a) => self.v_attrs[a].column(data, stride, off, t, be, count)?,
+                VTarget::Skip => {}
+            }
+        }
+        if let Some(i) = self.positions.iter().position(|p| !p.is_finite()) {
+            return Err(Error::invalid_data(format!("coordinate {} is not finite", self.positions[i]))
+                .at(src.place("vertex", i))
+                .with_fix("remove or repair NaN/Inf vertices before processing"));
+        }
+        src.advance(count * stride);
+        Ok(true)
+    }
+
+    /// Binary triangles (every list count 3) with scalar face properties have a fixed
+    /// stride too; decoded by columns. Returns false (nothing read) otherwise.
+    fn fixed_faces<S: Source>(&mut self, src: &mut S, count: usize) -> Result<bool> {
+        let Some((data, be)) = src.binary_rest() else { return Ok(false) };
+        let mut cols = Vec::new();
+        let mut stride = 0;
+        let mut list = None;
+        for &(pt, target) in &self.f_layout {
+            match (pt, target) {
+                (PType::List(ct, it), FTarget::Indices) if list.is_none() && !is_float(ct) => {
+                    list = Some((stride, ct, it));
+                    stride += size_of(ct) + 3 * size_of(it);
+                }
+                (PType::Scalar(t), target) => {
+                    cols.push((stride, t, target));
+                    stride += size_of(t);
+                }
+                _ => return Ok(false),
+            }
+        }
+        let Some((loff, ct, it)) = list else { return Ok(false) };
+        if data.len() / stride < count {
+            return Ok(false);
+        }
+        let data = &data[..count * stride];
+        // Every count must be 3, or the stride is not fixed.
+        let mut all_three = true;
+        column(data, stride, loff, ct, be, |_, n| all_three &= n == 3.0);
+        if !all_three {
+            return Ok(false);
+        }
+        let start = self.faces.len();
+        self.faces.resize(start + count, [0; 3]);
+        let faces = &mut self.faces[start..];
+        let nv = self.nv as f64;
+        let mut bad = None;
+        for k in 0..3 {
+            let off = loff + size_of(ct) + k * size_of(it);
+            column(data, stride, off, it, be, |i, v| {
+                if v >= 0.0 && v < nv {
+                    faces[i][k] = v as u32;
+                } else if bad.is_none() {
+                    bad = Some((i, v));
+                }
+            });
+        }
+        if let Some((i, v)) = bad {
+            return Err(Error::invalid_data(format!(
+                "vertex index {v} is out of range (the file has {} vertices)",
+                self.nv
+            ))
+            .at(src.place("face", i)));
+        }
+        if self.polygons {
+            self.face_source.extend(start as u32..(start + count) as u32);
+        }
+        for (off, t, target) in cols {
+            if let FTarget::Attr(a) = target {
+                self.f_attrs[a].column(data, stride, off, t, be, count)?;
+            }
+        }
+        src.advance(count * stride);
+        Ok(true)
     }
 
     #[inline]
@@ -584,6 +733,19 @@ impl MeshReader {
             match (ptype, target) {
                 (PType::List(ct, it), FTarget::Indices) => {
                     let count = list_count(src, ct)?;
+                    if count == 3 {
+                        let (a, b, c) = (src.i64(it)?, src.i64(it)?, src.i64(it)?);
+                        let nv = self.nv as u64;
+                        if (a as u64) < nv && (b as u64) < nv && (c as u64) < nv {
+                            corners.extend_from_slice(&[a as u32, b as u32, c as u32]);
+                            continue;
+                        }
+                        let bad = [a, b, c].into_iter().find(|&v| v < 0 || v as u64 >= nv).unwrap();
+                        return Err(Error::invalid_data(format!(
+                            "vertex index {bad} is out of range (the file has {} vertices)",
+                            self.nv
+                        )));
+                    }
                     for _ in 0..count {
                         let v = src.i64(it)?;
                         if v < 0 || v as u64 >= self.nv as u64 {
@@ -686,6 +848,30 @@ impl MeshReader {
             }
         }
         Ok(mesh)
+    }
+}
+
+/// Calls `f(i, value)` for the scalar of type `t` at byte `off` of each `stride`-byte
+/// element of `data` (one loop per type, so the type test is outside the loop).
+#[inline(always)]
+fn column(data: &[u8], stride: usize, off: usize, t: Ty, be: bool, mut f: impl FnMut(usize, f64)) {
+    macro_rules! run {
+        ($ty:ty, $n:expr) => {
+            for (i, e) in data.chunks_exact(stride).enumerate() {
+                let b: [u8; $n] = e[off..off + $n].try_into().unwrap();
+                f(i, if be { <$ty>::from_be_bytes(b) } else { <$ty>::from_le_bytes(b) } as f64);
+            }
+        };
+    }
+    match t {
+        Ty::Char => run!(i8, 1),
+        Ty::UChar => run!(u8, 1),
+        Ty::Short => run!(i16, 2),
+        Ty::UShort => run!(u16, 2),
+        Ty::Int => run!(i32, 4),
+        Ty::UInt => run!(u32, 4),
+        Ty::Float => run!(f32, 4),
+        Ty::Double => run!(f64, 8),
     }
 }
 
@@ -1245,6 +1431,19 @@ mod tests {
             HEAD.replace("element vertex", "comment find-keypoint 9 heel\nelement vertex")
         );
         assert!(parse_ply(t.as_bytes()).unwrap_err().message().contains("vertex 9"));
+    }
+
+    #[test]
+    fn nan_in_a_binary_vertex_is_named_by_the_fast_path() {
+        let b = bytes(&tetra(), PlyEncoding::BinaryLittleEndian);
+        let start = b.windows(11).position(|w| w == b"end_header\n").unwrap() + 11;
+        // x y z nx ny nz (f32), red green blue (u8), label (i32), prob_0 prob_1 (f32).
+        let stride = 6 * 4 + 3 + 4 + 2 * 4;
+        let mut b = b.clone();
+        b[start + 2 * stride..start + 2 * stride + 4].copy_from_slice(&f32::NAN.to_le_bytes());
+        let e = parse_ply(&b).unwrap_err();
+        assert_eq!(e.place(), Some("vertex 2"), "{e}");
+        assert!(e.message().contains("not finite"), "{e}");
     }
 
     #[test]
