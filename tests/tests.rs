@@ -14,3 +14,5 @@ mod subdivide;
 
 // Point-to-surface and Hausdorff distances against pymeshlab.
 mod distance;
+// Mesh and array I/O: round trips, numpy/trimesh/pymeshlab cross-checks, the FIND template.
+mod io;
