@@ -507,7 +507,8 @@ fn parse_dict(text: &str) -> Result<Header> {
     let field = |key: &str| -> Result<&str> {
         let pat_a = format!("'{key}'");
         let pat_b = format!("\"{key}\"");
-        let at = inner.find(&pat_a).or_else(|| inner.find(&pat_b)).ok_or_else(|| bad(&format!("(no '{key}')")))?;
+        let at =
+            inner.find(&pat_a).or_else(|| inner.find(&pat_b)).ok_or_else(|| bad(&format!("(no '{key}')")))?;
         let rest = inner[at + pat_a.len()..].trim_start();
         let rest = rest.strip_prefix(':').ok_or_else(|| bad(&format!("('{key}' has no value)")))?;
         Ok(rest.trim_start())
@@ -586,8 +587,9 @@ fn decode(raw: &[u8], kind: Kind, big: bool) -> Result<NpyData> {
         Kind::U8 => NpyData::U8(raw.to_vec()),
         Kind::Bool => {
             if let Some(i) = raw.iter().position(|&b| b > 1) {
-                return Err(Error::parse(format!("bool value {i} is the byte {}, not 0 or 1", raw[i]))
-                    .at("data"));
+                return Err(
+                    Error::parse(format!("bool value {i} is the byte {}, not 0 or 1", raw[i])).at("data")
+                );
             }
             NpyData::Bool(raw.iter().map(|&b| b == 1).collect())
         }
