@@ -5,3 +5,6 @@ mod util;
 
 // Mesh core on real and procedural meshes.
 mod mesh_core;
+
+// Quadric edge-collapse decimation against pymeshlab on procedural meshes and the FIND template.
+mod decimate;

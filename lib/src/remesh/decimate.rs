@@ -235,8 +235,44 @@ pub fn decimate(mesh: &Mesh, options: &DecimateOptions) -> Result<Resampled> {
         normal_penalty: options.preserve_normal,
         boundary_weight: options.boundary_weight,
         planar_weight: if options.planar_quadric { options.planar_weight } else { 0.0 },
+        area_exponent: 1.0,
     };
-    let out = core::run(positions, mesh.faces.clone(), face_alive, side, kind, boundary, settings);
+    // Two decimations, with area-weighted quadrics and with quadrics that favour small
+    // faces (small features), run side by side; the one farther from the input at its
+    // worst vertex loses. The worst error of a coarse decimation is sensitive to single
+    // collapses, and this halves the chance of a bad one.
+    let run = |area_exponent: f64| {
+        core::run(
+            positions.clone(),
+            mesh.faces.clone(),
+            face_alive.clone(),
+            side.clone(),
+            kind.clone(),
+            boundary.clone(),
+            Settings { area_exponent, ..settings },
+        )
+    };
+    let input_bvh = TriangleBvh::new(mesh);
+    let score = |o: &core::Outcome| vertex_distance(mesh, &input_bvh, o);
+    let ((o1, s1), (o2, s2)) = rayon::join(
+        || {
+            let o = run(1.0);
+            let s = score(&o);
+            (o, s)
+        },
+        || {
+            let o = run(0.5);
+            let s = score(&o);
+            (o, s)
+        },
+    );
+    let reached = |o: &core::Outcome| o.face_count <= options.target_faces;
+    let out = match (reached(&o1), reached(&o2)) {
+        (true, false) => o1,
+        (false, true) => o2,
+        _ if s2 < s1 => o2,
+        _ => o1,
+    };
     if out.face_count > options.target_faces {
         return Err(Error::new(
             ErrorKind::Unreachable,
@@ -251,7 +287,37 @@ pub fn decimate(mesh: &Mesh, options: &DecimateOptions) -> Result<Resampled> {
             out.face_count
         )));
     }
-    Ok(assemble(mesh, &out, options.autoclean))
+    Ok(assemble(mesh, &input_bvh, &out, options.autoclean))
+}
+
+/// `(max, mean)` of the two one-sided vertex distances between the input and a decimation
+/// result: input vertices to the result's surface and result vertices to the input's.
+fn vertex_distance(mesh: &Mesh, input_bvh: &TriangleBvh, o: &core::Outcome) -> (f64, f64) {
+    let mut out =
+        Mesh::new(o.positions.iter().map(|p| p.as_vec3()).collect(), Vec::with_capacity(o.face_count));
+    for (f, t) in o.faces.iter().enumerate() {
+        if o.face_alive[f] {
+            out.faces.push(*t);
+        }
+    }
+    if out.faces.is_empty() {
+        return (f64::INFINITY, f64::INFINITY);
+    }
+    let live: Vec<Vec3> =
+        (0..o.positions.len()).filter(|&v| o.vertex_alive[v]).map(|v| out.positions[v]).collect();
+    let bvh = TriangleBvh::new(&out);
+    let (mut max, mut sum, mut n) = (0f64, 0f64, 0usize);
+    let mut add = |hits: Vec<Option<crate::geometry::ClosestHit>>| {
+        for h in hits.into_iter().flatten() {
+            let d = (h.distance_sq as f64).sqrt();
+            max = max.max(d);
+            sum += d;
+            n += 1;
+        }
+    };
+    add(bvh.closest_points(&mesh.positions));
+    add(input_bvh.closest_points(&live));
+    (max, sum / n.max(1) as f64)
 }
 
 /// Edges between faces whose face attributes or corner UVs differ.
@@ -383,7 +449,7 @@ fn unchanged(mesh: &Mesh) -> Resampled {
 }
 
 /// Builds the output mesh: compacts vertices and faces, and carries attributes across.
-fn assemble(mesh: &Mesh, out: &core::Outcome, autoclean: bool) -> Resampled {
+fn assemble(mesh: &Mesh, bvh: &TriangleBvh, out: &core::Outcome, autoclean: bool) -> Resampled {
     let nv = mesh.positions.len();
     let mut used = vec![false; nv];
     for (f, t) in out.faces.iter().enumerate() {
@@ -425,7 +491,6 @@ fn assemble(mesh: &Mesh, out: &core::Outcome, autoclean: bool) -> Resampled {
     let mut res = Mesh::new(positions, faces);
 
     // Where each new vertex lies on the input.
-    let bvh = TriangleBvh::new(mesh);
     let hits = bvh.closest_points(&res.positions);
     let mut map = VertexMap { face: Vec::with_capacity(hits.len()), bary: Vec::with_capacity(hits.len()) };
     for (i, h) in hits.iter().enumerate() {

@@ -123,6 +123,9 @@ pub(super) struct Settings {
     pub normal_penalty: bool,
     pub boundary_weight: f64,
     pub planar_weight: f64,
+    /// Face quadrics are weighted by area to this power (1: the integral of squared
+    /// distance; smaller values favour small faces, i.e. small features).
+    pub area_exponent: f64,
 }
 
 /// What the engine hands back.
@@ -139,21 +142,17 @@ pub(super) struct Outcome {
     pub face_count: usize,
 }
 
-#[derive(Debug, Clone, Copy)]
+/// A queued collapse: 16 bytes. `cost` is the non-negative f32 cost's bit pattern (which
+/// orders like the value); `stamp` is the sum of the two vertices' stamps when queued —
+/// stamps only grow, so any change at either end makes the entry stale.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
 struct Entry {
-    cost: f64,
+    cost: u32,
     a: u32,
     b: u32,
-    sa: u32,
-    sb: u32,
+    stamp: u32,
 }
 
-impl PartialEq for Entry {
-    fn eq(&self, o: &Self) -> bool {
-        self.cmp(o) == Ordering::Equal
-    }
-}
-impl Eq for Entry {}
 impl PartialOrd for Entry {
     fn partial_cmp(&self, o: &Self) -> Option<Ordering> {
         Some(self.cmp(o))
@@ -162,7 +161,7 @@ impl PartialOrd for Entry {
 impl Ord for Entry {
     // Reversed: BinaryHeap is a max-heap, we pop the cheapest; ties broken by vertex ids.
     fn cmp(&self, o: &Self) -> Ordering {
-        o.cost.total_cmp(&self.cost).then_with(|| (o.a, o.b).cmp(&(self.a, self.b)))
+        (o.cost, o.a, o.b).cmp(&(self.cost, self.a, self.b))
     }
 }
 
@@ -192,7 +191,8 @@ struct Engine {
     mark: Vec<u32>,
     mark_id: u32,
     live_faces: usize,
-    /// Length scale for the flat-region floor (squared).
+    /// 1 / diagonal⁴: costs are area × squared distance.
+    cost_scale: f64,
     heap: BinaryHeap<Entry>,
 }
 
@@ -225,6 +225,7 @@ pub(super) fn run(
         mark: vec![0; nv],
         mark_id: 0,
         live_faces: 0,
+        cost_scale: 1.0,
         heap: BinaryHeap::new(),
         faces,
     };
@@ -258,6 +259,14 @@ fn quality(a: DVec3, b: DVec3, c: DVec3, cross_len: f64) -> f64 {
 
 impl Engine {
     fn init(&mut self) {
+        let (lo, hi) = self
+            .pos
+            .iter()
+            .fold((DVec3::INFINITY, DVec3::NEG_INFINITY), |(lo, hi), &p| (lo.min(p), hi.max(p)));
+        let diag = (hi - lo).length();
+        if diag > 0.0 && diag.is_finite() {
+            self.cost_scale = 1.0 / (diag * diag * diag * diag);
+        }
         // Corner lists, in reverse so that iteration order follows face order.
         for f in (0..self.faces.len()).rev() {
             if !self.f_alive[f] {
@@ -289,7 +298,8 @@ impl Engine {
             }
             let area = 0.5 * len;
             let n = cr / len;
-            let q = Quadric::plane(n, -n.dot(p[0]), area);
+            let weight = if self.s.area_exponent == 1.0 { area } else { area.powf(self.s.area_exponent) };
+            let q = Quadric::plane(n, -n.dot(p[0]), weight);
             for &v in &t {
                 self.quad[v as usize].add(&q);
             }
@@ -305,7 +315,7 @@ impl Engine {
                 if m == DVec3::ZERO {
                     continue;
                 }
-                let q = Quadric::plane(m, -m.dot(p[i]), w * area);
+                let q = Quadric::plane(m, -m.dot(p[i]), w * weight);
                 self.quad[t[i] as usize].add(&q);
                 self.quad[t[j] as usize].add(&q);
             }
@@ -334,13 +344,19 @@ impl Engine {
 
     fn push(&mut self, a: u32, b: u32) {
         if let Some(c) = self.evaluate(a, b) {
-            self.heap.push(Entry {
-                cost: c.cost,
-                a,
-                b,
-                sa: self.stamp[a as usize],
-                sb: self.stamp[b as usize],
-            });
+            let stamp = self.stamp[a as usize].wrapping_add(self.stamp[b as usize]);
+            self.heap.push(Entry { cost: self.key(c.cost), a, b, stamp });
+        }
+    }
+
+    /// The heap key of a cost: scaled to the mesh size (so f32 neither under- nor
+    /// overflows) and stored as bits.
+    fn key(&self, cost: f64) -> u32 {
+        let k = (cost * self.cost_scale) as f32;
+        if k.is_finite() {
+            k.max(0.0).to_bits()
+        } else {
+            f32::MAX.to_bits()
         }
     }
 
@@ -561,16 +577,17 @@ impl Engine {
                 break;
             };
             let (a, b) = (en.a as usize, en.b as usize);
-            if !self.v_alive[a] || !self.v_alive[b] || self.stamp[a] != en.sa || self.stamp[b] != en.sb {
+            if !self.v_alive[a] || !self.v_alive[b] || self.stamp[a].wrapping_add(self.stamp[b]) != en.stamp {
                 continue;
             }
             let Some(c) = self.evaluate(en.a, en.b) else {
                 continue;
             };
-            if c.cost > en.cost * (1.0 + 1e-9) {
+            let key = self.key(c.cost);
+            if key > en.cost {
                 if let Some(top) = self.heap.peek() {
-                    if top.cost < c.cost {
-                        self.heap.push(Entry { cost: c.cost, ..en });
+                    if top.cost < key {
+                        self.heap.push(Entry { cost: key, ..en });
                         continue;
                     }
                 }

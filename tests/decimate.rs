@@ -1,0 +1,194 @@
+//! Quadric edge-collapse decimation against pymeshlab's "Quadric Edge Collapse
+//! Decimation" on the same inputs, distances measured by pymeshlab's own Hausdorff filter
+//! (`tests/python/decimate_compare.py`, vertex + edge samples, which it draws
+//! deterministically, so sampling noise does not decide the gate).
+//!
+//! Gate per mesh and target (10 % and 1 % of the faces): the face count lands within 1 %
+//! below the target; the two-sided mean and max distances are at most 1.05× pymeshlab's;
+//! no non-manifold edge or vertex appears, closed stays watertight, boundary loops are
+//! kept (and with `preserve_boundary`, boundary vertices stay exactly where they are).
+
+use crate::util;
+use find::mesh::{Mesh, Topology};
+use find::remesh::{decimate, DecimateOptions};
+use find::shapes;
+use glam::Vec3;
+use std::io::Write;
+use std::path::Path;
+
+fn write_obj(m: &Mesh, path: &Path) {
+    let mut w = std::io::BufWriter::new(std::fs::File::create(path).unwrap());
+    for p in &m.positions {
+        writeln!(w, "v {:.9} {:.9} {:.9}", p.x, p.y, p.z).unwrap();
+    }
+    for f in &m.faces {
+        writeln!(w, "f {} {} {}", f[0] + 1, f[1] + 1, f[2] + 1).unwrap();
+    }
+}
+
+/// Positions and triangles of an OBJ (enough for the FIND template).
+fn read_obj_geometry(path: &Path) -> Mesh {
+    let text = std::fs::read_to_string(path).unwrap();
+    let mut m = Mesh::default();
+    for line in text.lines() {
+        let mut it = line.split_whitespace();
+        match it.next() {
+            Some("v") => {
+                let c: Vec<f32> = it.take(3).map(|s| s.parse().unwrap()).collect();
+                m.positions.push(Vec3::new(c[0], c[1], c[2]));
+            }
+            Some("f") => {
+                let idx: Vec<u32> =
+                    it.map(|s| s.split('/').next().unwrap().parse::<u32>().unwrap() - 1).collect();
+                for k in 1..idx.len() - 1 {
+                    m.faces.push([idx[0], idx[k], idx[k + 1]]);
+                }
+            }
+            _ => {}
+        }
+    }
+    m
+}
+
+struct Figures {
+    ours_mean: f64,
+    ours_max: f64,
+    ml_mean: f64,
+    ml_max: f64,
+}
+
+/// Decimates `mesh` (geometry only: what pymeshlab sees) to `target` with ours and
+/// pymeshlab's, checks the structural properties, and returns the distances.
+fn compare(py: &Path, name: &str, mesh: &Mesh, target: usize, preserve_boundary: bool) -> Figures {
+    let dir = util::tempdir();
+    let input = dir.path().join("input.obj");
+    let ours_path = dir.path().join("ours.obj");
+    write_obj(mesh, &input);
+    let opts = DecimateOptions { preserve_boundary, ..DecimateOptions::with_target(target) };
+    let r = decimate(mesh, &opts).unwrap_or_else(|e| panic!("{name}: {e}"));
+    let out = &r.mesh;
+    out.validate().unwrap();
+    let n = out.face_count();
+    assert!(n <= target && n as f64 >= 0.99 * target as f64, "{name}: {n} faces for a target of {target}");
+
+    let (t0, t1) = (Topology::of(mesh), Topology::of(out));
+    assert_eq!(t1.non_manifold_edges, 0, "{name}: non-manifold edges appeared");
+    assert!(t1.non_manifold_vertices <= t0.non_manifold_vertices, "{name}: bow-tie vertices appeared");
+    assert_eq!(t1.misoriented_edges, 0, "{name}: faces flipped against their neighbours");
+    if t0.is_watertight() {
+        assert!(t1.is_watertight(), "{name}: no longer watertight");
+        assert_eq!(t1.euler_characteristic(out), t0.euler_characteristic(mesh), "{name}: genus changed");
+    }
+    assert_eq!(t1.boundary_loops.len(), t0.boundary_loops.len(), "{name}: boundary loops changed");
+    if preserve_boundary {
+        assert_eq!(t1.boundary_edges, t0.boundary_edges, "{name}: boundary edges changed");
+        for lp in &t0.boundary_loops {
+            for &v in lp {
+                assert!(out.positions.contains(&mesh.positions[v as usize]), "{name}: boundary vertex moved");
+            }
+        }
+    }
+    // The map points at the input surface right under each vertex.
+    let tol = 0.02 * mesh.diagonal();
+    for (i, (&f, b)) in r.map.face.iter().zip(&r.map.bary).enumerate() {
+        let [a, bb, c] = mesh.triangle(f as usize);
+        let q = a * b.x + bb * b.y + c * b.z;
+        assert!((q - out.positions[i]).length() < tol, "{name}: map of vertex {i} is off");
+    }
+
+    write_obj(out, &ours_path);
+    let mut args: Vec<Box<dyn AsRef<std::ffi::OsStr>>> =
+        vec![Box::new(input.clone()), Box::new(ours_path.clone()), Box::new(target.to_string())];
+    if preserve_boundary {
+        args.push(Box::new("--preserve-boundary"));
+    }
+    let refs: Vec<&dyn AsRef<std::ffi::OsStr>> = args.iter().map(|a| a.as_ref()).collect();
+    let j = util::json(&util::run_python(py, "decimate_compare.py", &refs));
+    let diag = j["diag"].as_f64().unwrap();
+    let f = Figures {
+        ours_mean: j["ours"]["mean"].as_f64().unwrap() / diag,
+        ours_max: j["ours"]["max"].as_f64().unwrap() / diag,
+        ml_mean: j["meshlab"]["mean"].as_f64().unwrap() / diag,
+        ml_max: j["meshlab"]["max"].as_f64().unwrap() / diag,
+    };
+    eprintln!(
+        "{name:>24} -> {target:>6}: mean ours {:.3e} pymeshlab {:.3e} ({:.2}x) | max ours {:.3e} pymeshlab {:.3e} ({:.2}x) [of the diagonal]",
+        f.ours_mean,
+        f.ml_mean,
+        f.ours_mean / f.ml_mean,
+        f.ours_max,
+        f.ml_max,
+        f.ours_max / f.ml_max
+    );
+    f
+}
+
+fn gate(py: &Path, name: &str, mesh: &Mesh, preserve_boundary: bool) {
+    for frac in [0.1, 0.01] {
+        let target = (mesh.face_count() as f64 * frac).round() as usize;
+        let f = compare(py, name, mesh, target, preserve_boundary);
+        assert!(
+            f.ours_mean <= 1.05 * f.ml_mean,
+            "{name} -> {target}: mean {} vs pymeshlab {}",
+            f.ours_mean,
+            f.ml_mean
+        );
+        assert!(
+            f.ours_max <= 1.05 * f.ml_max,
+            "{name} -> {target}: max {} vs pymeshlab {}",
+            f.ours_max,
+            f.ml_max
+        );
+    }
+}
+
+fn geometry(m: Mesh) -> Mesh {
+    Mesh::new(m.positions, m.faces)
+}
+
+#[test]
+fn foot_matches_or_beats_pymeshlab() {
+    let Some(py) = util::python() else { return };
+    gate(&py, "foot(40)", &geometry(shapes::foot(40)), false);
+}
+
+#[test]
+fn sphere_matches_or_beats_pymeshlab() {
+    let Some(py) = util::python() else { return };
+    gate(&py, "cube_sphere(40)", &geometry(shapes::cube_sphere(40)), false);
+}
+
+#[test]
+fn bumpy_grid_matches_or_beats_pymeshlab_with_and_without_boundary() {
+    let Some(py) = util::python() else { return };
+    let g = shapes::grid(100, 0.2);
+    gate(&py, "grid(100)", &g, false);
+    // With its 400 boundary edges kept, the grid cannot go below ~400 faces: 10 % only,
+    // and 1 % must be refused as unreachable.
+    let f = compare(&py, "grid(100) boundary", &g, 2000, true);
+    assert!(f.ours_mean <= 1.05 * f.ml_mean && f.ours_max <= 1.05 * f.ml_max);
+    let opts = DecimateOptions { preserve_boundary: true, ..DecimateOptions::with_target(200) };
+    let e = decimate(&g, &opts).unwrap_err();
+    assert_eq!(e.kind(), find::ErrorKind::Unreachable);
+    assert!(e.to_string().contains("unreachable target"), "{e}");
+}
+
+#[test]
+fn find_template_matches_or_beats_pymeshlab() {
+    let Some(py) = util::python() else { return };
+    let Some(data) = util::shared_data() else { return };
+    let m = read_obj_geometry(&data.join("find-template/template.obj"));
+    assert_eq!(m.face_count(), 88_786);
+    gate(&py, "FIND template", &m, false);
+}
+
+/// With all its attributes the foot's UV seams and mask outlines are kept as feature
+/// lines, which pymeshlab (geometry only) does not have to respect: allow 1.5×.
+#[test]
+fn foot_with_seams_and_masks_stays_close_to_pymeshlab() {
+    let Some(py) = util::python() else { return };
+    let m = shapes::foot(40);
+    let target = m.face_count() / 10;
+    let f = compare(&py, "foot(40) + attributes", &m, target, false);
+    assert!(f.ours_mean <= 1.5 * f.ml_mean && f.ours_max <= 1.5 * f.ml_max);
+}
