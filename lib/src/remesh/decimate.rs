@@ -237,10 +237,11 @@ pub fn decimate(mesh: &Mesh, options: &DecimateOptions) -> Result<Resampled> {
         planar_weight: if options.planar_quadric { options.planar_weight } else { 0.0 },
         area_exponent: 1.0,
     };
-    // Two decimations, with area-weighted quadrics and with quadrics that favour small
-    // faces (small features), run side by side; the one farther from the input at its
-    // worst vertex loses. The worst error of a coarse decimation is sensitive to single
-    // collapses, and this halves the chance of a bad one.
+    // Coarse decimations (below 5 % of the faces) run twice side by side, with
+    // area-weighted quadrics and with quadrics that favour small faces (small features);
+    // the one farther from the input at its worst vertex loses. The worst error of a
+    // coarse decimation hinges on single collapses, and this halves the chance of a bad one.
+    let input_bvh = TriangleBvh::new(mesh);
     let run = |area_exponent: f64| {
         core::run(
             positions.clone(),
@@ -252,7 +253,10 @@ pub fn decimate(mesh: &Mesh, options: &DecimateOptions) -> Result<Resampled> {
             Settings { area_exponent, ..settings },
         )
     };
-    let input_bvh = TriangleBvh::new(mesh);
+    if options.target_faces * 20 >= nf {
+        let out = run(1.0);
+        return finish(mesh, &input_bvh, out, options);
+    }
     let score = |o: &core::Outcome| vertex_distance(mesh, &input_bvh, o);
     let ((o1, s1), (o2, s2)) = rayon::join(
         || {
@@ -273,6 +277,16 @@ pub fn decimate(mesh: &Mesh, options: &DecimateOptions) -> Result<Resampled> {
         _ if s2 < s1 => o2,
         _ => o1,
     };
+    finish(mesh, &input_bvh, out, options)
+}
+
+/// The unreachable-target error, or the assembled output.
+fn finish(
+    mesh: &Mesh,
+    input_bvh: &TriangleBvh,
+    out: core::Outcome,
+    options: &DecimateOptions,
+) -> Result<Resampled> {
     if out.face_count > options.target_faces {
         return Err(Error::new(
             ErrorKind::Unreachable,
@@ -287,7 +301,7 @@ pub fn decimate(mesh: &Mesh, options: &DecimateOptions) -> Result<Resampled> {
             out.face_count
         )));
     }
-    Ok(assemble(mesh, &input_bvh, &out, options.autoclean))
+    Ok(assemble(mesh, input_bvh, &out, options.autoclean))
 }
 
 /// `(max, mean)` of the two one-sided vertex distances between the input and a decimation

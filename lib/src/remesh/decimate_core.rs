@@ -245,13 +245,14 @@ fn tri_cross(a: DVec3, b: DVec3, c: DVec3) -> DVec3 {
     (b - a).cross(c - a)
 }
 
-/// MeshLab's triangle quality: twice the area over the longest squared edge (0.866 for
-/// an equilateral triangle, 0 for a degenerate one).
+/// The square of MeshLab's triangle quality, twice the area over the longest squared edge
+/// (0.866 for an equilateral triangle, 0 for a degenerate one), from the squared length of
+/// the edge cross product.
 #[inline]
-fn quality(a: DVec3, b: DVec3, c: DVec3, cross_len: f64) -> f64 {
+fn quality_sq(a: DVec3, b: DVec3, c: DVec3, cross_len_sq: f64) -> f64 {
     let m = (b - a).length_squared().max((c - a).length_squared()).max((c - b).length_squared());
     if m > 0.0 {
-        cross_len / m
+        cross_len_sq / (m * m)
     } else {
         0.0
     }
@@ -433,7 +434,7 @@ impl Engine {
             }
         };
         // Geometric checks on the faces that survive the collapse.
-        let mut min_q = f64::INFINITY;
+        let mut min_q2 = f64::INFINITY;
         let mut min_cos = 1.0f64;
         for (v, other) in [(remove, keep), (keep, remove)] {
             let mut c = self.head[v as usize];
@@ -447,16 +448,18 @@ impl Engine {
                         let p2 = self.pos[t[(k + 2) % 3] as usize];
                         let old = tri_cross(self.pos[v as usize], p1, p2);
                         let new = tri_cross(pos, p1, p2);
-                        let (lo, ln) = (old.length(), new.length());
-                        if !(ln > 0.0) {
+                        let (lo2, ln2) = (old.length_squared(), new.length_squared());
+                        if !(ln2 > 0.0) {
                             return None;
                         }
-                        let cos = if lo > 0.0 { old.dot(new) / (lo * ln) } else { 1.0 };
-                        if cos < 0.0 {
+                        let dot = old.dot(new);
+                        if dot < 0.0 {
                             return None; // a fold-over is never worth it
                         }
-                        min_cos = min_cos.min(cos);
-                        min_q = min_q.min(quality(pos, p1, p2, ln));
+                        if self.s.normal_penalty && lo2 > 0.0 {
+                            min_cos = min_cos.min(dot / (lo2 * ln2).sqrt());
+                        }
+                        min_q2 = min_q2.min(quality_sq(pos, p1, p2, ln2));
                     }
                 }
                 c = self.next[c as usize];
@@ -464,8 +467,8 @@ impl Engine {
         }
         let l2 = (pa - pb).length_squared();
         let mut cost = q.eval(pos) + 1e-12 * l2 * l2;
-        if self.s.quality_threshold > 0.0 && min_q.is_finite() {
-            cost /= min_q.min(self.s.quality_threshold).max(1e-6);
+        if self.s.quality_threshold > 0.0 && min_q2.is_finite() {
+            cost /= min_q2.sqrt().min(self.s.quality_threshold).max(1e-6);
         }
         if self.s.normal_penalty {
             // MeshLab's soft normal check: no penalty below 45°, growing towards a flip.
@@ -568,6 +571,15 @@ impl Engine {
         let target = self.s.target_faces;
         let mut collapsed_since_rebuild = false;
         while self.live_faces > target {
+            // Stale entries pile up (every collapse re-queues the survivor's edges): drop
+            // them when they outnumber the live edges, so the heap stays small and warm.
+            if self.heap.len() > 4 * self.live_faces + 1024 {
+                let (alive, stamp) = (&self.v_alive, &self.stamp);
+                self.heap.retain(|en| {
+                    let (a, b) = (en.a as usize, en.b as usize);
+                    alive[a] && alive[b] && stamp[a].wrapping_add(stamp[b]) == en.stamp
+                });
+            }
             let Some(en) = self.heap.pop() else {
                 if collapsed_since_rebuild {
                     collapsed_since_rebuild = false;
