@@ -37,7 +37,7 @@ fn main() {
     let args: Vec<String> = std::env::args().collect();
     let src = args.get(1).map(String::as_str).unwrap_or("foot:91");
     let target: usize = args.get(2).and_then(|s| s.parse().ok()).unwrap_or(10_000);
-    let out = args.get(3).cloned();
+    let out = args.get(3).filter(|a| !a.starts_with("--")).cloned();
     let preserve_boundary = args.iter().any(|a| a == "--preserve-boundary");
     let mesh = match src.split_once(':') {
         Some(("foot", n)) => find::shapes::foot(n.parse().unwrap()),
