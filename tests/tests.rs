@@ -9,10 +9,14 @@ mod mesh_core;
 // The binaries: exit codes, pipes, errors, atomic outputs.
 mod cli;
 
+// Mesh and array I/O: round trips, numpy/trimesh/pymeshlab cross-checks, the FIND template.
+mod io;
+
 // Loop and midpoint subdivision against pymeshlab, and what they carry across.
 mod subdivide;
 
 // Point-to-surface and Hausdorff distances against pymeshlab.
 mod distance;
-// Mesh and array I/O: round trips, numpy/trimesh/pymeshlab cross-checks, the FIND template.
-mod io;
+
+// Quadric edge-collapse decimation against pymeshlab on procedural meshes and the FIND template.
+mod decimate;
