@@ -40,8 +40,9 @@ fn resample_decimates_and_carries_the_cap_mask() {
     let a = find::io::npy::read_npy(&map).unwrap();
     assert_eq!(a.shape, vec![m.vertex_count(), 4]);
     let v = a.to_f64_vec().unwrap();
+    let in_faces = find::io::read_mesh(&input).unwrap().face_count() as f64;
     for row in v.chunks(4) {
-        assert!(row[0] >= 0.0 && row[0] < 12_000.0 * 1.01);
+        assert!(row[0] >= 0.0 && row[0] < in_faces && row[0].fract() == 0.0, "{row:?}");
         assert!((row[1] + row[2] + row[3] - 1.0).abs() < 1e-4, "{row:?}");
     }
     // The cap faces written out are exactly the output's cap mask, and lie on the cap plane.
@@ -84,7 +85,7 @@ fn broken_pipe_is_not_an_error() {
     shape(&input, "sphere", 50_000);
     let mut child = bin("find-template-resample")
         .arg(&input)
-        .args(["-o", "-", "--format", "obj", "--method", "midpoint", "-k", "1"])
+        .args(["-o", "-", "--output-format", "obj", "--method", "midpoint", "-k", "1"])
         .stdout(Stdio::piped())
         .stderr(Stdio::piped())
         .spawn()

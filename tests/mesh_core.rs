@@ -13,13 +13,12 @@ fn compare_with_trimesh(mesh: &Mesh, path: &std::path::Path) {
     assert_eq!(r["vertices"].as_u64().unwrap() as usize, mesh.vertex_count());
     assert_eq!(r["faces"].as_u64().unwrap() as usize, mesh.face_count());
     assert!(rel(mesh.area(), r["area"].as_f64().unwrap()) < 1e-5, "area {} vs {}", mesh.area(), r["area"]);
-    assert!(
-        rel(mesh.volume(), r["volume"].as_f64().unwrap()) < 1e-5,
-        "volume {} vs {}",
-        mesh.volume(),
-        r["volume"]
-    );
     let t = Topology::of(mesh);
+    // Volume is defined (and origin-independent) only for closed meshes.
+    if t.is_closed() {
+        let v = r["volume"].as_f64().unwrap();
+        assert!(rel(mesh.volume(), v) < 1e-5, "volume {} vs {v}", mesh.volume());
+    }
     assert_eq!(t.is_watertight(), r["watertight"].as_bool().unwrap());
     assert_eq!(t.euler_characteristic(mesh), r["euler"].as_i64().unwrap());
     assert_eq!(t.component_count as u64, r["components"].as_u64().unwrap());
@@ -46,6 +45,9 @@ fn procedural_meshes_measure_like_trimesh() {
         ("grid", shapes::grid(20, 0.2)),
         ("torus", shapes::torus(1.0, 0.3, 40, 20)),
     ] {
+        // trimesh splits vertices at UV seams; compare the geometry alone.
+        let mut mesh = mesh;
+        mesh.uvs = None;
         let path = dir.path().join(format!("{name}.ply"));
         find::io::write_mesh(&path, &mesh).unwrap();
         let back = find::io::read_mesh(&path).unwrap();

@@ -137,6 +137,8 @@ struct Config {
 
 #[derive(Debug, Clone, Copy, PartialEq)]
 enum Plan {
+    /// Decimate when the input has more faces than the target, else go up then down.
+    Auto(usize),
     /// Decimate to the target.
     Decimate(usize),
     /// Subdivide by a scheme: fixed iterations, or until at least `min_faces`.
@@ -146,7 +148,7 @@ enum Plan {
 }
 
 impl Config {
-    fn new(args: Args, input_faces: usize) -> Result<Config> {
+    fn new(args: Args) -> Result<Config> {
         let plan = match (args.method, args.faces, args.iterations) {
             (_, Some(0), _) => return usage("--faces must be at least 1"),
             (Method::Qem | Method::Auto, _, Some(_)) => {
@@ -154,8 +156,7 @@ impl Config {
             }
             (_, None, None) => return usage("say how many faces with --faces N (or --iterations K)"),
             (Method::Qem, Some(n), None) => Plan::Decimate(n),
-            (Method::Auto, Some(n), None) if n <= input_faces => Plan::Decimate(n),
-            (Method::Auto, Some(n), None) => Plan::UpThenDown(n),
+            (Method::Auto, Some(n), None) => Plan::Auto(n),
             (Method::Loop | Method::Midpoint, faces, iterations) => {
                 if faces.is_some() && iterations.is_some() {
                     return usage("give --faces or --iterations, not both");
@@ -220,13 +221,14 @@ fn attach_face_mask(mesh: &mut Mesh, name: &str, path: &std::path::Path) -> Resu
 
 fn run() -> Result<ExitCode> {
     let args = Args::parse();
-    let quiet = args.quiet;
     // Check the flags that need no input before reading it.
     let masks: Vec<(String, PathBuf)> =
         args.face_masks.iter().map(|s| name_and_path(s, "--face-mask")).collect::<Result<_>>()?;
     let out_masks: Vec<(String, PathBuf)> =
         args.write_face_masks.iter().map(|s| name_and_path(s, "--write-face-mask")).collect::<Result<_>>()?;
     let out_format = args.output_format.clone().or_else(|| args.format.clone());
+    let config = Config::new(args)?;
+    let args = &config.args;
     common::mesh_format(&args.output, out_format.as_deref())?;
 
     let mut mesh = common::read_mesh(&args.input, args.format.as_deref())?;
@@ -236,6 +238,7 @@ fn run() -> Result<ExitCode> {
     if let Some(csv) = &args.keypoints {
         mesh.keypoints = find::io::read_keypoints_csv(csv, &args.keypoints_row)?;
     }
+    let quiet = args.quiet;
     let report = mesh.validate().map_err(|e| e.with_path(&args.input))?;
     if report.degenerate_faces() > 0 {
         note(
@@ -244,11 +247,16 @@ fn run() -> Result<ExitCode> {
             format!("{}: {} degenerate faces", args.input.display(), report.degenerate_faces()),
         );
     }
-    let config = Config::new(args, mesh.face_count())?;
     let in_faces = mesh.face_count();
     let started = std::time::Instant::now();
     let bar = common::progress(1, "resampling", quiet);
-    let resampled: Resampled = match config.plan {
+    let plan = match config.plan {
+        Plan::Auto(n) if n <= in_faces => Plan::Decimate(n),
+        Plan::Auto(n) => Plan::UpThenDown(n),
+        p => p,
+    };
+    let resampled: Resampled = match plan {
+        Plan::Auto(_) => unreachable!("resolved above"),
         Plan::Decimate(n) => remesh::decimate(&mesh, &config.decimate_options(n))?,
         Plan::Subdivide { scheme, iterations, min_faces } => remesh::subdivide(
             &mesh,
@@ -270,7 +278,6 @@ fn run() -> Result<ExitCode> {
         }
     };
     bar.finish_and_clear();
-    let args = &config.args;
     common::write_mesh(&args.output, out_format.as_deref(), &resampled.mesh)?;
     if let Some(map) = &args.map {
         common::write_npy(map, &resampled.map.to_npy())?;
@@ -311,17 +318,17 @@ mod tests {
         Args::command().debug_assert();
     }
 
-    fn config(argv: &[&str], faces: usize) -> Result<Config> {
+    fn config(argv: &[&str]) -> Result<Config> {
         let mut full = vec![TOOL, "in.ply", "-o", "out.ply"];
         full.extend_from_slice(argv);
-        Config::new(Args::try_parse_from(full)?, faces)
+        Config::new(Args::try_parse_from(full)?)
     }
 
     #[test]
-    fn auto_decimates_down_and_goes_up_then_down() {
-        assert_eq!(config(&["--faces", "10"], 100).unwrap().plan, Plan::Decimate(10));
-        assert_eq!(config(&["--faces", "1000"], 100).unwrap().plan, Plan::UpThenDown(1000));
-        let p = config(&["--method", "loop", "-k", "2"], 100).unwrap().plan;
+    fn methods_make_plans() {
+        assert_eq!(config(&["--faces", "10"]).unwrap().plan, Plan::Auto(10));
+        assert_eq!(config(&["--faces", "10", "-m", "qem"]).unwrap().plan, Plan::Decimate(10));
+        let p = config(&["--method", "loop", "-k", "2"]).unwrap().plan;
         assert_eq!(p, Plan::Subdivide { scheme: SubdivisionScheme::Loop, iterations: 2, min_faces: 0 });
     }
 
@@ -333,7 +340,7 @@ mod tests {
             &["--method", "qem", "-k", "1"],
             &["-m", "loop", "-n", "5", "-k", "1"],
         ] {
-            let e = config(argv, 100).unwrap_err();
+            let e = config(argv).unwrap_err();
             assert!(e.downcast_ref::<common::UsageError>().is_some(), "{argv:?}: {e}");
         }
         assert!(name_and_path("cap", "--face-mask").is_err());

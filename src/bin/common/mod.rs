@@ -33,7 +33,7 @@ pub fn main_with(tool: &str, run: impl FnOnce() -> Result<ExitCode>) -> ExitCode
                 return ExitCode::from(EXIT_OK);
             }
             let usage = err.downcast_ref::<UsageError>().is_some();
-            eprintln!("{tool}: {err:#}");
+            eprintln!("{tool}: {}", one_line(&err));
             ExitCode::from(if usage { EXIT_USAGE } else { EXIT_BAD_INPUT })
         }
     }
@@ -54,6 +54,23 @@ impl std::error::Error for UsageError {}
 /// Fails with a [`UsageError`].
 pub fn usage<T>(message: impl Into<String>) -> Result<T> {
     Err(UsageError(message.into()).into())
+}
+
+/// The error and its causes on one line, leaving out causes whose text the line already
+/// holds (our library errors quote the I/O error they wrap).
+fn one_line(err: &anyhow::Error) -> String {
+    let mut line = String::new();
+    for cause in err.chain() {
+        let text = cause.to_string();
+        if line.contains(&text) {
+            continue;
+        }
+        if !line.is_empty() {
+            line.push_str(": ");
+        }
+        line.push_str(&text);
+    }
+    line.replace('\n', " ")
 }
 
 fn is_broken_pipe(err: &anyhow::Error) -> bool {
