@@ -1,7 +1,8 @@
 # find: build, test, demo, benchmarks, and pattern rules for resampling templates.
 #
 #   make demo     the main job end to end on built-in data (procedural foot → resolutions)
-#   make test     everything CI runs: the Python venv for the comparison tests, then cargo test
+#   make test     everything CI runs: fmt and clippy, docs, the Python venv for the
+#                 comparison tests, then cargo test
 #   make bench    our tools side by side with pymeshlab and trimesh, with ratios
 #
 # Pattern rules (incremental, parallel with make -j), for a folder of templates:
@@ -29,7 +30,8 @@ $(VENV)/.stamp: scripts/requirements.txt
 	bash scripts/setup-venv.sh $(VENV)
 	touch $@
 
-test: venv
+# What CI runs (.ci/run): formatting, lints, docs, then every test against the venv.
+test: venv lint doc
 	FIND_PYTHON=$(abspath $(PY)) $(CARGO) test --workspace --locked
 
 lint:

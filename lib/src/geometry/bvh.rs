@@ -2,7 +2,7 @@
 //!
 //! The tree is built with a binned surface-area heuristic over triangle centroids and
 //! stored as a flat, depth-first array of nodes (the left child of an inner node follows
-//! it directly). Leaves hold up to [`MAX_LEAF`] triangles whose corners are copied into a
+//! it directly). Leaves hold up to `MAX_LEAF` (4) triangles whose corners are copied into a
 //! leaf-ordered array, so a query touches contiguous memory. A closest-point query walks
 //! the tree nearer child first and skips every box farther away than the best hit so far,
 //! which makes it about `O(log n)` for points near the surface.

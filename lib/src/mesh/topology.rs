@@ -264,10 +264,7 @@ pub fn boundary_loops(mesh: &Mesh, em: &EdgeMap) -> Vec<Vec<u32>> {
         while next.get(&s).is_some_and(|v| !v.is_empty()) {
             let mut lp = vec![s];
             let mut cur = s;
-            loop {
-                let Some(to) = next.get_mut(&cur).and_then(|v| v.pop()) else {
-                    break;
-                };
+            while let Some(to) = next.get_mut(&cur).and_then(|v| v.pop()) {
                 if to == s {
                     break;
                 }
