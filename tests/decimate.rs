@@ -12,43 +12,7 @@ use crate::util;
 use find::mesh::{Mesh, Topology};
 use find::remesh::{decimate, DecimateOptions};
 use find::shapes;
-use glam::Vec3;
-use std::io::Write;
 use std::path::Path;
-
-fn write_obj(m: &Mesh, path: &Path) {
-    let mut w = std::io::BufWriter::new(std::fs::File::create(path).unwrap());
-    for p in &m.positions {
-        writeln!(w, "v {:.9} {:.9} {:.9}", p.x, p.y, p.z).unwrap();
-    }
-    for f in &m.faces {
-        writeln!(w, "f {} {} {}", f[0] + 1, f[1] + 1, f[2] + 1).unwrap();
-    }
-}
-
-/// Positions and triangles of an OBJ (enough for the FIND template).
-fn read_obj_geometry(path: &Path) -> Mesh {
-    let text = std::fs::read_to_string(path).unwrap();
-    let mut m = Mesh::default();
-    for line in text.lines() {
-        let mut it = line.split_whitespace();
-        match it.next() {
-            Some("v") => {
-                let c: Vec<f32> = it.take(3).map(|s| s.parse().unwrap()).collect();
-                m.positions.push(Vec3::new(c[0], c[1], c[2]));
-            }
-            Some("f") => {
-                let idx: Vec<u32> =
-                    it.map(|s| s.split('/').next().unwrap().parse::<u32>().unwrap() - 1).collect();
-                for k in 1..idx.len() - 1 {
-                    m.faces.push([idx[0], idx[k], idx[k + 1]]);
-                }
-            }
-            _ => {}
-        }
-    }
-    m
-}
 
 struct Figures {
     ours_mean: f64,
@@ -59,11 +23,26 @@ struct Figures {
 
 /// Decimates `mesh` (geometry only: what pymeshlab sees) to `target` with ours and
 /// pymeshlab's, checks the structural properties, and returns the distances.
-fn compare(py: &Path, name: &str, mesh: &Mesh, target: usize, preserve_boundary: bool) -> Figures {
+/// `source` is the file `mesh` was read from, given to pymeshlab as it is; procedural
+/// meshes are written as binary PLY (exact f32 values) for it.
+fn compare(
+    py: &Path,
+    name: &str,
+    mesh: &Mesh,
+    source: Option<&Path>,
+    target: usize,
+    preserve_boundary: bool,
+) -> Figures {
     let dir = util::tempdir();
-    let input = dir.path().join("input.obj");
-    let ours_path = dir.path().join("ours.obj");
-    write_obj(mesh, &input);
+    let input = match source {
+        Some(p) => p.to_path_buf(),
+        None => {
+            let p = dir.path().join("input.ply");
+            find::io::write_mesh(&p, &geometry(mesh.clone())).unwrap();
+            p
+        }
+    };
+    let ours_path = dir.path().join("ours.ply");
     let opts = DecimateOptions { preserve_boundary, ..DecimateOptions::with_target(target) };
     let r = decimate(mesh, &opts).unwrap_or_else(|e| panic!("{name}: {e}"));
     let out = &r.mesh;
@@ -96,7 +75,7 @@ fn compare(py: &Path, name: &str, mesh: &Mesh, target: usize, preserve_boundary:
         assert!((q - out.positions[i]).length() < tol, "{name}: map of vertex {i} is off");
     }
 
-    write_obj(out, &ours_path);
+    find::io::write_mesh(&ours_path, &geometry(out.clone())).unwrap();
     let mut args: Vec<Box<dyn AsRef<std::ffi::OsStr>>> =
         vec![Box::new(input.clone()), Box::new(ours_path.clone()), Box::new(target.to_string())];
     if preserve_boundary {
@@ -123,10 +102,10 @@ fn compare(py: &Path, name: &str, mesh: &Mesh, target: usize, preserve_boundary:
     f
 }
 
-fn gate(py: &Path, name: &str, mesh: &Mesh, preserve_boundary: bool) {
+fn gate(py: &Path, name: &str, mesh: &Mesh, source: Option<&Path>, preserve_boundary: bool) {
     for frac in [0.1, 0.01] {
         let target = (mesh.face_count() as f64 * frac).round() as usize;
-        let f = compare(py, name, mesh, target, preserve_boundary);
+        let f = compare(py, name, mesh, source, target, preserve_boundary);
         assert!(
             f.ours_mean <= 1.05 * f.ml_mean,
             "{name} -> {target}: mean {} vs pymeshlab {}",
@@ -149,23 +128,23 @@ fn geometry(m: Mesh) -> Mesh {
 #[test]
 fn foot_matches_or_beats_pymeshlab() {
     let Some(py) = util::python() else { return };
-    gate(&py, "foot(40)", &geometry(shapes::foot(40)), false);
+    gate(&py, "foot(40)", &geometry(shapes::foot(40)), None, false);
 }
 
 #[test]
 fn sphere_matches_or_beats_pymeshlab() {
     let Some(py) = util::python() else { return };
-    gate(&py, "cube_sphere(40)", &geometry(shapes::cube_sphere(40)), false);
+    gate(&py, "cube_sphere(40)", &geometry(shapes::cube_sphere(40)), None, false);
 }
 
 #[test]
 fn bumpy_grid_matches_or_beats_pymeshlab_with_and_without_boundary() {
     let Some(py) = util::python() else { return };
     let g = shapes::grid(100, 0.2);
-    gate(&py, "grid(100)", &g, false);
+    gate(&py, "grid(100)", &g, None, false);
     // With its 400 boundary edges kept, the grid cannot go below ~400 faces: 10 % only,
     // and 1 % must be refused as unreachable.
-    let f = compare(&py, "grid(100) boundary", &g, 2000, true);
+    let f = compare(&py, "grid(100) boundary", &g, None, 2000, true);
     assert!(f.ours_mean <= 1.05 * f.ml_mean && f.ours_max <= 1.05 * f.ml_max);
     let opts = DecimateOptions { preserve_boundary: true, ..DecimateOptions::with_target(200) };
     let e = decimate(&g, &opts).unwrap_err();
@@ -177,9 +156,10 @@ fn bumpy_grid_matches_or_beats_pymeshlab_with_and_without_boundary() {
 fn find_template_matches_or_beats_pymeshlab() {
     let Some(py) = util::python() else { return };
     let Some(data) = util::shared_data() else { return };
-    let m = read_obj_geometry(&data.join("find-template/template.obj"));
+    let path = data.join("find-template/template.obj");
+    let m = geometry(find::io::read_mesh(&path).unwrap());
     assert_eq!(m.face_count(), 88_786);
-    gate(&py, "FIND template", &m, false);
+    gate(&py, "FIND template", &m, Some(&path), false);
 }
 
 /// With all its attributes the foot's UV seams and mask outlines are kept as feature
@@ -189,6 +169,6 @@ fn foot_with_seams_and_masks_stays_close_to_pymeshlab() {
     let Some(py) = util::python() else { return };
     let m = shapes::foot(40);
     let target = m.face_count() / 10;
-    let f = compare(&py, "foot(40) + attributes", &m, target, false);
+    let f = compare(&py, "foot(40) + attributes", &m, None, target, false);
     assert!(f.ours_mean <= 1.5 * f.ml_mean && f.ours_max <= 1.5 * f.ml_max);
 }

@@ -1,7 +1,6 @@
 //! Hausdorff distances against pymeshlab's `get_hausdorff_distance` (vertex samples only,
 //! so both sides measure the same points).
 
-use super::subdivide::write_bin;
 use super::util;
 use find::geometry::{hausdorff, HausdorffOptions};
 
@@ -13,8 +12,8 @@ fn hausdorff_matches_pymeshlab_with_vertex_samples() {
     let mut b = find::shapes::foot(7);
     b.positions.iter_mut().for_each(|p| p.z *= 1.03 + 0.2 * p.x);
     let dir = util::tempdir();
-    write_bin(dir.path(), "a", &a);
-    write_bin(dir.path(), "b", &b);
+    crate::util::write_mesh_npy(dir.path(), "a", &a);
+    crate::util::write_mesh_npy(dir.path(), "b", &b);
     let r = util::json(&util::run_python(&py, "subdivide_compare.py", &[&"hausdorff", &dir.path()]));
     let ours = hausdorff(&a, &b, &HausdorffOptions::DEFAULT);
     eprintln!("pymeshlab {r}\nours {ours:?}");

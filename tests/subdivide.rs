@@ -9,27 +9,6 @@ use find::ErrorKind;
 use glam::Vec3;
 use std::path::Path;
 
-/// Writes `mesh` as `DIR/NAME_pos.bin` (f32 LE, N×3) and `DIR/NAME_faces.bin` (u32 LE, F×3),
-/// the raw form `tests/python/subdivide_compare.py` reads.
-pub fn write_bin(dir: &Path, name: &str, mesh: &Mesh) {
-    let pos: Vec<u8> = mesh.positions.iter().flat_map(|p| p.to_array()).flat_map(f32::to_le_bytes).collect();
-    let faces: Vec<u8> = mesh.faces.iter().flatten().flat_map(|i| i.to_le_bytes()).collect();
-    std::fs::write(dir.join(format!("{name}_pos.bin")), pos).unwrap();
-    std::fs::write(dir.join(format!("{name}_faces.bin")), faces).unwrap();
-}
-
-/// Reads what [`write_bin`] (or the script's `load` mode) wrote.
-pub fn read_bin(dir: &Path, name: &str) -> Mesh {
-    let pos = std::fs::read(dir.join(format!("{name}_pos.bin"))).unwrap();
-    let faces = std::fs::read(dir.join(format!("{name}_faces.bin"))).unwrap();
-    let f32s: Vec<f32> = pos.chunks_exact(4).map(|b| f32::from_le_bytes(b.try_into().unwrap())).collect();
-    let u32s: Vec<u32> = faces.chunks_exact(4).map(|b| u32::from_le_bytes(b.try_into().unwrap())).collect();
-    Mesh::new(
-        f32s.chunks_exact(3).map(|c| Vec3::new(c[0], c[1], c[2])).collect(),
-        u32s.chunks_exact(3).map(|c| [c[0], c[1], c[2]]).collect(),
-    )
-}
-
 fn opts(scheme: SubdivisionScheme, iterations: usize) -> SubdivideOptions {
     SubdivideOptions { scheme, iterations, min_faces: 0 }
 }
@@ -39,8 +18,8 @@ fn opts(scheme: SubdivisionScheme, iterations: usize) -> SubdivideOptions {
 fn compare(py: &Path, mesh: &Mesh, scheme: SubdivisionScheme, iterations: usize, tol: f64) {
     let dir = util::tempdir();
     let ours = subdivide(mesh, &opts(scheme, iterations)).unwrap().mesh;
-    write_bin(dir.path(), "in", mesh);
-    write_bin(dir.path(), "out", &ours);
+    util::write_mesh_npy(dir.path(), "in", mesh);
+    util::write_mesh_npy(dir.path(), "out", &ours);
     let name = if scheme == SubdivisionScheme::Loop { "loop" } else { "midpoint" };
     let it = iterations.to_string();
     let r =
@@ -113,9 +92,7 @@ fn loop_matches_pymeshlab_on_a_bow_tie_vertex() {
 fn loop_and_midpoint_match_pymeshlab_on_the_find_template() {
     let (Some(data), Some(py)) = (util::shared_data(), util::python()) else { return };
     let dir = util::tempdir();
-    let obj = data.join("find-template/template.obj");
-    util::run_python(&py, "subdivide_compare.py", &[&"load", &obj, &dir.path()]);
-    let m = read_bin(dir.path(), "in");
+    let m = find::io::read_mesh(&data.join("find-template/template.obj")).unwrap();
     assert_eq!((m.vertex_count(), m.face_count()), (44_395, 88_786));
     compare(&py, &m, SubdivisionScheme::Loop, 1, 1e-6);
     compare(&py, &m, SubdivisionScheme::Midpoint, 1, 1e-6);

@@ -87,3 +87,22 @@ pub fn shared_data() -> Option<PathBuf> {
 pub fn json(s: &str) -> serde_json::Value {
     serde_json::from_str(s).unwrap_or_else(|e| panic!("bad JSON from helper ({e}): {s}"))
 }
+
+/// Writes `mesh` as `DIR/NAME_pos.npy` (f32 N×3) and `DIR/NAME_faces.npy` (i64 F×3), the
+/// form the Python helpers read with `np.load` (exact f32 positions, no text rounding).
+pub fn write_mesh_npy(dir: &Path, name: &str, mesh: &find::Mesh) {
+    use find::io::{npy, NpyArray};
+    npy::write_npy(&dir.join(format!("{name}_pos.npy")), &NpyArray::from_vec3s(&mesh.positions)).unwrap();
+    let faces: Vec<i64> = mesh.faces.iter().flatten().map(|&i| i as i64).collect();
+    let faces = NpyArray::from_i64(faces, &[mesh.faces.len(), 3]).unwrap();
+    npy::write_npy(&dir.join(format!("{name}_faces.npy")), &faces).unwrap();
+}
+
+/// Reads what [`write_mesh_npy`] (or a Python helper with `np.save`) wrote.
+pub fn read_mesh_npy(dir: &Path, name: &str) -> find::Mesh {
+    use find::io::npy;
+    let pos = npy::read_npy(&dir.join(format!("{name}_pos.npy"))).unwrap().to_vec3s().unwrap();
+    let f = npy::read_npy(&dir.join(format!("{name}_faces.npy"))).unwrap().to_i64_vec().unwrap();
+    let faces = f.chunks_exact(3).map(|c| [c[0] as u32, c[1] as u32, c[2] as u32]).collect();
+    find::Mesh::new(pos, faces)
+}

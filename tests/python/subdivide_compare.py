@@ -1,9 +1,8 @@
 """Reference side of tests/subdivide.rs and tests/distance.rs: pymeshlab on meshes the
-Rust tests write as raw little-endian arrays (`NAME_pos.bin`: float32 N×3,
-`NAME_faces.bin`: uint32 F×3), results printed as one JSON object.
+Rust tests write as NPY arrays (`NAME_pos.npy`: float32 N×3, `NAME_faces.npy`: int64 F×3),
+results printed as one JSON object.
 
 Usage:
-  subdivide_compare.py load MESH.obj DIR            write DIR/in_pos.bin, DIR/in_faces.bin
   subdivide_compare.py subdivide DIR loop|midpoint ITERATIONS
         subdivide DIR/in with pymeshlab (threshold 0, every parameter passed), match our
         result DIR/out by nearest neighbour and compare positions and faces
@@ -20,28 +19,9 @@ from scipy.spatial import cKDTree
 
 
 def read(d, name):
-    v = np.fromfile(f"{d}/{name}_pos.bin", dtype="<f4").reshape(-1, 3).astype(np.float64)
-    f = np.fromfile(f"{d}/{name}_faces.bin", dtype="<u4").reshape(-1, 3).astype(np.int32)
+    v = np.load(f"{d}/{name}_pos.npy").astype(np.float64)
+    f = np.load(f"{d}/{name}_faces.npy").astype(np.int32)
     return v, f
-
-
-def write(d, name, v, f):
-    np.asarray(v, dtype="<f4").tofile(f"{d}/{name}_pos.bin")
-    np.asarray(f, dtype="<u4").tofile(f"{d}/{name}_faces.bin")
-
-
-def load_obj(path):
-    v, f = [], []
-    with open(path) as fh:
-        for line in fh:
-            if line.startswith("v "):
-                v.append([float(x) for x in line.split()[1:4]])
-            elif line.startswith("f "):
-                idx = [int(t.split("/")[0]) for t in line.split()[1:]]
-                idx = [i - 1 if i > 0 else len(v) + i for i in idx]
-                for k in range(1, len(idx) - 1):
-                    f.append([idx[0], idx[k], idx[k + 1]])
-    return np.array(v), np.array(f)
 
 
 def canonical(faces):
@@ -112,9 +92,7 @@ def hausdorff(d):
 
 if __name__ == "__main__":
     mode = sys.argv[1]
-    if mode == "load":
-        write(sys.argv[3], "in", *load_obj(sys.argv[2]))
-    elif mode == "subdivide":
+    if mode == "subdivide":
         subdivide(sys.argv[2], sys.argv[3], int(sys.argv[4]))
     elif mode == "hausdorff":
         hausdorff(sys.argv[2])
