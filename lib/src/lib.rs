@@ -12,6 +12,8 @@
 //! - [`geometry`]: closest points on a mesh (BVH), point-to-surface and Hausdorff distances.
 //! - [`remesh`]: quadric edge-collapse decimation and Loop / midpoint subdivision that
 //!   carry attributes across, with a map from every new vertex to the input surface.
+//! - [`register`]: 9-DoF registration (translation, XYZ Euler rotation, per-axis scale)
+//!   of a template to a scan by chamfer distance, FIND's stage 1.
 //! - [`shapes`]: procedural meshes (cube-spheres, tori, grids, a foot-like closed surface)
 //!   for demos, tests and benchmarks.
 //! - [`error::Error`]: the one error type; messages name the file, the place and the fix.
@@ -35,6 +37,7 @@ pub mod error;
 pub mod geometry;
 pub mod io;
 pub mod mesh;
+pub mod register;
 pub mod remesh;
 pub mod shapes;
 

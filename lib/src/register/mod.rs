@@ -1,0 +1,520 @@
+//! 9-DoF registration of a template mesh to a scan by chamfer distance: FIND's stage 1,
+//! and everyday preprocessing for folders of scans.
+//!
+//! The template is moved by nine parameters `[tx, ty, tz, rx, ry, rz, sx, sy, sz]`
+//! (translation, XYZ Euler angles, per-axis scale; [`params`] says exactly how, in the
+//! official code's row-vector convention by default) to minimise the chamfer distance
+//! ([`chamfer`]) between area-weighted samples of the moved template and of the scan:
+//!
+//! - every step draws fresh samples ([`RegisterOptions::samples`] per side, 5000 as in the
+//!   official code, seeded) on the moved template and on the scan, finds nearest
+//!   neighbours both ways with KD-trees, and computes the gradient of the chamfer with
+//!   respect to the nine parameters in closed form with the pairs held fixed (the same
+//!   gradient autodiff gives through PyTorch3D's `chamfer_distance`, whose `knn` indices
+//!   carry no gradient; face areas for sampling carry none either);
+//! - the update is Adam or SGD with momentum ([`optimise`]);
+//! - a robust initialisation ([`init`]: centroids, principal axes, axis flips and swaps,
+//!   a short refinement of the best few candidates) makes arbitrary starting rotations
+//!   converge.
+//!
+//! A sample `x = w₀a + w₁b + w₂c` on a face of the moved template is the moved image of
+//! the template-space point `p = w₀a₀ + w₁b₀ + w₂c₀` (the transform is affine), so with
+//! `p' = M (s ⊙ p) + t` and `g = ∂L/∂x` per sample:
+//!
+//! ```text
+//! ∂L/∂t  = Σ g
+//! ∂L/∂sₖ = Σₐ Mₐₖ Hₐₖ                 with H = Σ g pᵀ
+//! ∂L/∂rⱼ = Σₐ,ᵦ (H diag(s))ₐᵦ (∂M/∂rⱼ)ₐᵦ
+//! ```
+
+pub mod chamfer;
+pub mod init;
+pub mod optimise;
+pub mod params;
+
+pub use chamfer::{Chamfer, ChamferOptions, Distance};
+pub use optimise::{OptimiserKind, Schedule};
+pub use params::{Convention, Params};
+
+use crate::error::{Error, ErrorKind, Result};
+use crate::mesh::Mesh;
+use glam::{DMat3, DVec3, Vec3};
+
+/// How a registration runs. [`RegisterOptions::DEFAULT`] is what `find-register` uses.
+#[derive(Debug, Clone, PartialEq)]
+pub struct RegisterOptions {
+    /// Optimisation steps after the initialisation.
+    pub steps: usize,
+    /// Learning rate. For Adam it is about the largest change per step of each
+    /// parameter (metres, radians, scale units).
+    pub lr: f64,
+    /// Adam or SGD with momentum.
+    pub optimiser: OptimiserKind,
+    /// Learning-rate schedule over the main steps.
+    pub schedule: Schedule,
+    /// Surface samples per side per step.
+    pub samples: usize,
+    /// Squared or plain distances, and the trim for partial scans.
+    pub chamfer: ChamferOptions,
+    /// The loss is `loss_weight · chamfer` (1e4 in the official stage 1; it matters for
+    /// SGD, whose step scales with the gradient, and not for Adam).
+    pub loss_weight: f64,
+    /// Run the robust initialisation; otherwise start from [`RegisterOptions::start`].
+    pub init: bool,
+    /// How many of the best-scoring initial candidates are refined.
+    pub init_candidates: usize,
+    /// Steps of refinement for each of them.
+    pub init_steps: usize,
+    /// How the parameters act on points.
+    pub convention: Convention,
+    /// Seed of all sampling; the same seed gives the same result.
+    pub seed: u64,
+    /// Where to start without initialisation (identity when `None`).
+    pub start: Option<Params>,
+    /// Fail when the final mean distance (the mean over both directions, metres) is above
+    /// this; `None`: 2 % of the template's bounding-box diagonal.
+    pub max_mean_distance: Option<f64>,
+}
+
+impl RegisterOptions {
+    /// The defaults: 400 Adam steps at lr 0.005 with cosine decay, 5000 samples, squared
+    /// chamfer, no trim, initialisation with 4 candidates refined for 40 steps each.
+    pub const DEFAULT: RegisterOptions = RegisterOptions {
+        steps: 400,
+        lr: 0.005,
+        optimiser: OptimiserKind::Adam,
+        schedule: Schedule::Cosine,
+        samples: 5000,
+        chamfer: ChamferOptions { distance: Distance::Squared, trim: 0.0 },
+        loss_weight: 1e4,
+        init: true,
+        init_candidates: 4,
+        init_steps: 40,
+        convention: Convention::RowVector,
+        seed: 0,
+        start: None,
+        max_mean_distance: None,
+    };
+
+    /// Total number of steps a registration takes (for progress bars).
+    pub fn total_steps(&self) -> usize {
+        self.steps + if self.init { self.init_candidates.max(1) * self.init_steps } else { 0 }
+    }
+
+    fn check(&self) -> Result<()> {
+        let bad = |m: String| Err(Error::invalid_argument(m));
+        if self.samples == 0 {
+            return bad("the number of samples must be at least 1".into());
+        }
+        if !(self.lr > 0.0 && self.lr.is_finite()) {
+            return bad(format!("the learning rate must be positive, not {}", self.lr));
+        }
+        if !(0.0..1.0).contains(&self.chamfer.trim) {
+            return bad(format!("the trimmed fraction must be in [0, 1), not {}", self.chamfer.trim));
+        }
+        if let OptimiserKind::Sgd { momentum } = self.optimiser {
+            if !(0.0..1.0).contains(&momentum) {
+                return bad(format!("the momentum must be in [0, 1), not {momentum}"));
+            }
+        }
+        Ok(())
+    }
+}
+
+impl Default for RegisterOptions {
+    fn default() -> Self {
+        RegisterOptions::DEFAULT
+    }
+}
+
+/// The chamfer distance of a registration, in two readings.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct ChamferReport {
+    /// Mean nearest-neighbour distance, averaged over the two directions (metres).
+    pub mean_distance: f64,
+    /// Mean squared distance summed over the two directions (m²): PyTorch3D's chamfer,
+    /// the official FIND loss (×1e6 it is the paper's "µm", really mm²).
+    pub squared: f64,
+}
+
+/// The result of a registration.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Registration {
+    /// The nine parameters.
+    pub params: Params,
+    /// The convention they are in.
+    pub convention: Convention,
+    /// The chamfer distance at `params`, on fresh samples (trimmed as the options say).
+    pub chamfer: ChamferReport,
+    /// Optimisation steps taken in all (initial refinements included).
+    pub iterations: usize,
+}
+
+/// Checks that a mesh can take part in a registration: it validates, has faces and a
+/// non-zero area. The caller names the file.
+pub fn check_mesh(mesh: &Mesh) -> Result<()> {
+    mesh.validate()?;
+    if mesh.face_count() == 0 {
+        return Err(Error::invalid_data("the mesh has no faces").with_fix("give a triangle mesh, not a point cloud"));
+    }
+    let area = mesh.area();
+    if !(area > 0.0) || !area.is_finite() {
+        return Err(Error::invalid_data("the mesh has zero surface area (every face is degenerate)")
+            .with_fix("give a mesh with non-degenerate triangles"));
+    }
+    Ok(())
+}
+
+/// A 64-bit mix (SplitMix64's finaliser) for per-step seeds.
+fn mix(mut z: u64) -> u64 {
+    z = z.wrapping_add(0x9E37_79B9_7F4A_7C15);
+    z = (z ^ (z >> 30)).wrapping_mul(0xBF58_476D_1CE4_E5B9);
+    z = (z ^ (z >> 27)).wrapping_mul(0x94D0_49BB_1331_11EB);
+    z ^ (z >> 31)
+}
+
+/// The seed of side `side` (0 template, 1 scan) at step `step` of phase `phase`.
+fn step_seed(seed: u64, phase: u64, step: usize, side: u64) -> u64 {
+    mix(mix(mix(seed) ^ phase) ^ ((step as u64) << 1 | side))
+}
+
+/// Samples of the moved template: their template-space points and their moved positions.
+struct TemplateSamples {
+    local: Vec<Vec3>,
+    moved: Vec<Vec3>,
+}
+
+/// The work of one registration: the meshes, a scratch copy of the moved template.
+struct Problem<'a> {
+    template: &'a Mesh,
+    scan: &'a Mesh,
+    moved: Mesh,
+    options: &'a RegisterOptions,
+}
+
+impl<'a> Problem<'a> {
+    fn new(template: &'a Mesh, scan: &'a Mesh, options: &'a RegisterOptions) -> Self {
+        let moved = Mesh::new(template.positions.clone(), template.faces.clone());
+        Problem { template, scan, moved, options }
+    }
+
+    /// `n` area-weighted samples of the template moved by `params` (areas of the moved
+    /// mesh, as the official code samples the registered mesh).
+    fn sample_template(&mut self, params: &Params, n: usize, seed: u64) -> TemplateSamples {
+        params.apply_all(self.options.convention, &self.template.positions, &mut self.moved.positions);
+        let s = self.moved.sample_surface(n, seed);
+        let local = s
+            .iter()
+            .map(|s| {
+                let [a, b, c] = self.template.triangle(s.face as usize);
+                a * s.bary.x + b * s.bary.y + c * s.bary.z
+            })
+            .collect();
+        TemplateSamples { local, moved: s.into_iter().map(|s| s.position).collect() }
+    }
+
+    fn sample_scan(&self, n: usize, seed: u64) -> Vec<Vec3> {
+        self.scan.sample_surface(n, seed).into_iter().map(|s| s.position).collect()
+    }
+
+    /// The weighted loss and its gradient with respect to the nine parameters.
+    fn loss_and_gradient(&mut self, params: &Params, seed_t: u64, seed_s: u64) -> Result<(f64, [f64; 9])> {
+        let n = self.options.samples;
+        let ts = self.sample_template(params, n, seed_t);
+        let y = self.sample_scan(n, seed_s);
+        let o = self.options.chamfer;
+        let pairs = chamfer::chamfer_pairs(&ts.moved, &y, o.trim)?;
+        let value = chamfer::chamfer_of_pairs(&pairs, o.distance).total();
+        let g = chamfer::gradient_wrt_a(&ts.moved, &y, &pairs, o.distance);
+        let grad = parameter_gradient(params, self.options.convention, &ts.local, &g);
+        let w = self.options.loss_weight;
+        Ok((w * value, grad.map(|v| v * w)))
+    }
+
+    /// Runs `steps` optimiser steps from `start`; `phase` separates the sample streams.
+    fn optimise(
+        &mut self,
+        start: Params,
+        steps: usize,
+        schedule: Schedule,
+        phase: u64,
+        progress: &dyn Fn(),
+    ) -> Result<Params> {
+        let mut theta = start.to_array();
+        let mut opt = optimise::Optimiser::<9>::new(self.options.optimiser);
+        for k in 0..steps {
+            let p = Params::from_array(theta);
+            let seed = self.options.seed;
+            let (_, grad) =
+                self.loss_and_gradient(&p, step_seed(seed, phase, k, 0), step_seed(seed, phase, k, 1))?;
+            if grad.iter().any(|g| !g.is_finite()) {
+                return Err(Error::new(ErrorKind::Unreachable, "the registration diverged (non-finite gradient)")
+                    .with_fix("lower the learning rate"));
+            }
+            opt.step(&mut theta, &grad, schedule.lr(self.options.lr, k, steps));
+            // Keep the scales away from zero (a collapsed template has no gradient back).
+            for s in &mut theta[6..9] {
+                if s.abs() < 1e-3 {
+                    *s = 1e-3f64.copysign(*s);
+                }
+            }
+            progress();
+        }
+        Ok(Params::from_array(theta))
+    }
+
+    /// The chamfer at `params` on samples drawn with `seed`.
+    fn evaluate(&mut self, params: &Params, n: usize, seed: u64) -> Result<ChamferReport> {
+        let ts = self.sample_template(params, n, mix(seed ^ 0xE7A1));
+        let y = self.sample_scan(n, mix(seed ^ 0x5CA7));
+        let pairs = chamfer::chamfer_pairs(&ts.moved, &y, self.options.chamfer.trim)?;
+        let sq = chamfer::chamfer_of_pairs(&pairs, Distance::Squared);
+        let eu = chamfer::chamfer_of_pairs(&pairs, Distance::Euclidean);
+        Ok(ChamferReport { mean_distance: 0.5 * eu.total(), squared: sq.total() })
+    }
+
+    fn score(&mut self, params: &Params, n: usize, seed: u64) -> Result<f64> {
+        let r = self.evaluate(params, n, seed)?;
+        Ok(match self.options.chamfer.distance {
+            Distance::Squared => r.squared,
+            Distance::Euclidean => r.mean_distance,
+        })
+    }
+}
+
+/// `∂L/∂θ` for the nine parameters from `g = ∂L/∂x` at samples `x = M (s ⊙ p) + t`.
+pub fn parameter_gradient(params: &Params, convention: Convention, local: &[Vec3], g: &[DVec3]) -> [f64; 9] {
+    let m = params.linear(convention);
+    let dm = params.linear_derivatives(convention);
+    let mut sum_g = DVec3::ZERO;
+    let mut h = DMat3::ZERO; // H = Σ g pᵀ: column b is Σ g p_b
+    for (p, g) in local.iter().zip(g) {
+        let p = p.as_dvec3();
+        sum_g += *g;
+        h.x_axis += *g * p.x;
+        h.y_axis += *g * p.y;
+        h.z_axis += *g * p.z;
+    }
+    let s = params.scale;
+    let gs = DMat3::from_cols(h.x_axis * s.x, h.y_axis * s.y, h.z_axis * s.z);
+    let frob = |a: &DMat3, b: &DMat3| a.x_axis.dot(b.x_axis) + a.y_axis.dot(b.y_axis) + a.z_axis.dot(b.z_axis);
+    [
+        sum_g.x,
+        sum_g.y,
+        sum_g.z,
+        frob(&gs, &dm[0]),
+        frob(&gs, &dm[1]),
+        frob(&gs, &dm[2]),
+        m.x_axis.dot(h.x_axis),
+        m.y_axis.dot(h.y_axis),
+        m.z_axis.dot(h.z_axis),
+    ]
+}
+
+/// How many times larger the scan is than the template (square root of the area ratio).
+fn size_ratio(template: &Mesh, scan: &Mesh) -> f64 {
+    (scan.area() / template.area()).sqrt()
+}
+
+/// Registers `template` to `scan`. `progress` is called after every optimisation step
+/// ([`RegisterOptions::total_steps`] calls in all).
+///
+/// Fails when a mesh is empty, degenerate or has non-finite coordinates (the message says
+/// which, "template" or "scan"), when the scan's size is more than 10× off the template's
+/// (usually millimetres against metres), and when the result is still far from the scan
+/// (mean distance above [`RegisterOptions::max_mean_distance`]).
+pub fn register(
+    template: &Mesh,
+    scan: &Mesh,
+    options: &RegisterOptions,
+    progress: &(dyn Fn() + Sync),
+) -> Result<Registration> {
+    options.check()?;
+    check_mesh(template).map_err(|e| e.at("template"))?;
+    check_mesh(scan).map_err(|e| e.at("scan"))?;
+    let ratio = size_ratio(template, scan);
+    if !(0.1..=10.0).contains(&ratio) {
+        return Err(Error::invalid_data(format!(
+            "the scan is {ratio:.3} times the size of the template, too far apart to register"
+        ))
+        .with_fix("bring both to metres (a scan in millimetres needs scaling by 0.001)"));
+    }
+    let mut problem = Problem::new(template, scan, options);
+    let eval_samples = options.samples.max(2000);
+    let mut iterations = 0;
+    let start = if options.init {
+        let mt = init::surface_moments(template);
+        let ms = init::surface_moments(scan);
+        let candidates = init::candidates(&mt, &ms, options.convention);
+        // Score every candidate on the same samples, refine the best few.
+        let n_score = options.samples.min(2000);
+        let mut scored = Vec::with_capacity(candidates.len());
+        for c in &candidates {
+            scored.push((problem.score(c, n_score, options.seed ^ 0x1417)?, *c));
+        }
+        scored.sort_by(|a, b| a.0.total_cmp(&b.0));
+        let mut best: Option<(f64, Params)> = None;
+        for (i, (_, c)) in scored.iter().take(options.init_candidates.max(1)).enumerate() {
+            let refined = problem.optimise(*c, options.init_steps, Schedule::Constant, 1 + i as u64, progress)?;
+            iterations += options.init_steps;
+            let s = problem.score(&refined, eval_samples, options.seed ^ 0x2417)?;
+            if best.is_none_or(|(b, _)| s < b) {
+                best = Some((s, refined));
+            }
+        }
+        best.map(|b| b.1).unwrap_or(Params::IDENTITY)
+    } else {
+        options.start.unwrap_or(Params::IDENTITY)
+    };
+    let params = problem.optimise(start, options.steps, options.schedule, 0, progress)?;
+    iterations += options.steps;
+    let chamfer = problem.evaluate(&params, eval_samples, options.seed ^ 0x3417)?;
+    let limit = options.max_mean_distance.unwrap_or(0.02 * template.diagonal() as f64);
+    if !(chamfer.mean_distance <= limit) {
+        return Err(Error::new(
+            ErrorKind::Unreachable,
+            format!(
+                "the registration did not converge: the mean distance to the scan is {:.2} mm (limit {:.2} mm)",
+                chamfer.mean_distance * 1e3,
+                limit * 1e3
+            ),
+        )
+        .with_fix(if options.init {
+            "check that the scan is a foot in metres; for a partial scan try a trimmed chamfer"
+        } else {
+            "turn the initialisation on, or start from parameters closer to the scan"
+        }));
+    }
+    Ok(Registration { params, convention: options.convention, chamfer, iterations })
+}
+
+/// The chamfer between the template moved by `params` and the scan, on `samples` fresh
+/// samples per side drawn with `seed` (trimmed by `options.trim`).
+pub fn evaluate(
+    template: &Mesh,
+    scan: &Mesh,
+    params: &Params,
+    convention: Convention,
+    samples: usize,
+    options: ChamferOptions,
+    seed: u64,
+) -> Result<ChamferReport> {
+    check_mesh(template).map_err(|e| e.at("template"))?;
+    check_mesh(scan).map_err(|e| e.at("scan"))?;
+    let opts = RegisterOptions { convention, chamfer: options, samples: samples.max(1), ..RegisterOptions::DEFAULT };
+    Problem::new(template, scan, &opts).evaluate(params, samples.max(1), seed)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::register::params::rotation_angle_between;
+
+    #[test]
+    fn parameter_gradient_matches_finite_differences() {
+        let foot = crate::shapes::foot(5);
+        let truth = Params {
+            translation: DVec3::new(0.01, 0.02, -0.01),
+            rotation: DVec3::new(0.3, -0.2, 0.4),
+            scale: DVec3::new(1.1, 0.9, 1.05),
+        };
+        let scan = truth.apply_mesh(Convention::RowVector, &foot);
+        let at = Params {
+            translation: DVec3::new(0.0, 0.015, 0.0),
+            rotation: DVec3::new(0.25, -0.1, 0.5),
+            scale: DVec3::new(1.0, 1.0, 1.1),
+        };
+        for convention in [Convention::RowVector, Convention::ColumnVector] {
+            for distance in [Distance::Squared, Distance::Euclidean] {
+                let opts = RegisterOptions {
+                    samples: 300,
+                    convention,
+                    chamfer: ChamferOptions { distance, trim: 0.1 },
+                    ..RegisterOptions::DEFAULT
+                };
+                let mut pb = Problem::new(&foot, &scan, &opts);
+                let ts = pb.sample_template(&at, 300, 1);
+                let y = pb.sample_scan(300, 2);
+                let pairs = chamfer::chamfer_pairs(&ts.moved, &y, 0.1).unwrap();
+                let g = chamfer::gradient_wrt_a(&ts.moved, &y, &pairs, distance);
+                let grad = parameter_gradient(&at, convention, &ts.local, &g);
+                // The loss with the samples' template points, the pairs and the trim fixed.
+                let loss = |p: &Params| -> f64 {
+                    let m = p.linear(convention);
+                    let x: Vec<DVec3> =
+                        ts.local.iter().map(|q| m * (p.scale * q.as_dvec3()) + p.translation).collect();
+                    let f = |d2: f64| if distance == Distance::Squared { d2 } else { d2.sqrt() };
+                    let (mut fw, mut nf, mut bw, mut nb) = (0.0, 0.0, 0.0, 0.0);
+                    for (i, &j) in pairs.a_to_b.index.iter().enumerate() {
+                        if pairs.keep_a[i] {
+                            fw += f(x[i].distance_squared(y[j as usize].as_dvec3()));
+                            nf += 1.0;
+                        }
+                    }
+                    for (j, &i) in pairs.b_to_a.index.iter().enumerate() {
+                        if pairs.keep_b[j] {
+                            bw += f(x[i as usize].distance_squared(y[j].as_dvec3()));
+                            nb += 1.0;
+                        }
+                    }
+                    fw / nf + bw / nb
+                };
+                let a = at.to_array();
+                for k in 0..9 {
+                    let h = 1e-5;
+                    let (mut ap, mut am) = (a, a);
+                    ap[k] += h;
+                    am[k] -= h;
+                    let fd = (loss(&Params::from_array(ap)) - loss(&Params::from_array(am))) / (2.0 * h);
+                    let tol = 1e-3 * grad.iter().map(|v| v.abs()).fold(0.0, f64::max);
+                    assert!((fd - grad[k]).abs() < tol, "{convention:?} {distance:?} param {k}: {fd} vs {}", grad[k]);
+                }
+            }
+        }
+    }
+
+    #[test]
+    fn recovers_a_transform_of_a_small_foot() {
+        let foot = crate::shapes::foot(8);
+        let truth = Params {
+            translation: DVec3::new(0.03, -0.04, 0.02),
+            rotation: DVec3::new(2.2, -0.9, -2.7),
+            scale: DVec3::new(1.15, 0.85, 1.05),
+        };
+        let scan = truth.apply_mesh(Convention::RowVector, &foot);
+        let opts = RegisterOptions { samples: 1500, steps: 250, init_steps: 25, ..RegisterOptions::DEFAULT };
+        let r = register(&foot, &scan, &opts, &|| {}).unwrap();
+        let angle = rotation_angle_between(r.params.linear(opts.convention), truth.linear(opts.convention));
+        let dt = (r.params.translation - truth.translation).length();
+        let ds = ((r.params.scale - truth.scale) / truth.scale).abs().max_element();
+        assert!(angle.to_degrees() < 1.5, "rotation off by {}°", angle.to_degrees());
+        assert!(dt < 1.5e-3, "translation off by {} mm", dt * 1e3);
+        assert!(ds < 0.01, "scale off by {} %", ds * 100.0);
+        assert_eq!(r.iterations, opts.total_steps());
+    }
+
+    #[test]
+    fn bad_input_is_refused_with_a_reason() {
+        let foot = crate::shapes::foot(3);
+        let opts = RegisterOptions { samples: 100, steps: 2, init_steps: 1, ..RegisterOptions::DEFAULT };
+        let empty = Mesh::default();
+        let e = register(&foot, &empty, &opts, &|| {}).unwrap_err().to_string();
+        assert!(e.starts_with("scan: ") && e.contains("no faces"), "{e}");
+        let flat = Mesh::new(vec![Vec3::ZERO, Vec3::X, Vec3::X * 2.0], vec![[0, 1, 2]]);
+        let e = register(&flat, &foot, &opts, &|| {}).unwrap_err().to_string();
+        assert!(e.starts_with("template: ") && e.contains("zero surface area"), "{e}");
+        let mut nan = foot.clone();
+        nan.positions[3].y = f32::NAN;
+        assert!(register(&foot, &nan, &opts, &|| {}).unwrap_err().to_string().contains("vertex 3"));
+        let mm = Params { scale: DVec3::splat(1000.0), ..Params::IDENTITY }.apply_mesh(Convention::RowVector, &foot);
+        assert!(register(&foot, &mm, &opts, &|| {}).unwrap_err().to_string().contains("millimetres"));
+        // Far away without initialisation: too few steps to get there, so it fails clearly.
+        let far = Params { translation: DVec3::new(3.0, 0.0, 0.0), ..Params::IDENTITY }
+            .apply_mesh(Convention::RowVector, &foot);
+        let no_init = RegisterOptions { init: false, ..opts.clone() };
+        let e = register(&foot, &far, &no_init, &|| {}).unwrap_err();
+        assert_eq!(e.kind(), ErrorKind::Unreachable, "{e}");
+        assert!(e.to_string().contains("did not converge"), "{e}");
+        assert!(register(&foot, &foot, &RegisterOptions { lr: -1.0, ..opts }, &|| {}).is_err());
+    }
+}
