@@ -6,5 +6,8 @@ mod util;
 // Mesh core on real and procedural meshes.
 mod mesh_core;
 
+// Registration of a template to scans (library and find-register).
+mod register;
+
 // The binaries: exit codes, pipes, errors, atomic outputs.
 mod cli;

@@ -22,6 +22,7 @@ pub fn bin(name: &str) -> Command {
         "find-template-resample" => env!("CARGO_BIN_EXE_find-template-resample"),
         "find-info" => env!("CARGO_BIN_EXE_find-info"),
         "find-shapes" => env!("CARGO_BIN_EXE_find-shapes"),
+        "find-register" => env!("CARGO_BIN_EXE_find-register"),
         other => panic!("unknown binary {other}"),
     };
     let mut c = Command::new(path);

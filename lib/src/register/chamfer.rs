@@ -69,7 +69,9 @@ impl PointTree {
             return Err(Error::invalid_data("no points to build a KD-tree over"));
         }
         if let Some(i) = points.iter().position(|p| !p.is_finite()) {
-            return Err(Error::invalid_data(format!("point {} is not finite", points[i])).at(format!("point {i}")));
+            return Err(
+                Error::invalid_data(format!("point {} is not finite", points[i])).at(format!("point {i}"))
+            );
         }
         let coords: Vec<[f32; 3]> = points.iter().map(|p| p.to_array()).collect();
         let tree = ImmutableKdTree::new_from_slice(&coords)
@@ -99,13 +101,15 @@ impl PointTree {
         let mut index = vec![0u32; queries.len()];
         let mut dist2 = vec![0f32; queries.len()];
         const CHUNK: usize = 1024;
-        index.par_chunks_mut(CHUNK).zip(dist2.par_chunks_mut(CHUNK)).enumerate().for_each(|(c, (idx, d2))| {
-            for (k, q) in queries[c * CHUNK..].iter().take(idx.len()).enumerate() {
-                let (i, d) = self.nearest(*q);
-                idx[k] = i;
-                d2[k] = d;
-            }
-        });
+        index.par_chunks_mut(CHUNK).zip(dist2.par_chunks_mut(CHUNK)).enumerate().for_each(
+            |(c, (idx, d2))| {
+                for (k, q) in queries[c * CHUNK..].iter().take(idx.len()).enumerate() {
+                    let (i, d) = self.nearest(*q);
+                    idx[k] = i;
+                    d2[k] = d;
+                }
+            },
+        );
         Nearest { index, dist2 }
     }
 }
@@ -330,7 +334,11 @@ mod tests {
                         ap[i][k] += h;
                         am[i][k] -= h;
                         let fd = (value(&ap) - value(&am)) / (2.0 * h as f64);
-                        assert!((fd - g[i][k]).abs() < 2e-4 * (1.0 + g[i][k].abs()), "{distance:?} {trim} {i} {k}: {fd} vs {}", g[i][k]);
+                        assert!(
+                            (fd - g[i][k]).abs() < 2e-4 * (1.0 + g[i][k].abs()),
+                            "{distance:?} {trim} {i} {k}: {fd} vs {}",
+                            g[i][k]
+                        );
                     }
                 }
             }

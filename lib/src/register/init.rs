@@ -180,7 +180,10 @@ mod tests {
     fn moments_of_a_unit_square_are_exact() {
         // Two triangles covering [0,1]²: centroid (½, ½, 0), variance 1/12 along x and y.
         let m = Mesh::new(
-            vec![DVec3::ZERO, DVec3::X, DVec3::new(1.0, 1.0, 0.0), DVec3::Y].iter().map(|v| v.as_vec3()).collect(),
+            vec![DVec3::ZERO, DVec3::X, DVec3::new(1.0, 1.0, 0.0), DVec3::Y]
+                .iter()
+                .map(|v| v.as_vec3())
+                .collect(),
             vec![[0, 1, 2], [0, 2, 3]],
         );
         let s = surface_moments(&m);

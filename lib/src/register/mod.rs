@@ -155,7 +155,9 @@ pub struct Registration {
 pub fn check_mesh(mesh: &Mesh) -> Result<()> {
     mesh.validate()?;
     if mesh.face_count() == 0 {
-        return Err(Error::invalid_data("the mesh has no faces").with_fix("give a triangle mesh, not a point cloud"));
+        return Err(
+            Error::invalid_data("the mesh has no faces").with_fix("give a triangle mesh, not a point cloud")
+        );
     }
     let area = mesh.area();
     if !(area > 0.0) || !area.is_finite() {
@@ -248,8 +250,11 @@ impl<'a> Problem<'a> {
             let (_, grad) =
                 self.loss_and_gradient(&p, step_seed(seed, phase, k, 0), step_seed(seed, phase, k, 1))?;
             if grad.iter().any(|g| !g.is_finite()) {
-                return Err(Error::new(ErrorKind::Unreachable, "the registration diverged (non-finite gradient)")
-                    .with_fix("lower the learning rate"));
+                return Err(Error::new(
+                    ErrorKind::Unreachable,
+                    "the registration diverged (non-finite gradient)",
+                )
+                .with_fix("lower the learning rate"));
             }
             opt.step(&mut theta, &grad, schedule.lr(self.options.lr, k, steps));
             // Keep the scales away from zero (a collapsed template has no gradient back).
@@ -297,7 +302,8 @@ pub fn parameter_gradient(params: &Params, convention: Convention, local: &[Vec3
     }
     let s = params.scale;
     let gs = DMat3::from_cols(h.x_axis * s.x, h.y_axis * s.y, h.z_axis * s.z);
-    let frob = |a: &DMat3, b: &DMat3| a.x_axis.dot(b.x_axis) + a.y_axis.dot(b.y_axis) + a.z_axis.dot(b.z_axis);
+    let frob =
+        |a: &DMat3, b: &DMat3| a.x_axis.dot(b.x_axis) + a.y_axis.dot(b.y_axis) + a.z_axis.dot(b.z_axis);
     [
         sum_g.x,
         sum_g.y,
@@ -355,7 +361,8 @@ pub fn register(
         scored.sort_by(|a, b| a.0.total_cmp(&b.0));
         let mut best: Option<(f64, Params)> = None;
         for (i, (_, c)) in scored.iter().take(options.init_candidates.max(1)).enumerate() {
-            let refined = problem.optimise(*c, options.init_steps, Schedule::Constant, 1 + i as u64, progress)?;
+            let refined =
+                problem.optimise(*c, options.init_steps, Schedule::Constant, 1 + i as u64, progress)?;
             iterations += options.init_steps;
             let s = problem.score(&refined, eval_samples, options.seed ^ 0x2417)?;
             if best.is_none_or(|(b, _)| s < b) {
@@ -401,7 +408,8 @@ pub fn evaluate(
 ) -> Result<ChamferReport> {
     check_mesh(template).map_err(|e| e.at("template"))?;
     check_mesh(scan).map_err(|e| e.at("scan"))?;
-    let opts = RegisterOptions { convention, chamfer: options, samples: samples.max(1), ..RegisterOptions::DEFAULT };
+    let opts =
+        RegisterOptions { convention, chamfer: options, samples: samples.max(1), ..RegisterOptions::DEFAULT };
     Problem::new(template, scan, &opts).evaluate(params, samples.max(1), seed)
 }
 
@@ -467,7 +475,11 @@ mod tests {
                     am[k] -= h;
                     let fd = (loss(&Params::from_array(ap)) - loss(&Params::from_array(am))) / (2.0 * h);
                     let tol = 1e-3 * grad.iter().map(|v| v.abs()).fold(0.0, f64::max);
-                    assert!((fd - grad[k]).abs() < tol, "{convention:?} {distance:?} param {k}: {fd} vs {}", grad[k]);
+                    assert!(
+                        (fd - grad[k]).abs() < tol,
+                        "{convention:?} {distance:?} param {k}: {fd} vs {}",
+                        grad[k]
+                    );
                 }
             }
         }
@@ -506,7 +518,8 @@ mod tests {
         let mut nan = foot.clone();
         nan.positions[3].y = f32::NAN;
         assert!(register(&foot, &nan, &opts, &|| {}).unwrap_err().to_string().contains("vertex 3"));
-        let mm = Params { scale: DVec3::splat(1000.0), ..Params::IDENTITY }.apply_mesh(Convention::RowVector, &foot);
+        let mm = Params { scale: DVec3::splat(1000.0), ..Params::IDENTITY }
+            .apply_mesh(Convention::RowVector, &foot);
         assert!(register(&foot, &mm, &opts, &|| {}).unwrap_err().to_string().contains("millimetres"));
         // Far away without initialisation: too few steps to get there, so it fails clearly.
         let far = Params { translation: DVec3::new(3.0, 0.0, 0.0), ..Params::IDENTITY }

@@ -55,7 +55,10 @@ impl Convention {
         match name {
             "row" => Ok(Convention::RowVector),
             "column" => Ok(Convention::ColumnVector),
-            _ => Err(Error::invalid_argument(format!("unknown convention '{name}'")).with_fix("use row or column")),
+            _ => {
+                Err(Error::invalid_argument(format!("unknown convention '{name}'"))
+                    .with_fix("use row or column"))
+            }
         }
     }
 }
@@ -111,7 +114,8 @@ fn rows(r0: [f64; 3], r1: [f64; 3], r2: [f64; 3]) -> DMat3 {
 
 impl Params {
     /// No motion: `t = 0`, `r = 0`, `s = 1` (the official code's initial `reg`).
-    pub const IDENTITY: Params = Params { translation: DVec3::ZERO, rotation: DVec3::ZERO, scale: DVec3::ONE };
+    pub const IDENTITY: Params =
+        Params { translation: DVec3::ZERO, rotation: DVec3::ZERO, scale: DVec3::ONE };
 
     /// The parameters in file order `[tx, ty, tz, rx, ry, rz, sx, sy, sz]`.
     pub fn to_array(&self) -> [f64; 9] {
@@ -144,7 +148,9 @@ impl Params {
             .with_fix("give a parameter file written by find-register (9 float32 values)"));
         }
         if let Some(i) = values.iter().position(|v| !v.is_finite()) {
-            return Err(Error::invalid_data(format!("value {} is not finite", values[i])).at(format!("entry {i}")));
+            return Err(
+                Error::invalid_data(format!("value {} is not finite", values[i])).at(format!("entry {i}"))
+            );
         }
         if let Some(k) = values[6..].iter().position(|&v| v.abs() < 1e-6) {
             return Err(Error::invalid_data("a scale is zero").at(format!("entry {}", 6 + k)));

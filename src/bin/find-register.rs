@@ -1,0 +1,548 @@
+//! `find-register`: 9-DoF registration of a template mesh to scans by chamfer distance.
+//!
+//! Finds, for every scan, the translation, XYZ Euler rotation and per-axis scale that move
+//! the template onto it (FIND's stage 1), writes them as 9 float32 values in the official
+//! order `[tx, ty, tz, rx, ry, rz, sx, sy, sz]` with a JSON sidecar, and optionally the
+//! registered template. With `--params` and no scan it only applies given parameters.
+
+mod common;
+
+use anyhow::{Context, Result};
+use clap::{Parser, ValueEnum};
+use common::{note, usage};
+use find::io::NpyArray;
+use find::register::{
+    self, ChamferOptions, Convention, Distance, OptimiserKind, Params, RegisterOptions, Registration,
+    Schedule,
+};
+use find::Mesh;
+use rayon::prelude::*;
+use std::path::{Path, PathBuf};
+use std::process::ExitCode;
+
+const TOOL: &str = "find-register";
+
+#[derive(Debug, Clone, Copy, PartialEq, Eq, ValueEnum)]
+enum OptimiserArg {
+    /// Adam (PyTorch's defaults: betas 0.9, 0.999, eps 1e-8).
+    Adam,
+    /// SGD with momentum (the official stage 1: lr 1e-5, momentum 0.9, loss ×1e4).
+    Sgd,
+}
+
+#[derive(Debug, Clone, Copy, PartialEq, Eq, ValueEnum)]
+enum ScheduleArg {
+    /// Cosine decay to lr/100 over the steps.
+    Cosine,
+    /// The same rate throughout (the official code).
+    Constant,
+}
+
+#[derive(Debug, Clone, Copy, PartialEq, Eq, ValueEnum)]
+enum DistanceArg {
+    /// Mean squared distances (PyTorch3D's chamfer, the official loss).
+    Squared,
+    /// Mean distances (less pulled by outliers).
+    Euclidean,
+}
+
+#[derive(Debug, Clone, Copy, PartialEq, Eq, ValueEnum)]
+enum ConventionArg {
+    /// p' = ((p*s)·R) + t with row vectors, R = Rx·Ry·Rz: the official FIND code.
+    Row,
+    /// p' = R (s*p) + t with column vectors.
+    Column,
+}
+
+/// Register a template mesh to scans: translation, XYZ Euler rotation and per-axis scale
+/// (9 parameters) that minimise the chamfer distance.
+///
+/// Examples:
+///   find-register --template template.obj --scan scan.ply -o scan-reg.npy
+///   find-register --template template.obj --scan scan.ply -o reg.npy --registered registered.ply
+///   find-register --template template.obj --scans scans/ -o params/ --registered registered/
+///   find-register --template template.obj --params reg.npy --registered registered.ply
+#[derive(Debug, Parser)]
+#[command(name = TOOL, version, verbatim_doc_comment)]
+struct Args {
+    /// The template mesh (.obj or .ply), in metres.
+    #[arg(short, long, value_name = "MESH")]
+    template: PathBuf,
+
+    /// A scan to register to (.obj or .ply), in metres; repeatable (then -o is a folder).
+    #[arg(short, long, value_name = "MESH")]
+    scan: Vec<PathBuf>,
+
+    /// Register every .obj and .ply in this folder (then -o is a folder).
+    #[arg(long, value_name = "DIR")]
+    scans: Option<PathBuf>,
+
+    /// The parameter file (9 float32 values); with several scans, a folder that gets
+    /// <scan name>.npy and <scan name>.json per scan. `-` writes the NPY to stdout.
+    #[arg(short, long, value_name = "PARAMS.npy|DIR")]
+    output: Option<PathBuf>,
+
+    /// Also write the registered template (a mesh, or a folder with several scans).
+    #[arg(long, value_name = "MESH|DIR")]
+    registered: Option<PathBuf>,
+
+    /// Start from these parameters (9 values, NPY) instead of the initialisation; without
+    /// a scan, only apply them (with --registered).
+    #[arg(long, value_name = "PARAMS.npy")]
+    params: Option<PathBuf>,
+
+    /// Optimisation steps after the initialisation.
+    #[arg(long, default_value_t = RegisterOptions::DEFAULT.steps)]
+    steps: usize,
+
+    /// Learning rate (default 0.005 for Adam, 1e-5 for SGD).
+    #[arg(long)]
+    lr: Option<f64>,
+
+    /// Optimiser.
+    #[arg(long, value_enum, default_value_t = OptimiserArg::Adam)]
+    optimiser: OptimiserArg,
+
+    /// SGD momentum.
+    #[arg(long, default_value_t = 0.9)]
+    momentum: f64,
+
+    /// Learning-rate schedule.
+    #[arg(long, value_enum, default_value_t = ScheduleArg::Cosine)]
+    schedule: ScheduleArg,
+
+    /// Surface samples per side, drawn afresh every step.
+    #[arg(long, default_value_t = RegisterOptions::DEFAULT.samples)]
+    samples: usize,
+
+    /// Fraction of the largest distances dropped in each direction (partial scans, holes).
+    #[arg(long, default_value_t = 0.0, value_name = "FRACTION")]
+    trim: f32,
+
+    /// Squared or plain nearest-neighbour distances.
+    #[arg(long, value_enum, default_value_t = DistanceArg::Squared)]
+    distance: DistanceArg,
+
+    /// The loss is this times the chamfer (the official 1e4; matters for SGD only).
+    #[arg(long, default_value_t = RegisterOptions::DEFAULT.loss_weight)]
+    loss_weight: f64,
+
+    /// Skip the robust initialisation (start from --params or the identity).
+    #[arg(long)]
+    no_init: bool,
+
+    /// Initial candidates refined before the main steps.
+    #[arg(long, default_value_t = RegisterOptions::DEFAULT.init_candidates)]
+    init_candidates: usize,
+
+    /// Steps of refinement per initial candidate.
+    #[arg(long, default_value_t = RegisterOptions::DEFAULT.init_steps)]
+    init_steps: usize,
+
+    /// How the parameters act on points.
+    #[arg(long, value_enum, default_value_t = ConventionArg::Row)]
+    convention: ConventionArg,
+
+    /// Fail when the final mean distance is above this (default: 2 % of the template's
+    /// bounding-box diagonal).
+    #[arg(long, value_name = "MM")]
+    max_distance_mm: Option<f64>,
+
+    /// Seed of the surface sampling.
+    #[arg(long, default_value_t = 0)]
+    seed: u64,
+
+    /// No messages on stderr except errors.
+    #[arg(short, long)]
+    quiet: bool,
+}
+
+/// One scan to register and where its results go.
+#[derive(Debug, Clone, PartialEq)]
+struct Job {
+    scan: PathBuf,
+    params: PathBuf,
+    sidecar: Option<PathBuf>,
+    registered: Option<PathBuf>,
+}
+
+/// What to do, after the cross-flag checks.
+#[derive(Debug)]
+struct Config {
+    options: RegisterOptions,
+    plan: Plan,
+}
+
+#[derive(Debug, PartialEq)]
+enum Plan {
+    /// Apply --params to the template and write it to this mesh.
+    Apply(PathBuf),
+    /// Register; `batch` when the outputs are folders.
+    Register { jobs: Vec<Job>, batch: bool },
+}
+
+/// The sidecar beside a parameter file: `reg.npy` → `reg.json`.
+fn sidecar_of(params: &Path) -> Option<PathBuf> {
+    if common::is_stdio(params) {
+        None
+    } else {
+        Some(params.with_extension("json"))
+    }
+}
+
+fn is_mesh_file(p: &Path) -> bool {
+    p.is_file()
+        && p.extension()
+            .and_then(|e| e.to_str())
+            .is_some_and(|e| e.eq_ignore_ascii_case("obj") || e.eq_ignore_ascii_case("ply"))
+}
+
+impl Config {
+    /// Checks the flags; `scans_in_dir` lists the --scans folder (sorted).
+    fn new(args: &Args, scans_in_dir: Vec<PathBuf>) -> Result<Config> {
+        if args.samples == 0 {
+            return usage("--samples must be at least 1");
+        }
+        if !(0.0..1.0).contains(&args.trim) {
+            return usage(format!("--trim must be in [0, 1), not {}", args.trim));
+        }
+        if !(0.0..1.0).contains(&args.momentum) {
+            return usage(format!("--momentum must be in [0, 1), not {}", args.momentum));
+        }
+        if let Some(lr) = args.lr {
+            if !(lr > 0.0 && lr.is_finite()) {
+                return usage(format!("--lr must be positive, not {lr}"));
+            }
+        }
+        if args.init_candidates == 0 {
+            return usage("--init-candidates must be at least 1");
+        }
+        let optimiser = match args.optimiser {
+            OptimiserArg::Adam => OptimiserKind::Adam,
+            OptimiserArg::Sgd => OptimiserKind::Sgd { momentum: args.momentum },
+        };
+        let options = RegisterOptions {
+            steps: args.steps,
+            lr: args.lr.unwrap_or(if args.optimiser == OptimiserArg::Adam {
+                RegisterOptions::DEFAULT.lr
+            } else {
+                1e-5
+            }),
+            optimiser,
+            schedule: match args.schedule {
+                ScheduleArg::Cosine => Schedule::Cosine,
+                ScheduleArg::Constant => Schedule::Constant,
+            },
+            samples: args.samples,
+            chamfer: ChamferOptions {
+                distance: match args.distance {
+                    DistanceArg::Squared => Distance::Squared,
+                    DistanceArg::Euclidean => Distance::Euclidean,
+                },
+                trim: args.trim,
+            },
+            loss_weight: args.loss_weight,
+            init: !args.no_init && args.params.is_none(),
+            init_candidates: args.init_candidates,
+            init_steps: args.init_steps,
+            convention: match args.convention {
+                ConventionArg::Row => Convention::RowVector,
+                ConventionArg::Column => Convention::ColumnVector,
+            },
+            seed: args.seed,
+            start: None,
+            max_mean_distance: args.max_distance_mm.map(|mm| mm * 1e-3),
+        };
+        let mut scans = args.scan.clone();
+        if args.scans.is_some() {
+            if scans_in_dir.is_empty() {
+                return Err(anyhow::anyhow!(
+                    "{}: the folder holds no .obj or .ply meshes",
+                    args.scans.as_ref().unwrap().display()
+                ));
+            }
+            scans.extend(scans_in_dir);
+        }
+        if scans.is_empty() {
+            return match (&args.params, &args.registered, &args.output) {
+                (Some(_), Some(out), None) => Ok(Config { options, plan: Plan::Apply(out.clone()) }),
+                (Some(_), _, Some(_)) => {
+                    usage("-o writes the parameters a registration finds: give a scan with --scan or --scans")
+                }
+                (Some(_), None, None) => {
+                    usage("--params without a scan applies them: say where with --registered")
+                }
+                (None, _, _) => usage("give a scan to register to with --scan S or --scans DIR"),
+            };
+        }
+        let Some(output) = args.output.clone() else {
+            return usage("say where the parameters go with -o PARAMS.npy (a folder with several scans)");
+        };
+        let batch = scans.len() > 1 || args.scans.is_some();
+        if !batch {
+            let job = Job {
+                scan: scans.remove(0),
+                sidecar: sidecar_of(&output),
+                params: output,
+                registered: args.registered.clone(),
+            };
+            if job.registered.as_deref().is_some_and(common::is_stdio) && common::is_stdio(&job.params) {
+                return usage("only one of -o and --registered can be stdout");
+            }
+            return Ok(Config { options, plan: Plan::Register { jobs: vec![job], batch } });
+        }
+        if common::is_stdio(&output) || args.registered.as_deref().is_some_and(common::is_stdio) {
+            return usage("with several scans, -o and --registered are folders, not stdout");
+        }
+        let mut seen = std::collections::BTreeMap::new();
+        let mut jobs = Vec::new();
+        for scan in scans {
+            let stem = scan.file_stem().map(|s| s.to_string_lossy().into_owned()).unwrap_or_default();
+            if let Some(other) = seen.insert(stem.clone(), scan.clone()) {
+                return usage(format!(
+                    "{} and {} would both write {stem}.npy: rename one",
+                    other.display(),
+                    scan.display()
+                ));
+            }
+            let params = output.join(format!("{stem}.npy"));
+            jobs.push(Job {
+                sidecar: sidecar_of(&params),
+                params,
+                registered: args.registered.as_ref().map(|d| d.join(format!("{stem}.ply"))),
+                scan,
+            });
+        }
+        Ok(Config { options, plan: Plan::Register { jobs, batch } })
+    }
+}
+
+/// Reads a parameter file: 9 finite values (any float dtype), scales non-zero.
+fn read_params(path: &Path) -> Result<Params> {
+    let a = find::io::npy::read_npy(path)?;
+    let values = a.to_f64_vec().map_err(|e| e.with_path(path))?;
+    Ok(Params::from_values(&values).map_err(|e| e.with_path(path))?)
+}
+
+/// Reads a mesh and checks it can be registered, naming the file and its role.
+fn read_checked(path: &Path, role: &str) -> Result<Mesh> {
+    let mesh = common::read_mesh(path, None)?;
+    register::check_mesh(&mesh).map_err(|e| e.at(role).with_path(path))?;
+    Ok(mesh)
+}
+
+fn sidecar_json(
+    template: &Path,
+    job: &Job,
+    options: &RegisterOptions,
+    r: &Registration,
+) -> serde_json::Value {
+    let c = r.convention;
+    serde_json::json!({
+        "tool": TOOL,
+        "version": env!("CARGO_PKG_VERSION"),
+        "template": template.display().to_string(),
+        "scan": job.scan.display().to_string(),
+        "order": ["tx", "ty", "tz", "rx", "ry", "rz", "sx", "sy", "sz"],
+        "params": r.params.to_f32_array(),
+        "convention": c.name(),
+        "transform": c.formula(),
+        "units": {"translation": "m", "rotation": "rad (XYZ Euler)", "scale": "1"},
+        "chamfer_mm": r.chamfer.mean_distance * 1e3,
+        "chamfer_squared_mm2": r.chamfer.squared * 1e6,
+        "chamfer_note": "chamfer_mm: mean nearest-neighbour distance averaged over both directions; \
+                         chamfer_squared_mm2: PyTorch3D chamfer (mean squared distance, both directions summed) in mm^2, \
+                         the FIND paper's 'um'",
+        "iterations": r.iterations,
+        "steps": options.steps,
+        "optimiser": options.optimiser.name(),
+        "lr": options.lr,
+        "schedule": options.schedule.name(),
+        "samples": options.samples,
+        "distance": options.chamfer.distance.name(),
+        "trim": options.chamfer.trim,
+        "loss_weight": options.loss_weight,
+        "init": options.init,
+        "seed": options.seed,
+    })
+}
+
+/// Registers one scan and writes its outputs (all computed before anything is written).
+fn run_job(
+    template: &Mesh,
+    template_path: &Path,
+    job: &Job,
+    options: &RegisterOptions,
+    progress: &(dyn Fn() + Sync),
+) -> Result<Registration> {
+    let scan = read_checked(&job.scan, "scan")?;
+    let r = register::register(template, &scan, options, progress).map_err(|e| e.with_path(&job.scan))?;
+    let array = NpyArray::from_f32(r.params.to_f32_array().to_vec(), &[9])?;
+    // The mesh from the parameters as written (float32), so the two files agree exactly.
+    let written = Params::from_values(&r.params.to_f32_array().map(f64::from))?;
+    let moved = job.registered.as_ref().map(|_| written.apply_mesh(options.convention, template));
+    let json = serde_json::to_string_pretty(&sidecar_json(template_path, job, options, &r))? + "\n";
+    common::write_npy(&job.params, &array)?;
+    if let Some(side) = &job.sidecar {
+        common::write_atomic(side, |tmp| {
+            std::fs::write(tmp, &json).with_context(|| format!("{}: cannot write", side.display()))
+        })?;
+    }
+    if let (Some(path), Some(m)) = (&job.registered, &moved) {
+        common::write_mesh(path, None, m)?;
+    }
+    Ok(r)
+}
+
+fn run() -> Result<ExitCode> {
+    let args = Args::parse();
+    let quiet = args.quiet;
+    let in_dir = match &args.scans {
+        Some(dir) => {
+            let entries = std::fs::read_dir(dir)
+                .with_context(|| format!("{}: cannot read the folder", dir.display()))?;
+            let mut v: Vec<PathBuf> =
+                entries.filter_map(|e| e.ok()).map(|e| e.path()).filter(|p| is_mesh_file(p)).collect();
+            v.sort();
+            v
+        }
+        None => Vec::new(),
+    };
+    let mut config = Config::new(&args, in_dir)?;
+    if let Some(p) = &args.params {
+        config.options.start = Some(read_params(p)?);
+    }
+    let template = read_checked(&args.template, "template")?;
+    let options = &config.options;
+    match &config.plan {
+        Plan::Apply(out) => {
+            let p = options.start.expect("--params was read");
+            common::write_mesh(out, None, &p.apply_mesh(options.convention, &template))?;
+            Ok(ExitCode::SUCCESS)
+        }
+        Plan::Register { jobs, batch: false } => {
+            let job = &jobs[0];
+            let started = std::time::Instant::now();
+            let bar = common::progress(options.total_steps() as u64, "registering", quiet);
+            let r = run_job(&template, &args.template, job, options, &|| bar.inc(1))?;
+            bar.finish_and_clear();
+            note(
+                TOOL,
+                quiet || common::is_stdio(&job.params),
+                format!(
+                    "{}: chamfer {:.3} mm ({:.3} mm² squared) after {} steps in {:.2} s",
+                    job.scan.display(),
+                    r.chamfer.mean_distance * 1e3,
+                    r.chamfer.squared * 1e6,
+                    r.iterations,
+                    started.elapsed().as_secs_f64()
+                ),
+            );
+            Ok(ExitCode::SUCCESS)
+        }
+        Plan::Register { jobs, batch: true } => {
+            let out = args.output.as_ref().expect("checked");
+            std::fs::create_dir_all(out)
+                .with_context(|| format!("{}: cannot create the folder", out.display()))?;
+            if let Some(dir) = &args.registered {
+                std::fs::create_dir_all(dir)
+                    .with_context(|| format!("{}: cannot create the folder", dir.display()))?;
+            }
+            let bar = common::progress(jobs.len() as u64, "registering", quiet);
+            let results: Vec<Result<Registration>> = jobs
+                .par_iter()
+                .map(|job| {
+                    let r = run_job(&template, &args.template, job, options, &|| {});
+                    bar.inc(1);
+                    r
+                })
+                .collect();
+            bar.finish_and_clear();
+            let mut failed = 0;
+            for (job, r) in jobs.iter().zip(&results) {
+                match r {
+                    Ok(r) => note(
+                        TOOL,
+                        quiet,
+                        format!("{}: chamfer {:.3} mm", job.scan.display(), r.chamfer.mean_distance * 1e3),
+                    ),
+                    Err(e) => {
+                        failed += 1;
+                        eprintln!("{TOOL}: {e:#}");
+                    }
+                }
+            }
+            note(TOOL, quiet, format!("registered {} of {} scans", jobs.len() - failed, jobs.len()));
+            Ok(if failed > 0 { ExitCode::from(common::EXIT_BAD_INPUT) } else { ExitCode::SUCCESS })
+        }
+    }
+}
+
+fn main() -> ExitCode {
+    common::main_with(TOOL, run)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use clap::CommandFactory;
+
+    #[test]
+    fn verify_cli() {
+        Args::command().debug_assert();
+    }
+
+    fn config(argv: &[&str]) -> Result<Config> {
+        let mut full = vec![TOOL, "--template", "t.obj"];
+        full.extend_from_slice(argv);
+        Config::new(&Args::try_parse_from(full)?, Vec::new())
+    }
+
+    fn is_usage(r: Result<Config>) -> bool {
+        r.is_err_and(|e| e.downcast_ref::<common::UsageError>().is_some())
+    }
+
+    #[test]
+    fn one_scan_writes_a_file_and_its_sidecar() {
+        let c = config(&["--scan", "s.ply", "-o", "out/reg.npy"]).unwrap();
+        let Plan::Register { jobs, batch } = c.plan else { panic!() };
+        assert!(!batch);
+        assert_eq!(jobs[0].sidecar, Some(PathBuf::from("out/reg.json")));
+        assert!(c.options.init);
+        assert_eq!(c.options.lr, 0.005);
+        let c =
+            config(&["--scan", "s.ply", "-o", "r.npy", "--optimiser", "sgd", "--params", "p.npy"]).unwrap();
+        assert_eq!(c.options.lr, 1e-5);
+        assert!(!c.options.init, "--params starts from the given parameters");
+    }
+
+    #[test]
+    fn several_scans_write_into_folders() {
+        let c = config(&["--scan", "a/x.ply", "--scan", "b/y.obj", "-o", "p", "--registered", "r"]).unwrap();
+        let Plan::Register { jobs, batch } = c.plan else { panic!() };
+        assert!(batch);
+        assert_eq!(jobs[1].params, PathBuf::from("p/y.npy"));
+        assert_eq!(jobs[1].registered, Some(PathBuf::from("r/y.ply")));
+        assert!(is_usage(config(&["--scan", "a/x.ply", "--scan", "b/x.obj", "-o", "p"])));
+    }
+
+    #[test]
+    fn flags_that_do_not_fit_are_usage_errors() {
+        for argv in [
+            &[][..],
+            &["--scan", "s.ply"],
+            &["--scan", "s.ply", "-o", "r.npy", "--trim", "1"],
+            &["--scan", "s.ply", "-o", "r.npy", "--samples", "0"],
+            &["--scan", "s.ply", "-o", "r.npy", "--lr", "-1"],
+            &["--params", "p.npy"],
+            &["--params", "p.npy", "-o", "r.npy"],
+            &["--scan", "a.ply", "--scan", "b.ply", "-o", "-"],
+        ] {
+            assert!(is_usage(config(argv)), "{argv:?}");
+        }
+        assert_eq!(
+            config(&["--params", "p.npy", "--registered", "m.ply"]).unwrap().plan,
+            Plan::Apply("m.ply".into())
+        );
+    }
+}
