@@ -152,6 +152,41 @@ def main():
         print(f"| ours | {ours['qem_faces']} | {q_ours[0]*1e3:.4f} | {q_ours[1]*1e3:.4f} | {q_ours[0]/diag:.2e} |")
         print(f"| pymeshlab | {anchor['qem_faces']} | {q_pml[0]*1e3:.4f} | {q_pml[1]*1e3:.4f} | {q_pml[0]/diag:.2e} |")
 
+    register_bench(args.work, args.repeats)
+
+
+def register_bench(work, repeats):
+    """find::register in-process (lib/benches/register.rs) beside scipy's cKDTree chamfer on
+    the same 5000 <-> 5000 points: two tree builds and two queries per evaluation."""
+    from scipy.spatial import cKDTree
+
+    sub = Path(work) / "register"
+    sub.mkdir(parents=True, exist_ok=True)
+    rust = subprocess.run(["cargo", "bench", "-q", "-p", "find", "--bench", "register", "--", str(sub),
+                           str(max(1, repeats // 2))], check=True, capture_output=True, text=True)
+    ours = json.loads(rust.stdout.strip().splitlines()[-1])
+    a = np.loadtxt(sub / "chamfer-a.txt", dtype=np.float64, ndmin=2)
+    b = np.loadtxt(sub / "chamfer-b.txt", dtype=np.float64, ndmin=2)
+
+    def chamfer():
+        d_ab, _ = cKDTree(b).query(a, k=1)
+        d_ba, _ = cKDTree(a).query(b, k=1)
+        return float(np.square(d_ab).mean()), float(np.square(d_ba).mean())
+
+    t_scipy, (fw, bw) = median_time(max(20, repeats * 20), chamfer)
+    rel = max(abs(ours["forward"] - fw) / fw, abs(ours["backward"] - bw) / bw)
+    e = ours["errors"]
+    print(f"\n## registration: {ours['template_faces']}-face template to a {ours['scan_faces']}-face scan")
+    print(f"{ours['iterations']} steps of {ours['samples']} samples per side: {ours['register']:.2f} s; "
+          f"recovered to {e['deg']:.3f}°, {e['mm']:.3f} mm, {e['scale_pct']:.3f} % scale")
+    print("| work | ours (ms) | anchor | anchor (ms) | ratio |")
+    print("|---|---:|---|---:|---:|")
+    print(f"| chamfer 5000 ↔ 5000 ({ours['threads']} threads) | {ours['chamfer']*1e3:.2f} | scipy cKDTree | "
+          f"{t_scipy*1e3:.2f} | {t_scipy/ours['chamfer']:.1f}× |")
+    print(f"| chamfer 5000 ↔ 5000 (1 thread) | {ours['chamfer_1thread']*1e3:.2f} | scipy cKDTree | "
+          f"{t_scipy*1e3:.2f} | {t_scipy/ours['chamfer_1thread']:.1f}× |")
+    print(f"chamfer values agree with scipy to {rel:.1e} (relative)")
+
 
 if __name__ == "__main__":
     main()
