@@ -147,7 +147,12 @@ fn unreachable_target_is_bad_input() {
 
 #[test]
 fn usage_errors_exit_2() {
-    for argv in [&["in.ply"][..], &["in.ply", "-o", "o.ply"], &["in.ply", "-o", "o.ply", "--faces", "x"], &["in.ply", "-o", "o.ply", "--faces", "5", "-k", "2"]] {
+    for argv in [
+        &["in.ply"][..],
+        &["in.ply", "-o", "o.ply"],
+        &["in.ply", "-o", "o.ply", "--faces", "x"],
+        &["in.ply", "-o", "o.ply", "--faces", "5", "-k", "2"],
+    ] {
         let o = run(bin("find-template-resample").args(argv));
         assert_eq!(o.status.code(), Some(2), "{argv:?}: {}", stderr(&o));
     }

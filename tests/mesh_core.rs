@@ -13,7 +13,12 @@ fn compare_with_trimesh(mesh: &Mesh, path: &std::path::Path) {
     assert_eq!(r["vertices"].as_u64().unwrap() as usize, mesh.vertex_count());
     assert_eq!(r["faces"].as_u64().unwrap() as usize, mesh.face_count());
     assert!(rel(mesh.area(), r["area"].as_f64().unwrap()) < 1e-5, "area {} vs {}", mesh.area(), r["area"]);
-    assert!(rel(mesh.volume(), r["volume"].as_f64().unwrap()) < 1e-5, "volume {} vs {}", mesh.volume(), r["volume"]);
+    assert!(
+        rel(mesh.volume(), r["volume"].as_f64().unwrap()) < 1e-5,
+        "volume {} vs {}",
+        mesh.volume(),
+        r["volume"]
+    );
     let t = Topology::of(mesh);
     assert_eq!(t.is_watertight(), r["watertight"].as_bool().unwrap());
     assert_eq!(t.euler_characteristic(mesh), r["euler"].as_i64().unwrap());

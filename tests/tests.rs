@@ -11,3 +11,15 @@ mod register;
 
 // The binaries: exit codes, pipes, errors, atomic outputs.
 mod cli;
+
+// Mesh and array I/O: round trips, numpy/trimesh/pymeshlab cross-checks, the FIND template.
+mod io;
+
+// Loop and midpoint subdivision against pymeshlab, and what they carry across.
+mod subdivide;
+
+// Point-to-surface and Hausdorff distances against pymeshlab.
+mod distance;
+
+// Quadric edge-collapse decimation against pymeshlab on procedural meshes and the FIND template.
+mod decimate;
