@@ -6,16 +6,18 @@
 #
 # Pattern rules (incremental, parallel with make -j), for a folder of templates:
 #   make resample TEMPLATES_IN=templates TEMPLATES_OUT=out/templates FACES=10000
+# and for a folder of scans, registered to a template (9 parameters + JSON sidecar each):
+#   make register SCANS_IN=scans REG_OUT=out/reg TEMPLATE=template.obj [REG_FLAGS='--trim 0.05']
 
 CARGO   ?= cargo
 PYTHON  ?= python3
 VENV    ?= .venv
 PY      := $(VENV)/bin/python
 RELEASE := target/release
-BIN      = $(RELEASE)/find-template-resample $(RELEASE)/find-info $(RELEASE)/find-shapes
+BIN      = $(RELEASE)/find-template-resample $(RELEASE)/find-info $(RELEASE)/find-shapes $(RELEASE)/find-register
 DEMO    ?= out/demo
 
-.PHONY: all build test venv lint doc demo bench resample clean
+.PHONY: all build test venv lint doc demo bench resample register clean
 .DELETE_ON_ERROR:
 
 all: build
@@ -69,6 +71,22 @@ $(TEMPLATES_OUT)/%-$(FACES).ply: $(TEMPLATES_IN)/%.obj | build
 $(TEMPLATES_OUT)/%-$(FACES).ply: $(TEMPLATES_IN)/%.ply | build
 	@mkdir -p $(@D)
 	$(RELEASE)/find-template-resample $< -o $@ --faces $(FACES) --quiet
+
+# Register every scan in SCANS_IN (OBJ or PLY) to TEMPLATE: REG_OUT/<scan>.npy (9 float32
+# parameters, official order and convention) and REG_OUT/<scan>.json beside it.
+SCANS_IN  ?= scans
+REG_OUT   ?= out/reg
+TEMPLATE  ?= template.obj
+REG_FLAGS ?=
+SCAN_SRC  := $(wildcard $(SCANS_IN)/*.obj $(SCANS_IN)/*.ply)
+register: $(patsubst $(SCANS_IN)/%,$(REG_OUT)/%.npy,$(basename $(SCAN_SRC)))
+
+$(REG_OUT)/%.npy: $(SCANS_IN)/%.ply $(TEMPLATE) | build
+	@mkdir -p $(@D)
+	$(RELEASE)/find-register --template $(TEMPLATE) --scan $< -o $@ --quiet $(REG_FLAGS)
+$(REG_OUT)/%.npy: $(SCANS_IN)/%.obj $(TEMPLATE) | build
+	@mkdir -p $(@D)
+	$(RELEASE)/find-register --template $(TEMPLATE) --scan $< -o $@ --quiet $(REG_FLAGS)
 
 clean:
 	$(CARGO) clean

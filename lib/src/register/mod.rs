@@ -506,6 +506,34 @@ mod tests {
     }
 
     #[test]
+    fn sgd_with_momentum_converges_from_near_the_answer() {
+        // The official stage 1: SGD, momentum 0.9, on 1e4 × chamfer; a larger lr than the
+        // official 1e-5 (stable while lr · 4e4 < 3.8 for the translation) so a few hundred steps suffice.
+        let foot = crate::shapes::foot(8);
+        let truth = Params {
+            translation: DVec3::new(0.005, -0.004, 0.003),
+            rotation: DVec3::new(0.06, -0.05, 0.08),
+            scale: DVec3::new(1.04, 0.97, 1.02),
+        };
+        let scan = truth.apply_mesh(Convention::RowVector, &foot);
+        let opts = RegisterOptions {
+            samples: 1500,
+            steps: 300,
+            init: false,
+            optimiser: OptimiserKind::Sgd { momentum: 0.9 },
+            lr: 5e-5,
+            schedule: Schedule::Constant,
+            ..RegisterOptions::DEFAULT
+        };
+        let r = register(&foot, &scan, &opts, &|| {}).unwrap();
+        let angle = rotation_angle_between(r.params.linear(opts.convention), truth.linear(opts.convention));
+        let dt = (r.params.translation - truth.translation).length();
+        assert!(angle.to_degrees() < 1.0, "rotation off by {}°", angle.to_degrees());
+        assert!(dt < 1e-3, "translation off by {} mm", dt * 1e3);
+        assert_eq!(r.iterations, 300);
+    }
+
+    #[test]
     fn bad_input_is_refused_with_a_reason() {
         let foot = crate::shapes::foot(3);
         let opts = RegisterOptions { samples: 100, steps: 2, init_steps: 1, ..RegisterOptions::DEFAULT };
