@@ -254,12 +254,9 @@ impl Config {
             max_mean_distance: args.max_distance_mm.map(|mm| mm * 1e-3),
         };
         let mut scans = args.scan.clone();
-        if args.scans.is_some() {
+        if let Some(dir) = &args.scans {
             if scans_in_dir.is_empty() {
-                return Err(anyhow::anyhow!(
-                    "{}: the folder holds no .obj or .ply meshes",
-                    args.scans.as_ref().unwrap().display()
-                ));
+                return Err(anyhow::anyhow!("{}: the folder holds no .obj or .ply meshes", dir.display()));
             }
             scans.extend(scans_in_dir);
         }
@@ -553,7 +550,7 @@ mod tests {
             &["--scan", "s.ply"],
             &["--scan", "s.ply", "-o", "r.npy", "--trim", "1"],
             &["--scan", "s.ply", "-o", "r.npy", "--samples", "0"],
-            &["--scan", "s.ply", "-o", "r.npy", "--lr", "-1"],
+            &["--scan", "s.ply", "-o", "r.npy", "--lr", "0"],
             &["--params", "p.npy"],
             &["--params", "p.npy", "-o", "r.npy"],
             &["--scan", "a.ply", "--scan", "b.ply", "-o", "-"],

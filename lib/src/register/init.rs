@@ -59,6 +59,7 @@ pub fn surface_moments(mesh: &Mesh) -> SurfaceMoments {
 /// Eigen-decomposition of a symmetric 3×3 matrix by cyclic Jacobi rotations: eigenvalues
 /// in decreasing order and the matching unit eigenvectors as the columns of a rotation
 /// matrix (determinant +1).
+#[allow(clippy::needless_range_loop)] // index loops mirror the matrix formulas
 pub fn symmetric_eigen(m: DMat3) -> (DVec3, DMat3) {
     let mut a = m.to_cols_array_2d(); // a[col][row]; symmetric, so a[i][j] = a[j][i]
     let mut v = [[1.0, 0.0, 0.0], [0.0, 1.0, 0.0], [0.0, 0.0, 1.0]]; // columns are eigenvectors
@@ -180,7 +181,7 @@ mod tests {
     fn moments_of_a_unit_square_are_exact() {
         // Two triangles covering [0,1]²: centroid (½, ½, 0), variance 1/12 along x and y.
         let m = Mesh::new(
-            vec![DVec3::ZERO, DVec3::X, DVec3::new(1.0, 1.0, 0.0), DVec3::Y]
+            [DVec3::ZERO, DVec3::X, DVec3::new(1.0, 1.0, 0.0), DVec3::Y]
                 .iter()
                 .map(|v| v.as_vec3())
                 .collect(),

@@ -152,6 +152,7 @@ pub struct Registration {
 
 /// Checks that a mesh can take part in a registration: it validates, has faces and a
 /// non-zero area. The caller names the file.
+#[allow(clippy::neg_cmp_op_on_partial_ord)] // NaN must fail the check too
 pub fn check_mesh(mesh: &Mesh) -> Result<()> {
     mesh.validate()?;
     if mesh.face_count() == 0 {
@@ -329,6 +330,7 @@ fn size_ratio(template: &Mesh, scan: &Mesh) -> f64 {
 /// which, "template" or "scan"), when the scan's size is more than 10× off the template's
 /// (usually millimetres against metres), and when the result is still far from the scan
 /// (mean distance above [`RegisterOptions::max_mean_distance`]).
+#[allow(clippy::neg_cmp_op_on_partial_ord)] // a NaN distance must fail the check too
 pub fn register(
     template: &Mesh,
     scan: &Mesh,

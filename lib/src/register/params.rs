@@ -268,6 +268,7 @@ mod tests {
     }
 
     #[test]
+    #[allow(clippy::needless_range_loop)]
     fn linear_derivatives_match_finite_differences() {
         let p = Params { rotation: DVec3::new(0.3, -0.4, 1.2), ..Params::IDENTITY };
         for conv in [Convention::RowVector, Convention::ColumnVector] {
