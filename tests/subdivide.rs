@@ -91,7 +91,6 @@ fn loop_matches_pymeshlab_on_a_bow_tie_vertex() {
 #[test]
 fn loop_and_midpoint_match_pymeshlab_on_the_find_template() {
     let (Some(data), Some(py)) = (util::shared_data(), util::python()) else { return };
-    let dir = util::tempdir();
     let m = find::io::read_mesh(&data.join("find-template/template.obj")).unwrap();
     assert_eq!((m.vertex_count(), m.face_count()), (44_395, 88_786));
     compare(&py, &m, SubdivisionScheme::Loop, 1, 1e-6);
