@@ -1,22 +1,26 @@
 # find: build, test, demo, benchmarks, and pattern rules for resampling templates.
 #
 #   make demo     the main job end to end on built-in data (procedural foot → resolutions)
-#   make test     everything CI runs: the Python venv for the comparison tests, then cargo test
+#   make test     everything CI runs: fmt and clippy, docs, the Python venv for the
+#                 comparison tests, then cargo test
 #   make bench    our tools side by side with pymeshlab and trimesh, with ratios
 #
 # Pattern rules (incremental, parallel with make -j), for a folder of templates:
 #   make resample TEMPLATES_IN=templates TEMPLATES_OUT=out/templates FACES=10000
 #   make slice SCANS_IN=scans SCANS_OUT=out/sliced SLICE_HEIGHT=0.08
+# and for a folder of scans, registered to a template (9 parameters + JSON sidecar each):
+#   make register SCANS_IN=scans REG_OUT=out/reg TEMPLATE=template.obj [REG_FLAGS='--trim 0.05']
 
 CARGO   ?= cargo
 PYTHON  ?= python3
 VENV    ?= .venv
 PY      := $(VENV)/bin/python
 RELEASE := target/release
-BIN      = $(RELEASE)/find-template-resample $(RELEASE)/find-info $(RELEASE)/find-shapes $(RELEASE)/find-slice
+BIN      = $(RELEASE)/find-template-resample $(RELEASE)/find-info $(RELEASE)/find-shapes $(RELEASE)/find-register \
+           $(RELEASE)/find-slice
 DEMO    ?= out/demo
 
-.PHONY: all build test venv lint doc demo bench bench-slice resample slice clean
+.PHONY: all build test venv lint doc demo bench bench-slice resample register slice clean
 .DELETE_ON_ERROR:
 
 all: build
@@ -30,7 +34,8 @@ $(VENV)/.stamp: scripts/requirements.txt
 	bash scripts/setup-venv.sh $(VENV)
 	touch $@
 
-test: venv
+# What CI runs (.ci/run): formatting, lints, docs, then every test against the venv.
+test: venv lint doc
 	FIND_PYTHON=$(abspath $(PY)) $(CARGO) test --workspace --locked
 
 lint:
@@ -81,9 +86,9 @@ bench-slice: build venv
 SCANS_IN     ?= scans
 SCANS_OUT    ?= out/sliced
 SLICE_HEIGHT ?= 0.08
-SCAN_SRC     := $(wildcard $(SCANS_IN)/*.obj $(SCANS_IN)/*.ply)
-SCAN_DST     := $(patsubst $(SCANS_IN)/%,$(SCANS_OUT)/%,$(basename $(SCAN_SRC)))
-slice: $(addsuffix .ply,$(SCAN_DST))
+SLICE_SRC    := $(wildcard $(SCANS_IN)/*.obj $(SCANS_IN)/*.ply)
+SLICE_DST    := $(patsubst $(SCANS_IN)/%,$(SCANS_OUT)/%,$(basename $(SLICE_SRC)))
+slice: $(addsuffix .ply,$(SLICE_DST))
 
 $(SCANS_OUT)/%.ply: $(SCANS_IN)/%.obj | build
 	@mkdir -p $(@D)
@@ -91,6 +96,21 @@ $(SCANS_OUT)/%.ply: $(SCANS_IN)/%.obj | build
 $(SCANS_OUT)/%.ply: $(SCANS_IN)/%.ply | build
 	@mkdir -p $(@D)
 	$(RELEASE)/find-slice $< -o $@ --height $(SLICE_HEIGHT) --transform $(SCANS_OUT)/$*-T.npy --quiet
+# Register every scan in SCANS_IN (OBJ or PLY) to TEMPLATE: REG_OUT/<scan>.npy (9 float32
+# parameters, official order and convention) and REG_OUT/<scan>.json beside it.
+SCANS_IN  ?= scans
+REG_OUT   ?= out/reg
+TEMPLATE  ?= template.obj
+REG_FLAGS ?=
+SCAN_SRC  := $(wildcard $(SCANS_IN)/*.obj $(SCANS_IN)/*.ply)
+register: $(patsubst $(SCANS_IN)/%,$(REG_OUT)/%.npy,$(basename $(SCAN_SRC)))
+
+$(REG_OUT)/%.npy: $(SCANS_IN)/%.ply $(TEMPLATE) | build
+	@mkdir -p $(@D)
+	$(RELEASE)/find-register --template $(TEMPLATE) --scan $< -o $@ --quiet $(REG_FLAGS)
+$(REG_OUT)/%.npy: $(SCANS_IN)/%.obj $(TEMPLATE) | build
+	@mkdir -p $(@D)
+	$(RELEASE)/find-register --template $(TEMPLATE) --scan $< -o $@ --quiet $(REG_FLAGS)
 
 clean:
 	$(CARGO) clean

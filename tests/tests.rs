@@ -6,8 +6,14 @@ mod util;
 // Mesh core on real and procedural meshes.
 mod mesh_core;
 
+// Registration of a template to scans (library and find-register).
+mod register;
+
 // The binaries: exit codes, pipes, errors, atomic outputs.
 mod cli;
+
+// Mesh and array I/O: round trips, numpy/trimesh/pymeshlab cross-checks, the FIND template.
+mod io;
 
 // Loop and midpoint subdivision against pymeshlab, and what they carry across.
 mod subdivide;
@@ -15,8 +21,8 @@ mod subdivide;
 // Point-to-surface and Hausdorff distances against pymeshlab.
 mod distance;
 
-// Mesh and array I/O: round trips, numpy/trimesh/pymeshlab cross-checks, the FIND template.
-mod io;
-
 // find-slice: cut, frame, cap against trimesh; frame recovery; bad input.
 mod slice;
+
+// Quadric edge-collapse decimation against pymeshlab on procedural meshes and the FIND template.
+mod decimate;

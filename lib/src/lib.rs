@@ -14,6 +14,8 @@
 //!   carry attributes across, with a map from every new vertex to the input surface.
 //! - [`slice`]: FIND's scan preprocessing: shin-plane fit, canonical frame, uniform-height
 //!   cut, constrained-Delaunay cap with the `cap` face mask.
+//! - [`register`]: 9-DoF registration (translation, XYZ Euler rotation, per-axis scale)
+//!   of a template to a scan by chamfer distance, FIND's stage 1.
 //! - [`shapes`]: procedural meshes (cube-spheres, tori, grids, a foot-like closed surface)
 //!   for demos, tests and benchmarks.
 //! - [`error::Error`]: the one error type; messages name the file, the place and the fix.
@@ -37,6 +39,7 @@ pub mod error;
 pub mod geometry;
 pub mod io;
 pub mod mesh;
+pub mod register;
 pub mod remesh;
 pub mod shapes;
 pub mod slice;
