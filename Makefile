@@ -60,6 +60,7 @@ demo: build
 
 bench: build venv
 	$(PY) scripts/bench.py --bin $(RELEASE) --work out/bench
+	$(PY) scripts/bench_slice.py --bin $(RELEASE) --work out/bench
 
 # Resample every template in TEMPLATES_IN (OBJ or PLY) to FACES faces.
 TEMPLATES_IN  ?= templates

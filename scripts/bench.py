@@ -6,6 +6,7 @@ and prints ratios (anchor time / our time: above 1 means we are faster).
 Usage: scripts/bench.py --bin target/release --work out/bench [--faces 100000] [--repeats 5]
 """
 import argparse
+import importlib.metadata
 import json
 import os
 import platform
@@ -106,7 +107,7 @@ def main():
     ap.add_argument("--target", type=int, default=10_000)
     ap.add_argument("--repeats", type=int, default=5)
     args = ap.parse_args()
-    work = Path(args.work)
+    work = Path(args.work).resolve()  # cargo bench runs in lib/: pass absolute paths
     work.mkdir(parents=True, exist_ok=True)
     inputs = []
     foot = work / "foot.ply"
@@ -124,7 +125,7 @@ def main():
         print(f"bench: {template} absent, benchmarking the procedural foot only", file=sys.stderr)
 
     print(f"# {platform.node()} {platform.machine()}, {os.cpu_count()} cores, "
-          f"pymeshlab {pymeshlab.__version__ if hasattr(pymeshlab, '__version__') else ''} "
+          f"pymeshlab {importlib.metadata.version('pymeshlab')} "
           f"trimesh {trimesh.__version__}, {time.strftime('%Y-%m-%d')}")
     for label, path in inputs:
         sub = work / path.stem
@@ -160,7 +161,7 @@ def register_bench(work, repeats):
     the same 5000 <-> 5000 points: two tree builds and two queries per evaluation."""
     from scipy.spatial import cKDTree
 
-    sub = Path(work) / "register"
+    sub = Path(work).resolve() / "register"
     sub.mkdir(parents=True, exist_ok=True)
     rust = subprocess.run(["cargo", "bench", "-q", "-p", "find", "--bench", "register", "--", str(sub),
                            str(max(1, repeats // 2))], check=True, capture_output=True, text=True)

@@ -22,7 +22,7 @@ def main():
     ap.add_argument("--repeats", type=int, default=7)
     ap.add_argument("--z", type=float, default=0.05)
     args = ap.parse_args()
-    work = Path(args.work)
+    work = Path(args.work).resolve()  # cargo bench runs in lib/: pass absolute paths
     work.mkdir(parents=True, exist_ok=True)
     foot = work / "slice-foot.ply"
     subprocess.run([f"{args.bin}/find-shapes", "foot", "--faces", str(args.faces), "-o", str(foot)], check=True)
