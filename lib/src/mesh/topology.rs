@@ -210,7 +210,7 @@ impl Topology {
             non_manifold_edges,
             non_manifold_vertices,
             misoriented_edges,
-            boundary_loops: boundary_loops(mesh, em),
+            boundary_loops: boundary_loops(mesh),
             face_component,
             component_count: order.len(),
             referenced_vertices: referenced.iter().filter(|&&r| r).count(),
@@ -238,24 +238,27 @@ impl Topology {
     }
 }
 
-/// The boundary loops of a mesh, each a cycle of vertex indices in the direction the
-/// faces traverse them. Boundary vertices with more than two boundary edges are
-/// followed greedily, so loops through bow-tie vertices may be split differently from
-/// another tool's choice; counts and lengths still add up.
-pub fn boundary_loops(mesh: &Mesh, em: &EdgeMap) -> Vec<Vec<u32>> {
-    use std::collections::HashMap;
-    // Directed boundary half-edges a→b as the face traverses them.
-    let mut next: HashMap<u32, Vec<u32>> = HashMap::new();
-    for e in 0..em.len() {
-        if !em.is_boundary(e) {
-            continue;
+/// The boundary loops of a mesh, each a cycle of vertex indices in the direction the faces
+/// traverse them, longest (most vertices) first. A half-edge `a→b` is on the boundary when
+/// no face has `b→a`; found by sorting half-edge keys (no edge map needed, so it is cheap
+/// on large scans). Boundary vertices with more than two boundary edges are followed
+/// greedily, so loops through bow-tie vertices may be split differently from another
+/// tool's choice; counts and lengths still add up.
+pub fn boundary_loops(mesh: &Mesh) -> Vec<Vec<u32>> {
+    let key = |a: u32, b: u32| ((a as u64) << 32) | b as u64;
+    let mut half: Vec<u64> = Vec::with_capacity(mesh.faces.len() * 3);
+    for t in &mesh.faces {
+        for k in 0..3 {
+            half.push(key(t[k], t[(k + 1) % 3]));
         }
-        let f = em.faces_of(e)[0] as usize;
-        let t = mesh.faces[f];
-        let [a, b] = em.edges[e];
-        let forward = (0..3).any(|k| t[k] == a && t[(k + 1) % 3] == b);
-        let (from, to) = if forward { (a, b) } else { (b, a) };
-        next.entry(from).or_default().push(to);
+    }
+    half.sort_unstable();
+    let mut next: std::collections::HashMap<u32, Vec<u32>> = std::collections::HashMap::new();
+    for &h in &half {
+        let (a, b) = ((h >> 32) as u32, h as u32);
+        if a != b && half.binary_search(&key(b, a)).is_err() {
+            next.entry(a).or_default().push(b);
+        }
     }
     let mut starts: Vec<u32> = next.keys().copied().collect();
     starts.sort_unstable();

@@ -2,7 +2,7 @@
 
 use crate::error::{Error, Result};
 use crate::mesh::{Mesh, CAP_ATTRIBUTE};
-use glam::DVec3;
+use glam::{DMat3, DVec3};
 
 /// An oriented plane: a point on it (its centre) and a unit normal. In the slicing
 /// functions the normal points away from the foot (towards the leg): the part of the mesh
@@ -36,43 +36,10 @@ impl Plane {
     }
 }
 
-/// The boundary loops of `mesh` as cycles of vertex indices, in the direction the faces
-/// traverse them, longest (by perimeter) first. A half-edge `a→b` is on the boundary when
-/// no face has `b→a`. Found by sorting half-edge keys, which is several times faster than
-/// [`crate::mesh::Topology::of`] on a scan.
+/// The boundary loops of `mesh` ([`crate::mesh::boundary_loops`]), longest by perimeter
+/// first.
 pub fn boundary_loops(mesh: &Mesh) -> Vec<Vec<u32>> {
-    let key = |a: u32, b: u32| ((a as u64) << 32) | b as u64;
-    let mut half: Vec<u64> = Vec::with_capacity(mesh.faces.len() * 3);
-    for t in &mesh.faces {
-        for k in 0..3 {
-            half.push(key(t[k], t[(k + 1) % 3]));
-        }
-    }
-    half.sort_unstable();
-    let mut next: std::collections::HashMap<u32, Vec<u32>> = std::collections::HashMap::new();
-    for &h in &half {
-        let (a, b) = ((h >> 32) as u32, h as u32);
-        if a != b && half.binary_search(&key(b, a)).is_err() {
-            next.entry(a).or_default().push(b);
-        }
-    }
-    let mut starts: Vec<u32> = next.keys().copied().collect();
-    starts.sort_unstable();
-    let mut loops = Vec::new();
-    for s in starts {
-        while next.get(&s).is_some_and(|v| !v.is_empty()) {
-            let mut lp = vec![s];
-            let mut cur = s;
-            while let Some(to) = next.get_mut(&cur).and_then(|v| v.pop()) {
-                if to == s {
-                    break;
-                }
-                lp.push(to);
-                cur = to;
-            }
-            loops.push(lp);
-        }
-    }
+    let loops = crate::mesh::boundary_loops(mesh);
     let perimeter = |l: &Vec<u32>| -> f64 {
         (0..l.len())
             .map(|i| {
@@ -84,52 +51,6 @@ pub fn boundary_loops(mesh: &Mesh) -> Vec<Vec<u32>> {
     let mut keyed: Vec<(f64, Vec<u32>)> = loops.into_iter().map(|l| (perimeter(&l), l)).collect();
     keyed.sort_by(|a, b| b.0.total_cmp(&a.0));
     keyed.into_iter().map(|(_, l)| l).collect()
-}
-
-/// Eigen-decomposition of a symmetric 3×3 matrix by cyclic Jacobi rotations: eigenvalues
-/// in ascending order and the matching unit eigenvectors.
-#[allow(clippy::needless_range_loop)]
-pub fn symmetric_eigen(m: [[f64; 3]; 3]) -> ([f64; 3], [DVec3; 3]) {
-    let mut a = m;
-    let mut v = [[1.0, 0.0, 0.0], [0.0, 1.0, 0.0], [0.0, 0.0, 1.0]];
-    for _ in 0..50 {
-        let off = a[0][1].powi(2) + a[0][2].powi(2) + a[1][2].powi(2);
-        let scale = a[0][0].powi(2) + a[1][1].powi(2) + a[2][2].powi(2);
-        if off <= 1e-30 * scale.max(1e-300) {
-            break;
-        }
-        for (p, q) in [(0, 1), (0, 2), (1, 2)] {
-            if a[p][q].abs() < 1e-300 {
-                continue;
-            }
-            let theta = (a[q][q] - a[p][p]) / (2.0 * a[p][q]);
-            let t = theta.signum() / (theta.abs() + (theta * theta + 1.0).sqrt());
-            let t = if theta == 0.0 { 1.0 } else { t };
-            let c = 1.0 / (t * t + 1.0).sqrt();
-            let s = t * c;
-            // A ← Jᵀ A J with the rotation in the (p, q) plane.
-            for k in 0..3 {
-                let (akp, akq) = (a[k][p], a[k][q]);
-                a[k][p] = c * akp - s * akq;
-                a[k][q] = s * akp + c * akq;
-            }
-            for k in 0..3 {
-                let (apk, aqk) = (a[p][k], a[q][k]);
-                a[p][k] = c * apk - s * aqk;
-                a[q][k] = s * apk + c * aqk;
-            }
-            for row in &mut v {
-                let (vp, vq) = (row[p], row[q]);
-                row[p] = c * vp - s * vq;
-                row[q] = s * vp + c * vq;
-            }
-        }
-    }
-    let mut idx = [0usize, 1, 2];
-    idx.sort_by(|&i, &j| a[i][i].total_cmp(&a[j][j]));
-    let vals = idx.map(|i| a[i][i]);
-    let vecs = idx.map(|i| DVec3::new(v[0][i], v[1][i], v[2][i]).normalize());
-    (vals, vecs)
 }
 
 /// The least-squares plane through a closed polyline (the loop's edges weighted by length,
@@ -165,11 +86,12 @@ pub fn fit_loop_plane(points: &[DVec3]) -> Result<Plane> {
             }
         }
     }
-    let (vals, vecs) = symmetric_eigen(c);
-    if vals[1] <= 1e-9 * vals[2].max(1e-300) {
+    // Eigenvalues in decreasing order: the normal is the axis of least spread.
+    let (vals, vecs) = crate::geometry::symmetric_eigen(DMat3::from_cols_array_2d(&c));
+    if vals.y <= 1e-9 * vals.x.max(1e-300) {
         return Err(Error::invalid_data("a boundary loop is degenerate: its vertices lie on a line"));
     }
-    Plane::new(centre, vecs[0])
+    Plane::new(centre, vecs.z_axis)
 }
 
 /// Where a fitted slice plane came from.
@@ -235,17 +157,6 @@ pub fn scan_plane(mesh: &Mesh) -> Result<(Plane, PlaneSource, Vec<u32>)> {
 #[cfg(test)]
 mod tests {
     use super::*;
-
-    #[test]
-    fn jacobi_recovers_a_known_spectrum() {
-        let m = [[2.0, 1.0, 0.0], [1.0, 2.0, 0.0], [0.0, 0.0, 5.0]];
-        let (vals, vecs) = symmetric_eigen(m);
-        for (v, e) in vals.iter().zip([1.0, 3.0, 5.0]) {
-            assert!((v - e).abs() < 1e-12, "{vals:?}");
-        }
-        assert!((vecs[0].dot(DVec3::new(1.0, -1.0, 0.0).normalize())).abs() > 1.0 - 1e-12);
-        assert!((vecs[2].z.abs() - 1.0).abs() < 1e-12);
-    }
 
     #[test]
     fn tilted_circle_gives_its_plane_and_collinear_points_fail() {
