@@ -1,13 +1,35 @@
 //! Quadric edge-collapse decimation (Garland–Heckbert) with MeshLab's controls.
 //!
-//! The error of a vertex is the area-weighted sum of squared distances to the planes of
-//! the input faces around it (a quadric); collapsing an edge merges the two quadrics and
+//! The error of a vertex is the (area-weighted, see below) sum of squared distances to the
+//! planes of the input faces around it (a quadric); collapsing an edge merges the two quadrics and
 //! places the new vertex where the merged quadric is smallest. Like MeshLab's "Quadric Edge
 //! Collapse Decimation" the cost is divided by the worst triangle quality the collapse
 //! produces (clamped at [`DecimateOptions::quality_threshold`]), so slivers are avoided.
 //! Unlike MeshLab, an ill-conditioned minimum (flat or cylindrical neighbourhoods) or one
 //! farther from the edge than the edge is long falls back to the best point on the edge,
 //! and a collapse that folds a triangle over is always refused.
+//!
+//! Two steps address the worst-case distance, which for coarse targets is set by a few
+//! unlucky collapses and changes with tiny input perturbations:
+//!
+//! - Every result ends with a least-squares fit of its free vertices to the input surface
+//!   (`decimate_refine.rs`): input vertices to the output and output vertices and edge
+//!   midpoints to the input, as point-to-plane residuals along the actual closest-point
+//!   direction, lowered by block Gauss–Seidel with the connectivity fixed. The collapse
+//!   sequence only ever places a vertex by the quadric of its own cluster (distances to
+//!   infinite planes, never to the input points the new faces pass by); the fit corrects
+//!   that. On the gate meshes it lowers the mean by 5–15 % and the max by 5–30 %; at 10 %
+//!   it costs one round (about +18 % time on a 99K → 10K foot), below 5 % three.
+//! - Below 5 % of the input faces two decimations run side by side, with unweighted face
+//!   quadrics (the plane's unit normal, as MeshLab's `UseArea = false`) and with
+//!   √area-weighted ones, and the one with the smaller worst vertex distance is kept.
+//!   Area weighting (the integral of squared distance) gives the best mean but lets small
+//!   strongly curved features (toes, the heel) go first; unweighted quadrics protect them
+//!   but treat slivers as much as big faces. Over jittered copies of the FIND template at
+//!   1 % and a foot at 1 %, the better of the two was within 0.94× pymeshlab's max in
+//!   every case tried (area-weighted runs alone reached 1.06× with the fit and 1.3×
+//!   without; MeshLab's own area²-weighted planes, `|cross|²`, are far worse with our
+//!   placement: 1.3–3× without the fit).
 //!
 //! Feature edges — boundaries, UV seams and edges between faces whose face attributes
 //! differ (the `cap` outline, labels) — are kept: a vertex on a feature line only moves
@@ -23,6 +45,8 @@
 
 #[path = "decimate_core.rs"]
 mod core;
+#[path = "decimate_refine.rs"]
+mod refine;
 
 use self::core::{Kind, Settings};
 use super::{Resampled, VertexMap};
@@ -237,13 +261,16 @@ pub fn decimate(mesh: &Mesh, options: &DecimateOptions) -> Result<Resampled> {
         planar_weight: if options.planar_quadric { options.planar_weight } else { 0.0 },
         area_exponent: 1.0,
     };
-    // Coarse decimations (below 5 % of the faces) run twice side by side, with
-    // area-weighted quadrics and with quadrics that favour small faces (small features);
-    // the one farther from the input at its worst vertex loses. The worst error of a
-    // coarse decimation hinges on single collapses, and this halves the chance of a bad one.
+    // Every result gets a final least-squares fit of its free vertices to the input
+    // (`decimate_refine.rs`). Coarse decimations (below 5 % of the faces) run twice side by
+    // side, with unweighted and with √area-weighted face quadrics, and the one farther from
+    // the input at its worst vertex loses: the worst error of a coarse decimation hinges
+    // on single collapses, and two different collapse orders halve the chance of a bad one.
     let input_bvh = TriangleBvh::new(mesh);
+    let coarse = options.target_faces * 20 < nf;
+    let (rounds, sweeps) = if coarse { (3, 4) } else { (1, 3) };
     let run = |area_exponent: f64| {
-        core::run(
+        let mut out = core::run(
             positions.clone(),
             mesh.faces.clone(),
             face_alive.clone(),
@@ -251,16 +278,20 @@ pub fn decimate(mesh: &Mesh, options: &DecimateOptions) -> Result<Resampled> {
             kind.clone(),
             boundary.clone(),
             Settings { area_exponent, ..settings },
-        )
+        );
+        if out.face_count <= options.target_faces {
+            refine::refine(mesh, &input_bvh, &mut out, &kind, rounds, sweeps);
+        }
+        out
     };
-    if options.target_faces * 20 >= nf {
+    if !coarse {
         let out = run(1.0);
         return finish(mesh, &input_bvh, out, options);
     }
     let score = |o: &core::Outcome| vertex_distance(mesh, &input_bvh, o);
     let ((o1, s1), (o2, s2)) = rayon::join(
         || {
-            let o = run(1.0);
+            let o = run(0.0);
             let s = score(&o);
             (o, s)
         },
