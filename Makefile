@@ -45,8 +45,10 @@ lint:
 doc:
 	RUSTDOCFLAGS="-D warnings" $(CARGO) doc --workspace --no-deps --locked
 
-# The main job on built-in data: a 400K-face procedural foot resampled to several
-# resolutions, up and down, with a table of counts and distances to the original.
+# The main job on built-in data, end to end: a procedural 400K-face foot resampled to
+# several resolutions (down and up, with a vertex map), a raw scan (open at the ankle,
+# randomly placed) sliced into the canonical frame and capped, the 5K template sliced at
+# the same height and registered to it; tables of counts, topology and distances.
 demo: build
 	mkdir -p $(DEMO)
 	$(RELEASE)/find-shapes foot --faces 400000 -o $(DEMO)/foot-400k.ply
@@ -57,6 +59,11 @@ demo: build
 	$(RELEASE)/find-template-resample $(DEMO)/foot-1k.ply -o $(DEMO)/foot-1k-loop.ply --method loop --iterations 2
 	$(RELEASE)/find-template-resample $(DEMO)/foot-1k.ply -o $(DEMO)/foot-1k-to-12k.ply --faces 12000
 	$(RELEASE)/find-info --reference $(DEMO)/foot-400k.ply $(DEMO)/foot-*.ply
+	$(RELEASE)/find-shapes scan --faces 200000 --seed 7 -o $(DEMO)/scan-raw.ply
+	$(RELEASE)/find-slice $(DEMO)/scan-raw.ply -o $(DEMO)/scan.ply --transform $(DEMO)/scan-to-canonical.npy
+	$(RELEASE)/find-slice $(DEMO)/foot-5k.ply -o $(DEMO)/template-5k.ply
+	$(RELEASE)/find-register --template $(DEMO)/template-5k.ply --scan $(DEMO)/scan.ply -o $(DEMO)/scan-registration.npy --registered $(DEMO)/template-5k-registered.ply
+	$(RELEASE)/find-info --reference $(DEMO)/scan.ply $(DEMO)/scan-raw.ply $(DEMO)/scan.ply $(DEMO)/template-5k.ply $(DEMO)/template-5k-registered.ply
 
 bench: build venv
 	$(PY) scripts/bench.py --bin $(RELEASE) --work out/bench

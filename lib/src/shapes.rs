@@ -7,7 +7,9 @@
 //!   +Z up), with a flat cap at the top marked as the `cap` face mask, a `sole` mask,
 //!   vertex colours and named keypoints;
 //! - [`grid`]: an open square sheet (one boundary loop);
-//! - [`torus`]: a closed genus-1 surface.
+//! - [`torus`]: a closed genus-1 surface;
+//! - [`raw_scan`]: the foot as a scanner leaves it: open at the ankle (no cap), placed
+//!   with a seeded random rotation and translation, in millimetre-free metres.
 
 use crate::mesh::{Mesh, Uvs, CAP_ATTRIBUTE};
 use glam::{Vec2, Vec3};
@@ -191,6 +193,45 @@ pub fn torus(r_major: f32, r_minor: f32, n: usize, m: usize) -> Mesh {
     Mesh::new(p, f)
 }
 
+/// The foot of [`foot`] as a raw scan: its cap faces removed (so it is open at the
+/// ankle, as a scanner leaves a leg), then turned by a seeded random rotation and moved by
+/// up to 5 cm. Returns the scan and the 4×4 matrix (column-major, column vectors) that
+/// placed it, so tests and demos know where the canonical frame went.
+pub fn raw_scan(n: usize, seed: u64) -> (Mesh, glam::Mat4) {
+    use rand::{Rng, SeedableRng};
+    let mut m = foot(n);
+    let keep: Vec<bool> =
+        m.face_mask(CAP_ATTRIBUTE).expect("foot has a cap mask").iter().map(|&c| !c).collect();
+    m.retain_faces(&keep);
+    m.face_attributes.remove(CAP_ATTRIBUTE);
+    m.remove_unreferenced_vertices();
+    let mut rng = rand::rngs::StdRng::seed_from_u64(seed);
+    // A uniformly random rotation from a random unit quaternion.
+    let q = loop {
+        let v = glam::Vec4::new(
+            rng.random_range(-1.0..1.0),
+            rng.random_range(-1.0..1.0),
+            rng.random_range(-1.0..1.0),
+            rng.random_range(-1.0..1.0),
+        );
+        let l = v.length();
+        if l > 1e-3 && l <= 1.0 {
+            break glam::Quat::from_vec4(v / l);
+        }
+    };
+    let t = Vec3::new(
+        rng.random_range(-0.05..0.05),
+        rng.random_range(-0.05..0.05),
+        rng.random_range(-0.05..0.05),
+    );
+    let placement = glam::Mat4::from_rotation_translation(q, t);
+    for p in &mut m.positions {
+        *p = placement.transform_point3(*p);
+    }
+    m.update_normals();
+    (m, placement)
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -231,6 +272,22 @@ mod tests {
         }
         assert!(m.volume() > 0.0);
         m.validate().unwrap();
+    }
+
+    #[test]
+    fn raw_scan_is_open_at_the_ankle_and_placed_rigidly() {
+        let (scan, placement) = raw_scan(16, 3);
+        let t = Topology::of(&scan);
+        assert_eq!(t.boundary_loops.len(), 1);
+        assert!(t.is_manifold());
+        // A rigid placement keeps the area; undoing it gives back the foot's vertices.
+        let f = foot(16);
+        let keep = f.face_mask(CAP_ATTRIBUTE).unwrap();
+        let open_area: f64 = (0..f.face_count()).filter(|&i| !keep[i]).map(|i| f.face_area(i) as f64).sum();
+        assert!((scan.area() - open_area).abs() < 1e-6 * open_area);
+        let back = placement.inverse().transform_point3(scan.positions[0]);
+        assert!(f.positions.iter().any(|p| (*p - back).length() < 1e-5));
+        assert_eq!(raw_scan(16, 3).0.positions, scan.positions);
     }
 
     #[test]

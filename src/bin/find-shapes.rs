@@ -21,12 +21,16 @@ enum Shape {
     Grid,
     /// A torus (genus 1).
     Torus,
+    /// The foot as a raw scan: open at the ankle (no cap), placed with a random rotation
+    /// and translation (see --seed); input for find-slice.
+    Scan,
 }
 
 /// Write a procedural mesh (OBJ or PLY) of about the requested face count.
 ///
 /// Examples:
 ///   find-shapes foot --faces 100000 -o foot.ply
+///   find-shapes scan --faces 200000 --seed 7 -o raw-scan.ply
 ///   find-shapes sphere --faces 5000 -o - --format obj | head
 #[derive(Debug, Parser)]
 #[command(name = TOOL, version, verbatim_doc_comment)]
@@ -46,6 +50,10 @@ struct Args {
     /// Output format when writing `-`: obj or ply.
     #[arg(long, value_name = "obj|ply")]
     format: Option<String>,
+
+    /// Seed of the random placement of `scan`.
+    #[arg(long, default_value_t = 0)]
+    seed: u64,
 }
 
 fn run() -> Result<ExitCode> {
@@ -62,6 +70,7 @@ fn run() -> Result<ExitCode> {
         // 2 n² faces.
         Shape::Grid => shapes::grid(((f / 2.0).sqrt().round() as usize).max(1), 0.2),
         // 2 n m faces with n = 2 m.
+        Shape::Scan => shapes::raw_scan(((f / 12.0).sqrt().round() as usize).max(1), args.seed).0,
         Shape::Torus => {
             let m = ((f / 4.0).sqrt().round() as usize).max(3);
             shapes::torus(1.0, 0.35, 2 * m, m)
