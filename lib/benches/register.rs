@@ -11,27 +11,12 @@
 //! Writes the two sample sets to OUT_DIR/chamfer-a.txt and chamfer-b.txt and prints one
 //! JSON object on stdout.
 
+mod common;
+use common::median;
 use find::register::params::rotation_angle_between;
 use find::register::{self, chamfer, ChamferOptions, Convention, Params, RegisterOptions};
 use glam::{DVec3, Vec3};
 use std::path::PathBuf;
-use std::time::Instant;
-
-#[global_allocator]
-static GLOBAL: mimalloc::MiMalloc = mimalloc::MiMalloc;
-
-fn median<T>(repeats: usize, mut f: impl FnMut() -> T) -> (f64, T) {
-    let mut times = Vec::with_capacity(repeats);
-    let mut last = None;
-    for _ in 0..repeats {
-        let t = Instant::now();
-        let r = f();
-        times.push(t.elapsed().as_secs_f64());
-        last = Some(r);
-    }
-    times.sort_by(f64::total_cmp);
-    (times[times.len() / 2], last.expect("at least one repeat"))
-}
 
 fn write_points(path: &std::path::Path, points: &[Vec3]) {
     let s: String = points.iter().map(|p| format!("{} {} {}\n", p.x, p.y, p.z)).collect();

@@ -6,26 +6,11 @@
 //! results (`ours-qem-10k.ply`, `ours-loop.ply`, `ours-midpoint.ply`) to OUT_DIR so the
 //! driver can measure their quality with pymeshlab.
 
+mod common;
+use common::median;
 use find::io::{self, PlyEncoding};
 use find::remesh::{decimate, subdivide, DecimateOptions, SubdivideOptions, SubdivisionScheme};
 use std::path::PathBuf;
-use std::time::Instant;
-
-#[global_allocator]
-static GLOBAL: mimalloc::MiMalloc = mimalloc::MiMalloc;
-
-fn median<T>(repeats: usize, mut f: impl FnMut() -> T) -> (f64, T) {
-    let mut times = Vec::with_capacity(repeats);
-    let mut last = None;
-    for _ in 0..repeats {
-        let t = Instant::now();
-        let r = f();
-        times.push(t.elapsed().as_secs_f64());
-        last = Some(r);
-    }
-    times.sort_by(f64::total_cmp);
-    (times[times.len() / 2], last.expect("at least one repeat"))
-}
 
 fn main() {
     let args: Vec<String> = std::env::args().skip(1).filter(|a| a != "--bench").collect();

@@ -5,12 +5,10 @@
 //! z = Z (normal +Z, the part below kept), caps, and prints one JSON object of median
 //! seconds and result measures on stdout.
 
+mod common;
+use common::median;
 use find::slice::{slice, Plane, SliceOptions};
 use glam::DVec3;
-use std::time::Instant;
-
-#[global_allocator]
-static GLOBAL: mimalloc::MiMalloc = mimalloc::MiMalloc;
 
 fn main() {
     let args: Vec<String> = std::env::args().skip(1).filter(|a| a != "--bench").collect();
@@ -23,36 +21,23 @@ fn main() {
     let repeats: usize = args.get(2).map_or(7, |s| s.parse().expect("REPEATS is a number"));
     let plane = Plane::new(DVec3::new(0.0, 0.0, z), DVec3::Z).unwrap();
     let opts = SliceOptions { plane: Some(plane), height: None, ..SliceOptions::default() };
-    let mut times = Vec::new();
-    let mut last = None;
-    for _ in 0..repeats {
-        let t = Instant::now();
-        let r = slice(&mesh, &opts).expect("slice");
-        times.push(t.elapsed().as_secs_f64());
-        last = Some(r);
-    }
+    let (slice_time, r) = median(repeats, || slice(&mesh, &opts).expect("slice"));
     // The fitted-plane path as a scan would take it: boundary search, fit, frame, cut, cap.
-    let mut fit_times = Vec::new();
     let mut open = mesh.clone();
     let top: Vec<bool> =
         (0..open.face_count()).map(|f| open.triangle(f).iter().all(|p| (p.z as f64) < z + 0.01)).collect();
     open.retain_faces(&top);
     open.remove_unreferenced_vertices();
-    for _ in 0..repeats {
-        let t = Instant::now();
-        let r = slice(&open, &SliceOptions { height: Some(0.04), ..SliceOptions::default() });
-        fit_times.push(t.elapsed().as_secs_f64());
-        r.expect("slice the open scan");
-    }
-    times.sort_by(f64::total_cmp);
-    fit_times.sort_by(f64::total_cmp);
-    let r = last.expect("one repeat");
+    let (fit_time, _) = median(repeats, || {
+        slice(&open, &SliceOptions { height: Some(0.04), ..SliceOptions::default() })
+            .expect("slice the open scan")
+    });
     println!(
         "{}",
         serde_json::json!({
             "faces_in": mesh.face_count(),
-            "slice": times[times.len() / 2],
-            "slice_open_scan": fit_times[fit_times.len() / 2],
+            "slice": slice_time,
+            "slice_open_scan": fit_time,
             "faces": r.mesh.face_count(),
             "cap_faces": r.cap.faces,
             "volume": r.mesh.volume(),
