@@ -266,11 +266,10 @@ pub fn decimate(mesh: &Mesh, options: &DecimateOptions) -> Result<Resampled> {
     // side, with unweighted and with √area-weighted face quadrics, and the one farther from
     // the input at its worst vertex loses: the worst error of a coarse decimation hinges
     // on single collapses, and two different collapse orders halve the chance of a bad one.
-    let input_bvh = TriangleBvh::new(mesh);
     let coarse = options.target_faces * 20 < nf;
     let (rounds, sweeps) = if coarse { (3, 4) } else { (1, 3) };
-    let run = |area_exponent: f64| {
-        let mut out = core::run(
+    let collapse = |area_exponent: f64| {
+        core::run(
             positions.clone(),
             mesh.faces.clone(),
             face_alive.clone(),
@@ -278,16 +277,25 @@ pub fn decimate(mesh: &Mesh, options: &DecimateOptions) -> Result<Resampled> {
             kind.clone(),
             boundary.clone(),
             Settings { area_exponent, ..settings },
-        );
+        )
+    };
+    let fit = |out: &mut core::Outcome, input_bvh: &TriangleBvh| {
         if out.face_count <= options.target_faces {
-            refine::refine(mesh, &input_bvh, &mut out, &kind, rounds, sweeps);
+            refine::refine(mesh, input_bvh, out, &kind, rounds, sweeps);
         }
-        out
     };
     if !coarse {
-        let out = run(1.0);
+        // The input's BVH is built on the second core while the collapses run.
+        let (input_bvh, mut out) = rayon::join(|| TriangleBvh::new(mesh), || collapse(1.0));
+        fit(&mut out, &input_bvh);
         return finish(mesh, &input_bvh, out, options);
     }
+    let input_bvh = TriangleBvh::new(mesh);
+    let run = |area_exponent: f64| {
+        let mut out = collapse(area_exponent);
+        fit(&mut out, &input_bvh);
+        out
+    };
     let score = |o: &core::Outcome| vertex_distance(mesh, &input_bvh, o);
     let ((o1, s1), (o2, s2)) = rayon::join(
         || {
