@@ -16,6 +16,9 @@
 //!   cut, constrained-Delaunay cap with the `cap` face mask.
 //! - [`register`]: 9-DoF registration (translation, XYZ Euler rotation, per-axis scale)
 //!   of a template to a scan by chamfer distance, FIND's stage 1.
+//! - [`render`]: perspective cameras and view sets, a hard rasterizer (silhouette, depth,
+//!   normals, face ids, RGB, attribute maps) and the differentiable soft silhouette with
+//!   analytic vertex gradients.
 //! - [`shapes`]: procedural meshes (cube-spheres, tori, grids, a foot-like closed surface)
 //!   for demos, tests and benchmarks.
 //! - [`error::Error`]: the one error type; messages name the file, the place and the fix.
@@ -41,6 +44,7 @@ pub mod io;
 pub mod mesh;
 pub mod register;
 pub mod remesh;
+pub mod render;
 pub mod shapes;
 pub mod slice;
 

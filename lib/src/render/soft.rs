@@ -1,0 +1,474 @@
+//! The soft (differentiable) silhouette of SoftRas / PyTorch3D, with analytic gradients
+//! with respect to vertex positions.
+//!
+//! For pixel centre `p` (NDC) and face `j` with projected corners `P0, P1, P2`:
+//! `d_j²` is the squared distance from `p` to the triangle's boundary, `s_j = −d_j²` inside
+//! and `+d_j²` outside, `D_j = sigmoid(−s_j/σ)`, and the silhouette is
+//! `A = 1 − Π_j (1 − D_j)` over every face within the blur radius (`d² < blur_radius`,
+//! default `ln(1/1e-4 − 1)·σ`, so dropped faces have `D < 1e-4`). All distances are in NDC
+//! units (one pixel is `2/H`), as in PyTorch3D; FIND uses σ = 1e-4 at 256².
+//!
+//! Unlike PyTorch3D there is no top-K truncation: every face within the blur radius counts,
+//! as in SoftRas. Candidate faces come from a grid of 16×16-pixel tiles (each face is listed
+//! in every tile its blur-expanded bounding box touches, in CSR form) and a per-pixel
+//! expanded-bounding-box test. Everything runs in f64, so the same path serves fitting and
+//! the finite-difference gradient checks.
+//!
+//! Backward: with `T = 1 − A` and `G = ∂L/∂A`, `∂A/∂s_j = −D_j·T/σ`; `s_j = ±|p − q|²` on the
+//! nearest edge `(a, b)` with foot point `q = P_a + t(P_b − P_a)` gives
+//! `∂s/∂P_a = ±2(1 − t)(q − p)`, `∂s/∂P_b = ±2t(q − p)` (t and the inside flag are not
+//! differentiated); then the perspective Jacobian `∂(f·x/z, f·y/z)/∂(x, y, z)` and the camera
+//! rotation. Tiles are split into a fixed number of chunks, each with its own gradient
+//! buffer, summed in order, so gradients do not depend on the thread count.
+
+use super::camera::{Camera, View};
+use crate::error::{Error, Result};
+use crate::mesh::Mesh;
+use glam::{DVec2, DVec3};
+use rayon::prelude::*;
+
+const TILE: usize = 16;
+const CHUNKS: usize = 16;
+
+/// Settings of the soft silhouette.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct SoftOptions {
+    /// Sharpness σ in NDC units squared (FIND: 1e-4).
+    pub sigma: f64,
+    /// Squared NDC distance beyond which a face outside is ignored; `None` for
+    /// `ln(1/1e-4 − 1)·σ` (PyTorch3D's and FIND's choice).
+    pub blur_radius: Option<f64>,
+}
+
+impl Default for SoftOptions {
+    fn default() -> Self {
+        SoftOptions { sigma: 1e-4, blur_radius: None }
+    }
+}
+
+impl SoftOptions {
+    /// The blur radius in use (NDC²).
+    pub fn blur(&self) -> f64 {
+        self.blur_radius.unwrap_or((1.0f64 / 1e-4 - 1.0).ln() * self.sigma)
+    }
+}
+
+/// A soft silhouette: `alpha = 1 − transmittance` per pixel, row-major from the top left.
+#[derive(Debug, Clone)]
+pub struct SoftSilhouette {
+    /// Image width.
+    pub width: usize,
+    /// Image height.
+    pub height: usize,
+    /// `Π_j (1 − D_j)` per pixel (kept rather than `1 − alpha` for precision where A ≈ 1).
+    pub transmittance: Vec<f64>,
+}
+
+impl SoftSilhouette {
+    /// The silhouette values `A` in [0, 1].
+    pub fn alpha(&self) -> Vec<f64> {
+        self.transmittance.iter().map(|t| 1.0 - t).collect()
+    }
+}
+
+#[derive(Debug, Clone)]
+struct Face {
+    v: [u32; 3],
+    p: [DVec2; 3],
+    lo: DVec2,
+    hi: DVec2,
+    inv_area: f64,
+}
+
+/// One view of a mesh prepared for soft rasterization: projected faces binned into tiles.
+/// Build it once per step and camera; [`SoftRasterizer::forward`] and
+/// [`SoftRasterizer::backward`] share it.
+#[derive(Debug, Clone)]
+pub struct SoftRasterizer {
+    view: View,
+    sigma: f64,
+    blur: f64,
+    /// View-space vertex positions.
+    verts: Vec<DVec3>,
+    faces: Vec<Face>,
+    tiles_x: usize,
+    tiles_y: usize,
+    tile_start: Vec<u32>,
+    tile_faces: Vec<u32>,
+}
+
+/// Where a pixel lies against one face: signed squared distance, nearest edge and foot point.
+#[derive(Debug, Clone, Copy)]
+struct Hit {
+    s: f64,
+    inside: bool,
+    edge: usize,
+    t: f64,
+    q: DVec2,
+}
+
+#[inline]
+fn sigmoid(x: f64) -> f64 {
+    if x >= 0.0 {
+        1.0 / (1.0 + (-x).exp())
+    } else {
+        let e = x.exp();
+        e / (1.0 + e)
+    }
+}
+
+impl Face {
+    #[inline]
+    fn hit(&self, p: DVec2, blur: f64) -> Option<Hit> {
+        let r = blur.sqrt();
+        if p.x < self.lo.x - r || p.x > self.hi.x + r || p.y < self.lo.y - r || p.y > self.hi.y + r {
+            return None;
+        }
+        let b0 = (self.p[1] - p).perp_dot(self.p[2] - p) * self.inv_area;
+        let b1 = (self.p[2] - p).perp_dot(self.p[0] - p) * self.inv_area;
+        let b2 = 1.0 - b0 - b1;
+        let inside = b0 > 0.0 && b1 > 0.0 && b2 > 0.0;
+        let mut best = (f64::INFINITY, 0usize, 0.0, DVec2::ZERO);
+        for e in 0..3 {
+            let (a, b) = (self.p[e], self.p[(e + 1) % 3]);
+            let ab = b - a;
+            let l2 = ab.length_squared();
+            let t = if l2 > 0.0 { ((p - a).dot(ab) / l2).clamp(0.0, 1.0) } else { 0.0 };
+            let q = a + ab * t;
+            let d2 = (p - q).length_squared();
+            if d2 < best.0 {
+                best = (d2, e, t, q);
+            }
+        }
+        if !inside && best.0 >= blur {
+            return None;
+        }
+        Some(Hit { s: if inside { -best.0 } else { best.0 }, inside, edge: best.1, t: best.2, q: best.3 })
+    }
+}
+
+impl SoftRasterizer {
+    /// Projects and bins `faces` of `positions` (world, metres) for `camera`, leaving out faces
+    /// where `skip` is true and faces with a vertex nearer than `znear`.
+    pub fn new(
+        positions: &[DVec3],
+        faces: &[[u32; 3]],
+        camera: &Camera,
+        options: &SoftOptions,
+        skip: Option<&[bool]>,
+    ) -> Result<SoftRasterizer> {
+        let view = camera.view()?;
+        if !(options.sigma > 0.0 && options.sigma.is_finite()) {
+            return Err(Error::invalid_argument(format!("sigma {} is not positive", options.sigma))
+                .with_fix("give a sigma such as 1e-4"));
+        }
+        let blur = options.blur();
+        if !(blur >= 0.0 && blur.is_finite()) {
+            return Err(Error::invalid_argument(format!("blur radius {blur} is not a non-negative number")));
+        }
+        if skip.is_some_and(|s| s.len() != faces.len()) {
+            return Err(Error::invalid_argument("the face mask does not have one entry per face"));
+        }
+        let verts: Vec<DVec3> = positions.iter().map(|&p| view.to_view(p)).collect();
+        let mut out = Vec::with_capacity(faces.len());
+        for (f, tri) in faces.iter().enumerate() {
+            if skip.is_some_and(|s| s[f]) || tri.iter().any(|&v| v as usize >= verts.len()) {
+                continue;
+            }
+            let c = tri.map(|v| verts[v as usize]);
+            if c.iter().any(|v| v.z <= view.znear) {
+                continue;
+            }
+            let p = c.map(|v| view.ndc(v));
+            let area = (p[1] - p[0]).perp_dot(p[2] - p[0]);
+            if area.abs() <= 1e-14 {
+                continue;
+            }
+            out.push(Face { v: *tri, p, lo: p[0].min(p[1]).min(p[2]), hi: p[0].max(p[1]).max(p[2]), inv_area: 1.0 / area });
+        }
+        let (w, h) = (view.width, view.height);
+        let (tiles_x, tiles_y) = (w.div_ceil(TILE), h.div_ceil(TILE));
+        let r = blur.sqrt();
+        // Tile range of a face's expanded box (pixel coordinates: x grows as NDC x falls).
+        let range = |fc: &Face| -> Option<(usize, usize, usize, usize)> {
+            let a = view.ndc_to_pixel(DVec2::new(fc.hi.x + r, fc.hi.y + r));
+            let b = view.ndc_to_pixel(DVec2::new(fc.lo.x - r, fc.lo.y - r));
+            let (c0, c1) = ((a.x - 0.5).ceil().max(0.0), (b.x - 0.5).floor().min(w as f64 - 1.0));
+            let (r0, r1) = ((a.y - 0.5).ceil().max(0.0), (b.y - 0.5).floor().min(h as f64 - 1.0));
+            if c0 > c1 || r0 > r1 {
+                return None;
+            }
+            Some((c0 as usize / TILE, c1 as usize / TILE, r0 as usize / TILE, r1 as usize / TILE))
+        };
+        let ranges: Vec<_> = out.iter().map(range).collect();
+        let mut start = vec![0u32; tiles_x * tiles_y + 1];
+        for &(tx0, tx1, ty0, ty1) in ranges.iter().flatten() {
+            for ty in ty0..=ty1 {
+                for tx in tx0..=tx1 {
+                    start[ty * tiles_x + tx + 1] += 1;
+                }
+            }
+        }
+        for t in 0..tiles_x * tiles_y {
+            start[t + 1] += start[t];
+        }
+        let mut fill = start.clone();
+        let mut list = vec![0u32; start[tiles_x * tiles_y] as usize];
+        for (f, rg) in ranges.iter().enumerate() {
+            if let Some(&(tx0, tx1, ty0, ty1)) = rg.as_ref() {
+                for ty in ty0..=ty1 {
+                    for tx in tx0..=tx1 {
+                        let t = ty * tiles_x + tx;
+                        list[fill[t] as usize] = f as u32;
+                        fill[t] += 1;
+                    }
+                }
+            }
+        }
+        Ok(SoftRasterizer {
+            view,
+            sigma: options.sigma,
+            blur,
+            verts,
+            faces: out,
+            tiles_x,
+            tiles_y,
+            tile_start: start,
+            tile_faces: list,
+        })
+    }
+
+    fn tile_faces(&self, t: usize) -> &[u32] {
+        &self.tile_faces[self.tile_start[t] as usize..self.tile_start[t + 1] as usize]
+    }
+
+    fn tile_pixels(&self, t: usize) -> impl Iterator<Item = (usize, usize)> {
+        let (tx, ty) = (t % self.tiles_x, t / self.tiles_x);
+        let (w, h) = (self.view.width, self.view.height);
+        (ty * TILE..((ty + 1) * TILE).min(h))
+            .flat_map(move |j| (tx * TILE..((tx + 1) * TILE).min(w)).map(move |i| (i, j)))
+    }
+
+    /// The soft silhouette.
+    pub fn forward(&self) -> SoftSilhouette {
+        let (w, h) = (self.view.width, self.view.height);
+        let per_tile: Vec<Vec<(usize, f64)>> = (0..self.tiles_x * self.tiles_y)
+            .into_par_iter()
+            .map(|t| {
+                let faces = self.tile_faces(t);
+                self.tile_pixels(t)
+                    .map(|(i, j)| {
+                        let p = self.view.pixel_ndc(i, j);
+                        let mut trans = 1.0;
+                        for &f in faces {
+                            if let Some(hit) = self.faces[f as usize].hit(p, self.blur) {
+                                trans *= sigmoid(hit.s / self.sigma);
+                            }
+                        }
+                        (j * w + i, trans)
+                    })
+                    .collect()
+            })
+            .collect();
+        let mut transmittance = vec![1.0; w * h];
+        for tile in per_tile {
+            for (k, v) in tile {
+                transmittance[k] = v;
+            }
+        }
+        SoftSilhouette { width: w, height: h, transmittance }
+    }
+
+    /// Gradients of a loss with respect to the world vertex positions, given the forward
+    /// result `sil` and `grad_alpha = ∂L/∂A` per pixel. One entry per input vertex
+    /// (zero for vertices no drawn face uses).
+    pub fn backward(&self, sil: &SoftSilhouette, grad_alpha: &[f64]) -> Vec<DVec3> {
+        assert_eq!(grad_alpha.len(), sil.transmittance.len(), "one gradient per pixel");
+        let n = self.verts.len();
+        let tiles = self.tiles_x * self.tiles_y;
+        let per = tiles.div_ceil(CHUNKS).max(1);
+        let w = self.view.width;
+        let chunks: Vec<Vec<DVec2>> = (0..tiles.div_ceil(per))
+            .into_par_iter()
+            .map(|c| {
+                let mut g2 = vec![DVec2::ZERO; n];
+                for t in c * per..((c + 1) * per).min(tiles) {
+                    let faces = self.tile_faces(t);
+                    if faces.is_empty() {
+                        continue;
+                    }
+                    for (i, j) in self.tile_pixels(t) {
+                        let k = j * w + i;
+                        let (g, trans) = (grad_alpha[k], sil.transmittance[k]);
+                        if g == 0.0 || trans == 0.0 {
+                            continue;
+                        }
+                        let p = self.view.pixel_ndc(i, j);
+                        for &f in faces {
+                            let fc = &self.faces[f as usize];
+                            let Some(hit) = fc.hit(p, self.blur) else { continue };
+                            let d = sigmoid(-hit.s / self.sigma);
+                            let gs = -g * d * trans / self.sigma;
+                            let sign = if hit.inside { -1.0 } else { 1.0 };
+                            let base = (hit.q - p) * (2.0 * sign * gs);
+                            let (a, b) = (hit.edge, (hit.edge + 1) % 3);
+                            g2[fc.v[a] as usize] += base * (1.0 - hit.t);
+                            g2[fc.v[b] as usize] += base * hit.t;
+                        }
+                    }
+                }
+                g2
+            })
+            .collect();
+        let mut g2 = vec![DVec2::ZERO; n];
+        for c in chunks {
+            for (a, b) in g2.iter_mut().zip(c) {
+                *a += b;
+            }
+        }
+        let v = &self.view;
+        g2.iter()
+            .zip(&self.verts)
+            .map(|(g, p)| {
+                if *g == DVec2::ZERO {
+                    return DVec3::ZERO;
+                }
+                let (f, z) = (v.focal, p.z);
+                let gv = DVec3::new(g.x * f / z, g.y * f / z, -(g.x * p.x + g.y * p.y) * f / (z * z));
+                v.x * gv.x + v.y * gv.y + v.z * gv.z
+            })
+            .collect()
+    }
+}
+
+/// The soft silhouette of a mesh, leaving out the faces of the face mask `skip_mask`.
+pub fn soft_silhouette(mesh: &Mesh, camera: &Camera, options: &SoftOptions, skip_mask: Option<&str>) -> Result<SoftSilhouette> {
+    let skip = skip_mask.and_then(|m| mesh.face_mask(m));
+    let pos: Vec<DVec3> = mesh.positions.iter().map(|p| p.as_dvec3()).collect();
+    Ok(SoftRasterizer::new(&pos, &mesh.faces, camera, options, skip.as_deref())?.forward())
+}
+
+#[cfg(test)]
+mod tests {
+    use super::super::camera::random_views;
+    use super::super::raster::rasterize;
+    use super::*;
+    use crate::shapes;
+    use rand::{Rng, SeedableRng};
+
+    fn ellipsoid(n: usize) -> Mesh {
+        let mut m = shapes::cube_sphere(n);
+        for p in &mut m.positions {
+            *p *= glam::Vec3::new(0.13, 0.05, 0.07);
+        }
+        m
+    }
+
+    fn iou(a: &[bool], b: &[bool]) -> f64 {
+        let i = a.iter().zip(b).filter(|(x, y)| **x && **y).count();
+        let u = a.iter().zip(b).filter(|(x, y)| **x || **y).count();
+        i as f64 / u as f64
+    }
+
+    /// Analytic gradients against f64 central differences (h = 1e-7 m) of L = Σ w_p A_p:
+    /// ≤ 1e-6 relative on the 24 largest coordinates and along a random direction.
+    #[test]
+    fn gradients_match_finite_differences() {
+        let m = ellipsoid(6);
+        let pos: Vec<DVec3> = m.positions.iter().map(|p| p.as_dvec3()).collect();
+        let mut rng = rand::rngs::StdRng::seed_from_u64(3);
+        for (size, sigma) in [(64u32, 1e-4), (48, 1e-5)] {
+            let cam = &random_views(1, size, 0.3, DVec3::ZERO, size as u64)[0];
+            let opts = SoftOptions { sigma, blur_radius: None };
+            let wts: Vec<f64> = (0..size * size).map(|_| rng.random_range(0.0..1.0)).collect();
+            let loss = |p: &[DVec3]| -> f64 {
+                let s = SoftRasterizer::new(p, &m.faces, cam, &opts, None).unwrap().forward();
+                s.alpha().iter().zip(&wts).map(|(a, w)| a * w).sum()
+            };
+            let r = SoftRasterizer::new(&pos, &m.faces, cam, &opts, None).unwrap();
+            let sil = r.forward();
+            let grad = r.backward(&sil, &wts);
+            let mut coords: Vec<(usize, usize, f64)> =
+                grad.iter().enumerate().flat_map(|(v, g)| (0..3).map(move |c| (v, c, g[c]))).collect();
+            coords.sort_by(|a, b| b.2.abs().total_cmp(&a.2.abs()));
+            let h = 1e-7;
+            let mut worst: f64 = 0.0;
+            for &(v, c, g) in coords.iter().take(24) {
+                let mut p = pos.clone();
+                p[v][c] += h;
+                let up = loss(&p);
+                p[v][c] -= 2.0 * h;
+                let down = loss(&p);
+                let fd = (up - down) / (2.0 * h);
+                worst = worst.max((fd - g).abs() / g.abs());
+            }
+            assert!(coords[0].2.abs() > 1.0, "gradients are not trivial: {}", coords[0].2);
+            assert!(worst <= 1e-6, "{size}² σ={sigma}: worst relative error {worst:e}");
+            // A random direction through every vertex.
+            let dir: Vec<DVec3> = (0..pos.len())
+                .map(|_| DVec3::new(rng.random_range(-1.0..1.0), rng.random_range(-1.0..1.0), rng.random_range(-1.0..1.0)))
+                .collect();
+            let shifted = |s: f64| -> Vec<DVec3> { pos.iter().zip(&dir).map(|(p, d)| *p + *d * s).collect() };
+            let fd = (loss(&shifted(h)) - loss(&shifted(-h))) / (2.0 * h);
+            let an: f64 = grad.iter().zip(&dir).map(|(g, d)| g.dot(*d)).sum();
+            assert!((fd - an).abs() <= 1e-6 * an.abs(), "{size}²: directional {an} vs {fd}");
+            eprintln!("{size}² σ={sigma}: worst relative error {worst:e}, directional {:e}", (fd - an).abs() / an.abs());
+        }
+    }
+
+    /// As σ → 0 the thresholded soft silhouette tends to the hard one (oracle 5), and at
+    /// FIND's σ = 1e-4 the covered interior saturates (oracle 8).
+    #[test]
+    fn soft_tends_to_hard() {
+        let m = ellipsoid(20);
+        let cam = &random_views(1, 128, 0.3, DVec3::ZERO, 11)[0];
+        let hard: Vec<bool> = rasterize(&m.positions, &m.faces, cam, None).unwrap().face.iter().map(|&f| f >= 0).collect();
+        let mut last = 0.0;
+        for (sigma, want) in [(1e-5, 0.97), (1e-6, 0.99), (1e-7, 0.995)] {
+            let s = soft_silhouette(&m, cam, &SoftOptions { sigma, blur_radius: None }, None).unwrap();
+            let soft: Vec<bool> = s.alpha().iter().map(|&a| a > 0.5).collect();
+            let v = iou(&soft, &hard);
+            eprintln!("σ = {sigma}: soft > 0.5 vs hard IoU {v:.5}");
+            assert!(v >= want && v >= last, "σ = {sigma}: IoU {v}");
+            last = v;
+        }
+        let s = soft_silhouette(&m, cam, &SoftOptions::default(), None).unwrap();
+        let min_in = s.alpha().iter().zip(&hard).filter(|(_, h)| **h).map(|(a, _)| *a).fold(1.0, f64::min);
+        assert!(min_in >= 0.93, "interior alpha {min_in}");
+        // Far from the object the silhouette is exactly 0.
+        assert_eq!(s.transmittance[0], 1.0);
+    }
+
+    /// One big triangle with a horizontal edge: a pixel r px outside gets
+    /// D = sigmoid(−4r²/(S²σ)) (oracle 2).
+    #[test]
+    fn single_edge_values() {
+        let cam = Camera::look_at(256, 256, DVec3::new(0.0, 0.0, 1.0), DVec3::ZERO, DVec3::Y);
+        let v = cam.view().unwrap();
+        // World y = 0 is NDC y = 0, the boundary between rows 127 and 128 (0.5 px from each centre).
+        let pos = [DVec3::new(-5.0, 0.0, 0.0), DVec3::new(5.0, 0.0, 0.0), DVec3::new(0.0, -5.0, 0.0)];
+        let r = SoftRasterizer::new(&pos, &[[0, 1, 2]], &cam, &SoftOptions::default(), None).unwrap();
+        let a = r.forward().alpha();
+        for (row, px) in [(127usize, 0.5f64), (126, 1.5)] {
+            let want = sigmoid(-4.0 * px * px / (256.0 * 256.0 * 1e-4));
+            assert!((a[row * 256 + 128] - want).abs() < 1e-9, "row {row}: {} vs {want}", a[row * 256 + 128]);
+        }
+        let inside = 1.0 - sigmoid(-4.0 * 0.25 / (256.0 * 256.0 * 1e-4));
+        assert!((a[128 * 256 + 128] - inside).abs() < 1e-9);
+        assert!((v.focal - 3f64.sqrt()).abs() < 1e-12);
+    }
+
+    #[test]
+    fn masked_faces_are_left_out_and_gradients_ignore_them() {
+        let m = shapes::foot(6);
+        let cam = Camera::look_at(64, 64, DVec3::new(-0.05, 0.0, 0.5), DVec3::new(-0.05, 0.0, 0.0), DVec3::X);
+        let cap = m.face_mask("cap").unwrap();
+        let mut cut = m.clone();
+        cut.retain_faces(&cap.iter().map(|c| !c).collect::<Vec<_>>());
+        let a = soft_silhouette(&m, &cam, &SoftOptions::default(), Some("cap")).unwrap();
+        let b = soft_silhouette(&cut, &cam, &SoftOptions::default(), None).unwrap();
+        assert_eq!(a.transmittance, b.transmittance);
+        let full = soft_silhouette(&m, &cam, &SoftOptions::default(), None).unwrap();
+        assert_ne!(a.transmittance, full.transmittance);
+    }
+}
