@@ -164,13 +164,19 @@ impl Camera {
             return bad(format!("image size {}×{} is empty", self.width, self.height));
         }
         if self.width > 16384 || self.height > 16384 {
-            return bad(format!("image size {}×{} is larger than 16384 pixels a side", self.width, self.height));
+            return bad(format!(
+                "image size {}×{} is larger than 16384 pixels a side",
+                self.width, self.height
+            ));
         }
         if !(self.fov_y_deg > 0.0 && self.fov_y_deg < 180.0) {
             return bad(format!("fov_y_deg {} is not between 0 and 180", self.fov_y_deg));
         }
         if !(self.znear > 0.0 && self.zfar > self.znear && self.zfar.is_finite()) {
-            return bad(format!("znear {} and zfar {} do not satisfy 0 < znear < zfar", self.znear, self.zfar));
+            return bad(format!(
+                "znear {} and zfar {} do not satisfy 0 < znear < zfar",
+                self.znear, self.zfar
+            ));
         }
         let (eye, at, up) = (DVec3::from(self.eye), DVec3::from(self.at), DVec3::from(self.up));
         if !(eye.is_finite() && at.is_finite() && up.is_finite()) {
@@ -249,7 +255,10 @@ pub fn parse_cameras(text: &str, name: &Path) -> Result<Vec<Camera>> {
         serde_json::from_str::<Camera>(text).map(|c| vec![c])
     }
     .map_err(|e| {
-        Error::parse(format!("not a camera file: {e}")).at(format!("line {}", e.line())).with_path(name).with_fix(fix)
+        Error::parse(format!("not a camera file: {e}"))
+            .at(format!("line {}", e.line()))
+            .with_path(name)
+            .with_fix(fix)
     })?;
     if cams.is_empty() {
         return Err(Error::invalid_data("the camera list is empty").with_path(name).with_fix(fix));
@@ -326,7 +335,8 @@ mod tests {
             assert_eq!(back, cams);
         }
         // Defaults fill in FIND's settings.
-        let c = parse_cameras(r#"{"width":8,"height":4,"eye":[0,0,1],"at":[0,0,0]}"#, Path::new("c.json")).unwrap();
+        let c = parse_cameras(r#"{"width":8,"height":4,"eye":[0,0,1],"at":[0,0,0]}"#, Path::new("c.json"))
+            .unwrap();
         assert_eq!((c[0].fov_y_deg, c[0].znear, c[0].zfar, c[0].up), (60.0, 0.02, 100.0, [1.0, 0.0, 0.0]));
     }
 
@@ -335,13 +345,17 @@ mod tests {
         let p = Path::new("cams.json");
         let e = parse_cameras("{\"width\": 3", p).unwrap_err().to_string();
         assert!(e.starts_with("cams.json: line 1: not a camera file"), "{e}");
-        let e = parse_cameras(r#"{"width":0,"height":4,"eye":[0,0,1],"at":[0,0,0]}"#, p).unwrap_err().to_string();
+        let e =
+            parse_cameras(r#"{"width":0,"height":4,"eye":[0,0,1],"at":[0,0,0]}"#, p).unwrap_err().to_string();
         assert!(e.contains("camera 0") && e.contains("empty"), "{e}");
-        let e = parse_cameras(r#"[{"width":4,"height":4,"eye":[0,0,1],"at":[0,0,1]}]"#, p).unwrap_err().to_string();
+        let e = parse_cameras(r#"[{"width":4,"height":4,"eye":[0,0,1],"at":[0,0,1]}]"#, p)
+            .unwrap_err()
+            .to_string();
         assert!(e.contains("same point"), "{e}");
         let e = parse_cameras("[]", p).unwrap_err().to_string();
         assert!(e.contains("empty"), "{e}");
-        let e = parse_cameras(r#"{"width":4,"height":4,"eye":[1,0,0],"at":[0,0,0]}"#, p).unwrap_err().to_string();
+        let e =
+            parse_cameras(r#"{"width":4,"height":4,"eye":[1,0,0],"at":[0,0,0]}"#, p).unwrap_err().to_string();
         assert!(e.contains("parallel"), "{e}");
     }
 

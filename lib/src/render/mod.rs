@@ -15,6 +15,7 @@
 //! ```
 
 pub mod camera;
+pub mod png;
 pub mod raster;
 pub mod soft;
 

@@ -59,7 +59,12 @@ pub(crate) fn project(positions: impl Iterator<Item = DVec3>, view: &View) -> Ve
 }
 
 /// Rasterizes `positions`/`faces` seen by `camera`, leaving out faces where `skip` is true.
-pub fn rasterize(positions: &[Vec3], faces: &[[u32; 3]], camera: &Camera, skip: Option<&[bool]>) -> Result<Fragments> {
+pub fn rasterize(
+    positions: &[Vec3],
+    faces: &[[u32; 3]],
+    camera: &Camera,
+    skip: Option<&[bool]>,
+) -> Result<Fragments> {
     let view = camera.view()?;
     if let Some(s) = skip {
         if s.len() != faces.len() {
@@ -214,7 +219,8 @@ pub fn normal_map(mesh: &Mesh, frags: &Fragments) -> Vec<Vec3> {
             match &mesh.normals {
                 Some(n) => {
                     let t = mesh.faces[f];
-                    (n[t[0] as usize] * b[0] + n[t[1] as usize] * b[1] + n[t[2] as usize] * b[2]).normalize_or_zero()
+                    (n[t[0] as usize] * b[0] + n[t[1] as usize] * b[1] + n[t[2] as usize] * b[2])
+                        .normalize_or_zero()
                 }
                 None => mesh.face_normal(f),
             }
@@ -262,7 +268,13 @@ pub fn sample_bilinear(image: &image::RgbImage, u: f32, v: f32) -> Vec3 {
 
 /// Shades an RGB image (H×W, values in [0, 1]): the texture through per-corner UVs when the
 /// mesh has both, else vertex colours, else light grey; lit by `light`; `background` elsewhere.
-pub fn shade_rgb(mesh: &Mesh, camera: &Camera, frags: &Fragments, light: &Light, background: Vec3) -> Result<Vec<Vec3>> {
+pub fn shade_rgb(
+    mesh: &Mesh,
+    camera: &Camera,
+    frags: &Fragments,
+    light: &Light,
+    background: Vec3,
+) -> Result<Vec<Vec3>> {
     let view = camera.view()?;
     let normals = normal_map(mesh, frags);
     let textured = match (&mesh.uvs, &mesh.texture) {
@@ -386,7 +398,8 @@ mod tests {
         let cap = m.face_mask("cap").unwrap();
         assert!(cap.iter().any(|&c| c));
         // From above, the cap would fill the middle of the image.
-        let cam = Camera::look_at(96, 96, DVec3::new(-0.05, 0.0, 0.45), DVec3::new(-0.05, 0.0, 0.0), DVec3::X);
+        let cam =
+            Camera::look_at(96, 96, DVec3::new(-0.05, 0.0, 0.45), DVec3::new(-0.05, 0.0, 0.0), DVec3::X);
         let with = rasterize(&m.positions, &m.faces, &cam, None).unwrap();
         assert!(with.face.iter().any(|&f| f >= 0 && cap[f as usize]), "the cap is in view");
         let masked = rasterize_mesh(&m, &cam, Some("cap")).unwrap();
@@ -410,7 +423,12 @@ mod tests {
     fn checkerboard_texture_is_the_right_way_up() {
         // A quad facing +Z; the texture's four quadrants have different colours.
         let mut m = Mesh::new(
-            vec![Vec3::new(-0.5, -0.5, 0.0), Vec3::new(0.5, -0.5, 0.0), Vec3::new(0.5, 0.5, 0.0), Vec3::new(-0.5, 0.5, 0.0)],
+            vec![
+                Vec3::new(-0.5, -0.5, 0.0),
+                Vec3::new(0.5, -0.5, 0.0),
+                Vec3::new(0.5, 0.5, 0.0),
+                Vec3::new(-0.5, 0.5, 0.0),
+            ],
             vec![[0, 1, 2], [0, 2, 3]],
         );
         m.uvs = Some(Uvs {
@@ -418,7 +436,9 @@ mod tests {
             faces: vec![[0, 1, 2], [0, 2, 3]],
         });
         let colours = [[255u8, 0, 0], [0, 255, 0], [0, 0, 255], [255, 255, 0]]; // TL, TR, BL, BR
-        let img = image::RgbImage::from_fn(8, 8, |x, y| image::Rgb(colours[(x >= 4) as usize + 2 * (y >= 4) as usize]));
+        let img = image::RgbImage::from_fn(8, 8, |x, y| {
+            image::Rgb(colours[(x >= 4) as usize + 2 * (y >= 4) as usize])
+        });
         m.texture = Some(Texture { path: "checker.png".into(), image: img });
         let cam = Camera::look_at(64, 64, DVec3::new(0.0, 0.0, 1.2), DVec3::ZERO, DVec3::Y);
         let frags = rasterize(&m.positions, &m.faces, &cam, None).unwrap();
@@ -427,9 +447,10 @@ mod tests {
         // Quadrant centres of the quad: (±0.25, ±0.25) at distance 1.2 → ±0.25·√3/1.2 NDC.
         let off = (0.25 * 3f64.sqrt() / 1.2 * 32.0) as usize;
         let at = |i: usize, j: usize| rgb[j * 64 + i];
-        for (q, (i, j)) in [(32 - off, 32 - off), (32 + off, 32 - off), (32 - off, 32 + off), (32 + off, 32 + off)]
-            .into_iter()
-            .enumerate()
+        for (q, (i, j)) in
+            [(32 - off, 32 - off), (32 + off, 32 - off), (32 - off, 32 + off), (32 + off, 32 + off)]
+                .into_iter()
+                .enumerate()
         {
             let want = Vec3::from(colours[q].map(|c| c as f32 / 255.0));
             assert!((at(i, j) - want).abs().max_element() < 1e-3, "quadrant {q}: {:?} vs {want:?}", at(i, j));
@@ -438,7 +459,9 @@ mod tests {
 
     #[test]
     fn bilinear_sampling_interpolates_texel_centres() {
-        let img = image::RgbImage::from_fn(2, 1, |x, _| image::Rgb(if x == 0 { [0, 0, 0] } else { [255, 255, 255] }));
+        let img = image::RgbImage::from_fn(2, 1, |x, _| {
+            image::Rgb(if x == 0 { [0, 0, 0] } else { [255, 255, 255] })
+        });
         assert!((sample_bilinear(&img, 0.25, 0.5).x - 0.0).abs() < 1e-6);
         assert!((sample_bilinear(&img, 0.5, 0.5).x - 0.5).abs() < 1e-6);
         assert!((sample_bilinear(&img, 0.75, 0.5).x - 1.0).abs() < 1e-6);

@@ -184,7 +184,13 @@ impl SoftRasterizer {
             if area.abs() <= 1e-14 {
                 continue;
             }
-            out.push(Face { v: *tri, p, lo: p[0].min(p[1]).min(p[2]), hi: p[0].max(p[1]).max(p[2]), inv_area: 1.0 / area });
+            out.push(Face {
+                v: *tri,
+                p,
+                lo: p[0].min(p[1]).min(p[2]),
+                hi: p[0].max(p[1]).max(p[2]),
+                inv_area: 1.0 / area,
+            });
         }
         let (w, h) = (view.width, view.height);
         let (tiles_x, tiles_y) = (w.div_ceil(TILE), h.div_ceil(TILE));
@@ -342,7 +348,12 @@ impl SoftRasterizer {
 }
 
 /// The soft silhouette of a mesh, leaving out the faces of the face mask `skip_mask`.
-pub fn soft_silhouette(mesh: &Mesh, camera: &Camera, options: &SoftOptions, skip_mask: Option<&str>) -> Result<SoftSilhouette> {
+pub fn soft_silhouette(
+    mesh: &Mesh,
+    camera: &Camera,
+    options: &SoftOptions,
+    skip_mask: Option<&str>,
+) -> Result<SoftSilhouette> {
     let skip = skip_mask.and_then(|m| mesh.face_mask(m));
     let pos: Vec<DVec3> = mesh.positions.iter().map(|p| p.as_dvec3()).collect();
     Ok(SoftRasterizer::new(&pos, &mesh.faces, camera, options, skip.as_deref())?.forward())
@@ -406,13 +417,22 @@ mod tests {
             assert!(worst <= 1e-6, "{size}² σ={sigma}: worst relative error {worst:e}");
             // A random direction through every vertex.
             let dir: Vec<DVec3> = (0..pos.len())
-                .map(|_| DVec3::new(rng.random_range(-1.0..1.0), rng.random_range(-1.0..1.0), rng.random_range(-1.0..1.0)))
+                .map(|_| {
+                    DVec3::new(
+                        rng.random_range(-1.0..1.0),
+                        rng.random_range(-1.0..1.0),
+                        rng.random_range(-1.0..1.0),
+                    )
+                })
                 .collect();
             let shifted = |s: f64| -> Vec<DVec3> { pos.iter().zip(&dir).map(|(p, d)| *p + *d * s).collect() };
             let fd = (loss(&shifted(h)) - loss(&shifted(-h))) / (2.0 * h);
             let an: f64 = grad.iter().zip(&dir).map(|(g, d)| g.dot(*d)).sum();
             assert!((fd - an).abs() <= 1e-6 * an.abs(), "{size}²: directional {an} vs {fd}");
-            eprintln!("{size}² σ={sigma}: worst relative error {worst:e}, directional {:e}", (fd - an).abs() / an.abs());
+            eprintln!(
+                "{size}² σ={sigma}: worst relative error {worst:e}, directional {:e}",
+                (fd - an).abs() / an.abs()
+            );
         }
     }
 
@@ -422,7 +442,8 @@ mod tests {
     fn soft_tends_to_hard() {
         let m = ellipsoid(20);
         let cam = &random_views(1, 128, 0.3, DVec3::ZERO, 11)[0];
-        let hard: Vec<bool> = rasterize(&m.positions, &m.faces, cam, None).unwrap().face.iter().map(|&f| f >= 0).collect();
+        let hard: Vec<bool> =
+            rasterize(&m.positions, &m.faces, cam, None).unwrap().face.iter().map(|&f| f >= 0).collect();
         let mut last = 0.0;
         for (sigma, want) in [(1e-5, 0.97), (1e-6, 0.99), (1e-7, 0.995)] {
             let s = soft_silhouette(&m, cam, &SoftOptions { sigma, blur_radius: None }, None).unwrap();

@@ -1,0 +1,105 @@
+//! PNG output for rendered images (8-bit grey or RGB, 16-bit grey for depth) and contact
+//! sheets, so the tools need no image crate of their own.
+
+use crate::error::{Error, Result};
+use std::path::Path;
+
+fn check(len: usize, width: usize, height: usize, channels: usize, path: &Path) -> Result<()> {
+    if len != width * height * channels || width == 0 || height == 0 {
+        return Err(Error::invalid_argument(format!(
+            "{len} values do not make a {width}×{height}×{channels} image"
+        ))
+        .with_path(path));
+    }
+    Ok(())
+}
+
+fn saved(r: image::ImageResult<()>, path: &Path) -> Result<()> {
+    r.map_err(|e| Error::invalid_data(format!("cannot write PNG: {e}")).with_path(path).with_source(e))
+}
+
+/// Writes 8-bit grey (`channels` 1) or RGB (`channels` 3) pixels, row-major from the top
+/// left, as PNG (whatever `path`'s extension).
+pub fn write_png8(path: &Path, width: usize, height: usize, channels: usize, data: &[u8]) -> Result<()> {
+    check(data.len(), width, height, channels, path)?;
+    let color = match channels {
+        1 => image::ExtendedColorType::L8,
+        3 => image::ExtendedColorType::Rgb8,
+        c => {
+            return Err(
+                Error::invalid_argument(format!("an 8-bit PNG has 1 or 3 channels, not {c}")).with_path(path)
+            )
+        }
+    };
+    saved(
+        image::save_buffer_with_format(
+            path,
+            data,
+            width as u32,
+            height as u32,
+            color,
+            image::ImageFormat::Png,
+        ),
+        path,
+    )
+}
+
+/// Writes 16-bit grey pixels as PNG.
+pub fn write_png16(path: &Path, width: usize, height: usize, data: &[u16]) -> Result<()> {
+    check(data.len(), width, height, 1, path)?;
+    let img = image::ImageBuffer::<image::Luma<u16>, Vec<u16>>::from_raw(
+        width as u32,
+        height as u32,
+        data.to_vec(),
+    )
+    .expect("size checked");
+    saved(img.save_with_format(path, image::ImageFormat::Png), path)
+}
+
+/// Lays RGB 8-bit views (`(width, height, pixels)`) out in a grid of ⌈√n⌉ columns, each
+/// cell as large as the largest view, white between: returns `(width, height, pixels)`.
+pub fn contact_sheet(views: &[(usize, usize, Vec<u8>)]) -> (usize, usize, Vec<u8>) {
+    let n = views.len().max(1);
+    let cols = (n as f64).sqrt().ceil() as usize;
+    let rows = n.div_ceil(cols);
+    let cw = views.iter().map(|v| v.0).max().unwrap_or(1);
+    let ch = views.iter().map(|v| v.1).max().unwrap_or(1);
+    let (w, h) = (cw * cols, ch * rows);
+    let mut out = vec![255u8; w * h * 3];
+    for (k, (vw, vh, px)) in views.iter().enumerate() {
+        let (x0, y0) = ((k % cols) * cw, (k / cols) * ch);
+        for y in 0..*vh {
+            let src = &px[y * vw * 3..(y + 1) * vw * 3];
+            let at = ((y0 + y) * w + x0) * 3;
+            out[at..at + vw * 3].copy_from_slice(src);
+        }
+    }
+    (w, h, out)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn sheet_places_views_in_a_grid() {
+        let v = |c: u8| (2, 1, vec![c; 6]);
+        let (w, h, px) = contact_sheet(&[v(0), v(1), v(2)]);
+        assert_eq!((w, h), (4, 2));
+        assert_eq!(&px[0..12], &[0, 0, 0, 0, 0, 0, 1, 1, 1, 1, 1, 1]);
+        assert_eq!(&px[12..18], &[2; 6]);
+        assert_eq!(&px[18..24], &[255; 6]);
+    }
+
+    #[test]
+    fn png_round_trips() {
+        let dir = std::env::temp_dir().join(format!("find-png-{}", std::process::id()));
+        std::fs::create_dir_all(&dir).unwrap();
+        let p = dir.join("d.png");
+        write_png16(&p, 3, 2, &[0, 1, 2, 60000, 4, 5]).unwrap();
+        let img = image::open(&p).unwrap().into_luma16();
+        assert_eq!(img.into_raw(), vec![0, 1, 2, 60000, 4, 5]);
+        assert!(write_png8(&p, 3, 2, 3, &[0; 5]).is_err());
+        std::fs::remove_dir_all(&dir).unwrap();
+    }
+}

@@ -1,0 +1,563 @@
+//! `find-render`: renders a mesh from cameras: RGB, silhouettes (hard or soft), depth,
+//! normals, face ids or per-vertex attribute maps, as PNG or NPY, with an optional contact
+//! sheet of all views.
+//!
+//! Faces of a mask (the `cap` on the slice plane by default) are not drawn and do not
+//! occlude. Every camera is checked and every image rendered before anything is written,
+//! so a bad camera leaves no outputs behind.
+
+mod common;
+
+use anyhow::Result;
+use clap::{Parser, ValueEnum};
+use common::{note, usage};
+use find::io::{npy, NpyArray};
+use find::render::camera::{self, Camera, FIND_DISTANCE};
+use find::render::{png, raster, SoftOptions, SoftRasterizer};
+use find::Mesh;
+use glam::{DVec3, Vec3};
+use std::path::{Path, PathBuf};
+use std::process::ExitCode;
+
+const TOOL: &str = "find-render";
+
+/// What to render.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, ValueEnum)]
+enum Mode {
+    /// Shaded colour: the texture through UVs, else vertex colours, else grey (Lambertian).
+    Rgb,
+    /// Hard binary silhouette.
+    Silhouette,
+    /// Soft (differentiable) silhouette, SoftRas/PyTorch3D with --sigma.
+    Soft,
+    /// View depth in metres (16-bit PNG scaled by --depth-scale; 0 is background).
+    Depth,
+    /// World-space unit normals (PNG maps [-1, 1] to [0, 255]).
+    Normals,
+    /// The visible face index per pixel, -1 for background (NPY only).
+    Faces,
+    /// A per-vertex attribute (--attr NAME) as an H×W×C map (NPY only).
+    Attr,
+}
+
+/// How `--views N` places cameras.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, ValueEnum)]
+enum ViewSet {
+    /// FIND's evaluation arc: elevation -90°..90° in the y-z plane, up = +X.
+    Arc,
+    /// FIND's training views: seeded random elevation and azimuth in (-90°, 90°), up = +X.
+    Random,
+}
+
+/// Render a mesh (OBJ or PLY) from cameras to PNG or NPY images.
+///
+/// Examples:
+///   find-render foot.ply --views 50 --mode silhouette -o sil/ --contact-sheet sheet.png
+///   find-render foot.obj --cameras cams.json --mode rgb -o view.png
+///   find-render foot.ply --views 5 --view-set random --seed 1 --write-cameras cams.json -o rgb/
+///   find-render foot.ply --cameras cams.json --mode depth -o depth.png
+///   find-render foot.ply --cameras cams.json --mode attr --attr parts -o parts.npy
+#[derive(Debug, Parser)]
+#[command(name = TOOL, version, verbatim_doc_comment)]
+struct Args {
+    /// Input mesh (.obj or .ply); `-` reads stdin (needs --format).
+    input: PathBuf,
+
+    /// Output: a .png or .npy file for one camera; for several, `NAME.png` gives numbered
+    /// files NAME-000.png, … and a path without extension a folder of 000.png, … (--format).
+    #[arg(short, long)]
+    output: PathBuf,
+
+    /// Camera file: a JSON camera object or a list of them.
+    #[arg(short, long, value_name = "CAMS.json")]
+    cameras: Option<PathBuf>,
+
+    /// Generate N cameras around the mesh's bounding-box centre instead of --cameras.
+    #[arg(long, value_name = "N")]
+    views: Option<usize>,
+
+    /// How --views places its cameras.
+    #[arg(long, value_enum, default_value_t = ViewSet::Arc)]
+    view_set: ViewSet,
+
+    /// Camera distance of --views, metres (FIND: 0.3).
+    #[arg(long, default_value_t = FIND_DISTANCE)]
+    distance: f64,
+
+    /// Image width and height of --views, pixels (FIND: 256).
+    #[arg(long, default_value_t = 256)]
+    size: u32,
+
+    /// Seed of --view-set random.
+    #[arg(long, default_value_t = 0)]
+    seed: u64,
+
+    /// Write the cameras used (e.g. those --views made) to a camera file.
+    #[arg(long, value_name = "CAMS.json")]
+    write_cameras: Option<PathBuf>,
+
+    /// What to render.
+    #[arg(short, long, value_enum, default_value_t = Mode::Rgb)]
+    mode: Mode,
+
+    /// The per-vertex attribute of --mode attr.
+    #[arg(long, value_name = "NAME")]
+    attr: Option<String>,
+
+    /// The face mask whose faces are not drawn (when the mesh has it).
+    #[arg(long, default_value = "cap", value_name = "NAME")]
+    mask: String,
+
+    /// Draw every face, ignoring --mask.
+    #[arg(long)]
+    no_mask: bool,
+
+    /// Read the --mask faces from an NPY list of face indices (e.g. FIND's templ_masked_faces.npy).
+    #[arg(long, value_name = "FACES.npy")]
+    mask_faces: Option<PathBuf>,
+
+    /// σ of --mode soft (NDC units squared; FIND: 1e-4).
+    #[arg(long, default_value_t = 1e-4)]
+    sigma: f64,
+
+    /// PNG units per metre of --mode depth (16-bit; the default 10000 is 0.1 mm steps up to 6.5 m).
+    #[arg(long, default_value_t = 10000.0)]
+    depth_scale: f64,
+
+    /// Direction towards the light for --mode rgb as X,Y,Z (world), or `camera`.
+    #[arg(long, default_value = "0,0,1", value_name = "X,Y,Z|camera")]
+    light: String,
+
+    /// Image format inside an output folder.
+    #[arg(long, value_enum, default_value_t = ImageFormat::Png)]
+    format: ImageFormat,
+
+    /// Format of the input when it is `-`: obj or ply.
+    #[arg(long = "input-format", value_name = "obj|ply")]
+    input_format: Option<String>,
+
+    /// Also write all views side by side in one PNG.
+    #[arg(long, value_name = "SHEET.png")]
+    contact_sheet: Option<PathBuf>,
+
+    /// No messages on stderr except errors.
+    #[arg(short, long)]
+    quiet: bool,
+}
+
+/// Output image formats.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, ValueEnum)]
+enum ImageFormat {
+    /// PNG (8-bit; 16-bit for depth).
+    Png,
+    /// NPY float32 H×W×C (int32 for face ids).
+    Npy,
+}
+
+/// Where the cameras come from.
+#[derive(Debug, Clone, PartialEq)]
+enum Cameras {
+    File(PathBuf),
+    Views { n: usize, set: ViewSet },
+}
+
+/// Where the images go.
+#[derive(Debug, Clone, PartialEq)]
+enum Target {
+    /// One file per view, numbered when there are several (`stem-000.ext`).
+    Files { path: PathBuf, format: ImageFormat },
+    /// A folder of `000.ext`, ….
+    Folder { dir: PathBuf, format: ImageFormat },
+}
+
+/// What to do, after the cross-flag checks.
+#[derive(Debug)]
+struct Config {
+    args: Args,
+    cameras: Cameras,
+    target: Target,
+    light: Option<DVec3>,
+}
+
+fn format_of(path: &Path) -> Option<ImageFormat> {
+    match path.extension().and_then(|e| e.to_str()).map(|e| e.to_ascii_lowercase()).as_deref() {
+        Some("png") => Some(ImageFormat::Png),
+        Some("npy") => Some(ImageFormat::Npy),
+        _ => None,
+    }
+}
+
+impl Config {
+    fn new(args: Args) -> Result<Config> {
+        let cameras = match (&args.cameras, args.views) {
+            (Some(_), Some(_)) => return usage("give --cameras or --views, not both"),
+            (None, None) => return usage("say where to look from: --cameras CAMS.json or --views N"),
+            (None, Some(0)) => return usage("--views must be at least 1"),
+            (Some(p), None) => Cameras::File(p.clone()),
+            (None, Some(n)) => Cameras::Views { n, set: args.view_set },
+        };
+        if !(args.distance > 0.0 && args.distance.is_finite()) {
+            return usage(format!("--distance {} must be a positive number of metres", args.distance));
+        }
+        if args.mode == Mode::Attr && args.attr.is_none() {
+            return usage("--mode attr needs --attr NAME (a per-vertex attribute of the mesh)");
+        }
+        if args.mode != Mode::Attr && args.attr.is_some() {
+            return usage("--attr goes with --mode attr");
+        }
+        if args.mode == Mode::Soft && !(args.sigma > 0.0 && args.sigma.is_finite()) {
+            return usage(format!("--sigma {} must be positive", args.sigma));
+        }
+        if !(args.depth_scale > 0.0 && args.depth_scale.is_finite()) {
+            return usage("--depth-scale must be positive");
+        }
+        if common::is_stdio(&args.output) {
+            return usage("-o - is not supported: images go to files");
+        }
+        let target = match format_of(&args.output) {
+            Some(format) => Target::Files { path: args.output.clone(), format },
+            None if args.output.extension().is_some() => {
+                return usage(format!(
+                    "{}: unknown image format; use .png or .npy, or a folder name without extension",
+                    args.output.display()
+                ))
+            }
+            None => Target::Folder { dir: args.output.clone(), format: args.format },
+        };
+        let format = match &target {
+            Target::Files { format, .. } | Target::Folder { format, .. } => *format,
+        };
+        if format == ImageFormat::Png && matches!(args.mode, Mode::Faces | Mode::Attr) {
+            return usage("--mode faces and --mode attr write NPY only: give an .npy output or --format npy");
+        }
+        if let Some(s) = &args.contact_sheet {
+            if format_of(s) != Some(ImageFormat::Png) {
+                return usage("--contact-sheet must be a .png file");
+            }
+        }
+        let light = if args.light == "camera" {
+            None
+        } else {
+            let v: Vec<f64> = args
+                .light
+                .split(',')
+                .map(|s| s.trim().parse::<f64>())
+                .collect::<Result<_, _>>()
+                .or_else(|_| usage(format!("--light expects X,Y,Z or camera, got '{}'", args.light)))?;
+            if v.len() != 3 || DVec3::from_slice(&v).length() == 0.0 || !DVec3::from_slice(&v).is_finite() {
+                return usage(format!("--light expects a non-zero X,Y,Z, got '{}'", args.light));
+            }
+            Some(DVec3::from_slice(&v))
+        };
+        Ok(Config { args, cameras, target, light })
+    }
+
+    /// The output path of view `k` of `n`.
+    fn path_of(&self, k: usize, n: usize) -> PathBuf {
+        match &self.target {
+            Target::Files { path, .. } if n == 1 => path.clone(),
+            Target::Files { path, .. } => {
+                let stem = path.file_stem().map(|s| s.to_string_lossy().into_owned()).unwrap_or_default();
+                let ext = path.extension().map(|s| s.to_string_lossy().into_owned()).unwrap_or_default();
+                path.with_file_name(format!("{stem}-{k:03}.{ext}"))
+            }
+            Target::Folder { dir, format } => {
+                dir.join(format!("{k:03}.{}", if *format == ImageFormat::Png { "png" } else { "npy" }))
+            }
+        }
+    }
+
+    fn format(&self) -> ImageFormat {
+        match &self.target {
+            Target::Files { format, .. } | Target::Folder { format, .. } => *format,
+        }
+    }
+}
+
+/// One rendered view: H×W×C values, and how to write it.
+struct Rendered {
+    width: usize,
+    height: usize,
+    channels: usize,
+    values: Vec<f32>,
+    faces: Option<Vec<i32>>,
+}
+
+/// Attaches a face mask listed (as face indices) in an NPY file.
+fn attach_face_mask(mesh: &mut Mesh, name: &str, path: &Path) -> Result<()> {
+    let array = npy::read_npy(path)?;
+    let indices = array.to_i64_vec().map_err(|e| e.with_path(path))?;
+    let mut mask = vec![false; mesh.face_count()];
+    for (i, &f) in indices.iter().enumerate() {
+        if f < 0 || f as usize >= mask.len() {
+            return Err(find::Error::invalid_data(format!(
+                "face index {f} is out of range (the mesh has {} faces)",
+                mask.len()
+            ))
+            .at(format!("entry {i}"))
+            .with_path(path)
+            .with_fix("give a face list made for this mesh")
+            .into());
+        }
+        mask[f as usize] = true;
+    }
+    mesh.set_face_mask(name, &mask);
+    Ok(())
+}
+
+fn render_view(config: &Config, mesh: &Mesh, skip: Option<&[bool]>, cam: &Camera) -> Result<Rendered> {
+    let a = &config.args;
+    let (w, h) = (cam.width as usize, cam.height as usize);
+    let frags = || raster::rasterize(&mesh.positions, &mesh.faces, cam, skip);
+    let (channels, values, faces) = match a.mode {
+        Mode::Rgb => {
+            let light = raster::Light { direction: config.light, ..raster::Light::default() };
+            let rgb = raster::shade_rgb(mesh, cam, &frags()?, &light, Vec3::ONE)?;
+            (3, rgb.iter().flat_map(|c| c.to_array()).collect(), None)
+        }
+        Mode::Silhouette => (1, frags()?.silhouette(), None),
+        Mode::Soft => {
+            let pos: Vec<DVec3> = mesh.positions.iter().map(|p| p.as_dvec3()).collect();
+            let opts = SoftOptions { sigma: a.sigma, blur_radius: None };
+            let s = SoftRasterizer::new(&pos, &mesh.faces, cam, &opts, skip)?.forward();
+            (1, s.alpha().iter().map(|&v| v as f32).collect(), None)
+        }
+        Mode::Depth => {
+            (1, frags()?.depth.iter().map(|&d| if d.is_finite() { d } else { 0.0 }).collect(), None)
+        }
+        Mode::Normals => {
+            (3, raster::normal_map(mesh, &frags()?).iter().flat_map(|n| n.to_array()).collect(), None)
+        }
+        Mode::Faces => {
+            let f = frags()?;
+            (1, f.silhouette(), Some(f.face))
+        }
+        Mode::Attr => {
+            let name = a.attr.as_deref().expect("checked in Config");
+            let attr = mesh.vertex_attributes.get(name).ok_or_else(|| {
+                let have: Vec<&str> = mesh.vertex_attributes.keys().map(|s| s.as_str()).collect();
+                find::Error::invalid_argument(format!(
+                    "the mesh has no per-vertex attribute '{name}' (it has: {})",
+                    if have.is_empty() { "none".to_string() } else { have.join(", ") }
+                ))
+                .with_path(&a.input)
+                .with_fix("name one of the mesh's vertex attributes")
+            })?;
+            let vals: Vec<f32> = (0..attr.values.len()).map(|i| attr.values.get_f64(i) as f32).collect();
+            (attr.dim, raster::interpolate(&frags()?, &mesh.faces, &vals, attr.dim), None)
+        }
+    };
+    Ok(Rendered { width: w, height: h, channels, values, faces })
+}
+
+impl Rendered {
+    /// A preview in 8-bit RGB for the contact sheet (and the PNG of 3-channel modes).
+    fn preview(&self, mode: Mode) -> (usize, usize, Vec<u8>) {
+        let (w, h, c) = (self.width, self.height, self.channels);
+        let depth_range = if mode == Mode::Depth {
+            let fg: Vec<f32> = self.values.iter().copied().filter(|&d| d > 0.0).collect();
+            let lo = fg.iter().copied().fold(f32::INFINITY, f32::min);
+            let hi = fg.iter().copied().fold(0.0, f32::max);
+            Some((lo, (hi - lo).max(1e-9)))
+        } else {
+            None
+        };
+        let mut out = Vec::with_capacity(w * h * 3);
+        for k in 0..w * h {
+            let px = |v: f32| (v.clamp(0.0, 1.0) * 255.0).round() as u8;
+            let v = &self.values[k * c..(k + 1) * c];
+            let rgb = match mode {
+                Mode::Normals => [px(v[0] * 0.5 + 0.5), px(v[1] * 0.5 + 0.5), px(v[2] * 0.5 + 0.5)],
+                Mode::Depth => {
+                    let (lo, span) = depth_range.unwrap_or((0.0, 1.0));
+                    // Near is bright, background black.
+                    let g = if v[0] > 0.0 { px(1.0 - 0.8 * (v[0] - lo) / span) } else { 0 };
+                    [g, g, g]
+                }
+                Mode::Faces => {
+                    let f = self.faces.as_ref().map_or(-1, |f| f[k]);
+                    if f < 0 {
+                        [255, 255, 255]
+                    } else {
+                        let hsh = (f as u32).wrapping_mul(2654435761);
+                        [(hsh >> 24) as u8 | 64, (hsh >> 16) as u8 | 64, (hsh >> 8) as u8 | 64]
+                    }
+                }
+                _ if c >= 3 => [px(v[0]), px(v[1]), px(v[2])],
+                _ => [px(v[0]), px(v[0]), px(v[0])],
+            };
+            out.extend_from_slice(&rgb);
+        }
+        (w, h, out)
+    }
+
+    fn write(&self, path: &Path, format: ImageFormat, config: &Config) -> Result<()> {
+        let (w, h, c) = (self.width, self.height, self.channels);
+        let mode = config.args.mode;
+        if format == ImageFormat::Npy {
+            let array = match &self.faces {
+                Some(f) => NpyArray::from_i32(f.clone(), &[h, w, 1])?,
+                None => NpyArray::from_f32(self.values.clone(), &[h, w, c])?,
+            };
+            return common::write_npy(path, &array);
+        }
+        common::write_atomic(path, |tmp| {
+            match mode {
+                Mode::Depth => {
+                    let s = config.args.depth_scale;
+                    let d: Vec<u16> = self
+                        .values
+                        .iter()
+                        .map(|&d| (d as f64 * s).round().clamp(0.0, 65535.0) as u16)
+                        .collect();
+                    png::write_png16(tmp, w, h, &d)?;
+                }
+                Mode::Silhouette | Mode::Soft => {
+                    let g: Vec<u8> =
+                        self.values.iter().map(|v| (v.clamp(0.0, 1.0) * 255.0).round() as u8).collect();
+                    png::write_png8(tmp, w, h, 1, &g)?;
+                }
+                _ => {
+                    let (pw, ph, px) = self.preview(mode);
+                    png::write_png8(tmp, pw, ph, 3, &px)?;
+                }
+            }
+            Ok(())
+        })
+    }
+}
+
+fn run() -> Result<ExitCode> {
+    let config = Config::new(Args::parse())?;
+    let a = &config.args;
+    let mut mesh = common::read_mesh(&a.input, a.input_format.as_deref())?;
+    mesh.validate().map_err(|e| e.with_path(&a.input))?;
+    if mesh.face_count() == 0 {
+        return Err(find::Error::invalid_data("the mesh has no faces")
+            .with_path(&a.input)
+            .with_fix("give a mesh with triangles")
+            .into());
+    }
+    if let Some(p) = &a.mask_faces {
+        attach_face_mask(&mut mesh, &a.mask, p)?;
+    }
+    let skip = if a.no_mask { None } else { mesh.face_mask(&a.mask) };
+    let drawn: Vec<DVec3> = match &skip {
+        Some(s) => mesh
+            .faces
+            .iter()
+            .zip(s)
+            .filter(|(_, &m)| !m)
+            .flat_map(|(f, _)| f.map(|v| mesh.positions[v as usize].as_dvec3()))
+            .collect(),
+        None => mesh.positions.iter().map(|p| p.as_dvec3()).collect(),
+    };
+    if drawn.is_empty() {
+        return Err(find::Error::invalid_data(format!("every face is in the mask '{}'", a.mask))
+            .with_path(&a.input)
+            .with_fix("use --no-mask or another --mask")
+            .into());
+    }
+    let (cams, source): (Vec<Camera>, PathBuf) = match &config.cameras {
+        Cameras::File(p) => (camera::read_cameras(p)?, p.clone()),
+        Cameras::Views { n, set } => {
+            let (lo, hi) = mesh.bounds().expect("a mesh with faces has vertices");
+            let at = ((lo + hi) / 2.0).as_dvec3();
+            let cams = match set {
+                ViewSet::Arc => camera::arc_views(*n, a.size, a.distance, at),
+                ViewSet::Random => camera::random_views(*n, a.size, a.distance, at, a.seed),
+            };
+            (cams, PathBuf::from("--views"))
+        }
+    };
+    for (k, c) in cams.iter().enumerate() {
+        c.check_sees(&drawn).map_err(|e| e.at(format!("camera {k}")).with_path(&source))?;
+    }
+    let started = std::time::Instant::now();
+    let bar = common::progress(cams.len() as u64, "rendering", a.quiet);
+    let mut rendered = Vec::with_capacity(cams.len());
+    for (k, c) in cams.iter().enumerate() {
+        let r = render_view(&config, &mesh, skip.as_deref(), c)
+            .map_err(|e| e.context(format!("{}: camera {k}", source.display())))?;
+        rendered.push(r);
+        bar.inc(1);
+    }
+    bar.finish_and_clear();
+    // Everything rendered: now write.
+    if let Target::Folder { dir, .. } = &config.target {
+        std::fs::create_dir_all(dir).map_err(|e| find::Error::io(e).with_path(dir))?;
+    }
+    for (k, r) in rendered.iter().enumerate() {
+        r.write(&config.path_of(k, rendered.len()), config.format(), &config)?;
+    }
+    if let Some(sheet) = &a.contact_sheet {
+        let views: Vec<_> = rendered.iter().map(|r| r.preview(a.mode)).collect();
+        let (w, h, px) = png::contact_sheet(&views);
+        common::write_atomic(sheet, |tmp| Ok(png::write_png8(tmp, w, h, 3, &px)?))?;
+    }
+    if let Some(p) = &a.write_cameras {
+        common::write_atomic(p, |tmp| Ok(camera::write_cameras(tmp, &cams)?))?;
+    }
+    note(
+        TOOL,
+        a.quiet,
+        format!(
+            "{} views of {} faces in {:.3} s",
+            cams.len(),
+            mesh.face_count(),
+            started.elapsed().as_secs_f64()
+        ),
+    );
+    Ok(ExitCode::SUCCESS)
+}
+
+fn main() -> ExitCode {
+    common::main_with(TOOL, run)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use clap::CommandFactory;
+
+    #[test]
+    fn verify_cli() {
+        Args::command().debug_assert();
+    }
+
+    fn config(argv: &[&str]) -> Result<Config> {
+        let mut full = vec![TOOL, "in.ply"];
+        full.extend_from_slice(argv);
+        Config::new(Args::try_parse_from(full)?)
+    }
+
+    #[test]
+    fn outputs_are_files_or_folders() {
+        let c = config(&["--views", "3", "-o", "sil.png"]).unwrap();
+        assert_eq!(c.path_of(1, 3), PathBuf::from("sil-001.png"));
+        assert_eq!(c.path_of(0, 1), PathBuf::from("sil.png"));
+        let c = config(&["--views", "3", "-o", "out", "--format", "npy"]).unwrap();
+        assert_eq!(c.path_of(2, 3), PathBuf::from("out/002.npy"));
+        assert_eq!(c.cameras, Cameras::Views { n: 3, set: ViewSet::Arc });
+        assert_eq!(config(&["--cameras", "c.json", "-o", "a.png", "--light", "camera"]).unwrap().light, None);
+    }
+
+    #[test]
+    fn conflicting_flags_are_usage_errors() {
+        for argv in [
+            &["-o", "a.png"][..],
+            &["--views", "2", "--cameras", "c.json", "-o", "a.png"],
+            &["--views", "0", "-o", "a.png"],
+            &["--views", "1", "-o", "a.jpg"],
+            &["--views", "1", "-o", "a.png", "--mode", "faces"],
+            &["--views", "1", "-o", "a.npy", "--mode", "attr"],
+            &["--views", "1", "-o", "a.npy", "--attr", "x"],
+            &["--views", "1", "-o", "a.png", "--light", "1,2"],
+            &["--views", "1", "-o", "a.png", "--contact-sheet", "s.jpg"],
+            &["--views", "1", "-o", "a.png", "--distance", "-1"],
+        ] {
+            let e = config(argv).unwrap_err();
+            assert!(e.downcast_ref::<common::UsageError>().is_some(), "{argv:?}: {e}");
+        }
+    }
+}
