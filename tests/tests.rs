@@ -26,3 +26,6 @@ mod slice;
 
 // Quadric edge-collapse decimation against pymeshlab on procedural meshes and the FIND template.
 mod decimate;
+
+// find-render: outputs, camera files, the cap mask, bad input.
+mod render;

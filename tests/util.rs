@@ -24,6 +24,7 @@ pub fn bin(name: &str) -> Command {
         "find-shapes" => env!("CARGO_BIN_EXE_find-shapes"),
         "find-slice" => env!("CARGO_BIN_EXE_find-slice"),
         "find-register" => env!("CARGO_BIN_EXE_find-register"),
+        "find-render" => env!("CARGO_BIN_EXE_find-render"),
         other => panic!("unknown binary {other}"),
     };
     let mut c = Command::new(path);
