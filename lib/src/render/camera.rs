@@ -217,10 +217,10 @@ impl Camera {
         let (lo, hi) = positions.iter().fold((positions[0], positions[0]), |(l, h), &p| (l.min(p), h.max(p)));
         if view.eye.cmpgt(lo).all() && view.eye.cmplt(hi).all() {
             return Err(Error::invalid_argument(format!(
-                "the camera at {:?} is inside the mesh's bounding box {:?}..{:?}",
-                self.eye,
-                lo.to_array(),
-                hi.to_array()
+                "the camera at {} is inside the mesh's bounding box {}..{}",
+                fmt3(view.eye),
+                fmt3(lo),
+                fmt3(hi)
             ))
             .with_fix("move the camera out (e.g. a larger --distance)"));
         }
@@ -235,13 +235,18 @@ impl Camera {
         });
         if !seen {
             return Err(Error::invalid_argument(format!(
-                "the camera at {:?} looking at {:?} sees none of the mesh (looking away, or it is out of frame)",
-                self.eye, self.at
+                "the camera at {} looking at {} sees none of the mesh (looking away, or it is out of frame)",
+                fmt3(view.eye),
+                fmt3(DVec3::from(self.at))
             ))
             .with_fix("point the camera at the mesh"));
         }
         Ok(())
     }
+}
+
+fn fmt3(v: DVec3) -> String {
+    format!("({:.4}, {:.4}, {:.4})", v.x, v.y, v.z)
 }
 
 /// Parses a camera file's text (one JSON camera object or a list of them); `name` is used in errors.

@@ -75,9 +75,10 @@ impl SoftSilhouette {
 struct Face {
     v: [u32; 3],
     p: [DVec2; 3],
-    lo: DVec2,
-    hi: DVec2,
     inv_area: f64,
+    /// Pixel columns and rows (inclusive, clipped to the image) of the blur-expanded bounding box.
+    cols: (usize, usize),
+    rows: (usize, usize),
 }
 
 /// One view of a mesh prepared for soft rasterization: projected faces binned into tiles.
@@ -120,10 +121,6 @@ fn sigmoid(x: f64) -> f64 {
 impl Face {
     #[inline]
     fn hit(&self, p: DVec2, blur: f64) -> Option<Hit> {
-        let r = blur.sqrt();
-        if p.x < self.lo.x - r || p.x > self.hi.x + r || p.y < self.lo.y - r || p.y > self.hi.y + r {
-            return None;
-        }
         let b0 = (self.p[1] - p).perp_dot(self.p[2] - p) * self.inv_area;
         let b1 = (self.p[2] - p).perp_dot(self.p[0] - p) * self.inv_area;
         let b2 = 1.0 - b0 - b1;
@@ -170,6 +167,8 @@ impl SoftRasterizer {
             return Err(Error::invalid_argument("the face mask does not have one entry per face"));
         }
         let verts: Vec<DVec3> = positions.iter().map(|&p| view.to_view(p)).collect();
+        let (w, h) = (view.width, view.height);
+        let r = blur.sqrt();
         let mut out = Vec::with_capacity(faces.len());
         for (f, tri) in faces.iter().enumerate() {
             if skip.is_some_and(|s| s[f]) || tri.iter().any(|&v| v as usize >= verts.len()) {
@@ -184,33 +183,31 @@ impl SoftRasterizer {
             if area.abs() <= 1e-14 {
                 continue;
             }
+            let (lo, hi) = (p[0].min(p[1]).min(p[2]), p[0].max(p[1]).max(p[2]));
+            // NDC x falls as the column grows; a small margin keeps the range conservative
+            // (pixels just outside it are beyond the blur radius anyway).
+            let a = view.ndc_to_pixel(DVec2::new(hi.x + r, hi.y + r));
+            let b = view.ndc_to_pixel(DVec2::new(lo.x - r, lo.y - r));
+            let (c0, c1) =
+                ((a.x - 0.5 - 1e-9).ceil().max(0.0), (b.x - 0.5 + 1e-9).floor().min(w as f64 - 1.0));
+            let (r0, r1) =
+                ((a.y - 0.5 - 1e-9).ceil().max(0.0), (b.y - 0.5 + 1e-9).floor().min(h as f64 - 1.0));
+            if c0 > c1 || r0 > r1 {
+                continue;
+            }
             out.push(Face {
                 v: *tri,
                 p,
-                lo: p[0].min(p[1]).min(p[2]),
-                hi: p[0].max(p[1]).max(p[2]),
                 inv_area: 1.0 / area,
+                cols: (c0 as usize, c1 as usize),
+                rows: (r0 as usize, r1 as usize),
             });
         }
-        let (w, h) = (view.width, view.height);
         let (tiles_x, tiles_y) = (w.div_ceil(TILE), h.div_ceil(TILE));
-        let r = blur.sqrt();
-        // Tile range of a face's expanded box (pixel coordinates: x grows as NDC x falls).
-        let range = |fc: &Face| -> Option<(usize, usize, usize, usize)> {
-            let a = view.ndc_to_pixel(DVec2::new(fc.hi.x + r, fc.hi.y + r));
-            let b = view.ndc_to_pixel(DVec2::new(fc.lo.x - r, fc.lo.y - r));
-            let (c0, c1) = ((a.x - 0.5).ceil().max(0.0), (b.x - 0.5).floor().min(w as f64 - 1.0));
-            let (r0, r1) = ((a.y - 0.5).ceil().max(0.0), (b.y - 0.5).floor().min(h as f64 - 1.0));
-            if c0 > c1 || r0 > r1 {
-                return None;
-            }
-            Some((c0 as usize / TILE, c1 as usize / TILE, r0 as usize / TILE, r1 as usize / TILE))
-        };
-        let ranges: Vec<_> = out.iter().map(range).collect();
         let mut start = vec![0u32; tiles_x * tiles_y + 1];
-        for &(tx0, tx1, ty0, ty1) in ranges.iter().flatten() {
-            for ty in ty0..=ty1 {
-                for tx in tx0..=tx1 {
+        for fc in &out {
+            for ty in fc.rows.0 / TILE..=fc.rows.1 / TILE {
+                for tx in fc.cols.0 / TILE..=fc.cols.1 / TILE {
                     start[ty * tiles_x + tx + 1] += 1;
                 }
             }
@@ -220,14 +217,12 @@ impl SoftRasterizer {
         }
         let mut fill = start.clone();
         let mut list = vec![0u32; start[tiles_x * tiles_y] as usize];
-        for (f, rg) in ranges.iter().enumerate() {
-            if let Some(&(tx0, tx1, ty0, ty1)) = rg.as_ref() {
-                for ty in ty0..=ty1 {
-                    for tx in tx0..=tx1 {
-                        let t = ty * tiles_x + tx;
-                        list[fill[t] as usize] = f as u32;
-                        fill[t] += 1;
-                    }
+        for (f, fc) in out.iter().enumerate() {
+            for ty in fc.rows.0 / TILE..=fc.rows.1 / TILE {
+                for tx in fc.cols.0 / TILE..=fc.cols.1 / TILE {
+                    let t = ty * tiles_x + tx;
+                    list[fill[t] as usize] = f as u32;
+                    fill[t] += 1;
                 }
             }
         }
@@ -248,38 +243,42 @@ impl SoftRasterizer {
         &self.tile_faces[self.tile_start[t] as usize..self.tile_start[t + 1] as usize]
     }
 
-    fn tile_pixels(&self, t: usize) -> impl Iterator<Item = (usize, usize)> {
+    /// Columns and rows (half-open) of tile `t`.
+    fn tile_rect(&self, t: usize) -> (usize, usize, usize, usize) {
         let (tx, ty) = (t % self.tiles_x, t / self.tiles_x);
         let (w, h) = (self.view.width, self.view.height);
-        (ty * TILE..((ty + 1) * TILE).min(h))
-            .flat_map(move |j| (tx * TILE..((tx + 1) * TILE).min(w)).map(move |i| (i, j)))
+        (tx * TILE, ((tx + 1) * TILE).min(w), ty * TILE, ((ty + 1) * TILE).min(h))
     }
 
     /// The soft silhouette.
     pub fn forward(&self) -> SoftSilhouette {
         let (w, h) = (self.view.width, self.view.height);
-        let per_tile: Vec<Vec<(usize, f64)>> = (0..self.tiles_x * self.tiles_y)
+        // Face-major within a tile: each face visits only the pixels of its expanded box.
+        let per_tile: Vec<[f64; TILE * TILE]> = (0..self.tiles_x * self.tiles_y)
             .into_par_iter()
             .map(|t| {
-                let faces = self.tile_faces(t);
-                self.tile_pixels(t)
-                    .map(|(i, j)| {
-                        let p = self.view.pixel_ndc(i, j);
-                        let mut trans = 1.0;
-                        for &f in faces {
-                            if let Some(hit) = self.faces[f as usize].hit(p, self.blur) {
-                                trans *= sigmoid(hit.s / self.sigma);
+                let (x0, x1, y0, y1) = self.tile_rect(t);
+                let mut trans = [1.0f64; TILE * TILE];
+                for &f in self.tile_faces(t) {
+                    let fc = &self.faces[f as usize];
+                    for j in fc.rows.0.max(y0)..=fc.rows.1.min(y1 - 1) {
+                        for i in fc.cols.0.max(x0)..=fc.cols.1.min(x1 - 1) {
+                            if let Some(hit) = fc.hit(self.view.pixel_ndc(i, j), self.blur) {
+                                trans[(j - y0) * TILE + (i - x0)] *= sigmoid(hit.s / self.sigma);
                             }
                         }
-                        (j * w + i, trans)
-                    })
-                    .collect()
+                    }
+                }
+                trans
             })
             .collect();
         let mut transmittance = vec![1.0; w * h];
-        for tile in per_tile {
-            for (k, v) in tile {
-                transmittance[k] = v;
+        for (t, trans) in per_tile.iter().enumerate() {
+            let (x0, x1, y0, y1) = self.tile_rect(t);
+            for j in y0..y1 {
+                for i in x0..x1 {
+                    transmittance[j * w + i] = trans[(j - y0) * TILE + (i - x0)];
+                }
             }
         }
         SoftSilhouette { width: w, height: h, transmittance }
@@ -299,27 +298,29 @@ impl SoftRasterizer {
             .map(|c| {
                 let mut g2 = vec![DVec2::ZERO; n];
                 for t in c * per..((c + 1) * per).min(tiles) {
-                    let faces = self.tile_faces(t);
-                    if faces.is_empty() {
-                        continue;
-                    }
-                    for (i, j) in self.tile_pixels(t) {
-                        let k = j * w + i;
-                        let (g, trans) = (grad_alpha[k], sil.transmittance[k]);
-                        if g == 0.0 || trans == 0.0 {
-                            continue;
+                    let (x0, x1, y0, y1) = self.tile_rect(t);
+                    for &f in self.tile_faces(t) {
+                        let fc = &self.faces[f as usize];
+                        let mut acc = [DVec2::ZERO; 3];
+                        for j in fc.rows.0.max(y0)..=fc.rows.1.min(y1 - 1) {
+                            for i in fc.cols.0.max(x0)..=fc.cols.1.min(x1 - 1) {
+                                let k = j * w + i;
+                                let (g, trans) = (grad_alpha[k], sil.transmittance[k]);
+                                if g == 0.0 || trans == 0.0 {
+                                    continue;
+                                }
+                                let p = self.view.pixel_ndc(i, j);
+                                let Some(hit) = fc.hit(p, self.blur) else { continue };
+                                let d = sigmoid(-hit.s / self.sigma);
+                                let gs = -g * d * trans / self.sigma;
+                                let sign = if hit.inside { -1.0 } else { 1.0 };
+                                let base = (hit.q - p) * (2.0 * sign * gs);
+                                acc[hit.edge] += base * (1.0 - hit.t);
+                                acc[(hit.edge + 1) % 3] += base * hit.t;
+                            }
                         }
-                        let p = self.view.pixel_ndc(i, j);
-                        for &f in faces {
-                            let fc = &self.faces[f as usize];
-                            let Some(hit) = fc.hit(p, self.blur) else { continue };
-                            let d = sigmoid(-hit.s / self.sigma);
-                            let gs = -g * d * trans / self.sigma;
-                            let sign = if hit.inside { -1.0 } else { 1.0 };
-                            let base = (hit.q - p) * (2.0 * sign * gs);
-                            let (a, b) = (hit.edge, (hit.edge + 1) % 3);
-                            g2[fc.v[a] as usize] += base * (1.0 - hit.t);
-                            g2[fc.v[b] as usize] += base * hit.t;
+                        for c in 0..3 {
+                            g2[fc.v[c] as usize] += acc[c];
                         }
                     }
                 }
