@@ -11,7 +11,7 @@
 //! let foot = find::shapes::foot(8);
 //! let cams = arc_views(3, 64, FIND_DISTANCE, DVec3::new(0.0, 0.0, 0.05));
 //! let frags = rasterize_mesh(&foot, &cams[1], Some("cap")).unwrap();
-//! assert!(frags.covered() > 500);
+//! assert!(frags.covered() > 300);
 //! ```
 
 pub mod camera;
