@@ -20,7 +20,7 @@ BIN      = $(RELEASE)/find-template-resample $(RELEASE)/find-info $(RELEASE)/fin
            $(RELEASE)/find-slice
 DEMO    ?= out/demo
 
-.PHONY: all build test venv lint doc demo bench bench-slice resample register slice clean
+.PHONY: all build test venv lint doc demo bench bench-slice bench-render resample register slice clean
 .DELETE_ON_ERROR:
 
 all: build
@@ -78,6 +78,9 @@ $(TEMPLATES_OUT)/%-$(FACES).ply: $(TEMPLATES_IN)/%.ply | build
 	$(RELEASE)/find-template-resample $< -o $@ --faces $(FACES) --quiet
 
 # find-slice against trimesh slice_plane(cap=True) on a 100K-face foot.
+bench-render:
+	$(CARGO) bench -p find --bench render --locked
+
 bench-slice: build venv
 	$(PY) scripts/bench_slice.py --bin $(RELEASE) --work out/bench
 
