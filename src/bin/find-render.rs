@@ -554,7 +554,7 @@ mod tests {
             &["--views", "1", "-o", "a.npy", "--attr", "x"],
             &["--views", "1", "-o", "a.png", "--light", "1,2"],
             &["--views", "1", "-o", "a.png", "--contact-sheet", "s.jpg"],
-            &["--views", "1", "-o", "a.png", "--distance", "-1"],
+            &["--views", "1", "-o", "a.png", "--distance", "0"],
         ] {
             let e = config(argv).unwrap_err();
             assert!(e.downcast_ref::<common::UsageError>().is_some(), "{argv:?}: {e}");
