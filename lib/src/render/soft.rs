@@ -75,6 +75,8 @@ impl SoftSilhouette {
 struct Face {
     v: [u32; 3],
     p: [DVec2; 3],
+    /// View depths of the corners.
+    z: [f64; 3],
     inv_area: f64,
     /// Pixel columns and rows (inclusive, clipped to the image) of the blur-expanded bounding box.
     cols: (usize, usize),
@@ -101,6 +103,8 @@ pub struct SoftRasterizer {
 /// Where a pixel lies against one face: signed squared distance, nearest edge and foot point.
 #[derive(Debug, Clone, Copy)]
 struct Hit {
+    /// Screen-space barycentrics of the pixel (may be negative outside).
+    b: [f64; 3],
     s: f64,
     inside: bool,
     edge: usize,
@@ -140,7 +144,14 @@ impl Face {
         if !inside && best.0 >= blur {
             return None;
         }
-        Some(Hit { s: if inside { -best.0 } else { best.0 }, inside, edge: best.1, t: best.2, q: best.3 })
+        Some(Hit {
+            b: [b0, b1, b2],
+            s: if inside { -best.0 } else { best.0 },
+            inside,
+            edge: best.1,
+            t: best.2,
+            q: best.3,
+        })
     }
 }
 
@@ -198,6 +209,7 @@ impl SoftRasterizer {
             out.push(Face {
                 v: *tri,
                 p,
+                z: [c[0].z, c[1].z, c[2].z],
                 inv_area: 1.0 / area,
                 cols: (c0 as usize, c1 as usize),
                 rows: (r0 as usize, r1 as usize),
@@ -348,6 +360,120 @@ impl SoftRasterizer {
     }
 }
 
+/// Settings of the soft attribute blend (PyTorch3D's `softmax_rgb_blend`, FIND's feature shader).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct BlendOptions {
+    /// Depth temperature γ (FIND: 1e-4).
+    pub gamma: f64,
+    /// Near and far depths that normalise `z̃ = (zfar − z)/(zfar − znear)`; FIND's feature
+    /// shader uses the blend's defaults 1 and 100, not the camera's.
+    pub znear: f64,
+    /// See `znear`.
+    pub zfar: f64,
+}
+
+impl Default for BlendOptions {
+    fn default() -> Self {
+        BlendOptions { gamma: 1e-4, znear: 1.0, zfar: 100.0 }
+    }
+}
+
+impl SoftRasterizer {
+    /// Soft attribute maps: for `values` of `dim` per vertex (row-major), per pixel
+    /// `C = (Σ_j w_j c_j + δ·background) / (Σ_j w_j + δ)` with `w_j = D_j exp((z̃_j − z̃max)/γ)`,
+    /// `δ = max(exp((ε − z̃max)/γ), ε)`, ε = 1e-10, `c_j` and `z_j` interpolated with the
+    /// perspective-correct barycentrics clipped to the face (negatives set to 0, renormalised),
+    /// over every face within the blur radius. Returns the H×W×dim map (forward only).
+    pub fn soft_attributes(
+        &self,
+        values: &[f64],
+        dim: usize,
+        background: &[f64],
+        blend: &BlendOptions,
+    ) -> Result<Vec<f64>> {
+        if values.len() != self.verts.len() * dim || background.len() != dim || dim == 0 {
+            return Err(Error::invalid_argument(format!(
+                "{} values and {} background values do not give {} per vertex for {} vertices",
+                values.len(),
+                background.len(),
+                dim,
+                self.verts.len()
+            )));
+        }
+        if !(blend.gamma > 0.0 && blend.zfar > blend.znear) {
+            return Err(Error::invalid_argument("gamma must be positive and zfar > znear"));
+        }
+        const EPS: f64 = 1e-10;
+        let (w, h) = (self.view.width, self.view.height);
+        let per_tile: Vec<Vec<f64>> = (0..self.tiles_x * self.tiles_y)
+            .into_par_iter()
+            .map(|t| {
+                let (x0, x1, y0, y1) = self.tile_rect(t);
+                // Per pixel: running max z̃, Σw, Σw·c (online softmax, rescaled when the max grows).
+                let stride = dim + 2;
+                let mut acc = vec![0.0; TILE * TILE * stride];
+                for k in 0..TILE * TILE {
+                    acc[k * stride] = EPS;
+                }
+                for &f in self.tile_faces(t) {
+                    let fc = &self.faces[f as usize];
+                    for j in fc.rows.0.max(y0)..=fc.rows.1.min(y1 - 1) {
+                        for i in fc.cols.0.max(x0)..=fc.cols.1.min(x1 - 1) {
+                            let Some(hit) = fc.hit(self.view.pixel_ndc(i, j), self.blur) else { continue };
+                            // Perspective-correct, then clipped, barycentrics.
+                            let mut b = [0.0; 3];
+                            for c in 0..3 {
+                                b[c] = hit.b[c] / fc.z[c];
+                            }
+                            let sum = (b[0] + b[1] + b[2]).abs().max(1e-8).copysign(b[0] + b[1] + b[2]);
+                            for c in &mut b {
+                                *c = (*c / sum).max(0.0);
+                            }
+                            let sum = (b[0] + b[1] + b[2]).max(1e-5);
+                            for c in &mut b {
+                                *c /= sum;
+                            }
+                            let z = b[0] * fc.z[0] + b[1] * fc.z[1] + b[2] * fc.z[2];
+                            let zt = (blend.zfar - z) / (blend.zfar - blend.znear);
+                            let d = sigmoid(-hit.s / self.sigma);
+                            let a = &mut acc[((j - y0) * TILE + (i - x0)) * stride..][..stride];
+                            if zt > a[0] {
+                                let r = ((a[0] - zt) / blend.gamma).exp();
+                                for v in &mut a[1..] {
+                                    *v *= r;
+                                }
+                                a[0] = zt;
+                            }
+                            let wj = d * ((zt - a[0]) / blend.gamma).exp();
+                            a[1] += wj;
+                            for c in 0..dim {
+                                let val: f64 =
+                                    (0..3).map(|k| b[k] * values[fc.v[k] as usize * dim + c]).sum();
+                                a[2 + c] += wj * val;
+                            }
+                        }
+                    }
+                }
+                acc
+            })
+            .collect();
+        let mut out = vec![0.0; w * h * dim];
+        for (t, acc) in per_tile.iter().enumerate() {
+            let (x0, x1, y0, y1) = self.tile_rect(t);
+            for j in y0..y1 {
+                for i in x0..x1 {
+                    let a = &acc[((j - y0) * TILE + (i - x0)) * (dim + 2)..][..dim + 2];
+                    let delta = ((EPS - a[0]) / blend.gamma).exp().max(EPS);
+                    for c in 0..dim {
+                        out[(j * w + i) * dim + c] = (a[2 + c] + delta * background[c]) / (a[1] + delta);
+                    }
+                }
+            }
+        }
+        Ok(out)
+    }
+}
+
 /// The soft silhouette of a mesh, leaving out the faces of the face mask `skip_mask`.
 pub fn soft_silhouette(
     mesh: &Mesh,
@@ -478,6 +604,64 @@ mod tests {
         let inside = 1.0 - sigmoid(-4.0 * 0.25 / (256.0 * 256.0 * 1e-4));
         assert!((a[128 * 256 + 128] - inside).abs() < 1e-9);
         assert!((v.focal - 3f64.sqrt()).abs() < 1e-12);
+    }
+
+    /// Softmax blend oracles (render-parts.md oracle 10): no faces → background; deep inside
+    /// one face → its colour; a band pixel → the colour at full strength while alpha < 0.5;
+    /// two faces with the same projection Δz̃ apart → weights in the ratio exp(Δz̃/γ).
+    #[test]
+    fn soft_attributes_follow_the_softmax_blend() {
+        let cam = Camera::look_at(64, 64, DVec3::new(0.0, 0.0, 2.0), DVec3::ZERO, DVec3::Y);
+        let tri = [DVec3::new(-0.4, -0.3, 0.0), DVec3::new(0.4, -0.3, 0.0), DVec3::new(0.0, 0.5, 0.0)];
+        // A second copy scaled about the eye: the same projection, 1 cm further away.
+        let k = 2.01 / 2.0;
+        let eye = DVec3::new(0.0, 0.0, 2.0);
+        let far: Vec<DVec3> = tri.iter().map(|&p| eye + (p - eye) * k).collect();
+        let pos: Vec<DVec3> = tri.iter().copied().chain(far.iter().copied()).collect();
+        let vals = [1.0, 1.0, 1.0, 5.0, 5.0, 5.0];
+        let opts = SoftOptions::default();
+        let blend = BlendOptions::default();
+        let one = SoftRasterizer::new(&pos, &[[0, 1, 2]], &cam, &opts, None).unwrap();
+        let c = one.soft_attributes(&vals, 1, &[-3.0], &blend).unwrap();
+        let alpha = one.forward().alpha();
+        let centre = 36 * 64 + 32; // inside, away from the edges
+        assert!((c[centre] - 1.0).abs() < 1e-9, "{}", c[centre]);
+        assert_eq!(c[0], -3.0, "background");
+        let band = (0..64 * 64).find(|&q| alpha[q] > 0.05 && alpha[q] < 0.5).expect("a band pixel");
+        assert!((c[band] - 1.0).abs() < 1e-6, "bleed: {}", c[band]);
+        let two = SoftRasterizer::new(&pos, &[[0, 1, 2], [3, 4, 5]], &cam, &opts, None).unwrap();
+        let c2 = two.soft_attributes(&vals, 1, &[0.0], &blend).unwrap();
+        let dzt = (far[0].z - tri[0].z).abs() / (blend.zfar - blend.znear);
+        let r = (-dzt / blend.gamma).exp();
+        let want = (1.0 + 5.0 * r) / (1.0 + r);
+        assert!((c2[centre] - want).abs() < 1e-6, "{} vs {want}", c2[centre]);
+    }
+
+    /// At small σ and γ the soft map of a linear field equals the hard perspective-correct
+    /// interpolation inside the silhouette.
+    #[test]
+    fn soft_attributes_tend_to_hard_interpolation() {
+        let m = ellipsoid(10);
+        let cam = &random_views(1, 64, 0.3, DVec3::ZERO, 4)[0];
+        let pos: Vec<DVec3> = m.positions.iter().map(|p| p.as_dvec3()).collect();
+        let vals: Vec<f64> = pos.iter().map(|p| 10.0 * p.x - 5.0 * p.y + p.z).collect();
+        let r =
+            SoftRasterizer::new(&pos, &m.faces, cam, &SoftOptions { sigma: 1e-7, blur_radius: None }, None)
+                .unwrap();
+        let blend = BlendOptions { gamma: 1e-5, ..BlendOptions::default() };
+        let soft = r.soft_attributes(&vals, 1, &[0.0], &blend).unwrap();
+        let frags = rasterize(&m.positions, &m.faces, cam, None).unwrap();
+        let v32: Vec<f32> = vals.iter().map(|&v| v as f32).collect();
+        let hard = super::super::raster::interpolate(&frags, &m.faces, &v32, 1);
+        let alpha = r.forward().alpha();
+        let mut n = 0;
+        for q in 0..64 * 64 {
+            if frags.face[q] >= 0 && alpha[q] > 0.999 {
+                n += 1;
+                assert!((soft[q] - hard[q] as f64).abs() < 2e-3, "pixel {q}: {} vs {}", soft[q], hard[q]);
+            }
+        }
+        assert!(n > 300, "{n} interior pixels");
     }
 
     #[test]
