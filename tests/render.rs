@@ -128,6 +128,21 @@ fn attribute_maps_interpolate_vertex_values() {
         }
     }
     assert!(covered > 200);
+    // The soft blend of the same attribute: same shape, the constant channel is 1 wherever
+    // any face is near (the blend normalises), and the heights stay in range.
+    let o = run(bin("find-render")
+        .arg(d.join("foot.ply"))
+        .args(["--views", "1", "--size", "48", "--mode", "soft-attr", "--attr", "zone", "-o"])
+        .arg(d.join("soft.npy")));
+    assert!(o.status.success(), "{}", stderr(&o));
+    let s = npy::read_npy(&d.join("soft.npy")).unwrap();
+    assert_eq!(s.shape, vec![48, 48, 2]);
+    let s = s.to_f32_vec().unwrap();
+    for (px, hard) in s.chunks(2).zip(v.chunks(2)) {
+        if hard[1] == 1.0 {
+            assert!((px[1] - 1.0).abs() < 1e-4 && px[0] >= -1e-5 && px[0] <= top + 1e-5, "{px:?}");
+        }
+    }
     let o = run(bin("find-render")
         .arg(d.join("foot.ply"))
         .args(["--views", "1", "--mode", "attr", "--attr", "nope", "-o"])

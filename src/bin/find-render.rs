@@ -13,7 +13,7 @@ use clap::{Parser, ValueEnum};
 use common::{note, usage};
 use find::io::{npy, NpyArray};
 use find::render::camera::{self, Camera, FIND_DISTANCE};
-use find::render::{png, raster, SoftOptions, SoftRasterizer};
+use find::render::{png, raster, BlendOptions, SoftOptions, SoftRasterizer};
 use find::Mesh;
 use glam::{DVec3, Vec3};
 use std::path::{Path, PathBuf};
@@ -38,6 +38,8 @@ enum Mode {
     Faces,
     /// A per-vertex attribute (--attr NAME) as an H×W×C map (NPY only).
     Attr,
+    /// A per-vertex attribute through the soft (softmax) blend, --sigma and --gamma (NPY only).
+    SoftAttr,
 }
 
 /// How `--views N` places cameras.
@@ -120,6 +122,10 @@ struct Args {
     #[arg(long, default_value_t = 1e-4)]
     sigma: f64,
 
+    /// Depth temperature γ of --mode soft-attr (FIND: 1e-4, with z̃ normalised over 1..100 m).
+    #[arg(long, default_value_t = 1e-4)]
+    gamma: f64,
+
     /// PNG units per metre of --mode depth (16-bit; the default 10000 is 0.1 mm steps up to 6.5 m).
     #[arg(long, default_value_t = 10000.0)]
     depth_scale: f64,
@@ -199,13 +205,17 @@ impl Config {
         if !(args.distance > 0.0 && args.distance.is_finite()) {
             return usage(format!("--distance {} must be a positive number of metres", args.distance));
         }
-        if args.mode == Mode::Attr && args.attr.is_none() {
-            return usage("--mode attr needs --attr NAME (a per-vertex attribute of the mesh)");
+        let attr_mode = matches!(args.mode, Mode::Attr | Mode::SoftAttr);
+        if attr_mode && args.attr.is_none() {
+            return usage("--mode attr and soft-attr need --attr NAME (a per-vertex attribute of the mesh)");
         }
-        if args.mode != Mode::Attr && args.attr.is_some() {
-            return usage("--attr goes with --mode attr");
+        if !attr_mode && args.attr.is_some() {
+            return usage("--attr goes with --mode attr or soft-attr");
         }
-        if args.mode == Mode::Soft && !(args.sigma > 0.0 && args.sigma.is_finite()) {
+        if !(args.gamma > 0.0 && args.gamma.is_finite()) {
+            return usage(format!("--gamma {} must be positive", args.gamma));
+        }
+        if matches!(args.mode, Mode::Soft | Mode::SoftAttr) && !(args.sigma > 0.0 && args.sigma.is_finite()) {
             return usage(format!("--sigma {} must be positive", args.sigma));
         }
         if !(args.depth_scale > 0.0 && args.depth_scale.is_finite()) {
@@ -227,8 +237,10 @@ impl Config {
         let format = match &target {
             Target::Files { format, .. } | Target::Folder { format, .. } => *format,
         };
-        if format == ImageFormat::Png && matches!(args.mode, Mode::Faces | Mode::Attr) {
-            return usage("--mode faces and --mode attr write NPY only: give an .npy output or --format npy");
+        if format == ImageFormat::Png && matches!(args.mode, Mode::Faces | Mode::Attr | Mode::SoftAttr) {
+            return usage(
+                "--mode faces, attr and soft-attr write NPY only: give an .npy output or --format npy",
+            );
         }
         if let Some(s) = &args.contact_sheet {
             if format_of(s) != Some(ImageFormat::Png) {
@@ -332,7 +344,7 @@ fn render_view(config: &Config, mesh: &Mesh, skip: Option<&[bool]>, cam: &Camera
             let f = frags()?;
             (1, f.silhouette(), Some(f.face))
         }
-        Mode::Attr => {
+        Mode::Attr | Mode::SoftAttr => {
             let name = a.attr.as_deref().expect("checked in Config");
             let attr = mesh.vertex_attributes.get(name).ok_or_else(|| {
                 let have: Vec<&str> = mesh.vertex_attributes.keys().map(|s| s.as_str()).collect();
@@ -343,8 +355,18 @@ fn render_view(config: &Config, mesh: &Mesh, skip: Option<&[bool]>, cam: &Camera
                 .with_path(&a.input)
                 .with_fix("name one of the mesh's vertex attributes")
             })?;
-            let vals: Vec<f32> = (0..attr.values.len()).map(|i| attr.values.get_f64(i) as f32).collect();
-            (attr.dim, raster::interpolate(&frags()?, &mesh.faces, &vals, attr.dim), None)
+            if a.mode == Mode::SoftAttr {
+                let vals: Vec<f64> = (0..attr.values.len()).map(|i| attr.values.get_f64(i)).collect();
+                let pos: Vec<DVec3> = mesh.positions.iter().map(|p| p.as_dvec3()).collect();
+                let opts = SoftOptions { sigma: a.sigma, blur_radius: None };
+                let blend = BlendOptions { gamma: a.gamma, ..BlendOptions::default() };
+                let r = SoftRasterizer::new(&pos, &mesh.faces, cam, &opts, skip)?;
+                let map = r.soft_attributes(&vals, attr.dim, &vec![0.0; attr.dim], &blend)?;
+                (attr.dim, map.iter().map(|&v| v as f32).collect(), None)
+            } else {
+                let vals: Vec<f32> = (0..attr.values.len()).map(|i| attr.values.get_f64(i) as f32).collect();
+                (attr.dim, raster::interpolate(&frags()?, &mesh.faces, &vals, attr.dim), None)
+            }
         }
     };
     Ok(Rendered { width: w, height: h, channels, values, faces })
