@@ -101,6 +101,34 @@ fn depth_png_is_16_bit_metres_and_npy_is_hwc() {
     }
 }
 
+/// From above, hiding the cap shows the inside of the foot; FIND's blanking makes those
+/// pixels background instead (fewer covered pixels, a hole where the cap was).
+#[test]
+fn mask_modes_hide_or_blank_the_cap() {
+    let dir = tempdir();
+    let d = dir.path();
+    foot(&d.join("foot.ply"), 3000);
+    std::fs::write(d.join("top.json"), r#"{"width":96,"height":96,"eye":[-0.05,0,0.45],"at":[-0.05,0,0]}"#)
+        .unwrap();
+    let mut covered = vec![];
+    for extra in [&["--mask-mode", "hide"][..], &["--mask-mode", "blank"], &["--no-mask"]] {
+        let out = d.join("s.npy");
+        let o = run(bin("find-render")
+            .arg(d.join("foot.ply"))
+            .arg("--cameras")
+            .arg(d.join("top.json"))
+            .args(["--mode", "silhouette", "-o"])
+            .arg(&out)
+            .args(extra));
+        assert!(o.status.success(), "{extra:?}: {}", stderr(&o));
+        let v = npy::read_npy(&out).unwrap().to_f32_vec().unwrap();
+        covered.push(v.iter().filter(|&&x| x == 1.0).count());
+    }
+    // Hiding keeps the outline (the inside shows through); blanking cuts the cap's pixels out.
+    assert_eq!(covered[0], covered[2], "{covered:?}");
+    assert!(covered[1] + 50 < covered[0], "{covered:?}");
+}
+
 #[test]
 fn attribute_maps_interpolate_vertex_values() {
     let dir = tempdir();

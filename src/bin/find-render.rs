@@ -42,6 +42,15 @@ enum Mode {
     SoftAttr,
 }
 
+/// What happens to the faces of --mask.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, ValueEnum)]
+enum MaskMode {
+    /// Not drawn and not occluding: what lies behind them shows.
+    Hide,
+    /// FIND's copy_over_masking: drawn, then every pixel they are in front of is background.
+    Blank,
+}
+
 /// How `--views N` places cameras.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, ValueEnum)]
 enum ViewSet {
@@ -109,6 +118,10 @@ struct Args {
     /// The face mask whose faces are not drawn (when the mesh has it).
     #[arg(long, default_value = "cap", value_name = "NAME")]
     mask: String,
+
+    /// Hide the --mask faces (not drawn, not occluding) or blank the pixels they cover (FIND).
+    #[arg(long, value_enum, default_value_t = MaskMode::Hide)]
+    mask_mode: MaskMode,
 
     /// Draw every face, ignoring --mask.
     #[arg(long)]
@@ -317,10 +330,34 @@ fn attach_face_mask(mesh: &mut Mesh, name: &str, path: &Path) -> Result<()> {
     Ok(())
 }
 
-fn render_view(config: &Config, mesh: &Mesh, skip: Option<&[bool]>, cam: &Camera) -> Result<Rendered> {
+fn render_view(config: &Config, mesh: &Mesh, mask: Option<&[bool]>, cam: &Camera) -> Result<Rendered> {
     let a = &config.args;
     let (w, h) = (cam.width as usize, cam.height as usize);
-    let frags = || raster::rasterize(&mesh.positions, &mesh.faces, cam, skip);
+    let (skip, blank) = match a.mask_mode {
+        MaskMode::Hide => (mask, None),
+        MaskMode::Blank => (None, mask),
+    };
+    let frags = || -> Result<raster::Fragments> {
+        let mut f = raster::rasterize(&mesh.positions, &mesh.faces, cam, skip)?;
+        if let Some(m) = blank {
+            raster::blank_faces(&mut f, m);
+        }
+        Ok(f)
+    };
+    // Pixels a blanked face is in front of (soft modes zero them, as FIND zeroes its masks).
+    let blanked = || -> Result<Option<Vec<bool>>> {
+        let Some(m) = blank else { return Ok(None) };
+        let f = raster::rasterize(&mesh.positions, &mesh.faces, cam, None)?;
+        Ok(Some(f.face.iter().map(|&x| x >= 0 && m[x as usize]).collect()))
+    };
+    let zero_blanked = |dim: usize, mut v: Vec<f32>| -> Result<Vec<f32>> {
+        if let Some(b) = blanked()? {
+            for (k, _) in b.iter().enumerate().filter(|(_, &x)| x) {
+                v[k * dim..(k + 1) * dim].fill(0.0);
+            }
+        }
+        Ok(v)
+    };
     let (channels, values, faces) = match a.mode {
         Mode::Rgb => {
             let light = raster::Light { direction: config.light, ..raster::Light::default() };
@@ -332,7 +369,7 @@ fn render_view(config: &Config, mesh: &Mesh, skip: Option<&[bool]>, cam: &Camera
             let pos: Vec<DVec3> = mesh.positions.iter().map(|p| p.as_dvec3()).collect();
             let opts = SoftOptions { sigma: a.sigma, blur_radius: None };
             let s = SoftRasterizer::new(&pos, &mesh.faces, cam, &opts, skip)?.forward();
-            (1, s.alpha().iter().map(|&v| v as f32).collect(), None)
+            (1, zero_blanked(1, s.alpha().iter().map(|&v| v as f32).collect())?, None)
         }
         Mode::Depth => {
             (1, frags()?.depth.iter().map(|&d| if d.is_finite() { d } else { 0.0 }).collect(), None)
@@ -362,7 +399,7 @@ fn render_view(config: &Config, mesh: &Mesh, skip: Option<&[bool]>, cam: &Camera
                 let blend = BlendOptions { gamma: a.gamma, ..BlendOptions::default() };
                 let r = SoftRasterizer::new(&pos, &mesh.faces, cam, &opts, skip)?;
                 let map = r.soft_attributes(&vals, attr.dim, &vec![0.0; attr.dim], &blend)?;
-                (attr.dim, map.iter().map(|&v| v as f32).collect(), None)
+                (attr.dim, zero_blanked(attr.dim, map.iter().map(|&v| v as f32).collect())?, None)
             } else {
                 let vals: Vec<f32> = (0..attr.values.len()).map(|i| attr.values.get_f64(i) as f32).collect();
                 (attr.dim, raster::interpolate(&frags()?, &mesh.faces, &vals, attr.dim), None)

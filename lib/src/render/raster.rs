@@ -186,6 +186,20 @@ pub fn rasterize_mesh(mesh: &Mesh, camera: &Camera, skip_mask: Option<&str>) -> 
     rasterize(&mesh.positions, &mesh.faces, camera, skip.as_deref())
 }
 
+/// FIND's way with masked faces (`copy_over_masking`): after rasterizing *with* them, every
+/// pixel whose front-most face is in `mask` becomes background. Unlike leaving the faces
+/// out, this does not show what lies behind them.
+pub fn blank_faces(frags: &mut Fragments, mask: &[bool]) {
+    for k in 0..frags.face.len() {
+        let f = frags.face[k];
+        if f >= 0 && mask[f as usize] {
+            frags.face[k] = -1;
+            frags.depth[k] = f32::INFINITY;
+            frags.bary[k] = [0.0; 3];
+        }
+    }
+}
+
 /// Interpolates a per-vertex attribute of `dim` values per vertex (row-major `values`) at
 /// every covered pixel: an H×W×dim map, zeros on the background.
 pub fn interpolate(frags: &Fragments, faces: &[[u32; 3]], values: &[f32], dim: usize) -> Vec<f32> {
@@ -417,6 +431,16 @@ mod tests {
         // What was the cap now shows the inside of the sole, further away.
         let k = with.face.iter().position(|&f| f >= 0 && cap[f as usize]).unwrap();
         assert!(masked.face[k] >= 0 && masked.depth[k] > with.depth[k] + 0.01);
+        // FIND's blanking instead makes those pixels background and keeps the rest.
+        let mut blank = with.clone();
+        blank_faces(&mut blank, &cap);
+        let cap_px = with.face.iter().filter(|&&f| f >= 0 && cap[f as usize]).count();
+        assert!(cap_px > 50, "{cap_px} cap pixels");
+        assert_eq!(blank.covered(), with.covered() - cap_px);
+        for q in 0..with.face.len() {
+            let f = with.face[q];
+            assert_eq!(blank.face[q], if f >= 0 && cap[f as usize] { -1 } else { f });
+        }
     }
 
     #[test]
