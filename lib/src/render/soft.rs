@@ -563,6 +563,50 @@ mod tests {
         }
     }
 
+    /// The same check on the procedural foot with its cap left out, at FIND's σ, from a
+    /// random FIND view: gradients on masked-only vertices are zero, the rest match FD.
+    #[test]
+    fn gradients_match_finite_differences_on_the_masked_foot() {
+        let m = shapes::foot(8);
+        let cap = m.face_mask("cap").unwrap();
+        let pos: Vec<DVec3> = m.positions.iter().map(|p| p.as_dvec3()).collect();
+        let (lo, hi) = m.bounds().unwrap();
+        let cam = &random_views(1, 64, 0.3, ((lo + hi) / 2.0).as_dvec3(), 9)[0];
+        let opts = SoftOptions::default();
+        let mut rng = rand::rngs::StdRng::seed_from_u64(5);
+        let wts: Vec<f64> = (0..64 * 64).map(|_| rng.random_range(-1.0..1.0)).collect();
+        let loss = |p: &[DVec3]| -> f64 {
+            let s = SoftRasterizer::new(p, &m.faces, cam, &opts, Some(&cap)).unwrap().forward();
+            s.alpha().iter().zip(&wts).map(|(a, w)| a * w).sum()
+        };
+        let r = SoftRasterizer::new(&pos, &m.faces, cam, &opts, Some(&cap)).unwrap();
+        let grad = r.backward(&r.forward(), &wts);
+        // Vertices used only by cap faces get nothing.
+        let mut used = vec![false; pos.len()];
+        for (f, tri) in m.faces.iter().enumerate() {
+            if !cap[f] {
+                tri.iter().for_each(|&v| used[v as usize] = true);
+            }
+        }
+        assert!(used.iter().any(|u| !u));
+        assert!(grad.iter().zip(&used).all(|(g, &u)| u || *g == DVec3::ZERO));
+        let mut coords: Vec<(usize, usize, f64)> =
+            grad.iter().enumerate().flat_map(|(v, g)| (0..3).map(move |c| (v, c, g[c]))).collect();
+        coords.sort_by(|a, b| b.2.abs().total_cmp(&a.2.abs()));
+        let h = 1e-7;
+        let mut worst: f64 = 0.0;
+        for &(v, c, g) in coords.iter().take(24) {
+            let mut p = pos.clone();
+            p[v][c] += h;
+            let up = loss(&p);
+            p[v][c] -= 2.0 * h;
+            let fd = (up - loss(&p)) / (2.0 * h);
+            worst = worst.max((fd - g).abs() / g.abs());
+        }
+        eprintln!("masked foot 64²: worst relative error {worst:e}");
+        assert!(worst <= 1e-6, "worst relative error {worst:e}");
+    }
+
     /// As σ → 0 the thresholded soft silhouette tends to the hard one (oracle 5), and at
     /// FIND's σ = 1e-4 the covered interior saturates (oracle 8).
     #[test]
@@ -665,7 +709,7 @@ mod tests {
     }
 
     #[test]
-    fn masked_faces_are_left_out_and_gradients_ignore_them() {
+    fn masked_faces_are_left_out() {
         let m = shapes::foot(6);
         let cam = Camera::look_at(64, 64, DVec3::new(-0.05, 0.0, 0.5), DVec3::new(-0.05, 0.0, 0.0), DVec3::X);
         let cap = m.face_mask("cap").unwrap();
