@@ -9,9 +9,10 @@
 //! units (one pixel is `2/H`), as in PyTorch3D; FIND uses σ = 1e-4 at 256².
 //!
 //! Unlike PyTorch3D there is no top-K truncation: every face within the blur radius counts,
-//! as in SoftRas. Candidate faces come from a grid of 16×16-pixel tiles (each face is listed
-//! in every tile its blur-expanded bounding box touches, in CSR form) and a per-pixel
-//! expanded-bounding-box test. Everything runs in f64, so the same path serves fitting and
+//! as in SoftRas. Candidate faces come from a grid of 16×16-pixel tiles: each face is listed
+//! in every tile its blur-expanded bounding box touches (CSR), and within a tile each face
+//! visits only the pixels of that box (face-major, so no pixel tests faces whose box misses
+//! it). Everything runs in f64, so the same path serves fitting and
 //! the finite-difference gradient checks.
 //!
 //! Backward: with `T = 1 − A` and `G = ∂L/∂A`, `∂A/∂s_j = −D_j·T/σ`; `s_j = ±|p − q|²` on the
