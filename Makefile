@@ -16,8 +16,6 @@ PYTHON  ?= python3
 VENV    ?= .venv
 PY      := $(VENV)/bin/python
 RELEASE := target/release
-BIN      = $(RELEASE)/find-template-resample $(RELEASE)/find-info $(RELEASE)/find-shapes $(RELEASE)/find-register \
-           $(RELEASE)/find-slice
 DEMO    ?= out/demo
 
 .PHONY: all build test venv lint doc demo bench bench-slice bench-render resample register slice clean
@@ -48,7 +46,8 @@ doc:
 # The main job on built-in data, end to end: a procedural 400K-face foot resampled to
 # several resolutions (down and up, with a vertex map), a raw scan (open at the ankle,
 # randomly placed) sliced into the canonical frame and capped, the 5K template sliced at
-# the same height and registered to it; tables of counts, topology and distances.
+# the same height and registered to it, and rendered from FIND's 8-view arc with the
+# cap left out (contact sheet out/demo/views.png); tables of counts, topology and distances.
 demo: build
 	mkdir -p $(DEMO)
 	$(RELEASE)/find-shapes foot --faces 400000 -o $(DEMO)/foot-400k.ply
@@ -64,6 +63,7 @@ demo: build
 	$(RELEASE)/find-slice $(DEMO)/foot-5k.ply -o $(DEMO)/template-5k.ply
 	$(RELEASE)/find-register --template $(DEMO)/template-5k.ply --scan $(DEMO)/scan.ply -o $(DEMO)/scan-registration.npy --registered $(DEMO)/template-5k-registered.ply
 	$(RELEASE)/find-info --reference $(DEMO)/scan.ply $(DEMO)/scan-raw.ply $(DEMO)/scan.ply $(DEMO)/template-5k.ply $(DEMO)/template-5k-registered.ply
+	$(RELEASE)/find-render $(DEMO)/template-5k-registered.ply --views 8 --mode rgb -o $(DEMO)/views/ --contact-sheet $(DEMO)/views.png
 
 bench: build venv
 	$(PY) scripts/bench.py --bin $(RELEASE) --work out/bench

@@ -12,7 +12,7 @@
 //! - [`geometry`]: closest points on a mesh (BVH), point-to-surface and Hausdorff distances.
 //! - [`remesh`]: quadric edge-collapse decimation and Loop / midpoint subdivision that
 //!   carry attributes across, with a map from every new vertex to the input surface.
-//! - [`slice`]: FIND's scan preprocessing: shin-plane fit, canonical frame, uniform-height
+//! - [`slice`](mod@slice): FIND's scan preprocessing: shin-plane fit, canonical frame, uniform-height
 //!   cut, constrained-Delaunay cap with the `cap` face mask.
 //! - [`register`]: 9-DoF registration (translation, XYZ Euler rotation, per-axis scale)
 //!   of a template to a scan by chamfer distance, FIND's stage 1.

@@ -78,7 +78,7 @@ struct Args {
     scans: Option<PathBuf>,
 
     /// The parameter file (9 float32 values); with several scans, a folder that gets
-    /// <scan name>.npy and <scan name>.json per scan. `-` writes the NPY to stdout.
+    /// NAME.npy and NAME.json for each scan NAME.ply. `-` writes the NPY to stdout.
     #[arg(short, long, value_name = "PARAMS.npy|DIR")]
     output: Option<PathBuf>,
 

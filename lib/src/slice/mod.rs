@@ -7,7 +7,7 @@
 //! - [`cut`]: splitting faces at a plane, carrying colours, UVs and attributes;
 //! - [`cap`]: filling the cut loops with a constrained Delaunay triangulation (spade).
 //!
-//! [`slice`] runs them in that order. The canonical origin: z = 0 at the lowest point of the
+//! [`slice()`] runs them in that order. The canonical origin: z = 0 at the lowest point of the
 //! foot, x = y = 0 at the area-weighted centroid of the sliced, capped surface (see
 //! `docs/find-slice.md`).
 //!
