@@ -162,8 +162,9 @@ fn kept(dist2: &[f32], trim: f32) -> Vec<bool> {
     let k = (((1.0 - trim as f64) * n as f64).ceil() as usize).clamp(1, n);
     let mut order: Vec<u32> = (0..n as u32).collect();
     // Ties broken by index so the result does not depend on the selection algorithm.
-    let key = |&i: &u32| (dist2[i as usize], i);
-    order.select_nth_unstable_by(k - 1, |a, b| key(a).partial_cmp(&key(b)).unwrap());
+    order.select_nth_unstable_by(k - 1, |&a, &b| {
+        dist2[a as usize].total_cmp(&dist2[b as usize]).then(a.cmp(&b))
+    });
     let mut keep = vec![false; n];
     for &i in &order[..k] {
         keep[i as usize] = true;
