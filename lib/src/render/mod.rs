@@ -21,4 +21,4 @@ pub mod soft;
 
 pub use camera::{Camera, View};
 pub use raster::{rasterize, rasterize_mesh, Fragments, Light};
-pub use soft::{soft_silhouette, BlendOptions, SoftOptions, SoftRasterizer, SoftSilhouette};
+pub use soft::{soft_silhouette, AttributeGrads, BlendOptions, SoftOptions, SoftRasterizer, SoftSilhouette};

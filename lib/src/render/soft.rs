@@ -475,6 +475,332 @@ impl SoftRasterizer {
     }
 }
 
+/// Gradients of a loss through [`SoftRasterizer::soft_attributes`].
+#[derive(Debug, Clone)]
+pub struct AttributeGrads {
+    /// `∂L/∂x` for every world vertex position (zero for vertices no drawn face uses).
+    pub positions: Vec<DVec3>,
+    /// `∂L/∂values`, laid out like `values` (`dim` per vertex, row-major).
+    pub values: Vec<f64>,
+}
+
+/// The perspective-correct, clipped barycentrics of a hit and the intermediates their
+/// derivative needs (the same arithmetic as the forward of `soft_attributes`).
+#[derive(Debug, Clone, Copy)]
+struct Interp {
+    /// Perspective-corrected barycentrics before clipping, `(β_k/z_k)/S`.
+    bp: [f64; 3],
+    /// `S = Σ β_k/z_k`, guarded away from 0 as in the forward.
+    s: f64,
+    /// Whether the guard on `S` is inactive (so `S` is differentiated).
+    s_free: bool,
+    /// `U = max(Σ max(bp_k, 0), 1e-5)`.
+    u: f64,
+    /// Whether the guard on `U` is inactive.
+    u_free: bool,
+    /// The final barycentrics `max(bp_k, 0)/U`.
+    b: [f64; 3],
+    /// The interpolated view depth `Σ b_k z_k`.
+    z: f64,
+}
+
+impl Face {
+    #[inline]
+    fn interp(&self, hit: &Hit) -> Interp {
+        let q = [hit.b[0] / self.z[0], hit.b[1] / self.z[1], hit.b[2] / self.z[2]];
+        let raw = q[0] + q[1] + q[2];
+        let s = raw.abs().max(1e-8).copysign(raw);
+        let bp = q.map(|x| x / s);
+        let clipped = bp.map(|x| x.max(0.0));
+        let uraw = clipped[0] + clipped[1] + clipped[2];
+        let u = uraw.max(1e-5);
+        let b = clipped.map(|x| x / u);
+        let z = b[0] * self.z[0] + b[1] * self.z[1] + b[2] * self.z[2];
+        Interp { bp, s, s_free: raw.abs() > 1e-8, u, u_free: uraw > 1e-5, b, z }
+    }
+}
+
+impl SoftRasterizer {
+    /// Analytic backward of [`SoftRasterizer::soft_attributes`] (same arguments), given
+    /// `grad_map = ∂L/∂C` (H×W×dim, like the map). Returns `∂L/∂x` for the world vertex
+    /// positions and `∂L/∂values`.
+    ///
+    /// Per pixel, with `Z = Σ_j w_j + δ`, `C = (Σ_j w_j c_j + δ·bg)/Z` and `G = ∂L/∂C`:
+    ///
+    /// * `∂L/∂c_j = G·w_j/Z`, and `c_j = Σ_k b_k v_k` gives `∂L/∂v_k += b_k·G·w_j/Z`
+    ///   (the attribute gradient) and `∂L/∂b_k += G·v_k·w_j/Z`.
+    /// * `g_w = ∂L/∂w_j = G·(c_j − C)/Z`; `w_j = D_j·exp((z̃_j − z̃max)/γ)` gives
+    ///   `∂L/∂s_j = −g_w·w_j·(1 − D_j)/σ` (then the silhouette's distance chain:
+    ///   `∂s/∂P_a = ±2(1 − t)(q − p)`, `∂s/∂P_b = ±2t(q − p)`, t and the inside flag and
+    ///   nearest edge constant) and `∂L/∂z̃_j = g_w·w_j/γ`.
+    /// * `z̃max`: when `δ = exp((ε − z̃max)/γ)` (not clamped) `C` does not depend on it at all
+    ///   (shift invariance, exact). When `δ` is clamped to ε and a face sets the max, the
+    ///   face that holds it (the first in tile order, as in the forward) also gets
+    ///   `∂L/∂z̃ += −G·δ(C − bg)/(γZ)`, the full derivative through every `w_j`.
+    /// * `z = Σ_k b_k z_k`, `z̃ = (zfar − z)/(zfar − znear)`: `∂L/∂b_k += ∂L/∂z·z_k` and the
+    ///   corner depths get `∂L/∂z_k += ∂L/∂z·b_k`.
+    /// * Clipped barycentrics `b_k = max(bp_k, 0)/U`: `∂/∂bp_m = [bp_m > 0]·(g_m − Σ_k g_k b_k)/U`
+    ///   (U held at 1e-5 where its guard is active; the clip is not differentiable where
+    ///   `bp_k = 0`, which has measure zero).
+    /// * Perspective correction `bp_k = (β_k/z_k)/S`, `S = Σ β_k/z_k`: into the screen
+    ///   barycentrics `β_k` and the corner view depths `z_k` (S held at its ±1e-8 guard where
+    ///   active).
+    /// * Screen barycentrics `β_k = E_k/A`, `E_k = (P_{k+1} − p)×(P_{k+2} − p)`, `A = Σ E_k`:
+    ///   into the projected corners, then the perspective Jacobian plus the direct depth
+    ///   gradient into view coordinates and the camera rotation, as in [`Self::backward`].
+    ///
+    /// Treated as constant: the background colour (no gradient is returned for it), the
+    /// candidate set (faces beyond the blur radius, faces culled at znear), the inside flag,
+    /// nearest edge and argmax of `z̃max`. The map is continuous but has kinks where a
+    /// clipped barycentric crosses 0, at depth ties of `z̃max` and on the triangle medial
+    /// axes; the gradient there is one-sided. Deterministic for any thread count.
+    pub fn soft_attributes_backward(
+        &self,
+        values: &[f64],
+        dim: usize,
+        background: &[f64],
+        blend: &BlendOptions,
+        grad_map: &[f64],
+    ) -> Result<AttributeGrads> {
+        const EPS: f64 = 1e-10;
+        let (w, h) = (self.view.width, self.view.height);
+        if values.len() != self.verts.len() * dim || background.len() != dim || dim == 0 {
+            return Err(Error::invalid_argument(format!(
+                "{} values and {} background values do not give {} per vertex for {} vertices",
+                values.len(),
+                background.len(),
+                dim,
+                self.verts.len()
+            )));
+        }
+        if !(blend.gamma > 0.0 && blend.zfar > blend.znear) {
+            return Err(Error::invalid_argument("gamma must be positive and zfar > znear"));
+        }
+        if grad_map.len() != w * h * dim {
+            return Err(Error::invalid_argument(format!(
+                "{} map gradients for a {w}×{h}×{dim} map",
+                grad_map.len()
+            )));
+        }
+        let range = blend.zfar - blend.znear;
+        let gamma = blend.gamma;
+        // Pass 1, per pixel: z̃max, the face holding it, Z and C (the forward, recomputed).
+        struct State {
+            zmax: Vec<f64>,
+            arg: Vec<u32>,
+            zinv: Vec<f64>,
+            color: Vec<f64>,
+            /// `∂L/∂z̃` for the face holding z̃max (0 where δ is not clamped).
+            gmax: Vec<f64>,
+        }
+        let per_tile: Vec<(Vec<f64>, Vec<u32>)> = (0..self.tiles_x * self.tiles_y)
+            .into_par_iter()
+            .map(|t| {
+                let (x0, x1, y0, y1) = self.tile_rect(t);
+                let stride = dim + 2;
+                let mut acc = vec![0.0; TILE * TILE * stride];
+                let mut arg = vec![u32::MAX; TILE * TILE];
+                for k in 0..TILE * TILE {
+                    acc[k * stride] = EPS;
+                }
+                for &f in self.tile_faces(t) {
+                    let fc = &self.faces[f as usize];
+                    for j in fc.rows.0.max(y0)..=fc.rows.1.min(y1 - 1) {
+                        for i in fc.cols.0.max(x0)..=fc.cols.1.min(x1 - 1) {
+                            let Some(hit) = fc.hit(self.view.pixel_ndc(i, j), self.blur) else { continue };
+                            let ip = fc.interp(&hit);
+                            let zt = (blend.zfar - ip.z) / range;
+                            let d = sigmoid(-hit.s / self.sigma);
+                            let px = (j - y0) * TILE + (i - x0);
+                            let a = &mut acc[px * stride..][..stride];
+                            if zt > a[0] {
+                                let r = ((a[0] - zt) / gamma).exp();
+                                for v in &mut a[1..] {
+                                    *v *= r;
+                                }
+                                a[0] = zt;
+                                arg[px] = f;
+                            }
+                            let wj = d * ((zt - a[0]) / gamma).exp();
+                            a[1] += wj;
+                            for c in 0..dim {
+                                let val: f64 =
+                                    (0..3).map(|k| ip.b[k] * values[fc.v[k] as usize * dim + c]).sum();
+                                a[2 + c] += wj * val;
+                            }
+                        }
+                    }
+                }
+                (acc, arg)
+            })
+            .collect();
+        let mut st = State {
+            zmax: vec![EPS; w * h],
+            arg: vec![u32::MAX; w * h],
+            zinv: vec![0.0; w * h],
+            color: vec![0.0; w * h * dim],
+            gmax: vec![0.0; w * h],
+        };
+        for (t, (acc, arg)) in per_tile.iter().enumerate() {
+            let (x0, x1, y0, y1) = self.tile_rect(t);
+            for j in y0..y1 {
+                for i in x0..x1 {
+                    let px = (j - y0) * TILE + (i - x0);
+                    let a = &acc[px * (dim + 2)..][..dim + 2];
+                    let k = j * w + i;
+                    let e = ((EPS - a[0]) / gamma).exp();
+                    let delta = e.max(EPS);
+                    let zinv = 1.0 / (a[1] + delta);
+                    st.zmax[k] = a[0];
+                    st.arg[k] = arg[px];
+                    st.zinv[k] = zinv;
+                    let mut gm = 0.0;
+                    for c in 0..dim {
+                        let col = (a[2 + c] + delta * background[c]) * zinv;
+                        st.color[k * dim + c] = col;
+                        gm += grad_map[k * dim + c] * (col - background[c]);
+                    }
+                    if e < EPS && arg[px] != u32::MAX {
+                        st.gmax[k] = -gm * delta * zinv / gamma;
+                    }
+                }
+            }
+        }
+        // Pass 2: per face and pixel, the chain into projected corners, corner depths and values.
+        let n = self.verts.len();
+        let tiles = self.tiles_x * self.tiles_y;
+        let per = tiles.div_ceil(CHUNKS).max(1);
+        let chunks: Vec<(Vec<DVec2>, Vec<f64>, Vec<f64>)> = (0..tiles.div_ceil(per))
+            .into_par_iter()
+            .map(|ch| {
+                let mut g2 = vec![DVec2::ZERO; n];
+                let mut gz = vec![0.0; n];
+                let mut gv = vec![0.0; n * dim];
+                let mut val = vec![0.0; dim];
+                for t in ch * per..((ch + 1) * per).min(tiles) {
+                    let (x0, x1, y0, y1) = self.tile_rect(t);
+                    for &f in self.tile_faces(t) {
+                        let fc = &self.faces[f as usize];
+                        let mut acc = [DVec2::ZERO; 3];
+                        let mut accz = [0.0; 3];
+                        for j in fc.rows.0.max(y0)..=fc.rows.1.min(y1 - 1) {
+                            for i in fc.cols.0.max(x0)..=fc.cols.1.min(x1 - 1) {
+                                let k = j * w + i;
+                                let g = &grad_map[k * dim..][..dim];
+                                if g.iter().all(|&x| x == 0.0) {
+                                    continue;
+                                }
+                                let p = self.view.pixel_ndc(i, j);
+                                let Some(hit) = fc.hit(p, self.blur) else { continue };
+                                let ip = fc.interp(&hit);
+                                let zt = (blend.zfar - ip.z) / range;
+                                let d = sigmoid(-hit.s / self.sigma);
+                                let wj = d * ((zt - st.zmax[k]) / gamma).exp();
+                                let zinv = st.zinv[k];
+                                let col = &st.color[k * dim..][..dim];
+                                // ∂L/∂w_j, ∂L/∂b_k through c_j, and the value gradients.
+                                let mut gw = 0.0;
+                                let mut gb = [0.0; 3];
+                                for c in 0..dim {
+                                    let vk = [0, 1, 2].map(|m| values[fc.v[m] as usize * dim + c]);
+                                    val[c] = ip.b[0] * vk[0] + ip.b[1] * vk[1] + ip.b[2] * vk[2];
+                                    gw += g[c] * (val[c] - col[c]);
+                                    let gc = g[c] * wj * zinv;
+                                    for m in 0..3 {
+                                        gv[fc.v[m] as usize * dim + c] += ip.b[m] * gc;
+                                        gb[m] += gc * vk[m];
+                                    }
+                                }
+                                gw *= zinv;
+                                // Depth: through w_j, and through z̃max for the face holding it.
+                                let mut gzt = gw * wj / gamma;
+                                if st.arg[k] == f {
+                                    gzt += st.gmax[k];
+                                }
+                                let gzi = -gzt / range;
+                                for m in 0..3 {
+                                    gb[m] += gzi * fc.z[m];
+                                    accz[m] += gzi * ip.b[m];
+                                }
+                                // Clipping and renormalisation.
+                                let dot = gb[0] * ip.b[0] + gb[1] * ip.b[1] + gb[2] * ip.b[2];
+                                let gbp = [0, 1, 2].map(|m| {
+                                    if ip.bp[m] > 0.0 {
+                                        if ip.u_free {
+                                            (gb[m] - dot) / ip.u
+                                        } else {
+                                            gb[m] / ip.u
+                                        }
+                                    } else {
+                                        0.0
+                                    }
+                                });
+                                // Perspective correction bp = (β/z)/S.
+                                let dot = gbp[0] * ip.bp[0] + gbp[1] * ip.bp[1] + gbp[2] * ip.bp[2];
+                                let gq = gbp.map(|x| if ip.s_free { (x - dot) / ip.s } else { x / ip.s });
+                                let mut gbeta = [0.0; 3];
+                                for m in 0..3 {
+                                    gbeta[m] = gq[m] / fc.z[m];
+                                    accz[m] -= gq[m] * hit.b[m] / (fc.z[m] * fc.z[m]);
+                                }
+                                // Screen barycentrics β_k = E_k/A, A = Σ E_k.
+                                let dot = gbeta[0] * hit.b[0] + gbeta[1] * hit.b[1] + gbeta[2] * hit.b[2];
+                                for m in 0..3 {
+                                    let ge = (gbeta[m] - dot) * fc.inv_area;
+                                    let (m1, m2) = ((m + 1) % 3, (m + 2) % 3);
+                                    let (a, b) = (fc.p[m1] - p, fc.p[m2] - p);
+                                    acc[m1] += DVec2::new(b.y, -b.x) * ge;
+                                    acc[m2] += DVec2::new(-a.y, a.x) * ge;
+                                }
+                                // Coverage D_j through the signed distance.
+                                let gs = -gw * wj * sigmoid(hit.s / self.sigma) / self.sigma;
+                                let sign = if hit.inside { -1.0 } else { 1.0 };
+                                let base = (hit.q - p) * (2.0 * sign * gs);
+                                acc[hit.edge] += base * (1.0 - hit.t);
+                                acc[(hit.edge + 1) % 3] += base * hit.t;
+                            }
+                        }
+                        for c in 0..3 {
+                            g2[fc.v[c] as usize] += acc[c];
+                            gz[fc.v[c] as usize] += accz[c];
+                        }
+                    }
+                }
+                (g2, gz, gv)
+            })
+            .collect();
+        let mut g2 = vec![DVec2::ZERO; n];
+        let mut gz = vec![0.0; n];
+        let mut gv = vec![0.0; n * dim];
+        for (a2, az, av) in chunks {
+            for (a, b) in g2.iter_mut().zip(a2) {
+                *a += b;
+            }
+            for (a, b) in gz.iter_mut().zip(az) {
+                *a += b;
+            }
+            for (a, b) in gv.iter_mut().zip(av) {
+                *a += b;
+            }
+        }
+        let v = &self.view;
+        let positions = g2
+            .iter()
+            .zip(&gz)
+            .zip(&self.verts)
+            .map(|((g, &dz), p)| {
+                if *g == DVec2::ZERO && dz == 0.0 {
+                    return DVec3::ZERO;
+                }
+                let (f, z) = (v.focal, p.z);
+                let gvw = DVec3::new(g.x * f / z, g.y * f / z, -(g.x * p.x + g.y * p.y) * f / (z * z) + dz);
+                v.x * gvw.x + v.y * gvw.y + v.z * gvw.z
+            })
+            .collect();
+        Ok(AttributeGrads { positions, values: gv })
+    }
+}
+
 /// The soft silhouette of a mesh, leaving out the faces of the face mask `skip_mask`.
 pub fn soft_silhouette(
     mesh: &Mesh,
@@ -561,6 +887,90 @@ mod tests {
                 "{size}² σ={sigma}: worst relative error {worst:e}, directional {:e}",
                 (fd - an).abs() / an.abs()
             );
+        }
+    }
+
+    /// Analytic soft-attribute gradients against f64 central differences of
+    /// L = Σ G·C (random G, 3 channels, random values and background): ≤ 1e-6 relative on the
+    /// 24 largest position coordinates and along a random direction, and the value gradients.
+    /// Two settings: FIND's blend (δ clamped to ε, so the z̃max term is live) and a
+    /// shallow-depth blend (zfar 0.5, γ 0.05: δ unclamped, back surfaces carry weight).
+    #[test]
+    fn attribute_gradients_match_finite_differences() {
+        let m = ellipsoid(4);
+        let pos: Vec<DVec3> = m.positions.iter().map(|p| p.as_dvec3()).collect();
+        let mut rng = rand::rngs::StdRng::seed_from_u64(17);
+        let dim = 3;
+        let vals: Vec<f64> = (0..pos.len() * dim).map(|_| rng.random_range(-1.0..1.0)).collect();
+        let bg = [0.3, -0.2, 0.5];
+        let settings = [
+            (40u32, 1e-4, BlendOptions::default()),
+            (32, 1e-4, BlendOptions { gamma: 0.05, znear: 0.1, zfar: 0.5 }),
+        ];
+        for (size, sigma, blend) in settings {
+            let cam = &random_views(1, size, 0.3, DVec3::ZERO, 21 + size as u64)[0];
+            let opts = SoftOptions { sigma, blur_radius: None };
+            let gmap: Vec<f64> =
+                (0..(size * size) as usize * dim).map(|_| rng.random_range(-1.0..1.0)).collect();
+            let loss = |p: &[DVec3], v: &[f64]| -> f64 {
+                let r = SoftRasterizer::new(p, &m.faces, cam, &opts, None).unwrap();
+                r.soft_attributes(v, dim, &bg, &blend).unwrap().iter().zip(&gmap).map(|(a, g)| a * g).sum()
+            };
+            let r = SoftRasterizer::new(&pos, &m.faces, cam, &opts, None).unwrap();
+            let grad = r.soft_attributes_backward(&vals, dim, &bg, &blend, &gmap).unwrap();
+            let mut coords: Vec<(usize, usize, f64)> = grad
+                .positions
+                .iter()
+                .enumerate()
+                .flat_map(|(v, g)| (0..3).map(move |c| (v, c, g[c])))
+                .collect();
+            coords.sort_by(|a, b| b.2.abs().total_cmp(&a.2.abs()));
+            let h = 1e-7;
+            let mut worst: f64 = 0.0;
+            for &(v, c, g) in coords.iter().take(24) {
+                let mut p = pos.clone();
+                p[v][c] += h;
+                let up = loss(&p, &vals);
+                p[v][c] -= 2.0 * h;
+                let fd = (up - loss(&p, &vals)) / (2.0 * h);
+                worst = worst.max((fd - g).abs() / g.abs());
+            }
+            assert!(coords[0].2.abs() > 1.0, "gradients are not trivial: {}", coords[0].2);
+            let dir: Vec<DVec3> = (0..pos.len())
+                .map(|_| {
+                    DVec3::new(
+                        rng.random_range(-1.0..1.0),
+                        rng.random_range(-1.0..1.0),
+                        rng.random_range(-1.0..1.0),
+                    )
+                })
+                .collect();
+            let shifted = |s: f64| -> Vec<DVec3> { pos.iter().zip(&dir).map(|(p, d)| *p + *d * s).collect() };
+            let fd = (loss(&shifted(h), &vals) - loss(&shifted(-h), &vals)) / (2.0 * h);
+            let an: f64 = grad.positions.iter().zip(&dir).map(|(g, d)| g.dot(*d)).sum();
+            let dir_err = (fd - an).abs() / an.abs();
+            // Values: L is linear in them, so central differences are exact up to rounding.
+            let mut order: Vec<usize> = (0..vals.len()).collect();
+            order.sort_by(|a, b| grad.values[*b].abs().total_cmp(&grad.values[*a].abs()));
+            let hv = 1e-4;
+            let mut worst_v: f64 = 0.0;
+            for &q in order.iter().take(24) {
+                let mut v = vals.clone();
+                v[q] += hv;
+                let up = loss(&pos, &v);
+                v[q] -= 2.0 * hv;
+                let fd = (up - loss(&pos, &v)) / (2.0 * hv);
+                worst_v = worst_v.max((fd - grad.values[q]).abs() / grad.values[q].abs());
+            }
+            eprintln!(
+                "{size}² γ={}: positions worst {worst:e} (largest {:e}), directional {dir_err:e}, values worst {worst_v:e}",
+                blend.gamma, coords[0].2
+            );
+            assert!(worst <= 1e-6, "{size}² γ={}: worst relative error {worst:e}", blend.gamma);
+            assert!(dir_err <= 1e-6, "{size}²: directional {an} vs {fd}");
+            assert!(worst_v <= 1e-6, "{size}²: values worst relative error {worst_v:e}");
+            // Vertices nowhere near the image get nothing; unused values get nothing.
+            assert!(grad.values.iter().any(|&g| g != 0.0));
         }
     }
 
