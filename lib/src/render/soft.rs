@@ -21,6 +21,11 @@
 //! differentiated); then the perspective Jacobian `∂(f·x/z, f·y/z)/∂(x, y, z)` and the camera
 //! rotation. Tiles are split into a fixed number of chunks, each with its own gradient
 //! buffer, summed in order, so gradients do not depend on the thread count.
+//!
+//! The soft attribute blend ([`SoftRasterizer::soft_attributes`]) has its analytic backward in
+//! [`SoftRasterizer::soft_attributes_backward`]: into vertex positions through the coverage,
+//! the softmax depth weights and the perspective-correct clipped barycentrics, and into the
+//! vertex attributes.
 
 use super::camera::{Camera, View};
 use crate::error::{Error, Result};
@@ -384,7 +389,8 @@ impl SoftRasterizer {
     /// `C = (Σ_j w_j c_j + δ·background) / (Σ_j w_j + δ)` with `w_j = D_j exp((z̃_j − z̃max)/γ)`,
     /// `δ = max(exp((ε − z̃max)/γ), ε)`, ε = 1e-10, `c_j` and `z_j` interpolated with the
     /// perspective-correct barycentrics clipped to the face (negatives set to 0, renormalised),
-    /// over every face within the blur radius. Returns the H×W×dim map (forward only).
+    /// over every face within the blur radius. Returns the H×W×dim map; the gradients are
+    /// [`SoftRasterizer::soft_attributes_backward`].
     pub fn soft_attributes(
         &self,
         values: &[f64],
@@ -972,6 +978,45 @@ mod tests {
             // Vertices nowhere near the image get nothing; unused values get nothing.
             assert!(grad.values.iter().any(|&g| g != 0.0));
         }
+    }
+
+    /// The z̃max term (δ clamped to ε): one face, values 0 on background 1, the loss on one faint band
+    /// pixel. Moving the face along the eye rays keeps its projection, so C is unchanged and
+    /// the gradient along that motion is 0; the ordinary depth term alone would give
+    /// `G·δ·w(c − bg)/(γZ²) ≠ 0`. Lateral motion still has a gradient, matching FD.
+    #[test]
+    fn attribute_gradients_include_the_max_depth_term() {
+        let eye = DVec3::new(0.0, 0.0, 2.0);
+        let cam = Camera::look_at(64, 64, eye, DVec3::ZERO, DVec3::Y);
+        let pos = [DVec3::new(-0.4, -0.3, 0.1), DVec3::new(0.4, -0.3, -0.1), DVec3::new(0.0, 0.5, 0.0)];
+        let faces = [[0u32, 1, 2]];
+        let opts = SoftOptions::default();
+        let blend = BlendOptions::default();
+        let vals = [0.0, 0.0, 0.0];
+        let r = SoftRasterizer::new(&pos, &faces, &cam, &opts, None).unwrap();
+        let alpha = r.forward().alpha();
+        let band = (0..64 * 64).find(|&q| alpha[q] > 2e-4 && alpha[q] < 1e-3).expect("a faint band pixel");
+        let mut gmap = vec![0.0; 64 * 64];
+        gmap[band] = 1.0;
+        let grad = r.soft_attributes_backward(&vals, 1, &[1.0], &blend, &gmap).unwrap();
+        let along: f64 = grad.positions.iter().zip(&pos).map(|(g, p)| g.dot(*p - eye)).sum();
+        let norm: f64 = grad.positions.iter().zip(&pos).map(|(g, p)| g.length() * (*p - eye).length()).sum();
+        let loss = |p: &[DVec3]| -> f64 {
+            let r = SoftRasterizer::new(p, &faces, &cam, &opts, None).unwrap();
+            r.soft_attributes(&vals, 1, &[1.0], &blend).unwrap()[band]
+        };
+        let h = 1e-7;
+        let (mut up, mut down) = (pos, pos);
+        up[2].x += h;
+        down[2].x -= h;
+        let fd = (loss(&up) - loss(&down)) / (2.0 * h);
+        eprintln!(
+            "band pixel {band}: along the eye rays {along:e} (scale {norm:e}); x₂ {} vs FD {fd}",
+            grad.positions[2].x
+        );
+        assert!(norm > 1e-6, "the band pixel has a gradient: {norm:e}");
+        assert!(along.abs() <= 1e-9 * norm, "along the eye rays {along:e} vs {norm:e}");
+        assert!((fd - grad.positions[2].x).abs() <= 1e-6 * fd.abs());
     }
 
     /// The same check on the procedural foot with its cap left out, at FIND's σ, from a
