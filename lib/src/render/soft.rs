@@ -1019,6 +1019,27 @@ mod tests {
         assert!((fd - grad.positions[2].x).abs() <= 1e-6 * fd.abs());
     }
 
+    /// The attribute backward is bit-identical for 1 and 4 threads.
+    #[test]
+    fn attribute_gradients_do_not_depend_on_threads() {
+        let m = ellipsoid(6);
+        let pos: Vec<DVec3> = m.positions.iter().map(|p| p.as_dvec3()).collect();
+        let cam = &random_views(1, 48, 0.3, DVec3::ZERO, 2)[0];
+        let mut rng = rand::rngs::StdRng::seed_from_u64(8);
+        let vals: Vec<f64> = (0..pos.len() * 2).map(|_| rng.random_range(-1.0..1.0)).collect();
+        let gmap: Vec<f64> = (0..48 * 48 * 2).map(|_| rng.random_range(-1.0..1.0)).collect();
+        let run = |threads: usize| {
+            let pool = rayon::ThreadPoolBuilder::new().num_threads(threads).build().unwrap();
+            pool.install(|| {
+                let r = SoftRasterizer::new(&pos, &m.faces, cam, &SoftOptions::default(), None).unwrap();
+                r.soft_attributes_backward(&vals, 2, &[0.0, 0.0], &BlendOptions::default(), &gmap).unwrap()
+            })
+        };
+        let (a, b) = (run(1), run(4));
+        assert_eq!(a.positions, b.positions);
+        assert_eq!(a.values, b.values);
+    }
+
     /// The same check on the procedural foot with its cap left out, at FIND's σ, from a
     /// random FIND view: gradients on masked-only vertices are zero, the rest match FD.
     #[test]
