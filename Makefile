@@ -3,7 +3,8 @@
 #   make demo     the main job end to end on built-in data (procedural foot → resolutions)
 #   make test     everything CI runs: fmt and clippy, docs, the Python venv for the
 #                 comparison tests, then cargo test
-#   make bench    our tools side by side with pymeshlab and trimesh, with ratios
+#   make bench    our tools side by side with pymeshlab, trimesh and scipy, with ratios;
+#                 then the renderer's timings
 #
 # Pattern rules (incremental, parallel with make -j), for a folder of templates:
 #   make resample TEMPLATES_IN=templates TEMPLATES_OUT=out/templates FACES=10000
@@ -68,6 +69,7 @@ demo: build
 bench: build venv
 	$(PY) scripts/bench.py --bin $(RELEASE) --work out/bench
 	$(PY) scripts/bench_slice.py --bin $(RELEASE) --work out/bench
+	$(CARGO) bench -q -p find --bench render --locked
 
 # Resample every template in TEMPLATES_IN (OBJ or PLY) to FACES faces.
 TEMPLATES_IN  ?= templates
