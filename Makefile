@@ -86,10 +86,11 @@ $(TEMPLATES_OUT)/%-$(FACES).ply: $(TEMPLATES_IN)/%.ply | build
 	@mkdir -p $(@D)
 	$(RELEASE)/find-template-resample $< -o $@ --faces $(FACES) --quiet
 
-# find-slice against trimesh slice_plane(cap=True) on a 100K-face foot.
+# The renderer alone: soft silhouette forward + backward, hard RGB.
 bench-render:
 	$(CARGO) bench -p find --bench render --locked
 
+# find-slice against trimesh slice_plane(cap=True) on a 100K-face foot.
 bench-slice: build venv
 	$(PY) scripts/bench_slice.py --bin $(RELEASE) --work out/bench
 
