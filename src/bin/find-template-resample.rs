@@ -103,7 +103,8 @@ struct Args {
     #[arg(long)]
     preserve_normal: bool,
 
-    /// QEM: refuse collapses that change the topology.
+    /// QEM: accepted for parity with MeshLab; topology (genus, components, boundary loops)
+    /// is always preserved.
     #[arg(long)]
     preserve_topology: bool,
 
