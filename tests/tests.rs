@@ -29,3 +29,6 @@ mod decimate;
 
 // find-render: outputs, camera files, the cap mask, bad input.
 mod render;
+
+// The FIND network (candle) against the official demo network run by onnxruntime.
+mod model;

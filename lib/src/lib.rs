@@ -19,6 +19,9 @@
 //! - [`render`]: perspective cameras and view sets, a hard rasterizer (silhouette, depth,
 //!   normals, face ids, RGB, attribute maps) and the differentiable soft silhouette with
 //!   analytic vertex gradients.
+//! - [`model`]: the FIND network (candle): config (paper or official variant), encoding,
+//!   trunk and the displacement and colour heads; safetensors weights, the official demo
+//!   network by conversion.
 //! - [`shapes`]: procedural meshes (cube-spheres, tori, grids, a foot-like closed surface)
 //!   for demos, tests and benchmarks.
 //! - [`error::Error`]: the one error type; messages name the file, the place and the fix.
@@ -42,6 +45,7 @@ pub mod error;
 pub mod geometry;
 pub mod io;
 pub mod mesh;
+pub mod model;
 pub mod register;
 pub mod remesh;
 pub mod render;

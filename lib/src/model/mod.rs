@@ -1,0 +1,24 @@
+//! The FIND network: a coordinate-based MLP that maps a template point and three codes
+//! (shape, pose, texture) to a displacement and a colour (paper §3.2).
+//!
+//! - [`config`]: the architecture as a JSON config ([`ModelConfig`]), expressing both the
+//!   paper's text (positional encoding γ with N frequencies, tanh) and the official code's
+//!   variant (Gaussian Fourier features with a fixed B and the raw input, ReLU trunk), which
+//!   the trained demo network uses.
+//! - [`network`]: the network as a candle module ([`Network`]), with weights in safetensors
+//!   under names documented there. `scripts/onnx_to_safetensors.py` converts the official
+//!   `model.onnx` into a config and weights (docs/find-model.md).
+
+pub mod config;
+pub mod network;
+
+pub use config::{Activation, Encoding, ModelConfig};
+pub use network::{Network, Output};
+
+use crate::error::Error;
+
+/// Turns a candle error into the crate's error.
+pub(crate) fn candle_error(e: candle_core::Error) -> Error {
+    let message = format!("model computation failed: {e}");
+    Error::invalid_data(message).with_source(e)
+}

@@ -1,0 +1,304 @@
+//! The FIND network as a candle module.
+//!
+//! ```text
+//! x [N,3] ──γ──► trunk (trunk_layers × Linear+act) ──► g [N,width]
+//! [g, shape, pose] ──► head_layers × (Linear+act) ──► Linear→3 ──► displacement_scale·tanh  = displacement [N,3]
+//! [g, texture]     ──► head_layers × (Linear+act) ──► Linear→3 ──► 0.5·(1 + tanh)           = colour [N,3]
+//! ```
+//!
+//! Codes are one vector each (`[C]`, broadcast to every point) or one per point (`[N,C]`).
+//!
+//! Weight names in the safetensors file (every `weight` is `[out, in]`, as in PyTorch, so
+//! a layer computes x·Wᵀ + b):
+//!
+//! | name | shape |
+//! |---|---|
+//! | `encoding.b` (Gaussian Fourier features only) | `[3, M]` |
+//! | `trunk.{i}.weight`, `trunk.{i}.bias`, i = 0 … trunk_layers−1 | `[width, in]`, `[width]` |
+//! | `displacement.{i}.weight`, `.bias`, i = 0 … head_layers (the last is the output layer) | `[…, width + shape + pose]` … `[3, width]` |
+//! | `colour.{i}.weight`, `.bias`, i = 0 … head_layers | `[…, width + texture]` … `[3, width]` |
+//!
+//! The official demo network maps onto these as `base.{2i}` → `trunk.{i}`, `mlp_disp.{2i}` →
+//! `displacement.{i}`, `mlp_col.{2i}` → `colour.{i}` and its Constant `B` → `encoding.b`
+//! (`scripts/onnx_to_safetensors.py`).
+
+use std::collections::HashMap;
+use std::path::Path;
+
+use candle_core::{DType, Device, Module, Tensor};
+use candle_nn::{Linear, VarBuilder};
+use glam::Vec3;
+
+use super::candle_error;
+use super::config::{Activation, Encoding, ModelConfig};
+use crate::error::{Error, Result};
+
+/// What the network gives for a batch of points.
+#[derive(Debug, Clone)]
+pub struct Output {
+    /// Displacements `[N,3]`, metres, each component within ±`displacement_scale`.
+    pub displacement: Tensor,
+    /// Colours `[N,3]`, RGB in `[0, 1]`.
+    pub colour: Tensor,
+}
+
+/// The FIND network: encoding, trunk and the two heads.
+#[derive(Debug, Clone)]
+pub struct Network {
+    config: ModelConfig,
+    /// The encoding's 3×M matrix (without the 2π), or `None` for no encoding.
+    b: Option<Tensor>,
+    trunk: Vec<Linear>,
+    displacement: Vec<Linear>,
+    colour: Vec<Linear>,
+}
+
+/// The paper's positional-encoding matrix B (3 × 3N, row-major): column 3(k−1)+j is k·e_j.
+pub fn positional_matrix(frequencies: usize) -> Vec<f32> {
+    let m = 3 * frequencies;
+    let mut b = vec![0.0f32; 3 * m];
+    for k in 1..=frequencies {
+        for j in 0..3 {
+            b[j * m + 3 * (k - 1) + j] = k as f32;
+        }
+    }
+    b
+}
+
+fn layer(vb: &VarBuilder, name: &str, i: usize, inp: usize, out: usize) -> candle_core::Result<Linear> {
+    candle_nn::linear(inp, out, vb.pp(name).pp(i.to_string()))
+}
+
+impl Network {
+    /// Builds the network from `vb` (a `VarMap` for training, or loaded tensors), taking
+    /// every weight under the names in the module doc.
+    pub fn new(config: &ModelConfig, vb: VarBuilder) -> Result<Self> {
+        config.validate()?;
+        let c = config;
+        let b = match c.encoding {
+            Encoding::Positional { frequencies, .. } => Some(
+                Tensor::from_vec(positional_matrix(frequencies), (3, 3 * frequencies), vb.device())
+                    .and_then(|t| t.to_dtype(vb.dtype()))
+                    .map_err(candle_error)?,
+            ),
+            Encoding::GaussianFourier { features, .. } => {
+                Some(vb.pp("encoding").get((3, features), "b").map_err(candle_error)?)
+            }
+            Encoding::None => None,
+        };
+        let mut trunk = Vec::new();
+        let mut inp = c.encoding.output_dim();
+        for i in 0..c.trunk_layers {
+            trunk.push(layer(&vb, "trunk", i, inp, c.width).map_err(candle_error)?);
+            inp = c.width;
+        }
+        let head = |name: &str, first: usize| -> Result<Vec<Linear>> {
+            let mut layers = Vec::new();
+            let mut inp = first;
+            for i in 0..c.head_layers {
+                layers.push(layer(&vb, name, i, inp, c.width).map_err(candle_error)?);
+                inp = c.width;
+            }
+            layers.push(layer(&vb, name, c.head_layers, inp, 3).map_err(candle_error)?);
+            Ok(layers)
+        };
+        let displacement = head("displacement", c.displacement_input())?;
+        let colour = head("colour", c.colour_input())?;
+        Ok(Network { config: c.clone(), b, trunk, displacement, colour })
+    }
+
+    /// Loads f32 weights from a safetensors file onto `device`.
+    pub fn load(config: &ModelConfig, path: &Path, device: &Device) -> Result<Self> {
+        let tensors: HashMap<String, Tensor> = candle_core::safetensors::load(path, device).map_err(|e| {
+            candle_error(e)
+                .with_path(path)
+                .with_fix("give a safetensors file written by scripts/onnx_to_safetensors.py or find-train")
+        })?;
+        let vb = VarBuilder::from_tensors(tensors, DType::F32, device);
+        Self::new(config, vb).map_err(|e| e.with_path(path))
+    }
+
+    /// The architecture.
+    pub fn config(&self) -> &ModelConfig {
+        &self.config
+    }
+
+    fn act(&self, x: &Tensor) -> candle_core::Result<Tensor> {
+        match self.config.activation {
+            Activation::Relu => x.relu(),
+            Activation::Tanh => x.tanh(),
+        }
+    }
+
+    /// γ(x) for points `[N,3]`: `[x, sin(2π·xB), cos(2π·xB)]` (x only if the config includes it).
+    pub fn encode(&self, x: &Tensor) -> Result<Tensor> {
+        let Some(b) = &self.b else { return Ok(x.clone()) };
+        let include = match self.config.encoding {
+            Encoding::Positional { include_input, .. } | Encoding::GaussianFourier { include_input, .. } => {
+                include_input
+            }
+            Encoding::None => false,
+        };
+        let run = || -> candle_core::Result<Tensor> {
+            let a = (x.matmul(b)? * std::f64::consts::TAU)?;
+            let mut parts = Vec::with_capacity(3);
+            if include {
+                parts.push(x.clone());
+            }
+            parts.push(a.sin()?);
+            parts.push(a.cos()?);
+            Tensor::cat(&parts, 1)
+        };
+        run().map_err(candle_error)
+    }
+
+    /// The trunk feature g `[N,width]` for points `[N,3]`.
+    pub fn feature(&self, points: &Tensor) -> Result<Tensor> {
+        let mut h = self.encode(points)?;
+        for l in &self.trunk {
+            h = l.forward(&h).and_then(|t| self.act(&t)).map_err(candle_error)?;
+        }
+        Ok(h)
+    }
+
+    fn head(&self, layers: &[Linear], mut h: Tensor) -> candle_core::Result<Tensor> {
+        let (last, hidden) = layers.split_last().expect("a head has an output layer");
+        for l in hidden {
+            h = self.act(&l.forward(&h)?)?;
+        }
+        last.forward(&h)
+    }
+
+    /// Evaluates the network on points `[N,3]` with codes `[C]` (broadcast) or `[N,C]`. The pose
+    /// code is `None` exactly when the config's `pose_code` is 0.
+    pub fn forward(
+        &self,
+        points: &Tensor,
+        shape: &Tensor,
+        pose: Option<&Tensor>,
+        texture: &Tensor,
+    ) -> Result<Output> {
+        let c = &self.config;
+        let n = match *points.dims() {
+            [n, 3] => n,
+            _ => {
+                return Err(Error::invalid_argument(format!("points must be [N,3], got {:?}", points.dims())))
+            }
+        };
+        let code = |t: &Tensor, len: usize, what: &str| -> Result<Tensor> {
+            let ok = match *t.dims() {
+                [l] => l == len,
+                [m, l] => m == n && l == len,
+                _ => false,
+            };
+            if !ok {
+                return Err(Error::invalid_argument(format!(
+                    "the {what} code must be [{len}] or [{n},{len}], got {:?}",
+                    t.dims()
+                )));
+            }
+            let t = if t.rank() == 1 {
+                t.reshape((1, len)).and_then(|t| t.broadcast_as((n, len)))
+            } else {
+                Ok(t.clone())
+            };
+            t.and_then(|t| t.contiguous()).map_err(candle_error)
+        };
+        let g = self.feature(points)?;
+        let mut d_in = vec![g.clone(), code(shape, c.shape_code, "shape")?];
+        match (pose, c.pose_code) {
+            (None, 0) => {}
+            (Some(p), len) if len > 0 => d_in.push(code(p, len, "pose")?),
+            (None, len) => {
+                return Err(Error::invalid_argument(format!("this model needs a pose code of {len}")))
+            }
+            (Some(_), _) => return Err(Error::invalid_argument("this model has no pose code (T-pose only)")),
+        }
+        let t_in = [g, code(texture, c.texture_code, "texture")?];
+        let run = || -> candle_core::Result<Output> {
+            let raw_d = self.head(&self.displacement, Tensor::cat(&d_in, 1)?)?;
+            let raw_c = self.head(&self.colour, Tensor::cat(&t_in, 1)?)?;
+            let displacement = (raw_d.tanh()? * c.displacement_scale)?;
+            let colour = ((raw_c.tanh()? + 1.0)? * 0.5)?;
+            Ok(Output { displacement, colour })
+        };
+        run().map_err(candle_error)
+    }
+
+    /// [`Network::forward`] on plain data, on the network's device: points, one code of each
+    /// kind (`pose` empty for a T-pose-only model); returns displacements and colours.
+    pub fn evaluate(
+        &self,
+        points: &[Vec3],
+        shape: &[f32],
+        pose: &[f32],
+        texture: &[f32],
+    ) -> Result<(Vec<Vec3>, Vec<[f32; 3]>)> {
+        let device = self.trunk[0].weight().device().clone();
+        let flat: Vec<f32> = points.iter().flat_map(|p| p.to_array()).collect();
+        let t = |v: Vec<f32>, shape: &[usize]| Tensor::from_vec(v, shape, &device).map_err(candle_error);
+        let x = t(flat, &[points.len(), 3])?;
+        let s = t(shape.to_vec(), &[shape.len()])?;
+        let p = if pose.is_empty() { None } else { Some(t(pose.to_vec(), &[pose.len()])?) };
+        let tx = t(texture.to_vec(), &[texture.len()])?;
+        let out = self.forward(&x, &s, p.as_ref(), &tx)?;
+        let rows = |t: &Tensor| t.to_vec2::<f32>().map_err(candle_error);
+        let d = rows(&out.displacement)?.into_iter().map(|r| Vec3::new(r[0], r[1], r[2])).collect();
+        let c = rows(&out.colour)?.into_iter().map(|r| [r[0], r[1], r[2]]).collect();
+        Ok((d, c))
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use candle_nn::VarMap;
+
+    #[test]
+    fn positional_encoding_matches_hand_computed_values() {
+        let config = ModelConfig {
+            encoding: Encoding::Positional { frequencies: 2, include_input: true },
+            trunk_layers: 1,
+            width: 4,
+            head_layers: 1,
+            shape_code: 2,
+            pose_code: 2,
+            texture_code: 2,
+            ..ModelConfig::paper()
+        };
+        let vm = VarMap::new();
+        let net = Network::new(&config, VarBuilder::from_varmap(&vm, DType::F32, &Device::Cpu)).unwrap();
+        let x = Tensor::new(&[[0.1f32, -0.2, 0.05]], &Device::Cpu).unwrap();
+        let got = net.encode(&x).unwrap().to_vec2::<f32>().unwrap().remove(0);
+        // x, then sin(2πk·x_j) for k = 1, 2 (frequency-major), then the cosines:
+        // sin(0.2π) = 0.587785, sin(−0.4π) = −0.951057, sin(0.1π) = 0.309017, …
+        let want = [
+            0.1, -0.2, 0.05, //
+            0.587785, -0.951057, 0.309017, 0.951057, -0.587785, 0.587785, //
+            0.809017, 0.309017, 0.951057, 0.309017, -0.809017, 0.809017,
+        ];
+        assert_eq!(got.len(), want.len());
+        for (g, w) in got.iter().zip(want) {
+            assert!((g - w).abs() < 1e-5, "{got:?}");
+        }
+    }
+
+    #[test]
+    fn outputs_are_bounded_and_codes_act_where_they_should() {
+        let config = ModelConfig { width: 16, ..ModelConfig::paper() };
+        let vm = VarMap::new();
+        let net = Network::new(&config, VarBuilder::from_varmap(&vm, DType::F32, &Device::Cpu)).unwrap();
+        let pts: Vec<Vec3> = (0..50).map(|i| Vec3::new(i as f32 * 0.01 - 0.25, 0.03, -0.02)).collect();
+        let zero = vec![0.0f32; 100];
+        let one = vec![1.0f32; 100];
+        let (d0, c0) = net.evaluate(&pts, &zero, &zero, &zero).unwrap();
+        let (d1, c1) = net.evaluate(&pts, &zero, &zero, &one).unwrap();
+        assert!(d0.iter().all(|d| d.abs().max_element() <= 0.1));
+        assert!(c0.iter().flatten().all(|&c| (0.0..=1.0).contains(&c)));
+        // The texture code changes colour only.
+        assert_eq!(d0, d1);
+        assert!(c0.iter().zip(&c1).any(|(a, b)| a != b));
+        // A missing pose code is refused.
+        assert!(net.evaluate(&pts, &zero, &[], &zero).is_err());
+    }
+}
