@@ -385,6 +385,30 @@ impl Default for BlendOptions {
 }
 
 impl SoftRasterizer {
+    /// Checks the attribute values, background and blend settings shared by
+    /// [`SoftRasterizer::soft_attributes`] and its backward.
+    fn check_attribute_args(
+        &self,
+        values: &[f64],
+        dim: usize,
+        background: &[f64],
+        blend: &BlendOptions,
+    ) -> Result<()> {
+        if values.len() != self.verts.len() * dim || background.len() != dim || dim == 0 {
+            return Err(Error::invalid_argument(format!(
+                "{} values and {} background values do not give {} per vertex for {} vertices",
+                values.len(),
+                background.len(),
+                dim,
+                self.verts.len()
+            )));
+        }
+        if !(blend.gamma > 0.0 && blend.zfar > blend.znear) {
+            return Err(Error::invalid_argument("gamma must be positive and zfar > znear"));
+        }
+        Ok(())
+    }
+
     /// Soft attribute maps: for `values` of `dim` per vertex (row-major), per pixel
     /// `C = (Σ_j w_j c_j + δ·background) / (Σ_j w_j + δ)` with `w_j = D_j exp((z̃_j − z̃max)/γ)`,
     /// `δ = max(exp((ε − z̃max)/γ), ε)`, ε = 1e-10, `c_j` and `z_j` interpolated with the
@@ -398,18 +422,7 @@ impl SoftRasterizer {
         background: &[f64],
         blend: &BlendOptions,
     ) -> Result<Vec<f64>> {
-        if values.len() != self.verts.len() * dim || background.len() != dim || dim == 0 {
-            return Err(Error::invalid_argument(format!(
-                "{} values and {} background values do not give {} per vertex for {} vertices",
-                values.len(),
-                background.len(),
-                dim,
-                self.verts.len()
-            )));
-        }
-        if !(blend.gamma > 0.0 && blend.zfar > blend.znear) {
-            return Err(Error::invalid_argument("gamma must be positive and zfar > znear"));
-        }
+        self.check_attribute_args(values, dim, background, blend)?;
         const EPS: f64 = 1e-10;
         let (w, h) = (self.view.width, self.view.height);
         let per_tile: Vec<Vec<f64>> = (0..self.tiles_x * self.tiles_y)
@@ -570,18 +583,7 @@ impl SoftRasterizer {
     ) -> Result<AttributeGrads> {
         const EPS: f64 = 1e-10;
         let (w, h) = (self.view.width, self.view.height);
-        if values.len() != self.verts.len() * dim || background.len() != dim || dim == 0 {
-            return Err(Error::invalid_argument(format!(
-                "{} values and {} background values do not give {} per vertex for {} vertices",
-                values.len(),
-                background.len(),
-                dim,
-                self.verts.len()
-            )));
-        }
-        if !(blend.gamma > 0.0 && blend.zfar > blend.znear) {
-            return Err(Error::invalid_argument("gamma must be positive and zfar > znear"));
-        }
+        self.check_attribute_args(values, dim, background, blend)?;
         if grad_map.len() != w * h * dim {
             return Err(Error::invalid_argument(format!(
                 "{} map gradients for a {w}×{h}×{dim} map",
