@@ -13,7 +13,7 @@ mod validate;
 
 pub use attributes::{Attribute, AttributeValues};
 pub use sample::SurfaceSample;
-pub use topology::{boundary_loops, EdgeMap, Topology};
+pub use topology::{boundary_loops, vertex_faces, EdgeMap, Topology};
 pub use validate::ValidationReport;
 
 use glam::{Vec2, Vec3};

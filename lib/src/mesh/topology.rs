@@ -156,25 +156,8 @@ impl Topology {
         let face_component: Vec<u32> = roots.iter().map(|&r| id[r as usize]).collect();
 
         // Vertex fans: count faces around each vertex and the fans joined through shared edges.
-        let mut referenced = vec![false; nv];
-        let mut vf_count = vec![0u32; nv + 1];
-        for t in &mesh.faces {
-            for &v in t {
-                referenced[v as usize] = true;
-                vf_count[v as usize + 1] += 1;
-            }
-        }
-        for i in 0..nv {
-            vf_count[i + 1] += vf_count[i];
-        }
-        let mut fill = vf_count.clone();
-        let mut vf = vec![0u32; vf_count[nv] as usize];
-        for (f, t) in mesh.faces.iter().enumerate() {
-            for &v in t {
-                vf[fill[v as usize] as usize] = f as u32;
-                fill[v as usize] += 1;
-            }
-        }
+        let (vf_count, vf) = vertex_faces(mesh);
+        let referenced = (0..nv).filter(|&v| vf_count[v + 1] > vf_count[v]).count();
         let mut non_manifold_vertices = 0;
         let mut local: Vec<u32> = Vec::new();
         for v in 0..nv {
@@ -213,7 +196,7 @@ impl Topology {
             boundary_loops: boundary_loops(mesh),
             face_component,
             component_count: order.len(),
-            referenced_vertices: referenced.iter().filter(|&&r| r).count(),
+            referenced_vertices: referenced,
         }
     }
 
@@ -236,6 +219,30 @@ impl Topology {
     pub fn euler_characteristic(&self, mesh: &Mesh) -> i64 {
         self.referenced_vertices as i64 - self.edge_count as i64 + mesh.faces.len() as i64
     }
+}
+
+/// The faces around every vertex in CSR form `(offsets, faces)`: vertex `v`'s faces are
+/// `faces[offsets[v]..offsets[v + 1]]`, in increasing face order.
+pub fn vertex_faces(mesh: &Mesh) -> (Vec<u32>, Vec<u32>) {
+    let nv = mesh.positions.len();
+    let mut offsets = vec![0u32; nv + 1];
+    for t in &mesh.faces {
+        for &v in t {
+            offsets[v as usize + 1] += 1;
+        }
+    }
+    for i in 0..nv {
+        offsets[i + 1] += offsets[i];
+    }
+    let mut fill = offsets.clone();
+    let mut faces = vec![0u32; offsets[nv] as usize];
+    for (f, t) in mesh.faces.iter().enumerate() {
+        for &v in t {
+            faces[fill[v as usize] as usize] = f as u32;
+            fill[v as usize] += 1;
+        }
+    }
+    (offsets, faces)
 }
 
 /// The boundary loops of a mesh, each a cycle of vertex indices in the direction the faces

@@ -262,23 +262,7 @@ fn loop_positions(m: &Mesh, em: &EdgeMap) -> Vec<Vec3> {
     let nv = m.vertex_count();
     let pos = &m.positions;
     // Vertex → faces (CSR) to find each vertex's first face and walk its fan.
-    let mut start = vec![0u32; nv + 1];
-    for t in &m.faces {
-        for &v in t {
-            start[v as usize + 1] += 1;
-        }
-    }
-    for i in 0..nv {
-        start[i + 1] += start[i];
-    }
-    let mut fill = start.clone();
-    let mut vf = vec![0u32; start[nv] as usize];
-    for (f, t) in m.faces.iter().enumerate() {
-        for &v in t {
-            vf[fill[v as usize] as usize] = f as u32;
-            fill[v as usize] += 1;
-        }
-    }
+    let (start, vf) = crate::mesh::vertex_faces(m);
     let even = (0..nv as u32).into_par_iter().map(|v| {
         let fan = &vf[start[v as usize] as usize..start[v as usize + 1] as usize];
         match fan.first() {
