@@ -44,6 +44,7 @@
 pub mod error;
 pub mod geometry;
 pub mod io;
+pub mod loss;
 pub mod mesh;
 pub mod model;
 pub mod register;

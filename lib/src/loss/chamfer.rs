@@ -1,0 +1,63 @@
+//! Symmetric chamfer distance between two point clouds, differentiable in both.
+
+use super::{check_points, indices, points_of, safe_sqrt};
+use crate::error::{Error, Result};
+use crate::model::candle_error;
+use crate::register::chamfer::PointTree;
+use candle_core::{Tensor, D};
+use serde::{Deserialize, Serialize};
+
+/// What [`chamfer`] averages over the nearest-neighbour distances.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum ChamferDistance {
+    /// Squared distances, m² (PyTorch3D's `chamfer_distance`, the official FIND loss).
+    /// The default: λ_chamf = 1e4 was tuned with it (with plain distances the same weight
+    /// makes chamfer ~1000× larger against smoothness).
+    #[default]
+    Squared,
+    /// Plain Euclidean distances, m (the paper's Eq. 1 writes ‖·‖₂, summed; here averaged).
+    Euclidean,
+}
+
+/// Symmetric chamfer between `pred` `[N, 3]` and `target` `[M, 3]` (F32 or F64, same
+/// dtype): the mean over `pred` of φ(distance to its nearest `target` point) plus the mean
+/// over `target` of φ(distance to its nearest `pred` point), with φ(d) = d² or d.
+///
+/// Nearest neighbours are found on the values (two kiddo KD-trees, built once per call,
+/// queries in parallel); the distances are then computed in candle on the matched pairs,
+/// so gradients reach both inputs (PyTorch3D's convention: the argmin is constant).
+/// Returns a scalar. Fails for empty clouds, shape or dtype mismatches and non-finite points.
+pub fn chamfer(pred: &Tensor, target: &Tensor, distance: ChamferDistance) -> Result<Tensor> {
+    let n = check_points(pred, "the predicted points")?;
+    let m = check_points(target, "the target points")?;
+    if pred.dtype() != target.dtype() {
+        return Err(Error::invalid_argument(format!(
+            "the predicted points are {:?} and the target points {:?}",
+            pred.dtype(),
+            target.dtype()
+        ))
+        .with_fix("pass both clouds in the same dtype"));
+    }
+    if n == 0 || m == 0 {
+        return Err(Error::invalid_argument(format!("chamfer between {n} and {m} points: a cloud is empty"))
+            .with_fix("sample at least one point on each mesh"));
+    }
+    let (p, t) = (points_of(pred)?, points_of(target)?);
+    let (tree_p, tree_t) = rayon::join(|| PointTree::new(&p), || PointTree::new(&t));
+    let (tree_p, tree_t) =
+        (tree_p.map_err(|e| e.at("the predicted points"))?, tree_t.map_err(|e| e.at("the target points"))?);
+    let (p_to_t, t_to_p) = rayon::join(|| tree_t.nearest_all(&p), || tree_p.nearest_all(&t));
+    let idx_pt = indices(&p_to_t.index, pred)?;
+    let idx_tp = indices(&t_to_p.index, pred)?;
+    (|| {
+        let d2_p = (pred - target.index_select(&idx_pt, 0)?)?.sqr()?.sum(D::Minus1)?;
+        let d2_t = (target - pred.index_select(&idx_tp, 0)?)?.sqr()?.sum(D::Minus1)?;
+        let (a, b) = match distance {
+            ChamferDistance::Squared => (d2_p, d2_t),
+            ChamferDistance::Euclidean => (safe_sqrt(&d2_p)?, safe_sqrt(&d2_t)?),
+        };
+        a.mean_all()? + b.mean_all()?
+    })()
+    .map_err(candle_error)
+}
