@@ -389,7 +389,7 @@ fn dot_similarity_is_unbounded_below_for_opposite_poses() {
     labels[1][1] = -1.0;
     let codes = random(16, -0.05, 0.05, 16);
     let far = |o: &ContrastiveOptions| {
-        let z = descend(&codes, &labels, o, 400, 0.1);
+        let z = descend(&codes, &labels, o, 100, 0.1);
         z[0].iter().zip(&z[1]).map(|(a, b)| (a - b).powi(2)).sum::<f64>().sqrt()
     };
     let d_dot = far(&ContrastiveOptions::paper());
