@@ -32,3 +32,6 @@ mod render;
 
 // The FIND network (candle) against the official demo network run by onnxruntime.
 mod model;
+
+// The training losses: cot Laplacian vs numpy (PyTorch3D), chamfer vs scipy, texture sampling.
+mod loss;
