@@ -26,12 +26,17 @@ fn scalar(t: &Tensor) -> f64 {
 #[test]
 fn smoothness_matches_numpy_pytorch3d() {
     let Some(py) = util::python() else { return };
-    // The foot in metres (Heron clamp inactive), the same foot at 1/100 scale (the clamp
-    // active on every face: area² < 1e-12), and an unreferenced vertex (δ = −v).
+    // The foot in metres (Heron clamp inactive), the same foot at 1/12 scale (the clamp
+    // active on some faces, area² < 1e-12, and not on others), and an unreferenced vertex
+    // (δ = −v).
     let mut foot = find::shapes::foot(6);
     foot.positions.push(Vec3::new(0.01, 0.02, 0.03));
     let mut tiny = foot.clone();
-    tiny.positions.iter_mut().for_each(|p| *p *= 0.01);
+    tiny.positions.iter_mut().for_each(|p| *p /= 12.0);
+    let clamped = (0..tiny.face_count()).filter(|&f| (tiny.face_area(f) as f64).powi(2) < 1e-12).count();
+    let share = clamped as f64 / tiny.face_count() as f64;
+    assert!(share > 0.1 && share < 0.9, "{share} of the faces clamped");
+    assert!((0..foot.face_count()).all(|f| (foot.face_area(f) as f64).powi(2) > 1e-12));
     let dir = tempdir();
     for (name, m) in [("foot", &foot), ("tiny", &tiny)] {
         util::write_mesh_npy(dir.path(), name, m);
