@@ -1,10 +1,10 @@
 //! Symmetric chamfer distance between two point clouds, differentiable in both.
 
-use super::{check_points, indices, points_of, safe_sqrt};
+use super::{check_points, indices, points_of, row_norm2, safe_sqrt};
 use crate::error::{Error, Result};
 use crate::model::candle_error;
 use crate::register::chamfer::PointTree;
-use candle_core::{Tensor, D};
+use candle_core::Tensor;
 use serde::{Deserialize, Serialize};
 
 /// What [`chamfer`] averages over the nearest-neighbour distances.
@@ -51,13 +51,18 @@ pub fn chamfer(pred: &Tensor, target: &Tensor, distance: ChamferDistance) -> Res
     let idx_pt = indices(&p_to_t.index, pred)?;
     let idx_tp = indices(&t_to_p.index, pred)?;
     (|| {
-        let d2_p = (pred - target.index_select(&idx_pt, 0)?)?.sqr()?.sum(D::Minus1)?;
-        let d2_t = (target - pred.index_select(&idx_tp, 0)?)?.sqr()?.sum(D::Minus1)?;
-        let (a, b) = match distance {
-            ChamferDistance::Squared => (d2_p, d2_t),
-            ChamferDistance::Euclidean => (safe_sqrt(&d2_p)?, safe_sqrt(&d2_t)?),
-        };
-        a.mean_all()? + b.mean_all()?
+        let diff_p = (pred - target.index_select(&idx_pt, 0)?)?;
+        let diff_t = (target - pred.index_select(&idx_tp, 0)?)?;
+        match distance {
+            // Mean of squared norms = sum of all squared coordinates / n.
+            ChamferDistance::Squared => {
+                diff_p.sqr()?.sum_all()?.affine(1.0 / n as f64, 0.0)?
+                    + diff_t.sqr()?.sum_all()?.affine(1.0 / m as f64, 0.0)?
+            }
+            ChamferDistance::Euclidean => {
+                safe_sqrt(&row_norm2(&diff_p)?)?.mean_all()? + safe_sqrt(&row_norm2(&diff_t)?)?.mean_all()?
+            }
+        }
     })()
     .map_err(candle_error)
 }

@@ -99,6 +99,13 @@ pub(crate) fn safe_sqrt(x: &Tensor) -> candle_core::Result<Tensor> {
     x.maximum(SQRT_FLOOR)?.sqrt()
 }
 
+/// The squared norms `[n]` of the rows of an `[n, 3]` tensor, as three column additions
+/// (candle's CPU `sum` over a last dimension of 3 is ~20× slower).
+pub(crate) fn row_norm2(x: &Tensor) -> candle_core::Result<Tensor> {
+    let s = x.sqr()?;
+    ((s.narrow(1, 0, 1)? + s.narrow(1, 1, 1)?)? + s.narrow(1, 2, 1)?)?.squeeze(1)
+}
+
 /// Checks that `t` is an `[n, 3]` floating-point tensor and returns `n`.
 pub(crate) fn check_points(t: &Tensor, what: &str) -> Result<usize> {
     check_float(t, what)?;

@@ -1,11 +1,11 @@
 //! The smoothness term: a Laplacian of the predicted mesh and its mean squared edge length.
 
 use super::sample::check_faces;
-use super::{check_points, indices, safe_sqrt, values_f64, vector};
+use super::{check_points, indices, row_norm2, safe_sqrt, values_f64, vector};
 use crate::error::{Error, Result};
 use crate::mesh::{EdgeMap, Mesh};
 use crate::model::candle_error;
-use candle_core::{Tensor, D};
+use candle_core::Tensor;
 use glam::Vec3;
 use rayon::prelude::*;
 use serde::{Deserialize, Serialize};
@@ -183,9 +183,13 @@ impl Smoothness {
         };
         let rows = indices(&self.rows, vertices)?;
         let cols = indices(&self.cols, vertices)?;
+        // One coefficient per element (no broadcast: candle's broadcast multiply and its
+        // backward are several times slower than the plain elementwise one).
+        let coef: Vec<f64> = coef.iter().flat_map(|&c| [c, c, c]).collect();
         let coef = vector(&coef, vertices)?;
         (|| {
-            let gathered = vertices.index_select(&cols, 0)?.broadcast_mul(&coef.unsqueeze(1)?)?;
+            let coef = coef.reshape((self.rows.len(), 3))?;
+            let gathered = (vertices.index_select(&cols, 0)? * coef)?;
             vertices.zeros_like()?.index_add(&rows, &gathered, 0)? - vertices
         })()
         .map_err(candle_error)
@@ -195,7 +199,7 @@ impl Smoothness {
     /// of [`Smoothness::laplacian_offsets`].
     pub fn laplacian(&self, vertices: &Tensor) -> Result<Tensor> {
         let delta = self.laplacian_offsets(vertices)?;
-        (|| safe_sqrt(&delta.sqr()?.sum(D::Minus1)?)?.mean_all())().map_err(candle_error)
+        (|| safe_sqrt(&row_norm2(&delta)?)?.mean_all())().map_err(candle_error)
     }
 
     /// The edge-length loss: the mean over unique edges of the squared edge length (m²),
@@ -204,8 +208,12 @@ impl Smoothness {
         self.check(vertices)?;
         let a = indices(&self.edge_a, vertices)?;
         let b = indices(&self.edge_b, vertices)?;
+        let e = self.edge_a.len() as f64;
         (|| {
-            (vertices.index_select(&a, 0)? - vertices.index_select(&b, 0)?)?.sqr()?.sum(D::Minus1)?.mean_all()
+            (vertices.index_select(&a, 0)? - vertices.index_select(&b, 0)?)?
+                .sqr()?
+                .sum_all()?
+                .affine(1.0 / e, 0.0)
         })()
         .map_err(candle_error)
     }
