@@ -70,6 +70,7 @@ bench: build venv
 	$(PY) scripts/bench.py --bin $(RELEASE) --work out/bench
 	$(PY) scripts/bench_slice.py --bin $(RELEASE) --work out/bench
 	$(CARGO) bench -q -p find --bench render --locked
+	$(CARGO) bench -q -p find --bench loss --locked
 
 # Resample every template in TEMPLATES_IN (OBJ or PLY) to FACES faces.
 TEMPLATES_IN  ?= templates

@@ -22,6 +22,8 @@
 //! - [`model`]: the FIND network (candle): config (paper or official variant), encoding,
 //!   trunk and the displacement and colour heads; safetensors weights, the official demo
 //!   network by conversion.
+//! - [`loss`]: FIND's training losses in candle (chamfer on differentiable surface samples,
+//!   cotangent Laplacian and edge length, texture, contrastive on pose codes) and their weights.
 //! - [`shapes`]: procedural meshes (cube-spheres, tori, grids, a foot-like closed surface)
 //!   for demos, tests and benchmarks.
 //! - [`error::Error`]: the one error type; messages name the file, the place and the fix.
