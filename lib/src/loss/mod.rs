@@ -23,11 +23,13 @@ mod smooth;
 mod texture;
 
 pub use chamfer::{chamfer, ChamferDistance};
-pub use contrastive::{contrastive, contrastive_pairs, ContrastiveOptions, Hinge, Similarity};
+pub use contrastive::{
+    contrastive, contrastive_pairs, pose_labels, ContrastiveOptions, Hinge, Similarity, POSE_LABELS,
+};
 pub use sample::{draw_surface_samples, sample_points, SurfaceSamples};
-pub use smooth::{LaplacianWeights, Smoothness};
+pub use smooth::{LaplacianWeights, Smoothness, HERON_CLAMP};
 pub use texture::{
-    sample_texture, sample_texture_with, texture, texture_with, TextureReduction, TextureSamples,
+    bilinear, sample_texture, sample_texture_with, texture, texture_with, TextureReduction, TextureSamples,
     TextureSampling,
 };
 
@@ -104,6 +106,12 @@ pub(crate) fn safe_sqrt(x: &Tensor) -> candle_core::Result<Tensor> {
 pub(crate) fn row_norm2(x: &Tensor) -> candle_core::Result<Tensor> {
     let s = x.sqr()?;
     ((s.narrow(1, 0, 1)? + s.narrow(1, 1, 1)?)? + s.narrow(1, 2, 1)?)?.squeeze(1)
+}
+
+/// An `[n, 3]` tensor of `points` in `dtype` on `device` (no gradient).
+pub fn points_tensor(points: &[Vec3], dtype: DType, device: &candle_core::Device) -> Result<Tensor> {
+    let flat: Vec<f32> = points.iter().flat_map(|p| p.to_array()).collect();
+    Tensor::from_slice(&flat, (points.len(), 3), device).and_then(|t| t.to_dtype(dtype)).map_err(candle_error)
 }
 
 /// Checks that `t` is an `[n, 3]` floating-point tensor and returns `n`.

@@ -448,3 +448,37 @@ fn loss_weights_defaults_and_json() {
     assert!(LossWeights { edge: -1.0, ..w }.check().is_err());
     assert!(w.check().is_ok());
 }
+
+#[test]
+fn pose_label_vectors_follow_the_official_vocabulary() {
+    assert_eq!(pose_labels(&["T-Pose"]).unwrap(), [1.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0]);
+    assert_eq!(pose_labels(&["Strong Dorsiflex"]).unwrap(), pose_labels(&["Dorsiflex"]).unwrap());
+    assert_eq!(pose_labels(&["Strong Plantarflex"]).unwrap()[1], -1.0);
+    let l = pose_labels(&["Lateral", "Toe Flexion"]).unwrap();
+    assert_eq!(l, [0.0, 0.0, 0.0, -1.0, -1.0, 0.0, 0.0, 0.0]);
+    let l = pose_labels(&[
+        "Medial",
+        "Eversion",
+        "Toe Adduction",
+        "Toe Extension",
+        "Tiptoes",
+        "Standing on Floor",
+    ]);
+    assert_eq!(l.unwrap(), [0.0, 0.0, 1.0, 1.0, 1.0, 1.0, 1.0, 1.0]);
+    assert_eq!(pose_labels::<&str>(&[]).unwrap(), [0.0; 8]);
+    let e = pose_labels(&["t-pose"]).unwrap_err().to_string();
+    assert!(e.contains("unknown pose description \"t-pose\"") && e.contains("fix:"), "{e}");
+}
+
+#[test]
+fn texture_sample_tensors() {
+    let s = TextureSamples {
+        points: vec![Vec3::X, Vec3::Y],
+        colours: vec![[0.1, 0.2, 0.3], [0.4, 0.5, 0.6]],
+        mask: vec![true, false],
+    };
+    let (p, c, m) = s.tensors(DType::F64, &Device::Cpu).unwrap();
+    assert_eq!((p.dims(), c.dims(), m.dims()), (&[2, 3][..], &[2, 3][..], &[2][..]));
+    assert_eq!(m.to_vec1::<f64>().unwrap(), vec![1.0, 0.0]);
+    assert!((c.to_vec2::<f64>().unwrap()[1][2] - 0.6).abs() < 1e-7);
+}

@@ -21,6 +21,21 @@ pub struct TextureSamples {
     pub mask: Vec<bool>,
 }
 
+impl TextureSamples {
+    /// The samples as tensors in `dtype` on `device`: points `[n, 3]`, colours `[n, 3]` and
+    /// the mask `[n]` as 0/1, ready for the network and [`texture`].
+    pub fn tensors(&self, dtype: DType, device: &candle_core::Device) -> Result<(Tensor, Tensor, Tensor)> {
+        let points = super::points_tensor(&self.points, dtype, device)?;
+        let colours: Vec<Vec3> = self.colours.iter().map(|c| Vec3::from_array(*c)).collect();
+        let colours = super::points_tensor(&colours, dtype, device)?;
+        let mask: Vec<f32> = self.mask.iter().map(|&m| m as u8 as f32).collect();
+        let mask = Tensor::from_slice(&mask, mask.len(), device)
+            .and_then(|t| t.to_dtype(dtype))
+            .map_err(candle_error)?;
+        Ok((points, colours, mask))
+    }
+}
+
 /// Options of [`sample_texture_with`].
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
 #[serde(default, deny_unknown_fields)]
