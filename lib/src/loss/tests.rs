@@ -482,3 +482,41 @@ fn texture_sample_tensors() {
     assert_eq!(m.to_vec1::<f64>().unwrap(), vec![1.0, 0.0]);
     assert!((c.to_vec2::<f64>().unwrap()[1][2] - 0.6).abs() < 1e-7);
 }
+
+#[test]
+fn adam_on_chamfer_recovers_a_translation_in_f32() {
+    use candle_nn::{AdamW, Optimizer, ParamsAdamW};
+    // The template moved by (6, −4, 3) mm; Adam on a translation with fresh samples on the
+    // moved template every step, as training does.
+    let foot = shapes::foot(8);
+    let shift = Vec3::new(0.006, -0.004, 0.003);
+    let moved: Vec<Vec3> = foot.positions.iter().map(|&p| p + shift).collect();
+    let dev = Device::Cpu;
+    let template = points_tensor(&moved, DType::F32, &dev).unwrap();
+    let mut r = rng(19);
+    let ts = draw_surface_samples(&foot.positions, &foot.faces, None, 3000, &mut r).unwrap();
+    let target = points_tensor(&ts.positions(&foot.positions, &foot.faces), DType::F32, &dev).unwrap();
+    let t = Var::zeros((1, 3), DType::F32, &dev).unwrap();
+    let params = ParamsAdamW { lr: 5e-4, weight_decay: 0.0, ..Default::default() };
+    let mut adam = AdamW::new(vec![t.clone()], params).unwrap();
+    let mut first = None;
+    let mut last = 0.0;
+    for _ in 0..150 {
+        let s = draw_surface_samples(&moved, &foot.faces, None, 3000, &mut r).unwrap();
+        let v = template.broadcast_add(t.as_tensor()).unwrap();
+        let l =
+            chamfer(&sample_points(&v, &foot.faces, &s).unwrap(), &target, ChamferDistance::Squared).unwrap();
+        last = scalar(&l);
+        first.get_or_insert(last);
+        adam.backward_step(&l).unwrap();
+    }
+    let got = t.as_tensor().to_vec2::<f32>().unwrap()[0].clone();
+    let err = (Vec3::new(got[0], got[1], got[2]) + shift).length();
+    eprintln!(
+        "translation error after 150 Adam steps: {:.3} mm; chamfer {:.3e} → {:.3e} m²",
+        err * 1e3,
+        first.unwrap(),
+        last
+    );
+    assert!(err < 0.5e-3, "translation error {err} m");
+}
