@@ -51,6 +51,7 @@ pub mod remesh;
 pub mod render;
 pub mod shapes;
 pub mod slice;
+pub mod synth;
 
 pub use error::{Error, ErrorKind, Result};
 pub use mesh::Mesh;
