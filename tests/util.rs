@@ -23,6 +23,7 @@ pub fn bin(name: &str) -> Command {
         "find-info" => env!("CARGO_BIN_EXE_find-info"),
         "find-shapes" => env!("CARGO_BIN_EXE_find-shapes"),
         "find-slice" => env!("CARGO_BIN_EXE_find-slice"),
+        "find-synth" => env!("CARGO_BIN_EXE_find-synth"),
         "find-register" => env!("CARGO_BIN_EXE_find-register"),
         "find-render" => env!("CARGO_BIN_EXE_find-render"),
         other => panic!("unknown binary {other}"),

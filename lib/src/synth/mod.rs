@@ -252,6 +252,37 @@ fn mesh_foot(foot: &Foot, plane: &Plane, h: f32, lo: Vec3, hi: Vec3) -> Result<M
     Ok(m)
 }
 
+/// Splits the longest boundary edge at its midpoint: its face becomes two.
+fn split_longest_boundary_edge(m: &mut Mesh) {
+    let mut count: std::collections::HashMap<(u32, u32), u32> = std::collections::HashMap::new();
+    for f in &m.faces {
+        for k in 0..3 {
+            let (a, b) = (f[k], f[(k + 1) % 3]);
+            *count.entry((a.min(b), a.max(b))).or_default() += 1;
+        }
+    }
+    let mut best: Option<(f32, usize, usize)> = None;
+    for (fi, f) in m.faces.iter().enumerate() {
+        for k in 0..3 {
+            let (a, b) = (f[k], f[(k + 1) % 3]);
+            if count[&(a.min(b), a.max(b))] == 1 {
+                let len = (m.positions[a as usize] - m.positions[b as usize]).length();
+                if best.is_none_or(|(l, _, _)| len > l) {
+                    best = Some((len, fi, k));
+                }
+            }
+        }
+    }
+    let Some((_, fi, k)) = best else { return };
+    let f = m.faces[fi];
+    let (a, b, c) = (f[k], f[(k + 1) % 3], f[(k + 2) % 3]);
+    let mid = (m.positions[a as usize] + m.positions[b as usize]) * 0.5;
+    m.positions.push(mid);
+    let v = (m.positions.len() - 1) as u32;
+    m.faces[fi] = [a, v, c];
+    m.faces.push([v, b, c]);
+}
+
 fn keep_largest(m: &mut Mesh) {
     let nv = m.positions.len();
     let mut parent: Vec<u32> = (0..nv as u32).collect();
@@ -344,6 +375,10 @@ pub fn scan(identity: &Identity, texture: &TextureParams, pose: &Pose, options: 
         fine = mesh_foot(&foot, &plane, h, lo, hi)?;
     }
     let mut mesh = decimate(&fine, &DecimateOptions::with_target(options.faces))?.mesh;
+    if mesh.faces.len() + 1 == options.faces {
+        // The last collapse removed two faces: split the longest boundary edge (one face more).
+        split_longest_boundary_edge(&mut mesh);
+    }
     // Land exactly on the target (a last collapse may remove two faces).
     if mesh.faces.len() != options.faces {
         return Err(Error::new(

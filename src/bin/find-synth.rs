@@ -1,0 +1,205 @@
+//! `find-synth`: writes a Foot3D-like synthetic dataset of textured, articulated left-foot
+//! scans with known ground truth (shape, pose, texture, keypoints, placement, cut plane).
+
+mod common;
+
+use anyhow::Result;
+use clap::{Parser, ValueEnum};
+use common::{note, usage};
+use find::synth::{self, DatasetOptions, Placement, ScanOptions};
+use std::path::PathBuf;
+use std::process::ExitCode;
+
+const TOOL: &str = "find-synth";
+
+/// Write a synthetic Foot3D-like dataset: DIR/NNNN/S/NNNN-S.obj + .mtl + .png per scan and
+/// one DIR/annotations.json (Foot3D's schema plus a `synth` ground-truth block per scan).
+///
+/// Each subject (Foot ID 0001, 0002, …) has its own identity and skin texture; its scans
+/// (Scan ID A, B, …) differ in pose, scan A being the T-pose. The leg is cut by a tilted
+/// plane and left open at the shin; the foot is loosely placed in space. The same seed
+/// gives byte-identical files. The folder is written in one go (temporary folder, then a
+/// rename), so a failure leaves nothing behind.
+///
+/// Examples:
+///   find-synth -o data --subjects 8 --scans-per-subject 3 --faces 20000 --seed 0
+///   find-synth -o big --subjects 34 --scans-per-subject 4 --faces 100000 --holes 3
+#[derive(Debug, Parser)]
+#[command(name = TOOL, version, verbatim_doc_comment)]
+struct Args {
+    /// Output folder (must not exist or be empty, unless --force).
+    #[arg(short, long, value_name = "DIR")]
+    output: PathBuf,
+
+    /// Number of subjects (Foot IDs).
+    #[arg(long, default_value_t = 8)]
+    subjects: usize,
+
+    /// Scans per subject (Scan IDs A, B, …; A is the T-pose), at most 26.
+    #[arg(long, default_value_t = 3)]
+    scans_per_subject: usize,
+
+    /// Faces per scan (exact, unless --holes cuts some away).
+    #[arg(long, default_value_t = 100_000)]
+    faces: usize,
+
+    /// Dataset seed.
+    #[arg(long, default_value_t = 0)]
+    seed: u64,
+
+    /// Texture side in pixels (default: from the face count, cells of at least 8 pixels).
+    #[arg(long, value_name = "PX")]
+    texture_size: Option<u32>,
+
+    /// Shin cut height range above the floor, metres: LOW,HIGH.
+    #[arg(long, default_value = "0.11,0.15", value_name = "LOW,HIGH")]
+    cut_height: String,
+
+    /// Largest extra tilt of the cut plane, degrees.
+    #[arg(long, default_value_t = 10.0, value_name = "DEG")]
+    cut_tilt: f64,
+
+    /// Scanner noise σ range along the normal, millimetres: LOW,HIGH.
+    #[arg(long, default_value = "0.03,0.1", value_name = "LOW,HIGH")]
+    noise_mm: String,
+
+    /// Largest number of small holes per scan.
+    #[arg(long, default_value_t = 0, value_name = "N")]
+    holes: usize,
+
+    /// Rigid placement of each scan.
+    #[arg(long, value_enum, default_value_t = PlacementArg::Loose)]
+    placement: PlacementArg,
+
+    /// Replace DIR if it exists.
+    #[arg(long)]
+    force: bool,
+
+    /// Worker threads (default: all cores).
+    #[arg(short = 'j', long)]
+    threads: Option<usize>,
+
+    /// No messages or progress on stderr except errors.
+    #[arg(short, long)]
+    quiet: bool,
+}
+
+#[derive(Debug, Clone, Copy, ValueEnum)]
+enum PlacementArg {
+    /// Foot3D-like: yaw N(0, 10°), pitch and roll N(0, 5°), ±50 mm.
+    Loose,
+    /// Any yaw, ±15° tilt, ±50 mm.
+    Random,
+    /// The canonical frame (no placement).
+    Canonical,
+}
+
+fn pair(s: &str, what: &str) -> Result<(f64, f64)> {
+    let v: Vec<f64> = match s.split(',').map(|x| x.trim().parse::<f64>()).collect::<Result<Vec<_>, _>>() {
+        Ok(v) if v.len() == 2 && v.iter().all(|x| x.is_finite()) => v,
+        _ => return usage(format!("{what} expects two numbers LOW,HIGH, got '{s}'")),
+    };
+    if v[0] > v[1] {
+        return usage(format!("{what}: LOW {} is above HIGH {}", v[0], v[1]));
+    }
+    Ok((v[0], v[1]))
+}
+
+fn options(args: &Args) -> Result<DatasetOptions> {
+    let cut_height = pair(&args.cut_height, "--cut-height")?;
+    let (n0, n1) = pair(&args.noise_mm, "--noise-mm")?;
+    if args.threads == Some(0) {
+        return usage("--threads must be at least 1");
+    }
+    let scan = ScanOptions {
+        faces: args.faces,
+        texture_size: args.texture_size,
+        cut_height,
+        cut_tilt_deg: args.cut_tilt,
+        noise: (n0 * 1e-3, n1 * 1e-3),
+        max_holes: args.holes,
+        placement: match args.placement {
+            PlacementArg::Loose => Placement::Loose,
+            PlacementArg::Random => Placement::Random,
+            PlacementArg::Canonical => Placement::Canonical,
+        },
+    };
+    let o = DatasetOptions {
+        subjects: args.subjects,
+        scans_per_subject: args.scans_per_subject,
+        faces: args.faces,
+        seed: args.seed,
+        scan,
+        overwrite: args.force,
+    };
+    // Impossible ranges are usage errors (exit 2).
+    if let Err(e) = o.check() {
+        return usage(e.to_string());
+    }
+    Ok(o)
+}
+
+fn run() -> Result<ExitCode> {
+    let args = Args::parse();
+    let o = options(&args)?;
+    if let Some(t) = args.threads {
+        rayon::ThreadPoolBuilder::new().num_threads(t).build_global()?;
+    }
+    let total = (o.subjects * o.scans_per_subject) as u64;
+    let bar = common::progress(total, "generating", args.quiet);
+    let t = std::time::Instant::now();
+    let summary = synth::dataset::write_dataset_with(&args.output, &o, &|| bar.inc(1))?;
+    bar.finish_and_clear();
+    note(
+        TOOL,
+        args.quiet,
+        format!(
+            "{} scans ({} subjects × {}) at {} faces in {} ({:.1} s); annotations: {}",
+            summary.scans,
+            o.subjects,
+            o.scans_per_subject,
+            o.faces,
+            summary.dir.display(),
+            t.elapsed().as_secs_f64(),
+            summary.annotations.display()
+        ),
+    );
+    Ok(ExitCode::SUCCESS)
+}
+
+fn main() -> ExitCode {
+    common::main_with(TOOL, run)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use clap::CommandFactory;
+
+    #[test]
+    fn verify_cli() {
+        Args::command().debug_assert();
+    }
+
+    #[test]
+    fn ranges_are_checked() {
+        let parse = |argv: &[&str]| {
+            let mut full = vec![TOOL, "-o", "x"];
+            full.extend_from_slice(argv);
+            options(&Args::try_parse_from(full).unwrap())
+        };
+        assert!(parse(&[]).is_ok());
+        for bad in [
+            &["--cut-height", "0.2,0.1"][..],
+            &["--cut-height", "0.01,0.02"],
+            &["--faces", "10"],
+            &["--scans-per-subject", "27"],
+            &["--subjects", "0"],
+            &["--noise-mm", "x"],
+            &["--cut-tilt", "90"],
+        ] {
+            let e = parse(bad).unwrap_err();
+            assert!(e.downcast_ref::<common::UsageError>().is_some(), "{bad:?}: {e}");
+        }
+    }
+}
