@@ -68,9 +68,16 @@ pub const TOE_GAP: f32 = 0.0012;
 /// One toe segment: a round cone in the segment's rest frame, and its bone.
 #[derive(Debug, Clone, Copy)]
 struct Segment {
+    /// The cone in the segment's local frame (x along the toe, z up), z squashed.
     cone: RoundCone,
-    /// World → rest-frame transform of this segment's bone.
+    /// World → local transform.
     inv: Affine3A,
+    /// Height over width of the cross-section.
+    squash: f32,
+    /// Rest-frame end point, direction and end radius (for landmarks).
+    rest_b: Vec3,
+    rest_dir: Vec3,
+    rb: f32,
 }
 
 /// A toe: its segments, nail and a bounding sphere (world) for culling.
@@ -128,7 +135,7 @@ fn rot_about(point: Vec3, axis: Vec3, deg: f64) -> Affine3A {
         * Affine3A::from_translation(-point)
 }
 
-/// The profile at `u` (linear between knots, clamped).
+/// The profile at `u`: Catmull–Rom between the knots (no creases at the knots), clamped.
 fn profile(u: f32) -> [f32; 6] {
     let n = PROFILE.len();
     if u <= PROFILE[0][0] {
@@ -139,9 +146,16 @@ fn profile(u: f32) -> [f32; 6] {
     }
     let i = (((u - PROFILE[0][0]) / 0.05) as usize).min(n - 2);
     let t = (u - PROFILE[i][0]) / (PROFILE[i + 1][0] - PROFILE[i][0]);
+    let (p0, p1, p2, p3) = (PROFILE[i.saturating_sub(1)], PROFILE[i], PROFILE[i + 1], PROFILE[(i + 2).min(n - 1)]);
     let mut out = [0.0; 6];
-    for k in 0..6 {
-        out[k] = lerp(PROFILE[i][k], PROFILE[i + 1][k], t);
+    out[0] = u;
+    let (t2, t3) = (t * t, t * t * t);
+    for k in 1..6 {
+        out[k] = 0.5
+            * (2.0 * p1[k]
+                + (p2[k] - p0[k]) * t
+                + (2.0 * p0[k] - 5.0 * p1[k] + 4.0 * p2[k] - p3[k]) * t2
+                + (3.0 * p1[k] - p0[k] - 3.0 * p2[k] + p3[k]) * t3);
     }
     out
 }
@@ -231,6 +245,7 @@ impl Foot {
             let dir = (end - h).normalize();
             let len = (end - h).length();
             let fracs: &[f32] = if k == 0 { &[0.0, 0.55, 1.0] } else { &[0.0, 0.5, 0.72, 1.0] };
+            let squash = if k == 0 { 0.92 } else { 1.25 };
             let flex_axis = dir.cross(Vec3::Z).normalize_or(Vec3::NEG_Y); // medial: + = extension
             let t = &angles.toes[k];
             let add_sign = if k == 0 { 1.0 } else { -1.0 };
@@ -251,9 +266,18 @@ impl Foot {
                 let tf = *tfs.last().unwrap();
                 // Segments reach back past their joint so rotation never opens a gap.
                 let back = if s == 0 { 0.0 } else { ra * 0.6 };
+                let up0 = flex_axis.cross(dir).normalize();
+                let up0 = if up0.z < 0.0 { -up0 } else { up0 };
+                let across0 = up0.cross(dir).normalize();
+                let local = Affine3A::from_cols(dir.into(), across0.into(), up0.into(), Vec3A::from(a));
+                let seg_len = (b - a).length();
                 segs.push(Segment {
-                    cone: RoundCone { a: a - dir * back, b, ra, rb },
-                    inv: tf.inverse(),
+                    cone: RoundCone { a: Vec3::new(-back, 0.0, 0.0), b: Vec3::new(seg_len, 0.0, 0.0), ra, rb },
+                    inv: (tf * local).inverse(),
+                    squash,
+                    rest_b: b,
+                    rest_dir: dir,
+                    rb,
                 });
             }
             // Nail: a thin plate on the dorsum of the distal segment, 1.5–2 mm from the tip.
@@ -262,7 +286,7 @@ impl Foot {
             let rt = r1;
             let nail_len = (if k == 0 { 0.060 } else { 0.030 }) * l * id.nail_scale as f32;
             let nail_w = rt * if k == 0 { 0.75 } else { 0.7 };
-            let nail_c = end + dir * (rt * 0.55 - nail_len * 0.5) + up * (rt * 0.82);
+            let nail_c = end + dir * (rt * 0.55 - nail_len * 0.5) + up * (rt * squash * 0.8);
             let nail_r = Vec3::new(nail_len * 0.5, nail_w, 0.0011);
             // Nail frame: x along the toe, y across, z up.
             let across = up.cross(dir).normalize();
@@ -291,11 +315,11 @@ impl Foot {
         let mp = id.malleolus_prominence as f32 / 0.004;
         let mall_lat = (
             Vec3::new(0.165, 0.128 * sy_ankle, 0.33) * l,
-            Vec3::new(0.05, 0.026 * mp, 0.07) * l,
+            Vec3::new(0.055, 0.022 * mp, 0.075) * l,
         );
         let mall_med = (
             Vec3::new(0.21, -0.100 * sy_ankle, 0.355) * l,
-            Vec3::new(0.05, 0.024 * mp, 0.06) * l,
+            Vec3::new(0.055, 0.02 * mp, 0.065) * l,
         );
         Foot {
             length: l,
@@ -353,12 +377,18 @@ impl Foot {
         let s = smoothstep(0.0, 0.55, -y / ymed);
         let zb = lerp(zbl, zbm, s);
         let zc = zb + 0.35 * (top - zb);
-        let (a, b, n) = if z >= zc { (if y < 0.0 { ymed } else { ylat }, top - zc, 2.0) } else { (if y < 0.0 { ymed } else { ylat }, zc - zb, 3.0) };
-        let mut d = superellipse(Vec2::new(y, z - zc), Vec2::new(a, b.max(1e-3)), n) * l;
+        let a = if y < 0.0 { ymed } else { ylat };
+        let (b, n) = if z >= zc { (top - zc, 2.0) } else { (zc - zb, 3.0) };
+        let b = b.max(1e-3);
+        // One scale for both halves, so the distance is continuous at z = zc.
+        let scale = ymed.min(ylat).min(top - zc).min((zc - zb).max(1e-3));
+        let r = superellipse(Vec2::new(y, z - zc), Vec2::new(a, b), n) / Vec2::new(a, b).min_element();
+        let mut d = r * scale * l;
         // Heel end (inside the heel and the shank) and the forefoot's oblique front.
         d = d.max((0.10 - u) * l);
-        let front = (Vec2::new(u, y) - Vec2::new(0.80, -0.10)).dot(Vec2::new(0.901, 0.433)) * l;
-        d = smax(d, front, 0.02 * l);
+        // The front slopes back towards the top, so the dorsum runs down into the toes.
+        let front = ((u - 0.80) * 0.85 + (y + 0.10) * 0.41 + (z - 0.06) * 0.33) * l;
+        d = smax(d, front, 0.035 * l);
         smin(heel, d, 0.03 * l)
     }
 
@@ -373,7 +403,7 @@ impl Foot {
         d = d.max(-t).max(t - self.shank_len);
         let ml = ellipsoid(p, self.mall_lat.0, self.mall_lat.1);
         let mm = ellipsoid(p, self.mall_med.0, self.mall_med.1);
-        smin(smin(d, ml, 0.012 * self.length), mm, 0.012 * self.length)
+        smin(smin(d, ml, 0.02 * self.length), mm, 0.02 * self.length)
     }
 
     /// Signed distance of the posed foot at world point `p` (metres; negative inside).
@@ -397,7 +427,8 @@ impl Foot {
             let mut d = f32::INFINITY;
             let mut best = 0;
             for (s, seg) in t.segments.iter().enumerate() {
-                let ds = seg.cone.distance(seg.inv.transform_point3(p));
+                let q = seg.inv.transform_point3(p);
+                let ds = seg.cone.distance(Vec3::new(q.x, q.y, q.z / seg.squash));
                 if ds < d {
                     best = s;
                 }
@@ -415,7 +446,7 @@ impl Foot {
                 toe_part = part_k;
             }
         }
-        let foot = smin(body, toes, 0.014 * l);
+        let foot = smin(body, toes, 0.02 * l);
         let mut d = smin(foot, shank, 0.035 * l);
         let part = if toes <= body.min(shank) + 0.002 {
             toe_part
@@ -460,10 +491,12 @@ impl Foot {
         let names = ["big toe", "2nd toe", "3rd toe", "4th toe", "little toe"];
         for k in 0..5 {
             let seg = self.toes[k].segments.last().unwrap();
-            let c = seg.cone;
-            let dir = (c.b - c.a).normalize();
             let last = if k == 0 { 1 } else { 2 };
-            out.push(Landmark { name: names[k], bone: part::TOE + 3 * k as u8 + last, rest: c.b + dir * c.rb });
+            out.push(Landmark {
+                name: names[k],
+                bone: part::TOE + 3 * k as u8 + last,
+                rest: seg.rest_b + seg.rest_dir * seg.rb,
+            });
         }
         let _ = id;
         out.push(fp("heel", 0.0, 0.0, 0.116));
@@ -492,9 +525,9 @@ impl Foot {
             (part::FOOT, Vec3::new(0.68, -0.05, 0.01) * l),
         ];
         for (k, t) in self.toes.iter().enumerate() {
-            let c = t.segments.last().unwrap().cone;
+            let c = t.segments.last().unwrap();
             let bone = part::TOE + 3 * k as u8 + t.segments.len() as u8 - 1;
-            v.push((bone, c.b - Vec3::Z * c.rb));
+            v.push((bone, c.rest_b - Vec3::Z * c.rb * c.squash));
         }
         v
     }
