@@ -32,3 +32,6 @@ mod render;
 
 // The FIND network (candle) against the official demo network run by onnxruntime.
 mod model;
+
+// find-synth: realism against the FIND template, plausibility, reproducibility, layout, bad input.
+mod synth;

@@ -188,7 +188,7 @@ impl Foot {
         let ankle_axis = Vec3::new(0.04, -0.235, 0.03); // towards medial: + = dorsiflexion
         let sub_c = Vec3::new(0.22, 0.0, 0.16) * l;
         let sub_axis = Vec3::new(0.698, -0.254, 0.669); // forwards: + = eversion
-        let shank_dir = Vec3::new(-0.045, 0.005, 0.2).normalize();
+        let shank_dir = Vec3::new(-0.02, 0.005, 0.2).normalize();
         let tib = rot_about(ankle_c, -shank_dir, angles.tibial_rotation);
         let foot_tf = tib * rot_about(ankle_c, ankle_axis, angles.ankle) * rot_about(sub_c, sub_axis, angles.subtalar);
 
@@ -305,13 +305,13 @@ impl Foot {
         }
 
         // Shank: an elliptic cone along the leg, with the malleoli.
-        let shank_p0 = Vec3::new(0.165, 0.015, 0.12) * l;
+        let shank_p0 = Vec3::new(0.165, 0.015, 0.20) * l;
         let shank_e2 = Vec3::Y.cross(shank_dir).normalize(); // forwards-ish
         let shank_e1 = shank_dir.cross(shank_e2).normalize(); // sideways
         let top_reach = (top.0 - shank_p0).dot(shank_dir) + 0.06;
         let st = soft.sqrt();
-        let shank_r0 = Vec2::new(0.125 * sy_ankle, 0.175 * st) * l;
-        let shank_r1 = Vec2::new(0.112 * sy_ankle, 0.15 * st) * l;
+        let shank_r0 = Vec2::new(0.125 * sy_ankle, 0.165 * st) * l;
+        let shank_r1 = Vec2::new(0.112 * sy_ankle, 0.145 * st) * l;
         let mp = id.malleolus_prominence as f32 / 0.004;
         let mall_lat = (
             Vec3::new(0.165, 0.128 * sy_ankle, 0.33) * l,
@@ -460,6 +460,17 @@ impl Foot {
         // The leg is closed a little above the cut.
         d = d.max((p - self.top_point).dot(self.top_normal));
         (d, part)
+    }
+
+    /// Signed distance of toe `k` alone (0 = hallux), nail included, at world point `p`.
+    pub fn toe_sdf(&self, k: usize, p: Vec3) -> f32 {
+        let t = &self.toes[k];
+        let mut d = f32::INFINITY;
+        for seg in &t.segments {
+            let q = seg.inv.transform_point3(p);
+            d = smin(d, seg.cone.distance(Vec3::new(q.x, q.y, q.z / seg.squash)), 0.003 * self.length);
+        }
+        smin(d, ellipsoid(t.nail_inv.transform_point3(p), t.nail_c, t.nail_r), 0.0006)
     }
 
     /// The world (posed) position of a rest-frame point carried by `bone`.

@@ -232,8 +232,8 @@ pub fn rest_cut_normal() -> DVec3 {
 
 /// The leg axis point at height `z` above the floor (canonical frame), metres.
 fn leg_axis_point(length: f64, z: f64) -> DVec3 {
-    let p0 = DVec3::new(0.165, 0.015, 0.12) * length;
-    let d = DVec3::new(-0.045, 0.005, 0.2).normalize();
+    let p0 = DVec3::new(0.165, 0.015, 0.20) * length;
+    let d = DVec3::new(-0.02, 0.005, 0.2).normalize();
     p0 + d * ((z - p0.z) / d.z)
 }
 
@@ -250,6 +250,33 @@ fn mesh_foot(foot: &Foot, plane: &Plane, h: f32, lo: Vec3, hi: Vec3) -> Result<M
     let mut m = cut.mesh;
     keep_largest(&mut m);
     Ok(m)
+}
+
+/// Removes the faces around vertices where more than one boundary passes (bow-ties that a
+/// ragged hole rim can leave), until none is left: holes stay manifold openings.
+fn remove_bowties(m: &mut Mesh) {
+    for _ in 0..20 {
+        let mut count: std::collections::HashMap<(u32, u32), u32> = std::collections::HashMap::new();
+        for f in &m.faces {
+            for k in 0..3 {
+                let (a, b) = (f[k], f[(k + 1) % 3]);
+                *count.entry((a.min(b), a.max(b))).or_default() += 1;
+            }
+        }
+        let mut boundary_edges = vec![0u32; m.positions.len()];
+        for (&(a, b), &c) in &count {
+            if c == 1 {
+                boundary_edges[a as usize] += 1;
+                boundary_edges[b as usize] += 1;
+            }
+        }
+        let bad: Vec<bool> = boundary_edges.iter().map(|&c| c > 2).collect();
+        if !bad.iter().any(|&b| b) {
+            return;
+        }
+        let keep: Vec<bool> = m.faces.iter().map(|f| !f.iter().any(|&v| bad[v as usize])).collect();
+        m.retain_faces(&keep);
+    }
 }
 
 /// Splits the longest boundary edge at its midpoint: its face becomes two.
@@ -414,6 +441,7 @@ pub fn scan(identity: &Identity, texture: &TextureParams, pose: &Pose, options: 
             })
             .collect();
         mesh.retain_faces(&keep);
+        remove_bowties(&mut mesh);
         keep_largest(&mut mesh);
     }
     // Texture.
