@@ -71,6 +71,19 @@ struct Args {
     #[arg(long, value_enum, default_value_t = PlacementArg::Loose)]
     placement: PlacementArg,
 
+    /// Instead of generating: slice every scan of this find-synth folder into -o DIR with
+    /// find-slice's code (FIND's "Meshes_sliced"), textures kept, keypoints renumbered.
+    #[arg(long, value_name = "RAW_DIR")]
+    slice: Option<PathBuf>,
+
+    /// Cut height of --slice above each scan's lowest point, metres.
+    #[arg(long, default_value_t = find::slice::DEFAULT_HEIGHT, value_name = "H", requires = "slice")]
+    slice_height: f64,
+
+    /// Also write a contact sheet of every written scan (find-render's shading) to this PNG.
+    #[arg(long, value_name = "SHEET.png")]
+    preview: Option<PathBuf>,
+
     /// Replace DIR if it exists.
     #[arg(long)]
     force: bool,
@@ -145,6 +158,26 @@ fn run() -> Result<ExitCode> {
     if let Some(t) = args.threads {
         rayon::ThreadPoolBuilder::new().num_threads(t).build_global()?;
     }
+    if let Some(raw) = &args.slice {
+        if !(args.slice_height.is_finite() && args.slice_height > 0.0) {
+            return usage(format!("--slice-height must be a positive number of metres, got {}", args.slice_height));
+        }
+        let n = std::fs::read_to_string(raw.join("annotations.json"))
+            .ok()
+            .and_then(|t| serde_json::from_str::<serde_json::Value>(&t).ok())
+            .and_then(|d| d["data"].as_array().map(|a| a.len()))
+            .unwrap_or(0) as u64;
+        let bar = common::progress(n, "slicing", args.quiet);
+        let s = synth::dataset::slice_dataset(raw, &args.output, args.slice_height, args.force, &|| bar.inc(1))?;
+        bar.finish_and_clear();
+        note(
+            TOOL,
+            args.quiet,
+            format!("{} scans sliced at {} m into {} ({} keypoints dropped)", s.scans, args.slice_height, s.dir.display(), s.dropped_keypoints),
+        );
+        preview(&args)?;
+        return Ok(ExitCode::SUCCESS);
+    }
     let total = (o.subjects * o.scans_per_subject) as u64;
     let bar = common::progress(total, "generating", args.quiet);
     let t = std::time::Instant::now();
@@ -164,7 +197,16 @@ fn run() -> Result<ExitCode> {
             summary.annotations.display()
         ),
     );
+    preview(&args)?;
     Ok(ExitCode::SUCCESS)
+}
+
+fn preview(args: &Args) -> Result<()> {
+    if let Some(png) = &args.preview {
+        let n = synth::dataset::contact_sheet(&args.output, png, 256)?;
+        note(TOOL, args.quiet, format!("contact sheet of {n} scans: {}", png.display()));
+    }
+    Ok(())
 }
 
 fn main() -> ExitCode {

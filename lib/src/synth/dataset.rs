@@ -250,3 +250,156 @@ fn write_into(tmp: &Path, options: &DatasetOptions, progress: &(dyn Fn() + Sync)
     std::fs::write(&path, text + "\n").map_err(|e| Error::io(e).with_path(&path))?;
     Ok(n)
 }
+
+/// What [`slice_dataset`] wrote.
+#[derive(Debug, Clone, PartialEq)]
+pub struct SlicedSummary {
+    /// The output folder.
+    pub dir: PathBuf,
+    /// Scans sliced.
+    pub scans: usize,
+    /// Keypoints dropped by the cut (over all scans).
+    pub dropped_keypoints: usize,
+}
+
+/// FIND's "Meshes_sliced" preprocessing over a whole dataset: every scan of `raw` (as
+/// [`write_dataset`] wrote it) goes through [`crate::slice::slice`] (what `find-slice`
+/// runs) at `height` above its lowest point, into `out` with the same layout and texture
+/// files, and `out/annotations.json` is the raw one with each entry's `keypoints` renumbered
+/// for the sliced mesh (null where the cut dropped one) and a `sliced` block: height, the
+/// raw → sliced 4×4 (row-major), cap face count. Atomic like [`write_dataset`].
+pub fn slice_dataset(raw: &Path, out: &Path, height: f64, overwrite: bool, progress: &(dyn Fn() + Sync)) -> Result<SlicedSummary> {
+    let ann_path = raw.join("annotations.json");
+    let text = std::fs::read_to_string(&ann_path)
+        .map_err(|e| Error::io(e).with_path(&ann_path).with_fix("give the folder find-synth wrote"))?;
+    let mut doc: Value = serde_json::from_str(&text).map_err(|e| {
+        Error::parse(format!("not JSON: {e}")).with_path(&ann_path).with_fix("give the annotations.json find-synth wrote")
+    })?;
+    let labels: Vec<String> = doc["keypoint_labels"]
+        .as_array()
+        .map(|a| a.iter().filter_map(|v| v.as_str().map(String::from)).collect())
+        .unwrap_or_else(|| KEYPOINT_LABELS.iter().map(|s| s.to_string()).collect());
+    let entries = doc["data"].as_array().cloned().ok_or_else(|| {
+        Error::parse("no \"data\" list").with_path(&ann_path).with_fix("give the annotations.json find-synth wrote")
+    })?;
+    if out.exists() {
+        let empty = out.is_dir() && std::fs::read_dir(out).map_err(|e| Error::io(e).with_path(out))?.next().is_none();
+        if !empty && !overwrite {
+            return Err(Error::invalid_argument("the output folder exists and is not empty")
+                .with_path(out)
+                .with_fix("remove it, choose another folder, or pass --force to replace it"));
+        }
+    }
+    let parent = match out.parent() {
+        Some(p) if !p.as_os_str().is_empty() => p.to_path_buf(),
+        _ => PathBuf::from("."),
+    };
+    std::fs::create_dir_all(&parent).map_err(|e| Error::io(e).with_path(&parent))?;
+    let name = out.file_name().map(|n| n.to_string_lossy().into_owned()).unwrap_or_else(|| "sliced".into());
+    let tmp = parent.join(format!(".{name}.tmp-{}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&tmp);
+    std::fs::create_dir(&tmp).map_err(|e| Error::io(e).with_path(&tmp))?;
+    let opts = crate::slice::SliceOptions { height: Some(height), ..crate::slice::SliceOptions::default() };
+    let results: Vec<Result<(Value, usize)>> = entries
+        .par_iter()
+        .map(|e| {
+            let (f, s) = (e["Foot ID"].as_str().unwrap_or(""), e["Scan ID"].as_str().unwrap_or(""));
+            let obj = e["OBJ file"].as_str().unwrap_or("");
+            let src = raw.join(f).join(s).join(obj);
+            let mesh = crate::io::read_mesh(&src)?;
+            let sliced = crate::slice::slice(&mesh, &opts).map_err(|err| err.with_path(&src))?;
+            let folder = tmp.join(f).join(s);
+            std::fs::create_dir_all(&folder).map_err(|err| Error::io(err).with_path(&folder))?;
+            crate::io::obj::write_obj(&folder.join(obj), &sliced.mesh)?;
+            let mut entry = e.clone();
+            let kp: Vec<Value> =
+                labels.iter().map(|n| sliced.mesh.keypoints.get(n).map_or(Value::Null, |&v| json!(v))).collect();
+            let dropped = kp.iter().filter(|v| v.is_null()).count();
+            entry["keypoints"] = json!(kp);
+            let m = sliced.matrix().to_cols_array_2d();
+            let rows: Vec<Vec<f64>> = (0..4).map(|i| (0..4).map(|j| m[j][i]).collect()).collect();
+            let caps = sliced.mesh.face_mask(crate::mesh::CAP_ATTRIBUTE).map_or(0, |c| c.iter().filter(|&&x| x).count());
+            entry["sliced"] = json!({ "height": height, "transform": rows, "cap_faces": caps, "faces": sliced.mesh.face_count() });
+            progress();
+            Ok((entry, dropped))
+        })
+        .collect();
+    let mut new_entries = Vec::with_capacity(results.len());
+    let mut dropped = 0;
+    for r in results {
+        match r {
+            Ok((e, d)) => {
+                new_entries.push(e);
+                dropped += d;
+            }
+            Err(err) => {
+                let _ = std::fs::remove_dir_all(&tmp);
+                return Err(err);
+            }
+        }
+    }
+    let n = new_entries.len();
+    doc["data"] = Value::Array(new_entries);
+    doc["generator"]["sliced"] = json!({ "height": height, "tool": "find::slice (find-slice)" });
+    let path = tmp.join("annotations.json");
+    let text = serde_json::to_string_pretty(&doc).map_err(|e| Error::invalid_data(format!("cannot encode the annotations: {e}")))?;
+    if let Err(e) = std::fs::write(&path, text + "\n") {
+        let _ = std::fs::remove_dir_all(&tmp);
+        return Err(Error::io(e).with_path(&path));
+    }
+    if out.exists() {
+        std::fs::remove_dir_all(out).map_err(|e| Error::io(e).with_path(out))?;
+    }
+    std::fs::rename(&tmp, out).map_err(|e| {
+        let _ = std::fs::remove_dir_all(&tmp);
+        Error::io(e).with_path(out)
+    })?;
+    Ok(SlicedSummary { dir: out.to_path_buf(), scans: n, dropped_keypoints: dropped })
+}
+
+/// Renders every scan of a dataset folder (raw or sliced) once with `find-render`'s
+/// rasteriser and texture shading, from above the medial side, each framed on its own
+/// bounding box, and tiles the views into one contact sheet PNG at `png`.
+pub fn contact_sheet(dir: &Path, png: &Path, size: u32) -> Result<usize> {
+    use crate::render::{camera::Camera, png as rpng, raster};
+    let ann_path = dir.join("annotations.json");
+    let text = std::fs::read_to_string(&ann_path).map_err(|e| Error::io(e).with_path(&ann_path))?;
+    let doc: Value = serde_json::from_str(&text).map_err(|e| Error::parse(format!("not JSON: {e}")).with_path(&ann_path))?;
+    let entries = doc["data"].as_array().cloned().unwrap_or_default();
+    let views: Vec<Result<(usize, usize, Vec<u8>)>> = entries
+        .par_iter()
+        .map(|e| {
+            let (f, s) = (e["Foot ID"].as_str().unwrap_or(""), e["Scan ID"].as_str().unwrap_or(""));
+            let path = dir.join(f).join(s).join(e["OBJ file"].as_str().unwrap_or(""));
+            let mesh = crate::io::read_mesh(&path)?;
+            // The scan's own frame: undo the rigid placement when the entry has one.
+            let mut m = mesh.clone();
+            if let (Some(t), None) = (e["synth"]["rigid_transform"].as_array(), e.get("sliced")) {
+                let r: Vec<f64> = t.iter().flat_map(|row| row.as_array().cloned().unwrap_or_default()).filter_map(|v| v.as_f64()).collect();
+                if r.len() == 16 {
+                    let mat = glam::DMat4::from_cols_array(&[
+                        r[0], r[4], r[8], r[12], r[1], r[5], r[9], r[13], r[2], r[6], r[10], r[14], r[3], r[7], r[11], r[15],
+                    ])
+                    .inverse();
+                    for p in m.positions.iter_mut() {
+                        *p = mat.transform_point3(p.as_dvec3()).as_vec3();
+                    }
+                }
+            }
+            let (lo, hi) = m.bounds().ok_or_else(|| Error::invalid_data("empty mesh").with_path(&path))?;
+            let at = ((lo + hi) * 0.5).as_dvec3();
+            let extent = (hi - lo).length() as f64;
+            let eye = at + glam::DVec3::new(0.35, -0.8, 0.55).normalize() * extent * 1.6;
+            let cam = Camera::look_at(size, size, eye, at, glam::DVec3::Z);
+            let frags = raster::rasterize(&m.positions, &m.faces, &cam, None)?;
+            let light = raster::Light { direction: Some(eye - at), ..raster::Light::default() };
+            let rgb = raster::shade_rgb(&m, &cam, &frags, &light, glam::Vec3::ONE)?;
+            let px: Vec<u8> = rgb.iter().flat_map(|c| c.to_array()).map(|v| (v.clamp(0.0, 1.0) * 255.0 + 0.5) as u8).collect();
+            Ok((size as usize, size as usize, px))
+        })
+        .collect();
+    let views: Vec<(usize, usize, Vec<u8>)> = views.into_iter().collect::<Result<_>>()?;
+    let (w, h, px) = rpng::contact_sheet(&views);
+    rpng::write_png8(png, w, h, 3, &px)?;
+    Ok(views.len())
+}

@@ -25,7 +25,7 @@ pub mod realism;
 pub mod sdf;
 pub mod texture;
 
-pub use dataset::{write_dataset, DatasetOptions, DatasetSummary, KEYPOINT_LABELS};
+pub use dataset::{slice_dataset, write_dataset, DatasetOptions, DatasetSummary, KEYPOINT_LABELS};
 pub use identity::{sample_identity, template_identity, Identity, Sex, ToeType};
 pub use pose::{pose_code, JointAngles, Pose};
 pub use texture::TextureParams;
@@ -210,6 +210,9 @@ pub struct Scan {
     pub truth: ScanTruth,
     /// The mesh before the rigid placement (canonical frame), positions only.
     pub canonical_positions: Vec<Vec3>,
+    /// Seconds spent in each stage (for benchmarks): coarse, fine meshing, decimation,
+    /// noise and holes, texture, keypoints and placement.
+    pub timings: Vec<(&'static str, f64)>,
 }
 
 impl Pose {
@@ -366,6 +369,12 @@ fn bounds(foot: &Foot, top_z: f32) -> (Vec3, Vec3) {
 /// Makes one scan of `identity` with `texture` in `pose`, all randomness from `seed`.
 pub fn scan(identity: &Identity, texture: &TextureParams, pose: &Pose, options: &ScanOptions, seed: u64) -> Result<Scan> {
     options.check()?;
+    let mut timings = Vec::new();
+    let mut clock = std::time::Instant::now();
+    let mut lap = |name: &'static str, timings: &mut Vec<(&'static str, f64)>| {
+        timings.push((name, clock.elapsed().as_secs_f64()));
+        clock = std::time::Instant::now();
+    };
     let mut rng = StdRng::seed_from_u64(seed ^ 0x5ca7_f007_d00d_0001);
     let l = identity.foot_length;
     // Cut plane (canonical).
@@ -394,6 +403,7 @@ pub fn scan(identity: &Identity, texture: &TextureParams, pose: &Pose, options: 
     let h0 = 0.004f32;
     let coarse = mesh_foot(&foot, &plane, h0, lo, hi)?;
     let area = coarse.area();
+    lap("coarse mesh", &mut timings);
     let want = options.faces as f64 * 1.3;
     let mut h = ((MT_DENSITY * area / want).sqrt() as f32).min(h0 * 1.5);
     let mut fine = mesh_foot(&foot, &plane, h, lo, hi)?;
@@ -401,6 +411,7 @@ pub fn scan(identity: &Identity, texture: &TextureParams, pose: &Pose, options: 
         h *= 0.85;
         fine = mesh_foot(&foot, &plane, h, lo, hi)?;
     }
+    lap("fine mesh", &mut timings);
     let mut mesh = decimate(&fine, &DecimateOptions::with_target(options.faces))?.mesh;
     if mesh.faces.len() + 1 == options.faces {
         // The last collapse removed two faces: split the longest boundary edge (one face more).
@@ -414,6 +425,7 @@ pub fn scan(identity: &Identity, texture: &TextureParams, pose: &Pose, options: 
         )
         .with_fix("ask for a slightly different --faces"));
     }
+    lap("decimate", &mut timings);
     // Parts and canonical normals.
     let normals = mesh.compute_vertex_normals();
     let parts: Vec<u8> = mesh.positions.iter().map(|&p| foot.sdf_parts(p).1).collect();
@@ -444,6 +456,7 @@ pub fn scan(identity: &Identity, texture: &TextureParams, pose: &Pose, options: 
         remove_bowties(&mut mesh);
         keep_largest(&mut mesh);
     }
+    lap("parts, noise, holes", &mut timings);
     // Texture.
     let parts: Vec<u8> = if mesh.positions.len() == parts.len() {
         parts
@@ -458,6 +471,7 @@ pub fn scan(identity: &Identity, texture: &TextureParams, pose: &Pose, options: 
         "part".into(),
         crate::mesh::Attribute::scalar(crate::mesh::AttributeValues::U8(parts)),
     );
+    lap("texture", &mut timings);
     // Keypoints on the canonical mesh.
     let bvh = TriangleBvh::new(&mesh);
     let mut kps = BTreeMap::new();
@@ -527,7 +541,8 @@ pub fn scan(identity: &Identity, texture: &TextureParams, pose: &Pose, options: 
         seed,
         generator_version: VERSION.into(),
     };
-    Ok(Scan { mesh, truth, canonical_positions })
+    lap("keypoints, placement", &mut timings);
+    Ok(Scan { mesh, truth, canonical_positions, timings })
 }
 
 fn rows(m: &DMat4) -> [[f64; 4]; 4] {
