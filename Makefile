@@ -5,6 +5,8 @@
 #                 comparison tests, then cargo test
 #   make bench    our tools side by side with pymeshlab, trimesh and scipy, with ratios;
 #                 then the renderer's timings
+#   make data     the built-in synthetic dataset (find-synth): out/data/raw in Foot3D's
+#                 layout and its FIND-style sliced copy out/data/sliced, with contact sheets
 #
 # Pattern rules (incremental, parallel with make -j), for a folder of templates:
 #   make resample TEMPLATES_IN=templates TEMPLATES_OUT=out/templates FACES=10000
@@ -19,7 +21,7 @@ PY      := $(VENV)/bin/python
 RELEASE := target/release
 DEMO    ?= out/demo
 
-.PHONY: all build test venv lint doc demo bench bench-slice bench-render resample register slice clean
+.PHONY: all build test venv lint doc demo bench bench-slice bench-render bench-synth data data-preview resample register slice clean
 .DELETE_ON_ERROR:
 
 all: build
@@ -70,6 +72,28 @@ bench: build venv
 	$(PY) scripts/bench.py --bin $(RELEASE) --work out/bench
 	$(PY) scripts/bench_slice.py --bin $(RELEASE) --work out/bench
 	$(CARGO) bench -q -p find --bench render --locked
+
+# The built-in dataset: 8 synthetic subjects × 3 scans (A = T-pose) at 20K faces, seed 0,
+# in Foot3D's layout (NNNN/S/NNNN-S.obj + .mtl + .png, one annotations.json with ground
+# truth), and the sliced copy FIND trains on (find-slice's cut at SLICE_HEIGHT, textures
+# kept, keypoints renumbered). Contact sheets: out/data/raw.png, out/data/sliced.png.
+DATA       ?= out/data
+DATA_FLAGS ?= --subjects 8 --scans-per-subject 3 --faces 20000 --seed 0
+data: $(DATA)/sliced/annotations.json
+
+$(DATA)/raw/annotations.json: | build
+	$(RELEASE)/find-synth -o $(DATA)/raw $(DATA_FLAGS) --force --preview $(DATA)/raw.png
+
+$(DATA)/sliced/annotations.json: $(DATA)/raw/annotations.json
+	$(RELEASE)/find-synth --slice $(DATA)/raw -o $(DATA)/sliced --slice-height $(SLICE_HEIGHT) --force --preview $(DATA)/sliced.png
+
+# The contact sheets (find-render's shading, one view per scan) come with the data.
+data-preview: data
+	@echo "contact sheets: $(DATA)/raw.png $(DATA)/sliced.png"
+
+# The generator alone: one 100K-face scan on one core, the built-in dataset on two threads.
+bench-synth:
+	$(CARGO) bench -q -p find --bench synth --locked
 
 # Resample every template in TEMPLATES_IN (OBJ or PLY) to FACES faces.
 TEMPLATES_IN  ?= templates
