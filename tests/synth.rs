@@ -70,12 +70,14 @@ fn measured_dimensions_match_the_ground_truth() {
         let p = canonical(&s);
         let l = id.foot_length as f32;
         let front = p.iter().map(|q| q.x).fold(f32::MIN, f32::max);
-        let back = p.iter().filter(|q| q.z > 0.05 * l && q.z < 0.15 * l).map(|q| q.x).fold(f32::MAX, f32::min);
+        let back =
+            p.iter().filter(|q| q.z > 0.05 * l && q.z < 0.15 * l).map(|q| q.x).fold(f32::MAX, f32::min);
         let length = front - back;
         eprintln!("front {:.1} back {:.1} mm", front * 1e3, back * 1e3);
         let width = |u0: f32, u1: f32, zmax: f32| {
             let sel: Vec<&Vec3> = p.iter().filter(|q| q.x > u0 * l && q.x < u1 * l && q.z < zmax).collect();
-            sel.iter().map(|q| q.y).fold(f32::MIN, f32::max) - sel.iter().map(|q| q.y).fold(f32::MAX, f32::min)
+            sel.iter().map(|q| q.y).fold(f32::MIN, f32::max)
+                - sel.iter().map(|q| q.y).fold(f32::MAX, f32::min)
         };
         let ball = width(0.55, 0.85, 0.2 * l);
         let heel = width(0.1, 0.25, 0.15 * l);
@@ -105,7 +107,8 @@ fn toes_do_not_touch() {
     let mut rng = rand::rngs::StdRng::seed_from_u64(5);
     for labels in [vec!["T-Pose"], vec!["Toe Adduction"], vec!["Toe Abduction"], vec!["Toe Flexion"]] {
         let labels: Vec<String> = labels.into_iter().map(String::from).collect();
-        let pose = if labels[0] == "T-Pose" { Pose::t_pose() } else { Pose::sample(labels.clone(), &mut rng) };
+        let pose =
+            if labels[0] == "T-Pose" { Pose::t_pose() } else { Pose::sample(labels.clone(), &mut rng) };
         let s = scan(&id, &tex(2), &pose, &fast(30_000), 9).unwrap();
         let foot = Foot::new(&id, &pose.angles, (Vec3::new(0.0, 0.0, 1.0), Vec3::Z));
         let parts = s.mesh.vertex_attributes["part"].values.as_mask(); // non-zero parts
@@ -117,7 +120,8 @@ fn toes_do_not_touch() {
         for k in 0..4 {
             let mut closest = f32::INFINITY;
             for (i, &pp) in part_of.iter().enumerate() {
-                let is_k = (pp >= part::TOE + 3 * k as u8 + 1 && pp < part::TOE + 3 * k as u8 + 3) || pp == part::NAIL + k as u8;
+                let is_k = (pp >= part::TOE + 3 * k as u8 + 1 && pp < part::TOE + 3 * k as u8 + 3)
+                    || pp == part::NAIL + k as u8;
                 if is_k {
                     closest = closest.min(foot.toe_sdf(k + 1, s.canonical_positions[i]));
                 }
@@ -138,10 +142,13 @@ fn arch_is_only_medial() {
         let l = id.foot_length as f32;
         let p = canonical(&s);
         let floor = p.iter().map(|q| q.z).fold(f32::MAX, f32::min);
-        let band: Vec<&Vec3> = p.iter().filter(|q| q.x > 0.35 * l && q.x < 0.55 * l && q.z < 0.1 * l).collect();
+        let band: Vec<&Vec3> =
+            p.iter().filter(|q| q.x > 0.35 * l && q.x < 0.55 * l && q.z < 0.1 * l).collect();
         let ymin = band.iter().map(|q| q.y).fold(f32::MAX, f32::min);
         let ymax = band.iter().map(|q| q.y).fold(f32::MIN, f32::max);
-        let low = |sel: &dyn Fn(f32) -> bool| band.iter().filter(|q| sel(q.y)).map(|q| q.z).fold(f32::MAX, f32::min) - floor;
+        let low = |sel: &dyn Fn(f32) -> bool| {
+            band.iter().filter(|q| sel(q.y)).map(|q| q.z).fold(f32::MAX, f32::min) - floor
+        };
         let medial = low(&|y| y < ymin * 0.5);
         let lateral = low(&|y| y > ymax * 0.5);
         eprintln!("seed {seed}: medial clearance {:.1} mm, lateral {:.1} mm", medial * 1e3, lateral * 1e3);
@@ -156,7 +163,12 @@ fn arch_is_only_medial() {
 fn surface_is_manifold_except_the_openings() {
     let id = synth::sample_identity(&mut rand::rngs::StdRng::seed_from_u64(8));
     let mut rng = rand::rngs::StdRng::seed_from_u64(8);
-    for (labels, holes) in [(vec!["T-Pose"], 0), (vec!["Strong Plantarflex"], 0), (vec!["Tiptoes"], 0), (vec!["Medial", "Eversion"], 3)] {
+    for (labels, holes) in [
+        (vec!["T-Pose"], 0),
+        (vec!["Strong Plantarflex"], 0),
+        (vec!["Tiptoes"], 0),
+        (vec!["Medial", "Eversion"], 3),
+    ] {
         let labels: Vec<String> = labels.into_iter().map(String::from).collect();
         let pose = Pose::sample(labels.clone(), &mut rng);
         let opts = ScanOptions { max_holes: holes, placement: Placement::Loose, ..fast(10_000) };
@@ -190,7 +202,9 @@ fn surface_is_manifold_except_the_openings() {
 #[test]
 fn keypoints_lie_on_the_surface() {
     let id = synth::sample_identity(&mut rand::rngs::StdRng::seed_from_u64(6));
-    let s = scan(&id, &tex(6), &Pose::t_pose(), &ScanOptions { placement: Placement::Loose, ..fast(20_000) }, 6).unwrap();
+    let s =
+        scan(&id, &tex(6), &Pose::t_pose(), &ScanOptions { placement: Placement::Loose, ..fast(20_000) }, 6)
+            .unwrap();
     let bvh = find::geometry::TriangleBvh::new(&s.mesh);
     for name in synth::KEYPOINT_LABELS {
         let k = &s.truth.keypoints[name];
@@ -198,7 +212,11 @@ fn keypoints_lie_on_the_surface() {
         let d = bvh.closest_point(p).unwrap().distance_sq.sqrt();
         assert!(d < 2e-5, "{name}: {d} m off the surface");
         let v = s.mesh.positions[k.nearest_vertex as usize];
-        assert!((v - p).length() < 2.0 * s.truth.grid_spacing as f32, "{name}: nearest vertex {} m away", (v - p).length());
+        assert!(
+            (v - p).length() < 2.0 * s.truth.grid_spacing as f32,
+            "{name}: nearest vertex {} m away",
+            (v - p).length()
+        );
         assert!(k.on_surface_error < 0.006, "{name}: landmark {} m from the surface", k.on_surface_error);
         assert_eq!(s.mesh.keypoints[name], k.nearest_vertex);
     }
@@ -258,35 +276,69 @@ fn dataset_is_reproducible_and_in_foot3d_layout() {
         assert_ne!(da, dc, "{na}: a different seed gave the same file");
     }
     let names: Vec<&str> = fa.iter().map(|(n, _)| n.as_str()).collect();
-    for n in ["0001/A/0001-A.obj", "0001/A/0001-A.mtl", "0001/A/0001-A.png", "0002/B/0002-B.obj", "annotations.json"] {
+    for n in [
+        "0001/A/0001-A.obj",
+        "0001/A/0001-A.mtl",
+        "0001/A/0001-A.png",
+        "0002/B/0002-B.obj",
+        "annotations.json",
+    ] {
         assert!(names.contains(&n), "{n} missing from {names:?}");
     }
-    let doc: serde_json::Value = serde_json::from_slice(&std::fs::read(a.join("annotations.json")).unwrap()).unwrap();
-    let labels: Vec<&str> = doc["keypoint_labels"].as_array().unwrap().iter().map(|v| v.as_str().unwrap()).collect();
+    let doc: serde_json::Value =
+        serde_json::from_slice(&std::fs::read(a.join("annotations.json")).unwrap()).unwrap();
+    let labels: Vec<&str> =
+        doc["keypoint_labels"].as_array().unwrap().iter().map(|v| v.as_str().unwrap()).collect();
     assert_eq!(labels, synth::KEYPOINT_LABELS);
     assert_eq!(doc["generator"]["name"], "find-synth");
     assert_eq!(doc["generator"]["seed"], 7);
     let data = doc["data"].as_array().unwrap();
     assert_eq!(data.len(), 4);
-    let ids: Vec<(String, String)> =
-        data.iter().map(|e| (e["Foot ID"].as_str().unwrap().into(), e["Scan ID"].as_str().unwrap().into())).collect();
+    let ids: Vec<(String, String)> = data
+        .iter()
+        .map(|e| (e["Foot ID"].as_str().unwrap().into(), e["Scan ID"].as_str().unwrap().into()))
+        .collect();
     assert_eq!(ids[0], ("0001".into(), "A".into()));
     assert_eq!(ids[3], ("0002".into(), "B".into()));
     for e in data {
-        for key in ["OBJ file", "MTL file", "PNG file", "footedness", "pose", "Sex", "Age", "Height (cm)", "keypoints", "synth"] {
+        for key in [
+            "OBJ file",
+            "MTL file",
+            "PNG file",
+            "footedness",
+            "pose",
+            "Sex",
+            "Age",
+            "Height (cm)",
+            "keypoints",
+            "synth",
+        ] {
             assert!(!e[key].is_null(), "{key} missing");
         }
         assert_eq!(e["footedness"], "Left");
-        let pose: Vec<String> = e["pose"].as_array().unwrap().iter().map(|v| v.as_str().unwrap().to_string()).collect();
+        let pose: Vec<String> =
+            e["pose"].as_array().unwrap().iter().map(|v| v.as_str().unwrap().to_string()).collect();
         let code = synth::pose_code(&pose).expect("pose words are Foot3D's");
-        let stored: Vec<f64> = e["synth"]["pose_code"].as_array().unwrap().iter().map(|v| v.as_f64().unwrap()).collect();
+        let stored: Vec<f64> =
+            e["synth"]["pose_code"].as_array().unwrap().iter().map(|v| v.as_f64().unwrap()).collect();
         assert_eq!(stored, code.to_vec());
         if e["Scan ID"] == "A" {
             assert_eq!(pose, vec!["T-Pose"]);
         }
         assert_eq!(e["keypoints"].as_array().unwrap().len(), 12);
         let t = &e["synth"];
-        for key in ["shape_params", "joint_angles_deg", "texture_params", "keypoints", "rigid_transform", "cut_plane", "holes", "noise", "seed", "generator_version"] {
+        for key in [
+            "shape_params",
+            "joint_angles_deg",
+            "texture_params",
+            "keypoints",
+            "rigid_transform",
+            "cut_plane",
+            "holes",
+            "noise",
+            "seed",
+            "generator_version",
+        ] {
             assert!(!t[key].is_null(), "synth.{key} missing");
         }
         // The OBJ reads back with its UVs, texture and the keypoint vertices.
@@ -295,7 +347,12 @@ fn dataset_is_reproducible_and_in_foot3d_layout() {
         assert_eq!(m.face_count(), 3000);
         assert!(m.uvs.is_some() && m.texture.is_some());
         let kp0 = e["keypoints"][0].as_u64().unwrap() as usize;
-        let xyz: Vec<f64> = t["keypoints"]["big toe"]["xyz"].as_array().unwrap().iter().map(|v| v.as_f64().unwrap()).collect();
+        let xyz: Vec<f64> = t["keypoints"]["big toe"]["xyz"]
+            .as_array()
+            .unwrap()
+            .iter()
+            .map(|v| v.as_f64().unwrap())
+            .collect();
         let v = m.positions[kp0];
         assert!((v - Vec3::new(xyz[0] as f32, xyz[1] as f32, xyz[2] as f32)).length() < 0.01);
     }
@@ -310,8 +367,14 @@ fn dataset_is_reproducible_and_in_foot3d_layout() {
 fn pose_words_map_to_finds_code() {
     let code = |w: &[&str]| synth::pose_code(&w.iter().map(|s| s.to_string()).collect::<Vec<_>>());
     assert_eq!(code(&["T-Pose"]).unwrap(), [1.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0]);
-    assert_eq!(code(&["Strong Plantarflex", "Toe Extension"]).unwrap(), [0.0, -1.0, 0.0, 0.0, 1.0, 0.0, 0.0, 0.0]);
-    assert_eq!(code(&["Lateral", "Toe Adduction", "Tiptoes"]).unwrap(), [0.0, 0.0, 0.0, -1.0, 0.0, 1.0, 0.0, 1.0]);
+    assert_eq!(
+        code(&["Strong Plantarflex", "Toe Extension"]).unwrap(),
+        [0.0, -1.0, 0.0, 0.0, 1.0, 0.0, 0.0, 0.0]
+    );
+    assert_eq!(
+        code(&["Lateral", "Toe Adduction", "Tiptoes"]).unwrap(),
+        [0.0, 0.0, 0.0, -1.0, 0.0, 1.0, 0.0, 1.0]
+    );
     assert!(code(&["Jazz Hands"]).is_none());
     // Sampled labels always map.
     let mut rng = rand::rngs::StdRng::seed_from_u64(1);
@@ -326,14 +389,29 @@ fn find_slice_keeps_the_texture() {
     let tmp = tempdir();
     let out = tmp.path().join("d");
     let st = bin("find-synth")
-        .args(["-o", out.to_str().unwrap(), "--subjects", "1", "--scans-per-subject", "1", "--faces", "4000", "--texture-size", "128", "--quiet"])
+        .args([
+            "-o",
+            out.to_str().unwrap(),
+            "--subjects",
+            "1",
+            "--scans-per-subject",
+            "1",
+            "--faces",
+            "4000",
+            "--texture-size",
+            "128",
+            "--quiet",
+        ])
         .status()
         .unwrap();
     assert!(st.success());
     let src = out.join("0001/A/0001-A.obj");
     let dst = tmp.path().join("sliced/0001-A.obj");
     std::fs::create_dir_all(dst.parent().unwrap()).unwrap();
-    let st = bin("find-slice").args([src.to_str().unwrap(), "-o", dst.to_str().unwrap(), "--quiet"]).status().unwrap();
+    let st = bin("find-slice")
+        .args([src.to_str().unwrap(), "-o", dst.to_str().unwrap(), "--quiet"])
+        .status()
+        .unwrap();
     assert!(st.success());
     let m = find::io::read_mesh(&dst).unwrap();
     assert!(m.uvs.is_some(), "find-slice dropped the UVs");
@@ -366,13 +444,24 @@ fn bad_input_is_refused_and_leaves_nothing() {
     let file = tmp.path().join("file");
     std::fs::write(&file, "x").unwrap();
     let under = file.join("data");
-    let (c, err) = run(&["-o", under.to_str().unwrap(), "--subjects", "1", "--scans-per-subject", "1", "--faces", "2000", "--quiet"]);
+    let (c, err) = run(&[
+        "-o",
+        under.to_str().unwrap(),
+        "--subjects",
+        "1",
+        "--scans-per-subject",
+        "1",
+        "--faces",
+        "2000",
+        "--quiet",
+    ]);
     assert_eq!(c, Some(1), "{err}");
     assert!(err.starts_with("find-synth: "), "{err}");
     // An existing, non-empty folder is not replaced without --force.
     std::fs::create_dir_all(&out).unwrap();
     std::fs::write(out.join("keep.txt"), "mine").unwrap();
-    let (c, err) = run(&["-o", o, "--subjects", "1", "--scans-per-subject", "1", "--faces", "2000", "--quiet"]);
+    let (c, err) =
+        run(&["-o", o, "--subjects", "1", "--scans-per-subject", "1", "--faces", "2000", "--quiet"]);
     assert_eq!(c, Some(1), "{err}");
     assert!(err.contains("--force"), "{err}");
     assert_eq!(std::fs::read_to_string(out.join("keep.txt")).unwrap(), "mine");

@@ -20,8 +20,9 @@ fn main() {
         median(repeats, || one.install(|| synth::scan(&id, &tex, &Pose::t_pose(), &opts, 1).expect("scan")));
     let dir = std::env::temp_dir().join(format!("find-bench-synth-{}", std::process::id()));
     std::fs::create_dir_all(&dir).unwrap();
-    let (write_time, _) =
-        median(repeats, || one.install(|| find::io::obj::write_obj(&dir.join("scan.obj"), &s.mesh).expect("write")));
+    let (write_time, _) = median(repeats, || {
+        one.install(|| find::io::obj::write_obj(&dir.join("scan.obj"), &s.mesh).expect("write"))
+    });
     let two = rayon::ThreadPoolBuilder::new().num_threads(2).build().unwrap();
     let ds = DatasetOptions { overwrite: true, ..DatasetOptions::default() };
     let out = dir.join("data");

@@ -160,7 +160,10 @@ fn run() -> Result<ExitCode> {
     }
     if let Some(raw) = &args.slice {
         if !(args.slice_height.is_finite() && args.slice_height > 0.0) {
-            return usage(format!("--slice-height must be a positive number of metres, got {}", args.slice_height));
+            return usage(format!(
+                "--slice-height must be a positive number of metres, got {}",
+                args.slice_height
+            ));
         }
         let n = std::fs::read_to_string(raw.join("annotations.json"))
             .ok()
@@ -168,12 +171,19 @@ fn run() -> Result<ExitCode> {
             .and_then(|d| d["data"].as_array().map(|a| a.len()))
             .unwrap_or(0) as u64;
         let bar = common::progress(n, "slicing", args.quiet);
-        let s = synth::dataset::slice_dataset(raw, &args.output, args.slice_height, args.force, &|| bar.inc(1))?;
+        let s =
+            synth::dataset::slice_dataset(raw, &args.output, args.slice_height, args.force, &|| bar.inc(1))?;
         bar.finish_and_clear();
         note(
             TOOL,
             args.quiet,
-            format!("{} scans sliced at {} m into {} ({} keypoints dropped)", s.scans, args.slice_height, s.dir.display(), s.dropped_keypoints),
+            format!(
+                "{} scans sliced at {} m into {} ({} keypoints dropped)",
+                s.scans,
+                args.slice_height,
+                s.dir.display(),
+                s.dropped_keypoints
+            ),
         );
         preview(&args)?;
         return Ok(ExitCode::SUCCESS);

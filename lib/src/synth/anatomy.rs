@@ -51,7 +51,8 @@ const PROFILE: [[f32; 6]; 15] = [
 ];
 
 /// Template toe tips (skin, most anterior point) y and z in units of L, hallux first.
-const TOE_TIP_YZ: [[f32; 2]; 5] = [[-0.094, 0.145], [0.0, 0.119], [0.048, 0.103], [0.087, 0.103], [0.134, 0.083]];
+const TOE_TIP_YZ: [[f32; 2]; 5] =
+    [[-0.094, 0.145], [0.0, 0.119], [0.048, 0.103], [0.087, 0.103], [0.134, 0.083]];
 /// MTP joint centres (metatarsal heads) in units of L.
 const MTP: [[f32; 3]; 5] = [
     [0.735, -0.115, 0.080],
@@ -146,7 +147,8 @@ fn profile(u: f32) -> [f32; 6] {
     }
     let i = (((u - PROFILE[0][0]) / 0.05) as usize).min(n - 2);
     let t = (u - PROFILE[i][0]) / (PROFILE[i + 1][0] - PROFILE[i][0]);
-    let (p0, p1, p2, p3) = (PROFILE[i.saturating_sub(1)], PROFILE[i], PROFILE[i + 1], PROFILE[(i + 2).min(n - 1)]);
+    let (p0, p1, p2, p3) =
+        (PROFILE[i.saturating_sub(1)], PROFILE[i], PROFILE[i + 1], PROFILE[(i + 2).min(n - 1)]);
     let mut out = [0.0; 6];
     out[0] = u;
     let (t2, t3) = (t * t, t * t * t);
@@ -190,7 +192,8 @@ impl Foot {
         let sub_axis = Vec3::new(0.698, -0.254, 0.669); // forwards: + = eversion
         let shank_dir = Vec3::new(-0.02, 0.005, 0.2).normalize();
         let tib = rot_about(ankle_c, -shank_dir, angles.tibial_rotation);
-        let foot_tf = tib * rot_about(ankle_c, ankle_axis, angles.ankle) * rot_about(sub_c, sub_axis, angles.subtalar);
+        let foot_tf =
+            tib * rot_about(ankle_c, ankle_axis, angles.ankle) * rot_about(sub_c, sub_axis, angles.subtalar);
 
         // Toes.
         let ysc = |y: f32| y * sy_ball * id.toe_splay as f32;
@@ -272,7 +275,12 @@ impl Foot {
                 let local = Affine3A::from_cols(dir.into(), across0.into(), up0.into(), Vec3A::from(a));
                 let seg_len = (b - a).length();
                 segs.push(Segment {
-                    cone: RoundCone { a: Vec3::new(-back, 0.0, 0.0), b: Vec3::new(seg_len, 0.0, 0.0), ra, rb },
+                    cone: RoundCone {
+                        a: Vec3::new(-back, 0.0, 0.0),
+                        b: Vec3::new(seg_len, 0.0, 0.0),
+                        ra,
+                        rb,
+                    },
                     inv: (tf * local).inverse(),
                     squash,
                     rest_b: b,
@@ -313,14 +321,10 @@ impl Foot {
         let shank_r0 = Vec2::new(0.125 * sy_ankle, 0.165 * st) * l;
         let shank_r1 = Vec2::new(0.112 * sy_ankle, 0.145 * st) * l;
         let mp = id.malleolus_prominence as f32 / 0.004;
-        let mall_lat = (
-            Vec3::new(0.165, 0.128 * sy_ankle, 0.33) * l,
-            Vec3::new(0.055, 0.022 * mp, 0.075) * l,
-        );
-        let mall_med = (
-            Vec3::new(0.21, -0.100 * sy_ankle, 0.355) * l,
-            Vec3::new(0.055, 0.02 * mp, 0.065) * l,
-        );
+        let mall_lat =
+            (Vec3::new(0.165, 0.128 * sy_ankle, 0.33) * l, Vec3::new(0.055, 0.022 * mp, 0.075) * l);
+        let mall_med =
+            (Vec3::new(0.21, -0.100 * sy_ankle, 0.355) * l, Vec3::new(0.055, 0.02 * mp, 0.065) * l);
         Foot {
             length: l,
             sy_heel,
@@ -521,8 +525,16 @@ impl Foot {
             rest: Vec3::new(0.358, -0.114 * ws(0.358), 0.164 * lerp(1.0, self.fz_arch, 0.6)) * l,
         });
         out.push(fp("arch3", 0.707, -0.174, 0.09));
-        out.push(Landmark { name: "lateral malleolus", bone: part::SHANK, rest: self.mall_lat.0 + Vec3::Y * self.mall_lat.1.y });
-        out.push(Landmark { name: "medial malleolus", bone: part::SHANK, rest: self.mall_med.0 - Vec3::Y * self.mall_med.1.y });
+        out.push(Landmark {
+            name: "lateral malleolus",
+            bone: part::SHANK,
+            rest: self.mall_lat.0 + Vec3::Y * self.mall_lat.1.y,
+        });
+        out.push(Landmark {
+            name: "medial malleolus",
+            bone: part::SHANK,
+            rest: self.mall_med.0 - Vec3::Y * self.mall_med.1.y,
+        });
         out.push(fp("instep", 0.5, 0.0, 0.40));
         out
     }

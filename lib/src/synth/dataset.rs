@@ -48,7 +48,14 @@ pub struct DatasetOptions {
 impl Default for DatasetOptions {
     /// 8 subjects × 3 scans at 20,000 faces, seed 0.
     fn default() -> Self {
-        DatasetOptions { subjects: 8, scans_per_subject: 3, faces: 20_000, seed: 0, scan: ScanOptions::default(), overwrite: false }
+        DatasetOptions {
+            subjects: 8,
+            scans_per_subject: 3,
+            faces: 20_000,
+            seed: 0,
+            scan: ScanOptions::default(),
+            overwrite: false,
+        }
     }
 }
 
@@ -150,10 +157,15 @@ pub fn annotation_entry(foot: &str, scan: &str, truth: &ScanTruth) -> Value {
 }
 
 /// Writes the dataset (see the module docs), calling `progress` after each scan.
-pub fn write_dataset_with(dir: &Path, options: &DatasetOptions, progress: &(dyn Fn() + Sync)) -> Result<DatasetSummary> {
+pub fn write_dataset_with(
+    dir: &Path,
+    options: &DatasetOptions,
+    progress: &(dyn Fn() + Sync),
+) -> Result<DatasetSummary> {
     options.check()?;
     if dir.exists() {
-        let empty = dir.is_dir() && std::fs::read_dir(dir).map_err(|e| Error::io(e).with_path(dir))?.next().is_none();
+        let empty =
+            dir.is_dir() && std::fs::read_dir(dir).map_err(|e| Error::io(e).with_path(dir))?.next().is_none();
         if !empty && !options.overwrite {
             return Err(Error::invalid_argument("the output folder exists and is not empty")
                 .with_path(dir)
@@ -246,7 +258,8 @@ fn write_into(tmp: &Path, options: &DatasetOptions, progress: &(dyn Fn() + Sync)
         },
     });
     let path = tmp.join("annotations.json");
-    let text = serde_json::to_string_pretty(&doc).map_err(|e| Error::invalid_data(format!("cannot encode the annotations: {e}")))?;
+    let text = serde_json::to_string_pretty(&doc)
+        .map_err(|e| Error::invalid_data(format!("cannot encode the annotations: {e}")))?;
     std::fs::write(&path, text + "\n").map_err(|e| Error::io(e).with_path(&path))?;
     Ok(n)
 }
@@ -268,22 +281,33 @@ pub struct SlicedSummary {
 /// files, and `out/annotations.json` is the raw one with each entry's `keypoints` renumbered
 /// for the sliced mesh (null where the cut dropped one) and a `sliced` block: height, the
 /// raw → sliced 4×4 (row-major), cap face count. Atomic like [`write_dataset`].
-pub fn slice_dataset(raw: &Path, out: &Path, height: f64, overwrite: bool, progress: &(dyn Fn() + Sync)) -> Result<SlicedSummary> {
+pub fn slice_dataset(
+    raw: &Path,
+    out: &Path,
+    height: f64,
+    overwrite: bool,
+    progress: &(dyn Fn() + Sync),
+) -> Result<SlicedSummary> {
     let ann_path = raw.join("annotations.json");
     let text = std::fs::read_to_string(&ann_path)
         .map_err(|e| Error::io(e).with_path(&ann_path).with_fix("give the folder find-synth wrote"))?;
     let mut doc: Value = serde_json::from_str(&text).map_err(|e| {
-        Error::parse(format!("not JSON: {e}")).with_path(&ann_path).with_fix("give the annotations.json find-synth wrote")
+        Error::parse(format!("not JSON: {e}"))
+            .with_path(&ann_path)
+            .with_fix("give the annotations.json find-synth wrote")
     })?;
     let labels: Vec<String> = doc["keypoint_labels"]
         .as_array()
         .map(|a| a.iter().filter_map(|v| v.as_str().map(String::from)).collect())
         .unwrap_or_else(|| KEYPOINT_LABELS.iter().map(|s| s.to_string()).collect());
     let entries = doc["data"].as_array().cloned().ok_or_else(|| {
-        Error::parse("no \"data\" list").with_path(&ann_path).with_fix("give the annotations.json find-synth wrote")
+        Error::parse("no \"data\" list")
+            .with_path(&ann_path)
+            .with_fix("give the annotations.json find-synth wrote")
     })?;
     if out.exists() {
-        let empty = out.is_dir() && std::fs::read_dir(out).map_err(|e| Error::io(e).with_path(out))?.next().is_none();
+        let empty =
+            out.is_dir() && std::fs::read_dir(out).map_err(|e| Error::io(e).with_path(out))?.next().is_none();
         if !empty && !overwrite {
             return Err(Error::invalid_argument("the output folder exists and is not empty")
                 .with_path(out)
@@ -342,7 +366,8 @@ pub fn slice_dataset(raw: &Path, out: &Path, height: f64, overwrite: bool, progr
     doc["data"] = Value::Array(new_entries);
     doc["generator"]["sliced"] = json!({ "height": height, "tool": "find::slice (find-slice)" });
     let path = tmp.join("annotations.json");
-    let text = serde_json::to_string_pretty(&doc).map_err(|e| Error::invalid_data(format!("cannot encode the annotations: {e}")))?;
+    let text = serde_json::to_string_pretty(&doc)
+        .map_err(|e| Error::invalid_data(format!("cannot encode the annotations: {e}")))?;
     if let Err(e) = std::fs::write(&path, text + "\n") {
         let _ = std::fs::remove_dir_all(&tmp);
         return Err(Error::io(e).with_path(&path));
@@ -364,7 +389,8 @@ pub fn contact_sheet(dir: &Path, png: &Path, size: u32) -> Result<usize> {
     use crate::render::{camera::Camera, png as rpng, raster};
     let ann_path = dir.join("annotations.json");
     let text = std::fs::read_to_string(&ann_path).map_err(|e| Error::io(e).with_path(&ann_path))?;
-    let doc: Value = serde_json::from_str(&text).map_err(|e| Error::parse(format!("not JSON: {e}")).with_path(&ann_path))?;
+    let doc: Value = serde_json::from_str(&text)
+        .map_err(|e| Error::parse(format!("not JSON: {e}")).with_path(&ann_path))?;
     let entries = doc["data"].as_array().cloned().unwrap_or_default();
     let views: Vec<Result<(usize, usize, Vec<u8>)>> = entries
         .par_iter()
@@ -375,10 +401,15 @@ pub fn contact_sheet(dir: &Path, png: &Path, size: u32) -> Result<usize> {
             // The scan's own frame: undo the rigid placement when the entry has one.
             let mut m = mesh.clone();
             if let (Some(t), None) = (e["synth"]["rigid_transform"].as_array(), e.get("sliced")) {
-                let r: Vec<f64> = t.iter().flat_map(|row| row.as_array().cloned().unwrap_or_default()).filter_map(|v| v.as_f64()).collect();
+                let r: Vec<f64> = t
+                    .iter()
+                    .flat_map(|row| row.as_array().cloned().unwrap_or_default())
+                    .filter_map(|v| v.as_f64())
+                    .collect();
                 if r.len() == 16 {
                     let mat = glam::DMat4::from_cols_array(&[
-                        r[0], r[4], r[8], r[12], r[1], r[5], r[9], r[13], r[2], r[6], r[10], r[14], r[3], r[7], r[11], r[15],
+                        r[0], r[4], r[8], r[12], r[1], r[5], r[9], r[13], r[2], r[6], r[10], r[14], r[3],
+                        r[7], r[11], r[15],
                     ])
                     .inverse();
                     for p in m.positions.iter_mut() {
@@ -394,7 +425,11 @@ pub fn contact_sheet(dir: &Path, png: &Path, size: u32) -> Result<usize> {
             let frags = raster::rasterize(&m.positions, &m.faces, &cam, None)?;
             let light = raster::Light { direction: Some(eye - at), ..raster::Light::default() };
             let rgb = raster::shade_rgb(&m, &cam, &frags, &light, glam::Vec3::ONE)?;
-            let px: Vec<u8> = rgb.iter().flat_map(|c| c.to_array()).map(|v| (v.clamp(0.0, 1.0) * 255.0 + 0.5) as u8).collect();
+            let px: Vec<u8> = rgb
+                .iter()
+                .flat_map(|c| c.to_array())
+                .map(|v| (v.clamp(0.0, 1.0) * 255.0 + 0.5) as u8)
+                .collect();
             Ok((size as usize, size as usize, px))
         })
         .collect();

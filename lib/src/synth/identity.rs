@@ -170,7 +170,8 @@ pub fn sample_identity(rng: &mut StdRng) -> Identity {
         foot_length: l,
         ball_breadth: ball_mm * 1e-3,
         heel_breadth: heel_mm * 1e-3,
-        instep_height: l * (0.355 + 0.012 * normal(rng).clamp(-2.5, 2.5)) + 0.2 * (ball_mm * 1e-3 - 0.352 * l),
+        instep_height: l * (0.355 + 0.012 * normal(rng).clamp(-2.5, 2.5))
+            + 0.2 * (ball_mm * 1e-3 - 0.352 * l),
         arch_height: l * (0.083 + 0.012 * normal(rng).clamp(-2.5, 2.5)),
         ankle_width: ankle_mm * 1e-3,
         toe_type,

@@ -39,7 +39,8 @@ pub fn sample(grid: &Grid, f: &(dyn Fn(Vec3) -> f32 + Sync)) -> Vec<f32> {
         .into_par_iter()
         .map(|b| {
             let (i, j, k) = (b % bx, (b / bx) % by, b / (bx * by));
-            let c = grid.origin + Vec3::new((i * BLOCK) as f32 + 2.0, (j * BLOCK) as f32 + 2.0, (k * BLOCK) as f32 + 2.0) * h;
+            let c = grid.origin
+                + Vec3::new((i * BLOCK) as f32 + 2.0, (j * BLOCK) as f32 + 2.0, (k * BLOCK) as f32 + 2.0) * h;
             f(c)
         })
         .collect();

@@ -97,23 +97,38 @@ impl ScanOptions {
     pub fn check(&self) -> Result<()> {
         let bad = |m: String, fix: &str| Err(Error::invalid_argument(m).with_fix(fix));
         if self.faces < 1000 || self.faces > 2_000_000 {
-            return bad(format!("{} faces is outside 1,000–2,000,000", self.faces), "ask for --faces between 1000 and 2000000");
+            return bad(
+                format!("{} faces is outside 1,000–2,000,000", self.faces),
+                "ask for --faces between 1000 and 2000000",
+            );
         }
         if let Some(s) = self.texture_size {
             if !(16..=8192).contains(&s) {
-                return bad(format!("texture size {s} is outside 16–8192"), "give --texture-size between 16 and 8192");
+                return bad(
+                    format!("texture size {s} is outside 16–8192"),
+                    "give --texture-size between 16 and 8192",
+                );
             }
         }
         let (a, b) = self.cut_height;
         if !(a.is_finite() && b.is_finite() && 0.08 <= a && a <= b && b <= 0.25) {
-            return bad(format!("the cut height range {a}–{b} m is impossible"), "give a range within 0.08–0.25 m, low ≤ high");
+            return bad(
+                format!("the cut height range {a}–{b} m is impossible"),
+                "give a range within 0.08–0.25 m, low ≤ high",
+            );
         }
         if !(self.cut_tilt_deg.is_finite() && (0.0..=30.0).contains(&self.cut_tilt_deg)) {
-            return bad(format!("the cut tilt {}° is outside 0–30°", self.cut_tilt_deg), "give a tilt between 0 and 30 degrees");
+            return bad(
+                format!("the cut tilt {}° is outside 0–30°", self.cut_tilt_deg),
+                "give a tilt between 0 and 30 degrees",
+            );
         }
         let (n0, n1) = self.noise;
         if !(n0.is_finite() && n1.is_finite() && 0.0 <= n0 && n0 <= n1 && n1 <= 0.002) {
-            return bad(format!("the noise range {n0}–{n1} m is impossible"), "give σ within 0–0.002 m, low ≤ high");
+            return bad(
+                format!("the noise range {n0}–{n1} m is impossible"),
+                "give σ within 0–0.002 m, low ≤ high",
+            );
         }
         if self.max_holes > 20 {
             return bad(format!("{} holes is too many", self.max_holes), "give at most 20 holes");
@@ -367,7 +382,13 @@ fn bounds(foot: &Foot, top_z: f32) -> (Vec3, Vec3) {
 }
 
 /// Makes one scan of `identity` with `texture` in `pose`, all randomness from `seed`.
-pub fn scan(identity: &Identity, texture: &TextureParams, pose: &Pose, options: &ScanOptions, seed: u64) -> Result<Scan> {
+pub fn scan(
+    identity: &Identity,
+    texture: &TextureParams,
+    pose: &Pose,
+    options: &ScanOptions,
+    seed: u64,
+) -> Result<Scan> {
     options.check()?;
     let mut timings = Vec::new();
     let mut clock = std::time::Instant::now();
@@ -390,11 +411,8 @@ pub fn scan(identity: &Identity, texture: &TextureParams, pose: &Pose, options: 
     let top_pt = (point + normal * 0.006).as_vec3();
     let mut foot = Foot::new(identity, &pose.angles, (top_pt, normal.as_vec3()));
     if pose.angles.weight_bearing {
-        let lowest = foot
-            .sole_points()
-            .iter()
-            .map(|&(b, p)| foot.pose_point(b, p).z)
-            .fold(f32::INFINITY, f32::min);
+        let lowest =
+            foot.sole_points().iter().map(|&(b, p)| foot.pose_point(b, p).z).fold(f32::INFINITY, f32::min);
         foot.floor = lowest + 0.0025;
     }
     let top_z = (point.z + 0.006 + 0.07) as f32;
@@ -467,10 +485,8 @@ pub fn scan(identity: &Identity, texture: &TextureParams, pose: &Pose, options: 
     let albedo = texture::vertex_albedo(texture, &mesh.positions, &normals, &parts, l as f32);
     let size = options.texture_size.unwrap_or_else(|| texture::texture_size_for(mesh.faces.len()));
     texture::bake(&mut mesh, &albedo, size, texture.noise_seed ^ (seed as u32), "texture.png");
-    mesh.vertex_attributes.insert(
-        "part".into(),
-        crate::mesh::Attribute::scalar(crate::mesh::AttributeValues::U8(parts)),
-    );
+    mesh.vertex_attributes
+        .insert("part".into(), crate::mesh::Attribute::scalar(crate::mesh::AttributeValues::U8(parts)));
     lap("texture", &mut timings);
     // Keypoints on the canonical mesh.
     let bvh = TriangleBvh::new(&mesh);
@@ -571,6 +587,10 @@ fn placement(rng: &mut StdRng, mode: Placement) -> DMat4 {
             rng.random_range(-15f64..15.0).to_radians(),
         ),
     };
-    let t = DVec3::new(rng.random_range(-0.05..0.05), rng.random_range(-0.05..0.05), rng.random_range(-0.05..0.05));
+    let t = DVec3::new(
+        rng.random_range(-0.05..0.05),
+        rng.random_range(-0.05..0.05),
+        rng.random_range(-0.05..0.05),
+    );
     DMat4::from_translation(t) * DMat4::from_euler(glam::EulerRot::ZYX, yaw, pitch, roll)
 }

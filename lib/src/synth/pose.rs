@@ -190,7 +190,13 @@ pub fn sample_labels(rng: &mut StdRng) -> Vec<String> {
         ["Toe Flexion", "Toe Extension"],
         ["Toe Abduction", "Toe Adduction"],
     ];
-    let count = if rng.random_bool(0.75) { 1 } else if rng.random_bool(0.8) { 2 } else { 3 };
+    let count = if rng.random_bool(0.75) {
+        1
+    } else if rng.random_bool(0.8) {
+        2
+    } else {
+        3
+    };
     let mut used = [false; 5];
     let mut out = Vec::new();
     while out.len() < count {

@@ -64,7 +64,11 @@ pub fn sample_texture(rng: &mut StdRng) -> TextureParams {
     }
     let polish = if rng.random_bool(0.12) {
         let h = rng.random::<f64>();
-        Some([0.5 + 0.4 * (h * 6.28).cos(), 0.2 + 0.2 * (h * 9.0).sin().abs(), 0.3 + 0.3 * (h * 4.0).sin().abs()])
+        Some([
+            0.5 + 0.4 * (h * 6.28).cos(),
+            0.2 + 0.2 * (h * 9.0).sin().abs(),
+            0.3 + 0.3 * (h * 4.0).sin().abs(),
+        ])
     } else {
         None
     };
@@ -103,7 +107,8 @@ pub fn vertex_albedo(
             let u = p.x / length;
             let mut c = base;
             // Plantar skin: paler and pinker.
-            let plantar = super::sdf::smoothstep(-0.2, -0.6, n.z) * (1.0 - super::sdf::smoothstep(0.03, 0.06, p.z));
+            let plantar =
+                super::sdf::smoothstep(-0.2, -0.6, n.z) * (1.0 - super::sdf::smoothstep(0.03, 0.06, p.z));
             c = mix(c, sole, plantar * params.sole_pallor as f32);
             // Toes: pinker pulps and tips.
             if parts[i] >= part::TOE {
