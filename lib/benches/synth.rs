@@ -39,6 +39,7 @@ fn main() {
             "scan_100k_faces": s.mesh.face_count(),
             "scan_100k_texture": s.mesh.texture.as_ref().map(|t| t.image.width()),
             "scan_100k_grid_mm": s.truth.grid_spacing * 1e3,
+            "scan_100k_meshed_faces": s.truth.meshed_faces,
             "write_obj_mtl_png_one_core": write_time,
             "dataset_8x3_20k_two_threads": dataset_time,
             "dataset_scans": summary.scans,

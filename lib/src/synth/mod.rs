@@ -45,8 +45,8 @@ use std::collections::BTreeMap;
 /// The generator's version, written into every annotation.
 pub const VERSION: &str = "1.0.0";
 
-/// Triangles marching tetrahedra makes per square metre at spacing h, times h² (measured).
-const MT_DENSITY: f64 = 5.2;
+/// How many more faces than asked the fine pass aims at (the decimation's slack).
+const OVERSHOOT: f64 = 1.6;
 
 /// Where the leg is cut, and how hard.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
@@ -188,6 +188,8 @@ pub struct ScanTruth {
     pub noise: Noise,
     /// Grid spacing of the meshing, metres.
     pub grid_spacing: f64,
+    /// Faces the meshing made before decimation to the target.
+    pub meshed_faces: usize,
     /// The scan's seed.
     pub seed: u64,
     /// Generator version.
@@ -422,14 +424,17 @@ pub fn scan(
     let coarse = mesh_foot(&foot, &plane, h0, lo, hi)?;
     let area = coarse.area();
     lap("coarse mesh", &mut timings);
-    let want = options.faces as f64 * 1.3;
-    let mut h = ((MT_DENSITY * area / want).sqrt() as f32).min(h0 * 1.5);
+    // Marching tetrahedra's faces per area scale as 1/h²: calibrate on the coarse pass.
+    let density = coarse.faces.len() as f64 * (h0 as f64).powi(2) / area;
+    let want = options.faces as f64 * OVERSHOOT;
+    let mut h = ((density * area / want).sqrt() as f32).min(h0 * 1.5);
     let mut fine = mesh_foot(&foot, &plane, h, lo, hi)?;
     while fine.faces.len() < options.faces {
-        h *= 0.85;
+        h *= 0.95 * (fine.faces.len() as f32 / want as f32).sqrt();
         fine = mesh_foot(&foot, &plane, h, lo, hi)?;
     }
     lap("fine mesh", &mut timings);
+    let fine_faces = fine.faces.len();
     let mut mesh = decimate(&fine, &DecimateOptions::with_target(options.faces))?.mesh;
     if mesh.faces.len() + 1 == options.faces {
         // The last collapse removed two faces: split the longest boundary edge (one face more).
@@ -554,6 +559,7 @@ pub fn scan(
         holes,
         noise: Noise { sigma, seed: noise_seed },
         grid_spacing: h as f64,
+        meshed_faces: fine_faces,
         seed,
         generator_version: VERSION.into(),
     };
