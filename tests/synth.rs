@@ -120,8 +120,8 @@ fn toes_do_not_touch() {
         for k in 0..4 {
             let mut closest = f32::INFINITY;
             for (i, &pp) in part_of.iter().enumerate() {
-                let is_k = (pp >= part::TOE + 3 * k as u8 + 1 && pp < part::TOE + 3 * k as u8 + 3)
-                    || pp == part::NAIL + k as u8;
+                let base = part::TOE + 3 * k as u8;
+                let is_k = (base + 1..base + 3).contains(&pp) || pp == part::NAIL + k as u8;
                 if is_k {
                     closest = closest.min(foot.toe_sdf(k + 1, s.canonical_positions[i]));
                 }

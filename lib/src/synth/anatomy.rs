@@ -482,7 +482,7 @@ impl Foot {
         match bone {
             part::SHANK => rest,
             part::FOOT => self.foot_tf.transform_point3(rest),
-            b if b >= part::TOE && b < part::NAIL => {
+            b if (part::TOE..part::NAIL).contains(&b) => {
                 let k = ((b - part::TOE) / 3) as usize;
                 let s = ((b - part::TOE) % 3) as usize;
                 let tfs = &self.toe_tf[k];

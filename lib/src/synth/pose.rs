@@ -98,10 +98,10 @@ fn n(rng: &mut StdRng, mean: f64, sd: f64) -> f64 {
 /// Draws joint angles for a list of labels (combinations add up), clamped to the
 /// normative ranges of synth-foot.md §2.1.
 pub fn sample_angles(labels: &[String], rng: &mut StdRng) -> JointAngles {
-    let mut a = JointAngles::default();
     // The relaxed rest posture, slightly varied.
-    a.ankle = n(rng, 0.0, 2.5);
-    a.subtalar = n(rng, 0.0, 2.0);
+    let ankle = n(rng, 0.0, 2.5);
+    let subtalar = n(rng, 0.0, 2.0);
+    let mut a = JointAngles { ankle, subtalar, ..JointAngles::default() };
     for t in a.toes.iter_mut() {
         t.mtp_extension = n(rng, 0.0, 2.0);
         t.pip_extension = n(rng, 0.0, 2.0);

@@ -65,7 +65,7 @@ pub fn sample_texture(rng: &mut StdRng) -> TextureParams {
     let polish = if rng.random_bool(0.12) {
         let h = rng.random::<f64>();
         Some([
-            0.5 + 0.4 * (h * 6.28).cos(),
+            0.5 + 0.4 * (h * std::f64::consts::TAU).cos(),
             0.2 + 0.2 * (h * 9.0).sin().abs(),
             0.3 + 0.3 * (h * 4.0).sin().abs(),
         ])
@@ -155,7 +155,7 @@ pub fn bake(mesh: &mut Mesh, albedo: &[Vec3], size: u32, seed: u32, name: &str) 
         let c = f / 2;
         let (cx, cy) = ((c % cells) as f32 * cell, (c / cells) as f32 * cell);
         let (a, b) = (inset, cell - inset - 0.7);
-        if f % 2 == 0 {
+        if f.is_multiple_of(2) {
             [Vec2::new(cx + a, cy + a), Vec2::new(cx + b, cy + a), Vec2::new(cx + a, cy + b)]
         } else {
             let (a2, b2) = (cell - inset, inset + 0.7);
