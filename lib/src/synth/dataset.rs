@@ -420,7 +420,7 @@ pub fn contact_sheet(dir: &Path, png: &Path, size: u32) -> Result<usize> {
             let (lo, hi) = m.bounds().ok_or_else(|| Error::invalid_data("empty mesh").with_path(&path))?;
             let at = ((lo + hi) * 0.5).as_dvec3();
             let extent = (hi - lo).length() as f64;
-            let eye = at + glam::DVec3::new(0.35, -0.8, 0.55).normalize() * extent * 1.6;
+            let eye = at + glam::DVec3::new(0.35, -0.8, 0.55).normalize() * extent * 0.95;
             let cam = Camera::look_at(size, size, eye, at, glam::DVec3::Z);
             let frags = raster::rasterize(&m.positions, &m.faces, &cam, None)?;
             let light = raster::Light { direction: Some(eye - at), ..raster::Light::default() };
