@@ -33,7 +33,7 @@ fn template_with_cap(dir: &Path) -> find::Mesh {
 /// Issue 3 item 4: a T-pose foot with the template's measured dimensions, sliced at the
 /// same height (0.10 m above the lowest point) and registered (rotation, translation,
 /// per-axis scale), lies within 4 mm mean symmetric point-to-surface distance of the FIND
-/// template (50,000 area-weighted samples each way, BVH closest points). Measured: 3.1 mm.
+/// template (50,000 area-weighted samples each way, BVH closest points). Measured: 2.93 mm (p95 8.7 mm).
 #[test]
 fn t_pose_with_template_dimensions_is_within_4mm_of_the_template() {
     let Some(dir) = shared_data() else { return };

@@ -320,11 +320,9 @@ impl Foot {
         let st = soft.sqrt();
         let shank_r0 = Vec2::new(0.125 * sy_ankle, 0.165 * st) * l;
         let shank_r1 = Vec2::new(0.112 * sy_ankle, 0.145 * st) * l;
-        let mp = id.malleolus_prominence as f32 / 0.004;
-        let mall_lat =
-            (Vec3::new(0.165, 0.128 * sy_ankle, 0.33) * l, Vec3::new(0.055, 0.022 * mp, 0.075) * l);
-        let mall_med =
-            (Vec3::new(0.21, -0.100 * sy_ankle, 0.355) * l, Vec3::new(0.055, 0.02 * mp, 0.065) * l);
+        let mp = 0.6 + 0.4 * id.malleolus_prominence as f32 / 0.004;
+        let mall_lat = (Vec3::new(0.165, 0.105 * sy_ankle, 0.33) * l, Vec3::new(0.07, 0.045 * mp, 0.085) * l);
+        let mall_med = (Vec3::new(0.21, -0.080 * sy_ankle, 0.355) * l, Vec3::new(0.07, 0.042 * mp, 0.08) * l);
         Foot {
             length: l,
             sy_heel,
@@ -389,7 +387,7 @@ impl Foot {
         let r = superellipse(Vec2::new(y, z - zc), Vec2::new(a, b), n) / Vec2::new(a, b).min_element();
         let mut d = r * scale * l;
         // Heel end (inside the heel and the shank) and the forefoot's oblique front.
-        d = d.max((0.10 - u) * l);
+        d = smax(d, (0.12 - u) * l, 0.04 * l);
         // The front slopes back towards the top, so the dorsum runs down into the toes.
         let front = ((u - 0.80) * 0.85 + (y + 0.10) * 0.41 + (z - 0.06) * 0.33) * l;
         d = smax(d, front, 0.035 * l);
@@ -407,7 +405,7 @@ impl Foot {
         d = d.max(-t).max(t - self.shank_len);
         let ml = ellipsoid(p, self.mall_lat.0, self.mall_lat.1);
         let mm = ellipsoid(p, self.mall_med.0, self.mall_med.1);
-        smin(smin(d, ml, 0.02 * self.length), mm, 0.02 * self.length)
+        smin(smin(d, ml, 0.03 * self.length), mm, 0.03 * self.length)
     }
 
     /// Signed distance of the posed foot at world point `p` (metres; negative inside).
