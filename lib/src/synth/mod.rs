@@ -114,24 +114,24 @@ impl ScanOptions {
         if !(a.is_finite() && b.is_finite() && 0.08 <= a && a <= b && b <= 0.25) {
             return bad(
                 format!("the cut height range {a}–{b} m is impossible"),
-                "give a range within 0.08–0.25 m, low ≤ high",
+                "give --cut-height LOW,HIGH within 0.08–0.25 m, LOW ≤ HIGH",
             );
         }
         if !(self.cut_tilt_deg.is_finite() && (0.0..=30.0).contains(&self.cut_tilt_deg)) {
             return bad(
                 format!("the cut tilt {}° is outside 0–30°", self.cut_tilt_deg),
-                "give a tilt between 0 and 30 degrees",
+                "give --cut-tilt between 0 and 30 degrees",
             );
         }
         let (n0, n1) = self.noise;
         if !(n0.is_finite() && n1.is_finite() && 0.0 <= n0 && n0 <= n1 && n1 <= 0.002) {
             return bad(
                 format!("the noise range {n0}–{n1} m is impossible"),
-                "give σ within 0–0.002 m, low ≤ high",
+                "give --noise-mm LOW,HIGH within 0–2 mm, LOW ≤ HIGH",
             );
         }
         if self.max_holes > 20 {
-            return bad(format!("{} holes is too many", self.max_holes), "give at most 20 holes");
+            return bad(format!("{} holes is too many", self.max_holes), "give --holes 20 or fewer");
         }
         Ok(())
     }
