@@ -24,6 +24,9 @@
 //!   network by conversion.
 //! - [`shapes`]: procedural meshes (cube-spheres, tori, grids, a foot-like closed surface)
 //!   for demos, tests and benchmarks.
+//! - [`synth`]: Foot3D-like synthetic scans with ground truth (sampled anatomy, the Foot3D
+//!   pose vocabulary, implicit surface meshed at an exact face count, open shin cut, UV skin
+//!   texture, loose placement) and whole datasets in Foot3D's layout.
 //! - [`error::Error`]: the one error type; messages name the file, the place and the fix.
 //!
 //! ```
