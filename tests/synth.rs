@@ -197,6 +197,36 @@ fn surface_is_manifold_except_the_openings() {
     }
 }
 
+/// Standing on the floor flattens the sole into a contact patch at the floor height.
+#[test]
+fn standing_flattens_the_sole() {
+    let id = synth::template_identity();
+    let mut rng = rand::rngs::StdRng::seed_from_u64(2);
+    let pose = Pose::sample(vec!["Standing on Floor".into()], &mut rng);
+    assert!(pose.angles.weight_bearing);
+    let quiet = ScanOptions { noise: (0.0, 0.0), ..fast(20_000) };
+    let s = scan(&id, &tex(1), &pose, &quiet, 4).unwrap();
+    let t = scan(&id, &tex(1), &Pose::t_pose(), &quiet, 4).unwrap();
+    // Area of the faces lying in the floor plane (within 0.2 mm), canonical frame.
+    let contact = |sc: &synth::Scan| {
+        let p = &sc.canonical_positions;
+        let floor = p.iter().map(|q| q.z).fold(f32::MAX, f32::min);
+        sc.mesh
+            .faces
+            .iter()
+            .filter(|f| f.iter().all(|&v| p[v as usize].z < floor + 0.0002))
+            .map(|f| {
+                let [a, b, c] = f.map(|v| p[v as usize]);
+                0.5 * (b - a).cross(c - a).length() as f64
+            })
+            .sum::<f64>()
+    };
+    let (standing, relaxed) = (contact(&s), contact(&t));
+    eprintln!("floor contact: standing {:.1} cm², T-pose {:.1} cm²", standing * 1e4, relaxed * 1e4);
+    assert!(standing > 5e-4, "standing contact {standing} m²");
+    assert!(relaxed < 1e-4, "T-pose contact {relaxed} m²");
+}
+
 /// Keypoints lie on the surface, their nearest vertex is within a grid step, and the
 /// anatomical landmarks they come from are within a few millimetres of the surface.
 #[test]
@@ -262,7 +292,9 @@ fn dataset_is_reproducible_and_in_foot3d_layout() {
     let tmp = tempdir();
     let (a, b, c) = (tmp.path().join("a"), tmp.path().join("b"), tmp.path().join("c"));
     let sa = synth::write_dataset(&a, &small(7)).unwrap();
-    synth::write_dataset(&b, &small(7)).unwrap();
+    // The same seed on one thread: the same bytes as on many.
+    let one = rayon::ThreadPoolBuilder::new().num_threads(1).build().unwrap();
+    one.install(|| synth::write_dataset(&b, &small(7))).unwrap();
     synth::write_dataset(&c, &small(8)).unwrap();
     assert_eq!(sa.scans, 4);
     let (fa, fb, fc) = (read_all(&a), read_all(&b), read_all(&c));
