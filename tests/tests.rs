@@ -35,3 +35,5 @@ mod model;
 
 // The training losses: cot Laplacian vs numpy (PyTorch3D), chamfer vs scipy, texture sampling.
 mod loss;
+// find-synth: realism against the FIND template, plausibility, reproducibility, layout, bad input.
+mod synth;

@@ -26,6 +26,9 @@
 //!   cotangent Laplacian and edge length, texture, contrastive on pose codes) and their weights.
 //! - [`shapes`]: procedural meshes (cube-spheres, tori, grids, a foot-like closed surface)
 //!   for demos, tests and benchmarks.
+//! - [`synth`]: Foot3D-like synthetic scans with ground truth (sampled anatomy, the Foot3D
+//!   pose vocabulary, implicit surface meshed at an exact face count, open shin cut, UV skin
+//!   texture, loose placement) and whole datasets in Foot3D's layout.
 //! - [`error::Error`]: the one error type; messages name the file, the place and the fix.
 //!
 //! ```
@@ -54,6 +57,7 @@ pub mod remesh;
 pub mod render;
 pub mod shapes;
 pub mod slice;
+pub mod synth;
 
 pub use error::{Error, ErrorKind, Result};
 pub use mesh::Mesh;

@@ -1,0 +1,440 @@
+//! A whole synthetic dataset in Foot3D's layout: `DIR/NNNN/S/NNNN-S.obj` + `.mtl` + `.png`
+//! per scan (Foot ID `0001`…, Scan ID `A`, `B`, …; scan A is the T-pose) and one
+//! `DIR/annotations.json` in Foot3D's schema with a `synth` ground-truth block per scan.
+//! Written into a temporary folder beside `DIR` and renamed into place at the end, so a
+//! failure leaves nothing partial.
+
+use super::{identity, pose, scan, texture, Pose, ScanOptions, ScanTruth, VERSION};
+use crate::error::{Error, Result};
+use rand::rngs::StdRng;
+use rand::SeedableRng;
+use rayon::prelude::*;
+use serde_json::{json, Value};
+use std::path::{Path, PathBuf};
+
+/// The 12 keypoint names, in the FIND template's `keypoints.csv` order.
+pub const KEYPOINT_LABELS: [&str; 12] = [
+    "big toe",
+    "2nd toe",
+    "3rd toe",
+    "4th toe",
+    "little toe",
+    "heel",
+    "outer extrema",
+    "inner extrema",
+    "lower heel",
+    "arch1",
+    "arch2",
+    "arch3",
+];
+
+/// What dataset to write.
+#[derive(Debug, Clone, PartialEq)]
+pub struct DatasetOptions {
+    /// Number of subjects (Foot IDs), 1–9999.
+    pub subjects: usize,
+    /// Scans per subject (Scan IDs A…), 1–26; A is the T-pose.
+    pub scans_per_subject: usize,
+    /// Faces per scan.
+    pub faces: usize,
+    /// The dataset seed.
+    pub seed: u64,
+    /// Everything else about a scan (its `faces` is overridden by `faces`).
+    pub scan: ScanOptions,
+    /// Replace an existing, non-empty output folder.
+    pub overwrite: bool,
+}
+
+impl Default for DatasetOptions {
+    /// 8 subjects × 3 scans at 20,000 faces, seed 0.
+    fn default() -> Self {
+        DatasetOptions {
+            subjects: 8,
+            scans_per_subject: 3,
+            faces: 20_000,
+            seed: 0,
+            scan: ScanOptions::default(),
+            overwrite: false,
+        }
+    }
+}
+
+impl DatasetOptions {
+    /// Checks the counts and the scan options.
+    pub fn check(&self) -> Result<()> {
+        if !(1..=9999).contains(&self.subjects) {
+            return Err(Error::invalid_argument(format!("{} subjects is outside 1–9999", self.subjects))
+                .with_fix("give --subjects between 1 and 9999"));
+        }
+        if !(1..=26).contains(&self.scans_per_subject) {
+            return Err(Error::invalid_argument(format!(
+                "{} scans per subject is outside 1–26 (Scan IDs are the letters A–Z)",
+                self.scans_per_subject
+            ))
+            .with_fix("give --scans-per-subject between 1 and 26"));
+        }
+        ScanOptions { faces: self.faces, ..self.scan.clone() }.check()
+    }
+}
+
+/// What was written.
+#[derive(Debug, Clone, PartialEq)]
+pub struct DatasetSummary {
+    /// The output folder.
+    pub dir: PathBuf,
+    /// Scans written.
+    pub scans: usize,
+    /// Total faces.
+    pub faces: usize,
+    /// The annotation file.
+    pub annotations: PathBuf,
+}
+
+/// The seed of one subject's identity and texture.
+pub fn subject_seed(seed: u64, subject: usize) -> u64 {
+    splitmix(seed ^ splitmix(subject as u64 + 1))
+}
+
+/// The seed of one scan.
+pub fn scan_seed(seed: u64, subject: usize, scan: usize) -> u64 {
+    splitmix(subject_seed(seed, subject) ^ splitmix(0x5ca7 + scan as u64))
+}
+
+fn splitmix(mut z: u64) -> u64 {
+    z = z.wrapping_add(0x9e37_79b9_7f4a_7c15);
+    z = (z ^ (z >> 30)).wrapping_mul(0xbf58_476d_1ce4_e5b9);
+    z = (z ^ (z >> 27)).wrapping_mul(0x94d0_49bb_1331_11eb);
+    z ^ (z >> 31)
+}
+
+/// Foot ID of subject `i` (0-based): "0001"….
+pub fn foot_id(i: usize) -> String {
+    format!("{:04}", i + 1)
+}
+
+/// Scan ID of scan `j` (0-based): "A"….
+pub fn scan_id(j: usize) -> String {
+    ((b'A' + j as u8) as char).to_string()
+}
+
+/// The subject's identity, texture and the poses of its scans.
+pub fn subject(seed: u64, i: usize, scans: usize) -> (identity::Identity, texture::TextureParams, Vec<Pose>) {
+    let mut rng = StdRng::seed_from_u64(subject_seed(seed, i));
+    let id = identity::sample_identity(&mut rng);
+    let tex = texture::sample_texture(&mut rng);
+    let poses = (0..scans)
+        .map(|j| {
+            let mut r = StdRng::seed_from_u64(scan_seed(seed, i, j) ^ 0x905e);
+            let labels = if j == 0 { vec!["T-Pose".to_string()] } else { pose::sample_labels(&mut r) };
+            Pose::sample(labels, &mut r)
+        })
+        .collect();
+    (id, tex, poses)
+}
+
+/// One annotation entry in Foot3D's schema plus the `synth` ground truth.
+pub fn annotation_entry(foot: &str, scan: &str, truth: &ScanTruth) -> Value {
+    let stem = format!("{foot}-{scan}");
+    let kp: Vec<Value> = KEYPOINT_LABELS
+        .iter()
+        .map(|n| truth.keypoints.get(*n).map_or(Value::Null, |k| json!(k.nearest_vertex)))
+        .collect();
+    json!({
+        "Foot ID": foot,
+        "Scan ID": scan,
+        "OBJ file": format!("{stem}.obj"),
+        "MTL file": format!("{stem}.mtl"),
+        "PNG file": format!("{stem}.png"),
+        "footedness": "Left",
+        "pose": truth.pose_labels,
+        "Sex": truth.shape_params.sex.label(),
+        "Age": truth.shape_params.age,
+        "Height (cm)": (truth.shape_params.height_cm * 10.0).round() / 10.0,
+        "skin_tone_index": (truth.texture_params.skin_tone_index * 100.0).round() / 100.0,
+        "keypoints": kp,
+        "synth": truth,
+    })
+}
+
+/// Writes the dataset (see the module docs), calling `progress` after each scan.
+pub fn write_dataset_with(
+    dir: &Path,
+    options: &DatasetOptions,
+    progress: &(dyn Fn() + Sync),
+) -> Result<DatasetSummary> {
+    options.check()?;
+    if dir.exists() {
+        let empty =
+            dir.is_dir() && std::fs::read_dir(dir).map_err(|e| Error::io(e).with_path(dir))?.next().is_none();
+        if !empty && !options.overwrite {
+            return Err(Error::invalid_argument("the output folder exists and is not empty")
+                .with_path(dir)
+                .with_fix("remove it, choose another folder, or pass --force to replace it"));
+        }
+        if !dir.is_dir() {
+            return Err(Error::invalid_argument("the output path exists and is not a folder").with_path(dir));
+        }
+    }
+    let parent = match dir.parent() {
+        Some(p) if !p.as_os_str().is_empty() => p.to_path_buf(),
+        _ => PathBuf::from("."),
+    };
+    std::fs::create_dir_all(&parent).map_err(|e| {
+        Error::io(e).with_path(&parent).with_fix("choose an output folder in a writable place")
+    })?;
+    let name = dir.file_name().map(|n| n.to_string_lossy().into_owned()).unwrap_or_else(|| "synth".into());
+    let tmp = parent.join(format!(".{name}.tmp-{}", std::process::id()));
+    if tmp.exists() {
+        let _ = std::fs::remove_dir_all(&tmp);
+    }
+    std::fs::create_dir(&tmp)
+        .map_err(|e| Error::io(e).with_path(&tmp).with_fix("choose an output folder in a writable place"))?;
+    let result = write_into(&tmp, options, progress);
+    let scans = match result {
+        Ok(s) => s,
+        Err(e) => {
+            let _ = std::fs::remove_dir_all(&tmp);
+            return Err(e);
+        }
+    };
+    if dir.exists() {
+        std::fs::remove_dir_all(dir).map_err(|e| Error::io(e).with_path(dir))?;
+    }
+    std::fs::rename(&tmp, dir).map_err(|e| {
+        let _ = std::fs::remove_dir_all(&tmp);
+        Error::io(e).with_path(dir)
+    })?;
+    Ok(DatasetSummary {
+        dir: dir.to_path_buf(),
+        scans,
+        faces: scans * options.faces,
+        annotations: dir.join("annotations.json"),
+    })
+}
+
+/// [`write_dataset_with`] without progress.
+pub fn write_dataset(dir: &Path, options: &DatasetOptions) -> Result<DatasetSummary> {
+    write_dataset_with(dir, options, &|| {})
+}
+
+fn write_into(tmp: &Path, options: &DatasetOptions, progress: &(dyn Fn() + Sync)) -> Result<usize> {
+    let subjects: Vec<_> =
+        (0..options.subjects).map(|i| subject(options.seed, i, options.scans_per_subject)).collect();
+    let jobs: Vec<(usize, usize)> =
+        (0..options.subjects).flat_map(|i| (0..options.scans_per_subject).map(move |j| (i, j))).collect();
+    let scan_options = ScanOptions { faces: options.faces, ..options.scan.clone() };
+    let entries: Vec<Result<Value>> = jobs
+        .par_iter()
+        .map(|&(i, j)| {
+            let (id, tex, poses) = &subjects[i];
+            let s = scan(id, tex, &poses[j], &scan_options, scan_seed(options.seed, i, j))?;
+            let (f, sc) = (foot_id(i), scan_id(j));
+            let folder = tmp.join(&f).join(&sc);
+            std::fs::create_dir_all(&folder).map_err(|e| Error::io(e).with_path(&folder))?;
+            crate::io::obj::write_obj(&folder.join(format!("{f}-{sc}.obj")), &s.mesh)?;
+            progress();
+            Ok(annotation_entry(&f, &sc, &s.truth))
+        })
+        .collect();
+    let entries: Vec<Value> = entries.into_iter().collect::<Result<_>>()?;
+    let n = entries.len();
+    let doc = json!({
+        "data": entries,
+        "keypoint_labels": KEYPOINT_LABELS,
+        "generator": {
+            "name": "find-synth",
+            "version": VERSION,
+            "seed": options.seed,
+            "subjects": options.subjects,
+            "scans_per_subject": options.scans_per_subject,
+            "faces": options.faces,
+            "texture_size": options.scan.texture_size,
+            "cut_height": [options.scan.cut_height.0, options.scan.cut_height.1],
+            "cut_tilt_deg": options.scan.cut_tilt_deg,
+            "noise": [options.scan.noise.0, options.scan.noise.1],
+            "max_holes": options.scan.max_holes,
+            "placement": options.scan.placement,
+            "frame": "scan coordinates: metres; synth.rigid_transform maps the canonical frame (x heel→toe from the pternion, y medial→lateral, z up, floor z = 0) to them",
+        },
+    });
+    let path = tmp.join("annotations.json");
+    let text = serde_json::to_string_pretty(&doc)
+        .map_err(|e| Error::invalid_data(format!("cannot encode the annotations: {e}")))?;
+    std::fs::write(&path, text + "\n").map_err(|e| Error::io(e).with_path(&path))?;
+    Ok(n)
+}
+
+/// What [`slice_dataset`] wrote.
+#[derive(Debug, Clone, PartialEq)]
+pub struct SlicedSummary {
+    /// The output folder.
+    pub dir: PathBuf,
+    /// Scans sliced.
+    pub scans: usize,
+    /// Keypoints dropped by the cut (over all scans).
+    pub dropped_keypoints: usize,
+}
+
+/// FIND's "Meshes_sliced" preprocessing over a whole dataset: every scan of `raw` (as
+/// [`write_dataset`] wrote it) goes through [`crate::slice::slice`] (what `find-slice`
+/// runs) at `height` above its lowest point, into `out` with the same layout and texture
+/// files, and `out/annotations.json` is the raw one with each entry's `keypoints` renumbered
+/// for the sliced mesh (null where the cut dropped one) and a `sliced` block: height, the
+/// raw → sliced 4×4 (row-major), cap face count. Atomic like [`write_dataset`].
+pub fn slice_dataset(
+    raw: &Path,
+    out: &Path,
+    height: f64,
+    overwrite: bool,
+    progress: &(dyn Fn() + Sync),
+) -> Result<SlicedSummary> {
+    let ann_path = raw.join("annotations.json");
+    let text = std::fs::read_to_string(&ann_path)
+        .map_err(|e| Error::io(e).with_path(&ann_path).with_fix("give the folder find-synth wrote"))?;
+    let mut doc: Value = serde_json::from_str(&text).map_err(|e| {
+        Error::parse(format!("not JSON: {e}"))
+            .with_path(&ann_path)
+            .with_fix("give the annotations.json find-synth wrote")
+    })?;
+    let labels: Vec<String> = doc["keypoint_labels"]
+        .as_array()
+        .map(|a| a.iter().filter_map(|v| v.as_str().map(String::from)).collect())
+        .unwrap_or_else(|| KEYPOINT_LABELS.iter().map(|s| s.to_string()).collect());
+    let entries = doc["data"].as_array().cloned().ok_or_else(|| {
+        Error::parse("no \"data\" list")
+            .with_path(&ann_path)
+            .with_fix("give the annotations.json find-synth wrote")
+    })?;
+    if out.exists() {
+        let empty =
+            out.is_dir() && std::fs::read_dir(out).map_err(|e| Error::io(e).with_path(out))?.next().is_none();
+        if !empty && !overwrite {
+            return Err(Error::invalid_argument("the output folder exists and is not empty")
+                .with_path(out)
+                .with_fix("remove it, choose another folder, or pass --force to replace it"));
+        }
+    }
+    let parent = match out.parent() {
+        Some(p) if !p.as_os_str().is_empty() => p.to_path_buf(),
+        _ => PathBuf::from("."),
+    };
+    std::fs::create_dir_all(&parent).map_err(|e| Error::io(e).with_path(&parent))?;
+    let name = out.file_name().map(|n| n.to_string_lossy().into_owned()).unwrap_or_else(|| "sliced".into());
+    let tmp = parent.join(format!(".{name}.tmp-{}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&tmp);
+    std::fs::create_dir(&tmp).map_err(|e| Error::io(e).with_path(&tmp))?;
+    let opts = crate::slice::SliceOptions { height: Some(height), ..crate::slice::SliceOptions::default() };
+    let results: Vec<Result<(Value, usize)>> = entries
+        .par_iter()
+        .map(|e| {
+            let (f, s) = (e["Foot ID"].as_str().unwrap_or(""), e["Scan ID"].as_str().unwrap_or(""));
+            let obj = e["OBJ file"].as_str().unwrap_or("");
+            let src = raw.join(f).join(s).join(obj);
+            let mesh = crate::io::read_mesh(&src)?;
+            let sliced = crate::slice::slice(&mesh, &opts).map_err(|err| err.with_path(&src))?;
+            let folder = tmp.join(f).join(s);
+            std::fs::create_dir_all(&folder).map_err(|err| Error::io(err).with_path(&folder))?;
+            crate::io::obj::write_obj(&folder.join(obj), &sliced.mesh)?;
+            let mut entry = e.clone();
+            let kp: Vec<Value> =
+                labels.iter().map(|n| sliced.mesh.keypoints.get(n).map_or(Value::Null, |&v| json!(v))).collect();
+            let dropped = kp.iter().filter(|v| v.is_null()).count();
+            entry["keypoints"] = json!(kp);
+            let m = sliced.matrix().to_cols_array_2d();
+            let rows: Vec<Vec<f64>> = (0..4).map(|i| (0..4).map(|j| m[j][i]).collect()).collect();
+            let caps = sliced.mesh.face_mask(crate::mesh::CAP_ATTRIBUTE).map_or(0, |c| c.iter().filter(|&&x| x).count());
+            entry["sliced"] = json!({ "height": height, "transform": rows, "cap_faces": caps, "faces": sliced.mesh.face_count() });
+            progress();
+            Ok((entry, dropped))
+        })
+        .collect();
+    let mut new_entries = Vec::with_capacity(results.len());
+    let mut dropped = 0;
+    for r in results {
+        match r {
+            Ok((e, d)) => {
+                new_entries.push(e);
+                dropped += d;
+            }
+            Err(err) => {
+                let _ = std::fs::remove_dir_all(&tmp);
+                return Err(err);
+            }
+        }
+    }
+    let n = new_entries.len();
+    doc["data"] = Value::Array(new_entries);
+    doc["generator"]["sliced"] = json!({ "height": height, "tool": "find::slice (find-slice)" });
+    let path = tmp.join("annotations.json");
+    let text = serde_json::to_string_pretty(&doc)
+        .map_err(|e| Error::invalid_data(format!("cannot encode the annotations: {e}")))?;
+    if let Err(e) = std::fs::write(&path, text + "\n") {
+        let _ = std::fs::remove_dir_all(&tmp);
+        return Err(Error::io(e).with_path(&path));
+    }
+    if out.exists() {
+        std::fs::remove_dir_all(out).map_err(|e| Error::io(e).with_path(out))?;
+    }
+    std::fs::rename(&tmp, out).map_err(|e| {
+        let _ = std::fs::remove_dir_all(&tmp);
+        Error::io(e).with_path(out)
+    })?;
+    Ok(SlicedSummary { dir: out.to_path_buf(), scans: n, dropped_keypoints: dropped })
+}
+
+/// Renders every scan of a dataset folder (raw or sliced) once with `find-render`'s
+/// rasteriser and texture shading, from above the medial side, each framed on its own
+/// bounding box, and tiles the views into one contact sheet PNG at `png`.
+pub fn contact_sheet(dir: &Path, png: &Path, size: u32) -> Result<usize> {
+    use crate::render::{camera::Camera, png as rpng, raster};
+    let ann_path = dir.join("annotations.json");
+    let text = std::fs::read_to_string(&ann_path).map_err(|e| Error::io(e).with_path(&ann_path))?;
+    let doc: Value = serde_json::from_str(&text)
+        .map_err(|e| Error::parse(format!("not JSON: {e}")).with_path(&ann_path))?;
+    let entries = doc["data"].as_array().cloned().unwrap_or_default();
+    let views: Vec<Result<(usize, usize, Vec<u8>)>> = entries
+        .par_iter()
+        .map(|e| {
+            let (f, s) = (e["Foot ID"].as_str().unwrap_or(""), e["Scan ID"].as_str().unwrap_or(""));
+            let path = dir.join(f).join(s).join(e["OBJ file"].as_str().unwrap_or(""));
+            let mesh = crate::io::read_mesh(&path)?;
+            // The scan's own frame: undo the rigid placement when the entry has one.
+            let mut m = mesh.clone();
+            if let (Some(t), None) = (e["synth"]["rigid_transform"].as_array(), e.get("sliced")) {
+                let r: Vec<f64> = t
+                    .iter()
+                    .flat_map(|row| row.as_array().cloned().unwrap_or_default())
+                    .filter_map(|v| v.as_f64())
+                    .collect();
+                if r.len() == 16 {
+                    let mat = glam::DMat4::from_cols_array(&[
+                        r[0], r[4], r[8], r[12], r[1], r[5], r[9], r[13], r[2], r[6], r[10], r[14], r[3],
+                        r[7], r[11], r[15],
+                    ])
+                    .inverse();
+                    for p in m.positions.iter_mut() {
+                        *p = mat.transform_point3(p.as_dvec3()).as_vec3();
+                    }
+                }
+            }
+            let (lo, hi) = m.bounds().ok_or_else(|| Error::invalid_data("empty mesh").with_path(&path))?;
+            let at = ((lo + hi) * 0.5).as_dvec3();
+            let extent = (hi - lo).length() as f64;
+            let eye = at + glam::DVec3::new(0.35, -0.8, 0.55).normalize() * extent * 0.95;
+            let cam = Camera::look_at(size, size, eye, at, glam::DVec3::Z);
+            let frags = raster::rasterize(&m.positions, &m.faces, &cam, None)?;
+            let light = raster::Light { direction: Some(eye - at), ..raster::Light::default() };
+            let rgb = raster::shade_rgb(&m, &cam, &frags, &light, glam::Vec3::ONE)?;
+            let px: Vec<u8> = rgb
+                .iter()
+                .flat_map(|c| c.to_array())
+                .map(|v| (v.clamp(0.0, 1.0) * 255.0 + 0.5) as u8)
+                .collect();
+            Ok((size as usize, size as usize, px))
+        })
+        .collect();
+    let views: Vec<(usize, usize, Vec<u8>)> = views.into_iter().collect::<Result<_>>()?;
+    let (w, h, px) = rpng::contact_sheet(&views);
+    rpng::write_png8(png, w, h, 3, &px)?;
+    Ok(views.len())
+}
