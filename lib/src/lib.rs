@@ -22,6 +22,8 @@
 //! - [`model`]: the FIND network (candle): config (paper or official variant), encoding,
 //!   trunk and the displacement and colour heads; safetensors weights, the official demo
 //!   network by conversion.
+//! - [`train`]: the training data (Foot3D layout, pose labels, identity keys) and FIND's
+//!   three training stages with checkpoints.
 //! - [`shapes`]: procedural meshes (cube-spheres, tori, grids, a foot-like closed surface)
 //!   for demos, tests and benchmarks.
 //! - [`error::Error`]: the one error type; messages name the file, the place and the fix.
@@ -51,6 +53,7 @@ pub mod remesh;
 pub mod render;
 pub mod shapes;
 pub mod slice;
+pub mod train;
 
 pub use error::{Error, ErrorKind, Result};
 pub use mesh::Mesh;

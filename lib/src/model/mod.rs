@@ -10,6 +10,7 @@
 //!   `model.onnx` into a config and weights (docs/find-model.md).
 
 pub mod config;
+pub mod init;
 pub mod network;
 
 pub use config::{Activation, Encoding, ModelConfig};

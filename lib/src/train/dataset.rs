@@ -1,0 +1,564 @@
+//! The training data: a Foot3D-layout folder, its annotation JSON, the scans it lists,
+//! and which code each scan uses under each level of supervision.
+//!
+//! ```text
+//! DIR/annotations.json     {"data": [entry, …], "keypoint_labels": [...], …}
+//! DIR/<Foot ID>/<Scan ID>/<OBJ file>, <MTL file>, <PNG file>
+//! ```
+//!
+//! Each entry has `"Foot ID"` (`"0001"`), `"Scan ID"` (`"A"`), `"OBJ file"`, optionally
+//! `"MTL file"` and `"PNG file"` (names inside `DIR/<Foot ID>/<Scan ID>/`), `"footedness"`
+//! (`"Left"`/`"Right"`, any case), `"pose"` (a list of pose strings, see [`pose_vector`])
+//! and optionally `"keypoints"`; other fields are ignored. A scan's name is
+//! `"<Foot ID>-<Scan ID>"`.
+//!
+//! Loading a scan ([`load_scans`]) reads its OBJ (with its texture through the MTL),
+//! mirrors a right foot into a left one (y → −y **and** the winding flipped, so normals
+//! still point out — the official code forgets the flip, `find-code.md` §3.4) and centres
+//! it on its vertex mean, as the official code does.
+
+use std::collections::BTreeMap;
+use std::path::{Path, PathBuf};
+
+use glam::Vec3;
+use rayon::prelude::*;
+use serde::{Deserialize, Serialize};
+
+use crate::error::{Error, Result};
+use crate::mesh::Mesh;
+
+/// The name of the annotation file inside a dataset folder.
+pub const ANNOTATIONS: &str = "annotations.json";
+
+/// Which foot a scan is of.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+pub enum Footedness {
+    /// A left foot (the canonical side).
+    Left,
+    /// A right foot: mirrored in y on loading.
+    Right,
+}
+
+/// One entry of the annotation JSON, checked.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Entry {
+    /// Position in the JSON's `data` list.
+    pub index: usize,
+    /// `"Foot ID"`, e.g. `"0001"`.
+    pub foot: String,
+    /// `"Scan ID"`, e.g. `"A"` (the T-pose in Foot3D).
+    pub scan: String,
+    /// The OBJ file.
+    pub obj: PathBuf,
+    /// The MTL file, when the entry names one.
+    pub mtl: Option<PathBuf>,
+    /// The texture image, when the entry names one.
+    pub png: Option<PathBuf>,
+    /// Left or right.
+    pub footedness: Footedness,
+    /// The pose strings as written.
+    pub pose: Vec<String>,
+    /// The 8-entry pose label vector ([`pose_vector`]).
+    pub pose_vector: [f32; 8],
+    /// Keypoint vertex indices, when labelled.
+    pub keypoints: Option<Vec<u32>>,
+}
+
+impl Entry {
+    /// `"<Foot ID>-<Scan ID>"`, e.g. `"0001-A"`.
+    pub fn name(&self) -> String {
+        format!("{}-{}", self.foot, self.scan)
+    }
+
+    /// Whether the pose list holds the T-pose.
+    pub fn is_tpose(&self) -> bool {
+        self.pose_vector[0] == 1.0
+    }
+}
+
+/// A dataset folder's annotation file, read and checked.
+#[derive(Debug, Clone)]
+pub struct Annotations {
+    /// The dataset folder.
+    pub dir: PathBuf,
+    /// Every entry, in JSON order.
+    pub entries: Vec<Entry>,
+    /// The `keypoint_labels` list (empty when absent).
+    pub keypoint_labels: Vec<String>,
+}
+
+/// The one-hot-or-signed slots of the pose vocabulary (`find-code.md` §3.7): each phrase
+/// (lower case, a `strong ` prefix removed) gives a slot and a value.
+const VOCABULARY: &[(&str, usize, f32)] = &[
+    ("t-pose", 0, 1.0),
+    ("t pose", 0, 1.0),
+    ("tpose", 0, 1.0),
+    ("plantarflex", 1, -1.0),
+    ("plantarflexion", 1, -1.0),
+    ("dorsiflex", 1, 1.0),
+    ("dorsiflexion", 1, 1.0),
+    ("inversion", 2, -1.0),
+    ("eversion", 2, 1.0),
+    ("lateral", 3, -1.0),
+    ("lateral rotation", 3, -1.0),
+    ("medial", 3, 1.0),
+    ("medial rotation", 3, 1.0),
+    ("toe flexion", 4, -1.0),
+    ("toe extension", 4, 1.0),
+    ("toe abduction", 5, -1.0),
+    ("toe adduction", 5, 1.0),
+    ("standing on floor", 6, 1.0),
+    ("tiptoes", 7, 1.0),
+];
+
+/// The 8-entry pose label vector of a list of pose strings (`find-code.md` §3.7):
+/// slot 0 T-Pose (1), 1 Plantarflex/Dorsiflex (−1/+1), 2 Inversion/Eversion, 3
+/// Lateral/Medial, 4 Toe Flexion/Toe Extension, 5 Toe Abduction/Toe Adduction, 6 Standing
+/// on Floor (1), 7 Tiptoes (1). A `"Strong "` prefix is dropped ("Strong Dorsiflex" is +1);
+/// case does not matter (Foot3D's `'T-pose'` is the code's `'T-Pose'`). An unknown string
+/// is an error naming it.
+pub fn pose_vector(pose: &[String]) -> Result<[f32; 8]> {
+    let mut v = [0.0f32; 8];
+    for p in pose {
+        let mut key = p.trim().to_lowercase();
+        if let Some(rest) = key.strip_prefix("strong ") {
+            key = rest.trim().to_string();
+        }
+        let key = key.split_whitespace().collect::<Vec<_>>().join(" ");
+        let Some(&(_, slot, value)) = VOCABULARY.iter().find(|(k, _, _)| *k == key) else {
+            return Err(Error::invalid_data(format!("unknown pose '{p}'")).with_fix(
+                "use the Foot3D vocabulary: T-Pose, Plantarflex, Dorsiflex, Inversion, Eversion, Lateral, \
+                 Medial, Toe Flexion, Toe Extension, Toe Abduction, Toe Adduction, Standing on Floor, \
+                 Tiptoes (optionally 'Strong ')",
+            ));
+        };
+        v[slot] = value;
+    }
+    Ok(v)
+}
+
+fn field<'a>(
+    obj: &'a serde_json::Map<String, serde_json::Value>,
+    key: &str,
+) -> Option<&'a serde_json::Value> {
+    obj.get(key).filter(|v| !v.is_null())
+}
+
+/// A plain file name (no folders, not empty, not `..`) from a string field.
+fn file_name(
+    obj: &serde_json::Map<String, serde_json::Value>,
+    key: &str,
+    required: bool,
+) -> Result<Option<String>> {
+    let Some(v) = field(obj, key) else {
+        return if required {
+            Err(Error::invalid_data(format!("the entry has no \"{key}\"")))
+        } else {
+            Ok(None)
+        };
+    };
+    let Some(s) = v.as_str() else {
+        return Err(Error::invalid_data(format!("\"{key}\" must be a string, not {v}")));
+    };
+    if s.is_empty() || s == ".." || s == "." || s.contains('/') || s.contains('\\') {
+        return Err(Error::invalid_data(format!(
+            "\"{key}\" must be a bare file name inside the scan's folder, not '{s}'"
+        )));
+    }
+    Ok(Some(s.to_string()))
+}
+
+fn id(obj: &serde_json::Map<String, serde_json::Value>, key: &str) -> Result<String> {
+    match field(obj, key) {
+        Some(serde_json::Value::String(s)) if !s.is_empty() && !s.contains(['/', '\\']) && s != ".." => {
+            Ok(s.clone())
+        }
+        // Numbers are taken as written ("Foot ID": 1 is folder "1").
+        Some(serde_json::Value::Number(n)) => Ok(n.to_string()),
+        Some(v) => Err(Error::invalid_data(format!("\"{key}\" must be a non-empty name, not {v}"))),
+        None => Err(Error::invalid_data(format!("the entry has no \"{key}\""))),
+    }
+}
+
+fn parse_entry(dir: &Path, index: usize, value: &serde_json::Value) -> Result<Entry> {
+    let Some(obj) = value.as_object() else {
+        return Err(Error::invalid_data(format!("must be an object, not {value}")));
+    };
+    let foot = id(obj, "Foot ID")?;
+    let scan = id(obj, "Scan ID")?;
+    let folder = dir.join(&foot).join(&scan);
+    let obj_name = file_name(obj, "OBJ file", true)?.expect("required");
+    let mtl = file_name(obj, "MTL file", false)?.map(|n| folder.join(n));
+    let png = file_name(obj, "PNG file", false)?.map(|n| folder.join(n));
+    let footedness = match field(obj, "footedness").and_then(|v| v.as_str()).map(str::to_lowercase) {
+        Some(s) if s == "left" => Footedness::Left,
+        Some(s) if s == "right" => Footedness::Right,
+        None => Footedness::Left,
+        Some(s) => {
+            return Err(Error::invalid_data(format!("\"footedness\" must be Left or Right, not '{s}'")))
+        }
+    };
+    let pose: Vec<String> = match field(obj, "pose") {
+        None => Vec::new(),
+        Some(serde_json::Value::String(s)) => vec![s.clone()],
+        Some(serde_json::Value::Array(a)) => a
+            .iter()
+            .map(|p| {
+                p.as_str()
+                    .map(str::to_string)
+                    .ok_or_else(|| Error::invalid_data(format!("\"pose\" must list strings, not {p}")))
+            })
+            .collect::<Result<_>>()?,
+        Some(v) => return Err(Error::invalid_data(format!("\"pose\" must be a list of strings, not {v}"))),
+    };
+    let pose_vector = pose_vector(&pose)?;
+    let keypoints = match field(obj, "keypoints") {
+        None => None,
+        Some(serde_json::Value::Array(a)) => Some(
+            a.iter()
+                .map(|k| {
+                    k.as_u64().filter(|&k| k <= u32::MAX as u64).map(|k| k as u32).ok_or_else(|| {
+                        Error::invalid_data(format!("\"keypoints\" must list vertex indices, not {k}"))
+                    })
+                })
+                .collect::<Result<_>>()?,
+        ),
+        Some(v) => return Err(Error::invalid_data(format!("\"keypoints\" must be a list or null, not {v}"))),
+    };
+    Ok(Entry {
+        index,
+        obj: folder.join(obj_name),
+        foot,
+        scan,
+        mtl,
+        png,
+        footedness,
+        pose,
+        pose_vector,
+        keypoints,
+    })
+}
+
+impl Annotations {
+    /// Reads and checks `DIR/annotations.json`: every entry parses, names are unique, and
+    /// every file an entry names exists. Errors name the entry (`entry 3 (0002-B)`) and
+    /// the file.
+    pub fn read(dir: &Path) -> Result<Annotations> {
+        let path = dir.join(ANNOTATIONS);
+        if !dir.is_dir() {
+            return Err(Error::invalid_argument("the dataset folder does not exist")
+                .with_path(dir)
+                .with_fix(
+                    "give a Foot3D-layout folder (find-synth, then find-slice) with annotations.json",
+                ));
+        }
+        let text = std::fs::read_to_string(&path).map_err(|e| {
+            Error::io(e).with_path(&path).with_fix("a dataset folder needs annotations.json (Foot3D layout)")
+        })?;
+        let json: serde_json::Value = serde_json::from_str(&text)
+            .map_err(|e| Error::parse(format!("not JSON: {e}")).with_path(&path))?;
+        let Some(data) = json.get("data").and_then(|d| d.as_array()) else {
+            return Err(Error::invalid_data("no \"data\" list of scans")
+                .with_path(&path)
+                .with_fix("the file must be {\"data\": [entry, ...], \"keypoint_labels\": [...]}"));
+        };
+        let keypoint_labels = json
+            .get("keypoint_labels")
+            .and_then(|k| k.as_array())
+            .map(|a| a.iter().filter_map(|s| s.as_str().map(str::to_string)).collect())
+            .unwrap_or_default();
+        let mut entries = Vec::with_capacity(data.len());
+        let mut seen = BTreeMap::new();
+        for (i, v) in data.iter().enumerate() {
+            let label = || {
+                let f = v.get("Foot ID").map(|x| x.to_string().replace('"', "")).unwrap_or("?".into());
+                let s = v.get("Scan ID").map(|x| x.to_string().replace('"', "")).unwrap_or("?".into());
+                format!("entry {i} ({f}-{s})")
+            };
+            let e = parse_entry(dir, i, v).map_err(|e| e.at(label()).with_path(&path))?;
+            if let Some(j) = seen.insert(e.name(), i) {
+                return Err(Error::invalid_data(format!(
+                    "scan {} is listed twice (entries {j} and {i})",
+                    e.name()
+                ))
+                .with_path(&path));
+            }
+            for f in [Some(&e.obj), e.mtl.as_ref(), e.png.as_ref()].into_iter().flatten() {
+                if !f.is_file() {
+                    return Err(Error::invalid_data(format!("{} names a file that does not exist", label()))
+                        .with_path(f)
+                        .with_fix("fix the entry in annotations.json or restore the file"));
+                }
+            }
+            entries.push(e);
+        }
+        if entries.is_empty() {
+            return Err(Error::invalid_data("the dataset lists no scans").with_path(&path));
+        }
+        Ok(Annotations { dir: dir.to_path_buf(), entries, keypoint_labels })
+    }
+}
+
+/// Which scans of a dataset to use.
+#[derive(Debug, Clone, Default, PartialEq, Serialize, Deserialize)]
+pub struct Selection {
+    /// Only scans whose pose list holds the T-pose.
+    pub tpose_only: bool,
+    /// Only left feet (as the official code's shipped setting); right feet are otherwise mirrored.
+    pub left_only: bool,
+    /// Only these Foot IDs (empty: all).
+    pub feet: Vec<String>,
+    /// Leave these Foot IDs out (the held-out split).
+    pub exclude_feet: Vec<String>,
+    /// At most this many scans (the first in JSON order).
+    pub max_scans: Option<usize>,
+}
+
+impl Selection {
+    /// The selected entries, in JSON order. Fails when none are left or a Foot ID named in
+    /// `feet` is not in the dataset.
+    pub fn apply(&self, annotations: &Annotations) -> Result<Vec<Entry>> {
+        for f in &self.feet {
+            if !annotations.entries.iter().any(|e| &e.foot == f) {
+                return Err(Error::invalid_argument(format!("foot {f} is not in the dataset"))
+                    .with_path(annotations.dir.join(ANNOTATIONS)));
+            }
+        }
+        let mut out: Vec<Entry> = annotations
+            .entries
+            .iter()
+            .filter(|e| self.feet.is_empty() || self.feet.contains(&e.foot))
+            .filter(|e| !self.exclude_feet.contains(&e.foot))
+            .filter(|e| !self.tpose_only || e.is_tpose())
+            .filter(|e| !self.left_only || e.footedness == Footedness::Left)
+            .cloned()
+            .collect();
+        if let Some(n) = self.max_scans {
+            out.truncate(n);
+        }
+        if out.is_empty() {
+            return Err(Error::invalid_argument("no scans are left after the selection")
+                .with_path(annotations.dir.join(ANNOTATIONS))
+                .with_fix("check --feet, --exclude-feet and --tpose-only against the dataset"));
+        }
+        Ok(out)
+    }
+}
+
+/// A loaded scan: its entry, the mesh (left-handed, centred) and what was done to it.
+#[derive(Debug, Clone)]
+pub struct Scan {
+    /// The annotation entry.
+    pub entry: Entry,
+    /// The mesh in the training frame: mirrored to a left foot, centred on its vertex mean.
+    pub mesh: Mesh,
+    /// The vertex mean subtracted (in the file's frame after mirroring).
+    pub centre: Vec3,
+}
+
+/// Mirrors a mesh in y and flips its winding (a right foot into a left one), keeping
+/// UVs, normals and masks consistent.
+pub fn mirror_y(mesh: &mut Mesh) {
+    for p in &mut mesh.positions {
+        p.y = -p.y;
+    }
+    if let Some(n) = &mut mesh.normals {
+        for v in n {
+            v.y = -v.y;
+        }
+    }
+    for f in &mut mesh.faces {
+        f.swap(1, 2);
+    }
+    if let Some(uv) = &mut mesh.uvs {
+        for f in &mut uv.faces {
+            f.swap(1, 2);
+        }
+    }
+}
+
+/// The plain mean of the vertex positions (the official centring).
+pub fn vertex_mean(mesh: &Mesh) -> Vec3 {
+    let n = mesh.positions.len().max(1) as f64;
+    let s = mesh.positions.iter().fold(glam::DVec3::ZERO, |a, p| a + p.as_dvec3());
+    (s / n).as_vec3()
+}
+
+/// Loads one entry's mesh into the training frame.
+pub fn load_scan(entry: &Entry) -> Result<Scan> {
+    let label = format!("scan {}", entry.name());
+    let mut mesh = crate::io::read_mesh(&entry.obj).map_err(|e| e.at(label.clone()))?;
+    crate::register::check_mesh(&mesh).map_err(|e| e.at(label.clone()).with_path(&entry.obj))?;
+    if entry.png.is_some() && (mesh.texture.is_none() || mesh.uvs.is_none()) {
+        return Err(Error::invalid_data(format!(
+            "{label}: the entry names a texture but the OBJ carries {}",
+            if mesh.uvs.is_none() { "no UVs" } else { "no texture (its MTL has no map_Kd)" }
+        ))
+        .with_path(&entry.obj)
+        .with_fix("give the OBJ vt lines and an mtllib whose map_Kd is the PNG"));
+    }
+    if entry.footedness == Footedness::Right {
+        mirror_y(&mut mesh);
+    }
+    let centre = vertex_mean(&mesh);
+    for p in &mut mesh.positions {
+        *p -= centre;
+    }
+    Ok(Scan { entry: entry.clone(), mesh, centre })
+}
+
+/// Loads the meshes of `entries` (in parallel), in order.
+pub fn load_scans(entries: &[Entry]) -> Result<Vec<Scan>> {
+    entries.par_iter().map(load_scan).collect()
+}
+
+/// How much the annotations tie codes together (paper §3.5).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum Supervision {
+    /// (i) Every scan has its own shape, pose and texture code.
+    Unsupervised,
+    /// (ii) Scans of one foot share one shape and one texture code; pose per scan.
+    Identity,
+    /// (iii) As identity, plus the contrastive loss on pose codes with the pose labels.
+    Pose,
+}
+
+impl Supervision {
+    /// `unsupervised`, `identity` or `pose`.
+    pub fn name(self) -> &'static str {
+        match self {
+            Supervision::Unsupervised => "unsupervised",
+            Supervision::Identity => "identity",
+            Supervision::Pose => "pose",
+        }
+    }
+}
+
+/// The rows of the code tables: which code every scan uses, and the key of every row.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct CodeIndex {
+    /// Scan names (`"0001-A"`) in training order.
+    pub scans: Vec<String>,
+    /// Foot ID of every scan.
+    pub feet: Vec<String>,
+    /// Key of every row of the shape table (Foot IDs, or scan names when unsupervised).
+    pub shape_keys: Vec<String>,
+    /// Key of every row of the texture table.
+    pub texture_keys: Vec<String>,
+    /// Key of every row of the pose table (scan names).
+    pub pose_keys: Vec<String>,
+    /// Shape row of every scan.
+    pub shape_of: Vec<usize>,
+    /// Texture row of every scan.
+    pub texture_of: Vec<usize>,
+    /// Pose row of every scan.
+    pub pose_of: Vec<usize>,
+}
+
+impl CodeIndex {
+    /// The index for `entries` under `supervision`: shape and texture rows per Foot ID
+    /// (in order of first appearance) for identity and pose supervision, per scan
+    /// otherwise; pose rows always per scan.
+    pub fn new(entries: &[Entry], supervision: Supervision) -> CodeIndex {
+        let scans: Vec<String> = entries.iter().map(Entry::name).collect();
+        let feet: Vec<String> = entries.iter().map(|e| e.foot.clone()).collect();
+        let per_scan: Vec<usize> = (0..entries.len()).collect();
+        let (keys, of) = match supervision {
+            Supervision::Unsupervised => (scans.clone(), per_scan.clone()),
+            Supervision::Identity | Supervision::Pose => {
+                let mut keys: Vec<String> = Vec::new();
+                let of = feet
+                    .iter()
+                    .map(|f| match keys.iter().position(|k| k == f) {
+                        Some(i) => i,
+                        None => {
+                            keys.push(f.clone());
+                            keys.len() - 1
+                        }
+                    })
+                    .collect();
+                (keys, of)
+            }
+        };
+        CodeIndex {
+            pose_keys: scans.clone(),
+            pose_of: per_scan,
+            shape_keys: keys.clone(),
+            texture_keys: keys,
+            shape_of: of.clone(),
+            texture_of: of,
+            scans,
+            feet,
+        }
+    }
+
+    /// The position of scan `name` (`"0001-A"`).
+    pub fn scan(&self, name: &str) -> Option<usize> {
+        self.scans.iter().position(|s| s == name)
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn s(v: &[&str]) -> Vec<String> {
+        v.iter().map(|x| x.to_string()).collect()
+    }
+
+    #[test]
+    fn pose_vectors_follow_the_vocabulary() {
+        assert_eq!(pose_vector(&s(&["T-Pose"])).unwrap(), [1., 0., 0., 0., 0., 0., 0., 0.]);
+        assert_eq!(pose_vector(&s(&["T-pose"])).unwrap()[0], 1.0);
+        assert_eq!(pose_vector(&s(&["Strong Dorsiflex"])).unwrap()[1], 1.0);
+        assert_eq!(pose_vector(&s(&["Plantarflex"])).unwrap()[1], -1.0);
+        let v = pose_vector(&s(&["Medial", "Eversion"])).unwrap();
+        assert_eq!(v, [0., 0., 1., 1., 0., 0., 0., 0.]);
+        let v = pose_vector(&s(&["Lateral", "Toe Flexion"])).unwrap();
+        assert_eq!(v, [0., 0., 0., -1., -1., 0., 0., 0.]);
+        assert_eq!(
+            pose_vector(&s(&["Toe Adduction", "Tiptoes", "Standing on Floor"])).unwrap()[5..],
+            [1., 1., 1.]
+        );
+        let e = pose_vector(&s(&["Cartwheel"])).unwrap_err().to_string();
+        assert!(e.contains("unknown pose 'Cartwheel'"), "{e}");
+    }
+
+    fn entry(foot: &str, scan: &str) -> Entry {
+        Entry {
+            index: 0,
+            foot: foot.into(),
+            scan: scan.into(),
+            obj: PathBuf::new(),
+            mtl: None,
+            png: None,
+            footedness: Footedness::Left,
+            pose: vec![],
+            pose_vector: [0.0; 8],
+            keypoints: None,
+        }
+    }
+
+    #[test]
+    fn identity_shares_shape_and_texture_per_foot() {
+        let e = [entry("0001", "A"), entry("0002", "A"), entry("0001", "B"), entry("0003", "C")];
+        let u = CodeIndex::new(&e, Supervision::Unsupervised);
+        assert_eq!(u.shape_of, vec![0, 1, 2, 3]);
+        assert_eq!(u.shape_keys, s(&["0001-A", "0002-A", "0001-B", "0003-C"]));
+        let i = CodeIndex::new(&e, Supervision::Identity);
+        assert_eq!(i.shape_of, vec![0, 1, 0, 2]);
+        assert_eq!(i.texture_of, vec![0, 1, 0, 2]);
+        assert_eq!(i.shape_keys, s(&["0001", "0002", "0003"]));
+        assert_eq!(i.pose_of, vec![0, 1, 2, 3]);
+        assert_eq!(i.scan("0001-B"), Some(2));
+    }
+
+    #[test]
+    fn mirroring_keeps_normals_outward() {
+        let mut m = crate::shapes::foot(3);
+        let v0 = m.volume();
+        mirror_y(&mut m);
+        assert!((m.volume() - v0).abs() < 1e-9 * v0.abs().max(1.0) && m.volume() > 0.0);
+    }
+}
