@@ -25,6 +25,7 @@ pub fn bin(name: &str) -> Command {
         "find-slice" => env!("CARGO_BIN_EXE_find-slice"),
         "find-register" => env!("CARGO_BIN_EXE_find-register"),
         "find-render" => env!("CARGO_BIN_EXE_find-render"),
+        "find-train" => env!("CARGO_BIN_EXE_find-train"),
         other => panic!("unknown binary {other}"),
     };
     let mut c = Command::new(path);

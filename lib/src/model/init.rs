@@ -66,7 +66,7 @@ pub fn init_weights(config: &ModelConfig, seed: u64, device: &Device) -> Result<
     config.validate()?;
     let mut rng = StdRng::seed_from_u64(seed);
     let varmap = VarMap::new();
-    let mut add = |name: String, values: Vec<f32>, shape: &[usize]| -> Result<()> {
+    let add = |name: String, values: Vec<f32>, shape: &[usize]| -> Result<()> {
         let t = Tensor::from_vec(values, shape, device).map_err(candle_error)?;
         let v = Var::from_tensor(&t).map_err(candle_error)?;
         varmap.data().lock().expect("the var map is not poisoned").insert(name, v);

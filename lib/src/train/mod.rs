@@ -1,12 +1,24 @@
-//! Training the FIND model (paper §3.4–3.5): the dataset, the three stages, checkpoints.
+//! Training the FIND model (paper §3.4–3.5): the dataset, the three stages, checkpoints,
+//! the model folder.
 //!
 //! - [`dataset`]: a Foot3D-layout folder (annotation JSON, OBJ + MTL + PNG per scan), the
 //!   pose label vectors, selections (held-out feet, T-pose only) and the code index of
 //!   each level of supervision.
+//! - [`config`]: the training config (`train.json`): seed, supervision, loss weights,
+//!   samples, stages.
+//! - [`trainer`]: stage 1 (registration), stage 2 (network + codes), stage 3 (codes only,
+//!   also how held-out scans are fitted), checkpoints and resuming.
+//! - [`files`]: the model folder (config, weights, codes as NPY with a JSON index, log).
 //! - [`adam`]: Adam over candle variables with its moments in the open, for checkpoints.
 
 pub mod adam;
+pub mod config;
 pub mod dataset;
+pub mod files;
+pub mod trainer;
 
 pub use adam::{Adam, AdamConfig};
+pub use config::{CodeInit, RegisterSettings, StageSettings, TrainConfig};
 pub use dataset::{Annotations, CodeIndex, Entry, Footedness, Scan, Selection, Supervision};
+pub use files::{Codes, CodesIndex, TemplateFrame, TrainedModel};
+pub use trainer::{checkpoints, Data, Event, LogRow, Outcome, Plan, Position, Trainer};

@@ -1,0 +1,156 @@
+//! The training configuration, stored as `train.json` in a model folder.
+
+use std::path::{Path, PathBuf};
+
+use serde::{Deserialize, Serialize};
+
+use super::dataset::{Selection, Supervision};
+use crate::error::{Error, Result};
+use crate::loss::LossWeights;
+
+/// How the codes start.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(tag = "kind", rename_all = "snake_case")]
+pub enum CodeInit {
+    /// All zero (the official code).
+    Zeros,
+    /// Independent N(0, σ²) entries from the seed.
+    Normal {
+        /// σ.
+        sigma: f64,
+    },
+}
+
+/// Steps and learning rate of one optimisation stage.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct StageSettings {
+    /// Optimiser steps (each on a batch of scans).
+    pub steps: usize,
+    /// Adam's learning rate.
+    pub lr: f64,
+}
+
+/// Stage 1, the registration of the template to every scan (`find::register`).
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct RegisterSettings {
+    /// Adam steps after the robust initialisation.
+    pub steps: usize,
+    /// Surface samples per side per step.
+    pub samples: usize,
+    /// Run the robust initialisation (axes, flips) before the steps.
+    pub init: bool,
+}
+
+/// Everything that decides a training run besides the data and the network config.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct TrainConfig {
+    /// Seed of everything random: weights, codes, batches, samples. Every step's draws are
+    /// a function of (seed, stage, step), so a resumed run repeats an uninterrupted one.
+    pub seed: u64,
+    /// Level of supervision.
+    pub supervision: Supervision,
+    /// The dataset folder (Foot3D layout).
+    pub data: PathBuf,
+    /// Which of its scans.
+    pub selection: Selection,
+    /// The template mesh file.
+    pub template: PathBuf,
+    /// Scans per step (at least 2 with pose supervision, so the contrastive loss has pairs).
+    pub batch: usize,
+    /// Loss weights.
+    pub weights: LossWeights,
+    /// Surface samples per side for the chamfer term, redrawn every step (5000 in the paper).
+    pub chamfer_samples: usize,
+    /// Ground-truth surface samples for the texture term, redrawn every step (1000).
+    pub texture_samples: usize,
+    /// The contrastive margin M (0.5).
+    pub contrastive_margin: f64,
+    /// At most this many pairs per step for the contrastive loss (10, as the official code).
+    pub contrastive_pairs: usize,
+    /// Stage 1.
+    pub register: RegisterSettings,
+    /// Stage 2: network and codes.
+    pub network: StageSettings,
+    /// Stage 3: codes only, the network frozen.
+    pub refine: StageSettings,
+    /// How codes start.
+    pub code_init: CodeInit,
+    /// A checkpoint every this many steps (and at the end of every stage).
+    pub checkpoint_every: usize,
+}
+
+impl TrainConfig {
+    /// The paper's settings for `data` and `template`: identity supervision, batch 1,
+    /// λ defaults, 5000/1000 samples, Adam lr 5e-5 for stage 2 and the official 1e-4 for
+    /// stage 3, codes from zero.
+    pub fn new(data: PathBuf, template: PathBuf) -> Self {
+        TrainConfig {
+            seed: 0,
+            supervision: Supervision::Identity,
+            data,
+            selection: Selection::default(),
+            template,
+            batch: 1,
+            weights: LossWeights::default(),
+            chamfer_samples: 5000,
+            texture_samples: 1000,
+            contrastive_margin: 0.5,
+            contrastive_pairs: 10,
+            register: RegisterSettings { steps: 400, samples: 5000, init: true },
+            network: StageSettings { steps: 2000, lr: 5e-5 },
+            refine: StageSettings { steps: 500, lr: 1e-4 },
+            code_init: CodeInit::Zeros,
+            checkpoint_every: 100,
+        }
+    }
+
+    /// Checks the numbers fit together.
+    pub fn check(&self) -> Result<()> {
+        let bad = |m: String| Err(Error::invalid_argument(m));
+        self.weights.check()?;
+        if self.batch == 0 {
+            return bad("the batch must hold at least 1 scan".into());
+        }
+        if self.supervision == Supervision::Pose && self.batch < 2 {
+            return Err(Error::invalid_argument(
+                "pose supervision needs a batch of at least 2 scans (the contrastive loss compares pairs in a step)",
+            )
+            .with_fix("give --batch 2 or more"));
+        }
+        if self.chamfer_samples == 0 || self.register.samples == 0 {
+            return bad("the number of chamfer samples must be at least 1".into());
+        }
+        for (name, lr) in [("stage 2", self.network.lr), ("stage 3", self.refine.lr)] {
+            if !(lr > 0.0) || !lr.is_finite() {
+                return bad(format!("the {name} learning rate must be positive, not {lr}"));
+            }
+        }
+        if self.checkpoint_every == 0 {
+            return bad("checkpoints must come every 1 or more steps".into());
+        }
+        if let CodeInit::Normal { sigma } = self.code_init {
+            if !(sigma >= 0.0) || !sigma.is_finite() {
+                return bad(format!("the code init σ must be ≥ 0, not {sigma}"));
+            }
+        }
+        Ok(())
+    }
+
+    /// Reads `train.json`.
+    pub fn read(path: &Path) -> Result<Self> {
+        let text = std::fs::read_to_string(path).map_err(|e| Error::io(e).with_path(path))?;
+        let c: TrainConfig = serde_json::from_str(&text).map_err(|e| {
+            Error::parse(format!("training config: {e}")).with_path(path).with_fix("see docs/find-train.md")
+        })?;
+        c.check().map_err(|e| e.with_path(path))?;
+        Ok(c)
+    }
+
+    /// The config as pretty JSON.
+    pub fn to_json(&self) -> String {
+        serde_json::to_string_pretty(self).expect("a training config always serialises")
+    }
+}

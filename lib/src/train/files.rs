@@ -1,0 +1,288 @@
+//! The model folder: what `find-train` writes and `find-train sample` reads.
+//!
+//! ```text
+//! MODEL/config.json          the network (find::model::ModelConfig)
+//! MODEL/weights.safetensors  its weights (names as find::model::network)
+//! MODEL/template.json        the training template's frame (vertex count, centring offset, bounds)
+//! MODEL/train.json           the training config (find::train::TrainConfig)
+//! MODEL/shape.npy            float32 [rows, shape_code]   (one row per foot or per scan)
+//! MODEL/pose.npy             float32 [scans, pose_code]   (absent for a T-pose-only model)
+//! MODEL/texture.npy          float32 [rows, texture_code]
+//! MODEL/registration.npy     float32 [scans, 9]           (tx ty tz rx ry rz sx sy sz, row-vector convention)
+//! MODEL/codes.json           which rows belong to which scan and foot
+//! MODEL/log.csv              step, stage, every loss term, total
+//! MODEL/checkpoints/         stage<S>-step<K>/ folders (state.safetensors, state.json, log.csv)
+//! ```
+
+use std::path::{Path, PathBuf};
+
+use candle_core::Device;
+use glam::Vec3;
+use serde::{Deserialize, Serialize};
+
+use super::dataset::{Footedness, Supervision};
+use crate::error::{Error, Result};
+use crate::io::npy::{read_npy, write_npy, NpyArray};
+use crate::mesh::Mesh;
+use crate::model::{ModelConfig, Network};
+
+/// Writes `path` through a temporary file in the same folder and a rename, so a reader
+/// (or make) never sees half a file.
+pub fn write_atomic(path: &Path, write: impl FnOnce(&Path) -> Result<()>) -> Result<()> {
+    let name = path.file_name().map(|n| n.to_string_lossy().into_owned()).unwrap_or_default();
+    let tmp = path.with_file_name(format!(".{name}.{}.tmp", std::process::id()));
+    if let Err(e) = write(&tmp) {
+        let _ = std::fs::remove_file(&tmp);
+        return Err(e);
+    }
+    std::fs::rename(&tmp, path).map_err(|e| Error::io(e).with_path(path))
+}
+
+/// [`write_atomic`] of a text.
+pub fn write_text(path: &Path, text: &str) -> Result<()> {
+    write_atomic(path, |tmp| std::fs::write(tmp, text).map_err(|e| Error::io(e).with_path(tmp)))
+}
+
+/// The frame of the template a model was trained on (`template.json`).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct TemplateFrame {
+    /// The template file.
+    pub path: PathBuf,
+    /// Its vertex count.
+    pub vertices: usize,
+    /// Its face count.
+    pub faces: usize,
+    /// The vertex mean subtracted before the network sees it (metres).
+    pub offset: [f32; 3],
+    /// Bounding box of the centred template, lower corner.
+    pub min: [f32; 3],
+    /// Bounding box of the centred template, upper corner.
+    pub max: [f32; 3],
+}
+
+impl TemplateFrame {
+    /// The frame of `mesh` (read from `path`): centred on its vertex mean.
+    pub fn of(mesh: &Mesh, path: &Path) -> Self {
+        let offset = super::dataset::vertex_mean(mesh);
+        let (lo, hi) = mesh.bounds().unwrap_or((Vec3::ZERO, Vec3::ZERO));
+        TemplateFrame {
+            path: path.to_path_buf(),
+            vertices: mesh.vertex_count(),
+            faces: mesh.face_count(),
+            offset: offset.to_array(),
+            min: (lo - offset).to_array(),
+            max: (hi - offset).to_array(),
+        }
+    }
+
+    /// Fails unless `mesh` lies in this frame: its bounding box (after subtracting the
+    /// offset) within 1 cm and 10 % of the training template's. Any resolution passes.
+    pub fn check(&self, mesh: &Mesh, path: &Path) -> Result<()> {
+        let off = Vec3::from_array(self.offset);
+        let (lo, hi) = mesh.bounds().unwrap_or((Vec3::ZERO, Vec3::ZERO));
+        let (lo, hi) = (lo - off, hi - off);
+        let (tlo, thi) = (Vec3::from_array(self.min), Vec3::from_array(self.max));
+        let size = (thi - tlo).length();
+        let d = (lo - tlo).abs().max((hi - thi).abs()).max_element();
+        if !(d <= 0.01f32.max(0.1 * size)) {
+            return Err(Error::invalid_argument(format!(
+                "the template is not in the model's frame: its bounding box is {:.1} mm off the training template's \
+                 ({} vertices, {})",
+                d * 1e3,
+                self.vertices,
+                self.path.display()
+            ))
+            .with_path(path)
+            .with_fix("give the training template or a resampling of it (find-template-resample) in the same place"));
+        }
+        Ok(())
+    }
+
+    /// Reads `template.json`.
+    pub fn read(path: &Path) -> Result<Self> {
+        let text = std::fs::read_to_string(path).map_err(|e| Error::io(e).with_path(path))?;
+        serde_json::from_str(&text).map_err(|e| Error::parse(format!("template frame: {e}")).with_path(path))
+    }
+}
+
+/// One scan's entry in `codes.json`.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct ScanCodes {
+    /// `"<Foot ID>-<Scan ID>"`.
+    pub name: String,
+    /// Foot ID.
+    pub foot: String,
+    /// Row in `shape.npy`.
+    pub shape: usize,
+    /// Row in `pose.npy` (`None` for a T-pose-only model).
+    pub pose: Option<usize>,
+    /// Row in `texture.npy`.
+    pub texture: usize,
+    /// Row in `registration.npy`.
+    pub registration: usize,
+    /// The vertex mean subtracted from the scan (after mirroring a right foot), metres.
+    pub centre: [f32; 3],
+    /// Left or right (right feet were mirrored in y).
+    pub footedness: Footedness,
+    /// The pose strings of the annotation.
+    pub pose_labels: Vec<String>,
+    /// The 8-entry pose label vector.
+    pub pose_vector: [f32; 8],
+}
+
+/// `codes.json`: which rows of the code tables belong to which scan and foot.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct CodesIndex {
+    /// The supervision the codes were trained under.
+    pub supervision: Supervision,
+    /// Key of every row of `shape.npy` (Foot IDs, or scan names when unsupervised).
+    pub shape_rows: Vec<String>,
+    /// Key of every row of `texture.npy`.
+    pub texture_rows: Vec<String>,
+    /// Key of every row of `pose.npy`.
+    pub pose_rows: Vec<String>,
+    /// Every scan.
+    pub scans: Vec<ScanCodes>,
+    /// The registration convention (`row`: the official code's).
+    pub registration_convention: String,
+}
+
+/// A code table: rows of equal length.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Table {
+    /// Row length.
+    pub width: usize,
+    /// Row-major values.
+    pub values: Vec<f32>,
+}
+
+impl Table {
+    /// Number of rows.
+    pub fn rows(&self) -> usize {
+        self.values.len().checked_div(self.width).unwrap_or(0)
+    }
+
+    /// Row `i`.
+    pub fn row(&self, i: usize) -> &[f32] {
+        &self.values[i * self.width..(i + 1) * self.width]
+    }
+
+    /// The mean of the rows (zeros for no rows).
+    pub fn mean(&self) -> Vec<f32> {
+        let mut m = vec![0f64; self.width];
+        for r in 0..self.rows() {
+            for (a, v) in m.iter_mut().zip(self.row(r)) {
+                *a += *v as f64;
+            }
+        }
+        let n = self.rows().max(1) as f64;
+        m.into_iter().map(|v| (v / n) as f32).collect()
+    }
+
+    fn read(path: &Path, width: usize, rows: usize) -> Result<Table> {
+        let a = read_npy(path)?;
+        a.check_shape(&[Some(rows), Some(width)], "the code table").map_err(|e| e.with_path(path))?;
+        let values = a.to_f32_vec().map_err(|e| e.with_path(path))?;
+        if let Some(i) = values.iter().position(|v| !v.is_finite()) {
+            return Err(Error::invalid_data(format!("code value {i} is not finite")).with_path(path));
+        }
+        Ok(Table { width, values })
+    }
+
+    /// Writes the table as float32 `[rows, width]`.
+    pub fn write(&self, path: &Path) -> Result<()> {
+        let a = NpyArray::from_f32(self.values.clone(), &[self.rows(), self.width])?;
+        write_atomic(path, |tmp| write_npy(tmp, &a))
+    }
+}
+
+/// The trained codes of a model folder.
+#[derive(Debug, Clone)]
+pub struct Codes {
+    /// `codes.json`.
+    pub index: CodesIndex,
+    /// `shape.npy`.
+    pub shape: Table,
+    /// `pose.npy` (`None` for a T-pose-only model).
+    pub pose: Option<Table>,
+    /// `texture.npy`.
+    pub texture: Table,
+    /// `registration.npy`, one row of 9 per scan.
+    pub registration: Table,
+}
+
+impl Codes {
+    /// The position of scan `name` in [`CodesIndex::scans`].
+    pub fn scan(&self, name: &str) -> Option<&ScanCodes> {
+        self.index.scans.iter().find(|s| s.name == name)
+    }
+}
+
+/// A model folder, loaded.
+#[derive(Debug)]
+pub struct TrainedModel {
+    /// The folder.
+    pub dir: PathBuf,
+    /// The network's config.
+    pub config: ModelConfig,
+    /// The network.
+    pub network: Network,
+    /// The training template's frame, when the folder records it.
+    pub frame: Option<TemplateFrame>,
+    /// The trained codes, when the folder has them (an imported network has none).
+    pub codes: Option<Codes>,
+}
+
+impl TrainedModel {
+    /// Loads `config.json`, `weights.safetensors` and, when present, `template.json` and
+    /// the codes. Fails, naming the file, when one is missing, corrupt or inconsistent.
+    pub fn load(dir: &Path, device: &Device) -> Result<Self> {
+        if !dir.is_dir() {
+            return Err(Error::invalid_argument("the model folder does not exist")
+                .with_path(dir)
+                .with_fix("give a folder written by find-train train or find-train import-onnx"));
+        }
+        let config = ModelConfig::read(&dir.join("config.json"))?;
+        let weights = dir.join("weights.safetensors");
+        if !weights.is_file() {
+            return Err(Error::invalid_data("the model folder has no weights.safetensors")
+                .with_path(dir)
+                .with_fix("finish the training (or find-train import-onnx) first"));
+        }
+        let network = Network::load(&config, &weights, device)?;
+        let frame_path = dir.join("template.json");
+        let frame = if frame_path.is_file() { Some(TemplateFrame::read(&frame_path)?) } else { None };
+        let index_path = dir.join("codes.json");
+        let codes = if index_path.is_file() {
+            let text = std::fs::read_to_string(&index_path).map_err(|e| Error::io(e).with_path(&index_path))?;
+            let index: CodesIndex = serde_json::from_str(&text)
+                .map_err(|e| Error::parse(format!("codes index: {e}")).with_path(&index_path))?;
+            let shape = Table::read(&dir.join("shape.npy"), config.shape_code, index.shape_rows.len())?;
+            let texture = Table::read(&dir.join("texture.npy"), config.texture_code, index.texture_rows.len())?;
+            let pose = if config.pose_code > 0 {
+                Some(Table::read(&dir.join("pose.npy"), config.pose_code, index.pose_rows.len())?)
+            } else {
+                None
+            };
+            let registration = Table::read(&dir.join("registration.npy"), 9, index.scans.len())?;
+            for s in &index.scans {
+                let bad = s.shape >= shape.rows()
+                    || s.texture >= texture.rows()
+                    || s.registration >= registration.rows()
+                    || match (&pose, s.pose) {
+                        (Some(p), Some(r)) => r >= p.rows(),
+                        (None, None) => false,
+                        _ => true,
+                    };
+                if bad {
+                    return Err(Error::invalid_data(format!("scan {} points at rows the tables do not have", s.name))
+                        .with_path(&index_path));
+                }
+            }
+            Some(Codes { index, shape, pose, texture, registration })
+        } else {
+            None
+        };
+        Ok(TrainedModel { dir: dir.to_path_buf(), config, network, frame, codes })
+    }
+}

@@ -1,0 +1,990 @@
+//! The three training stages, checkpoints and resuming.
+//!
+//! - Stage 1: the template (displacement zero) is registered to every scan with
+//!   [`crate::register::register`] (9-DoF, official row-vector convention); the parameters
+//!   are rounded to f32 and frozen.
+//! - Stage 2: Adam over the network and the code tables on
+//!   `λchamf·chamfer + λsmooth·(λlap·laplacian + λedge·edge) + λtex·texture [+ λcontr·contrastive]`,
+//!   a batch of scans per step.
+//! - Stage 3: Adam over the code tables only, the network frozen (the same loss): the
+//!   paper's latent refinement, and the way to fit held-out scans ([`Plan::fit`]).
+//!
+//! Every random draw of a step (the batch, the surface samples, the contrastive pairs) is
+//! seeded by `(seed, stage, step, …)`, so nothing random needs saving: a checkpoint holds
+//! the weights, the codes, the registrations, Adam's moments and step, and the position;
+//! a resumed run continues exactly as an uninterrupted one.
+
+use std::collections::HashMap;
+use std::path::{Path, PathBuf};
+
+use candle_core::{DType, Device, Tensor, Var};
+use candle_nn::{VarBuilder, VarMap};
+use glam::Vec3;
+use rand::rngs::StdRng;
+use rand::seq::SliceRandom;
+use rand::{Rng, SeedableRng};
+use rayon::prelude::*;
+use serde::{Deserialize, Serialize};
+
+use super::adam::{Adam, AdamConfig};
+use super::config::{CodeInit, TrainConfig};
+use super::dataset::{Annotations, CodeIndex, Scan, Supervision};
+use super::files::{self, CodesIndex, ScanCodes, Table, TemplateFrame};
+use crate::error::{Error, ErrorKind, Result};
+use crate::loss;
+use crate::mesh::Mesh;
+use crate::model::{candle_error, init, ModelConfig, Network};
+use crate::register::{self, Convention, Params, RegisterOptions};
+
+/// A 64-bit mix (SplitMix64's finaliser).
+fn mix(mut z: u64) -> u64 {
+    z = z.wrapping_add(0x9E37_79B9_7F4A_7C15);
+    z = (z ^ (z >> 30)).wrapping_mul(0xBF58_476D_1CE4_E5B9);
+    z = (z ^ (z >> 27)).wrapping_mul(0x94D0_49BB_1331_11EB);
+    z ^ (z >> 31)
+}
+
+/// The seed of one draw: a function of the run's seed, the stage, the step, what is drawn
+/// and for which item.
+pub fn step_seed(seed: u64, stage: u8, step: usize, what: u64, item: usize) -> u64 {
+    mix(mix(mix(mix(mix(seed) ^ stage as u64) ^ step as u64) ^ what) ^ item as u64)
+}
+
+const DRAW_BATCH: u64 = 1;
+const DRAW_PRED: u64 = 2;
+const DRAW_GT: u64 = 3;
+const DRAW_TEXTURE: u64 = 4;
+const DRAW_PAIRS: u64 = 5;
+const DRAW_CODES: u64 = 6;
+const DRAW_WEIGHTS: u64 = 7;
+const DRAW_REGISTER: u64 = 8;
+
+/// Where a run is: `stage` is the stage in progress or next, `step` the steps of it done.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, PartialOrd, Ord, Serialize, Deserialize)]
+pub struct Position {
+    /// 1, 2 or 3; 4 when everything is done.
+    pub stage: u8,
+    /// Steps of `stage` done.
+    pub step: usize,
+}
+
+/// One row of `log.csv`.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+pub struct LogRow {
+    /// Stage (2 or 3).
+    pub stage: u8,
+    /// Step within the stage, from 1.
+    pub step: usize,
+    /// Chamfer (m², squared distances, both directions), the batch mean.
+    pub chamfer: f64,
+    /// Laplacian term.
+    pub laplacian: f64,
+    /// Mean squared edge length (m²).
+    pub edge: f64,
+    /// Texture term.
+    pub texture: f64,
+    /// Contrastive term (0 unless pose supervision).
+    pub contrastive: f64,
+    /// The weighted total that was minimised.
+    pub total: f64,
+}
+
+impl LogRow {
+    /// The CSV header.
+    pub const HEADER: &'static str = "step,stage,chamfer,laplacian,edge,texture,contrastive,total";
+
+    fn csv(&self) -> String {
+        format!(
+            "{},{},{:e},{:e},{:e},{:e},{:e},{:e}",
+            self.step, self.stage, self.chamfer, self.laplacian, self.edge, self.texture, self.contrastive, self.total
+        )
+    }
+
+    fn parse(line: &str) -> Option<LogRow> {
+        let f: Vec<&str> = line.split(',').collect();
+        if f.len() != 8 {
+            return None;
+        }
+        let n = |i: usize| f[i].parse::<f64>().ok();
+        Some(LogRow {
+            step: f[0].parse().ok()?,
+            stage: f[1].parse().ok()?,
+            chamfer: n(2)?,
+            laplacian: n(3)?,
+            edge: n(4)?,
+            texture: n(5)?,
+            contrastive: n(6)?,
+            total: n(7)?,
+        })
+    }
+}
+
+/// The log as CSV text.
+pub fn log_csv(rows: &[LogRow]) -> String {
+    let mut s = String::from(LogRow::HEADER);
+    s.push('\n');
+    for r in rows {
+        s.push_str(&r.csv());
+        s.push('\n');
+    }
+    s
+}
+
+/// What happened, for progress displays.
+#[derive(Debug, Clone)]
+pub enum Event {
+    /// Stage 1 is starting on this many scans.
+    RegisterStart(usize),
+    /// One more scan is registered (the mean distance in metres).
+    Registered(String, f64),
+    /// A stage of optimisation starts: stage, steps done, steps in all.
+    StageStart(u8, usize, usize),
+    /// A step finished.
+    Step(LogRow),
+    /// A checkpoint was written.
+    Checkpoint(PathBuf),
+}
+
+/// Which stages to run and how.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Plan {
+    /// The stages, in order (a subset of 1, 2, 3).
+    pub stages: Vec<u8>,
+    /// Stop (as if killed) after this many steps in this process; for tests.
+    pub stop_after: Option<usize>,
+    /// Make the loss of this (stage, step) NaN; for tests of the NaN stop.
+    pub nan_at: Option<(u8, usize)>,
+}
+
+impl Plan {
+    /// All three stages.
+    pub fn all() -> Self {
+        Plan { stages: vec![1, 2, 3], stop_after: None, nan_at: None }
+    }
+
+    /// Fitting new scans to a trained network: registration, then latent refinement.
+    pub fn fit() -> Self {
+        Plan { stages: vec![1, 3], stop_after: None, nan_at: None }
+    }
+
+    /// One stage.
+    pub fn only(stage: u8) -> Self {
+        Plan { stages: vec![stage], stop_after: None, nan_at: None }
+    }
+}
+
+/// How a run ended.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Outcome {
+    /// Every planned stage is done and the model folder is written.
+    Finished,
+    /// Stopped early ([`Plan::stop_after`]); the last checkpoint is where to resume.
+    Stopped,
+}
+
+/// The template and scans in the training frame, and the code index.
+pub struct Data {
+    /// The template, centred on its vertex mean.
+    pub template: Mesh,
+    /// Its frame.
+    pub frame: TemplateFrame,
+    /// The scans, mirrored to left feet and centred.
+    pub scans: Vec<Scan>,
+    /// Which code row every scan uses.
+    pub index: CodeIndex,
+}
+
+impl Data {
+    /// Reads the template and the selected scans of `config.data`.
+    pub fn load(config: &TrainConfig) -> Result<Data> {
+        let mut template = crate::io::read_mesh(&config.template).map_err(|e| e.at("template"))?;
+        register::check_mesh(&template).map_err(|e| e.at("template").with_path(&config.template))?;
+        let frame = TemplateFrame::of(&template, &config.template);
+        let off = Vec3::from_array(frame.offset);
+        for p in &mut template.positions {
+            *p -= off;
+        }
+        let annotations = Annotations::read(&config.data)?;
+        let entries = config.selection.apply(&annotations)?;
+        let scans = super::dataset::load_scans(&entries)?;
+        let index = CodeIndex::new(&entries, config.supervision);
+        Ok(Data { template, frame, scans, index })
+    }
+}
+
+/// A training run: the data, the network, the codes, the registrations, the position.
+pub struct Trainer {
+    /// The training config.
+    pub config: TrainConfig,
+    /// The network's config.
+    pub model: ModelConfig,
+    data: Data,
+    device: Device,
+    varmap: VarMap,
+    network: Network,
+    net_vars: Vec<(String, Var)>,
+    shape: Var,
+    pose: Option<Var>,
+    texture: Var,
+    registrations: Option<Vec<Params>>,
+    smoothness: loss::Smoothness,
+    template_t: Tensor,
+    /// Where the run is.
+    pub position: Position,
+    log: Vec<LogRow>,
+    adam: Option<Adam>,
+    /// Whether the network is trained here (false for fitting a trained network).
+    train_network: bool,
+}
+
+fn zeros_or_normal(init: CodeInit, rows: usize, width: usize, seed: u64) -> Vec<f32> {
+    match init {
+        CodeInit::Zeros => vec![0.0; rows * width],
+        CodeInit::Normal { sigma } => {
+            let mut rng = StdRng::seed_from_u64(seed);
+            (0..rows * width)
+                .map(|_| {
+                    let u1: f64 = 1.0 - rng.random::<f64>();
+                    let u2: f64 = rng.random::<f64>();
+                    ((-2.0 * u1.ln()).sqrt() * (std::f64::consts::TAU * u2).cos() * sigma) as f32
+                })
+                .collect()
+        }
+    }
+}
+
+fn var(values: Vec<f32>, rows: usize, width: usize, device: &Device) -> Result<Var> {
+    let t = Tensor::from_vec(values, (rows, width), device).map_err(candle_error)?;
+    Var::from_tensor(&t).map_err(candle_error)
+}
+
+fn table(v: &Var) -> Result<Table> {
+    let width = v.dims()[1];
+    let values = v.as_tensor().flatten_all().and_then(|t| t.to_vec1::<f32>()).map_err(candle_error)?;
+    Ok(Table { width, values })
+}
+
+fn checkpoint_name(p: Position) -> String {
+    format!("stage{}-step{:07}", p.stage, p.step)
+}
+
+fn parse_checkpoint_name(name: &str) -> Option<Position> {
+    let rest = name.strip_prefix("stage")?;
+    let (s, k) = rest.split_once("-step")?;
+    Some(Position { stage: s.parse().ok()?, step: k.parse().ok()? })
+}
+
+/// The checkpoints of a model folder, oldest first.
+pub fn checkpoints(model_dir: &Path) -> Vec<(Position, PathBuf)> {
+    let mut out: Vec<(Position, PathBuf)> = std::fs::read_dir(model_dir.join("checkpoints"))
+        .into_iter()
+        .flatten()
+        .flatten()
+        .filter_map(|e| {
+            let name = e.file_name().to_string_lossy().into_owned();
+            parse_checkpoint_name(&name).map(|p| (p, e.path()))
+        })
+        .collect();
+    out.sort();
+    out
+}
+
+/// `state.json` of a checkpoint.
+#[derive(Debug, Clone, Serialize, Deserialize)]
+struct State {
+    position: Position,
+    adam_step: u64,
+    adam_stage: u8,
+    scans: Vec<String>,
+    template_vertices: usize,
+    registered: bool,
+}
+
+impl Trainer {
+    /// A fresh run: seeded initial weights (`model`) and codes; stage 1 not yet done.
+    pub fn new(config: TrainConfig, model: ModelConfig, data: Data, device: &Device) -> Result<Self> {
+        config.check()?;
+        let varmap = init::init_weights(&model, step_seed(config.seed, 0, 0, DRAW_WEIGHTS, 0), device)?;
+        Self::assemble(config, model, data, device, varmap, true)
+    }
+
+    /// Fitting `data` to a trained network (its weights in `weights`, frozen): fresh codes.
+    pub fn for_fit(
+        config: TrainConfig,
+        model: ModelConfig,
+        data: Data,
+        weights: &Path,
+        device: &Device,
+    ) -> Result<Self> {
+        config.check()?;
+        let tensors = candle_core::safetensors::load(weights, device).map_err(|e| {
+            candle_error(e).with_path(weights).with_fix("give a model folder written by find-train")
+        })?;
+        let varmap = VarMap::new();
+        {
+            let mut data = varmap.data().lock().expect("the var map is not poisoned");
+            for (name, t) in tensors {
+                data.insert(name, Var::from_tensor(&t).map_err(candle_error)?);
+            }
+        }
+        Self::assemble(config, model, data, device, varmap, false)
+    }
+
+    fn assemble(
+        config: TrainConfig,
+        model: ModelConfig,
+        data: Data,
+        device: &Device,
+        varmap: VarMap,
+        train_network: bool,
+    ) -> Result<Self> {
+        if config.supervision == Supervision::Pose && model.pose_code == 0 {
+            return Err(Error::invalid_argument(
+                "pose supervision needs a pose code, and a T-pose-only model has none",
+            )
+            .with_fix("use --supervision identity with --tpose-only"));
+        }
+        let before = varmap.all_vars().len();
+        let network = Network::new(&model, VarBuilder::from_varmap(&varmap, DType::F32, device))?;
+        if varmap.all_vars().len() != before {
+            return Err(Error::invalid_data("the weights do not hold every variable of the network config"));
+        }
+        let mut net_vars: Vec<(String, Var)> = varmap
+            .data()
+            .lock()
+            .expect("the var map is not poisoned")
+            .iter()
+            .filter(|(n, _)| init::is_trainable(n))
+            .map(|(n, v)| (n.clone(), v.clone()))
+            .collect();
+        net_vars.sort_by(|a, b| a.0.cmp(&b.0));
+        let ix = &data.index;
+        let s = config.seed;
+        let shape = var(
+            zeros_or_normal(config.code_init, ix.shape_keys.len(), model.shape_code, step_seed(s, 0, 0, DRAW_CODES, 0)),
+            ix.shape_keys.len(),
+            model.shape_code,
+            device,
+        )?;
+        let pose = if model.pose_code > 0 {
+            Some(var(
+                zeros_or_normal(config.code_init, ix.pose_keys.len(), model.pose_code, step_seed(s, 0, 0, DRAW_CODES, 1)),
+                ix.pose_keys.len(),
+                model.pose_code,
+                device,
+            )?)
+        } else {
+            None
+        };
+        let texture = var(
+            zeros_or_normal(
+                config.code_init,
+                ix.texture_keys.len(),
+                model.texture_code,
+                step_seed(s, 0, 0, DRAW_CODES, 2),
+            ),
+            ix.texture_keys.len(),
+            model.texture_code,
+            device,
+        )?;
+        let smoothness = loss::Smoothness::new(&data.template.faces, data.template.vertex_count())
+            .map_err(|e| e.at("template").with_path(&config.template))?;
+        let flat: Vec<f32> = data.template.positions.iter().flat_map(|p| p.to_array()).collect();
+        let template_t =
+            Tensor::from_vec(flat, (data.template.vertex_count(), 3), device).map_err(candle_error)?;
+        Ok(Trainer {
+            config,
+            model,
+            data,
+            device: device.clone(),
+            varmap,
+            network,
+            net_vars,
+            shape,
+            pose,
+            texture,
+            registrations: None,
+            smoothness,
+            template_t,
+            position: Position { stage: 1, step: 0 },
+            log: Vec::new(),
+            adam: None,
+            train_network,
+        })
+    }
+
+    /// The code index.
+    pub fn index(&self) -> &CodeIndex {
+        &self.data.index
+    }
+
+    /// The log so far.
+    pub fn log(&self) -> &[LogRow] {
+        &self.log
+    }
+
+    /// The registrations (after stage 1).
+    pub fn registrations(&self) -> Option<&[Params]> {
+        self.registrations.as_deref()
+    }
+
+    /// The code tables as plain rows: shape, pose (if any), texture.
+    pub fn codes(&self) -> Result<(Table, Option<Table>, Table)> {
+        Ok((table(&self.shape)?, self.pose.as_ref().map(table).transpose()?, table(&self.texture)?))
+    }
+
+    /// The network.
+    pub fn network(&self) -> &Network {
+        &self.network
+    }
+
+    /// The steps stage `stage` runs.
+    fn stage_steps(&self, stage: u8) -> usize {
+        match stage {
+            2 => self.config.network.steps,
+            3 => self.config.refine.steps,
+            _ => 0,
+        }
+    }
+
+    /// The scans of step `step` of `stage`: `batch` distinct scans, consecutive in a
+    /// permutation of all scans drawn per epoch (a function of seed, stage and epoch).
+    pub fn batch(&self, stage: u8, step: usize) -> Vec<usize> {
+        let n = self.data.scans.len();
+        let b = self.config.batch.min(n);
+        let per_epoch = n.div_ceil(b);
+        let (epoch, j) = (step / per_epoch, step % per_epoch);
+        let mut perm: Vec<usize> = (0..n).collect();
+        perm.shuffle(&mut StdRng::seed_from_u64(step_seed(self.config.seed, stage, epoch, DRAW_BATCH, 0)));
+        (0..b).map(|i| perm[(j * b + i) % n]).collect()
+    }
+
+    /// The moved template `[V,3]` of scan `i` for displacements `d` `[V,3]`.
+    fn registered(&self, i: usize, local: &Tensor) -> Result<Tensor> {
+        let p = self.registrations.as_ref().expect("stage 1 is done")[i];
+        // p' = M (s ⊙ q) + t, as rows: p'ᵀ = (q ⊙ s)ᵀ Mᵀ + tᵀ; Mᵀ row-major is M column-major.
+        let m = p.linear(Convention::RowVector).to_cols_array().map(|v| v as f32);
+        let s = p.scale.as_vec3().to_array();
+        let t = p.translation.as_vec3().to_array();
+        let d = &self.device;
+        let run = || -> candle_core::Result<Tensor> {
+            let mt = Tensor::from_slice(&m, (3, 3), d)?;
+            let st = Tensor::from_slice(&s, (1, 3), d)?;
+            let tt = Tensor::from_slice(&t, (1, 3), d)?;
+            local.broadcast_mul(&st)?.matmul(&mt)?.broadcast_add(&tt)
+        };
+        run().map_err(candle_error)
+    }
+
+    /// The loss of one step on `batch` and its terms.
+    fn batch_loss(&self, stage: u8, step: usize, batch: &[usize]) -> Result<(Tensor, LogRow)> {
+        let c = &self.config;
+        let w = &c.weights;
+        let ix = &self.data.index;
+        let v = self.data.template.vertex_count();
+        let seed = c.seed;
+        // Texture samples on every scan of the batch (ground truth, no gradient).
+        let tex: Vec<loss::TextureSamples> = batch
+            .par_iter()
+            .map(|&i| {
+                let mut rng = StdRng::seed_from_u64(step_seed(seed, stage, step, DRAW_TEXTURE, i));
+                loss::sample_texture(&self.data.scans[i].mesh, c.texture_samples, &mut rng)
+                    .map_err(|e| e.at(format!("scan {}", ix.scans[i])))
+            })
+            .collect::<Result<_>>()?;
+        let d = &self.device;
+        // One forward over [template; texture samples] for every scan of the batch.
+        let mut points = Vec::new();
+        let (mut shape_rows, mut pose_rows, mut tex_rows) = (Vec::new(), Vec::new(), Vec::new());
+        for (k, &i) in batch.iter().enumerate() {
+            let n = v + tex[k].points.len();
+            points.push(self.template_t.clone());
+            if !tex[k].points.is_empty() {
+                let flat: Vec<f32> = tex[k].points.iter().flat_map(|p| p.to_array()).collect();
+                points.push(Tensor::from_vec(flat, (tex[k].points.len(), 3), d).map_err(candle_error)?);
+            }
+            shape_rows.extend(std::iter::repeat_n(ix.shape_of[i] as u32, n));
+            pose_rows.extend(std::iter::repeat_n(ix.pose_of[i] as u32, n));
+            tex_rows.extend(std::iter::repeat_n(ix.texture_of[i] as u32, n));
+        }
+        let rows = |r: Vec<u32>| {
+            let n = r.len();
+            Tensor::from_vec(r, n, d).map_err(candle_error)
+        };
+        let gather = |table: &Var, r: Vec<u32>| -> Result<Tensor> {
+            table.as_tensor().index_select(&rows(r)?, 0).map_err(candle_error)
+        };
+        let x = Tensor::cat(&points, 0).map_err(candle_error)?;
+        let zs = gather(&self.shape, shape_rows)?;
+        let zp = match &self.pose {
+            Some(p) => Some(gather(p, pose_rows)?),
+            None => None,
+        };
+        let zt = gather(&self.texture, tex_rows)?;
+        let out = self.network.forward(&x, &zs, zp.as_ref(), &zt)?;
+        let mut row = LogRow { stage, step: step + 1, chamfer: 0.0, laplacian: 0.0, edge: 0.0, texture: 0.0, contrastive: 0.0, total: 0.0 };
+        let mut total: Option<Tensor> = None;
+        let add = |acc: Option<Tensor>, t: Tensor| -> Result<Option<Tensor>> {
+            Ok(Some(match acc {
+                None => t,
+                Some(a) => (a + t).map_err(candle_error)?,
+            }))
+        };
+        let scalar = |t: &Tensor| -> Result<f64> {
+            t.to_dtype(DType::F64).and_then(|t| t.to_scalar::<f64>()).map_err(candle_error)
+        };
+        let nb = batch.len() as f64;
+        let mut offset = 0;
+        for (k, &i) in batch.iter().enumerate() {
+            let nt = tex[k].points.len();
+            let mut run = || -> Result<Tensor> {
+                let disp = out.displacement.narrow(0, offset, v).map_err(candle_error)?;
+                let local = (&self.template_t + disp).map_err(candle_error)?;
+                let moved = self.registered(i, &local)?;
+                let values: Vec<Vec3> = {
+                    let flat: Vec<f32> =
+                        moved.flatten_all().and_then(|t| t.to_vec1()).map_err(candle_error)?;
+                    flat.chunks_exact(3).map(|c| Vec3::new(c[0], c[1], c[2])).collect()
+                };
+                let faces = &self.data.template.faces;
+                let mut rng = StdRng::seed_from_u64(step_seed(seed, stage, step, DRAW_PRED, i));
+                let samples = loss::draw_surface_samples(&values, faces, None, c.chamfer_samples, &mut rng)?;
+                let pred = loss::sample_points(&moved, faces, &samples)?;
+                let gt: Vec<f32> = self.data.scans[i]
+                    .mesh
+                    .sample_surface(c.chamfer_samples, step_seed(seed, stage, step, DRAW_GT, i))
+                    .iter()
+                    .flat_map(|s| s.position.to_array())
+                    .collect();
+                let gt = Tensor::from_vec(gt, (c.chamfer_samples, 3), d).map_err(candle_error)?;
+                let ch = loss::chamfer(&pred, &gt, loss::ChamferDistance::Squared)?;
+                let lap = self.smoothness.laplacian(&moved)?;
+                let edge = self.smoothness.edge_length(&moved)?;
+                let mut l = ((&ch * w.chamfer).and_then(|a| {
+                    let s = ((&lap * w.laplacian)? + (&edge * w.edge)?)?;
+                    a + (s * w.smooth)?
+                }))
+                .map_err(candle_error)?;
+                let mut tex_value = 0.0;
+                if nt > 0 {
+                    let pc = out.colour.narrow(0, offset + v, nt).map_err(candle_error)?;
+                    let flat: Vec<f32> = tex[k].colours.iter().flatten().copied().collect();
+                    let target = Tensor::from_vec(flat, (nt, 3), d).map_err(candle_error)?;
+                    let mask: Vec<f32> = tex[k].mask.iter().map(|&m| m as u8 as f32).collect();
+                    let mask = Tensor::from_vec(mask, nt, d).map_err(candle_error)?;
+                    let t = loss::texture(&pc, &target, &mask)?;
+                    tex_value = scalar(&t)?;
+                    l = (l + (t * w.texture).map_err(candle_error)?).map_err(candle_error)?;
+                }
+                row.chamfer += scalar(&ch)? / nb;
+                row.laplacian += scalar(&lap)? / nb;
+                row.edge += scalar(&edge)? / nb;
+                row.texture += tex_value / nb;
+                Ok(l)
+            };
+            let l = run().map_err(|e| if e.place().is_none() { e.at(format!("scan {}", ix.scans[i])) } else { e })?;
+            total = add(total, l)?;
+            offset += v + nt;
+        }
+        let mut total = (total.expect("a batch is not empty") / nb).map_err(candle_error)?;
+        if c.supervision == Supervision::Pose && batch.len() >= 2 {
+            let pose = self.pose.as_ref().expect("pose supervision has pose codes");
+            let r: Vec<u32> = batch.iter().map(|&i| ix.pose_of[i] as u32).collect();
+            let codes = gather(pose, r)?;
+            let labels: Vec<Vec<f32>> =
+                batch.iter().map(|&i| self.data.scans[i].entry.pose_vector.to_vec()).collect();
+            let mut rng = StdRng::seed_from_u64(step_seed(seed, stage, step, DRAW_PAIRS, 0));
+            let pairs = loss::contrastive_pairs(batch.len(), c.contrastive_pairs, &mut rng);
+            let t = loss::contrastive(
+                &codes,
+                &labels,
+                &pairs,
+                c.contrastive_margin,
+                &loss::ContrastiveOptions::paper(),
+            )?;
+            row.contrastive = scalar(&t)?;
+            total = (total + (t * w.contrastive).map_err(candle_error)?).map_err(candle_error)?;
+        }
+        row.total = scalar(&total)?;
+        Ok((total, row))
+    }
+
+    /// The loss of `stage`'s step `step` (0-based) without taking it: for tests and reports.
+    pub fn evaluate_step(&self, stage: u8, step: usize) -> Result<LogRow> {
+        let batch = self.batch(stage, step);
+        Ok(self.batch_loss(stage, step, &batch)?.1)
+    }
+
+    /// The mean chamfer (m²) of every scan against its fitted mesh on `samples` samples per
+    /// side with `seed`, and the mean plain nearest-neighbour distance (m, both directions
+    /// averaged): how well the codes and network reproduce the scans.
+    pub fn fit_error(&self, samples: usize, seed: u64) -> Result<Vec<register::ChamferReport>> {
+        (0..self.data.scans.len())
+            .map(|i| {
+                let m = self.fitted_mesh(i)?;
+                register::evaluate(
+                    &m,
+                    &self.data.scans[i].mesh,
+                    &Params::IDENTITY,
+                    Convention::RowVector,
+                    samples,
+                    register::ChamferOptions::default(),
+                    seed,
+                )
+            })
+            .collect()
+    }
+
+    /// The template deformed by scan `i`'s codes and moved by its registration, in the
+    /// scan's training frame.
+    pub fn fitted_mesh(&self, i: usize) -> Result<Mesh> {
+        let ix = &self.data.index;
+        let (shape, pose, texture) = self.codes()?;
+        let pose_row = pose.as_ref().map(|p| p.row(ix.pose_of[i]).to_vec()).unwrap_or_default();
+        let (d, _) = self.network.evaluate(
+            &self.data.template.positions,
+            shape.row(ix.shape_of[i]),
+            &pose_row,
+            texture.row(ix.texture_of[i]),
+        )?;
+        let p = self.registrations.as_ref().expect("stage 1 is done")[i];
+        let positions =
+            self.data.template.positions.iter().zip(&d).map(|(q, d)| p.apply(Convention::RowVector, *q + *d)).collect();
+        Ok(Mesh::new(positions, self.data.template.faces.clone()))
+    }
+
+    /// Stage 1: registers the template to every scan (in parallel).
+    fn register_all(&mut self, events: &mut dyn FnMut(Event)) -> Result<()> {
+        let c = &self.config;
+        let n = self.data.scans.len();
+        events(Event::RegisterStart(n));
+        let results: Vec<Result<register::Registration>> = self
+            .data
+            .scans
+            .par_iter()
+            .enumerate()
+            .map(|(i, s)| {
+                let options = RegisterOptions {
+                    steps: c.register.steps,
+                    samples: c.register.samples,
+                    init: c.register.init,
+                    seed: step_seed(c.seed, 1, 0, DRAW_REGISTER, i),
+                    ..RegisterOptions::DEFAULT
+                };
+                register::register(&self.data.template, &s.mesh, &options, &|| {})
+                    .map_err(|e| e.at(format!("registering the template to scan {}", s.entry.name())).with_path(&s.entry.obj))
+            })
+            .collect();
+        let mut regs = Vec::with_capacity(n);
+        for (i, r) in results.into_iter().enumerate() {
+            let r = r?;
+            events(Event::Registered(self.data.index.scans[i].clone(), r.chamfer.mean_distance));
+            // Frozen as written (float32), so a resumed run sees the same values.
+            regs.push(Params::from_values(&r.params.to_f32_array().map(f64::from))?);
+        }
+        self.registrations = Some(regs);
+        Ok(())
+    }
+
+    fn code_vars(&self) -> Vec<(String, Var)> {
+        let mut v = vec![("codes.shape".to_string(), self.shape.clone())];
+        if let Some(p) = &self.pose {
+            v.push(("codes.pose".to_string(), p.clone()));
+        }
+        v.push(("codes.texture".to_string(), self.texture.clone()));
+        v
+    }
+
+    fn new_adam(&self, stage: u8) -> Result<Adam> {
+        let (vars, lr) = if stage == 2 {
+            let mut v = self.net_vars.clone();
+            v.extend(self.code_vars());
+            (v, self.config.network.lr)
+        } else {
+            (self.code_vars(), self.config.refine.lr)
+        };
+        Adam::new(vars, AdamConfig::with_lr(lr))
+    }
+
+    /// Runs the plan, writing checkpoints and, when done, the model folder `out`.
+    pub fn run(&mut self, out: &Path, plan: &Plan, events: &mut dyn FnMut(Event)) -> Result<Outcome> {
+        let mut taken = 0usize;
+        for &stage in &plan.stages {
+            if stage == 2 && !self.train_network {
+                return Err(Error::invalid_argument("this run fits codes to a frozen network: no stage 2"));
+            }
+            if self.position.stage > stage {
+                continue;
+            }
+            if stage > self.position.stage {
+                // Earlier stages skipped (already done elsewhere, or not planned): stage 1 must be done.
+                if self.registrations.is_none() {
+                    return Err(Error::invalid_argument(format!(
+                        "stage {stage} needs the registrations of stage 1, which this model does not have yet"
+                    ))
+                    .with_path(out)
+                    .with_fix("run stage 1 first (find-train train --stage 1, or without --stage)"));
+                }
+                self.position = Position { stage, step: 0 };
+                self.adam = None;
+            }
+            if stage == 1 {
+                self.register_all(events)?;
+                self.position = Position { stage: 2, step: 0 };
+                self.adam = None;
+                self.checkpoint(out, events)?;
+                self.write_model(out)?;
+                continue;
+            }
+            let steps = self.stage_steps(stage);
+            if self.adam.is_none() {
+                self.adam = Some(self.new_adam(stage)?);
+            }
+            events(Event::StageStart(stage, self.position.step, steps));
+            while self.position.step < steps {
+                if plan.stop_after.is_some_and(|k| taken >= k) {
+                    return Ok(Outcome::Stopped);
+                }
+                let step = self.position.step;
+                let batch = self.batch(stage, step);
+                let (loss, mut row) = self.batch_loss(stage, step, &batch)?;
+                if plan.nan_at == Some((stage, step)) {
+                    row.total = f64::NAN;
+                }
+                if !row.total.is_finite() {
+                    let last = checkpoints(out).last().map(|c| c.1.display().to_string());
+                    return Err(Error::new(
+                        ErrorKind::Unreachable,
+                        format!(
+                            "the loss is not finite at stage {stage} step {} (chamfer {:e}, texture {:e}); training stopped{}",
+                            step + 1,
+                            row.chamfer,
+                            row.texture,
+                            match &last {
+                                Some(p) => format!(", the last good checkpoint is {p}"),
+                                None => String::new(),
+                            }
+                        ),
+                    )
+                    .with_path(out)
+                    .with_fix("lower the learning rate (--lr) or the loss weights, then --resume"));
+                }
+                let grads = loss.backward().map_err(candle_error)?;
+                self.adam.as_mut().expect("made above").step(&grads)?;
+                self.position.step += 1;
+                taken += 1;
+                self.log.push(row);
+                events(Event::Step(row));
+                if self.position.step % self.config.checkpoint_every == 0 && self.position.step < steps {
+                    self.checkpoint(out, events)?;
+                }
+            }
+            self.position = Position { stage: stage + 1, step: 0 };
+            self.adam = None;
+            self.checkpoint(out, events)?;
+            self.write_model(out)?;
+        }
+        Ok(Outcome::Finished)
+    }
+
+    /// Writes a checkpoint of the current state into `out/checkpoints/` (a temporary
+    /// folder renamed into place) and keeps the two newest.
+    pub fn checkpoint(&self, out: &Path, events: &mut dyn FnMut(Event)) -> Result<PathBuf> {
+        let dir = out.join("checkpoints");
+        std::fs::create_dir_all(&dir).map_err(|e| Error::io(e).with_path(&dir))?;
+        let name = checkpoint_name(self.position);
+        let tmp = dir.join(format!(".tmp-{name}-{}", std::process::id()));
+        let fin = dir.join(&name);
+        let _ = std::fs::remove_dir_all(&tmp);
+        std::fs::create_dir_all(&tmp).map_err(|e| Error::io(e).with_path(&tmp))?;
+        let mut tensors: HashMap<String, Tensor> = HashMap::new();
+        for (n, v) in self.varmap.data().lock().expect("the var map is not poisoned").iter() {
+            tensors.insert(format!("net.{n}"), v.as_tensor().clone());
+        }
+        for (n, v) in self.code_vars() {
+            tensors.insert(n, v.as_tensor().clone());
+        }
+        if let Some(r) = &self.registrations {
+            let flat: Vec<f32> = r.iter().flat_map(|p| p.to_f32_array()).collect();
+            tensors.insert(
+                "registration".into(),
+                Tensor::from_vec(flat, (r.len(), 9), &self.device).map_err(candle_error)?,
+            );
+        }
+        if let Some(a) = &self.adam {
+            tensors.extend(a.state("adam."));
+        }
+        let state = State {
+            position: self.position,
+            adam_step: self.adam.as_ref().map_or(0, |a| a.step),
+            adam_stage: self.position.stage,
+            scans: self.data.index.scans.clone(),
+            template_vertices: self.data.template.vertex_count(),
+            registered: self.registrations.is_some(),
+        };
+        let write = || -> Result<()> {
+            candle_core::safetensors::save(&tensors, tmp.join("state.safetensors"))
+                .map_err(|e| candle_error(e).with_path(tmp.join("state.safetensors")))?;
+            std::fs::write(tmp.join("log.csv"), log_csv(&self.log)).map_err(|e| Error::io(e).with_path(&tmp))?;
+            // state.json last: a checkpoint without it is incomplete.
+            let json = serde_json::to_string_pretty(&state).expect("state serialises");
+            std::fs::write(tmp.join("state.json"), json).map_err(|e| Error::io(e).with_path(&tmp))?;
+            if fin.exists() {
+                std::fs::remove_dir_all(&fin).map_err(|e| Error::io(e).with_path(&fin))?;
+            }
+            std::fs::rename(&tmp, &fin).map_err(|e| Error::io(e).with_path(&fin))
+        };
+        if let Err(e) = write() {
+            let _ = std::fs::remove_dir_all(&tmp);
+            return Err(e);
+        }
+        // Keep the two newest.
+        let all = checkpoints(out);
+        for (_, p) in all.iter().take(all.len().saturating_sub(2)) {
+            let _ = std::fs::remove_dir_all(p);
+        }
+        files::write_text(&out.join("log.csv"), &log_csv(&self.log))?;
+        events(Event::Checkpoint(fin.clone()));
+        Ok(fin)
+    }
+
+    /// Restores the state of checkpoint folder `dir`. Fails, naming the file, when it is
+    /// incomplete or corrupt or was made for other scans or another template.
+    pub fn restore(&mut self, dir: &Path) -> Result<()> {
+        let corrupt = |m: String, p: &Path| {
+            Error::invalid_data(format!("corrupt checkpoint: {m}")).with_path(p).with_fix(format!(
+                "delete {} to resume from the checkpoint before it, or train afresh without --resume",
+                dir.display()
+            ))
+        };
+        let sp = dir.join("state.json");
+        let text = std::fs::read_to_string(&sp).map_err(|e| corrupt(format!("cannot read state.json ({e})"), &sp))?;
+        let state: State = serde_json::from_str(&text).map_err(|e| corrupt(format!("state.json: {e}"), &sp))?;
+        if state.scans != self.data.index.scans {
+            return Err(Error::invalid_argument(format!(
+                "the checkpoint was made for {} other scans ({}…), not the {} selected now",
+                state.scans.len(),
+                state.scans.first().cloned().unwrap_or_default(),
+                self.data.index.scans.len()
+            ))
+            .with_path(dir)
+            .with_fix("resume with the same --data and selection as the run that wrote it"));
+        }
+        if state.template_vertices != self.data.template.vertex_count() {
+            return Err(Error::invalid_argument(format!(
+                "the checkpoint was made with a template of {} vertices, this one has {}",
+                state.template_vertices,
+                self.data.template.vertex_count()
+            ))
+            .with_path(&self.config.template)
+            .with_fix("resume with the template the run started with"));
+        }
+        let tp = dir.join("state.safetensors");
+        let tensors = candle_core::safetensors::load(&tp, &self.device)
+            .map_err(|e| corrupt(format!("state.safetensors does not load ({e})"), &tp))?;
+        let get = |name: &str, want: &[usize]| -> Result<Tensor> {
+            match tensors.get(name) {
+                Some(t) if t.dims() == want && t.dtype() == DType::F32 => Ok(t.clone()),
+                Some(t) => Err(corrupt(format!("'{name}' is {:?} {:?}, expected {want:?} f32", t.dims(), t.dtype()), &tp)),
+                None => Err(corrupt(format!("'{name}' is missing"), &tp)),
+            }
+        };
+        let set = |v: &Var, t: &Tensor| v.set(t).map_err(candle_error);
+        for (n, v) in self.varmap.data().lock().expect("the var map is not poisoned").iter() {
+            set(v, &get(&format!("net.{n}"), v.dims())?)?;
+        }
+        for (n, v) in self.code_vars() {
+            set(&v, &get(&n, v.dims())?)?;
+        }
+        self.registrations = if state.registered {
+            let r = get("registration", &[self.data.scans.len(), 9])?;
+            let rows = r.to_vec2::<f32>().map_err(candle_error)?;
+            Some(
+                rows.iter()
+                    .map(|r| Params::from_values(&r.iter().map(|&v| v as f64).collect::<Vec<_>>()))
+                    .collect::<Result<_>>()
+                    .map_err(|e| corrupt(e.to_string(), &tp))?,
+            )
+        } else {
+            None
+        };
+        self.position = state.position;
+        self.adam = None;
+        if state.adam_step > 0 && (2..=3).contains(&state.position.stage) {
+            let mut a = self.new_adam(state.position.stage)?;
+            a.restore(&tensors, "adam.", state.adam_step).map_err(|e| corrupt(e.to_string(), &tp))?;
+            self.adam = Some(a);
+        }
+        let lp = dir.join("log.csv");
+        let log = std::fs::read_to_string(&lp).map_err(|e| corrupt(format!("cannot read log.csv ({e})"), &lp))?;
+        self.log = log.lines().skip(1).filter(|l| !l.is_empty()).map(|l| LogRow::parse(l).ok_or_else(|| corrupt(format!("log.csv line '{l}'"), &lp))).collect::<Result<_>>()?;
+        Ok(())
+    }
+
+    /// Writes the model folder: config, weights, template frame, training config, code
+    /// tables with their index, registrations, log.
+    pub fn write_model(&self, out: &Path) -> Result<()> {
+        std::fs::create_dir_all(out).map_err(|e| Error::io(e).with_path(out))?;
+        files::write_text(&out.join("config.json"), &(self.model.to_json() + "\n"))?;
+        files::write_text(&out.join("train.json"), &(self.config.to_json() + "\n"))?;
+        files::write_text(
+            &out.join("template.json"),
+            &(serde_json::to_string_pretty(&self.data.frame).expect("serialises") + "\n"),
+        )?;
+        let weights: HashMap<String, Tensor> = self
+            .varmap
+            .data()
+            .lock()
+            .expect("the var map is not poisoned")
+            .iter()
+            .map(|(n, v)| (n.clone(), v.as_tensor().clone()))
+            .collect();
+        let wp = out.join("weights.safetensors");
+        files::write_atomic(&wp, |tmp| {
+            candle_core::safetensors::save(&weights, tmp).map_err(|e| candle_error(e).with_path(tmp))
+        })?;
+        let (shape, pose, texture) = self.codes()?;
+        shape.write(&out.join("shape.npy"))?;
+        match &pose {
+            Some(p) => p.write(&out.join("pose.npy"))?,
+            None => {
+                let _ = std::fs::remove_file(out.join("pose.npy"));
+            }
+        }
+        texture.write(&out.join("texture.npy"))?;
+        let n = self.data.scans.len();
+        let reg = match &self.registrations {
+            Some(r) => r.iter().flat_map(|p| p.to_f32_array()).collect(),
+            None => Params::IDENTITY.to_f32_array().repeat(n),
+        };
+        Table { width: 9, values: reg }.write(&out.join("registration.npy"))?;
+        let ix = &self.data.index;
+        let index = CodesIndex {
+            supervision: self.config.supervision,
+            shape_rows: ix.shape_keys.clone(),
+            texture_rows: ix.texture_keys.clone(),
+            pose_rows: if pose.is_some() { ix.pose_keys.clone() } else { Vec::new() },
+            scans: (0..n)
+                .map(|i| {
+                    let s = &self.data.scans[i];
+                    ScanCodes {
+                        name: ix.scans[i].clone(),
+                        foot: ix.feet[i].clone(),
+                        shape: ix.shape_of[i],
+                        pose: pose.as_ref().map(|_| ix.pose_of[i]),
+                        texture: ix.texture_of[i],
+                        registration: i,
+                        centre: s.centre.to_array(),
+                        footedness: s.entry.footedness,
+                        pose_labels: s.entry.pose.clone(),
+                        pose_vector: s.entry.pose_vector,
+                    }
+                })
+                .collect(),
+            registration_convention: Convention::RowVector.name().into(),
+        };
+        files::write_text(&out.join("codes.json"), &(serde_json::to_string_pretty(&index).expect("serialises") + "\n"))?;
+        files::write_text(&out.join("log.csv"), &log_csv(&self.log))?;
+        Ok(())
+    }
+}

@@ -1,0 +1,776 @@
+//! `find-train`: train the FIND model on a Foot3D-layout folder, fit it to held-out scans,
+//! and sample meshes from it at any template resolution.
+//!
+//! Subcommands: `train` (stages 1 registration, 2 network + codes, 3 latent refinement),
+//! `fit` (stages 1 and 3 on new scans with a trained network frozen), `sample` (a mesh
+//! from a scan's codes, the mean codes or codes in NPY files), `import-onnx` (the official
+//! demo network as one of our models).
+
+mod common;
+
+use anyhow::{Context, Result};
+use clap::{Args as ClapArgs, Parser, Subcommand, ValueEnum};
+use common::{note, usage};
+use find::io::npy::read_npy;
+use find::model::{Encoding, ModelConfig};
+use find::register::{Convention, Params};
+use find::train::{
+    self, CodeInit, Data, Event, Outcome, Plan, Selection, StageSettings, Supervision, TrainConfig, TrainedModel,
+    Trainer,
+};
+use find::Mesh;
+use glam::Vec3;
+use std::path::{Path, PathBuf};
+use std::process::ExitCode;
+
+const TOOL: &str = "find-train";
+
+/// Train the FIND model, fit it to new scans, sample meshes from it.
+///
+/// Examples:
+///   find-train train --data out/data/sliced --template template.ply -o model --steps 2000
+///   find-train train --data DIR --template T -o model --supervision pose --batch 4
+///   find-train train --data DIR --template T -o model --resume
+///   find-train fit --model model --data heldout --template T -o fitted
+///   find-train sample --model model --template template-20k.ply --scan 0001-A -o 0001-A.ply
+///   find-train sample --model model --template T --mean -o mean.ply
+#[derive(Debug, Parser)]
+#[command(name = TOOL, version, verbatim_doc_comment)]
+struct Cli {
+    #[command(subcommand)]
+    command: Command,
+}
+
+#[derive(Debug, Subcommand)]
+enum Command {
+    /// Train: stage 1 registration, stage 2 network and codes, stage 3 latent refinement.
+    Train(TrainArgs),
+    /// Fit a trained network to scans (held-out feet): registration, then codes only.
+    Fit(FitArgs),
+    /// Evaluate a model at given codes on a template and write the mesh (PLY with vertex
+    /// colours, or OBJ).
+    Sample(SampleArgs),
+    /// Import the official demo network (model.onnx) as a model folder.
+    ImportOnnx(ImportArgs),
+}
+
+#[derive(Debug, Clone, Copy, PartialEq, Eq, ValueEnum)]
+enum SupervisionArg {
+    /// Codes per scan.
+    Unsupervised,
+    /// Shape and texture codes shared per foot; pose per scan.
+    Identity,
+    /// Identity plus the contrastive loss on pose codes (needs --batch ≥ 2).
+    Pose,
+}
+
+#[derive(Debug, Clone, Copy, PartialEq, Eq, ValueEnum)]
+enum ArchArg {
+    /// The paper's text: positional encoding N = 10, 4 tanh trunk layers.
+    Paper,
+    /// The official code: Gaussian Fourier features, 5 ReLU trunk layers.
+    Official,
+}
+
+/// What selects the scans and sets the losses (shared by train and fit).
+#[derive(Debug, ClapArgs)]
+struct DataArgs {
+    /// The dataset folder (annotations.json and <Foot ID>/<Scan ID>/ meshes).
+    #[arg(long, value_name = "DIR")]
+    data: PathBuf,
+
+    /// The template mesh (.obj or .ply), in the dataset's frame (metres).
+    #[arg(short, long, value_name = "MESH")]
+    template: PathBuf,
+
+    /// The model folder to write.
+    #[arg(short, long, value_name = "MODEL")]
+    output: PathBuf,
+
+    /// Only these Foot IDs (comma-separated).
+    #[arg(long, value_delimiter = ',', value_name = "ID,…")]
+    feet: Vec<String>,
+
+    /// Leave these Foot IDs out (the held-out split).
+    #[arg(long, value_delimiter = ',', value_name = "ID,…")]
+    exclude_feet: Vec<String>,
+
+    /// At most this many scans (the first in the annotation order).
+    #[arg(long, value_name = "N")]
+    max_scans: Option<usize>,
+
+    /// Only left feet (right feet are otherwise mirrored into left ones).
+    #[arg(long)]
+    left_only: bool,
+
+    /// Seed of everything random.
+    #[arg(long)]
+    seed: Option<u64>,
+
+    /// Scans per optimisation step.
+    #[arg(long, value_name = "B")]
+    batch: Option<usize>,
+
+    /// Stage 1: registration steps per scan.
+    #[arg(long, value_name = "N")]
+    register_steps: Option<usize>,
+
+    /// Surface samples per side for chamfer (and registration).
+    #[arg(long, value_name = "N")]
+    samples: Option<usize>,
+
+    /// Ground-truth samples for the texture loss.
+    #[arg(long, value_name = "N")]
+    texture_samples: Option<usize>,
+
+    /// Stage 3 steps (latent refinement).
+    #[arg(long, value_name = "N")]
+    refine_steps: Option<usize>,
+
+    /// Stage 3 learning rate.
+    #[arg(long, value_name = "LR")]
+    refine_lr: Option<f64>,
+
+    /// λchamf.
+    #[arg(long, value_name = "W")]
+    weight_chamfer: Option<f64>,
+
+    /// λsmooth.
+    #[arg(long, value_name = "W")]
+    weight_smooth: Option<f64>,
+
+    /// λtex.
+    #[arg(long, value_name = "W")]
+    weight_texture: Option<f64>,
+
+    /// λcontr.
+    #[arg(long, value_name = "W")]
+    weight_contrastive: Option<f64>,
+
+    /// A checkpoint every N steps.
+    #[arg(long, value_name = "N")]
+    checkpoint_every: Option<usize>,
+
+    /// Start the codes from N(0, σ²) instead of zero.
+    #[arg(long, value_name = "SIGMA")]
+    code_sigma: Option<f64>,
+
+    /// Continue from the newest checkpoint in the model folder, with its train.json
+    /// (only --steps and --refine-steps may change).
+    #[arg(long)]
+    resume: bool,
+
+    /// No messages or progress on stderr except errors.
+    #[arg(short, long)]
+    quiet: bool,
+
+    /// Stop with a NaN loss at this stage-2 step (tests of the NaN stop).
+    #[arg(long, hide = true)]
+    debug_nan_at_step: Option<usize>,
+
+    /// Stop (as if killed) after this many steps (tests of resuming).
+    #[arg(long, hide = true)]
+    debug_stop_after: Option<usize>,
+}
+
+#[derive(Debug, ClapArgs)]
+struct TrainArgs {
+    #[command(flatten)]
+    data: DataArgs,
+
+    /// How much the annotations tie codes together.
+    #[arg(long, value_enum, default_value_t = SupervisionArg::Identity)]
+    supervision: SupervisionArg,
+
+    /// Only T-pose scans, and a model without a pose code.
+    #[arg(long)]
+    tpose_only: bool,
+
+    /// Stage 2 steps.
+    #[arg(long, value_name = "N")]
+    steps: Option<usize>,
+
+    /// Stage 2 learning rate (Adam).
+    #[arg(long, value_name = "LR")]
+    lr: Option<f64>,
+
+    /// Run only this stage (the earlier ones must be done in the model folder).
+    #[arg(long, value_parser = clap::value_parser!(u8).range(1..=3))]
+    stage: Option<u8>,
+
+    /// The architecture preset.
+    #[arg(long, value_enum, default_value_t = ArchArg::Paper)]
+    arch: ArchArg,
+
+    /// Width of every hidden layer (256 in the paper; smaller for demos).
+    #[arg(long, value_name = "W")]
+    width: Option<usize>,
+
+    /// Positional-encoding frequencies N (paper preset).
+    #[arg(long, value_name = "N")]
+    frequencies: Option<usize>,
+
+    /// Code length of each code (100 in the paper).
+    #[arg(long, value_name = "N")]
+    code_size: Option<usize>,
+}
+
+#[derive(Debug, ClapArgs)]
+struct FitArgs {
+    #[command(flatten)]
+    data: DataArgs,
+
+    /// The trained model folder whose network is used (frozen).
+    #[arg(long, value_name = "MODEL")]
+    model: PathBuf,
+
+    /// Refinement steps (same as --refine-steps).
+    #[arg(long, value_name = "N")]
+    steps: Option<usize>,
+
+    /// Refinement learning rate (same as --refine-lr).
+    #[arg(long, value_name = "LR")]
+    lr: Option<f64>,
+}
+
+#[derive(Debug, ClapArgs)]
+struct SampleArgs {
+    /// The model folder.
+    #[arg(long, value_name = "MODEL")]
+    model: PathBuf,
+
+    /// The template to deform (any resolution, in the training template's frame).
+    #[arg(short, long, value_name = "MESH")]
+    template: PathBuf,
+
+    /// The codes of this scan ("0001-A").
+    #[arg(long, value_name = "ID", conflicts_with_all = ["mean"])]
+    scan: Option<String>,
+
+    /// The mean of the trained codes.
+    #[arg(long)]
+    mean: bool,
+
+    /// Shape codes: float32 NPY of length C or N×C (N outputs).
+    #[arg(long, value_name = "S.npy", conflicts_with_all = ["scan", "mean"])]
+    shape: Option<PathBuf>,
+
+    /// Pose codes (NPY, C or N×C); the mean when absent.
+    #[arg(long, value_name = "P.npy", conflicts_with_all = ["scan", "mean"])]
+    pose: Option<PathBuf>,
+
+    /// Texture codes (NPY, C or N×C); the mean when absent.
+    #[arg(long, value_name = "X.npy", conflicts_with_all = ["scan", "mean"])]
+    texture: Option<PathBuf>,
+
+    /// Apply the scan's registration (and centring and mirroring): the mesh overlays the scan file.
+    #[arg(long, requires = "scan")]
+    registered: bool,
+
+    /// The mesh to write (.ply with vertex colours, or .obj); with N codes, OUT-000.ply … OUT-<N-1>.ply.
+    #[arg(short, long, value_name = "OUT.ply|OUT.obj")]
+    output: PathBuf,
+
+    /// No messages on stderr except errors.
+    #[arg(short, long)]
+    quiet: bool,
+}
+
+#[derive(Debug, ClapArgs)]
+struct ImportArgs {
+    /// The official demo network (model.onnx).
+    onnx: PathBuf,
+
+    /// The template the network was trained with (its frame is recorded).
+    #[arg(short, long, value_name = "MESH")]
+    template: PathBuf,
+
+    /// The model folder to write.
+    #[arg(short, long, value_name = "MODEL")]
+    output: PathBuf,
+}
+
+/// Applies the options given on the command line to `c`.
+fn apply_common(c: &mut TrainConfig, a: &DataArgs) -> Result<()> {
+    if let Some(v) = a.seed {
+        c.seed = v;
+    }
+    if let Some(v) = a.batch {
+        c.batch = v;
+    }
+    if let Some(v) = a.register_steps {
+        c.register.steps = v;
+    }
+    if let Some(v) = a.samples {
+        c.chamfer_samples = v;
+        c.register.samples = v;
+    }
+    if let Some(v) = a.texture_samples {
+        c.texture_samples = v;
+    }
+    if let Some(v) = a.refine_steps {
+        c.refine.steps = v;
+    }
+    if let Some(v) = a.refine_lr {
+        c.refine.lr = v;
+    }
+    if let Some(v) = a.weight_chamfer {
+        c.weights.chamfer = v;
+    }
+    if let Some(v) = a.weight_smooth {
+        c.weights.smooth = v;
+    }
+    if let Some(v) = a.weight_texture {
+        c.weights.texture = v;
+    }
+    if let Some(v) = a.weight_contrastive {
+        c.weights.contrastive = v;
+    }
+    if let Some(v) = a.checkpoint_every {
+        c.checkpoint_every = v;
+    }
+    if let Some(s) = a.code_sigma {
+        c.code_init = CodeInit::Normal { sigma: s };
+    }
+    c.selection.feet.clone_from(&a.feet);
+    c.selection.exclude_feet.clone_from(&a.exclude_feet);
+    c.selection.max_scans = a.max_scans;
+    c.selection.left_only = a.left_only;
+    if let Err(e) = c.check() {
+        return usage(e.to_string());
+    }
+    Ok(())
+}
+
+fn model_config(a: &TrainArgs) -> Result<ModelConfig> {
+    let mut m = match a.arch {
+        ArchArg::Paper => ModelConfig::paper(),
+        ArchArg::Official => ModelConfig::official(),
+    };
+    if let Some(w) = a.width {
+        m.width = w;
+    }
+    if let Some(n) = a.frequencies {
+        match &mut m.encoding {
+            Encoding::Positional { frequencies, .. } => *frequencies = n,
+            _ => return usage("--frequencies is for the paper preset's positional encoding"),
+        }
+    }
+    if let Some(c) = a.code_size {
+        m.shape_code = c;
+        m.pose_code = c;
+        m.texture_code = c;
+    }
+    if a.tpose_only {
+        m.pose_code = 0;
+    }
+    if let Err(e) = m.validate() {
+        return usage(e.to_string());
+    }
+    Ok(m)
+}
+
+/// Runs a trainer with a progress bar; maps the outcome to the exit status.
+fn drive(mut trainer: Trainer, out: &Path, plan: &Plan, quiet: bool) -> Result<ExitCode> {
+    let started = std::time::Instant::now();
+    let mut bar = common::progress(0, "", quiet);
+    let mut registered = 0usize;
+    let mut events = |e: Event| match e {
+        Event::RegisterStart(n) => {
+            bar.finish_and_clear();
+            bar = common::progress(n as u64, "stage 1: registering", quiet);
+        }
+        Event::Registered(_, _) => {
+            registered += 1;
+            bar.inc(1);
+        }
+        Event::StageStart(s, done, all) => {
+            bar.finish_and_clear();
+            bar = common::progress(all as u64, &format!("stage {s}"), quiet);
+            bar.set_position(done as u64);
+        }
+        Event::Step(r) => {
+            bar.set_message(format!(
+                "stage {}: chamf {:.3} mm² lap {:.2e} edge {:.2e} tex {:.4} contr {:.3} total {:.4}",
+                r.stage,
+                r.chamfer * 1e6,
+                r.laplacian,
+                r.edge,
+                r.texture,
+                r.contrastive,
+                r.total
+            ));
+            bar.set_position(r.step as u64);
+        }
+        Event::Checkpoint(_) => {}
+    };
+    let outcome = trainer.run(out, plan, &mut events);
+    bar.finish_and_clear();
+    let outcome = outcome?;
+    let last = trainer.log().last().copied();
+    match outcome {
+        Outcome::Stopped => {
+            note(TOOL, quiet, format!("stopped at stage {} step {}", trainer.position.stage, trainer.position.step));
+        }
+        Outcome::Finished => {
+            let r = trainer.fit_error(2000, 0x5eed)?;
+            let mm = r.iter().map(|c| c.mean_distance).sum::<f64>() / r.len().max(1) as f64 * 1e3;
+            let sq = r.iter().map(|c| c.squared).sum::<f64>() / r.len().max(1) as f64 * 1e6;
+            note(
+                TOOL,
+                quiet,
+                format!(
+                    "{}: {} scans ({} registered here), mean chamfer {mm:.3} mm ({sq:.3} mm² squared){} in {:.1} s",
+                    out.display(),
+                    r.len(),
+                    registered,
+                    last.map(|l| format!(", last loss {:.5}", l.total)).unwrap_or_default(),
+                    started.elapsed().as_secs_f64()
+                ),
+            );
+        }
+    }
+    Ok(ExitCode::SUCCESS)
+}
+
+fn plan_of(stages: Plan, a: &DataArgs) -> Plan {
+    Plan { stop_after: a.debug_stop_after, nan_at: a.debug_nan_at_step.map(|s| (2, s.saturating_sub(1))), ..stages }
+}
+
+/// A fresh output folder must not hold a model already (nothing is overwritten silently).
+fn check_fresh(out: &Path) -> Result<()> {
+    if out.join("train.json").exists() || out.join("checkpoints").exists() {
+        anyhow::bail!(
+            "{}: the folder already holds a model; fix: add --resume to continue it, or choose another -o",
+            out.display()
+        );
+    }
+    Ok(())
+}
+
+fn start_or_resume(
+    a: &DataArgs,
+    config: TrainConfig,
+    make: impl FnOnce(TrainConfig, Data) -> Result<Trainer>,
+    resume: bool,
+) -> Result<Trainer> {
+    let out = &a.output;
+    if !resume {
+        check_fresh(out)?;
+    }
+    let data = Data::load(&config)?;
+    let mut trainer = make(config, data)?;
+    if resume {
+        match train::checkpoints(out).last() {
+            Some((_, dir)) => trainer.restore(dir)?,
+            None => note(TOOL, a.quiet, format!("{}: no checkpoint yet, starting afresh", out.display())),
+        }
+    }
+    std::fs::create_dir_all(out).with_context(|| format!("{}: cannot create the folder", out.display()))?;
+    find::train::files::write_text(&out.join("train.json"), &(trainer.config.to_json() + "\n"))?;
+    Ok(trainer)
+}
+
+fn cmd_train(a: TrainArgs) -> Result<ExitCode> {
+    let d = &a.data;
+    let out = &d.output;
+    let resume = d.resume || a.stage.is_some_and(|s| s > 1);
+    let (config, model) = if resume && out.join("train.json").exists() {
+        let mut c = TrainConfig::read(&out.join("train.json"))?;
+        let m = ModelConfig::read(&out.join("config.json"))
+            .or_else(|_| model_config(&a).map_err(|e| find::Error::invalid_argument(e.to_string())))?;
+        if let Some(s) = a.steps {
+            c.network.steps = s;
+        }
+        if let Some(s) = d.refine_steps {
+            c.refine.steps = s;
+        }
+        (c, m)
+    } else {
+        if resume && a.stage.is_some_and(|s| s > 1) {
+            anyhow::bail!(
+                "{}: --stage {} needs the earlier stages in this model folder, and it holds no train.json; \
+                 fix: run without --stage, or --stage 1 first",
+                out.display(),
+                a.stage.unwrap_or(2)
+            );
+        }
+        let mut c = TrainConfig::new(d.data.clone(), d.template.clone());
+        c.supervision = match a.supervision {
+            SupervisionArg::Unsupervised => Supervision::Unsupervised,
+            SupervisionArg::Identity => Supervision::Identity,
+            SupervisionArg::Pose => Supervision::Pose,
+        };
+        c.selection = Selection { tpose_only: a.tpose_only, ..Selection::default() };
+        if let Some(s) = a.steps {
+            c.network.steps = s;
+        }
+        if let Some(lr) = a.lr {
+            c.network = StageSettings { lr, ..c.network };
+        }
+        apply_common(&mut c, d)?;
+        (c, model_config(&a)?)
+    };
+    let device = candle_core::Device::Cpu;
+    let trainer = start_or_resume(
+        d,
+        config,
+        |c, data| {
+            let t = Trainer::new(c, model.clone(), data, &device)?;
+            model.write(&out.join("config.json")).ok();
+            Ok(t)
+        },
+        resume,
+    )?;
+    std::fs::create_dir_all(out)?;
+    model.write(&out.join("config.json"))?;
+    let plan = plan_of(a.stage.map(Plan::only).unwrap_or_else(Plan::all), d);
+    drive(trainer, out, &plan, d.quiet)
+}
+
+fn cmd_fit(a: FitArgs) -> Result<ExitCode> {
+    let d = &a.data;
+    let out = &d.output;
+    let src = TrainedModel::load(&a.model, &candle_core::Device::Cpu)?;
+    let (config, model) = if d.resume && out.join("train.json").exists() {
+        let mut c = TrainConfig::read(&out.join("train.json"))?;
+        if let Some(s) = a.steps.or(d.refine_steps) {
+            c.refine.steps = s;
+        }
+        (c, src.config.clone())
+    } else {
+        // The trained model's settings, on the new data.
+        let base = a.model.join("train.json");
+        let mut c = if base.is_file() {
+            TrainConfig::read(&base)?
+        } else {
+            TrainConfig::new(d.data.clone(), d.template.clone())
+        };
+        c.data = d.data.clone();
+        c.template = d.template.clone();
+        c.selection = Selection::default();
+        if c.supervision == Supervision::Pose {
+            c.supervision = Supervision::Identity;
+        }
+        if let Some(s) = a.steps {
+            c.refine.steps = s;
+        }
+        if let Some(lr) = a.lr {
+            c.refine.lr = lr;
+        }
+        if src.config.pose_code == 0 {
+            c.selection.tpose_only = true;
+        }
+        apply_common(&mut c, d)?;
+        (c, src.config.clone())
+    };
+    let device = candle_core::Device::Cpu;
+    let weights = a.model.join("weights.safetensors");
+    let frame = src.frame.clone();
+    let trainer = start_or_resume(
+        d,
+        config,
+        |c, data| {
+            if let Some(f) = &frame {
+                // The held-out fit must use the model's template frame.
+                let mut t = data.template.clone();
+                for p in &mut t.positions {
+                    *p += Vec3::from_array(data.frame.offset);
+                }
+                f.check(&t, &c.template)?;
+            }
+            Ok(Trainer::for_fit(c, model.clone(), data, &weights, &device)?)
+        },
+        d.resume,
+    )?;
+    model.write(&out.join("config.json"))?;
+    let plan = plan_of(Plan::fit(), d);
+    drive(trainer, out, &plan, d.quiet)
+}
+
+/// Reads a code file: float32 (or any float) NPY of length `len` or N×`len`.
+fn read_codes(path: &Path, len: usize, what: &str) -> Result<Vec<Vec<f32>>> {
+    let a = read_npy(path)?;
+    let values = a.to_f32_vec().map_err(|e| e.with_path(path))?;
+    let rows = match a.shape.as_slice() {
+        [l] if *l == len => 1,
+        [n, l] if *l == len && *n > 0 => *n,
+        s => anyhow::bail!(
+            "{}: the {what} codes have shape {s:?}; this model needs [{len}] or [N, {len}]",
+            path.display()
+        ),
+    };
+    if values.iter().any(|v| !v.is_finite()) {
+        anyhow::bail!("{}: the {what} codes hold a value that is not finite", path.display());
+    }
+    Ok(values.chunks(len).take(rows).map(<[f32]>::to_vec).collect())
+}
+
+fn cmd_sample(a: SampleArgs) -> Result<ExitCode> {
+    let device = candle_core::Device::Cpu;
+    let model = TrainedModel::load(&a.model, &device)?;
+    let template = common::read_mesh(&a.template, None)?;
+    find::register::check_mesh(&template).map_err(|e| e.at("template").with_path(&a.template))?;
+    let offset = match &model.frame {
+        Some(f) => {
+            f.check(&template, &a.template)?;
+            Vec3::from_array(f.offset)
+        }
+        None => train::dataset::vertex_mean(&template),
+    };
+    let cfg = &model.config;
+    let codes = model.codes.as_ref();
+    let mean = |t: Option<&train::files::Table>, len: usize| t.map(|t| t.mean()).unwrap_or(vec![0.0; len]);
+    let need_codes = || {
+        codes.ok_or_else(|| {
+            anyhow::anyhow!(
+                "{}: the model has no trained codes (codes.json); fix: give --shape, --pose and --texture",
+                a.model.display()
+            )
+        })
+    };
+    // (name suffix, shape, pose, texture, registration of the scan)
+    let mut sets: Vec<(Vec<f32>, Vec<f32>, Vec<f32>)> = Vec::new();
+    let mut scan_info = None;
+    if let Some(id) = &a.scan {
+        let c = need_codes()?;
+        let Some(s) = c.scan(id) else {
+            let names: Vec<&str> = c.index.scans.iter().take(5).map(|s| s.name.as_str()).collect();
+            anyhow::bail!("{}: the model has no scan {id} (it has {}…)", a.model.display(), names.join(", "));
+        };
+        let pose = match (&c.pose, s.pose) {
+            (Some(p), Some(r)) => p.row(r).to_vec(),
+            _ => Vec::new(),
+        };
+        sets.push((c.shape.row(s.shape).to_vec(), pose, c.texture.row(s.texture).to_vec()));
+        scan_info = Some((s.clone(), c.registration.row(s.registration).to_vec()));
+    } else if a.mean {
+        let c = need_codes()?;
+        sets.push((
+            c.shape.mean(),
+            c.pose.as_ref().map(|p| p.mean()).unwrap_or_default(),
+            c.texture.mean(),
+        ));
+    } else if a.shape.is_some() || a.pose.is_some() || a.texture.is_some() {
+        let read = |p: &Option<PathBuf>, len: usize, what: &str, default: Vec<f32>| -> Result<Vec<Vec<f32>>> {
+            match p {
+                Some(p) => read_codes(p, len, what),
+                None => Ok(vec![default]),
+            }
+        };
+        if a.pose.is_some() && cfg.pose_code == 0 {
+            return usage("this model is T-pose only: it takes no --pose");
+        }
+        let s = read(&a.shape, cfg.shape_code, "shape", mean(codes.map(|c| &c.shape), cfg.shape_code))?;
+        let p = if cfg.pose_code > 0 {
+            read(&a.pose, cfg.pose_code, "pose", mean(codes.and_then(|c| c.pose.as_ref()), cfg.pose_code))?
+        } else {
+            vec![Vec::new()]
+        };
+        let t = read(&a.texture, cfg.texture_code, "texture", mean(codes.map(|c| &c.texture), cfg.texture_code))?;
+        let n = s.len().max(p.len()).max(t.len());
+        for (name, l) in [("shape", s.len()), ("pose", p.len()), ("texture", t.len())] {
+            if l != 1 && l != n {
+                return usage(format!("the code files hold different numbers of codes ({name}: {l}, others: {n})"));
+            }
+        }
+        let pick = |v: &Vec<Vec<f32>>, i: usize| v[if v.len() == 1 { 0 } else { i }].clone();
+        for i in 0..n {
+            sets.push((pick(&s, i), pick(&p, i), pick(&t, i)));
+        }
+    } else {
+        return usage("say which codes: --scan ID, --mean, or --shape/--pose/--texture NPY files");
+    }
+    let centred: Vec<Vec3> = template.positions.iter().map(|p| *p - offset).collect();
+    let mut outputs = Vec::new();
+    for (i, (s, p, t)) in sets.iter().enumerate() {
+        let (d, col) = model.network.evaluate(&centred, s, p, t)?;
+        let mut positions: Vec<Vec3> = centred.iter().zip(&d).map(|(q, d)| *q + *d).collect();
+        let mut faces = template.faces.clone();
+        if let (true, Some((info, reg))) = (a.registered, &scan_info) {
+            let params = Params::from_values(&reg.iter().map(|&v| v as f64).collect::<Vec<_>>())?;
+            let c = Vec3::from_array(info.centre);
+            for q in &mut positions {
+                *q = params.apply(Convention::RowVector, *q) + c;
+                if info.footedness == train::Footedness::Right {
+                    q.y = -q.y;
+                }
+            }
+            if info.footedness == train::Footedness::Right {
+                for f in &mut faces {
+                    f.swap(1, 2);
+                }
+            }
+        } else {
+            for q in &mut positions {
+                *q += offset;
+            }
+        }
+        let mut mesh = Mesh::new(positions, faces);
+        mesh.colors = Some(col.iter().map(|c| Vec3::from_array(*c)).collect());
+        mesh.keypoints = template.keypoints.clone();
+        mesh.face_attributes = template.face_attributes.clone();
+        let path = if sets.len() == 1 {
+            a.output.clone()
+        } else {
+            let stem = a.output.file_stem().map(|s| s.to_string_lossy().into_owned()).unwrap_or_default();
+            let ext = a.output.extension().map(|s| s.to_string_lossy().into_owned()).unwrap_or("ply".into());
+            a.output.with_file_name(format!("{stem}-{i:03}.{ext}"))
+        };
+        outputs.push((path, mesh));
+    }
+    for (path, mesh) in &outputs {
+        common::write_mesh(path, None, mesh)?;
+    }
+    note(
+        TOOL,
+        a.quiet,
+        format!("wrote {} mesh(es) of {} vertices to {}", outputs.len(), template.vertex_count(), a.output.display()),
+    );
+    Ok(ExitCode::SUCCESS)
+}
+
+fn cmd_import(a: ImportArgs) -> Result<ExitCode> {
+    let _ = (&a.onnx, &a.template, &a.output);
+    anyhow::bail!(
+        "import-onnx is not available in this build yet; fix: convert with scripts/onnx_to_safetensors.py (docs/find-model.md)"
+    )
+}
+
+fn run() -> Result<ExitCode> {
+    let cli = Cli::parse();
+    match cli.command {
+        Command::Train(a) => cmd_train(a),
+        Command::Fit(a) => cmd_fit(a),
+        Command::Sample(a) => cmd_sample(a),
+        Command::ImportOnnx(a) => cmd_import(a),
+    }
+}
+
+fn main() -> ExitCode {
+    common::main_with(TOOL, run)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use clap::CommandFactory;
+
+    #[test]
+    fn verify_cli() {
+        Cli::command().debug_assert();
+    }
+
+    #[test]
+    fn pose_supervision_needs_a_batch_of_two() {
+        let cli = Cli::try_parse_from([
+            TOOL, "train", "--data", "d", "-t", "t.ply", "-o", "m", "--supervision", "pose", "--batch", "1",
+        ])
+        .unwrap();
+        let Command::Train(a) = cli.command else { panic!() };
+        let mut c = TrainConfig::new("d".into(), "t.ply".into());
+        c.supervision = Supervision::Pose;
+        let e = apply_common(&mut c, &a.data).unwrap_err();
+        assert!(e.downcast_ref::<common::UsageError>().is_some(), "{e}");
+    }
+}
