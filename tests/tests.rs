@@ -32,3 +32,6 @@ mod render;
 
 // The FIND network (candle) against the official demo network run by onnxruntime.
 mod model;
+
+// find-train: dataset, stages, identity sharing, contrastive, resume, NaN stop, sampling, bad input.
+mod train;

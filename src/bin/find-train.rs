@@ -15,8 +15,8 @@ use find::io::npy::read_npy;
 use find::model::{Encoding, ModelConfig};
 use find::register::{Convention, Params};
 use find::train::{
-    self, CodeInit, Data, Event, Outcome, Plan, Selection, StageSettings, Supervision, TrainConfig, TrainedModel,
-    Trainer,
+    self, CodeInit, Data, Event, Outcome, Plan, Selection, StageSettings, Supervision, TrainConfig,
+    TrainedModel, Trainer,
 };
 use find::Mesh;
 use glam::Vec3;
@@ -410,17 +410,20 @@ fn drive(mut trainer: Trainer, out: &Path, plan: &Plan, quiet: bool) -> Result<E
     let last = trainer.log().last().copied();
     match outcome {
         Outcome::Stopped => {
-            note(TOOL, quiet, format!("stopped at stage {} step {}", trainer.position.stage, trainer.position.step));
+            note(
+                TOOL,
+                quiet,
+                format!("stopped at stage {} step {}", trainer.position.stage, trainer.position.step),
+            );
         }
         Outcome::Finished => {
             let r = trainer.fit_error(2000, 0x5eed)?;
-            let mm = r.iter().map(|c| c.mean_distance).sum::<f64>() / r.len().max(1) as f64 * 1e3;
-            let sq = r.iter().map(|c| c.squared).sum::<f64>() / r.len().max(1) as f64 * 1e6;
+            let mm = r.iter().sum::<f64>() / r.len().max(1) as f64 * 1e3;
             note(
                 TOOL,
                 quiet,
                 format!(
-                    "{}: {} scans ({} registered here), mean chamfer {mm:.3} mm ({sq:.3} mm² squared){} in {:.1} s",
+                    "{}: {} scans ({} registered here), mean surface distance {mm:.3} mm{} in {:.1} s",
                     out.display(),
                     r.len(),
                     registered,
@@ -434,7 +437,11 @@ fn drive(mut trainer: Trainer, out: &Path, plan: &Plan, quiet: bool) -> Result<E
 }
 
 fn plan_of(stages: Plan, a: &DataArgs) -> Plan {
-    Plan { stop_after: a.debug_stop_after, nan_at: a.debug_nan_at_step.map(|s| (2, s.saturating_sub(1))), ..stages }
+    Plan {
+        stop_after: a.debug_stop_after,
+        nan_at: a.debug_nan_at_step.map(|s| (2, s.saturating_sub(1))),
+        ..stages
+    }
 }
 
 /// A fresh output folder must not hold a model already (nothing is overwritten silently).
@@ -646,18 +653,15 @@ fn cmd_sample(a: SampleArgs) -> Result<ExitCode> {
         scan_info = Some((s.clone(), c.registration.row(s.registration).to_vec()));
     } else if a.mean {
         let c = need_codes()?;
-        sets.push((
-            c.shape.mean(),
-            c.pose.as_ref().map(|p| p.mean()).unwrap_or_default(),
-            c.texture.mean(),
-        ));
+        sets.push((c.shape.mean(), c.pose.as_ref().map(|p| p.mean()).unwrap_or_default(), c.texture.mean()));
     } else if a.shape.is_some() || a.pose.is_some() || a.texture.is_some() {
-        let read = |p: &Option<PathBuf>, len: usize, what: &str, default: Vec<f32>| -> Result<Vec<Vec<f32>>> {
-            match p {
-                Some(p) => read_codes(p, len, what),
-                None => Ok(vec![default]),
-            }
-        };
+        let read =
+            |p: &Option<PathBuf>, len: usize, what: &str, default: Vec<f32>| -> Result<Vec<Vec<f32>>> {
+                match p {
+                    Some(p) => read_codes(p, len, what),
+                    None => Ok(vec![default]),
+                }
+            };
         if a.pose.is_some() && cfg.pose_code == 0 {
             return usage("this model is T-pose only: it takes no --pose");
         }
@@ -667,11 +671,14 @@ fn cmd_sample(a: SampleArgs) -> Result<ExitCode> {
         } else {
             vec![Vec::new()]
         };
-        let t = read(&a.texture, cfg.texture_code, "texture", mean(codes.map(|c| &c.texture), cfg.texture_code))?;
+        let t =
+            read(&a.texture, cfg.texture_code, "texture", mean(codes.map(|c| &c.texture), cfg.texture_code))?;
         let n = s.len().max(p.len()).max(t.len());
         for (name, l) in [("shape", s.len()), ("pose", p.len()), ("texture", t.len())] {
             if l != 1 && l != n {
-                return usage(format!("the code files hold different numbers of codes ({name}: {l}, others: {n})"));
+                return usage(format!(
+                    "the code files hold different numbers of codes ({name}: {l}, others: {n})"
+                ));
             }
         }
         let pick = |v: &Vec<Vec<f32>>, i: usize| v[if v.len() == 1 { 0 } else { i }].clone();
@@ -725,7 +732,12 @@ fn cmd_sample(a: SampleArgs) -> Result<ExitCode> {
     note(
         TOOL,
         a.quiet,
-        format!("wrote {} mesh(es) of {} vertices to {}", outputs.len(), template.vertex_count(), a.output.display()),
+        format!(
+            "wrote {} mesh(es) of {} vertices to {}",
+            outputs.len(),
+            template.vertex_count(),
+            a.output.display()
+        ),
     );
     Ok(ExitCode::SUCCESS)
 }
@@ -764,7 +776,18 @@ mod tests {
     #[test]
     fn pose_supervision_needs_a_batch_of_two() {
         let cli = Cli::try_parse_from([
-            TOOL, "train", "--data", "d", "-t", "t.ply", "-o", "m", "--supervision", "pose", "--batch", "1",
+            TOOL,
+            "train",
+            "--data",
+            "d",
+            "-t",
+            "t.ply",
+            "-o",
+            "m",
+            "--supervision",
+            "pose",
+            "--batch",
+            "1",
         ])
         .unwrap();
         let Command::Train(a) = cli.command else { panic!() };

@@ -254,11 +254,13 @@ impl TrainedModel {
         let frame = if frame_path.is_file() { Some(TemplateFrame::read(&frame_path)?) } else { None };
         let index_path = dir.join("codes.json");
         let codes = if index_path.is_file() {
-            let text = std::fs::read_to_string(&index_path).map_err(|e| Error::io(e).with_path(&index_path))?;
+            let text =
+                std::fs::read_to_string(&index_path).map_err(|e| Error::io(e).with_path(&index_path))?;
             let index: CodesIndex = serde_json::from_str(&text)
                 .map_err(|e| Error::parse(format!("codes index: {e}")).with_path(&index_path))?;
             let shape = Table::read(&dir.join("shape.npy"), config.shape_code, index.shape_rows.len())?;
-            let texture = Table::read(&dir.join("texture.npy"), config.texture_code, index.texture_rows.len())?;
+            let texture =
+                Table::read(&dir.join("texture.npy"), config.texture_code, index.texture_rows.len())?;
             let pose = if config.pose_code > 0 {
                 Some(Table::read(&dir.join("pose.npy"), config.pose_code, index.pose_rows.len())?)
             } else {
@@ -275,8 +277,11 @@ impl TrainedModel {
                         _ => true,
                     };
                 if bad {
-                    return Err(Error::invalid_data(format!("scan {} points at rows the tables do not have", s.name))
-                        .with_path(&index_path));
+                    return Err(Error::invalid_data(format!(
+                        "scan {} points at rows the tables do not have",
+                        s.name
+                    ))
+                    .with_path(&index_path));
                 }
             }
             Some(Codes { index, shape, pose, texture, registration })

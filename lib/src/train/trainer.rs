@@ -96,7 +96,14 @@ impl LogRow {
     fn csv(&self) -> String {
         format!(
             "{},{},{:e},{:e},{:e},{:e},{:e},{:e}",
-            self.step, self.stage, self.chamfer, self.laplacian, self.edge, self.texture, self.contrastive, self.total
+            self.step,
+            self.stage,
+            self.chamfer,
+            self.laplacian,
+            self.edge,
+            self.texture,
+            self.contrastive,
+            self.total
         )
     }
 
@@ -361,14 +368,24 @@ impl Trainer {
         let ix = &data.index;
         let s = config.seed;
         let shape = var(
-            zeros_or_normal(config.code_init, ix.shape_keys.len(), model.shape_code, step_seed(s, 0, 0, DRAW_CODES, 0)),
+            zeros_or_normal(
+                config.code_init,
+                ix.shape_keys.len(),
+                model.shape_code,
+                step_seed(s, 0, 0, DRAW_CODES, 0),
+            ),
             ix.shape_keys.len(),
             model.shape_code,
             device,
         )?;
         let pose = if model.pose_code > 0 {
             Some(var(
-                zeros_or_normal(config.code_init, ix.pose_keys.len(), model.pose_code, step_seed(s, 0, 0, DRAW_CODES, 1)),
+                zeros_or_normal(
+                    config.code_init,
+                    ix.pose_keys.len(),
+                    model.pose_code,
+                    step_seed(s, 0, 0, DRAW_CODES, 1),
+                ),
                 ix.pose_keys.len(),
                 model.pose_code,
                 device,
@@ -522,7 +539,16 @@ impl Trainer {
         };
         let zt = gather(&self.texture, tex_rows)?;
         let out = self.network.forward(&x, &zs, zp.as_ref(), &zt)?;
-        let mut row = LogRow { stage, step: step + 1, chamfer: 0.0, laplacian: 0.0, edge: 0.0, texture: 0.0, contrastive: 0.0, total: 0.0 };
+        let mut row = LogRow {
+            stage,
+            step: step + 1,
+            chamfer: 0.0,
+            laplacian: 0.0,
+            edge: 0.0,
+            texture: 0.0,
+            contrastive: 0.0,
+            total: 0.0,
+        };
         let mut total: Option<Tensor> = None;
         let add = |acc: Option<Tensor>, t: Tensor| -> Result<Option<Tensor>> {
             Ok(Some(match acc {
@@ -582,7 +608,10 @@ impl Trainer {
                 row.texture += tex_value / nb;
                 Ok(l)
             };
-            let l = run().map_err(|e| if e.place().is_none() { e.at(format!("scan {}", ix.scans[i])) } else { e })?;
+            let l =
+                run().map_err(
+                    |e| if e.place().is_none() { e.at(format!("scan {}", ix.scans[i])) } else { e },
+                )?;
             total = add(total, l)?;
             offset += v + nt;
         }
@@ -615,22 +644,34 @@ impl Trainer {
         Ok(self.batch_loss(stage, step, &batch)?.1)
     }
 
-    /// The mean chamfer (m²) of every scan against its fitted mesh on `samples` samples per
-    /// side with `seed`, and the mean plain nearest-neighbour distance (m, both directions
-    /// averaged): how well the codes and network reproduce the scans.
-    pub fn fit_error(&self, samples: usize, seed: u64) -> Result<Vec<register::ChamferReport>> {
+    /// The gradients of the code tables (shape, pose, texture) of the stage-2 loss on the
+    /// scans `batch` at step `step`: which rows a batch reaches.
+    pub fn code_gradients(&self, step: usize, batch: &[usize]) -> Result<(Table, Option<Table>, Table)> {
+        if self.registrations.is_none() {
+            return Err(Error::invalid_argument("code gradients need the registrations of stage 1"));
+        }
+        let (loss, _) = self.batch_loss(2, step, batch)?;
+        let grads = loss.backward().map_err(candle_error)?;
+        let of = |v: &Var| -> Result<Table> {
+            match grads.get(v.as_tensor()) {
+                Some(g) => table(&Var::from_tensor(g).map_err(candle_error)?),
+                None => Ok(Table { width: v.dims()[1], values: vec![0.0; v.dims()[0] * v.dims()[1]] }),
+            }
+        };
+        Ok((of(&self.shape)?, self.pose.as_ref().map(of).transpose()?, of(&self.texture)?))
+    }
+
+    /// How well the codes and network reproduce every scan: the mean point-to-surface
+    /// distance (metres) between the fitted mesh ([`Trainer::fitted_mesh`]) and the scan,
+    /// over `samples` area-weighted samples on each, both directions averaged. Unlike a
+    /// chamfer between two sample sets this has no floor from the sample spacing.
+    pub fn fit_error(&self, samples: usize, seed: u64) -> Result<Vec<f64>> {
         (0..self.data.scans.len())
             .map(|i| {
                 let m = self.fitted_mesh(i)?;
-                register::evaluate(
-                    &m,
-                    &self.data.scans[i].mesh,
-                    &Params::IDENTITY,
-                    Convention::RowVector,
-                    samples,
-                    register::ChamferOptions::default(),
-                    seed,
-                )
+                let o =
+                    crate::geometry::HausdorffOptions { sample_vertices: false, face_samples: samples, seed };
+                Ok(crate::geometry::hausdorff(&m, &self.data.scans[i].mesh, &o).mean())
             })
             .collect()
     }
@@ -648,8 +689,14 @@ impl Trainer {
             texture.row(ix.texture_of[i]),
         )?;
         let p = self.registrations.as_ref().expect("stage 1 is done")[i];
-        let positions =
-            self.data.template.positions.iter().zip(&d).map(|(q, d)| p.apply(Convention::RowVector, *q + *d)).collect();
+        let positions = self
+            .data
+            .template
+            .positions
+            .iter()
+            .zip(&d)
+            .map(|(q, d)| p.apply(Convention::RowVector, *q + *d))
+            .collect();
         Ok(Mesh::new(positions, self.data.template.faces.clone()))
     }
 
@@ -671,8 +718,10 @@ impl Trainer {
                     seed: step_seed(c.seed, 1, 0, DRAW_REGISTER, i),
                     ..RegisterOptions::DEFAULT
                 };
-                register::register(&self.data.template, &s.mesh, &options, &|| {})
-                    .map_err(|e| e.at(format!("registering the template to scan {}", s.entry.name())).with_path(&s.entry.obj))
+                register::register(&self.data.template, &s.mesh, &options, &|| {}).map_err(|e| {
+                    e.at(format!("registering the template to scan {}", s.entry.name()))
+                        .with_path(&s.entry.obj)
+                })
             })
             .collect();
         let mut regs = Vec::with_capacity(n);
@@ -825,7 +874,8 @@ impl Trainer {
         let write = || -> Result<()> {
             candle_core::safetensors::save(&tensors, tmp.join("state.safetensors"))
                 .map_err(|e| candle_error(e).with_path(tmp.join("state.safetensors")))?;
-            std::fs::write(tmp.join("log.csv"), log_csv(&self.log)).map_err(|e| Error::io(e).with_path(&tmp))?;
+            std::fs::write(tmp.join("log.csv"), log_csv(&self.log))
+                .map_err(|e| Error::io(e).with_path(&tmp))?;
             // state.json last: a checkpoint without it is incomplete.
             let json = serde_json::to_string_pretty(&state).expect("state serialises");
             std::fs::write(tmp.join("state.json"), json).map_err(|e| Error::io(e).with_path(&tmp))?;
@@ -858,8 +908,10 @@ impl Trainer {
             ))
         };
         let sp = dir.join("state.json");
-        let text = std::fs::read_to_string(&sp).map_err(|e| corrupt(format!("cannot read state.json ({e})"), &sp))?;
-        let state: State = serde_json::from_str(&text).map_err(|e| corrupt(format!("state.json: {e}"), &sp))?;
+        let text = std::fs::read_to_string(&sp)
+            .map_err(|e| corrupt(format!("cannot read state.json ({e})"), &sp))?;
+        let state: State =
+            serde_json::from_str(&text).map_err(|e| corrupt(format!("state.json: {e}"), &sp))?;
         if state.scans != self.data.index.scans {
             return Err(Error::invalid_argument(format!(
                 "the checkpoint was made for {} other scans ({}…), not the {} selected now",
@@ -885,7 +937,10 @@ impl Trainer {
         let get = |name: &str, want: &[usize]| -> Result<Tensor> {
             match tensors.get(name) {
                 Some(t) if t.dims() == want && t.dtype() == DType::F32 => Ok(t.clone()),
-                Some(t) => Err(corrupt(format!("'{name}' is {:?} {:?}, expected {want:?} f32", t.dims(), t.dtype()), &tp)),
+                Some(t) => Err(corrupt(
+                    format!("'{name}' is {:?} {:?}, expected {want:?} f32", t.dims(), t.dtype()),
+                    &tp,
+                )),
                 None => Err(corrupt(format!("'{name}' is missing"), &tp)),
             }
         };
@@ -916,8 +971,14 @@ impl Trainer {
             self.adam = Some(a);
         }
         let lp = dir.join("log.csv");
-        let log = std::fs::read_to_string(&lp).map_err(|e| corrupt(format!("cannot read log.csv ({e})"), &lp))?;
-        self.log = log.lines().skip(1).filter(|l| !l.is_empty()).map(|l| LogRow::parse(l).ok_or_else(|| corrupt(format!("log.csv line '{l}'"), &lp))).collect::<Result<_>>()?;
+        let log =
+            std::fs::read_to_string(&lp).map_err(|e| corrupt(format!("cannot read log.csv ({e})"), &lp))?;
+        self.log = log
+            .lines()
+            .skip(1)
+            .filter(|l| !l.is_empty())
+            .map(|l| LogRow::parse(l).ok_or_else(|| corrupt(format!("log.csv line '{l}'"), &lp)))
+            .collect::<Result<_>>()?;
         Ok(())
     }
 
@@ -983,7 +1044,10 @@ impl Trainer {
                 .collect(),
             registration_convention: Convention::RowVector.name().into(),
         };
-        files::write_text(&out.join("codes.json"), &(serde_json::to_string_pretty(&index).expect("serialises") + "\n"))?;
+        files::write_text(
+            &out.join("codes.json"),
+            &(serde_json::to_string_pretty(&index).expect("serialises") + "\n"),
+        )?;
         files::write_text(&out.join("log.csv"), &log_csv(&self.log))?;
         Ok(())
     }

@@ -1,0 +1,654 @@
+//! find-train and `find::train` on a small synthetic Foot3D-layout dataset built here:
+//! procedural feet with per-foot size changes, per-scan toe bends, UVs and a texture PNG.
+
+use crate::util::{bin, run, tempdir};
+use find::mesh::Texture;
+use find::model::{Encoding, ModelConfig};
+use find::train::{Data, Plan, Supervision, TrainConfig, Trainer};
+use glam::Vec3;
+use std::path::{Path, PathBuf};
+
+/// One scan of the synthetic set.
+struct SynthScan {
+    foot: &'static str,
+    scan: &'static str,
+    pose: &'static [&'static str],
+    /// Toe bend: z drops by `bend·(x − 0.04)²` in front of x = 0.04 m.
+    bend: f32,
+    right: bool,
+}
+
+/// Per-foot size: (sx, sy, sz) and a texture tint.
+fn foot_style(foot: &str) -> (Vec3, [u8; 3]) {
+    match foot {
+        "0001" => (Vec3::new(1.0, 1.0, 1.0), [200, 150, 120]),
+        "0002" => (Vec3::new(1.06, 0.95, 1.04), [150, 110, 90]),
+        "0003" => (Vec3::new(0.95, 1.05, 0.97), [220, 180, 160]),
+        _ => (Vec3::new(1.02, 1.02, 0.95), [180, 130, 100]),
+    }
+}
+
+fn scan_mesh(s: &SynthScan, n: usize) -> find::Mesh {
+    let (scale, tint) = foot_style(s.foot);
+    let mut m = find::shapes::foot(n);
+    m.colors = None;
+    for p in &mut m.positions {
+        *p *= scale;
+        let t = (p.x - 0.04).max(0.0);
+        p.z -= s.bend * t * t;
+    }
+    // A texture: the tint, darker along u and striped along v.
+    let img = image::RgbImage::from_fn(16, 16, |x, y| {
+        let k = 0.7 + 0.3 * x as f32 / 15.0;
+        let stripe = if (y / 4) % 2 == 0 { 1.0 } else { 0.85 };
+        image::Rgb(tint.map(|c| (c as f32 * k * stripe) as u8))
+    });
+    m.texture = Some(Texture { path: PathBuf::from("texture.png"), image: img });
+    if s.right {
+        find::train::dataset::mirror_y(&mut m);
+    }
+    m
+}
+
+fn write_dataset(dir: &Path, scans: &[SynthScan], n: usize) {
+    let mut data = Vec::new();
+    for s in scans {
+        let folder = dir.join(s.foot).join(s.scan);
+        std::fs::create_dir_all(&folder).unwrap();
+        let stem = format!("{}-{}", s.foot, s.scan);
+        find::io::obj::write_obj(&folder.join(format!("{stem}.obj")), &scan_mesh(s, n)).unwrap();
+        data.push(serde_json::json!({
+            "Foot ID": s.foot, "Scan ID": s.scan,
+            "OBJ file": format!("{stem}.obj"), "MTL file": format!("{stem}.mtl"), "PNG file": format!("{stem}.png"),
+            "footedness": if s.right { "Right" } else { "Left" },
+            "pose": s.pose, "keypoints": null, "extra": 1,
+        }));
+    }
+    let ann = serde_json::json!({"data": data, "keypoint_labels": ["toe", "heel"], "generator": {"by": "tests/train.rs"}});
+    std::fs::write(dir.join("annotations.json"), serde_json::to_string_pretty(&ann).unwrap()).unwrap();
+}
+
+/// Three feet of two scans (T-pose and a toe flexion), one of them a right foot, and a
+/// held-out fourth foot.
+fn standard_scans() -> Vec<SynthScan> {
+    let s = |foot, scan, pose, bend, right| SynthScan { foot, scan, pose, bend, right };
+    vec![
+        s("0001", "A", &["T-Pose"], 0.0, false),
+        s("0001", "B", &["Toe Flexion"], 2.0, false),
+        s("0002", "A", &["T-pose"], 0.0, true),
+        s("0002", "B", &["Strong Toe Flexion"], 2.5, true),
+        s("0003", "A", &["T-Pose"], 0.0, false),
+        s("0003", "B", &["Toe Flexion"], 1.8, false),
+        s("0004", "A", &["T-Pose"], 0.0, false),
+        s("0004", "B", &["Toe Flexion"], 2.2, false),
+    ]
+}
+
+struct Fixture {
+    _tmp: tempfile::TempDir,
+    data: PathBuf,
+    template: PathBuf,
+}
+
+fn fixture() -> Fixture {
+    let tmp = tempdir();
+    let data = tmp.path().join("data");
+    write_dataset(&data, &standard_scans(), 9);
+    let template = tmp.path().join("template.ply");
+    let mut t = find::shapes::foot(7);
+    t.colors = None;
+    t.uvs = None;
+    find::io::write_mesh(&template, &t).unwrap();
+    Fixture { _tmp: tmp, data, template }
+}
+
+fn small_model() -> ModelConfig {
+    ModelConfig {
+        encoding: Encoding::Positional { frequencies: 4, include_input: true },
+        width: 64,
+        shape_code: 16,
+        pose_code: 16,
+        texture_code: 16,
+        ..ModelConfig::paper()
+    }
+}
+
+fn small_config(f: &Fixture) -> TrainConfig {
+    let mut c = TrainConfig::new(f.data.clone(), f.template.clone());
+    c.selection.exclude_feet = vec!["0004".into()];
+    c.batch = 2;
+    c.chamfer_samples = 2000;
+    c.texture_samples = 200;
+    c.register.steps = 120;
+    c.register.samples = 600;
+    c.network.steps = 300;
+    c.network.lr = 2e-3;
+    c.refine.steps = 0;
+    c.refine.lr = 5e-3;
+    c.checkpoint_every = 50;
+    // The default λsmooth suits templates of ~10K vertices (edges of a few mm); on this
+    // 150-vertex template (edges of ~3 cm) the edge term would dominate and shrink the mesh.
+    c.weights.smooth = 10.0;
+    c
+}
+
+fn mean_mm(r: &[f64]) -> f64 {
+    r.iter().sum::<f64>() / r.len() as f64 * 1e3
+}
+
+fn trainer(c: TrainConfig, m: ModelConfig) -> Trainer {
+    let data = Data::load(&c).unwrap();
+    Trainer::new(c, m, data, &candle_core::Device::Cpu).unwrap()
+}
+
+/// Stage 2 on three feet (six scans, two with toe bends, one foot right-handed): the mean
+/// point-to-surface distance between the fitted meshes and the scans falls from the
+/// registration-only value (the toe bends need displacements) to below 0.65 mm. Then the
+/// fourth foot, held out, is fitted with the network frozen (stages 1 and 3): from zero
+/// codes to below 0.8 mm.
+#[test]
+fn stage_two_lowers_held_in_chamfer_and_refinement_fits_a_held_out_foot() {
+    let f = fixture();
+    let out = f._tmp.path().join("model");
+    let mut t = trainer(small_config(&f), small_model());
+    t.run(&out, &Plan::only(1), &mut |_| {}).unwrap();
+    let before = t.fit_error(2000, 1).unwrap();
+    t.run(&out, &Plan::only(2), &mut |_| {}).unwrap();
+    let after = t.fit_error(2000, 1).unwrap();
+    let (b, a) = (mean_mm(&before), mean_mm(&after));
+    eprintln!("held-in mean surface distance: registration only {b:.3} mm, after stage 2 {a:.3} mm");
+    eprintln!("  per scan before {before:.5?}\n  per scan after  {after:.5?}");
+    assert!(a < 0.65 && a < 0.8 * b, "stage 2: {b:.3} mm → {a:.3} mm");
+    // The bent scans (odd rows) were the worst fitted by registration alone; now they fit.
+    for i in [1, 3, 5] {
+        assert!(after[i] < 0.7 * before[i], "scan {i}: {} → {}", before[i], after[i]);
+    }
+    let log = t.log();
+    let (first, last) = (log.first().unwrap(), log.last().unwrap());
+    assert!(last.texture < 0.2 * first.texture, "texture {} → {}", first.texture, last.texture);
+    assert_eq!(log.len(), 300);
+
+    // Held out: foot 0004, network frozen.
+    let mut c = small_config(&f);
+    c.selection.exclude_feet.clear();
+    c.selection.feet = vec!["0004".into()];
+    c.refine.steps = 150;
+    let data = Data::load(&c).unwrap();
+    let model = find::model::ModelConfig::read(&out.join("config.json")).unwrap();
+    let mut fit =
+        Trainer::for_fit(c, model, data, &out.join("weights.safetensors"), &candle_core::Device::Cpu)
+            .unwrap();
+    let fitted = f._tmp.path().join("fitted");
+    fit.run(&fitted, &Plan::only(1), &mut |_| {}).unwrap();
+    let zero = fit.fit_error(2000, 1).unwrap();
+    let net_before =
+        fit.network().evaluate(&[Vec3::new(0.1, 0.0, 0.02)], &[0.0; 16], &[0.0; 16], &[0.0; 16]).unwrap();
+    fit.run(&fitted, &Plan::fit(), &mut |_| {}).unwrap();
+    let refined = fit.fit_error(2000, 1).unwrap();
+    let net_after =
+        fit.network().evaluate(&[Vec3::new(0.1, 0.0, 0.02)], &[0.0; 16], &[0.0; 16], &[0.0; 16]).unwrap();
+    assert_eq!(net_before, net_after, "the network must stay frozen in stage 3");
+    let (z, r) = (mean_mm(&zero), mean_mm(&refined));
+    eprintln!("held-out foot 0004: zero codes {z:.3} mm ({zero:.5?}), refined {r:.3} mm ({refined:.5?})");
+    assert!(r < 0.8 && r < z, "refinement: {z:.3} mm → {r:.3} mm");
+    assert!(refined[1] < zero[1], "the bent held-out scan must improve");
+    // The fitted folder is a model of its own: same weights, codes for the new scans.
+    let m = find::train::TrainedModel::load(&fitted, &candle_core::Device::Cpu).unwrap();
+    let codes = m.codes.unwrap();
+    assert_eq!(codes.index.scans.iter().map(|s| s.name.as_str()).collect::<Vec<_>>(), ["0004-A", "0004-B"]);
+    assert_eq!(codes.shape.rows(), 1, "identity supervision: one shape code for foot 0004");
+}
+
+#[test]
+fn identity_supervision_shares_shape_and_texture_codes_per_foot() {
+    let f = fixture();
+    let out = f._tmp.path().join("model");
+    for (sup, shape_rows) in [(Supervision::Identity, 3), (Supervision::Unsupervised, 6)] {
+        let mut c = small_config(&f);
+        c.supervision = sup;
+        c.network.steps = 3;
+        c.register.steps = 20;
+        c.chamfer_samples = 300;
+        // Codes away from zero so every gradient path is open from the first step.
+        c.code_init = find::train::CodeInit::Normal { sigma: 0.1 };
+        let mut t = trainer(c, small_model());
+        let dir = out.join(sup.name());
+        t.run(&dir, &Plan { stages: vec![1, 2], stop_after: None, nan_at: None }, &mut |_| {}).unwrap();
+        let ix = t.index().clone();
+        assert_eq!(ix.shape_keys.len(), shape_rows);
+        assert_eq!(ix.texture_keys.len(), shape_rows);
+        assert_eq!(ix.pose_keys.len(), 6);
+        // The gradient of each scan alone reaches exactly its foot's (or its own) rows.
+        for i in 0..6 {
+            let (gs, gp, gt) = t.code_gradients(0, &[i]).unwrap();
+            let nonzero = |tab: &find::train::files::Table| -> Vec<usize> {
+                (0..tab.rows()).filter(|&r| tab.row(r).iter().any(|&v| v != 0.0)).collect()
+            };
+            assert_eq!(nonzero(&gs), vec![ix.shape_of[i]], "{sup:?} scan {i} shape");
+            assert_eq!(nonzero(&gt), vec![ix.texture_of[i]], "{sup:?} scan {i} texture");
+            assert_eq!(nonzero(gp.as_ref().unwrap()), vec![i], "{sup:?} scan {i} pose");
+        }
+        if sup == Supervision::Identity {
+            // Both scans of foot 0001 (rows 0 and 1) share shape row 0 and both reach it.
+            assert_eq!((ix.shape_of[0], ix.shape_of[1]), (0, 0));
+            let (a, _, _) = t.code_gradients(0, &[0]).unwrap();
+            let (b, _, _) = t.code_gradients(0, &[1]).unwrap();
+            let (ab, _, _) = t.code_gradients(0, &[0, 1]).unwrap();
+            // A batch's loss is the mean over its scans, so its gradient is the mean of theirs.
+            for k in 0..16 {
+                let want = 0.5 * (a.row(0)[k] + b.row(0)[k]);
+                assert!(
+                    (ab.row(0)[k] - want).abs() <= 1e-4 * want.abs().max(1e-3),
+                    "{k}: {} vs {want}",
+                    ab.row(0)[k]
+                );
+            }
+        }
+        // The model folder's tables have the same rows.
+        let m = find::train::TrainedModel::load(&dir, &candle_core::Device::Cpu).unwrap();
+        let codes = m.codes.unwrap();
+        assert_eq!(codes.shape.rows(), shape_rows);
+        assert_eq!(codes.pose.as_ref().unwrap().rows(), 6);
+        assert_eq!(codes.registration.rows(), 6);
+        assert_eq!(codes.scan("0002-B").unwrap().footedness, find::train::Footedness::Right);
+    }
+}
+
+/// Mean distance between the pose codes of pairs of scans with equal label vectors.
+fn equal_label_distance(t: &Trainer) -> f64 {
+    let (_, pose, _) = t.codes().unwrap();
+    let pose = pose.unwrap();
+    let labels: Vec<bool> = t.index().scans.iter().map(|s| s.ends_with("-A")).collect();
+    let (mut sum, mut n) = (0.0, 0);
+    for i in 0..labels.len() {
+        for j in i + 1..labels.len() {
+            if labels[i] == labels[j] {
+                let d: f32 = pose.row(i).iter().zip(pose.row(j)).map(|(a, b)| (a - b).powi(2)).sum();
+                sum += d.sqrt() as f64;
+                n += 1;
+            }
+        }
+    }
+    sum / n as f64
+}
+
+/// With pose supervision the contrastive loss acts inside every step (batches of 4): the
+/// pose codes of scans with equal labels (the T-poses; the toe flexions) end up closer
+/// together than they started, and closer than under identity supervision from the same
+/// start.
+#[test]
+fn contrastive_loss_pulls_equal_pose_labels_together() {
+    let f = fixture();
+    let mut after = Vec::new();
+    for sup in [Supervision::Pose, Supervision::Identity] {
+        let mut c = small_config(&f);
+        c.supervision = sup;
+        c.batch = 4;
+        c.network.steps = 60;
+        c.network.lr = 5e-3;
+        c.register.steps = 30;
+        c.chamfer_samples = 300;
+        c.texture_samples = 100;
+        c.code_init = find::train::CodeInit::Normal { sigma: 0.2 };
+        let mut t = trainer(c, small_model());
+        let start = equal_label_distance(&t);
+        let dir = f._tmp.path().join(sup.name());
+        t.run(&dir, &Plan { stages: vec![1, 2], stop_after: None, nan_at: None }, &mut |_| {}).unwrap();
+        let end = equal_label_distance(&t);
+        let contr: Vec<f64> = t.log().iter().map(|r| r.contrastive).collect();
+        eprintln!(
+            "{sup:?}: equal-label pose-code distance {start:.4} → {end:.4}; contrastive {:.4} → {:.4}",
+            contr[0],
+            contr[contr.len() - 1]
+        );
+        if sup == Supervision::Pose {
+            assert!(contr.iter().all(|&c| c > 0.0), "the contrastive loss must act in every step");
+            assert!(end < 0.5 * start, "{start} → {end}");
+        } else {
+            assert!(contr.iter().all(|&c| c == 0.0));
+        }
+        after.push(end);
+    }
+    assert!(after[0] < 0.5 * after[1], "pose {} vs identity {}", after[0], after[1]);
+}
+
+fn files_of(dir: &Path) -> Vec<(String, Vec<u8>)> {
+    [
+        "weights.safetensors",
+        "shape.npy",
+        "pose.npy",
+        "texture.npy",
+        "registration.npy",
+        "log.csv",
+        "codes.json",
+    ]
+    .iter()
+    .map(|n| (n.to_string(), std::fs::read(dir.join(n)).unwrap_or_else(|e| panic!("{n}: {e}"))))
+    .collect()
+}
+
+fn train_args(f: &Fixture, out: &Path) -> Vec<String> {
+    let mut v: Vec<String> = [
+        "train",
+        "--data",
+        f.data.to_str().unwrap(),
+        "-t",
+        f.template.to_str().unwrap(),
+        "-o",
+        out.to_str().unwrap(),
+        "--exclude-feet",
+        "0004",
+        "--steps",
+        "24",
+        "--refine-steps",
+        "6",
+        "--checkpoint-every",
+        "5",
+        "--batch",
+        "2",
+        "--samples",
+        "400",
+        "--texture-samples",
+        "100",
+        "--register-steps",
+        "30",
+        "--width",
+        "32",
+        "--code-size",
+        "8",
+        "--frequencies",
+        "3",
+        "--lr",
+        "2e-3",
+        "--weight-smooth",
+        "10",
+        "--seed",
+        "11",
+        "--quiet",
+    ]
+    .iter()
+    .map(|s| s.to_string())
+    .collect();
+    v.shrink_to_fit();
+    v
+}
+
+/// A run killed with SIGKILL in stage 2, then resumed, ends bitwise equal to an
+/// uninterrupted run with the same seed (weights, codes, registrations, log).
+#[test]
+fn resume_after_kill_equals_an_uninterrupted_run() {
+    let f = fixture();
+    let full = f._tmp.path().join("full");
+    let out = run(bin("find-train").args(train_args(&f, &full)));
+    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    let killed = f._tmp.path().join("killed");
+    let mut child = bin("find-train").args(train_args(&f, &killed)).spawn().unwrap();
+    // Kill it once a stage-2 checkpoint is on disk (or it ends by itself, then stop it
+    // mid-way through with --debug-stop-after instead).
+    let t0 = std::time::Instant::now();
+    let mut was_killed = false;
+    loop {
+        let cks = find::train::checkpoints(&killed);
+        if cks.iter().any(|(p, _)| p.stage == 2 && p.step >= 5) {
+            child.kill().unwrap(); // SIGKILL
+            was_killed = true;
+            break;
+        }
+        if child.try_wait().unwrap().is_some() || t0.elapsed().as_secs() > 120 {
+            break;
+        }
+        std::thread::sleep(std::time::Duration::from_millis(20));
+    }
+    let _ = child.wait();
+    if !was_killed {
+        // Too fast to catch: redo it deterministically, stopping after 12 steps.
+        std::fs::remove_dir_all(&killed).unwrap();
+        let mut args = train_args(&f, &killed);
+        args.extend(["--debug-stop-after".to_string(), "12".to_string()]);
+        assert!(run(bin("find-train").args(args)).status.success());
+    }
+    let last = find::train::checkpoints(&killed);
+    assert!(!last.is_empty(), "no checkpoint to resume from");
+    eprintln!("killed: {was_killed}, resuming from {:?}", last.last().unwrap().0);
+    let mut args = train_args(&f, &killed);
+    args.push("--resume".into());
+    let out = run(bin("find-train").args(args));
+    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    for ((name, a), (_, b)) in files_of(&full).iter().zip(files_of(&killed)) {
+        assert!(*a == b, "{name} differs between the uninterrupted and the resumed run");
+    }
+    // A fresh start into a folder that holds a model is refused, and changes nothing.
+    let before = files_of(&full);
+    let out = run(bin("find-train").args(train_args(&f, &full)));
+    assert_eq!(out.status.code(), Some(1));
+    assert!(String::from_utf8_lossy(&out.stderr).contains("--resume"));
+    assert!(before == files_of(&full));
+}
+
+/// A NaN loss stops training with exit 1 and a message, keeping the last good checkpoint,
+/// from which --resume continues.
+#[test]
+fn nan_loss_stops_with_the_last_good_checkpoint_kept() {
+    let f = fixture();
+    let out_dir = f._tmp.path().join("nan");
+    let mut args = train_args(&f, &out_dir);
+    args.extend(["--debug-nan-at-step".to_string(), "13".to_string()]);
+    let out = run(bin("find-train").args(&args));
+    assert_eq!(out.status.code(), Some(1));
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(err.contains("not finite at stage 2 step 13") && err.contains("stage2-step0000010"), "{err}");
+    assert_eq!(err.lines().count(), 1, "{err}");
+    let cks = find::train::checkpoints(&out_dir);
+    assert_eq!(cks.last().unwrap().0, find::train::Position { stage: 2, step: 10 });
+    let mut args = train_args(&f, &out_dir);
+    args.push("--resume".into());
+    let out = run(bin("find-train").args(&args));
+    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    assert!(out_dir.join("weights.safetensors").is_file());
+}
+
+fn read_ply(p: &Path) -> find::Mesh {
+    find::io::read_mesh(p).unwrap()
+}
+
+/// Sampling: a scan's codes, the mean, and a batch of codes from NPY, on the training
+/// template and on a finer one; vertex colours; --registered overlays the scan file.
+#[test]
+fn sample_meshes_at_two_resolutions() {
+    let f = fixture();
+    let model = f._tmp.path().join("model");
+    let out = run(bin("find-train").args(train_args(&f, &model)));
+    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    let fine = f._tmp.path().join("fine.ply");
+    let mut t = find::shapes::foot(14);
+    t.colors = None;
+    t.uvs = None;
+    find::io::write_mesh(&fine, &t).unwrap();
+    let coarse = find::io::read_mesh(&f.template).unwrap();
+    for (template, n) in [(&f.template, coarse.vertex_count()), (&fine, t.vertex_count())] {
+        let o = f._tmp.path().join(format!("s-{n}.ply"));
+        let r = run(bin("find-train")
+            .args(["sample", "--model"])
+            .arg(&model)
+            .arg("-t")
+            .arg(template)
+            .args(["--scan", "0001-B", "-o"])
+            .arg(&o));
+        assert!(r.status.success(), "{}", String::from_utf8_lossy(&r.stderr));
+        let m = read_ply(&o);
+        assert_eq!(m.vertex_count(), n);
+        let cols = m.colors.as_ref().expect("vertex colours");
+        assert!(cols.iter().all(|c| c.min_element() >= 0.0 && c.max_element() <= 1.0));
+        // Displacements are bounded and the mesh stays near the template.
+        let tm = find::io::read_mesh(template).unwrap();
+        let dmax = m
+            .positions
+            .iter()
+            .zip(&tm.positions)
+            .map(|(a, b)| (*a - *b).abs().max_element())
+            .fold(0.0, f32::max);
+        assert!(dmax <= 0.1 + 1e-6, "{dmax}");
+    }
+    // --registered lands on the scan's own file (a right foot: mirrored back).
+    for scan in ["0001-B", "0002-B"] {
+        let o = f._tmp.path().join(format!("reg-{scan}.ply"));
+        let r = run(bin("find-train")
+            .args(["sample", "--model"])
+            .arg(&model)
+            .arg("-t")
+            .arg(&fine)
+            .args(["--scan", scan, "--registered", "-o"])
+            .arg(&o));
+        assert!(r.status.success(), "{}", String::from_utf8_lossy(&r.stderr));
+        let (foot, s) = scan.split_once('-').unwrap();
+        let scan_mesh = find::io::read_mesh(&f.data.join(foot).join(s).join(format!("{scan}.obj"))).unwrap();
+        let h = find::geometry::hausdorff(
+            &read_ply(&o),
+            &scan_mesh,
+            &find::geometry::HausdorffOptions { sample_vertices: false, face_samples: 2000, seed: 3 },
+        );
+        eprintln!("{scan} --registered: mean surface distance {:.3} mm", h.mean() * 1e3);
+        assert!(h.mean() < 3e-3, "{scan}: {} mm", h.mean() * 1e3);
+        assert!(read_ply(&o).volume() > 0.0, "{scan}: the winding must stay outward");
+    }
+    // The mean, and three codes from NPY files (shape N×C, pose C, texture absent → mean).
+    let o = f._tmp.path().join("mean.obj");
+    let r = run(bin("find-train")
+        .args(["sample", "--model"])
+        .arg(&model)
+        .arg("-t")
+        .arg(&f.template)
+        .arg("--mean")
+        .arg("-o")
+        .arg(&o));
+    assert!(r.status.success(), "{}", String::from_utf8_lossy(&r.stderr));
+    assert_eq!(find::io::read_mesh(&o).unwrap().vertex_count(), coarse.vertex_count());
+    let shape = f._tmp.path().join("shape3.npy");
+    let pose = f._tmp.path().join("pose1.npy");
+    let v: Vec<f32> = (0..24).map(|i| (i as f32 * 0.37).sin() * 0.2).collect();
+    find::io::npy::write_npy(&shape, &find::io::NpyArray::from_f32(v, &[3, 8]).unwrap()).unwrap();
+    find::io::npy::write_npy(&pose, &find::io::NpyArray::from_f32(vec![0.1; 8], &[8]).unwrap()).unwrap();
+    let o = f._tmp.path().join("batch.ply");
+    let r = run(bin("find-train")
+        .args(["sample", "--model"])
+        .arg(&model)
+        .arg("-t")
+        .arg(&f.template)
+        .arg("--shape")
+        .arg(&shape)
+        .arg("--pose")
+        .arg(&pose)
+        .arg("-o")
+        .arg(&o));
+    assert!(r.status.success(), "{}", String::from_utf8_lossy(&r.stderr));
+    let outs: Vec<find::Mesh> =
+        (0..3).map(|i| read_ply(&f._tmp.path().join(format!("batch-{i:03}.ply")))).collect();
+    assert!(outs[0].positions != outs[1].positions, "different shape codes give different meshes");
+    // Bad codes: wrong length → exit 1, nothing written.
+    let bad = f._tmp.path().join("bad.npy");
+    find::io::npy::write_npy(&bad, &find::io::NpyArray::from_f32(vec![0.0; 100], &[100]).unwrap()).unwrap();
+    let o = f._tmp.path().join("never.ply");
+    let r = run(bin("find-train")
+        .args(["sample", "--model"])
+        .arg(&model)
+        .arg("-t")
+        .arg(&f.template)
+        .arg("--shape")
+        .arg(&bad)
+        .arg("-o")
+        .arg(&o));
+    assert_eq!(r.status.code(), Some(1));
+    assert!(String::from_utf8_lossy(&r.stderr).contains("[8]"), "{}", String::from_utf8_lossy(&r.stderr));
+    assert!(!o.exists());
+    let r = run(bin("find-train")
+        .args(["sample", "--model"])
+        .arg(&model)
+        .arg("-t")
+        .arg(&f.template)
+        .args(["--scan", "0009-Z", "-o"])
+        .arg(&o));
+    assert_eq!(r.status.code(), Some(1));
+    assert!(String::from_utf8_lossy(&r.stderr).contains("no scan 0009-Z"));
+    // A template in another frame (moved 5 cm) is refused.
+    let mut moved = coarse.clone();
+    for p in &mut moved.positions {
+        p.x += 0.05;
+    }
+    let mp = f._tmp.path().join("moved.ply");
+    find::io::write_mesh(&mp, &moved).unwrap();
+    let r = run(bin("find-train")
+        .args(["sample", "--model"])
+        .arg(&model)
+        .arg("-t")
+        .arg(&mp)
+        .args(["--mean", "-o"])
+        .arg(&o));
+    assert_eq!(r.status.code(), Some(1));
+    assert!(String::from_utf8_lossy(&r.stderr).contains("not in the model's frame"));
+}
+
+/// Bad input: missing files, inconsistent entries, unknown poses, a template of another
+/// vertex count on resume, a corrupt checkpoint → one clear line, exit 1, nothing lost.
+#[test]
+fn bad_input_is_refused_clearly() {
+    let f = fixture();
+    let ann_path = f.data.join("annotations.json");
+    let original = std::fs::read_to_string(&ann_path).unwrap();
+    let out_dir = f._tmp.path().join("m");
+    let try_train = |extra: &[&str]| {
+        let mut a = train_args(&f, &out_dir);
+        a.extend(extra.iter().map(|s| s.to_string()));
+        run(bin("find-train").args(a))
+    };
+    let expect_error = |o: std::process::Output, want: &[&str]| {
+        assert_eq!(o.status.code(), Some(1), "{}", String::from_utf8_lossy(&o.stderr));
+        let e = String::from_utf8_lossy(&o.stderr).to_string();
+        for w in want {
+            assert!(e.contains(w), "'{w}' not in: {e}");
+        }
+        assert_eq!(e.trim_end().lines().count(), 1, "{e}");
+    };
+    // A missing OBJ.
+    std::fs::rename(f.data.join("0002/B/0002-B.obj"), f.data.join("0002/B/x.obj")).unwrap();
+    expect_error(try_train(&[]), &["entry 3 (0002-B)", "0002-B.obj", "does not exist"]);
+    std::fs::rename(f.data.join("0002/B/x.obj"), f.data.join("0002/B/0002-B.obj")).unwrap();
+    // An unknown pose, a missing field, a bad footedness.
+    for (from, to, want) in [
+        ("\"Strong Toe Flexion\"", "\"Cartwheel\"", "unknown pose 'Cartwheel'"),
+        ("\"Scan ID\": \"B\"", "\"Scan\": \"B\"", "no \"Scan ID\""),
+        ("\"Right\"", "\"Both\"", "footedness"),
+    ] {
+        assert!(original.contains(from), "{from}");
+        std::fs::write(&ann_path, original.replacen(from, to, 1)).unwrap();
+        expect_error(try_train(&[]), &[want, "annotations.json"]);
+    }
+    std::fs::write(&ann_path, &original).unwrap();
+    assert!(!out_dir.join("checkpoints").exists(), "nothing may be written before the data checks out");
+    // A run stopped in stage 2, then resumed with a template of another vertex count.
+    let o = try_train(&["--debug-stop-after", "7"]);
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let other = f._tmp.path().join("other.ply");
+    find::io::write_mesh(&other, &find::shapes::foot(6)).unwrap();
+    let mut a = train_args(&f, &out_dir);
+    let i = a.iter().position(|s| s == "-t").unwrap();
+    a[i + 1] = other.to_string_lossy().into_owned();
+    a.push("--resume".into());
+    // The stored train.json names the template; point it at the other one.
+    let tj = out_dir.join("train.json");
+    let text = std::fs::read_to_string(&tj).unwrap();
+    std::fs::write(&tj, text.replace(f.template.to_str().unwrap(), other.to_str().unwrap())).unwrap();
+    expect_error(run(bin("find-train").args(&a)), &["template of", "vertices"]);
+    std::fs::write(&tj, &text).unwrap();
+    // A corrupt checkpoint: refused, named, and left in place.
+    let (_, ck) = find::train::checkpoints(&out_dir).pop().unwrap();
+    let st = ck.join("state.safetensors");
+    let bytes = std::fs::read(&st).unwrap();
+    std::fs::write(&st, &bytes[..bytes.len() / 2]).unwrap();
+    let mut a = train_args(&f, &out_dir);
+    a.push("--resume".into());
+    expect_error(run(bin("find-train").args(&a)), &["corrupt checkpoint", "state.safetensors"]);
+    assert_eq!(std::fs::read(&st).unwrap().len(), bytes.len() / 2, "the checkpoint must be left as it was");
+    // Pose supervision with a batch of one is a usage error.
+    let o = try_train(&["--supervision", "pose", "--batch", "1"]);
+    assert_eq!(o.status.code(), Some(2));
+}
