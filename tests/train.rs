@@ -633,12 +633,7 @@ fn bad_input_is_refused_clearly() {
     let i = a.iter().position(|s| s == "-t").unwrap();
     a[i + 1] = other.to_string_lossy().into_owned();
     a.push("--resume".into());
-    // The stored train.json names the template; point it at the other one.
-    let tj = out_dir.join("train.json");
-    let text = std::fs::read_to_string(&tj).unwrap();
-    std::fs::write(&tj, text.replace(f.template.to_str().unwrap(), other.to_str().unwrap())).unwrap();
     expect_error(run(bin("find-train").args(&a)), &["template of", "vertices"]);
-    std::fs::write(&tj, &text).unwrap();
     // A corrupt checkpoint: refused, named, and left in place.
     let (_, ck) = find::train::checkpoints(&out_dir).pop().unwrap();
     let st = ck.join("state.safetensors");

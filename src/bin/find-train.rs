@@ -484,6 +484,10 @@ fn cmd_train(a: TrainArgs) -> Result<ExitCode> {
     let resume = d.resume || a.stage.is_some_and(|s| s > 1);
     let (config, model) = if resume && out.join("train.json").exists() {
         let mut c = TrainConfig::read(&out.join("train.json"))?;
+        // The data and template given now (a template of another vertex count is refused
+        // when the checkpoint is restored).
+        c.data.clone_from(&d.data);
+        c.template.clone_from(&d.template);
         let m = ModelConfig::read(&out.join("config.json"))
             .or_else(|_| model_config(&a).map_err(|e| find::Error::invalid_argument(e.to_string())))?;
         if let Some(s) = a.steps {
@@ -541,6 +545,8 @@ fn cmd_fit(a: FitArgs) -> Result<ExitCode> {
     let src = TrainedModel::load(&a.model, &candle_core::Device::Cpu)?;
     let (config, model) = if d.resume && out.join("train.json").exists() {
         let mut c = TrainConfig::read(&out.join("train.json"))?;
+        c.data.clone_from(&d.data);
+        c.template.clone_from(&d.template);
         if let Some(s) = a.steps.or(d.refine_steps) {
             c.refine.steps = s;
         }
