@@ -3,6 +3,8 @@
 #   make demo     the main job end to end on built-in data (procedural foot → resolutions)
 #   make test     everything CI runs: fmt and clippy, docs, the Python venv for the
 #                 comparison tests, then cargo test
+#   make train-demo  trains a small FIND model on out/data/sliced (make data) and samples
+#                 meshes at two template resolutions
 #   make bench    our tools side by side with pymeshlab, trimesh and scipy, with ratios;
 #                 then the renderer's timings
 #
@@ -19,7 +21,7 @@ PY      := $(VENV)/bin/python
 RELEASE := target/release
 DEMO    ?= out/demo
 
-.PHONY: all build test venv lint doc demo bench bench-slice bench-render resample register slice clean
+.PHONY: all build test venv lint doc demo train-demo bench bench-slice bench-render resample register slice clean
 .DELETE_ON_ERROR:
 
 all: build
@@ -65,6 +67,38 @@ demo: build
 	$(RELEASE)/find-register --template $(DEMO)/template-5k.ply --scan $(DEMO)/scan.ply -o $(DEMO)/scan-registration.npy --registered $(DEMO)/template-5k-registered.ply
 	$(RELEASE)/find-info --reference $(DEMO)/scan.ply $(DEMO)/scan-raw.ply $(DEMO)/scan.ply $(DEMO)/template-5k.ply $(DEMO)/template-5k-registered.ply
 	$(RELEASE)/find-render $(DEMO)/template-5k-registered.ply --views 8 --mode rgb -o $(DEMO)/views/ --contact-sheet $(DEMO)/views.png
+
+# The FIND model trained on a synthetic Foot3D-layout dataset (TRAIN_DATA, from make data:
+# find-synth then find-slice), on a template outside the dataset (the procedural foot,
+# resampled to 2K and 20K faces and sliced like the scans); the held-out foot fitted with
+# the network frozen; meshes sampled at both resolutions (a scan's codes, registered onto
+# the scan, and the mean). find-train prints the surface distance after every stage and the time.
+TRAIN_DATA  ?= out/data/sliced
+TRAIN_OUT   ?= out/train
+TRAIN_HELD  ?= 0001
+TRAIN_SCAN  ?= 0002-B
+TRAIN_FLAGS ?= --width 64 --steps 400 --refine-steps 100 --batch 2 --lr 1e-3 --refine-lr 5e-3 \
+               --samples 2000 --texture-samples 500 --register-steps 200 --weight-smooth 100 --seed 0
+TRAIN_FIT_FLAGS ?= --steps 200 --lr 5e-3
+train-demo: build
+	@test -f $(TRAIN_DATA)/annotations.json || { echo "train-demo needs $(TRAIN_DATA)/annotations.json (make data)"; exit 1; }
+	mkdir -p $(TRAIN_OUT)
+	$(RELEASE)/find-shapes foot --faces 40000 -o $(TRAIN_OUT)/foot.ply
+	$(RELEASE)/find-template-resample $(TRAIN_OUT)/foot.ply -o $(TRAIN_OUT)/foot-2k.ply --faces 2000
+	$(RELEASE)/find-template-resample $(TRAIN_OUT)/foot.ply -o $(TRAIN_OUT)/foot-20k.ply --faces 20000
+	$(RELEASE)/find-slice $(TRAIN_OUT)/foot-2k.ply -o $(TRAIN_OUT)/template-2k.ply
+	$(RELEASE)/find-slice $(TRAIN_OUT)/foot-20k.ply -o $(TRAIN_OUT)/template-20k.ply
+	rm -rf $(TRAIN_OUT)/model $(TRAIN_OUT)/fitted
+	$(RELEASE)/find-train train --data $(TRAIN_DATA) --template $(TRAIN_OUT)/template-2k.ply -o $(TRAIN_OUT)/model \
+	    --exclude-feet $(TRAIN_HELD) $(TRAIN_FLAGS)
+	$(RELEASE)/find-train fit --model $(TRAIN_OUT)/model --data $(TRAIN_DATA) --feet $(TRAIN_HELD) \
+	    --template $(TRAIN_OUT)/template-2k.ply -o $(TRAIN_OUT)/fitted $(TRAIN_FIT_FLAGS)
+	$(RELEASE)/find-train sample --model $(TRAIN_OUT)/model --template $(TRAIN_OUT)/template-2k.ply --scan $(TRAIN_SCAN) -o $(TRAIN_OUT)/$(TRAIN_SCAN)-2k.ply
+	$(RELEASE)/find-train sample --model $(TRAIN_OUT)/model --template $(TRAIN_OUT)/template-20k.ply --scan $(TRAIN_SCAN) -o $(TRAIN_OUT)/$(TRAIN_SCAN)-20k.ply
+	$(RELEASE)/find-train sample --model $(TRAIN_OUT)/model --template $(TRAIN_OUT)/template-20k.ply --scan $(TRAIN_SCAN) --registered -o $(TRAIN_OUT)/$(TRAIN_SCAN)-20k-registered.ply
+	$(RELEASE)/find-train sample --model $(TRAIN_OUT)/model --template $(TRAIN_OUT)/template-20k.ply --mean -o $(TRAIN_OUT)/mean-20k.ply
+	$(RELEASE)/find-info --reference $(TRAIN_DATA)/$(firstword $(subst -, ,$(TRAIN_SCAN)))/$(lastword $(subst -, ,$(TRAIN_SCAN)))/$(TRAIN_SCAN).obj \
+	    $(TRAIN_OUT)/$(TRAIN_SCAN)-20k-registered.ply
 
 bench: build venv
 	$(PY) scripts/bench.py --bin $(RELEASE) --work out/bench

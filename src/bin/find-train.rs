@@ -374,16 +374,12 @@ fn model_config(a: &TrainArgs) -> Result<ModelConfig> {
 fn drive(mut trainer: Trainer, out: &Path, plan: &Plan, quiet: bool) -> Result<ExitCode> {
     let started = std::time::Instant::now();
     let mut bar = common::progress(0, "", quiet);
-    let mut registered = 0usize;
     let mut events = |e: Event| match e {
         Event::RegisterStart(n) => {
             bar.finish_and_clear();
             bar = common::progress(n as u64, "stage 1: registering", quiet);
         }
-        Event::Registered(_, _) => {
-            registered += 1;
-            bar.inc(1);
-        }
+        Event::Registered(_, _) => bar.inc(1),
         Event::StageStart(s, done, all) => {
             bar.finish_and_clear();
             bar = common::progress(all as u64, &format!("stage {s}"), quiet);
@@ -403,6 +399,9 @@ fn drive(mut trainer: Trainer, out: &Path, plan: &Plan, quiet: bool) -> Result<E
             bar.set_position(r.step as u64);
         }
         Event::Checkpoint(_) => {}
+        Event::StageDone(s, d) => {
+            bar.suspend(|| note(TOOL, quiet, format!("stage {s} done: mean surface distance to the scans {:.3} mm", d * 1e3)));
+        }
     };
     let outcome = trainer.run(out, plan, &mut events);
     bar.finish_and_clear();
@@ -417,17 +416,15 @@ fn drive(mut trainer: Trainer, out: &Path, plan: &Plan, quiet: bool) -> Result<E
             );
         }
         Outcome::Finished => {
-            let r = trainer.fit_error(2000, 0x5eed)?;
-            let mm = r.iter().sum::<f64>() / r.len().max(1) as f64 * 1e3;
             note(
                 TOOL,
                 quiet,
                 format!(
-                    "{}: {} scans ({} registered here), mean surface distance {mm:.3} mm{} in {:.1} s",
+                    "{}: {} scans{} in {:.1} s",
                     out.display(),
-                    r.len(),
-                    registered,
-                    last.map(|l| format!(", last loss {:.5}", l.total)).unwrap_or_default(),
+                    trainer.index().scans.len(),
+                    last.map(|l| format!(", last loss {:.5} (chamfer {:.3} mm²)", l.total, l.chamfer * 1e6))
+                        .unwrap_or_default(),
                     started.elapsed().as_secs_f64()
                 ),
             );

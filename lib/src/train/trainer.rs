@@ -150,6 +150,8 @@ pub enum Event {
     Step(LogRow),
     /// A checkpoint was written.
     Checkpoint(PathBuf),
+    /// A stage finished: the mean over the scans of [`Trainer::fit_error`] (metres).
+    StageDone(u8, f64),
 }
 
 /// Which stages to run and how.
@@ -676,6 +678,12 @@ impl Trainer {
             .collect()
     }
 
+    /// The mean of [`Trainer::fit_error`] over the scans (2000 samples each way, metres).
+    pub fn mean_fit_error(&self) -> Result<f64> {
+        let e = self.fit_error(2000, step_seed(self.config.seed, 9, 0, 0, 0))?;
+        Ok(e.iter().sum::<f64>() / e.len().max(1) as f64)
+    }
+
     /// The template deformed by scan `i`'s codes and moved by its registration, in the
     /// scan's training frame.
     pub fn fitted_mesh(&self, i: usize) -> Result<Mesh> {
@@ -716,6 +724,9 @@ impl Trainer {
                     samples: c.register.samples,
                     init: c.register.init,
                     seed: step_seed(c.seed, 1, 0, DRAW_REGISTER, i),
+                    // What 9 DoF cannot fit is the displacements' job: only a gross failure
+                    // (10 % of the template's diagonal, ~3 cm) stops training.
+                    max_mean_distance: Some(0.1 * self.data.template.diagonal() as f64),
                     ..RegisterOptions::DEFAULT
                 };
                 register::register(&self.data.template, &s.mesh, &options, &|| {}).map_err(|e| {
@@ -779,6 +790,7 @@ impl Trainer {
             }
             if stage == 1 {
                 self.register_all(events)?;
+                events(Event::StageDone(1, self.mean_fit_error()?));
                 self.position = Position { stage: 2, step: 0 };
                 self.adam = None;
                 self.checkpoint(out, events)?;
@@ -828,6 +840,7 @@ impl Trainer {
                     self.checkpoint(out, events)?;
                 }
             }
+            events(Event::StageDone(stage, self.mean_fit_error()?));
             self.position = Position { stage: stage + 1, step: 0 };
             self.adam = None;
             self.checkpoint(out, events)?;
