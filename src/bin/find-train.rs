@@ -400,7 +400,13 @@ fn drive(mut trainer: Trainer, out: &Path, plan: &Plan, quiet: bool) -> Result<E
         }
         Event::Checkpoint(_) => {}
         Event::StageDone(s, d) => {
-            bar.suspend(|| note(TOOL, quiet, format!("stage {s} done: mean surface distance to the scans {:.3} mm", d * 1e3)));
+            bar.suspend(|| {
+                note(
+                    TOOL,
+                    quiet,
+                    format!("stage {s} done: mean surface distance to the scans {:.3} mm", d * 1e3),
+                )
+            });
         }
     };
     let outcome = trainer.run(out, plan, &mut events);

@@ -836,7 +836,9 @@ impl Trainer {
                 taken += 1;
                 self.log.push(row);
                 events(Event::Step(row));
-                if self.position.step % self.config.checkpoint_every == 0 && self.position.step < steps {
+                if self.position.step.is_multiple_of(self.config.checkpoint_every)
+                    && self.position.step < steps
+                {
                     self.checkpoint(out, events)?;
                 }
             }
