@@ -8,9 +8,11 @@
 //! - [`network`]: the network as a candle module ([`Network`]), with weights in safetensors
 //!   under names documented there. `scripts/onnx_to_safetensors.py` converts the official
 //!   `model.onnx` into a config and weights (docs/find-model.md).
+//! - [`ops`]: hand-written CPU kernels as candle custom ops (a fast tanh with its backward).
 
 pub mod config;
 pub mod network;
+pub mod ops;
 
 pub use config::{Activation, Encoding, ModelConfig};
 pub use network::{Network, Output};

@@ -29,8 +29,8 @@ use candle_core::{DType, Device, Module, Tensor};
 use candle_nn::{Linear, VarBuilder};
 use glam::Vec3;
 
-use super::candle_error;
 use super::config::{Activation, Encoding, ModelConfig};
+use super::{candle_error, ops};
 use crate::error::{Error, Result};
 
 /// What the network gives for a batch of points.
@@ -126,7 +126,7 @@ impl Network {
     fn act(&self, x: &Tensor) -> candle_core::Result<Tensor> {
         match self.config.activation {
             Activation::Relu => x.relu(),
-            Activation::Tanh => x.tanh(),
+            Activation::Tanh => ops::tanh(x),
         }
     }
 
@@ -218,8 +218,8 @@ impl Network {
         let run = || -> candle_core::Result<Output> {
             let raw_d = self.head(&self.displacement, Tensor::cat(&d_in, 1)?)?;
             let raw_c = self.head(&self.colour, Tensor::cat(&t_in, 1)?)?;
-            let displacement = (raw_d.tanh()? * c.displacement_scale)?;
-            let colour = ((raw_c.tanh()? + 1.0)? * 0.5)?;
+            let displacement = (ops::tanh(&raw_d)? * c.displacement_scale)?;
+            let colour = ((ops::tanh(&raw_c)? + 1.0)? * 0.5)?;
             Ok(Output { displacement, colour })
         };
         run().map_err(candle_error)
