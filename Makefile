@@ -4,7 +4,8 @@
 #   make test     everything CI runs: fmt and clippy, docs, the Python venv for the
 #                 comparison tests, then cargo test
 #   make bench    our tools side by side with pymeshlab, trimesh and scipy, with ratios;
-#                 then the renderer's timings
+#                 then the renderer's timings and the FIND network against PyTorch
+#   make bench-model  the FIND network in candle and in PyTorch (CPU, 2 threads), with ratios
 #
 # Pattern rules (incremental, parallel with make -j), for a folder of templates:
 #   make resample TEMPLATES_IN=templates TEMPLATES_OUT=out/templates FACES=10000
@@ -16,10 +17,11 @@ CARGO   ?= cargo
 PYTHON  ?= python3
 VENV    ?= .venv
 PY      := $(VENV)/bin/python
+BENCH_VENV ?= .venv-bench
 RELEASE := target/release
 DEMO    ?= out/demo
 
-.PHONY: all build test venv lint doc demo bench bench-slice bench-render resample register slice clean
+.PHONY: all build test venv bench-venv lint doc demo bench bench-slice bench-render bench-model resample register slice clean
 .DELETE_ON_ERROR:
 
 all: build
@@ -31,6 +33,13 @@ build:
 venv: $(VENV)/.stamp
 $(VENV)/.stamp: scripts/requirements.txt
 	bash scripts/setup-venv.sh $(VENV)
+	touch $@
+
+# PyTorch (CPU use) for bench-model only, in its own venv: the test venv never needs it.
+bench-venv: $(BENCH_VENV)/.stamp
+$(BENCH_VENV)/.stamp: scripts/requirements-bench.txt
+	$(PYTHON) -m venv $(BENCH_VENV)
+	$(BENCH_VENV)/bin/pip install -q -r scripts/requirements-bench.txt
 	touch $@
 
 # What CI runs (.ci/run): formatting, lints, docs, then every test against the venv.
@@ -70,6 +79,7 @@ bench: build venv
 	$(PY) scripts/bench.py --bin $(RELEASE) --work out/bench
 	$(PY) scripts/bench_slice.py --bin $(RELEASE) --work out/bench
 	$(CARGO) bench -q -p find --bench render --locked
+	$(MAKE) bench-model
 
 # Resample every template in TEMPLATES_IN (OBJ or PLY) to FACES faces.
 TEMPLATES_IN  ?= templates
@@ -89,6 +99,11 @@ $(TEMPLATES_OUT)/%-$(FACES).ply: $(TEMPLATES_IN)/%.ply | build
 # The renderer alone: soft silhouette forward + backward, hard RGB.
 bench-render:
 	$(CARGO) bench -p find --bench render --locked
+
+# The FIND network (paper config) in candle and PyTorch side by side: forward, forward +
+# backward and a training step at 1K/10K/100K points, peak RSS; ratios = PyTorch / candle.
+bench-model: bench-venv
+	$(BENCH_VENV)/bin/python scripts/bench_model.py --threads 2
 
 # find-slice against trimesh slice_plane(cap=True) on a 100K-face foot.
 bench-slice: build venv
