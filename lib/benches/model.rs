@@ -85,7 +85,8 @@ fn main() {
         });
         let (_, peak_fb) = rss_mib();
         // One training step: the codes are trained too (auto-decoder).
-        let codes = [Var::from_tensor(&s).unwrap(), Var::from_tensor(&p).unwrap(), Var::from_tensor(&t).unwrap()];
+        let codes =
+            [Var::from_tensor(&s).unwrap(), Var::from_tensor(&p).unwrap(), Var::from_tensor(&t).unwrap()];
         let mut vars = vm.all_vars();
         vars.extend(codes.iter().cloned());
         let mut opt =

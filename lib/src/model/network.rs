@@ -25,12 +25,13 @@
 use std::collections::HashMap;
 use std::path::Path;
 
-use candle_core::{DType, Device, Module, Tensor};
+use candle_core::{DType, Device, Tensor};
 use candle_nn::{Linear, VarBuilder};
 use glam::Vec3;
 
+use super::candle_error;
 use super::config::{Activation, Encoding, ModelConfig};
-use super::{candle_error, ops};
+use super::ops::{linear_act, Act};
 use crate::error::{Error, Result};
 
 /// What the network gives for a batch of points.
@@ -67,6 +68,11 @@ pub fn positional_matrix(frequencies: usize) -> Vec<f32> {
 
 fn layer(vb: &VarBuilder, name: &str, i: usize, inp: usize, out: usize) -> candle_core::Result<Linear> {
     candle_nn::linear(inp, out, vb.pp(name).pp(i.to_string()))
+}
+
+/// One layer with its activation, fused ([`linear_act`]).
+fn fused(x: &Tensor, l: &Linear, act: Act) -> candle_core::Result<Tensor> {
+    linear_act(x, l.weight(), l.bias().expect("every layer has a bias"), act)
 }
 
 impl Network {
@@ -123,14 +129,18 @@ impl Network {
         &self.config
     }
 
-    fn act(&self, x: &Tensor) -> candle_core::Result<Tensor> {
+    /// The fused activation of the trunk and the heads' hidden layers.
+    fn act(&self) -> Act {
         match self.config.activation {
-            Activation::Relu => x.relu(),
-            Activation::Tanh => ops::tanh(x),
+            Activation::Relu => Act::Relu,
+            Activation::Tanh => Act::Tanh,
         }
     }
 
     /// γ(x) for points `[N,3]`: `[x, sin(2π·xB), cos(2π·xB)]` (x only if the config includes it).
+    ///
+    /// It depends on the points only: for a fixed template, compute it once and call
+    /// [`Network::forward_encoded`].
     pub fn encode(&self, x: &Tensor) -> Result<Tensor> {
         let Some(b) = &self.b else { return Ok(x.clone()) };
         let include = match self.config.encoding {
@@ -154,19 +164,62 @@ impl Network {
 
     /// The trunk feature g `[N,width]` for points `[N,3]`.
     pub fn feature(&self, points: &Tensor) -> Result<Tensor> {
-        let mut h = self.encode(points)?;
+        self.feature_encoded(&self.encode(points)?)
+    }
+
+    /// The trunk feature g `[N,width]` from encoded points ([`Network::encode`]).
+    pub fn feature_encoded(&self, encoded: &Tensor) -> Result<Tensor> {
+        let want = self.config.encoding.output_dim();
+        if !matches!(*encoded.dims(), [_, w] if w == want) {
+            return Err(Error::invalid_argument(format!(
+                "encoded points must be [N,{want}], got {:?}",
+                encoded.dims()
+            )));
+        }
+        let mut h = encoded.clone();
         for l in &self.trunk {
-            h = l.forward(&h).and_then(|t| self.act(&t)).map_err(candle_error)?;
+            h = fused(&h, l, self.act()).map_err(candle_error)?;
         }
         Ok(h)
     }
 
-    fn head(&self, layers: &[Linear], mut h: Tensor) -> candle_core::Result<Tensor> {
-        let (last, hidden) = layers.split_last().expect("a head has an output layer");
-        for l in hidden {
-            h = self.act(&l.forward(&h)?)?;
+    /// One head on g `[N,width]` and its codes (each `[C]` or `[N,C]`), up to the output tanh.
+    ///
+    /// With every code one vector (the usual case: one scan per evaluation) the first layer
+    /// splits its weight as [W_g | W_z] and folds W_z·z into the bias once, instead of
+    /// concatenating z to every point: the same values (up to rounding) for N·|z| fewer
+    /// multiply-adds per output, and the same gradients for W_z and z.
+    fn head(&self, layers: &[Linear], g: &Tensor, codes: &[Tensor]) -> candle_core::Result<Tensor> {
+        let last = layers.len() - 1;
+        let act = |i: usize| if i == last { Act::Tanh } else { self.act() };
+        let first = &layers[0];
+        let b0 = first.bias().expect("every layer has a bias");
+        let (n, width) = g.dims2()?;
+        let mut h = if codes.iter().all(|c| c.rank() == 1) {
+            let w = first.weight();
+            let wg = w.narrow(1, 0, width)?;
+            let bias = if codes.is_empty() {
+                b0.clone()
+            } else {
+                let z = Tensor::cat(codes, 0)?;
+                let wz = w.narrow(1, width, z.dim(0)?)?;
+                (b0 + wz.matmul(&z.unsqueeze(1)?)?.squeeze(1)?)?
+            };
+            linear_act(g, &wg, &bias, act(0))?
+        } else {
+            let mut parts = vec![g.clone()];
+            for c in codes {
+                parts.push(match c.rank() {
+                    1 => c.unsqueeze(0)?.broadcast_as((n, c.dim(0)?))?.contiguous()?,
+                    _ => c.clone(),
+                });
+            }
+            linear_act(&Tensor::cat(&parts, 1)?, first.weight(), b0, act(0))?
+        };
+        for (i, l) in layers.iter().enumerate().skip(1) {
+            h = fused(&h, l, act(i))?;
         }
-        last.forward(&h)
+        Ok(h)
     }
 
     /// Evaluates the network on points `[N,3]` with codes `[C]` (broadcast) or `[N,C]`. The pose
@@ -178,13 +231,24 @@ impl Network {
         pose: Option<&Tensor>,
         texture: &Tensor,
     ) -> Result<Output> {
+        if !matches!(*points.dims(), [_, 3]) {
+            return Err(Error::invalid_argument(format!("points must be [N,3], got {:?}", points.dims())));
+        }
+        self.forward_encoded(&self.encode(points)?, shape, pose, texture)
+    }
+
+    /// [`Network::forward`] on points already encoded by [`Network::encode`] (`[N, encoded
+    /// width]`): the encoding of a fixed template is computed once, not at every step.
+    pub fn forward_encoded(
+        &self,
+        encoded: &Tensor,
+        shape: &Tensor,
+        pose: Option<&Tensor>,
+        texture: &Tensor,
+    ) -> Result<Output> {
         let c = &self.config;
-        let n = match *points.dims() {
-            [n, 3] => n,
-            _ => {
-                return Err(Error::invalid_argument(format!("points must be [N,3], got {:?}", points.dims())))
-            }
-        };
+        let g = self.feature_encoded(encoded)?;
+        let n = g.dims()[0];
         let code = |t: &Tensor, len: usize, what: &str| -> Result<Tensor> {
             let ok = match *t.dims() {
                 [l] => l == len,
@@ -197,29 +261,21 @@ impl Network {
                     t.dims()
                 )));
             }
-            let t = if t.rank() == 1 {
-                t.reshape((1, len)).and_then(|t| t.broadcast_as((n, len)))
-            } else {
-                Ok(t.clone())
-            };
-            t.and_then(|t| t.contiguous()).map_err(candle_error)
+            t.contiguous().map_err(candle_error)
         };
-        let g = self.feature(points)?;
-        let mut d_in = vec![g.clone(), code(shape, c.shape_code, "shape")?];
+        let mut d_codes = vec![code(shape, c.shape_code, "shape")?];
         match (pose, c.pose_code) {
             (None, 0) => {}
-            (Some(p), len) if len > 0 => d_in.push(code(p, len, "pose")?),
+            (Some(p), len) if len > 0 => d_codes.push(code(p, len, "pose")?),
             (None, len) => {
                 return Err(Error::invalid_argument(format!("this model needs a pose code of {len}")))
             }
             (Some(_), _) => return Err(Error::invalid_argument("this model has no pose code (T-pose only)")),
         }
-        let t_in = [g, code(texture, c.texture_code, "texture")?];
+        let t_codes = [code(texture, c.texture_code, "texture")?];
         let run = || -> candle_core::Result<Output> {
-            let raw_d = self.head(&self.displacement, Tensor::cat(&d_in, 1)?)?;
-            let raw_c = self.head(&self.colour, Tensor::cat(&t_in, 1)?)?;
-            let displacement = (ops::tanh(&raw_d)? * c.displacement_scale)?;
-            let colour = ((ops::tanh(&raw_c)? + 1.0)? * 0.5)?;
+            let displacement = (self.head(&self.displacement, &g, &d_codes)? * c.displacement_scale)?;
+            let colour = ((self.head(&self.colour, &g, &t_codes)? + 1.0)? * 0.5)?;
             Ok(Output { displacement, colour })
         };
         run().map_err(candle_error)

@@ -17,7 +17,7 @@
 //! - **other devices or dtypes**: falls back to candle's `Tensor::tanh` (CUDA's is fast).
 
 use candle_core::backend::BackendStorage;
-use candle_core::{CpuStorage, CustomOp1, CustomOp2, DType, Layout, Shape, Tensor};
+use candle_core::{CpuStorage, CustomOp1, CustomOp2, CustomOp3, DType, Layout, Shape, Tensor};
 use rayon::prelude::*;
 
 /// Elements per rayon task: below this a tensor is done on the calling thread.
@@ -163,6 +163,188 @@ pub fn tanh_grad(g: &Tensor, y: &Tensor) -> candle_core::Result<Tensor> {
         candle_core::bail!("tanh-grad: gradient {:?} and output {:?} differ in shape", g.dims(), y.dims());
     }
     g.contiguous()?.apply_op2_no_bwd(&y.contiguous()?, &TanhGrad)
+}
+
+/// The activation fused into [`linear_act`].
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Act {
+    /// No activation: x·Wᵀ + b.
+    Identity,
+    /// max(0, ·).
+    Relu,
+    /// tanh (the fast f32 kernel, libm in f64).
+    Tanh,
+}
+
+struct LinearAct(Act);
+
+/// y = act(x·Wᵀ + b) for contiguous x `[N,in]`, W `[out,in]`, b `[out]`, on one gemm call
+/// whose destination starts as the bias rows; then the activation in place.
+fn linear_act_cpu<T>(
+    x: &[T],
+    w: &[T],
+    b: &[T],
+    n: usize,
+    inp: usize,
+    out: usize,
+    f: impl Fn(T) -> T + Sync,
+) -> Vec<T>
+where
+    T: Copy + Send + Sync + Default + 'static + num_one::One,
+{
+    let mut y = vec![T::default(); n * out];
+    if out > 0 {
+        y.par_chunks_mut(out * 64).for_each(|rows| {
+            for row in rows.chunks_mut(out) {
+                row.copy_from_slice(b);
+            }
+        });
+    }
+    let threads = candle_core::utils::get_num_threads();
+    let par = if threads > 1 { gemm::Parallelism::Rayon(threads) } else { gemm::Parallelism::None };
+    if n > 0 && out > 0 && inp > 0 {
+        // SAFETY: y is n×out row-major, x n×inp row-major, W out×inp row-major read as Wᵀ
+        // (inp×out with row stride 1 and column stride inp); the slices have exactly these sizes.
+        unsafe {
+            gemm::gemm(
+                n,
+                out,
+                inp,
+                y.as_mut_ptr(),
+                1,
+                out as isize,
+                true,
+                x.as_ptr(),
+                1,
+                inp as isize,
+                w.as_ptr(),
+                inp as isize,
+                1,
+                T::one(),
+                T::one(),
+                false,
+                false,
+                false,
+                par,
+            )
+        }
+    }
+    if y.len() <= CHUNK {
+        y.iter_mut().for_each(|v| *v = f(*v));
+    } else {
+        y.par_chunks_mut(CHUNK).for_each(|c| c.iter_mut().for_each(|v| *v = f(*v)));
+    }
+    y
+}
+
+mod num_one {
+    /// The multiplicative identity of the float types the fused kernels take.
+    pub trait One {
+        fn one() -> Self;
+    }
+    impl One for f32 {
+        fn one() -> Self {
+            1.0
+        }
+    }
+    impl One for f64 {
+        fn one() -> Self {
+            1.0
+        }
+    }
+}
+
+impl CustomOp3 for LinearAct {
+    fn name(&self) -> &'static str {
+        "linear-act"
+    }
+
+    fn cpu_fwd(
+        &self,
+        s1: &CpuStorage,
+        l1: &Layout,
+        s2: &CpuStorage,
+        l2: &Layout,
+        s3: &CpuStorage,
+        l3: &Layout,
+    ) -> candle_core::Result<(CpuStorage, Shape)> {
+        let name = self.name();
+        let (&[n, inp], &[out, inp2], &[out2]) = (l1.dims(), l2.dims(), l3.dims()) else {
+            candle_core::bail!(
+                "{name}: want x [N,in], W [out,in], b [out], got {:?} {:?} {:?}",
+                l1.dims(),
+                l2.dims(),
+                l3.dims()
+            )
+        };
+        if inp != inp2 || out != out2 {
+            candle_core::bail!(
+                "{name}: x {:?}, W {:?} and b {:?} do not fit",
+                l1.dims(),
+                l2.dims(),
+                l3.dims()
+            );
+        }
+        let act = self.0;
+        let y = match (s1, s2, s3) {
+            (CpuStorage::F32(x), CpuStorage::F32(w), CpuStorage::F32(b)) => {
+                let (x, w, b) =
+                    (contiguous(x, l1, name)?, contiguous(w, l2, name)?, contiguous(b, l3, name)?);
+                CpuStorage::F32(match act {
+                    Act::Identity => linear_act_cpu(x, w, b, n, inp, out, |v| v),
+                    Act::Relu => linear_act_cpu(x, w, b, n, inp, out, |v: f32| v.max(0.0)),
+                    Act::Tanh => linear_act_cpu(x, w, b, n, inp, out, fast_tanh_f32),
+                })
+            }
+            (CpuStorage::F64(x), CpuStorage::F64(w), CpuStorage::F64(b)) => {
+                let (x, w, b) =
+                    (contiguous(x, l1, name)?, contiguous(w, l2, name)?, contiguous(b, l3, name)?);
+                CpuStorage::F64(match act {
+                    Act::Identity => linear_act_cpu(x, w, b, n, inp, out, |v| v),
+                    Act::Relu => linear_act_cpu(x, w, b, n, inp, out, |v: f64| v.max(0.0)),
+                    Act::Tanh => linear_act_cpu(x, w, b, n, inp, out, f64::tanh),
+                })
+            }
+            _ => candle_core::bail!("{name}: want three f32 or three f64 tensors"),
+        };
+        Ok((y, Shape::from((n, out))))
+    }
+
+    fn bwd(
+        &self,
+        x: &Tensor,
+        w: &Tensor,
+        b: &Tensor,
+        y: &Tensor,
+        gy: &Tensor,
+    ) -> candle_core::Result<(Option<Tensor>, Option<Tensor>, Option<Tensor>)> {
+        let dz = match self.0 {
+            Act::Identity => gy.contiguous()?,
+            Act::Tanh => tanh_grad(gy, y)?,
+            Act::Relu => (gy * y.gt(0.0)?.to_dtype(gy.dtype())?)?,
+        };
+        let dx = if x.track_op() { Some(dz.matmul(w)?) } else { None };
+        let dw = if w.track_op() { Some(dz.t()?.matmul(x)?) } else { None };
+        let db = if b.track_op() { Some(dz.sum(0)?) } else { None };
+        Ok((dx, dw, db))
+    }
+}
+
+/// act(x·Wᵀ + b) for x `[N,in]`, W `[out,in]` (PyTorch's layout), b `[out]`, differentiable
+/// in all three: on the CPU in f32/f64 one custom op (the bias rows seed the gemm output, the
+/// activation runs in place, and its backward is hand-written: dz = g·act′, dx = dz·W,
+/// dW = dzᵀ·x, db = Σₙ dz); elsewhere candle's own ops.
+pub fn linear_act(x: &Tensor, w: &Tensor, b: &Tensor, act: Act) -> candle_core::Result<Tensor> {
+    let same = x.dtype() == w.dtype() && x.dtype() == b.dtype();
+    if !cpu_float(x) || !same || x.rank() != 2 {
+        let z = x.broadcast_matmul(&w.t()?)?.broadcast_add(b)?;
+        return match act {
+            Act::Identity => Ok(z),
+            Act::Relu => z.relu(),
+            Act::Tanh => tanh(&z),
+        };
+    }
+    x.contiguous()?.apply_op3(&w.contiguous()?, &b.contiguous()?, LinearAct(act))
 }
 
 #[cfg(test)]
