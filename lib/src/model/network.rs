@@ -357,4 +357,165 @@ mod tests {
         // A missing pose code is refused.
         assert!(net.evaluate(&pts, &zero, &[], &zero).is_err());
     }
+
+    /// A tiny f64 network with seeded weights (N(0, 0.5²)-ish uniform), in a VarMap.
+    fn tiny(config: &ModelConfig, seed: u64) -> (VarMap, Network) {
+        use rand::{Rng, SeedableRng};
+        let mut vm = VarMap::new();
+        let net = Network::new(config, VarBuilder::from_varmap(&vm, DType::F64, &Device::Cpu)).unwrap();
+        let mut rng = rand::rngs::StdRng::seed_from_u64(seed);
+        let mut names: Vec<(String, Vec<usize>)> =
+            vm.data().lock().unwrap().iter().map(|(k, v)| (k.clone(), v.dims().to_vec())).collect();
+        names.sort();
+        for (name, dims) in names {
+            let n: usize = dims.iter().product();
+            let v: Vec<f64> = (0..n).map(|_| rng.random_range(-0.8..0.8)).collect();
+            vm.set_one(&name, Tensor::from_vec(v, dims, &Device::Cpu).unwrap()).unwrap();
+        }
+        (vm, net)
+    }
+
+    fn tiny_config(activation: Activation) -> ModelConfig {
+        ModelConfig {
+            encoding: Encoding::Positional { frequencies: 2, include_input: true },
+            activation,
+            trunk_layers: 2,
+            width: 5,
+            head_layers: 2,
+            shape_code: 3,
+            pose_code: 2,
+            texture_code: 3,
+            displacement_scale: 0.1,
+        }
+    }
+
+    fn seeded(n: usize, seed: u64, scale: f64) -> Vec<f64> {
+        use rand::{Rng, SeedableRng};
+        let mut rng = rand::rngs::StdRng::seed_from_u64(seed);
+        (0..n).map(|_| rng.random_range(-scale..scale)).collect()
+    }
+
+    #[test]
+    fn whole_network_gradient_matches_finite_differences_in_f64() {
+        // Every weight and bias and every code, both code layouts (one vector: the folded
+        // first layer; one per point: the concatenation).
+        let dev = Device::Cpu;
+        let config = tiny_config(Activation::Tanh);
+        let (vm, net) = tiny(&config, 3);
+        let n = 7;
+        let x = Tensor::from_vec(seeded(3 * n, 4, 0.2), (n, 3), &dev).unwrap();
+        let r = Tensor::from_vec(seeded(6 * n, 5, 1.0), (n, 6), &dev).unwrap();
+        for per_point in [false, true] {
+            let dims = |len: usize| if per_point { vec![n, len] } else { vec![len] };
+            let code = |len: usize, seed| {
+                let k = dims(len).iter().product();
+                candle_core::Var::from_vec(seeded(k, seed, 0.7), dims(len), &dev).unwrap()
+            };
+            let (s, p, t) = (code(3, 6), code(2, 7), code(3, 8));
+            let loss = || -> Tensor {
+                let out = net.forward(&x, &s, Some(&p), &t).unwrap();
+                let both = Tensor::cat(&[&(out.displacement * 10.0).unwrap(), &out.colour], 1).unwrap();
+                (both * &r).unwrap().sum_all().unwrap()
+            };
+            let grads = loss().backward().unwrap();
+            let mut vars: Vec<(String, candle_core::Var)> =
+                vm.data().lock().unwrap().iter().map(|(k, v)| (k.clone(), v.clone())).collect();
+            vars.sort_by(|a, b| a.0.cmp(&b.0));
+            vars.extend([
+                ("shape".into(), s.clone()),
+                ("pose".into(), p.clone()),
+                ("texture".into(), t.clone()),
+            ]);
+            let h = 1e-6;
+            let mut checked = 0;
+            for (name, var) in &vars {
+                let g = grads.get(var).unwrap_or_else(|| panic!("no gradient for {name}"));
+                let g = g.flatten_all().unwrap().to_vec1::<f64>().unwrap();
+                let v0 = var.flatten_all().unwrap().to_vec1::<f64>().unwrap();
+                // A few entries of each tensor, spread over it.
+                for k in (0..v0.len()).step_by((v0.len() / 4).max(1)) {
+                    let at = |d: f64| {
+                        let mut v = v0.clone();
+                        v[k] += d;
+                        var.set(&Tensor::from_vec(v, var.dims(), &dev).unwrap()).unwrap();
+                        loss().to_scalar::<f64>().unwrap()
+                    };
+                    let fd = (at(h) - at(-h)) / (2.0 * h);
+                    var.set(&Tensor::from_vec(v0.clone(), var.dims(), &dev).unwrap()).unwrap();
+                    let tol = 1e-6 * (1.0 + fd.abs());
+                    assert!((g[k] - fd).abs() < tol, "{name}[{k}] (per point {per_point}): {} vs {fd}", g[k]);
+                    checked += 1;
+                }
+            }
+            assert!(checked > 60);
+        }
+    }
+
+    #[test]
+    fn fused_layers_and_folded_codes_equal_the_plain_formula() {
+        // The network against x·Wᵀ + b, libm tanh / relu and concatenated codes written out
+        // with candle's own ops, in f64 (exact tanh): relu and tanh configs.
+        let dev = Device::Cpu;
+        for act in [Activation::Tanh, Activation::Relu] {
+            let config = tiny_config(act);
+            let (vm, net) = tiny(&config, 11);
+            let w = |name: &str| vm.data().lock().unwrap()[name].as_tensor().clone();
+            let n = 9;
+            let x = Tensor::from_vec(seeded(3 * n, 12, 0.2), (n, 3), &dev).unwrap();
+            let code = |len: usize, seed| Tensor::from_vec(seeded(len, seed, 0.7), len, &dev).unwrap();
+            let (s, p, t) = (code(3, 13), code(2, 14), code(3, 15));
+            let out = net.forward(&x, &s, Some(&p), &t).unwrap();
+            let layer = |h: &Tensor, name: &str| {
+                h.matmul(&w(&format!("{name}.weight")).t().unwrap())
+                    .unwrap()
+                    .broadcast_add(&w(&format!("{name}.bias")))
+                    .unwrap()
+            };
+            let a = |z: Tensor| match act {
+                Activation::Tanh => z.tanh().unwrap(),
+                Activation::Relu => z.relu().unwrap(),
+            };
+            let mut h = net.encode(&x).unwrap();
+            for i in 0..2 {
+                h = a(layer(&h, &format!("trunk.{i}")));
+            }
+            let rows = |c: &Tensor| c.unsqueeze(0).unwrap().broadcast_as((n, c.dim(0).unwrap())).unwrap();
+            let head = |name: &str, mut h: Tensor| {
+                for i in 0..2 {
+                    h = a(layer(&h, &format!("{name}.{i}")));
+                }
+                layer(&h, &format!("{name}.2")).tanh().unwrap()
+            };
+            let d_in = Tensor::cat(&[h.clone(), rows(&s), rows(&p)], 1).unwrap();
+            let want_d = (head("displacement", d_in) * 0.1).unwrap();
+            let want_c =
+                ((head("colour", Tensor::cat(&[h, rows(&t)], 1).unwrap()) + 1.0).unwrap() * 0.5).unwrap();
+            for (got, want) in [(&out.displacement, &want_d), (&out.colour, &want_c)] {
+                let diff =
+                    (got - want).unwrap().abs().unwrap().max_all().unwrap().to_scalar::<f64>().unwrap();
+                assert!(diff < 1e-14, "{act:?}: {diff}");
+            }
+            // Per-point codes take the concatenation path: the same values.
+            let per = net.forward(&x, &rows(&s), Some(&rows(&p)), &rows(&t)).unwrap();
+            let diff = (per.colour - &out.colour).unwrap().abs().unwrap().max_all().unwrap();
+            assert!(diff.to_scalar::<f64>().unwrap() < 1e-14);
+        }
+    }
+
+    #[test]
+    fn forward_encoded_equals_forward_and_checks_its_width() {
+        let config = ModelConfig { width: 8, ..ModelConfig::paper() };
+        let vm = VarMap::new();
+        let net = Network::new(&config, VarBuilder::from_varmap(&vm, DType::F32, &Device::Cpu)).unwrap();
+        let x =
+            Tensor::from_vec(seeded(30, 1, 0.15).iter().map(|&v| v as f32).collect(), (10, 3), &Device::Cpu)
+                .unwrap();
+        let z = Tensor::zeros(100, DType::F32, &Device::Cpu).unwrap();
+        let a = net.forward(&x, &z, Some(&z), &z).unwrap();
+        let b = net.forward_encoded(&net.encode(&x).unwrap(), &z, Some(&z), &z).unwrap();
+        assert_eq!(a.displacement.to_vec2::<f32>().unwrap(), b.displacement.to_vec2::<f32>().unwrap());
+        assert_eq!(a.colour.to_vec2::<f32>().unwrap(), b.colour.to_vec2::<f32>().unwrap());
+        let err = net.forward_encoded(&x, &z, Some(&z), &z).unwrap_err();
+        assert!(err.to_string().contains("[N,63]"), "{err}");
+    }
 }
