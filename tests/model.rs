@@ -1,7 +1,10 @@
 //! The FIND network against the official demo network: `scripts/onnx_to_safetensors.py`
 //! converts `../shared/data/find-demo-model/model.onnx` (OllieBoyne/FIND, gh-pages, MIT) and
 //! runs onnxruntime on its 1,002-vertex template; our candle model, loaded from the
-//! converted weights, must give the same displacements and colours.
+//! converted weights, must give the same displacements and colours. `find::model::import_onnx`
+//! (Rust, no Python) must give exactly the converter's tensors.
+
+use std::path::{Path, PathBuf};
 
 use find::io::npy;
 use find::model::{ModelConfig, Network};
@@ -11,10 +14,11 @@ use crate::util;
 /// Absolute tolerance on every displacement (metres) and colour component.
 const TOL: f32 = 1e-4;
 
-#[test]
-fn official_demo_network_matches_onnxruntime() {
-    let Some(data) = util::shared_data() else { return };
-    let Some(py) = util::python() else { return };
+/// Runs the Python converter with onnxruntime references into a temporary folder; `None`
+/// (skipped, with a message) without the shared data or the venv.
+fn python_conversion() -> Option<(tempfile::TempDir, PathBuf, PathBuf)> {
+    let data = util::shared_data()?;
+    let py = util::python()?;
     let demo = data.join("find-demo-model");
     let dir = util::tempdir();
     let out = dir.path().join("model");
@@ -29,12 +33,11 @@ fn official_demo_network_matches_onnxruntime() {
         .output()
         .expect("spawn python");
     assert!(status.status.success(), "conversion failed:\n{}", String::from_utf8_lossy(&status.stderr));
+    Some((dir, out, demo))
+}
 
-    let config = ModelConfig::read(&out.join("config.json")).unwrap();
-    assert_eq!(config, ModelConfig::official(), "the demo network is the official variant");
-    let net = Network::load(&config, &out.join("weights.safetensors"), &candle_core::Device::Cpu).unwrap();
-
-    let reference = out.join("reference");
+/// Max |ours − onnxruntime| (displacement, colour) over the reference cases in `reference`.
+fn max_diff_vs_onnxruntime(net: &Network, reference: &Path, demo: &Path) -> (f32, f32) {
     let load =
         |name: &str| npy::read_npy(&reference.join(format!("{name}.npy"))).unwrap().to_f32_vec().unwrap();
     let points = npy::read_npy(&reference.join("points.npy")).unwrap().to_vec3s().unwrap();
@@ -70,6 +73,66 @@ fn official_demo_network_matches_onnxruntime() {
         assert!(want_d.iter().any(|v| v.abs() > 1e-3));
     }
     eprintln!("max |diff| vs onnxruntime over {cases} code sets: displacement {max_d:e} m, colour {max_c:e}");
+    (max_d, max_c)
+}
+
+#[test]
+fn official_demo_network_matches_onnxruntime() {
+    let Some((_dir, out, demo)) = python_conversion() else { return };
+    let config = ModelConfig::read(&out.join("config.json")).unwrap();
+    assert_eq!(config, ModelConfig::official(), "the demo network is the official variant");
+    let net = Network::load(&config, &out.join("weights.safetensors"), &candle_core::Device::Cpu).unwrap();
+    let (max_d, max_c) = max_diff_vs_onnxruntime(&net, &out.join("reference"), &demo);
     assert!(max_d < TOL, "displacement differs from onnxruntime by {max_d}");
     assert!(max_c < TOL, "colour differs from onnxruntime by {max_c}");
+}
+
+#[test]
+fn rust_onnx_import_equals_the_python_converter() {
+    let Some((dir, out, demo)) = python_conversion() else { return };
+    let onnx = demo.join("model.onnx");
+    let (config, ours) = find::model::import_onnx(&onnx).unwrap();
+    assert_eq!(config, ModelConfig::read(&out.join("config.json")).unwrap());
+    assert_eq!(config, ModelConfig::official());
+    let cpu = candle_core::Device::Cpu;
+    let theirs = candle_core::safetensors::load(out.join("weights.safetensors"), &cpu).unwrap();
+    let mut names: Vec<&String> = ours.keys().collect();
+    names.sort();
+    let mut want: Vec<&String> = theirs.keys().collect();
+    want.sort();
+    assert_eq!(names, want, "the same tensor names");
+    for name in names {
+        let (a, b) = (&ours[name], &theirs[name]);
+        assert_eq!(a.dims(), b.dims(), "{name}");
+        assert_eq!(a.dtype(), b.dtype(), "{name}");
+        let bits = |t: &candle_core::Tensor| -> Vec<u32> {
+            t.flatten_all().unwrap().to_vec1::<f32>().unwrap().iter().map(|v| v.to_bits()).collect()
+        };
+        assert_eq!(bits(a), bits(b), "{name}: values differ");
+    }
+    // Written as a model folder, loaded back, evaluated against onnxruntime.
+    let imported = dir.path().join("imported");
+    assert_eq!(find::model::import_onnx_to_dir(&onnx, &imported).unwrap(), config);
+    let config = ModelConfig::read(&imported.join("config.json")).unwrap();
+    let net = Network::load(&config, &imported.join("weights.safetensors"), &cpu).unwrap();
+    let (max_d, max_c) = max_diff_vs_onnxruntime(&net, &out.join("reference"), &demo);
+    assert!(max_d < TOL && max_c < TOL, "imported network differs from onnxruntime: {max_d}, {max_c}");
+}
+
+#[test]
+fn truncated_or_corrupt_onnx_gives_a_clear_error() {
+    let Some(data) = util::shared_data() else { return };
+    let bytes = std::fs::read(data.join("find-demo-model/model.onnx")).unwrap();
+    let dir = util::tempdir();
+    for (cut, what) in [(bytes.len() / 2, "truncated"), (bytes.len() - 1, "truncated"), (40, "truncated")] {
+        let p = dir.path().join(format!("cut-{cut}.onnx"));
+        std::fs::write(&p, &bytes[..cut]).unwrap();
+        let e = find::model::import_onnx(&p).unwrap_err().to_string();
+        assert!(e.contains(what) && e.contains(&format!("cut-{cut}.onnx")), "cut at {cut}: {e}");
+    }
+    // A text file.
+    let p = dir.path().join("text.onnx");
+    std::fs::write(&p, "this is not a model\n").unwrap();
+    let e = find::model::import_onnx(&p).unwrap_err().to_string();
+    assert!(e.contains("text.onnx") && (e.contains("not a valid ONNX") || e.contains("no graph")), "{e}");
 }

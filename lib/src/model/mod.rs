@@ -8,14 +8,18 @@
 //! - [`network`]: the network as a candle module ([`Network`]), with weights in safetensors
 //!   under names documented there. `scripts/onnx_to_safetensors.py` converts the official
 //!   `model.onnx` into a config and weights (docs/find-model.md).
+//! - [`onnx`]: the official demo `model.onnx` read in Rust (a minimal protobuf reader, the
+//!   same graph checks as the Python converter) into a config and weights.
 //! - [`ops`]: hand-written CPU kernels as candle custom ops (a fast tanh with its backward).
 
 pub mod config;
 pub mod network;
+pub mod onnx;
 pub mod ops;
 
 pub use config::{Activation, Encoding, ModelConfig};
 pub use network::{Network, Output};
+pub use onnx::{import_onnx, import_onnx_to_dir};
 
 use crate::error::Error;
 
