@@ -25,12 +25,13 @@
 use std::collections::HashMap;
 use std::path::Path;
 
-use candle_core::{DType, Device, Module, Tensor};
+use candle_core::{DType, Device, Tensor};
 use candle_nn::{Linear, VarBuilder};
 use glam::Vec3;
 
 use super::candle_error;
 use super::config::{Activation, Encoding, ModelConfig};
+use super::ops::{linear_act, Act};
 use crate::error::{Error, Result};
 
 /// What the network gives for a batch of points.
@@ -67,6 +68,11 @@ pub fn positional_matrix(frequencies: usize) -> Vec<f32> {
 
 fn layer(vb: &VarBuilder, name: &str, i: usize, inp: usize, out: usize) -> candle_core::Result<Linear> {
     candle_nn::linear(inp, out, vb.pp(name).pp(i.to_string()))
+}
+
+/// One layer with its activation, fused ([`linear_act`]).
+fn fused(x: &Tensor, l: &Linear, act: Act) -> candle_core::Result<Tensor> {
+    linear_act(x, l.weight(), l.bias().expect("every layer has a bias"), act)
 }
 
 impl Network {
@@ -123,14 +129,18 @@ impl Network {
         &self.config
     }
 
-    fn act(&self, x: &Tensor) -> candle_core::Result<Tensor> {
+    /// The fused activation of the trunk and the heads' hidden layers.
+    fn act(&self) -> Act {
         match self.config.activation {
-            Activation::Relu => x.relu(),
-            Activation::Tanh => x.tanh(),
+            Activation::Relu => Act::Relu,
+            Activation::Tanh => Act::Tanh,
         }
     }
 
     /// γ(x) for points `[N,3]`: `[x, sin(2π·xB), cos(2π·xB)]` (x only if the config includes it).
+    ///
+    /// It depends on the points only: for a fixed template, compute it once and call
+    /// [`Network::forward_encoded`].
     pub fn encode(&self, x: &Tensor) -> Result<Tensor> {
         let Some(b) = &self.b else { return Ok(x.clone()) };
         let include = match self.config.encoding {
@@ -154,19 +164,62 @@ impl Network {
 
     /// The trunk feature g `[N,width]` for points `[N,3]`.
     pub fn feature(&self, points: &Tensor) -> Result<Tensor> {
-        let mut h = self.encode(points)?;
+        self.feature_encoded(&self.encode(points)?)
+    }
+
+    /// The trunk feature g `[N,width]` from encoded points ([`Network::encode`]).
+    pub fn feature_encoded(&self, encoded: &Tensor) -> Result<Tensor> {
+        let want = self.config.encoding.output_dim();
+        if !matches!(*encoded.dims(), [_, w] if w == want) {
+            return Err(Error::invalid_argument(format!(
+                "encoded points must be [N,{want}], got {:?}",
+                encoded.dims()
+            )));
+        }
+        let mut h = encoded.clone();
         for l in &self.trunk {
-            h = l.forward(&h).and_then(|t| self.act(&t)).map_err(candle_error)?;
+            h = fused(&h, l, self.act()).map_err(candle_error)?;
         }
         Ok(h)
     }
 
-    fn head(&self, layers: &[Linear], mut h: Tensor) -> candle_core::Result<Tensor> {
-        let (last, hidden) = layers.split_last().expect("a head has an output layer");
-        for l in hidden {
-            h = self.act(&l.forward(&h)?)?;
+    /// One head on g `[N,width]` and its codes (each `[C]` or `[N,C]`), up to the output tanh.
+    ///
+    /// With every code one vector (the usual case: one scan per evaluation) the first layer
+    /// splits its weight as [W_g | W_z] and folds W_z·z into the bias once, instead of
+    /// concatenating z to every point: the same values (up to rounding) for N·|z| fewer
+    /// multiply-adds per output, and the same gradients for W_z and z.
+    fn head(&self, layers: &[Linear], g: &Tensor, codes: &[Tensor]) -> candle_core::Result<Tensor> {
+        let last = layers.len() - 1;
+        let act = |i: usize| if i == last { Act::Tanh } else { self.act() };
+        let first = &layers[0];
+        let b0 = first.bias().expect("every layer has a bias");
+        let (n, width) = g.dims2()?;
+        let mut h = if codes.iter().all(|c| c.rank() == 1) {
+            let w = first.weight();
+            let wg = w.narrow(1, 0, width)?;
+            let bias = if codes.is_empty() {
+                b0.clone()
+            } else {
+                let z = Tensor::cat(codes, 0)?;
+                let wz = w.narrow(1, width, z.dim(0)?)?;
+                (b0 + wz.matmul(&z.unsqueeze(1)?)?.squeeze(1)?)?
+            };
+            linear_act(g, &wg, &bias, act(0))?
+        } else {
+            let mut parts = vec![g.clone()];
+            for c in codes {
+                parts.push(match c.rank() {
+                    1 => c.unsqueeze(0)?.broadcast_as((n, c.dim(0)?))?.contiguous()?,
+                    _ => c.clone(),
+                });
+            }
+            linear_act(&Tensor::cat(&parts, 1)?, first.weight(), b0, act(0))?
+        };
+        for (i, l) in layers.iter().enumerate().skip(1) {
+            h = fused(&h, l, act(i))?;
         }
-        last.forward(&h)
+        Ok(h)
     }
 
     /// Evaluates the network on points `[N,3]` with codes `[C]` (broadcast) or `[N,C]`. The pose
@@ -178,13 +231,24 @@ impl Network {
         pose: Option<&Tensor>,
         texture: &Tensor,
     ) -> Result<Output> {
+        if !matches!(*points.dims(), [_, 3]) {
+            return Err(Error::invalid_argument(format!("points must be [N,3], got {:?}", points.dims())));
+        }
+        self.forward_encoded(&self.encode(points)?, shape, pose, texture)
+    }
+
+    /// [`Network::forward`] on points already encoded by [`Network::encode`] (`[N, encoded
+    /// width]`): the encoding of a fixed template is computed once, not at every step.
+    pub fn forward_encoded(
+        &self,
+        encoded: &Tensor,
+        shape: &Tensor,
+        pose: Option<&Tensor>,
+        texture: &Tensor,
+    ) -> Result<Output> {
         let c = &self.config;
-        let n = match *points.dims() {
-            [n, 3] => n,
-            _ => {
-                return Err(Error::invalid_argument(format!("points must be [N,3], got {:?}", points.dims())))
-            }
-        };
+        let g = self.feature_encoded(encoded)?;
+        let n = g.dims()[0];
         let code = |t: &Tensor, len: usize, what: &str| -> Result<Tensor> {
             let ok = match *t.dims() {
                 [l] => l == len,
@@ -197,29 +261,21 @@ impl Network {
                     t.dims()
                 )));
             }
-            let t = if t.rank() == 1 {
-                t.reshape((1, len)).and_then(|t| t.broadcast_as((n, len)))
-            } else {
-                Ok(t.clone())
-            };
-            t.and_then(|t| t.contiguous()).map_err(candle_error)
+            t.contiguous().map_err(candle_error)
         };
-        let g = self.feature(points)?;
-        let mut d_in = vec![g.clone(), code(shape, c.shape_code, "shape")?];
+        let mut d_codes = vec![code(shape, c.shape_code, "shape")?];
         match (pose, c.pose_code) {
             (None, 0) => {}
-            (Some(p), len) if len > 0 => d_in.push(code(p, len, "pose")?),
+            (Some(p), len) if len > 0 => d_codes.push(code(p, len, "pose")?),
             (None, len) => {
                 return Err(Error::invalid_argument(format!("this model needs a pose code of {len}")))
             }
             (Some(_), _) => return Err(Error::invalid_argument("this model has no pose code (T-pose only)")),
         }
-        let t_in = [g, code(texture, c.texture_code, "texture")?];
+        let t_codes = [code(texture, c.texture_code, "texture")?];
         let run = || -> candle_core::Result<Output> {
-            let raw_d = self.head(&self.displacement, Tensor::cat(&d_in, 1)?)?;
-            let raw_c = self.head(&self.colour, Tensor::cat(&t_in, 1)?)?;
-            let displacement = (raw_d.tanh()? * c.displacement_scale)?;
-            let colour = ((raw_c.tanh()? + 1.0)? * 0.5)?;
+            let displacement = (self.head(&self.displacement, &g, &d_codes)? * c.displacement_scale)?;
+            let colour = ((self.head(&self.colour, &g, &t_codes)? + 1.0)? * 0.5)?;
             Ok(Output { displacement, colour })
         };
         run().map_err(candle_error)
@@ -300,5 +356,166 @@ mod tests {
         assert!(c0.iter().zip(&c1).any(|(a, b)| a != b));
         // A missing pose code is refused.
         assert!(net.evaluate(&pts, &zero, &[], &zero).is_err());
+    }
+
+    /// A tiny f64 network with seeded weights (N(0, 0.5²)-ish uniform), in a VarMap.
+    fn tiny(config: &ModelConfig, seed: u64) -> (VarMap, Network) {
+        use rand::{Rng, SeedableRng};
+        let mut vm = VarMap::new();
+        let net = Network::new(config, VarBuilder::from_varmap(&vm, DType::F64, &Device::Cpu)).unwrap();
+        let mut rng = rand::rngs::StdRng::seed_from_u64(seed);
+        let mut names: Vec<(String, Vec<usize>)> =
+            vm.data().lock().unwrap().iter().map(|(k, v)| (k.clone(), v.dims().to_vec())).collect();
+        names.sort();
+        for (name, dims) in names {
+            let n: usize = dims.iter().product();
+            let v: Vec<f64> = (0..n).map(|_| rng.random_range(-0.8..0.8)).collect();
+            vm.set_one(&name, Tensor::from_vec(v, dims, &Device::Cpu).unwrap()).unwrap();
+        }
+        (vm, net)
+    }
+
+    fn tiny_config(activation: Activation) -> ModelConfig {
+        ModelConfig {
+            encoding: Encoding::Positional { frequencies: 2, include_input: true },
+            activation,
+            trunk_layers: 2,
+            width: 5,
+            head_layers: 2,
+            shape_code: 3,
+            pose_code: 2,
+            texture_code: 3,
+            displacement_scale: 0.1,
+        }
+    }
+
+    fn seeded(n: usize, seed: u64, scale: f64) -> Vec<f64> {
+        use rand::{Rng, SeedableRng};
+        let mut rng = rand::rngs::StdRng::seed_from_u64(seed);
+        (0..n).map(|_| rng.random_range(-scale..scale)).collect()
+    }
+
+    #[test]
+    fn whole_network_gradient_matches_finite_differences_in_f64() {
+        // Every weight and bias and every code, both code layouts (one vector: the folded
+        // first layer; one per point: the concatenation).
+        let dev = Device::Cpu;
+        let config = tiny_config(Activation::Tanh);
+        let (vm, net) = tiny(&config, 3);
+        let n = 7;
+        let x = Tensor::from_vec(seeded(3 * n, 4, 0.2), (n, 3), &dev).unwrap();
+        let r = Tensor::from_vec(seeded(6 * n, 5, 1.0), (n, 6), &dev).unwrap();
+        for per_point in [false, true] {
+            let dims = |len: usize| if per_point { vec![n, len] } else { vec![len] };
+            let code = |len: usize, seed| {
+                let k = dims(len).iter().product();
+                candle_core::Var::from_vec(seeded(k, seed, 0.7), dims(len), &dev).unwrap()
+            };
+            let (s, p, t) = (code(3, 6), code(2, 7), code(3, 8));
+            let loss = || -> Tensor {
+                let out = net.forward(&x, &s, Some(&p), &t).unwrap();
+                let both = Tensor::cat(&[&(out.displacement * 10.0).unwrap(), &out.colour], 1).unwrap();
+                (both * &r).unwrap().sum_all().unwrap()
+            };
+            let grads = loss().backward().unwrap();
+            let mut vars: Vec<(String, candle_core::Var)> =
+                vm.data().lock().unwrap().iter().map(|(k, v)| (k.clone(), v.clone())).collect();
+            vars.sort_by(|a, b| a.0.cmp(&b.0));
+            vars.extend([
+                ("shape".into(), s.clone()),
+                ("pose".into(), p.clone()),
+                ("texture".into(), t.clone()),
+            ]);
+            let h = 1e-6;
+            let mut checked = 0;
+            for (name, var) in &vars {
+                let g = grads.get(var).unwrap_or_else(|| panic!("no gradient for {name}"));
+                let g = g.flatten_all().unwrap().to_vec1::<f64>().unwrap();
+                let v0 = var.flatten_all().unwrap().to_vec1::<f64>().unwrap();
+                // A few entries of each tensor, spread over it.
+                for k in (0..v0.len()).step_by((v0.len() / 4).max(1)) {
+                    let at = |d: f64| {
+                        let mut v = v0.clone();
+                        v[k] += d;
+                        var.set(&Tensor::from_vec(v, var.dims(), &dev).unwrap()).unwrap();
+                        loss().to_scalar::<f64>().unwrap()
+                    };
+                    let fd = (at(h) - at(-h)) / (2.0 * h);
+                    var.set(&Tensor::from_vec(v0.clone(), var.dims(), &dev).unwrap()).unwrap();
+                    let tol = 1e-6 * (1.0 + fd.abs());
+                    assert!((g[k] - fd).abs() < tol, "{name}[{k}] (per point {per_point}): {} vs {fd}", g[k]);
+                    checked += 1;
+                }
+            }
+            assert!(checked > 60);
+        }
+    }
+
+    #[test]
+    fn fused_layers_and_folded_codes_equal_the_plain_formula() {
+        // The network against x·Wᵀ + b, libm tanh / relu and concatenated codes written out
+        // with candle's own ops, in f64 (exact tanh): relu and tanh configs.
+        let dev = Device::Cpu;
+        for act in [Activation::Tanh, Activation::Relu] {
+            let config = tiny_config(act);
+            let (vm, net) = tiny(&config, 11);
+            let w = |name: &str| vm.data().lock().unwrap()[name].as_tensor().clone();
+            let n = 9;
+            let x = Tensor::from_vec(seeded(3 * n, 12, 0.2), (n, 3), &dev).unwrap();
+            let code = |len: usize, seed| Tensor::from_vec(seeded(len, seed, 0.7), len, &dev).unwrap();
+            let (s, p, t) = (code(3, 13), code(2, 14), code(3, 15));
+            let out = net.forward(&x, &s, Some(&p), &t).unwrap();
+            let layer = |h: &Tensor, name: &str| {
+                h.matmul(&w(&format!("{name}.weight")).t().unwrap())
+                    .unwrap()
+                    .broadcast_add(&w(&format!("{name}.bias")))
+                    .unwrap()
+            };
+            let a = |z: Tensor| match act {
+                Activation::Tanh => z.tanh().unwrap(),
+                Activation::Relu => z.relu().unwrap(),
+            };
+            let mut h = net.encode(&x).unwrap();
+            for i in 0..2 {
+                h = a(layer(&h, &format!("trunk.{i}")));
+            }
+            let rows = |c: &Tensor| c.unsqueeze(0).unwrap().broadcast_as((n, c.dim(0).unwrap())).unwrap();
+            let head = |name: &str, mut h: Tensor| {
+                for i in 0..2 {
+                    h = a(layer(&h, &format!("{name}.{i}")));
+                }
+                layer(&h, &format!("{name}.2")).tanh().unwrap()
+            };
+            let d_in = Tensor::cat(&[h.clone(), rows(&s), rows(&p)], 1).unwrap();
+            let want_d = (head("displacement", d_in) * 0.1).unwrap();
+            let want_c =
+                ((head("colour", Tensor::cat(&[h, rows(&t)], 1).unwrap()) + 1.0).unwrap() * 0.5).unwrap();
+            for (got, want) in [(&out.displacement, &want_d), (&out.colour, &want_c)] {
+                let diff =
+                    (got - want).unwrap().abs().unwrap().max_all().unwrap().to_scalar::<f64>().unwrap();
+                assert!(diff < 1e-14, "{act:?}: {diff}");
+            }
+            // Per-point codes take the concatenation path: the same values.
+            let per = net.forward(&x, &rows(&s), Some(&rows(&p)), &rows(&t)).unwrap();
+            let diff = (per.colour - &out.colour).unwrap().abs().unwrap().max_all().unwrap();
+            assert!(diff.to_scalar::<f64>().unwrap() < 1e-14);
+        }
+    }
+
+    #[test]
+    fn forward_encoded_equals_forward_and_checks_its_width() {
+        let config = ModelConfig { width: 8, ..ModelConfig::paper() };
+        let vm = VarMap::new();
+        let net = Network::new(&config, VarBuilder::from_varmap(&vm, DType::F32, &Device::Cpu)).unwrap();
+        let x =
+            Tensor::from_vec(seeded(30, 1, 0.15).iter().map(|&v| v as f32).collect(), (10, 3), &Device::Cpu)
+                .unwrap();
+        let z = Tensor::zeros(100, DType::F32, &Device::Cpu).unwrap();
+        let a = net.forward(&x, &z, Some(&z), &z).unwrap();
+        let b = net.forward_encoded(&net.encode(&x).unwrap(), &z, Some(&z), &z).unwrap();
+        assert_eq!(a.displacement.to_vec2::<f32>().unwrap(), b.displacement.to_vec2::<f32>().unwrap());
+        assert_eq!(a.colour.to_vec2::<f32>().unwrap(), b.colour.to_vec2::<f32>().unwrap());
+        let err = net.forward_encoded(&x, &z, Some(&z), &z).unwrap_err();
+        assert!(err.to_string().contains("[N,63]"), "{err}");
     }
 }
