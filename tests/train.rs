@@ -647,3 +647,75 @@ fn bad_input_is_refused_clearly() {
     let o = try_train(&["--supervision", "pose", "--batch", "1"]);
     assert_eq!(o.status.code(), Some(2));
 }
+
+/// The official demo network imported by `find-train import-onnx` samples its template with
+/// codes from NPY files; the result equals the network evaluated directly on those points.
+/// A truncated ONNX file is refused and writes nothing. Skipped without ../shared/data.
+#[test]
+fn import_onnx_then_sample_the_demo_network() {
+    let Some(shared) = crate::util::shared_data() else { return };
+    let demo = shared.join("find-demo-model");
+    let tmp = tempdir();
+    let model = tmp.path().join("demo");
+    let template = demo.join("template.obj");
+    let r = run(bin("find-train")
+        .arg("import-onnx")
+        .arg(demo.join("model.onnx"))
+        .arg("-t")
+        .arg(&template)
+        .arg("-o")
+        .arg(&model)
+        .arg("-q"));
+    assert!(r.status.success(), "{}", String::from_utf8_lossy(&r.stderr));
+    let codes = tmp.path().join("codes.npy");
+    let v: Vec<f32> = (0..200).map(|i| (i as f32 * 0.11).cos() * 0.5).collect();
+    find::io::npy::write_npy(&codes, &find::io::NpyArray::from_f32(v.clone(), &[2, 100]).unwrap()).unwrap();
+    let o = tmp.path().join("demo.ply");
+    let r = run(bin("find-train")
+        .args(["sample", "--model"])
+        .arg(&model)
+        .arg("-t")
+        .arg(&template)
+        .arg("--shape")
+        .arg(&codes)
+        .arg("--pose")
+        .arg(&codes)
+        .arg("--texture")
+        .arg(&codes)
+        .arg("-o")
+        .arg(&o));
+    assert!(r.status.success(), "{}", String::from_utf8_lossy(&r.stderr));
+    let t = find::io::read_mesh(&template).unwrap();
+    let m = find::train::TrainedModel::load(&model, &candle_core::Device::Cpu).unwrap();
+    assert!(m.codes.is_none());
+    let offset = find::train::dataset::vertex_mean(&t);
+    let centred: Vec<Vec3> = t.positions.iter().map(|p| *p - offset).collect();
+    for i in 0..2 {
+        let got = read_ply(&tmp.path().join(format!("demo-{i:03}.ply")));
+        assert_eq!(got.vertex_count(), 1002);
+        let c = &v[i * 100..(i + 1) * 100];
+        let (d, col) = m.network.evaluate(&centred, c, c, c).unwrap();
+        for k in 0..t.vertex_count() {
+            assert!((got.positions[k] - (t.positions[k] + d[k])).abs().max_element() < 1e-6);
+            assert!((got.colors.as_ref().unwrap()[k] - Vec3::from_array(col[k])).abs().max_element() < 1e-6);
+        }
+    }
+    // --mean needs trained codes, which an imported network does not have.
+    let r = run(bin("find-train")
+        .args(["sample", "--model"])
+        .arg(&model)
+        .arg("-t")
+        .arg(&template)
+        .args(["--mean", "-o"])
+        .arg(&o));
+    assert_eq!(r.status.code(), Some(1));
+    assert!(String::from_utf8_lossy(&r.stderr).contains("no trained codes"));
+    // A truncated ONNX file.
+    let bad = tmp.path().join("bad.onnx");
+    let bytes = std::fs::read(demo.join("model.onnx")).unwrap();
+    std::fs::write(&bad, &bytes[..bytes.len() / 3]).unwrap();
+    let out2 = tmp.path().join("bad-model");
+    let r = run(bin("find-train").arg("import-onnx").arg(&bad).arg("-t").arg(&template).arg("-o").arg(&out2));
+    assert_eq!(r.status.code(), Some(1), "{}", String::from_utf8_lossy(&r.stderr));
+    assert!(!out2.join("weights.safetensors").exists());
+}

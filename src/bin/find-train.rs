@@ -288,6 +288,10 @@ struct ImportArgs {
     /// The model folder to write.
     #[arg(short, long, value_name = "MODEL")]
     output: PathBuf,
+
+    /// No messages on stderr except errors.
+    #[arg(short, long)]
+    quiet: bool,
 }
 
 /// Applies the options given on the command line to `c`.
@@ -752,10 +756,34 @@ fn cmd_sample(a: SampleArgs) -> Result<ExitCode> {
 }
 
 fn cmd_import(a: ImportArgs) -> Result<ExitCode> {
-    let _ = (&a.onnx, &a.template, &a.output);
-    anyhow::bail!(
-        "import-onnx is not available in this build yet; fix: convert with scripts/onnx_to_safetensors.py (docs/find-model.md)"
-    )
+    if a.output.join("config.json").exists() || a.output.join("train.json").exists() {
+        anyhow::bail!("{}: the folder already holds a model; fix: choose another -o", a.output.display());
+    }
+    // Check the template before writing anything.
+    let template = common::read_mesh(&a.template, None)?;
+    find::register::check_mesh(&template).map_err(|e| e.at("template").with_path(&a.template))?;
+    let config = find::model::import_onnx_to_dir(&a.onnx, &a.output)?;
+    let frame = train::TemplateFrame::of(&template, &a.template);
+    train::files::write_text(
+        &a.output.join("template.json"),
+        &(serde_json::to_string_pretty(&frame)? + "\n"),
+    )?;
+    note(
+        TOOL,
+        a.quiet,
+        format!(
+            "{}: the official network ({} trunk layers of {}, codes {}/{}/{}), template frame from {} ({} vertices)",
+            a.output.display(),
+            config.trunk_layers,
+            config.width,
+            config.shape_code,
+            config.pose_code,
+            config.texture_code,
+            a.template.display(),
+            template.vertex_count()
+        ),
+    );
+    Ok(ExitCode::SUCCESS)
 }
 
 fn run() -> Result<ExitCode> {
