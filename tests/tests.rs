@@ -35,3 +35,5 @@ mod model;
 
 // find-train: dataset, stages, identity sharing, contrastive, resume, NaN stop, sampling, bad input.
 mod train;
+// The training losses: cot Laplacian vs numpy (PyTorch3D), chamfer vs scipy, texture sampling.
+mod loss;

@@ -24,6 +24,8 @@
 //!   network by conversion.
 //! - [`train`]: the training data (Foot3D layout, pose labels, identity keys) and FIND's
 //!   three training stages with checkpoints.
+//! - [`loss`]: FIND's training losses in candle (chamfer on differentiable surface samples,
+//!   cotangent Laplacian and edge length, texture, contrastive on pose codes) and their weights.
 //! - [`shapes`]: procedural meshes (cube-spheres, tori, grids, a foot-like closed surface)
 //!   for demos, tests and benchmarks.
 //! - [`error::Error`]: the one error type; messages name the file, the place and the fix.
