@@ -128,7 +128,7 @@ fn small_config(f: &Fixture) -> TrainConfig {
     c.checkpoint_every = 50;
     // The default λsmooth suits templates of ~10K vertices (edges of a few mm); on this
     // 150-vertex template (edges of ~3 cm) the edge term would dominate and shrink the mesh.
-    c.weights.smooth = 10.0;
+    c.weights.smooth = 2.0;
     c
 }
 

@@ -115,6 +115,11 @@ struct DataArgs {
     #[arg(long, value_name = "N")]
     register_steps: Option<usize>,
 
+    /// Stage 1: start each registration with the robust initialisation (principal axes,
+    /// flips) instead of the identity: for scans not in the canonical frame.
+    #[arg(long)]
+    register_init: bool,
+
     /// Surface samples per side for chamfer (and registration).
     #[arg(long, value_name = "N")]
     samples: Option<usize>,
@@ -304,6 +309,9 @@ fn apply_common(c: &mut TrainConfig, a: &DataArgs) -> Result<()> {
     }
     if let Some(v) = a.register_steps {
         c.register.steps = v;
+    }
+    if a.register_init {
+        c.register.init = true;
     }
     if let Some(v) = a.samples {
         c.chamfer_samples = v;

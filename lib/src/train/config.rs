@@ -39,7 +39,9 @@ pub struct RegisterSettings {
     pub steps: usize,
     /// Surface samples per side per step.
     pub samples: usize,
-    /// Run the robust initialisation (axes, flips) before the steps.
+    /// Run `find::register`'s robust initialisation (principal axes, flips) before the
+    /// steps; off by default: scans sliced into the canonical frame (find-slice) start from
+    /// the identity, as the official code's registrations do.
     pub init: bool,
 }
 
@@ -99,7 +101,7 @@ impl TrainConfig {
             texture_samples: 1000,
             contrastive_margin: 0.5,
             contrastive_pairs: 10,
-            register: RegisterSettings { steps: 400, samples: 5000, init: true },
+            register: RegisterSettings { steps: 400, samples: 5000, init: false },
             network: StageSettings { steps: 2000, lr: 5e-5 },
             refine: StageSettings { steps: 500, lr: 1e-4 },
             code_init: CodeInit::Zeros,
