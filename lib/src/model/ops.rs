@@ -318,15 +318,93 @@ impl CustomOp3 for LinearAct {
         y: &Tensor,
         gy: &Tensor,
     ) -> candle_core::Result<(Option<Tensor>, Option<Tensor>, Option<Tensor>)> {
-        let dz = match self.0 {
-            Act::Identity => gy.contiguous()?,
-            Act::Tanh => tanh_grad(gy, y)?,
-            Act::Relu => (gy * y.gt(0.0)?.to_dtype(gy.dtype())?)?,
-        };
+        // dz and db from one pass (the op runs on the CPU only, so gy and y are CPU tensors).
+        let n = y.dim(0)?;
+        let both = gy.contiguous()?.apply_op2_no_bwd(&y.contiguous()?, &ActGrad(self.0))?;
+        let dz = both.narrow(0, 0, n)?;
         let dx = if x.track_op() { Some(dz.matmul(w)?) } else { None };
         let dw = if w.track_op() { Some(dz.t()?.matmul(x)?) } else { None };
-        let db = if b.track_op() { Some(dz.sum(0)?) } else { None };
+        let db = if b.track_op() { Some(both.narrow(0, n, 1)?.squeeze(0)?) } else { None };
         Ok((dx, dw, db))
+    }
+}
+
+/// Rows per task of [`ActGrad`]; fixed, so that the column sums are added in the same
+/// order whatever the number of threads (reproducible training).
+const GRAD_ROWS: usize = 128;
+
+/// dz = g·act′(y) and db = Σₙ dz in one pass, as one `[N+1, M]` tensor (the last row is db).
+struct ActGrad(Act);
+
+fn act_grad_cpu<T>(g: &[T], y: &[T], m: usize, d: impl Fn(T, T) -> T + Sync) -> Vec<T>
+where
+    T: Copy + Send + Sync + Default + std::ops::Add<Output = T>,
+{
+    let n = if m == 0 { 0 } else { g.len() / m };
+    let mut out = vec![T::default(); (n + 1) * m];
+    let (dz, db) = out.split_at_mut(n * m);
+    let block = GRAD_ROWS * m.max(1);
+    let partial: Vec<Vec<T>> = dz
+        .par_chunks_mut(block)
+        .zip(g.par_chunks(block).zip(y.par_chunks(block)))
+        .map(|(o, (g, y))| {
+            let mut sum = vec![T::default(); m];
+            for ((o, g), y) in o.chunks_mut(m).zip(g.chunks(m)).zip(y.chunks(m)) {
+                for j in 0..m {
+                    let v = d(g[j], y[j]);
+                    o[j] = v;
+                    sum[j] = sum[j] + v;
+                }
+            }
+            sum
+        })
+        .collect();
+    for p in partial {
+        db.iter_mut().zip(p).for_each(|(a, b)| *a = *a + b);
+    }
+    out
+}
+
+impl CustomOp2 for ActGrad {
+    fn name(&self) -> &'static str {
+        "act-grad"
+    }
+
+    fn cpu_fwd(
+        &self,
+        s1: &CpuStorage,
+        l1: &Layout,
+        s2: &CpuStorage,
+        l2: &Layout,
+    ) -> candle_core::Result<(CpuStorage, Shape)> {
+        let name = self.name();
+        let (&[n, m], true) = (l1.dims(), l1.dims() == l2.dims()) else {
+            candle_core::bail!(
+                "{name}: gradient {:?} and output {:?} must be the same [N,M]",
+                l1.dims(),
+                l2.dims()
+            )
+        };
+        let out = match (s1, s2) {
+            (CpuStorage::F32(g), CpuStorage::F32(y)) => {
+                let (g, y) = (contiguous(g, l1, name)?, contiguous(y, l2, name)?);
+                CpuStorage::F32(match self.0 {
+                    Act::Identity => act_grad_cpu(g, y, m, |g, _| g),
+                    Act::Relu => act_grad_cpu(g, y, m, |g, y| if y > 0.0 { g } else { 0.0 }),
+                    Act::Tanh => act_grad_cpu(g, y, m, |g, y| g * (1.0 - y * y)),
+                })
+            }
+            (CpuStorage::F64(g), CpuStorage::F64(y)) => {
+                let (g, y) = (contiguous(g, l1, name)?, contiguous(y, l2, name)?);
+                CpuStorage::F64(match self.0 {
+                    Act::Identity => act_grad_cpu(g, y, m, |g, _| g),
+                    Act::Relu => act_grad_cpu(g, y, m, |g, y| if y > 0.0 { g } else { 0.0 }),
+                    Act::Tanh => act_grad_cpu(g, y, m, |g, y| g * (1.0 - y * y)),
+                })
+            }
+            _ => candle_core::bail!("{name}: want two f32 or two f64 tensors"),
+        };
+        Ok((out, Shape::from((n + 1, m))))
     }
 }
 
@@ -409,6 +487,47 @@ mod tests {
         let scale = theirs.iter().fold(0f32, |m, g| m.max(g.abs()));
         for (a, b) in ours.iter().zip(&theirs) {
             assert!((a - b).abs() <= 1e-5 * scale, "{a} vs {b} (scale {scale})");
+        }
+    }
+
+    #[test]
+    fn linear_act_value_and_gradients_equal_candles_own_ops() {
+        // f64, every activation, N = 300 rows (three row blocks of the backward), all three
+        // inputs trained, against x.matmul(Wᵀ) + b and candle's activation.
+        use rand::{Rng, SeedableRng};
+        let dev = Device::Cpu;
+        let mut rng = rand::rngs::StdRng::seed_from_u64(9);
+        let mut var = |dims: &[usize]| {
+            let v: Vec<f64> = (0..dims.iter().product()).map(|_| rng.random_range(-1.0..1.0)).collect();
+            Var::from_vec(v, dims, &dev).unwrap()
+        };
+        let (x, w, b) = (var(&[300, 7]), var(&[5, 7]), var(&[5]));
+        let r = var(&[300, 5]).as_tensor().detach();
+        for act in [Act::Identity, Act::Relu, Act::Tanh] {
+            let run = |fused: bool| {
+                let y = if fused {
+                    linear_act(&x, &w, &b, act).unwrap()
+                } else {
+                    let z = x.matmul(&w.t().unwrap()).unwrap().broadcast_add(&b).unwrap();
+                    match act {
+                        Act::Identity => z,
+                        Act::Relu => z.relu().unwrap(),
+                        Act::Tanh => z.tanh().unwrap(),
+                    }
+                };
+                let grads = (&y * &r).unwrap().sum_all().unwrap().backward().unwrap();
+                let flat = |t: &Tensor| t.flatten_all().unwrap().to_vec1::<f64>().unwrap();
+                let mut all = flat(&y);
+                for v in [&x, &w, &b] {
+                    all.extend(flat(grads.get(v).unwrap()));
+                }
+                all
+            };
+            let (ours, theirs) = (run(true), run(false));
+            assert_eq!(ours.len(), theirs.len());
+            for (a, b) in ours.iter().zip(&theirs) {
+                assert!((a - b).abs() < 1e-12 * (1.0 + b.abs()), "{act:?}: {a} vs {b}");
+            }
         }
     }
 }
