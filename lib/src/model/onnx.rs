@@ -155,7 +155,7 @@ impl TensorP {
                 (2, Value::Varint(x)) => t.data_type = x as i64,
                 (4, Value::Fixed32(x)) => t.floats.push(f32::from_bits(x)),
                 (4, Value::Bytes(b)) => {
-                    if b.buf.len() % 4 != 0 {
+                    if !b.buf.len().is_multiple_of(4) {
                         return Err(Malformed(format!("float_data of {} bytes", b.buf.len())));
                     }
                     t.floats.extend(b.buf.chunks_exact(4).map(|c| f32::from_le_bytes(c.try_into().unwrap())));
@@ -181,7 +181,7 @@ impl TensorP {
         let shape: Vec<usize> = self.dims.iter().map(|&d| d.max(0) as usize).collect();
         let n: usize = shape.iter().product();
         let values: Vec<f32> = if !self.raw.is_empty() {
-            if self.raw.len() % 4 != 0 {
+            if !self.raw.len().is_multiple_of(4) {
                 return Err(format!("{what}: raw data of {} bytes is not float32", self.raw.len()));
             }
             self.raw.chunks_exact(4).map(|c| f32::from_le_bytes(c.try_into().unwrap())).collect()

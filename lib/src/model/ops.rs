@@ -38,14 +38,8 @@ pub fn fast_tanh_f32(a: f32) -> f32 {
     const B2: f32 = 2.268_434_6e-3;
     const B4: f32 = 1.185_347_1e-4;
     const B6: f32 = 1.198_258_4e-6;
-    // Comparisons rather than f32::clamp: NaN passes through (NaN out) and the loop vectorises.
-    let x = if a > CLAMP {
-        CLAMP
-    } else if a < -CLAMP {
-        -CLAMP
-    } else {
-        a
-    };
+    // clamp keeps NaN as NaN; the whole function is branch-free and vectorises.
+    let x = a.clamp(-CLAMP, CLAMP);
     let x2 = x * x;
     let p = (((((A13 * x2 + A11) * x2 + A9) * x2 + A7) * x2 + A5) * x2 + A3) * x2 + A1;
     let q = ((B6 * x2 + B4) * x2 + B2) * x2 + B0;
@@ -340,7 +334,7 @@ fn act_grad_cpu<T>(g: &[T], y: &[T], m: usize, d: impl Fn(T, T) -> T + Sync) -> 
 where
     T: Copy + Send + Sync + Default + std::ops::Add<Output = T>,
 {
-    let n = if m == 0 { 0 } else { g.len() / m };
+    let n = g.len().checked_div(m).unwrap_or(0);
     let mut out = vec![T::default(); (n + 1) * m];
     let (dz, db) = out.split_at_mut(n * m);
     let block = GRAD_ROWS * m.max(1);
