@@ -719,3 +719,68 @@ fn import_onnx_then_sample_the_demo_network() {
     assert_eq!(r.status.code(), Some(1), "{}", String::from_utf8_lossy(&r.stderr));
     assert!(!out2.join("weights.safetensors").exists());
 }
+
+/// `--stage 1`, then `--stage 2`, then `--stage 3` ends bitwise equal to one run of all three
+/// (every draw is a function of seed, stage and step). `--tpose-only` keeps the T-pose scans
+/// and makes a model without a pose code, which samples without one.
+#[test]
+fn stage_by_stage_equals_all_at_once_and_tpose_only_has_no_pose_code() {
+    let f = fixture();
+    let full = f._tmp.path().join("full");
+    assert!(run(bin("find-train").args(train_args(&f, &full))).status.success());
+    let staged = f._tmp.path().join("staged");
+    for s in ["1", "2", "3"] {
+        let mut a = train_args(&f, &staged);
+        a.extend(["--stage".to_string(), s.to_string()]);
+        let o = run(bin("find-train").args(a));
+        assert!(o.status.success(), "stage {s}: {}", String::from_utf8_lossy(&o.stderr));
+    }
+    for ((name, a), (_, b)) in files_of(&full).iter().zip(files_of(&staged)) {
+        assert!(*a == b, "{name} differs between the staged and the all-at-once run");
+    }
+    // --stage 2 on an empty folder: stage 1 is missing.
+    let mut a = train_args(&f, &f._tmp.path().join("empty"));
+    a.extend(["--stage".to_string(), "2".to_string()]);
+    let o = run(bin("find-train").args(a));
+    assert_eq!(o.status.code(), Some(1));
+    assert!(
+        String::from_utf8_lossy(&o.stderr).contains("--stage 1 first"),
+        "{}",
+        String::from_utf8_lossy(&o.stderr)
+    );
+
+    let tp = f._tmp.path().join("tpose");
+    let mut a = train_args(&f, &tp);
+    a.push("--tpose-only".into());
+    let o = run(bin("find-train").args(a));
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let m = find::train::TrainedModel::load(&tp, &candle_core::Device::Cpu).unwrap();
+    assert_eq!(m.config.pose_code, 0);
+    let codes = m.codes.unwrap();
+    assert!(codes.pose.is_none() && !tp.join("pose.npy").exists());
+    assert_eq!(
+        codes.index.scans.iter().map(|s| s.name.as_str()).collect::<Vec<_>>(),
+        ["0001-A", "0002-A", "0003-A"]
+    );
+    let o = f._tmp.path().join("tp.ply");
+    let r = run(bin("find-train")
+        .args(["sample", "--model"])
+        .arg(&tp)
+        .arg("-t")
+        .arg(&f.template)
+        .args(["--scan", "0003-A", "-o"])
+        .arg(&o));
+    assert!(r.status.success(), "{}", String::from_utf8_lossy(&r.stderr));
+    let pose = f._tmp.path().join("pose.npy");
+    find::io::npy::write_npy(&pose, &find::io::NpyArray::from_f32(vec![0.0; 8], &[8]).unwrap()).unwrap();
+    let r = run(bin("find-train")
+        .args(["sample", "--model"])
+        .arg(&tp)
+        .arg("-t")
+        .arg(&f.template)
+        .arg("--pose")
+        .arg(&pose)
+        .arg("-o")
+        .arg(&o));
+    assert_eq!(r.status.code(), Some(2), "a pose code for a T-pose-only model is a usage error");
+}
