@@ -3,8 +3,11 @@
 #   make demo     the main job end to end on built-in data (procedural foot → resolutions)
 #   make test     everything CI runs: fmt and clippy, docs, the Python venv for the
 #                 comparison tests, then cargo test
+#   make train-demo  trains a small FIND model on out/data/sliced (make data) and samples
+#                 meshes at two template resolutions
 #   make bench    our tools side by side with pymeshlab, trimesh and scipy, with ratios;
-#                 then the renderer's timings
+#                 then the renderer's timings and the FIND network against PyTorch
+#   make bench-model  the FIND network in candle and in PyTorch (CPU, 2 threads), with ratios
 #   make data     the built-in synthetic dataset (find-synth): out/data/raw in Foot3D's
 #                 layout and its FIND-style sliced copy out/data/sliced, with contact sheets
 #
@@ -18,10 +21,11 @@ CARGO   ?= cargo
 PYTHON  ?= python3
 VENV    ?= .venv
 PY      := $(VENV)/bin/python
+BENCH_VENV ?= .venv-bench
 RELEASE := target/release
 DEMO    ?= out/demo
 
-.PHONY: all build test venv lint doc demo bench bench-slice bench-render bench-synth data data-preview resample register slice clean
+.PHONY: all build test venv lint doc demo bench bench-slice bench-render bench-synth data data-preview resample register slice clean bench-venv train-demo bench-model
 .DELETE_ON_ERROR:
 
 all: build
@@ -33,6 +37,13 @@ build:
 venv: $(VENV)/.stamp
 $(VENV)/.stamp: scripts/requirements.txt
 	bash scripts/setup-venv.sh $(VENV)
+	touch $@
+
+# PyTorch (CPU use) for bench-model only, in its own venv: the test venv never needs it.
+bench-venv: $(BENCH_VENV)/.stamp
+$(BENCH_VENV)/.stamp: scripts/requirements-bench.txt
+	$(PYTHON) -m venv $(BENCH_VENV)
+	$(BENCH_VENV)/bin/pip install -q -r scripts/requirements-bench.txt
 	touch $@
 
 # What CI runs (.ci/run): formatting, lints, docs, then every test against the venv.
@@ -68,10 +79,43 @@ demo: build
 	$(RELEASE)/find-info --reference $(DEMO)/scan.ply $(DEMO)/scan-raw.ply $(DEMO)/scan.ply $(DEMO)/template-5k.ply $(DEMO)/template-5k-registered.ply
 	$(RELEASE)/find-render $(DEMO)/template-5k-registered.ply --views 8 --mode rgb -o $(DEMO)/views/ --contact-sheet $(DEMO)/views.png
 
+# The FIND model trained on a synthetic Foot3D-layout dataset (TRAIN_DATA, from make data:
+# find-synth then find-slice), on a template outside the dataset (the procedural foot,
+# resampled to 2K and 20K faces and sliced like the scans); the held-out foot fitted with
+# the network frozen; meshes sampled at both resolutions (a scan's codes, registered onto
+# the scan, and the mean). find-train prints the surface distance after every stage and the time.
+TRAIN_DATA  ?= out/data/sliced
+TRAIN_OUT   ?= out/train
+TRAIN_HELD  ?= 0001
+TRAIN_SCAN  ?= 0002-B
+TRAIN_FLAGS ?= --width 64 --steps 400 --refine-steps 100 --batch 2 --lr 1e-3 --refine-lr 5e-3 \
+               --samples 2000 --texture-samples 500 --register-steps 200 --weight-smooth 100 --seed 0
+TRAIN_FIT_FLAGS ?= --steps 200 --lr 5e-3
+train-demo: build
+	@test -f $(TRAIN_DATA)/annotations.json || { echo "train-demo needs $(TRAIN_DATA)/annotations.json (make data)"; exit 1; }
+	mkdir -p $(TRAIN_OUT)
+	$(RELEASE)/find-shapes foot --faces 40000 -o $(TRAIN_OUT)/foot.ply
+	$(RELEASE)/find-template-resample $(TRAIN_OUT)/foot.ply -o $(TRAIN_OUT)/foot-2k.ply --faces 2000
+	$(RELEASE)/find-template-resample $(TRAIN_OUT)/foot.ply -o $(TRAIN_OUT)/foot-20k.ply --faces 20000
+	$(RELEASE)/find-slice $(TRAIN_OUT)/foot-2k.ply -o $(TRAIN_OUT)/template-2k.ply
+	$(RELEASE)/find-slice $(TRAIN_OUT)/foot-20k.ply -o $(TRAIN_OUT)/template-20k.ply
+	rm -rf $(TRAIN_OUT)/model $(TRAIN_OUT)/fitted
+	$(RELEASE)/find-train train --data $(TRAIN_DATA) --template $(TRAIN_OUT)/template-2k.ply -o $(TRAIN_OUT)/model \
+	    --exclude-feet $(TRAIN_HELD) $(TRAIN_FLAGS)
+	$(RELEASE)/find-train fit --model $(TRAIN_OUT)/model --data $(TRAIN_DATA) --feet $(TRAIN_HELD) \
+	    --template $(TRAIN_OUT)/template-2k.ply -o $(TRAIN_OUT)/fitted $(TRAIN_FIT_FLAGS)
+	$(RELEASE)/find-train sample --model $(TRAIN_OUT)/model --template $(TRAIN_OUT)/template-2k.ply --scan $(TRAIN_SCAN) -o $(TRAIN_OUT)/$(TRAIN_SCAN)-2k.ply
+	$(RELEASE)/find-train sample --model $(TRAIN_OUT)/model --template $(TRAIN_OUT)/template-20k.ply --scan $(TRAIN_SCAN) -o $(TRAIN_OUT)/$(TRAIN_SCAN)-20k.ply
+	$(RELEASE)/find-train sample --model $(TRAIN_OUT)/model --template $(TRAIN_OUT)/template-20k.ply --scan $(TRAIN_SCAN) --registered -o $(TRAIN_OUT)/$(TRAIN_SCAN)-20k-registered.ply
+	$(RELEASE)/find-train sample --model $(TRAIN_OUT)/model --template $(TRAIN_OUT)/template-20k.ply --mean -o $(TRAIN_OUT)/mean-20k.ply
+	$(RELEASE)/find-info --reference $(TRAIN_DATA)/$(firstword $(subst -, ,$(TRAIN_SCAN)))/$(lastword $(subst -, ,$(TRAIN_SCAN)))/$(TRAIN_SCAN).obj \
+	    $(TRAIN_OUT)/$(TRAIN_SCAN)-20k-registered.ply
+
 bench: build venv
 	$(PY) scripts/bench.py --bin $(RELEASE) --work out/bench
 	$(PY) scripts/bench_slice.py --bin $(RELEASE) --work out/bench
 	$(CARGO) bench -q -p find --bench render --locked
+	$(MAKE) bench-model
 	$(CARGO) bench -q -p find --bench loss --locked
 
 # The built-in dataset: 8 synthetic subjects × 3 scans (A = T-pose) at 20K faces, seed 0,
@@ -114,6 +158,11 @@ $(TEMPLATES_OUT)/%-$(FACES).ply: $(TEMPLATES_IN)/%.ply | build
 # The renderer alone: soft silhouette forward + backward, hard RGB.
 bench-render:
 	$(CARGO) bench -p find --bench render --locked
+
+# The FIND network (paper config) in candle and PyTorch side by side: forward, forward +
+# backward and a training step at 1K/10K/100K points, peak RSS; ratios = PyTorch / candle.
+bench-model: bench-venv
+	$(BENCH_VENV)/bin/python scripts/bench_model.py --threads 2
 
 # find-slice against trimesh slice_plane(cap=True) on a 100K-face foot.
 bench-slice: build venv

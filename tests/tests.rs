@@ -33,6 +33,8 @@ mod render;
 // The FIND network (candle) against the official demo network run by onnxruntime.
 mod model;
 
+// find-train: dataset, stages, identity sharing, contrastive, resume, NaN stop, sampling, bad input.
+mod train;
 // The training losses: cot Laplacian vs numpy (PyTorch3D), chamfer vs scipy, texture sampling.
 mod loss;
 // find-synth: realism against the FIND template, plausibility, reproducibility, layout, bad input.

@@ -26,6 +26,7 @@ pub fn bin(name: &str) -> Command {
         "find-synth" => env!("CARGO_BIN_EXE_find-synth"),
         "find-register" => env!("CARGO_BIN_EXE_find-register"),
         "find-render" => env!("CARGO_BIN_EXE_find-render"),
+        "find-train" => env!("CARGO_BIN_EXE_find-train"),
         other => panic!("unknown binary {other}"),
     };
     let mut c = Command::new(path);

@@ -22,6 +22,8 @@
 //! - [`model`]: the FIND network (candle): config (paper or official variant), encoding,
 //!   trunk and the displacement and colour heads; safetensors weights, the official demo
 //!   network by conversion.
+//! - [`train`]: the training data (Foot3D layout, pose labels, identity keys) and FIND's
+//!   three training stages with checkpoints.
 //! - [`loss`]: FIND's training losses in candle (chamfer on differentiable surface samples,
 //!   cotangent Laplacian and edge length, texture, contrastive on pose codes) and their weights.
 //! - [`shapes`]: procedural meshes (cube-spheres, tori, grids, a foot-like closed surface)
@@ -58,6 +60,7 @@ pub mod render;
 pub mod shapes;
 pub mod slice;
 pub mod synth;
+pub mod train;
 
 pub use error::{Error, ErrorKind, Result};
 pub use mesh::Mesh;
