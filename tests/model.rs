@@ -128,6 +128,7 @@ fn truncated_or_corrupt_onnx_gives_a_clear_error() {
         let p = dir.path().join(format!("cut-{cut}.onnx"));
         std::fs::write(&p, &bytes[..cut]).unwrap();
         let e = find::model::import_onnx(&p).unwrap_err().to_string();
+        eprintln!("{e}");
         assert!(e.contains(what) && e.contains(&format!("cut-{cut}.onnx")), "cut at {cut}: {e}");
     }
     // A text file.

@@ -74,7 +74,13 @@ impl<'a> Msg<'a> {
             }
             let take = |n: usize, pos: &mut usize| -> Pb<&'a [u8]> {
                 let end = pos.checked_add(n).filter(|&e| e <= self.buf.len());
-                let Some(end) = end else { return Err(bad(*pos, "truncated field")) };
+                let Some(end) = end else {
+                    let left = self.buf.len() - *pos;
+                    return Err(bad(
+                        *pos,
+                        &format!("truncated field {field} ({n} bytes declared, {left} left)"),
+                    ));
+                };
                 let s = &self.buf[*pos..end];
                 *pos = end;
                 Ok(s)
