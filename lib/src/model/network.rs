@@ -8,6 +8,12 @@
 //!
 //! Codes are one vector each (`[C]`, broadcast to every point) or one per point (`[N,C]`).
 //!
+//! Every Linear+act (and each head's Linear→3 with its tanh) is one fused
+//! [`ops::linear_act`](super::ops::linear_act) node on the CPU; one-vector codes are folded
+//! into the first head layer's bias rather than concatenated to every point; a fixed
+//! template's encoding can be computed once ([`Network::encode`], then
+//! [`Network::forward_encoded`]). docs/find-model.md has the details and the tests.
+//!
 //! Weight names in the safetensors file (every `weight` is `[out, in]`, as in PyTorch, so
 //! a layer computes x·Wᵀ + b):
 //!
