@@ -163,6 +163,10 @@ def main():
     if a.torch_worker:
         torch_worker(a.torch_worker, a.repeats, a.threads)
         return
+    import importlib.util
+    if importlib.util.find_spec("torch") is None:
+        sys.exit(f"bench_model: PyTorch is not installed for {sys.executable}; "
+                 "run `make bench-venv` and use .venv-bench/bin/python (scripts/requirements-bench.txt)")
     env = dict(os.environ, RAYON_NUM_THREADS=str(a.threads), OMP_NUM_THREADS=str(a.threads))
     subprocess.run([a.cargo, "bench", "-q", "-p", "find", "--bench", "model", "--locked", "--no-run"],
                    cwd=ROOT, check=True)
