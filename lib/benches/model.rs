@@ -8,7 +8,8 @@
 //! of the process (`VmHWM`, reset before each size through `/proc/self/clear_refs`).
 //!
 //! Usage: `cargo bench -p find --bench model -- [--points N[,N…]] [--repeats R]`; prints one
-//! JSON object per point count on stdout. `RAYON_NUM_THREADS` sets candle's threads.
+//! JSON object per point count on stdout. `RAYON_NUM_THREADS` sets candle's threads. mimalloc
+//! is the allocator, told to keep freed memory (`common::keep_freed_memory`).
 
 mod common;
 
@@ -44,6 +45,7 @@ fn loss(net: &Network, x: &Tensor, s: &Tensor, p: &Tensor, t: &Tensor) -> Tensor
 }
 
 fn main() {
+    common::keep_freed_memory();
     let args: Vec<String> = std::env::args().skip(1).filter(|a| a != "--bench").collect();
     let mut sizes = vec![1_000usize, 10_000, 100_000];
     let mut repeats = 5usize;
@@ -98,7 +100,7 @@ fn main() {
         });
         let (_, peak) = rss_mib();
         let o = serde_json::json!({
-            "side": "candle", "points": n, "threads": candle_core::utils::get_num_threads(),
+            "side": "candle", "allocator": "mimalloc, purge delay -1", "points": n, "threads": candle_core::utils::get_num_threads(),
             "params": params, "repeats": r,
             "forward_ms": fwd * 1e3, "forward_backward_ms": fwd_bwd * 1e3, "train_step_ms": step * 1e3,
             "base_rss_mib": base, "peak_rss_forward_backward_mib": peak_fb, "peak_rss_mib": peak,

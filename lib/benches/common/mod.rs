@@ -20,3 +20,18 @@ pub fn median<T>(repeats: usize, mut f: impl FnMut() -> T) -> (f64, T) {
     times.sort_by(f64::total_cmp);
     (times[times.len() / 2], last.expect("at least one repeat"))
 }
+
+extern "C" {
+    /// mimalloc's `mi_option_set` (the C library the `mimalloc` crate links).
+    fn mi_option_set(option: std::os::raw::c_int, value: std::os::raw::c_long);
+}
+
+/// Tells mimalloc never to return freed memory to the OS (`mi_option_purge_delay` = −1;
+/// the option's index is 15 in mimalloc.h of both v2 and v3). Candle frees and reallocates
+/// `[N,256]` buffers at every step; with the default 10 ms purge delay each reallocation
+/// faults fresh zeroed pages in again (18,019 page faults for a 10K-point model benchmark
+/// against 411 with this set, and 13 % less CPU time; docs/benchmarks.md).
+pub fn keep_freed_memory() {
+    // SAFETY: a plain setter of a global option; called before any other thread exists.
+    unsafe { mi_option_set(15, -1) }
+}
