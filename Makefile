@@ -115,8 +115,8 @@ bench: build venv
 	$(PY) scripts/bench.py --bin $(RELEASE) --work out/bench
 	$(PY) scripts/bench_slice.py --bin $(RELEASE) --work out/bench
 	$(CARGO) bench -q -p find --bench render --locked
-	$(MAKE) bench-model
 	$(CARGO) bench -q -p find --bench loss --locked
+	$(MAKE) bench-model
 
 # The built-in dataset: 8 synthetic subjects × 3 scans (A = T-pose) at 20K faces, seed 0,
 # in Foot3D's layout (NNNN/S/NNNN-S.obj + .mtl + .png, one annotations.json with ground
