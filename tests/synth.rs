@@ -500,3 +500,33 @@ fn bad_input_is_refused_and_leaves_nothing() {
     let leftovers: Vec<_> = std::fs::read_dir(tmp.path()).unwrap().map(|e| e.unwrap().file_name()).collect();
     assert_eq!(leftovers.len(), 2, "temporary folders left: {leftovers:?}");
 }
+
+/// Slicing a strongly plantarflexed scan 8 cm above its heel (`HeightFrom::Heel`, what
+/// `find-synth --slice` uses) keeps much more of the foot than 8 cm above its lowest
+/// point (a toe, along the shin), which keeps only the forefoot. (Measured: 265 vs 172 cm²
+/// of skin; the T-pose keeps 565 cm², as the raised heel brings the ankle below the cut.)
+#[test]
+fn heel_referenced_slice_keeps_a_plantarflexed_foot() {
+    use find::slice::{slice, HeightFrom, SliceOptions};
+    let id = synth::template_identity();
+    let mut rng = rand::rngs::StdRng::seed_from_u64(5);
+    let pose = Pose::sample(vec!["Strong Plantarflex".into()], &mut rng);
+    let s = scan(&id, &tex(1), &pose, &fast(12_000), 2).unwrap();
+    let t = scan(&id, &tex(1), &Pose::t_pose(), &fast(12_000), 2).unwrap();
+    let cut = |m: &find::Mesh, from| {
+        let out = slice(m, &SliceOptions { height: Some(0.08), from, ..SliceOptions::default() }).unwrap();
+        // Area without the cap: how much foot is kept.
+        let cap = out.mesh.face_mask(find::mesh::CAP_ATTRIBUTE).unwrap();
+        (0..out.mesh.face_count()).filter(|&f| !cap[f]).map(|f| out.mesh.face_area(f) as f64).sum::<f64>()
+    };
+    let (heel, lowest, t_heel) =
+        (cut(&s.mesh, HeightFrom::Heel), cut(&s.mesh, HeightFrom::Lowest), cut(&t.mesh, HeightFrom::Heel));
+    eprintln!(
+        "kept skin: plantarflexed from heel {:.0} cm², from lowest {:.0} cm²; T-pose from heel {:.0} cm²",
+        heel * 1e4,
+        lowest * 1e4,
+        t_heel * 1e4
+    );
+    assert!(heel > 1.3 * lowest, "heel {heel} vs lowest {lowest}");
+    assert!(heel < t_heel, "plantarflexed {heel} vs T-pose {t_heel}");
+}

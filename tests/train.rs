@@ -697,7 +697,14 @@ fn import_onnx_then_sample_the_demo_network() {
         let (d, col) = m.network.evaluate(&centred, c, c, c).unwrap();
         for k in 0..t.vertex_count() {
             assert!((got.positions[k] - (t.positions[k] + d[k])).abs().max_element() < 1e-6);
-            assert!((got.colors.as_ref().unwrap()[k] - Vec3::from_array(col[k])).abs().max_element() < 1e-6);
+            // PLY vertex colours are uchar: rounding to 1/255 is all that may differ.
+            let e = (got.colors.as_ref().unwrap()[k] - Vec3::from_array(col[k])).abs().max_element();
+            assert!(
+                e <= 0.5 / 255.0 + 1e-6,
+                "colour {k}: {:?} vs {:?}",
+                got.colors.as_ref().unwrap()[k],
+                col[k]
+            );
         }
     }
     // --mean needs trained codes, which an imported network does not have.

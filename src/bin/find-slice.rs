@@ -36,9 +36,16 @@ struct Args {
     #[arg(short, long)]
     output: PathBuf,
 
-    /// Cut height above the lowest point of the foot, metres.
+    /// Cut height above the lowest point of the foot (or, with --from heel, above the
+    /// heel) along the slice plane's normal, metres.
     #[arg(long, default_value_t = slice::DEFAULT_HEIGHT, value_name = "H")]
     height: f64,
+
+    /// What --height is measured from: `lowest`, the lowest point of the whole foot, or
+    /// `heel`, the lowest point of the foot's posterior third along +X (for plantarflexed and
+    /// tiptoe scans, whose lowest point is a toe: a cut above it keeps only the forefoot).
+    #[arg(long, value_enum, default_value = "lowest", value_name = "REF")]
+    from: From,
 
     /// Cut at the slice plane itself instead of at --height.
     #[arg(long, conflicts_with = "height")]
@@ -85,6 +92,13 @@ struct Args {
     quiet: bool,
 }
 
+/// `--from`: what the cut height is measured from.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, clap::ValueEnum)]
+enum From {
+    Heel,
+    Lowest,
+}
+
 /// What to do, after the cross-flag checks.
 #[derive(Debug)]
 struct Config {
@@ -124,6 +138,10 @@ impl Config {
             options: SliceOptions {
                 plane,
                 height: if args.at_plane { None } else { Some(args.height) },
+                from: match args.from {
+                    From::Heel => slice::HeightFrom::Heel,
+                    From::Lowest => slice::HeightFrom::Lowest,
+                },
                 tolerance: args.tolerance,
                 refine: args.refine,
                 keep_all_components: args.keep_all,
@@ -197,6 +215,7 @@ fn run() -> Result<ExitCode> {
             "plane_source": source,
             "cut_plane": plane_json(&sliced.cut_plane),
             "height": sliced.height,
+            "height_from": sliced.from.name(),
             "ankle_length": sliced.ankle_length,
             "cap_loops": sliced.cap.loops,
             "cap_faces": sliced.cap.faces,

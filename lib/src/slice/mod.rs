@@ -45,6 +45,31 @@ pub const DEFAULT_HEIGHT: f64 = 0.08;
 /// The default distance (metres) within which vertices are snapped onto the cut plane.
 pub const DEFAULT_TOLERANCE: f64 = 1e-7;
 
+/// The point a cut height is measured from, along the canonical +Z (the shin's axis).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+pub enum HeightFrom {
+    /// The lowest point of the heel: the lowest vertex of the posterior third of the foot
+    /// along the canonical +X (heel → toes). Close to [`HeightFrom::Lowest`]
+    /// for a foot at a right angle to the shin, and still the heel when the foot is
+    /// plantarflexed (toes pointing down the shin's axis) or on tiptoe, where the lowest
+    /// point is a toe and a cut above it keeps only the forefoot.
+    Heel,
+    /// The lowest point of the whole foot along the slice plane's normal (the default,
+    /// FIND's uniform height for T-pose scans).
+    #[default]
+    Lowest,
+}
+
+impl HeightFrom {
+    /// The name used on the command line and in JSON: `heel` or `lowest`.
+    pub fn name(self) -> &'static str {
+        match self {
+            HeightFrom::Heel => "heel",
+            HeightFrom::Lowest => "lowest",
+        }
+    }
+}
+
 /// How to slice.
 #[derive(Debug, Clone, PartialEq)]
 pub struct SliceOptions {
@@ -52,9 +77,11 @@ pub struct SliceOptions {
     /// `None` fits it to the longest open boundary loop (or, for a closed mesh, to the
     /// boundary of its `cap` faces).
     pub plane: Option<Plane>,
-    /// Cut at this height (metres) above the lowest point of the foot in the canonical
-    /// frame; `None` cuts at the slice plane itself.
+    /// Cut at this height (metres) above the foot's reference point ([`SliceOptions::from`])
+    /// in the canonical frame; `None` cuts at the slice plane itself.
     pub height: Option<f64>,
+    /// What the height is measured from.
+    pub from: HeightFrom,
     /// Snapping distance to the cut plane (metres).
     pub tolerance: f64,
     /// Refine the cap towards the cut's mean edge length.
@@ -68,6 +95,7 @@ impl Default for SliceOptions {
         SliceOptions {
             plane: None,
             height: Some(DEFAULT_HEIGHT),
+            from: HeightFrom::Lowest,
             tolerance: DEFAULT_TOLERANCE,
             refine: false,
             keep_all_components: false,
@@ -88,8 +116,10 @@ pub struct Sliced {
     pub plane_source: PlaneSource,
     /// The plane the mesh was cut at, in input coordinates.
     pub cut_plane: Plane,
-    /// The requested height above the lowest point (`None`: cut at the slice plane).
+    /// The requested height above the reference point (`None`: cut at the slice plane).
     pub height: Option<f64>,
+    /// What the height was measured from.
+    pub from: HeightFrom,
     /// Distance from the lowest point of the output to its cap plane (metres): the
     /// length of ankle kept.
     pub ankle_length: f64,
@@ -200,6 +230,17 @@ pub fn slice(mesh: &Mesh, options: &SliceOptions) -> Result<Sliced> {
         )
         .with_fix("check the plane's point and normal (the normal points away from the foot)"));
     }
+    // The height's reference: the heel (the lowest point of the posterior third of the
+    // foot along +X) or the lowest point.
+    let foot_side = || m.positions.iter().filter(|p| (p.z as f64) < -tol);
+    let (xmin, xmax) =
+        foot_side().fold((f32::INFINITY, f32::NEG_INFINITY), |(a, b), p| (a.min(p.x), b.max(p.x)));
+    let posterior = xmin + (xmax - xmin) / 3.0;
+    let heel = foot_side().filter(|p| p.x <= posterior).map(|p| p.z as f64).fold(f64::INFINITY, f64::min);
+    let reference = match options.from {
+        HeightFrom::Heel if heel.is_finite() => heel,
+        _ => lowest,
+    };
     // The scan's top: its open boundary (non-planar in a real scan), or the plane itself.
     let top = loop_vertices.iter().map(|&v| m.positions[v as usize].z as f64).fold(0.0f64, f64::min);
     let h = match options.height {
@@ -210,13 +251,14 @@ pub fn slice(mesh: &Mesh, options: &SliceOptions) -> Result<Sliced> {
             .with_fix("give --height in metres, e.g. 0.08"))
         }
         Some(hh) => {
-            let h = lowest + hh;
+            let h = reference + hh;
             if h >= top - tol {
                 return Err(Error::invalid_argument(format!(
-                    "the height {hh} m reaches the scan's slice plane, which is only {:.4} m above the lowest point",
-                    top - lowest
+                    "the height {hh} m reaches the scan's slice plane, which is only {:.4} m above the {}",
+                    top - reference,
+                    if reference == lowest { "lowest point" } else { "heel" }
                 ))
-                .with_fix(format!("use a --height below {:.4}", top - lowest)));
+                .with_fix(format!("use a --height below {:.4}", top - reference)));
             }
             h
         }
@@ -252,6 +294,7 @@ pub fn slice(mesh: &Mesh, options: &SliceOptions) -> Result<Sliced> {
         plane_source: source,
         cut_plane: cut_in,
         height: options.height,
+        from: options.from,
         ankle_length: h - zmin,
         cap: report,
         dropped_components,

@@ -323,7 +323,13 @@ pub fn slice_dataset(
     let tmp = parent.join(format!(".{name}.tmp-{}", std::process::id()));
     let _ = std::fs::remove_dir_all(&tmp);
     std::fs::create_dir(&tmp).map_err(|e| Error::io(e).with_path(&tmp))?;
-    let opts = crate::slice::SliceOptions { height: Some(height), ..crate::slice::SliceOptions::default() };
+    // Measured from the heel: the lowest point of a plantarflexed or tiptoe scan is a toe,
+    // and a cut above it would keep only the forefoot.
+    let opts = crate::slice::SliceOptions {
+        height: Some(height),
+        from: crate::slice::HeightFrom::Heel,
+        ..crate::slice::SliceOptions::default()
+    };
     let results: Vec<Result<(Value, usize)>> = entries
         .par_iter()
         .map(|e| {
@@ -364,7 +370,8 @@ pub fn slice_dataset(
     }
     let n = new_entries.len();
     doc["data"] = Value::Array(new_entries);
-    doc["generator"]["sliced"] = json!({ "height": height, "tool": "find::slice (find-slice)" });
+    doc["generator"]["sliced"] =
+        json!({ "height": height, "from": "heel", "tool": "find::slice (find-slice --from heel)" });
     let path = tmp.join("annotations.json");
     let text = serde_json::to_string_pretty(&doc)
         .map_err(|e| Error::invalid_data(format!("cannot encode the annotations: {e}")))?;
