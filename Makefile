@@ -1,6 +1,7 @@
 # find: build, test, demo, benchmarks, and pattern rules for resampling templates.
 #
-#   make demo     the main job end to end on built-in data (procedural foot → resolutions)
+#   make demo     the main job end to end on built-in data: procedural foot → resolutions,
+#                 a raw scan sliced and registered, then make data and make train-demo
 #   make test     everything CI runs: fmt and clippy, docs, the Python venv for the
 #                 comparison tests, then cargo test
 #   make train-demo  trains a small FIND model on out/data/sliced (make data) and samples
@@ -78,6 +79,8 @@ demo: build
 	$(RELEASE)/find-register --template $(DEMO)/template-5k.ply --scan $(DEMO)/scan.ply -o $(DEMO)/scan-registration.npy --registered $(DEMO)/template-5k-registered.ply
 	$(RELEASE)/find-info --reference $(DEMO)/scan.ply $(DEMO)/scan-raw.ply $(DEMO)/scan.ply $(DEMO)/template-5k.ply $(DEMO)/template-5k-registered.ply
 	$(RELEASE)/find-render $(DEMO)/template-5k-registered.ply --views 8 --mode rgb -o $(DEMO)/views/ --contact-sheet $(DEMO)/views.png
+	$(MAKE) --no-print-directory data
+	$(MAKE) --no-print-directory train-demo
 
 # The FIND model trained on a synthetic Foot3D-layout dataset (TRAIN_DATA, from make data:
 # find-synth then find-slice), on a template outside the dataset (the procedural foot,

@@ -60,8 +60,9 @@ pub struct Entry {
     pub pose: Vec<String>,
     /// The 8-entry pose label vector ([`pose_vector`]).
     pub pose_vector: [f32; 8],
-    /// Keypoint vertex indices, when labelled.
-    pub keypoints: Option<Vec<u32>>,
+    /// Keypoint vertex indices in the file's `keypoint_labels` order, when labelled; an
+    /// entry is `None` where that keypoint is missing (e.g. cut away by slicing).
+    pub keypoints: Option<Vec<Option<u32>>>,
 }
 
 impl Entry {
@@ -216,10 +217,11 @@ fn parse_entry(dir: &Path, index: usize, value: &serde_json::Value) -> Result<En
         None => None,
         Some(serde_json::Value::Array(a)) => Some(
             a.iter()
-                .map(|k| {
-                    k.as_u64().filter(|&k| k <= u32::MAX as u64).map(|k| k as u32).ok_or_else(|| {
-                        Error::invalid_data(format!("\"keypoints\" must list vertex indices, not {k}"))
-                    })
+                .map(|k| match k {
+                    serde_json::Value::Null => Ok(None),
+                    _ => k.as_u64().filter(|&k| k <= u32::MAX as u64).map(|k| Some(k as u32)).ok_or_else(|| {
+                        Error::invalid_data(format!("\"keypoints\" must list vertex indices (or null), not {k}"))
+                    }),
                 })
                 .collect::<Result<_>>()?,
         ),
