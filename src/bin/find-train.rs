@@ -75,7 +75,7 @@ enum ArchArg {
 /// What selects the scans and sets the losses (shared by train and fit).
 #[derive(Debug, ClapArgs)]
 struct DataArgs {
-    /// The dataset folder (annotations.json and <Foot ID>/<Scan ID>/ meshes).
+    /// The dataset folder (annotations.json and the meshes in FOOT_ID/SCAN_ID/).
     #[arg(long, value_name = "DIR")]
     data: PathBuf,
 
@@ -272,7 +272,7 @@ struct SampleArgs {
     #[arg(long, requires = "scan")]
     registered: bool,
 
-    /// The mesh to write (.ply with vertex colours, or .obj); with N codes, OUT-000.ply … OUT-<N-1>.ply.
+    /// The mesh to write (.ply with vertex colours, or .obj); with N codes, OUT-000.ply, OUT-001.ply, … (one per code).
     #[arg(short, long, value_name = "OUT.ply|OUT.obj")]
     output: PathBuf,
 

@@ -219,9 +219,13 @@ fn parse_entry(dir: &Path, index: usize, value: &serde_json::Value) -> Result<En
             a.iter()
                 .map(|k| match k {
                     serde_json::Value::Null => Ok(None),
-                    _ => k.as_u64().filter(|&k| k <= u32::MAX as u64).map(|k| Some(k as u32)).ok_or_else(|| {
-                        Error::invalid_data(format!("\"keypoints\" must list vertex indices (or null), not {k}"))
-                    }),
+                    _ => k.as_u64().filter(|&k| k <= u32::MAX as u64).map(|k| Some(k as u32)).ok_or_else(
+                        || {
+                            Error::invalid_data(format!(
+                                "\"keypoints\" must list vertex indices (or null), not {k}"
+                            ))
+                        },
+                    ),
                 })
                 .collect::<Result<_>>()?,
         ),
