@@ -137,47 +137,6 @@ pub fn contrastive(
     .map_err(candle_error)
 }
 
-/// The length of a pose label vector (find-code.md §3.7, the official `POSE_VECTOR`).
-pub const POSE_LABELS: usize = 8;
-
-/// The pose label vector of a scan from its pose descriptions (the official
-/// `get_pose_code`): `T-Pose` → entry 0 = 1, `Standing on Floor` → 6 = 1, `Tiptoes` → 7 = 1;
-/// opposite pairs set one entry to −1 (first) or +1 (second): 1 `Plantarflex`/`Dorsiflex`,
-/// 2 `Inversion`/`Eversion`, 3 `Lateral`/`Medial`, 4 `Toe Flexion`/`Toe Extension`,
-/// 5 `Toe Abduction`/`Toe Adduction`. A `Strong ` prefix is dropped; names are
-/// case-sensitive; an unknown name is an error.
-pub fn pose_labels<S: AsRef<str>>(poses: &[S]) -> Result<[f32; POSE_LABELS]> {
-    let mut l = [0f32; POSE_LABELS];
-    for p in poses {
-        let p = p.as_ref();
-        let name = p.strip_prefix("Strong ").unwrap_or(p);
-        let (i, v) = match name {
-            "T-Pose" => (0, 1.0),
-            "Plantarflex" => (1, -1.0),
-            "Dorsiflex" => (1, 1.0),
-            "Inversion" => (2, -1.0),
-            "Eversion" => (2, 1.0),
-            "Lateral" => (3, -1.0),
-            "Medial" => (3, 1.0),
-            "Toe Flexion" => (4, -1.0),
-            "Toe Extension" => (4, 1.0),
-            "Toe Abduction" => (5, -1.0),
-            "Toe Adduction" => (5, 1.0),
-            "Standing on Floor" => (6, 1.0),
-            "Tiptoes" => (7, 1.0),
-            _ => {
-                return Err(Error::invalid_data(format!("unknown pose description {p:?}")).with_fix(
-                    "use one of T-Pose, Plantarflex, Dorsiflex, Inversion, Eversion, Lateral, Medial, \
-                     Toe Flexion, Toe Extension, Toe Abduction, Toe Adduction, Standing on Floor, Tiptoes \
-                     (optionally with a \"Strong \" prefix)",
-                ))
-            }
-        };
-        l[i] = v;
-    }
-    Ok(l)
-}
-
 /// All unordered pairs `i < j` of `0..b`, shuffled with `rng` and truncated to `max_pairs`.
 pub fn contrastive_pairs(b: usize, max_pairs: usize, rng: &mut rand::rngs::StdRng) -> Vec<(usize, usize)> {
     let mut pairs: Vec<(usize, usize)> = (0..b).flat_map(|i| (i + 1..b).map(move |j| (i, j))).collect();

@@ -23,9 +23,7 @@ mod smooth;
 mod texture;
 
 pub use chamfer::{chamfer, ChamferDistance};
-pub use contrastive::{
-    contrastive, contrastive_pairs, pose_labels, ContrastiveOptions, Hinge, Similarity, POSE_LABELS,
-};
+pub use contrastive::{contrastive, contrastive_pairs, ContrastiveOptions, Hinge, Similarity};
 pub use sample::{draw_surface_samples, sample_points, SurfaceSamples};
 pub use smooth::{LaplacianWeights, Smoothness, HERON_CLAMP};
 pub use texture::{

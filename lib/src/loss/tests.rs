@@ -450,27 +450,6 @@ fn loss_weights_defaults_and_json() {
 }
 
 #[test]
-fn pose_label_vectors_follow_the_official_vocabulary() {
-    assert_eq!(pose_labels(&["T-Pose"]).unwrap(), [1.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0]);
-    assert_eq!(pose_labels(&["Strong Dorsiflex"]).unwrap(), pose_labels(&["Dorsiflex"]).unwrap());
-    assert_eq!(pose_labels(&["Strong Plantarflex"]).unwrap()[1], -1.0);
-    let l = pose_labels(&["Lateral", "Toe Flexion"]).unwrap();
-    assert_eq!(l, [0.0, 0.0, 0.0, -1.0, -1.0, 0.0, 0.0, 0.0]);
-    let l = pose_labels(&[
-        "Medial",
-        "Eversion",
-        "Toe Adduction",
-        "Toe Extension",
-        "Tiptoes",
-        "Standing on Floor",
-    ]);
-    assert_eq!(l.unwrap(), [0.0, 0.0, 1.0, 1.0, 1.0, 1.0, 1.0, 1.0]);
-    assert_eq!(pose_labels::<&str>(&[]).unwrap(), [0.0; 8]);
-    let e = pose_labels(&["t-pose"]).unwrap_err().to_string();
-    assert!(e.contains("unknown pose description \"t-pose\"") && e.contains("fix:"), "{e}");
-}
-
-#[test]
 fn texture_sample_tensors() {
     let s = TextureSamples {
         points: vec![Vec3::X, Vec3::Y],

@@ -30,28 +30,8 @@ pub const POSE_LABELS: [&str; 13] = [
 /// Medial; 4 Toe Flexion / Toe Extension; 5 Toe Abduction / Toe Adduction; 6 Standing on
 /// Floor; 7 Tiptoes. A "Strong " prefix maps to the same ±1. `None` for an unknown word.
 pub fn pose_code(labels: &[String]) -> Option<[f64; 8]> {
-    let mut code = [0.0; 8];
-    for l in labels {
-        let w = l.strip_prefix("Strong ").unwrap_or(l);
-        let (i, v) = match w {
-            "T-Pose" => (0, 1.0),
-            "Plantarflex" => (1, -1.0),
-            "Dorsiflex" => (1, 1.0),
-            "Inversion" => (2, -1.0),
-            "Eversion" => (2, 1.0),
-            "Lateral" => (3, -1.0),
-            "Medial" => (3, 1.0),
-            "Toe Flexion" => (4, -1.0),
-            "Toe Extension" => (4, 1.0),
-            "Toe Abduction" => (5, -1.0),
-            "Toe Adduction" => (5, 1.0),
-            "Standing on Floor" => (6, 1.0),
-            "Tiptoes" => (7, 1.0),
-            _ => return None,
-        };
-        code[i] = v;
-    }
-    Some(code)
+    // One vocabulary for the generator and the trainer: the dataset reader's.
+    crate::train::dataset::pose_vector(labels).ok().map(|v| v.map(f64::from))
 }
 
 /// Angles of one toe's joints, degrees.

@@ -527,6 +527,10 @@ mod tests {
             pose_vector(&s(&["Toe Adduction", "Tiptoes", "Standing on Floor"])).unwrap()[5..],
             [1., 1., 1.]
         );
+        let all =
+            s(&["Medial", "Eversion", "Toe Adduction", "Toe Extension", "Tiptoes", "Standing on Floor"]);
+        assert_eq!(pose_vector(&all).unwrap(), [0.0, 0.0, 1.0, 1.0, 1.0, 1.0, 1.0, 1.0]);
+        assert_eq!(pose_vector(&[]).unwrap(), [0.0; 8]);
         let e = pose_vector(&s(&["Cartwheel"])).unwrap_err().to_string();
         assert!(e.contains("unknown pose 'Cartwheel'"), "{e}");
     }
