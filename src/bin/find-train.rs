@@ -152,6 +152,12 @@ struct DataArgs {
     #[arg(long, value_name = "W")]
     weight_contrastive: Option<f64>,
 
+    /// The contrastive loss's form: `bounded` (y = clamped cosine of the label vectors,
+    /// hinge max(M − d, 0)²; the default), `paper` (y = l₁·l₂, unbounded below for opposite
+    /// poses) or `official` (y = l₁·l₂, hinge max(M − d², 0)²).
+    #[arg(long, value_enum, value_name = "FORM")]
+    contrastive: Option<ContrastiveForm>,
+
     /// A checkpoint every N steps.
     #[arg(long, value_name = "N")]
     checkpoint_every: Option<usize>,
@@ -337,6 +343,13 @@ fn apply_common(c: &mut TrainConfig, a: &DataArgs) -> Result<()> {
     }
     if let Some(v) = a.weight_contrastive {
         c.weights.contrastive = v;
+    }
+    if let Some(f) = a.contrastive {
+        c.contrastive = match f {
+            ContrastiveForm::Bounded => find::loss::ContrastiveOptions::default(),
+            ContrastiveForm::Paper => find::loss::ContrastiveOptions::paper(),
+            ContrastiveForm::Official => find::loss::ContrastiveOptions::official(),
+        };
     }
     if let Some(v) = a.checkpoint_every {
         c.checkpoint_every = v;
@@ -802,6 +815,14 @@ fn run() -> Result<ExitCode> {
         Command::Sample(a) => cmd_sample(a),
         Command::ImportOnnx(a) => cmd_import(a),
     }
+}
+
+/// `--contrastive`: the contrastive loss's form.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, clap::ValueEnum)]
+enum ContrastiveForm {
+    Bounded,
+    Paper,
+    Official,
 }
 
 fn main() -> ExitCode {

@@ -72,6 +72,12 @@ pub struct TrainConfig {
     pub contrastive_margin: f64,
     /// At most this many pairs per step for the contrastive loss (10, as the official code).
     pub contrastive_pairs: usize,
+    /// How the contrastive loss forms y and its hinge. The default is bounded (y the clamped
+    /// cosine of the label vectors, hinge on d): with the paper's y = l₁·l₂ two opposite
+    /// poses give y = −1 and a loss unbounded below, which drives their codes apart without
+    /// limit (docs/find-train-losses.md); `ContrastiveOptions::paper()` is that form.
+    #[serde(default)]
+    pub contrastive: crate::loss::ContrastiveOptions,
     /// Stage 1.
     pub register: RegisterSettings,
     /// Stage 2: network and codes.
@@ -101,6 +107,7 @@ impl TrainConfig {
             texture_samples: 1000,
             contrastive_margin: 0.5,
             contrastive_pairs: 10,
+            contrastive: crate::loss::ContrastiveOptions::default(),
             register: RegisterSettings { steps: 400, samples: 5000, init: false },
             network: StageSettings { steps: 2000, lr: 5e-5 },
             refine: StageSettings { steps: 500, lr: 1e-4 },

@@ -626,13 +626,7 @@ impl Trainer {
                 batch.iter().map(|&i| self.data.scans[i].entry.pose_vector.to_vec()).collect();
             let mut rng = StdRng::seed_from_u64(step_seed(seed, stage, step, DRAW_PAIRS, 0));
             let pairs = loss::contrastive_pairs(batch.len(), c.contrastive_pairs, &mut rng);
-            let t = loss::contrastive(
-                &codes,
-                &labels,
-                &pairs,
-                c.contrastive_margin,
-                &loss::ContrastiveOptions::paper(),
-            )?;
+            let t = loss::contrastive(&codes, &labels, &pairs, c.contrastive_margin, &c.contrastive)?;
             row.contrastive = scalar(&t)?;
             total = (total + (t * w.contrastive).map_err(candle_error)?).map_err(candle_error)?;
         }
