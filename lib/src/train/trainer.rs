@@ -369,43 +369,19 @@ impl Trainer {
         net_vars.sort_by(|a, b| a.0.cmp(&b.0));
         let ix = &data.index;
         let s = config.seed;
-        let shape = var(
-            zeros_or_normal(
-                config.code_init,
-                ix.shape_keys.len(),
-                model.shape_code,
-                step_seed(s, 0, 0, DRAW_CODES, 0),
-            ),
-            ix.shape_keys.len(),
-            model.shape_code,
-            device,
-        )?;
-        let pose = if model.pose_code > 0 {
-            Some(var(
-                zeros_or_normal(
-                    config.code_init,
-                    ix.pose_keys.len(),
-                    model.pose_code,
-                    step_seed(s, 0, 0, DRAW_CODES, 1),
-                ),
-                ix.pose_keys.len(),
-                model.pose_code,
+        // One code table per kind: rows × size, zeros or a seeded normal (k: which table).
+        let table = |rows: usize, size: usize, k: usize| {
+            var(
+                zeros_or_normal(config.code_init, rows, size, step_seed(s, 0, 0, DRAW_CODES, k)),
+                rows,
+                size,
                 device,
-            )?)
-        } else {
-            None
+            )
         };
-        let texture = var(
-            zeros_or_normal(
-                config.code_init,
-                ix.texture_keys.len(),
-                model.texture_code,
-                step_seed(s, 0, 0, DRAW_CODES, 2),
-            ),
-            ix.texture_keys.len(),
-            model.texture_code,
-            device,
-        )?;
+        let shape = table(ix.shape_keys.len(), model.shape_code, 0)?;
+        let pose =
+            if model.pose_code > 0 { Some(table(ix.pose_keys.len(), model.pose_code, 1)?) } else { None };
+        let texture = table(ix.texture_keys.len(), model.texture_code, 2)?;
         let smoothness = loss::Smoothness::new(&data.template.faces, data.template.vertex_count())
             .map_err(|e| e.at("template").with_path(&config.template))?;
         let flat: Vec<f32> = data.template.positions.iter().flat_map(|p| p.to_array()).collect();
