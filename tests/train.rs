@@ -447,6 +447,16 @@ fn nan_loss_stops_with_the_last_good_checkpoint_kept() {
     assert!(out_dir.join("weights.safetensors").is_file());
 }
 
+/// `find-train sample --model MODEL -t TEMPLATE`, for the caller to add the codes and output.
+fn sample_cmd(
+    model: impl AsRef<std::ffi::OsStr>,
+    template: impl AsRef<std::ffi::OsStr>,
+) -> std::process::Command {
+    let mut c = bin("find-train");
+    c.args(["sample", "--model"]).arg(model).arg("-t").arg(template);
+    c
+}
+
 fn read_ply(p: &Path) -> find::Mesh {
     find::io::read_mesh(p).unwrap()
 }
@@ -467,13 +477,7 @@ fn sample_meshes_at_two_resolutions() {
     let coarse = find::io::read_mesh(&f.template).unwrap();
     for (template, n) in [(&f.template, coarse.vertex_count()), (&fine, t.vertex_count())] {
         let o = f._tmp.path().join(format!("s-{n}.ply"));
-        let r = run(bin("find-train")
-            .args(["sample", "--model"])
-            .arg(&model)
-            .arg("-t")
-            .arg(template)
-            .args(["--scan", "0001-B", "-o"])
-            .arg(&o));
+        let r = run(sample_cmd(&model, template).args(["--scan", "0001-B", "-o"]).arg(&o));
         assert!(r.status.success(), "{}", String::from_utf8_lossy(&r.stderr));
         let m = read_ply(&o);
         assert_eq!(m.vertex_count(), n);
@@ -492,13 +496,7 @@ fn sample_meshes_at_two_resolutions() {
     // --registered lands on the scan's own file (a right foot: mirrored back).
     for scan in ["0001-B", "0002-B"] {
         let o = f._tmp.path().join(format!("reg-{scan}.ply"));
-        let r = run(bin("find-train")
-            .args(["sample", "--model"])
-            .arg(&model)
-            .arg("-t")
-            .arg(&fine)
-            .args(["--scan", scan, "--registered", "-o"])
-            .arg(&o));
+        let r = run(sample_cmd(&model, &fine).args(["--scan", scan, "--registered", "-o"]).arg(&o));
         assert!(r.status.success(), "{}", String::from_utf8_lossy(&r.stderr));
         let (foot, s) = scan.split_once('-').unwrap();
         let scan_mesh = find::io::read_mesh(&f.data.join(foot).join(s).join(format!("{scan}.obj"))).unwrap();
@@ -513,14 +511,7 @@ fn sample_meshes_at_two_resolutions() {
     }
     // The mean, and three codes from NPY files (shape N×C, pose C, texture absent → mean).
     let o = f._tmp.path().join("mean.obj");
-    let r = run(bin("find-train")
-        .args(["sample", "--model"])
-        .arg(&model)
-        .arg("-t")
-        .arg(&f.template)
-        .arg("--mean")
-        .arg("-o")
-        .arg(&o));
+    let r = run(sample_cmd(&model, &f.template).arg("--mean").arg("-o").arg(&o));
     assert!(r.status.success(), "{}", String::from_utf8_lossy(&r.stderr));
     assert_eq!(find::io::read_mesh(&o).unwrap().vertex_count(), coarse.vertex_count());
     let shape = f._tmp.path().join("shape3.npy");
@@ -529,11 +520,7 @@ fn sample_meshes_at_two_resolutions() {
     find::io::npy::write_npy(&shape, &find::io::NpyArray::from_f32(v, &[3, 8]).unwrap()).unwrap();
     find::io::npy::write_npy(&pose, &find::io::NpyArray::from_f32(vec![0.1; 8], &[8]).unwrap()).unwrap();
     let o = f._tmp.path().join("batch.ply");
-    let r = run(bin("find-train")
-        .args(["sample", "--model"])
-        .arg(&model)
-        .arg("-t")
-        .arg(&f.template)
+    let r = run(sample_cmd(&model, &f.template)
         .arg("--shape")
         .arg(&shape)
         .arg("--pose")
@@ -548,25 +535,11 @@ fn sample_meshes_at_two_resolutions() {
     let bad = f._tmp.path().join("bad.npy");
     find::io::npy::write_npy(&bad, &find::io::NpyArray::from_f32(vec![0.0; 100], &[100]).unwrap()).unwrap();
     let o = f._tmp.path().join("never.ply");
-    let r = run(bin("find-train")
-        .args(["sample", "--model"])
-        .arg(&model)
-        .arg("-t")
-        .arg(&f.template)
-        .arg("--shape")
-        .arg(&bad)
-        .arg("-o")
-        .arg(&o));
+    let r = run(sample_cmd(&model, &f.template).arg("--shape").arg(&bad).arg("-o").arg(&o));
     assert_eq!(r.status.code(), Some(1));
     assert!(String::from_utf8_lossy(&r.stderr).contains("[8]"), "{}", String::from_utf8_lossy(&r.stderr));
     assert!(!o.exists());
-    let r = run(bin("find-train")
-        .args(["sample", "--model"])
-        .arg(&model)
-        .arg("-t")
-        .arg(&f.template)
-        .args(["--scan", "0009-Z", "-o"])
-        .arg(&o));
+    let r = run(sample_cmd(&model, &f.template).args(["--scan", "0009-Z", "-o"]).arg(&o));
     assert_eq!(r.status.code(), Some(1));
     assert!(String::from_utf8_lossy(&r.stderr).contains("no scan 0009-Z"));
     // A template in another frame (moved 5 cm) is refused.
@@ -576,13 +549,7 @@ fn sample_meshes_at_two_resolutions() {
     }
     let mp = f._tmp.path().join("moved.ply");
     find::io::write_mesh(&mp, &moved).unwrap();
-    let r = run(bin("find-train")
-        .args(["sample", "--model"])
-        .arg(&model)
-        .arg("-t")
-        .arg(&mp)
-        .args(["--mean", "-o"])
-        .arg(&o));
+    let r = run(sample_cmd(&model, &mp).args(["--mean", "-o"]).arg(&o));
     assert_eq!(r.status.code(), Some(1));
     assert!(String::from_utf8_lossy(&r.stderr).contains("not in the model's frame"));
 }
@@ -671,11 +638,7 @@ fn import_onnx_then_sample_the_demo_network() {
     let v: Vec<f32> = (0..200).map(|i| (i as f32 * 0.11).cos() * 0.5).collect();
     find::io::npy::write_npy(&codes, &find::io::NpyArray::from_f32(v.clone(), &[2, 100]).unwrap()).unwrap();
     let o = tmp.path().join("demo.ply");
-    let r = run(bin("find-train")
-        .args(["sample", "--model"])
-        .arg(&model)
-        .arg("-t")
-        .arg(&template)
+    let r = run(sample_cmd(&model, &template)
         .arg("--shape")
         .arg(&codes)
         .arg("--pose")
@@ -708,13 +671,7 @@ fn import_onnx_then_sample_the_demo_network() {
         }
     }
     // --mean needs trained codes, which an imported network does not have.
-    let r = run(bin("find-train")
-        .args(["sample", "--model"])
-        .arg(&model)
-        .arg("-t")
-        .arg(&template)
-        .args(["--mean", "-o"])
-        .arg(&o));
+    let r = run(sample_cmd(&model, &template).args(["--mean", "-o"]).arg(&o));
     assert_eq!(r.status.code(), Some(1));
     assert!(String::from_utf8_lossy(&r.stderr).contains("no trained codes"));
     // A truncated ONNX file.
@@ -770,24 +727,10 @@ fn stage_by_stage_equals_all_at_once_and_tpose_only_has_no_pose_code() {
         ["0001-A", "0002-A", "0003-A"]
     );
     let o = f._tmp.path().join("tp.ply");
-    let r = run(bin("find-train")
-        .args(["sample", "--model"])
-        .arg(&tp)
-        .arg("-t")
-        .arg(&f.template)
-        .args(["--scan", "0003-A", "-o"])
-        .arg(&o));
+    let r = run(sample_cmd(&tp, &f.template).args(["--scan", "0003-A", "-o"]).arg(&o));
     assert!(r.status.success(), "{}", String::from_utf8_lossy(&r.stderr));
     let pose = f._tmp.path().join("pose.npy");
     find::io::npy::write_npy(&pose, &find::io::NpyArray::from_f32(vec![0.0; 8], &[8]).unwrap()).unwrap();
-    let r = run(bin("find-train")
-        .args(["sample", "--model"])
-        .arg(&tp)
-        .arg("-t")
-        .arg(&f.template)
-        .arg("--pose")
-        .arg(&pose)
-        .arg("-o")
-        .arg(&o));
+    let r = run(sample_cmd(&tp, &f.template).arg("--pose").arg(&pose).arg("-o").arg(&o));
     assert_eq!(r.status.code(), Some(2), "a pose code for a T-pose-only model is a usage error");
 }
