@@ -83,10 +83,14 @@ demo: build
 	$(MAKE) --no-print-directory train-demo
 
 # The FIND model trained on a synthetic Foot3D-layout dataset (TRAIN_DATA, from make data:
-# find-synth then find-slice), on a template outside the dataset (the procedural foot,
-# resampled to 2K and 20K faces and sliced like the scans); the held-out foot fitted with
-# the network frozen; meshes sampled at both resolutions (a scan's codes, registered onto
-# the scan, and the mean). find-train prints the surface distance after every stage and the time.
+# find-synth then find-slice), on a template with five toes outside the dataset
+# (find-synth --template: the template identity in the T-pose, sliced like the scans, at 2K
+# and 20K faces, with cap and sole masks and the 12 keypoints); the held-out foot fitted
+# with the network frozen; meshes sampled at both resolutions (a scan's codes, registered
+# onto the scan, the mean, a sweep along the first shape direction) and rendered into
+# contact sheets. find-train prints the surface distance after every stage and the time.
+# Where the official network is at OFFICIAL (../shared/data), it is imported and sampled
+# too: its mean, ±2.5σ along each shape direction, and pose examples (out/train/official-*.png).
 TRAIN_DATA  ?= out/data/sliced
 TRAIN_OUT   ?= out/train
 TRAIN_HELD  ?= 0001
@@ -94,14 +98,14 @@ TRAIN_SCAN  ?= 0002-B
 TRAIN_FLAGS ?= --width 64 --steps 400 --refine-steps 100 --batch 2 --lr 1e-3 --refine-lr 5e-3 \
                --samples 2000 --texture-samples 500 --register-steps 200 --weight-smooth 100 --seed 0
 TRAIN_FIT_FLAGS ?= --steps 200 --lr 5e-3
+OFFICIAL    ?= ../shared/data/find-demo-model
+SWEEP       := --shape-sigma=-2.5 --shape-sigma 0 --shape-sigma 2.5 --shape-sigma 0,-2.5 --shape-sigma 0,2.5 \
+               --shape-sigma 0,0,-2.5 --shape-sigma 0,0,2.5
 train-demo: build
 	@test -f $(TRAIN_DATA)/annotations.json || { echo "train-demo needs $(TRAIN_DATA)/annotations.json (make data)"; exit 1; }
-	mkdir -p $(TRAIN_OUT)
-	$(RELEASE)/find-shapes foot --faces 40000 -o $(TRAIN_OUT)/foot.ply
-	$(RELEASE)/find-template-resample $(TRAIN_OUT)/foot.ply -o $(TRAIN_OUT)/foot-2k.ply --faces 2000
-	$(RELEASE)/find-template-resample $(TRAIN_OUT)/foot.ply -o $(TRAIN_OUT)/foot-20k.ply --faces 20000
-	$(RELEASE)/find-slice $(TRAIN_OUT)/foot-2k.ply -o $(TRAIN_OUT)/template-2k.ply
-	$(RELEASE)/find-slice $(TRAIN_OUT)/foot-20k.ply -o $(TRAIN_OUT)/template-20k.ply
+	mkdir -p $(TRAIN_OUT)/sweep
+	$(RELEASE)/find-synth --template -o $(TRAIN_OUT)/template-2k.ply --faces 2000 --slice-height $(SLICE_HEIGHT) --force
+	$(RELEASE)/find-synth --template -o $(TRAIN_OUT)/template-20k.ply --faces 20000 --slice-height $(SLICE_HEIGHT) --force
 	rm -rf $(TRAIN_OUT)/model $(TRAIN_OUT)/fitted
 	$(RELEASE)/find-train train --data $(TRAIN_DATA) --template $(TRAIN_OUT)/template-2k.ply -o $(TRAIN_OUT)/model \
 	    --exclude-feet $(TRAIN_HELD) $(TRAIN_FLAGS)
@@ -110,9 +114,23 @@ train-demo: build
 	$(RELEASE)/find-train sample --model $(TRAIN_OUT)/model --template $(TRAIN_OUT)/template-2k.ply --scan $(TRAIN_SCAN) -o $(TRAIN_OUT)/$(TRAIN_SCAN)-2k.ply
 	$(RELEASE)/find-train sample --model $(TRAIN_OUT)/model --template $(TRAIN_OUT)/template-20k.ply --scan $(TRAIN_SCAN) -o $(TRAIN_OUT)/$(TRAIN_SCAN)-20k.ply
 	$(RELEASE)/find-train sample --model $(TRAIN_OUT)/model --template $(TRAIN_OUT)/template-20k.ply --scan $(TRAIN_SCAN) --registered -o $(TRAIN_OUT)/$(TRAIN_SCAN)-20k-registered.ply
-	$(RELEASE)/find-train sample --model $(TRAIN_OUT)/model --template $(TRAIN_OUT)/template-20k.ply --mean -o $(TRAIN_OUT)/mean-20k.ply
+	$(RELEASE)/find-train sample --model $(TRAIN_OUT)/model --template $(TRAIN_OUT)/template-20k.ply --mean -o $(TRAIN_OUT)/mean-20k.ply \
+	    --contact-sheet $(TRAIN_OUT)/mean-20k.png
+	$(RELEASE)/find-train sample --model $(TRAIN_OUT)/model --template $(TRAIN_OUT)/template-20k.ply $(SWEEP) \
+	    -o $(TRAIN_OUT)/sweep/shape.ply --contact-sheet $(TRAIN_OUT)/shape-sweep.png
 	$(RELEASE)/find-info --reference $(TRAIN_DATA)/$(firstword $(subst -, ,$(TRAIN_SCAN)))/$(lastword $(subst -, ,$(TRAIN_SCAN)))/$(TRAIN_SCAN).obj \
 	    $(TRAIN_OUT)/$(TRAIN_SCAN)-20k-registered.ply
+	@if [ -f $(OFFICIAL)/model.onnx ]; then \
+	    set -e; rm -rf $(TRAIN_OUT)/official $(TRAIN_OUT)/official-sweep; mkdir -p $(TRAIN_OUT)/official-sweep; \
+	    echo "the official network ($(OFFICIAL)):"; \
+	    $(RELEASE)/find-train import-onnx $(OFFICIAL)/model.onnx -t $(OFFICIAL)/template.obj -o $(TRAIN_OUT)/official; \
+	    $(RELEASE)/find-train sample --model $(TRAIN_OUT)/official -t $(OFFICIAL)/template.obj $(SWEEP) \
+	        -o $(TRAIN_OUT)/official-sweep/shape.ply --contact-sheet $(TRAIN_OUT)/official-shape-sweep.png; \
+	    $(RELEASE)/find-train sample --model $(TRAIN_OUT)/official -t $(OFFICIAL)/template.obj \
+	        --pose-example 0 --pose-example 10 --pose-example 20 --pose-example 30 --pose-example 40 --pose-example 50 \
+	        -o $(TRAIN_OUT)/official-sweep/pose.ply --contact-sheet $(TRAIN_OUT)/official-poses.png; \
+	else echo "($(OFFICIAL) is absent: the official network is not sampled)"; fi
+	@echo "contact sheets: $(TRAIN_OUT)/mean-20k.png $(TRAIN_OUT)/shape-sweep.png$$( [ -f $(OFFICIAL)/model.onnx ] && echo ' $(TRAIN_OUT)/official-shape-sweep.png $(TRAIN_OUT)/official-poses.png')"
 
 bench: build venv
 	$(PY) scripts/bench.py --bin $(RELEASE) --work out/bench

@@ -102,18 +102,26 @@ fn compare(
     f
 }
 
+/// Our mean distance to the input, as a multiple of pymeshlab's, at most.
+const MEAN_GATE: f64 = 1.05;
+/// Our max distance, as a multiple of pymeshlab's, at most.
+const MAX_GATE: f64 = 1.15;
+
 fn gate(py: &Path, name: &str, mesh: &Mesh, source: Option<&Path>, preserve_boundary: bool) {
     for frac in [0.1, 0.01] {
         let target = (mesh.face_count() as f64 * frac).round() as usize;
         let f = compare(py, name, mesh, source, target, preserve_boundary);
         assert!(
-            f.ours_mean <= 1.05 * f.ml_mean,
+            f.ours_mean <= MEAN_GATE * f.ml_mean,
             "{name} -> {target}: mean {} vs pymeshlab {}",
             f.ours_mean,
             f.ml_mean
         );
+        // The max is a worst-of-many-regions figure: a 2e-6 nudge of the input moves
+        // pymeshlab's own max by ±12 % and ours between 0.62 and 0.94 of it
+        // (docs/benchmarks.md), so its gate leaves room for that spread on another build.
         assert!(
-            f.ours_max <= 1.05 * f.ml_max,
+            f.ours_max <= MAX_GATE * f.ml_max,
             "{name} -> {target}: max {} vs pymeshlab {}",
             f.ours_max,
             f.ml_max

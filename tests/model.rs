@@ -137,3 +137,182 @@ fn truncated_or_corrupt_onnx_gives_a_clear_error() {
     let e = find::model::import_onnx(&p).unwrap_err().to_string();
     assert!(e.contains("text.onnx") && (e.contains("not a valid ONNX") || e.contains("no graph")), "{e}");
 }
+
+/// `find-train sample` on a folder written by `find-train import-onnx`.
+fn sample_cmd(model: &Path, template: &Path) -> std::process::Command {
+    let mut c = util::bin("find-train");
+    c.args(["sample", "--model"]).arg(model).arg("-t").arg(template).arg("-q");
+    c
+}
+
+/// Through the binaries a user runs: `find-train import-onnx` (latents.json found beside
+/// the ONNX file), then `find-train sample` with every way of giving codes — NPY files at
+/// codes 2.5 σ·N(0, 1) along the principal directions and far from the mean in all 100
+/// dimensions, `--mean`, σ offsets, a σ sweep, pose examples — against template + disp and
+/// col from onnxruntime on the same template and codes (tests/python/onnx_sample.py):
+/// positions within 1e-4 m, PLY colours within 1.5/255.
+#[test]
+fn import_onnx_then_sample_reproduces_onnxruntime_through_the_binary() {
+    let Some(data) = util::shared_data() else { return };
+    let Some(py) = util::python() else { return };
+    let demo = data.join("find-demo-model");
+    let tmp = util::tempdir();
+    let model = tmp.path().join("demo");
+    let template = demo.join("template.obj");
+    let r = util::run(
+        util::bin("find-train")
+            .arg("import-onnx")
+            .arg(demo.join("model.onnx"))
+            .arg("-t")
+            .arg(&template)
+            .arg("-o")
+            .arg(&model),
+    );
+    assert!(r.status.success(), "{}", String::from_utf8_lossy(&r.stderr));
+    assert!(
+        String::from_utf8_lossy(&r.stderr).contains("latents.json"),
+        "{}",
+        String::from_utf8_lossy(&r.stderr)
+    );
+    let frame: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(model.join("template.json")).unwrap()).unwrap();
+    assert_eq!(frame["network_input"], "raw");
+    let refs = tmp.path().join("ref");
+    let cases = util::json(&util::run_python(
+        &py,
+        "onnx_sample.py",
+        &[&demo.join("model.onnx"), &demo.join("latents.json"), &template, &refs],
+    ));
+    let (mut worst_p, mut worst_c) = (0.0f32, 0.0f32);
+    for case in cases.as_array().unwrap() {
+        let name = case["name"].as_str().unwrap();
+        let args: Vec<&str> = case["args"].as_array().unwrap().iter().map(|a| a.as_str().unwrap()).collect();
+        let outputs = case["outputs"].as_u64().unwrap() as usize;
+        let out = tmp.path().join(format!("{name}.ply"));
+        let r = util::run(sample_cmd(&model, &template).args(&args).arg("-o").arg(&out));
+        assert!(r.status.success(), "{name}: {}", String::from_utf8_lossy(&r.stderr));
+        for i in 0..outputs {
+            let path = if outputs == 1 { out.clone() } else { tmp.path().join(format!("{name}-{i:03}.ply")) };
+            let got = find::io::read_mesh(&path).unwrap();
+            let want_p =
+                npy::read_npy(&refs.join(format!("{name}_{i}_pos.npy"))).unwrap().to_vec3s().unwrap();
+            let want_c =
+                npy::read_npy(&refs.join(format!("{name}_{i}_col.npy"))).unwrap().to_vec3s().unwrap();
+            assert_eq!(got.vertex_count(), want_p.len());
+            let cols = got.colors.as_ref().expect("vertex colours");
+            let (mut dp, mut dc) = (0.0f32, 0.0f32);
+            for k in 0..want_p.len() {
+                dp = dp.max((got.positions[k] - want_p[k]).abs().max_element());
+                dc = dc.max((cols[k] - want_c[k]).abs().max_element());
+            }
+            eprintln!("{name} #{i}: positions within {dp:.2e} m, colours within {:.2}/255", dc * 255.0);
+            assert!(dp <= 1e-4, "{name} #{i}: positions differ from onnxruntime by {dp} m");
+            assert!(dc <= 1.5 / 255.0, "{name} #{i}: colours differ by {}/255", dc * 255.0);
+            worst_p = worst_p.max(dp);
+            worst_c = worst_c.max(dc);
+            // The cases are not trivial: the network moves the template.
+            let t = find::io::read_mesh(&template).unwrap();
+            let moved =
+                got.positions.iter().zip(&t.positions).map(|(a, b)| (*a - *b).length()).fold(0.0, f32::max);
+            assert!(moved > 5e-3, "{name}: the network barely moved the template ({moved} m)");
+        }
+    }
+    eprintln!("worst over all cases: {worst_p:.2e} m, {:.2}/255", worst_c * 255.0);
+}
+
+/// Bad input around the official network: a latents.json whose sizes do not match the
+/// network, a truncated ONNX file, a model folder without a frame or with the frame an
+/// older import wrote, NaN codes, an unknown pose example, more σ offsets than directions
+/// → exit 1, one line naming the file, nothing written.
+#[test]
+fn bad_latents_frames_and_codes_are_refused() {
+    let Some(data) = util::shared_data() else { return };
+    let demo = data.join("find-demo-model");
+    let tmp = util::tempdir();
+    let template = demo.join("template.obj");
+    let import = |onnx: &Path, extra: &[&Path], out: &Path| {
+        let mut c = util::bin("find-train");
+        c.arg("import-onnx").arg(onnx).arg("-t").arg(&template).arg("-o").arg(out);
+        if let Some(l) = extra.first() {
+            c.arg("--latents").arg(l);
+        }
+        util::run(&mut c)
+    };
+    let expect_error = |o: std::process::Output, want: &[&str]| {
+        let e = String::from_utf8_lossy(&o.stderr).to_string();
+        assert_eq!(o.status.code(), Some(1), "{e}");
+        for w in want {
+            assert!(e.contains(w), "'{w}' not in: {e}");
+        }
+        assert_eq!(e.trim_end().lines().count(), 1, "{e}");
+    };
+    // latents.json with a 99-value shape mean, and with one σ too few.
+    let text = std::fs::read_to_string(demo.join("latents.json")).unwrap();
+    let mut l: serde_json::Value = serde_json::from_str(&text).unwrap();
+    l["shape"]["mean"].as_array_mut().unwrap().pop();
+    let bad = tmp.path().join("bad-latents.json");
+    std::fs::write(&bad, l.to_string()).unwrap();
+    let out = tmp.path().join("m1");
+    expect_error(import(&demo.join("model.onnx"), &[&bad], &out), &["bad-latents.json", "99 values", "100"]);
+    assert!(!out.exists(), "nothing may be written");
+    let mut l: serde_json::Value = serde_json::from_str(&text).unwrap();
+    l["pose"]["stddev"].as_array_mut().unwrap().pop();
+    std::fs::write(&bad, l.to_string()).unwrap();
+    expect_error(
+        import(&demo.join("model.onnx"), &[&bad], &out),
+        &["bad-latents.json", "standard deviations"],
+    );
+    assert!(!out.exists());
+    // A truncated ONNX file.
+    let onnx = tmp.path().join("cut.onnx");
+    let bytes = std::fs::read(demo.join("model.onnx")).unwrap();
+    std::fs::write(&onnx, &bytes[..bytes.len() / 3]).unwrap();
+    expect_error(import(&onnx, &[], &out), &["cut.onnx", "truncated"]);
+    assert!(!out.exists());
+
+    // A good import, then its frame removed, or replaced by what an older import wrote.
+    let model = tmp.path().join("demo");
+    assert!(import(&demo.join("model.onnx"), &[], &model).status.success());
+    let o = tmp.path().join("never.ply");
+    let frame_path = model.join("template.json");
+    let frame = std::fs::read_to_string(&frame_path).unwrap();
+    std::fs::remove_file(&frame_path).unwrap();
+    expect_error(
+        util::run(sample_cmd(&model, &template).arg("--mean").arg("-o").arg(&o)),
+        &["demo", "template.json"],
+    );
+    let mut old: serde_json::Value = serde_json::from_str(&frame).unwrap();
+    old.as_object_mut().unwrap().remove("network_input");
+    std::fs::write(&frame_path, old.to_string()).unwrap();
+    expect_error(
+        util::run(sample_cmd(&model, &template).arg("--mean").arg("-o").arg(&o)),
+        &["template.json", "import-onnx", "fix:"],
+    );
+    std::fs::write(&frame_path, frame).unwrap();
+    // NaN codes; a pose example that does not exist; four σ offsets for three directions.
+    let nan = tmp.path().join("nan.npy");
+    let mut v = vec![0.0f32; 100];
+    v[7] = f32::NAN;
+    npy::write_npy(&nan, &find::io::NpyArray::from_f32(v, &[100]).unwrap()).unwrap();
+    expect_error(
+        util::run(sample_cmd(&model, &template).arg("--shape").arg(&nan).arg("-o").arg(&o)),
+        &["nan.npy", "not finite"],
+    );
+    expect_error(
+        util::run(sample_cmd(&model, &template).args(["--pose-example", "51", "-o"]).arg(&o)),
+        &["pose example 51", "51"],
+    );
+    expect_error(
+        util::run(sample_cmd(&model, &template).args(["--shape-sigma", "1,2,3,4", "-o"]).arg(&o)),
+        &["--shape-sigma 1,2,3,4", "3 principal directions"],
+    );
+    let r = util::run(sample_cmd(&model, &template).args(["--shape-sigma", "1,x", "-o"]).arg(&o));
+    assert_eq!(r.status.code(), Some(2), "a malformed σ list is a usage error");
+    assert!(!o.exists());
+    // Without latents.json, --mean says what to do.
+    std::fs::remove_file(model.join("latents.json")).unwrap();
+    expect_error(
+        util::run(sample_cmd(&model, &template).arg("--mean").arg("-o").arg(&o)),
+        &["latents.json", "fix:"],
+    );
+}

@@ -72,13 +72,19 @@ pub fn run_python(py: &Path, script: &str, args: &[&dyn AsRef<std::ffi::OsStr>])
 }
 
 /// The shared reference data folder (`../shared/data` beside the checkout, or
-/// `FIND_SHARED_DATA`). `None`, with a message, when it is absent.
+/// `FIND_SHARED_DATA`). `None`, with a message, when it is absent; under CI (`CI` set) a
+/// missing folder is a failure, not a skip, since CI has it.
 pub fn shared_data() -> Option<PathBuf> {
     let dir = std::env::var_os("FIND_SHARED_DATA")
         .map(PathBuf::from)
         .unwrap_or_else(|| repo().join("../shared/data"));
     if dir.join("find-template/template.obj").exists() {
         Some(dir)
+    } else if std::env::var_os("CI").is_some() {
+        panic!(
+            "CI is set but the FIND reference data is not at {} (CI has ../shared/data beside the checkout)",
+            dir.display()
+        );
     } else {
         eprintln!(
             "skipped: the FIND reference data is not at {} (it lives beside the checkout in ../shared/data)",

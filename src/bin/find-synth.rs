@@ -24,6 +24,8 @@ const TOOL: &str = "find-synth";
 /// Examples:
 ///   find-synth -o data --subjects 8 --scans-per-subject 3 --faces 20000 --seed 0
 ///   find-synth -o big --subjects 34 --scans-per-subject 4 --faces 100000 --holes 3
+///   find-synth --slice data -o sliced --slice-height 0.08
+///   find-synth --template -o template-2k.ply --faces 2000
 #[derive(Debug, Parser)]
 #[command(name = TOOL, version, verbatim_doc_comment)]
 struct Args {
@@ -76,9 +78,16 @@ struct Args {
     #[arg(long, value_name = "RAW_DIR")]
     slice: Option<PathBuf>,
 
-    /// Cut height of --slice above each scan's lowest point, metres.
-    #[arg(long, default_value_t = find::slice::DEFAULT_HEIGHT, value_name = "H", requires = "slice")]
+    /// Cut height of --slice (and --template) above the heel's lowest point, metres.
+    #[arg(long, default_value_t = find::slice::DEFAULT_HEIGHT, value_name = "H")]
     slice_height: f64,
+
+    /// Instead of a dataset: write a FIND-style template mesh to -o (.ply keeps the `cap`
+    /// and `sole` face masks and the 12 keypoints): the template identity in the T-pose,
+    /// noise-free, sliced at --slice-height like the scans, capped, at exactly --faces
+    /// faces. A foot with five toes for find-train.
+    #[arg(long, conflicts_with = "slice")]
+    template: bool,
 
     /// Also write a contact sheet of every written scan (find-render's shading) to this PNG.
     #[arg(long, value_name = "SHEET.png")]
@@ -158,13 +167,36 @@ fn run() -> Result<ExitCode> {
     if let Some(t) = args.threads {
         rayon::ThreadPoolBuilder::new().num_threads(t).build_global()?;
     }
-    if let Some(raw) = &args.slice {
-        if !(args.slice_height.is_finite() && args.slice_height > 0.0) {
-            return usage(format!(
-                "--slice-height must be a positive number of metres, got {}",
-                args.slice_height
-            ));
+    if !(args.slice_height.is_finite() && args.slice_height > 0.0) {
+        return usage(format!(
+            "--slice-height must be a positive number of metres, got {}",
+            args.slice_height
+        ));
+    }
+    if args.template {
+        if args.output.exists() && !args.force {
+            anyhow::bail!("{}: the file exists; fix: remove it or pass --force", args.output.display());
         }
+        let mesh = synth::template(args.faces, args.slice_height)?;
+        common::write_mesh(&args.output, None, &mesh)?;
+        let count = |n: &str| mesh.face_mask(n).map_or(0, |m| m.iter().filter(|&&x| x).count());
+        note(
+            TOOL,
+            args.quiet,
+            format!(
+                "template: {} vertices, {} faces ({} cap, {} sole), {} keypoints, sliced at {} m: {}",
+                mesh.vertex_count(),
+                mesh.face_count(),
+                count(find::mesh::CAP_ATTRIBUTE),
+                count(synth::SOLE_ATTRIBUTE),
+                mesh.keypoints.len(),
+                args.slice_height,
+                args.output.display()
+            ),
+        );
+        return Ok(ExitCode::SUCCESS);
+    }
+    if let Some(raw) = &args.slice {
         let n = std::fs::read_to_string(raw.join("annotations.json"))
             .ok()
             .and_then(|t| serde_json::from_str::<serde_json::Value>(&t).ok())

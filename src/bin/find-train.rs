@@ -13,12 +13,10 @@ use clap::{Args as ClapArgs, Parser, Subcommand, ValueEnum};
 use common::{note, usage};
 use find::io::npy::read_npy;
 use find::model::{Encoding, ModelConfig};
-use find::register::{Convention, Params};
 use find::train::{
-    self, CodeInit, Data, Event, Outcome, Plan, Selection, StageSettings, Supervision, TrainConfig,
-    TrainedModel, Trainer,
+    self, CodeInit, CodeSet, Data, Event, Outcome, Placement, Plan, Selection, StageSettings, Supervision,
+    TrainConfig, TrainedModel, Trainer,
 };
-use find::Mesh;
 use glam::Vec3;
 use std::path::{Path, PathBuf};
 use std::process::ExitCode;
@@ -34,6 +32,9 @@ const TOOL: &str = "find-train";
 ///   find-train fit --model model --data heldout --template T -o fitted
 ///   find-train sample --model model --template template-20k.ply --scan 0001-A -o 0001-A.ply
 ///   find-train sample --model model --template T --mean -o mean.ply
+///   find-train sample --model demo --template T --shape-sigma=-2 --shape-sigma 2 -o shape1.ply
+///   find-train sample --model demo --template T --pose-example 3 -o pose3.ply
+///   find-train import-onnx model.onnx --template template.obj -o demo
 #[derive(Debug, Parser)]
 #[command(name = TOOL, version, verbatim_doc_comment)]
 struct Cli {
@@ -254,33 +255,57 @@ struct SampleArgs {
     #[arg(short, long, value_name = "MESH")]
     template: PathBuf,
 
-    /// The codes of this scan ("0001-A").
-    #[arg(long, value_name = "ID", conflicts_with_all = ["mean"])]
+    /// The codes of this training scan ("0001-A").
+    #[arg(long, value_name = "ID", conflicts_with_all = ["mean", "shape", "pose", "texture", "shape_sigma", "pose_sigma", "texture_sigma", "pose_example"])]
     scan: Option<String>,
 
-    /// The mean of the trained codes.
+    /// The mean code of every kind (of the trained codes, or latents.json's): the default
+    /// for any kind not given otherwise.
     #[arg(long)]
     mean: bool,
 
     /// Shape codes: float32 NPY of length C or N×C (N outputs).
-    #[arg(long, value_name = "S.npy", conflicts_with_all = ["scan", "mean"])]
+    #[arg(long, value_name = "S.npy", conflicts_with = "shape_sigma")]
     shape: Option<PathBuf>,
 
-    /// Pose codes (NPY, C or N×C); the mean when absent.
-    #[arg(long, value_name = "P.npy", conflicts_with_all = ["scan", "mean"])]
+    /// Pose codes (NPY, C or N×C).
+    #[arg(long, value_name = "P.npy", conflicts_with_all = ["pose_sigma", "pose_example"])]
     pose: Option<PathBuf>,
 
-    /// Texture codes (NPY, C or N×C); the mean when absent.
-    #[arg(long, value_name = "X.npy", conflicts_with_all = ["scan", "mean"])]
+    /// Texture codes (NPY, C or N×C).
+    #[arg(long, value_name = "X.npy", conflicts_with = "texture_sigma")]
     texture: Option<PathBuf>,
 
-    /// Apply the scan's registration (and centring and mirroring): the mesh overlays the scan file.
+    /// The shape code as offsets from the mean along its principal directions, in units of
+    /// their σ ("2,0,-1"); repeat the flag for several outputs.
+    #[arg(long, value_name = "S1,S2,…", allow_hyphen_values = true)]
+    shape_sigma: Vec<String>,
+
+    /// The pose code as σ offsets along the pose directions; repeat for several outputs.
+    #[arg(long, value_name = "S1,S2,…", allow_hyphen_values = true, conflicts_with = "pose_example")]
+    pose_sigma: Vec<String>,
+
+    /// The texture code as σ offsets along the texture directions; repeat for several outputs.
+    #[arg(long, value_name = "S1,S2,…", allow_hyphen_values = true)]
+    texture_sigma: Vec<String>,
+
+    /// The pose of example K of latents.json (the official demo's 51 scans; our training's
+    /// scans in order); repeat for several outputs.
+    #[arg(long, value_name = "K")]
+    pose_example: Vec<usize>,
+
+    /// Put the mesh onto the scan's file (its registration, centring and mirroring).
     #[arg(long, requires = "scan")]
     registered: bool,
 
     /// The mesh to write (.ply with vertex colours, or .obj); with N codes, OUT-000.ply, OUT-001.ply, … (one per code).
     #[arg(short, long, value_name = "OUT.ply|OUT.obj")]
     output: PathBuf,
+
+    /// Also write a contact sheet of every sampled mesh (one shaded view each, cap left out)
+    /// to this PNG: with σ offsets, a latent sweep in one command.
+    #[arg(long, value_name = "SHEET.png")]
+    contact_sheet: Option<PathBuf>,
 
     /// No messages on stderr except errors.
     #[arg(short, long)]
@@ -292,9 +317,15 @@ struct ImportArgs {
     /// The official demo network (model.onnx).
     onnx: PathBuf,
 
-    /// The template the network was trained with (its frame is recorded).
+    /// The template the network is evaluated on (its frame is recorded; the official
+    /// network reads its coordinates raw).
     #[arg(short, long, value_name = "MESH")]
     template: PathBuf,
+
+    /// The network's code statistics (the demo's latents.json); default: latents.json
+    /// beside the ONNX file, when there is one.
+    #[arg(long, value_name = "JSON")]
+    latents: Option<PathBuf>,
 
     /// The model folder to write.
     #[arg(short, long, value_name = "MODEL")]
@@ -612,14 +643,19 @@ fn cmd_fit(a: FitArgs) -> Result<ExitCode> {
         d,
         config,
         |c, data| {
-            if let Some(f) = &frame {
-                // The held-out fit must use the model's template frame.
-                let mut t = data.template.clone();
-                for p in &mut t.positions {
-                    *p += Vec3::from_array(data.frame.offset);
-                }
-                f.check(&t, &c.template)?;
+            if frame.network_input != train::NetworkInput::Centred {
+                anyhow::bail!(
+                    "{}: the network reads template points raw (an imported network); find-train fit refines \
+                     codes of networks trained by find-train (centred input); fix: give a model folder written by find-train train",
+                    a.model.display()
+                );
             }
+            // The held-out fit must use the model's template frame.
+            let mut t = data.template.clone();
+            for p in &mut t.positions {
+                *p += Vec3::from_array(data.frame.offset);
+            }
+            frame.check(&t, &c.template)?;
             Ok(Trainer::for_fit(c, model.clone(), data, &weights, &device)?)
         },
         d.resume,
@@ -647,110 +683,94 @@ fn read_codes(path: &Path, len: usize, what: &str) -> Result<Vec<Vec<f32>>> {
     Ok(values.chunks(len).take(rows).map(<[f32]>::to_vec).collect())
 }
 
+/// Parses σ offsets "2,0,-1".
+fn parse_sigmas(s: &str, flag: &str) -> Result<Vec<f32>> {
+    match s.split(',').map(|x| x.trim().parse::<f32>()).collect::<Result<Vec<_>, _>>() {
+        Ok(v) if v.iter().all(|x| x.is_finite()) => Ok(v),
+        _ => usage(format!("{flag} expects finite numbers separated by commas, got '{s}'")),
+    }
+}
+
+/// The codes of one kind, from the first of: NPY files, σ offsets, pose examples, the mean.
+fn codes_of_kind(
+    model: &TrainedModel,
+    npy: &Option<PathBuf>,
+    sigmas: &[String],
+    examples: &[usize],
+    kind: &str,
+) -> Result<Vec<Vec<f32>>> {
+    let cfg = &model.config;
+    let len = match kind {
+        "shape" => cfg.shape_code,
+        "pose" => cfg.pose_code,
+        _ => cfg.texture_code,
+    };
+    if len == 0 {
+        if npy.is_some() || !sigmas.is_empty() || !examples.is_empty() {
+            return usage("this model is T-pose only: it takes no pose code");
+        }
+        return Ok(vec![Vec::new()]);
+    }
+    if let Some(p) = npy {
+        return read_codes(p, len, kind);
+    }
+    if sigmas.is_empty() && examples.is_empty() {
+        let m = model.mean_codes()?;
+        return Ok(vec![match kind {
+            "shape" => m.shape,
+            "pose" => m.pose,
+            _ => m.texture,
+        }]);
+    }
+    let l = model.latents()?;
+    let dist = match kind {
+        "shape" => Some(&l.shape),
+        "pose" => l.pose.as_ref(),
+        _ => Some(&l.tex),
+    }
+    .expect("a model with a pose code has pose statistics");
+    let flag = format!("--{kind}-sigma");
+    let mut out: Vec<Vec<f32>> = Vec::new();
+    for s in sigmas {
+        let v = parse_sigmas(s, &flag)?;
+        out.push(dist.at_sigma(&v).map_err(|e| anyhow::anyhow!("{flag} {s}: {}", e.message()))?);
+    }
+    for &k in examples {
+        out.push(l.pose_example(k).map_err(|e| anyhow::anyhow!("--pose-example {k}: {}", e.message()))?);
+    }
+    Ok(out)
+}
+
 fn cmd_sample(a: SampleArgs) -> Result<ExitCode> {
     let device = candle_core::Device::Cpu;
     let model = TrainedModel::load(&a.model, &device)?;
     let template = common::read_mesh(&a.template, None)?;
-    find::register::check_mesh(&template).map_err(|e| e.at("template").with_path(&a.template))?;
-    let offset = match &model.frame {
-        Some(f) => {
-            f.check(&template, &a.template)?;
-            Vec3::from_array(f.offset)
-        }
-        None => train::dataset::vertex_mean(&template),
-    };
-    let cfg = &model.config;
-    let codes = model.codes.as_ref();
-    let mean = |t: Option<&train::files::Table>, len: usize| t.map(|t| t.mean()).unwrap_or(vec![0.0; len]);
-    let need_codes = || {
-        codes.ok_or_else(|| {
-            anyhow::anyhow!(
-                "{}: the model has no trained codes (codes.json); fix: give --shape, --pose and --texture",
-                a.model.display()
-            )
-        })
-    };
-    // (name suffix, shape, pose, texture, registration of the scan)
-    let mut sets: Vec<(Vec<f32>, Vec<f32>, Vec<f32>)> = Vec::new();
-    let mut scan_info = None;
+    model.check_template(&template, &a.template)?;
+    let mut sets: Vec<(CodeSet, Placement)> = Vec::new();
     if let Some(id) = &a.scan {
-        let c = need_codes()?;
-        let Some(s) = c.scan(id) else {
-            let names: Vec<&str> = c.index.scans.iter().take(5).map(|s| s.name.as_str()).collect();
-            anyhow::bail!("{}: the model has no scan {id} (it has {}…)", a.model.display(), names.join(", "));
-        };
-        let pose = match (&c.pose, s.pose) {
-            (Some(p), Some(r)) => p.row(r).to_vec(),
-            _ => Vec::new(),
-        };
-        sets.push((c.shape.row(s.shape).to_vec(), pose, c.texture.row(s.texture).to_vec()));
-        scan_info = Some((s.clone(), c.registration.row(s.registration).to_vec()));
-    } else if a.mean {
-        let c = need_codes()?;
-        sets.push((c.shape.mean(), c.pose.as_ref().map(|p| p.mean()).unwrap_or_default(), c.texture.mean()));
-    } else if a.shape.is_some() || a.pose.is_some() || a.texture.is_some() {
-        let read =
-            |p: &Option<PathBuf>, len: usize, what: &str, default: Vec<f32>| -> Result<Vec<Vec<f32>>> {
-                match p {
-                    Some(p) => read_codes(p, len, what),
-                    None => Ok(vec![default]),
-                }
-            };
-        if a.pose.is_some() && cfg.pose_code == 0 {
-            return usage("this model is T-pose only: it takes no --pose");
-        }
-        let s = read(&a.shape, cfg.shape_code, "shape", mean(codes.map(|c| &c.shape), cfg.shape_code))?;
-        let p = if cfg.pose_code > 0 {
-            read(&a.pose, cfg.pose_code, "pose", mean(codes.and_then(|c| c.pose.as_ref()), cfg.pose_code))?
-        } else {
-            vec![Vec::new()]
-        };
-        let t =
-            read(&a.texture, cfg.texture_code, "texture", mean(codes.map(|c| &c.texture), cfg.texture_code))?;
+        let (codes, placement) = model.scan_codes(id)?;
+        sets.push((codes, if a.registered { placement } else { Placement::Template }));
+    } else {
+        let s = codes_of_kind(&model, &a.shape, &a.shape_sigma, &[], "shape")?;
+        let p = codes_of_kind(&model, &a.pose, &a.pose_sigma, &a.pose_example, "pose")?;
+        let t = codes_of_kind(&model, &a.texture, &a.texture_sigma, &[], "texture")?;
         let n = s.len().max(p.len()).max(t.len());
         for (name, l) in [("shape", s.len()), ("pose", p.len()), ("texture", t.len())] {
             if l != 1 && l != n {
                 return usage(format!(
-                    "the code files hold different numbers of codes ({name}: {l}, others: {n})"
+                    "the codes given hold different numbers of codes ({name}: {l}, others: {n})"
                 ));
             }
         }
         let pick = |v: &Vec<Vec<f32>>, i: usize| v[if v.len() == 1 { 0 } else { i }].clone();
         for i in 0..n {
-            sets.push((pick(&s, i), pick(&p, i), pick(&t, i)));
+            let codes = CodeSet { shape: pick(&s, i), pose: pick(&p, i), texture: pick(&t, i) };
+            sets.push((codes, Placement::Template));
         }
-    } else {
-        return usage("say which codes: --scan ID, --mean, or --shape/--pose/--texture NPY files");
     }
-    let centred: Vec<Vec3> = template.positions.iter().map(|p| *p - offset).collect();
     let mut outputs = Vec::new();
-    for (i, (s, p, t)) in sets.iter().enumerate() {
-        let (d, col) = model.network.evaluate(&centred, s, p, t)?;
-        let mut positions: Vec<Vec3> = centred.iter().zip(&d).map(|(q, d)| *q + *d).collect();
-        let mut faces = template.faces.clone();
-        if let (true, Some((info, reg))) = (a.registered, &scan_info) {
-            let params = Params::from_values(&reg.iter().map(|&v| v as f64).collect::<Vec<_>>())?;
-            let c = Vec3::from_array(info.centre);
-            for q in &mut positions {
-                *q = params.apply(Convention::RowVector, *q) + c;
-                if info.footedness == train::Footedness::Right {
-                    q.y = -q.y;
-                }
-            }
-            if info.footedness == train::Footedness::Right {
-                for f in &mut faces {
-                    f.swap(1, 2);
-                }
-            }
-        } else {
-            for q in &mut positions {
-                *q += offset;
-            }
-        }
-        let mut mesh = Mesh::new(positions, faces);
-        mesh.colors = Some(col.iter().map(|c| Vec3::from_array(*c)).collect());
-        mesh.keypoints = template.keypoints.clone();
-        mesh.face_attributes = template.face_attributes.clone();
+    for (i, (codes, placement)) in sets.iter().enumerate() {
+        let mesh = model.sample(&template, codes, placement)?;
         let path = if sets.len() == 1 {
             a.output.clone()
         } else {
@@ -760,8 +780,18 @@ fn cmd_sample(a: SampleArgs) -> Result<ExitCode> {
         };
         outputs.push((path, mesh));
     }
+    if let Some(sheet) = &a.contact_sheet {
+        if sheet.extension().is_none_or(|e| !e.eq_ignore_ascii_case("png")) {
+            return usage("--contact-sheet must be a .png file");
+        }
+    }
     for (path, mesh) in &outputs {
         common::write_mesh(path, None, mesh)?;
+    }
+    if let Some(sheet) = &a.contact_sheet {
+        let meshes: Vec<find::Mesh> = outputs.iter().map(|(_, m)| m.clone()).collect();
+        let (w, h, px) = find::render::preview_sheet(&meshes, 256)?;
+        common::write_atomic(sheet, |tmp| Ok(find::render::png::write_png8(tmp, w, h, 3, &px)?))?;
     }
     note(
         TOOL,
@@ -777,23 +807,16 @@ fn cmd_sample(a: SampleArgs) -> Result<ExitCode> {
 }
 
 fn cmd_import(a: ImportArgs) -> Result<ExitCode> {
-    if a.output.join("config.json").exists() || a.output.join("train.json").exists() {
-        anyhow::bail!("{}: the folder already holds a model; fix: choose another -o", a.output.display());
-    }
-    // Check the template before writing anything.
     let template = common::read_mesh(&a.template, None)?;
-    find::register::check_mesh(&template).map_err(|e| e.at("template").with_path(&a.template))?;
-    let config = find::model::import_onnx_to_dir(&a.onnx, &a.output)?;
-    let frame = train::TemplateFrame::of(&template, &a.template);
-    train::files::write_text(
-        &a.output.join("template.json"),
-        &(serde_json::to_string_pretty(&frame)? + "\n"),
-    )?;
+    let beside = a.onnx.with_file_name("latents.json");
+    let latents = a.latents.clone().or_else(|| beside.is_file().then_some(beside));
+    let config =
+        train::files::import_official(&a.onnx, &template, &a.template, latents.as_deref(), &a.output)?;
     note(
         TOOL,
         a.quiet,
         format!(
-            "{}: the official network ({} trunk layers of {}, codes {}/{}/{}), template frame from {} ({} vertices)",
+            "{}: the official network ({} trunk layers of {}, codes {}/{}/{}) on {} ({} vertices, read raw){}",
             a.output.display(),
             config.trunk_layers,
             config.width,
@@ -801,7 +824,11 @@ fn cmd_import(a: ImportArgs) -> Result<ExitCode> {
             config.pose_code,
             config.texture_code,
             a.template.display(),
-            template.vertex_count()
+            template.vertex_count(),
+            match &latents {
+                Some(p) => format!(", code statistics from {}", p.display()),
+                None => ", no code statistics (no latents.json beside it; --latents FILE)".into(),
+            }
         ),
     );
     Ok(ExitCode::SUCCESS)

@@ -1,7 +1,8 @@
-//! Eigen-decomposition of symmetric 3×3 matrices (covariances, inertia, plane fits).
+//! Eigen-decomposition of symmetric matrices: 3×3 (covariances, inertia, plane fits) and
+//! n×n (the principal directions of code tables, `train::latents`).
 //!
 //! Written by hand: glam has no eigen solver, and nalgebra or faer would be a large
-//! dependency for one 3×3 routine. Cyclic Jacobi rotations converge quadratically and give
+//! dependency for a 3×3 routine and a PCA of at most a few hundred rows. Cyclic Jacobi rotations converge quadratically and give
 //! orthonormal eigenvectors even for repeated eigenvalues.
 
 use glam::{DMat3, DVec3};
@@ -60,9 +61,99 @@ pub fn symmetric_eigen(m: DMat3) -> (DVec3, DMat3) {
     (values, vecs)
 }
 
+/// Eigen-decomposition of a symmetric n×n matrix `a` (row-major) by cyclic Jacobi
+/// rotations: the eigenvalues in decreasing order, and the unit eigenvectors as the columns
+/// of a row-major n×n matrix (`vectors[i * n + k]` is entry i of eigenvector k). Meant for
+/// small n (a few hundred at most: each sweep is O(n³)).
+pub fn symmetric_eigen_n(a: &[f64], n: usize) -> (Vec<f64>, Vec<f64>) {
+    assert_eq!(a.len(), n * n, "symmetric_eigen_n: a must be n×n");
+    let mut a = a.to_vec();
+    let mut v = vec![0.0; n * n];
+    for i in 0..n {
+        v[i * n + i] = 1.0;
+    }
+    for _sweep in 0..100 {
+        let (mut off, mut diag) = (0.0, 0.0);
+        for i in 0..n {
+            diag += a[i * n + i].powi(2);
+            for j in i + 1..n {
+                off += a[i * n + j].powi(2);
+            }
+        }
+        if off <= 1e-30 * diag.max(1e-300) {
+            break;
+        }
+        for p in 0..n {
+            for q in p + 1..n {
+                let apq = a[p * n + q];
+                if apq.abs() < 1e-300 {
+                    continue;
+                }
+                let theta = (a[q * n + q] - a[p * n + p]) / (2.0 * apq);
+                let t = theta.signum() / (theta.abs() + (theta * theta + 1.0).sqrt());
+                let c = 1.0 / (t * t + 1.0).sqrt();
+                let s = t * c;
+                for k in 0..n {
+                    let (akp, akq) = (a[k * n + p], a[k * n + q]);
+                    a[k * n + p] = c * akp - s * akq;
+                    a[k * n + q] = s * akp + c * akq;
+                }
+                for k in 0..n {
+                    let (apk, aqk) = (a[p * n + k], a[q * n + k]);
+                    a[p * n + k] = c * apk - s * aqk;
+                    a[q * n + k] = s * apk + c * aqk;
+                }
+                for k in 0..n {
+                    let (vkp, vkq) = (v[k * n + p], v[k * n + q]);
+                    v[k * n + p] = c * vkp - s * vkq;
+                    v[k * n + q] = s * vkp + c * vkq;
+                }
+            }
+        }
+    }
+    let mut order: Vec<usize> = (0..n).collect();
+    order.sort_by(|&i, &j| a[j * n + j].total_cmp(&a[i * n + i]));
+    let values = order.iter().map(|&i| a[i * n + i]).collect();
+    let mut vectors = vec![0.0; n * n];
+    for (k, &src) in order.iter().enumerate() {
+        for i in 0..n {
+            vectors[i * n + k] = v[i * n + src];
+        }
+    }
+    (values, vectors)
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn n_by_n_matches_the_3x3_solver_and_reconstructs() {
+        let q = DMat3::from_euler(glam::EulerRot::XYZ, 0.3, 1.0, -0.6);
+        let m = q * DMat3::from_diagonal(DVec3::new(2.0, 5.0, 0.5)) * q.transpose();
+        let flat: Vec<f64> = (0..9).map(|i| m.col(i % 3)[i / 3]).collect();
+        let (vals, vecs) = symmetric_eigen_n(&flat, 3);
+        for (a, b) in vals.iter().zip([5.0, 2.0, 0.5]) {
+            assert!((a - b).abs() < 1e-12, "{vals:?}");
+        }
+        // A 6×6 matrix B Bᵀ (rank 4): V diag(λ) Vᵀ gives it back and V is orthonormal.
+        let n = 6;
+        let b: Vec<f64> = (0..n * 4).map(|i| ((i * 7 % 11) as f64 - 5.0) / 3.0).collect();
+        let a: Vec<f64> =
+            (0..n * n).map(|ij| (0..4).map(|k| b[(ij / n) * 4 + k] * b[(ij % n) * 4 + k]).sum()).collect();
+        let (vals, vecs2) = symmetric_eigen_n(&a, n);
+        assert!(vals.windows(2).all(|w| w[0] >= w[1]), "{vals:?}");
+        assert!(vals[4].abs() < 1e-10 && vals[5].abs() < 1e-10, "rank 4: {vals:?}");
+        for i in 0..n {
+            for j in 0..n {
+                let back: f64 = (0..n).map(|k| vecs2[i * n + k] * vals[k] * vecs2[j * n + k]).sum();
+                let dot: f64 = (0..n).map(|k| vecs2[k * n + i] * vecs2[k * n + j]).sum();
+                assert!((back - a[i * n + j]).abs() < 1e-10, "({i}, {j})");
+                assert!((dot - if i == j { 1.0 } else { 0.0 }).abs() < 1e-10);
+            }
+        }
+        let _ = vecs;
+    }
 
     #[test]
     fn jacobi_diagonalises() {

@@ -16,9 +16,11 @@
 
 pub mod camera;
 pub mod png;
+pub mod preview;
 pub mod raster;
 pub mod soft;
 
 pub use camera::{Camera, View};
+pub use preview::{preview, preview_sheet};
 pub use raster::{rasterize, rasterize_mesh, Fragments, Light};
 pub use soft::{soft_silhouette, AttributeGrads, BlendOptions, SoftOptions, SoftRasterizer, SoftSilhouette};

@@ -393,7 +393,7 @@ pub fn slice_dataset(
 /// rasteriser and texture shading, from above the medial side, each framed on its own
 /// bounding box, and tiles the views into one contact sheet PNG at `png`.
 pub fn contact_sheet(dir: &Path, png: &Path, size: u32) -> Result<usize> {
-    use crate::render::{camera::Camera, png as rpng, raster};
+    use crate::render::png as rpng;
     let ann_path = dir.join("annotations.json");
     let text = std::fs::read_to_string(&ann_path).map_err(|e| Error::io(e).with_path(&ann_path))?;
     let doc: Value = serde_json::from_str(&text)
@@ -424,20 +424,7 @@ pub fn contact_sheet(dir: &Path, png: &Path, size: u32) -> Result<usize> {
                     }
                 }
             }
-            let (lo, hi) = m.bounds().ok_or_else(|| Error::invalid_data("empty mesh").with_path(&path))?;
-            let at = ((lo + hi) * 0.5).as_dvec3();
-            let extent = (hi - lo).length() as f64;
-            let eye = at + glam::DVec3::new(0.35, -0.8, 0.55).normalize() * extent * 0.95;
-            let cam = Camera::look_at(size, size, eye, at, glam::DVec3::Z);
-            let frags = raster::rasterize(&m.positions, &m.faces, &cam, None)?;
-            let light = raster::Light { direction: Some(eye - at), ..raster::Light::default() };
-            let rgb = raster::shade_rgb(&m, &cam, &frags, &light, glam::Vec3::ONE)?;
-            let px: Vec<u8> = rgb
-                .iter()
-                .flat_map(|c| c.to_array())
-                .map(|v| (v.clamp(0.0, 1.0) * 255.0 + 0.5) as u8)
-                .collect();
-            Ok((size as usize, size as usize, px))
+            crate::render::preview(&m, size).map_err(|e| e.with_path(&path))
         })
         .collect();
     let views: Vec<(usize, usize, Vec<u8>)> = views.into_iter().collect::<Result<_>>()?;

@@ -23,11 +23,13 @@ pub mod mesher;
 pub mod pose;
 pub mod realism;
 pub mod sdf;
+pub mod template;
 pub mod texture;
 
 pub use dataset::{slice_dataset, write_dataset, DatasetOptions, DatasetSummary, KEYPOINT_LABELS};
 pub use identity::{sample_identity, template_identity, Identity, Sex, ToeType};
 pub use pose::{pose_code, JointAngles, Pose};
+pub use template::{template, SOLE_ATTRIBUTE};
 pub use texture::TextureParams;
 
 use crate::error::{Error, Result};

@@ -3,7 +3,9 @@
 //! ```text
 //! MODEL/config.json          the network (find::model::ModelConfig)
 //! MODEL/weights.safetensors  its weights (names as find::model::network)
-//! MODEL/template.json        the training template's frame (vertex count, centring offset, bounds)
+//! MODEL/template.json        the template's frame: in which frame the network reads points
+//!                            (network_input: centred or raw), the offset, vertex count, bounds
+//! MODEL/latents.json         the code distribution (mean, principal directions, σ; pose examples)
 //! MODEL/train.json           the training config (find::train::TrainConfig)
 //! MODEL/shape.npy            float32 [rows, shape_code]   (one row per foot or per scan)
 //! MODEL/pose.npy             float32 [scans, pose_code]   (absent for a T-pose-only model)
@@ -21,6 +23,7 @@ use glam::Vec3;
 use serde::{Deserialize, Serialize};
 
 use super::dataset::{Footedness, Supervision};
+use super::latents::Latents;
 use crate::error::{Error, Result};
 use crate::io::npy::{read_npy, write_npy, NpyArray};
 use crate::mesh::Mesh;
@@ -43,29 +46,46 @@ pub fn write_text(path: &Path, text: &str) -> Result<()> {
     write_atomic(path, |tmp| std::fs::write(tmp, text).map_err(|e| Error::io(e).with_path(tmp)))
 }
 
+/// In which frame a model's network reads template points.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum NetworkInput {
+    /// The template's coordinates minus its vertex mean (our training).
+    Centred,
+    /// The template's own coordinates (the official network).
+    Raw,
+}
+
 /// The frame of the template a model was trained on (`template.json`).
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct TemplateFrame {
+    /// The frame the network reads points in.
+    pub network_input: NetworkInput,
     /// The template file.
     pub path: PathBuf,
     /// Its vertex count.
     pub vertices: usize,
     /// Its face count.
     pub faces: usize,
-    /// The vertex mean subtracted before the network sees it (metres).
+    /// What is subtracted from template coordinates before the network reads them
+    /// (metres): the vertex mean for `centred`, zero for `raw`.
     pub offset: [f32; 3],
-    /// Bounding box of the centred template, lower corner.
+    /// Bounding box of the template minus the offset, lower corner.
     pub min: [f32; 3],
-    /// Bounding box of the centred template, upper corner.
+    /// Bounding box of the template minus the offset, upper corner.
     pub max: [f32; 3],
 }
 
 impl TemplateFrame {
-    /// The frame of `mesh` (read from `path`): centred on its vertex mean.
-    pub fn of(mesh: &Mesh, path: &Path) -> Self {
-        let offset = super::dataset::vertex_mean(mesh);
+    /// The frame of `mesh` (read from `path`) for a network reading points as `input`.
+    pub fn of(mesh: &Mesh, path: &Path, input: NetworkInput) -> Self {
+        let offset = match input {
+            NetworkInput::Centred => super::dataset::vertex_mean(mesh),
+            NetworkInput::Raw => Vec3::ZERO,
+        };
         let (lo, hi) = mesh.bounds().unwrap_or((Vec3::ZERO, Vec3::ZERO));
         TemplateFrame {
+            network_input: input,
             path: path.to_path_buf(),
             vertices: mesh.vertex_count(),
             faces: mesh.face_count(),
@@ -98,10 +118,28 @@ impl TemplateFrame {
         Ok(())
     }
 
-    /// Reads `template.json`.
+    /// Reads `template.json`. A file without `network_input` comes from before the frame
+    /// was stated: in a trained model folder (with `train.json`) it is `centred`, as our
+    /// training always was; otherwise it was written by an older `import-onnx`, whose
+    /// centring offset is wrong for the official network, and it is refused with the fix.
     pub fn read(path: &Path) -> Result<Self> {
         let text = std::fs::read_to_string(path).map_err(|e| Error::io(e).with_path(path))?;
-        serde_json::from_str(&text).map_err(|e| Error::parse(format!("template frame: {e}")).with_path(path))
+        let parse = |e: serde_json::Error| Error::parse(format!("template frame: {e}")).with_path(path);
+        let mut v: serde_json::Value = serde_json::from_str(&text).map_err(parse)?;
+        if let Some(obj) = v.as_object_mut() {
+            if !obj.contains_key("network_input") {
+                if !path.with_file_name("train.json").is_file() {
+                    return Err(Error::invalid_data(
+                        "the file does not say in which frame the network reads points (network_input); \
+                         it was written by an older find-train import-onnx, whose centring is wrong for the official network",
+                    )
+                    .with_path(path)
+                    .with_fix("import the network again: find-train import-onnx model.onnx -t template.obj -o NEW_MODEL"));
+                }
+                obj.insert("network_input".into(), serde_json::json!("centred"));
+            }
+        }
+        serde_json::from_value(v).map_err(parse)
     }
 }
 
@@ -227,15 +265,18 @@ pub struct TrainedModel {
     pub config: ModelConfig,
     /// The network.
     pub network: Network,
-    /// The training template's frame, when the folder records it.
-    pub frame: Option<TemplateFrame>,
+    /// The template's frame (`template.json`).
+    pub frame: TemplateFrame,
     /// The trained codes, when the folder has them (an imported network has none).
     pub codes: Option<Codes>,
+    /// The code distribution: `latents.json`, else computed from the trained codes; `None`
+    /// for an imported network without its statistics.
+    pub latents: Option<Latents>,
 }
 
 impl TrainedModel {
-    /// Loads `config.json`, `weights.safetensors` and, when present, `template.json` and
-    /// the codes. Fails, naming the file, when one is missing, corrupt or inconsistent.
+    /// Loads `config.json`, `weights.safetensors`, `template.json` and, when present, the
+    /// codes and `latents.json`. Fails, naming the file, when one is missing, corrupt or inconsistent.
     pub fn load(dir: &Path, device: &Device) -> Result<Self> {
         if !dir.is_dir() {
             return Err(Error::invalid_argument("the model folder does not exist")
@@ -251,7 +292,16 @@ impl TrainedModel {
         }
         let network = Network::load(&config, &weights, device)?;
         let frame_path = dir.join("template.json");
-        let frame = if frame_path.is_file() { Some(TemplateFrame::read(&frame_path)?) } else { None };
+        if !frame_path.is_file() {
+            return Err(Error::invalid_data(
+                "the model folder has no template.json (the template frame its network reads points in)",
+            )
+            .with_path(dir)
+            .with_fix(
+                "train the model with find-train train, or import it again with find-train import-onnx",
+            ));
+        }
+        let frame = TemplateFrame::read(&frame_path)?;
         let index_path = dir.join("codes.json");
         let codes = if index_path.is_file() {
             let text =
@@ -288,6 +338,50 @@ impl TrainedModel {
         } else {
             None
         };
-        Ok(TrainedModel { dir: dir.to_path_buf(), config, network, frame, codes })
+        let latents_path = dir.join("latents.json");
+        let latents = if latents_path.is_file() {
+            Some(Latents::read(&latents_path, &config)?)
+        } else {
+            codes.as_ref().map(Latents::from_codes)
+        };
+        Ok(TrainedModel { dir: dir.to_path_buf(), config, network, frame, codes, latents })
     }
+}
+
+/// Imports the official network (`model.onnx`) as a model folder `out`: `config.json`,
+/// `weights.safetensors`, `template.json` (the template's frame, read raw, as the official
+/// network does) and, when given, `latents.json` (checked against the network's code
+/// sizes). Everything is read and checked before anything is written.
+pub fn import_official(
+    onnx: &Path,
+    template: &Mesh,
+    template_path: &Path,
+    latents: Option<&Path>,
+    out: &Path,
+) -> Result<ModelConfig> {
+    if out.join("config.json").exists() || out.join("train.json").exists() {
+        return Err(Error::invalid_argument("the folder already holds a model")
+            .with_path(out)
+            .with_fix("choose another -o"));
+    }
+    crate::register::check_mesh(template).map_err(|e| e.at("template").with_path(template_path))?;
+    let (config, tensors) = crate::model::import_onnx(onnx)?;
+    let latents = latents.map(|p| Latents::read(p, &config)).transpose()?;
+    std::fs::create_dir_all(out).map_err(|e| Error::io(e).with_path(out))?;
+    let weights = out.join("weights.safetensors");
+    write_atomic(&weights, |tmp| {
+        candle_core::safetensors::save(&tensors, tmp)
+            .map_err(|e| crate::model::candle_error(e).with_path(tmp))
+    })?;
+    let frame = TemplateFrame::of(template, template_path, NetworkInput::Raw);
+    write_text(
+        &out.join("template.json"),
+        &(serde_json::to_string_pretty(&frame).expect("serialises") + "\n"),
+    )?;
+    if let Some(l) = &latents {
+        l.write(&out.join("latents.json"))?;
+    }
+    // The config last: a folder without it is not a model (an interrupted import is redone).
+    config.write(&out.join("config.json"))?;
+    Ok(config)
 }

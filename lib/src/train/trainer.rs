@@ -208,7 +208,7 @@ impl Data {
     pub fn load(config: &TrainConfig) -> Result<Data> {
         let mut template = crate::io::read_mesh(&config.template).map_err(|e| e.at("template"))?;
         register::check_mesh(&template).map_err(|e| e.at("template").with_path(&config.template))?;
-        let frame = TemplateFrame::of(&template, &config.template);
+        let frame = TemplateFrame::of(&template, &config.template, files::NetworkInput::Centred);
         let off = Vec3::from_array(frame.offset);
         for p in &mut template.positions {
             *p -= off;
@@ -660,12 +660,12 @@ impl Trainer {
         let ix = &self.data.index;
         let (shape, pose, texture) = self.codes()?;
         let pose_row = pose.as_ref().map(|p| p.row(ix.pose_of[i]).to_vec()).unwrap_or_default();
-        let (d, _) = self.network.evaluate(
-            &self.data.template.positions,
-            shape.row(ix.shape_of[i]),
-            &pose_row,
-            texture.row(ix.texture_of[i]),
-        )?;
+        let codes = super::sample::CodeSet {
+            shape: shape.row(ix.shape_of[i]).to_vec(),
+            pose: pose_row,
+            texture: texture.row(ix.texture_of[i]).to_vec(),
+        };
+        let (d, _) = super::sample::displace(&self.network, &self.data.template.positions, &codes)?;
         let p = self.registrations.as_ref().expect("stage 1 is done")[i];
         let positions = self
             .data
@@ -968,7 +968,7 @@ impl Trainer {
     }
 
     /// Writes the model folder: config, weights, template frame, training config, code
-    /// tables with their index, registrations, log.
+    /// tables with their index and their distribution (`latents.json`), registrations, log.
     pub fn write_model(&self, out: &Path) -> Result<()> {
         std::fs::create_dir_all(out).map_err(|e| Error::io(e).with_path(out))?;
         files::write_text(&out.join("config.json"), &(self.model.to_json() + "\n"))?;
@@ -1003,7 +1003,8 @@ impl Trainer {
             Some(r) => r.iter().flat_map(|p| p.to_f32_array()).collect(),
             None => Params::IDENTITY.to_f32_array().repeat(n),
         };
-        Table { width: 9, values: reg }.write(&out.join("registration.npy"))?;
+        let registration = Table { width: 9, values: reg };
+        registration.write(&out.join("registration.npy"))?;
         let ix = &self.data.index;
         let index = CodesIndex {
             supervision: self.config.supervision,
@@ -1033,6 +1034,8 @@ impl Trainer {
             &out.join("codes.json"),
             &(serde_json::to_string_pretty(&index).expect("serialises") + "\n"),
         )?;
+        let codes = files::Codes { index, shape, pose, texture, registration };
+        super::latents::Latents::from_codes(&codes).write(&out.join("latents.json"))?;
         files::write_text(&out.join("log.csv"), &log_csv(&self.log))?;
         Ok(())
     }
