@@ -94,7 +94,7 @@ demo: build
 TRAIN_DATA  ?= out/data/sliced
 TRAIN_OUT   ?= out/train
 TRAIN_HELD  ?= 0001
-TRAIN_SCAN  ?= 0002-B
+TRAIN_SCAN  ?= 0002-A
 TRAIN_FLAGS ?= --width 64 --steps 400 --refine-steps 100 --batch 2 --lr 1e-3 --refine-lr 5e-3 \
                --samples 2000 --texture-samples 500 --register-steps 200 --weight-smooth 100 --seed 0
 TRAIN_FIT_FLAGS ?= --steps 200 --lr 5e-3

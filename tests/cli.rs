@@ -182,3 +182,29 @@ fn info_reports_topology_and_distance() {
     assert_eq!(rows[1]["euler_characteristic"], 0);
     assert!(rows[1]["distance_mean_mm"].as_f64().unwrap() > 10.0);
 }
+
+/// Outputs written through the atomic temp-file-and-rename have the permissions of any
+/// file the user creates (0666 less the umask), not a private temporary file's 0600: a
+/// make rule's outputs must be readable by the group that shares the data.
+#[test]
+fn outputs_have_normal_permissions() {
+    use std::os::unix::fs::PermissionsExt;
+    let dir = tempdir();
+    let d = dir.path();
+    // What this process's umask gives a plain file (the children inherit it).
+    fs::write(d.join("plain"), b"x").unwrap();
+    let want = fs::metadata(d.join("plain")).unwrap().permissions().mode() & 0o777;
+    let o = run(bin("find-shapes").args(["sphere", "--faces", "320", "-o"]).arg(d.join("s.ply")));
+    assert!(o.status.success(), "{}", stderr(&o));
+    let o = run(bin("find-template-resample")
+        .arg(d.join("s.ply"))
+        .args(["--faces", "100", "--map"])
+        .arg(d.join("map.npy"))
+        .arg("-o")
+        .arg(d.join("r.obj")));
+    assert!(o.status.success(), "{}", stderr(&o));
+    for name in ["s.ply", "r.obj", "map.npy"] {
+        let mode = fs::metadata(d.join(name)).unwrap().permissions().mode() & 0o777;
+        assert_eq!(mode, want, "{name}: mode {mode:o}, a plain file gets {want:o}");
+    }
+}

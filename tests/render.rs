@@ -264,6 +264,46 @@ fn find_template_cap_is_invisible() {
         covered += f.iter().filter(|&&id| id >= 0).count();
     }
     assert!(covered > 5 * 500, "{covered} px covered");
+    // The same mask as a bool array (one entry a face) gives the same images, in
+    // find-render and through find-template-resample (which writes it back as indices).
+    let faces = find::io::read_mesh(&t.join("template.obj")).unwrap().face_count();
+    let mut flags = vec![false; faces];
+    for &f in &cap {
+        flags[f as usize] = true;
+    }
+    let bool_mask = d.join("cap-bool.npy");
+    npy::write_npy(&bool_mask, &npy::NpyArray::from_bool(flags, &[faces]).unwrap()).unwrap();
+    let o = run(bin("find-render")
+        .arg(t.join("template.obj"))
+        .arg("--mask-faces")
+        .arg(&bool_mask)
+        .args(["--views", "5", "--size", "96", "--mode", "faces", "-o"])
+        .arg(d.join("b"))
+        .args(["--format", "npy"]));
+    assert!(o.status.success(), "{}", stderr(&o));
+    for k in 0..5 {
+        let name = format!("{k:03}.npy");
+        assert_eq!(
+            std::fs::read(d.join("f").join(&name)).unwrap(),
+            std::fs::read(d.join("b").join(&name)).unwrap()
+        );
+    }
+    let resampled_cap = |mask: &Path, name: &str| {
+        let o = run(bin("find-template-resample")
+            .arg(t.join("template.obj"))
+            .arg("--face-mask")
+            .arg(format!("cap={}", mask.display()))
+            .args(["--faces", "20000", "--write-face-mask"])
+            .arg(format!("cap={}", d.join(name).display()))
+            .arg("-o")
+            .arg(d.join(format!("{name}.ply"))));
+        assert!(o.status.success(), "{}", stderr(&o));
+        npy::read_npy(&d.join(name)).unwrap().to_i64_vec().unwrap()
+    };
+    let (from_bool, from_list) =
+        (resampled_cap(&bool_mask, "b.npy"), resampled_cap(&t.join("templ_masked_faces.npy"), "l.npy"));
+    assert!(from_list.len() > 100, "{}", from_list.len());
+    assert_eq!(from_bool, from_list, "a bool mask must mark its true faces, not faces 0 and 1");
     // Without the mask the cap is seen from the top of the arc.
     let o = run(bin("find-render")
         .arg(t.join("template.obj"))

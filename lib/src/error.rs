@@ -139,6 +139,14 @@ impl Error {
     }
 }
 
+/// A failure inside the network's tensor computations (candle): `?` turns it into an
+/// [`ErrorKind::InvalidData`] error that keeps the candle error as its source.
+impl From<candle_core::Error> for Error {
+    fn from(e: candle_core::Error) -> Self {
+        Error::invalid_data(format!("model computation failed: {e}")).with_source(e)
+    }
+}
+
 impl fmt::Display for Error {
     fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
         if let Some(p) = &self.path {

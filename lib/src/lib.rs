@@ -2,8 +2,8 @@
 //!
 //! FIND (Foot Implicit Neural Deformation field, Boyne, Charles & Cipolla, BMVC 2022)
 //! deforms and colours a template foot mesh with a coordinate-based network. This crate
-//! holds all the real work of the `find-*` tools; the binaries only parse arguments and
-//! move files.
+//! holds all the real work of the `find-*` tools; a binary parses its arguments, calls the
+//! library and writes the results.
 //!
 //! - [`mesh::Mesh`]: the one mesh type (metres, +X heel→toe, +Z up), with optional
 //!   colours, normals, per-corner UVs, texture, keypoints and named attributes;
@@ -31,6 +31,7 @@
 //! - [`synth`]: Foot3D-like synthetic scans with ground truth (sampled anatomy, the Foot3D
 //!   pose vocabulary, implicit surface meshed at an exact face count, open shin cut, UV skin
 //!   texture, loose placement) and whole datasets in Foot3D's layout.
+//! - [`seed`]: seeds derived from seeds (SplitMix64), the one home of reproducible draws.
 //! - [`error::Error`]: the one error type; messages name the file, the place and the fix.
 //!
 //! ```
@@ -57,6 +58,7 @@ pub mod model;
 pub mod register;
 pub mod remesh;
 pub mod render;
+pub mod seed;
 pub mod shapes;
 pub mod slice;
 pub mod synth;

@@ -309,27 +309,6 @@ struct Rendered {
 }
 
 /// Attaches a face mask listed (as face indices) in an NPY file.
-fn attach_face_mask(mesh: &mut Mesh, name: &str, path: &Path) -> Result<()> {
-    let array = npy::read_npy(path)?;
-    let indices = array.to_i64_vec().map_err(|e| e.with_path(path))?;
-    let mut mask = vec![false; mesh.face_count()];
-    for (i, &f) in indices.iter().enumerate() {
-        if f < 0 || f as usize >= mask.len() {
-            return Err(find::Error::invalid_data(format!(
-                "face index {f} is out of range (the mesh has {} faces)",
-                mask.len()
-            ))
-            .at(format!("entry {i}"))
-            .with_path(path)
-            .with_fix("give a face list made for this mesh")
-            .into());
-        }
-        mask[f as usize] = true;
-    }
-    mesh.set_face_mask(name, &mask);
-    Ok(())
-}
-
 fn render_view(config: &Config, mesh: &Mesh, mask: Option<&[bool]>, cam: &Camera) -> Result<Rendered> {
     let a = &config.args;
     let (w, h) = (cam.width as usize, cam.height as usize);
@@ -498,7 +477,8 @@ fn run() -> Result<ExitCode> {
             .into());
     }
     if let Some(p) = &a.mask_faces {
-        attach_face_mask(&mut mesh, &a.mask, p)?;
+        let mask = npy::read_face_mask(p, mesh.face_count())?;
+        mesh.set_face_mask(&a.mask, &mask);
     }
     let skip = if a.no_mask { None } else { mesh.face_mask(&a.mask) };
     let drawn: Vec<DVec3> = match &skip {

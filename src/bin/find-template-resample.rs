@@ -11,7 +11,6 @@ use clap::{Parser, ValueEnum};
 use common::{note, usage};
 use find::io::{npy, NpyArray, NpyData};
 use find::remesh::{self, DecimateOptions, Resampled, SubdivideOptions, SubdivisionScheme};
-use find::Mesh;
 use std::path::PathBuf;
 use std::process::ExitCode;
 
@@ -199,27 +198,6 @@ fn name_and_path(spec: &str, flag: &str) -> Result<(String, PathBuf)> {
 }
 
 /// Attaches the face mask listed (as face indices) in an NPY file.
-fn attach_face_mask(mesh: &mut Mesh, name: &str, path: &std::path::Path) -> Result<()> {
-    let array = npy::read_npy(path)?;
-    let indices = array.to_i64_vec().map_err(|e| e.with_path(path))?;
-    let mut mask = vec![false; mesh.face_count()];
-    for (i, &f) in indices.iter().enumerate() {
-        if f < 0 || f as usize >= mask.len() {
-            return Err(find::Error::invalid_data(format!(
-                "face index {f} is out of range (the mesh has {} faces)",
-                mask.len()
-            ))
-            .at(format!("entry {i}"))
-            .with_path(path)
-            .with_fix("give a face list made for this mesh")
-            .into());
-        }
-        mask[f as usize] = true;
-    }
-    mesh.set_face_mask(name, &mask);
-    Ok(())
-}
-
 fn run() -> Result<ExitCode> {
     let args = Args::parse();
     // Check the flags that need no input before reading it.
@@ -234,7 +212,8 @@ fn run() -> Result<ExitCode> {
 
     let mut mesh = common::read_mesh(&args.input, args.format.as_deref())?;
     for (name, path) in &masks {
-        attach_face_mask(&mut mesh, name, path)?;
+        let mask = npy::read_face_mask(path, mesh.face_count())?;
+        mesh.set_face_mask(name, &mask);
     }
     if let Some(csv) = &args.keypoints {
         mesh.keypoints = find::io::read_keypoints_csv(csv, &args.keypoints_row)?;

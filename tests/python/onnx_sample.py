@@ -16,18 +16,13 @@ example k is the same with its "pca" coordinates.
 import argparse
 import json
 import os
+import sys
 
 import numpy as np
 import onnxruntime as ort
 
-
-def read_obj_vertices(path):
-    vs = []
-    with open(path) as f:
-        for line in f:
-            if line.startswith("v "):
-                vs.append([float(t) for t in line.split()[1:4]])
-    return np.asarray(vs, dtype=np.float32)
+sys.path.insert(0, os.path.join(os.path.dirname(os.path.abspath(__file__)), "..", "..", "scripts"))
+from onnx_to_safetensors import read_obj_vertices  # noqa: E402  (the converter's plain OBJ vertex reader)
 
 
 def main():

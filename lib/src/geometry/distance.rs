@@ -7,6 +7,30 @@ use crate::mesh::Mesh;
 use glam::Vec3;
 use rayon::prelude::*;
 
+/// What a chamfer averages over its nearest-neighbour distances: registration
+/// (`find::register`) and the training loss (`find::loss::chamfer`) both take this.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, serde::Serialize, serde::Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum ChamferDistance {
+    /// Squared distances, m² (PyTorch3D's `chamfer_distance`, the official FIND loss).
+    /// The default: λ_chamf = 1e4 was tuned with it (with plain distances the same weight
+    /// makes chamfer ~1000× larger against smoothness).
+    #[default]
+    Squared,
+    /// Plain Euclidean distances, m (the paper's Eq. 1 writes ‖·‖₂); less pulled by outliers.
+    Euclidean,
+}
+
+impl ChamferDistance {
+    /// `squared` or `euclidean`.
+    pub fn name(self) -> &'static str {
+        match self {
+            ChamferDistance::Squared => "squared",
+            ChamferDistance::Euclidean => "euclidean",
+        }
+    }
+}
+
 /// Summary statistics of a set of distances.
 #[derive(Debug, Clone, Copy, PartialEq, Default)]
 pub struct DistanceStats {

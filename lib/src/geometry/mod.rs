@@ -1,10 +1,15 @@
-//! Geometric queries on meshes: closest points through a bounding-volume hierarchy, and
-//! point-to-surface and Hausdorff distances built on them, and symmetric eigen-decomposition (3×3 and n×n).
+//! Geometric queries: closest points on meshes through a bounding-volume hierarchy,
+//! point-to-surface and Hausdorff distances built on them, nearest neighbours in point sets
+//! (KD-tree), and symmetric eigen-decomposition (3×3 and n×n).
 
 pub mod bvh;
 pub mod distance;
 pub mod eigen;
+pub mod kdtree;
 
 pub use bvh::{ClosestHit, TriangleBvh};
-pub use distance::{hausdorff, point_to_surface, DistanceStats, HausdorffOptions, HausdorffReport};
+pub use distance::{
+    hausdorff, point_to_surface, ChamferDistance, DistanceStats, HausdorffOptions, HausdorffReport,
+};
 pub use eigen::{symmetric_eigen, symmetric_eigen_n};
+pub use kdtree::{Nearest, PointTree};

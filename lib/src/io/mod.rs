@@ -10,11 +10,13 @@
 //! UV convention, when the mesh has UVs); PLY carries all of that except the texture,
 //! plus every named per-vertex and per-face attribute. See [`obj`] and [`ply`].
 
+pub mod atomic;
 pub mod keypoints;
 pub mod npy;
 pub mod obj;
 pub mod ply;
 
+pub use atomic::{write_atomic, write_text};
 /// The `image` crate, whose `RgbImage` holds a [`crate::mesh::Texture`]'s pixels.
 pub use image;
 pub use keypoints::read_keypoints_csv;

@@ -316,6 +316,14 @@ pub fn read_npy(path: &Path) -> Result<NpyArray> {
     read_npy_from(&mut BufReader::with_capacity(1 << 20, file)).map_err(|e| e.with_path(path))
 }
 
+/// Reads a face mask for a mesh of `faces` faces from `path`: FIND's list of face indices
+/// (any integer dtype, e.g. `templ_masked_faces.npy`) or a bool array of one entry a face.
+pub fn read_face_mask(path: &Path, faces: usize) -> Result<Vec<bool>> {
+    read_npy(path)?
+        .to_mask(faces, "face mask")
+        .map_err(|e| e.with_path(path).with_fix("give a face mask made for this mesh"))
+}
+
 /// Reads NPY from a stream. Exactly one array is consumed: anything after its values is
 /// left in the stream.
 pub fn read_npy_from(reader: &mut dyn Read) -> Result<NpyArray> {

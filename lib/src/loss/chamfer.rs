@@ -2,23 +2,10 @@
 
 use super::{check_points, indices, points_of, row_norm2, safe_sqrt};
 use crate::error::{Error, Result};
-use crate::model::candle_error;
-use crate::register::chamfer::PointTree;
+use crate::geometry::PointTree;
 use candle_core::Tensor;
-use serde::{Deserialize, Serialize};
 
-/// What [`chamfer`] averages over the nearest-neighbour distances.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
-#[serde(rename_all = "lowercase")]
-pub enum ChamferDistance {
-    /// Squared distances, m² (PyTorch3D's `chamfer_distance`, the official FIND loss).
-    /// The default: λ_chamf = 1e4 was tuned with it (with plain distances the same weight
-    /// makes chamfer ~1000× larger against smoothness).
-    #[default]
-    Squared,
-    /// Plain Euclidean distances, m (the paper's Eq. 1 writes ‖·‖₂, summed; here averaged).
-    Euclidean,
-}
+pub use crate::geometry::ChamferDistance;
 
 /// Symmetric chamfer between `pred` `[N, 3]` and `target` `[M, 3]` (F32 or F64, same
 /// dtype): the mean over `pred` of φ(distance to its nearest `target` point) plus the mean
@@ -64,5 +51,5 @@ pub fn chamfer(pred: &Tensor, target: &Tensor, distance: ChamferDistance) -> Res
             }
         }
     })()
-    .map_err(candle_error)
+    .map_err(Error::from)
 }

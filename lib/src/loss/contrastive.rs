@@ -2,7 +2,6 @@
 
 use super::{check_float, indices, safe_sqrt, vector};
 use crate::error::{Error, Result};
-use crate::model::candle_error;
 use candle_core::{Tensor, D};
 use rand::seq::SliceRandom;
 use serde::{Deserialize, Serialize};
@@ -134,7 +133,7 @@ pub fn contrastive(
         let hinge = inside.relu()?.sqr()?;
         ((y * d2)? + (one_minus_y * hinge)?)?.mean_all()
     })()
-    .map_err(candle_error)
+    .map_err(Error::from)
 }
 
 /// All unordered pairs `i < j` of `0..b`, shuffled with `rng` and truncated to `max_pairs`.

@@ -32,7 +32,6 @@ pub use texture::{
 };
 
 use crate::error::{Error, Result};
-use crate::model::candle_error;
 use candle_core::{DType, Tensor};
 use glam::Vec3;
 use serde::{Deserialize, Serialize};
@@ -109,7 +108,7 @@ pub(crate) fn row_norm2(x: &Tensor) -> candle_core::Result<Tensor> {
 /// An `[n, 3]` tensor of `points` in `dtype` on `device` (no gradient).
 pub fn points_tensor(points: &[Vec3], dtype: DType, device: &candle_core::Device) -> Result<Tensor> {
     let flat: Vec<f32> = points.iter().flat_map(|p| p.to_array()).collect();
-    Tensor::from_slice(&flat, (points.len(), 3), device).and_then(|t| t.to_dtype(dtype)).map_err(candle_error)
+    Tensor::from_slice(&flat, (points.len(), 3), device).and_then(|t| t.to_dtype(dtype)).map_err(Error::from)
 }
 
 /// Checks that `t` is an `[n, 3]` floating-point tensor and returns `n`.
@@ -133,23 +132,15 @@ pub(crate) fn check_float(t: &Tensor, what: &str) -> Result<()> {
 
 /// The values of an `[n, 3]` tensor as points (f32), without gradient.
 pub(crate) fn points_of(t: &Tensor) -> Result<Vec<Vec3>> {
-    let v: Vec<f32> = t
-        .detach()
-        .to_dtype(DType::F32)
-        .and_then(|t| t.flatten_all())
-        .and_then(|t| t.to_vec1())
-        .map_err(candle_error)?;
+    let v: Vec<f32> =
+        t.detach().to_dtype(DType::F32).and_then(|t| t.flatten_all()).and_then(|t| t.to_vec1())?;
     Ok(v.chunks_exact(3).map(|c| Vec3::new(c[0], c[1], c[2])).collect())
 }
 
 /// The values of an `[n, 3]` tensor as f64 triples, without gradient.
 pub(crate) fn values_f64(t: &Tensor) -> Result<Vec<[f64; 3]>> {
-    let v: Vec<f64> = t
-        .detach()
-        .to_dtype(DType::F64)
-        .and_then(|t| t.flatten_all())
-        .and_then(|t| t.to_vec1())
-        .map_err(candle_error)?;
+    let v: Vec<f64> =
+        t.detach().to_dtype(DType::F64).and_then(|t| t.flatten_all()).and_then(|t| t.to_vec1())?;
     Ok(v.chunks_exact(3).map(|c| [c[0], c[1], c[2]]).collect())
 }
 
@@ -157,12 +148,12 @@ pub(crate) fn values_f64(t: &Tensor) -> Result<Vec<[f64; 3]>> {
 pub(crate) fn vector(values: &[f64], like: &Tensor) -> Result<Tensor> {
     Tensor::from_slice(values, values.len(), like.device())
         .and_then(|t| t.to_dtype(like.dtype()))
-        .map_err(candle_error)
+        .map_err(Error::from)
 }
 
 /// A 1-D u32 index tensor on `like`'s device.
 pub(crate) fn indices(values: &[u32], like: &Tensor) -> Result<Tensor> {
-    Tensor::from_slice(values, values.len(), like.device()).map_err(candle_error)
+    Tensor::from_slice(values, values.len(), like.device()).map_err(Error::from)
 }
 
 #[cfg(test)]

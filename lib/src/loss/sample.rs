@@ -2,7 +2,6 @@
 
 use super::{check_float, indices, vector};
 use crate::error::{Error, Result};
-use crate::model::candle_error;
 use candle_core::{Tensor, D};
 use glam::Vec3;
 use rand::Rng;
@@ -154,5 +153,5 @@ pub fn sample_points(vertices: &Tensor, faces: &[[u32; 3]], samples: &SurfaceSam
         let w = w.reshape((n, 3, 1))?;
         corners.broadcast_mul(&w)?.sum(D::Minus2)
     })()
-    .map_err(candle_error)
+    .map_err(Error::from)
 }

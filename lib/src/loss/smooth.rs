@@ -4,7 +4,6 @@ use super::sample::check_faces;
 use super::{check_points, indices, row_norm2, safe_sqrt, values_f64, vector};
 use crate::error::{Error, Result};
 use crate::mesh::{EdgeMap, Mesh};
-use crate::model::candle_error;
 use candle_core::Tensor;
 use glam::Vec3;
 use rayon::prelude::*;
@@ -192,14 +191,14 @@ impl Smoothness {
             let gathered = (vertices.index_select(&cols, 0)? * coef)?;
             vertices.zeros_like()?.index_add(&rows, &gathered, 0)? - vertices
         })()
-        .map_err(candle_error)
+        .map_err(Error::from)
     }
 
     /// The Laplacian loss: the mean over vertices of the plain norm ‖δ_i‖ (not squared; m)
     /// of [`Smoothness::laplacian_offsets`].
     pub fn laplacian(&self, vertices: &Tensor) -> Result<Tensor> {
         let delta = self.laplacian_offsets(vertices)?;
-        (|| safe_sqrt(&row_norm2(&delta)?)?.mean_all())().map_err(candle_error)
+        (|| safe_sqrt(&row_norm2(&delta)?)?.mean_all())().map_err(Error::from)
     }
 
     /// The edge-length loss: the mean over unique edges of the squared edge length (m²),
@@ -215,6 +214,6 @@ impl Smoothness {
                 .sum_all()?
                 .affine(1.0 / e, 0.0)
         })()
-        .map_err(candle_error)
+        .map_err(Error::from)
     }
 }

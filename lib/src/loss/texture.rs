@@ -4,7 +4,6 @@ use super::check_float;
 use super::sample::draw_surface_samples;
 use crate::error::{Error, Result};
 use crate::mesh::{Mesh, CAP_ATTRIBUTE};
-use crate::model::candle_error;
 use candle_core::{DType, Tensor};
 use glam::{Vec2, Vec3};
 use serde::{Deserialize, Serialize};
@@ -29,9 +28,7 @@ impl TextureSamples {
         let colours: Vec<Vec3> = self.colours.iter().map(|c| Vec3::from_array(*c)).collect();
         let colours = super::points_tensor(&colours, dtype, device)?;
         let mask: Vec<f32> = self.mask.iter().map(|&m| m as u8 as f32).collect();
-        let mask = Tensor::from_slice(&mask, mask.len(), device)
-            .and_then(|t| t.to_dtype(dtype))
-            .map_err(candle_error)?;
+        let mask = Tensor::from_slice(&mask, mask.len(), device).and_then(|t| t.to_dtype(dtype))?;
         Ok((points, colours, mask))
     }
 }
@@ -234,5 +231,5 @@ pub fn texture_with(
         };
         se.affine(1.0 / count.max(1.0), 0.0)
     })()
-    .map_err(candle_error)
+    .map_err(Error::from)
 }

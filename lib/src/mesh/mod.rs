@@ -9,11 +9,13 @@ mod attributes;
 mod normals;
 mod sample;
 mod topology;
+mod union_find;
 mod validate;
 
 pub use attributes::{Attribute, AttributeValues};
 pub use sample::SurfaceSample;
 pub use topology::{boundary_loops, vertex_faces, EdgeMap, Topology};
+pub use union_find::{face_components, UnionFind};
 pub use validate::ValidationReport;
 
 use glam::{Vec2, Vec3};

@@ -114,14 +114,7 @@ impl Topology {
             (0..3).any(|k| t[k] == a && t[(k + 1) % 3] == b)
         };
         // Union-find over faces sharing a manifold-or-not edge.
-        let mut parent: Vec<u32> = (0..mesh.faces.len() as u32).collect();
-        fn root(p: &mut [u32], mut x: u32) -> u32 {
-            while p[x as usize] != x {
-                p[x as usize] = p[p[x as usize] as usize];
-                x = p[x as usize];
-            }
-            x
-        }
+        let mut sets = super::UnionFind::new(mesh.faces.len());
         for e in 0..em.len() {
             let fs = em.faces_of(e);
             match fs.len() {
@@ -135,14 +128,11 @@ impl Topology {
                 _ => non_manifold_edges += 1,
             }
             for w in fs.windows(2) {
-                let (ra, rb) = (root(&mut parent, w[0]), root(&mut parent, w[1]));
-                if ra != rb {
-                    parent[ra.max(rb) as usize] = ra.min(rb);
-                }
+                sets.union(w[0], w[1]);
             }
         }
         // Components, numbered by decreasing size.
-        let roots: Vec<u32> = (0..mesh.faces.len() as u32).map(|f| root(&mut parent, f)).collect();
+        let roots: Vec<u32> = (0..mesh.faces.len() as u32).map(|f| sets.find(f)).collect();
         let mut size = vec![0u32; mesh.faces.len()];
         for &r in &roots {
             size[r as usize] += 1;
@@ -159,29 +149,25 @@ impl Topology {
         let (vf_count, vf) = vertex_faces(mesh);
         let referenced = (0..nv).filter(|&v| vf_count[v + 1] > vf_count[v]).count();
         let mut non_manifold_vertices = 0;
-        let mut local: Vec<u32> = Vec::new();
+        let mut local = super::UnionFind::default();
         for v in 0..nv {
             let fan = &vf[vf_count[v] as usize..vf_count[v + 1] as usize];
             if fan.len() < 2 {
                 continue;
             }
             // Union faces of this fan that share an edge through v.
-            local.clear();
-            local.extend(0..fan.len() as u32);
+            local.reset(fan.len());
             for (i, &fi) in fan.iter().enumerate() {
                 let t = mesh.faces[fi as usize];
                 for (j, &fj) in fan.iter().enumerate().skip(i + 1) {
                     let s = mesh.faces[fj as usize];
                     let shared = t.iter().filter(|&&x| x != v as u32 && s.contains(&x)).count();
                     if shared > 0 {
-                        let (ra, rb) = (root(&mut local, i as u32), root(&mut local, j as u32));
-                        if ra != rb {
-                            local[ra.max(rb) as usize] = ra.min(rb);
-                        }
+                        local.union(i as u32, j as u32);
                     }
                 }
             }
-            let fans = (0..fan.len() as u32).filter(|&i| root(&mut local, i) == i).count();
+            let fans = (0..fan.len() as u32).filter(|&i| local.find(i) == i).count();
             if fans > 1 {
                 non_manifold_vertices += 1;
             }

@@ -22,7 +22,6 @@ use candle_nn::VarMap;
 use rand::rngs::StdRng;
 use rand::{Rng, SeedableRng};
 
-use super::candle_error;
 use super::config::{Encoding, ModelConfig};
 use crate::error::Result;
 
@@ -67,8 +66,8 @@ pub fn init_weights(config: &ModelConfig, seed: u64, device: &Device) -> Result<
     let mut rng = StdRng::seed_from_u64(seed);
     let varmap = VarMap::new();
     let add = |name: String, values: Vec<f32>, shape: &[usize]| -> Result<()> {
-        let t = Tensor::from_vec(values, shape, device).map_err(candle_error)?;
-        let v = Var::from_tensor(&t).map_err(candle_error)?;
+        let t = Tensor::from_vec(values, shape, device)?;
+        let v = Var::from_tensor(&t)?;
         varmap.data().lock().expect("the var map is not poisoned").insert(name, v);
         Ok(())
     };

@@ -21,11 +21,3 @@ pub mod ops;
 pub use config::{Activation, Encoding, ModelConfig};
 pub use network::{Network, Output};
 pub use onnx::{import_onnx, import_onnx_to_dir};
-
-use crate::error::Error;
-
-/// Turns a candle error into the crate's error.
-pub(crate) fn candle_error(e: candle_core::Error) -> Error {
-    let message = format!("model computation failed: {e}");
-    Error::invalid_data(message).with_source(e)
-}

@@ -35,7 +35,6 @@ use candle_core::{DType, Device, Tensor};
 use candle_nn::{Linear, VarBuilder};
 use glam::Vec3;
 
-use super::candle_error;
 use super::config::{Activation, Encoding, ModelConfig};
 use super::ops::{linear_act, Act};
 use crate::error::{Error, Result};
@@ -90,28 +89,25 @@ impl Network {
         let b = match c.encoding {
             Encoding::Positional { frequencies, .. } => Some(
                 Tensor::from_vec(positional_matrix(frequencies), (3, 3 * frequencies), vb.device())
-                    .and_then(|t| t.to_dtype(vb.dtype()))
-                    .map_err(candle_error)?,
+                    .and_then(|t| t.to_dtype(vb.dtype()))?,
             ),
-            Encoding::GaussianFourier { features, .. } => {
-                Some(vb.pp("encoding").get((3, features), "b").map_err(candle_error)?)
-            }
+            Encoding::GaussianFourier { features, .. } => Some(vb.pp("encoding").get((3, features), "b")?),
             Encoding::None => None,
         };
         let mut trunk = Vec::new();
         let mut inp = c.encoding.output_dim();
         for i in 0..c.trunk_layers {
-            trunk.push(layer(&vb, "trunk", i, inp, c.width).map_err(candle_error)?);
+            trunk.push(layer(&vb, "trunk", i, inp, c.width)?);
             inp = c.width;
         }
         let head = |name: &str, first: usize| -> Result<Vec<Linear>> {
             let mut layers = Vec::new();
             let mut inp = first;
             for i in 0..c.head_layers {
-                layers.push(layer(&vb, name, i, inp, c.width).map_err(candle_error)?);
+                layers.push(layer(&vb, name, i, inp, c.width)?);
                 inp = c.width;
             }
-            layers.push(layer(&vb, name, c.head_layers, inp, 3).map_err(candle_error)?);
+            layers.push(layer(&vb, name, c.head_layers, inp, 3)?);
             Ok(layers)
         };
         let displacement = head("displacement", c.displacement_input())?;
@@ -122,7 +118,7 @@ impl Network {
     /// Loads f32 weights from a safetensors file onto `device`.
     pub fn load(config: &ModelConfig, path: &Path, device: &Device) -> Result<Self> {
         let tensors: HashMap<String, Tensor> = candle_core::safetensors::load(path, device).map_err(|e| {
-            candle_error(e)
+            Error::from(e)
                 .with_path(path)
                 .with_fix("give a safetensors file written by scripts/onnx_to_safetensors.py or find-train")
         })?;
@@ -165,7 +161,7 @@ impl Network {
             parts.push(a.cos()?);
             Tensor::cat(&parts, 1)
         };
-        run().map_err(candle_error)
+        run().map_err(Error::from)
     }
 
     /// The trunk feature g `[N,width]` for points `[N,3]`.
@@ -184,7 +180,7 @@ impl Network {
         }
         let mut h = encoded.clone();
         for l in &self.trunk {
-            h = fused(&h, l, self.act()).map_err(candle_error)?;
+            h = fused(&h, l, self.act())?;
         }
         Ok(h)
     }
@@ -267,7 +263,7 @@ impl Network {
                     t.dims()
                 )));
             }
-            t.contiguous().map_err(candle_error)
+            t.contiguous().map_err(Error::from)
         };
         let mut d_codes = vec![code(shape, c.shape_code, "shape")?];
         match (pose, c.pose_code) {
@@ -284,7 +280,7 @@ impl Network {
             let colour = ((self.head(&self.colour, &g, &t_codes)? + 1.0)? * 0.5)?;
             Ok(Output { displacement, colour })
         };
-        run().map_err(candle_error)
+        run().map_err(Error::from)
     }
 
     /// [`Network::forward`] on plain data, on the network's device: points, one code of each
@@ -298,13 +294,13 @@ impl Network {
     ) -> Result<(Vec<Vec3>, Vec<[f32; 3]>)> {
         let device = self.trunk[0].weight().device().clone();
         let flat: Vec<f32> = points.iter().flat_map(|p| p.to_array()).collect();
-        let t = |v: Vec<f32>, shape: &[usize]| Tensor::from_vec(v, shape, &device).map_err(candle_error);
+        let t = |v: Vec<f32>, shape: &[usize]| Tensor::from_vec(v, shape, &device).map_err(Error::from);
         let x = t(flat, &[points.len(), 3])?;
         let s = t(shape.to_vec(), &[shape.len()])?;
         let p = if pose.is_empty() { None } else { Some(t(pose.to_vec(), &[pose.len()])?) };
         let tx = t(texture.to_vec(), &[texture.len()])?;
         let out = self.forward(&x, &s, p.as_ref(), &tx)?;
-        let rows = |t: &Tensor| t.to_vec2::<f32>().map_err(candle_error);
+        let rows = |t: &Tensor| t.to_vec2::<f32>().map_err(Error::from);
         let d = rows(&out.displacement)?.into_iter().map(|r| Vec3::new(r[0], r[1], r[2])).collect();
         let c = rows(&out.colour)?.into_iter().map(|r| [r[0], r[1], r[2]]).collect();
         Ok((d, c))

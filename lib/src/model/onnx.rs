@@ -24,7 +24,6 @@ use std::path::Path;
 use candle_core::{DType, Device, Tensor};
 use candle_nn::VarBuilder;
 
-use super::candle_error;
 use super::config::{Activation, Encoding, ModelConfig};
 use super::network::Network;
 use crate::error::{Error, Result};
@@ -487,7 +486,7 @@ pub fn import_onnx_to_dir(onnx: &Path, out: &Path) -> Result<ModelConfig> {
     std::fs::create_dir_all(out).map_err(|e| Error::io(e).with_path(out))?;
     config.write(&out.join("config.json"))?;
     let weights = out.join("weights.safetensors");
-    candle_core::safetensors::save(&tensors, &weights).map_err(|e| candle_error(e).with_path(&weights))?;
+    candle_core::safetensors::save(&tensors, &weights).map_err(|e| Error::from(e).with_path(&weights))?;
     Ok(config)
 }
 

@@ -16,30 +16,12 @@
 //! `⌈(1 − f)·n⌉` points with the smallest distances, so that template points over a hole
 //! in a partial scan (or scan points on clutter) do not pull the fit.
 
-use crate::error::{Error, Result};
+use crate::error::Result;
 use glam::{DVec3, Vec3};
-use kiddo::{ImmutableKdTree, SquaredEuclidean};
-use rayon::prelude::*;
 
-/// What is averaged over the nearest-neighbour distances.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
-pub enum Distance {
-    /// Squared distances (PyTorch3D's chamfer, the official FIND loss; m²).
-    #[default]
-    Squared,
-    /// Plain distances (m); less pulled by outliers.
-    Euclidean,
-}
-
-impl Distance {
-    /// `squared` or `euclidean`.
-    pub fn name(self) -> &'static str {
-        match self {
-            Distance::Squared => "squared",
-            Distance::Euclidean => "euclidean",
-        }
-    }
-}
+/// What is averaged over the nearest-neighbour distances (the one enum for it, shared
+/// with the training loss).
+pub use crate::geometry::ChamferDistance as Distance;
 
 /// How a chamfer distance is computed.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -56,73 +38,7 @@ impl Default for ChamferOptions {
     }
 }
 
-/// A KD-tree over a point set, for nearest-neighbour queries.
-pub struct PointTree {
-    tree: ImmutableKdTree<f32, 3>,
-    len: usize,
-}
-
-impl PointTree {
-    /// Builds the tree. Fails for an empty set or non-finite points.
-    pub fn new(points: &[Vec3]) -> Result<PointTree> {
-        if points.is_empty() {
-            return Err(Error::invalid_data("no points to build a KD-tree over"));
-        }
-        if let Some(i) = points.iter().position(|p| !p.is_finite()) {
-            return Err(
-                Error::invalid_data(format!("point {} is not finite", points[i])).at(format!("point {i}"))
-            );
-        }
-        let coords: Vec<[f32; 3]> = points.iter().map(|p| p.to_array()).collect();
-        let tree = ImmutableKdTree::new_from_slice(&coords)
-            .map_err(|e| Error::invalid_data(format!("cannot build a KD-tree: {e:?}")))?;
-        Ok(PointTree { tree, len: points.len() })
-    }
-
-    /// Number of points in the tree.
-    pub fn len(&self) -> usize {
-        self.len
-    }
-
-    /// True when the tree holds no points (never: [`PointTree::new`] refuses empty sets).
-    pub fn is_empty(&self) -> bool {
-        self.len == 0
-    }
-
-    /// The index of the point nearest to `q` and its squared distance.
-    #[inline]
-    pub fn nearest(&self, q: Vec3) -> (u32, f32) {
-        let r = self.tree.query(&q.to_array()).nearest_one::<SquaredEuclidean<f32>>().execute();
-        (r.item, r.distance)
-    }
-
-    /// Nearest neighbours of all `queries` (in parallel, results in query order).
-    pub fn nearest_all(&self, queries: &[Vec3]) -> Nearest {
-        let mut index = vec![0u32; queries.len()];
-        let mut dist2 = vec![0f32; queries.len()];
-        const CHUNK: usize = 1024;
-        index.par_chunks_mut(CHUNK).zip(dist2.par_chunks_mut(CHUNK)).enumerate().for_each(
-            |(c, (idx, d2))| {
-                for (k, q) in queries[c * CHUNK..].iter().take(idx.len()).enumerate() {
-                    let (i, d) = self.nearest(*q);
-                    idx[k] = i;
-                    d2[k] = d;
-                }
-            },
-        );
-        Nearest { index, dist2 }
-    }
-}
-
-/// Nearest neighbours of a set of query points: for query `i`, the index of its nearest
-/// point and the squared distance to it.
-#[derive(Debug, Clone, PartialEq)]
-pub struct Nearest {
-    /// Index of the nearest point, per query.
-    pub index: Vec<u32>,
-    /// Squared distance to it, per query.
-    pub dist2: Vec<f32>,
-}
+pub use crate::geometry::kdtree::{Nearest, PointTree};
 
 /// The nearest-neighbour pairs of a chamfer evaluation, with which points the trim kept.
 #[derive(Debug, Clone)]

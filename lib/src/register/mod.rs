@@ -168,13 +168,7 @@ pub fn check_mesh(mesh: &Mesh) -> Result<()> {
     Ok(())
 }
 
-/// A 64-bit mix (SplitMix64's finaliser) for per-step seeds.
-fn mix(mut z: u64) -> u64 {
-    z = z.wrapping_add(0x9E37_79B9_7F4A_7C15);
-    z = (z ^ (z >> 30)).wrapping_mul(0xBF58_476D_1CE4_E5B9);
-    z = (z ^ (z >> 27)).wrapping_mul(0x94D0_49BB_1331_11EB);
-    z ^ (z >> 31)
-}
+use crate::seed::mix;
 
 /// The seed of side `side` (0 template, 1 scan) at step `step` of phase `phase`.
 fn step_seed(seed: u64, phase: u64, step: usize, side: u64) -> u64 {

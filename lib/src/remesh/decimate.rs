@@ -440,34 +440,23 @@ fn mark_bow_ties(mesh: &Mesh, alive: &[bool], frozen: &mut [bool]) {
             }
         }
     }
-    let mut parent: Vec<usize> = Vec::new();
-    fn root(p: &mut [usize], mut x: usize) -> usize {
-        while p[x] != x {
-            p[x] = p[p[x]];
-            x = p[x];
-        }
-        x
-    }
+    let mut sets = crate::mesh::UnionFind::default();
     for v in 0..nv {
         let fan = &vf[start[v] as usize..start[v + 1] as usize];
         if fan.len() < 2 {
             continue;
         }
-        parent.clear();
-        parent.extend(0..fan.len());
+        sets.reset(fan.len());
         for i in 0..fan.len() {
             let t = mesh.faces[fan[i] as usize];
             for j in i + 1..fan.len() {
                 let s = mesh.faces[fan[j] as usize];
                 if t.iter().any(|&x| x != v as u32 && s.contains(&x)) {
-                    let (a, b) = (root(&mut parent, i), root(&mut parent, j));
-                    if a != b {
-                        parent[a.max(b)] = a.min(b);
-                    }
+                    sets.union(i as u32, j as u32);
                 }
             }
         }
-        if (0..fan.len()).filter(|&i| root(&mut parent, i) == i).count() > 1 {
+        if (0..fan.len() as u32).filter(|&i| sets.find(i) == i).count() > 1 {
             frozen[v] = true;
         }
     }
@@ -631,14 +620,7 @@ fn assemble(mesh: &Mesh, bvh: &TriangleBvh, out: &core::Outcome, autoclean: bool
 /// UV charts: faces joined across edges whose two faces agree on both ends' UVs.
 fn uv_charts(mesh: &Mesh, uv: &Uvs) -> Vec<u32> {
     let nf = mesh.faces.len();
-    let mut parent: Vec<u32> = (0..nf as u32).collect();
-    fn root(p: &mut [u32], mut x: u32) -> u32 {
-        while p[x as usize] != x {
-            p[x as usize] = p[p[x as usize] as usize];
-            x = p[x as usize];
-        }
-        x
-    }
+    let mut sets = crate::mesh::UnionFind::new(nf);
     let em = EdgeMap::new(mesh);
     let corner_uv = |f: usize, v: u32| -> Vec2 {
         let k = mesh.faces[f].iter().position(|&x| x == v).unwrap_or(0);
@@ -650,14 +632,11 @@ fn uv_charts(mesh: &Mesh, uv: &Uvs) -> Vec<u32> {
         for w in fs.windows(2) {
             let (f, g) = (w[0] as usize, w[1] as usize);
             if corner_uv(f, a) == corner_uv(g, a) && corner_uv(f, b) == corner_uv(g, b) {
-                let (ra, rb) = (root(&mut parent, f as u32), root(&mut parent, g as u32));
-                if ra != rb {
-                    parent[ra.max(rb) as usize] = ra.min(rb);
-                }
+                sets.union(f as u32, g as u32);
             }
         }
     }
-    (0..nf as u32).map(|f| root(&mut parent, f)).collect()
+    (0..nf as u32).map(|f| sets.find(f)).collect()
 }
 
 /// Per-corner UVs of the output: each corner takes the UV of its vertex's closest point on

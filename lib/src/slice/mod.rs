@@ -152,47 +152,6 @@ fn check_finite(mesh: &Mesh) -> Result<()> {
     Ok(())
 }
 
-/// Labels of face components (faces sharing a vertex are connected), 0 for the largest,
-/// and their sizes in faces.
-fn face_components(mesh: &Mesh) -> (Vec<u32>, Vec<usize>) {
-    let mut parent: Vec<u32> = (0..mesh.positions.len() as u32).collect();
-    fn root(p: &mut [u32], mut x: u32) -> u32 {
-        while p[x as usize] != x {
-            p[x as usize] = p[p[x as usize] as usize];
-            x = p[x as usize];
-        }
-        x
-    }
-    for t in &mesh.faces {
-        for k in 1..3 {
-            let (a, b) = (root(&mut parent, t[0]), root(&mut parent, t[k]));
-            if a != b {
-                parent[a.max(b) as usize] = a.min(b);
-            }
-        }
-    }
-    let mut label = vec![u32::MAX; mesh.positions.len()];
-    let mut sizes: Vec<usize> = Vec::new();
-    let mut face_label = Vec::with_capacity(mesh.faces.len());
-    for t in &mesh.faces {
-        let r = root(&mut parent, t[0]) as usize;
-        if label[r] == u32::MAX {
-            label[r] = sizes.len() as u32;
-            sizes.push(0);
-        }
-        sizes[label[r] as usize] += 1;
-        face_label.push(label[r]);
-    }
-    let mut order: Vec<usize> = (0..sizes.len()).collect();
-    order.sort_by_key(|&c| (std::cmp::Reverse(sizes[c]), c));
-    let mut rank = vec![0u32; sizes.len()];
-    for (i, &c) in order.iter().enumerate() {
-        rank[c] = i as u32;
-    }
-    let sorted: Vec<usize> = order.iter().map(|&c| sizes[c]).collect();
-    (face_label.iter().map(|&l| rank[l as usize]).collect(), sorted)
-}
-
 /// Slices a raw foot scan: fits (or takes) the slice plane, moves the mesh into the
 /// canonical frame, cuts it at [`SliceOptions::height`] above its lowest point, caps the
 /// cut with cap faces facing +Z (marked in the `cap` mask; on OBJ output they follow
@@ -268,7 +227,7 @@ pub fn slice(mesh: &Mesh, options: &SliceOptions) -> Result<Sliced> {
     let mut c = cut::cut_below(&m, &cut_plane, tol)?;
     let report = cap::cap(&mut c, &cut_plane, options.refine, tol)?;
     let mut out = c.mesh;
-    let (labels, sizes) = face_components(&out);
+    let (labels, sizes) = crate::mesh::face_components(&out);
     let (mut dropped_components, mut dropped_faces) = (0, 0);
     if !options.keep_all_components && sizes.len() > 1 {
         dropped_components = sizes.len() - 1;

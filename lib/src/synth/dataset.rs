@@ -100,12 +100,7 @@ pub fn scan_seed(seed: u64, subject: usize, scan: usize) -> u64 {
     splitmix(subject_seed(seed, subject) ^ splitmix(0x5ca7 + scan as u64))
 }
 
-fn splitmix(mut z: u64) -> u64 {
-    z = z.wrapping_add(0x9e37_79b9_7f4a_7c15);
-    z = (z ^ (z >> 30)).wrapping_mul(0xbf58_476d_1ce4_e5b9);
-    z = (z ^ (z >> 27)).wrapping_mul(0x94d0_49bb_1331_11eb);
-    z ^ (z >> 31)
-}
+use crate::seed::mix as splitmix;
 
 /// Foot ID of subject `i` (0-based): "0001"….
 pub fn foot_id(i: usize) -> String {

@@ -333,30 +333,8 @@ fn split_longest_boundary_edge(m: &mut Mesh) {
 }
 
 fn keep_largest(m: &mut Mesh) {
-    let nv = m.positions.len();
-    let mut parent: Vec<u32> = (0..nv as u32).collect();
-    fn root(p: &mut [u32], mut x: u32) -> u32 {
-        while p[x as usize] != x {
-            p[x as usize] = p[p[x as usize] as usize];
-            x = p[x as usize];
-        }
-        x
-    }
-    for f in &m.faces {
-        for k in 1..3 {
-            let (a, b) = (root(&mut parent, f[0]), root(&mut parent, f[k]));
-            if a != b {
-                parent[a.max(b) as usize] = a.min(b);
-            }
-        }
-    }
-    let mut count = vec![0usize; nv];
-    let roots: Vec<u32> = m.faces.iter().map(|f| root(&mut parent, f[0])).collect();
-    for &r in &roots {
-        count[r as usize] += 1;
-    }
-    let best = (0..nv).max_by_key(|&i| (count[i], std::cmp::Reverse(i))).unwrap_or(0) as u32;
-    let keep: Vec<bool> = roots.iter().map(|&r| r == best).collect();
+    let (labels, _) = crate::mesh::face_components(m);
+    let keep: Vec<bool> = labels.iter().map(|&l| l == 0).collect();
     if keep.iter().any(|k| !k) {
         m.retain_faces(&keep);
     }

@@ -21,7 +21,6 @@ use candle_core::backprop::GradStore;
 use candle_core::{Tensor, Var};
 
 use crate::error::{Error, Result};
-use crate::model::candle_error;
 
 /// Adam's hyper-parameters.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -58,7 +57,7 @@ pub struct Adam {
 impl Adam {
     /// Adam over `vars` (name, variable), moments zero.
     pub fn new(vars: Vec<(String, Var)>, config: AdamConfig) -> Result<Self> {
-        let zeros = |v: &Var| v.as_tensor().zeros_like().map_err(candle_error);
+        let zeros = |v: &Var| v.as_tensor().zeros_like().map_err(Error::from);
         let m = vars.iter().map(|(_, v)| zeros(v)).collect::<Result<Vec<_>>>()?;
         let v = vars.iter().map(|(_, v)| zeros(v)).collect::<Result<Vec<_>>>()?;
         Ok(Adam { config, step: 0, vars, m, v })
@@ -86,7 +85,7 @@ impl Adam {
                 var.set(&(var.as_tensor() - (update * c.lr)?)?)?;
                 Ok((m, v))
             };
-            let (m, v) = run().map_err(candle_error)?;
+            let (m, v) = run()?;
             self.m[i] = m;
             self.v[i] = v;
         }

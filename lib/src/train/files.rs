@@ -29,22 +29,7 @@ use crate::io::npy::{read_npy, write_npy, NpyArray};
 use crate::mesh::Mesh;
 use crate::model::{ModelConfig, Network};
 
-/// Writes `path` through a temporary file in the same folder and a rename, so a reader
-/// (or make) never sees half a file.
-pub fn write_atomic(path: &Path, write: impl FnOnce(&Path) -> Result<()>) -> Result<()> {
-    let name = path.file_name().map(|n| n.to_string_lossy().into_owned()).unwrap_or_default();
-    let tmp = path.with_file_name(format!(".{name}.{}.tmp", std::process::id()));
-    if let Err(e) = write(&tmp) {
-        let _ = std::fs::remove_file(&tmp);
-        return Err(e);
-    }
-    std::fs::rename(&tmp, path).map_err(|e| Error::io(e).with_path(path))
-}
-
-/// [`write_atomic`] of a text.
-pub fn write_text(path: &Path, text: &str) -> Result<()> {
-    write_atomic(path, |tmp| std::fs::write(tmp, text).map_err(|e| Error::io(e).with_path(tmp)))
-}
+pub use crate::io::atomic::{write_atomic, write_text};
 
 /// In which frame a model's network reads template points.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
@@ -370,8 +355,7 @@ pub fn import_official(
     std::fs::create_dir_all(out).map_err(|e| Error::io(e).with_path(out))?;
     let weights = out.join("weights.safetensors");
     write_atomic(&weights, |tmp| {
-        candle_core::safetensors::save(&tensors, tmp)
-            .map_err(|e| crate::model::candle_error(e).with_path(tmp))
+        candle_core::safetensors::save(&tensors, tmp).map_err(|e| Error::from(e).with_path(tmp))
     })?;
     let frame = TemplateFrame::of(template, template_path, NetworkInput::Raw);
     write_text(

@@ -33,16 +33,10 @@ use super::files::{self, CodesIndex, ScanCodes, Table, TemplateFrame};
 use crate::error::{Error, ErrorKind, Result};
 use crate::loss;
 use crate::mesh::Mesh;
-use crate::model::{candle_error, init, ModelConfig, Network};
+use crate::model::{init, ModelConfig, Network};
 use crate::register::{self, Convention, Params, RegisterOptions};
 
-/// A 64-bit mix (SplitMix64's finaliser).
-fn mix(mut z: u64) -> u64 {
-    z = z.wrapping_add(0x9E37_79B9_7F4A_7C15);
-    z = (z ^ (z >> 30)).wrapping_mul(0xBF58_476D_1CE4_E5B9);
-    z = (z ^ (z >> 27)).wrapping_mul(0x94D0_49BB_1331_11EB);
-    z ^ (z >> 31)
-}
+use crate::seed::mix;
 
 /// The seed of one draw: a function of the run's seed, the stage, the step, what is drawn
 /// and for which item.
@@ -263,13 +257,13 @@ fn zeros_or_normal(init: CodeInit, rows: usize, width: usize, seed: u64) -> Vec<
 }
 
 fn var(values: Vec<f32>, rows: usize, width: usize, device: &Device) -> Result<Var> {
-    let t = Tensor::from_vec(values, (rows, width), device).map_err(candle_error)?;
-    Var::from_tensor(&t).map_err(candle_error)
+    let t = Tensor::from_vec(values, (rows, width), device)?;
+    Var::from_tensor(&t).map_err(Error::from)
 }
 
 fn table(v: &Var) -> Result<Table> {
     let width = v.dims()[1];
-    let values = v.as_tensor().flatten_all().and_then(|t| t.to_vec1::<f32>()).map_err(candle_error)?;
+    let values = v.as_tensor().flatten_all().and_then(|t| t.to_vec1::<f32>())?;
     Ok(Table { width, values })
 }
 
@@ -327,13 +321,13 @@ impl Trainer {
     ) -> Result<Self> {
         config.check()?;
         let tensors = candle_core::safetensors::load(weights, device).map_err(|e| {
-            candle_error(e).with_path(weights).with_fix("give a model folder written by find-train")
+            Error::from(e).with_path(weights).with_fix("give a model folder written by find-train")
         })?;
         let varmap = VarMap::new();
         {
             let mut data = varmap.data().lock().expect("the var map is not poisoned");
             for (name, t) in tensors {
-                data.insert(name, Var::from_tensor(&t).map_err(candle_error)?);
+                data.insert(name, Var::from_tensor(&t)?);
             }
         }
         Self::assemble(config, model, data, device, varmap, false)
@@ -385,8 +379,7 @@ impl Trainer {
         let smoothness = loss::Smoothness::new(&data.template.faces, data.template.vertex_count())
             .map_err(|e| e.at("template").with_path(&config.template))?;
         let flat: Vec<f32> = data.template.positions.iter().flat_map(|p| p.to_array()).collect();
-        let template_t =
-            Tensor::from_vec(flat, (data.template.vertex_count(), 3), device).map_err(candle_error)?;
+        let template_t = Tensor::from_vec(flat, (data.template.vertex_count(), 3), device)?;
         Ok(Trainer {
             config,
             model,
@@ -468,7 +461,7 @@ impl Trainer {
             let tt = Tensor::from_slice(&t, (1, 3), d)?;
             local.broadcast_mul(&st)?.matmul(&mt)?.broadcast_add(&tt)
         };
-        run().map_err(candle_error)
+        run().map_err(Error::from)
     }
 
     /// The loss of one step on `batch` and its terms.
@@ -496,7 +489,7 @@ impl Trainer {
             points.push(self.template_t.clone());
             if !tex[k].points.is_empty() {
                 let flat: Vec<f32> = tex[k].points.iter().flat_map(|p| p.to_array()).collect();
-                points.push(Tensor::from_vec(flat, (tex[k].points.len(), 3), d).map_err(candle_error)?);
+                points.push(Tensor::from_vec(flat, (tex[k].points.len(), 3), d)?);
             }
             shape_rows.extend(std::iter::repeat_n(ix.shape_of[i] as u32, n));
             pose_rows.extend(std::iter::repeat_n(ix.pose_of[i] as u32, n));
@@ -504,12 +497,12 @@ impl Trainer {
         }
         let rows = |r: Vec<u32>| {
             let n = r.len();
-            Tensor::from_vec(r, n, d).map_err(candle_error)
+            Tensor::from_vec(r, n, d).map_err(Error::from)
         };
         let gather = |table: &Var, r: Vec<u32>| -> Result<Tensor> {
-            table.as_tensor().index_select(&rows(r)?, 0).map_err(candle_error)
+            table.as_tensor().index_select(&rows(r)?, 0).map_err(Error::from)
         };
-        let x = Tensor::cat(&points, 0).map_err(candle_error)?;
+        let x = Tensor::cat(&points, 0)?;
         let zs = gather(&self.shape, shape_rows)?;
         let zp = match &self.pose {
             Some(p) => Some(gather(p, pose_rows)?),
@@ -531,23 +524,22 @@ impl Trainer {
         let add = |acc: Option<Tensor>, t: Tensor| -> Result<Option<Tensor>> {
             Ok(Some(match acc {
                 None => t,
-                Some(a) => (a + t).map_err(candle_error)?,
+                Some(a) => (a + t)?,
             }))
         };
         let scalar = |t: &Tensor| -> Result<f64> {
-            t.to_dtype(DType::F64).and_then(|t| t.to_scalar::<f64>()).map_err(candle_error)
+            t.to_dtype(DType::F64).and_then(|t| t.to_scalar::<f64>()).map_err(Error::from)
         };
         let nb = batch.len() as f64;
         let mut offset = 0;
         for (k, &i) in batch.iter().enumerate() {
             let nt = tex[k].points.len();
             let mut run = || -> Result<Tensor> {
-                let disp = out.displacement.narrow(0, offset, v).map_err(candle_error)?;
-                let local = (&self.template_t + disp).map_err(candle_error)?;
+                let disp = out.displacement.narrow(0, offset, v)?;
+                let local = (&self.template_t + disp)?;
                 let moved = self.registered(i, &local)?;
                 let values: Vec<Vec3> = {
-                    let flat: Vec<f32> =
-                        moved.flatten_all().and_then(|t| t.to_vec1()).map_err(candle_error)?;
+                    let flat: Vec<f32> = moved.flatten_all().and_then(|t| t.to_vec1())?;
                     flat.chunks_exact(3).map(|c| Vec3::new(c[0], c[1], c[2])).collect()
                 };
                 let faces = &self.data.template.faces;
@@ -560,25 +552,24 @@ impl Trainer {
                     .iter()
                     .flat_map(|s| s.position.to_array())
                     .collect();
-                let gt = Tensor::from_vec(gt, (c.chamfer_samples, 3), d).map_err(candle_error)?;
+                let gt = Tensor::from_vec(gt, (c.chamfer_samples, 3), d)?;
                 let ch = loss::chamfer(&pred, &gt, loss::ChamferDistance::Squared)?;
                 let lap = self.smoothness.laplacian(&moved)?;
                 let edge = self.smoothness.edge_length(&moved)?;
                 let mut l = ((&ch * w.chamfer).and_then(|a| {
                     let s = ((&lap * w.laplacian)? + (&edge * w.edge)?)?;
                     a + (s * w.smooth)?
-                }))
-                .map_err(candle_error)?;
+                }))?;
                 let mut tex_value = 0.0;
                 if nt > 0 {
-                    let pc = out.colour.narrow(0, offset + v, nt).map_err(candle_error)?;
+                    let pc = out.colour.narrow(0, offset + v, nt)?;
                     let flat: Vec<f32> = tex[k].colours.iter().flatten().copied().collect();
-                    let target = Tensor::from_vec(flat, (nt, 3), d).map_err(candle_error)?;
+                    let target = Tensor::from_vec(flat, (nt, 3), d)?;
                     let mask: Vec<f32> = tex[k].mask.iter().map(|&m| m as u8 as f32).collect();
-                    let mask = Tensor::from_vec(mask, nt, d).map_err(candle_error)?;
+                    let mask = Tensor::from_vec(mask, nt, d)?;
                     let t = loss::texture(&pc, &target, &mask)?;
                     tex_value = scalar(&t)?;
-                    l = (l + (t * w.texture).map_err(candle_error)?).map_err(candle_error)?;
+                    l = (l + (t * w.texture)?)?;
                 }
                 row.chamfer += scalar(&ch)? / nb;
                 row.laplacian += scalar(&lap)? / nb;
@@ -593,7 +584,7 @@ impl Trainer {
             total = add(total, l)?;
             offset += v + nt;
         }
-        let mut total = (total.expect("a batch is not empty") / nb).map_err(candle_error)?;
+        let mut total = (total.expect("a batch is not empty") / nb)?;
         if c.supervision == Supervision::Pose && batch.len() >= 2 {
             let pose = self.pose.as_ref().expect("pose supervision has pose codes");
             let r: Vec<u32> = batch.iter().map(|&i| ix.pose_of[i] as u32).collect();
@@ -604,7 +595,7 @@ impl Trainer {
             let pairs = loss::contrastive_pairs(batch.len(), c.contrastive_pairs, &mut rng);
             let t = loss::contrastive(&codes, &labels, &pairs, c.contrastive_margin, &c.contrastive)?;
             row.contrastive = scalar(&t)?;
-            total = (total + (t * w.contrastive).map_err(candle_error)?).map_err(candle_error)?;
+            total = (total + (t * w.contrastive)?)?;
         }
         row.total = scalar(&total)?;
         Ok((total, row))
@@ -623,10 +614,10 @@ impl Trainer {
             return Err(Error::invalid_argument("code gradients need the registrations of stage 1"));
         }
         let (loss, _) = self.batch_loss(2, step, batch)?;
-        let grads = loss.backward().map_err(candle_error)?;
+        let grads = loss.backward()?;
         let of = |v: &Var| -> Result<Table> {
             match grads.get(v.as_tensor()) {
-                Some(g) => table(&Var::from_tensor(g).map_err(candle_error)?),
+                Some(g) => table(&Var::from_tensor(g)?),
                 None => Ok(Table { width: v.dims()[1], values: vec![0.0; v.dims()[0] * v.dims()[1]] }),
             }
         };
@@ -800,7 +791,7 @@ impl Trainer {
                     .with_path(out)
                     .with_fix("lower the learning rate (--lr) or the loss weights, then --resume"));
                 }
-                let grads = loss.backward().map_err(candle_error)?;
+                let grads = loss.backward()?;
                 self.adam.as_mut().expect("made above").step(&grads)?;
                 self.position.step += 1;
                 taken += 1;
@@ -840,10 +831,7 @@ impl Trainer {
         }
         if let Some(r) = &self.registrations {
             let flat: Vec<f32> = r.iter().flat_map(|p| p.to_f32_array()).collect();
-            tensors.insert(
-                "registration".into(),
-                Tensor::from_vec(flat, (r.len(), 9), &self.device).map_err(candle_error)?,
-            );
+            tensors.insert("registration".into(), Tensor::from_vec(flat, (r.len(), 9), &self.device)?);
         }
         if let Some(a) = &self.adam {
             tensors.extend(a.state("adam."));
@@ -858,7 +846,7 @@ impl Trainer {
         };
         let write = || -> Result<()> {
             candle_core::safetensors::save(&tensors, tmp.join("state.safetensors"))
-                .map_err(|e| candle_error(e).with_path(tmp.join("state.safetensors")))?;
+                .map_err(|e| Error::from(e).with_path(tmp.join("state.safetensors")))?;
             std::fs::write(tmp.join("log.csv"), log_csv(&self.log))
                 .map_err(|e| Error::io(e).with_path(&tmp))?;
             // state.json last: a checkpoint without it is incomplete.
@@ -929,7 +917,7 @@ impl Trainer {
                 None => Err(corrupt(format!("'{name}' is missing"), &tp)),
             }
         };
-        let set = |v: &Var, t: &Tensor| v.set(t).map_err(candle_error);
+        let set = |v: &Var, t: &Tensor| v.set(t).map_err(Error::from);
         for (n, v) in self.varmap.data().lock().expect("the var map is not poisoned").iter() {
             set(v, &get(&format!("net.{n}"), v.dims())?)?;
         }
@@ -938,7 +926,7 @@ impl Trainer {
         }
         self.registrations = if state.registered {
             let r = get("registration", &[self.data.scans.len(), 9])?;
-            let rows = r.to_vec2::<f32>().map_err(candle_error)?;
+            let rows = r.to_vec2::<f32>()?;
             Some(
                 rows.iter()
                     .map(|r| Params::from_values(&r.iter().map(|&v| v as f64).collect::<Vec<_>>()))
@@ -987,7 +975,7 @@ impl Trainer {
             .collect();
         let wp = out.join("weights.safetensors");
         files::write_atomic(&wp, |tmp| {
-            candle_core::safetensors::save(&weights, tmp).map_err(|e| candle_error(e).with_path(tmp))
+            candle_core::safetensors::save(&weights, tmp).map_err(|e| Error::from(e).with_path(tmp))
         })?;
         let (shape, pose, texture) = self.codes()?;
         shape.write(&out.join("shape.npy"))?;

@@ -9,7 +9,7 @@ use find::io::{self, MeshFormat};
 use find::Mesh;
 use indicatif::{ProgressBar, ProgressDrawTarget, ProgressStyle};
 use std::io::{BufReader, BufWriter, IsTerminal, Read, Write};
-use std::path::{Path, PathBuf};
+use std::path::Path;
 use std::process::ExitCode;
 
 #[global_allocator]
@@ -136,23 +136,19 @@ pub fn write_mesh(path: &Path, format: Option<&str>, mesh: &Mesh) -> Result<()> 
 
 /// Writes `path` by calling `write` on a temporary file in the same folder and renaming
 /// it into place only when `write` succeeds, so a failure never leaves a half-written
-/// target behind (for make).
+/// target behind (for make); the library's [`find::io::write_atomic`] with an anyhow writer.
 pub fn write_atomic(path: &Path, write: impl FnOnce(&Path) -> Result<()>) -> Result<()> {
-    let dir = match path.parent() {
-        Some(d) if !d.as_os_str().is_empty() => d.to_path_buf(),
-        _ => PathBuf::from("."),
-    };
-    let name = path.file_name().map(|n| n.to_string_lossy().into_owned()).unwrap_or_default();
-    let tmp =
-        tempfile::Builder::new().prefix(&format!(".{name}.")).suffix(".tmp").tempfile_in(&dir).with_context(
-            || format!("{}: cannot create a temporary file in {}", path.display(), dir.display()),
-        )?;
-    let tmp_path = tmp.into_temp_path();
-    write(&tmp_path)?;
-    tmp_path.persist(path).map_err(|e| {
-        anyhow::anyhow!("{}: cannot move the finished file into place: {}", path.display(), e.error)
-    })?;
-    Ok(())
+    let mut failure = None;
+    let r = find::io::write_atomic(path, |tmp| {
+        write(tmp).map_err(|e| {
+            failure = Some(e);
+            find::Error::invalid_data("the writer failed")
+        })
+    });
+    match (r, failure) {
+        (_, Some(e)) => Err(e),
+        (r, None) => Ok(r?),
+    }
 }
 
 /// Writes an NPY array to a file atomically or, for `-`, to stdout.

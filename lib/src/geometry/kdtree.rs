@@ -1,0 +1,77 @@
+//! Nearest neighbours in a point set: a kiddo KD-tree over f32 points, with parallel
+//! all-points queries. The one KD-tree of the library (the chamfer of registration and of
+//! the training loss).
+
+use glam::Vec3;
+use kiddo::{ImmutableKdTree, SquaredEuclidean};
+use rayon::prelude::*;
+
+use crate::error::{Error, Result};
+
+/// A KD-tree over a point set, for nearest-neighbour queries.
+pub struct PointTree {
+    tree: ImmutableKdTree<f32, 3>,
+    len: usize,
+}
+
+impl PointTree {
+    /// Builds the tree. Fails for an empty set or non-finite points.
+    pub fn new(points: &[Vec3]) -> Result<PointTree> {
+        if points.is_empty() {
+            return Err(Error::invalid_data("no points to build a KD-tree over"));
+        }
+        if let Some(i) = points.iter().position(|p| !p.is_finite()) {
+            return Err(
+                Error::invalid_data(format!("point {} is not finite", points[i])).at(format!("point {i}"))
+            );
+        }
+        let coords: Vec<[f32; 3]> = points.iter().map(|p| p.to_array()).collect();
+        let tree = ImmutableKdTree::new_from_slice(&coords)
+            .map_err(|e| Error::invalid_data(format!("cannot build a KD-tree: {e:?}")))?;
+        Ok(PointTree { tree, len: points.len() })
+    }
+
+    /// Number of points in the tree.
+    pub fn len(&self) -> usize {
+        self.len
+    }
+
+    /// True when the tree holds no points (never: [`PointTree::new`] refuses empty sets).
+    pub fn is_empty(&self) -> bool {
+        self.len == 0
+    }
+
+    /// The index of the point nearest to `q` and its squared distance.
+    #[inline]
+    pub fn nearest(&self, q: Vec3) -> (u32, f32) {
+        let r = self.tree.query(&q.to_array()).nearest_one::<SquaredEuclidean<f32>>().execute();
+        (r.item, r.distance)
+    }
+
+    /// Nearest neighbours of all `queries` (in parallel, results in query order).
+    pub fn nearest_all(&self, queries: &[Vec3]) -> Nearest {
+        let mut index = vec![0u32; queries.len()];
+        let mut dist2 = vec![0f32; queries.len()];
+        const CHUNK: usize = 1024;
+        index.par_chunks_mut(CHUNK).zip(dist2.par_chunks_mut(CHUNK)).enumerate().for_each(
+            |(c, (idx, d2))| {
+                for (k, q) in queries[c * CHUNK..].iter().take(idx.len()).enumerate() {
+                    let (i, d) = self.nearest(*q);
+                    idx[k] = i;
+                    d2[k] = d;
+                }
+            },
+        );
+        Nearest { index, dist2 }
+    }
+}
+
+/// Nearest neighbours of a set of query points: for query `i`, the index of its nearest
+/// point and the squared distance to it.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Nearest {
+    /// Index of the nearest point, per query.
+    pub index: Vec<u32>,
+    /// Squared distance to it, per query.
+    pub dist2: Vec<f32>,
+}
