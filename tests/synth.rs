@@ -278,9 +278,8 @@ fn small(seed: u64) -> DatasetOptions {
     DatasetOptions {
         subjects: 2,
         scans_per_subject: 2,
-        faces: 3000,
         seed,
-        scan: ScanOptions { texture_size: Some(128), ..ScanOptions::default() },
+        scan: ScanOptions { faces: 3000, texture_size: Some(128), ..ScanOptions::default() },
         overwrite: false,
     }
 }

@@ -328,7 +328,7 @@ fn identity_supervision_shares_shape_and_texture_codes_per_foot() {
         // The gradient of each scan alone reaches exactly its foot's (or its own) rows.
         for i in 0..6 {
             let (gs, gp, gt) = t.code_gradients(0, &[i]).unwrap();
-            let nonzero = |tab: &find::train::files::Table| -> Vec<usize> {
+            let nonzero = |tab: &find::train::model_folder::Table| -> Vec<usize> {
                 (0..tab.rows()).filter(|&r| tab.row(r).iter().any(|&v| v != 0.0)).collect()
             };
             assert_eq!(nonzero(&gs), vec![ix.shape_of[i]], "{sup:?} scan {i} shape");

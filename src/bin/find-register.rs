@@ -343,42 +343,6 @@ fn read_checked(path: &Path, role: &str) -> Result<Mesh> {
     Ok(mesh)
 }
 
-fn sidecar_json(
-    template: &Path,
-    job: &Job,
-    options: &RegisterOptions,
-    r: &Registration,
-) -> serde_json::Value {
-    let c = r.convention;
-    serde_json::json!({
-        "tool": TOOL,
-        "version": env!("CARGO_PKG_VERSION"),
-        "template": template.display().to_string(),
-        "scan": job.scan.display().to_string(),
-        "order": ["tx", "ty", "tz", "rx", "ry", "rz", "sx", "sy", "sz"],
-        "params": r.params.to_f32_array(),
-        "convention": c.name(),
-        "transform": c.formula(),
-        "units": {"translation": "m", "rotation": "rad (XYZ Euler)", "scale": "1"},
-        "chamfer_mm": r.chamfer.mean_distance * 1e3,
-        "chamfer_squared_mm2": r.chamfer.squared * 1e6,
-        "chamfer_note": "chamfer_mm: mean nearest-neighbour distance averaged over both directions; \
-                         chamfer_squared_mm2: PyTorch3D chamfer (mean squared distance, both directions summed) in mm^2, \
-                         the FIND paper's 'um'",
-        "iterations": r.iterations,
-        "steps": options.steps,
-        "optimiser": options.optimiser.name(),
-        "lr": options.lr,
-        "schedule": options.schedule.name(),
-        "samples": options.samples,
-        "distance": options.chamfer.distance.name(),
-        "trim": options.chamfer.trim,
-        "loss_weight": options.loss_weight,
-        "init": options.init,
-        "seed": options.seed,
-    })
-}
-
 /// Registers one scan and writes its outputs (all computed before anything is written).
 fn run_job(
     template: &Mesh,
@@ -393,7 +357,7 @@ fn run_job(
     // The mesh from the parameters as written (float32), so the two files agree exactly.
     let written = Params::from_values(&r.params.to_f32_array().map(f64::from))?;
     let moved = job.registered.as_ref().map(|_| written.apply_mesh(options.convention, template));
-    let json = serde_json::to_string_pretty(&sidecar_json(template_path, job, options, &r))? + "\n";
+    let json = serde_json::to_string_pretty(&r.sidecar(TOOL, template_path, &job.scan, options))? + "\n";
     common::write_npy(&job.params, &array)?;
     if let Some(side) = &job.sidecar {
         common::write_atomic(side, |tmp| {

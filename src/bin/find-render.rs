@@ -13,9 +13,8 @@ use clap::{Parser, ValueEnum};
 use common::{note, usage};
 use find::io::{npy, NpyArray};
 use find::render::camera::{self, Camera, FIND_DISTANCE};
-use find::render::{png, raster, BlendOptions, SoftOptions, SoftRasterizer};
-use find::Mesh;
-use glam::{DVec3, Vec3};
+use find::render::{png, Image, ViewOptions};
+use glam::DVec3;
 use std::path::{Path, PathBuf};
 use std::process::ExitCode;
 
@@ -40,6 +39,22 @@ enum Mode {
     Attr,
     /// A per-vertex attribute through the soft (softmax) blend, --sigma and --gamma (NPY only).
     SoftAttr,
+}
+
+impl From<Mode> for find::render::Mode {
+    fn from(m: Mode) -> Self {
+        use find::render::Mode as M;
+        match m {
+            Mode::Rgb => M::Rgb,
+            Mode::Silhouette => M::Silhouette,
+            Mode::Soft => M::Soft,
+            Mode::Depth => M::Depth,
+            Mode::Normals => M::Normals,
+            Mode::Faces => M::Faces,
+            Mode::Attr => M::Attr,
+            Mode::SoftAttr => M::SoftAttr,
+        }
+    }
 }
 
 /// What happens to the faces of --mask.
@@ -132,11 +147,11 @@ struct Args {
     mask_faces: Option<PathBuf>,
 
     /// σ of --mode soft (NDC units squared; FIND: 1e-4).
-    #[arg(long, default_value_t = 1e-4)]
+    #[arg(long, default_value_t = find::render::view::DEFAULT_SIGMA)]
     sigma: f64,
 
     /// Depth temperature γ of --mode soft-attr (FIND: 1e-4, with z̃ normalised over 1..100 m).
-    #[arg(long, default_value_t = 1e-4)]
+    #[arg(long, default_value_t = find::render::view::DEFAULT_GAMMA)]
     gamma: f64,
 
     /// PNG units per metre of --mode depth (16-bit; the default 10000 is 0.1 mm steps up to 6.5 m).
@@ -299,170 +314,38 @@ impl Config {
     }
 }
 
-/// One rendered view: H×W×C values, and how to write it.
-struct Rendered {
-    width: usize,
-    height: usize,
-    channels: usize,
-    values: Vec<f32>,
-    faces: Option<Vec<i32>>,
-}
-
-/// Attaches a face mask listed (as face indices) in an NPY file.
-fn render_view(config: &Config, mesh: &Mesh, mask: Option<&[bool]>, cam: &Camera) -> Result<Rendered> {
-    let a = &config.args;
-    let (w, h) = (cam.width as usize, cam.height as usize);
-    let (skip, blank) = match a.mask_mode {
-        MaskMode::Hide => (mask, None),
-        MaskMode::Blank => (None, mask),
-    };
-    let frags = || -> Result<raster::Fragments> {
-        let mut f = raster::rasterize(&mesh.positions, &mesh.faces, cam, skip)?;
-        if let Some(m) = blank {
-            raster::blank_faces(&mut f, m);
-        }
-        Ok(f)
-    };
-    // Pixels a blanked face is in front of (soft modes zero them, as FIND zeroes its masks).
-    let blanked = || -> Result<Option<Vec<bool>>> {
-        let Some(m) = blank else { return Ok(None) };
-        let f = raster::rasterize(&mesh.positions, &mesh.faces, cam, None)?;
-        Ok(Some(f.face.iter().map(|&x| x >= 0 && m[x as usize]).collect()))
-    };
-    let zero_blanked = |dim: usize, mut v: Vec<f32>| -> Result<Vec<f32>> {
-        if let Some(b) = blanked()? {
-            for (k, _) in b.iter().enumerate().filter(|(_, &x)| x) {
-                v[k * dim..(k + 1) * dim].fill(0.0);
-            }
-        }
-        Ok(v)
-    };
-    let (channels, values, faces) = match a.mode {
-        Mode::Rgb => {
-            let light = raster::Light { direction: config.light, ..raster::Light::default() };
-            let rgb = raster::shade_rgb(mesh, cam, &frags()?, &light, Vec3::ONE)?;
-            (3, rgb.iter().flat_map(|c| c.to_array()).collect(), None)
-        }
-        Mode::Silhouette => (1, frags()?.silhouette(), None),
-        Mode::Soft => {
-            let pos: Vec<DVec3> = mesh.positions.iter().map(|p| p.as_dvec3()).collect();
-            let opts = SoftOptions { sigma: a.sigma, blur_radius: None };
-            let s = SoftRasterizer::new(&pos, &mesh.faces, cam, &opts, skip)?.forward();
-            (1, zero_blanked(1, s.alpha().iter().map(|&v| v as f32).collect())?, None)
-        }
-        Mode::Depth => {
-            (1, frags()?.depth.iter().map(|&d| if d.is_finite() { d } else { 0.0 }).collect(), None)
-        }
-        Mode::Normals => {
-            (3, raster::normal_map(mesh, &frags()?).iter().flat_map(|n| n.to_array()).collect(), None)
-        }
-        Mode::Faces => {
-            let f = frags()?;
-            (1, f.silhouette(), Some(f.face))
-        }
-        Mode::Attr | Mode::SoftAttr => {
-            let name = a.attr.as_deref().expect("checked in Config");
-            let attr = mesh.vertex_attributes.get(name).ok_or_else(|| {
-                let have: Vec<&str> = mesh.vertex_attributes.keys().map(|s| s.as_str()).collect();
-                find::Error::invalid_argument(format!(
-                    "the mesh has no per-vertex attribute '{name}' (it has: {})",
-                    if have.is_empty() { "none".to_string() } else { have.join(", ") }
-                ))
-                .with_path(&a.input)
-                .with_fix("name one of the mesh's vertex attributes")
-            })?;
-            if a.mode == Mode::SoftAttr {
-                let vals: Vec<f64> = (0..attr.values.len()).map(|i| attr.values.get_f64(i)).collect();
-                let pos: Vec<DVec3> = mesh.positions.iter().map(|p| p.as_dvec3()).collect();
-                let opts = SoftOptions { sigma: a.sigma, blur_radius: None };
-                let blend = BlendOptions { gamma: a.gamma, ..BlendOptions::default() };
-                let r = SoftRasterizer::new(&pos, &mesh.faces, cam, &opts, skip)?;
-                let map = r.soft_attributes(&vals, attr.dim, &vec![0.0; attr.dim], &blend)?;
-                (attr.dim, zero_blanked(attr.dim, map.iter().map(|&v| v as f32).collect())?, None)
-            } else {
-                let vals: Vec<f32> = (0..attr.values.len()).map(|i| attr.values.get_f64(i) as f32).collect();
-                (attr.dim, raster::interpolate(&frags()?, &mesh.faces, &vals, attr.dim), None)
-            }
-        }
-    };
-    Ok(Rendered { width: w, height: h, channels, values, faces })
-}
-
-impl Rendered {
-    /// A preview in 8-bit RGB for the contact sheet (and the PNG of 3-channel modes).
-    fn preview(&self, mode: Mode) -> (usize, usize, Vec<u8>) {
-        let (w, h, c) = (self.width, self.height, self.channels);
-        let depth_range = if mode == Mode::Depth {
-            let fg: Vec<f32> = self.values.iter().copied().filter(|&d| d > 0.0).collect();
-            let lo = fg.iter().copied().fold(f32::INFINITY, f32::min);
-            let hi = fg.iter().copied().fold(0.0, f32::max);
-            Some((lo, (hi - lo).max(1e-9)))
-        } else {
-            None
+/// Writes one rendered view: NPY as it is, PNG 16-bit for depth, 8-bit grey for the
+/// silhouettes, the RGB preview otherwise.
+fn write_image(image: &Image, path: &Path, format: ImageFormat, config: &Config) -> Result<()> {
+    let (w, h, c) = (image.width, image.height, image.channels);
+    let mode = config.args.mode;
+    if format == ImageFormat::Npy {
+        let array = match &image.faces {
+            Some(f) => NpyArray::from_i32(f.clone(), &[h, w, 1])?,
+            None => NpyArray::from_f32(image.values.clone(), &[h, w, c])?,
         };
-        let mut out = Vec::with_capacity(w * h * 3);
-        for k in 0..w * h {
-            let px = |v: f32| (v.clamp(0.0, 1.0) * 255.0).round() as u8;
-            let v = &self.values[k * c..(k + 1) * c];
-            let rgb = match mode {
-                Mode::Normals => [px(v[0] * 0.5 + 0.5), px(v[1] * 0.5 + 0.5), px(v[2] * 0.5 + 0.5)],
-                Mode::Depth => {
-                    let (lo, span) = depth_range.unwrap_or((0.0, 1.0));
-                    // Near is bright, background black.
-                    let g = if v[0] > 0.0 { px(1.0 - 0.8 * (v[0] - lo) / span) } else { 0 };
-                    [g, g, g]
-                }
-                Mode::Faces => {
-                    let f = self.faces.as_ref().map_or(-1, |f| f[k]);
-                    if f < 0 {
-                        [255, 255, 255]
-                    } else {
-                        let hsh = (f as u32).wrapping_mul(2654435761);
-                        [(hsh >> 24) as u8 | 64, (hsh >> 16) as u8 | 64, (hsh >> 8) as u8 | 64]
-                    }
-                }
-                _ if c >= 3 => [px(v[0]), px(v[1]), px(v[2])],
-                _ => [px(v[0]), px(v[0]), px(v[0])],
-            };
-            out.extend_from_slice(&rgb);
-        }
-        (w, h, out)
+        return common::write_npy(path, &array);
     }
-
-    fn write(&self, path: &Path, format: ImageFormat, config: &Config) -> Result<()> {
-        let (w, h, c) = (self.width, self.height, self.channels);
-        let mode = config.args.mode;
-        if format == ImageFormat::Npy {
-            let array = match &self.faces {
-                Some(f) => NpyArray::from_i32(f.clone(), &[h, w, 1])?,
-                None => NpyArray::from_f32(self.values.clone(), &[h, w, c])?,
-            };
-            return common::write_npy(path, &array);
-        }
-        common::write_atomic(path, |tmp| {
-            match mode {
-                Mode::Depth => {
-                    let s = config.args.depth_scale;
-                    let d: Vec<u16> = self
-                        .values
-                        .iter()
-                        .map(|&d| (d as f64 * s).round().clamp(0.0, 65535.0) as u16)
-                        .collect();
-                    png::write_png16(tmp, w, h, &d)?;
-                }
-                Mode::Silhouette | Mode::Soft => {
-                    let g: Vec<u8> =
-                        self.values.iter().map(|v| (v.clamp(0.0, 1.0) * 255.0).round() as u8).collect();
-                    png::write_png8(tmp, w, h, 1, &g)?;
-                }
-                _ => {
-                    let (pw, ph, px) = self.preview(mode);
-                    png::write_png8(tmp, pw, ph, 3, &px)?;
-                }
+    common::write_atomic(path, |tmp| {
+        match mode {
+            Mode::Depth => {
+                let s = config.args.depth_scale;
+                let d: Vec<u16> =
+                    image.values.iter().map(|&d| (d as f64 * s).round().clamp(0.0, 65535.0) as u16).collect();
+                png::write_png16(tmp, w, h, &d)?;
             }
-            Ok(())
-        })
-    }
+            Mode::Silhouette | Mode::Soft => {
+                let g: Vec<u8> =
+                    image.values.iter().map(|v| (v.clamp(0.0, 1.0) * 255.0).round() as u8).collect();
+                png::write_png8(tmp, w, h, 1, &g)?;
+            }
+            _ => {
+                let (pw, ph, px) = image.preview(mode.into());
+                png::write_png8(tmp, pw, ph, 3, &px)?;
+            }
+        }
+        Ok(())
+    })
 }
 
 fn run() -> Result<ExitCode> {
@@ -512,12 +395,24 @@ fn run() -> Result<ExitCode> {
     for (k, c) in cams.iter().enumerate() {
         c.check_sees(&drawn).map_err(|e| e.at(format!("camera {k}")).with_path(&source))?;
     }
+    let view_options = ViewOptions {
+        mode: a.mode.into(),
+        mask_mode: match a.mask_mode {
+            MaskMode::Hide => find::render::MaskMode::Hide,
+            MaskMode::Blank => find::render::MaskMode::Blank,
+        },
+        sigma: a.sigma,
+        gamma: a.gamma,
+        light: config.light,
+        attribute: a.attr.as_deref(),
+    };
     let started = std::time::Instant::now();
     let bar = common::progress(cams.len() as u64, "rendering", a.quiet);
     let mut rendered = Vec::with_capacity(cams.len());
     for (k, c) in cams.iter().enumerate() {
-        let r = render_view(&config, &mesh, skip.as_deref(), c)
-            .map_err(|e| e.context(format!("{}: camera {k}", source.display())))?;
+        let r = find::render::render_view(&mesh, skip.as_deref(), c, &view_options)
+            .map_err(|e| e.with_path(&a.input))
+            .map_err(|e| anyhow::Error::from(e).context(format!("{}: camera {k}", source.display())))?;
         rendered.push(r);
         bar.inc(1);
     }
@@ -527,10 +422,10 @@ fn run() -> Result<ExitCode> {
         std::fs::create_dir_all(dir).map_err(|e| find::Error::io(e).with_path(dir))?;
     }
     for (k, r) in rendered.iter().enumerate() {
-        r.write(&config.path_of(k, rendered.len()), config.format(), &config)?;
+        write_image(r, &config.path_of(k, rendered.len()), config.format(), &config)?;
     }
     if let Some(sheet) = &a.contact_sheet {
-        let views: Vec<_> = rendered.iter().map(|r| r.preview(a.mode)).collect();
+        let views: Vec<_> = rendered.iter().map(|r| r.preview(a.mode.into())).collect();
         let (w, h, px) = png::contact_sheet(&views);
         common::write_atomic(sheet, |tmp| Ok(png::write_png8(tmp, w, h, 3, &px)?))?;
     }

@@ -45,7 +45,7 @@ struct Args {
     /// `heel`, the lowest point of the foot's posterior third along +X (for plantarflexed and
     /// tiptoe scans, whose lowest point is a toe: a cut above it keeps only the forefoot).
     #[arg(long, value_enum, default_value = "lowest", value_name = "REF")]
-    from: From,
+    from: HeightFromArg,
 
     /// Cut at the slice plane itself instead of at --height.
     #[arg(long, conflicts_with = "height")]
@@ -94,7 +94,7 @@ struct Args {
 
 /// `--from`: what the cut height is measured from.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, clap::ValueEnum)]
-enum From {
+enum HeightFromArg {
     Heel,
     Lowest,
 }
@@ -139,8 +139,8 @@ impl Config {
                 plane,
                 height: if args.at_plane { None } else { Some(args.height) },
                 from: match args.from {
-                    From::Heel => slice::HeightFrom::Heel,
-                    From::Lowest => slice::HeightFrom::Lowest,
+                    HeightFromArg::Heel => slice::HeightFrom::Heel,
+                    HeightFromArg::Lowest => slice::HeightFrom::Lowest,
                 },
                 tolerance: args.tolerance,
                 refine: args.refine,
@@ -177,7 +177,7 @@ fn run() -> Result<ExitCode> {
     let started = std::time::Instant::now();
     let sliced = slice::slice(&mesh, &config.options).map_err(|e| e.with_path(&args.input))?;
     let elapsed = started.elapsed().as_secs_f64();
-    let open = find::slice::plane::boundary_loops(&sliced.mesh).len();
+    let open = find::mesh::boundary_loops(&sliced.mesh).len();
     if open > 0 {
         note(
             TOOL,
@@ -189,14 +189,8 @@ fn run() -> Result<ExitCode> {
         );
     }
     let mut out_mesh = sliced.mesh.clone();
-    if common::mesh_format(&args.output, out_format.as_deref())? == MeshFormat::Obj && out_mesh.uvs.is_none()
-    {
-        // OBJ keeps the cap mask only through FIND's UV convention: give the other faces a
-        // placeholder UV so the cap faces can point at a final `vt 0 0`.
-        out_mesh.uvs = Some(find::mesh::Uvs {
-            coords: vec![glam::Vec2::splat(0.5)],
-            faces: vec![[0; 3]; out_mesh.face_count()],
-        });
+    if common::mesh_format(&args.output, out_format.as_deref())? == MeshFormat::Obj {
+        find::io::obj::add_cap_carrier_uvs(&mut out_mesh);
     }
     common::write_mesh(&args.output, out_format.as_deref(), &out_mesh)?;
     if let (Some(t), Some(side)) = (&args.transform, &config.sidecar) {

@@ -42,7 +42,7 @@ struct Args {
     scans_per_subject: usize,
 
     /// Faces per scan (exact, unless --holes cuts some away).
-    #[arg(long, default_value_t = 100_000)]
+    #[arg(long, default_value_t = synth::DEFAULT_FACES)]
     faces: usize,
 
     /// Dataset seed.
@@ -149,7 +149,6 @@ fn options(args: &Args) -> Result<DatasetOptions> {
     let o = DatasetOptions {
         subjects: args.subjects,
         scans_per_subject: args.scans_per_subject,
-        faces: args.faces,
         seed: args.seed,
         scan,
         overwrite: args.force,
@@ -233,7 +232,7 @@ fn run() -> Result<ExitCode> {
             summary.scans,
             o.subjects,
             o.scans_per_subject,
-            o.faces,
+            o.scan.faces,
             summary.dir.display(),
             t.elapsed().as_secs_f64(),
             summary.annotations.display()

@@ -10,7 +10,7 @@ use anyhow::{Context, Result};
 use clap::{Parser, ValueEnum};
 use common::{note, usage};
 use find::io::{npy, NpyArray, NpyData};
-use find::remesh::{self, DecimateOptions, Resampled, SubdivideOptions, SubdivisionScheme};
+use find::remesh::{self, DecimateOptions, Plan, Resampled, SubdivisionScheme};
 use std::path::PathBuf;
 use std::process::ExitCode;
 
@@ -135,18 +135,6 @@ struct Config {
     plan: Plan,
 }
 
-#[derive(Debug, Clone, Copy, PartialEq)]
-enum Plan {
-    /// Decimate when the input has more faces than the target, else go up then down.
-    Auto(usize),
-    /// Decimate to the target.
-    Decimate(usize),
-    /// Subdivide by a scheme: fixed iterations, or until at least `min_faces`.
-    Subdivide { scheme: SubdivisionScheme, iterations: usize, min_faces: usize },
-    /// Midpoint-subdivide past the target, then decimate to it.
-    UpThenDown(usize),
-}
-
 impl Config {
     fn new(args: Args) -> Result<Config> {
         let plan = match (args.method, args.faces, args.iterations) {
@@ -156,7 +144,7 @@ impl Config {
             }
             (_, None, None) => return usage("say how many faces with --faces N (or --iterations K)"),
             (Method::Qem, Some(n), None) => Plan::Decimate(n),
-            (Method::Auto, Some(n), None) => Plan::Auto(n),
+            (Method::Auto, Some(n), None) => Plan::Faces(n),
             (Method::Loop | Method::Midpoint, faces, iterations) => {
                 if faces.is_some() && iterations.is_some() {
                     return usage("give --faces or --iterations, not both");
@@ -172,10 +160,9 @@ impl Config {
         Ok(Config { args, plan })
     }
 
-    fn decimate_options(&self, target: usize) -> DecimateOptions {
+    fn decimate_options(&self) -> DecimateOptions {
         let a = &self.args;
         DecimateOptions {
-            target_faces: target,
             preserve_boundary: a.preserve_boundary,
             boundary_weight: a.boundary_weight,
             preserve_normal: a.preserve_normal,
@@ -230,33 +217,7 @@ fn run() -> Result<ExitCode> {
     let in_faces = mesh.face_count();
     let started = std::time::Instant::now();
     let bar = common::progress(1, "resampling", quiet);
-    let plan = match config.plan {
-        Plan::Auto(n) if n <= in_faces => Plan::Decimate(n),
-        Plan::Auto(n) => Plan::UpThenDown(n),
-        p => p,
-    };
-    let resampled: Resampled = match plan {
-        Plan::Auto(_) => unreachable!("resolved above"),
-        Plan::Decimate(n) => remesh::decimate(&mesh, &config.decimate_options(n))?,
-        Plan::Subdivide { scheme, iterations, min_faces } => remesh::subdivide(
-            &mesh,
-            &SubdivideOptions { scheme, iterations: if min_faces > 0 { 0 } else { iterations }, min_faces },
-        )?,
-        Plan::UpThenDown(n) => {
-            let up = remesh::subdivide(
-                &mesh,
-                &SubdivideOptions { scheme: SubdivisionScheme::Midpoint, iterations: 0, min_faces: n },
-            )?;
-            if up.mesh.face_count() * 100 <= n * 101 {
-                up
-            } else {
-                let down = remesh::decimate(&up.mesh, &config.decimate_options(n))?;
-                // The midpoint mesh lies on the input surface, so map straight onto the input.
-                let map = remesh::transfer::map_by_closest_point(&mesh, &down.mesh.positions);
-                Resampled { map, mesh: down.mesh }
-            }
-        }
-    };
+    let resampled: Resampled = remesh::resample(&mesh, config.plan, &config.decimate_options())?;
     bar.finish_and_clear();
     common::write_mesh(&args.output, out_format.as_deref(), &resampled.mesh)?;
     if let Some(map) = &args.map {
@@ -306,7 +267,7 @@ mod tests {
 
     #[test]
     fn methods_make_plans() {
-        assert_eq!(config(&["--faces", "10"]).unwrap().plan, Plan::Auto(10));
+        assert_eq!(config(&["--faces", "10"]).unwrap().plan, Plan::Faces(10));
         assert_eq!(config(&["--faces", "10", "-m", "qem"]).unwrap().plan, Plan::Decimate(10));
         let p = config(&["--method", "loop", "-k", "2"]).unwrap().plan;
         assert_eq!(p, Plan::Subdivide { scheme: SubdivisionScheme::Loop, iterations: 2, min_faces: 0 });

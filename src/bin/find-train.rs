@@ -533,7 +533,7 @@ fn start_or_resume(
         }
     }
     std::fs::create_dir_all(out).with_context(|| format!("{}: cannot create the folder", out.display()))?;
-    find::train::files::write_text(&out.join("train.json"), &(trainer.config.to_json() + "\n"))?;
+    find::io::write_text(&out.join("train.json"), &(trainer.config.to_json() + "\n"))?;
     Ok(trainer)
 }
 
@@ -811,7 +811,7 @@ fn cmd_import(a: ImportArgs) -> Result<ExitCode> {
     let beside = a.onnx.with_file_name("latents.json");
     let latents = a.latents.clone().or_else(|| beside.is_file().then_some(beside));
     let config =
-        train::files::import_official(&a.onnx, &template, &a.template, latents.as_deref(), &a.output)?;
+        train::model_folder::import_official(&a.onnx, &template, &a.template, latents.as_deref(), &a.output)?;
     note(
         TOOL,
         a.quiet,

@@ -46,8 +46,9 @@
 //! the OBJ when the mesh has UVs and a texture. A [`CAP_ATTRIBUTE`] mask on a mesh with
 //! UVs is written the FIND way: the cap faces' corners all point at a final `vt 0 0`
 //! (their own UVs are replaced, as in FIND's files). OBJ has no place for other
-//! attributes (e.g. the `sole` mask, labels) or for a cap mask on a mesh without UVs:
-//! write PLY to keep those. Keypoints are written as `# find-keypoint` comments.
+//! attributes (e.g. the `sole` mask, labels), nor for a cap mask on a mesh without UVs
+//! unless [`add_cap_carrier_uvs`] gives it placeholder UVs (`find-slice` does): write PLY
+//! to keep those. Keypoints are written as `# find-keypoint` comments.
 
 use crate::error::{Error, Result};
 use crate::mesh::{Mesh, Texture, Uvs, CAP_ATTRIBUTE};
@@ -677,6 +678,17 @@ pub(crate) fn check_finite(mesh: &Mesh) -> Result<()> {
         Error::invalid_argument(format!("cannot write an invalid mesh: {}", e.message()))
             .at(e.place().unwrap_or("mesh").to_string())
     })
+}
+
+/// Lets a [`CAP_ATTRIBUTE`] mask survive OBJ on a mesh without UVs: gives every face a
+/// placeholder UV (0.5, 0.5), so that the writer can point the cap faces at a final
+/// `vt 0 0` (FIND's convention, the only place OBJ has for the mask). Does nothing to a
+/// mesh with UVs or without a cap.
+pub fn add_cap_carrier_uvs(mesh: &mut Mesh) {
+    let has_cap = mesh.face_mask(CAP_ATTRIBUTE).is_some_and(|c| c.iter().any(|&x| x));
+    if mesh.uvs.is_none() && has_cap {
+        mesh.uvs = Some(Uvs { coords: vec![Vec2::splat(0.5)], faces: vec![[0; 3]; mesh.face_count()] });
+    }
 }
 
 #[cfg(test)]

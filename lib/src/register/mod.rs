@@ -150,6 +150,49 @@ pub struct Registration {
     pub iterations: usize,
 }
 
+impl Registration {
+    /// The JSON sidecar of a registration (what `find-register` writes beside the
+    /// parameters, and `find-fit` in its report): the parameters in FIND's order with
+    /// their convention, formula and units, the chamfer at the result both ways, and every
+    /// option that produced it. `tool` names the writer.
+    pub fn sidecar(
+        &self,
+        tool: &str,
+        template: &std::path::Path,
+        scan: &std::path::Path,
+        options: &RegisterOptions,
+    ) -> serde_json::Value {
+        let c = self.convention;
+        serde_json::json!({
+            "tool": tool,
+            "version": env!("CARGO_PKG_VERSION"),
+            "template": template.display().to_string(),
+            "scan": scan.display().to_string(),
+            "order": ["tx", "ty", "tz", "rx", "ry", "rz", "sx", "sy", "sz"],
+            "params": self.params.to_f32_array(),
+            "convention": c.name(),
+            "transform": c.formula(),
+            "units": {"translation": "m", "rotation": "rad (XYZ Euler)", "scale": "1"},
+            "chamfer_mm": self.chamfer.mean_distance * 1e3,
+            "chamfer_squared_mm2": self.chamfer.squared * 1e6,
+            "chamfer_note": "chamfer_mm: mean nearest-neighbour distance averaged over both directions; \
+                             chamfer_squared_mm2: PyTorch3D chamfer (mean squared distance, both directions summed) in mm^2, \
+                             the FIND paper's 'um'",
+            "iterations": self.iterations,
+            "steps": options.steps,
+            "optimiser": options.optimiser.name(),
+            "lr": options.lr,
+            "schedule": options.schedule.name(),
+            "samples": options.samples,
+            "distance": options.chamfer.distance.name(),
+            "trim": options.chamfer.trim,
+            "loss_weight": options.loss_weight,
+            "init": options.init,
+            "seed": options.seed,
+        })
+    }
+}
+
 /// Checks that a mesh can take part in a registration: it validates, has faces and a
 /// non-zero area. The caller names the file.
 #[allow(clippy::neg_cmp_op_on_partial_ord)] // NaN must fail the check too

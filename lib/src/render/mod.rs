@@ -19,8 +19,10 @@ pub mod png;
 pub mod preview;
 pub mod raster;
 pub mod soft;
+pub mod view;
 
 pub use camera::{Camera, View};
 pub use preview::{preview, preview_sheet};
 pub use raster::{rasterize, rasterize_mesh, Fragments, Light};
 pub use soft::{soft_silhouette, AttributeGrads, BlendOptions, SoftOptions, SoftRasterizer, SoftSilhouette};
+pub use view::{render_view, Image, MaskMode, Mode, ViewOptions};

@@ -36,9 +36,9 @@ impl Plane {
     }
 }
 
-/// The boundary loops of `mesh` ([`crate::mesh::boundary_loops`]), longest by perimeter
-/// first.
-pub fn boundary_loops(mesh: &Mesh) -> Vec<Vec<u32>> {
+/// The boundary loops of `mesh` ([`crate::mesh::boundary_loops`]) sorted longest by
+/// perimeter first.
+pub fn loops_by_perimeter(mesh: &Mesh) -> Vec<Vec<u32>> {
     let loops = crate::mesh::boundary_loops(mesh);
     let perimeter = |l: &Vec<u32>| -> f64 {
         (0..l.len())
@@ -128,13 +128,13 @@ pub fn surface_centroid(mesh: &Mesh) -> DVec3 {
 /// A closed mesh with a `cap` face mask (an already sliced scan) uses the boundary of its
 /// cap faces instead. Returns the plane, where it came from and the loop's vertices.
 pub fn scan_plane(mesh: &Mesh) -> Result<(Plane, PlaneSource, Vec<u32>)> {
-    let mut loops = boundary_loops(mesh);
+    let mut loops = loops_by_perimeter(mesh);
     let mut source = PlaneSource::OpenBoundary;
     if loops.is_empty() {
         if let Some(cap) = mesh.face_mask(CAP_ATTRIBUTE).filter(|c| c.iter().any(|&x| x)) {
             let mut open = mesh.clone();
             open.retain_faces(&cap.iter().map(|&c| !c).collect::<Vec<_>>());
-            loops = boundary_loops(&open);
+            loops = loops_by_perimeter(&open);
             source = PlaneSource::CapMask;
         }
     }

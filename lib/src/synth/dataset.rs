@@ -35,23 +35,20 @@ pub struct DatasetOptions {
     pub subjects: usize,
     /// Scans per subject (Scan IDs A…), 1–26; A is the T-pose.
     pub scans_per_subject: usize,
-    /// Faces per scan.
-    pub faces: usize,
     /// The dataset seed.
     pub seed: u64,
-    /// Everything else about a scan (its `faces` is overridden by `faces`).
+    /// How each scan is made (its face count among the rest).
     pub scan: ScanOptions,
     /// Replace an existing, non-empty output folder.
     pub overwrite: bool,
 }
 
 impl Default for DatasetOptions {
-    /// 8 subjects × 3 scans at 20,000 faces, seed 0.
+    /// 8 subjects × 3 scans of [`ScanOptions::default`] (100,000 faces), seed 0.
     fn default() -> Self {
         DatasetOptions {
             subjects: 8,
             scans_per_subject: 3,
-            faces: 20_000,
             seed: 0,
             scan: ScanOptions::default(),
             overwrite: false,
@@ -73,7 +70,7 @@ impl DatasetOptions {
             ))
             .with_fix("give --scans-per-subject between 1 and 26"));
         }
-        ScanOptions { faces: self.faces, ..self.scan.clone() }.check()
+        self.scan.check()
     }
 }
 
@@ -202,7 +199,7 @@ pub fn write_dataset_with(
     Ok(DatasetSummary {
         dir: dir.to_path_buf(),
         scans,
-        faces: scans * options.faces,
+        faces: scans * options.scan.faces,
         annotations: dir.join("annotations.json"),
     })
 }
@@ -217,7 +214,7 @@ fn write_into(tmp: &Path, options: &DatasetOptions, progress: &(dyn Fn() + Sync)
         (0..options.subjects).map(|i| subject(options.seed, i, options.scans_per_subject)).collect();
     let jobs: Vec<(usize, usize)> =
         (0..options.subjects).flat_map(|i| (0..options.scans_per_subject).map(move |j| (i, j))).collect();
-    let scan_options = ScanOptions { faces: options.faces, ..options.scan.clone() };
+    let scan_options = options.scan.clone();
     let entries: Vec<Result<Value>> = jobs
         .par_iter()
         .map(|&(i, j)| {
@@ -242,7 +239,7 @@ fn write_into(tmp: &Path, options: &DatasetOptions, progress: &(dyn Fn() + Sync)
             "seed": options.seed,
             "subjects": options.subjects,
             "scans_per_subject": options.scans_per_subject,
-            "faces": options.faces,
+            "faces": options.scan.faces,
             "texture_size": options.scan.texture_size,
             "cut_height": [options.scan.cut_height.0, options.scan.cut_height.1],
             "cut_tilt_deg": options.scan.cut_tilt_deg,

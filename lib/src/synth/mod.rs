@@ -47,6 +47,9 @@ use std::collections::BTreeMap;
 /// The generator's version, written into every annotation.
 pub const VERSION: &str = "1.0.0";
 
+/// Faces of a scan by default: Foot3D's scans have about 100K.
+pub const DEFAULT_FACES: usize = 100_000;
+
 /// How many more faces than asked the fine pass aims at (the decimation's slack).
 const OVERSHOOT: f64 = 1.6;
 
@@ -83,7 +86,7 @@ pub struct ScanOptions {
 impl Default for ScanOptions {
     fn default() -> Self {
         ScanOptions {
-            faces: 100_000,
+            faces: DEFAULT_FACES,
             texture_size: None,
             cut_height: (0.11, 0.15),
             cut_tilt_deg: 10.0,

@@ -20,8 +20,9 @@ use std::path::Path;
 
 use serde::{Deserialize, Serialize};
 
-use super::files::{write_text, Codes, Table};
+use super::model_folder::{Codes, Table};
 use crate::error::{Error, Result};
+use crate::io::write_text;
 use crate::model::ModelConfig;
 
 /// The distribution of one kind of code.

@@ -8,7 +8,7 @@
 //!   samples, stages.
 //! - [`trainer`]: stage 1 (registration), stage 2 (network + codes), stage 3 (codes only,
 //!   also how held-out scans are fitted), checkpoints and resuming.
-//! - [`files`]: the model folder (config, weights, frame, codes as NPY with a JSON index, log).
+//! - [`model_folder`]: the model folder (config, weights, frame, codes as NPY with a JSON index, log).
 //! - [`latents`]: a model's code distribution (`latents.json`: mean, principal directions,
 //!   σ, pose examples), read from the official file or computed from trained codes.
 //! - [`sample`]: a model evaluated on a template at given codes, placed in the template's
@@ -18,15 +18,15 @@
 pub mod adam;
 pub mod config;
 pub mod dataset;
-pub mod files;
 pub mod latents;
+pub mod model_folder;
 pub mod sample;
 pub mod trainer;
 
 pub use adam::{Adam, AdamConfig};
 pub use config::{CodeInit, RegisterSettings, StageSettings, TrainConfig};
 pub use dataset::{Annotations, CodeIndex, Entry, Footedness, Scan, Selection, Supervision};
-pub use files::{Codes, CodesIndex, NetworkInput, TemplateFrame, TrainedModel};
 pub use latents::{Distribution, Latents, PoseExample};
+pub use model_folder::{Codes, CodesIndex, NetworkInput, TemplateFrame, TrainedModel};
 pub use sample::{CodeSet, Placement};
 pub use trainer::{checkpoints, Data, Event, LogRow, Outcome, Plan, Position, Trainer};

@@ -29,7 +29,7 @@ use serde::{Deserialize, Serialize};
 use super::adam::{Adam, AdamConfig};
 use super::config::{CodeInit, TrainConfig};
 use super::dataset::{Annotations, CodeIndex, Scan, Supervision};
-use super::files::{self, CodesIndex, ScanCodes, Table, TemplateFrame};
+use super::model_folder::{Codes, CodesIndex, NetworkInput, ScanCodes, Table, TemplateFrame};
 use crate::error::{Error, ErrorKind, Result};
 use crate::loss;
 use crate::mesh::Mesh;
@@ -202,7 +202,7 @@ impl Data {
     pub fn load(config: &TrainConfig) -> Result<Data> {
         let mut template = crate::io::read_mesh(&config.template).map_err(|e| e.at("template"))?;
         register::check_mesh(&template).map_err(|e| e.at("template").with_path(&config.template))?;
-        let frame = TemplateFrame::of(&template, &config.template, files::NetworkInput::Centred);
+        let frame = TemplateFrame::of(&template, &config.template, NetworkInput::Centred);
         let off = Vec3::from_array(frame.offset);
         for p in &mut template.positions {
             *p -= off;
@@ -866,7 +866,7 @@ impl Trainer {
         for (_, p) in all.iter().take(all.len().saturating_sub(2)) {
             let _ = std::fs::remove_dir_all(p);
         }
-        files::write_text(&out.join("log.csv"), &log_csv(&self.log))?;
+        crate::io::write_text(&out.join("log.csv"), &log_csv(&self.log))?;
         events(Event::Checkpoint(fin.clone()));
         Ok(fin)
     }
@@ -959,9 +959,9 @@ impl Trainer {
     /// tables with their index and their distribution (`latents.json`), registrations, log.
     pub fn write_model(&self, out: &Path) -> Result<()> {
         std::fs::create_dir_all(out).map_err(|e| Error::io(e).with_path(out))?;
-        files::write_text(&out.join("config.json"), &(self.model.to_json() + "\n"))?;
-        files::write_text(&out.join("train.json"), &(self.config.to_json() + "\n"))?;
-        files::write_text(
+        crate::io::write_text(&out.join("config.json"), &(self.model.to_json() + "\n"))?;
+        crate::io::write_text(&out.join("train.json"), &(self.config.to_json() + "\n"))?;
+        crate::io::write_text(
             &out.join("template.json"),
             &(serde_json::to_string_pretty(&self.data.frame).expect("serialises") + "\n"),
         )?;
@@ -974,7 +974,7 @@ impl Trainer {
             .map(|(n, v)| (n.clone(), v.as_tensor().clone()))
             .collect();
         let wp = out.join("weights.safetensors");
-        files::write_atomic(&wp, |tmp| {
+        crate::io::write_atomic(&wp, |tmp| {
             candle_core::safetensors::save(&weights, tmp).map_err(|e| Error::from(e).with_path(tmp))
         })?;
         let (shape, pose, texture) = self.codes()?;
@@ -1018,13 +1018,13 @@ impl Trainer {
                 .collect(),
             registration_convention: Convention::RowVector.name().into(),
         };
-        files::write_text(
+        crate::io::write_text(
             &out.join("codes.json"),
             &(serde_json::to_string_pretty(&index).expect("serialises") + "\n"),
         )?;
-        let codes = files::Codes { index, shape, pose, texture, registration };
+        let codes = Codes { index, shape, pose, texture, registration };
         super::latents::Latents::from_codes(&codes).write(&out.join("latents.json"))?;
-        files::write_text(&out.join("log.csv"), &log_csv(&self.log))?;
+        crate::io::write_text(&out.join("log.csv"), &log_csv(&self.log))?;
         Ok(())
     }
 }

@@ -32,9 +32,15 @@ pub fn main_with(tool: &str, run: impl FnOnce() -> Result<ExitCode>) -> ExitCode
             if is_broken_pipe(&err) {
                 return ExitCode::from(EXIT_OK);
             }
-            let usage = err.downcast_ref::<UsageError>().is_some();
             eprintln!("{tool}: {}", one_line(&err));
-            ExitCode::from(if usage { EXIT_USAGE } else { EXIT_BAD_INPUT })
+            if err.downcast_ref::<UsageError>().is_some() {
+                ExitCode::from(EXIT_USAGE)
+            } else {
+                // The library's errors say their own status (1 for bad input).
+                ExitCode::from(
+                    err.downcast_ref::<find::Error>().map_or(EXIT_BAD_INPUT, find::Error::exit_code),
+                )
+            }
         }
     }
 }

@@ -29,7 +29,7 @@ use crate::io::npy::{read_npy, write_npy, NpyArray};
 use crate::mesh::Mesh;
 use crate::model::{ModelConfig, Network};
 
-pub use crate::io::atomic::{write_atomic, write_text};
+use crate::io::atomic::{write_atomic, write_text};
 
 /// In which frame a model's network reads template points.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
