@@ -31,6 +31,8 @@
 //! - [`synth`]: Foot3D-like synthetic scans with ground truth (sampled anatomy, the Foot3D
 //!   pose vocabulary, implicit surface meshed at an exact face count, open shin cut, UV skin
 //!   texture, loose placement) and whole datasets in Foot3D's layout.
+//! - [`foot3d`]: Foot3D's conventions (annotation file, keypoint names, pose vocabulary)
+//!   shared by `synth` and `train`.
 //! - [`seed`]: seeds derived from seeds (SplitMix64), the one home of reproducible draws.
 //! - [`error::Error`]: the one error type; messages name the file, the place and the fix.
 //!
@@ -50,6 +52,7 @@
 #![deny(missing_docs)]
 
 pub mod error;
+pub mod foot3d;
 pub mod geometry;
 pub mod io;
 pub mod loss;

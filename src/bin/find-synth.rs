@@ -196,7 +196,7 @@ fn run() -> Result<ExitCode> {
         return Ok(ExitCode::SUCCESS);
     }
     if let Some(raw) = &args.slice {
-        let n = std::fs::read_to_string(raw.join("annotations.json"))
+        let n = std::fs::read_to_string(raw.join(find::foot3d::ANNOTATIONS))
             .ok()
             .and_then(|t| serde_json::from_str::<serde_json::Value>(&t).ok())
             .and_then(|d| d["data"].as_array().map(|a| a.len()))

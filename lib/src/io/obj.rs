@@ -548,7 +548,7 @@ impl ObjWriter<'_> {
     }
 
     fn mesh(&mut self, mesh: &Mesh, mtllib: Option<&str>) -> Result<()> {
-        check_finite(mesh)?;
+        mesh.check_writable()?;
         self.buf.extend_from_slice(b"# written by find\n");
         if let Some(m) = mtllib {
             self.buf.extend_from_slice(format!("mtllib {m}\n").as_bytes());
@@ -650,34 +650,6 @@ impl ObjWriter<'_> {
         }
         Ok(())
     }
-}
-
-/// Refuses to write what cannot be read back: non-finite values, out-of-range indices,
-/// per-element data of the wrong length. (What [`Mesh::validate`] checks, without its
-/// degenerate-face scan, which a writer does not need.)
-pub(crate) fn check_finite(mesh: &Mesh) -> Result<()> {
-    let nv = mesh.positions.len() as u32;
-    let cheap_ok = mesh.positions.iter().all(|p| p.is_finite())
-        && mesh.faces.iter().all(|t| t[0] < nv && t[1] < nv && t[2] < nv)
-        && mesh.colors.as_ref().is_none_or(|c| c.len() == nv as usize && c.iter().all(|c| c.is_finite()))
-        && mesh.normals.as_ref().is_none_or(|n| n.len() == nv as usize && n.iter().all(|n| n.is_finite()))
-        && mesh.uvs.as_ref().is_none_or(|uv| {
-            let nuv = uv.coords.len() as u32;
-            uv.faces.len() == mesh.faces.len()
-                && uv.coords.iter().all(|c| c.is_finite())
-                && uv.faces.iter().all(|t| t[0] < nuv && t[1] < nuv && t[2] < nuv)
-        })
-        && mesh.vertex_attributes.values().all(|a| a.element_count() == nv as usize)
-        && mesh.face_attributes.values().all(|a| a.element_count() == mesh.faces.len())
-        && mesh.keypoints.values().all(|&v| v < nv);
-    if cheap_ok {
-        return Ok(());
-    }
-    // Let validate name the problem.
-    mesh.validate().map(|_| ()).map_err(|e| {
-        Error::invalid_argument(format!("cannot write an invalid mesh: {}", e.message()))
-            .at(e.place().unwrap_or("mesh").to_string())
-    })
 }
 
 /// Lets a [`CAP_ATTRIBUTE`] mask survive OBJ on a mesh without UVs: gives every face a

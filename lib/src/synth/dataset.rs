@@ -12,21 +12,7 @@ use rayon::prelude::*;
 use serde_json::{json, Value};
 use std::path::{Path, PathBuf};
 
-/// The 12 keypoint names, in the FIND template's `keypoints.csv` order.
-pub const KEYPOINT_LABELS: [&str; 12] = [
-    "big toe",
-    "2nd toe",
-    "3rd toe",
-    "4th toe",
-    "little toe",
-    "heel",
-    "outer extrema",
-    "inner extrema",
-    "lower heel",
-    "arch1",
-    "arch2",
-    "arch3",
-];
+pub use crate::foot3d::KEYPOINT_LABELS;
 
 /// What dataset to write.
 #[derive(Debug, Clone, PartialEq)]
@@ -200,7 +186,7 @@ pub fn write_dataset_with(
         dir: dir.to_path_buf(),
         scans,
         faces: scans * options.scan.faces,
-        annotations: dir.join("annotations.json"),
+        annotations: dir.join(crate::foot3d::ANNOTATIONS),
     })
 }
 
@@ -249,7 +235,7 @@ fn write_into(tmp: &Path, options: &DatasetOptions, progress: &(dyn Fn() + Sync)
             "frame": "scan coordinates: metres; synth.rigid_transform maps the canonical frame (x heel→toe from the pternion, y medial→lateral, z up, floor z = 0) to them",
         },
     });
-    let path = tmp.join("annotations.json");
+    let path = tmp.join(crate::foot3d::ANNOTATIONS);
     let text = serde_json::to_string_pretty(&doc)
         .map_err(|e| Error::invalid_data(format!("cannot encode the annotations: {e}")))?;
     std::fs::write(&path, text + "\n").map_err(|e| Error::io(e).with_path(&path))?;
@@ -280,7 +266,7 @@ pub fn slice_dataset(
     overwrite: bool,
     progress: &(dyn Fn() + Sync),
 ) -> Result<SlicedSummary> {
-    let ann_path = raw.join("annotations.json");
+    let ann_path = raw.join(crate::foot3d::ANNOTATIONS);
     let text = std::fs::read_to_string(&ann_path)
         .map_err(|e| Error::io(e).with_path(&ann_path).with_fix("give the folder find-synth wrote"))?;
     let mut doc: Value = serde_json::from_str(&text).map_err(|e| {
@@ -364,7 +350,7 @@ pub fn slice_dataset(
     doc["data"] = Value::Array(new_entries);
     doc["generator"]["sliced"] =
         json!({ "height": height, "from": "heel", "tool": "find::slice (find-slice --from heel)" });
-    let path = tmp.join("annotations.json");
+    let path = tmp.join(crate::foot3d::ANNOTATIONS);
     let text = serde_json::to_string_pretty(&doc)
         .map_err(|e| Error::invalid_data(format!("cannot encode the annotations: {e}")))?;
     if let Err(e) = std::fs::write(&path, text + "\n") {
@@ -386,7 +372,7 @@ pub fn slice_dataset(
 /// bounding box, and tiles the views into one contact sheet PNG at `png`.
 pub fn contact_sheet(dir: &Path, png: &Path, size: u32) -> Result<usize> {
     use crate::render::png as rpng;
-    let ann_path = dir.join("annotations.json");
+    let ann_path = dir.join(crate::foot3d::ANNOTATIONS);
     let text = std::fs::read_to_string(&ann_path).map_err(|e| Error::io(e).with_path(&ann_path))?;
     let doc: Value = serde_json::from_str(&text)
         .map_err(|e| Error::parse(format!("not JSON: {e}")).with_path(&ann_path))?;

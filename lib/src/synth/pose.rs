@@ -30,8 +30,8 @@ pub const POSE_LABELS: [&str; 13] = [
 /// Medial; 4 Toe Flexion / Toe Extension; 5 Toe Abduction / Toe Adduction; 6 Standing on
 /// Floor; 7 Tiptoes. A "Strong " prefix maps to the same ±1. `None` for an unknown word.
 pub fn pose_code(labels: &[String]) -> Option<[f64; 8]> {
-    // One vocabulary for the generator and the trainer: the dataset reader's.
-    crate::train::dataset::pose_vector(labels).ok().map(|v| v.map(f64::from))
+    // One vocabulary for the generator and the trainer.
+    crate::foot3d::pose_vector(labels).ok().map(|v| v.map(f64::from))
 }
 
 /// Angles of one toe's joints, degrees.
