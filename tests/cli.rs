@@ -208,3 +208,79 @@ fn outputs_have_normal_permissions() {
         assert_eq!(mode, want, "{name}: mode {mode:o}, a plain file gets {want:o}");
     }
 }
+
+/// Runs `cmd` with a wall-clock guard: a hang (the input made the tool quadratic or worse)
+/// fails the test instead of stalling the suite. The limit is a generous bound on
+/// something that takes well under a second, not a speed measurement.
+fn run_with_guard(cmd: &mut std::process::Command, limit: std::time::Duration) -> std::process::Output {
+    let mut child = cmd.stdout(Stdio::piped()).stderr(Stdio::piped()).spawn().unwrap();
+    let t0 = std::time::Instant::now();
+    while child.try_wait().unwrap().is_none() {
+        if t0.elapsed() > limit {
+            child.kill().unwrap();
+            panic!("still running after {limit:?}: {cmd:?}");
+        }
+        std::thread::sleep(std::time::Duration::from_millis(20));
+    }
+    child.wait_with_output().unwrap()
+}
+
+/// A PLY header that lies about its face count (4·10⁹ faces with a scalar face property,
+/// a body of two faces) under a 4 GiB address-space limit: a clean "truncated" error
+/// naming the file, exit 1 — not an abort from reserving the declared count.
+#[test]
+fn a_lying_ply_header_fails_cleanly_under_a_memory_limit() {
+    let dir = tempdir();
+    let p = dir.path().join("liar.ply");
+    let mut bytes = b"ply\nformat binary_little_endian 1.0\nelement vertex 3\nproperty float x\nproperty float y\nproperty float z\n\
+element face 4000000000\nproperty list uchar int vertex_indices\nproperty uchar quality\nend_header\n"
+        .to_vec();
+    for v in [[0f32, 0., 0.], [1., 0., 0.], [0., 1., 0.]] {
+        for c in v {
+            bytes.extend_from_slice(&c.to_le_bytes());
+        }
+    }
+    for _ in 0..2 {
+        bytes.push(3);
+        for i in [0i32, 1, 2] {
+            bytes.extend_from_slice(&i.to_le_bytes());
+        }
+        bytes.push(7);
+    }
+    fs::write(&p, &bytes).unwrap();
+    let tool = env!("CARGO_BIN_EXE_find-info");
+    let o = run_with_guard(
+        std::process::Command::new("sh")
+            .arg("-c")
+            .arg(format!("ulimit -v 4194304; exec '{tool}' '{}'", p.display())),
+        std::time::Duration::from_secs(60),
+    );
+    let err = stderr(&o);
+    assert_eq!(o.status.code(), Some(1), "{err}");
+    assert!(err.contains("liar.ply") && err.to_lowercase().contains("truncated"), "{err}");
+    assert_eq!(err.trim_end().lines().count(), 1, "{err}");
+}
+
+/// One OBJ polygon of 200,000 corners (fanned into 199,998 triangles around one vertex):
+/// find-info reads and measures it at once (the vertex-fan check was quadratic: 87 s).
+#[test]
+fn a_huge_polygon_is_not_quadratic() {
+    let dir = tempdir();
+    let p = dir.path().join("long.obj");
+    let n = 200_000;
+    let mut text = String::with_capacity(n * 40);
+    for i in 0..n {
+        let a = std::f64::consts::TAU * i as f64 / n as f64;
+        text.push_str(&format!("v {} {} 0\n", a.cos(), a.sin()));
+    }
+    text.push('f');
+    for i in 1..=n {
+        text.push_str(&format!(" {i}"));
+    }
+    text.push('\n');
+    fs::write(&p, text).unwrap();
+    let o = run_with_guard(bin("find-info").arg(&p).arg("--json"), std::time::Duration::from_secs(60));
+    assert!(o.status.success(), "{}", stderr(&o));
+    let out = String::from_utf8_lossy(&o.stdout);
+    assert!(out.contains("199998"), "{out}");
+}

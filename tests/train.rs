@@ -716,6 +716,20 @@ fn sample_meshes_at_two_resolutions() {
     // (24 training steps move the shape codes little: the meshes differ, by little.)
     assert!(gap(&sw[0], &sw[2]) > 0.0, "±2σ along the first shape direction must differ");
 
+    // A model folder from before the frame was stated (no network_input in template.json):
+    // a trained one is read as centred and samples the same mesh.
+    let frame_path = model.join("template.json");
+    let frame = std::fs::read_to_string(&frame_path).unwrap();
+    let mut old: serde_json::Value = serde_json::from_str(&frame).unwrap();
+    assert_eq!(old["network_input"], "centred");
+    old.as_object_mut().unwrap().remove("network_input");
+    std::fs::write(&frame_path, old.to_string()).unwrap();
+    let legacy = f._tmp.path().join("legacy.obj");
+    let r = run(sample_cmd(&model, &f.template).arg("--mean").arg("-o").arg(&legacy));
+    assert!(r.status.success(), "{}", String::from_utf8_lossy(&r.stderr));
+    assert_eq!(std::fs::read(&legacy).unwrap(), std::fs::read(f._tmp.path().join("mean.obj")).unwrap());
+    std::fs::write(&frame_path, frame).unwrap();
+
     // Bad codes: wrong length → exit 1, nothing written.
     let bad = f._tmp.path().join("bad.npy");
     find::io::npy::write_npy(&bad, &find::io::NpyArray::from_f32(vec![0.0; 100], &[100]).unwrap()).unwrap();

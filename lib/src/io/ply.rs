@@ -331,6 +331,11 @@ enum FTarget {
 }
 
 /// An attribute being read: its PLY type decides the stored variant.
+/// The most elements reserved ahead from a count a header declares: a lying header (a
+/// face count of 4·10⁹) must fail on its missing data, not abort on an allocation.
+/// Larger meshes grow their buffers as the data actually arrives.
+const RESERVE_LIMIT: usize = 1 << 24;
+
 struct AttrBuf {
     name: String,
     values: AttributeValues,
@@ -339,9 +344,9 @@ struct AttrBuf {
 impl AttrBuf {
     fn new(name: &str, t: Ty, n: usize) -> AttrBuf {
         let values = match t {
-            Ty::Float | Ty::Double => AttributeValues::F32(Vec::with_capacity(n)),
-            Ty::UChar => AttributeValues::U8(Vec::with_capacity(n)),
-            _ => AttributeValues::I32(Vec::with_capacity(n)),
+            Ty::Float | Ty::Double => AttributeValues::F32(Vec::with_capacity(n.min(RESERVE_LIMIT))),
+            Ty::UChar => AttributeValues::U8(Vec::with_capacity(n.min(RESERVE_LIMIT))),
+            _ => AttributeValues::I32(Vec::with_capacity(n.min(RESERVE_LIMIT))),
         };
         AttrBuf { name: name.to_string(), values }
     }
@@ -517,7 +522,7 @@ impl MeshReader {
                     .with_fix("name the face list property vertex_indices"));
             }
         }
-        let cap = nv.min(1 << 24);
+        let cap = nv.min(RESERVE_LIMIT);
         Ok(MeshReader {
             nv,
             v_layout,
@@ -533,7 +538,7 @@ impl MeshReader {
             normals: Vec::with_capacity(if has_normals { cap } else { 0 }),
             colors: Vec::with_capacity(if has_colors { cap } else { 0 }),
             vertex_uv: Vec::new(),
-            faces: Vec::with_capacity(nf.min(1 << 25)),
+            faces: Vec::with_capacity(nf.min(2 * RESERVE_LIMIT)),
             face_source: Vec::new(),
             polygons: false,
             corner_uv: Vec::new(),

@@ -15,7 +15,7 @@ mod validate;
 pub use attributes::{Attribute, AttributeValues};
 pub use sample::SurfaceSample;
 pub use topology::{boundary_loops, vertex_faces, EdgeMap, Topology};
-pub use union_find::{face_components, UnionFind};
+pub use union_find::{face_components, fan_count, UnionFind};
 pub use validate::ValidationReport;
 
 use glam::{Vec2, Vec3};

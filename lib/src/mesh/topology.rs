@@ -149,25 +149,14 @@ impl Topology {
         let (vf_count, vf) = vertex_faces(mesh);
         let referenced = (0..nv).filter(|&v| vf_count[v + 1] > vf_count[v]).count();
         let mut non_manifold_vertices = 0;
-        let mut local = super::UnionFind::default();
+        let (mut local, mut scratch) = (super::UnionFind::default(), Vec::new());
         for v in 0..nv {
             let fan = &vf[vf_count[v] as usize..vf_count[v + 1] as usize];
             if fan.len() < 2 {
                 continue;
             }
-            // Union faces of this fan that share an edge through v.
-            local.reset(fan.len());
-            for (i, &fi) in fan.iter().enumerate() {
-                let t = mesh.faces[fi as usize];
-                for (j, &fj) in fan.iter().enumerate().skip(i + 1) {
-                    let s = mesh.faces[fj as usize];
-                    let shared = t.iter().filter(|&&x| x != v as u32 && s.contains(&x)).count();
-                    if shared > 0 {
-                        local.union(i as u32, j as u32);
-                    }
-                }
-            }
-            let fans = (0..fan.len() as u32).filter(|&i| local.find(i) == i).count();
+            // Faces of this fan that share an edge through v are one fan.
+            let fans = super::fan_count(mesh, v as u32, fan, &mut local, &mut scratch);
             if fans > 1 {
                 non_manifold_vertices += 1;
             }

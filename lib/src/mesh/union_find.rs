@@ -43,6 +43,36 @@ impl UnionFind {
     }
 }
 
+/// How many separate fans the faces `fan` around vertex `v` form: faces that share a vertex
+/// other than `v` (an edge through `v`) are joined. One fan is a manifold vertex; more is a
+/// bow-tie. Sorts the faces' other corners (O(k log k) for k faces) rather than comparing
+/// every pair, so a vertex shared by 200,000 faces (one long OBJ polygon, fanned) is fast.
+/// `sets` and `scratch` are reused buffers.
+pub fn fan_count(
+    mesh: &Mesh,
+    v: u32,
+    fan: &[u32],
+    sets: &mut UnionFind,
+    scratch: &mut Vec<(u32, u32)>,
+) -> usize {
+    sets.reset(fan.len());
+    scratch.clear();
+    for (i, &f) in fan.iter().enumerate() {
+        for &x in &mesh.faces[f as usize] {
+            if x != v {
+                scratch.push((x, i as u32));
+            }
+        }
+    }
+    scratch.sort_unstable();
+    for w in scratch.windows(2) {
+        if w[0].0 == w[1].0 {
+            sets.union(w[0].1, w[1].1);
+        }
+    }
+    (0..fan.len() as u32).filter(|&i| sets.find(i) == i).count()
+}
+
 /// Face components (faces sharing a vertex are connected): a label per face, 0 for the
 /// largest (ties: the one whose first face comes first), and the sizes in faces by label.
 pub fn face_components(mesh: &Mesh) -> (Vec<u32>, Vec<usize>) {
@@ -88,6 +118,16 @@ mod tests {
         let (labels, sizes) = face_components(&a);
         assert_eq!(sizes, vec![fa.max(fb), fa.min(fb)]);
         assert!(labels[..fa].iter().all(|&l| l == if fa >= fb { 0 } else { 1 }));
+        // A bow-tie: two triangles sharing only vertex 0 form two fans; a third face
+        // joining them through an edge makes one.
+        let mut m = Mesh::new(
+            vec![glam::Vec3::ZERO, glam::Vec3::X, glam::Vec3::Y, -glam::Vec3::X, -glam::Vec3::Y],
+            vec![[0, 1, 2], [0, 3, 4]],
+        );
+        let (mut sets, mut scratch) = (UnionFind::default(), Vec::new());
+        assert_eq!(fan_count(&m, 0, &[0, 1], &mut sets, &mut scratch), 2);
+        m.faces.push([0, 2, 3]);
+        assert_eq!(fan_count(&m, 0, &[0, 1, 2], &mut sets, &mut scratch), 1);
         let mut u = UnionFind::new(5);
         assert!(u.union(3, 1) && u.union(4, 3) && !u.union(1, 4));
         assert_eq!((u.find(4), u.find(0)), (1, 0));

@@ -440,23 +440,13 @@ fn mark_bow_ties(mesh: &Mesh, alive: &[bool], frozen: &mut [bool]) {
             }
         }
     }
-    let mut sets = crate::mesh::UnionFind::default();
+    let (mut sets, mut scratch) = (crate::mesh::UnionFind::default(), Vec::new());
     for v in 0..nv {
         let fan = &vf[start[v] as usize..start[v + 1] as usize];
         if fan.len() < 2 {
             continue;
         }
-        sets.reset(fan.len());
-        for i in 0..fan.len() {
-            let t = mesh.faces[fan[i] as usize];
-            for j in i + 1..fan.len() {
-                let s = mesh.faces[fan[j] as usize];
-                if t.iter().any(|&x| x != v as u32 && s.contains(&x)) {
-                    sets.union(i as u32, j as u32);
-                }
-            }
-        }
-        if (0..fan.len() as u32).filter(|&i| sets.find(i) == i).count() > 1 {
+        if crate::mesh::fan_count(mesh, v as u32, fan, &mut sets, &mut scratch) > 1 {
             frozen[v] = true;
         }
     }
