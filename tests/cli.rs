@@ -284,3 +284,70 @@ fn a_huge_polygon_is_not_quadratic() {
     let out = String::from_utf8_lossy(&o.stdout);
     assert!(out.contains("199998"), "{out}");
 }
+
+/// A later output that cannot be written leaves none of the earlier ones: every tool with
+/// several outputs stages them all and renames them into place together.
+#[test]
+fn a_failed_later_output_leaves_no_earlier_output() {
+    let dir = tempdir();
+    let d = dir.path();
+    let foot = d.join("foot.ply");
+    let o = run(bin("find-shapes").args(["foot", "--faces", "2000", "-o"]).arg(&foot));
+    assert!(o.status.success(), "{}", stderr(&o));
+    let missing = d.join("no-such-folder");
+    let listing = || -> Vec<String> {
+        let mut v: Vec<String> =
+            fs::read_dir(d).unwrap().map(|e| e.unwrap().file_name().to_string_lossy().into_owned()).collect();
+        v.sort();
+        v
+    };
+    let before = listing();
+    let cases: Vec<(&str, Vec<std::ffi::OsString>)> = vec![
+        (
+            "find-slice",
+            vec![
+                foot.clone().into(),
+                "-o".into(),
+                d.join("sliced.ply").into(),
+                "--transform".into(),
+                missing.join("t.npy").into(),
+            ],
+        ),
+        (
+            "find-template-resample",
+            vec![
+                foot.clone().into(),
+                "--faces".into(),
+                "500".into(),
+                "-o".into(),
+                d.join("small.obj").into(),
+                "--map".into(),
+                missing.join("map.npy").into(),
+            ],
+        ),
+        (
+            "find-render",
+            vec![
+                foot.clone().into(),
+                "--views".into(),
+                "3".into(),
+                "--size".into(),
+                "32".into(),
+                "-o".into(),
+                d.join("views").into(),
+                "--contact-sheet".into(),
+                missing.join("sheet.png").into(),
+            ],
+        ),
+    ];
+    for (tool, args) in cases {
+        let o = run(bin(tool).args(&args));
+        assert_eq!(o.status.code(), Some(1), "{tool}: {}", stderr(&o));
+        assert!(stderr(&o).contains("no-such-folder"), "{tool}: {}", stderr(&o));
+        let after: Vec<String> = listing().into_iter().filter(|n| n != "views").collect();
+        assert_eq!(after, before, "{tool} left outputs or temporary files behind");
+        if d.join("views").exists() {
+            assert_eq!(fs::read_dir(d.join("views")).unwrap().count(), 0, "{tool}: views left behind");
+        }
+    }
+}

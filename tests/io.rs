@@ -113,11 +113,22 @@ fn obj_round_trips_with_texture_cap_and_keypoints() {
     let r2 = io::read_mesh(&path2).unwrap();
     assert_eq!(r2.uvs, r.uvs);
     assert_eq!(r2.face_attributes, r.face_attributes);
-    // Atomic-write helper: content to a temporary name, MTL and PNG named after the target.
-    let tmp = dir.path().join(".final.obj.tmp");
-    obj::write_obj_named(&tmp, &dir.path().join("final.obj"), &r).unwrap();
-    assert!(std::fs::read_to_string(&tmp).unwrap().contains("mtllib final.mtl"));
-    assert!(dir.path().join("final.png").exists());
+    // Staged: OBJ, MTL and PNG under temporary names until the commit, then all three in
+    // place, the OBJ naming the final MTL; an uncommitted stage leaves nothing.
+    let fin = dir.path().join("final.obj");
+    let mut outputs = io::Outputs::new();
+    obj::stage_obj(&mut outputs, &fin, &r).unwrap();
+    assert!(
+        !fin.exists() && !dir.path().join("final.mtl").exists() && !dir.path().join("final.png").exists()
+    );
+    outputs.commit().unwrap();
+    assert!(std::fs::read_to_string(&fin).unwrap().contains("mtllib final.mtl"));
+    assert!(dir.path().join("final.png").exists() && dir.path().join("final.mtl").exists());
+    let before = std::fs::read_dir(dir.path()).unwrap().count();
+    let mut outputs = io::Outputs::new();
+    obj::stage_obj(&mut outputs, &dir.path().join("dropped.obj"), &r).unwrap();
+    drop(outputs);
+    assert_eq!(std::fs::read_dir(dir.path()).unwrap().count(), before, "an uncommitted stage leaves nothing");
 }
 
 #[test]

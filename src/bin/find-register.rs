@@ -358,15 +358,16 @@ fn run_job(
     let written = Params::from_values(&r.params.to_f32_array().map(f64::from))?;
     let moved = job.registered.as_ref().map(|_| written.apply_mesh(options.convention, template));
     let json = serde_json::to_string_pretty(&r.sidecar(TOOL, template_path, &job.scan, options))? + "\n";
-    common::write_npy(&job.params, &array)?;
+    // The job's outputs staged first, renamed into place together.
+    let mut outputs = common::Outputs::new();
+    common::stage_npy(&mut outputs, &job.params, &array)?;
     if let Some(side) = &job.sidecar {
-        common::write_atomic(side, |tmp| {
-            std::fs::write(tmp, &json).with_context(|| format!("{}: cannot write", side.display()))
-        })?;
+        common::stage_text(&mut outputs, side, &json)?;
     }
     if let (Some(path), Some(m)) = (&job.registered, &moved) {
-        common::write_mesh(path, None, m)?;
+        common::stage_mesh(&mut outputs, path, None, m)?;
     }
+    outputs.commit()?;
     Ok(r)
 }
 

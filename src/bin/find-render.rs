@@ -316,7 +316,13 @@ impl Config {
 
 /// Writes one rendered view: NPY as it is, PNG 16-bit for depth, 8-bit grey for the
 /// silhouettes, the RGB preview otherwise.
-fn write_image(image: &Image, path: &Path, format: ImageFormat, config: &Config) -> Result<()> {
+fn stage_image(
+    outputs: &mut common::Outputs,
+    image: &Image,
+    path: &Path,
+    format: ImageFormat,
+    config: &Config,
+) -> Result<()> {
     let (w, h, c) = (image.width, image.height, image.channels);
     let mode = config.args.mode;
     if format == ImageFormat::Npy {
@@ -324,9 +330,9 @@ fn write_image(image: &Image, path: &Path, format: ImageFormat, config: &Config)
             Some(f) => NpyArray::from_i32(f.clone(), &[h, w, 1])?,
             None => NpyArray::from_f32(image.values.clone(), &[h, w, c])?,
         };
-        return common::write_npy(path, &array);
+        return common::stage_npy(outputs, path, &array);
     }
-    common::write_atomic(path, |tmp| {
+    common::stage(outputs, path, |tmp| {
         match mode {
             Mode::Depth => {
                 let s = config.args.depth_scale;
@@ -421,17 +427,20 @@ fn run() -> Result<ExitCode> {
     if let Target::Folder { dir, .. } = &config.target {
         std::fs::create_dir_all(dir).map_err(|e| find::Error::io(e).with_path(dir))?;
     }
+    // Every output staged first, renamed into place together at the end.
+    let mut outputs = common::Outputs::new();
     for (k, r) in rendered.iter().enumerate() {
-        write_image(r, &config.path_of(k, rendered.len()), config.format(), &config)?;
+        stage_image(&mut outputs, r, &config.path_of(k, rendered.len()), config.format(), &config)?;
     }
     if let Some(sheet) = &a.contact_sheet {
         let views: Vec<_> = rendered.iter().map(|r| r.preview(a.mode.into())).collect();
         let (w, h, px) = png::contact_sheet(&views);
-        common::write_atomic(sheet, |tmp| Ok(png::write_png8(tmp, w, h, 3, &px)?))?;
+        common::stage(&mut outputs, sheet, |tmp| Ok(png::write_png8(tmp, w, h, 3, &px)?))?;
     }
     if let Some(p) = &a.write_cameras {
-        common::write_atomic(p, |tmp| Ok(camera::write_cameras(tmp, &cams)?))?;
+        common::stage(&mut outputs, p, |tmp| Ok(camera::write_cameras(tmp, &cams)?))?;
     }
+    outputs.commit()?;
     note(
         TOOL,
         a.quiet,

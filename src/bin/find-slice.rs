@@ -10,7 +10,7 @@ use common::{note, usage};
 use find::io::{MeshFormat, NpyArray, NpyData};
 use find::slice::{self, Plane, PlaneSource, SliceOptions};
 use glam::DVec3;
-use std::path::{Path, PathBuf};
+use std::path::PathBuf;
 use std::process::ExitCode;
 
 const TOOL: &str = "find-slice";
@@ -155,13 +155,6 @@ fn plane_json(p: &Plane) -> serde_json::Value {
     serde_json::json!({ "point": p.point.to_array(), "normal": p.normal.to_array() })
 }
 
-fn write_text(path: &Path, text: &str) -> Result<()> {
-    common::write_atomic(path, |tmp| {
-        std::fs::write(tmp, text).map_err(|e| find::Error::io(e).with_path(path))?;
-        Ok(())
-    })
-}
-
 fn run() -> Result<ExitCode> {
     let args = Args::parse();
     let config = Config::new(&args)?;
@@ -192,12 +185,14 @@ fn run() -> Result<ExitCode> {
     if common::mesh_format(&args.output, out_format.as_deref())? == MeshFormat::Obj {
         find::io::obj::add_cap_carrier_uvs(&mut out_mesh);
     }
-    common::write_mesh(&args.output, out_format.as_deref(), &out_mesh)?;
+    // Every output staged first, renamed into place together at the end.
+    let mut outputs = common::Outputs::new();
+    common::stage_mesh(&mut outputs, &args.output, out_format.as_deref(), &out_mesh)?;
     if let (Some(t), Some(side)) = (&args.transform, &config.sidecar) {
         let m = sliced.matrix();
         // Row-major 4×4, as numpy reads it.
         let rows: Vec<f64> = (0..4).flat_map(|r| (0..4).map(move |c| m.col(c)[r])).collect();
-        common::write_npy(t, &NpyArray { shape: vec![4, 4], data: NpyData::F64(rows) })?;
+        common::stage_npy(&mut outputs, t, &NpyArray { shape: vec![4, 4], data: NpyData::F64(rows) })?;
         let source = match sliced.plane_source {
             PlaneSource::Given => "given",
             PlaneSource::OpenBoundary => "open boundary",
@@ -216,8 +211,10 @@ fn run() -> Result<ExitCode> {
             "dropped_components": sliced.dropped_components,
             "transform": (0..4).map(|r| (0..4).map(|c| m.col(c)[r]).collect::<Vec<f64>>()).collect::<Vec<_>>(),
         });
-        write_text(side, &(serde_json::to_string_pretty(&doc)? + "\n"))?;
+        let text = serde_json::to_string_pretty(&doc)? + "\n";
+        common::stage_text(&mut outputs, side, &text)?;
     }
+    outputs.commit()?;
     note(
         TOOL,
         args.quiet || common::is_stdio(&args.output),

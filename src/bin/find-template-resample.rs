@@ -219,9 +219,11 @@ fn run() -> Result<ExitCode> {
     let bar = common::progress(1, "resampling", quiet);
     let resampled: Resampled = remesh::resample(&mesh, config.plan, &config.decimate_options())?;
     bar.finish_and_clear();
-    common::write_mesh(&args.output, out_format.as_deref(), &resampled.mesh)?;
+    // Every output staged first, renamed into place together at the end.
+    let mut outputs = common::Outputs::new();
+    common::stage_mesh(&mut outputs, &args.output, out_format.as_deref(), &resampled.mesh)?;
     if let Some(map) = &args.map {
-        common::write_npy(map, &resampled.map.to_npy())?;
+        common::stage_npy(&mut outputs, map, &resampled.map.to_npy())?;
     }
     for (name, path) in &out_masks {
         let mask = resampled
@@ -229,8 +231,9 @@ fn run() -> Result<ExitCode> {
             .face_mask(name)
             .with_context(|| format!("--write-face-mask: the output has no face mask '{name}'"))?;
         let idx: Vec<i64> = mask.iter().enumerate().filter(|(_, &m)| m).map(|(i, _)| i as i64).collect();
-        common::write_npy(path, &NpyArray { shape: vec![idx.len()], data: NpyData::I64(idx) })?;
+        common::stage_npy(&mut outputs, path, &NpyArray { shape: vec![idx.len()], data: NpyData::I64(idx) })?;
     }
+    outputs.commit()?;
     note(
         TOOL,
         quiet || common::is_stdio(&args.output),

@@ -785,14 +785,17 @@ fn cmd_sample(a: SampleArgs) -> Result<ExitCode> {
             return usage("--contact-sheet must be a .png file");
         }
     }
+    // Every output staged first, renamed into place together at the end.
+    let mut staged = common::Outputs::new();
     for (path, mesh) in &outputs {
-        common::write_mesh(path, None, mesh)?;
+        common::stage_mesh(&mut staged, path, None, mesh)?;
     }
     if let Some(sheet) = &a.contact_sheet {
         let meshes: Vec<find::Mesh> = outputs.iter().map(|(_, m)| m.clone()).collect();
         let (w, h, px) = find::render::preview_sheet(&meshes, 256)?;
-        common::write_atomic(sheet, |tmp| Ok(find::render::png::write_png8(tmp, w, h, 3, &px)?))?;
+        common::stage(&mut staged, sheet, |tmp| Ok(find::render::png::write_png8(tmp, w, h, 3, &px)?))?;
     }
+    staged.commit()?;
     note(
         TOOL,
         a.quiet,

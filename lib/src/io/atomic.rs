@@ -3,6 +3,11 @@
 //! leaves the old target (or none). The one home of this for the library and the binaries
 //! (`src/bin/common` wraps it).
 //!
+//! A command with several outputs stages them all in one [`Outputs`] and commits at the
+//! end: nothing is renamed into place until every file is written, so a failure in the
+//! last output leaves none of the others behind (and dropping an uncommitted set removes
+//! its temporary files).
+//!
 //! The temporary file is created by the writer like any other file, so the result has the
 //! usual permissions (0666 less the umask), not the 0600 of a private temporary file.
 
@@ -19,18 +24,69 @@ pub fn temp_path(path: &Path) -> PathBuf {
     path.with_file_name(format!(".{name}.{}-{k}.tmp", std::process::id()))
 }
 
+/// Files written under temporary names, renamed into place together by [`Outputs::commit`].
+#[derive(Debug, Default)]
+pub struct Outputs {
+    /// (temporary, final) in the order staged.
+    staged: Vec<(PathBuf, PathBuf)>,
+}
+
+impl Outputs {
+    /// An empty set.
+    pub fn new() -> Self {
+        Outputs::default()
+    }
+
+    /// Writes `path` now, by calling `write` on a temporary path in the same folder; it is
+    /// renamed into place by [`Outputs::commit`]. On failure the temporary file is removed.
+    pub fn stage(&mut self, path: &Path, write: impl FnOnce(&Path) -> Result<()>) -> Result<()> {
+        let tmp = temp_path(path);
+        if let Err(e) = write(&tmp) {
+            let _ = std::fs::remove_file(&tmp);
+            return Err(e);
+        }
+        self.staged.push((tmp, path.to_path_buf()));
+        Ok(())
+    }
+
+    /// The final paths staged so far.
+    pub fn paths(&self) -> impl Iterator<Item = &Path> {
+        self.staged.iter().map(|(_, p)| p.as_path())
+    }
+
+    /// Renames every staged file into place, in the order staged. A rename that fails
+    /// stops there: the rest are removed, the error names the file.
+    pub fn commit(mut self) -> Result<()> {
+        let staged = std::mem::take(&mut self.staged);
+        let mut it = staged.into_iter();
+        while let Some((tmp, path)) = it.next() {
+            if let Err(e) = std::fs::rename(&tmp, &path) {
+                let _ = std::fs::remove_file(&tmp);
+                for (t, _) in it {
+                    let _ = std::fs::remove_file(t);
+                }
+                return Err(Error::io(e).with_path(&path).at("moving the finished file into place"));
+            }
+        }
+        Ok(())
+    }
+}
+
+impl Drop for Outputs {
+    /// An uncommitted set leaves nothing behind.
+    fn drop(&mut self) {
+        for (tmp, _) in &self.staged {
+            let _ = std::fs::remove_file(tmp);
+        }
+    }
+}
+
 /// Writes `path` by calling `write` on a temporary path in the same folder, then renaming
 /// it into place; on failure the temporary file is removed and `path` is left as it was.
 pub fn write_atomic(path: &Path, write: impl FnOnce(&Path) -> Result<()>) -> Result<()> {
-    let tmp = temp_path(path);
-    if let Err(e) = write(&tmp) {
-        let _ = std::fs::remove_file(&tmp);
-        return Err(e);
-    }
-    std::fs::rename(&tmp, path).map_err(|e| {
-        let _ = std::fs::remove_file(&tmp);
-        Error::io(e).with_path(path).at("moving the finished file into place")
-    })
+    let mut o = Outputs::new();
+    o.stage(path, write)?;
+    o.commit()
 }
 
 /// [`write_atomic`] of a text.
@@ -41,6 +97,27 @@ pub fn write_text(path: &Path, text: &str) -> Result<()> {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn a_set_is_renamed_together_or_not_at_all() {
+        let dir = std::env::temp_dir().join(format!("find-outputs-{}", std::process::id()));
+        std::fs::create_dir_all(&dir).unwrap();
+        let (a, b) = (dir.join("a.txt"), dir.join("b.txt"));
+        let mut o = Outputs::new();
+        o.stage(&a, |t| std::fs::write(t, "a").map_err(Error::io)).unwrap();
+        assert!(!a.exists(), "nothing in place before the commit");
+        let e = o.stage(&b, |_| Err(Error::invalid_data("b fails")));
+        assert!(e.is_err());
+        drop(o);
+        assert_eq!(std::fs::read_dir(&dir).unwrap().count(), 0, "a failed set leaves nothing");
+        let mut o = Outputs::new();
+        o.stage(&a, |t| std::fs::write(t, "a").map_err(Error::io)).unwrap();
+        o.stage(&b, |t| std::fs::write(t, "b").map_err(Error::io)).unwrap();
+        o.commit().unwrap();
+        assert_eq!(std::fs::read_to_string(&b).unwrap(), "b");
+        assert_eq!(std::fs::read_dir(&dir).unwrap().count(), 2);
+        std::fs::remove_dir_all(&dir).unwrap();
+    }
 
     #[test]
     fn a_failed_write_leaves_the_old_file_and_no_temporary() {

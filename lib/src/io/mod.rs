@@ -16,7 +16,7 @@ pub mod npy;
 pub mod obj;
 pub mod ply;
 
-pub use atomic::{write_atomic, write_text};
+pub use atomic::{write_atomic, write_text, Outputs};
 /// The `image` crate, whose `RgbImage` holds a [`crate::mesh::Texture`]'s pixels.
 pub use image;
 pub use keypoints::read_keypoints_csv;
@@ -104,6 +104,18 @@ pub fn write_mesh(path: &Path, mesh: &Mesh) -> Result<()> {
     match MeshFormat::from_path(path)? {
         MeshFormat::Obj => obj::write_obj(path, mesh),
         MeshFormat::Ply => ply::write_ply(path, mesh, PlyEncoding::BinaryLittleEndian),
+    }
+    .map_err(|e| e.with_path(path))
+}
+
+/// Stages a mesh at `path` in `outputs` (an OBJ with its MTL and texture), to be renamed
+/// into place when `outputs` commits.
+pub fn stage_mesh(outputs: &mut Outputs, path: &Path, format: MeshFormat, mesh: &Mesh) -> Result<()> {
+    match format {
+        MeshFormat::Obj => obj::stage_obj(outputs, path, mesh),
+        MeshFormat::Ply => {
+            outputs.stage(path, |tmp| ply::write_ply(tmp, mesh, PlyEncoding::BinaryLittleEndian))
+        }
     }
     .map_err(|e| e.with_path(path))
 }

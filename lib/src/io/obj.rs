@@ -471,9 +471,12 @@ fn load_texture(folder: &Path, mtllibs: &[(String, usize)], used: &[String]) -> 
     Ok(Some(Texture { path: tex_path.clone(), image }))
 }
 
-/// Writes an OBJ file, plus its MTL and texture PNG beside it when the mesh has a texture.
+/// Writes an OBJ file, plus its MTL and texture PNG beside it when the mesh has a texture
+/// (all three atomically, renamed into place together).
 pub fn write_obj(path: &Path, mesh: &Mesh) -> Result<()> {
-    write_obj_named(path, path, mesh)
+    let mut outputs = crate::io::Outputs::new();
+    stage_obj(&mut outputs, path, mesh)?;
+    outputs.commit()
 }
 
 /// Writes OBJ text; `mtllib` names the MTL file to reference (`None`: no material).
@@ -483,34 +486,47 @@ pub fn write_obj_to(writer: &mut dyn Write, mesh: &Mesh, mtllib: Option<&str>) -
     w.flush()
 }
 
-/// Writes an OBJ to `path` whose MTL and texture are named after `name_as` (used to write
-/// a temporary file that is renamed to `name_as` afterwards). The MTL and texture are
-/// written beside `name_as`.
-pub fn write_obj_named(path: &Path, name_as: &Path, mesh: &Mesh) -> Result<()> {
+/// Stages an OBJ at `path` in `outputs`, with its MTL and texture PNG beside it when the
+/// mesh has a texture: all three are renamed into place together when `outputs` commits
+/// (the OBJ last), so a failure or a kill never leaves an orphan MTL or half a PNG.
+pub fn stage_obj(outputs: &mut crate::io::Outputs, path: &Path, mesh: &Mesh) -> Result<()> {
     let mut mtllib = None;
-    if let (Some(tex), Some(_)) = (&mesh.texture, &mesh.uvs) {
-        let stem = name_as.file_stem().map(|s| s.to_string_lossy().into_owned()).unwrap_or("mesh".into());
-        let dir = match name_as.parent() {
-            Some(d) if !d.as_os_str().is_empty() => d.to_path_buf(),
-            _ => PathBuf::from("."),
-        };
-        let (mtl_name, png_name) = (format!("{stem}.mtl"), format!("{stem}.png"));
-        let mtl_path = dir.join(&mtl_name);
-        let mtl = format!(
-            "# written by find\nnewmtl material_0\nKa 1 1 1\nKd 1 1 1\nKs 0 0 0\nd 1\nillum 1\nmap_Kd {png_name}\n"
-        );
-        std::fs::write(&mtl_path, mtl).map_err(|e| Error::io(e).with_path(&mtl_path))?;
-        let png_path = dir.join(&png_name);
-        tex.image.save_with_format(&png_path, image::ImageFormat::Png).map_err(|e| {
-            Error::new(crate::error::ErrorKind::Io, format!("cannot write the texture: {e}"))
-                .with_path(&png_path)
-                .with_source(e)
-        })?;
+    if let Some((mtl_name, mtl_path, mtl, png_path, tex)) = material_files(path, mesh) {
+        outputs.stage(&mtl_path, |tmp| std::fs::write(tmp, &mtl).map_err(|e| Error::io(e).with_path(tmp)))?;
+        outputs.stage(&png_path, |tmp| save_texture(&tex.image, tmp))?;
         mtllib = Some(mtl_name);
     }
-    let file = std::fs::File::create(path).map_err(|e| Error::io(e).with_path(path))?;
-    let mut file = file;
-    write_obj_to(&mut file, mesh, mtllib.as_deref()).map_err(|e| e.with_path(path))?;
+    outputs.stage(path, |tmp| write_obj_file(tmp, mesh, mtllib.as_deref()))
+}
+
+/// The MTL name, MTL path, MTL text, PNG path and texture of an OBJ at `path`, when the
+/// mesh has a texture and UVs.
+fn material_files<'m>(
+    path: &Path,
+    mesh: &'m Mesh,
+) -> Option<(String, PathBuf, String, PathBuf, &'m Texture)> {
+    let (Some(tex), Some(_)) = (&mesh.texture, &mesh.uvs) else { return None };
+    let stem = path.file_stem().map(|s| s.to_string_lossy().into_owned()).unwrap_or("mesh".into());
+    let dir = match path.parent() {
+        Some(d) if !d.as_os_str().is_empty() => d.to_path_buf(),
+        _ => PathBuf::from("."),
+    };
+    let (mtl_name, png_name) = (format!("{stem}.mtl"), format!("{stem}.png"));
+    let mtl = format!("# written by find\nnewmtl material_0\nKa 1 1 1\nKd 1 1 1\nKs 0 0 0\nd 1\nillum 1\nmap_Kd {png_name}\n");
+    Some((mtl_name.clone(), dir.join(&mtl_name), mtl, dir.join(&png_name), tex))
+}
+
+fn save_texture(image: &image::RgbImage, path: &Path) -> Result<()> {
+    image.save_with_format(path, image::ImageFormat::Png).map_err(|e| {
+        Error::new(crate::error::ErrorKind::Io, format!("cannot write the texture: {e}"))
+            .with_path(path)
+            .with_source(e)
+    })
+}
+
+fn write_obj_file(path: &Path, mesh: &Mesh, mtllib: Option<&str>) -> Result<()> {
+    let mut file = std::fs::File::create(path).map_err(|e| Error::io(e).with_path(path))?;
+    write_obj_to(&mut file, mesh, mtllib).map_err(|e| e.with_path(path))?;
     file.flush().map_err(|e| Error::io(e).with_path(path))
 }
 

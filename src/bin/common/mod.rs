@@ -119,9 +119,13 @@ pub fn read_mesh(path: &Path, format: Option<&str>) -> Result<Mesh> {
     Ok(io::read_mesh(path)?)
 }
 
-/// Writes a mesh to a file atomically (see [`write_atomic`]) or, for `-`, to stdout.
-/// OBJ files with a texture get their MTL and PNG beside them.
-pub fn write_mesh(path: &Path, format: Option<&str>, mesh: &Mesh) -> Result<()> {
+/// The outputs of one command: staged under temporary names and renamed into place
+/// together by `commit`, so a failure in a later output leaves none of the earlier ones.
+pub use find::io::Outputs;
+
+/// Stages a mesh (OBJ files with a texture get their MTL and PNG beside them) or, for
+/// `-`, writes it to stdout at once.
+pub fn stage_mesh(outputs: &mut Outputs, path: &Path, format: Option<&str>, mesh: &Mesh) -> Result<()> {
     let fmt = mesh_format(path, format)?;
     if is_stdio(path) {
         let stdout = std::io::stdout();
@@ -130,22 +134,20 @@ pub fn write_mesh(path: &Path, format: Option<&str>, mesh: &Mesh) -> Result<()> 
         w.flush()?;
         return Ok(());
     }
-    write_atomic(path, |tmp| {
-        // Write through the library by the final name's format, into the temporary path.
-        match fmt {
-            MeshFormat::Ply => io::ply::write_ply(tmp, mesh, io::PlyEncoding::BinaryLittleEndian)?,
-            MeshFormat::Obj => io::obj::write_obj_named(tmp, path, mesh)?,
-        }
-        Ok(())
-    })
+    Ok(io::stage_mesh(outputs, path, fmt, mesh)?)
 }
 
-/// Writes `path` by calling `write` on a temporary file in the same folder and renaming
-/// it into place only when `write` succeeds, so a failure never leaves a half-written
-/// target behind (for make); the library's [`find::io::write_atomic`] with an anyhow writer.
-pub fn write_atomic(path: &Path, write: impl FnOnce(&Path) -> Result<()>) -> Result<()> {
+/// Writes a mesh to a file atomically (see [`write_atomic`]) or, for `-`, to stdout.
+pub fn write_mesh(path: &Path, format: Option<&str>, mesh: &Mesh) -> Result<()> {
+    let mut o = Outputs::new();
+    stage_mesh(&mut o, path, format, mesh)?;
+    Ok(o.commit()?)
+}
+
+/// Stages `path` through `write` (called on a temporary path), with an anyhow writer.
+pub fn stage(outputs: &mut Outputs, path: &Path, write: impl FnOnce(&Path) -> Result<()>) -> Result<()> {
     let mut failure = None;
-    let r = find::io::write_atomic(path, |tmp| {
+    let r = outputs.stage(path, |tmp| {
         write(tmp).map_err(|e| {
             failure = Some(e);
             find::Error::invalid_data("the writer failed")
@@ -157,8 +159,23 @@ pub fn write_atomic(path: &Path, write: impl FnOnce(&Path) -> Result<()>) -> Res
     }
 }
 
-/// Writes an NPY array to a file atomically or, for `-`, to stdout.
-pub fn write_npy(path: &Path, array: &io::NpyArray) -> Result<()> {
+/// Stages a text file.
+pub fn stage_text(outputs: &mut Outputs, path: &Path, text: &str) -> Result<()> {
+    Ok(outputs
+        .stage(path, |tmp| std::fs::write(tmp, text).map_err(|e| find::Error::io(e).with_path(path)))?)
+}
+
+/// Writes `path` by calling `write` on a temporary file in the same folder and renaming
+/// it into place only when `write` succeeds, so a failure never leaves a half-written
+/// target behind (for make).
+pub fn write_atomic(path: &Path, write: impl FnOnce(&Path) -> Result<()>) -> Result<()> {
+    let mut o = Outputs::new();
+    stage(&mut o, path, write)?;
+    Ok(o.commit()?)
+}
+
+/// Stages an NPY array or, for `-`, writes it to stdout at once.
+pub fn stage_npy(outputs: &mut Outputs, path: &Path, array: &io::NpyArray) -> Result<()> {
     if is_stdio(path) {
         let stdout = std::io::stdout();
         let mut w = BufWriter::new(stdout.lock());
@@ -166,7 +183,14 @@ pub fn write_npy(path: &Path, array: &io::NpyArray) -> Result<()> {
         w.flush()?;
         return Ok(());
     }
-    write_atomic(path, |tmp| Ok(io::npy::write_npy(tmp, array)?))
+    stage(outputs, path, |tmp| Ok(io::npy::write_npy(tmp, array)?))
+}
+
+/// Writes an NPY array to a file atomically or, for `-`, to stdout.
+pub fn write_npy(path: &Path, array: &io::NpyArray) -> Result<()> {
+    let mut o = Outputs::new();
+    stage_npy(&mut o, path, array)?;
+    Ok(o.commit()?)
 }
 
 /// Progress display on stderr: a real bar only when stderr is a terminal, `--quiet` is
