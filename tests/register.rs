@@ -398,7 +398,14 @@ fn tool_refuses_bad_input_with_one_line_and_writes_nothing() {
     find::io::npy::write_npy(&bad, &find::io::NpyArray::from_f32(vec![0.0; 6], &[6]).unwrap()).unwrap();
     let mut v = args(&t, &s);
     v.extend(["--params".into(), os(&bad)]);
-    call(v, "bad.npy: a registration has 9 values");
+    call(v, "bad.npy: the parameter array has shape [6]");
+    // Nine values as a 3×3 matrix are not nine parameters.
+    let square = d.join("square.npy");
+    let nine = Params::IDENTITY.to_f32_array().to_vec();
+    find::io::npy::write_npy(&square, &find::io::NpyArray::from_f32(nine, &[3, 3]).unwrap()).unwrap();
+    let mut v = args(&t, &s);
+    v.extend(["--params".into(), os(&square)]);
+    call(v, "square.npy: the parameter array has shape [3, 3]");
     let nanp = d.join("nanp.npy");
     let mut vals = Params::IDENTITY.to_f32_array().to_vec();
     vals[4] = f32::NAN;

@@ -330,12 +330,6 @@ fn check_parent(path: &Path) -> Result<()> {
 }
 
 /// Reads a parameter file: 9 finite values (any float dtype), scales non-zero.
-fn read_params(path: &Path) -> Result<Params> {
-    let a = find::io::npy::read_npy(path)?;
-    let values = a.to_f64_vec().map_err(|e| e.with_path(path))?;
-    Ok(Params::from_values(&values).map_err(|e| e.with_path(path))?)
-}
-
 /// Reads a mesh and checks it can be registered, naming the file and its role.
 fn read_checked(path: &Path, role: &str) -> Result<Mesh> {
     let mesh = common::read_mesh(path, None)?;
@@ -387,7 +381,7 @@ fn run() -> Result<ExitCode> {
     };
     let mut config = Config::new(&args, in_dir)?;
     if let Some(p) = &args.params {
-        config.options.start = Some(read_params(p)?);
+        config.options.start = Some(Params::read_npy(p)?);
     }
     let template = read_checked(&args.template, "template")?;
     let options = &config.options;

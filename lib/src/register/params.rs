@@ -137,6 +137,22 @@ impl Params {
         }
     }
 
+    /// Reads a parameter file: an NPY of 9 values, shape `[9]` (what `find-register`
+    /// writes) or `[1, 9]`. A `[3, 3]` matrix or any other shape is refused, not flattened.
+    pub fn read_npy(path: &std::path::Path) -> Result<Params> {
+        let a = crate::io::npy::read_npy(path)?;
+        if !matches!(a.shape.as_slice(), [9] | [1, 9]) {
+            return Err(Error::invalid_data(format!(
+                "the parameter array has shape {:?}; a registration is 9 values [tx, ty, tz, rx, ry, rz, sx, sy, sz]",
+                a.shape
+            ))
+            .with_path(path)
+            .with_fix("give a parameter file written by find-register (9 float32 values)"));
+        }
+        let values = a.to_f64_vec().map_err(|e| e.with_path(path))?;
+        Params::from_values(&values).map_err(|e| e.with_path(path))
+    }
+
     /// From the values of a parameter file: exactly 9 finite numbers with non-zero scales.
     /// The error says what is wrong; the caller names the file.
     pub fn from_values(values: &[f64]) -> Result<Params> {
