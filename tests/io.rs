@@ -162,8 +162,8 @@ fn read_mesh_errors_name_the_file() {
     );
     let e = io::read_mesh(&dir.path().join("missing.ply")).unwrap_err();
     assert!(e.to_string().contains("missing.ply"), "{e}");
-    let e = io::read_mesh(&dir.path().join("mesh.stl")).unwrap_err();
-    assert!(e.to_string().contains("fix: use a .obj or .ply"), "{e}");
+    let e = io::read_mesh(&dir.path().join("mesh.off")).unwrap_err();
+    assert!(e.to_string().contains("fix: use a .obj, .ply or .stl"), "{e}");
 }
 
 #[test]
@@ -401,4 +401,54 @@ fn the_find_template_loads_as_described() {
         assert_eq!(r.keypoints, m.keypoints, "{name}");
         assert_eq!(r.face_mask(CAP_ATTRIBUTE).unwrap(), cap, "{name}");
     }
+}
+
+/// STL written by trimesh (binary, with an upper-case `.STL`, and ASCII), read by our tools
+/// as a user would: `find-info` gives trimesh's own counts after welding, area, volume and
+/// bounds; `find-template-resample` reads the STL and writes one, which trimesh reads.
+#[test]
+fn stl_from_trimesh_reads_like_trimesh() {
+    let Some(py) = crate::util::python() else { return };
+    let dir = util::tempdir();
+    let src = dir.path().join("foot.ply");
+    let mut foot = find::shapes::foot(24);
+    foot.uvs = None;
+    io::write_mesh(&src, &foot).unwrap();
+    let out = dir.path().join("stl");
+    let theirs = crate::util::json(&crate::util::run_python(&py, "stl_export.py", &[&src, &out]));
+    for name in ["bin.STL", "ascii.stl"] {
+        let t = &theirs[name];
+        let o = util::run(util::bin("find-info").arg("--json").arg(out.join(name)));
+        assert!(o.status.success(), "{name}: {}", String::from_utf8_lossy(&o.stderr));
+        let ours = crate::util::json(String::from_utf8_lossy(&o.stdout).lines().next().unwrap());
+        for key in ["vertices", "faces"] {
+            assert_eq!(ours[key], t[key], "{name}: {key}");
+        }
+        let rel = |a: f64, b: f64| (a - b).abs() / b.abs();
+        assert!(rel(ours["area_m2"].as_f64().unwrap(), t["area"].as_f64().unwrap()) < 1e-6, "{name}: area");
+        assert!(
+            rel(ours["volume_m3"].as_f64().unwrap(), t["volume"].as_f64().unwrap()) < 1e-6,
+            "{name}: volume"
+        );
+        let m = io::read_mesh(&out.join(name)).unwrap();
+        let (lo, hi) = m.bounds().unwrap();
+        for (k, v) in [lo, hi].iter().enumerate() {
+            for c in 0..3 {
+                let want = t["bounds"][k][c].as_f64().unwrap();
+                assert!((v[c] as f64 - want).abs() < 1e-6, "{name}: bounds {k} {c}: {} vs {want}", v[c]);
+            }
+        }
+        assert!(ours["watertight"].as_bool().unwrap(), "{name}: welded into a closed mesh");
+    }
+    // Through a tool: STL in, STL out, read back by trimesh.
+    let small = dir.path().join("small.stl");
+    let o = util::run(
+        util::bin("find-template-resample")
+            .arg(out.join("bin.STL"))
+            .args(["--faces", "500", "-o"])
+            .arg(&small),
+    );
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let r = crate::util::json(&crate::util::run_python(&py, "mesh_measures.py", &[&small]));
+    assert_eq!(r["faces"].as_u64().unwrap(), 500);
 }

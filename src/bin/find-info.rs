@@ -43,8 +43,8 @@ struct Args {
     #[arg(long)]
     json: bool,
 
-    /// Format of `-` inputs: obj or ply.
-    #[arg(long, value_name = "obj|ply")]
+    /// Format of `-` inputs: obj, ply or stl.
+    #[arg(long, value_name = "obj|ply|stl")]
     format: Option<String>,
 }
 

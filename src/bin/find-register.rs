@@ -65,11 +65,11 @@ enum ConventionArg {
 #[derive(Debug, Parser)]
 #[command(name = TOOL, version, verbatim_doc_comment)]
 struct Args {
-    /// The template mesh (.obj or .ply), in metres.
+    /// The template mesh (.obj, .ply or .stl), in metres.
     #[arg(short, long, value_name = "MESH")]
     template: PathBuf,
 
-    /// A scan to register to (.obj or .ply), in metres; repeatable (then -o is a folder).
+    /// A scan to register to (.obj, .ply or .stl), in metres; repeatable (then -o is a folder).
     #[arg(short, long, value_name = "MESH")]
     scan: Vec<PathBuf>,
 
@@ -191,10 +191,7 @@ fn sidecar_of(params: &Path) -> Option<PathBuf> {
 }
 
 fn is_mesh_file(p: &Path) -> bool {
-    p.is_file()
-        && p.extension()
-            .and_then(|e| e.to_str())
-            .is_some_and(|e| e.eq_ignore_ascii_case("obj") || e.eq_ignore_ascii_case("ply"))
+    p.is_file() && find::io::MeshFormat::from_path(p).is_ok()
 }
 
 impl Config {
@@ -256,7 +253,10 @@ impl Config {
         let mut scans = args.scan.clone();
         if let Some(dir) = &args.scans {
             if scans_in_dir.is_empty() {
-                return Err(anyhow::anyhow!("{}: the folder holds no .obj or .ply meshes", dir.display()));
+                return Err(anyhow::anyhow!(
+                    "{}: the folder holds no .obj, .ply or .stl meshes",
+                    dir.display()
+                ));
             }
             scans.extend(scans_in_dir);
         }

@@ -86,7 +86,7 @@ enum ViewSet {
 #[derive(Debug, Parser)]
 #[command(name = TOOL, version, verbatim_doc_comment)]
 struct Args {
-    /// Input mesh (.obj or .ply); `-` reads stdin (needs --format).
+    /// Input mesh (.obj, .ply or .stl); `-` reads stdin (needs --format).
     input: PathBuf,
 
     /// Output: a .png or .npy file for one camera; for several, `NAME.png` gives numbered
@@ -166,8 +166,8 @@ struct Args {
     #[arg(long, value_enum, default_value_t = ImageFormat::Png)]
     format: ImageFormat,
 
-    /// Format of the input when it is `-`: obj or ply.
-    #[arg(long = "input-format", value_name = "obj|ply")]
+    /// Format of the input when it is `-`: obj, ply or stl.
+    #[arg(long = "input-format", value_name = "obj|ply|stl")]
     input_format: Option<String>,
 
     /// Also write all views side by side in one PNG.

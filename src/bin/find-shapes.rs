@@ -43,12 +43,12 @@ struct Args {
     #[arg(short = 'n', long, default_value_t = 20_000)]
     faces: usize,
 
-    /// Output mesh (.obj or .ply); `-` writes stdout (needs --format).
+    /// Output mesh (.obj, .ply or .stl); `-` writes stdout (needs --format).
     #[arg(short, long)]
     output: PathBuf,
 
-    /// Output format when writing `-`: obj or ply.
-    #[arg(long, value_name = "obj|ply")]
+    /// Output format when writing `-`: obj, ply or stl.
+    #[arg(long, value_name = "obj|ply|stl")]
     format: Option<String>,
 
     /// Seed of the random placement of `scan`.

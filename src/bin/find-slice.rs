@@ -29,10 +29,10 @@ const TOOL: &str = "find-slice";
 #[derive(Debug, Parser)]
 #[command(name = TOOL, version, verbatim_doc_comment)]
 struct Args {
-    /// Input scan (.obj or .ply); `-` reads stdin (needs --format).
+    /// Input scan (.obj, .ply or .stl); `-` reads stdin (needs --format).
     input: PathBuf,
 
-    /// Output mesh (.obj or .ply); `-` writes stdout (needs --format or --output-format).
+    /// Output mesh (.obj, .ply or .stl); `-` writes stdout (needs --format or --output-format).
     #[arg(short, long)]
     output: PathBuf,
 
@@ -79,12 +79,12 @@ struct Args {
     #[arg(long, default_value_t = slice::DEFAULT_TOLERANCE)]
     tolerance: f64,
 
-    /// Format of the input when it is `-` (or to override the extension): obj or ply.
-    #[arg(long, value_name = "obj|ply")]
+    /// Format of the input when it is `-` (or to override the extension): obj, ply or stl.
+    #[arg(long, value_name = "obj|ply|stl")]
     format: Option<String>,
 
     /// Format of the output when it is `-` (defaults to --format).
-    #[arg(long, value_name = "obj|ply")]
+    #[arg(long, value_name = "obj|ply|stl")]
     output_format: Option<String>,
 
     /// No messages on stderr except errors.

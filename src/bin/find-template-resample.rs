@@ -40,10 +40,10 @@ enum Method {
 #[derive(Debug, Parser)]
 #[command(name = TOOL, version, verbatim_doc_comment)]
 struct Args {
-    /// Input mesh (.obj or .ply); `-` reads stdin (needs --format).
+    /// Input mesh (.obj, .ply or .stl); `-` reads stdin (needs --format).
     input: PathBuf,
 
-    /// Output mesh (.obj or .ply); `-` writes stdout (needs --format or --output-format).
+    /// Output mesh (.obj, .ply or .stl); `-` writes stdout (needs --format or --output-format).
     #[arg(short, long)]
     output: PathBuf,
 
@@ -82,12 +82,12 @@ struct Args {
     #[arg(long, default_value = "FIND", value_name = "MODEL")]
     keypoints_row: String,
 
-    /// Format of the input when it is `-` (or to override the extension): obj or ply.
-    #[arg(long, value_name = "obj|ply")]
+    /// Format of the input when it is `-` (or to override the extension): obj, ply or stl.
+    #[arg(long, value_name = "obj|ply|stl")]
     format: Option<String>,
 
     /// Format of the output when it is `-` (defaults to --format).
-    #[arg(long, value_name = "obj|ply")]
+    #[arg(long, value_name = "obj|ply|stl")]
     output_format: Option<String>,
 
     /// QEM: keep boundary vertices in place.

@@ -80,7 +80,7 @@ struct DataArgs {
     #[arg(long, value_name = "DIR")]
     data: PathBuf,
 
-    /// The template mesh (.obj or .ply), in the dataset's frame (metres).
+    /// The template mesh (.obj, .ply or .stl), in the dataset's frame (metres).
     #[arg(short, long, value_name = "MESH")]
     template: PathBuf,
 

@@ -15,6 +15,7 @@ pub mod keypoints;
 pub mod npy;
 pub mod obj;
 pub mod ply;
+pub mod stl;
 
 pub use atomic::{write_atomic, write_text, Outputs};
 /// The `image` crate, whose `RgbImage` holds a [`crate::mesh::Texture`]'s pixels.
@@ -34,6 +35,8 @@ pub enum MeshFormat {
     Obj,
     /// Stanford PLY; written as binary little-endian unless [`PlyEncoding`] says otherwise.
     Ply,
+    /// STL (read binary or ASCII, written binary): triangles only, corners welded on read.
+    Stl,
 }
 
 /// How a PLY file is encoded.
@@ -55,9 +58,10 @@ impl MeshFormat {
         match ext.as_deref() {
             Some("obj") => Ok(MeshFormat::Obj),
             Some("ply") => Ok(MeshFormat::Ply),
+            Some("stl") => Ok(MeshFormat::Stl),
             _ => Err(Error::invalid_argument("cannot tell the mesh format from the file name")
                 .with_path(path)
-                .with_fix("use a .obj or .ply extension, or name the format with --format")),
+                .with_fix("use a .obj, .ply or .stl extension, or name the format with --format")),
         }
     }
 
@@ -66,10 +70,9 @@ impl MeshFormat {
         match name.to_ascii_lowercase().as_str() {
             "obj" => Ok(MeshFormat::Obj),
             "ply" => Ok(MeshFormat::Ply),
-            _ => {
-                Err(Error::invalid_argument(format!("unknown mesh format '{name}'"))
-                    .with_fix("use obj or ply"))
-            }
+            "stl" => Ok(MeshFormat::Stl),
+            _ => Err(Error::invalid_argument(format!("unknown mesh format '{name}'"))
+                .with_fix("use obj, ply or stl")),
         }
     }
 }
@@ -81,6 +84,7 @@ pub fn read_mesh(path: &Path) -> Result<Mesh> {
     let mesh = match MeshFormat::from_path(path)? {
         MeshFormat::Obj => obj::read_obj(path)?,
         MeshFormat::Ply => ply::read_ply(path)?,
+        MeshFormat::Stl => stl::read_stl(path)?,
     };
     mesh.validate().map_err(|e| e.with_path(path))?;
     Ok(mesh)
@@ -92,20 +96,17 @@ pub fn read_mesh_from(reader: &mut dyn BufRead, format: MeshFormat, name: &Path)
     let mesh = match format {
         MeshFormat::Obj => obj::read_obj_from(reader, None).map_err(|e| e.with_path(name))?,
         MeshFormat::Ply => ply::read_ply_from(reader).map_err(|e| e.with_path(name))?,
+        MeshFormat::Stl => stl::read_stl_from(reader).map_err(|e| e.with_path(name))?,
     };
     mesh.validate().map_err(|e| e.with_path(name))?;
     Ok(mesh)
 }
 
 /// Writes a mesh to a file, choosing the format from its extension. PLY is written as
-/// binary little-endian. An OBJ with a texture also writes `<stem>.mtl` and the texture
-/// image (PNG) beside it, named from the OBJ's stem.
+/// binary little-endian, STL binary. An OBJ with a texture also writes `<stem>.mtl` and the
+/// texture image (PNG) beside it, named from the OBJ's stem.
 pub fn write_mesh(path: &Path, mesh: &Mesh) -> Result<()> {
-    match MeshFormat::from_path(path)? {
-        MeshFormat::Obj => obj::write_obj(path, mesh),
-        MeshFormat::Ply => ply::write_ply(path, mesh, PlyEncoding::BinaryLittleEndian),
-    }
-    .map_err(|e| e.with_path(path))
+    write_mesh_as(path, mesh, MeshFormat::from_path(path)?, PlyEncoding::BinaryLittleEndian)
 }
 
 /// Stages a mesh at `path` in `outputs` (an OBJ with its MTL and texture), to be renamed
@@ -116,6 +117,7 @@ pub fn stage_mesh(outputs: &mut Outputs, path: &Path, format: MeshFormat, mesh: 
         MeshFormat::Ply => {
             outputs.stage(path, |tmp| ply::write_ply(tmp, mesh, PlyEncoding::BinaryLittleEndian))
         }
+        MeshFormat::Stl => outputs.stage(path, |tmp| stl::write_stl(tmp, mesh)),
     }
     .map_err(|e| e.with_path(path))
 }
@@ -125,6 +127,7 @@ pub fn write_mesh_as(path: &Path, mesh: &Mesh, format: MeshFormat, encoding: Ply
     match format {
         MeshFormat::Obj => obj::write_obj(path, mesh),
         MeshFormat::Ply => ply::write_ply(path, mesh, encoding),
+        MeshFormat::Stl => stl::write_stl(path, mesh),
     }
     .map_err(|e| e.with_path(path))
 }
@@ -135,5 +138,6 @@ pub fn write_mesh_to(writer: &mut dyn Write, format: MeshFormat, mesh: &Mesh) ->
     match format {
         MeshFormat::Obj => obj::write_obj_to(writer, mesh, None),
         MeshFormat::Ply => ply::write_ply_to(writer, mesh, PlyEncoding::BinaryLittleEndian),
+        MeshFormat::Stl => stl::write_stl_to(writer, mesh),
     }
 }
