@@ -39,3 +39,5 @@ mod train;
 mod loss;
 // find-synth: realism against the FIND template, plausibility, reproducibility, layout, bad input.
 mod synth;
+// find-fit: the official network fitted to feet it can represent, placed anywhere; bad input.
+mod fit;

@@ -27,6 +27,7 @@ pub fn bin(name: &str) -> Command {
         "find-register" => env!("CARGO_BIN_EXE_find-register"),
         "find-render" => env!("CARGO_BIN_EXE_find-render"),
         "find-train" => env!("CARGO_BIN_EXE_find-train"),
+        "find-fit" => env!("CARGO_BIN_EXE_find-fit"),
         other => panic!("unknown binary {other}"),
     };
     let mut c = Command::new(path);

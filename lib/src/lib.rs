@@ -31,6 +31,7 @@
 //! - [`synth`]: Foot3D-like synthetic scans with ground truth (sampled anatomy, the Foot3D
 //!   pose vocabulary, implicit surface meshed at an exact face count, open shin cut, UV skin
 //!   texture, loose placement) and whole datasets in Foot3D's layout.
+//! - [`fit`]: a trained model fitted (network frozen) to a scan: registration, then codes.
 //! - [`foot3d`]: Foot3D's conventions (annotation file, keypoint names, pose vocabulary)
 //!   shared by `synth` and `train`.
 //! - [`seed`]: seeds derived from seeds (SplitMix64), the one home of reproducible draws.
@@ -52,6 +53,7 @@
 #![deny(missing_docs)]
 
 pub mod error;
+pub mod fit;
 pub mod foot3d;
 pub mod geometry;
 pub mod io;

@@ -1,0 +1,209 @@
+//! Fitting a trained FIND model to a target, with the network frozen: the job the suite
+//! exists for. [`fit_scan`] fits one scan (a mesh file, no dataset folder): stage 1
+//! registers the template to the scan (9 DoF, robust start by default: principal axes and
+//! flips, so the scan may be anywhere), stage 3 optimises the shape, pose and texture codes
+//! by chamfer (and texture, for a textured scan) with Adam — the same machinery as
+//! `find-train fit` ([`crate::train::Trainer::for_fit`]), on one scan. The fitted mesh is
+//! [`TrainedModel::sample`] at the codes, placed onto the scan.
+
+use std::path::{Path, PathBuf};
+
+use candle_core::Device;
+
+use crate::error::{Error, Result};
+use crate::mesh::Mesh;
+use crate::register::Params;
+use crate::train::dataset::{mirror_y, vertex_mean, Entry, Footedness, Scan};
+use crate::train::model_folder::ScanCodes;
+use crate::train::{
+    CodeIndex, CodeSet, Data, Event, LogRow, Placement, Plan, Supervision, TrainConfig, TrainedModel, Trainer,
+};
+
+/// How to fit a scan.
+#[derive(Debug, Clone, PartialEq)]
+pub struct ScanFitOptions {
+    /// Adam steps over the codes.
+    pub steps: usize,
+    /// Their learning rate.
+    pub lr: f64,
+    /// Surface samples per side of the chamfer (and of the registration).
+    pub samples: usize,
+    /// Registration steps.
+    pub register_steps: usize,
+    /// Start the registration from principal axes and flips (else the identity).
+    pub register_init: bool,
+    /// The scan is a right foot (mirrored into a left one for the fit, back after).
+    pub right: bool,
+    /// λ_smooth on the deformed template (0: the frozen network's displacements are smooth
+    /// already; the term's edge-length part would shrink the foot).
+    pub smooth: f64,
+    /// Seed of the samples.
+    pub seed: u64,
+}
+
+impl Default for ScanFitOptions {
+    fn default() -> Self {
+        ScanFitOptions {
+            steps: 300,
+            lr: 1e-2,
+            samples: 5000,
+            register_steps: 400,
+            register_init: true,
+            right: false,
+            smooth: 0.0,
+            seed: 0,
+        }
+    }
+}
+
+/// A fitted scan.
+#[derive(Debug, Clone)]
+pub struct ScanFit {
+    /// The model's mesh at the fitted codes, with vertex colours, on the scan (its frame).
+    pub mesh: Mesh,
+    /// The fitted codes.
+    pub codes: CodeSet,
+    /// The registration (official order, row-vector convention) in the centred frame.
+    pub registration: Params,
+    /// The scan's vertex mean (after mirroring a right foot), added back after the
+    /// registration.
+    pub centre: glam::Vec3,
+    /// Mean point-to-surface distance to the scan after the registration alone (metres).
+    pub registered: f64,
+    /// The same after fitting the codes (metres).
+    pub fitted: f64,
+    /// Every code step's loss terms.
+    pub log: Vec<LogRow>,
+}
+
+/// A mesh and the file it was read from (for messages).
+#[derive(Debug, Clone, Copy)]
+pub struct MeshFile<'a> {
+    /// The mesh.
+    pub mesh: &'a Mesh,
+    /// Its file.
+    pub path: &'a Path,
+}
+
+/// Fits `model` (frozen) on `template` (in the model's frame) to `scan` (metres, anywhere).
+/// `work` is a scratch folder for the optimiser's checkpoints (created, and removed before
+/// returning); `events` sees the registration and every step.
+pub fn fit_scan(
+    model: &TrainedModel,
+    template: MeshFile,
+    scan: MeshFile,
+    options: &ScanFitOptions,
+    work: &Path,
+    events: &mut dyn FnMut(Event),
+) -> Result<ScanFit> {
+    let (template, template_path, scan, scan_path) = (template.mesh, template.path, scan.mesh, scan.path);
+    model.check_template(template, template_path)?;
+    crate::register::check_mesh(scan).map_err(|e| e.at("scan").with_path(scan_path))?;
+    if options.steps == 0 || options.samples == 0 {
+        return Err(Error::invalid_argument("fitting needs at least one step and one sample"));
+    }
+    let footedness = if options.right { Footedness::Right } else { Footedness::Left };
+    let entry = Entry {
+        index: 0,
+        foot: "fit".into(),
+        scan: "0".into(),
+        obj: scan_path.to_path_buf(),
+        mtl: None,
+        png: None,
+        footedness,
+        pose: Vec::new(),
+        pose_vector: [0.0; 8],
+        keypoints: None,
+    };
+    let mut mesh = scan.clone();
+    if options.right {
+        mirror_y(&mut mesh);
+    }
+    let centre = vertex_mean(&mesh);
+    for p in &mut mesh.positions {
+        *p -= centre;
+    }
+    let offset = model.input_offset();
+    let mut input = template.clone();
+    for p in &mut input.positions {
+        *p -= offset;
+    }
+    let index = CodeIndex::new(std::slice::from_ref(&entry), Supervision::Unsupervised);
+    let data = Data {
+        template: input,
+        frame: model.frame.clone(),
+        scans: vec![Scan { entry, mesh, centre }],
+        index,
+    };
+    let mut config = TrainConfig::new(scan_path.to_path_buf(), template_path.to_path_buf());
+    config.supervision = Supervision::Unsupervised;
+    config.seed = options.seed;
+    config.chamfer_samples = options.samples;
+    config.register.samples = options.samples;
+    config.register.steps = options.register_steps;
+    config.register.init = options.register_init;
+    config.refine.steps = options.steps;
+    config.refine.lr = options.lr;
+    config.weights.smooth = options.smooth;
+    config.checkpoint_every = options.steps + 1;
+    let weights = model.dir.join("weights.safetensors");
+    let mut trainer = Trainer::for_fit(config, model.config.clone(), data, &weights, &Device::Cpu)?;
+    let scratch = ScratchDir::create(work)?;
+    let mut distances = Vec::new();
+    trainer.run(&scratch.0, &Plan::fit(), &mut |e| {
+        if let Event::StageDone(_, d) = &e {
+            distances.push(*d);
+        }
+        events(e)
+    })?;
+    let (shape, pose, texture) = trainer.codes()?;
+    let codes = CodeSet {
+        shape: shape.row(0).to_vec(),
+        pose: pose.as_ref().map(|p| p.row(0).to_vec()).unwrap_or_default(),
+        texture: texture.row(0).to_vec(),
+    };
+    let registration = trainer.registrations().and_then(|r| r.first().copied()).expect("stage 1 ran");
+    let scan_codes = ScanCodes {
+        name: "fit-0".into(),
+        foot: "fit".into(),
+        shape: 0,
+        pose: pose.as_ref().map(|_| 0),
+        texture: 0,
+        registration: 0,
+        centre: centre.to_array(),
+        footedness,
+        pose_labels: Vec::new(),
+        pose_vector: [0.0; 8],
+    };
+    let placement = Placement::Scan { scan: Box::new(scan_codes), registration };
+    let fitted_mesh = model.sample(template, &codes, &placement)?;
+    let (registered, fitted) = match distances.as_slice() {
+        [r, f, ..] => (*r, *f),
+        _ => return Err(Error::invalid_data("the fit did not run both stages")),
+    };
+    Ok(ScanFit {
+        mesh: fitted_mesh,
+        codes,
+        registration,
+        centre,
+        registered,
+        fitted,
+        log: trainer.log().to_vec(),
+    })
+}
+
+/// A scratch folder removed when dropped.
+struct ScratchDir(PathBuf);
+
+impl ScratchDir {
+    fn create(path: &Path) -> Result<ScratchDir> {
+        std::fs::create_dir_all(path).map_err(|e| Error::io(e).with_path(path))?;
+        Ok(ScratchDir(path.to_path_buf()))
+    }
+}
+
+impl Drop for ScratchDir {
+    fn drop(&mut self) {
+        let _ = std::fs::remove_dir_all(&self.0);
+    }
+}
