@@ -52,6 +52,7 @@ fn target(dir: &Path, model: &Path, template: &Path) -> (std::path::PathBuf, fin
 /// fitted mesh lies on the moved target to well under 1 mm (mean point-to-surface
 /// distance, both ways; measured 0.42 mm at these settings, against 2.3 mm after the
 /// registration alone), in the target's frame; every output is written and consistent.
+/// The mirror image, fitted with `--right`, comes out as close.
 #[test]
 fn scan_fit_recovers_a_representable_foot_placed_anywhere() {
     let dir = tempdir();
@@ -112,6 +113,32 @@ fn scan_fit_recovers_a_representable_foot_placed_anywhere() {
     assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
     let unplaced = find::io::read_mesh(&again).unwrap();
     assert_eq!(unplaced.colors, fit.colors, "the same codes give the same colours");
+    // The same foot as a right foot (mirrored in y, winding flipped), fitted with --right:
+    // as close, and the result is a right foot with outward winding.
+    let mut right = truth.clone();
+    find::train::dataset::mirror_y(&mut right);
+    let right_scan = dir.path().join("right.ply");
+    find::io::ply::write_ply(&right_scan, &right, find::io::PlyEncoding::Ascii).unwrap();
+    let right_out = dir.path().join("fit-right");
+    let o = run(bin("find-fit")
+        .args(["scan", "--model"])
+        .arg(&model)
+        .arg("-t")
+        .arg(&template)
+        .arg("--scan")
+        .arg(&right_scan)
+        .args(["--right", "--steps", "150", "--samples", "1500", "--register-steps", "200", "-q", "-o"])
+        .arg(&right_out));
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let fit_right = find::io::read_mesh(&right_out.join("fit.ply")).unwrap();
+    let hr = find::geometry::hausdorff(
+        &fit_right,
+        &right,
+        &find::geometry::HausdorffOptions { sample_vertices: false, face_samples: 5000, seed: 1 },
+    );
+    eprintln!("right foot: {:.3} mm from the truth", hr.mean() * 1e3);
+    assert!(hr.mean() < 1e-3, "right foot: {:.3} mm", hr.mean() * 1e3);
+    assert!(fit_right.volume() > 0.0, "the mirrored fit keeps its winding outward");
     // A second fit into the same folder is refused without --force, and changes nothing.
     let before = std::fs::read(out.join("fit.ply")).unwrap();
     let o = run(bin("find-fit")
