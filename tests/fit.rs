@@ -25,6 +25,22 @@ fn demo_model(dir: &Path) -> Option<(std::path::PathBuf, std::path::PathBuf)> {
     Some((model, demo.join("template.obj")))
 }
 
+/// `find-fit scan` of `scan` into `out` with the test's settings (150 steps, 1500 samples,
+/// 200 registration steps) and `extra` flags.
+fn fit_scan(model: &Path, template: &Path, scan: &Path, out: &Path, extra: &[&str]) -> std::process::Output {
+    run(bin("find-fit")
+        .args(["scan", "--model"])
+        .arg(model)
+        .arg("-t")
+        .arg(template)
+        .arg("--scan")
+        .arg(scan)
+        .args(["--steps", "150", "--samples", "1500", "--register-steps", "200", "-q"])
+        .args(extra)
+        .arg("-o")
+        .arg(out))
+}
+
 /// The target: the network at shape σ offsets (1.5, −1, 0.5), pose example 7 and
 /// texture +1σ, moved as the module doc says, written without colours as ASCII PLY.
 fn target(dir: &Path, model: &Path, template: &Path) -> (std::path::PathBuf, find::Mesh) {
@@ -59,15 +75,7 @@ fn scan_fit_recovers_a_representable_foot_placed_anywhere() {
     let Some((model, template)) = demo_model(dir.path()) else { return };
     let (scan, truth) = target(dir.path(), &model, &template);
     let out = dir.path().join("fit");
-    let o = run(bin("find-fit")
-        .args(["scan", "--model"])
-        .arg(&model)
-        .arg("-t")
-        .arg(&template)
-        .arg("--scan")
-        .arg(&scan)
-        .args(["--steps", "150", "--samples", "1500", "--register-steps", "200", "-q", "-o"])
-        .arg(&out));
+    let o = fit_scan(&model, &template, &scan, &out, &[]);
     assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
     let fit = find::io::read_mesh(&out.join("fit.ply")).unwrap();
     assert!(fit.colors.is_some(), "the fitted mesh has the network's colours");
@@ -120,15 +128,7 @@ fn scan_fit_recovers_a_representable_foot_placed_anywhere() {
     let right_scan = dir.path().join("right.ply");
     find::io::ply::write_ply(&right_scan, &right, find::io::PlyEncoding::Ascii).unwrap();
     let right_out = dir.path().join("fit-right");
-    let o = run(bin("find-fit")
-        .args(["scan", "--model"])
-        .arg(&model)
-        .arg("-t")
-        .arg(&template)
-        .arg("--scan")
-        .arg(&right_scan)
-        .args(["--right", "--steps", "150", "--samples", "1500", "--register-steps", "200", "-q", "-o"])
-        .arg(&right_out));
+    let o = fit_scan(&model, &template, &right_scan, &right_out, &["--right"]);
     assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
     let fit_right = find::io::read_mesh(&right_out.join("fit.ply")).unwrap();
     let hr = find::geometry::hausdorff(
