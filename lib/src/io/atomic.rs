@@ -16,12 +16,19 @@ use std::sync::atomic::{AtomicU64, Ordering};
 
 use crate::error::{Error, Result};
 
-/// A temporary name beside `path`, unique within the process (pid and a counter).
-pub fn temp_path(path: &Path) -> PathBuf {
-    static COUNTER: AtomicU64 = AtomicU64::new(0);
+/// Makes the temporary names of one process unique.
+static COUNTER: AtomicU64 = AtomicU64::new(0);
+
+/// A name beside `path`, `.NAME.PID-K.SUFFIX`, unique within the process.
+fn beside(path: &Path, suffix: &str) -> PathBuf {
     let name = path.file_name().map(|n| n.to_string_lossy().into_owned()).unwrap_or_default();
     let k = COUNTER.fetch_add(1, Ordering::Relaxed);
-    path.with_file_name(format!(".{name}.{}-{k}.tmp", std::process::id()))
+    path.with_file_name(format!(".{name}.{}-{k}.{suffix}", std::process::id()))
+}
+
+/// A temporary name beside `path`, unique within the process (pid and a counter).
+pub fn temp_path(path: &Path) -> PathBuf {
+    beside(path, "tmp")
 }
 
 /// Files written under temporary names, renamed into place together by [`Outputs::commit`].
@@ -89,6 +96,33 @@ pub fn write_atomic(path: &Path, write: impl FnOnce(&Path) -> Result<()>) -> Res
     o.commit()
 }
 
+/// Moves the finished folder `new` to `target`, replacing a folder already there so that
+/// at every moment one of them is whole at `target` or beside it: the old one is renamed
+/// aside first, the new one renamed in, and only then the old one deleted (a kill during
+/// the delete leaves the new folder in place and a `.NAME.PID-K.old` to remove). On
+/// failure `new` is removed and the old folder put back.
+pub fn replace_dir(new: &Path, target: &Path) -> Result<()> {
+    let old = target.exists().then(|| beside(target, "old"));
+    if let Some(old) = &old {
+        if let Err(e) = std::fs::rename(target, old) {
+            let _ = std::fs::remove_dir_all(new);
+            return Err(Error::io(e).with_path(target).at("moving the old folder aside"));
+        }
+    }
+    if let Err(e) = std::fs::rename(new, target) {
+        let _ = std::fs::remove_dir_all(new);
+        if let Some(old) = &old {
+            let _ = std::fs::rename(old, target);
+        }
+        return Err(Error::io(e).with_path(target).at("moving the finished folder into place"));
+    }
+    if let Some(old) = &old {
+        std::fs::remove_dir_all(old)
+            .map_err(|e| Error::io(e).with_path(old).at("removing the replaced folder"))?;
+    }
+    Ok(())
+}
+
 /// [`write_atomic`] of a text.
 pub fn write_text(path: &Path, text: &str) -> Result<()> {
     write_atomic(path, |tmp| std::fs::write(tmp, text).map_err(|e| Error::io(e).with_path(tmp)))
@@ -97,6 +131,20 @@ pub fn write_text(path: &Path, text: &str) -> Result<()> {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn replacing_a_folder_keeps_one_whole() {
+        let base = std::env::temp_dir().join(format!("find-replace-{}", std::process::id()));
+        let (target, new) = (base.join("ds"), base.join(".ds.tmp"));
+        for (dir, text) in [(&target, "old"), (&new, "new")] {
+            std::fs::create_dir_all(dir).unwrap();
+            std::fs::write(dir.join("f.txt"), text).unwrap();
+        }
+        replace_dir(&new, &target).unwrap();
+        assert_eq!(std::fs::read_to_string(target.join("f.txt")).unwrap(), "new");
+        assert_eq!(std::fs::read_dir(&base).unwrap().count(), 1, "the old folder and the temporary are gone");
+        std::fs::remove_dir_all(&base).unwrap();
+    }
 
     #[test]
     fn a_set_is_renamed_together_or_not_at_all() {

@@ -175,13 +175,7 @@ pub fn write_dataset_with(
             return Err(e);
         }
     };
-    if dir.exists() {
-        std::fs::remove_dir_all(dir).map_err(|e| Error::io(e).with_path(dir))?;
-    }
-    std::fs::rename(&tmp, dir).map_err(|e| {
-        let _ = std::fs::remove_dir_all(&tmp);
-        Error::io(e).with_path(dir)
-    })?;
+    crate::io::atomic::replace_dir(&tmp, dir)?;
     Ok(DatasetSummary {
         dir: dir.to_path_buf(),
         scans,
@@ -357,13 +351,7 @@ pub fn slice_dataset(
         let _ = std::fs::remove_dir_all(&tmp);
         return Err(Error::io(e).with_path(&path));
     }
-    if out.exists() {
-        std::fs::remove_dir_all(out).map_err(|e| Error::io(e).with_path(out))?;
-    }
-    std::fs::rename(&tmp, out).map_err(|e| {
-        let _ = std::fs::remove_dir_all(&tmp);
-        Error::io(e).with_path(out)
-    })?;
+    crate::io::atomic::replace_dir(&tmp, out)?;
     Ok(SlicedSummary { dir: out.to_path_buf(), scans: n, dropped_keypoints: dropped })
 }
 
