@@ -344,10 +344,6 @@ fn a_failed_later_output_leaves_no_earlier_output() {
         let o = run(bin(tool).args(&args));
         assert_eq!(o.status.code(), Some(1), "{tool}: {}", stderr(&o));
         assert!(stderr(&o).contains("no-such-folder"), "{tool}: {}", stderr(&o));
-        let after: Vec<String> = listing().into_iter().filter(|n| n != "views").collect();
-        assert_eq!(after, before, "{tool} left outputs or temporary files behind");
-        if d.join("views").exists() {
-            assert_eq!(fs::read_dir(d.join("views")).unwrap().count(), 0, "{tool}: views left behind");
-        }
+        assert_eq!(listing(), before, "{tool} left outputs, folders or temporary files behind");
     }
 }

@@ -423,24 +423,34 @@ fn run() -> Result<ExitCode> {
         bar.inc(1);
     }
     bar.finish_and_clear();
-    // Everything rendered: now write.
-    if let Target::Folder { dir, .. } = &config.target {
-        std::fs::create_dir_all(dir).map_err(|e| find::Error::io(e).with_path(dir))?;
+    // Everything rendered: now write. Every output is staged first and renamed into place
+    // together at the end; a folder made here is removed again if that fails.
+    let made = match &config.target {
+        Target::Folder { dir, .. } if !dir.exists() => {
+            std::fs::create_dir_all(dir).map_err(|e| find::Error::io(e).with_path(dir))?;
+            Some(dir.clone())
+        }
+        _ => None,
+    };
+    let written = (|| -> Result<()> {
+        let mut outputs = common::Outputs::new();
+        for (k, r) in rendered.iter().enumerate() {
+            stage_image(&mut outputs, r, &config.path_of(k, rendered.len()), config.format(), &config)?;
+        }
+        if let Some(sheet) = &a.contact_sheet {
+            let views: Vec<_> = rendered.iter().map(|r| r.preview(a.mode.into())).collect();
+            let (w, h, px) = png::contact_sheet(&views);
+            common::stage(&mut outputs, sheet, |tmp| Ok(png::write_png8(tmp, w, h, 3, &px)?))?;
+        }
+        if let Some(p) = &a.write_cameras {
+            common::stage(&mut outputs, p, |tmp| Ok(camera::write_cameras(tmp, &cams)?))?;
+        }
+        Ok(outputs.commit()?)
+    })();
+    if let (Err(_), Some(dir)) = (&written, &made) {
+        let _ = std::fs::remove_dir(dir);
     }
-    // Every output staged first, renamed into place together at the end.
-    let mut outputs = common::Outputs::new();
-    for (k, r) in rendered.iter().enumerate() {
-        stage_image(&mut outputs, r, &config.path_of(k, rendered.len()), config.format(), &config)?;
-    }
-    if let Some(sheet) = &a.contact_sheet {
-        let views: Vec<_> = rendered.iter().map(|r| r.preview(a.mode.into())).collect();
-        let (w, h, px) = png::contact_sheet(&views);
-        common::stage(&mut outputs, sheet, |tmp| Ok(png::write_png8(tmp, w, h, 3, &px)?))?;
-    }
-    if let Some(p) = &a.write_cameras {
-        common::stage(&mut outputs, p, |tmp| Ok(camera::write_cameras(tmp, &cams)?))?;
-    }
-    outputs.commit()?;
+    written?;
     note(
         TOOL,
         a.quiet,
