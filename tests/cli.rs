@@ -123,6 +123,13 @@ fn fails_cleanly(name: &str, bytes: &[u8], expect: &str) {
 #[test]
 fn bad_inputs_fail_with_one_line_and_nothing_written() {
     fails_cleanly("garbage.ply", b"this is not a ply file\n", "ply");
+    // A mesh without faces: the resampler's own error names the file too.
+    fails_cleanly(
+        "nofaces.ply",
+        b"ply\nformat ascii 1.0\nelement vertex 3\nproperty float x\nproperty float y\nproperty float z\n\
+element face 0\nproperty list uchar int vertex_indices\nend_header\n0 0 0\n1 0 0\n0 1 0\n",
+        "no faces",
+    );
     fails_cleanly(
         "truncated.ply",
         b"ply\nformat binary_little_endian 1.0\nelement vertex 3\nproperty float x\nproperty float y\nproperty float z\nelement face 1\nproperty list uchar int vertex_indices\nend_header\n\x00\x00",

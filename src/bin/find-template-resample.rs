@@ -217,7 +217,8 @@ fn run() -> Result<ExitCode> {
     let in_faces = mesh.face_count();
     let started = std::time::Instant::now();
     let bar = common::progress(1, "resampling", quiet);
-    let resampled: Resampled = remesh::resample(&mesh, config.plan, &config.decimate_options())?;
+    let resampled: Resampled = remesh::resample(&mesh, config.plan, &config.decimate_options())
+        .map_err(|e| e.with_path(&args.input))?;
     bar.finish_and_clear();
     // Every output staged first, renamed into place together at the end.
     let mut outputs = common::Outputs::new();
