@@ -96,10 +96,6 @@ struct ScanArgs {
     quiet: bool,
 }
 
-/// The files of one fit.
-const OUTPUTS: [&str; 7] =
-    ["fit.ply", "shape.npy", "pose.npy", "texture.npy", "registration.npy", "report.json", "log.csv"];
-
 fn cmd_scan(a: ScanArgs) -> Result<ExitCode> {
     if a.steps == 0 || a.samples == 0 || !(a.lr.is_finite() && a.lr > 0.0) {
         return usage("--steps and --samples must be at least 1 and --lr positive");
@@ -216,7 +212,6 @@ fn write_outputs(
     });
     common::stage_text(&mut outputs, &path("report.json"), &(serde_json::to_string_pretty(&report)? + "\n"))?;
     common::stage_text(&mut outputs, &path("log.csv"), &find::train::trainer::log_csv(&fit.log))?;
-    debug_assert!(outputs.paths().count() == OUTPUTS.len());
     Ok(outputs.commit()?)
 }
 

@@ -259,9 +259,9 @@ struct SampleArgs {
     #[arg(long, value_name = "ID", conflicts_with_all = ["mean", "shape", "pose", "texture", "shape_sigma", "pose_sigma", "texture_sigma", "pose_example"])]
     scan: Option<String>,
 
-    /// The mean code of every kind (of the trained codes, or latents.json's): the default
-    /// for any kind not given otherwise.
-    #[arg(long)]
+    /// The mean code of every kind (of the trained codes, or latents.json's). Giving no
+    /// codes at all means the same; a kind not given with the other flags is its mean.
+    #[arg(long, conflicts_with_all = ["shape", "pose", "texture", "shape_sigma", "pose_sigma", "texture_sigma", "pose_example"])]
     mean: bool,
 
     /// Shape codes: float32 NPY of length C or N×C (N outputs).

@@ -56,11 +56,6 @@ impl Outputs {
         Ok(())
     }
 
-    /// The final paths staged so far.
-    pub fn paths(&self) -> impl Iterator<Item = &Path> {
-        self.staged.iter().map(|(_, p)| p.as_path())
-    }
-
     /// Renames every staged file into place, in the order staged. A rename that fails
     /// stops there: the rest are removed, the error names the file.
     pub fn commit(mut self) -> Result<()> {
