@@ -41,3 +41,6 @@ mod loss;
 mod synth;
 // find-fit: the official network fitted to feet it can represent, placed anywhere; bad input.
 mod fit;
+
+// Names from files (annotations, mtllib, map_Kd) never reach outside their folders.
+mod security;

@@ -12,6 +12,7 @@
 
 pub mod atomic;
 pub mod keypoints;
+pub mod names;
 pub mod npy;
 pub mod obj;
 pub mod ply;

@@ -423,7 +423,9 @@ fn load_texture(folder: &Path, mtllibs: &[(String, usize)], used: &[String]) -> 
     let mut materials = Vec::new();
     for (names, _) in mtllibs {
         for name in names.split_ascii_whitespace() {
-            let mtl_path = folder.join(name);
+            // A name from the file: never followed outside the OBJ's folder.
+            let mtl_path = crate::io::names::join(folder, name, crate::io::names::Name::Relative, "mtllib")
+                .map_err(|e| e.at("mtllib"))?;
             let file = std::fs::File::open(&mtl_path).map_err(|e| {
                 Error::io(e)
                     .with_path(&mtl_path)
@@ -447,15 +449,39 @@ fn load_texture(folder: &Path, mtllibs: &[(String, usize)], used: &[String]) -> 
     // `map_Kd -s 1 1 1 -o 0 0 0 file.png`: options come first; the file name is last.
     let file =
         if spec.starts_with('-') { spec.split_ascii_whitespace().last().unwrap_or(spec) } else { spec };
-    let candidates = [dir.join(file), folder.join(file)];
+    // A name from the file: a relative path below the MTL's (or the OBJ's) folder is
+    // followed; an absolute path or one with `..` (Blender writes absolute ones) is not —
+    // only its bare file name is looked for beside the MTL, as trimesh does.
+    use crate::io::names::{refusal, Name};
+    let outside = refusal(file, Name::Relative);
+    let candidates: Vec<PathBuf> = match outside {
+        None => [dir.as_path(), folder]
+            .iter()
+            .map(|d| crate::io::names::join(d, file, Name::Relative, "map_Kd"))
+            .collect::<Result<_>>()?,
+        Some(_) => {
+            let bare = file.rsplit(['/', '\\']).next().unwrap_or_default();
+            match refusal(bare, Name::Plain) {
+                None => vec![dir.join(bare)],
+                Some(_) => Vec::new(),
+            }
+        }
+    };
     let Some(tex_path) = candidates.iter().find(|p| p.is_file()) else {
+        let looked = match candidates.first() {
+            Some(c) => format!("looked for {}", c.display()),
+            None => "no file name to look for".into(),
+        };
+        let why = outside
+            .map(|w| format!("; the name {w}, so only its file name is looked for beside the MTL"))
+            .unwrap_or_default();
         return Err(Error::new(
             crate::error::ErrorKind::Io,
             format!(
-                "the texture '{file}' named by map_Kd of material '{}' in {} is missing (looked for {})",
+                "the texture '{}' named by map_Kd of material '{}' in {} is missing ({looked}{why})",
+                file.chars().take(200).collect::<String>(),
                 mat.name,
                 mtl_path.display(),
-                candidates[0].display()
             ),
         )
         .with_fix("put the texture image beside the MTL file, or remove the map_Kd line"));
@@ -827,6 +853,46 @@ f 2/5/1 5/2/1 3/3/1
         assert!(e.message().contains("UTF-8"), "{e}");
         let e = parse("# nothing here\n").unwrap_err();
         assert!(e.message().contains("no vertices"), "{e}");
+    }
+
+    #[test]
+    fn names_in_mtllib_and_map_kd_never_reach_outside_the_folder() {
+        let base = std::env::temp_dir().join(format!("find-obj-names-{}", std::process::id()));
+        let dir = base.join("scan");
+        std::fs::create_dir_all(dir.join("tex")).unwrap();
+        let px = |c| image::RgbImage::from_pixel(2, 2, image::Rgb([c, c, c]));
+        // A texture and an MTL outside the OBJ's folder, which hostile names point at.
+        px(200).save(base.join("secret.png")).unwrap();
+        std::fs::write(base.join("outer.mtl"), "newmtl m\nmap_Kd secret.png\n").unwrap();
+        let obj =
+            |mtl: &str| format!("mtllib {mtl}\nv 0 0 0\nv 1 0 0\nv 0 1 0\nvt 0 0\nusemtl m\nf 1/1 2/1 3/1\n");
+        let outer = base.join("outer.mtl").display().to_string();
+        for bad in ["../outer.mtl", outer.as_str(), "tex/../../outer.mtl"] {
+            let e = parse_obj(obj(bad).as_bytes(), Some(&dir)).unwrap_err();
+            assert!(e.to_string().contains("mtllib"), "{bad}: {e}");
+        }
+        // map_Kd climbing out or absolute: only the bare name is looked for beside the MTL.
+        let secret = base.join("secret.png").display().to_string();
+        for bad in ["../secret.png", secret.as_str(), "..\\secret.png"] {
+            std::fs::write(dir.join("m.mtl"), format!("newmtl m\nmap_Kd {bad}\n")).unwrap();
+            let e = parse_obj(obj("m.mtl").as_bytes(), Some(&dir)).unwrap_err();
+            assert!(e.to_string().contains("only its file name is looked for"), "{bad}: {e}");
+            px(50).save(dir.join("secret.png")).unwrap();
+            let m = parse_obj(obj("m.mtl").as_bytes(), Some(&dir)).unwrap();
+            let t = m.texture.unwrap();
+            assert_eq!(
+                (t.path.parent().unwrap(), t.image.get_pixel(0, 0).0[0]),
+                (dir.as_path(), 50),
+                "{bad}"
+            );
+            std::fs::remove_file(dir.join("secret.png")).unwrap();
+        }
+        // A relative path that descends is followed.
+        px(90).save(dir.join("tex").join("skin.png")).unwrap();
+        std::fs::write(dir.join("m.mtl"), "newmtl m\nmap_Kd ./tex/skin.png\n").unwrap();
+        let m = parse_obj(obj("m.mtl").as_bytes(), Some(&dir)).unwrap();
+        assert_eq!(m.texture.unwrap().image.get_pixel(1, 1).0[0], 90);
+        std::fs::remove_dir_all(&base).unwrap();
     }
 
     #[test]

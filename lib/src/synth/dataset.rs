@@ -277,6 +277,22 @@ pub fn slice_dataset(
             .with_path(&ann_path)
             .with_fix("give the annotations.json find-synth wrote")
     })?;
+    // Every name is checked before anything is written: an entry whose names would reach
+    // outside the dataset (or, written, outside the output folder) is refused, naming it.
+    let mut files = Vec::with_capacity(entries.len());
+    let mut seen = std::collections::BTreeMap::new();
+    for (i, e) in entries.iter().enumerate() {
+        let f = crate::foot3d::EntryFiles::read(e)
+            .map_err(|err| err.at(format!("entry {i}")).with_path(&ann_path))?;
+        if let Some(j) = seen.insert((f.foot.clone(), f.scan.clone()), i) {
+            return Err(Error::invalid_data(format!(
+                "scan {}-{} is listed twice (entries {j} and {i})",
+                f.foot, f.scan
+            ))
+            .with_path(&ann_path));
+        }
+        files.push(f);
+    }
     if out.exists() {
         let empty =
             out.is_dir() && std::fs::read_dir(out).map_err(|e| Error::io(e).with_path(out))?.next().is_none();
@@ -304,16 +320,27 @@ pub fn slice_dataset(
     };
     let results: Vec<Result<(Value, usize)>> = entries
         .par_iter()
-        .map(|e| {
-            let (f, s) = (e["Foot ID"].as_str().unwrap_or(""), e["Scan ID"].as_str().unwrap_or(""));
-            let obj = e["OBJ file"].as_str().unwrap_or("");
-            let src = raw.join(f).join(s).join(obj);
+        .zip(files.par_iter())
+        .map(|(e, names)| {
+            let src = names.obj_path(raw);
             let mesh = crate::io::read_mesh(&src)?;
             let sliced = crate::slice::slice(&mesh, &opts).map_err(|err| err.with_path(&src))?;
-            let folder = tmp.join(f).join(s);
+            let folder = names.folder(&tmp);
             std::fs::create_dir_all(&folder).map_err(|err| Error::io(err).with_path(&folder))?;
-            crate::io::obj::write_obj(&folder.join(obj), &sliced.mesh)?;
+            let dst = folder.join(&names.obj);
+            crate::io::names::ensure_inside(&tmp, &dst)?;
+            crate::io::obj::write_obj(&dst, &sliced.mesh)?;
             let mut entry = e.clone();
+            // The MTL and PNG are written beside the OBJ under its stem's name.
+            let textured = sliced.mesh.texture.is_some() && sliced.mesh.uvs.is_some();
+            let stem = dst.file_stem().map(|s| s.to_string_lossy().into_owned()).unwrap_or_default();
+            for (key, ext) in [("MTL file", "mtl"), ("PNG file", "png")] {
+                if textured {
+                    entry[key] = json!(format!("{stem}.{ext}"));
+                } else if let Some(o) = entry.as_object_mut() {
+                    o.remove(key);
+                }
+            }
             let kp: Vec<Value> =
                 labels.iter().map(|n| sliced.mesh.keypoints.get(n).map_or(Value::Null, |&v| json!(v))).collect();
             let dropped = kp.iter().filter(|v| v.is_null()).count();
@@ -367,9 +394,11 @@ pub fn contact_sheet(dir: &Path, png: &Path, size: u32) -> Result<usize> {
     let entries = doc["data"].as_array().cloned().unwrap_or_default();
     let views: Vec<Result<(usize, usize, Vec<u8>)>> = entries
         .par_iter()
-        .map(|e| {
-            let (f, s) = (e["Foot ID"].as_str().unwrap_or(""), e["Scan ID"].as_str().unwrap_or(""));
-            let path = dir.join(f).join(s).join(e["OBJ file"].as_str().unwrap_or(""));
+        .enumerate()
+        .map(|(i, e)| {
+            let names = crate::foot3d::EntryFiles::read(e)
+                .map_err(|err| err.at(format!("entry {i}")).with_path(&ann_path))?;
+            let path = names.obj_path(dir);
             let mesh = crate::io::read_mesh(&path)?;
             // The scan's own frame: undo the rigid placement when the entry has one.
             let mut m = mesh.clone();

@@ -97,52 +97,15 @@ fn field<'a>(
     obj.get(key).filter(|v| !v.is_null())
 }
 
-/// A plain file name (no folders, not empty, not `..`) from a string field.
-fn file_name(
-    obj: &serde_json::Map<String, serde_json::Value>,
-    key: &str,
-    required: bool,
-) -> Result<Option<String>> {
-    let Some(v) = field(obj, key) else {
-        return if required {
-            Err(Error::invalid_data(format!("the entry has no \"{key}\"")))
-        } else {
-            Ok(None)
-        };
-    };
-    let Some(s) = v.as_str() else {
-        return Err(Error::invalid_data(format!("\"{key}\" must be a string, not {v}")));
-    };
-    if s.is_empty() || s == ".." || s == "." || s.contains('/') || s.contains('\\') {
-        return Err(Error::invalid_data(format!(
-            "\"{key}\" must be a bare file name inside the scan's folder, not '{s}'"
-        )));
-    }
-    Ok(Some(s.to_string()))
-}
-
-fn id(obj: &serde_json::Map<String, serde_json::Value>, key: &str) -> Result<String> {
-    match field(obj, key) {
-        Some(serde_json::Value::String(s)) if !s.is_empty() && !s.contains(['/', '\\']) && s != ".." => {
-            Ok(s.clone())
-        }
-        // Numbers are taken as written ("Foot ID": 1 is folder "1").
-        Some(serde_json::Value::Number(n)) => Ok(n.to_string()),
-        Some(v) => Err(Error::invalid_data(format!("\"{key}\" must be a non-empty name, not {v}"))),
-        None => Err(Error::invalid_data(format!("the entry has no \"{key}\""))),
-    }
-}
-
 fn parse_entry(dir: &Path, index: usize, value: &serde_json::Value) -> Result<Entry> {
     let Some(obj) = value.as_object() else {
         return Err(Error::invalid_data(format!("must be an object, not {value}")));
     };
-    let foot = id(obj, "Foot ID")?;
-    let scan = id(obj, "Scan ID")?;
-    let folder = dir.join(&foot).join(&scan);
-    let obj_name = file_name(obj, "OBJ file", true)?.expect("required");
-    let mtl = file_name(obj, "MTL file", false)?.map(|n| folder.join(n));
-    let png = file_name(obj, "PNG file", false)?.map(|n| folder.join(n));
+    let files = crate::foot3d::EntryFiles::read(value)?;
+    let folder = files.folder(dir);
+    let mtl = files.mtl.as_ref().map(|n| folder.join(n));
+    let png = files.png.as_ref().map(|n| folder.join(n));
+    let crate::foot3d::EntryFiles { foot, scan, obj: obj_name, .. } = files;
     let footedness = match field(obj, "footedness").and_then(|v| v.as_str()).map(str::to_lowercase) {
         Some(s) if s == "left" => Footedness::Left,
         Some(s) if s == "right" => Footedness::Right,
