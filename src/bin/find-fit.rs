@@ -1,13 +1,15 @@
-//! `find-fit`: fits a trained FIND model (network frozen) to a target. `scan`: one scan
-//! mesh (OBJ, PLY or STL, metres), no dataset folder needed — registration, then the codes.
-//! Fitting to multi-view images is not built yet.
+//! `find-fit`: fits a trained FIND model (network frozen) to a target. `images`: cameras
+//! and one silhouette mask per camera — the codes and the 9-DoF registration by the soft
+//! silhouette. `scan`: one scan mesh (OBJ, PLY or STL, metres), no dataset folder needed —
+//! registration, then the codes by chamfer.
 
 mod common;
 
 use anyhow::Result;
 use clap::{Args as ClapArgs, Parser, Subcommand};
 use common::{note, usage};
-use find::fit::{fit_scan, MeshFile, ScanFitOptions};
+use find::fit::images::{FitEvent, Start};
+use find::fit::{fit_images, fit_scan, ImageFitOptions, ImageTarget, MeshFile, ScanFitOptions};
 use find::io::NpyArray;
 use find::train::{Event, TrainedModel};
 use std::path::PathBuf;
@@ -15,10 +17,13 @@ use std::process::ExitCode;
 
 const TOOL: &str = "find-fit";
 
-/// Fit a FIND model to a scan: the fitted mesh (vertex colours, in the scan's frame), its
-/// codes and registration, a report and the per-step log, in one folder.
+/// Fit a FIND model to multi-view silhouettes or to a scan: the fitted mesh (vertex
+/// colours, in the cameras' or the scan's frame), its codes and registration, a report and
+/// the per-step log, in one folder.
 ///
 /// Examples:
+///   find-fit images --model demo --template template.obj --cameras cams.json --masks sil/ -o fit/
+///   find-fit images --model demo --template t.ply --cameras cams.json --masks sil/ --fix-registration -o fit/
 ///   find-fit scan --model demo --template template.obj --scan foot.ply -o fit/
 ///   find-fit scan --model model --template template-2k.ply --scan right.stl --right -o fit-right/
 #[derive(Debug, Parser)]
@@ -30,6 +35,8 @@ struct Cli {
 
 #[derive(Debug, Subcommand)]
 enum Command {
+    /// Fit to silhouettes: one mask per camera (DIR/000.png, 001.png, …, foreground > 127).
+    Images(ImageArgs),
     /// Fit one scan: register the template to it, then optimise the codes by chamfer.
     Scan(ScanArgs),
 }
@@ -94,6 +101,264 @@ struct ScanArgs {
     /// No messages or progress on stderr except errors.
     #[arg(short, long)]
     quiet: bool,
+}
+
+#[derive(Debug, ClapArgs)]
+struct ImageArgs {
+    /// The model folder (find-train train or import-onnx); it needs latents.json or
+    /// trained codes (the codes start at their mean and the prior is their distribution).
+    #[arg(long, value_name = "MODEL")]
+    model: PathBuf,
+
+    /// The template (the model's, or a resampling of it), in the model's frame; its `cap`
+    /// faces are left out of the silhouettes.
+    #[arg(short, long, value_name = "MESH")]
+    template: PathBuf,
+
+    /// The cameras: find-render's camera JSON (a list), e.g. from --write-cameras.
+    #[arg(long, value_name = "JSON")]
+    cameras: PathBuf,
+
+    /// The masks: one PNG per camera, 000.png, 001.png, … in the cameras' order, each the
+    /// camera's size; foreground where grey (or alpha) > 127.
+    #[arg(long, value_name = "DIR")]
+    masks: PathBuf,
+
+    /// The output folder: fit.ply, shape.npy, pose.npy, texture.npy, registration.npy,
+    /// report.json, log.csv, overlay.png (must not hold a fit already, unless --force).
+    #[arg(short, long, value_name = "DIR")]
+    output: PathBuf,
+
+    /// The foot is a right foot (the model is of left feet: mirrored in y into the cameras).
+    #[arg(long)]
+    right: bool,
+
+    /// Steps over the codes and the registration together.
+    #[arg(long, default_value_t = ImageFitOptions::default().steps)]
+    steps: usize,
+
+    /// Registration-only steps before them (codes at their means).
+    #[arg(long, default_value_t = ImageFitOptions::default().register_steps)]
+    register_steps: usize,
+
+    /// Adam's rate for the codes.
+    #[arg(long, default_value_t = ImageFitOptions::default().lr_codes)]
+    lr: f64,
+
+    /// Adam's rate for the registration (radians, scale, metres).
+    #[arg(long, default_value_t = ImageFitOptions::default().lr_registration)]
+    lr_registration: f64,
+
+    /// The soft silhouette's σ in NDC² at the first step (FIND: 1e-4 throughout).
+    #[arg(long, default_value_t = ImageFitOptions::default().sigma)]
+    sigma: f64,
+
+    /// σ at the last step: it falls geometrically from --sigma (coarse to fine; the soft
+    /// silhouette at 1e-4 is dilated by about a pixel, so its best fit is a shrunken foot).
+    #[arg(long, default_value_t = ImageFitOptions::default().sigma_end)]
+    sigma_end: f64,
+
+    /// Weight of the silhouette MSE (FIND: 5).
+    #[arg(long, default_value_t = ImageFitOptions::default().weight_silhouette)]
+    weight_silhouette: f64,
+
+    /// Weight of the code prior (mean squared σ-distance from the code distribution).
+    #[arg(long, default_value_t = ImageFitOptions::default().weight_prior)]
+    weight_prior: f64,
+
+    /// Start the registration from this parameter file (find-register's 9 values) instead
+    /// of a search from the masks (every orientation, scored by IoU).
+    #[arg(long, value_name = "NPY", conflicts_with = "identity")]
+    registration: Option<PathBuf>,
+
+    /// Start the registration from the identity: the cameras are in the template's frame.
+    #[arg(long)]
+    identity: bool,
+
+    /// Keep the registration at its start (with --identity or --registration).
+    #[arg(long)]
+    fix_registration: bool,
+
+    /// Keep the registration's scale at its start.
+    #[arg(long)]
+    fix_scale: bool,
+
+    /// Replace a fit already in the output folder.
+    #[arg(long)]
+    force: bool,
+
+    /// No messages or progress on stderr except errors.
+    #[arg(short, long)]
+    quiet: bool,
+}
+
+fn cmd_images(a: ImageArgs) -> Result<ExitCode> {
+    let rate_ok = |r: f64| r.is_finite() && r >= 0.0;
+    if !(rate_ok(a.lr) && rate_ok(a.lr_registration) && rate_ok(a.weight_prior)) {
+        return usage("--lr, --lr-registration and --weight-prior must be finite and not negative");
+    }
+    if !(a.sigma.is_finite()
+        && a.sigma > 0.0
+        && a.sigma_end.is_finite()
+        && a.sigma_end > 0.0
+        && a.weight_silhouette.is_finite()
+        && a.weight_silhouette > 0.0)
+    {
+        return usage("--sigma and --weight-silhouette must be positive");
+    }
+    if a.steps + a.register_steps == 0 {
+        return usage("--steps and --register-steps cannot both be 0");
+    }
+    if a.fix_registration && !a.identity && a.registration.is_none() {
+        return usage("--fix-registration needs a start: --identity or --registration FILE");
+    }
+    if !a.force && a.output.join("fit.ply").exists() {
+        anyhow::bail!(
+            "{}: the folder holds a fit already; fix: choose another -o or add --force",
+            a.output.display()
+        );
+    }
+    let model = TrainedModel::load(&a.model, &candle_core::Device::Cpu)?;
+    let template = common::read_mesh(&a.template, None)?;
+    let target = ImageTarget::read(&a.cameras, &a.masks)?;
+    let start = match (&a.registration, a.identity) {
+        (Some(p), _) => Start::Given(find::register::Params::read_npy(p)?),
+        (None, true) => Start::Given(find::register::Params::IDENTITY),
+        (None, false) => Start::Search,
+    };
+    let options = ImageFitOptions {
+        register_steps: a.register_steps,
+        steps: a.steps,
+        lr_codes: a.lr,
+        lr_registration: a.lr_registration,
+        sigma: a.sigma,
+        sigma_end: a.sigma_end,
+        weight_silhouette: a.weight_silhouette,
+        weight_prior: a.weight_prior,
+        fix_registration: a.fix_registration,
+        fix_scale: a.fix_scale,
+        start,
+        right: a.right,
+    };
+    let started = std::time::Instant::now();
+    let mut bar = common::progress(0, "", a.quiet);
+    let quiet = a.quiet;
+    let mut start_iou = 0.0;
+    let fit =
+        fit_images(&model, MeshFile { mesh: &template, path: &a.template }, &target, &options, &mut |e| {
+            match e {
+                FitEvent::Started(iou, _) => start_iou = iou,
+                FitEvent::Step(r, total) => {
+                    if r.step == 1 {
+                        bar.finish_and_clear();
+                        bar = common::progress(total as u64, "fitting", quiet);
+                    }
+                    bar.set_message(format!("IoU {:.3}", r.terms.soft_iou));
+                    bar.set_position(r.step as u64);
+                }
+            }
+        })
+        .map_err(|e| if e.path().is_none() { e.with_path(&a.masks) } else { e })?;
+    bar.finish_and_clear();
+    let seconds = started.elapsed().as_secs_f64();
+    let created = !a.output.exists();
+    std::fs::create_dir_all(&a.output).map_err(|e| find::Error::io(e).with_path(&a.output))?;
+    let written = write_image_outputs(&a, &fit, &target, &options, start_iou, seconds);
+    if written.is_err() && created {
+        let _ = std::fs::remove_dir(&a.output);
+    }
+    written?;
+    let mean = |f: fn(&find::fit::images::ViewScore) -> f64| {
+        fit.views.iter().map(f).sum::<f64>() / fit.views.len() as f64
+    };
+    note(
+        TOOL,
+        a.quiet,
+        format!(
+            "{}: IoU {:.4} (soft {:.4}) over {} views, from {:.4} at the start ({} steps, {:.1} s)",
+            a.output.display(),
+            mean(|v| v.iou),
+            mean(|v| v.soft_iou),
+            fit.views.len(),
+            start_iou,
+            fit.log.len(),
+            seconds
+        ),
+    );
+    Ok(ExitCode::SUCCESS)
+}
+
+fn write_image_outputs(
+    a: &ImageArgs,
+    fit: &find::fit::ImageFit,
+    target: &ImageTarget,
+    options: &ImageFitOptions,
+    start_iou: f64,
+    seconds: f64,
+) -> Result<()> {
+    let mut outputs = common::Outputs::new();
+    let path = |n: &str| a.output.join(n);
+    common::stage_mesh(&mut outputs, &path("fit.ply"), None, &fit.mesh)?;
+    let code = |v: &[f32]| NpyArray::from_f32(v.to_vec(), &[v.len()]);
+    common::stage_npy(&mut outputs, &path("shape.npy"), &code(&fit.codes.shape)?)?;
+    common::stage_npy(&mut outputs, &path("pose.npy"), &code(&fit.codes.pose)?)?;
+    common::stage_npy(&mut outputs, &path("texture.npy"), &code(&fit.codes.texture)?)?;
+    common::stage_npy(&mut outputs, &path("registration.npy"), &code(&fit.registration.to_f32_array())?)?;
+    let views: Vec<(usize, usize, Vec<u8>)> = target
+        .masks
+        .iter()
+        .zip(&fit.silhouettes)
+        .map(|(m, s)| (m.width, m.height, find::fit::images::overlay(m, s)))
+        .collect();
+    let (w, h, px) = find::render::png::contact_sheet(&views);
+    common::stage(&mut outputs, &path("overlay.png"), |tmp| {
+        Ok(find::render::png::write_png8(tmp, w, h, 3, &px)?)
+    })?;
+    let start = match &options.start {
+        Start::Search => "searched from the masks",
+        Start::Given(_) if a.identity => "identity",
+        Start::Given(_) => "registration file",
+    };
+    let report = serde_json::json!({
+        "tool": TOOL,
+        "version": env!("CARGO_PKG_VERSION"),
+        "model": a.model.display().to_string(),
+        "template": a.template.display().to_string(),
+        "cameras": a.cameras.display().to_string(),
+        "masks": target.mask_files.iter().map(|p| p.display().to_string()).collect::<Vec<_>>(),
+        "right": a.right,
+        "options": {
+            "steps": options.steps, "register_steps": options.register_steps,
+            "lr": options.lr_codes, "lr_registration": options.lr_registration,
+            "sigma": options.sigma, "sigma_end": options.sigma_end, "weight_silhouette": options.weight_silhouette,
+            "weight_prior": options.weight_prior, "fix_registration": options.fix_registration,
+            "fix_scale": options.fix_scale, "start": start,
+            "registration_file": a.registration.as_ref().map(|p| p.display().to_string()),
+        },
+        "start": {"iou": start_iou, "params": fit.start.to_f32_array()},
+        "loss": {"first_step": fit.first, "end": fit.last},
+        "views": fit.views,
+        "iou": fit.views.iter().map(|v| v.iou).sum::<f64>() / fit.views.len() as f64,
+        "soft_iou": fit.views.iter().map(|v| v.soft_iou).sum::<f64>() / fit.views.len() as f64,
+        "registration": {
+            "order": ["tx", "ty", "tz", "rx", "ry", "rz", "sx", "sy", "sz"],
+            "params": fit.registration.to_f32_array(),
+            "convention": "row",
+            "frame": "applied to the template's own coordinates plus the network's displacements, into the cameras' frame (then y mirrored for --right)",
+        },
+        "seconds": seconds,
+    });
+    common::stage_text(&mut outputs, &path("report.json"), &(serde_json::to_string_pretty(&report)? + "\n"))?;
+    let mut csv = String::from("step,stage,silhouette,prior,total,soft_iou\n");
+    for r in &fit.log {
+        let t = r.terms;
+        csv += &format!(
+            "{},{},{:e},{:e},{:e},{:.6}\n",
+            r.step, r.stage, t.silhouette, t.prior, t.total, t.soft_iou
+        );
+    }
+    common::stage_text(&mut outputs, &path("log.csv"), &csv)?;
+    Ok(outputs.commit()?)
 }
 
 fn cmd_scan(a: ScanArgs) -> Result<ExitCode> {
@@ -217,6 +482,7 @@ fn write_outputs(
 
 fn run() -> Result<ExitCode> {
     match Cli::parse().command {
+        Command::Images(a) => cmd_images(a),
         Command::Scan(a) => cmd_scan(a),
     }
 }

@@ -131,6 +131,11 @@ impl Network {
         &self.config
     }
 
+    /// The weights' element type (f32 when loaded; f64 for gradient checks).
+    pub fn dtype(&self) -> DType {
+        self.trunk[0].weight().dtype()
+    }
+
     /// The fused activation of the trunk and the heads' hidden layers.
     fn act(&self) -> Act {
         match self.config.activation {
@@ -248,8 +253,27 @@ impl Network {
         pose: Option<&Tensor>,
         texture: &Tensor,
     ) -> Result<Output> {
+        self.heads(&self.feature_encoded(encoded)?, shape, pose, texture)
+    }
+
+    /// The two heads on trunk features `g` `[N,width]` ([`Network::feature`]) and the codes:
+    /// the trunk does not see the codes, so a fit with the network frozen computes `g` once
+    /// for the template and runs only the heads at each step (and backward through them only).
+    pub fn heads(
+        &self,
+        g: &Tensor,
+        shape: &Tensor,
+        pose: Option<&Tensor>,
+        texture: &Tensor,
+    ) -> Result<Output> {
         let c = &self.config;
-        let g = self.feature_encoded(encoded)?;
+        if !matches!(*g.dims(), [_, w] if w == c.width) {
+            return Err(Error::invalid_argument(format!(
+                "trunk features must be [N,{}], got {:?}",
+                c.width,
+                g.dims()
+            )));
+        }
         let n = g.dims()[0];
         let code = |t: &Tensor, len: usize, what: &str| -> Result<Tensor> {
             let ok = match *t.dims() {
@@ -276,8 +300,8 @@ impl Network {
         }
         let t_codes = [code(texture, c.texture_code, "texture")?];
         let run = || -> candle_core::Result<Output> {
-            let displacement = (self.head(&self.displacement, &g, &d_codes)? * c.displacement_scale)?;
-            let colour = ((self.head(&self.colour, &g, &t_codes)? + 1.0)? * 0.5)?;
+            let displacement = (self.head(&self.displacement, g, &d_codes)? * c.displacement_scale)?;
+            let colour = ((self.head(&self.colour, g, &t_codes)? + 1.0)? * 0.5)?;
             Ok(Output { displacement, colour })
         };
         run().map_err(Error::from)

@@ -33,7 +33,7 @@ pub mod optimise;
 pub mod params;
 
 pub use chamfer::{Chamfer, ChamferOptions, Distance};
-pub use optimise::{OptimiserKind, Schedule};
+pub use optimise::{Adam, OptimiserKind, Schedule};
 pub use params::{Convention, Params};
 
 use crate::error::{Error, ErrorKind, Result};

@@ -69,17 +69,7 @@ impl<const N: usize> Optimiser<N> {
     pub fn step(&mut self, theta: &mut [f64; N], g: &[f64; N], lr: f64) {
         self.step += 1;
         match self.kind {
-            OptimiserKind::Adam => {
-                let k = self.step as i32;
-                let bc1 = 1.0 - ADAM_BETA1.powi(k);
-                let bc2 = 1.0 - ADAM_BETA2.powi(k);
-                for i in 0..N {
-                    self.m[i] = ADAM_BETA1 * self.m[i] + (1.0 - ADAM_BETA1) * g[i];
-                    self.v[i] = ADAM_BETA2 * self.v[i] + (1.0 - ADAM_BETA2) * g[i] * g[i];
-                    let denom = self.v[i].sqrt() / bc2.sqrt() + ADAM_EPS;
-                    theta[i] -= lr / bc1 * self.m[i] / denom;
-                }
-            }
+            OptimiserKind::Adam => adam_update(self.step, &mut self.m, &mut self.v, theta, g, |_| lr),
             OptimiserKind::Sgd { momentum } => {
                 for i in 0..N {
                     self.m[i] = if self.step == 1 { g[i] } else { momentum * self.m[i] + g[i] };
@@ -87,6 +77,50 @@ impl<const N: usize> Optimiser<N> {
                 }
             }
         }
+    }
+}
+
+/// One Adam update (PyTorch's form) at step `step` (1-based) of `theta` against `g`, with a
+/// learning rate per parameter.
+fn adam_update(
+    step: u32,
+    m: &mut [f64],
+    v: &mut [f64],
+    theta: &mut [f64],
+    g: &[f64],
+    lr: impl Fn(usize) -> f64,
+) {
+    let k = step as i32;
+    let bc1 = 1.0 - ADAM_BETA1.powi(k);
+    let bc2 = 1.0 - ADAM_BETA2.powi(k);
+    for i in 0..theta.len() {
+        m[i] = ADAM_BETA1 * m[i] + (1.0 - ADAM_BETA1) * g[i];
+        v[i] = ADAM_BETA2 * v[i] + (1.0 - ADAM_BETA2) * g[i] * g[i];
+        let denom = v[i].sqrt() / bc2.sqrt() + ADAM_EPS;
+        theta[i] -= lr(i) / bc1 * m[i] / denom;
+    }
+}
+
+/// Adam over any number of parameters, each with its own learning rate (the fits'
+/// optimiser: codes and registration in one vector). The same update as [`Optimiser`].
+#[derive(Debug, Clone)]
+pub struct Adam {
+    step: u32,
+    m: Vec<f64>,
+    v: Vec<f64>,
+}
+
+impl Adam {
+    /// Fresh state for `n` parameters.
+    pub fn new(n: usize) -> Adam {
+        Adam { step: 0, m: vec![0.0; n], v: vec![0.0; n] }
+    }
+
+    /// One update; `lr[i]` is parameter `i`'s rate (0 holds it fixed).
+    pub fn step(&mut self, theta: &mut [f64], g: &[f64], lr: &[f64]) {
+        assert!(theta.len() == self.m.len() && g.len() == theta.len() && lr.len() == theta.len());
+        self.step += 1;
+        adam_update(self.step, &mut self.m, &mut self.v, theta, g, |i| lr[i]);
     }
 }
 

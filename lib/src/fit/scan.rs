@@ -1,5 +1,4 @@
-//! Fitting a trained FIND model to a target, with the network frozen: the job the suite
-//! exists for. [`fit_scan`] fits one scan (a mesh file, no dataset folder): stage 1
+//! Fitting to a scan. [`fit_scan`] fits one scan (a mesh file, no dataset folder): stage 1
 //! registers the template to the scan (9 DoF, robust start by default: principal axes and
 //! flips, so the scan may be anywhere), stage 3 optimises the shape, pose and texture codes
 //! by chamfer (and texture, for a textured scan) with Adam — the same machinery as
@@ -10,6 +9,7 @@ use std::path::{Path, PathBuf};
 
 use candle_core::Device;
 
+use super::MeshFile;
 use crate::error::{Error, Result};
 use crate::mesh::Mesh;
 use crate::register::Params;
@@ -74,15 +74,6 @@ pub struct ScanFit {
     pub fitted: f64,
     /// Every code step's loss terms.
     pub log: Vec<LogRow>,
-}
-
-/// A mesh and the file it was read from (for messages).
-#[derive(Debug, Clone, Copy)]
-pub struct MeshFile<'a> {
-    /// The mesh.
-    pub mesh: &'a Mesh,
-    /// Its file.
-    pub path: &'a Path,
 }
 
 /// Fits `model` (frozen) on `template` (in the model's frame) to `scan` (metres, anywhere).

@@ -1,0 +1,914 @@
+//! Fitting to multi-view silhouettes (paper §3.3, §4.2): the shape, pose and texture codes
+//! and the 9-DoF registration, with the network frozen, so that the model's soft
+//! silhouette (cap faces left out) matches a foreground mask in every camera.
+//!
+//! The loss is `w_sil · mean over views of mean over pixels (A − M)²` (FIND: weight 5,
+//! SoftRas silhouettes at σ = 1e-4) plus `w_prior · Σ_kinds mean_k c_k²`, where `c_k` is a
+//! code's coordinate along the k-th principal direction of the model's code distribution
+//! (`latents.json`) in units of its σ: two views cannot then drive the codes to absurd
+//! feet.
+//!
+//! Gradients: the soft rasterizer's analytic vertex gradients `G = ∂L/∂X`
+//! ([`SoftRasterizer::backward`]) go through the registration by hand (`X = M (s ⊙ P) + t`,
+//! [`Params::linear_derivatives`]) and into the network through the surrogate
+//! `Σ D · (∂L/∂P)`, whose candle gradient with respect to the codes is `∂L/∂z`. The trunk
+//! does not see the codes, so its features for the template are computed once per fit
+//! ([`Network::heads`]), and the backward pass runs through the heads only — never into
+//! the weights. Verified against finite differences end to end (codes and registration →
+//! loss) on an f64 network (tests below).
+//!
+//! Frames: the registration maps the template file's coordinates, displaced by the
+//! network, into the cameras' frame: `X = M (s ⊙ (T + D)) + t` in the row-vector
+//! convention of `find-register` (the identity leaves the model in the template's frame);
+//! a right foot is mirrored in y after it.
+//!
+//! The start ([`Start::Search`], [`super::start`]): every orientation on a 30° grid, the
+//! mean foot put on the masks' centre, scaled to their area and shifted onto their
+//! centroids, scored by the hard-silhouette IoU; the best few aligned further. Then a
+//! registration-only stage, then everything together.
+
+use std::path::{Path, PathBuf};
+
+use candle_core::{DType, Tensor, Var};
+use glam::{DVec3, Vec3};
+
+use super::MeshFile;
+use crate::error::{Error, Result};
+use crate::mesh::{Mesh, CAP_ATTRIBUTE};
+use crate::model::Network;
+use crate::register::{Adam, Convention, Params};
+use crate::render::raster::rasterize;
+use crate::render::{Camera, SoftOptions, SoftRasterizer};
+use crate::train::{CodeSet, TrainedModel};
+
+/// A foreground mask: 1 foreground, 0 background, row-major from the top left.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Mask {
+    /// Width in pixels.
+    pub width: usize,
+    /// Height in pixels.
+    pub height: usize,
+    /// 0 or 1 per pixel.
+    pub values: Vec<f64>,
+}
+
+impl Mask {
+    /// Reads a PNG (or any image the `image` crate reads): foreground where the alpha is
+    /// above 127 when the image has an alpha channel, else where the grey value is.
+    pub fn read(path: &Path) -> Result<Mask> {
+        let img = image::open(path).map_err(|e| {
+            Error::parse(format!("cannot read the mask image: {e}"))
+                .with_path(path)
+                .with_fix("give an 8-bit grey or RGBA PNG, foreground > 127 (what find-render --mode silhouette writes)")
+        })?;
+        let (w, h) = (img.width() as usize, img.height() as usize);
+        let values = if img.color().has_alpha() {
+            img.to_rgba8().pixels().map(|p| (p.0[3] > 127) as u8 as f64).collect()
+        } else {
+            img.to_luma8().pixels().map(|p| (p.0[0] > 127) as u8 as f64).collect()
+        };
+        Ok(Mask { width: w, height: h, values })
+    }
+
+    /// Foreground pixels.
+    pub fn foreground(&self) -> usize {
+        self.values.iter().filter(|&&v| v > 0.5).count()
+    }
+}
+
+/// What an image fit is fitted to: cameras and one mask per camera.
+#[derive(Debug, Clone)]
+pub struct ImageTarget {
+    /// The cameras (find-render's camera JSON).
+    pub cameras: Vec<Camera>,
+    /// One mask per camera, the same size.
+    pub masks: Vec<Mask>,
+    /// The mask files (for messages).
+    pub mask_files: Vec<PathBuf>,
+}
+
+impl ImageTarget {
+    /// Reads `cameras` (a JSON list) and `DIR/000.png, 001.png, …`, one per camera, and
+    /// checks them ([`ImageTarget::check`]).
+    pub fn read(cameras: &Path, masks: &Path) -> Result<ImageTarget> {
+        let cams = crate::render::camera::read_cameras(cameras)?;
+        if !masks.is_dir() {
+            return Err(Error::invalid_argument("the mask folder does not exist").with_path(masks).with_fix(
+                "give the folder find-render --mode silhouette -o DIR wrote (000.png, 001.png, …)",
+            ));
+        }
+        let pngs = std::fs::read_dir(masks)
+            .map_err(|e| Error::io(e).with_path(masks))?
+            .filter_map(|e| e.ok())
+            .filter(|e| e.path().extension().is_some_and(|x| x.eq_ignore_ascii_case("png")))
+            .count();
+        let files: Vec<PathBuf> = (0..cams.len()).map(|i| masks.join(format!("{i:03}.png"))).collect();
+        if let Some(missing) = files.iter().find(|f| !f.is_file()) {
+            return Err(Error::invalid_argument(format!(
+                "{} cameras need {} masks named 000.png…{:03}.png; {} is missing",
+                cams.len(),
+                cams.len(),
+                cams.len().saturating_sub(1),
+                missing.display()
+            ))
+            .with_path(masks)
+            .with_fix("give one mask per camera, in the cameras' order"));
+        }
+        if pngs != cams.len() {
+            return Err(Error::invalid_argument(format!(
+                "the folder holds {pngs} PNG files for {} cameras",
+                cams.len()
+            ))
+            .with_path(masks)
+            .with_fix("give exactly one mask per camera, named 000.png, 001.png, …"));
+        }
+        let masks = files.iter().map(|f| Mask::read(f)).collect::<Result<Vec<_>>>()?;
+        let target = ImageTarget { cameras: cams, masks, mask_files: files };
+        target.check()?;
+        Ok(target)
+    }
+
+    /// Fails unless there is one mask per camera, each of its camera's size, neither empty
+    /// nor all foreground, and every camera finite.
+    pub fn check(&self) -> Result<()> {
+        if self.cameras.is_empty() {
+            return Err(Error::invalid_argument("no cameras to fit to"));
+        }
+        if self.masks.len() != self.cameras.len() {
+            return Err(Error::invalid_argument(format!(
+                "{} masks for {} cameras",
+                self.masks.len(),
+                self.cameras.len()
+            )));
+        }
+        for (i, (c, m)) in self.cameras.iter().zip(&self.masks).enumerate() {
+            let file = self.mask_files.get(i).cloned().unwrap_or_else(|| PathBuf::from(format!("mask {i}")));
+            c.view().map_err(|e| e.at(format!("camera {i}")))?;
+            if (m.width, m.height) != (c.width as usize, c.height as usize) {
+                return Err(Error::invalid_argument(format!(
+                    "the mask is {}×{} but camera {i} is {}×{}",
+                    m.width, m.height, c.width, c.height
+                ))
+                .with_path(&file)
+                .with_fix("render or resize the masks to their cameras' size"));
+            }
+            let fg = m.foreground();
+            if fg == 0 {
+                return Err(Error::invalid_argument(format!(
+                    "the mask is empty: camera {i} sees no foreground"
+                ))
+                .with_path(&file)
+                .with_fix("leave out views without the foot, or check the threshold (foreground > 127)"));
+            }
+            if fg == m.values.len() {
+                return Err(Error::invalid_argument(
+                    "the mask is all foreground: the foot fills the whole view",
+                )
+                .with_path(&file)
+                .with_fix("give a view with background around the foot"));
+            }
+        }
+        Ok(())
+    }
+}
+
+/// Where the registration starts.
+#[derive(Debug, Clone, PartialEq)]
+pub enum Start {
+    /// Searched from the masks (the foot may be anywhere in the cameras' view).
+    Search,
+    /// From these parameters (e.g. the identity when the cameras are in the template's frame).
+    Given(Params),
+}
+
+/// How to fit to images.
+#[derive(Debug, Clone, PartialEq)]
+pub struct ImageFitOptions {
+    /// Registration-only steps first (codes at their means).
+    pub register_steps: usize,
+    /// Steps over codes and registration together.
+    pub steps: usize,
+    /// Adam's rate for the codes.
+    pub lr_codes: f64,
+    /// Adam's rate for the registration (radians, scale units and metres alike).
+    pub lr_registration: f64,
+    /// The soft silhouette's σ at the first step (NDC²; FIND 1e-4 throughout).
+    pub sigma: f64,
+    /// σ at the last step: σ falls geometrically from [`ImageFitOptions::sigma`] to this
+    /// (coarse to fine: a wide basin first, then a silhouette that is not dilated — at
+    /// σ = 1e-4 the true foot's own soft silhouette has IoU 0.91 with its mask at 128²,
+    /// and the MSE optimum is a shrunken foot).
+    pub sigma_end: f64,
+    /// Weight of the silhouette MSE (FIND 5).
+    pub weight_silhouette: f64,
+    /// Weight of the code prior.
+    pub weight_prior: f64,
+    /// Keep the registration at its start.
+    pub fix_registration: bool,
+    /// Keep the scale at its start.
+    pub fix_scale: bool,
+    /// The registration's start.
+    pub start: Start,
+    /// The foot is a right foot: the left-foot model is mirrored in y into the cameras' frame.
+    pub right: bool,
+}
+
+impl Default for ImageFitOptions {
+    fn default() -> Self {
+        ImageFitOptions {
+            register_steps: 100,
+            steps: 300,
+            lr_codes: 0.01,
+            lr_registration: 0.001,
+            sigma: 1e-4,
+            sigma_end: 1e-6,
+            weight_silhouette: 5.0,
+            weight_prior: 1e-2,
+            fix_registration: false,
+            fix_scale: false,
+            start: Start::Search,
+            right: false,
+        }
+    }
+}
+
+/// The loss terms at one point.
+#[derive(Debug, Clone, Copy, PartialEq, Default, serde::Serialize)]
+pub struct Terms {
+    /// `w_sil · mean (A − M)²`.
+    pub silhouette: f64,
+    /// `w_prior · Σ mean c²`.
+    pub prior: f64,
+    /// Their sum.
+    pub total: f64,
+    /// Mean over views of FIND's soft IoU `Σ A·M / Σ max(A, M)`.
+    pub soft_iou: f64,
+}
+
+/// One optimiser step of an image fit.
+#[derive(Debug, Clone, Copy, PartialEq, serde::Serialize)]
+pub struct ImageLogRow {
+    /// Step number, from 1, over both stages.
+    pub step: usize,
+    /// 1 registration only, 2 everything.
+    pub stage: u8,
+    /// The terms before the step.
+    #[serde(flatten)]
+    pub terms: Terms,
+}
+
+/// What a fit reports as it goes.
+#[derive(Debug, Clone)]
+pub enum FitEvent {
+    /// The start was chosen: its IoU over the views, and how many starts were scored.
+    Started(f64, usize),
+    /// A step finished (of this many in all).
+    Step(ImageLogRow, usize),
+}
+
+/// Per-view agreement of the fitted silhouette and the mask.
+#[derive(Debug, Clone, Copy, PartialEq, serde::Serialize)]
+pub struct ViewScore {
+    /// Hard IoU: the rasterized silhouette (cap left out) against the mask.
+    pub iou: f64,
+    /// FIND's soft IoU at the fit's σ.
+    pub soft_iou: f64,
+}
+
+/// A finished image fit.
+#[derive(Debug, Clone)]
+pub struct ImageFit {
+    /// The model's mesh at the fitted codes, with its colours, in the cameras' frame.
+    pub mesh: Mesh,
+    /// The fitted codes.
+    pub codes: CodeSet,
+    /// The registration (row-vector convention) from the template's frame.
+    pub registration: Params,
+    /// The registration the fit started from.
+    pub start: Params,
+    /// The terms at the start (after the start was chosen) and at the end.
+    pub first: Terms,
+    /// The terms at the end.
+    pub last: Terms,
+    /// Per view at the end.
+    pub views: Vec<ViewScore>,
+    /// Every step.
+    pub log: Vec<ImageLogRow>,
+    /// The hard silhouettes of the fitted mesh, one per view (0/1, row-major).
+    pub silhouettes: Vec<Vec<f32>>,
+}
+
+/// One kind's prior: mean, unit directions and their σ, in f64.
+#[derive(Debug, Clone)]
+struct KindPrior {
+    mean: Vec<f64>,
+    directions: Vec<Vec<f64>>,
+    stddev: Vec<f64>,
+}
+
+impl KindPrior {
+    fn of(d: &crate::train::latents::Distribution) -> KindPrior {
+        let f = |v: &[f32]| v.iter().map(|&x| x as f64).collect::<Vec<f64>>();
+        KindPrior {
+            mean: f(&d.mean),
+            directions: d.directions.iter().map(|v| f(v)).collect(),
+            stddev: f(&d.stddev),
+        }
+    }
+
+    /// `mean_k c_k²` and its gradient, added into `grad` scaled by `w`.
+    fn add(&self, z: &[f64], w: f64, grad: &mut [f64]) -> f64 {
+        let usable: Vec<usize> = (0..self.directions.len()).filter(|&k| self.stddev[k] > 0.0).collect();
+        if usable.is_empty() {
+            return 0.0;
+        }
+        let n = usable.len() as f64;
+        let mut value = 0.0;
+        for &k in &usable {
+            let (v, sd) = (&self.directions[k], self.stddev[k]);
+            let c = v.iter().zip(z).zip(&self.mean).map(|((d, z), m)| d * (z - m)).sum::<f64>() / sd;
+            value += c * c / n;
+            for (g, d) in grad.iter_mut().zip(v) {
+                *g += w * 2.0 * c / (sd * n) * d;
+            }
+        }
+        value
+    }
+}
+
+/// The fitting problem: everything fixed during a fit, and the loss with its gradient at
+/// any parameter vector `θ = [shape | pose | texture | t, r, s]`.
+pub struct Problem<'a> {
+    network: &'a Network,
+    features: Tensor,
+    template: Vec<DVec3>,
+    faces: Vec<[u32; 3]>,
+    skip: Option<Vec<bool>>,
+    cameras: &'a [Camera],
+    masks: &'a [Mask],
+    sizes: [usize; 3],
+    priors: [Option<KindPrior>; 3],
+    sigma: f64,
+    weight_silhouette: f64,
+    weight_prior: f64,
+    mirror: bool,
+}
+
+/// The loss, its terms and gradient at one `θ`.
+#[derive(Debug, Clone)]
+pub struct Evaluation {
+    /// The terms.
+    pub terms: Terms,
+    /// `∂L/∂θ` (empty unless asked for).
+    pub grad: Vec<f64>,
+    /// Per view soft IoU.
+    pub soft_iou: Vec<f64>,
+}
+
+impl<'a> Problem<'a> {
+    /// Sets up the fit of `network` (reading template points minus `input_offset`) on
+    /// `template` to `cameras`/`masks`. `latents` gives the prior (none: no prior).
+    #[allow(clippy::too_many_arguments)]
+    pub fn new(
+        network: &'a Network,
+        template: &Mesh,
+        input_offset: Vec3,
+        cameras: &'a [Camera],
+        masks: &'a [Mask],
+        latents: Option<&crate::train::latents::Latents>,
+        options: &ImageFitOptions,
+    ) -> Result<Problem<'a>> {
+        let c = network.config();
+        let dtype = network.dtype();
+        let flat: Vec<f64> =
+            template.positions.iter().flat_map(|p| (*p - input_offset).as_dvec3().to_array()).collect();
+        let points = Tensor::from_vec(flat, (template.positions.len(), 3), &candle_core::Device::Cpu)?
+            .to_dtype(dtype)?;
+        let features = network.feature(&points)?.detach();
+        let priors = match latents {
+            Some(l) => [
+                Some(KindPrior::of(&l.shape)),
+                l.pose.as_ref().map(KindPrior::of),
+                Some(KindPrior::of(&l.tex)),
+            ],
+            None => [None, None, None],
+        };
+        Ok(Problem {
+            network,
+            features,
+            template: template.positions.iter().map(|p| p.as_dvec3()).collect(),
+            faces: template.faces.clone(),
+            skip: template.face_mask(CAP_ATTRIBUTE),
+            cameras,
+            masks,
+            sizes: [c.shape_code, c.pose_code, c.texture_code],
+            priors,
+            sigma: options.sigma,
+            weight_silhouette: options.weight_silhouette,
+            weight_prior: options.weight_prior,
+            mirror: options.right,
+        })
+    }
+
+    /// Sets σ of the soft silhouette.
+    pub fn set_sigma(&mut self, sigma: f64) {
+        self.sigma = sigma;
+    }
+
+    /// Length of `θ`.
+    pub fn len(&self) -> usize {
+        self.codes_len() + 9
+    }
+
+    /// Whether `θ` is empty (never: it holds the registration).
+    pub fn is_empty(&self) -> bool {
+        false
+    }
+
+    fn codes_len(&self) -> usize {
+        self.sizes.iter().sum()
+    }
+
+    /// `θ` from codes and a registration.
+    pub fn theta(&self, codes: &CodeSet, registration: &Params) -> Vec<f64> {
+        let mut t: Vec<f64> =
+            codes.shape.iter().chain(&codes.pose).chain(&codes.texture).map(|&x| x as f64).collect();
+        t.extend(registration.to_array());
+        t
+    }
+
+    /// Codes and registration from `θ`.
+    pub fn split(&self, theta: &[f64]) -> (CodeSet, Params) {
+        let [a, b, _] = self.sizes;
+        let n = self.codes_len();
+        let f = |r: std::ops::Range<usize>| theta[r].iter().map(|&x| x as f32).collect::<Vec<f32>>();
+        let codes = CodeSet { shape: f(0..a), pose: f(a..a + b), texture: f(a + b..n) };
+        let mut reg = [0.0; 9];
+        reg.copy_from_slice(&theta[n..n + 9]);
+        (codes, Params::from_array(reg))
+    }
+
+    /// The network's output at the codes of `θ`, with the code variables (for gradients).
+    fn heads(&self, theta: &[f64]) -> Result<(crate::model::Output, Vec<Var>)> {
+        let dtype = self.features.dtype();
+        let mut vars = Vec::new();
+        let mut at = 0;
+        for &len in &self.sizes {
+            let t = Tensor::from_vec(theta[at..at + len].to_vec(), len, &candle_core::Device::Cpu)?
+                .to_dtype(dtype)?;
+            vars.push(Var::from_tensor(&t)?);
+            at += len;
+        }
+        let pose = (self.sizes[1] > 0).then(|| vars[1].as_tensor());
+        let out = self.network.heads(&self.features, vars[0].as_tensor(), pose, vars[2].as_tensor())?;
+        Ok((out, vars))
+    }
+
+    /// Displaced template points `P = T + D` (template frame) and the network's colours.
+    fn displaced(&self, out: &crate::model::Output) -> Result<(Vec<DVec3>, Vec<Vec3>)> {
+        let d = out.displacement.to_dtype(DType::F64)?.to_vec2::<f64>()?;
+        let p = self.template.iter().zip(&d).map(|(t, d)| *t + DVec3::new(d[0], d[1], d[2])).collect();
+        let c = out.colour.to_dtype(DType::F32)?.to_vec2::<f32>()?;
+        Ok((p, c.into_iter().map(|c| Vec3::new(c[0], c[1], c[2])).collect()))
+    }
+
+    /// World positions `F (M (s ⊙ P) + t)` (`F` the mirror of a right foot).
+    fn world(&self, p: &[DVec3], reg: &Params) -> Vec<DVec3> {
+        let m = reg.linear(Convention::RowVector);
+        let f = if self.mirror { DVec3::new(1.0, -1.0, 1.0) } else { DVec3::ONE };
+        p.iter().map(|q| (m * (reg.scale * *q) + reg.translation) * f).collect()
+    }
+
+    /// The loss at `θ`; with `grad`, also `∂L/∂θ`.
+    pub fn evaluate(&self, theta: &[f64], grad: bool) -> Result<Evaluation> {
+        assert_eq!(theta.len(), self.len(), "θ has the problem's length");
+        let (out, vars) = self.heads(theta)?;
+        let (p, _) = self.displaced(&out)?;
+        let (_, reg) = self.split(theta);
+        let x = self.world(&p, &reg);
+        let opts = SoftOptions { sigma: self.sigma, blur_radius: None };
+        let nv = self.cameras.len() as f64;
+        let mut g_world = vec![DVec3::ZERO; x.len()];
+        let (mut sil, mut ious) = (0.0, Vec::with_capacity(self.cameras.len()));
+        for (cam, mask) in self.cameras.iter().zip(self.masks) {
+            let r = SoftRasterizer::new(&x, &self.faces, cam, &opts, self.skip.as_deref())?;
+            let s = r.forward();
+            let np = s.transmittance.len() as f64;
+            let (mut l, mut inter, mut union) = (0.0, 0.0, 0.0);
+            let mut ga = Vec::with_capacity(s.transmittance.len());
+            for (t, m) in s.transmittance.iter().zip(&mask.values) {
+                let a = 1.0 - t;
+                l += (a - m) * (a - m);
+                inter += a * m;
+                union += a.max(*m);
+                ga.push(self.weight_silhouette / nv * 2.0 * (a - m) / np);
+            }
+            sil += self.weight_silhouette * l / np / nv;
+            ious.push(if union > 0.0 { inter / union } else { 1.0 });
+            if grad {
+                for (acc, g) in g_world.iter_mut().zip(r.backward(&s, &ga)) {
+                    *acc += g;
+                }
+            }
+        }
+        let mut gradient = Vec::new();
+        let mut prior = 0.0;
+        let n = self.codes_len();
+        let mut gcodes = vec![0.0; n];
+        {
+            let mut at = 0;
+            for (k, len) in self.sizes.iter().enumerate() {
+                if let Some(pr) = &self.priors[k] {
+                    prior += pr.add(&theta[at..at + len], self.weight_prior, &mut gcodes[at..at + len]);
+                }
+                at += len;
+            }
+        }
+        prior *= self.weight_prior;
+        if grad {
+            let m = reg.linear(Convention::RowVector);
+            let dm = reg.linear_derivatives(Convention::RowVector);
+            let f = if self.mirror { DVec3::new(1.0, -1.0, 1.0) } else { DVec3::ONE };
+            let (mut gt, mut gr, mut gs) = (DVec3::ZERO, DVec3::ZERO, DVec3::ZERO);
+            let mt = m.transpose();
+            let mut gp = Vec::with_capacity(p.len() * 3);
+            for (q, gw) in p.iter().zip(&g_world) {
+                let g = *gw * f;
+                gt += g;
+                let sq = reg.scale * *q;
+                for (j, d) in dm.iter().enumerate() {
+                    gr[j] += g.dot(*d * sq);
+                }
+                let back = mt * g;
+                gs += back * *q;
+                let dp = back * reg.scale;
+                gp.extend_from_slice(&[dp.x, dp.y, dp.z]);
+            }
+            // ∂L/∂z through the heads: the surrogate Σ D · ∂L/∂P.
+            let dtype = self.features.dtype();
+            let gpt = Tensor::from_vec(gp, (p.len(), 3), &candle_core::Device::Cpu)?.to_dtype(dtype)?;
+            let surrogate = (&out.displacement * &gpt)?.sum_all()?;
+            let grads = surrogate.backward()?;
+            let mut at = 0;
+            for (k, len) in self.sizes.iter().enumerate() {
+                if *len > 0 {
+                    if let Some(g) = grads.get(vars[k].as_tensor()) {
+                        for (acc, v) in
+                            gcodes[at..at + len].iter_mut().zip(g.to_dtype(DType::F64)?.to_vec1::<f64>()?)
+                        {
+                            *acc += v;
+                        }
+                    }
+                }
+                at += len;
+            }
+            gradient = gcodes;
+            gradient.extend(gt.to_array());
+            gradient.extend(gr.to_array());
+            gradient.extend(gs.to_array());
+        }
+        let soft_iou = ious.iter().sum::<f64>() / nv;
+        Ok(Evaluation {
+            terms: Terms { silhouette: sil, prior, total: sil + prior, soft_iou },
+            grad: gradient,
+            soft_iou: ious,
+        })
+    }
+
+    /// The mesh at `θ`: the template displaced, with colours, keypoints and face attributes,
+    /// in the cameras' frame (a right foot mirrored, winding kept outward).
+    pub fn mesh(&self, theta: &[f64], template: &Mesh) -> Result<Mesh> {
+        let (out, _) = self.heads(theta)?;
+        let (p, colours) = self.displaced(&out)?;
+        let (_, reg) = self.split(theta);
+        let m = reg.linear(Convention::RowVector);
+        let positions = p.iter().map(|q| (m * (reg.scale * *q) + reg.translation).as_vec3()).collect();
+        let mut mesh = Mesh::new(positions, template.faces.clone());
+        mesh.colors = Some(colours);
+        mesh.keypoints = template.keypoints.clone();
+        mesh.face_attributes = template.face_attributes.clone();
+        if self.mirror {
+            crate::train::dataset::mirror_y(&mut mesh);
+        }
+        Ok(mesh)
+    }
+
+    /// Hard silhouettes (cap left out) of the mesh at world positions `x`, per camera.
+    fn hard(&self, x: &[DVec3]) -> Result<Vec<Vec<f32>>> {
+        let pos: Vec<Vec3> = x.iter().map(|p| p.as_vec3()).collect();
+        self.cameras
+            .iter()
+            .map(|c| Ok(rasterize(&pos, &self.faces, c, self.skip.as_deref())?.silhouette()))
+            .collect()
+    }
+
+    /// Mean hard IoU of the mesh at world positions `x` against the masks, and each view's.
+    fn hard_iou(&self, x: &[DVec3]) -> Result<(f64, Vec<f64>, Vec<Vec<f32>>)> {
+        let sils = self.hard(x)?;
+        let ious: Vec<f64> = sils.iter().zip(self.masks).map(|(s, m)| iou(s, &m.values)).collect();
+        Ok((ious.iter().sum::<f64>() / ious.len() as f64, ious, sils))
+    }
+
+    /// The registration start from the masks alone, at the codes of `theta`: every rotation
+    /// of a 30° grid, the mean foot's centroid put on the masks' centre
+    /// ([`super::start::foreground_centre`]), scaled and shifted once to the masks' area and
+    /// centroids and scored by the mean hard IoU; the best few aligned twice more. Returns
+    /// the best start, its IoU and how many starts were scored.
+    fn search_start(&self, theta: &[f64]) -> Result<(Params, f64, usize)> {
+        use super::start::{foreground_centre, rotation_grid};
+        let f = if self.mirror { DVec3::new(1.0, -1.0, 1.0) } else { DVec3::ONE };
+        let centre = foreground_centre(self.cameras, self.masks)? * f;
+        let (out, _) = self.heads(theta)?;
+        let (p, _) = self.displaced(&out)?;
+        let pbar = p.iter().copied().sum::<DVec3>() / p.len().max(1) as f64;
+        let grid = rotation_grid(30.0);
+        use rayon::prelude::*;
+        let mut scored: Vec<(f64, Params)> = grid
+            .par_iter()
+            .map(|m| {
+                let reg = Params::from_linear(*m, DVec3::ONE, centre - *m * pbar, Convention::RowVector);
+                let reg = self.aligned(&p, pbar, &reg, 1)?;
+                Ok((self.hard_iou(&self.world(&p, &reg))?.0, reg))
+            })
+            .collect::<Result<_>>()?;
+        let tried = scored.len();
+        scored.sort_by(|a, b| b.0.total_cmp(&a.0));
+        scored.truncate(8);
+        let best = scored
+            .par_iter()
+            .map(|(_, reg)| {
+                let reg = self.aligned(&p, pbar, reg, 3)?;
+                Ok((self.hard_iou(&self.world(&p, &reg))?.0, reg))
+            })
+            .collect::<Result<Vec<_>>>()?
+            .into_iter()
+            .max_by(|a, b| a.0.total_cmp(&b.0))
+            .expect("there are starts");
+        Ok((best.1, best.0, tried))
+    }
+
+    /// `reg` rescaled about the foot's centroid `pbar` (template frame) so its silhouettes
+    /// cover the masks' area, and shifted so their centroids land on the masks', `rounds`
+    /// times.
+    fn aligned(&self, p: &[DVec3], pbar: DVec3, reg: &Params, rounds: usize) -> Result<Params> {
+        let f = if self.mirror { DVec3::new(1.0, -1.0, 1.0) } else { DVec3::ONE };
+        let mut r = *reg;
+        let want: f64 = self.masks.iter().map(|m| m.foreground() as f64).sum();
+        for _ in 0..rounds {
+            let sils = self.hard(&self.world(p, &r))?;
+            let drawn: f64 = sils.iter().map(|s| s.iter().map(|&v| v as f64).sum::<f64>()).sum();
+            if drawn <= 0.0 {
+                break;
+            }
+            let k = (want / drawn).sqrt().clamp(0.5, 2.0);
+            let m = r.linear(Convention::RowVector);
+            let at = m * (r.scale * pbar) + r.translation;
+            let shift = super::start::centroid_shift(self.cameras, &sils, self.masks, at * f)?;
+            r.translation += (1.0 - k) * (m * (r.scale * pbar)) + shift * f;
+            r.scale *= k;
+        }
+        Ok(r)
+    }
+}
+
+/// IoU of a 0/1 silhouette and a 0/1 mask.
+fn iou(s: &[f32], m: &[f64]) -> f64 {
+    let (mut i, mut u) = (0usize, 0usize);
+    for (a, b) in s.iter().zip(m) {
+        let (a, b) = (*a > 0.5, *b > 0.5);
+        i += (a && b) as usize;
+        u += (a || b) as usize;
+    }
+    if u == 0 {
+        1.0
+    } else {
+        i as f64 / u as f64
+    }
+}
+
+/// Fits `model` (frozen) on `template` (in the model's frame) to `target`.
+pub fn fit_images(
+    model: &TrainedModel,
+    template: MeshFile,
+    target: &ImageTarget,
+    options: &ImageFitOptions,
+    events: &mut dyn FnMut(FitEvent),
+) -> Result<ImageFit> {
+    model.check_template(template.mesh, template.path)?;
+    target.check()?;
+    let latents = model.latents()?;
+    let mut problem = Problem::new(
+        &model.network,
+        template.mesh,
+        model.input_offset(),
+        &target.cameras,
+        &target.masks,
+        Some(latents),
+        options,
+    )?;
+    let codes = model.mean_codes()?;
+    let mut theta = problem.theta(&codes, &Params::IDENTITY);
+    let n = problem.codes_len();
+    let (start, start_iou, tried) = match &options.start {
+        Start::Given(p) => {
+            let (out, _) = problem.heads(&theta)?;
+            let (pts, _) = problem.displaced(&out)?;
+            (*p, problem.hard_iou(&problem.world(&pts, p))?.0, 1)
+        }
+        Start::Search => problem.search_start(&theta)?,
+    };
+    theta[n..].copy_from_slice(&start.to_array());
+    events(FitEvent::Started(start_iou, tried));
+    let total = if options.fix_registration { 0 } else { options.register_steps } + options.steps;
+    let mut adam = Adam::new(theta.len());
+    let mut log = Vec::with_capacity(total);
+    let mut first = None;
+    let mut step = 0;
+    let stages: [(u8, usize); 2] =
+        [(1, if options.fix_registration { 0 } else { options.register_steps }), (2, options.steps)];
+    for (stage, steps) in stages {
+        let mut lr = vec![0.0; theta.len()];
+        if stage == 2 {
+            lr[..n].fill(options.lr_codes);
+        }
+        if !options.fix_registration {
+            lr[n..].fill(options.lr_registration);
+            if options.fix_scale {
+                lr[n + 6..].fill(0.0);
+            }
+        }
+        for _ in 0..steps {
+            let frac = if total > 1 { step as f64 / (total - 1) as f64 } else { 1.0 };
+            problem.set_sigma(options.sigma * (options.sigma_end / options.sigma).powf(frac));
+            let e = problem.evaluate(&theta, true)?;
+            if e.grad.iter().any(|g| !g.is_finite()) {
+                return Err(Error::invalid_data(format!("the gradient is not finite at step {}", step + 1))
+                    .with_fix("check the cameras and masks; try a larger --sigma"));
+            }
+            first.get_or_insert(e.terms);
+            step += 1;
+            let row = ImageLogRow { step, stage, terms: e.terms };
+            log.push(row);
+            events(FitEvent::Step(row, total));
+            adam.step(&mut theta, &e.grad, &lr);
+        }
+    }
+    let end = problem.evaluate(&theta, false)?;
+    let mesh = problem.mesh(&theta, template.mesh)?;
+    let (out, _) = problem.heads(&theta)?;
+    let (pts, _) = problem.displaced(&out)?;
+    let (_, registration) = problem.split(&theta);
+    let (_, hard, silhouettes) = problem.hard_iou(&problem.world(&pts, &registration))?;
+    let views = hard.iter().zip(&end.soft_iou).map(|(&iou, &soft_iou)| ViewScore { iou, soft_iou }).collect();
+    let (codes, _) = problem.split(&theta);
+    Ok(ImageFit {
+        mesh,
+        codes,
+        registration,
+        start,
+        first: first.unwrap_or(end.terms),
+        last: end.terms,
+        views,
+        log,
+        silhouettes,
+    })
+}
+
+/// The overlay of a fitted silhouette on its mask, RGB: both white, mask only red (the
+/// fit misses it), fit only blue (the fit spills over), neither black.
+pub fn overlay(mask: &Mask, silhouette: &[f32]) -> Vec<u8> {
+    let mut px = Vec::with_capacity(mask.values.len() * 3);
+    for (m, s) in mask.values.iter().zip(silhouette) {
+        px.extend_from_slice(match (*m > 0.5, *s > 0.5) {
+            (true, true) => &[230, 230, 230],
+            (true, false) => &[220, 40, 40],
+            (false, true) => &[40, 90, 230],
+            (false, false) => &[0, 0, 0],
+        });
+    }
+    px
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::model::ModelConfig;
+    use candle_nn::VarBuilder;
+
+    /// A small f64 network with random weights and larger displacements, so the codes move
+    /// the silhouette visibly.
+    fn network() -> Network {
+        let mut c = ModelConfig::paper();
+        c.width = 32;
+        c.trunk_layers = 2;
+        c.head_layers = 1;
+        c.shape_code = 4;
+        c.pose_code = 3;
+        c.texture_code = 2;
+        c.displacement_scale = 0.02;
+        // Seeded weights, so the check is the same on every run.
+        let vm = crate::model::init::init_weights(&c, 11, &candle_core::Device::Cpu).unwrap();
+        let tensors: std::collections::HashMap<String, Tensor> = vm
+            .data()
+            .lock()
+            .unwrap()
+            .iter()
+            .map(|(k, v)| (k.clone(), v.as_tensor().to_dtype(DType::F64).unwrap()))
+            .collect();
+        let vb = VarBuilder::from_tensors(tensors, DType::F64, &candle_core::Device::Cpu);
+        Network::new(&c, vb).unwrap()
+    }
+
+    fn sphere() -> Mesh {
+        let mut m = crate::shapes::cube_sphere(6);
+        for p in &mut m.positions {
+            *p *= Vec3::new(0.1, 0.04, 0.035);
+        }
+        m
+    }
+
+    /// ∂L/∂θ from the analytic chain (rasterizer → registration → heads) against central
+    /// differences of the loss, in f64, for codes and every registration parameter.
+    #[test]
+    fn gradients_match_finite_differences_end_to_end() {
+        let net = network();
+        let template = sphere();
+        let cams = crate::render::camera::random_views(2, 40, 0.35, DVec3::ZERO, 5);
+        // Targets: the silhouettes of the template moved a little, so the loss is not zero.
+        let moved: Vec<Vec3> =
+            template.positions.iter().map(|p| *p * 1.1 + Vec3::new(0.01, 0.0, 0.0)).collect();
+        let masks: Vec<Mask> = cams
+            .iter()
+            .map(|c| {
+                let f = rasterize(&moved, &template.faces, c, None).unwrap();
+                Mask {
+                    width: f.width,
+                    height: f.height,
+                    values: f.silhouette().iter().map(|&v| v as f64).collect(),
+                }
+            })
+            .collect();
+        // A wide σ so the loss is smooth at the differences' scale.
+        let options = ImageFitOptions { sigma: 1e-3, weight_prior: 0.0, ..ImageFitOptions::default() };
+        for right in [false, true] {
+            let options = ImageFitOptions { right, ..options.clone() };
+            let problem = Problem::new(&net, &template, Vec3::ZERO, &cams, &masks, None, &options).unwrap();
+            let codes = CodeSet {
+                shape: vec![0.3, -0.2, 0.5, 0.1],
+                pose: vec![0.2, 0.4, -0.3],
+                texture: vec![0.1, 0.2],
+            };
+            let reg = Params::from_array([0.004, -0.003, 0.002, 0.05, -0.04, 0.1, 1.02, 0.97, 1.01]);
+            let theta = problem.theta(&codes, &reg);
+            let e = problem.evaluate(&theta, true).unwrap();
+            assert!(e.terms.silhouette > 1e-3, "the loss should not vanish: {:?}", e.terms);
+            let h = 1e-7;
+            let mut worst: f64 = 0.0;
+            for i in 0..theta.len() {
+                let mut a = theta.clone();
+                let mut b = theta.clone();
+                a[i] += h;
+                b[i] -= h;
+                let fd = (problem.evaluate(&a, false).unwrap().terms.total
+                    - problem.evaluate(&b, false).unwrap().terms.total)
+                    / (2.0 * h);
+                let g = e.grad[i];
+                let err = (g - fd).abs() / (fd.abs().max(g.abs()).max(1e-6));
+                // The texture code does not move the silhouette: both vanish.
+                if (7..9).contains(&i) {
+                    assert!(g.abs() < 1e-12 && fd.abs() < 1e-9, "texture {i}: {g} {fd}");
+                    continue;
+                }
+                assert!(err < 1e-5, "right={right} θ[{i}]: analytic {g:.6e} vs fd {fd:.6e} (rel {err:.2e})");
+                worst = worst.max(err);
+            }
+            eprintln!("right={right}: worst relative error {worst:.2e}");
+        }
+    }
+
+    /// The prior's value and gradient: at the mean it is 0; one σ along a direction gives
+    /// 1/K; its gradient matches differences.
+    #[test]
+    fn the_code_prior_is_the_mean_squared_sigma() {
+        let d = crate::train::latents::Distribution {
+            mean: vec![1.0, 2.0],
+            directions: vec![vec![1.0, 0.0], vec![0.0, 1.0]],
+            stddev: vec![0.5, 2.0],
+        };
+        let p = KindPrior::of(&d);
+        let mut g = vec![0.0; 2];
+        assert_eq!(p.add(&[1.0, 2.0], 1.0, &mut g), 0.0);
+        let mut g = vec![0.0; 2];
+        assert!((p.add(&[1.5, 2.0], 1.0, &mut g) - 0.5).abs() < 1e-12);
+        let z = [1.3, 2.7];
+        let mut g = vec![0.0; 2];
+        p.add(&z, 1.0, &mut g);
+        for i in 0..2 {
+            let (mut a, mut b) = (z, z);
+            a[i] += 1e-6;
+            b[i] -= 1e-6;
+            let fd = (p.add(&a, 1.0, &mut [0.0; 2]) - p.add(&b, 1.0, &mut [0.0; 2])) / 2e-6;
+            assert!((fd - g[i]).abs() < 1e-6, "{i}: {fd} vs {}", g[i]);
+        }
+    }
+}

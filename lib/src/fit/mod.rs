@@ -1,0 +1,27 @@
+//! Fitting a trained FIND model to a target, with the network frozen: the job the suite
+//! exists for.
+//!
+//! - [`scan`]: to a scan (a mesh, anywhere): registration, then the codes by chamfer.
+//! - [`images`]: to multi-view silhouettes: the codes and the 9-DoF registration by the
+//!   soft silhouette's analytic gradients, chained through the network's heads.
+//! - [`start`]: where a foot is from its masks alone, the registration start of an image
+//!   fit.
+
+pub mod images;
+pub mod scan;
+pub mod start;
+
+pub use images::{fit_images, ImageFit, ImageFitOptions, ImageTarget, Mask};
+pub use scan::{fit_scan, ScanFit, ScanFitOptions};
+
+use crate::mesh::Mesh;
+use std::path::Path;
+
+/// A mesh and the file it was read from (for messages).
+#[derive(Debug, Clone, Copy)]
+pub struct MeshFile<'a> {
+    /// The mesh.
+    pub mesh: &'a Mesh,
+    /// Its file.
+    pub path: &'a Path,
+}
