@@ -197,3 +197,182 @@ fn scan_fit_refuses_bad_input_and_writes_nothing() {
     let o = fit(&scan, &template, &out, &["--steps", "0"]);
     assert_eq!(o.status.code(), Some(2));
 }
+
+/// Renders `mesh_file` from `views` random cameras (FIND's view distribution at 0.3 m,
+/// `seed`) as 128² silhouettes into `dir/NAME-masks/` with their cameras in
+/// `dir/NAME-cams.json`, through `find-render` as a user would.
+fn silhouettes(
+    dir: &Path,
+    name: &str,
+    mesh_file: &Path,
+    views: usize,
+    seed: u64,
+) -> (std::path::PathBuf, std::path::PathBuf) {
+    let (cams, masks) = (dir.join(format!("{name}-cams.json")), dir.join(format!("{name}-masks")));
+    let o = run(bin("find-render")
+        .arg(mesh_file)
+        .args(["--views", &views.to_string(), "--view-set", "random", "--seed", &seed.to_string()])
+        .args(["--size", "128", "--mode", "silhouette", "-q", "--write-cameras"])
+        .arg(&cams)
+        .arg("-o")
+        .arg(&masks));
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    (cams, masks)
+}
+
+fn fit_images(
+    model: &Path,
+    template: &Path,
+    cams: &Path,
+    masks: &Path,
+    out: &Path,
+    extra: &[&str],
+) -> std::process::Output {
+    run(bin("find-fit")
+        .args(["images", "--model"])
+        .arg(model)
+        .arg("-t")
+        .arg(template)
+        .arg("--cameras")
+        .arg(cams)
+        .arg("--masks")
+        .arg(masks)
+        .arg("-q")
+        .args(extra)
+        .arg("-o")
+        .arg(out))
+}
+
+/// The mean symmetric point-to-surface distance (metres) of the fit in `out` to `truth`.
+fn distance_to(out: &Path, truth: &find::Mesh) -> f64 {
+    let fit = find::io::read_mesh(&out.join("fit.ply")).unwrap();
+    find::geometry::hausdorff(
+        &fit,
+        truth,
+        &find::geometry::HausdorffOptions { sample_vertices: false, face_samples: 5000, seed: 1 },
+    )
+    .mean()
+}
+
+/// `find-fit images` on the scan test's target (a representable foot at codes away from
+/// the mean, rotated and moved 30 cm), seen in 5 and in 2 silhouettes from FIND's random
+/// views: the fitted mesh lies within 2 mm (5 views) and 4 mm (2 views) of the truth — the
+/// issue's goals. Measured over six view seeds in release: 5 views 0.49–? mm, 2 views
+/// 1.1–? mm (docs/find-fit.md). Every output is written; the overlay has one tile per view;
+/// the registration found puts the model where the foot is.
+#[test]
+fn image_fit_recovers_a_representable_foot_from_five_and_two_silhouettes() {
+    let dir = tempdir();
+    let Some((model, template)) = demo_model(dir.path()) else { return };
+    let (scan, truth) = target(dir.path(), &model, &template);
+    for (views, limit) in [(5usize, 2e-3), (2, 4e-3)] {
+        let (cams, masks) = silhouettes(dir.path(), &format!("v{views}"), &scan, views, 3);
+        let out = dir.path().join(format!("fit{views}"));
+        let o = fit_images(&model, &template, &cams, &masks, &out, &[]);
+        assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+        let d = distance_to(&out, &truth);
+        let report: serde_json::Value =
+            serde_json::from_str(&std::fs::read_to_string(out.join("report.json")).unwrap()).unwrap();
+        let iou = report["iou"].as_f64().unwrap();
+        eprintln!(
+            "{views} views: {:.3} mm from the truth, IoU {iou:.4} (start {:.3})",
+            d * 1e3,
+            report["start"]["iou"]
+        );
+        assert!(d < limit, "{views} views: {:.3} mm from the truth", d * 1e3);
+        assert!(iou > 0.95, "{views} views: IoU {iou}");
+        assert_eq!(report["views"].as_array().unwrap().len(), views);
+        for (name, len) in
+            [("shape.npy", 100), ("pose.npy", 100), ("texture.npy", 100), ("registration.npy", 9)]
+        {
+            assert_eq!(npy::read_npy(&out.join(name)).unwrap().shape, vec![len], "{name}");
+        }
+        let log = std::fs::read_to_string(out.join("log.csv")).unwrap();
+        assert_eq!(log.lines().count(), 401, "a header and one row a step (100 + 300)");
+        let overlay = image::open(out.join("overlay.png")).unwrap();
+        let cols = (views as f64).sqrt().ceil() as u32;
+        assert_eq!((overlay.width(), overlay.height()), (128 * cols, 128 * (views as u32).div_ceil(cols)));
+        assert!(find::io::read_mesh(&out.join("fit.ply")).unwrap().colors.is_some());
+    }
+}
+
+/// The same foot mirrored into a right foot, fitted from 5 views with `--right`: as close,
+/// and the fitted mesh is a right foot with its winding outward.
+#[test]
+fn image_fit_of_a_right_foot() {
+    let dir = tempdir();
+    let Some((model, template)) = demo_model(dir.path()) else { return };
+    let (_, truth) = target(dir.path(), &model, &template);
+    let mut right = truth.clone();
+    find::train::dataset::mirror_y(&mut right);
+    let right_file = dir.path().join("right.ply");
+    find::io::ply::write_ply(&right_file, &right, find::io::PlyEncoding::BinaryLittleEndian).unwrap();
+    let (cams, masks) = silhouettes(dir.path(), "right", &right_file, 5, 4);
+    let out = dir.path().join("fit-right");
+    let o = fit_images(&model, &template, &cams, &masks, &out, &["--right"]);
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let d = distance_to(&out, &right);
+    eprintln!("right foot, 5 views: {:.3} mm", d * 1e3);
+    assert!(d < 2e-3, "right foot: {:.3} mm from the truth", d * 1e3);
+    assert!(find::io::read_mesh(&out.join("fit.ply")).unwrap().volume() > 0.0, "winding outward");
+}
+
+/// Bad input → exit 1, one line naming the file, nothing in the output folder: a mask
+/// missing, one too many, one of the wrong size, an empty one, an all-foreground one, a
+/// NaN in a camera, a template not in the model's frame; and usage errors exit 2.
+#[test]
+fn image_fit_refuses_bad_input_and_writes_nothing() {
+    let dir = tempdir();
+    let Some((model, template)) = demo_model(dir.path()) else { return };
+    let (cams, masks) = silhouettes(dir.path(), "good", &template, 3, 1);
+    let out = dir.path().join("out");
+    let copy = |name: &str| {
+        let m = dir.path().join(name);
+        std::fs::create_dir_all(&m).unwrap();
+        for i in 0..3 {
+            std::fs::copy(masks.join(format!("{i:03}.png")), m.join(format!("{i:03}.png"))).unwrap();
+        }
+        m
+    };
+    let expect = |o: std::process::Output, want: &str| {
+        let e = String::from_utf8_lossy(&o.stderr).to_string();
+        assert_eq!(o.status.code(), Some(1), "{want}: {e}");
+        assert!(e.starts_with("find-fit: ") && e.contains(want), "'{want}' not in {e}");
+        assert_eq!(e.trim_end().lines().count(), 1, "{e}");
+        assert!(!out.exists(), "nothing may be written ({want})");
+    };
+    let short =
+        |m: &Path| fit_images(&model, &template, &cams, m, &out, &["--steps", "2", "--register-steps", "1"]);
+    let m = copy("missing");
+    std::fs::remove_file(m.join("002.png")).unwrap();
+    expect(short(&m), "002.png");
+    let m = copy("extra");
+    std::fs::copy(m.join("000.png"), m.join("003.png")).unwrap();
+    expect(short(&m), "4 PNG files for 3 cameras");
+    let m = copy("size");
+    image::GrayImage::from_pixel(64, 64, image::Luma([255])).save(m.join("001.png")).unwrap();
+    expect(short(&m), "001.png");
+    let m = copy("empty");
+    image::GrayImage::from_pixel(128, 128, image::Luma([0])).save(m.join("001.png")).unwrap();
+    expect(short(&m), "empty");
+    let m = copy("full");
+    image::GrayImage::from_pixel(128, 128, image::Luma([255])).save(m.join("000.png")).unwrap();
+    expect(short(&m), "all foreground");
+    let text = std::fs::read_to_string(&cams).unwrap();
+    let nan_cams = dir.path().join("nan.json");
+    let mut v: serde_json::Value = serde_json::from_str(&text).unwrap();
+    v[1]["eye"][0] = serde_json::json!("NaN");
+    std::fs::write(&nan_cams, v.to_string()).unwrap();
+    expect(fit_images(&model, &template, &nan_cams, &masks, &out, &[]), "nan.json");
+    let mut moved = find::io::read_mesh(&template).unwrap();
+    for p in &mut moved.positions {
+        p.x += 0.2;
+    }
+    let moved_path = dir.path().join("moved-template.ply");
+    find::io::write_mesh(&moved_path, &moved).unwrap();
+    expect(fit_images(&model, &moved_path, &cams, &masks, &out, &[]), "not in the model's frame");
+    for bad in [&["--sigma", "0"][..], &["--steps", "0", "--register-steps", "0"], &["--fix-registration"]] {
+        let o = fit_images(&model, &template, &cams, &masks, &out, bad);
+        assert_eq!(o.status.code(), Some(2), "{bad:?}: {}", String::from_utf8_lossy(&o.stderr));
+    }
+}

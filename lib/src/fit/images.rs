@@ -448,8 +448,8 @@ impl<'a> Problem<'a> {
         (codes, Params::from_array(reg))
     }
 
-    /// The network's output at the codes of `θ`, with the code variables (for gradients).
-    fn heads(&self, theta: &[f64]) -> Result<(crate::model::Output, Vec<Var>)> {
+    /// The code variables of `θ` (for gradients).
+    fn vars(&self, theta: &[f64]) -> Result<Vec<Var>> {
         let dtype = self.features.dtype();
         let mut vars = Vec::new();
         let mut at = 0;
@@ -459,17 +459,27 @@ impl<'a> Problem<'a> {
             vars.push(Var::from_tensor(&t)?);
             at += len;
         }
-        let pose = (self.sizes[1] > 0).then(|| vars[1].as_tensor());
-        let out = self.network.heads(&self.features, vars[0].as_tensor(), pose, vars[2].as_tensor())?;
-        Ok((out, vars))
+        Ok(vars)
     }
 
-    /// Displaced template points `P = T + D` (template frame) and the network's colours.
-    fn displaced(&self, out: &crate::model::Output) -> Result<(Vec<DVec3>, Vec<Vec3>)> {
-        let d = out.displacement.to_dtype(DType::F64)?.to_vec2::<f64>()?;
-        let p = self.template.iter().zip(&d).map(|(t, d)| *t + DVec3::new(d[0], d[1], d[2])).collect();
-        let c = out.colour.to_dtype(DType::F32)?.to_vec2::<f32>()?;
-        Ok((p, c.into_iter().map(|c| Vec3::new(c[0], c[1], c[2])).collect()))
+    /// The displacements at the codes of `θ` (the displacement head only: the silhouette
+    /// does not see colours), with the code variables.
+    fn displacement(&self, theta: &[f64]) -> Result<(Tensor, Vec<Var>)> {
+        let vars = self.vars(theta)?;
+        let pose = (self.sizes[1] > 0).then(|| vars[1].as_tensor());
+        let d = self.network.displacement_head(&self.features, vars[0].as_tensor(), pose)?;
+        Ok((d, vars))
+    }
+
+    /// Displaced template points `P = T + D` (template frame).
+    fn displaced(&self, d: &Tensor) -> Result<Vec<DVec3>> {
+        let d = d.to_dtype(DType::F64)?.to_vec2::<f64>()?;
+        Ok(self.template.iter().zip(&d).map(|(t, d)| *t + DVec3::new(d[0], d[1], d[2])).collect())
+    }
+
+    /// `P` at the codes of `θ`.
+    fn points(&self, theta: &[f64]) -> Result<Vec<DVec3>> {
+        self.displaced(&self.displacement(theta)?.0)
     }
 
     /// World positions `F (M (s ⊙ P) + t)` (`F` the mirror of a right foot).
@@ -482,8 +492,8 @@ impl<'a> Problem<'a> {
     /// The loss at `θ`; with `grad`, also `∂L/∂θ`.
     pub fn evaluate(&self, theta: &[f64], grad: bool) -> Result<Evaluation> {
         assert_eq!(theta.len(), self.len(), "θ has the problem's length");
-        let (out, vars) = self.heads(theta)?;
-        let (p, _) = self.displaced(&out)?;
+        let (d, vars) = self.displacement(theta)?;
+        let p = self.displaced(&d)?;
         let (_, reg) = self.split(theta);
         let x = self.world(&p, &reg);
         let opts = SoftOptions { sigma: self.sigma, blur_radius: None };
@@ -547,7 +557,7 @@ impl<'a> Problem<'a> {
             // ∂L/∂z through the heads: the surrogate Σ D · ∂L/∂P.
             let dtype = self.features.dtype();
             let gpt = Tensor::from_vec(gp, (p.len(), 3), &candle_core::Device::Cpu)?.to_dtype(dtype)?;
-            let surrogate = (&out.displacement * &gpt)?.sum_all()?;
+            let surrogate = (&d * &gpt)?.sum_all()?;
             let grads = surrogate.backward()?;
             let mut at = 0;
             for (k, len) in self.sizes.iter().enumerate() {
@@ -578,8 +588,17 @@ impl<'a> Problem<'a> {
     /// The mesh at `θ`: the template displaced, with colours, keypoints and face attributes,
     /// in the cameras' frame (a right foot mirrored, winding kept outward).
     pub fn mesh(&self, theta: &[f64], template: &Mesh) -> Result<Mesh> {
-        let (out, _) = self.heads(theta)?;
-        let (p, colours) = self.displaced(&out)?;
+        let vars = self.vars(theta)?;
+        let pose = (self.sizes[1] > 0).then(|| vars[1].as_tensor());
+        let out = self.network.heads(&self.features, vars[0].as_tensor(), pose, vars[2].as_tensor())?;
+        let p = self.displaced(&out.displacement)?;
+        let colours: Vec<Vec3> = out
+            .colour
+            .to_dtype(DType::F32)?
+            .to_vec2::<f32>()?
+            .into_iter()
+            .map(|c| Vec3::new(c[0], c[1], c[2]))
+            .collect();
         let (_, reg) = self.split(theta);
         let m = reg.linear(Convention::RowVector);
         let positions = p.iter().map(|q| (m * (reg.scale * *q) + reg.translation).as_vec3()).collect();
@@ -618,8 +637,7 @@ impl<'a> Problem<'a> {
         use super::start::{foreground_centre, rotation_grid};
         let f = if self.mirror { DVec3::new(1.0, -1.0, 1.0) } else { DVec3::ONE };
         let centre = foreground_centre(self.cameras, self.masks)? * f;
-        let (out, _) = self.heads(theta)?;
-        let (p, _) = self.displaced(&out)?;
+        let p = self.points(theta)?;
         let pbar = p.iter().copied().sum::<DVec3>() / p.len().max(1) as f64;
         let grid = rotation_grid(30.0);
         use rayon::prelude::*;
@@ -711,8 +729,7 @@ pub fn fit_images(
     let n = problem.codes_len();
     let (start, start_iou, tried) = match &options.start {
         Start::Given(p) => {
-            let (out, _) = problem.heads(&theta)?;
-            let (pts, _) = problem.displaced(&out)?;
+            let pts = problem.points(&theta)?;
             (*p, problem.hard_iou(&problem.world(&pts, p))?.0, 1)
         }
         Start::Search => problem.search_start(&theta)?,
@@ -755,8 +772,7 @@ pub fn fit_images(
     }
     let end = problem.evaluate(&theta, false)?;
     let mesh = problem.mesh(&theta, template.mesh)?;
-    let (out, _) = problem.heads(&theta)?;
-    let (pts, _) = problem.displaced(&out)?;
+    let pts = problem.points(&theta)?;
     let (_, registration) = problem.split(&theta);
     let (_, hard, silhouettes) = problem.hard_iou(&problem.world(&pts, &registration))?;
     let views = hard.iter().zip(&end.soft_iou).map(|(&iou, &soft_iou)| ViewScore { iou, soft_iou }).collect();

@@ -266,45 +266,56 @@ impl Network {
         pose: Option<&Tensor>,
         texture: &Tensor,
     ) -> Result<Output> {
+        let displacement = self.displacement_head(g, shape, pose)?;
+        let t_codes = [self.code(g, texture, self.config.texture_code, "texture")?];
+        let colour = ((self.head(&self.colour, g, &t_codes)? + 1.0)? * 0.5)?;
+        Ok(Output { displacement, colour })
+    }
+
+    /// The displacement head alone on trunk features `g` (see [`Network::heads`]): what a
+    /// silhouette fit needs at each step, without the colour head's cost.
+    pub fn displacement_head(&self, g: &Tensor, shape: &Tensor, pose: Option<&Tensor>) -> Result<Tensor> {
         let c = &self.config;
-        if !matches!(*g.dims(), [_, w] if w == c.width) {
-            return Err(Error::invalid_argument(format!(
-                "trunk features must be [N,{}], got {:?}",
-                c.width,
-                g.dims()
-            )));
-        }
-        let n = g.dims()[0];
-        let code = |t: &Tensor, len: usize, what: &str| -> Result<Tensor> {
-            let ok = match *t.dims() {
-                [l] => l == len,
-                [m, l] => m == n && l == len,
-                _ => false,
-            };
-            if !ok {
-                return Err(Error::invalid_argument(format!(
-                    "the {what} code must be [{len}] or [{n},{len}], got {:?}",
-                    t.dims()
-                )));
-            }
-            t.contiguous().map_err(Error::from)
-        };
-        let mut d_codes = vec![code(shape, c.shape_code, "shape")?];
+        let mut d_codes = vec![self.code(g, shape, c.shape_code, "shape")?];
         match (pose, c.pose_code) {
             (None, 0) => {}
-            (Some(p), len) if len > 0 => d_codes.push(code(p, len, "pose")?),
+            (Some(p), len) if len > 0 => d_codes.push(self.code(g, p, len, "pose")?),
             (None, len) => {
                 return Err(Error::invalid_argument(format!("this model needs a pose code of {len}")))
             }
             (Some(_), _) => return Err(Error::invalid_argument("this model has no pose code (T-pose only)")),
         }
-        let t_codes = [code(texture, c.texture_code, "texture")?];
-        let run = || -> candle_core::Result<Output> {
-            let displacement = (self.head(&self.displacement, g, &d_codes)? * c.displacement_scale)?;
-            let colour = ((self.head(&self.colour, g, &t_codes)? + 1.0)? * 0.5)?;
-            Ok(Output { displacement, colour })
+        Ok((self.head(&self.displacement, g, &d_codes)? * c.displacement_scale)?)
+    }
+
+    /// Checks that `g` is `[N,width]` and the code `t` is `[len]` or `[N,len]`; returns it
+    /// contiguous.
+    fn code(&self, g: &Tensor, t: &Tensor, len: usize, what: &str) -> Result<Tensor> {
+        let width = self.config.width;
+        let [n, w] = *g.dims() else {
+            return Err(Error::invalid_argument(format!(
+                "trunk features must be [N,{width}], got {:?}",
+                g.dims()
+            )));
         };
-        run().map_err(Error::from)
+        if w != width {
+            return Err(Error::invalid_argument(format!(
+                "trunk features must be [N,{width}], got {:?}",
+                g.dims()
+            )));
+        }
+        let ok = match *t.dims() {
+            [l] => l == len,
+            [m, l] => m == n && l == len,
+            _ => false,
+        };
+        if !ok {
+            return Err(Error::invalid_argument(format!(
+                "the {what} code must be [{len}] or [{n},{len}], got {:?}",
+                t.dims()
+            )));
+        }
+        t.contiguous().map_err(Error::from)
     }
 
     /// [`Network::forward`] on plain data, on the network's device: points, one code of each
