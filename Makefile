@@ -17,6 +17,7 @@
 #   make slice SCANS_IN=scans SCANS_OUT=out/sliced SLICE_HEIGHT=0.08
 # and for a folder of scans, registered to a template (9 parameters + JSON sidecar each):
 #   make register SCANS_IN=scans REG_OUT=out/reg TEMPLATE=template.obj [REG_FLAGS='--trim 0.05']
+#   make fit TARGETS_IN=targets FITS_OUT=out/fits MODEL=model FIT_TEMPLATE=template.obj (find-fit images)
 
 CARGO   ?= cargo
 PYTHON  ?= python3
@@ -26,7 +27,7 @@ BENCH_VENV ?= .venv-bench
 RELEASE := target/release
 DEMO    ?= out/demo
 
-.PHONY: all build test venv lint doc demo bench bench-slice bench-render bench-synth data data-preview resample register slice clean bench-venv train-demo bench-model
+.PHONY: all build test venv lint doc demo bench bench-slice bench-render bench-synth data data-preview resample register slice clean bench-venv train-demo bench-model fit
 .DELETE_ON_ERROR:
 
 all: build
@@ -220,6 +221,22 @@ $(REG_OUT)/%.npy: $(SCANS_IN)/%.ply $(TEMPLATE) | build
 $(REG_OUT)/%.npy: $(SCANS_IN)/%.obj $(TEMPLATE) | build
 	@mkdir -p $(@D)
 	$(RELEASE)/find-register --template $(TEMPLATE) --scan $< -o $@ --quiet $(REG_FLAGS)
+
+# Fit every image target in TARGETS_IN (a folder NAME/ holding cams.json and masks/) with
+# MODEL on FIT_TEMPLATE: FITS_OUT/NAME/fit.ply and the rest of find-fit's outputs.
+# Incremental (a target is redone when its cameras or masks change) and parallel with make -j.
+TARGETS_IN   ?= targets
+FITS_OUT     ?= out/fits
+MODEL        ?= out/demo-model
+FIT_TEMPLATE ?= template.obj
+FIT_FLAGS    ?=
+FIT_SRC      := $(wildcard $(TARGETS_IN)/*/cams.json)
+fit: $(patsubst $(TARGETS_IN)/%/cams.json,$(FITS_OUT)/%/fit.ply,$(FIT_SRC))
+
+.SECONDEXPANSION:
+$(FITS_OUT)/%/fit.ply: $(TARGETS_IN)/%/cams.json $$(wildcard $(TARGETS_IN)/%/masks/*.png) | build
+	$(RELEASE)/find-fit images --model $(MODEL) -t $(FIT_TEMPLATE) --cameras $< --masks $(TARGETS_IN)/$*/masks \
+		-o $(FITS_OUT)/$* --force --quiet $(FIT_FLAGS)
 
 clean:
 	$(CARGO) clean

@@ -257,9 +257,9 @@ fn distance_to(out: &Path, truth: &find::Mesh) -> f64 {
 /// `find-fit images` on the scan test's target (a representable foot at codes away from
 /// the mean, rotated and moved 30 cm), seen in 5 and in 2 silhouettes from FIND's random
 /// views: the fitted mesh lies within 2 mm (5 views) and 4 mm (2 views) of the truth — the
-/// issue's goals. Measured over six view seeds in release: 5 views 0.49–? mm, 2 views
-/// 1.1–? mm (docs/find-fit.md). Every output is written; the overlay has one tile per view;
-/// the registration found puts the model where the foot is.
+/// issue's goals. Measured over view seeds 1–8 in release: 5 views 0.32–1.02 mm, 2 views
+/// 0.61–3.56 mm (docs/find-fit.md); this seed (3): 0.43 and 2.65 mm. Every output is
+/// written; the overlay has one tile per view.
 #[test]
 fn image_fit_recovers_a_representable_foot_from_five_and_two_silhouettes() {
     let dir = tempdir();
@@ -375,4 +375,50 @@ fn image_fit_refuses_bad_input_and_writes_nothing() {
         let o = fit_images(&model, &template, &cams, &masks, &out, bad);
         assert_eq!(o.status.code(), Some(2), "{bad:?}: {}", String::from_utf8_lossy(&o.stderr));
     }
+}
+
+/// `--targets DIR -j 2`: every subfolder with cams.json and masks/ is fitted into its own
+/// output folder; a broken target fails alone (exit 1, a summary naming it) while the
+/// others are written; a second run skips the fitted ones.
+#[test]
+fn image_fit_of_a_folder_of_targets() {
+    let dir = tempdir();
+    let Some((model, template)) = demo_model(dir.path()) else { return };
+    let targets = dir.path().join("targets");
+    for (name, seed) in [("left-a", 1u64), ("left-b", 2), ("broken", 3)] {
+        let t = targets.join(name);
+        std::fs::create_dir_all(&t).unwrap();
+        let (cams, masks) = silhouettes(dir.path(), name, &template, 2, seed);
+        std::fs::rename(cams, t.join("cams.json")).unwrap();
+        std::fs::rename(masks, t.join("masks")).unwrap();
+    }
+    std::fs::remove_file(targets.join("broken/masks/001.png")).unwrap();
+    let out = dir.path().join("fits");
+    let go = || {
+        run(bin("find-fit")
+            .args(["images", "--model"])
+            .arg(&model)
+            .arg("-t")
+            .arg(&template)
+            .arg("--targets")
+            .arg(&targets)
+            .args(["-j", "2", "--steps", "4", "--register-steps", "2", "-o"])
+            .arg(&out))
+    };
+    let o = go();
+    let err = String::from_utf8_lossy(&o.stderr).to_string();
+    assert_eq!(o.status.code(), Some(1), "{err}");
+    assert!(err.contains("1 of 3 targets failed: broken"), "{err}");
+    assert!(err.contains("broken: ") && err.contains("001.png"), "the failure names its file: {err}");
+    for name in ["left-a", "left-b"] {
+        assert!(out.join(name).join("fit.ply").is_file(), "{name} was not written: {err}");
+        assert!(out.join(name).join("overlay.png").is_file());
+    }
+    assert!(!out.join("broken").exists(), "the broken target leaves nothing");
+    let before = std::fs::read(out.join("left-a/fit.ply")).unwrap();
+    let o = go();
+    let err = String::from_utf8_lossy(&o.stderr).to_string();
+    assert_eq!(o.status.code(), Some(1), "{err}");
+    assert!(err.contains("0 fitted, 2 skipped"), "{err}");
+    assert_eq!(std::fs::read(out.join("left-a/fit.ply")).unwrap(), before, "a fitted target is not redone");
 }

@@ -23,7 +23,8 @@ const TOOL: &str = "find-fit";
 ///
 /// Examples:
 ///   find-fit images --model demo --template template.obj --cameras cams.json --masks sil/ -o fit/
-///   find-fit images --model demo --template t.ply --cameras cams.json --masks sil/ --fix-registration -o fit/
+///   find-fit images --model demo --template t.ply --cameras cams.json --masks sil/ --identity -o fit/
+///   find-fit images --model demo --template t.ply --targets feet/ -o fits/ -j 2
 ///   find-fit scan --model demo --template template.obj --scan foot.ply -o fit/
 ///   find-fit scan --model model --template template-2k.ply --scan right.stl --right -o fit-right/
 #[derive(Debug, Parser)]
@@ -116,16 +117,27 @@ struct ImageArgs {
     template: PathBuf,
 
     /// The cameras: find-render's camera JSON (a list), e.g. from --write-cameras.
-    #[arg(long, value_name = "JSON")]
-    cameras: PathBuf,
+    #[arg(long, value_name = "JSON", required_unless_present = "targets", requires = "masks")]
+    cameras: Option<PathBuf>,
 
     /// The masks: one PNG per camera, 000.png, 001.png, … in the cameras' order, each the
     /// camera's size; foreground where grey (or alpha) > 127.
-    #[arg(long, value_name = "DIR")]
-    masks: PathBuf,
+    #[arg(long, value_name = "DIR", requires = "cameras")]
+    masks: Option<PathBuf>,
+
+    /// A folder of targets: every subfolder NAME holding cams.json and masks/ is fitted into
+    /// OUTPUT/NAME/; one failing target does not stop the others (exit 1 if any failed).
+    /// Targets whose OUTPUT/NAME/fit.ply exists are skipped unless --force.
+    #[arg(long, value_name = "DIR", conflicts_with_all = ["cameras", "masks"])]
+    targets: Option<PathBuf>,
+
+    /// Targets fitted at once with --targets.
+    #[arg(short = 'j', long, default_value_t = 1, value_name = "N")]
+    jobs: usize,
 
     /// The output folder: fit.ply, shape.npy, pose.npy, texture.npy, registration.npy,
-    /// report.json, log.csv, overlay.png (must not hold a fit already, unless --force).
+    /// report.json, log.csv, overlay.png (must not hold a fit already, unless --force); with
+    /// --targets, one such folder per target inside it.
     #[arg(short, long, value_name = "DIR")]
     output: PathBuf,
 
@@ -166,6 +178,11 @@ struct ImageArgs {
     #[arg(long, default_value_t = ImageFitOptions::default().weight_prior)]
     weight_prior: f64,
 
+    /// Weight of the registration scale's anisotropy, Σ (ln s_i − mean ln s)² (the shape
+    /// codes, not the per-axis scale, should explain the foot's proportions).
+    #[arg(long, default_value_t = ImageFitOptions::default().weight_anisotropy)]
+    weight_anisotropy: f64,
+
     /// Start the registration from this parameter file (find-register's 9 values) instead
     /// of a search from the masks (every orientation, scored by IoU).
     #[arg(long, value_name = "NPY", conflicts_with = "identity")]
@@ -174,6 +191,11 @@ struct ImageArgs {
     /// Start the registration from the identity: the cameras are in the template's frame.
     #[arg(long)]
     identity: bool,
+
+    /// Distinct orientations (40° apart) from the start search that each run the first 40
+    /// registration steps; the lowest loss goes on.
+    #[arg(long, default_value_t = ImageFitOptions::default().starts)]
+    starts: usize,
 
     /// Keep the registration at its start (with --identity or --registration).
     #[arg(long)]
@@ -194,8 +216,12 @@ struct ImageArgs {
 
 fn cmd_images(a: ImageArgs) -> Result<ExitCode> {
     let rate_ok = |r: f64| r.is_finite() && r >= 0.0;
-    if !(rate_ok(a.lr) && rate_ok(a.lr_registration) && rate_ok(a.weight_prior)) {
-        return usage("--lr, --lr-registration and --weight-prior must be finite and not negative");
+    if !(rate_ok(a.lr)
+        && rate_ok(a.lr_registration)
+        && rate_ok(a.weight_prior)
+        && rate_ok(a.weight_anisotropy))
+    {
+        return usage("--lr, --lr-registration and the weights must be finite and not negative");
     }
     if !(a.sigma.is_finite()
         && a.sigma > 0.0
@@ -212,7 +238,10 @@ fn cmd_images(a: ImageArgs) -> Result<ExitCode> {
     if a.fix_registration && !a.identity && a.registration.is_none() {
         return usage("--fix-registration needs a start: --identity or --registration FILE");
     }
-    if !a.force && a.output.join("fit.ply").exists() {
+    if a.jobs == 0 || a.starts == 0 {
+        return usage("-j and --starts must be at least 1");
+    }
+    if a.targets.is_none() && !a.force && a.output.join("fit.ply").exists() {
         anyhow::bail!(
             "{}: the folder holds a fit already; fix: choose another -o or add --force",
             a.output.display()
@@ -220,7 +249,6 @@ fn cmd_images(a: ImageArgs) -> Result<ExitCode> {
     }
     let model = TrainedModel::load(&a.model, &candle_core::Device::Cpu)?;
     let template = common::read_mesh(&a.template, None)?;
-    let target = ImageTarget::read(&a.cameras, &a.masks)?;
     let start = match (&a.registration, a.identity) {
         (Some(p), _) => Start::Given(find::register::Params::read_npy(p)?),
         (None, true) => Start::Given(find::register::Params::IDENTITY),
@@ -235,61 +263,156 @@ fn cmd_images(a: ImageArgs) -> Result<ExitCode> {
         sigma_end: a.sigma_end,
         weight_silhouette: a.weight_silhouette,
         weight_prior: a.weight_prior,
+        weight_anisotropy: a.weight_anisotropy,
         fix_registration: a.fix_registration,
         fix_scale: a.fix_scale,
         start,
+        starts: a.starts,
         right: a.right,
     };
+    let Some(dir) = &a.targets else {
+        let (cams, masks) = (a.cameras.clone().expect("clap"), a.masks.clone().expect("clap"));
+        let job = Job { name: String::new(), cameras: cams, masks, output: a.output.clone() };
+        let line = fit_job(&a, &model, &template, &options, &job, !a.quiet)?;
+        note(TOOL, a.quiet, line);
+        return Ok(ExitCode::SUCCESS);
+    };
+    // A folder of targets: names from the listing go through the one name check.
+    let listing = std::fs::read_dir(dir).map_err(|e| find::Error::io(e).with_path(dir))?;
+    let mut jobs = Vec::new();
+    let mut skipped = 0;
+    for entry in listing {
+        let entry = entry.map_err(|e| find::Error::io(e).with_path(dir))?;
+        if !entry.path().is_dir() {
+            continue;
+        }
+        let Some(name) = entry.file_name().to_str().map(str::to_string) else {
+            anyhow::bail!("{}: a target folder's name is not UTF-8; fix: rename it", entry.path().display());
+        };
+        let output = find::io::names::join(&a.output, &name, find::io::names::Name::Plain, "target folder")
+            .map_err(|e| e.with_path(dir))?;
+        if !a.force && output.join("fit.ply").exists() {
+            skipped += 1;
+            continue;
+        }
+        let t = entry.path();
+        jobs.push(Job { name, cameras: t.join("cams.json"), masks: t.join("masks"), output });
+    }
+    jobs.sort_by(|x, y| x.name.cmp(&y.name));
+    if jobs.is_empty() && skipped == 0 {
+        anyhow::bail!("{}: no target folders (each needs cams.json and masks/)", dir.display());
+    }
+    std::fs::create_dir_all(&a.output).map_err(|e| find::Error::io(e).with_path(&a.output))?;
+    let bar = common::progress(jobs.len() as u64, "targets", a.quiet);
+    let next = std::sync::atomic::AtomicUsize::new(0);
+    let results: std::sync::Mutex<Vec<(usize, std::result::Result<String, String>)>> = Default::default();
+    std::thread::scope(|scope| {
+        for _ in 0..a.jobs.min(jobs.len().max(1)) {
+            scope.spawn(|| loop {
+                let k = next.fetch_add(1, std::sync::atomic::Ordering::Relaxed);
+                let Some(job) = jobs.get(k) else { break };
+                let r = fit_job(&a, &model, &template, &options, job, false).map_err(|e| format!("{e:#}"));
+                bar.inc(1);
+                results.lock().expect("not poisoned").push((k, r));
+            });
+        }
+    });
+    bar.finish_and_clear();
+    let mut results = results.into_inner().expect("not poisoned");
+    results.sort_by_key(|r| r.0);
+    let mut failed = Vec::new();
+    for (k, r) in &results {
+        match r {
+            Ok(line) => note(TOOL, a.quiet, line),
+            Err(e) => {
+                eprintln!("{TOOL}: {}: {e}", jobs[*k].name);
+                failed.push(jobs[*k].name.as_str());
+            }
+        }
+    }
+    let done = results.len() - failed.len();
+    if failed.is_empty() {
+        note(TOOL, a.quiet, format!("{done} targets fitted, {skipped} already fitted and skipped"));
+        Ok(ExitCode::SUCCESS)
+    } else {
+        eprintln!(
+            "{TOOL}: {} of {} targets failed: {}; {done} fitted, {skipped} skipped",
+            failed.len(),
+            results.len(),
+            failed.join(", ")
+        );
+        Ok(ExitCode::from(1))
+    }
+}
+
+/// One image target: its cameras, masks and output folder.
+struct Job {
+    name: String,
+    cameras: PathBuf,
+    masks: PathBuf,
+    output: PathBuf,
+}
+
+/// Fits one target and writes its folder; returns the line to report.
+fn fit_job(
+    a: &ImageArgs,
+    model: &TrainedModel,
+    template: &find::Mesh,
+    options: &ImageFitOptions,
+    job: &Job,
+    show_progress: bool,
+) -> Result<String> {
+    let target = ImageTarget::read(&job.cameras, &job.masks)?;
     let started = std::time::Instant::now();
-    let mut bar = common::progress(0, "", a.quiet);
-    let quiet = a.quiet;
+    let mut bar = common::progress(0, "", !show_progress);
     let mut start_iou = 0.0;
     let fit =
-        fit_images(&model, MeshFile { mesh: &template, path: &a.template }, &target, &options, &mut |e| {
-            match e {
+        fit_images(
+            model,
+            MeshFile { mesh: template, path: &a.template },
+            &target,
+            options,
+            &mut |e| match e {
+                FitEvent::Searched(_) => {}
                 FitEvent::Started(iou, _) => start_iou = iou,
-                FitEvent::Step(r, total) => {
-                    if r.step == 1 {
+                FitEvent::Step(r, total, done) => {
+                    if done == 1 {
                         bar.finish_and_clear();
-                        bar = common::progress(total as u64, "fitting", quiet);
+                        bar = common::progress(total as u64, "fitting", !show_progress);
                     }
                     bar.set_message(format!("IoU {:.3}", r.terms.soft_iou));
-                    bar.set_position(r.step as u64);
+                    bar.set_position(done as u64);
                 }
-            }
-        })
-        .map_err(|e| if e.path().is_none() { e.with_path(&a.masks) } else { e })?;
+            },
+        )
+        .map_err(|e| if e.path().is_none() { e.with_path(&job.masks) } else { e })?;
     bar.finish_and_clear();
     let seconds = started.elapsed().as_secs_f64();
-    let created = !a.output.exists();
-    std::fs::create_dir_all(&a.output).map_err(|e| find::Error::io(e).with_path(&a.output))?;
-    let written = write_image_outputs(&a, &fit, &target, &options, start_iou, seconds);
+    let created = !job.output.exists();
+    std::fs::create_dir_all(&job.output).map_err(|e| find::Error::io(e).with_path(&job.output))?;
+    let written = write_image_outputs(a, job, &fit, &target, options, start_iou, seconds);
     if written.is_err() && created {
-        let _ = std::fs::remove_dir(&a.output);
+        let _ = std::fs::remove_dir(&job.output);
     }
     written?;
     let mean = |f: fn(&find::fit::images::ViewScore) -> f64| {
         fit.views.iter().map(f).sum::<f64>() / fit.views.len() as f64
     };
-    note(
-        TOOL,
-        a.quiet,
-        format!(
-            "{}: IoU {:.4} (soft {:.4}) over {} views, from {:.4} at the start ({} steps, {:.1} s)",
-            a.output.display(),
-            mean(|v| v.iou),
-            mean(|v| v.soft_iou),
-            fit.views.len(),
-            start_iou,
-            fit.log.len(),
-            seconds
-        ),
-    );
-    Ok(ExitCode::SUCCESS)
+    Ok(format!(
+        "{}: IoU {:.4} (soft {:.4}) over {} views, from {:.4} at the start ({} steps, {:.1} s)",
+        job.output.display(),
+        mean(|v| v.iou),
+        mean(|v| v.soft_iou),
+        fit.views.len(),
+        start_iou,
+        fit.log.len(),
+        seconds
+    ))
 }
 
 fn write_image_outputs(
     a: &ImageArgs,
+    job: &Job,
     fit: &find::fit::ImageFit,
     target: &ImageTarget,
     options: &ImageFitOptions,
@@ -297,8 +420,7 @@ fn write_image_outputs(
     seconds: f64,
 ) -> Result<()> {
     let mut outputs = common::Outputs::new();
-    let path = |n: &str| a.output.join(n);
-    common::stage_mesh(&mut outputs, &path("fit.ply"), None, &fit.mesh)?;
+    let path = |n: &str| job.output.join(n);
     let code = |v: &[f32]| NpyArray::from_f32(v.to_vec(), &[v.len()]);
     common::stage_npy(&mut outputs, &path("shape.npy"), &code(&fit.codes.shape)?)?;
     common::stage_npy(&mut outputs, &path("pose.npy"), &code(&fit.codes.pose)?)?;
@@ -324,18 +446,18 @@ fn write_image_outputs(
         "version": env!("CARGO_PKG_VERSION"),
         "model": a.model.display().to_string(),
         "template": a.template.display().to_string(),
-        "cameras": a.cameras.display().to_string(),
+        "cameras": job.cameras.display().to_string(),
         "masks": target.mask_files.iter().map(|p| p.display().to_string()).collect::<Vec<_>>(),
         "right": a.right,
         "options": {
             "steps": options.steps, "register_steps": options.register_steps,
             "lr": options.lr_codes, "lr_registration": options.lr_registration,
             "sigma": options.sigma, "sigma_end": options.sigma_end, "weight_silhouette": options.weight_silhouette,
-            "weight_prior": options.weight_prior, "fix_registration": options.fix_registration,
+            "weight_prior": options.weight_prior, "weight_anisotropy": options.weight_anisotropy, "fix_registration": options.fix_registration,
             "fix_scale": options.fix_scale, "start": start,
             "registration_file": a.registration.as_ref().map(|p| p.display().to_string()),
         },
-        "start": {"iou": start_iou, "params": fit.start.to_f32_array()},
+        "start": {"iou": start_iou, "params": fit.start.to_f32_array(), "chosen": fit.chosen, "tried": fit.starts},
         "loss": {"first_step": fit.first, "end": fit.last},
         "views": fit.views,
         "iou": fit.views.iter().map(|v| v.iou).sum::<f64>() / fit.views.len() as f64,
@@ -358,6 +480,9 @@ fn write_image_outputs(
         );
     }
     common::stage_text(&mut outputs, &path("log.csv"), &csv)?;
+    // The mesh last: renamed into place last, so a make rule on fit.ply never sees a
+    // folder missing the rest.
+    common::stage_mesh(&mut outputs, &path("fit.ply"), None, &fit.mesh)?;
     Ok(outputs.commit()?)
 }
 

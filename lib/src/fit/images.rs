@@ -24,8 +24,9 @@
 //!
 //! The start ([`Start::Search`], [`super::start`]): every orientation on a 30° grid, the
 //! mean foot put on the masks' centre, scaled to their area and shifted onto their
-//! centroids, scored by the hard-silhouette IoU; the best few aligned further. Then a
-//! registration-only stage, then everything together.
+//! centroids, scored by the hard-silhouette IoU; the best distinct few aligned further. A
+//! registration-only stage runs from each of them, the lowest loss goes on, then
+//! everything together.
 
 use std::path::{Path, PathBuf};
 
@@ -203,12 +204,18 @@ pub struct ImageFitOptions {
     pub weight_silhouette: f64,
     /// Weight of the code prior.
     pub weight_prior: f64,
+    /// Weight of the scale's anisotropy `Σ (ln s_i − mean ln s)²` (in the prior term).
+    pub weight_anisotropy: f64,
     /// Keep the registration at its start.
     pub fix_registration: bool,
     /// Keep the scale at its start.
     pub fix_scale: bool,
     /// The registration's start.
     pub start: Start,
+    /// With [`Start::Search`]: how many distinct orientations (40° apart) each run the
+    /// first [`PROBE_STEPS`] registration steps; the one with the lowest loss goes on (two
+    /// silhouettes often fit a flipped foot nearly as well at the start).
+    pub starts: usize,
     /// The foot is a right foot: the left-foot model is mirrored in y into the cameras' frame.
     pub right: bool,
 }
@@ -224,9 +231,11 @@ impl Default for ImageFitOptions {
             sigma_end: 1e-6,
             weight_silhouette: 5.0,
             weight_prior: 1e-2,
+            weight_anisotropy: 1.0,
             fix_registration: false,
             fix_scale: false,
             start: Start::Search,
+            starts: 4,
             right: false,
         }
     }
@@ -237,7 +246,7 @@ impl Default for ImageFitOptions {
 pub struct Terms {
     /// `w_sil · mean (A − M)²`.
     pub silhouette: f64,
-    /// `w_prior · Σ mean c²`.
+    /// `w_prior · Σ mean c²` plus the scale's anisotropy term.
     pub prior: f64,
     /// Their sum.
     pub total: f64,
@@ -260,10 +269,50 @@ pub struct ImageLogRow {
 /// What a fit reports as it goes.
 #[derive(Debug, Clone)]
 pub enum FitEvent {
-    /// The start was chosen: its IoU over the views, and how many starts were scored.
+    /// The start search scored this many orientations.
+    Searched(usize),
+    /// A start was chosen after the registration stage: its IoU at the start, and among
+    /// how many starts.
     Started(f64, usize),
-    /// A step finished (of this many in all).
-    Step(ImageLogRow, usize),
+    /// A step finished: the row, the steps in all (every start's registration stage
+    /// counted) and the steps done.
+    Step(ImageLogRow, usize, usize),
+}
+
+/// Registration steps each start runs before the best goes on.
+pub const PROBE_STEPS: usize = 40;
+
+/// One start of the registration stage.
+#[derive(Debug, Clone, Copy, PartialEq, serde::Serialize)]
+pub struct StartScore {
+    /// Its mean hard IoU before the stage.
+    pub iou: f64,
+    /// The loss after the probe steps.
+    pub loss: f64,
+    /// Its parameters.
+    #[serde(serialize_with = "params_array")]
+    pub params: Params,
+}
+
+fn params_array<S: serde::Serializer>(p: &Params, s: S) -> std::result::Result<S::Ok, S::Error> {
+    serde::Serialize::serialize(&p.to_f32_array(), s)
+}
+
+/// A start after its probe steps: its loss, where it got to, its optimiser and log.
+struct Probed {
+    loss: f64,
+    theta: Vec<f64>,
+    adam: Adam,
+    log: Vec<ImageLogRow>,
+    index: usize,
+}
+
+fn check_gradient(e: &Evaluation, step: usize) -> Result<()> {
+    if e.grad.iter().any(|g| !g.is_finite()) {
+        return Err(Error::invalid_data(format!("the gradient is not finite at step {}", step + 1))
+            .with_fix("check the cameras and masks; try a larger --sigma"));
+    }
+    Ok(())
 }
 
 /// Per-view agreement of the fitted silhouette and the mask.
@@ -284,8 +333,12 @@ pub struct ImageFit {
     pub codes: CodeSet,
     /// The registration (row-vector convention) from the template's frame.
     pub registration: Params,
-    /// The registration the fit started from.
+    /// The registration the fit started from (the chosen start).
     pub start: Params,
+    /// Every start tried: its IoU and its loss after the probe steps.
+    pub starts: Vec<StartScore>,
+    /// Which of them went on.
+    pub chosen: usize,
     /// The terms at the start (after the start was chosen) and at the end.
     pub first: Terms,
     /// The terms at the end.
@@ -351,6 +404,7 @@ pub struct Problem<'a> {
     sigma: f64,
     weight_silhouette: f64,
     weight_prior: f64,
+    weight_anisotropy: f64,
     mirror: bool,
 }
 
@@ -406,6 +460,7 @@ impl<'a> Problem<'a> {
             sigma: options.sigma,
             weight_silhouette: options.weight_silhouette,
             weight_prior: options.weight_prior,
+            weight_anisotropy: options.weight_anisotropy,
             mirror: options.right,
         })
     }
@@ -535,6 +590,14 @@ impl<'a> Problem<'a> {
             }
         }
         prior *= self.weight_prior;
+        // Anisotropy of the registration's scale: Σ (ln s_i − mean ln s)², which the shape
+        // codes, not the scale, should explain.
+        let ls = DVec3::new(reg.scale.x.abs().ln(), reg.scale.y.abs().ln(), reg.scale.z.abs().ln());
+        let dev = ls - DVec3::splat((ls.x + ls.y + ls.z) / 3.0);
+        let aniso = self.weight_anisotropy * dev.length_squared();
+        // ∂/∂s_i = 2w·dev_i / s_i (the mean's own derivative cancels: Σ dev = 0).
+        let g_aniso = 2.0 * self.weight_anisotropy * dev / reg.scale;
+        prior += aniso;
         if grad {
             let m = reg.linear(Convention::RowVector);
             let dm = reg.linear_derivatives(Convention::RowVector);
@@ -575,7 +638,7 @@ impl<'a> Problem<'a> {
             gradient = gcodes;
             gradient.extend(gt.to_array());
             gradient.extend(gr.to_array());
-            gradient.extend(gs.to_array());
+            gradient.extend((gs + g_aniso).to_array());
         }
         let soft_iou = ious.iter().sum::<f64>() / nv;
         Ok(Evaluation {
@@ -633,7 +696,7 @@ impl<'a> Problem<'a> {
     /// ([`super::start::foreground_centre`]), scaled and shifted once to the masks' area and
     /// centroids and scored by the mean hard IoU; the best few aligned twice more. Returns
     /// the best start, its IoU and how many starts were scored.
-    fn search_start(&self, theta: &[f64]) -> Result<(Params, f64, usize)> {
+    fn search_start(&self, theta: &[f64], keep: usize) -> Result<(Vec<(Params, f64)>, usize)> {
         use super::start::{foreground_centre, rotation_grid};
         let f = if self.mirror { DVec3::new(1.0, -1.0, 1.0) } else { DVec3::ONE };
         let centre = foreground_centre(self.cameras, self.masks)? * f;
@@ -651,18 +714,55 @@ impl<'a> Problem<'a> {
             .collect::<Result<_>>()?;
         let tried = scored.len();
         scored.sort_by(|a, b| b.0.total_cmp(&a.0));
-        scored.truncate(8);
-        let best = scored
+        // The best of each orientation at least 60° from every better one, aligned further.
+        let mut distinct: Vec<(f64, Params)> = Vec::new();
+        for (i, r) in scored {
+            let m = r.linear(Convention::RowVector);
+            let far = distinct.iter().all(|(_, d)| {
+                crate::register::params::rotation_angle_between(d.linear(Convention::RowVector), m)
+                    > 40f64.to_radians()
+            });
+            if far {
+                distinct.push((i, r));
+                if distinct.len() == keep.max(1) * 2 {
+                    break;
+                }
+            }
+        }
+        // Each refined on a finer grid about it (±15°, 27 rotations), then aligned further.
+        let local = rotation_grid(15.0)
+            .into_iter()
+            .filter(|m| {
+                crate::register::params::rotation_angle_between(*m, glam::DMat3::IDENTITY)
+                    < 27f64.to_radians()
+            })
+            .collect::<Vec<_>>();
+        let mut best: Vec<(Params, f64)> = distinct
             .par_iter()
             .map(|(_, reg)| {
-                let reg = self.aligned(&p, pbar, reg, 3)?;
-                Ok((self.hard_iou(&self.world(&p, &reg))?.0, reg))
+                let m0 = reg.linear(Convention::RowVector);
+                let mut top = (0.0, *reg);
+                for d in &local {
+                    let m = m0 * *d;
+                    let r = Params::from_linear(
+                        m,
+                        reg.scale,
+                        centre - m * (reg.scale * pbar),
+                        Convention::RowVector,
+                    );
+                    let r = self.aligned(&p, pbar, &r, 1)?;
+                    let i = self.hard_iou(&self.world(&p, &r))?.0;
+                    if i > top.0 {
+                        top = (i, r);
+                    }
+                }
+                let reg = self.aligned(&p, pbar, &top.1, 2)?;
+                Ok((reg, self.hard_iou(&self.world(&p, &reg))?.0))
             })
-            .collect::<Result<Vec<_>>>()?
-            .into_iter()
-            .max_by(|a, b| a.0.total_cmp(&b.0))
-            .expect("there are starts");
-        Ok((best.1, best.0, tried))
+            .collect::<Result<Vec<_>>>()?;
+        best.sort_by(|a, b| b.1.total_cmp(&a.1));
+        best.truncate(keep.max(1));
+        Ok((best, tried))
     }
 
     /// `reg` rescaled about the foot's centroid `pbar` (template frame) so its silhouettes
@@ -725,51 +825,82 @@ pub fn fit_images(
         options,
     )?;
     let codes = model.mean_codes()?;
-    let mut theta = problem.theta(&codes, &Params::IDENTITY);
+    let theta = problem.theta(&codes, &Params::IDENTITY);
     let n = problem.codes_len();
-    let (start, start_iou, tried) = match &options.start {
+    let starts: Vec<(Params, f64)> = match &options.start {
         Start::Given(p) => {
             let pts = problem.points(&theta)?;
-            (*p, problem.hard_iou(&problem.world(&pts, p))?.0, 1)
+            vec![(*p, problem.hard_iou(&problem.world(&pts, p))?.0)]
         }
-        Start::Search => problem.search_start(&theta)?,
+        Start::Search => {
+            let (s, tried) =
+                problem.search_start(&theta, if options.fix_registration { 1 } else { options.starts })?;
+            events(FitEvent::Searched(tried));
+            s
+        }
     };
-    theta[n..].copy_from_slice(&start.to_array());
-    events(FitEvent::Started(start_iou, tried));
-    let total = if options.fix_registration { 0 } else { options.register_steps } + options.steps;
-    let mut adam = Adam::new(theta.len());
-    let mut log = Vec::with_capacity(total);
-    let mut first = None;
-    let mut step = 0;
-    let stages: [(u8, usize); 2] =
-        [(1, if options.fix_registration { 0 } else { options.register_steps }), (2, options.steps)];
-    for (stage, steps) in stages {
-        let mut lr = vec![0.0; theta.len()];
-        if stage == 2 {
-            lr[..n].fill(options.lr_codes);
-        }
-        if !options.fix_registration {
-            lr[n..].fill(options.lr_registration);
-            if options.fix_scale {
-                lr[n + 6..].fill(0.0);
-            }
-        }
-        for _ in 0..steps {
-            let frac = if total > 1 { step as f64 / (total - 1) as f64 } else { 1.0 };
-            problem.set_sigma(options.sigma * (options.sigma_end / options.sigma).powf(frac));
-            let e = problem.evaluate(&theta, true)?;
-            if e.grad.iter().any(|g| !g.is_finite()) {
-                return Err(Error::invalid_data(format!("the gradient is not finite at step {}", step + 1))
-                    .with_fix("check the cameras and masks; try a larger --sigma"));
-            }
-            first.get_or_insert(e.terms);
-            step += 1;
-            let row = ImageLogRow { step, stage, terms: e.terms };
-            log.push(row);
-            events(FitEvent::Step(row, total));
-            adam.step(&mut theta, &e.grad, &lr);
+    let reg_steps = if options.fix_registration { 0 } else { options.register_steps };
+    // Every start runs the first `probe` registration steps; the lowest loss goes on.
+    let probe = if starts.len() > 1 { reg_steps.min(PROBE_STEPS) } else { reg_steps };
+    let total = starts.len() * probe + (reg_steps - probe) + options.steps;
+    let schedule = |step: usize| {
+        let frac = if reg_steps + options.steps > 1 {
+            step as f64 / (reg_steps + options.steps - 1) as f64
+        } else {
+            1.0
+        };
+        options.sigma * (options.sigma_end / options.sigma).powf(frac)
+    };
+    let mut lr = vec![0.0; theta.len()];
+    if !options.fix_registration {
+        lr[n..].fill(options.lr_registration);
+        if options.fix_scale {
+            lr[n + 6..].fill(0.0);
         }
     }
+    let mut done = 0;
+    let mut best: Option<Probed> = None;
+    let mut tried = Vec::with_capacity(starts.len());
+    for (k, (start, iou)) in starts.iter().enumerate() {
+        let mut t = theta.clone();
+        t[n..].copy_from_slice(&start.to_array());
+        let mut adam = Adam::new(t.len());
+        let mut log = Vec::with_capacity(reg_steps + options.steps);
+        for step in 0..probe {
+            problem.set_sigma(schedule(step));
+            let e = problem.evaluate(&t, true)?;
+            check_gradient(&e, step)?;
+            let row = ImageLogRow { step: step + 1, stage: 1, terms: e.terms };
+            log.push(row);
+            done += 1;
+            events(FitEvent::Step(row, total, done));
+            adam.step(&mut t, &e.grad, &lr);
+        }
+        problem.set_sigma(schedule(probe));
+        let after = problem.evaluate(&t, false)?.terms;
+        tried.push(StartScore { iou: *iou, loss: after.total, params: *start });
+        if best.as_ref().is_none_or(|b| after.total < b.loss) {
+            best = Some(Probed { loss: after.total, theta: t, adam, log, index: k });
+        }
+    }
+    let Probed { mut theta, mut adam, mut log, index: chosen, .. } = best.expect("at least one start");
+    let start = starts[chosen].0;
+    events(FitEvent::Started(starts[chosen].1, starts.len()));
+    for step in probe..reg_steps + options.steps {
+        let stage = if step < reg_steps { 1 } else { 2 };
+        if step == reg_steps {
+            lr[..n].fill(options.lr_codes);
+        }
+        problem.set_sigma(schedule(step));
+        let e = problem.evaluate(&theta, true)?;
+        check_gradient(&e, step)?;
+        let row = ImageLogRow { step: step + 1, stage, terms: e.terms };
+        log.push(row);
+        done += 1;
+        events(FitEvent::Step(row, total, done));
+        adam.step(&mut theta, &e.grad, &lr);
+    }
+    let first = log.first().map(|r| r.terms);
     let end = problem.evaluate(&theta, false)?;
     let mesh = problem.mesh(&theta, template.mesh)?;
     let pts = problem.points(&theta)?;
@@ -782,6 +913,8 @@ pub fn fit_images(
         codes,
         registration,
         start,
+        starts: tried,
+        chosen,
         first: first.unwrap_or(end.terms),
         last: end.terms,
         views,
