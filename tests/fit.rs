@@ -416,9 +416,18 @@ fn image_fit_of_a_folder_of_targets() {
     }
     assert!(!out.join("broken").exists(), "the broken target leaves nothing");
     let before = std::fs::read(out.join("left-a/fit.ply")).unwrap();
+    // A target whose output folder is a symbolic link out of -o is refused, writing nothing there.
+    let away = dir.path().join("away");
+    std::fs::create_dir(&away).unwrap();
+    std::fs::create_dir(targets.join("linked")).unwrap();
+    std::fs::copy(targets.join("left-a/cams.json"), targets.join("linked/cams.json")).unwrap();
+    std::os::unix::fs::symlink(targets.join("left-a/masks"), targets.join("linked/masks")).unwrap();
+    std::os::unix::fs::symlink(&away, out.join("linked")).unwrap();
     let o = go();
     let err = String::from_utf8_lossy(&o.stderr).to_string();
     assert_eq!(o.status.code(), Some(1), "{err}");
     assert!(err.contains("0 fitted, 2 skipped"), "{err}");
+    assert!(err.contains("linked: ") && err.contains("outside"), "{err}");
+    assert_eq!(std::fs::read_dir(&away).unwrap().count(), 0, "nothing written through the link");
     assert_eq!(std::fs::read(out.join("left-a/fit.ply")).unwrap(), before, "a fitted target is not redone");
 }

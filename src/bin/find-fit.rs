@@ -390,6 +390,15 @@ fn fit_job(
     let seconds = started.elapsed().as_secs_f64();
     let created = !job.output.exists();
     std::fs::create_dir_all(&job.output).map_err(|e| find::Error::io(e).with_path(&job.output))?;
+    if !job.name.is_empty() {
+        // A target's folder is named from a listing: it must not lead out of -o (a link).
+        if let Err(e) = find::io::names::ensure_inside(&a.output, &job.output.join("fit.ply")) {
+            if created {
+                let _ = std::fs::remove_dir(&job.output);
+            }
+            return Err(e.into());
+        }
+    }
     let written = write_image_outputs(a, job, &fit, &target, options, start_iou, seconds);
     if written.is_err() && created {
         let _ = std::fs::remove_dir(&job.output);
