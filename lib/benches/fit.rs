@@ -19,7 +19,7 @@ use std::path::PathBuf;
 
 use candle_core::{DType, Device, Tensor, Var};
 use find::fit::images::{ImageFitOptions, Mask, Problem};
-use find::render::{camera::random_views, raster::rasterize, SoftOptions, SoftRasterizer};
+use find::render::{camera::random_views, SoftOptions, SoftRasterizer};
 use find::train::{CodeSet, TrainedModel};
 use glam::DVec3;
 
@@ -62,17 +62,8 @@ fn main() {
     let truth = model.sample(&template, &truth_codes, &find::train::Placement::Template).unwrap();
     let centre = truth.positions.iter().map(|p| p.as_dvec3()).sum::<DVec3>() / truth.positions.len() as f64;
     let cams = random_views(5, 128, 0.3, centre, 3);
-    let masks: Vec<Mask> = cams
-        .iter()
-        .map(|c| {
-            let f = rasterize(&truth.positions, &truth.faces, c, None).unwrap();
-            Mask {
-                width: f.width,
-                height: f.height,
-                values: f.silhouette().iter().map(|&v| v as f64).collect(),
-            }
-        })
-        .collect();
+    let masks: Vec<Mask> =
+        cams.iter().map(|c| Mask::rendered(&truth.positions, &truth.faces, c).unwrap()).collect();
     let fine = find::remesh::resample(&template, find::remesh::Plan::Faces(20_000), &Default::default())
         .unwrap()
         .mesh;

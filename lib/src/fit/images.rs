@@ -71,6 +71,17 @@ impl Mask {
         Ok(Mask { width: w, height: h, values })
     }
 
+    /// The hard silhouette of `positions`/`faces` seen by `camera` (a target with known
+    /// truth, for tests and benchmarks).
+    pub fn rendered(positions: &[Vec3], faces: &[[u32; 3]], camera: &Camera) -> Result<Mask> {
+        let f = rasterize(positions, faces, camera, None)?;
+        Ok(Mask {
+            width: f.width,
+            height: f.height,
+            values: f.silhouette().iter().map(|&v| v as f64).collect(),
+        })
+    }
+
     /// Foreground pixels.
     pub fn foreground(&self) -> usize {
         self.values.iter().filter(|&&v| v > 0.5).count()
@@ -986,17 +997,8 @@ mod tests {
         // Targets: the silhouettes of the template moved a little, so the loss is not zero.
         let moved: Vec<Vec3> =
             template.positions.iter().map(|p| *p * 1.1 + Vec3::new(0.01, 0.0, 0.0)).collect();
-        let masks: Vec<Mask> = cams
-            .iter()
-            .map(|c| {
-                let f = rasterize(&moved, &template.faces, c, None).unwrap();
-                Mask {
-                    width: f.width,
-                    height: f.height,
-                    values: f.silhouette().iter().map(|&v| v as f64).collect(),
-                }
-            })
-            .collect();
+        let masks: Vec<Mask> =
+            cams.iter().map(|c| Mask::rendered(&moved, &template.faces, c).unwrap()).collect();
         // A wide σ so the loss is smooth at the differences' scale.
         let options = ImageFitOptions { sigma: 1e-3, weight_prior: 0.0, ..ImageFitOptions::default() };
         for right in [false, true] {

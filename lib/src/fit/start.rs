@@ -113,7 +113,6 @@ pub fn centroid_shift(cameras: &[Camera], drawn: &[Vec<f32>], masks: &[Mask], at
 mod tests {
     use super::*;
     use crate::mesh::Mesh;
-    use crate::render::raster::rasterize;
 
     fn boxed(c: DVec3, e: DVec3) -> Mesh {
         let corners: Vec<glam::Vec3> = (0..8)
@@ -140,16 +139,7 @@ mod tests {
     }
 
     fn masks(mesh: &Mesh, cams: &[Camera]) -> Vec<Mask> {
-        cams.iter()
-            .map(|cam| {
-                let f = rasterize(&mesh.positions, &mesh.faces, cam, None).unwrap();
-                Mask {
-                    width: f.width,
-                    height: f.height,
-                    values: f.silhouette().iter().map(|&v| v as f64).collect(),
-                }
-            })
-            .collect()
+        cams.iter().map(|cam| Mask::rendered(&mesh.positions, &mesh.faces, cam).unwrap()).collect()
     }
 
     /// The centroid rays of a box seen from five views meet within 1.5 cm of its centre (the
