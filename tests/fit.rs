@@ -318,8 +318,8 @@ fn image_fit_of_a_right_foot() {
 }
 
 /// Bad input → exit 1, one line naming the file, nothing in the output folder: a mask
-/// missing, one too many, one of the wrong size, an empty one, an all-foreground one, a
-/// NaN in a camera, a template not in the model's frame; and usage errors exit 2.
+/// missing, one too many, one of the wrong size, an empty one, an all-foreground one, an
+/// RGB image missing, a NaN in a camera, a template not in the model's frame; and usage errors exit 2.
 #[test]
 fn image_fit_refuses_bad_input_and_writes_nothing() {
     let dir = tempdir();
@@ -358,6 +358,17 @@ fn image_fit_refuses_bad_input_and_writes_nothing() {
     let m = copy("full");
     image::GrayImage::from_pixel(128, 128, image::Luma([255])).save(m.join("000.png")).unwrap();
     expect(short(&m), "all foreground");
+    let imgs = copy("imgs");
+    std::fs::remove_file(imgs.join("002.png")).unwrap();
+    let o = fit_images(
+        &model,
+        &template,
+        &cams,
+        &masks,
+        &out,
+        &["--steps", "2", "--images", imgs.to_str().unwrap()],
+    );
+    expect(o, "002.png");
     let text = std::fs::read_to_string(&cams).unwrap();
     let nan_cams = dir.path().join("nan.json");
     let mut v: serde_json::Value = serde_json::from_str(&text).unwrap();
@@ -430,4 +441,54 @@ fn image_fit_of_a_folder_of_targets() {
     assert!(err.contains("linked: ") && err.contains("outside"), "{err}");
     assert_eq!(std::fs::read_dir(&away).unwrap().count(), 0, "nothing written through the link");
     assert_eq!(std::fs::read(out.join("left-a/fit.ply")).unwrap(), before, "a fitted target is not redone");
+}
+
+/// `--images`: a foot sampled at texture codes far from the mean (σ offsets 3, −2, 2),
+/// rendered by `find-render --mode rgb` (its default light) and as silhouettes from three
+/// views; fitted with the registration held at the identity, with and without the images.
+/// With them the fitted vertex colours come much closer to the truth's (measured: mean
+/// absolute error 0.048 → 0.018 over five views at the defaults; here 3 views, 100 steps).
+#[test]
+fn image_fit_with_rgb_images_fits_the_colours() {
+    let dir = tempdir();
+    let Some((model, template)) = demo_model(dir.path()) else { return };
+    let truth_file = dir.path().join("coloured.ply");
+    let o = run(bin("find-train")
+        .args(["sample", "--model"])
+        .arg(&model)
+        .arg("-t")
+        .arg(&template)
+        .args(["--shape-sigma", "1,-1", "--texture-sigma", "3,-2,2", "-q", "-o"])
+        .arg(&truth_file));
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let truth = find::io::read_mesh(&truth_file).unwrap();
+    let (cams, masks) = silhouettes(dir.path(), "rgb", &truth_file, 3, 2);
+    let rgb = dir.path().join("rgb");
+    let o = run(bin("find-render")
+        .arg(&truth_file)
+        .arg("--cameras")
+        .arg(&cams)
+        .args(["--mode", "rgb", "-q", "-o"])
+        .arg(&rgb));
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let colour_error = |out: &Path| {
+        let fit = find::io::read_mesh(&out.join("fit.ply")).unwrap();
+        let (a, b) = (fit.colors.unwrap(), truth.colors.clone().unwrap());
+        a.iter().zip(&b).map(|(x, y)| (*x - *y).abs().element_sum() / 3.0).sum::<f32>() / a.len() as f32
+    };
+    let flags = ["--identity", "--fix-registration", "--steps", "100"];
+    let plain = dir.path().join("plain");
+    let o = fit_images(&model, &template, &cams, &masks, &plain, &flags);
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let with = dir.path().join("with");
+    let mut f = flags.to_vec();
+    f.extend(["--images", rgb.to_str().unwrap()]);
+    let o = fit_images(&model, &template, &cams, &masks, &with, &f);
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let (e0, e1) = (colour_error(&plain), colour_error(&with));
+    eprintln!("colour error without images {e0:.4}, with {e1:.4}");
+    assert!(e1 < 0.6 * e0, "colours: {e0} → {e1}");
+    assert!(distance_to(&with, &truth) < 2e-3, "the geometry stays close");
+    let log = std::fs::read_to_string(with.join("log.csv")).unwrap();
+    assert!(log.starts_with("step,stage,silhouette,rgb,"), "{log:.60}");
 }

@@ -125,6 +125,21 @@ struct ImageArgs {
     #[arg(long, value_name = "DIR", requires = "cameras")]
     masks: Option<PathBuf>,
 
+    /// RGB images of the foot, one per camera (DIR/000.png, … like the masks): adds the RGB
+    /// loss (the network's colours, lit as --light says, through the soft colour blend,
+    /// inside the masks), which fits the texture code too. With --targets: NAME/rgb/.
+    #[arg(long, value_name = "DIR")]
+    images: Option<PathBuf>,
+
+    /// Weight of the RGB loss.
+    #[arg(long, default_value_t = ImageFitOptions::default().weight_rgb)]
+    weight_rgb: f64,
+
+    /// Direction towards the light the images were lit by, X,Y,Z (world), or `camera`
+    /// (find-render's --light; its default is +Z, FIND's light above the foot).
+    #[arg(long, default_value = "0,0,1", value_name = "X,Y,Z|camera")]
+    light: String,
+
     /// A folder of targets: every subfolder NAME holding cams.json and masks/ is fitted into
     /// OUTPUT/NAME/; one failing target does not stop the others (exit 1 if any failed).
     /// Targets whose OUTPUT/NAME/fit.ply exists are skipped unless --force.
@@ -247,6 +262,30 @@ fn cmd_images(a: ImageArgs) -> Result<ExitCode> {
             a.output.display()
         );
     }
+    let light = find::render::Light {
+        direction: match a.light.as_str() {
+            "camera" => None,
+            text => {
+                let v: Vec<f64> = text
+                    .split(',')
+                    .map(|x| x.trim().parse::<f64>())
+                    .collect::<Result<_, _>>()
+                    .or_else(|_| usage(format!("--light expects X,Y,Z or camera, got '{text}'")))?;
+                match v[..] {
+                    [x, y, z]
+                        if (x * x + y * y + z * z) > 0.0
+                            && x.is_finite()
+                            && y.is_finite()
+                            && z.is_finite() =>
+                    {
+                        Some(glam::DVec3::new(x, y, z))
+                    }
+                    _ => return usage(format!("--light expects a non-zero X,Y,Z or camera, got '{text}'")),
+                }
+            }
+        },
+        ..Default::default()
+    };
     let model = TrainedModel::load(&a.model, &candle_core::Device::Cpu)?;
     let template = common::read_mesh(&a.template, None)?;
     let start = match (&a.registration, a.identity) {
@@ -262,6 +301,9 @@ fn cmd_images(a: ImageArgs) -> Result<ExitCode> {
         sigma: a.sigma,
         sigma_end: a.sigma_end,
         weight_silhouette: a.weight_silhouette,
+        weight_rgb: a.weight_rgb,
+        light,
+        blend: Default::default(),
         weight_prior: a.weight_prior,
         weight_anisotropy: a.weight_anisotropy,
         fix_registration: a.fix_registration,
@@ -272,7 +314,13 @@ fn cmd_images(a: ImageArgs) -> Result<ExitCode> {
     };
     let Some(dir) = &a.targets else {
         let (cams, masks) = (a.cameras.clone().expect("clap"), a.masks.clone().expect("clap"));
-        let job = Job { name: String::new(), cameras: cams, masks, output: a.output.clone() };
+        let job = Job {
+            name: String::new(),
+            cameras: cams,
+            masks,
+            images: a.images.clone(),
+            output: a.output.clone(),
+        };
         let line = fit_job(&a, &model, &template, &options, &job, !a.quiet)?;
         note(TOOL, a.quiet, line);
         return Ok(ExitCode::SUCCESS);
@@ -296,7 +344,8 @@ fn cmd_images(a: ImageArgs) -> Result<ExitCode> {
             continue;
         }
         let t = entry.path();
-        jobs.push(Job { name, cameras: t.join("cams.json"), masks: t.join("masks"), output });
+        let images = t.join("rgb").is_dir().then(|| t.join("rgb"));
+        jobs.push(Job { name, cameras: t.join("cams.json"), masks: t.join("masks"), images, output });
     }
     jobs.sort_by(|x, y| x.name.cmp(&y.name));
     if jobs.is_empty() && skipped == 0 {
@@ -350,6 +399,7 @@ struct Job {
     name: String,
     cameras: PathBuf,
     masks: PathBuf,
+    images: Option<PathBuf>,
     output: PathBuf,
 }
 
@@ -362,7 +412,10 @@ fn fit_job(
     job: &Job,
     show_progress: bool,
 ) -> Result<String> {
-    let target = ImageTarget::read(&job.cameras, &job.masks)?;
+    let mut target = ImageTarget::read(&job.cameras, &job.masks)?;
+    if let Some(dir) = &job.images {
+        target.read_images(dir)?;
+    }
     let started = std::time::Instant::now();
     let mut bar = common::progress(0, "", !show_progress);
     let mut start_iou = 0.0;
@@ -462,6 +515,8 @@ fn write_image_outputs(
             "steps": options.steps, "register_steps": options.register_steps,
             "lr": options.lr_codes, "lr_registration": options.lr_registration,
             "sigma": options.sigma, "sigma_end": options.sigma_end, "weight_silhouette": options.weight_silhouette,
+            "images": job.images.as_ref().map(|p| p.display().to_string()),
+            "weight_rgb": options.weight_rgb, "light": a.light,
             "weight_prior": options.weight_prior, "weight_anisotropy": options.weight_anisotropy, "fix_registration": options.fix_registration,
             "fix_scale": options.fix_scale, "start": start,
             "registration_file": a.registration.as_ref().map(|p| p.display().to_string()),
@@ -480,12 +535,12 @@ fn write_image_outputs(
         "seconds": seconds,
     });
     common::stage_text(&mut outputs, &path("report.json"), &(serde_json::to_string_pretty(&report)? + "\n"))?;
-    let mut csv = String::from("step,stage,silhouette,prior,total,soft_iou\n");
+    let mut csv = String::from("step,stage,silhouette,rgb,prior,total,soft_iou\n");
     for r in &fit.log {
         let t = r.terms;
         csv += &format!(
-            "{},{},{:e},{:e},{:e},{:.6}\n",
-            r.step, r.stage, t.silhouette, t.prior, t.total, t.soft_iou
+            "{},{},{:e},{:e},{:e},{:e},{:.6}\n",
+            r.step, r.stage, t.silhouette, t.rgb, t.prior, t.total, t.soft_iou
         );
     }
     common::stage_text(&mut outputs, &path("log.csv"), &csv)?;

@@ -39,7 +39,7 @@ use crate::mesh::{Mesh, CAP_ATTRIBUTE};
 use crate::model::Network;
 use crate::register::{Adam, Convention, Params};
 use crate::render::raster::rasterize;
-use crate::render::{Camera, SoftOptions, SoftRasterizer};
+use crate::render::{BlendOptions, Camera, Light, SoftOptions, SoftRasterizer};
 use crate::train::{CodeSet, TrainedModel};
 
 /// A foreground mask: 1 foreground, 0 background, row-major from the top left.
@@ -97,6 +97,8 @@ pub struct ImageTarget {
     pub masks: Vec<Mask>,
     /// The mask files (for messages).
     pub mask_files: Vec<PathBuf>,
+    /// Optional RGB images, one per camera: H×W×3 values in [0, 1], row-major.
+    pub images: Option<Vec<Vec<f64>>>,
 }
 
 impl ImageTarget {
@@ -135,9 +137,38 @@ impl ImageTarget {
             .with_fix("give exactly one mask per camera, named 000.png, 001.png, …"));
         }
         let masks = files.iter().map(|f| Mask::read(f)).collect::<Result<Vec<_>>>()?;
-        let target = ImageTarget { cameras: cams, masks, mask_files: files };
+        let target = ImageTarget { cameras: cams, masks, mask_files: files, images: None };
         target.check()?;
         Ok(target)
+    }
+
+    /// Reads `DIR/000.png, 001.png, …` as the target's RGB images (one per camera, each its
+    /// camera's size) for the RGB loss.
+    pub fn read_images(&mut self, dir: &Path) -> Result<()> {
+        let mut images = Vec::with_capacity(self.cameras.len());
+        for (i, c) in self.cameras.iter().enumerate() {
+            let path = dir.join(format!("{i:03}.png"));
+            let img = image::open(&path)
+                .map_err(|e| {
+                    Error::parse(format!("cannot read the image: {e}"))
+                        .with_path(&path)
+                        .with_fix("give one RGB PNG per camera, named 000.png, 001.png, … like the masks")
+                })?
+                .to_rgb8();
+            if (img.width(), img.height()) != (c.width, c.height) {
+                return Err(Error::invalid_argument(format!(
+                    "the image is {}×{} but camera {i} is {}×{}",
+                    img.width(),
+                    img.height(),
+                    c.width,
+                    c.height
+                ))
+                .with_path(&path));
+            }
+            images.push(img.as_raw().iter().map(|&v| v as f64 / 255.0).collect());
+        }
+        self.images = Some(images);
+        Ok(())
     }
 
     /// Fails unless there is one mask per camera, each of its camera's size, neither empty
@@ -213,6 +244,13 @@ pub struct ImageFitOptions {
     pub sigma_end: f64,
     /// Weight of the silhouette MSE (FIND 5).
     pub weight_silhouette: f64,
+    /// Weight of the RGB loss (used when the target has images).
+    pub weight_rgb: f64,
+    /// The light the target images were lit by (find-render's Lambertian model: the
+    /// network's colours times `ambient + diffuse·|n·l|`, per vertex).
+    pub light: Light,
+    /// The soft colour blend's depth temperature and range.
+    pub blend: BlendOptions,
     /// Weight of the code prior.
     pub weight_prior: f64,
     /// Weight of the scale's anisotropy `Σ (ln s_i − mean ln s)²` (in the prior term).
@@ -241,6 +279,9 @@ impl Default for ImageFitOptions {
             sigma: 1e-4,
             sigma_end: 1e-6,
             weight_silhouette: 5.0,
+            weight_rgb: 1.0,
+            light: Light::default(),
+            blend: BlendOptions::default(),
             weight_prior: 1e-2,
             weight_anisotropy: 1.0,
             fix_registration: false,
@@ -257,6 +298,8 @@ impl Default for ImageFitOptions {
 pub struct Terms {
     /// `w_sil · mean (A − M)²`.
     pub silhouette: f64,
+    /// `w_rgb · mean over views of the masked mean squared colour error` (0 without images).
+    pub rgb: f64,
     /// `w_prior · Σ mean c²` plus the scale's anisotropy term.
     pub prior: f64,
     /// Their sum.
@@ -416,6 +459,10 @@ pub struct Problem<'a> {
     weight_silhouette: f64,
     weight_prior: f64,
     weight_anisotropy: f64,
+    images: Option<&'a [Vec<f64>]>,
+    weight_rgb: f64,
+    light: Light,
+    blend: BlendOptions,
     mirror: bool,
 }
 
@@ -472,8 +519,19 @@ impl<'a> Problem<'a> {
             weight_silhouette: options.weight_silhouette,
             weight_prior: options.weight_prior,
             weight_anisotropy: options.weight_anisotropy,
+            images: None,
+            weight_rgb: options.weight_rgb,
+            light: options.light,
+            blend: options.blend,
             mirror: options.right,
         })
+    }
+
+    /// Adds RGB images (one per camera, H×W×3 in [0, 1]) to fit, through the soft colour
+    /// blend of the network's shaded colours.
+    pub fn with_images(mut self, images: &'a [Vec<f64>]) -> Self {
+        self.images = Some(images);
+        self
     }
 
     /// Sets σ of the soft silhouette.
@@ -558,15 +616,40 @@ impl<'a> Problem<'a> {
     /// The loss at `θ`; with `grad`, also `∂L/∂θ`.
     pub fn evaluate(&self, theta: &[f64], grad: bool) -> Result<Evaluation> {
         assert_eq!(theta.len(), self.len(), "θ has the problem's length");
-        let (d, vars) = self.displacement(theta)?;
+        // Both heads when colours are fitted; else the displacement head alone.
+        let (d, colour, vars) = match self.images {
+            Some(_) => {
+                let vars = self.vars(theta)?;
+                let pose = (self.sizes[1] > 0).then(|| vars[1].as_tensor());
+                let out =
+                    self.network.heads(&self.features, vars[0].as_tensor(), pose, vars[2].as_tensor())?;
+                (out.displacement, Some(out.colour), vars)
+            }
+            None => {
+                let (d, vars) = self.displacement(theta)?;
+                (d, None, vars)
+            }
+        };
         let p = self.displaced(&d)?;
         let (_, reg) = self.split(theta);
         let x = self.world(&p, &reg);
+        // The network's colours, shaded per vertex as the target was lit (normals constant).
+        let shaded = match &colour {
+            Some(c) => {
+                let albedo = c.to_dtype(DType::F64)?.to_vec2::<f64>()?;
+                let mesh = Mesh::new(x.iter().map(|q| q.as_vec3()).collect(), self.faces.clone());
+                let normals = mesh.compute_vertex_normals();
+                Some((albedo, normals))
+            }
+            None => None,
+        };
+        let mut g_albedo = vec![0.0; if shaded.is_some() { x.len() * 3 } else { 0 }];
+        let mut rgb = 0.0;
         let opts = SoftOptions { sigma: self.sigma, blur_radius: None };
         let nv = self.cameras.len() as f64;
         let mut g_world = vec![DVec3::ZERO; x.len()];
         let (mut sil, mut ious) = (0.0, Vec::with_capacity(self.cameras.len()));
-        for (cam, mask) in self.cameras.iter().zip(self.masks) {
+        for (v, (cam, mask)) in self.cameras.iter().zip(self.masks).enumerate() {
             let r = SoftRasterizer::new(&x, &self.faces, cam, &opts, self.skip.as_deref())?;
             let s = r.forward();
             let np = s.transmittance.len() as f64;
@@ -584,6 +667,44 @@ impl<'a> Problem<'a> {
             if grad {
                 for (acc, g) in g_world.iter_mut().zip(r.backward(&s, &ga)) {
                     *acc += g;
+                }
+            }
+            if let (Some((albedo, normals)), Some(images)) = (&shaded, self.images) {
+                let view = cam.view()?;
+                let l = self.light.direction.unwrap_or(-view.z).normalize();
+                let shade: Vec<f64> = normals
+                    .iter()
+                    .map(|n| {
+                        self.light.ambient as f64 + self.light.diffuse as f64 * n.as_dvec3().dot(l).abs()
+                    })
+                    .collect();
+                let values: Vec<f64> =
+                    albedo.iter().zip(&shade).flat_map(|(c, s)| [c[0] * s, c[1] * s, c[2] * s]).collect();
+                let map = r.soft_attributes(&values, 3, &[0.0; 3], &self.blend)?;
+                let target = &images[v];
+                let fg = mask.values.iter().sum::<f64>().max(1.0);
+                let mut gm = vec![0.0; map.len()];
+                let mut e = 0.0;
+                for (k, m) in mask.values.iter().enumerate() {
+                    if *m > 0.5 {
+                        for c in 0..3 {
+                            let d = map[3 * k + c] - target[3 * k + c];
+                            e += d * d;
+                            gm[3 * k + c] = self.weight_rgb / nv * 2.0 * d / (3.0 * fg);
+                        }
+                    }
+                }
+                rgb += self.weight_rgb * e / (3.0 * fg) / nv;
+                if grad {
+                    let ag = r.soft_attributes_backward(&values, 3, &[0.0; 3], &self.blend, &gm)?;
+                    for (acc, g) in g_world.iter_mut().zip(&ag.positions) {
+                        *acc += *g;
+                    }
+                    for (k, sh) in shade.iter().enumerate() {
+                        for c in 0..3 {
+                            g_albedo[3 * k + c] += ag.values[3 * k + c] * sh;
+                        }
+                    }
                 }
             }
         }
@@ -631,7 +752,12 @@ impl<'a> Problem<'a> {
             // ∂L/∂z through the heads: the surrogate Σ D · ∂L/∂P.
             let dtype = self.features.dtype();
             let gpt = Tensor::from_vec(gp, (p.len(), 3), &candle_core::Device::Cpu)?.to_dtype(dtype)?;
-            let surrogate = (&d * &gpt)?.sum_all()?;
+            let mut surrogate = (&d * &gpt)?.sum_all()?;
+            if let Some(c) = &colour {
+                let gc =
+                    Tensor::from_vec(g_albedo, (p.len(), 3), &candle_core::Device::Cpu)?.to_dtype(dtype)?;
+                surrogate = (surrogate + (c * &gc)?.sum_all()?)?;
+            }
             let grads = surrogate.backward()?;
             let mut at = 0;
             for (k, len) in self.sizes.iter().enumerate() {
@@ -653,7 +779,7 @@ impl<'a> Problem<'a> {
         }
         let soft_iou = ious.iter().sum::<f64>() / nv;
         Ok(Evaluation {
-            terms: Terms { silhouette: sil, prior, total: sil + prior, soft_iou },
+            terms: Terms { silhouette: sil, rgb, prior, total: sil + rgb + prior, soft_iou },
             grad: gradient,
             soft_iou: ious,
         })
@@ -835,6 +961,9 @@ pub fn fit_images(
         Some(latents),
         options,
     )?;
+    if let Some(images) = &target.images {
+        problem = problem.with_images(images);
+    }
     let codes = model.mean_codes()?;
     let theta = problem.theta(&codes, &Params::IDENTITY);
     let n = problem.codes_len();
@@ -1034,6 +1163,66 @@ mod tests {
                 worst = worst.max(err);
             }
             eprintln!("right={right}: worst relative error {worst:.2e}");
+        }
+    }
+
+    /// With RGB images: the colour term's gradient (through the soft colour blend into the
+    /// positions, and through the colour head into the texture code) against central
+    /// differences. Flat light (ambient 1): every parameter; Lambertian light (normals held
+    /// constant in the gradient, so shape and registration are approximate): the texture code.
+    #[test]
+    fn rgb_gradients_match_finite_differences() {
+        let net = network();
+        let template = sphere();
+        let cams = crate::render::camera::random_views(2, 32, 0.35, DVec3::ZERO, 7);
+        let moved: Vec<Vec3> = template.positions.iter().map(|p| *p * 1.1).collect();
+        let masks: Vec<Mask> =
+            cams.iter().map(|c| Mask::rendered(&moved, &template.faces, c).unwrap()).collect();
+        let images: Vec<Vec<f64>> = masks
+            .iter()
+            .map(|m| (0..m.values.len() * 3).map(|k| ((k * 37 % 101) as f64) / 100.0).collect())
+            .collect();
+        let codes = CodeSet {
+            shape: vec![0.3, -0.2, 0.5, 0.1],
+            pose: vec![0.2, 0.4, -0.3],
+            texture: vec![0.6, -0.4],
+        };
+        let reg = Params::from_array([0.004, -0.003, 0.002, 0.05, -0.04, 0.1, 1.02, 0.97, 1.01]);
+        for (flat, check) in [(true, 0..18), (false, 7..9)] {
+            let light = if flat {
+                Light { direction: Some(DVec3::Z), ambient: 1.0, diffuse: 0.0 }
+            } else {
+                Light::default()
+            };
+            let options = ImageFitOptions {
+                sigma: 1e-3,
+                weight_prior: 0.0,
+                weight_silhouette: 0.0,
+                weight_anisotropy: 0.0,
+                light,
+                ..ImageFitOptions::default()
+            };
+            let problem = Problem::new(&net, &template, Vec3::ZERO, &cams, &masks, None, &options)
+                .unwrap()
+                .with_images(&images);
+            let theta = problem.theta(&codes, &reg);
+            let e = problem.evaluate(&theta, true).unwrap();
+            assert!(e.terms.rgb > 1e-3, "the colour loss should not vanish: {:?}", e.terms);
+            let mut worst: f64 = 0.0;
+            for i in check {
+                let h = 1e-7;
+                let (mut a, mut b) = (theta.clone(), theta.clone());
+                a[i] += h;
+                b[i] -= h;
+                let fa = problem.evaluate(&a, false).unwrap().terms.total;
+                let fb = problem.evaluate(&b, false).unwrap().terms.total;
+                let fd = (fa - fb) / (2.0 * h);
+                let g = e.grad[i];
+                let err = (g - fd).abs() / fd.abs().max(g.abs()).max(1e-6);
+                assert!(err < 1e-4, "flat={flat} θ[{i}]: analytic {g:.6e} vs fd {fd:.6e} (rel {err:.2e})");
+                worst = worst.max(err);
+            }
+            eprintln!("rgb, flat light {flat}: worst relative error {worst:.2e}");
         }
     }
 
