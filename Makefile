@@ -4,7 +4,8 @@
 #                 a raw scan sliced and registered, then make data and make train-demo
 #   make test     everything CI runs: fmt and clippy, docs, the Python venv for the
 #                 comparison tests, then cargo test
-#   make train-demo  trains a small FIND model on out/data/sliced (make data) and samples
+#   make train-demo  trains a small FIND model on out/data/sliced (make data), fits it back to
+#                 5 silhouettes of a foot it samples (find-fit images), and samples
 #                 meshes at two template resolutions
 #   make bench    our tools side by side with pymeshlab, trimesh and scipy, with ratios;
 #                 then the renderer's timings and the FIND network against PyTorch
@@ -121,6 +122,15 @@ train-demo: build
 	    -o $(TRAIN_OUT)/sweep/shape.ply --contact-sheet $(TRAIN_OUT)/shape-sweep.png
 	$(RELEASE)/find-info --reference $(TRAIN_DATA)/$(firstword $(subst -, ,$(TRAIN_SCAN)))/$(lastword $(subst -, ,$(TRAIN_SCAN)))/$(TRAIN_SCAN).obj \
 	    $(TRAIN_OUT)/$(TRAIN_SCAN)-20k-registered.ply
+	@# Render → fit round trip: a foot the model can represent, seen in 5 silhouettes, fitted back.
+	$(RELEASE)/find-train sample --model $(TRAIN_OUT)/model --template $(TRAIN_OUT)/template-2k.ply --shape-sigma 1,-1 \
+	    -o $(TRAIN_OUT)/fit-target.ply
+	rm -rf $(TRAIN_OUT)/fit-masks
+	$(RELEASE)/find-render $(TRAIN_OUT)/fit-target.ply --views 5 --view-set random --seed 1 --size 128 --mode silhouette \
+	    --write-cameras $(TRAIN_OUT)/fit-cams.json -o $(TRAIN_OUT)/fit-masks
+	$(RELEASE)/find-fit images --model $(TRAIN_OUT)/model -t $(TRAIN_OUT)/template-2k.ply --cameras $(TRAIN_OUT)/fit-cams.json \
+	    --masks $(TRAIN_OUT)/fit-masks -o $(TRAIN_OUT)/fit-images --force
+	$(RELEASE)/find-info --reference $(TRAIN_OUT)/fit-target.ply $(TRAIN_OUT)/fit-images/fit.ply
 	@if [ -f $(OFFICIAL)/model.onnx ]; then \
 	    set -e; rm -rf $(TRAIN_OUT)/official $(TRAIN_OUT)/official-sweep; mkdir -p $(TRAIN_OUT)/official-sweep; \
 	    echo "the official network ($(OFFICIAL)):"; \
