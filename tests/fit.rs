@@ -492,3 +492,45 @@ fn image_fit_with_rgb_images_fits_the_colours() {
     let log = std::fs::read_to_string(with.join("log.csv")).unwrap();
     assert!(log.starts_with("step,stage,silhouette,rgb,"), "{log:.60}");
 }
+
+/// `find-fit scan --trim`: the scan test's foot with its toes cut away (the faces in the
+/// front fifth of its length, 28 % of them), moved as in the scan test. Without trimming
+/// the model is pulled back to the cut (measured 2.31 mm from the whole truth, max 50 mm);
+/// dropping the worst 10 % of matches lets the model fill in the toes (1.30 mm).
+#[test]
+fn scan_fit_of_a_partial_scan_with_trim() {
+    let dir = tempdir();
+    let Some((model, template)) = demo_model(dir.path()) else { return };
+    let (_, truth) = target(dir.path(), &model, &template);
+    // The sampled foot in the template frame (+X heel → toe), cut, then moved like `truth`.
+    let sampled = find::io::read_mesh(&dir.path().join("sampled.ply")).unwrap();
+    let (lo, hi) = sampled.positions.iter().fold((f32::MAX, f32::MIN), |(a, b), p| (a.min(p.x), b.max(p.x)));
+    let cut = lo + 0.8 * (hi - lo);
+    let faces: Vec<[u32; 3]> = sampled
+        .faces
+        .iter()
+        .copied()
+        .filter(|f| f.iter().map(|&i| sampled.positions[i as usize].x).sum::<f32>() / 3.0 < cut)
+        .collect();
+    let r = glam::Mat3::from_rotation_x(8f32.to_radians()) * glam::Mat3::from_rotation_z(25f32.to_radians());
+    let moved: Vec<glam::Vec3> =
+        sampled.positions.iter().map(|p| r * *p + glam::Vec3::new(0.12, -0.05, 0.3)).collect();
+    let partial = find::Mesh::new(moved, faces);
+    let partial_file = dir.path().join("partial.ply");
+    find::io::ply::write_ply(&partial_file, &partial, find::io::PlyEncoding::BinaryLittleEndian).unwrap();
+    let fit = |trim: &str| {
+        let out = dir.path().join(format!("fit-trim-{trim}"));
+        let o = fit_scan(&model, &template, &partial_file, &out, &["--trim", trim]);
+        assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+        let report: serde_json::Value =
+            serde_json::from_str(&std::fs::read_to_string(out.join("report.json")).unwrap()).unwrap();
+        assert_eq!(report["options"]["trim"].as_f64().unwrap() as f32, trim.parse::<f32>().unwrap());
+        distance_to(&out, &truth)
+    };
+    let (whole, trimmed) = (fit("0"), fit("0.1"));
+    eprintln!("partial scan: untrimmed {:.3} mm, trim 0.1 {:.3} mm", whole * 1e3, trimmed * 1e3);
+    assert!(trimmed < 0.8 * whole, "trimming should help: {whole} → {trimmed}");
+    assert!(trimmed < 2e-3, "trimmed fit {:.3} mm from the whole foot", trimmed * 1e3);
+    let o = fit_scan(&model, &template, &partial_file, &dir.path().join("bad"), &["--trim", "0.7"]);
+    assert_eq!(o.status.code(), Some(2));
+}

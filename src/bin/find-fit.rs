@@ -91,6 +91,11 @@ struct ScanArgs {
     #[arg(long, default_value_t = ScanFitOptions::default().smooth)]
     weight_smooth: f64,
 
+    /// For a partial scan: drop this fraction of the largest nearest distances in each
+    /// direction of the chamfer (registration and codes), e.g. 0.1; 0 keeps every match.
+    #[arg(long, default_value_t = ScanFitOptions::default().trim, value_name = "F")]
+    trim: f32,
+
     /// Seed of the samples.
     #[arg(long, default_value_t = 0)]
     seed: u64,
@@ -554,6 +559,9 @@ fn cmd_scan(a: ScanArgs) -> Result<ExitCode> {
     if a.steps == 0 || a.samples == 0 || !(a.lr.is_finite() && a.lr > 0.0) {
         return usage("--steps and --samples must be at least 1 and --lr positive");
     }
+    if !(0.0..0.5).contains(&a.trim) {
+        return usage(format!("--trim must be in [0, 0.5), got {}", a.trim));
+    }
     if !a.force && a.output.join("fit.ply").exists() {
         anyhow::bail!(
             "{}: the folder holds a fit already; fix: choose another -o or add --force",
@@ -571,6 +579,7 @@ fn cmd_scan(a: ScanArgs) -> Result<ExitCode> {
         register_init: !a.no_register_init,
         right: a.right,
         smooth: a.weight_smooth,
+        trim: a.trim,
         seed: a.seed,
     };
     let parent = match a.output.parent() {
@@ -651,7 +660,7 @@ fn write_outputs(
         "options": {
             "steps": options.steps, "lr": options.lr, "samples": options.samples,
             "register_steps": options.register_steps, "register_init": options.register_init,
-            "weight_smooth": options.smooth, "seed": options.seed,
+            "weight_smooth": options.smooth, "trim": options.trim, "seed": options.seed,
         },
         "mean_surface_distance_mm": {"registered": fit.registered * 1e3, "fitted": fit.fitted * 1e3},
         "chamfer_squared_mm2": {"first_step": first.map(|c| c * 1e6), "last_step": last.map(|c| c * 1e6)},

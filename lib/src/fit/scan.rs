@@ -37,6 +37,9 @@ pub struct ScanFitOptions {
     /// λ_smooth on the deformed template (0: the frozen network's displacements are smooth
     /// already; the term's edge-length part would shrink the foot).
     pub smooth: f64,
+    /// Fraction of the largest nearest distances dropped in each direction of the chamfer
+    /// (registration and codes), for partial scans: 0 keeps every match.
+    pub trim: f32,
     /// Seed of the samples.
     pub seed: u64,
 }
@@ -51,6 +54,7 @@ impl Default for ScanFitOptions {
             register_init: true,
             right: false,
             smooth: 0.0,
+            trim: 0.0,
             seed: 0,
         }
     }
@@ -93,6 +97,9 @@ pub fn fit_scan(
     if options.steps == 0 || options.samples == 0 {
         return Err(Error::invalid_argument("fitting needs at least one step and one sample"));
     }
+    if !(0.0..0.5).contains(&options.trim) {
+        return Err(Error::invalid_argument(format!("a trim of {} is outside [0, 0.5)", options.trim)));
+    }
     let footedness = if options.right { Footedness::Right } else { Footedness::Left };
     let entry = Entry {
         index: 0,
@@ -130,6 +137,7 @@ pub fn fit_scan(
     config.supervision = Supervision::Unsupervised;
     config.seed = options.seed;
     config.chamfer_samples = options.samples;
+    config.chamfer_trim = options.trim;
     config.register.samples = options.samples;
     config.register.steps = options.register_steps;
     config.register.init = options.register_init;

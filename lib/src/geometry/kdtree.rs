@@ -75,3 +75,26 @@ pub struct Nearest {
     /// Squared distance to it, per query.
     pub dist2: Vec<f32>,
 }
+
+impl Nearest {
+    /// Which queries a *trimmed* chamfer keeps: all but the largest `trim` fraction of
+    /// distances (at least one; ties broken by index, so the result does not depend on the
+    /// selection algorithm). The one home of trimming, for registration and fitting.
+    pub fn kept(&self, trim: f32) -> Vec<bool> {
+        let dist2 = &self.dist2;
+        let n = dist2.len();
+        if trim <= 0.0 || n == 0 {
+            return vec![true; n];
+        }
+        let k = (((1.0 - trim as f64) * n as f64).ceil() as usize).clamp(1, n);
+        let mut order: Vec<u32> = (0..n as u32).collect();
+        order.select_nth_unstable_by(k - 1, |&a, &b| {
+            dist2[a as usize].total_cmp(&dist2[b as usize]).then(a.cmp(&b))
+        });
+        let mut keep = vec![false; n];
+        for &i in &order[..k] {
+            keep[i as usize] = true;
+        }
+        keep
+    }
+}

@@ -16,6 +16,18 @@ pub use crate::geometry::ChamferDistance;
 /// so gradients reach both inputs (PyTorch3D's convention: the argmin is constant).
 /// Returns a scalar. Fails for empty clouds, shape or dtype mismatches and non-finite points.
 pub fn chamfer(pred: &Tensor, target: &Tensor, distance: ChamferDistance) -> Result<Tensor> {
+    chamfer_trimmed(pred, target, distance, 0.0)
+}
+
+/// [`chamfer`] with the largest `trim` fraction of the nearest distances dropped in each
+/// direction (`Nearest::kept`): for partial scans, where part of the model has no scan
+/// near it. `trim = 0` is [`chamfer`].
+pub fn chamfer_trimmed(
+    pred: &Tensor,
+    target: &Tensor,
+    distance: ChamferDistance,
+    trim: f32,
+) -> Result<Tensor> {
     let n = check_points(pred, "the predicted points")?;
     let m = check_points(target, "the target points")?;
     if pred.dtype() != target.dtype() {
@@ -35,11 +47,29 @@ pub fn chamfer(pred: &Tensor, target: &Tensor, distance: ChamferDistance) -> Res
     let (tree_p, tree_t) =
         (tree_p.map_err(|e| e.at("the predicted points"))?, tree_t.map_err(|e| e.at("the target points"))?);
     let (p_to_t, t_to_p) = rayon::join(|| tree_t.nearest_all(&p), || tree_p.nearest_all(&t));
-    let idx_pt = indices(&p_to_t.index, pred)?;
-    let idx_tp = indices(&t_to_p.index, pred)?;
+    // The kept queries and their matches (all of them without trimming).
+    let rows = |n: &crate::geometry::Nearest| -> (Vec<u32>, Vec<u32>) {
+        n.kept(trim).iter().enumerate().filter(|(_, &k)| k).map(|(i, _)| (i as u32, n.index[i])).unzip()
+    };
+    let trimmed = trim > 0.0;
+    let (mut n, mut m) = (n, m);
+    let (sel_p, sel_t) = if trimmed {
+        let ((rows_p, match_p), (rows_t, match_t)) = (rows(&p_to_t), rows(&t_to_p));
+        (n, m) = (rows_p.len(), rows_t.len());
+        (
+            (Some(indices(&rows_p, pred)?), indices(&match_p, pred)?),
+            (Some(indices(&rows_t, pred)?), indices(&match_t, pred)?),
+        )
+    } else {
+        ((None, indices(&p_to_t.index, pred)?), (None, indices(&t_to_p.index, pred)?))
+    };
+    let pick = |t: &Tensor, rows: &Option<Tensor>| match rows {
+        Some(r) => t.index_select(r, 0),
+        None => Ok(t.clone()),
+    };
     (|| {
-        let diff_p = (pred - target.index_select(&idx_pt, 0)?)?;
-        let diff_t = (target - pred.index_select(&idx_tp, 0)?)?;
+        let diff_p = (pick(pred, &sel_p.0)? - target.index_select(&sel_p.1, 0)?)?;
+        let diff_t = (pick(target, &sel_t.0)? - pred.index_select(&sel_t.1, 0)?)?;
         match distance {
             // Mean of squared norms = sum of all squared coordinates / n.
             ChamferDistance::Squared => {

@@ -22,7 +22,7 @@ mod sample;
 mod smooth;
 mod texture;
 
-pub use chamfer::{chamfer, ChamferDistance};
+pub use chamfer::{chamfer, chamfer_trimmed, ChamferDistance};
 pub use contrastive::{contrastive, contrastive_pairs, ContrastiveOptions, Hinge, Similarity};
 pub use sample::{draw_surface_samples, sample_points, SurfaceSamples};
 pub use smooth::{LaplacianWeights, Smoothness, HERON_CLAMP};

@@ -106,6 +106,35 @@ fn chamfer_gradient_in_both_clouds_and_both_distances() {
     }
 }
 
+/// A trimmed chamfer against a brute-force one over the kept pairs: `a` is `b` moved a
+/// little plus 10 far outliers; trimming 10 % drops exactly those (known answer), and its
+/// gradient matches differences.
+#[test]
+fn trimmed_chamfer_drops_the_largest_distances() {
+    let b = random(270, 0.0, 1.0, 8);
+    let mut a: Vec<f64> = b.iter().map(|v| v + 0.001).collect();
+    a.extend((0..30).map(|k| 5.0 + k as f64));
+    let (at, bt) = (tensor(&a, 100), tensor(&b, 90));
+    let full = chamfer(&at, &bt, ChamferDistance::Squared).unwrap().to_scalar::<f64>().unwrap();
+    let trimmed =
+        chamfer_trimmed(&at, &bt, ChamferDistance::Squared, 0.1).unwrap().to_scalar::<f64>().unwrap();
+    // Kept: the 90 moved points, each 0.001 off per coordinate both ways.
+    let want = 2.0 * 3.0 * 1e-6;
+    assert!((trimmed - want).abs() < 1e-9, "trimmed {trimmed} vs {want}");
+    assert!(full > 10.0, "the outliers count untrimmed: {full}");
+    assert_eq!(
+        chamfer_trimmed(&at, &bt, ChamferDistance::Squared, 0.0).unwrap().to_scalar::<f64>().unwrap(),
+        full
+    );
+    // The gradient, on offsets that differ from point to point (so no distance ties decide
+    // which pairs are kept).
+    let noise = random(270, -0.01, 0.01, 9);
+    let mut a: Vec<f64> = b.iter().zip(&noise).map(|(v, n)| v + n).collect();
+    a.extend((0..30).map(|k| 5.0 + k as f64));
+    let f = |x: &Tensor| chamfer_trimmed(x, &bt, ChamferDistance::Squared, 0.1);
+    check_gradient(&f, &a, 100, 1e-7, 1e-5);
+}
+
 #[test]
 fn chamfer_matches_brute_force_in_f32_and_f64() {
     let a = random(300, -0.1, 0.1, 5);

@@ -69,25 +69,6 @@ impl Chamfer {
     }
 }
 
-/// Which points are kept when the largest `trim` fraction of `dist2` is dropped.
-fn kept(dist2: &[f32], trim: f32) -> Vec<bool> {
-    let n = dist2.len();
-    if trim <= 0.0 || n == 0 {
-        return vec![true; n];
-    }
-    let k = (((1.0 - trim as f64) * n as f64).ceil() as usize).clamp(1, n);
-    let mut order: Vec<u32> = (0..n as u32).collect();
-    // Ties broken by index so the result does not depend on the selection algorithm.
-    order.select_nth_unstable_by(k - 1, |&a, &b| {
-        dist2[a as usize].total_cmp(&dist2[b as usize]).then(a.cmp(&b))
-    });
-    let mut keep = vec![false; n];
-    for &i in &order[..k] {
-        keep[i as usize] = true;
-    }
-    keep
-}
-
 fn phi(d2: f32, distance: Distance) -> f64 {
     match distance {
         Distance::Squared => d2 as f64,
@@ -109,8 +90,8 @@ pub fn chamfer_pairs(a: &[Vec3], b: &[Vec3], trim: f32) -> Result<ChamferPairs> 
     let (ta, tb) = rayon::join(|| PointTree::new(a), || PointTree::new(b));
     let (ta, tb) = (ta?, tb?);
     let (a_to_b, b_to_a) = rayon::join(|| tb.nearest_all(a), || ta.nearest_all(b));
-    let keep_a = kept(&a_to_b.dist2, trim);
-    let keep_b = kept(&b_to_a.dist2, trim);
+    let keep_a = a_to_b.kept(trim);
+    let keep_b = b_to_a.kept(trim);
     Ok(ChamferPairs { a_to_b, b_to_a, keep_a, keep_b })
 }
 
@@ -220,7 +201,7 @@ mod tests {
         assert!(plain.forward > 1.0);
         let trimmed = chamfer(&a, &b, &ChamferOptions { trim: 0.05, ..Default::default() }).unwrap();
         assert_eq!(trimmed.forward, 0.0);
-        let keep = kept(&[3.0, 1.0, 2.0, 0.5], 0.5);
+        let keep = crate::geometry::Nearest { index: vec![0; 4], dist2: vec![3.0, 1.0, 2.0, 0.5] }.kept(0.5);
         assert_eq!(keep, vec![false, true, false, true]);
         assert!(chamfer(&[], &b, &ChamferOptions::default()).is_err());
         assert!(chamfer(&[Vec3::NAN], &b, &ChamferOptions::default()).is_err());

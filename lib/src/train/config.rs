@@ -66,6 +66,11 @@ pub struct TrainConfig {
     pub weights: LossWeights,
     /// Surface samples per side for the chamfer term, redrawn every step (5000 in the paper).
     pub chamfer_samples: usize,
+    /// The fraction of the largest nearest distances dropped in each direction of the
+    /// chamfer (registration and codes): 0 for whole scans; `find-fit scan --trim` for
+    /// partial ones.
+    #[serde(default, skip_serializing_if = "is_zero")]
+    pub chamfer_trim: f32,
     /// Ground-truth surface samples for the texture term, redrawn every step (1000).
     pub texture_samples: usize,
     /// The contrastive margin M (0.5).
@@ -104,6 +109,7 @@ impl TrainConfig {
             batch: 1,
             weights: LossWeights::default(),
             chamfer_samples: 5000,
+            chamfer_trim: 0.0,
             texture_samples: 1000,
             contrastive_margin: 0.5,
             contrastive_pairs: 10,
@@ -162,4 +168,8 @@ impl TrainConfig {
     pub fn to_json(&self) -> String {
         serde_json::to_string_pretty(self).expect("a training config always serialises")
     }
+}
+
+fn is_zero(x: &f32) -> bool {
+    *x == 0.0
 }

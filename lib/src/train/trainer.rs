@@ -520,7 +520,7 @@ impl Trainer {
                     .flat_map(|s| s.position.to_array())
                     .collect();
                 let gt = Tensor::from_vec(gt, (c.chamfer_samples, 3), d)?;
-                let ch = loss::chamfer(&pred, &gt, loss::ChamferDistance::Squared)?;
+                let ch = loss::chamfer_trimmed(&pred, &gt, loss::ChamferDistance::Squared, c.chamfer_trim)?;
                 let lap = self.smoothness.laplacian(&moved)?;
                 let edge = self.smoothness.edge_length(&moved)?;
                 let mut l = ((&ch * w.chamfer).and_then(|a| {
@@ -655,6 +655,10 @@ impl Trainer {
                     // What 9 DoF cannot fit is the displacements' job: only a gross failure
                     // (10 % of the template's diagonal, ~3 cm) stops training.
                     max_mean_distance: Some(0.1 * self.data.template.diagonal() as f64),
+                    chamfer: register::ChamferOptions {
+                        trim: c.chamfer_trim,
+                        ..RegisterOptions::DEFAULT.chamfer
+                    },
                     ..RegisterOptions::DEFAULT
                 };
                 register::register(&self.data.template, &s.mesh, &options, &|| {}).map_err(|e| {
