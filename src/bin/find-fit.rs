@@ -267,30 +267,7 @@ fn cmd_images(a: ImageArgs) -> Result<ExitCode> {
             a.output.display()
         );
     }
-    let light = find::render::Light {
-        direction: match a.light.as_str() {
-            "camera" => None,
-            text => {
-                let v: Vec<f64> = text
-                    .split(',')
-                    .map(|x| x.trim().parse::<f64>())
-                    .collect::<Result<_, _>>()
-                    .or_else(|_| usage(format!("--light expects X,Y,Z or camera, got '{text}'")))?;
-                match v[..] {
-                    [x, y, z]
-                        if (x * x + y * y + z * z) > 0.0
-                            && x.is_finite()
-                            && y.is_finite()
-                            && z.is_finite() =>
-                    {
-                        Some(glam::DVec3::new(x, y, z))
-                    }
-                    _ => return usage(format!("--light expects a non-zero X,Y,Z or camera, got '{text}'")),
-                }
-            }
-        },
-        ..Default::default()
-    };
+    let light = find::render::Light { direction: common::light_direction(&a.light)?, ..Default::default() };
     let model = TrainedModel::load(&a.model, &candle_core::Device::Cpu)?;
     let template = common::read_mesh(&a.template, None)?;
     let start = match (&a.registration, a.identity) {

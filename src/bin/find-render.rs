@@ -275,20 +275,7 @@ impl Config {
                 return usage("--contact-sheet must be a .png file");
             }
         }
-        let light = if args.light == "camera" {
-            None
-        } else {
-            let v: Vec<f64> = args
-                .light
-                .split(',')
-                .map(|s| s.trim().parse::<f64>())
-                .collect::<Result<_, _>>()
-                .or_else(|_| usage(format!("--light expects X,Y,Z or camera, got '{}'", args.light)))?;
-            if v.len() != 3 || DVec3::from_slice(&v).length() == 0.0 || !DVec3::from_slice(&v).is_finite() {
-                return usage(format!("--light expects a non-zero X,Y,Z, got '{}'", args.light));
-            }
-            Some(DVec3::from_slice(&v))
-        };
+        let light = common::light_direction(&args.light)?;
         Ok(Config { args, cameras, target, light })
     }
 

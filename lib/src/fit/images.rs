@@ -1043,11 +1043,11 @@ pub fn fit_images(
     let first = log.first().map(|r| r.terms);
     let end = problem.evaluate(&theta, false)?;
     let mesh = problem.mesh(&theta, template.mesh)?;
-    let pts = problem.points(&theta)?;
-    let (_, registration) = problem.split(&theta);
-    let (_, hard, silhouettes) = problem.hard_iou(&problem.world(&pts, &registration))?;
+    // The fitted mesh's own positions (a right foot's winding flip does not change a silhouette).
+    let world: Vec<DVec3> = mesh.positions.iter().map(|p| p.as_dvec3()).collect();
+    let (_, hard, silhouettes) = problem.hard_iou(&world)?;
     let views = hard.iter().zip(&end.soft_iou).map(|(&iou, &soft_iou)| ViewScore { iou, soft_iou }).collect();
-    let (codes, _) = problem.split(&theta);
+    let (codes, registration) = problem.split(&theta);
     Ok(ImageFit {
         mesh,
         codes,

@@ -62,6 +62,24 @@ pub fn usage<T>(message: impl Into<String>) -> Result<T> {
     Err(UsageError(message.into()).into())
 }
 
+/// `--light X,Y,Z|camera` (find-render, find-fit): the direction towards the light, or
+/// `None` for a light at the camera; anything else is a usage error.
+pub fn light_direction(text: &str) -> Result<Option<glam::DVec3>> {
+    if text == "camera" {
+        return Ok(None);
+    }
+    let v: Vec<f64> = text
+        .split(',')
+        .map(|s| s.trim().parse::<f64>())
+        .collect::<std::result::Result<_, _>>()
+        .or_else(|_| usage(format!("--light expects X,Y,Z or camera, got '{text}'")))?;
+    if v.len() != 3 || glam::DVec3::from_slice(&v).length() == 0.0 || !glam::DVec3::from_slice(&v).is_finite()
+    {
+        return usage(format!("--light expects a non-zero X,Y,Z, got '{text}'"));
+    }
+    Ok(Some(glam::DVec3::from_slice(&v)))
+}
+
 /// The error and its causes on one line, leaving out causes whose text the line already
 /// holds (our library errors quote the I/O error they wrap).
 fn one_line(err: &anyhow::Error) -> String {
