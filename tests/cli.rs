@@ -1,7 +1,7 @@
 //! The binaries driven as a user would: success paths, pipes, exit codes, one-line
 //! errors naming the file, and no half-written outputs.
 
-use crate::util::{bin, run, tempdir};
+use crate::util::{self, bin, run, tempdir};
 use std::fs;
 use std::io::Write;
 use std::path::Path;
@@ -353,4 +353,84 @@ fn a_failed_later_output_leaves_no_earlier_output() {
         assert!(stderr(&o).contains("no-such-folder"), "{tool}: {}", stderr(&o));
         assert_eq!(listing(), before, "{tool} left outputs, folders or temporary files behind");
     }
+}
+
+/// `--format` names the input mesh's format and `--output-format` the output's, in every
+/// tool: a pipe find-shapes | find-slice | find-template-resample (STL → OBJ → PLY) |
+/// find-info and find-render, with each stage reading stdin.
+#[test]
+fn mesh_format_flags_mean_the_same_in_every_tool() {
+    fn pipe(cmd: &mut std::process::Command, input: &[u8]) -> std::process::Output {
+        let mut child =
+            cmd.stdin(Stdio::piped()).stdout(Stdio::piped()).stderr(Stdio::piped()).spawn().unwrap();
+        child.stdin.take().unwrap().write_all(input).unwrap();
+        child.wait_with_output().unwrap()
+    }
+    let o = run(bin("find-shapes").args(["scan", "--faces", "6000", "-o", "-", "--output-format", "stl"]));
+    assert!(o.status.success(), "{}", stderr(&o));
+    let stl = o.stdout;
+    let source =
+        find::io::read_mesh_from(&mut &stl[..], find::io::MeshFormat::Stl, Path::new("s.stl")).unwrap();
+    let o = pipe(
+        bin("find-slice").args([
+            "-",
+            "--format",
+            "stl",
+            "-o",
+            "-",
+            "--output-format",
+            "obj",
+            "--height",
+            "0.05",
+        ]),
+        &stl,
+    );
+    assert!(o.status.success(), "{}", stderr(&o));
+    let obj = o.stdout;
+    let sliced =
+        find::io::read_mesh_from(&mut &obj[..], find::io::MeshFormat::Obj, Path::new("s.obj")).unwrap();
+    let (lo, hi) = sliced.positions.iter().fold((f32::MAX, f32::MIN), |(l, h), p| (l.min(p.z), h.max(p.z)));
+    assert!(hi - lo <= 0.05 + 1e-4, "sliced height {}", hi - lo);
+    let o = pipe(
+        bin("find-template-resample").args([
+            "-",
+            "--format",
+            "obj",
+            "-o",
+            "-",
+            "--output-format",
+            "ply",
+            "--faces",
+            "1000",
+        ]),
+        &obj,
+    );
+    assert!(o.status.success(), "{}", stderr(&o));
+    let ply = o.stdout;
+    let resampled = find::io::ply::read_ply_from(&mut &ply[..]).unwrap();
+    assert!(resampled.face_count().abs_diff(1000) <= 20, "{} faces", resampled.face_count());
+    assert!(source.face_count() > sliced.face_count());
+    let o = pipe(bin("find-info").args(["-", "--format", "ply", "--json"]), &ply);
+    assert!(o.status.success(), "{}", stderr(&o));
+    assert_eq!(util::json(&String::from_utf8_lossy(&o.stdout))["faces"], resampled.face_count());
+    let dir = tempdir();
+    let png = dir.path().join("sil.png");
+    let o = pipe(
+        bin("find-render")
+            .args(["-", "--format", "ply", "--views", "1", "--mode", "silhouette", "-o"])
+            .arg(&png),
+        &ply,
+    );
+    assert!(o.status.success(), "{}", stderr(&o));
+    assert!(image::open(&png).unwrap().to_luma8().pixels().any(|p| p.0[0] == 255));
+    // An image format given to --format is a usage error that names the valid values.
+    let o = run(bin("find-render")
+        .args(["-", "--format", "npy", "--views", "1", "-o"])
+        .arg(dir.path().join("x")));
+    assert_eq!(o.status.code(), Some(2), "{}", stderr(&o));
+    assert!(stderr(&o).contains("obj") && stderr(&o).contains("stl"), "{}", stderr(&o));
+    // Writing stdout without a format names both flags.
+    let o = run(bin("find-shapes").args(["foot", "-o", "-"]));
+    assert_eq!(o.status.code(), Some(2), "{}", stderr(&o));
+    assert!(stderr(&o).contains("--output-format"), "{}", stderr(&o));
 }

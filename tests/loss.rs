@@ -89,8 +89,8 @@ fn chamfer_on_surface_samples_matches_scipy() {
     let a = find::shapes::foot(10);
     let mut b = find::shapes::foot(7);
     b.positions.iter_mut().for_each(|p| p.z *= 1.05 + 0.1 * p.x);
-    let sa = loss::draw_surface_samples(&a.positions, &a.faces, None, 5000, &mut rng(1)).unwrap();
-    let sb = loss::draw_surface_samples(&b.positions, &b.faces, None, 5000, &mut rng(2)).unwrap();
+    let sa = find::mesh::draw_surface_samples(&a.positions, &a.faces, None, 5000, &mut rng(1)).unwrap();
+    let sb = find::mesh::draw_surface_samples(&b.positions, &b.faces, None, 5000, &mut rng(2)).unwrap();
     let pa = loss::sample_points(&vertices(&a, DType::F64), &a.faces, &sa).unwrap();
     let pb = loss::sample_points(&vertices(&b, DType::F64), &b.faces, &sb).unwrap();
     let dir = tempdir();
@@ -223,16 +223,16 @@ fn bad_input_is_a_clear_error() {
     assert!(message(loss::chamfer(&ints, &ints, ChamferDistance::Squared)).contains("F32 or F64"));
 
     let tri = [Vec3::ZERO, Vec3::X, Vec3::Y];
-    assert!(message(loss::draw_surface_samples(&tri, &[], None, 10, &mut rng(0))).contains("no faces"));
-    let e = message(loss::draw_surface_samples(&tri, &[[0, 1, 3]], None, 10, &mut rng(0)));
+    assert!(message(find::mesh::draw_surface_samples(&tri, &[], None, 10, &mut rng(0))).contains("no faces"));
+    let e = message(find::mesh::draw_surface_samples(&tri, &[[0, 1, 3]], None, 10, &mut rng(0)));
     assert!(e.contains("face 0") && e.contains("out of range"), "{e}");
-    assert!(message(loss::draw_surface_samples(&tri, &[[0, 1, 2]], Some(&[true]), 10, &mut rng(0)))
+    assert!(message(find::mesh::draw_surface_samples(&tri, &[[0, 1, 2]], Some(&[true]), 10, &mut rng(0)))
         .contains("zero area"));
-    assert!(message(loss::draw_surface_samples(&tri, &[[0, 1, 2]], Some(&[]), 10, &mut rng(0)))
+    assert!(message(find::mesh::draw_surface_samples(&tri, &[[0, 1, 2]], Some(&[]), 10, &mut rng(0)))
         .contains("one flag per face"));
-    let s = loss::draw_surface_samples(&tri, &[[0, 1, 2]], None, 10, &mut rng(0)).unwrap();
+    let s = find::mesh::draw_surface_samples(&tri, &[[0, 1, 2]], None, 10, &mut rng(0)).unwrap();
     assert!(message(loss::sample_points(&p3, &[], &s)).contains("no faces"));
-    let bad = loss::SurfaceSamples { face: vec![4], bary: vec![[1.0, 0.0, 0.0]] };
+    let bad = find::mesh::SurfaceSamples { face: vec![4], bary: vec![[1.0, 0.0, 0.0]] };
     assert!(message(loss::sample_points(&p3, &[[0, 1, 2]], &bad)).contains("face 4"));
 
     assert!(message(Smoothness::new(&[], 3)).contains("no faces"));

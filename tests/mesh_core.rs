@@ -82,12 +82,15 @@ fn surface_samples_are_area_weighted() {
     }
     c /= total;
     let s = m.sample_surface(200_000, 3);
-    let mean = s.iter().map(|p| p.position.as_dvec3()).sum::<DVec3>() / s.len() as f64;
+    let points = s.positions(&m.positions, &m.faces);
+    let mean = points.iter().map(|p| p.as_dvec3()).sum::<DVec3>() / s.len() as f64;
     assert!((mean - c).length() < 5e-4, "sample mean {mean} vs centroid {c}");
-    // Each sample lies on its face.
-    for p in s.iter().take(1000) {
-        let [a, b, cc] = m.triangle(p.face as usize);
-        let q = a * p.bary.x + b * p.bary.y + cc * p.bary.z;
-        assert!((q - p.position).length() < 1e-6);
+    // Each sample lies inside its face.
+    for (k, &f) in s.face.iter().enumerate().take(1000) {
+        let [a, b, cc] = m.triangle(f as usize);
+        let w = s.bary[k];
+        assert!(w.iter().all(|&x| (0.0..=1.0).contains(&x)));
+        let q = a * w[0] + b * w[1] + cc * w[2];
+        assert!((q - points[k]).length() < 1e-6);
     }
 }

@@ -183,8 +183,8 @@ fn chamfer_matches_scipy_ckdtree_on_the_same_samples() {
         scale: DVec3::new(1.02, 0.97, 1.0),
     }
     .apply_mesh(Convention::RowVector, &foot);
-    let a: Vec<Vec3> = foot.sample_surface(5000, 1).into_iter().map(|s| s.position).collect();
-    let b: Vec<Vec3> = moved.sample_surface(5000, 2).into_iter().map(|s| s.position).collect();
+    let a: Vec<Vec3> = foot.sample_surface_points(5000, 1);
+    let b: Vec<Vec3> = moved.sample_surface_points(5000, 2);
     let dir = tempdir();
     let (pa, pb) = (dir.path().join("a.txt"), dir.path().join("b.txt"));
     write_points(&pa, &a);

@@ -253,7 +253,7 @@ fn find_template_cap_is_invisible() {
         .arg(t.join("templ_masked_faces.npy"))
         .args(["--views", "5", "--size", "96", "--mode", "faces", "-o"])
         .arg(d.join("f"))
-        .args(["--format", "npy"]));
+        .args(["--image-format", "npy"]));
     assert!(o.status.success(), "{}", stderr(&o));
     let cap: Vec<i64> = npy::read_npy(&t.join("templ_masked_faces.npy")).unwrap().to_i64_vec().unwrap();
     let cap: std::collections::HashSet<i32> = cap.into_iter().map(|f| f as i32).collect();
@@ -279,7 +279,7 @@ fn find_template_cap_is_invisible() {
         .arg(&bool_mask)
         .args(["--views", "5", "--size", "96", "--mode", "faces", "-o"])
         .arg(d.join("b"))
-        .args(["--format", "npy"]));
+        .args(["--image-format", "npy"]));
     assert!(o.status.success(), "{}", stderr(&o));
     for k in 0..5 {
         let name = format!("{k:03}.npy");
@@ -309,7 +309,7 @@ fn find_template_cap_is_invisible() {
         .arg(t.join("template.obj"))
         .args(["--views", "5", "--size", "96", "--mode", "faces", "--no-mask", "-o"])
         .arg(d.join("g"))
-        .args(["--format", "npy"]));
+        .args(["--image-format", "npy"]));
     assert!(o.status.success(), "{}", stderr(&o));
     let seen = (0..5).any(|k| {
         let f = npy::read_npy(&d.join(format!("g/{k:03}.npy"))).unwrap().to_i32_vec().unwrap();

@@ -29,10 +29,11 @@ fn main() {
     };
 
     let (draw, _) = median(repeats, || {
-        loss::draw_surface_samples(&template.positions, &template.faces, None, 5000, &mut rng).unwrap()
+        find::mesh::draw_surface_samples(&template.positions, &template.faces, None, 5000, &mut rng).unwrap()
     });
-    let st = loss::draw_surface_samples(&template.positions, &template.faces, None, 5000, &mut rng).unwrap();
-    let ss = loss::draw_surface_samples(&scan.positions, &scan.faces, None, 5000, &mut rng).unwrap();
+    let st =
+        find::mesh::draw_surface_samples(&template.positions, &template.faces, None, 5000, &mut rng).unwrap();
+    let ss = find::mesh::draw_surface_samples(&scan.positions, &scan.faces, None, 5000, &mut rng).unwrap();
     let target = loss::sample_points(&scan_t, &scan.faces, &ss).unwrap();
     let (chamfer_fwd, _) = median(repeats, || {
         let p = loss::sample_points(v, &template.faces, &st).unwrap();

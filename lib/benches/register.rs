@@ -50,8 +50,8 @@ fn main() {
 
     // The registered template against the scan: the pairs a registration step sees.
     let moved = r.params.apply_mesh(opts.convention, &template);
-    let a: Vec<Vec3> = moved.sample_surface(5000, 1).into_iter().map(|s| s.position).collect();
-    let b: Vec<Vec3> = scan.sample_surface(5000, 2).into_iter().map(|s| s.position).collect();
+    let a: Vec<Vec3> = moved.sample_surface_points(5000, 1);
+    let b: Vec<Vec3> = scan.sample_surface_points(5000, 2);
     write_points(&out.join("chamfer-a.txt"), &a);
     write_points(&out.join("chamfer-b.txt"), &b);
     let co = ChamferOptions::default();

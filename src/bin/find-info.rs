@@ -43,9 +43,8 @@ struct Args {
     #[arg(long)]
     json: bool,
 
-    /// Format of `-` inputs: obj, ply or stl.
-    #[arg(long, value_name = "obj|ply|stl")]
-    format: Option<String>,
+    #[command(flatten)]
+    format: common::InputFormat,
 }
 
 #[derive(Debug, Serialize)]
@@ -123,7 +122,7 @@ fn run() -> Result<ExitCode> {
     let opts = HausdorffOptions { sample_vertices: true, face_samples: args.samples, seed: args.seed };
     let mut rows = Vec::new();
     for input in &args.inputs {
-        let mesh = common::read_mesh(input, args.format.as_deref())?;
+        let mesh = common::read_mesh(input, args.format.get())?;
         rows.push(describe(input.display().to_string(), &mesh, reference.as_ref().map(|r| (r, &opts)))?);
     }
     let stdout = std::io::stdout();

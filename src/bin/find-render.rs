@@ -90,7 +90,7 @@ struct Args {
     input: PathBuf,
 
     /// Output: a .png or .npy file for one camera; for several, `NAME.png` gives numbered
-    /// files NAME-000.png, … and a path without extension a folder of 000.png, … (--format).
+    /// files NAME-000.png, … and a path without extension a folder of 000.png, … (--image-format).
     #[arg(short, long)]
     output: PathBuf,
 
@@ -164,11 +164,10 @@ struct Args {
 
     /// Image format inside an output folder.
     #[arg(long, value_enum, default_value_t = ImageFormat::Png)]
-    format: ImageFormat,
+    image_format: ImageFormat,
 
-    /// Format of the input when it is `-`: obj, ply or stl.
-    #[arg(long = "input-format", value_name = "obj|ply|stl")]
-    input_format: Option<String>,
+    #[command(flatten)]
+    format: common::InputFormat,
 
     /// Also write all views side by side in one PNG.
     #[arg(long, value_name = "SHEET.png")]
@@ -260,14 +259,14 @@ impl Config {
                     args.output.display()
                 ))
             }
-            None => Target::Folder { dir: args.output.clone(), format: args.format },
+            None => Target::Folder { dir: args.output.clone(), format: args.image_format },
         };
         let format = match &target {
             Target::Files { format, .. } | Target::Folder { format, .. } => *format,
         };
         if format == ImageFormat::Png && matches!(args.mode, Mode::Faces | Mode::Attr | Mode::SoftAttr) {
             return usage(
-                "--mode faces, attr and soft-attr write NPY only: give an .npy output or --format npy",
+                "--mode faces, attr and soft-attr write NPY only: give an .npy output or --image-format npy",
             );
         }
         if let Some(s) = &args.contact_sheet {
@@ -344,7 +343,7 @@ fn stage_image(
 fn run() -> Result<ExitCode> {
     let config = Config::new(Args::parse())?;
     let a = &config.args;
-    let mut mesh = common::read_mesh(&a.input, a.input_format.as_deref())?;
+    let mut mesh = common::read_mesh(&a.input, a.format.get())?;
     mesh.validate().map_err(|e| e.with_path(&a.input))?;
     if mesh.face_count() == 0 {
         return Err(find::Error::invalid_data("the mesh has no faces")
@@ -476,7 +475,7 @@ mod tests {
         let c = config(&["--views", "3", "-o", "sil.png"]).unwrap();
         assert_eq!(c.path_of(1, 3), PathBuf::from("sil-001.png"));
         assert_eq!(c.path_of(0, 1), PathBuf::from("sil.png"));
-        let c = config(&["--views", "3", "-o", "out", "--format", "npy"]).unwrap();
+        let c = config(&["--views", "3", "-o", "out", "--image-format", "npy"]).unwrap();
         assert_eq!(c.path_of(2, 3), PathBuf::from("out/002.npy"));
         assert_eq!(c.cameras, Cameras::Views { n: 3, set: ViewSet::Arc });
         assert_eq!(config(&["--cameras", "c.json", "-o", "a.png", "--light", "camera"]).unwrap().light, None);

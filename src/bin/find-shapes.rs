@@ -31,7 +31,7 @@ enum Shape {
 /// Examples:
 ///   find-shapes foot --faces 100000 -o foot.ply
 ///   find-shapes scan --faces 200000 --seed 7 -o raw-scan.ply
-///   find-shapes sphere --faces 5000 -o - --format obj | head
+///   find-shapes sphere --faces 5000 -o - --output-format obj | head
 #[derive(Debug, Parser)]
 #[command(name = TOOL, version, verbatim_doc_comment)]
 struct Args {
@@ -43,13 +43,12 @@ struct Args {
     #[arg(short = 'n', long, default_value_t = 20_000)]
     faces: usize,
 
-    /// Output mesh (.obj, .ply or .stl); `-` writes stdout (needs --format).
+    /// Output mesh (.obj, .ply or .stl); `-` writes stdout (needs --output-format).
     #[arg(short, long)]
     output: PathBuf,
 
-    /// Output format when writing `-`: obj, ply or stl.
-    #[arg(long, value_name = "obj|ply|stl")]
-    format: Option<String>,
+    #[command(flatten)]
+    output_format: common::OutputFormat,
 
     /// Seed of the random placement of `scan`.
     #[arg(long, default_value_t = 0)]
@@ -61,7 +60,7 @@ fn run() -> Result<ExitCode> {
     if args.faces < 12 {
         return common::usage("--faces must be at least 12");
     }
-    common::mesh_format(&args.output, args.format.as_deref())?;
+    common::mesh_format(&args.output, args.output_format.get())?;
     let f = args.faces as f64;
     let mesh = match args.shape {
         // 12 n² faces.
@@ -76,7 +75,7 @@ fn run() -> Result<ExitCode> {
             shapes::torus(1.0, 0.35, 2 * m, m)
         }
     };
-    common::write_mesh(&args.output, args.format.as_deref(), &mesh)?;
+    common::write_mesh(&args.output, args.output_format.get(), &mesh)?;
     Ok(ExitCode::SUCCESS)
 }
 

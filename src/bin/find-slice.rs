@@ -32,7 +32,7 @@ struct Args {
     /// Input scan (.obj, .ply or .stl); `-` reads stdin (needs --format).
     input: PathBuf,
 
-    /// Output mesh (.obj, .ply or .stl); `-` writes stdout (needs --format or --output-format).
+    /// Output mesh (.obj, .ply or .stl); `-` writes stdout (needs --output-format, or --format for both).
     #[arg(short, long)]
     output: PathBuf,
 
@@ -79,13 +79,11 @@ struct Args {
     #[arg(long, default_value_t = slice::DEFAULT_TOLERANCE)]
     tolerance: f64,
 
-    /// Format of the input when it is `-` (or to override the extension): obj, ply or stl.
-    #[arg(long, value_name = "obj|ply|stl")]
-    format: Option<String>,
+    #[command(flatten)]
+    format: common::InputFormat,
 
-    /// Format of the output when it is `-` (defaults to --format).
-    #[arg(long, value_name = "obj|ply|stl")]
-    output_format: Option<String>,
+    #[command(flatten)]
+    output_format: common::OutputFormat,
 
     /// No messages on stderr except errors.
     #[arg(short, long)]
@@ -158,9 +156,9 @@ fn plane_json(p: &Plane) -> serde_json::Value {
 fn run() -> Result<ExitCode> {
     let args = Args::parse();
     let config = Config::new(&args)?;
-    let out_format = args.output_format.clone().or_else(|| args.format.clone());
-    common::mesh_format(&args.output, out_format.as_deref())?;
-    let mut mesh = common::read_mesh(&args.input, args.format.as_deref())?;
+    let out_format = args.output_format.or(&args.format);
+    common::mesh_format(&args.output, out_format)?;
+    let mut mesh = common::read_mesh(&args.input, args.format.get())?;
     if let Some(path) = &args.cap_mask {
         let mask = find::io::npy::read_npy(path)?
             .to_mask(mesh.face_count(), "--cap-mask")
@@ -182,12 +180,12 @@ fn run() -> Result<ExitCode> {
         );
     }
     let mut out_mesh = sliced.mesh.clone();
-    if common::mesh_format(&args.output, out_format.as_deref())? == MeshFormat::Obj {
+    if common::mesh_format(&args.output, out_format)? == MeshFormat::Obj {
         find::io::obj::add_cap_carrier_uvs(&mut out_mesh);
     }
     // Every output staged first, renamed into place together at the end.
     let mut outputs = common::Outputs::new();
-    common::stage_mesh(&mut outputs, &args.output, out_format.as_deref(), &out_mesh)?;
+    common::stage_mesh(&mut outputs, &args.output, out_format, &out_mesh)?;
     if let (Some(t), Some(side)) = (&args.transform, &config.sidecar) {
         let m = sliced.matrix();
         // Row-major 4×4, as numpy reads it.

@@ -43,7 +43,7 @@ struct Args {
     /// Input mesh (.obj, .ply or .stl); `-` reads stdin (needs --format).
     input: PathBuf,
 
-    /// Output mesh (.obj, .ply or .stl); `-` writes stdout (needs --format or --output-format).
+    /// Output mesh (.obj, .ply or .stl); `-` writes stdout (needs --output-format, or --format for both).
     #[arg(short, long)]
     output: PathBuf,
 
@@ -82,13 +82,11 @@ struct Args {
     #[arg(long, default_value = "FIND", value_name = "MODEL")]
     keypoints_row: String,
 
-    /// Format of the input when it is `-` (or to override the extension): obj, ply or stl.
-    #[arg(long, value_name = "obj|ply|stl")]
-    format: Option<String>,
+    #[command(flatten)]
+    format: common::InputFormat,
 
-    /// Format of the output when it is `-` (defaults to --format).
-    #[arg(long, value_name = "obj|ply|stl")]
-    output_format: Option<String>,
+    #[command(flatten)]
+    output_format: common::OutputFormat,
 
     /// QEM: keep boundary vertices in place.
     #[arg(long)]
@@ -192,12 +190,12 @@ fn run() -> Result<ExitCode> {
         args.face_masks.iter().map(|s| name_and_path(s, "--face-mask")).collect::<Result<_>>()?;
     let out_masks: Vec<(String, PathBuf)> =
         args.write_face_masks.iter().map(|s| name_and_path(s, "--write-face-mask")).collect::<Result<_>>()?;
-    let out_format = args.output_format.clone().or_else(|| args.format.clone());
+    let out_format = args.output_format.or(&args.format);
     let config = Config::new(args)?;
     let args = &config.args;
-    common::mesh_format(&args.output, out_format.as_deref())?;
+    common::mesh_format(&args.output, out_format)?;
 
-    let mut mesh = common::read_mesh(&args.input, args.format.as_deref())?;
+    let mut mesh = common::read_mesh(&args.input, args.format.get())?;
     for (name, path) in &masks {
         let mask = npy::read_face_mask(path, mesh.face_count())?;
         mesh.set_face_mask(name, &mask);
@@ -222,7 +220,7 @@ fn run() -> Result<ExitCode> {
     bar.finish_and_clear();
     // Every output staged first, renamed into place together at the end.
     let mut outputs = common::Outputs::new();
-    common::stage_mesh(&mut outputs, &args.output, out_format.as_deref(), &resampled.mesh)?;
+    common::stage_mesh(&mut outputs, &args.output, out_format, &resampled.mesh)?;
     if let Some(map) = &args.map {
         common::stage_npy(&mut outputs, map, &resampled.map.to_npy())?;
     }

@@ -114,7 +114,7 @@ pub fn sample_points(mesh: &Mesh, options: &HausdorffOptions) -> Vec<Vec3> {
         pts.extend_from_slice(&mesh.positions);
     }
     if options.face_samples > 0 {
-        pts.extend(mesh.sample_surface(options.face_samples, options.seed).iter().map(|s| s.position));
+        pts.extend(mesh.sample_surface_points(options.face_samples, options.seed));
     }
     pts
 }

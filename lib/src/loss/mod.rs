@@ -7,7 +7,7 @@
 //! code's variants in one page.
 //!
 //! - [`chamfer`]: symmetric chamfer between point clouds, squared (official, m²) or plain
-//!   (m) distances, on points drawn with [`draw_surface_samples`] and placed
+//!   (m) distances, on points drawn with [`crate::mesh::draw_surface_samples`] and placed
 //!   differentiably with [`sample_points`].
 //! - [`Smoothness`]: the Laplacian term (cotangent weights as PyTorch3D's `"cot"` method,
 //!   or uniform weights) and the mean squared edge length.
@@ -24,7 +24,7 @@ mod texture;
 
 pub use chamfer::{chamfer, chamfer_trimmed, ChamferDistance};
 pub use contrastive::{contrastive, contrastive_pairs, ContrastiveOptions, Hinge, Similarity};
-pub use sample::{draw_surface_samples, sample_points, SurfaceSamples};
+pub use sample::sample_points;
 pub use smooth::{LaplacianWeights, Smoothness, HERON_CLAMP};
 pub use texture::{
     bilinear, sample_texture, sample_texture_with, texture, texture_with, TextureReduction, TextureSamples,

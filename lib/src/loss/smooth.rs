@@ -1,8 +1,8 @@
 //! The smoothness term: a Laplacian of the predicted mesh and its mean squared edge length.
 
-use super::sample::check_faces;
 use super::{check_points, indices, row_norm2, safe_sqrt, values_f64, vector};
 use crate::error::{Error, Result};
+use crate::mesh::check_faces;
 use crate::mesh::{EdgeMap, Mesh};
 use candle_core::Tensor;
 use glam::Vec3;

@@ -2,6 +2,7 @@
 //! brute-force computations, and the behaviour of the contrastive loss under descent.
 
 use super::*;
+use crate::mesh::draw_surface_samples;
 use crate::shapes;
 use candle_core::{DType, Device, Var};
 use rand::{Rng, SeedableRng};

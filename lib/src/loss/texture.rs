@@ -1,8 +1,8 @@
 //! Ground-truth colours at surface samples, and the masked colour loss.
 
 use super::check_float;
-use super::sample::draw_surface_samples;
 use crate::error::{Error, Result};
+use crate::mesh::draw_surface_samples;
 use crate::mesh::{Mesh, CAP_ATTRIBUTE};
 use candle_core::{DType, Tensor};
 use glam::{Vec2, Vec3};

@@ -13,7 +13,8 @@ mod union_find;
 mod validate;
 
 pub use attributes::{Attribute, AttributeValues};
-pub use sample::SurfaceSample;
+pub(crate) use sample::check_faces;
+pub use sample::{draw_surface_samples, SurfaceSamples};
 pub use topology::{boundary_loops, vertex_faces, EdgeMap, Topology};
 pub use union_find::{face_components, fan_count, UnionFind};
 pub use validate::ValidationReport;

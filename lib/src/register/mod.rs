@@ -243,18 +243,12 @@ impl<'a> Problem<'a> {
     fn sample_template(&mut self, params: &Params, n: usize, seed: u64) -> TemplateSamples {
         params.apply_all(self.options.convention, &self.template.positions, &mut self.moved.positions);
         let s = self.moved.sample_surface(n, seed);
-        let local = s
-            .iter()
-            .map(|s| {
-                let [a, b, c] = self.template.triangle(s.face as usize);
-                a * s.bary.x + b * s.bary.y + c * s.bary.z
-            })
-            .collect();
-        TemplateSamples { local, moved: s.into_iter().map(|s| s.position).collect() }
+        let local = s.positions(&self.template.positions, &self.template.faces);
+        TemplateSamples { local, moved: s.positions(&self.moved.positions, &self.moved.faces) }
     }
 
     fn sample_scan(&self, n: usize, seed: u64) -> Vec<Vec3> {
-        self.scan.sample_surface(n, seed).into_iter().map(|s| s.position).collect()
+        self.scan.sample_surface_points(n, seed)
     }
 
     /// The weighted loss and its gradient with respect to the nine parameters.

@@ -26,7 +26,7 @@ pub struct RealismReport {
 }
 
 fn samples(m: &Mesh, n: usize, seed: u64) -> Vec<Vec3> {
-    m.sample_surface(n, seed).iter().map(|s| s.position).collect()
+    m.sample_surface_points(n, seed)
 }
 
 /// Slices `real` (closed with a `cap` mask, or open) and `synth` (open at the shin) at

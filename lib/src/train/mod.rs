@@ -27,6 +27,6 @@ pub use adam::{Adam, AdamConfig};
 pub use config::{CodeInit, RegisterSettings, StageSettings, TrainConfig};
 pub use dataset::{Annotations, CodeIndex, Entry, Footedness, Scan, Selection, Supervision};
 pub use latents::{Distribution, Latents, PoseExample};
-pub use model_folder::{Codes, CodesIndex, NetworkInput, TemplateFrame, TrainedModel};
+pub use model_folder::{Codes, CodesFile, NetworkInput, TemplateFrame, TrainedModel};
 pub use sample::{CodeSet, Placement};
 pub use trainer::{checkpoints, Data, Event, LogRow, Outcome, Plan, Position, Trainer};

@@ -155,7 +155,7 @@ pub struct ScanCodes {
 
 /// `codes.json`: which rows of the code tables belong to which scan and foot.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
-pub struct CodesIndex {
+pub struct CodesFile {
     /// The supervision the codes were trained under.
     pub supervision: Supervision,
     /// Key of every row of `shape.npy` (Foot IDs, or scan names when unsupervised).
@@ -223,7 +223,7 @@ impl Table {
 #[derive(Debug, Clone)]
 pub struct Codes {
     /// `codes.json`.
-    pub index: CodesIndex,
+    pub index: CodesFile,
     /// `shape.npy`.
     pub shape: Table,
     /// `pose.npy` (`None` for a T-pose-only model).
@@ -235,7 +235,7 @@ pub struct Codes {
 }
 
 impl Codes {
-    /// The position of scan `name` in [`CodesIndex::scans`].
+    /// The position of scan `name` in [`CodesFile::scans`].
     pub fn scan(&self, name: &str) -> Option<&ScanCodes> {
         self.index.scans.iter().find(|s| s.name == name)
     }
@@ -291,7 +291,7 @@ impl TrainedModel {
         let codes = if index_path.is_file() {
             let text =
                 std::fs::read_to_string(&index_path).map_err(|e| Error::io(e).with_path(&index_path))?;
-            let index: CodesIndex = serde_json::from_str(&text)
+            let index: CodesFile = serde_json::from_str(&text)
                 .map_err(|e| Error::parse(format!("codes index: {e}")).with_path(&index_path))?;
             let shape = Table::read(&dir.join("shape.npy"), config.shape_code, index.shape_rows.len())?;
             let texture =

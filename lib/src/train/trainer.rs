@@ -29,7 +29,7 @@ use serde::{Deserialize, Serialize};
 use super::adam::{Adam, AdamConfig};
 use super::config::{CodeInit, TrainConfig};
 use super::dataset::{Annotations, CodeIndex, Scan, Supervision};
-use super::model_folder::{Codes, CodesIndex, NetworkInput, ScanCodes, Table, TemplateFrame};
+use super::model_folder::{Codes, CodesFile, NetworkInput, ScanCodes, Table, TemplateFrame};
 use crate::error::{Error, ErrorKind, Result};
 use crate::loss;
 use crate::mesh::Mesh;
@@ -511,13 +511,14 @@ impl Trainer {
                 };
                 let faces = &self.data.template.faces;
                 let mut rng = StdRng::seed_from_u64(step_seed(seed, stage, step, DRAW_PRED, i));
-                let samples = loss::draw_surface_samples(&values, faces, None, c.chamfer_samples, &mut rng)?;
+                let samples =
+                    crate::mesh::draw_surface_samples(&values, faces, None, c.chamfer_samples, &mut rng)?;
                 let pred = loss::sample_points(&moved, faces, &samples)?;
                 let gt: Vec<f32> = self.data.scans[i]
                     .mesh
-                    .sample_surface(c.chamfer_samples, step_seed(seed, stage, step, DRAW_GT, i))
+                    .sample_surface_points(c.chamfer_samples, step_seed(seed, stage, step, DRAW_GT, i))
                     .iter()
-                    .flat_map(|s| s.position.to_array())
+                    .flat_map(|p| p.to_array())
                     .collect();
                 let gt = Tensor::from_vec(gt, (c.chamfer_samples, 3), d)?;
                 let ch = loss::chamfer_trimmed(&pred, &gt, loss::ChamferDistance::Squared, c.chamfer_trim)?;

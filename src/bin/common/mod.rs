@@ -109,17 +109,76 @@ pub fn is_stdio(path: &Path) -> bool {
     path.as_os_str() == "-"
 }
 
-/// The mesh format of `path`, or of `--format` when given (required for `-`).
-pub fn mesh_format(path: &Path, format: Option<&str>) -> Result<MeshFormat> {
+/// A mesh format named on the command line (`--format`, `--output-format`).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, clap::ValueEnum)]
+pub enum FormatName {
+    /// Wavefront OBJ.
+    Obj,
+    /// Stanford PLY.
+    Ply,
+    /// STL.
+    Stl,
+}
+
+impl From<FormatName> for MeshFormat {
+    fn from(f: FormatName) -> Self {
+        match f {
+            FormatName::Obj => MeshFormat::Obj,
+            FormatName::Ply => MeshFormat::Ply,
+            FormatName::Stl => MeshFormat::Stl,
+        }
+    }
+}
+
+/// `--format`: the format of the input mesh, the same flag in every tool that reads one.
+#[derive(Debug, Clone, clap::Args)]
+pub struct InputFormat {
+    /// Format of the input mesh: needed when it is `-` (stdin), else overrides the extension.
+    #[arg(long, value_enum, value_name = "FORMAT")]
+    pub format: Option<FormatName>,
+}
+
+/// `--output-format`: the format of the output mesh, the same flag in every tool that writes one.
+#[derive(Debug, Clone, clap::Args)]
+pub struct OutputFormat {
+    /// Format of the output mesh: needed when it is `-` (stdout) unless --format says it,
+    /// else overrides the extension.
+    #[arg(long, value_enum, value_name = "FORMAT")]
+    pub output_format: Option<FormatName>,
+}
+
+impl InputFormat {
+    /// The named format, if any.
+    pub fn get(&self) -> Option<MeshFormat> {
+        self.format.map(MeshFormat::from)
+    }
+}
+
+impl OutputFormat {
+    /// The named output format, else `input`'s (a pipeline keeps its format).
+    pub fn or(&self, input: &InputFormat) -> Option<MeshFormat> {
+        self.output_format.or(input.format).map(MeshFormat::from)
+    }
+
+    /// The named output format, if any.
+    pub fn get(&self) -> Option<MeshFormat> {
+        self.output_format.map(MeshFormat::from)
+    }
+}
+
+/// The mesh format of `path`, or `format` when given (required for `-`).
+pub fn mesh_format(path: &Path, format: Option<MeshFormat>) -> Result<MeshFormat> {
     match format {
-        Some(f) => Ok(MeshFormat::from_name(f)?),
-        None if is_stdio(path) => usage("reading or writing '-' needs --format obj|ply"),
+        Some(f) => Ok(f),
+        None if is_stdio(path) => {
+            usage("reading or writing '-' needs its format: --format or --output-format obj|ply|stl")
+        }
         None => Ok(MeshFormat::from_path(path)?),
     }
 }
 
 /// Reads a mesh from a file or, for `-`, from stdin in the given format.
-pub fn read_mesh(path: &Path, format: Option<&str>) -> Result<Mesh> {
+pub fn read_mesh(path: &Path, format: Option<MeshFormat>) -> Result<Mesh> {
     if is_stdio(path) {
         let fmt = mesh_format(path, format)?;
         let mut buf = Vec::new();
@@ -127,9 +186,8 @@ pub fn read_mesh(path: &Path, format: Option<&str>) -> Result<Mesh> {
         let mut r = BufReader::new(&buf[..]);
         return Ok(io::read_mesh_from(&mut r, fmt, Path::new("<stdin>"))?);
     }
-    if let Some(f) = format {
+    if let Some(fmt) = format {
         // An explicit format overrides the extension.
-        let fmt = MeshFormat::from_name(f)?;
         let file = std::fs::File::open(path).map_err(|e| find::Error::io(e).with_path(path))?;
         let mut r = BufReader::new(file);
         return Ok(io::read_mesh_from(&mut r, fmt, path)?);
@@ -143,7 +201,7 @@ pub use find::io::Outputs;
 
 /// Stages a mesh (OBJ files with a texture get their MTL and PNG beside them) or, for
 /// `-`, writes it to stdout at once.
-pub fn stage_mesh(outputs: &mut Outputs, path: &Path, format: Option<&str>, mesh: &Mesh) -> Result<()> {
+pub fn stage_mesh(outputs: &mut Outputs, path: &Path, format: Option<MeshFormat>, mesh: &Mesh) -> Result<()> {
     let fmt = mesh_format(path, format)?;
     if is_stdio(path) {
         let stdout = std::io::stdout();
@@ -156,7 +214,7 @@ pub fn stage_mesh(outputs: &mut Outputs, path: &Path, format: Option<&str>, mesh
 }
 
 /// Writes a mesh to a file atomically (see [`write_atomic`]) or, for `-`, to stdout.
-pub fn write_mesh(path: &Path, format: Option<&str>, mesh: &Mesh) -> Result<()> {
+pub fn write_mesh(path: &Path, format: Option<MeshFormat>, mesh: &Mesh) -> Result<()> {
     let mut o = Outputs::new();
     stage_mesh(&mut o, path, format, mesh)?;
     Ok(o.commit()?)

@@ -222,7 +222,7 @@ impl Trainer {
         let registration = Table { width: 9, values: reg };
         registration.write(&out.join("registration.npy"))?;
         let ix = &self.data.index;
-        let index = CodesIndex {
+        let index = CodesFile {
             supervision: self.config.supervision,
             shape_rows: ix.shape_keys.clone(),
             texture_rows: ix.texture_keys.clone(),
