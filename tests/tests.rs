@@ -9,6 +9,9 @@ mod mesh_core;
 // Registration of a template to scans (library and find-register).
 mod register;
 
+// find-measure against find-synth's ground truth, trimesh sections and files, bad input.
+mod measure;
+
 // The binaries: exit codes, pipes, errors, atomic outputs.
 mod cli;
 

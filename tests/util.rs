@@ -21,6 +21,7 @@ pub fn bin(name: &str) -> Command {
     let path = match name {
         "find-template-resample" => env!("CARGO_BIN_EXE_find-template-resample"),
         "find-info" => env!("CARGO_BIN_EXE_find-info"),
+        "find-measure" => env!("CARGO_BIN_EXE_find-measure"),
         "find-shapes" => env!("CARGO_BIN_EXE_find-shapes"),
         "find-slice" => env!("CARGO_BIN_EXE_find-slice"),
         "find-synth" => env!("CARGO_BIN_EXE_find-synth"),

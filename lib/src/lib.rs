@@ -32,6 +32,8 @@
 //!   pose vocabulary, implicit surface meshed at an exact face count, open shin cut, UV skin
 //!   texture, loose placement) and whole datasets in Foot3D's layout.
 //! - [`fit`]: a trained model fitted (network frozen) to a scan: registration, then codes.
+//! - [`measure`]: foot measurements (lengths, breadths, girths, heights, toe shape) and shoe
+//!   sizes from a mesh, landmarks found from the geometry.
 //! - [`foot3d`]: Foot3D's conventions (annotation file, keypoint names, pose vocabulary)
 //!   shared by `synth` and `train`.
 //! - [`seed`]: seeds derived from seeds (SplitMix64), the one home of reproducible draws.
@@ -58,6 +60,7 @@ pub mod foot3d;
 pub mod geometry;
 pub mod io;
 pub mod loss;
+pub mod measure;
 pub mod mesh;
 pub mod model;
 pub mod register;

@@ -84,8 +84,7 @@ struct Welder {
 
 impl Welder {
     fn vertex(&mut self, p: Vec3) -> u32 {
-        let key = p.to_array().map(|c| if c == 0.0 { 0 } else { c.to_bits() }); // −0 = +0
-        *self.index.entry(key).or_insert_with(|| {
+        *self.index.entry(crate::mesh::position_key(p)).or_insert_with(|| {
             self.positions.push(p);
             (self.positions.len() - 1) as u32
         })

@@ -196,6 +196,19 @@ impl Topology {
     }
 }
 
+/// The key under which positions that are bit-identical (with −0 = +0) are one point.
+pub(crate) fn position_key(p: glam::Vec3) -> [u32; 3] {
+    p.to_array().map(|c| if c == 0.0 { 0 } else { c.to_bits() })
+}
+
+/// For every vertex, the first vertex with a bit-identical position: the map that welds
+/// corners a writer split (trimesh splits vertices at UV seams, STL stores every corner).
+pub fn coincident_vertices(positions: &[glam::Vec3]) -> Vec<u32> {
+    let mut first: std::collections::HashMap<[u32; 3], u32> =
+        std::collections::HashMap::with_capacity(positions.len());
+    positions.iter().enumerate().map(|(i, &p)| *first.entry(position_key(p)).or_insert(i as u32)).collect()
+}
+
 /// The faces around every vertex in CSR form `(offsets, faces)`: vertex `v`'s faces are
 /// `faces[offsets[v]..offsets[v + 1]]`, in increasing face order.
 pub fn vertex_faces(mesh: &Mesh) -> (Vec<u32>, Vec<u32>) {

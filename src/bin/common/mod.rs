@@ -82,7 +82,7 @@ pub fn light_direction(text: &str) -> Result<Option<glam::DVec3>> {
 
 /// The error and its causes on one line, leaving out causes whose text the line already
 /// holds (our library errors quote the I/O error they wrap).
-fn one_line(err: &anyhow::Error) -> String {
+pub fn one_line(err: &anyhow::Error) -> String {
     let mut line = String::new();
     for cause in err.chain() {
         let text = cause.to_string();

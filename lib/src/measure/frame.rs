@@ -1,0 +1,306 @@
+//! The foot frame that every measurement is taken in: the sole plane levelled (z = 0 on
+//! it, +Z up), the foot axis (heel centre → second toe tip) along +X with the pternion at
+//! x = 0, and a left foot's orientation (medial −Y); a right foot is mirrored into it.
+//!
+//! The input must already be roughly in the project's canonical frame (metres, +X
+//! heel→toe, +Z up): `find-slice` and `find-register` put scans there, FIND meshes are
+//! there. What is refined here is the small tilt and turn a scan or a posed foot has; a
+//! mesh in another frame, in millimetres, or without heel and toes is refused with the fix.
+
+use glam::{DMat3, DVec2, DVec3};
+use spade::{DelaunayTriangulation, Point2, Triangulation};
+
+use super::{Side, SolePlane};
+use crate::error::{Error, Result};
+
+/// Extents of a foot: anything outside is in other units or not a foot.
+pub const LENGTH_RANGE: (f64, f64) = (0.10, 0.45);
+
+/// The foot frame: `local = rotation · (input − origin)`, then `y → −y` for a right foot.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct FootFrame {
+    /// Rotation from input axes to foot axes (rows: the foot's X, Y, Z in input coordinates).
+    pub rotation: DMat3,
+    /// The foot frame's origin in input coordinates: the pternion's x, the axis' y, the floor's z.
+    pub origin: DVec3,
+    /// Whether the foot is a right foot (mirrored in y to be measured as a left one).
+    pub right: bool,
+}
+
+impl FootFrame {
+    /// A point of the input in the foot frame.
+    pub fn to_foot(&self, p: DVec3) -> DVec3 {
+        let q = self.rotation * (p - self.origin);
+        if self.right {
+            DVec3::new(q.x, -q.y, q.z)
+        } else {
+            q
+        }
+    }
+
+    /// A foot-frame point back in input coordinates.
+    pub fn to_input(&self, q: DVec3) -> DVec3 {
+        let q = if self.right { DVec3::new(q.x, -q.y, q.z) } else { q };
+        self.rotation.transpose() * q + self.origin
+    }
+
+    /// A foot-frame direction in input coordinates.
+    pub fn direction_to_input(&self, d: DVec3) -> DVec3 {
+        let d = if self.right { DVec3::new(d.x, -d.y, d.z) } else { d };
+        self.rotation.transpose() * d
+    }
+}
+
+/// Extremes of `points` along `axis`.
+fn extent(points: &[DVec3], axis: impl Fn(&DVec3) -> f64) -> (f64, f64) {
+    points.iter().map(axis).fold((f64::MAX, f64::MIN), |(lo, hi), v| (lo.min(v), hi.max(v)))
+}
+
+/// Checks the size and the rough orientation of the input (already in metres).
+pub fn check_canonical(points: &[DVec3]) -> Result<()> {
+    let (x0, x1) = extent(points, |p| p.x);
+    let (y0, y1) = extent(points, |p| p.y);
+    let (z0, z1) = extent(points, |p| p.z);
+    let (lx, ly, lz) = (x1 - x0, y1 - y0, z1 - z0);
+    let longest = lx.max(ly).max(lz);
+    if longest > 10.0 * LENGTH_RANGE.1 {
+        return Err(Error::invalid_data(format!(
+            "the mesh is {longest:.1} units across, a foot is about 0.25 m: it looks like millimetres"
+        ))
+        .with_fix("pass --units mm (or scale it by 0.001)"));
+    }
+    if lx < LENGTH_RANGE.0 {
+        return Err(Error::invalid_data(format!(
+            "the mesh is {:.0} mm long along +X, shorter than any adult foot ({:.0} mm)",
+            lx * 1e3,
+            LENGTH_RANGE.0 * 1e3
+        ))
+        .with_fix(
+            "measure a whole foot in metres in the canonical frame (+X heel→toe, +Z up): a fragment \
+             cannot be measured; run find-slice on a raw scan first",
+        ));
+    }
+    if lx > LENGTH_RANGE.1 {
+        return Err(Error::invalid_data(format!(
+            "the mesh is {:.0} mm long along +X, longer than any foot ({:.0} mm)",
+            lx * 1e3,
+            LENGTH_RANGE.1 * 1e3
+        ))
+        .with_fix("measure a foot sliced above the ankle (find-slice), in metres"));
+    }
+    if lx < 1.4 * ly || lx < 0.9 * lz {
+        return Err(Error::invalid_data(format!(
+            "the mesh is not in the canonical frame: its extents are X {:.0}, Y {:.0}, Z {:.0} mm, \
+             where a foot is longest along X",
+            lx * 1e3,
+            ly * 1e3,
+            lz * 1e3
+        ))
+        .with_fix(
+            "put it in the canonical frame (+X heel→toe, +Z up) with find-slice (a scan) or \
+             find-register (onto the template) first",
+        ));
+    }
+    // The leg rises at the heel end: the highest fifth of the foot lies in the back half
+    // (upside down, the highest part is the sole, spread along the whole foot).
+    let top: Vec<&DVec3> = points.iter().filter(|p| p.z > z1 - 0.2 * lz).collect();
+    let top_x = top.iter().map(|p| p.x).sum::<f64>() / top.len() as f64;
+    if top_x > x0 + 0.45 * lx {
+        return Err(Error::invalid_data(format!(
+            "the mesh is not in the canonical frame: its highest part, where the ankle should be, is \
+             {:.0} % of the way along +X (the ankle is at the heel end, the toes at +X, the sole at −Z)",
+            100.0 * (top_x - x0) / lx
+        ))
+        .with_fix("turn it so the toes point along +X and the sole down (find-slice or find-register put scans in the canonical frame)"));
+    }
+    let bottom_z = points.iter().filter(|p| p.x > x0 + 0.4 * lx).map(|p| p.z).fold(f64::MAX, f64::min);
+    if bottom_z > z0 + 0.5 * lz {
+        return Err(Error::invalid_data(
+            "the mesh is not in the canonical frame: the forefoot is not at the bottom",
+        )
+        .with_fix("turn it so +Z is up (find-slice or find-register put scans in the canonical frame)"));
+    }
+    Ok(())
+}
+
+/// The lower edge of the 2D convex hull of `points` under `at` (the supporting line a
+/// flat floor would touch there): its two ends, or `None` when the points are degenerate.
+pub(crate) fn lower_support(points: &[DVec2], at: f64) -> Option<(DVec2, DVec2)> {
+    // Only the lowest point of every 0.5 mm column can be on the lower hull.
+    let x0 = points.iter().map(|p| p.x).fold(f64::MAX, f64::min);
+    let mut columns: std::collections::BTreeMap<i64, DVec2> = std::collections::BTreeMap::new();
+    for p in points {
+        let c = ((p.x - x0) / 0.0005) as i64;
+        let e = columns.entry(c).or_insert(*p);
+        if p.y < e.y {
+            *e = *p;
+        }
+    }
+    let low: Vec<Point2<f64>> = columns.values().map(|p| Point2::new(p.x, p.y)).collect();
+    let t: DelaunayTriangulation<Point2<f64>> = DelaunayTriangulation::bulk_load(low).ok()?;
+    let mut best: Option<(f64, DVec2, DVec2)> = None;
+    for e in t.convex_hull() {
+        let (a, b) = (e.from().position(), e.to().position());
+        let (a, b) = (DVec2::new(a.x, a.y), DVec2::new(b.x, b.y));
+        let (l, r) = if a.x <= b.x { (a, b) } else { (b, a) };
+        if !(l.x <= at && at <= r.x) || r.x - l.x < 1e-9 {
+            continue;
+        }
+        let y = l.y + (r.y - l.y) * (at - l.x) / (r.x - l.x);
+        if best.is_none_or(|(by, _, _)| y < by) {
+            best = Some((y, l, r));
+        }
+    }
+    best.map(|(_, l, r)| (l, r))
+}
+
+/// A rotation about `axis` by `angle` radians.
+fn rot(axis: DVec3, angle: f64) -> DMat3 {
+    DMat3::from_axis_angle(axis, angle)
+}
+
+/// Levels the sole along the foot: the rotation about Y that makes the line a flat floor
+/// would touch under the heel and the forefoot horizontal (the side view's lower convex
+/// hull under mid-length). Across the foot nothing is turned: an unloaded forefoot is
+/// inverted, its first metatarsal head some 10 mm above the fifth, and rolling it flat
+/// (as standing does) would change every height by as much.
+fn level(points: &[DVec3]) -> DMat3 {
+    let (x0, x1) = extent(points, |p| p.x);
+    let side: Vec<DVec2> = points.iter().map(|p| DVec2::new(p.x, p.z)).collect();
+    match lower_support(&side, x0 + 0.5 * (x1 - x0)) {
+        // The slope dz/dx of the support line; rotating about +Y by atan(slope) flattens it.
+        Some((a, b)) => rot(DVec3::Y, ((b.y - a.y) / (b.x - a.x)).atan()),
+        None => DMat3::IDENTITY,
+    }
+}
+
+/// What [`build`] found on the way, for the report.
+#[derive(Debug, Clone, PartialEq)]
+pub struct FrameNotes {
+    /// Degrees the sole was tilted along the foot (about Y) to level it.
+    pub levelled_deg: f64,
+    /// Degrees the foot axis was turned about Z.
+    pub axis_turn_deg: f64,
+    /// How the side was decided.
+    pub side_from: &'static str,
+    /// Whether the foot axis came from the landmarks (else the input's X axis).
+    pub axis_from_landmarks: bool,
+}
+
+/// Heights below which the heel's back is the pternion (above it: the Achilles, the leg).
+pub const PTERNION_HEIGHT: f64 = 0.15;
+
+/// Moves `local` (foot-frame points) so that the pternion is at x = 0 and the floor at
+/// z = 0; returns the shift subtracted.
+fn zero(local: &mut [DVec3]) -> DVec3 {
+    let (_, x1) = extent(local, |p| p.x);
+    let (x0, _) = extent(local, |p| p.x);
+    let (z0, _) = extent(local, |p| p.z);
+    let l = x1 - x0;
+    let back = local.iter().filter(|p| p.z < z0 + PTERNION_HEIGHT * l).map(|p| p.x).fold(f64::MAX, f64::min);
+    let shift = DVec3::new(back, 0.0, z0);
+    for p in local.iter_mut() {
+        *p -= shift;
+    }
+    shift
+}
+
+/// The foot frame of `points` (metres, roughly canonical): levelled per `sole`, the side
+/// per `side` (`keypoint_side`: whether the keypoints say it is a right foot), the foot axis
+/// from `axis_points` (called on foot-frame points with the pternion at x = 0 and the floor
+/// at z = 0, returning the heel centre's and the second toe tip's (x, y)). Returns the frame
+/// and the foot-frame points.
+pub fn build(
+    points: &[DVec3],
+    sole: SolePlane,
+    side: Side,
+    keypoint_side: Option<bool>,
+    axis_points: impl Fn(&[DVec3]) -> Option<(DVec2, DVec2)>,
+) -> Result<(FootFrame, Vec<DVec3>, FrameNotes)> {
+    check_canonical(points)?;
+    let rotation = match sole {
+        SolePlane::Auto => level(points),
+        SolePlane::Z0 => DMat3::IDENTITY,
+    };
+    let levelled_deg = (rotation.transpose() * DVec3::X).z.asin().to_degrees();
+    let mut frame = FootFrame { rotation, origin: DVec3::ZERO, right: false };
+    let to_foot = |f: &FootFrame| points.iter().map(|&p| f.to_foot(p)).collect::<Vec<DVec3>>();
+    let (right, side_from) = match side {
+        Side::Left => (false, "given (--side left)"),
+        Side::Right => (true, "given (--side right)"),
+        Side::Auto => match keypoint_side {
+            Some(r) => (r, "the keypoints (the big toe is medial)"),
+            None => {
+                let mut local = to_foot(&frame);
+                zero(&mut local);
+                (medial_is_positive_y(&local), "the geometry (the arch and the hallux are medial)")
+            }
+        },
+    };
+    frame.right = right;
+    let mut turn = 0.0;
+    let mut from_landmarks = false;
+    // A few rounds: the axis found in a frame some degrees off moves the landmarks it comes from.
+    for _ in 0..4 {
+        let mut local = to_foot(&frame);
+        zero(&mut local);
+        let Some((heel, toe)) = axis_points(&local) else { break };
+        from_landmarks = true;
+        let d = toe - heel;
+        let angle = d.y.atan2(d.x);
+        turn += angle.to_degrees();
+        // local' = Rz(−angle)·local; with the mirror M, M·R' = Rz(−angle)·M·R gives R' = M·Rz(−angle)·M·R.
+        frame.rotation = rot(DVec3::Z, if right { angle } else { -angle }) * frame.rotation;
+        if angle.abs() < 1e-4 {
+            break;
+        }
+    }
+    // Origin: the pternion at x = 0, the floor at z = 0, the axis (through the heel centre) at y = 0.
+    let mut local = to_foot(&frame);
+    let shift = zero(&mut local);
+    let axis_y = axis_points(&local).map_or(0.0, |(heel, _)| heel.y);
+    let q0 = shift + DVec3::new(0.0, axis_y, 0.0);
+    frame.origin = frame.to_input(q0);
+    for p in &mut local {
+        p.y -= axis_y;
+    }
+    Ok((
+        frame,
+        local,
+        FrameNotes { levelled_deg, axis_turn_deg: turn, side_from, axis_from_landmarks: from_landmarks },
+    ))
+}
+
+/// True when the foot's medial side is +Y (a right foot in the canonical frame): the
+/// medial arch stands higher off the floor than the lateral border, and the hallux is
+/// the tallest toe. Points in the (unmirrored) foot frame, floor at z = 0.
+pub fn medial_is_positive_y(local: &[DVec3]) -> bool {
+    let (_, l) = extent(local, |p| p.x);
+    let mut score = 0.0;
+    // Arch: the lowest point of each side of the midfoot.
+    let mid: Vec<&DVec3> =
+        local.iter().filter(|p| p.x > 0.35 * l && p.x < 0.55 * l && p.z < 0.1 * l).collect();
+    if !mid.is_empty() {
+        let (y0, y1) = mid.iter().fold((f64::MAX, f64::MIN), |(lo, hi), p| (lo.min(p.y), hi.max(p.y)));
+        let low = |keep: &dyn Fn(f64) -> bool| {
+            mid.iter().filter(|p| keep(p.y)).map(|p| p.z).fold(f64::MAX, f64::min)
+        };
+        let (c, h) = (0.5 * (y0 + y1), 0.25 * (y1 - y0));
+        let neg = low(&|y| y < c - h);
+        let pos = low(&|y| y > c + h);
+        if neg < f64::MAX && pos < f64::MAX {
+            score += pos - neg;
+        }
+    }
+    // Hallux: the tallest point of the toes on each side of the axis.
+    let toes: Vec<&DVec3> = local.iter().filter(|p| p.x > 0.85 * l).collect();
+    let (t0, t1) = toes.iter().fold((f64::MAX, f64::MIN), |(lo, hi), p| (lo.min(p.y), hi.max(p.y)));
+    let centre = 0.5 * (t0 + t1);
+    let top =
+        |keep: &dyn Fn(f64) -> bool| toes.iter().filter(|p| keep(p.y)).map(|p| p.z).fold(f64::MIN, f64::max);
+    let (neg, pos) = (top(&|y| y < centre), top(&|y| y > centre));
+    if neg > f64::MIN && pos > f64::MIN {
+        score += pos - neg;
+    }
+    score > 0.0
+}

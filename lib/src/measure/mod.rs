@@ -1,0 +1,611 @@
+//! Foot measurements from a mesh, as a foot scanner's software reports them, for shoe
+//! fitting and orthotics: `find-measure`'s library.
+//!
+//! [`measure`] puts the mesh in the [foot frame](frame) (sole levelled, foot axis from the
+//! heel centre to the second toe tip along +X, pternion at x = 0, a left foot's
+//! orientation), finds the landmarks from the geometry (pternion, toe tips, the medial and
+//! lateral metatarsal heads, heel sides, instep and arch points, malleoli), and measures
+//! between them: lengths and breadths along and across the axis, heights above the sole
+//! plane, girths as a tape laid around a [section]. [`sizes`] turns length and breadth
+//! into shoe sizes. Every definition, with its standard, is in `docs/find-measure.md`.
+//!
+//! Lengths are in metres inside and millimetres in the [`Measurements`] (named `_mm`).
+
+pub mod frame;
+pub mod section;
+pub mod sizes;
+
+use std::collections::BTreeMap;
+
+use glam::{DVec2, DVec3};
+use serde::Serialize;
+
+use crate::error::{Error, Result};
+use crate::mesh::Mesh;
+pub use frame::FootFrame;
+pub use section::TapeLoop;
+pub use sizes::{Loading, ShoeSizes};
+
+/// Which foot the mesh is.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+pub enum Side {
+    /// Decide from the keypoints when the mesh carries them, else from the geometry.
+    #[default]
+    Auto,
+    /// A left foot (medial −Y in the canonical frame).
+    Left,
+    /// A right foot (medial +Y): measured mirrored.
+    Right,
+}
+
+/// Where the sole plane (the floor heights are measured from) is.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+pub enum SolePlane {
+    /// The plane a flat floor would touch under the heel and the forefoot (levels a scan
+    /// tilted along the foot; across, the input's Y is kept horizontal).
+    #[default]
+    Auto,
+    /// The plane z = lowest point, as the mesh stands (a levelled mesh, e.g. a FIND sample).
+    Z0,
+}
+
+/// Options of [`measure`].
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
+pub struct MeasureOptions {
+    /// Which foot.
+    pub side: Side,
+    /// The sole plane.
+    pub sole_plane: SolePlane,
+    /// How the foot was loaded when scanned (for the shoe sizes).
+    pub loading: Loading,
+}
+
+/// The toe-length pattern.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize)]
+#[serde(rename_all = "lowercase")]
+pub enum ToeShape {
+    /// The hallux is the longest (by more than [`SQUARE_TOLERANCE`]).
+    Egyptian,
+    /// The second toe is the longest (Morton's toe).
+    Greek,
+    /// Hallux and second toe within [`SQUARE_TOLERANCE`] of each other.
+    Square,
+}
+
+impl ToeShape {
+    /// The lowercase name.
+    pub fn name(self) -> &'static str {
+        match self {
+            ToeShape::Egyptian => "egyptian",
+            ToeShape::Greek => "greek",
+            ToeShape::Square => "square",
+        }
+    }
+}
+
+/// Hallux and second-toe tips closer than this along the axis make a square forefoot, metres.
+pub const SQUARE_TOLERANCE: f64 = 0.0025;
+
+/// The measurements, in millimetres (the index has no unit).
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct Measurements {
+    /// Pternion to the tip of the longest toe, along the foot axis.
+    pub foot_length_mm: f64,
+    /// Pternion to the medial metatarsal head (metatarsale tibiale), along the axis.
+    pub ball_length_mm: f64,
+    /// The forefoot's greatest breadth across the axis (metatarsale tibiale to fibulare).
+    pub ball_breadth_mm: f64,
+    /// The hindfoot's greatest breadth across the axis, below the malleoli.
+    pub heel_breadth_mm: f64,
+    /// The tape around the ball, in the vertical plane through both metatarsal heads.
+    pub ball_girth_mm: f64,
+    /// The tape around the instep, in the plane across the axis at half the foot length.
+    pub instep_girth_mm: f64,
+    /// The dorsum's height above the sole plane at half the foot length.
+    pub instep_height_mm: f64,
+    /// The medial arch's clearance above the sole plane at 0.45 of the foot length.
+    pub arch_height_mm: f64,
+    /// Arch height index: instep height / ball length (Williams & McClay 2000).
+    pub arch_height_index: f64,
+    /// Bimalleolar breadth, across the axis; `None` when the mesh stops below the malleoli.
+    pub ankle_width_mm: Option<f64>,
+    /// Each toe tip's distance from the pternion along the axis, medial (hallux) first.
+    pub toe_tips_mm: Vec<f64>,
+    /// The longest toe, 1 = hallux; `None` when fewer than two toes are told apart.
+    pub longest_toe: Option<usize>,
+    /// The toe-length pattern; `None` when fewer than two toes are told apart.
+    pub toe_shape: Option<ToeShape>,
+}
+
+/// A girth's plane and tape loop, in input coordinates (metres).
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct Girth {
+    /// A point of the plane.
+    pub point: [f64; 3],
+    /// The plane's unit normal.
+    pub normal: [f64; 3],
+    /// The tape loop's corners.
+    pub polygon: Vec<[f64; 3]>,
+}
+
+/// Everything [`measure`] found.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct Report {
+    /// `left` or `right`.
+    pub side: &'static str,
+    /// The measurements.
+    #[serde(flatten)]
+    pub measurements: Measurements,
+    /// Shoe sizes from length and breadth.
+    pub sizes: ShoeSizes,
+    /// Landmarks by name, input coordinates, metres.
+    pub landmarks: BTreeMap<String, [f64; 3]>,
+    /// The girths' planes and loops, by measurement name.
+    pub girths: BTreeMap<String, Girth>,
+    /// The foot frame: origin and axes (X along the foot, Y lateral for a left foot, Z up) in
+    /// input coordinates.
+    pub frame: FrameReport,
+    /// How things were decided (side, levelling, keypoints).
+    pub notes: Vec<String>,
+}
+
+/// The foot frame in input coordinates.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct FrameReport {
+    /// The pternion's position on the sole plane, on the foot axis.
+    pub origin: [f64; 3],
+    /// Foot axis (heel → toe).
+    pub x: [f64; 3],
+    /// Across the axis (lateral for a left foot, medial for a right one as mirrored back).
+    pub y: [f64; 3],
+    /// Up, normal to the sole plane.
+    pub z: [f64; 3],
+}
+
+/// Area-weighted samples drawn on top of the vertices, so that extremes and profiles are
+/// dense on coarse meshes (a 1,000-vertex FIND sample) too.
+pub const SURFACE_SAMPLES: usize = 40_000;
+
+/// Points of `local` in an x-range (fractions of `l`) below a height (fraction of `l`).
+fn band(local: &[DVec3], l: f64, x: (f64, f64), zmax: f64) -> Vec<DVec3> {
+    local.iter().copied().filter(|p| p.x > x.0 * l && p.x < x.1 * l && p.z < zmax * l).collect()
+}
+
+/// The points with the least and the greatest y.
+fn y_extremes(points: &[DVec3]) -> Option<(DVec3, DVec3)> {
+    let lo = points.iter().copied().min_by(|a, b| a.y.total_cmp(&b.y))?;
+    let hi = points.iter().copied().max_by(|a, b| a.y.total_cmp(&b.y))?;
+    Some((lo, hi))
+}
+
+/// Toe tips: the peaks of the forefoot's front profile (the most anterior point in every
+/// 1 mm strip across the axis) that stand out by at least 1.5 mm from the grooves on both
+/// sides, medial (−y) first, as (x, y).
+pub fn toe_tips(local: &[DVec3]) -> Vec<DVec2> {
+    let l = local.iter().map(|p| p.x).fold(f64::MIN, f64::max);
+    let front: Vec<&DVec3> = local.iter().filter(|p| p.x > 0.7 * l && p.z < 0.3 * l).collect();
+    if front.is_empty() {
+        return Vec::new();
+    }
+    let bin = 0.001;
+    let y0 = front.iter().map(|p| p.y).fold(f64::MAX, f64::min);
+    let y1 = front.iter().map(|p| p.y).fold(f64::MIN, f64::max);
+    let n = ((y1 - y0) / bin) as usize + 1;
+    let mut profile = vec![f64::NAN; n];
+    let mut at = vec![DVec2::ZERO; n];
+    for p in &front {
+        let b = (((p.y - y0) / bin) as usize).min(n - 1);
+        if !(profile[b] >= p.x) {
+            profile[b] = p.x;
+            at[b] = DVec2::new(p.x, p.y);
+        }
+    }
+    // The strips that have points, in order across the axis.
+    let strips: Vec<usize> = (0..n).filter(|&b| !profile[b].is_nan()).collect();
+    let v: Vec<f64> = strips.iter().map(|&b| profile[b]).collect();
+    let prominence = 0.0015;
+    let mut tips = Vec::new();
+    for i in 0..v.len() {
+        // A peak: higher than the strip before (plateaus count once), not lower than the next.
+        if (i > 0 && v[i - 1] >= v[i]) || (i + 1 < v.len() && v[i + 1] > v[i]) {
+            continue;
+        }
+        // The lowest groove on each side before the profile rises above this peak; a side
+        // with nothing on it does not hold the peak down.
+        let side_min = |range: &mut dyn Iterator<Item = usize>| {
+            let mut m = f64::NEG_INFINITY;
+            let mut first = true;
+            for k in range {
+                if v[k] > v[i] {
+                    break;
+                }
+                m = if first { v[k] } else { m.min(v[k]) };
+                first = false;
+            }
+            m
+        };
+        let left = side_min(&mut (0..i).rev());
+        let right = side_min(&mut (i + 1..v.len()));
+        if v[i] - left.max(right) >= prominence {
+            tips.push(at[strips[i]]);
+        }
+    }
+    // No toe stands medial of the longest and more than HALLUX_SHORTFALL behind it (a Greek
+    // hallux is a few mm short): such a peak is a kink of the medial outline (a bunion's).
+    if let Some(k) = (0..tips.len()).max_by(|&a, &b| tips[a].x.total_cmp(&tips[b].x)) {
+        let best = tips[k].x;
+        let mut i = 0;
+        tips.retain(|t| {
+            i += 1;
+            i > k || t.x >= best - HALLUX_SHORTFALL
+        });
+    }
+    // At most five: the most anterior.
+    while tips.len() > 5 {
+        let k = (0..tips.len()).min_by(|&a, &b| tips[a].x.total_cmp(&tips[b].x)).expect("tips");
+        tips.remove(k);
+    }
+    tips
+}
+
+/// How far behind the longest toe a toe medial of it may end, metres.
+pub const HALLUX_SHORTFALL: f64 = 0.012;
+
+/// The heel centre's and the second toe tip's (x, y) in foot-frame points (pternion at
+/// x = 0, floor at z = 0, medial −y): the foot axis' two ends. `None` when fewer than two
+/// toes can be told apart.
+pub fn axis_points(local: &[DVec3]) -> Option<(DVec2, DVec2)> {
+    let l = local.iter().map(|p| p.x).fold(f64::MIN, f64::max);
+    let tips = toe_tips(local);
+    if tips.len() < 2 {
+        return None;
+    }
+    let (lo, hi) = y_extremes(&band(local, l, (0.1, 0.25), 0.15))?;
+    let heel = DVec2::new(0.175 * l, 0.5 * (lo.y + hi.y));
+    Some((heel, tips[1]))
+}
+
+/// Measures a foot. `mesh` is in metres, roughly in the canonical frame (+X heel→toe,
+/// +Z up): `find-slice` or `find-register` put a scan there. Fails with the fix for a mesh
+/// in another frame or units, and for a fragment (too short, or open at the heel or toes).
+pub fn measure(mesh: &Mesh, options: &MeasureOptions) -> Result<Report> {
+    if mesh.faces.is_empty() {
+        return Err(
+            Error::invalid_data("the mesh has no faces").with_fix("measure a triangle mesh of a foot")
+        );
+    }
+    let vertices: Vec<DVec3> = mesh.positions.iter().map(|p| p.as_dvec3()).collect();
+    // Only vertices that faces use: a stray vertex is not part of the foot.
+    let mut used = vec![false; vertices.len()];
+    for t in &mesh.faces {
+        for &i in t {
+            used[i as usize] = true;
+        }
+    }
+    let mut cloud: Vec<DVec3> = vertices.iter().zip(&used).filter(|(_, &u)| u).map(|(p, _)| *p).collect();
+    cloud.extend(mesh.sample_surface_points(SURFACE_SAMPLES, 0).iter().map(|p| p.as_dvec3()));
+    let keypoint_side = keypoint_side(mesh);
+    let (frame, local, notes) =
+        frame::build(&cloud, options.sole_plane, options.side, keypoint_side, axis_points)?;
+    let mut report_notes =
+        vec![format!("side: {} (from {})", if frame.right { "right" } else { "left" }, notes.side_from)];
+    match options.sole_plane {
+        SolePlane::Auto => report_notes.push(format!(
+            "sole plane: levelled under the heel and the forefoot (tilted {:.1}° along the foot)",
+            notes.levelled_deg
+        )),
+        SolePlane::Z0 => report_notes.push("sole plane: z = the lowest point (--sole-plane z0)".into()),
+    }
+    if notes.axis_from_landmarks {
+        report_notes.push(format!(
+            "foot axis: heel centre → second toe tip (turned {:.1}° from the input's X)",
+            notes.axis_turn_deg
+        ));
+    } else {
+        report_notes.push("foot axis: the input's X (fewer than two toes told apart)".into());
+    }
+    if !mesh.keypoints.is_empty() {
+        report_notes.push(format!(
+            "keypoints: {} carried ({}), used for the side",
+            mesh.keypoints.len(),
+            mesh.keypoints.keys().cloned().collect::<Vec<_>>().join(", ")
+        ));
+    }
+    let local_vertices: Vec<DVec3> = vertices.iter().map(|&p| frame.to_foot(p)).collect();
+    check_closed_ends(mesh, &local_vertices, &used)?;
+    let l = local.iter().map(|p| p.x).fold(f64::MIN, f64::max);
+    let top = local.iter().map(|p| p.z).fold(f64::MIN, f64::max);
+    let mut landmarks: BTreeMap<String, DVec3> = BTreeMap::new();
+    let longest = local.iter().copied().max_by(|a, b| a.x.total_cmp(&b.x)).expect("points");
+    landmarks.insert("toe tip (longest)".into(), longest);
+    let pternion = local
+        .iter()
+        .copied()
+        .filter(|p| p.z < frame::PTERNION_HEIGHT * l)
+        .min_by(|a, b| a.x.total_cmp(&b.x))
+        .expect("points");
+    landmarks.insert("pternion".into(), pternion);
+    // Ball: the forefoot's medial and lateral extremes.
+    let ball = band(&local, l, (0.55, 0.85), 0.2);
+    let (mt1, mt5) = y_extremes(&ball)
+        .ok_or_else(|| Error::invalid_data("the mesh has no forefoot").with_fix("measure a whole foot"))?;
+    landmarks.insert("metatarsale tibiale".into(), mt1);
+    landmarks.insert("metatarsale fibulare".into(), mt5);
+    let heel = band(&local, l, (0.1, 0.25), 0.15);
+    let (heel_med, heel_lat) = y_extremes(&heel)
+        .ok_or_else(|| Error::invalid_data("the mesh has no heel").with_fix("measure a whole foot"))?;
+    landmarks.insert("heel medial".into(), heel_med);
+    landmarks.insert("heel lateral".into(), heel_lat);
+    // Instep and arch on the exact sections across the axis (not on samples: the dorsum
+    // slopes, so a slab's highest sample would depend on where the samples fell).
+    let across = |x: f64, zmax: f64| {
+        section::crossings(&local_vertices, &mesh.faces, DVec3::new(x, 0.0, 0.0), DVec3::X, |p| p.z < zmax)
+    };
+    let instep = across(0.5 * l, 0.5 * l)
+        .into_iter()
+        .max_by(|a, b| a.z.total_cmp(&b.z))
+        .ok_or_else(|| Error::invalid_data("the mesh has no midfoot").with_fix("measure a whole foot"))?;
+    landmarks.insert("instep".into(), instep);
+    // Arch: the lowest point of the medial sole at 0.45 L.
+    let slab = across(0.45 * l, 0.1 * l);
+    let ymin = slab.iter().map(|p| p.y).fold(f64::MAX, f64::min);
+    let arch =
+        slab.iter().copied().filter(|p| p.y < 0.5 * ymin).min_by(|a, b| a.z.total_cmp(&b.z)).ok_or_else(
+            || Error::invalid_data("the mesh has no medial arch").with_fix("measure a whole foot"),
+        )?;
+    landmarks.insert("arch".into(), arch);
+    // Malleoli: the breadth of the ankle between 0.2 and 0.45 L up, behind mid-foot.
+    let ankle: Vec<DVec3> = local
+        .iter()
+        .copied()
+        .filter(|p| p.x > 0.05 * l && p.x < 0.45 * l && p.z > 0.2 * l && p.z < 0.45 * l)
+        .collect();
+    let ankle_width = if top > 0.4 * l {
+        y_extremes(&ankle).map(|(m, lat)| {
+            landmarks.insert("malleolus medial".into(), m);
+            landmarks.insert("malleolus lateral".into(), lat);
+            lat.y - m.y
+        })
+    } else {
+        report_notes.push(format!(
+            "ankle width: not measured (the mesh stops {:.0} mm above the sole, below the malleoli)",
+            top * 1e3
+        ));
+        None
+    };
+    // Toes.
+    let tips = toe_tips(&local);
+    for (k, t) in tips.iter().enumerate().take(5) {
+        let z = local
+            .iter()
+            .filter(|p| (p.y - t.y).abs() < 0.0005 && (p.x - t.x).abs() < 0.0005)
+            .map(|p| p.z)
+            .fold(f64::NAN, f64::max);
+        landmarks
+            .insert(format!("toe tip {}", k + 1), DVec3::new(t.x, t.y, if z.is_nan() { 0.0 } else { z }));
+    }
+    let (longest_toe, toe_shape) = if tips.len() >= 2 {
+        let d = tips[0].x - tips[1].x;
+        let shape = if d.abs() <= SQUARE_TOLERANCE {
+            ToeShape::Square
+        } else if d > 0.0 {
+            ToeShape::Egyptian
+        } else {
+            ToeShape::Greek
+        };
+        let k = (0..tips.len()).max_by(|&a, &b| tips[a].x.total_cmp(&tips[b].x)).unwrap_or(0);
+        (Some(k + 1), Some(shape))
+    } else {
+        (None, None)
+    };
+    // Girths, cut on the vertices and faces in the foot frame.
+    let below = |zmax: f64| move |p: DVec3| p.z < zmax;
+    let ball_normal = {
+        let d = DVec3::new(mt5.x - mt1.x, mt5.y - mt1.y, 0.0);
+        d.cross(DVec3::Z).normalize()
+    };
+    let ball_loop =
+        girth(&local_vertices, &mesh.faces, mt1, ball_normal, below(0.3 * l)).ok_or_else(|| {
+            Error::invalid_data("the ball section is empty").with_fix("measure a whole, closed foot")
+        })?;
+    let instep_point = DVec3::new(0.5 * l, 0.0, 0.0);
+    let instep_loop = girth(&local_vertices, &mesh.faces, instep_point, DVec3::X, below(0.5 * l))
+        .ok_or_else(|| {
+            Error::invalid_data("the instep section is empty").with_fix("measure a whole, closed foot")
+        })?;
+    let ball_length = mt1.x;
+    let measurements = Measurements {
+        foot_length_mm: (longest.x - pternion.x) * 1e3,
+        ball_length_mm: ball_length * 1e3,
+        ball_breadth_mm: (mt5.y - mt1.y) * 1e3,
+        heel_breadth_mm: (heel_lat.y - heel_med.y) * 1e3,
+        ball_girth_mm: ball_loop.perimeter * 1e3,
+        instep_girth_mm: instep_loop.perimeter * 1e3,
+        instep_height_mm: instep.z * 1e3,
+        arch_height_mm: arch.z * 1e3,
+        arch_height_index: instep.z / ball_length,
+        ankle_width_mm: ankle_width.map(|w| w * 1e3),
+        toe_tips_mm: tips.iter().map(|t| t.x * 1e3).collect(),
+        longest_toe,
+        toe_shape,
+    };
+    let sizes = sizes::shoe_sizes(measurements.foot_length_mm, measurements.ball_breadth_mm, options.loading);
+    if options.loading == Loading::Unloaded {
+        report_notes.push(format!(
+            "shoe sizes: from the standing length and breadth estimated from this unloaded foot (×{:.3}, ×{:.3}; --loading standing if it stood)",
+            sizes::STANDING_LENGTH,
+            sizes::STANDING_BREADTH
+        ));
+    }
+    let to_input = |q: DVec3| frame.to_input(q).to_array();
+    let mut girths = BTreeMap::new();
+    for (name, point, normal, tape) in
+        [("ball_girth", mt1, ball_normal, &ball_loop), ("instep_girth", instep_point, DVec3::X, &instep_loop)]
+    {
+        girths.insert(
+            name.to_string(),
+            Girth {
+                point: to_input(point),
+                normal: frame.direction_to_input(normal).to_array(),
+                polygon: tape.polygon.iter().map(|&q| to_input(q)).collect(),
+            },
+        );
+    }
+    let frame_report = FrameReport {
+        origin: to_input(DVec3::ZERO),
+        x: frame.direction_to_input(DVec3::X).to_array(),
+        y: frame.direction_to_input(DVec3::Y).to_array(),
+        z: frame.direction_to_input(DVec3::Z).to_array(),
+    };
+    Ok(Report {
+        side: if frame.right { "right" } else { "left" },
+        measurements,
+        sizes,
+        landmarks: landmarks.into_iter().map(|(k, v)| (k, to_input(v))).collect(),
+        girths,
+        frame: frame_report,
+        notes: report_notes,
+    })
+}
+
+/// The tape around the section of the foot-frame mesh by the plane through `point` with
+/// `normal`, in foot coordinates.
+fn girth(
+    local: &[DVec3],
+    faces: &[[u32; 3]],
+    point: DVec3,
+    normal: DVec3,
+    keep: impl Fn(DVec3) -> bool,
+) -> Option<TapeLoop> {
+    let pts = section::crossings(local, faces, point, normal, keep);
+    let u = if normal.z.abs() < 0.9 { DVec3::Z.cross(normal).normalize() } else { DVec3::X };
+    let v = normal.cross(u);
+    section::tape(&pts, point, u, v)
+}
+
+/// Whether the keypoints say a right foot: the big toe on the +Y side of the little toe.
+fn keypoint_side(mesh: &Mesh) -> Option<bool> {
+    let big = *mesh.keypoints.get("big toe")? as usize;
+    let little = *mesh.keypoints.get("little toe")? as usize;
+    let (b, s) = (mesh.positions.get(big)?, mesh.positions.get(little)?);
+    Some(b.y > s.y)
+}
+
+/// Refuses a mesh whose open boundary reaches the heel's back or the toes' front: a scan
+/// that misses them measures short.
+fn check_closed_ends(mesh: &Mesh, local: &[DVec3], used: &[bool]) -> Result<()> {
+    let l = local.iter().zip(used).filter(|(_, &u)| u).map(|(p, _)| p.x).fold(f64::MIN, f64::max);
+    // Corners a writer split at seams are one vertex here, so seams are not openings.
+    let weld = crate::mesh::coincident_vertices(&mesh.positions);
+    let welded =
+        Mesh::new(mesh.positions.clone(), mesh.faces.iter().map(|t| t.map(|i| weld[i as usize])).collect());
+    let loops = crate::mesh::boundary_loops(&welded);
+    for lp in &loops {
+        for &v in lp {
+            let p = local[v as usize];
+            let end = if p.x > l - 0.004 {
+                Some("toes")
+            } else if p.x < 0.004 && p.z < frame::PTERNION_HEIGHT * l {
+                Some("heel")
+            } else {
+                None
+            };
+            if let Some(end) = end {
+                return Err(Error::invalid_data(format!(
+                    "the mesh is open at the {end} (a boundary edge {:.1} mm from the {} end): the scan misses part of the foot",
+                    if end == "toes" { (l - p.x) * 1e3 } else { p.x * 1e3 },
+                    if end == "toes" { "front" } else { "back" }
+                ))
+                .with_fix("measure a scan that covers the whole foot below the ankle (fill the hole first)"));
+            }
+        }
+    }
+    Ok(())
+}
+
+/// The mesh with the landmarks and the tape loops drawn on it, for checking where each
+/// number comes from: the foot light grey, every landmark a red octahedron (3 mm), each
+/// girth a blue tube (1 mm) and the foot axis a yellow one. Input coordinates; no UVs,
+/// texture or attributes (the drawing adds faces).
+pub fn landmarks_mesh(mesh: &Mesh, report: &Report) -> Mesh {
+    let mut positions = mesh.positions.clone();
+    let mut faces = mesh.faces.clone();
+    let mut colors = vec![glam::Vec3::splat(0.8); positions.len()];
+    let red = glam::Vec3::new(0.9, 0.1, 0.1);
+    for p in report.landmarks.values() {
+        marker(&mut positions, &mut faces, &mut colors, DVec3::from_array(*p), 0.003, red);
+    }
+    let blue = glam::Vec3::new(0.1, 0.3, 0.95);
+    for g in report.girths.values() {
+        let n = g.polygon.len();
+        for i in 0..n {
+            let (a, b) = (DVec3::from_array(g.polygon[i]), DVec3::from_array(g.polygon[(i + 1) % n]));
+            tube(&mut positions, &mut faces, &mut colors, a, b, 0.0007, blue);
+        }
+    }
+    let o = DVec3::from_array(report.frame.origin);
+    let x = DVec3::from_array(report.frame.x);
+    let yellow = glam::Vec3::new(0.95, 0.85, 0.1);
+    tube(
+        &mut positions,
+        &mut faces,
+        &mut colors,
+        o,
+        o + x * report.measurements.foot_length_mm * 1e-3,
+        0.0007,
+        yellow,
+    );
+    let mut out = Mesh::new(positions, faces);
+    out.colors = Some(colors);
+    out
+}
+
+fn marker(
+    positions: &mut Vec<glam::Vec3>,
+    faces: &mut Vec<[u32; 3]>,
+    colors: &mut Vec<glam::Vec3>,
+    c: DVec3,
+    r: f64,
+    color: glam::Vec3,
+) {
+    let base = positions.len() as u32;
+    for d in [DVec3::X, DVec3::NEG_X, DVec3::Y, DVec3::NEG_Y, DVec3::Z, DVec3::NEG_Z] {
+        positions.push((c + d * r).as_vec3());
+        colors.push(color);
+    }
+    // Octahedron: corners +X 0, −X 1, +Y 2, −Y 3, +Z 4, −Z 5; faces counter-clockwise outside.
+    for [a, b, t] in [[0, 2, 4], [2, 1, 4], [1, 3, 4], [3, 0, 4], [2, 0, 5], [1, 2, 5], [3, 1, 5], [0, 3, 5]]
+    {
+        faces.push([base + a, base + b, base + t]);
+    }
+}
+
+fn tube(
+    positions: &mut Vec<glam::Vec3>,
+    faces: &mut Vec<[u32; 3]>,
+    colors: &mut Vec<glam::Vec3>,
+    a: DVec3,
+    b: DVec3,
+    r: f64,
+    color: glam::Vec3,
+) {
+    let d = b - a;
+    if d.length() < 1e-9 {
+        return;
+    }
+    let u = d.normalize().any_orthonormal_vector();
+    let v = d.normalize().cross(u);
+    let base = positions.len() as u32;
+    for end in [a, b] {
+        for k in 0..3 {
+            let t = std::f64::consts::TAU * k as f64 / 3.0;
+            positions.push((end + (u * t.cos() + v * t.sin()) * r).as_vec3());
+            colors.push(color);
+        }
+    }
+    for k in 0..3u32 {
+        let (i, j) = (k, (k + 1) % 3);
+        faces.push([base + i, base + j, base + 3 + j]);
+        faces.push([base + i, base + 3 + j, base + 3 + i]);
+    }
+}

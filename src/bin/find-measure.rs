@@ -1,0 +1,329 @@
+//! `find-measure`: foot measurements and shoe sizes from a mesh.
+
+mod common;
+
+use anyhow::{Context, Result};
+use clap::{Parser, ValueEnum};
+use common::{note, usage};
+use find::measure::{self, Loading, MeasureOptions, Report, Side, SolePlane};
+use find::Mesh;
+use std::io::Write;
+use std::path::{Path, PathBuf};
+use std::process::ExitCode;
+
+const TOOL: &str = "find-measure";
+
+/// Measure feet for shoe fitting and orthotics: foot length, ball length, ball and heel
+/// breadth, ball and instep girth, instep and arch height, arch height index, ankle width,
+/// toe tips and toe shape, and shoe sizes (Mondopoint, EU, UK, US, breadth class).
+///
+/// The mesh is in metres in the canonical frame (+X heel→toe, +Z up), as find-slice,
+/// find-register and FIND write them; a right foot is measured as such. Definitions and
+/// standards: docs/find-measure.md.
+///
+/// Examples:
+///   find-measure fit.ply
+///   find-measure fits/*/fit.ply --csv > measurements.csv
+///   find-measure scan.ply --json --landmarks-ply check.ply --picture check.png
+///   find-measure scan-mm.stl --units mm --side right
+#[derive(Debug, Parser)]
+#[command(name = TOOL, version, verbatim_doc_comment)]
+struct Args {
+    /// Meshes to measure (.obj, .ply or .stl; `-` reads stdin with --format).
+    #[arg(required = true)]
+    inputs: Vec<PathBuf>,
+
+    /// One JSON object per mesh (landmarks, girth loops and notes included).
+    #[arg(long, conflicts_with = "csv")]
+    json: bool,
+
+    /// One CSV row per mesh, with a header.
+    #[arg(long)]
+    csv: bool,
+
+    /// Which foot: decided from the keypoints or the geometry, or given.
+    #[arg(long, value_enum, default_value_t = SideArg::Auto)]
+    side: SideArg,
+
+    /// The sole plane: levelled under the heel and ball, or z = the lowest point as it stands.
+    #[arg(long, value_enum, default_value_t = SoleArg::Auto)]
+    sole_plane: SoleArg,
+
+    /// How the foot was loaded when scanned (shoe sizes are of the standing foot).
+    #[arg(long, value_enum, default_value_t = LoadingArg::Unloaded)]
+    loading: LoadingArg,
+
+    /// Units of the input's coordinates.
+    #[arg(long, value_enum, default_value_t = Units::M)]
+    units: Units,
+
+    /// Keypoints (FIND keypoints CSV of vertex indices) for meshes on the template's vertices.
+    #[arg(long, value_name = "KEYPOINTS.csv")]
+    keypoints: Option<PathBuf>,
+
+    /// The row of --keypoints to use.
+    #[arg(long, default_value = "FIND", value_name = "MODEL")]
+    keypoints_row: String,
+
+    /// Write the mesh with the landmarks (red), girth loops (blue) and foot axis (yellow) drawn
+    /// (one input only).
+    #[arg(long, value_name = "OUT.ply")]
+    landmarks_ply: Option<PathBuf>,
+
+    /// Render that drawing from both sides and above into one PNG (one input only).
+    #[arg(long, value_name = "OUT.png")]
+    picture: Option<PathBuf>,
+
+    #[command(flatten)]
+    format: common::InputFormat,
+
+    /// No messages on stderr except errors.
+    #[arg(short, long)]
+    quiet: bool,
+}
+
+#[derive(Debug, Clone, Copy, PartialEq, Eq, ValueEnum)]
+enum SideArg {
+    /// From the keypoints when the mesh has them, else from the geometry.
+    Auto,
+    Left,
+    Right,
+}
+
+#[derive(Debug, Clone, Copy, PartialEq, Eq, ValueEnum)]
+enum SoleArg {
+    /// The plane a flat floor would touch under the heel and the ball.
+    Auto,
+    /// z = the lowest point.
+    Z0,
+}
+
+#[derive(Debug, Clone, Copy, PartialEq, Eq, ValueEnum)]
+enum LoadingArg {
+    /// Held in the air (Foot3D, FIND).
+    Unloaded,
+    /// Standing on a scanner's platform.
+    Standing,
+}
+
+#[derive(Debug, Clone, Copy, PartialEq, Eq, ValueEnum)]
+enum Units {
+    /// Metres.
+    M,
+    /// Millimetres (scaled by 0.001 on reading).
+    Mm,
+}
+
+impl Args {
+    fn options(&self) -> MeasureOptions {
+        MeasureOptions {
+            side: match self.side {
+                SideArg::Auto => Side::Auto,
+                SideArg::Left => Side::Left,
+                SideArg::Right => Side::Right,
+            },
+            sole_plane: match self.sole_plane {
+                SoleArg::Auto => SolePlane::Auto,
+                SoleArg::Z0 => SolePlane::Z0,
+            },
+            loading: match self.loading {
+                LoadingArg::Unloaded => Loading::Unloaded,
+                LoadingArg::Standing => Loading::Standing,
+            },
+        }
+    }
+}
+
+/// Reads one input in metres with its keypoints.
+fn load(args: &Args, path: &Path) -> Result<Mesh> {
+    let mut mesh = common::read_mesh(path, args.format.get())?;
+    if args.units == Units::Mm {
+        for p in &mut mesh.positions {
+            *p *= 1e-3;
+        }
+    }
+    if let Some(csv) = &args.keypoints {
+        let k = find::io::read_keypoints_csv(csv, &args.keypoints_row)?;
+        if let Some((name, &i)) = k.iter().find(|(_, &i)| i as usize >= mesh.vertex_count()) {
+            anyhow::bail!(find::Error::invalid_data(format!(
+                "keypoint '{name}' is vertex {i}, but {} has {} vertices",
+                path.display(),
+                mesh.vertex_count()
+            ))
+            .with_path(csv)
+            .with_fix("give keypoints of the template this mesh was sampled on"));
+        }
+        mesh.keypoints = k;
+    }
+    Ok(mesh)
+}
+
+/// The CSV columns: name and value of each scalar of a report.
+fn columns(r: &Report) -> Vec<(&'static str, String)> {
+    let m = &r.measurements;
+    let f = |x: f64| format!("{x:.2}");
+    let opt = |x: Option<f64>| x.map_or(String::new(), f);
+    vec![
+        ("side", r.side.to_string()),
+        ("foot_length_mm", f(m.foot_length_mm)),
+        ("ball_length_mm", f(m.ball_length_mm)),
+        ("ball_breadth_mm", f(m.ball_breadth_mm)),
+        ("heel_breadth_mm", f(m.heel_breadth_mm)),
+        ("ball_girth_mm", f(m.ball_girth_mm)),
+        ("instep_girth_mm", f(m.instep_girth_mm)),
+        ("instep_height_mm", f(m.instep_height_mm)),
+        ("arch_height_mm", f(m.arch_height_mm)),
+        ("arch_height_index", format!("{:.4}", m.arch_height_index)),
+        ("ankle_width_mm", opt(m.ankle_width_mm)),
+        ("longest_toe", m.longest_toe.map_or(String::new(), |t| t.to_string())),
+        ("toe_shape", m.toe_shape.map_or(String::new(), |t| t.name().to_string())),
+        ("mondopoint", r.sizes.mondopoint.clone()),
+        ("eu", format!("{}", r.sizes.eu)),
+        ("uk", format!("{}", r.sizes.uk)),
+        ("us_men", format!("{}", r.sizes.us_men)),
+        ("us_women", format!("{}", r.sizes.us_women)),
+        ("breadth_class", r.sizes.breadth_class.to_string()),
+    ]
+}
+
+/// A CSV field, quoted when it needs to be.
+fn csv_field(s: &str) -> String {
+    if s.contains([',', '"', '\n']) {
+        format!("\"{}\"", s.replace('"', "\"\""))
+    } else {
+        s.to_string()
+    }
+}
+
+fn table(out: &mut impl Write, file: &str, r: &Report) -> std::io::Result<()> {
+    let m = &r.measurements;
+    writeln!(out, "{file} ({} foot)", r.side)?;
+    let rows: Vec<(&str, String)> = vec![
+        ("foot length", format!("{:.1} mm", m.foot_length_mm)),
+        ("ball length", format!("{:.1} mm", m.ball_length_mm)),
+        ("ball breadth", format!("{:.1} mm", m.ball_breadth_mm)),
+        ("heel breadth", format!("{:.1} mm", m.heel_breadth_mm)),
+        ("ball girth", format!("{:.1} mm", m.ball_girth_mm)),
+        ("instep girth", format!("{:.1} mm", m.instep_girth_mm)),
+        ("instep height", format!("{:.1} mm", m.instep_height_mm)),
+        ("arch height", format!("{:.1} mm", m.arch_height_mm)),
+        ("arch height index", format!("{:.3}", m.arch_height_index)),
+        ("ankle width", m.ankle_width_mm.map_or("-".into(), |w| format!("{w:.1} mm"))),
+        (
+            "toes",
+            match (m.toe_shape, m.longest_toe) {
+                (Some(s), Some(t)) => {
+                    format!("{} (longest: toe {t}), {} tips told apart", s.name(), m.toe_tips_mm.len())
+                }
+                _ => "-".into(),
+            },
+        ),
+        (
+            "shoe size",
+            format!(
+                "Mondopoint {}, EU {}, UK {}, US men {}, US women {}, {} ({:.3})",
+                r.sizes.mondopoint,
+                r.sizes.eu,
+                r.sizes.uk,
+                r.sizes.us_men,
+                r.sizes.us_women,
+                r.sizes.breadth_class,
+                r.sizes.breadth_ratio
+            ),
+        ),
+    ];
+    for (k, v) in rows {
+        writeln!(out, "  {k:<18} {v}")?;
+    }
+    for n in &r.notes {
+        writeln!(out, "  note: {n}")?;
+    }
+    Ok(())
+}
+
+fn run() -> Result<ExitCode> {
+    let args = Args::parse();
+    if (args.landmarks_ply.is_some() || args.picture.is_some()) && args.inputs.len() != 1 {
+        return usage("--landmarks-ply and --picture draw one mesh: give one input");
+    }
+    if let Some(p) = &args.picture {
+        if p.extension().and_then(|e| e.to_str()).map(str::to_ascii_lowercase).as_deref() != Some("png") {
+            return usage(format!("--picture {}: the picture is a .png", p.display()));
+        }
+    }
+    let options = args.options();
+    let stdout = std::io::stdout();
+    let mut out = std::io::BufWriter::new(stdout.lock());
+    let mut failed = 0;
+    let mut header = false;
+    for (k, input) in args.inputs.iter().enumerate() {
+        let name = input.display().to_string();
+        let result = load(&args, input).and_then(|mesh| {
+            let r = measure::measure(&mesh, &options).map_err(|e| e.with_path(input))?;
+            Ok((mesh, r))
+        });
+        let (mesh, report) = match result {
+            Ok(x) => x,
+            Err(e) => {
+                eprintln!("{TOOL}: {}", common::one_line(&e));
+                failed += 1;
+                continue;
+            }
+        };
+        if args.json {
+            let mut v = serde_json::to_value(&report)?;
+            v.as_object_mut().expect("object").insert("file".into(), name.clone().into());
+            serde_json::to_writer(&mut out, &v)?;
+            writeln!(out)?;
+        } else if args.csv {
+            let cols = columns(&report);
+            if !header {
+                let names: Vec<&str> = std::iter::once("file").chain(cols.iter().map(|c| c.0)).collect();
+                writeln!(out, "{}", names.join(","))?;
+                header = true;
+            }
+            let values: Vec<String> =
+                std::iter::once(csv_field(&name)).chain(cols.iter().map(|c| csv_field(&c.1))).collect();
+            writeln!(out, "{}", values.join(","))?;
+        } else {
+            if k > 0 {
+                writeln!(out)?;
+            }
+            table(&mut out, &name, &report)?;
+        }
+        if args.landmarks_ply.is_some() || args.picture.is_some() {
+            let drawing = measure::landmarks_mesh(&mesh, &report);
+            let mut outputs = common::Outputs::new();
+            if let Some(p) = &args.landmarks_ply {
+                common::stage_mesh(&mut outputs, p, None, &drawing)?;
+            }
+            if let Some(p) = &args.picture {
+                let views = find::render::preview::views_around(&drawing, 512)?;
+                common::stage(&mut outputs, p, |tmp| {
+                    let (w, h, px) = &views;
+                    Ok(find::render::png::write_png8(tmp, *w, *h, 3, px)?)
+                })?;
+            }
+            outputs.commit().context("writing the drawing")?;
+        }
+    }
+    out.flush()?;
+    if failed > 0 {
+        note(TOOL, false, format!("{failed} of {} meshes could not be measured", args.inputs.len()));
+        return Ok(ExitCode::from(common::EXIT_BAD_INPUT));
+    }
+    Ok(ExitCode::SUCCESS)
+}
+
+fn main() -> ExitCode {
+    common::main_with(TOOL, run)
+}
+
+#[cfg(test)]
+mod tests {
+    #[test]
+    fn verify_cli() {
+        use clap::CommandFactory;
+        super::Args::command().debug_assert();
+    }
+}

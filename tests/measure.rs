@@ -1,0 +1,312 @@
+//! find-measure driven as a user runs it: synthetic feet against the ground truth
+//! find-synth records, girths against trimesh sections, files written by trimesh, a right
+//! foot, another resolution, the FIND template, and bad input.
+
+use crate::util::{self, bin, run, tempdir};
+use find::Mesh;
+use glam::Vec3;
+use serde_json::Value;
+use std::path::{Path, PathBuf};
+
+fn stderr(o: &std::process::Output) -> String {
+    String::from_utf8_lossy(&o.stderr).into_owned()
+}
+
+/// A find-synth dataset in the canonical frame: `subjects` feet, `scans` scans each (A is
+/// the T-pose), and each scan's OBJ with its ground truth (`synth.shape_params`).
+fn dataset(dir: &Path, subjects: usize, scans: usize, seed: u64) -> Vec<(PathBuf, Value)> {
+    let o = run(bin("find-synth").arg("-o").arg(dir).args([
+        "--subjects",
+        &subjects.to_string(),
+        "--scans-per-subject",
+        &scans.to_string(),
+        "--faces",
+        "20000",
+        "--placement",
+        "canonical",
+        "--seed",
+        &seed.to_string(),
+        "--quiet",
+    ]));
+    assert!(o.status.success(), "{}", stderr(&o));
+    let ann: Value =
+        serde_json::from_str(&std::fs::read_to_string(dir.join("annotations.json")).unwrap()).unwrap();
+    ann["data"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .map(|e| {
+            let (f, s) = (e["Foot ID"].as_str().unwrap(), e["Scan ID"].as_str().unwrap());
+            (dir.join(f).join(s).join(e["OBJ file"].as_str().unwrap()), e.clone())
+        })
+        .collect()
+}
+
+/// find-measure --json over `paths` with `extra` flags: one report per path.
+fn measure(paths: &[&Path], extra: &[&str]) -> Vec<Value> {
+    let o = run(bin("find-measure").args(paths).arg("--json").args(extra));
+    assert!(o.status.success(), "{}", stderr(&o));
+    String::from_utf8_lossy(&o.stdout).lines().map(util::json).collect()
+}
+
+fn mm(r: &Value, key: &str) -> f64 {
+    r[key].as_f64().unwrap_or_else(|| panic!("{key} missing in {r}"))
+}
+
+/// The measurements that the ground truth has, as (report key, truth key).
+const TRUTH: [(&str, &str); 6] = [
+    ("foot_length_mm", "foot_length"),
+    ("ball_breadth_mm", "ball_breadth"),
+    ("heel_breadth_mm", "heel_breadth"),
+    ("instep_height_mm", "instep_height"),
+    ("arch_height_mm", "arch_height"),
+    ("ankle_width_mm", "ankle_width"),
+];
+
+/// Signed errors (measured − truth, mm) of every report against its entry's truth.
+fn errors(reports: &[Value], entries: &[&Value]) -> Vec<[f64; 6]> {
+    reports
+        .iter()
+        .zip(entries)
+        .map(|(r, e)| {
+            let id = &e["synth"]["shape_params"];
+            let mut out = [0.0; 6];
+            for (k, (key, truth)) in TRUTH.iter().enumerate() {
+                out[k] = mm(r, key) - id[*truth].as_f64().unwrap() * 1e3;
+            }
+            out
+        })
+        .collect()
+}
+
+fn summary(errs: &[[f64; 6]]) -> String {
+    TRUTH
+        .iter()
+        .enumerate()
+        .map(|(k, (name, _))| {
+            let v: Vec<f64> = errs.iter().map(|e| e[k]).collect();
+            let mae = v.iter().map(|x| x.abs()).sum::<f64>() / v.len() as f64;
+            let bias = v.iter().sum::<f64>() / v.len() as f64;
+            let max = v.iter().map(|x| x.abs()).fold(0.0, f64::max);
+            format!("{name}: MAE {mae:.2} bias {bias:+.2} max {max:.2}")
+        })
+        .collect::<Vec<_>>()
+        .join("\n")
+}
+
+/// T-pose synthetic feet measured through the binary against the dimensions find-synth
+/// built them with: mean absolute errors within 1.5 mm (length) and 2 mm (breadths, instep
+/// height). The generator's arch and ankle parameters are shape-model scales, not what its
+/// mesh measures (its own test finds 15 mm of medial clearance for a 21 mm arch parameter),
+/// so they are reported, not held; the arch is held against the FIND template instead.
+/// docs/find-measure.md gives the 60-foot distribution (`make measure-study`).
+#[test]
+fn synthetic_feet_measure_their_ground_truth() {
+    let dir = tempdir();
+    let data = dataset(dir.path(), 6, 1, 11);
+    let paths: Vec<&Path> = data.iter().map(|(p, _)| p.as_path()).collect();
+    let reports = measure(&paths, &[]);
+    let entries: Vec<&Value> = data.iter().map(|(_, e)| e).collect();
+    let errs = errors(&reports, &entries);
+    let s = summary(&errs);
+    eprintln!("{s}");
+    let mae = |k: usize| errs.iter().map(|e| e[k].abs()).sum::<f64>() / errs.len() as f64;
+    assert!(mae(0) < 1.5, "foot length\n{s}");
+    assert!(mae(1) < 2.0, "ball breadth\n{s}");
+    assert!(mae(2) < 2.0, "heel breadth\n{s}");
+    assert!(mae(3) < 2.0, "instep height\n{s}");
+    for (r, e) in reports.iter().zip(&entries) {
+        assert_eq!(r["side"], "left");
+        let truth = e["synth"]["shape_params"]["toe_type"].as_str().unwrap().to_lowercase();
+        eprintln!("toe shape {} (truth {truth})", r["toe_shape"]);
+    }
+}
+
+/// The ball and instep girths equal the convex hull of trimesh's section of the same mesh
+/// by the planes find-measure reports, within 1 %.
+#[test]
+fn girths_match_trimesh_sections() {
+    let Some(py) = util::python() else { return };
+    let dir = tempdir();
+    let data = dataset(dir.path(), 2, 1, 5);
+    for (path, _) in &data {
+        let o = run(bin("find-measure").arg(path).arg("--json"));
+        assert!(o.status.success(), "{}", stderr(&o));
+        let report = dir.path().join("report.json");
+        std::fs::write(&report, &o.stdout).unwrap();
+        let r = util::json(&String::from_utf8_lossy(&o.stdout));
+        let reference = util::json(&util::run_python(&py, "measure_girth.py", &[path, &report]));
+        for key in ["ball_girth", "instep_girth"] {
+            let ours = mm(&r, &format!("{key}_mm"));
+            let theirs = reference[key].as_f64().unwrap() * 1e3;
+            eprintln!("{key}: {ours:.2} mm, trimesh + scipy {theirs:.2} mm");
+            assert!((ours - theirs).abs() / theirs < 0.01, "{key}: {ours} vs {theirs}");
+        }
+    }
+}
+
+/// Files written by trimesh (binary STL, binary PLY, and a PLY in millimetres read with
+/// --units mm) measure as the OBJ find-synth wrote; the millimetre file without --units is
+/// refused with the fix.
+#[test]
+fn files_trimesh_wrote_measure_the_same() {
+    let Some(py) = util::python() else { return };
+    let dir = tempdir();
+    let data = dataset(&dir.path().join("d"), 1, 1, 3);
+    let obj = &data[0].0;
+    let out = dir.path().join("t");
+    util::run_python(&py, "measure_girth.py", &[&"export", obj, &out]);
+    let base = &measure(&[obj], &[])[0];
+    for (file, extra) in [("foot.stl", &[][..]), ("foot.ply", &[]), ("foot-mm.ply", &["--units", "mm"])] {
+        let r = &measure(&[&out.join(file)], extra)[0];
+        for (key, _) in TRUTH {
+            let (a, b) = (mm(base, key), mm(r, key));
+            // STL welds corners and drops nothing: the same surface, other samples.
+            assert!((a - b).abs() < 0.3, "{file} {key}: {b} vs {a}");
+        }
+    }
+    let o = run(bin("find-measure").arg(out.join("foot-mm.ply")));
+    assert_eq!(o.status.code(), Some(1), "{}", stderr(&o));
+    assert!(stderr(&o).contains("foot-mm.ply") && stderr(&o).contains("--units mm"), "{}", stderr(&o));
+}
+
+fn mirrored(m: &Mesh) -> Mesh {
+    let mut r = Mesh::new(
+        m.positions.iter().map(|p| Vec3::new(p.x, -p.y, p.z)).collect(),
+        m.faces.iter().map(|&[a, b, c]| [a, c, b]).collect(),
+    );
+    r.keypoints = m.keypoints.clone();
+    r
+}
+
+/// A right foot (the left one mirrored) is found to be right and measures the same; a foot
+/// resampled to a quarter of its faces measures within the tolerances of the goals.
+#[test]
+fn a_right_foot_and_another_resolution_measure_the_same() {
+    let dir = tempdir();
+    let data = dataset(&dir.path().join("d"), 1, 1, 7);
+    let obj = &data[0].0;
+    let left = find::io::read_mesh(obj).unwrap();
+    let right_path = dir.path().join("right.ply");
+    find::io::write_mesh(&right_path, &mirrored(&left)).unwrap();
+    // Without its UVs (whose seams would hold the decimation back), at a quarter of the faces.
+    let bare = dir.path().join("bare.ply");
+    find::io::write_mesh(&bare, &Mesh::new(left.positions.clone(), left.faces.clone())).unwrap();
+    let low = dir.path().join("low.ply");
+    let o = run(bin("find-template-resample").arg(&bare).arg("-o").arg(&low).args(["--faces", "5000"]));
+    assert!(o.status.success(), "{}", stderr(&o));
+    let r = measure(&[obj, &right_path, &low], &[]);
+    assert_eq!((r[0]["side"].as_str(), r[1]["side"].as_str()), (Some("left"), Some("right")));
+    for (key, _) in TRUTH {
+        let (a, b, c) = (mm(&r[0], key), mm(&r[1], key), mm(&r[2], key));
+        eprintln!("{key}: left {a:.2}, mirrored {b:.2}, 5,000 faces {c:.2}");
+        assert!((a - b).abs() < 0.3, "mirrored {key}: {b} vs {a}");
+        assert!((a - c).abs() < 1.5, "5,000 faces {key}: {c} vs {a}");
+    }
+    // Told the wrong side, the arch is looked for on the lateral border: lower.
+    let wrong = measure(&[&right_path], &["--side", "left"]);
+    assert!(mm(&wrong[0], "arch_height_mm") < mm(&r[1], "arch_height_mm") - 3.0);
+}
+
+/// The FIND template (a real Foot3D scan) measures as the dimensions the project measured
+/// it at for find-synth (docs/find-synth.md: 255.3 mm long, ball 0.352 L, heel 0.243 L,
+/// instep 0.355 L, arch 0.083 L), with its keypoints deciding the side.
+#[test]
+fn the_find_template_measures_as_documented() {
+    let Some(shared) = util::shared_data() else { return };
+    let t = shared.join("find-template");
+    let r =
+        &measure(&[&t.join("template.obj")], &["--keypoints", t.join("keypoints.csv").to_str().unwrap()])[0];
+    eprintln!("{}", serde_json::to_string_pretty(&r["notes"]).unwrap());
+    let l = 255.3;
+    for (key, want, tol) in [
+        ("foot_length_mm", l, 3.0),
+        ("ball_breadth_mm", 0.352 * l, 2.0),
+        ("heel_breadth_mm", 0.243 * l, 2.0),
+        ("instep_height_mm", 0.355 * l, 2.0),
+        ("arch_height_mm", 0.083 * l, 2.0),
+    ] {
+        assert!((mm(r, key) - want).abs() < tol, "{key}: {} vs {want:.1}", mm(r, key));
+    }
+    assert_eq!(r["side"], "left");
+    assert!(r["notes"].to_string().contains("keypoints"), "{}", r["notes"]);
+    assert_eq!(r["toe_shape"], "egyptian");
+}
+
+/// Bad input: another frame, upside down, a fragment without toes, a mesh in millimetres,
+/// a drawing for two inputs; in a batch the good files are still measured, the bad one is
+/// named and the exit status is 1; nothing is drawn when the measure fails.
+#[test]
+fn bad_input_is_refused_with_the_fix() {
+    let dir = tempdir();
+    let data = dataset(&dir.path().join("d"), 1, 1, 2);
+    let obj = &data[0].0;
+    let foot = find::io::read_mesh(obj).unwrap();
+    let write = |name: &str, f: &dyn Fn(Vec3) -> Vec3, keep: &dyn Fn(Vec3) -> bool| {
+        let mut m = Mesh::new(foot.positions.iter().map(|&p| f(p)).collect(), foot.faces.clone());
+        m.faces.retain(|t| t.iter().all(|&i| keep(foot.positions[i as usize])));
+        let p = dir.path().join(name);
+        find::io::write_mesh(&p, &m).unwrap();
+        p
+    };
+    let turned = write("turned.ply", &|p| Vec3::new(-p.y, p.x, p.z), &|_| true);
+    let upside = write("upside.ply", &|p| Vec3::new(p.x, -p.y, -p.z), &|_| true);
+    let reversed = write("reversed.ply", &|p| Vec3::new(-p.x, -p.y, p.z), &|_| true);
+    let l = foot.positions.iter().map(|p| p.x).fold(f32::MIN, f32::max);
+    let no_toes = write("no-toes.ply", &|p| p, &|p| p.x < 0.8 * l);
+    let mm = write("mm.ply", &|p| p * 1000.0, &|_| true);
+    for (p, want) in [
+        (&turned, "canonical frame"),
+        (&upside, "canonical frame"),
+        (&reversed, "canonical frame"),
+        (&no_toes, "open at the toes"),
+        (&mm, "--units mm"),
+    ] {
+        let png = dir.path().join("x.png");
+        let o = run(bin("find-measure").arg(p).arg("--picture").arg(&png));
+        assert_eq!(o.status.code(), Some(1), "{}: {}", p.display(), stderr(&o));
+        let e = stderr(&o);
+        assert!(e.contains(&*p.file_name().unwrap().to_string_lossy()) && e.contains(want), "{want}: {e}");
+        assert!(!png.exists());
+    }
+    // A batch: the good rows are written, the bad file named, exit 1.
+    let o = run(bin("find-measure").arg(obj).arg(&turned).arg(obj).arg("--csv"));
+    assert_eq!(o.status.code(), Some(1), "{}", stderr(&o));
+    let csv = String::from_utf8_lossy(&o.stdout).into_owned();
+    assert_eq!(csv.lines().count(), 3, "{csv}");
+    assert!(csv.lines().next().unwrap().starts_with("file,side,foot_length_mm,"), "{csv}");
+    assert!(stderr(&o).contains("turned.ply") && stderr(&o).contains("1 of 3"), "{}", stderr(&o));
+    // Usage: a drawing of two meshes, a picture that is not a PNG.
+    let o = run(bin("find-measure").arg(obj).arg(obj).arg("--landmarks-ply").arg(dir.path().join("l.ply")));
+    assert_eq!(o.status.code(), Some(2), "{}", stderr(&o));
+    let o = run(bin("find-measure").arg(obj).arg("--picture").arg(dir.path().join("l.jpg")));
+    assert_eq!(o.status.code(), Some(2), "{}", stderr(&o));
+    // A missing file.
+    let o = run(bin("find-measure").arg(dir.path().join("missing.ply")));
+    assert_eq!(o.status.code(), Some(1));
+    assert!(stderr(&o).contains("missing.ply"), "{}", stderr(&o));
+}
+
+/// The drawing: the mesh plus a marker per landmark and tubes along the girths and the
+/// axis, coloured; the picture a PNG of three views; the table names every measurement.
+#[test]
+fn landmarks_are_drawn_and_pictured() {
+    let dir = tempdir();
+    let data = dataset(&dir.path().join("d"), 1, 1, 4);
+    let obj = &data[0].0;
+    let (ply, png) = (dir.path().join("l.ply"), dir.path().join("l.png"));
+    let o = run(bin("find-measure").arg(obj).arg("--landmarks-ply").arg(&ply).arg("--picture").arg(&png));
+    assert!(o.status.success(), "{}", stderr(&o));
+    let table = String::from_utf8_lossy(&o.stdout);
+    for row in ["foot length", "ball girth", "instep girth", "arch height", "shoe size", "note: side: left"] {
+        assert!(table.contains(row), "{row} in\n{table}");
+    }
+    let foot = find::io::read_mesh(obj).unwrap();
+    let drawn = find::io::read_mesh(&ply).unwrap();
+    assert!(drawn.vertex_count() > foot.vertex_count() + 6 * 10);
+    let colors = drawn.colors.as_ref().expect("colours");
+    assert!(colors.iter().any(|c| c.x > 0.8 && c.y < 0.2), "red markers");
+    assert!(colors.iter().any(|c| c.z > 0.8 && c.x < 0.2), "blue loops");
+    let img = image::open(&png).unwrap();
+    assert_eq!((img.width(), img.height()), (3 * 512, 512));
+}
