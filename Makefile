@@ -28,7 +28,7 @@ BENCH_VENV ?= .venv-bench
 RELEASE := target/release
 DEMO    ?= out/demo
 
-.PHONY: all build test venv lint doc demo bench bench-slice bench-render bench-synth data data-preview resample register slice clean bench-venv train-demo bench-model fit
+.PHONY: all build test venv lint doc demo bench bench-slice bench-render bench-synth data data-preview resample register slice clean bench-venv train-demo bench-model fit measure-study bench-measure
 .DELETE_ON_ERROR:
 
 all: build
@@ -131,6 +131,10 @@ train-demo: build
 	$(RELEASE)/find-fit images --model $(TRAIN_OUT)/model -t $(TRAIN_OUT)/template-2k.ply --cameras $(TRAIN_OUT)/fit-cams.json \
 	    --masks $(TRAIN_OUT)/fit-masks -o $(TRAIN_OUT)/fit-images --force
 	$(RELEASE)/find-info --reference $(TRAIN_OUT)/fit-target.ply $(TRAIN_OUT)/fit-images/fit.ply
+	@# What the fit is for: the fitted foot measured beside the foot it was fitted to.
+	$(RELEASE)/find-measure $(TRAIN_OUT)/fit-target.ply $(TRAIN_OUT)/fit-images/fit.ply --csv > $(TRAIN_OUT)/fit-measurements.csv
+	$(RELEASE)/find-measure $(TRAIN_OUT)/fit-images/fit.ply --landmarks-ply $(TRAIN_OUT)/fit-landmarks.ply \
+	    --picture $(TRAIN_OUT)/fit-landmarks.png
 	@if [ -f $(OFFICIAL)/model.onnx ]; then \
 	    set -e; rm -rf $(TRAIN_OUT)/official $(TRAIN_OUT)/official-sweep; mkdir -p $(TRAIN_OUT)/official-sweep; \
 	    echo "the official network ($(OFFICIAL)):"; \
@@ -140,8 +144,19 @@ train-demo: build
 	    $(RELEASE)/find-train sample --model $(TRAIN_OUT)/official -t $(OFFICIAL)/template.obj \
 	        --pose-example 0 --pose-example 10 --pose-example 20 --pose-example 30 --pose-example 40 --pose-example 50 \
 	        -o $(TRAIN_OUT)/official-sweep/pose.ply --contact-sheet $(TRAIN_OUT)/official-poses.png; \
+	    $(RELEASE)/find-measure $(TRAIN_OUT)/official-sweep/shape-*.ply; \
 	else echo "($(OFFICIAL) is absent: the official network is not sampled)"; fi
 	@echo "contact sheets: $(TRAIN_OUT)/mean-20k.png $(TRAIN_OUT)/shape-sweep.png$$( [ -f $(OFFICIAL)/model.onnx ] && echo ' $(TRAIN_OUT)/official-shape-sweep.png $(TRAIN_OUT)/official-poses.png')"
+
+# find-measure against find-synth's ground truth on 60 feet (20 subjects × 3 poses), in the
+# canonical frame and, as raw scans would be, sliced into it by find-synth --slice.
+measure-study: build venv
+	$(PY) scripts/measure_study.py $(RELEASE) out/measure-study/canonical 20 3 100 canonical
+	$(PY) scripts/measure_study.py $(RELEASE) out/measure-study/loose 20 3 100 loose
+
+# find-measure against trimesh + scipy on the FIND template (in-process and whole process).
+bench-measure: build venv
+	$(PY) scripts/bench_measure.py --bin $(RELEASE) --mesh $(OFFICIAL)/../find-template/template.obj
 
 bench: build venv
 	$(PY) scripts/bench.py --bin $(RELEASE) --work out/bench

@@ -6,7 +6,8 @@ reports it (`make measure-study`).
 Generates SUBJECTS x SCANS_PER_SUBJECT scans (scan A is the T-pose, the others Foot3D's
 poses) with find-synth, measures every scan with find-measure --json in one call (timed),
 and prints, per measurement, the error distribution (measured - truth, mm) over all scans
-and over the T-pose scans, the toe-shape agreement, and the side found. With PLACEMENT
+and over the T-pose scans, against the dimensions of each foot's rest-posture surface
+(`synth.dimensions`) and against the shape model's parameters (`synth.shape_params`), the toe-shape agreement, and the side found. With PLACEMENT
 `loose`, the scans are first put in the canonical frame by find-synth --slice (FIND's
 preprocessing), as a user's raw scans would be.
 """
@@ -53,12 +54,16 @@ pairs = [
     ("ankle_width_mm", "ankle_width"),
 ]
 print(f"{len(reports)} of {len(paths)} scans measured in {seconds:.2f} s (one find-measure process)")
-for label, keep in (("all poses", lambda e: True), ("T-pose", lambda e: e["Scan ID"] == "A")):
+for (label, keep), (truth_name, block) in [
+    (t, b)
+    for b in (("the rest-posture surface (synth.dimensions)", "dimensions"), ("the shape parameters (synth.shape_params)", "shape_params"))
+    for t in (("all poses", lambda e: True), ("T-pose", lambda e: e["Scan ID"] == "A"))
+]:
     rows = [(e, reports[p]) for e, p in zip(entries, paths) if p in reports and keep(e)]
-    print(f"\n{label}: {len(rows)} scans; error = measured - truth, mm")
+    print(f"\n{label}: {len(rows)} scans; error = measured - truth, mm; truth: {truth_name}")
     print(f"{'measurement':<18} {'MAE':>6} {'bias':>6} {'SD':>6} {'p90 |e|':>8} {'max |e|':>8}")
     for key, truth in pairs:
-        err = np.array([r[key] - e["synth"]["shape_params"][truth] * 1e3 for e, r in rows if r.get(key) is not None])
+        err = np.array([r[key] - e["synth"][block][truth] * 1e3 for e, r in rows if r.get(key) is not None])
         if len(err) == 0:
             continue
         a = np.abs(err)
@@ -74,7 +79,12 @@ for label, keep in (("all poses", lambda e: True), ("T-pose", lambda e: e["Scan 
 # Where the posed feet differ most in length: the pose changes the foot (curled toes are
 # shorter), which the rest-posture truth does not.
 rows = [(e, reports[p]) for e, p in zip(entries, paths) if p in reports]
-worst = sorted(rows, key=lambda er: -abs(er[1]["foot_length_mm"] - er[0]["synth"]["shape_params"]["foot_length"] * 1e3))
+worst = sorted(rows, key=lambda er: -abs(er[1]["foot_length_mm"] - er[0]["synth"]["dimensions"]["foot_length"] * 1e3))
 print("\nlargest foot-length differences (measured - truth, mm; pose):")
 for e, r in worst[:6]:
-    print(f"  {r['foot_length_mm'] - e['synth']['shape_params']['foot_length'] * 1e3:+6.1f}  {', '.join(e['pose'])}")
+    print(f"  {r['foot_length_mm'] - e['synth']['dimensions']['foot_length'] * 1e3:+6.1f}  {', '.join(e['pose'])}")
+still = [(e, r) for e, r in rows if not any("Toe" in p for p in e["pose"])]
+if still:
+    err = np.array([r["foot_length_mm"] - e["synth"]["dimensions"]["foot_length"] * 1e3 for e, r in still])
+    print(f"foot length over the {len(still)} scans whose pose leaves the toes at rest: "
+          f"MAE {np.abs(err).mean():.2f} mm, bias {err.mean():+.2f}, max {np.abs(err).max():.2f}")

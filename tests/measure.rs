@@ -69,7 +69,7 @@ fn errors(reports: &[Value], entries: &[&Value]) -> Vec<[f64; 6]> {
         .iter()
         .zip(entries)
         .map(|(r, e)| {
-            let id = &e["synth"]["shape_params"];
+            let id = &e["synth"]["dimensions"];
             let mut out = [0.0; 6];
             for (k, (key, truth)) in TRUTH.iter().enumerate() {
                 out[k] = mm(r, key) - id[*truth].as_f64().unwrap() * 1e3;
@@ -95,11 +95,10 @@ fn summary(errs: &[[f64; 6]]) -> String {
 }
 
 /// T-pose synthetic feet measured through the binary against the dimensions find-synth
-/// built them with: mean absolute errors within 1.5 mm (length) and 2 mm (breadths, instep
-/// height). The generator's arch and ankle parameters are shape-model scales, not what its
-/// mesh measures (its own test finds 15 mm of medial clearance for a 21 mm arch parameter),
-/// so they are reported, not held; the arch is held against the FIND template instead.
-/// docs/find-measure.md gives the 60-foot distribution (`make measure-study`).
+/// records for each foot's rest-posture surface (`synth.dimensions`, measured on the signed
+/// distance field, independently of find::measure): mean absolute errors within the goals,
+/// 1.5 mm for the length and 2 mm for breadths and heights. docs/find-measure.md gives the
+/// 60-foot distribution across poses (`make measure-study`).
 #[test]
 fn synthetic_feet_measure_their_ground_truth() {
     let dir = tempdir();
@@ -115,11 +114,17 @@ fn synthetic_feet_measure_their_ground_truth() {
     assert!(mae(1) < 2.0, "ball breadth\n{s}");
     assert!(mae(2) < 2.0, "heel breadth\n{s}");
     assert!(mae(3) < 2.0, "instep height\n{s}");
+    assert!(mae(4) < 2.0, "arch height\n{s}");
+    assert!(mae(5) < 2.0, "ankle width\n{s}");
+    let mut agree = 0;
     for (r, e) in reports.iter().zip(&entries) {
         assert_eq!(r["side"], "left");
         let truth = e["synth"]["shape_params"]["toe_type"].as_str().unwrap().to_lowercase();
         eprintln!("toe shape {} (truth {truth})", r["toe_shape"]);
+        agree += usize::from(r["toe_shape"] == truth.as_str());
     }
+    // 60 of 60 T-pose feet agree in the study; one miss is allowed here.
+    assert!(agree + 1 >= reports.len(), "toe shape agrees on {agree} of {}", reports.len());
 }
 
 /// The ball and instep girths equal the convex hull of trimesh's section of the same mesh
@@ -201,7 +206,9 @@ fn a_right_foot_and_another_resolution_measure_the_same() {
         let (a, b, c) = (mm(&r[0], key), mm(&r[1], key), mm(&r[2], key));
         eprintln!("{key}: left {a:.2}, mirrored {b:.2}, 5,000 faces {c:.2}");
         assert!((a - b).abs() < 0.3, "mirrored {key}: {b} vs {a}");
-        assert!((a - c).abs() < 1.5, "5,000 faces {key}: {c} vs {a}");
+        // The goals' tolerances: 1.5 mm for the length, 2 mm for breadths and heights.
+        let tol = if key == "foot_length_mm" { 1.5 } else { 2.0 };
+        assert!((a - c).abs() < tol, "5,000 faces {key}: {c} vs {a}");
     }
     // Told the wrong side, the arch is looked for on the lateral border: lower.
     let wrong = measure(&[&right_path], &["--side", "left"]);

@@ -162,8 +162,9 @@ pub struct FrameReport {
     pub z: [f64; 3],
 }
 
-/// Area-weighted samples drawn on top of the vertices, so that extremes and profiles are
-/// dense on coarse meshes (a 1,000-vertex FIND sample) too.
+/// Points the landmarks are found on: the vertices, topped up with area-weighted samples
+/// (seeded) to this many, so that extremes and profiles are dense on coarse meshes (a
+/// 1,000-vertex FIND sample) too.
 pub const SURFACE_SAMPLES: usize = 40_000;
 
 /// Points of `local` in an x-range (fractions of `l`) below a height (fraction of `l`).
@@ -248,6 +249,11 @@ pub fn toe_tips(local: &[DVec3]) -> Vec<DVec2> {
     tips
 }
 
+/// Where along the foot (fractions of its length) the metatarsal heads are looked for: the
+/// first metatarsal head lies at about 0.74 L (ANSUR II's ball-of-foot length), the fifth
+/// at about 0.64 L; beyond 0.8 L the widest point can be the hallux itself.
+pub const BALL_BAND: (f64, f64) = (0.6, 0.8);
+
 /// How far behind the longest toe a toe medial of it may end, metres.
 pub const HALLUX_SHORTFALL: f64 = 0.012;
 
@@ -283,7 +289,8 @@ pub fn measure(mesh: &Mesh, options: &MeasureOptions) -> Result<Report> {
         }
     }
     let mut cloud: Vec<DVec3> = vertices.iter().zip(&used).filter(|(_, &u)| u).map(|(p, _)| *p).collect();
-    cloud.extend(mesh.sample_surface_points(SURFACE_SAMPLES, 0).iter().map(|p| p.as_dvec3()));
+    let extra = SURFACE_SAMPLES.saturating_sub(cloud.len());
+    cloud.extend(mesh.sample_surface_points(extra, 0).iter().map(|p| p.as_dvec3()));
     let keypoint_side = keypoint_side(mesh);
     let (frame, local, notes) =
         frame::build(&cloud, options.sole_plane, options.side, keypoint_side, axis_points)?;
@@ -326,7 +333,7 @@ pub fn measure(mesh: &Mesh, options: &MeasureOptions) -> Result<Report> {
         .expect("points");
     landmarks.insert("pternion".into(), pternion);
     // Ball: the forefoot's medial and lateral extremes.
-    let ball = band(&local, l, (0.55, 0.85), 0.2);
+    let ball = band(&local, l, (BALL_BAND.0, BALL_BAND.1), 0.2);
     let (mt1, mt5) = y_extremes(&ball)
         .ok_or_else(|| Error::invalid_data("the mesh has no forefoot").with_fix("measure a whole foot"))?;
     landmarks.insert("metatarsale tibiale".into(), mt1);

@@ -18,6 +18,7 @@
 
 pub mod anatomy;
 pub mod dataset;
+pub mod dimensions;
 pub mod identity;
 pub mod mesher;
 pub mod pose;
@@ -171,6 +172,11 @@ pub struct Hole {
 pub struct ScanTruth {
     /// Identity (shape) parameters.
     pub shape_params: Identity,
+    /// The identity's dimensions measured on its rest-posture surface (see
+    /// [`dimensions`]): what a measuring tool should find, where `shape_params` are the
+    /// shape model's scales. Absent in annotations written before it was recorded.
+    #[serde(default)]
+    pub dimensions: Option<dimensions::Dimensions>,
     /// The same as a packed vector (see [`Identity::to_vector`]).
     pub shape_vector: Vec<f64>,
     /// Pose labels.
@@ -256,7 +262,7 @@ pub fn rest_cut_normal() -> DVec3 {
 }
 
 /// The leg axis point at height `z` above the floor (canonical frame), metres.
-fn leg_axis_point(length: f64, z: f64) -> DVec3 {
+pub(crate) fn leg_axis_point(length: f64, z: f64) -> DVec3 {
     let p0 = DVec3::new(0.165, 0.015, 0.20) * length;
     let d = DVec3::new(-0.02, 0.005, 0.2).normalize();
     p0 + d * ((z - p0.z) / d.z)
@@ -527,6 +533,7 @@ pub fn scan(
     let truth = ScanTruth {
         shape_vector: identity.to_vector(),
         shape_params: identity.clone(),
+        dimensions: Some(dimensions::rest_dimensions(identity)),
         pose_labels: pose.labels.clone(),
         pose_code: code,
         joint_angles_deg: pose.angles.clone(),
