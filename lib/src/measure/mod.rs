@@ -162,9 +162,9 @@ pub struct FrameReport {
     pub z: [f64; 3],
 }
 
-/// Points the landmarks are found on: the vertices, topped up with area-weighted samples
-/// (seeded) to this many, so that extremes and profiles are dense on coarse meshes (a
-/// 1,000-vertex FIND sample) too.
+/// Area-weighted samples (seeded) that the landmarks are found on besides the vertices, so
+/// that extremes and the toe profile are dense however the mesh is tessellated (a
+/// 1,000-vertex FIND sample, a scan whose every corner a writer split).
 pub const SURFACE_SAMPLES: usize = 40_000;
 
 /// Points of `local` in an x-range (fractions of `l`) below a height (fraction of `l`).
@@ -172,11 +172,30 @@ fn band(local: &[DVec3], l: f64, x: (f64, f64), zmax: f64) -> Vec<DVec3> {
     local.iter().copied().filter(|p| p.x > x.0 * l && p.x < x.1 * l && p.z < zmax * l).collect()
 }
 
-/// The points with the least and the greatest y.
+/// How close to an extreme a point must be to count as part of it (the flat stretch of
+/// an outline), metres.
+pub const EXTREME_TOLERANCE: f64 = 0.001;
+
+/// The medial and lateral extremes: the points with the least and the greatest y, each
+/// moved, along the stretch of the outline within [`EXTREME_TOLERANCE`] of it, to the point
+/// nearest that stretch's middle. Its y stays within the tolerance of the extreme (the
+/// breadths use the exact extremes); its position no longer jumps along a nearly straight
+/// border (the lateral forefoot's) from one mesh of the same foot to the next.
 fn y_extremes(points: &[DVec3]) -> Option<(DVec3, DVec3)> {
-    let lo = points.iter().copied().min_by(|a, b| a.y.total_cmp(&b.y))?;
-    let hi = points.iter().copied().max_by(|a, b| a.y.total_cmp(&b.y))?;
-    Some((lo, hi))
+    let lo = points.iter().map(|p| p.y).fold(f64::MAX, f64::min);
+    let hi = points.iter().map(|p| p.y).fold(f64::MIN, f64::max);
+    let middle = |keep: &dyn Fn(f64) -> bool| {
+        let near: Vec<DVec3> = points.iter().copied().filter(|p| keep(p.y)).collect();
+        let c = near.iter().copied().sum::<DVec3>() / near.len() as f64;
+        near.into_iter().min_by(|a, b| a.distance_squared(c).total_cmp(&b.distance_squared(c)))
+    };
+    Some((middle(&|y| y <= lo + EXTREME_TOLERANCE)?, middle(&|y| y >= hi - EXTREME_TOLERANCE)?))
+}
+
+/// The extent across the axis.
+fn breadth(points: &[DVec3]) -> f64 {
+    let (lo, hi) = points.iter().fold((f64::MAX, f64::MIN), |(lo, hi), p| (lo.min(p.y), hi.max(p.y)));
+    hi - lo
 }
 
 /// Toe tips: the peaks of the forefoot's front profile (the most anterior point in every
@@ -266,8 +285,12 @@ pub fn axis_points(local: &[DVec3]) -> Option<(DVec2, DVec2)> {
     if tips.len() < 2 {
         return None;
     }
-    let (lo, hi) = y_extremes(&band(local, l, (0.1, 0.25), 0.15))?;
-    let heel = DVec2::new(0.175 * l, 0.5 * (lo.y + hi.y));
+    let heel = band(local, l, (0.1, 0.25), 0.15);
+    let (lo, hi) = heel.iter().fold((f64::MAX, f64::MIN), |(lo, hi), p| (lo.min(p.y), hi.max(p.y)));
+    if heel.is_empty() {
+        return None;
+    }
+    let heel = DVec2::new(0.175 * l, 0.5 * (lo + hi));
     Some((heel, tips[1]))
 }
 
@@ -289,8 +312,7 @@ pub fn measure(mesh: &Mesh, options: &MeasureOptions) -> Result<Report> {
         }
     }
     let mut cloud: Vec<DVec3> = vertices.iter().zip(&used).filter(|(_, &u)| u).map(|(p, _)| *p).collect();
-    let extra = SURFACE_SAMPLES.saturating_sub(cloud.len());
-    cloud.extend(mesh.sample_surface_points(extra, 0).iter().map(|p| p.as_dvec3()));
+    cloud.extend(mesh.sample_surface_points(SURFACE_SAMPLES, 0).iter().map(|p| p.as_dvec3()));
     let keypoint_side = keypoint_side(mesh);
     let (frame, local, notes) =
         frame::build(&cloud, options.sole_plane, options.side, keypoint_side, axis_points)?;
@@ -371,7 +393,7 @@ pub fn measure(mesh: &Mesh, options: &MeasureOptions) -> Result<Report> {
         y_extremes(&ankle).map(|(m, lat)| {
             landmarks.insert("malleolus medial".into(), m);
             landmarks.insert("malleolus lateral".into(), lat);
-            lat.y - m.y
+            breadth(&ankle)
         })
     } else {
         report_notes.push(format!(
@@ -424,8 +446,8 @@ pub fn measure(mesh: &Mesh, options: &MeasureOptions) -> Result<Report> {
     let measurements = Measurements {
         foot_length_mm: (longest.x - pternion.x) * 1e3,
         ball_length_mm: ball_length * 1e3,
-        ball_breadth_mm: (mt5.y - mt1.y) * 1e3,
-        heel_breadth_mm: (heel_lat.y - heel_med.y) * 1e3,
+        ball_breadth_mm: breadth(&ball) * 1e3,
+        heel_breadth_mm: breadth(&heel) * 1e3,
         ball_girth_mm: ball_loop.perimeter * 1e3,
         instep_girth_mm: instep_loop.perimeter * 1e3,
         instep_height_mm: instep.z * 1e3,
