@@ -142,12 +142,29 @@ element face 0\nproperty list uchar int vertex_indices\nend_header\n0 0 0\n1 0 0
 }
 
 #[test]
-fn unreachable_target_is_bad_input() {
+fn unreachable_target_writes_the_nearest_or_fails_with_exact() {
     let dir = tempdir();
     let input = dir.path().join("t.ply");
     shape(&input, "sphere", 1_000);
     let out = dir.path().join("o.ply");
-    let o = run(bin("find-template-resample").arg(&input).arg("-o").arg(&out).args(["--faces", "1"]));
+    // As MeshLab: the nearest mesh reached, said in one line (even with --quiet).
+    let o =
+        run(bin("find-template-resample").arg(&input).arg("-o").arg(&out).args(["--faces", "1", "--quiet"]));
+    assert_eq!(o.status.code(), Some(0), "{}", stderr(&o));
+    let e = stderr(&o);
+    let reached: usize = e
+        .split("wrote the nearest, ")
+        .nth(1)
+        .and_then(|r| r.split(' ').next())
+        .and_then(|n| n.parse().ok())
+        .unwrap_or_else(|| panic!("{e}"));
+    assert!(e.contains("unreachable") && e.lines().count() == 1, "{e}");
+    assert!((4..1000).contains(&reached), "{e}");
+    assert_eq!(find::io::read_mesh(&out).unwrap().face_count(), reached);
+    std::fs::remove_file(&out).unwrap();
+    // --exact: bad input, nothing written.
+    let o =
+        run(bin("find-template-resample").arg(&input).arg("-o").arg(&out).args(["--faces", "1", "--exact"]));
     assert_eq!(o.status.code(), Some(1), "{}", stderr(&o));
     assert!(stderr(&o).contains("target"), "{}", stderr(&o));
     assert!(!out.exists());

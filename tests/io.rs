@@ -452,3 +452,116 @@ fn stl_from_trimesh_reads_like_trimesh() {
     let r = crate::util::json(&crate::util::run_python(&py, "mesh_measures.py", &[&small]));
     assert_eq!(r["faces"].as_u64().unwrap(), 500);
 }
+
+/// Issue 20: strict geometry, lenient attributes. Files other tools write (hand-made here,
+/// each the shape of one seen in a peer's reader corpus) that trimesh reads: a missing MTL,
+/// a missing texture, `vt`/`vn` indices past the file's coordinates, a NaN vertex colour, a
+/// 2-corner face line among good ones, a `\` line continuation, an ASCII PLY whose face
+/// records carry values past the header's. Through the tools each is read with its geometry
+/// whole (the face count trimesh reads, where trimesh reads it) and one warning naming the
+/// file, the line and what was dropped; `--strict` and `FIND_STRICT=1` make each an error
+/// (exit 1). A bad vertex index stays an error without either.
+#[test]
+fn lenient_attributes_strict_geometry() {
+    let dir = tempfile::tempdir().unwrap();
+    let d = dir.path();
+    let quad = "v 0 0 0\nv 1 0 0\nv 0 1 0\nv 0 0 1\n";
+    let files: Vec<(&str, String, Option<&str>, &str)> = vec![
+        ("missing-mtl.obj", format!("mtllib gone.mtl\n{quad}f 1 2 3\nf 1 3 4\n"), None, "gone.mtl"),
+        (
+            "missing-texture.obj",
+            format!("mtllib has.mtl\nusemtl m\n{quad}vt 0 0\nvt 1 0\nvt 0 1\nf 1/1 2/2 3/3\nf 1/1 3/3 4/2\n"),
+            None,
+            "gone.png",
+        ),
+        ("vt-past.obj", format!("{quad}f 1/1 2/2 3/3\nf 1/1 3/3 4/4\n"), Some("line 5"), "UVs"),
+        ("vn-past.obj", format!("{quad}f 1//1 2//1 3//1\nf 1//1 3//1 4//1\n"), Some("line 5"), "normals"),
+        (
+            "nan-colour.obj",
+            "v 0 0 0 nan 0 0\nv 1 0 0 1 0 0\nv 0 1 0 1 0 0\nv 0 0 1 1 0 0\nf 1 2 3\nf 1 3 4\n".into(),
+            Some("line 1"),
+            "colours",
+        ),
+        ("two-corners.obj", format!("{quad}f 1 2 3\nf 1 3\nf 1 3 4\n"), Some("line 6"), "skipped"),
+        (
+            "extra-values.ply",
+            "ply\nformat ascii 1.0\nelement vertex 4\nproperty float x\nproperty float y\nproperty float z\n\
+             element face 2\nproperty list uchar int vertex_indices\nend_header\n0 0 0\n1 0 0\n0 1 0\n0 0 1\n\
+             3 0 1 2 7 8\n3 0 2 3 7 8\n"
+                .into(),
+            Some("line 14"),
+            "skipped",
+        ),
+    ];
+    std::fs::write(d.join("has.mtl"), "newmtl m\nmap_Kd gone.png\n").unwrap();
+    let py = util::python();
+    for (name, text, place, dropped) in &files {
+        let p = d.join(name);
+        std::fs::write(&p, text).unwrap();
+        let o = util::run(util::bin("find-info").arg(&p).arg("--json"));
+        let err = String::from_utf8_lossy(&o.stderr).into_owned();
+        assert!(o.status.success(), "{name}: {err}");
+        let info = util::json(&String::from_utf8_lossy(&o.stdout));
+        assert_eq!(info["faces"], 2, "{name}");
+        assert_eq!(err.lines().count(), 1, "{name}: one warning line: {err}");
+        assert!(
+            err.starts_with("find-info: warning: ") && err.contains(&**name) && err.contains(dropped),
+            "{err}"
+        );
+        if let Some(place) = place {
+            assert!(err.contains(place), "{name}: {err}");
+        }
+        if let Some(py) = &py {
+            let out = d.join(format!("{name}.trimesh"));
+            std::fs::create_dir_all(&out).unwrap();
+            let c = std::process::Command::new(py)
+                .arg(util::repo().join("tests/python/trimesh_io.py"))
+                .args(["load"])
+                .arg(&p)
+                .arg(&out)
+                .output()
+                .unwrap();
+            if c.status.success() {
+                let t = util::json(&String::from_utf8_lossy(&c.stdout));
+                assert_eq!(t["faces"], 2, "{name}: trimesh reads {t}");
+            } else {
+                eprintln!("{name}: trimesh does not read it either");
+            }
+        }
+        for strict in [true, false] {
+            let mut cmd = util::bin("find-info");
+            cmd.arg(&p);
+            if strict {
+                cmd.arg("--strict");
+            } else {
+                cmd.env("FIND_STRICT", "1");
+            }
+            let o = util::run(&mut cmd);
+            assert_eq!(o.status.code(), Some(1), "{name} strict={strict}");
+            // The file to blame: the OBJ, or the MTL that is missing.
+            let e = String::from_utf8_lossy(&o.stderr);
+            assert!(e.contains(&**name) || e.contains(dropped), "{name}: {e}");
+        }
+    }
+    // The continuation is the OBJ spec's, read the same strict or not.
+    let cont = d.join("continued.obj");
+    std::fs::write(&cont, format!("{quad}f 1 2 \\\n 3\nf 1 3 4\n")).unwrap();
+    for extra in [&[][..], &["--strict"]] {
+        let o = util::run(util::bin("find-info").arg(&cont).arg("--json").args(extra));
+        assert!(o.status.success() && o.stderr.is_empty(), "{}", String::from_utf8_lossy(&o.stderr));
+        assert_eq!(util::json(&String::from_utf8_lossy(&o.stdout))["faces"], 2);
+    }
+    let m = io::read_mesh(&cont).unwrap();
+    assert_eq!(m.faces, vec![[0, 1, 2], [0, 2, 3]]);
+    // Geometry stays strict: a vertex index past the vertices fails without --strict.
+    let bad = d.join("bad-vertex.obj");
+    std::fs::write(&bad, format!("{quad}f 1 2 9\n")).unwrap();
+    let o = util::run(util::bin("find-info").arg(&bad));
+    assert_eq!(o.status.code(), Some(1));
+    let e = String::from_utf8_lossy(&o.stderr);
+    assert!(e.contains("bad-vertex.obj") && e.contains("line 5") && e.contains("out of range"), "{e}");
+    // The library: read_mesh is strict, read_mesh_lenient returns the warnings.
+    assert!(io::read_mesh(&d.join("vt-past.obj")).is_err());
+    let (m, w) = io::read_mesh_lenient(&d.join("vt-past.obj")).unwrap();
+    assert!(m.uvs.is_none() && w.len() == 1 && w[0].place.as_deref() == Some("line 5"), "{w:?}");
+}

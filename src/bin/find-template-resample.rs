@@ -88,6 +88,11 @@ struct Args {
     #[command(flatten)]
     output_format: common::OutputFormat,
 
+    /// Fail (exit 1, nothing written) when decimation cannot reach --faces; by default the
+    /// nearest mesh reached is written, as MeshLab does, with a note saying so.
+    #[arg(long)]
+    exact: bool,
+
     /// QEM: keep boundary vertices in place.
     #[arg(long)]
     preserve_boundary: bool,
@@ -169,6 +174,7 @@ impl Config {
             planar_quadric: a.planar_quadric,
             planar_weight: a.planar_weight,
             quality_threshold: a.quality_threshold,
+            exact: a.exact,
             ..DecimateOptions::DEFAULT
         }
     }
@@ -233,6 +239,21 @@ fn run() -> Result<ExitCode> {
         common::stage_npy(&mut outputs, path, &NpyArray { shape: vec![idx.len()], data: NpyData::I64(idx) })?;
     }
     outputs.commit()?;
+    if let Plan::Faces(n) | Plan::Decimate(n) = config.plan {
+        if resampled.mesh.face_count() > n {
+            // Said even with --quiet: the output is not what was asked for.
+            note(
+                TOOL,
+                false,
+                format!(
+                    "{}: the target of {n} faces is unreachable (every remaining collapse would break the \
+                     topology or a constraint): wrote the nearest, {} faces (--exact makes this an error)",
+                    args.output.display(),
+                    resampled.mesh.face_count()
+                ),
+            );
+        }
+    }
     note(
         TOOL,
         quiet || common::is_stdio(&args.output),

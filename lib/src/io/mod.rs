@@ -78,6 +78,58 @@ impl MeshFormat {
     }
 }
 
+/// A problem in an attribute that a lenient read got past: what was dropped, and where.
+/// Geometry is never dropped: a bad vertex index, truncated data or a non-finite position
+/// stay errors.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Warning {
+    /// Where in the file (`line 12`), when one place is to blame.
+    pub place: Option<String>,
+    /// What was wrong and what was dropped.
+    pub message: String,
+}
+
+impl std::fmt::Display for Warning {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        match &self.place {
+            Some(p) => write!(f, "{p}: {}", self.message),
+            None => f.write_str(&self.message),
+        }
+    }
+}
+
+/// Like [`read_mesh`], but lenient with attributes: a missing MTL or texture file,
+/// texture-coordinate or normal indices past the file's coordinates, a non-finite vertex
+/// colour, a face line with fewer than three corners, values past the end of an ASCII PLY
+/// record — each drops the attribute (or the line) and adds a [`Warning`], where
+/// [`read_mesh`] fails. The tools read this way unless told `--strict`.
+pub fn read_mesh_lenient(path: &Path) -> Result<(Mesh, Vec<Warning>)> {
+    let (mesh, warnings) = match MeshFormat::from_path(path)? {
+        MeshFormat::Obj => obj::read_obj_with(path, true)?,
+        MeshFormat::Ply => ply::read_ply_with(path, true)?,
+        MeshFormat::Stl => (stl::read_stl(path)?, Vec::new()),
+    };
+    mesh.validate().map_err(|e| e.with_path(path))?;
+    Ok((mesh, warnings))
+}
+
+/// [`read_mesh_from`], lenient as [`read_mesh_lenient`].
+pub fn read_mesh_from_lenient(
+    reader: &mut dyn BufRead,
+    format: MeshFormat,
+    name: &Path,
+) -> Result<(Mesh, Vec<Warning>)> {
+    let mut bytes = Vec::new();
+    reader.read_to_end(&mut bytes).map_err(|e| Error::io(e).with_path(name))?;
+    let (mesh, warnings) = match format {
+        MeshFormat::Obj => obj::parse_obj_with(&bytes, None, true).map_err(|e| e.with_path(name))?,
+        MeshFormat::Ply => ply::parse_ply_with(&bytes, true).map_err(|e| e.with_path(name))?,
+        MeshFormat::Stl => (stl::read_stl_from(&mut &bytes[..]).map_err(|e| e.with_path(name))?, Vec::new()),
+    };
+    mesh.validate().map_err(|e| e.with_path(name))?;
+    Ok((mesh, warnings))
+}
+
 /// Reads a mesh from a file, choosing the format from its extension. OBJ files load their
 /// MTL and its `map_Kd` texture (resolved against the OBJ's folder) when present.
 /// The mesh is validated: out-of-range indices and non-finite values are errors.

@@ -50,6 +50,7 @@
 //! unless [`add_cap_carrier_uvs`] gives it placeholder UVs (`find-slice` does): write PLY
 //! to keep those. Keypoints are written as `# find-keypoint` comments.
 
+use super::Warning;
 use crate::error::{Error, Result};
 use crate::mesh::{Mesh, Texture, Uvs, CAP_ATTRIBUTE};
 use glam::{Vec2, Vec3};
@@ -61,12 +62,17 @@ pub const KEYPOINT_COMMENT: &str = "find-keypoint";
 
 /// Reads an OBJ file and, when it names one, its MTL and `map_Kd` texture.
 pub fn read_obj(path: &Path) -> Result<Mesh> {
+    read_obj_with(path, false).map(|(m, _)| m)
+}
+
+/// [`read_obj`], lenient with attributes when `lenient` (see `io::read_mesh_lenient`).
+pub fn read_obj_with(path: &Path, lenient: bool) -> Result<(Mesh, Vec<Warning>)> {
     let bytes = std::fs::read(path).map_err(|e| Error::io(e).with_path(path))?;
     let folder = match path.parent() {
         Some(p) if !p.as_os_str().is_empty() => p.to_path_buf(),
         _ => PathBuf::from("."),
     };
-    parse_obj(&bytes, Some(&folder)).map_err(|e| e.with_path(path))
+    parse_obj_with(&bytes, Some(&folder), lenient).map_err(|e| e.with_path(path))
 }
 
 /// Reads OBJ text from a stream; `folder` is where an `mtllib` would be looked for (`None`: ignored).
@@ -78,7 +84,12 @@ pub fn read_obj_from(reader: &mut dyn BufRead, folder: Option<&Path>) -> Result<
 
 /// Parses OBJ text held in memory; `folder` as for [`read_obj_from`].
 pub fn parse_obj(bytes: &[u8], folder: Option<&Path>) -> Result<Mesh> {
-    Parser::default().run(bytes, folder)
+    parse_obj_with(bytes, folder, false).map(|(m, _)| m)
+}
+
+/// [`parse_obj`], lenient with attributes when `lenient`: what it dropped comes back as warnings.
+pub fn parse_obj_with(bytes: &[u8], folder: Option<&Path>, lenient: bool) -> Result<(Mesh, Vec<Warning>)> {
+    Parser { lenient, ..Parser::default() }.run(bytes, folder)
 }
 
 #[derive(Default)]
@@ -98,6 +109,33 @@ struct Parser {
     current_material: Option<String>,
     used_materials: Vec<String>,
     keypoints: Vec<(String, u32, usize)>,
+    /// Lenient with attributes (see `io::read_mesh_lenient`).
+    lenient: bool,
+    /// The line being read.
+    line: usize,
+    /// First line (and count) of texture-coordinate indices past the file's `vt`s.
+    bad_vt: Option<(usize, usize)>,
+    /// The last line counted in each of `bad_vt`, `bad_vn`, `bad_color`, `short_faces`.
+    counted: [usize; 4],
+    /// The same for normal indices.
+    bad_vn: Option<(usize, usize)>,
+    /// First line (and count) of non-finite vertex colours.
+    bad_color: Option<(usize, usize)>,
+    /// First line (and count) of face lines with fewer than three corners.
+    short_faces: Option<(usize, usize)>,
+    warnings: Vec<Warning>,
+}
+
+/// Counts a lenient drop: the first line and how many lines (a line counts once).
+fn note(slot: &mut Option<(usize, usize)>, line: usize, last: &mut usize) {
+    if *last == line && slot.is_some() {
+        return;
+    }
+    *last = line;
+    match slot {
+        Some((_, n)) => *n += 1,
+        None => *slot = Some((line, 1)),
+    }
 }
 
 const NO_INDEX: u32 = u32::MAX;
@@ -117,17 +155,39 @@ fn parse_f32(tok: &str, what: &str) -> Result<f32> {
 }
 
 impl Parser {
-    fn run(mut self, bytes: &[u8], folder: Option<&Path>) -> Result<Mesh> {
+    fn run(mut self, bytes: &[u8], folder: Option<&Path>) -> Result<(Mesh, Vec<Warning>)> {
         let mut corners: Vec<[u32; 3]> = Vec::with_capacity(8);
+        // A statement continued on the next line with a trailing `\` (the OBJ spec allows it).
+        let mut joined: Vec<u8> = Vec::new();
+        let mut first_line = 0;
         for (i, raw) in bytes.split(|&b| b == b'\n').enumerate() {
-            let n = i + 1;
             let raw = raw.strip_suffix(b"\r").unwrap_or(raw);
-            let raw = raw.trim_ascii();
+            if let Some(head) = raw.trim_ascii_end().strip_suffix(b"\\") {
+                if joined.is_empty() {
+                    first_line = i + 1;
+                }
+                joined.extend_from_slice(head);
+                joined.push(b' ');
+                continue;
+            }
+            let (n, whole);
+            if joined.is_empty() {
+                n = i + 1;
+                whole = raw;
+            } else {
+                n = first_line;
+                joined.extend_from_slice(raw);
+                whole = &joined[..];
+            }
+            let raw = whole.trim_ascii();
+            self.line = n;
             if raw.is_empty() {
+                joined.clear();
                 continue;
             }
             if raw[0] == b'#' {
                 self.comment(raw, n)?;
+                joined.clear();
                 continue;
             }
             let line = std::str::from_utf8(raw).map_err(|_| {
@@ -136,6 +196,7 @@ impl Parser {
                     .with_fix("give a text OBJ file; is this a binary file?")
             })?;
             self.statement(line, &mut corners).map_err(|e| e.at(at_line(n)))?;
+            joined.clear();
         }
         self.finish(folder)
     }
@@ -155,12 +216,24 @@ impl Parser {
             "v" => {
                 let mut c = [0f32; 7];
                 let mut k = 0;
+                let mut bad_color = false;
                 for tok in it {
                     if k == 7 {
                         return Err(Error::parse("too many numbers on a vertex line (at most 7)"));
                     }
-                    c[k] = parse_f32(tok, if k < 3 { "a coordinate" } else { "a colour or weight" })?;
+                    c[k] = match parse_f32(tok, if k < 3 { "a coordinate" } else { "a colour or weight" }) {
+                        // A colour that is not a number: the colours go, the vertex stays.
+                        Err(e) if k >= 3 && self.lenient && tok.parse::<f32>().is_ok() => {
+                            let _ = e;
+                            bad_color = true;
+                            0.0
+                        }
+                        r => r?,
+                    };
                     k += 1;
+                }
+                if bad_color {
+                    note(&mut self.bad_color, self.line, &mut self.counted[2]);
                 }
                 let color = match k {
                     3 | 4 => None,
@@ -216,7 +289,12 @@ impl Parser {
             "f" | "fo" => {
                 corners.clear();
                 for tok in it {
-                    corners.push(self.corner(tok)?);
+                    let c = self.corner(tok)?;
+                    corners.push(c);
+                }
+                if corners.len() < 3 && self.lenient {
+                    note(&mut self.short_faces, self.line, &mut self.counted[3]);
+                    return Ok(());
                 }
                 self.face(corners)?;
             }
@@ -245,7 +323,7 @@ impl Parser {
     }
 
     /// One face corner `v`, `v/t`, `v//n` or `v/t/n` as 0-based indices (`NO_INDEX` when absent).
-    fn corner(&self, tok: &str) -> Result<[u32; 3]> {
+    fn corner(&mut self, tok: &str) -> Result<[u32; 3]> {
         let mut parts = tok.split('/');
         let mut out = [NO_INDEX; 3];
         let limits = [
@@ -267,6 +345,17 @@ impl Parser {
             })?;
             let idx = if i > 0 { i - 1 } else { len as i64 + i };
             if i == 0 || idx < 0 || idx >= len as i64 {
+                // A texture coordinate or normal that is not there: lenient reads drop the
+                // attribute (for the whole mesh) and keep the face.
+                if k > 0 && self.lenient {
+                    if k == 1 {
+                        note(&mut self.bad_vt, self.line, &mut self.counted[0]);
+                    } else {
+                        note(&mut self.bad_vn, self.line, &mut self.counted[1]);
+                    }
+                    out[k] = 0;
+                    continue;
+                }
                 return Err(Error::invalid_data(format!(
                     "{what} index {i} is out of range (the file has {len} {plural} before this line)"
                 )));
@@ -306,7 +395,39 @@ impl Parser {
         Ok(())
     }
 
-    fn finish(self, folder: Option<&Path>) -> Result<Mesh> {
+    fn finish(mut self, folder: Option<&Path>) -> Result<(Mesh, Vec<Warning>)> {
+        let mut warnings = std::mem::take(&mut self.warnings);
+        let mut warn = |slot: Option<(usize, usize)>, what: &str, dropped: &str| {
+            if let Some((line, n)) = slot {
+                let more = if n > 1 { format!(" (and {} more lines)", n - 1) } else { String::new() };
+                warnings.push(Warning {
+                    place: Some(at_line(line)),
+                    message: format!("{what}{more}: {dropped}"),
+                });
+            }
+        };
+        warn(
+            self.bad_vt,
+            &format!("a texture coordinate index past the file's {} texture coordinates", self.vts.len()),
+            "the UVs (and texture) dropped",
+        );
+        warn(
+            self.bad_vn,
+            &format!("a normal index past the file's {} normals", self.vns.len()),
+            "the normals dropped",
+        );
+        warn(self.bad_color, "a vertex colour that is not finite", "the vertex colours dropped");
+        warn(self.short_faces, "a face line with fewer than 3 corners", "the line skipped");
+        if self.bad_vt.is_some() {
+            self.faces_with_vt = 0;
+        }
+        if self.bad_vn.is_some() {
+            self.faces_with_vn = 0;
+        }
+        if self.bad_color.is_some() {
+            self.colored = 0;
+        }
+        let lenient = self.lenient;
         if self.positions.is_empty() {
             return Err(Error::invalid_data("the file holds no vertices (no 'v' lines)")
                 .with_fix("give an OBJ mesh file"));
@@ -360,9 +481,23 @@ impl Parser {
             mesh.keypoints.insert(name, v);
         }
         if let (Some(folder), false) = (folder, self.mtllibs.is_empty()) {
-            mesh.texture = load_texture(folder, &self.mtllibs, &self.used_materials)?;
+            match load_texture(folder, &self.mtllibs, &self.used_materials) {
+                Ok(t) => mesh.texture = t,
+                // A missing MTL or texture file: the geometry is whole, the texture goes.
+                Err(e) if lenient && e.kind() == crate::error::ErrorKind::Io => {
+                    let what = match e.path() {
+                        Some(p) => format!("{} cannot be read ({})", p.display(), e.message()),
+                        None => e.message().to_string(),
+                    };
+                    warnings.push(Warning {
+                        place: None,
+                        message: format!("{what}: the material and texture dropped"),
+                    });
+                }
+                Err(e) => return Err(e),
+            }
         }
-        Ok(mesh)
+        Ok((mesh, warnings))
     }
 }
 

@@ -49,8 +49,14 @@ use std::path::Path;
 
 /// Reads a PLY file.
 pub fn read_ply(path: &Path) -> Result<Mesh> {
+    read_ply_with(path, false).map(|(m, _)| m)
+}
+
+/// [`read_ply`], lenient when `lenient`: values past the end of an ASCII record (MeshLab
+/// writes some) are skipped with a warning instead of failing the file.
+pub fn read_ply_with(path: &Path, lenient: bool) -> Result<(Mesh, Vec<super::Warning>)> {
     let bytes = std::fs::read(path).map_err(|e| Error::io(e).with_path(path))?;
-    parse_ply(&bytes).map_err(|e| e.with_path(path))
+    parse_ply_with(&bytes, lenient).map_err(|e| e.with_path(path))
 }
 
 /// Reads PLY from a stream.
@@ -72,6 +78,11 @@ pub fn write_ply(path: &Path, mesh: &Mesh, encoding: PlyEncoding) -> Result<()> 
 
 /// Parses a PLY file held in memory.
 pub fn parse_ply(bytes: &[u8]) -> Result<Mesh> {
+    parse_ply_with(bytes, false).map(|(m, _)| m)
+}
+
+/// [`parse_ply`], lenient as [`read_ply_with`].
+pub fn parse_ply_with(bytes: &[u8], lenient: bool) -> Result<(Mesh, Vec<super::Warning>)> {
     let mut rest: &[u8] = bytes;
     let (header, header_lines) = {
         let mut reader = HeaderReader::new(&mut rest);
@@ -95,6 +106,7 @@ pub fn parse_ply(bytes: &[u8]) -> Result<Mesh> {
     };
     let payload = rest;
     let mut reader = MeshReader::new(&header)?;
+    reader.lenient = lenient;
     match header.encoding {
         Encoding::Ascii => reader.read_all(&header, &mut Ascii { data: payload, pos: 0, line: header_lines }),
         Encoding::BinaryLittleEndian => {
@@ -102,7 +114,8 @@ pub fn parse_ply(bytes: &[u8]) -> Result<Mesh> {
         }
         Encoding::BinaryBigEndian => reader.read_all(&header, &mut Binary::<true> { data: payload, pos: 0 }),
     }?;
-    reader.finish(&header)
+    let warnings = std::mem::take(&mut reader.warnings);
+    Ok((reader.finish(&header)?, warnings))
 }
 
 /// A PLY scalar type (ply-rs-bw's `ScalarType` is not `Copy`).
@@ -158,6 +171,10 @@ trait Source {
     }
     /// Skips `n` bytes of a binary payload (after [`Source::binary_rest`] decoded them).
     fn advance(&mut self, _n: usize) {}
+    /// After a record: the values left on its line (ASCII; binary records have no lines).
+    fn end_record(&mut self) -> usize {
+        0
+    }
 }
 
 fn size_of(t: Ty) -> usize {
@@ -310,6 +327,28 @@ impl Source for Ascii<'_> {
     fn place(&self, element: &str, i: usize) -> String {
         format!("line {} ({element} {i})", self.line.max(1))
     }
+    fn end_record(&mut self) -> usize {
+        // The values after the last one the header lists, up to the end of the line.
+        let d = self.data;
+        let mut p = self.pos;
+        let mut extra = 0;
+        loop {
+            while p < d.len() && d[p] != b'\n' && d[p].is_ascii_whitespace() {
+                p += 1;
+            }
+            if p >= d.len() || d[p] == b'\n' {
+                break;
+            }
+            extra += 1;
+            while p < d.len() && !d[p].is_ascii_whitespace() {
+                p += 1;
+            }
+        }
+        if extra > 0 {
+            self.pos = p;
+        }
+        extra
+    }
 }
 
 #[derive(Clone, Copy, PartialEq)]
@@ -422,6 +461,11 @@ struct MeshReader {
     face_source: Vec<u32>,
     polygons: bool,
     corner_uv: Vec<[Vec2; 3]>,
+    /// Lenient: values past the end of an ASCII record are skipped with a warning.
+    lenient: bool,
+    /// First place (and count) of records with values past their end.
+    long_records: Option<(String, usize, usize)>,
+    warnings: Vec<super::Warning>,
 }
 
 fn color_channel(name: &str) -> Option<usize> {
@@ -542,6 +586,9 @@ impl MeshReader {
             face_source: Vec::new(),
             polygons: false,
             corner_uv: Vec::new(),
+            lenient: false,
+            long_records: None,
+            warnings: Vec::new(),
         })
     }
 
@@ -554,6 +601,7 @@ impl MeshReader {
                     }
                     for i in 0..el.count {
                         self.vertex(src).map_err(|e| e.at(src.place("vertex", i)))?;
+                        self.end_record(src, "vertex", i)?;
                     }
                 }
                 "face" => {
@@ -564,15 +612,48 @@ impl MeshReader {
                     let mut uvs = Vec::with_capacity(16);
                     for i in 0..el.count {
                         self.face(src, i, &mut corners, &mut uvs).map_err(|e| e.at(src.place("face", i)))?;
+                        self.end_record(src, "face", i)?;
                     }
                 }
                 other => {
                     let layout: Vec<PType> = el.properties.values().map(|p| ptype(&p.data_type)).collect();
                     for i in 0..el.count {
                         skip_element(&layout, src).map_err(|e| e.at(src.place(other, i)))?;
+                        self.end_record(src, other, i)?;
                     }
                 }
             }
+        }
+        if let Some((place, extra, n)) = self.long_records.take() {
+            let more = if n > 1 { format!(" (and {} more records)", n - 1) } else { String::new() };
+            self.warnings.push(super::Warning {
+                place: Some(place),
+                message: format!(
+                    "{extra} values past the end of the record the header describes{more}: skipped"
+                ),
+            });
+        }
+        Ok(())
+    }
+
+    /// Checks that an ASCII record ended with its line: values past the header's last
+    /// property fail the file, or (lenient) are skipped and counted.
+    fn end_record<S: Source>(&mut self, src: &mut S, element: &str, i: usize) -> Result<()> {
+        let place = src.place(element, i);
+        let extra = src.end_record();
+        if extra == 0 {
+            return Ok(());
+        }
+        if !self.lenient {
+            return Err(Error::parse(format!(
+                "the record has {extra} values more than the header lists for a {element}"
+            ))
+            .at(place)
+            .with_fix("fix the header or the record (the tools read such files without --strict)"));
+        }
+        match &mut self.long_records {
+            Some((_, _, n)) => *n += 1,
+            None => self.long_records = Some((place, extra, 1)),
         }
         Ok(())
     }

@@ -97,6 +97,10 @@ pub struct DecimateOptions {
     /// Drop vertices no face uses from the output (`autoclean`); the output never has
     /// degenerate faces either way. Default value: true.
     pub autoclean: bool,
+    /// Fail when the target cannot be reached (no allowed collapse is left above it); when
+    /// false, return the nearest mesh reached, as MeshLab does (the caller sees its face
+    /// count). Default value: true.
+    pub exact: bool,
 }
 
 impl DecimateOptions {
@@ -113,6 +117,7 @@ impl DecimateOptions {
         quality_threshold: 0.3,
         quality_weight: false,
         autoclean: true,
+        exact: true,
     };
 
     /// The defaults with a target face count.
@@ -135,7 +140,8 @@ impl Default for DecimateOptions {
 /// - An empty mesh, a target of 0 or `quality_weight` are errors.
 /// - When no allowed collapse is left before the target (a closed surface cannot go below
 ///   4 faces, constraints may stop earlier), the error is of kind
-///   [`ErrorKind::Unreachable`] and names the face count reached.
+///   [`ErrorKind::Unreachable`] and names the face count reached; with `exact: false` the
+///   mesh reached is returned instead.
 /// - Non-manifold input is decimated, but vertices on non-manifold or inconsistently
 ///   oriented edges and bow-tie vertices never move nor disappear, so it never gets worse.
 ///   Faces with a repeated vertex are dropped.
@@ -326,7 +332,7 @@ fn finish(
     out: core::Outcome,
     options: &DecimateOptions,
 ) -> Result<Resampled> {
-    if out.face_count > options.target_faces {
+    if out.face_count > options.target_faces && options.exact {
         return Err(Error::new(
             ErrorKind::Unreachable,
             format!(

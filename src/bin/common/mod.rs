@@ -25,7 +25,8 @@ pub const EXIT_USAGE: u8 = 2;
 
 /// Runs `run`, prints any error once on stderr as `tool: message`, and turns it into the
 /// exit status. A broken pipe (the reader of our stdout went away) counts as success.
-pub fn main_with(tool: &str, run: impl FnOnce() -> Result<ExitCode>) -> ExitCode {
+pub fn main_with(tool: &'static str, run: impl FnOnce() -> Result<ExitCode>) -> ExitCode {
+    let _ = TOOL_NAME.set(tool);
     match run() {
         Ok(code) => code,
         Err(err) => {
@@ -130,12 +131,32 @@ impl From<FormatName> for MeshFormat {
     }
 }
 
-/// `--format`: the format of the input mesh, the same flag in every tool that reads one.
+/// The running tool's name, for warnings printed from here.
+static TOOL_NAME: std::sync::OnceLock<&'static str> = std::sync::OnceLock::new();
+
+/// `--strict` was given (or `FIND_STRICT=1` is set): attribute problems are errors.
+static STRICT: std::sync::atomic::AtomicBool = std::sync::atomic::AtomicBool::new(false);
+
+/// Whether reads are strict: `--strict`, or `FIND_STRICT` set to anything but `0` (for the
+/// tools without the flag, and for whole pipelines).
+pub fn strict() -> bool {
+    STRICT.load(std::sync::atomic::Ordering::Relaxed)
+        || std::env::var_os("FIND_STRICT").is_some_and(|v| v != "0" && !v.is_empty())
+}
+
+/// `--format` (the format of the input mesh, the same flag in every tool that reads one)
+/// and `--strict`.
 #[derive(Debug, Clone, clap::Args)]
 pub struct InputFormat {
     /// Format of the input mesh: needed when it is `-` (stdin), else overrides the extension.
     #[arg(long, value_enum, value_name = "FORMAT")]
     pub format: Option<FormatName>,
+
+    /// Fail on a problem in an input's attributes (a missing MTL or texture, texture or normal
+    /// indices past the file's, a NaN colour, a 2-corner face line, extra PLY values) instead
+    /// of dropping what is wrong with a warning. FIND_STRICT=1 does the same in every tool.
+    #[arg(long)]
+    pub strict: bool,
 }
 
 /// `--output-format`: the format of the output mesh, the same flag in every tool that writes one.
@@ -148,8 +169,12 @@ pub struct OutputFormat {
 }
 
 impl InputFormat {
-    /// The named format, if any.
+    /// The named format, if any. Also turns `--strict` on for every read of this run (the
+    /// tools ask for the format before they read).
     pub fn get(&self) -> Option<MeshFormat> {
+        if self.strict {
+            STRICT.store(true, std::sync::atomic::Ordering::Relaxed);
+        }
         self.format.map(MeshFormat::from)
     }
 }
@@ -177,22 +202,38 @@ pub fn mesh_format(path: &Path, format: Option<MeshFormat>) -> Result<MeshFormat
     }
 }
 
-/// Reads a mesh from a file or, for `-`, from stdin in the given format.
+/// Reads a mesh from a file or, for `-`, from stdin in the given format. Problems in
+/// attributes drop the attribute with a warning on stderr (`tool: warning: file: line: …`),
+/// or fail under [`strict`].
 pub fn read_mesh(path: &Path, format: Option<MeshFormat>) -> Result<Mesh> {
-    if is_stdio(path) {
+    let strict = strict();
+    let read =
+        |r: &mut dyn std::io::BufRead, fmt: MeshFormat, name: &Path| -> Result<(Mesh, Vec<io::Warning>)> {
+            Ok(if strict {
+                (io::read_mesh_from(r, fmt, name)?, Vec::new())
+            } else {
+                io::read_mesh_from_lenient(r, fmt, name)?
+            })
+        };
+    let (mesh, warnings) = if is_stdio(path) {
         let fmt = mesh_format(path, format)?;
         let mut buf = Vec::new();
         std::io::stdin().lock().read_to_end(&mut buf).context("reading stdin")?;
-        let mut r = BufReader::new(&buf[..]);
-        return Ok(io::read_mesh_from(&mut r, fmt, Path::new("<stdin>"))?);
-    }
-    if let Some(fmt) = format {
-        // An explicit format overrides the extension.
+        read(&mut BufReader::new(&buf[..]), fmt, Path::new("<stdin>"))?
+    } else if let Some(fmt) = format {
+        // An explicit format overrides the extension (and an OBJ so read has no folder for an MTL).
         let file = std::fs::File::open(path).map_err(|e| find::Error::io(e).with_path(path))?;
-        let mut r = BufReader::new(file);
-        return Ok(io::read_mesh_from(&mut r, fmt, path)?);
+        read(&mut BufReader::new(file), fmt, path)?
+    } else if strict {
+        (io::read_mesh(path)?, Vec::new())
+    } else {
+        io::read_mesh_lenient(path)?
+    };
+    let tool = TOOL_NAME.get().copied().unwrap_or("find");
+    for w in warnings {
+        eprintln!("{tool}: warning: {}: {w} (--strict makes this an error)", path.display());
     }
-    Ok(io::read_mesh(path)?)
+    Ok(mesh)
 }
 
 /// The outputs of one command: staged under temporary names and renamed into place
