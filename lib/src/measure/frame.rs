@@ -183,8 +183,8 @@ pub struct FrameNotes {
     pub axis_turn_deg: f64,
     /// How the side was decided.
     pub side_from: &'static str,
-    /// Whether the foot axis came from the landmarks (else the input's X axis).
-    pub axis_from_landmarks: bool,
+    /// What the foot axis was drawn to (`None`: the input's X was kept).
+    pub axis_from: Option<&'static str>,
 }
 
 /// Heights below which the heel's back is the pternion (above it: the Achilles, the leg).
@@ -208,14 +208,14 @@ fn zero(local: &mut [DVec3]) -> DVec3 {
 /// The foot frame of `points` (metres, roughly canonical): levelled per `sole`, the side
 /// per `side` (`keypoint_side`: whether the keypoints say it is a right foot), the foot axis
 /// from `axis_points` (called on foot-frame points with the pternion at x = 0 and the floor
-/// at z = 0, returning the heel centre's and the second toe tip's (x, y)). Returns the frame
+/// at z = 0, returning the axis' two ends as (x, y) and what they are). Returns the frame
 /// and the foot-frame points.
 pub fn build(
     points: &[DVec3],
     sole: SolePlane,
     side: Side,
     keypoint_side: Option<bool>,
-    axis_points: impl Fn(&[DVec3]) -> Option<(DVec2, DVec2)>,
+    axis_points: impl Fn(&[DVec3]) -> Option<(DVec2, DVec2, &'static str)>,
 ) -> Result<(FootFrame, Vec<DVec3>, FrameNotes)> {
     check_canonical(points)?;
     let rotation = match sole {
@@ -239,13 +239,13 @@ pub fn build(
     };
     frame.right = right;
     let mut turn = 0.0;
-    let mut from_landmarks = false;
+    let mut axis_from = None;
     // A few rounds: the axis found in a frame some degrees off moves the landmarks it comes from.
     for _ in 0..4 {
         let mut local = to_foot(&frame);
         zero(&mut local);
-        let Some((heel, toe)) = axis_points(&local) else { break };
-        from_landmarks = true;
+        let Some((heel, toe, from)) = axis_points(&local) else { break };
+        axis_from = Some(from);
         let d = toe - heel;
         let angle = d.y.atan2(d.x);
         turn += angle.to_degrees();
@@ -258,17 +258,13 @@ pub fn build(
     // Origin: the pternion at x = 0, the floor at z = 0, the axis (through the heel centre) at y = 0.
     let mut local = to_foot(&frame);
     let shift = zero(&mut local);
-    let axis_y = axis_points(&local).map_or(0.0, |(heel, _)| heel.y);
+    let axis_y = axis_points(&local).map_or(0.0, |(heel, _, _)| heel.y);
     let q0 = shift + DVec3::new(0.0, axis_y, 0.0);
     frame.origin = frame.to_input(q0);
     for p in &mut local {
         p.y -= axis_y;
     }
-    Ok((
-        frame,
-        local,
-        FrameNotes { levelled_deg, axis_turn_deg: turn, side_from, axis_from_landmarks: from_landmarks },
-    ))
+    Ok((frame, local, FrameNotes { levelled_deg, axis_turn_deg: turn, side_from, axis_from }))
 }
 
 /// True when the foot's medial side is +Y (a right foot in the canonical frame): the

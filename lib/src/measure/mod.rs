@@ -276,22 +276,27 @@ pub const BALL_BAND: (f64, f64) = (0.6, 0.8);
 /// How far behind the longest toe a toe medial of it may end, metres.
 pub const HALLUX_SHORTFALL: f64 = 0.012;
 
-/// The heel centre's and the second toe tip's (x, y) in foot-frame points (pternion at
-/// x = 0, floor at z = 0, medial −y): the foot axis' two ends. `None` when fewer than two
-/// toes can be told apart.
-pub fn axis_points(local: &[DVec3]) -> Option<(DVec2, DVec2)> {
+/// The foot axis' two ends in foot-frame points (pternion at x = 0, floor at z = 0, medial
+/// −y), as (x, y), and what the front end is: the heel centre and the second toe tip, or —
+/// when fewer than two toes can be told apart (toes fused on a coarse mesh, the FIND demo's
+/// 1,002-vertex template) — the ball centre, the middle of the metatarsal heads, which lies
+/// within 1.5° of the second-toe axis on the FIND template and on synthetic feet. `None`
+/// for a mesh without heel or forefoot.
+pub fn axis_points(local: &[DVec3]) -> Option<(DVec2, DVec2, &'static str)> {
     let l = local.iter().map(|p| p.x).fold(f64::MIN, f64::max);
-    let tips = toe_tips(local);
-    if tips.len() < 2 {
-        return None;
-    }
     let heel = band(local, l, (0.1, 0.25), 0.15);
-    let (lo, hi) = heel.iter().fold((f64::MAX, f64::MIN), |(lo, hi), p| (lo.min(p.y), hi.max(p.y)));
     if heel.is_empty() {
         return None;
     }
+    let (lo, hi) = heel.iter().fold((f64::MAX, f64::MIN), |(lo, hi), p| (lo.min(p.y), hi.max(p.y)));
     let heel = DVec2::new(0.175 * l, 0.5 * (lo + hi));
-    Some((heel, tips[1]))
+    let tips = toe_tips(local);
+    if tips.len() >= 2 {
+        return Some((heel, tips[1], "heel centre → second toe tip"));
+    }
+    let (mt1, mt5) = y_extremes(&band(local, l, BALL_BAND, 0.2))?;
+    let ball = DVec2::new(0.5 * (mt1.x + mt5.x), 0.5 * (mt1.y + mt5.y));
+    Some((heel, ball, "heel centre → ball centre, fewer than two toes told apart"))
 }
 
 /// Measures a foot. `mesh` is in metres, roughly in the canonical frame (+X heel→toe,
@@ -317,7 +322,7 @@ pub fn measure(mesh: &Mesh, options: &MeasureOptions) -> Result<Report> {
     let (frame, local, notes) =
         frame::build(&cloud, options.sole_plane, options.side, keypoint_side, axis_points)?;
     let mut report_notes =
-        vec![format!("side: {} (from {})", if frame.right { "right" } else { "left" }, notes.side_from)];
+        vec![format!("side: {}, from {}", if frame.right { "right" } else { "left" }, notes.side_from)];
     match options.sole_plane {
         SolePlane::Auto => report_notes.push(format!(
             "sole plane: levelled under the heel and the forefoot (tilted {:.1}° along the foot)",
@@ -325,17 +330,19 @@ pub fn measure(mesh: &Mesh, options: &MeasureOptions) -> Result<Report> {
         )),
         SolePlane::Z0 => report_notes.push("sole plane: z = the lowest point (--sole-plane z0)".into()),
     }
-    if notes.axis_from_landmarks {
-        report_notes.push(format!(
-            "foot axis: heel centre → second toe tip (turned {:.1}° from the input's X)",
-            notes.axis_turn_deg
-        ));
-    } else {
-        report_notes.push("foot axis: the input's X (fewer than two toes told apart)".into());
+    match notes.axis_from {
+        Some(from) => report_notes
+            .push(format!("foot axis: {from}; turned {:.1}° from the input's X", notes.axis_turn_deg)),
+        None => report_notes.push("foot axis: the input's X (no heel or forefoot to draw it from)".into()),
     }
     if !mesh.keypoints.is_empty() {
+        let used = match (keypoint_side.is_some(), options.side == Side::Auto) {
+            (true, true) => "used for the side",
+            (true, false) => "not used (the side was given)",
+            (false, _) => "not used (the side needs 'big toe' and 'little toe')",
+        };
         report_notes.push(format!(
-            "keypoints: {} carried ({}), used for the side",
+            "keypoints: {} carried ({}), {used}",
             mesh.keypoints.len(),
             mesh.keypoints.keys().cloned().collect::<Vec<_>>().join(", ")
         ));
@@ -636,5 +643,37 @@ fn tube(
         let (i, j) = (k, (k + 1) % 3);
         faces.push([base + i, base + j, base + 3 + j]);
         faces.push([base + i, base + 3 + j, base + 3 + i]);
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::shapes;
+    use glam::Mat3;
+
+    /// A foot without separate toes (the procedural one) takes its axis from the heel
+    /// centre to the ball centre, and the frame follows the foot: turned 6° about Z, it is
+    /// found turned back by 6° and measures the same.
+    #[test]
+    fn the_axis_follows_a_turned_foot_without_toes() {
+        let foot = shapes::foot(40); // 19,200 faces
+        let turn = Mat3::from_rotation_z(6f32.to_radians());
+        let turned = Mesh::new(foot.positions.iter().map(|&p| turn * p).collect(), foot.faces.clone());
+        let options = MeasureOptions { side: Side::Left, ..MeasureOptions::default() };
+        let a = measure(&foot, &options).unwrap();
+        let b = measure(&turned, &options).unwrap();
+        assert!(a.notes.iter().any(|n| n.contains("ball centre")), "{:?}", a.notes);
+        let (xa, xb) = (DVec3::from_array(a.frame.x), DVec3::from_array(b.frame.x));
+        let off = (turn.as_dmat3() * xa).angle_between(xb).to_degrees();
+        assert!(off < 0.3, "the frame is {off}° off the foot's turn");
+        for (ma, mb) in [
+            (a.measurements.foot_length_mm, b.measurements.foot_length_mm),
+            (a.measurements.ball_breadth_mm, b.measurements.ball_breadth_mm),
+            (a.measurements.ball_girth_mm, b.measurements.ball_girth_mm),
+            (a.measurements.instep_height_mm, b.measurements.instep_height_mm),
+        ] {
+            assert!((ma - mb).abs() < 0.3, "{ma} vs {mb}");
+        }
     }
 }
