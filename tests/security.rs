@@ -124,6 +124,13 @@ fn hostile_names_in_annotations_are_refused_and_nothing_escapes() {
     }
 }
 
+/// A tool run with attribute problems as errors (`FIND_STRICT=1`): the refusal path.
+fn strict(name: &str) -> std::process::Command {
+    let mut c = bin(name);
+    c.env("FIND_STRICT", "1");
+    c
+}
+
 #[test]
 fn hostile_mtllib_and_map_kd_are_not_followed_by_any_mesh_reader() {
     let dir = tempdir();
@@ -163,11 +170,11 @@ fn hostile_mtllib_and_map_kd_are_not_followed_by_any_mesh_reader() {
         listed.extend(tree(base));
         let out = base.join("out");
         let tools: Vec<(&str, std::process::Output)> = vec![
-            ("find-info", run(bin("find-info").arg(&input))),
-            ("find-slice", run(bin("find-slice").arg(&input).arg("-o").arg(out.join("s.ply")))),
+            ("find-info", run(strict("find-info").arg(&input))),
+            ("find-slice", run(strict("find-slice").arg(&input).arg("-o").arg(out.join("s.ply")))),
             (
                 "find-template-resample",
-                run(bin("find-template-resample")
+                run(strict("find-template-resample")
                     .arg(&input)
                     .arg("-o")
                     .arg(out.join("r.ply"))
@@ -175,11 +182,15 @@ fn hostile_mtllib_and_map_kd_are_not_followed_by_any_mesh_reader() {
             ),
             (
                 "find-render",
-                run(bin("find-render").arg(&input).args(["--views", "1"]).arg("-o").arg(out.join("v.png"))),
+                run(strict("find-render")
+                    .arg(&input)
+                    .args(["--views", "1"])
+                    .arg("-o")
+                    .arg(out.join("v.png"))),
             ),
             (
                 "find-register",
-                run(bin("find-register")
+                run(strict("find-register")
                     .arg("--template")
                     .arg(&input)
                     .arg("--scan")
@@ -197,5 +208,17 @@ fn hostile_mtllib_and_map_kd_are_not_followed_by_any_mesh_reader() {
         let now = tree(base);
         let new: Vec<_> = now.difference(&listed).collect();
         assert!(new.is_empty(), "wrote {new:?}");
+        // Without --strict a texture named outside is dropped with a warning, never read:
+        // the mesh comes without it. A hostile mtllib stays an error either way.
+        let o = run(bin("find-info").arg(&input).arg("--json"));
+        let err = stderr(&o);
+        if mtl.is_some() {
+            assert_eq!(o.status.code(), Some(0), "{err}");
+            assert!(err.starts_with("find-info: warning: ") && err.contains(needle), "{err}");
+            let info: serde_json::Value = serde_json::from_slice(&o.stdout).unwrap();
+            assert!(!info["attributes"].to_string().contains("texture"), "{info}");
+        } else {
+            assert_eq!(o.status.code(), Some(1), "{err}");
+        }
     }
 }
