@@ -45,7 +45,8 @@ struct Args {
     #[arg(long, value_enum, default_value_t = SideArg::Auto)]
     side: SideArg,
 
-    /// The sole plane: levelled under the heel and ball, or z = the lowest point as it stands.
+    /// The sole plane: levelled along the foot under the heel and the forefoot, or z = the
+    /// lowest point as the mesh stands.
     #[arg(long, value_enum, default_value_t = SoleArg::Auto)]
     sole_plane: SoleArg,
 
@@ -86,13 +87,15 @@ struct Args {
 enum SideArg {
     /// From the keypoints when the mesh has them, else from the geometry.
     Auto,
+    /// A left foot (medial −Y in the canonical frame).
     Left,
+    /// A right foot (medial +Y): measured mirrored, reported in the input's coordinates.
     Right,
 }
 
 #[derive(Debug, Clone, Copy, PartialEq, Eq, ValueEnum)]
 enum SoleArg {
-    /// The plane a flat floor would touch under the heel and the ball.
+    /// The plane a flat floor would touch under the heel and the forefoot (turned along the foot only).
     Auto,
     /// z = the lowest point.
     Z0,
