@@ -453,6 +453,15 @@ fn stl_from_trimesh_reads_like_trimesh() {
     assert_eq!(r["faces"].as_u64().unwrap(), 500);
 }
 
+/// An OBJ with a face continued on the next line by a trailing `\\` (written on first use).
+fn cont_path(d: &Path) -> std::path::PathBuf {
+    let p = d.join("continued.obj");
+    if !p.exists() {
+        std::fs::write(&p, "v 0 0 0\nv 1 0 0\nv 0 1 0\nv 0 0 1\nf 1 2 \\\n 3\nf 1 3 4\n").unwrap();
+    }
+    p
+}
+
 /// Issue 20: strict geometry, lenient attributes. Files other tools write (hand-made here,
 /// each the shape of one seen in a peer's reader corpus) that trimesh reads: a missing MTL,
 /// a missing texture, `vt`/`vn` indices past the file's coordinates, a NaN vertex colour, a
@@ -543,9 +552,18 @@ fn lenient_attributes_strict_geometry() {
             assert!(e.contains(&**name) || e.contains(dropped), "{name}: {e}");
         }
     }
+    // --strict holds for every read of the run, also one made before the inputs (--reference).
+    let o = util::run(
+        util::bin("find-info")
+            .arg("--reference")
+            .arg(d.join("vt-past.obj"))
+            .arg(&cont_path(d))
+            .arg("--strict"),
+    );
+    assert_eq!(o.status.code(), Some(1), "{}", String::from_utf8_lossy(&o.stderr));
+    assert!(String::from_utf8_lossy(&o.stderr).contains("vt-past.obj"));
     // The continuation is the OBJ spec's, read the same strict or not.
-    let cont = d.join("continued.obj");
-    std::fs::write(&cont, format!("{quad}f 1 2 \\\n 3\nf 1 3 4\n")).unwrap();
+    let cont = cont_path(d);
     for extra in [&[][..], &["--strict"]] {
         let o = util::run(util::bin("find-info").arg(&cont).arg("--json").args(extra));
         assert!(o.status.success() && o.stderr.is_empty(), "{}", String::from_utf8_lossy(&o.stderr));

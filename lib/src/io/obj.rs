@@ -222,9 +222,9 @@ impl Parser {
                         return Err(Error::parse("too many numbers on a vertex line (at most 7)"));
                     }
                     c[k] = match parse_f32(tok, if k < 3 { "a coordinate" } else { "a colour or weight" }) {
-                        // A colour that is not a number: the colours go, the vertex stays.
-                        Err(e) if k >= 3 && self.lenient && tok.parse::<f32>().is_ok() => {
-                            let _ = e;
+                        // A colour that parses but is not finite (NaN, inf): the colours go,
+                        // the vertex stays. Text that is no number at all stays an error.
+                        Err(_) if k >= 3 && self.lenient && tok.parse::<f32>().is_ok() => {
                             bad_color = true;
                             0.0
                         }

@@ -51,9 +51,12 @@ impl FootFrame {
     }
 }
 
-/// Extremes of `points` along `axis`.
-fn extent(points: &[DVec3], axis: impl Fn(&DVec3) -> f64) -> (f64, f64) {
-    points.iter().map(axis).fold((f64::MAX, f64::MIN), |(lo, hi), v| (lo.min(v), hi.max(v)))
+/// Extremes of `points` along `axis` (`(MAX, MIN)` for no points).
+pub(crate) fn extent<'a>(
+    points: impl IntoIterator<Item = &'a DVec3>,
+    axis: impl Fn(&DVec3) -> f64,
+) -> (f64, f64) {
+    points.into_iter().map(axis).fold((f64::MAX, f64::MIN), |(lo, hi), v| (lo.min(v), hi.max(v)))
 }
 
 /// Checks the size and the rough orientation of the input (already in metres).
@@ -193,9 +196,8 @@ pub const PTERNION_HEIGHT: f64 = 0.15;
 /// Moves `local` (foot-frame points) so that the pternion is at x = 0 and the floor at
 /// z = 0; returns the shift subtracted.
 fn zero(local: &mut [DVec3]) -> DVec3 {
-    let (_, x1) = extent(local, |p| p.x);
-    let (x0, _) = extent(local, |p| p.x);
-    let (z0, _) = extent(local, |p| p.z);
+    let (x0, x1) = extent(&*local, |p| p.x);
+    let (z0, _) = extent(&*local, |p| p.z);
     let l = x1 - x0;
     let back = local.iter().filter(|p| p.z < z0 + PTERNION_HEIGHT * l).map(|p| p.x).fold(f64::MAX, f64::min);
     let shift = DVec3::new(back, 0.0, z0);
@@ -277,7 +279,7 @@ pub fn medial_is_positive_y(local: &[DVec3]) -> bool {
     let mid: Vec<&DVec3> =
         local.iter().filter(|p| p.x > 0.35 * l && p.x < 0.55 * l && p.z < 0.1 * l).collect();
     if !mid.is_empty() {
-        let (y0, y1) = mid.iter().fold((f64::MAX, f64::MIN), |(lo, hi), p| (lo.min(p.y), hi.max(p.y)));
+        let (y0, y1) = extent(mid.iter().copied(), |p| p.y);
         let low = |keep: &dyn Fn(f64) -> bool| {
             mid.iter().filter(|p| keep(p.y)).map(|p| p.z).fold(f64::MAX, f64::min)
         };
@@ -290,7 +292,7 @@ pub fn medial_is_positive_y(local: &[DVec3]) -> bool {
     }
     // Hallux: the tallest point of the toes on each side of the axis.
     let toes: Vec<&DVec3> = local.iter().filter(|p| p.x > 0.85 * l).collect();
-    let (t0, t1) = toes.iter().fold((f64::MAX, f64::MIN), |(lo, hi), p| (lo.min(p.y), hi.max(p.y)));
+    let (t0, t1) = extent(toes.iter().copied(), |p| p.y);
     let centre = 0.5 * (t0 + t1);
     let top =
         |keep: &dyn Fn(f64) -> bool| toes.iter().filter(|p| keep(p.y)).map(|p| p.z).fold(f64::MIN, f64::max);

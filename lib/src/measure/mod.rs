@@ -182,8 +182,7 @@ pub const EXTREME_TOLERANCE: f64 = 0.001;
 /// breadths use the exact extremes); its position no longer jumps along a nearly straight
 /// border (the lateral forefoot's) from one mesh of the same foot to the next.
 fn y_extremes(points: &[DVec3]) -> Option<(DVec3, DVec3)> {
-    let lo = points.iter().map(|p| p.y).fold(f64::MAX, f64::min);
-    let hi = points.iter().map(|p| p.y).fold(f64::MIN, f64::max);
+    let (lo, hi) = frame::extent(points, |p| p.y);
     let middle = |keep: &dyn Fn(f64) -> bool| {
         let near: Vec<DVec3> = points.iter().copied().filter(|p| keep(p.y)).collect();
         let c = near.iter().copied().sum::<DVec3>() / near.len() as f64;
@@ -194,7 +193,7 @@ fn y_extremes(points: &[DVec3]) -> Option<(DVec3, DVec3)> {
 
 /// The extent across the axis.
 fn breadth(points: &[DVec3]) -> f64 {
-    let (lo, hi) = points.iter().fold((f64::MAX, f64::MIN), |(lo, hi), p| (lo.min(p.y), hi.max(p.y)));
+    let (lo, hi) = frame::extent(points, |p| p.y);
     hi - lo
 }
 
@@ -208,8 +207,7 @@ pub fn toe_tips(local: &[DVec3]) -> Vec<DVec2> {
         return Vec::new();
     }
     let bin = 0.001;
-    let y0 = front.iter().map(|p| p.y).fold(f64::MAX, f64::min);
-    let y1 = front.iter().map(|p| p.y).fold(f64::MIN, f64::max);
+    let (y0, y1) = frame::extent(front.iter().copied(), |p| p.y);
     let n = ((y1 - y0) / bin) as usize + 1;
     let mut profile = vec![f64::NAN; n];
     let mut at = vec![DVec2::ZERO; n];
@@ -288,7 +286,7 @@ pub fn axis_points(local: &[DVec3]) -> Option<(DVec2, DVec2, &'static str)> {
     if heel.is_empty() {
         return None;
     }
-    let (lo, hi) = heel.iter().fold((f64::MAX, f64::MIN), |(lo, hi), p| (lo.min(p.y), hi.max(p.y)));
+    let (lo, hi) = frame::extent(&heel, |p| p.y);
     let heel = DVec2::new(0.175 * l, 0.5 * (lo + hi));
     let tips = toe_tips(local);
     if tips.len() >= 2 {

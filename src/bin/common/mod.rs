@@ -27,6 +27,12 @@ pub const EXIT_USAGE: u8 = 2;
 /// exit status. A broken pipe (the reader of our stdout went away) counts as success.
 pub fn main_with(tool: &'static str, run: impl FnOnce() -> Result<ExitCode>) -> ExitCode {
     let _ = TOOL_NAME.set(tool);
+    // `--strict` belongs to the flattened InputFormat group; clap refuses it in a tool
+    // without the group, so seeing it among the options (before any `--`) means it was
+    // given. Set here, once, it holds for every read of the run, whichever comes first.
+    if std::env::args_os().skip(1).take_while(|a| a != "--").any(|a| a == "--strict") {
+        STRICT.store(true, std::sync::atomic::Ordering::Relaxed);
+    }
     match run() {
         Ok(code) => code,
         Err(err) => {
@@ -169,12 +175,8 @@ pub struct OutputFormat {
 }
 
 impl InputFormat {
-    /// The named format, if any. Also turns `--strict` on for every read of this run (the
-    /// tools ask for the format before they read).
+    /// The named format, if any.
     pub fn get(&self) -> Option<MeshFormat> {
-        if self.strict {
-            STRICT.store(true, std::sync::atomic::Ordering::Relaxed);
-        }
         self.format.map(MeshFormat::from)
     }
 }
