@@ -557,7 +557,7 @@ fn lenient_attributes_strict_geometry() {
         util::bin("find-info")
             .arg("--reference")
             .arg(d.join("vt-past.obj"))
-            .arg(&cont_path(d))
+            .arg(cont_path(d))
             .arg("--strict"),
     );
     assert_eq!(o.status.code(), Some(1), "{}", String::from_utf8_lossy(&o.stderr));
