@@ -3,7 +3,7 @@
 #   make demo     the main job end to end on built-in data: procedural foot → resolutions,
 #                 a raw scan sliced and registered, then make data and make train-demo
 #   make test     everything CI runs: fmt and clippy, docs, the Python venv for the
-#                 comparison tests, then cargo test
+#                 comparison tests and the reader corpus (make corpus), then cargo test
 #   make train-demo  trains a small FIND model on out/data/sliced (make data), fits it back to
 #                 5 silhouettes of a foot it samples (find-fit images), and samples
 #                 meshes at two template resolutions
@@ -28,7 +28,7 @@ BENCH_VENV ?= .venv-bench
 RELEASE := target/release
 DEMO    ?= out/demo
 
-.PHONY: all build test venv lint doc demo bench bench-slice bench-render bench-synth data data-preview resample register slice clean bench-venv train-demo bench-model fit measure-study bench-measure
+.PHONY: all build test venv corpus lint doc demo bench bench-slice bench-render bench-synth data data-preview resample register slice clean bench-venv train-demo bench-model fit measure-study bench-measure
 .DELETE_ON_ERROR:
 
 all: build
@@ -49,9 +49,17 @@ $(BENCH_VENV)/.stamp: scripts/requirements-bench.txt
 	$(BENCH_VENV)/bin/pip install -q -r scripts/requirements-bench.txt
 	touch $@
 
+# The reader corpus of tests/io.rs: mesh files other tools wrote (OpenMesh's and meshio's
+# reader tests from their PyPI source archives, pinned by SHA-256; pymeshlab's sample meshes;
+# files written by MeshLab's and trimesh's writers), each with what trimesh and pymeshlab read.
+CORPUS  ?= target/reader-corpus
+corpus: $(CORPUS)/manifest.json
+$(CORPUS)/manifest.json: scripts/reader_corpus.py $(VENV)/.stamp
+	$(PY) scripts/reader_corpus.py $(CORPUS)
+
 # What CI runs (.ci/run): formatting, lints, docs, then every test against the venv.
-test: venv lint doc
-	FIND_PYTHON=$(abspath $(PY)) $(CARGO) test --workspace --locked
+test: venv corpus lint doc
+	FIND_PYTHON=$(abspath $(PY)) FIND_CORPUS=$(abspath $(CORPUS)) $(CARGO) test --workspace --locked
 
 lint:
 	$(CARGO) fmt --all -- --check

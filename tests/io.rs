@@ -465,11 +465,12 @@ fn cont_path(d: &Path) -> std::path::PathBuf {
 /// Issue 20: strict geometry, lenient attributes. Files other tools write (hand-made here,
 /// each the shape of one seen in a peer's reader corpus) that trimesh reads: a missing MTL,
 /// a missing texture, `vt`/`vn` indices past the file's coordinates, a NaN vertex colour, a
-/// 2-corner face line among good ones, a `\` line continuation, an ASCII PLY whose face
-/// records carry values past the header's. Through the tools each is read with its geometry
-/// whole (the face count trimesh reads, where trimesh reads it) and one warning naming the
-/// file, the line and what was dropped; `--strict` and `FIND_STRICT=1` make each an error
-/// (exit 1). A bad vertex index stays an error without either.
+/// 2-corner face line among good ones, an exporter's own statement (`vc`), a `\` line
+/// continuation, an ASCII PLY whose face records carry values past the header's. Through the
+/// tools each is read with its geometry whole (the face count trimesh reads, where trimesh
+/// reads it) and one warning naming the file, the line and what was dropped; `--strict` and
+/// `FIND_STRICT=1` make each an error (exit 1). A bad vertex index stays an error without
+/// either.
 #[test]
 fn lenient_attributes_strict_geometry() {
     let dir = tempfile::tempdir().unwrap();
@@ -492,6 +493,13 @@ fn lenient_attributes_strict_geometry() {
             "colours",
         ),
         ("two-corners.obj", format!("{quad}f 1 2 3\nf 1 3\nf 1 3 4\n"), Some("line 6"), "skipped"),
+        // An exporter's own statement (OpenMesh writes colours as `vc` lines).
+        (
+            "own-statement.obj",
+            format!("{quad}vc 1 0 0\nvc 0 1 0\nf 1 2 3\nf 1 3 4\n"),
+            Some("line 5"),
+            "'vc'",
+        ),
         (
             "extra-values.ply",
             "ply\nformat ascii 1.0\nelement vertex 4\nproperty float x\nproperty float y\nproperty float z\n\
@@ -582,4 +590,107 @@ fn lenient_attributes_strict_geometry() {
     assert!(io::read_mesh(&d.join("vt-past.obj")).is_err());
     let (m, w) = io::read_mesh_lenient(&d.join("vt-past.obj")).unwrap();
     assert!(m.uvs.is_none() && w.len() == 1 && w[0].place.as_deref() == Some("line 5"), "{w:?}");
+}
+
+/// Issue 20: the reader corpus (`make corpus`, scripts/reader_corpus.py): 48 OBJ/PLY/STL files
+/// that other tools wrote (OpenMesh's and meshio's reader tests, pymeshlab's sample meshes from
+/// several exporters and a range scanner, files written by MeshLab's and trimesh's writers),
+/// each with what trimesh and pymeshlab read. Through `find-info --json`, every file a
+/// reference reads as a mesh we read too — the face count of one of them (they differ where a
+/// polygon repeats corners: trimesh fans it, MeshLab drops the degenerate triangles), the
+/// bounds to 1e-6 of the diagonal, the area to 1e-5, vertex colours and UVs where trimesh
+/// reads them and only there — with any warning on its own line naming
+/// the file; point clouds give their vertices and no faces; nothing runs past 60 s or ends
+/// other than with exit 0 or 1.
+#[test]
+fn peer_reader_corpus() {
+    let root = std::env::var_os("FIND_CORPUS")
+        .map(std::path::PathBuf::from)
+        .unwrap_or_else(|| util::repo().join("target/reader-corpus"));
+    let manifest = root.join("manifest.json");
+    if !manifest.exists() {
+        assert!(
+            std::env::var_os("CI").is_none(),
+            "CI is set but the reader corpus is not at {} (run `make corpus`)",
+            root.display()
+        );
+        eprintln!("skipped: no reader corpus at {} (run `make corpus`)", root.display());
+        return;
+    }
+    let m = util::json(&std::fs::read_to_string(&manifest).unwrap());
+    let entries = m["files"].as_array().unwrap();
+    assert!(entries.len() >= 40, "{} files in the corpus", entries.len());
+    let (mut meshes, mut clouds, mut warned) = (0, 0, Vec::new());
+    for e in entries {
+        let name = e["file"].as_str().unwrap();
+        let path = root.join("files").join(name);
+        let o = util::run_with_timeout(
+            util::bin("find-info").arg(&path).arg("--json"),
+            std::time::Duration::from_secs(60),
+        )
+        .unwrap_or_else(|| panic!("{name}: find-info ran past 60 s"));
+        let err = String::from_utf8_lossy(&o.stderr).into_owned();
+        let code = o.status.code();
+        assert!(matches!(code, Some(0) | Some(1)), "{name}: exit {code:?}: {err}");
+        for line in err.lines() {
+            assert!(line.starts_with("find-info: ") && line.contains(name), "{name}: {line}");
+        }
+        let refs: Vec<&serde_json::Value> =
+            [&e["trimesh"], &e["pymeshlab"]].into_iter().filter(|r| r.get("faces").is_some()).collect();
+        let read_faces = refs.iter().any(|r| r["faces"].as_u64().unwrap() > 0);
+        if refs.is_empty() {
+            // Neither reference reads it: a clear refusal is as good as a reading.
+            continue;
+        }
+        assert_eq!(code, Some(0), "{name}: a reference reads it, we refuse: {err}");
+        let info = util::json(&String::from_utf8_lossy(&o.stdout));
+        if !err.is_empty() {
+            warned.push(format!("{name}: {}", err.trim()));
+        }
+        let faces = info["faces"].as_u64().unwrap();
+        if !read_faces {
+            assert_eq!(faces, 0, "{name}");
+            let v = e["pymeshlab"]["vertices"].as_u64().unwrap();
+            assert_eq!(info["vertices"].as_u64().unwrap(), v, "{name}: the point cloud's vertices");
+            clouds += 1;
+            continue;
+        }
+        let r = refs.iter().find(|r| r["faces"].as_u64() == Some(faces)).unwrap_or_else(|| {
+            panic!("{name}: {faces} faces; trimesh {}, pymeshlab {}", e["trimesh"], e["pymeshlab"])
+        });
+        let area = r["area"].as_f64().unwrap();
+        let ours = info["area_m2"].as_f64().unwrap();
+        assert!((ours - area).abs() <= 1e-5 * area, "{name}: area {ours} against {area}");
+        // Colours and UVs: what trimesh reads (pymeshlab reports colours on meshes without).
+        if e["trimesh"]["faces"].as_u64().unwrap_or(0) > 0 {
+            let attrs = info["attributes"].as_array().unwrap();
+            for (key, ours) in [("colours", "colors"), ("uvs", "uvs")] {
+                assert_eq!(
+                    attrs.iter().any(|a| a == ours),
+                    e["trimesh"][key].as_bool().unwrap(),
+                    "{name}: {key}: ours {attrs:?}"
+                );
+            }
+        }
+        // Bounds: ours from a mesh read back through the library (find-info prints none).
+        let mesh = io::read_mesh_lenient(&path).unwrap().0;
+        let (lo, hi) = mesh
+            .positions
+            .iter()
+            .fold((Vec3::splat(f32::MAX), Vec3::splat(f32::MIN)), |(a, b), p| (a.min(*p), b.max(*p)));
+        let b = &r["bounds"];
+        let rlo = Vec3::from_array(std::array::from_fn(|k| b[0][k].as_f64().unwrap() as f32));
+        let rhi = Vec3::from_array(std::array::from_fn(|k| b[1][k].as_f64().unwrap() as f32));
+        let tol = 1e-6 * (rhi - rlo).length();
+        assert!(
+            (lo - rlo).abs().max_element() <= tol && (hi - rhi).abs().max_element() <= tol,
+            "{name}: bounds {lo}..{hi} against {rlo}..{rhi}"
+        );
+        meshes += 1;
+    }
+    eprintln!("reader corpus: {meshes} meshes and {clouds} point clouds read as the references read them");
+    for w in &warned {
+        eprintln!("  warned: {w}");
+    }
+    assert!(meshes >= 40, "{meshes} meshes compared");
 }

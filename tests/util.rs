@@ -41,6 +41,36 @@ pub fn run(cmd: &mut Command) -> Output {
     cmd.output().expect("spawn the command")
 }
 
+/// Runs `cmd` with its output captured; `None` when it runs past `limit` (it is then killed).
+pub fn run_with_timeout(cmd: &mut Command, limit: std::time::Duration) -> Option<Output> {
+    use std::io::Read;
+    use std::process::Stdio;
+    let mut child = cmd.stdout(Stdio::piped()).stderr(Stdio::piped()).spawn().expect("spawn the command");
+    let mut out = child.stdout.take().unwrap();
+    let mut err = child.stderr.take().unwrap();
+    let o = std::thread::spawn(move || {
+        let mut b = Vec::new();
+        out.read_to_end(&mut b).map(|_| b)
+    });
+    let e = std::thread::spawn(move || {
+        let mut b = Vec::new();
+        err.read_to_end(&mut b).map(|_| b)
+    });
+    let start = std::time::Instant::now();
+    let status = loop {
+        if let Some(s) = child.try_wait().expect("wait for the command") {
+            break s;
+        }
+        if start.elapsed() > limit {
+            let _ = child.kill();
+            let _ = child.wait();
+            return None;
+        }
+        std::thread::sleep(std::time::Duration::from_millis(10));
+    };
+    Some(Output { status, stdout: o.join().unwrap().unwrap(), stderr: e.join().unwrap().unwrap() })
+}
+
 /// The Python interpreter of the test venv (`FIND_PYTHON`, else `.venv/bin/python` in the
 /// repository, as `make venv` creates it). `None`, with a message on stderr, when there is
 /// none; under CI (`CI` set) a missing venv is a failure, not a skip.

@@ -115,14 +115,19 @@ struct Parser {
     line: usize,
     /// First line (and count) of texture-coordinate indices past the file's `vt`s.
     bad_vt: Option<(usize, usize)>,
-    /// The last line counted in each of `bad_vt`, `bad_vn`, `bad_color`, `short_faces`.
-    counted: [usize; 4],
+    /// The last line counted in each of `bad_vt`, `bad_vn`, `bad_color`, `short_faces`,
+    /// `unknown`.
+    counted: [usize; 5],
     /// The same for normal indices.
     bad_vn: Option<(usize, usize)>,
     /// First line (and count) of non-finite vertex colours.
     bad_color: Option<(usize, usize)>,
     /// First line (and count) of face lines with fewer than three corners.
     short_faces: Option<(usize, usize)>,
+    /// First line (and count) of statements no OBJ reader we know of defines (an exporter's
+    /// own, like OpenMesh's `vc`), and the first one's keyword.
+    unknown: Option<(usize, usize)>,
+    unknown_kw: String,
     warnings: Vec<Warning>,
 }
 
@@ -313,6 +318,18 @@ impl Parser {
             | "curv2" | "surf" | "parm" | "trim" | "hole" | "scrv" | "sp" | "end" | "con" | "bevel"
             | "c_interp" | "d_interp" | "lod" | "usemap" | "maplib" | "shadow_obj" | "trace_obj"
             | "ctech" | "stech" | "call" | "csh" => {}
+            // An exporter's own statement (a keyword, not garbage) carries nothing the geometry
+            // needs: lenient reads skip it with one warning.
+            _ if self.lenient
+                && kw.len() <= 32
+                && kw.starts_with(|c: char| c.is_ascii_alphabetic())
+                && kw.chars().all(|c| c.is_ascii_alphanumeric() || c == '_') =>
+            {
+                if self.unknown.is_none() {
+                    self.unknown_kw = kw.to_string();
+                }
+                note(&mut self.unknown, self.line, &mut self.counted[4]);
+            }
             _ => {
                 let shown: String = kw.chars().take(20).collect();
                 return Err(Error::parse(format!("unknown OBJ statement '{shown}'"))
@@ -418,6 +435,11 @@ impl Parser {
         );
         warn(self.bad_color, "a vertex colour that is not finite", "the vertex colours dropped");
         warn(self.short_faces, "a face line with fewer than 3 corners", "the line skipped");
+        warn(
+            self.unknown,
+            &format!("a statement OBJ does not define ('{}')", self.unknown_kw),
+            "the line skipped",
+        );
         if self.bad_vt.is_some() {
             self.faces_with_vt = 0;
         }
