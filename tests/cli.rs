@@ -233,22 +233,6 @@ fn outputs_have_normal_permissions() {
     }
 }
 
-/// Runs `cmd` with a wall-clock guard: a hang (the input made the tool quadratic or worse)
-/// fails the test instead of stalling the suite. The limit is a generous bound on
-/// something that takes well under a second, not a speed measurement.
-fn run_with_guard(cmd: &mut std::process::Command, limit: std::time::Duration) -> std::process::Output {
-    let mut child = cmd.stdout(Stdio::piped()).stderr(Stdio::piped()).spawn().unwrap();
-    let t0 = std::time::Instant::now();
-    while child.try_wait().unwrap().is_none() {
-        if t0.elapsed() > limit {
-            child.kill().unwrap();
-            panic!("still running after {limit:?}: {cmd:?}");
-        }
-        std::thread::sleep(std::time::Duration::from_millis(20));
-    }
-    child.wait_with_output().unwrap()
-}
-
 /// A PLY header that lies about its face count (4·10⁹ faces with a scalar face property,
 /// a body of two faces) under a 4 GiB address-space limit: a clean "truncated" error
 /// naming the file, exit 1 — not an abort from reserving the declared count.
@@ -273,7 +257,7 @@ element face 4000000000\nproperty list uchar int vertex_indices\nproperty uchar 
     }
     fs::write(&p, &bytes).unwrap();
     let tool = env!("CARGO_BIN_EXE_find-info");
-    let o = run_with_guard(
+    let o = util::run_guarded(
         std::process::Command::new("sh")
             .arg("-c")
             .arg(format!("ulimit -v 4194304; exec '{tool}' '{}'", p.display())),
@@ -303,7 +287,7 @@ fn a_huge_polygon_is_not_quadratic() {
     }
     text.push('\n');
     fs::write(&p, text).unwrap();
-    let o = run_with_guard(bin("find-info").arg(&p).arg("--json"), std::time::Duration::from_secs(60));
+    let o = util::run_guarded(bin("find-info").arg(&p).arg("--json"), std::time::Duration::from_secs(60));
     assert!(o.status.success(), "{}", stderr(&o));
     let out = String::from_utf8_lossy(&o.stdout);
     assert!(out.contains("199998"), "{out}");
@@ -450,4 +434,127 @@ fn mesh_format_flags_mean_the_same_in_every_tool() {
     let o = run(bin("find-shapes").args(["foot", "-o", "-"]));
     assert_eq!(o.status.code(), Some(2), "{}", stderr(&o));
     assert!(stderr(&o).contains("--output-format"), "{}", stderr(&o));
+}
+
+/// Issue 17 item 1: a foot scan in millimetres (scaled and written as binary STL by trimesh,
+/// where the venv has it) through every tool where scans come in. By default each tool that
+/// would go wrong on it refuses it (exit 1, one line naming the file and `--units mm`,
+/// nothing written) and find-info says so beside its figures; with `--units mm` each gives
+/// what it gives on the same scan in metres: the same sliced mesh (to 1 µm), the same
+/// measurements (to 0.01 mm), the same area, the same image (to 1 % of the pixels), a
+/// registration as close.
+#[test]
+fn millimetre_scans_are_refused_or_read_with_units_mm() {
+    let dir = tempdir();
+    let d = dir.path();
+    let foot = find::shapes::foot(12);
+    let m_path = d.join("foot.ply");
+    find::io::write_mesh(&m_path, &foot).unwrap();
+    let py = util::python();
+    let in_mm = |m_path: &Path, mm_path: &Path| match &py {
+        Some(py) => {
+            util::run_python(py, "trimesh_io.py", &[&"scale", &m_path, &"1000", &mm_path]);
+        }
+        None => {
+            let mut mm = find::io::read_mesh(m_path).unwrap();
+            mm.positions.iter_mut().for_each(|p| *p *= 1000.0);
+            find::io::write_mesh(mm_path, &mm).unwrap();
+        }
+    };
+    let mm_path = d.join("foot-mm.stl");
+    in_mm(&m_path, &mm_path);
+    // A raw scan (open at the ankle, placed anywhere) for find-slice.
+    let scan_path = d.join("scan.ply");
+    find::io::write_mesh(&scan_path, &find::shapes::raw_scan(12, 3).0).unwrap();
+    let scan_mm = d.join("scan-mm.stl");
+    in_mm(&scan_path, &scan_mm);
+    let refused = |o: std::process::Output, out: &Path| {
+        let e = stderr(&o);
+        assert_eq!(o.status.code(), Some(1), "{e}");
+        assert!(e.contains("-mm.stl") && e.contains("millimetres") && e.contains("--units mm"), "{e}");
+        assert_eq!(e.trim_end().lines().count(), 1, "{e}");
+        assert!(!out.exists(), "nothing written");
+    };
+    let ok = |o: std::process::Output| {
+        assert!(o.status.success(), "{}", stderr(&o));
+        o
+    };
+    // find-slice.
+    let out = d.join("s.ply");
+    refused(run(bin("find-slice").arg(&scan_mm).arg("-o").arg(&out)), &out);
+    ok(run(bin("find-slice").arg(&scan_mm).args(["--units", "mm", "-q", "-o"]).arg(&out)));
+    let out_m = d.join("s-m.ply");
+    ok(run(bin("find-slice").arg(&scan_path).args(["-q", "-o"]).arg(&out_m)));
+    // The STL's vertices come back in trimesh's order: compare the surfaces.
+    let (a, b) = (find::io::read_mesh(&out).unwrap(), find::io::read_mesh(&out_m).unwrap());
+    assert_eq!(a.face_count(), b.face_count());
+    let h = find::geometry::hausdorff(
+        &a,
+        &b,
+        &find::geometry::HausdorffOptions { sample_vertices: true, face_samples: 0, seed: 0 },
+    );
+    assert!(h.max() < 1e-6, "sliced from mm and from m differ by {} m", h.max());
+    // find-measure.
+    let measure = |path: &Path, extra: &[&str]| {
+        let o = run(bin("find-measure").arg(path).arg("--json").args(extra));
+        (o.status.code(), util::json(&String::from_utf8_lossy(&o.stdout)), stderr(&o))
+    };
+    // (find-measure adds its batch summary line.)
+    let o = run(bin("find-measure").arg(&mm_path));
+    let e = stderr(&o);
+    assert_eq!(o.status.code(), Some(1), "{e}");
+    assert!(e.lines().next().is_some_and(|l| l.contains("foot-mm.stl") && l.contains("--units mm")), "{e}");
+    let (c1, j_mm, e) = measure(&mm_path, &["--units", "mm"]);
+    assert_eq!(c1, Some(0), "{e}");
+    let (c2, j_m, e) = measure(&m_path, &[]);
+    assert_eq!(c2, Some(0), "{e}");
+    for key in ["foot_length_mm", "ball_breadth_mm", "heel_breadth_mm", "ball_girth_mm"] {
+        let (x, y) = (j_mm[key].as_f64().unwrap(), j_m[key].as_f64().unwrap());
+        assert!((x - y).abs() < 0.01, "{key}: {x} from mm, {y} from m");
+    }
+    // find-render: the same silhouette.
+    let png = d.join("v.png");
+    let render = |path: &Path, out: &Path, extra: &[&str]| {
+        run(bin("find-render")
+            .arg(path)
+            .args(["--views", "1", "--mode", "silhouette", "-o"])
+            .arg(out)
+            .args(extra))
+    };
+    refused(render(&mm_path, &png, &[]), &png);
+    ok(render(&mm_path, &png, &["--units", "mm"]));
+    let png_m = d.join("v-m.png");
+    ok(render(&m_path, &png_m, &[]));
+    let (ia, ib) = (image::open(&png).unwrap().to_luma8(), image::open(&png_m).unwrap().to_luma8());
+    let differ = ia.pixels().zip(ib.pixels()).filter(|(p, q)| p.0[0].abs_diff(q.0[0]) > 127).count();
+    let fg = ib.pixels().filter(|p| p.0[0] > 127).count();
+    assert!(fg > 100 && differ * 100 <= fg, "{differ} of {fg} silhouette pixels differ");
+    // find-register: a metre template to the mm scan.
+    let params = d.join("r.npy");
+    let reg = |extra: &[&str]| {
+        run(bin("find-register")
+            .arg("-t")
+            .arg(&m_path)
+            .arg("-s")
+            .arg(&mm_path)
+            .args(["--steps", "20", "-q", "-o"])
+            .arg(&params)
+            .args(extra))
+    };
+    refused(reg(&[]), &params);
+    ok(reg(&["--units", "mm"]));
+    // find-info: figures in metres as asked, and a note when not asked.
+    let info = |extra: &[&str]| run(bin("find-info").arg(&mm_path).arg("--json").args(extra));
+    let o = ok(info(&[]));
+    let e = stderr(&o);
+    assert!(e.contains("note") && e.contains("foot-mm.stl") && e.contains("--units mm"), "{e}");
+    let o = ok(info(&["--units", "mm"]));
+    assert!(o.stderr.is_empty(), "{}", stderr(&o));
+    let area = util::json(&String::from_utf8_lossy(&o.stdout))["area_m2"].as_f64().unwrap();
+    assert!((area - foot.area()).abs() < 1e-4 * foot.area(), "{area} against {}", foot.area());
+    // A metre scan read as millimetres is refused too, with the fix.
+    let o =
+        run(bin("find-slice").arg(&m_path).args(["--units", "mm", "-o"]).arg(&out_m.with_extension("x.ply")));
+    assert_eq!(o.status.code(), Some(1));
+    assert!(stderr(&o).contains("leave --units out"), "{}", stderr(&o));
 }

@@ -155,7 +155,8 @@ fn scan_fit_recovers_a_representable_foot_placed_anywhere() {
     assert_eq!(std::fs::read(out.join("fit.ply")).unwrap(), before);
 }
 
-/// Bad input: a missing scan, a template not in the model's frame, a scan with no faces →
+/// Bad input: a missing scan, a template not in the model's frame, a scan with no faces, a
+/// scan in millimetres →
 /// exit 1, one line naming the file, no output folder; usage errors exit 2.
 #[test]
 fn scan_fit_refuses_bad_input_and_writes_nothing() {
@@ -194,6 +195,12 @@ fn scan_fit_refuses_bad_input_and_writes_nothing() {
     let points = dir.path().join("points.ply");
     std::fs::write(&points, "ply\nformat ascii 1.0\nelement vertex 3\nproperty float x\nproperty float y\nproperty float z\nend_header\n0 0 0\n1 0 0\n0 1 0\n").unwrap();
     expect(fit(&points, &template, &out, &[]), "points.ply");
+    // A scan in millimetres: refused with the flag that reads it.
+    let mut mm = find::io::read_mesh(&template).unwrap();
+    mm.positions.iter_mut().for_each(|p| *p *= 1000.0);
+    let mm_path = dir.path().join("scan-mm.ply");
+    find::io::write_mesh(&mm_path, &mm).unwrap();
+    expect(fit(&mm_path, &template, &out, &[]), "--units mm");
     let o = fit(&scan, &template, &out, &["--steps", "0"]);
     assert_eq!(o.status.code(), Some(2));
 }

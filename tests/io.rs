@@ -624,11 +624,10 @@ fn peer_reader_corpus() {
     for e in entries {
         let name = e["file"].as_str().unwrap();
         let path = root.join("files").join(name);
-        let o = util::run_with_timeout(
+        let o = util::run_guarded(
             util::bin("find-info").arg(&path).arg("--json"),
             std::time::Duration::from_secs(60),
-        )
-        .unwrap_or_else(|| panic!("{name}: find-info ran past 60 s"));
+        );
         let err = String::from_utf8_lossy(&o.stderr).into_owned();
         let code = o.status.code();
         assert!(matches!(code, Some(0) | Some(1)), "{name}: exit {code:?}: {err}");

@@ -500,6 +500,69 @@ fn bad_input_is_refused_and_leaves_nothing() {
     assert_eq!(leftovers.len(), 2, "temporary folders left: {leftovers:?}");
 }
 
+/// `find-synth --slice` refuses a dataset it cannot slice as given, naming it, and writes
+/// nothing: an empty `"data"` list, and a scan in millimetres (scaled by trimesh where the
+/// venv has it, as another tool would have written it).
+#[test]
+fn slice_refuses_empty_and_millimetre_datasets() {
+    let tmp = tempdir();
+    let raw = tmp.path().join("raw");
+    let o = bin("find-synth")
+        .arg("-o")
+        .arg(&raw)
+        .args([
+            "--subjects",
+            "1",
+            "--scans-per-subject",
+            "1",
+            "--faces",
+            "2000",
+            "--texture-size",
+            "32",
+            "-q",
+        ])
+        .output()
+        .unwrap();
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let out = tmp.path().join("sliced");
+    let slice = || {
+        let o = bin("find-synth").arg("--slice").arg(&raw).arg("-o").arg(&out).arg("-q").output().unwrap();
+        (o.status.code(), String::from_utf8_lossy(&o.stderr).into_owned())
+    };
+    let ann = raw.join("annotations.json");
+    let original = std::fs::read_to_string(&ann).unwrap();
+    let mut doc: serde_json::Value = serde_json::from_str(&original).unwrap();
+    let entry = doc["data"][0].clone();
+    doc["data"] = serde_json::json!([]);
+    std::fs::write(&ann, doc.to_string()).unwrap();
+    let (c, err) = slice();
+    assert_eq!(c, Some(1), "{err}");
+    assert!(err.contains("annotations.json") && err.contains("no scans"), "{err}");
+    assert!(!out.exists());
+    std::fs::write(&ann, &original).unwrap();
+    let obj = raw
+        .join(entry["Foot ID"].as_str().unwrap())
+        .join(entry["Scan ID"].as_str().unwrap())
+        .join(entry["OBJ file"].as_str().unwrap());
+    let ply = tmp.path().join("scan.ply");
+    find::io::write_mesh(&ply, &find::io::read_mesh(&obj).unwrap()).unwrap();
+    match crate::util::python() {
+        Some(py) => {
+            crate::util::run_python(&py, "trimesh_io.py", &[&"scale", &ply, &"1000", &obj]);
+        }
+        None => {
+            let mut m = find::io::read_mesh(&obj).unwrap();
+            m.positions.iter_mut().for_each(|p| *p *= 1000.0);
+            find::io::obj::write_obj(&obj, &m).unwrap();
+        }
+    }
+    let (c, err) = slice();
+    assert_eq!(c, Some(1), "{err}");
+    assert!(err.contains(obj.file_name().unwrap().to_str().unwrap()) && err.contains("millimetres"), "{err}");
+    assert_eq!(err.trim_end().lines().count(), 1, "{err}");
+    assert!(!out.exists());
+}
+
 /// Slicing a strongly plantarflexed scan 8 cm above its heel (`HeightFrom::Heel`, what
 /// `find-synth --slice` uses) keeps much more of the foot than 8 cm above its lowest
 /// point (a toe, along the shin), which keeps only the forefoot. (Measured: 265 vs 172 cm²

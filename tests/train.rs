@@ -788,6 +788,24 @@ fn bad_input_is_refused_clearly() {
         std::fs::write(&ann_path, original.replacen(from, to, 1)).unwrap();
         expect_error(try_train(&[]), &[want, "annotations.json"]);
     }
+    // Missing fields are refused, not guessed (a right foot taken for a left one would be
+    // trained unmirrored), and a pose given as a bare string is not a list of labels.
+    let edits: [(&str, fn(&mut serde_json::Value), &str); 3] = [
+        (
+            "no footedness",
+            |e| drop(e.as_object_mut().unwrap().remove("footedness")),
+            "\"footedness\" is missing",
+        ),
+        ("no pose", |e| drop(e.as_object_mut().unwrap().remove("pose")), "\"pose\" is missing"),
+        ("pose string", |e| e["pose"] = "T-Pose".into(), "\"pose\" must be a list"),
+    ];
+    for (what, edit, want) in edits {
+        let mut ann: serde_json::Value = serde_json::from_str(&original).unwrap();
+        edit(&mut ann["data"][1]);
+        std::fs::write(&ann_path, serde_json::to_string(&ann).unwrap()).unwrap();
+        eprintln!("{what}");
+        expect_error(try_train(&[]), &[want, "entry 1", "annotations.json"]);
+    }
     std::fs::write(&ann_path, &original).unwrap();
     assert!(!out_dir.join("checkpoints").exists(), "nothing may be written before the data checks out");
     // A run stopped in stage 2, then resumed with a template of another vertex count.

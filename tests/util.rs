@@ -71,6 +71,14 @@ pub fn run_with_timeout(cmd: &mut Command, limit: std::time::Duration) -> Option
     Some(Output { status, stdout: o.join().unwrap().unwrap(), stderr: e.join().unwrap().unwrap() })
 }
 
+/// Runs `cmd` with a wall-clock guard: a hang (an input made the tool quadratic or worse)
+/// fails the test instead of stalling the suite. The limit is a generous bound on
+/// something that takes far less, not a speed measurement.
+pub fn run_guarded(cmd: &mut Command, limit: std::time::Duration) -> Output {
+    let shown = format!("{cmd:?}");
+    run_with_timeout(cmd, limit).unwrap_or_else(|| panic!("still running after {limit:?}: {shown}"))
+}
+
 /// The Python interpreter of the test venv (`FIND_PYTHON`, else `.venv/bin/python` in the
 /// repository, as `make venv` creates it). `None`, with a message on stderr, when there is
 /// none; under CI (`CI` set) a missing venv is a failure, not a skip.

@@ -71,6 +71,7 @@ pub mod shapes;
 pub mod slice;
 pub mod synth;
 pub mod train;
+pub mod units;
 
 pub use error::{Error, ErrorKind, Result};
 pub use mesh::Mesh;

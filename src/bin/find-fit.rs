@@ -104,6 +104,9 @@ struct ScanArgs {
     #[arg(long)]
     force: bool,
 
+    #[command(flatten)]
+    units: common::UnitsArg,
+
     /// No messages or progress on stderr except errors.
     #[arg(short, long)]
     quiet: bool,
@@ -547,7 +550,7 @@ fn cmd_scan(a: ScanArgs) -> Result<ExitCode> {
     }
     let model = TrainedModel::load(&a.model, &candle_core::Device::Cpu)?;
     let template = common::read_mesh(&a.template, None)?;
-    let scan = common::read_mesh(&a.scan, None)?;
+    let scan = common::read_scan(&a.scan, None, a.units.get())?;
     let options = ScanFitOptions {
         steps: a.steps,
         lr: a.lr,

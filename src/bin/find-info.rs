@@ -45,6 +45,12 @@ struct Args {
 
     #[command(flatten)]
     format: common::InputFormat,
+
+    /// Units of the inputs' coordinates (areas and volumes are reported in metres): auto
+    /// takes them as metres and says so on stderr when a mesh is larger than a foot can be;
+    /// m, cm, mm read them as such.
+    #[arg(long, value_enum, value_name = "UNITS", default_value_t = common::UnitsName::Auto)]
+    units: common::UnitsName,
 }
 
 #[derive(Debug, Serialize)]
@@ -121,8 +127,23 @@ fn run() -> Result<ExitCode> {
     };
     let opts = HausdorffOptions { sample_vertices: true, face_samples: args.samples, seed: args.seed };
     let mut rows = Vec::new();
+    let units = common::UnitsArg { units: args.units }.get();
     for input in &args.inputs {
-        let mesh = common::read_mesh(input, args.format.get())?;
+        let mut mesh = common::read_mesh(input, args.format.get())?;
+        // find-info describes any mesh: a large one is a note, not a refusal.
+        if units == find::units::Units::Auto {
+            let e = find::units::extent(&mesh);
+            if let Some(u) = find::units::guess(e) {
+                eprintln!(
+                    "{TOOL}: note: {}: {e:.1} units across, taken as metres; if it is in {}, pass --units {}",
+                    input.display(),
+                    if u == find::units::Units::Mm { "millimetres" } else { "centimetres" },
+                    u.name()
+                );
+            }
+        } else {
+            find::units::to_metres(&mut mesh, units).map_err(|e| e.with_path(input))?;
+        }
         rows.push(describe(input.display().to_string(), &mesh, reference.as_ref().map(|r| (r, &opts)))?);
     }
     let stdout = std::io::stdout();

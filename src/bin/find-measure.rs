@@ -54,9 +54,8 @@ struct Args {
     #[arg(long, value_enum, default_value_t = LoadingArg::Unloaded)]
     loading: LoadingArg,
 
-    /// Units of the input's coordinates.
-    #[arg(long, value_enum, default_value_t = Units::M)]
-    units: Units,
+    #[command(flatten)]
+    units: common::UnitsArg,
 
     /// Keypoints (FIND keypoints CSV of vertex indices) for meshes on the template's vertices.
     #[arg(long, value_name = "KEYPOINTS.csv")]
@@ -109,14 +108,6 @@ enum LoadingArg {
     Standing,
 }
 
-#[derive(Debug, Clone, Copy, PartialEq, Eq, ValueEnum)]
-enum Units {
-    /// Metres.
-    M,
-    /// Millimetres (scaled by 0.001 on reading).
-    Mm,
-}
-
 impl Args {
     fn options(&self) -> MeasureOptions {
         MeasureOptions {
@@ -139,12 +130,7 @@ impl Args {
 
 /// Reads one input in metres with its keypoints.
 fn load(args: &Args, path: &Path) -> Result<Mesh> {
-    let mut mesh = common::read_mesh(path, args.format.get())?;
-    if args.units == Units::Mm {
-        for p in &mut mesh.positions {
-            *p *= 1e-3;
-        }
-    }
+    let mut mesh = common::read_scan(path, args.format.get(), args.units.get())?;
     if let Some(csv) = &args.keypoints {
         let k = find::io::read_keypoints_csv(csv, &args.keypoints_row)?;
         if let Some((name, &i)) = k.iter().find(|(_, &i)| i as usize >= mesh.vertex_count()) {

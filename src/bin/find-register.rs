@@ -152,6 +152,9 @@ struct Args {
     #[arg(long, default_value_t = 0)]
     seed: u64,
 
+    #[command(flatten)]
+    units: common::UnitsArg,
+
     /// No messages on stderr except errors.
     #[arg(short, long)]
     quiet: bool,
@@ -331,8 +334,8 @@ fn check_parent(path: &Path) -> Result<()> {
 
 /// Reads a parameter file: 9 finite values (any float dtype), scales non-zero.
 /// Reads a mesh and checks it can be registered, naming the file and its role.
-fn read_checked(path: &Path, role: &str) -> Result<Mesh> {
-    let mesh = common::read_mesh(path, None)?;
+fn read_checked(path: &Path, role: &str, units: find::units::Units) -> Result<Mesh> {
+    let mesh = common::read_scan(path, None, units)?;
     register::check_mesh(&mesh).map_err(|e| e.at(role).with_path(path))?;
     Ok(mesh)
 }
@@ -343,9 +346,10 @@ fn run_job(
     template_path: &Path,
     job: &Job,
     options: &RegisterOptions,
+    units: find::units::Units,
     progress: &(dyn Fn() + Sync),
 ) -> Result<Registration> {
-    let scan = read_checked(&job.scan, "scan")?;
+    let scan = read_checked(&job.scan, "scan", units)?;
     let r = register::register(template, &scan, options, progress).map_err(|e| e.with_path(&job.scan))?;
     let array = NpyArray::from_f32(r.params.to_f32_array().to_vec(), &[9])?;
     // The mesh from the parameters as written (float32), so the two files agree exactly.
@@ -383,7 +387,9 @@ fn run() -> Result<ExitCode> {
     if let Some(p) = &args.params {
         config.options.start = Some(Params::read_npy(p)?);
     }
-    let template = read_checked(&args.template, "template")?;
+    // The template is one of ours or the user's own, in metres like the scans (--units is
+    // the scans').
+    let template = read_checked(&args.template, "template", find::units::Units::Auto)?;
     let options = &config.options;
     match &config.plan {
         Plan::Apply(out) => {
@@ -400,7 +406,7 @@ fn run() -> Result<ExitCode> {
             }
             let started = std::time::Instant::now();
             let bar = common::progress(options.total_steps() as u64, "registering", quiet);
-            let r = run_job(&template, &args.template, job, options, &|| bar.inc(1))?;
+            let r = run_job(&template, &args.template, job, options, args.units.get(), &|| bar.inc(1))?;
             bar.finish_and_clear();
             note(
                 TOOL,
@@ -428,7 +434,7 @@ fn run() -> Result<ExitCode> {
             let results: Vec<Result<Registration>> = jobs
                 .par_iter()
                 .map(|job| {
-                    let r = run_job(&template, &args.template, job, options, &|| {});
+                    let r = run_job(&template, &args.template, job, options, args.units.get(), &|| {});
                     bar.inc(1);
                     r
                 })

@@ -169,6 +169,9 @@ struct Args {
     #[command(flatten)]
     format: common::InputFormat,
 
+    #[command(flatten)]
+    units: common::UnitsArg,
+
     /// Also write all views side by side in one PNG.
     #[arg(long, value_name = "SHEET.png")]
     contact_sheet: Option<PathBuf>,
@@ -343,7 +346,7 @@ fn stage_image(
 fn run() -> Result<ExitCode> {
     let config = Config::new(Args::parse())?;
     let a = &config.args;
-    let mut mesh = common::read_mesh(&a.input, a.format.get())?;
+    let mut mesh = common::read_scan(&a.input, a.format.get(), a.units.get())?;
     mesh.validate().map_err(|e| e.with_path(&a.input))?;
     if mesh.face_count() == 0 {
         return Err(find::Error::invalid_data("the mesh has no faces")

@@ -83,6 +83,9 @@ struct Args {
     format: common::InputFormat,
 
     #[command(flatten)]
+    units: common::UnitsArg,
+
+    #[command(flatten)]
     output_format: common::OutputFormat,
 
     /// No messages on stderr except errors.
@@ -158,7 +161,7 @@ fn run() -> Result<ExitCode> {
     let config = Config::new(&args)?;
     let out_format = args.output_format.or(&args.format);
     common::mesh_format(&args.output, out_format)?;
-    let mut mesh = common::read_mesh(&args.input, args.format.get())?;
+    let mut mesh = common::read_scan(&args.input, args.format.get(), args.units.get())?;
     if let Some(path) = &args.cap_mask {
         let mask = find::io::npy::read_npy(path)?
             .to_mask(mesh.face_count(), "--cap-mask")

@@ -6,6 +6,8 @@
   trimesh_io.py export OUTDIR      build a coloured icosphere, export it with trimesh as
                                    binary PLY, ascii PLY and OBJ into OUTDIR, save its arrays
                                    as {v,f,c}.npy and print the file names
+  trimesh_io.py scale MESH F OUT   load MESH, scale it by F and export it as OUT (the format
+                                   from OUT's extension): a scan in other units that trimesh wrote
   trimesh_io.py time MESH N        seconds per load and per export of MESH (best of N)
 """
 import json
@@ -52,6 +54,11 @@ def main():
         np.save(f"{d}/f.npy", np.asarray(m.faces, dtype=np.int64))
         np.save(f"{d}/c.npy", rgba)
         print(json.dumps({"files": ["tm_bin.ply", "tm_ascii.ply", "tm.obj"], "vertices": len(m.vertices)}))
+    elif mode == "scale":
+        m = load(sys.argv[2])
+        m.apply_scale(float(sys.argv[3]))
+        m.export(sys.argv[4])
+        print(json.dumps({"faces": len(m.faces)}))
     elif mode == "time":
         path, n = sys.argv[2], int(sys.argv[3])
         ext = path.rsplit(".", 1)[1]

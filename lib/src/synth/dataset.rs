@@ -293,6 +293,11 @@ pub fn slice_dataset(
         }
         files.push(f);
     }
+    if files.is_empty() {
+        return Err(Error::invalid_data("the dataset lists no scans (\"data\" is empty)")
+            .with_path(&ann_path)
+            .with_fix("give the annotations.json of a dataset with scans"));
+    }
     if out.exists() {
         let empty =
             out.is_dir() && std::fs::read_dir(out).map_err(|e| Error::io(e).with_path(out))?.next().is_none();
@@ -324,6 +329,7 @@ pub fn slice_dataset(
         .map(|(e, names)| {
             let src = names.obj_path(raw);
             let mesh = crate::io::read_mesh(&src)?;
+            crate::units::check_metres(&mesh).map_err(|err| err.with_path(&src))?;
             let sliced = crate::slice::slice(&mesh, &opts).map_err(|err| err.with_path(&src))?;
             let folder = names.folder(&tmp);
             std::fs::create_dir_all(&folder).map_err(|err| Error::io(err).with_path(&folder))?;

@@ -8,7 +8,9 @@
 //!
 //! Each entry has `"Foot ID"` (`"0001"`), `"Scan ID"` (`"A"`), `"OBJ file"`, optionally
 //! `"MTL file"` and `"PNG file"` (names inside `DIR/<Foot ID>/<Scan ID>/`), `"footedness"`
-//! (`"Left"`/`"Right"`, any case), `"pose"` (a list of pose strings, see [`pose_vector`])
+//! (`"Left"`/`"Right"`, any case; required: a right foot taken for a left would train
+//! unmirrored), `"pose"` (required, a list of pose strings, `[]` when unlabelled; see
+//! [`pose_vector`])
 //! and optionally `"keypoints"`; other fields are ignored. A scan's name is
 //! `"<Foot ID>-<Scan ID>"`.
 //!
@@ -109,14 +111,26 @@ fn parse_entry(dir: &Path, index: usize, value: &serde_json::Value) -> Result<En
     let footedness = match field(obj, "footedness").and_then(|v| v.as_str()).map(str::to_lowercase) {
         Some(s) if s == "left" => Footedness::Left,
         Some(s) if s == "right" => Footedness::Right,
-        None => Footedness::Left,
+        // A right foot taken for a left one would be trained unmirrored: never guess.
+        None => {
+            return Err(Error::invalid_data("\"footedness\" is missing")
+                .with_fix("add \"footedness\": \"Left\" or \"Right\" to the entry"))
+        }
         Some(s) => {
             return Err(Error::invalid_data(format!("\"footedness\" must be Left or Right, not '{s}'")))
         }
     };
     let pose: Vec<String> = match field(obj, "pose") {
-        None => Vec::new(),
-        Some(serde_json::Value::String(s)) => vec![s.clone()],
+        None => {
+            return Err(Error::invalid_data("\"pose\" is missing")
+                .with_fix("add \"pose\": [\"T-Pose\"] (the scan's pose labels; [] when it has none)"))
+        }
+        Some(serde_json::Value::String(s)) => {
+            return Err(Error::invalid_data(format!(
+                "\"pose\" must be a list of strings, not the string {s:?}"
+            ))
+            .with_fix(format!("write \"pose\": [{s:?}]")))
+        }
         Some(serde_json::Value::Array(a)) => a
             .iter()
             .map(|p| {
@@ -310,6 +324,7 @@ pub fn load_scan(entry: &Entry) -> Result<Scan> {
     let label = format!("scan {}", entry.name());
     let mut mesh = crate::io::read_mesh(&entry.obj).map_err(|e| e.at(label.clone()))?;
     crate::register::check_mesh(&mesh).map_err(|e| e.at(label.clone()).with_path(&entry.obj))?;
+    crate::units::check_metres(&mesh).map_err(|e| e.at(label.clone()).with_path(&entry.obj))?;
     if entry.png.is_some() && (mesh.texture.is_none() || mesh.uvs.is_none()) {
         return Err(Error::invalid_data(format!(
             "{label}: the entry names a texture but the OBJ carries {}",

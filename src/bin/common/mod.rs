@@ -238,6 +238,48 @@ pub fn read_mesh(path: &Path, format: Option<MeshFormat>) -> Result<Mesh> {
     Ok(mesh)
 }
 
+/// `--units`: the length units of an input scan, the same flag in every tool where scans
+/// come in (`find::units`).
+#[derive(Debug, Clone, clap::Args)]
+pub struct UnitsArg {
+    /// Units of the input mesh's coordinates: auto (metres, refused with the units it looks
+    /// like when it is larger than a foot can be), m (metres, whatever the size), cm or mm
+    /// (scaled into metres on reading; outputs are in metres).
+    #[arg(long, value_enum, value_name = "UNITS", default_value_t = UnitsName::Auto)]
+    pub units: UnitsName,
+}
+
+/// The spellings of `--units`.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, clap::ValueEnum)]
+pub enum UnitsName {
+    Auto,
+    M,
+    Cm,
+    Mm,
+}
+
+impl UnitsArg {
+    /// The library's value.
+    pub fn get(&self) -> find::units::Units {
+        use find::units::Units;
+        match self.units {
+            UnitsName::Auto => Units::Auto,
+            UnitsName::M => Units::M,
+            UnitsName::Cm => Units::Cm,
+            UnitsName::Mm => Units::Mm,
+        }
+    }
+}
+
+/// [`read_mesh`], then the mesh brought to metres from `units` (or refused as too large to
+/// be a foot in metres, naming the file): the read of every tool where scans come in.
+pub fn read_scan(path: &Path, format: Option<MeshFormat>, units: find::units::Units) -> Result<Mesh> {
+    let mut mesh = read_mesh(path, format)?;
+    let shown = if is_stdio(path) { Path::new("<stdin>") } else { path };
+    find::units::to_metres(&mut mesh, units).map_err(|e| e.with_path(shown))?;
+    Ok(mesh)
+}
+
 /// The outputs of one command: staged under temporary names and renamed into place
 /// together by `commit`, so a failure in a later output leaves none of the earlier ones.
 pub use find::io::Outputs;
