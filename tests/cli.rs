@@ -139,6 +139,30 @@ element face 0\nproperty list uchar int vertex_indices\nend_header\n0 0 0\n1 0 0
     fails_cleanly("nan.obj", b"v 0 0 0\nv nan 0 0\nv 0 1 0\nf 1 2 3\n", "finite");
     fails_cleanly("empty.obj", b"", "");
     fails_cleanly("words.obj", b"v 0 0 zero\n", "line 1");
+    // Data past what the header declares (issue 19 item 6): more face lines than the ASCII
+    // header's count, bytes after a binary body; a header whose counts lie loses faces.
+    let ascii = b"ply\nformat ascii 1.0\nelement vertex 4\nproperty float x\nproperty float y\nproperty float z\n\
+element face 1\nproperty list uchar int vertex_indices\nend_header\n0 0 0\n1 0 0\n0 1 0\n0 0 1\n3 0 1 2\n3 0 2 3\n";
+    fails_cleanly("more-faces.ply", ascii, "line 15: 1 more line past the elements the header declares");
+    let mut body = b"ply\nformat binary_little_endian 1.0\nelement vertex 3\nproperty float x\nproperty float y\nproperty float z\n\
+element face 1\nproperty list uchar int vertex_indices\nend_header\n"
+        .to_vec();
+    for v in [0f32, 0., 0., 1., 0., 0., 0., 1., 0.] {
+        body.extend_from_slice(&v.to_le_bytes());
+    }
+    body.push(3);
+    for i in [0i32, 1, 2] {
+        body.extend_from_slice(&i.to_le_bytes());
+    }
+    let good = body.clone();
+    body.extend_from_slice(&[3, 0, 0, 0, 0, 2, 0, 0, 0, 1, 0, 0, 0]);
+    fails_cleanly("tail.ply", &body, "13 bytes past");
+    // A final newline (some writers add one) is not data.
+    let dir = tempdir();
+    let p = dir.path().join("newline.ply");
+    fs::write(&p, [&good[..], b"\n"].concat()).unwrap();
+    let o = run(bin("find-info").arg(&p));
+    assert!(o.status.success(), "{}", stderr(&o));
 }
 
 #[test]
@@ -553,8 +577,7 @@ fn millimetre_scans_are_refused_or_read_with_units_mm() {
     let area = util::json(&String::from_utf8_lossy(&o.stdout))["area_m2"].as_f64().unwrap();
     assert!((area - foot.area()).abs() < 1e-4 * foot.area(), "{area} against {}", foot.area());
     // A metre scan read as millimetres is refused too, with the fix.
-    let o =
-        run(bin("find-slice").arg(&m_path).args(["--units", "mm", "-o"]).arg(&out_m.with_extension("x.ply")));
+    let o = run(bin("find-slice").arg(&scan_path).args(["--units", "mm", "-o"]).arg(d.join("x.ply")));
     assert_eq!(o.status.code(), Some(1));
     assert!(stderr(&o).contains("leave --units out"), "{}", stderr(&o));
 }

@@ -790,7 +790,8 @@ fn bad_input_is_refused_clearly() {
     }
     // Missing fields are refused, not guessed (a right foot taken for a left one would be
     // trained unmirrored), and a pose given as a bare string is not a list of labels.
-    let edits: [(&str, fn(&mut serde_json::Value), &str); 3] = [
+    type Edit = fn(&mut serde_json::Value);
+    let edits: [(&str, Edit, &str); 3] = [
         (
             "no footedness",
             |e| drop(e.as_object_mut().unwrap().remove("footedness")),
@@ -808,6 +809,23 @@ fn bad_input_is_refused_clearly() {
     }
     std::fs::write(&ann_path, &original).unwrap();
     assert!(!out_dir.join("checkpoints").exists(), "nothing may be written before the data checks out");
+    // What a run that failed before its first checkpoint leaves (train.json, config.json)
+    // is no model: a fresh run starts over it, with a note (issue 19 item 3).
+    std::fs::create_dir_all(&out_dir).unwrap();
+    std::fs::write(out_dir.join("train.json"), "{\"left\": \"by a failed run\"}\n").unwrap();
+    std::fs::write(out_dir.join("config.json"), "{}\n").unwrap();
+    let mut a = train_args(&f, &out_dir);
+    a.retain(|s| s != "--quiet");
+    a.extend(["--debug-stop-after".to_string(), "1".to_string()]);
+    let o = run(bin("find-train").args(a));
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    assert!(String::from_utf8_lossy(&o.stderr).contains("saved no checkpoint"));
+    assert!(!find::train::checkpoints(&out_dir).is_empty());
+    // Now it is a model: a fresh run is refused.
+    let o = try_train(&[]);
+    assert_eq!(o.status.code(), Some(1));
+    assert!(String::from_utf8_lossy(&o.stderr).contains("--resume"));
+    std::fs::remove_dir_all(&out_dir).unwrap();
     // A run stopped in stage 2, then resumed with a template of another vertex count.
     let o = try_train(&["--debug-stop-after", "7"]);
     assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));

@@ -504,11 +504,20 @@ fn plan_of(stages: Plan, a: &DataArgs) -> Plan {
 }
 
 /// A fresh output folder must not hold a model already (nothing is overwritten silently).
-fn check_fresh(out: &Path) -> Result<()> {
-    if out.join("train.json").exists() || out.join("checkpoints").exists() {
+/// A folder holding only the `train.json`/`config.json` of a run that failed before its
+/// first checkpoint is no model: a fresh run starts over it, and says so.
+fn check_fresh(out: &Path, quiet: bool) -> Result<()> {
+    if !train::checkpoints(out).is_empty() || out.join("weights.safetensors").exists() {
         anyhow::bail!(
             "{}: the folder already holds a model; fix: add --resume to continue it, or choose another -o",
             out.display()
+        );
+    }
+    if out.join("train.json").exists() {
+        note(
+            TOOL,
+            quiet,
+            format!("{}: the train.json of a run that saved no checkpoint is replaced", out.display()),
         );
     }
     Ok(())
@@ -522,7 +531,7 @@ fn start_or_resume(
 ) -> Result<Trainer> {
     let out = &a.output;
     if !resume {
-        check_fresh(out)?;
+        check_fresh(out, a.quiet)?;
     }
     let data = Data::load(&config)?;
     let mut trainer = make(config, data)?;
@@ -582,16 +591,8 @@ fn cmd_train(a: TrainArgs) -> Result<ExitCode> {
         (c, model_config(&a)?)
     };
     let device = candle_core::Device::Cpu;
-    let trainer = start_or_resume(
-        d,
-        config,
-        |c, data| {
-            let t = Trainer::new(c, model.clone(), data, &device)?;
-            model.write(&out.join("config.json")).ok();
-            Ok(t)
-        },
-        resume,
-    )?;
+    let trainer =
+        start_or_resume(d, config, |c, data| Ok(Trainer::new(c, model.clone(), data, &device)?), resume)?;
     std::fs::create_dir_all(out)?;
     model.write(&out.join("config.json"))?;
     let plan = plan_of(a.stage.map(Plan::only).unwrap_or_else(Plan::all), d);

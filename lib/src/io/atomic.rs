@@ -8,6 +8,10 @@
 //! last output leaves none of the others behind (and dropping an uncommitted set removes
 //! its temporary files).
 //!
+//! Temporaries are named `.NAME.PID-K.tmp` (files), `.NAME.PID-K.tmpdir` (folders) and
+//! `.NAME.PID-K.old` (a replaced folder being deleted) beside their target, so the next
+//! write of the same target finds what a killed run left and removes it ([`sweep_stale`]).
+//!
 //! The temporary file is created by the writer like any other file, so the result has the
 //! usual permissions (0666 less the umask), not the 0600 of a private temporary file.
 
@@ -31,6 +35,48 @@ pub fn temp_path(path: &Path) -> PathBuf {
     beside(path, "tmp")
 }
 
+/// A temporary folder name beside `target` (`.NAME.PID-K.tmpdir`), for a folder built whole
+/// and moved into place with [`replace_dir`]. What a killed run left beside `target` is
+/// removed first ([`sweep_stale`]).
+pub fn temp_dir_for(target: &Path) -> PathBuf {
+    sweep_stale(target);
+    beside(target, "tmpdir")
+}
+
+/// The temporaries of suffixes `tmp`, `tmpdir` and `old` (see [`beside`]).
+const SUFFIXES: [&str; 3] = ["tmp", "tmpdir", "old"];
+
+/// Removes what runs that were killed left beside `path`: the files and folders named
+/// `.NAME.PID-K.tmp`, `.NAME.PID-K.tmpdir` and `.NAME.PID-K.old` of processes that no longer
+/// run (on systems with `/proc`; elsewhere nothing is removed, since a live writer cannot be
+/// told from a dead one). A temporary of a live process, this one included, is left alone.
+pub fn sweep_stale(path: &Path) {
+    let Some(name) = path.file_name().map(|n| n.to_string_lossy().into_owned()) else { return };
+    let proc = Path::new("/proc");
+    if !proc.join("self").exists() {
+        return;
+    }
+    let dir = match path.parent() {
+        Some(p) if !p.as_os_str().is_empty() => p,
+        _ => Path::new("."),
+    };
+    let Ok(entries) = std::fs::read_dir(dir) else { return };
+    let prefix = format!(".{name}.");
+    let me = std::process::id();
+    for e in entries.flatten() {
+        let file = e.file_name();
+        let Some(rest) = file.to_str().and_then(|f| f.strip_prefix(&prefix)) else { continue };
+        let Some((stem, suffix)) = rest.rsplit_once('.') else { continue };
+        let Some((pid, k)) = stem.split_once('-') else { continue };
+        let (Ok(pid), Ok(_)) = (pid.parse::<u32>(), k.parse::<u64>()) else { continue };
+        if !SUFFIXES.contains(&suffix) || pid == me || proc.join(pid.to_string()).exists() {
+            continue;
+        }
+        let p = e.path();
+        let _ = if p.is_dir() { std::fs::remove_dir_all(&p) } else { std::fs::remove_file(&p) };
+    }
+}
+
 /// Files written under temporary names, renamed into place together by [`Outputs::commit`].
 #[derive(Debug, Default)]
 pub struct Outputs {
@@ -47,6 +93,7 @@ impl Outputs {
     /// Writes `path` now, by calling `write` on a temporary path in the same folder; it is
     /// renamed into place by [`Outputs::commit`]. On failure the temporary file is removed.
     pub fn stage(&mut self, path: &Path, write: impl FnOnce(&Path) -> Result<()>) -> Result<()> {
+        sweep_stale(path);
         let tmp = temp_path(path);
         if let Err(e) = write(&tmp) {
             let _ = std::fs::remove_file(&tmp);
@@ -97,6 +144,7 @@ pub fn write_atomic(path: &Path, write: impl FnOnce(&Path) -> Result<()>) -> Res
 /// the delete leaves the new folder in place and a `.NAME.PID-K.old` to remove). On
 /// failure `new` is removed and the old folder put back.
 pub fn replace_dir(new: &Path, target: &Path) -> Result<()> {
+    sweep_stale(target);
     let old = target.exists().then(|| beside(target, "old"));
     if let Some(old) = &old {
         if let Err(e) = std::fs::rename(target, old) {
@@ -126,6 +174,32 @@ pub fn write_text(path: &Path, text: &str) -> Result<()> {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn the_next_write_removes_what_a_killed_run_left() {
+        let dir = std::env::temp_dir().join(format!("find-sweep-{}", std::process::id()));
+        std::fs::create_dir_all(&dir).unwrap();
+        let p = dir.join("out.ply");
+        // A pid that runs no process (above the kernel's pid_max, 2^22).
+        let dead = 4_194_400u32;
+        let stale = [format!(".out.ply.{dead}-0.tmp"), format!(".out.ply.{dead}-3.old")];
+        std::fs::write(dir.join(&stale[0]), "half").unwrap();
+        std::fs::create_dir_all(dir.join(&stale[1]).join("inner")).unwrap();
+        // Not ours to remove: a live process's temporary, another target's, another name.
+        let live = format!(".out.ply.{}-0.tmp", std::process::id());
+        let keep = [format!(".other.ply.{dead}-0.tmp"), "out.ply.bak".to_string(), live];
+        for k in &keep {
+            std::fs::write(dir.join(k), "keep").unwrap();
+        }
+        write_text(&p, "new").unwrap();
+        for s in &stale {
+            assert!(!dir.join(s).exists(), "{s} is left");
+        }
+        for k in &keep {
+            assert!(dir.join(k).exists(), "{k} was removed");
+        }
+        std::fs::remove_dir_all(&dir).unwrap();
+    }
 
     #[test]
     fn replacing_a_folder_keeps_one_whole() {

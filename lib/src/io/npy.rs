@@ -310,10 +310,23 @@ fn shape_string(shape: &[usize]) -> String {
     }
 }
 
-/// Reads an NPY file.
+/// Reads an NPY file. Bytes past the array's data are an error: the header's shape is not
+/// the file's, so the values are not what it says (numpy's `np.load` ignores them).
 pub fn read_npy(path: &Path) -> Result<NpyArray> {
     let file = std::fs::File::open(path).map_err(|e| Error::io(e).with_path(path))?;
-    read_npy_from(&mut BufReader::with_capacity(1 << 20, file)).map_err(|e| e.with_path(path))
+    let mut r = BufReader::with_capacity(1 << 20, file);
+    let a = read_npy_from(&mut r).map_err(|e| e.with_path(path))?;
+    let extra = std::io::copy(&mut r, &mut std::io::sink()).map_err(|e| Error::io(e).with_path(path))?;
+    if extra > 0 {
+        return Err(Error::parse(format!(
+            "{extra} bytes past the data of the shape {} the header declares",
+            shape_string(&a.shape)
+        ))
+        .at("data")
+        .with_path(path)
+        .with_fix("write the array again (one array per file, its shape in the header)"));
+    }
+    Ok(a)
 }
 
 /// Reads a face mask for a mesh of `faces` faces from `path`: FIND's list of face indices
@@ -720,6 +733,27 @@ mod tests {
         let e = read(&b[..20]).unwrap_err();
         assert_eq!(e.place(), Some("header"));
         assert!(e.message().contains("ends early"), "{e}");
+    }
+
+    #[test]
+    fn bytes_past_the_data_are_an_error_in_a_file() {
+        let dir = std::env::temp_dir().join(format!("find-npy-tail-{}", std::process::id()));
+        std::fs::create_dir_all(&dir).unwrap();
+        let p = dir.join("a.npy");
+        let a = NpyArray::from_f32(vec![1.0; 9], &[9]).unwrap();
+        let mut b = bytes_of(&a);
+        std::fs::write(&p, &b).unwrap();
+        assert_eq!(read_npy(&p).unwrap().shape, vec![9]);
+        b.extend_from_slice(&[0; 36]);
+        std::fs::write(&p, &b).unwrap();
+        let e = read_npy(&p).unwrap_err();
+        assert!(e.message().contains("36 bytes past the data of the shape (9,)"), "{e}");
+        assert!(e.to_string().contains("a.npy"), "{e}");
+        // A stream keeps what follows the array for the next reader.
+        let mut r = &b[..];
+        assert_eq!(read_npy_from(&mut r).unwrap().shape, vec![9]);
+        assert_eq!(r.len(), 36);
+        std::fs::remove_dir_all(&dir).unwrap();
     }
 
     #[test]

@@ -107,13 +107,46 @@ pub fn parse_ply_with(bytes: &[u8], lenient: bool) -> Result<(Mesh, Vec<super::W
     let payload = rest;
     let mut reader = MeshReader::new(&header)?;
     reader.lenient = lenient;
-    match header.encoding {
-        Encoding::Ascii => reader.read_all(&header, &mut Ascii { data: payload, pos: 0, line: header_lines }),
-        Encoding::BinaryLittleEndian => {
-            reader.read_all(&header, &mut Binary::<false> { data: payload, pos: 0 })
+    // Data past the elements the header declares means a count that lies (faces dropped
+    // without a word): an error, as a short body is. A few bytes of padding (whitespace or
+    // NUL) after a binary body are tolerated.
+    let past = |what: String, place: Option<String>| {
+        let e = Error::parse(format!("{what} past the elements the header declares"))
+            .with_fix("correct the element counts in the header (the body holds more than they say)");
+        match place {
+            Some(p) => e.at(p),
+            None => e,
         }
-        Encoding::BinaryBigEndian => reader.read_all(&header, &mut Binary::<true> { data: payload, pos: 0 }),
-    }?;
+    };
+    match header.encoding {
+        Encoding::Ascii => {
+            let mut src = Ascii { data: payload, pos: 0, line: header_lines };
+            reader.read_all(&header, &mut src)?;
+            if src.token().is_ok() {
+                let line = src.line;
+                let start = payload[..src.pos].iter().rposition(|&b| b == b'\n').map_or(0, |i| i + 1);
+                let more =
+                    payload[start..].split(|&b| b == b'\n').filter(|l| !l.trim_ascii().is_empty()).count();
+                let what = format!("{more} more line{}", if more == 1 { "" } else { "s" });
+                return Err(past(what, Some(format!("line {line}"))));
+            }
+        }
+        Encoding::BinaryLittleEndian | Encoding::BinaryBigEndian => {
+            let pos = if header.encoding == Encoding::BinaryLittleEndian {
+                let mut src = Binary::<false> { data: payload, pos: 0 };
+                reader.read_all(&header, &mut src)?;
+                src.pos
+            } else {
+                let mut src = Binary::<true> { data: payload, pos: 0 };
+                reader.read_all(&header, &mut src)?;
+                src.pos
+            };
+            let tail = &payload[pos.min(payload.len())..];
+            if tail.len() > 4 || tail.iter().any(|&b| b != 0 && !b.is_ascii_whitespace()) {
+                return Err(past(format!("{} bytes", tail.len()), None));
+            }
+        }
+    }
     let warnings = std::mem::take(&mut reader.warnings);
     Ok((reader.finish(&header)?, warnings))
 }

@@ -160,11 +160,7 @@ pub fn write_dataset_with(
     std::fs::create_dir_all(&parent).map_err(|e| {
         Error::io(e).with_path(&parent).with_fix("choose an output folder in a writable place")
     })?;
-    let name = dir.file_name().map(|n| n.to_string_lossy().into_owned()).unwrap_or_else(|| "synth".into());
-    let tmp = parent.join(format!(".{name}.tmp-{}", std::process::id()));
-    if tmp.exists() {
-        let _ = std::fs::remove_dir_all(&tmp);
-    }
+    let tmp = crate::io::atomic::temp_dir_for(&parent.join(dir.file_name().unwrap_or("synth".as_ref())));
     std::fs::create_dir(&tmp)
         .map_err(|e| Error::io(e).with_path(&tmp).with_fix("choose an output folder in a writable place"))?;
     let result = write_into(&tmp, options, progress);
@@ -312,9 +308,7 @@ pub fn slice_dataset(
         _ => PathBuf::from("."),
     };
     std::fs::create_dir_all(&parent).map_err(|e| Error::io(e).with_path(&parent))?;
-    let name = out.file_name().map(|n| n.to_string_lossy().into_owned()).unwrap_or_else(|| "sliced".into());
-    let tmp = parent.join(format!(".{name}.tmp-{}", std::process::id()));
-    let _ = std::fs::remove_dir_all(&tmp);
+    let tmp = crate::io::atomic::temp_dir_for(&parent.join(out.file_name().unwrap_or("sliced".as_ref())));
     std::fs::create_dir(&tmp).map_err(|e| Error::io(e).with_path(&tmp))?;
     // Measured from the heel: the lowest point of a plantarflexed or tiptoe scan is a toe,
     // and a cut above it would keep only the forefoot.

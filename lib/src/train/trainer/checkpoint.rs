@@ -46,9 +46,8 @@ impl Trainer {
         let dir = out.join("checkpoints");
         std::fs::create_dir_all(&dir).map_err(|e| Error::io(e).with_path(&dir))?;
         let name = checkpoint_name(self.position);
-        let tmp = dir.join(format!(".tmp-{name}-{}", std::process::id()));
         let fin = dir.join(&name);
-        let _ = std::fs::remove_dir_all(&tmp);
+        let tmp = crate::io::atomic::temp_dir_for(&fin);
         std::fs::create_dir_all(&tmp).map_err(|e| Error::io(e).with_path(&tmp))?;
         let mut tensors: HashMap<String, Tensor> = HashMap::new();
         for (n, v) in self.varmap.data().lock().expect("the var map is not poisoned").iter() {
