@@ -581,3 +581,44 @@ fn millimetre_scans_are_refused_or_read_with_units_mm() {
     assert_eq!(o.status.code(), Some(1));
     assert!(stderr(&o).contains("leave --units out"), "{}", stderr(&o));
 }
+
+/// Writing to a full disk behind a redirection says it was standard output (issue 19 item
+/// 7): stdout on /dev/full, where the system has one, for a mesh, a table and NPY.
+#[test]
+fn a_full_disk_on_stdout_is_named() {
+    let Ok(full) = fs::OpenOptions::new().write(true).open("/dev/full") else {
+        eprintln!("skipped: no /dev/full");
+        return;
+    };
+    let dir = tempdir();
+    let foot = dir.path().join("foot.ply");
+    find::io::write_mesh(&foot, &find::shapes::foot(8)).unwrap();
+    let params = dir.path().join("p.npy");
+    find::io::npy::write_npy(
+        &params,
+        &find::io::NpyArray::from_f32(vec![0., 0., 0., 0., 0., 0., 1., 1., 1.], &[9]).unwrap(),
+    )
+    .unwrap();
+    let cases: [(&str, Vec<std::ffi::OsString>); 3] = [
+        (
+            "find-template-resample",
+            vec![
+                foot.clone().into(),
+                "--faces".into(),
+                "300".into(),
+                "-o".into(),
+                "-".into(),
+                "--output-format".into(),
+                "ply".into(),
+            ],
+        ),
+        ("find-info", vec![foot.clone().into(), "--json".into()]),
+        ("find-measure", vec![foot.clone().into(), "--json".into()]),
+    ];
+    for (tool, args) in cases {
+        let o = run(bin(tool).args(&args).stdout(full.try_clone().unwrap()));
+        let e = stderr(&o);
+        assert_eq!(o.status.code(), Some(1), "{tool}: {e}");
+        assert!(e.starts_with(&format!("{tool}: writing to stdout: ")), "{tool}: {e}");
+    }
+}

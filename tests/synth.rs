@@ -496,6 +496,25 @@ fn bad_input_is_refused_and_leaves_nothing() {
     assert_eq!(c, Some(1), "{err}");
     assert!(err.contains("--force"), "{err}");
     assert_eq!(std::fs::read_to_string(out.join("keep.txt")).unwrap(), "mine");
+    // A --preview into a missing folder is refused before the dataset is made.
+    let fresh = tmp.path().join("fresh");
+    let sheet = tmp.path().join("missing").join("sheet.png");
+    let (c, err) = run(&[
+        "-o",
+        fresh.to_str().unwrap(),
+        "--subjects",
+        "1",
+        "--scans-per-subject",
+        "1",
+        "--faces",
+        "2000",
+        "--quiet",
+        "--preview",
+        sheet.to_str().unwrap(),
+    ]);
+    assert_eq!(c, Some(1), "{err}");
+    assert!(err.contains("sheet.png") && err.contains("does not exist"), "{err}");
+    assert!(!fresh.exists(), "the dataset was made although its preview cannot be");
     let leftovers: Vec<_> = std::fs::read_dir(tmp.path()).unwrap().map(|e| e.unwrap().file_name()).collect();
     assert_eq!(leftovers.len(), 2, "temporary folders left: {leftovers:?}");
 }

@@ -45,5 +45,8 @@ mod synth;
 // find-fit: the official network fitted to feet it can represent, placed anywhere; bad input.
 mod fit;
 
+// A malformed-input corpus through every tool; mutation fuzzing of the parsers.
+mod robustness;
+
 // Names from files (annotations, mtllib, map_Kd) never reach outside their folders.
 mod security;

@@ -741,6 +741,23 @@ fn sample_meshes_at_two_resolutions() {
     let r = run(sample_cmd(&model, &f.template).args(["--scan", "0009-Z", "-o"]).arg(&o));
     assert_eq!(r.status.code(), Some(1));
     assert!(String::from_utf8_lossy(&r.stderr).contains("no scan 0009-Z"));
+    // A registration with a zero scale: the message names the file, the row and the entry.
+    let reg_path = model.join("registration.npy");
+    let reg = std::fs::read(&reg_path).unwrap();
+    let mut table = find::io::npy::read_npy(&reg_path).unwrap();
+    let rows = table.shape[0];
+    let mut values = table.to_f32_vec().unwrap();
+    values[6] = 0.0;
+    table = find::io::NpyArray::from_f32(values, &[rows, 9]).unwrap();
+    find::io::npy::write_npy(&reg_path, &table).unwrap();
+    let first = find::train::TrainedModel::load(&model, &candle_core::Device::Cpu).unwrap();
+    let scan0 =
+        first.trained_codes().unwrap().index.scans.iter().find(|s| s.registration == 0).unwrap().name.clone();
+    let r = run(sample_cmd(&model, &f.template).args(["--scan", &scan0, "--registered", "-o"]).arg(&o));
+    let e = String::from_utf8_lossy(&r.stderr);
+    assert_eq!(r.status.code(), Some(1), "{e}");
+    assert!(e.contains("registration.npy") && e.contains(&format!("row 0 ({scan0}), entry 6")), "{e}");
+    std::fs::write(&reg_path, reg).unwrap();
     // A template in another frame (moved 5 cm) is refused.
     let mut moved = coarse.clone();
     for p in &mut moved.positions {

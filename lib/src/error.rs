@@ -90,6 +90,17 @@ impl Error {
         self
     }
 
+    /// Puts the place inside a larger one: `row 3` around `entry 6` gives `row 3, entry 6`
+    /// (or `row 3` when no place was named).
+    pub fn within(mut self, outer: impl Into<String>) -> Self {
+        let outer = outer.into();
+        self.place = Some(match self.place.take() {
+            Some(inner) => format!("{outer}, {inner}"),
+            None => outer,
+        });
+        self
+    }
+
     /// Says how to fix the problem.
     pub fn with_fix(mut self, fix: impl Into<String>) -> Self {
         self.fix = Some(fix.into());

@@ -25,8 +25,10 @@ pub enum Units {
 }
 
 /// The longest side of the bounding box, in metres, that a foot scan may have without a
-/// word: a foot is 0.2–0.35 m long, a scan with the shank up to the knee about 0.6 m.
-pub const MAX_FOOT_EXTENT_M: f64 = 2.0;
+/// word: a foot is 0.1–0.35 m long, a scan with the shank up to the knee about 0.6 m; the
+/// margin keeps test meshes and whole legs, and a foot in centimetres (10–60 units) is
+/// still above it.
+pub const MAX_FOOT_EXTENT_M: f64 = 5.0;
 
 /// The smallest longest side, in metres, that a mesh read with `--units mm|cm` may have: a
 /// smaller one was not in those units.

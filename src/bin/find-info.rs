@@ -146,8 +146,7 @@ fn run() -> Result<ExitCode> {
         }
         rows.push(describe(input.display().to_string(), &mesh, reference.as_ref().map(|r| (r, &opts)))?);
     }
-    let stdout = std::io::stdout();
-    let mut out = std::io::BufWriter::new(stdout.lock());
+    let mut out = common::stdout();
     use std::io::Write;
     if args.json {
         for r in &rows {

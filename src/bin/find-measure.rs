@@ -241,8 +241,7 @@ fn run() -> Result<ExitCode> {
         }
     }
     let options = args.options();
-    let stdout = std::io::stdout();
-    let mut out = std::io::BufWriter::new(stdout.lock());
+    let mut out = common::stdout();
     let mut failed = 0;
     let mut header = false;
     for (k, input) in args.inputs.iter().enumerate() {

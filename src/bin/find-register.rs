@@ -317,20 +317,6 @@ impl Config {
     }
 }
 
-/// Fails early (before any work) when the folder a file would be written in is missing.
-fn check_parent(path: &Path) -> Result<()> {
-    if common::is_stdio(path) {
-        return Ok(());
-    }
-    match path.parent() {
-        Some(d) if !d.as_os_str().is_empty() && !d.is_dir() => Err(anyhow::anyhow!(
-            "{}: cannot write: the folder {} does not exist",
-            path.display(),
-            d.display()
-        )),
-        _ => Ok(()),
-    }
-}
 
 /// Reads a parameter file: 9 finite values (any float dtype), scales non-zero.
 /// Reads a mesh and checks it can be registered, naming the file and its role.
@@ -393,16 +379,16 @@ fn run() -> Result<ExitCode> {
     let options = &config.options;
     match &config.plan {
         Plan::Apply(out) => {
-            check_parent(out)?;
+            common::check_parent(out)?;
             let p = options.start.expect("--params was read");
             common::write_mesh(out, None, &p.apply_mesh(options.convention, &template))?;
             Ok(ExitCode::SUCCESS)
         }
         Plan::Register { jobs, batch: false } => {
             let job = &jobs[0];
-            check_parent(&job.params)?;
+            common::check_parent(&job.params)?;
             if let Some(r) = &job.registered {
-                check_parent(r)?;
+                common::check_parent(r)?;
             }
             let started = std::time::Instant::now();
             let bar = common::progress(options.total_steps() as u64, "registering", quiet);

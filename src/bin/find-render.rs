@@ -375,8 +375,8 @@ fn run() -> Result<ExitCode> {
             .with_fix("use --no-mask or another --mask")
             .into());
     }
-    let (cams, source): (Vec<Camera>, PathBuf) = match &config.cameras {
-        Cameras::File(p) => (camera::read_cameras(p)?, p.clone()),
+    let (cams, source): (Vec<Camera>, Option<PathBuf>) = match &config.cameras {
+        Cameras::File(p) => (camera::read_cameras(p)?, Some(p.clone())),
         Cameras::Views { n, set } => {
             let (lo, hi) = mesh.bounds().expect("a mesh with faces has vertices");
             let at = ((lo + hi) / 2.0).as_dvec3();
@@ -384,11 +384,15 @@ fn run() -> Result<ExitCode> {
                 ViewSet::Arc => camera::arc_views(*n, a.size, a.distance, at),
                 ViewSet::Random => camera::random_views(*n, a.size, a.distance, at, a.seed),
             };
-            (cams, PathBuf::from("--views"))
+            (cams, None)
         }
     };
+    // A camera that sees nothing is the camera file's fault, or with --views the mesh's.
     for (k, c) in cams.iter().enumerate() {
-        c.check_sees(&drawn).map_err(|e| e.at(format!("camera {k}")).with_path(&source))?;
+        c.check_sees(&drawn).map_err(|e| match &source {
+            Some(file) => e.at(format!("camera {k}")).with_path(file),
+            None => e.at(format!("--views camera {k}")).with_path(&a.input),
+        })?;
     }
     let view_options = ViewOptions {
         mode: a.mode.into(),
@@ -406,8 +410,7 @@ fn run() -> Result<ExitCode> {
     let mut rendered = Vec::with_capacity(cams.len());
     for (k, c) in cams.iter().enumerate() {
         let r = find::render::render_view(&mesh, skip.as_deref(), c, &view_options)
-            .map_err(|e| e.with_path(&a.input))
-            .map_err(|e| anyhow::Error::from(e).context(format!("{}: camera {k}", source.display())))?;
+            .map_err(|e| e.at(format!("camera {k}")).with_path(&a.input))?;
         rendered.push(r);
         bar.inc(1);
     }

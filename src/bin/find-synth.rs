@@ -195,6 +195,11 @@ fn run() -> Result<ExitCode> {
         );
         return Ok(ExitCode::SUCCESS);
     }
+    // Everything that can be checked before the dataset is made: a --preview into a
+    // missing folder would fail after it.
+    if let Some(png) = &args.preview {
+        common::check_parent(png)?;
+    }
     if let Some(raw) = &args.slice {
         let n = std::fs::read_to_string(raw.join(find::foot3d::ANNOTATIONS))
             .ok()

@@ -718,14 +718,21 @@ impl MeshReader {
             self.vertex_uv.resize(count, Vec2::ZERO);
         }
         for (off, t, target) in cols {
+            // Normals, colours and UVs are kept only when all their channels are there (two
+            // of three colour channels are read past, as in the element-wise path).
             match target {
                 VTarget::Pos(k) => column(data, stride, off, t, be, |i, x| self.positions[i][k] = x as f32),
-                VTarget::Normal(k) => column(data, stride, off, t, be, |i, x| self.normals[i][k] = x as f32),
-                VTarget::Color(k) => {
+                VTarget::Normal(k) if self.has_normals => {
+                    column(data, stride, off, t, be, |i, x| self.normals[i][k] = x as f32)
+                }
+                VTarget::Color(k) if self.has_colors => {
                     let s = self.color_scale;
                     column(data, stride, off, t, be, |i, x| self.colors[i][k] = x as f32 * s)
                 }
-                VTarget::Uv(k) => column(data, stride, off, t, be, |i, x| self.vertex_uv[i][k] = x as f32),
+                VTarget::Uv(k) if self.has_vertex_uv => {
+                    column(data, stride, off, t, be, |i, x| self.vertex_uv[i][k] = x as f32)
+                }
+                VTarget::Normal(_) | VTarget::Color(_) | VTarget::Uv(_) => {}
                 VTarget::Attr(a) => self.v_attrs[a].column(data, stride, off, t, be, count)?,
                 VTarget::Skip => {}
             }

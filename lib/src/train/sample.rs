@@ -131,7 +131,9 @@ impl TrainedModel {
             texture: c.texture.row(s.texture).to_vec(),
         };
         let reg: Vec<f64> = c.registration.row(s.registration).iter().map(|&v| v as f64).collect();
-        let registration = Params::from_values(&reg)?;
+        let registration = Params::from_values(&reg).map_err(|e| {
+            e.within(format!("row {} ({id})", s.registration)).with_path(self.dir.join("registration.npy"))
+        })?;
         Ok((codes, Placement::Scan { scan: Box::new(s.clone()), registration }))
     }
 

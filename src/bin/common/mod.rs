@@ -284,13 +284,51 @@ pub fn read_scan(path: &Path, format: Option<MeshFormat>, units: find::units::Un
 /// together by `commit`, so a failure in a later output leaves none of the earlier ones.
 pub use find::io::Outputs;
 
+/// Fails early (before any work) when the folder a file would be written in is missing.
+pub fn check_parent(path: &Path) -> Result<()> {
+    if is_stdio(path) {
+        return Ok(());
+    }
+    match path.parent() {
+        Some(d) if !d.as_os_str().is_empty() && !d.is_dir() => Err(anyhow::anyhow!(
+            "{}: cannot write: the folder {} does not exist",
+            path.display(),
+            d.display()
+        )),
+        _ => Ok(()),
+    }
+}
+
+/// Standard output whose write errors say it was standard output (a full disk behind a
+/// redirection names no file otherwise), buffered.
+pub fn stdout() -> BufWriter<StdoutNamed> {
+    BufWriter::with_capacity(1 << 20, StdoutNamed(std::io::stdout().lock()))
+}
+
+/// See [`stdout`].
+pub struct StdoutNamed(std::io::StdoutLock<'static>);
+
+impl StdoutNamed {
+    fn named(e: std::io::Error) -> std::io::Error {
+        std::io::Error::new(e.kind(), format!("writing to stdout: {e}"))
+    }
+}
+
+impl Write for StdoutNamed {
+    fn write(&mut self, buf: &[u8]) -> std::io::Result<usize> {
+        self.0.write(buf).map_err(Self::named)
+    }
+    fn flush(&mut self) -> std::io::Result<()> {
+        self.0.flush().map_err(Self::named)
+    }
+}
+
 /// Stages a mesh (OBJ files with a texture get their MTL and PNG beside them) or, for
 /// `-`, writes it to stdout at once.
 pub fn stage_mesh(outputs: &mut Outputs, path: &Path, format: Option<MeshFormat>, mesh: &Mesh) -> Result<()> {
     let fmt = mesh_format(path, format)?;
     if is_stdio(path) {
-        let stdout = std::io::stdout();
-        let mut w = BufWriter::with_capacity(1 << 20, stdout.lock());
+        let mut w = stdout();
         io::write_mesh_to(&mut w, fmt, mesh)?;
         w.flush()?;
         return Ok(());
@@ -338,8 +376,7 @@ pub fn write_atomic(path: &Path, write: impl FnOnce(&Path) -> Result<()>) -> Res
 /// Stages an NPY array or, for `-`, writes it to stdout at once.
 pub fn stage_npy(outputs: &mut Outputs, path: &Path, array: &io::NpyArray) -> Result<()> {
     if is_stdio(path) {
-        let stdout = std::io::stdout();
-        let mut w = BufWriter::new(stdout.lock());
+        let mut w = stdout();
         io::npy::write_npy_to(&mut w, array)?;
         w.flush()?;
         return Ok(());
