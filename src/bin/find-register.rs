@@ -317,8 +317,6 @@ impl Config {
     }
 }
 
-
-/// Reads a parameter file: 9 finite values (any float dtype), scales non-zero.
 /// Reads a mesh and checks it can be registered, naming the file and its role.
 fn read_checked(path: &Path, role: &str, units: find::units::Units) -> Result<Mesh> {
     let mesh = common::read_scan(path, None, units)?;
