@@ -284,7 +284,7 @@ fn regression_cases() -> Vec<Case> {
     // NPY: a huge declared shape on a tiny body, an object (pickle) array, trailing bytes.
     let npy = |header: &str, body: &[u8]| {
         let mut h = header.to_string();
-        while (10 + h.len() + 1) % 64 != 0 {
+        while !(10 + h.len() + 1).is_multiple_of(64) {
             h.push(' ');
         }
         h.push('\n');
