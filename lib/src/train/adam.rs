@@ -77,6 +77,10 @@ impl Adam {
         let bc2 = 1.0 - c.beta2.powi(t);
         for (i, (_, var)) in self.vars.iter().enumerate() {
             let Some(g) = grads.get(var.as_tensor()) else { continue };
+            // A gradient carries the backward graph (it was computed from the variables):
+            // moments built on it would keep every step's graph alive, ~0.5 GB a step at
+            // 100K-face scans. Detached, each step's graph is freed with its loss.
+            let g = &g.detach();
             let run = || -> candle_core::Result<(Tensor, Tensor)> {
                 let m = ((&self.m[i] * c.beta1)? + (g * (1.0 - c.beta1))?)?;
                 let v = ((&self.v[i] * c.beta2)? + (g.sqr()? * (1.0 - c.beta2))?)?;
@@ -86,8 +90,8 @@ impl Adam {
                 Ok((m, v))
             };
             let (m, v) = run()?;
-            self.m[i] = m;
-            self.v[i] = v;
+            self.m[i] = m.detach();
+            self.v[i] = v.detach();
         }
         Ok(())
     }
@@ -156,5 +160,23 @@ mod tests {
         b.restore(&state, "adam.", adam.step).unwrap();
         assert_eq!(b.step, 5);
         assert!(b.restore(&HashMap::new(), "adam.", 3).is_err());
+    }
+
+    /// The moments hold values, not graphs: a gradient computed from the variables carries
+    /// the backward graph, and moments built on it kept every step's graph alive (find-train
+    /// grew by ~0.5 GB a step at 100K-face scans, issue 22).
+    #[test]
+    fn moments_keep_no_graph_from_step_to_step() {
+        let w = Var::from_tensor(&Tensor::new(&[1.0f32, 2.0], &Device::Cpu).unwrap()).unwrap();
+        let x = Var::from_tensor(&Tensor::new(&[0.5f32, -1.0], &Device::Cpu).unwrap()).unwrap();
+        let mut adam = Adam::new(vec![("x".into(), x.clone())], AdamConfig::with_lr(0.1)).unwrap();
+        for _ in 0..3 {
+            // The gradient of x depends on w (a variable): it tracks ops.
+            let loss = (x.as_tensor() * w.as_tensor()).unwrap().sqr().unwrap().sum_all().unwrap();
+            let grads = loss.backward().unwrap();
+            assert!(grads.get(x.as_tensor()).unwrap().track_op(), "the test needs a graph-carrying gradient");
+            adam.step(&grads).unwrap();
+            assert!(!adam.m[0].track_op() && !adam.v[0].track_op(), "a moment keeps the step's graph");
+        }
     }
 }
