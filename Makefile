@@ -28,7 +28,7 @@ BENCH_VENV ?= .venv-bench
 RELEASE := target/release
 DEMO    ?= out/demo
 
-.PHONY: all build test venv corpus lint doc demo bench bench-slice bench-render bench-synth data data-preview resample register slice clean bench-venv train-demo bench-model fit measure-study bench-measure
+.PHONY: all build test venv corpus lint doc demo bench bench-slice bench-render bench-synth data data-preview resample register slice clean bench-venv train-demo bench-model fit measure-study bench-measure bench-train-scale
 .DELETE_ON_ERROR:
 
 all: build
@@ -165,6 +165,11 @@ measure-study: build venv
 # find-measure against trimesh + scipy on the FIND template (in-process and whole process).
 bench-measure: build venv
 	$(PY) scripts/bench_measure.py --bin $(RELEASE) --mesh $(OFFICIAL)/../find-template/template.obj
+
+# find-train's peak memory and time at a dataset's size, with and without the texture pool
+# (12 scans of 100K faces and 4K textures; BENCH_TRAIN_FLAGS=--full for Foot3D's 51).
+bench-train-scale: build
+	$(PYTHON) scripts/bench_train_scale.py --bin $(RELEASE) --work out/bench-train $(BENCH_TRAIN_FLAGS)
 
 bench: build venv
 	$(PY) scripts/bench.py --bin $(RELEASE) --work out/bench

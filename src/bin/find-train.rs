@@ -125,9 +125,15 @@ struct DataArgs {
     #[arg(long, value_name = "N")]
     samples: Option<usize>,
 
-    /// Ground-truth samples for the texture loss.
+    /// Ground-truth samples for the texture loss, drawn every step from the scan's pool.
     #[arg(long, value_name = "N")]
     texture_samples: Option<usize>,
+
+    /// Textured samples drawn once per scan at loading (default 100000), after which the
+    /// scan's texture is dropped from memory; 0 samples the full texture every step and
+    /// keeps every texture in memory (the official code's way).
+    #[arg(long, value_name = "N")]
+    texture_pool: Option<usize>,
 
     /// Stage 3 steps (latent refinement).
     #[arg(long, value_name = "N")]
@@ -353,6 +359,9 @@ fn apply_common(c: &mut TrainConfig, a: &DataArgs) -> Result<()> {
     if let Some(v) = a.samples {
         c.chamfer_samples = v;
         c.register.samples = v;
+    }
+    if let Some(v) = a.texture_pool {
+        c.texture_pool = v;
     }
     if let Some(v) = a.texture_samples {
         c.texture_samples = v;

@@ -131,6 +131,7 @@ pub fn fit_scan(
         template: input,
         frame: model.frame.clone(),
         scans: vec![Scan { entry, mesh, centre }],
+        texture_pools: vec![None],
         index,
     };
     let mut config = TrainConfig::new(scan_path.to_path_buf(), template_path.to_path_buf());

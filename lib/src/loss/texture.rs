@@ -31,6 +31,29 @@ impl TextureSamples {
         let mask = Tensor::from_slice(&mask, mask.len(), device).and_then(|t| t.to_dtype(dtype))?;
         Ok((points, colours, mask))
     }
+
+    /// `n` of these samples drawn uniformly with replacement: a step's samples from a pool
+    /// drawn once (find-train's texture pool, which keeps no texture in memory). Empty when
+    /// the pool is.
+    pub fn draw(&self, n: usize, rng: &mut rand::rngs::StdRng) -> TextureSamples {
+        use rand::Rng;
+        let len = self.points.len();
+        let mut out = TextureSamples {
+            points: Vec::with_capacity(n),
+            colours: Vec::with_capacity(n),
+            mask: Vec::with_capacity(n),
+        };
+        if len == 0 {
+            return out;
+        }
+        for _ in 0..n {
+            let i = rng.random_range(0..len);
+            out.points.push(self.points[i]);
+            out.colours.push(self.colours[i]);
+            out.mask.push(self.mask[i]);
+        }
+        out
+    }
 }
 
 /// Options of [`sample_texture_with`].

@@ -71,8 +71,16 @@ pub struct TrainConfig {
     /// partial ones.
     #[serde(default, skip_serializing_if = "is_zero")]
     pub chamfer_trim: f32,
-    /// Ground-truth surface samples for the texture term, redrawn every step (1000).
+    /// Ground-truth surface samples for the texture term, drawn every step (1000): from the
+    /// scan's texture pool ([`TrainConfig::texture_pool`]) or, without one, afresh.
     pub texture_samples: usize,
+    /// Textured surface samples drawn once per scan when the data is loaded (100,000), from
+    /// which every step draws its `texture_samples`; the textures themselves are then
+    /// dropped, so memory no longer grows by a 4K texture (50 MB) a scan. 0 draws afresh
+    /// from the full texture every step and keeps every texture (the official code's way,
+    /// and a `train.json` written before the pool existed).
+    #[serde(default)]
+    pub texture_pool: usize,
     /// The contrastive margin M (0.5).
     pub contrastive_margin: f64,
     /// At most this many pairs per step for the contrastive loss (10, as the official code).
@@ -111,6 +119,7 @@ impl TrainConfig {
             chamfer_samples: 5000,
             chamfer_trim: 0.0,
             texture_samples: 1000,
+            texture_pool: 100_000,
             contrastive_margin: 0.5,
             contrastive_pairs: 10,
             contrastive: crate::loss::ContrastiveOptions::default(),

@@ -52,6 +52,7 @@ const DRAW_PAIRS: u64 = 5;
 const DRAW_CODES: u64 = 6;
 const DRAW_WEIGHTS: u64 = 7;
 const DRAW_REGISTER: u64 = 8;
+const DRAW_TEXTURE_POOL: u64 = 9;
 
 /// Where a run is: `stage` is the stage in progress or next, `step` the steps of it done.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, PartialOrd, Ord, Serialize, Deserialize)]
@@ -193,6 +194,9 @@ pub struct Data {
     pub frame: TemplateFrame,
     /// The scans, mirrored to left feet and centred.
     pub scans: Vec<Scan>,
+    /// Each scan's texture pool ([`TrainConfig::texture_pool`]), or `None` to sample its
+    /// mesh's texture afresh every step (the mesh then keeps its texture).
+    pub texture_pools: Vec<Option<loss::TextureSamples>>,
     /// Which code row every scan uses.
     pub index: CodeIndex,
 }
@@ -209,9 +213,30 @@ impl Data {
         }
         let annotations = Annotations::read(&config.data)?;
         let entries = config.selection.apply(&annotations)?;
-        let scans = super::dataset::load_scans(&entries)?;
+        // Each scan's texture pool is drawn as it is loaded and its texture dropped at once,
+        // so at most one texture per thread is ever held.
+        let pool = config.texture_pool;
+        let loaded: Vec<(Scan, Option<loss::TextureSamples>)> = entries
+            .par_iter()
+            .enumerate()
+            .map(|(i, e)| {
+                let mut scan = super::dataset::load_scan(e)?;
+                if pool == 0 {
+                    return Ok((scan, None));
+                }
+                let mut rng = StdRng::seed_from_u64(step_seed(config.seed, 0, 0, DRAW_TEXTURE_POOL, i));
+                let samples = loss::sample_texture(&scan.mesh, pool, &mut rng)
+                    .map_err(|err| err.at(format!("scan {}", e.name())).with_path(&e.obj))?;
+                scan.mesh.texture = None;
+                scan.mesh.uvs = None;
+                scan.mesh.colors = None;
+                scan.mesh.normals = None;
+                Ok((scan, Some(samples)))
+            })
+            .collect::<Result<_>>()?;
+        let (scans, texture_pools) = loaded.into_iter().unzip();
         let index = CodeIndex::new(&entries, config.supervision);
-        Ok(Data { template, frame, scans, index })
+        Ok(Data { template, frame, scans, texture_pools, index })
     }
 }
 
@@ -443,8 +468,11 @@ impl Trainer {
             .par_iter()
             .map(|&i| {
                 let mut rng = StdRng::seed_from_u64(step_seed(seed, stage, step, DRAW_TEXTURE, i));
-                loss::sample_texture(&self.data.scans[i].mesh, c.texture_samples, &mut rng)
-                    .map_err(|e| e.at(format!("scan {}", ix.scans[i])))
+                match self.data.texture_pools.get(i).and_then(Option::as_ref) {
+                    Some(pool) => Ok(pool.draw(c.texture_samples, &mut rng)),
+                    None => loss::sample_texture(&self.data.scans[i].mesh, c.texture_samples, &mut rng)
+                        .map_err(|e| e.at(format!("scan {}", ix.scans[i]))),
+                }
             })
             .collect::<Result<_>>()?;
         let d = &self.device;
