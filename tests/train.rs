@@ -795,6 +795,22 @@ fn bad_input_is_refused_clearly() {
     std::fs::rename(f.data.join("0002/B/0002-B.obj"), f.data.join("0002/B/x.obj")).unwrap();
     expect_error(try_train(&[]), &["entry 3 (0002-B)", "0002-B.obj", "does not exist"]);
     std::fs::rename(f.data.join("0002/B/x.obj"), f.data.join("0002/B/0002-B.obj")).unwrap();
+    // An unreadable scan among good ones stops the run before any work, naming it; with
+    // --skip-bad it is left out, named when skipped and again at the end (issue 22).
+    let obj = f.data.join("0002/B/0002-B.obj");
+    let good = std::fs::read(&obj).unwrap();
+    std::fs::write(&obj, "v 0 0 0\nv 1 0 oops\n").unwrap();
+    expect_error(try_train(&[]), &["0002-B.obj", "line 2"]);
+    assert!(!out_dir.join("checkpoints").exists());
+    let mut a = train_args(&f, &out_dir);
+    a.extend(["--skip-bad".to_string(), "--debug-stop-after".to_string(), "1".to_string()]);
+    let o = run(bin("find-train").args(a));
+    let e = String::from_utf8_lossy(&o.stderr).to_string();
+    assert!(o.status.success(), "{e}");
+    assert_eq!(e.matches("0002-B.obj").count(), 2, "named when skipped and at the end: {e}");
+    assert!(e.contains("1 scans were left out (--skip-bad)"), "{e}");
+    std::fs::write(&obj, good).unwrap();
+    std::fs::remove_dir_all(&out_dir).unwrap();
     // An unknown pose, a missing field, a bad footedness.
     for (from, to, want) in [
         ("\"Strong Toe Flexion\"", "\"Cartwheel\"", "unknown pose 'Cartwheel'"),

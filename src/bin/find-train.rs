@@ -104,6 +104,11 @@ struct DataArgs {
     #[arg(long)]
     left_only: bool,
 
+    /// Leave out the scans that cannot be read (each named on stderr, and listed again at
+    /// the end) instead of stopping at the first; checked before any training work.
+    #[arg(long)]
+    skip_bad: bool,
+
     /// Seed of everything random.
     #[arg(long)]
     seed: Option<u64>,
@@ -436,16 +441,22 @@ fn model_config(a: &TrainArgs) -> Result<ModelConfig> {
 }
 
 /// Runs a trainer with a progress bar; maps the outcome to the exit status.
+/// The scans `--skip-bad` left out, listed again when the run ends.
+static SKIPPED: std::sync::OnceLock<Vec<String>> = std::sync::OnceLock::new();
+
 fn drive(mut trainer: Trainer, out: &Path, plan: &Plan, quiet: bool) -> Result<ExitCode> {
     let started = std::time::Instant::now();
     let mut bar = common::progress(0, "", quiet);
+    let mut stage_started = std::time::Instant::now();
     let mut events = |e: Event| match e {
         Event::RegisterStart(n) => {
+            stage_started = std::time::Instant::now();
             bar.finish_and_clear();
             bar = common::progress(n as u64, "stage 1: registering", quiet);
         }
         Event::Registered(_, _) => bar.inc(1),
         Event::StageStart(s, done, all) => {
+            stage_started = std::time::Instant::now();
             bar.finish_and_clear();
             bar = common::progress(all as u64, &format!("stage {s}"), quiet);
             bar.set_position(done as u64);
@@ -469,7 +480,11 @@ fn drive(mut trainer: Trainer, out: &Path, plan: &Plan, quiet: bool) -> Result<E
                 note(
                     TOOL,
                     quiet,
-                    format!("stage {s} done: mean surface distance to the scans {:.3} mm", d * 1e3),
+                    format!(
+                        "stage {s} done in {:.1} s: mean surface distance to the scans {:.3} mm",
+                        stage_started.elapsed().as_secs_f64(),
+                        d * 1e3
+                    ),
                 )
             });
         }
@@ -499,6 +514,12 @@ fn drive(mut trainer: Trainer, out: &Path, plan: &Plan, quiet: bool) -> Result<E
                     started.elapsed().as_secs_f64()
                 ),
             );
+        }
+    }
+    if let Some(skipped) = SKIPPED.get().filter(|s| !s.is_empty()) {
+        eprintln!("{TOOL}: warning: {} scans were left out (--skip-bad):", skipped.len());
+        for e in skipped {
+            eprintln!("{TOOL}: warning:   {e}");
         }
     }
     Ok(ExitCode::SUCCESS)
@@ -542,7 +563,11 @@ fn start_or_resume(
     if !resume {
         check_fresh(out, a.quiet)?;
     }
-    let data = Data::load(&config)?;
+    let (data, skipped) = Data::load_with(&config, a.skip_bad)?;
+    for e in &skipped {
+        eprintln!("{TOOL}: warning: skipped: {e}");
+    }
+    let _ = SKIPPED.set(skipped.iter().map(|e| e.to_string()).collect());
     let mut trainer = make(config, data)?;
     if resume {
         match train::checkpoints(out).last() {

@@ -202,8 +202,15 @@ pub struct Data {
 }
 
 impl Data {
-    /// Reads the template and the selected scans of `config.data`.
+    /// Reads the template and the selected scans of `config.data`. A scan that cannot be
+    /// read stops it, naming the scan, before any training work.
     pub fn load(config: &TrainConfig) -> Result<Data> {
+        Ok(Self::load_with(config, false)?.0)
+    }
+
+    /// [`Data::load`]; with `skip_bad`, the scans that cannot be read are left out and
+    /// returned as their errors instead (they fail only when none is left).
+    pub fn load_with(config: &TrainConfig, skip_bad: bool) -> Result<(Data, Vec<Error>)> {
         let mut template = crate::io::read_mesh(&config.template).map_err(|e| e.at("template"))?;
         register::check_mesh(&template).map_err(|e| e.at("template").with_path(&config.template))?;
         let frame = TemplateFrame::of(&template, &config.template, NetworkInput::Centred);
@@ -216,7 +223,7 @@ impl Data {
         // Each scan's texture pool is drawn as it is loaded and its texture dropped at once,
         // so at most one texture per thread is ever held.
         let pool = config.texture_pool;
-        let loaded: Vec<(Scan, Option<loss::TextureSamples>)> = entries
+        let results: Vec<Result<(Scan, Option<loss::TextureSamples>)>> = entries
             .par_iter()
             .enumerate()
             .map(|(i, e)| {
@@ -233,10 +240,26 @@ impl Data {
                 scan.mesh.normals = None;
                 Ok((scan, Some(samples)))
             })
-            .collect::<Result<_>>()?;
-        let (scans, texture_pools) = loaded.into_iter().unzip();
-        let index = CodeIndex::new(&entries, config.supervision);
-        Ok(Data { template, frame, scans, texture_pools, index })
+            .collect();
+        let (mut kept, mut entries_kept, mut skipped) = (Vec::new(), Vec::new(), Vec::new());
+        for (r, e) in results.into_iter().zip(entries) {
+            match r {
+                Ok(x) => {
+                    kept.push(x);
+                    entries_kept.push(e);
+                }
+                Err(err) if skip_bad => skipped.push(err),
+                Err(err) => return Err(err),
+            }
+        }
+        if kept.is_empty() {
+            return Err(skipped.into_iter().next().unwrap_or_else(|| {
+                Error::invalid_data("the selection holds no scans").with_path(&config.data)
+            }));
+        }
+        let (scans, texture_pools) = kept.into_iter().unzip();
+        let index = CodeIndex::new(&entries_kept, config.supervision);
+        Ok((Data { template, frame, scans, texture_pools, index }, skipped))
     }
 }
 
