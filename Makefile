@@ -15,10 +15,13 @@
 #
 # Pattern rules (incremental, parallel with make -j), for a folder of templates:
 #   make resample TEMPLATES_IN=templates TEMPLATES_OUT=out/templates FACES=10000
-#   make slice SCANS_IN=scans SCANS_OUT=out/sliced SLICE_HEIGHT=0.08
+#   make slice SCANS_IN=scans SCANS_OUT=out/sliced SLICE_HEIGHT=0.08 [SLICE_FLAGS='--units mm']
 # and for a folder of scans, registered to a template (9 parameters + JSON sidecar each):
 #   make register SCANS_IN=scans REG_OUT=out/reg TEMPLATE=template.obj [REG_FLAGS='--trim 0.05']
 #   make fit TARGETS_IN=targets FITS_OUT=out/fits MODEL=model FIT_TEMPLATE=template.obj (find-fit images)
+# They run BIN (default target/release, built first). From a folder of your own, with the
+# tools installed: make -f /path/to/find/Makefile slice BIN=$$HOME/.local/bin SCANS_IN=scans
+# (with make -C, relative paths are read inside the checkout).
 
 CARGO   ?= cargo
 PYTHON  ?= python3
@@ -26,9 +29,13 @@ VENV    ?= .venv
 PY      := $(VENV)/bin/python
 BENCH_VENV ?= .venv-bench
 RELEASE := target/release
+# The tools the pattern rules (resample, slice, register, fit) run: this checkout's build, or
+# installed ones (BIN=~/.cargo/bin, BIN=/usr/local/bin), which need no cargo build.
+BIN     ?= $(RELEASE)
+TOOLS   := $(if $(filter $(RELEASE),$(BIN)),build,)
 DEMO    ?= out/demo
 
-.PHONY: all build test venv corpus lint doc demo bench bench-slice bench-render bench-synth data data-preview resample register slice clean bench-venv train-demo bench-model fit measure-study bench-measure bench-train-scale
+.PHONY: all build install test venv corpus lint doc demo bench bench-slice bench-render bench-synth data data-preview resample register slice clean bench-venv train-demo bench-model fit measure-study bench-measure bench-train-scale
 .DELETE_ON_ERROR:
 
 all: build
@@ -56,6 +63,12 @@ CORPUS  ?= target/reader-corpus
 corpus: $(CORPUS)/manifest.json
 $(CORPUS)/manifest.json: scripts/reader_corpus.py $(VENV)/.stamp
 	$(PY) scripts/reader_corpus.py $(CORPUS)
+
+# The tools on PATH: make install PREFIX=~/.local (or cargo install --path . --locked).
+PREFIX ?= /usr/local
+install: build
+	install -d $(DESTDIR)$(PREFIX)/bin
+	for t in $(RELEASE)/find-*; do case $$t in *.d) ;; *) install -m 755 $$t $(DESTDIR)$(PREFIX)/bin/ ;; esac; done
 
 # What CI runs (.ci/run): formatting, lints, docs, then every test against the venv.
 test: venv corpus lint doc
@@ -208,12 +221,12 @@ TEMPLATE_SRC  := $(wildcard $(TEMPLATES_IN)/*.obj $(TEMPLATES_IN)/*.ply)
 TEMPLATE_DST  := $(patsubst $(TEMPLATES_IN)/%,$(TEMPLATES_OUT)/%,$(basename $(TEMPLATE_SRC)))
 resample: $(addsuffix -$(FACES).ply,$(TEMPLATE_DST))
 
-$(TEMPLATES_OUT)/%-$(FACES).ply: $(TEMPLATES_IN)/%.obj | build
+$(TEMPLATES_OUT)/%-$(FACES).ply: $(TEMPLATES_IN)/%.obj | $(TOOLS)
 	@mkdir -p $(@D)
-	$(RELEASE)/find-template-resample $< -o $@ --faces $(FACES) --quiet
-$(TEMPLATES_OUT)/%-$(FACES).ply: $(TEMPLATES_IN)/%.ply | build
+	$(BIN)/find-template-resample $< -o $@ --faces $(FACES) --quiet
+$(TEMPLATES_OUT)/%-$(FACES).ply: $(TEMPLATES_IN)/%.ply | $(TOOLS)
 	@mkdir -p $(@D)
-	$(RELEASE)/find-template-resample $< -o $@ --faces $(FACES) --quiet
+	$(BIN)/find-template-resample $< -o $@ --faces $(FACES) --quiet
 
 # The renderer alone: soft silhouette forward + backward, hard RGB.
 bench-render:
@@ -234,16 +247,20 @@ bench-slice: build venv
 SCANS_IN     ?= scans
 SCANS_OUT    ?= out/sliced
 SLICE_HEIGHT ?= 0.08
-SLICE_SRC    := $(wildcard $(SCANS_IN)/*.obj $(SCANS_IN)/*.ply)
+SLICE_FLAGS  ?=
+SLICE_SRC    := $(wildcard $(SCANS_IN)/*.obj $(SCANS_IN)/*.ply $(SCANS_IN)/*.stl)
 SLICE_DST    := $(patsubst $(SCANS_IN)/%,$(SCANS_OUT)/%,$(basename $(SLICE_SRC)))
 slice: $(addsuffix .ply,$(SLICE_DST))
 
-$(SCANS_OUT)/%.ply: $(SCANS_IN)/%.obj | build
+$(SCANS_OUT)/%.ply: $(SCANS_IN)/%.obj | $(TOOLS)
 	@mkdir -p $(@D)
-	$(RELEASE)/find-slice $< -o $@ --height $(SLICE_HEIGHT) --transform $(SCANS_OUT)/$*-T.npy --quiet
-$(SCANS_OUT)/%.ply: $(SCANS_IN)/%.ply | build
+	$(BIN)/find-slice $< -o $@ --height $(SLICE_HEIGHT) --transform $(SCANS_OUT)/$*-T.npy --quiet $(SLICE_FLAGS)
+$(SCANS_OUT)/%.ply: $(SCANS_IN)/%.ply | $(TOOLS)
 	@mkdir -p $(@D)
-	$(RELEASE)/find-slice $< -o $@ --height $(SLICE_HEIGHT) --transform $(SCANS_OUT)/$*-T.npy --quiet
+	$(BIN)/find-slice $< -o $@ --height $(SLICE_HEIGHT) --transform $(SCANS_OUT)/$*-T.npy --quiet $(SLICE_FLAGS)
+$(SCANS_OUT)/%.ply: $(SCANS_IN)/%.stl | $(TOOLS)
+	@mkdir -p $(@D)
+	$(BIN)/find-slice $< -o $@ --height $(SLICE_HEIGHT) --transform $(SCANS_OUT)/$*-T.npy --quiet $(SLICE_FLAGS)
 # Register every scan in SCANS_IN (OBJ or PLY) to TEMPLATE: REG_OUT/<scan>.npy (9 float32
 # parameters, official order and convention) and REG_OUT/<scan>.json beside it.
 SCANS_IN  ?= scans
@@ -253,12 +270,12 @@ REG_FLAGS ?=
 SCAN_SRC  := $(wildcard $(SCANS_IN)/*.obj $(SCANS_IN)/*.ply)
 register: $(patsubst $(SCANS_IN)/%,$(REG_OUT)/%.npy,$(basename $(SCAN_SRC)))
 
-$(REG_OUT)/%.npy: $(SCANS_IN)/%.ply $(TEMPLATE) | build
+$(REG_OUT)/%.npy: $(SCANS_IN)/%.ply $(TEMPLATE) | $(TOOLS)
 	@mkdir -p $(@D)
-	$(RELEASE)/find-register --template $(TEMPLATE) --scan $< -o $@ --quiet $(REG_FLAGS)
-$(REG_OUT)/%.npy: $(SCANS_IN)/%.obj $(TEMPLATE) | build
+	$(BIN)/find-register --template $(TEMPLATE) --scan $< -o $@ --quiet $(REG_FLAGS)
+$(REG_OUT)/%.npy: $(SCANS_IN)/%.obj $(TEMPLATE) | $(TOOLS)
 	@mkdir -p $(@D)
-	$(RELEASE)/find-register --template $(TEMPLATE) --scan $< -o $@ --quiet $(REG_FLAGS)
+	$(BIN)/find-register --template $(TEMPLATE) --scan $< -o $@ --quiet $(REG_FLAGS)
 
 # Fit every image target in TARGETS_IN (a folder NAME/ holding cams.json and masks/) with
 # MODEL on FIT_TEMPLATE: FITS_OUT/NAME/fit.ply and the rest of find-fit's outputs.
@@ -272,8 +289,8 @@ FIT_SRC      := $(wildcard $(TARGETS_IN)/*/cams.json)
 fit: $(patsubst $(TARGETS_IN)/%/cams.json,$(FITS_OUT)/%/fit.ply,$(FIT_SRC))
 
 .SECONDEXPANSION:
-$(FITS_OUT)/%/fit.ply: $(TARGETS_IN)/%/cams.json $$(wildcard $(TARGETS_IN)/%/masks/*.png) | build
-	$(RELEASE)/find-fit images --model $(MODEL) -t $(FIT_TEMPLATE) --cameras $< --masks $(TARGETS_IN)/$*/masks \
+$(FITS_OUT)/%/fit.ply: $(TARGETS_IN)/%/cams.json $$(wildcard $(TARGETS_IN)/%/masks/*.png) | $(TOOLS)
+	$(BIN)/find-fit images --model $(MODEL) -t $(FIT_TEMPLATE) --cameras $< --masks $(TARGETS_IN)/$*/masks \
 		-o $(FITS_OUT)/$* --force --quiet $(FIT_FLAGS)
 
 clean:
