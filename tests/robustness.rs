@@ -622,6 +622,10 @@ fn a_killed_writer_leaves_the_old_or_the_new_never_half() {
     find::io::write_mesh(&big, &find::shapes::foot(60)).unwrap();
     let scan = d.join("scan.ply");
     find::io::write_mesh(&scan, &find::shapes::raw_scan(60, 2).0).unwrap();
+    let template = d.join("template.ply");
+    find::io::write_mesh(&template, &find::shapes::raw_scan(20, 9).0).unwrap();
+    let foot = d.join("foot.ply");
+    find::io::write_mesh(&foot, &find::shapes::foot(40)).unwrap();
     let s = |p: &Path| p.to_string_lossy().into_owned();
     let a = |v: &[&str]| v.iter().map(|x| x.to_string()).collect::<Vec<_>>();
     let writers = vec![
@@ -662,6 +666,29 @@ fn a_killed_writer_leaves_the_old_or_the_new_never_half() {
             .concat(),
             outputs: vec!["sheet.png"],
             folders: vec!["views"],
+        },
+        Writer {
+            tool: "find-register",
+            args: [
+                a(&["-t"]),
+                vec![s(&template)],
+                a(&["-s"]),
+                vec![s(&scan)],
+                a(&["-o", "{OUT}/p.npy", "--registered", "{OUT}/moved.ply", "--steps", "150", "-q"]),
+            ]
+            .concat(),
+            outputs: vec!["p.npy", "p.json", "moved.ply"],
+            folders: vec![],
+        },
+        Writer {
+            tool: "find-measure",
+            args: [
+                vec![s(&foot)],
+                a(&["--json", "--landmarks-ply", "{OUT}/lm.ply", "--picture", "{OUT}/pic.png"]),
+            ]
+            .concat(),
+            outputs: vec!["lm.ply", "pic.png"],
+            folders: vec![],
         },
         Writer {
             tool: "find-synth",
