@@ -163,6 +163,10 @@ fn ply_header(vertices: &str, faces: &str, extra_face_props: &str, format: &str)
 /// shapes around them. All must be refused.
 fn regression_cases() -> Vec<Case> {
     let tri = "v 0 0 0\nv 1 0 0\nv 0 1 0\n";
+    // A 3-vertex ASCII PLY declaring `faces` faces, with `body` as its data: must fail.
+    let ascii_ply = |name: &str, faces: &str, body: &str| {
+        case(name, ply_header("3", faces, "", "ascii") + body, Kind::Mesh, true)
+    };
     let mut v = vec![
         case("empty.obj", "", Kind::Mesh, true),
         case("comments.obj", "# nothing here\n# at all\n", Kind::Mesh, true),
@@ -192,36 +196,11 @@ fn regression_cases() -> Vec<Case> {
             Kind::Mesh,
             true,
         ),
-        case(
-            "short-vertex.ply",
-            ply_header("3", "1", "", "ascii") + "0 0 0\n1 0\n0 1 0\n3 0 1 2\n",
-            Kind::Mesh,
-            true,
-        ),
-        case(
-            "negative-index.ply",
-            ply_header("3", "1", "", "ascii") + "0 0 0\n1 0 0\n0 1 0\n3 0 1 -2\n",
-            Kind::Mesh,
-            true,
-        ),
-        case(
-            "more-faces.ply",
-            ply_header("3", "1", "", "ascii") + "0 0 0\n1 0 0\n0 1 0\n3 0 1 2\n3 0 2 1\n",
-            Kind::Mesh,
-            true,
-        ),
-        case(
-            "fewer-faces.ply",
-            ply_header("3", "5", "", "ascii") + "0 0 0\n1 0 0\n0 1 0\n3 0 1 2\n",
-            Kind::Mesh,
-            true,
-        ),
-        case(
-            "list-255.ply",
-            ply_header("3", "1", "", "ascii") + "0 0 0\n1 0 0\n0 1 0\n255 0 1 2\n",
-            Kind::Mesh,
-            true,
-        ),
+        ascii_ply("short-vertex.ply", "1", "0 0 0\n1 0\n0 1 0\n3 0 1 2\n"),
+        ascii_ply("negative-index.ply", "1", "0 0 0\n1 0 0\n0 1 0\n3 0 1 -2\n"),
+        ascii_ply("more-faces.ply", "1", "0 0 0\n1 0 0\n0 1 0\n3 0 1 2\n3 0 2 1\n"),
+        ascii_ply("fewer-faces.ply", "5", "0 0 0\n1 0 0\n0 1 0\n3 0 1 2\n"),
+        ascii_ply("list-255.ply", "1", "0 0 0\n1 0 0\n0 1 0\n255 0 1 2\n"),
         case("stl-only-solid.stl", "solid\n", Kind::Mesh, true),
         case("stl-short.stl", vec![0u8; 83], Kind::Mesh, true),
         case("npy-bad-magic.npy", b"PK\x03\x04 a zip, not an array".to_vec(), Kind::Npy, true),

@@ -33,19 +33,11 @@ fn stderr(o: &std::process::Output) -> String {
 /// where a hostile `OBJ file` could read them from.
 fn dataset(base: &Path) -> (PathBuf, serde_json::Value) {
     let raw = base.join("raw");
-    let o = run(bin("find-synth").arg("-o").arg(&raw).args([
-        "--subjects",
-        "1",
-        "--scans-per-subject",
-        "1",
-        "--faces",
-        "2000",
-        "--texture-size",
-        "64",
-        "--seed",
-        "1",
-        "-q",
-    ]));
+    let o = run(bin("find-synth")
+        .arg("-o")
+        .arg(&raw)
+        .args(crate::util::one_scan_synth_args(64))
+        .args(["--seed", "1"]));
     assert!(o.status.success(), "{}", stderr(&o));
     for ext in ["obj", "mtl", "png"] {
         fs::copy(raw.join("0001/A").join(format!("0001-A.{ext}")), base.join(format!("x.{ext}"))).unwrap();

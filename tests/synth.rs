@@ -499,19 +499,10 @@ fn bad_input_is_refused_and_leaves_nothing() {
     // A --preview into a missing folder is refused before the dataset is made.
     let fresh = tmp.path().join("fresh");
     let sheet = tmp.path().join("missing").join("sheet.png");
-    let (c, err) = run(&[
-        "-o",
-        fresh.to_str().unwrap(),
-        "--subjects",
-        "1",
-        "--scans-per-subject",
-        "1",
-        "--faces",
-        "2000",
-        "--quiet",
-        "--preview",
-        sheet.to_str().unwrap(),
-    ]);
+    let mut args = vec!["-o".to_string(), fresh.to_string_lossy().into_owned(), "--preview".into()];
+    args.push(sheet.to_string_lossy().into_owned());
+    args.extend(crate::util::one_scan_synth_args(32));
+    let (c, err) = run(&args.iter().map(String::as_str).collect::<Vec<_>>());
     assert_eq!(c, Some(1), "{err}");
     assert!(err.contains("sheet.png") && err.contains("does not exist"), "{err}");
     assert!(!fresh.exists(), "the dataset was made although its preview cannot be");
@@ -526,22 +517,8 @@ fn bad_input_is_refused_and_leaves_nothing() {
 fn slice_refuses_empty_and_millimetre_datasets() {
     let tmp = tempdir();
     let raw = tmp.path().join("raw");
-    let o = bin("find-synth")
-        .arg("-o")
-        .arg(&raw)
-        .args([
-            "--subjects",
-            "1",
-            "--scans-per-subject",
-            "1",
-            "--faces",
-            "2000",
-            "--texture-size",
-            "32",
-            "-q",
-        ])
-        .output()
-        .unwrap();
+    let o =
+        bin("find-synth").arg("-o").arg(&raw).args(crate::util::one_scan_synth_args(32)).output().unwrap();
     assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
     let out = tmp.path().join("sliced");
     let slice = || {

@@ -79,6 +79,24 @@ pub fn run_guarded(cmd: &mut Command, limit: std::time::Duration) -> Output {
     run_with_timeout(cmd, limit).unwrap_or_else(|| panic!("still running after {limit:?}: {shown}"))
 }
 
+/// The flags of find-synth for a one-scan dataset of 2,000 faces (`texture`² texture), quiet.
+pub fn one_scan_synth_args(texture: u32) -> Vec<String> {
+    [
+        "--subjects",
+        "1",
+        "--scans-per-subject",
+        "1",
+        "--faces",
+        "2000",
+        "--texture-size",
+        &texture.to_string(),
+        "-q",
+    ]
+    .iter()
+    .map(|s| s.to_string())
+    .collect()
+}
+
 /// The Python interpreter of the test venv (`FIND_PYTHON`, else `.venv/bin/python` in the
 /// repository, as `make venv` creates it). `None`, with a message on stderr, when there is
 /// none; under CI (`CI` set) a missing venv is a failure, not a skip.
