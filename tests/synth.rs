@@ -475,34 +475,27 @@ fn bad_input_is_refused_and_leaves_nothing() {
     let file = tmp.path().join("file");
     std::fs::write(&file, "x").unwrap();
     let under = file.join("data");
-    let (c, err) = run(&[
-        "-o",
-        under.to_str().unwrap(),
-        "--subjects",
-        "1",
-        "--scans-per-subject",
-        "1",
-        "--faces",
-        "2000",
-        "--quiet",
-    ]);
+    // One small scan into `to`, with `extra` flags.
+    let one_scan = |to: &Path, extra: &[&str]| {
+        let mut args = vec!["-o".to_string(), to.to_string_lossy().into_owned()];
+        args.extend(extra.iter().map(|s| s.to_string()));
+        args.extend(crate::util::one_scan_synth_args(32));
+        run(&args.iter().map(String::as_str).collect::<Vec<_>>())
+    };
+    let (c, err) = one_scan(&under, &[]);
     assert_eq!(c, Some(1), "{err}");
     assert!(err.starts_with("find-synth: "), "{err}");
     // An existing, non-empty folder is not replaced without --force.
     std::fs::create_dir_all(&out).unwrap();
     std::fs::write(out.join("keep.txt"), "mine").unwrap();
-    let (c, err) =
-        run(&["-o", o, "--subjects", "1", "--scans-per-subject", "1", "--faces", "2000", "--quiet"]);
+    let (c, err) = one_scan(&out, &[]);
     assert_eq!(c, Some(1), "{err}");
     assert!(err.contains("--force"), "{err}");
     assert_eq!(std::fs::read_to_string(out.join("keep.txt")).unwrap(), "mine");
     // A --preview into a missing folder is refused before the dataset is made.
     let fresh = tmp.path().join("fresh");
     let sheet = tmp.path().join("missing").join("sheet.png");
-    let mut args = vec!["-o".to_string(), fresh.to_string_lossy().into_owned(), "--preview".into()];
-    args.push(sheet.to_string_lossy().into_owned());
-    args.extend(crate::util::one_scan_synth_args(32));
-    let (c, err) = run(&args.iter().map(String::as_str).collect::<Vec<_>>());
+    let (c, err) = one_scan(&fresh, &["--preview", sheet.to_str().unwrap()]);
     assert_eq!(c, Some(1), "{err}");
     assert!(err.contains("sheet.png") && err.contains("does not exist"), "{err}");
     assert!(!fresh.exists(), "the dataset was made although its preview cannot be");
