@@ -241,7 +241,7 @@ bench-model: bench-venv
 bench-slice: build venv
 	$(PY) scripts/bench_slice.py --bin $(RELEASE) --work out/bench
 
-# Slice every raw scan in SCANS_IN (OBJ or PLY) into the canonical frame at SLICE_HEIGHT
+# Slice every raw scan in SCANS_IN (OBJ, PLY or STL) into the canonical frame at SLICE_HEIGHT
 # above its lowest point, capped, with its input→canonical matrix and JSON sidecar.
 # Incremental (only changed scans are redone) and parallel with make -j.
 SCANS_IN     ?= scans
@@ -261,19 +261,22 @@ $(SCANS_OUT)/%.ply: $(SCANS_IN)/%.ply | $(TOOLS)
 $(SCANS_OUT)/%.ply: $(SCANS_IN)/%.stl | $(TOOLS)
 	@mkdir -p $(@D)
 	$(BIN)/find-slice $< -o $@ --height $(SLICE_HEIGHT) --transform $(SCANS_OUT)/$*-T.npy --quiet $(SLICE_FLAGS)
-# Register every scan in SCANS_IN (OBJ or PLY) to TEMPLATE: REG_OUT/<scan>.npy (9 float32
+# Register every scan in SCANS_IN (OBJ, PLY or STL) to TEMPLATE: REG_OUT/<scan>.npy (9 float32
 # parameters, official order and convention) and REG_OUT/<scan>.json beside it.
 SCANS_IN  ?= scans
 REG_OUT   ?= out/reg
 TEMPLATE  ?= template.obj
 REG_FLAGS ?=
-SCAN_SRC  := $(wildcard $(SCANS_IN)/*.obj $(SCANS_IN)/*.ply)
+SCAN_SRC  := $(wildcard $(SCANS_IN)/*.obj $(SCANS_IN)/*.ply $(SCANS_IN)/*.stl)
 register: $(patsubst $(SCANS_IN)/%,$(REG_OUT)/%.npy,$(basename $(SCAN_SRC)))
 
 $(REG_OUT)/%.npy: $(SCANS_IN)/%.ply $(TEMPLATE) | $(TOOLS)
 	@mkdir -p $(@D)
 	$(BIN)/find-register --template $(TEMPLATE) --scan $< -o $@ --quiet $(REG_FLAGS)
 $(REG_OUT)/%.npy: $(SCANS_IN)/%.obj $(TEMPLATE) | $(TOOLS)
+	@mkdir -p $(@D)
+	$(BIN)/find-register --template $(TEMPLATE) --scan $< -o $@ --quiet $(REG_FLAGS)
+$(REG_OUT)/%.npy: $(SCANS_IN)/%.stl $(TEMPLATE) | $(TOOLS)
 	@mkdir -p $(@D)
 	$(BIN)/find-register --template $(TEMPLATE) --scan $< -o $@ --quiet $(REG_FLAGS)
 
