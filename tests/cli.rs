@@ -257,42 +257,6 @@ fn outputs_have_normal_permissions() {
     }
 }
 
-/// A PLY header that lies about its face count (4·10⁹ faces with a scalar face property,
-/// a body of two faces) under a 4 GiB address-space limit: a clean "truncated" error
-/// naming the file, exit 1 — not an abort from reserving the declared count.
-#[test]
-fn a_lying_ply_header_fails_cleanly_under_a_memory_limit() {
-    let dir = tempdir();
-    let p = dir.path().join("liar.ply");
-    let mut bytes = b"ply\nformat binary_little_endian 1.0\nelement vertex 3\nproperty float x\nproperty float y\nproperty float z\n\
-element face 4000000000\nproperty list uchar int vertex_indices\nproperty uchar quality\nend_header\n"
-        .to_vec();
-    for v in [[0f32, 0., 0.], [1., 0., 0.], [0., 1., 0.]] {
-        for c in v {
-            bytes.extend_from_slice(&c.to_le_bytes());
-        }
-    }
-    for _ in 0..2 {
-        bytes.push(3);
-        for i in [0i32, 1, 2] {
-            bytes.extend_from_slice(&i.to_le_bytes());
-        }
-        bytes.push(7);
-    }
-    fs::write(&p, &bytes).unwrap();
-    let tool = env!("CARGO_BIN_EXE_find-info");
-    let o = util::run_guarded(
-        std::process::Command::new("sh")
-            .arg("-c")
-            .arg(format!("ulimit -v 4194304; exec '{tool}' '{}'", p.display())),
-        std::time::Duration::from_secs(60),
-    );
-    let err = stderr(&o);
-    assert_eq!(o.status.code(), Some(1), "{err}");
-    assert!(err.contains("liar.ply") && err.to_lowercase().contains("truncated"), "{err}");
-    assert_eq!(err.trim_end().lines().count(), 1, "{err}");
-}
-
 /// One OBJ polygon of 200,000 corners (fanned into 199,998 triangles around one vertex):
 /// find-info reads and measures it at once (the vertex-fan check was quadratic: 87 s).
 #[test]

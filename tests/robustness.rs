@@ -39,10 +39,12 @@ struct Case {
     kind: Kind,
     /// Known to be bad: every tool must refuse it (exit 1).
     must_fail: bool,
+    /// Words the refusal must contain (lower case), where the reason is known.
+    expect: Option<&'static str>,
 }
 
 fn case(name: &str, bytes: impl Into<Vec<u8>>, kind: Kind, must_fail: bool) -> Case {
-    Case { name: name.to_string(), bytes: bytes.into(), kind, must_fail }
+    Case { name: name.to_string(), bytes: bytes.into(), kind, must_fail, expect: None }
 }
 
 /// A small valid mesh in each format we read (the seeds of the mutations).
@@ -238,7 +240,8 @@ fn regression_cases() -> Vec<Case> {
             }
             b.push(7);
         }
-        v.push(case(name, b, Kind::Mesh, true));
+        // Not an abort from reserving the declared count: the body is short.
+        v.push(Case { expect: Some("truncated"), ..case(name, b, Kind::Mesh, true) });
     }
     // Found by the fuzzing: a binary PLY with two of the three colour channels (the
     // column reader wrote colours it had not made room for). Valid: read, colours dropped.
@@ -433,6 +436,9 @@ fn run_case(tool: &str, args: &[String], c: &Case, out: &Path, guard: Duration) 
     }
     if c.must_fail {
         assert_eq!(code, 1, "{tool} {}: a bad input accepted: {err}", c.name);
+    }
+    if let Some(want) = c.expect {
+        assert!(err.to_lowercase().contains(want), "{tool} {}: '{want}' not in: {err}", c.name);
     }
     // Nothing half-written: after a failure nothing at all, and never a temporary.
     let left: Vec<String> = std::fs::read_dir(out)
