@@ -151,7 +151,8 @@ train-demo: build
 	    --write-cameras $(TRAIN_OUT)/fit-cams.json -o $(TRAIN_OUT)/fit-masks
 	$(RELEASE)/find-fit images --model $(TRAIN_OUT)/model -t $(TRAIN_OUT)/template-2k.ply --cameras $(TRAIN_OUT)/fit-cams.json \
 	    --masks $(TRAIN_OUT)/fit-masks -o $(TRAIN_OUT)/fit-images --force
-	$(RELEASE)/find-info --reference $(TRAIN_OUT)/fit-target.ply $(TRAIN_OUT)/fit-images/fit.ply
+	$(RELEASE)/find-eval $(TRAIN_OUT)/fit-images/fit.ply $(TRAIN_OUT)/fit-target.ply \
+	    --errors-ply $(TRAIN_OUT)/fit-errors.ply
 	@# What the fit is for: the fitted foot measured beside the foot it was fitted to.
 	$(RELEASE)/find-measure $(TRAIN_OUT)/fit-target.ply $(TRAIN_OUT)/fit-images/fit.ply --csv > $(TRAIN_OUT)/fit-measurements.csv
 	$(RELEASE)/find-measure $(TRAIN_OUT)/fit-images/fit.ply --landmarks-ply $(TRAIN_OUT)/fit-landmarks.ply \

@@ -563,7 +563,7 @@ fn a_full_disk_on_stdout_is_named() {
         &find::io::NpyArray::from_f32(vec![0., 0., 0., 0., 0., 0., 1., 1., 1.], &[9]).unwrap(),
     )
     .unwrap();
-    let cases: [(&str, Vec<std::ffi::OsString>); 3] = [
+    let cases: [(&str, Vec<std::ffi::OsString>); 4] = [
         (
             "find-template-resample",
             vec![
@@ -578,6 +578,10 @@ fn a_full_disk_on_stdout_is_named() {
         ),
         ("find-info", vec![foot.clone().into(), "--json".into()]),
         ("find-measure", vec![foot.clone().into(), "--json".into()]),
+        (
+            "find-eval",
+            vec![foot.clone().into(), foot.clone().into(), "--json".into(), "--views".into(), "1".into()],
+        ),
     ];
     for (tool, args) in cases {
         let o = run(bin(tool).args(&args).stdout(full.try_clone().unwrap()));

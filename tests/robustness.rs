@@ -360,6 +360,21 @@ fn commands(kind: Kind, input: &Path, out: &Path, fixtures: &Fixtures) -> Vec<(&
             ),
             ("find-measure", vec![i.clone(), "--json".into()]),
             (
+                "find-eval",
+                vec![
+                    s(&fixtures.template),
+                    i.clone(),
+                    "--samples".into(),
+                    "200".into(),
+                    "--views".into(),
+                    "1".into(),
+                    "--view-size".into(),
+                    "32".into(),
+                    "--errors-ply".into(),
+                    s(&out.join("e.ply")),
+                ],
+            ),
+            (
                 "find-register",
                 vec![
                     "-t".into(),

@@ -45,6 +45,9 @@ mod synth;
 // find-fit: the official network fitted to feet it can represent, placed anywhere; bad input.
 mod fit;
 
+// find-eval: against scipy and trimesh, analytic answers, keypoint sources, pairs, bad input.
+mod eval;
+
 // A malformed-input corpus through every tool; mutation fuzzing of the parsers.
 mod robustness;
 

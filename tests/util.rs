@@ -29,6 +29,7 @@ pub fn bin(name: &str) -> Command {
         "find-render" => env!("CARGO_BIN_EXE_find-render"),
         "find-train" => env!("CARGO_BIN_EXE_find-train"),
         "find-fit" => env!("CARGO_BIN_EXE_find-fit"),
+        "find-eval" => env!("CARGO_BIN_EXE_find-eval"),
         other => panic!("unknown binary {other}"),
     };
     let mut c = Command::new(path);

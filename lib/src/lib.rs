@@ -55,6 +55,7 @@
 #![deny(missing_docs)]
 
 pub mod error;
+pub mod eval;
 pub mod fit;
 pub mod foot3d;
 pub mod geometry;

@@ -67,6 +67,66 @@ pub fn parse_keypoints_csv(text: &str, model: &str) -> Result<BTreeMap<String, u
         .with_fix(format!("use one of: {}", keypoint_models(text).join(", "))))
 }
 
+/// Reads a keypoint positions CSV: a header `name,x,y,z` and one row per named point, in
+/// metres (points that are not vertices, e.g. annotated on a scan or from a detector).
+pub fn read_keypoint_positions(path: &Path) -> Result<BTreeMap<String, glam::Vec3>> {
+    let text = std::fs::read_to_string(path).map_err(|e| Error::io(e).with_path(path))?;
+    parse_keypoint_positions(&text).map_err(|e| e.with_path(path))
+}
+
+/// Whether keypoints CSV text is a positions file (`name,x,y,z` header) rather than FIND's
+/// vertex-index layout (`model,<names…>`).
+pub fn is_positions_csv(text: &str) -> bool {
+    let head = text.lines().find(|l| !l.trim().is_empty()).unwrap_or("");
+    let cells: Vec<String> = head.split(',').map(|c| c.trim().to_ascii_lowercase()).collect();
+    cells == ["name", "x", "y", "z"]
+}
+
+/// Parses keypoint positions CSV text (see [`read_keypoint_positions`]).
+pub fn parse_keypoint_positions(text: &str) -> Result<BTreeMap<String, glam::Vec3>> {
+    let mut lines = text.lines().enumerate().filter(|(_, l)| !l.trim().is_empty());
+    let Some((_, head)) = lines.next() else {
+        return Err(Error::parse("the keypoints file is empty")
+            .with_fix("write a header 'name,x,y,z' and one row per point"));
+    };
+    if !is_positions_csv(head) {
+        return Err(Error::parse(format!(
+            "expected a header 'name,x,y,z', found '{}'",
+            head.chars().take(60).collect::<String>()
+        ))
+        .at("line 1"));
+    }
+    let mut out = BTreeMap::new();
+    for (i, line) in lines {
+        let place = format!("line {}", i + 1);
+        let cells: Vec<&str> = line.split(',').map(str::trim).collect();
+        if cells.len() != 4 {
+            return Err(
+                Error::parse(format!("expected 4 cells (name,x,y,z), found {}", cells.len())).at(place)
+            );
+        }
+        if cells[0].is_empty() {
+            return Err(Error::parse("a keypoint has no name").at(place));
+        }
+        let mut xyz = [0f32; 3];
+        for (k, c) in cells[1..].iter().enumerate() {
+            xyz[k] = c.parse::<f32>().ok().filter(|v| v.is_finite()).ok_or_else(|| {
+                Error::parse(format!("keypoint '{}': expected a finite coordinate, found '{c}'", cells[0]))
+                    .at(place.clone())
+            })?;
+        }
+        if out.insert(cells[0].to_string(), glam::Vec3::from(xyz)).is_some() {
+            return Err(Error::parse(format!("keypoint '{}' is listed twice", cells[0])).at(place));
+        }
+    }
+    if out.is_empty() {
+        return Err(
+            Error::parse("the keypoints file lists no points").with_fix("add rows 'name,x,y,z' in metres")
+        );
+    }
+    Ok(out)
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -95,5 +155,23 @@ mod tests {
         assert!(parse_keypoints_csv("x,y\n", "FIND").is_err());
         assert!(parse_keypoints_csv("", "FIND").is_err());
         assert!(parse_keypoints_csv("model,a\nFIND,-1\n", "FIND").is_err());
+    }
+    #[test]
+    fn positions_files_parse_and_refuse() {
+        let t = "name,x,y,z\nbig toe,0.2,0.01,-0.5\nheel, 0, 0, 0\n";
+        assert!(is_positions_csv(t) && !is_positions_csv(CSV));
+        let p = parse_keypoint_positions(t).unwrap();
+        assert_eq!(p["big toe"], glam::Vec3::new(0.2, 0.01, -0.5));
+        assert_eq!(p.len(), 2);
+        for (bad, what) in [
+            ("name,x,y,z\nheel,0,0\n", "4 cells"),
+            ("name,x,y,z\nheel,0,nan,0\n", "finite"),
+            ("name,x,y,z\nheel,0,0,0\nheel,1,1,1\n", "twice"),
+            ("name,x,y,z\n", "no points"),
+            ("model,a\nFIND,1\n", "name,x,y,z"),
+        ] {
+            let e = parse_keypoint_positions(bad).unwrap_err().to_string();
+            assert!(e.contains(what), "{bad:?}: {e}");
+        }
     }
 }

@@ -261,8 +261,14 @@ pub enum UnitsName {
 impl UnitsArg {
     /// The library's value.
     pub fn get(&self) -> find::units::Units {
+        self.units.into()
+    }
+}
+
+impl From<UnitsName> for find::units::Units {
+    fn from(u: UnitsName) -> Self {
         use find::units::Units;
-        match self.units {
+        match u {
             UnitsName::Auto => Units::Auto,
             UnitsName::M => Units::M,
             UnitsName::Cm => Units::Cm,
