@@ -48,6 +48,9 @@ mod fit;
 // find-eval: against scipy and trimesh, analytic answers, keypoint sources, pairs, bad input.
 mod eval;
 
+// The PCA baseline: find-train pca, sample, find-fit scan, against numpy and find-eval.
+mod pca;
+
 // A malformed-input corpus through every tool; mutation fuzzing of the parsers.
 mod robustness;
 

@@ -100,6 +100,15 @@ struct ScanArgs {
     #[arg(long, default_value_t = 0)]
     seed: u64,
 
+    /// A PCA model (find-train pca): alternations of registration and coefficients.
+    #[arg(long, default_value_t = find::pca::fit::PcaFitOptions::default().iterations, value_name = "N")]
+    pca_iterations: usize,
+
+    /// A PCA model: weight of the Gaussian prior on the unit-σ coefficients (a one-σ
+    /// coefficient weighs like a residual of √W mm at every pair).
+    #[arg(long, default_value_t = find::pca::fit::PcaFitOptions::default().prior, value_name = "W")]
+    pca_prior: f64,
+
     /// Replace a fit already in the output folder.
     #[arg(long)]
     force: bool,
@@ -548,6 +557,9 @@ fn cmd_scan(a: ScanArgs) -> Result<ExitCode> {
             a.output.display()
         );
     }
+    if find::pca::is_pca_folder(&a.model) {
+        return cmd_scan_pca(&a);
+    }
     let model = TrainedModel::load(&a.model, &candle_core::Device::Cpu)?;
     let template = common::read_mesh(&a.template, None)?;
     let scan = common::read_scan(&a.scan, None, a.units.get())?;
@@ -608,6 +620,108 @@ fn cmd_scan(a: ScanArgs) -> Result<ExitCode> {
             fit.registered * 1e3,
             fit.fitted * 1e3,
             a.steps,
+            seconds
+        ),
+    );
+    Ok(ExitCode::SUCCESS)
+}
+
+/// `find-fit scan` with a PCA model: registration and coefficients by alternation.
+fn cmd_scan_pca(a: &ScanArgs) -> Result<ExitCode> {
+    use find::pca::fit::{fit_scan, PcaFitOptions};
+    if !(a.pca_prior >= 0.0 && a.pca_prior.is_finite()) {
+        return usage("--pca-prior must be a number ≥ 0");
+    }
+    let model = find::pca::PcaModel::read(&a.model)?;
+    let template = common::read_mesh(&a.template, None)?;
+    model.check_template(&template, &a.template)?;
+    let mut scan = common::read_scan(&a.scan, None, a.units.get())?;
+    if a.right {
+        find::train::dataset::mirror_y(&mut scan);
+    }
+    let options = PcaFitOptions {
+        iterations: a.pca_iterations,
+        register: find::register::RegisterOptions {
+            steps: a.register_steps,
+            samples: a.samples,
+            init: !a.no_register_init,
+            chamfer: find::register::ChamferOptions {
+                trim: a.trim,
+                ..find::register::RegisterOptions::DEFAULT.chamfer
+            },
+            seed: a.seed,
+            ..find::register::RegisterOptions::DEFAULT
+        },
+        prior: a.pca_prior,
+        trim: a.trim,
+        seed: a.seed,
+        ..PcaFitOptions::default()
+    };
+    let started = std::time::Instant::now();
+    let bar = common::progress(options.iterations as u64, "fitting the PCA", a.quiet);
+    let mut fit = fit_scan(&model, &scan, &options, &|k| bar.set_position(k as u64))
+        .map_err(|e| e.with_path(&a.scan))?;
+    bar.finish_and_clear();
+    if a.right {
+        find::train::dataset::mirror_y(&mut fit.mesh);
+    }
+    fit.mesh.keypoints = template.keypoints.clone();
+    let seconds = started.elapsed().as_secs_f64();
+    let created = !a.output.exists();
+    std::fs::create_dir_all(&a.output).map_err(|e| find::Error::io(e).with_path(&a.output))?;
+    let written = (|| -> Result<()> {
+        let mut outputs = common::Outputs::new();
+        let path = |n: &str| a.output.join(n);
+        common::stage_mesh(&mut outputs, &path("fit.ply"), None, &fit.mesh)?;
+        let code = |v: &[f32]| NpyArray::from_f32(v.to_vec(), &[v.len()]);
+        common::stage_npy(&mut outputs, &path("shape.npy"), &code(&fit.codes)?)?;
+        common::stage_npy(&mut outputs, &path("registration.npy"), &code(&fit.registration.to_f32_array())?)?;
+        let report = serde_json::json!({
+            "tool": TOOL,
+            "version": env!("CARGO_PKG_VERSION"),
+            "model": a.model.display().to_string(),
+            "model_kind": "pca",
+            "template": a.template.display().to_string(),
+            "scan": a.scan.display().to_string(),
+            "right": a.right,
+            "options": {
+                "iterations": options.iterations, "prior": options.prior, "register_steps": a.register_steps,
+                "register_init": !a.no_register_init, "samples": a.samples, "trim": a.trim, "seed": a.seed,
+            },
+            "mean_surface_distance_mm": {"registered": fit.registered * 1e3, "fitted": fit.fitted * 1e3},
+            "registration": {
+                "order": ["tx", "ty", "tz", "rx", "ry", "rz", "sx", "sy", "sz"],
+                "params": fit.registration.to_f32_array(),
+                "convention": "row",
+                "frame": "applied to the PCA shape in the model's (template's) frame; the result is in the scan's frame (y mirrored back for --right)",
+            },
+            "seconds": seconds,
+        });
+        common::stage_text(
+            &mut outputs,
+            &path("report.json"),
+            &(serde_json::to_string_pretty(&report)? + "\n"),
+        )?;
+        let mut log = String::from("iteration,mean_surface_distance_mm\n");
+        for (k, d) in fit.log.iter().enumerate() {
+            log += &format!("{},{}\n", k + 1, d * 1e3);
+        }
+        common::stage_text(&mut outputs, &path("log.csv"), &log)?;
+        Ok(outputs.commit()?)
+    })();
+    if written.is_err() && created {
+        let _ = std::fs::remove_dir(&a.output);
+    }
+    written?;
+    note(
+        TOOL,
+        a.quiet,
+        format!(
+            "{}: PCA fit: mean surface distance {:.3} mm after registration, {:.3} mm fitted ({} alternations, {:.1} s)",
+            a.output.display(),
+            fit.registered * 1e3,
+            fit.fitted * 1e3,
+            options.iterations,
             seconds
         ),
     );

@@ -35,6 +35,7 @@ const TOOL: &str = "find-train";
 ///   find-train sample --model demo --template T --shape-sigma=-2 --shape-sigma 2 -o shape1.ply
 ///   find-train sample --model demo --template T --pose-example 3 -o pose3.ply
 ///   find-train import-onnx model.onnx --template template.obj -o demo
+///   find-train pca --data out/data/sliced --template template.ply -o pca [--tpose-only]
 #[derive(Debug, Parser)]
 #[command(name = TOOL, version, verbatim_doc_comment)]
 struct Cli {
@@ -53,6 +54,9 @@ enum Command {
     Sample(SampleArgs),
     /// Import the official demo network (model.onnx) as a model folder.
     ImportOnnx(ImportArgs),
+    /// Build the PCA baseline (the paper's Table 1): the template registered and deformed
+    /// onto every selected scan, then the principal components of those shapes.
+    Pca(PcaArgs),
 }
 
 #[derive(Debug, Clone, Copy, PartialEq, Eq, ValueEnum)]
@@ -319,6 +323,69 @@ struct SampleArgs {
     contact_sheet: Option<PathBuf>,
 
     /// No messages on stderr except errors.
+    #[arg(short, long)]
+    quiet: bool,
+}
+
+#[derive(Debug, ClapArgs)]
+struct PcaArgs {
+    /// The dataset folder (annotations.json and the meshes in FOOT_ID/SCAN_ID/).
+    #[arg(long, value_name = "DIR")]
+    data: PathBuf,
+
+    /// The template mesh, in the dataset's frame (metres); the model lives on its vertices.
+    #[arg(short, long, value_name = "MESH")]
+    template: PathBuf,
+
+    /// The model folder to write.
+    #[arg(short, long, value_name = "MODEL")]
+    output: PathBuf,
+
+    /// Only scans whose pose list holds the T-pose (the paper's "T-pose only" PCA).
+    #[arg(long)]
+    tpose_only: bool,
+
+    /// Only these Foot IDs (comma-separated).
+    #[arg(long, value_delimiter = ',', value_name = "ID,…")]
+    feet: Vec<String>,
+
+    /// Leave these Foot IDs out (the held-out split).
+    #[arg(long, value_delimiter = ',', value_name = "ID,…")]
+    exclude_feet: Vec<String>,
+
+    /// At most this many scans (the first in the annotation order).
+    #[arg(long, value_name = "N")]
+    max_scans: Option<usize>,
+
+    /// Only left feet (right feet are otherwise mirrored into left ones).
+    #[arg(long)]
+    left_only: bool,
+
+    /// At most this many components (default: every one with variance, at most scans − 1).
+    #[arg(long, value_name = "K")]
+    components: Option<usize>,
+
+    /// Registration steps per scan (after the initialisation search).
+    #[arg(long, default_value_t = find::register::RegisterOptions::DEFAULT.steps, value_name = "N")]
+    register_steps: usize,
+
+    /// Iterations of the non-rigid deformation onto each scan.
+    #[arg(long, default_value_t = find::register::nonrigid::NonRigidOptions::default().iterations, value_name = "N")]
+    iterations: usize,
+
+    /// Fraction of the longest template→scan pulls dropped (partial scans).
+    #[arg(long, default_value_t = 0.0)]
+    trim: f32,
+
+    /// Seed of the samples.
+    #[arg(long, default_value_t = 0)]
+    seed: u64,
+
+    /// Replace a model folder that exists.
+    #[arg(long)]
+    force: bool,
+
+    /// No messages or progress on stderr except errors.
     #[arg(short, long)]
     quiet: bool,
 }
@@ -777,6 +844,9 @@ fn codes_of_kind(
 }
 
 fn cmd_sample(a: SampleArgs) -> Result<ExitCode> {
+    if find::pca::is_pca_folder(&a.model) {
+        return cmd_sample_pca(a);
+    }
     let device = candle_core::Device::Cpu;
     let model = TrainedModel::load(&a.model, &device)?;
     let template = common::read_mesh(&a.template, None)?;
@@ -844,6 +914,146 @@ fn cmd_sample(a: SampleArgs) -> Result<ExitCode> {
     Ok(ExitCode::SUCCESS)
 }
 
+fn cmd_pca(a: PcaArgs) -> Result<ExitCode> {
+    use find::pca::{self, BuildOptions};
+    if !(0.0..0.5).contains(&a.trim) {
+        return usage(format!("--trim must be in [0, 0.5), got {}", a.trim));
+    }
+    if a.components == Some(0) {
+        return usage("--components must be at least 1");
+    }
+    if a.output.exists() && !a.force {
+        anyhow::bail!(
+            "{}: the model folder exists; fix: choose another -o or add --force",
+            a.output.display()
+        );
+    }
+    common::check_parent(&a.output)?;
+    let template = common::read_mesh(&a.template, None)?;
+    let annotations = train::dataset::Annotations::read(&a.data)?;
+    let selection = Selection {
+        tpose_only: a.tpose_only,
+        left_only: a.left_only,
+        feet: a.feet.clone(),
+        exclude_feet: a.exclude_feet.clone(),
+        max_scans: a.max_scans,
+    };
+    let entries = selection.apply(&annotations)?;
+    let loaded = train::dataset::load_scans(&entries)?;
+    let scans: Vec<(String, find::Mesh)> = loaded.into_iter().map(|s| (s.entry.name(), s.mesh)).collect();
+    let options = BuildOptions {
+        components: a.components,
+        register: find::register::RegisterOptions {
+            steps: a.register_steps,
+            seed: a.seed,
+            max_mean_distance: Some(0.1 * template.diagonal() as f64),
+            ..find::register::RegisterOptions::DEFAULT
+        },
+        nonrigid: find::register::nonrigid::NonRigidOptions {
+            iterations: a.iterations,
+            trim: a.trim,
+            seed: a.seed,
+            ..Default::default()
+        },
+        trained_on: if a.tpose_only { "tpose".into() } else { "all".into() },
+    };
+    let started = std::time::Instant::now();
+    let bar = common::progress(scans.len() as u64, "registering and deforming", a.quiet);
+    let built = pca::build(&template, &scans, &options, &|| bar.inc(1)).map_err(|e| e.with_path(&a.data))?;
+    bar.finish_and_clear();
+    // Written beside the target and swapped in, so a failure leaves no half-written model.
+    let tmp = find::io::atomic::temp_dir_for(&a.output);
+    built.write(&tmp)?;
+    find::io::atomic::replace_dir(&tmp, &a.output)?;
+    let info = &built.model.info;
+    let three: f64 = info.explained_variance.iter().take(3).sum();
+    let worst = info.deformation_mean_distance.iter().copied().fold(0.0, f64::max);
+    note(
+        TOOL,
+        a.quiet,
+        format!(
+            "{}: PCA of {} scans ({}) on {} vertices: {} components, the first 3 explain {:.1} % of the variance; \
+             deformed templates within {:.2} mm of their scans (mean; worst scan); {:.1} s",
+            a.output.display(),
+            info.scans.len(),
+            info.trained_on,
+            info.vertices,
+            info.components,
+            three * 100.0,
+            worst * 1e3,
+            started.elapsed().as_secs_f64()
+        ),
+    );
+    Ok(ExitCode::SUCCESS)
+}
+
+/// `find-train sample` for a PCA model folder: shape coefficients only.
+fn cmd_sample_pca(a: SampleArgs) -> Result<ExitCode> {
+    let model = find::pca::PcaModel::read(&a.model)?;
+    if a.pose.is_some()
+        || a.texture.is_some()
+        || !a.pose_sigma.is_empty()
+        || !a.texture_sigma.is_empty()
+        || !a.pose_example.is_empty()
+    {
+        return usage("a PCA model has shape coefficients only (no pose or texture codes)");
+    }
+    if a.registered {
+        return usage("--registered is for FIND models: a PCA model keeps no scan centres");
+    }
+    let template = common::read_mesh(&a.template, None)?;
+    model.check_template(&template, &a.template)?;
+    let b = model.components.len();
+    let codes: Vec<Vec<f32>> = if let Some(id) = &a.scan {
+        let (z, _) = find::pca::PcaModel::training_codes(&a.model, &model.info)?;
+        let Some(i) = model.info.scans.iter().position(|s| s == id) else {
+            anyhow::bail!("{}: the model has no scan {id}", a.model.display());
+        };
+        vec![z[i].clone()]
+    } else if let Some(p) = &a.shape {
+        read_codes(p, b, "shape")?
+    } else if !a.shape_sigma.is_empty() {
+        let mut out = Vec::new();
+        for s in &a.shape_sigma {
+            let v = parse_sigmas(s, "--shape-sigma")?;
+            if v.len() > b {
+                return usage(format!("--shape-sigma {s}: the model has {b} components"));
+            }
+            let mut z = vec![0.0; b];
+            z[..v.len()].copy_from_slice(&v);
+            out.push(z);
+        }
+        out
+    } else {
+        vec![vec![0.0; b]]
+    };
+    let mut staged = common::Outputs::new();
+    let mut meshes = Vec::new();
+    for (i, z) in codes.iter().enumerate() {
+        let mut mesh = model.mesh(z, None)?;
+        mesh.keypoints = template.keypoints.clone();
+        let path = if codes.len() == 1 {
+            a.output.clone()
+        } else {
+            let stem = a.output.file_stem().map(|s| s.to_string_lossy().into_owned()).unwrap_or_default();
+            let ext = a.output.extension().map(|s| s.to_string_lossy().into_owned()).unwrap_or("ply".into());
+            a.output.with_file_name(format!("{stem}-{i:03}.{ext}"))
+        };
+        common::stage_mesh(&mut staged, &path, None, &mesh)?;
+        meshes.push(mesh);
+    }
+    if let Some(sheet) = &a.contact_sheet {
+        if sheet.extension().is_none_or(|e| !e.eq_ignore_ascii_case("png")) {
+            return usage("--contact-sheet must be a .png file");
+        }
+        let (w, h, px) = find::render::preview_sheet(&meshes, 256)?;
+        common::stage(&mut staged, sheet, |tmp| Ok(find::render::png::write_png8(tmp, w, h, 3, &px)?))?;
+    }
+    staged.commit()?;
+    note(TOOL, a.quiet, format!("wrote {} PCA mesh(es) to {}", meshes.len(), a.output.display()));
+    Ok(ExitCode::SUCCESS)
+}
+
 fn cmd_import(a: ImportArgs) -> Result<ExitCode> {
     let template = common::read_mesh(&a.template, None)?;
     let beside = a.onnx.with_file_name("latents.json");
@@ -878,6 +1088,7 @@ fn run() -> Result<ExitCode> {
         Command::Train(a) => cmd_train(a),
         Command::Fit(a) => cmd_fit(a),
         Command::Sample(a) => cmd_sample(a),
+        Command::Pca(a) => cmd_pca(a),
         Command::ImportOnnx(a) => cmd_import(a),
     }
 }

@@ -1,11 +1,12 @@
 //! Geometric queries: closest points on meshes through a bounding-volume hierarchy,
 //! point-to-surface and Hausdorff distances built on them, nearest neighbours in point sets
-//! (KD-tree), and symmetric eigen-decomposition (3×3 and n×n).
+//! (KD-tree), symmetric eigen-decomposition (3×3 and n×n) and similarity Procrustes.
 
 pub mod bvh;
 pub mod distance;
 pub mod eigen;
 pub mod kdtree;
+pub mod procrustes;
 
 pub use bvh::{ClosestHit, TriangleBvh};
 pub use distance::{
@@ -13,3 +14,4 @@ pub use distance::{
 };
 pub use eigen::{symmetric_eigen, symmetric_eigen_n};
 pub use kdtree::{Nearest, PointTree};
+pub use procrustes::{procrustes, Similarity};

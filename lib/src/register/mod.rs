@@ -29,6 +29,7 @@
 
 pub mod chamfer;
 pub mod init;
+pub mod nonrigid;
 pub mod optimise;
 pub mod params;
 

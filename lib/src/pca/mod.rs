@@ -1,0 +1,452 @@
+//! The PCA shape model, the paper's baseline (Table 1; `../shared/reference/find-code.md`
+//! §9.1): a mean shape on the template's vertices plus a linear combination of principal
+//! components, `X(z) = mean + Σ_b z_b · c_b`, under the same 9-DoF registration as FIND,
+//! with a flat 0.5 grey colour. The components are scaled by their standard deviations, so a
+//! coefficient of 1 is one σ along its direction and the training coefficients are about
+//! N(0, 1) (the official `PCAModel` stores the variances but does not scale by them; with
+//! unit-σ coefficients a prior is simply `‖z‖²`).
+//!
+//! Built ([`build`]) from registered templates: the template is registered to each training
+//! scan (9 DoF, [`crate::register::register`], as FIND's stage 1), deformed onto the scan
+//! with weak nearest-point correspondences ([`crate::register::nonrigid`]; FIND's PCA used
+//! FoldingNet correspondences, which we do not have), and mapped back through the inverse
+//! registration, so the components hold what 9 DoF cannot explain, as FIND's displacements
+//! do. Fitted to scans by [`fit::fit_scan`].
+//!
+//! ```text
+//! MODEL/pca.json          kind "pca", counts, the training scans, variances, build options
+//! MODEL/template.ply      the template (faces, cap and sole masks, keypoints)
+//! MODEL/mean.npy          float32 [V, 3]     the mean shape, template frame
+//! MODEL/components.npy    float32 [B, V, 3]  the components, each scaled by its σ
+//! MODEL/stddev.npy        float32 [B]        σ of each component, metres (RMS over 3V coordinates × √(3V))
+//! MODEL/shape.npy         float32 [N, B]     the training scans' coefficients
+//! MODEL/registration.npy  float32 [N, 9]     their registrations (official order, row vectors)
+//! ```
+
+pub mod fit;
+
+use crate::error::{Error, Result};
+use crate::io::npy::{read_npy, NpyArray};
+use crate::mesh::Mesh;
+use crate::register::nonrigid::{self, NonRigidOptions};
+use crate::register::{Convention, Params, RegisterOptions};
+use glam::{DMat3, DVec3, Vec3};
+use rayon::prelude::*;
+use serde::{Deserialize, Serialize};
+use std::path::Path;
+
+/// The colour of a PCA mesh (the official model's flat grey).
+pub const GREY: f32 = 0.5;
+
+/// What `pca.json` records.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct PcaInfo {
+    /// Always `"pca"`: how a model folder says it holds a PCA model.
+    pub kind: String,
+    /// The writer's version.
+    pub version: String,
+    /// Template vertices (V).
+    pub vertices: usize,
+    /// Template faces.
+    pub faces: usize,
+    /// Components (B).
+    pub components: usize,
+    /// The training scans, in the row order of `shape.npy` and `registration.npy`.
+    pub scans: Vec<String>,
+    /// Which scans: `"all"` or `"tpose"`.
+    pub trained_on: String,
+    /// Fraction of the training variance each component explains.
+    pub explained_variance: Vec<f64>,
+    /// Mean distance from each deformed template to its scan after the non-rigid step
+    /// (metres): how faithful the correspondences were.
+    pub deformation_mean_distance: Vec<f64>,
+}
+
+/// A PCA shape model.
+#[derive(Debug, Clone)]
+pub struct PcaModel {
+    /// The template: faces, masks, keypoints (its positions are the template's own).
+    pub template: Mesh,
+    /// The mean shape on the template's vertices (template frame).
+    pub mean: Vec<Vec3>,
+    /// The components, each V vectors scaled by its σ.
+    pub components: Vec<Vec<Vec3>>,
+    /// σ of each component (metres, the norm of the unscaled unit component times σ).
+    pub stddev: Vec<f32>,
+    /// `pca.json`.
+    pub info: PcaInfo,
+}
+
+/// True when `dir` holds a PCA model (`pca.json`).
+pub fn is_pca_folder(dir: &Path) -> bool {
+    dir.join("pca.json").is_file()
+}
+
+impl PcaModel {
+    /// The shape at coefficients `z` (template frame); fails for a wrong length or a
+    /// non-finite value.
+    pub fn shape(&self, z: &[f32]) -> Result<Vec<Vec3>> {
+        self.check_codes(z)?;
+        let mut x = self.mean.clone();
+        for (c, &w) in self.components.iter().zip(z) {
+            if w != 0.0 {
+                x.par_iter_mut().zip(c).for_each(|(p, d)| *p += *d * w);
+            }
+        }
+        Ok(x)
+    }
+
+    /// Fails unless `z` has one finite value per component.
+    pub fn check_codes(&self, z: &[f32]) -> Result<()> {
+        if z.len() != self.components.len() {
+            return Err(Error::invalid_argument(format!(
+                "the shape code has {} values; this PCA model has {} components",
+                z.len(),
+                self.components.len()
+            )));
+        }
+        if z.iter().any(|v| !v.is_finite()) {
+            return Err(Error::invalid_argument("the shape code holds a value that is not finite"));
+        }
+        Ok(())
+    }
+
+    /// The mesh at `z`, moved by `registration` (row-vector convention) when given: the
+    /// template's faces, masks and keypoints, flat grey colours.
+    pub fn mesh(&self, z: &[f32], registration: Option<&Params>) -> Result<Mesh> {
+        let mut x = self.shape(z)?;
+        if let Some(p) = registration {
+            let mut out = Vec::with_capacity(x.len());
+            p.apply_all(Convention::RowVector, &x, &mut out);
+            x = out;
+        }
+        let mut m = Mesh::new(x, self.template.faces.clone());
+        m.colors = Some(vec![Vec3::splat(GREY); m.vertex_count()]);
+        m.keypoints = self.template.keypoints.clone();
+        m.face_attributes = self.template.face_attributes.clone();
+        Ok(m)
+    }
+
+    /// Fails unless `template` has this model's vertices and faces (a PCA model lives on
+    /// its template's vertices: it has no value anywhere else).
+    pub fn check_template(&self, template: &Mesh, path: &Path) -> Result<()> {
+        if template.vertex_count() != self.template.vertex_count() || template.faces != self.template.faces {
+            return Err(Error::invalid_argument(format!(
+                "the template has {} vertices and {} faces; this PCA model is defined on its own template's \
+                 {} vertices and {} faces",
+                template.vertex_count(),
+                template.face_count(),
+                self.template.vertex_count(),
+                self.template.face_count()
+            ))
+            .with_path(path)
+            .with_fix("give the model's template (MODEL/template.ply), or leave --template out"));
+        }
+        Ok(())
+    }
+
+    /// Reads a model folder, checking every array against `pca.json`.
+    pub fn read(dir: &Path) -> Result<PcaModel> {
+        let info_path = dir.join("pca.json");
+        let text = std::fs::read_to_string(&info_path).map_err(|e| {
+            Error::io(e).with_path(&info_path).with_fix("give a folder written by find-train pca")
+        })?;
+        let info: PcaInfo = serde_json::from_str(&text)
+            .map_err(|e| Error::parse(format!("not a PCA model: {e}")).with_path(&info_path))?;
+        if info.kind != "pca" {
+            return Err(
+                Error::invalid_data(format!("kind is '{}', not 'pca'", info.kind)).with_path(&info_path)
+            );
+        }
+        let tpath = dir.join("template.ply");
+        let template = crate::io::read_mesh(&tpath)?;
+        let (v, b) = (info.vertices, info.components);
+        if template.vertex_count() != v || template.face_count() != info.faces {
+            return Err(Error::invalid_data(format!(
+                "the template has {} vertices and {} faces; pca.json says {v} and {}",
+                template.vertex_count(),
+                template.face_count(),
+                info.faces
+            ))
+            .with_path(&tpath));
+        }
+        let array = |name: &str, shape: &[usize]| -> Result<Vec<f32>> {
+            let p = dir.join(name);
+            let a = read_npy(&p)?;
+            if a.shape != shape {
+                return Err(Error::invalid_data(format!(
+                    "shape {:?}, but pca.json needs {shape:?}",
+                    a.shape
+                ))
+                .with_path(&p)
+                .with_fix("rebuild the model with find-train pca"));
+            }
+            let values = a.to_f32_vec().map_err(|e| e.with_path(&p))?;
+            if values.iter().any(|x| !x.is_finite()) {
+                return Err(Error::invalid_data("holds a value that is not finite").with_path(&p));
+            }
+            Ok(values)
+        };
+        let vec3s = |f: &[f32]| f.chunks_exact(3).map(|c| Vec3::new(c[0], c[1], c[2])).collect::<Vec<_>>();
+        let mean = vec3s(&array("mean.npy", &[v, 3])?);
+        let comp = array("components.npy", &[b, v, 3])?;
+        let components = comp.chunks_exact(3 * v.max(1)).take(b).map(vec3s).collect();
+        let stddev = array("stddev.npy", &[b])?;
+        Ok(PcaModel { template, mean, components, stddev, info })
+    }
+
+    /// The training scans' coefficients and registrations (`shape.npy`, `registration.npy`).
+    pub fn training_codes(dir: &Path, info: &PcaInfo) -> Result<(Vec<Vec<f32>>, Vec<Params>)> {
+        let n = info.scans.len();
+        let read = |name: &str, cols: usize| -> Result<Vec<Vec<f32>>> {
+            let p = dir.join(name);
+            let a = read_npy(&p)?;
+            if a.shape != [n, cols] {
+                return Err(Error::invalid_data(format!(
+                    "shape {:?}, but pca.json needs [{n}, {cols}]",
+                    a.shape
+                ))
+                .with_path(&p));
+            }
+            Ok(a.to_f32_vec()
+                .map_err(|e| e.with_path(&p))?
+                .chunks(cols.max(1))
+                .take(n)
+                .map(<[f32]>::to_vec)
+                .collect())
+        };
+        let z = read("shape.npy", info.components)?;
+        let regs = read("registration.npy", 9)?
+            .iter()
+            .map(|r| Params::from_values(&r.iter().map(|&v| v as f64).collect::<Vec<_>>()))
+            .collect::<Result<_>>()?;
+        Ok((z, regs))
+    }
+}
+
+/// How [`build`] runs.
+#[derive(Debug, Clone, PartialEq)]
+pub struct BuildOptions {
+    /// At most this many components (`None`: every one with variance, at most N − 1).
+    pub components: Option<usize>,
+    /// The rigid step (defaults: `find-register`'s).
+    pub register: RegisterOptions,
+    /// The non-rigid step.
+    pub nonrigid: NonRigidOptions,
+    /// `"all"` or `"tpose"`, recorded in `pca.json`.
+    pub trained_on: String,
+}
+
+impl Default for BuildOptions {
+    fn default() -> Self {
+        BuildOptions {
+            components: None,
+            register: RegisterOptions::DEFAULT,
+            nonrigid: NonRigidOptions::default(),
+            trained_on: "all".into(),
+        }
+    }
+}
+
+/// A built model and the training scans' coefficients and registrations.
+#[derive(Debug, Clone)]
+pub struct Built {
+    /// The model.
+    pub model: PcaModel,
+    /// Coefficients per training scan.
+    pub codes: Vec<Vec<f32>>,
+    /// Registration per training scan (template → scan, row vectors).
+    pub registrations: Vec<Params>,
+}
+
+/// `x` brought back through the registration: `p = M⁻¹(x − t) / s` for `x = M(s ⊙ p) + t`.
+pub fn unapply(params: &Params, x: Vec3) -> Vec3 {
+    let m: DMat3 = params.linear(Convention::RowVector);
+    ((m.inverse() * (x.as_dvec3() - params.translation)) / params.scale).as_vec3()
+}
+
+/// Builds a PCA model on `template` from `scans` (name, mesh in metres; any placement): each
+/// scan registered, deformed onto, brought back into the template's frame; then the
+/// principal components of those shapes. `progress` is called once per scan.
+pub fn build(
+    template: &Mesh,
+    scans: &[(String, Mesh)],
+    options: &BuildOptions,
+    progress: &(dyn Fn() + Sync),
+) -> Result<Built> {
+    if scans.len() < 2 {
+        return Err(Error::invalid_argument(format!("a PCA needs at least 2 scans, got {}", scans.len()))
+            .with_fix("give a dataset with more scans (or leave the T-pose filter off)"));
+    }
+    crate::register::check_mesh(template).map_err(|e| e.at("template"))?;
+    let fitted: Vec<Result<(Params, Vec<Vec3>, f64)>> = scans
+        .par_iter()
+        .enumerate()
+        .map(|(i, (name, scan))| {
+            let opts = RegisterOptions {
+                seed: crate::seed::mix(options.register.seed ^ i as u64),
+                ..options.register.clone()
+            };
+            let reg = crate::register::register(template, scan, &opts, &|| {})
+                .map_err(|e| e.at(format!("registering the template to scan {name}")))?;
+            let placed = reg.params.apply_mesh(Convention::RowVector, template);
+            let x = nonrigid::deform(&placed, scan, &options.nonrigid)
+                .map_err(|e| e.at(format!("deforming the template onto scan {name}")))?;
+            let mut moved = placed.clone();
+            moved.positions = x.clone();
+            let d = crate::geometry::hausdorff(
+                scan,
+                &moved,
+                &crate::geometry::HausdorffOptions { sample_vertices: false, face_samples: 4000, seed: 1 },
+            )
+            .mean();
+            let local: Vec<Vec3> = x.iter().map(|&p| unapply(&reg.params, p)).collect();
+            progress();
+            Ok((reg.params, local, d))
+        })
+        .collect();
+    let mut regs = Vec::with_capacity(scans.len());
+    let mut shapes = Vec::with_capacity(scans.len());
+    let mut dists = Vec::with_capacity(scans.len());
+    for r in fitted {
+        let (p, s, d) = r?;
+        regs.push(p);
+        shapes.push(s);
+        dists.push(d);
+    }
+    let (n, v) = (shapes.len(), template.vertex_count());
+    // Generalised Procrustes: each shape aligned to the mean by a similarity (three rounds,
+    // the first against the template), so what the registrations left over (a fraction of a
+    // degree, a millimetre, a per-mille of scale: the non-rigid step follows the scan, not
+    // the template) does not become principal components of its own.
+    let mut reference = template.positions.clone();
+    for _ in 0..3 {
+        for s in &mut shapes {
+            let t = crate::geometry::procrustes(s, &reference, true);
+            s.iter_mut().for_each(|p| *p = t.apply(*p));
+        }
+        let mut m = vec![Vec3::ZERO; v];
+        for s in &shapes {
+            for (a, p) in m.iter_mut().zip(s) {
+                *a += *p / n as f32;
+            }
+        }
+        // Keep the mean in the template's place and size.
+        let t = crate::geometry::procrustes(&m, &template.positions, true);
+        reference = m.iter().map(|&p| t.apply(p)).collect();
+    }
+    let dim = 3 * v;
+    // Mean and centred data, f64.
+    let mut mean = vec![0f64; dim];
+    for s in &shapes {
+        for (k, p) in s.iter().enumerate() {
+            for j in 0..3 {
+                mean[3 * k + j] += p[j] as f64 / n as f64;
+            }
+        }
+    }
+    let centred: Vec<Vec<f64>> = shapes
+        .iter()
+        .map(|s| s.iter().flat_map(|p| p.to_array()).zip(&mean).map(|(x, m)| x as f64 - m).collect())
+        .collect();
+    // The N×N Gram matrix: its eigenvectors give the components (N ≪ 3V).
+    let mut gram = vec![0f64; n * n];
+    for i in 0..n {
+        for j in i..n {
+            let g: f64 = centred[i].iter().zip(&centred[j]).map(|(a, b)| a * b).sum::<f64>() / (n - 1) as f64;
+            gram[i * n + j] = g;
+            gram[j * n + i] = g;
+        }
+    }
+    let (values, vectors) = crate::geometry::symmetric_eigen_n(&gram, n);
+    let total: f64 = values.iter().filter(|&&l| l > 0.0).sum();
+    let limit = options.components.unwrap_or(n - 1).min(n - 1);
+    let kept: Vec<usize> =
+        (0..n).filter(|&k| values[k] > 1e-12 * values[0].max(1e-300)).take(limit).collect();
+    if kept.is_empty() {
+        return Err(Error::invalid_data("the scans do not vary: every deformed template is the same shape")
+            .with_fix("give scans of different feet"));
+    }
+    let mut components = Vec::with_capacity(kept.len());
+    let mut stddev = Vec::with_capacity(kept.len());
+    let mut unit = Vec::with_capacity(kept.len());
+    for &k in &kept {
+        let sigma = values[k].sqrt();
+        // u = Dᵀ e / √((N−1) λ), unit length in 3V.
+        let scale = 1.0 / ((n - 1) as f64 * values[k]).sqrt();
+        let mut u = vec![0f64; dim];
+        for i in 0..n {
+            let w = vectors[i * n + k] * scale;
+            for (a, b) in u.iter_mut().zip(&centred[i]) {
+                *a += w * b;
+            }
+        }
+        components.push(
+            u.chunks_exact(3).map(|c| DVec3::new(c[0], c[1], c[2]) * sigma).map(|c| c.as_vec3()).collect(),
+        );
+        stddev.push(sigma as f32);
+        unit.push(u);
+    }
+    let codes: Vec<Vec<f32>> = centred
+        .iter()
+        .map(|d| {
+            unit.iter()
+                .zip(&stddev)
+                .map(|(u, &s)| (u.iter().zip(d).map(|(a, b)| a * b).sum::<f64>() / s as f64) as f32)
+                .collect()
+        })
+        .collect();
+    let info = PcaInfo {
+        kind: "pca".into(),
+        version: env!("CARGO_PKG_VERSION").into(),
+        vertices: v,
+        faces: template.face_count(),
+        components: kept.len(),
+        scans: scans.iter().map(|s| s.0.clone()).collect(),
+        trained_on: options.trained_on.clone(),
+        explained_variance: kept.iter().map(|&k| values[k] / total).collect(),
+        deformation_mean_distance: dists,
+    };
+    let mean = mean.chunks_exact(3).map(|c| Vec3::new(c[0] as f32, c[1] as f32, c[2] as f32)).collect();
+    let mut t = template.clone();
+    t.colors = None;
+    t.normals = None;
+    t.uvs = None;
+    t.texture = None;
+    Ok(Built { model: PcaModel { template: t, mean, components, stddev, info }, codes, registrations: regs })
+}
+
+impl Built {
+    /// Writes the model folder `dir` (created; its files staged and renamed into place
+    /// together).
+    pub fn write(&self, dir: &Path) -> Result<()> {
+        std::fs::create_dir_all(dir).map_err(|e| Error::io(e).with_path(dir))?;
+        let m = &self.model;
+        let (b, v) = (m.components.len(), m.template.vertex_count());
+        let flat = |x: &[Vec3]| x.iter().flat_map(|p| p.to_array()).collect::<Vec<f32>>();
+        let mut out = crate::io::Outputs::new();
+        let npy = |out: &mut crate::io::Outputs, name: &str, a: NpyArray| -> Result<()> {
+            out.stage(&dir.join(name), |tmp| crate::io::write_npy(tmp, &a))
+        };
+        npy(&mut out, "mean.npy", NpyArray::from_f32(flat(&m.mean), &[v, 3])?)?;
+        npy(
+            &mut out,
+            "components.npy",
+            NpyArray::from_f32(m.components.iter().flat_map(|c| flat(c)).collect(), &[b, v, 3])?,
+        )?;
+        npy(&mut out, "stddev.npy", NpyArray::from_f32(m.stddev.clone(), &[b])?)?;
+        let n = self.codes.len();
+        npy(&mut out, "shape.npy", NpyArray::from_f32(self.codes.concat(), &[n, b])?)?;
+        let regs: Vec<f32> = self.registrations.iter().flat_map(|p| p.to_f32_array()).collect();
+        npy(&mut out, "registration.npy", NpyArray::from_f32(regs, &[n, 9])?)?;
+        crate::io::stage_mesh(&mut out, &dir.join("template.ply"), crate::io::MeshFormat::Ply, &m.template)?;
+        let json = serde_json::to_string_pretty(&m.info).expect("serialises") + "\n";
+        out.stage(&dir.join("pca.json"), |tmp| {
+            std::fs::write(tmp, &json).map_err(|e| Error::io(e).with_path(tmp))
+        })?;
+        out.commit()
+    }
+}
+
+#[cfg(test)]
+mod tests;
