@@ -10,6 +10,9 @@
 #   make bench    our tools side by side with pymeshlab, trimesh and scipy, with ratios;
 #                 then the renderer's timings and the FIND network against PyTorch
 #   make bench-model  the FIND network in candle and in PyTorch (CPU, 2 threads), with ratios
+#   make paper    the paper's Tables 1-3 on a find-synth dataset (scripts/paper.py): FIND and PCA
+#                 trained, held-out scans fitted in 3D and from 2 and 5 silhouettes, find-eval;
+#                 writes docs/results.md (PAPER_SIZE=quick for minutes, FULL=1 for the paper's sizes)
 #   make data     the built-in synthetic dataset (find-synth): out/data/raw in Foot3D's
 #                 layout and its FIND-style sliced copy out/data/sliced, with contact sheets
 #
@@ -35,7 +38,7 @@ BIN     ?= $(RELEASE)
 TOOLS   := $(if $(filter $(RELEASE),$(BIN)),build,)
 DEMO    ?= out/demo
 
-.PHONY: all build install test venv corpus lint doc demo bench bench-slice bench-render bench-synth data data-preview resample register slice clean bench-venv train-demo bench-model fit measure-study bench-measure bench-train-scale
+.PHONY: all build install test venv corpus lint doc demo bench bench-slice bench-render bench-synth data data-preview resample register slice clean bench-venv train-demo bench-model fit measure-study bench-measure bench-train-scale paper
 .DELETE_ON_ERROR:
 
 all: build
@@ -300,3 +303,13 @@ $(FITS_OUT)/%/fit.ply: $(TARGETS_IN)/%/cams.json $$(wildcard $(TARGETS_IN)/%/mas
 clean:
 	$(CARGO) clean
 	rm -rf out
+
+# The paper's tables on generated data: FIND (all scans, T-pose only, without the pose vector,
+# without the texture loss) and PCA (all, T-pose only) trained on find-synth feet, every scan
+# of the held-out feet fitted by each (find-fit scan) and by the full model from 2 and 5
+# silhouettes (find-fit images), measured by find-eval; docs/results.md. Resumable: finished
+# steps in PAPER_OUT are skipped.
+PAPER_SIZE ?= $(if $(FULL),full,default)
+PAPER_OUT  ?= out/paper-$(PAPER_SIZE)
+paper: build
+	$(PYTHON) scripts/paper.py $(PAPER_OUT) --size $(PAPER_SIZE) --bin $(RELEASE) --results docs/results.md

@@ -14,7 +14,7 @@ mod validate;
 
 pub use attributes::{Attribute, AttributeValues};
 pub(crate) use sample::check_faces;
-pub use sample::{draw_surface_samples, SurfaceSamples};
+pub use sample::{draw_surface_samples, SurfaceSampler, SurfaceSamples};
 pub(crate) use topology::position_key;
 pub use topology::{boundary_loops, coincident_vertices, vertex_faces, EdgeMap, Topology};
 pub use union_find::{face_components, fan_count, UnionFind};

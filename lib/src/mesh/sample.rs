@@ -63,10 +63,86 @@ pub(crate) fn check_faces(faces: &[[u32; 3]], vertex_count: usize) -> Result<()>
     Ok(())
 }
 
+/// A mesh's area table, built once, from which any number of sample sets can be drawn:
+/// for a mesh that does not move (a scan during registration, a training scan) the table
+/// is the same at every step, and rebuilding it (and re-validating the mesh) for 100K faces
+/// was a millisecond per step.
+#[derive(Debug, Clone)]
+pub struct SurfaceSampler {
+    /// Cumulative face areas (excluded faces add nothing).
+    cdf: Vec<f64>,
+    total: f64,
+}
+
+impl SurfaceSampler {
+    /// The area table of `faces` on `positions`, leaving out faces flagged in `exclude`.
+    ///
+    /// Fails for an empty mesh, out-of-range indices, non-finite positions, a mask of the
+    /// wrong length, or a mesh whose sampled faces have zero total area.
+    pub fn new(positions: &[Vec3], faces: &[[u32; 3]], exclude: Option<&[bool]>) -> Result<SurfaceSampler> {
+        check_faces(faces, positions.len())?;
+        if let Some(i) = positions.iter().position(|p| !p.is_finite()) {
+            return Err(Error::invalid_data(format!("vertex position {} is not finite", positions[i]))
+                .at(format!("vertex {i}")));
+        }
+        if let Some(m) = exclude {
+            if m.len() != faces.len() {
+                return Err(Error::invalid_argument(format!(
+                    "the face mask has {} entries for {} faces",
+                    m.len(),
+                    faces.len()
+                ))
+                .with_fix("pass one flag per face"));
+            }
+        }
+        let mut cdf = Vec::with_capacity(faces.len());
+        let mut total = 0f64;
+        for (f, &[a, b, c]) in faces.iter().enumerate() {
+            if !exclude.is_some_and(|m| m[f]) {
+                let (a, b, c) = (
+                    positions[a as usize].as_dvec3(),
+                    positions[b as usize].as_dvec3(),
+                    positions[c as usize].as_dvec3(),
+                );
+                total += 0.5 * (b - a).cross(c - a).length();
+            }
+            cdf.push(total);
+        }
+        if !(total > 0.0) {
+            return Err(Error::invalid_data("the mesh surface to sample has zero area")
+                .with_fix("pass a mesh with non-degenerate triangles (and not every face excluded)"));
+        }
+        Ok(SurfaceSampler { cdf, total })
+    }
+
+    /// Draws `n` samples: faces with probability proportional to their area, barycentrics
+    /// `w0 = 1−√u, w1 = √u(1−v), w2 = √u·v` with `u, v` uniform in `[0, 1)`.
+    pub fn draw(&self, n: usize, rng: &mut rand::rngs::StdRng) -> SurfaceSamples {
+        let mut face = Vec::with_capacity(n);
+        let mut bary = Vec::with_capacity(n);
+        let last = self.cdf.len() - 1;
+        for _ in 0..n {
+            let x = rng.random::<f64>() * self.total;
+            let f = self.cdf.partition_point(|&c| c <= x).min(last);
+            let su = rng.random::<f32>().sqrt();
+            let v = rng.random::<f32>();
+            face.push(f as u32);
+            bary.push([1.0 - su, su * (1.0 - v), su * v]);
+        }
+        SurfaceSamples { face, bary }
+    }
+
+    /// [`SurfaceSampler::draw`] from a generator seeded with `seed`.
+    pub fn draw_seeded(&self, n: usize, seed: u64) -> SurfaceSamples {
+        self.draw(n, &mut rand::rngs::StdRng::seed_from_u64(seed))
+    }
+}
+
 /// Draws `n` samples uniformly by area: faces with probability proportional to their area,
 /// barycentrics `w0 = 1−√u, w1 = √u(1−v), w2 = √u·v` with `u, v` uniform in `[0, 1)`
 /// (PyTorch3D's `sample_points_from_meshes`). `exclude`, when given, has one flag per face;
-/// flagged faces are never sampled (e.g. cap faces).
+/// flagged faces are never sampled (e.g. cap faces). The same as
+/// [`SurfaceSampler::new`] then [`SurfaceSampler::draw`].
 ///
 /// Fails for an empty mesh, out-of-range indices, non-finite positions, a mask of the
 /// wrong length, or a mesh whose sampled faces have zero total area.
@@ -77,49 +153,7 @@ pub fn draw_surface_samples(
     n: usize,
     rng: &mut rand::rngs::StdRng,
 ) -> Result<SurfaceSamples> {
-    check_faces(faces, positions.len())?;
-    if let Some(i) = positions.iter().position(|p| !p.is_finite()) {
-        return Err(Error::invalid_data(format!("vertex position {} is not finite", positions[i]))
-            .at(format!("vertex {i}")));
-    }
-    if let Some(m) = exclude {
-        if m.len() != faces.len() {
-            return Err(Error::invalid_argument(format!(
-                "the face mask has {} entries for {} faces",
-                m.len(),
-                faces.len()
-            ))
-            .with_fix("pass one flag per face"));
-        }
-    }
-    let mut cdf = Vec::with_capacity(faces.len());
-    let mut total = 0f64;
-    for (f, &[a, b, c]) in faces.iter().enumerate() {
-        if !exclude.is_some_and(|m| m[f]) {
-            let (a, b, c) = (
-                positions[a as usize].as_dvec3(),
-                positions[b as usize].as_dvec3(),
-                positions[c as usize].as_dvec3(),
-            );
-            total += 0.5 * (b - a).cross(c - a).length();
-        }
-        cdf.push(total);
-    }
-    if !(total > 0.0) {
-        return Err(Error::invalid_data("the mesh surface to sample has zero area")
-            .with_fix("pass a mesh with non-degenerate triangles (and not every face excluded)"));
-    }
-    let mut face = Vec::with_capacity(n);
-    let mut bary = Vec::with_capacity(n);
-    for _ in 0..n {
-        let x = rng.random::<f64>() * total;
-        let f = cdf.partition_point(|&c| c <= x).min(faces.len() - 1);
-        let su = rng.random::<f32>().sqrt();
-        let v = rng.random::<f32>();
-        face.push(f as u32);
-        bary.push([1.0 - su, su * (1.0 - v), su * v]);
-    }
-    Ok(SurfaceSamples { face, bary })
+    Ok(SurfaceSampler::new(positions, faces, exclude)?.draw(n, rng))
 }
 
 impl Mesh {

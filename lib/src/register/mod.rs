@@ -225,10 +225,12 @@ struct TemplateSamples {
     moved: Vec<Vec3>,
 }
 
-/// The work of one registration: the meshes, a scratch copy of the moved template.
+/// The work of one registration: the meshes, a scratch copy of the moved template, and
+/// the scan's area table (the scan does not move: its table is built once).
 struct Problem<'a> {
     template: &'a Mesh,
     scan: &'a Mesh,
+    scan_sampler: Option<crate::mesh::SurfaceSampler>,
     moved: Mesh,
     options: &'a RegisterOptions,
 }
@@ -236,7 +238,9 @@ struct Problem<'a> {
 impl<'a> Problem<'a> {
     fn new(template: &'a Mesh, scan: &'a Mesh, options: &'a RegisterOptions) -> Self {
         let moved = Mesh::new(template.positions.clone(), template.faces.clone());
-        Problem { template, scan, moved, options }
+        // A scan that cannot be sampled gives no samples, as `Mesh::sample_surface` does.
+        let scan_sampler = crate::mesh::SurfaceSampler::new(&scan.positions, &scan.faces, None).ok();
+        Problem { template, scan, scan_sampler, moved, options }
     }
 
     /// `n` area-weighted samples of the template moved by `params` (areas of the moved
@@ -248,8 +252,12 @@ impl<'a> Problem<'a> {
         TemplateSamples { local, moved: s.positions(&self.moved.positions, &self.moved.faces) }
     }
 
+    /// The same samples as `scan.sample_surface_points(n, seed)`, from the cached table.
     fn sample_scan(&self, n: usize, seed: u64) -> Vec<Vec3> {
-        self.scan.sample_surface_points(n, seed)
+        match &self.scan_sampler {
+            Some(s) => s.draw_seeded(n, seed).positions(&self.scan.positions, &self.scan.faces),
+            None => Vec::new(),
+        }
     }
 
     /// The weighted loss and its gradient with respect to the nine parameters.

@@ -1,0 +1,270 @@
+#!/usr/bin/env python3
+"""make paper: the paper's Tables 1-3 on a dataset find-synth generates, with our tools only.
+
+Usage: paper.py OUT [--size quick|default|full] [--bin target/release] [--results docs/results.md]
+
+1. find-synth: a Foot3D-like dataset (S subjects x K scans: A is the T-pose, the others
+   random poses), sliced as FIND trains on it; a 2,000-face template with five toes.
+   The last H Foot IDs are held out (never trained on); every one of their scans is a target.
+2. Models: FIND trained on all training scans (pose supervision: identity sharing plus the
+   contrastive pose loss, the paper's full model), on T-pose scans only, without the pose
+   vector (identity supervision), without the texture loss; PCA on all and on T-pose scans
+   (find-train pca).
+3. Table 1 and 3 (3D): every held-out scan fitted by every model (find-fit scan), measured by
+   find-eval against the scan: surface distance (mm), FIND's chamfer (mm^2, its "um"),
+   keypoint error (mm, 12 keypoints), soft IoU over the 50-view arc.
+   Table 2 (2D): every held-out scan rendered as silhouettes from 2 and 5 random views over
+   the upper hemisphere at 0.3 m (FIND's sample_views, seeded per scan; the 2-view arc would
+   be two opposite side views, which say nothing about the foot's width), the full FIND
+   model fitted to them (find-fit images, silhouettes only), measured the same way. A fit
+   that find-eval refuses (it left the scan's frame) is counted as failed, not averaged. Sil + perceptual and Sil + CE need the part-based loss (not built).
+4. Writes RESULTS (docs/results.md) with each table, the paper's numbers beside ours, the
+   sizes, the commands and the times; OUT/metrics.jsonl holds every find-eval line.
+
+Every step's outputs are kept in OUT and skipped when present, so a run can be resumed.
+Nothing here tunes the data to make an ordering hold.
+"""
+import argparse
+import json
+import os
+import platform
+import shlex
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+SIZES = {
+    # A few minutes: checks the pipeline, the numbers mean little.
+    "quick": dict(subjects=4, scans=2, held=1, faces=4000, texture=128, width=32, steps=120, refine=30,
+                  samples=1000, register=100, fit_steps=60, fit_samples=1000, fit_register=100,
+                  img_steps=60, img_size=96, eval_samples=4000, eval_views=10, pca_iter=15),
+    # About an hour on 2 cores.
+    "default": dict(subjects=15, scans=3, held=3, faces=10000, texture=256, width=64, steps=600, refine=150,
+                    samples=2000, register=200, fit_steps=150, fit_samples=1500, fit_register=200,
+                    img_steps=150, img_size=128, eval_samples=10000, eval_views=50, pca_iter=40),
+    # The paper's sizes: 51 training scans (17 feet x 3), 8 held-out feet, 10,000-sample metrics.
+    "full": dict(subjects=25, scans=3, held=8, faces=20000, texture=512, width=256, steps=2000, refine=300,
+                 samples=5000, register=400, fit_steps=300, fit_samples=5000, fit_register=400,
+                 img_steps=300, img_size=128, eval_samples=10000, eval_views=50, pca_iter=40),
+}
+
+# The paper's numbers (Tables 1-3; chamfer in the paper's "mm", keypoints in mm).
+PAPER_T1 = {
+    ("PCA", "T-pose only"): (4.5, 15.0, 0.892),
+    ("PCA", "All"): (4.3, 15.7, 0.892),
+    ("FIND", "T-pose only"): (3.8, 6.4, 0.923),
+    ("FIND", "All"): (3.5, 5.9, 0.931),
+}
+PAPER_T2 = {"Sil": (9.0, 14.4, 4.1, 7.7), "Sil + VGG": (8.9, 13.1, 4.0, 7.3), "Sil + CE": (6.8, 10.3, 4.0, 6.4)}
+PAPER_T3 = {"Full model": (3.5, 5.9, 0.931), "- Pose vector": (3.6, 6.2, 0.926), "- Texture loss": (3.7, 6.8, 0.928)}
+
+LOG = []
+TIMES = None  # OUT/times.json: every timed run, kept across resumed runs
+
+
+def run(cmd, done=None):
+    """Runs a tool (skipped when `done` exists), timing it; fails loudly."""
+    if done is not None and Path(done).exists():
+        return 0.0
+    t = time.time()
+    print("+", " ".join(shlex.quote(str(c)) for c in cmd), flush=True)
+    r = subprocess.run([str(c) for c in cmd], stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    if r.returncode != 0:
+        sys.stderr.write(r.stderr)
+        raise SystemExit(f"paper: failed ({r.returncode}): {cmd[0]}")
+    dt = time.time() - t
+    LOG.append((Path(str(cmd[0])).name + " " + (str(cmd[1]) if len(cmd) > 1 and not str(cmd[1]).startswith("/") else ""), dt))
+    if TIMES is not None:
+        TIMES.write_text(json.dumps(LOG))
+    return dt
+
+
+def main():
+    ap = argparse.ArgumentParser()
+    ap.add_argument("out")
+    ap.add_argument("--size", choices=SIZES, default="default")
+    ap.add_argument("--bin", default="target/release")
+    ap.add_argument("--results", default="docs/results.md")
+    a = ap.parse_args()
+    z = SIZES[a.size]
+    out, b = Path(a.out), Path(a.bin)
+    tool = lambda n: b / n
+    out.mkdir(parents=True, exist_ok=True)
+    global TIMES
+    TIMES = out / "times.json"
+    if TIMES.exists():
+        LOG.extend(tuple(x) for x in json.loads(TIMES.read_text()))
+    raw, data, tmpl = out / "raw", out / "sliced", out / "template.ply"
+    run([tool("find-synth"), "-o", raw, "--subjects", z["subjects"], "--scans-per-subject", z["scans"],
+         "--faces", z["faces"], "--texture-size", z["texture"], "--seed", 0, "-q"], done=raw / "annotations.json")
+    run([tool("find-synth"), "--slice", raw, "-o", data, "-q"], done=data / "annotations.json")
+    run([tool("find-synth"), "--template", "-o", tmpl, "--faces", 2000, "-q"], done=tmpl)
+    ann = json.load(open(data / "annotations.json"))
+    feet = sorted({e["Foot ID"] for e in ann["data"]})
+    held = feet[-z["held"]:]
+    targets = [(e["Foot ID"], e["Scan ID"], e["OBJ file"]) for e in ann["data"] if e["Foot ID"] in held]
+    train_scans = sum(1 for e in ann["data"] if e["Foot ID"] not in held)
+    heldcsv = ",".join(held)
+
+    common = ["--data", data, "-t", tmpl, "--exclude-feet", heldcsv, "--width", z["width"], "--steps", z["steps"],
+              "--refine-steps", z["refine"], "--batch", 2, "--lr", "1e-3", "--refine-lr", "5e-3",
+              "--samples", z["samples"], "--texture-samples", 500, "--register-steps", z["register"],
+              "--weight-smooth", 100, "--seed", 0, "-q"]
+    models = {
+        "FIND all": ["--supervision", "pose"],
+        "FIND T-pose only": ["--tpose-only"],
+        "FIND - pose vector": ["--supervision", "identity"],
+        "FIND - texture loss": ["--supervision", "pose", "--weight-texture", 0],
+    }
+    mdir = lambda name: out / "models" / name.replace(" ", "-").replace("--", "-no")
+    for name, extra in models.items():
+        m = mdir(name)
+        run([tool("find-train"), "train", "-o", m] + common + extra, done=m / "weights.safetensors")
+    pcas = {"PCA all": [], "PCA T-pose only": ["--tpose-only"]}
+    for name, extra in pcas.items():
+        m = mdir(name)
+        run([tool("find-train"), "pca", "--data", data, "-t", tmpl, "-o", m, "--exclude-feet", heldcsv,
+             "--register-steps", z["register"], "--iterations", z["pca_iter"], "-q"] + extra, done=m / "pca.json")
+
+    metrics = out / "metrics.jsonl"
+    rows = {}
+    if metrics.exists():
+        for line in open(metrics):
+            r = json.loads(line)
+            rows[(r["experiment"], r["target"])] = r
+
+    def evaluate(experiment, target, fit_ply, truth):
+        if (experiment, target) in rows:
+            return
+        r = subprocess.run([str(tool("find-eval")), str(fit_ply), str(truth), "--json", "--samples",
+                            str(z["eval_samples"]), "--views", str(z["eval_views"])],
+                           stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+        if r.returncode == 1:
+            v = {"failed": r.stderr.strip()}
+            print("paper: counted as failed:", r.stderr.strip(), flush=True)
+        elif r.returncode != 0:
+            sys.stderr.write(r.stderr)
+            raise SystemExit("paper: find-eval failed")
+        else:
+            v = json.loads(r.stdout)
+        v["experiment"], v["target"] = experiment, target
+        rows[(experiment, target)] = v
+        with open(metrics, "a") as f:
+            f.write(json.dumps(v) + "\n")
+
+    # 3D: every held-out scan fitted by every model.
+    for foot, scan, obj in targets:
+        truth = data / foot / scan / obj
+        tname = f"{foot}-{scan}"
+        for name in list(models) + list(pcas):
+            fit = out / "fits3d" / mdir(name).name / tname
+            cmd = [tool("find-fit"), "scan", "--model", mdir(name), "-t", tmpl, "--scan", truth, "-o", fit,
+                   "--register-steps", z["fit_register"], "--samples", z["fit_samples"], "--force", "-q"]
+            if not name.startswith("PCA"):
+                cmd += ["--steps", z["fit_steps"]]
+            run(cmd, done=fit / "fit.ply")
+            evaluate(name, tname, fit / "fit.ply", truth)
+    # 2D: silhouettes of every held-out scan from 2 and 5 views on the arc, the full model.
+    for foot, scan, obj in targets:
+        truth = data / foot / scan / obj
+        tname = f"{foot}-{scan}"
+        for nv in (2, 5):
+            d = out / "fits2d" / f"{nv}view" / tname
+            masks, cams = d / "masks", d / "cams.json"
+            if not cams.exists():
+                d.mkdir(parents=True, exist_ok=True)
+                seed = sum(map(ord, tname))
+                run([tool("find-render"), truth, "--views", nv, "--view-set", "random", "--seed", seed,
+                     "--size", z["img_size"], "--mode", "silhouette", "--write-cameras", cams, "-o", masks])
+            run([tool("find-fit"), "images", "--model", mdir("FIND all"), "-t", tmpl, "--cameras", cams,
+                 "--masks", masks, "-o", d / "fit", "--steps", z["img_steps"], "--force", "-q"],
+                done=d / "fit" / "fit.ply")
+            evaluate(f"Sil {nv} views", tname, d / "fit" / "fit.ply", truth)
+
+    def mean(exp, key):
+        v = [rows[(exp, t)][key] for (e, t) in rows if e == exp and rows[(e, t)].get(key) is not None]
+        return sum(v) / len(v) if v else float("nan")
+
+    def cells(exp):
+        return (mean(exp, "chamfer_mm"), mean(exp, "chamfer_sq_mm2"), mean(exp, "keypoint_mm"), mean(exp, "iou_soft"))
+
+    def failed(exp):
+        f = sum(1 for (e, t) in rows if e == exp and "failed" in rows[(e, t)])
+        n = sum(1 for (e, t) in rows if e == exp)
+        return f" ({f} of {n} fits failed)" if f else ""
+
+    elapsed = sum(dt for _, dt in LOG)
+    L = []
+    L.append("# The paper's tables on our data (`make paper`)\n")
+    L.append(f"Generated by `scripts/paper.py` (`make paper` with `PAPER_SIZE={a.size}`) on {time.strftime('%Y-%m-%d')}, "
+             f"{platform.machine()} {os.cpu_count()} cores, {elapsed / 60:.1f} min of tool runs in all (kept across "
+             "resumed runs in OUT/times.json; find-eval not counted). Every number is a mean over the held-out scans; units are in the "
+             "column names. The paper's numbers are beside ours for orientation only: its data are Foot3D's real "
+             "scans, ours find-synth's synthetic ones.\n")
+    L.append(f"Sizes: {z['subjects']} feet x {z['scans']} scans at {z['faces']} faces (sliced), held out: feet "
+             f"{heldcsv} ({len(targets)} scans, every pose), trained on the other {train_scans} scans; template 2,000 "
+             f"faces (find-synth --template); FIND width {z['width']}, {z['steps']} stage-2 steps, {z['refine']} "
+             f"stage-3 steps; scan fits {z['fit_steps']} steps; image fits {z['img_steps']} steps at "
+             f"{z['img_size']} px; find-eval {z['eval_samples']} samples, {z['eval_views']} IoU views.\n")
+    L.append("Columns: `surface mm` = find-eval's mean symmetric point-to-surface distance; `chamfer mm^2` = "
+             "FIND's squared chamfer (the official code's \"um\"); `keypoint mm` over the 12 keypoints the "
+             "template and the scans carry; `IoU` = FIND's soft IoU. The paper's Table 1 \"Chamfer, mm\" is "
+             "not documented further; its code's quantity is our `chamfer mm^2`.\n")
+    L.append("## Table 1: FIND against PCA (3D fits of held-out scans)\n")
+    L.append("| model | trained on | surface mm | chamfer mm^2 | keypoint mm | IoU | paper: chamfer, keypoint, IoU |")
+    L.append("|---|---|---:|---:|---:|---:|---|")
+    for kind, on, exp in [("PCA", "T-pose only", "PCA T-pose only"), ("PCA", "All", "PCA all"),
+                          ("FIND", "T-pose only", "FIND T-pose only"), ("FIND", "All", "FIND all")]:
+        c = cells(exp)
+        p = PAPER_T1[(kind, on)]
+        L.append(f"| {kind} | {on}{failed(exp)} | {c[0]:.2f} | {c[1]:.2f} | {c[2]:.2f} | {c[3]:.3f} | {p[0]}, {p[1]}, {p[2]} |")
+    L.append("\n## Table 2: fitting to silhouettes (the full model)\n")
+    L.append("| loss | 2 views: surface mm | chamfer mm^2 | keypoint mm | 5 views: surface mm | chamfer mm^2 | keypoint mm | paper (2 views: chamfer, keypoint; 5 views) |")
+    L.append("|---|---:|---:|---:|---:|---:|---:|---|")
+    c2, c5 = cells("Sil 2 views"), cells("Sil 5 views")
+    p = PAPER_T2["Sil"]
+    L.append(f"| Sil{failed('Sil 2 views')}{failed('Sil 5 views')} | {c2[0]:.2f} | {c2[1]:.2f} | {c2[2]:.2f} | {c5[0]:.2f} | {c5[1]:.2f} | {c5[2]:.2f} | {p[0]}, {p[1]}; {p[2]}, {p[3]} |")
+    for loss in ("Sil + VGG", "Sil + CE"):
+        p = PAPER_T2[loss]
+        L.append(f"| {loss} | - | - | - | - | - | - | {p[0]}, {p[1]}; {p[2]}, {p[3]} |")
+    L.append("\nSil + perceptual and Sil + CE need the part-based loss and its feature network (not built yet): "
+             "their rows are empty rather than estimated.\n")
+    L.append("## Table 3: ablations (3D fits of held-out scans)\n")
+    L.append("| model | surface mm | chamfer mm^2 | keypoint mm | IoU | paper: chamfer, keypoint, IoU |")
+    L.append("|---|---:|---:|---:|---:|---|")
+    for label, exp in [("Full model", "FIND all"), ("- Pose vector", "FIND - pose vector"), ("- Texture loss", "FIND - texture loss")]:
+        c = cells(exp)
+        p = PAPER_T3[label]
+        L.append(f"| {label}{failed(exp)} | {c[0]:.2f} | {c[1]:.2f} | {c[2]:.2f} | {c[3]:.3f} | {p[0]}, {p[1]}, {p[2]} |")
+    # The paper's orderings, checked and stated.
+    L.append("\n## The paper's orderings on our data\n")
+    checks = [
+        ("FIND below PCA in surface distance (All)", cells("FIND all")[0] < cells("PCA all")[0]),
+        ("FIND below PCA in keypoint error (All)", cells("FIND all")[2] < cells("PCA all")[2]),
+        ("FIND above PCA in IoU (All)", cells("FIND all")[3] > cells("PCA all")[3]),
+        ("FIND All at or below FIND T-pose only (surface)", cells("FIND all")[0] <= cells("FIND T-pose only")[0]),
+        ("Full model at or below - pose vector (surface)", cells("FIND all")[0] <= cells("FIND - pose vector")[0]),
+        ("Full model at or below - texture loss (surface)", cells("FIND all")[0] <= cells("FIND - texture loss")[0]),
+        ("5 views below 2 views (surface)", c5[0] < c2[0]),
+    ]
+    for text, ok in checks:
+        L.append(f"- {text}: **{'holds' if ok else 'does not hold'}**")
+    L.append("\n## Time per step\n")
+    L.append("| step | runs | seconds |")
+    L.append("|---|---:|---:|")
+    agg = {}
+    for k, dt in LOG:
+        n, s = agg.get(k, (0, 0.0))
+        agg[k] = (n + 1, s + dt)
+    for k, (n, s) in sorted(agg.items(), key=lambda kv: -kv[1][1]):
+        L.append(f"| `{k}` | {n} | {s:.0f} |")
+    L.append("\nReproduce: `make paper` (default sizes), `make paper PAPER_SIZE=quick` (minutes), "
+             "`make paper FULL=1` (the paper's sizes). Per-scan numbers: `OUT/metrics.jsonl`.\n")
+    text = "\n".join(L) + "\n"
+    Path(a.results).write_text(text)
+    print(text)
+
+
+if __name__ == "__main__":
+    main()
