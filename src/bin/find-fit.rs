@@ -435,22 +435,13 @@ fn fit_job(
         .map_err(|e| if e.path().is_none() { e.with_path(&job.masks) } else { e })?;
     bar.finish_and_clear();
     let seconds = started.elapsed().as_secs_f64();
-    let created = !job.output.exists();
-    std::fs::create_dir_all(&job.output).map_err(|e| find::Error::io(e).with_path(&job.output))?;
-    if !job.name.is_empty() {
-        // A target's folder is named from a listing: it must not lead out of -o (a link).
-        if let Err(e) = find::io::names::ensure_inside(&a.output, &job.output.join("fit.ply")) {
-            if created {
-                let _ = std::fs::remove_dir(&job.output);
-            }
-            return Err(e.into());
+    common::write_in_folder(&job.output, || {
+        if !job.name.is_empty() {
+            // A target's folder is named from a listing: it must not lead out of -o (a link).
+            find::io::names::ensure_inside(&a.output, &job.output.join("fit.ply"))?;
         }
-    }
-    let written = write_image_outputs(a, job, &fit, &target, options, start_iou, seconds);
-    if written.is_err() && created {
-        let _ = std::fs::remove_dir(&job.output);
-    }
-    written?;
+        write_image_outputs(a, job, &fit, &target, options, start_iou, seconds)
+    })?;
     let mean = |f: fn(&find::fit::images::ViewScore) -> f64| {
         fit.views.iter().map(f).sum::<f64>() / fit.views.len() as f64
     };
@@ -604,13 +595,7 @@ fn cmd_scan(a: ScanArgs) -> Result<ExitCode> {
     bar.finish_and_clear();
     let seconds = started.elapsed().as_secs_f64();
     // Everything computed: stage every output and rename them into place together.
-    let created = !a.output.exists();
-    std::fs::create_dir_all(&a.output).map_err(|e| find::Error::io(e).with_path(&a.output))?;
-    let written = write_outputs(&a, &fit, &options, seconds);
-    if written.is_err() && created {
-        let _ = std::fs::remove_dir(&a.output);
-    }
-    written?;
+    common::write_in_folder(&a.output, || write_outputs(&a, &fit, &options, seconds))?;
     note(
         TOOL,
         a.quiet,
@@ -667,9 +652,7 @@ fn cmd_scan_pca(a: &ScanArgs) -> Result<ExitCode> {
     }
     fit.mesh.keypoints = template.keypoints.clone();
     let seconds = started.elapsed().as_secs_f64();
-    let created = !a.output.exists();
-    std::fs::create_dir_all(&a.output).map_err(|e| find::Error::io(e).with_path(&a.output))?;
-    let written = (|| -> Result<()> {
+    common::write_in_folder(&a.output, || {
         let mut outputs = common::Outputs::new();
         let path = |n: &str| a.output.join(n);
         common::stage_mesh(&mut outputs, &path("fit.ply"), None, &fit.mesh)?;
@@ -708,11 +691,7 @@ fn cmd_scan_pca(a: &ScanArgs) -> Result<ExitCode> {
         }
         common::stage_text(&mut outputs, &path("log.csv"), &log)?;
         Ok(outputs.commit()?)
-    })();
-    if written.is_err() && created {
-        let _ = std::fs::remove_dir(&a.output);
-    }
-    written?;
+    })?;
     note(
         TOOL,
         a.quiet,

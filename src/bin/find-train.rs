@@ -77,21 +77,9 @@ enum ArchArg {
     Official,
 }
 
-/// What selects the scans and sets the losses (shared by train and fit).
+/// Which scans of a dataset (train, fit and pca).
 #[derive(Debug, ClapArgs)]
-struct DataArgs {
-    /// The dataset folder (annotations.json and the meshes in FOOT_ID/SCAN_ID/).
-    #[arg(long, value_name = "DIR")]
-    data: PathBuf,
-
-    /// The template mesh (.obj, .ply or .stl), in the dataset's frame (metres).
-    #[arg(short, long, value_name = "MESH")]
-    template: PathBuf,
-
-    /// The model folder to write.
-    #[arg(short, long, value_name = "MODEL")]
-    output: PathBuf,
-
+struct ScanSelection {
     /// Only these Foot IDs (comma-separated).
     #[arg(long, value_delimiter = ',', value_name = "ID,…")]
     feet: Vec<String>,
@@ -107,6 +95,38 @@ struct DataArgs {
     /// Only left feet (right feet are otherwise mirrored into left ones).
     #[arg(long)]
     left_only: bool,
+}
+
+impl ScanSelection {
+    /// The library's selection, with `tpose_only`.
+    fn get(&self, tpose_only: bool) -> Selection {
+        Selection {
+            tpose_only,
+            left_only: self.left_only,
+            feet: self.feet.clone(),
+            exclude_feet: self.exclude_feet.clone(),
+            max_scans: self.max_scans,
+        }
+    }
+}
+
+/// What selects the scans and sets the losses (shared by train and fit).
+#[derive(Debug, ClapArgs)]
+struct DataArgs {
+    /// The dataset folder (annotations.json and the meshes in FOOT_ID/SCAN_ID/).
+    #[arg(long, value_name = "DIR")]
+    data: PathBuf,
+
+    /// The template mesh (.obj, .ply or .stl), in the dataset's frame (metres).
+    #[arg(short, long, value_name = "MESH")]
+    template: PathBuf,
+
+    /// The model folder to write.
+    #[arg(short, long, value_name = "MODEL")]
+    output: PathBuf,
+
+    #[command(flatten)]
+    select: ScanSelection,
 
     /// Leave out the scans that cannot be read (each named on stderr, and listed again at
     /// the end) instead of stopping at the first; checked before any training work.
@@ -345,21 +365,8 @@ struct PcaArgs {
     #[arg(long)]
     tpose_only: bool,
 
-    /// Only these Foot IDs (comma-separated).
-    #[arg(long, value_delimiter = ',', value_name = "ID,…")]
-    feet: Vec<String>,
-
-    /// Leave these Foot IDs out (the held-out split).
-    #[arg(long, value_delimiter = ',', value_name = "ID,…")]
-    exclude_feet: Vec<String>,
-
-    /// At most this many scans (the first in the annotation order).
-    #[arg(long, value_name = "N")]
-    max_scans: Option<usize>,
-
-    /// Only left feet (right feet are otherwise mirrored into left ones).
-    #[arg(long)]
-    left_only: bool,
+    #[command(flatten)]
+    select: ScanSelection,
 
     /// At most this many components (default: every one with variance, at most scans − 1).
     #[arg(long, value_name = "K")]
@@ -469,10 +476,7 @@ fn apply_common(c: &mut TrainConfig, a: &DataArgs) -> Result<()> {
     if let Some(s) = a.code_sigma {
         c.code_init = CodeInit::Normal { sigma: s };
     }
-    c.selection.feet.clone_from(&a.feet);
-    c.selection.exclude_feet.clone_from(&a.exclude_feet);
-    c.selection.max_scans = a.max_scans;
-    c.selection.left_only = a.left_only;
+    c.selection = a.select.get(c.selection.tpose_only);
     if let Err(e) = c.check() {
         return usage(e.to_string());
     }
@@ -931,13 +935,7 @@ fn cmd_pca(a: PcaArgs) -> Result<ExitCode> {
     common::check_parent(&a.output)?;
     let template = common::read_mesh(&a.template, None)?;
     let annotations = train::dataset::Annotations::read(&a.data)?;
-    let selection = Selection {
-        tpose_only: a.tpose_only,
-        left_only: a.left_only,
-        feet: a.feet.clone(),
-        exclude_feet: a.exclude_feet.clone(),
-        max_scans: a.max_scans,
-    };
+    let selection = a.select.get(a.tpose_only);
     let entries = selection.apply(&annotations)?;
     let loaded = train::dataset::load_scans(&entries)?;
     let scans: Vec<(String, find::Mesh)> = loaded.into_iter().map(|s| (s.entry.name(), s.mesh)).collect();

@@ -66,6 +66,27 @@ impl PointTree {
     }
 }
 
+/// Which of a set of matches a *trimmed* fit keeps: all but the largest `trim` fraction of
+/// the (squared) distances `dist2` (at least one; ties broken by index, so the result does
+/// not depend on the selection algorithm). The one home of trimming, for registration,
+/// fitting, the non-rigid deformation and the PCA fit.
+pub fn kept_by_distance(dist2: &[f32], trim: f32) -> Vec<bool> {
+    let n = dist2.len();
+    if trim <= 0.0 || n == 0 {
+        return vec![true; n];
+    }
+    let k = (((1.0 - trim as f64) * n as f64).ceil() as usize).clamp(1, n);
+    let mut order: Vec<u32> = (0..n as u32).collect();
+    order.select_nth_unstable_by(k - 1, |&a, &b| {
+        dist2[a as usize].total_cmp(&dist2[b as usize]).then(a.cmp(&b))
+    });
+    let mut keep = vec![false; n];
+    for &i in &order[..k] {
+        keep[i as usize] = true;
+    }
+    keep
+}
+
 /// Nearest neighbours of a set of query points: for query `i`, the index of its nearest
 /// point and the squared distance to it.
 #[derive(Debug, Clone, PartialEq)]
@@ -77,24 +98,8 @@ pub struct Nearest {
 }
 
 impl Nearest {
-    /// Which queries a *trimmed* chamfer keeps: all but the largest `trim` fraction of
-    /// distances (at least one; ties broken by index, so the result does not depend on the
-    /// selection algorithm). The one home of trimming, for registration and fitting.
+    /// Which queries a *trimmed* chamfer keeps: [`kept_by_distance`] of the distances.
     pub fn kept(&self, trim: f32) -> Vec<bool> {
-        let dist2 = &self.dist2;
-        let n = dist2.len();
-        if trim <= 0.0 || n == 0 {
-            return vec![true; n];
-        }
-        let k = (((1.0 - trim as f64) * n as f64).ceil() as usize).clamp(1, n);
-        let mut order: Vec<u32> = (0..n as u32).collect();
-        order.select_nth_unstable_by(k - 1, |&a, &b| {
-            dist2[a as usize].total_cmp(&dist2[b as usize]).then(a.cmp(&b))
-        });
-        let mut keep = vec![false; n];
-        for &i in &order[..k] {
-            keep[i as usize] = true;
-        }
-        keep
+        kept_by_distance(&self.dist2, trim)
     }
 }

@@ -13,5 +13,5 @@ pub use distance::{
     hausdorff, point_to_surface, ChamferDistance, DistanceStats, HausdorffOptions, HausdorffReport,
 };
 pub use eigen::{symmetric_eigen, symmetric_eigen_n};
-pub use kdtree::{Nearest, PointTree};
+pub use kdtree::{kept_by_distance, Nearest, PointTree};
 pub use procrustes::{procrustes, Similarity};

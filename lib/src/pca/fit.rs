@@ -15,7 +15,7 @@
 
 use super::{unapply, PcaModel};
 use crate::error::{Error, Result};
-use crate::geometry::{PointTree, TriangleBvh};
+use crate::geometry::{kept_by_distance, PointTree, TriangleBvh};
 use crate::mesh::Mesh;
 use crate::register::{Params, RegisterOptions};
 use glam::Vec3;
@@ -83,17 +83,6 @@ fn distance(a: &Mesh, b: &Mesh) -> f64 {
         &crate::geometry::HausdorffOptions { sample_vertices: false, face_samples: 4000, seed: 7 },
     )
     .mean()
-}
-
-/// The longest-distance pairs a `trim` drops: the limit on squared distances kept.
-fn trim_limit(d2: &[f32], trim: f32) -> f32 {
-    if trim <= 0.0 || d2.is_empty() {
-        return f32::INFINITY;
-    }
-    let mut d = d2.to_vec();
-    let k = (((1.0 - trim) * d.len() as f32).ceil() as usize).clamp(1, d.len());
-    d.select_nth_unstable_by(k - 1, f32::total_cmp);
-    d[k - 1]
 }
 
 /// Solves `a x = b` for a symmetric positive definite `a` (n×n, row-major) through its
@@ -186,20 +175,18 @@ pub fn fit_scan(
             .collect();
         let tree = PointTree::new(&x)?;
         let near = tree.nearest_all(&local_samples);
-        let (lf, lb) = (
-            trim_limit(&forward.iter().map(|f| f.1).collect::<Vec<_>>(), options.trim),
-            trim_limit(&near.dist2, options.trim),
-        );
+        let keep_f = kept_by_distance(&forward.iter().map(|f| f.1).collect::<Vec<_>>(), options.trim);
+        let keep_b = kept_by_distance(&near.dist2, options.trim);
         let mut sums = vec![Vec3::ZERO; x.len()];
         let mut counts = vec![0f32; x.len()];
-        for (v, (c, d2)) in forward.iter().enumerate() {
-            if *d2 <= lf {
+        for (v, (c, _)) in forward.iter().enumerate() {
+            if keep_f[v] {
                 sums[v] += *c;
                 counts[v] += 1.0;
             }
         }
-        for ((s, &v), &d2) in local_samples.iter().zip(&near.index).zip(&near.dist2) {
-            if d2 <= lb {
+        for ((s, &v), &k) in local_samples.iter().zip(&near.index).zip(&keep_b) {
+            if k {
                 sums[v as usize] += *s;
                 counts[v as usize] += 1.0;
             }

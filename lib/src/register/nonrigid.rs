@@ -130,18 +130,12 @@ pub fn deform(template: &Mesh, scan: &Mesh, options: &NonRigidOptions) -> Result
                 None => (Vec3::ZERO, f32::INFINITY),
             })
             .collect();
-        let keep_limit = if options.trim > 0.0 {
-            let mut d: Vec<f32> = forward.iter().map(|f| f.1).collect();
-            let k = (((1.0 - options.trim) * d.len() as f32).ceil() as usize).clamp(1, d.len());
-            d.select_nth_unstable_by(k - 1, f32::total_cmp);
-            d[k - 1]
-        } else {
-            f32::INFINITY
-        };
+        let keep =
+            crate::geometry::kept_by_distance(&forward.iter().map(|f| f.1).collect::<Vec<_>>(), options.trim);
         let mut pull = vec![Vec3::ZERO; x.len()];
         let mut weight = vec![0f32; x.len()];
-        for (v, (d, d2)) in forward.iter().enumerate() {
-            if *d2 <= keep_limit {
+        for (v, (d, _)) in forward.iter().enumerate() {
+            if keep[v] {
                 pull[v] += *d;
                 weight[v] += 1.0;
             }

@@ -290,6 +290,19 @@ pub fn read_scan(path: &Path, format: Option<MeshFormat>, units: find::units::Un
 /// together by `commit`, so a failure in a later output leaves none of the earlier ones.
 pub use find::io::Outputs;
 
+/// Runs `write` (which stages files in `dir` and commits them) with the folder `dir`
+/// created first; a folder created here is removed again when the write fails, so a failed
+/// run leaves nothing behind for make.
+pub fn write_in_folder(dir: &Path, write: impl FnOnce() -> Result<()>) -> Result<()> {
+    let created = !dir.exists();
+    std::fs::create_dir_all(dir).map_err(|e| find::Error::io(e).with_path(dir))?;
+    let written = write();
+    if written.is_err() && created {
+        let _ = std::fs::remove_dir(dir);
+    }
+    written
+}
+
 /// Fails early (before any work) when the folder a file would be written in is missing.
 pub fn check_parent(path: &Path) -> Result<()> {
     if is_stdio(path) {
