@@ -311,5 +311,5 @@ clean:
 # steps in PAPER_OUT are skipped.
 PAPER_SIZE ?= $(if $(FULL),full,default)
 PAPER_OUT  ?= out/paper-$(PAPER_SIZE)
-paper: build
-	$(PYTHON) scripts/paper.py $(PAPER_OUT) --size $(PAPER_SIZE) --bin $(RELEASE) --results docs/results.md
+paper: build venv
+	$(PY) scripts/paper.py $(PAPER_OUT) --size $(PAPER_SIZE) --bin $(RELEASE) --results docs/results.md --python $(PY)

@@ -74,7 +74,9 @@ def run(cmd, done=None):
         sys.stderr.write(r.stderr)
         raise SystemExit(f"paper: failed ({r.returncode}): {cmd[0]}")
     dt = time.time() - t
-    LOG.append((Path(str(cmd[0])).name + " " + (str(cmd[1]) if len(cmd) > 1 and not str(cmd[1]).startswith("/") else ""), dt))
+    sub = str(cmd[1]) if len(cmd) > 1 else ""
+    plain = sub.replace("-", "").isalnum()  # a subcommand or a flag, not a path
+    LOG.append((Path(str(cmd[0])).name + (" " + sub if plain else ""), dt))
     if TIMES is not None:
         TIMES.write_text(json.dumps(LOG))
     return dt
@@ -86,6 +88,7 @@ def main():
     ap.add_argument("--size", choices=SIZES, default="default")
     ap.add_argument("--bin", default="target/release")
     ap.add_argument("--results", default="docs/results.md")
+    ap.add_argument("--python", default=".venv/bin/python", help="a Python with numpy and pillow (the figures)")
     a = ap.parse_args()
     z = SIZES[a.size]
     out, b = Path(a.out), Path(a.bin)
@@ -127,6 +130,24 @@ def main():
         run([tool("find-train"), "pca", "--data", data, "-t", tmpl, "-o", m, "--exclude-feet", heldcsv,
              "--register-steps", z["register"], "--iterations", z["pca_iter"], "-q"] + extra, done=m / "pca.json")
 
+    # Figures: a latent sample sheet and the pose space of the full model.
+    sweep = []
+    directions = len(json.load(open(mdir("FIND all") / "latents.json"))["shape"]["stddev"])
+    for k in range(min(3, directions)):
+        for sgn in (-2.5, 2.5):
+            sweep += ["--shape-sigma", ",".join(["0"] * k + [str(sgn)])]
+    sheet = out / "latent-sheet.png"
+    (out / "sheet").mkdir(exist_ok=True)
+    run([tool("find-train"), "sample", "--model", mdir("FIND all"), "-t", tmpl, *sweep, "-o", out / "sheet" / "shape.ply",
+         "--contact-sheet", sheet, "-q"], done=sheet)
+    pose_fig, pose_info = out / "pose-space.png", None
+    if Path(a.python).exists():
+        r = subprocess.run([a.python, str(Path(__file__).with_name("pose_space.py")), str(mdir("FIND all")), str(pose_fig)],
+                           stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+        pose_info = json.loads(r.stdout) if r.returncode == 0 else None
+        if pose_info is None:
+            sys.stderr.write(r.stderr)
+
     metrics = out / "metrics.jsonl"
     rows = {}
     if metrics.exists():
@@ -165,6 +186,20 @@ def main():
                 cmd += ["--steps", z["fit_steps"]]
             run(cmd, done=fit / "fit.ply")
             evaluate(name, tname, fit / "fit.ply", truth)
+    # Diagnostic: the first three training scans fitted the same way by the two "All" models,
+    # to tell a model that cannot represent the feet from one that does not generalise.
+    seen = [(e["Foot ID"], e["Scan ID"], e["OBJ file"]) for e in ann["data"] if e["Foot ID"] not in held][:3]
+    for foot, scan, obj in seen:
+        truth = data / foot / scan / obj
+        tname = f"{foot}-{scan}"
+        for name in ("FIND all", "PCA all"):
+            fit = out / "fits3d-train" / mdir(name).name / tname
+            cmd = [tool("find-fit"), "scan", "--model", mdir(name), "-t", tmpl, "--scan", truth, "-o", fit,
+                   "--register-steps", z["fit_register"], "--samples", z["fit_samples"], "--force", "-q"]
+            if not name.startswith("PCA"):
+                cmd += ["--steps", z["fit_steps"]]
+            run(cmd, done=fit / "fit.ply")
+            evaluate(name + " (training scans)", tname, fit / "fit.ply", truth)
     # 2D: silhouettes of every held-out scan from 2 and 5 views on the arc, the full model.
     for foot, scan, obj in targets:
         truth = data / foot / scan / obj
@@ -238,6 +273,15 @@ def main():
         p = PAPER_T3[label]
         L.append(f"| {label}{failed(exp)} | {c[0]:.2f} | {c[1]:.2f} | {c[2]:.2f} | {c[3]:.3f} | {p[0]}, {p[1]}, {p[2]} |")
     # The paper's orderings, checked and stated.
+    L.append("\n## Diagnostic: training scans fitted the same way\n")
+    L.append("The first three training scans, fitted by the two `All` models exactly as the held-out scans are: "
+             "a model that fits these no better than the held-out ones is limited by what it can represent, not "
+             "by generalisation.\n")
+    L.append("| model | held-out surface mm | training surface mm | held-out keypoint mm | training keypoint mm |")
+    L.append("|---|---:|---:|---:|---:|")
+    for exp in ("FIND all", "PCA all"):
+        h, t = cells(exp), cells(exp + " (training scans)")
+        L.append(f"| {exp} | {h[0]:.2f} | {t[0]:.2f} | {h[2]:.2f} | {t[2]:.2f} |")
     L.append("\n## The paper's orderings on our data\n")
     checks = [
         ("FIND below PCA in surface distance (All)", cells("FIND all")[0] < cells("PCA all")[0]),
@@ -250,6 +294,15 @@ def main():
     ]
     for text, ok in checks:
         L.append(f"- {text}: **{'holds' if ok else 'does not hold'}**")
+    L.append("\n## Figures\n")
+    L.append(f"- Latent sample sheet: `{sheet}` (the full model at ±2.5σ along its first {min(3, directions)} shape directions).")
+    if pose_info:
+        L.append(f"- Pose space: `{pose_fig}`: the pose codes of the {pose_info['scans']} training scans on their first two "
+                 f"principal directions ({pose_info['explained_2d'] * 100:.0f} % of the variance), coloured by pose label, "
+                 f"marked by k-means cluster (k = {pose_info['clusters']}): cluster purity {pose_info['purity']:.2f} "
+                 f"(labels: {', '.join(f'{k} {v}' for k, v in pose_info['labels'].items())}).")
+    else:
+        L.append(f"- Pose space: not drawn (no Python with numpy and pillow at {a.python}; `make venv`).")
     L.append("\n## Time per step\n")
     L.append("| step | runs | seconds |")
     L.append("|---|---:|---:|")
@@ -262,6 +315,11 @@ def main():
     L.append("\nReproduce: `make paper` (default sizes), `make paper PAPER_SIZE=quick` (minutes), "
              "`make paper FULL=1` (the paper's sizes). Per-scan numbers: `OUT/metrics.jsonl`.\n")
     text = "\n".join(L) + "\n"
+    # A hand-written section at the end of the results file survives a rerun.
+    marker = "\n## Notes (hand-written)\n"
+    old = Path(a.results).read_text() if Path(a.results).exists() else ""
+    if marker in old:
+        text += marker + old.split(marker, 1)[1]
     Path(a.results).write_text(text)
     print(text)
 

@@ -848,6 +848,7 @@ fn codes_of_kind(
 }
 
 fn cmd_sample(a: SampleArgs) -> Result<ExitCode> {
+    common::check_parent(&a.output)?;
     if find::pca::is_pca_folder(&a.model) {
         return cmd_sample_pca(a);
     }
