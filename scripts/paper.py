@@ -40,7 +40,7 @@ SIZES = {
                   samples=1000, register=100, fit_steps=60, fit_samples=1000, fit_register=100,
                   img_steps=60, img_size=96, eval_samples=4000, eval_views=10, pca_iter=15),
     # About an hour on 2 cores.
-    "default": dict(subjects=15, scans=3, held=3, faces=10000, texture=256, width=64, steps=600, refine=150,
+    "default": dict(subjects=15, scans=3, held=3, faces=10000, texture=256, width=64, steps=3000, refine=600,
                     samples=2000, register=200, fit_steps=150, fit_samples=1500, fit_register=200,
                     img_steps=150, img_size=128, eval_samples=10000, eval_views=50, pca_iter=40),
     # The paper's sizes: 51 training scans (17 feet x 3), 8 held-out feet, 10,000-sample metrics.
