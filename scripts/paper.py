@@ -174,32 +174,28 @@ def main():
         with open(metrics, "a") as f:
             f.write(json.dumps(v) + "\n")
 
+    def fit3d(name, truth, fit, experiment, tname):
+        """One scan fitted by one model (find-fit scan), then measured."""
+        cmd = [tool("find-fit"), "scan", "--model", mdir(name), "-t", tmpl, "--scan", truth, "-o", fit,
+               "--register-steps", z["fit_register"], "--samples", z["fit_samples"], "--force", "-q"]
+        if not name.startswith("PCA"):
+            cmd += ["--steps", z["fit_steps"]]
+        run(cmd, done=fit / "fit.ply")
+        evaluate(experiment, tname, fit / "fit.ply", truth)
+
     # 3D: every held-out scan fitted by every model.
     for foot, scan, obj in targets:
-        truth = data / foot / scan / obj
         tname = f"{foot}-{scan}"
         for name in list(models) + list(pcas):
-            fit = out / "fits3d" / mdir(name).name / tname
-            cmd = [tool("find-fit"), "scan", "--model", mdir(name), "-t", tmpl, "--scan", truth, "-o", fit,
-                   "--register-steps", z["fit_register"], "--samples", z["fit_samples"], "--force", "-q"]
-            if not name.startswith("PCA"):
-                cmd += ["--steps", z["fit_steps"]]
-            run(cmd, done=fit / "fit.ply")
-            evaluate(name, tname, fit / "fit.ply", truth)
+            fit3d(name, data / foot / scan / obj, out / "fits3d" / mdir(name).name / tname, name, tname)
     # Diagnostic: the first three training scans fitted the same way by the two "All" models,
     # to tell a model that cannot represent the feet from one that does not generalise.
     seen = [(e["Foot ID"], e["Scan ID"], e["OBJ file"]) for e in ann["data"] if e["Foot ID"] not in held][:3]
     for foot, scan, obj in seen:
-        truth = data / foot / scan / obj
         tname = f"{foot}-{scan}"
         for name in ("FIND all", "PCA all"):
             fit = out / "fits3d-train" / mdir(name).name / tname
-            cmd = [tool("find-fit"), "scan", "--model", mdir(name), "-t", tmpl, "--scan", truth, "-o", fit,
-                   "--register-steps", z["fit_register"], "--samples", z["fit_samples"], "--force", "-q"]
-            if not name.startswith("PCA"):
-                cmd += ["--steps", z["fit_steps"]]
-            run(cmd, done=fit / "fit.ply")
-            evaluate(name + " (training scans)", tname, fit / "fit.ply", truth)
+            fit3d(name, data / foot / scan / obj, fit, name + " (training scans)", tname)
     # 2D: silhouettes of every held-out scan from 2 and 5 views on the arc, the full model.
     for foot, scan, obj in targets:
         truth = data / foot / scan / obj
