@@ -39,6 +39,7 @@ use crate::render::camera::{arc_views, Camera};
 use crate::render::raster::rasterize;
 use crate::render::soft::{SoftOptions, SoftRasterizer};
 use glam::{DVec3, Vec3};
+use rayon::prelude::*;
 use serde::Serialize;
 use std::collections::BTreeMap;
 
@@ -250,8 +251,9 @@ pub fn view_ious(pred: &Subject, truth: &Subject, cameras: &[Camera], sigma: f64
     let opts = SoftOptions { sigma, blur_radius: None };
     let dpos = |m: &Mesh| m.positions.iter().map(|p| p.as_dvec3()).collect::<Vec<DVec3>>();
     let (pp, tp) = (dpos(pred.mesh), dpos(truth.mesh));
+    // Views in parallel (each rasterizer splits its own work too; rayon nests them).
     cameras
-        .iter()
+        .par_iter()
         .map(|cam| {
             let soft = |pos: &[DVec3], s: &Subject| -> Result<Vec<f64>> {
                 Ok(SoftRasterizer::new(pos, &s.mesh.faces, cam, &opts, s.masked.as_deref())?
