@@ -164,8 +164,8 @@ pub fn fit_scan(
     let mut log = Vec::with_capacity(options.iterations);
     for it in 0..options.iterations {
         // The scan in the model's frame.
-        let mut local = scan.clone();
-        local.positions = scan.positions.iter().map(|&p| unapply(&reg, p)).collect();
+        // (Positions and faces only: a textured scan is not copied every alternation.)
+        let local = Mesh::new(scan.positions.iter().map(|&p| unapply(&reg, p)).collect(), scan.faces.clone());
         let local_samples: Vec<Vec3> = samples.iter().map(|&p| unapply(&reg, p)).collect();
         let x = model.shape(&z)?;
         let bvh = TriangleBvh::new(&local);

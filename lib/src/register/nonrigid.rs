@@ -150,9 +150,7 @@ pub fn deform(template: &Mesh, scan: &Mesh, options: &NonRigidOptions) -> Result
         let mut u: Vec<Vec3> =
             pull.iter().zip(&weight).map(|(p, &w)| if w > 0.0 { *p / w } else { Vec3::ZERO }).collect();
         if options.tangential < 1.0 {
-            let mut m = template.clone();
-            m.positions = x.clone();
-            let normals = m.compute_vertex_normals();
+            let normals = Mesh::new(x.clone(), template.faces.clone()).compute_vertex_normals();
             for (d, nrm) in u.iter_mut().zip(&normals) {
                 let along = nrm * d.dot(*nrm);
                 *d = along + (*d - along) * options.tangential;
