@@ -48,6 +48,9 @@ mod fit;
 // find-eval: against scipy and trimesh, analytic answers, keypoint sources, pairs, bad input.
 mod eval;
 
+// find-parts: the parts pipeline on the official network, labels, find-fit --parts, bad input.
+mod parts;
+
 // The PCA baseline: find-train pca, sample, find-fit scan, against numpy and find-eval.
 mod pca;
 

@@ -30,6 +30,7 @@ pub fn bin(name: &str) -> Command {
         "find-train" => env!("CARGO_BIN_EXE_find-train"),
         "find-fit" => env!("CARGO_BIN_EXE_find-fit"),
         "find-eval" => env!("CARGO_BIN_EXE_find-eval"),
+        "find-parts" => env!("CARGO_BIN_EXE_find-parts"),
         other => panic!("unknown binary {other}"),
     };
     let mut c = Command::new(path);

@@ -64,6 +64,7 @@ pub mod loss;
 pub mod measure;
 pub mod mesh;
 pub mod model;
+pub mod parts;
 pub mod pca;
 pub mod register;
 pub mod remesh;

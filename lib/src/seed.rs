@@ -11,6 +11,16 @@ pub fn mix(mut z: u64) -> u64 {
     z ^ (z >> 31)
 }
 
+/// One N(0, 1) draw (Box–Muller; `rand_distr` is not a dependency for this): the one
+/// normal draw of the library, except the network's initial weights (`model/init.rs`),
+/// whose own variant is kept so that a seed still gives the networks it gave.
+pub fn normal(rng: &mut rand::rngs::StdRng) -> f64 {
+    use rand::Rng;
+    let u1: f64 = rng.random::<f64>().max(1e-300);
+    let u2: f64 = rng.random::<f64>();
+    (-2.0 * u1.ln()).sqrt() * (std::f64::consts::TAU * u2).cos()
+}
+
 #[cfg(test)]
 mod tests {
     #[test]

@@ -152,6 +152,23 @@ struct ImageArgs {
     #[arg(long, default_value_t = ImageFitOptions::default().weight_rgb)]
     weight_rgb: f64,
 
+    /// A parts folder (find-parts build, on this template): adds the part loss — the
+    /// target images labelled by its network, the template's per-vertex parts rendered
+    /// through the soft blend, cross-entropy × soft silhouette (FIND's Sil + CE). Needs
+    /// --images (with --targets, NAME/rgb/ in every target). Writes parts.png: per view the
+    /// target's labels beside the fitted mesh's.
+    #[arg(long, value_name = "DIR")]
+    parts: Option<PathBuf>,
+
+    /// Weight of the part loss (FIND: 1, beside the silhouette's 5).
+    #[arg(long, default_value_t = ImageFitOptions::default().weight_parts)]
+    weight_parts: f64,
+
+    /// The part loss's mask factor passes no gradient to the silhouette (FIND's does:
+    /// pixels it labels wrongly then pull the silhouette in).
+    #[arg(long)]
+    parts_mask_detached: bool,
+
     /// Direction towards the light the images were lit by, X,Y,Z (world), or `camera`
     /// (find-render's --light; its default is +Z, FIND's light above the foot).
     #[arg(long, default_value = "0,0,1", value_name = "X,Y,Z|camera")]
@@ -251,7 +268,8 @@ fn cmd_images(a: ImageArgs) -> Result<ExitCode> {
     if !(rate_ok(a.lr)
         && rate_ok(a.lr_registration)
         && rate_ok(a.weight_prior)
-        && rate_ok(a.weight_anisotropy))
+        && rate_ok(a.weight_anisotropy)
+        && rate_ok(a.weight_parts))
     {
         return usage("--lr, --lr-registration and the weights must be finite and not negative");
     }
@@ -270,6 +288,9 @@ fn cmd_images(a: ImageArgs) -> Result<ExitCode> {
     if a.fix_registration && !a.identity && a.registration.is_none() {
         return usage("--fix-registration needs a start: --identity or --registration FILE");
     }
+    if a.parts.is_some() && a.images.is_none() && a.targets.is_none() {
+        return usage("--parts needs the target's RGB images: add --images DIR");
+    }
     if a.jobs == 0 || a.starts == 0 {
         return usage("-j and --starts must be at least 1");
     }
@@ -282,6 +303,15 @@ fn cmd_images(a: ImageArgs) -> Result<ExitCode> {
     let light = find::render::Light { direction: common::light_direction(&a.light)?, ..Default::default() };
     let model = TrainedModel::load(&a.model, &candle_core::Device::Cpu)?;
     let template = common::read_mesh(&a.template, None)?;
+    let parts = match &a.parts {
+        Some(dir) => {
+            let p = find::parts::PartsModel::read(dir)?;
+            p.check_template(&template, &a.template, dir)?;
+            Some(p)
+        }
+        None => None,
+    };
+    let parts = parts.as_ref();
     let start = match (&a.registration, a.identity) {
         (Some(p), _) => Start::Given(find::register::Params::read_npy(p)?),
         (None, true) => Start::Given(find::register::Params::IDENTITY),
@@ -296,6 +326,9 @@ fn cmd_images(a: ImageArgs) -> Result<ExitCode> {
         sigma_end: a.sigma_end,
         weight_silhouette: a.weight_silhouette,
         weight_rgb: a.weight_rgb,
+        weight_parts: a.weight_parts,
+        parts_mask_gradient: !a.parts_mask_detached,
+        blur_cutoff: ImageFitOptions::default().blur_cutoff,
         light,
         blend: Default::default(),
         weight_prior: a.weight_prior,
@@ -315,7 +348,7 @@ fn cmd_images(a: ImageArgs) -> Result<ExitCode> {
             images: a.images.clone(),
             output: a.output.clone(),
         };
-        let line = fit_job(&a, &model, &template, &options, &job, !a.quiet)?;
+        let line = fit_job(&a, &model, &template, parts, &options, &job, !a.quiet)?;
         note(TOOL, a.quiet, line);
         return Ok(ExitCode::SUCCESS);
     };
@@ -354,7 +387,8 @@ fn cmd_images(a: ImageArgs) -> Result<ExitCode> {
             scope.spawn(|| loop {
                 let k = next.fetch_add(1, std::sync::atomic::Ordering::Relaxed);
                 let Some(job) = jobs.get(k) else { break };
-                let r = fit_job(&a, &model, &template, &options, job, false).map_err(|e| format!("{e:#}"));
+                let r =
+                    fit_job(&a, &model, &template, parts, &options, job, false).map_err(|e| format!("{e:#}"));
                 bar.inc(1);
                 results.lock().expect("not poisoned").push((k, r));
             });
@@ -402,6 +436,7 @@ fn fit_job(
     a: &ImageArgs,
     model: &TrainedModel,
     template: &find::Mesh,
+    parts: Option<&find::parts::PartsModel>,
     options: &ImageFitOptions,
     job: &Job,
     show_progress: bool,
@@ -409,6 +444,17 @@ fn fit_job(
     let mut target = ImageTarget::read(&job.cameras, &job.masks)?;
     if let Some(dir) = &job.images {
         target.read_images(dir)?;
+    }
+    if let Some(p) = parts {
+        if job.images.is_none() {
+            return Err(find::Error::invalid_argument(
+                "the part loss needs RGB images and this target has none",
+            )
+            .with_path(&job.masks)
+            .with_fix("put the RGB images beside the masks (rgb/000.png, …) or fit without --parts")
+            .into());
+        }
+        target.label_parts(p)?;
     }
     let started = std::time::Instant::now();
     let mut bar = common::progress(0, "", !show_progress);
@@ -483,6 +529,14 @@ fn write_image_outputs(
     common::stage(&mut outputs, &path("overlay.png"), |tmp| {
         Ok(find::render::png::write_png8(tmp, w, h, 3, &px)?)
     })?;
+    if let Some(tp) = &target.parts {
+        let views =
+            find::fit::images::part_overlay(&fit.mesh, &target.cameras, &tp.labels, &tp.vertex_logits)?;
+        let (w, h, px) = find::render::png::contact_sheet(&views);
+        common::stage(&mut outputs, &path("parts.png"), |tmp| {
+            Ok(find::render::png::write_png8(tmp, w, h, 3, &px)?)
+        })?;
+    }
     let start = match &options.start {
         Start::Search => "searched from the masks",
         Start::Given(_) if a.identity => "identity",
@@ -502,6 +556,7 @@ fn write_image_outputs(
             "sigma": options.sigma, "sigma_end": options.sigma_end, "weight_silhouette": options.weight_silhouette,
             "images": job.images.as_ref().map(|p| p.display().to_string()),
             "weight_rgb": options.weight_rgb, "light": a.light,
+            "parts": a.parts.as_ref().map(|p| p.display().to_string()), "weight_parts": options.weight_parts, "parts_mask_gradient": options.parts_mask_gradient,
             "weight_prior": options.weight_prior, "weight_anisotropy": options.weight_anisotropy, "fix_registration": options.fix_registration,
             "fix_scale": options.fix_scale, "start": start,
             "registration_file": a.registration.as_ref().map(|p| p.display().to_string()),
@@ -520,12 +575,12 @@ fn write_image_outputs(
         "seconds": seconds,
     });
     common::stage_text(&mut outputs, &path("report.json"), &(serde_json::to_string_pretty(&report)? + "\n"))?;
-    let mut csv = String::from("step,stage,silhouette,rgb,prior,total,soft_iou\n");
+    let mut csv = String::from("step,stage,silhouette,rgb,parts,prior,total,soft_iou\n");
     for r in &fit.log {
         let t = r.terms;
         csv += &format!(
-            "{},{},{:e},{:e},{:e},{:e},{:.6}\n",
-            r.step, r.stage, t.silhouette, t.rgb, t.prior, t.total, t.soft_iou
+            "{},{},{:e},{:e},{:e},{:e},{:e},{:.6}\n",
+            r.step, r.stage, t.silhouette, t.rgb, t.parts, t.prior, t.total, t.soft_iou
         );
     }
     common::stage_text(&mut outputs, &path("log.csv"), &csv)?;

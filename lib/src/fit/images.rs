@@ -99,6 +99,19 @@ pub struct ImageTarget {
     pub mask_files: Vec<PathBuf>,
     /// Optional RGB images, one per camera: H×W×3 values in [0, 1], row-major.
     pub images: Option<Vec<Vec<f64>>>,
+    /// Optional part labels of the images and the parts' vertex logits (the part loss).
+    pub parts: Option<TargetParts>,
+}
+
+/// What the part loss needs: per view, the class of each pixel (0 background, 1…20 parts)
+/// from the parts model's network on the target image; per template vertex, the parts
+/// model's logits (V × [`crate::parts::CLASSES`]).
+#[derive(Debug, Clone)]
+pub struct TargetParts {
+    /// Per view, H×W labels.
+    pub labels: Vec<Vec<u8>>,
+    /// Per vertex logits, row-major.
+    pub vertex_logits: Vec<f64>,
 }
 
 impl ImageTarget {
@@ -137,7 +150,7 @@ impl ImageTarget {
             .with_fix("give exactly one mask per camera, named 000.png, 001.png, …"));
         }
         let masks = files.iter().map(|f| Mask::read(f)).collect::<Result<Vec<_>>>()?;
-        let target = ImageTarget { cameras: cams, masks, mask_files: files, images: None };
+        let target = ImageTarget { cameras: cams, masks, mask_files: files, images: None, parts: None };
         target.check()?;
         Ok(target)
     }
@@ -148,26 +161,33 @@ impl ImageTarget {
         let mut images = Vec::with_capacity(self.cameras.len());
         for (i, c) in self.cameras.iter().enumerate() {
             let path = dir.join(format!("{i:03}.png"));
-            let img = image::open(&path)
-                .map_err(|e| {
-                    Error::parse(format!("cannot read the image: {e}"))
-                        .with_path(&path)
-                        .with_fix("give one RGB PNG per camera, named 000.png, 001.png, … like the masks")
-                })?
-                .to_rgb8();
-            if (img.width(), img.height()) != (c.width, c.height) {
+            let (w, h, rgb) = crate::render::png::read_rgb(&path)?;
+            if (w, h) != (c.width as usize, c.height as usize) {
                 return Err(Error::invalid_argument(format!(
-                    "the image is {}×{} but camera {i} is {}×{}",
-                    img.width(),
-                    img.height(),
-                    c.width,
-                    c.height
+                    "the image is {w}×{h} but camera {i} is {}×{}",
+                    c.width, c.height
                 ))
                 .with_path(&path));
             }
-            images.push(img.as_raw().iter().map(|&v| v as f64 / 255.0).collect());
+            images.push(rgb);
         }
         self.images = Some(images);
+        Ok(())
+    }
+
+    /// Labels the target's RGB images by `parts` (the part loss's targets); fails without
+    /// images.
+    pub fn label_parts(&mut self, parts: &crate::parts::PartsModel) -> Result<()> {
+        let Some(images) = &self.images else {
+            return Err(Error::invalid_argument("the part loss needs the target's RGB images")
+                .with_fix("give --images DIR (one RGB PNG per camera) with --parts"));
+        };
+        let labels = images
+            .iter()
+            .zip(&self.masks)
+            .map(|(img, m)| parts.label_image(img, &m.values, m.width, m.height))
+            .collect::<Result<Vec<_>>>()?;
+        self.parts = Some(TargetParts { labels, vertex_logits: parts.vertex_logits.clone() });
         Ok(())
     }
 
@@ -244,8 +264,17 @@ pub struct ImageFitOptions {
     pub sigma_end: f64,
     /// Weight of the silhouette MSE (FIND 5).
     pub weight_silhouette: f64,
+    /// Faces whose coverage `D` of a pixel is below this are left out of it (PyTorch3D's
+    /// and FIND's 1e-4; the blur radius is `ln(1/cut − 1)·σ`). A cut-off is a small jump in
+    /// the part loss (its mask factor and the blend's normalisation see the face arrive).
+    pub blur_cutoff: f64,
     /// Weight of the RGB loss (used when the target has images).
     pub weight_rgb: f64,
+    /// Weight of the part loss (used when the target has part labels; FIND 1).
+    pub weight_parts: f64,
+    /// Whether the part loss's mask factor `A` passes gradients to the silhouette (FIND:
+    /// yes — high-CE pixels then pull the silhouette in); without, `A` only weighs pixels.
+    pub parts_mask_gradient: bool,
     /// The light the target images were lit by (find-render's Lambertian model: the
     /// network's colours times `ambient + diffuse·|n·l|`, per vertex).
     pub light: Light,
@@ -279,7 +308,10 @@ impl Default for ImageFitOptions {
             sigma: 1e-4,
             sigma_end: 1e-6,
             weight_silhouette: 5.0,
+            blur_cutoff: 1e-4,
             weight_rgb: 1.0,
+            weight_parts: 1.0,
+            parts_mask_gradient: true,
             light: Light::default(),
             blend: BlendOptions::default(),
             weight_prior: 1e-2,
@@ -300,6 +332,8 @@ pub struct Terms {
     pub silhouette: f64,
     /// `w_rgb · mean over views of the masked mean squared colour error` (0 without images).
     pub rgb: f64,
+    /// `w_parts · mean over views and pixels of A · CE(parts)` (0 without parts).
+    pub parts: f64,
     /// `w_prior · Σ mean c²` plus the scale's anisotropy term.
     pub prior: f64,
     /// Their sum.
@@ -456,11 +490,15 @@ pub struct Problem<'a> {
     sizes: [usize; 3],
     priors: [Option<KindPrior>; 3],
     sigma: f64,
+    blur_cutoff: f64,
     weight_silhouette: f64,
     weight_prior: f64,
     weight_anisotropy: f64,
     images: Option<&'a [Vec<f64>]>,
     weight_rgb: f64,
+    parts: Option<&'a TargetParts>,
+    weight_parts: f64,
+    parts_mask_gradient: bool,
     light: Light,
     blend: BlendOptions,
     mirror: bool,
@@ -516,11 +554,15 @@ impl<'a> Problem<'a> {
             sizes: [c.shape_code, c.pose_code, c.texture_code],
             priors,
             sigma: options.sigma,
+            blur_cutoff: options.blur_cutoff,
             weight_silhouette: options.weight_silhouette,
             weight_prior: options.weight_prior,
             weight_anisotropy: options.weight_anisotropy,
             images: None,
             weight_rgb: options.weight_rgb,
+            parts: None,
+            weight_parts: options.weight_parts,
+            parts_mask_gradient: options.parts_mask_gradient,
             light: options.light,
             blend: options.blend,
             mirror: options.right,
@@ -532,6 +574,29 @@ impl<'a> Problem<'a> {
     pub fn with_images(mut self, images: &'a [Vec<f64>]) -> Self {
         self.images = Some(images);
         self
+    }
+
+    /// Adds the part loss (FIND's cluster loss): the parts' vertex logits rendered through
+    /// the soft blend (channel 0, the background, held at 0 as FIND forces it inside the
+    /// silhouette), cross-entropy against the target's labels per pixel, times the soft
+    /// silhouette, averaged over pixels and views. Fails unless there are labels for every
+    /// view, of its size, and logits for every template vertex.
+    pub fn with_parts(mut self, parts: &'a TargetParts) -> Result<Self> {
+        let c = crate::parts::CLASSES;
+        if parts.vertex_logits.len() != self.template.len() * c {
+            return Err(Error::invalid_argument(format!(
+                "{} vertex logits for {} template vertices of {c} classes",
+                parts.vertex_logits.len(),
+                self.template.len()
+            )));
+        }
+        if parts.labels.len() != self.masks.len()
+            || parts.labels.iter().zip(self.masks).any(|(l, m)| l.len() != m.values.len())
+        {
+            return Err(Error::invalid_argument("part labels are needed for every view, one per pixel"));
+        }
+        self.parts = Some(parts);
+        Ok(self)
     }
 
     /// Sets σ of the soft silhouette.
@@ -645,7 +710,11 @@ impl<'a> Problem<'a> {
         };
         let mut g_albedo = vec![0.0; if shaded.is_some() { x.len() * 3 } else { 0 }];
         let mut rgb = 0.0;
-        let opts = SoftOptions { sigma: self.sigma, blur_radius: None };
+        let mut parts = 0.0;
+        let opts = SoftOptions {
+            sigma: self.sigma,
+            blur_radius: Some((1.0 / self.blur_cutoff - 1.0).ln() * self.sigma),
+        };
         let nv = self.cameras.len() as f64;
         let mut g_world = vec![DVec3::ZERO; x.len()];
         let (mut sil, mut ious) = (0.0, Vec::with_capacity(self.cameras.len()));
@@ -664,6 +733,23 @@ impl<'a> Problem<'a> {
             }
             sil += self.weight_silhouette * l / np / nv;
             ious.push(if union > 0.0 { inter / union } else { 1.0 });
+            if let Some(pt) = self.parts {
+                let (l, gmap) = self.part_loss(&r, &s, &pt.labels[v], &pt.vertex_logits, &mut ga, grad)?;
+                parts += l;
+                if grad {
+                    let c = crate::parts::CLASSES;
+                    let ag = r.soft_attributes_backward(
+                        &pt.vertex_logits,
+                        c,
+                        &[0.0; crate::parts::CLASSES],
+                        &self.blend,
+                        &gmap,
+                    )?;
+                    for (acc, g) in g_world.iter_mut().zip(&ag.positions) {
+                        *acc += *g;
+                    }
+                }
+            }
             if grad {
                 for (acc, g) in g_world.iter_mut().zip(r.backward(&s, &ga)) {
                     *acc += g;
@@ -779,10 +865,47 @@ impl<'a> Problem<'a> {
         }
         let soft_iou = ious.iter().sum::<f64>() / nv;
         Ok(Evaluation {
-            terms: Terms { silhouette: sil, rgb, prior, total: sil + rgb + prior, soft_iou },
+            terms: Terms { silhouette: sil, rgb, parts, prior, total: sil + rgb + parts + prior, soft_iou },
             grad: gradient,
             soft_iou: ious,
         })
+    }
+
+    /// One view's part loss `w/(N·HW) Σ_p A_p·CE_p` with `CE_p = logsumexp(z_p) − z_p[L_p]`,
+    /// `z_p` the soft-blended logits with channel 0 at 0; adds `∂/∂A` into `grad_alpha` and
+    /// returns the loss with `∂/∂z` (H×W×C, channel 0 zero: it is held constant).
+    fn part_loss(
+        &self,
+        r: &SoftRasterizer,
+        s: &crate::render::SoftSilhouette,
+        labels: &[u8],
+        logits: &[f64],
+        grad_alpha: &mut [f64],
+        grad: bool,
+    ) -> Result<(f64, Vec<f64>)> {
+        let map =
+            r.soft_attributes(logits, crate::parts::CLASSES, &[0.0; crate::parts::CLASSES], &self.blend)?;
+        let scale = self.weight_parts / (s.transmittance.len() * self.cameras.len()) as f64;
+        if self.parts_mask_gradient {
+            Ok(crate::parts::refine::masked_cross_entropy(
+                &map,
+                &s.transmittance,
+                labels,
+                scale,
+                grad_alpha,
+                grad,
+            ))
+        } else {
+            let mut unused = vec![0.0; grad_alpha.len()];
+            Ok(crate::parts::refine::masked_cross_entropy(
+                &map,
+                &s.transmittance,
+                labels,
+                scale,
+                &mut unused,
+                grad,
+            ))
+        }
     }
 
     /// The mesh at `θ`: the template displaced, with colours, keypoints and face attributes,
@@ -964,6 +1087,9 @@ pub fn fit_images(
     if let Some(images) = &target.images {
         problem = problem.with_images(images);
     }
+    if let Some(parts) = &target.parts {
+        problem = problem.with_parts(parts)?;
+    }
     let codes = model.mean_codes()?;
     let theta = problem.theta(&codes, &Params::IDENTITY);
     let n = problem.codes_len();
@@ -1063,6 +1189,43 @@ pub fn fit_images(
     })
 }
 
+/// Per view, the target's part labels beside the fitted mesh's (hard-rendered, each pixel
+/// the arg-max of its interpolated vertex logits), in the parts' colours: `(2W, H, RGB)`.
+pub fn part_overlay(
+    mesh: &Mesh,
+    cameras: &[Camera],
+    labels: &[Vec<u8>],
+    vertex_logits: &[f64],
+) -> Result<Vec<(usize, usize, Vec<u8>)>> {
+    let c = crate::parts::CLASSES;
+    let logits: Vec<f32> = vertex_logits.iter().map(|&v| v as f32).collect();
+    let skip = mesh.face_mask(CAP_ATTRIBUTE);
+    cameras
+        .iter()
+        .zip(labels)
+        .map(|(cam, lab)| {
+            let f = rasterize(&mesh.positions, &mesh.faces, cam, skip.as_deref())?;
+            let z = crate::render::raster::interpolate(&f, &mesh.faces, &logits, c);
+            let (w, h) = (f.width, f.height);
+            let mut px = vec![0u8; 2 * w * h * 3];
+            for y in 0..h {
+                for x in 0..w {
+                    let k = y * w + x;
+                    let fitted = if f.face[k] < 0 {
+                        0
+                    } else {
+                        1 + crate::parts::lift::argmax(&z[k * c + 1..(k + 1) * c]).unwrap_or(0)
+                    };
+                    let o = (y * 2 * w + x) * 3;
+                    px[o..o + 3].copy_from_slice(&crate::parts::part_colour(lab[k] as usize));
+                    px[o + w * 3..o + w * 3 + 3].copy_from_slice(&crate::parts::part_colour(fitted));
+                }
+            }
+            Ok((2 * w, h, px))
+        })
+        .collect()
+}
+
 /// The overlay of a fitted silhouette on its mask, RGB: both white, mask only red (the
 /// fit misses it), fit only blue (the fit spills over), neither black.
 pub fn overlay(mask: &Mask, silhouette: &[f32]) -> Vec<u8> {
@@ -1097,13 +1260,23 @@ mod tests {
         c.displacement_scale = 0.02;
         // Seeded weights, so the check is the same on every run.
         let vm = crate::model::init::init_weights(&c, 11, &candle_core::Device::Cpu).unwrap();
-        let tensors: std::collections::HashMap<String, Tensor> = vm
+        let mut tensors: std::collections::HashMap<String, Tensor> = vm
             .data()
             .lock()
             .unwrap()
             .iter()
             .map(|(k, v)| (k.clone(), v.as_tensor().to_dtype(DType::F64).unwrap()))
             .collect();
+        // The displacement output starts at zero (an untrained network displaces nothing):
+        // give it seeded weights, so the codes move the surface and their gradients are
+        // checked too.
+        for (k, t) in tensors.iter_mut() {
+            if k.starts_with("displacement.") && t.dims().len() == 2 && t.dims()[0] == 3 {
+                let n = t.elem_count();
+                let v: Vec<f64> = (0..n).map(|i| ((i * 7919 % 61) as f64 / 30.0 - 1.0) * 0.3).collect();
+                *t = Tensor::from_vec(v, t.dims(), &candle_core::Device::Cpu).unwrap();
+            }
+        }
         let vb = VarBuilder::from_tensors(tensors, DType::F64, &candle_core::Device::Cpu);
         Network::new(&c, vb).unwrap()
     }
@@ -1142,6 +1315,11 @@ mod tests {
             let theta = problem.theta(&codes, &reg);
             let e = problem.evaluate(&theta, true).unwrap();
             assert!(e.terms.silhouette > 1e-3, "the loss should not vanish: {:?}", e.terms);
+            assert!(
+                e.grad[..7].iter().all(|g| g.abs() > 1e-6),
+                "the codes move the loss: {:?}",
+                &e.grad[..7]
+            );
             let h = 1e-7;
             let mut worst: f64 = 0.0;
             for i in 0..theta.len() {
@@ -1224,6 +1402,107 @@ mod tests {
             }
             eprintln!("rgb, flat light {flat}: worst relative error {worst:.2e}");
         }
+    }
+
+    /// The part loss (FIND's cluster loss: soft-blended vertex logits, CE × soft mask, the
+    /// background channel held at 0): its gradient through the blend and the mask factor
+    /// into every shape code and registration parameter, against central differences in
+    /// f64 (oracle 15 of render-parts.md). Labels: the parts of the moved sphere's own
+    /// pixels by the sign of x and z, so both the CE and its mask factor are at work.
+    #[test]
+    fn part_loss_gradients_match_finite_differences() {
+        let net = network();
+        let template = sphere();
+        let c = crate::parts::CLASSES;
+        let cams = crate::render::camera::random_views(2, 32, 0.35, DVec3::ZERO, 9);
+        let moved: Vec<Vec3> = template.positions.iter().map(|p| *p * 1.1).collect();
+        let masks: Vec<Mask> =
+            cams.iter().map(|cm| Mask::rendered(&moved, &template.faces, cm).unwrap()).collect();
+        // Four parts by octant signs; logits 0…6 with some spread between vertices.
+        let part = |p: Vec3| 1 + (p.x > 0.0) as usize + 2 * (p.z > 0.0) as usize;
+        let vertex_logits: Vec<f64> = template
+            .positions
+            .iter()
+            .enumerate()
+            .flat_map(|(i, p)| {
+                let k = part(*p);
+                (0..c).map(move |j| {
+                    if j == 0 {
+                        0.0
+                    } else if j == k {
+                        5.0 + (i % 7) as f64 * 0.2
+                    } else {
+                        (j % 3) as f64 * 0.5
+                    }
+                })
+            })
+            .collect();
+        let labels: Vec<Vec<u8>> = cams
+            .iter()
+            .map(|cm| {
+                let f = rasterize(&moved, &template.faces, cm, None).unwrap();
+                f.face
+                    .iter()
+                    .zip(&f.bary)
+                    .map(|(&fc, b)| {
+                        if fc < 0 {
+                            return 0;
+                        }
+                        let t = template.faces[fc as usize];
+                        let p = moved[t[0] as usize] * b[0]
+                            + moved[t[1] as usize] * b[1]
+                            + moved[t[2] as usize] * b[2];
+                        part(p) as u8
+                    })
+                    .collect()
+            })
+            .collect();
+        let parts = TargetParts { labels, vertex_logits };
+        let options = ImageFitOptions {
+            sigma: 1e-3,
+            weight_prior: 0.0,
+            weight_silhouette: 0.0,
+            weight_anisotropy: 0.0,
+            blur_cutoff: 1e-13,
+            ..ImageFitOptions::default()
+        };
+        let problem = Problem::new(&net, &template, Vec3::ZERO, &cams, &masks, None, &options)
+            .unwrap()
+            .with_parts(&parts)
+            .unwrap();
+        // A cut-off far below the differences' scale (at FIND's 1e-4 a face entering a
+        // band pixel's blur radius is a jump of ~1e-4 in its loss).
+        let codes =
+            CodeSet { shape: vec![0.3, -0.2, 0.5, 0.1], pose: vec![0.2, 0.4, -0.3], texture: vec![0.1, 0.2] };
+        let reg = Params::from_array([0.004, -0.003, 0.002, 0.15, -0.1, 0.3, 1.02, 0.97, 1.01]);
+        let theta = problem.theta(&codes, &reg);
+        let e = problem.evaluate(&theta, true).unwrap();
+        assert!(e.terms.parts > 1e-3, "the part loss should not vanish: {:?}", e.terms);
+        assert_eq!(e.terms.total, e.terms.parts, "only the part term is weighted");
+        assert!(e.grad[..7].iter().all(|g| g.abs() > 1e-6), "the codes move the loss: {:?}", &e.grad[..7]);
+        let mut worst: f64 = 0.0;
+        for i in (0..7).chain(9..18) {
+            let h = 1e-7;
+            let (mut a, mut b) = (theta.clone(), theta.clone());
+            a[i] += h;
+            b[i] -= h;
+            let fd = (problem.evaluate(&a, false).unwrap().terms.total
+                - problem.evaluate(&b, false).unwrap().terms.total)
+                / (2.0 * h);
+            let g = e.grad[i];
+            let err = (g - fd).abs() / fd.abs().max(g.abs()).max(1e-6);
+            // Measured worst 7.6e-6 (the 1e-13 cut-off is still a jump, far smaller).
+            assert!(err < 5e-5, "θ[{i}]: analytic {g:.6e} vs fd {fd:.6e} (rel {err:.2e})");
+            worst = worst.max(err);
+        }
+        eprintln!("parts: worst relative error {worst:.2e}");
+        // Labels for the wrong number of views are refused.
+        let short =
+            TargetParts { labels: parts.labels[..1].to_vec(), vertex_logits: parts.vertex_logits.clone() };
+        assert!(Problem::new(&net, &template, Vec3::ZERO, &cams, &masks, None, &options)
+            .unwrap()
+            .with_parts(&short)
+            .is_err());
     }
 
     /// The prior's value and gradient: at the mean it is 0; one σ along a direction gives

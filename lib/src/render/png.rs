@@ -1,4 +1,4 @@
-//! PNG output for rendered images (8-bit grey or RGB, 16-bit grey for depth) and contact
+//! PNG input of RGB images and PNG output for rendered images (8-bit grey or RGB, 16-bit grey for depth) and contact
 //! sheets, so the tools need no image crate of their own.
 
 use crate::error::{Error, Result};
@@ -16,6 +16,20 @@ fn check(len: usize, width: usize, height: usize, channels: usize, path: &Path) 
 
 fn saved(r: image::ImageResult<()>, path: &Path) -> Result<()> {
     r.map_err(|e| Error::invalid_data(format!("cannot write PNG: {e}")).with_path(path).with_source(e))
+}
+
+/// Reads an image (PNG or any format the `image` crate reads) as RGB values in [0, 1]:
+/// width, height and W×H×3 values, row-major from the top left.
+pub fn read_rgb(path: &Path) -> Result<(usize, usize, Vec<f64>)> {
+    let img = image::open(path)
+        .map_err(|e| {
+            Error::parse(format!("cannot read the image: {e}"))
+                .with_path(path)
+                .with_fix("give an RGB PNG, named 000.png, 001.png, … like the masks")
+        })?
+        .to_rgb8();
+    let (w, h) = (img.width() as usize, img.height() as usize);
+    Ok((w, h, img.as_raw().iter().map(|&v| v as f64 / 255.0).collect()))
 }
 
 /// Writes 8-bit grey (`channels` 1) or RGB (`channels` 3) pixels, row-major from the top

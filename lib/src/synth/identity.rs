@@ -3,9 +3,9 @@
 //! factor for the breadths) and the literature's toe-length patterns. See
 //! `../shared/reference/synth-foot.md` §1 and §4.2 and `docs/find-synth.md`.
 
+use crate::seed::normal;
 use rand::rngs::StdRng;
 use rand::Rng;
-use rand_distr_lite::normal;
 use serde::{Deserialize, Serialize};
 
 /// Non-weight-bearing factor on ANSUR's standing foot length (Tsung et al. 2003: a
@@ -209,17 +209,4 @@ impl Identity {
     }
 }
 
-/// A standard normal draw (Box–Muller), so no extra crate is needed.
-mod rand_distr_lite {
-    use rand::rngs::StdRng;
-    use rand::Rng;
-
-    /// One N(0, 1) sample.
-    pub fn normal(rng: &mut StdRng) -> f64 {
-        let u1: f64 = rng.random::<f64>().max(1e-300);
-        let u2: f64 = rng.random::<f64>();
-        (-2.0 * u1.ln()).sqrt() * (std::f64::consts::TAU * u2).cos()
-    }
-}
-
-pub(crate) use rand_distr_lite::normal as std_normal;
+pub(crate) use crate::seed::normal as std_normal;
