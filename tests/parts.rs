@@ -174,10 +174,16 @@ fn parts_pipeline_label_and_fit() {
         .arg(&fit));
     assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
     let log = std::fs::read_to_string(fit.join("log.csv")).unwrap();
-    assert!(log.starts_with("step,stage,silhouette,rgb,parts,prior,total,soft_iou\n"), "{log:.80}");
+    assert!(
+        log.starts_with("step,stage,silhouette,rgb,parts,perceptual,prior,total,soft_iou\n"),
+        "{log:.80}"
+    );
     let first: Vec<f64> = log.lines().nth(1).unwrap().split(',').map(|v| v.parse().unwrap()).collect();
-    assert!(first[4] > 0.0, "the part term is on: {first:?}");
-    assert!((first[2] + first[3] + first[4] + first[5] - first[6]).abs() < 1e-9 * first[6].abs().max(1.0));
+    assert!(first[4] > 0.0 && first[5] == 0.0, "the part term is on, the perceptual off: {first:?}");
+    assert!(
+        (first[2] + first[3] + first[4] + first[5] + first[6] - first[7]).abs()
+            < 1e-9 * first[7].abs().max(1.0)
+    );
     let sheet = image::open(fit.join("parts.png")).unwrap();
     assert_eq!((sheet.width(), sheet.height()), (2 * 64 * 2, 64), "two views, target beside fit");
     let report: serde_json::Value =

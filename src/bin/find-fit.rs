@@ -164,6 +164,16 @@ struct ImageArgs {
     #[arg(long, default_value_t = ImageFitOptions::default().weight_parts)]
     weight_parts: f64,
 
+    /// Adds the perceptual term (the stand-in for FIND's VGG term): the --parts network's
+    /// features of the rendered image against the target image's. Needs --parts and
+    /// --images; with --weight-parts 0 it is fitted without the part loss.
+    #[arg(long, requires = "parts")]
+    perceptual: bool,
+
+    /// Weight of the perceptual term.
+    #[arg(long, default_value_t = ImageFitOptions::default().weight_perceptual)]
+    weight_perceptual: f64,
+
     /// The part loss's mask factor passes no gradient to the silhouette (FIND's does:
     /// pixels it labels wrongly then pull the silhouette in).
     #[arg(long)]
@@ -269,7 +279,8 @@ fn cmd_images(a: ImageArgs) -> Result<ExitCode> {
         && rate_ok(a.lr_registration)
         && rate_ok(a.weight_prior)
         && rate_ok(a.weight_anisotropy)
-        && rate_ok(a.weight_parts))
+        && rate_ok(a.weight_parts)
+        && rate_ok(a.weight_perceptual))
     {
         return usage("--lr, --lr-registration and the weights must be finite and not negative");
     }
@@ -328,6 +339,7 @@ fn cmd_images(a: ImageArgs) -> Result<ExitCode> {
         weight_rgb: a.weight_rgb,
         weight_parts: a.weight_parts,
         parts_mask_gradient: !a.parts_mask_detached,
+        weight_perceptual: a.weight_perceptual,
         blur_cutoff: ImageFitOptions::default().blur_cutoff,
         light,
         blend: Default::default(),
@@ -445,7 +457,7 @@ fn fit_job(
     if let Some(dir) = &job.images {
         target.read_images(dir)?;
     }
-    if let Some(p) = parts {
+    if let Some(p) = parts.filter(|_| options.weight_parts > 0.0 || a.perceptual) {
         if job.images.is_none() {
             return Err(find::Error::invalid_argument(
                 "the part loss needs RGB images and this target has none",
@@ -454,31 +466,33 @@ fn fit_job(
             .with_fix("put the RGB images beside the masks (rgb/000.png, …) or fit without --parts")
             .into());
         }
-        target.label_parts(p)?;
+        if options.weight_parts > 0.0 {
+            target.label_parts(p)?;
+        }
     }
     let started = std::time::Instant::now();
     let mut bar = common::progress(0, "", !show_progress);
     let mut start_iou = 0.0;
-    let fit =
-        fit_images(
-            model,
-            MeshFile { mesh: template, path: &a.template },
-            &target,
-            options,
-            &mut |e| match e {
-                FitEvent::Searched(_) => {}
-                FitEvent::Started(iou, _) => start_iou = iou,
-                FitEvent::Step(r, total, done) => {
-                    if done == 1 {
-                        bar.finish_and_clear();
-                        bar = common::progress(total as u64, "fitting", !show_progress);
-                    }
-                    bar.set_message(format!("IoU {:.3}", r.terms.soft_iou));
-                    bar.set_position(done as u64);
+    let fit = fit_images(
+        model,
+        MeshFile { mesh: template, path: &a.template },
+        &target,
+        parts.filter(|_| a.perceptual),
+        options,
+        &mut |e| match e {
+            FitEvent::Searched(_) => {}
+            FitEvent::Started(iou, _) => start_iou = iou,
+            FitEvent::Step(r, total, done) => {
+                if done == 1 {
+                    bar.finish_and_clear();
+                    bar = common::progress(total as u64, "fitting", !show_progress);
                 }
-            },
-        )
-        .map_err(|e| if e.path().is_none() { e.with_path(&job.masks) } else { e })?;
+                bar.set_message(format!("IoU {:.3}", r.terms.soft_iou));
+                bar.set_position(done as u64);
+            }
+        },
+    )
+    .map_err(|e| if e.path().is_none() { e.with_path(&job.masks) } else { e })?;
     bar.finish_and_clear();
     let seconds = started.elapsed().as_secs_f64();
     common::write_in_folder(&job.output, || {
@@ -557,6 +571,7 @@ fn write_image_outputs(
             "images": job.images.as_ref().map(|p| p.display().to_string()),
             "weight_rgb": options.weight_rgb, "light": a.light,
             "parts": a.parts.as_ref().map(|p| p.display().to_string()), "weight_parts": options.weight_parts, "parts_mask_gradient": options.parts_mask_gradient,
+            "perceptual": a.perceptual, "weight_perceptual": options.weight_perceptual,
             "weight_prior": options.weight_prior, "weight_anisotropy": options.weight_anisotropy, "fix_registration": options.fix_registration,
             "fix_scale": options.fix_scale, "start": start,
             "registration_file": a.registration.as_ref().map(|p| p.display().to_string()),
@@ -575,12 +590,12 @@ fn write_image_outputs(
         "seconds": seconds,
     });
     common::stage_text(&mut outputs, &path("report.json"), &(serde_json::to_string_pretty(&report)? + "\n"))?;
-    let mut csv = String::from("step,stage,silhouette,rgb,parts,prior,total,soft_iou\n");
+    let mut csv = String::from("step,stage,silhouette,rgb,parts,perceptual,prior,total,soft_iou\n");
     for r in &fit.log {
         let t = r.terms;
         csv += &format!(
-            "{},{},{:e},{:e},{:e},{:e},{:e},{:.6}\n",
-            r.step, r.stage, t.silhouette, t.rgb, t.parts, t.prior, t.total, t.soft_iou
+            "{},{},{:e},{:e},{:e},{:e},{:e},{:e},{:.6}\n",
+            r.step, r.stage, t.silhouette, t.rgb, t.parts, t.perceptual, t.prior, t.total, t.soft_iou
         );
     }
     common::stage_text(&mut outputs, &path("log.csv"), &csv)?;

@@ -272,6 +272,8 @@ pub struct ImageFitOptions {
     pub weight_rgb: f64,
     /// Weight of the part loss (used when the target has part labels; FIND 1).
     pub weight_parts: f64,
+    /// Weight of the perceptual term (used with [`Problem::with_perceptual`]).
+    pub weight_perceptual: f64,
     /// Whether the part loss's mask factor `A` passes gradients to the silhouette (FIND:
     /// yes — high-CE pixels then pull the silhouette in); without, `A` only weighs pixels.
     pub parts_mask_gradient: bool,
@@ -312,6 +314,7 @@ impl Default for ImageFitOptions {
             weight_rgb: 1.0,
             weight_parts: 1.0,
             parts_mask_gradient: true,
+            weight_perceptual: 1.0,
             light: Light::default(),
             blend: BlendOptions::default(),
             weight_prior: 1e-2,
@@ -334,6 +337,9 @@ pub struct Terms {
     pub rgb: f64,
     /// `w_parts · mean over views and pixels of A · CE(parts)` (0 without parts).
     pub parts: f64,
+    /// `w_perc · mean over views of the mean squared feature distance over the target's
+    /// foreground` (0 without the perceptual term).
+    pub perceptual: f64,
     /// `w_prior · Σ mean c²` plus the scale's anisotropy term.
     pub prior: f64,
     /// Their sum.
@@ -477,6 +483,74 @@ impl KindPrior {
     }
 }
 
+/// The perceptual term (the stand-in for FIND's VGG term, Table 2's "Sil + VGG"): the
+/// parts network's projected features of the rendered image against those of the target
+/// image, squared distance averaged over the target's foreground at the network's size.
+/// The rendered image (the soft colour blend) and its soft silhouette are box-filtered to
+/// the network's size; the gradient comes back through candle's autodiff of the network
+/// and the filter's adjoint into the colour map and the silhouette.
+pub struct Perceptual<'a> {
+    model: &'a crate::parts::PartsModel,
+    footprints: Vec<Vec<Vec<usize>>>,
+    targets: Vec<Tensor>,
+    fg: Vec<Tensor>,
+    counts: Vec<f64>,
+}
+
+impl Perceptual<'_> {
+    /// Adds the term of view `v` (`map` its W×H×3 soft colours, `transmittance` its soft
+    /// silhouette's) times `weight`; with `grad`, adds into the map's and the alpha's
+    /// gradients.
+    #[allow(clippy::too_many_arguments)]
+    fn term(
+        &self,
+        v: usize,
+        map: &[f64],
+        transmittance: &[f64],
+        weight: f64,
+        grad_map: &mut [f64],
+        grad_alpha: &mut [f64],
+        grad: bool,
+    ) -> Result<f64> {
+        let fp = &self.footprints[v];
+        let alpha: Vec<f64> = transmittance.iter().map(|t| 1.0 - t).collect();
+        let rgb_s = crate::parts::resample_with(fp, map, 3);
+        let a_s = crate::parts::resample_with(fp, &alpha, 1);
+        let x = Var::from_tensor(&self.model.input_of(&rgb_s, &a_s)?)?;
+        let f = self.model.features_of(x.as_tensor())?;
+        let dims = f.dims()[1] as f64;
+        let d = (f - &self.targets[v])?.sqr()?.broadcast_mul(&self.fg[v])?;
+        let l = (d.sum_all()? * (weight / (self.counts[v] * dims)))?;
+        let value = l.to_scalar::<f32>()? as f64;
+        if grad {
+            let g = l.backward()?;
+            let Some(gx) = g.get(x.as_tensor()) else { return Ok(value) };
+            let gx = gx.flatten_all()?.to_vec1::<f32>()?;
+            let n = a_s.len();
+            let mut g_rgb = vec![0.0; n * 3];
+            let mut g_a = vec![0.0; n];
+            for k in 0..n {
+                g_a[k] = gx[3 * n + k] as f64;
+                for c in 0..3 {
+                    let gi = gx[c * n + k] as f64;
+                    g_rgb[3 * k + c] = gi * a_s[k];
+                    g_a[k] += gi * rgb_s[3 * k + c];
+                }
+            }
+            for (a, b) in grad_map.iter_mut().zip(crate::parts::resample_adjoint(fp, &g_rgb, alpha.len(), 3))
+            {
+                *a += b;
+            }
+            // ∂/∂A = −∂/∂T is what grad_alpha holds (∂L/∂A).
+            for (a, b) in grad_alpha.iter_mut().zip(crate::parts::resample_adjoint(fp, &g_a, alpha.len(), 1))
+            {
+                *a += b;
+            }
+        }
+        Ok(value)
+    }
+}
+
 /// The fitting problem: everything fixed during a fit, and the loss with its gradient at
 /// any parameter vector `θ = [shape | pose | texture | t, r, s]`.
 pub struct Problem<'a> {
@@ -498,6 +572,8 @@ pub struct Problem<'a> {
     weight_rgb: f64,
     parts: Option<&'a TargetParts>,
     weight_parts: f64,
+    perceptual: Option<Perceptual<'a>>,
+    weight_perceptual: f64,
     parts_mask_gradient: bool,
     light: Light,
     blend: BlendOptions,
@@ -562,6 +638,8 @@ impl<'a> Problem<'a> {
             weight_rgb: options.weight_rgb,
             parts: None,
             weight_parts: options.weight_parts,
+            perceptual: None,
+            weight_perceptual: options.weight_perceptual,
             parts_mask_gradient: options.parts_mask_gradient,
             light: options.light,
             blend: options.blend,
@@ -596,6 +674,38 @@ impl<'a> Problem<'a> {
             return Err(Error::invalid_argument("part labels are needed for every view, one per pixel"));
         }
         self.parts = Some(parts);
+        Ok(self)
+    }
+
+    /// Adds the perceptual term through `model`'s network (needs the RGB images of
+    /// [`Problem::with_images`]).
+    pub fn with_perceptual(mut self, model: &'a crate::parts::PartsModel) -> Result<Self> {
+        let Some(images) = self.images else {
+            return Err(Error::invalid_argument("the perceptual term needs the target's RGB images")
+                .with_fix("give --images DIR with --perceptual"));
+        };
+        let s = model.info.size;
+        let mut p = Perceptual {
+            model,
+            footprints: Vec::new(),
+            targets: Vec::new(),
+            fg: Vec::new(),
+            counts: Vec::new(),
+        };
+        for (img, m) in images.iter().zip(self.masks) {
+            let fp = crate::parts::footprints(m.width, m.height, s);
+            let rgb = crate::parts::resample_with(&fp, img, 3);
+            let mask: Vec<f64> = crate::parts::resample_with(&fp, &m.values, 1)
+                .iter()
+                .map(|&v| (v > 0.5) as u8 as f64)
+                .collect();
+            p.targets.push(model.features_of(&model.input_of(&rgb, &mask)?)?.detach());
+            p.counts.push(mask.iter().sum::<f64>().max(1.0));
+            let fg: Vec<f32> = mask.iter().map(|&v| v as f32).collect();
+            p.fg.push(Tensor::from_vec(fg, (s * s, 1), &candle_core::Device::Cpu)?);
+            p.footprints.push(fp);
+        }
+        self.perceptual = Some(p);
         Ok(self)
     }
 
@@ -711,6 +821,7 @@ impl<'a> Problem<'a> {
         let mut g_albedo = vec![0.0; if shaded.is_some() { x.len() * 3 } else { 0 }];
         let mut rgb = 0.0;
         let mut parts = 0.0;
+        let mut perceptual = 0.0;
         let opts = SoftOptions {
             sigma: self.sigma,
             blur_radius: Some((1.0 / self.blur_cutoff - 1.0).ln() * self.sigma),
@@ -750,11 +861,6 @@ impl<'a> Problem<'a> {
                     }
                 }
             }
-            if grad {
-                for (acc, g) in g_world.iter_mut().zip(r.backward(&s, &ga)) {
-                    *acc += g;
-                }
-            }
             if let (Some((albedo, normals)), Some(images)) = (&shaded, self.images) {
                 let view = cam.view()?;
                 let l = self.light.direction.unwrap_or(-view.z).normalize();
@@ -781,6 +887,17 @@ impl<'a> Problem<'a> {
                     }
                 }
                 rgb += self.weight_rgb * e / (3.0 * fg) / nv;
+                if let Some(pc) = &self.perceptual {
+                    perceptual += pc.term(
+                        v,
+                        &map,
+                        &s.transmittance,
+                        self.weight_perceptual / nv,
+                        &mut gm,
+                        &mut ga,
+                        grad,
+                    )?;
+                }
                 if grad {
                     let ag = r.soft_attributes_backward(&values, 3, &[0.0; 3], &self.blend, &gm)?;
                     for (acc, g) in g_world.iter_mut().zip(&ag.positions) {
@@ -791,6 +908,11 @@ impl<'a> Problem<'a> {
                             g_albedo[3 * k + c] += ag.values[3 * k + c] * sh;
                         }
                     }
+                }
+            }
+            if grad {
+                for (acc, g) in g_world.iter_mut().zip(r.backward(&s, &ga)) {
+                    *acc += g;
                 }
             }
         }
@@ -865,7 +987,15 @@ impl<'a> Problem<'a> {
         }
         let soft_iou = ious.iter().sum::<f64>() / nv;
         Ok(Evaluation {
-            terms: Terms { silhouette: sil, rgb, parts, prior, total: sil + rgb + parts + prior, soft_iou },
+            terms: Terms {
+                silhouette: sil,
+                rgb,
+                parts,
+                perceptual,
+                prior,
+                total: sil + rgb + parts + perceptual + prior,
+                soft_iou,
+            },
             grad: gradient,
             soft_iou: ious,
         })
@@ -1064,11 +1194,14 @@ fn iou(s: &[f32], m: &[f64]) -> f64 {
     }
 }
 
-/// Fits `model` (frozen) on `template` (in the model's frame) to `target`.
+/// Fits `model` (frozen) on `template` (in the model's frame) to `target`; with
+/// `perceptual`, adds the perceptual term through that parts model's network (the target
+/// needs its images).
 pub fn fit_images(
     model: &TrainedModel,
     template: MeshFile,
     target: &ImageTarget,
+    perceptual: Option<&crate::parts::PartsModel>,
     options: &ImageFitOptions,
     events: &mut dyn FnMut(FitEvent),
 ) -> Result<ImageFit> {
@@ -1089,6 +1222,9 @@ pub fn fit_images(
     }
     if let Some(parts) = &target.parts {
         problem = problem.with_parts(parts)?;
+    }
+    if let Some(p) = perceptual {
+        problem = problem.with_perceptual(p)?;
     }
     let codes = model.mean_codes()?;
     let theta = problem.theta(&codes, &Params::IDENTITY);
@@ -1503,6 +1639,102 @@ mod tests {
             .unwrap()
             .with_parts(&short)
             .is_err());
+    }
+
+    /// The perceptual term's gradient (candle's autodiff of the parts network, the box
+    /// filter's adjoint, the colour blend and the silhouette) against central differences.
+    /// The network runs in f32, so the differences use h = 1e-5, only parameters whose
+    /// gradient is above 3e-3 are compared, and the tolerance is 2 % (measured: the
+    /// translations and scales within 0.1–0.3 %); a wrong path is off by far more.
+    #[test]
+    fn perceptual_gradients_match_finite_differences() {
+        use crate::parts::{net, PartsInfo, PartsModel, PARTS};
+        let net = network();
+        let template = sphere();
+        let cams = crate::render::camera::random_views(2, 32, 0.35, DVec3::ZERO, 4);
+        let moved: Vec<Vec3> = template.positions.iter().map(|p| *p * 1.1).collect();
+        let masks: Vec<Mask> =
+            cams.iter().map(|cm| Mask::rendered(&moved, &template.faces, cm).unwrap()).collect();
+        let images: Vec<Vec<f64>> = masks
+            .iter()
+            .map(|m| (0..m.values.len() * 3).map(|k| 0.2 + 0.6 * ((k * 37 % 101) as f64) / 100.0).collect())
+            .collect();
+        let width = 4;
+        let hc = net::hypercolumn_channels(width);
+        let dims = 8;
+        let parts = PartsModel {
+            info: PartsInfo {
+                format: "find-parts".into(),
+                version: 1,
+                size: 16,
+                width,
+                dims,
+                classes: crate::parts::CLASSES,
+                vertices: template.vertex_count(),
+                faces: template.faces.len(),
+                topology: crate::parts::topology_hash(&template),
+                weight_coords: 0.0,
+                seed: 0,
+                measures: Default::default(),
+            },
+            net: net::FeatureNet::new(16, width, 2).unwrap(),
+            projection: net::Projection {
+                mean: vec![0.0; hc],
+                scale: vec![0.3; hc],
+                components: (0..dims)
+                    .map(|k| (0..hc).map(|i| ((i * 31 + k * 7) % 13) as f32 / 13.0 - 0.5).collect())
+                    .collect(),
+            },
+            head_weight: vec![0.0; PARTS * dims],
+            head_bias: vec![0.0; PARTS],
+            vertex_logits: Vec::new(),
+        };
+        let options = ImageFitOptions {
+            sigma: 1e-3,
+            weight_prior: 0.0,
+            weight_silhouette: 0.0,
+            weight_anisotropy: 0.0,
+            weight_rgb: 0.0,
+            light: Light { direction: Some(DVec3::Z), ambient: 1.0, diffuse: 0.0 },
+            ..ImageFitOptions::default()
+        };
+        let problem = Problem::new(&net, &template, Vec3::ZERO, &cams, &masks, None, &options)
+            .unwrap()
+            .with_images(&images)
+            .with_perceptual(&parts)
+            .unwrap();
+        let codes = CodeSet {
+            shape: vec![0.3, -0.2, 0.5, 0.1],
+            pose: vec![0.2, 0.4, -0.3],
+            texture: vec![0.6, -0.4],
+        };
+        let reg = Params::from_array([0.004, -0.003, 0.002, 0.05, -0.04, 0.1, 1.02, 0.97, 1.01]);
+        let theta = problem.theta(&codes, &reg);
+        let e = problem.evaluate(&theta, true).unwrap();
+        assert!(e.terms.perceptual > 1e-4, "the term should not vanish: {:?}", e.terms);
+        let mut worst: f64 = 0.0;
+        let mut checked = 0;
+        for i in 9..18 {
+            let h = 1e-5;
+            let (mut a, mut b) = (theta.clone(), theta.clone());
+            a[i] += h;
+            b[i] -= h;
+            let fd = (problem.evaluate(&a, false).unwrap().terms.total
+                - problem.evaluate(&b, false).unwrap().terms.total)
+                / (2.0 * h);
+            let g = e.grad[i];
+            // Below 3e-3 the f32 network's rounding is a few % of the difference (measured:
+            // 2.4 % at 1.3e-3, 9 % at 1e-4).
+            if g.abs().max(fd.abs()) < 3e-3 {
+                continue;
+            }
+            let err = (g - fd).abs() / fd.abs().max(g.abs());
+            assert!(err < 2e-2, "θ[{i}]: analytic {g:.6e} vs fd {fd:.6e} (rel {err:.2e})");
+            worst = worst.max(err);
+            checked += 1;
+        }
+        assert!(checked >= 4, "enough parameters with a clear gradient: {checked}");
+        eprintln!("perceptual: worst relative error {worst:.2e}");
     }
 
     /// The prior's value and gradient: at the mean it is 0; one σ along a direction gives
