@@ -1217,7 +1217,9 @@ pub fn fit_images(
         Some(latents),
         options,
     )?;
-    if let Some(images) = &target.images {
+    // The images cost both heads and the colour blend at every step: only when a term
+    // uses them (the part loss's labels were taken from them before).
+    if let Some(images) = target.images.as_ref().filter(|_| options.weight_rgb > 0.0 || perceptual.is_some()) {
         problem = problem.with_images(images);
     }
     if let Some(parts) = &target.parts {
