@@ -5,25 +5,8 @@
 
 use std::path::Path;
 
-use crate::util::{bin, run, shared_data, tempdir};
+use crate::util::{bin, demo_model, run, tempdir};
 use find::io::npy;
-
-/// Imports the demo network into `dir/demo`; `None` without the shared data.
-fn demo_model(dir: &Path) -> Option<(std::path::PathBuf, std::path::PathBuf)> {
-    let data = shared_data()?;
-    let demo = data.join("find-demo-model");
-    let model = dir.join("demo");
-    let o = run(bin("find-train")
-        .arg("import-onnx")
-        .arg(demo.join("model.onnx"))
-        .arg("-t")
-        .arg(demo.join("template.obj"))
-        .arg("-o")
-        .arg(&model)
-        .arg("-q"));
-    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
-    Some((model, demo.join("template.obj")))
-}
 
 /// `find-fit scan` of `scan` into `out` with the test's settings (150 steps, 1500 samples,
 /// 200 registration steps) and `extra` flags.

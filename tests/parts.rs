@@ -4,24 +4,7 @@
 
 use std::path::Path;
 
-use crate::util::{bin, run, shared_data, tempdir};
-
-/// Imports the demo network into `dir/demo`; `None` without the shared data.
-fn demo_model(dir: &Path) -> Option<(std::path::PathBuf, std::path::PathBuf)> {
-    let data = shared_data()?;
-    let demo = data.join("find-demo-model");
-    let model = dir.join("demo");
-    let o = run(bin("find-train")
-        .arg("import-onnx")
-        .arg(demo.join("model.onnx"))
-        .arg("-t")
-        .arg(demo.join("template.obj"))
-        .arg("-o")
-        .arg(&model)
-        .arg("-q"));
-    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
-    Some((model, demo.join("template.obj")))
-}
+use crate::util::{bin, demo_model, run, tempdir};
 
 /// `find-parts build` at tiny sizes (a few seconds in a debug build).
 fn build(model: &Path, template: &Path, out: &Path, extra: &[&str]) -> std::process::Output {

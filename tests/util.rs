@@ -177,3 +177,20 @@ pub fn read_mesh_npy(dir: &Path, name: &str) -> find::Mesh {
     let faces = f.chunks_exact(3).map(|c| [c[0] as u32, c[1] as u32, c[2] as u32]).collect();
     find::Mesh::new(pos, faces)
 }
+
+/// Imports the demo network into `dir/demo`; `None` without the shared data.
+pub fn demo_model(dir: &Path) -> Option<(std::path::PathBuf, std::path::PathBuf)> {
+    let data = shared_data()?;
+    let demo = data.join("find-demo-model");
+    let model = dir.join("demo");
+    let o = run(bin("find-train")
+        .arg("import-onnx")
+        .arg(demo.join("model.onnx"))
+        .arg("-t")
+        .arg(demo.join("template.obj"))
+        .arg("-o")
+        .arg(&model)
+        .arg("-q"));
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    Some((model, demo.join("template.obj")))
+}

@@ -1219,7 +1219,8 @@ pub fn fit_images(
     )?;
     // The images cost both heads and the colour blend at every step: only when a term
     // uses them (the part loss's labels were taken from them before).
-    if let Some(images) = target.images.as_ref().filter(|_| options.weight_rgb > 0.0 || perceptual.is_some()) {
+    if let Some(images) = target.images.as_ref().filter(|_| options.weight_rgb > 0.0 || perceptual.is_some())
+    {
         problem = problem.with_images(images);
     }
     if let Some(parts) = &target.parts {
