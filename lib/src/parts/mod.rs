@@ -285,27 +285,11 @@ impl PartsModel {
         let s = self.info.size;
         let m = resample(mask, width, height, 1, s);
         let c = resample(rgb, width, height, 3, s);
-        let mask_s: Vec<f32> = m.iter().map(|&v| (v > 0.5) as u8 as f32).collect();
-        let mut planar = vec![0f32; 3 * s * s];
-        for k in 0..s * s {
-            for ch in 0..3 {
-                planar[ch * s * s + k] = (c[3 * k + ch] as f32).clamp(0.0, 1.0) * mask_s[k];
-            }
-        }
-        let pic = Picture {
-            rgb: planar,
-            mask: mask_s,
-            coords: Vec::new(),
-            frags: crate::render::raster::Fragments {
-                width: s,
-                height: s,
-                face: Vec::new(),
-                depth: Vec::new(),
-                bary: Vec::new(),
-            },
-            camera: None,
-        };
-        let p = self.label_pictures(&[&pic])?.remove(0);
+        let mask_s: Vec<f64> = m.iter().map(|&v| (v > 0.5) as u8 as f64).collect();
+        let c: Vec<f64> = c.iter().map(|v| v.clamp(0.0, 1.0)).collect();
+        // Every cell's probabilities, inside the low-resolution mask or not: a foreground
+        // pixel whose cell fell outside it still gets the head's answer on its features.
+        let p = self.part_probs(&self.input_of(&c, &mask_s)?)?;
         let mut out = vec![0u8; width * height];
         for y in 0..height {
             for x in 0..width {
@@ -316,9 +300,8 @@ impl PartsModel {
                 let sy = ((y as f64 + 0.5) * s as f64 / height as f64) as usize;
                 let k = sy.min(s - 1) * s + sx.min(s - 1);
                 let row = &p[k * PARTS..(k + 1) * PARTS];
-                // A foreground pixel whose low-resolution cell fell outside the mask: the
-                // head on its features anyway (nearest labelled cell is not worth the search).
-                out[y * width + x] = 1 + lift::argmax(row).unwrap_or(0) as u8;
+                let best = (0..PARTS).max_by(|&a, &b| row[a].total_cmp(&row[b])).unwrap_or(0);
+                out[y * width + x] = 1 + best as u8;
             }
         }
         Ok(out)
