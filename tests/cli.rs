@@ -590,3 +590,176 @@ fn a_full_disk_on_stdout_is_named() {
         assert!(e.starts_with(&format!("{tool}: writing to stdout: ")), "{tool}: {e}");
     }
 }
+
+/// Runs `cmd` with `input` on its stdin, capturing stdout and stderr.
+fn piped(cmd: &mut std::process::Command, input: &[u8]) -> std::process::Output {
+    let mut child = cmd.stdin(Stdio::piped()).stdout(Stdio::piped()).stderr(Stdio::piped()).spawn().unwrap();
+    child.stdin.take().unwrap().write_all(input).unwrap();
+    child.wait_with_output().unwrap()
+}
+
+/// The largest coordinate difference between two meshes of the same topology.
+fn max_offset(a: &find::Mesh, b: &find::Mesh) -> f32 {
+    assert_eq!((a.vertex_count(), a.faces.clone()), (b.vertex_count(), b.faces.clone()));
+    a.positions.iter().zip(&b.positions).map(|(p, q)| (*p - *q).abs().max_element()).fold(0.0, f32::max)
+}
+
+/// Issue 17 item 6: `-` works both ways in the tools that read a template beside a scan or
+/// write a mesh without a flag of their own before: find-synth --template, find-register
+/// (--scan -, --template -, --registered -, -o -), find-train sample (-t -, -o -) and
+/// find-fit scan (--scan -), each with the `--format` / `--output-format` of the other
+/// tools, giving what the same run on files gives (the same bytes where the work is the
+/// same, else the same figures to 1e-6). Two inputs on stdin, several sampled meshes to
+/// stdout and a stdin scan among several are usage errors (exit 2) naming the flags.
+#[test]
+fn dash_reads_stdin_and_writes_stdout_in_every_tool() {
+    let dir = tempdir();
+    let d = dir.path();
+    let ok = |o: &std::process::Output, what: &str| assert!(o.status.success(), "{what}: {}", stderr(o));
+    // find-synth --template: a file, and the same bytes on stdout.
+    let template = d.join("t.ply");
+    let o = run(bin("find-synth").args(["--template", "--faces", "1500", "-q", "-o"]).arg(&template));
+    ok(&o, "find-synth --template");
+    let o = run(bin("find-synth").args([
+        "--template",
+        "--faces",
+        "1500",
+        "-q",
+        "-o",
+        "-",
+        "--output-format",
+        "ply",
+    ]));
+    ok(&o, "find-synth --template -o -");
+    let template_bytes = fs::read(&template).unwrap();
+    assert!(o.stdout == template_bytes, "find-synth --template: stdout differs from the file");
+    // A scan to register to: the template moved and turned, as OBJ.
+    let mut scan = find::io::read_mesh(&template).unwrap();
+    let r = glam::Mat3::from_rotation_z(0.3);
+    for p in &mut scan.positions {
+        *p = r * *p + glam::Vec3::new(0.05, -0.02, 0.01);
+    }
+    scan.face_attributes.clear();
+    let scan_path = d.join("scan.obj");
+    find::io::obj::write_obj(&scan_path, &scan).unwrap();
+    let scan_bytes = fs::read(&scan_path).unwrap();
+    let register = |extra: &[&str]| {
+        let mut c = bin("find-register");
+        c.args(["--steps", "30", "--samples", "500", "--init-candidates", "2", "--init-steps", "10", "-q"]);
+        c.args(extra);
+        c
+    };
+    let params = |bytes: &[u8]| find::io::npy::read_npy_from(&mut &bytes[..]).unwrap().to_f32_vec().unwrap();
+    let (p_file, r_file) = (d.join("p.npy"), d.join("r.ply"));
+    let o = run(register(&[])
+        .arg("-t")
+        .arg(&template)
+        .arg("--scan")
+        .arg(&scan_path)
+        .arg("-o")
+        .arg(&p_file)
+        .arg("--registered")
+        .arg(&r_file));
+    ok(&o, "find-register on files");
+    let reference = params(&fs::read(&p_file).unwrap());
+    let registered = find::io::read_mesh(&r_file).unwrap();
+    let close = |got: &[f32], what: &str| {
+        let worst = got.iter().zip(&reference).map(|(a, b)| (a - b).abs()).fold(0.0, f32::max);
+        assert!(worst <= 1e-6, "{what}: parameters differ by {worst}");
+    };
+    // --scan - (with --format) and -o -: the NPY on stdout.
+    let o =
+        piped(register(&["--scan", "-", "--format", "obj", "-o", "-"]).arg("-t").arg(&template), &scan_bytes);
+    ok(&o, "find-register --scan -");
+    close(&params(&o.stdout), "--scan - -o -");
+    // --template - (--format names it) with the scan a file.
+    let o = piped(
+        register(&["--template", "-", "--format", "ply", "-o"])
+            .arg(d.join("p2.npy"))
+            .arg("--scan")
+            .arg(&scan_path),
+        &template_bytes,
+    );
+    ok(&o, "find-register --template -");
+    close(&params(&fs::read(d.join("p2.npy")).unwrap()), "--template -");
+    // --registered - with --output-format.
+    let o = run(register(&["--registered", "-", "--output-format", "ply", "-o"])
+        .arg(d.join("p3.npy"))
+        .arg("-t")
+        .arg(&template)
+        .arg("--scan")
+        .arg(&scan_path));
+    ok(&o, "find-register --registered -");
+    let on_stdout = find::io::ply::read_ply_from(&mut &o.stdout[..]).unwrap();
+    assert!(max_offset(&on_stdout, &registered) <= 1e-6, "--registered - differs from the file");
+    // Without --format, stdin is refused naming the flag; two stdin inputs name both flags;
+    // stdin among several scans is refused.
+    let o = piped(register(&["--scan", "-", "-o", "-"]).arg("-t").arg(&template), &scan_bytes);
+    assert_eq!(o.status.code(), Some(2), "{}", stderr(&o));
+    assert!(stderr(&o).contains("--format"), "{}", stderr(&o));
+    let o = run(&mut register(&["--scan", "-", "--template", "-", "--format", "ply", "-o", "-"]));
+    assert_eq!(o.status.code(), Some(2), "{}", stderr(&o));
+    assert!(stderr(&o).contains("--template") && stderr(&o).contains("--scan"), "{}", stderr(&o));
+    let o = run(register(&["--scan", "-", "--format", "obj", "-o"])
+        .arg(d.join("many"))
+        .arg("--scan")
+        .arg(&scan_path)
+        .arg("-t")
+        .arg(&template));
+    assert_eq!(o.status.code(), Some(2), "{}", stderr(&o));
+    assert!(stderr(&o).contains("stdin"), "{}", stderr(&o));
+    assert!(!d.join("many").exists());
+
+    // find-train sample and find-fit scan need a model: the official demo network.
+    let Some((model, demo_template)) = util::demo_model(d) else { return };
+    let demo_bytes = fs::read(&demo_template).unwrap();
+    let sample = |extra: &[&str]| {
+        let mut c = bin("find-train");
+        c.args(["sample", "--shape-sigma", "1,-0.5", "--pose-example", "3", "-q", "--model"]).arg(&model);
+        c.args(extra);
+        c
+    };
+    let o = run(sample(&["-o"]).arg(d.join("s.ply")).arg("-t").arg(&demo_template));
+    ok(&o, "find-train sample on files");
+    let sampled = find::io::read_mesh(&d.join("s.ply")).unwrap();
+    let o =
+        piped(&mut sample(&["-t", "-", "--format", "obj", "-o", "-", "--output-format", "ply"]), &demo_bytes);
+    ok(&o, "find-train sample -t - -o -");
+    let on_stdout = find::io::ply::read_ply_from(&mut &o.stdout[..]).unwrap();
+    assert!(max_offset(&on_stdout, &sampled) <= 1e-6, "find-train sample through stdin/stdout differs");
+    assert_eq!(on_stdout.colors, sampled.colors);
+    // --format alone names the output too (a pipeline keeps its format).
+    let o = piped(&mut sample(&["-t", "-", "--format", "obj", "-o", "-"]), &demo_bytes);
+    ok(&o, "find-train sample --format obj -o -");
+    assert!(String::from_utf8_lossy(&o.stdout[..200]).lines().any(|l| l.starts_with("v ")), "not OBJ");
+    let o =
+        run(sample(&["--shape-sigma", "0,1", "-o", "-", "--output-format", "ply", "-t"]).arg(&demo_template));
+    assert_eq!(o.status.code(), Some(2), "{}", stderr(&o));
+    assert!(stderr(&o).contains("-o -"), "{}", stderr(&o));
+    // find-fit scan --scan -: the same fit as from the file.
+    let sampled_bytes = fs::read(d.join("s.ply")).unwrap();
+    let fit = |extra: &[&str]| {
+        let mut c = bin("find-fit");
+        c.args(["scan", "--steps", "5", "--samples", "300", "--register-steps", "10", "-q", "--model"])
+            .arg(&model);
+        c.arg("-t").arg(&demo_template).args(extra);
+        c
+    };
+    let o = run(fit(&["-o"]).arg(d.join("fit-file")).arg("--scan").arg(d.join("s.ply")));
+    ok(&o, "find-fit scan on a file");
+    let o = piped(fit(&["--scan", "-", "--format", "ply", "-o"]).arg(d.join("fit-stdin")), &sampled_bytes);
+    ok(&o, "find-fit scan --scan -");
+    for name in ["shape.npy", "pose.npy", "texture.npy", "registration.npy"] {
+        let a = find::io::npy::read_npy(&d.join("fit-file").join(name)).unwrap().to_f32_vec().unwrap();
+        let b = find::io::npy::read_npy(&d.join("fit-stdin").join(name)).unwrap().to_f32_vec().unwrap();
+        let worst = a.iter().zip(&b).map(|(x, y)| (x - y).abs()).fold(0.0, f32::max);
+        assert!(a.len() == b.len() && worst <= 1e-6, "find-fit scan --scan -: {name} differs by {worst}");
+    }
+    let o = run(bin("find-fit")
+        .args(["scan", "--scan", "-", "-t", "-", "--format", "ply", "--model"])
+        .arg(&model)
+        .arg("-o")
+        .arg(d.join("fit-x")));
+    assert_eq!(o.status.code(), Some(2), "{}", stderr(&o));
+    assert!(stderr(&o).contains("--template") && stderr(&o).contains("--scan"), "{}", stderr(&o));
+}

@@ -116,6 +116,9 @@ struct ScanArgs {
     #[command(flatten)]
     units: common::UnitsArg,
 
+    #[command(flatten)]
+    format: common::InputFormat,
+
     /// No messages or progress on stderr except errors.
     #[arg(short, long)]
     quiet: bool,
@@ -268,6 +271,9 @@ struct ImageArgs {
     #[arg(long)]
     force: bool,
 
+    #[command(flatten)]
+    format: common::InputFormat,
+
     /// No messages or progress on stderr except errors.
     #[arg(short, long)]
     quiet: bool,
@@ -313,7 +319,7 @@ fn cmd_images(a: ImageArgs) -> Result<ExitCode> {
     }
     let light = find::render::Light { direction: common::light_direction(&a.light)?, ..Default::default() };
     let model = TrainedModel::load(&a.model, &candle_core::Device::Cpu)?;
-    let template = common::read_mesh(&a.template, None)?;
+    let template = common::read_mesh(&a.template, a.format.get())?;
     let parts = match &a.parts {
         Some(dir) => {
             let p = find::parts::PartsModel::read(dir)?;
@@ -606,6 +612,7 @@ fn write_image_outputs(
 }
 
 fn cmd_scan(a: ScanArgs) -> Result<ExitCode> {
+    common::one_stdin(&[("--template", &a.template), ("--scan", &a.scan)])?;
     if a.steps == 0 || a.samples == 0 || !(a.lr.is_finite() && a.lr > 0.0) {
         return usage("--steps and --samples must be at least 1 and --lr positive");
     }
@@ -622,8 +629,9 @@ fn cmd_scan(a: ScanArgs) -> Result<ExitCode> {
         return cmd_scan_pca(&a);
     }
     let model = TrainedModel::load(&a.model, &candle_core::Device::Cpu)?;
-    let template = common::read_mesh(&a.template, None)?;
-    let scan = common::read_scan(&a.scan, None, a.units.get())?;
+    let (template_format, scan_format) = a.format.template_and_scans(&a.template);
+    let template = common::read_mesh(&a.template, template_format)?;
+    let scan = common::read_scan(&a.scan, scan_format, a.units.get())?;
     let options = ScanFitOptions {
         steps: a.steps,
         lr: a.lr,
@@ -688,9 +696,10 @@ fn cmd_scan_pca(a: &ScanArgs) -> Result<ExitCode> {
         return usage("--pca-prior must be a number ≥ 0");
     }
     let model = find::pca::PcaModel::read(&a.model)?;
-    let template = common::read_mesh(&a.template, None)?;
+    let (template_format, scan_format) = a.format.template_and_scans(&a.template);
+    let template = common::read_mesh(&a.template, template_format)?;
     model.check_template(&template, &a.template)?;
-    let mut scan = common::read_scan(&a.scan, None, a.units.get())?;
+    let mut scan = common::read_scan(&a.scan, scan_format, a.units.get())?;
     if a.right {
         find::train::dataset::mirror_y(&mut scan);
     }

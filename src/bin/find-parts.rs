@@ -99,6 +99,9 @@ struct BuildArgs {
     #[arg(long)]
     force: bool,
 
+    #[command(flatten)]
+    format: common::InputFormat,
+
     /// No progress bars or summary.
     #[arg(short, long)]
     quiet: bool,
@@ -162,7 +165,7 @@ fn cmd_build(a: BuildArgs) -> Result<ExitCode> {
     }
     common::check_parent(&a.output)?;
     let model = TrainedModel::load(&a.model, &candle_core::Device::Cpu)?;
-    let template = common::read_mesh(&a.template, None)?;
+    let template = common::read_mesh(&a.template, a.format.get())?;
     model.check_template(&template, &a.template)?;
     model.latents()?;
     let started = std::time::Instant::now();

@@ -155,6 +155,12 @@ struct Args {
     #[command(flatten)]
     units: common::UnitsArg,
 
+    #[command(flatten)]
+    format: common::InputFormat,
+
+    #[command(flatten)]
+    output_format: common::OutputFormat,
+
     /// No messages on stderr except errors.
     #[arg(short, long)]
     quiet: bool,
@@ -279,6 +285,12 @@ impl Config {
             return usage("say where the parameters go with -o PARAMS.npy (a folder with several scans)");
         };
         let batch = scans.len() > 1 || args.scans.is_some();
+        let mut inputs = vec![("--template", args.template.as_path())];
+        inputs.extend(scans.iter().map(|s| ("--scan", s.as_path())));
+        common::one_stdin(&inputs)?;
+        if batch && scans.iter().any(|s| common::is_stdio(s)) {
+            return usage("stdin (`--scan -`) is one scan: register several scans from files");
+        }
         if !batch {
             let job = Job {
                 scan: scans.remove(0),
@@ -318,8 +330,13 @@ impl Config {
 }
 
 /// Reads a mesh and checks it can be registered, naming the file and its role.
-fn read_checked(path: &Path, role: &str, units: find::units::Units) -> Result<Mesh> {
-    let mesh = common::read_scan(path, None, units)?;
+fn read_checked(
+    path: &Path,
+    role: &str,
+    format: Option<find::io::MeshFormat>,
+    units: find::units::Units,
+) -> Result<Mesh> {
+    let mesh = common::read_scan(path, format, units)?;
     register::check_mesh(&mesh).map_err(|e| e.at(role).with_path(path))?;
     Ok(mesh)
 }
@@ -330,10 +347,10 @@ fn run_job(
     template_path: &Path,
     job: &Job,
     options: &RegisterOptions,
-    units: find::units::Units,
+    io: &MeshIo,
     progress: &(dyn Fn() + Sync),
 ) -> Result<Registration> {
-    let scan = read_checked(&job.scan, "scan", units)?;
+    let scan = read_checked(&job.scan, "scan", io.scans, io.units)?;
     let r = register::register(template, &scan, options, progress).map_err(|e| e.with_path(&job.scan))?;
     let array = NpyArray::from_f32(r.params.to_f32_array().to_vec(), &[9])?;
     // The mesh from the parameters as written (float32), so the two files agree exactly.
@@ -347,10 +364,19 @@ fn run_job(
         common::stage_text(&mut outputs, side, &json)?;
     }
     if let (Some(path), Some(m)) = (&job.registered, &moved) {
-        common::stage_mesh(&mut outputs, path, None, m)?;
+        common::stage_mesh(&mut outputs, path, io.output, m)?;
     }
     outputs.commit()?;
     Ok(r)
+}
+
+/// The formats and units the meshes are read and written in.
+struct MeshIo {
+    /// The scans' format: `--format` unless the template is the one read from stdin.
+    scans: Option<find::io::MeshFormat>,
+    /// The registered template's format (`--output-format`, else `--format`).
+    output: Option<find::io::MeshFormat>,
+    units: find::units::Units,
 }
 
 fn run() -> Result<ExitCode> {
@@ -373,13 +399,16 @@ fn run() -> Result<ExitCode> {
     }
     // The template is one of ours or the user's own, in metres like the scans (--units is
     // the scans').
-    let template = read_checked(&args.template, "template", find::units::Units::Auto)?;
+    let (template_format, scans_format) = args.format.template_and_scans(&args.template);
+    let io =
+        MeshIo { scans: scans_format, output: args.output_format.or(&args.format), units: args.units.get() };
+    let template = read_checked(&args.template, "template", template_format, find::units::Units::Auto)?;
     let options = &config.options;
     match &config.plan {
         Plan::Apply(out) => {
             common::check_parent(out)?;
             let p = options.start.expect("--params was read");
-            common::write_mesh(out, None, &p.apply_mesh(options.convention, &template))?;
+            common::write_mesh(out, io.output, &p.apply_mesh(options.convention, &template))?;
             Ok(ExitCode::SUCCESS)
         }
         Plan::Register { jobs, batch: false } => {
@@ -390,7 +419,7 @@ fn run() -> Result<ExitCode> {
             }
             let started = std::time::Instant::now();
             let bar = common::progress(options.total_steps() as u64, "registering", quiet);
-            let r = run_job(&template, &args.template, job, options, args.units.get(), &|| bar.inc(1))?;
+            let r = run_job(&template, &args.template, job, options, &io, &|| bar.inc(1))?;
             bar.finish_and_clear();
             note(
                 TOOL,
@@ -418,7 +447,7 @@ fn run() -> Result<ExitCode> {
             let results: Vec<Result<Registration>> = jobs
                 .par_iter()
                 .map(|job| {
-                    let r = run_job(&template, &args.template, job, options, args.units.get(), &|| {});
+                    let r = run_job(&template, &args.template, job, options, &io, &|| {});
                     bar.inc(1);
                     r
                 })

@@ -101,6 +101,9 @@ struct Args {
     #[arg(short = 'j', long)]
     threads: Option<usize>,
 
+    #[command(flatten)]
+    output_format: common::OutputFormat,
+
     /// No messages or progress on stderr except errors.
     #[arg(short, long)]
     quiet: bool,
@@ -177,7 +180,7 @@ fn run() -> Result<ExitCode> {
             anyhow::bail!("{}: the file exists; fix: remove it or pass --force", args.output.display());
         }
         let mesh = synth::template(args.faces, args.slice_height)?;
-        common::write_mesh(&args.output, None, &mesh)?;
+        common::write_mesh(&args.output, args.output_format.get(), &mesh)?;
         let count = |n: &str| mesh.face_mask(n).map_or(0, |m| m.iter().filter(|&&x| x).count());
         note(
             TOOL,

@@ -342,6 +342,12 @@ struct SampleArgs {
     #[arg(long, value_name = "SHEET.png")]
     contact_sheet: Option<PathBuf>,
 
+    #[command(flatten)]
+    format: common::InputFormat,
+
+    #[command(flatten)]
+    output_format: common::OutputFormat,
+
     /// No messages on stderr except errors.
     #[arg(short, long)]
     quiet: bool,
@@ -847,6 +853,20 @@ fn codes_of_kind(
     Ok(out)
 }
 
+/// Where output `i` of `n` sampled meshes goes: `output` itself for one mesh, else
+/// OUT-000.ply, OUT-001.ply, … beside it (stdout holds one mesh only).
+fn numbered_output(output: &Path, i: usize, n: usize) -> Result<PathBuf> {
+    if n == 1 {
+        return Ok(output.to_path_buf());
+    }
+    if common::is_stdio(output) {
+        return usage(format!("{n} codes make {n} meshes, and stdout (`-o -`) holds one: give -o OUT.ply"));
+    }
+    let stem = output.file_stem().map(|s| s.to_string_lossy().into_owned()).unwrap_or_default();
+    let ext = output.extension().map(|s| s.to_string_lossy().into_owned()).unwrap_or("ply".into());
+    Ok(output.with_file_name(format!("{stem}-{i:03}.{ext}")))
+}
+
 fn cmd_sample(a: SampleArgs) -> Result<ExitCode> {
     common::check_parent(&a.output)?;
     if find::pca::is_pca_folder(&a.model) {
@@ -854,7 +874,7 @@ fn cmd_sample(a: SampleArgs) -> Result<ExitCode> {
     }
     let device = candle_core::Device::Cpu;
     let model = TrainedModel::load(&a.model, &device)?;
-    let template = common::read_mesh(&a.template, None)?;
+    let template = common::read_mesh(&a.template, a.format.get())?;
     model.check_template(&template, &a.template)?;
     let mut sets: Vec<(CodeSet, Placement)> = Vec::new();
     if let Some(id) = &a.scan {
@@ -881,13 +901,7 @@ fn cmd_sample(a: SampleArgs) -> Result<ExitCode> {
     let mut outputs = Vec::new();
     for (i, (codes, placement)) in sets.iter().enumerate() {
         let mesh = model.sample(&template, codes, placement)?;
-        let path = if sets.len() == 1 {
-            a.output.clone()
-        } else {
-            let stem = a.output.file_stem().map(|s| s.to_string_lossy().into_owned()).unwrap_or_default();
-            let ext = a.output.extension().map(|s| s.to_string_lossy().into_owned()).unwrap_or("ply".into());
-            a.output.with_file_name(format!("{stem}-{i:03}.{ext}"))
-        };
+        let path = numbered_output(&a.output, i, sets.len())?;
         outputs.push((path, mesh));
     }
     if let Some(sheet) = &a.contact_sheet {
@@ -898,7 +912,7 @@ fn cmd_sample(a: SampleArgs) -> Result<ExitCode> {
     // Every output staged first, renamed into place together at the end.
     let mut staged = common::Outputs::new();
     for (path, mesh) in &outputs {
-        common::stage_mesh(&mut staged, path, None, mesh)?;
+        common::stage_mesh(&mut staged, path, a.output_format.or(&a.format), mesh)?;
     }
     if let Some(sheet) = &a.contact_sheet {
         let meshes: Vec<find::Mesh> = outputs.iter().map(|(_, m)| m.clone()).collect();
@@ -1000,7 +1014,7 @@ fn cmd_sample_pca(a: SampleArgs) -> Result<ExitCode> {
     if a.registered {
         return usage("--registered is for FIND models: a PCA model keeps no scan centres");
     }
-    let template = common::read_mesh(&a.template, None)?;
+    let template = common::read_mesh(&a.template, a.format.get())?;
     model.check_template(&template, &a.template)?;
     let b = model.components.len();
     let codes: Vec<Vec<f32>> = if let Some(id) = &a.scan {
@@ -1031,14 +1045,8 @@ fn cmd_sample_pca(a: SampleArgs) -> Result<ExitCode> {
     for (i, z) in codes.iter().enumerate() {
         let mut mesh = model.mesh(z, None)?;
         mesh.keypoints = template.keypoints.clone();
-        let path = if codes.len() == 1 {
-            a.output.clone()
-        } else {
-            let stem = a.output.file_stem().map(|s| s.to_string_lossy().into_owned()).unwrap_or_default();
-            let ext = a.output.extension().map(|s| s.to_string_lossy().into_owned()).unwrap_or("ply".into());
-            a.output.with_file_name(format!("{stem}-{i:03}.{ext}"))
-        };
-        common::stage_mesh(&mut staged, &path, None, &mesh)?;
+        let path = numbered_output(&a.output, i, codes.len())?;
+        common::stage_mesh(&mut staged, &path, a.output_format.or(&a.format), &mesh)?;
         meshes.push(mesh);
     }
     if let Some(sheet) = &a.contact_sheet {

@@ -116,6 +116,18 @@ pub fn is_stdio(path: &Path) -> bool {
     path.as_os_str() == "-"
 }
 
+/// Refuses more than one input read from `-`: stdin can be read once. `inputs` are the
+/// flags and their paths.
+pub fn one_stdin(inputs: &[(&str, &Path)]) -> Result<()> {
+    let mut from_stdin = inputs.iter().filter(|(_, p)| is_stdio(p)).map(|(flag, _)| *flag);
+    match (from_stdin.next(), from_stdin.next()) {
+        (Some(a), Some(b)) => usage(format!(
+            "{a} and {b} both read stdin (`-`), which can be read once: give one of them as a file"
+        )),
+        _ => Ok(()),
+    }
+}
+
 /// A mesh format named on the command line (`--format`, `--output-format`).
 #[derive(Debug, Clone, Copy, PartialEq, Eq, clap::ValueEnum)]
 pub enum FormatName {
@@ -178,6 +190,17 @@ impl InputFormat {
     /// The named format, if any.
     pub fn get(&self) -> Option<MeshFormat> {
         self.format.map(MeshFormat::from)
+    }
+
+    /// For a tool that reads a template and scans: the formats to read (the template, the
+    /// scans) in. `--format` names the mesh read from stdin: the template when it is `-`,
+    /// else the scans (from stdin or files).
+    pub fn template_and_scans(&self, template: &Path) -> (Option<MeshFormat>, Option<MeshFormat>) {
+        if is_stdio(template) {
+            (self.get(), None)
+        } else {
+            (None, self.get())
+        }
     }
 }
 
