@@ -22,6 +22,8 @@
 # and for a folder of scans, registered to a template (9 parameters + JSON sidecar each):
 #   make register SCANS_IN=scans REG_OUT=out/reg TEMPLATE=template.obj [REG_FLAGS='--trim 0.05']
 #   make fit TARGETS_IN=targets FITS_OUT=out/fits MODEL=model FIT_TEMPLATE=template.obj (find-fit images)
+#   make fit-scans SCANS_OUT=out/sliced SCANFITS_OUT=out/scan-fits MODEL=model FIT_TEMPLATE=t.obj
+#                 (find-fit scan, then find-measure, on every sliced scan; docs/scale-out.md)
 # They run BIN (default target/release, built first). From a folder of your own, with the
 # tools installed: make -f /path/to/find/Makefile slice BIN=$$HOME/.local/bin SCANS_IN=scans
 # (with make -C, relative paths are read inside the checkout).
@@ -38,7 +40,7 @@ BIN     ?= $(RELEASE)
 TOOLS   := $(if $(filter $(RELEASE),$(BIN)),build,)
 DEMO    ?= out/demo
 
-.PHONY: all build install test venv corpus lint doc demo bench bench-slice bench-render bench-synth data data-preview resample register slice clean bench-venv train-demo bench-model fit measure-study bench-measure bench-train-scale paper
+.PHONY: all build install test venv corpus lint doc demo bench bench-slice bench-render bench-synth data data-preview resample register slice clean bench-venv train-demo bench-model fit measure-study bench-measure bench-train-scale paper fit-scans
 .DELETE_ON_ERROR:
 
 all: build
@@ -121,6 +123,9 @@ TRAIN_DATA  ?= out/data/sliced
 TRAIN_OUT   ?= out/train
 TRAIN_HELD  ?= 0001
 TRAIN_SCAN  ?= 0002-A
+# The scans `make data`'s slicing flags as much smaller than the others (0002-B, a strong
+# plantarflexion whose foot runs down the leg, keeps only its forefoot at 8 cm): left out.
+TRAIN_EXCLUDE ?= 0002-B
 TRAIN_FLAGS ?= --width 64 --steps 400 --refine-steps 100 --batch 2 --lr 1e-3 --refine-lr 5e-3 \
                --samples 2000 --texture-samples 500 --register-steps 200 --weight-smooth 100 --seed 0
 TRAIN_FIT_FLAGS ?= --steps 200 --lr 5e-3
@@ -134,7 +139,7 @@ train-demo: build
 	$(RELEASE)/find-synth --template -o $(TRAIN_OUT)/template-20k.ply --faces 20000 --slice-height $(SLICE_HEIGHT) --force
 	rm -rf $(TRAIN_OUT)/model $(TRAIN_OUT)/fitted
 	$(RELEASE)/find-train train --data $(TRAIN_DATA) --template $(TRAIN_OUT)/template-2k.ply -o $(TRAIN_OUT)/model \
-	    --exclude-feet $(TRAIN_HELD) $(TRAIN_FLAGS)
+	    --exclude-feet $(TRAIN_HELD) $(if $(TRAIN_EXCLUDE),--exclude-scans $(TRAIN_EXCLUDE)) $(TRAIN_FLAGS)
 	$(RELEASE)/find-train fit --model $(TRAIN_OUT)/model --data $(TRAIN_DATA) --feet $(TRAIN_HELD) \
 	    --template $(TRAIN_OUT)/template-2k.ply -o $(TRAIN_OUT)/fitted $(TRAIN_FIT_FLAGS)
 	$(RELEASE)/find-train sample --model $(TRAIN_OUT)/model --template $(TRAIN_OUT)/template-2k.ply --scan $(TRAIN_SCAN) -o $(TRAIN_OUT)/$(TRAIN_SCAN)-2k.ply
@@ -299,6 +304,18 @@ fit: $(patsubst $(TARGETS_IN)/%/cams.json,$(FITS_OUT)/%/fit.ply,$(FIT_SRC))
 $(FITS_OUT)/%/fit.ply: $(TARGETS_IN)/%/cams.json $$(wildcard $(TARGETS_IN)/%/masks/*.png) | $(TOOLS)
 	$(BIN)/find-fit images --model $(MODEL) -t $(FIT_TEMPLATE) --cameras $< --masks $(TARGETS_IN)/$*/masks \
 		-o $(FITS_OUT)/$* --force --quiet $(FIT_FLAGS)
+
+# Fit MODEL (on FIT_TEMPLATE) to every sliced scan of `make slice` and measure the fit:
+# SCANFITS_OUT/NAME/ (find-fit scan's outputs) and SCANFITS_OUT/NAME/measurements.json. With
+# `make -j N slice fit-scans` each scan goes through slice, fit and measure as soon as its
+# inputs are there (docs/scale-out.md).
+SCANFITS_OUT  ?= out/scan-fits
+SCANFIT_FLAGS ?=
+fit-scans: $(patsubst $(SCANS_OUT)/%,$(SCANFITS_OUT)/%/measurements.json,$(SLICE_DST))
+$(SCANFITS_OUT)/%/fit.ply: $(SCANS_OUT)/%.ply | $(TOOLS)
+	$(BIN)/find-fit scan --model $(MODEL) --template $(FIT_TEMPLATE) --scan $< -o $(@D) --force --quiet $(SCANFIT_FLAGS)
+$(SCANFITS_OUT)/%/measurements.json: $(SCANFITS_OUT)/%/fit.ply
+	$(BIN)/find-measure $< --json > $@.tmp && mv $@.tmp $@
 
 clean:
 	$(CARGO) clean

@@ -763,3 +763,45 @@ fn dash_reads_stdin_and_writes_stdout_in_every_tool() {
     assert_eq!(o.status.code(), Some(2), "{}", stderr(&o));
     assert!(stderr(&o).contains("--template") && stderr(&o).contains("--scan"), "{}", stderr(&o));
 }
+
+/// Issue 17 item 7: with stderr not a terminal (a log, `make` output) progress comes as a
+/// plain line every `FIND_PROGRESS_EVERY` seconds (default 10), naming the tool, the work,
+/// how far it is and how long is left; short work prints none, `-q` none at all.
+#[test]
+fn progress_is_a_line_every_few_seconds_in_a_log() {
+    let dir = tempdir();
+    let (t, s) = (dir.path().join("t.ply"), dir.path().join("s.ply"));
+    find::io::write_mesh(&t, &find::shapes::foot(10)).unwrap();
+    find::io::write_mesh(&s, &find::shapes::foot(14)).unwrap();
+    let register = |every: Option<&str>, quiet: bool| {
+        let mut c = bin("find-register");
+        c.arg("-t").arg(&t).arg("--scan").arg(&s).arg("-o").arg(dir.path().join("p.npy"));
+        c.args(["--steps", "1500", "--samples", "3000", "--no-init"]);
+        match every {
+            Some(e) => c.env("FIND_PROGRESS_EVERY", e),
+            None => c.env_remove("FIND_PROGRESS_EVERY"),
+        };
+        if quiet {
+            c.arg("-q");
+        }
+        let started = std::time::Instant::now();
+        let o = run(&mut c);
+        assert!(o.status.success(), "{}", stderr(&o));
+        (stderr(&o), started.elapsed().as_secs_f64())
+    };
+    let (log, seconds) = register(Some("0.05"), false);
+    let lines: Vec<&str> = log.lines().filter(|l| l.contains("elapsed")).collect();
+    assert!(seconds < 0.5 || lines.len() >= 2, "{seconds:.2} s, progress lines: {log}");
+    for l in &lines {
+        assert!(
+            l.starts_with("find-register: registering ") && l.contains("/1500 (") && l.contains("left"),
+            "{l}"
+        );
+    }
+    let (log, seconds) = register(None, false);
+    if seconds < 9.0 {
+        assert!(!log.contains("elapsed"), "a short run printed progress: {log}");
+    }
+    let (log, _) = register(Some("0.05"), true);
+    assert!(log.is_empty(), "-q: {log}");
+}

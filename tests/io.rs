@@ -45,7 +45,12 @@ fn assert_same_geometry(a: &Mesh, b: &Mesh, what: &str) {
 
 #[test]
 fn ply_round_trips_every_field_in_every_encoding() {
-    let m = rich_foot(10);
+    let mut m = rich_foot(10);
+    // UVs travel with their texture (without one, a coloured mesh's UVs are left out).
+    let img = find::io::image::RgbImage::from_fn(16, 8, |x, y| {
+        find::io::image::Rgb([x as u8 * 9, y as u8 * 17, 3])
+    });
+    m.texture = Some(Texture { path: "skin.png".into(), image: img.clone() });
     let dir = util::tempdir();
     for (enc, name) in [
         (PlyEncoding::Ascii, "a.ply"),
@@ -69,7 +74,7 @@ fn ply_round_trips_every_field_in_every_encoding() {
         assert_eq!(r.vertex_attributes, m.vertex_attributes, "{name}");
         assert_eq!(r.face_attributes, m.face_attributes, "{name}");
         assert_eq!(r.face_mask(CAP_ATTRIBUTE), m.face_mask(CAP_ATTRIBUTE));
-        assert!(r.texture.is_none());
+        assert_eq!(r.texture.as_ref().map(|t| &t.image), Some(&img), "{name}");
     }
 }
 
@@ -692,4 +697,202 @@ fn peer_reader_corpus() {
         eprintln!("  warned: {w}");
     }
     assert!(meshes >= 40, "{meshes} meshes compared");
+}
+
+/// What trimesh and pymeshlab read from `mesh` (tests/python/peer_outputs.py), with the
+/// arrays they read in `dir`.
+fn peers_read(py: &Path, mesh: &Path, dir: &Path, sidecars: &[std::path::PathBuf]) -> serde_json::Value {
+    let mut args: Vec<&dyn AsRef<std::ffi::OsStr>> = vec![&mesh, &dir];
+    for s in sidecars {
+        args.push(s);
+    }
+    util::json(&util::run_python(py, "peer_outputs.py", &args))
+}
+
+fn npy_f64(path: &Path) -> Vec<f64> {
+    npy::read_npy(path).unwrap().to_f64_vec().unwrap()
+}
+
+/// Issue 17 items 2 and 4: each kind of mesh the tools write, read by trimesh and pymeshlab
+/// as their users read files, gives what we wrote:
+/// - find-synth's scan (OBJ + MTL + PNG, a per-triangle texture atlas like Foot3D's):
+///   pymeshlab reads our vertices, faces, per-corner UVs (to 1e-6) and texture; trimesh
+///   with `merge_tex=True` reads one body of our vertices and the texture's size;
+/// - find-template-resample of the procedural foot (colours, UVs without a texture, the
+///   cap mask, keypoints) as PLY with `--sidecars`: trimesh shows it by its colours (ours,
+///   exactly as bytes) and pymeshlab reads them (to half a step); the cap mask is in
+///   trimesh's `_ply_raw` and, as numpy reads it, in `STEM.cap.npy`; the keypoints, as
+///   Python's csv module reads them, in `STEM.keypoints.csv`;
+/// - find-slice of the scan as PLY: the texture travels as `STEM.png` named by a
+///   `TextureFile` comment, which both read (pymeshlab: our per-corner UVs to 1e-6);
+/// - find-shapes as STL: both weld it to our vertex count.
+#[test]
+fn our_outputs_read_whole_in_trimesh_and_pymeshlab() {
+    let Some(py) = util::python() else { return };
+    let dir = util::tempdir();
+    let d = dir.path();
+    let ok = |o: std::process::Output, what: &str| {
+        assert!(o.status.success(), "{what}: {}", String::from_utf8_lossy(&o.stderr));
+    };
+    let corner_uvs = |m: &Mesh| -> Vec<Vec2> {
+        (0..m.face_count())
+            .flat_map(|f| (0..3).map(move |k| (f, k)))
+            .map(|(f, k)| corner_uv(m, f, k))
+            .collect()
+    };
+    let same_uvs = |wedge: &[f64], m: &Mesh, what: &str| {
+        let ours = corner_uvs(m);
+        assert_eq!(wedge.len(), 2 * ours.len(), "{what}: per-corner UV count");
+        let worst = ours
+            .iter()
+            .enumerate()
+            .map(|(i, uv)| (wedge[2 * i] as f32 - uv.x).abs().max((wedge[2 * i + 1] as f32 - uv.y).abs()))
+            .fold(0.0, f32::max);
+        assert!(worst <= 1e-6, "{what}: per-corner UVs differ by {worst}");
+    };
+    // The synthetic scan.
+    let data = d.join("data");
+    ok(
+        util::run(util::bin("find-synth").arg("-o").arg(&data).args(util::one_scan_synth_args(128))),
+        "find-synth",
+    );
+    let scan_path = data.join("0001/A/0001-A.obj");
+    let scan = io::read_mesh(&scan_path).unwrap();
+    let peers = d.join("scan-peers");
+    std::fs::create_dir(&peers).unwrap();
+    let r = peers_read(&py, &scan_path, &peers, &[]);
+    let (tm, ml) = (&r["trimesh"], &r["pymeshlab"]);
+    assert_eq!(ml["vertices"], scan.vertex_count(), "{r}");
+    assert_eq!(ml["faces"], scan.face_count(), "{r}");
+    assert_eq!(ml["textures"], serde_json::json!(["0001-A.png"]), "{r}");
+    same_uvs(&npy_f64(&peers.join("ml_wuv.npy")), &scan, "pymeshlab, the scan");
+    assert_eq!(tm["merged_vertices"], scan.vertex_count(), "{r}");
+    assert_eq!(tm["merged_bodies"], 1, "{r}");
+    let tex = scan.texture.as_ref().unwrap();
+    assert_eq!(tm["image"], serde_json::json!([tex.image.width(), tex.image.height()]), "{r}");
+
+    // The procedural foot resampled to PLY with its sidecars.
+    let foot_obj = d.join("foot.obj");
+    io::write_mesh(&foot_obj, &shapes::foot(24)).unwrap();
+    let foot_ply = d.join("foot.ply");
+    ok(
+        util::run(util::bin("find-template-resample").arg(&foot_obj).arg("-o").arg(&foot_ply).args([
+            "--faces",
+            "3000",
+            "--sidecars",
+            "-q",
+        ])),
+        "find-template-resample --sidecars",
+    );
+    let foot = io::read_mesh(&foot_ply).unwrap();
+    assert!(foot.uvs.is_none(), "UVs without a texture give way to the colours in PLY");
+    let (cap_npy, kp_csv) = (d.join("foot.cap.npy"), d.join("foot.keypoints.csv"));
+    let peers = d.join("foot-peers");
+    std::fs::create_dir(&peers).unwrap();
+    let r = peers_read(&py, &foot_ply, &peers, &[cap_npy.clone(), kp_csv.clone()]);
+    let (tm, ml) = (&r["trimesh"], &r["pymeshlab"]);
+    assert_eq!(tm["kind"], "vertex", "trimesh shows the foot by its colours: {tm}");
+    let tm_c = npy::read_npy(&peers.join("tm_c.npy")).unwrap();
+    let NpyData::U8(tm_c) = tm_c.data else { panic!("trimesh colours are not uint8") };
+    let ours = foot.colors.as_ref().unwrap();
+    assert_eq!(tm_c.len(), 4 * ours.len());
+    for (i, c) in ours.iter().enumerate() {
+        let want = (*c * 255.0).round();
+        assert_eq!(
+            [tm_c[4 * i] as f32, tm_c[4 * i + 1] as f32, tm_c[4 * i + 2] as f32],
+            want.to_array(),
+            "vertex {i}"
+        );
+    }
+    assert_eq!(ml["vertex_color"], true, "{ml}");
+    let ml_c = npy_f64(&peers.join("ml_c.npy"));
+    for (i, c) in ours.iter().enumerate() {
+        for k in 0..3 {
+            assert!((ml_c[4 * i + k] as f32 - c[k]).abs() <= 0.5 / 255.0 + 1e-6, "pymeshlab colour {i}");
+        }
+    }
+    let cap: Vec<usize> = foot
+        .face_mask(CAP_ATTRIBUTE)
+        .unwrap()
+        .iter()
+        .enumerate()
+        .filter(|(_, &m)| m)
+        .map(|(i, _)| i)
+        .collect();
+    assert!(cap.len() > 10);
+    assert_eq!(tm["ply_cap"], serde_json::json!(cap), "the cap as trimesh keeps it");
+    let side = &r["sidecars"];
+    assert_eq!(side[cap_npy.to_str().unwrap()], serde_json::json!(cap), "the cap sidecar as numpy reads it");
+    let rows = side[kp_csv.to_str().unwrap()].as_array().unwrap();
+    assert_eq!(rows.len(), 1);
+    assert_eq!(rows[0]["Model"], "FIND");
+    assert_eq!(rows[0].as_object().unwrap().len(), foot.keypoints.len() + 1);
+    for (name, v) in &foot.keypoints {
+        assert_eq!(rows[0][name], v.to_string(), "keypoint {name}");
+    }
+    // The sidecars read back through our own flags onto the mesh without them.
+    let mut bare = foot.clone();
+    bare.face_attributes.clear();
+    bare.keypoints.clear();
+    let bare_path = d.join("bare.ply");
+    io::write_mesh(&bare_path, &bare).unwrap();
+    let back = d.join("back.ply");
+    ok(
+        util::run(
+            util::bin("find-template-resample")
+                .arg(&bare_path)
+                .arg("-o")
+                .arg(&back)
+                .arg("--face-mask")
+                .arg(format!("cap={}", cap_npy.display()))
+                .arg("--keypoints")
+                .arg(&kp_csv)
+                .args(["--faces", &foot.face_count().to_string(), "-q"]),
+        ),
+        "find-template-resample reading the sidecars",
+    );
+    let back = io::read_mesh(&back).unwrap();
+    assert_eq!(back.face_count(), foot.face_count());
+    assert_eq!(back.face_mask(CAP_ATTRIBUTE), foot.face_mask(CAP_ATTRIBUTE));
+    assert_eq!(back.keypoints, foot.keypoints);
+    // --sidecars with the mesh on stdout is a usage error.
+    let o = util::run(util::bin("find-template-resample").arg(&foot_obj).args([
+        "-o",
+        "-",
+        "--output-format",
+        "ply",
+        "--sidecars",
+    ]));
+    assert_eq!(o.status.code(), Some(2), "{}", String::from_utf8_lossy(&o.stderr));
+
+    // The scan sliced to PLY: the texture beside it.
+    let sliced_path = d.join("sliced.ply");
+    ok(
+        util::run(util::bin("find-slice").arg(&scan_path).arg("-o").arg(&sliced_path).arg("-q")),
+        "find-slice",
+    );
+    assert!(d.join("sliced.png").is_file());
+    let sliced = io::read_mesh(&sliced_path).unwrap();
+    assert!(sliced.texture.is_some() && sliced.uvs.is_some());
+    let peers = d.join("sliced-peers");
+    std::fs::create_dir(&peers).unwrap();
+    let r = peers_read(&py, &sliced_path, &peers, &[]);
+    let (tm, ml) = (&r["trimesh"], &r["pymeshlab"]);
+    assert_eq!(ml["textures"], serde_json::json!(["sliced.png"]), "{r}");
+    assert_eq!(ml["vertices"], sliced.vertex_count(), "{r}");
+    same_uvs(&npy_f64(&peers.join("ml_wuv.npy")), &sliced, "pymeshlab, the sliced scan");
+    assert_eq!(tm["kind"], "texture", "{r}");
+    assert_eq!(tm["image"], serde_json::json!([tex.image.width(), tex.image.height()]), "{r}");
+    assert_eq!(tm["merged_vertices"], sliced.vertex_count(), "{r}");
+
+    // STL: both weld the corners back to our vertices.
+    let stl = d.join("foot.stl");
+    ok(util::run(util::bin("find-shapes").args(["foot", "--faces", "4000", "-o"]).arg(&stl)), "find-shapes");
+    let ours = io::read_mesh(&stl).unwrap();
+    let peers = d.join("stl-peers");
+    std::fs::create_dir(&peers).unwrap();
+    let r = peers_read(&py, &stl, &peers, &[]);
+    assert_eq!(r["trimesh"]["merged_vertices"], ours.vertex_count(), "{r}");
+    assert_eq!(r["pymeshlab"]["vertices"], ours.vertex_count(), "{r}");
+    assert_eq!(r["pymeshlab"]["faces"], ours.face_count(), "{r}");
 }

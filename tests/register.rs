@@ -455,3 +455,103 @@ fn tool_applies_given_parameters_without_a_scan() {
         assert!(a.distance(want.apply(Convention::RowVector, *b)) < 1e-6);
     }
 }
+
+/// Issue 17 item 7: `--overlay` draws the scan (grey) and the registered template (orange)
+/// over each other from three sides, blended where both cover a pixel: after the
+/// registration the blend covers more than 80 % of the feet's pixels in every view, and
+/// without it (`--no-init --steps 0`, the template where it started) under 50 %; with
+/// several scans it is a folder of NAME.png; `-` and an overlay without a scan are usage
+/// errors.
+#[test]
+fn overlay_shows_the_scan_and_the_registered_template_together() {
+    let dir = tempdir();
+    let (t, s) = write_pair(dir.path(), &truth());
+    let overlay = |png: &Path, extra: &[&str]| {
+        let o = run(bin("find-register")
+            .arg("--template")
+            .arg(&t)
+            .arg("--scan")
+            .arg(&s)
+            .arg("-o")
+            .arg(dir.path().join("reg.npy"))
+            .arg("--overlay")
+            .arg(png)
+            .args(extra));
+        assert!(o.status.success(), "{}", stderr(&o));
+        let img = image::open(png).unwrap().to_rgb8();
+        assert_eq!((img.width(), img.height()), (960, 320));
+        // Per view, the share of the covered pixels that are the blend: grey has b ≈ r,
+        // orange b ≈ 0.15 r, their mean b ≈ 0.53 r.
+        (0..3)
+            .map(|v| {
+                let (mut blend, mut covered) = (0usize, 0usize);
+                for y in 0..320 {
+                    for x in 320 * v..320 * (v + 1) {
+                        let [r, _, b] = img.get_pixel(x, y).0.map(f64::from);
+                        if r < 20.0 {
+                            continue;
+                        }
+                        covered += 1;
+                        blend += (0.38..0.7).contains(&(b / r)) as usize;
+                    }
+                }
+                assert!(covered > 5000, "view {v}: {covered} pixels covered");
+                blend as f64 / covered as f64
+            })
+            .collect::<Vec<f64>>()
+    };
+    let good = overlay(&dir.path().join("overlay.png"), &FAST);
+    let bad = overlay(
+        &dir.path().join("unregistered.png"),
+        &["--no-init", "--steps", "0", "--max-distance-mm", "1000"],
+    );
+    for v in 0..3 {
+        assert!(
+            good[v] > 0.8 && bad[v] < 0.5,
+            "view {v}: blend {:.2} registered, {:.2} not",
+            good[v],
+            bad[v]
+        );
+    }
+    // Several scans: a folder with one picture per scan.
+    let s2 = dir.path().join("scan2.ply");
+    std::fs::copy(&s, &s2).unwrap();
+    let o = run(bin("find-register")
+        .arg("--template")
+        .arg(&t)
+        .arg("--scan")
+        .arg(&s)
+        .arg("--scan")
+        .arg(&s2)
+        .arg("-o")
+        .arg(dir.path().join("params"))
+        .arg("--overlay")
+        .arg(dir.path().join("overlays"))
+        .args(FAST));
+    assert!(o.status.success(), "{}", stderr(&o));
+    for n in ["scan.png", "scan2.png"] {
+        assert!(dir.path().join("overlays").join(n).is_file(), "{n}");
+    }
+    for bad in [
+        vec![
+            "--scan".into(),
+            s.display().to_string(),
+            "-o".into(),
+            "x.npy".into(),
+            "--overlay".into(),
+            "-".into(),
+        ],
+        vec![
+            "--params".into(),
+            dir.path().join("reg.npy").display().to_string(),
+            "--registered".into(),
+            "r.ply".into(),
+            "--overlay".into(),
+            "o.png".into(),
+        ],
+    ] {
+        let o = run(bin("find-register").arg("--template").arg(&t).args(&bad));
+        assert_eq!(o.status.code(), Some(2), "{bad:?}: {}", stderr(&o));
+        assert!(stderr(&o).contains("--overlay"), "{}", stderr(&o));
+    }
+}

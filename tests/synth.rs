@@ -581,3 +581,74 @@ fn heel_referenced_slice_keeps_a_plantarflexed_foot() {
     assert!(heel > 1.3 * lowest, "heel {heel} vs lowest {lowest}");
     assert!(heel < t_heel, "plantarflexed {heel} vs T-pose {t_heel}");
 }
+
+/// Issue 17 item 7: `find-synth --slice` flags (on stderr, even with `-q`) a scan whose
+/// sliced area is far under the others' — here one scan of four narrowed and shortened to
+/// 60 % in X and Y (the leg's height kept), standing in for a scan cut down to its
+/// forefoot — naming it and the
+/// `--exclude-scans` that leaves it out; find-train's selection then refuses a name that
+/// is not in the dataset.
+#[test]
+fn slicing_flags_a_scan_much_smaller_than_the_others() {
+    let dir = tempdir();
+    let raw = dir.path().join("raw");
+    let o = bin("find-synth")
+        .arg("-o")
+        .arg(&raw)
+        .args([
+            "--subjects",
+            "2",
+            "--scans-per-subject",
+            "2",
+            "--faces",
+            "3000",
+            "--texture-size",
+            "64",
+            "-q",
+        ])
+        .output()
+        .unwrap();
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let victim = raw.join("0002/A/0002-A.obj");
+    let mut m = find::io::read_mesh(&victim).unwrap();
+    let c = m.positions.iter().copied().sum::<Vec3>() / m.vertex_count() as f32;
+    for p in &mut m.positions {
+        *p = c + (*p - c) * Vec3::new(0.6, 0.6, 1.0);
+    }
+    find::io::write_mesh(&victim, &m).unwrap();
+    let out = dir.path().join("sliced");
+    let o = bin("find-synth").arg("--slice").arg(&raw).arg("-o").arg(&out).arg("-q").output().unwrap();
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let err = String::from_utf8_lossy(&o.stderr);
+    let warnings: Vec<&str> = err.lines().filter(|l| l.contains("warning")).collect();
+    // Exactly the scans under 75 % of the median sliced area (as recorded in the
+    // annotations) are named, the shrunk one among them.
+    let doc = crate::util::json(&std::fs::read_to_string(out.join("annotations.json")).unwrap());
+    let areas: Vec<(String, f64)> = doc["data"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .map(|e| {
+            let name = format!("{}-{}", e["Foot ID"].as_str().unwrap(), e["Scan ID"].as_str().unwrap());
+            (name, e["sliced"]["area_m2"].as_f64().unwrap())
+        })
+        .collect();
+    let mut sorted: Vec<f64> = areas.iter().map(|a| a.1).collect();
+    sorted.sort_by(f64::total_cmp);
+    let median = sorted[sorted.len() / 2];
+    for (name, area) in &areas {
+        let named = warnings
+            .iter()
+            .any(|w| w.contains(&format!("{name}:")) && w.contains(&format!("--exclude-scans {name}")));
+        assert_eq!(named, *area < 0.75 * median, "{name}: {area} m² against the median {median}: {err}");
+    }
+    assert!(warnings.iter().any(|w| w.contains("0002-A:")), "the shrunk scan is not flagged: {err}");
+    let ann = find::train::dataset::Annotations::read(&out).unwrap();
+    let mut sel =
+        find::train::dataset::Selection { exclude_scans: vec!["0002-A".into()], ..Default::default() };
+    let kept: Vec<String> = sel.apply(&ann).unwrap().iter().map(|e| e.name()).collect();
+    assert_eq!(kept, ["0001-A", "0001-B", "0002-B"]);
+    assert_eq!(warnings.len(), areas.iter().filter(|a| a.1 < 0.75 * median).count());
+    sel.exclude_scans = vec!["0009-Z".into()];
+    assert!(sel.apply(&ann).unwrap_err().to_string().contains("0009-Z"));
+}

@@ -464,6 +464,7 @@ fn files_of(dir: &Path) -> Vec<(String, Vec<u8>)> {
         "texture.npy",
         "registration.npy",
         "log.csv",
+        "curves.png",
         "codes.json",
     ]
     .iter()

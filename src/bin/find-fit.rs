@@ -477,7 +477,7 @@ fn fit_job(
         }
     }
     let started = std::time::Instant::now();
-    let mut bar = common::progress(0, "", !show_progress);
+    let mut bar = common::no_progress();
     let mut start_iou = 0.0;
     let fit = fit_images(
         model,
@@ -545,7 +545,9 @@ fn write_image_outputs(
         .zip(&fit.silhouettes)
         .map(|(m, s)| (m.width, m.height, find::fit::images::overlay(m, s)))
         .collect();
-    let (w, h, px) = find::render::png::contact_sheet(&views);
+    let labels: Vec<String> =
+        fit.views.iter().enumerate().map(|(k, v)| format!("view {k} IoU {:.3}", v.iou)).collect();
+    let (w, h, px) = find::render::png::labelled_sheet(&views, &labels);
     common::stage(&mut outputs, &path("overlay.png"), |tmp| {
         Ok(find::render::png::write_png8(tmp, w, h, 3, &px)?)
     })?;
@@ -650,14 +652,14 @@ fn cmd_scan(a: ScanArgs) -> Result<ExitCode> {
     let name = a.output.file_name().map(|n| n.to_string_lossy().into_owned()).unwrap_or_else(|| "fit".into());
     let work = parent.join(format!(".{name}.fit-{}", std::process::id()));
     let started = std::time::Instant::now();
-    let mut bar = common::progress(0, "", a.quiet);
+    let mut bar = common::no_progress();
     let quiet = a.quiet;
     let (template, scan) =
         (MeshFile { mesh: &template, path: &a.template }, MeshFile { mesh: &scan, path: &a.scan });
     let fit = fit_scan(&model, template, scan, &options, &work, &mut |e| match e {
         Event::RegisterStart(_) => {
             bar.finish_and_clear();
-            bar = common::progress(1, "registering", quiet);
+            bar = common::spinner("registering", quiet);
         }
         Event::StageStart(_, done, all) => {
             bar.finish_and_clear();

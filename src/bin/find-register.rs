@@ -86,6 +86,12 @@ struct Args {
     #[arg(long, value_name = "MESH|DIR")]
     registered: Option<PathBuf>,
 
+    /// Also write a picture of the scan (grey) and the registered template (orange) together,
+    /// from both sides and from above (a PNG; with several scans, a folder that gets
+    /// NAME.png for each scan NAME.ply): patches of both colours mean a close fit.
+    #[arg(long, value_name = "PNG|DIR")]
+    overlay: Option<PathBuf>,
+
     /// Start from these parameters (9 values, NPY) instead of the initialisation; without
     /// a scan, only apply them (with --registered).
     #[arg(long, value_name = "PARAMS.npy")]
@@ -173,6 +179,7 @@ struct Job {
     params: PathBuf,
     sidecar: Option<PathBuf>,
     registered: Option<PathBuf>,
+    overlay: Option<PathBuf>,
 }
 
 /// What to do, after the cross-flag checks.
@@ -269,6 +276,12 @@ impl Config {
             }
             scans.extend(scans_in_dir);
         }
+        if args.overlay.as_deref().is_some_and(common::is_stdio) {
+            return usage("--overlay writes a PNG file (or a folder with several scans), not stdout");
+        }
+        if scans.is_empty() && args.overlay.is_some() {
+            return usage("--overlay shows a scan beside the registered template: give the scan with --scan");
+        }
         if scans.is_empty() {
             return match (&args.params, &args.registered, &args.output) {
                 (Some(_), Some(out), None) => Ok(Config { options, plan: Plan::Apply(out.clone()) }),
@@ -297,6 +310,7 @@ impl Config {
                 sidecar: sidecar_of(&output),
                 params: output,
                 registered: args.registered.clone(),
+                overlay: args.overlay.clone(),
             };
             if job.registered.as_deref().is_some_and(common::is_stdio) && common::is_stdio(&job.params) {
                 return usage("only one of -o and --registered can be stdout");
@@ -322,6 +336,7 @@ impl Config {
                 sidecar: sidecar_of(&params),
                 params,
                 registered: args.registered.as_ref().map(|d| d.join(format!("{stem}.ply"))),
+                overlay: args.overlay.as_ref().map(|d| d.join(format!("{stem}.png"))),
                 scan,
             });
         }
@@ -355,7 +370,11 @@ fn run_job(
     let array = NpyArray::from_f32(r.params.to_f32_array().to_vec(), &[9])?;
     // The mesh from the parameters as written (float32), so the two files agree exactly.
     let written = Params::from_values(&r.params.to_f32_array().map(f64::from))?;
-    let moved = job.registered.as_ref().map(|_| written.apply_mesh(options.convention, template));
+    let moved = job
+        .registered
+        .as_ref()
+        .or(job.overlay.as_ref())
+        .map(|_| written.apply_mesh(options.convention, template));
     let json = serde_json::to_string_pretty(&r.sidecar(TOOL, template_path, &job.scan, options))? + "\n";
     // The job's outputs staged first, renamed into place together.
     let mut outputs = common::Outputs::new();
@@ -365,6 +384,11 @@ fn run_job(
     }
     if let (Some(path), Some(m)) = (&job.registered, &moved) {
         common::stage_mesh(&mut outputs, path, io.output, m)?;
+        io.sidecars.stage_sidecars(&mut outputs, path, m)?;
+    }
+    if let (Some(path), Some(m)) = (&job.overlay, &moved) {
+        let (w, h, px) = find::render::preview::pair_views(&scan, m, 320)?;
+        common::stage(&mut outputs, path, |tmp| Ok(find::render::png::write_png8(tmp, w, h, 3, &px)?))?;
     }
     outputs.commit()?;
     Ok(r)
@@ -376,6 +400,8 @@ struct MeshIo {
     scans: Option<find::io::MeshFormat>,
     /// The registered template's format (`--output-format`, else `--format`).
     output: Option<find::io::MeshFormat>,
+    /// `--sidecars` beside the registered template.
+    sidecars: common::OutputFormat,
     units: find::units::Units,
 }
 
@@ -400,22 +426,30 @@ fn run() -> Result<ExitCode> {
     // The template is one of ours or the user's own, in metres like the scans (--units is
     // the scans').
     let (template_format, scans_format) = args.format.template_and_scans(&args.template);
-    let io =
-        MeshIo { scans: scans_format, output: args.output_format.or(&args.format), units: args.units.get() };
+    let io = MeshIo {
+        scans: scans_format,
+        output: args.output_format.or(&args.format),
+        sidecars: args.output_format.clone(),
+        units: args.units.get(),
+    };
     let template = read_checked(&args.template, "template", template_format, find::units::Units::Auto)?;
     let options = &config.options;
     match &config.plan {
         Plan::Apply(out) => {
             common::check_parent(out)?;
             let p = options.start.expect("--params was read");
-            common::write_mesh(out, io.output, &p.apply_mesh(options.convention, &template))?;
+            let moved = p.apply_mesh(options.convention, &template);
+            let mut outputs = common::Outputs::new();
+            common::stage_mesh(&mut outputs, out, io.output, &moved)?;
+            io.sidecars.stage_sidecars(&mut outputs, out, &moved)?;
+            outputs.commit()?;
             Ok(ExitCode::SUCCESS)
         }
         Plan::Register { jobs, batch: false } => {
             let job = &jobs[0];
             common::check_parent(&job.params)?;
-            if let Some(r) = &job.registered {
-                common::check_parent(r)?;
+            for p in job.registered.iter().chain(&job.overlay) {
+                common::check_parent(p)?;
             }
             let started = std::time::Instant::now();
             let bar = common::progress(options.total_steps() as u64, "registering", quiet);
@@ -439,7 +473,7 @@ fn run() -> Result<ExitCode> {
             let out = args.output.as_ref().expect("checked");
             std::fs::create_dir_all(out)
                 .with_context(|| format!("{}: cannot create the folder", out.display()))?;
-            if let Some(dir) = &args.registered {
+            for dir in args.registered.iter().chain(&args.overlay) {
                 std::fs::create_dir_all(dir)
                     .with_context(|| format!("{}: cannot create the folder", dir.display()))?;
             }

@@ -431,7 +431,10 @@ fn run() -> Result<ExitCode> {
         }
         if let Some(sheet) = &a.contact_sheet {
             let views: Vec<_> = rendered.iter().map(|r| r.preview(a.mode.into())).collect();
-            let (w, h, px) = png::contact_sheet(&views);
+            let centre = mesh.bounds().map(|(lo, hi)| ((lo + hi) * 0.5).as_dvec3()).unwrap_or_default();
+            let labels: Vec<String> =
+                cams.iter().enumerate().map(|(k, c)| view_label(k, c, centre)).collect();
+            let (w, h, px) = png::labelled_sheet(&views, &labels);
             common::stage(&mut outputs, sheet, |tmp| Ok(png::write_png8(tmp, w, h, 3, &px)?))?;
         }
         if let Some(p) = &a.write_cameras {
@@ -454,6 +457,15 @@ fn run() -> Result<ExitCode> {
         ),
     );
     Ok(ExitCode::SUCCESS)
+}
+
+/// A contact-sheet label: the view's number and where its camera looks from, as azimuth
+/// (degrees from +X towards +Y) and elevation (degrees above the XY plane) about `centre`.
+fn view_label(k: usize, cam: &camera::Camera, centre: glam::DVec3) -> String {
+    let d = glam::DVec3::from_array(cam.eye) - centre;
+    let azimuth = d.y.atan2(d.x).to_degrees();
+    let elevation = (d.z / d.length().max(1e-12)).clamp(-1.0, 1.0).asin().to_degrees();
+    format!("{k}: az {azimuth:.0} el {elevation:.0}")
 }
 
 fn main() -> ExitCode {

@@ -75,7 +75,10 @@ fn run() -> Result<ExitCode> {
             shapes::torus(1.0, 0.35, 2 * m, m)
         }
     };
-    common::write_mesh(&args.output, args.output_format.get(), &mesh)?;
+    let mut outputs = common::Outputs::new();
+    common::stage_mesh(&mut outputs, &args.output, args.output_format.get(), &mesh)?;
+    args.output_format.stage_sidecars(&mut outputs, &args.output, &mesh)?;
+    outputs.commit()?;
     Ok(ExitCode::SUCCESS)
 }
 

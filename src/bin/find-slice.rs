@@ -189,6 +189,7 @@ fn run() -> Result<ExitCode> {
     // Every output staged first, renamed into place together at the end.
     let mut outputs = common::Outputs::new();
     common::stage_mesh(&mut outputs, &args.output, out_format, &out_mesh)?;
+    args.output_format.stage_sidecars(&mut outputs, &args.output, &out_mesh)?;
     if let (Some(t), Some(side)) = (&args.transform, &config.sidecar) {
         let m = sliced.matrix();
         // Row-major 4×4, as numpy reads it.

@@ -180,7 +180,10 @@ fn run() -> Result<ExitCode> {
             anyhow::bail!("{}: the file exists; fix: remove it or pass --force", args.output.display());
         }
         let mesh = synth::template(args.faces, args.slice_height)?;
-        common::write_mesh(&args.output, args.output_format.get(), &mesh)?;
+        let mut outputs = common::Outputs::new();
+        common::stage_mesh(&mut outputs, &args.output, args.output_format.get(), &mesh)?;
+        args.output_format.stage_sidecars(&mut outputs, &args.output, &mesh)?;
+        outputs.commit()?;
         let count = |n: &str| mesh.face_mask(n).map_or(0, |m| m.iter().filter(|&&x| x).count());
         note(
             TOOL,
@@ -224,6 +227,16 @@ fn run() -> Result<ExitCode> {
                 s.dropped_keypoints
             ),
         );
+        // Said even with --quiet: a scan this small would mislead training.
+        for (name, area, median) in &s.small {
+            eprintln!(
+                "{TOOL}: warning: {name}: {:.0} cm² after slicing, under {:.0} % of the median {:.0} cm² \
+                 (cut to its forefoot, or a partial scan?); leave it out of training with --exclude-scans {name}",
+                area * 1e4,
+                synth::dataset::SMALL_SCAN_FRACTION * 100.0,
+                median * 1e4
+            );
+        }
         preview(&args)?;
         return Ok(ExitCode::SUCCESS);
     }

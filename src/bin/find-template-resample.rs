@@ -220,13 +220,14 @@ fn run() -> Result<ExitCode> {
     }
     let in_faces = mesh.face_count();
     let started = std::time::Instant::now();
-    let bar = common::progress(1, "resampling", quiet);
+    let bar = common::spinner("resampling", quiet);
     let resampled: Resampled = remesh::resample(&mesh, config.plan, &config.decimate_options())
         .map_err(|e| e.with_path(&args.input))?;
     bar.finish_and_clear();
     // Every output staged first, renamed into place together at the end.
     let mut outputs = common::Outputs::new();
     common::stage_mesh(&mut outputs, &args.output, out_format, &resampled.mesh)?;
+    args.output_format.stage_sidecars(&mut outputs, &args.output, &resampled.mesh)?;
     if let Some(map) = &args.map {
         common::stage_npy(&mut outputs, map, &resampled.map.to_npy())?;
     }

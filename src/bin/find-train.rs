@@ -88,6 +88,11 @@ struct ScanSelection {
     #[arg(long, value_delimiter = ',', value_name = "ID,…")]
     exclude_feet: Vec<String>,
 
+    /// Leave these scans out, as FOOT-SCAN ("0002-A,0005-C"): e.g. the ones find-synth
+    /// --slice flags as much smaller than the others.
+    #[arg(long, value_delimiter = ',', value_name = "FOOT-SCAN,…")]
+    exclude_scans: Vec<String>,
+
     /// At most this many scans (the first in the annotation order).
     #[arg(long, value_name = "N")]
     max_scans: Option<usize>,
@@ -105,6 +110,7 @@ impl ScanSelection {
             left_only: self.left_only,
             feet: self.feet.clone(),
             exclude_feet: self.exclude_feet.clone(),
+            exclude_scans: self.exclude_scans.clone(),
             max_scans: self.max_scans,
         }
     }
@@ -523,7 +529,7 @@ static SKIPPED: std::sync::OnceLock<Vec<String>> = std::sync::OnceLock::new();
 
 fn drive(mut trainer: Trainer, out: &Path, plan: &Plan, quiet: bool) -> Result<ExitCode> {
     let started = std::time::Instant::now();
-    let mut bar = common::progress(0, "", quiet);
+    let mut bar = common::no_progress();
     let mut stage_started = std::time::Instant::now();
     let mut events = |e: Event| match e {
         Event::RegisterStart(n) => {
@@ -853,6 +859,14 @@ fn codes_of_kind(
     Ok(out)
 }
 
+/// A contact-sheet label: the file name of the sampled mesh (`s-003`; `stdout` for `-`).
+fn sheet_label(path: &Path) -> String {
+    if common::is_stdio(path) {
+        return "stdout".into();
+    }
+    path.file_stem().map(|s| s.to_string_lossy().into_owned()).unwrap_or_default()
+}
+
 /// Where output `i` of `n` sampled meshes goes: `output` itself for one mesh, else
 /// OUT-000.ply, OUT-001.ply, … beside it (stdout holds one mesh only).
 fn numbered_output(output: &Path, i: usize, n: usize) -> Result<PathBuf> {
@@ -913,10 +927,12 @@ fn cmd_sample(a: SampleArgs) -> Result<ExitCode> {
     let mut staged = common::Outputs::new();
     for (path, mesh) in &outputs {
         common::stage_mesh(&mut staged, path, a.output_format.or(&a.format), mesh)?;
+        a.output_format.stage_sidecars(&mut staged, path, mesh)?;
     }
     if let Some(sheet) = &a.contact_sheet {
         let meshes: Vec<find::Mesh> = outputs.iter().map(|(_, m)| m.clone()).collect();
-        let (w, h, px) = find::render::preview_sheet(&meshes, 256)?;
+        let labels: Vec<String> = outputs.iter().map(|(p, _)| sheet_label(p)).collect();
+        let (w, h, px) = find::render::preview_sheet(&meshes, &labels, 256)?;
         common::stage(&mut staged, sheet, |tmp| Ok(find::render::png::write_png8(tmp, w, h, 3, &px)?))?;
     }
     staged.commit()?;
@@ -1047,13 +1063,17 @@ fn cmd_sample_pca(a: SampleArgs) -> Result<ExitCode> {
         mesh.keypoints = template.keypoints.clone();
         let path = numbered_output(&a.output, i, codes.len())?;
         common::stage_mesh(&mut staged, &path, a.output_format.or(&a.format), &mesh)?;
+        a.output_format.stage_sidecars(&mut staged, &path, &mesh)?;
         meshes.push(mesh);
     }
     if let Some(sheet) = &a.contact_sheet {
         if sheet.extension().is_none_or(|e| !e.eq_ignore_ascii_case("png")) {
             return usage("--contact-sheet must be a .png file");
         }
-        let (w, h, px) = find::render::preview_sheet(&meshes, 256)?;
+        let labels: Vec<String> = (0..meshes.len())
+            .map(|i| sheet_label(&numbered_output(&a.output, i, meshes.len()).unwrap_or_default()))
+            .collect();
+        let (w, h, px) = find::render::preview_sheet(&meshes, &labels, 256)?;
         common::stage(&mut staged, sheet, |tmp| Ok(find::render::png::write_png8(tmp, w, h, 3, &px)?))?;
     }
     staged.commit()?;

@@ -16,6 +16,7 @@ pub mod names;
 pub mod npy;
 pub mod obj;
 pub mod ply;
+pub mod sidecar;
 pub mod stl;
 
 pub use atomic::{write_atomic, write_text, Outputs};
@@ -157,7 +158,8 @@ pub fn read_mesh_from(reader: &mut dyn BufRead, format: MeshFormat, name: &Path)
 
 /// Writes a mesh to a file, choosing the format from its extension. PLY is written as
 /// binary little-endian, STL binary. An OBJ with a texture also writes `<stem>.mtl` and the
-/// texture image (PNG) beside it, named from the OBJ's stem.
+/// texture image (PNG) beside it, named from the OBJ's stem; a PLY with a texture writes
+/// `<stem>.png`, named by its `TextureFile` comment.
 pub fn write_mesh(path: &Path, mesh: &Mesh) -> Result<()> {
     write_mesh_as(path, mesh, MeshFormat::from_path(path)?, PlyEncoding::BinaryLittleEndian)
 }
@@ -167,9 +169,7 @@ pub fn write_mesh(path: &Path, mesh: &Mesh) -> Result<()> {
 pub fn stage_mesh(outputs: &mut Outputs, path: &Path, format: MeshFormat, mesh: &Mesh) -> Result<()> {
     match format {
         MeshFormat::Obj => obj::stage_obj(outputs, path, mesh),
-        MeshFormat::Ply => {
-            outputs.stage(path, |tmp| ply::write_ply(tmp, mesh, PlyEncoding::BinaryLittleEndian))
-        }
+        MeshFormat::Ply => ply::stage_ply(outputs, path, mesh, PlyEncoding::BinaryLittleEndian),
         MeshFormat::Stl => outputs.stage(path, |tmp| stl::write_stl(tmp, mesh)),
     }
     .map_err(|e| e.with_path(path))

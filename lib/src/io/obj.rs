@@ -643,15 +643,23 @@ fn load_texture(folder: &Path, mtllibs: &[(String, usize)], used: &[String]) -> 
         )
         .with_fix("put the texture image beside the MTL file, or remove the map_Kd line"));
     };
-    let image = image::open(tex_path)
+    read_texture_image(tex_path).map(Some)
+}
+
+/// Reads a texture image (PNG or JPEG) as RGB.
+pub(crate) fn read_texture_image(path: &Path) -> Result<Texture> {
+    if !path.is_file() {
+        return Err(Error::new(crate::error::ErrorKind::Io, "the texture image is missing").with_path(path));
+    }
+    let image = image::open(path)
         .map_err(|e| {
             Error::parse(format!("cannot read the texture image: {e}"))
-                .with_path(tex_path)
+                .with_path(path)
                 .with_source(e)
                 .with_fix("give a PNG or JPEG texture")
         })?
         .to_rgb8();
-    Ok(Some(Texture { path: tex_path.clone(), image }))
+    Ok(Texture { path: path.to_path_buf(), image })
 }
 
 /// Writes an OBJ file, plus its MTL and texture PNG beside it when the mesh has a texture
@@ -699,7 +707,7 @@ fn material_files<'m>(
     Some((mtl_name.clone(), dir.join(&mtl_name), mtl, dir.join(&png_name), tex))
 }
 
-fn save_texture(image: &image::RgbImage, path: &Path) -> Result<()> {
+pub(crate) fn save_texture(image: &image::RgbImage, path: &Path) -> Result<()> {
     image.save_with_format(path, image::ImageFormat::Png).map_err(|e| {
         Error::new(crate::error::ErrorKind::Io, format!("cannot write the texture: {e}"))
             .with_path(path)

@@ -25,13 +25,17 @@
 //!   attribute `name` with `dim` components. List properties other than the above and
 //!   other elements (`edge`, `material`, …) are skipped.
 //! - Header comments `comment find-keypoint <vertex> <name>` become [`Mesh::keypoints`].
-//!   Textures are not read from PLY (MeshLab's `TextureFile` comment is ignored): use OBJ.
+//! - `comment TextureFile <name>` (MeshLab's convention): the texture image, read from
+//!   beside the file by [`read_ply`] (not from a stream), when the mesh has UVs.
 //!
 //! # What is written
 //!
 //! `x y z` float, `nx ny nz` float, `red green blue` uchar (colours are rounded to
 //! 1/255), UVs as per-vertex `s t` when every vertex has one UV, else as a per-corner
-//! `texcoord` list; `vertex_indices` as `list uchar int`; every attribute as a float, int
+//! `texcoord` list, with the texture as `<stem>.png` and `comment TextureFile` by
+//! [`write_ply`]. UVs are left out when no texture is written with them and the mesh has
+//! vertex colours: viewers (trimesh) show a PLY with UVs as textured, grey without its
+//! image, instead of its colours; `vertex_indices` as `list uchar int`; every attribute as a float, int
 //! or uchar property (`name_0 … name_{dim−1}` for `dim > 1`); keypoints as comments.
 
 use super::obj::{check_keypoint_name, parse_keypoint_comment, KEYPOINT_COMMENT};
@@ -56,7 +60,44 @@ pub fn read_ply(path: &Path) -> Result<Mesh> {
 /// writes some) are skipped with a warning instead of failing the file.
 pub fn read_ply_with(path: &Path, lenient: bool) -> Result<(Mesh, Vec<super::Warning>)> {
     let bytes = std::fs::read(path).map_err(|e| Error::io(e).with_path(path))?;
-    parse_ply_with(&bytes, lenient).map_err(|e| e.with_path(path))
+    let (mut mesh, mut warnings) = parse_ply_with(&bytes, lenient).map_err(|e| e.with_path(path))?;
+    if let (Some(name), Some(_)) = (texture_file(&bytes), &mesh.uvs) {
+        let folder = match path.parent() {
+            Some(d) if !d.as_os_str().is_empty() => d,
+            _ => Path::new("."),
+        };
+        let read = crate::io::names::join(folder, &name, crate::io::names::Name::Relative, "TextureFile")
+            .and_then(|p| super::obj::read_texture_image(&p));
+        match read {
+            Ok(t) => mesh.texture = Some(t),
+            // A missing texture file: the geometry is whole, the texture goes.
+            Err(e) if lenient => warnings.push(super::Warning {
+                place: Some("header".into()),
+                message: format!(
+                    "the TextureFile '{name}' cannot be read ({}): the texture dropped",
+                    e.message()
+                ),
+            }),
+            Err(e) => {
+                return Err(e.at("header").with_fix(
+                    "put the texture image beside the PLY file, or remove the TextureFile comment",
+                ))
+            }
+        }
+    }
+    Ok((mesh, warnings))
+}
+
+/// The image named by the header's `comment TextureFile <name>` (MeshLab's convention,
+/// read by trimesh too), if any.
+fn texture_file(bytes: &[u8]) -> Option<String> {
+    let end = bytes.windows(10).position(|w| w == b"end_header").unwrap_or(bytes.len().min(1 << 16));
+    let header = String::from_utf8_lossy(&bytes[..end]);
+    header.lines().find_map(|l| {
+        let rest = l.trim().strip_prefix("comment")?.trim_start();
+        let (key, name) = rest.split_once(char::is_whitespace)?;
+        key.eq_ignore_ascii_case("texturefile").then(|| name.trim().to_string()).filter(|n| !n.is_empty())
+    })
 }
 
 /// Reads PLY from a stream.
@@ -66,11 +107,35 @@ pub fn read_ply_from(reader: &mut dyn BufRead) -> Result<Mesh> {
     parse_ply(&bytes)
 }
 
-/// Writes a PLY file.
+/// Writes a PLY file, with its texture beside it as `<stem>.png` (named by a `TextureFile`
+/// comment) when the mesh has one; both atomically, renamed into place together.
 pub fn write_ply(path: &Path, mesh: &Mesh, encoding: PlyEncoding) -> Result<()> {
-    let mut file = std::fs::File::create(path).map_err(|e| Error::io(e).with_path(path))?;
-    write_ply_to(&mut file, mesh, encoding).map_err(|e| e.with_path(path))?;
-    file.flush().map_err(|e| Error::io(e).with_path(path))
+    let mut outputs = crate::io::Outputs::new();
+    stage_ply(&mut outputs, path, mesh, encoding)?;
+    outputs.commit()
+}
+
+/// Stages a PLY at `path` in `outputs`, with the mesh's texture as `<stem>.png` beside it
+/// (named by a `comment TextureFile`, which MeshLab and trimesh read) when it has one.
+pub fn stage_ply(
+    outputs: &mut crate::io::Outputs,
+    path: &Path,
+    mesh: &Mesh,
+    encoding: PlyEncoding,
+) -> Result<()> {
+    let mut texture_name = None;
+    if let (Some(tex), Some(_)) = (&mesh.texture, &mesh.uvs) {
+        let stem = path.file_stem().map(|s| s.to_string_lossy().into_owned()).unwrap_or("mesh".into());
+        let name = format!("{stem}.png");
+        outputs.stage(&path.with_file_name(&name), |tmp| super::obj::save_texture(&tex.image, tmp))?;
+        texture_name = Some(name);
+    }
+    outputs.stage(path, |tmp| {
+        let mut file = std::fs::File::create(tmp).map_err(|e| Error::io(e).with_path(tmp))?;
+        write::write_ply_with_texture(&mut file, mesh, encoding, texture_name.as_deref())
+            .map_err(|e| e.with_path(tmp))?;
+        file.flush().map_err(|e| Error::io(e).with_path(tmp))
+    })
 }
 
 // ---------------------------------------------------------------------------------------

@@ -15,10 +15,12 @@
 //! ```
 
 pub mod camera;
+pub mod chart;
 pub mod png;
 pub mod preview;
 pub mod raster;
 pub mod soft;
+pub mod text;
 pub mod view;
 
 pub use camera::{Camera, View};

@@ -91,6 +91,33 @@ pub fn contact_sheet(views: &[(usize, usize, Vec<u8>)]) -> (usize, usize, Vec<u8
     (w, h, out)
 }
 
+/// [`contact_sheet`] with `labels[k]` (a scan ID, a view angle, an IoU) in the top-left
+/// corner of view `k`'s cell, black on white: 16-pixel glyphs in cells 256 pixels wide or
+/// more, else 8-pixel ones. Extra labels are ignored; views without one go unlabelled.
+pub fn labelled_sheet(views: &[(usize, usize, Vec<u8>)], labels: &[String]) -> (usize, usize, Vec<u8>) {
+    let (w, h, mut px) = contact_sheet(views);
+    let n = views.len().max(1);
+    let cols = (n as f64).sqrt().ceil() as usize;
+    let cw = views.iter().map(|v| v.0).max().unwrap_or(1);
+    let ch = views.iter().map(|v| v.1).max().unwrap_or(1);
+    let scale = if cw >= 256 { 2 } else { 1 };
+    for (k, label) in labels.iter().enumerate().take(views.len()) {
+        let (x0, y0) = ((k % cols) * cw, (k / cols) * ch);
+        super::text::draw_label(
+            &mut px,
+            w,
+            h,
+            x0 + scale,
+            y0 + scale,
+            label,
+            scale,
+            [0, 0, 0],
+            [255, 255, 255],
+        );
+    }
+    (w, h, px)
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -115,5 +142,37 @@ mod tests {
         assert_eq!(img.into_raw(), vec![0, 1, 2, 60000, 4, 5]);
         assert!(write_png8(&p, 3, 2, 3, &[0; 5]).is_err());
         std::fs::remove_dir_all(&dir).unwrap();
+    }
+
+    /// Labels change only their boxes in the cells' top-left corners, and ink them.
+    #[test]
+    fn labelled_sheet_writes_each_label_in_its_cell() {
+        let v = |c: u8| (64, 40, vec![c; 64 * 40 * 3]);
+        let views = [v(90), v(120), v(150)];
+        let (w, h, plain) = contact_sheet(&views);
+        let labels = ["0001-A".to_string(), "b".to_string()];
+        let (w2, h2, px) = labelled_sheet(&views, &labels);
+        assert_eq!((w, h), (w2, h2));
+        let cols = 2;
+        for (k, label) in labels.iter().enumerate() {
+            let (x0, y0) = ((k % cols) * 64 + 1, (k / cols) * 40 + 1);
+            let (bw, bh) = super::super::text::label_size(label, 1);
+            let mut ink = 0;
+            for y in y0..y0 + bh {
+                for x in x0..x0 + bw {
+                    ink += (px[(y * w + x) * 3] == 0) as usize;
+                }
+            }
+            assert!(ink > 5 * label.len(), "label {k}: {ink} ink pixels");
+        }
+        let changed = (0..w * h).filter(|&i| px[3 * i] != plain[3 * i]).count();
+        let boxes: usize = labels
+            .iter()
+            .map(|l| {
+                let (bw, bh) = super::super::text::label_size(l, 1);
+                bw * bh
+            })
+            .sum();
+        assert!(changed > 0 && changed <= boxes, "{changed} pixels changed, boxes {boxes}");
     }
 }

@@ -241,7 +241,13 @@ pub struct SlicedSummary {
     pub scans: usize,
     /// Keypoints dropped by the cut (over all scans).
     pub dropped_keypoints: usize,
+    /// Scans whose sliced area is under [`SMALL_SCAN_FRACTION`] of the median (a scan cut
+    /// down to its forefoot, a partial scan): `(name, area m², median m²)`.
+    pub small: Vec<(String, f64, f64)>,
 }
+
+/// A sliced scan with less area than this fraction of the dataset's median is flagged.
+pub const SMALL_SCAN_FRACTION: f64 = 0.75;
 
 /// FIND's "Meshes_sliced" preprocessing over a whole dataset: every scan of `raw` (as
 /// [`write_dataset`] wrote it) goes through [`crate::slice::slice`] (what `find-slice`
@@ -317,7 +323,7 @@ pub fn slice_dataset(
         from: crate::slice::HeightFrom::Heel,
         ..crate::slice::SliceOptions::default()
     };
-    let results: Vec<Result<(Value, usize)>> = entries
+    let results: Vec<Result<(Value, usize, f64)>> = entries
         .par_iter()
         .zip(files.par_iter())
         .map(|(e, names)| {
@@ -348,18 +354,21 @@ pub fn slice_dataset(
             let m = sliced.matrix().to_cols_array_2d();
             let rows: Vec<Vec<f64>> = (0..4).map(|i| (0..4).map(|j| m[j][i]).collect()).collect();
             let caps = sliced.mesh.face_mask(crate::mesh::CAP_ATTRIBUTE).map_or(0, |c| c.iter().filter(|&&x| x).count());
-            entry["sliced"] = json!({ "height": height, "transform": rows, "cap_faces": caps, "faces": sliced.mesh.face_count() });
+            let area = sliced.mesh.area();
+            entry["sliced"] = json!({ "height": height, "transform": rows, "cap_faces": caps, "faces": sliced.mesh.face_count(), "area_m2": area });
             progress();
-            Ok((entry, dropped))
+            Ok((entry, dropped, area))
         })
         .collect();
     let mut new_entries = Vec::with_capacity(results.len());
     let mut dropped = 0;
+    let mut areas = Vec::with_capacity(results.len());
     for r in results {
         match r {
-            Ok((e, d)) => {
+            Ok((e, d, a)) => {
                 new_entries.push(e);
                 dropped += d;
+                areas.push(a);
             }
             Err(err) => {
                 let _ = std::fs::remove_dir_all(&tmp);
@@ -368,6 +377,15 @@ pub fn slice_dataset(
         }
     }
     let n = new_entries.len();
+    let mut sorted = areas.clone();
+    sorted.sort_by(f64::total_cmp);
+    let median = sorted[sorted.len() / 2];
+    let small: Vec<(String, f64, f64)> = files
+        .iter()
+        .zip(&areas)
+        .filter(|(_, &a)| a < SMALL_SCAN_FRACTION * median)
+        .map(|(f, &a)| (format!("{}-{}", f.foot, f.scan), a, median))
+        .collect();
     doc["data"] = Value::Array(new_entries);
     doc["generator"]["sliced"] =
         json!({ "height": height, "from": "heel", "tool": "find::slice (find-slice --from heel)" });
@@ -379,12 +397,13 @@ pub fn slice_dataset(
         return Err(Error::io(e).with_path(&path));
     }
     crate::io::atomic::replace_dir(&tmp, out)?;
-    Ok(SlicedSummary { dir: out.to_path_buf(), scans: n, dropped_keypoints: dropped })
+    Ok(SlicedSummary { dir: out.to_path_buf(), scans: n, dropped_keypoints: dropped, small })
 }
 
 /// Renders every scan of a dataset folder (raw or sliced) once with `find-render`'s
 /// rasteriser and texture shading, from above the medial side, each framed on its own
-/// bounding box, and tiles the views into one contact sheet PNG at `png`.
+/// bounding box, and tiles the views into one contact sheet PNG at `png`, each labelled
+/// with its scan's name (`0001-A`).
 pub fn contact_sheet(dir: &Path, png: &Path, size: u32) -> Result<usize> {
     use crate::render::png as rpng;
     let ann_path = dir.join(crate::foot3d::ANNOTATIONS);
@@ -392,7 +411,9 @@ pub fn contact_sheet(dir: &Path, png: &Path, size: u32) -> Result<usize> {
     let doc: Value = serde_json::from_str(&text)
         .map_err(|e| Error::parse(format!("not JSON: {e}")).with_path(&ann_path))?;
     let entries = doc["data"].as_array().cloned().unwrap_or_default();
-    let views: Vec<Result<(usize, usize, Vec<u8>)>> = entries
+    // One labelled RGB view: (label, (width, height, pixels)).
+    type View = (usize, usize, Vec<u8>);
+    let views: Vec<Result<(String, View)>> = entries
         .par_iter()
         .enumerate()
         .map(|(i, e)| {
@@ -419,11 +440,13 @@ pub fn contact_sheet(dir: &Path, png: &Path, size: u32) -> Result<usize> {
                     }
                 }
             }
-            crate::render::preview(&m, size).map_err(|e| e.with_path(&path))
+            let label = path.file_stem().map(|s| s.to_string_lossy().into_owned()).unwrap_or_default();
+            Ok((label, crate::render::preview(&m, size).map_err(|e| e.with_path(&path))?))
         })
         .collect();
-    let views: Vec<(usize, usize, Vec<u8>)> = views.into_iter().collect::<Result<_>>()?;
-    let (w, h, px) = rpng::contact_sheet(&views);
+    let (labels, views): (Vec<String>, Vec<View>) =
+        views.into_iter().collect::<Result<Vec<_>>>()?.into_iter().unzip();
+    let (w, h, px) = rpng::labelled_sheet(&views, &labels);
     rpng::write_png8(png, w, h, 3, &px)?;
     Ok(views.len())
 }

@@ -245,6 +245,10 @@ pub struct Selection {
     pub feet: Vec<String>,
     /// Leave these Foot IDs out (the held-out split).
     pub exclude_feet: Vec<String>,
+    /// Leave these scans out (`FOOT-SCAN`, e.g. `0002-A`: a scan flagged as cut down or
+    /// partial).
+    #[serde(default)]
+    pub exclude_scans: Vec<String>,
     /// At most this many scans (the first in JSON order).
     pub max_scans: Option<usize>,
 }
@@ -259,11 +263,21 @@ impl Selection {
                     .with_path(annotations.dir.join(ANNOTATIONS)));
             }
         }
+        for s in &self.exclude_scans {
+            if !annotations.entries.iter().any(|e| &e.name() == s) {
+                return Err(Error::invalid_argument(format!(
+                    "scan {s} (--exclude-scans) is not in the dataset"
+                ))
+                .with_path(annotations.dir.join(ANNOTATIONS))
+                .with_fix("name scans as FOOT-SCAN, e.g. 0002-A"));
+            }
+        }
         let mut out: Vec<Entry> = annotations
             .entries
             .iter()
             .filter(|e| self.feet.is_empty() || self.feet.contains(&e.foot))
             .filter(|e| !self.exclude_feet.contains(&e.foot))
+            .filter(|e| !self.exclude_scans.contains(&e.name()))
             .filter(|e| !self.tpose_only || e.is_tpose())
             .filter(|e| !self.left_only || e.footedness == Footedness::Left)
             .cloned()
@@ -274,7 +288,9 @@ impl Selection {
         if out.is_empty() {
             return Err(Error::invalid_argument("no scans are left after the selection")
                 .with_path(annotations.dir.join(ANNOTATIONS))
-                .with_fix("check --feet, --exclude-feet and --tpose-only against the dataset"));
+                .with_fix(
+                    "check --feet, --exclude-feet, --exclude-scans and --tpose-only against the dataset",
+                ));
         }
         Ok(out)
     }

@@ -13,6 +13,7 @@
 //! MODEL/registration.npy     float32 [scans, 9]           (tx ty tz rx ry rz sx sy sz, row-vector convention)
 //! MODEL/codes.json           which rows belong to which scan and foot
 //! MODEL/log.csv              step, stage, every loss term, total
+//! MODEL/curves.png           the log drawn: each term against the step, log scale
 //! MODEL/checkpoints/         stage<S>-step<K>/ folders (state.safetensors, state.json, log.csv)
 //! ```
 

@@ -132,6 +132,46 @@ pub fn log_csv(rows: &[LogRow]) -> String {
     s
 }
 
+/// Writes `curves.png` in `dir`: each loss term of `rows` (and the total) against the step,
+/// stage 3's steps after stage 2's, on a log scale, the stage boundary dashed
+/// ([`crate::render::chart::log_chart`]). Terms that are zero throughout are left out;
+/// nothing is written for an empty log.
+pub fn write_curves(dir: &Path, rows: &[LogRow]) -> Result<()> {
+    use crate::render::chart::{log_chart, Series};
+    let mut offset = 0usize;
+    let mut stage = None;
+    let mut marks = Vec::new();
+    let mut x = Vec::with_capacity(rows.len());
+    let mut last_step = 0usize;
+    for r in rows {
+        if stage != Some(r.stage) {
+            if stage.is_some() {
+                offset += last_step;
+                marks.push(offset as f64);
+            }
+            stage = Some(r.stage);
+        }
+        last_step = r.step;
+        x.push((offset + r.step) as f64);
+    }
+    let term = |name: &str, f: fn(&LogRow) -> f64| Series {
+        name: name.into(),
+        points: x.iter().zip(rows).map(|(&x, r)| (x, f(r))).collect(),
+    };
+    let series = [
+        term("total", |r| r.total),
+        term("chamfer", |r| r.chamfer),
+        term("laplacian", |r| r.laplacian),
+        term("edge", |r| r.edge),
+        term("texture", |r| r.texture),
+        term("contrastive", |r| r.contrastive),
+    ];
+    let (w, h) = (800, 400);
+    let Some(px) = log_chart(&series, &marks, w, h) else { return Ok(()) };
+    let path = dir.join("curves.png");
+    crate::io::atomic::write_atomic(&path, |tmp| crate::render::png::write_png8(tmp, w, h, 3, &px))
+}
+
 /// What happened, for progress displays.
 #[derive(Debug, Clone)]
 pub enum Event {

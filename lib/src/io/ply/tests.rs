@@ -52,6 +52,7 @@ fn every_encoding_round_trips_every_field() {
 #[test]
 fn uvs_are_per_vertex_when_seamless_and_per_corner_otherwise() {
     let mut m = tetra();
+    m.colors = None;
     m.uvs = Some(Uvs { coords: vec![Vec2::ZERO, Vec2::X, Vec2::Y, Vec2::ONE], faces: m.faces.clone() });
     let b = bytes(&m, PlyEncoding::BinaryLittleEndian);
     assert!(String::from_utf8_lossy(&b).contains("property float s\n"));
@@ -73,6 +74,36 @@ fn uvs_are_per_vertex_when_seamless_and_per_corner_otherwise() {
         }
     }
     assert_eq!(r.uvs.as_ref().unwrap().coords.len(), 5);
+}
+
+/// A texture goes beside the PLY as `<stem>.png`, named by `comment TextureFile` (MeshLab's
+/// convention), and comes back with the UVs; without a texture written (a stream) the UVs
+/// of a coloured mesh are left out, so that viewers show its colours; a missing texture
+/// file is an error naming the comment, or a warning with the texture dropped when lenient.
+#[test]
+fn a_texture_travels_beside_the_ply_and_uvs_without_it_give_way_to_colours() {
+    let mut m = tetra();
+    m.uvs = Some(Uvs { coords: vec![Vec2::ZERO, Vec2::X, Vec2::Y, Vec2::ONE], faces: m.faces.clone() });
+    let streamed = String::from_utf8_lossy(&bytes(&m, PlyEncoding::BinaryLittleEndian)).into_owned();
+    assert!(!streamed.contains("property float s\n") && !streamed.contains("TextureFile"), "{streamed}");
+    let img = image::RgbImage::from_fn(8, 4, |x, y| image::Rgb([x as u8 * 30, y as u8 * 60, 7]));
+    m.texture = Some(crate::mesh::Texture { path: "skin.png".into(), image: img.clone() });
+    let dir = tempfile::tempdir().unwrap();
+    let path = dir.path().join("foot.ply");
+    write_ply(&path, &m, PlyEncoding::BinaryLittleEndian).unwrap();
+    let head = std::fs::read(&path).unwrap();
+    assert!(String::from_utf8_lossy(&head).contains("comment TextureFile foot.png\n"));
+    let r = read_ply(&path).unwrap();
+    assert_eq!(r.uvs, m.uvs);
+    let t = r.texture.as_ref().expect("the texture is read back");
+    assert_eq!(t.image, img);
+    assert_eq!(t.path, dir.path().join("foot.png"));
+    std::fs::remove_file(dir.path().join("foot.png")).unwrap();
+    let e = read_ply(&path).unwrap_err().to_string();
+    assert!(e.contains("foot.png") && e.contains("TextureFile"), "{e}");
+    let (r, w) = read_ply_with(&path, true).unwrap();
+    assert!(r.texture.is_none() && r.uvs.is_some() && w.len() == 1, "{w:?}");
+    assert!(w[0].message.contains("foot.png"), "{w:?}");
 }
 
 #[test]

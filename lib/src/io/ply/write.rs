@@ -119,8 +119,19 @@ fn per_vertex_uvs(mesh: &Mesh, uv: &Uvs) -> Option<Vec<Vec2>> {
     Some(out.into_iter().map(|c| c.unwrap_or(Vec2::ZERO)).collect())
 }
 
-/// Writes PLY to a stream.
+/// Writes PLY to a stream (no texture: UVs only when the mesh has no vertex colours, see
+/// the module doc).
 pub fn write_ply_to(writer: &mut dyn Write, mesh: &Mesh, encoding: PlyEncoding) -> Result<()> {
+    write_ply_with_texture(writer, mesh, encoding, None)
+}
+
+/// [`write_ply_to`] with `texture`, the texture file written beside it, named in the header.
+pub(super) fn write_ply_with_texture(
+    writer: &mut dyn Write,
+    mesh: &Mesh,
+    encoding: PlyEncoding,
+    texture: Option<&str>,
+) -> Result<()> {
     mesh.check_writable()?;
     let float = || PropertyType::Scalar(ScalarType::Float);
     let mut header = Header::new();
@@ -134,8 +145,16 @@ pub fn write_ply_to(writer: &mut dyn Write, mesh: &Mesh, encoding: PlyEncoding) 
         check_keypoint_name(name)?;
         header.comments.push(format!("{KEYPOINT_COMMENT} {v} {name}"));
     }
-    let vertex_uv = mesh.uvs.as_ref().and_then(|uv| per_vertex_uvs(mesh, uv));
-    let corner_uv = mesh.uvs.is_some() && vertex_uv.is_none();
+    if let Some(name) = texture {
+        if name.contains(['\n', '\r']) {
+            return Err(Error::invalid_argument(format!("the texture name {name:?} holds a line break")));
+        }
+        header.comments.push(format!("TextureFile {name}"));
+    }
+    // UVs without their image would hide the colours in viewers (module doc).
+    let uvs = mesh.uvs.as_ref().filter(|_| texture.is_some() || mesh.colors.is_none());
+    let vertex_uv = uvs.and_then(|uv| per_vertex_uvs(mesh, uv));
+    let corner_uv = uvs.is_some() && vertex_uv.is_none();
     let mut vertex = ElementDef::new("vertex".into());
     vertex.count = mesh.positions.len();
     let mut names: Vec<&str> = vec!["x", "y", "z"];

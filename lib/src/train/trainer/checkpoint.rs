@@ -94,6 +94,7 @@ impl Trainer {
             let _ = std::fs::remove_dir_all(p);
         }
         crate::io::write_text(&out.join("log.csv"), &log_csv(&self.log))?;
+        super::write_curves(out, &self.log)?;
         events(Event::Checkpoint(fin.clone()));
         Ok(fin)
     }
@@ -252,6 +253,7 @@ impl Trainer {
         let codes = Codes { index, shape, pose, texture, registration };
         crate::train::latents::Latents::from_codes(&codes).write(&out.join("latents.json"))?;
         crate::io::write_text(&out.join("log.csv"), &log_csv(&self.log))?;
+        super::write_curves(out, &self.log)?;
         Ok(())
     }
 }
