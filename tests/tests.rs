@@ -59,3 +59,6 @@ mod robustness;
 
 // Names from files (annotations, mtllib, map_Kd) never reach outside their folders.
 mod security;
+
+// The scale-out recipe: the Slurm job-array script run without Slurm.
+mod scale;
