@@ -69,9 +69,14 @@ fn slurm_array_tasks_split_the_scans_and_resume() {
     let t1 = task(1, 2, &args, &[]);
     let e1 = String::from_utf8_lossy(&t1.stderr).into_owned();
     assert_eq!(t1.status.code(), Some(1), "{e1}");
-    assert!(e1.contains("missing.ply failed") && e1.contains("0 scans done, 0 already done, 1 failed"), "{e1}");
+    assert!(
+        e1.contains("missing.ply failed") && e1.contains("0 scans done, 0 already done, 1 failed"),
+        "{e1}"
+    );
     for name in ["0001-A", "0002-A"] {
-        let m = util::json(&std::fs::read_to_string(out.join("measurements").join(format!("{name}.json"))).unwrap());
+        let m = util::json(
+            &std::fs::read_to_string(out.join("measurements").join(format!("{name}.json"))).unwrap(),
+        );
         let length = serde_json::to_string(&m).unwrap();
         assert!(length.contains("length"), "{name}: {length}");
         assert!(out.join("fits").join(name).join("fit.ply").is_file());
