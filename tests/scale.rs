@@ -39,17 +39,7 @@ fn slurm_array_tasks_split_the_scans_and_resume() {
     let d = dir.path();
     let Some((model, template)) = util::demo_model(d) else { return };
     let raw = d.join("raw");
-    let o = run(bin("find-synth").arg("-o").arg(&raw).args([
-        "--subjects",
-        "2",
-        "--scans-per-subject",
-        "1",
-        "--faces",
-        "3000",
-        "--texture-size",
-        "32",
-        "-q",
-    ]));
+    let o = run(bin("find-synth").arg("-o").arg(&raw).args(util::synth_args(2, 1, 3000, 32)));
     assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
     let scans = [raw.join("0001/A/0001-A.obj"), d.join("missing.ply"), raw.join("0002/A/0002-A.obj")];
     let list = d.join("scans.txt");

@@ -592,22 +592,8 @@ fn heel_referenced_slice_keeps_a_plantarflexed_foot() {
 fn slicing_flags_a_scan_much_smaller_than_the_others() {
     let dir = tempdir();
     let raw = dir.path().join("raw");
-    let o = bin("find-synth")
-        .arg("-o")
-        .arg(&raw)
-        .args([
-            "--subjects",
-            "2",
-            "--scans-per-subject",
-            "2",
-            "--faces",
-            "3000",
-            "--texture-size",
-            "64",
-            "-q",
-        ])
-        .output()
-        .unwrap();
+    let o =
+        bin("find-synth").arg("-o").arg(&raw).args(crate::util::synth_args(2, 2, 3000, 64)).output().unwrap();
     assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
     let victim = raw.join("0002/A/0002-A.obj");
     let mut m = find::io::read_mesh(&victim).unwrap();

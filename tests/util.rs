@@ -83,20 +83,16 @@ pub fn run_guarded(cmd: &mut Command, limit: std::time::Duration) -> Output {
 
 /// The flags of find-synth for a one-scan dataset of 2,000 faces (`texture`² texture), quiet.
 pub fn one_scan_synth_args(texture: u32) -> Vec<String> {
-    [
-        "--subjects",
-        "1",
-        "--scans-per-subject",
-        "1",
-        "--faces",
-        "2000",
-        "--texture-size",
-        &texture.to_string(),
-        "-q",
-    ]
-    .iter()
-    .map(|s| s.to_string())
-    .collect()
+    synth_args(1, 1, 2000, texture)
+}
+
+/// find-synth flags for `subjects` × `scans` scans of `faces` faces with `texture`² textures, quiet.
+pub fn synth_args(subjects: u32, scans: u32, faces: u32, texture: u32) -> Vec<String> {
+    let v = [subjects, scans, faces, texture].map(|n| n.to_string());
+    ["--subjects", &v[0], "--scans-per-subject", &v[1], "--faces", &v[2], "--texture-size", &v[3], "-q"]
+        .iter()
+        .map(|s| s.to_string())
+        .collect()
 }
 
 /// The Python interpreter of the test venv (`FIND_PYTHON`, else `.venv/bin/python` in the
