@@ -349,12 +349,7 @@ fn a_failed_later_output_leaves_no_earlier_output() {
 /// find-info and find-render, with each stage reading stdin.
 #[test]
 fn mesh_format_flags_mean_the_same_in_every_tool() {
-    fn pipe(cmd: &mut std::process::Command, input: &[u8]) -> std::process::Output {
-        let mut child =
-            cmd.stdin(Stdio::piped()).stdout(Stdio::piped()).stderr(Stdio::piped()).spawn().unwrap();
-        child.stdin.take().unwrap().write_all(input).unwrap();
-        child.wait_with_output().unwrap()
-    }
+    let pipe = piped;
     let o = run(bin("find-shapes").args(["scan", "--faces", "6000", "-o", "-", "--output-format", "stl"]));
     assert!(o.status.success(), "{}", stderr(&o));
     let stl = o.stdout;
@@ -736,6 +731,27 @@ fn dash_reads_stdin_and_writes_stdout_in_every_tool() {
         run(sample(&["--shape-sigma", "0,1", "-o", "-", "--output-format", "ply", "-t"]).arg(&demo_template));
     assert_eq!(o.status.code(), Some(2), "{}", stderr(&o));
     assert!(stderr(&o).contains("-o -"), "{}", stderr(&o));
+    // Several codes to files with a contact sheet: one 256² cell per mesh, each labelled
+    // (black glyphs on a white box in its top-left corner) with its file's name.
+    let sheet = d.join("sheet.png");
+    let o = run(sample(&["--shape-sigma", "0,1", "-o"])
+        .arg(d.join("s.ply"))
+        .arg("--contact-sheet")
+        .arg(&sheet)
+        .arg("-t")
+        .arg(&demo_template));
+    ok(&o, "find-train sample --contact-sheet");
+    assert!(d.join("s-000.ply").is_file() && d.join("s-001.ply").is_file());
+    let img = image::open(&sheet).unwrap().to_rgb8();
+    assert_eq!((img.width(), img.height()), (512, 256));
+    for cell in 0..2u32 {
+        let (bw, bh) = find::render::text::label_size("s-000", 2);
+        let ink = (0..bh as u32)
+            .flat_map(|y| (0..bw as u32).map(move |x| (x, y)))
+            .filter(|&(x, y)| img.get_pixel(256 * cell + 2 + x, 2 + y).0 == [0, 0, 0])
+            .count();
+        assert!(ink > 100, "cell {cell}: {ink} label pixels");
+    }
     // find-fit scan --scan -: the same fit as from the file.
     let sampled_bytes = fs::read(d.join("s.ply")).unwrap();
     let fit = |extra: &[&str]| {

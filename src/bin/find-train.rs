@@ -1057,7 +1057,7 @@ fn cmd_sample_pca(a: SampleArgs) -> Result<ExitCode> {
         vec![vec![0.0; b]]
     };
     let mut staged = common::Outputs::new();
-    let mut meshes = Vec::new();
+    let (mut meshes, mut paths) = (Vec::new(), Vec::new());
     for (i, z) in codes.iter().enumerate() {
         let mut mesh = model.mesh(z, None)?;
         mesh.keypoints = template.keypoints.clone();
@@ -1065,14 +1065,13 @@ fn cmd_sample_pca(a: SampleArgs) -> Result<ExitCode> {
         common::stage_mesh(&mut staged, &path, a.output_format.or(&a.format), &mesh)?;
         a.output_format.stage_sidecars(&mut staged, &path, &mesh)?;
         meshes.push(mesh);
+        paths.push(path);
     }
     if let Some(sheet) = &a.contact_sheet {
         if sheet.extension().is_none_or(|e| !e.eq_ignore_ascii_case("png")) {
             return usage("--contact-sheet must be a .png file");
         }
-        let labels: Vec<String> = (0..meshes.len())
-            .map(|i| sheet_label(&numbered_output(&a.output, i, meshes.len()).unwrap_or_default()))
-            .collect();
+        let labels: Vec<String> = paths.iter().map(|p| sheet_label(p)).collect();
         let (w, h, px) = find::render::preview_sheet(&meshes, &labels, 256)?;
         common::stage(&mut staged, sheet, |tmp| Ok(find::render::png::write_png8(tmp, w, h, 3, &px)?))?;
     }
