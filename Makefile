@@ -124,8 +124,9 @@ TRAIN_OUT   ?= out/train
 TRAIN_HELD  ?= 0001
 TRAIN_SCAN  ?= 0002-A
 # The scans `make data`'s slicing flags as much smaller than the others (0002-B, a strong
-# plantarflexion whose foot runs down the leg, keeps only its forefoot at 8 cm): left out.
-TRAIN_EXCLUDE ?= 0002-B
+# plantarflexion whose foot runs down the leg, keeps only its forefoot at 8 cm): left out of
+# the built-in data (none by default for a TRAIN_DATA of your own).
+TRAIN_EXCLUDE ?= $(if $(filter out/data/sliced,$(TRAIN_DATA)),0002-B)
 TRAIN_FLAGS ?= --width 64 --steps 400 --refine-steps 100 --batch 2 --lr 1e-3 --refine-lr 5e-3 \
                --samples 2000 --texture-samples 500 --register-steps 200 --weight-smooth 100 --seed 0
 TRAIN_FIT_FLAGS ?= --steps 200 --lr 5e-3
