@@ -864,6 +864,23 @@ fn our_outputs_read_whole_in_trimesh_and_pymeshlab() {
         "--sidecars",
     ]));
     assert_eq!(o.status.code(), Some(2), "{}", String::from_utf8_lossy(&o.stderr));
+    // … refused before any work: an input that does not exist is not even opened, in each
+    // tool that writes a mesh; find-synth's dataset mode has no mesh for sidecars.
+    let missing = d.join("no-such-mesh.obj");
+    let stdout_sidecars = ["-o", "-", "--output-format", "ply", "--sidecars"];
+    for (tool, args) in [
+        ("find-template-resample", vec![missing.to_str().unwrap()]),
+        ("find-slice", vec![missing.to_str().unwrap()]),
+        ("find-shapes", vec!["foot"]),
+        ("find-synth", vec!["--template"]),
+    ] {
+        let o = util::run(util::bin(tool).args(&args).args(stdout_sidecars));
+        let err = String::from_utf8_lossy(&o.stderr);
+        assert!(o.status.code() == Some(2) && err.contains("--sidecars"), "{tool}: {err}");
+    }
+    let o = util::run(util::bin("find-synth").arg("-o").arg(d.join("ds")).arg("--sidecars"));
+    assert_eq!(o.status.code(), Some(2), "{}", String::from_utf8_lossy(&o.stderr));
+    assert!(!d.join("ds").exists());
 
     // The scan sliced to PLY: the texture beside it.
     let sliced_path = d.join("sliced.ply");

@@ -276,6 +276,9 @@ impl Config {
             }
             scans.extend(scans_in_dir);
         }
+        if let Some(r) = &args.registered {
+            args.output_format.check_sidecars(r)?;
+        }
         if args.overlay.as_deref().is_some_and(common::is_stdio) {
             return usage("--overlay writes a PNG file (or a folder with several scans), not stdout");
         }

@@ -61,6 +61,7 @@ fn run() -> Result<ExitCode> {
         return common::usage("--faces must be at least 12");
     }
     common::mesh_format(&args.output, args.output_format.get())?;
+    args.output_format.check_sidecars(&args.output)?;
     let f = args.faces as f64;
     let mesh = match args.shape {
         // 12 n² faces.

@@ -161,6 +161,7 @@ fn run() -> Result<ExitCode> {
     let config = Config::new(&args)?;
     let out_format = args.output_format.or(&args.format);
     common::mesh_format(&args.output, out_format)?;
+    args.output_format.check_sidecars(&args.output)?;
     let mut mesh = common::read_scan(&args.input, args.format.get(), args.units.get())?;
     if let Some(path) = &args.cap_mask {
         let mask = find::io::npy::read_npy(path)?

@@ -166,6 +166,12 @@ fn options(args: &Args) -> Result<DatasetOptions> {
 fn run() -> Result<ExitCode> {
     let args = Args::parse();
     let o = options(&args)?;
+    if !args.template && (args.output_format.output_format.is_some() || args.output_format.sidecars) {
+        return usage(
+            "--output-format and --sidecars are for the mesh of --template (a dataset is OBJ files)",
+        );
+    }
+    args.output_format.check_sidecars(&args.output)?;
     if let Some(t) = args.threads {
         rayon::ThreadPoolBuilder::new().num_threads(t).build_global()?;
     }

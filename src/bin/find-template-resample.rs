@@ -192,6 +192,7 @@ fn name_and_path(spec: &str, flag: &str) -> Result<(String, PathBuf)> {
 fn run() -> Result<ExitCode> {
     let args = Args::parse();
     // Check the flags that need no input before reading it.
+    args.output_format.check_sidecars(&args.output)?;
     let masks: Vec<(String, PathBuf)> =
         args.face_masks.iter().map(|s| name_and_path(s, "--face-mask")).collect::<Result<_>>()?;
     let out_masks: Vec<(String, PathBuf)> =

@@ -883,6 +883,7 @@ fn numbered_output(output: &Path, i: usize, n: usize) -> Result<PathBuf> {
 
 fn cmd_sample(a: SampleArgs) -> Result<ExitCode> {
     common::check_parent(&a.output)?;
+    a.output_format.check_sidecars(&a.output)?;
     if find::pca::is_pca_folder(&a.model) {
         return cmd_sample_pca(a);
     }

@@ -225,13 +225,19 @@ impl OutputFormat {
     /// Stages the sidecars of the mesh going to `path` when `--sidecars` was given (refused
     /// for stdout, which has no folder to put them in).
     pub fn stage_sidecars(&self, outputs: &mut Outputs, path: &Path, mesh: &Mesh) -> Result<()> {
-        if !self.sidecars {
-            return Ok(());
+        self.check_sidecars(path)?;
+        if self.sidecars {
+            find::io::sidecar::stage_sidecars(outputs, path, mesh)?;
         }
-        if is_stdio(path) {
+        Ok(())
+    }
+
+    /// Refuses `--sidecars` for a mesh going to stdout: called before the work, so that a
+    /// usage error costs nothing.
+    pub fn check_sidecars(&self, path: &Path) -> Result<()> {
+        if self.sidecars && is_stdio(path) {
             return usage("--sidecars writes files beside the output mesh: give the mesh as a file, not `-`");
         }
-        find::io::sidecar::stage_sidecars(outputs, path, mesh)?;
         Ok(())
     }
 }
