@@ -1428,6 +1428,15 @@ mod tests {
         m
     }
 
+    /// Two 32² views (seeded by `seed`) of `template` scaled by 1.1, its moved positions and
+    /// their masks: the target of the gradient checks.
+    fn two_view_target(template: &Mesh, seed: u64) -> (Vec<Camera>, Vec<Vec3>, Vec<Mask>) {
+        let cams = crate::render::camera::random_views(2, 32, 0.35, DVec3::ZERO, seed);
+        let moved: Vec<Vec3> = template.positions.iter().map(|p| *p * 1.1).collect();
+        let masks = cams.iter().map(|c| Mask::rendered(&moved, &template.faces, c).unwrap()).collect();
+        (cams, moved, masks)
+    }
+
     /// ∂L/∂θ from the analytic chain (rasterizer → registration → heads) against central
     /// differences of the loss, in f64, for codes and every registration parameter.
     #[test]
@@ -1491,10 +1500,7 @@ mod tests {
     fn rgb_gradients_match_finite_differences() {
         let net = network();
         let template = sphere();
-        let cams = crate::render::camera::random_views(2, 32, 0.35, DVec3::ZERO, 7);
-        let moved: Vec<Vec3> = template.positions.iter().map(|p| *p * 1.1).collect();
-        let masks: Vec<Mask> =
-            cams.iter().map(|c| Mask::rendered(&moved, &template.faces, c).unwrap()).collect();
+        let (cams, _, masks) = two_view_target(&template, 7);
         let images: Vec<Vec<f64>> = masks
             .iter()
             .map(|m| (0..m.values.len() * 3).map(|k| ((k * 37 % 101) as f64) / 100.0).collect())
@@ -1553,10 +1559,7 @@ mod tests {
         let net = network();
         let template = sphere();
         let c = crate::parts::CLASSES;
-        let cams = crate::render::camera::random_views(2, 32, 0.35, DVec3::ZERO, 9);
-        let moved: Vec<Vec3> = template.positions.iter().map(|p| *p * 1.1).collect();
-        let masks: Vec<Mask> =
-            cams.iter().map(|cm| Mask::rendered(&moved, &template.faces, cm).unwrap()).collect();
+        let (cams, moved, masks) = two_view_target(&template, 9);
         // Four parts by octant signs; logits 0…6 with some spread between vertices.
         let part = |p: Vec3| 1 + (p.x > 0.0) as usize + 2 * (p.z > 0.0) as usize;
         let vertex_logits: Vec<f64> = template
@@ -1654,10 +1657,7 @@ mod tests {
         use crate::parts::{net, PartsInfo, PartsModel, PARTS};
         let net = network();
         let template = sphere();
-        let cams = crate::render::camera::random_views(2, 32, 0.35, DVec3::ZERO, 4);
-        let moved: Vec<Vec3> = template.positions.iter().map(|p| *p * 1.1).collect();
-        let masks: Vec<Mask> =
-            cams.iter().map(|cm| Mask::rendered(&moved, &template.faces, cm).unwrap()).collect();
+        let (cams, _, masks) = two_view_target(&template, 4);
         let images: Vec<Vec<f64>> = masks
             .iter()
             .map(|m| (0..m.values.len() * 3).map(|k| 0.2 + 0.6 * ((k * 37 % 101) as f64) / 100.0).collect())
