@@ -210,6 +210,7 @@ DATA_FLAGS ?= --subjects 8 --scans-per-subject 3 --faces 20000 --seed 0
 data: $(DATA)/sliced/annotations.json
 
 $(DATA)/raw/annotations.json: | build
+	@mkdir -p $(DATA)
 	$(RELEASE)/find-synth -o $(DATA)/raw $(DATA_FLAGS) --force --preview $(DATA)/raw.png
 
 $(DATA)/sliced/annotations.json: $(DATA)/raw/annotations.json
