@@ -40,7 +40,7 @@ BIN     ?= $(RELEASE)
 TOOLS   := $(if $(filter $(RELEASE),$(BIN)),build,)
 DEMO    ?= out/demo
 
-.PHONY: all build install test venv corpus lint doc demo bench bench-slice bench-render bench-synth data data-preview resample register slice clean bench-venv train-demo bench-model fit measure-study bench-measure bench-train-scale paper fit-scans
+.PHONY: all build install test venv python corpus lint doc demo bench bench-slice bench-render bench-synth data data-preview resample register slice clean bench-venv train-demo bench-model fit measure-study bench-measure bench-train-scale paper fit-scans
 .DELETE_ON_ERROR:
 
 all: build
@@ -75,9 +75,20 @@ install: build
 	install -d $(DESTDIR)$(PREFIX)/bin
 	for t in $(RELEASE)/find-*; do case $$t in *.d) ;; *) install -m 755 $$t $(DESTDIR)$(PREFIX)/bin/ ;; esac; done
 
-# What CI runs (.ci/run): formatting, lints, docs, then every test against the venv.
-test: venv corpus lint doc
-	FIND_PYTHON=$(abspath $(PY)) FIND_CORPUS=$(abspath $(CORPUS)) $(CARGO) test --workspace --locked
+# The Python package findfoot (python/, docs/python.md) installed into the test venv, in the
+# debug profile so that it reuses the test build's compiled dependencies (a user's
+# `pip install ./python` builds it in release). Rebuilt when its sources or the library change.
+python: $(VENV)/.findfoot-stamp
+$(VENV)/.findfoot-stamp: $(VENV)/.stamp Cargo.lock python/Cargo.toml python/pyproject.toml \
+		$(shell find python/src python/findfoot lib/src -type f 2>/dev/null)
+	MATURIN_PEP517_ARGS="--profile dev --locked" $(PY) -m pip install --quiet --no-deps --force-reinstall ./python
+	touch $@
+
+# What CI runs (.ci/run): formatting, lints, docs, the Python package, then every test
+# against the venv (the package is tested from Python: its crate has no Rust tests, and a
+# Rust test binary of it would have to link libpython).
+test: venv corpus lint doc python
+	FIND_PYTHON=$(abspath $(PY)) FIND_CORPUS=$(abspath $(CORPUS)) $(CARGO) test --workspace --exclude find-python --locked
 
 lint:
 	$(CARGO) fmt --all -- --check

@@ -26,7 +26,7 @@ fn fit_scan(model: &Path, template: &Path, scan: &Path, out: &Path, extra: &[&st
 
 /// The target: the network at shape σ offsets (1.5, −1, 0.5), pose example 7 and
 /// texture +1σ, moved as the module doc says, written without colours as ASCII PLY.
-fn target(dir: &Path, model: &Path, template: &Path) -> (std::path::PathBuf, find::Mesh) {
+pub(crate) fn target(dir: &Path, model: &Path, template: &Path) -> (std::path::PathBuf, find::Mesh) {
     let sampled = dir.join("sampled.ply");
     let o = run(bin("find-train")
         .args(["sample", "--model"])
@@ -191,7 +191,7 @@ fn scan_fit_refuses_bad_input_and_writes_nothing() {
 /// Renders `mesh_file` from `views` random cameras (FIND's view distribution at 0.3 m,
 /// `seed`) as 128² silhouettes into `dir/NAME-masks/` with their cameras in
 /// `dir/NAME-cams.json`, through `find-render` as a user would.
-fn silhouettes(
+pub(crate) fn silhouettes(
     dir: &Path,
     name: &str,
     mesh_file: &Path,

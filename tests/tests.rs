@@ -62,3 +62,6 @@ mod security;
 
 // The scale-out recipe: the Slurm job-array script run without Slurm.
 mod scale;
+
+// The Python package findfoot against the tools, trimesh and pymeshlab; its errors.
+mod package;

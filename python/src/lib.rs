@@ -1,0 +1,102 @@
+//! `findfoot._findfoot`: the find library for Python, over numpy arrays.
+//!
+//! The native half of the package. Each function takes and returns numpy arrays, the
+//! `Mesh` class (the library's one mesh type, whole: colours, normals, UVs,
+//! texture, keypoints, named attributes) or JSON text of the library's reports; the pure
+//! Python half (`findfoot/__init__.py`) gives them keyword defaults, docstrings and result
+//! classes. Long work runs with the interpreter released (other Python threads go on).
+//! Errors are the library's own messages (file, place, fix): `FindError` (a `ValueError`)
+//! for bad data or arguments, `OSError` (`FileNotFoundError`, `PermissionError`) for the
+//! file system.
+
+mod arrays;
+mod mesh;
+mod model;
+mod ops;
+
+use pyo3::prelude::*;
+
+pyo3::create_exception!(
+    findfoot,
+    FindError,
+    pyo3::exceptions::PyValueError,
+    "A problem with the data or the arguments, as the find library reports it: what went wrong, where, and how to fix it."
+);
+
+/// The library's error as a Python exception: file-system failures as `OSError` (the
+/// subclass the operating system's error names), everything else as [`FindError`].
+pub(crate) fn to_py(e: find::Error) -> PyErr {
+    use pyo3::exceptions::{PyFileNotFoundError, PyOSError, PyPermissionError};
+    let text = keyword_arguments(&e.to_string());
+    if e.kind() == find::error::ErrorKind::Io {
+        let io =
+            std::error::Error::source(&e).and_then(|s| s.downcast_ref::<std::io::Error>()).map(|s| s.kind());
+        return match io {
+            Some(std::io::ErrorKind::NotFound) => PyFileNotFoundError::new_err(text),
+            Some(std::io::ErrorKind::PermissionDenied) => PyPermissionError::new_err(text),
+            _ => PyOSError::new_err(text),
+        };
+    }
+    FindError::new_err(text)
+}
+
+/// The library's fixes name the tools' flags (`pass --units mm`); here they name the
+/// keyword arguments that do the same (`pass units=mm`): `--name VALUE` → `name=VALUE`,
+/// `--name` before anything else → `name`, with `-` → `_` (and `from` → `from_`).
+fn keyword_arguments(text: &str) -> String {
+    let text = text.replace("--plane px,py,pz,nx,ny,nz", "plane=(point, normal)");
+    let mut out = String::with_capacity(text.len());
+    let mut rest = text.as_str();
+    while let Some(i) = rest.find("--") {
+        let (before, after) = rest.split_at(i);
+        out.push_str(before);
+        let after = &after[2..];
+        let len = after.find(|c: char| !(c.is_ascii_alphanumeric() || c == '-')).unwrap_or(after.len());
+        if len == 0 || !after.starts_with(|c: char| c.is_ascii_lowercase()) {
+            out.push_str("--");
+            rest = after;
+            continue;
+        }
+        let name = after[..len].replace('-', "_");
+        out.push_str(if name == "from" { "from_" } else { &name });
+        let tail = &after[len..];
+        let value = tail
+            .strip_prefix(' ')
+            .filter(|t| t.starts_with(|c: char| c.is_ascii_alphanumeric() || c == '\''));
+        match value {
+            Some(v) => {
+                out.push('=');
+                rest = v;
+            }
+            None => rest = tail,
+        }
+    }
+    out.push_str(rest);
+    out
+}
+
+/// A `FindError` with a message of our own (an argument the Python layer checks).
+pub(crate) fn bad(message: impl Into<String>) -> PyErr {
+    FindError::new_err(message.into())
+}
+
+/// Result of a library call, as Python sees it.
+pub(crate) trait OrPy<T> {
+    fn py_err(self) -> PyResult<T>;
+}
+
+impl<T> OrPy<T> for find::error::Result<T> {
+    fn py_err(self) -> PyResult<T> {
+        self.map_err(to_py)
+    }
+}
+
+#[pymodule]
+fn _findfoot(m: &Bound<'_, PyModule>) -> PyResult<()> {
+    m.add("FindError", m.py().get_type::<FindError>())?;
+    m.add("__version__", env!("CARGO_PKG_VERSION"))?;
+    mesh::register(m)?;
+    ops::register(m)?;
+    model::register(m)?;
+    Ok(())
+}

@@ -1,0 +1,163 @@
+"""findfoot's meshes against trimesh, pymeshlab and numpy, and its errors (tests/package.rs).
+
+usage: package_io.py DIR
+
+Builds meshes in numpy, writes and reads them through findfoot, trimesh and pymeshlab in
+every format, and prints JSON: what each reader saw and every error's type and message.
+"""
+
+import json
+import os
+import sys
+import warnings
+from pathlib import Path
+
+import numpy as np
+import pymeshlab
+import trimesh
+
+import findfoot as ff
+
+
+def err(f):
+    try:
+        f()
+    except Exception as e:  # noqa: BLE001 - the test reads the type and message
+        return {"type": type(e).__name__, "mro": [c.__name__ for c in type(e).__mro__], "message": str(e)}
+    return None
+
+
+def main(d: Path):
+    out = {}
+    # A mesh made in numpy: an icosphere from trimesh, colours, normals, a face mask, a
+    # label, a float attribute, keypoints.
+    ico = trimesh.creation.icosphere(subdivisions=3, radius=0.1)
+    v, f = np.asarray(ico.vertices), np.asarray(ico.faces)
+    rng = np.random.default_rng(7)
+    colours = rng.integers(0, 256, size=(len(v), 3), dtype=np.uint8)
+    m = ff.Mesh(v, f, colors=colours, normals=ico.vertex_normals)
+    cap = v[f].mean(axis=1)[:, 2] > 0.05
+    m.set_face_mask("cap", cap)
+    labels = (np.arange(len(f)) % 5).astype(np.int32)
+    m.set_face_attribute("part", labels)
+    m.set_vertex_attribute("weight", np.linspace(0, 1, len(v), dtype=np.float32))
+    m.keypoints = {"big toe": 3, "heel": 40}
+    out["repr"] = repr(m)
+    out["area_gap"] = abs(m.area - ico.area)
+    out["volume_gap"] = abs(m.volume - ico.volume)
+    out["colors_float_gap"] = float(np.abs(m.colors - colours / 255.0).max())
+    out["faces_dtype"] = str(m.faces.dtype)
+    out["vertices_dtype"] = str(m.vertices.dtype)
+
+    # PLY through findfoot, read by trimesh and pymeshlab.
+    ply = d / "ico.ply"
+    written = ff.write_mesh(m, ply, sidecars=True)
+    out["written"] = sorted(p.name for p in written)
+    out["folder"] = sorted(os.listdir(d))
+    t = trimesh.load(str(ply), process=False)
+    out["ply_trimesh_vertices"] = float(np.abs(np.asarray(t.vertices) - v).max())
+    out["ply_trimesh_faces_equal"] = bool(np.array_equal(np.asarray(t.faces), f))
+    out["ply_trimesh_colours_equal"] = bool(np.array_equal(np.asarray(t.visual.vertex_colors)[:, :3], colours))
+    raw = t.metadata.get("_ply_raw", {}).get("face", {}).get("data", None)
+    out["ply_trimesh_cap_equal"] = bool(raw is not None and np.array_equal(np.asarray(raw["cap"]).astype(bool), cap))
+    ms = pymeshlab.MeshSet()
+    ms.load_new_mesh(str(ply))
+    pm = ms.current_mesh()
+    out["ply_pymeshlab_vertices"] = float(np.abs(pm.vertex_matrix() - v).max())
+    out["ply_pymeshlab_colours"] = float(np.abs(pm.vertex_color_matrix()[:, :3] - colours / 255.0).max())
+    out["sidecar_cap_equal"] = bool(np.array_equal(np.load(d / "ico.cap.npy"), np.flatnonzero(cap)))
+    back = ff.read_mesh(ply)
+    out["ply_back_vertices"] = float(np.abs(back.vertices - v).max())
+    out["ply_back_colours_equal"] = bool(np.array_equal(np.round(back.colors * 255).astype(np.uint8), colours))
+    out["ply_back_cap_equal"] = bool(np.array_equal(back.face_mask("cap"), cap))
+    out["ply_back_part_equal"] = bool(np.array_equal(back.face_attributes["part"], labels))
+    out["ply_back_part_dtype"] = str(back.face_attributes["part"].dtype)
+    out["ply_back_weight"] = float(np.abs(back.vertex_attributes["weight"] - np.linspace(0, 1, len(v))).max())
+    out["ply_back_keypoints"] = back.keypoints
+    out["ply_back_normals"] = float(np.abs(back.normals - ico.vertex_normals).max())
+    ascii_ply = d / "ico-ascii.ply"
+    ff.write_mesh(m, ascii_ply, ascii=True)
+    out["ascii_header"] = ascii_ply.read_bytes()[:20].decode("ascii", "replace")
+    out["ascii_back_vertices"] = float(np.abs(ff.read_mesh(ascii_ply).vertices - v).max())
+
+    # OBJ and STL through findfoot, read by trimesh; and the other way round.
+    obj = d / "ico.obj"
+    ff.write_mesh(m, obj)
+    t = trimesh.load(str(obj), process=False)
+    out["obj_trimesh_vertices"] = float(np.abs(np.asarray(t.vertices) - v).max())
+    out["obj_trimesh_faces_equal"] = bool(np.array_equal(np.asarray(t.faces), f))
+    stl = d / "ico.stl"
+    ff.write_mesh(m, stl)
+    t = trimesh.load(str(stl))
+    out["stl_trimesh_faces"] = len(t.faces)
+    out["stl_trimesh_area_gap"] = abs(t.area - ico.area)
+    for ext in ("ply", "obj", "stl"):
+        p = d / f"by-trimesh.{ext}"
+        ico.export(str(p))
+        r = ff.read_mesh(p)
+        out[f"trimesh_{ext}_vertices"] = r.vertex_count
+        out[f"trimesh_{ext}_area_gap"] = abs(r.area - ico.area)
+    p = d / "by-meshlab.ply"
+    ms.save_current_mesh(str(p))
+    r = ff.read_mesh(p)
+    out["meshlab_ply_vertices"] = float(np.abs(r.vertices - v).max())
+
+    # trimesh objects both ways.
+    t = ff.to_trimesh(m)
+    out["to_trimesh_colours_equal"] = bool(np.array_equal(np.asarray(t.visual.vertex_colors)[:, :3], colours))
+    out["to_trimesh_volume_gap"] = abs(t.volume - m.volume)
+    out["to_trimesh_keypoints"] = t.metadata["keypoints"]
+    b = ff.from_trimesh(t)
+    out["from_trimesh_vertices"] = float(np.abs(b.vertices - v).max())
+    out["from_trimesh_cap_equal"] = bool(np.array_equal(b.face_mask("cap"), cap))
+    out["from_trimesh_keypoints"] = b.keypoints
+
+    # Units: a millimetre copy is refused with the fix, read with units="mm", and written
+    # files are metres.
+    mm = ff.Mesh(v * 1000.0, f)
+    mm_file = d / "mm.stl"
+    ff.write_mesh(mm, mm_file)
+    out["mm_refused"] = err(lambda: ff.read_mesh(mm_file))
+    back_mm = ff.read_mesh(mm_file, units="mm")
+    out["mm_read_area_gap"] = abs(back_mm.area - m.area)
+    out["mm_read_extent_m"] = float(np.ptp(back_mm.vertices, axis=0).max())
+    out["mm_slice_refused"] = err(lambda: ff.slice(mm))
+
+    # Lenient reading: an OBJ whose MTL is missing reads with a UserWarning, strict raises.
+    bad_obj = d / "no-mtl.obj"
+    bad_obj.write_text("mtllib missing.mtl\nv 0 0 0\nv 0.1 0 0\nv 0 0.1 0\nf 1 2 3\n")
+    with warnings.catch_warnings(record=True) as w:
+        warnings.simplefilter("always")
+        lenient = ff.read_mesh(bad_obj)
+    out["lenient_faces"] = lenient.face_count
+    out["lenient_warnings"] = [(x.category.__name__, str(x.message)) for x in w]
+    out["strict_error"] = err(lambda: ff.read_mesh(bad_obj, strict=True))
+
+    # Bad input: each a clear error of the right type.
+    out["errors"] = {
+        "missing_file": err(lambda: ff.read_mesh(d / "nope.ply")),
+        "unknown_extension": err(lambda: ff.read_mesh(d / "ico.xyz")),
+        "garbage": err(lambda: (d.joinpath("garbage.ply").write_bytes(b"ply\nformat nonsense\n"), ff.read_mesh(d / "garbage.ply"))),
+        "face_index": err(lambda: ff.Mesh(v, f + len(v))),
+        "float_faces": err(lambda: ff.Mesh(v, f.astype(float))),
+        "vertex_shape": err(lambda: ff.Mesh(v[:, :2], f)),
+        "nan_vertex": err(lambda: ff.Mesh(np.where(np.arange(len(v))[:, None] == 5, np.nan, v), f)),
+        "colour_range": err(lambda: setattr(m, "colors", np.full((len(v), 3), 2.0))),
+        "colour_rows": err(lambda: setattr(m, "colors", colours[:10])),
+        "mask_length": err(lambda: m.set_face_mask("cap", cap[:-1])),
+        "no_mask": err(lambda: m.face_mask("sole")),
+        "keypoint_range": err(lambda: setattr(m, "keypoints", {"heel": len(v)})),
+        "no_folder": err(lambda: ff.write_mesh(m, d / "missing" / "x.ply")),
+        "ascii_obj": err(lambda: ff.write_mesh(m, d / "x.obj", ascii=True)),
+        "resample_no_target": err(lambda: ff.resample(m)),
+        "resample_method": err(lambda: ff.resample(m, 100, method="magic")),
+        "slice_closed": err(lambda: ff.slice(ff.Mesh(v, f))),
+        "register_far": err(lambda: ff.register(m, ff.Mesh(v * 30.0, f))),
+        "model_missing": err(lambda: ff.Model(d / "no-model")),
+    }
+    out["folder_after_errors"] = sorted(p for p in os.listdir(d) if p.startswith(".") or "tmp" in p)
+    print(json.dumps(out))
+
+
+if __name__ == "__main__":
+    main(Path(sys.argv[1]))
