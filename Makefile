@@ -40,7 +40,7 @@ BIN     ?= $(RELEASE)
 TOOLS   := $(if $(filter $(RELEASE),$(BIN)),build,)
 DEMO    ?= out/demo
 
-.PHONY: all build install test venv python corpus lint doc demo bench bench-slice bench-render bench-synth data data-preview resample register slice clean bench-venv train-demo bench-model fit measure-study bench-measure bench-train-scale paper fit-scans
+.PHONY: all build install test venv python bench-python corpus lint doc demo bench bench-slice bench-render bench-synth data data-preview resample register slice clean bench-venv train-demo bench-model fit measure-study bench-measure bench-train-scale paper fit-scans
 .DELETE_ON_ERROR:
 
 all: build
@@ -85,10 +85,11 @@ $(VENV)/.findfoot-stamp: $(VENV)/.stamp Cargo.lock python/Cargo.toml python/pypr
 	touch $@
 
 # What CI runs (.ci/run): formatting, lints, docs, the Python package, then every test
-# against the venv (the package is tested from Python: its crate has no Rust tests, and a
-# Rust test binary of it would have to link libpython).
+# against the venv. The package is tested from Python (its crate has no Rust tests); it is
+# built here as maturin builds it (PYO3_BUILD_EXTENSION_MODULE: no libpython linked), so
+# the package's build and the tests' share every compiled dependency and feature set.
 test: venv corpus lint doc python
-	FIND_PYTHON=$(abspath $(PY)) FIND_CORPUS=$(abspath $(CORPUS)) $(CARGO) test --workspace --exclude find-python --locked
+	PYO3_BUILD_EXTENSION_MODULE=1 FIND_PYTHON=$(abspath $(PY)) FIND_CORPUS=$(abspath $(CORPUS)) $(CARGO) test --workspace --locked
 
 lint:
 	$(CARGO) fmt --all -- --check
@@ -204,6 +205,16 @@ bench-measure: build venv
 # (12 scans of 100K faces and 4K textures; BENCH_TRAIN_FLAGS=--full for Foot3D's 51).
 bench-train-scale: build
 	$(PYTHON) scripts/bench_train_scale.py --bin $(RELEASE) --work out/bench-train $(BENCH_TRAIN_FLAGS)
+
+# The Python package (release build) beside trimesh and pymeshlab in one process, and as
+# whole processes; in its own venv, since the test venv holds the debug build.
+PYBENCH_VENV ?= .venv-pybench
+bench-python:
+	test -x $(PYBENCH_VENV)/bin/python || $(PYTHON) -m venv $(PYBENCH_VENV)
+	grep -E '^(numpy|scipy|trimesh|rtree|pymeshlab)==' scripts/requirements.txt > $(PYBENCH_VENV)/requirements.txt
+	$(PYBENCH_VENV)/bin/pip install -q -r $(PYBENCH_VENV)/requirements.txt
+	$(PYBENCH_VENV)/bin/pip install -q --no-deps --force-reinstall ./python
+	$(PYBENCH_VENV)/bin/python scripts/bench_python.py --work out/bench-python
 
 bench: build venv
 	$(PY) scripts/bench.py --bin $(RELEASE) --work out/bench

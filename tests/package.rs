@@ -178,8 +178,9 @@ fn package_samples_and_fits_the_official_network_as_the_tools_do() {
 
 /// Meshes built in numpy keep everything through findfoot's writers as trimesh and
 /// pymeshlab read them (positions to float32 rounding, colours exact, the cap mask in
-/// trimesh's raw PLY and in the sidecar, keypoints), theirs read in findfoot, and
-/// to_trimesh/from_trimesh keep colours, masks and keypoints; millimetres are refused
+/// trimesh's raw PLY and in the sidecar, keypoints), theirs read in findfoot, in files and
+/// as bytes; pickling keeps every attribute and the texture; to_trimesh/from_trimesh keep
+/// colours, masks and keypoints; a long call lets other Python threads run; millimetres are refused
 /// with the fix and read with units="mm"; attribute problems warn (or raise with
 /// strict=True); bad input raises FindError (a ValueError) or the OSError the system
 /// names, with messages naming the argument or file, and leaves no temporary files.
@@ -197,14 +198,21 @@ fn package_meshes_round_trip_and_bad_input_raises_clear_errors() {
         "obj_trimesh_vertices",
         "meshlab_ply_vertices",
         "from_trimesh_vertices",
+        "bytes_trimesh_vertices",
     ] {
         assert!(f(&r, key) < 1e-7, "{key}: {}", f(&r, key));
     }
     for key in ["ply_back_normals", "ply_back_weight", "colors_float_gap"] {
         assert!(f(&r, key) < 1e-6, "{key}");
     }
-    for key in ["area_gap", "volume_gap", "stl_trimesh_area_gap", "to_trimesh_volume_gap", "mm_read_area_gap"]
-    {
+    for key in [
+        "area_gap",
+        "volume_gap",
+        "stl_trimesh_area_gap",
+        "to_trimesh_volume_gap",
+        "mm_read_area_gap",
+        "bytes_from_trimesh_area_gap",
+    ] {
         assert!(f(&r, key) < 1e-7, "{key}: {}", f(&r, key));
     }
     for ext in ["ply", "obj", "stl"] {
@@ -222,6 +230,8 @@ fn package_meshes_round_trip_and_bad_input_raises_clear_errors() {
         "obj_trimesh_faces_equal",
         "to_trimesh_colours_equal",
         "from_trimesh_cap_equal",
+        "pickle_ico_equal",
+        "pickle_foot_equal",
     ] {
         assert_eq!(r[key], true, "{key}");
     }
@@ -231,6 +241,8 @@ fn package_meshes_round_trip_and_bad_input_raises_clear_errors() {
     for key in ["ply_back_keypoints", "to_trimesh_keypoints", "from_trimesh_keypoints"] {
         assert_eq!(r[key], kp, "{key}");
     }
+    assert!(f(&r, "resample_seconds") > 0.1, "the call is long enough to see the thread");
+    assert!(f(&r, "counted_during_resample") > 10.0, "resample holds the interpreter: {r}");
     assert_eq!(r["written"], serde_json::json!(["ico.cap.npy", "ico.keypoints.csv", "ico.ply"]));
     assert_eq!(r["folder"], r["written"], "nothing else (no temporary files) in the folder");
     assert_eq!(r["faces_dtype"], "int64");

@@ -47,6 +47,7 @@ __all__ = [
     "procedural_foot",
     "procedural_scan",
     "read_mesh",
+    "read_mesh_bytes",
     "register",
     "resample",
     "slice",
@@ -69,6 +70,13 @@ def read_mesh(path: PathLike, *, format: Optional[str] = None, units: str = "aut
     always raises.
     """
     return _native.read_mesh(str(path), format=format, units=units, strict=strict)
+
+
+def read_mesh_bytes(data: bytes, format: str, *, units: str = "auto", strict: bool = False) -> Mesh:
+    """Reads a mesh from the bytes of an OBJ, PLY or STL file (``format`` names which; an OBJ
+    so read has no folder to find its MTL in). ``units`` and ``strict`` as in :func:`read_mesh`.
+    ``Mesh.to_bytes(format)`` is the other way."""
+    return _native.read_mesh_bytes(bytes(data), format, units=units, strict=strict)
 
 
 def write_mesh(

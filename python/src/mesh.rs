@@ -10,7 +10,7 @@ use find::io::{self, MeshFormat};
 use find::mesh::{Mesh, Texture, Uvs};
 use find::units::Units;
 use pyo3::prelude::*;
-use pyo3::types::PyDict;
+use pyo3::types::{PyBytes, PyDict};
 
 use crate::arrays;
 use crate::{bad, OrPy};
@@ -288,6 +288,34 @@ impl PyMesh {
         Ok(d)
     }
 
+    /// The mesh as the bytes of a file: `format` "ply" (binary, every attribute but the
+    /// texture image), "obj" (positions, UVs, normals; no MTL) or "stl".
+    #[pyo3(signature = (format="ply"))]
+    fn to_bytes<'py>(&self, py: Python<'py>, format: &str) -> PyResult<Bound<'py, PyBytes>> {
+        let fmt = MeshFormat::from_name(format).py_err()?;
+        self.inner.check_writable().py_err()?;
+        let mut buf = Vec::new();
+        io::write_mesh_to(&mut buf, fmt, &self.inner).py_err()?;
+        Ok(PyBytes::new(py, &buf))
+    }
+
+    /// Pickling (multiprocessing, joblib): every array and attribute as it is, exactly.
+    fn __reduce__<'py>(&self, py: Python<'py>) -> PyResult<(Bound<'py, PyAny>, (Bound<'py, PyDict>,))> {
+        let restore = py.import("findfoot._findfoot")?.getattr("_restore_mesh")?;
+        let d = PyDict::new(py);
+        d.set_item("vertices", self.vertices(py))?;
+        d.set_item("faces", self.faces(py))?;
+        d.set_item("colors", self.colors(py))?;
+        d.set_item("normals", self.normals(py))?;
+        d.set_item("uvs", self.uvs(py))?;
+        d.set_item("texture", self.texture(py))?;
+        d.set_item("texture_path", self.inner.texture.as_ref().map(|t| t.path.clone()))?;
+        d.set_item("keypoints", self.keypoints())?;
+        d.set_item("face_attributes", self.face_attributes(py)?)?;
+        d.set_item("vertex_attributes", self.vertex_attributes(py)?)?;
+        Ok((restore, (d,)))
+    }
+
     /// A copy.
     fn copy(&self) -> Self {
         self.clone()
@@ -430,12 +458,7 @@ fn read_mesh(
             }
         })
         .py_err()?;
-    for w in warnings {
-        let text =
-            std::ffi::CString::new(format!("{}: {w} (strict=True makes this an error)", path.display()))
-                .unwrap_or_default();
-        PyErr::warn(py, &py.get_type::<pyo3::exceptions::PyUserWarning>(), &text, 2)?;
-    }
+    warn(py, &path, warnings)?;
     to_metres(&mut mesh, u, &path)?;
     Ok(PyMesh { inner: mesh })
 }
@@ -483,8 +506,70 @@ fn write_mesh(
     .py_err()
 }
 
+/// read_mesh_bytes(data, format, units="auto", strict=False) -> Mesh: a mesh file's bytes
+/// (an OBJ so read has no folder for its MTL).
+#[pyfunction]
+#[pyo3(signature = (data, format, units="auto", strict=false))]
+fn read_mesh_bytes(py: Python<'_>, data: &[u8], format: &str, units: &str, strict: bool) -> PyResult<PyMesh> {
+    let u = self::units(units)?;
+    let fmt = MeshFormat::from_name(format).py_err()?;
+    let name = Path::new("<bytes>");
+    let (mut mesh, warnings) = py
+        .detach(|| -> find::error::Result<(Mesh, Vec<io::Warning>)> {
+            let mut r = data;
+            if strict {
+                Ok((io::read_mesh_from(&mut r, fmt, name)?, Vec::new()))
+            } else {
+                io::read_mesh_from_lenient(&mut r, fmt, name)
+            }
+        })
+        .py_err()?;
+    warn(py, name, warnings)?;
+    to_metres(&mut mesh, u, name)?;
+    Ok(PyMesh { inner: mesh })
+}
+
+/// Undoes `Mesh.__reduce__`.
+#[pyfunction]
+fn _restore_mesh(state: &Bound<'_, PyDict>) -> PyResult<PyMesh> {
+    let get = |k: &str| -> PyResult<Bound<'_, PyAny>> {
+        state.get_item(k)?.ok_or_else(|| bad(format!("a pickled Mesh without '{k}'")))
+    };
+    let mut m =
+        PyMesh::new(&get("vertices")?, &get("faces")?, Some(&get("colors")?), Some(&get("normals")?))?;
+    m.set_uvs(get("uvs")?.extract()?)?;
+    if let Some(t) = Some(get("texture")?).filter(|t| !t.is_none()) {
+        let path: Option<PathBuf> = get("texture_path")?.extract()?;
+        m.inner.texture = Some(Texture {
+            path: path.unwrap_or_else(|| "texture.png".into()),
+            image: arrays::image_rgb(&t, "texture")?,
+        });
+    }
+    m.set_keypoints(get("keypoints")?.extract()?)?;
+    for (k, v) in get("face_attributes")?.cast_into::<PyDict>()?.iter() {
+        m.set_face_attribute(&k.extract::<String>()?, &v)?;
+    }
+    for (k, v) in get("vertex_attributes")?.cast_into::<PyDict>()?.iter() {
+        m.set_vertex_attribute(&k.extract::<String>()?, &v)?;
+    }
+    Ok(m)
+}
+
+/// Each lenient-read warning as a Python `UserWarning` naming the file.
+fn warn(py: Python<'_>, path: &Path, warnings: Vec<io::Warning>) -> PyResult<()> {
+    for w in warnings {
+        let text =
+            std::ffi::CString::new(format!("{}: {w} (strict=True makes this an error)", path.display()))
+                .unwrap_or_default();
+        PyErr::warn(py, &py.get_type::<pyo3::exceptions::PyUserWarning>(), &text, 2)?;
+    }
+    Ok(())
+}
+
 pub fn register(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_class::<PyMesh>()?;
+    m.add_function(wrap_pyfunction!(read_mesh_bytes, m)?)?;
+    m.add_function(wrap_pyfunction!(_restore_mesh, m)?)?;
     m.add_function(wrap_pyfunction!(read_mesh, m)?)?;
     m.add_function(wrap_pyfunction!(write_mesh, m)?)?;
     Ok(())

@@ -102,6 +102,51 @@ def main(d: Path):
     r = ff.read_mesh(p)
     out["meshlab_ply_vertices"] = float(np.abs(r.vertices - v).max())
 
+    # In memory: bytes both ways, and pickling (multiprocessing) keeps everything.
+    import io
+    import pickle
+
+    t = trimesh.load(io.BytesIO(m.to_bytes("ply")), file_type="ply", process=False)
+    out["bytes_trimesh_vertices"] = float(np.abs(np.asarray(t.vertices) - v).max())
+    r = ff.read_mesh_bytes(ico.export(file_type="stl"), "stl")
+    out["bytes_from_trimesh_area_gap"] = abs(r.area - ico.area)
+    textured = ff.procedural_foot(2000)
+    textured.texture = np.full((8, 8, 3), 200, np.uint8)
+    for name, mesh in (("ico", m), ("foot", textured)):
+        p = pickle.loads(pickle.dumps(mesh))
+        same = np.array_equal(p.vertices, mesh.vertices) and np.array_equal(p.faces, mesh.faces)
+        same = same and np.array_equal(p.colors, mesh.colors) and p.keypoints == mesh.keypoints
+        same = same and all(np.array_equal(p.face_attributes[k], a) for k, a in mesh.face_attributes.items())
+        same = same and (mesh.uvs is None or all(np.array_equal(a, b) for a, b in zip(p.uvs, mesh.uvs)))
+        same = same and (mesh.texture is None or np.array_equal(p.texture, mesh.texture))
+        out[f"pickle_{name}_equal"] = bool(same)
+
+    # Long calls release the interpreter: a Python thread noting the time as it goes gets
+    # on during the call. (Holding the interpreter, the call would let it run only at the
+    # switch before the call starts: the first and last 20 ms are left out.)
+    import threading
+    import time
+
+    seen, stop = [], threading.Event()
+
+    def counter():
+        k = 0
+        while not stop.is_set():
+            k += 1
+            if k % 1000 == 0:
+                seen.append(time.perf_counter())
+
+    big = ff.procedural_foot(400_000)
+    th = threading.Thread(target=counter)
+    th.start()
+    t0 = time.perf_counter()
+    ff.resample(big, 2000)
+    t1 = time.perf_counter()
+    stop.set()
+    th.join()
+    out["resample_seconds"] = t1 - t0
+    out["counted_during_resample"] = sum(1 for t in seen if t0 + 0.02 < t < t1 - 0.02)
+
     # trimesh objects both ways.
     t = ff.to_trimesh(m)
     out["to_trimesh_colours_equal"] = bool(np.array_equal(np.asarray(t.visual.vertex_colors)[:, :3], colours))
