@@ -5,7 +5,7 @@
 
 use std::path::Path;
 
-use crate::util::{bin, demo_model, run, tempdir};
+use crate::util::{bin, demo_model, json, python, run, run_python, tempdir};
 use find::io::npy;
 
 /// `find-fit scan` of `scan` into `out` with the test's settings (150 steps, 1500 samples,
@@ -523,4 +523,110 @@ fn scan_fit_of_a_partial_scan_with_trim() {
     assert!(trimmed < 2e-3, "trimmed fit {:.3} mm from the whole foot", trimmed * 1e3);
     let o = fit_scan(&model, &template, &partial_file, &dir.path().join("bad"), &["--trim", "0.7"]);
     assert_eq!(o.status.code(), Some(2));
+}
+
+/// Photos through COLMAP: the demo target seen by three cameras with their principal points
+/// off-centre (256×192 "photos"), written as a COLMAP text model whose world is 2.5 times
+/// too large, with COLMAP-named masks (NAME.png). `find-fit colmap --distance … --width 128`
+/// makes a target whose masks agree with COLMAP's own projection of the truth, done in
+/// numpy from the text files (≥ 99.5 % of the vertices on the mask or a pixel from it —
+/// 93–96 % on it, the rest on the outline —, bounding boxes within 2 px, measured
+/// 0.3–0.7 px: the renderer honours the principal point); `find-fit images` on it recovers the
+/// foot to 5 mm (metres restored by the known distance). Distortion is refused through
+/// the tool with the undistorter named, and nothing is written.
+#[test]
+fn colmap_model_to_a_fitted_foot() {
+    use find::render::Camera;
+    let dir = tempdir();
+    let d = dir.path();
+    let Some((model, template)) = demo_model(d) else { return };
+    let (scan, truth) = target(d, &model, &template);
+    let (lo, hi) = truth.bounds().unwrap();
+    let centre = ((lo + hi) * 0.5).as_dvec3();
+    let mut cams = find::render::camera::random_views(3, 192, 0.3, centre, 5);
+    for (k, c) in cams.iter_mut().enumerate() {
+        c.width = 256;
+        c.principal = Some([128.0 + 9.0 * k as f64 - 7.0, 96.0 - 6.0 * k as f64 + 4.0]);
+    }
+    find::render::camera::write_cameras(&d.join("true.json"), &cams).unwrap();
+    let o = run(bin("find-render")
+        .arg(&scan)
+        .arg("--cameras")
+        .arg(d.join("true.json"))
+        .args(["--mode", "silhouette", "-q", "-o"])
+        .arg(d.join("sil")));
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let names: Vec<String> = (0..3).map(|k| format!("IMG_{k:04}.JPG")).collect();
+    std::fs::create_dir_all(d.join("photos-masks")).unwrap();
+    for (k, n) in names.iter().enumerate() {
+        std::fs::copy(d.join(format!("sil/{k:03}.png")), d.join(format!("photos-masks/{n}.png"))).unwrap();
+    }
+    let big: Vec<Camera> = cams
+        .iter()
+        .map(|c| Camera {
+            eye: (glam::DVec3::from(c.eye) * 2.5).to_array(),
+            at: (glam::DVec3::from(c.at) * 2.5).to_array(),
+            ..c.clone()
+        })
+        .collect();
+    let (ct, it) = find::render::colmap::to_colmap(&big, &names).unwrap();
+    let sparse = d.join("sparse");
+    std::fs::create_dir_all(&sparse).unwrap();
+    std::fs::write(sparse.join("cameras.txt"), &ct).unwrap();
+    std::fs::write(sparse.join("images.txt"), &it).unwrap();
+    let metres = glam::DVec3::from(cams[0].eye).distance(glam::DVec3::from(cams[2].eye));
+    let spec = format!("IMG_0000.JPG,IMG_0002.JPG,{metres}");
+    let target_dir = d.join("foot");
+    let o = run(bin("find-fit")
+        .arg("colmap")
+        .arg(&sparse)
+        .arg("--masks")
+        .arg(d.join("photos-masks"))
+        .args(["--distance", &spec, "--width", "128", "-q", "-o"])
+        .arg(&target_dir));
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let got = find::render::camera::read_cameras(&target_dir.join("cams.json")).unwrap();
+    assert_eq!(got.len(), 3);
+    for (g, c) in got.iter().zip(&cams) {
+        assert!(glam::DVec3::from(g.eye).distance(glam::DVec3::from(c.eye)) < 1e-9, "metres restored");
+        assert_eq!((g.width, g.height), (128, 96));
+    }
+    assert_eq!(std::fs::read_to_string(target_dir.join("names.txt")).unwrap(), names.join("\n") + "\n");
+    if let Some(py) = python() {
+        let pos = d.join("truth_pos.npy");
+        find::io::npy::write_npy(&pos, &find::io::NpyArray::from_vec3s(&truth.positions)).unwrap();
+        let r = json(&run_python(&py, "colmap_check.py", &[&sparse, &"2.5", &"128", &pos, &target_dir]));
+        eprintln!("{r}");
+        for v in r.as_array().unwrap() {
+            assert!(v["on_mask"].as_f64().unwrap() >= 0.995, "{v}");
+            assert!(v["box_gap_px"].as_f64().unwrap() <= 2.0, "{v}");
+        }
+    }
+    let out = d.join("fit");
+    let o =
+        fit_images(&model, &template, &target_dir.join("cams.json"), &target_dir.join("masks"), &out, &[]);
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let dist = distance_to(&out, &truth);
+    eprintln!("COLMAP target, 3 views at 128×96: {:.3} mm from the truth", dist * 1e3);
+    assert!(dist < 5e-3, "{:.3} mm", dist * 1e3);
+
+    let radial: Vec<String> = ct
+        .lines()
+        .map(|l| {
+            if l.starts_with("1 ") {
+                "1 SIMPLE_RADIAL 256 192 200 128 96 0.05".into()
+            } else {
+                l.to_string()
+            }
+        })
+        .collect();
+    std::fs::write(sparse.join("cameras.txt"), radial.join("\n") + "\n").unwrap();
+    let refused = d.join("refused");
+    let o = run(bin("find-fit").arg("colmap").arg(&sparse).args(["--scale", "0.4", "-o"]).arg(&refused));
+    let e = String::from_utf8_lossy(&o.stderr);
+    assert_eq!(o.status.code(), Some(1), "{e}");
+    assert!(e.contains("image_undistorter") && e.contains("cameras.txt"), "{e}");
+    assert!(!refused.exists(), "nothing written");
+    let o = run(bin("find-fit").arg("colmap").arg(&sparse).arg("-o").arg(&refused));
+    assert_eq!(o.status.code(), Some(2), "no scale is a usage error");
 }

@@ -27,6 +27,8 @@ const TOOL: &str = "find-fit";
 ///   find-fit images --model demo --template t.ply --targets feet/ -o fits/ -j 2
 ///   find-fit scan --model demo --template template.obj --scan foot.ply -o fit/
 ///   find-fit scan --model model --template template-2k.ply --scan right.stl --right -o fit-right/
+///   find-fit colmap sparse/0 --masks masks/ --distance IMG_1.JPG,IMG_9.JPG,0.42 --width 512 -o foot/
+///   find-fit images --model demo --template t.ply --cameras foot/cams.json --masks foot/masks -o fit/
 #[derive(Debug, Parser)]
 #[command(name = TOOL, version, verbatim_doc_comment)]
 struct Cli {
@@ -40,6 +42,51 @@ enum Command {
     Images(ImageArgs),
     /// Fit one scan: register the template to it, then optimise the codes by chamfer.
     Scan(ScanArgs),
+    /// Make an image-fit target from a COLMAP text model: cams.json (one camera per
+    /// registered image, by name), names.txt, and masks/ (and rgb/) numbered to match.
+    Colmap(ColmapArgs),
+}
+
+#[derive(Debug, ClapArgs)]
+struct ColmapArgs {
+    /// The COLMAP text model's folder (cameras.txt, images.txt; `colmap model_converter
+    /// --output_type TXT` writes one). Undistorted pinhole cameras only.
+    #[arg(value_name = "MODEL_DIR")]
+    model: PathBuf,
+
+    /// The target folder to write: cams.json, names.txt, masks/000.png, … (rgb/ with --images).
+    #[arg(short, long, value_name = "DIR")]
+    output: PathBuf,
+
+    /// The masks' folder: for image NAME, NAME.png (COLMAP's convention) or NAME with a .png
+    /// extension; at the model's image size or the camera's (--width).
+    #[arg(long, value_name = "DIR")]
+    masks: Option<PathBuf>,
+
+    /// The photos' folder (for the RGB term), found as the masks are.
+    #[arg(long, value_name = "DIR")]
+    images: Option<PathBuf>,
+
+    /// COLMAP units to metres: multiply the world by this.
+    #[arg(long, value_name = "FACTOR", conflicts_with = "distance")]
+    scale: Option<f64>,
+
+    /// COLMAP units to metres from a known distance: NAME_A,NAME_B,METRES (the two images'
+    /// camera centres were that far apart).
+    #[arg(long, value_name = "A,B,METRES")]
+    distance: Option<String>,
+
+    /// Resize every camera (and its masks and photos) to this width in pixels.
+    #[arg(long, value_name = "PX")]
+    width: Option<u32>,
+
+    /// Replace a target folder already there.
+    #[arg(long)]
+    force: bool,
+
+    /// No messages.
+    #[arg(short, long)]
+    quiet: bool,
 }
 
 #[derive(Debug, ClapArgs)]
@@ -832,10 +879,101 @@ fn write_outputs(
     Ok(outputs.commit()?)
 }
 
+/// `find-fit colmap`: a COLMAP model → an image-fit target folder.
+fn cmd_colmap(a: ColmapArgs) -> Result<ExitCode> {
+    use find::render::colmap::{self, ColmapOptions, Scale};
+    let scale =
+        match (&a.scale, &a.distance) {
+            (Some(f), _) => Scale::Factor(*f),
+            (None, Some(spec)) => {
+                let parts: Vec<&str> = spec.rsplitn(3, ',').collect();
+                let metres = parts.first().and_then(|m| m.trim().parse::<f64>().ok());
+                match (parts.len(), metres) {
+                    (3, Some(m)) if m > 0.0 => Scale::Distance(parts[2].to_string(), parts[1].to_string(), m),
+                    _ => return usage(format!("--distance takes NAME_A,NAME_B,METRES, not '{spec}'")),
+                }
+            }
+            (None, None) => return usage(
+                "say how COLMAP's units become metres: --scale FACTOR, or --distance NAME_A,NAME_B,METRES",
+            ),
+        };
+    if !a.force && a.output.join("cams.json").exists() {
+        anyhow::bail!(
+            "{}: the folder holds a target already; fix: choose another -o or add --force",
+            a.output.display()
+        );
+    }
+    common::check_parent(&a.output)?;
+    let options = ColmapOptions { scale, width: a.width, ..ColmapOptions::default() };
+    let images = colmap::read_colmap(&a.model, &options)?;
+    // Everything read and converted before anything is written.
+    let mut masks = Vec::new();
+    if let Some(dir) = &a.masks {
+        for im in &images {
+            let file = colmap::file_for(dir, &im.name)?;
+            let m = colmap::mask_for(im, &file)?;
+            if !m.iter().any(|&v| v > 0) {
+                anyhow::bail!(
+                    "{}: the mask of {} is empty; fix: leave the image out of the model, or give its mask",
+                    file.display(),
+                    im.name
+                );
+            }
+            masks.push(m);
+        }
+    }
+    let mut photos = Vec::new();
+    if let Some(dir) = &a.images {
+        for im in &images {
+            photos.push(colmap::rgb_for(im, &colmap::file_for(dir, &im.name)?)?);
+        }
+    }
+    let cameras: Vec<find::render::Camera> = images.iter().map(|i| i.camera.clone()).collect();
+    let names: String = images.iter().map(|i| format!("{}\n", i.name)).collect();
+    common::write_in_folder(&a.output, || {
+        let mut outputs = common::Outputs::new();
+        common::stage_text(
+            &mut outputs,
+            &a.output.join("cams.json"),
+            &find::render::camera::cameras_to_json(&cameras),
+        )?;
+        common::stage_text(&mut outputs, &a.output.join("names.txt"), &names)?;
+        for (sub, list, channels) in [("masks", &masks, 1usize), ("rgb", &photos, 3)] {
+            if list.is_empty() {
+                continue;
+            }
+            let d = a.output.join(sub);
+            std::fs::create_dir_all(&d).map_err(|e| find::Error::io(e).with_path(&d))?;
+            for (k, (px, im)) in list.iter().zip(&images).enumerate() {
+                let (w, h) = (im.camera.width as usize, im.camera.height as usize);
+                common::stage(&mut outputs, &d.join(format!("{k:03}.png")), |tmp| {
+                    Ok(find::render::png::write_png8(tmp, w, h, channels, px)?)
+                })?;
+            }
+        }
+        Ok(outputs.commit()?)
+    })?;
+    note(
+        TOOL,
+        a.quiet,
+        format!(
+            "{}: {} cameras ({}×{}){}{}",
+            a.output.display(),
+            cameras.len(),
+            cameras[0].width,
+            cameras[0].height,
+            if masks.is_empty() { "" } else { ", masks" },
+            if photos.is_empty() { "" } else { ", photos" }
+        ),
+    );
+    Ok(ExitCode::SUCCESS)
+}
+
 fn run() -> Result<ExitCode> {
     match Cli::parse().command {
         Command::Images(a) => cmd_images(a),
         Command::Scan(a) => cmd_scan(a),
+        Command::Colmap(a) => cmd_colmap(a),
     }
 }
 

@@ -10,10 +10,16 @@
 //! field of view spans the image height and one pixel is `2/H` NDC units in both directions
 //! (for square images exactly PyTorch3D's `FoVPerspectiveCameras`).
 //!
+//! A camera may put its principal point (where the optical axis meets the image) off the
+//! image centre: `principal = [cx, cy]` in pixels from the top-left corner, pixel centres
+//! at half-integers (COLMAP's and OpenCV's convention); NDC `(0, 0)` is then pixel
+//! `(cx, cy)` and pixel `(i, j)` is at `((2/H)(cx − i − ½), (2/H)(cy − j − ½))`.
+//!
 //! Camera files are JSON: one object
-//! `{"width","height","fov_y_deg","eye","at","up","znear","zfar"}` or a list of them
-//! (`fov_y_deg`, `znear`, `zfar` and `up` may be left out: 60°, 0.02, 100 and +X, FIND's
-//! settings). [`read_cameras`] and [`write_cameras`] round-trip exactly.
+//! `{"width","height","fov_y_deg","eye","at","up","znear","zfar"}` (and `principal`) or a
+//! list of them (`fov_y_deg`, `znear`, `zfar` and `up` may be left out: 60°, 0.02, 100 and
+//! +X, FIND's settings; `principal`: the image centre). [`read_cameras`] and
+//! [`write_cameras`] round-trip exactly.
 
 use crate::error::{Error, Result};
 use glam::{DVec2, DVec3};
@@ -62,6 +68,10 @@ pub struct Camera {
     /// Far clipping distance (used to normalise depth).
     #[serde(default = "default_zfar")]
     pub zfar: f64,
+    /// The principal point `[cx, cy]` in pixels from the top-left corner (pixel centres at
+    /// half-integers); `None`: the image centre `[W/2, H/2]`.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub principal: Option<[f64; 2]>,
 }
 
 /// A camera's view frame and projection, precomputed for rendering.
@@ -85,6 +95,10 @@ pub struct View {
     pub znear: f64,
     /// Far clipping distance.
     pub zfar: f64,
+    /// The principal point's column, pixels from the left edge (`W/2` when centred).
+    pub cx: f64,
+    /// The principal point's row, pixels from the top edge (`H/2` when centred).
+    pub cy: f64,
 }
 
 impl View {
@@ -101,7 +115,8 @@ impl View {
         DVec2::new(self.focal * v.x / v.z, self.focal * v.y / v.z)
     }
 
-    /// Half the NDC width, `W / H` (the NDC height runs from −1 to 1).
+    /// Half the NDC width, `W / H` (the NDC height runs from −1 to 1 with the principal
+    /// point at the centre).
     #[inline]
     pub fn aspect(&self) -> f64 {
         self.width as f64 / self.height as f64
@@ -110,15 +125,22 @@ impl View {
     /// The NDC centre of pixel column `i`, row `j` (from the top).
     #[inline]
     pub fn pixel_ndc(&self, i: usize, j: usize) -> DVec2 {
-        let (w, h) = (self.width as f64, self.height as f64);
-        DVec2::new((w / h) * (1.0 - (2.0 * i as f64 + 1.0) / w), 1.0 - (2.0 * j as f64 + 1.0) / h)
+        let k = 2.0 / self.height as f64;
+        DVec2::new(k * (self.cx - i as f64 - 0.5), k * (self.cy - j as f64 - 0.5))
     }
 
     /// Continuous pixel coordinates (column, row; pixel centres at half-integers) of an NDC point.
     #[inline]
     pub fn ndc_to_pixel(&self, p: DVec2) -> DVec2 {
-        let h = self.height as f64;
-        DVec2::new((self.aspect() - p.x) * h / 2.0, (1.0 - p.y) * h / 2.0)
+        let h2 = self.height as f64 / 2.0;
+        DVec2::new(self.cx - p.x * h2, self.cy - p.y * h2)
+    }
+
+    /// True when an NDC point falls inside the image.
+    #[inline]
+    pub fn in_image(&self, p: DVec2) -> bool {
+        let q = self.ndc_to_pixel(p);
+        (0.0..=self.width as f64).contains(&q.x) && (0.0..=self.height as f64).contains(&q.y)
     }
 
     /// Size of one pixel in NDC units.
@@ -145,6 +167,7 @@ impl Camera {
             up: up.to_array(),
             znear: default_znear(),
             zfar: default_zfar(),
+            principal: None,
         }
     }
 
@@ -193,6 +216,15 @@ impl Camera {
         }
         let x = x.normalize();
         let y = z.cross(x);
+        let (cx, cy) = match self.principal {
+            None => (self.width as f64 / 2.0, self.height as f64 / 2.0),
+            Some([cx, cy]) => {
+                if !(cx.is_finite() && cy.is_finite()) {
+                    return bad(format!("the principal point {cx}, {cy} is not finite"));
+                }
+                (cx, cy)
+            }
+        };
         Ok(View {
             eye,
             x,
@@ -203,6 +235,8 @@ impl Camera {
             height: self.height as usize,
             znear: self.znear,
             zfar: self.zfar,
+            cx,
+            cy,
         })
     }
 
@@ -224,14 +258,9 @@ impl Camera {
             ))
             .with_fix("move the camera out (e.g. a larger --distance)"));
         }
-        let a = view.aspect();
         let seen = positions.iter().any(|&p| {
             let v = view.to_view(p);
-            if v.z <= view.znear {
-                return false;
-            }
-            let n = view.ndc(v);
-            n.x.abs() <= a && n.y.abs() <= 1.0
+            v.z > view.znear && view.in_image(view.ndc(v))
         });
         if !seen {
             return Err(Error::invalid_argument(format!(

@@ -16,6 +16,7 @@
 
 pub mod camera;
 pub mod chart;
+pub mod colmap;
 pub mod png;
 pub mod preview;
 pub mod raster;
