@@ -48,61 +48,22 @@ impl PointTree {
         (r.item, r.distance)
     }
 
-    /// Nearest neighbours of all `queries` (in parallel, results in query order). The
-    /// queries are visited in Morton (Z-curve) order, so consecutive queries walk the same
-    /// branches of the tree while they are in cache; each result is the same as alone.
+    /// Nearest neighbours of all `queries` (in parallel, results in query order).
     pub fn nearest_all(&self, queries: &[Vec3]) -> Nearest {
-        let order = morton_order(queries);
-        let mut index_sorted = vec![0u32; queries.len()];
-        let mut dist2_sorted = vec![0f32; queries.len()];
+        let mut index = vec![0u32; queries.len()];
+        let mut dist2 = vec![0f32; queries.len()];
         const CHUNK: usize = 1024;
-        index_sorted.par_chunks_mut(CHUNK).zip(dist2_sorted.par_chunks_mut(CHUNK)).enumerate().for_each(
+        index.par_chunks_mut(CHUNK).zip(dist2.par_chunks_mut(CHUNK)).enumerate().for_each(
             |(c, (idx, d2))| {
-                for (k, &q) in order[c * CHUNK..].iter().take(idx.len()).enumerate() {
-                    let (i, d) = self.nearest(queries[q as usize]);
+                for (k, q) in queries[c * CHUNK..].iter().take(idx.len()).enumerate() {
+                    let (i, d) = self.nearest(*q);
                     idx[k] = i;
                     d2[k] = d;
                 }
             },
         );
-        let mut index = vec![0u32; queries.len()];
-        let mut dist2 = vec![0f32; queries.len()];
-        for (k, &q) in order.iter().enumerate() {
-            index[q as usize] = index_sorted[k];
-            dist2[q as usize] = dist2_sorted[k];
-        }
         Nearest { index, dist2 }
     }
-}
-
-/// The indices of `points` sorted along a Z-order curve over their bounding box (10 bits
-/// an axis; non-finite points, which a query never has, sort anywhere).
-fn morton_order(points: &[Vec3]) -> Vec<u32> {
-    let (mut lo, mut hi) = (Vec3::splat(f32::MAX), Vec3::splat(f32::MIN));
-    for p in points {
-        lo = lo.min(*p);
-        hi = hi.max(*p);
-    }
-    let scale = 1023.0 / (hi - lo).max(Vec3::splat(1e-30));
-    // Spreads the 10 low bits of x to every third bit.
-    let spread = |x: u32| -> u64 {
-        let mut x = x as u64 & 0x3ff;
-        x = (x | (x << 16)) & 0x0300_00ff;
-        x = (x | (x << 8)) & 0x0300_f00f;
-        x = (x | (x << 4)) & 0x030c_30c3;
-        (x | (x << 2)) & 0x0924_9249
-    };
-    let mut keyed: Vec<(u64, u32)> = points
-        .iter()
-        .enumerate()
-        .map(|(i, p)| {
-            let q = ((*p - lo) * scale).clamp(Vec3::ZERO, Vec3::splat(1023.0));
-            let key = spread(q.x as u32) | spread(q.y as u32) << 1 | spread(q.z as u32) << 2;
-            (key, i as u32)
-        })
-        .collect();
-    keyed.sort_unstable();
-    keyed.into_iter().map(|(_, i)| i).collect()
 }
 
 /// Which of a set of matches a *trimmed* fit keeps: all but the largest `trim` fraction of
@@ -148,9 +109,9 @@ mod tests {
     use super::*;
     use rand::{Rng, SeedableRng};
 
-    /// Visiting the queries in Morton order changes nothing: every result is the brute-force
-    /// nearest point (index and squared distance), in the queries' own order — for a
-    /// cloud, for queries bunched on a line (a flat bounding box) and for one query.
+    /// Every result of the parallel all-points query is the brute-force nearest point
+    /// (index and squared distance), in the queries' own order — for a cloud, for queries
+    /// bunched on a line and for one query.
     #[test]
     fn nearest_all_is_brute_force_in_query_order() {
         let mut rng = rand::rngs::StdRng::seed_from_u64(5);
