@@ -91,21 +91,30 @@ def main():
     row(f"QEM decimation to {a.target} faces", t_ff, {"pymeshlab": statistics.median(x[0] for x in ml)})
 
     t_ff, area = median(a.repeats, lambda: m.area)
-    t_tm, _ = median(a.repeats, lambda: trimesh.Trimesh(tm.vertices, tm.faces, process=False).area)
+    held = trimesh.Trimesh(tm.vertices, tm.faces, process=False)
+
+    def tm_area():
+        held._cache.clear()  # trimesh caches the area: time computing it
+        return held.area
+
+    t_tm, _ = median(a.repeats, tm_area)
     row("surface area (mesh in hand)", t_ff, {"trimesh": t_tm})
 
     small = r.mesh
     t_ff, e = median(
         a.repeats, lambda: ff.evaluate(small, m, samples=10_000, views=0)
     )
-    pts = trimesh.sample.sample_surface(trimesh.Trimesh(small.vertices, small.faces, process=False), 10_000, seed=0)[0]
+    tm_small = trimesh.Trimesh(small.vertices, small.faces, process=False)
     big = trimesh.Trimesh(m.vertices, m.faces, process=False)
 
     def tm_dist():
-        return trimesh.proximity.closest_point(big, pts)[1].mean()
+        # The same work as find-eval's distances: 10K samples of each mesh, each to the other's surface.
+        ps = trimesh.sample.sample_surface(tm_small, 10_000, seed=0)[0]
+        pb = trimesh.sample.sample_surface(big, 10_000, seed=1)[0]
+        return trimesh.proximity.closest_point(big, ps)[1].mean(), trimesh.proximity.closest_point(tm_small, pb)[1]
 
-    t_tm, d_tm = median(1, tm_dist)
-    row("point-to-surface, 10K samples each way (findfoot) / one way (trimesh)", t_ff, {"trimesh": t_tm})
+    t_tm, (d_tm, _) = median(1, tm_dist)
+    row("point-to-surface distances, 10K samples each way (no IoU)", t_ff, {"trimesh": t_tm})
 
     code_ff = f"import findfoot as ff; m = ff.read_mesh({str(plain)!r}); ff.resample(m, {a.target}, method='qem')"
     code_ml = (

@@ -16,6 +16,11 @@ mod ops;
 
 use pyo3::prelude::*;
 
+/// The tools' allocator for every allocation the library makes here (Python's own objects
+/// keep Python's allocator; numpy arrays made from our buffers are freed through ours).
+#[global_allocator]
+static GLOBAL: mimalloc::MiMalloc = mimalloc::MiMalloc;
+
 pyo3::create_exception!(
     findfoot,
     FindError,
