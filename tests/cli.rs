@@ -417,6 +417,10 @@ fn mesh_format_flags_mean_the_same_in_every_tool() {
     let o = run(bin("find-shapes").args(["foot", "-o", "-"]));
     assert_eq!(o.status.code(), Some(2), "{}", stderr(&o));
     assert!(stderr(&o).contains("--output-format"), "{}", stderr(&o));
+    // -q is taken by find-shapes too (scripts pass it to every tool).
+    let o = run(bin("find-shapes").args(["foot", "-q", "-n", "200", "-o"]).arg(dir.path().join("q.ply")));
+    assert!(o.status.success() && o.stderr.is_empty(), "{}", stderr(&o));
+    assert!(dir.path().join("q.ply").is_file());
 }
 
 /// Issue 17 item 1: a foot scan in millimetres (scaled and written as binary STL by trimesh,

@@ -53,6 +53,10 @@ struct Args {
     /// Seed of the random placement of `scan`.
     #[arg(long, default_value_t = 0)]
     seed: u64,
+
+    /// No messages (accepted as every tool accepts it; find-shapes writes none but errors).
+    #[arg(short, long)]
+    quiet: bool,
 }
 
 fn run() -> Result<ExitCode> {
