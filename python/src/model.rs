@@ -30,6 +30,19 @@ fn codes_dict<'py>(py: Python<'py>, c: &CodeSet) -> PyResult<Bound<'py, PyDict>>
     Ok(d)
 }
 
+/// What every fit returns: its codes, its mesh and its registration (9 float32).
+fn fitted<'py>(
+    py: Python<'py>,
+    codes: &CodeSet,
+    mesh: find::Mesh,
+    registration: &Params,
+) -> PyResult<Bound<'py, PyDict>> {
+    let d = codes_dict(py, codes)?;
+    d.set_item("mesh", Py::new(py, PyMesh::of(mesh))?)?;
+    d.set_item("registration", arrays::f32_out(py, &registration.to_f32_array()))?;
+    Ok(d)
+}
+
 /// A temporary folder for a scan fit's checkpoints, removed when dropped.
 struct Scratch(PathBuf);
 
@@ -194,9 +207,7 @@ impl PyModel {
                 )
             })
             .py_err()?;
-        let d = codes_dict(py, &fit.codes)?;
-        d.set_item("mesh", Py::new(py, PyMesh::of(fit.mesh))?)?;
-        d.set_item("registration", arrays::f32_out(py, &fit.registration.to_f32_array()))?;
+        let d = fitted(py, &fit.codes, fit.mesh, &fit.registration)?;
         d.set_item("centre", fit.centre.to_array().to_vec())?;
         d.set_item("registered_mm", fit.registered * 1e3)?;
         d.set_item("fitted_mm", fit.fitted * 1e3)?;
@@ -300,9 +311,7 @@ impl PyModel {
                 )
             })
             .py_err()?;
-        let d = codes_dict(py, &fit.codes)?;
-        d.set_item("mesh", Py::new(py, PyMesh::of(fit.mesh))?)?;
-        d.set_item("registration", arrays::f32_out(py, &fit.registration.to_f32_array()))?;
+        let d = fitted(py, &fit.codes, fit.mesh, &fit.registration)?;
         d.set_item("views", json(&fit.views)?)?;
         d.set_item("first", json(&fit.first)?)?;
         d.set_item("last", json(&fit.last)?)?;
