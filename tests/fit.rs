@@ -630,3 +630,60 @@ fn colmap_model_to_a_fitted_foot() {
     let o = run(bin("find-fit").arg("colmap").arg(&sparse).arg("-o").arg(&refused));
     assert_eq!(o.status.code(), Some(2), "no scale is a usage error");
 }
+
+/// `--sidecars`: the fit's face masks (the template's) as `fit.NAME.npy` (int64 face
+/// indices) and its keypoints as `fit.keypoints.csv` (FIND's layout: vertex indices, which
+/// the fit shares with its template) beside fit.ply — for a scan fit and an image fit.
+#[test]
+fn fits_write_sidecars_on_request() {
+    let dir = tempdir();
+    let d = dir.path();
+    let Some((model, template)) = demo_model(d) else { return };
+    let mut t = find::io::read_mesh(&template).unwrap();
+    let zmax = t.positions.iter().map(|p| p.z).fold(f32::MIN, f32::max);
+    let cap: Vec<bool> = t
+        .faces
+        .iter()
+        .map(|f| f.iter().map(|&i| t.positions[i as usize].z).sum::<f32>() / 3.0 > 0.8 * zmax)
+        .collect();
+    t.set_face_mask("cap", &cap);
+    t.keypoints = [("heel".to_string(), 5u32), ("big toe".to_string(), 100u32)].into_iter().collect();
+    let marked = d.join("marked.ply");
+    find::io::write_mesh(&marked, &t).unwrap();
+    let (scan, _) = target(d, &model, &template);
+    let (cams, masks) = silhouettes(d, "side", &scan, 2, 2);
+    let runs: [(&str, Vec<std::ffi::OsString>); 2] = [
+        ("scan", vec!["--scan".into(), scan.clone().into(), "--register-steps".into(), "10".into()]),
+        (
+            "images",
+            vec![
+                "--cameras".into(),
+                cams.into(),
+                "--masks".into(),
+                masks.into(),
+                "--register-steps".into(),
+                "2".into(),
+            ],
+        ),
+    ];
+    for (kind, extra) in runs {
+        let out = d.join(format!("fit-{kind}"));
+        let o = run(bin("find-fit")
+            .args([kind, "--model"])
+            .arg(&model)
+            .arg("-t")
+            .arg(&marked)
+            .args(&extra)
+            .args(["--steps", "2", "--sidecars", "-q", "-o"])
+            .arg(&out));
+        assert!(o.status.success(), "{kind}: {}", String::from_utf8_lossy(&o.stderr));
+        let fit = find::io::read_mesh(&out.join("fit.ply")).unwrap();
+        let idx = npy::read_npy(&out.join("fit.cap.npy")).unwrap().to_i64_vec().unwrap();
+        let want: Vec<i64> = (0..cap.len() as i64).filter(|&i| cap[i as usize]).collect();
+        assert_eq!(idx, want, "{kind}: the template's cap mask beside the fit");
+        // FIND's layout: the vertex index of each named keypoint, which the fit shares.
+        let csv = std::fs::read_to_string(out.join("fit.keypoints.csv")).unwrap();
+        assert_eq!(csv, "Model,big toe,heel\nFIND,100,5\n", "{kind}");
+        assert_eq!(fit.keypoints.get("heel"), Some(&5), "{kind}: and in the PLY");
+    }
+}

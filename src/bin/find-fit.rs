@@ -156,6 +156,11 @@ struct ScanArgs {
     #[arg(long, default_value_t = find::pca::fit::PcaFitOptions::default().prior, value_name = "W")]
     pca_prior: f64,
 
+    /// Also write fit.NAME.npy per face mask of the template (int64 face indices) and
+    /// fit.keypoints.csv (FIND's layout), for readers that cannot see them in the PLY.
+    #[arg(long)]
+    sidecars: bool,
+
     /// Replace a fit already in the output folder.
     #[arg(long)]
     force: bool,
@@ -313,6 +318,11 @@ struct ImageArgs {
     /// Keep the registration's scale at its start.
     #[arg(long)]
     fix_scale: bool,
+
+    /// Also write fit.NAME.npy per face mask of the template (int64 face indices) and
+    /// fit.keypoints.csv (FIND's layout), for readers that cannot see them in the PLY.
+    #[arg(long)]
+    sidecars: bool,
 
     /// Replace a fit already in the output folder.
     #[arg(long)]
@@ -656,7 +666,7 @@ fn write_image_outputs(
     common::stage_text(&mut outputs, &path("log.csv"), &csv)?;
     // The mesh last: renamed into place last, so a make rule on fit.ply never sees a
     // folder missing the rest.
-    common::stage_mesh(&mut outputs, &path("fit.ply"), None, &fit.mesh)?;
+    stage_fit(&mut outputs, &path("fit.ply"), &fit.mesh, a.sidecars)?;
     Ok(outputs.commit()?)
 }
 
@@ -783,7 +793,7 @@ fn cmd_scan_pca(a: &ScanArgs) -> Result<ExitCode> {
     common::write_in_folder(&a.output, || {
         let mut outputs = common::Outputs::new();
         let path = |n: &str| a.output.join(n);
-        common::stage_mesh(&mut outputs, &path("fit.ply"), None, &fit.mesh)?;
+        stage_fit(&mut outputs, &path("fit.ply"), &fit.mesh, a.sidecars)?;
         let code = |v: &[f32]| NpyArray::from_f32(v.to_vec(), &[v.len()]);
         common::stage_npy(&mut outputs, &path("shape.npy"), &code(&fit.codes)?)?;
         common::stage_npy(&mut outputs, &path("registration.npy"), &code(&fit.registration.to_f32_array())?)?;
@@ -835,6 +845,20 @@ fn cmd_scan_pca(a: &ScanArgs) -> Result<ExitCode> {
     Ok(ExitCode::SUCCESS)
 }
 
+/// Stages the fitted mesh at `path`, with `--sidecars` its template's face masks and
+/// keypoints beside it (find::io::sidecar) first.
+fn stage_fit(
+    outputs: &mut common::Outputs,
+    path: &std::path::Path,
+    mesh: &find::Mesh,
+    sidecars: bool,
+) -> Result<()> {
+    if sidecars {
+        find::io::sidecar::stage_sidecars(outputs, path, mesh)?;
+    }
+    common::stage_mesh(outputs, path, None, mesh)
+}
+
 fn write_outputs(
     a: &ScanArgs,
     fit: &find::fit::ScanFit,
@@ -843,7 +867,7 @@ fn write_outputs(
 ) -> Result<()> {
     let mut outputs = common::Outputs::new();
     let path = |n: &str| a.output.join(n);
-    common::stage_mesh(&mut outputs, &path("fit.ply"), None, &fit.mesh)?;
+    stage_fit(&mut outputs, &path("fit.ply"), &fit.mesh, a.sidecars)?;
     let code = |v: &[f32]| NpyArray::from_f32(v.to_vec(), &[v.len()]);
     common::stage_npy(&mut outputs, &path("shape.npy"), &code(&fit.codes.shape)?)?;
     common::stage_npy(&mut outputs, &path("pose.npy"), &code(&fit.codes.pose)?)?;
