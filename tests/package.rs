@@ -259,7 +259,7 @@ fn package_meshes_round_trip_and_bad_input_raises_clear_errors() {
         }
         assert!(!m.contains("--"), "a tool's flag in a Python message: {m}");
     };
-    error(&r["mm_refused"], "FindError", &["mm.stl", "millimetres", "units='mm'"]);
+    error(&r["mm_refused"], "FindError", &["mm.stl", "millimetres", "units=mm"]);
     assert!(r["mm_refused"]["mro"].as_array().unwrap().contains(&serde_json::json!("ValueError")));
     error(&r["mm_slice_refused"], "FindError", &["millimetres"]);
     assert_eq!(f(&r, "lenient_faces"), 1.0);

@@ -85,6 +85,12 @@ pub(crate) fn bad(message: impl Into<String>) -> PyErr {
     FindError::new_err(message.into())
 }
 
+/// Refuses a mesh made in memory that looks like millimetres or centimetres, as the tools
+/// refuse such a file; `what` names it ("scan").
+pub(crate) fn check_metres(mesh: &find::Mesh, what: &str) -> PyResult<()> {
+    find::units::check_metres(mesh).map_err(|e| to_py(e.at(what)))
+}
+
 /// Result of a library call, as Python sees it.
 pub(crate) trait OrPy<T> {
     fn py_err(self) -> PyResult<T>;

@@ -329,10 +329,6 @@ impl PyMesh {
         self.clone()
     }
 
-    fn __len__(&self) -> usize {
-        self.inner.vertex_count()
-    }
-
     fn __repr__(&self) -> String {
         let m = &self.inner;
         let mut parts = vec![format!("{} vertices", m.vertex_count()), format!("{} faces", m.face_count())];
@@ -395,21 +391,9 @@ pub fn units(name: &str) -> PyResult<Units> {
     }
 }
 
-/// Brings a mesh read from `path` to metres as the tools do, with the fix said in Python's terms.
+/// Brings a mesh read from `path` to metres as the tools do (their message, the fix said
+/// as the keyword argument: `units=mm`).
 pub fn to_metres(mesh: &mut Mesh, units: Units, path: &Path) -> PyResult<()> {
-    if units == Units::Auto {
-        if let Some(u) = find::units::guess(find::units::extent(mesh)) {
-            return Err(bad(format!(
-                "{}: the mesh is {:.1} units across, and a foot is about 0.25 m: it looks like {}; \
-                 fix: pass units='{}' to read it as such (the mesh comes back in metres), or units='m' to take it as metres",
-                path.display(),
-                find::units::extent(mesh),
-                if u == Units::Mm { "millimetres" } else { "centimetres" },
-                u.name()
-            )));
-        }
-        return Ok(());
-    }
     find::units::to_metres(mesh, units).map_err(|e| crate::to_py(e.with_path(path)))
 }
 
@@ -436,10 +420,9 @@ fn read_mesh(
     strict: bool,
 ) -> PyResult<PyMesh> {
     let u = self::units(units)?;
-    let explicit = format.map(|_| format_of(&path, format)).transpose()?;
-    if explicit.is_none() {
-        format_of(&path, None)?;
-    }
+    // Checked up front either way; an explicit format overrides the extension.
+    let fmt = format_of(&path, format)?;
+    let explicit = format.is_some().then_some(fmt);
     let p = path.clone();
     let (mut mesh, warnings) = py
         .detach(move || -> find::error::Result<(Mesh, Vec<io::Warning>)> {

@@ -190,7 +190,7 @@ impl PyModel {
         let options =
             ScanFitOptions { steps, lr, samples, register_steps, register_init, right, smooth, trim, seed };
         let (t, s) = (&template.inner, &scan.inner);
-        find::units::check_metres(s).map_err(|e| crate::to_py(e.at("scan")))?;
+        crate::check_metres(s, "scan")?;
         let model = &self.inner;
         let work = scratch();
         let w = &work.0;

@@ -134,7 +134,7 @@ fn slice_mesh<'py>(
         keep_all_components: keep_all,
     };
     let m = &mesh.inner;
-    find::units::check_metres(m).py_err()?;
+    crate::check_metres(m, "mesh")?;
     let s = py.detach(|| slice::slice(m, &options)).py_err()?;
     let d = PyDict::new(py);
     d.set_item("matrix", matrix_out(py, s.matrix()))?;
@@ -224,7 +224,7 @@ fn register_mesh<'py>(
         ..RegisterOptions::DEFAULT
     };
     let (t, s) = (&template.inner, &scan.inner);
-    find::units::check_metres(s).map_err(|e| crate::to_py(e.at("scan")))?;
+    crate::check_metres(s, "scan")?;
     let r = py.detach(|| register::register(t, s, &options, &|| {})).py_err()?;
     // The mesh from the parameters as find-register writes them (float32), so they agree.
     let written = Params::from_values(&r.params.to_f32_array().map(f64::from)).py_err()?;
@@ -343,7 +343,7 @@ fn measure(
         },
     };
     let m = &mesh.inner;
-    find::units::check_metres(m).py_err()?;
+    crate::check_metres(m, "mesh")?;
     let r = py.detach(|| find::measure::measure(m, &options)).py_err()?;
     serde_json::to_string(&r).map_err(|e| bad(e.to_string()))
 }
