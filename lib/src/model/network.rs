@@ -267,9 +267,14 @@ impl Network {
         texture: &Tensor,
     ) -> Result<Output> {
         let displacement = self.displacement_head(g, shape, pose)?;
-        let t_codes = [self.code(g, texture, self.config.texture_code, "texture")?];
-        let colour = ((self.head(&self.colour, g, &t_codes)? + 1.0)? * 0.5)?;
+        let colour = self.colour_head(g, texture)?;
         Ok(Output { displacement, colour })
+    }
+
+    /// The colour head alone on trunk features `g` (see [`Network::heads`]): RGB in `[0, 1]`.
+    pub fn colour_head(&self, g: &Tensor, texture: &Tensor) -> Result<Tensor> {
+        let t_codes = [self.code(g, texture, self.config.texture_code, "texture")?];
+        Ok(((self.head(&self.colour, g, &t_codes)? + 1.0)? * 0.5)?)
     }
 
     /// The displacement head alone on trunk features `g` (see [`Network::heads`]): what a

@@ -326,6 +326,17 @@ pub struct Trainer {
     adam: Option<Adam>,
     /// Whether the network is trained here (false for fitting a trained network).
     train_network: bool,
+    /// Stage 3's frozen network and template features, made at its first step (emptied
+    /// whenever the weights may change: a stage-2 step, a restore).
+    frozen: std::sync::OnceLock<Frozen>,
+}
+
+/// The network as stage 3 uses it: frozen weights as constants (the backward pass computes
+/// no weight gradients) and the trunk features of the template, computed once (the trunk
+/// does not see the codes).
+struct Frozen {
+    network: Network,
+    template: Tensor,
 }
 
 fn zeros_or_normal(init: CodeInit, rows: usize, width: usize, seed: u64) -> Vec<f32> {
@@ -453,6 +464,7 @@ impl Trainer {
             log: Vec::new(),
             adam: None,
             train_network,
+            frozen: std::sync::OnceLock::new(),
         })
     }
 
@@ -502,6 +514,24 @@ impl Trainer {
         (0..b).map(|i| perm[(j * b + i) % n]).collect()
     }
 
+    /// Stage 3's frozen network (made on first use, see [`Frozen`]).
+    fn frozen(&self) -> Result<&Frozen> {
+        if let Some(f) = self.frozen.get() {
+            return Ok(f);
+        }
+        let tensors: HashMap<String, Tensor> = self
+            .varmap
+            .data()
+            .lock()
+            .expect("the var map is not poisoned")
+            .iter()
+            .map(|(n, v)| (n.clone(), v.as_tensor().detach()))
+            .collect();
+        let network = Network::new(&self.model, VarBuilder::from_tensors(tensors, DType::F32, &self.device))?;
+        let template = network.feature(&self.template_t)?;
+        Ok(self.frozen.get_or_init(|| Frozen { network, template }))
+    }
+
     /// The moved template `[V,3]` of scan `i` for displacements `d` `[V,3]`.
     fn registered(&self, i: usize, local: &Tensor) -> Result<Tensor> {
         let p = self.registrations.as_ref().expect("stage 1 is done")[i];
@@ -521,6 +551,18 @@ impl Trainer {
 
     /// The loss of one step on `batch` and its terms.
     fn batch_loss(&self, stage: u8, step: usize, batch: &[usize]) -> Result<(Tensor, LogRow)> {
+        self.batch_loss_via(stage, step, batch, stage == 3)
+    }
+
+    /// [`Trainer::batch_loss`] through the frozen network ([`Frozen`]: the same values up
+    /// to rounding, gradients for the codes only) or through the whole network.
+    fn batch_loss_via(
+        &self,
+        stage: u8,
+        step: usize,
+        batch: &[usize],
+        frozen: bool,
+    ) -> Result<(Tensor, LogRow)> {
         let c = &self.config;
         let w = &c.weights;
         let ix = &self.data.index;
@@ -539,20 +581,14 @@ impl Trainer {
             })
             .collect::<Result<_>>()?;
         let d = &self.device;
-        // One forward over [template; texture samples] for every scan of the batch.
-        let mut points = Vec::new();
-        let (mut shape_rows, mut pose_rows, mut tex_rows) = (Vec::new(), Vec::new(), Vec::new());
-        for (k, &i) in batch.iter().enumerate() {
-            let n = v + tex[k].points.len();
-            points.push(self.template_t.clone());
-            if !tex[k].points.is_empty() {
-                let flat: Vec<f32> = tex[k].points.iter().flat_map(|p| p.to_array()).collect();
-                points.push(Tensor::from_vec(flat, (tex[k].points.len(), 3), d)?);
-            }
-            shape_rows.extend(std::iter::repeat_n(ix.shape_of[i] as u32, n));
-            pose_rows.extend(std::iter::repeat_n(ix.pose_of[i] as u32, n));
-            tex_rows.extend(std::iter::repeat_n(ix.texture_of[i] as u32, n));
-        }
+        // Texture samples that are all masked (a scan without colours) add a loss of 0 and
+        // no gradient: the network is not evaluated on them.
+        let counted: Vec<usize> =
+            tex.iter().map(|t| if t.mask.iter().any(|&m| m) { t.points.len() } else { 0 }).collect();
+        let tex_points = |k: usize| -> Result<Tensor> {
+            let flat: Vec<f32> = tex[k].points.iter().flat_map(|p| p.to_array()).collect();
+            Tensor::from_vec(flat, (counted[k], 3), d).map_err(Error::from)
+        };
         let rows = |r: Vec<u32>| {
             let n = r.len();
             Tensor::from_vec(r, n, d).map_err(Error::from)
@@ -560,14 +596,59 @@ impl Trainer {
         let gather = |table: &Var, r: Vec<u32>| -> Result<Tensor> {
             table.as_tensor().index_select(&rows(r)?, 0).map_err(Error::from)
         };
-        let x = Tensor::cat(&points, 0)?;
-        let zs = gather(&self.shape, shape_rows)?;
-        let zp = match &self.pose {
-            Some(p) => Some(gather(p, pose_rows)?),
-            None => None,
-        };
-        let zt = gather(&self.texture, tex_rows)?;
-        let out = self.network.forward(&x, &zs, zp.as_ref(), &zt)?;
+        // Per scan of the batch: the template's displacements [V,3] and the colours of its
+        // counted texture samples [nt,3].
+        let mut outputs: Vec<(Tensor, Option<Tensor>)> = Vec::with_capacity(batch.len());
+        if frozen {
+            // The network is frozen: the trunk features of the template are computed once,
+            // each scan's codes go in as vectors (folded into the heads' first biases), and
+            // the backward pass reaches the codes only.
+            let f = self.frozen()?;
+            for (k, &i) in batch.iter().enumerate() {
+                let zs = self.shape.as_tensor().get(ix.shape_of[i])?;
+                let zp = match &self.pose {
+                    Some(p) => Some(p.as_tensor().get(ix.pose_of[i])?),
+                    None => None,
+                };
+                let disp = f.network.displacement_head(&f.template, &zs, zp.as_ref())?;
+                let colour = if counted[k] > 0 {
+                    let g = f.network.feature(&tex_points(k)?)?;
+                    Some(f.network.colour_head(&g, &self.texture.as_tensor().get(ix.texture_of[i])?)?)
+                } else {
+                    None
+                };
+                outputs.push((disp, colour));
+            }
+        } else {
+            // One forward over [template; texture samples] for every scan of the batch.
+            let mut points = Vec::new();
+            let (mut shape_rows, mut pose_rows, mut tex_rows) = (Vec::new(), Vec::new(), Vec::new());
+            for (k, &i) in batch.iter().enumerate() {
+                let n = v + counted[k];
+                points.push(self.template_t.clone());
+                if counted[k] > 0 {
+                    points.push(tex_points(k)?);
+                }
+                shape_rows.extend(std::iter::repeat_n(ix.shape_of[i] as u32, n));
+                pose_rows.extend(std::iter::repeat_n(ix.pose_of[i] as u32, n));
+                tex_rows.extend(std::iter::repeat_n(ix.texture_of[i] as u32, n));
+            }
+            let x = Tensor::cat(&points, 0)?;
+            let zs = gather(&self.shape, shape_rows)?;
+            let zp = match &self.pose {
+                Some(p) => Some(gather(p, pose_rows)?),
+                None => None,
+            };
+            let zt = gather(&self.texture, tex_rows)?;
+            let out = self.network.forward(&x, &zs, zp.as_ref(), &zt)?;
+            let mut offset = 0;
+            for &nt in &counted {
+                let disp = out.displacement.narrow(0, offset, v)?;
+                let colour = if nt > 0 { Some(out.colour.narrow(0, offset + v, nt)?) } else { None };
+                outputs.push((disp, colour));
+                offset += v + nt;
+            }
+        }
         let mut row = LogRow {
             stage,
             step: step + 1,
@@ -589,11 +670,9 @@ impl Trainer {
             t.to_dtype(DType::F64).and_then(|t| t.to_scalar::<f64>()).map_err(Error::from)
         };
         let nb = batch.len() as f64;
-        let mut offset = 0;
         for (k, &i) in batch.iter().enumerate() {
-            let nt = tex[k].points.len();
+            let (disp, colour) = &outputs[k];
             let mut run = || -> Result<Tensor> {
-                let disp = out.displacement.narrow(0, offset, v)?;
                 let local = (&self.template_t + disp)?;
                 let moved = self.registered(i, &local)?;
                 let values: Vec<Vec3> = {
@@ -620,13 +699,13 @@ impl Trainer {
                     a + (s * w.smooth)?
                 }))?;
                 let mut tex_value = 0.0;
-                if nt > 0 {
-                    let pc = out.colour.narrow(0, offset + v, nt)?;
+                if let Some(pc) = colour {
+                    let nt = counted[k];
                     let flat: Vec<f32> = tex[k].colours.iter().flatten().copied().collect();
                     let target = Tensor::from_vec(flat, (nt, 3), d)?;
                     let mask: Vec<f32> = tex[k].mask.iter().map(|&m| m as u8 as f32).collect();
                     let mask = Tensor::from_vec(mask, nt, d)?;
-                    let t = loss::texture(&pc, &target, &mask)?;
+                    let t = loss::texture(pc, &target, &mask)?;
                     tex_value = scalar(&t)?;
                     l = (l + (t * w.texture)?)?;
                 }
@@ -641,7 +720,6 @@ impl Trainer {
                     |e| if e.place().is_none() { e.at(format!("scan {}", ix.scans[i])) } else { e },
                 )?;
             total = add(total, l)?;
-            offset += v + nt;
         }
         let mut total = (total.expect("a batch is not empty") / nb)?;
         if c.supervision == Supervision::Pose && batch.len() >= 2 {
@@ -856,6 +934,9 @@ impl Trainer {
                 }
                 let grads = loss.backward()?;
                 self.adam.as_mut().expect("made above").step(&grads)?;
+                if stage != 3 {
+                    self.frozen.take();
+                }
                 self.position.step += 1;
                 taken += 1;
                 self.log.push(row);
@@ -873,5 +954,106 @@ impl Trainer {
             self.write_model(out)?;
         }
         Ok(Outcome::Finished)
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::train::dataset::{Entry, Footedness};
+
+    /// A scan for the test: the procedural foot scaled, with or without vertex colours.
+    fn scan(index: usize, scale: f32, coloured: bool) -> Scan {
+        let mut mesh = crate::shapes::foot(8);
+        for p in &mut mesh.positions {
+            *p *= scale;
+        }
+        if !coloured {
+            mesh.colors = None;
+        }
+        mesh.texture = None;
+        let centre = super::super::dataset::vertex_mean(&mesh);
+        for p in &mut mesh.positions {
+            *p -= centre;
+        }
+        let entry = Entry {
+            index,
+            foot: format!("{index:04}"),
+            scan: "A".into(),
+            obj: PathBuf::from(format!("{index}.obj")),
+            mtl: None,
+            png: None,
+            footedness: Footedness::Left,
+            pose: Vec::new(),
+            pose_vector: [0.0; 8],
+            keypoints: None,
+        };
+        Scan { entry, mesh, centre }
+    }
+
+    /// Stage 3 through the frozen network (trunk features once, codes as vectors, no weight
+    /// gradients, uncoloured samples skipped) gives the loss and the code gradients of the
+    /// whole network's forward and backward, on a batch of a coloured and an uncoloured scan.
+    #[test]
+    fn the_frozen_network_gives_the_whole_networks_loss_and_code_gradients() {
+        let mut template = crate::shapes::foot(6);
+        template.colors = None;
+        template.uvs = None;
+        let offset = super::super::dataset::vertex_mean(&template);
+        for p in &mut template.positions {
+            *p -= offset;
+        }
+        let frame = TemplateFrame::of(&template, Path::new("template.ply"), NetworkInput::Centred);
+        let scans = vec![scan(0, 1.0, true), scan(1, 1.05, false)];
+        let entries: Vec<Entry> = scans.iter().map(|s| s.entry.clone()).collect();
+        let index = CodeIndex::new(&entries, Supervision::Unsupervised);
+        let data = Data { template, frame, scans, texture_pools: vec![None, None], index };
+        let mut config = TrainConfig::new(PathBuf::from("data"), PathBuf::from("template.ply"));
+        config.supervision = Supervision::Unsupervised;
+        config.code_init = CodeInit::Normal { sigma: 0.3 };
+        config.chamfer_samples = 500;
+        config.texture_samples = 300;
+        let model = ModelConfig {
+            encoding: crate::model::Encoding::Positional { frequencies: 4, include_input: true },
+            width: 32,
+            shape_code: 8,
+            pose_code: 8,
+            texture_code: 8,
+            ..ModelConfig::paper()
+        };
+        let mut t = Trainer::new(config, model, data, &Device::Cpu).unwrap();
+        t.registrations = Some(vec![Params::IDENTITY; 2]);
+        // Weights away from their initialisation (whose last displacement layer gives no
+        // gradient to the codes): seeded noise on every trainable tensor.
+        let mut rng = StdRng::seed_from_u64(7);
+        for (_, v) in &t.net_vars {
+            let noise: Vec<f32> = (0..v.elem_count()).map(|_| rng.random::<f32>() * 0.2 - 0.1).collect();
+            let noise = Tensor::from_vec(noise, v.shape(), &Device::Cpu).unwrap();
+            v.set(&(v.as_tensor() + noise).unwrap()).unwrap();
+        }
+        let (whole, row_whole) = t.batch_loss_via(3, 4, &[0, 1], false).unwrap();
+        let (frozen, row_frozen) = t.batch_loss_via(3, 4, &[0, 1], true).unwrap();
+        assert!(row_whole.texture > 0.0, "the coloured scan has a texture term");
+        for (a, b, what) in [
+            (row_whole.total, row_frozen.total, "total"),
+            (row_whole.chamfer, row_frozen.chamfer, "chamfer"),
+            (row_whole.texture, row_frozen.texture, "texture"),
+        ] {
+            assert!((a - b).abs() <= 1e-5 * a.abs(), "{what}: {a} vs {b}");
+        }
+        let (gw, gf) = (whole.backward().unwrap(), frozen.backward().unwrap());
+        let codes = [&t.shape, t.pose.as_ref().unwrap(), &t.texture];
+        for (k, v) in codes.into_iter().enumerate() {
+            let a: Vec<f32> = gw.get(v.as_tensor()).unwrap().flatten_all().unwrap().to_vec1().unwrap();
+            let b: Vec<f32> = gf.get(v.as_tensor()).unwrap().flatten_all().unwrap().to_vec1().unwrap();
+            let scale = a.iter().fold(0f32, |m, x| m.max(x.abs()));
+            assert!(scale > 0.0, "table {k} has a gradient");
+            let worst = a.iter().zip(&b).fold(0f32, |m, (x, y)| m.max((x - y).abs()));
+            assert!(worst <= 1e-4 * scale, "table {k}: gradients differ by {worst} (largest {scale})");
+        }
+        // The weights get gradients through the whole network only.
+        let (name, w) = &t.net_vars[0];
+        assert!(gw.get(w.as_tensor()).is_some(), "{name}");
+        assert!(gf.get(w.as_tensor()).is_none(), "{name}");
     }
 }

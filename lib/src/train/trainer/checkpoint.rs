@@ -102,6 +102,7 @@ impl Trainer {
     /// Restores the state of checkpoint folder `dir`. Fails, naming the file, when it is
     /// incomplete or corrupt or was made for other scans or another template.
     pub fn restore(&mut self, dir: &Path) -> Result<()> {
+        self.frozen.take();
         let corrupt = |m: String, p: &Path| {
             Error::invalid_data(format!("corrupt checkpoint: {m}")).with_path(p).with_fix(format!(
                 "delete {} to resume from the checkpoint before it, or train afresh without --resume",
