@@ -240,34 +240,60 @@ pub fn vertex_faces(mesh: &Mesh) -> (Vec<u32>, Vec<u32>) {
 /// greedily, so loops through bow-tie vertices may be split differently from another
 /// tool's choice; counts and lengths still add up.
 pub fn boundary_loops(mesh: &Mesh) -> Vec<Vec<u32>> {
-    let key = |a: u32, b: u32| ((a as u64) << 32) | b as u64;
-    let mut half: Vec<u64> = Vec::with_capacity(mesh.faces.len() * 3);
+    // Outgoing half-edges a→b of every vertex a (CSR): a half-edge is on the boundary when
+    // b's list (a handful of entries) has no b→a. Two counting passes and short scans, where
+    // one sort and a binary search over all 3F half-edges cost 10 ms at 100K faces.
+    let nv = mesh.faces.iter().flatten().max().map_or(0, |&m| m as usize + 1);
+    let mut start = vec![0u32; nv + 1];
+    for t in &mesh.faces {
+        for &a in t {
+            start[a as usize + 1] += 1;
+        }
+    }
+    for i in 0..nv {
+        start[i + 1] += start[i];
+    }
+    let mut fill = start[..nv].to_vec();
+    let mut out = vec![0u32; start[nv] as usize];
     for t in &mesh.faces {
         for k in 0..3 {
-            half.push(key(t[k], t[(k + 1) % 3]));
+            let a = t[k] as usize;
+            out[fill[a] as usize] = t[(k + 1) % 3];
+            fill[a] += 1;
         }
     }
-    half.sort_unstable();
-    let mut next: std::collections::HashMap<u32, Vec<u32>> = std::collections::HashMap::new();
-    for &h in &half {
-        let (a, b) = ((h >> 32) as u32, h as u32);
-        if a != b && half.binary_search(&key(b, a)).is_err() {
-            next.entry(a).or_default().push(b);
+    drop(fill);
+    let outgoing = |v: usize| &out[start[v] as usize..start[v + 1] as usize];
+    // The boundary half-edges leaving each vertex, in ascending order of their ends (a
+    // repeated half-edge counts once per copy).
+    let mut next = Vec::new();
+    let mut first = vec![0u32; nv + 1];
+    for a in 0..nv {
+        let from = next.len();
+        first[a] = from as u32;
+        for &b in outgoing(a) {
+            if b as usize != a && !outgoing(b as usize).contains(&(a as u32)) {
+                next.push(b);
+            }
         }
+        next[from..].sort_unstable();
     }
-    let mut starts: Vec<u32> = next.keys().copied().collect();
-    starts.sort_unstable();
+    first[nv] = next.len() as u32;
+    // Each vertex's list is used from its end, as a stack.
+    let mut end: Vec<u32> = first[1..].to_vec();
     let mut loops = Vec::new();
-    for s in starts {
-        while next.get(&s).is_some_and(|v| !v.is_empty()) {
-            let mut lp = vec![s];
+    for s in 0..nv {
+        while end[s] > first[s] {
+            let mut lp = vec![s as u32];
             let mut cur = s;
-            while let Some(to) = next.get_mut(&cur).and_then(|v| v.pop()) {
-                if to == s {
+            while end[cur] > first[cur] {
+                end[cur] -= 1;
+                let to = next[end[cur] as usize];
+                if to as usize == s {
                     break;
                 }
                 lp.push(to);
-                cur = to;
+                cur = to as usize;
             }
             loops.push(lp);
         }
@@ -280,6 +306,68 @@ pub fn boundary_loops(mesh: &Mesh) -> Vec<Vec<u32>> {
 mod tests {
     use super::*;
     use glam::Vec3;
+
+    /// The loops by the earlier method, kept as an oracle: every half-edge key sorted, each
+    /// looked up reversed by binary search, next vertices in a map.
+    fn boundary_loops_by_sorting(mesh: &Mesh) -> Vec<Vec<u32>> {
+        let key = |a: u32, b: u32| ((a as u64) << 32) | b as u64;
+        let mut half: Vec<u64> =
+            mesh.faces.iter().flat_map(|t| (0..3).map(move |k| key(t[k], t[(k + 1) % 3]))).collect();
+        half.sort_unstable();
+        let mut next: std::collections::BTreeMap<u32, Vec<u32>> = Default::default();
+        for &h in &half {
+            let (a, b) = ((h >> 32) as u32, h as u32);
+            if a != b && half.binary_search(&key(b, a)).is_err() {
+                next.entry(a).or_default().push(b);
+            }
+        }
+        let starts: Vec<u32> = next.keys().copied().collect();
+        let mut loops = Vec::new();
+        for s in starts {
+            while next.get(&s).is_some_and(|v| !v.is_empty()) {
+                let mut lp = vec![s];
+                let mut cur = s;
+                while let Some(to) = next.get_mut(&cur).and_then(|v| v.pop()) {
+                    if to == s {
+                        break;
+                    }
+                    lp.push(to);
+                    cur = to;
+                }
+                loops.push(lp);
+            }
+        }
+        loops.sort_by_key(|l| std::cmp::Reverse(l.len()));
+        loops
+    }
+
+    #[test]
+    fn boundary_loops_match_the_sorting_oracle_on_holes_bow_ties_and_repeats() {
+        use rand::{Rng, SeedableRng};
+        let mut rng = rand::rngs::StdRng::seed_from_u64(5);
+        let mut checked = 0;
+        for n in [1usize, 2, 5, 12, 30] {
+            let mut m = grid(n);
+            // Holes, repeated and degenerate faces, and a face sharing one vertex only.
+            m.faces.retain(|_| rng.random::<f32>() > 0.15);
+            if let Some(&f) = m.faces.first() {
+                m.faces.push(f);
+                m.faces.push([f[0], f[0], f[1]]);
+            }
+            let k = m.positions.len() as u32;
+            m.positions.extend([Vec3::new(-1.0, -1.0, 0.0), Vec3::new(-1.0, -2.0, 0.0)]);
+            m.faces.push([0, k, k + 1]);
+            let ours = boundary_loops(&m);
+            assert_eq!(ours, boundary_loops_by_sorting(&m), "grid {n}");
+            checked += ours.len();
+        }
+        let (scan, _) = crate::shapes::raw_scan(20, 3);
+        let loops = boundary_loops(&scan);
+        assert!(!loops.is_empty(), "the raw scan is open at the ankle");
+        assert_eq!(loops, boundary_loops_by_sorting(&scan));
+        assert!(checked > 10, "{checked} loops compared");
+        assert!(boundary_loops(&Mesh::new(Vec::new(), Vec::new())).is_empty());
+    }
 
     fn grid(n: usize) -> Mesh {
         let mut p = Vec::new();
