@@ -88,11 +88,21 @@ fn mean_phi(n: &Nearest, keep: &[bool], distance: Distance) -> f64 {
 /// Nearest-neighbour pairs both ways between `a` and `b` (trees built here).
 pub fn chamfer_pairs(a: &[Vec3], b: &[Vec3], trim: f32) -> Result<ChamferPairs> {
     let (ta, tb) = rayon::join(|| PointTree::new(a), || PointTree::new(b));
-    let (ta, tb) = (ta?, tb?);
+    Ok(chamfer_pairs_of_trees(a, &ta?, b, &tb?, trim))
+}
+
+/// [`chamfer_pairs`] with the trees of `a` and `b` already built.
+pub fn chamfer_pairs_of_trees(
+    a: &[Vec3],
+    ta: &PointTree,
+    b: &[Vec3],
+    tb: &PointTree,
+    trim: f32,
+) -> ChamferPairs {
     let (a_to_b, b_to_a) = rayon::join(|| tb.nearest_all(a), || ta.nearest_all(b));
     let keep_a = a_to_b.kept(trim);
     let keep_b = b_to_a.kept(trim);
-    Ok(ChamferPairs { a_to_b, b_to_a, keep_a, keep_b })
+    ChamferPairs { a_to_b, b_to_a, keep_a, keep_b }
 }
 
 /// The chamfer value of given pairs.

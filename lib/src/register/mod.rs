@@ -40,6 +40,7 @@ pub use params::{Convention, Params};
 use crate::error::{Error, ErrorKind, Result};
 use crate::mesh::Mesh;
 use glam::{DMat3, DVec3, Vec3};
+use rayon::prelude::*;
 
 /// How a registration runs. [`RegisterOptions::DEFAULT`] is what `find-register` uses.
 #[derive(Debug, Clone, PartialEq)]
@@ -225,12 +226,29 @@ struct TemplateSamples {
     moved: Vec<Vec3>,
 }
 
+/// `n` area-weighted samples of `template` moved by `params` into the scratch mesh `moved`
+/// (areas of the moved mesh, as the official code samples the registered mesh).
+fn sample_template(
+    template: &Mesh,
+    moved: &mut Mesh,
+    convention: Convention,
+    params: &Params,
+    n: usize,
+    seed: u64,
+) -> TemplateSamples {
+    params.apply_all(convention, &template.positions, &mut moved.positions);
+    let s = moved.sample_surface(n, seed);
+    let local = s.positions(&template.positions, &template.faces);
+    TemplateSamples { local, moved: s.positions(&moved.positions, &moved.faces) }
+}
+
 /// The work of one registration: the meshes, a scratch copy of the moved template, and
-/// the scan's area table (the scan does not move: its table is built once).
+/// the scan's area table (the scan does not move: its table is built once, and shared by
+/// the candidates of the initialisation, which run in parallel).
 struct Problem<'a> {
     template: &'a Mesh,
     scan: &'a Mesh,
-    scan_sampler: Option<crate::mesh::SurfaceSampler>,
+    scan_sampler: std::sync::Arc<Option<crate::mesh::SurfaceSampler>>,
     moved: Mesh,
     options: &'a RegisterOptions,
 }
@@ -239,36 +257,59 @@ impl<'a> Problem<'a> {
     fn new(template: &'a Mesh, scan: &'a Mesh, options: &'a RegisterOptions) -> Self {
         let moved = Mesh::new(template.positions.clone(), template.faces.clone());
         // A scan that cannot be sampled gives no samples, as `Mesh::sample_surface` does.
-        let scan_sampler = crate::mesh::SurfaceSampler::new(&scan.positions, &scan.faces, None).ok();
+        let scan_sampler =
+            std::sync::Arc::new(crate::mesh::SurfaceSampler::new(&scan.positions, &scan.faces, None).ok());
         Problem { template, scan, scan_sampler, moved, options }
     }
 
-    /// `n` area-weighted samples of the template moved by `params` (areas of the moved
-    /// mesh, as the official code samples the registered mesh).
-    fn sample_template(&mut self, params: &Params, n: usize, seed: u64) -> TemplateSamples {
-        params.apply_all(self.options.convention, &self.template.positions, &mut self.moved.positions);
-        let s = self.moved.sample_surface(n, seed);
-        let local = s.positions(&self.template.positions, &self.template.faces);
-        TemplateSamples { local, moved: s.positions(&self.moved.positions, &self.moved.faces) }
+    /// Another problem on the same meshes and scan table, with its own scratch mesh.
+    fn fork(&self) -> Problem<'a> {
+        Problem { moved: self.moved.clone(), scan_sampler: self.scan_sampler.clone(), ..*self }
     }
 
     /// The same samples as `scan.sample_surface_points(n, seed)`, from the cached table.
-    fn sample_scan(&self, n: usize, seed: u64) -> Vec<Vec3> {
-        match &self.scan_sampler {
-            Some(s) => s.draw_seeded(n, seed).positions(&self.scan.positions, &self.scan.faces),
+    fn sample_scan(
+        scan: &Mesh,
+        sampler: &Option<crate::mesh::SurfaceSampler>,
+        n: usize,
+        seed: u64,
+    ) -> Vec<Vec3> {
+        match sampler {
+            Some(s) => s.draw_seeded(n, seed).positions(&scan.positions, &scan.faces),
             None => Vec::new(),
         }
+    }
+
+    /// The template's and the scan's samples and their KD-trees, the two sides drawn and
+    /// built in parallel (the scan's side does not depend on `params`).
+    fn sides(&mut self, params: &Params, n: usize, seeds: (u64, u64)) -> Result<Sides> {
+        let Problem { template, scan, scan_sampler, moved, options } = self;
+        let convention = options.convention;
+        let (t, s) = rayon::join(
+            || {
+                let ts = sample_template(template, moved, convention, params, n, seeds.0);
+                let tree = chamfer::PointTree::new(&ts.moved);
+                (ts, tree)
+            },
+            || {
+                let y = Self::sample_scan(scan, scan_sampler, n, seeds.1);
+                let tree = chamfer::PointTree::new(&y);
+                (y, tree)
+            },
+        );
+        Ok(Sides { template: t.0, template_tree: t.1?, scan: s.0, scan_tree: s.1? })
     }
 
     /// The weighted loss and its gradient with respect to the nine parameters.
     fn loss_and_gradient(&mut self, params: &Params, seed_t: u64, seed_s: u64) -> Result<(f64, [f64; 9])> {
         let n = self.options.samples;
-        let ts = self.sample_template(params, n, seed_t);
-        let y = self.sample_scan(n, seed_s);
+        let sides = self.sides(params, n, (seed_t, seed_s))?;
         let o = self.options.chamfer;
-        let pairs = chamfer::chamfer_pairs(&ts.moved, &y, o.trim)?;
+        let (ts, y) = (&sides.template, &sides.scan);
+        let pairs =
+            chamfer::chamfer_pairs_of_trees(&ts.moved, &sides.template_tree, y, &sides.scan_tree, o.trim);
         let value = chamfer::chamfer_of_pairs(&pairs, o.distance).total();
-        let g = chamfer::gradient_wrt_a(&ts.moved, &y, &pairs, o.distance);
+        let g = chamfer::gradient_wrt_a(&ts.moved, y, &pairs, o.distance);
         let grad = parameter_gradient(params, self.options.convention, &ts.local, &g);
         let w = self.options.loss_weight;
         Ok((w * value, grad.map(|v| v * w)))
@@ -311,9 +352,15 @@ impl<'a> Problem<'a> {
 
     /// The chamfer at `params` on samples drawn with `seed`.
     fn evaluate(&mut self, params: &Params, n: usize, seed: u64) -> Result<ChamferReport> {
-        let ts = self.sample_template(params, n, mix(seed ^ 0xE7A1));
-        let y = self.sample_scan(n, mix(seed ^ 0x5CA7));
-        let pairs = chamfer::chamfer_pairs(&ts.moved, &y, self.options.chamfer.trim)?;
+        let sides = self.sides(params, n, (mix(seed ^ 0xE7A1), mix(seed ^ 0x5CA7)))?;
+        let (ts, y) = (&sides.template, &sides.scan);
+        let pairs = chamfer::chamfer_pairs_of_trees(
+            &ts.moved,
+            &sides.template_tree,
+            y,
+            &sides.scan_tree,
+            self.options.chamfer.trim,
+        );
         let sq = chamfer::chamfer_of_pairs(&pairs, Distance::Squared);
         let eu = chamfer::chamfer_of_pairs(&pairs, Distance::Euclidean);
         Ok(ChamferReport { mean_distance: 0.5 * eu.total(), squared: sq.total() })
@@ -326,6 +373,14 @@ impl<'a> Problem<'a> {
             Distance::Euclidean => r.mean_distance,
         })
     }
+}
+
+/// One step's samples of both meshes and their trees.
+struct Sides {
+    template: TemplateSamples,
+    template_tree: chamfer::PointTree,
+    scan: Vec<Vec3>,
+    scan_tree: chamfer::PointTree,
 }
 
 /// `∂L/∂θ` for the nine parameters from `g = ∂L/∂x` at samples `x = M (s ⊙ p) + t`.
@@ -401,12 +456,23 @@ pub fn register(
             scored.push((problem.score(c, n_score, options.seed ^ 0x1417)?, *c));
         }
         scored.sort_by(|a, b| a.0.total_cmp(&b.0));
+        // The best few are refined side by side (each on its own sample stream, so the
+        // result does not depend on the threads), then the best of them kept.
+        let chosen: Vec<(usize, Params)> =
+            scored.iter().take(options.init_candidates.max(1)).map(|c| c.1).enumerate().collect();
+        let refined: Vec<Result<(f64, Params)>> = chosen
+            .into_par_iter()
+            .map(|(i, c)| {
+                let mut p = problem.fork();
+                let refined =
+                    p.optimise(c, options.init_steps, Schedule::Constant, 1 + i as u64, progress)?;
+                Ok((p.score(&refined, eval_samples, options.seed ^ 0x2417)?, refined))
+            })
+            .collect();
         let mut best: Option<(f64, Params)> = None;
-        for (i, (_, c)) in scored.iter().take(options.init_candidates.max(1)).enumerate() {
-            let refined =
-                problem.optimise(*c, options.init_steps, Schedule::Constant, 1 + i as u64, progress)?;
+        for r in refined {
+            let (s, refined) = r?;
             iterations += options.init_steps;
-            let s = problem.score(&refined, eval_samples, options.seed ^ 0x2417)?;
             if best.is_none_or(|(b, _)| s < b) {
                 best = Some((s, refined));
             }
@@ -483,8 +549,8 @@ mod tests {
                     ..RegisterOptions::DEFAULT
                 };
                 let mut pb = Problem::new(&foot, &scan, &opts);
-                let ts = pb.sample_template(&at, 300, 1);
-                let y = pb.sample_scan(300, 2);
+                let sides = pb.sides(&at, 300, (1, 2)).unwrap();
+                let (ts, y) = (sides.template, sides.scan);
                 let pairs = chamfer::chamfer_pairs(&ts.moved, &y, 0.1).unwrap();
                 let g = chamfer::gradient_wrt_a(&ts.moved, &y, &pairs, distance);
                 let grad = parameter_gradient(&at, convention, &ts.local, &g);
