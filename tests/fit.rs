@@ -486,7 +486,9 @@ fn image_fit_with_rgb_images_fits_the_colours() {
 /// `find-fit scan --trim`: the scan test's foot with its toes cut away (the faces in the
 /// front fifth of its length, 28 % of them), moved as in the scan test. Without trimming
 /// the model is pulled back to the cut (measured 2.31 mm from the whole truth, max 50 mm);
-/// dropping the worst 10 % of matches lets the model fill in the toes (1.30 mm).
+/// dropping the worst 10 % of matches lets the model fill in the toes (1.30 mm). With
+/// `--weight-prior 0.1` the codes end near the code distribution's mean (their σ-distance
+/// drops from 1.66 to 0.0025 at the test's settings) while the fit stays as close (1.28 mm).
 #[test]
 fn scan_fit_of_a_partial_scan_with_trim() {
     let dir = tempdir();
@@ -521,8 +523,59 @@ fn scan_fit_of_a_partial_scan_with_trim() {
     eprintln!("partial scan: untrimmed {:.3} mm, trim 0.1 {:.3} mm", whole * 1e3, trimmed * 1e3);
     assert!(trimmed < 0.8 * whole, "trimming should help: {whole} → {trimmed}");
     assert!(trimmed < 2e-3, "trimmed fit {:.3} mm from the whole foot", trimmed * 1e3);
-    let o = fit_scan(&model, &template, &partial_file, &dir.path().join("bad"), &["--trim", "0.7"]);
-    assert_eq!(o.status.code(), Some(2));
+    // `--weight-prior`: the codes' mean squared σ-coordinates under latents.json, computed
+    // here from the NPY files, shrink, and the report logs the term.
+    let latents: find::train::latents::Latents =
+        serde_json::from_str(&std::fs::read_to_string(model.join("latents.json")).unwrap()).unwrap();
+    let sigma_distance = |out: &Path| -> f64 {
+        let kinds = [
+            ("shape.npy", &latents.shape),
+            ("pose.npy", latents.pose.as_ref().unwrap()),
+            ("texture.npy", &latents.tex),
+        ];
+        kinds
+            .iter()
+            .map(|(file, d)| {
+                let z = npy::read_npy(&out.join(file)).unwrap().to_f32_vec().unwrap();
+                let c2: Vec<f64> = d
+                    .directions
+                    .iter()
+                    .zip(&d.stddev)
+                    .map(|(v, &sd)| {
+                        let c = v
+                            .iter()
+                            .zip(&z)
+                            .zip(&d.mean)
+                            .map(|((v, z), m)| (*v * (z - m)) as f64)
+                            .sum::<f64>();
+                        (c / sd as f64).powi(2)
+                    })
+                    .collect();
+                c2.iter().sum::<f64>() / c2.len() as f64
+            })
+            .sum()
+    };
+    let free = sigma_distance(&dir.path().join("fit-trim-0.1"));
+    let out = dir.path().join("fit-prior");
+    let o = fit_scan(&model, &template, &partial_file, &out, &["--trim", "0.1", "--weight-prior", "0.1"]);
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let held = sigma_distance(&out);
+    let report: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(out.join("report.json")).unwrap()).unwrap();
+    let logged = report["code_prior"]["last_step"].as_f64().unwrap();
+    let with_prior = distance_to(&out, &truth);
+    eprintln!(
+        "code prior 0.1: σ-distance {free:.3} → {held:.4} (logged {logged:.4}); {:.3} mm from the whole foot",
+        with_prior * 1e3
+    );
+    assert!(held < 0.1 * free, "the prior should pull the codes in: {free} → {held}");
+    // The log's last row is the loss before the last update: close to, not equal to, `held`.
+    assert!(logged < 0.1 * free && held < 3.0 * logged + 1e-3, "report {logged} vs {held}");
+    assert!(with_prior < 2.5e-3, "with the prior {:.3} mm from the whole foot", with_prior * 1e3);
+    for bad in [["--trim", "0.7"], ["--weight-prior", "-1"]] {
+        let o = fit_scan(&model, &template, &partial_file, &dir.path().join("bad"), &bad);
+        assert_eq!(o.status.code(), Some(2), "{bad:?}");
+    }
 }
 
 /// Photos through COLMAP: the demo target seen by three cameras with their principal points

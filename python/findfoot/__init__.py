@@ -411,13 +411,16 @@ class Model:
         right: bool = False,
         smooth: float = 0.0,
         trim: float = 0.0,
+        weight_prior: float = 0.0,
         seed: int = 0,
     ) -> ScanFit:
         """Fits the model (frozen) to a scan in metres, anywhere (``find-fit scan``, the same
         defaults): registration, then the codes by chamfer with Adam. ``right=True`` for a
-        right foot; ``trim`` for a partial scan."""
+        right foot; ``trim`` for a partial scan, with ``weight_prior`` (e.g. 0.01) to keep
+        the codes of what the scan lacks among the trained feet."""
         d = self._m.fit_scan(
-            template, scan, steps, lr, samples, register_steps, register_init, right, smooth, trim, seed
+            template, scan, steps, lr, samples, register_steps, register_init, right, smooth, trim, weight_prior,
+            seed,
         )
         d["log"] = json.loads(d["log"])
         return ScanFit(**d)

@@ -168,9 +168,9 @@ impl PyModel {
     }
 
     /// fit_scan(template, scan, steps=300, lr=0.01, samples=5000, register_steps=400,
-    /// register_init=True, right=False, smooth=0.0, trim=0.0, seed=0) -> dict
+    /// register_init=True, right=False, smooth=0.0, trim=0.0, weight_prior=0.0, seed=0) -> dict
     #[pyo3(signature = (template, scan, steps=300, lr=0.01, samples=5000, register_steps=400,
-        register_init=true, right=false, smooth=0.0, trim=0.0, seed=0))]
+        register_init=true, right=false, smooth=0.0, trim=0.0, weight_prior=0.0, seed=0))]
     #[allow(clippy::too_many_arguments)]
     fn fit_scan<'py>(
         &self,
@@ -185,10 +185,21 @@ impl PyModel {
         right: bool,
         smooth: f64,
         trim: f32,
+        weight_prior: f64,
         seed: u64,
     ) -> PyResult<Bound<'py, PyDict>> {
-        let options =
-            ScanFitOptions { steps, lr, samples, register_steps, register_init, right, smooth, trim, seed };
+        let options = ScanFitOptions {
+            steps,
+            lr,
+            samples,
+            register_steps,
+            register_init,
+            right,
+            smooth,
+            trim,
+            weight_prior,
+            seed,
+        };
         let (t, s) = (&template.inner, &scan.inner);
         crate::check_metres(s, "scan")?;
         let model = &self.inner;

@@ -143,6 +143,12 @@ struct ScanArgs {
     #[arg(long, default_value_t = ScanFitOptions::default().trim, value_name = "F")]
     trim: f32,
 
+    /// Weight of the prior on the codes (mean squared σ-distance from the model's code
+    /// distribution, latents.json or the trained codes'); 0: none. For partial scans, with
+    /// --trim: what the scan lacks then stays like the trained feet, e.g. 0.01.
+    #[arg(long, default_value_t = ScanFitOptions::default().weight_prior, value_name = "W")]
+    weight_prior: f64,
+
     /// Seed of the samples.
     #[arg(long, default_value_t = 0)]
     seed: u64,
@@ -678,6 +684,9 @@ fn cmd_scan(a: ScanArgs) -> Result<ExitCode> {
     if !(0.0..0.5).contains(&a.trim) {
         return usage(format!("--trim must be in [0, 0.5), got {}", a.trim));
     }
+    if !(a.weight_prior >= 0.0 && a.weight_prior.is_finite()) {
+        return usage(format!("--weight-prior must be a number ≥ 0, got {}", a.weight_prior));
+    }
     if !a.force && a.output.join("fit.ply").exists() {
         anyhow::bail!(
             "{}: the folder holds a fit already; fix: choose another -o or add --force",
@@ -700,6 +709,7 @@ fn cmd_scan(a: ScanArgs) -> Result<ExitCode> {
         right: a.right,
         smooth: a.weight_smooth,
         trim: a.trim,
+        weight_prior: a.weight_prior,
         seed: a.seed,
     };
     let parent = match a.output.parent() {
@@ -885,10 +895,15 @@ fn write_outputs(
         "options": {
             "steps": options.steps, "lr": options.lr, "samples": options.samples,
             "register_steps": options.register_steps, "register_init": options.register_init,
-            "weight_smooth": options.smooth, "trim": options.trim, "seed": options.seed,
+            "weight_smooth": options.smooth, "trim": options.trim, "weight_prior": options.weight_prior,
+            "seed": options.seed,
         },
         "mean_surface_distance_mm": {"registered": fit.registered * 1e3, "fitted": fit.fitted * 1e3},
         "chamfer_squared_mm2": {"first_step": first.map(|c| c * 1e6), "last_step": last.map(|c| c * 1e6)},
+        "code_prior": {
+            "first_step": fit.log.first().map(|r| r.prior),
+            "last_step": fit.log.last().map(|r| r.prior),
+        },
         "registration": {
             "order": ["tx", "ty", "tz", "rx", "ry", "rz", "sx", "sy", "sz"],
             "params": fit.registration.to_f32_array(),

@@ -40,6 +40,11 @@ pub struct ScanFitOptions {
     /// Fraction of the largest nearest distances dropped in each direction of the chamfer
     /// (registration and codes), for partial scans: 0 keeps every match.
     pub trim: f32,
+    /// Weight of the prior on the codes ([`crate::train::trainer::CodePrior`]: the mean
+    /// squared σ-distance from the model's code distribution, per kind); 0: none. A full
+    /// scan constrains every code; a partial one (with `trim`) leaves the codes of what it
+    /// lacks free, and the prior keeps them among the trained feet.
+    pub weight_prior: f64,
     /// Seed of the samples.
     pub seed: u64,
 }
@@ -55,6 +60,7 @@ impl Default for ScanFitOptions {
             right: false,
             smooth: 0.0,
             trim: 0.0,
+            weight_prior: 0.0,
             seed: 0,
         }
     }
@@ -100,6 +106,17 @@ pub fn fit_scan(
     if !(0.0..0.5).contains(&options.trim) {
         return Err(Error::invalid_argument(format!("a trim of {} is outside [0, 0.5)", options.trim)));
     }
+    if !(options.weight_prior >= 0.0 && options.weight_prior.is_finite()) {
+        return Err(Error::invalid_argument(format!(
+            "a code prior weight of {} is not a number ≥ 0",
+            options.weight_prior
+        )));
+    }
+    let prior = if options.weight_prior > 0.0 {
+        Some(crate::train::trainer::CodePrior::new(model.latents()?, options.weight_prior, &Device::Cpu)?)
+    } else {
+        None
+    };
     let footedness = if options.right { Footedness::Right } else { Footedness::Left };
     let entry = Entry {
         index: 0,
@@ -148,6 +165,7 @@ pub fn fit_scan(
     config.checkpoint_every = options.steps + 1;
     let weights = model.dir.join("weights.safetensors");
     let mut trainer = Trainer::for_fit(config, model.config.clone(), data, &weights, &Device::Cpu)?;
+    trainer.set_code_prior(prior);
     let scratch = ScratchDir::create(work)?;
     let mut distances = Vec::new();
     trainer.run(&scratch.0, &Plan::fit(), &mut |e| {

@@ -80,17 +80,21 @@ pub struct LogRow {
     pub texture: f64,
     /// Contrastive term (0 unless pose supervision).
     pub contrastive: f64,
+    /// Code prior (stage 3 with [`Trainer::set_code_prior`], else 0): the batch mean of
+    /// `Σ_kinds mean_k c_k²`, `c_k` a code's coordinate along the distribution's k-th
+    /// direction in σ.
+    pub prior: f64,
     /// The weighted total that was minimised.
     pub total: f64,
 }
 
 impl LogRow {
     /// The CSV header.
-    pub const HEADER: &'static str = "step,stage,chamfer,laplacian,edge,texture,contrastive,total";
+    pub const HEADER: &'static str = "step,stage,chamfer,laplacian,edge,texture,contrastive,prior,total";
 
     fn csv(&self) -> String {
         format!(
-            "{},{},{:e},{:e},{:e},{:e},{:e},{:e}",
+            "{},{},{:e},{:e},{:e},{:e},{:e},{:e},{:e}",
             self.step,
             self.stage,
             self.chamfer,
@@ -98,16 +102,20 @@ impl LogRow {
             self.edge,
             self.texture,
             self.contrastive,
+            self.prior,
             self.total
         )
     }
 
+    /// One CSV row: nine fields, or the eight of logs written before the prior column.
     fn parse(line: &str) -> Option<LogRow> {
         let f: Vec<&str> = line.split(',').collect();
-        if f.len() != 8 {
-            return None;
-        }
         let n = |i: usize| f[i].parse::<f64>().ok();
+        let (prior, total) = match f.len() {
+            8 => (0.0, n(7)?),
+            9 => (n(7)?, n(8)?),
+            _ => return None,
+        };
         Some(LogRow {
             step: f[0].parse().ok()?,
             stage: f[1].parse().ok()?,
@@ -116,7 +124,8 @@ impl LogRow {
             edge: n(4)?,
             texture: n(5)?,
             contrastive: n(6)?,
-            total: n(7)?,
+            prior,
+            total,
         })
     }
 }
@@ -165,6 +174,7 @@ pub fn write_curves(dir: &Path, rows: &[LogRow]) -> Result<()> {
         term("edge", |r| r.edge),
         term("texture", |r| r.texture),
         term("contrastive", |r| r.contrastive),
+        term("prior", |r| r.prior),
     ];
     let (w, h) = (800, 400);
     let Some(px) = log_chart(&series, &marks, w, h) else { return Ok(()) };
@@ -329,6 +339,65 @@ pub struct Trainer {
     /// Stage 3's frozen network and template features, made at its first step (emptied
     /// whenever the weights may change: a stage-2 step, a restore).
     frozen: std::sync::OnceLock<Frozen>,
+    /// Stage 3's prior on the codes (none: no prior term).
+    code_prior: Option<CodePrior>,
+}
+
+/// A prior on the codes of stage 3: `weight · Σ_kinds mean_k c_k²`, with `c_k` a code's
+/// coordinate along the k-th principal direction of the code distribution, in units of its
+/// σ (`latents.json`, or the trained codes' distribution). At the mean it is 0; a code one
+/// σ out along every direction gives 1 per kind. It keeps a fit to a partial scan, whose
+/// missing part the chamfer does not see, among the feet the model was trained on.
+pub struct CodePrior {
+    weight: f64,
+    /// Per kind (shape, pose, texture): the mean `[len]` and the directions divided by
+    /// their σ `[K, len]` (directions with σ = 0 left out).
+    kinds: [Option<(Tensor, Tensor)>; 3],
+}
+
+impl CodePrior {
+    /// The prior of `latents` with `weight`.
+    pub fn new(latents: &super::latents::Latents, weight: f64, device: &Device) -> Result<CodePrior> {
+        let kind = |d: &super::latents::Distribution| -> Result<Option<(Tensor, Tensor)>> {
+            let rows: Vec<f32> = d
+                .directions
+                .iter()
+                .zip(&d.stddev)
+                .filter(|(_, &sd)| sd > 0.0)
+                .flat_map(|(v, &sd)| v.iter().map(move |x| x / sd))
+                .collect();
+            let len = d.mean.len();
+            if rows.is_empty() || len == 0 {
+                return Ok(None);
+            }
+            let k = rows.len() / len;
+            Ok(Some((Tensor::from_slice(&d.mean, len, device)?, Tensor::from_vec(rows, (k, len), device)?)))
+        };
+        Ok(CodePrior {
+            weight,
+            kinds: [
+                kind(&latents.shape)?,
+                latents.pose.as_ref().map(kind).transpose()?.flatten(),
+                kind(&latents.tex)?,
+            ],
+        })
+    }
+
+    /// `Σ_kinds mean_k c_k²` of one scan's codes (each `[len]`, `None` for a kind the model
+    /// does not have).
+    fn value(&self, codes: [Option<&Tensor>; 3]) -> Result<Option<Tensor>> {
+        let mut total: Option<Tensor> = None;
+        for (prior, z) in self.kinds.iter().zip(codes) {
+            let (Some((mean, dirs)), Some(z)) = (prior, z) else { continue };
+            let c = dirs.matmul(&(z - mean)?.unsqueeze(1)?)?;
+            let v = c.sqr()?.mean_all()?;
+            total = Some(match total {
+                None => v,
+                Some(t) => (t + v)?,
+            });
+        }
+        Ok(total)
+    }
 }
 
 /// The network as stage 3 uses it: frozen weights as constants (the backward pass computes
@@ -465,6 +534,7 @@ impl Trainer {
             adam: None,
             train_network,
             frozen: std::sync::OnceLock::new(),
+            code_prior: None,
         })
     }
 
@@ -512,6 +582,11 @@ impl Trainer {
         let mut perm: Vec<usize> = (0..n).collect();
         perm.shuffle(&mut StdRng::seed_from_u64(step_seed(self.config.seed, stage, epoch, DRAW_BATCH, 0)));
         (0..b).map(|i| perm[(j * b + i) % n]).collect()
+    }
+
+    /// Sets stage 3's prior on the codes (`None`: no prior, the default).
+    pub fn set_code_prior(&mut self, prior: Option<CodePrior>) {
+        self.code_prior = prior;
     }
 
     /// Stage 3's frozen network (made on first use, see [`Frozen`]).
@@ -657,6 +732,7 @@ impl Trainer {
             edge: 0.0,
             texture: 0.0,
             contrastive: 0.0,
+            prior: 0.0,
             total: 0.0,
         };
         let mut total: Option<Tensor> = None;
@@ -713,6 +789,17 @@ impl Trainer {
                 row.laplacian += scalar(&lap)? / nb;
                 row.edge += scalar(&edge)? / nb;
                 row.texture += tex_value / nb;
+                if let (3, Some(prior)) = (stage, &self.code_prior) {
+                    let codes = [
+                        Some(self.shape.as_tensor().get(ix.shape_of[i])?),
+                        self.pose.as_ref().map(|p| p.as_tensor().get(ix.pose_of[i])).transpose()?,
+                        Some(self.texture.as_tensor().get(ix.texture_of[i])?),
+                    ];
+                    if let Some(p) = prior.value([codes[0].as_ref(), codes[1].as_ref(), codes[2].as_ref()])? {
+                        row.prior += scalar(&p)? / nb;
+                        l = (l + (p * prior.weight)?)?;
+                    }
+                }
                 Ok(l)
             };
             let l =
@@ -989,6 +1076,50 @@ mod tests {
             keypoints: None,
         };
         Scan { entry, mesh, centre }
+    }
+
+    /// The code prior is the mean squared σ-coordinate per kind (directions with σ = 0 left
+    /// out), summed over the kinds; 0 at the mean; its gradient (candle's backward) matches
+    /// central differences.
+    #[test]
+    fn the_code_prior_is_the_mean_squared_sigma_coordinate() {
+        use crate::train::latents::{Distribution, Latents};
+        let (c, s) = (0.6f32, 0.8f32);
+        let shape = Distribution {
+            mean: vec![0.5, -1.0],
+            directions: vec![vec![c, s], vec![-s, c], vec![1.0, 0.0]],
+            stddev: vec![2.0, 0.5, 0.0],
+        };
+        let tex = Distribution { mean: vec![1.0], directions: vec![vec![1.0]], stddev: vec![4.0] };
+        let latents = Latents { shape, pose: None, tex, pose_examples: Vec::new() };
+        let prior = CodePrior::new(&latents, 1.0, &Device::Cpu).unwrap();
+        let by_hand = |z: [f64; 2], t: f64| {
+            let d = [z[0] - 0.5, z[1] + 1.0];
+            let c1 = (c as f64 * d[0] + s as f64 * d[1]) / 2.0;
+            let c2 = (-(s as f64) * d[0] + c as f64 * d[1]) / 0.5;
+            (c1 * c1 + c2 * c2) / 2.0 + ((t - 1.0) / 4.0).powi(2)
+        };
+        let value = |z: [f64; 2], t: f64| -> f64 {
+            let zt = Tensor::from_vec(z.map(|v| v as f32).to_vec(), 2, &Device::Cpu).unwrap();
+            let tt = Tensor::from_vec(vec![t as f32], 1, &Device::Cpu).unwrap();
+            let v = prior.value([Some(&zt), None, Some(&tt)]).unwrap().unwrap();
+            v.to_scalar::<f32>().unwrap() as f64
+        };
+        assert!(value([0.5, -1.0], 1.0).abs() < 1e-12, "0 at the mean");
+        for (z, t) in [([1.3, 0.2], 3.0), ([-2.0, -1.5], -1.0)] {
+            assert!((value(z, t) - by_hand(z, t)).abs() < 1e-5 * by_hand(z, t), "{z:?} {t}");
+        }
+        let z = Var::from_tensor(&Tensor::from_vec(vec![1.3f32, 0.2], 2, &Device::Cpu).unwrap()).unwrap();
+        let g = prior.value([Some(z.as_tensor()), None, None]).unwrap().unwrap().backward().unwrap();
+        let g: Vec<f32> = g.get(z.as_tensor()).unwrap().to_vec1().unwrap();
+        for i in 0..2 {
+            let h = 1e-3;
+            let (mut a, mut b) = ([1.3, 0.2], [1.3, 0.2]);
+            a[i] += h;
+            b[i] -= h;
+            let fd = (by_hand(a, 1.0) - by_hand(b, 1.0)) / (2.0 * h);
+            assert!((fd - g[i] as f64).abs() < 1e-4 * fd.abs().max(1.0), "{i}: {fd} vs {}", g[i]);
+        }
     }
 
     /// Stage 3 through the frozen network (trunk features once, codes as vectors, no weight
