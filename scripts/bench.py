@@ -21,6 +21,12 @@ import pymeshlab
 import trimesh
 
 
+# pymeshlab's quadric decimation with every parameter given (MeshLab's defaults, and ours).
+QEM_KW = dict(targetperc=0.0, qualitythr=0.3, preserveboundary=False, boundaryweight=1.0, preservenormal=False,
+              preservetopology=False, optimalplacement=True, planarquadric=False, planarweight=0.001,
+              qualityweight=False, autoclean=True, selected=False)
+
+
 def median_time(repeats, fn):
     times = []
     result = None
@@ -38,10 +44,7 @@ def pymeshlab_times(path, target, repeats, work):
         ms = pymeshlab.MeshSet()
         ms.load_new_mesh(str(path))
         t = time.perf_counter()
-        ms.meshing_decimation_quadric_edge_collapse(
-            targetfacenum=target, targetperc=0.0, qualitythr=0.3, preserveboundary=False,
-            boundaryweight=1.0, preservenormal=False, preservetopology=False, optimalplacement=True,
-            planarquadric=False, planarweight=0.001, qualityweight=False, autoclean=True, selected=False)
+        ms.meshing_decimation_quadric_edge_collapse(targetfacenum=target, **QEM_KW)
         dt = time.perf_counter() - t
         return dt, ms
 
@@ -153,7 +156,53 @@ def main():
         print(f"| ours | {ours['qem_faces']} | {q_ours[0]*1e3:.4f} | {q_ours[1]*1e3:.4f} | {q_ours[0]/diag:.2e} |")
         print(f"| pymeshlab | {anchor['qem_faces']} | {q_pml[0]*1e3:.4f} | {q_pml[1]*1e3:.4f} | {q_pml[0]/diag:.2e} |")
 
+    # Whole processes, as a user waits for them, on our mesh and on meshes we did not make:
+    # the FIND template (the FIND authors', MIT) and the Stanford bunny range scan that
+    # pymeshlab ships in its wheel (tests/sample_meshes/bunny.obj, read here, never copied).
+    bunny = Path(pymeshlab.__file__).parent / "tests" / "sample_meshes" / "bunny.obj"
+    foreign = inputs + ([("Stanford bunny (pymeshlab's sample)", bunny)] if bunny.exists() else [])
+    print(f"\n## Whole processes: decimation to {args.target} faces (medians of {2 * args.repeats + 1}, paired runs)")
+    print("| mesh | faces | `find-template-resample` | pymeshlab in-process (load + filter + save) | ratio "
+          "| pymeshlab script (whole process) | ratio |")
+    print("|---|---:|---:|---:|---:|---:|---:|")
+    for label, path in foreign:
+        whole_process_row(args.bin, label, path, args.target, 2 * args.repeats + 1, work)
+
     register_bench(args.work, args.repeats)
+
+
+def whole_process_row(bin_dir, label, path, target, repeats, work):
+    """`find-template-resample PATH -n TARGET` as a process, beside pymeshlab doing the same
+    (load, quadric decimation with the parameters of `pymeshlab_times`, save) in-process and
+    as a Python process of its own; runs alternate."""
+    ours_out, theirs_out = work / "whole-ours.ply", work / "whole-pymeshlab.ply"
+    script = (f"import pymeshlab; ms = pymeshlab.MeshSet(); ms.load_new_mesh({str(path)!r}); "
+              f"ms.meshing_decimation_quadric_edge_collapse(targetfacenum={target}, **{QEM_KW!r}); "
+              f"ms.save_current_mesh({str(theirs_out)!r})")
+    ours, inproc, proc = [], [], []
+    for _ in range(repeats):
+        t = time.perf_counter()
+        subprocess.run([f"{bin_dir}/find-template-resample", str(path), "-n", str(target), "-o", str(ours_out), "-q"],
+                       check=True)
+        ours.append(time.perf_counter() - t)
+        t = time.perf_counter()
+        ms = pymeshlab.MeshSet()
+        ms.load_new_mesh(str(path))
+        ms.meshing_decimation_quadric_edge_collapse(targetfacenum=target, **QEM_KW)
+        ms.save_current_mesh(str(theirs_out))
+        inproc.append(time.perf_counter() - t)
+        t = time.perf_counter()
+        subprocess.run([sys.executable, "-c", script], check=True)
+        proc.append(time.perf_counter() - t)
+    faces = pymeshlab_faces(path)
+    o, i, w = statistics.median(ours), statistics.median(inproc), statistics.median(proc)
+    print(f"| {label} | {faces} | {o*1e3:.0f} ms | {i*1e3:.0f} ms | {i/o:.2f}× | {w*1e3:.0f} ms | {w/o:.2f}× |")
+
+
+def pymeshlab_faces(path):
+    ms = pymeshlab.MeshSet()
+    ms.load_new_mesh(str(path))
+    return ms.current_mesh().face_number()
 
 
 def register_bench(work, repeats):

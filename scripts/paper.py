@@ -259,8 +259,9 @@ def main():
     for loss in ("Sil + VGG", "Sil + CE"):
         p = PAPER_T2[loss]
         L.append(f"| {loss} | - | - | - | - | - | - | {p[0]}, {p[1]}; {p[2]}, {p[3]} |")
-    L.append("\nSil + perceptual and Sil + CE need the part-based loss and its feature network (not built yet): "
-             "their rows are empty rather than estimated.\n")
+    L.append("\nSil + perceptual and Sil + CE are not run by `make paper` yet: `find-parts build` makes the part "
+             "model and `find-fit images --parts [--perceptual]` fits with it, but on feet the model can represent "
+             "the part loss does not help yet (docs/find-parts.md); the rows are empty rather than estimated.\n")
     L.append("## Table 3: ablations (3D fits of held-out scans)\n")
     L.append("| model | surface mm | chamfer mm^2 | keypoint mm | IoU | paper: chamfer, keypoint, IoU |")
     L.append("|---|---:|---:|---:|---:|---|")
