@@ -209,12 +209,11 @@ pub fn coincident_vertices(positions: &[glam::Vec3]) -> Vec<u32> {
     positions.iter().enumerate().map(|(i, &p)| *first.entry(position_key(p)).or_insert(i as u32)).collect()
 }
 
-/// The faces around every vertex in CSR form `(offsets, faces)`: vertex `v`'s faces are
-/// `faces[offsets[v]..offsets[v + 1]]`, in increasing face order.
-pub fn vertex_faces(mesh: &Mesh) -> (Vec<u32>, Vec<u32>) {
-    let nv = mesh.positions.len();
+/// CSR offsets of the corners of `faces` by vertex (`nv` vertices, every index below it):
+/// vertex `v`'s corners are entries `offsets[v]..offsets[v + 1]`.
+fn corner_offsets(faces: &[[u32; 3]], nv: usize) -> Vec<u32> {
     let mut offsets = vec![0u32; nv + 1];
-    for t in &mesh.faces {
+    for t in faces {
         for &v in t {
             offsets[v as usize + 1] += 1;
         }
@@ -222,6 +221,14 @@ pub fn vertex_faces(mesh: &Mesh) -> (Vec<u32>, Vec<u32>) {
     for i in 0..nv {
         offsets[i + 1] += offsets[i];
     }
+    offsets
+}
+
+/// The faces around every vertex in CSR form `(offsets, faces)`: vertex `v`'s faces are
+/// `faces[offsets[v]..offsets[v + 1]]`, in increasing face order.
+pub fn vertex_faces(mesh: &Mesh) -> (Vec<u32>, Vec<u32>) {
+    let nv = mesh.positions.len();
+    let offsets = corner_offsets(&mesh.faces, nv);
     let mut fill = offsets.clone();
     let mut faces = vec![0u32; offsets[nv] as usize];
     for (f, t) in mesh.faces.iter().enumerate() {
@@ -244,15 +251,7 @@ pub fn boundary_loops(mesh: &Mesh) -> Vec<Vec<u32>> {
     // b's list (a handful of entries) has no b→a. Two counting passes and short scans, where
     // one sort and a binary search over all 3F half-edges cost 10 ms at 100K faces.
     let nv = mesh.faces.iter().flatten().max().map_or(0, |&m| m as usize + 1);
-    let mut start = vec![0u32; nv + 1];
-    for t in &mesh.faces {
-        for &a in t {
-            start[a as usize + 1] += 1;
-        }
-    }
-    for i in 0..nv {
-        start[i + 1] += start[i];
-    }
+    let start = corner_offsets(&mesh.faces, nv);
     let mut fill = start[..nv].to_vec();
     let mut out = vec![0u32; start[nv] as usize];
     for t in &mesh.faces {
