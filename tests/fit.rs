@@ -488,7 +488,7 @@ fn image_fit_with_rgb_images_fits_the_colours() {
 /// the model is pulled back to the cut (measured 2.31 mm from the whole truth, max 50 mm);
 /// dropping the worst 10 % of matches lets the model fill in the toes (1.30 mm). With
 /// `--weight-prior 0.1` the codes end near the code distribution's mean (their σ-distance
-/// drops from 1.66 to 0.0025 at the test's settings) while the fit stays as close (1.28 mm).
+/// drops from 1.66 to 0.0012 at the test's settings) while the fit stays as close (1.26 mm).
 #[test]
 fn scan_fit_of_a_partial_scan_with_trim() {
     let dir = tempdir();

@@ -40,6 +40,7 @@ use crate::model::Network;
 use crate::register::{Adam, Convention, Params};
 use crate::render::raster::rasterize;
 use crate::render::{BlendOptions, Camera, Light, SoftOptions, SoftRasterizer};
+use crate::train::latents::KindPrior;
 use crate::train::{CodeSet, TrainedModel};
 
 /// A foreground mask: 1 foreground, 0 background, row-major from the top left.
@@ -443,44 +444,6 @@ pub struct ImageFit {
     pub log: Vec<ImageLogRow>,
     /// The hard silhouettes of the fitted mesh, one per view (0/1, row-major).
     pub silhouettes: Vec<Vec<f32>>,
-}
-
-/// One kind's prior: mean, unit directions and their σ, in f64.
-#[derive(Debug, Clone)]
-struct KindPrior {
-    mean: Vec<f64>,
-    directions: Vec<Vec<f64>>,
-    stddev: Vec<f64>,
-}
-
-impl KindPrior {
-    fn of(d: &crate::train::latents::Distribution) -> KindPrior {
-        let f = |v: &[f32]| v.iter().map(|&x| x as f64).collect::<Vec<f64>>();
-        KindPrior {
-            mean: f(&d.mean),
-            directions: d.directions.iter().map(|v| f(v)).collect(),
-            stddev: f(&d.stddev),
-        }
-    }
-
-    /// `mean_k c_k²` and its gradient, added into `grad` scaled by `w`.
-    fn add(&self, z: &[f64], w: f64, grad: &mut [f64]) -> f64 {
-        let usable: Vec<usize> = (0..self.directions.len()).filter(|&k| self.stddev[k] > 0.0).collect();
-        if usable.is_empty() {
-            return 0.0;
-        }
-        let n = usable.len() as f64;
-        let mut value = 0.0;
-        for &k in &usable {
-            let (v, sd) = (&self.directions[k], self.stddev[k]);
-            let c = v.iter().zip(z).zip(&self.mean).map(|((d, z), m)| d * (z - m)).sum::<f64>() / sd;
-            value += c * c / n;
-            for (g, d) in grad.iter_mut().zip(v) {
-                *g += w * 2.0 * c / (sd * n) * d;
-            }
-        }
-        value
-    }
 }
 
 /// The perceptual term (the stand-in for FIND's VGG term, Table 2's "Sil + VGG"): the

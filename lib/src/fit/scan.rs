@@ -113,7 +113,7 @@ pub fn fit_scan(
         )));
     }
     let prior = if options.weight_prior > 0.0 {
-        Some(crate::train::trainer::CodePrior::new(model.latents()?, options.weight_prior, &Device::Cpu)?)
+        Some(crate::train::trainer::CodePrior::new(model.latents()?, options.weight_prior))
     } else {
         None
     };

@@ -62,6 +62,47 @@ pub struct Latents {
     pub pose_examples: Vec<PoseExample>,
 }
 
+/// One kind's code prior (the one home of its formula, for `find-fit images` and stage 3 of
+/// the trainer): `mean_k c_k²` with `c_k = v_k·(z − mean)/σ_k` over the directions whose σ
+/// is positive; mean, unit directions and their σ in f64.
+#[derive(Debug, Clone)]
+pub struct KindPrior {
+    mean: Vec<f64>,
+    directions: Vec<Vec<f64>>,
+    stddev: Vec<f64>,
+}
+
+impl KindPrior {
+    /// The prior of a code distribution.
+    pub fn of(d: &Distribution) -> KindPrior {
+        let f = |v: &[f32]| v.iter().map(|&x| x as f64).collect::<Vec<f64>>();
+        KindPrior {
+            mean: f(&d.mean),
+            directions: d.directions.iter().map(|v| f(v)).collect(),
+            stddev: f(&d.stddev),
+        }
+    }
+
+    /// `mean_k c_k²` and its gradient, added into `grad` scaled by `w`.
+    pub fn add(&self, z: &[f64], w: f64, grad: &mut [f64]) -> f64 {
+        let usable: Vec<usize> = (0..self.directions.len()).filter(|&k| self.stddev[k] > 0.0).collect();
+        if usable.is_empty() {
+            return 0.0;
+        }
+        let n = usable.len() as f64;
+        let mut value = 0.0;
+        for &k in &usable {
+            let (v, sd) = (&self.directions[k], self.stddev[k]);
+            let c = v.iter().zip(z).zip(&self.mean).map(|((d, z), m)| d * (z - m)).sum::<f64>() / sd;
+            value += c * c / n;
+            for (g, d) in grad.iter_mut().zip(v) {
+                *g += w * 2.0 * c / (sd * n) * d;
+            }
+        }
+        value
+    }
+}
+
 impl Distribution {
     /// Fails unless the sizes agree with a code of length `len` and every value is finite.
     fn check(&self, len: usize, what: &str) -> Result<()> {

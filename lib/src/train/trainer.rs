@@ -29,6 +29,7 @@ use serde::{Deserialize, Serialize};
 use super::adam::{Adam, AdamConfig};
 use super::config::{CodeInit, TrainConfig};
 use super::dataset::{Annotations, CodeIndex, Scan, Supervision};
+use super::latents::KindPrior;
 use super::model_folder::{Codes, CodesFile, NetworkInput, ScanCodes, Table, TemplateFrame};
 use crate::error::{Error, ErrorKind, Result};
 use crate::loss;
@@ -345,52 +346,41 @@ pub struct Trainer {
 
 /// A prior on the codes of stage 3: `weight · Σ_kinds mean_k c_k²`, with `c_k` a code's
 /// coordinate along the k-th principal direction of the code distribution, in units of its
-/// σ (`latents.json`, or the trained codes' distribution). At the mean it is 0; a code one
-/// σ out along every direction gives 1 per kind. It keeps a fit to a partial scan, whose
-/// missing part the chamfer does not see, among the feet the model was trained on.
+/// σ (`latents.json`, or the trained codes' distribution; [`KindPrior`], the prior of
+/// `find-fit images`). At the mean it is 0; a code one σ out along every direction gives 1
+/// per kind. It keeps a fit to a partial scan, whose missing part the chamfer does not see,
+/// among the feet the model was trained on.
 pub struct CodePrior {
     weight: f64,
-    /// Per kind (shape, pose, texture): the mean `[len]` and the directions divided by
-    /// their σ `[K, len]` (directions with σ = 0 left out).
-    kinds: [Option<(Tensor, Tensor)>; 3],
+    /// Per kind: shape, pose, texture.
+    kinds: [Option<KindPrior>; 3],
 }
 
 impl CodePrior {
     /// The prior of `latents` with `weight`.
-    pub fn new(latents: &super::latents::Latents, weight: f64, device: &Device) -> Result<CodePrior> {
-        let kind = |d: &super::latents::Distribution| -> Result<Option<(Tensor, Tensor)>> {
-            let rows: Vec<f32> = d
-                .directions
-                .iter()
-                .zip(&d.stddev)
-                .filter(|(_, &sd)| sd > 0.0)
-                .flat_map(|(v, &sd)| v.iter().map(move |x| x / sd))
-                .collect();
-            let len = d.mean.len();
-            if rows.is_empty() || len == 0 {
-                return Ok(None);
-            }
-            let k = rows.len() / len;
-            Ok(Some((Tensor::from_slice(&d.mean, len, device)?, Tensor::from_vec(rows, (k, len), device)?)))
-        };
-        Ok(CodePrior {
-            weight,
-            kinds: [
-                kind(&latents.shape)?,
-                latents.pose.as_ref().map(kind).transpose()?.flatten(),
-                kind(&latents.tex)?,
-            ],
-        })
+    pub fn new(latents: &super::latents::Latents, weight: f64) -> CodePrior {
+        let kinds = [
+            Some(KindPrior::of(&latents.shape)),
+            latents.pose.as_ref().map(KindPrior::of),
+            Some(KindPrior::of(&latents.tex)),
+        ];
+        CodePrior { weight, kinds }
     }
 
     /// `Σ_kinds mean_k c_k²` of one scan's codes (each `[len]`, `None` for a kind the model
-    /// does not have).
+    /// does not have), as a scalar whose gradient with respect to the codes is the prior's:
+    /// `KindPrior` gives the value and gradient `g`, and `Σ z·g − detach(Σ z·g) + value`
+    /// carries them into the graph.
     fn value(&self, codes: [Option<&Tensor>; 3]) -> Result<Option<Tensor>> {
         let mut total: Option<Tensor> = None;
         for (prior, z) in self.kinds.iter().zip(codes) {
-            let (Some((mean, dirs)), Some(z)) = (prior, z) else { continue };
-            let c = dirs.matmul(&(z - mean)?.unsqueeze(1)?)?;
-            let v = c.sqr()?.mean_all()?;
+            let (Some(prior), Some(z)) = (prior, z) else { continue };
+            let zv: Vec<f64> = z.to_dtype(DType::F64)?.to_vec1()?;
+            let mut g = vec![0.0; zv.len()];
+            let value = prior.add(&zv, 1.0, &mut g);
+            let g = Tensor::from_vec(g, zv.len(), z.device())?.to_dtype(z.dtype())?;
+            let s = (z * g)?.sum_all()?;
+            let v = (&s - s.detach())?.affine(1.0, value)?;
             total = Some(match total {
                 None => v,
                 Some(t) => (t + v)?,
@@ -1092,7 +1082,7 @@ mod tests {
         };
         let tex = Distribution { mean: vec![1.0], directions: vec![vec![1.0]], stddev: vec![4.0] };
         let latents = Latents { shape, pose: None, tex, pose_examples: Vec::new() };
-        let prior = CodePrior::new(&latents, 1.0, &Device::Cpu).unwrap();
+        let prior = CodePrior::new(&latents, 1.0);
         let by_hand = |z: [f64; 2], t: f64| {
             let d = [z[0] - 0.5, z[1] + 1.0];
             let c1 = (c as f64 * d[0] + s as f64 * d[1]) / 2.0;
