@@ -188,21 +188,16 @@ def whole_process_row(bin_dir, label, path, target, repeats, work):
         t = time.perf_counter()
         ms = pymeshlab.MeshSet()
         ms.load_new_mesh(str(path))
+        faces = ms.current_mesh().face_number()
         ms.meshing_decimation_quadric_edge_collapse(targetfacenum=target, **QEM_KW)
         ms.save_current_mesh(str(theirs_out))
         inproc.append(time.perf_counter() - t)
         t = time.perf_counter()
         subprocess.run([sys.executable, "-c", script], check=True)
         proc.append(time.perf_counter() - t)
-    faces = pymeshlab_faces(path)
     o, i, w = statistics.median(ours), statistics.median(inproc), statistics.median(proc)
     print(f"| {label} | {faces} | {o*1e3:.0f} ms | {i*1e3:.0f} ms | {i/o:.2f}× | {w*1e3:.0f} ms | {w/o:.2f}× |")
 
-
-def pymeshlab_faces(path):
-    ms = pymeshlab.MeshSet()
-    ms.load_new_mesh(str(path))
-    return ms.current_mesh().face_number()
 
 
 def register_bench(work, repeats):
