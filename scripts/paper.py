@@ -17,7 +17,12 @@ Usage: paper.py OUT [--size quick|default|full] [--bin target/release] [--result
    the upper hemisphere at 0.3 m (FIND's sample_views, seeded per scan; the 2-view arc would
    be two opposite side views, which say nothing about the foot's width), the full FIND
    model fitted to them (find-fit images, silhouettes only), measured the same way. A fit
-   that find-eval refuses (it left the scan's frame) is counted as failed, not averaged. Sil + perceptual and Sil + CE need the part-based loss (not built).
+   that find-eval refuses (it left the scan's frame) is counted as failed, not averaged.
+   Sil + CE and Sil + perceptual: find-parts builds the part model from the full FIND model
+   (renders of its random feet, no labels); the held-out scans are also rendered in colour
+   (find-render, their texture) from the same cameras, and fitted with the part loss
+   (find-fit images --parts, weight 1 beside silhouette 5) or with the perceptual term alone
+   (--perceptual --weight-parts 0), the RGB term off in both, as in the paper's Table 2.
 4. Writes RESULTS (docs/results.md) with each table, the paper's numbers beside ours, the
    sizes, the commands and the times; OUT/metrics.jsonl holds every find-eval line.
 
@@ -38,15 +43,19 @@ SIZES = {
     # A few minutes: checks the pipeline, the numbers mean little.
     "quick": dict(subjects=4, scans=2, held=1, faces=4000, texture=128, width=32, steps=120, refine=30,
                   samples=1000, register=100, fit_steps=60, fit_samples=1000, fit_register=100,
-                  img_steps=60, img_size=96, eval_samples=4000, eval_views=10, pca_iter=15),
+                  img_steps=60, img_size=96, eval_samples=4000, eval_views=10, pca_iter=15,
+                  parts=["--quick"]),
     # About an hour on 2 cores.
     "default": dict(subjects=15, scans=3, held=3, faces=10000, texture=256, width=64, steps=3000, refine=600,
                     samples=2000, register=200, fit_steps=150, fit_samples=1500, fit_register=200,
-                    img_steps=150, img_size=128, eval_samples=10000, eval_views=50, pca_iter=40),
+                    img_steps=150, img_size=128, eval_samples=10000, eval_views=50, pca_iter=40,
+                    # find-parts at the 32-pixel size whose labels agree as well as its defaults' (docs/find-parts.md)
+                    parts=["--size", 32, "--feet", 100, "--views", 10, "--steps", 600]),
     # The paper's sizes: 51 training scans (17 feet x 3), 8 held-out feet, 10,000-sample metrics.
     "full": dict(subjects=25, scans=3, held=8, faces=20000, texture=512, width=256, steps=2000, refine=300,
                  samples=5000, register=400, fit_steps=300, fit_samples=5000, fit_register=400,
-                 img_steps=300, img_size=128, eval_samples=10000, eval_views=50, pca_iter=40),
+                 img_steps=300, img_size=128, eval_samples=10000, eval_views=50, pca_iter=40,
+                 parts=[]),
 }
 
 # The paper's numbers (Tables 1-3; chamfer in the paper's "mm", keypoints in mm).
@@ -80,6 +89,19 @@ def run(cmd, done=None):
     if TIMES is not None:
         TIMES.write_text(json.dumps(LOG))
     return dt
+
+
+def parts_summary(pj):
+    """The part model's own measures (parts.json), in words."""
+    m = pj.get("measures", {})
+    out = []
+    for k in ("lift_agreement", "cross_foot_agreement", "pixel_agreement"):
+        v = m.get(k)
+        if isinstance(v, (int, float)):
+            out.append(f"{k} {v:.2f}")
+        elif isinstance(v, list) and v and all(isinstance(x, (int, float)) for x in v):
+            out.append(f"{k} " + ", ".join(f"{x:.2f}" for x in v))
+    return "; ".join(out) or "no agreement measures recorded"
 
 
 def main():
@@ -212,6 +234,25 @@ def main():
                  "--masks", masks, "-o", d / "fit", "--steps", z["img_steps"], "--force", "-q"],
                 done=d / "fit" / "fit.ply")
             evaluate(f"Sil {nv} views", tname, d / "fit" / "fit.ply", truth)
+    # 2D with the part model: Sil + CE and Sil + perceptual, from the same cameras, RGB term off.
+    parts = out / "parts"
+    run([tool("find-parts"), "build", "--model", mdir("FIND all"), "-t", tmpl, "-o", parts, "--seed", 0, "-q",
+         "--force"] + z["parts"], done=parts / "vertex_logits.npy")
+    for foot, scan, obj in targets:
+        truth = data / foot / scan / obj
+        tname = f"{foot}-{scan}"
+        for nv in (2, 5):
+            d = out / "fits2d" / f"{nv}view" / tname
+            rgb = d / "rgb"
+            run([tool("find-render"), truth, "--cameras", d / "cams.json", "--mode", "rgb", "-q", "-o", rgb],
+                done=rgb / f"{nv - 1:03}.png")
+            base = [tool("find-fit"), "images", "--model", mdir("FIND all"), "-t", tmpl, "--cameras", d / "cams.json",
+                    "--masks", d / "masks", "--images", rgb, "--weight-rgb", 0, "--parts", parts,
+                    "--steps", z["img_steps"], "--force", "-q"]
+            for label, sub, extra in (("Sil + CE", "fit-ce", []),
+                                      ("Sil + perceptual", "fit-perceptual", ["--perceptual", "--weight-parts", 0])):
+                run(base + extra + ["-o", d / sub], done=d / sub / "fit.ply")
+                evaluate(f"{label} {nv} views", tname, d / sub / "fit.ply", truth)
 
     def mean(exp, key):
         v = [rows[(exp, t)][key] for (e, t) in rows if e == exp and rows[(e, t)].get(key) is not None]
@@ -256,12 +297,16 @@ def main():
     c2, c5 = cells("Sil 2 views"), cells("Sil 5 views")
     p = PAPER_T2["Sil"]
     L.append(f"| Sil{failed('Sil 2 views')}{failed('Sil 5 views')} | {c2[0]:.2f} | {c2[1]:.2f} | {c2[2]:.2f} | {c5[0]:.2f} | {c5[1]:.2f} | {c5[2]:.2f} | {p[0]}, {p[1]}; {p[2]}, {p[3]} |")
-    for loss in ("Sil + VGG", "Sil + CE"):
-        p = PAPER_T2[loss]
-        L.append(f"| {loss} | - | - | - | - | - | - | {p[0]}, {p[1]}; {p[2]}, {p[3]} |")
-    L.append("\nSil + perceptual and Sil + CE are not run by `make paper` yet: `find-parts build` makes the part "
-             "model and `find-fit images --parts [--perceptual]` fits with it, but on feet the model can represent "
-             "the part loss does not help yet (docs/find-parts.md); the rows are empty rather than estimated.\n")
+    for loss, paper in (("Sil + perceptual", "Sil + VGG"), ("Sil + CE", "Sil + CE")):
+        a2, a5 = cells(f"{loss} 2 views"), cells(f"{loss} 5 views")
+        p = PAPER_T2[paper]
+        L.append(f"| {loss}{failed(loss + ' 2 views')}{failed(loss + ' 5 views')} | {a2[0]:.2f} | {a2[1]:.2f} | "
+                 f"{a2[2]:.2f} | {a5[0]:.2f} | {a5[1]:.2f} | {a5[2]:.2f} | {paper}: {p[0]}, {p[1]}; {p[2]}, {p[3]} |")
+    pj = json.load(open(parts / "parts.json"))
+    L.append(f"\nThe part model: `find-parts build` on the full FIND model ({' '.join(map(str, z['parts'])) or 'defaults'}); "
+             "the perceptual term stands in for the paper's VGG term (ImageNet weights cannot be downloaded here), "
+             "from the same feature network. Targets' colour images are find-render's renders of the scans' "
+             f"textures from the silhouettes' cameras; the RGB loss is off in these rows. parts.json: {parts_summary(pj)}.\n")
     L.append("## Table 3: ablations (3D fits of held-out scans)\n")
     L.append("| model | surface mm | chamfer mm^2 | keypoint mm | IoU | paper: chamfer, keypoint, IoU |")
     L.append("|---|---:|---:|---:|---:|---|")
@@ -288,6 +333,8 @@ def main():
         ("Full model at or below - pose vector (surface)", cells("FIND all")[0] <= cells("FIND - pose vector")[0]),
         ("Full model at or below - texture loss (surface)", cells("FIND all")[0] <= cells("FIND - texture loss")[0]),
         ("5 views below 2 views (surface)", c5[0] < c2[0]),
+        ("Sil + CE below Sil at 2 views (surface)", cells("Sil + CE 2 views")[0] < c2[0]),
+        ("Sil + CE below Sil at 2 views (keypoints)", cells("Sil + CE 2 views")[2] < c2[2]),
     ]
     for text, ok in checks:
         L.append(f"- {text}: **{'holds' if ok else 'does not hold'}**")

@@ -37,6 +37,13 @@ fn parts_pipeline_label_and_fit() {
         serde_json::from_str(&std::fs::read_to_string(a.join("parts.json")).unwrap()).unwrap();
     assert_eq!(info["classes"], 21);
     assert_eq!(info["vertices"], 1002);
+    assert_eq!(info["cluster_coords"].as_f64(), Some(find::parts::PartsOptions::default().cluster_coords));
+    // A coordinate share that is not > 0 is a usage error and writes nothing.
+    let bad = dir.path().join("bad");
+    let o = build(&model, &template, &bad, &["--cluster-coords", "0"]);
+    assert_eq!(o.status.code(), Some(2), "{}", String::from_utf8_lossy(&o.stderr));
+    assert!(String::from_utf8_lossy(&o.stderr).contains("--cluster-coords"));
+    assert!(!bad.exists());
     let m = &info["measures"];
     for k in ["lift_agreement", "head_accuracy"] {
         let v = m[k].as_f64().unwrap();
@@ -172,6 +179,34 @@ fn parts_pipeline_label_and_fit() {
     let report: serde_json::Value =
         serde_json::from_str(&std::fs::read_to_string(fit.join("report.json")).unwrap()).unwrap();
     assert!(report["options"]["parts"].as_str().unwrap().ends_with('a'));
+    assert_eq!(report["options"]["parts_soft"], false);
+
+    // --parts-soft: the network's probabilities as targets. The first step sees the same
+    // mesh, so the same silhouette term, and a different (non-zero) part term.
+    let soft = dir.path().join("fit-soft");
+    let o = run(bin("find-fit")
+        .args(["images", "--model"])
+        .arg(&model)
+        .arg("-t")
+        .arg(&template)
+        .arg("--cameras")
+        .arg(&cams)
+        .arg("--masks")
+        .arg(&masks)
+        .arg("--images")
+        .arg(&rgb)
+        .arg("--parts")
+        .arg(&a)
+        .args(["--parts-soft", "--identity", "--register-steps", "5", "--steps", "10", "-q", "-o"])
+        .arg(&soft));
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let log = std::fs::read_to_string(soft.join("log.csv")).unwrap();
+    let s: Vec<f64> = log.lines().nth(1).unwrap().split(',').map(|v| v.parse().unwrap()).collect();
+    assert_eq!(s[2], first[2], "the same mesh at the first step");
+    assert!(s[4] > 0.0 && (s[4] - first[4]).abs() > 1e-9, "soft {} vs hard {}", s[4], first[4]);
+    let report: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(soft.join("report.json")).unwrap()).unwrap();
+    assert_eq!(report["options"]["parts_soft"], true);
 }
 
 /// Bad input: parts for another template (vertex count), corrupt weights, a logits file

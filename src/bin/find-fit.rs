@@ -240,6 +240,12 @@ struct ImageArgs {
     #[arg(long)]
     parts_mask_detached: bool,
 
+    /// The part loss's targets are the network's part probabilities per pixel (interpolated
+    /// between its cells) rather than FIND's arg-max labels: a pixel the network is unsure
+    /// of pulls as weakly as it is sure.
+    #[arg(long)]
+    parts_soft: bool,
+
     /// Direction towards the light the images were lit by, X,Y,Z (world), or `camera`
     /// (find-render's --light; its default is +Z, FIND's light above the foot).
     #[arg(long, default_value = "0,0,1", value_name = "X,Y,Z|camera")]
@@ -536,7 +542,7 @@ fn fit_job(
             .into());
         }
         if options.weight_parts > 0.0 {
-            target.label_parts(p)?;
+            target.label_parts(p, a.parts_soft)?;
         }
     }
     let started = std::time::Instant::now();
@@ -641,7 +647,7 @@ fn write_image_outputs(
             "sigma": options.sigma, "sigma_end": options.sigma_end, "weight_silhouette": options.weight_silhouette,
             "images": job.images.as_ref().map(|p| p.display().to_string()),
             "weight_rgb": options.weight_rgb, "light": a.light,
-            "parts": a.parts.as_ref().map(|p| p.display().to_string()), "weight_parts": options.weight_parts, "parts_mask_gradient": options.parts_mask_gradient,
+            "parts": a.parts.as_ref().map(|p| p.display().to_string()), "weight_parts": options.weight_parts, "parts_mask_gradient": options.parts_mask_gradient, "parts_soft": a.parts_soft,
             "perceptual": a.perceptual, "weight_perceptual": options.weight_perceptual,
             "weight_prior": options.weight_prior, "weight_anisotropy": options.weight_anisotropy, "fix_registration": options.fix_registration,
             "fix_scale": options.fix_scale, "start": start,

@@ -82,6 +82,12 @@ struct BuildArgs {
     #[arg(long, value_name = "W", default_value_t = find::parts::net::TrainOptions::default().weight_coords)]
     weight_coords: f64,
 
+    /// Share of the predicted template coordinates in the clustered features, against 1 for
+    /// each of the network's four hidden maps: large values cut the template into regions
+    /// that are the same place on every foot and view; 1 lets shading and outline weigh in.
+    #[arg(long, value_name = "W", default_value_t = find::parts::PartsOptions::default().cluster_coords)]
+    cluster_coords: f64,
+
     /// Adam steps refining the lifted logits through the soft blend (FIND's per-vertex
     /// features); 0 keeps the votes [default: 100; 40 with --quick].
     #[arg(long, value_name = "N")]
@@ -144,6 +150,7 @@ fn cmd_build(a: BuildArgs) -> Result<ExitCode> {
         o.refine_feet = 0;
     }
     o.train.weight_coords = a.weight_coords;
+    o.cluster_coords = a.cluster_coords;
     o.seed = a.seed;
     if o.size < 16 || !o.size.is_multiple_of(8) {
         return usage(format!("--size must be a multiple of 8, at least 16; got {}", o.size));
@@ -156,6 +163,9 @@ fn cmd_build(a: BuildArgs) -> Result<ExitCode> {
     }
     if !(a.weight_coords.is_finite() && a.weight_coords >= 0.0) {
         return usage(format!("--weight-coords must be a finite number ≥ 0, got {}", a.weight_coords));
+    }
+    if !(a.cluster_coords.is_finite() && a.cluster_coords > 0.0) {
+        return usage(format!("--cluster-coords must be a finite number > 0, got {}", a.cluster_coords));
     }
     if a.output.exists() && !a.force {
         anyhow::bail!(

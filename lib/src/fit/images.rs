@@ -105,12 +105,15 @@ pub struct ImageTarget {
 }
 
 /// What the part loss needs: per view, the class of each pixel (0 background, 1…20 parts)
-/// from the parts model's network on the target image; per template vertex, the parts
-/// model's logits (V × [`crate::parts::CLASSES`]).
+/// from the parts model's network on the target image, and optionally its probabilities;
+/// per template vertex, the parts model's logits (V × [`crate::parts::CLASSES`]).
 #[derive(Debug, Clone)]
 pub struct TargetParts {
     /// Per view, H×W labels.
     pub labels: Vec<Vec<u8>>,
+    /// Per view, H×W×[`crate::parts::PARTS`] probabilities: when present the loss's
+    /// targets ([`crate::parts::refine::PartTargets::Soft`]); else the labels are.
+    pub soft: Option<Vec<Vec<f32>>>,
     /// Per vertex logits, row-major.
     pub vertex_logits: Vec<f64>,
 }
@@ -176,9 +179,9 @@ impl ImageTarget {
         Ok(())
     }
 
-    /// Labels the target's RGB images by `parts` (the part loss's targets); fails without
-    /// images.
-    pub fn label_parts(&mut self, parts: &crate::parts::PartsModel) -> Result<()> {
+    /// Labels the target's RGB images by `parts` (the part loss's targets: the arg-max
+    /// labels, or with `soft` the network's probabilities); fails without images.
+    pub fn label_parts(&mut self, parts: &crate::parts::PartsModel, soft: bool) -> Result<()> {
         let Some(images) = &self.images else {
             return Err(Error::invalid_argument("the part loss needs the target's RGB images")
                 .with_fix("give --images DIR (one RGB PNG per camera) with --parts"));
@@ -188,7 +191,17 @@ impl ImageTarget {
             .zip(&self.masks)
             .map(|(img, m)| parts.label_image(img, &m.values, m.width, m.height))
             .collect::<Result<Vec<_>>>()?;
-        self.parts = Some(TargetParts { labels, vertex_logits: parts.vertex_logits.clone() });
+        let soft = if soft {
+            let probs = images
+                .iter()
+                .zip(&self.masks)
+                .map(|(img, m)| parts.image_probabilities(img, &m.values, m.width, m.height))
+                .collect::<Result<Vec<_>>>()?;
+            Some(probs)
+        } else {
+            None
+        };
+        self.parts = Some(TargetParts { labels, soft, vertex_logits: parts.vertex_logits.clone() });
         Ok(())
     }
 
@@ -636,6 +649,16 @@ impl<'a> Problem<'a> {
         {
             return Err(Error::invalid_argument("part labels are needed for every view, one per pixel"));
         }
+        if let Some(q) = &parts.soft {
+            let n = crate::parts::PARTS;
+            if q.len() != self.masks.len()
+                || q.iter().zip(self.masks).any(|(q, m)| q.len() != m.values.len() * n)
+            {
+                return Err(Error::invalid_argument(format!(
+                    "part probabilities are needed for every view, {n} per pixel"
+                )));
+            }
+        }
         self.parts = Some(parts);
         Ok(self)
     }
@@ -808,7 +831,11 @@ impl<'a> Problem<'a> {
             sil += self.weight_silhouette * l / np / nv;
             ious.push(if union > 0.0 { inter / union } else { 1.0 });
             if let Some(pt) = self.parts {
-                let (l, gmap) = self.part_loss(&r, &s, &pt.labels[v], &pt.vertex_logits, &mut ga, grad)?;
+                let targets = match &pt.soft {
+                    Some(q) => crate::parts::refine::PartTargets::Soft(&q[v]),
+                    None => crate::parts::refine::PartTargets::Hard(&pt.labels[v]),
+                };
+                let (l, gmap) = self.part_loss(&r, &s, targets, &pt.vertex_logits, &mut ga, grad)?;
                 parts += l;
                 if grad {
                     let c = crate::parts::CLASSES;
@@ -971,7 +998,7 @@ impl<'a> Problem<'a> {
         &self,
         r: &SoftRasterizer,
         s: &crate::render::SoftSilhouette,
-        labels: &[u8],
+        targets: crate::parts::refine::PartTargets,
         logits: &[f64],
         grad_alpha: &mut [f64],
         grad: bool,
@@ -983,7 +1010,7 @@ impl<'a> Problem<'a> {
             Ok(crate::parts::refine::masked_cross_entropy(
                 &map,
                 &s.transmittance,
-                labels,
+                targets,
                 scale,
                 grad_alpha,
                 grad,
@@ -993,7 +1020,7 @@ impl<'a> Problem<'a> {
             Ok(crate::parts::refine::masked_cross_entropy(
                 &map,
                 &s.transmittance,
-                labels,
+                targets,
                 scale,
                 &mut unused,
                 grad,
@@ -1562,7 +1589,7 @@ mod tests {
                     .collect()
             })
             .collect();
-        let parts = TargetParts { labels, vertex_logits };
+        let parts = TargetParts { labels, soft: None, vertex_logits };
         let options = ImageFitOptions {
             sigma: 1e-3,
             weight_prior: 0.0,
@@ -1601,9 +1628,70 @@ mod tests {
             worst = worst.max(err);
         }
         eprintln!("parts: worst relative error {worst:.2e}");
+        // Soft targets: one-hot probabilities give the hard loss and gradient exactly; a
+        // spread distribution (0.6 on the label, 0.4 on the next part) matches central
+        // differences as well.
+        let n = crate::parts::PARTS;
+        let soft_of = |spread: f32| -> Vec<Vec<f32>> {
+            parts
+                .labels
+                .iter()
+                .map(|l| {
+                    let mut q = vec![0f32; l.len() * n];
+                    for (p, &k) in l.iter().enumerate() {
+                        if k > 0 {
+                            let k = k as usize - 1;
+                            q[p * n + k] = 1.0 - spread;
+                            q[p * n + (k + 1) % n] += spread;
+                        }
+                    }
+                    q
+                })
+                .collect()
+        };
+        let soft_problem = |q: &TargetParts| {
+            Problem::new(&net, &template, Vec3::ZERO, &cams, &masks, None, &options)
+                .unwrap()
+                .with_parts(q)
+                .unwrap()
+                .evaluate(&theta, true)
+                .unwrap()
+        };
+        let one_hot = TargetParts { soft: Some(soft_of(0.0)), ..parts.clone() };
+        let eh = soft_problem(&one_hot);
+        assert!((eh.terms.parts - e.terms.parts).abs() <= 1e-12 * e.terms.parts, "{:?}", eh.terms);
+        assert!(eh.grad.iter().zip(&e.grad).all(|(a, b)| (a - b).abs() <= 1e-10 * b.abs().max(1e-6)));
+        let spread = TargetParts { soft: Some(soft_of(0.4)), ..parts.clone() };
+        let es = soft_problem(&spread);
+        assert!(es.terms.parts > e.terms.parts, "a spread target costs more than its arg-max");
+        let sp = Problem::new(&net, &template, Vec3::ZERO, &cams, &masks, None, &options)
+            .unwrap()
+            .with_parts(&spread)
+            .unwrap();
+        for i in [0, 3, 9, 12, 15] {
+            let h = 1e-7;
+            let (mut a, mut b) = (theta.clone(), theta.clone());
+            a[i] += h;
+            b[i] -= h;
+            let fd = (sp.evaluate(&a, false).unwrap().terms.total
+                - sp.evaluate(&b, false).unwrap().terms.total)
+                / (2.0 * h);
+            let g = es.grad[i];
+            let err = (g - fd).abs() / fd.abs().max(g.abs()).max(1e-6);
+            assert!(err < 5e-5, "soft θ[{i}]: analytic {g:.6e} vs fd {fd:.6e} (rel {err:.2e})");
+        }
+        // Probabilities of the wrong length are refused.
+        let bad = TargetParts { soft: Some(vec![vec![0.0; 3]; cams.len()]), ..parts.clone() };
+        assert!(Problem::new(&net, &template, Vec3::ZERO, &cams, &masks, None, &options)
+            .unwrap()
+            .with_parts(&bad)
+            .is_err());
         // Labels for the wrong number of views are refused.
-        let short =
-            TargetParts { labels: parts.labels[..1].to_vec(), vertex_logits: parts.vertex_logits.clone() };
+        let short = TargetParts {
+            labels: parts.labels[..1].to_vec(),
+            soft: None,
+            vertex_logits: parts.vertex_logits.clone(),
+        };
         assert!(Problem::new(&net, &template, Vec3::ZERO, &cams, &masks, None, &options)
             .unwrap()
             .with_parts(&short)
@@ -1640,6 +1728,7 @@ mod tests {
                 faces: template.faces.len(),
                 topology: crate::parts::topology_hash(&template),
                 weight_coords: 0.0,
+                cluster_coords: 1.0,
                 seed: 0,
                 measures: Default::default(),
             },

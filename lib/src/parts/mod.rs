@@ -41,6 +41,11 @@ pub const CLASSES: usize = PARTS + 1;
 /// background's 0.
 const LOGIT_EPS: f64 = 1e-3;
 
+/// serde's default of a weight recorded later than the format: 1.
+fn one() -> f64 {
+    1.0
+}
+
 /// How to build a parts folder.
 #[derive(Debug, Clone, PartialEq)]
 pub struct PartsOptions {
@@ -56,6 +61,10 @@ pub struct PartsOptions {
     pub train: TrainOptions,
     /// Feature dimensions kept after the projection.
     pub dims: usize,
+    /// Share of the predicted template coordinates in the clustered features, against 1 for
+    /// each of the network's four hidden maps: large values cut the template into regions
+    /// (the same place on every foot and view), 1 lets shading and outline weigh as much.
+    pub cluster_coords: f64,
     /// Pictures whose pixels are clustered.
     pub cluster_pictures: usize,
     /// Foreground pixels sampled per clustered picture.
@@ -90,6 +99,7 @@ impl Default for PartsOptions {
             views: 20,
             train: TrainOptions::default(),
             dims: 32,
+            cluster_coords: 100.0,
             cluster_pictures: 1000,
             pixels_per_picture: 64,
             kmeans_iterations: 50,
@@ -181,6 +191,10 @@ pub struct PartsInfo {
     pub topology: String,
     /// Weight of the template-coordinate output in training.
     pub weight_coords: f64,
+    /// Share of the template coordinates in the clustered features (1 in folders written
+    /// before it was recorded).
+    #[serde(default = "one")]
+    pub cluster_coords: f64,
     /// The seed.
     pub seed: u64,
     /// What was measured.
@@ -273,6 +287,77 @@ impl PartsModel {
     /// resampled to the network's size (box filter), labelled, and the labels taken back at
     /// each pixel's centre; the mask decides the background.
     pub fn label_image(&self, rgb: &[f64], mask: &[f64], width: usize, height: usize) -> Result<Vec<u8>> {
+        let (s, p) = self.cell_probabilities(rgb, mask, width, height)?;
+        let mut out = vec![0u8; width * height];
+        for y in 0..height {
+            for x in 0..width {
+                if mask[y * width + x] <= 0.5 {
+                    continue;
+                }
+                let sx = ((x as f64 + 0.5) * s as f64 / width as f64) as usize;
+                let sy = ((y as f64 + 0.5) * s as f64 / height as f64) as usize;
+                let k = sy.min(s - 1) * s + sx.min(s - 1);
+                let row = &p[k * PARTS..(k + 1) * PARTS];
+                let best = (0..PARTS).max_by(|&a, &b| row[a].total_cmp(&row[b])).unwrap_or(0);
+                out[y * width + x] = 1 + best as u8;
+            }
+        }
+        Ok(out)
+    }
+
+    /// Part probabilities (W×H rows of [`PARTS`], parts 1…20) of an RGB image of any size,
+    /// as [`PartsModel::label_image`] computes them, interpolated bilinearly between the
+    /// network's cells at each pixel centre (PyTorch's `align_corners=False`), on the
+    /// foreground of `mask`; background pixels get all zeros. The soft targets of the part
+    /// loss ([`refine::PartTargets::Soft`]).
+    pub fn image_probabilities(
+        &self,
+        rgb: &[f64],
+        mask: &[f64],
+        width: usize,
+        height: usize,
+    ) -> Result<Vec<f32>> {
+        let (s, p) = self.cell_probabilities(rgb, mask, width, height)?;
+        let axis = |x: usize, n: usize| {
+            let u = ((x as f64 + 0.5) * s as f64 / n as f64 - 0.5).clamp(0.0, (s - 1) as f64);
+            let i = (u.floor() as usize).min(s - 1);
+            (i, (i + 1).min(s - 1), (u - i as f64) as f32)
+        };
+        let mut out = vec![0f32; width * height * PARTS];
+        for y in 0..height {
+            let (y0, y1, fy) = axis(y, height);
+            for x in 0..width {
+                if mask[y * width + x] <= 0.5 {
+                    continue;
+                }
+                let (x0, x1, fx) = axis(x, width);
+                let o = &mut out[(y * width + x) * PARTS..][..PARTS];
+                for (cell, w) in [
+                    (y0 * s + x0, (1.0 - fx) * (1.0 - fy)),
+                    (y0 * s + x1, fx * (1.0 - fy)),
+                    (y1 * s + x0, (1.0 - fx) * fy),
+                    (y1 * s + x1, fx * fy),
+                ] {
+                    for (a, b) in o.iter_mut().zip(&p[cell * PARTS..(cell + 1) * PARTS]) {
+                        *a += w * b;
+                    }
+                }
+                let sum: f32 = o.iter().sum();
+                o.iter_mut().for_each(|v| *v /= sum.max(f32::MIN_POSITIVE));
+            }
+        }
+        Ok(out)
+    }
+
+    /// The network's part probabilities on each of its S×S cells for an image of any size
+    /// (box-filtered to S): `(S, S·S rows of PARTS)`.
+    fn cell_probabilities(
+        &self,
+        rgb: &[f64],
+        mask: &[f64],
+        width: usize,
+        height: usize,
+    ) -> Result<(usize, Vec<f32>)> {
         if rgb.len() != width * height * 3 || mask.len() != width * height {
             return Err(Error::invalid_argument(format!(
                 "an image of {width}×{height} needs {} colour and {} mask values; got {} and {}",
@@ -289,22 +374,7 @@ impl PartsModel {
         let c: Vec<f64> = c.iter().map(|v| v.clamp(0.0, 1.0)).collect();
         // Every cell's probabilities, inside the low-resolution mask or not: a foreground
         // pixel whose cell fell outside it still gets the head's answer on its features.
-        let p = self.part_probs(&self.input_of(&c, &mask_s)?)?;
-        let mut out = vec![0u8; width * height];
-        for y in 0..height {
-            for x in 0..width {
-                if mask[y * width + x] <= 0.5 {
-                    continue;
-                }
-                let sx = ((x as f64 + 0.5) * s as f64 / width as f64) as usize;
-                let sy = ((y as f64 + 0.5) * s as f64 / height as f64) as usize;
-                let k = sy.min(s - 1) * s + sx.min(s - 1);
-                let row = &p[k * PARTS..(k + 1) * PARTS];
-                let best = (0..PARTS).max_by(|&a, &b| row[a].total_cmp(&row[b])).unwrap_or(0);
-                out[y * width + x] = 1 + best as u8;
-            }
-        }
-        Ok(out)
+        Ok((s, self.part_probs(&self.input_of(&c, &mask_s)?)?))
     }
 
     /// Per-vertex labels (1…20): the largest part logit.
@@ -676,6 +746,12 @@ pub fn build(
             o.views
         )));
     }
+    if !(o.cluster_coords.is_finite() && o.cluster_coords > 0.0) {
+        return Err(Error::invalid_argument(format!(
+            "parts: a coordinate share of {} in the clustered features; it must be a finite number > 0",
+            o.cluster_coords
+        )));
+    }
     let mut seconds = HashMap::new();
     let seed = |k: u64| crate::seed::mix(o.seed ^ (k << 40));
     let t = Instant::now();
@@ -722,7 +798,10 @@ pub fn build(
             "check that the template is in the model's frame (find-render it from the fitting views)",
         ));
     }
-    let projection = Projection::fit(&rows, hc, &net::hypercolumn_groups(o.width), o.dims);
+    let groups = net::hypercolumn_groups(o.width);
+    let mut weights = vec![1.0; groups.len()];
+    *weights.last_mut().expect("the coordinates are the last group") = o.cluster_coords;
+    let projection = Projection::fit(&rows, hc, &groups, &weights, o.dims);
     let feats = projection.apply(&rows);
     let (centres, inertia) = kmeans::kmeans(&feats, o.dims, PARTS, o.kmeans_iterations, seed(5));
     let labels: Vec<usize> =
@@ -762,6 +841,7 @@ pub fn build(
             faces: template.faces.len(),
             topology: topology_hash(template),
             weight_coords: o.train.weight_coords,
+            cluster_coords: o.cluster_coords,
             seed: o.seed,
             measures: Measures::default(),
         },

@@ -254,10 +254,10 @@ pub fn corrupt(rgb: &mut [f32], mask: &[f32], size: usize, ratio: f64, rng: &mut
 }
 
 /// Per-pixel features after [`FeatureNet::hypercolumn`]: standardised per channel, each
-/// channel then divided by √(channels of its group) so that every group (each hidden map,
-/// the coordinates) carries the same variance — else the encoder's 4w coarse channels
-/// outweigh the rest — and projected onto the leading principal directions of the
-/// training pixels' features.
+/// channel then divided by √(channels of its group / the group's weight) so that every
+/// group (each hidden map, the coordinates) carries the variance its weight gives it —
+/// else the encoder's 4w coarse channels outweigh the rest — and projected onto the
+/// leading principal directions of the training pixels' features.
 #[derive(Debug, Clone)]
 pub struct Projection {
     /// Mean per hypercolumn channel.
@@ -270,9 +270,11 @@ pub struct Projection {
 
 impl Projection {
     /// The projection of `samples` (rows of `dim` values in `groups` of channels, summing to
-    /// `dim`), keeping `keep` directions.
-    pub fn fit(samples: &[f32], dim: usize, groups: &[usize], keep: usize) -> Projection {
+    /// `dim`), each group's total variance set to its entry of `weights` (> 0), keeping
+    /// `keep` directions.
+    pub fn fit(samples: &[f32], dim: usize, groups: &[usize], weights: &[f64], keep: usize) -> Projection {
         assert_eq!(groups.iter().sum::<usize>(), dim, "the groups cover the channels");
+        assert!(weights.len() == groups.len() && weights.iter().all(|w| *w > 0.0), "a weight > 0 per group");
         let n = samples.len() / dim;
         let mut mean = vec![0f64; dim];
         for r in samples.chunks_exact(dim) {
@@ -287,8 +289,11 @@ impl Projection {
                 *s += (*v as f64 - m).powi(2);
             }
         }
-        let weight: Vec<f64> =
-            groups.iter().flat_map(|&g| std::iter::repeat_n((g as f64).sqrt(), g)).collect();
+        let weight: Vec<f64> = groups
+            .iter()
+            .zip(weights)
+            .flat_map(|(&g, &w)| std::iter::repeat_n((g as f64 / w).sqrt(), g))
+            .collect();
         let scale: Vec<f64> =
             var.iter().zip(&weight).map(|(s, w)| (s / n as f64).sqrt().max(1e-6) * w).collect();
         let mut cov = vec![0f64; dim * dim];

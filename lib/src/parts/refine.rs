@@ -19,13 +19,39 @@ use crate::error::Result;
 use crate::mesh::{Mesh, CAP_ATTRIBUTE};
 use crate::render::{BlendOptions, Camera, SoftOptions, SoftRasterizer};
 
+/// The per-pixel targets of the part loss.
+#[derive(Debug, Clone, Copy)]
+pub enum PartTargets<'a> {
+    /// One class per pixel: 0 background, 1…20 a part (FIND's arg-max labels).
+    Hard(&'a [u8]),
+    /// A distribution over the parts per pixel ([`super::PARTS`] values for parts 1…20,
+    /// summing to 1 on the foreground; all 0 on the background): `CE_p = logsumexp(z_p) −
+    /// Σ_k q_pk z_pk`, so a pixel the network is unsure of pulls as weakly as it is sure.
+    Soft(&'a [f32]),
+}
+
+impl PartTargets<'_> {
+    /// Pixels covered.
+    pub fn len(&self) -> usize {
+        match self {
+            PartTargets::Hard(l) => l.len(),
+            PartTargets::Soft(q) => q.len() / super::PARTS,
+        }
+    }
+
+    /// Whether there are no pixels.
+    pub fn is_empty(&self) -> bool {
+        self.len() == 0
+    }
+}
+
 /// `scale · Σ_p A_p·CE_p` over a map of [`CLASSES`] logits per pixel; adds `∂/∂A_p =
 /// scale·CE_p` into `grad_alpha` and returns the loss with `∂/∂z` (zero in channel 0, held
 /// constant; empty unless `grad`).
 pub fn masked_cross_entropy(
     map: &[f64],
     transmittance: &[f64],
-    labels: &[u8],
+    targets: PartTargets,
     scale: f64,
     grad_alpha: &mut [f64],
     grad: bool,
@@ -47,14 +73,25 @@ pub fn masked_cross_entropy(
             e[k] = (z[k] - m).exp();
             sum += e[k];
         }
-        let label = labels[p] as usize;
-        let zl = if label == 0 { 0.0 } else { z[label] };
+        let mut q = [0.0; CLASSES];
+        match targets {
+            PartTargets::Hard(labels) => q[labels[p] as usize] = 1.0,
+            PartTargets::Soft(probs) => {
+                let row = &probs[p * (c - 1)..(p + 1) * (c - 1)];
+                for k in 1..c {
+                    q[k] = row[k - 1] as f64;
+                }
+            }
+        }
+        // Channel 0 is held at 0, so a background target adds nothing to Σ q·z.
+        let zl: f64 = (1..c).map(|k| q[k] * z[k]).sum();
         let ce = m + sum.ln() - zl;
         total += a * ce;
         grad_alpha[p] += scale * ce;
         if grad {
+            // ∂CE/∂z_k = softmax_k − q_k (Σ q = 1 on the foreground; channel 0 is constant).
             for k in 1..c {
-                gmap[p * c + k] = scale * a * (e[k] / sum - (k == label) as u8 as f64);
+                gmap[p * c + k] = scale * a * (e[k] / sum - q[k]);
             }
         }
     }
@@ -119,7 +156,14 @@ pub fn refine(
             let map = r.soft_attributes(&z, CLASSES, &[0.0; CLASSES], &blend)?;
             let scale = 1.0 / (s.transmittance.len() * views.len()) as f64;
             let mut ga = vec![0.0; s.transmittance.len()];
-            let (l, gm) = masked_cross_entropy(&map, &s.transmittance, &v.labels, scale, &mut ga, true);
+            let (l, gm) = masked_cross_entropy(
+                &map,
+                &s.transmittance,
+                PartTargets::Hard(&v.labels),
+                scale,
+                &mut ga,
+                true,
+            );
             loss += l;
             if step < options.steps {
                 let ag = r.soft_attributes_backward(&z, CLASSES, &[0.0; CLASSES], &blend, &gm)?;

@@ -133,7 +133,7 @@ fn projection_keeps_the_leading_direction() {
         // the standardisation, so it is the second direction.
         rows.extend([t * 5.0 + 1.0, t * 3.0 - 2.0, e]);
     }
-    let p = Projection::fit(&rows, 3, &[3], 2);
+    let p = Projection::fit(&rows, 3, &[3], &[1.0], 2);
     let c = &p.components[0];
     assert!((c[0].abs() - c[1].abs()).abs() < 1e-3 && c[2].abs() < 0.05, "{c:?}");
     let out = p.apply(&rows);
@@ -144,6 +144,36 @@ fn projection_keeps_the_leading_direction() {
     for (a, b) in tv.iter().zip(&out[..20]) {
         assert!((a - b).abs() < 1e-5);
     }
+}
+
+/// Group weights set each group's share of the standardised variance: two groups of
+/// independent unit-ish channels (4 and 2 channels) weighted 1 and 9 carry total variances
+/// 1 and 9 after the scaling, whatever their raw scales, so the leading direction is in
+/// the heavier group.
+#[test]
+fn projection_group_weights_set_each_groups_variance() {
+    let mut rng = StdRng::seed_from_u64(2);
+    let mut rows = Vec::new();
+    let n = 4000;
+    for _ in 0..n {
+        for k in 0..6 {
+            let raw: f32 = rng.random_range(-1.0..1.0);
+            // Raw scales differ wildly; the standardisation must undo them.
+            rows.push(raw * [100.0, 0.1, 3.0, 7.0, 0.02, 50.0][k]);
+        }
+    }
+    let p = Projection::fit(&rows, 6, &[4, 2], &[1.0, 9.0], 6);
+    let mut var = [0f64; 6];
+    for r in rows.chunks_exact(6) {
+        for k in 0..6 {
+            var[k] += (((r[k] - p.mean[k]) / p.scale[k]) as f64).powi(2) / n as f64;
+        }
+    }
+    let first: f64 = var[..4].iter().sum();
+    let second: f64 = var[4..].iter().sum();
+    assert!((first - 1.0).abs() < 1e-6 && (second - 9.0).abs() < 1e-5, "group variances {first}, {second}");
+    let c = &p.components[0];
+    assert!(c[4] * c[4] + c[5] * c[5] > 0.99, "the leading direction lies in the weighted group: {c:?}");
 }
 
 /// A few training steps on rendered ellipsoid pictures lower the loss; weights round-trip
