@@ -50,6 +50,9 @@ fn parts_pipeline_label_and_fit() {
         assert!((0.0..=1.0).contains(&v), "{k} {v}");
     }
     assert_eq!(m["cross_foot_agreement"].as_array().unwrap().len(), 2);
+    // The refinement (Adam on the part loss through the soft blend) lowers its loss.
+    let r: Vec<f64> = m["refine_loss"].as_array().unwrap().iter().map(|v| v.as_f64().unwrap()).collect();
+    assert!(r[1] < r[0] && r[1] > 0.0, "refinement loss {r:?}");
     let logits = find::io::read_npy(&a.join("vertex_logits.npy")).unwrap();
     assert_eq!(logits.shape, vec![1002, 21]);
     let z = logits.to_f64_vec().unwrap();

@@ -835,20 +835,31 @@ impl<'a> Problem<'a> {
                     Some(q) => crate::parts::refine::PartTargets::Soft(&q[v]),
                     None => crate::parts::refine::PartTargets::Hard(&pt.labels[v]),
                 };
-                let (l, gmap) = self.part_loss(&r, &s, targets, &pt.vertex_logits, &mut ga, grad)?;
-                parts += l;
+                let c = crate::parts::CLASSES;
                 if grad {
-                    let c = crate::parts::CLASSES;
-                    let ag = r.soft_attributes_backward(
+                    // The blend once: its map goes to the loss, whose map gradient comes
+                    // straight back; the logits are fixed, so no gradient for them.
+                    let mut l = 0.0;
+                    let ag = r.soft_attributes_with_backward(
                         &pt.vertex_logits,
                         c,
                         &[0.0; crate::parts::CLASSES],
                         &self.blend,
-                        &gmap,
+                        false,
+                        &mut |map| {
+                            let (v, g) = self.part_loss(map, &s, targets, &mut ga, true);
+                            l = v;
+                            Ok(g)
+                        },
                     )?;
+                    parts += l;
                     for (acc, g) in g_world.iter_mut().zip(&ag.positions) {
                         *acc += *g;
                     }
+                } else {
+                    let map =
+                        r.soft_attributes(&pt.vertex_logits, c, &[0.0; crate::parts::CLASSES], &self.blend)?;
+                    parts += self.part_loss(&map, &s, targets, &mut ga, false).0;
                 }
             }
             if let (Some((albedo, normals)), Some(images)) = (&shaded, self.images) {
@@ -992,39 +1003,37 @@ impl<'a> Problem<'a> {
     }
 
     /// One view's part loss `w/(N·HW) Σ_p A_p·CE_p` with `CE_p = logsumexp(z_p) − z_p[L_p]`,
-    /// `z_p` the soft-blended logits with channel 0 at 0; adds `∂/∂A` into `grad_alpha` and
-    /// returns the loss with `∂/∂z` (H×W×C, channel 0 zero: it is held constant).
+    /// `z_p` the soft-blended logits `map` with channel 0 at 0; adds `∂/∂A` into
+    /// `grad_alpha` and returns the loss with `∂/∂z` (H×W×C, channel 0 zero: it is held
+    /// constant).
     fn part_loss(
         &self,
-        r: &SoftRasterizer,
+        map: &[f64],
         s: &crate::render::SoftSilhouette,
         targets: crate::parts::refine::PartTargets,
-        logits: &[f64],
         grad_alpha: &mut [f64],
         grad: bool,
-    ) -> Result<(f64, Vec<f64>)> {
-        let map =
-            r.soft_attributes(logits, crate::parts::CLASSES, &[0.0; crate::parts::CLASSES], &self.blend)?;
+    ) -> (f64, Vec<f64>) {
         let scale = self.weight_parts / (s.transmittance.len() * self.cameras.len()) as f64;
         if self.parts_mask_gradient {
-            Ok(crate::parts::refine::masked_cross_entropy(
-                &map,
+            crate::parts::refine::masked_cross_entropy(
+                map,
                 &s.transmittance,
                 targets,
                 scale,
                 grad_alpha,
                 grad,
-            ))
+            )
         } else {
             let mut unused = vec![0.0; grad_alpha.len()];
-            Ok(crate::parts::refine::masked_cross_entropy(
-                &map,
+            crate::parts::refine::masked_cross_entropy(
+                map,
                 &s.transmittance,
                 targets,
                 scale,
                 &mut unused,
                 grad,
-            ))
+            )
         }
     }
 

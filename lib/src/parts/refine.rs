@@ -153,23 +153,32 @@ pub fn refine(
         let mut g = vec![0.0; z.len()];
         let mut loss = 0.0;
         for ((r, s), v) in rasters.iter().zip(&sils).zip(views) {
-            let map = r.soft_attributes(&z, CLASSES, &[0.0; CLASSES], &blend)?;
             let scale = 1.0 / (s.transmittance.len() * views.len()) as f64;
             let mut ga = vec![0.0; s.transmittance.len()];
-            let (l, gm) = masked_cross_entropy(
-                &map,
-                &s.transmittance,
-                PartTargets::Hard(&v.labels),
-                scale,
-                &mut ga,
-                true,
-            );
-            loss += l;
+            let targets = PartTargets::Hard(&v.labels);
             if step < options.steps {
-                let ag = r.soft_attributes_backward(&z, CLASSES, &[0.0; CLASSES], &blend, &gm)?;
+                // One pass over the faces: the blend's map to the loss, its gradient back.
+                let mut l = 0.0;
+                let ag = r.soft_attributes_with_backward(
+                    &z,
+                    CLASSES,
+                    &[0.0; CLASSES],
+                    &blend,
+                    true,
+                    &mut |map| {
+                        let (lv, gm) =
+                            masked_cross_entropy(map, &s.transmittance, targets, scale, &mut ga, true);
+                        l = lv;
+                        Ok(gm)
+                    },
+                )?;
+                loss += l;
                 for (a, b) in g.iter_mut().zip(&ag.values) {
                     *a += b;
                 }
+            } else {
+                let map = r.soft_attributes(&z, CLASSES, &[0.0; CLASSES], &blend)?;
+                loss += masked_cross_entropy(&map, &s.transmittance, targets, scale, &mut ga, false).0;
             }
         }
         if step == 0 {

@@ -581,15 +581,39 @@ impl SoftRasterizer {
         blend: &BlendOptions,
         grad_map: &[f64],
     ) -> Result<AttributeGrads> {
+        self.attributes_backward(values, dim, background, blend, true, &mut |_| Ok(grad_map.to_vec()))
+    }
+
+    /// [`SoftRasterizer::soft_attributes`] and its backward in one pass over the faces
+    /// fewer: the map (as the forward computes it, to rounding) goes to `loss`, which
+    /// returns `∂L/∂C` for it; the gradients are then those of
+    /// [`SoftRasterizer::soft_attributes_backward`]. With `with_values` false the
+    /// attribute gradient is not accumulated (returned empty) — for fixed attributes,
+    /// such as the part logits while fitting.
+    pub fn soft_attributes_with_backward(
+        &self,
+        values: &[f64],
+        dim: usize,
+        background: &[f64],
+        blend: &BlendOptions,
+        with_values: bool,
+        loss: &mut dyn FnMut(&[f64]) -> Result<Vec<f64>>,
+    ) -> Result<AttributeGrads> {
+        self.attributes_backward(values, dim, background, blend, with_values, loss)
+    }
+
+    fn attributes_backward(
+        &self,
+        values: &[f64],
+        dim: usize,
+        background: &[f64],
+        blend: &BlendOptions,
+        with_values: bool,
+        loss: &mut dyn FnMut(&[f64]) -> Result<Vec<f64>>,
+    ) -> Result<AttributeGrads> {
         const EPS: f64 = 1e-10;
         let (w, h) = (self.view.width, self.view.height);
         self.check_attribute_args(values, dim, background, blend)?;
-        if grad_map.len() != w * h * dim {
-            return Err(Error::invalid_argument(format!(
-                "{} map gradients for a {w}×{h}×{dim} map",
-                grad_map.len()
-            )));
-        }
         let range = blend.zfar - blend.znear;
         let gamma = blend.gamma;
         // Pass 1, per pixel: z̃max, the face holding it, Z and C (the forward, recomputed).
@@ -662,18 +686,29 @@ impl SoftRasterizer {
                     st.zmax[k] = a[0];
                     st.arg[k] = arg[px];
                     st.zinv[k] = zinv;
-                    let mut gm = 0.0;
                     for c in 0..dim {
-                        let col = (a[2 + c] + delta * background[c]) * zinv;
-                        st.color[k * dim + c] = col;
-                        gm += grad_map[k * dim + c] * (col - background[c]);
-                    }
-                    if e < EPS && arg[px] != u32::MAX {
-                        st.gmax[k] = -gm * delta * zinv / gamma;
+                        st.color[k * dim + c] = (a[2 + c] + delta * background[c]) * zinv;
                     }
                 }
             }
         }
+        let grad_map = loss(&st.color)?;
+        if grad_map.len() != w * h * dim {
+            return Err(Error::invalid_argument(format!(
+                "{} map gradients for a {w}×{h}×{dim} map",
+                grad_map.len()
+            )));
+        }
+        for k in 0..w * h {
+            let e = ((EPS - st.zmax[k]) / gamma).exp();
+            if e < EPS && st.arg[k] != u32::MAX {
+                // δ is clamped to ε here.
+                let gm: f64 =
+                    (0..dim).map(|c| grad_map[k * dim + c] * (st.color[k * dim + c] - background[c])).sum();
+                st.gmax[k] = -gm * EPS * st.zinv[k] / gamma;
+            }
+        }
+        let grad_map = grad_map.as_slice();
         // Pass 2: per face and pixel, the chain into projected corners, corner depths and values.
         let n = self.verts.len();
         let tiles = self.tiles_x * self.tiles_y;
@@ -683,7 +718,7 @@ impl SoftRasterizer {
             .map(|ch| {
                 let mut g2 = vec![DVec2::ZERO; n];
                 let mut gz = vec![0.0; n];
-                let mut gv = vec![0.0; n * dim];
+                let mut gv = vec![0.0; if with_values { n * dim } else { 0 }];
                 let mut val = vec![0.0; dim];
                 for t in ch * per..((ch + 1) * per).min(tiles) {
                     let (x0, x1, y0, y1) = self.tile_rect(t);
@@ -714,8 +749,12 @@ impl SoftRasterizer {
                                     val[c] = ip.b[0] * vk[0] + ip.b[1] * vk[1] + ip.b[2] * vk[2];
                                     gw += g[c] * (val[c] - col[c]);
                                     let gc = g[c] * wj * zinv;
+                                    if with_values {
+                                        for m in 0..3 {
+                                            gv[fc.v[m] as usize * dim + c] += ip.b[m] * gc;
+                                        }
+                                    }
                                     for m in 0..3 {
-                                        gv[fc.v[m] as usize * dim + c] += ip.b[m] * gc;
                                         gb[m] += gc * vk[m];
                                     }
                                 }
@@ -779,7 +818,7 @@ impl SoftRasterizer {
             .collect();
         let mut g2 = vec![DVec2::ZERO; n];
         let mut gz = vec![0.0; n];
-        let mut gv = vec![0.0; n * dim];
+        let mut gv = vec![0.0; if with_values { n * dim } else { 0 }];
         for (a2, az, av) in chunks {
             for (a, b) in g2.iter_mut().zip(a2) {
                 *a += b;

@@ -143,6 +143,32 @@ fn attribute_gradients_match_finite_differences() {
         assert!(worst_v <= 1e-6, "{size}²: values worst relative error {worst_v:e}");
         // Vertices nowhere near the image get nothing; unused values get nothing.
         assert!(grad.values.iter().any(|&g| g != 0.0));
+        // The fused pass: the loss sees the forward's map (to rounding) and the gradients
+        // are the backward's (bit for bit for the positions, with or without the values).
+        let forward = r.soft_attributes(&vals, dim, &bg, &blend).unwrap();
+        for with_values in [true, false] {
+            let mut seen = Vec::new();
+            let fused = r
+                .soft_attributes_with_backward(&vals, dim, &bg, &blend, with_values, &mut |map| {
+                    seen = map.to_vec();
+                    Ok(gmap.clone())
+                })
+                .unwrap();
+            assert!(
+                seen.iter().zip(&forward).all(|(a, b)| (a - b).abs() <= 1e-12),
+                "the map is the forward's"
+            );
+            assert_eq!(fused.positions, grad.positions);
+            if with_values {
+                assert_eq!(fused.values, grad.values);
+            } else {
+                assert!(fused.values.is_empty());
+            }
+        }
+        // A map gradient of the wrong size is refused.
+        assert!(r
+            .soft_attributes_with_backward(&vals, dim, &bg, &blend, false, &mut |_| Ok(vec![0.0; 3]))
+            .is_err());
     }
 }
 
