@@ -11,7 +11,8 @@
 #                 then the renderer's timings and the FIND network against PyTorch
 #   make bench-model  the FIND network in candle and in PyTorch (CPU, 2 threads), with ratios
 #   make paper    the paper's Tables 1-3 on a find-synth dataset (scripts/paper.py): FIND and PCA
-#                 trained, held-out scans fitted in 3D and from 2 and 5 silhouettes, find-eval;
+#                 trained, held-out scans fitted in 3D and from 2 and 5 views (Sil, Sil + CE,
+#                 Sil + perceptual with a find-parts model), find-eval;
 #                 writes docs/results.md (PAPER_SIZE=quick for minutes, FULL=1 for the paper's sizes)
 #   make data     the built-in synthetic dataset (find-synth): out/data/raw in Foot3D's
 #                 layout and its FIND-style sliced copy out/data/sliced, with contact sheets
@@ -348,7 +349,8 @@ clean:
 # The paper's tables on generated data: FIND (all scans, T-pose only, without the pose vector,
 # without the texture loss) and PCA (all, T-pose only) trained on find-synth feet, every scan
 # of the held-out feet fitted by each (find-fit scan) and by the full model from 2 and 5
-# silhouettes (find-fit images), measured by find-eval; docs/results.md. Resumable: finished
+# views (find-fit images: silhouettes, then with find-parts' part loss or perceptual term),
+# measured by find-eval; docs/results.md. Resumable: finished
 # steps in PAPER_OUT are skipped.
 PAPER_SIZE ?= $(if $(FULL),full,default)
 PAPER_OUT  ?= out/paper-$(PAPER_SIZE)

@@ -16,7 +16,7 @@ Usage: paper.py OUT [--size quick|default|full] [--bin target/release] [--result
    Table 2 (2D): every held-out scan rendered as silhouettes from 2 and 5 random views over
    the upper hemisphere at 0.3 m (FIND's sample_views, seeded per scan; the 2-view arc would
    be two opposite side views, which say nothing about the foot's width), the full FIND
-   model fitted to them (find-fit images, silhouettes only), measured the same way. A fit
+   model fitted to them (find-fit images), measured the same way. A fit
    that find-eval refuses (it left the scan's frame) is counted as failed, not averaged.
    Sil + CE and Sil + perceptual: find-parts builds the part model from the full FIND model
    (renders of its random feet, no labels); the held-out scans are also rendered in colour
