@@ -149,22 +149,26 @@ fn parts_pipeline_label_and_fit() {
     assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
     assert_eq!(image::open(&png).unwrap().width(), 64);
 
+    let fit_with_parts = |out: &Path, extra: &[&str]| {
+        run(bin("find-fit")
+            .args(["images", "--model"])
+            .arg(&model)
+            .arg("-t")
+            .arg(&template)
+            .arg("--cameras")
+            .arg(&cams)
+            .arg("--masks")
+            .arg(&masks)
+            .arg("--images")
+            .arg(&rgb)
+            .arg("--parts")
+            .arg(&a)
+            .args(extra)
+            .args(["--identity", "--register-steps", "5", "--steps", "10", "-q", "-o"])
+            .arg(out))
+    };
     let fit = dir.path().join("fit");
-    let o = run(bin("find-fit")
-        .args(["images", "--model"])
-        .arg(&model)
-        .arg("-t")
-        .arg(&template)
-        .arg("--cameras")
-        .arg(&cams)
-        .arg("--masks")
-        .arg(&masks)
-        .arg("--images")
-        .arg(&rgb)
-        .arg("--parts")
-        .arg(&a)
-        .args(["--identity", "--register-steps", "5", "--steps", "10", "-q", "-o"])
-        .arg(&fit));
+    let o = fit_with_parts(&fit, &[]);
     assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
     let log = std::fs::read_to_string(fit.join("log.csv")).unwrap();
     assert!(
@@ -187,21 +191,7 @@ fn parts_pipeline_label_and_fit() {
     // --parts-soft: the network's probabilities as targets. The first step sees the same
     // mesh, so the same silhouette term, and a different (non-zero) part term.
     let soft = dir.path().join("fit-soft");
-    let o = run(bin("find-fit")
-        .args(["images", "--model"])
-        .arg(&model)
-        .arg("-t")
-        .arg(&template)
-        .arg("--cameras")
-        .arg(&cams)
-        .arg("--masks")
-        .arg(&masks)
-        .arg("--images")
-        .arg(&rgb)
-        .arg("--parts")
-        .arg(&a)
-        .args(["--parts-soft", "--identity", "--register-steps", "5", "--steps", "10", "-q", "-o"])
-        .arg(&soft));
+    let o = fit_with_parts(&soft, &["--parts-soft"]);
     assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
     let log = std::fs::read_to_string(soft.join("log.csv")).unwrap();
     let s: Vec<f64> = log.lines().nth(1).unwrap().split(',').map(|v| v.parse().unwrap()).collect();

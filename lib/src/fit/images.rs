@@ -1621,17 +1621,21 @@ mod tests {
         assert!(e.terms.parts > 1e-3, "the part loss should not vanish: {:?}", e.terms);
         assert_eq!(e.terms.total, e.terms.parts, "only the part term is weighted");
         assert!(e.grad[..7].iter().all(|g| g.abs() > 1e-6), "the codes move the loss: {:?}", &e.grad[..7]);
-        let mut worst: f64 = 0.0;
-        for i in (0..7).chain(9..18) {
+        /// The relative error of `grad[i]` against central differences at h = 1e-7, with both.
+        fn fd_error(p: &Problem, theta: &[f64], grad: &[f64], i: usize) -> (f64, f64, f64) {
             let h = 1e-7;
-            let (mut a, mut b) = (theta.clone(), theta.clone());
+            let (mut a, mut b) = (theta.to_vec(), theta.to_vec());
             a[i] += h;
             b[i] -= h;
-            let fd = (problem.evaluate(&a, false).unwrap().terms.total
-                - problem.evaluate(&b, false).unwrap().terms.total)
+            let fd = (p.evaluate(&a, false).unwrap().terms.total
+                - p.evaluate(&b, false).unwrap().terms.total)
                 / (2.0 * h);
-            let g = e.grad[i];
-            let err = (g - fd).abs() / fd.abs().max(g.abs()).max(1e-6);
+            let g = grad[i];
+            ((g - fd).abs() / fd.abs().max(g.abs()).max(1e-6), g, fd)
+        }
+        let mut worst: f64 = 0.0;
+        for i in (0..7).chain(9..18) {
+            let (err, g, fd) = fd_error(&problem, &theta, &e.grad, i);
             // Measured worst 7.6e-6 (the 1e-13 cut-off is still a jump, far smaller).
             assert!(err < 5e-5, "θ[{i}]: analytic {g:.6e} vs fd {fd:.6e} (rel {err:.2e})");
             worst = worst.max(err);
@@ -1678,15 +1682,7 @@ mod tests {
             .with_parts(&spread)
             .unwrap();
         for i in [0, 3, 9, 12, 15] {
-            let h = 1e-7;
-            let (mut a, mut b) = (theta.clone(), theta.clone());
-            a[i] += h;
-            b[i] -= h;
-            let fd = (sp.evaluate(&a, false).unwrap().terms.total
-                - sp.evaluate(&b, false).unwrap().terms.total)
-                / (2.0 * h);
-            let g = es.grad[i];
-            let err = (g - fd).abs() / fd.abs().max(g.abs()).max(1e-6);
+            let (err, g, fd) = fd_error(&sp, &theta, &es.grad, i);
             assert!(err < 5e-5, "soft θ[{i}]: analytic {g:.6e} vs fd {fd:.6e} (rel {err:.2e})");
         }
         // Probabilities of the wrong length are refused.

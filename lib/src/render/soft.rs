@@ -581,7 +581,9 @@ impl SoftRasterizer {
         blend: &BlendOptions,
         grad_map: &[f64],
     ) -> Result<AttributeGrads> {
-        self.attributes_backward(values, dim, background, blend, true, &mut |_| Ok(grad_map.to_vec()))
+        self.soft_attributes_with_backward(values, dim, background, blend, true, &mut |_| {
+            Ok(grad_map.to_vec())
+        })
     }
 
     /// [`SoftRasterizer::soft_attributes`] and its backward in one pass over the faces
@@ -591,18 +593,6 @@ impl SoftRasterizer {
     /// attribute gradient is not accumulated (returned empty) — for fixed attributes,
     /// such as the part logits while fitting.
     pub fn soft_attributes_with_backward(
-        &self,
-        values: &[f64],
-        dim: usize,
-        background: &[f64],
-        blend: &BlendOptions,
-        with_values: bool,
-        loss: &mut dyn FnMut(&[f64]) -> Result<Vec<f64>>,
-    ) -> Result<AttributeGrads> {
-        self.attributes_backward(values, dim, background, blend, with_values, loss)
-    }
-
-    fn attributes_backward(
         &self,
         values: &[f64],
         dim: usize,
