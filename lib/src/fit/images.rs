@@ -186,21 +186,14 @@ impl ImageTarget {
             return Err(Error::invalid_argument("the part loss needs the target's RGB images")
                 .with_fix("give --images DIR (one RGB PNG per camera) with --parts"));
         };
-        let labels = images
+        let (labels, probs): (Vec<_>, Vec<_>) = images
             .iter()
             .zip(&self.masks)
-            .map(|(img, m)| parts.label_image(img, &m.values, m.width, m.height))
-            .collect::<Result<Vec<_>>>()?;
-        let soft = if soft {
-            let probs = images
-                .iter()
-                .zip(&self.masks)
-                .map(|(img, m)| parts.image_probabilities(img, &m.values, m.width, m.height))
-                .collect::<Result<Vec<_>>>()?;
-            Some(probs)
-        } else {
-            None
-        };
+            .map(|(img, m)| parts.image_targets(img, &m.values, m.width, m.height, soft))
+            .collect::<Result<Vec<_>>>()?
+            .into_iter()
+            .unzip();
+        let soft = if soft { probs.into_iter().collect::<Option<Vec<_>>>() } else { None };
         self.parts = Some(TargetParts { labels, soft, vertex_logits: parts.vertex_logits.clone() });
         Ok(())
     }

@@ -288,65 +288,25 @@ impl PartsModel {
     /// each pixel's centre; the mask decides the background.
     pub fn label_image(&self, rgb: &[f64], mask: &[f64], width: usize, height: usize) -> Result<Vec<u8>> {
         let (s, p) = self.cell_probabilities(rgb, mask, width, height)?;
-        let mut out = vec![0u8; width * height];
-        for y in 0..height {
-            for x in 0..width {
-                if mask[y * width + x] <= 0.5 {
-                    continue;
-                }
-                let sx = ((x as f64 + 0.5) * s as f64 / width as f64) as usize;
-                let sy = ((y as f64 + 0.5) * s as f64 / height as f64) as usize;
-                let k = sy.min(s - 1) * s + sx.min(s - 1);
-                let row = &p[k * PARTS..(k + 1) * PARTS];
-                let best = (0..PARTS).max_by(|&a, &b| row[a].total_cmp(&row[b])).unwrap_or(0);
-                out[y * width + x] = 1 + best as u8;
-            }
-        }
-        Ok(out)
+        Ok(labels_of_cells(s, &p, mask, width, height))
     }
 
-    /// Part probabilities (W×H rows of [`PARTS`], parts 1…20) of an RGB image of any size,
-    /// as [`PartsModel::label_image`] computes them, interpolated bilinearly between the
-    /// network's cells at each pixel centre (PyTorch's `align_corners=False`), on the
-    /// foreground of `mask`; background pixels get all zeros. The soft targets of the part
-    /// loss ([`refine::PartTargets::Soft`]).
-    pub fn image_probabilities(
+    /// [`PartsModel::label_image`]'s labels and, with `soft`, the part probabilities (W×H
+    /// rows of [`PARTS`], parts 1…20) interpolated bilinearly between the network's cells at
+    /// each pixel centre (PyTorch's `align_corners=False`) on the foreground of `mask`, all
+    /// zeros on the background — the soft targets of the part loss
+    /// ([`refine::PartTargets::Soft`]). The network runs once for both.
+    pub fn image_targets(
         &self,
         rgb: &[f64],
         mask: &[f64],
         width: usize,
         height: usize,
-    ) -> Result<Vec<f32>> {
+        soft: bool,
+    ) -> Result<(Vec<u8>, Option<Vec<f32>>)> {
         let (s, p) = self.cell_probabilities(rgb, mask, width, height)?;
-        let axis = |x: usize, n: usize| {
-            let u = ((x as f64 + 0.5) * s as f64 / n as f64 - 0.5).clamp(0.0, (s - 1) as f64);
-            let i = (u.floor() as usize).min(s - 1);
-            (i, (i + 1).min(s - 1), (u - i as f64) as f32)
-        };
-        let mut out = vec![0f32; width * height * PARTS];
-        for y in 0..height {
-            let (y0, y1, fy) = axis(y, height);
-            for x in 0..width {
-                if mask[y * width + x] <= 0.5 {
-                    continue;
-                }
-                let (x0, x1, fx) = axis(x, width);
-                let o = &mut out[(y * width + x) * PARTS..][..PARTS];
-                for (cell, w) in [
-                    (y0 * s + x0, (1.0 - fx) * (1.0 - fy)),
-                    (y0 * s + x1, fx * (1.0 - fy)),
-                    (y1 * s + x0, (1.0 - fx) * fy),
-                    (y1 * s + x1, fx * fy),
-                ] {
-                    for (a, b) in o.iter_mut().zip(&p[cell * PARTS..(cell + 1) * PARTS]) {
-                        *a += w * b;
-                    }
-                }
-                let sum: f32 = o.iter().sum();
-                o.iter_mut().for_each(|v| *v /= sum.max(f32::MIN_POSITIVE));
-            }
-        }
-        Ok(out)
+        let labels = labels_of_cells(s, &p, mask, width, height);
+        Ok((labels, soft.then(|| probabilities_of_cells(s, &p, mask, width, height))))
     }
 
     /// The network's part probabilities on each of its S×S cells for an image of any size
@@ -497,6 +457,61 @@ impl PartsModel {
         }
         Ok(PartsModel { info, net, projection, head_weight, head_bias, vertex_logits: logits })
     }
+}
+
+/// Labels (0 background, 1…20) at each pixel centre of a W×H image from the network's
+/// S×S cell probabilities `p`: the nearest cell's arg-max on the foreground of `mask`.
+fn labels_of_cells(s: usize, p: &[f32], mask: &[f64], width: usize, height: usize) -> Vec<u8> {
+    let mut out = vec![0u8; width * height];
+    for y in 0..height {
+        for x in 0..width {
+            if mask[y * width + x] <= 0.5 {
+                continue;
+            }
+            let sx = ((x as f64 + 0.5) * s as f64 / width as f64) as usize;
+            let sy = ((y as f64 + 0.5) * s as f64 / height as f64) as usize;
+            let k = sy.min(s - 1) * s + sx.min(s - 1);
+            let row = &p[k * PARTS..(k + 1) * PARTS];
+            let best = (0..PARTS).max_by(|&a, &b| row[a].total_cmp(&row[b])).unwrap_or(0);
+            out[y * width + x] = 1 + best as u8;
+        }
+    }
+    out
+}
+
+/// Part probabilities at each pixel centre of a W×H image from the network's S×S cell
+/// probabilities `p`, interpolated bilinearly (`align_corners=False`) and renormalised, on the
+/// foreground of `mask`; zeros elsewhere.
+fn probabilities_of_cells(s: usize, p: &[f32], mask: &[f64], width: usize, height: usize) -> Vec<f32> {
+    let axis = |x: usize, n: usize| {
+        let u = ((x as f64 + 0.5) * s as f64 / n as f64 - 0.5).clamp(0.0, (s - 1) as f64);
+        let i = (u.floor() as usize).min(s - 1);
+        (i, (i + 1).min(s - 1), (u - i as f64) as f32)
+    };
+    let mut out = vec![0f32; width * height * PARTS];
+    for y in 0..height {
+        let (y0, y1, fy) = axis(y, height);
+        for x in 0..width {
+            if mask[y * width + x] <= 0.5 {
+                continue;
+            }
+            let (x0, x1, fx) = axis(x, width);
+            let o = &mut out[(y * width + x) * PARTS..][..PARTS];
+            for (cell, w) in [
+                (y0 * s + x0, (1.0 - fx) * (1.0 - fy)),
+                (y0 * s + x1, fx * (1.0 - fy)),
+                (y1 * s + x0, (1.0 - fx) * fy),
+                (y1 * s + x1, fx * fy),
+            ] {
+                for (a, b) in o.iter_mut().zip(&p[cell * PARTS..(cell + 1) * PARTS]) {
+                    *a += w * b;
+                }
+            }
+            let sum: f32 = o.iter().sum();
+            o.iter_mut().for_each(|v| *v /= sum.max(f32::MIN_POSITIVE));
+        }
+    }
+    out
 }
 
 /// The input pixels each output pixel of a `w`×`h` → `s`×`s` box filter averages: those
