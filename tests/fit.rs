@@ -307,6 +307,47 @@ fn image_fit_of_a_right_foot() {
     assert!(find::io::read_mesh(&out.join("fit.ply")).unwrap().volume() > 0.0, "winding outward");
 }
 
+/// `--coarse 2`: the start search and the first half of the steps on the target at 64²
+/// (cameras scaled, masks averaged over 2×2 blocks), the rest at 128². The foot of the
+/// representable-foot test comes out as close (within its 2 mm goal at 5 views; measured
+/// on make paper's held-out feet: docs/find-fit.md), every step is logged, report.json
+/// records the schedule; a factor that loses a mask (empty or all foreground at that size)
+/// or a fraction out of range is refused.
+#[test]
+fn image_fit_coarse_to_fine() {
+    let dir = tempdir();
+    let Some((model, template)) = demo_model(dir.path()) else { return };
+    let (scan, truth) = target(dir.path(), &model, &template);
+    let (cams, masks) = silhouettes(dir.path(), "c2f", &scan, 5, 3);
+    let out = dir.path().join("fit-coarse");
+    let o = fit_images(&model, &template, &cams, &masks, &out, &["--coarse", "2"]);
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let d = distance_to(&out, &truth);
+    let report: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(out.join("report.json")).unwrap()).unwrap();
+    eprintln!("5 views, coarse 2: {:.3} mm from the truth, IoU {:.4}", d * 1e3, report["iou"]);
+    assert!(d < 2e-3, "coarse to fine: {:.3} mm from the truth", d * 1e3);
+    assert!(report["iou"].as_f64().unwrap() > 0.95);
+    assert_eq!(
+        (report["options"]["coarse"].as_u64(), report["options"]["coarse_until"].as_f64()),
+        (Some(2), Some(0.5))
+    );
+    let log = std::fs::read_to_string(out.join("log.csv")).unwrap();
+    assert_eq!(log.lines().count(), 401, "a header and one row a step (100 + 300)");
+    // At 1/128 every mask is one pixel, less than half of it foreground: refused, naming
+    // the level and the flag.
+    let bad = dir.path().join("fit-bad");
+    let o = fit_images(&model, &template, &cams, &masks, &bad, &["--coarse", "128"]);
+    assert_eq!(o.status.code(), Some(1), "{}", String::from_utf8_lossy(&o.stderr));
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert!(err.contains("1/128") && err.contains("mask is empty") && err.contains("--coarse"), "{err}");
+    assert!(!bad.join("fit.ply").exists());
+    for extra in [["--coarse", "0"], ["--coarse-until", "1.5"]] {
+        let o = fit_images(&model, &template, &cams, &masks, &bad, &extra);
+        assert_eq!(o.status.code(), Some(2), "{extra:?}: {}", String::from_utf8_lossy(&o.stderr));
+    }
+}
+
 /// Bad input → exit 1, one line naming the file, nothing in the output folder: a mask
 /// missing, one too many, one of the wrong size, an empty one, an all-foreground one, an
 /// RGB image missing, a NaN in a camera, a template not in the model's frame; and usage errors exit 2.

@@ -570,6 +570,68 @@ fn resume_after_kill_equals_an_uninterrupted_run() {
     assert!(before == files_of(&full));
 }
 
+/// `find-train fit` starts from `find::fit::fit_trainer`, as `find-fit scan` does, and takes
+/// its `--weight-prior` and `--trim`: the prior's term appears in stage 3 of log.csv (zero
+/// without the flag), both settings are kept in train.json (so `--resume` keeps them), and
+/// values out of range exit 2 and write nothing.
+#[test]
+fn train_fit_takes_the_code_prior_and_trim_of_find_fit_scan() {
+    let f = fixture();
+    let model = f._tmp.path().join("model");
+    let out = run(bin("find-train").args(train_args(&f, &model)));
+    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    let fit = |name: &str, extra: &[&str]| {
+        let dir = f._tmp.path().join(name);
+        let mut c = bin("find-train");
+        c.args(["fit", "--model", model.to_str().unwrap(), "--data", f.data.to_str().unwrap()])
+            .args(["-t", f.template.to_str().unwrap(), "--feet", "0004", "-o", dir.to_str().unwrap()])
+            .args(["--steps", "8", "--samples", "400", "--texture-samples", "100", "--register-steps", "20"])
+            .args(["--quiet"])
+            .args(extra);
+        (run(&mut c), dir)
+    };
+    let prior_column = |dir: &Path| -> Vec<f64> {
+        let log = std::fs::read_to_string(dir.join("log.csv")).unwrap();
+        let mut lines = log.lines();
+        let head: Vec<&str> = lines.next().unwrap().split(',').collect();
+        let (stage, prior) = (
+            head.iter().position(|h| *h == "stage").unwrap(),
+            head.iter().position(|h| *h == "prior").unwrap(),
+        );
+        lines
+            .map(|l| l.split(',').collect::<Vec<_>>())
+            .filter(|c| c[stage] == "3")
+            .map(|c| c[prior].parse().unwrap())
+            .collect()
+    };
+    let (plain, plain_dir) = fit("fit-plain", &[]);
+    assert!(plain.status.success(), "{}", String::from_utf8_lossy(&plain.stderr));
+    let p = prior_column(&plain_dir);
+    assert_eq!(p.len(), 8);
+    assert!(p.iter().all(|&v| v == 0.0), "no prior without --weight-prior: {p:?}");
+    let (with, with_dir) = fit("fit-prior", &["--weight-prior", "0.5", "--trim", "0.1"]);
+    assert!(with.status.success(), "{}", String::from_utf8_lossy(&with.stderr));
+    let p = prior_column(&with_dir);
+    assert_eq!(p.len(), 8);
+    assert!(p.iter().all(|&v| v > 0.0 && v.is_finite()), "the prior's term in stage 3: {p:?}");
+    let config = find::train::TrainConfig::read(&with_dir.join("train.json")).unwrap();
+    assert_eq!((config.code_prior, config.chamfer_trim), (0.5, 0.1));
+    let plain_config = find::train::TrainConfig::read(&plain_dir.join("train.json")).unwrap();
+    assert_eq!((plain_config.code_prior, plain_config.chamfer_trim), (0.0, 0.0));
+    for (flag, value) in
+        [("--trim", "0.5"), ("--trim", "-0.1"), ("--weight-prior", "-1"), ("--weight-prior", "nan")]
+    {
+        let (bad, dir) = fit("fit-bad", &[&format!("{flag}={value}")]);
+        assert_eq!(bad.status.code(), Some(2), "{flag} {value}: {}", String::from_utf8_lossy(&bad.stderr));
+        assert!(
+            String::from_utf8_lossy(&bad.stderr).contains(flag),
+            "{}",
+            String::from_utf8_lossy(&bad.stderr)
+        );
+        assert!(!dir.exists(), "{flag} {value} wrote {}", dir.display());
+    }
+}
+
 /// A NaN loss stops training with exit 1 and a message, keeping the last good checkpoint,
 /// from which --resume continues.
 #[test]

@@ -323,6 +323,17 @@ struct ImageArgs {
     #[arg(long, default_value_t = ImageFitOptions::default().starts)]
     starts: usize,
 
+    /// Coarse to fine in image size: the start search and the first --coarse-until of the
+    /// steps fit the target at 1/F its resolution (cameras scaled, masks and images
+    /// averaged over F×F blocks); 1: every step at full size.
+    #[arg(long, value_name = "F", default_value_t = ImageFitOptions::default().coarse)]
+    coarse: usize,
+
+    /// The fraction of the steps (registration and codes) at the coarse level; the part and
+    /// perceptual terms join at the fine level.
+    #[arg(long, value_name = "FRACTION", default_value_t = ImageFitOptions::default().coarse_until)]
+    coarse_until: f64,
+
     /// Keep the registration at its start (with --identity or --registration).
     #[arg(long)]
     fix_registration: bool,
@@ -380,6 +391,9 @@ fn cmd_images(a: ImageArgs) -> Result<ExitCode> {
     if a.jobs == 0 || a.starts == 0 {
         return usage("-j and --starts must be at least 1");
     }
+    if a.coarse == 0 || !(0.0..=1.0).contains(&a.coarse_until) {
+        return usage("--coarse must be at least 1 and --coarse-until a fraction in [0, 1]");
+    }
     if a.targets.is_none() && !a.force && a.output.join("fit.ply").exists() {
         anyhow::bail!(
             "{}: the folder holds a fit already; fix: choose another -o or add --force",
@@ -425,6 +439,8 @@ fn cmd_images(a: ImageArgs) -> Result<ExitCode> {
         start,
         starts: a.starts,
         right: a.right,
+        coarse: a.coarse,
+        coarse_until: a.coarse_until,
     };
     let Some(dir) = &a.targets else {
         let (cams, masks) = (a.cameras.clone().expect("clap"), a.masks.clone().expect("clap"));
@@ -650,7 +666,7 @@ fn write_image_outputs(
             "parts": a.parts.as_ref().map(|p| p.display().to_string()), "weight_parts": options.weight_parts, "parts_mask_gradient": options.parts_mask_gradient, "parts_soft": a.parts_soft,
             "perceptual": a.perceptual, "weight_perceptual": options.weight_perceptual,
             "weight_prior": options.weight_prior, "weight_anisotropy": options.weight_anisotropy, "fix_registration": options.fix_registration,
-            "fix_scale": options.fix_scale, "start": start,
+            "fix_scale": options.fix_scale, "start": start, "coarse": options.coarse, "coarse_until": options.coarse_until,
             "registration_file": a.registration.as_ref().map(|p| p.display().to_string()),
         },
         "start": {"iou": start_iou, "params": fit.start.to_f32_array(), "chosen": fit.chosen, "tried": fit.starts},

@@ -284,6 +284,17 @@ struct FitArgs {
     /// Refinement learning rate (same as --refine-lr).
     #[arg(long, value_name = "LR")]
     lr: Option<f64>,
+
+    /// Drop this fraction of the largest nearest distances in each direction of the
+    /// chamfer (registration and codes), for partial scans; 0 keeps every match (as
+    /// `find-fit scan --trim`).
+    #[arg(long, value_name = "F")]
+    trim: Option<f32>,
+
+    /// Weight of the code prior (mean squared σ-distance from the model's code
+    /// distribution, per kind); 0: none (as `find-fit scan --weight-prior`).
+    #[arg(long, value_name = "W")]
+    weight_prior: Option<f64>,
 }
 
 #[derive(Debug, ClapArgs)]
@@ -717,6 +728,12 @@ fn cmd_train(a: TrainArgs) -> Result<ExitCode> {
 }
 
 fn cmd_fit(a: FitArgs) -> Result<ExitCode> {
+    if a.trim.is_some_and(|t| !(0.0..0.5).contains(&t)) {
+        return usage("--trim takes a fraction in [0, 0.5): the share of the worst matches to drop");
+    }
+    if a.weight_prior.is_some_and(|w| !(w >= 0.0 && w.is_finite())) {
+        return usage("--weight-prior must be a finite number ≥ 0");
+    }
     let d = &a.data;
     let out = &d.output;
     let src = TrainedModel::load(&a.model, &candle_core::Device::Cpu)?;
@@ -726,6 +743,12 @@ fn cmd_fit(a: FitArgs) -> Result<ExitCode> {
         c.template.clone_from(&d.template);
         if let Some(s) = a.steps.or(d.refine_steps) {
             c.refine.steps = s;
+        }
+        if let Some(t) = a.trim {
+            c.chamfer_trim = t;
+        }
+        if let Some(w) = a.weight_prior {
+            c.code_prior = w;
         }
         (c, src.config.clone())
     } else {
@@ -748,6 +771,8 @@ fn cmd_fit(a: FitArgs) -> Result<ExitCode> {
         if let Some(lr) = a.lr {
             c.refine.lr = lr;
         }
+        c.chamfer_trim = a.trim.unwrap_or(0.0);
+        c.code_prior = a.weight_prior.unwrap_or(0.0);
         if src.config.pose_code == 0 {
             c.selection.tpose_only = true;
         }
@@ -755,7 +780,6 @@ fn cmd_fit(a: FitArgs) -> Result<ExitCode> {
         (c, src.config.clone())
     };
     let device = candle_core::Device::Cpu;
-    let weights = a.model.join("weights.safetensors");
     let frame = src.frame.clone();
     let trainer = start_or_resume(
         d,
@@ -774,7 +798,7 @@ fn cmd_fit(a: FitArgs) -> Result<ExitCode> {
                 *p += Vec3::from_array(data.frame.offset);
             }
             frame.check(&t, &c.template)?;
-            Ok(Trainer::for_fit(c, model.clone(), data, &weights, &device)?)
+            Ok(find::fit::fit_trainer(&src, c, data, &device)?)
         },
         d.resume,
     )?;

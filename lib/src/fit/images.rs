@@ -50,7 +50,8 @@ pub struct Mask {
     pub width: usize,
     /// Height in pixels.
     pub height: usize,
-    /// 0 or 1 per pixel.
+    /// Per pixel 0 or 1 as read; the foreground fraction of a block when
+    /// [downsampled](Mask::downsampled).
     pub values: Vec<f64>,
 }
 
@@ -83,10 +84,44 @@ impl Mask {
         })
     }
 
+    /// The mask at `1/factor` the resolution, the pixels of each `f × f` block averaged
+    /// (the fraction of the block that is foreground; the remainder past the last whole
+    /// block cropped, as [`Camera::downsampled`] does).
+    pub fn downsampled(&self, factor: usize) -> Mask {
+        let (width, height, values) = block_means(&self.values, self.width, self.height, 1, factor);
+        Mask { width, height, values }
+    }
+
     /// Foreground pixels.
     pub fn foreground(&self) -> usize {
         self.values.iter().filter(|&&v| v > 0.5).count()
     }
+}
+
+/// `values` (`height × width × channels`, row-major) at `1/factor` the resolution: the mean
+/// of each `f × f` block, the remainder past the last whole block cropped.
+fn block_means(
+    values: &[f64],
+    width: usize,
+    height: usize,
+    channels: usize,
+    factor: usize,
+) -> (usize, usize, Vec<f64>) {
+    let f = factor.max(1);
+    let (w, h) = ((width / f).max(1), (height / f).max(1));
+    let (fw, fh) = (f.min(width), f.min(height));
+    let mut out = vec![0.0; w * h * channels];
+    for j in 0..h * fh {
+        for i in 0..w * fw {
+            let (src, dst) = ((j * width + i) * channels, ((j / fh) * w + i / fw) * channels);
+            for c in 0..channels {
+                out[dst + c] += values[src + c];
+            }
+        }
+    }
+    let k = 1.0 / (fw * fh) as f64;
+    out.iter_mut().for_each(|v| *v *= k);
+    (w, h, out)
 }
 
 /// What an image fit is fitted to: cameras and one mask per camera.
@@ -198,6 +233,24 @@ impl ImageTarget {
         Ok(())
     }
 
+    /// The target at `1/factor` the resolution (cameras, masks and images; the part labels,
+    /// which do not average, are left out): a coarse level of a coarse-to-fine fit.
+    pub fn downsampled(&self, factor: usize) -> ImageTarget {
+        let f = factor.max(1);
+        ImageTarget {
+            cameras: self.cameras.iter().map(|c| c.downsampled(f as u32)).collect(),
+            masks: self.masks.iter().map(|m| m.downsampled(f)).collect(),
+            mask_files: self.mask_files.clone(),
+            images: self.images.as_ref().map(|imgs| {
+                imgs.iter()
+                    .zip(&self.masks)
+                    .map(|(img, m)| block_means(img, m.width, m.height, 3, f).2)
+                    .collect()
+            }),
+            parts: None,
+        }
+    }
+
     /// Fails unless there is one mask per camera, each of its camera's size, neither empty
     /// nor all foreground, and every camera finite.
     pub fn check(&self) -> Result<()> {
@@ -305,6 +358,14 @@ pub struct ImageFitOptions {
     pub starts: usize,
     /// The foot is a right foot: the left-foot model is mirrored in y into the cameras' frame.
     pub right: bool,
+    /// Coarse to fine in image size: the start search and the first
+    /// [`ImageFitOptions::coarse_until`] of the steps run on the target at `1/coarse` the
+    /// resolution ([`ImageTarget::downsampled`]); 1: every step at the target's size.
+    pub coarse: usize,
+    /// The fraction of the steps (registration and codes together) at the coarse level.
+    /// The part and perceptual terms need labels and features at the target's own size:
+    /// they join at the fine level.
+    pub coarse_until: f64,
 }
 
 impl Default for ImageFitOptions {
@@ -331,6 +392,8 @@ impl Default for ImageFitOptions {
             start: Start::Search,
             starts: 4,
             right: false,
+            coarse: 1,
+            coarse_until: 0.5,
         }
     }
 }
@@ -1221,6 +1284,39 @@ pub fn fit_images(
     if let Some(p) = perceptual {
         problem = problem.with_perceptual(p)?;
     }
+    if options.coarse == 0 || !(0.0..=1.0).contains(&options.coarse_until) {
+        return Err(Error::invalid_argument(format!(
+            "a coarse factor of {} until {} of the steps is not a factor ≥ 1 and a fraction in [0, 1]",
+            options.coarse, options.coarse_until
+        )));
+    }
+    // The coarse level: the same fit on the target at 1/coarse the resolution (silhouette,
+    // RGB and prior; the part and perceptual terms join at the fine level).
+    let coarse_target = (options.coarse > 1).then(|| target.downsampled(options.coarse));
+    if let Some(c) = &coarse_target {
+        c.check().map_err(|e| {
+            e.at(format!("the target at 1/{} its size", options.coarse))
+                .with_fix("give a smaller coarse factor (--coarse): at this size a mask is lost")
+        })?;
+    }
+    let mut coarse = match &coarse_target {
+        Some(c) => {
+            let mut p = Problem::new(
+                &model.network,
+                template.mesh,
+                model.input_offset(),
+                &c.cameras,
+                &c.masks,
+                Some(latents),
+                options,
+            )?;
+            if let Some(images) = c.images.as_ref().filter(|_| options.weight_rgb > 0.0) {
+                p = p.with_images(images);
+            }
+            Some(p)
+        }
+        None => None,
+    };
     let codes = model.mean_codes()?;
     let theta = problem.theta(&codes, &Params::IDENTITY);
     let n = problem.codes_len();
@@ -1230,8 +1326,8 @@ pub fn fit_images(
             vec![(*p, problem.hard_iou(&problem.world(&pts, p))?.0)]
         }
         Start::Search => {
-            let (s, tried) =
-                problem.search_start(&theta, if options.fix_registration { 1 } else { options.starts })?;
+            let keep = if options.fix_registration { 1 } else { options.starts };
+            let (s, tried) = coarse.as_ref().unwrap_or(&problem).search_start(&theta, keep)?;
             events(FitEvent::Searched(tried));
             s
         }
@@ -1248,6 +1344,24 @@ pub fn fit_images(
         };
         options.sigma * (options.sigma_end / options.sigma).powf(frac)
     };
+    // Steps before this run at the coarse level.
+    let fine_from = if coarse.is_some() {
+        (options.coarse_until * (reg_steps + options.steps) as f64).round() as usize
+    } else {
+        0
+    };
+    // The problem of a step, its σ set.
+    macro_rules! level {
+        ($step:expr) => {{
+            let step = $step;
+            let p = match coarse.as_mut() {
+                Some(c) if step < fine_from => c,
+                _ => &mut problem,
+            };
+            p.set_sigma(schedule(step));
+            &*p
+        }};
+    }
     let mut lr = vec![0.0; theta.len()];
     if !options.fix_registration {
         lr[n..].fill(options.lr_registration);
@@ -1264,8 +1378,7 @@ pub fn fit_images(
         let mut adam = Adam::new(t.len());
         let mut log = Vec::with_capacity(reg_steps + options.steps);
         for step in 0..probe {
-            problem.set_sigma(schedule(step));
-            let e = problem.evaluate(&t, true)?;
+            let e = level!(step).evaluate(&t, true)?;
             check_gradient(&e, step)?;
             let row = ImageLogRow { step: step + 1, stage: 1, terms: e.terms };
             log.push(row);
@@ -1273,8 +1386,7 @@ pub fn fit_images(
             events(FitEvent::Step(row, total, done));
             adam.step(&mut t, &e.grad, &lr);
         }
-        problem.set_sigma(schedule(probe));
-        let after = problem.evaluate(&t, false)?.terms;
+        let after = level!(probe).evaluate(&t, false)?.terms;
         tried.push(StartScore { iou: *iou, loss: after.total, params: *start });
         if best.as_ref().is_none_or(|b| after.total < b.loss) {
             best = Some(Probed { loss: after.total, theta: t, adam, log, index: k });
@@ -1288,8 +1400,7 @@ pub fn fit_images(
         if step == reg_steps {
             lr[..n].fill(options.lr_codes);
         }
-        problem.set_sigma(schedule(step));
-        let e = problem.evaluate(&theta, true)?;
+        let e = level!(step).evaluate(&theta, true)?;
         check_gradient(&e, step)?;
         let row = ImageLogRow { step: step + 1, stage, terms: e.terms };
         log.push(row);
@@ -1298,6 +1409,9 @@ pub fn fit_images(
         adam.step(&mut theta, &e.grad, &lr);
     }
     let first = log.first().map(|r| r.terms);
+    // The end at the fine level and the last step's σ (the fine problem never ran when
+    // every step was coarse).
+    problem.set_sigma(schedule((reg_steps + options.steps).saturating_sub(1)));
     let end = problem.evaluate(&theta, false)?;
     let mesh = problem.mesh(&theta, template.mesh)?;
     // The fitted mesh's own positions (a right foot's winding flip does not change a silhouette).
@@ -1792,6 +1906,50 @@ mod tests {
 
     /// The prior's value and gradient: at the mean it is 0; one σ along a direction gives
     /// 1/K; its gradient matches differences.
+    #[test]
+    fn a_downsampled_mask_holds_block_fractions_and_crops_the_remainder() {
+        // 7×5, foreground where (i + 2j) % 3 == 0.
+        let (w, h) = (7, 5);
+        let values: Vec<f64> =
+            (0..h).flat_map(|j| (0..w).map(move |i| ((i + 2 * j) % 3 == 0) as u8 as f64)).collect();
+        let m = Mask { width: w, height: h, values: values.clone() };
+        assert_eq!(m.downsampled(1), m);
+        for f in [2, 3] {
+            let d = m.downsampled(f);
+            assert_eq!((d.width, d.height), (w / f, h / f));
+            for j in 0..d.height {
+                for i in 0..d.width {
+                    let mut sum = 0.0;
+                    for y in f * j..f * j + f {
+                        for x in f * i..f * i + f {
+                            sum += values[y * w + x];
+                        }
+                    }
+                    assert_eq!(d.values[j * d.width + i], sum / (f * f) as f64, "factor {f} at {i}, {j}");
+                }
+            }
+        }
+        // The images of a target average the same blocks per channel.
+        let rgb: Vec<f64> = values.iter().flat_map(|&v| [v, 1.0 - v, 0.25]).collect();
+        let target = ImageTarget {
+            cameras: vec![Camera::look_at(7, 5, DVec3::new(0.0, -0.3, 0.0), DVec3::ZERO, DVec3::Z)],
+            masks: vec![m.clone()],
+            mask_files: Vec::new(),
+            images: Some(vec![rgb]),
+            parts: None,
+        };
+        let d = target.downsampled(2);
+        let (dm, di) = (&d.masks[0], &d.images.as_ref().unwrap()[0]);
+        assert_eq!((d.cameras[0].width, d.cameras[0].height), (3, 2));
+        for (k, v) in dm.values.iter().enumerate() {
+            assert!(
+                (di[3 * k] - v).abs() < 1e-15
+                    && (di[3 * k + 1] - (1.0 - v)).abs() < 1e-15
+                    && di[3 * k + 2] == 0.25
+            );
+        }
+    }
+
     #[test]
     fn the_code_prior_is_the_mean_squared_sigma() {
         let d = crate::train::latents::Distribution {

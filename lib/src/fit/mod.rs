@@ -12,7 +12,7 @@ pub mod scan;
 pub mod start;
 
 pub use images::{fit_images, ImageFit, ImageFitOptions, ImageTarget, Mask};
-pub use scan::{fit_scan, ScanFit, ScanFitOptions};
+pub use scan::{fit_scan, fit_trainer, ScanFit, ScanFitOptions};
 
 use crate::mesh::Mesh;
 use std::path::Path;

@@ -103,20 +103,6 @@ pub fn fit_scan(
     if options.steps == 0 || options.samples == 0 {
         return Err(Error::invalid_argument("fitting needs at least one step and one sample"));
     }
-    if !(0.0..0.5).contains(&options.trim) {
-        return Err(Error::invalid_argument(format!("a trim of {} is outside [0, 0.5)", options.trim)));
-    }
-    if !(options.weight_prior >= 0.0 && options.weight_prior.is_finite()) {
-        return Err(Error::invalid_argument(format!(
-            "a code prior weight of {} is not a number ≥ 0",
-            options.weight_prior
-        )));
-    }
-    let prior = if options.weight_prior > 0.0 {
-        Some(crate::train::trainer::CodePrior::new(model.latents()?, options.weight_prior))
-    } else {
-        None
-    };
     let footedness = if options.right { Footedness::Right } else { Footedness::Left };
     let entry = Entry {
         index: 0,
@@ -163,9 +149,8 @@ pub fn fit_scan(
     config.refine.lr = options.lr;
     config.weights.smooth = options.smooth;
     config.checkpoint_every = options.steps + 1;
-    let weights = model.dir.join("weights.safetensors");
-    let mut trainer = Trainer::for_fit(config, model.config.clone(), data, &weights, &Device::Cpu)?;
-    trainer.set_code_prior(prior);
+    config.code_prior = options.weight_prior;
+    let mut trainer = fit_trainer(model, config, data, &Device::Cpu)?;
     let scratch = ScratchDir::create(work)?;
     let mut distances = Vec::new();
     trainer.run(&scratch.0, &Plan::fit(), &mut |e| {
@@ -208,6 +193,28 @@ pub fn fit_scan(
         fitted,
         log: trainer.log().to_vec(),
     })
+}
+
+/// The trainer of a fit (stage 3 of `find-train`'s plan, [`Plan::fit`]): `model`'s network
+/// frozen at its weights, fresh codes for `data`'s scans, and the code prior of
+/// [`TrainConfig::code_prior`] under the model's code distribution. `find-fit scan` (one
+/// scan, [`fit_scan`]) and `find-train fit` (a dataset folder, resumable) both start here.
+pub fn fit_trainer(
+    model: &TrainedModel,
+    config: TrainConfig,
+    data: Data,
+    device: &Device,
+) -> Result<Trainer> {
+    config.check()?;
+    let prior = if config.code_prior > 0.0 {
+        Some(crate::train::trainer::CodePrior::new(model.latents()?, config.code_prior))
+    } else {
+        None
+    };
+    let weights = model.dir.join("weights.safetensors");
+    let mut trainer = Trainer::for_fit(config, model.config.clone(), data, &weights, device)?;
+    trainer.set_code_prior(prior);
+    Ok(trainer)
 }
 
 /// A scratch folder removed when dropped.

@@ -179,6 +179,28 @@ impl Camera {
         Camera::look_at(size, size, eye, at, up)
     }
 
+    /// The same camera at `1/factor` the resolution: `⌊W/f⌋ × ⌊H/f⌋` pixels, pixel `(i, j)`
+    /// covering the `f × f` block of pixels from `(f·i, f·j)` (a remainder past the last whole
+    /// block is cropped), so a world point lands at `1/f` of its pixel coordinates. The focal
+    /// length in pixels and the principal point scale by `1/f`; the field of view follows the
+    /// cropped height. `factor` 1 gives the camera back.
+    pub fn downsampled(&self, factor: u32) -> Camera {
+        let f = factor.max(1);
+        if f == 1 {
+            return self.clone();
+        }
+        let (w, h) = ((self.width / f).max(1), (self.height / f).max(1));
+        let [cx, cy] = self.principal.unwrap_or([self.width as f64 / 2.0, self.height as f64 / 2.0]);
+        // Focal in pixels F = (H/2)/tan(fov/2) becomes F/f, over the new height h.
+        let half = (self.fov_y_deg.to_radians() / 2.0).tan() * (h * f) as f64 / self.height as f64;
+        let principal = if self.principal.is_none() && w * f == self.width && h * f == self.height {
+            None
+        } else {
+            Some([cx / f as f64, cy / f as f64])
+        };
+        Camera { width: w, height: h, fov_y_deg: 2.0 * half.atan().to_degrees(), principal, ..self.clone() }
+    }
+
     /// Checks the camera and computes its view frame.
     pub fn view(&self) -> Result<View> {
         let fix = "give width and height ≥ 1, 0 < fov_y_deg < 180, 0 < znear < zfar, eye ≠ at, and up not along the view direction";
@@ -420,6 +442,35 @@ mod tests {
             let e = DVec3::from(c.eye);
             assert!(e.z >= 0.0 && (e.length() - 0.3).abs() < 1e-12 && c.up == [1.0, 0.0, 0.0]);
             c.view().unwrap();
+        }
+    }
+
+    #[test]
+    fn a_downsampled_camera_sees_points_at_a_fraction_of_their_pixels() {
+        let at = DVec3::new(0.1, 0.0, 0.05);
+        let base = Camera::look_at(130, 97, DVec3::new(0.3, -0.2, 0.25), at, DVec3::Z);
+        let offset = Camera { principal: Some([61.3, 50.2]), ..base.clone() };
+        for cam in [base, offset] {
+            let v = cam.view().unwrap();
+            for f in [1, 2, 3, 4] {
+                let c = cam.downsampled(f);
+                assert_eq!((c.width, c.height), (130 / f, 97 / f));
+                let d = c.view().unwrap();
+                for p in [at, DVec3::new(0.15, 0.02, 0.0), DVec3::new(0.02, -0.03, 0.1)] {
+                    let full = v.ndc_to_pixel(v.ndc(v.to_view(p)));
+                    let coarse = d.ndc_to_pixel(d.ndc(d.to_view(p)));
+                    let e = (coarse - full / f as f64).length();
+                    assert!(e < 1e-9, "factor {f}: {coarse:?} against {:?}", full / f as f64);
+                }
+                // Pixel centres: a coarse pixel's centre is its block's centre.
+                let (i, j) = (7usize, 11usize);
+                let ff = f as f64;
+                let (u, w) = (ff * i as f64 + ff / 2.0, ff * j as f64 + ff / 2.0);
+                let h2 = v.height as f64 / 2.0;
+                let ray_f = v.ray(DVec2::new((v.cx - u) / h2, (v.cy - w) / h2));
+                let ray_c = d.ray(d.pixel_ndc(i, j));
+                assert!((ray_c - ray_f).length() < 1e-9, "factor {f}: {ray_c:?} {ray_f:?}");
+            }
         }
     }
 

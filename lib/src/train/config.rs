@@ -71,6 +71,11 @@ pub struct TrainConfig {
     /// partial ones.
     #[serde(default, skip_serializing_if = "is_zero")]
     pub chamfer_trim: f32,
+    /// Weight of the code prior in stage 3 of a fit ([`crate::train::trainer::CodePrior`]:
+    /// the mean squared σ-distance of the codes from the model's code distribution, per
+    /// kind); 0: none. Set by [`crate::fit::fit_trainer`] (`find-fit scan`, `find-train fit`).
+    #[serde(default, skip_serializing_if = "is_zero_f64")]
+    pub code_prior: f64,
     /// Ground-truth surface samples for the texture term, drawn every step (1000): from the
     /// scan's texture pool ([`TrainConfig::texture_pool`]) or, without one, afresh.
     pub texture_samples: usize,
@@ -118,6 +123,7 @@ impl TrainConfig {
             weights: LossWeights::default(),
             chamfer_samples: 5000,
             chamfer_trim: 0.0,
+            code_prior: 0.0,
             texture_samples: 1000,
             texture_pool: 100_000,
             contrastive_margin: 0.5,
@@ -152,6 +158,16 @@ impl TrainConfig {
                 return bad(format!("the {name} learning rate must be positive, not {lr}"));
             }
         }
+        if !(0.0..0.5).contains(&self.chamfer_trim) {
+            return Err(Error::invalid_argument(format!(
+                "a chamfer trim of {} is outside [0, 0.5)",
+                self.chamfer_trim
+            ))
+            .with_fix("give the fraction of the worst matches to drop, e.g. 0.1 for a partial scan"));
+        }
+        if !(self.code_prior >= 0.0 && self.code_prior.is_finite()) {
+            return bad(format!("a code prior weight of {} is not a number ≥ 0", self.code_prior));
+        }
         if self.checkpoint_every == 0 {
             return bad("checkpoints must come every 1 or more steps".into());
         }
@@ -180,5 +196,9 @@ impl TrainConfig {
 }
 
 fn is_zero(x: &f32) -> bool {
+    *x == 0.0
+}
+
+fn is_zero_f64(x: &f64) -> bool {
     *x == 0.0
 }
