@@ -287,7 +287,8 @@ fn image_fit_recovers_a_representable_foot_from_five_and_two_silhouettes() {
 }
 
 /// The same foot mirrored into a right foot, fitted from 5 views with `--right`: as close,
-/// and the fitted mesh is a right foot with its winding outward.
+/// and the fitted mesh is a right foot with its winding outward. `find-fit score` of the
+/// fit and of the truth.
 #[test]
 fn image_fit_of_a_right_foot() {
     let dir = tempdir();
@@ -305,6 +306,56 @@ fn image_fit_of_a_right_foot() {
     eprintln!("right foot, 5 views: {:.3} mm", d * 1e3);
     assert!(d < 2e-3, "right foot: {:.3} mm from the truth", d * 1e3);
     assert!(find::io::read_mesh(&out.join("fit.ply")).unwrap().volume() > 0.0, "winding outward");
+
+    // `find-fit score`: the fit's own mesh scores what report.json says its last step
+    // did (the same loss at σ_end; fit.ply's float32 positions differ from the fit's f64
+    // ones by ~1e-8 m), and the truth (the template's topology too) is seen as well.
+    let score = |meshes: &[&Path]| {
+        run(bin("find-fit")
+            .args(["score", "--model"])
+            .arg(&model)
+            .arg("-t")
+            .arg(&template)
+            .arg("--cameras")
+            .arg(&cams)
+            .arg("--masks")
+            .arg(&masks)
+            .args(meshes))
+    };
+    let o = score(&[&out.join("fit.ply"), &right_file]);
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let lines: Vec<serde_json::Value> =
+        String::from_utf8_lossy(&o.stdout).lines().map(|l| serde_json::from_str(l).unwrap()).collect();
+    assert_eq!(lines.len(), 2);
+    let report: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(out.join("report.json")).unwrap()).unwrap();
+    let (scored, reported) =
+        (lines[0]["silhouette"].as_f64().unwrap(), report["loss"]["end"]["silhouette"].as_f64().unwrap());
+    assert!((scored - reported).abs() <= 1e-4 * reported, "score {scored} against the fit's end {reported}");
+    assert!(lines[0]["parts"].is_null());
+    let truth_iou = lines[1]["soft_iou"].as_f64().unwrap();
+    assert!(truth_iou > 0.9, "the truth's soft IoU {truth_iou}");
+    // A mesh of another topology: exit 1 naming it, nothing on stdout.
+    let other = dir.path().join("other.ply");
+    let sphere = find::shapes::cube_sphere(6);
+    find::io::ply::write_ply(&other, &sphere, find::io::PlyEncoding::BinaryLittleEndian).unwrap();
+    let o = score(&[&other]);
+    assert_eq!(o.status.code(), Some(1));
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert!(err.contains("other.ply") && err.contains("template's faces"), "{err}");
+    assert!(o.stdout.is_empty());
+    let o = run(bin("find-fit")
+        .args(["score", "--model"])
+        .arg(&model)
+        .arg("-t")
+        .arg(&template)
+        .arg("--cameras")
+        .arg(&cams)
+        .arg("--masks")
+        .arg(&masks)
+        .args(["--sigma", "0"])
+        .arg(&right_file));
+    assert_eq!(o.status.code(), Some(2), "{}", String::from_utf8_lossy(&o.stderr));
 }
 
 /// `--coarse 2`: the start search and the first half of the steps on the target at 64²

@@ -45,6 +45,110 @@ enum Command {
     /// Make an image-fit target from a COLMAP text model: cams.json (one camera per
     /// registered image, by name), names.txt, and masks/ (and rgb/) numbered to match.
     Colmap(ColmapArgs),
+    /// Score meshes against a target without fitting: the loss terms an image fit would
+    /// give each (silhouette; parts with --parts), one JSON line per mesh on stdout.
+    Score(ScoreArgs),
+}
+
+#[derive(Debug, ClapArgs)]
+struct ScoreArgs {
+    /// The meshes to score: the template's topology in the cameras' frame (fit.ply files,
+    /// the model fitted to the target's scan, find-train sample's output placed there).
+    #[arg(required = true, value_name = "MESH")]
+    meshes: Vec<PathBuf>,
+
+    /// The model folder the fits are of.
+    #[arg(long, value_name = "MODEL")]
+    model: PathBuf,
+
+    /// The template the meshes share (its `cap` faces are left out of the silhouettes).
+    #[arg(short, long, value_name = "MESH")]
+    template: PathBuf,
+
+    /// The cameras (find-render's camera JSON).
+    #[arg(long, value_name = "JSON")]
+    cameras: PathBuf,
+
+    /// One mask per camera, DIR/000.png, 001.png, ….
+    #[arg(long, value_name = "DIR")]
+    masks: PathBuf,
+
+    /// The target's RGB images (needed with --parts).
+    #[arg(long, value_name = "DIR", requires = "parts")]
+    images: Option<PathBuf>,
+
+    /// A parts folder (find-parts build): adds the part term, its labels from the images.
+    #[arg(long, value_name = "PARTS", requires = "images")]
+    parts: Option<PathBuf>,
+
+    /// The part term against the parts network's probabilities rather than its labels.
+    #[arg(long, requires = "parts")]
+    parts_soft: bool,
+
+    /// The soft silhouette's σ (NDC²): default the fit's last step's (--sigma-end).
+    #[arg(long, default_value_t = ImageFitOptions::default().sigma_end)]
+    sigma: f64,
+
+    /// Weight of the silhouette MSE.
+    #[arg(long, default_value_t = ImageFitOptions::default().weight_silhouette)]
+    weight_silhouette: f64,
+
+    /// Weight of the part term.
+    #[arg(long, default_value_t = ImageFitOptions::default().weight_parts)]
+    weight_parts: f64,
+
+    #[command(flatten)]
+    format: common::InputFormat,
+}
+
+fn cmd_score(a: ScoreArgs) -> Result<ExitCode> {
+    let positive = |x: f64| x.is_finite() && x > 0.0;
+    if !(positive(a.sigma)
+        && positive(a.weight_silhouette)
+        && a.weight_parts.is_finite()
+        && a.weight_parts >= 0.0)
+    {
+        return usage("--sigma and --weight-silhouette must be positive, --weight-parts not negative");
+    }
+    let model = TrainedModel::load(&a.model, &candle_core::Device::Cpu)?;
+    let template = common::read_mesh(&a.template, a.format.get())?;
+    let mut target = ImageTarget::read(&a.cameras, &a.masks)?;
+    if let (Some(images), Some(dir)) = (&a.images, &a.parts) {
+        target.read_images(images)?;
+        let p = find::parts::PartsModel::read(dir)?;
+        p.check_template(&template, &a.template, dir)?;
+        target.label_parts(&p, a.parts_soft)?;
+    }
+    let options = ImageFitOptions {
+        sigma_end: a.sigma,
+        weight_silhouette: a.weight_silhouette,
+        weight_parts: a.weight_parts,
+        ..ImageFitOptions::default()
+    };
+    use std::io::Write;
+    let mut out = common::stdout();
+    for path in &a.meshes {
+        let mesh = common::read_mesh(path, a.format.get())?;
+        let e = find::fit::score_mesh(
+            &model,
+            MeshFile { mesh: &template, path: &a.template },
+            &target,
+            MeshFile { mesh: &mesh, path },
+            &options,
+        )?;
+        let line = serde_json::json!({
+            "mesh": path.display().to_string(),
+            "silhouette": e.terms.silhouette,
+            "parts": a.parts.as_ref().map(|_| e.terms.parts),
+            "total": e.terms.total,
+            "soft_iou": e.terms.soft_iou,
+            "views_soft_iou": e.soft_iou,
+            "sigma": a.sigma,
+        });
+        writeln!(out, "{line}")?;
+        out.flush()?;
+    }
+    Ok(ExitCode::SUCCESS)
 }
 
 #[derive(Debug, ClapArgs)]
@@ -1035,6 +1139,7 @@ fn run() -> Result<ExitCode> {
         Command::Images(a) => cmd_images(a),
         Command::Scan(a) => cmd_scan(a),
         Command::Colmap(a) => cmd_colmap(a),
+        Command::Score(a) => cmd_score(a),
     }
 }
 

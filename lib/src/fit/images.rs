@@ -583,6 +583,17 @@ impl Perceptual<'_> {
     }
 }
 
+/// The image terms of one evaluation and their gradients ([`Problem::image_terms`]).
+struct ImageTerms {
+    silhouette: f64,
+    rgb: f64,
+    parts: f64,
+    perceptual: f64,
+    ious: Vec<f64>,
+    g_world: Vec<DVec3>,
+    g_albedo: Vec<f64>,
+}
+
 /// The fitting problem: everything fixed during a fit, and the loss with its gradient at
 /// any parameter vector `θ = [shape | pose | texture | t, r, s]`.
 pub struct Problem<'a> {
@@ -860,119 +871,8 @@ impl<'a> Problem<'a> {
             }
             None => None,
         };
-        let mut g_albedo = vec![0.0; if shaded.is_some() { x.len() * 3 } else { 0 }];
-        let mut rgb = 0.0;
-        let mut parts = 0.0;
-        let mut perceptual = 0.0;
-        let opts = SoftOptions {
-            sigma: self.sigma,
-            blur_radius: Some((1.0 / self.blur_cutoff - 1.0).ln() * self.sigma),
-        };
-        let nv = self.cameras.len() as f64;
-        let mut g_world = vec![DVec3::ZERO; x.len()];
-        let (mut sil, mut ious) = (0.0, Vec::with_capacity(self.cameras.len()));
-        for (v, (cam, mask)) in self.cameras.iter().zip(self.masks).enumerate() {
-            let r = SoftRasterizer::new(&x, &self.faces, cam, &opts, self.skip.as_deref())?;
-            let s = r.forward();
-            let np = s.transmittance.len() as f64;
-            let (mut l, mut inter, mut union) = (0.0, 0.0, 0.0);
-            let mut ga = Vec::with_capacity(s.transmittance.len());
-            for (t, m) in s.transmittance.iter().zip(&mask.values) {
-                let a = 1.0 - t;
-                l += (a - m) * (a - m);
-                inter += a * m;
-                union += a.max(*m);
-                ga.push(self.weight_silhouette / nv * 2.0 * (a - m) / np);
-            }
-            sil += self.weight_silhouette * l / np / nv;
-            ious.push(if union > 0.0 { inter / union } else { 1.0 });
-            if let Some(pt) = self.parts {
-                let targets = match &pt.soft {
-                    Some(q) => crate::parts::refine::PartTargets::Soft(&q[v]),
-                    None => crate::parts::refine::PartTargets::Hard(&pt.labels[v]),
-                };
-                let c = crate::parts::CLASSES;
-                if grad {
-                    // The blend once: its map goes to the loss, whose map gradient comes
-                    // straight back; the logits are fixed, so no gradient for them.
-                    let mut l = 0.0;
-                    let ag = r.soft_attributes_with_backward(
-                        &pt.vertex_logits,
-                        c,
-                        &[0.0; crate::parts::CLASSES],
-                        &self.blend,
-                        false,
-                        &mut |map| {
-                            let (v, g) = self.part_loss(map, &s, targets, &mut ga, true);
-                            l = v;
-                            Ok(g)
-                        },
-                    )?;
-                    parts += l;
-                    for (acc, g) in g_world.iter_mut().zip(&ag.positions) {
-                        *acc += *g;
-                    }
-                } else {
-                    let map =
-                        r.soft_attributes(&pt.vertex_logits, c, &[0.0; crate::parts::CLASSES], &self.blend)?;
-                    parts += self.part_loss(&map, &s, targets, &mut ga, false).0;
-                }
-            }
-            if let (Some((albedo, normals)), Some(images)) = (&shaded, self.images) {
-                let view = cam.view()?;
-                let l = self.light.direction.unwrap_or(-view.z).normalize();
-                let shade: Vec<f64> = normals
-                    .iter()
-                    .map(|n| {
-                        self.light.ambient as f64 + self.light.diffuse as f64 * n.as_dvec3().dot(l).abs()
-                    })
-                    .collect();
-                let values: Vec<f64> =
-                    albedo.iter().zip(&shade).flat_map(|(c, s)| [c[0] * s, c[1] * s, c[2] * s]).collect();
-                let map = r.soft_attributes(&values, 3, &[0.0; 3], &self.blend)?;
-                let target = &images[v];
-                let fg = mask.values.iter().sum::<f64>().max(1.0);
-                let mut gm = vec![0.0; map.len()];
-                let mut e = 0.0;
-                for (k, m) in mask.values.iter().enumerate() {
-                    if *m > 0.5 {
-                        for c in 0..3 {
-                            let d = map[3 * k + c] - target[3 * k + c];
-                            e += d * d;
-                            gm[3 * k + c] = self.weight_rgb / nv * 2.0 * d / (3.0 * fg);
-                        }
-                    }
-                }
-                rgb += self.weight_rgb * e / (3.0 * fg) / nv;
-                if let Some(pc) = &self.perceptual {
-                    perceptual += pc.term(
-                        v,
-                        &map,
-                        &s.transmittance,
-                        self.weight_perceptual / nv,
-                        &mut gm,
-                        &mut ga,
-                        grad,
-                    )?;
-                }
-                if grad {
-                    let ag = r.soft_attributes_backward(&values, 3, &[0.0; 3], &self.blend, &gm)?;
-                    for (acc, g) in g_world.iter_mut().zip(&ag.positions) {
-                        *acc += *g;
-                    }
-                    for (k, sh) in shade.iter().enumerate() {
-                        for c in 0..3 {
-                            g_albedo[3 * k + c] += ag.values[3 * k + c] * sh;
-                        }
-                    }
-                }
-            }
-            if grad {
-                for (acc, g) in g_world.iter_mut().zip(r.backward(&s, &ga)) {
-                    *acc += g;
-                }
-            }
-        }
+        let ImageTerms { silhouette: sil, rgb, parts, perceptual, ious, g_world, g_albedo } =
+            self.image_terms(&x, shaded.as_ref(), grad)?;
         let mut gradient = Vec::new();
         let mut prior = 0.0;
         let n = self.codes_len();
@@ -1042,7 +942,7 @@ impl<'a> Problem<'a> {
             gradient.extend(gr.to_array());
             gradient.extend((gs + g_aniso).to_array());
         }
-        let soft_iou = ious.iter().sum::<f64>() / nv;
+        let soft_iou = ious.iter().sum::<f64>() / self.cameras.len() as f64;
         Ok(Evaluation {
             terms: Terms {
                 silhouette: sil,
@@ -1055,6 +955,163 @@ impl<'a> Problem<'a> {
             },
             grad: gradient,
             soft_iou: ious,
+        })
+    }
+
+    /// The image terms of the mesh at world positions `x` (the template's faces), with the
+    /// shaded network colours `shaded` (albedo per vertex, normals) for the RGB and
+    /// perceptual terms (none: those terms are 0), and with `grad` their gradients with
+    /// respect to `x` and the albedo.
+    fn image_terms(
+        &self,
+        x: &[DVec3],
+        shaded: Option<&(Vec<Vec<f64>>, Vec<Vec3>)>,
+        grad: bool,
+    ) -> Result<ImageTerms> {
+        let mut g_albedo = vec![0.0; if shaded.is_some() { x.len() * 3 } else { 0 }];
+        let mut rgb = 0.0;
+        let mut parts = 0.0;
+        let mut perceptual = 0.0;
+        let opts = SoftOptions {
+            sigma: self.sigma,
+            blur_radius: Some((1.0 / self.blur_cutoff - 1.0).ln() * self.sigma),
+        };
+        let nv = self.cameras.len() as f64;
+        let mut g_world = vec![DVec3::ZERO; x.len()];
+        let (mut sil, mut ious) = (0.0, Vec::with_capacity(self.cameras.len()));
+        for (v, (cam, mask)) in self.cameras.iter().zip(self.masks).enumerate() {
+            let r = SoftRasterizer::new(x, &self.faces, cam, &opts, self.skip.as_deref())?;
+            let s = r.forward();
+            let np = s.transmittance.len() as f64;
+            let (mut l, mut inter, mut union) = (0.0, 0.0, 0.0);
+            let mut ga = Vec::with_capacity(s.transmittance.len());
+            for (t, m) in s.transmittance.iter().zip(&mask.values) {
+                let a = 1.0 - t;
+                l += (a - m) * (a - m);
+                inter += a * m;
+                union += a.max(*m);
+                ga.push(self.weight_silhouette / nv * 2.0 * (a - m) / np);
+            }
+            sil += self.weight_silhouette * l / np / nv;
+            ious.push(if union > 0.0 { inter / union } else { 1.0 });
+            if let Some(pt) = self.parts {
+                let targets = match &pt.soft {
+                    Some(q) => crate::parts::refine::PartTargets::Soft(&q[v]),
+                    None => crate::parts::refine::PartTargets::Hard(&pt.labels[v]),
+                };
+                let c = crate::parts::CLASSES;
+                if grad {
+                    // The blend once: its map goes to the loss, whose map gradient comes
+                    // straight back; the logits are fixed, so no gradient for them.
+                    let mut l = 0.0;
+                    let ag = r.soft_attributes_with_backward(
+                        &pt.vertex_logits,
+                        c,
+                        &[0.0; crate::parts::CLASSES],
+                        &self.blend,
+                        false,
+                        &mut |map| {
+                            let (v, g) = self.part_loss(map, &s, targets, &mut ga, true);
+                            l = v;
+                            Ok(g)
+                        },
+                    )?;
+                    parts += l;
+                    for (acc, g) in g_world.iter_mut().zip(&ag.positions) {
+                        *acc += *g;
+                    }
+                } else {
+                    let map =
+                        r.soft_attributes(&pt.vertex_logits, c, &[0.0; crate::parts::CLASSES], &self.blend)?;
+                    parts += self.part_loss(&map, &s, targets, &mut ga, false).0;
+                }
+            }
+            if let (Some((albedo, normals)), Some(images)) = (shaded, self.images) {
+                let view = cam.view()?;
+                let l = self.light.direction.unwrap_or(-view.z).normalize();
+                let shade: Vec<f64> = normals
+                    .iter()
+                    .map(|n| {
+                        self.light.ambient as f64 + self.light.diffuse as f64 * n.as_dvec3().dot(l).abs()
+                    })
+                    .collect();
+                let values: Vec<f64> =
+                    albedo.iter().zip(&shade).flat_map(|(c, s)| [c[0] * s, c[1] * s, c[2] * s]).collect();
+                let map = r.soft_attributes(&values, 3, &[0.0; 3], &self.blend)?;
+                let target = &images[v];
+                let fg = mask.values.iter().sum::<f64>().max(1.0);
+                let mut gm = vec![0.0; map.len()];
+                let mut e = 0.0;
+                for (k, m) in mask.values.iter().enumerate() {
+                    if *m > 0.5 {
+                        for c in 0..3 {
+                            let d = map[3 * k + c] - target[3 * k + c];
+                            e += d * d;
+                            gm[3 * k + c] = self.weight_rgb / nv * 2.0 * d / (3.0 * fg);
+                        }
+                    }
+                }
+                rgb += self.weight_rgb * e / (3.0 * fg) / nv;
+                if let Some(pc) = &self.perceptual {
+                    perceptual += pc.term(
+                        v,
+                        &map,
+                        &s.transmittance,
+                        self.weight_perceptual / nv,
+                        &mut gm,
+                        &mut ga,
+                        grad,
+                    )?;
+                }
+                if grad {
+                    let ag = r.soft_attributes_backward(&values, 3, &[0.0; 3], &self.blend, &gm)?;
+                    for (acc, g) in g_world.iter_mut().zip(&ag.positions) {
+                        *acc += *g;
+                    }
+                    for (k, sh) in shade.iter().enumerate() {
+                        for c in 0..3 {
+                            g_albedo[3 * k + c] += ag.values[3 * k + c] * sh;
+                        }
+                    }
+                }
+            }
+            if grad {
+                for (acc, g) in g_world.iter_mut().zip(r.backward(&s, &ga)) {
+                    *acc += g;
+                }
+            }
+        }
+        Ok(ImageTerms { silhouette: sil, rgb, parts, perceptual, ious, g_world, g_albedo })
+    }
+
+    /// The loss terms of a mesh with the template's faces at world positions `x` (the
+    /// cameras' frame) against the target, at the problem's σ: silhouette and parts; the
+    /// RGB and perceptual terms need the network's colours and are 0, and so is the prior,
+    /// which needs codes. Per view soft IoU beside. A diagnostic: is a given foot (the
+    /// truth, another fit) scored lower than the fit's?
+    pub fn mesh_terms(&self, x: &[DVec3]) -> Result<Evaluation> {
+        if x.len() != self.template.len() {
+            return Err(Error::invalid_argument(format!(
+                "the mesh has {} vertices and the template {}",
+                x.len(),
+                self.template.len()
+            ))
+            .with_fix("give a mesh of the template's topology (a fit.ply, find-train sample's output)"));
+        }
+        let t = self.image_terms(x, None, false)?;
+        let nv = self.cameras.len() as f64;
+        Ok(Evaluation {
+            terms: Terms {
+                silhouette: t.silhouette,
+                rgb: 0.0,
+                parts: t.parts,
+                perceptual: 0.0,
+                prior: 0.0,
+                total: t.silhouette + t.parts,
+                soft_iou: t.ious.iter().sum::<f64>() / nv,
+            },
+            grad: Vec::new(),
+            soft_iou: t.ious,
         })
     }
 
@@ -1432,6 +1489,56 @@ pub fn fit_images(
         log,
         silhouettes,
     })
+}
+
+/// The image loss terms of `mesh` (the template's topology, in the cameras' frame: a
+/// `fit.ply`, or the model fitted to the target's scan) against `target` as a fit of
+/// `model` on `template` would score them, at σ = [`ImageFitOptions::sigma_end`] (a fit's
+/// last step): the silhouette and, when the target has part labels, the part term
+/// ([`Problem::mesh_terms`]). Two feet compared this way say whether the loss prefers the
+/// right one.
+pub fn score_mesh(
+    model: &TrainedModel,
+    template: MeshFile,
+    target: &ImageTarget,
+    mesh: MeshFile,
+    options: &ImageFitOptions,
+) -> Result<Evaluation> {
+    model.check_template(template.mesh, template.path)?;
+    target.check()?;
+    let mut problem = Problem::new(
+        &model.network,
+        template.mesh,
+        model.input_offset(),
+        &target.cameras,
+        &target.masks,
+        None,
+        options,
+    )?;
+    if let Some(parts) = &target.parts {
+        problem = problem.with_parts(parts)?;
+    }
+    problem.set_sigma(options.sigma_end);
+    let x: Vec<DVec3> = mesh.mesh.positions.iter().map(|p| p.as_dvec3()).collect();
+    // A right foot's fit has every face's winding flipped (`mirror_y` swaps two corners).
+    let same = |f: &[u32; 3], t: &[u32; 3]| f == t || *f == [t[0], t[2], t[1]];
+    let faces = &mesh.mesh.faces;
+    if faces.len() != template.mesh.faces.len()
+        || !faces.iter().zip(&template.mesh.faces).all(|(f, t)| same(f, t))
+    {
+        return Err(Error::invalid_argument(format!(
+            "the mesh ({} vertices, {} faces) does not have the template's faces ({} vertices, {} faces)",
+            mesh.mesh.positions.len(),
+            mesh.mesh.faces.len(),
+            template.mesh.positions.len(),
+            template.mesh.faces.len()
+        ))
+        .with_path(mesh.path)
+        .with_fix(
+            "give a mesh of the template's topology (a fit.ply of this template, find-train sample's output)",
+        ));
+    }
+    problem.mesh_terms(&x)
 }
 
 /// Per view, the target's part labels beside the fitted mesh's (hard-rendered, each pixel
