@@ -224,6 +224,10 @@ def register_bench(work, repeats):
     print(f"\n## registration: {ours['template_faces']}-face template to a {ours['scan_faces']}-face scan")
     print(f"{ours['iterations']} steps of {ours['samples']} samples per side: {ours['register']:.2f} s; "
           f"recovered to {e['deg']:.3f}°, {e['mm']:.3f} mm, {e['scale_pct']:.3f} % scale")
+    f = ours["errors_no_warmup"]
+    print(f"without the warm-up (every step at {ours['samples']} samples): {ours['register_no_warmup']:.2f} s "
+          f"({ours['register_no_warmup'] / ours['register']:.2f}× the defaults' time); recovered to "
+          f"{f['deg']:.3f}°, {f['mm']:.3f} mm, {f['scale_pct']:.3f} % scale")
     print("| work | ours (ms) | anchor | anchor (ms) | ratio |")
     print("|---|---:|---|---:|---:|")
     print(f"| chamfer 5000 ↔ 5000 ({ours['threads']} threads) | {ours['chamfer']*1e3:.2f} | scipy cKDTree | "

@@ -41,12 +41,21 @@ fn main() {
     };
     let scan = truth.apply_mesh(Convention::RowVector, &find::shapes::foot(91)); // 99,372 faces
     let opts = RegisterOptions::DEFAULT;
+    let errors = |p: &Params| {
+        let deg =
+            rotation_angle_between(p.linear(opts.convention), truth.linear(opts.convention)).to_degrees();
+        let mm = (p.translation - truth.translation).length() * 1e3;
+        let pct = ((p.scale - truth.scale) / truth.scale).abs().max_element() * 100.0;
+        (deg, mm, pct)
+    };
+    // Without the warm-up (every step at the full sample count), then the defaults.
+    let full = RegisterOptions { warmup_samples: 0, ..opts.clone() };
+    let (full_s, rf) =
+        median(repeats, || register::register(&template, &scan, &full, &|| {}).expect("registration"));
     let (reg_s, r) =
         median(repeats, || register::register(&template, &scan, &opts, &|| {}).expect("registration"));
-    let deg =
-        rotation_angle_between(r.params.linear(opts.convention), truth.linear(opts.convention)).to_degrees();
-    let mm = (r.params.translation - truth.translation).length() * 1e3;
-    let pct = ((r.params.scale - truth.scale) / truth.scale).abs().max_element() * 100.0;
+    let (deg, mm, pct) = errors(&r.params);
+    let (fdeg, fmm, fpct) = errors(&rf.params);
 
     // The registered template against the scan: the pairs a registration step sees.
     let moved = r.params.apply_mesh(opts.convention, &template);
@@ -62,6 +71,7 @@ fn main() {
     println!(
         "{{\"template_faces\": {}, \"scan_faces\": {}, \"register\": {reg_s}, \"iterations\": {}, \
          \"samples\": {}, \"errors\": {{\"deg\": {deg}, \"mm\": {mm}, \"scale_pct\": {pct}}}, \
+         \"register_no_warmup\": {full_s}, \"errors_no_warmup\": {{\"deg\": {fdeg}, \"mm\": {fmm}, \"scale_pct\": {fpct}}}, \
          \"chamfer\": {ch_s}, \"chamfer_1thread\": {ch1_s}, \"threads\": {}, \
          \"forward\": {}, \"backward\": {}}}",
         template.face_count(),

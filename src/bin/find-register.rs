@@ -121,6 +121,15 @@ struct Args {
     #[arg(long, default_value_t = RegisterOptions::DEFAULT.samples)]
     samples: usize,
 
+    /// Samples per side while the registration is far off: the initial candidates'
+    /// refinement and the first --warmup of the main steps (0: --samples throughout).
+    #[arg(long, default_value_t = RegisterOptions::DEFAULT.warmup_samples, value_name = "N")]
+    warmup_samples: usize,
+
+    /// The fraction of the main steps drawn with --warmup-samples.
+    #[arg(long, default_value_t = RegisterOptions::DEFAULT.warmup, value_name = "FRACTION")]
+    warmup: f64,
+
     /// Fraction of the largest distances dropped in each direction (partial scans, holes).
     #[arg(long, default_value_t = 0.0, value_name = "FRACTION")]
     trim: f32,
@@ -230,6 +239,9 @@ impl Config {
         if args.init_candidates == 0 {
             return usage("--init-candidates must be at least 1");
         }
+        if !(0.0..=1.0).contains(&args.warmup) {
+            return usage("--warmup takes a fraction in [0, 1]");
+        }
         let optimiser = match args.optimiser {
             OptimiserArg::Adam => OptimiserKind::Adam,
             OptimiserArg::Sgd => OptimiserKind::Sgd { momentum: args.momentum },
@@ -247,6 +259,8 @@ impl Config {
                 ScheduleArg::Constant => Schedule::Constant,
             },
             samples: args.samples,
+            warmup_samples: args.warmup_samples,
+            warmup: args.warmup,
             chamfer: ChamferOptions {
                 distance: match args.distance {
                     DistanceArg::Squared => Distance::Squared,

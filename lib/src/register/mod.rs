@@ -56,6 +56,13 @@ pub struct RegisterOptions {
     pub schedule: Schedule,
     /// Surface samples per side per step.
     pub samples: usize,
+    /// Fewer samples per side while the registration is far off: the initial candidates'
+    /// refinement and the first [`RegisterOptions::warmup`] of the main steps draw this
+    /// many (0: [`RegisterOptions::samples`] throughout). A far-off step needs a direction,
+    /// not a precise one; the last steps, at a small learning rate, set the result.
+    pub warmup_samples: usize,
+    /// The fraction of the main steps drawn with [`RegisterOptions::warmup_samples`].
+    pub warmup: f64,
     /// Squared or plain distances, and the trim for partial scans.
     pub chamfer: ChamferOptions,
     /// The loss is `loss_weight · chamfer` (1e4 in the official stage 1; it matters for
@@ -79,14 +86,17 @@ pub struct RegisterOptions {
 }
 
 impl RegisterOptions {
-    /// The defaults: 400 Adam steps at lr 0.005 with cosine decay, 5000 samples, squared
-    /// chamfer, no trim, initialisation with 4 candidates refined for 40 steps each.
+    /// The defaults: 400 Adam steps at lr 0.005 with cosine decay, 5000 samples (1250
+    /// while warming up: the candidates' refinement and the first 75 % of the main steps),
+    /// squared chamfer, no trim, initialisation with 4 candidates refined for 40 steps each.
     pub const DEFAULT: RegisterOptions = RegisterOptions {
         steps: 400,
         lr: 0.005,
         optimiser: OptimiserKind::Adam,
         schedule: Schedule::Cosine,
         samples: 5000,
+        warmup_samples: 1250,
+        warmup: 0.75,
         chamfer: ChamferOptions { distance: Distance::Squared, trim: 0.0 },
         loss_weight: 1e4,
         init: true,
@@ -110,6 +120,9 @@ impl RegisterOptions {
         }
         if !(self.lr > 0.0 && self.lr.is_finite()) {
             return bad(format!("the learning rate must be positive, not {}", self.lr));
+        }
+        if !(0.0..=1.0).contains(&self.warmup) {
+            return bad(format!("the warm-up fraction must be in [0, 1], not {}", self.warmup));
         }
         if !(0.0..1.0).contains(&self.chamfer.trim) {
             return bad(format!("the trimmed fraction must be in [0, 1), not {}", self.chamfer.trim));
@@ -301,8 +314,13 @@ impl<'a> Problem<'a> {
     }
 
     /// The weighted loss and its gradient with respect to the nine parameters.
-    fn loss_and_gradient(&mut self, params: &Params, seed_t: u64, seed_s: u64) -> Result<(f64, [f64; 9])> {
-        let n = self.options.samples;
+    fn loss_and_gradient(
+        &mut self,
+        params: &Params,
+        n: usize,
+        seed_t: u64,
+        seed_s: u64,
+    ) -> Result<(f64, [f64; 9])> {
         let sides = self.sides(params, n, (seed_t, seed_s))?;
         let o = self.options.chamfer;
         let (ts, y) = (&sides.template, &sides.scan);
@@ -315,22 +333,29 @@ impl<'a> Problem<'a> {
         Ok((w * value, grad.map(|v| v * w)))
     }
 
-    /// Runs `steps` optimiser steps from `start`; `phase` separates the sample streams.
+    /// Runs `steps` optimiser steps from `start`, the first `warm` of them on the warm-up
+    /// sample count; `phase` separates the sample streams.
     fn optimise(
         &mut self,
         start: Params,
         steps: usize,
+        warm: usize,
         schedule: Schedule,
         phase: u64,
         progress: &dyn Fn(),
     ) -> Result<Params> {
         let mut theta = start.to_array();
         let mut opt = optimise::Optimiser::<9>::new(self.options.optimiser);
+        let few = match self.options.warmup_samples {
+            0 => self.options.samples,
+            n => n.min(self.options.samples),
+        };
         for k in 0..steps {
             let p = Params::from_array(theta);
             let seed = self.options.seed;
+            let n = if k < warm { few } else { self.options.samples };
             let (_, grad) =
-                self.loss_and_gradient(&p, step_seed(seed, phase, k, 0), step_seed(seed, phase, k, 1))?;
+                self.loss_and_gradient(&p, n, step_seed(seed, phase, k, 0), step_seed(seed, phase, k, 1))?;
             if grad.iter().any(|g| !g.is_finite()) {
                 return Err(Error::new(
                     ErrorKind::Unreachable,
@@ -464,8 +489,14 @@ pub fn register(
             .into_par_iter()
             .map(|(i, c)| {
                 let mut p = problem.fork();
-                let refined =
-                    p.optimise(c, options.init_steps, Schedule::Constant, 1 + i as u64, progress)?;
+                let refined = p.optimise(
+                    c,
+                    options.init_steps,
+                    options.init_steps,
+                    Schedule::Constant,
+                    1 + i as u64,
+                    progress,
+                )?;
                 Ok((p.score(&refined, eval_samples, options.seed ^ 0x2417)?, refined))
             })
             .collect();
@@ -481,7 +512,8 @@ pub fn register(
     } else {
         options.start.unwrap_or(Params::IDENTITY)
     };
-    let params = problem.optimise(start, options.steps, options.schedule, 0, progress)?;
+    let warm = (options.warmup * options.steps as f64).round() as usize;
+    let params = problem.optimise(start, options.steps, warm, options.schedule, 0, progress)?;
     iterations += options.steps;
     let chamfer = problem.evaluate(&params, eval_samples, options.seed ^ 0x3417)?;
     let limit = options.max_mean_distance.unwrap_or(0.02 * template.diagonal() as f64);
