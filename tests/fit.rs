@@ -310,7 +310,7 @@ fn image_fit_of_a_right_foot() {
     // `find-fit score`: the fit's own mesh scores what report.json says its last step
     // did (the same loss at σ_end; fit.ply's float32 positions differ from the fit's f64
     // ones by ~1e-8 m), and the truth (the template's topology too) is seen as well.
-    let score = |meshes: &[&Path]| {
+    let score = |extra: &[&str], meshes: &[&Path]| {
         run(bin("find-fit")
             .args(["score", "--model"])
             .arg(&model)
@@ -320,9 +320,10 @@ fn image_fit_of_a_right_foot() {
             .arg(&cams)
             .arg("--masks")
             .arg(&masks)
+            .args(extra)
             .args(meshes))
     };
-    let o = score(&[&out.join("fit.ply"), &right_file]);
+    let o = score(&[], &[&out.join("fit.ply"), &right_file]);
     assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
     let lines: Vec<serde_json::Value> =
         String::from_utf8_lossy(&o.stdout).lines().map(|l| serde_json::from_str(l).unwrap()).collect();
@@ -339,22 +340,12 @@ fn image_fit_of_a_right_foot() {
     let other = dir.path().join("other.ply");
     let sphere = find::shapes::cube_sphere(6);
     find::io::ply::write_ply(&other, &sphere, find::io::PlyEncoding::BinaryLittleEndian).unwrap();
-    let o = score(&[&other]);
+    let o = score(&[], &[&other]);
     assert_eq!(o.status.code(), Some(1));
     let err = String::from_utf8_lossy(&o.stderr);
     assert!(err.contains("other.ply") && err.contains("template's faces"), "{err}");
     assert!(o.stdout.is_empty());
-    let o = run(bin("find-fit")
-        .args(["score", "--model"])
-        .arg(&model)
-        .arg("-t")
-        .arg(&template)
-        .arg("--cameras")
-        .arg(&cams)
-        .arg("--masks")
-        .arg(&masks)
-        .args(["--sigma", "0"])
-        .arg(&right_file));
+    let o = score(&["--sigma", "0"], &[&right_file]);
     assert_eq!(o.status.code(), Some(2), "{}", String::from_utf8_lossy(&o.stderr));
 }
 

@@ -1306,6 +1306,20 @@ fn iou(s: &[f32], m: &[f64]) -> f64 {
     }
 }
 
+/// The problem of fitting `model` on `template` to `cameras`/`masks`, with the prior of
+/// its code distribution when `prior`.
+fn model_problem<'a>(
+    model: &'a TrainedModel,
+    template: &Mesh,
+    cameras: &'a [Camera],
+    masks: &'a [Mask],
+    prior: bool,
+    options: &ImageFitOptions,
+) -> Result<Problem<'a>> {
+    let latents = if prior { Some(model.latents()?) } else { None };
+    Problem::new(&model.network, template, model.input_offset(), cameras, masks, latents, options)
+}
+
 /// Fits `model` (frozen) on `template` (in the model's frame) to `target`; with
 /// `perceptual`, adds the perceptual term through that parts model's network (the target
 /// needs its images).
@@ -1319,16 +1333,7 @@ pub fn fit_images(
 ) -> Result<ImageFit> {
     model.check_template(template.mesh, template.path)?;
     target.check()?;
-    let latents = model.latents()?;
-    let mut problem = Problem::new(
-        &model.network,
-        template.mesh,
-        model.input_offset(),
-        &target.cameras,
-        &target.masks,
-        Some(latents),
-        options,
-    )?;
+    let mut problem = model_problem(model, template.mesh, &target.cameras, &target.masks, true, options)?;
     // The images cost both heads and the colour blend at every step: only when a term
     // uses them (the part loss's labels were taken from them before).
     if let Some(images) = target.images.as_ref().filter(|_| options.weight_rgb > 0.0 || perceptual.is_some())
@@ -1358,15 +1363,7 @@ pub fn fit_images(
     }
     let mut coarse = match &coarse_target {
         Some(c) => {
-            let mut p = Problem::new(
-                &model.network,
-                template.mesh,
-                model.input_offset(),
-                &c.cameras,
-                &c.masks,
-                Some(latents),
-                options,
-            )?;
+            let mut p = model_problem(model, template.mesh, &c.cameras, &c.masks, true, options)?;
             if let Some(images) = c.images.as_ref().filter(|_| options.weight_rgb > 0.0) {
                 p = p.with_images(images);
             }
@@ -1506,15 +1503,7 @@ pub fn score_mesh(
 ) -> Result<Evaluation> {
     model.check_template(template.mesh, template.path)?;
     target.check()?;
-    let mut problem = Problem::new(
-        &model.network,
-        template.mesh,
-        model.input_offset(),
-        &target.cameras,
-        &target.masks,
-        None,
-        options,
-    )?;
+    let mut problem = model_problem(model, template.mesh, &target.cameras, &target.masks, false, options)?;
     if let Some(parts) = &target.parts {
         problem = problem.with_parts(parts)?;
     }
