@@ -203,12 +203,16 @@ def register(
     convention: str = "row",
     max_mean_distance: Optional[float] = None,
     start: Optional[Sequence[float]] = None,
+    warmup_samples: int = 1250,
+    warmup: float = 0.75,
 ) -> Registration:
     """Registers ``template`` to ``scan`` by chamfer over translation, rotation and
     anisotropic scale (``find-register``, the same defaults): a robust start from principal
     axes and flips (``init``), then Adam with cosine decay. ``trim`` drops that fraction of
     the largest distances (partial scans); ``start`` (9 values) skips the initialisation.
-    Raises :class:`FindError` when the result is still far from the scan.
+    ``warmup_samples`` per side are drawn for the candidates' refinement and the first
+    ``warmup`` of the steps (0: ``samples`` throughout). Raises :class:`FindError` when the
+    result is still far from the scan.
     """
     d = _native.register_mesh(
         template,
@@ -227,6 +231,8 @@ def register(
         convention,
         max_mean_distance,
         None if start is None else [float(v) for v in start],
+        warmup_samples,
+        warmup,
     )
     return Registration(**d)
 

@@ -172,11 +172,11 @@ fn convention(name: &str) -> PyResult<Convention> {
 
 /// register(template, scan, steps=400, lr=0.005, samples=5000, distance="squared", trim=0.0,
 /// init=True, candidates=4, init_steps=40, optimiser="adam", momentum=0.9, seed=0,
-/// convention="row", max_mean_distance=None, start=None) -> dict
+/// convention="row", max_mean_distance=None, start=None, warmup_samples=1250, warmup=0.75) -> dict
 #[pyfunction]
 #[pyo3(signature = (template, scan, steps=400, lr=0.005, samples=5000, distance="squared", trim=0.0,
     init=true, candidates=4, init_steps=40, optimiser="adam", momentum=0.9, seed=0, convention="row",
-    max_mean_distance=None, start=None))]
+    max_mean_distance=None, start=None, warmup_samples=1250, warmup=0.75))]
 #[allow(clippy::too_many_arguments)]
 fn register_mesh<'py>(
     py: Python<'py>,
@@ -196,6 +196,8 @@ fn register_mesh<'py>(
     convention: &str,
     max_mean_distance: Option<f64>,
     start: Option<Vec<f64>>,
+    warmup_samples: usize,
+    warmup: f64,
 ) -> PyResult<Bound<'py, PyDict>> {
     let distance = match distance {
         "squared" => Distance::Squared,
@@ -213,6 +215,8 @@ fn register_mesh<'py>(
         lr,
         optimiser,
         samples,
+        warmup_samples,
+        warmup,
         chamfer: ChamferOptions { distance, trim },
         init: init && start.is_none(),
         init_candidates: candidates,
