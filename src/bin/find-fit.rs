@@ -125,17 +125,20 @@ fn cmd_score(a: ScoreArgs) -> Result<ExitCode> {
         weight_parts: a.weight_parts,
         ..ImageFitOptions::default()
     };
+    // Every mesh read and checked before anything is written.
+    let meshes = a.meshes.iter().map(|p| common::read_mesh(p, a.format.get())).collect::<Result<Vec<_>>>()?;
+    let files: Vec<MeshFile> =
+        meshes.iter().zip(&a.meshes).map(|(mesh, path)| MeshFile { mesh, path }).collect();
+    let scores = find::fit::score_meshes(
+        &model,
+        MeshFile { mesh: &template, path: &a.template },
+        &target,
+        &files,
+        &options,
+    )?;
     use std::io::Write;
     let mut out = common::stdout();
-    for path in &a.meshes {
-        let mesh = common::read_mesh(path, a.format.get())?;
-        let e = find::fit::score_mesh(
-            &model,
-            MeshFile { mesh: &template, path: &a.template },
-            &target,
-            MeshFile { mesh: &mesh, path },
-            &options,
-        )?;
+    for (path, e) in a.meshes.iter().zip(&scores) {
         let line = serde_json::json!({
             "mesh": path.display().to_string(),
             "silhouette": e.terms.silhouette,
@@ -146,8 +149,8 @@ fn cmd_score(a: ScoreArgs) -> Result<ExitCode> {
             "sigma": a.sigma,
         });
         writeln!(out, "{line}")?;
-        out.flush()?;
     }
+    out.flush()?;
     Ok(ExitCode::SUCCESS)
 }
 

@@ -1488,46 +1488,52 @@ pub fn fit_images(
     })
 }
 
-/// The image loss terms of `mesh` (the template's topology, in the cameras' frame: a
-/// `fit.ply`, or the model fitted to the target's scan) against `target` as a fit of
-/// `model` on `template` would score them, at σ = [`ImageFitOptions::sigma_end`] (a fit's
-/// last step): the silhouette and, when the target has part labels, the part term
+/// The image loss terms of each of `meshes` (the template's topology, in the cameras'
+/// frame: a `fit.ply`, or the model fitted to the target's scan) against `target` as a fit
+/// of `model` on `template` would score them, at σ = [`ImageFitOptions::sigma_end`] (a
+/// fit's last step): the silhouette and, when the target has part labels, the part term
 /// ([`Problem::mesh_terms`]). Two feet compared this way say whether the loss prefers the
-/// right one.
-pub fn score_mesh(
+/// right one. Every mesh's topology is checked before any is scored; the problem is set up
+/// once for all of them.
+pub fn score_meshes(
     model: &TrainedModel,
     template: MeshFile,
     target: &ImageTarget,
-    mesh: MeshFile,
+    meshes: &[MeshFile],
     options: &ImageFitOptions,
-) -> Result<Evaluation> {
+) -> Result<Vec<Evaluation>> {
     model.check_template(template.mesh, template.path)?;
     target.check()?;
+    // A right foot's fit has every face's winding flipped (`mirror_y` swaps two corners).
+    let same = |f: &[u32; 3], t: &[u32; 3]| f == t || *f == [t[0], t[2], t[1]];
+    let tf = &template.mesh.faces;
+    for mesh in meshes {
+        let (faces, n) = (&mesh.mesh.faces, mesh.mesh.positions.len());
+        if n != template.mesh.positions.len()
+            || faces.len() != tf.len()
+            || !faces.iter().zip(tf).all(|(f, t)| same(f, t))
+        {
+            return Err(Error::invalid_argument(format!(
+                "the mesh ({n} vertices, {} faces) does not have the template's faces ({} vertices, {} faces)",
+                faces.len(),
+                template.mesh.positions.len(),
+                tf.len()
+            ))
+            .with_path(mesh.path)
+            .with_fix(
+                "give a mesh of the template's topology (a fit.ply of this template, find-train sample's output)",
+            ));
+        }
+    }
     let mut problem = model_problem(model, template.mesh, &target.cameras, &target.masks, false, options)?;
     if let Some(parts) = &target.parts {
         problem = problem.with_parts(parts)?;
     }
     problem.set_sigma(options.sigma_end);
-    let x: Vec<DVec3> = mesh.mesh.positions.iter().map(|p| p.as_dvec3()).collect();
-    // A right foot's fit has every face's winding flipped (`mirror_y` swaps two corners).
-    let same = |f: &[u32; 3], t: &[u32; 3]| f == t || *f == [t[0], t[2], t[1]];
-    let faces = &mesh.mesh.faces;
-    if faces.len() != template.mesh.faces.len()
-        || !faces.iter().zip(&template.mesh.faces).all(|(f, t)| same(f, t))
-    {
-        return Err(Error::invalid_argument(format!(
-            "the mesh ({} vertices, {} faces) does not have the template's faces ({} vertices, {} faces)",
-            mesh.mesh.positions.len(),
-            mesh.mesh.faces.len(),
-            template.mesh.positions.len(),
-            template.mesh.faces.len()
-        ))
-        .with_path(mesh.path)
-        .with_fix(
-            "give a mesh of the template's topology (a fit.ply of this template, find-train sample's output)",
-        ));
-    }
-    problem.mesh_terms(&x)
+    meshes
+        .iter()
+        .map(|m| problem.mesh_terms(&m.mesh.positions.iter().map(|p| p.as_dvec3()).collect::<Vec<_>>()))
+        .collect()
 }
 
 /// Per view, the target's part labels beside the fitted mesh's (hard-rendered, each pixel

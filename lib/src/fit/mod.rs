@@ -11,7 +11,7 @@ pub mod images;
 pub mod scan;
 pub mod start;
 
-pub use images::{fit_images, score_mesh, ImageFit, ImageFitOptions, ImageTarget, Mask};
+pub use images::{fit_images, score_meshes, ImageFit, ImageFitOptions, ImageTarget, Mask};
 pub use scan::{fit_scan, fit_trainer, ScanFit, ScanFitOptions};
 
 use crate::mesh::Mesh;
