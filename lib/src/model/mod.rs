@@ -10,8 +10,11 @@
 //!   `model.onnx` into a config and weights (docs/find-model.md).
 //! - [`onnx`]: the official demo `model.onnx` read in Rust (a minimal protobuf reader, the
 //!   same graph checks as the Python converter) into a config and weights.
-//! - [`ops`]: hand-written CPU kernels as candle custom ops (a fast tanh with its backward).
+//! - [`ops`]: hand-written CPU kernels as candle custom ops (a fast tanh with its backward,
+//!   a fused Linear + activation).
+//! - [`chain`]: a chain of fused layers as one candle node with a hand-written backward.
 
+pub mod chain;
 pub mod config;
 pub mod init;
 pub mod network;

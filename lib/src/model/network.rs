@@ -8,8 +8,9 @@
 //!
 //! Codes are one vector each (`[C]`, broadcast to every point) or one per point (`[N,C]`).
 //!
-//! Every Linear+act (and each head's Linear→3 with its tanh) is one fused
-//! [`ops::linear_act`](super::ops::linear_act) node on the CPU; one-vector codes are folded
+//! The trunk and each head (its Linear→3 with its tanh included) are one
+//! [`linear_chain`](super::chain::linear_chain) node each on the CPU (fused layers, a
+//! hand-written backward); one-vector codes are folded
 //! into the first head layer's bias rather than concatenated to every point; a fixed
 //! template's encoding can be computed once ([`Network::encode`], then
 //! [`Network::forward_encoded`]). docs/find-model.md has the details and the tests.
@@ -35,8 +36,9 @@ use candle_core::{DType, Device, Tensor};
 use candle_nn::{Linear, VarBuilder};
 use glam::Vec3;
 
+use super::chain::{linear_chain, ChainLayer};
 use super::config::{Activation, Encoding, ModelConfig};
-use super::ops::{linear_act, Act};
+use super::ops::Act;
 use crate::error::{Error, Result};
 
 /// What the network gives for a batch of points.
@@ -75,9 +77,9 @@ fn layer(vb: &VarBuilder, name: &str, i: usize, inp: usize, out: usize) -> candl
     candle_nn::linear(inp, out, vb.pp(name).pp(i.to_string()))
 }
 
-/// One layer with its activation, fused ([`linear_act`]).
-fn fused(x: &Tensor, l: &Linear, act: Act) -> candle_core::Result<Tensor> {
-    linear_act(x, l.weight(), l.bias().expect("every layer has a bias"), act)
+/// A layer and its activation as a link of a [`linear_chain`].
+fn chain_layer(l: &Linear, act: Act) -> ChainLayer<'_> {
+    ChainLayer { weight: l.weight(), bias: l.bias().expect("every layer has a bias"), act }
 }
 
 impl Network {
@@ -183,11 +185,9 @@ impl Network {
                 encoded.dims()
             )));
         }
-        let mut h = encoded.clone();
-        for l in &self.trunk {
-            h = fused(&h, l, self.act())?;
-        }
-        Ok(h)
+        let act = self.act();
+        let layers: Vec<ChainLayer> = self.trunk.iter().map(|l| chain_layer(l, act)).collect();
+        Ok(linear_chain(encoded, &layers)?)
     }
 
     /// One head on g `[N,width]` and its codes (each `[C]` or `[N,C]`), up to the output tanh.
@@ -202,7 +202,8 @@ impl Network {
         let first = &layers[0];
         let b0 = first.bias().expect("every layer has a bias");
         let (n, width) = g.dims2()?;
-        let mut h = if codes.iter().all(|c| c.rank() == 1) {
+        let rest = layers[1..].iter().enumerate().map(|(i, l)| chain_layer(l, act(i + 1)));
+        if codes.iter().all(|c| c.rank() == 1) {
             let w = first.weight();
             let wg = w.narrow(1, 0, width)?;
             let bias = if codes.is_empty() {
@@ -212,7 +213,9 @@ impl Network {
                 let wz = w.narrow(1, width, z.dim(0)?)?;
                 (b0 + wz.matmul(&z.unsqueeze(1)?)?.squeeze(1)?)?
             };
-            linear_act(g, &wg, &bias, act(0))?
+            let chain: Vec<ChainLayer> =
+                std::iter::once(ChainLayer { weight: &wg, bias: &bias, act: act(0) }).chain(rest).collect();
+            linear_chain(g, &chain)
         } else {
             let mut parts = vec![g.clone()];
             for c in codes {
@@ -221,12 +224,9 @@ impl Network {
                     _ => c.clone(),
                 });
             }
-            linear_act(&Tensor::cat(&parts, 1)?, first.weight(), b0, act(0))?
-        };
-        for (i, l) in layers.iter().enumerate().skip(1) {
-            h = fused(&h, l, act(i))?;
+            let chain: Vec<ChainLayer> = std::iter::once(chain_layer(first, act(0))).chain(rest).collect();
+            linear_chain(&Tensor::cat(&parts, 1)?, &chain)
         }
-        Ok(h)
     }
 
     /// Evaluates the network on points `[N,3]` with codes `[C]` (broadcast) or `[N,C]`. The pose
