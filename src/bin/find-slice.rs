@@ -172,7 +172,22 @@ fn run() -> Result<ExitCode> {
     let started = std::time::Instant::now();
     let sliced = slice::slice(&mesh, &config.options).map_err(|e| e.with_path(&args.input))?;
     let elapsed = started.elapsed().as_secs_f64();
-    let open = find::mesh::boundary_loops(&sliced.mesh).len();
+    // The output's open loops (for a warning) are counted on the second core while the
+    // mesh is written: both are passes over the whole mesh (≈ 2 ms each at 100K faces).
+    let mut out_mesh = std::borrow::Cow::Borrowed(&sliced.mesh);
+    if common::mesh_format(&args.output, out_format)? == MeshFormat::Obj {
+        find::io::obj::add_cap_carrier_uvs(out_mesh.to_mut());
+    }
+    // Every output staged first, renamed into place together at the end.
+    let mut outputs = common::Outputs::new();
+    let (open, staged) = rayon::join(
+        || find::mesh::boundary_loops(&sliced.mesh).len(),
+        || -> Result<()> {
+            common::stage_mesh(&mut outputs, &args.output, out_format, &out_mesh)?;
+            args.output_format.stage_sidecars(&mut outputs, &args.output, &out_mesh)
+        },
+    );
+    staged?;
     if open > 0 {
         note(
             TOOL,
@@ -183,14 +198,6 @@ fn run() -> Result<ExitCode> {
             ),
         );
     }
-    let mut out_mesh = sliced.mesh.clone();
-    if common::mesh_format(&args.output, out_format)? == MeshFormat::Obj {
-        find::io::obj::add_cap_carrier_uvs(&mut out_mesh);
-    }
-    // Every output staged first, renamed into place together at the end.
-    let mut outputs = common::Outputs::new();
-    common::stage_mesh(&mut outputs, &args.output, out_format, &out_mesh)?;
-    args.output_format.stage_sidecars(&mut outputs, &args.output, &out_mesh)?;
     if let (Some(t), Some(side)) = (&args.transform, &config.sidecar) {
         let m = sliced.matrix();
         // Row-major 4×4, as numpy reads it.
