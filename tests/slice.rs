@@ -308,6 +308,37 @@ fn slice_cli_writes_mesh_transform_and_sidecar() {
     assert!(DVec3::from_slice(&n).angle_between(t.rotation * DVec3::Z).to_degrees() < 0.01);
 }
 
+/// A hole in the sole (below the cut) survives the slice: find-slice still writes the
+/// result, warns once that it has an open loop, and says nothing with --quiet; the same
+/// scan without the hole gets no warning (the count runs beside the write).
+#[test]
+fn slice_cli_warns_of_holes_below_the_cut() {
+    let dir = tempdir();
+    let foot = open_foot(16);
+    // Drop the face nearest the lowest vertex: a hole in the sole, far below the cut.
+    let low = (0..foot.positions.len())
+        .min_by(|&a, &b| foot.positions[a].z.total_cmp(&foot.positions[b].z))
+        .unwrap();
+    let hole = foot.faces.iter().position(|t| t.contains(&(low as u32))).unwrap();
+    let mut holed = foot.clone();
+    holed.retain_faces(&(0..foot.faces.len()).map(|f| f != hole).collect::<Vec<_>>());
+    for (name, mesh, warned) in [("whole", &foot, false), ("holed", &holed, true)] {
+        let input = dir.path().join(format!("{name}.ply"));
+        find::io::write_mesh(&input, mesh).unwrap();
+        let out = dir.path().join(format!("{name}-sliced.ply"));
+        let o = run(bin("find-slice").arg(&input).arg("-o").arg(&out));
+        assert!(o.status.success(), "{}", stderr(&o));
+        let err = stderr(&o);
+        let warning =
+            err.lines().filter(|l| l.contains("warning: the result has 1 open boundary loops")).count();
+        assert_eq!(warning, usize::from(warned), "{name}: {err}");
+        let m = find::io::read_mesh(&out).unwrap();
+        assert_eq!(Topology::of(&m).is_watertight(), !warned, "{name}");
+        let q = run(bin("find-slice").arg(&input).arg("-o").arg(&out).arg("-q"));
+        assert!(q.status.success() && stderr(&q).is_empty(), "{name}: {}", stderr(&q));
+    }
+}
+
 /// Runs find-slice on `input` with `extra` flags and checks: exit 1, one stderr line
 /// naming the file and containing `expect`, and the previous output left untouched.
 fn fails_cleanly(input: &Path, extra: &[&str], expect: &str) {
