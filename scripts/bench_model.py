@@ -12,10 +12,11 @@ Loss = mean(d²) + mean((c − ½)²). A training step is forward, backward and 
 (lr 5e-5) over every weight and the three codes.
 
 Each side and each point count runs in its own process (so that peak RSS is per size), the
-two sides alternating; both use 2 threads unless --threads says otherwise.
+two sides alternating for --rounds rounds, each side keeping the best of its rounds'
+medians (the shared host's speed drifts); both use 2 threads unless --threads says otherwise.
 
 Usage: scripts/bench_model.py [--points 1000,10000,100000] [--repeats 5] [--threads 2]
-                              [--json out.json]
+                              [--rounds 2] [--json out.json]
        scripts/bench_model.py --torch-worker N --repeats R --threads T   (one PyTorch run)
 PyTorch comes from scripts/requirements-bench.txt (not the test venv).
 """
@@ -146,6 +147,17 @@ def torch_worker(n, repeats, threads):
     }))
 
 
+def best_of(runs):
+    """One side's figures over its rounds: the fastest median of each timing, the largest peak."""
+    out = dict(runs[0])
+    for key in ("forward_ms", "forward_backward_ms", "train_step_ms"):
+        out[key] = min(r[key] for r in runs)
+    for key in ("peak_rss_mib", "peak_rss_forward_backward_mib"):
+        out[key] = max(r[key] for r in runs)
+    out["rounds"] = len(runs)
+    return out
+
+
 def run_json(cmd, env):
     out = subprocess.run(cmd, env=env, cwd=ROOT, check=True, capture_output=True, text=True)
     return json.loads(out.stdout.strip().splitlines()[-1])
@@ -156,6 +168,7 @@ def main():
     ap.add_argument("--points", default="1000,10000,100000")
     ap.add_argument("--repeats", type=int, default=5)
     ap.add_argument("--threads", type=int, default=2)
+    ap.add_argument("--rounds", type=int, default=2, help="alternating rounds per size (best of)")
     ap.add_argument("--torch-worker", type=int)
     ap.add_argument("--json")
     ap.add_argument("--cargo", default=os.environ.get("CARGO", "cargo"))
@@ -170,19 +183,25 @@ def main():
     env = dict(os.environ, RAYON_NUM_THREADS=str(a.threads), OMP_NUM_THREADS=str(a.threads))
     subprocess.run([a.cargo, "bench", "-q", "-p", "find", "--bench", "model", "--locked", "--no-run"],
                    cwd=ROOT, check=True)
+    # The host is shared and its speed drifts by up to 2x within minutes: each size runs in
+    # `--rounds` alternating rounds (ours, theirs, ours, theirs, ...) and each side keeps, per
+    # figure, the best of its rounds' medians (peak memory: the largest round).
     rows = []
     for n in [int(v) for v in a.points.split(",")]:
-        ours = run_json([a.cargo, "bench", "-q", "-p", "find", "--bench", "model", "--locked", "--",
-                         "--points", str(n), "--repeats", str(a.repeats)], env)
-        theirs = run_json([sys.executable, __file__, "--torch-worker", str(n), "--repeats", str(a.repeats),
-                           "--threads", str(a.threads)], env)
-        rows.append((ours, theirs))
+        ours_r, theirs_r = [], []
+        for _ in range(a.rounds):
+            ours_r.append(run_json([a.cargo, "bench", "-q", "-p", "find", "--bench", "model", "--locked", "--",
+                                    "--points", str(n), "--repeats", str(a.repeats)], env))
+            theirs_r.append(run_json([sys.executable, __file__, "--torch-worker", str(n), "--repeats",
+                                      str(a.repeats), "--threads", str(a.threads)], env))
+        rows.append((best_of(ours_r), best_of(theirs_r)))
     try:
         load = os.getloadavg()[0]
     except OSError:
         load = float("nan")
     print(f"\n## FIND network (paper config, {rows[0][0]['params']:,} parameters), f32 CPU, "
-          f"{a.threads} threads; candle vs PyTorch {rows[0][1]['torch']}; load {load:.1f}; {platform.node()}")
+          f"{a.threads} threads; candle vs PyTorch {rows[0][1]['torch']}; load {load:.1f}; {platform.node()}; "
+          f"best of {a.rounds} alternating rounds of {a.repeats}-repeat medians")
     print("| points | work | candle (ms) | PyTorch (ms) | ratio |")
     print("|---:|---|---:|---:|---:|")
     for ours, theirs in rows:

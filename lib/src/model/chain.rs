@@ -149,15 +149,6 @@ impl Plan {
     }
 }
 
-fn par_threads() -> gemm::Parallelism {
-    let threads = candle_core::utils::get_num_threads();
-    if threads > 1 {
-        gemm::Parallelism::Rayon(threads)
-    } else {
-        gemm::Parallelism::None
-    }
-}
-
 /// dst `[m,n]` (row-major, row stride `dst_rs`) = (read ? dst : 0) + lhs·rhs, with lhs and rhs
 /// given by their (column stride, row stride).
 ///
@@ -329,6 +320,65 @@ fn forward<T: Float>(plan: &Plan, x: &[T], b0: &[T], p: &[T], n: usize, keep: bo
 /// What the backward gives: dx `[n,in₀]`, db₀ `[out₀]`, the flattened parameters' gradient.
 type Grads<T> = (Option<Vec<T>>, Option<Vec<T>>, Option<Vec<T>>);
 
+/// Most row chunks a weight gradient is split into, and the fewest rows per chunk.
+const DW_CHUNKS: usize = 16;
+const DW_MIN_ROWS: usize = 512;
+
+/// Elements per task of the partial-sum pass.
+const CHUNK_SUM: usize = 1 << 14;
+
+/// dW `[out,inp]` = dzᵀ·x over n rows, as partial products over row chunks (one-thread gemm
+/// each, in parallel) added in chunk order. The chunks depend on n only, so the result does
+/// not depend on the thread count. gemm's own threading of this shape (a 256 × 256 output
+/// summed over 10⁴–10⁵ rows) ran at 68–108 GFLOP/s on two cores against 120–142 split by rows.
+fn weight_grad<T: Float>(dst: &mut [T], dz: &[T], x: &[T], n: usize, out: usize, inp: usize) {
+    let chunks = n.div_ceil(DW_MIN_ROWS).clamp(1, DW_CHUNKS);
+    let rows = n.div_ceil(chunks).max(1);
+    // dzᵀ(r,k) = dz[k·out + r]: column stride out, row stride 1.
+    if chunks == 1 {
+        // SAFETY: dz is n×out, x n×inp, dst out×inp.
+        unsafe {
+            gemm_into(out, inp, n, dst, inp, false, dz, (out, 1), x, (1, inp), gemm::Parallelism::None)
+        };
+        return;
+    }
+    let parts: Vec<Vec<T>> = dz
+        .par_chunks(rows * out)
+        .zip(x.par_chunks(rows * inp))
+        .map(|(d, xb)| {
+            let r = xb.len() / inp;
+            let mut part = vec![T::zero(); out * inp];
+            // SAFETY: d is r×out, xb r×inp, part out×inp.
+            unsafe {
+                gemm_into(
+                    out,
+                    inp,
+                    r,
+                    &mut part,
+                    inp,
+                    false,
+                    d,
+                    (out, 1),
+                    xb,
+                    (1, inp),
+                    gemm::Parallelism::None,
+                )
+            };
+            part
+        })
+        .collect();
+    dst.par_chunks_mut(CHUNK_SUM).enumerate().for_each(|(c, d)| {
+        let at = c * CHUNK_SUM;
+        for (j, v) in d.iter_mut().enumerate() {
+            let mut sum = T::zero();
+            for p in &parts {
+                sum += p[at + j];
+            }
+            *v = sum;
+        }
+    });
+}
+
 /// The backward from the output gradient `g` `[n, out_last]`.
 #[allow(clippy::too_many_arguments)]
 fn backward<T: Float>(
@@ -366,24 +416,7 @@ fn backward<T: Float>(
         }
         let xin: &[T] = if i == 0 { x } else { saved[i - 1] };
         if want_dp {
-            // dW [out,inp] = dzᵀ·x: dzᵀ(r,k) = dz[k·out + r] (column stride out, row stride 1);
-            // one call, threaded by gemm over the output, so the sum over rows is in one order.
-            // SAFETY: dz is n×out, x n×inp, the destination out×inp.
-            unsafe {
-                gemm_into(
-                    out,
-                    inp,
-                    n,
-                    &mut dp[wo..wo + out * inp],
-                    inp,
-                    false,
-                    dz,
-                    (out, 1),
-                    xin,
-                    (1, inp),
-                    par_threads(),
-                )
-            };
+            weight_grad(&mut dp[wo..wo + out * inp], dz, xin, n, out, inp);
         }
         if i > 0 || want_dx {
             // g [n,inp] = dz·W (W [out,inp] row-major) by row blocks, and in the same task the
@@ -625,12 +658,19 @@ mod tests {
             .collect()
     }
 
-    /// Value and every gradient of a 3-layer chain equal the per-layer ops', f64, N = 300 (three
-    /// row blocks of the backward), each activation, with the input trained or constant.
+    /// Value and every gradient of a 3-layer chain equal the per-layer ops', f64, each
+    /// activation, with the input trained or constant; N = 300 (a full and a partial row
+    /// block, one weight-gradient chunk) and N = 1300 (six row blocks, three chunks).
     #[test]
     fn chain_value_and_gradients_equal_the_per_layer_ops() {
-        let mut rng = rand::rngs::StdRng::seed_from_u64(11);
-        let (n, widths) = (300usize, [7usize, 9, 5, 4]);
+        for n in [300usize, 1300] {
+            chain_matches_per_layer(n);
+        }
+    }
+
+    fn chain_matches_per_layer(n: usize) {
+        let mut rng = rand::rngs::StdRng::seed_from_u64(11 + n as u64);
+        let widths = [7usize, 9, 5, 4];
         let mut dims: Vec<Vec<usize>> = vec![vec![n, widths[0]]];
         for k in 0..3 {
             dims.push(vec![widths[k + 1], widths[k]]);
