@@ -1,7 +1,7 @@
 //! A chain of fused layers (the trunk, a head) as one candle node with a hand-written
 //! backward.
 //!
-//! One [`linear_act`](super::ops::linear_act) node per layer leaves candle's autodiff three
+//! One [`linear_act`] node per layer leaves candle's autodiff three
 //! costs per layer that have nothing to do with the arithmetic: its gradient store seeds every
 //! input's gradient with `zeros_like` and then `add`s the layer's contribution (two more
 //! passes over an `[N,256]` tensor and two more allocations, ~100 MB each at 100K points),

@@ -9,7 +9,7 @@
 //! Codes are one vector each (`[C]`, broadcast to every point) or one per point (`[N,C]`).
 //!
 //! The trunk and each head (its Linear→3 with its tanh included) are one
-//! [`linear_chain`](super::chain::linear_chain) node each on the CPU (fused layers, a
+//! [`linear_chain`] node each on the CPU (fused layers, a
 //! hand-written backward); one-vector codes are folded
 //! into the first head layer's bias rather than concatenated to every point; a fixed
 //! template's encoding can be computed once ([`Network::encode`], then
