@@ -60,7 +60,20 @@ const GRAD_ROWS: usize = 128;
 trait Float: WithDType + Default {
     fn act(a: Act, v: Self) -> Self;
     /// g·act′ from the activation's output y.
-    fn dact(a: Act, g: Self, y: Self) -> Self;
+    #[inline(always)]
+    fn dact(a: Act, g: Self, y: Self) -> Self {
+        match a {
+            Act::Identity => g,
+            Act::Relu => {
+                if y > Self::zero() {
+                    g
+                } else {
+                    Self::zero()
+                }
+            }
+            Act::Tanh => g * (Self::one() - y * y),
+        }
+    }
 }
 
 impl Float for f32 {
@@ -72,20 +85,6 @@ impl Float for f32 {
             Act::Tanh => fast_tanh_f32(v),
         }
     }
-    #[inline(always)]
-    fn dact(a: Act, g: f32, y: f32) -> f32 {
-        match a {
-            Act::Identity => g,
-            Act::Relu => {
-                if y > 0.0 {
-                    g
-                } else {
-                    0.0
-                }
-            }
-            Act::Tanh => g * (1.0 - y * y),
-        }
-    }
 }
 
 impl Float for f64 {
@@ -95,20 +94,6 @@ impl Float for f64 {
             Act::Identity => v,
             Act::Relu => v.max(0.0),
             Act::Tanh => v.tanh(),
-        }
-    }
-    #[inline(always)]
-    fn dact(a: Act, g: f64, y: f64) -> f64 {
-        match a {
-            Act::Identity => g,
-            Act::Relu => {
-                if y > 0.0 {
-                    g
-                } else {
-                    0.0
-                }
-            }
-            Act::Tanh => g * (1.0 - y * y),
         }
     }
 }
