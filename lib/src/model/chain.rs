@@ -14,14 +14,16 @@
 //!   every other parameter flattened into one vector (`W₀, W₁, b₁, W₂, b₂, …`; a
 //!   `Tensor::cat` of the variables, so their gradients come back through candle's `cat`
 //!   and `reshape` backward, which touch only the 0.7M parameters);
-//! - **forward**: each layer is one gemm call onto the bias rows, then the activation in
-//!   place (as `linear_act`); the hidden outputs are kept in the node for the backward, or,
-//!   when no argument needs a gradient, two buffers are reused from layer to layer;
-//! - **backward**: from the top, dz = g·act′(y) in place with the bias gradient summed in the
-//!   same pass (fixed row blocks, so sums do not depend on the thread count), dW = dzᵀ·x by
-//!   gemm straight into the parameter gradient, and g ← dz·W into the other of two reused
-//!   buffers: one allocation per chain instead of several per layer, and candle's
-//!   accumulation only at the chain's input.
+//! - **forward**: rows in fixed blocks, each task filling its block with the bias rows,
+//!   running a one-thread gemm onto it and applying the activation while the block is in
+//!   cache; the hidden outputs are kept in the node for the backward, or, when no argument
+//!   needs a gradient, two buffers are reused from layer to layer;
+//! - **backward**: from the top, dz = g·act′(y) with the bias gradient summed in the same
+//!   pass, dW = dzᵀ·x as partial products over fixed row chunks added in chunk order, and
+//!   g ← dz·W by row blocks with the layer below's act′ and bias sums in the same task, into
+//!   the other of two reused buffers: one allocation per chain instead of several per layer,
+//!   and candle's accumulation only at the chain's input. Every sum runs over blocks fixed by
+//!   the row count, so no result depends on the thread count.
 //!
 //! On devices other than the CPU, or for dtypes other than f32/f64, it is the per-layer ops.
 //! Tests: value and every gradient against the per-layer ops (f64, every activation, the input
