@@ -224,34 +224,8 @@ fn act_grad_rows<T: Float>(dz: &mut [T], y: &[T], m: usize, act: Act) -> Vec<Vec
         .collect()
 }
 
-/// dz = g·act′(y) written into `dz` (from `g`, or in place when `g` is `None`), and the
-/// column sums of dz (the bias gradient), `m` columns.
-fn act_grad_into<T: Float>(dz: &mut [T], g: Option<&[T]>, y: &[T], m: usize, act: Act) -> Vec<T> {
-    let block = GRAD_ROWS * m.max(1);
-    let run = |dz: &mut [T], g: Option<&[T]>, y: &[T]| {
-        let mut sum = vec![T::zero(); m];
-        for (r, (dzr, yr)) in dz.chunks_mut(m).zip(y.chunks(m)).enumerate() {
-            let gr = g.map(|g| &g[r * m..(r + 1) * m]);
-            for j in 0..m {
-                let gv = match gr {
-                    Some(gr) => gr[j],
-                    None => dzr[j],
-                };
-                let v = T::dact(act, gv, yr[j]);
-                dzr[j] = v;
-                sum[j] += v;
-            }
-        }
-        sum
-    };
-    let partial: Vec<Vec<T>> = match g {
-        Some(g) => dz
-            .par_chunks_mut(block)
-            .zip(g.par_chunks(block).zip(y.par_chunks(block)))
-            .map(|(d, (g, y))| run(d, Some(g), y))
-            .collect(),
-        None => dz.par_chunks_mut(block).zip(y.par_chunks(block)).map(|(d, y)| run(d, None, y)).collect(),
-    };
+/// The bias gradient: the partial column sums of `m` columns added in order.
+fn sum_partials<T: Float>(partial: Vec<Vec<T>>, m: usize) -> Vec<T> {
     let mut db = vec![T::zero(); m];
     for p in partial {
         db.iter_mut().zip(p).for_each(|(a, b)| *a += b);
@@ -388,7 +362,15 @@ fn backward<T: Float>(
     let mut next = vec![T::zero(); n * widest];
     let layers = plan.layers.len();
     let (_, out_last, act_last) = plan.layers[layers - 1];
-    let mut db = act_grad_into(&mut cur[..n * out_last], Some(g), y_last, out_last, act_last);
+    // The top layer's dz = g·act′(y), from a copy of g, by row blocks as below.
+    let top = &mut cur[..n * out_last];
+    top.copy_from_slice(g);
+    let partial: Vec<Vec<T>> = top
+        .par_chunks_mut(ROWS * out_last)
+        .zip(y_last.par_chunks(ROWS * out_last))
+        .flat_map_iter(|(d, y)| act_grad_rows(d, y, out_last, act_last))
+        .collect();
+    let mut db = sum_partials(partial, out_last);
     for i in (0..layers).rev() {
         let (inp, out, _) = plan.layers[i];
         let dz = &cur[..n * out];
@@ -443,10 +425,7 @@ fn backward<T: Float>(
                 .flatten()
                 .collect();
             if i > 0 {
-                db = vec![T::zero(); inp];
-                for p in partial {
-                    db.iter_mut().zip(p).for_each(|(a, b)| *a += b);
-                }
+                db = sum_partials(partial, inp);
             }
             std::mem::swap(&mut cur, &mut next);
         }
