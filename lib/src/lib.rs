@@ -32,6 +32,8 @@
 //!   pose vocabulary, implicit surface meshed at an exact face count, open shin cut, UV skin
 //!   texture, loose placement) and whole datasets in Foot3D's layout.
 //! - [`fit`]: a trained model fitted (network frozen) to a scan: registration, then codes.
+//! - [`foot`]: a foot found in a mesh from its geometry (pieces, leg cut, sole, heel → toe,
+//!   side, the scanner's convention), for scans in any placement.
 //! - [`measure`]: foot measurements (lengths, breadths, girths, heights, toe shape) and shoe
 //!   sizes from a mesh, landmarks found from the geometry.
 //! - [`foot3d`]: Foot3D's conventions (annotation file, keypoint names, pose vocabulary)
@@ -57,6 +59,7 @@
 pub mod error;
 pub mod eval;
 pub mod fit;
+pub mod foot;
 pub mod foot3d;
 pub mod geometry;
 pub mod io;

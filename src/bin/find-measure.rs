@@ -5,7 +5,7 @@ mod common;
 use anyhow::{Context, Result};
 use clap::{Parser, ValueEnum};
 use common::{note, usage};
-use find::measure::{self, Loading, MeasureOptions, Report, Side, SolePlane};
+use find::measure::{self, FrameChoice as MeasureFrame, Loading, MeasureOptions, Report, Side, SolePlane};
 use find::Mesh;
 use std::io::Write;
 use std::path::{Path, PathBuf};
@@ -50,6 +50,16 @@ struct Args {
     #[arg(long, value_enum, default_value_t = SoleArg::Auto)]
     sole_plane: SoleArg,
 
+    /// The input's frame: auto (the canonical frame when the mesh is in it, else found from
+    /// the geometry: a scan in any placement and scanner convention) or canonical (+X
+    /// heel→toe, +Z up, refused otherwise).
+    #[arg(long, value_enum, default_value_t = FrameArg::Auto)]
+    frame: FrameArg,
+
+    /// Which foot of a scan that holds both (by default each is measured).
+    #[arg(long, value_enum, value_name = "SIDE")]
+    foot: Option<common::FootArg>,
+
     /// How the foot was loaded when scanned (shoe sizes are of the standing foot).
     #[arg(long, value_enum, default_value_t = LoadingArg::Unloaded)]
     loading: LoadingArg,
@@ -93,6 +103,14 @@ enum SideArg {
 }
 
 #[derive(Debug, Clone, Copy, PartialEq, Eq, ValueEnum)]
+enum FrameArg {
+    /// Canonical when it looks so, else from the geometry.
+    Auto,
+    /// The canonical frame (+X heel→toe, +Z up), or refused.
+    Canonical,
+}
+
+#[derive(Debug, Clone, Copy, PartialEq, Eq, ValueEnum)]
 enum SoleArg {
     /// The plane a flat floor would touch under the heel and the forefoot (turned along the foot only).
     Auto,
@@ -111,6 +129,11 @@ enum LoadingArg {
 impl Args {
     fn options(&self) -> MeasureOptions {
         MeasureOptions {
+            frame: match self.frame {
+                FrameArg::Auto => MeasureFrame::Auto,
+                FrameArg::Canonical => MeasureFrame::Canonical,
+            },
+            foot: common::foot_choice(self.foot),
             side: match self.side {
                 SideArg::Auto => Side::Auto,
                 SideArg::Left => Side::Left,
@@ -247,10 +270,10 @@ fn run() -> Result<ExitCode> {
     for (k, input) in args.inputs.iter().enumerate() {
         let name = input.display().to_string();
         let result = load(&args, input).and_then(|mesh| {
-            let r = measure::measure(&mesh, &options).map_err(|e| e.with_path(input))?;
+            let r = measure::measure_all(&mesh, &options).map_err(|e| e.with_path(input))?;
             Ok((mesh, r))
         });
-        let (mesh, report) = match result {
+        let (mesh, reports) = match result {
             Ok(x) => x,
             Err(e) => {
                 eprintln!("{TOOL}: {}", common::one_line(&e));
@@ -258,29 +281,38 @@ fn run() -> Result<ExitCode> {
                 continue;
             }
         };
-        if args.json {
-            let mut v = serde_json::to_value(&report)?;
-            v.as_object_mut().expect("object").insert("file".into(), name.clone().into());
-            serde_json::to_writer(&mut out, &v)?;
-            writeln!(out)?;
-        } else if args.csv {
-            let cols = columns(&report);
-            if !header {
-                let names: Vec<&str> = std::iter::once("file").chain(cols.iter().map(|c| c.0)).collect();
-                writeln!(out, "{}", names.join(","))?;
-                header = true;
-            }
-            let values: Vec<String> =
-                std::iter::once(csv_field(&name)).chain(cols.iter().map(|c| csv_field(&c.1))).collect();
-            writeln!(out, "{}", values.join(","))?;
-        } else {
-            if k > 0 {
-                writeln!(out)?;
-            }
-            table(&mut out, &name, &report)?;
+        if reports.len() > 1 && (args.landmarks_ply.is_some() || args.picture.is_some()) {
+            return usage(format!(
+                "{name} holds {} feet: --landmarks-ply and --picture draw one; choose it with --foot left or --foot right",
+                reports.len()
+            ));
         }
+        for (j, report) in reports.iter().enumerate() {
+            if args.json {
+                let mut v = serde_json::to_value(report)?;
+                v.as_object_mut().expect("object").insert("file".into(), name.clone().into());
+                serde_json::to_writer(&mut out, &v)?;
+                writeln!(out)?;
+            } else if args.csv {
+                let cols = columns(report);
+                if !header {
+                    let names: Vec<&str> = std::iter::once("file").chain(cols.iter().map(|c| c.0)).collect();
+                    writeln!(out, "{}", names.join(","))?;
+                    header = true;
+                }
+                let values: Vec<String> =
+                    std::iter::once(csv_field(&name)).chain(cols.iter().map(|c| csv_field(&c.1))).collect();
+                writeln!(out, "{}", values.join(","))?;
+            } else {
+                if k + j > 0 {
+                    writeln!(out)?;
+                }
+                table(&mut out, &name, report)?;
+            }
+        }
+        let report = &reports[0];
         if args.landmarks_ply.is_some() || args.picture.is_some() {
-            let drawing = measure::landmarks_mesh(&mesh, &report);
+            let drawing = measure::landmarks_mesh(&mesh, report);
             let mut outputs = common::Outputs::new();
             if let Some(p) = &args.landmarks_ply {
                 common::stage_mesh(&mut outputs, p, None, &drawing)?;

@@ -8,7 +8,7 @@ use anyhow::Result;
 use clap::Parser;
 use common::{note, usage};
 use find::io::{MeshFormat, NpyArray, NpyData};
-use find::slice::{self, Plane, PlaneSource, SliceOptions};
+use find::slice::{self, Plane, SliceOptions};
 use glam::DVec3;
 use std::path::PathBuf;
 use std::process::ExitCode;
@@ -74,6 +74,15 @@ struct Args {
     /// Keep every connected component (by default only the largest is kept).
     #[arg(long)]
     keep_all: bool,
+
+    /// Which foot to slice when the scan holds both (by default a scan with two feet is refused).
+    #[arg(long, value_enum, value_name = "SIDE")]
+    foot: Option<common::FootArg>,
+
+    /// Leave a standing scan's open sole open (by default it is closed from below, the new
+    /// faces marked in the `fill` face mask).
+    #[arg(long)]
+    no_fill: bool,
 
     /// Vertices this close to the cut plane (metres) are moved onto it.
     #[arg(long, default_value_t = slice::DEFAULT_TOLERANCE)]
@@ -146,6 +155,8 @@ impl Config {
                 tolerance: args.tolerance,
                 refine: args.refine,
                 keep_all_components: args.keep_all,
+                foot: common::foot_choice(args.foot),
+                fill_sole: !args.no_fill,
             },
             sidecar,
         })
@@ -203,11 +214,7 @@ fn run() -> Result<ExitCode> {
         // Row-major 4×4, as numpy reads it.
         let rows: Vec<f64> = (0..4).flat_map(|r| (0..4).map(move |c| m.col(c)[r])).collect();
         common::stage_npy(&mut outputs, t, &NpyArray { shape: vec![4, 4], data: NpyData::F64(rows) })?;
-        let source = match sliced.plane_source {
-            PlaneSource::Given => "given",
-            PlaneSource::OpenBoundary => "open boundary",
-            PlaneSource::CapMask => "cap faces",
-        };
+        let source = sliced.plane_source.name();
         let doc = serde_json::json!({
             "input": args.input.display().to_string(),
             "plane": plane_json(&sliced.plane),
@@ -219,15 +226,33 @@ fn run() -> Result<ExitCode> {
             "cap_loops": sliced.cap.loops,
             "cap_faces": sliced.cap.faces,
             "dropped_components": sliced.dropped_components,
+            "convention": sliced.convention,
+            "side": sliced.side,
+            "left_out": sliced.left_out,
+            "fill_faces": sliced.fill_faces,
             "transform": (0..4).map(|r| (0..4).map(|c| m.col(c)[r]).collect::<Vec<f64>>()).collect::<Vec<_>>(),
         });
         let text = serde_json::to_string_pretty(&doc)? + "\n";
         common::stage_text(&mut outputs, side, &text)?;
     }
     outputs.commit()?;
+    let quiet = args.quiet || common::is_stdio(&args.output);
+    if let Some(c) = &sliced.convention {
+        let mut read = format!("read as: {c}; a {} foot", sliced.side.unwrap_or("left"));
+        if sliced.fill_faces > 0 {
+            read += &format!(
+                "; the open sole closed from below with {} faces (marked `fill`)",
+                sliced.fill_faces
+            );
+        }
+        if let Some(o) = &sliced.left_out {
+            read += &format!("; left out: {o}");
+        }
+        note(TOOL, quiet, format!("{}: {read}", args.input.display()));
+    }
     note(
         TOOL,
-        args.quiet || common::is_stdio(&args.output),
+        quiet,
         format!(
             "{} faces -> {} faces ({} cap faces in {} loops), ankle length {:.4} m, in {:.3} s",
             mesh.face_count(),

@@ -6,7 +6,7 @@ mod common;
 use anyhow::Result;
 use clap::{Parser, ValueEnum};
 use common::{note, usage};
-use find::synth::{self, DatasetOptions, Placement, ScanOptions};
+use find::synth::{self, DatasetOptions, Extras, Placement, ScanOptions, Scanner};
 use std::path::PathBuf;
 use std::process::ExitCode;
 
@@ -73,6 +73,22 @@ struct Args {
     #[arg(long, value_enum, default_value_t = PlacementArg::Loose)]
     placement: PlacementArg,
 
+    /// The scanner's convention: where each scan is open, closed or flat.
+    #[arg(long, value_enum, default_value_t = ScannerArg::Shin)]
+    scanner: ScannerArg,
+
+    /// Add a piece of the floor under each foot (a flat sheet 3 mm below the sole).
+    #[arg(long)]
+    floor_fragment: bool,
+
+    /// Put the right foot (the left one mirrored) beside each left foot, in one file.
+    #[arg(long)]
+    both_feet: bool,
+
+    /// Write every corner as its own vertex (a triangle soup, as trimesh writes a textured scan).
+    #[arg(long)]
+    soup: bool,
+
     /// Instead of generating: slice every scan of this find-synth folder into -o DIR with
     /// find-slice's code (FIND's "Meshes_sliced"), textures kept, keypoints renumbered.
     #[arg(long, value_name = "RAW_DIR")]
@@ -117,6 +133,20 @@ enum PlacementArg {
     Random,
     /// The canonical frame (no placement).
     Canonical,
+    /// Any orientation (a uniformly random rotation), ±50 mm.
+    Any,
+}
+
+#[derive(Debug, Clone, Copy, ValueEnum)]
+enum ScannerArg {
+    /// Foot in the air, the leg cut open at the shin (Foot3D's non-weight-bearing scans).
+    Shin,
+    /// Standing on the floor: open at the sole (never seen) and at the shin.
+    Standing,
+    /// Standing: open at the sole, the top closed and rounded (a surface reconstruction's).
+    StandingClosed,
+    /// A retail scanner: standing on glass, the sole pressed flat, the leg cut flat across and closed.
+    FlatCut,
 }
 
 fn pair(s: &str, what: &str) -> Result<(f64, f64)> {
@@ -147,7 +177,15 @@ fn options(args: &Args) -> Result<DatasetOptions> {
             PlacementArg::Loose => Placement::Loose,
             PlacementArg::Random => Placement::Random,
             PlacementArg::Canonical => Placement::Canonical,
+            PlacementArg::Any => Placement::Any,
         },
+        scanner: match args.scanner {
+            ScannerArg::Shin => Scanner::Shin,
+            ScannerArg::Standing => Scanner::Standing,
+            ScannerArg::StandingClosed => Scanner::StandingClosed,
+            ScannerArg::FlatCut => Scanner::FlatCut,
+        },
+        extras: Extras { floor_fragment: args.floor_fragment, both_feet: args.both_feet, soup: args.soup },
     };
     let o = DatasetOptions {
         subjects: args.subjects,

@@ -12,6 +12,8 @@ use spade::{DelaunayTriangulation, Point2, Triangulation};
 
 use super::{Side, SolePlane};
 use crate::error::{Error, Result};
+pub(crate) use crate::foot::extent;
+pub use crate::foot::side::medial_is_positive_y;
 
 /// Extents of a foot: anything outside is in other units or not a foot.
 pub const LENGTH_RANGE: (f64, f64) = (0.10, 0.45);
@@ -49,14 +51,6 @@ impl FootFrame {
         let d = if self.right { DVec3::new(d.x, -d.y, d.z) } else { d };
         self.rotation.transpose() * d
     }
-}
-
-/// Extremes of `points` along `axis` (`(MAX, MIN)` for no points).
-pub(crate) fn extent<'a>(
-    points: impl IntoIterator<Item = &'a DVec3>,
-    axis: impl Fn(&DVec3) -> f64,
-) -> (f64, f64) {
-    points.into_iter().map(axis).fold((f64::MAX, f64::MIN), |(lo, hi), v| (lo.min(v), hi.max(v)))
 }
 
 /// Checks the size and the rough orientation of the input (already in metres).
@@ -267,38 +261,4 @@ pub fn build(
         p.y -= axis_y;
     }
     Ok((frame, local, FrameNotes { levelled_deg, axis_turn_deg: turn, side_from, axis_from }))
-}
-
-/// True when the foot's medial side is +Y (a right foot in the canonical frame): the
-/// medial arch stands higher off the floor than the lateral border, and the hallux is
-/// the tallest toe. Points in the (unmirrored) foot frame, floor at z = 0.
-pub fn medial_is_positive_y(local: &[DVec3]) -> bool {
-    let (_, l) = extent(local, |p| p.x);
-    let mut score = 0.0;
-    // Arch: the lowest point of each side of the midfoot.
-    let mid: Vec<&DVec3> =
-        local.iter().filter(|p| p.x > 0.35 * l && p.x < 0.55 * l && p.z < 0.1 * l).collect();
-    if !mid.is_empty() {
-        let (y0, y1) = extent(mid.iter().copied(), |p| p.y);
-        let low = |keep: &dyn Fn(f64) -> bool| {
-            mid.iter().filter(|p| keep(p.y)).map(|p| p.z).fold(f64::MAX, f64::min)
-        };
-        let (c, h) = (0.5 * (y0 + y1), 0.25 * (y1 - y0));
-        let neg = low(&|y| y < c - h);
-        let pos = low(&|y| y > c + h);
-        if neg < f64::MAX && pos < f64::MAX {
-            score += pos - neg;
-        }
-    }
-    // Hallux: the tallest point of the toes on each side of the axis.
-    let toes: Vec<&DVec3> = local.iter().filter(|p| p.x > 0.85 * l).collect();
-    let (t0, t1) = extent(toes.iter().copied(), |p| p.y);
-    let centre = 0.5 * (t0 + t1);
-    let top =
-        |keep: &dyn Fn(f64) -> bool| toes.iter().filter(|p| keep(p.y)).map(|p| p.z).fold(f64::MIN, f64::max);
-    let (neg, pos) = (top(&|y| y < centre), top(&|y| y > centre));
-    if neg > f64::MIN && pos > f64::MIN {
-        score += pos - neg;
-    }
-    score > 0.0
 }

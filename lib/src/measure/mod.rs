@@ -49,11 +49,26 @@ pub enum SolePlane {
     Z0,
 }
 
+/// Which frame the mesh is taken to be in.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+pub enum FrameChoice {
+    /// Roughly canonical (+X heel→toe, +Z up) when it looks so, else placed by its
+    /// geometry ([`crate::foot::locate`]): a scan as any scanner wrote it.
+    #[default]
+    Auto,
+    /// Roughly canonical, or refused.
+    Canonical,
+}
+
 /// Options of [`measure`].
 #[derive(Debug, Clone, Copy, PartialEq, Default)]
 pub struct MeasureOptions {
     /// Which foot.
     pub side: Side,
+    /// The input frame.
+    pub frame: FrameChoice,
+    /// Which foot of a scan that holds both ([`measure_all`] measures each).
+    pub foot: crate::foot::FootChoice,
     /// The sole plane.
     pub sole_plane: SolePlane,
     /// How the foot was loaded when scanned (for the shoe sizes).
@@ -297,10 +312,106 @@ pub fn axis_points(local: &[DVec3]) -> Option<(DVec2, DVec2, &'static str)> {
     Some((heel, ball, "heel centre → ball centre, fewer than two toes told apart"))
 }
 
-/// Measures a foot. `mesh` is in metres, roughly in the canonical frame (+X heel→toe,
-/// +Z up): `find-slice` or `find-register` put a scan there. Fails with the fix for a mesh
-/// in another frame or units, and for a fragment (too short, or open at the heel or toes).
+/// Measures every foot in `mesh` (metres): one report for a mesh roughly in the canonical
+/// frame, else one per foot the geometry finds ([`crate::foot::survey`]: both feet of a
+/// file that holds two, left first), each in input coordinates. With
+/// [`MeasureOptions::foot`] set, only that foot.
+pub fn measure_all(mesh: &Mesh, options: &MeasureOptions) -> Result<Vec<Report>> {
+    if options.frame == FrameChoice::Canonical || looks_canonical(mesh) {
+        return Ok(vec![measure_in_frame(mesh, options)?]);
+    }
+    let survey = crate::foot::survey(mesh)?;
+    match options.foot {
+        crate::foot::FootChoice::Only => {
+            survey.feet.iter().map(|f| measure_located(mesh, f, &survey, options)).collect()
+        }
+        _ => {
+            let (foot, survey) = crate::foot::locate(mesh, options.foot)?;
+            Ok(vec![measure_located(mesh, &foot, &survey, options)?])
+        }
+    }
+}
+
+/// Measures a foot. `mesh` is in metres, in any frame: roughly canonical (+X heel→toe,
+/// +Z up, as `find-slice` and FIND write feet), or — with [`FrameChoice::Auto`] — placed by
+/// its geometry ([`crate::foot::locate`]), so a scan measures as the scanner wrote it.
+/// Positions in the report are in input coordinates. Fails with the fix for a mesh in
+/// other units, one that is not a foot, a fragment (too short, or open at the heel or
+/// toes), and a file with two feet when [`MeasureOptions::foot`] does not choose.
 pub fn measure(mesh: &Mesh, options: &MeasureOptions) -> Result<Report> {
+    if options.frame == FrameChoice::Canonical || looks_canonical(mesh) {
+        return measure_in_frame(mesh, options);
+    }
+    let (foot, survey) = crate::foot::locate(mesh, options.foot)?;
+    measure_located(mesh, &foot, &survey, options)
+}
+
+/// Whether `mesh` passes [`frame::check_canonical`] as it stands, in one piece.
+fn looks_canonical(mesh: &Mesh) -> bool {
+    let pts: Vec<DVec3> = mesh.positions.iter().map(|p| p.as_dvec3()).collect();
+    !pts.is_empty() && frame::check_canonical(&pts).is_ok() && crate::mesh::face_components(mesh).1.len() <= 1
+}
+
+/// Measures the foot `foot` of `mesh` in its located frame; the report back in input
+/// coordinates, with notes on how it was placed.
+fn measure_located(
+    mesh: &Mesh,
+    foot: &crate::foot::Located,
+    survey: &crate::foot::Survey,
+    options: &MeasureOptions,
+) -> Result<Report> {
+    let mut local = mesh.clone();
+    if foot.faces.len() < mesh.faces.len() {
+        let mut keep = vec![false; mesh.faces.len()];
+        for &f in &foot.faces {
+            keep[f as usize] = true;
+        }
+        local.retain_faces(&keep);
+        local.remove_unreferenced_vertices();
+    }
+    local.weld_coincident();
+    foot.frame.transform_mesh(&mut local);
+    let mut o = *options;
+    if o.side == Side::Auto && local.keypoints.is_empty() {
+        o.side = if foot.right { Side::Right } else { Side::Left };
+    }
+    let mut r = measure_in_frame(&local, &o)?;
+    let back = |p: [f64; 3]| {
+        let q = DVec3::from_array(p) - foot.frame.translation;
+        (foot.frame.rotation.transpose() * q).to_array()
+    };
+    let turn = |d: [f64; 3]| (foot.frame.rotation.transpose() * DVec3::from_array(d)).to_array();
+    for v in r.landmarks.values_mut() {
+        *v = back(*v);
+    }
+    for g in r.girths.values_mut() {
+        g.point = back(g.point);
+        g.normal = turn(g.normal);
+        for q in &mut g.polygon {
+            *q = back(*q);
+        }
+    }
+    r.frame.origin = back(r.frame.origin);
+    r.frame.x = turn(r.frame.x);
+    r.frame.y = turn(r.frame.y);
+    r.frame.z = turn(r.frame.z);
+    let mut placed =
+        format!("placed by its geometry: read as {} (up from {})", foot.convention(), foot.up_from);
+    if let Some(o) = survey.others_text() {
+        placed += &format!("; left out: {o}");
+    }
+    if o.side != options.side {
+        r.notes[0] =
+            format!("side: {}, from the geometry (the arch, the toes and the floor contact)", r.side);
+    }
+    r.notes.insert(0, placed);
+    Ok(r)
+}
+
+/// Measures a foot roughly in the canonical frame (+X heel→toe, +Z up): `find-slice` or
+/// `find-register` put a scan there. Fails with the fix for a mesh in another frame or
+/// units, and for a fragment (too short, or open at the heel or toes).
+pub fn measure_in_frame(mesh: &Mesh, options: &MeasureOptions) -> Result<Report> {
     if mesh.faces.is_empty() {
         return Err(
             Error::invalid_data("the mesh has no faces").with_fix("measure a triangle mesh of a foot")
@@ -346,7 +457,12 @@ pub fn measure(mesh: &Mesh, options: &MeasureOptions) -> Result<Report> {
         ));
     }
     let local_vertices: Vec<DVec3> = vertices.iter().map(|&p| frame.to_foot(p)).collect();
-    check_closed_ends(mesh, &local_vertices, &used)?;
+    if check_closed_ends(mesh, &local_vertices, &used)? {
+        report_notes.push(
+            "open sole (a standing scan's): the girths' tapes span it; the arch height is the opening's edge"
+                .into(),
+        );
+    }
     let l = local.iter().map(|p| p.x).fold(f64::MIN, f64::max);
     let top = local.iter().map(|p| p.z).fold(f64::MIN, f64::max);
     let mut landmarks: BTreeMap<String, DVec3> = BTreeMap::new();
@@ -526,15 +642,23 @@ fn keypoint_side(mesh: &Mesh) -> Option<bool> {
 }
 
 /// Refuses a mesh whose open boundary reaches the heel's back or the toes' front: a scan
-/// that misses them measures short.
-fn check_closed_ends(mesh: &Mesh, local: &[DVec3], used: &[bool]) -> Result<()> {
+/// that misses them measures short. An opening that lies along the floor (within
+/// [`crate::slice::SOLE_OPENING_HEIGHT`] of it: the sole a standing scan never saw) is not
+/// one; returns whether there was such an opening.
+fn check_closed_ends(mesh: &Mesh, local: &[DVec3], used: &[bool]) -> Result<bool> {
     let l = local.iter().zip(used).filter(|(_, &u)| u).map(|(p, _)| p.x).fold(f64::MIN, f64::max);
     // Corners a writer split at seams are one vertex here, so seams are not openings.
     let weld = crate::mesh::coincident_vertices(&mesh.positions);
     let welded =
         Mesh::new(mesh.positions.clone(), mesh.faces.iter().map(|t| t.map(|i| weld[i as usize])).collect());
     let loops = crate::mesh::boundary_loops(&welded);
+    let mut open_sole = false;
     for lp in &loops {
+        // An opening along the floor is a standing scan's unseen sole: the tapes span it.
+        if lp.iter().all(|&v| local[v as usize].z < crate::slice::SOLE_OPENING_HEIGHT) {
+            open_sole = true;
+            continue;
+        }
         for &v in lp {
             let p = local[v as usize];
             let end = if p.x > l - 0.004 {
@@ -554,7 +678,7 @@ fn check_closed_ends(mesh: &Mesh, local: &[DVec3], used: &[bool]) -> Result<()> 
             }
         }
     }
-    Ok(())
+    Ok(open_sole)
 }
 
 /// The mesh with the landmarks and the tape loops drawn on it, for checking where each

@@ -213,6 +213,36 @@ impl Mesh {
         }
         remap
     }
+
+    /// Welds vertices with bit-identical positions ([`coincident_vertices`]): what a triangle
+    /// soup (every corner its own vertex, as trimesh writes a textured scan and STL stores
+    /// every mesh) needs before anything that follows edges (boundaries, components,
+    /// slicing). Faces are renumbered to the first vertex of each position, which keeps its
+    /// colour, normal and attributes; corner UVs stay per corner; keypoints move to that
+    /// vertex. Faces that collapse (two corners welded) are dropped. Returns the number of
+    /// vertices removed.
+    pub fn weld_coincident(&mut self) -> usize {
+        let first = coincident_vertices(&self.positions);
+        if first.iter().enumerate().all(|(i, &f)| f as usize == i) {
+            return 0;
+        }
+        for f in &mut self.faces {
+            for v in f.iter_mut() {
+                *v = first[*v as usize];
+            }
+        }
+        for v in self.keypoints.values_mut() {
+            *v = first[*v as usize];
+        }
+        let keep: Vec<bool> =
+            self.faces.iter().map(|t| t[0] != t[1] && t[1] != t[2] && t[0] != t[2]).collect();
+        if keep.iter().any(|&k| !k) {
+            self.retain_faces(&keep);
+        }
+        let before = self.positions.len();
+        self.remove_unreferenced_vertices();
+        before - self.positions.len()
+    }
 }
 
 #[cfg(test)]
@@ -233,6 +263,27 @@ mod tests {
         let expected = 1.5 + 3f64.sqrt() / 2.0;
         assert!((m.area() - expected).abs() < 1e-6);
         assert_eq!(m.bounds(), Some((Vec3::ZERO, Vec3::ONE)));
+    }
+
+    /// A soup of the tetrahedron (every corner its own vertex) welds back to it: 4
+    /// vertices, the same faces' positions, closed, a keypoint on a duplicate moved to the
+    /// kept vertex.
+    #[test]
+    fn welding_a_soup_gives_the_shared_mesh_back() {
+        let t = tetra();
+        let mut soup = Mesh::new(
+            t.faces.iter().flat_map(|f| f.map(|v| t.positions[v as usize])).collect(),
+            (0..4).map(|f| [3 * f, 3 * f + 1, 3 * f + 2]).collect(),
+        );
+        soup.keypoints.insert("apex".into(), 11); // face 3's last corner: the point Z
+        assert_eq!(soup.weld_coincident(), 8);
+        assert_eq!(soup.vertex_count(), 4);
+        assert!(Topology::of(&soup).is_watertight());
+        for (f, g) in soup.faces.iter().zip(&t.faces) {
+            assert_eq!(f.map(|v| soup.positions[v as usize]), g.map(|v| t.positions[v as usize]));
+        }
+        assert_eq!(soup.positions[soup.keypoints["apex"] as usize], Vec3::Z);
+        assert_eq!(soup.weld_coincident(), 0, "a welded mesh stays as it is");
     }
 
     #[test]

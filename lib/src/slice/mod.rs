@@ -26,15 +26,18 @@
 
 pub mod cap;
 pub mod cut;
+pub mod fill;
 pub mod frame;
 pub mod plane;
 
 pub use cap::CapReport;
+pub use fill::FILL_ATTRIBUTE;
 pub use frame::Frame;
 pub use plane::{Plane, PlaneSource};
 
 use crate::error::{Error, Result};
-use crate::mesh::Mesh;
+use crate::foot::{FootChoice, Sole, Top};
+use crate::mesh::{Mesh, CAP_ATTRIBUTE};
 use glam::{DMat4, DVec3};
 
 /// The default cut height above the lowest point of the foot, in metres: 8 cm, below the
@@ -88,6 +91,10 @@ pub struct SliceOptions {
     pub refine: bool,
     /// Keep every connected component, not only the largest.
     pub keep_all_components: bool,
+    /// Which foot, when the scan holds both.
+    pub foot: FootChoice,
+    /// Close an open sole (a standing scan's) with faces marked [`FILL_ATTRIBUTE`].
+    pub fill_sole: bool,
 }
 
 impl Default for SliceOptions {
@@ -99,6 +106,8 @@ impl Default for SliceOptions {
             tolerance: DEFAULT_TOLERANCE,
             refine: false,
             keep_all_components: false,
+            foot: FootChoice::Only,
+            fill_sole: true,
         }
     }
 }
@@ -129,6 +138,16 @@ pub struct Sliced {
     pub dropped_components: usize,
     /// Faces in the dropped components.
     pub dropped_faces: usize,
+    /// The scan's convention as the geometry told it (`None` when the plane was given or
+    /// came from cap faces).
+    pub convention: Option<String>,
+    /// `left` or `right`, when the geometry told it.
+    pub side: Option<&'static str>,
+    /// What besides the foot the scan held and was left out (a floor fragment, the other
+    /// foot), in words.
+    pub left_out: Option<String>,
+    /// Faces added to close an open sole (marked [`FILL_ATTRIBUTE`]).
+    pub fill_faces: usize,
 }
 
 impl Sliced {
@@ -152,22 +171,63 @@ fn check_finite(mesh: &Mesh) -> Result<()> {
     Ok(())
 }
 
-/// Slices a raw foot scan: fits (or takes) the slice plane, moves the mesh into the
+/// Slices a raw foot scan: finds (or takes) the slice plane, moves the mesh into the
 /// canonical frame, cuts it at [`SliceOptions::height`] above its lowest point, caps the
 /// cut with cap faces facing +Z (marked in the `cap` mask; on OBJ output they follow
-/// FIND's UV convention) and keeps the largest component.
+/// FIND's UV convention), closes an open sole (marked `fill`) and keeps the largest
+/// component.
 ///
-/// Fails with a message saying what to change when the mesh has non-finite vertices, no
-/// open boundary and no plane was given, the plane does not meet the mesh, the height
-/// reaches the scan's own open boundary, or the cut loops are degenerate or cross.
+/// Without a plane, a scan with `cap` faces (an already sliced one) is cut from their
+/// boundary, and any other from what [`crate::foot::locate`] finds: the open leg cut of a
+/// Foot3D scan, the flat one of a retail scan, or — for a standing scan closed at the top —
+/// the floor under its open or flat sole. Corners a writer split are welded first; pieces
+/// that are not this foot (a floor fragment, the other foot) are left out.
+///
+/// Fails with a message saying what to change when the mesh has non-finite vertices, is
+/// not a foot, the plane does not meet the mesh, the height reaches the scan's own open
+/// boundary, the cut loops are degenerate or cross, or the result is not a foot.
 pub fn slice(mesh: &Mesh, options: &SliceOptions) -> Result<Sliced> {
     check_finite(mesh)?;
     let tol = options.tolerance;
-    let (plane, source, loop_vertices) = match options.plane {
-        Some(p) => (Plane::new(p.point, p.normal)?, PlaneSource::Given, Vec::new()),
-        None => plane::scan_plane(mesh)?,
+    let mut work = mesh.clone();
+    work.weld_coincident();
+    let has_cap = work.face_mask(CAP_ATTRIBUTE).is_some_and(|c| c.iter().any(|&x| x));
+    // The plane, where it came from, how far below it an open top reaches, and the foot.
+    let mut located = None;
+    let mut left_out = None;
+    let (plane, source, reach) = match options.plane {
+        Some(p) => (Plane::new(p.point, p.normal)?, PlaneSource::Given, 0.0),
+        None if has_cap || !crate::mesh::boundary_loops(&work).is_empty() && !is_foot_like(&work) => {
+            let (p, source, lp) = plane::scan_plane(&work)?;
+            let reach =
+                lp.iter().map(|&v| p.distance(work.positions[v as usize].as_dvec3())).fold(0.0, f64::min);
+            (p, source, reach)
+        }
+        None => {
+            let (foot, survey) = crate::foot::locate(&work, options.foot)?;
+            if foot.faces.len() < work.faces.len() {
+                let mut keep = vec![false; work.faces.len()];
+                for &f in &foot.faces {
+                    keep[f as usize] = true;
+                }
+                work.retain_faces(&keep);
+                work.remove_unreferenced_vertices();
+            }
+            left_out = survey.others_text();
+            if let Some(other) = survey.feet.first() {
+                let also = format!("the {} foot", other.side());
+                left_out = Some(left_out.map_or(also.clone(), |t| format!("{also}, {t}")));
+            }
+            let found = match (&foot.top, &foot.leg) {
+                (Top::Open, Some(leg)) => (leg.plane, PlaneSource::OpenBoundary, leg.reach),
+                (Top::Flat, Some(leg)) => (leg.plane, PlaneSource::FlatCut, 0.0),
+                _ => (crate::foot::plane_at(&foot, foot.height), PlaneSource::Sole, 0.0),
+            };
+            located = Some(foot);
+            found
+        }
     };
-    let (lo, hi) = mesh
+    let (lo, hi) = work
         .positions
         .iter()
         .map(|p| plane.distance(p.as_dvec3()))
@@ -179,9 +239,26 @@ pub fn slice(mesh: &Mesh, options: &SliceOptions) -> Result<Sliced> {
         ))
         .with_fix("check the plane's point and normal (the normal points away from the foot)"));
     }
-    let rot = frame::plane_frame(mesh, &plane)?;
-    let mut m = mesh.clone();
+    let rot = match (&located, source) {
+        // Closed at the top: the foot's own frame (up from the sole, heel → toe along the
+        // footprint), the top's centre at the origin.
+        (Some(foot), PlaneSource::Sole) => {
+            Frame { rotation: foot.frame.rotation, translation: -(foot.frame.rotation * plane.point) }
+        }
+        _ => frame::plane_frame(&work, &plane)?,
+    };
+    let mut m = work;
     rot.transform_mesh(&mut m);
+    // An open sole (a standing scan's): closed from below before the cut (which may cross
+    // it), the faces marked as fill.
+    let mut fill_faces = 0;
+    if let (true, Some(foot)) = (options.fill_sole, &located) {
+        if let (Sole::Open, Some(floor)) = (foot.sole, &foot.floor) {
+            let floor =
+                Plane { point: rot.apply(floor.plane.point), normal: rot.rotation * floor.plane.normal };
+            fill_faces = fill_open_sole(&mut m, &floor);
+        }
+    }
     let lowest = m.positions.iter().map(|p| p.z as f64).filter(|&z| z < -tol).fold(f64::INFINITY, f64::min);
     if !lowest.is_finite() {
         return Err(Error::invalid_data(
@@ -201,7 +278,7 @@ pub fn slice(mesh: &Mesh, options: &SliceOptions) -> Result<Sliced> {
         _ => lowest,
     };
     // The scan's top: its open boundary (non-planar in a real scan), or the plane itself.
-    let top = loop_vertices.iter().map(|&v| m.positions[v as usize].z as f64).fold(0.0f64, f64::min);
+    let top = reach.min(0.0);
     let h = match options.height {
         Some(hh) if !(hh.is_finite() && hh > 0.0) => {
             return Err(Error::invalid_argument(format!(
@@ -258,5 +335,83 @@ pub fn slice(mesh: &Mesh, options: &SliceOptions) -> Result<Sliced> {
         cap: report,
         dropped_components,
         dropped_faces,
+        convention: located.as_ref().map(|f| f.convention()),
+        side: located.as_ref().map(|f| f.side()),
+        left_out,
+        fill_faces,
     })
+    .and_then(|s| {
+        check_result(&s)?;
+        Ok(s)
+    })
+}
+
+/// Whether `mesh` is foot-sized (10–45 cm across): the geometry is asked to place only
+/// feet; anything else with an open boundary is cut from its longest loop as before.
+fn is_foot_like(mesh: &Mesh) -> bool {
+    let e = crate::units::extent(mesh);
+    (0.1..=0.6).contains(&e)
+}
+
+/// Closes the open sole of a sliced mesh standing on `floor` (normal pointing away from
+/// the foot): every boundary loop within [`SOLE_OPENING_HEIGHT`] of the floor (the outline
+/// of the sole, the openings under the toes) is filled from below. Returns the faces added;
+/// a loop whose outline crosses itself seen from below is left open.
+fn fill_open_sole(mesh: &mut Mesh, floor: &Plane) -> usize {
+    let mut added = 0;
+    for lp in crate::mesh::boundary_loops(mesh) {
+        let low =
+            lp.iter().all(|&v| -floor.distance(mesh.positions[v as usize].as_dvec3()) < SOLE_OPENING_HEIGHT);
+        if low && lp.len() >= 3 {
+            added += fill::fill_from_below(mesh, &lp, floor.normal).unwrap_or(0);
+        }
+    }
+    added
+}
+
+/// How far above the floor an opening of a standing scan may reach and still be the part of
+/// the sole the scanner never saw, metres.
+pub const SOLE_OPENING_HEIGHT: f64 = 0.04;
+
+/// Refuses a result that is not a foot: the length along +X outside 10–45 cm, a breadth
+/// outside a fifth to two thirds of it, or a cap (where the leg was) that is not over the
+/// back half of the foot or spans most of its length (a tube of leg, a foot cut lengthwise).
+fn check_result(s: &Sliced) -> Result<()> {
+    let m = &s.mesh;
+    let (lo, hi) = m.bounds().unwrap_or_default();
+    let (length, breadth) = ((hi.x - lo.x) as f64, (hi.y - lo.y) as f64);
+    let read = match (&s.convention, s.plane_source) {
+        (Some(c), _) => format!(" (the scan was read as: {c})"),
+        (None, source) => format!(" (slice plane from {})", source.name()),
+    };
+    let fix = "give the slice plane with --plane px,py,pz,nx,ny,nz (normal up the leg)";
+    if !(crate::foot::locate::LENGTH_RANGE.0..=crate::foot::locate::LENGTH_RANGE.1).contains(&length)
+        || !(0.2 * length..=0.67 * length).contains(&breadth)
+    {
+        return Err(Error::invalid_data(format!(
+            "the sliced result is not a foot: it is {:.0} mm long and {:.0} mm wide along the canonical X and Y{read}",
+            length * 1e3,
+            breadth * 1e3
+        ))
+        .with_fix(fix));
+    }
+    if let Some(cap) = m.face_mask(CAP_ATTRIBUTE) {
+        let xs: Vec<f32> =
+            (0..m.faces.len()).filter(|&f| cap[f]).flat_map(|f| m.triangle(f).map(|p| p.x)).collect();
+        if !xs.is_empty() {
+            let (c0, c1) = xs.iter().fold((f32::MAX, f32::MIN), |(a, b), &x| (a.min(x), b.max(x)));
+            let centre = xs.iter().sum::<f32>() / xs.len() as f32;
+            let behind = (centre - lo.x) as f64 / length;
+            let span = (c1 - c0) as f64 / length;
+            if behind > 0.55 || span > 0.7 {
+                return Err(Error::invalid_data(format!(
+                    "the sliced result is not a foot: its cut (where the leg was) spans {:.0} % of its length, centred {:.0} % of the way along it, where a foot's ankle is over the heel{read}",
+                    100.0 * span,
+                    100.0 * behind
+                ))
+                .with_fix(fix));
+            }
+        }
+    }
+    Ok(())
 }

@@ -1,40 +1,10 @@
-//! Planes, boundary loops and the least-squares plane of the scan's open shin boundary.
+//! The scan's slice plane: the least-squares plane ([`fit_loop_plane`]) of its open shin
+//! boundary, or of the boundary of its cap faces.
 
 use crate::error::{Error, Result};
+pub use crate::geometry::plane::{fit_loop_plane, surface_centroid, Plane};
 use crate::mesh::{Mesh, CAP_ATTRIBUTE};
-use glam::{DMat3, DVec3};
-
-/// An oriented plane: a point on it (its centre) and a unit normal. In the slicing
-/// functions the normal points away from the foot (towards the leg): the part of the mesh
-/// on the side the normal points to is cut off.
-#[derive(Debug, Clone, Copy, PartialEq)]
-pub struct Plane {
-    /// A point on the plane; for a fitted plane, the length-weighted centroid of the loop.
-    pub point: DVec3,
-    /// Unit normal, pointing away from the foot.
-    pub normal: DVec3,
-}
-
-impl Plane {
-    /// A plane through `point` with normal `normal` (normalised here). Fails for a zero or
-    /// non-finite normal or a non-finite point.
-    pub fn new(point: DVec3, normal: DVec3) -> Result<Plane> {
-        if !point.is_finite() || !normal.is_finite() || normal.length() < 1e-12 {
-            return Err(Error::invalid_argument(format!(
-                "the plane ({:?}, normal {:?}) needs a finite point and a non-zero finite normal",
-                point.to_array(),
-                normal.to_array()
-            ))
-            .with_fix("give px,py,pz,nx,ny,nz with a non-zero normal"));
-        }
-        Ok(Plane { point, normal: normal.normalize() })
-    }
-
-    /// Signed distance of `p` from the plane (positive on the side the normal points to).
-    pub fn distance(&self, p: DVec3) -> f64 {
-        (p - self.point).dot(self.normal)
-    }
-}
+use glam::DVec3;
 
 /// The boundary loops of `mesh` ([`crate::mesh::boundary_loops`]) sorted longest by
 /// perimeter first.
@@ -53,73 +23,32 @@ pub fn loops_by_perimeter(mesh: &Mesh) -> Vec<Vec<u32>> {
     keyed.into_iter().map(|(_, l)| l).collect()
 }
 
-/// The least-squares plane through a closed polyline (the loop's edges weighted by length,
-/// so uneven sampling does not tilt it): centre at the length-weighted centroid, normal
-/// the direction of least spread, not yet oriented. Fails for fewer than three points or
-/// a loop with no spread in two directions (all points on a line).
-pub fn fit_loop_plane(points: &[DVec3]) -> Result<Plane> {
-    let n = points.len();
-    if n < 3 {
-        return Err(Error::invalid_data(format!("a boundary loop of {n} vertices is degenerate")));
-    }
-    let mut total = 0.0;
-    let mut centre = DVec3::ZERO;
-    for i in 0..n {
-        let (a, b) = (points[i], points[(i + 1) % n]);
-        let w = (b - a).length();
-        total += w;
-        centre += w * 0.5 * (a + b);
-    }
-    if total <= 0.0 {
-        return Err(Error::invalid_data("a boundary loop has zero length (all its vertices coincide)"));
-    }
-    centre /= total;
-    // Second moments of each edge as a uniform segment: w (m mᵀ + d dᵀ / 12).
-    let mut c = [[0.0f64; 3]; 3];
-    for i in 0..n {
-        let (a, b) = (points[i] - centre, points[(i + 1) % n] - centre);
-        let w = (b - a).length();
-        let (m, d) = (0.5 * (a + b), b - a);
-        for r in 0..3 {
-            for s in 0..3 {
-                c[r][s] += w * (m[r] * m[s] + d[r] * d[s] / 12.0);
-            }
-        }
-    }
-    // Eigenvalues in decreasing order: the normal is the axis of least spread.
-    let (vals, vecs) = crate::geometry::symmetric_eigen(DMat3::from_cols_array_2d(&c));
-    if vals.y <= 1e-9 * vals.x.max(1e-300) {
-        return Err(Error::invalid_data("a boundary loop is degenerate: its vertices lie on a line"));
-    }
-    Plane::new(centre, vecs.z_axis)
-}
-
 /// Where a fitted slice plane came from.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub enum PlaneSource {
     /// The plane was given.
     Given,
-    /// Fitted to the longest open boundary loop of the scan.
+    /// Fitted to the scan's open leg cut (the longest loop, for a mesh the geometry does not
+    /// read as a foot).
     OpenBoundary,
     /// The mesh was closed; fitted to the boundary of its `cap` faces.
     CapMask,
+    /// The flat cut that closes a retail scan's leg ([`crate::foot::cues`]).
+    FlatCut,
+    /// No leg cut: the plane across the top of a standing foot, up from its sole.
+    Sole,
 }
 
-/// Area-weighted centroid of a mesh's surface (the mean vertex when the area is zero).
-pub fn surface_centroid(mesh: &Mesh) -> DVec3 {
-    let mut total = 0.0;
-    let mut sum = DVec3::ZERO;
-    for f in 0..mesh.faces.len() {
-        let [a, b, c] = mesh.triangle(f).map(|p| p.as_dvec3());
-        let w = 0.5 * (b - a).cross(c - a).length();
-        total += w;
-        sum += w * (a + b + c) / 3.0;
-    }
-    if total > 0.0 {
-        sum / total
-    } else {
-        let n = mesh.positions.len().max(1) as f64;
-        mesh.positions.iter().map(|p| p.as_dvec3()).sum::<DVec3>() / n
+impl PlaneSource {
+    /// The name in the transform sidecar and in messages.
+    pub fn name(self) -> &'static str {
+        match self {
+            PlaneSource::Given => "given",
+            PlaneSource::OpenBoundary => "open boundary",
+            PlaneSource::CapMask => "cap faces",
+            PlaneSource::FlatCut => "flat leg cut",
+            PlaneSource::Sole => "sole",
+        }
     }
 }
 
@@ -152,30 +81,4 @@ pub fn scan_plane(mesh: &Mesh) -> Result<(Plane, PlaneSource, Vec<u32>)> {
         plane.normal = -plane.normal;
     }
     Ok((plane, source, lp))
-}
-
-#[cfg(test)]
-mod tests {
-    use super::*;
-
-    #[test]
-    fn tilted_circle_gives_its_plane_and_collinear_points_fail() {
-        let n = DVec3::new(0.3, -0.2, 0.9).normalize();
-        let u = n.any_orthonormal_vector();
-        let v = n.cross(u);
-        let c = DVec3::new(1.0, 2.0, 3.0);
-        // Uneven sampling must not tilt the plane.
-        let pts: Vec<DVec3> = (0..40)
-            .map(|i| {
-                let t = (i as f64 / 40.0).powi(2) * std::f64::consts::TAU;
-                c + 0.1 * (t.cos() * u + t.sin() * v)
-            })
-            .collect();
-        let p = fit_loop_plane(&pts).unwrap();
-        assert!(p.normal.dot(n).abs() > 1.0 - 1e-12);
-        assert!(p.distance(c).abs() < 1e-12);
-        let line: Vec<DVec3> = (0..5).map(|i| DVec3::X * i as f64).collect();
-        assert!(fit_loop_plane(&line).is_err());
-        assert!(fit_loop_plane(&line[..2]).is_err());
-    }
 }

@@ -124,6 +124,9 @@ pub struct Foot {
     pub top_point: Vec3,
     /// Normal of the closing half-space.
     pub top_normal: Vec3,
+    /// Radius of the fillet where the leg meets the closing half-space (0: a sharp, flat
+    /// cut; a few centimetres: the rounded top a surface reconstruction closes a scan with).
+    pub top_rounding: f32,
 }
 
 fn lerp(a: f32, b: f32, t: f32) -> f32 {
@@ -346,6 +349,7 @@ impl Foot {
             floor: f32::NEG_INFINITY,
             top_point: top.0,
             top_normal: top.1,
+            top_rounding: 0.0,
         }
     }
 
@@ -460,7 +464,7 @@ impl Foot {
         // Weight-bearing: flattened on the floor.
         d = d.max(self.floor - p.z);
         // The leg is closed a little above the cut.
-        d = d.max((p - self.top_point).dot(self.top_normal));
+        d = smax(d, (p - self.top_point).dot(self.top_normal), self.top_rounding);
         (d, part)
     }
 

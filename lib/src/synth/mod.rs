@@ -23,6 +23,7 @@ pub mod identity;
 pub mod mesher;
 pub mod pose;
 pub mod realism;
+pub mod scanner;
 pub mod sdf;
 pub mod template;
 pub mod texture;
@@ -30,6 +31,7 @@ pub mod texture;
 pub use dataset::{slice_dataset, write_dataset, DatasetOptions, DatasetSummary, KEYPOINT_LABELS};
 pub use identity::{sample_identity, template_identity, Identity, Sex, ToeType};
 pub use pose::{pose_code, JointAngles, Pose};
+pub use scanner::{Extras, Scanner};
 pub use template::{template, SOLE_ATTRIBUTE};
 pub use texture::TextureParams;
 
@@ -63,6 +65,8 @@ pub enum Placement {
     Random,
     /// The canonical frame itself (identity placement).
     Canonical,
+    /// Any orientation at all (a uniformly random rotation), ±50 mm: a scanner's own frame.
+    Any,
 }
 
 /// How to make one scan.
@@ -82,6 +86,10 @@ pub struct ScanOptions {
     pub max_holes: usize,
     /// Rigid placement.
     pub placement: Placement,
+    /// The scanner's convention: where the scan is open, closed or flat.
+    pub scanner: Scanner,
+    /// What else the file holds (a floor fragment, the other foot, a triangle soup).
+    pub extras: Extras,
 }
 
 impl Default for ScanOptions {
@@ -94,6 +102,8 @@ impl Default for ScanOptions {
             noise: (0.00003, 0.0001),
             max_holes: 0,
             placement: Placement::Loose,
+            scanner: Scanner::Shin,
+            extras: Extras::default(),
         }
     }
 }
@@ -205,6 +215,13 @@ pub struct ScanTruth {
     pub seed: u64,
     /// Generator version.
     pub generator_version: String,
+    /// The scanner's convention (absent, and so `shin`, in annotations written before it
+    /// was recorded).
+    #[serde(default)]
+    pub scanner: Scanner,
+    /// What else the file holds.
+    #[serde(default)]
+    pub extras: Extras,
 }
 
 /// A plane as point and normal.
@@ -268,17 +285,19 @@ pub(crate) fn leg_axis_point(length: f64, z: f64) -> DVec3 {
     p0 + d * ((z - p0.z) / d.z)
 }
 
-/// Meshes the foot on a grid of spacing `h`, cuts it at `plane` (canonical) and keeps the
-/// largest piece.
-fn mesh_foot(foot: &Foot, plane: &Plane, h: f32, lo: Vec3, hi: Vec3) -> Result<Mesh> {
+/// Meshes the foot on a grid of spacing `h`, cuts it open at `plane` (canonical; `None`
+/// leaves the leg closed as the surface closes it) and keeps the largest piece.
+fn mesh_foot(foot: &Foot, plane: Option<&Plane>, h: f32, lo: Vec3, hi: Vec3) -> Result<Mesh> {
     let lo = lo - Vec3::splat(3.0 * h);
     let hi = hi + Vec3::splat(3.0 * h);
     let n = ((hi - lo) / h).ceil();
     let grid = mesher::Grid { origin: lo, h, n: [n.x as usize + 1, n.y as usize + 1, n.z as usize + 1] };
     let values = mesher::sample(&grid, &|p| foot.sdf(p));
     let mesh = mesher::extract(&grid, &values);
-    let cut = cut_below(&mesh, plane, (h as f64) * 0.02)?;
-    let mut m = cut.mesh;
+    let mut m = match plane {
+        Some(plane) => cut_below(&mesh, plane, (h as f64) * 0.02)?.mesh,
+        None => mesh,
+    };
     keep_largest(&mut m);
     Ok(m)
 }
@@ -395,32 +414,44 @@ pub fn scan(
     let az = rng.random_range(0.0..std::f64::consts::TAU);
     let n0 = rest_cut_normal();
     let axis = DVec3::new(az.cos(), az.sin(), 0.0);
-    let normal = glam::DQuat::from_axis_angle(axis, tilt.to_radians()) * n0;
+    // A retail scanner cuts across, parallel to its glass.
+    let normal = match options.scanner {
+        Scanner::FlatCut => DVec3::Z,
+        _ => glam::DQuat::from_axis_angle(axis, tilt.to_radians()) * n0,
+    };
+    let tilt = if options.scanner == Scanner::FlatCut { 0.0 } else { tilt };
     let point = leg_axis_point(l, height);
     let plane = Plane::new(point, normal)?;
-    // The leg is closed a little above the cut.
-    let top_pt = (point + normal * 0.006).as_vec3();
+    // An open leg is closed a little above the cut, which opens it; a closed one at the
+    // cut itself (flat for a retail scanner, rounded as a reconstruction closes it).
+    let open_top = matches!(options.scanner, Scanner::Shin | Scanner::Standing);
+    let top_pt = if open_top { point + normal * 0.006 } else { point }.as_vec3();
     let mut foot = Foot::new(identity, &pose.angles, (top_pt, normal.as_vec3()));
-    if pose.angles.weight_bearing {
+    if options.scanner == Scanner::StandingClosed {
+        foot.top_rounding = 0.03;
+    }
+    if pose.angles.weight_bearing || options.scanner.weight_bearing() {
         let lowest =
             foot.sole_points().iter().map(|&(b, p)| foot.pose_point(b, p).z).fold(f32::INFINITY, f32::min);
-        foot.floor = lowest + 0.0025;
+        let flattening = if options.scanner.weight_bearing() { scanner::FLATTENING } else { 0.0025 };
+        foot.floor = lowest + flattening;
     }
     let top_z = (point.z + 0.006 + 0.07) as f32;
     let (lo, hi) = bounds(&foot, top_z);
     // Spacing from a coarse pass: aim 30 % above the target, then decimate.
     let h0 = 0.004f32;
-    let coarse = mesh_foot(&foot, &plane, h0, lo, hi)?;
+    let cut = open_top.then_some(&plane);
+    let coarse = mesh_foot(&foot, cut, h0, lo, hi)?;
     let area = coarse.area();
     lap("coarse mesh", &mut timings);
     // Marching tetrahedra's faces per area scale as 1/h²: calibrate on the coarse pass.
     let density = coarse.faces.len() as f64 * (h0 as f64).powi(2) / area;
     let want = options.faces as f64 * OVERSHOOT;
     let mut h = ((density * area / want).sqrt() as f32).min(h0 * 1.5);
-    let mut fine = mesh_foot(&foot, &plane, h, lo, hi)?;
+    let mut fine = mesh_foot(&foot, cut, h, lo, hi)?;
     while fine.faces.len() < options.faces {
         h *= 0.95 * (fine.faces.len() as f32 / want as f32).sqrt();
-        fine = mesh_foot(&foot, &plane, h, lo, hi)?;
+        fine = mesh_foot(&foot, cut, h, lo, hi)?;
     }
     lap("fine mesh", &mut timings);
     let fine_faces = fine.faces.len();
@@ -468,6 +499,11 @@ pub fn scan(
         remove_bowties(&mut mesh);
         keep_largest(&mut mesh);
     }
+    if options.scanner.open_sole() {
+        scanner::open_sole(&mut mesh, foot.floor);
+        remove_bowties(&mut mesh);
+        keep_largest(&mut mesh);
+    }
     lap("parts, noise, holes", &mut timings);
     // Texture.
     let parts: Vec<u8> = if mesh.positions.len() == parts.len() {
@@ -499,6 +535,15 @@ pub fn scan(
             }
         }
         kp_canon.insert(lm.name.to_string(), (hit.point, best, bd, hit.distance_sq.sqrt()));
+    }
+    // What else the file holds, added after the keypoints were found on the foot alone.
+    if options.extras.floor_fragment {
+        let floor = if foot.floor.is_finite() { foot.floor } else { 0.0 };
+        let lowest = mesh.positions.iter().map(|p| p.z).fold(f32::INFINITY, f32::min);
+        scanner::add_floor_fragment(&mut mesh, floor.min(lowest));
+    }
+    if options.extras.both_feet {
+        scanner::add_mirrored_foot(&mut mesh, 0.04);
     }
     let canonical_positions = mesh.positions.clone();
     // Rigid placement.
@@ -552,7 +597,18 @@ pub fn scan(
         meshed_faces: fine_faces,
         seed,
         generator_version: VERSION.into(),
+        scanner: options.scanner,
+        extras: options.extras,
     };
+    let mut truth = truth;
+    let mut canonical_positions = canonical_positions;
+    if options.extras.soup {
+        let (first, old) = scanner::to_soup(&mut mesh);
+        for k in truth.keypoints.values_mut() {
+            k.nearest_vertex = first[k.nearest_vertex as usize];
+        }
+        canonical_positions = old.iter().map(|&v| canonical_positions[v as usize]).collect();
+    }
     lap("keypoints, placement", &mut timings);
     Ok(Scan { mesh, truth, canonical_positions, timings })
 }
@@ -582,6 +638,24 @@ fn placement(rng: &mut StdRng, mode: Placement) -> DMat4 {
             rng.random_range(-15f64..15.0).to_radians(),
             rng.random_range(-15f64..15.0).to_radians(),
         ),
+        Placement::Any => {
+            // A uniformly random rotation: a random unit quaternion (Shoemake's method).
+            let (u1, u2, u3): (f64, f64, f64) = (rng.random(), rng.random(), rng.random());
+            let tau = std::f64::consts::TAU;
+            let (a, b) = ((1.0 - u1).sqrt(), u1.sqrt());
+            let q = glam::DQuat::from_xyzw(
+                a * (tau * u2).sin(),
+                a * (tau * u2).cos(),
+                b * (tau * u3).sin(),
+                b * (tau * u3).cos(),
+            );
+            let t = DVec3::new(
+                rng.random_range(-0.05..0.05),
+                rng.random_range(-0.05..0.05),
+                rng.random_range(-0.05..0.05),
+            );
+            return DMat4::from_rotation_translation(q.normalize(), t);
+        }
     };
     let t = DVec3::new(
         rng.random_range(-0.05..0.05),

@@ -36,6 +36,7 @@ pub fn template(faces: usize, height: f64) -> Result<Mesh> {
         noise: (0.0, 0.0),
         max_holes: 0,
         placement: Placement::Canonical,
+        ..ScanOptions::default()
     };
     let texture = sample_texture(&mut rand::rngs::StdRng::seed_from_u64(0));
     let s = scan(&template_identity(), &texture, &Pose::t_pose(), &options, 0)?;

@@ -287,6 +287,22 @@ pub fn read_mesh(path: &Path, format: Option<MeshFormat>) -> Result<Mesh> {
     Ok(mesh)
 }
 
+/// `--foot`: which foot of a scan that holds both.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, clap::ValueEnum)]
+pub enum FootArg {
+    Left,
+    Right,
+}
+
+/// The library's choice for `--foot` (absent: the only foot, two refused).
+pub fn foot_choice(f: Option<FootArg>) -> find::foot::FootChoice {
+    match f {
+        None => find::foot::FootChoice::Only,
+        Some(FootArg::Left) => find::foot::FootChoice::Left,
+        Some(FootArg::Right) => find::foot::FootChoice::Right,
+    }
+}
+
 /// `--units`: the length units of an input scan, the same flag in every tool where scans
 /// come in (`find::units`).
 #[derive(Debug, Clone, clap::Args)]

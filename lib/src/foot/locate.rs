@@ -1,0 +1,522 @@
+//! Where the foot is in a mesh, from its geometry alone: the leg axis, the sole plane,
+//! heel → toe, left or right, for a scan in any placement and any of the conventions
+//! scanners write.
+//!
+//! 1. **Pieces.** Corners at bit-identical positions are welded (a triangle soup has no
+//!    edges to follow otherwise); the connected pieces are classified ([`super::bodies`]):
+//!    feet, floor sheets, fragments. One or two feet are located; the rest is reported.
+//! 2. **Cues** ([`super::cues`]): the foot's open boundary loops and flat regions, each a
+//!    plane with the body on one side. A *leg cut* is a cue where the body ends (nothing
+//!    beyond it), roughly round (at most [`LEG_ELONGATION`] long for its width), 3–25 cm
+//!    across, with the foot reaching out beyond it (less than [`SOLE_INSIDE`] of the
+//!    surface over it) and at least 5 cm below it. A *sole* is a cue where the body ends
+//!    that is 12–45 cm long and at least [`SOLE_ELONGATION`] times as long as it is wide,
+//!    with the foot standing over it (at least [`SOLE_INSIDE`] of the surface over its
+//!    extent) and rising at least 4 cm above it: the outline of a sole the scanner never
+//!    saw, or a sole pressed flat on its glass.
+//! 3. **Up.** +Z is the leg cut's normal when there is one (FIND's canonical frame: the
+//!    slice plane's normal), else the sole's. With neither, the support plane of the
+//!    surface that looks most like a sole is searched for over 1,000 directions
+//!    ([`search_sole`]): the plane under the surface whose contact patch (within 6 mm) is
+//!    long and narrow like a footprint and has the highest part of the foot (the ankle)
+//!    over one end of it.
+//! 4. **Heel → toe.** With a leg cut, +X is the projection onto its plane of the vector from
+//!    its centre to the surface's centroid (the ankle sits over the heel; `find-slice`'s
+//!    frame); otherwise the long axis of the footprint (the surface within 5 cm of the
+//!    lowest point), pointing away from the highest part (the ankle, over the heel).
+//! 5. **Side.** Left or right from the arch and the hallux ([`super::side`]).
+//! 6. **A foot?** The result is refused unless its length is 10–45 cm and its breadth a
+//!    fifth to two thirds of it, with the measured extents in the message.
+
+use glam::{DMat3, DVec2, DVec3, Vec3};
+
+use super::bodies::{bodies, submesh, Body, BodyKind};
+use super::cues::{self, Cue, CueKind};
+use super::side::side_score;
+use crate::error::{Error, Result};
+use crate::geometry::{Frame, Plane};
+use crate::mesh::Mesh;
+
+/// How the scan ends at the leg.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Top {
+    /// Open: the scanner's cut (Foot3D's scans).
+    Open,
+    /// Closed flat (retail scanners).
+    Flat,
+    /// Closed without a flat cut (a rounded top), or no leg cut found.
+    Closed,
+}
+
+/// What the scan has under the foot.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Sole {
+    /// A scanned sole (a foot scanned in the air).
+    Surface,
+    /// A sole pressed flat on the scanner's glass.
+    Flat,
+    /// No sole: the foot stood on the floor, the scan is open there.
+    Open,
+}
+
+/// Which foot to take when a mesh holds two.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+pub enum FootChoice {
+    /// The only foot; two feet are refused, naming the choice.
+    #[default]
+    Only,
+    /// The left one.
+    Left,
+    /// The right one.
+    Right,
+}
+
+/// A foot found in a mesh.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Located {
+    /// The faces of the input mesh that make this foot.
+    pub faces: Vec<u32>,
+    /// Input → canonical: +Z up (the leg cut's normal, else the sole's), +X heel → toe,
+    /// +Y = Z × X; x = 0 at the back of the heel, y = 0 mid-footprint, z = 0 at the lowest
+    /// point. Rigid (no mirroring): a right foot has its medial side at +Y.
+    pub frame: Frame,
+    /// Whether it is a right foot.
+    pub right: bool,
+    /// The side evidence ([`super::side::side_score`], metres; its size is the confidence).
+    pub side_score: f64,
+    /// How the scan ends at the leg.
+    pub top: Top,
+    /// What it has under the foot.
+    pub sole: Sole,
+    /// The leg cut's cue (input coordinates).
+    pub leg: Option<Cue>,
+    /// The sole's cue (input coordinates).
+    pub floor: Option<Cue>,
+    /// Length along +X of the part within 10 cm of the floor, metres.
+    pub length: f64,
+    /// Breadth along +Y of that part, metres.
+    pub breadth: f64,
+    /// Height along +Z, metres.
+    pub height: f64,
+    /// What the up direction came from.
+    pub up_from: &'static str,
+}
+
+impl Located {
+    /// The scan's convention in words, as messages give it.
+    pub fn convention(&self) -> String {
+        let top = match self.top {
+            Top::Open => "open at the leg",
+            Top::Flat => "cut flat and closed at the leg",
+            Top::Closed => "closed at the top",
+        };
+        match self.sole {
+            Sole::Surface => top.to_string(),
+            Sole::Flat => format!("standing, sole pressed flat, {top}"),
+            Sole::Open => format!("standing, open at the sole, {top}"),
+        }
+    }
+
+    /// `left` or `right`.
+    pub fn side(&self) -> &'static str {
+        if self.right {
+            "right"
+        } else {
+            "left"
+        }
+    }
+}
+
+/// Everything in a mesh: the feet found, and the pieces that are not feet.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Survey {
+    /// The feet, left first.
+    pub feet: Vec<Located>,
+    /// The other pieces: what they are, their face count and area (m²).
+    pub others: Vec<(BodyKind, usize, f64)>,
+}
+
+impl Survey {
+    /// The pieces that are not feet, in words (`1 floor fragment (1,200 faces), 3 fragments`).
+    pub fn others_text(&self) -> Option<String> {
+        if self.others.is_empty() {
+            return None;
+        }
+        let mut parts = Vec::new();
+        for kind in [BodyKind::Floor, BodyKind::Fragment] {
+            let of: Vec<_> = self.others.iter().filter(|o| o.0 == kind).collect();
+            if !of.is_empty() {
+                let faces: usize = of.iter().map(|o| o.1).sum();
+                parts.push(format!(
+                    "{} {}{} ({faces} faces)",
+                    of.len(),
+                    kind.name(),
+                    if of.len() > 1 { "s" } else { "" }
+                ));
+            }
+        }
+        Some(parts.join(", "))
+    }
+}
+
+/// A leg cut is at most this many times as long as it is wide.
+pub const LEG_ELONGATION: f64 = 2.2;
+/// A sole is at least this many times as long as it is wide.
+pub const SOLE_ELONGATION: f64 = 1.8;
+/// The share of the surface over a sole's extent that tells a sole from a leg cut.
+pub const SOLE_INSIDE: f64 = 0.7;
+/// Feet are 10–45 cm long.
+pub const LENGTH_RANGE: (f64, f64) = (0.10, 0.45);
+/// Surface samples each foot is judged on.
+const SAMPLES: usize = 20_000;
+
+/// The body lies on one side of the cue: the cue is where it ends.
+fn is_extreme(c: &Cue) -> bool {
+    c.outside < 0.02
+}
+
+fn is_leg(c: &Cue) -> bool {
+    is_extreme(c)
+        && (0.03..=0.25).contains(&c.major)
+        && c.major <= LEG_ELONGATION * c.minor
+        && c.depth >= 0.05
+        && c.inside < SOLE_INSIDE
+}
+
+fn is_sole(c: &Cue) -> bool {
+    is_extreme(c)
+        && (0.12..=0.45).contains(&c.major)
+        && c.major >= SOLE_ELONGATION * c.minor
+        && c.depth >= 0.04
+        && c.inside >= SOLE_INSIDE
+}
+
+/// Every foot in `mesh` (metres, any placement), and what else it holds. Fails when no
+/// piece is a foot (with the measured extents), or a foot's frame cannot be found.
+pub fn survey(mesh: &Mesh) -> Result<Survey> {
+    if mesh.faces.is_empty() {
+        return Err(Error::invalid_data("the mesh has no faces").with_fix("give a triangle mesh of a foot"));
+    }
+    if let Some(i) = mesh.positions.iter().position(|p| !p.is_finite()) {
+        return Err(Error::invalid_data(format!("vertex {i} has a non-finite coordinate"))
+            .with_fix("remove or repair the NaN/infinite vertices"));
+    }
+    let first = crate::mesh::coincident_vertices(&mesh.positions);
+    let welded =
+        Mesh::new(mesh.positions.clone(), mesh.faces.iter().map(|t| t.map(|v| first[v as usize])).collect());
+    let pieces = bodies(&welded);
+    let mut feet = Vec::new();
+    let mut others = Vec::new();
+    let mut refusal = None;
+    for b in pieces {
+        if b.kind != BodyKind::Foot {
+            others.push((b.kind, b.faces.len(), b.area));
+            continue;
+        }
+        if feet.len() == 2 {
+            others.push((BodyKind::Fragment, b.faces.len(), b.area));
+            continue;
+        }
+        match locate_body(&welded, &b) {
+            Ok(l) => feet.push(l),
+            // A large piece that is not a foot (a platform, a second object) is set aside;
+            // the first refusal is what a mesh without any foot reports.
+            Err(e) => {
+                refusal.get_or_insert(e);
+                others.push((BodyKind::Fragment, b.faces.len(), b.area));
+            }
+        }
+    }
+    if feet.is_empty() {
+        return Err(
+            refusal.unwrap_or_else(|| Error::invalid_data("the mesh has no piece that could be a foot"))
+        );
+    }
+    feet.sort_by_key(|f| f.right);
+    Ok(Survey { feet, others })
+}
+
+/// The one foot in `mesh` (or the one `choice` names when it holds both), with
+/// [`survey`]'s other pieces.
+pub fn locate(mesh: &Mesh, choice: FootChoice) -> Result<(Located, Survey)> {
+    let mut s = survey(mesh)?;
+    let pick = match (choice, s.feet.len()) {
+        (FootChoice::Only, 1) => 0,
+        (FootChoice::Only, _) => {
+            let sides: Vec<&str> = s.feet.iter().map(Located::side).collect();
+            return Err(Error::invalid_data(format!(
+                "the mesh holds two feet ({} and {})",
+                sides[0], sides[1]
+            ))
+            .with_fix("choose one with --foot left or --foot right"));
+        }
+        (FootChoice::Left | FootChoice::Right, _) => {
+            let right = choice == FootChoice::Right;
+            match s.feet.iter().position(|f| f.right == right) {
+                Some(i) => i,
+                None if s.feet.len() == 1 => {
+                    return Err(Error::invalid_data(format!(
+                        "the mesh holds one foot, a {} one, not a {} one",
+                        s.feet[0].side(),
+                        if right { "right" } else { "left" }
+                    ))
+                    .with_fix("leave out --foot (or give --side if the side was misread)"))
+                }
+                None => {
+                    return Err(Error::invalid_data(format!(
+                        "the mesh holds two feet, both read as {}",
+                        s.feet[0].side()
+                    ))
+                    .with_fix("split the file into one foot each"))
+                }
+            }
+        }
+    };
+    let foot = s.feet.remove(pick);
+    Ok((foot, s))
+}
+
+/// Locates the foot made of `body`'s faces of `welded`.
+fn locate_body(welded: &Mesh, body: &Body) -> Result<Located> {
+    let m = submesh(welded, &body.faces);
+    let samples: Vec<DVec3> =
+        m.sample_surface_points(SAMPLES, 0x0f00_7f3a).iter().map(|p| p.as_dvec3()).collect();
+    if samples.is_empty() {
+        return Err(
+            Error::invalid_data("the mesh has no surface area").with_fix("give a triangle mesh of a foot")
+        );
+    }
+    let mut all = cues::loops(&m, &samples);
+    all.extend(cues::flats(&m, &samples));
+    // The foot spreads out below a leg cut: of two candidates (a heel patch on glass looks
+    // like a cut from below), the one with the longer far side.
+    let leg = all.iter().filter(|c| is_leg(c)).max_by(|a, b| a.far_major.total_cmp(&b.far_major)).cloned();
+    let floor = all
+        .iter()
+        .filter(|c| is_sole(c) && leg.as_ref().is_none_or(|l| l.plane.normal.dot(c.plane.normal) < 0.0))
+        .max_by(|a, b| a.area.total_cmp(&b.area))
+        .cloned();
+    let (z, up_from) = match (&leg, &floor) {
+        (Some(l), _) => {
+            (l.plane.normal, if l.kind == CueKind::Loop { "the open leg cut" } else { "the flat leg cut" })
+        }
+        (None, Some(f)) => {
+            (-f.plane.normal, if f.kind == CueKind::Loop { "the open sole" } else { "the flat sole" })
+        }
+        (None, None) => (
+            search_sole(&samples).ok_or_else(|| {
+                not_a_foot(&body.extents, "it has no leg cut, no sole and no footprint-like underside")
+            })?,
+            "the support plane under the footprint",
+        ),
+    };
+    let x = heel_to_toe(&samples, z, leg.as_ref().map(|l| l.plane.point))
+        .ok_or_else(|| not_a_foot(&body.extents, "heel and toes cannot be told apart"))?;
+    let y = z.cross(x);
+    let rotation = DMat3::from_cols(x, y, z).transpose();
+    let mut local: Vec<DVec3> = samples.iter().map(|s| rotation * *s).collect();
+    let zmin = local.iter().map(|p| p.z).fold(f64::MAX, f64::min);
+    let low: Vec<DVec3> = local.iter().copied().filter(|p| p.z < zmin + 0.1).collect();
+    let (x0, x1) = super::extent(&low, |p| p.x);
+    let (y0, y1) = super::extent(&low, |p| p.y);
+    let origin = DVec3::new(x0, 0.5 * (y0 + y1), zmin);
+    for p in &mut local {
+        *p -= origin;
+    }
+    let height = local.iter().map(|p| p.z).fold(0.0, f64::max);
+    let (length, breadth) = (x1 - x0, y1 - y0);
+    if !(LENGTH_RANGE.0..=LENGTH_RANGE.1).contains(&length)
+        || !(0.2 * length..=0.67 * length).contains(&breadth)
+    {
+        return Err(not_a_foot(
+            &body.extents,
+            &format!(
+                "read as a foot it would be {:.0} mm long and {:.0} mm wide (a foot is {:.0}–{:.0} mm long and a fifth to two thirds as wide)",
+                length * 1e3,
+                breadth * 1e3,
+                LENGTH_RANGE.0 * 1e3,
+                LENGTH_RANGE.1 * 1e3
+            ),
+        ));
+    }
+    let score = side_score(&local);
+    let top = match &leg {
+        Some(l) if l.kind == CueKind::Loop => Top::Open,
+        Some(_) => Top::Flat,
+        None => Top::Closed,
+    };
+    let sole = match &floor {
+        Some(f) if f.kind == CueKind::Loop => Sole::Open,
+        Some(_) => Sole::Flat,
+        None => Sole::Surface,
+    };
+    let faces_in_input = body.faces.clone();
+    let frame = Frame { rotation, translation: -origin };
+    let map_cue = |c: Option<Cue>| {
+        // Vertex indices of the sub-mesh are not the input's: keep the geometry only.
+        c.map(|mut c| {
+            c.vertices.clear();
+            c.faces.clear();
+            c
+        })
+    };
+    Ok(Located {
+        faces: faces_in_input,
+        frame,
+        right: score > 0.0,
+        side_score: score,
+        top,
+        sole,
+        leg: map_cue(leg),
+        floor: map_cue(floor),
+        length,
+        breadth,
+        height,
+        up_from,
+    })
+}
+
+fn not_a_foot(extents: &[f64; 3], why: &str) -> Error {
+    let size = extents[0];
+    let fix = if size > 5.0 {
+        "it looks like millimetres or centimetres: pass --units mm or --units cm".to_string()
+    } else if size < 0.05 {
+        "check the units (a foot is about 0.25 m long in metres)".to_string()
+    } else {
+        "give a scan of one foot (or, for a foot the geometry cannot place, --plane or --frame canonical)"
+            .to_string()
+    };
+    Error::invalid_data(format!(
+        "the mesh is not a foot as far as its geometry tells: {why} (its piece is {:.0} × {:.0} × {:.0} mm)",
+        extents[0] * 1e3,
+        extents[1] * 1e3,
+        extents[2] * 1e3
+    ))
+    .with_fix(fix)
+}
+
+/// Points on the plane across `z`, in a basis `(u, v)` of it.
+fn basis(z: DVec3) -> (DVec3, DVec3) {
+    let u = z.any_orthonormal_vector();
+    (u, z.cross(u))
+}
+
+/// The principal direction (unit, 2D) of `points`, and their centroid.
+fn principal(points: &[DVec2]) -> Option<(DVec2, DVec2)> {
+    if points.len() < 3 {
+        return None;
+    }
+    let m = points.iter().copied().sum::<DVec2>() / points.len() as f64;
+    let (mut a, mut b, mut c) = (0.0, 0.0, 0.0);
+    for p in points {
+        let d = *p - m;
+        a += d.x * d.x;
+        b += d.y * d.y;
+        c += d.x * d.y;
+    }
+    let t = 0.5 * (2.0 * c).atan2(a - b);
+    Some((DVec2::new(t.cos(), t.sin()), m))
+}
+
+/// +X for up `z`: from the leg's centre towards the centroid (with a leg cut), else along
+/// the footprint's long axis away from the highest part. `None` when neither decides.
+fn heel_to_toe(samples: &[DVec3], z: DVec3, leg_centre: Option<DVec3>) -> Option<DVec3> {
+    let centroid = samples.iter().copied().sum::<DVec3>() / samples.len() as f64;
+    if let Some(c) = leg_centre {
+        let d = centroid - c;
+        let along = d - d.dot(z) * z;
+        if along.length() > 0.01 {
+            return Some(along.normalize());
+        }
+    }
+    let h: Vec<f64> = samples.iter().map(|s| s.dot(z)).collect();
+    let (lo, hi) = h.iter().fold((f64::MAX, f64::MIN), |(lo, hi), &v| (lo.min(v), hi.max(v)));
+    let (u, v) = basis(z);
+    let flat = |s: &DVec3| DVec2::new(s.dot(u), s.dot(v));
+    let low: Vec<DVec2> = samples
+        .iter()
+        .zip(&h)
+        .filter(|(_, &t)| t < lo + 0.05f64.min(0.4 * (hi - lo)))
+        .map(|(s, _)| flat(s))
+        .collect();
+    let (dir, mid) = principal(&low)?;
+    let high: Vec<DVec2> =
+        samples.iter().zip(&h).filter(|(_, &t)| t > lo + 0.6 * (hi - lo)).map(|(s, _)| flat(s)).collect();
+    let top = high.iter().copied().sum::<DVec2>() / high.len().max(1) as f64;
+    let (a, b) = low.iter().fold((f64::MAX, f64::MIN), |(a, b), p| (a.min(p.dot(dir)), b.max(p.dot(dir))));
+    let t = (top - mid).dot(dir);
+    // The ankle stands over the back: at least a tenth of the length behind mid-foot.
+    if high.is_empty() || t.abs() < 0.1 * (b - a) {
+        return None;
+    }
+    let d = if t < 0.0 { dir } else { -dir };
+    Some((d.x * u + d.y * v).normalize())
+}
+
+/// The up direction of a foot with neither a leg cut nor a sole cue: over directions on a
+/// Fibonacci sphere, the support plane whose contact patch (the surface within 6 mm of it)
+/// is 12–45 cm long, at least [`SOLE_ELONGATION`] times as long as wide, with the highest
+/// part of the foot over one end of it (at least 12 % of its length off its middle), and
+/// with the most surface in contact. `None` when no direction qualifies.
+pub fn search_sole(samples: &[DVec3]) -> Option<DVec3> {
+    // Every fifth sample is enough to judge a direction.
+    let pts: Vec<DVec3> = samples.iter().step_by(5).copied().collect();
+    let n = 1000;
+    let golden = std::f64::consts::PI * (3.0 - 5f64.sqrt());
+    let mut best: Option<(usize, DVec3)> = None;
+    for i in 0..n {
+        let zc = 1.0 - 2.0 * (i as f64 + 0.5) / n as f64;
+        let r = (1.0 - zc * zc).sqrt();
+        let up = DVec3::new(r * (golden * i as f64).cos(), r * (golden * i as f64).sin(), zc);
+        let h: Vec<f64> = pts.iter().map(|p| p.dot(up)).collect();
+        let (lo, hi) = h.iter().fold((f64::MAX, f64::MIN), |(lo, hi), &v| (lo.min(v), hi.max(v)));
+        if hi - lo < 0.04 {
+            continue;
+        }
+        let (u, v) = basis(up);
+        let contact: Vec<DVec2> = pts
+            .iter()
+            .zip(&h)
+            .filter(|(_, &t)| t < lo + 0.006)
+            .map(|(p, _)| DVec2::new(p.dot(u), p.dot(v)))
+            .collect();
+        if best.is_some_and(|(c, _)| contact.len() <= c) {
+            continue;
+        }
+        let Some((dir, mid)) = principal(&contact) else { continue };
+        let across = DVec2::new(-dir.y, dir.x);
+        let span = |d: DVec2| {
+            let (a, b) =
+                contact.iter().fold((f64::MAX, f64::MIN), |(a, b), p| (a.min(p.dot(d)), b.max(p.dot(d))));
+            b - a
+        };
+        let (major, minor) = (span(dir), span(across));
+        if !(0.12..=0.45).contains(&major) || major < SOLE_ELONGATION * minor {
+            continue;
+        }
+        let high: Vec<DVec2> = pts
+            .iter()
+            .zip(&h)
+            .filter(|(_, &t)| t > lo + 0.6 * (hi - lo))
+            .map(|(p, _)| DVec2::new(p.dot(u), p.dot(v)))
+            .collect();
+        let top = high.iter().copied().sum::<DVec2>() / high.len().max(1) as f64;
+        if high.is_empty() || (top - mid).dot(dir).abs() < 0.12 * major {
+            continue;
+        }
+        best = Some((contact.len(), up));
+    }
+    best.map(|(_, up)| up)
+}
+
+/// The canonical points of the foot's samples (for tests and callers that refine).
+pub fn canonical(located: &Located, mesh: &Mesh) -> Vec<Vec3> {
+    mesh.positions.iter().map(|p| located.frame.apply(p.as_dvec3()).as_vec3()).collect()
+}
+
+/// The plane `z = height` of the canonical frame in input coordinates, normal up.
+pub fn plane_at(located: &Located, height: f64) -> Plane {
+    let inv = located.frame.rotation.transpose();
+    let point = inv * (DVec3::new(0.0, 0.0, height) - located.frame.translation);
+    Plane { point, normal: inv * DVec3::Z }
+}

@@ -1,0 +1,35 @@
+//! A foot found in a mesh from its geometry alone, whatever the scanner and the placement:
+//! the one home of "where is the foot, which way is up, heel → toe, left or right".
+//!
+//! Real scans come in several conventions: open at the shin (Foot3D's non-weight-bearing
+//! scans), standing and open at the sole (the scanner never saw it) with the top open or
+//! closed, closed with the leg cut flat (retail scanners), in any frame, sometimes with a
+//! piece of the floor or both feet in one file. [`survey`] finds every foot and says what
+//! else is there; [`locate`] the one foot a tool works on. `find-slice`, `find-measure`,
+//! `find-fit scan` and the Python package build on it.
+//!
+//! - [`bodies`]: the connected pieces, classified (feet, floor sheets, fragments);
+//! - [`cues`]: open boundary loops and flat regions as planes the body lies against;
+//! - [`locate`](mod@locate): the frame from the cues (or a search for the sole), the
+//!   convention, the plausibility check;
+//! - [`side`]: left or right from the arch and the hallux.
+
+pub mod bodies;
+pub mod cues;
+pub mod locate;
+pub mod side;
+
+pub use bodies::{Body, BodyKind};
+pub use cues::{Cue, CueKind};
+pub use locate::{locate, plane_at, survey, FootChoice, Located, Sole, Survey, Top};
+pub use side::{medial_is_positive_y, side_score};
+
+use glam::DVec3;
+
+/// Extremes of `points` along `axis` (`(MAX, MIN)` for no points).
+pub(crate) fn extent<'a>(
+    points: impl IntoIterator<Item = &'a DVec3>,
+    axis: impl Fn(&DVec3) -> f64,
+) -> (f64, f64) {
+    points.into_iter().map(axis).fold((f64::MAX, f64::MIN), |(lo, hi), v| (lo.min(v), hi.max(v)))
+}
