@@ -199,7 +199,13 @@ fn slice_template_lower_matches_trimesh_and_the_cap_convention() {
         .to_mask(masked.face_count(), "cap")
         .unwrap();
     masked.set_face_mask(CAP_ATTRIBUTE, &mask);
-    assert!(slice(&input, &SliceOptions::default()).unwrap_err().to_string().contains("no open boundary"));
+    // Without its mask, the template (closed, its ankle capped by a rounded fill) is placed
+    // by its geometry: up from the support plane under its sole, within 12° of its own +Z.
+    let unmasked = slice(&input, &SliceOptions::default()).unwrap();
+    assert_eq!(unmasked.plane_source, find::slice::PlaneSource::Sole);
+    let up = unmasked.frame.rotation.transpose() * DVec3::Z;
+    assert!(up.angle_between(DVec3::Z).to_degrees() < 12.0, "up {up:?}");
+    assert!(Topology::of(&unmasked.mesh).is_watertight());
     let d = slice(&masked, &SliceOptions::default()).unwrap();
     assert_eq!(d.plane_source, find::slice::PlaneSource::CapMask);
     assert!(Topology::of(&d.mesh).is_watertight());
@@ -365,7 +371,7 @@ fn slice_bad_input_fails_cleanly() {
     let mut sphere = find::shapes::cube_sphere(6);
     sphere.uvs = None;
     find::io::write_mesh(&closed, &sphere).unwrap();
-    fails_cleanly(&closed, &[], "no open boundary");
+    fails_cleanly(&closed, &[], "not a foot");
     fails_cleanly(&closed, &["--plane", "0,0,5,0,0,1", "--at-plane"], "does not meet the mesh");
     fails_cleanly(&closed, &["--plane", "0,0,-5,0,0,1", "--at-plane"], "does not meet the mesh");
     let open = dir.path().join("open.ply");

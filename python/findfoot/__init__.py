@@ -314,9 +314,11 @@ def procedural_scan(faces: int = 20000, *, seed: int = 0) -> Tuple[Mesh, np.ndar
 
 @dataclass
 class ScanFit:
-    """A model fitted to a scan: the mesh (on the scan, with vertex colours), the codes,
-    the registration (9 float32, row convention, in the scan's centred frame: ``centre`` is
-    added after it) and the mean surface distance after registration and after fitting."""
+    """A model fitted to a scan: the mesh (on the scan, with vertex colours), the same mesh
+    in the scan's canonical frame (``canonical``, what ``measure`` takes), the codes, the
+    registration (9 float32, row convention, in the scan's centred canonical frame:
+    ``centre`` is added after it), the side it was fitted as, how the scan was read
+    (``notes``) and the mean surface distance after registration and after fitting."""
 
     mesh: Mesh
     shape: np.ndarray
@@ -324,6 +326,9 @@ class ScanFit:
     texture: np.ndarray
     registration: np.ndarray
     centre: List[float]
+    canonical: Mesh
+    right: bool
+    notes: List[str]
     registered_mm: float
     fitted_mm: float
     seconds: float
@@ -414,19 +419,25 @@ class Model:
         samples: int = 5000,
         register_steps: int = 400,
         register_init: bool = True,
+        side: str = "auto",
         right: bool = False,
         smooth: float = 0.0,
         trim: float = 0.0,
         weight_prior: float = 0.0,
         seed: int = 0,
+        locate: bool = True,
+        partial: bool = True,
     ) -> ScanFit:
-        """Fits the model (frozen) to a scan in metres, anywhere (``find-fit scan``, the same
-        defaults): registration, then the codes by chamfer with Adam. ``right=True`` for a
-        right foot; ``trim`` for a partial scan, with ``weight_prior`` (e.g. 0.01) to keep
-        the codes of what the scan lacks among the trained feet."""
+        """Fits the model (frozen) to a scan in metres, anywhere and in any scanner's
+        convention (``find-fit scan``, the same defaults): the foot placed by its geometry
+        (``locate``), its side read from it (``side="auto"``; ``"left"``, ``"right"``, or
+        ``right=True``), registration, then the codes by chamfer with Adam, compared only
+        where the scan has surface (``partial``). ``trim`` for a partial scan, with
+        ``weight_prior`` (e.g. 0.01) to keep the codes of what the scan lacks among the
+        trained feet."""
         d = self._m.fit_scan(
-            template, scan, steps, lr, samples, register_steps, register_init, right, smooth, trim, weight_prior,
-            seed,
+            template, scan, steps, lr, samples, register_steps, register_init, "right" if right else side, smooth,
+            trim, weight_prior, seed, locate, partial,
         )
         d["log"] = json.loads(d["log"])
         return ScanFit(**d)

@@ -168,9 +168,11 @@ impl PyModel {
     }
 
     /// fit_scan(template, scan, steps=300, lr=0.01, samples=5000, register_steps=400,
-    /// register_init=True, right=False, smooth=0.0, trim=0.0, weight_prior=0.0, seed=0) -> dict
+    /// register_init=True, side="auto", smooth=0.0, trim=0.0, weight_prior=0.0, seed=0,
+    /// locate=True, partial=True) -> dict
     #[pyo3(signature = (template, scan, steps=300, lr=0.01, samples=5000, register_steps=400,
-        register_init=true, right=false, smooth=0.0, trim=0.0, weight_prior=0.0, seed=0))]
+        register_init=true, side="auto", smooth=0.0, trim=0.0, weight_prior=0.0, seed=0, locate=true,
+        partial=true))]
     #[allow(clippy::too_many_arguments)]
     fn fit_scan<'py>(
         &self,
@@ -182,19 +184,31 @@ impl PyModel {
         samples: usize,
         register_steps: usize,
         register_init: bool,
-        right: bool,
+        side: &str,
         smooth: f64,
         trim: f32,
         weight_prior: f64,
         seed: u64,
+        locate: bool,
+        partial: bool,
     ) -> PyResult<Bound<'py, PyDict>> {
+        let side = match side {
+            "auto" => find::measure::Side::Auto,
+            "left" => find::measure::Side::Left,
+            "right" => find::measure::Side::Right,
+            other => {
+                return Err(crate::bad(format!("side must be 'auto', 'left' or 'right', not {other:?}")))
+            }
+        };
         let options = ScanFitOptions {
             steps,
             lr,
             samples,
             register_steps,
             register_init,
-            right,
+            side,
+            locate,
+            partial,
             smooth,
             trim,
             weight_prior,
@@ -220,6 +234,9 @@ impl PyModel {
             .py_err()?;
         let d = fitted(py, &fit.codes, fit.mesh, &fit.registration)?;
         d.set_item("centre", fit.centre.to_array().to_vec())?;
+        d.set_item("canonical", PyMesh::of(fit.canonical))?;
+        d.set_item("right", fit.right)?;
+        d.set_item("notes", fit.notes)?;
         d.set_item("registered_mm", fit.registered * 1e3)?;
         d.set_item("fitted_mm", fit.fitted * 1e3)?;
         d.set_item("seconds", started.elapsed().as_secs_f64())?;

@@ -132,6 +132,7 @@ fn slice_mesh<'py>(
         tolerance,
         refine,
         keep_all_components: keep_all,
+        ..SliceOptions::default()
     };
     let m = &mesh.inner;
     crate::check_metres(m, "mesh")?;
@@ -140,14 +141,11 @@ fn slice_mesh<'py>(
     d.set_item("matrix", matrix_out(py, s.matrix()))?;
     d.set_item("plane_point", s.plane.point.to_array().to_vec())?;
     d.set_item("plane_normal", s.plane.normal.to_array().to_vec())?;
-    d.set_item(
-        "plane_source",
-        match s.plane_source {
-            slice::PlaneSource::Given => "given",
-            slice::PlaneSource::OpenBoundary => "open boundary",
-            slice::PlaneSource::CapMask => "cap faces",
-        },
-    )?;
+    d.set_item("plane_source", s.plane_source.name())?;
+    d.set_item("convention", s.convention.clone())?;
+    d.set_item("side", s.side)?;
+    d.set_item("left_out", s.left_out.clone())?;
+    d.set_item("fill_faces", s.fill_faces)?;
     d.set_item("cut_point", s.cut_plane.point.to_array().to_vec())?;
     d.set_item("cut_normal", s.cut_plane.normal.to_array().to_vec())?;
     d.set_item("height", s.height)?;
@@ -345,6 +343,7 @@ fn measure(
             "standing" => Loading::Standing,
             _ => return Err(bad(format!("loading must be 'unloaded' or 'standing', not '{loading}'"))),
         },
+        ..MeasureOptions::default()
     };
     let m = &mesh.inner;
     crate::check_metres(m, "mesh")?;

@@ -196,6 +196,16 @@ struct ColmapArgs {
     quiet: bool,
 }
 
+#[derive(Debug, Clone, Copy, PartialEq, Eq, clap::ValueEnum)]
+enum FitSideArg {
+    /// From the scan's geometry.
+    Auto,
+    /// A left foot.
+    Left,
+    /// A right foot.
+    Right,
+}
+
 #[derive(Debug, ClapArgs)]
 struct ScanArgs {
     /// The model folder (find-train train or import-onnx).
@@ -206,19 +216,37 @@ struct ScanArgs {
     #[arg(short, long, value_name = "MESH")]
     template: PathBuf,
 
-    /// The scan to fit (.obj, .ply or .stl), metres; anywhere in space.
+    /// The scan to fit (.obj, .ply or .stl), metres; anywhere in space, in any scanner's
+    /// convention (open or cut flat at the leg, standing with an open sole, a sliced scan).
     #[arg(long, value_name = "MESH")]
     scan: PathBuf,
 
-    /// The output folder: fit.ply, shape.npy, pose.npy, texture.npy, registration.npy,
-    /// report.json, log.csv (must not hold a fit already, unless --force).
+    /// The output folder: fit.ply (on the scan), fit-canonical.ply (in the scan's canonical
+    /// frame, for find-measure), frame.npy (scan → canonical, 4×4), shape.npy, pose.npy,
+    /// texture.npy, registration.npy, report.json, log.csv (must not hold a fit already,
+    /// unless --force).
     #[arg(short, long, value_name = "DIR")]
     output: PathBuf,
 
-    /// The scan is a right foot (FIND's models are of left feet: it is mirrored for the
-    /// fit and the result mirrored back).
-    #[arg(long)]
+    /// Which foot the scan is: auto (from its geometry), left or right. FIND's models are
+    /// of left feet: a right foot is mirrored for the fit and the result mirrored back.
+    #[arg(long, value_enum, default_value_t = FitSideArg::Auto)]
+    side: FitSideArg,
+
+    /// The scan is a right foot (the same as --side right).
+    #[arg(long, conflicts_with = "side")]
     right: bool,
+
+    /// Fit the scan where it lies (principal axes start) instead of placing it by its
+    /// geometry first (the foot alone, floor fragments left out).
+    #[arg(long)]
+    no_locate: bool,
+
+    /// Compare the model with the whole scan, caps, fills and openings included (by default
+    /// only where the scan has surface, so a scan cut lower than the template, or one with
+    /// no sole, does not squash the fit).
+    #[arg(long)]
+    whole: bool,
 
     /// Adam steps over the codes.
     #[arg(long, default_value_t = ScanFitOptions::default().steps)]
@@ -835,7 +863,13 @@ fn cmd_scan(a: ScanArgs) -> Result<ExitCode> {
         samples: a.samples,
         register_steps: a.register_steps,
         register_init: !a.no_register_init,
-        right: a.right,
+        side: match (a.right, a.side) {
+            (true, _) | (_, FitSideArg::Right) => find::measure::Side::Right,
+            (_, FitSideArg::Left) => find::measure::Side::Left,
+            (_, FitSideArg::Auto) => find::measure::Side::Auto,
+        },
+        locate: !a.no_locate,
+        partial: !a.whole,
         smooth: a.weight_smooth,
         trim: a.trim,
         weight_prior: a.weight_prior,
@@ -1007,6 +1041,14 @@ fn write_outputs(
     let mut outputs = common::Outputs::new();
     let path = |n: &str| a.output.join(n);
     stage_fit(&mut outputs, &path("fit.ply"), &fit.mesh, a.sidecars)?;
+    stage_fit(&mut outputs, &path("fit-canonical.ply"), &fit.canonical, a.sidecars)?;
+    let m = fit.frame.matrix();
+    let rows: Vec<f64> = (0..4).flat_map(|r| (0..4).map(move |c| m.col(c)[r])).collect();
+    common::stage_npy(
+        &mut outputs,
+        &path("frame.npy"),
+        &NpyArray { shape: vec![4, 4], data: find::io::NpyData::F64(rows) },
+    )?;
     let code = |v: &[f32]| NpyArray::from_f32(v.to_vec(), &[v.len()]);
     common::stage_npy(&mut outputs, &path("shape.npy"), &code(&fit.codes.shape)?)?;
     common::stage_npy(&mut outputs, &path("pose.npy"), &code(&fit.codes.pose)?)?;
@@ -1020,9 +1062,11 @@ fn write_outputs(
         "model": a.model.display().to_string(),
         "template": a.template.display().to_string(),
         "scan": a.scan.display().to_string(),
-        "right": a.right,
+        "right": fit.right,
+        "notes": fit.notes,
         "options": {
             "steps": options.steps, "lr": options.lr, "samples": options.samples,
+            "locate": options.locate, "partial": options.partial,
             "register_steps": options.register_steps, "register_init": options.register_init,
             "weight_smooth": options.smooth, "trim": options.trim, "weight_prior": options.weight_prior,
             "seed": options.seed,
@@ -1037,7 +1081,7 @@ fn write_outputs(
             "order": ["tx", "ty", "tz", "rx", "ry", "rz", "sx", "sy", "sz"],
             "params": fit.registration.to_f32_array(),
             "convention": "row",
-            "frame": "applied to the template in the model's input frame, then the scan's centre added (and y mirrored back for --right)",
+            "frame": "applied to the template in the model's input frame, then the centre added (and y mirrored back for a right foot): the fit in the scan's canonical frame (fit-canonical.ply); frame.npy takes the scan there",
             "centre": fit.centre.to_array(),
         },
         "seconds": seconds,

@@ -134,6 +134,12 @@ struct Args {
     #[arg(long, default_value_t = 0.0, value_name = "FRACTION")]
     trim: f32,
 
+    /// Compare only where the scan has surface: its `cap` and `fill` faces (find-slice marks
+    /// them), a template's cap and the rims of the scan's openings are left out of the
+    /// chamfer, so a scan cut lower than the template does not squash it.
+    #[arg(long)]
+    partial: bool,
+
     /// Squared or plain nearest-neighbour distances.
     #[arg(long, value_enum, default_value_t = DistanceArg::Squared)]
     distance: DistanceArg,
@@ -269,6 +275,7 @@ impl Config {
                 trim: args.trim,
             },
             loss_weight: args.loss_weight,
+            partial: args.partial,
             init: !args.no_init && args.params.is_none(),
             init_candidates: args.init_candidates,
             init_steps: args.init_steps,

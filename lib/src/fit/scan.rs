@@ -11,6 +11,7 @@ use candle_core::Device;
 
 use super::MeshFile;
 use crate::error::{Error, Result};
+use crate::measure::Side;
 use crate::mesh::Mesh;
 use crate::register::Params;
 use crate::train::dataset::{mirror_y, vertex_mean, Entry, Footedness, Scan};
@@ -30,10 +31,20 @@ pub struct ScanFitOptions {
     pub samples: usize,
     /// Registration steps.
     pub register_steps: usize,
-    /// Start the registration from principal axes and flips (else the identity).
+    /// Start the registration from principal axes and flips (else the identity); a scan
+    /// placed by its geometry ([`ScanFitOptions::locate`]) always starts from the identity.
     pub register_init: bool,
-    /// The scan is a right foot (mirrored into a left one for the fit, back after).
-    pub right: bool,
+    /// Which foot the scan is: from its geometry ([`crate::foot::locate`]) or given. A right
+    /// foot is mirrored into a left one for the (left-foot) model, and back after.
+    pub side: Side,
+    /// Place the scan by its geometry first ([`crate::foot::locate`]: the foot alone, floor
+    /// fragments left out, in the canonical frame) — the fit then also comes out in that
+    /// frame, ready to measure. Off: the scan as it is, anywhere (principal axes start).
+    pub locate: bool,
+    /// Compare only where the scan has surface ([`crate::geometry::overlap`]): a scan cut
+    /// lower than the template, capped or open, standing without a sole, does not pull the
+    /// model onto its cap or into its openings.
+    pub partial: bool,
     /// λ_smooth on the deformed template (0: the frozen network's displacements are smooth
     /// already; the term's edge-length part would shrink the foot).
     pub smooth: f64,
@@ -57,7 +68,9 @@ impl Default for ScanFitOptions {
             samples: 5000,
             register_steps: 400,
             register_init: true,
-            right: false,
+            side: Side::Auto,
+            locate: true,
+            partial: true,
             smooth: 0.0,
             trim: 0.0,
             weight_prior: 0.0,
@@ -71,6 +84,16 @@ impl Default for ScanFitOptions {
 pub struct ScanFit {
     /// The model's mesh at the fitted codes, with vertex colours, on the scan (its frame).
     pub mesh: Mesh,
+    /// The same mesh in the scan's canonical frame (+X heel → toe, +Z up, heel's back at
+    /// x = 0, floor at z = 0): what `find-measure` takes. The scan's own frame when it was
+    /// not placed by its geometry ([`ScanFitOptions::locate`] off).
+    pub canonical: Mesh,
+    /// Scan → canonical frame (identity without [`ScanFitOptions::locate`]).
+    pub frame: crate::geometry::Frame,
+    /// Whether the scan was fitted as a right foot.
+    pub right: bool,
+    /// How the scan was read, in words (convention, side, what was left out).
+    pub notes: Vec<String>,
     /// The fitted codes.
     pub codes: CodeSet,
     /// The registration (official order, row-vector convention) in the centred frame.
@@ -103,7 +126,44 @@ pub fn fit_scan(
     if options.steps == 0 || options.samples == 0 {
         return Err(Error::invalid_argument("fitting needs at least one step and one sample"));
     }
-    let footedness = if options.right { Footedness::Right } else { Footedness::Left };
+    let mut notes = Vec::new();
+    let (mut mesh, frame, detected) = if options.locate {
+        let (foot, survey) =
+            crate::foot::locate(scan, crate::foot::FootChoice::Only).map_err(|e| e.with_path(scan_path))?;
+        let mut m = foot_part(scan, &foot.faces);
+        foot.frame.transform_mesh(&mut m);
+        notes.push(format!(
+            "read as: {}; a {} foot (up from {})",
+            foot.convention(),
+            foot.side(),
+            foot.up_from
+        ));
+        if let Some(o) = survey.others_text() {
+            notes.push(format!("left out: {o}"));
+        }
+        (m, foot.frame, Some(foot.right))
+    } else {
+        (scan.clone(), crate::geometry::Frame::IDENTITY, None)
+    };
+    let right = match (options.side, detected) {
+        (Side::Right, _) => true,
+        (Side::Left, _) => false,
+        (Side::Auto, Some(r)) => r,
+        (Side::Auto, None) => false,
+    };
+    if let (Side::Left | Side::Right, Some(r)) = (options.side, detected) {
+        if r != right {
+            notes.push(format!(
+                "side: given as {}, though the geometry reads a {} foot",
+                if right { "right" } else { "left" },
+                if r { "right" } else { "left" }
+            ));
+        }
+    }
+    if right {
+        notes.push("a right foot: mirrored for the left-foot model, and back".into());
+    }
+    let footedness = if right { Footedness::Right } else { Footedness::Left };
     let entry = Entry {
         index: 0,
         foot: "fit".into(),
@@ -116,8 +176,7 @@ pub fn fit_scan(
         pose_vector: [0.0; 8],
         keypoints: None,
     };
-    let mut mesh = scan.clone();
-    if options.right {
+    if right {
         mirror_y(&mut mesh);
     }
     let centre = vertex_mean(&mesh);
@@ -128,6 +187,10 @@ pub fn fit_scan(
     let mut input = template.clone();
     for p in &mut input.positions {
         *p -= offset;
+    }
+    if options.partial && input.face_mask(crate::mesh::CAP_ATTRIBUTE).is_none() {
+        // The template's cap (FIND's ankle slice) is not a scanned surface either.
+        crate::foot::mark_flat_top(&mut input);
     }
     let index = CodeIndex::new(std::slice::from_ref(&entry), Supervision::Unsupervised);
     let data = Data {
@@ -142,9 +205,14 @@ pub fn fit_scan(
     config.seed = options.seed;
     config.chamfer_samples = options.samples;
     config.chamfer_trim = options.trim;
+    config.partial = options.partial;
     config.register.samples = options.samples;
     config.register.steps = options.register_steps;
-    config.register.init = options.register_init;
+    // A scan placed by its geometry is in the template's frame already (+X heel → toe, +Z
+    // up the leg): the registration starts from there, not from a search over principal
+    // axes (whose scoring a partial comparison can mislead: a model turned into the scan's
+    // cap hides from the chamfer).
+    config.register.init = options.register_init && !options.locate;
     config.refine.steps = options.steps;
     config.refine.lr = options.lr;
     config.weights.smooth = options.smooth;
@@ -179,13 +247,20 @@ pub fn fit_scan(
         pose_vector: [0.0; 8],
     };
     let placement = Placement::Scan { scan: Box::new(scan_codes), registration };
-    let fitted_mesh = model.sample(template, &codes, &placement)?;
+    let canonical = model.sample(template, &codes, &placement)?;
+    let mut fitted_mesh = canonical.clone();
+    let back = frame.inverse();
+    back.transform_mesh(&mut fitted_mesh);
     let (registered, fitted) = match distances.as_slice() {
         [r, f, ..] => (*r, *f),
         _ => return Err(Error::invalid_data("the fit did not run both stages")),
     };
     Ok(ScanFit {
         mesh: fitted_mesh,
+        canonical,
+        frame,
+        right,
+        notes,
         codes,
         registration,
         centre,
@@ -215,6 +290,21 @@ pub fn fit_trainer(
     let mut trainer = Trainer::for_fit(config, model.config.clone(), data, &weights, device)?;
     trainer.set_code_prior(prior);
     Ok(trainer)
+}
+
+/// The faces `faces` of `scan` with everything they carry (masks, keypoints), welded.
+fn foot_part(scan: &Mesh, faces: &[u32]) -> Mesh {
+    let mut m = scan.clone();
+    if faces.len() < scan.faces.len() {
+        let mut keep = vec![false; scan.faces.len()];
+        for &f in faces {
+            keep[f as usize] = true;
+        }
+        m.retain_faces(&keep);
+        m.remove_unreferenced_vertices();
+    }
+    m.weld_coincident();
+    m
 }
 
 /// A scratch folder removed when dropped.

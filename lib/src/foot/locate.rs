@@ -456,8 +456,10 @@ fn heel_to_toe(samples: &[DVec3], z: DVec3, leg_centre: Option<DVec3>) -> Option
 /// The up direction of a foot with neither a leg cut nor a sole cue: over directions on a
 /// Fibonacci sphere, the support plane whose contact patch (the surface within 6 mm of it)
 /// is 12–45 cm long, at least [`SOLE_ELONGATION`] times as long as wide, with the highest
-/// part of the foot over one end of it (at least 12 % of its length off its middle), and
-/// with the most surface in contact. `None` when no direction qualifies.
+/// part of the foot (the top 40 %) over one end of it (at least 12 % of its length off its
+/// middle) and at most 70 % as long as the patch (the ankle, not the other side of a foot
+/// lying on its side), and with the most surface in contact. `None` when no direction
+/// qualifies.
 pub fn search_sole(samples: &[DVec3]) -> Option<DVec3> {
     // Every fifth sample is enough to judge a direction.
     let pts: Vec<DVec3> = samples.iter().step_by(5).copied().collect();
@@ -477,7 +479,7 @@ pub fn search_sole(samples: &[DVec3]) -> Option<DVec3> {
         let contact: Vec<DVec2> = pts
             .iter()
             .zip(&h)
-            .filter(|(_, &t)| t < lo + 0.006)
+            .filter(|(_, &t)| t < lo + 0.015)
             .map(|(p, _)| DVec2::new(p.dot(u), p.dot(v)))
             .collect();
         if best.is_some_and(|(c, _)| contact.len() <= c) {
@@ -502,6 +504,16 @@ pub fn search_sole(samples: &[DVec3]) -> Option<DVec3> {
             .collect();
         let top = high.iter().copied().sum::<DVec2>() / high.len().max(1) as f64;
         if high.is_empty() || (top - mid).dot(dir).abs() < 0.12 * major {
+            continue;
+        }
+        // Above a sole stands the ankle, short in the plane; beside a foot lying on its
+        // side, the other side of the foot, as long as the foot.
+        let (far_major, _) = principal(&high).map_or((0.0, ()), |(d, _)| {
+            let (a, b) =
+                high.iter().fold((f64::MAX, f64::MIN), |(a, b), p| (a.min(p.dot(d)), b.max(p.dot(d))));
+            (b - a, ())
+        });
+        if far_major > 0.7 * major {
             continue;
         }
         best = Some((contact.len(), up));

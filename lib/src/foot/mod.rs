@@ -26,6 +26,26 @@ pub use side::{medial_is_positive_y, side_score};
 
 use glam::DVec3;
 
+use crate::mesh::{Mesh, CAP_ATTRIBUTE};
+
+/// Marks the cap of a closed, capped template that carries no `cap` mask (the FIND
+/// template's OBJ: its ankle slice): its flat region facing most nearly +Z, within 25° of
+/// it, at the top. Returns the faces marked (0 when there is none).
+pub fn mark_flat_top(mesh: &mut Mesh) -> usize {
+    let samples: Vec<DVec3> = mesh.sample_surface_points(4000, 7).iter().map(|p| p.as_dvec3()).collect();
+    let top = cues::flats(mesh, &samples)
+        .into_iter()
+        .filter(|c| c.plane.normal.z > 25f64.to_radians().cos() && c.outside < 0.02)
+        .max_by(|a, b| a.plane.normal.z.total_cmp(&b.plane.normal.z));
+    let Some(top) = top else { return 0 };
+    let mut mask = vec![false; mesh.faces.len()];
+    for &f in &top.faces {
+        mask[f as usize] = true;
+    }
+    mesh.set_face_mask(CAP_ATTRIBUTE, &mask);
+    top.faces.len()
+}
+
 /// Extremes of `points` along `axis` (`(MAX, MIN)` for no points).
 pub(crate) fn extent<'a>(
     points: impl IntoIterator<Item = &'a DVec3>,

@@ -69,5 +69,6 @@ pub fn side_score(local: &[DVec3]) -> f64 {
         let (c0, c1) = extent(contact.iter().copied(), |p| p.y);
         score -= 0.5 * (c0 + c1) - 0.5 * (m0 + m1);
     }
+
     score
 }

@@ -32,6 +32,12 @@ impl Frame {
         )
     }
 
+    /// The inverse transform.
+    pub fn inverse(&self) -> Frame {
+        let r = self.rotation.transpose();
+        Frame { rotation: r, translation: -(r * self.translation) }
+    }
+
     /// This transform followed by a translation by `d`.
     pub fn then_translate(&self, d: DVec3) -> Frame {
         Frame { rotation: self.rotation, translation: self.translation + d }

@@ -7,6 +7,7 @@ pub mod distance;
 pub mod eigen;
 pub mod frame;
 pub mod kdtree;
+pub mod overlap;
 pub mod plane;
 pub mod procrustes;
 

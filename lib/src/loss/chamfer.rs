@@ -2,6 +2,7 @@
 
 use super::{check_points, indices, points_of, row_norm2, safe_sqrt};
 use crate::error::{Error, Result};
+use crate::geometry::overlap::{self, Role};
 use crate::geometry::PointTree;
 use candle_core::Tensor;
 
@@ -28,6 +29,20 @@ pub fn chamfer_trimmed(
     distance: ChamferDistance,
     trim: f32,
 ) -> Result<Tensor> {
+    chamfer_partial(pred, target, distance, trim, None)
+}
+
+/// [`chamfer_trimmed`] restricted to where a partial scan has surface: with `roles` (the
+/// [`Role`] of every predicted and every target point, from the faces they were sampled
+/// on), each direction keeps only the pairs [`crate::geometry::overlap::restrict`] allows
+/// (no cap or fill, no match on the rim of an opening). `None` is [`chamfer_trimmed`].
+pub fn chamfer_partial(
+    pred: &Tensor,
+    target: &Tensor,
+    distance: ChamferDistance,
+    trim: f32,
+    roles: Option<(&[Role], &[Role])>,
+) -> Result<Tensor> {
     let n = check_points(pred, "the predicted points")?;
     let m = check_points(target, "the target points")?;
     if pred.dtype() != target.dtype() {
@@ -42,19 +57,36 @@ pub fn chamfer_trimmed(
         return Err(Error::invalid_argument(format!("chamfer between {n} and {m} points: a cloud is empty"))
             .with_fix("sample at least one point on each mesh"));
     }
+    if let Some((a, b)) = roles {
+        if a.len() != n || b.len() != m {
+            return Err(Error::invalid_argument(format!(
+                "{} and {} roles for {n} predicted and {m} target points",
+                a.len(),
+                b.len()
+            )));
+        }
+    }
     let (p, t) = (points_of(pred)?, points_of(target)?);
     let (tree_p, tree_t) = rayon::join(|| PointTree::new(&p), || PointTree::new(&t));
     let (tree_p, tree_t) =
         (tree_p.map_err(|e| e.at("the predicted points"))?, tree_t.map_err(|e| e.at("the target points"))?);
     let (p_to_t, t_to_p) = rayon::join(|| tree_t.nearest_all(&p), || tree_p.nearest_all(&t));
     // The kept queries and their matches (all of them without trimming).
-    let rows = |n: &crate::geometry::Nearest| -> (Vec<u32>, Vec<u32>) {
-        n.kept(trim).iter().enumerate().filter(|(_, &k)| k).map(|(i, _)| (i as u32, n.index[i])).unzip()
+    let kept = |n: &crate::geometry::Nearest, own: Option<(&[Role], &[Role])>| -> Vec<bool> {
+        let mut k = n.kept(trim);
+        if let Some((query, matched)) = own {
+            overlap::restrict(&mut k, query, n, matched);
+        }
+        k
     };
-    let trimmed = trim > 0.0;
+    let (keep_p, keep_t) = (kept(&p_to_t, roles), kept(&t_to_p, roles.map(|(a, b)| (b, a))));
+    let rows = |n: &crate::geometry::Nearest, keep: &[bool]| -> (Vec<u32>, Vec<u32>) {
+        keep.iter().enumerate().filter(|(_, &k)| k).map(|(i, _)| (i as u32, n.index[i])).unzip()
+    };
+    let trimmed = trim > 0.0 || roles.is_some();
     let (mut n, mut m) = (n, m);
     let (sel_p, sel_t) = if trimmed {
-        let ((rows_p, match_p), (rows_t, match_t)) = (rows(&p_to_t), rows(&t_to_p));
+        let ((rows_p, match_p), (rows_t, match_t)) = (rows(&p_to_t, &keep_p), rows(&t_to_p, &keep_t));
         (n, m) = (rows_p.len(), rows_t.len());
         (
             (Some(indices(&rows_p, pred)?), indices(&match_p, pred)?),

@@ -22,7 +22,7 @@ mod sample;
 mod smooth;
 mod texture;
 
-pub use chamfer::{chamfer, chamfer_trimmed, ChamferDistance};
+pub use chamfer::{chamfer, chamfer_partial, chamfer_trimmed, ChamferDistance};
 pub use contrastive::{contrastive, contrastive_pairs, ContrastiveOptions, Hinge, Similarity};
 pub use sample::sample_points;
 pub use smooth::{LaplacianWeights, Smoothness, HERON_CLAMP};

@@ -38,6 +38,7 @@ pub use optimise::{Adam, OptimiserKind, Schedule};
 pub use params::{Convention, Params};
 
 use crate::error::{Error, ErrorKind, Result};
+use crate::geometry::overlap::{self, Role};
 use crate::mesh::Mesh;
 use glam::{DMat3, DVec3, Vec3};
 use rayon::prelude::*;
@@ -83,6 +84,9 @@ pub struct RegisterOptions {
     /// Fail when the final mean distance (the mean over both directions, metres) is above
     /// this; `None`: 2 % of the template's bounding-box diagonal.
     pub max_mean_distance: Option<f64>,
+    /// Compare only where the scan has surface ([`crate::geometry::overlap`]): caps and
+    /// fills (of either mesh) and the scan's openings are left out of the chamfer.
+    pub partial: bool,
 }
 
 impl RegisterOptions {
@@ -106,6 +110,7 @@ impl RegisterOptions {
         seed: 0,
         start: None,
         max_mean_distance: None,
+        partial: false,
     };
 
     /// Total number of steps a registration takes (for progress bars).
@@ -233,10 +238,12 @@ fn step_seed(seed: u64, phase: u64, step: usize, side: u64) -> u64 {
     mix(mix(mix(seed) ^ phase) ^ ((step as u64) << 1 | side))
 }
 
-/// Samples of the moved template: their template-space points and their moved positions.
+/// Samples of the moved template: their template-space points, their moved positions and
+/// their faces.
 struct TemplateSamples {
     local: Vec<Vec3>,
     moved: Vec<Vec3>,
+    faces: Vec<u32>,
 }
 
 /// `n` area-weighted samples of `template` moved by `params` into the scratch mesh `moved`
@@ -252,7 +259,7 @@ fn sample_template(
     params.apply_all(convention, &template.positions, &mut moved.positions);
     let s = moved.sample_surface(n, seed);
     let local = s.positions(&template.positions, &template.faces);
-    TemplateSamples { local, moved: s.positions(&moved.positions, &moved.faces) }
+    TemplateSamples { local, moved: s.positions(&moved.positions, &moved.faces), faces: s.face }
 }
 
 /// The work of one registration: the meshes, a scratch copy of the moved template, and
@@ -262,6 +269,8 @@ struct Problem<'a> {
     template: &'a Mesh,
     scan: &'a Mesh,
     scan_sampler: std::sync::Arc<Option<crate::mesh::SurfaceSampler>>,
+    /// The faces' roles of the template and the scan ([`RegisterOptions::partial`]).
+    roles: std::sync::Arc<Option<(Vec<Role>, Vec<Role>)>>,
     moved: Mesh,
     options: &'a RegisterOptions,
 }
@@ -272,31 +281,60 @@ impl<'a> Problem<'a> {
         // A scan that cannot be sampled gives no samples, as `Mesh::sample_surface` does.
         let scan_sampler =
             std::sync::Arc::new(crate::mesh::SurfaceSampler::new(&scan.positions, &scan.faces, None).ok());
-        Problem { template, scan, scan_sampler, moved, options }
+        let roles = options.partial.then(|| (overlap::face_roles(template), overlap::face_roles(scan)));
+        Problem { template, scan, scan_sampler, roles: std::sync::Arc::new(roles), moved, options }
     }
 
     /// Another problem on the same meshes and scan table, with its own scratch mesh.
     fn fork(&self) -> Problem<'a> {
-        Problem { moved: self.moved.clone(), scan_sampler: self.scan_sampler.clone(), ..*self }
+        Problem {
+            moved: self.moved.clone(),
+            scan_sampler: self.scan_sampler.clone(),
+            roles: self.roles.clone(),
+            ..*self
+        }
     }
 
-    /// The same samples as `scan.sample_surface_points(n, seed)`, from the cached table.
+    /// The nearest-neighbour pairs of a step's samples, trimmed, and restricted to where
+    /// the scan has surface when the problem is partial.
+    fn pairs(&self, sides: &Sides, trim: f32) -> chamfer::ChamferPairs {
+        let ts = &sides.template;
+        let mut pairs = chamfer::chamfer_pairs_of_trees(
+            &ts.moved,
+            &sides.template_tree,
+            &sides.scan,
+            &sides.scan_tree,
+            trim,
+        );
+        if let Some((rt, rs)) = self.roles.as_ref() {
+            let (a, b) = (overlap::sample_roles(rt, &ts.faces), overlap::sample_roles(rs, &sides.scan_faces));
+            overlap::restrict(&mut pairs.keep_a, &a, &pairs.a_to_b, &b);
+            overlap::restrict(&mut pairs.keep_b, &b, &pairs.b_to_a, &a);
+        }
+        pairs
+    }
+
+    /// The same samples as `scan.sample_surface_points(n, seed)`, from the cached table,
+    /// with their faces.
     fn sample_scan(
         scan: &Mesh,
         sampler: &Option<crate::mesh::SurfaceSampler>,
         n: usize,
         seed: u64,
-    ) -> Vec<Vec3> {
+    ) -> (Vec<Vec3>, Vec<u32>) {
         match sampler {
-            Some(s) => s.draw_seeded(n, seed).positions(&scan.positions, &scan.faces),
-            None => Vec::new(),
+            Some(s) => {
+                let d = s.draw_seeded(n, seed);
+                (d.positions(&scan.positions, &scan.faces), d.face)
+            }
+            None => (Vec::new(), Vec::new()),
         }
     }
 
     /// The template's and the scan's samples and their KD-trees, the two sides drawn and
     /// built in parallel (the scan's side does not depend on `params`).
     fn sides(&mut self, params: &Params, n: usize, seeds: (u64, u64)) -> Result<Sides> {
-        let Problem { template, scan, scan_sampler, moved, options } = self;
+        let Problem { template, scan, scan_sampler, moved, options, .. } = self;
         let convention = options.convention;
         let (t, s) = rayon::join(
             || {
@@ -305,12 +343,12 @@ impl<'a> Problem<'a> {
                 (ts, tree)
             },
             || {
-                let y = Self::sample_scan(scan, scan_sampler, n, seeds.1);
+                let (y, faces) = Self::sample_scan(scan, scan_sampler, n, seeds.1);
                 let tree = chamfer::PointTree::new(&y);
-                (y, tree)
+                (y, faces, tree)
             },
         );
-        Ok(Sides { template: t.0, template_tree: t.1?, scan: s.0, scan_tree: s.1? })
+        Ok(Sides { template: t.0, template_tree: t.1?, scan: s.0, scan_faces: s.1, scan_tree: s.2? })
     }
 
     /// The weighted loss and its gradient with respect to the nine parameters.
@@ -324,8 +362,7 @@ impl<'a> Problem<'a> {
         let sides = self.sides(params, n, (seed_t, seed_s))?;
         let o = self.options.chamfer;
         let (ts, y) = (&sides.template, &sides.scan);
-        let pairs =
-            chamfer::chamfer_pairs_of_trees(&ts.moved, &sides.template_tree, y, &sides.scan_tree, o.trim);
+        let pairs = self.pairs(&sides, o.trim);
         let value = chamfer::chamfer_of_pairs(&pairs, o.distance).total();
         let g = chamfer::gradient_wrt_a(&ts.moved, y, &pairs, o.distance);
         let grad = parameter_gradient(params, self.options.convention, &ts.local, &g);
@@ -378,14 +415,7 @@ impl<'a> Problem<'a> {
     /// The chamfer at `params` on samples drawn with `seed`.
     fn evaluate(&mut self, params: &Params, n: usize, seed: u64) -> Result<ChamferReport> {
         let sides = self.sides(params, n, (mix(seed ^ 0xE7A1), mix(seed ^ 0x5CA7)))?;
-        let (ts, y) = (&sides.template, &sides.scan);
-        let pairs = chamfer::chamfer_pairs_of_trees(
-            &ts.moved,
-            &sides.template_tree,
-            y,
-            &sides.scan_tree,
-            self.options.chamfer.trim,
-        );
+        let pairs = self.pairs(&sides, self.options.chamfer.trim);
         let sq = chamfer::chamfer_of_pairs(&pairs, Distance::Squared);
         let eu = chamfer::chamfer_of_pairs(&pairs, Distance::Euclidean);
         Ok(ChamferReport { mean_distance: 0.5 * eu.total(), squared: sq.total() })
@@ -405,6 +435,7 @@ struct Sides {
     template: TemplateSamples,
     template_tree: chamfer::PointTree,
     scan: Vec<Vec3>,
+    scan_faces: Vec<u32>,
     scan_tree: chamfer::PointTree,
 }
 

@@ -341,7 +341,10 @@ pub fn slice(mesh: &Mesh, options: &SliceOptions) -> Result<Sliced> {
         fill_faces,
     })
     .and_then(|s| {
-        check_result(&s)?;
+        // A plane the caller gave is theirs; one the geometry chose is checked.
+        if s.plane_source != PlaneSource::Given {
+            check_result(&s)?;
+        }
         Ok(s)
     })
 }

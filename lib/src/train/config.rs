@@ -71,6 +71,11 @@ pub struct TrainConfig {
     /// partial ones.
     #[serde(default, skip_serializing_if = "is_zero")]
     pub chamfer_trim: f32,
+    /// Compare only where the scans have surface ([`crate::geometry::overlap`]): their caps,
+    /// fills and openings and the template's cap left out of the chamfer (registration and
+    /// codes). `find-fit scan` sets it; training compares whole sliced meshes, as FIND does.
+    #[serde(default, skip_serializing_if = "std::ops::Not::not")]
+    pub partial: bool,
     /// Weight of the code prior in stage 3 of a fit ([`crate::train::trainer::CodePrior`]:
     /// the mean squared σ-distance of the codes from the model's code distribution, per
     /// kind); 0: none. Set by [`crate::fit::fit_trainer`] (`find-fit scan`, `find-train fit`).
@@ -123,6 +128,7 @@ impl TrainConfig {
             weights: LossWeights::default(),
             chamfer_samples: 5000,
             chamfer_trim: 0.0,
+            partial: false,
             code_prior: 0.0,
             texture_samples: 1000,
             texture_pool: 100_000,

@@ -32,6 +32,7 @@ use super::dataset::{Annotations, CodeIndex, Scan, Supervision};
 use super::latents::KindPrior;
 use super::model_folder::{Codes, CodesFile, NetworkInput, ScanCodes, Table, TemplateFrame};
 use crate::error::{Error, ErrorKind, Result};
+use crate::geometry::overlap::{self, Role};
 use crate::loss;
 use crate::mesh::Mesh;
 use crate::model::{init, ModelConfig, Network};
@@ -342,6 +343,8 @@ pub struct Trainer {
     frozen: std::sync::OnceLock<Frozen>,
     /// Stage 3's prior on the codes (none: no prior term).
     code_prior: Option<CodePrior>,
+    /// The faces' roles of the template and of every scan ([`TrainConfig::partial`]).
+    roles: Option<(Vec<Role>, Vec<Vec<Role>>)>,
 }
 
 /// A prior on the codes of stage 3: `weight · Σ_kinds mean_k c_k²`, with `c_k` a code's
@@ -505,6 +508,12 @@ impl Trainer {
             .map_err(|e| e.at("template").with_path(&config.template))?;
         let flat: Vec<f32> = data.template.positions.iter().flat_map(|p| p.to_array()).collect();
         let template_t = Tensor::from_vec(flat, (data.template.vertex_count(), 3), device)?;
+        let roles = config.partial.then(|| {
+            (
+                overlap::face_roles(&data.template),
+                data.scans.iter().map(|s| overlap::face_roles(&s.mesh)).collect(),
+            )
+        });
         Ok(Trainer {
             config,
             model,
@@ -525,6 +534,7 @@ impl Trainer {
             train_network,
             frozen: std::sync::OnceLock::new(),
             code_prior: None,
+            roles,
         })
     }
 
@@ -750,14 +760,22 @@ impl Trainer {
                 let samples =
                     crate::mesh::draw_surface_samples(&values, faces, None, c.chamfer_samples, &mut rng)?;
                 let pred = loss::sample_points(&moved, faces, &samples)?;
-                let gt: Vec<f32> = self.data.scans[i]
-                    .mesh
-                    .sample_surface_points(c.chamfer_samples, step_seed(seed, stage, step, DRAW_GT, i))
-                    .iter()
-                    .flat_map(|p| p.to_array())
-                    .collect();
-                let gt = Tensor::from_vec(gt, (c.chamfer_samples, 3), d)?;
-                let ch = loss::chamfer_trimmed(&pred, &gt, loss::ChamferDistance::Squared, c.chamfer_trim)?;
+                let scan = &self.data.scans[i].mesh;
+                let drawn = scan.sample_surface(c.chamfer_samples, step_seed(seed, stage, step, DRAW_GT, i));
+                let gt: Vec<f32> =
+                    drawn.positions(&scan.positions, &scan.faces).iter().flat_map(|p| p.to_array()).collect();
+                let gt_n = gt.len() / 3;
+                let gt = Tensor::from_vec(gt, (gt_n, 3), d)?;
+                let roles = self.roles.as_ref().map(|(t, s)| {
+                    (overlap::sample_roles(t, &samples.face), overlap::sample_roles(&s[i], &drawn.face))
+                });
+                let ch = loss::chamfer_partial(
+                    &pred,
+                    &gt,
+                    loss::ChamferDistance::Squared,
+                    c.chamfer_trim,
+                    roles.as_ref().map(|(a, b)| (a.as_slice(), b.as_slice())),
+                )?;
                 let lap = self.smoothness.laplacian(&moved)?;
                 let edge = self.smoothness.edge_length(&moved)?;
                 let mut l = ((&ch * w.chamfer).and_then(|a| {
@@ -906,6 +924,7 @@ impl Trainer {
                         trim: c.chamfer_trim,
                         ..RegisterOptions::DEFAULT.chamfer
                     },
+                    partial: c.partial,
                     ..RegisterOptions::DEFAULT
                 };
                 register::register(&self.data.template, &s.mesh, &options, &|| {}).map_err(|e| {

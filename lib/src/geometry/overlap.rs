@@ -1,0 +1,156 @@
+//! What a chamfer may compare between a model and a partial scan: the one home of
+//! "compare only where the scan has surface".
+//!
+//! A scan is not a whole foot: it stops at a cut (capped flat, or left open), a standing
+//! scan has no sole, holes are open. A model compared with all of it is pulled onto caps
+//! that no scanner saw and into openings where nothing was scanned: a foot cut at 8 cm
+//! squashes a 12 cm model's ankle down to 8 cm. Every face gets a [`Role`]:
+//!
+//! - [`Role::Unseen`]: a cap or a fill (faces marked `cap` or `fill`): never counted, and a
+//!   point whose nearest match is unseen is not counted either (it lies beyond what was
+//!   scanned);
+//! - [`Role::Rim`]: within [`RIM_WIDTH`] of an open boundary: counted when it looks for its
+//!   match, but a point whose nearest match is on a rim is not (the scan ends there: what
+//!   is nearest to it may be over the opening);
+//! - [`Role::Surface`]: everything else.
+//!
+//! [`restrict`] applies the roles to one direction of a chamfer's pairs.
+
+use glam::Vec3;
+
+use super::kdtree::{Nearest, PointTree};
+use crate::mesh::{Mesh, CAP_ATTRIBUTE};
+
+/// What a face may do in a chamfer (see the module doc).
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Role {
+    /// Scanned surface.
+    Surface,
+    /// Scanned, next to an opening.
+    Rim,
+    /// Not scanned: a cap or a fill.
+    Unseen,
+}
+
+/// How far from an open boundary (metres) a face is on the rim: a little more than the
+/// spacing of 5,000 samples on a foot (about 3.5 mm).
+pub const RIM_WIDTH: f32 = 0.005;
+
+/// The faces marked unseen: the `cap` and `fill` face masks.
+pub const UNSEEN_MASKS: [&str; 2] = [CAP_ATTRIBUTE, "fill"];
+
+/// The role of every face of `mesh` (see the module doc). Open boundaries are found with
+/// corners at identical positions welded, so a writer's split seams are not openings.
+pub fn face_roles(mesh: &Mesh) -> Vec<Role> {
+    let nf = mesh.faces.len();
+    let mut roles = vec![Role::Surface; nf];
+    let first = crate::mesh::coincident_vertices(&mesh.positions);
+    let welded =
+        Mesh::new(mesh.positions.clone(), mesh.faces.iter().map(|t| t.map(|v| first[v as usize])).collect());
+    // Points every millimetre along the open boundary, so long edges leave no gaps.
+    let mut rim: Vec<Vec3> = Vec::new();
+    for lp in crate::mesh::boundary_loops(&welded) {
+        for i in 0..lp.len() {
+            let (pa, pb) = (mesh.positions[lp[i] as usize], mesh.positions[lp[(i + 1) % lp.len()] as usize]);
+            let n = ((pa.distance(pb) / 0.001).ceil() as usize).max(1);
+            rim.extend((0..n).map(|k| pa.lerp(pb, k as f32 / n as f32)));
+        }
+    }
+    if !rim.is_empty() {
+        if let Ok(tree) = PointTree::new(&rim) {
+            let near = tree.nearest_all(&mesh.positions);
+            let r2 = RIM_WIDTH * RIM_WIDTH;
+            for (f, t) in mesh.faces.iter().enumerate() {
+                if t.iter().any(|&v| near.dist2[v as usize] <= r2) {
+                    roles[f] = Role::Rim;
+                }
+            }
+        }
+    }
+    for name in UNSEEN_MASKS {
+        if let Some(mask) = mesh.face_mask(name) {
+            for (r, m) in roles.iter_mut().zip(mask) {
+                if m {
+                    *r = Role::Unseen;
+                }
+            }
+        }
+    }
+    roles
+}
+
+/// Whether any face has a role other than [`Role::Surface`].
+pub fn any_partial(roles: &[Role]) -> bool {
+    roles.iter().any(|&r| r != Role::Surface)
+}
+
+/// Restricts one direction of a chamfer: query `i` (role `query[i]`) still counts only when
+/// it is not unseen and its nearest match (`nearest.index[i]`, role `matched[..]`) is scanned
+/// surface, not a rim or unseen. `keep` is the trim's choice, narrowed in place; at least
+/// one query is left counting (the closest one allowed, or the closest one at all) so that
+/// a chamfer stays defined.
+pub fn restrict(keep: &mut [bool], query: &[Role], nearest: &Nearest, matched: &[Role]) {
+    let mut any = false;
+    for i in 0..keep.len() {
+        let ok = query[i] != Role::Unseen && matched[nearest.index[i] as usize] == Role::Surface;
+        keep[i] &= ok;
+        any |= keep[i];
+    }
+    if !any && !keep.is_empty() {
+        let best =
+            (0..keep.len()).min_by(|&a, &b| nearest.dist2[a].total_cmp(&nearest.dist2[b])).unwrap_or(0);
+        keep[best] = true;
+    }
+}
+
+/// The role of each sample, from the roles of the faces they were drawn on.
+pub fn sample_roles(face_roles: &[Role], sample_faces: &[u32]) -> Vec<Role> {
+    sample_faces.iter().map(|&f| face_roles[f as usize]).collect()
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// The procedural foot: its cap faces are unseen; with the cap removed, the faces
+    /// along the open top are rim and the cap is gone; the sole is surface.
+    #[test]
+    fn caps_are_unseen_and_openings_have_rims() {
+        let foot = crate::shapes::foot(16);
+        let roles = face_roles(&foot);
+        let cap = foot.face_mask(CAP_ATTRIBUTE).unwrap();
+        for f in 0..foot.faces.len() {
+            assert_eq!(roles[f] == Role::Unseen, cap[f], "face {f}");
+        }
+        assert!(!roles.contains(&Role::Rim), "a closed mesh has no rim");
+        let mut open = foot.clone();
+        open.retain_faces(&cap.iter().map(|&c| !c).collect::<Vec<_>>());
+        open.face_attributes.clear();
+        let roles = face_roles(&open);
+        let top = open.positions.iter().map(|p| p.z).fold(f32::MIN, f32::max);
+        for (f, r) in roles.iter().enumerate() {
+            let z = open.triangle(f).iter().map(|p| p.z).fold(f32::MIN, f32::max);
+            if *r == Role::Rim {
+                assert!(z > top - RIM_WIDTH - 0.01, "face {f} at {z} is far from the opening");
+            }
+            if z < top - 0.03 {
+                assert_eq!(*r, Role::Surface, "face {f}");
+            }
+        }
+        assert!(roles.contains(&Role::Rim));
+    }
+
+    #[test]
+    fn restrict_drops_unseen_queries_and_rim_matches_but_keeps_one() {
+        let nearest = Nearest { index: vec![0, 1, 2, 0], dist2: vec![0.1, 0.2, 0.3, 0.05] };
+        let query = [Role::Surface, Role::Surface, Role::Rim, Role::Unseen];
+        let matched = [Role::Surface, Role::Rim, Role::Surface];
+        let mut keep = vec![true; 4];
+        restrict(&mut keep, &query, &nearest, &matched);
+        assert_eq!(keep, vec![true, false, true, false]);
+        let mut none = vec![true; 2];
+        let n2 = Nearest { index: vec![1, 1], dist2: vec![0.4, 0.2] };
+        restrict(&mut none, &[Role::Surface; 2], &n2, &matched);
+        assert_eq!(none, vec![false, true], "the closest is kept when nothing is allowed");
+    }
+}
