@@ -169,6 +169,19 @@ impl Args {
         if self.truth.as_deref().is_some_and(common::is_stdio) {
             return usage("only the prediction can be read from stdin (`-`); give the truth as a file");
         }
+        // No output over an input, before any work.
+        use common::Role;
+        common::Paths::new()
+            .opt("PRED", self.pred.as_ref(), Role::Input)
+            .opt("TRUTH", self.truth.as_ref(), Role::Input)
+            .opt("--pairs", self.pairs.as_ref(), Role::Input)
+            .opt("--keypoints-truth", self.keypoints_truth.as_ref(), Role::Input)
+            .opt("--keypoints-pred", self.keypoints_pred.as_ref(), Role::Input)
+            .opt("--template-keypoints", self.template_keypoints.as_ref(), Role::Input)
+            .opt("--mask-faces", self.mask_faces.as_ref(), Role::Input)
+            .opt("--truth-mask-faces", self.truth_mask_faces.as_ref(), Role::Input)
+            .opt("--errors-ply", self.errors_ply.as_ref(), Role::Output)
+            .check()?;
         if let Some(p) = &self.errors_ply {
             let ext = p.extension().and_then(|e| e.to_str()).map(str::to_ascii_lowercase);
             if ext.as_deref() != Some("ply") {

@@ -7,7 +7,7 @@ mod common;
 
 use anyhow::Result;
 use clap::{Args as ClapArgs, Parser, Subcommand};
-use common::{note, usage};
+use common::{note, usage, Role};
 use find::fit::images::{FitEvent, Start};
 use find::fit::{fit_images, fit_scan, ImageFitOptions, ImageTarget, MeshFile, ScanFitOptions};
 use find::io::NpyArray;
@@ -501,6 +501,23 @@ fn cmd_images(a: ImageArgs) -> Result<ExitCode> {
     if a.coarse == 0 || !(0.0..=1.0).contains(&a.coarse_until) {
         return usage("--coarse must be at least 1 and --coarse-until a fraction in [0, 1]");
     }
+    common::check_folder(&a.output)?;
+    {
+        let paths = common::Paths::new()
+            .add("--model", &a.model, Role::InputFolder)
+            .add("--template", &a.template, Role::Input)
+            .opt("--cameras", a.cameras.as_ref(), Role::Input)
+            .opt("--masks", a.masks.as_ref(), Role::InputFolder)
+            .opt("--images", a.images.as_ref(), Role::InputFolder)
+            .opt("--parts", a.parts.as_ref(), Role::InputFolder)
+            .opt("--registration", a.registration.as_ref(), Role::Input)
+            .opt("--targets", a.targets.as_ref(), Role::InputFolder);
+        match &a.targets {
+            None => fit_files(paths, &a.output, IMAGE_FILES, a.sidecars),
+            Some(_) => paths,
+        }
+        .check()?;
+    }
     if a.targets.is_none() && !a.force && a.output.join("fit.ply").exists() {
         anyhow::bail!(
             "{}: the folder holds a fit already; fix: choose another -o or add --force",
@@ -630,6 +647,43 @@ fn cmd_images(a: ImageArgs) -> Result<ExitCode> {
         );
         Ok(ExitCode::from(1))
     }
+}
+
+/// The files a fit of images writes into its folder.
+const IMAGE_FILES: &[&str] = &[
+    "fit.ply",
+    "shape.npy",
+    "pose.npy",
+    "texture.npy",
+    "registration.npy",
+    "overlay.png",
+    "parts.png",
+    "report.json",
+    "log.csv",
+];
+
+/// The files a fit of a scan writes into its folder.
+const SCAN_FILES: &[&str] =
+    &["fit.ply", "shape.npy", "pose.npy", "texture.npy", "registration.npy", "report.json", "log.csv"];
+
+/// `paths` with the files a fit writes into `dir` (and `--sidecars` beside fit.ply), as
+/// outputs.
+fn fit_files(
+    mut paths: common::Paths,
+    dir: &std::path::Path,
+    files: &[&str],
+    sidecars: bool,
+) -> common::Paths {
+    for f in files {
+        paths = paths.add(format!("-o ({f})"), dir.join(f), Role::Output);
+    }
+    if sidecars {
+        let fit = dir.join("fit.ply");
+        for f in ["cap.npy", "sole.npy", "keypoints.csv"] {
+            paths = paths.add("--sidecars", find::io::sidecar::path_of(&fit, f), Role::Output);
+        }
+    }
+    paths
 }
 
 /// One image target: its cameras, masks and output folder.
@@ -816,6 +870,12 @@ fn cmd_scan(a: ScanArgs) -> Result<ExitCode> {
     if !(a.weight_prior >= 0.0 && a.weight_prior.is_finite()) {
         return usage(format!("--weight-prior must be a number ≥ 0, got {}", a.weight_prior));
     }
+    common::check_folder(&a.output)?;
+    let paths = common::Paths::new()
+        .add("--model", &a.model, Role::InputFolder)
+        .add("--template", &a.template, Role::Input)
+        .add("--scan", &a.scan, Role::Input);
+    fit_files(paths, &a.output, SCAN_FILES, a.sidecars).check()?;
     if !a.force && a.output.join("fit.ply").exists() {
         anyhow::bail!(
             "{}: the folder holds a fit already; fix: choose another -o or add --force",
@@ -1065,6 +1125,16 @@ fn cmd_colmap(a: ColmapArgs) -> Result<ExitCode> {
                 "say how COLMAP's units become metres: --scale FACTOR, or --distance NAME_A,NAME_B,METRES",
             ),
         };
+    common::check_folder(&a.output)?;
+    common::Paths::new()
+        .add("the COLMAP model", &a.model, Role::InputFolder)
+        .opt("--masks", a.masks.as_ref(), Role::InputFolder)
+        .opt("--images", a.images.as_ref(), Role::InputFolder)
+        .add("-o (cams.json)", a.output.join("cams.json"), Role::Output)
+        .add("-o (names.txt)", a.output.join("names.txt"), Role::Output)
+        .add("-o (masks/)", a.output.join("masks"), Role::OutputFolder)
+        .add("-o (rgb/)", a.output.join("rgb"), Role::OutputFolder)
+        .check()?;
     if !a.force && a.output.join("cams.json").exists() {
         anyhow::bail!(
             "{}: the folder holds a target already; fix: choose another -o or add --force",

@@ -235,6 +235,13 @@ fn run() -> Result<ExitCode> {
     if (args.landmarks_ply.is_some() || args.picture.is_some()) && args.inputs.len() != 1 {
         return usage("--landmarks-ply and --picture draw one mesh: give one input");
     }
+    // No output over an input or over another output, before any work.
+    common::Paths::new()
+        .all("the input", &args.inputs, common::Role::Input)
+        .opt("--keypoints", args.keypoints.as_ref(), common::Role::Input)
+        .opt("--landmarks-ply", args.landmarks_ply.as_ref(), common::Role::Output)
+        .opt("--picture", args.picture.as_ref(), common::Role::Output)
+        .check()?;
     if let Some(p) = &args.picture {
         if p.extension().and_then(|e| e.to_str()).map(str::to_ascii_lowercase).as_deref() != Some("png") {
             return usage(format!("--picture {}: the picture is a .png", p.display()));

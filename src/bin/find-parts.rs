@@ -101,7 +101,8 @@ struct BuildArgs {
     #[arg(long, default_value_t = 0)]
     seed: u64,
 
-    /// Replace an existing parts folder.
+    /// Replace a parts folder find-parts build wrote before (never a folder holding
+    /// anything else).
     #[arg(long)]
     force: bool,
 
@@ -167,12 +168,17 @@ fn cmd_build(a: BuildArgs) -> Result<ExitCode> {
     if !(a.cluster_coords.is_finite() && a.cluster_coords > 0.0) {
         return usage(format!("--cluster-coords must be a finite number > 0, got {}", a.cluster_coords));
     }
-    if a.output.exists() && !a.force {
-        anyhow::bail!(
-            "{}: the parts folder exists; fix: choose another -o or add --force",
-            a.output.display()
-        );
-    }
+    common::Paths::new()
+        .add("--model", &a.model, common::Role::InputFolder)
+        .add("--template", &a.template, common::Role::Input)
+        .add("-o", &a.output, common::Role::ReplacedFolder)
+        .check()?;
+    let folder = find::io::folder::FolderOutput::prepare(
+        &a.output,
+        parts::WRITER,
+        a.force,
+        Some(parts::legacy_layout),
+    )?;
     common::check_parent(&a.output)?;
     let model = TrainedModel::load(&a.model, &candle_core::Device::Cpu)?;
     let template = common::read_mesh(&a.template, a.format.get())?;
@@ -196,9 +202,12 @@ fn cmd_build(a: BuildArgs) -> Result<ExitCode> {
         b.finish_and_clear();
     }
     let pictures = parts::pictures(&built, &model, &template, 6, find::seed::mix(o.seed ^ 0x5eed))?;
-    let tmp = find::io::atomic::temp_dir_for(&a.output);
-    built.write(&tmp, &pictures)?;
-    find::io::atomic::replace_dir(&tmp, &a.output)?;
+    let tmp = folder.temp()?;
+    if let Err(e) = built.write(&tmp, &pictures) {
+        let _ = std::fs::remove_dir_all(&tmp);
+        return Err(e.into());
+    }
+    folder.commit(&tmp)?;
     let m = &built.info.measures;
     let cross: Vec<String> = m.cross_foot_agreement.iter().map(|c| format!("{c:.2}")).collect();
     note(
@@ -227,6 +236,12 @@ fn cmd_label(a: LabelArgs) -> Result<ExitCode> {
         _ => return usage(format!("{}: the output must end in .png or .npy", a.output.display())),
     };
     common::check_parent(&a.output)?;
+    common::Paths::new()
+        .add("--parts", &a.parts, common::Role::InputFolder)
+        .add("--image", &a.image, common::Role::Input)
+        .add("--mask", &a.mask, common::Role::Input)
+        .add("-o", &a.output, common::Role::Output)
+        .check()?;
     let model = PartsModel::read(&a.parts)?;
     let mask = find::fit::images::Mask::read(&a.mask)?;
     let (w, h, rgb) = find::render::png::read_rgb(&a.image)?;

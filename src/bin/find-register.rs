@@ -206,9 +206,10 @@ enum Plan {
     Register { jobs: Vec<Job>, batch: bool },
 }
 
-/// The sidecar beside a parameter file: `reg.npy` → `reg.json`.
+/// The sidecar beside a parameter file: `reg.npy` → `reg.json` (none for stdout or a device).
 fn sidecar_of(params: &Path) -> Option<PathBuf> {
-    if common::is_stdio(params) {
+    // A device has no folder to put it beside, as stdout has none.
+    if common::is_stdio(params) || find::io::atomic::is_direct(params) {
         None
     } else {
         Some(params.with_extension("json"))
@@ -361,6 +362,45 @@ impl Config {
     }
 }
 
+/// No output over an input (a scan, the template) or over another output, before any
+/// work: every job's files, the sidecars beside the parameters included.
+fn check_paths(args: &Args, plan: &Plan) -> Result<()> {
+    use common::Role;
+    let sidecars = |mesh: &Path| args.output_format.known_sidecars(mesh, &[]);
+    let mut paths = common::Paths::new().add("--template", &args.template, Role::Input).opt(
+        "--params",
+        args.params.as_ref(),
+        Role::Input,
+    );
+    match plan {
+        Plan::Apply(out) => {
+            paths =
+                paths.add("--registered", out, Role::Output).all("--sidecars", sidecars(out), Role::Output);
+        }
+        Plan::Register { jobs, batch } => {
+            for job in jobs {
+                let of = |flag: &str| {
+                    if *batch {
+                        format!("{flag} (for {})", job.scan.display())
+                    } else {
+                        flag.to_string()
+                    }
+                };
+                paths = paths
+                    .add(if *batch { "--scans" } else { "--scan" }, &job.scan, Role::Input)
+                    .add(of("-o"), &job.params, Role::Output)
+                    .opt(of("-o's sidecar"), job.sidecar.as_ref(), Role::Output)
+                    .opt(of("--registered"), job.registered.as_ref(), Role::Output)
+                    .opt(of("--overlay"), job.overlay.as_ref(), Role::Output);
+                if let Some(r) = &job.registered {
+                    paths = paths.all(&of("--sidecars"), sidecars(r), Role::Output);
+                }
+            }
+        }
+    }
+    paths.check()
+}
+
 /// Reads a mesh and checks it can be registered, naming the file and its role.
 fn read_checked(
     path: &Path,
@@ -437,6 +477,7 @@ fn run() -> Result<ExitCode> {
         None => Vec::new(),
     };
     let mut config = Config::new(&args, in_dir)?;
+    check_paths(&args, &config.plan)?;
     if let Some(p) = &args.params {
         config.options.start = Some(Params::read_npy(p)?);
     }

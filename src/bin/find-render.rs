@@ -343,8 +343,33 @@ fn stage_image(
     })
 }
 
+/// Views whose file names are listed for the path check (more are checked as they are
+/// staged: `find::io::Outputs` refuses a file written twice).
+const LISTED_VIEWS: usize = 10_000;
+
+/// No output over an input or over another output, before any work.
+fn check_paths(config: &Config) -> Result<()> {
+    use common::Role;
+    let a = &config.args;
+    let mut paths = common::Paths::new()
+        .add("the input", &a.input, Role::Input)
+        .opt("--cameras", a.cameras.as_ref(), Role::Input)
+        .opt("--mask-faces", a.mask_faces.as_ref(), Role::Input)
+        .opt("--write-cameras", a.write_cameras.as_ref(), Role::Output)
+        .opt("--contact-sheet", a.contact_sheet.as_ref(), Role::Output);
+    paths = match (&config.target, &config.cameras) {
+        (Target::Folder { dir, .. }, _) => paths.add("-o", dir, Role::OutputFolder),
+        (Target::Files { .. }, Cameras::Views { n, .. }) if *n <= LISTED_VIEWS => {
+            paths.all("-o", (0..*n).map(|k| config.path_of(k, *n)), Role::Output)
+        }
+        (Target::Files { path, .. }, _) => paths.add("-o", path, Role::Output),
+    };
+    paths.check()
+}
+
 fn run() -> Result<ExitCode> {
     let config = Config::new(Args::parse())?;
+    check_paths(&config)?;
     let a = &config.args;
     let mut mesh = common::read_scan(&a.input, a.format.get(), a.units.get())?;
     mesh.validate().map_err(|e| e.with_path(&a.input))?;

@@ -66,6 +66,10 @@ fn run() -> Result<ExitCode> {
     }
     common::mesh_format(&args.output, args.output_format.get())?;
     args.output_format.check_sidecars(&args.output)?;
+    common::Paths::new()
+        .add("-o", &args.output, common::Role::Output)
+        .all("--sidecars", args.output_format.known_sidecars(&args.output, &[]), common::Role::Output)
+        .check()?;
     let f = args.faces as f64;
     let mesh = match args.shape {
         // 12 n² faces.

@@ -6,7 +6,7 @@ mod common;
 
 use anyhow::Result;
 use clap::Parser;
-use common::{note, usage};
+use common::{note, usage, Role};
 use find::io::{MeshFormat, NpyArray, NpyData};
 use find::slice::{self, Plane, PlaneSource, SliceOptions};
 use glam::DVec3;
@@ -129,8 +129,10 @@ impl Config {
         }
         let plane = args.plane.as_deref().map(parse_plane).transpose()?;
         let sidecar = match &args.transform {
-            Some(t) if common::is_stdio(t) => {
-                return usage("--transform needs a file name (it writes a .json beside it)")
+            Some(t) if common::is_stdio(t) || find::io::atomic::is_direct(t) => {
+                return usage(
+                    "--transform needs a file name, not `-` or a device (it writes a .json beside it)",
+                )
             }
             Some(t) => Some(t.with_extension("json")),
             None => None,
@@ -159,6 +161,15 @@ fn plane_json(p: &Plane) -> serde_json::Value {
 fn run() -> Result<ExitCode> {
     let args = Args::parse();
     let config = Config::new(&args)?;
+    // No output over an input or over another output, before any work.
+    common::Paths::new()
+        .add("the input", &args.input, Role::Input)
+        .add("-o", &args.output, Role::Output)
+        .opt("--transform", args.transform.as_ref(), Role::Output)
+        .opt("--transform's sidecar", config.sidecar.as_ref(), Role::Output)
+        .opt("--cap-mask", args.cap_mask.as_ref(), Role::Input)
+        .all("--sidecars", args.output_format.known_sidecars(&args.output, &[]), Role::Output)
+        .check()?;
     let out_format = args.output_format.or(&args.format);
     common::mesh_format(&args.output, out_format)?;
     args.output_format.check_sidecars(&args.output)?;

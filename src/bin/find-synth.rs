@@ -29,7 +29,8 @@ const TOOL: &str = "find-synth";
 #[derive(Debug, Parser)]
 #[command(name = TOOL, version, verbatim_doc_comment)]
 struct Args {
-    /// Output folder (must not exist or be empty, unless --force).
+    /// Output folder (must not exist or be empty; with --force it may hold an earlier
+    /// find-synth dataset, and nothing else).
     #[arg(short, long, value_name = "DIR")]
     output: PathBuf,
 
@@ -93,7 +94,8 @@ struct Args {
     #[arg(long, value_name = "SHEET.png")]
     preview: Option<PathBuf>,
 
-    /// Replace DIR if it exists.
+    /// Replace DIR when it holds an earlier find-synth output (marked by its .find-output
+    /// file), never a folder holding anything else; with --template, replace the mesh file.
     #[arg(long)]
     force: bool,
 
@@ -172,6 +174,20 @@ fn run() -> Result<ExitCode> {
         );
     }
     args.output_format.check_sidecars(&args.output)?;
+    // No output over an input or inside the folder that is replaced whole, before any work.
+    use common::Role;
+    if args.template {
+        common::Paths::new()
+            .add("-o", &args.output, Role::Output)
+            .all("--sidecars", args.output_format.known_sidecars(&args.output, &[]), Role::Output)
+            .check()?;
+    } else {
+        common::Paths::new()
+            .add("-o", &args.output, Role::ReplacedFolder)
+            .opt("--slice", args.slice.as_ref(), Role::InputFolder)
+            .opt("--preview", args.preview.as_ref(), Role::Output)
+            .check()?;
+    }
     if let Some(t) = args.threads {
         rayon::ThreadPoolBuilder::new().num_threads(t).build_global()?;
     }

@@ -8,7 +8,7 @@ mod common;
 
 use anyhow::{Context, Result};
 use clap::{Parser, ValueEnum};
-use common::{note, usage};
+use common::{note, usage, Role};
 use find::io::{npy, NpyArray, NpyData};
 use find::remesh::{self, DecimateOptions, Plan, Resampled, SubdivisionScheme};
 use std::path::PathBuf;
@@ -197,6 +197,21 @@ fn run() -> Result<ExitCode> {
         args.face_masks.iter().map(|s| name_and_path(s, "--face-mask")).collect::<Result<_>>()?;
     let out_masks: Vec<(String, PathBuf)> =
         args.write_face_masks.iter().map(|s| name_and_path(s, "--write-face-mask")).collect::<Result<_>>()?;
+    // No output over an input or over another output, before any work.
+    let mask_names: Vec<&str> = masks.iter().chain(&out_masks).map(|(n, _)| n.as_str()).collect();
+    let mut paths = common::Paths::new()
+        .add("the input", &args.input, Role::Input)
+        .add("-o", &args.output, Role::Output)
+        .opt("--map", args.map.as_ref(), Role::Output)
+        .opt("--keypoints", args.keypoints.as_ref(), Role::Input)
+        .all("--sidecars", args.output_format.known_sidecars(&args.output, &mask_names), Role::Output);
+    for (name, path) in &masks {
+        paths = paths.add(format!("--face-mask {name}"), path, Role::Input);
+    }
+    for (name, path) in &out_masks {
+        paths = paths.add(format!("--write-face-mask {name}"), path, Role::Output);
+    }
+    paths.check()?;
     let out_format = args.output_format.or(&args.format);
     let config = Config::new(args)?;
     let args = &config.args;

@@ -411,7 +411,8 @@ struct PcaArgs {
     #[arg(long, default_value_t = 0)]
     seed: u64,
 
-    /// Replace a model folder that exists.
+    /// Replace a PCA model folder this command wrote before (never a folder holding
+    /// anything else).
     #[arg(long)]
     force: bool,
 
@@ -674,7 +675,18 @@ fn start_or_resume(
     Ok(trainer)
 }
 
+/// The paths train and fit share: no model folder over the dataset or (fit) the model it
+/// starts from, checked before any work.
+fn data_paths(d: &DataArgs) -> common::Paths {
+    use common::Role;
+    common::Paths::new()
+        .add("--data", &d.data, Role::InputFolder)
+        .add("--template", &d.template, Role::Input)
+        .add("-o", &d.output, Role::OutputFolder)
+}
+
 fn cmd_train(a: TrainArgs) -> Result<ExitCode> {
+    data_paths(&a.data).check()?;
     let d = &a.data;
     let out = &d.output;
     let resume = d.resume || a.stage.is_some_and(|s| s > 1);
@@ -734,6 +746,7 @@ fn cmd_fit(a: FitArgs) -> Result<ExitCode> {
     if a.weight_prior.is_some_and(|w| !(w >= 0.0 && w.is_finite())) {
         return usage("--weight-prior must be a finite number ≥ 0");
     }
+    data_paths(&a.data).add("--model", &a.model, common::Role::InputFolder).check()?;
     let d = &a.data;
     let out = &d.output;
     let src = TrainedModel::load(&a.model, &candle_core::Device::Cpu)?;
@@ -908,6 +921,19 @@ fn numbered_output(output: &Path, i: usize, n: usize) -> Result<PathBuf> {
 fn cmd_sample(a: SampleArgs) -> Result<ExitCode> {
     common::check_parent(&a.output)?;
     a.output_format.check_sidecars(&a.output)?;
+    {
+        use common::Role;
+        common::Paths::new()
+            .add("--model", &a.model, Role::InputFolder)
+            .add("--template", &a.template, Role::Input)
+            .opt("--shape", a.shape.as_ref(), Role::Input)
+            .opt("--pose", a.pose.as_ref(), Role::Input)
+            .opt("--texture", a.texture.as_ref(), Role::Input)
+            .add("-o", &a.output, Role::Output)
+            .opt("--contact-sheet", a.contact_sheet.as_ref(), Role::Output)
+            .all("--sidecars", a.output_format.known_sidecars(&a.output, &[]), Role::Output)
+            .check()?;
+    }
     if find::pca::is_pca_folder(&a.model) {
         return cmd_sample_pca(a);
     }
@@ -982,12 +1008,17 @@ fn cmd_pca(a: PcaArgs) -> Result<ExitCode> {
     if a.components == Some(0) {
         return usage("--components must be at least 1");
     }
-    if a.output.exists() && !a.force {
-        anyhow::bail!(
-            "{}: the model folder exists; fix: choose another -o or add --force",
-            a.output.display()
-        );
-    }
+    common::Paths::new()
+        .add("--data", &a.data, common::Role::InputFolder)
+        .add("--template", &a.template, common::Role::Input)
+        .add("-o", &a.output, common::Role::ReplacedFolder)
+        .check()?;
+    let folder = find::io::folder::FolderOutput::prepare(
+        &a.output,
+        find::pca::WRITER,
+        a.force,
+        Some(find::pca::legacy_layout),
+    )?;
     common::check_parent(&a.output)?;
     let template = common::read_mesh(&a.template, None)?;
     let annotations = train::dataset::Annotations::read(&a.data)?;
@@ -1016,9 +1047,12 @@ fn cmd_pca(a: PcaArgs) -> Result<ExitCode> {
     let built = pca::build(&template, &scans, &options, &|| bar.inc(1)).map_err(|e| e.with_path(&a.data))?;
     bar.finish_and_clear();
     // Written beside the target and swapped in, so a failure leaves no half-written model.
-    let tmp = find::io::atomic::temp_dir_for(&a.output);
-    built.write(&tmp)?;
-    find::io::atomic::replace_dir(&tmp, &a.output)?;
+    let tmp = folder.temp()?;
+    if let Err(e) = built.write(&tmp) {
+        let _ = std::fs::remove_dir_all(&tmp);
+        return Err(e.into());
+    }
+    folder.commit(&tmp)?;
     let info = &built.model.info;
     let three: f64 = info.explained_variance.iter().take(3).sum();
     let worst = info.deformation_mean_distance.iter().copied().fold(0.0, f64::max);
@@ -1106,9 +1140,20 @@ fn cmd_sample_pca(a: SampleArgs) -> Result<ExitCode> {
 }
 
 fn cmd_import(a: ImportArgs) -> Result<ExitCode> {
-    let template = common::read_mesh(&a.template, None)?;
     let beside = a.onnx.with_file_name("latents.json");
     let latents = a.latents.clone().or_else(|| beside.is_file().then_some(beside));
+    {
+        use common::Role;
+        let mut paths = common::Paths::new()
+            .add("the ONNX file", &a.onnx, Role::Input)
+            .add("--template", &a.template, Role::Input)
+            .opt("--latents", latents.as_ref(), Role::Input);
+        for name in train::model_folder::IMPORTED_FILES {
+            paths = paths.add(format!("-o ({name})"), a.output.join(name), Role::Output);
+        }
+        paths.check()?;
+    }
+    let template = common::read_mesh(&a.template, None)?;
     let config =
         train::model_folder::import_official(&a.onnx, &template, &a.template, latents.as_deref(), &a.output)?;
     note(

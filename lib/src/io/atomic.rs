@@ -6,15 +6,26 @@
 //! A command with several outputs stages them all in one [`Outputs`] and commits at the
 //! end: nothing is renamed into place until every file is written, so a failure in the
 //! last output leaves none of the others behind (and dropping an uncommitted set removes
-//! its temporary files).
+//! its temporary files). A set that would write one file twice (two outputs naming it,
+//! through links or `..` or not) is refused when the second is staged ([`crate::io::paths`]).
 //!
 //! Temporaries are named `.NAME.PID-K.tmp` (files), `.NAME.PID-K.tmpdir` (folders) and
 //! `.NAME.PID-K.old` (a replaced folder being deleted) beside their target, so the next
 //! write of the same target finds what a killed run left and removes it ([`sweep_stale`]).
 //!
-//! The temporary file is created by the writer like any other file, so the result has the
-//! usual permissions (0666 less the umask), not the 0600 of a private temporary file.
-
+//! What the target is decides how it is written:
+//! - nothing, or a regular file: the temporary file and the rename above;
+//! - a symbolic link to a regular file (or a chain of them, or one that dangles): the file
+//!   at the end of the links is replaced (or created), the links stay;
+//! - a device, a FIFO, a socket, or a link into `/proc` (`/dev/stdout`): written directly,
+//!   opened for writing at once when staged, like stdout — never renamed over, no
+//!   temporary beside it (a failed write, `/dev/full`'s "no space", is an error naming it).
+//!
+//! Permissions: a new output has those of any file the user creates (0666 less the umask),
+//! whatever the writer does (safetensors writes a private 0600 file and renames it): the
+//! temporary is created here first and its mode put back on it once written. A file that is
+//! replaced keeps its mode (and, where allowed, its owner), so rewriting a private 0600
+//! output of a scan does not make it readable by others.
 use std::path::{Path, PathBuf};
 use std::sync::atomic::{AtomicU64, Ordering};
 
@@ -77,11 +88,103 @@ pub fn sweep_stale(path: &Path) {
     }
 }
 
+/// Where a write to a path goes (see the module docs).
+#[derive(Debug, Clone, PartialEq)]
+enum Target {
+    /// A regular file at the end of the links (or nothing there yet): replaced through a
+    /// temporary file beside it.
+    File(PathBuf),
+    /// A folder: no file can be written there.
+    Folder,
+    /// A device, FIFO, socket or link into `/proc`: opened and written directly.
+    Direct,
+}
+
+fn target(path: &Path) -> Target {
+    let end = crate::io::paths::follow_links(path);
+    match std::fs::metadata(&end) {
+        Ok(_) if end.starts_with("/proc") => Target::Direct,
+        Ok(m) if m.is_dir() => Target::Folder,
+        Ok(m) if m.is_file() => Target::File(end),
+        Ok(_) => Target::Direct,
+        Err(_) => Target::File(end),
+    }
+}
+
+/// True when a write to `path` goes straight into it rather than through a temporary file
+/// and a rename: `path` is (or links to) a device, a FIFO or a socket, or links into `/proc`
+/// (`/dev/stdout`). Files a tool would put beside such an output (an OBJ's MTL, sidecars)
+/// have no folder of their own to go in.
+pub fn is_direct(path: &Path) -> bool {
+    target(path) == Target::Direct
+}
+
+/// The mode (and owner) a staged file gets before it is renamed into place.
+#[derive(Debug, Clone, Copy)]
+struct Keep {
+    /// Permission bits: the replaced file's, or what the umask gives a new file.
+    mode: u32,
+    /// The replaced file's owner and group.
+    owner: Option<(u32, u32)>,
+}
+
+/// Creates the temporary file `tmp` for `target` (so that it has the mode of any new
+/// file) and says what mode and owner the finished file gets.
+fn create_temp(tmp: &Path, target: &Path) -> Result<Keep> {
+    let file = std::fs::File::create(tmp).map_err(|e| {
+        Error::io(e)
+            .with_path(target)
+            .at("creating the temporary file beside it")
+            .with_fix("write to a folder you can create files in")
+    })?;
+    #[cfg(unix)]
+    {
+        use std::os::unix::fs::MetadataExt;
+        let new = file.metadata().map_err(|e| Error::io(e).with_path(tmp))?;
+        Ok(match std::fs::symlink_metadata(target) {
+            Ok(old) if old.is_file() => {
+                Keep { mode: old.mode() & 0o7777, owner: Some((old.uid(), old.gid())) }
+            }
+            _ => Keep { mode: new.mode() & 0o7777, owner: None },
+        })
+    }
+    #[cfg(not(unix))]
+    {
+        drop(file);
+        Ok(Keep { mode: 0, owner: None })
+    }
+}
+
+impl Keep {
+    /// Gives the written temporary file its mode (and owner, where the system allows it).
+    fn apply(&self, tmp: &Path) -> Result<()> {
+        #[cfg(unix)]
+        {
+            use std::os::unix::fs::{MetadataExt, PermissionsExt};
+            if let Some((uid, gid)) = self.owner {
+                let now = std::fs::metadata(tmp).map_err(|e| Error::io(e).with_path(tmp))?;
+                if (now.uid(), now.gid()) != (uid, gid) {
+                    // Only root may give a file away; others keep their own.
+                    let _ = std::os::unix::fs::chown(tmp, Some(uid), Some(gid));
+                }
+            }
+            std::fs::set_permissions(tmp, std::fs::Permissions::from_mode(self.mode))
+                .map_err(|e| Error::io(e).with_path(tmp).at("setting the permissions"))?;
+        }
+        #[cfg(not(unix))]
+        let _ = tmp;
+        Ok(())
+    }
+}
+
 /// Files written under temporary names, renamed into place together by [`Outputs::commit`].
 #[derive(Debug, Default)]
 pub struct Outputs {
     /// (temporary, final) in the order staged.
     staged: Vec<(PathBuf, PathBuf)>,
+    /// What each output staged so far names (files written directly included), so that
+    /// one file is never written twice by one set.
+    written: Vec<(crate::io::paths::Identity, PathBuf)>,
 }
 
 impl Outputs {
@@ -92,14 +195,44 @@ impl Outputs {
 
     /// Writes `path` now, by calling `write` on a temporary path in the same folder; it is
     /// renamed into place by [`Outputs::commit`]. On failure the temporary file is removed.
+    /// A `path` that is a device, a FIFO or a socket ([`is_direct`]) is written directly
+    /// now. A `path` this set has staged already (under any name) is refused.
     pub fn stage(&mut self, path: &Path, write: impl FnOnce(&Path) -> Result<()>) -> Result<()> {
-        sweep_stale(path);
-        let tmp = temp_path(path);
-        if let Err(e) = write(&tmp) {
+        use crate::io::paths::Identity;
+        let id = crate::io::paths::identity(path);
+        if id != Identity::Special {
+            if let Some((_, first)) = self.written.iter().find(|(i, _)| *i == id) {
+                return Err(Error::invalid_argument(format!(
+                    "two outputs of this command name one file (also written as {})",
+                    first.display()
+                ))
+                .with_path(path)
+                .with_fix("give each output its own file"));
+            }
+        }
+        let fin = match target(path) {
+            Target::Direct => {
+                write(path)
+                    .map_err(|e| e.with_path(path).at("writing (not a regular file: written directly)"))?;
+                self.written.push((id, path.to_path_buf()));
+                return Ok(());
+            }
+            Target::Folder => {
+                return Err(Error::invalid_argument("is a folder, not a file")
+                    .with_path(path)
+                    .with_fix("name a file to write (or remove the folder)"));
+            }
+            Target::File(fin) => fin,
+        };
+        sweep_stale(&fin);
+        let tmp = temp_path(&fin);
+        let keep = create_temp(&tmp, &fin)?;
+        if let Err(e) = write(&tmp).and_then(|()| keep.apply(&tmp)) {
             let _ = std::fs::remove_file(&tmp);
             return Err(e);
         }
-        self.staged.push((tmp, path.to_path_buf()));
+        self.staged.push((tmp, fin));
+        self.written.push((id, path.to_path_buf()));
         Ok(())
     }
 
@@ -142,11 +275,16 @@ pub fn write_atomic(path: &Path, write: impl FnOnce(&Path) -> Result<()>) -> Res
 /// at every moment one of them is whole at `target` or beside it: the old one is renamed
 /// aside first, the new one renamed in, and only then the old one deleted (a kill during
 /// the delete leaves the new folder in place and a `.NAME.PID-K.old` to remove). On
-/// failure `new` is removed and the old folder put back.
+/// failure `new` is removed and the old folder put back. The new folder gets the old one's
+/// permissions. Whether `target` may be replaced at all is [`crate::io::folder`]'s to say.
 pub fn replace_dir(new: &Path, target: &Path) -> Result<()> {
     sweep_stale(target);
     let old = target.exists().then(|| beside(target, "old"));
     if let Some(old) = &old {
+        // The new folder keeps the old one's permissions (a private folder stays private).
+        if let Ok(m) = std::fs::metadata(target) {
+            let _ = std::fs::set_permissions(new, m.permissions());
+        }
         if let Err(e) = std::fs::rename(target, old) {
             let _ = std::fs::remove_dir_all(new);
             return Err(Error::io(e).with_path(target).at("moving the old folder aside"));

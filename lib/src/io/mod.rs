@@ -11,10 +11,12 @@
 //! plus every named per-vertex and per-face attribute. See [`obj`] and [`ply`].
 
 pub mod atomic;
+pub mod folder;
 pub mod keypoints;
 pub mod names;
 pub mod npy;
 pub mod obj;
+pub mod paths;
 pub mod ply;
 pub mod sidecar;
 pub mod stl;

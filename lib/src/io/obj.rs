@@ -679,10 +679,14 @@ pub fn write_obj_to(writer: &mut dyn Write, mesh: &Mesh, mtllib: Option<&str>) -
 
 /// Stages an OBJ at `path` in `outputs`, with its MTL and texture PNG beside it when the
 /// mesh has a texture: all three are renamed into place together when `outputs` commits
-/// (the OBJ last), so a failure or a kill never leaves an orphan MTL or half a PNG.
+/// (the OBJ last), so a failure or a kill never leaves an orphan MTL or half a PNG. A
+/// `path` that is a device or FIFO ([`crate::io::atomic::is_direct`]) gets the OBJ alone,
+/// as stdout does.
 pub fn stage_obj(outputs: &mut crate::io::Outputs, path: &Path, mesh: &Mesh) -> Result<()> {
     let mut mtllib = None;
-    if let Some((mtl_name, mtl_path, mtl, png_path, tex)) = material_files(path, mesh) {
+    // A device or FIFO has no folder for the MTL and PNG to go beside it (as stdout has none).
+    let files = if crate::io::atomic::is_direct(path) { None } else { material_files(path, mesh) };
+    if let Some((mtl_name, mtl_path, mtl, png_path, tex)) = files {
         outputs.stage(&mtl_path, |tmp| std::fs::write(tmp, &mtl).map_err(|e| Error::io(e).with_path(tmp)))?;
         outputs.stage(&png_path, |tmp| save_texture(&tex.image, tmp))?;
         mtllib = Some(mtl_name);

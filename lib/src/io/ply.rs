@@ -116,7 +116,8 @@ pub fn write_ply(path: &Path, mesh: &Mesh, encoding: PlyEncoding) -> Result<()> 
 }
 
 /// Stages a PLY at `path` in `outputs`, with the mesh's texture as `<stem>.png` beside it
-/// (named by a `comment TextureFile`, which MeshLab and trimesh read) when it has one.
+/// (named by a `comment TextureFile`, which MeshLab and trimesh read) when it has one and
+/// `path` is a file (not a device or FIFO: [`crate::io::atomic::is_direct`]).
 pub fn stage_ply(
     outputs: &mut crate::io::Outputs,
     path: &Path,
@@ -124,7 +125,8 @@ pub fn stage_ply(
     encoding: PlyEncoding,
 ) -> Result<()> {
     let mut texture_name = None;
-    if let (Some(tex), Some(_)) = (&mesh.texture, &mesh.uvs) {
+    // A device or FIFO has no folder for the texture to go beside it (as stdout has none).
+    if let (Some(tex), Some(_), false) = (&mesh.texture, &mesh.uvs, crate::io::atomic::is_direct(path)) {
         let stem = path.file_stem().map(|s| s.to_string_lossy().into_owned()).unwrap_or("mesh".into());
         let name = format!("{stem}.png");
         outputs.stage(&path.with_file_name(&name), |tmp| super::obj::save_texture(&tex.image, tmp))?;

@@ -486,7 +486,10 @@ pub fn import_onnx_to_dir(onnx: &Path, out: &Path) -> Result<ModelConfig> {
     std::fs::create_dir_all(out).map_err(|e| Error::io(e).with_path(out))?;
     config.write(&out.join("config.json"))?;
     let weights = out.join("weights.safetensors");
-    candle_core::safetensors::save(&tensors, &weights).map_err(|e| Error::from(e).with_path(&weights))?;
+    // Through the atomic write for its permissions: safetensors makes a 0600 file.
+    crate::io::write_atomic(&weights, |tmp| {
+        candle_core::safetensors::save(&tensors, tmp).map_err(|e| Error::from(e).with_path(tmp))
+    })?;
     Ok(config)
 }
 

@@ -222,6 +222,21 @@ pub struct PartsModel {
 /// A picture file of the parts folder: its name and (width, height, RGB bytes).
 pub type NamedPicture = (&'static str, (usize, usize, Vec<u8>));
 
+/// The writer named in a parts folder's marker ([`crate::io::folder`]).
+pub const WRITER: &str = "find-parts build";
+
+/// A parts folder written before markers existed: a `parts.json` of format find-parts and
+/// the files [`PartsModel::write`] writes beside it.
+pub fn legacy_layout(dir: &Path) -> Option<std::collections::BTreeSet<String>> {
+    let text = std::fs::read_to_string(dir.join("parts.json")).ok()?;
+    let info: serde_json::Value = serde_json::from_str(&text).ok()?;
+    (info["format"].as_str() == Some("find-parts")).then(|| {
+        ["parts.json", "network.safetensors", "vertex_logits.npy", "parts.png", "labels.png"]
+            .map(String::from)
+            .into()
+    })
+}
+
 /// FNV-1a of a mesh's face indices.
 pub fn topology_hash(mesh: &Mesh) -> String {
     let mut h: u64 = 0xcbf2_9ce4_8422_2325;

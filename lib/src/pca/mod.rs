@@ -82,6 +82,18 @@ pub fn is_pca_folder(dir: &Path) -> bool {
     dir.join("pca.json").is_file()
 }
 
+/// The writer named in a PCA model folder's marker ([`crate::io::folder`]).
+pub const WRITER: &str = "find-train pca";
+
+/// A PCA model folder written before markers existed: `pca.json` and the files
+/// [`Built::write`] writes beside it.
+pub fn legacy_layout(dir: &Path) -> Option<std::collections::BTreeSet<String>> {
+    let names = ["pca.json", "mean.npy", "components.npy", "stddev.npy", "shape.npy", "registration.npy"];
+    let mut set = crate::io::folder::layout_of(dir, "pca.json", &names)?;
+    set.extend(["template.ply", "template.png"].map(String::from));
+    Some(set)
+}
+
 impl PcaModel {
     /// The shape at coefficients `z` (template frame); fails for a wrong length or a
     /// non-finite value.

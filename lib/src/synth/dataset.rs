@@ -25,7 +25,8 @@ pub struct DatasetOptions {
     pub seed: u64,
     /// How each scan is made (its face count among the rest).
     pub scan: ScanOptions,
-    /// Replace an existing, non-empty output folder.
+    /// Replace an earlier find-synth dataset at the output folder (never a folder holding
+    /// anything else: [`crate::io::folder`]).
     pub overwrite: bool,
 }
 
@@ -134,44 +135,57 @@ pub fn annotation_entry(foot: &str, scan: &str, truth: &ScanTruth) -> Value {
     })
 }
 
-/// Writes the dataset (see the module docs), calling `progress` after each scan.
+/// The writer named in a dataset folder's marker ([`crate::io::folder`]): raw and sliced
+/// datasets alike.
+pub const WRITER: &str = "find-synth";
+
+/// A dataset folder written before markers existed: `annotations.json` whose generator is
+/// find-synth, and for each entry its `Foot ID/Scan ID/` folders and the scan's OBJ, MTL and
+/// PNG (the layout both [`write_dataset`] and [`slice_dataset`] write).
+pub fn legacy_layout(dir: &Path) -> Option<std::collections::BTreeSet<String>> {
+    let text = std::fs::read_to_string(dir.join(crate::foot3d::ANNOTATIONS)).ok()?;
+    let doc: Value = serde_json::from_str(&text).ok()?;
+    if doc["generator"]["name"].as_str() != Some(WRITER) {
+        return None;
+    }
+    let mut names = std::collections::BTreeSet::from([crate::foot3d::ANNOTATIONS.to_string()]);
+    for e in doc["data"].as_array()? {
+        let f = crate::foot3d::EntryFiles::read(e).ok()?;
+        let scan = format!("{}/{}", f.foot, f.scan);
+        let stem = Path::new(&f.obj).file_stem()?.to_string_lossy().into_owned();
+        names.insert(f.foot.clone());
+        for file in
+            [Some(f.obj.clone()), f.mtl, f.png, Some(format!("{stem}.mtl")), Some(format!("{stem}.png"))]
+                .into_iter()
+                .flatten()
+        {
+            names.insert(format!("{scan}/{file}"));
+        }
+        names.insert(scan);
+    }
+    Some(names)
+}
+
+/// Writes the dataset (see the module docs), calling `progress` after each scan. The
+/// folder `dir` must be free (missing or empty), or with `options.overwrite` hold only an
+/// earlier find-synth dataset ([`crate::io::folder`]); checked before any scan is made.
 pub fn write_dataset_with(
     dir: &Path,
     options: &DatasetOptions,
     progress: &(dyn Fn() + Sync),
 ) -> Result<DatasetSummary> {
     options.check()?;
-    if dir.exists() {
-        let empty =
-            dir.is_dir() && std::fs::read_dir(dir).map_err(|e| Error::io(e).with_path(dir))?.next().is_none();
-        if !empty && !options.overwrite {
-            return Err(Error::invalid_argument("the output folder exists and is not empty")
-                .with_path(dir)
-                .with_fix("remove it, choose another folder, or pass --force to replace it"));
-        }
-        if !dir.is_dir() {
-            return Err(Error::invalid_argument("the output path exists and is not a folder").with_path(dir));
-        }
-    }
-    let parent = match dir.parent() {
-        Some(p) if !p.as_os_str().is_empty() => p.to_path_buf(),
-        _ => PathBuf::from("."),
-    };
-    std::fs::create_dir_all(&parent).map_err(|e| {
-        Error::io(e).with_path(&parent).with_fix("choose an output folder in a writable place")
-    })?;
-    let tmp = crate::io::atomic::temp_dir_for(&parent.join(dir.file_name().unwrap_or("synth".as_ref())));
-    std::fs::create_dir(&tmp)
-        .map_err(|e| Error::io(e).with_path(&tmp).with_fix("choose an output folder in a writable place"))?;
-    let result = write_into(&tmp, options, progress);
-    let scans = match result {
+    let folder =
+        crate::io::folder::FolderOutput::prepare(dir, WRITER, options.overwrite, Some(legacy_layout))?;
+    let tmp = folder.temp()?;
+    let scans = match write_into(&tmp, options, progress) {
         Ok(s) => s,
         Err(e) => {
             let _ = std::fs::remove_dir_all(&tmp);
             return Err(e);
         }
     };
-    crate::io::atomic::replace_dir(&tmp, dir)?;
+    folder.commit(&tmp)?;
     Ok(DatasetSummary {
         dir: dir.to_path_buf(),
         scans,
@@ -300,22 +314,8 @@ pub fn slice_dataset(
             .with_path(&ann_path)
             .with_fix("give the annotations.json of a dataset with scans"));
     }
-    if out.exists() {
-        let empty =
-            out.is_dir() && std::fs::read_dir(out).map_err(|e| Error::io(e).with_path(out))?.next().is_none();
-        if !empty && !overwrite {
-            return Err(Error::invalid_argument("the output folder exists and is not empty")
-                .with_path(out)
-                .with_fix("remove it, choose another folder, or pass --force to replace it"));
-        }
-    }
-    let parent = match out.parent() {
-        Some(p) if !p.as_os_str().is_empty() => p.to_path_buf(),
-        _ => PathBuf::from("."),
-    };
-    std::fs::create_dir_all(&parent).map_err(|e| Error::io(e).with_path(&parent))?;
-    let tmp = crate::io::atomic::temp_dir_for(&parent.join(out.file_name().unwrap_or("sliced".as_ref())));
-    std::fs::create_dir(&tmp).map_err(|e| Error::io(e).with_path(&tmp))?;
+    let folder = crate::io::folder::FolderOutput::prepare(out, WRITER, overwrite, Some(legacy_layout))?;
+    let tmp = folder.temp()?;
     // Measured from the heel: the lowest point of a plantarflexed or tiptoe scan is a toe,
     // and a cut above it would keep only the forefoot.
     let opts = crate::slice::SliceOptions {
@@ -396,7 +396,7 @@ pub fn slice_dataset(
         let _ = std::fs::remove_dir_all(&tmp);
         return Err(Error::io(e).with_path(&path));
     }
-    crate::io::atomic::replace_dir(&tmp, out)?;
+    folder.commit(&tmp)?;
     Ok(SlicedSummary { dir: out.to_path_buf(), scans: n, dropped_keypoints: dropped, small })
 }
 

@@ -334,6 +334,9 @@ impl TrainedModel {
     }
 }
 
+/// The files [`import_official`] writes into its model folder.
+pub const IMPORTED_FILES: [&str; 4] = ["weights.safetensors", "template.json", "latents.json", "config.json"];
+
 /// Imports the official network (`model.onnx`) as a model folder `out`: `config.json`,
 /// `weights.safetensors`, `template.json` (the template's frame, read raw, as the official
 /// network does) and, when given, `latents.json` (checked against the network's code

@@ -9,7 +9,7 @@ use find::io::{self, MeshFormat};
 use find::Mesh;
 use indicatif::{ProgressBar, ProgressDrawTarget, ProgressStyle};
 use std::io::{BufReader, BufWriter, IsTerminal, Read, Write};
-use std::path::Path;
+use std::path::{Path, PathBuf};
 use std::process::ExitCode;
 
 #[global_allocator]
@@ -128,6 +128,103 @@ pub fn one_stdin(inputs: &[(&str, &Path)]) -> Result<()> {
     }
 }
 
+/// What a command does with a path it was given, for [`Paths`].
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Role {
+    /// A file read.
+    Input,
+    /// A folder whose files are read.
+    InputFolder,
+    /// A file written (replaced whole, atomically).
+    Output,
+    /// A folder the command writes files of its own naming into (`000.png`, …), keeping
+    /// what else is there.
+    OutputFolder,
+    /// A folder built whole and swapped in: whatever was in it is replaced.
+    ReplacedFolder,
+}
+
+/// The paths of one command with their flags and roles, checked once right after parsing,
+/// before any work ([`Paths::check`]): no two outputs may name one file and no output may
+/// name an input, whatever the spelling (symbolic links, `.` and `..`, hard links:
+/// `find::io::paths`). `-` (stdin, stdout) is exempt, and so are devices and FIFOs
+/// (`/dev/null` twice loses nothing). Files a command derives from a flag (a sidecar
+/// `T.json` beside `--transform T.npy`) are outputs too.
+#[derive(Debug, Default)]
+pub struct Paths(Vec<(String, PathBuf, Role)>);
+
+impl Paths {
+    /// No paths yet.
+    pub fn new() -> Self {
+        Paths::default()
+    }
+
+    /// Adds `path`, given by `flag` (`-o`, `--map`, `the input`), in `role`.
+    pub fn add(mut self, flag: impl Into<String>, path: impl AsRef<Path>, role: Role) -> Self {
+        self.0.push((flag.into(), path.as_ref().to_path_buf(), role));
+        self
+    }
+
+    /// [`Paths::add`] of an optional path.
+    pub fn opt(self, flag: impl Into<String>, path: Option<impl AsRef<Path>>, role: Role) -> Self {
+        match path {
+            Some(p) => self.add(flag, p, role),
+            None => self,
+        }
+    }
+
+    /// [`Paths::add`] of several paths under one flag.
+    pub fn all<P: AsRef<Path>>(mut self, flag: &str, paths: impl IntoIterator<Item = P>, role: Role) -> Self {
+        for p in paths {
+            self = self.add(flag, p, role);
+        }
+        self
+    }
+
+    /// Fails with a usage error (exit 2) naming both flags when two outputs name one file,
+    /// an output names an input, or something lies inside a folder that is replaced whole;
+    /// when an output folder is also an input folder (its files could be named alike).
+    pub fn check(&self) -> Result<()> {
+        use find::io::paths;
+        let shown: Vec<&(String, PathBuf, Role)> = self.0.iter().filter(|(_, p, _)| !is_stdio(p)).collect();
+        for (i, a) in shown.iter().enumerate() {
+            for b in &shown[i + 1..] {
+                // Each rule with the pair in its order, tried both ways.
+                for (x, y) in [(a, b), (b, a)] {
+                    let ((fx, px, rx), (fy, py, ry)) = (x, y);
+                    let message = match (rx, ry) {
+                        (Role::Output, Role::Output) if paths::same(px, py) => {
+                            format!("{fx} and {fy} both name {}: give each output its own file", px.display())
+                        }
+                        (Role::Output, Role::Input) if paths::same(px, py) => format!(
+                            "{fx} and {fy} name one file, {}: an output must not overwrite an input; \
+                             write {fx} to another file",
+                            px.display()
+                        ),
+                        (Role::OutputFolder, Role::InputFolder) if paths::same(px, py) => format!(
+                            "{fx} and {fy} name one folder, {}: its files would be written over the inputs; \
+                             choose another folder for {fx}",
+                            px.display()
+                        ),
+                        (Role::ReplacedFolder, _) if paths::lies_in(py, px) => format!(
+                            "{fy} {} lies inside {fx} {}, which is replaced whole: {}",
+                            py.display(),
+                            px.display(),
+                            match ry {
+                                Role::Input | Role::InputFolder => format!("choose another folder for {fx}"),
+                                _ => format!("write {fy} outside it"),
+                            }
+                        ),
+                        _ => continue,
+                    };
+                    return usage(message);
+                }
+            }
+        }
+        Ok(())
+    }
+}
+
 /// A mesh format named on the command line (`--format`, `--output-format`).
 #[derive(Debug, Clone, Copy, PartialEq, Eq, clap::ValueEnum)]
 pub enum FormatName {
@@ -232,13 +329,30 @@ impl OutputFormat {
         Ok(())
     }
 
-    /// Refuses `--sidecars` for a mesh going to stdout: called before the work, so that a
-    /// usage error costs nothing.
+    /// Refuses `--sidecars` for a mesh going to stdout or a device (which have no folder
+    /// to put them in): called before the work, so that a usage error costs nothing.
     pub fn check_sidecars(&self, path: &Path) -> Result<()> {
-        if self.sidecars && is_stdio(path) {
-            return usage("--sidecars writes files beside the output mesh: give the mesh as a file, not `-`");
+        if self.sidecars && (is_stdio(path) || io::atomic::is_direct(path)) {
+            return usage(
+                "--sidecars writes files beside the output mesh: give the mesh as a file, not `-` or a device",
+            );
         }
         Ok(())
+    }
+
+    /// The sidecars `--sidecars` writes beside `mesh` that can be named before the mesh is
+    /// made, for [`Paths`]: the keypoints CSV and the NPY of each mask in `masks` and of the
+    /// masks the tools make themselves (`cap`, `sole`). None without `--sidecars`.
+    pub fn known_sidecars(&self, mesh: &Path, masks: &[&str]) -> Vec<PathBuf> {
+        if !self.sidecars || is_stdio(mesh) {
+            return Vec::new();
+        }
+        let mut names: Vec<String> =
+            ["cap", "sole"].iter().chain(masks).map(|m| format!("{m}.npy")).collect();
+        names.sort();
+        names.dedup();
+        names.push("keypoints.csv".into());
+        names.iter().map(|n| io::sidecar::path_of(mesh, n)).collect()
     }
 }
 
@@ -350,6 +464,18 @@ pub fn write_in_folder(dir: &Path, write: impl FnOnce() -> Result<()>) -> Result
         let _ = std::fs::remove_dir(dir);
     }
     written
+}
+
+/// Fails early (before any work) when an output folder that files are written into is
+/// something else: a file, a device (exit 1, naming it).
+pub fn check_folder(dir: &Path) -> Result<()> {
+    match std::fs::metadata(dir) {
+        Ok(m) if !m.is_dir() => Err(find::Error::invalid_argument("exists and is not a folder")
+            .with_path(dir)
+            .with_fix("remove it, or choose another -o (a folder)")
+            .into()),
+        _ => Ok(()),
+    }
 }
 
 /// Fails early (before any work) when the folder a file would be written in is missing.

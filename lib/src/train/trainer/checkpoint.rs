@@ -72,8 +72,10 @@ impl Trainer {
             registered: self.registrations.is_some(),
         };
         let write = || -> Result<()> {
-            candle_core::safetensors::save(&tensors, tmp.join("state.safetensors"))
-                .map_err(|e| Error::from(e).with_path(tmp.join("state.safetensors")))?;
+            // Through the atomic write for its permissions: safetensors makes a 0600 file.
+            crate::io::write_atomic(&tmp.join("state.safetensors"), |t| {
+                candle_core::safetensors::save(&tensors, t).map_err(|e| Error::from(e).with_path(t))
+            })?;
             std::fs::write(tmp.join("log.csv"), log_csv(&self.log))
                 .map_err(|e| Error::io(e).with_path(&tmp))?;
             // state.json last: a checkpoint without it is incomplete.

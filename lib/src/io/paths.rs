@@ -1,0 +1,179 @@
+//! Where a path leads: the one place that decides whether two paths name one file, and
+//! whether a path lies inside a folder, for the checks that keep a command from writing
+//! over its own inputs or two of its outputs over each other (the binaries' path check,
+//! [`crate::io::Outputs`], the folder outputs of [`crate::io::folder`]).
+//!
+//! A path that exists is known by its device and inode, so symbolic links, `.` and `..`
+//! and hard links all lead to the same identity. A path that does not exist yet is known
+//! by its resolved form: its nearest existing ancestor resolved (symbolic links followed),
+//! the rest appended with `.` and `..` taken lexically. Devices, FIFOs and sockets have no
+//! identity for these checks: writing to `/dev/null` twice, or reading a terminal that is
+//! also written, loses nothing.
+
+use std::path::{Component, Path, PathBuf};
+
+/// What a path names, for comparing with another.
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub enum Identity {
+    /// An existing file or folder: its device and inode.
+    Existing {
+        /// The device.
+        dev: u64,
+        /// The inode.
+        ino: u64,
+    },
+    /// A path where nothing exists yet, resolved ([`resolve`]).
+    New(PathBuf),
+    /// A device, FIFO or socket (or something that cannot be examined): never the same as
+    /// anything.
+    Special,
+}
+
+/// The identity of `path` (see the module docs).
+pub fn identity(path: &Path) -> Identity {
+    match std::fs::metadata(path) {
+        Ok(m) if m.is_file() || m.is_dir() => existing(&m),
+        Ok(_) => Identity::Special,
+        Err(e) if e.kind() == std::io::ErrorKind::NotFound => match std::fs::symlink_metadata(path) {
+            // A dangling link: the file it would create.
+            Ok(_) => Identity::New(resolve(&follow_links(path))),
+            Err(_) => Identity::New(resolve(path)),
+        },
+        Err(_) => Identity::Special,
+    }
+}
+
+#[cfg(unix)]
+fn existing(m: &std::fs::Metadata) -> Identity {
+    use std::os::unix::fs::MetadataExt;
+    Identity::Existing { dev: m.dev(), ino: m.ino() }
+}
+
+#[cfg(not(unix))]
+fn existing(_: &std::fs::Metadata) -> Identity {
+    Identity::Special
+}
+
+/// True when `a` and `b` name one file or folder (see the module docs; devices, FIFOs and
+/// sockets never do).
+pub fn same(a: &Path, b: &Path) -> bool {
+    match (identity(a), identity(b)) {
+        (Identity::Special, _) | (_, Identity::Special) => false,
+        (x, y) => x == y,
+    }
+}
+
+/// `path` made absolute and resolved as far as it exists: its nearest existing ancestor
+/// with symbolic links followed ([`std::fs::canonicalize`]), then the components that do
+/// not exist yet, `.` skipped and `..` taken lexically.
+pub fn resolve(path: &Path) -> PathBuf {
+    let absolute = if path.is_absolute() {
+        path.to_path_buf()
+    } else {
+        std::env::current_dir().map(|d| d.join(path)).unwrap_or_else(|_| path.to_path_buf())
+    };
+    let mut rest = Vec::new();
+    let mut base = absolute.as_path();
+    loop {
+        if let Ok(real) = std::fs::canonicalize(base) {
+            let mut out = real;
+            for c in rest.iter().rev() {
+                match c {
+                    Component::ParentDir => {
+                        out.pop();
+                    }
+                    Component::Normal(n) => out.push(n),
+                    _ => {}
+                }
+            }
+            return out;
+        }
+        match (base.parent(), base.components().next_back()) {
+            (Some(parent), Some(last)) => {
+                rest.push(last);
+                base = parent;
+            }
+            _ => return lexical(&absolute),
+        }
+    }
+}
+
+/// `.` and `..` taken lexically.
+fn lexical(path: &Path) -> PathBuf {
+    let mut out = PathBuf::new();
+    for c in path.components() {
+        match c {
+            Component::CurDir => {}
+            Component::ParentDir => {
+                out.pop();
+            }
+            c => out.push(c.as_os_str()),
+        }
+    }
+    out
+}
+
+/// Follows the symbolic links at `path` (a chain of up to 40) to the path at its end,
+/// which may not exist. A link into `/proc` (such as `/dev/stdout`) is not followed: its
+/// text is not a path the kernel would open.
+pub fn follow_links(path: &Path) -> PathBuf {
+    let mut p = path.to_path_buf();
+    for _ in 0..40 {
+        if p.starts_with("/proc") {
+            return p;
+        }
+        let Ok(m) = std::fs::symlink_metadata(&p) else { return p };
+        if !m.file_type().is_symlink() {
+            return p;
+        }
+        let Ok(target) = std::fs::read_link(&p) else { return p };
+        p = if target.is_absolute() {
+            target
+        } else {
+            match p.parent() {
+                Some(d) if !d.as_os_str().is_empty() => d.join(target),
+                _ => target,
+            }
+        };
+    }
+    p
+}
+
+/// True when `path` is `dir` or lies inside it, both resolved ([`resolve`]).
+pub fn lies_in(path: &Path, dir: &Path) -> bool {
+    resolve(path).starts_with(resolve(dir))
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn links_dots_and_hard_links_are_one_file() {
+        let dir = tempfile::tempdir().unwrap();
+        let d = dir.path();
+        std::fs::create_dir(d.join("sub")).unwrap();
+        std::fs::write(d.join("a.ply"), "x").unwrap();
+        std::fs::hard_link(d.join("a.ply"), d.join("hard.ply")).unwrap();
+        #[cfg(unix)]
+        std::os::unix::fs::symlink(d.join("a.ply"), d.join("link.ply")).unwrap();
+        let a = d.join("a.ply");
+        for other in [d.join("sub/../a.ply"), d.join("./a.ply"), d.join("hard.ply"), d.join("link.ply")] {
+            assert!(same(&a, &other), "{}", other.display());
+        }
+        assert!(!same(&a, &d.join("sub/a.ply")));
+        // Files that do not exist yet: by their resolved folder and name.
+        assert!(same(&d.join("new.npy"), &d.join("sub/../new.npy")));
+        assert!(same(&d.join("x/y/new.npy"), &d.join("x/z/../y/./new.npy")));
+        assert!(!same(&d.join("new.npy"), &d.join("new.json")));
+        assert!(lies_in(&d.join("sub/new/x.png"), &d.join("sub")));
+        assert!(lies_in(&d.join("sub"), &d.join("sub/.")));
+        assert!(!lies_in(&d.join("subway"), &d.join("sub")));
+    }
+
+    #[cfg(unix)]
+    #[test]
+    fn devices_are_never_the_same_file() {
+        assert!(!same(Path::new("/dev/null"), Path::new("/dev/null")));
+    }
+}
