@@ -579,6 +579,11 @@ fn parsers_survive_mutations() {
     );
 }
 
+/// A temporary's name (`.NAME.PID-K.tmp` and the like): hidden, but not a folder's marker.
+fn is_temporary(name: &str) -> bool {
+    name.starts_with('.') && name != find::io::folder::MARKER
+}
+
 /// Every file under `dir` (relative path → bytes), temporaries included.
 fn snapshot(dir: &Path) -> std::collections::BTreeMap<String, Vec<u8>> {
     let mut out = std::collections::BTreeMap::new();
@@ -729,8 +734,15 @@ fn a_killed_writer_leaves_the_old_or_the_new_never_half() {
         assert!(o.status.success(), "{}: {}", w.tool, String::from_utf8_lossy(&o.stderr));
         let took = t0.elapsed();
         let reference = snapshot(&reference_dir);
-        let old: std::collections::BTreeMap<String, Vec<u8>> =
-            reference.iter().map(|(k, v)| (k.clone(), v.iter().map(|b| b ^ 0x5a).collect())).collect();
+        // A folder's marker (find::io::folder) is kept as it is: --force replaces only a
+        // folder the tool marked as its own.
+        let old: std::collections::BTreeMap<String, Vec<u8>> = reference
+            .iter()
+            .map(|(k, v)| {
+                let keep = k.ends_with(find::io::folder::MARKER);
+                (k.clone(), v.iter().map(|b| if keep { *b } else { b ^ 0x5a }).collect())
+            })
+            .collect();
         for &f in &fractions {
             let out = d.join(format!("kill-{}-{f}", w.tool));
             for (k, v) in &old {
@@ -748,14 +760,14 @@ fn a_killed_writer_leaves_the_old_or_the_new_never_half() {
             let _ = child.wait();
             trials += 1;
             let now = snapshot(&out);
-            with_temporaries += now.keys().any(|k| k.split('/').any(|c| c.starts_with('.'))) as usize;
+            with_temporaries += now.keys().any(|k| k.split('/').any(is_temporary)) as usize;
             finished += (now == reference) as usize;
             let visible =
                 |m: &std::collections::BTreeMap<String, Vec<u8>>, name: &str| -> Vec<(String, Vec<u8>)> {
                     m.iter()
                         .filter(|(k, _)| {
                             let first = k.split('/').next().unwrap();
-                            first == name && !k.split('/').any(|c| c.starts_with('.'))
+                            first == name && !k.split('/').any(is_temporary)
                         })
                         .map(|(k, v)| (k.clone(), v.clone()))
                         .collect()
@@ -786,14 +798,13 @@ fn a_killed_writer_leaves_the_old_or_the_new_never_half() {
                 String::from_utf8_lossy(&o.stderr)
             );
             let after = snapshot(&out);
-            let temporaries: Vec<&String> =
-                after.keys().filter(|k| k.split('/').any(|c| c.starts_with('.'))).collect();
+            let temporaries: Vec<&String> = after.keys().filter(|k| k.split('/').any(is_temporary)).collect();
             assert!(temporaries.is_empty(), "{} rerun after a kill at {f} left {temporaries:?}", w.tool);
             let top: Vec<String> = std::fs::read_dir(&out)
                 .unwrap()
                 .map(|e| e.unwrap().file_name().to_string_lossy().into_owned())
                 .collect();
-            assert!(!top.iter().any(|n| n.starts_with('.')), "{} rerun left {top:?}", w.tool);
+            assert!(!top.iter().any(|n| is_temporary(n)), "{} rerun left {top:?}", w.tool);
             for name in w.outputs.iter().chain(&w.folders) {
                 assert_eq!(visible(&after, name), visible(&reference, name), "{} rerun: {name}", w.tool);
             }

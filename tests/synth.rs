@@ -485,13 +485,15 @@ fn bad_input_is_refused_and_leaves_nothing() {
     let (c, err) = one_scan(&under, &[]);
     assert_eq!(c, Some(1), "{err}");
     assert!(err.starts_with("find-synth: "), "{err}");
-    // An existing, non-empty folder is not replaced without --force.
+    // An existing folder of someone else's files is not replaced, with or without --force.
     std::fs::create_dir_all(&out).unwrap();
     std::fs::write(out.join("keep.txt"), "mine").unwrap();
-    let (c, err) = one_scan(&out, &[]);
-    assert_eq!(c, Some(1), "{err}");
-    assert!(err.contains("--force"), "{err}");
-    assert_eq!(std::fs::read_to_string(out.join("keep.txt")).unwrap(), "mine");
+    for force in [&[][..], &["--force"]] {
+        let (c, err) = one_scan(&out, force);
+        assert_eq!(c, Some(1), "{err}");
+        assert!(err.contains("did not write"), "{err}");
+        assert_eq!(std::fs::read_to_string(out.join("keep.txt")).unwrap(), "mine");
+    }
     // A --preview into a missing folder is refused before the dataset is made.
     let fresh = tmp.path().join("fresh");
     let sheet = tmp.path().join("missing").join("sheet.png");

@@ -60,6 +60,10 @@ mod robustness;
 // Names from files (annotations, mtllib, map_Kd) never reach outside their folders.
 mod security;
 
+// Output targets: devices, FIFOs and links written into; --force only over a tool's own
+// folder; no output over an input or another output; permissions.
+mod targets;
+
 // The scale-out recipe: the Slurm job-array script run without Slurm.
 mod scale;
 

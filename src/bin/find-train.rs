@@ -1147,7 +1147,11 @@ fn cmd_import(a: ImportArgs) -> Result<ExitCode> {
         let mut paths = common::Paths::new()
             .add("the ONNX file", &a.onnx, Role::Input)
             .add("--template", &a.template, Role::Input)
-            .opt("--latents", latents.as_ref(), Role::Input);
+            .opt(
+                if a.latents.is_some() { "--latents" } else { "the latents.json beside the ONNX file" },
+                latents.as_ref(),
+                Role::Input,
+            );
         for name in train::model_folder::IMPORTED_FILES {
             paths = paths.add(format!("-o ({name})"), a.output.join(name), Role::Output);
         }
