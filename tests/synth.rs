@@ -297,12 +297,13 @@ fn dataset_is_reproducible_and_in_foot3d_layout() {
     synth::write_dataset(&c, &small(8)).unwrap();
     assert_eq!(sa.scans, 4);
     let (fa, fb, fc) = (read_all(&a), read_all(&b), read_all(&c));
-    assert_eq!(fa.len(), 1 + 4 * 3);
+    // annotations.json, each scan's OBJ, MTL and PNG, and the folder's marker.
+    assert_eq!(fa.len(), 1 + 4 * 3 + 1);
     assert!(fa == fb, "same seed, different bytes");
     for ((na, da), (nc, dc)) in fa.iter().zip(&fc) {
         assert_eq!(na, nc);
-        if na.ends_with(".mtl") {
-            continue; // the same material text by design
+        if na.ends_with(".mtl") || na == find::io::folder::MARKER {
+            continue; // the same material text and list of files by design
         }
         assert_ne!(da, dc, "{na}: a different seed gave the same file");
     }

@@ -375,6 +375,54 @@ mod tests {
     }
 
     #[test]
+    fn one_file_is_never_staged_twice() {
+        let dir = tempfile::tempdir().unwrap();
+        let d = dir.path();
+        std::fs::create_dir(d.join("sub")).unwrap();
+        let mut o = Outputs::new();
+        o.stage(&d.join("a.txt"), |t| std::fs::write(t, "a").map_err(Error::io)).unwrap();
+        let e = o.stage(&d.join("sub/../a.txt"), |t| std::fs::write(t, "b").map_err(Error::io)).unwrap_err();
+        assert!(e.to_string().contains("two outputs"), "{e}");
+        o.commit().unwrap();
+        assert_eq!(std::fs::read_to_string(d.join("a.txt")).unwrap(), "a");
+    }
+
+    #[cfg(unix)]
+    #[test]
+    fn links_devices_and_modes() {
+        use std::os::unix::fs::PermissionsExt;
+        let dir = tempfile::tempdir().unwrap();
+        let d = dir.path();
+        // A link to a file: the file is replaced, the link kept; a private file stays so.
+        std::fs::write(d.join("real.txt"), "old").unwrap();
+        std::fs::set_permissions(d.join("real.txt"), std::fs::Permissions::from_mode(0o600)).unwrap();
+        std::os::unix::fs::symlink("real.txt", d.join("link.txt")).unwrap();
+        // A writer that makes its own private file and renames it over the path (safetensors).
+        let private = |t: &Path| {
+            let p = t.with_extension("private");
+            std::fs::write(&p, "new").map_err(Error::io)?;
+            std::fs::set_permissions(&p, std::fs::Permissions::from_mode(0o600)).map_err(Error::io)?;
+            std::fs::rename(&p, t).map_err(Error::io)
+        };
+        write_atomic(&d.join("link.txt"), private).unwrap();
+        assert!(std::fs::symlink_metadata(d.join("link.txt")).unwrap().file_type().is_symlink());
+        assert_eq!(std::fs::read_to_string(d.join("real.txt")).unwrap(), "new");
+        let mode = |p: &Path| std::fs::metadata(p).unwrap().permissions().mode() & 0o777;
+        assert_eq!(mode(&d.join("real.txt")), 0o600);
+        // A new file gets what the umask gives any file, not the writer's 0600.
+        std::fs::write(d.join("plain"), "").unwrap();
+        write_atomic(&d.join("new.txt"), private).unwrap();
+        assert_eq!(mode(&d.join("new.txt")), mode(&d.join("plain")));
+        // A link to a device is written into, with nothing beside it.
+        std::os::unix::fs::symlink("/dev/null", d.join("null")).unwrap();
+        assert!(is_direct(&d.join("null")) && !is_direct(&d.join("real.txt")) && !is_direct(&d.join("none")));
+        let before = std::fs::read_dir(d).unwrap().count();
+        write_text(&d.join("null"), "discarded").unwrap();
+        assert_eq!(std::fs::read_dir(d).unwrap().count(), before);
+        assert!(std::fs::symlink_metadata(d.join("null")).unwrap().file_type().is_symlink());
+    }
+
+    #[test]
     fn a_failed_write_leaves_the_old_file_and_no_temporary() {
         let dir = std::env::temp_dir().join(format!("find-atomic-{}", std::process::id()));
         std::fs::create_dir_all(&dir).unwrap();
