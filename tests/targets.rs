@@ -81,9 +81,24 @@ fn mkfifo(path: &Path) {
 }
 
 /// Reads a FIFO to its end on a thread (the writer's open blocks until a reader is there).
-fn read_fifo(path: &Path) -> std::thread::JoinHandle<Vec<u8>> {
+fn read_fifo(path: &Path) -> Fifo {
     let p = path.to_path_buf();
-    std::thread::spawn(move || fs::read(p).unwrap())
+    let (tx, rx) = std::sync::mpsc::channel();
+    std::thread::spawn(move || tx.send(fs::read(p).unwrap()));
+    Fifo(rx)
+}
+
+/// What a FIFO's reader got.
+struct Fifo(std::sync::mpsc::Receiver<Vec<u8>>);
+
+impl Fifo {
+    /// The bytes read, or a failure (not a hang) when no writer came: a writer that replaced
+    /// the FIFO instead of opening it leaves the reader waiting for ever.
+    fn join(self) -> std::result::Result<Vec<u8>, String> {
+        self.0
+            .recv_timeout(std::time::Duration::from_secs(30))
+            .map_err(|_| "nothing was written into the FIFO".into())
+    }
 }
 
 #[test]
@@ -144,19 +159,24 @@ fn a_link_to_dev_null_stays_a_device_and_dev_full_fails_with_exit_1() {
     // --sidecars has nowhere to go (a usage error, as for stdout).
     let o = run(resample(&input, &null).arg("--sidecars"));
     refused(&o, "find-template-resample", 2, &["--sidecars"], "--sidecars beside a device");
-    let before = snapshot(d);
-    let mut full = vec![PathBuf::from("/dev/full")];
+    // /dev/full through a link (were the link followed wrongly, the link would be replaced,
+    // not the device): "no space left", exit 1, and nothing left beside it.
     let link = d.join("full.ply");
     std::os::unix::fs::symlink("/dev/full", &link).unwrap();
-    full.push(link);
-    for target in &full {
-        let o = run(resample(&input, target).args(["--output-format", "ply"]));
-        refused(&o, "find-template-resample", 1, &["/full", "No space left"], &target.display().to_string());
-    }
+    let before = snapshot(d);
+    let o = run(&mut resample(&input, &link));
+    refused(&o, "find-template-resample", 1, &["full.ply", "No space left"], "a link to /dev/full");
     assert!(is_char_device(Path::new("/dev/full")), "/dev/full is no longer a device");
-    let mut after = snapshot(d);
-    after.remove(Path::new("full.ply"));
-    assert_eq!(after, before, "a failed write to a device left something behind");
+    assert_eq!(snapshot(d), before, "a failed write to a device left something behind");
+    // A link into /proc, as /dev/stdout is: written into (here the pipe of stdout).
+    let stdout = d.join("stdout.ply");
+    std::os::unix::fs::symlink("/proc/self/fd/1", &stdout).unwrap();
+    let reference = d.join("reference.ply");
+    assert!(run(&mut resample(&input, &reference)).status.success());
+    let o = run(&mut resample(&input, &stdout));
+    assert!(o.status.success(), "{}", stderr(&o));
+    assert_eq!(o.stdout, fs::read(&reference).unwrap(), "the mesh went to stdout");
+    assert!(fs::symlink_metadata(&stdout).unwrap().file_type().is_symlink(), "the /proc link was replaced");
 }
 
 /// The real user id: `id -u` (the tests use no libc).
@@ -177,11 +197,18 @@ fn a_device_node_is_written_into_not_replaced() {
     let d = dir.path();
     let input = d.join("foot.ply");
     foot(&input, 2000);
-    // A second /dev/null (character device 1:3) inside the temporary folder.
+    // A second /dev/null (character device 1:3) and /dev/full (1:7) inside the temporary
+    // folder.
     let node = d.join("nul");
-    let o = run(Command::new("mknod").arg(&node).args(["c", "1", "3"]));
-    assert!(o.status.success(), "mknod: {}", stderr(&o));
+    let full = d.join("full");
+    for (path, minor) in [(&node, "3"), (&full, "7")] {
+        let o = run(Command::new("mknod").arg(path).args(["c", "1", minor]));
+        assert!(o.status.success(), "mknod: {}", stderr(&o));
+    }
     let before = snapshot(d);
+    let o = run(resample(&input, &full).args(["--output-format", "ply"]));
+    refused(&o, "find-template-resample", 1, &["full", "No space left"], "a full device");
+    assert!(is_char_device(&full), "the full device node was replaced");
     for extra in [&["--output-format", "ply"][..], &["--output-format", "obj"], &["--output-format", "stl"]] {
         let o = run(resample(&input, &node).args(extra).args(["--map"]).arg(d.join("nul")));
         // The mesh and --map both to the device: nothing is lost writing a device twice.

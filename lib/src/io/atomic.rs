@@ -184,7 +184,7 @@ pub struct Outputs {
     staged: Vec<(PathBuf, PathBuf)>,
     /// What each output staged so far names (files written directly included), so that
     /// one file is never written twice by one set.
-    written: Vec<(crate::io::paths::Identity, PathBuf)>,
+    written: std::collections::HashMap<crate::io::paths::Identity, PathBuf>,
 }
 
 impl Outputs {
@@ -201,7 +201,7 @@ impl Outputs {
         use crate::io::paths::Identity;
         let id = crate::io::paths::identity(path);
         if id != Identity::Special {
-            if let Some((_, first)) = self.written.iter().find(|(i, _)| *i == id) {
+            if let Some(first) = self.written.get(&id) {
                 return Err(Error::invalid_argument(format!(
                     "two outputs of this command name one file (also written as {})",
                     first.display()
@@ -214,7 +214,7 @@ impl Outputs {
             Target::Direct => {
                 write(path)
                     .map_err(|e| e.with_path(path).at("writing (not a regular file: written directly)"))?;
-                self.written.push((id, path.to_path_buf()));
+                self.written.insert(id, path.to_path_buf());
                 return Ok(());
             }
             Target::Folder => {
@@ -232,7 +232,7 @@ impl Outputs {
             return Err(e);
         }
         self.staged.push((tmp, fin));
-        self.written.push((id, path.to_path_buf()));
+        self.written.insert(id, path.to_path_buf());
         Ok(())
     }
 

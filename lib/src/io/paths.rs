@@ -13,7 +13,7 @@
 use std::path::{Component, Path, PathBuf};
 
 /// What a path names, for comparing with another.
-#[derive(Debug, Clone, PartialEq, Eq)]
+#[derive(Debug, Clone, PartialEq, Eq, Hash)]
 pub enum Identity {
     /// An existing file or folder: its device and inode.
     Existing {

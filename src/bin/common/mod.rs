@@ -185,40 +185,88 @@ impl Paths {
     /// an output names an input, or something lies inside a folder that is replaced whole;
     /// when an output folder is also an input folder (its files could be named alike).
     pub fn check(&self) -> Result<()> {
-        use find::io::paths;
-        let shown: Vec<&(String, PathBuf, Role)> = self.0.iter().filter(|(_, p, _)| !is_stdio(p)).collect();
-        for (i, a) in shown.iter().enumerate() {
-            for b in &shown[i + 1..] {
-                // Each rule with the pair in its order, tried both ways.
-                for (x, y) in [(a, b), (b, a)] {
-                    let ((fx, px, rx), (fy, py, ry)) = (x, y);
-                    let message = match (rx, ry) {
-                        (Role::Output, Role::Output) if paths::same(px, py) => {
-                            format!("{fx} and {fy} both name {}: give each output its own file", px.display())
-                        }
-                        (Role::Output, Role::Input) if paths::same(px, py) => format!(
-                            "{fx} and {fy} name one file, {}: an output must not overwrite an input; \
-                             write {fx} to another file",
-                            px.display()
-                        ),
-                        (Role::OutputFolder, Role::InputFolder) if paths::same(px, py) => format!(
-                            "{fx} and {fy} name one folder, {}: its files would be written over the inputs; \
-                             choose another folder for {fx}",
-                            px.display()
-                        ),
-                        (Role::ReplacedFolder, _) if paths::lies_in(py, px) => format!(
-                            "{fy} {} lies inside {fx} {}, which is replaced whole: {}",
-                            py.display(),
-                            px.display(),
-                            match ry {
-                                Role::Input | Role::InputFolder => format!("choose another folder for {fx}"),
-                                _ => format!("write {fy} outside it"),
-                            }
-                        ),
-                        _ => continue,
-                    };
-                    return usage(message);
+        use find::io::paths::{self, Identity};
+        struct Item<'a> {
+            flag: &'a str,
+            path: &'a Path,
+            role: Role,
+            id: Identity,
+            resolved: PathBuf,
+        }
+        let items: Vec<Item> = self
+            .0
+            .iter()
+            .filter(|(_, p, _)| !is_stdio(p))
+            .map(|(flag, path, role)| Item {
+                flag,
+                path,
+                role: *role,
+                id: paths::identity(path),
+                resolved: paths::resolve(path),
+            })
+            .collect();
+        // One file named twice: by identity, in the order given (linear in the paths, for
+        // thousands of scans).
+        let mut seen: std::collections::HashMap<&Identity, Vec<usize>> = std::collections::HashMap::new();
+        for (j, y) in items.iter().enumerate() {
+            if y.id == Identity::Special {
+                continue;
+            }
+            let earlier = seen.entry(&y.id).or_default();
+            for &i in earlier.iter() {
+                let x = &items[i];
+                let message = match (x.role, y.role) {
+                    (Role::Output, Role::Output) => format!(
+                        "{} and {} both name {}: give each output its own file",
+                        x.flag,
+                        y.flag,
+                        x.path.display()
+                    ),
+                    (Role::Output, Role::Input) | (Role::Input, Role::Output) => {
+                        let (o, i) = if x.role == Role::Output { (x, y) } else { (y, x) };
+                        format!(
+                            "{} and {} name one file, {}: an output must not overwrite an input; \
+                             write {} to another file",
+                            o.flag,
+                            i.flag,
+                            o.path.display(),
+                            o.flag
+                        )
+                    }
+                    (Role::OutputFolder, Role::InputFolder) | (Role::InputFolder, Role::OutputFolder) => {
+                        let (o, i) = if x.role == Role::OutputFolder { (x, y) } else { (y, x) };
+                        format!(
+                            "{} and {} name one folder, {}: its files would be written over the inputs; \
+                             choose another folder for {}",
+                            o.flag,
+                            i.flag,
+                            o.path.display(),
+                            o.flag
+                        )
+                    }
+                    _ => continue,
+                };
+                return usage(message);
+            }
+            earlier.push(j);
+        }
+        // Anything inside a folder that is replaced whole (few such folders: one per tool).
+        for (i, f) in items.iter().enumerate().filter(|(_, f)| f.role == Role::ReplacedFolder) {
+            for (j, y) in items.iter().enumerate() {
+                if i == j || !y.resolved.starts_with(&f.resolved) {
+                    continue;
                 }
+                let fix = match y.role {
+                    Role::Input | Role::InputFolder => format!("choose another folder for {}", f.flag),
+                    _ => format!("write {} outside it", y.flag),
+                };
+                return usage(format!(
+                    "{} {} lies inside {} {}, which is replaced whole: {fix}",
+                    y.flag,
+                    y.path.display(),
+                    f.flag,
+                    f.path.display()
+                ));
             }
         }
         Ok(())
