@@ -5,9 +5,10 @@
 //! folder; an output naming an input or another output (through links, `..`, hard links)
 //! is refused before any work; outputs get normal permissions and keep a replaced file's.
 //! Every refusal exits with its status and one line starting with the tool's name, and
-//! leaves the user's files byte-identical. The real `/dev` is only ever written through
-//! `/dev/null` and `/dev/full`, which stay devices; other device nodes are made in a
-//! temporary folder (as root only).
+//! leaves the user's files byte-identical. The real `/dev` is never at stake: run as root
+//! (who could replace `/dev/null` were the tools wrong), the tests make their own null and
+//! full devices in the temporary folder with `mknod`; run as anyone else they write through
+//! links to `/dev/null` and `/dev/full`, which a wrong tool could not replace.
 
 use crate::util::{bin, run, tempdir};
 use std::collections::BTreeMap;
@@ -68,6 +69,21 @@ fn resample(input: &Path, output: &Path) -> Command {
     let mut c = bin("find-template-resample");
     c.arg(input).arg("-o").arg(output).args(["--faces", "500", "-q"]);
     c
+}
+
+/// A null (`minor` 3) or full (7) character device to write to: as root one made in `dir`
+/// (a regression that replaced it would replace only that), else `/dev/null` or `/dev/full`.
+fn device(dir: &Path, minor: u32) -> PathBuf {
+    let name = if minor == 3 { "null" } else { "full" };
+    if !is_root() {
+        return Path::new("/dev").join(name);
+    }
+    let node = dir.join(format!("dev-{name}"));
+    if !node.exists() {
+        let o = run(Command::new("mknod").arg(&node).args(["c", "1", &minor.to_string()]));
+        assert!(o.status.success(), "mknod: {}", stderr(&o));
+    }
+    node
 }
 
 fn is_char_device(p: &Path) -> bool {
@@ -150,10 +166,11 @@ fn a_link_to_dev_null_stays_a_device_and_dev_full_fails_with_exit_1() {
     let input = d.join("foot.ply");
     foot(&input, 2000);
     let null = d.join("null.ply");
-    std::os::unix::fs::symlink("/dev/null", &null).unwrap();
+    let dev_null = device(d, 3);
+    std::os::unix::fs::symlink(&dev_null, &null).unwrap();
     let o = run(&mut resample(&input, &null));
     assert!(o.status.success(), "{}", stderr(&o));
-    assert!(is_char_device(Path::new("/dev/null")), "/dev/null is no longer a device");
+    assert!(is_char_device(&dev_null), "{} is no longer a device", dev_null.display());
     assert!(fs::symlink_metadata(&null).unwrap().file_type().is_symlink(), "the link was replaced");
     // An OBJ with a texture would put its MTL and PNG beside it: not beside a device. And
     // --sidecars has nowhere to go (a usage error, as for stdout).
@@ -162,11 +179,12 @@ fn a_link_to_dev_null_stays_a_device_and_dev_full_fails_with_exit_1() {
     // /dev/full through a link (were the link followed wrongly, the link would be replaced,
     // not the device): "no space left", exit 1, and nothing left beside it.
     let link = d.join("full.ply");
-    std::os::unix::fs::symlink("/dev/full", &link).unwrap();
+    let dev_full = device(d, 7);
+    std::os::unix::fs::symlink(&dev_full, &link).unwrap();
     let before = snapshot(d);
     let o = run(&mut resample(&input, &link));
     refused(&o, "find-template-resample", 1, &["full.ply", "No space left"], "a link to /dev/full");
-    assert!(is_char_device(Path::new("/dev/full")), "/dev/full is no longer a device");
+    assert!(is_char_device(&dev_full), "{} is no longer a device", dev_full.display());
     assert_eq!(snapshot(d), before, "a failed write to a device left something behind");
     // A link into /proc, as /dev/stdout is: written into (here the pipe of stdout).
     let stdout = d.join("stdout.ply");
@@ -472,8 +490,8 @@ fn an_output_over_an_input_or_another_output_is_refused_before_any_work() {
         refused(&o, c.tool, 2, &c.flags, &what);
         assert_eq!(snapshot(d), before, "{what}: the files changed");
     }
-    // Not a clash: outputs beside the inputs, one device twice (a link to /dev/null).
-    std::os::unix::fs::symlink("/dev/null", d.join("null.ply")).unwrap();
+    // Not a clash: outputs beside the inputs, one device twice (a link to a null device).
+    std::os::unix::fs::symlink(device(d, 3), d.join("null.ply")).unwrap();
     let ok = [
         (
             "find-register",

@@ -212,8 +212,7 @@ impl Outputs {
         }
         let fin = match target(path) {
             Target::Direct => {
-                write(path)
-                    .map_err(|e| e.with_path(path).at("writing (not a regular file: written directly)"))?;
+                write(path).map_err(|e| e.with_path(path).at("writing into it (not a regular file)"))?;
                 self.written.insert(id, path.to_path_buf());
                 return Ok(());
             }
