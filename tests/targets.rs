@@ -73,17 +73,22 @@ fn resample(input: &Path, output: &Path) -> Command {
 
 /// A null (`minor` 3) or full (7) character device to write to: as root one made in `dir`
 /// (a regression that replaced it would replace only that), else `/dev/null` or `/dev/full`.
-fn device(dir: &Path, minor: u32) -> PathBuf {
+/// `None`, with a message, as root where `dir`'s file system refuses devices (`nodev`).
+fn device(dir: &Path, minor: u32) -> Option<PathBuf> {
     let name = if minor == 3 { "null" } else { "full" };
     if !is_root() {
-        return Path::new("/dev").join(name);
+        return Some(Path::new("/dev").join(name));
     }
     let node = dir.join(format!("dev-{name}"));
     if !node.exists() {
         let o = run(Command::new("mknod").arg(&node).args(["c", "1", &minor.to_string()]));
         assert!(o.status.success(), "mknod: {}", stderr(&o));
     }
-    node
+    if let Err(e) = fs::OpenOptions::new().write(true).open(&node) {
+        eprintln!("skipped: the temporary folder's file system refuses device nodes ({e}); as root the tests never write to /dev itself");
+        return None;
+    }
+    Some(node)
 }
 
 fn is_char_device(p: &Path) -> bool {
@@ -166,7 +171,7 @@ fn a_link_to_dev_null_stays_a_device_and_dev_full_fails_with_exit_1() {
     let input = d.join("foot.ply");
     foot(&input, 2000);
     let null = d.join("null.ply");
-    let dev_null = device(d, 3);
+    let Some(dev_null) = device(d, 3) else { return };
     std::os::unix::fs::symlink(&dev_null, &null).unwrap();
     let o = run(&mut resample(&input, &null));
     assert!(o.status.success(), "{}", stderr(&o));
@@ -179,7 +184,7 @@ fn a_link_to_dev_null_stays_a_device_and_dev_full_fails_with_exit_1() {
     // /dev/full through a link (were the link followed wrongly, the link would be replaced,
     // not the device): "no space left", exit 1, and nothing left beside it.
     let link = d.join("full.ply");
-    let dev_full = device(d, 7);
+    let Some(dev_full) = device(d, 7) else { return };
     std::os::unix::fs::symlink(&dev_full, &link).unwrap();
     let before = snapshot(d);
     let o = run(&mut resample(&input, &link));
@@ -217,18 +222,13 @@ fn a_device_node_is_written_into_not_replaced() {
     foot(&input, 2000);
     // A second /dev/null (character device 1:3) and /dev/full (1:7) inside the temporary
     // folder.
-    let node = d.join("nul");
-    let full = d.join("full");
-    for (path, minor) in [(&node, "3"), (&full, "7")] {
-        let o = run(Command::new("mknod").arg(path).args(["c", "1", minor]));
-        assert!(o.status.success(), "mknod: {}", stderr(&o));
-    }
+    let (Some(node), Some(full)) = (device(d, 3), device(d, 7)) else { return };
     let before = snapshot(d);
     let o = run(resample(&input, &full).args(["--output-format", "ply"]));
     refused(&o, "find-template-resample", 1, &["full", "No space left"], "a full device");
     assert!(is_char_device(&full), "the full device node was replaced");
     for extra in [&["--output-format", "ply"][..], &["--output-format", "obj"], &["--output-format", "stl"]] {
-        let o = run(resample(&input, &node).args(extra).args(["--map"]).arg(d.join("nul")));
+        let o = run(resample(&input, &node).args(extra).args(["--map"]).arg(&node));
         // The mesh and --map both to the device: nothing is lost writing a device twice.
         assert!(o.status.success(), "{extra:?}: {}", stderr(&o));
         assert!(is_char_device(&node), "{extra:?}: the device node was replaced");
@@ -491,7 +491,8 @@ fn an_output_over_an_input_or_another_output_is_refused_before_any_work() {
         assert_eq!(snapshot(d), before, "{what}: the files changed");
     }
     // Not a clash: outputs beside the inputs, one device twice (a link to a null device).
-    std::os::unix::fs::symlink(device(d, 3), d.join("null.ply")).unwrap();
+    let Some(dev_null) = device(d, 3) else { return };
+    std::os::unix::fs::symlink(dev_null, d.join("null.ply")).unwrap();
     let ok = [
         (
             "find-register",
