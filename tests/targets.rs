@@ -520,7 +520,7 @@ fn find_fit_refuses_a_file_as_its_output_folder_before_the_fit() {
     ];
     for args in runs {
         let o = run(bin("find-fit").args(&args).arg(&file).current_dir(d));
-        refused(&o, "find-fit", 1, &["fit-here", "not a folder"], &args[0].to_string());
+        refused(&o, "find-fit", 1, &["fit-here", "not a folder"], args[0]);
         assert_eq!(fs::read(&file).unwrap(), b"my file");
     }
 }
