@@ -297,12 +297,13 @@ fn dataset_is_reproducible_and_in_foot3d_layout() {
     synth::write_dataset(&c, &small(8)).unwrap();
     assert_eq!(sa.scans, 4);
     let (fa, fb, fc) = (read_all(&a), read_all(&b), read_all(&c));
-    assert_eq!(fa.len(), 1 + 4 * 3);
+    // annotations.json, each scan's OBJ, MTL and PNG, and the folder's marker.
+    assert_eq!(fa.len(), 1 + 4 * 3 + 1);
     assert!(fa == fb, "same seed, different bytes");
     for ((na, da), (nc, dc)) in fa.iter().zip(&fc) {
         assert_eq!(na, nc);
-        if na.ends_with(".mtl") {
-            continue; // the same material text by design
+        if na.ends_with(".mtl") || na == find::io::folder::MARKER {
+            continue; // the same material text and list of files by design
         }
         assert_ne!(da, dc, "{na}: a different seed gave the same file");
     }
@@ -485,13 +486,15 @@ fn bad_input_is_refused_and_leaves_nothing() {
     let (c, err) = one_scan(&under, &[]);
     assert_eq!(c, Some(1), "{err}");
     assert!(err.starts_with("find-synth: "), "{err}");
-    // An existing, non-empty folder is not replaced without --force.
+    // An existing folder of someone else's files is not replaced, with or without --force.
     std::fs::create_dir_all(&out).unwrap();
     std::fs::write(out.join("keep.txt"), "mine").unwrap();
-    let (c, err) = one_scan(&out, &[]);
-    assert_eq!(c, Some(1), "{err}");
-    assert!(err.contains("--force"), "{err}");
-    assert_eq!(std::fs::read_to_string(out.join("keep.txt")).unwrap(), "mine");
+    for force in [&[][..], &["--force"]] {
+        let (c, err) = one_scan(&out, force);
+        assert_eq!(c, Some(1), "{err}");
+        assert!(err.contains("did not write"), "{err}");
+        assert_eq!(std::fs::read_to_string(out.join("keep.txt")).unwrap(), "mine");
+    }
     // A --preview into a missing folder is refused before the dataset is made.
     let fresh = tmp.path().join("fresh");
     let sheet = tmp.path().join("missing").join("sheet.png");
