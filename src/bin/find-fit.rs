@@ -691,8 +691,17 @@ const IMAGE_FILES: &[&str] = &[
 ];
 
 /// The files a fit of a scan writes into its folder.
-const SCAN_FILES: &[&str] =
-    &["fit.ply", "shape.npy", "pose.npy", "texture.npy", "registration.npy", "report.json", "log.csv"];
+const SCAN_FILES: &[&str] = &[
+    "fit.ply",
+    "fit-canonical.ply",
+    "frame.npy",
+    "shape.npy",
+    "pose.npy",
+    "texture.npy",
+    "registration.npy",
+    "report.json",
+    "log.csv",
+];
 
 /// `paths` with the files a fit writes into `dir` (and `--sidecars` beside fit.ply), as
 /// outputs.
@@ -1100,7 +1109,6 @@ fn write_outputs(
 ) -> Result<()> {
     let mut outputs = common::Outputs::new();
     let path = |n: &str| a.output.join(n);
-    stage_fit(&mut outputs, &path("fit.ply"), &fit.mesh, a.sidecars)?;
     stage_fit(&mut outputs, &path("fit-canonical.ply"), &fit.canonical, a.sidecars)?;
     let m = fit.frame.matrix();
     let rows: Vec<f64> = (0..4).flat_map(|r| (0..4).map(move |c| m.col(c)[r])).collect();
@@ -1148,6 +1156,9 @@ fn write_outputs(
     });
     common::stage_text(&mut outputs, &path("report.json"), &(serde_json::to_string_pretty(&report)? + "\n"))?;
     common::stage_text(&mut outputs, &path("log.csv"), &find::train::trainer::log_csv(&fit.log))?;
+    // The mesh last: renamed into place last, so a make rule on fit.ply never sees a
+    // folder half written.
+    stage_fit(&mut outputs, &path("fit.ply"), &fit.mesh, a.sidecars)?;
     Ok(outputs.commit()?)
 }
 

@@ -57,6 +57,11 @@ pub struct Cue {
     /// surface more than 60 % of [`Cue::depth`] away): below a leg cut that is the whole
     /// foot (long); above a patch of sole it is the leg (short).
     pub far_major: f64,
+    /// How deep below the plane the body's two ends lie, as fractions of [`Cue::depth`]:
+    /// the mean depth of the surface in the first and last 15 % of the body's length along
+    /// its long axis in the plane, smaller first. Under a sole the toes lie low (a small
+    /// first value); below a leg cut they hang far down (a large second one).
+    pub ends: (f64, f64),
     /// The loop's vertices in order, or the flat region's vertices.
     pub vertices: Vec<u32>,
     /// The flat region's faces (empty for a loop).
@@ -108,6 +113,29 @@ fn in_plane_shape(points: &[DVec3], plane: &Plane) -> (f64, f64, DVec3, f64) {
     (span(a), span(b), (a.x * u + a.y * v).normalize(), area)
 }
 
+/// [`Cue::ends`]: the mean depth below `plane` of the surface at each end of the body's long
+/// axis in the plane, as fractions of `depth`, smaller first.
+fn body_ends(samples: &[DVec3], plane: &Plane, depth: f64) -> (f64, f64) {
+    let (_, _, axis, _) = in_plane_shape(samples, plane);
+    let t: Vec<f64> = samples.iter().map(|s| (*s - plane.point).dot(axis)).collect();
+    let (lo, hi) = t.iter().fold((f64::MAX, f64::MIN), |(a, b), &v| (a.min(v), b.max(v)));
+    let band = 0.15 * (hi - lo);
+    let mean_depth = |keep: &dyn Fn(f64) -> bool| {
+        let (sum, n) = samples
+            .iter()
+            .zip(&t)
+            .filter(|(_, &v)| keep(v))
+            .fold((0.0, 0usize), |(sum, n), (s, _)| (sum - plane.distance(*s), n + 1));
+        if n == 0 || depth <= 0.0 {
+            0.0
+        } else {
+            sum / n as f64 / depth
+        }
+    };
+    let (a, b) = (mean_depth(&|v| v < lo + band), mean_depth(&|v| v > hi - band));
+    (a.min(b), a.max(b))
+}
+
 fn rms(points: &[DVec3], plane: &Plane) -> f64 {
     (points.iter().map(|p| plane.distance(*p).powi(2)).sum::<f64>() / points.len().max(1) as f64).sqrt()
 }
@@ -135,6 +163,7 @@ fn cue(kind: CueKind, mut plane: Plane, points: &[DVec3], samples: &[DVec3]) -> 
     let n = samples.len().max(1) as f64;
     let far: Vec<DVec3> = samples.iter().copied().filter(|s| -plane.distance(*s) > 0.6 * depth).collect();
     let (far_major, ..) = in_plane_shape(&far, &plane);
+    let ends = body_ends(samples, &plane, depth);
     Cue {
         kind,
         plane,
@@ -149,6 +178,7 @@ fn cue(kind: CueKind, mut plane: Plane, points: &[DVec3], samples: &[DVec3]) -> 
         depth,
         inside: inside as f64 / n,
         far_major,
+        ends,
         vertices: Vec::new(),
         faces: Vec::new(),
     }

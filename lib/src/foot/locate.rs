@@ -9,11 +9,14 @@
 //!    plane with the body on one side. A *leg cut* is a cue where the body ends (nothing
 //!    beyond it), roughly round (at most [`LEG_ELONGATION`] long for its width), 3–25 cm
 //!    across, with the foot reaching out beyond it (less than [`SOLE_INSIDE`] of the
-//!    surface over it) and at least 5 cm below it. A *sole* is a cue where the body ends
-//!    that is 12–45 cm long and at least [`SOLE_ELONGATION`] times as long as it is wide,
-//!    with the foot standing over it (at least [`SOLE_INSIDE`] of the surface over its
-//!    extent) and rising at least 4 cm above it: the outline of a sole the scanner never
-//!    saw, or a sole pressed flat on its glass.
+//!    surface over it), at least 5 cm below it, and one end of the foot (the toes) hanging
+//!    far below it ([`LEG_FAR_END`]). A *sole* is a cue where the body ends that is 12–45
+//!    cm long and at least [`SOLE_ELONGATION`] times as long as it is wide, with the foot
+//!    standing over it (at least [`SOLE_INSIDE`] of the surface over its extent), rising at
+//!    least 4 cm above it, and neither end of the foot high over it: the outline of a sole
+//!    the scanner never saw, or a sole pressed flat on its glass. (A cap low over the ankle
+//!    is long too, and a heel pressed on glass is round: the ends tell them from a sole
+//!    and a cut.)
 //! 3. **Up.** +Z is the leg cut's normal when there is one (FIND's canonical frame: the
 //!    slice plane's normal), else the sole's. With neither, the support plane of the
 //!    surface that looks most like a sole is searched for over 1,000 directions
@@ -159,8 +162,14 @@ impl Survey {
     }
 }
 
-/// A leg cut is at most this many times as long as it is wide.
-pub const LEG_ELONGATION: f64 = 2.2;
+/// A leg cut is at most this many times as long as it is wide (a cut low over the ankle
+/// reaches forward over the instep).
+pub const LEG_ELONGATION: f64 = 2.6;
+/// Below a leg cut, one end of the foot (the toes) lies on average at least this deep, as a
+/// fraction of the foot's depth below the cut ([`Cue::ends`]); above a sole, neither end
+/// rises on average that high (the heel end's surface is mostly heel, the leg above it is
+/// narrow). Measured: legs and caps 0.72–0.95, soles 0.39–0.48.
+pub const LEG_FAR_END: f64 = 0.6;
 /// A sole is at least this many times as long as it is wide.
 pub const SOLE_ELONGATION: f64 = 1.8;
 /// The share of the surface over a sole's extent that tells a sole from a leg cut.
@@ -181,6 +190,7 @@ fn is_leg(c: &Cue) -> bool {
         && c.major <= LEG_ELONGATION * c.minor
         && c.depth >= 0.05
         && c.inside < SOLE_INSIDE
+        && c.ends.1 >= LEG_FAR_END
 }
 
 fn is_sole(c: &Cue) -> bool {
@@ -189,6 +199,7 @@ fn is_sole(c: &Cue) -> bool {
         && c.major >= SOLE_ELONGATION * c.minor
         && c.depth >= 0.04
         && c.inside >= SOLE_INSIDE
+        && c.ends.1 < LEG_FAR_END
 }
 
 /// Every foot in `mesh` (metres, any placement), and what else it holds. Fails when no

@@ -317,19 +317,26 @@ pub fn axis_points(local: &[DVec3]) -> Option<(DVec2, DVec2, &'static str)> {
 /// file that holds two, left first), each in input coordinates. With
 /// [`MeasureOptions::foot`] set, only that foot.
 pub fn measure_all(mesh: &Mesh, options: &MeasureOptions) -> Result<Vec<Report>> {
-    if options.frame == FrameChoice::Canonical || looks_canonical(mesh) {
+    if options.frame == FrameChoice::Canonical {
         return Ok(vec![measure_in_frame(mesh, options)?]);
     }
-    let survey = crate::foot::survey(mesh)?;
-    match options.foot {
-        crate::foot::FootChoice::Only => {
-            survey.feet.iter().map(|f| measure_located(mesh, f, &survey, options)).collect()
+    let survey = match crate::foot::survey(mesh) {
+        Ok(s) => s,
+        // A mesh the geometry cannot place may still be a canonical foot (a fit, a sample).
+        Err(e) => {
+            return if looks_canonical(mesh) { Ok(vec![measure_in_frame(mesh, options)?]) } else { Err(e) }
         }
-        _ => {
-            let (foot, survey) = crate::foot::locate(mesh, options.foot)?;
-            Ok(vec![measure_located(mesh, &foot, &survey, options)?])
+    };
+    let feet: Vec<crate::foot::Located> = match options.foot {
+        crate::foot::FootChoice::Only => survey.feet.clone(),
+        _ => vec![crate::foot::locate(mesh, options.foot)?.0],
+    };
+    if let [foot] = feet.as_slice() {
+        if survey.others.is_empty() && agrees_with_input(foot) && looks_canonical(mesh) {
+            return Ok(vec![measure_in_frame(mesh, options)?]);
         }
     }
+    feet.iter().map(|f| measure_located(mesh, f, &survey, options)).collect()
 }
 
 /// Measures a foot. `mesh` is in metres, in any frame: roughly canonical (+X heel→toe,
@@ -339,12 +346,26 @@ pub fn measure_all(mesh: &Mesh, options: &MeasureOptions) -> Result<Vec<Report>>
 /// other units, one that is not a foot, a fragment (too short, or open at the heel or
 /// toes), and a file with two feet when [`MeasureOptions::foot`] does not choose.
 pub fn measure(mesh: &Mesh, options: &MeasureOptions) -> Result<Report> {
-    if options.frame == FrameChoice::Canonical || looks_canonical(mesh) {
-        return measure_in_frame(mesh, options);
+    let mut all = measure_all(mesh, options)?;
+    if all.len() > 1 {
+        return Err(Error::invalid_data("the mesh holds two feet (left and right)")
+            .with_fix("choose one with --foot left or --foot right"));
     }
-    let (foot, survey) = crate::foot::locate(mesh, options.foot)?;
-    measure_located(mesh, &foot, &survey, options)
+    Ok(all.remove(0))
 }
+
+/// Whether the located frame is the input's own, within [`CANONICAL_AGREEMENT_DEG`] on both
+/// +X and +Z: then the input is measured as it stands (a sliced scan, a fit, a sample).
+fn agrees_with_input(foot: &crate::foot::Located) -> bool {
+    let r = foot.frame.rotation.transpose();
+    let ok = |a: DVec3| (r * a).angle_between(a).to_degrees() < CANONICAL_AGREEMENT_DEG;
+    ok(DVec3::X) && ok(DVec3::Z)
+}
+
+/// How far (degrees) the geometry's frame may turn from the input's for the input to count
+/// as canonical: a sliced scan's leg axis leans some 20° from its sole, and the foot axis
+/// is refined on top.
+pub const CANONICAL_AGREEMENT_DEG: f64 = 30.0;
 
 /// Whether `mesh` passes [`frame::check_canonical`] as it stands, in one piece.
 fn looks_canonical(mesh: &Mesh) -> bool {
