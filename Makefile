@@ -14,6 +14,9 @@
 #                 trained, held-out scans fitted in 3D and from 2 and 5 views (Sil, Sil + CE,
 #                 Sil + perceptual with a find-parts model), find-eval;
 #                 writes docs/results.md (PAPER_SIZE=quick for minutes, FULL=1 for the paper's sizes)
+#   make real-scans-study  every scanner convention (find-synth --scanner …, any orientation)
+#                 sliced, measured and fitted with no flag against the truth, and the real
+#                 retail scans of ../shared/data: writes docs/real-scans.md
 #   make data     the built-in synthetic dataset (find-synth): out/data/raw in Foot3D's
 #                 layout and its FIND-style sliced copy out/data/sliced, with contact sheets
 #
@@ -41,7 +44,7 @@ BIN     ?= $(RELEASE)
 TOOLS   := $(if $(filter $(RELEASE),$(BIN)),build,)
 DEMO    ?= out/demo
 
-.PHONY: all build install test venv python bench-python corpus lint doc demo bench bench-slice bench-render bench-synth data data-preview resample register slice clean bench-venv train-demo bench-model fit measure-study bench-measure bench-train-scale paper fit-scans
+.PHONY: all build install test venv python bench-python corpus lint doc demo bench bench-slice bench-render bench-synth data data-preview resample register slice clean bench-venv train-demo bench-model fit measure-study bench-measure bench-train-scale paper fit-scans real-scans-study
 .DELETE_ON_ERROR:
 
 all: build
@@ -337,10 +340,28 @@ $(FITS_OUT)/%/fit.ply: $(TARGETS_IN)/%/cams.json $$(wildcard $(TARGETS_IN)/%/mas
 SCANFITS_OUT  ?= out/scan-fits
 SCANFIT_FLAGS ?=
 fit-scans: $(patsubst $(SCANS_OUT)/%,$(SCANFITS_OUT)/%/measurements.json,$(SLICE_DST))
+# The fits are outputs, not make's intermediates: kept after the measurements are made.
+.PRECIOUS: $(SCANFITS_OUT)/%/fit.ply
 $(SCANFITS_OUT)/%/fit.ply: $(SCANS_OUT)/%.ply | $(TOOLS)
 	$(BIN)/find-fit scan --model $(MODEL) --template $(FIT_TEMPLATE) --scan $< -o $(@D) --force --quiet $(SCANFIT_FLAGS)
+# The fit in the scan's canonical frame (written beside fit.ply, before it) is measured;
+# a failed measurement leaves neither the JSON nor its temporary.
 $(SCANFITS_OUT)/%/measurements.json: $(SCANFITS_OUT)/%/fit.ply
-	$(BIN)/find-measure $< --json > $@.tmp && mv $@.tmp $@
+	$(BIN)/find-measure $(@D)/fit-canonical.ply --json > $@.tmp || { rm -f $@.tmp; exit 1; }
+	mv $@.tmp $@
+
+# make splits names at spaces: the folder rules refuse a folder holding such a file, naming
+# it, rather than making something of its pieces.
+ifneq ($(filter slice register fit-scans,$(MAKECMDGOALS)),)
+SPACED := $(shell find $(SCANS_IN) -maxdepth 1 -name '* *' 2>/dev/null)
+ifneq ($(SPACED),)
+$(error $(SCANS_IN) holds a file name with a space ($(SPACED)): make cannot take it; rename it, or run find-slice, find-register and find-fit on it directly)
+endif
+endif
+
+# Real scans in, right numbers out (scripts/real_scans_study.py): docs/real-scans.md.
+real-scans-study: build venv
+	$(PY) scripts/real_scans_study.py --bin $(RELEASE) --work out/real-scans
 
 clean:
 	$(CARGO) clean

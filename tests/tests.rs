@@ -27,6 +27,10 @@ mod distance;
 // find-slice: cut, frame, cap against trimesh; frame recovery; bad input.
 mod slice;
 
+// Real-scan conventions (find::foot) end to end: every find-synth scanner kind through
+// find-slice, find-measure and find-fit against the truth; the real retail scans.
+mod scans;
+
 // Quadric edge-collapse decimation against pymeshlab on procedural meshes and the FIND template.
 mod decimate;
 

@@ -155,7 +155,7 @@ def slice(
     *,
     height: float = 0.08,
     at_plane: bool = False,
-    from_: str = "lowest",
+    from_: str = "heel",
     plane: Optional[Tuple[Sequence[float], Sequence[float]]] = None,
     tolerance: float = 1e-7,
     refine: bool = False,
@@ -164,7 +164,7 @@ def slice(
     """Slices a raw foot scan (``find-slice``): fits the slice plane to its longest open
     boundary (or to the ``cap`` faces of a closed mesh; or takes ``plane=(point, normal)``,
     normal away from the foot), moves it into the canonical frame, cuts it ``height`` metres
-    above its lowest point (``from_="heel"``: above the heel, for a plantarflexed foot; or at
+    above its heel (``from_="lowest"``: above its lowest point, for a leg square to the sole; or at
     the plane itself with ``at_plane=True``), caps the cut and keeps the largest component.
     """
     m, info = _native.slice_mesh(mesh, height, at_plane, from_, plane, tolerance, refine, keep_all)

@@ -93,10 +93,10 @@ fn resample<'py>(
     ))
 }
 
-/// slice(mesh, height=0.08, at_plane=False, from_="lowest", plane=None, tolerance=1e-7,
+/// slice(mesh, height=0.08, at_plane=False, from_="heel", plane=None, tolerance=1e-7,
 /// refine=False, keep_all=False) -> (Mesh, dict)
 #[pyfunction]
-#[pyo3(signature = (mesh, height=slice::DEFAULT_HEIGHT, at_plane=false, from_="lowest", plane=None,
+#[pyo3(signature = (mesh, height=slice::DEFAULT_HEIGHT, at_plane=false, from_="heel", plane=None,
     tolerance=slice::DEFAULT_TOLERANCE, refine=false, keep_all=false))]
 #[allow(clippy::too_many_arguments)]
 fn slice_mesh<'py>(

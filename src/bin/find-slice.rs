@@ -1,6 +1,6 @@
 //! `find-slice`: FIND's scan preprocessing. Cuts a raw foot scan at the shin, puts it in
 //! the canonical frame (metres, +Z up the leg, +X heel → toes), re-cuts it at a uniform
-//! height above its lowest point, caps the cut and marks the cap faces.
+//! height above its heel, caps the cut and marks the cap faces.
 
 mod common;
 
@@ -18,7 +18,7 @@ const TOOL: &str = "find-slice";
 /// Slice a raw foot scan (OBJ or PLY) at the shin into FIND's canonical frame, capped.
 ///
 /// The slice plane is fitted to the scan's longest open boundary (the shin cut) unless
-/// --plane gives it; the foot is then cut at --height above its lowest point and the cut
+/// --plane gives it; the foot is then cut at --height above its heel and the cut
 /// is capped. The output carries the `cap` face mask (in OBJ also as FIND's UV
 /// convention: cap corners on a final `vt 0 0`).
 ///
@@ -36,15 +36,16 @@ struct Args {
     #[arg(short, long)]
     output: PathBuf,
 
-    /// Cut height above the lowest point of the foot (or, with --from heel, above the
-    /// heel) along the slice plane's normal, metres.
+    /// Cut height above the heel's lowest point (or, with --from lowest, above the lowest
+    /// point of the foot) along the slice plane's normal, metres.
     #[arg(long, default_value_t = slice::DEFAULT_HEIGHT, value_name = "H")]
     height: f64,
 
-    /// What --height is measured from: `lowest`, the lowest point of the whole foot, or
-    /// `heel`, the lowest point of the foot's posterior third along +X (for plantarflexed and
-    /// tiptoe scans, whose lowest point is a toe: a cut above it keeps only the forefoot).
-    #[arg(long, value_enum, default_value = "lowest", value_name = "REF")]
+    /// What --height is measured from: `heel`, the lowest point of the foot's posterior
+    /// third along +X, or `lowest`, the lowest point of the whole foot (for a leg cut that
+    /// leans back from the sole, or a plantarflexed or tiptoe scan, the lowest point is a
+    /// toe: a cut above it runs through the heel or keeps only the forefoot).
+    #[arg(long, value_enum, default_value = "heel", value_name = "REF")]
     from: HeightFromArg,
 
     /// Cut at the slice plane itself instead of at --height.

@@ -132,6 +132,17 @@ pub fn fit_scan(
             crate::foot::locate(scan, crate::foot::FootChoice::Only).map_err(|e| e.with_path(scan_path))?;
         let mut m = foot_part(scan, &foot.faces);
         foot.frame.transform_mesh(&mut m);
+        // Levelled along the foot, as FIND's template stands (its sole within a few degrees
+        // of its XY plane): a leg cut that leans back from the sole would leave the scan
+        // pitched against the template's start.
+        let points: Vec<glam::DVec3> = m.positions.iter().map(|p| p.as_dvec3()).collect();
+        let level = crate::foot::level::level(&points);
+        let levelled = crate::geometry::Frame { rotation: level, translation: glam::DVec3::ZERO };
+        levelled.transform_mesh(&mut m);
+        let frame = crate::geometry::Frame {
+            rotation: level * foot.frame.rotation,
+            translation: level * foot.frame.translation,
+        };
         notes.push(format!(
             "read as: {}; a {} foot (up from {})",
             foot.convention(),
@@ -141,7 +152,7 @@ pub fn fit_scan(
         if let Some(o) = survey.others_text() {
             notes.push(format!("left out: {o}"));
         }
-        (m, foot.frame, Some(foot.right))
+        (m, frame, Some(foot.right))
     } else {
         (scan.clone(), crate::geometry::Frame::IDENTITY, None)
     };

@@ -35,7 +35,6 @@ use glam::{DMat3, DVec2, DVec3, Vec3};
 
 use super::bodies::{bodies, submesh, Body, BodyKind};
 use super::cues::{self, Cue, CueKind};
-use super::side::side_score;
 use crate::error::{Error, Result};
 use crate::geometry::{Frame, Plane};
 use crate::mesh::Mesh;
@@ -95,9 +94,10 @@ pub struct Located {
     pub leg: Option<Cue>,
     /// The sole's cue (input coordinates).
     pub floor: Option<Cue>,
-    /// Length along +X of the part within 10 cm of the floor, metres.
+    /// Extent along +X (heel → toe), metres: the foot's length, give or take the heel's
+    /// curve and a leg that leans back beyond it.
     pub length: f64,
-    /// Breadth along +Y of that part, metres.
+    /// Extent along +Y, metres.
     pub breadth: f64,
     /// Height along +Z, metres.
     pub height: f64,
@@ -327,9 +327,10 @@ fn locate_body(welded: &Mesh, body: &Body) -> Result<Located> {
     let rotation = DMat3::from_cols(x, y, z).transpose();
     let mut local: Vec<DVec3> = samples.iter().map(|s| rotation * *s).collect();
     let zmin = local.iter().map(|p| p.z).fold(f64::MAX, f64::min);
-    let low: Vec<DVec3> = local.iter().copied().filter(|p| p.z < zmin + 0.1).collect();
-    let (x0, x1) = super::extent(&low, |p| p.x);
-    let (y0, y1) = super::extent(&low, |p| p.y);
+    // The whole body: in a frame up the leg, which leans back from the sole, the toes
+    // stand higher than the heel, and a slab over the lowest point would miss them.
+    let (x0, x1) = super::extent(&local, |p| p.x);
+    let (y0, y1) = super::extent(&local, |p| p.y);
     let origin = DVec3::new(x0, 0.5 * (y0 + y1), zmin);
     for p in &mut local {
         *p -= origin;
@@ -350,7 +351,17 @@ fn locate_body(welded: &Mesh, body: &Body) -> Result<Located> {
             ),
         ));
     }
-    let score = side_score(&local);
+    // The side on the foot stood level on its sole (a leg cut leaning back pitches it).
+    let lv = super::level::level(&local);
+    let mut standing: Vec<DVec3> = local.iter().map(|p| lv * *p).collect();
+    let (sx, _) = super::extent(&standing, |p| p.x);
+    let (sz, _) = super::extent(&standing, |p| p.z);
+    for p in &mut standing {
+        p.x -= sx;
+        p.z -= sz;
+    }
+    let open_sole = floor.as_ref().is_some_and(|f| f.kind == CueKind::Loop);
+    let score = super::side::side_score_of(&standing, open_sole);
     let top = match &leg {
         Some(l) if l.kind == CueKind::Loop => Top::Open,
         Some(_) => Top::Flat,

@@ -12,10 +12,12 @@
 //! - [`cues`]: open boundary loops and flat regions as planes the body lies against;
 //! - [`locate`](mod@locate): the frame from the cues (or a search for the sole), the
 //!   convention, the plausibility check;
-//! - [`side`]: left or right from the arch and the hallux.
+//! - [`level`]: the sole levelled along the foot (under the heel and the forefoot);
+//! - [`side`]: left or right from the arch, the hallux, the toe tip and the floor contact.
 
 pub mod bodies;
 pub mod cues;
+pub mod level;
 pub mod locate;
 pub mod side;
 

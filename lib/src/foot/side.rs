@@ -23,12 +23,20 @@ pub fn medial_is_positive_y(local: &[DVec3]) -> bool {
 /// lateral). Its size says how sure the side is: several millimetres on a real foot, near
 /// 0 on a symmetric shape.
 pub fn side_score(local: &[DVec3]) -> f64 {
+    side_score_of(local, false)
+}
+
+/// [`side_score`] of a scan whose sole is open (a standing scan's: the scanner never saw
+/// where the foot met the floor) when `open_sole`: the arch term is left out, since the
+/// lowest points on each side of the midfoot are then the opening's rim, wherever the
+/// scanner stopped seeing, not the arch and the lateral border.
+pub fn side_score_of(local: &[DVec3], open_sole: bool) -> f64 {
     let (_, l) = extent(local, |p| p.x);
     let mut score = 0.0;
     // Arch: the lowest point of each side of the midfoot.
     let mid: Vec<&DVec3> =
         local.iter().filter(|p| p.x > 0.35 * l && p.x < 0.55 * l && p.z < 0.1 * l).collect();
-    if !mid.is_empty() {
+    if !mid.is_empty() && !open_sole {
         let (y0, y1) = extent(mid.iter().copied(), |p| p.y);
         let low = |keep: &dyn Fn(f64) -> bool| {
             mid.iter().filter(|p| keep(p.y)).map(|p| p.z).fold(f64::MAX, f64::min)

@@ -517,13 +517,15 @@ pub fn measure_in_frame(mesh: &Mesh, options: &MeasureOptions) -> Result<Report>
         .max_by(|a, b| a.z.total_cmp(&b.z))
         .ok_or_else(|| Error::invalid_data("the mesh has no midfoot").with_fix("measure a whole foot"))?;
     landmarks.insert("instep".into(), instep);
-    // Arch: the lowest point of the medial sole at 0.45 L.
-    let slab = across(0.45 * l, 0.1 * l);
-    let ymin = slab.iter().map(|p| p.y).fold(f64::MAX, f64::min);
-    let arch =
-        slab.iter().copied().filter(|p| p.y < 0.5 * ymin).min_by(|a, b| a.z.total_cmp(&b.z)).ok_or_else(
-            || Error::invalid_data("the mesh has no medial arch").with_fix("measure a whole foot"),
-        )?;
+    // Arch: the lowest point of the medial sole at 0.45 L (of a standing scan open under
+    // the arch: the lowest point of the section's medial half, the opening's edge).
+    let medial_low = |slab: &[DVec3]| {
+        let ymin = slab.iter().map(|p| p.y).fold(f64::MAX, f64::min);
+        slab.iter().copied().filter(|p| p.y < 0.5 * ymin).min_by(|a, b| a.z.total_cmp(&b.z))
+    };
+    let arch = medial_low(&across(0.45 * l, 0.1 * l))
+        .or_else(|| medial_low(&across(0.45 * l, 0.3 * l)))
+        .ok_or_else(|| Error::invalid_data("the mesh has no medial arch").with_fix("measure a whole foot"))?;
     landmarks.insert("arch".into(), arch);
     // Malleoli: the breadth of the ankle between 0.2 and 0.45 L up, behind mid-foot.
     let ankle: Vec<DVec3> = local

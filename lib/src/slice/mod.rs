@@ -52,14 +52,17 @@ pub const DEFAULT_TOLERANCE: f64 = 1e-7;
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
 pub enum HeightFrom {
     /// The lowest point of the heel: the lowest vertex of the posterior third of the foot
-    /// along the canonical +X (heel → toes). Close to [`HeightFrom::Lowest`]
-    /// for a foot at a right angle to the shin, and still the heel when the foot is
-    /// plantarflexed (toes pointing down the shin's axis) or on tiptoe, where the lowest
-    /// point is a toe and a cut above it keeps only the forefoot.
-    Heel,
-    /// The lowest point of the whole foot along the slice plane's normal (the default,
-    /// FIND's uniform height for T-pose scans).
+    /// along the canonical +X (heel → toes); the default. Close to [`HeightFrom::Lowest`]
+    /// for a foot at a right angle to the shin, and still the heel when the leg leans back
+    /// from the sole, the foot is plantarflexed (toes pointing down the shin's axis) or on
+    /// tiptoe, where the lowest point is a toe and a cut above it runs through the heel or
+    /// keeps only the forefoot.
     #[default]
+    Heel,
+    /// The lowest point of the whole foot along the slice plane's normal (FIND's uniform
+    /// height for T-pose scans whose leg stands square to the sole). A leg cut that leans
+    /// back from the sole (Foot3D's scans lean some 18°) makes the toes the lowest point
+    /// along its normal, and a cut above them runs through the heel.
     Lowest,
 }
 
@@ -102,7 +105,7 @@ impl Default for SliceOptions {
         SliceOptions {
             plane: None,
             height: Some(DEFAULT_HEIGHT),
-            from: HeightFrom::Lowest,
+            from: HeightFrom::Heel,
             tolerance: DEFAULT_TOLERANCE,
             refine: false,
             keep_all_components: false,

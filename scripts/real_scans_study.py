@@ -1,0 +1,187 @@
+"""Real scans in, right numbers out: the study behind docs/real-scans.md (`make real-scans-study`).
+
+Every scanner convention find-synth makes (--scanner shin, standing, standing-closed,
+flat-cut; any orientation), as a user runs the tools with no flag: the raw scan measured,
+sliced and measured, the sliced scan fitted with the official network (when
+../shared/data holds it) and the fit measured; each number against the generator's truth
+(synth.dimensions). Then the two real retail scans of ../shared/data/real-feet: sliced,
+measured, fitted, the fit measured, the scan's surface distance to the fit (find-eval),
+and a careful measurement of the scan's own sections with trimesh
+(tests/python/manual_measure.py). Writes docs/real-scans.md with the figures, the machine
+and the date.
+
+    python scripts/real_scans_study.py --bin target/release --work out/real-scans [--subjects 4]
+"""
+
+import argparse
+import json
+import os
+import platform
+import statistics
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+HERE = Path(__file__).resolve().parent
+REPO = HERE.parent
+KINDS = ["shin", "standing", "standing-closed", "flat-cut"]
+
+
+def run(cmd, **kw):
+    r = subprocess.run([str(c) for c in cmd], capture_output=True, text=True, **kw)
+    return r
+
+
+def measure(bin_, path, *extra):
+    r = run([bin_ / "find-measure", path, "--json", *extra])
+    if r.returncode != 0:
+        return None, r.stderr.strip().splitlines()[-1] if r.stderr.strip() else "failed"
+    return [json.loads(l) for l in r.stdout.splitlines()], None
+
+
+def fit(bin_, model, template, scan, out, *extra):
+    t = time.time()
+    r = run([bin_ / "find-fit", "scan", "--model", model, "--template", template, "--scan", scan,
+             "-o", out, "--force", "-q", *extra])
+    return (r.returncode == 0, time.time() - t, r.stderr.strip())
+
+
+def stats(xs):
+    xs = [abs(x) for x in xs]
+    if not xs:
+        return "-"
+    return f"{statistics.mean(xs):.1f} / {max(xs):.1f}"
+
+
+def main():
+    ap = argparse.ArgumentParser()
+    ap.add_argument("--bin", type=Path, default=REPO / "target/release")
+    ap.add_argument("--work", type=Path, default=REPO / "out/real-scans")
+    ap.add_argument("--subjects", type=int, default=4)
+    ap.add_argument("--faces", type=int, default=20000)
+    ap.add_argument("--data", type=Path, default=Path(os.environ.get("FIND_SHARED_DATA", REPO.parent / "shared/data")))
+    ap.add_argument("--doc", type=Path, default=REPO / "docs/real-scans.md")
+    a = ap.parse_args()
+    bin_ = a.bin.resolve()
+    work = a.work.resolve()
+    work.mkdir(parents=True, exist_ok=True)
+    py = sys.executable
+    demo = a.data / "find-demo-model"
+    model = template = None
+    if (demo / "model.onnx").exists():
+        model, template = work / "demo-model", demo / "template.obj"
+        if not (model / "weights.safetensors").exists():
+            r = run([bin_ / "find-train", "import-onnx", demo / "model.onnx", "-t", template, "-o", model, "-q"])
+            assert r.returncode == 0, r.stderr
+    lines = []
+    out = lines.append
+    out("# Real scans in, right numbers out")
+    out("")
+    out("Written by `make real-scans-study` (scripts/real_scans_study.py) on "
+        f"{time.strftime('%Y-%m-%d')}, {platform.processor() or platform.machine()}, "
+        f"{os.cpu_count()} cores, load {os.getloadavg()[0]:.1f}; every tool run with no flag but `-o`.")
+    out("")
+    out("## Every scanner convention, against the truth")
+    out("")
+    out(f"find-synth scans ({a.subjects} subjects per convention, T-pose, {a.faces:,} faces, "
+        "`--placement any`: a uniformly random orientation), truth = `synth.dimensions`. "
+        "Errors |measured − truth| in mm, mean / worst; the fit is the official network on the "
+        "1,002-vertex demo template fitted to the sliced scan (`find-fit scan` defaults) and measured "
+        "in its canonical frame (`fit-canonical.ply`); girths have no generator truth, so the fit's "
+        "ball girth is against the sliced scan's own.")
+    out("")
+    out("| convention | measured | length | ball breadth | heel breadth | instep height | ball girth vs scan | failures |")
+    out("|---|---|---:|---:|---:|---:|---:|---|")
+    for kind in KINDS:
+        d = work / kind
+        r = run([bin_ / "find-synth", "-o", d, "--subjects", a.subjects, "--scans-per-subject", 1, "--faces",
+                 a.faces, "--scanner", kind, "--placement", "any", "--seed", 21, "-q", "--force"])
+        assert r.returncode == 0, r.stderr
+        ann = json.load(open(d / "annotations.json"))
+        rows = {"raw": [], "sliced": [], "fit": []}
+        fails = {"raw": [], "sliced": [], "fit": []}
+        for e in ann["data"]:
+            f = d / e["Foot ID"] / e["Scan ID"] / e["OBJ file"]
+            truth = e["synth"]["dimensions"]
+            sliced = f.with_suffix(".sliced.ply")
+            r = run([bin_ / "find-slice", f, "-o", sliced, "-q"])
+            got = {}
+            m, err = measure(bin_, f)
+            got["raw"] = (m, err)
+            if r.returncode == 0:
+                got["sliced"] = measure(bin_, sliced)
+            else:
+                got["sliced"] = (None, r.stderr.strip())
+            if model and r.returncode == 0:
+                ok, _, err = fit(bin_, model, template, sliced, f.parent / "fit")
+                got["fit"] = measure(bin_, f.parent / "fit/fit-canonical.ply") if ok else (None, err)
+            scan_girth = got["sliced"][0][0]["ball_girth_mm"] if got["sliced"][0] else None
+            for what, (m, err) in got.items():
+                if m is None:
+                    fails[what].append(f"{e['Foot ID']}: {err[:80]}")
+                    continue
+                m = m[0]
+                rows[what].append({
+                    "length": m["foot_length_mm"] - 1e3 * truth["foot_length"],
+                    "ball": m["ball_breadth_mm"] - 1e3 * truth["ball_breadth"],
+                    "heel": m["heel_breadth_mm"] - 1e3 * truth["heel_breadth"],
+                    "instep": m["instep_height_mm"] - 1e3 * truth["instep_height"],
+                    "girth": (m["ball_girth_mm"] - scan_girth) if (what == "fit" and scan_girth) else None,
+                    "side": m["side"],
+                })
+        for what in ["raw", "sliced", "fit"]:
+            if what == "fit" and not model:
+                continue
+            rs = rows[what]
+            col = lambda k: stats([x[k] for x in rs if x[k] is not None])
+            sides = "" if all(x["side"] == "left" for x in rs) else " (a side misread)"
+            out(f"| {kind} | {what} | {col('length')} | {col('ball')} | {col('heel')} | {col('instep')} | "
+                f"{col('girth') if what == 'fit' else '-'} | {len(fails[what])}{sides} {'; '.join(fails[what])} |")
+    # Real scans.
+    real = a.data / "real-feet"
+    if real.exists():
+        out("")
+        out("## The two real retail scans (../shared/data/real-feet)")
+        out("")
+        out("Closed, cut flat at 10 cm, standing, in the scanner's frame (the foot along its Y). "
+            "`manual` is tests/python/manual_measure.py: the scan's own sections cut with trimesh in the "
+            "reported frame and planes, the tape as shapely's convex hull. The fit: official network, "
+            "demo template, `find-fit scan` defaults on the raw scan; `scan → fit` is find-eval's "
+            "truth→prediction mean (the scanned surface's distance to the fit).")
+        out("")
+        out("| scan | side | read as | length scan / manual / fit | ball breadth scan / manual / fit | ball girth scan / manual / fit | scan → fit | fit time |")
+        out("|---|---|---|---|---|---|---:|---:|")
+        for name in ["left_foot.stl", "right_foot.stl"]:
+            scan = real / name
+            sl = work / f"{name}.sliced.ply"
+            r = run([bin_ / "find-slice", scan, "-o", sl])
+            read = r.stderr.split("read as: ")[1].split(";")[0] if "read as: " in r.stderr else r.stderr.strip()
+            m, err = measure(bin_, scan)
+            if m is None:
+                out(f"| {name} | - | {read} | {err} | | | | |")
+                continue
+            m = m[0]
+            rep = work / f"{name}.json"
+            rep.write_text(json.dumps(m))
+            man = json.loads(run([py, REPO / "tests/python/manual_measure.py", scan, rep]).stdout)
+            fm, dist, secs = None, "-", "-"
+            if model:
+                fo = work / f"{name}.fit"
+                ok, secs, err = fit(bin_, model, template, scan, fo)
+                secs = f"{secs:.1f} s"
+                if ok:
+                    fm = measure(bin_, fo / "fit-canonical.ply")[0][0]
+                    ev = run([bin_ / "find-eval", fo / "fit.ply", scan, "--json"])
+                    if ev.returncode == 0:
+                        e = json.loads(ev.stdout.splitlines()[0])
+                        dist = f"{e['truth_to_pred_mm']['mean']:.2f} mm"
+            cell = lambda k: f"{m[k]:.1f} / {man[k]:.1f} / {fm[k]:.1f}" if fm else f"{m[k]:.1f} / {man[k]:.1f} / -"
+            out(f"| {name} | {m['side']} | {read} | {cell('foot_length_mm')} | {cell('ball_breadth_mm')} | "
+                f"{cell('ball_girth_mm')} | {dist} | {secs} |")
+    a.doc.write_text("\n".join(lines) + "\n")
+    print("\n".join(lines))
+
+
+if __name__ == "__main__":
+    main()

@@ -1,0 +1,305 @@
+//! Real-scan conventions end to end: `find::foot` on every `find-synth --scanner` kind in
+//! any orientation, and the chain a user runs through the binaries (`find-synth` →
+//! `find-slice` → `find-measure`, `find-measure` on the raw scan, `find-fit scan` on a
+//! sliced one) with the final numbers checked against the generator's truth; the two real
+//! retail scans of `../shared/data/real-feet` against a measurement of their own sections
+//! made with trimesh and shapely.
+
+use crate::util::{self, bin, json, run, tempdir};
+use find::foot::{self, BodyKind, Sole, Top};
+use find::synth::{self, Extras, Placement, Pose, ScanOptions, Scanner};
+use glam::{DMat4, DVec3};
+use rand::SeedableRng;
+use std::path::Path;
+
+const KINDS: [Scanner; 4] = [Scanner::Shin, Scanner::Standing, Scanner::StandingClosed, Scanner::FlatCut];
+
+fn scan(kind: Scanner, seed: u64, extras: Extras) -> synth::Scan {
+    let mut rng = rand::rngs::StdRng::seed_from_u64(seed);
+    let id = synth::sample_identity(&mut rng);
+    let tex = synth::texture::sample_texture(&mut rng);
+    let o = ScanOptions {
+        faces: 8000,
+        texture_size: Some(64),
+        cut_height: (0.10, 0.14),
+        placement: Placement::Any,
+        scanner: kind,
+        extras,
+        ..ScanOptions::default()
+    };
+    synth::scan(&id, &tex, &Pose::t_pose(), &o, seed).unwrap()
+}
+
+fn rigid(t: &[[f64; 4]; 4]) -> DMat4 {
+    DMat4::from_cols_array_2d(t).transpose()
+}
+
+/// Every scanner convention, turned any way: one foot, the convention read as generated,
+/// a left foot (and, mirrored, a right one), +Z within 35° of the floor's normal (the leg
+/// cut's normal, which +Z follows when there is one, leans up to 28° from it), +X within
+/// 35° of heel → toe, and the extent along +X between 85 % of the foot's length (+X lies
+/// across the leg cut's normal, which leans up to 28° back from the sole) and 25 mm more
+/// (a leg leaning back beyond the heel).
+#[test]
+fn every_scanner_convention_is_placed_in_any_orientation() {
+    for kind in KINDS {
+        for seed in [1u64, 2, 3] {
+            let s = scan(kind, seed, Extras::default());
+            let label = format!("{} seed {seed}", kind.name());
+            let survey = foot::survey(&s.mesh).unwrap_or_else(|e| panic!("{label}: {e}"));
+            assert_eq!(survey.feet.len(), 1, "{label}");
+            let f = &survey.feet[0];
+            let (top, sole) = match kind {
+                Scanner::Shin => (vec![Top::Open], vec![Sole::Surface]),
+                Scanner::Standing => (vec![Top::Open], vec![Sole::Open]),
+                Scanner::StandingClosed => (vec![Top::Closed], vec![Sole::Open]),
+                Scanner::FlatCut => (vec![Top::Flat], vec![Sole::Surface, Sole::Flat]),
+            };
+            assert!(top.contains(&f.top) && sole.contains(&f.sole), "{label}: read as {}", f.convention());
+            assert!(!f.right, "{label}: read as a right foot (score {})", f.side_score);
+            let t = rigid(&s.truth.rigid_transform);
+            let to_input = f.frame.rotation.transpose();
+            let angle = |a: DVec3, b: DVec3| a.angle_between(b).to_degrees();
+            let (z, x) = (
+                angle(to_input * DVec3::Z, t.transform_vector3(DVec3::Z)),
+                angle(to_input * DVec3::X, t.transform_vector3(DVec3::X)),
+            );
+            assert!(z < 35.0 && x < 35.0, "{label}: +Z {z:.1}° and +X {x:.1}° off");
+            let truth = s.truth.dimensions.as_ref().unwrap().foot_length;
+            assert!(
+                f.length > 0.85 * truth && f.length < truth + 0.025,
+                "{label}: {:.1} vs {:.1} mm",
+                f.length * 1e3,
+                truth * 1e3
+            );
+            // Mirrored: a right foot.
+            let mut m = s.mesh.clone();
+            find::train::dataset::mirror_y(&mut m);
+            let r = foot::survey(&m).unwrap();
+            assert!(
+                r.feet[0].right,
+                "{label} mirrored: read as a left foot (score {})",
+                r.feet[0].side_score
+            );
+        }
+    }
+}
+
+/// What else a file holds: both feet in one file (the left one and its mirror image),
+/// each with a floor fragment under it, every corner its own vertex: two feet, left and
+/// right, and the floor sheets set aside.
+#[test]
+fn both_feet_a_floor_and_a_soup_are_told_apart() {
+    let s = scan(Scanner::Standing, 4, Extras { floor_fragment: true, both_feet: true, soup: true });
+    assert_eq!(s.mesh.vertex_count(), 3 * s.mesh.face_count(), "a soup");
+    let survey = foot::survey(&s.mesh).unwrap();
+    let sides: Vec<bool> = survey.feet.iter().map(|f| f.right).collect();
+    assert_eq!(sides, vec![false, true]);
+    assert_eq!(survey.others.iter().filter(|o| o.0 == BodyKind::Floor).count(), 2, "{:?}", survey.others);
+    let e = foot::locate(&s.mesh, foot::FootChoice::Only).unwrap_err();
+    assert!(e.to_string().contains("two feet") && e.to_string().contains("--foot"), "{e}");
+    let (right, _) = foot::locate(&s.mesh, foot::FootChoice::Right).unwrap();
+    assert!(right.right);
+}
+
+fn stderr(o: &std::process::Output) -> String {
+    String::from_utf8_lossy(&o.stderr).into_owned()
+}
+
+/// One scan of `kind` through `find-synth`, as a user makes one: the OBJ and its truth.
+fn synth_scan(
+    dir: &Path,
+    kind: &str,
+    seed: u64,
+    extra: &[&str],
+) -> Vec<(std::path::PathBuf, serde_json::Value)> {
+    let out = dir.join(format!("{kind}-{seed}"));
+    let o = run(bin("find-synth")
+        .arg("-o")
+        .arg(&out)
+        .args([
+            "--subjects",
+            "2",
+            "--scans-per-subject",
+            "1",
+            "--faces",
+            "8000",
+            "--texture-size",
+            "64",
+            "--cut-height",
+            "0.10,0.14",
+            "--placement",
+            "any",
+            "--scanner",
+            kind,
+            "--seed",
+            &seed.to_string(),
+            "-q",
+        ])
+        .args(extra));
+    assert!(o.status.success(), "find-synth: {}", stderr(&o));
+    let a = json(&std::fs::read_to_string(out.join("annotations.json")).unwrap());
+    a["data"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .map(|e| {
+            let f = out
+                .join(e["Foot ID"].as_str().unwrap())
+                .join(e["Scan ID"].as_str().unwrap())
+                .join(e["OBJ file"].as_str().unwrap());
+            (f, e["synth"]["dimensions"].clone())
+        })
+        .collect()
+}
+
+fn measure_json(path: &Path, extra: &[&str]) -> Vec<serde_json::Value> {
+    let o = run(bin("find-measure").arg(path).arg("--json").args(extra));
+    assert!(o.status.success(), "find-measure {}: {}", path.display(), stderr(&o));
+    String::from_utf8_lossy(&o.stdout).lines().map(json).collect()
+}
+
+/// The chain a user runs on scans of every convention, with no flag: `find-slice` reads
+/// the convention (and says so), `find-measure` takes the sliced foot and the raw scan as
+/// they are. Foot length within 6 mm and ball breadth within 4 mm of the generator's truth
+/// (measured at 8,000 faces over these scans: length within 5.1 mm, breadth 3.0 mm; at
+/// 20,000 faces within 4.7 and 2.9 mm, docs/find-measure.md); a left foot every time.
+#[test]
+fn scans_of_every_convention_slice_and_measure_to_the_truth() {
+    let dir = tempdir();
+    let mut worst: (f64, f64) = (0.0, 0.0);
+    for kind in ["shin", "standing", "standing-closed", "flat-cut"] {
+        for (raw, truth) in synth_scan(dir.path(), kind, 7, &[]) {
+            let sliced = raw.with_extension("sliced.ply");
+            let o = run(bin("find-slice").arg(&raw).arg("-o").arg(&sliced));
+            assert!(o.status.success(), "find-slice {kind}: {}", stderr(&o));
+            assert!(stderr(&o).contains("read as:"), "{kind}: {}", stderr(&o));
+            for (what, path) in [("sliced", &sliced), ("raw", &raw)] {
+                let r = &measure_json(path, &[])[0];
+                let dl = r["foot_length_mm"].as_f64().unwrap() - truth["foot_length"].as_f64().unwrap() * 1e3;
+                let db =
+                    r["ball_breadth_mm"].as_f64().unwrap() - truth["ball_breadth"].as_f64().unwrap() * 1e3;
+                assert_eq!(r["side"], "left", "{kind} {what}");
+                assert!(
+                    dl.abs() < 6.0 && db.abs() < 4.0,
+                    "{kind} {what}: length {dl:+.1} mm, breadth {db:+.1} mm"
+                );
+                worst = (worst.0.max(dl.abs()), worst.1.max(db.abs()));
+            }
+        }
+    }
+    eprintln!("worst over 16 measurements: length {:.1} mm, ball breadth {:.1} mm", worst.0, worst.1);
+}
+
+/// A scan in millimetres measures the same with `--units mm` (within 2 mm: written as STL its
+/// faces come in another order, so the surface samples the landmarks are found on differ;
+/// measured 1.2 mm on the length, 0.1 mm on breadth and girth), and a file with both feet
+/// and a floor fragment gives one row per foot, left then right, the same numbers as each
+/// foot alone; `find-slice` refuses it naming `--foot`, and slices the one chosen.
+#[test]
+fn millimetres_and_both_feet_through_the_binaries() {
+    let dir = tempdir();
+    let (raw, _) = synth_scan(dir.path(), "standing", 8, &[]).remove(0);
+    let mut m = find::io::read_mesh(&raw).unwrap();
+    for p in &mut m.positions {
+        *p *= 1000.0;
+    }
+    let mm = dir.path().join("scan-mm.stl");
+    find::io::write_mesh(&mm, &m).unwrap();
+    let a = &measure_json(&raw, &[])[0];
+    let b = &measure_json(&mm, &["--units", "mm"])[0];
+    for k in ["foot_length_mm", "ball_breadth_mm", "ball_girth_mm"] {
+        let (x, y) = (a[k].as_f64().unwrap(), b[k].as_f64().unwrap());
+        assert!((x - y).abs() < 2.0, "{k}: {x} m vs {y} mm\n{}\n{}", a["notes"], b["notes"]);
+    }
+    let (pair, _) = synth_scan(dir.path(), "flat-cut", 9, &["--both-feet", "--floor-fragment"]).remove(0);
+    let rows = measure_json(&pair, &[]);
+    let sides: Vec<&str> = rows.iter().map(|r| r["side"].as_str().unwrap()).collect();
+    assert_eq!(sides, vec!["left", "right"]);
+    let (l, r) = (rows[0]["foot_length_mm"].as_f64().unwrap(), rows[1]["foot_length_mm"].as_f64().unwrap());
+    assert!((l - r).abs() < 1.0, "the mirror image measures {r} mm, the foot {l} mm");
+    let out = dir.path().join("one.ply");
+    let o = run(bin("find-slice").arg(&pair).arg("-o").arg(&out));
+    assert_eq!(o.status.code(), Some(1));
+    assert!(stderr(&o).contains("--foot"), "{}", stderr(&o));
+    assert!(!out.exists());
+    let o = run(bin("find-slice").arg(&pair).arg("-o").arg(&out).args(["--foot", "right"]));
+    assert!(o.status.success(), "{}", stderr(&o));
+    assert!(stderr(&o).contains("a right foot") && stderr(&o).contains("left out"), "{}", stderr(&o));
+}
+
+/// The two real retail scans (closed, cut flat at 10 cm, standing, in the scanner's frame
+/// with the foot along its Y): sliced and measured with no flag, read as a left and a right
+/// foot 265–285 mm long; the foot length, ball breadth and ball girth `find-measure`
+/// reports agree within 2 mm with trimesh's own section of the mesh in the reported frame
+/// and plane (shapely's convex hull for the tape), tests/python/manual_measure.py.
+#[test]
+fn the_real_retail_scans_slice_and_measure_with_no_flag() {
+    let Some(data) = util::shared_data() else { return };
+    let py = util::python();
+    let dir = tempdir();
+    for (file, side) in [("left_foot.stl", "left"), ("right_foot.stl", "right")] {
+        let scan = data.join("real-feet").join(file);
+        let sliced = dir.path().join(format!("{side}.ply"));
+        let o = run(bin("find-slice").arg(&scan).arg("-o").arg(&sliced));
+        assert!(o.status.success(), "{file}: {}", stderr(&o));
+        assert!(
+            stderr(&o).contains("cut flat") && stderr(&o).contains(&format!("a {side} foot")),
+            "{}",
+            stderr(&o)
+        );
+        let r = measure_json(&scan, &[]).remove(0);
+        assert_eq!(r["side"], side, "{file}");
+        let length = r["foot_length_mm"].as_f64().unwrap();
+        assert!((265.0..285.0).contains(&length), "{file}: {length} mm");
+        let s = measure_json(&sliced, &[]).remove(0);
+        assert!((s["foot_length_mm"].as_f64().unwrap() - length).abs() < 1.0, "sliced {s} vs raw {length}");
+        if let Some(py) = &py {
+            let report = dir.path().join(format!("{side}.json"));
+            std::fs::write(&report, r.to_string()).unwrap();
+            let manual = json(&util::run_python(py, "manual_measure.py", &[&scan, &report]));
+            for k in ["foot_length_mm", "ball_breadth_mm", "ball_girth_mm"] {
+                let (ours, theirs) = (r[k].as_f64().unwrap(), manual[k].as_f64().unwrap());
+                assert!((ours - theirs).abs() < 2.0, "{file} {k}: ours {ours:.1}, trimesh {theirs:.1}");
+            }
+        }
+    }
+}
+
+/// `find-fit scan` on a scan sliced lower (8 cm) than the model's template (12 cm): with
+/// the default comparison (only where the scan has surface) the fitted foot keeps the
+/// scan's instep height within 8 mm (measured 1–7 mm); compared with the whole scan, cap included, it is
+/// squashed further from it. The fit comes out in the scan's canonical frame as
+/// `fit-canonical.ply`, which `find-measure` takes as it is.
+#[test]
+fn a_sliced_scan_is_fitted_without_squashing() {
+    let dir = tempdir();
+    let Some((model, template)) = util::demo_model(dir.path()) else { return };
+    let (raw, _) = synth_scan(dir.path(), "flat-cut", 10, &[]).remove(0);
+    let sliced = dir.path().join("sliced.ply");
+    assert!(run(bin("find-slice").arg(&raw).arg("-o").arg(&sliced).arg("-q")).status.success());
+    let scan_instep = measure_json(&sliced, &[])[0]["instep_height_mm"].as_f64().unwrap();
+    let mut error = Vec::new();
+    for (name, extra) in [("partial", &[][..]), ("whole", &["--whole"][..])] {
+        let out = dir.path().join(name);
+        let o = run(bin("find-fit")
+            .args(["scan", "--model"])
+            .arg(&model)
+            .arg("--template")
+            .arg(&template)
+            .arg("--scan")
+            .arg(&sliced)
+            .arg("-o")
+            .arg(&out)
+            .arg("-q")
+            .args(extra));
+        assert!(o.status.success(), "find-fit {name}: {}", stderr(&o));
+        for f in ["fit.ply", "fit-canonical.ply", "frame.npy", "report.json"] {
+            assert!(out.join(f).exists(), "{name}: no {f}");
+        }
+        let fit = measure_json(&out.join("fit-canonical.ply"), &["--frame", "canonical"]);
+        error.push((fit[0]["instep_height_mm"].as_f64().unwrap() - scan_instep).abs());
+    }
+    assert!(error[0] < 8.0, "instep height {:.1} mm off the scan's {scan_instep:.1}", error[0]);
+    assert!(error[0] < error[1], "partial {:.1} mm, whole {:.1} mm off", error[0], error[1]);
+}
