@@ -34,10 +34,10 @@ pub struct ScanFitOptions {
     /// Start the registration from principal axes and flips (else the identity); a scan
     /// placed by its geometry ([`ScanFitOptions::locate`]) always starts from the identity.
     pub register_init: bool,
-    /// Which foot the scan is: from its geometry ([`crate::foot::locate`]) or given. A right
+    /// Which foot the scan is: from its geometry ([`crate::foot::locate()`]) or given. A right
     /// foot is mirrored into a left one for the (left-foot) model, and back after.
     pub side: Side,
-    /// Place the scan by its geometry first ([`crate::foot::locate`]: the foot alone, floor
+    /// Place the scan by its geometry first ([`crate::foot::locate()`]: the foot alone, floor
     /// fragments left out, in the canonical frame) — the fit then also comes out in that
     /// frame, ready to measure. Off: the scan as it is, anywhere (principal axes start).
     pub locate: bool,

@@ -5,7 +5,7 @@
 //!
 //! Each [`Cue`] is a plane with its normal pointing away from the body, the feature's size
 //! and shape in that plane, and how the body lies against it ([`Cue::outside`],
-//! [`Cue::depth`], [`Cue::inside`]); [`super::locate`] reads them as a leg cut, a sole or
+//! [`Cue::depth`], [`Cue::inside`]); [`super::locate()`] reads them as a leg cut, a sole or
 //! neither.
 
 use glam::{DVec2, DVec3, Vec3};

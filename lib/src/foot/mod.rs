@@ -5,12 +5,12 @@
 //! scans), standing and open at the sole (the scanner never saw it) with the top open or
 //! closed, closed with the leg cut flat (retail scanners), in any frame, sometimes with a
 //! piece of the floor or both feet in one file. [`survey`] finds every foot and says what
-//! else is there; [`locate`] the one foot a tool works on. `find-slice`, `find-measure`,
+//! else is there; [`locate()`] the one foot a tool works on. `find-slice`, `find-measure`,
 //! `find-fit scan` and the Python package build on it.
 //!
 //! - [`bodies`]: the connected pieces, classified (feet, floor sheets, fragments);
 //! - [`cues`]: open boundary loops and flat regions as planes the body lies against;
-//! - [`locate`](mod@locate): the frame from the cues (or a search for the sole), the
+//! - [`locate()`](mod@locate): the frame from the cues (or a search for the sole), the
 //!   convention, the plausibility check;
 //! - [`level`]: the sole levelled along the foot (under the heel and the forefoot);
 //! - [`side`]: left or right from the arch, the hallux, the toe tip and the floor contact.

@@ -53,7 +53,7 @@ pub enum SolePlane {
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
 pub enum FrameChoice {
     /// Roughly canonical (+X heel→toe, +Z up) when it looks so, else placed by its
-    /// geometry ([`crate::foot::locate`]): a scan as any scanner wrote it.
+    /// geometry ([`crate::foot::locate()`]): a scan as any scanner wrote it.
     #[default]
     Auto,
     /// Roughly canonical, or refused.
@@ -341,7 +341,7 @@ pub fn measure_all(mesh: &Mesh, options: &MeasureOptions) -> Result<Vec<Report>>
 
 /// Measures a foot. `mesh` is in metres, in any frame: roughly canonical (+X heel→toe,
 /// +Z up, as `find-slice` and FIND write feet), or — with [`FrameChoice::Auto`] — placed by
-/// its geometry ([`crate::foot::locate`]), so a scan measures as the scanner wrote it.
+/// its geometry ([`crate::foot::locate()`]), so a scan measures as the scanner wrote it.
 /// Positions in the report are in input coordinates. Fails with the fix for a mesh in
 /// other units, one that is not a foot, a fragment (too short, or open at the heel or
 /// toes), and a file with two feet when [`MeasureOptions::foot`] does not choose.

@@ -181,7 +181,7 @@ fn check_finite(mesh: &Mesh) -> Result<()> {
 /// component.
 ///
 /// Without a plane, a scan with `cap` faces (an already sliced one) is cut from their
-/// boundary, and any other from what [`crate::foot::locate`] finds: the open leg cut of a
+/// boundary, and any other from what [`crate::foot::locate()`] finds: the open leg cut of a
 /// Foot3D scan, the flat one of a retail scan, or — for a standing scan closed at the top —
 /// the floor under its open or flat sole. Corners a writer split are welded first; pieces
 /// that are not this foot (a floor fragment, the other foot) are left out.
