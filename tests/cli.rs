@@ -366,6 +366,8 @@ fn mesh_format_flags_mean_the_same_in_every_tool() {
             "obj",
             "--height",
             "0.05",
+            "--from",
+            "lowest",
         ]),
         &stl,
     );

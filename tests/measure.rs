@@ -240,9 +240,11 @@ fn the_find_template_measures_as_documented() {
     assert_eq!(r["toe_shape"], "egyptian");
 }
 
-/// Bad input: another frame, upside down, a fragment without toes, a mesh in millimetres,
-/// a drawing for two inputs; in a batch the good files are still measured, the bad one is
-/// named and the exit status is 1; nothing is drawn when the measure fails.
+/// Another frame, upside down or reversed: placed by its geometry, the foot measures as it
+/// does as it was written (within 1 mm), and `--frame canonical` refuses it. Bad input: a
+/// fragment without toes, a mesh in millimetres, a drawing for two inputs; in a batch the
+/// good files are still measured, the bad one is named and the exit status is 1; nothing
+/// is drawn when the measure fails.
 #[test]
 fn bad_input_is_refused_with_the_fix() {
     let dir = tempdir();
@@ -262,27 +264,40 @@ fn bad_input_is_refused_with_the_fix() {
     let l = foot.positions.iter().map(|p| p.x).fold(f32::MIN, f32::max);
     let no_toes = write("no-toes.ply", &|p| p, &|p| p.x < 0.8 * l);
     let mm = write("mm.ply", &|p| p * 1000.0, &|_| true);
-    for (p, want) in [
-        (&turned, "canonical frame"),
-        (&upside, "canonical frame"),
-        (&reversed, "canonical frame"),
-        (&no_toes, "open at the toes"),
-        (&mm, "--units mm"),
+    // Turned, upside down or reversed, a foot is placed by its geometry and measures as it
+    // does in the canonical frame; `--frame canonical` refuses it.
+    let length = |p: &Path| -> f64 {
+        let o = run(bin("find-measure").arg(p).arg("--csv"));
+        assert!(o.status.success(), "{}: {}", p.display(), stderr(&o));
+        let csv = String::from_utf8_lossy(&o.stdout).into_owned();
+        csv.lines().nth(1).unwrap().split(',').nth(2).unwrap().parse().unwrap()
+    };
+    let canonical = length(obj);
+    for p in [&turned, &upside, &reversed] {
+        let l = length(p);
+        assert!((l - canonical).abs() < 1.0, "{}: {l} mm vs {canonical} mm", p.display());
+    }
+    for (p, frame, want) in [
+        (&turned, "canonical", "canonical frame"),
+        (&upside, "canonical", "canonical frame"),
+        (&reversed, "canonical", "canonical frame"),
+        (&no_toes, "auto", "open at the toes"),
+        (&mm, "auto", "--units mm"),
     ] {
         let png = dir.path().join("x.png");
-        let o = run(bin("find-measure").arg(p).arg("--picture").arg(&png));
+        let o = run(bin("find-measure").arg(p).arg("--picture").arg(&png).args(["--frame", frame]));
         assert_eq!(o.status.code(), Some(1), "{}: {}", p.display(), stderr(&o));
         let e = stderr(&o);
         assert!(e.contains(&*p.file_name().unwrap().to_string_lossy()) && e.contains(want), "{want}: {e}");
         assert!(!png.exists());
     }
     // A batch: the good rows are written, the bad file named, exit 1.
-    let o = run(bin("find-measure").arg(obj).arg(&turned).arg(obj).arg("--csv"));
+    let o = run(bin("find-measure").arg(obj).arg(&no_toes).arg(obj).arg("--csv"));
     assert_eq!(o.status.code(), Some(1), "{}", stderr(&o));
     let csv = String::from_utf8_lossy(&o.stdout).into_owned();
     assert_eq!(csv.lines().count(), 3, "{csv}");
     assert!(csv.lines().next().unwrap().starts_with("file,side,foot_length_mm,"), "{csv}");
-    assert!(stderr(&o).contains("turned.ply") && stderr(&o).contains("1 of 3"), "{}", stderr(&o));
+    assert!(stderr(&o).contains("no-toes.ply") && stderr(&o).contains("1 of 3"), "{}", stderr(&o));
     // Usage: a drawing of two meshes, a picture that is not a PNG.
     let o = run(bin("find-measure").arg(obj).arg(obj).arg("--landmarks-ply").arg(dir.path().join("l.ply")));
     assert_eq!(o.status.code(), Some(2), "{}", stderr(&o));

@@ -91,12 +91,13 @@ fn slice_open_foot_matches_trimesh() {
     let Some(py) = python() else { return };
     let dir = tempdir();
     let input = open_foot(40);
-    let out = slice(&input, &SliceOptions::default()).unwrap();
+    let lowest = SliceOptions { from: find::slice::HeightFrom::Lowest, ..SliceOptions::default() };
+    let out = slice(&input, &lowest).unwrap();
     assert!((out.ankle_length - find::slice::DEFAULT_HEIGHT).abs() < 1e-6);
     check_cap(&out.mesh, out.ankle_length as f32);
     against_trimesh(&py, &input, &out, dir.path(), "open foot");
     // Refined caps cover the same area and stay watertight.
-    let refined = slice(&input, &SliceOptions { refine: true, ..SliceOptions::default() }).unwrap();
+    let refined = slice(&input, &SliceOptions { refine: true, ..lowest.clone() }).unwrap();
     assert!(refined.cap.added_vertices > 0);
     against_trimesh(&py, &input, &refined, dir.path(), "open foot, refined cap");
 }
@@ -292,7 +293,13 @@ fn slice_cli_writes_mesh_transform_and_sidecar() {
     find::io::write_mesh(&input, &placed).unwrap();
     let out = dir.path().join("sliced.ply");
     let tr = dir.path().join("sliced-T.npy");
-    let o = run(bin("find-slice").arg(&input).arg("-o").arg(&out).arg("--transform").arg(&tr).arg("-q"));
+    let o = run(bin("find-slice")
+        .arg(&input)
+        .arg("-o")
+        .arg(&out)
+        .arg("--transform")
+        .arg(&tr)
+        .args(["--from", "lowest", "-q"]));
     assert!(o.status.success(), "{}", stderr(&o));
     assert!(stderr(&o).is_empty());
     let m = find::io::read_mesh(&out).unwrap();

@@ -160,6 +160,7 @@ impl Config {
                 keep_all_components: args.keep_all,
                 foot: common::foot_choice(args.foot),
                 fill_sole: !args.no_fill,
+                check: true,
             },
             sidecar,
         })

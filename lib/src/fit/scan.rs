@@ -31,8 +31,8 @@ pub struct ScanFitOptions {
     pub samples: usize,
     /// Registration steps.
     pub register_steps: usize,
-    /// Start the registration from principal axes and flips (else the identity); a scan
-    /// placed by its geometry ([`ScanFitOptions::locate`]) always starts from the identity.
+    /// Start the registration from the best of principal axes, their flips and the scan as
+    /// it stands (else the identity).
     pub register_init: bool,
     /// Which foot the scan is: from its geometry ([`crate::foot::locate()`]) or given. A right
     /// foot is mirrored into a left one for the (left-foot) model, and back after.
@@ -220,10 +220,9 @@ pub fn fit_scan(
     config.register.samples = options.samples;
     config.register.steps = options.register_steps;
     // A scan placed by its geometry is in the template's frame already (+X heel → toe, +Z
-    // up the leg): the registration starts from there, not from a search over principal
-    // axes (whose scoring a partial comparison can mislead: a model turned into the scan's
-    // cap hides from the chamfer).
-    config.register.init = options.register_init && !options.locate;
+    // up): the registration's search over principal axes has that start among its
+    // candidates, and judges them on the whole surfaces.
+    config.register.init = options.register_init;
     config.refine.steps = options.steps;
     config.refine.lr = options.lr;
     config.weights.smooth = options.smooth;

@@ -301,7 +301,15 @@ fn locate_body(welded: &Mesh, body: &Body) -> Result<Located> {
     all.extend(cues::flats(&m, &samples));
     // The foot spreads out below a leg cut: of two candidates (a heel patch on glass looks
     // like a cut from below), the one with the longer far side.
-    let leg = all.iter().filter(|c| is_leg(c)).max_by(|a, b| a.far_major.total_cmp(&b.far_major)).cloned();
+    let strict = all.iter().filter(|c| is_leg(c)).max_by(|a, b| a.far_major.total_cmp(&b.far_major)).cloned();
+    // A leg cut no rule above recognises (a foot plantarflexed far down the leg's axis,
+    // turned out of the plane): the longest open loop where the body ends that is not a sole.
+    let leg = strict.or_else(|| {
+        all.iter()
+            .filter(|c| c.kind == CueKind::Loop && is_extreme(c) && !is_sole(c) && c.depth >= 0.05)
+            .max_by(|a, b| a.perimeter.total_cmp(&b.perimeter))
+            .cloned()
+    });
     let floor = all
         .iter()
         .filter(|c| is_sole(c) && leg.as_ref().is_none_or(|l| l.plane.normal.dot(c.plane.normal) < 0.0))
@@ -337,9 +345,16 @@ fn locate_body(welded: &Mesh, body: &Body) -> Result<Located> {
     }
     let height = local.iter().map(|p| p.z).fold(0.0, f64::max);
     let (length, breadth) = (x1 - x0, y1 - y0);
-    if !(LENGTH_RANGE.0..=LENGTH_RANGE.1).contains(&length)
-        || !(0.2 * length..=0.67 * length).contains(&breadth)
-    {
+    // With a leg cut, the frame is the leg's, and a posed foot (plantarflexed, turned)
+    // need not lie along its X: only its size is judged. Without one, the footprint is.
+    let implausible = match &leg {
+        Some(_) => !(LENGTH_RANGE.0..=2.0 * LENGTH_RANGE.1).contains(&body.extents[0]),
+        None => {
+            !(LENGTH_RANGE.0..=LENGTH_RANGE.1).contains(&length)
+                || !(0.2 * length..=0.67 * length).contains(&breadth)
+        }
+    };
+    if implausible {
         return Err(not_a_foot(
             &body.extents,
             &format!(

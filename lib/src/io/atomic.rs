@@ -132,6 +132,13 @@ struct Keep {
 /// file) and says what mode and owner the finished file gets.
 fn create_temp(tmp: &Path, target: &Path) -> Result<Keep> {
     let file = std::fs::File::create(tmp).map_err(|e| {
+        let parent = target.parent().filter(|p| !p.as_os_str().is_empty()).unwrap_or(Path::new("."));
+        if e.kind() == std::io::ErrorKind::NotFound && !parent.exists() {
+            return Error::io(e)
+                .with_path(target)
+                .at(format!("the folder {} does not exist", parent.display()))
+                .with_fix(format!("create it first (mkdir -p {}) or write elsewhere", parent.display()));
+        }
         Error::io(e)
             .with_path(target)
             .at("creating the temporary file beside it")

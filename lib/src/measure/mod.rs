@@ -369,8 +369,14 @@ pub const CANONICAL_AGREEMENT_DEG: f64 = 30.0;
 
 /// Whether `mesh` passes [`frame::check_canonical`] as it stands, in one piece.
 fn looks_canonical(mesh: &Mesh) -> bool {
+    // Corners a writer split are welded first: a soup is one piece.
+    let first = crate::mesh::coincident_vertices(&mesh.positions);
+    let welded =
+        Mesh::new(mesh.positions.clone(), mesh.faces.iter().map(|t| t.map(|v| first[v as usize])).collect());
     let pts: Vec<DVec3> = mesh.positions.iter().map(|p| p.as_dvec3()).collect();
-    !pts.is_empty() && frame::check_canonical(&pts).is_ok() && crate::mesh::face_components(mesh).1.len() <= 1
+    !pts.is_empty()
+        && frame::check_canonical(&pts).is_ok()
+        && crate::mesh::face_components(&welded).1.len() <= 1
 }
 
 /// Measures the foot `foot` of `mesh` in its located frame; the report back in input

@@ -421,6 +421,14 @@ impl<'a> Problem<'a> {
         Ok(ChamferReport { mean_distance: 0.5 * eu.total(), squared: sq.total() })
     }
 
+    /// [`Problem::score`] on the whole surfaces, whatever [`RegisterOptions::partial`] says.
+    fn score_whole(&mut self, params: &Params, n: usize, seed: u64) -> Result<f64> {
+        let roles = std::mem::replace(&mut self.roles, std::sync::Arc::new(None));
+        let s = self.score(params, n, seed);
+        self.roles = roles;
+        s
+    }
+
     fn score(&mut self, params: &Params, n: usize, seed: u64) -> Result<f64> {
         let r = self.evaluate(params, n, seed)?;
         Ok(match self.options.chamfer.distance {
@@ -504,12 +512,17 @@ pub fn register(
     let start = if options.init {
         let mt = init::surface_moments(template);
         let ms = init::surface_moments(scan);
-        let candidates = init::candidates(&mt, &ms, options.convention);
-        // Score every candidate on the same samples, refine the best few.
+        let mut candidates = init::candidates(&mt, &ms, options.convention);
+        // The scan as it stands is a candidate too: one placed in the template's frame
+        // already (find-fit scan places scans by their geometry) starts there.
+        candidates.push(options.start.unwrap_or(Params::IDENTITY));
+        // Score every candidate on the same samples, refine the best few. Candidates are
+        // judged on the whole surfaces even for a partial comparison: restricted to where
+        // the scan has surface, a template turned into the scan's cap would hide from it.
         let n_score = options.samples.min(2000);
         let mut scored = Vec::with_capacity(candidates.len());
         for c in &candidates {
-            scored.push((problem.score(c, n_score, options.seed ^ 0x1417)?, *c));
+            scored.push((problem.score_whole(c, n_score, options.seed ^ 0x1417)?, *c));
         }
         scored.sort_by(|a, b| a.0.total_cmp(&b.0));
         // The best few are refined side by side (each on its own sample stream, so the
@@ -528,7 +541,7 @@ pub fn register(
                     1 + i as u64,
                     progress,
                 )?;
-                Ok((p.score(&refined, eval_samples, options.seed ^ 0x2417)?, refined))
+                Ok((p.score_whole(&refined, eval_samples, options.seed ^ 0x2417)?, refined))
             })
             .collect();
         let mut best: Option<(f64, Params)> = None;

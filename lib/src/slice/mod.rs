@@ -98,6 +98,11 @@ pub struct SliceOptions {
     pub foot: FootChoice,
     /// Close an open sole (a standing scan's) with faces marked [`FILL_ATTRIBUTE`].
     pub fill_sole: bool,
+    /// Refuse a result that is not a whole foot when the plane was not given (`find-slice`);
+    /// off for a dataset of posed scans, where a strongly plantarflexed foot cut at a
+    /// uniform height keeps only its forefoot by design and is flagged by its area instead
+    /// ([`crate::synth::slice_dataset`]).
+    pub check: bool,
 }
 
 impl Default for SliceOptions {
@@ -111,6 +116,7 @@ impl Default for SliceOptions {
             keep_all_components: false,
             foot: FootChoice::Only,
             fill_sole: true,
+            check: true,
         }
     }
 }
@@ -345,7 +351,7 @@ pub fn slice(mesh: &Mesh, options: &SliceOptions) -> Result<Sliced> {
     })
     .and_then(|s| {
         // A plane the caller gave is theirs; one the geometry chose is checked.
-        if s.plane_source != PlaneSource::Given {
+        if options.check && s.plane_source != PlaneSource::Given {
             check_result(&s)?;
         }
         Ok(s)
@@ -380,8 +386,9 @@ fn fill_open_sole(mesh: &mut Mesh, floor: &Plane) -> usize {
 pub const SOLE_OPENING_HEIGHT: f64 = 0.04;
 
 /// Refuses a result that is not a foot: the length along +X outside 10–45 cm, a breadth
-/// outside a fifth to two thirds of it, or a cap (where the leg was) that is not over the
-/// back half of the foot or spans most of its length (a tube of leg, a foot cut lengthwise).
+/// outside a fifth to two thirds of it, or a cap (where the leg was) centred beyond 60 % of
+/// its length or spanning more than 90 % of it (a tube of leg, a foot cut lengthwise; a
+/// dorsiflexed foot's cut reaches over the instep to some 80 %).
 fn check_result(s: &Sliced) -> Result<()> {
     let m = &s.mesh;
     let (lo, hi) = m.bounds().unwrap_or_default();
@@ -409,7 +416,7 @@ fn check_result(s: &Sliced) -> Result<()> {
             let centre = xs.iter().sum::<f32>() / xs.len() as f32;
             let behind = (centre - lo.x) as f64 / length;
             let span = (c1 - c0) as f64 / length;
-            if behind > 0.55 || span > 0.7 {
+            if behind > 0.6 || span > 0.9 {
                 return Err(Error::invalid_data(format!(
                     "the sliced result is not a foot: its cut (where the leg was) spans {:.0} % of its length, centred {:.0} % of the way along it, where a foot's ankle is over the heel{read}",
                     100.0 * span,

@@ -321,6 +321,9 @@ pub fn slice_dataset(
     let opts = crate::slice::SliceOptions {
         height: Some(height),
         from: crate::slice::HeightFrom::Heel,
+        // Posed scans cut at one height keep less of a plantarflexed foot by design: the
+        // area check below names them instead.
+        check: false,
         ..crate::slice::SliceOptions::default()
     };
     let results: Vec<Result<(Value, usize, f64)>> = entries

@@ -264,10 +264,32 @@ impl TrainedModel {
     /// Loads `config.json`, `weights.safetensors`, `template.json` and, when present, the
     /// codes and `latents.json`. Fails, naming the file, when one is missing, corrupt or inconsistent.
     pub fn load(dir: &Path, device: &Device) -> Result<Self> {
+        let onnx = dir.extension().is_some_and(|e| e.eq_ignore_ascii_case("onnx"));
+        if dir.is_file() || onnx {
+            return Err(Error::invalid_argument(format!(
+                "a model is a folder, and this is {}",
+                if onnx { "an ONNX network" } else { "a file" }
+            ))
+            .with_path(dir)
+            .with_fix(format!(
+                "import the network first: find-train import-onnx {} -t TEMPLATE -o MODEL, then give --model MODEL",
+                dir.display()
+            )));
+        }
         if !dir.is_dir() {
             return Err(Error::invalid_argument("the model folder does not exist")
                 .with_path(dir)
                 .with_fix("give a folder written by find-train train or find-train import-onnx"));
+        }
+        if !dir.join("config.json").exists() && dir.join("model.onnx").exists() {
+            return Err(Error::invalid_argument(
+                "the folder holds model.onnx, not an imported model (no config.json)",
+            )
+            .with_path(dir)
+            .with_fix(format!(
+                "import it: find-train import-onnx {} -t TEMPLATE -o MODEL, then give --model MODEL",
+                dir.join("model.onnx").display()
+            )));
         }
         let config = ModelConfig::read(&dir.join("config.json"))?;
         let weights = dir.join("weights.safetensors");
