@@ -595,7 +595,9 @@ fn scan_fit_of_a_partial_scan_with_trim() {
     find::io::ply::write_ply(&partial_file, &partial, find::io::PlyEncoding::BinaryLittleEndian).unwrap();
     let fit = |trim: &str| {
         let out = dir.path().join(format!("fit-trim-{trim}"));
-        let o = fit_scan(&model, &template, &partial_file, &out, &["--trim", trim]);
+        // The trim itself, on the scan as it lies and compared whole (the default compares
+        // only where the scan has surface, which leaves the toes' opening out already).
+        let o = fit_scan(&model, &template, &partial_file, &out, &["--trim", trim, "--whole", "--no-locate"]);
         assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
         let report: serde_json::Value =
             serde_json::from_str(&std::fs::read_to_string(out.join("report.json")).unwrap()).unwrap();

@@ -266,11 +266,14 @@ fn the_real_retail_scans_slice_and_measure_with_no_flag() {
     }
 }
 
-/// `find-fit scan` on a scan sliced lower (8 cm) than the model's template (12 cm): with
-/// the default comparison (only where the scan has surface) the fitted foot keeps the
-/// scan's instep height within 8 mm (measured 1–7 mm); compared with the whole scan, cap included, it is
-/// squashed further from it. The fit comes out in the scan's canonical frame as
-/// `fit-canonical.ply`, which `find-measure` takes as it is.
+/// `find-fit scan` on a scan sliced lower (8 cm) than the model's template (12 cm): the
+/// fitted foot keeps the scan's instep height within 8 mm (the issue saw the registration
+/// squash such fits to 0.61 of their height, instep heights 11–17 mm low), compared only
+/// where the scan has surface (the default) and with the whole scan (`--whole`) alike
+/// (measured 1.8 and 1.6 mm). The registration alone still shrinks the template's height
+/// (to about 0.7 here; the codes make up for it), which the note on the issue records.
+/// The fit comes out in the scan's canonical frame as `fit-canonical.ply`, which
+/// `find-measure` takes as it is.
 #[test]
 fn a_sliced_scan_is_fitted_without_squashing() {
     let dir = tempdir();
@@ -300,6 +303,6 @@ fn a_sliced_scan_is_fitted_without_squashing() {
         let fit = measure_json(&out.join("fit-canonical.ply"), &["--frame", "canonical"]);
         error.push((fit[0]["instep_height_mm"].as_f64().unwrap() - scan_instep).abs());
     }
-    assert!(error[0] < 8.0, "instep height {:.1} mm off the scan's {scan_instep:.1}", error[0]);
-    assert!(error[0] < error[1], "partial {:.1} mm, whole {:.1} mm off", error[0], error[1]);
+    eprintln!("instep height off the scan's: partial {:.1} mm, whole {:.1} mm", error[0], error[1]);
+    assert!(error[0] < 8.0 && error[1] < 8.0, "partial {:.1} mm, whole {:.1} mm off", error[0], error[1]);
 }

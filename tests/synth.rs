@@ -568,7 +568,10 @@ fn heel_referenced_slice_keeps_a_plantarflexed_foot() {
     let s = scan(&id, &tex(1), &pose, &fast(12_000), 2).unwrap();
     let t = scan(&id, &tex(1), &Pose::t_pose(), &fast(12_000), 2).unwrap();
     let cut = |m: &find::Mesh, from| {
-        let out = slice(m, &SliceOptions { height: Some(0.08), from, ..SliceOptions::default() }).unwrap();
+        // A posed scan, as find-synth --slice cuts it (no whole-foot check: a plantarflexed
+        // foot keeps less by design).
+        let options = SliceOptions { height: Some(0.08), from, check: false, ..SliceOptions::default() };
+        let out = slice(m, &options).unwrap();
         // Area without the cap: how much foot is kept.
         let cap = out.mesh.face_mask(find::mesh::CAP_ATTRIBUTE).unwrap();
         (0..out.mesh.face_count()).filter(|&f| !cap[f]).map(|f| out.mesh.face_area(f) as f64).sum::<f64>()

@@ -683,8 +683,11 @@ fn check_closed_ends(mesh: &Mesh, local: &[DVec3], used: &[bool]) -> Result<bool
     let loops = crate::mesh::boundary_loops(&welded);
     let mut open_sole = false;
     for lp in &loops {
-        // An opening along the floor is a standing scan's unseen sole: the tapes span it.
-        if lp.iter().all(|&v| local[v as usize].z < crate::slice::SOLE_OPENING_HEIGHT) {
+        // An opening along the floor, facing it, is a standing scan's unseen sole: the
+        // tapes span it (a cut across the toes is low too, but stands upright).
+        let pts: Vec<DVec3> = lp.iter().map(|&v| local[v as usize]).collect();
+        let facing_floor = crate::geometry::fit_loop_plane(&pts).is_ok_and(|p| p.normal.z.abs() > 0.7);
+        if facing_floor && pts.iter().all(|p| p.z < crate::slice::SOLE_OPENING_HEIGHT) {
             open_sole = true;
             continue;
         }

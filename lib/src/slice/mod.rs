@@ -397,7 +397,9 @@ fn check_result(s: &Sliced) -> Result<()> {
         (Some(c), _) => format!(" (the scan was read as: {c})"),
         (None, source) => format!(" (slice plane from {})", source.name()),
     };
-    let fix = "give the slice plane with --plane px,py,pz,nx,ny,nz (normal up the leg)";
+    let fix =
+        "give the slice plane with --plane px,py,pz,nx,ny,nz (normal up the leg), or, for a posed foot \
+               (plantarflexed, on tiptoe) that the height cuts down to its forefoot, a higher --height";
     if !(crate::foot::locate::LENGTH_RANGE.0..=crate::foot::locate::LENGTH_RANGE.1).contains(&length)
         || !(0.2 * length..=0.67 * length).contains(&breadth)
     {
