@@ -212,9 +212,7 @@ pub fn survey(mesh: &Mesh) -> Result<Survey> {
         return Err(Error::invalid_data(format!("vertex {i} has a non-finite coordinate"))
             .with_fix("remove or repair the NaN/infinite vertices"));
     }
-    let first = crate::mesh::coincident_vertices(&mesh.positions);
-    let welded =
-        Mesh::new(mesh.positions.clone(), mesh.faces.iter().map(|t| t.map(|v| first[v as usize])).collect());
+    let welded = crate::mesh::welded_topology(mesh);
     let pieces = bodies(&welded);
     let mut feet = Vec::new();
     let mut others = Vec::new();

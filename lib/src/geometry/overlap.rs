@@ -44,9 +44,7 @@ pub const UNSEEN_MASKS: [&str; 2] = [CAP_ATTRIBUTE, "fill"];
 pub fn face_roles(mesh: &Mesh) -> Vec<Role> {
     let nf = mesh.faces.len();
     let mut roles = vec![Role::Surface; nf];
-    let first = crate::mesh::coincident_vertices(&mesh.positions);
-    let welded =
-        Mesh::new(mesh.positions.clone(), mesh.faces.iter().map(|t| t.map(|v| first[v as usize])).collect());
+    let welded = crate::mesh::welded_topology(mesh);
     // Points every millimetre along the open boundary, so long edges leave no gaps.
     let mut rim: Vec<Vec3> = Vec::new();
     for lp in crate::mesh::boundary_loops(&welded) {

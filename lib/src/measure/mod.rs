@@ -370,9 +370,7 @@ pub const CANONICAL_AGREEMENT_DEG: f64 = 30.0;
 /// Whether `mesh` passes [`frame::check_canonical`] as it stands, in one piece.
 fn looks_canonical(mesh: &Mesh) -> bool {
     // Corners a writer split are welded first: a soup is one piece.
-    let first = crate::mesh::coincident_vertices(&mesh.positions);
-    let welded =
-        Mesh::new(mesh.positions.clone(), mesh.faces.iter().map(|t| t.map(|v| first[v as usize])).collect());
+    let welded = crate::mesh::welded_topology(mesh);
     let pts: Vec<DVec3> = mesh.positions.iter().map(|p| p.as_dvec3()).collect();
     !pts.is_empty()
         && frame::check_canonical(&pts).is_ok()
@@ -677,9 +675,7 @@ fn keypoint_side(mesh: &Mesh) -> Option<bool> {
 fn check_closed_ends(mesh: &Mesh, local: &[DVec3], used: &[bool]) -> Result<bool> {
     let l = local.iter().zip(used).filter(|(_, &u)| u).map(|(p, _)| p.x).fold(f64::MIN, f64::max);
     // Corners a writer split at seams are one vertex here, so seams are not openings.
-    let weld = crate::mesh::coincident_vertices(&mesh.positions);
-    let welded =
-        Mesh::new(mesh.positions.clone(), mesh.faces.iter().map(|t| t.map(|i| weld[i as usize])).collect());
+    let welded = crate::mesh::welded_topology(mesh);
     let loops = crate::mesh::boundary_loops(&welded);
     let mut open_sole = false;
     for lp in &loops {

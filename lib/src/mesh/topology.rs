@@ -209,6 +209,15 @@ pub fn coincident_vertices(positions: &[glam::Vec3]) -> Vec<u32> {
     positions.iter().enumerate().map(|(i, &p)| *first.entry(position_key(p)).or_insert(i as u32)).collect()
 }
 
+/// The mesh's positions with every face renumbered onto the first vertex of its corners'
+/// positions ([`coincident_vertices`]): the same faces, in the same order, joined where a
+/// writer split them (UV seams, STL, triangle soups), for anything that follows edges —
+/// boundaries, components, flat regions. Attributes are not carried.
+pub fn welded_topology(mesh: &Mesh) -> Mesh {
+    let first = coincident_vertices(&mesh.positions);
+    Mesh::new(mesh.positions.clone(), mesh.faces.iter().map(|t| t.map(|v| first[v as usize])).collect())
+}
+
 /// CSR offsets of the corners of `faces` by vertex (`nv` vertices, every index below it):
 /// vertex `v`'s corners are entries `offsets[v]..offsets[v + 1]`.
 fn corner_offsets(faces: &[[u32; 3]], nv: usize) -> Vec<u32> {
