@@ -17,6 +17,7 @@ import argparse
 import json
 import os
 import platform
+import shutil
 import statistics
 import subprocess
 import sys
@@ -95,8 +96,10 @@ def main():
     out("|---|---|---:|---:|---:|---:|---:|---|")
     for kind in KINDS:
         d = work / kind
+        # The study's own folder, with its sliced scans and fits in it: made afresh.
+        shutil.rmtree(d, ignore_errors=True)
         r = run([bin_ / "find-synth", "-o", d, "--subjects", a.subjects, "--scans-per-subject", 1, "--faces",
-                 a.faces, "--scanner", kind, "--placement", "any", "--seed", 21, "-q", "--force"])
+                 a.faces, "--scanner", kind, "--placement", "any", "--seed", 21, "-q"])
         assert r.returncode == 0, r.stderr
         ann = json.load(open(d / "annotations.json"))
         rows = {"raw": [], "sliced": [], "fit": []}
@@ -179,6 +182,14 @@ def main():
             cell = lambda k: f"{m[k]:.1f} / {man[k]:.1f} / {fm[k]:.1f}" if fm else f"{m[k]:.1f} / {man[k]:.1f} / -"
             out(f"| {name} | {m['side']} | {read} | {cell('foot_length_mm')} | {cell('ball_breadth_mm')} | "
                 f"{cell('ball_girth_mm')} | {dist} | {secs} |")
+    out("")
+    out("## Reading it")
+    out("")
+    out("- Raw and sliced scans of every convention measure with no flag; the sliced instep and heel "
+        "figures are limited by the 8 cm cut (the instep is cut through on a flat-cut or standing foot).")
+    out("- The fits are not yet where the issue wants them (girths within 3 mm, lengths 2 mm): on sliced "
+        "scans the registration still shrinks the template's height, and the codes do not make all of it "
+        "up; issue 37 stays open on it.")
     a.doc.write_text("\n".join(lines) + "\n")
     print("\n".join(lines))
 

@@ -679,11 +679,16 @@ fn check_closed_ends(mesh: &Mesh, local: &[DVec3], used: &[bool]) -> Result<bool
     let loops = crate::mesh::boundary_loops(&welded);
     let mut open_sole = false;
     for lp in &loops {
-        // An opening along the floor, facing it, is a standing scan's unseen sole: the
-        // tapes span it (a cut across the toes is low too, but stands upright).
+        // An opening along the floor — facing it, running along the foot, or a small hole
+        // in the underside — is a standing scan's unseen sole: the tapes span it (a cut
+        // across the toes is low too, but stands upright, across the foot and wide).
         let pts: Vec<DVec3> = lp.iter().map(|&v| local[v as usize]).collect();
         let facing_floor = crate::geometry::fit_loop_plane(&pts).is_ok_and(|p| p.normal.z.abs() > 0.7);
-        if facing_floor && pts.iter().all(|p| p.z < crate::slice::SOLE_OPENING_HEIGHT) {
+        let (x0, x1) = frame::extent(&pts, |p| p.x);
+        let along = x1 - x0 > 0.4 * l;
+        let perimeter: f64 = (0..pts.len()).map(|i| pts[i].distance(pts[(i + 1) % pts.len()])).sum();
+        let small = perimeter < 0.05;
+        if (facing_floor || along || small) && pts.iter().all(|p| p.z < crate::slice::SOLE_OPENING_HEIGHT) {
             open_sole = true;
             continue;
         }
