@@ -285,7 +285,7 @@ fn package_meshes_round_trip_and_bad_input_raises_clear_errors() {
     error(&e["ascii_obj"], "FindError", &["PLY"]);
     error(&e["resample_no_target"], "FindError", &["faces="]);
     error(&e["resample_method"], "FindError", &["magic"]);
-    error(&e["slice_closed"], "FindError", &["closed", "plane=(point, normal)"]);
+    error(&e["slice_closed"], "FindError", &["not a foot", "plane=(point, normal)"]);
     error(&e["register_far"], "FindError", &["scan", "metres"]);
     error(&e["register_warmup"], "FindError", &["warm-up", "1.5"]);
     error(&e["model_missing"], "FindError", &["no-model", "find-train"]);

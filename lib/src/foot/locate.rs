@@ -418,7 +418,8 @@ fn not_a_foot(extents: &[f64; 3], why: &str) -> Error {
     } else if size < 0.05 {
         "check the units (a foot is about 0.25 m long in metres)".to_string()
     } else {
-        "give a scan of one foot (or, for a foot the geometry cannot place, --plane or --frame canonical)"
+        "give a scan of one foot; a foot the geometry cannot place takes its slice plane \
+         (--plane px,py,pz,nx,ny,nz) or, in the canonical frame already, --frame canonical"
             .to_string()
     };
     Error::invalid_data(format!(
