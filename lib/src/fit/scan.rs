@@ -130,7 +130,7 @@ pub fn fit_scan(
     let (mut mesh, frame, detected) = if options.locate {
         let (foot, survey) =
             crate::foot::locate(scan, crate::foot::FootChoice::Only).map_err(|e| e.with_path(scan_path))?;
-        let mut m = foot_part(scan, &foot.faces);
+        let mut m = foot.part_of(scan);
         foot.frame.transform_mesh(&mut m);
         // Levelled along the foot, as FIND's template stands (its sole within a few degrees
         // of its XY plane): a leg cut that leans back from the sole would leave the scan
@@ -300,21 +300,6 @@ pub fn fit_trainer(
     let mut trainer = Trainer::for_fit(config, model.config.clone(), data, &weights, device)?;
     trainer.set_code_prior(prior);
     Ok(trainer)
-}
-
-/// The faces `faces` of `scan` with everything they carry (masks, keypoints), welded.
-fn foot_part(scan: &Mesh, faces: &[u32]) -> Mesh {
-    let mut m = scan.clone();
-    if faces.len() < scan.faces.len() {
-        let mut keep = vec![false; scan.faces.len()];
-        for &f in faces {
-            keep[f as usize] = true;
-        }
-        m.retain_faces(&keep);
-        m.remove_unreferenced_vertices();
-    }
-    m.weld_coincident();
-    m
 }
 
 /// A scratch folder removed when dropped.

@@ -39,8 +39,6 @@ pub struct Cue {
     pub minor: f64,
     /// The longest direction in the plane (unit).
     pub axis: DVec3,
-    /// Root-mean-square distance of the feature's points from the plane, metres.
-    pub rms: f64,
     /// The lowest of the feature's points along the normal (the signed distance of the one
     /// deepest on the body's side, ≤ 0): how far down a cut that is not flat reaches.
     pub reach: f64,
@@ -136,10 +134,6 @@ fn body_ends(samples: &[DVec3], plane: &Plane, depth: f64) -> (f64, f64) {
     (a.min(b), a.max(b))
 }
 
-fn rms(points: &[DVec3], plane: &Plane) -> f64 {
-    (points.iter().map(|p| plane.distance(*p).powi(2)).sum::<f64>() / points.len().max(1) as f64).sqrt()
-}
-
 /// A cue from its plane and points, oriented and measured against the body's `samples`.
 fn cue(kind: CueKind, mut plane: Plane, points: &[DVec3], samples: &[DVec3]) -> Cue {
     let mean = samples.iter().map(|s| plane.distance(*s)).sum::<f64>() / samples.len().max(1) as f64;
@@ -172,7 +166,6 @@ fn cue(kind: CueKind, mut plane: Plane, points: &[DVec3], samples: &[DVec3]) -> 
         major,
         minor,
         axis,
-        rms: rms(points, &plane),
         reach: points.iter().map(|p| plane.distance(*p)).fold(0.0, f64::min),
         outside: outside as f64 / n,
         depth,

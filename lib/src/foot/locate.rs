@@ -31,7 +31,7 @@
 //! 6. **A foot?** The result is refused unless its length is 10–45 cm and its breadth a
 //!    fifth to two thirds of it, with the measured extents in the message.
 
-use glam::{DMat3, DVec2, DVec3, Vec3};
+use glam::{DMat3, DVec2, DVec3};
 
 use super::bodies::{bodies, submesh, Body, BodyKind};
 use super::cues::{self, Cue, CueKind};
@@ -118,6 +118,16 @@ impl Located {
             Sole::Flat => format!("standing, sole pressed flat, {top}"),
             Sole::Open => format!("standing, open at the sole, {top}"),
         }
+    }
+
+    /// This foot's part of `mesh` (the mesh it was located in), with everything it carries
+    /// (masks, UVs, keypoints), corners a writer split welded: the other foot, floor
+    /// fragments and noise left out.
+    pub fn part_of(&self, mesh: &Mesh) -> Mesh {
+        let mut m = mesh.clone();
+        m.keep_faces(&self.faces);
+        m.weld_coincident();
+        m
     }
 
     /// `left` or `right`.
@@ -555,11 +565,6 @@ pub fn search_sole(samples: &[DVec3]) -> Option<DVec3> {
         best = Some((contact.len(), up));
     }
     best.map(|(_, up)| up)
-}
-
-/// The canonical points of the foot's samples (for tests and callers that refine).
-pub fn canonical(located: &Located, mesh: &Mesh) -> Vec<Vec3> {
-    mesh.positions.iter().map(|p| located.frame.apply(p.as_dvec3()).as_vec3()).collect()
 }
 
 /// The plane `z = height` of the canonical frame in input coordinates, normal up.

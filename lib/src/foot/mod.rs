@@ -35,7 +35,8 @@ use crate::mesh::{Mesh, CAP_ATTRIBUTE};
 /// it, at the top. Returns the faces marked (0 when there is none).
 pub fn mark_flat_top(mesh: &mut Mesh) -> usize {
     let samples: Vec<DVec3> = mesh.sample_surface_points(4000, 7).iter().map(|p| p.as_dvec3()).collect();
-    let top = cues::flats(mesh, &samples)
+    // Faces joined where a writer split them (an OBJ's seams), so the cap is one region.
+    let top = cues::flats(&crate::mesh::welded_topology(mesh), &samples)
         .into_iter()
         .filter(|c| c.plane.normal.z > 25f64.to_radians().cos() && c.outside < 0.02)
         .max_by(|a, b| a.plane.normal.z.total_cmp(&b.plane.normal.z));

@@ -19,7 +19,7 @@
 use glam::Vec3;
 
 use super::kdtree::{Nearest, PointTree};
-use crate::mesh::{Mesh, CAP_ATTRIBUTE};
+use crate::mesh::{Mesh, CAP_ATTRIBUTE, FILL_ATTRIBUTE};
 
 /// What a face may do in a chamfer (see the module doc).
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -37,7 +37,7 @@ pub enum Role {
 pub const RIM_WIDTH: f32 = 0.005;
 
 /// The faces marked unseen: the `cap` and `fill` face masks.
-pub const UNSEEN_MASKS: [&str; 2] = [CAP_ATTRIBUTE, "fill"];
+pub const UNSEEN_MASKS: [&str; 2] = [CAP_ATTRIBUTE, FILL_ATTRIBUTE];
 
 /// The role of every face of `mesh` (see the module doc). Open boundaries are found with
 /// corners at identical positions welded, so a writer's split seams are not openings.
@@ -75,11 +75,6 @@ pub fn face_roles(mesh: &Mesh) -> Vec<Role> {
         }
     }
     roles
-}
-
-/// Whether any face has a role other than [`Role::Surface`].
-pub fn any_partial(roles: &[Role]) -> bool {
-    roles.iter().any(|&r| r != Role::Surface)
 }
 
 /// Restricts one direction of a chamfer: query `i` (role `query[i]`) still counts only when

@@ -385,16 +385,7 @@ fn measure_located(
     survey: &crate::foot::Survey,
     options: &MeasureOptions,
 ) -> Result<Report> {
-    let mut local = mesh.clone();
-    if foot.faces.len() < mesh.faces.len() {
-        let mut keep = vec![false; mesh.faces.len()];
-        for &f in &foot.faces {
-            keep[f as usize] = true;
-        }
-        local.retain_faces(&keep);
-        local.remove_unreferenced_vertices();
-    }
-    local.weld_coincident();
+    let mut local = foot.part_of(mesh);
     foot.frame.transform_mesh(&mut local);
     let mut o = *options;
     if o.side == Side::Auto && local.keypoints.is_empty() {

@@ -71,6 +71,10 @@ pub struct Mesh {
 /// The name of the per-face mask of cap faces on the slice plane.
 pub const CAP_ATTRIBUTE: &str = "cap";
 
+/// The name of the per-face mask of faces that close an opening no scanner saw (a
+/// standing scan's sole, closed by `find-slice`).
+pub const FILL_ATTRIBUTE: &str = "fill";
+
 impl Mesh {
     /// A mesh of positions and faces only.
     pub fn new(positions: Vec<Vec3>, faces: Vec<[u32; 3]>) -> Self {
@@ -212,6 +216,43 @@ impl Mesh {
             *v = remap[*v as usize];
         }
         remap
+    }
+
+    /// Keeps only the faces listed in `faces` (indices, any order) with their corner UVs
+    /// and face attributes, and drops the vertices no face uses any more.
+    pub fn keep_faces(&mut self, faces: &[u32]) {
+        if faces.len() == self.faces.len() {
+            return;
+        }
+        let mut keep = vec![false; self.faces.len()];
+        for &f in faces {
+            keep[f as usize] = true;
+        }
+        self.retain_faces(&keep);
+        self.remove_unreferenced_vertices();
+    }
+
+    /// Appends faces that carry no marks: every face attribute is 0 for them and, when the
+    /// mesh has corner UVs, their corners map to one UV point (0, 0) added for them.
+    /// Returns the index of the first new face.
+    pub fn append_unmarked_faces(&mut self, faces: &[[u32; 3]]) -> usize {
+        let old = self.faces.len();
+        for a in self.face_attributes.values_mut() {
+            let d = a.dim;
+            let zeros = faces.len() * d;
+            match &mut a.values {
+                AttributeValues::U8(v) => v.extend(std::iter::repeat_n(0, zeros)),
+                AttributeValues::I32(v) => v.extend(std::iter::repeat_n(0, zeros)),
+                AttributeValues::F32(v) => v.extend(std::iter::repeat_n(0.0, zeros)),
+            }
+        }
+        if let Some(uv) = &mut self.uvs {
+            let k = uv.coords.len() as u32;
+            uv.coords.push(Vec2::ZERO);
+            uv.faces.extend(std::iter::repeat_n([k; 3], faces.len()));
+        }
+        self.faces.extend_from_slice(faces);
+        old
     }
 
     /// Welds vertices with bit-identical positions ([`coincident_vertices`]): what a triangle

@@ -12,8 +12,7 @@ use spade::{ConstrainedDelaunayTriangulation, Point2, Triangulation};
 use crate::error::{Error, Result};
 use crate::mesh::Mesh;
 
-/// The per-face mask of faces that close an opening no scanner saw (an open sole).
-pub const FILL_ATTRIBUTE: &str = "fill";
+pub use crate::mesh::FILL_ATTRIBUTE;
 
 /// Fills the boundary loop `lp` of `mesh` by the triangulation of its projection onto the
 /// plane across `down` (the floor's normal, pointing away from the foot); the faces face
@@ -94,32 +93,13 @@ fn fan(mesh: &mut Mesh, lp: &[u32], down: DVec3) -> usize {
     add_faces(mesh, faces)
 }
 
-/// Appends fill faces, marked, with the face attributes and UVs extended; returns how many.
+/// Appends fill faces, marked; returns how many.
 fn add_faces(mesh: &mut Mesh, faces: Vec<[u32; 3]>) -> usize {
-    let old = mesh.faces.len();
-    let mut mask = mesh.face_mask(FILL_ATTRIBUTE).unwrap_or_else(|| vec![false; old]);
-    mask.resize(old + faces.len(), true);
-    for a in mesh.face_attributes.values_mut() {
-        let source: Vec<u32> = (0..old as u32).chain(std::iter::repeat_n(0, faces.len())).collect();
-        let mut g = a.gather(&source);
-        let d = g.dim;
-        match &mut g.values {
-            crate::mesh::AttributeValues::U8(v) => v[old * d..].fill(0),
-            crate::mesh::AttributeValues::I32(v) => v[old * d..].fill(0),
-            crate::mesh::AttributeValues::F32(v) => v[old * d..].fill(0.0),
-        }
-        *a = g;
-    }
-    if let Some(uv) = &mut mesh.uvs {
-        if uv.coords.is_empty() {
-            uv.coords.push(glam::Vec2::ZERO);
-        }
-        uv.faces.extend(std::iter::repeat_n([0u32; 3], faces.len()));
-    }
-    let added = faces.len();
-    mesh.faces.extend(faces);
+    let mut mask = mesh.face_mask(FILL_ATTRIBUTE).unwrap_or_else(|| vec![false; mesh.faces.len()]);
+    mesh.append_unmarked_faces(&faces);
+    mask.resize(mesh.faces.len(), true);
     mesh.set_face_mask(FILL_ATTRIBUTE, &mask);
-    added
+    faces.len()
 }
 
 #[cfg(test)]

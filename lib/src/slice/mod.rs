@@ -214,14 +214,7 @@ pub fn slice(mesh: &Mesh, options: &SliceOptions) -> Result<Sliced> {
         }
         None => {
             let (foot, survey) = crate::foot::locate(&work, options.foot)?;
-            if foot.faces.len() < work.faces.len() {
-                let mut keep = vec![false; work.faces.len()];
-                for &f in &foot.faces {
-                    keep[f as usize] = true;
-                }
-                work.retain_faces(&keep);
-                work.remove_unreferenced_vertices();
-            }
+            work.keep_faces(&foot.faces);
             left_out = survey.others_text();
             if let Some(other) = survey.feet.first() {
                 let also = format!("the {} foot", other.side());

@@ -137,8 +137,8 @@ pub fn add_mirrored_foot(mesh: &mut Mesh, gap: f32) {
 /// Appends `faces` (on vertices from `base` on) to `mesh`, extending every per-vertex and
 /// per-face table. A `copy` (the mirrored foot: new vertex `base + i` mirrors vertex `i`,
 /// new face `k` face `k`) takes the originals' values, corner UVs (reversed like the
-/// winding) and marks; otherwise new vertices take vertex 0's values and new faces are
-/// unmarked, on UV 0.
+/// winding) and marks; otherwise new vertices take vertex 0's values and the new faces are
+/// unmarked ([`Mesh::append_unmarked_faces`]).
 fn grow_to(mesh: &mut Mesh, base: u32, faces: Vec<[u32; 3]>, copy: bool) {
     let added = mesh.positions.len() - base as usize;
     let source: Vec<u32> = (0..base).chain((0..added as u32).map(|i| if copy { i } else { 0 })).collect();
@@ -151,30 +151,18 @@ fn grow_to(mesh: &mut Mesh, base: u32, faces: Vec<[u32; 3]>, copy: bool) {
     for a in mesh.vertex_attributes.values_mut() {
         *a = a.gather(&source);
     }
-    let (old, nf) = (mesh.faces.len(), faces.len());
-    if let Some(uv) = &mut mesh.uvs {
-        if copy {
-            let extra: Vec<[u32; 3]> = uv.faces.iter().map(|f| [f[0], f[2], f[1]]).collect();
-            uv.faces.extend(extra);
-        } else {
-            let k = uv.coords.len() as u32;
-            uv.coords.push(glam::Vec2::ZERO);
-            uv.faces.extend(std::iter::repeat_n([k; 3], nf));
-        }
+    if !copy {
+        mesh.append_unmarked_faces(&faces);
+        return;
     }
-    let face_source: Vec<u32> =
-        (0..old as u32).chain((0..nf as u32).map(|k| if copy { k } else { 0 })).collect();
+    if let Some(uv) = &mut mesh.uvs {
+        let extra: Vec<[u32; 3]> = uv.faces.iter().map(|f| [f[0], f[2], f[1]]).collect();
+        uv.faces.extend(extra);
+    }
+    let old = mesh.faces.len() as u32;
+    let face_source: Vec<u32> = (0..old).chain(0..old).collect();
     for a in mesh.face_attributes.values_mut() {
-        let mut g = a.gather(&face_source);
-        if !copy {
-            let d = g.dim;
-            match &mut g.values {
-                crate::mesh::AttributeValues::U8(v) => v[old * d..].fill(0),
-                crate::mesh::AttributeValues::I32(v) => v[old * d..].fill(0),
-                crate::mesh::AttributeValues::F32(v) => v[old * d..].fill(0.0),
-            }
-        }
-        *a = g;
+        *a = a.gather(&face_source);
     }
     mesh.faces.extend(faces);
 }
