@@ -12,14 +12,16 @@
 //! `docs/find-slice.md`).
 //!
 //! ```
-//! use find::slice::{slice, SliceOptions};
+//! use find::slice::{slice, HeightFrom, SliceOptions};
 //! use find::mesh::{Topology, CAP_ATTRIBUTE};
 //! // A procedural foot with its cap removed: open at the top like a raw scan.
 //! let mut foot = find::shapes::foot(12);
 //! let keep: Vec<bool> = foot.face_mask(CAP_ATTRIBUTE).unwrap().iter().map(|&c| !c).collect();
 //! foot.retain_faces(&keep);
 //! foot.remove_unreferenced_vertices();
-//! let out = slice(&foot, &SliceOptions { height: Some(0.06), ..SliceOptions::default() }).unwrap();
+//! // Cut 6 cm above the lowest point (the default measures from the lowest point of the heel).
+//! let options = SliceOptions { height: Some(0.06), from: HeightFrom::Lowest, ..SliceOptions::default() };
+//! let out = slice(&foot, &options).unwrap();
 //! assert!(Topology::of(&out.mesh).is_watertight());
 //! assert!((out.ankle_length - 0.06).abs() < 1e-6);
 //! ```
