@@ -153,8 +153,12 @@ def main():
             "demo template, `find-fit scan` defaults on the raw scan; `scan → fit` is find-eval's "
             "truth→prediction mean (the scanned surface's distance to the fit).")
         out("")
-        out("| scan | side | read as | length scan / manual / fit | ball breadth scan / manual / fit | ball girth scan / manual / fit | scan → fit | fit time |")
-        out("|---|---|---|---|---|---|---:|---:|")
+        out("`fit at the scan's plane`: the fit (`fit.ply`, in the scan's frame) cut by the scan's own "
+            "reported ball-girth plane, by the same trimesh measurement: how far the two surfaces differ "
+            "there, apart from where each one's landmarks put its plane.")
+        out("")
+        out("| scan | side | read as | length scan / manual / fit | ball breadth scan / manual / fit | ball girth scan / manual / fit | fit at the scan's plane | scan → fit | fit time |")
+        out("|---|---|---|---|---|---|---:|---:|---:|")
         for name in ["left_foot.stl", "right_foot.stl"]:
             scan = real / name
             sl = work / f"{name}.sliced.ply"
@@ -168,28 +172,39 @@ def main():
             rep = work / f"{name}.json"
             rep.write_text(json.dumps(m))
             man = json.loads(run([py, REPO / "tests/python/manual_measure.py", scan, rep]).stdout)
-            fm, dist, secs = None, "-", "-"
+            fm, dist, secs, at_plane = None, "-", "-", "-"
             if model:
                 fo = work / f"{name}.fit"
                 ok, secs, err = fit(bin_, model, template, scan, fo)
                 secs = f"{secs:.1f} s"
                 if ok:
                     fm = measure(bin_, fo / "fit-canonical.ply")[0][0]
+                    there = run([py, REPO / "tests/python/manual_measure.py", fo / "fit.ply", rep])
+                    if there.returncode == 0:
+                        at_plane = f"{json.loads(there.stdout)['ball_girth_mm']:.1f}"
                     ev = run([bin_ / "find-eval", fo / "fit.ply", scan, "--json"])
                     if ev.returncode == 0:
                         e = json.loads(ev.stdout.splitlines()[0])
                         dist = f"{e['truth_to_pred_mm']['mean']:.2f} mm"
             cell = lambda k: f"{m[k]:.1f} / {man[k]:.1f} / {fm[k]:.1f}" if fm else f"{m[k]:.1f} / {man[k]:.1f} / -"
             out(f"| {name} | {m['side']} | {read} | {cell('foot_length_mm')} | {cell('ball_breadth_mm')} | "
-                f"{cell('ball_girth_mm')} | {dist} | {secs} |")
+                f"{cell('ball_girth_mm')} | {at_plane} | {dist} | {secs} |")
     out("")
     out("## Reading it")
     out("")
     out("- Raw and sliced scans of every convention measure with no flag; the sliced instep and heel "
         "figures are limited by the 8 cm cut (the instep is cut through on a flat-cut or standing foot).")
-    out("- The fits are not yet where the issue wants them (girths within 3 mm, lengths 2 mm): on sliced "
-        "scans the registration still shrinks the template's height, and the codes do not make all of it "
-        "up; issue 37 stays open on it.")
+    out("- The fits of sliced find-synth scans stand upright now: the registration's starts are held within "
+        "45° of a scan placed by its geometry (a start turned over won on cut scans before, and every such "
+        "fit came out upside down: instep heights 23–36 mm and girths 13–24 mm off), and a standing scan's "
+        "filled sole is compared as the surface it is. They are still 3.5–6 mm from their scans on average: "
+        "find-synth's five long, separate toes are not in the shape space of the network trained on Foot3D, "
+        "so lengths and girths of these fits stay 4–10 mm off (the issue's 2–3 mm goals are not met on them).")
+    out("- On the real scans the fit lies 1.6 mm from the scanned surface, and at the scan's own ball-girth "
+        "plane its girth is within 3 mm of the scan's; the ball girth each measures is 10–12 mm apart because "
+        "the plane runs through each one's medial and lateral extremes, and the lateral one sits 2 cm further "
+        "forward on the fit's (FIND-shaped) forefoot than on the scan's straight lateral border: the plane "
+        "turns 8°. The fit is 5–6 mm longer than the scan (its toes). Issue 37 stays open on both.")
     a.doc.write_text("\n".join(lines) + "\n")
     print("\n".join(lines))
 

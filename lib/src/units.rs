@@ -34,6 +34,11 @@ pub const MAX_FOOT_EXTENT_M: f64 = 5.0;
 /// smaller one was not in those units.
 pub const MIN_FOOT_EXTENT_M: f64 = 0.02;
 
+/// The largest longest side, in metres, that a mesh read with `--units mm|cm` may have: a
+/// foot with the leg to the knee is about 0.6 m; a millimetre scan read as centimetres is
+/// 2.7 m across.
+pub const MAX_SCALED_EXTENT_M: f64 = 1.5;
+
 impl Units {
     /// The factor that takes a coordinate in these units to metres.
     pub fn to_metres(self) -> f64 {
@@ -113,17 +118,26 @@ pub fn to_metres(mesh: &mut Mesh, units: Units) -> Result<()> {
         }),
         Units::Cm | Units::Mm => {
             let f = units.to_metres();
-            if e * f < MIN_FOOT_EXTENT_M {
+            let plausible = |f: f64| (MIN_FOOT_EXTENT_M..=MAX_SCALED_EXTENT_M).contains(&(e * f));
+            if !plausible(f) {
+                let size = if e * f < 1.0 { format!("{:.1} mm", e * f * 1e3) } else { format!("{:.2} m", e * f) };
+                let fix = [Units::Mm, Units::Cm]
+                    .into_iter()
+                    .find(|u| plausible(u.to_metres()))
+                    .map(|u| format!("pass --units {}", u.name()))
+                    .unwrap_or_else(|| {
+                        if guess(e).is_none() {
+                            "leave --units out: it looks like metres already".to_string()
+                        } else {
+                            "check the file's units, or give --foot-length".to_string()
+                        }
+                    });
                 return Err(Error::invalid_argument(format!(
-                    "read as {}, the mesh is {:.1} mm across: it is not in {}",
+                    "read as {}, the mesh is {size} across: it is not in {}",
                     units.name(),
-                    e * f * 1e3,
                     units.name()
                 ))
-                .with_fix(match guess(e) {
-                    None => "leave --units out: it looks like metres already".to_string(),
-                    Some(u) => format!("pass --units {}", u.name()),
-                }));
+                .with_fix(fix));
             }
             for p in &mut mesh.positions {
                 *p = (p.as_dvec3() * f).as_vec3();
@@ -167,5 +181,13 @@ mod tests {
         // A metre mesh read as millimetres is refused, with the fix.
         let err = to_metres(&mut foot.clone(), Units::Mm).unwrap_err().to_string();
         assert!(err.contains("not in mm") && err.contains("leave --units out"), "{err}");
+        // A millimetre mesh read as centimetres is a 2.6 m foot: refused, naming --units mm.
+        let mut m = scaled(1000.0);
+        let err = to_metres(&mut m, Units::Cm).unwrap_err().to_string();
+        assert!(
+            err.contains("not in cm") && err.contains(" m across") && err.contains("--units mm"),
+            "{err}"
+        );
+        assert_eq!(m.positions, scaled(1000.0).positions, "nothing scaled");
     }
 }

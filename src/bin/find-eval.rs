@@ -255,7 +255,7 @@ fn keypoints(
 /// Reads one pair and measures it.
 fn measure(args: &Args, job: &Job) -> Result<(Metrics, Mesh, Mesh)> {
     let pred = common::read_scan(&job.pred, args.format.get(), args.pred_units.into())?;
-    let truth = common::read_scan(&job.truth, None, args.units.get())?;
+    let truth = args.units.read(&job.truth, None, args.quiet)?;
     let shown = |p: &Path| if common::is_stdio(p) { PathBuf::from("<stdin>") } else { p.to_path_buf() };
     let p = Subject {
         mesh: &pred,

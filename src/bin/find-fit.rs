@@ -925,7 +925,7 @@ fn cmd_scan(a: ScanArgs) -> Result<ExitCode> {
     let model = TrainedModel::load(&a.model, &candle_core::Device::Cpu)?;
     let (template_format, scan_format) = a.format.template_and_scans(&a.template);
     let template = common::read_mesh(&a.template, template_format)?;
-    let scan = common::read_scan(&a.scan, scan_format, a.units.get())?;
+    let scan = a.units.read(&a.scan, scan_format, a.quiet)?;
     let options = ScanFitOptions {
         steps: a.steps,
         lr: a.lr,
@@ -1000,7 +1000,7 @@ fn cmd_scan_pca(a: &ScanArgs) -> Result<ExitCode> {
     let (template_format, scan_format) = a.format.template_and_scans(&a.template);
     let template = common::read_mesh(&a.template, template_format)?;
     model.check_template(&template, &a.template)?;
-    let mut scan = common::read_scan(&a.scan, scan_format, a.units.get())?;
+    let mut scan = a.units.read(&a.scan, scan_format, a.quiet)?;
     if a.right {
         find::train::dataset::mirror_y(&mut scan);
     }

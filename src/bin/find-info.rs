@@ -127,7 +127,7 @@ fn run() -> Result<ExitCode> {
     };
     let opts = HausdorffOptions { sample_vertices: true, face_samples: args.samples, seed: args.seed };
     let mut rows = Vec::new();
-    let units = common::UnitsArg { units: args.units }.get();
+    let units = common::UnitsArg { units: args.units, foot_length: None }.get();
     for input in &args.inputs {
         let mut mesh = common::read_mesh(input, args.format.get())?;
         // find-info describes any mesh: a large one is a note, not a refusal.

@@ -153,7 +153,7 @@ impl Args {
 
 /// Reads one input in metres with its keypoints.
 fn load(args: &Args, path: &Path) -> Result<Mesh> {
-    let mut mesh = common::read_scan(path, args.format.get(), args.units.get())?;
+    let mut mesh = args.units.read(path, args.format.get(), args.quiet)?;
     if let Some(csv) = &args.keypoints {
         let k = find::io::read_keypoints_csv(csv, &args.keypoints_row)?;
         if let Some((name, &i)) = k.iter().find(|(_, &i)| i as usize >= mesh.vertex_count()) {

@@ -286,6 +286,7 @@ impl Config {
             },
             seed: args.seed,
             start: None,
+            max_turn: None,
             max_mean_distance: args.max_distance_mm.map(|mm| mm * 1e-3),
         };
         let mut scans = args.scan.clone();
@@ -413,9 +414,10 @@ fn read_checked(
     path: &Path,
     role: &str,
     format: Option<find::io::MeshFormat>,
-    units: find::units::Units,
+    units: &common::UnitsArg,
+    quiet: bool,
 ) -> Result<Mesh> {
-    let mesh = common::read_scan(path, format, units)?;
+    let mesh = units.read(path, format, quiet)?;
     register::check_mesh(&mesh).map_err(|e| e.at(role).with_path(path))?;
     Ok(mesh)
 }
@@ -429,7 +431,7 @@ fn run_job(
     io: &MeshIo,
     progress: &(dyn Fn() + Sync),
 ) -> Result<Registration> {
-    let scan = read_checked(&job.scan, "scan", io.scans, io.units)?;
+    let scan = read_checked(&job.scan, "scan", io.scans, &io.units, io.quiet)?;
     let r = register::register(template, &scan, options, progress).map_err(|e| e.with_path(&job.scan))?;
     let array = NpyArray::from_f32(r.params.to_f32_array().to_vec(), &[9])?;
     // The mesh from the parameters as written (float32), so the two files agree exactly.
@@ -466,7 +468,9 @@ struct MeshIo {
     output: Option<find::io::MeshFormat>,
     /// `--sidecars` beside the registered template.
     sidecars: common::OutputFormat,
-    units: find::units::Units,
+    /// The scans' `--units` or `--foot-length`.
+    units: common::UnitsArg,
+    quiet: bool,
 }
 
 fn run() -> Result<ExitCode> {
@@ -495,9 +499,11 @@ fn run() -> Result<ExitCode> {
         scans: scans_format,
         output: args.output_format.or(&args.format),
         sidecars: args.output_format.clone(),
-        units: args.units.get(),
+        units: args.units.clone(),
+        quiet,
     };
-    let template = read_checked(&args.template, "template", template_format, find::units::Units::Auto)?;
+    let metres = common::UnitsArg { units: common::UnitsName::Auto, foot_length: None };
+    let template = read_checked(&args.template, "template", template_format, &metres, quiet)?;
     let options = &config.options;
     match &config.plan {
         Plan::Apply(out) => {

@@ -371,7 +371,7 @@ fn run() -> Result<ExitCode> {
     let config = Config::new(Args::parse())?;
     check_paths(&config)?;
     let a = &config.args;
-    let mut mesh = common::read_scan(&a.input, a.format.get(), a.units.get())?;
+    let mut mesh = a.units.read(&a.input, a.format.get(), a.quiet)?;
     mesh.validate().map_err(|e| e.with_path(&a.input))?;
     if mesh.face_count() == 0 {
         return Err(find::Error::invalid_data("the mesh has no faces")

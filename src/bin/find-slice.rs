@@ -186,7 +186,7 @@ fn run() -> Result<ExitCode> {
     let out_format = args.output_format.or(&args.format);
     common::mesh_format(&args.output, out_format)?;
     args.output_format.check_sidecars(&args.output)?;
-    let mut mesh = common::read_scan(&args.input, args.format.get(), args.units.get())?;
+    let mut mesh = args.units.read(&args.input, args.format.get(), args.quiet)?;
     if let Some(path) = &args.cap_mask {
         let mask = find::io::npy::read_npy(path)?
             .to_mask(mesh.face_count(), "--cap-mask")

@@ -20,6 +20,12 @@ use crate::train::{
     CodeIndex, CodeSet, Data, Event, LogRow, Placement, Plan, Supervision, TrainConfig, TrainedModel, Trainer,
 };
 
+/// How far (radians) the registration's starts may turn a scan placed by its geometry: it
+/// is upright and heel → toe already, and the template's foot axis lies about 11° off its
+/// X. A start turned over (the sole up) or end to end can score lower on a cut or partial
+/// scan and leaves the fit upside down, 5 mm off and its girths 20 mm low.
+pub const LOCATED_MAX_TURN: f64 = std::f64::consts::FRAC_PI_4;
+
 /// How to fit a scan.
 #[derive(Debug, Clone, PartialEq)]
 pub struct ScanFitOptions {
@@ -223,6 +229,9 @@ pub fn fit_scan(
     // up): the registration's search over principal axes has that start among its
     // candidates, and judges them on the whole surfaces.
     config.register.init = options.register_init;
+    if options.locate {
+        config.register.max_turn = Some(LOCATED_MAX_TURN);
+    }
     config.refine.steps = options.steps;
     config.refine.lr = options.lr;
     config.weights.smooth = options.smooth;

@@ -6,9 +6,12 @@
 //! that no scanner saw and into openings where nothing was scanned: a foot cut at 8 cm
 //! squashes a 12 cm model's ankle down to 8 cm. Every face gets a [`Role`]:
 //!
-//! - [`Role::Unseen`]: a cap or a fill (faces marked `cap` or `fill`): never counted, and a
-//!   point whose nearest match is unseen is not counted either (it lies beyond what was
-//!   scanned);
+//! - [`Role::Unseen`]: a cap (faces marked `cap`): never counted, and a point whose nearest
+//!   match is unseen is not counted either (it lies beyond what was scanned). A fill (faces
+//!   marked `fill`: find-slice's closing of a standing scan's open sole) is counted as
+//!   surface: the opening is where the foot stood on the floor, and the fill lies on the
+//!   floor plane across it, where the sole was (left out, the fit's forefoot bulged up to
+//!   10 mm past the scan's sole and the fits of standing scans stood 1.5 mm further off);
 //! - [`Role::Rim`]: within [`RIM_WIDTH`] of an open boundary: counted when it looks for its
 //!   match, but a point whose nearest match is on a rim is not (the scan ends there: what
 //!   is nearest to it may be over the opening);
@@ -19,7 +22,7 @@
 use glam::Vec3;
 
 use super::kdtree::{Nearest, PointTree};
-use crate::mesh::{Mesh, CAP_ATTRIBUTE, FILL_ATTRIBUTE};
+use crate::mesh::{Mesh, CAP_ATTRIBUTE};
 
 /// What a face may do in a chamfer (see the module doc).
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -28,7 +31,7 @@ pub enum Role {
     Surface,
     /// Scanned, next to an opening.
     Rim,
-    /// Not scanned: a cap or a fill.
+    /// Not scanned: a cap.
     Unseen,
 }
 
@@ -36,8 +39,8 @@ pub enum Role {
 /// spacing of 5,000 samples on a foot (about 3.5 mm).
 pub const RIM_WIDTH: f32 = 0.005;
 
-/// The faces marked unseen: the `cap` and `fill` face masks.
-pub const UNSEEN_MASKS: [&str; 2] = [CAP_ATTRIBUTE, FILL_ATTRIBUTE];
+/// The faces marked unseen: the `cap` face mask (a `fill` is surface, see the module doc).
+pub const UNSEEN_MASKS: [&str; 1] = [CAP_ATTRIBUTE];
 
 /// The role of every face of `mesh` (see the module doc). Open boundaries are found with
 /// corners at identical positions welded, so a writer's split seams are not openings.

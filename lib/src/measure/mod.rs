@@ -12,6 +12,7 @@
 //! Lengths are in metres inside and millimetres in the [`Measurements`] (named `_mm`).
 
 pub mod frame;
+pub mod scale;
 pub mod section;
 pub mod sizes;
 
@@ -23,6 +24,7 @@ use serde::Serialize;
 use crate::error::{Error, Result};
 use crate::mesh::Mesh;
 pub use frame::FootFrame;
+pub use scale::scale_to_foot_length;
 pub use section::TapeLoop;
 pub use sizes::{Loading, ShoeSizes};
 

@@ -81,6 +81,12 @@ pub struct RegisterOptions {
     pub seed: u64,
     /// Where to start without initialisation (identity when `None`).
     pub start: Option<Params>,
+    /// With the initialisation: try only the candidates whose rotation is within this angle
+    /// (radians) of the start's ([`RegisterOptions::start`], else the identity); `None`: all
+    /// of them. A scan placed by its geometry (find-fit scan) is upright and heel → toe in
+    /// the template's frame already: turning the template over or end to end is never the
+    /// answer there, though on a cut or partial scan such a candidate can score lower.
+    pub max_turn: Option<f64>,
     /// Fail when the final mean distance (the mean over both directions, metres) is above
     /// this; `None`: 2 % of the template's bounding-box diagonal.
     pub max_mean_distance: Option<f64>,
@@ -109,6 +115,7 @@ impl RegisterOptions {
         convention: Convention::RowVector,
         seed: 0,
         start: None,
+        max_turn: None,
         max_mean_distance: None,
         partial: false,
     };
@@ -515,7 +522,13 @@ pub fn register(
         let mut candidates = init::candidates(&mt, &ms, options.convention);
         // The scan as it stands is a candidate too: one placed in the template's frame
         // already (find-fit scan places scans by their geometry) starts there.
-        candidates.push(options.start.unwrap_or(Params::IDENTITY));
+        let start = options.start.unwrap_or(Params::IDENTITY);
+        if let Some(turn) = options.max_turn {
+            let r0 = params::euler_xyz_matrix(start.rotation);
+            candidates
+                .retain(|c| params::rotation_angle_between(params::euler_xyz_matrix(c.rotation), r0) <= turn);
+        }
+        candidates.push(start);
         // Score every candidate on the same samples, refine the best few. Candidates are
         // judged on the whole surfaces even for a partial comparison: restricted to where
         // the scan has surface, a template turned into the scan's cap would hide from it.

@@ -43,6 +43,11 @@ pub struct RegisterSettings {
     /// steps; off by default: scans sliced into the canonical frame (find-slice) start from
     /// the identity, as the official code's registrations do.
     pub init: bool,
+    /// With `init`: try only starts turned at most this far (radians) from the identity
+    /// ([`crate::register::RegisterOptions::max_turn`]); `None`: every candidate.
+    /// `find-fit scan` sets it for a scan placed by its geometry.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub max_turn: Option<f64>,
 }
 
 /// Everything that decides a training run besides the data and the network config.
@@ -135,7 +140,7 @@ impl TrainConfig {
             contrastive_margin: 0.5,
             contrastive_pairs: 10,
             contrastive: crate::loss::ContrastiveOptions::default(),
-            register: RegisterSettings { steps: 400, samples: 5000, init: false },
+            register: RegisterSettings { steps: 400, samples: 5000, init: false, max_turn: None },
             network: StageSettings { steps: 2000, lr: 5e-5 },
             refine: StageSettings { steps: 500, lr: 1e-4 },
             code_init: CodeInit::Zeros,

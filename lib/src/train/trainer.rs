@@ -916,6 +916,7 @@ impl Trainer {
                     steps: c.register.steps,
                     samples: c.register.samples,
                     init: c.register.init,
+                    max_turn: c.register.max_turn,
                     seed: step_seed(c.seed, 1, 0, DRAW_REGISTER, i),
                     // What 9 DoF cannot fit is the displacements' job: only a gross failure
                     // (10 % of the template's diagonal, ~3 cm) stops training.

@@ -474,6 +474,11 @@ pub struct UnitsArg {
     /// (scaled into metres on reading; outputs are in metres).
     #[arg(long, value_enum, value_name = "UNITS", default_value_t = UnitsName::Auto)]
     pub units: UnitsName,
+    /// For a scan in unknown units (phone photogrammetry, structure from motion): scale it
+    /// so that its foot measures this many millimetres, heel to the longest toe, as
+    /// find-measure measures it (instead of --units; outputs are in metres)
+    #[arg(long, value_name = "MM", conflicts_with = "units")]
+    pub foot_length: Option<f64>,
 }
 
 /// The spellings of `--units`.
@@ -489,6 +494,28 @@ impl UnitsArg {
     /// The library's value.
     pub fn get(&self) -> find::units::Units {
         self.units.into()
+    }
+
+    /// [`read_scan`] in these units; with `--foot-length`, the mesh as it comes, scaled so
+    /// that its foot measures that long ([`find::measure::scale_to_foot_length`]), the
+    /// factor said on stderr (unless `quiet`).
+    pub fn read(&self, path: &Path, format: Option<MeshFormat>, quiet: bool) -> Result<Mesh> {
+        let Some(mm) = self.foot_length else { return read_scan(path, format, self.get()) };
+        let mut mesh = read_mesh(path, format)?;
+        let shown = if is_stdio(path) { Path::new("<stdin>") } else { path };
+        let options = find::measure::MeasureOptions::default();
+        let factor = find::measure::scale_to_foot_length(&mut mesh, mm * 1e-3, &options)
+            .map_err(|e| e.with_path(shown))?;
+        let tool = TOOL_NAME.get().copied().unwrap_or("find");
+        note(
+            tool,
+            quiet,
+            format_args!(
+                "{}: scaled × {factor:.6} so that the foot measures {mm:.1} mm (--foot-length)",
+                shown.display()
+            ),
+        );
+        Ok(mesh)
     }
 }
 
