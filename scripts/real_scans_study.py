@@ -90,10 +90,11 @@ def main():
         "Errors |measured − truth| in mm, mean / worst; the fit is the official network on the "
         "1,002-vertex demo template fitted to the sliced scan (`find-fit scan` defaults) and measured "
         "in its canonical frame (`fit-canonical.ply`); girths have no generator truth, so the fit's "
-        "ball girth is against the sliced scan's own.")
+        "ball girth is against the sliced scan's own; `fit ↔ scan` is the fit's mean point-to-surface "
+        "distance to the scan (report.json's, over the whole surfaces, mm).")
     out("")
-    out("| convention | measured | length | ball breadth | heel breadth | instep height | ball girth vs scan | failures |")
-    out("|---|---|---:|---:|---:|---:|---:|---|")
+    out("| convention | measured | length | ball breadth | heel breadth | instep height | ball girth vs scan | fit ↔ scan | failures |")
+    out("|---|---|---:|---:|---:|---:|---:|---:|---|")
     for kind in KINDS:
         d = work / kind
         # The study's own folder, with its sliced scans and fits in it: made afresh.
@@ -131,6 +132,8 @@ def main():
                     "heel": m["heel_breadth_mm"] - 1e3 * truth["heel_breadth"],
                     "instep": m["instep_height_mm"] - 1e3 * truth["instep_height"],
                     "girth": (m["ball_girth_mm"] - scan_girth) if (what == "fit" and scan_girth) else None,
+                    "distance": (json.load(open(f.parent / "fit/report.json"))["mean_surface_distance_mm"]["fitted"]
+                                 if what == "fit" else None),
                     "side": m["side"],
                 })
         for what in ["raw", "sliced", "fit"]:
@@ -140,7 +143,8 @@ def main():
             col = lambda k: stats([x[k] for x in rs if x[k] is not None])
             sides = "" if all(x["side"] == "left" for x in rs) else " (a side misread)"
             out(f"| {kind} | {what} | {col('length')} | {col('ball')} | {col('heel')} | {col('instep')} | "
-                f"{col('girth') if what == 'fit' else '-'} | {len(fails[what])}{sides} {'; '.join(fails[what])} |")
+                f"{col('girth') if what == 'fit' else '-'} | {col('distance') if what == 'fit' else '-'} | "
+                f"{len(fails[what])}{sides} {'; '.join(fails[what])} |")
     # Real scans.
     real = a.data / "real-feet"
     if real.exists():
@@ -192,12 +196,13 @@ def main():
     out("")
     out("## Reading it")
     out("")
-    out("- Raw and sliced scans of every convention measure with no flag; the sliced instep and heel "
-        "figures are limited by the 8 cm cut (the instep is cut through on a flat-cut or standing foot).")
+    out("- Raw and sliced scans of every convention measure with no flag. The sliced flat-cut instep is "
+        "limited by the 8 cm cut (find-measure says so in a note); a standing foot's instep is low raw and "
+        "sliced alike (it stands flattened under its weight, the truth is the unloaded foot's).")
     out("- The fits of sliced find-synth scans stand upright now: the registration's starts are held within "
         "45° of a scan placed by its geometry (a start turned over won on cut scans before, and every such "
         "fit came out upside down: instep heights 23–36 mm and girths 13–24 mm off), and a standing scan's "
-        "filled sole is compared as the surface it is. They are still 3.5–6 mm from their scans on average: "
+        "filled sole is compared as the surface it is. They are still 4–6 mm from their scans on average (`fit ↔ scan`): "
         "find-synth's five long, separate toes are not in the shape space of the network trained on Foot3D, "
         "so lengths and girths of these fits stay 4–10 mm off (the issue's 2–3 mm goals are not met on them).")
     out("- On the real scans the fit lies 1.6 mm from the scanned surface, and at the scan's own ball-girth "

@@ -106,6 +106,11 @@ fn package_gives_what_the_tools_give() {
         assert_eq!(r[format!("{what}_keys")], serde_json::json!([]), "{what}: keys differ");
     }
     assert!((200.0..300.0).contains(&f(&r, "measure_foot_length_mm")));
+    // scale_to_foot_length undoes an unknown scale: the length to 0.1 mm, the breadth with
+    // it (0.5 mm), the factor within 1 % of 1/3.7.
+    assert!(f(&r, "scaled_length_gap_mm") < 0.1, "{r}");
+    assert!(f(&r, "scaled_breadth_gap_mm") < 0.5, "{r}");
+    assert!((f(&r, "scaled_factor") - 1.0).abs() < 0.01, "{r}");
 }
 
 /// With the official demo network: `Model.sample` at the mean, explicit and σ-offset codes

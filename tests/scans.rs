@@ -366,3 +366,29 @@ fn a_scan_in_unknown_units_is_scaled_to_a_known_foot_length() {
     let o = run(bin("find-measure").arg(&unknown).args(["--units", "mm", "--foot-length", "265"]));
     assert_eq!(o.status.code(), Some(2), "{}", stderr(&o));
 }
+
+/// `find-info` on a triangle soup (every corner its own vertex, as trimesh writes a
+/// textured scan) describes the surface, as trimesh does when it merges vertices on
+/// loading: the same components, open boundaries and watertightness as the same scan
+/// written indexed, and how many vertices it joined.
+#[test]
+fn find_info_describes_a_soup_as_its_surface() {
+    let dir = tempdir();
+    let info = |p: &Path| {
+        let o = run(bin("find-info").arg(p).arg("--json"));
+        assert!(o.status.success(), "{}", stderr(&o));
+        json(String::from_utf8_lossy(&o.stdout).lines().next().unwrap())
+    };
+    for kind in ["shin", "flat-cut"] {
+        let (a, b) = (dir.path().join("indexed"), dir.path().join("soup"));
+        let (indexed, _) = synth_scan(&a, kind, 4, &[]).remove(0);
+        let (soup, _) = synth_scan(&b, kind, 4, &["--soup"]).remove(0);
+        let (i, s) = (info(&indexed), info(&soup));
+        for k in ["components", "boundary_loops", "watertight", "faces"] {
+            assert_eq!(i[k], s[k], "{kind} {k}: indexed {i}, soup {s}");
+        }
+        assert_eq!(s["components"], 1, "{kind}: {s}");
+        let (vi, vs) = (i["vertices"].as_u64().unwrap(), s["vertices"].as_u64().unwrap());
+        assert_eq!(s["coincident_vertices"].as_u64().unwrap(), vs - vi, "{kind}: {s} vs {i}");
+    }
+}

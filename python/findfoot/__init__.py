@@ -50,6 +50,7 @@ __all__ = [
     "read_mesh_bytes",
     "register",
     "resample",
+    "scale_to_foot_length",
     "slice",
     "to_trimesh",
     "write_mesh",
@@ -297,6 +298,14 @@ def measure(mesh: Mesh, *, side: str = "auto", sole_plane: str = "auto", loading
     along the foot) or ``"z0"``; ``loading``: ``"unloaded"`` or ``"standing"``.
     """
     return json.loads(_native.measure(mesh, side, sole_plane, loading))
+
+
+def scale_to_foot_length(mesh: Mesh, length_mm: float) -> Tuple[Mesh, float]:
+    """A mesh in unknown units (phone photogrammetry, structure from motion) scaled so that
+    its foot measures ``length_mm`` millimetres, heel to the longest toe, as :func:`measure`
+    measures it (the tools' ``--foot-length``); returns the scaled copy and the factor (the
+    mesh's units in metres)."""
+    return _native.scale_to_foot_length(mesh, float(length_mm))
 
 
 def procedural_foot(faces: int = 20000) -> Mesh:

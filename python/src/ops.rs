@@ -351,6 +351,17 @@ fn measure(
     serde_json::to_string(&r).map_err(|e| bad(e.to_string()))
 }
 
+/// scale_to_foot_length(mesh, length_mm) -> (Mesh, factor): a copy of a mesh in unknown
+/// units (phone photogrammetry) scaled so that its foot measures `length_mm` (the tools'
+/// `--foot-length`), and the factor applied.
+#[pyfunction]
+fn scale_to_foot_length(py: Python<'_>, mesh: PyRef<'_, PyMesh>, length_mm: f64) -> PyResult<(PyMesh, f64)> {
+    let mut m = mesh.inner.clone();
+    let options = find::measure::MeasureOptions::default();
+    let f = py.detach(|| find::measure::scale_to_foot_length(&mut m, length_mm * 1e-3, &options)).py_err()?;
+    Ok((PyMesh::of(m), f))
+}
+
 /// The grid size `n` of the procedural foot with about `faces` faces (12 n²), as find-shapes.
 fn foot_n(faces: usize) -> PyResult<usize> {
     if !(12..=50_000_000).contains(&faces) {
@@ -382,6 +393,7 @@ pub fn register(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_function(wrap_pyfunction!(apply_registration, m)?)?;
     m.add_function(wrap_pyfunction!(evaluate, m)?)?;
     m.add_function(wrap_pyfunction!(measure, m)?)?;
+    m.add_function(wrap_pyfunction!(scale_to_foot_length, m)?)?;
     m.add_function(wrap_pyfunction!(procedural_foot, m)?)?;
     m.add_function(wrap_pyfunction!(procedural_scan, m)?)?;
     Ok(())

@@ -14,6 +14,9 @@ const TOOL: &str = "find-info";
 
 /// Print a table (or JSON lines) describing meshes: counts, area, volume, topology, the
 /// attributes they carry, and with --reference the two-sided surface distance to it.
+/// The topology (watertight, components, boundary loops) is of the surface with vertices
+/// at one position joined, as trimesh merges them on loading: a triangle soup is one
+/// closed foot, not thousands of pieces; `coincident(N)` says how many were joined.
 ///
 /// Examples:
 ///   find-info template.obj
@@ -66,6 +69,10 @@ struct Info {
     boundary_loops: usize,
     euler_characteristic: i64,
     degenerate_faces: usize,
+    /// Vertices at the position of an earlier one (a writer's split seams, a triangle
+    /// soup's corners): the topology above is of the surface with them joined, as trimesh
+    /// merges them on loading.
+    coincident_vertices: usize,
     attributes: Vec<String>,
     #[serde(skip_serializing_if = "Option::is_none")]
     distance_mean_mm: Option<f64>,
@@ -75,7 +82,12 @@ struct Info {
 
 fn describe(file: String, mesh: &Mesh, reference: Option<(&Mesh, &HausdorffOptions)>) -> Result<Info> {
     let report = mesh.validate()?;
-    let t = Topology::of(mesh);
+    // Topology of the surface as it is, with corners at one position joined (a soup's
+    // 5,000 faces are one closed foot, not 5,000 components).
+    let welded = find::mesh::welded_topology(mesh);
+    let first = find::mesh::coincident_vertices(&mesh.positions);
+    let coincident = first.iter().enumerate().filter(|(i, &f)| f as usize != *i).count();
+    let t = Topology::of(&welded);
     let mut attributes = Vec::new();
     if mesh.colors.is_some() {
         attributes.push("colors".to_string());
@@ -111,8 +123,9 @@ fn describe(file: String, mesh: &Mesh, reference: Option<(&Mesh, &HausdorffOptio
         manifold: t.is_manifold(),
         components: t.component_count,
         boundary_loops: t.boundary_loops.len(),
-        euler_characteristic: t.euler_characteristic(mesh),
+        euler_characteristic: t.euler_characteristic(&welded),
         degenerate_faces: report.degenerate_faces(),
+        coincident_vertices: coincident,
         attributes,
         distance_mean_mm: mean,
         distance_max_mm: max,
@@ -180,7 +193,12 @@ fn run() -> Result<ExitCode> {
             if let (Some(m), Some(x)) = (r.distance_mean_mm, r.distance_max_mm) {
                 write!(out, " {m:>10.4} {x:>10.4}")?;
             }
-            writeln!(out, "  {}", r.attributes.join(" "))?;
+            let mut attributes = r.attributes.clone();
+            if r.coincident_vertices > 0 {
+                // The topology columns are of the welded surface: say how much was joined.
+                attributes.push(format!("coincident({})", r.coincident_vertices));
+            }
+            writeln!(out, "  {}", attributes.join(" "))?;
         }
     }
     out.flush()?;

@@ -111,6 +111,14 @@ def tools(d: Path):
     gap, keys = numbers(m, cli)
     out["measure_gap"], out["measure_keys"] = gap, keys
     out["measure_foot_length_mm"] = m["foot_length_mm"]
+
+    # A mesh in unknown units (× 3.7) scaled back to the foot's length.
+    unknown = ff.Mesh(s.mesh.vertices * 3.7, s.mesh.faces)
+    scaled, factor = ff.scale_to_foot_length(unknown, m["foot_length_mm"])
+    again = ff.measure(scaled)
+    out["scaled_length_gap_mm"] = abs(again["foot_length_mm"] - m["foot_length_mm"])
+    out["scaled_breadth_gap_mm"] = abs(again["ball_breadth_mm"] - m["ball_breadth_mm"])
+    out["scaled_factor"] = factor * 3.7
     print(json.dumps(out))
 
 

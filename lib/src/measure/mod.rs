@@ -208,6 +208,42 @@ fn y_extremes(points: &[DVec3]) -> Option<(DVec3, DVec3)> {
     Some((middle(&|y| y <= lo + EXTREME_TOLERANCE)?, middle(&|y| y >= hi - EXTREME_TOLERANCE)?))
 }
 
+/// How much the dorsum must rise behind the instep (towards the ankle, from 0.5 L to
+/// 0.4 L) for the instep to be the foot's own, metres: a foot's rises 10 mm or more there,
+/// a cut's cap is flat.
+pub const INSTEP_RISE: f64 = 0.001;
+
+/// How near (metres) the instep may lie to a cap or an open boundary and still be the
+/// foot's own.
+pub const INSTEP_CUT_DISTANCE: f64 = 0.003;
+
+/// Whether the mesh is cut at the instep: the instep lies within [`INSTEP_CUT_DISTANCE`] of
+/// a cap face (faces marked `cap`: a sliced scan) or of an open boundary's corner (a scan
+/// cut open through it), or nothing behind it, towards the ankle, stands more than
+/// [`INSTEP_RISE`] above it (an unmarked flat cut). `local_vertices` are the mesh's
+/// vertices in the foot frame, `local` every point measured on.
+fn cut_at_instep(mesh: &Mesh, local_vertices: &[DVec3], local: &[DVec3], l: f64, instep: DVec3) -> bool {
+    let near = |v: u32| local_vertices[v as usize].distance(instep) < INSTEP_CUT_DISTANCE;
+    if let Some(cap) = mesh.face_mask(crate::mesh::CAP_ATTRIBUTE) {
+        let p = instep.as_vec3();
+        let on_cap = mesh.faces.iter().zip(cap).any(|(f, c)| {
+            let [a, b, t] = f.map(|v| local_vertices[v as usize].as_vec3());
+            c && (crate::geometry::bvh::closest_on_triangle(p, a, b, t).0.distance(p) as f64)
+                < INSTEP_CUT_DISTANCE
+        });
+        if on_cap {
+            return true;
+        }
+    }
+    let welded = crate::mesh::welded_topology(mesh);
+    if crate::mesh::boundary_loops(&welded).iter().flatten().any(|&v| near(v)) {
+        return true;
+    }
+    let behind =
+        local.iter().filter(|p| p.x > 0.4 * l && p.x < 0.5 * l).map(|p| p.z).fold(f64::MIN, f64::max);
+    behind <= instep.z + INSTEP_RISE
+}
+
 /// The extent across the axis.
 fn breadth(points: &[DVec3]) -> f64 {
     let (lo, hi) = frame::extent(points, |p| p.y);
@@ -514,6 +550,13 @@ pub fn measure_in_frame(mesh: &Mesh, options: &MeasureOptions) -> Result<Report>
         .max_by(|a, b| a.z.total_cmp(&b.z))
         .ok_or_else(|| Error::invalid_data("the mesh has no midfoot").with_fix("measure a whole foot"))?;
     landmarks.insert("instep".into(), instep);
+    if cut_at_instep(mesh, &local_vertices, &local, l, instep) {
+        report_notes.push(format!(
+            "instep height and girth: limited by the cut (the mesh stops {:.0} mm above the sole over the \
+             instep; the foot's own are higher)",
+            instep.z * 1e3
+        ));
+    }
     // Arch: the lowest point of the medial sole at 0.45 L (of a standing scan open under
     // the arch: the lowest point of the section's medial half, the opening's edge).
     let medial_low = |slab: &[DVec3]| {
@@ -823,5 +866,28 @@ mod tests {
         ] {
             assert!((ma - mb).abs() < 0.3, "{ma} vs {mb}");
         }
+    }
+
+    /// A foot sliced below its instep says its instep is limited by the cut (the cap lies
+    /// over it); the whole foot, and one sliced above the instep, do not.
+    #[test]
+    fn an_instep_under_the_cut_is_noted() {
+        use crate::slice::{slice, HeightFrom, SliceOptions};
+        let foot = crate::shapes::foot(16);
+        let noted = |m: &Mesh| {
+            measure(m, &MeasureOptions::default())
+                .unwrap()
+                .notes
+                .iter()
+                .any(|n| n.contains("limited by the cut"))
+        };
+        assert!(!noted(&foot), "the whole foot");
+        let cut = |h: f64| {
+            let o = SliceOptions { height: Some(h), from: HeightFrom::Lowest, ..SliceOptions::default() };
+            slice(&foot, &o).unwrap().mesh
+        };
+        let whole = measure(&foot, &MeasureOptions::default()).unwrap().measurements.instep_height_mm;
+        assert!(noted(&cut(whole * 1e-3 - 0.01)), "cut 10 mm below the instep ({whole:.1} mm)");
+        assert!(!noted(&cut(whole * 1e-3 + 0.02)), "cut 20 mm above the instep ({whole:.1} mm)");
     }
 }
