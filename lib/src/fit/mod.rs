@@ -5,11 +5,12 @@
 //! - [`images`]: to multi-view silhouettes: the codes and the 9-DoF registration by the
 //!   soft silhouette's analytic gradients, chained through the network's heads.
 //! - [`start`]: where a foot is from its masks alone, the registration start of an image
-//!   fit.
+//!   fit (in [`images`], re-exported here).
 
 pub mod images;
 pub mod scan;
-pub mod start;
+
+pub use images::start;
 
 pub use images::{fit_images, score_meshes, ImageFit, ImageFitOptions, ImageTarget, Mask};
 pub use scan::{fit_scan, fit_trainer, ScanFit, ScanFitOptions};

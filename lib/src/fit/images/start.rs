@@ -15,7 +15,7 @@
 
 use glam::{DMat3, DVec2, DVec3};
 
-use super::images::Mask;
+use super::target::Mask;
 use crate::error::{Error, Result};
 use crate::register::params::euler_xyz_matrix;
 use crate::render::{Camera, View};

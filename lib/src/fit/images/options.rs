@@ -1,0 +1,210 @@
+//! What an image fit takes and gives: its options, starts, loss terms, log rows, events
+//! and result.
+
+use crate::mesh::Mesh;
+use crate::register::Params;
+use crate::render::{BlendOptions, Light};
+use crate::train::CodeSet;
+
+/// Where the registration starts.
+#[derive(Debug, Clone, PartialEq)]
+pub enum Start {
+    /// Searched from the masks (the foot may be anywhere in the cameras' view).
+    Search,
+    /// From these parameters (e.g. the identity when the cameras are in the template's frame).
+    Given(Params),
+}
+
+/// How to fit to images.
+#[derive(Debug, Clone, PartialEq)]
+pub struct ImageFitOptions {
+    /// Registration-only steps first (codes at their means).
+    pub register_steps: usize,
+    /// Steps over codes and registration together.
+    pub steps: usize,
+    /// Adam's rate for the codes.
+    pub lr_codes: f64,
+    /// Adam's rate for the registration (radians, scale units and metres alike).
+    pub lr_registration: f64,
+    /// The soft silhouette's σ at the first step (NDC²; FIND 1e-4 throughout).
+    pub sigma: f64,
+    /// σ at the last step: σ falls geometrically from [`ImageFitOptions::sigma`] to this
+    /// (coarse to fine: a wide basin first, then a silhouette that is not dilated — at
+    /// σ = 1e-4 the true foot's own soft silhouette has IoU 0.91 with its mask at 128²,
+    /// and the MSE optimum is a shrunken foot).
+    pub sigma_end: f64,
+    /// Weight of the silhouette MSE (FIND 5).
+    pub weight_silhouette: f64,
+    /// Faces whose coverage `D` of a pixel is below this are left out of it (PyTorch3D's
+    /// and FIND's 1e-4; the blur radius is `ln(1/cut − 1)·σ`). A cut-off is a small jump in
+    /// the part loss (its mask factor and the blend's normalisation see the face arrive).
+    pub blur_cutoff: f64,
+    /// Weight of the RGB loss (used when the target has images).
+    pub weight_rgb: f64,
+    /// Weight of the part loss (used when the target has part labels; FIND 1).
+    pub weight_parts: f64,
+    /// Weight of the perceptual term (used with [`super::Problem::with_perceptual`]).
+    pub weight_perceptual: f64,
+    /// Whether the part loss's mask factor `A` passes gradients to the silhouette (FIND:
+    /// yes — high-CE pixels then pull the silhouette in); without, `A` only weighs pixels.
+    pub parts_mask_gradient: bool,
+    /// The light the target images were lit by (find-render's Lambertian model: the
+    /// network's colours times `ambient + diffuse·|n·l|`, per vertex).
+    pub light: Light,
+    /// The soft colour blend's depth temperature and range.
+    pub blend: BlendOptions,
+    /// Weight of the code prior.
+    pub weight_prior: f64,
+    /// Weight of the scale's anisotropy `Σ (ln s_i − mean ln s)²` (in the prior term).
+    pub weight_anisotropy: f64,
+    /// Keep the registration at its start.
+    pub fix_registration: bool,
+    /// Keep the scale at its start.
+    pub fix_scale: bool,
+    /// The registration's start.
+    pub start: Start,
+    /// With [`Start::Search`]: how many distinct orientations (40° apart) each run the
+    /// first [`PROBE_STEPS`] registration steps; the one with the lowest loss goes on (two
+    /// silhouettes often fit a flipped foot nearly as well at the start).
+    pub starts: usize,
+    /// The foot is a right foot: the left-foot model is mirrored in y into the cameras' frame.
+    pub right: bool,
+    /// Coarse to fine in image size: the start search and the first
+    /// [`ImageFitOptions::coarse_until`] of the steps run on the target at `1/coarse` the
+    /// resolution ([`super::ImageTarget::downsampled`]); 1: every step at the target's size.
+    pub coarse: usize,
+    /// The fraction of the steps (registration and codes together) at the coarse level.
+    /// The part and perceptual terms need labels and features at the target's own size:
+    /// they join at the fine level.
+    pub coarse_until: f64,
+}
+
+impl Default for ImageFitOptions {
+    fn default() -> Self {
+        ImageFitOptions {
+            register_steps: 100,
+            steps: 300,
+            lr_codes: 0.01,
+            lr_registration: 0.001,
+            sigma: 1e-4,
+            sigma_end: 1e-6,
+            weight_silhouette: 5.0,
+            blur_cutoff: 1e-4,
+            weight_rgb: 1.0,
+            weight_parts: 1.0,
+            parts_mask_gradient: true,
+            weight_perceptual: 1.0,
+            light: Light::default(),
+            blend: BlendOptions::default(),
+            weight_prior: 1e-2,
+            weight_anisotropy: 1.0,
+            fix_registration: false,
+            fix_scale: false,
+            start: Start::Search,
+            starts: 4,
+            right: false,
+            coarse: 1,
+            coarse_until: 0.5,
+        }
+    }
+}
+
+/// The loss terms at one point.
+#[derive(Debug, Clone, Copy, PartialEq, Default, serde::Serialize)]
+pub struct Terms {
+    /// `w_sil · mean (A − M)²`.
+    pub silhouette: f64,
+    /// `w_rgb · mean over views of the masked mean squared colour error` (0 without images).
+    pub rgb: f64,
+    /// `w_parts · mean over views and pixels of A · CE(parts)` (0 without parts).
+    pub parts: f64,
+    /// `w_perc · mean over views of the mean squared feature distance over the target's
+    /// foreground` (0 without the perceptual term).
+    pub perceptual: f64,
+    /// `w_prior · Σ mean c²` plus the scale's anisotropy term.
+    pub prior: f64,
+    /// Their sum.
+    pub total: f64,
+    /// Mean over views of FIND's soft IoU `Σ A·M / Σ max(A, M)`.
+    pub soft_iou: f64,
+}
+
+/// One optimiser step of an image fit.
+#[derive(Debug, Clone, Copy, PartialEq, serde::Serialize)]
+pub struct ImageLogRow {
+    /// Step number, from 1, over both stages.
+    pub step: usize,
+    /// 1 registration only, 2 everything.
+    pub stage: u8,
+    /// The terms before the step.
+    #[serde(flatten)]
+    pub terms: Terms,
+}
+
+/// What a fit reports as it goes.
+#[derive(Debug, Clone)]
+pub enum FitEvent {
+    /// The start search scored this many orientations.
+    Searched(usize),
+    /// A start was chosen after the registration stage: its IoU at the start, and among
+    /// how many starts.
+    Started(f64, usize),
+    /// A step finished: the row, the steps in all (every start's registration stage
+    /// counted) and the steps done.
+    Step(ImageLogRow, usize, usize),
+}
+
+/// Registration steps each start runs before the best goes on.
+pub const PROBE_STEPS: usize = 40;
+
+/// One start of the registration stage.
+#[derive(Debug, Clone, Copy, PartialEq, serde::Serialize)]
+pub struct StartScore {
+    /// Its mean hard IoU before the stage.
+    pub iou: f64,
+    /// The loss after the probe steps.
+    pub loss: f64,
+    /// Its parameters.
+    #[serde(serialize_with = "params_array")]
+    pub params: Params,
+}
+
+fn params_array<S: serde::Serializer>(p: &Params, s: S) -> std::result::Result<S::Ok, S::Error> {
+    serde::Serialize::serialize(&p.to_f32_array(), s)
+}
+
+/// Per-view agreement of the fitted silhouette and the mask.
+#[derive(Debug, Clone, Copy, PartialEq, serde::Serialize)]
+pub struct ViewScore {
+    /// Hard IoU: the rasterized silhouette (cap left out) against the mask.
+    pub iou: f64,
+    /// FIND's soft IoU at the fit's σ.
+    pub soft_iou: f64,
+}
+
+/// A finished image fit.
+#[derive(Debug, Clone)]
+pub struct ImageFit {
+    /// The model's mesh at the fitted codes, with its colours, in the cameras' frame.
+    pub mesh: Mesh,
+    /// The fitted codes.
+    pub codes: CodeSet,
+    /// The registration (row-vector convention) from the template's frame.
+    pub registration: Params,
+    /// The registration the fit started from (the chosen start).
+    pub start: Params,
+    /// Every start tried: its IoU and its loss after the probe steps.
+    pub starts: Vec<StartScore>,
+    /// Which of them went on.
+    pub chosen: usize,
+    /// The terms at the start (after the start was chosen) and at the end.
+    pub first: Terms,
+    /// The terms at the end.
+    pub last: Terms,
+    /// Per view at the end.
+    pub views: Vec<ViewScore>,
+    /// Every step.
+    pub log: Vec<ImageLogRow>,
+    /// The hard silhouettes of the fitted mesh, one per view (0/1, row-major).
+    pub silhouettes: Vec<Vec<f32>>,
+}

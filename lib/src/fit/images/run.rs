@@ -1,0 +1,228 @@
+//! The image fit's optimisation: the start search, the registration-only probes, then
+//! everything together ([`fit_images`]); and the loss of given meshes ([`score_meshes`]).
+
+use glam::DVec3;
+
+use super::options::*;
+use super::problem::*;
+use super::target::*;
+use crate::error::{Error, Result};
+use crate::fit::MeshFile;
+use crate::register::{Adam, Params};
+use crate::train::TrainedModel;
+
+/// Fits `model` (frozen) on `template` (in the model's frame) to `target`; with
+/// `perceptual`, adds the perceptual term through that parts model's network (the target
+/// needs its images).
+pub fn fit_images(
+    model: &TrainedModel,
+    template: MeshFile,
+    target: &ImageTarget,
+    perceptual: Option<&crate::parts::PartsModel>,
+    options: &ImageFitOptions,
+    events: &mut dyn FnMut(FitEvent),
+) -> Result<ImageFit> {
+    model.check_template(template.mesh, template.path)?;
+    target.check()?;
+    let mut problem = model_problem(model, template.mesh, &target.cameras, &target.masks, true, options)?;
+    // The images cost both heads and the colour blend at every step: only when a term
+    // uses them (the part loss's labels were taken from them before).
+    if let Some(images) = target.images.as_ref().filter(|_| options.weight_rgb > 0.0 || perceptual.is_some())
+    {
+        problem = problem.with_images(images);
+    }
+    if let Some(parts) = &target.parts {
+        problem = problem.with_parts(parts)?;
+    }
+    if let Some(p) = perceptual {
+        problem = problem.with_perceptual(p)?;
+    }
+    if options.coarse == 0 || !(0.0..=1.0).contains(&options.coarse_until) {
+        return Err(Error::invalid_argument(format!(
+            "a coarse factor of {} until {} of the steps is not a factor ≥ 1 and a fraction in [0, 1]",
+            options.coarse, options.coarse_until
+        )));
+    }
+    // The coarse level: the same fit on the target at 1/coarse the resolution (silhouette,
+    // RGB and prior; the part and perceptual terms join at the fine level).
+    let coarse_target = (options.coarse > 1).then(|| target.downsampled(options.coarse));
+    if let Some(c) = &coarse_target {
+        c.check().map_err(|e| {
+            e.at(format!("the target at 1/{} its size", options.coarse))
+                .with_fix("give a smaller coarse factor (--coarse): at this size a mask is lost")
+        })?;
+    }
+    let mut coarse = match &coarse_target {
+        Some(c) => {
+            let mut p = model_problem(model, template.mesh, &c.cameras, &c.masks, true, options)?;
+            if let Some(images) = c.images.as_ref().filter(|_| options.weight_rgb > 0.0) {
+                p = p.with_images(images);
+            }
+            Some(p)
+        }
+        None => None,
+    };
+    let codes = model.mean_codes()?;
+    let theta = problem.theta(&codes, &Params::IDENTITY);
+    let n = problem.codes_len();
+    let starts: Vec<(Params, f64)> = match &options.start {
+        Start::Given(p) => {
+            let pts = problem.points(&theta)?;
+            vec![(*p, problem.hard_iou(&problem.world(&pts, p))?.0)]
+        }
+        Start::Search => {
+            let keep = if options.fix_registration { 1 } else { options.starts };
+            let (s, tried) = coarse.as_ref().unwrap_or(&problem).search_start(&theta, keep)?;
+            events(FitEvent::Searched(tried));
+            s
+        }
+    };
+    let reg_steps = if options.fix_registration { 0 } else { options.register_steps };
+    // Every start runs the first `probe` registration steps; the lowest loss goes on.
+    let probe = if starts.len() > 1 { reg_steps.min(PROBE_STEPS) } else { reg_steps };
+    let total = starts.len() * probe + (reg_steps - probe) + options.steps;
+    let schedule = |step: usize| {
+        let frac = if reg_steps + options.steps > 1 {
+            step as f64 / (reg_steps + options.steps - 1) as f64
+        } else {
+            1.0
+        };
+        options.sigma * (options.sigma_end / options.sigma).powf(frac)
+    };
+    // Steps before this run at the coarse level.
+    let fine_from = if coarse.is_some() {
+        (options.coarse_until * (reg_steps + options.steps) as f64).round() as usize
+    } else {
+        0
+    };
+    // The problem of a step, its σ set.
+    macro_rules! level {
+        ($step:expr) => {{
+            let step = $step;
+            let p = match coarse.as_mut() {
+                Some(c) if step < fine_from => c,
+                _ => &mut problem,
+            };
+            p.set_sigma(schedule(step));
+            &*p
+        }};
+    }
+    let mut lr = vec![0.0; theta.len()];
+    if !options.fix_registration {
+        lr[n..].fill(options.lr_registration);
+        if options.fix_scale {
+            lr[n + 6..].fill(0.0);
+        }
+    }
+    let mut done = 0;
+    let mut best: Option<Probed> = None;
+    let mut tried = Vec::with_capacity(starts.len());
+    for (k, (start, iou)) in starts.iter().enumerate() {
+        let mut t = theta.clone();
+        t[n..].copy_from_slice(&start.to_array());
+        let mut adam = Adam::new(t.len());
+        let mut log = Vec::with_capacity(reg_steps + options.steps);
+        for step in 0..probe {
+            let e = level!(step).evaluate(&t, true)?;
+            check_gradient(&e, step)?;
+            let row = ImageLogRow { step: step + 1, stage: 1, terms: e.terms };
+            log.push(row);
+            done += 1;
+            events(FitEvent::Step(row, total, done));
+            adam.step(&mut t, &e.grad, &lr);
+        }
+        let after = level!(probe).evaluate(&t, false)?.terms;
+        tried.push(StartScore { iou: *iou, loss: after.total, params: *start });
+        if best.as_ref().is_none_or(|b| after.total < b.loss) {
+            best = Some(Probed { loss: after.total, theta: t, adam, log, index: k });
+        }
+    }
+    let Probed { mut theta, mut adam, mut log, index: chosen, .. } = best.expect("at least one start");
+    let start = starts[chosen].0;
+    events(FitEvent::Started(starts[chosen].1, starts.len()));
+    for step in probe..reg_steps + options.steps {
+        let stage = if step < reg_steps { 1 } else { 2 };
+        if step == reg_steps {
+            lr[..n].fill(options.lr_codes);
+        }
+        let e = level!(step).evaluate(&theta, true)?;
+        check_gradient(&e, step)?;
+        let row = ImageLogRow { step: step + 1, stage, terms: e.terms };
+        log.push(row);
+        done += 1;
+        events(FitEvent::Step(row, total, done));
+        adam.step(&mut theta, &e.grad, &lr);
+    }
+    let first = log.first().map(|r| r.terms);
+    // The end at the fine level and the last step's σ (the fine problem never ran when
+    // every step was coarse).
+    problem.set_sigma(schedule((reg_steps + options.steps).saturating_sub(1)));
+    let end = problem.evaluate(&theta, false)?;
+    let mesh = problem.mesh(&theta, template.mesh)?;
+    // The fitted mesh's own positions (a right foot's winding flip does not change a silhouette).
+    let world: Vec<DVec3> = mesh.positions.iter().map(|p| p.as_dvec3()).collect();
+    let (_, hard, silhouettes) = problem.hard_iou(&world)?;
+    let views = hard.iter().zip(&end.soft_iou).map(|(&iou, &soft_iou)| ViewScore { iou, soft_iou }).collect();
+    let (codes, registration) = problem.split(&theta);
+    Ok(ImageFit {
+        mesh,
+        codes,
+        registration,
+        start,
+        starts: tried,
+        chosen,
+        first: first.unwrap_or(end.terms),
+        last: end.terms,
+        views,
+        log,
+        silhouettes,
+    })
+}
+
+/// The image loss terms of each of `meshes` (the template's topology, in the cameras'
+/// frame: a `fit.ply`, or the model fitted to the target's scan) against `target` as a fit
+/// of `model` on `template` would score them, at σ = [`ImageFitOptions::sigma_end`] (a
+/// fit's last step): the silhouette and, when the target has part labels, the part term
+/// ([`Problem::mesh_terms`]). Two feet compared this way say whether the loss prefers the
+/// right one. Every mesh's topology is checked before any is scored; the problem is set up
+/// once for all of them.
+pub fn score_meshes(
+    model: &TrainedModel,
+    template: MeshFile,
+    target: &ImageTarget,
+    meshes: &[MeshFile],
+    options: &ImageFitOptions,
+) -> Result<Vec<Evaluation>> {
+    model.check_template(template.mesh, template.path)?;
+    target.check()?;
+    // A right foot's fit has every face's winding flipped (`mirror_y` swaps two corners).
+    let same = |f: &[u32; 3], t: &[u32; 3]| f == t || *f == [t[0], t[2], t[1]];
+    let tf = &template.mesh.faces;
+    for mesh in meshes {
+        let (faces, n) = (&mesh.mesh.faces, mesh.mesh.positions.len());
+        if n != template.mesh.positions.len()
+            || faces.len() != tf.len()
+            || !faces.iter().zip(tf).all(|(f, t)| same(f, t))
+        {
+            return Err(Error::invalid_argument(format!(
+                "the mesh ({n} vertices, {} faces) does not have the template's faces ({} vertices, {} faces)",
+                faces.len(),
+                template.mesh.positions.len(),
+                tf.len()
+            ))
+            .with_path(mesh.path)
+            .with_fix(
+                "give a mesh of the template's topology (a fit.ply of this template, find-train sample's output)",
+            ));
+        }
+    }
+    let mut problem = model_problem(model, template.mesh, &target.cameras, &target.masks, false, options)?;
+    if let Some(parts) = &target.parts {
+        problem = problem.with_parts(parts)?;
+    }
+    problem.set_sigma(options.sigma_end);
+    meshes
+        .iter()
+        .map(|m| problem.mesh_terms(&m.mesh.positions.iter().map(|p| p.as_dvec3()).collect::<Vec<_>>()))
+        .collect()
+}
