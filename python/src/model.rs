@@ -5,9 +5,9 @@
 use std::path::PathBuf;
 
 use find::fit::{self, ImageFitOptions, ImageTarget, Mask, MeshFile, ScanFitOptions};
+use find::model::{CodeSet, Placement, TrainedModel};
 use find::register::Params;
 use find::render::Camera;
-use find::train::{CodeSet, Placement, TrainedModel};
 use pyo3::prelude::*;
 use pyo3::types::PyDict;
 

@@ -8,8 +8,8 @@ mod common;
 use anyhow::Result;
 use clap::{Args as ClapArgs, Parser, Subcommand};
 use common::{note, usage};
+use find::model::TrainedModel;
 use find::parts::{self, PartsModel, PartsOptions, Stage};
-use find::train::TrainedModel;
 use std::path::PathBuf;
 use std::process::ExitCode;
 

@@ -13,12 +13,11 @@ use super::MeshFile;
 use crate::error::{Error, Result};
 use crate::measure::Side;
 use crate::mesh::Mesh;
+use crate::mesh::{mirror_y, vertex_mean};
+use crate::model::{CodeSet, Footedness, Placement, ScanCodes, Supervision, TrainedModel};
 use crate::register::Params;
-use crate::train::dataset::{mirror_y, vertex_mean, Entry, Footedness, Scan};
-use crate::train::model_folder::ScanCodes;
-use crate::train::{
-    CodeIndex, CodeSet, Data, Event, LogRow, Placement, Plan, Supervision, TrainConfig, TrainedModel, Trainer,
-};
+use crate::train::dataset::{Entry, Scan};
+use crate::train::{CodeIndex, Data, Event, LogRow, Plan, TrainConfig, Trainer};
 
 /// How far (radians) the registration's starts may turn a scan placed by its geometry: it
 /// is upright and heel → toe already, and the template's foot axis lies about 11° off its

@@ -1,5 +1,5 @@
 //! Eigen-decomposition of symmetric matrices: 3×3 (covariances, inertia, plane fits) and
-//! n×n (the principal directions of code tables, `train::latents`).
+//! n×n (the principal directions of code tables, `model::latents`).
 //!
 //! Written by hand: glam has no eigen solver, and nalgebra or faer would be a large
 //! dependency for a 3×3 routine and a PCA of at most a few hundred rows. Cyclic Jacobi rotations converge quadratically and give

@@ -9,6 +9,7 @@ mod attributes;
 mod normals;
 mod sample;
 mod topology;
+mod transform;
 mod union_find;
 mod validate;
 
@@ -17,6 +18,7 @@ pub(crate) use sample::check_faces;
 pub use sample::{draw_surface_samples, SurfaceSampler, SurfaceSamples};
 pub(crate) use topology::position_key;
 pub use topology::{boundary_loops, coincident_vertices, vertex_faces, welded_topology, EdgeMap, Topology};
+pub use transform::{mirror_y, vertex_mean};
 pub use union_find::{face_components, fan_count, UnionFind};
 pub use validate::ValidationReport;
 

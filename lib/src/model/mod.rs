@@ -13,14 +13,32 @@
 //! - [`ops`]: hand-written CPU kernels as candle custom ops (a fast tanh with its backward,
 //!   a fused Linear + activation).
 //! - [`chain`]: a chain of fused layers as one candle node with a hand-written backward.
+//!
+//! The trained model, the layer fitting, parts, training and the package share:
+//!
+//! - [`folder`]: the model folder (config, weights, frame, codes as NPY with a JSON index,
+//!   log) as [`TrainedModel`]; which foot a scan is ([`Footedness`]) and how its codes are
+//!   tied ([`Supervision`]);
+//! - [`latents`]: a model's code distribution (`latents.json`: mean, principal directions,
+//!   σ, pose examples), read from the official file or computed from trained codes;
+//! - [`sample`]: a model evaluated on a template at given codes, placed in the template's
+//!   frame or onto a training scan: where the network's input frame is applied.
 
 pub mod chain;
 pub mod config;
+pub mod folder;
 pub mod init;
+pub mod latents;
 pub mod network;
 pub mod onnx;
 pub mod ops;
+pub mod sample;
 
 pub use config::{Activation, Encoding, ModelConfig};
+pub use folder::{
+    Codes, CodesFile, Footedness, NetworkInput, ScanCodes, Supervision, TemplateFrame, TrainedModel,
+};
+pub use latents::{Distribution, Latents, PoseExample};
 pub use network::{Network, Output};
 pub use onnx::{import_onnx, import_onnx_to_dir};
+pub use sample::{CodeSet, Placement};

@@ -29,7 +29,8 @@ use serde::{Deserialize, Serialize};
 use crate::error::{Error, Result};
 use crate::io::NpyArray;
 use crate::mesh::Mesh;
-use crate::train::{Adam, AdamConfig, TrainedModel};
+use crate::model::TrainedModel;
+use crate::train::{Adam, AdamConfig};
 use net::{FeatureNet, Projection, TrainOptions};
 use renders::{Picture, Renders};
 
@@ -977,7 +978,7 @@ pub fn pictures(
     count: usize,
     seed: u64,
 ) -> Result<Vec<NamedPicture>> {
-    let mut mean = model.sample(template, &model.mean_codes()?, &crate::train::Placement::Template)?;
+    let mut mean = model.sample(template, &model.mean_codes()?, &crate::model::Placement::Template)?;
     let labels = parts.vertex_labels();
     mean.colors = Some(
         labels

@@ -17,10 +17,10 @@ use rayon::prelude::*;
 
 use crate::error::Result;
 use crate::mesh::{Mesh, CAP_ATTRIBUTE};
+use crate::model::latents::Distribution;
+use crate::model::{CodeSet, Placement, TrainedModel};
 use crate::render::camera::{random_views, Camera, FIND_DISTANCE};
 use crate::render::raster::{self, Fragments, Light};
-use crate::train::latents::Distribution;
-use crate::train::{CodeSet, Placement, TrainedModel};
 
 /// One picture: planar RGB (3×S×S, background 0), mask (S×S) and template coordinates
 /// (3×S×S in [0, 1]), with its fragments.

@@ -28,18 +28,11 @@ use serde::{Deserialize, Serialize};
 
 use crate::error::{Error, Result};
 use crate::mesh::Mesh;
+pub use crate::mesh::{mirror_y, vertex_mean};
+pub use crate::model::folder::{Footedness, Supervision};
 
 /// The name of the annotation file inside a dataset folder.
 pub use crate::foot3d::ANNOTATIONS;
-
-/// Which foot a scan is of.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
-pub enum Footedness {
-    /// A left foot (the canonical side).
-    Left,
-    /// A right foot: mirrored in y on loading.
-    Right,
-}
 
 /// One entry of the annotation JSON, checked.
 #[derive(Debug, Clone, PartialEq)]
@@ -307,34 +300,6 @@ pub struct Scan {
     pub centre: Vec3,
 }
 
-/// Mirrors a mesh in y and flips its winding (a right foot into a left one), keeping
-/// UVs, normals and masks consistent.
-pub fn mirror_y(mesh: &mut Mesh) {
-    for p in &mut mesh.positions {
-        p.y = -p.y;
-    }
-    if let Some(n) = &mut mesh.normals {
-        for v in n {
-            v.y = -v.y;
-        }
-    }
-    for f in &mut mesh.faces {
-        f.swap(1, 2);
-    }
-    if let Some(uv) = &mut mesh.uvs {
-        for f in &mut uv.faces {
-            f.swap(1, 2);
-        }
-    }
-}
-
-/// The plain mean of the vertex positions (the official centring).
-pub fn vertex_mean(mesh: &Mesh) -> Vec3 {
-    let n = mesh.positions.len().max(1) as f64;
-    let s = mesh.positions.iter().fold(glam::DVec3::ZERO, |a, p| a + p.as_dvec3());
-    (s / n).as_vec3()
-}
-
 /// Loads one entry's mesh into the training frame.
 pub fn load_scan(entry: &Entry) -> Result<Scan> {
     let label = format!("scan {}", entry.name());
@@ -362,29 +327,6 @@ pub fn load_scan(entry: &Entry) -> Result<Scan> {
 /// Loads the meshes of `entries` (in parallel), in order.
 pub fn load_scans(entries: &[Entry]) -> Result<Vec<Scan>> {
     entries.par_iter().map(load_scan).collect()
-}
-
-/// How much the annotations tie codes together (paper §3.5).
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
-#[serde(rename_all = "snake_case")]
-pub enum Supervision {
-    /// (i) Every scan has its own shape, pose and texture code.
-    Unsupervised,
-    /// (ii) Scans of one foot share one shape and one texture code; pose per scan.
-    Identity,
-    /// (iii) As identity, plus the contrastive loss on pose codes with the pose labels.
-    Pose,
-}
-
-impl Supervision {
-    /// `unsupervised`, `identity` or `pose`.
-    pub fn name(self) -> &'static str {
-        match self {
-            Supervision::Unsupervised => "unsupervised",
-            Supervision::Identity => "identity",
-            Supervision::Pose => "pose",
-        }
-    }
 }
 
 /// The rows of the code tables: which code every scan uses, and the key of every row.

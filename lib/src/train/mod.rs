@@ -8,25 +8,25 @@
 //!   samples, stages.
 //! - [`trainer`]: stage 1 (registration), stage 2 (network + codes), stage 3 (codes only,
 //!   also how held-out scans are fitted), checkpoints and resuming.
-//! - [`model_folder`]: the model folder (config, weights, frame, codes as NPY with a JSON index, log).
-//! - [`latents`]: a model's code distribution (`latents.json`: mean, principal directions,
-//!   σ, pose examples), read from the official file or computed from trained codes.
-//! - [`sample`]: a model evaluated on a template at given codes, placed in the template's
-//!   frame or onto a training scan: where the network's input frame is applied.
+//!
+//! The trained model that training writes (its folder, code tables, code distribution and
+//! sampling) is [`crate::model`]'s: fitting, parts and the package read it there without
+//! going through training. Its old paths here (`train::model_folder`, `train::latents`,
+//! `train::sample`) stay as re-exports.
 //! - [`adam`]: Adam over candle variables with its moments in the open, for checkpoints.
 
 pub mod adam;
 pub mod config;
 pub mod dataset;
-pub mod latents;
-pub mod model_folder;
-pub mod sample;
 pub mod trainer;
 
+pub use crate::model::{folder as model_folder, latents, sample};
+
+pub use crate::model::{
+    CodeSet, Codes, CodesFile, Distribution, Latents, NetworkInput, Placement, PoseExample,
+};
+pub use crate::model::{TemplateFrame, TrainedModel};
 pub use adam::{Adam, AdamConfig};
 pub use config::{CodeInit, RegisterSettings, StageSettings, TrainConfig};
 pub use dataset::{Annotations, CodeIndex, Entry, Footedness, Scan, Selection, Supervision};
-pub use latents::{Distribution, Latents, PoseExample};
-pub use model_folder::{Codes, CodesFile, NetworkInput, TemplateFrame, TrainedModel};
-pub use sample::{CodeSet, Placement};
 pub use trainer::{checkpoints, Data, Event, LogRow, Outcome, Plan, Position, Trainer};

@@ -29,12 +29,12 @@ use serde::{Deserialize, Serialize};
 use super::adam::{Adam, AdamConfig};
 use super::config::{CodeInit, TrainConfig};
 use super::dataset::{Annotations, CodeIndex, Scan, Supervision};
-use super::latents::KindPrior;
-use super::model_folder::{Codes, CodesFile, NetworkInput, ScanCodes, Table, TemplateFrame};
 use crate::error::{Error, ErrorKind, Result};
 use crate::geometry::overlap::{self, Role};
 use crate::loss;
 use crate::mesh::Mesh;
+use crate::model::folder::{Codes, CodesFile, NetworkInput, ScanCodes, Table, TemplateFrame};
+use crate::model::latents::KindPrior;
 use crate::model::{init, ModelConfig, Network};
 use crate::register::{self, Convention, Params, RegisterOptions};
 
@@ -361,7 +361,7 @@ pub struct CodePrior {
 
 impl CodePrior {
     /// The prior of `latents` with `weight`.
-    pub fn new(latents: &super::latents::Latents, weight: f64) -> CodePrior {
+    pub fn new(latents: &crate::model::latents::Latents, weight: f64) -> CodePrior {
         let kinds = [
             Some(KindPrior::of(&latents.shape)),
             latents.pose.as_ref().map(KindPrior::of),
@@ -883,12 +883,12 @@ impl Trainer {
         let ix = &self.data.index;
         let (shape, pose, texture) = self.codes()?;
         let pose_row = pose.as_ref().map(|p| p.row(ix.pose_of[i]).to_vec()).unwrap_or_default();
-        let codes = super::sample::CodeSet {
+        let codes = crate::model::sample::CodeSet {
             shape: shape.row(ix.shape_of[i]).to_vec(),
             pose: pose_row,
             texture: texture.row(ix.texture_of[i]).to_vec(),
         };
-        let (d, _) = super::sample::displace(&self.network, &self.data.template.positions, &codes)?;
+        let (d, _) = crate::model::sample::displace(&self.network, &self.data.template.positions, &codes)?;
         let p = self.registrations.as_ref().expect("stage 1 is done")[i];
         let positions = self
             .data
@@ -1069,7 +1069,7 @@ mod tests {
             mesh.colors = None;
         }
         mesh.texture = None;
-        let centre = super::super::dataset::vertex_mean(&mesh);
+        let centre = crate::mesh::vertex_mean(&mesh);
         for p in &mut mesh.positions {
             *p -= centre;
         }
@@ -1093,7 +1093,7 @@ mod tests {
     /// central differences.
     #[test]
     fn the_code_prior_is_the_mean_squared_sigma_coordinate() {
-        use crate::train::latents::{Distribution, Latents};
+        use crate::model::latents::{Distribution, Latents};
         let (c, s) = (0.6f32, 0.8f32);
         let shape = Distribution {
             mean: vec![0.5, -1.0],
@@ -1140,7 +1140,7 @@ mod tests {
         let mut template = crate::shapes::foot(6);
         template.colors = None;
         template.uvs = None;
-        let offset = super::super::dataset::vertex_mean(&template);
+        let offset = crate::mesh::vertex_mean(&template);
         for p in &mut template.positions {
             *p -= offset;
         }

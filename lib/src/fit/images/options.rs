@@ -2,9 +2,9 @@
 //! and result.
 
 use crate::mesh::Mesh;
+use crate::model::CodeSet;
 use crate::register::Params;
 use crate::render::{BlendOptions, Light};
-use crate::train::CodeSet;
 
 /// Where the registration starts.
 #[derive(Debug, Clone, PartialEq)]

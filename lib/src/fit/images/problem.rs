@@ -9,12 +9,12 @@ use super::options::*;
 use super::target::*;
 use crate::error::{Error, Result};
 use crate::mesh::{Mesh, CAP_ATTRIBUTE};
+use crate::model::latents::KindPrior;
 use crate::model::Network;
+use crate::model::{CodeSet, TrainedModel};
 use crate::register::{Adam, Convention, Params};
 use crate::render::raster::rasterize;
 use crate::render::{BlendOptions, Camera, Light, SoftOptions, SoftRasterizer};
-use crate::train::latents::KindPrior;
-use crate::train::{CodeSet, TrainedModel};
 
 /// A start after its probe steps: its loss, where it got to, its optimiser and log.
 pub(super) struct Probed {
@@ -162,7 +162,7 @@ impl<'a> Problem<'a> {
         input_offset: Vec3,
         cameras: &'a [Camera],
         masks: &'a [Mask],
-        latents: Option<&crate::train::latents::Latents>,
+        latents: Option<&crate::model::latents::Latents>,
         options: &ImageFitOptions,
     ) -> Result<Problem<'a>> {
         let c = network.config();
@@ -690,7 +690,7 @@ impl<'a> Problem<'a> {
         mesh.keypoints = template.keypoints.clone();
         mesh.face_attributes = template.face_attributes.clone();
         if self.mirror {
-            crate::train::dataset::mirror_y(&mut mesh);
+            crate::mesh::mirror_y(&mut mesh);
         }
         Ok(mesh)
     }

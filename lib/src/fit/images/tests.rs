@@ -5,13 +5,13 @@ use glam::{DVec3, Vec3};
 
 use super::{options::*, problem::*, target::*};
 use crate::mesh::Mesh;
+use crate::model::latents::KindPrior;
+use crate::model::CodeSet;
 use crate::model::ModelConfig;
 use crate::model::Network;
 use crate::register::Params;
 use crate::render::raster::rasterize;
 use crate::render::{Camera, Light};
-use crate::train::latents::KindPrior;
-use crate::train::CodeSet;
 use candle_nn::VarBuilder;
 
 /// A small f64 network with random weights and larger displacements, so the codes move
@@ -458,7 +458,7 @@ fn a_downsampled_mask_holds_block_fractions_and_crops_the_remainder() {
 
 #[test]
 fn the_code_prior_is_the_mean_squared_sigma() {
-    let d = crate::train::latents::Distribution {
+    let d = crate::model::latents::Distribution {
         mean: vec![1.0, 2.0],
         directions: vec![vec![1.0, 0.0], vec![0.0, 1.0]],
         stddev: vec![0.5, 2.0],

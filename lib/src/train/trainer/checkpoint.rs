@@ -254,7 +254,7 @@ impl Trainer {
             &(serde_json::to_string_pretty(&index).expect("serialises") + "\n"),
         )?;
         let codes = Codes { index, shape, pose, texture, registration };
-        crate::train::latents::Latents::from_codes(&codes).write(&out.join("latents.json"))?;
+        crate::model::latents::Latents::from_codes(&codes).write(&out.join("latents.json"))?;
         crate::io::write_text(&out.join("log.csv"), &log_csv(&self.log))?;
         super::write_curves(out, &self.log)?;
         Ok(())

@@ -23,7 +23,6 @@ use candle_core::Device;
 use glam::Vec3;
 use serde::{Deserialize, Serialize};
 
-use super::dataset::{Footedness, Supervision};
 use super::latents::Latents;
 use crate::error::{Error, Result};
 use crate::io::npy::{read_npy, write_npy, NpyArray};
@@ -31,6 +30,38 @@ use crate::mesh::Mesh;
 use crate::model::{ModelConfig, Network};
 
 use crate::io::atomic::{write_atomic, write_text};
+
+/// Which foot a scan is of.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+pub enum Footedness {
+    /// A left foot (the canonical side).
+    Left,
+    /// A right foot: mirrored in y on loading.
+    Right,
+}
+
+/// How much the annotations tie codes together (paper §3.5).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum Supervision {
+    /// (i) Every scan has its own shape, pose and texture code.
+    Unsupervised,
+    /// (ii) Scans of one foot share one shape and one texture code; pose per scan.
+    Identity,
+    /// (iii) As identity, plus the contrastive loss on pose codes with the pose labels.
+    Pose,
+}
+
+impl Supervision {
+    /// `unsupervised`, `identity` or `pose`.
+    pub fn name(self) -> &'static str {
+        match self {
+            Supervision::Unsupervised => "unsupervised",
+            Supervision::Identity => "identity",
+            Supervision::Pose => "pose",
+        }
+    }
+}
 
 /// In which frame a model's network reads template points.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
@@ -66,7 +97,7 @@ impl TemplateFrame {
     /// The frame of `mesh` (read from `path`) for a network reading points as `input`.
     pub fn of(mesh: &Mesh, path: &Path, input: NetworkInput) -> Self {
         let offset = match input {
-            NetworkInput::Centred => super::dataset::vertex_mean(mesh),
+            NetworkInput::Centred => crate::mesh::vertex_mean(mesh),
             NetworkInput::Raw => Vec3::ZERO,
         };
         let (lo, hi) = mesh.bounds().unwrap_or((Vec3::ZERO, Vec3::ZERO));

@@ -3,14 +3,14 @@
 //! fitted meshes and every tool that turns codes into a mesh.
 //!
 //! A model's network reads template points in the frame its `template.json` states
-//! ([`NetworkInput`](super::model_folder::NetworkInput)): our own training subtracts the training template's vertex mean
+//! ([`NetworkInput`](super::folder::NetworkInput)): our own training subtracts the training template's vertex mean
 //! (`centred`); the official network reads the template's raw coordinates (`raw`).
 
 use glam::Vec3;
 
-use super::dataset::{mirror_y, Footedness};
-use super::model_folder::{ScanCodes, TrainedModel};
+use super::folder::{Footedness, ScanCodes, TrainedModel};
 use crate::error::{Error, Result};
+use crate::mesh::mirror_y;
 use crate::mesh::Mesh;
 use crate::model::Network;
 use crate::register::{Convention, Params};
@@ -157,7 +157,7 @@ impl TrainedModel {
     }
 
     /// The trained codes; fails with a fix when the folder has none (an imported network).
-    pub fn trained_codes(&self) -> Result<&super::model_folder::Codes> {
+    pub fn trained_codes(&self) -> Result<&super::folder::Codes> {
         self.codes.as_ref().ok_or_else(|| {
             Error::invalid_argument("the model has no trained codes (codes.json)")
                 .with_path(&self.dir)
