@@ -64,6 +64,9 @@ mod robustness;
 // Names from files (annotations, mtllib, map_Kd) never reach outside their folders.
 mod security;
 
+// Inputs that are not what they claim: COLMAP names out of the masks' folder.
+mod inputs;
+
 // Output targets: devices, FIFOs and links written into; --force only over a tool's own
 // folder; no output over an input or another output; permissions.
 mod targets;

@@ -1,7 +1,9 @@
 //! Names taken from file content, turned into paths: the one place where a string read
 //! from a file (a dataset's `Foot ID`, `Scan ID`, `OBJ file`, `MTL file`, `PNG file`; an
-//! OBJ's `mtllib`; an MTL's `map_Kd`) becomes part of a path. Datasets and meshes come from
-//! other people, so such a name must never reach outside the folder it is meant to be in.
+//! OBJ's `mtllib`; an MTL's `map_Kd`; a PLY's `TextureFile`; a COLMAP model's image `NAME`,
+//! looked up in the masks' and photos' folders) becomes part of a path. Datasets and
+//! meshes come from other people, so such a name must never reach outside the folder it is
+//! meant to be in.
 //!
 //! Two kinds of name:
 //! - [`Name::Plain`]: one path component (a folder or a file name), as in the Foot3D layout's
@@ -55,21 +57,27 @@ pub fn refusal(name: &str, kind: Name) -> Option<&'static str> {
     }
 }
 
+/// `Ok` when `name` (a `field` read from a file) is safe as a `kind`; otherwise an error
+/// naming the field and the name, the one wording of [`join`]'s refusal. For names checked
+/// where they are read (with the line), before they are joined to a folder.
+pub fn check(name: &str, kind: Name, field: &str) -> Result<()> {
+    let Some(why) = refusal(name, kind) else { return Ok(()) };
+    let expected = match kind {
+        Name::Plain => "a plain name",
+        Name::Relative => "a relative path inside the folder",
+    };
+    Err(Error::invalid_data(format!(
+        "{field} {:?} {why}; it must be {expected}",
+        name.chars().take(200).collect::<String>()
+    ))
+    .with_fix("fix the name in the file; names from files are never followed outside their folder"))
+}
+
 /// `root` joined with `name` (a `field` read from a file) when `name` is safe as a `kind`;
 /// otherwise an error naming the field and the name. Relative names are split on `/` and
 /// `\` alike, so a name written on Windows works here.
 pub fn join(root: &Path, name: &str, kind: Name, field: &str) -> Result<PathBuf> {
-    if let Some(why) = refusal(name, kind) {
-        let expected = match kind {
-            Name::Plain => "a plain name",
-            Name::Relative => "a relative path inside the folder",
-        };
-        return Err(Error::invalid_data(format!(
-            "{field} {:?} {why}; it must be {expected}",
-            name.chars().take(200).collect::<String>()
-        ))
-        .with_fix("fix the name in the file; names from files are never followed outside their folder"));
-    }
+    check(name, kind, field)?;
     let mut path = root.to_path_buf();
     for part in name.split(['/', '\\']).filter(|p| !p.is_empty() && *p != ".") {
         path.push(part);

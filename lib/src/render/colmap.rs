@@ -206,6 +206,9 @@ fn parse_images(text: &str, path: &Path) -> Result<Vec<Pose>> {
         let camera: u32 =
             f[8].parse().map_err(|_| at(Error::parse(format!("camera id '{}' is not a number", f[8]))))?;
         let name = f[9..].join(" ");
+        // A name from the file: it is looked up in the masks' and photos' folders, so it
+        // must stay inside them (COLMAP names images by their path below its image folder).
+        crate::io::names::check(&name, crate::io::names::Name::Relative, "the image NAME").map_err(at)?;
         let q = DQuat::from_xyzw(v[1], v[2], v[3], v[0]);
         let len = q.length();
         if !(len > 0.5 && len < 2.0) {
@@ -353,8 +356,13 @@ pub fn to_colmap(cameras: &[Camera], names: &[String]) -> Result<(String, String
 /// The file beside image `name` in `dir`: COLMAP's mask convention `dir/NAME.png` first,
 /// then `dir/NAME` with its extension replaced by `.png`, then `dir/NAME` itself.
 pub fn file_for(dir: &Path, name: &str) -> Result<std::path::PathBuf> {
-    let plain = dir.join(name);
-    let candidates = [dir.join(format!("{name}.png")), plain.with_extension("png"), plain];
+    use crate::io::names::{join, Name};
+    let plain = join(dir, name, Name::Relative, "the image NAME")?;
+    let candidates = [
+        join(dir, &format!("{name}.png"), Name::Relative, "the image NAME")?,
+        plain.with_extension("png"),
+        plain,
+    ];
     for c in &candidates {
         if c.is_file() {
             return Ok(c.clone());
@@ -532,8 +540,8 @@ mod tests {
 
     /// What is refused, each with its line and fix: lens distortion (the undistorter named),
     /// a fisheye model, an unknown model, a wrong parameter count, non-square pixels, a
-    /// missing camera, a bad quaternion, missing files; a radial model with zero distortion
-    /// and images with empty point lines are taken.
+    /// missing camera, a bad quaternion, an image NAME outside its folder, missing files; a
+    /// radial model with zero distortion and images with empty point lines are taken.
     #[test]
     fn bad_models_are_refused_with_the_fix() {
         let dir = tempfile::tempdir().unwrap();
@@ -553,6 +561,9 @@ mod tests {
             ("2 PINHOLE 100 80 90 90 50 40\n", img, "camera 1, which cameras.txt does not have"),
             ("1 PINHOLE 100 80 90 90 50 40\n", "1 0 0 0 0 0 0 0.5 1 a.jpg\n\n", "quaternion"),
             ("1 PINHOLE 0 80 90 90 50 40\n", img, "image size"),
+            // Names are looked up in the masks' folder: never outside it.
+            ("1 PINHOLE 100 80 90 90 50 40\n", "1 1 0 0 0 0 0 0.5 1 /abs/secret.png\n\n", "absolute path"),
+            ("1 PINHOLE 100 80 90 90 50 40\n", "1 1 0 0 0 0 0 0.5 1 ../../../../private/secret\n\n", "'..'"),
         ] {
             let e = case(cameras, images).unwrap_err();
             assert!(e.contains(want), "'{want}' not in '{e}'");
