@@ -1,10 +1,13 @@
 //! Inputs that are not what they claim to be, through the binaries: COLMAP image names that
-//! climb out of the masks' folder. Each is refused with exit 1 and one line on stderr that
-//! starts with the tool's name and names what is wrong; nothing is written.
+//! climb out of the masks' folder, an MTL or a texture that is a FIFO, a device or a folder.
+//! Each is refused with exit 1 and one line on stderr that starts with the tool's name and
+//! names what is wrong; nothing is written, nothing hangs.
 
-use crate::util::{bin, run, tempdir};
+use crate::util::{bin, run, run_guarded, tempdir};
 use std::fs;
-use std::process::Output;
+use std::path::{Path, PathBuf};
+use std::process::{Command, Output};
+use std::time::Duration;
 
 fn stderr(o: &Output) -> String {
     String::from_utf8_lossy(&o.stderr).into_owned()
@@ -22,6 +25,27 @@ fn refused(o: &Output, code: i32, tool: &str, needles: &[&str], what: &str) {
     }
 }
 
+fn mkfifo(path: &Path) {
+    let o = run(Command::new("mkfifo").arg(path));
+    assert!(o.status.success(), "mkfifo {}: {}", path.display(), stderr(&o));
+}
+
+/// Every file under `root`, relative, sorted.
+fn files(root: &Path) -> Vec<PathBuf> {
+    let mut out = Vec::new();
+    let mut stack = vec![root.to_path_buf()];
+    while let Some(d) = stack.pop() {
+        for e in fs::read_dir(&d).unwrap().filter_map(|e| e.ok()) {
+            if e.file_type().unwrap().is_dir() {
+                stack.push(e.path());
+            } else {
+                out.push(e.path().strip_prefix(root).unwrap().to_path_buf());
+            }
+        }
+    }
+    out.sort();
+    out
+}
 
 /// A COLMAP image `NAME` is looked up in the masks' (and photos') folder: an absolute or
 /// climbing one is refused with its line, before anything is read or written; one that
@@ -67,5 +91,77 @@ fn colmap_image_names_never_leave_the_masks_folder() {
     let o = colmap();
     assert!(o.status.success(), "{}", stderr(&o));
     assert!(out.join("masks/000.png").is_file());
+}
+
+/// A file named inside a mesh — an OBJ's `mtllib`, an MTL's `map_Kd`, a PLY's
+/// `TextureFile` — that is a FIFO, a device or a folder is refused (strict or lenient) and
+/// never opened: opening a FIFO waited for a writer for ever in find-info and find-render.
+#[test]
+fn a_named_material_or_texture_that_is_not_a_regular_file_is_refused_not_opened() {
+    let dir = tempdir();
+    let base = dir.path();
+    let obj = |mtllib: &str| {
+        format!(
+            "mtllib {mtllib}\nv 0 0 0\nv 0.1 0 0\nv 0 0.1 0\nv 0 0 0.1\nvt 0 0\nvt 1 0\nvt 0 1\nusemtl m\n\
+             f 1/1 3/3 2/2\nf 1/1 2/2 4/3\nf 1/1 4/3 3/2\nf 2/1 3/2 4/3\n"
+        )
+    };
+    mkfifo(&base.join("pipe.mtl"));
+    mkfifo(&base.join("pipe.png"));
+    fs::create_dir(base.join("folder.mtl")).unwrap();
+    std::os::unix::fs::symlink("/dev/zero", base.join("zero.mtl")).unwrap();
+    fs::write(base.join("m.mtl"), "newmtl m\nmap_Kd pipe.png\n").unwrap();
+    // A PLY whose TextureFile names a FIFO: a textured mesh written as PLY, its PNG replaced.
+    image::RgbImage::from_pixel(4, 4, image::Rgb([200, 10, 10])).save(base.join("skin.png")).unwrap();
+    fs::write(base.join("skin.mtl"), "newmtl m\nmap_Kd skin.png\n").unwrap();
+    fs::write(base.join("skin.obj"), obj("skin.mtl")).unwrap();
+    let textured = find::io::read_mesh(&base.join("skin.obj")).unwrap();
+    assert!(textured.texture.is_some());
+    let ply_dir = base.join("ply");
+    fs::create_dir(&ply_dir).unwrap();
+    find::io::write_mesh(&ply_dir.join("t.ply"), &textured).unwrap();
+    fs::remove_file(ply_dir.join("t.png")).unwrap();
+    mkfifo(&ply_dir.join("t.png"));
+
+    // (the mesh, the file that names it, the field, what it is)
+    let mut cases: Vec<(PathBuf, &str, &str, &str)> = Vec::new();
+    for (mtllib, kind) in
+        [("pipe.mtl", "a FIFO"), ("folder.mtl", "a folder"), ("zero.mtl", "a character device")]
+    {
+        let p = base.join(format!("with-{mtllib}.obj"));
+        fs::write(&p, obj(mtllib)).unwrap();
+        cases.push((p, "with-", "mtllib", kind));
+    }
+    let p = base.join("with-map-kd.obj");
+    fs::write(&p, obj("m.mtl")).unwrap();
+    cases.push((p, "m.mtl", "map_Kd", "a FIFO"));
+    cases.push((ply_dir.join("t.ply"), "t.ply", "TextureFile", "a FIFO"));
+
+    let out = base.join("out");
+    fs::create_dir(&out).unwrap();
+    for (input, namer, field, kind) in &cases {
+        let name = input.file_name().unwrap().to_str().unwrap();
+        for strict in [false, true] {
+            let guard = Duration::from_secs(30);
+            let mut info = bin("find-info");
+            info.arg(input);
+            let mut render = bin("find-render");
+            render.arg(input).args(["--views", "1", "--size", "32"]).arg("-o").arg(out.join("v.png"));
+            for (tool, cmd) in [("find-info", &mut info), ("find-render", &mut render)] {
+                if strict {
+                    cmd.env("FIND_STRICT", "1");
+                } else {
+                    cmd.env_remove("FIND_STRICT");
+                }
+                let o = run_guarded(cmd, guard);
+                let what = format!("{tool} {name} (strict: {strict})");
+                refused(&o, 1, tool, &[namer, field, kind, "not a regular file"], &what);
+            }
+        }
+    }
+    assert!(files(&out).is_empty(), "{:?}", files(&out));
+    // The FIFOs are still FIFOs (nothing replaced them).
+    use std::os::unix::fs::FileTypeExt;
+    assert!(fs::metadata(base.join("pipe.png")).unwrap().file_type().is_fifo());
 }
 

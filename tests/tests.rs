@@ -64,7 +64,8 @@ mod robustness;
 // Names from files (annotations, mtllib, map_Kd) never reach outside their folders.
 mod security;
 
-// Inputs that are not what they claim: COLMAP names out of the masks' folder.
+// Inputs that are not what they claim: COLMAP names out of the masks' folder, a FIFO or
+// device named as an MTL or texture.
 mod inputs;
 
 // Output targets: devices, FIFOs and links written into; --force only over a tool's own

@@ -85,6 +85,52 @@ pub fn join(root: &Path, name: &str, kind: Name, field: &str) -> Result<PathBuf>
     Ok(path)
 }
 
+/// Checks, before it is opened, that `path` — a file named by a `field` inside another
+/// file (an MTL, a texture) — is a regular file, links followed: opening a FIFO waits for
+/// a writer that may never come, and a device (`/dev/zero`) or a folder is no material or
+/// image. A path that does not exist passes (opening it says so, and a lenient read drops
+/// what it held); anything else that is there is refused. The error names the field and
+/// the path; the caller adds the file that named it.
+pub fn ensure_regular(path: &Path, field: &str) -> Result<()> {
+    let Ok(meta) = std::fs::metadata(path) else { return Ok(()) };
+    if meta.is_file() {
+        return Ok(());
+    }
+    Err(Error::invalid_data(format!(
+        "{} (named by {field}) is {}, not a regular file",
+        path.display(),
+        file_kind(&meta.file_type())
+    ))
+    .with_fix("name a regular file; files named inside a file are never read from FIFOs, devices or folders"))
+}
+
+/// What a file type is, in words: `a folder`, `a FIFO`, `a character device`, ….
+pub fn file_kind(t: &std::fs::FileType) -> &'static str {
+    #[cfg(unix)]
+    {
+        use std::os::unix::fs::FileTypeExt;
+        if t.is_fifo() {
+            return "a FIFO";
+        }
+        if t.is_char_device() {
+            return "a character device";
+        }
+        if t.is_block_device() {
+            return "a block device";
+        }
+        if t.is_socket() {
+            return "a socket";
+        }
+    }
+    if t.is_dir() {
+        "a folder"
+    } else if t.is_file() {
+        "a regular file"
+    } else {
+        "not a regular file"
+    }
+}
+
 /// Checks that `path`'s parent folder, resolved (symlinks followed), lies under `root`,
 /// resolved. Call it after the folders are created and before writing or renaming into
 /// `path`.

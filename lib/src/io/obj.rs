@@ -583,6 +583,7 @@ fn load_texture(folder: &Path, mtllibs: &[(String, usize)], used: &[String]) -> 
             // A name from the file: never followed outside the OBJ's folder.
             let mtl_path = crate::io::names::join(folder, name, crate::io::names::Name::Relative, "mtllib")
                 .map_err(|e| e.at("mtllib"))?;
+            crate::io::names::ensure_regular(&mtl_path, "mtllib")?;
             let file = std::fs::File::open(&mtl_path).map_err(|e| {
                 Error::io(e)
                     .with_path(&mtl_path)
@@ -624,7 +625,12 @@ fn load_texture(folder: &Path, mtllibs: &[(String, usize)], used: &[String]) -> 
             }
         }
     };
-    let Some(tex_path) = candidates.iter().find(|p| p.is_file()) else {
+    // The first that is there; a FIFO, device or folder is refused, never opened.
+    let found = candidates.iter().find(|p| std::fs::metadata(p).is_ok());
+    if let Some(p) = found {
+        crate::io::names::ensure_regular(p, "map_Kd").map_err(|e| e.with_path(mtl_path))?;
+    }
+    let Some(tex_path) = found else {
         let looked = match candidates.first() {
             Some(c) => format!("looked for {}", c.display()),
             None => "no file name to look for".into(),
@@ -648,6 +654,7 @@ fn load_texture(folder: &Path, mtllibs: &[(String, usize)], used: &[String]) -> 
 
 /// Reads a texture image (PNG or JPEG) as RGB.
 pub(crate) fn read_texture_image(path: &Path) -> Result<Texture> {
+    crate::io::names::ensure_regular(path, "the mesh as its texture")?;
     if !path.is_file() {
         return Err(Error::new(crate::error::ErrorKind::Io, "the texture image is missing").with_path(path));
     }

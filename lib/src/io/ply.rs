@@ -66,8 +66,12 @@ pub fn read_ply_with(path: &Path, lenient: bool) -> Result<(Mesh, Vec<super::War
             Some(d) if !d.as_os_str().is_empty() => d,
             _ => Path::new("."),
         };
-        let read = crate::io::names::join(folder, &name, crate::io::names::Name::Relative, "TextureFile")
-            .and_then(|p| super::obj::read_texture_image(&p));
+        let texture = crate::io::names::join(folder, &name, crate::io::names::Name::Relative, "TextureFile");
+        // A FIFO, device or folder is refused even by a lenient read (never opened).
+        if let Ok(p) = &texture {
+            crate::io::names::ensure_regular(p, "TextureFile").map_err(|e| e.at("header").with_path(path))?;
+        }
+        let read = texture.and_then(|p| super::obj::read_texture_image(&p));
         match read {
             Ok(t) => mesh.texture = Some(t),
             // A missing texture file: the geometry is whole, the texture goes.
