@@ -256,9 +256,11 @@ pub fn vertex_faces(mesh: &Mesh) -> (Vec<u32>, Vec<u32>) {
 /// greedily, so loops through bow-tie vertices may be split differently from another
 /// tool's choice; counts and lengths still add up.
 pub fn boundary_loops(mesh: &Mesh) -> Vec<Vec<u32>> {
-    // Outgoing half-edges a→b of every vertex a (CSR): a half-edge is on the boundary when
-    // b's list (a handful of entries) has no b→a. Two counting passes and short scans, where
-    // one sort and a binary search over all 3F half-edges cost 10 ms at 100K faces.
+    // Outgoing half-edges a→b of every vertex a (CSR), each vertex's list sorted: a
+    // half-edge is on the boundary when b's list has no b→a, a binary search. Two counting
+    // passes and short sorts (where one sort over all 3F half-edges costs 10 ms at 100K
+    // faces); a vertex of degree d costs d log d, not d² (one polygon of a million corners,
+    // fanned, has one vertex in every face).
     let nv = mesh.faces.iter().flatten().max().map_or(0, |&m| m as usize + 1);
     let start = corner_offsets(&mesh.faces, nv);
     let mut fill = start[..nv].to_vec();
@@ -271,6 +273,9 @@ pub fn boundary_loops(mesh: &Mesh) -> Vec<Vec<u32>> {
         }
     }
     drop(fill);
+    for v in 0..nv {
+        out[start[v] as usize..start[v + 1] as usize].sort_unstable();
+    }
     let outgoing = |v: usize| &out[start[v] as usize..start[v + 1] as usize];
     // The boundary half-edges leaving each vertex, in ascending order of their ends (a
     // repeated half-edge counts once per copy).
@@ -280,11 +285,12 @@ pub fn boundary_loops(mesh: &Mesh) -> Vec<Vec<u32>> {
         let from = next.len();
         first[a] = from as u32;
         for &b in outgoing(a) {
-            if b as usize != a && !outgoing(b as usize).contains(&(a as u32)) {
+            if b as usize != a && outgoing(b as usize).binary_search(&(a as u32)).is_err() {
                 next.push(b);
             }
         }
-        next[from..].sort_unstable();
+        // In ascending order already: `outgoing(a)` is sorted.
+        debug_assert!(next[from..].is_sorted());
     }
     first[nv] = next.len() as u32;
     // Each vertex's list is used from its end, as a stack.
@@ -375,6 +381,28 @@ mod tests {
         assert_eq!(loops, boundary_loops_by_sorting(&scan));
         assert!(checked > 10, "{checked} loops compared");
         assert!(boundary_loops(&Mesh::new(Vec::new(), Vec::new())).is_empty());
+    }
+
+    /// One polygon of 200,000 corners, fanned from its first corner as a reader
+    /// triangulates an OBJ `f` line: that corner is in every face. Its one loop is the rim
+    /// in order (quadratic in that corner's degree before, minutes; now a blink).
+    #[test]
+    fn a_fanned_polygon_of_200k_corners_has_its_rim_as_one_loop() {
+        let n = 200_000u32;
+        let positions = (0..n)
+            .map(|i| {
+                let a = i as f32 / n as f32 * std::f32::consts::TAU;
+                Vec3::new(a.cos(), a.sin(), 0.0)
+            })
+            .collect();
+        let faces = (1..n - 1).map(|i| [0, i, i + 1]).collect();
+        let m = Mesh::new(positions, faces);
+        let loops = boundary_loops(&m);
+        assert_eq!(loops.len(), 1);
+        assert!(loops[0].iter().copied().eq(0..n), "the rim, in order");
+        let t = Topology::of(&m);
+        assert_eq!((t.boundary_edges, t.component_count, t.misoriented_edges), (n as usize, 1, 0));
+        assert!(t.is_manifold() && t.boundary_loops == loops);
     }
 
     fn grid(n: usize) -> Mesh {
