@@ -1,7 +1,8 @@
 //! Inputs that are not what they claim to be, through the binaries: COLMAP image names that
-//! climb out of the masks' folder, an MTL or a texture that is a FIFO, a device or a folder.
-//! Each is refused with exit 1 and one line on stderr that starts with the tool's name and
-//! names what is wrong; nothing is written, nothing hangs.
+//! climb out of the masks' folder, an MTL or a texture that is a FIFO, a device or a folder,
+//! `/dev/zero` and `/dev/urandom` as a mesh (a path, a link, stdin). Each is refused with
+//! exit 1 and one line on stderr that starts with the tool's name and names what is wrong;
+//! nothing is written, nothing hangs.
 
 use crate::util::{bin, run, run_guarded, tempdir};
 use std::fs;
@@ -45,6 +46,19 @@ fn files(root: &Path) -> Vec<PathBuf> {
     }
     out.sort();
     out
+}
+
+/// `tool args` under a 4 GiB address-space limit (so a regression fails rather than eats
+/// the machine's memory), stdin from `stdin`, guarded against hangs.
+fn limited(tool: &str, args: &[&str], stdin: Option<&Path>) -> Output {
+    let exe = bin(tool).get_program().to_owned();
+    let mut cmd = Command::new("sh");
+    cmd.arg("-c").arg(format!("ulimit -v {}; exec \"$0\" \"$@\"", 4u64 << 20)).arg(&exe).args(args);
+    cmd.env_remove("FIND_STRICT").env_remove("RUST_BACKTRACE");
+    if let Some(s) = stdin {
+        cmd.stdin(fs::File::open(s).unwrap());
+    }
+    run_guarded(&mut cmd, Duration::from_secs(60))
 }
 
 /// A COLMAP image `NAME` is looked up in the masks' (and photos') folder: an absolute or
@@ -163,5 +177,48 @@ fn a_named_material_or_texture_that_is_not_a_regular_file_is_refused_not_opened(
     // The FIFOs are still FIFOs (nothing replaced them).
     use std::os::unix::fs::FileTypeExt;
     assert!(fs::metadata(base.join("pipe.png")).unwrap().file_type().is_fifo());
+}
+
+/// `/dev/zero` and `/dev/urandom` as a mesh — named with --format, through a link with a
+/// mesh extension, or on stdin — are refused after the first chunk (a NUL in a text mesh, a
+/// PLY that does not begin with `ply`, a binary STL longer than its triangle count), where
+/// they were read until memory ran out.
+#[test]
+fn dev_zero_and_urandom_as_a_mesh_are_refused_early() {
+    let dir = tempdir();
+    let base = dir.path();
+    for dev in ["/dev/zero", "/dev/urandom"] {
+        for format in ["obj", "ply", "stl"] {
+            let o = limited("find-info", &[dev, "--format", format], None);
+            refused(&o, 1, "find-info", &[dev], &format!("{dev} --format {format}"));
+            let o = limited("find-info", &["-", "--format", format], Some(Path::new(dev)));
+            refused(&o, 1, "find-info", &["<stdin>"], &format!("< {dev} --format {format}"));
+            let link = base.join(format!("{}.{format}", &dev[5..]));
+            if !link.exists() {
+                std::os::unix::fs::symlink(dev, &link).unwrap();
+            }
+            let shown = link.display().to_string();
+            let o = limited("find-info", &[&shown], None);
+            refused(&o, 1, "find-info", &[&shown], &shown);
+        }
+    }
+    // What each says, on /dev/zero.
+    let o = limited("find-info", &["-", "--format", "obj"], Some(Path::new("/dev/zero")));
+    refused(&o, 1, "find-info", &["<stdin>", "line 1", "NUL", "not text"], "obj");
+    let o = limited("find-info", &["/dev/zero", "--format", "ply"], None);
+    refused(&o, 1, "find-info", &["does not begin with 'ply'"], "ply");
+    let o = limited("find-info", &["/dev/zero", "--format", "stl"], None);
+    refused(&o, 1, "find-info", &["declaring 0 triangles must be 84 bytes"], "stl");
+    // A tool that writes writes nothing.
+    let out = base.join("out");
+    fs::create_dir(&out).unwrap();
+    let target = out.join("r.ply").display().to_string();
+    let o = limited(
+        "find-template-resample",
+        &["-", "--format", "obj", "-o", &target, "--faces", "100"],
+        Some(Path::new("/dev/zero")),
+    );
+    refused(&o, 1, "find-template-resample", &["<stdin>", "NUL"], "resample");
+    assert!(files(&out).is_empty(), "{:?}", files(&out));
 }
 

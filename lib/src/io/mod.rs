@@ -12,6 +12,7 @@
 
 pub mod atomic;
 pub mod folder;
+pub mod input;
 pub mod keypoints;
 pub mod names;
 pub mod npy;
@@ -122,13 +123,27 @@ pub fn read_mesh_from_lenient(
     format: MeshFormat,
     name: &Path,
 ) -> Result<(Mesh, Vec<Warning>)> {
-    let mut bytes = Vec::new();
-    reader.read_to_end(&mut bytes).map_err(|e| Error::io(e).with_path(name))?;
+    let bytes = input::read_stream(reader, format).map_err(|e| e.with_path(name))?;
+    parse_mesh(&bytes, format, true, name)
+}
+
+/// Reads the mesh file at `path` in `format`, whatever its extension (an OBJ so read has no
+/// folder for an MTL, as from a stream), lenient with attributes when `lenient`. A regular
+/// file is read whole, anything else (a FIFO, a device) as a bounded stream
+/// ([`input::read_file`]).
+pub fn read_mesh_as(path: &Path, format: MeshFormat, lenient: bool) -> Result<(Mesh, Vec<Warning>)> {
+    let bytes = input::read_file(path, format)?;
+    parse_mesh(&bytes, format, lenient, path)
+}
+
+/// A mesh in `format` from its bytes, validated; `name` is used in error messages.
+fn parse_mesh(bytes: &[u8], format: MeshFormat, lenient: bool, name: &Path) -> Result<(Mesh, Vec<Warning>)> {
     let (mesh, warnings) = match format {
-        MeshFormat::Obj => obj::parse_obj_with(&bytes, None, true).map_err(|e| e.with_path(name))?,
-        MeshFormat::Ply => ply::parse_ply_with(&bytes, true).map_err(|e| e.with_path(name))?,
-        MeshFormat::Stl => (stl::read_stl_from(&mut &bytes[..]).map_err(|e| e.with_path(name))?, Vec::new()),
-    };
+        MeshFormat::Obj => obj::parse_obj_with(bytes, None, lenient),
+        MeshFormat::Ply => ply::parse_ply_with(bytes, lenient),
+        MeshFormat::Stl => stl::parse_stl(bytes).map(|m| (m, Vec::new())),
+    }
+    .map_err(|e| e.with_path(name))?;
     mesh.validate().map_err(|e| e.with_path(name))?;
     Ok((mesh, warnings))
 }
@@ -147,15 +162,11 @@ pub fn read_mesh(path: &Path) -> Result<Mesh> {
 }
 
 /// Reads a mesh from a stream in `format`; `name` is used in error messages. An OBJ read
-/// from a stream has no folder to find an MTL in, so it loads without texture.
+/// from a stream has no folder to find an MTL in, so it loads without texture. At most
+/// [`input::STREAM_LIMIT`] bytes are read, checked as they come ([`input::read_stream`]).
 pub fn read_mesh_from(reader: &mut dyn BufRead, format: MeshFormat, name: &Path) -> Result<Mesh> {
-    let mesh = match format {
-        MeshFormat::Obj => obj::read_obj_from(reader, None).map_err(|e| e.with_path(name))?,
-        MeshFormat::Ply => ply::read_ply_from(reader).map_err(|e| e.with_path(name))?,
-        MeshFormat::Stl => stl::read_stl_from(reader).map_err(|e| e.with_path(name))?,
-    };
-    mesh.validate().map_err(|e| e.with_path(name))?;
-    Ok(mesh)
+    let bytes = input::read_stream(reader, format).map_err(|e| e.with_path(name))?;
+    parse_mesh(&bytes, format, false, name).map(|(m, _)| m)
 }
 
 /// Writes a mesh to a file, choosing the format from its extension. PLY is written as

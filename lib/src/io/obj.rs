@@ -67,7 +67,7 @@ pub fn read_obj(path: &Path) -> Result<Mesh> {
 
 /// [`read_obj`], lenient with attributes when `lenient` (see `io::read_mesh_lenient`).
 pub fn read_obj_with(path: &Path, lenient: bool) -> Result<(Mesh, Vec<Warning>)> {
-    let bytes = std::fs::read(path).map_err(|e| Error::io(e).with_path(path))?;
+    let bytes = super::input::read_file(path, super::MeshFormat::Obj)?;
     let folder = match path.parent() {
         Some(p) if !p.as_os_str().is_empty() => p.to_path_buf(),
         _ => PathBuf::from("."),
@@ -77,8 +77,7 @@ pub fn read_obj_with(path: &Path, lenient: bool) -> Result<(Mesh, Vec<Warning>)>
 
 /// Reads OBJ text from a stream; `folder` is where an `mtllib` would be looked for (`None`: ignored).
 pub fn read_obj_from(reader: &mut dyn BufRead, folder: Option<&Path>) -> Result<Mesh> {
-    let mut bytes = Vec::new();
-    reader.read_to_end(&mut bytes)?;
+    let bytes = super::input::read_stream(reader, super::MeshFormat::Obj)?;
     parse_obj(&bytes, folder)
 }
 

@@ -59,7 +59,7 @@ pub fn read_ply(path: &Path) -> Result<Mesh> {
 /// [`read_ply`], lenient when `lenient`: values past the end of an ASCII record (MeshLab
 /// writes some) are skipped with a warning instead of failing the file.
 pub fn read_ply_with(path: &Path, lenient: bool) -> Result<(Mesh, Vec<super::Warning>)> {
-    let bytes = std::fs::read(path).map_err(|e| Error::io(e).with_path(path))?;
+    let bytes = super::input::read_file(path, super::MeshFormat::Ply)?;
     let (mut mesh, mut warnings) = parse_ply_with(&bytes, lenient).map_err(|e| e.with_path(path))?;
     if let (Some(name), Some(_)) = (texture_file(&bytes), &mesh.uvs) {
         let folder = match path.parent() {
@@ -106,8 +106,7 @@ fn texture_file(bytes: &[u8]) -> Option<String> {
 
 /// Reads PLY from a stream.
 pub fn read_ply_from(reader: &mut dyn BufRead) -> Result<Mesh> {
-    let mut bytes = Vec::new();
-    reader.read_to_end(&mut bytes)?;
+    let bytes = super::input::read_stream(reader, super::MeshFormat::Ply)?;
     parse_ply(&bytes)
 }
 

@@ -37,14 +37,13 @@ use crate::mesh::Mesh;
 
 /// Reads an STL file.
 pub fn read_stl(path: &Path) -> Result<Mesh> {
-    let bytes = std::fs::read(path).map_err(|e| Error::io(e).with_path(path))?;
+    let bytes = super::input::read_file(path, super::MeshFormat::Stl)?;
     parse_stl(&bytes).map_err(|e| e.with_path(path))
 }
 
 /// Reads STL from a stream (the whole stream is read).
 pub fn read_stl_from(reader: &mut dyn BufRead) -> Result<Mesh> {
-    let mut bytes = Vec::new();
-    reader.read_to_end(&mut bytes).map_err(Error::io)?;
+    let bytes = super::input::read_stream(reader, super::MeshFormat::Stl)?;
     parse_stl(&bytes)
 }
 

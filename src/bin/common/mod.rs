@@ -4,11 +4,11 @@
 
 #![allow(dead_code)]
 
-use anyhow::{Context, Result};
+use anyhow::Result;
 use find::io::{self, MeshFormat};
 use find::Mesh;
 use indicatif::{ProgressBar, ProgressDrawTarget, ProgressStyle};
-use std::io::{BufReader, BufWriter, IsTerminal, Read, Write};
+use std::io::{BufWriter, IsTerminal, Write};
 use std::path::{Path, PathBuf};
 use std::process::ExitCode;
 
@@ -430,13 +430,10 @@ pub fn read_mesh(path: &Path, format: Option<MeshFormat>) -> Result<Mesh> {
         };
     let (mesh, warnings) = if is_stdio(path) {
         let fmt = mesh_format(path, format)?;
-        let mut buf = Vec::new();
-        std::io::stdin().lock().read_to_end(&mut buf).context("reading stdin")?;
-        read(&mut BufReader::new(&buf[..]), fmt, Path::new("<stdin>"))?
+        read(&mut std::io::stdin().lock(), fmt, Path::new("<stdin>"))?
     } else if let Some(fmt) = format {
         // An explicit format overrides the extension (and an OBJ so read has no folder for an MTL).
-        let file = std::fs::File::open(path).map_err(|e| find::Error::io(e).with_path(path))?;
-        read(&mut BufReader::new(file), fmt, path)?
+        io::read_mesh_as(path, fmt, !strict)?
     } else if strict {
         (io::read_mesh(path)?, Vec::new())
     } else {
