@@ -1,8 +1,8 @@
 //! Inputs that are not what they claim to be, through the binaries: COLMAP image names that
 //! climb out of the masks' folder, an MTL or a texture that is a FIFO, a device or a folder,
-//! `/dev/zero` and `/dev/urandom` as a mesh (a path, a link, stdin). Each is refused with
-//! exit 1 and one line on stderr that starts with the tool's name and names what is wrong;
-//! nothing is written, nothing hangs.
+//! `/dev/zero` and `/dev/urandom` as a mesh (a path, a link, stdin), and count flags past
+//! their bound. Each is refused with exit 1 (2 for a flag) and one line on stderr that
+//! starts with the tool's name and names what is wrong; nothing is written, nothing hangs.
 
 use crate::util::{bin, run, run_guarded, tempdir};
 use std::fs;
@@ -222,3 +222,133 @@ fn dev_zero_and_urandom_as_a_mesh_are_refused_early() {
     assert!(files(&out).is_empty(), "{:?}", files(&out));
 }
 
+/// Count flags past their bound exit 2 naming the flag and the bound, before any file is
+/// read (`--steps 18446744073709551615` ran 99 steps in find-fit and never ended in
+/// find-register); each flag's --help says the bound.
+#[test]
+fn count_flags_past_their_bound_are_usage_errors() {
+    let dir = tempdir();
+    let d = dir.path();
+    let (m, t, s, o) = (d.join("model"), d.join("t.ply"), d.join("s.ply"), d.join("out"));
+    let huge = "18446744073709551615";
+    let p = |x: &Path| x.display().to_string();
+    let (m, t, s, o) = (p(&m), p(&t), p(&s), p(&o));
+    let cases: Vec<(&str, Vec<&str>, &str, &str)> = vec![
+        (
+            "find-fit",
+            vec!["scan", "--model", &m, "--template", &t, "--scan", &s, "-o", &o],
+            "--steps",
+            "10,000,000",
+        ),
+        (
+            "find-fit",
+            vec!["scan", "--model", &m, "--template", &t, "--scan", &s, "-o", &o],
+            "--register-steps",
+            "10,000,000",
+        ),
+        (
+            "find-fit",
+            vec!["scan", "--model", &m, "--template", &t, "--scan", &s, "-o", &o],
+            "--samples",
+            "10,000,000",
+        ),
+        (
+            "find-fit",
+            vec!["scan", "--model", &m, "--template", &t, "--scan", &s, "-o", &o],
+            "--pca-iterations",
+            "10,000,000",
+        ),
+        (
+            "find-fit",
+            vec!["images", "--model", &m, "--template", &t, "--cameras", &s, "--masks", &o, "-o", &o],
+            "--steps",
+            "10,000,000",
+        ),
+        (
+            "find-fit",
+            vec!["images", "--model", &m, "--template", &t, "--cameras", &s, "--masks", &o, "-o", &o],
+            "--register-steps",
+            "10,000,000",
+        ),
+        (
+            "find-fit",
+            vec!["images", "--model", &m, "--template", &t, "--cameras", &s, "--masks", &o, "-o", &o],
+            "--starts",
+            "1,000",
+        ),
+        ("find-register", vec!["--template", &t, "--scan", &s, "-o", &o], "--steps", "10,000,000"),
+        ("find-register", vec!["--template", &t, "--scan", &s, "-o", &o], "--init-steps", "10,000,000"),
+        ("find-register", vec!["--template", &t, "--scan", &s, "-o", &o], "--init-candidates", "1,000"),
+        ("find-register", vec!["--template", &t, "--scan", &s, "-o", &o], "--samples", "10,000,000"),
+        ("find-register", vec!["--template", &t, "--scan", &s, "-o", &o], "--warmup-samples", "10,000,000"),
+        ("find-train", vec!["train", "--data", &m, "--template", &t, "-o", &o], "--steps", "10,000,000"),
+        (
+            "find-train",
+            vec!["train", "--data", &m, "--template", &t, "-o", &o],
+            "--register-steps",
+            "10,000,000",
+        ),
+        (
+            "find-train",
+            vec!["train", "--data", &m, "--template", &t, "-o", &o],
+            "--refine-steps",
+            "10,000,000",
+        ),
+        ("find-train", vec!["train", "--data", &m, "--template", &t, "-o", &o], "--samples", "10,000,000"),
+        (
+            "find-train",
+            vec!["fit", "--model", &m, "--data", &m, "--template", &t, "-o", &o],
+            "--steps",
+            "10,000,000",
+        ),
+        (
+            "find-train",
+            vec!["pca", "--data", &m, "--template", &t, "-o", &o],
+            "--register-steps",
+            "10,000,000",
+        ),
+        ("find-train", vec!["pca", "--data", &m, "--template", &t, "-o", &o], "--iterations", "10,000,000"),
+        ("find-parts", vec!["build", "--model", &m, "--template", &t, "-o", &o], "--steps", "10,000,000"),
+        (
+            "find-parts",
+            vec!["build", "--model", &m, "--template", &t, "-o", &o],
+            "--refine-steps",
+            "10,000,000",
+        ),
+    ];
+    for (tool, args, flag, bound) in &cases {
+        let out = run(bin(tool).args(args).args([*flag, huge]));
+        let what = format!("{tool} {} {flag} {huge}", args[0]);
+        refused(&out, 2, tool, &[flag, bound, huge], &what);
+        // One past the bound too (no wrapping needed to be refused).
+        let past = (bound.replace(',', "").parse::<u64>().unwrap() + 1).to_string();
+        let out = run(bin(tool).args(args).args([*flag, past.as_str()]));
+        refused(&out, 2, tool, &[flag, bound], &format!("{what} (one past)"));
+        // The bound is in the flag's help.
+        let help = run(bin(tool)
+            .args(args[..1].iter().filter(|a| !a.starts_with('-')).collect::<Vec<_>>())
+            .arg("--help"));
+        let text = String::from_utf8_lossy(&help.stdout);
+        let block = flag_help(&text, flag);
+        assert!(block.contains(&format!("at most {bound}")), "{tool} --help, {flag}: {block}");
+    }
+    assert!(!Path::new(&o).exists());
+}
+
+/// The lines of `flag`'s entry in a clap `--help` text: its header line and what follows up
+/// to the next flag's header.
+fn flag_help(text: &str, flag: &str) -> String {
+    let header = |l: &str| {
+        let t = l.trim_start();
+        l.len() - t.len() <= 6 && t.starts_with('-')
+    };
+    // `-s, --steps <N>`, before the help (after two spaces on the same line, or below).
+    let names = |l: &str| {
+        let t = l.trim_start();
+        t[..t.find("  ").unwrap_or(t.len())].split([',', ' ']).map(str::to_string).collect::<Vec<_>>()
+    };
+    let mut lines = text.lines().skip_while(|l| !(header(l) && names(l).iter().any(|n| n == flag)));
+    let first = lines.next().unwrap_or_default().to_string();
+    let rest: Vec<&str> = lines.take_while(|l| !header(l)).collect();
+    format!("{first}\n{}", rest.join("\n"))
+}

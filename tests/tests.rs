@@ -65,7 +65,7 @@ mod robustness;
 mod security;
 
 // Inputs that are not what they claim: COLMAP names out of the masks' folder, a FIFO or
-// device named as an MTL or texture, /dev/zero as a mesh.
+// device named as an MTL or texture, /dev/zero as a mesh, count flags past their bound.
 mod inputs;
 
 // Output targets: devices, FIFOs and links written into; --force only over a tool's own

@@ -248,7 +248,7 @@ struct ScanArgs {
     #[arg(long)]
     whole: bool,
 
-    /// Adam steps over the codes.
+    /// Adam steps over the codes (at most 10,000,000).
     #[arg(long, default_value_t = ScanFitOptions::default().steps)]
     steps: usize,
 
@@ -256,11 +256,11 @@ struct ScanArgs {
     #[arg(long, default_value_t = ScanFitOptions::default().lr)]
     lr: f64,
 
-    /// Surface samples per side of the chamfer.
+    /// Surface samples per side of the chamfer (at most 10,000,000).
     #[arg(long, default_value_t = ScanFitOptions::default().samples)]
     samples: usize,
 
-    /// Registration steps.
+    /// Registration steps (at most 10,000,000).
     #[arg(long, default_value_t = ScanFitOptions::default().register_steps)]
     register_steps: usize,
 
@@ -288,7 +288,8 @@ struct ScanArgs {
     #[arg(long, default_value_t = 0)]
     seed: u64,
 
-    /// A PCA model (find-train pca): alternations of registration and coefficients.
+    /// A PCA model (find-train pca): alternations of registration and coefficients (at
+    /// most 10,000,000).
     #[arg(long, default_value_t = find::pca::fit::PcaFitOptions::default().iterations, value_name = "N")]
     pca_iterations: usize,
 
@@ -406,11 +407,11 @@ struct ImageArgs {
     #[arg(long)]
     right: bool,
 
-    /// Steps over the codes and the registration together.
+    /// Steps over the codes and the registration together (at most 10,000,000).
     #[arg(long, default_value_t = ImageFitOptions::default().steps)]
     steps: usize,
 
-    /// Registration-only steps before them (codes at their means).
+    /// Registration-only steps before them, codes at their means (at most 10,000,000).
     #[arg(long, default_value_t = ImageFitOptions::default().register_steps)]
     register_steps: usize,
 
@@ -454,7 +455,7 @@ struct ImageArgs {
     identity: bool,
 
     /// Distinct orientations (40° apart) from the start search that each run the first 40
-    /// registration steps; the lowest loss goes on.
+    /// registration steps; the lowest loss goes on (at most 1,000).
     #[arg(long, default_value_t = ImageFitOptions::default().starts)]
     starts: usize,
 
@@ -495,6 +496,12 @@ struct ImageArgs {
 }
 
 fn cmd_images(a: ImageArgs) -> Result<ExitCode> {
+    use common::counts::{MAX_CANDIDATES, MAX_STEPS};
+    common::counts::check(&[
+        ("--steps", Some(a.steps), MAX_STEPS),
+        ("--register-steps", Some(a.register_steps), MAX_STEPS),
+        ("--starts", Some(a.starts), MAX_CANDIDATES),
+    ])?;
     let rate_ok = |r: f64| r.is_finite() && r >= 0.0;
     if !(rate_ok(a.lr)
         && rate_ok(a.lr_registration)
@@ -897,6 +904,13 @@ fn write_image_outputs(
 }
 
 fn cmd_scan(a: ScanArgs) -> Result<ExitCode> {
+    use common::counts::{MAX_SAMPLES, MAX_STEPS};
+    common::counts::check(&[
+        ("--steps", Some(a.steps), MAX_STEPS),
+        ("--samples", Some(a.samples), MAX_SAMPLES),
+        ("--register-steps", Some(a.register_steps), MAX_STEPS),
+        ("--pca-iterations", Some(a.pca_iterations), MAX_STEPS),
+    ])?;
     common::one_stdin(&[("--template", &a.template), ("--scan", &a.scan)])?;
     if a.steps == 0 || a.samples == 0 || !(a.lr.is_finite() && a.lr > 0.0) {
         return usage("--steps and --samples must be at least 1 and --lr positive");

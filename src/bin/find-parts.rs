@@ -74,7 +74,8 @@ struct BuildArgs {
     #[arg(long, value_name = "N")]
     views: Option<usize>,
 
-    /// Training steps of the network (16 pictures each) [default: 2000; 400 with --quick].
+    /// Training steps of the network, 16 pictures each, at most 10,000,000 [default: 2000;
+    /// 400 with --quick].
     #[arg(long, value_name = "N")]
     steps: Option<usize>,
 
@@ -89,7 +90,7 @@ struct BuildArgs {
     cluster_coords: f64,
 
     /// Adam steps refining the lifted logits through the soft blend (FIND's per-vertex
-    /// features); 0 keeps the votes [default: 100; 40 with --quick].
+    /// features); 0 keeps the votes; at most 10,000,000 [default: 100; 40 with --quick].
     #[arg(long, value_name = "N")]
     refine_steps: Option<usize>,
 
@@ -134,6 +135,8 @@ struct LabelArgs {
 }
 
 fn cmd_build(a: BuildArgs) -> Result<ExitCode> {
+    use common::counts::MAX_STEPS;
+    common::counts::check(&[("--steps", a.steps, MAX_STEPS), ("--refine-steps", a.refine_steps, MAX_STEPS)])?;
     let mut o = if a.quick { PartsOptions::quick() } else { PartsOptions::default() };
     let set = |slot: &mut usize, v: Option<usize>| {
         if let Some(v) = v {

@@ -97,7 +97,7 @@ struct Args {
     #[arg(long, value_name = "PARAMS.npy")]
     params: Option<PathBuf>,
 
-    /// Optimisation steps after the initialisation.
+    /// Optimisation steps after the initialisation (at most 10,000,000).
     #[arg(long, default_value_t = RegisterOptions::DEFAULT.steps)]
     steps: usize,
 
@@ -117,12 +117,13 @@ struct Args {
     #[arg(long, value_enum, default_value_t = ScheduleArg::Cosine)]
     schedule: ScheduleArg,
 
-    /// Surface samples per side, drawn afresh every step.
+    /// Surface samples per side, drawn afresh every step (at most 10,000,000).
     #[arg(long, default_value_t = RegisterOptions::DEFAULT.samples)]
     samples: usize,
 
     /// Samples per side while the registration is far off: the initial candidates'
-    /// refinement and the first --warmup of the main steps (0: --samples throughout).
+    /// refinement and the first --warmup of the main steps (0: --samples throughout; at
+    /// most 10,000,000).
     #[arg(long, default_value_t = RegisterOptions::DEFAULT.warmup_samples, value_name = "N")]
     warmup_samples: usize,
 
@@ -152,11 +153,11 @@ struct Args {
     #[arg(long)]
     no_init: bool,
 
-    /// Initial candidates refined before the main steps.
+    /// Initial candidates refined before the main steps (at most 1,000).
     #[arg(long, default_value_t = RegisterOptions::DEFAULT.init_candidates)]
     init_candidates: usize,
 
-    /// Steps of refinement per initial candidate.
+    /// Steps of refinement per initial candidate (at most 10,000,000).
     #[arg(long, default_value_t = RegisterOptions::DEFAULT.init_steps)]
     init_steps: usize,
 
@@ -229,6 +230,14 @@ fn is_mesh_file(p: &Path) -> bool {
 impl Config {
     /// Checks the flags; `scans_in_dir` lists the --scans folder (sorted).
     fn new(args: &Args, scans_in_dir: Vec<PathBuf>) -> Result<Config> {
+        use common::counts::{MAX_CANDIDATES, MAX_SAMPLES, MAX_STEPS};
+        common::counts::check(&[
+            ("--steps", Some(args.steps), MAX_STEPS),
+            ("--samples", Some(args.samples), MAX_SAMPLES),
+            ("--warmup-samples", Some(args.warmup_samples), MAX_SAMPLES),
+            ("--init-candidates", Some(args.init_candidates), MAX_CANDIDATES),
+            ("--init-steps", Some(args.init_steps), MAX_STEPS),
+        ])?;
         if args.samples == 0 {
             return usage("--samples must be at least 1");
         }

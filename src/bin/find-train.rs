@@ -147,7 +147,7 @@ struct DataArgs {
     #[arg(long, value_name = "B")]
     batch: Option<usize>,
 
-    /// Stage 1: registration steps per scan.
+    /// Stage 1: registration steps per scan (at most 10,000,000).
     #[arg(long, value_name = "N")]
     register_steps: Option<usize>,
 
@@ -156,11 +156,12 @@ struct DataArgs {
     #[arg(long)]
     register_init: bool,
 
-    /// Surface samples per side for chamfer (and registration).
+    /// Surface samples per side for chamfer and registration (at most 10,000,000).
     #[arg(long, value_name = "N")]
     samples: Option<usize>,
 
-    /// Ground-truth samples for the texture loss, drawn every step from the scan's pool.
+    /// Ground-truth samples for the texture loss, drawn every step from the scan's pool (at
+    /// most 10,000,000).
     #[arg(long, value_name = "N")]
     texture_samples: Option<usize>,
 
@@ -170,7 +171,7 @@ struct DataArgs {
     #[arg(long, value_name = "N")]
     texture_pool: Option<usize>,
 
-    /// Stage 3 steps (latent refinement).
+    /// Stage 3 steps, latent refinement (at most 10,000,000).
     #[arg(long, value_name = "N")]
     refine_steps: Option<usize>,
 
@@ -239,7 +240,7 @@ struct TrainArgs {
     #[arg(long)]
     tpose_only: bool,
 
-    /// Stage 2 steps.
+    /// Stage 2 steps (at most 10,000,000).
     #[arg(long, value_name = "N")]
     steps: Option<usize>,
 
@@ -277,7 +278,7 @@ struct FitArgs {
     #[arg(long, value_name = "MODEL")]
     model: PathBuf,
 
-    /// Refinement steps (same as --refine-steps).
+    /// Refinement steps, as --refine-steps (at most 10,000,000).
     #[arg(long, value_name = "N")]
     steps: Option<usize>,
 
@@ -395,11 +396,11 @@ struct PcaArgs {
     #[arg(long, value_name = "K")]
     components: Option<usize>,
 
-    /// Registration steps per scan (after the initialisation search).
+    /// Registration steps per scan after the initialisation search (at most 10,000,000).
     #[arg(long, default_value_t = find::register::RegisterOptions::DEFAULT.steps, value_name = "N")]
     register_steps: usize,
 
-    /// Iterations of the non-rigid deformation onto each scan.
+    /// Iterations of the non-rigid deformation onto each scan (at most 10,000,000).
     #[arg(long, default_value_t = find::register::nonrigid::NonRigidOptions::default().iterations, value_name = "N")]
     iterations: usize,
 
@@ -677,6 +678,18 @@ fn start_or_resume(
 
 /// The paths train and fit share: no model folder over the dataset or (fit) the model it
 /// starts from, checked before any work.
+/// Refuses a count flag past its bound (`--steps` is the subcommand's own).
+fn check_counts(d: &DataArgs, steps: Option<usize>) -> Result<()> {
+    use common::counts::{MAX_SAMPLES, MAX_STEPS};
+    common::counts::check(&[
+        ("--steps", steps, MAX_STEPS),
+        ("--register-steps", d.register_steps, MAX_STEPS),
+        ("--refine-steps", d.refine_steps, MAX_STEPS),
+        ("--samples", d.samples, MAX_SAMPLES),
+        ("--texture-samples", d.texture_samples, MAX_SAMPLES),
+    ])
+}
+
 fn data_paths(d: &DataArgs) -> common::Paths {
     use common::Role;
     common::Paths::new()
@@ -686,6 +699,7 @@ fn data_paths(d: &DataArgs) -> common::Paths {
 }
 
 fn cmd_train(a: TrainArgs) -> Result<ExitCode> {
+    check_counts(&a.data, a.steps)?;
     data_paths(&a.data).check()?;
     let d = &a.data;
     let out = &d.output;
@@ -740,6 +754,7 @@ fn cmd_train(a: TrainArgs) -> Result<ExitCode> {
 }
 
 fn cmd_fit(a: FitArgs) -> Result<ExitCode> {
+    check_counts(&a.data, a.steps)?;
     if a.trim.is_some_and(|t| !(0.0..0.5).contains(&t)) {
         return usage("--trim takes a fraction in [0, 0.5): the share of the worst matches to drop");
     }
@@ -1001,7 +1016,12 @@ fn cmd_sample(a: SampleArgs) -> Result<ExitCode> {
 }
 
 fn cmd_pca(a: PcaArgs) -> Result<ExitCode> {
+    use common::counts::MAX_STEPS;
     use find::pca::{self, BuildOptions};
+    common::counts::check(&[
+        ("--register-steps", Some(a.register_steps), MAX_STEPS),
+        ("--iterations", Some(a.iterations), MAX_STEPS),
+    ])?;
     if !(0.0..0.5).contains(&a.trim) {
         return usage(format!("--trim must be in [0, 0.5), got {}", a.trim));
     }

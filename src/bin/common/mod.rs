@@ -4,6 +4,7 @@
 
 #![allow(dead_code)]
 
+pub mod counts;
 use anyhow::Result;
 use find::io::{self, MeshFormat};
 use find::Mesh;
