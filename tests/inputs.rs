@@ -1,0 +1,354 @@
+//! Inputs that are not what they claim to be, through the binaries: COLMAP image names that
+//! climb out of the masks' folder, an MTL or a texture that is a FIFO, a device or a folder,
+//! `/dev/zero` and `/dev/urandom` as a mesh (a path, a link, stdin), and count flags past
+//! their bound. Each is refused with exit 1 (2 for a flag) and one line on stderr that
+//! starts with the tool's name and names what is wrong; nothing is written, nothing hangs.
+
+use crate::util::{bin, run, run_guarded, tempdir};
+use std::fs;
+use std::path::{Path, PathBuf};
+use std::process::{Command, Output};
+use std::time::Duration;
+
+fn stderr(o: &Output) -> String {
+    String::from_utf8_lossy(&o.stderr).into_owned()
+}
+
+/// Asserts exit `code` and one line on stderr starting with `tool: ` that holds every one of
+/// `needles`.
+fn refused(o: &Output, code: i32, tool: &str, needles: &[&str], what: &str) {
+    let err = stderr(o);
+    assert_eq!(o.status.code(), Some(code), "{what}: {err}");
+    assert!(err.starts_with(&format!("{tool}: ")), "{what}: {err}");
+    assert_eq!(err.lines().count(), 1, "{what}: {err}");
+    for n in needles {
+        assert!(err.contains(n), "{what}: '{n}' not in: {err}");
+    }
+}
+
+fn mkfifo(path: &Path) {
+    let o = run(Command::new("mkfifo").arg(path));
+    assert!(o.status.success(), "mkfifo {}: {}", path.display(), stderr(&o));
+}
+
+/// Every file under `root`, relative, sorted.
+fn files(root: &Path) -> Vec<PathBuf> {
+    let mut out = Vec::new();
+    let mut stack = vec![root.to_path_buf()];
+    while let Some(d) = stack.pop() {
+        for e in fs::read_dir(&d).unwrap().filter_map(|e| e.ok()) {
+            if e.file_type().unwrap().is_dir() {
+                stack.push(e.path());
+            } else {
+                out.push(e.path().strip_prefix(root).unwrap().to_path_buf());
+            }
+        }
+    }
+    out.sort();
+    out
+}
+
+/// `tool args` under a 4 GiB address-space limit (so a regression fails rather than eats
+/// the machine's memory), stdin from `stdin`, guarded against hangs.
+fn limited(tool: &str, args: &[&str], stdin: Option<&Path>) -> Output {
+    let exe = bin(tool).get_program().to_owned();
+    let mut cmd = Command::new("sh");
+    cmd.arg("-c").arg(format!("ulimit -v {}; exec \"$0\" \"$@\"", 4u64 << 20)).arg(&exe).args(args);
+    cmd.env_remove("FIND_STRICT").env_remove("RUST_BACKTRACE");
+    if let Some(s) = stdin {
+        cmd.stdin(fs::File::open(s).unwrap());
+    }
+    run_guarded(&mut cmd, Duration::from_secs(60))
+}
+
+/// A COLMAP image `NAME` is looked up in the masks' (and photos') folder: an absolute or
+/// climbing one is refused with its line, before anything is read or written; one that
+/// descends is read. (Before: `/abs/secret.png` was read and copied into masks/000.png.)
+#[test]
+fn colmap_image_names_never_leave_the_masks_folder() {
+    let dir = tempdir();
+    let base = dir.path();
+    let (model, masks, away) = (base.join("sparse"), base.join("masks"), base.join("away"));
+    for d in [&model, &masks.join("sub"), &away] {
+        fs::create_dir_all(d).unwrap();
+    }
+    let mask: Vec<u8> = (0..100 * 80).map(|i| if (30..70).contains(&(i % 100)) { 255 } else { 0 }).collect();
+    find::render::png::write_png8(&away.join("secret.png"), 100, 80, 1, &mask).unwrap();
+    fs::copy(away.join("secret.png"), masks.join("sub/ok.png")).unwrap();
+    fs::write(model.join("cameras.txt"), "1 PINHOLE 100 80 90 90 50 40\n").unwrap();
+    let out = base.join("target");
+    let colmap = || {
+        run(bin("find-fit")
+            .arg("colmap")
+            .arg(&model)
+            .arg("--masks")
+            .arg(&masks)
+            .args(["--scale", "1"])
+            .arg("-o")
+            .arg(&out))
+    };
+    let abs = away.join("secret.png").display().to_string();
+    for (name, why) in [
+        (abs.as_str(), "is an absolute path"),
+        ("../away/secret", "'..'"),
+        ("./../away/secret.png", "'..'"),
+        ("sub/../../away/secret.png", "'..'"),
+        ("../../../../private/secret", "'..'"),
+    ] {
+        fs::write(model.join("images.txt"), format!("# images\n1 1 0 0 0 0 0 0.5 1 {name}\n\n")).unwrap();
+        let o = colmap();
+        refused(&o, 1, "find-fit", &["images.txt", "line 2", "the image NAME", name, why], name);
+        assert!(!out.exists(), "{name}: the target was written");
+    }
+    // A name below the masks' folder is followed.
+    fs::write(model.join("images.txt"), "1 1 0 0 0 0 0 0.5 1 sub/ok.png\n\n").unwrap();
+    let o = colmap();
+    assert!(o.status.success(), "{}", stderr(&o));
+    assert!(out.join("masks/000.png").is_file());
+}
+
+/// A file named inside a mesh — an OBJ's `mtllib`, an MTL's `map_Kd`, a PLY's
+/// `TextureFile` — that is a FIFO, a device or a folder is refused (strict or lenient) and
+/// never opened: opening a FIFO waited for a writer for ever in find-info and find-render.
+#[test]
+fn a_named_material_or_texture_that_is_not_a_regular_file_is_refused_not_opened() {
+    let dir = tempdir();
+    let base = dir.path();
+    let obj = |mtllib: &str| {
+        format!(
+            "mtllib {mtllib}\nv 0 0 0\nv 0.1 0 0\nv 0 0.1 0\nv 0 0 0.1\nvt 0 0\nvt 1 0\nvt 0 1\nusemtl m\n\
+             f 1/1 3/3 2/2\nf 1/1 2/2 4/3\nf 1/1 4/3 3/2\nf 2/1 3/2 4/3\n"
+        )
+    };
+    mkfifo(&base.join("pipe.mtl"));
+    mkfifo(&base.join("pipe.png"));
+    fs::create_dir(base.join("folder.mtl")).unwrap();
+    std::os::unix::fs::symlink("/dev/zero", base.join("zero.mtl")).unwrap();
+    fs::write(base.join("m.mtl"), "newmtl m\nmap_Kd pipe.png\n").unwrap();
+    // A PLY whose TextureFile names a FIFO: a textured mesh written as PLY, its PNG replaced.
+    image::RgbImage::from_pixel(4, 4, image::Rgb([200, 10, 10])).save(base.join("skin.png")).unwrap();
+    fs::write(base.join("skin.mtl"), "newmtl m\nmap_Kd skin.png\n").unwrap();
+    fs::write(base.join("skin.obj"), obj("skin.mtl")).unwrap();
+    let textured = find::io::read_mesh(&base.join("skin.obj")).unwrap();
+    assert!(textured.texture.is_some());
+    let ply_dir = base.join("ply");
+    fs::create_dir(&ply_dir).unwrap();
+    find::io::write_mesh(&ply_dir.join("t.ply"), &textured).unwrap();
+    fs::remove_file(ply_dir.join("t.png")).unwrap();
+    mkfifo(&ply_dir.join("t.png"));
+
+    // (the mesh, the file that names it, the field, what it is)
+    let mut cases: Vec<(PathBuf, &str, &str, &str)> = Vec::new();
+    for (mtllib, kind) in
+        [("pipe.mtl", "a FIFO"), ("folder.mtl", "a folder"), ("zero.mtl", "a character device")]
+    {
+        let p = base.join(format!("with-{mtllib}.obj"));
+        fs::write(&p, obj(mtllib)).unwrap();
+        cases.push((p, "with-", "mtllib", kind));
+    }
+    let p = base.join("with-map-kd.obj");
+    fs::write(&p, obj("m.mtl")).unwrap();
+    cases.push((p, "m.mtl", "map_Kd", "a FIFO"));
+    cases.push((ply_dir.join("t.ply"), "t.ply", "TextureFile", "a FIFO"));
+
+    let out = base.join("out");
+    fs::create_dir(&out).unwrap();
+    for (input, namer, field, kind) in &cases {
+        let name = input.file_name().unwrap().to_str().unwrap();
+        for strict in [false, true] {
+            let guard = Duration::from_secs(30);
+            let mut info = bin("find-info");
+            info.arg(input);
+            let mut render = bin("find-render");
+            render.arg(input).args(["--views", "1", "--size", "32"]).arg("-o").arg(out.join("v.png"));
+            for (tool, cmd) in [("find-info", &mut info), ("find-render", &mut render)] {
+                if strict {
+                    cmd.env("FIND_STRICT", "1");
+                } else {
+                    cmd.env_remove("FIND_STRICT");
+                }
+                let o = run_guarded(cmd, guard);
+                let what = format!("{tool} {name} (strict: {strict})");
+                refused(&o, 1, tool, &[namer, field, kind, "not a regular file"], &what);
+            }
+        }
+    }
+    assert!(files(&out).is_empty(), "{:?}", files(&out));
+    // The FIFOs are still FIFOs (nothing replaced them).
+    use std::os::unix::fs::FileTypeExt;
+    assert!(fs::metadata(base.join("pipe.png")).unwrap().file_type().is_fifo());
+}
+
+/// `/dev/zero` and `/dev/urandom` as a mesh — named with --format, through a link with a
+/// mesh extension, or on stdin — are refused after the first chunk (a NUL in a text mesh, a
+/// PLY that does not begin with `ply`, a binary STL longer than its triangle count), where
+/// they were read until memory ran out.
+#[test]
+fn dev_zero_and_urandom_as_a_mesh_are_refused_early() {
+    let dir = tempdir();
+    let base = dir.path();
+    for dev in ["/dev/zero", "/dev/urandom"] {
+        for format in ["obj", "ply", "stl"] {
+            let o = limited("find-info", &[dev, "--format", format], None);
+            refused(&o, 1, "find-info", &[dev], &format!("{dev} --format {format}"));
+            let o = limited("find-info", &["-", "--format", format], Some(Path::new(dev)));
+            refused(&o, 1, "find-info", &["<stdin>"], &format!("< {dev} --format {format}"));
+            let link = base.join(format!("{}.{format}", &dev[5..]));
+            if !link.exists() {
+                std::os::unix::fs::symlink(dev, &link).unwrap();
+            }
+            let shown = link.display().to_string();
+            let o = limited("find-info", &[&shown], None);
+            refused(&o, 1, "find-info", &[&shown], &shown);
+        }
+    }
+    // What each says, on /dev/zero.
+    let o = limited("find-info", &["-", "--format", "obj"], Some(Path::new("/dev/zero")));
+    refused(&o, 1, "find-info", &["<stdin>", "line 1", "NUL", "not text"], "obj");
+    let o = limited("find-info", &["/dev/zero", "--format", "ply"], None);
+    refused(&o, 1, "find-info", &["does not begin with 'ply'"], "ply");
+    let o = limited("find-info", &["/dev/zero", "--format", "stl"], None);
+    refused(&o, 1, "find-info", &["declaring 0 triangles must be 84 bytes"], "stl");
+    // A tool that writes writes nothing.
+    let out = base.join("out");
+    fs::create_dir(&out).unwrap();
+    let target = out.join("r.ply").display().to_string();
+    let o = limited(
+        "find-template-resample",
+        &["-", "--format", "obj", "-o", &target, "--faces", "100"],
+        Some(Path::new("/dev/zero")),
+    );
+    refused(&o, 1, "find-template-resample", &["<stdin>", "NUL"], "resample");
+    assert!(files(&out).is_empty(), "{:?}", files(&out));
+}
+
+/// Count flags past their bound exit 2 naming the flag and the bound, before any file is
+/// read (`--steps 18446744073709551615` ran 99 steps in find-fit and never ended in
+/// find-register); each flag's --help says the bound.
+#[test]
+fn count_flags_past_their_bound_are_usage_errors() {
+    let dir = tempdir();
+    let d = dir.path();
+    let (m, t, s, o) = (d.join("model"), d.join("t.ply"), d.join("s.ply"), d.join("out"));
+    let huge = "18446744073709551615";
+    let p = |x: &Path| x.display().to_string();
+    let (m, t, s, o) = (p(&m), p(&t), p(&s), p(&o));
+    let cases: Vec<(&str, Vec<&str>, &str, &str)> = vec![
+        (
+            "find-fit",
+            vec!["scan", "--model", &m, "--template", &t, "--scan", &s, "-o", &o],
+            "--steps",
+            "10,000,000",
+        ),
+        (
+            "find-fit",
+            vec!["scan", "--model", &m, "--template", &t, "--scan", &s, "-o", &o],
+            "--register-steps",
+            "10,000,000",
+        ),
+        (
+            "find-fit",
+            vec!["scan", "--model", &m, "--template", &t, "--scan", &s, "-o", &o],
+            "--samples",
+            "10,000,000",
+        ),
+        (
+            "find-fit",
+            vec!["scan", "--model", &m, "--template", &t, "--scan", &s, "-o", &o],
+            "--pca-iterations",
+            "10,000,000",
+        ),
+        (
+            "find-fit",
+            vec!["images", "--model", &m, "--template", &t, "--cameras", &s, "--masks", &o, "-o", &o],
+            "--steps",
+            "10,000,000",
+        ),
+        (
+            "find-fit",
+            vec!["images", "--model", &m, "--template", &t, "--cameras", &s, "--masks", &o, "-o", &o],
+            "--register-steps",
+            "10,000,000",
+        ),
+        (
+            "find-fit",
+            vec!["images", "--model", &m, "--template", &t, "--cameras", &s, "--masks", &o, "-o", &o],
+            "--starts",
+            "1,000",
+        ),
+        ("find-register", vec!["--template", &t, "--scan", &s, "-o", &o], "--steps", "10,000,000"),
+        ("find-register", vec!["--template", &t, "--scan", &s, "-o", &o], "--init-steps", "10,000,000"),
+        ("find-register", vec!["--template", &t, "--scan", &s, "-o", &o], "--init-candidates", "1,000"),
+        ("find-register", vec!["--template", &t, "--scan", &s, "-o", &o], "--samples", "10,000,000"),
+        ("find-register", vec!["--template", &t, "--scan", &s, "-o", &o], "--warmup-samples", "10,000,000"),
+        ("find-train", vec!["train", "--data", &m, "--template", &t, "-o", &o], "--steps", "10,000,000"),
+        (
+            "find-train",
+            vec!["train", "--data", &m, "--template", &t, "-o", &o],
+            "--register-steps",
+            "10,000,000",
+        ),
+        (
+            "find-train",
+            vec!["train", "--data", &m, "--template", &t, "-o", &o],
+            "--refine-steps",
+            "10,000,000",
+        ),
+        ("find-train", vec!["train", "--data", &m, "--template", &t, "-o", &o], "--samples", "10,000,000"),
+        (
+            "find-train",
+            vec!["fit", "--model", &m, "--data", &m, "--template", &t, "-o", &o],
+            "--steps",
+            "10,000,000",
+        ),
+        (
+            "find-train",
+            vec!["pca", "--data", &m, "--template", &t, "-o", &o],
+            "--register-steps",
+            "10,000,000",
+        ),
+        ("find-train", vec!["pca", "--data", &m, "--template", &t, "-o", &o], "--iterations", "10,000,000"),
+        ("find-parts", vec!["build", "--model", &m, "--template", &t, "-o", &o], "--steps", "10,000,000"),
+        (
+            "find-parts",
+            vec!["build", "--model", &m, "--template", &t, "-o", &o],
+            "--refine-steps",
+            "10,000,000",
+        ),
+    ];
+    for (tool, args, flag, bound) in &cases {
+        let out = run(bin(tool).args(args).args([*flag, huge]));
+        let what = format!("{tool} {} {flag} {huge}", args[0]);
+        refused(&out, 2, tool, &[flag, bound, huge], &what);
+        // One past the bound too (no wrapping needed to be refused).
+        let past = (bound.replace(',', "").parse::<u64>().unwrap() + 1).to_string();
+        let out = run(bin(tool).args(args).args([*flag, past.as_str()]));
+        refused(&out, 2, tool, &[flag, bound], &format!("{what} (one past)"));
+        // The bound is in the flag's help.
+        let help = run(bin(tool)
+            .args(args[..1].iter().filter(|a| !a.starts_with('-')).collect::<Vec<_>>())
+            .arg("--help"));
+        let text = String::from_utf8_lossy(&help.stdout);
+        let block = flag_help(&text, flag);
+        assert!(block.contains(&format!("at most {bound}")), "{tool} --help, {flag}: {block}");
+    }
+    assert!(!Path::new(&o).exists());
+}
+
+/// The lines of `flag`'s entry in a clap `--help` text: its header line and what follows up
+/// to the next flag's header.
+fn flag_help(text: &str, flag: &str) -> String {
+    let header = |l: &str| {
+        let t = l.trim_start();
+        l.len() - t.len() <= 6 && t.starts_with('-')
+    };
+    // `-s, --steps <N>`, before the help (after two spaces on the same line, or below).
+    let names = |l: &str| {
+        let t = l.trim_start();
+        t[..t.find("  ").unwrap_or(t.len())].split([',', ' ']).map(str::to_string).collect::<Vec<_>>()
+    };
+    let mut lines = text.lines().skip_while(|l| !(header(l) && names(l).iter().any(|n| n == flag)));
+    let first = lines.next().unwrap_or_default().to_string();
+    let rest: Vec<&str> = lines.take_while(|l| !header(l)).collect();
+    format!("{first}\n{}", rest.join("\n"))
+}
