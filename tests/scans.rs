@@ -271,9 +271,9 @@ fn the_real_retail_scans_slice_and_measure_with_no_flag() {
 /// scan has surface (the default; the issue saw the registration squash such fits to 0.61
 /// of their height, instep heights 11–17 mm low; measured 6.7 mm), and the registration
 /// keeps the template upright and heel → toe, with the default and with `--whole` (which
-/// compares the caps too, and is let squash: 8.5 mm). Until the registration's starts were
-/// held within 45° of a scan placed by its geometry, a start turned over won here and the
-/// fit came out upside down. The fit comes out in the scan's canonical frame as
+/// compares the caps too, and is let squash: 8.5 mm). Until the registration preferred the
+/// starts within 45° of a scan placed by its geometry, a start turned over won here and
+/// the fit came out upside down. The fit comes out in the scan's canonical frame as
 /// `fit-canonical.ply`, which `find-measure` takes as it is.
 #[test]
 fn a_sliced_scan_is_fitted_without_squashing() {
@@ -286,6 +286,11 @@ fn a_sliced_scan_is_fitted_without_squashing() {
     let mut error = Vec::new();
     for (name, extra) in [("partial", &[][..]), ("whole", &["--whole"][..])] {
         let out = dir.path().join(name);
+        // What a fit killed by a signal left beside its output (its scratch folder, under a
+        // process id no process has): swept by the next run to the same output.
+        let stale = dir.path().join(format!(".{name}.4000000000-0.tmpdir"));
+        std::fs::create_dir_all(stale.join("checkpoints")).unwrap();
+        std::fs::write(stale.join("checkpoints/state.json"), "{}").unwrap();
         let o = run(bin("find-fit")
             .args(["scan", "--model"])
             .arg(&model)
@@ -298,6 +303,13 @@ fn a_sliced_scan_is_fitted_without_squashing() {
             .arg("-q")
             .args(extra));
         assert!(o.status.success(), "find-fit {name}: {}", stderr(&o));
+        let left: Vec<_> = std::fs::read_dir(dir.path())
+            .unwrap()
+            .flatten()
+            .map(|e| e.file_name().to_string_lossy().into_owned())
+            .filter(|f| f.starts_with(&format!(".{name}.")))
+            .collect();
+        assert!(left.is_empty(), "{name}: temporaries left beside the output: {left:?}");
         for f in ["fit.ply", "fit-canonical.ply", "frame.npy", "report.json"] {
             assert!(out.join(f).exists(), "{name}: no {f}");
         }

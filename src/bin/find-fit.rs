@@ -958,12 +958,9 @@ fn cmd_scan(a: ScanArgs) -> Result<ExitCode> {
         weight_prior: a.weight_prior,
         seed: a.seed,
     };
-    let parent = match a.output.parent() {
-        Some(p) if !p.as_os_str().is_empty() => p.to_path_buf(),
-        _ => PathBuf::from("."),
-    };
-    let name = a.output.file_name().map(|n| n.to_string_lossy().into_owned()).unwrap_or_else(|| "fit".into());
-    let work = parent.join(format!(".{name}.fit-{}", std::process::id()));
+    // The optimiser's scratch folder beside the output (`.OUT.PID-K.tmpdir`): what a run
+    // killed by a signal left there is swept first, as every tool's temporaries are.
+    let work = find::io::atomic::temp_dir_for(&a.output);
     let started = std::time::Instant::now();
     let mut bar = common::no_progress();
     let quiet = a.quiet;

@@ -19,10 +19,11 @@ use crate::register::Params;
 use crate::train::dataset::{Entry, Scan};
 use crate::train::{CodeIndex, Data, Event, LogRow, Plan, TrainConfig, Trainer};
 
-/// How far (radians) the registration's starts may turn a scan placed by its geometry: it
-/// is upright and heel → toe already, and the template's foot axis lies about 11° off its
-/// X. A start turned over (the sole up) or end to end can score lower on a cut or partial
-/// scan and leaves the fit upside down, 5 mm off and its girths 20 mm low.
+/// Within how far (radians) of a scan placed by its geometry the registration's starts are
+/// preferred ([`crate::register::RegisterOptions::max_turn`]): it is upright and heel → toe
+/// as a rule, and the template's foot axis lies about 11° off its X. A start turned over
+/// (the sole up) or end to end can score a little lower on a cut scan and leaves the fit
+/// upside down, 5 mm off and its girths 20 mm low.
 pub const LOCATED_MAX_TURN: f64 = std::f64::consts::FRAC_PI_4;
 
 /// How to fit a scan.

@@ -20,7 +20,7 @@ use std::path::Path;
 
 use serde::{Deserialize, Serialize};
 
-use super::folder::{Codes, Table};
+use super::codes::{Codes, Table};
 use crate::error::{Error, Result};
 use crate::io::write_text;
 use crate::model::ModelConfig;

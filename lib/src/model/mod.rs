@@ -16,15 +16,17 @@
 //!
 //! The trained model, the layer fitting, parts, training and the package share:
 //!
-//! - [`folder`]: the model folder (config, weights, frame, codes as NPY with a JSON index,
-//!   log) as [`TrainedModel`]; which foot a scan is ([`Footedness`]) and how its codes are
-//!   tied ([`Supervision`]);
+//! - [`codes`]: which foot a scan is ([`Footedness`]), how its codes are tied
+//!   ([`Supervision`]), the code tables and their index ([`Codes`]);
+//! - [`folder`]: the model folder (config, weights, frame, codes, log) as
+//!   [`TrainedModel`];
 //! - [`latents`]: a model's code distribution (`latents.json`: mean, principal directions,
 //!   σ, pose examples), read from the official file or computed from trained codes;
 //! - [`sample`]: a model evaluated on a template at given codes, placed in the template's
 //!   frame or onto a training scan: where the network's input frame is applied.
 
 pub mod chain;
+pub mod codes;
 pub mod config;
 pub mod folder;
 pub mod init;

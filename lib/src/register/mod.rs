@@ -81,11 +81,15 @@ pub struct RegisterOptions {
     pub seed: u64,
     /// Where to start without initialisation (identity when `None`).
     pub start: Option<Params>,
-    /// With the initialisation: try only the candidates whose rotation is within this angle
-    /// (radians) of the start's ([`RegisterOptions::start`], else the identity); `None`: all
-    /// of them. A scan placed by its geometry (find-fit scan) is upright and heel → toe in
-    /// the template's frame already: turning the template over or end to end is never the
-    /// answer there, though on a cut or partial scan such a candidate can score lower.
+    /// With the initialisation: prefer the candidates whose rotation is within this angle
+    /// (radians) of the start's ([`RegisterOptions::start`], else the identity): the best few
+    /// of those and the best few of the rest are refined, and one turned further is taken
+    /// only when its chamfer ends under [`FAR_START_MARGIN`] times the best near one's.
+    /// `None`: every candidate alike. A scan placed by its geometry (find-fit scan) is
+    /// upright and heel → toe in the template's frame as a rule: a template turned over can
+    /// score a little lower on a cut scan, and the fit comes out upside down; where the
+    /// placement was wrong (a foot without a leg cut or a sole to stand on), the right turn
+    /// ends far lower.
     pub max_turn: Option<f64>,
     /// Fail when the final mean distance (the mean over both directions, metres) is above
     /// this; `None`: 2 % of the template's bounding-box diagonal.
@@ -94,6 +98,12 @@ pub struct RegisterOptions {
     /// fills (of either mesh) and the scan's openings are left out of the chamfer.
     pub partial: bool,
 }
+
+/// How much lower (as a fraction of the squared chamfer) a refined start turned beyond
+/// [`RegisterOptions::max_turn`] must end than the best near one to be taken: a turned-over
+/// template ends about as low as the upright one on a cut scan; where the placement was
+/// wrong, the right turn ends ten times lower.
+pub const FAR_START_MARGIN: f64 = 0.5;
 
 impl RegisterOptions {
     /// The defaults: 400 Adam steps at lr 0.005 with cosine decay, 5000 samples (1250
@@ -120,9 +130,10 @@ impl RegisterOptions {
         partial: false,
     };
 
-    /// Total number of steps a registration takes (for progress bars).
+    /// Total number of steps a registration takes at most (for progress bars).
     pub fn total_steps(&self) -> usize {
-        self.steps + if self.init { self.init_candidates.max(1) * self.init_steps } else { 0 }
+        let groups = if self.max_turn.is_some() { 2 } else { 1 };
+        self.steps + if self.init { groups * self.init_candidates.max(1) * self.init_steps } else { 0 }
     }
 
     fn check(&self) -> Result<()> {
@@ -523,12 +534,16 @@ pub fn register(
         // The scan as it stands is a candidate too: one placed in the template's frame
         // already (find-fit scan places scans by their geometry) starts there.
         let start = options.start.unwrap_or(Params::IDENTITY);
-        if let Some(turn) = options.max_turn {
-            let r0 = params::euler_xyz_matrix(start.rotation);
-            candidates
-                .retain(|c| params::rotation_angle_between(params::euler_xyz_matrix(c.rotation), r0) <= turn);
-        }
         candidates.push(start);
+        // With `max_turn`, the starts near the given one and those turned further are two
+        // groups, each with its best few refined: a far one is taken only when it ends
+        // clearly lower (FAR_START_MARGIN).
+        let r0 = params::euler_xyz_matrix(start.rotation);
+        let near = |c: &Params| {
+            options.max_turn.is_none_or(|turn| {
+                params::rotation_angle_between(params::euler_xyz_matrix(c.rotation), r0) <= turn
+            })
+        };
         // Score every candidate on the same samples, refine the best few. Candidates are
         // judged on the whole surfaces even for a partial comparison: restricted to where
         // the scan has surface, a template turned into the scan's cap would hide from it.
@@ -538,13 +553,17 @@ pub fn register(
             scored.push((problem.score_whole(c, n_score, options.seed ^ 0x1417)?, *c));
         }
         scored.sort_by(|a, b| a.0.total_cmp(&b.0));
-        // The best few are refined side by side (each on its own sample stream, so the
-        // result does not depend on the threads), then the best of them kept.
-        let chosen: Vec<(usize, Params)> =
-            scored.iter().take(options.init_candidates.max(1)).map(|c| c.1).enumerate().collect();
-        let refined: Vec<Result<(f64, Params)>> = chosen
+        // The best few of each group are refined side by side (each on its own sample
+        // stream, so the result does not depend on the threads), then the best kept.
+        let few = options.init_candidates.max(1);
+        let chosen: Vec<(usize, (bool, Params))> = [true, false]
+            .into_iter()
+            .flat_map(|n| scored.iter().filter(move |c| near(&c.1) == n).take(few).map(move |c| (n, c.1)))
+            .enumerate()
+            .collect();
+        let refined: Vec<Result<(bool, f64, Params)>> = chosen
             .into_par_iter()
-            .map(|(i, c)| {
+            .map(|(i, (n, c))| {
                 let mut p = problem.fork();
                 let refined = p.optimise(
                     c,
@@ -554,18 +573,24 @@ pub fn register(
                     1 + i as u64,
                     progress,
                 )?;
-                Ok((p.score_whole(&refined, eval_samples, options.seed ^ 0x2417)?, refined))
+                Ok((n, p.score_whole(&refined, eval_samples, options.seed ^ 0x2417)?, refined))
             })
             .collect();
-        let mut best: Option<(f64, Params)> = None;
+        let (mut best_near, mut best_far) = (None::<(f64, Params)>, None::<(f64, Params)>);
         for r in refined {
-            let (s, refined) = r?;
+            let (n, s, refined) = r?;
             iterations += options.init_steps;
+            let best = if n { &mut best_near } else { &mut best_far };
             if best.is_none_or(|(b, _)| s < b) {
-                best = Some((s, refined));
+                *best = Some((s, refined));
             }
         }
-        best.map(|b| b.1).unwrap_or(Params::IDENTITY)
+        match (best_near, best_far) {
+            (Some(n), Some(f)) if f.0 >= FAR_START_MARGIN * n.0 => n.1,
+            (_, Some(f)) => f.1,
+            (Some(n), None) => n.1,
+            (None, None) => Params::IDENTITY,
+        }
     } else {
         options.start.unwrap_or(Params::IDENTITY)
     };
@@ -700,6 +725,33 @@ mod tests {
         assert!(dt < 1.5e-3, "translation off by {} mm", dt * 1e3);
         assert!(ds < 0.01, "scale off by {} %", ds * 100.0);
         assert_eq!(r.iterations, opts.total_steps());
+    }
+
+    /// With `max_turn`, a start near the identity is preferred, yet the answer turned far
+    /// from it (here 150° about the long axis and 40° about Z) is still found when it ends
+    /// far lower, and both groups are refined (the iteration count says so).
+    #[test]
+    fn a_far_turn_is_taken_when_it_ends_far_lower() {
+        let foot = crate::shapes::foot(8);
+        let truth = Params {
+            translation: DVec3::new(0.01, -0.02, 0.01),
+            rotation: DVec3::new(2.6, 0.0, 0.7),
+            scale: DVec3::new(1.05, 0.95, 1.0),
+        };
+        let scan = truth.apply_mesh(Convention::RowVector, &foot);
+        let opts = RegisterOptions {
+            samples: 1500,
+            steps: 250,
+            init_steps: 25,
+            max_turn: Some(std::f64::consts::FRAC_PI_4),
+            ..RegisterOptions::DEFAULT
+        };
+        let r = register(&foot, &scan, &opts, &|| {}).unwrap();
+        let angle = rotation_angle_between(r.params.linear(opts.convention), truth.linear(opts.convention));
+        assert!(angle.to_degrees() < 1.5, "rotation off by {}°", angle.to_degrees());
+        // The far group's best few and the near group's (here the identity alone).
+        let one_group = opts.steps + opts.init_candidates * opts.init_steps;
+        assert!(r.iterations > one_group && r.iterations <= opts.total_steps(), "{} steps", r.iterations);
     }
 
     #[test]
