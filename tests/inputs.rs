@@ -352,3 +352,70 @@ fn flag_help(text: &str, flag: &str) -> String {
     let rest: Vec<&str> = lines.take_while(|l| !header(l)).collect();
     format!("{first}\n{}", rest.join("\n"))
 }
+
+/// Count flags whose work is held in memory (views rendered, faces built, samples drawn)
+/// are refused before anything is allocated when the memory available cannot hold them,
+/// under a 4 GiB address-space limit: exit 2 naming the flag, the memory it would need and
+/// what is available, nothing written. (Before: allocation failed, exit 134.) A count the
+/// memory holds still runs.
+#[test]
+fn counts_past_the_memory_available_are_refused_before_allocating() {
+    let dir = tempdir();
+    let d = dir.path();
+    let foot = d.join("foot.ply");
+    let o = run(bin("find-shapes").args(["foot", "-n", "2000", "-o"]).arg(&foot));
+    assert!(o.status.success(), "{}", stderr(&o));
+    let f = foot.display().to_string();
+    let out = |name: &str| d.join(name).display().to_string();
+    let (views, big, resampled, cams) = (out("views"), out("big.ply"), out("r.ply"), out("cams.json"));
+    let cases: Vec<(&str, Vec<&str>, &str, &[&str])> = vec![
+        (
+            "find-render",
+            vec![&f, "--views", "1000000000", "-o", &views],
+            "--views 1,000,000,000",
+            &["GB of memory"],
+        ),
+        ("find-eval", vec![&f, &f, "--views", "1000000000"], "--views 1,000,000,000", &["128×128 pixels"]),
+        (
+            "find-shapes",
+            vec!["foot", "--faces", "100000000", "-o", &big],
+            "--faces 100,000,000",
+            &["150 bytes"],
+        ),
+        (
+            "find-template-resample",
+            vec![&f, "--faces", "10000000", "-o", &resampled],
+            "--faces 10,000,000",
+            &["output faces"],
+        ),
+        (
+            "find-template-resample",
+            vec![&f, "--method", "loop", "--iterations", "40", "-o", &resampled],
+            "--iterations 40",
+            &["output faces"],
+        ),
+        (
+            "find-info",
+            vec![&f, "--reference", &f, "--samples", "1000000000000"],
+            "--samples",
+            &["10,000,000"],
+        ),
+        ("find-eval", vec![&f, &f, "--samples", "1000000000000"], "--samples", &["10,000,000"]),
+    ];
+    for (tool, args, flag, needles) in cases {
+        let o = limited(tool, &args, None);
+        let mut all = vec![flag];
+        all.extend_from_slice(needles);
+        refused(&o, 2, tool, &all, &format!("{tool} {args:?}"));
+    }
+    // A camera file of 20,000 cameras at 2048² (16 bytes a pixel: 1.3 TB) is refused too.
+    let cam = r#"{"width": 2048, "height": 2048, "fov_y_deg": 60.0, "eye": [0.0, -0.3, 0.04],
+        "at": [0.0, 0.0, 0.04], "up": [1.0, 0.0, 0.0], "znear": 0.02, "zfar": 100.0}"#;
+    fs::write(&cams, format!("[{}]", vec![cam; 20_000].join(","))).unwrap();
+    let o = limited("find-render", &[&f, "--cameras", &cams, "-o", &views], None);
+    refused(&o, 2, "find-render", &["--cameras 20,000", "GB of memory"], "camera file");
+    assert!(!Path::new(&views).exists() && !Path::new(&big).exists() && !Path::new(&resampled).exists());
+    // What the memory holds runs.
+    let o = limited("find-render", &[&f, "--views", "4", "-o", &views], None);
+    assert!(o.status.success(), "{}", stderr(&o));
+}

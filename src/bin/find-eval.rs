@@ -69,7 +69,7 @@ struct Args {
     #[arg(long, value_name = "NAMES", value_delimiter = ',')]
     keypoints: Option<Vec<String>>,
 
-    /// Area-weighted samples per mesh for the chamfers (FIND: 10,000).
+    /// Area-weighted samples per mesh for the chamfers (FIND: 10,000); at most 10,000,000.
     #[arg(long, default_value_t = eval::FIND_SAMPLES, value_name = "N")]
     samples: usize,
 
@@ -77,7 +77,8 @@ struct Args {
     #[arg(long, value_name = "H", num_args = 0..=1, default_missing_value = "0.07")]
     z_cutoff: Option<f64>,
 
-    /// Views on FIND's evaluation arc for the IoU (0: no IoU).
+    /// Views on FIND's evaluation arc for the IoU (0: no IoU); at most what the memory
+    /// available holds (about 16 bytes a pixel of each).
     #[arg(long, default_value_t = 50, value_name = "N")]
     views: usize,
 
@@ -391,6 +392,11 @@ fn table(out: &mut impl Write, rows: &[(String, Metrics)]) -> std::io::Result<()
 
 fn run() -> Result<ExitCode> {
     let args = Args::parse();
+    common::counts::check(&[("--samples", Some(args.samples), common::counts::MAX_SAMPLES)])?;
+    // The IoU views are held while a pair is measured: about 16 bytes a pixel.
+    let pixels = args.view_size as f64 * args.view_size as f64;
+    let each = format!("{0}×{0} pixels a view", args.view_size);
+    common::counts::check_memory("--views", args.views, args.views as f64, 16.0 * pixels, &each)?;
     args.check()?;
     let jobs = args.jobs()?;
     let bar = common::progress(jobs.len() as u64, "evaluating", args.quiet || jobs.len() == 1);

@@ -34,7 +34,8 @@ struct Args {
     #[arg(short, long)]
     reference: Option<PathBuf>,
 
-    /// Face samples per direction for --reference (in addition to every vertex).
+    /// Face samples per direction for --reference (in addition to every vertex); at most
+    /// 10,000,000.
     #[arg(long, default_value_t = 100_000)]
     samples: usize,
 
@@ -134,6 +135,7 @@ fn describe(file: String, mesh: &Mesh, reference: Option<(&Mesh, &HausdorffOptio
 
 fn run() -> Result<ExitCode> {
     let args = Args::parse();
+    common::counts::check(&[("--samples", Some(args.samples), common::counts::MAX_SAMPLES)])?;
     let reference = match &args.reference {
         Some(p) => Some(common::read_mesh(p, None)?),
         None => None,

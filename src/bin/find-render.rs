@@ -98,7 +98,9 @@ struct Args {
     #[arg(short, long, value_name = "CAMS.json")]
     cameras: Option<PathBuf>,
 
-    /// Generate N cameras around the mesh's bounding-box centre instead of --cameras.
+    /// Generate N cameras around the mesh's bounding-box centre instead of --cameras; at most
+    /// what the memory available holds (every image is held until the outputs are written,
+    /// about 16 bytes a pixel).
     #[arg(long, value_name = "N")]
     views: Option<usize>,
 
@@ -403,6 +405,14 @@ fn run() -> Result<ExitCode> {
     let (cams, source): (Vec<Camera>, Option<PathBuf>) = match &config.cameras {
         Cameras::File(p) => (camera::read_cameras(p)?, Some(p.clone())),
         Cameras::Views { n, set } => {
+            let pixels = a.size as f64 * a.size as f64;
+            common::counts::check_memory(
+                "--views",
+                *n,
+                *n as f64,
+                16.0 * pixels,
+                &format!("{0}×{0} pixels a view", a.size),
+            )?;
             let (lo, hi) = mesh.bounds().expect("a mesh with faces has vertices");
             let at = ((lo + hi) / 2.0).as_dvec3();
             let cams = match set {
@@ -412,6 +422,19 @@ fn run() -> Result<ExitCode> {
             (cams, None)
         }
     };
+    // Every image is held until the outputs are written together: about 16 bytes a pixel
+    // (measured: 0.9 MB a 256×256 view).
+    if source.is_some() {
+        let per =
+            cams.iter().map(|c| c.width as f64 * c.height as f64).sum::<f64>() / cams.len().max(1) as f64;
+        common::counts::check_memory(
+            "--cameras",
+            cams.len(),
+            cams.len() as f64,
+            16.0 * per,
+            &format!("{per:.0} pixels a camera"),
+        )?;
+    }
     // A camera that sees nothing is the camera file's fault, or with --views the mesh's.
     for (k, c) in cams.iter().enumerate() {
         c.check_sees(&drawn).map_err(|e| match &source {

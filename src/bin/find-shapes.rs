@@ -39,7 +39,8 @@ struct Args {
     #[arg(value_enum)]
     shape: Shape,
 
-    /// Approximate number of faces (the nearest the shape's grid allows).
+    /// Approximate number of faces (the nearest the shape's grid allows); at most what the
+    /// memory available holds (about 150 bytes a face).
     #[arg(short = 'n', long, default_value_t = 20_000)]
     faces: usize,
 
@@ -64,6 +65,8 @@ fn run() -> Result<ExitCode> {
     if args.faces < 12 {
         return common::usage("--faces must be at least 12");
     }
+    // About 120 bytes a face with its vertices, colours and UVs (measured: 241 MB for 2,000,000).
+    common::counts::check_memory("--faces", args.faces, args.faces as f64, 150.0, "about 150 bytes a face")?;
     common::mesh_format(&args.output, args.output_format.get())?;
     args.output_format.check_sidecars(&args.output)?;
     common::Paths::new()

@@ -189,6 +189,9 @@ fn name_and_path(spec: &str, flag: &str) -> Result<(String, PathBuf)> {
 }
 
 /// Attaches the face mask listed (as face indices) in an NPY file.
+/// Memory an output face of an upsampling takes, bytes (1.2 KB measured, with a margin).
+const RESAMPLE_BYTES_PER_FACE: f64 = 1500.0;
+
 fn run() -> Result<ExitCode> {
     let args = Args::parse();
     // Check the flags that need no input before reading it.
@@ -235,6 +238,25 @@ fn run() -> Result<ExitCode> {
         );
     }
     let in_faces = mesh.face_count();
+    // An output larger than the input is built through subdivision and refinement: about
+    // 1.2 KB of memory an output face (measured: 1.2 GB for 1,000,000 from 4,000).
+    let out_faces = match config.plan {
+        Plan::Faces(n) | Plan::Decimate(n) => n as f64,
+        Plan::Subdivide { iterations, min_faces, .. } => {
+            (in_faces as f64 * 4f64.powi(iterations.min(64) as i32)).max(min_faces as f64)
+        }
+    };
+    if out_faces > in_faces as f64 {
+        let (flag, value) = match (args.iterations, args.faces) {
+            (Some(k), _) => ("--iterations", k),
+            (None, n) => ("--faces", n.unwrap_or(0)),
+        };
+        let each = format!(
+            "{} output faces, about 1.5 KB each",
+            common::counts::with_commas(out_faces.min(1e18) as usize)
+        );
+        common::counts::check_memory(flag, value, out_faces, RESAMPLE_BYTES_PER_FACE, &each)?;
+    }
     let started = std::time::Instant::now();
     let bar = common::spinner("resampling", quiet);
     let resampled: Resampled = remesh::resample(&mesh, config.plan, &config.decimate_options())
