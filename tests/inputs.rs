@@ -419,3 +419,29 @@ fn counts_past_the_memory_available_are_refused_before_allocating() {
     let o = limited("find-render", &[&f, "--views", "4", "-o", &views], None);
     assert!(o.status.success(), "{}", stderr(&o));
 }
+
+/// The environment: `RAYON_NUM_THREADS` past 1,024 is a usage error naming the variable
+/// (before: 100,000 threads spawned for minutes before any work), and a huge
+/// `FIND_PROGRESS_EVERY` is taken as a day (before: a panic converting it to a duration).
+#[test]
+fn the_environment_cannot_crash_or_stall_a_tool() {
+    let dir = tempdir();
+    let foot = dir.path().join("foot.ply");
+    let o = run(bin("find-shapes").args(["foot", "-n", "2000", "-o"]).arg(&foot));
+    assert!(o.status.success(), "{}", stderr(&o));
+    let out = dir.path().join("r.ply");
+    let resample = |var: &str, value: &str| {
+        let mut c = bin("find-template-resample");
+        c.arg(&foot).args(["--faces", "1000", "-o"]).arg(&out).env(var, value);
+        run_guarded(&mut c, Duration::from_secs(60))
+    };
+    let o = resample("RAYON_NUM_THREADS", "100000");
+    refused(&o, 2, "find-template-resample", &["RAYON_NUM_THREADS=100000", "1024"], "threads");
+    assert!(!out.exists());
+    for (var, value) in
+        [("FIND_PROGRESS_EVERY", "1e20"), ("RAYON_NUM_THREADS", "0"), ("RAYON_NUM_THREADS", "3")]
+    {
+        let o = resample(var, value);
+        assert!(o.status.success(), "{var}={value}: {}", stderr(&o));
+    }
+}

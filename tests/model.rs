@@ -138,6 +138,36 @@ fn truncated_or_corrupt_onnx_gives_a_clear_error() {
     assert!(e.contains("text.onnx") && (e.contains("not a valid ONNX") || e.contains("no graph")), "{e}");
 }
 
+/// A tampered copy of the official network: the first trunk weight a scalar (before: an
+/// index out of bounds, exit 101) or a NaN among the weights (before: imported, and the
+/// ReLU hid it in a plausible foot 2.5 cm off). `find-train import-onnx` refuses both with
+/// exit 1 naming the file and the initializer, and writes no model folder.
+#[test]
+fn import_onnx_refuses_tampered_weights() {
+    let Some(data) = util::shared_data() else { return };
+    let Some(py) = util::python() else { return };
+    let dir = util::tempdir();
+    let src = data.join("find-demo-model/model.onnx");
+    let template = data.join("find-demo-model/template.obj");
+    for (kind, needle) in
+        [("scalar-weight", "base.0.weight has shape []"), ("nan-weight", "base.2.weight holds NaN")]
+    {
+        let bad = dir.path().join(format!("{kind}.onnx"));
+        util::run_python(&py, "onnx_tamper.py", &[&src, &bad, &kind]);
+        let out = dir.path().join(format!("{kind}-model"));
+        let o = util::run(
+            util::bin("find-train").arg("import-onnx").arg(&bad).arg("-t").arg(&template).arg("-o").arg(&out),
+        );
+        let err = String::from_utf8_lossy(&o.stderr);
+        assert_eq!(o.status.code(), Some(1), "{kind}: {err}");
+        assert!(
+            err.starts_with("find-train: ") && err.contains(needle) && err.contains(&format!("{kind}.onnx")),
+            "{kind}: {err}"
+        );
+        assert!(!out.exists(), "{kind}: a model folder was written");
+    }
+}
+
 /// `find-train sample` on a folder written by `find-train import-onnx`.
 fn sample_cmd(model: &Path, template: &Path) -> std::process::Command {
     let mut c = util::bin("find-train");

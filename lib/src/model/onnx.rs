@@ -445,6 +445,17 @@ fn convert(g: &Graph) -> std::result::Result<(ModelConfig, HashMap<String, Tenso
                 let name = format!("{theirs}.{j}.{part}");
                 let t = init.get(name.as_str()).ok_or(format!("missing initializer {name}"))?;
                 let (v, s) = t.to_f32(&name)?;
+                // A layer's weight is [out, in], its bias [out]: anything else (a scalar
+                // weight of a tampered file) is refused here, not found by an index later.
+                let rank = if part == "weight" { 2 } else { 1 };
+                if s.len() != rank || s.contains(&0) {
+                    return Err(format!(
+                        "initializer {name} has shape {s:?}, expected {rank} non-empty dimension(s)"
+                    ));
+                }
+                if let Some(k) = v.iter().position(|x| !x.is_finite()) {
+                    return Err(format!("initializer {name} holds {} at {k}: the weights are damaged", v[k]));
+                }
                 tensors.insert(format!("{ours}.{i}.{part}"), tensor(v, s)?);
             }
         }

@@ -34,7 +34,7 @@ pub fn main_with(tool: &'static str, run: impl FnOnce() -> Result<ExitCode>) -> 
     if std::env::args_os().skip(1).take_while(|a| a != "--").any(|a| a == "--strict") {
         STRICT.store(true, std::sync::atomic::Ordering::Relaxed);
     }
-    match run() {
+    match check_threads().and_then(|()| run()) {
         Ok(code) => code,
         Err(err) => {
             if is_broken_pipe(&err) {
@@ -688,13 +688,31 @@ fn progress_target(quiet: bool) -> Option<bool> {
 }
 
 /// How often progress is printed as a line when stderr is not a terminal: every 10 s, or
-/// every `FIND_PROGRESS_EVERY` seconds when that is set to a positive number.
+/// every `FIND_PROGRESS_EVERY` seconds when that is set to a positive number (at most a
+/// day: `1e20` had panicked converting to a duration).
 pub fn log_every() -> std::time::Duration {
     std::env::var("FIND_PROGRESS_EVERY")
         .ok()
         .and_then(|s| s.trim().parse::<f64>().ok())
         .filter(|s| s.is_finite() && *s > 0.0)
-        .map_or(std::time::Duration::from_secs(10), std::time::Duration::from_secs_f64)
+        .map_or(std::time::Duration::from_secs(10), |s| std::time::Duration::from_secs_f64(s.min(86_400.0)))
+}
+
+/// The most worker threads `RAYON_NUM_THREADS` may ask for: far more than any machine's
+/// cores (100,000 had the tools spawn threads for minutes before any work).
+pub const MAX_THREADS: usize = 1024;
+
+/// Refuses (exit 2) a `RAYON_NUM_THREADS` over [`MAX_THREADS`]; other values are rayon's
+/// to read (0 or unset: one thread a core).
+fn check_threads() -> Result<()> {
+    if let Some(n) = std::env::var("RAYON_NUM_THREADS").ok().and_then(|s| s.trim().parse::<u64>().ok()) {
+        if n > MAX_THREADS as u64 {
+            return usage(format!(
+                "RAYON_NUM_THREADS={n}: at most {MAX_THREADS} worker threads (unset it for one a core)"
+            ));
+        }
+    }
+    Ok(())
 }
 
 /// A draw target for stderr that is not a terminal: the latest state of the bar as one
