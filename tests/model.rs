@@ -141,7 +141,9 @@ fn truncated_or_corrupt_onnx_gives_a_clear_error() {
 /// A tampered copy of the official network: the first trunk weight a scalar (before: an
 /// index out of bounds, exit 101) or a NaN among the weights (before: imported, and the
 /// ReLU hid it in a plausible foot 2.5 cm off). `find-train import-onnx` refuses both with
-/// exit 1 naming the file and the initializer, and writes no model folder.
+/// exit 1 naming the file and the initializer, and writes no model folder; a model folder
+/// whose weights were damaged afterwards (an infinite bias: before, the foot moved 12 cm)
+/// is refused when it is loaded.
 #[test]
 fn import_onnx_refuses_tampered_weights() {
     let Some(data) = util::shared_data() else { return };
@@ -166,6 +168,19 @@ fn import_onnx_refuses_tampered_weights() {
         );
         assert!(!out.exists(), "{kind}: a model folder was written");
     }
+    // A model folder whose weights.safetensors was damaged after import: refused on loading.
+    let model = dir.path().join("model");
+    let o = util::run(
+        util::bin("find-train").arg("import-onnx").arg(&src).arg("-t").arg(&template).arg("-o").arg(&model),
+    );
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let weights = model.join("weights.safetensors");
+    util::run_python(&py, "onnx_tamper.py", &[&weights, &weights, &"inf-safetensors"]);
+    let o = util::run(sample_cmd(&model, &template).arg("--mean").arg("-o").arg(dir.path().join("s.ply")));
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert_eq!(o.status.code(), Some(1), "{err}");
+    assert!(err.contains("weight 'trunk.1.bias' holds inf") && err.contains("weights.safetensors"), "{err}");
+    assert!(!dir.path().join("s.ply").exists());
 }
 
 /// `find-train sample` on a folder written by `find-train import-onnx`.

@@ -124,6 +124,18 @@ impl Network {
                 .with_path(path)
                 .with_fix("give a safetensors file written by scripts/onnx_to_safetensors.py or find-train")
         })?;
+        // Damaged weights are refused here: a NaN in a trunk weight gave a plausible foot
+        // 2.5 cm off (the ReLU hides it), an infinite bias one moved 12 cm.
+        let mut names: Vec<&String> = tensors.keys().collect();
+        names.sort();
+        for name in names {
+            let values = tensors[name].flatten_all()?.to_dtype(DType::F64)?.to_vec1::<f64>()?;
+            if let Some(k) = values.iter().position(|v| !v.is_finite()) {
+                return Err(Error::invalid_data(format!("weight '{name}' holds {} at {k}", values[k]))
+                    .with_path(path)
+                    .with_fix("the weights are damaged: import or train the model again"));
+            }
+        }
         let vb = VarBuilder::from_tensors(tensors, DType::F32, device);
         Self::new(config, vb).map_err(|e| e.with_path(path))
     }
