@@ -455,6 +455,16 @@ fn image_fit_refuses_bad_input_and_writes_nothing() {
     let moved_path = dir.path().join("moved-template.ply");
     find::io::write_mesh(&moved_path, &moved).unwrap();
     expect(fit_images(&model, &moved_path, &cams, &masks, &out, &[]), "not in the model's frame");
+    // A learning rate far too large: the fit diverges (before: exit 0 at IoU 0.009).
+    let o = fit_images(
+        &model,
+        &template,
+        &cams,
+        &masks,
+        &out,
+        &["--lr", "1e30", "--lr-registration", "1e30", "--steps", "20", "--register-steps", "5"],
+    );
+    expect(o, "the fit diverged");
     for bad in [&["--sigma", "0"][..], &["--steps", "0", "--register-steps", "0"], &["--fix-registration"]] {
         let o = fit_images(&model, &template, &cams, &masks, &out, bad);
         assert_eq!(o.status.code(), Some(2), "{bad:?}: {}", String::from_utf8_lossy(&o.stderr));

@@ -154,7 +154,20 @@ impl Error {
 /// [`ErrorKind::InvalidData`] error that keeps the candle error as its source.
 impl From<candle_core::Error> for Error {
     fn from(e: candle_core::Error) -> Self {
-        Error::invalid_data(format!("model computation failed: {e}")).with_source(e)
+        Error::invalid_data(format!("model computation failed: {}", candle_message(&e))).with_source(e)
+    }
+}
+
+/// A candle error's message without the backtrace candle captures under `RUST_BACKTRACE`
+/// (kilobytes of frames in what is printed as one line); the backtrace stays in the source.
+fn candle_message(e: &candle_core::Error) -> String {
+    match e {
+        candle_core::Error::WithBacktrace { inner, .. } => candle_message(inner),
+        candle_core::Error::Context { inner, context } => format!("{context}: {}", candle_message(inner)),
+        candle_core::Error::WithPath { inner, path } => {
+            format!("{}: {}", path.display(), candle_message(inner))
+        }
+        other => other.to_string().lines().next().unwrap_or_default().to_string(),
     }
 }
 
@@ -193,6 +206,21 @@ impl From<std::io::Error> for Error {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    /// A candle error carrying a backtrace (as candle captures under `RUST_BACKTRACE`) is one
+    /// line: its message, with its context, and no frames.
+    #[test]
+    fn a_candle_error_is_one_line_without_its_backtrace() {
+        let inner = candle_core::Error::Msg("shape mismatch in matmul".into());
+        let traced = candle_core::Error::WithBacktrace {
+            inner: Box::new(inner),
+            backtrace: Box::new(std::backtrace::Backtrace::force_capture()),
+        }
+        .context("the trunk");
+        let e = Error::from(traced).to_string();
+        assert_eq!(e.lines().count(), 1, "{e}");
+        assert!(e.contains("the trunk: shape mismatch in matmul"), "{e}");
+    }
 
     #[test]
     fn display_names_file_place_and_fix() {

@@ -158,6 +158,20 @@ pub fn fit_images(
     // every step was coarse).
     problem.set_sigma(schedule((reg_steps + options.steps).saturating_sub(1)));
     let end = problem.evaluate(&theta, false)?;
+    // A fit that ends far from where it started has diverged (a learning rate far too
+    // large: --lr 1e30 ended at IoU 0.009 from 0.999, with exit 0).
+    if let Some(f) = first {
+        if f.soft_iou > DIVERGED_FROM_IOU && !(end.terms.soft_iou >= DIVERGED_FRACTION * f.soft_iou) {
+            return Err(Error::new(
+                crate::error::ErrorKind::Unreachable,
+                format!(
+                    "the fit diverged: the silhouettes' soft IoU fell from {:.3} at the start to {:.3}",
+                    f.soft_iou, end.terms.soft_iou
+                ),
+            )
+            .with_fix("lower --lr (the codes') or --lr-registration"));
+        }
+    }
     let mesh = problem.mesh(&theta, template.mesh)?;
     // The fitted mesh's own positions (a right foot's winding flip does not change a silhouette).
     let world: Vec<DVec3> = mesh.positions.iter().map(|p| p.as_dvec3()).collect();
@@ -178,6 +192,11 @@ pub fn fit_images(
         silhouettes,
     })
 }
+
+/// A fit whose start overlaps its masks at least this much (mean soft IoU) ...
+pub const DIVERGED_FROM_IOU: f64 = 0.2;
+/// ... and ends below this fraction of it has diverged, and fails.
+pub const DIVERGED_FRACTION: f64 = 0.5;
 
 /// The image loss terms of each of `meshes` (the template's topology, in the cameras'
 /// frame: a `fit.ply`, or the model fitted to the target's scan) against `target` as a fit
