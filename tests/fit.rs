@@ -186,6 +186,8 @@ fn scan_fit_refuses_bad_input_and_writes_nothing() {
     expect(fit(&mm_path, &template, &out, &[]), "--units mm");
     let o = fit(&scan, &template, &out, &["--steps", "0"]);
     assert_eq!(o.status.code(), Some(2));
+    // A learning rate far too large: the codes carry the fit away (before: exit 0, 108 mm off).
+    expect(fit(&scan, &template, &out, &["--lr", "1e30", "--steps", "30"]), "the fit diverged");
 }
 
 /// Renders `mesh_file` from `views` random cameras (FIND's view distribution at 0.3 m,

@@ -26,6 +26,13 @@ use crate::train::{CodeIndex, Data, Event, LogRow, Plan, TrainConfig, Trainer};
 /// upside down, 5 mm off and its girths 20 mm low.
 pub const LOCATED_MAX_TURN: f64 = std::f64::consts::FRAC_PI_4;
 
+/// How many times further from the scan than the registration alone a fit may end before
+/// it counts as diverged ...
+pub const DIVERGED_RATIO: f64 = 2.0;
+
+/// ... and by more than this (metres).
+pub const DIVERGED_SLACK: f64 = 0.001;
+
 /// How to fit a scan.
 #[derive(Debug, Clone, PartialEq)]
 pub struct ScanFitOptions {
@@ -274,6 +281,20 @@ pub fn fit_scan(
         [r, f, ..] => (*r, *f),
         _ => return Err(Error::invalid_data("the fit did not run both stages")),
     };
+    // The codes start at the registered template: a fit that ends further from the scan
+    // than twice that, and a millimetre more, has diverged (--lr 1e30: 2.3 mm → 108.6 mm,
+    // with exit 0); the millimetre keeps a scan the template already matches from failing.
+    if !(fitted <= (DIVERGED_RATIO * registered).max(registered + DIVERGED_SLACK)) {
+        return Err(Error::new(
+            crate::error::ErrorKind::Unreachable,
+            format!(
+                "the fit diverged: {:.1} mm from the scan after the registration, {:.1} mm after the codes",
+                registered * 1e3,
+                fitted * 1e3
+            ),
+        )
+        .with_fix("lower --lr"));
+    }
     Ok(ScanFit {
         mesh: fitted_mesh,
         canonical,
