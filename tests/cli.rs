@@ -592,10 +592,14 @@ fn a_full_disk_on_stdout_is_named() {
     }
 }
 
-/// Runs `cmd` with `input` on its stdin, capturing stdout and stderr.
+/// Runs `cmd` with `input` on its stdin, capturing stdout and stderr. A tool that refuses
+/// its flags exits without reading stdin: the write then meets a closed pipe, which is
+/// that refusal, not a failure of the test.
 fn piped(cmd: &mut std::process::Command, input: &[u8]) -> std::process::Output {
     let mut child = cmd.stdin(Stdio::piped()).stdout(Stdio::piped()).stderr(Stdio::piped()).spawn().unwrap();
-    child.stdin.take().unwrap().write_all(input).unwrap();
+    if let Err(e) = child.stdin.take().unwrap().write_all(input) {
+        assert_eq!(e.kind(), std::io::ErrorKind::BrokenPipe, "writing the tool's stdin: {e}");
+    }
     child.wait_with_output().unwrap()
 }
 

@@ -70,9 +70,9 @@ struct Info {
     boundary_loops: usize,
     euler_characteristic: i64,
     degenerate_faces: usize,
-    /// Vertices at the position of an earlier one (a writer's split seams, a triangle
-    /// soup's corners): the topology above is of the surface with them joined, as trimesh
-    /// merges them on loading.
+    /// Vertices the faces use at the position of an earlier one (a writer's split seams, a
+    /// triangle soup's corners): the topology above is of the surface with them joined, as
+    /// trimesh merges them on loading.
     coincident_vertices: usize,
     attributes: Vec<String>,
     #[serde(skip_serializing_if = "Option::is_none")]
@@ -86,9 +86,11 @@ fn describe(file: String, mesh: &Mesh, reference: Option<(&Mesh, &HausdorffOptio
     // Topology of the surface as it is, with corners at one position joined (a soup's
     // 5,000 faces are one closed foot, not 5,000 components).
     let welded = find::mesh::welded_topology(mesh);
-    let first = find::mesh::coincident_vertices(&mesh.positions);
-    let coincident = first.iter().enumerate().filter(|(i, &f)| f as usize != *i).count();
     let t = Topology::of(&welded);
+    // The vertices the faces use, less those the welded faces use: the ones joined.
+    let mut used = vec![false; mesh.vertex_count()];
+    mesh.faces.iter().flatten().for_each(|&v| used[v as usize] = true);
+    let coincident = used.iter().filter(|&&u| u).count() - t.referenced_vertices;
     let mut attributes = Vec::new();
     if mesh.colors.is_some() {
         attributes.push("colors".to_string());

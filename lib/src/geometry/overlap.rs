@@ -108,16 +108,21 @@ pub fn sample_roles(face_roles: &[Role], sample_faces: &[u32]) -> Vec<Role> {
 mod tests {
     use super::*;
 
-    /// The procedural foot: its cap faces are unseen; with the cap removed, the faces
-    /// along the open top are rim and the cap is gone; the sole is surface.
+    /// The procedural foot: its cap faces are unseen, a fill (its sole marked so) is not;
+    /// with the cap removed, the faces along the open top are rim and the cap is gone; the
+    /// sole is surface.
     #[test]
     fn caps_are_unseen_and_openings_have_rims() {
-        let foot = crate::shapes::foot(16);
+        let mut foot = crate::shapes::foot(16);
+        // The sole marked as find-slice marks a standing scan's fill: still surface.
+        let sole = foot.face_mask("sole").unwrap();
+        foot.set_face_mask(crate::mesh::FILL_ATTRIBUTE, &sole);
         let roles = face_roles(&foot);
         let cap = foot.face_mask(CAP_ATTRIBUTE).unwrap();
         for f in 0..foot.faces.len() {
             assert_eq!(roles[f] == Role::Unseen, cap[f], "face {f}");
         }
+        assert!(sole.iter().any(|&s| s), "the foot has a sole");
         assert!(!roles.contains(&Role::Rim), "a closed mesh has no rim");
         let mut open = foot.clone();
         open.retain_faces(&cap.iter().map(|&c| !c).collect::<Vec<_>>());

@@ -220,9 +220,17 @@ pub const INSTEP_CUT_DISTANCE: f64 = 0.003;
 /// Whether the mesh is cut at the instep: the instep lies within [`INSTEP_CUT_DISTANCE`] of
 /// a cap face (faces marked `cap`: a sliced scan) or of an open boundary's corner (a scan
 /// cut open through it), or nothing behind it, towards the ankle, stands more than
-/// [`INSTEP_RISE`] above it (an unmarked flat cut). `local_vertices` are the mesh's
-/// vertices in the foot frame, `local` every point measured on.
-fn cut_at_instep(mesh: &Mesh, local_vertices: &[DVec3], local: &[DVec3], l: f64, instep: DVec3) -> bool {
+/// [`INSTEP_RISE`] above it (an unmarked flat cut). `loops` are the welded mesh's open
+/// boundaries, `local_vertices` the mesh's vertices in the foot frame, `local` every point
+/// measured on.
+fn cut_at_instep(
+    mesh: &Mesh,
+    loops: &[Vec<u32>],
+    local_vertices: &[DVec3],
+    local: &[DVec3],
+    l: f64,
+    instep: DVec3,
+) -> bool {
     let near = |v: u32| local_vertices[v as usize].distance(instep) < INSTEP_CUT_DISTANCE;
     if let Some(cap) = mesh.face_mask(crate::mesh::CAP_ATTRIBUTE) {
         let p = instep.as_vec3();
@@ -235,8 +243,7 @@ fn cut_at_instep(mesh: &Mesh, local_vertices: &[DVec3], local: &[DVec3], l: f64,
             return true;
         }
     }
-    let welded = crate::mesh::welded_topology(mesh);
-    if crate::mesh::boundary_loops(&welded).iter().flatten().any(|&v| near(v)) {
+    if loops.iter().flatten().any(|&v| near(v)) {
         return true;
     }
     let behind =
@@ -511,7 +518,9 @@ pub fn measure_in_frame(mesh: &Mesh, options: &MeasureOptions) -> Result<Report>
         ));
     }
     let local_vertices: Vec<DVec3> = vertices.iter().map(|&p| frame.to_foot(p)).collect();
-    if check_closed_ends(mesh, &local_vertices, &used)? {
+    // Open boundaries with corners a writer split at seams welded (seams are not openings).
+    let loops = crate::mesh::boundary_loops(&crate::mesh::welded_topology(mesh));
+    if check_closed_ends(&loops, &local_vertices, &used)? {
         report_notes.push(
             "open sole (a standing scan's): the girths' tapes span it; the arch height is the opening's edge"
                 .into(),
@@ -550,7 +559,7 @@ pub fn measure_in_frame(mesh: &Mesh, options: &MeasureOptions) -> Result<Report>
         .max_by(|a, b| a.z.total_cmp(&b.z))
         .ok_or_else(|| Error::invalid_data("the mesh has no midfoot").with_fix("measure a whole foot"))?;
     landmarks.insert("instep".into(), instep);
-    if cut_at_instep(mesh, &local_vertices, &local, l, instep) {
+    if cut_at_instep(mesh, &loops, &local_vertices, &local, l, instep) {
         report_notes.push(format!(
             "instep height and girth: limited by the cut (the mesh stops {:.0} mm above the sole over the \
              instep; the foot's own are higher)",
@@ -704,17 +713,14 @@ fn keypoint_side(mesh: &Mesh) -> Option<bool> {
     Some(b.y > s.y)
 }
 
-/// Refuses a mesh whose open boundary reaches the heel's back or the toes' front: a scan
+/// Refuses a mesh whose open boundary (`loops`, of the welded mesh) reaches the heel's back or the toes' front: a scan
 /// that misses them measures short. An opening that lies along the floor (within
 /// [`crate::slice::SOLE_OPENING_HEIGHT`] of it: the sole a standing scan never saw) is not
 /// one; returns whether there was such an opening.
-fn check_closed_ends(mesh: &Mesh, local: &[DVec3], used: &[bool]) -> Result<bool> {
+fn check_closed_ends(loops: &[Vec<u32>], local: &[DVec3], used: &[bool]) -> Result<bool> {
     let l = local.iter().zip(used).filter(|(_, &u)| u).map(|(p, _)| p.x).fold(f64::MIN, f64::max);
-    // Corners a writer split at seams are one vertex here, so seams are not openings.
-    let welded = crate::mesh::welded_topology(mesh);
-    let loops = crate::mesh::boundary_loops(&welded);
     let mut open_sole = false;
-    for lp in &loops {
+    for lp in loops {
         // An opening along the floor — facing it, running along the foot, or a small hole
         // in the underside — is a standing scan's unseen sole: the tapes span it (a cut
         // across the toes is low too, but stands upright, across the foot and wide).

@@ -22,8 +22,9 @@ pub const LENGTH_TOLERANCE: f64 = 1e-5;
 /// Scales `mesh` about the origin so that its foot measures `length` metres long
 /// ([`super::Measurements::foot_length_mm`]) under `options`; returns the factor applied
 /// (the mesh's units in metres). Fails when the length is not a foot's
-/// ([`super::frame::LENGTH_RANGE`]), when the mesh is empty or flat, and when the foot
-/// cannot be measured (the error says why).
+/// ([`super::frame::LENGTH_RANGE`]), when the mesh is empty or flat, when the foot cannot
+/// be measured (the error says why), and when the length does not settle (the mesh is
+/// then as it came).
 pub fn scale_to_foot_length(mesh: &mut Mesh, length: f64, options: &MeasureOptions) -> Result<f64> {
     let (lo, hi) = super::frame::LENGTH_RANGE;
     if !(lo..=hi).contains(&length) {
@@ -46,9 +47,10 @@ pub fn scale_to_foot_length(mesh: &mut Mesh, length: f64, options: &MeasureOptio
         }
     };
     let mut factor = FIRST_EXTENT / e;
-    for _ in 0..6 {
+    let mut measured = f64::NAN;
+    for _ in 0..ROUNDS {
         apply(mesh, factor);
-        let measured = measure(mesh, options)
+        measured = measure(mesh, options)
             .map_err(|err| err.at("measuring the foot to scale it to the length given"))?
             .measurements
             .foot_length_mm
@@ -58,9 +60,20 @@ pub fn scale_to_foot_length(mesh: &mut Mesh, length: f64, options: &MeasureOptio
         }
         factor *= length / measured;
     }
-    apply(mesh, factor);
-    Ok(factor)
+    mesh.positions = original;
+    Err(Error::new(
+        crate::error::ErrorKind::Unreachable,
+        format!(
+            "scaled {ROUNDS} times, the foot still measures {:.2} mm, not {:.2} mm",
+            measured * 1e3,
+            length * 1e3
+        ),
+    )
+    .with_fix("check that the mesh is one whole foot"))
 }
+
+/// Rounds of measuring and rescaling before giving up (two or three reach the tolerance).
+const ROUNDS: usize = 8;
 
 #[cfg(test)]
 mod tests {
