@@ -26,6 +26,18 @@ fn refused(o: &Output, code: i32, tool: &str, needles: &[&str], what: &str) {
     }
 }
 
+/// Exit 1 with a first line on stderr starting with `tool: ` that holds every one of
+/// `needles` (find-measure, which reads many meshes, ends with a count of the failures).
+fn refused_first(o: &Output, tool: &str, needles: &[&str], what: &str) {
+    let err = stderr(o);
+    assert_eq!(o.status.code(), Some(1), "{what}: {err}");
+    let first = err.lines().next().unwrap_or_default();
+    assert!(first.starts_with(&format!("{tool}: ")) && !err.contains("panicked"), "{what}: {err}");
+    for n in needles {
+        assert!(first.contains(n), "{what}: '{n}' not in: {err}");
+    }
+}
+
 fn mkfifo(path: &Path) {
     let o = run(Command::new("mkfifo").arg(path));
     assert!(o.status.success(), "mkfifo {}: {}", path.display(), stderr(&o));
@@ -174,6 +186,16 @@ fn a_named_material_or_texture_that_is_not_a_regular_file_is_refused_not_opened(
         }
     }
     assert!(files(&out).is_empty(), "{:?}", files(&out));
+    // A regular MTL of 17 MB (sparse: never read) is no material file: strict, refused;
+    // lenient, the texture is dropped with a warning and the mesh read.
+    fs::File::create(base.join("big.mtl")).unwrap().set_len(17_000_000).unwrap();
+    let p = base.join("with-big.obj");
+    fs::write(&p, obj("big.mtl")).unwrap();
+    let o = run_guarded(bin("find-info").arg(&p).env("FIND_STRICT", "1"), Duration::from_secs(30));
+    refused(&o, 1, "find-info", &["big.mtl", "17 MB", "over 16 MB"], "a 17 MB MTL, strict");
+    let o = run_guarded(bin("find-info").arg(&p).env_remove("FIND_STRICT"), Duration::from_secs(30));
+    assert!(o.status.success(), "lenient: {}", stderr(&o));
+    assert!(stderr(&o).contains("texture dropped"), "{}", stderr(&o));
     // The FIFOs are still FIFOs (nothing replaced them).
     use std::os::unix::fs::FileTypeExt;
     assert!(fs::metadata(base.join("pipe.png")).unwrap().file_type().is_fifo());
@@ -443,5 +465,73 @@ fn the_environment_cannot_crash_or_stall_a_tool() {
     {
         let o = resample(var, value);
         assert!(o.status.success(), "{var}={value}: {}", stderr(&o));
+    }
+}
+
+/// A mesh far from the origin for its size, or with coordinates past 10¹², is refused when
+/// read (exit 1, saying how far and what to do), where it was measured wrong with exit 0: at
+/// 1 km a foot's girths were 0.5 mm off, at 10 km its cuts crossed, at 10,000 km its area
+/// read 0; scaled by 10²⁰ its area overflowed. A foot 50 m away still measures as at home.
+#[test]
+fn a_mesh_far_from_the_origin_or_past_the_largest_coordinate_is_refused_when_read() {
+    let dir = tempdir();
+    let base = dir.path();
+    let data = base.join("data");
+    let o = run(bin("find-synth").arg("-o").arg(&data).args([
+        "--subjects",
+        "1",
+        "--scans-per-subject",
+        "1",
+        "--faces",
+        "20000",
+        "--placement",
+        "canonical",
+        "--quiet",
+    ]));
+    assert!(o.status.success(), "{}", stderr(&o));
+    let obj = files(&data).into_iter().find(|p| p.extension().is_some_and(|e| e == "obj")).unwrap();
+    let foot = find::io::read_mesh(&data.join(obj)).unwrap();
+    let moved = |name: &str, f: &dyn Fn(glam::Vec3) -> glam::Vec3| {
+        let mut m = find::Mesh::new(foot.positions.iter().map(|&p| f(p)).collect(), foot.faces.clone());
+        m.keypoints.clear();
+        let path = base.join(name);
+        find::io::write_mesh(&path, &m).unwrap();
+        path
+    };
+    let home = moved("home.ply", &|p| p);
+    let near = moved("near.ply", &|p| p + glam::Vec3::new(50.0, -30.0, 0.0));
+    let measure = |p: &Path| {
+        let o = run(bin("find-measure").arg(p).arg("--json"));
+        assert!(o.status.success(), "{}: {}", p.display(), stderr(&o));
+        crate::util::json(String::from_utf8_lossy(&o.stdout).trim())
+    };
+    let (a, b) = (measure(&home), measure(&near));
+    for key in ["foot_length_mm", "ball_girth_mm", "instep_girth_mm", "ball_breadth_mm"] {
+        let (x, y) = (a[key].as_f64().unwrap(), b[key].as_f64().unwrap());
+        // 50 m away a coordinate steps by 3.8 µm: the tape reads within 0.05 mm.
+        assert!((x - y).abs() < 0.05, "{key}: {x} at the origin, {y} at 50 m");
+    }
+    for (name, offset, needles) in [
+        ("km.ply", 1e3f32, ["from the origin", "move the mesh near the origin"]),
+        ("10km.ply", 1e4, ["from the origin", "move the mesh near the origin"]),
+        ("far.ply", 1e7, ["from the origin", "move the mesh near the origin"]),
+    ] {
+        let path = moved(name, &|p| p + glam::Vec3::new(offset, offset * 0.5, 0.0));
+        for tool in ["find-info", "find-measure", "find-slice", "find-template-resample"] {
+            let mut cmd = bin(tool);
+            cmd.arg(&path);
+            let out = base.join(format!("out-{name}"));
+            match tool {
+                "find-slice" => cmd.arg("-o").arg(&out),
+                "find-template-resample" => cmd.args(["--faces", "1000", "-o"]).arg(&out),
+                _ => &mut cmd,
+            };
+            refused_first(&run(&mut cmd), tool, &needles, &format!("{tool} {name}"));
+            assert!(!out.exists(), "{tool} {name} wrote {}", out.display());
+        }
+    }
+    let huge = moved("huge.ply", &|p| p * 1e20);
+    for tool in ["find-info", "find-measure"] {
+        refused_first(&run(bin(tool).arg(&huge)), tool, &["at most 1e12", "scale the mesh"], tool);
     }
 }

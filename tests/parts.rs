@@ -306,4 +306,28 @@ fn parts_bad_input_is_refused() {
     assert_eq!(o.status.code(), Some(1));
     assert!(String::from_utf8_lossy(&o.stderr).contains("parts.png"));
     assert!(!dir.path().join("l.png").exists());
+    // A tampered parts.json: a picture side of 10⁹ (a capacity overflow, exit 101, before)
+    // and an odd width are refused naming the file.
+    let info = std::fs::read_to_string(parts.join("parts.json")).unwrap();
+    let side = serde_json::from_str::<serde_json::Value>(&info).unwrap()["size"].as_u64().unwrap();
+    for (from, to, needle) in [
+        (format!("\"size\": {side}"), "\"size\": 1000000000".to_string(), "picture side"),
+        ("\"width\": 16".to_string(), "\"width\": 15".to_string(), "network width"),
+    ] {
+        assert!(info.contains(&from), "{from} in {info}");
+        std::fs::write(broken.join("parts.json"), info.replace(&from, &to)).unwrap();
+        let o = run(bin("find-parts")
+            .args(["label", "--parts"])
+            .arg(&broken)
+            .arg("--image")
+            .arg(rgb.join("000.png"))
+            .arg("--mask")
+            .arg(masks.join("000.png"))
+            .arg("-o")
+            .arg(dir.path().join("l.png")));
+        let err = String::from_utf8_lossy(&o.stderr);
+        assert_eq!(o.status.code(), Some(1), "{to}: {err}");
+        assert!(err.contains("parts.json") && err.contains(needle) && !err.contains("panicked"), "{err}");
+        assert!(!dir.path().join("l.png").exists());
+    }
 }

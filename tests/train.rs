@@ -179,6 +179,7 @@ fn stage_two_figures(f: &Fixture, seed: u64) -> StageTwoFigures {
     c.refine.steps = 150;
     let data = Data::load(&c).unwrap();
     let model = find::model::ModelConfig::read(&out.join("config.json")).unwrap();
+    let nan_run = (c.clone(), model.clone());
     let mut fit =
         Trainer::for_fit(c, model, data, &out.join("weights.safetensors"), &candle_core::Device::Cpu)
             .unwrap();
@@ -193,6 +194,16 @@ fn stage_two_figures(f: &Fixture, seed: u64) -> StageTwoFigures {
     let refined = fit.fit_error(2000, 1).unwrap();
     assert_eq!(fit.log().iter().filter(|r| r.stage == 3).count(), 150);
     assert_eq!(net_before, probe(&fit), "the network must stay frozen in stage 3");
+    // A fit's folder is scratch: a non-finite loss names no checkpoint and no --resume.
+    let (c, model) = nan_run;
+    let data = Data::load(&c).unwrap();
+    let mut nan =
+        Trainer::for_fit(c, model, data, &out.join("weights.safetensors"), &candle_core::Device::Cpu)
+            .unwrap();
+    let plan = Plan { nan_at: Some((3, 2)), ..Plan::fit() };
+    let e = nan.run(&f._tmp.path().join(format!("nan-{seed}")), &plan, &mut |_| {}).unwrap_err().to_string();
+    assert!(e.contains("not finite at step 3 of the fit") && e.contains("--lr"), "{e}");
+    assert!(!e.contains("resume") && !e.contains("checkpoint"), "{e}");
     // The fitted folder is a model of its own: same weights, codes for the new scans.
     let m = find::train::TrainedModel::load(&fitted, &candle_core::Device::Cpu).unwrap();
     let codes = m.codes.unwrap();
@@ -320,7 +331,12 @@ fn identity_supervision_shares_shape_and_texture_codes_per_foot() {
         c.code_init = find::train::CodeInit::Normal { sigma: 0.1 };
         let mut t = trainer(c, small_model());
         let dir = out.join(sup.name());
-        t.run(&dir, &Plan { stages: vec![1, 2], stop_after: None, nan_at: None }, &mut |_| {}).unwrap();
+        t.run(
+            &dir,
+            &Plan { stages: vec![1, 2], stop_after: None, nan_at: None, scratch: false },
+            &mut |_| {},
+        )
+        .unwrap();
         let ix = t.index().clone();
         assert_eq!(ix.shape_keys.len(), shape_rows);
         assert_eq!(ix.texture_keys.len(), shape_rows);
@@ -400,7 +416,12 @@ fn contrastive_figures(f: &Fixture, seed: u64) -> (f64, f64, f64, Vec<f64>) {
         let mut t = trainer(c, small_model());
         start = equal_label_distance(&t);
         let dir = f._tmp.path().join(format!("{}-{seed}", sup.name()));
-        t.run(&dir, &Plan { stages: vec![1, 2], stop_after: None, nan_at: None }, &mut |_| {}).unwrap();
+        t.run(
+            &dir,
+            &Plan { stages: vec![1, 2], stop_after: None, nan_at: None, scratch: false },
+            &mut |_| {},
+        )
+        .unwrap();
         ends.push(equal_label_distance(&t));
         let c: Vec<f64> = t.log().iter().map(|r| r.contrastive).collect();
         if sup == Supervision::Pose {

@@ -58,11 +58,11 @@ struct BuildArgs {
     #[arg(long)]
     quick: bool,
 
-    /// Picture side the network works at (a multiple of 8) [default: 64; 32 with --quick].
+    /// Picture side the network works at (a multiple of 8, 16 to 1024) [default: 64; 32 with --quick].
     #[arg(long, value_name = "PX")]
     size: Option<usize>,
 
-    /// Network width [default: 16].
+    /// Network width (even, 2 to 512) [default: 16].
     #[arg(long, value_name = "N")]
     width: Option<usize>,
 
@@ -156,11 +156,8 @@ fn cmd_build(a: BuildArgs) -> Result<ExitCode> {
     o.train.weight_coords = a.weight_coords;
     o.cluster_coords = a.cluster_coords;
     o.seed = a.seed;
-    if o.size < 16 || !o.size.is_multiple_of(8) {
-        return usage(format!("--size must be a multiple of 8, at least 16; got {}", o.size));
-    }
-    if o.width < 2 || !o.width.is_multiple_of(2) {
-        return usage(format!("--width must be even, at least 2; got {}", o.width));
+    if let Err(e) = parts::check_size_width(o.size, o.width) {
+        return usage(format!("--size and --width: {}", e.message()));
     }
     if o.feet == 0 || o.views == 0 || o.train.steps == 0 || o.lift_views == 0 {
         return usage("--feet, --views, --steps and --lift-views must be at least 1");

@@ -625,6 +625,8 @@ fn plan_of(stages: Plan, a: &DataArgs) -> Plan {
     Plan {
         stop_after: a.debug_stop_after,
         nan_at: a.debug_nan_at_step.map(|s| (2, s.saturating_sub(1))),
+        // find-train's folder is the user's: its checkpoints stay, --resume continues them.
+        scratch: false,
         ..stages
     }
 }

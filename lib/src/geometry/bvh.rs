@@ -151,15 +151,22 @@ impl TriangleBvh {
             if parent != u32::MAX {
                 nodes[parent as usize].index = node as u32;
             }
-            let slice = &mut items[start..end];
             let mut bounds = Aabb::EMPTY;
             let mut cbounds = Aabb::EMPTY;
-            for it in slice.iter() {
+            for it in items[start..end].iter() {
                 bounds.merge(&Aabb { min: it.min, max: it.max });
                 cbounds.grow(it.centroid);
             }
             nodes[node].min = bounds.min;
             nodes[node].max = bounds.max;
+            let mut end = end;
+            if end - start > MAX_LEAF && cbounds.min == cbounds.max {
+                // Every centroid at one point: copies of one triangle, most likely (a file of
+                // 100,000 of them had every query visit all). Each is kept once; the copies
+                // stay at the end of the range, in `tris` but in no leaf.
+                end = start + keep_distinct(&mut items[start..end], &src);
+            }
+            let slice = &mut items[start..end];
             let count = end - start;
             if count <= MAX_LEAF {
                 nodes[node].index = start as u32;
@@ -196,6 +203,12 @@ impl TriangleBvh {
     /// Number of faces in the BVH.
     pub fn len(&self) -> usize {
         self.tris.len()
+    }
+
+    /// Number of faces its leaves hold: [`TriangleBvh::len`] less the copies of a triangle
+    /// kept once.
+    pub fn searched_len(&self) -> usize {
+        self.nodes.iter().map(|n| n.count as usize).sum()
     }
 
     /// True when the BVH has no faces.
@@ -237,8 +250,12 @@ impl TriangleBvh {
                 let dl = box_distance_sq(ln.min, ln.max, p);
                 let dr = box_distance_sq(rn.min, rn.max, p);
                 let (near, dn, far, df) = if dl <= dr { (l, dl, r, dr) } else { (r, dr, l, dl) };
-                if dn <= best_d {
-                    if df <= best_d {
+                // Once there is a hit, a box no nearer than it cannot hold a better one (hits
+                // replace only when strictly nearer): skipping it keeps copies of one triangle
+                // from being visited one by one.
+                let worth = |d: f32| d < best_d || (best.is_none() && d <= best_d);
+                if worth(dn) {
+                    if worth(df) {
                         stack[sp] = far;
                         sp += 1;
                     }
@@ -254,7 +271,8 @@ impl TriangleBvh {
                 sp -= 1;
                 let cand = stack[sp];
                 let c = &self.nodes[cand as usize];
-                if box_distance_sq(c.min, c.max, p) <= best_d {
+                let d = box_distance_sq(c.min, c.max, p);
+                if d < best_d || (best.is_none() && d <= best_d) {
                     node = cand;
                     break;
                 }
@@ -266,6 +284,26 @@ impl TriangleBvh {
     pub fn closest_points(&self, points: &[Vec3]) -> Vec<Option<ClosestHit>> {
         points.par_iter().with_min_len(256).map(|&p| self.closest_point(p)).collect()
     }
+}
+
+/// Moves one of each set of identical triangles of `items` (the same three corners, in any
+/// order; the lowest face index kept) to its front, and returns how many there are.
+fn keep_distinct(items: &mut [Item], src: &[Tri]) -> usize {
+    let key = |it: &Item| {
+        let t = &src[it.index as usize];
+        let mut corners = [t.a, t.b, t.c].map(|v| v.to_array().map(f32::to_bits));
+        corners.sort_unstable();
+        (corners, t.face)
+    };
+    items.sort_unstable_by_key(key);
+    let mut kept = 1;
+    for i in 1..items.len() {
+        if key(&items[i]).0 != key(&items[kept - 1]).0 {
+            items.swap(kept, i);
+            kept += 1;
+        }
+    }
+    kept
 }
 
 /// The best binned-SAH split `(axis, position)` of the triangles `items`, or `None` when
@@ -415,6 +453,34 @@ mod tests {
         assert!((h.bary.x + h.bary.y + h.bary.z - 1.0).abs() < 1e-5);
         assert!(h.bary.min_element() >= -1e-6, "bary {}", h.bary);
         assert!(((h.point - p).length_squared() - h.distance_sq).abs() <= 1e-6 * h.distance_sq.max(1e-6));
+    }
+
+    #[test]
+    fn copies_of_one_triangle_are_searched_once() {
+        // 20,000 copies of one triangle (corners in turned orders) and 20,000 of another
+        // with the same centroid: each query visited all 40,000 before.
+        let (a, b, c) = (Vec3::ZERO, Vec3::new(0.1, 0.0, 0.0), Vec3::new(0.0, 0.1, 0.0));
+        let (d, e, f) = (Vec3::new(0.0, 0.0, 0.05), Vec3::new(0.1, 0.0, -0.05), Vec3::new(0.0, 0.1, 0.0));
+        let mut positions = Vec::new();
+        for i in 0..40_000 {
+            let t = if i % 2 == 0 { [a, b, c] } else { [d, e, f] };
+            let k = i / 2 % 3;
+            positions.extend([t[k], t[(k + 1) % 3], t[(k + 2) % 3]]);
+        }
+        let faces = (0..40_000u32).map(|i| [3 * i, 3 * i + 1, 3 * i + 2]).collect();
+        let mesh = Mesh::new(positions, faces);
+        let bvh = TriangleBvh::new(&mesh);
+        assert_eq!((bvh.len(), bvh.searched_len()), (40_000, 2));
+        let first_two = [0u32, 1];
+        for p in [Vec3::new(0.08, 0.08, 0.02), Vec3::new(-0.1, 0.3, 0.2), Vec3::new(0.02, 0.02, -0.01)] {
+            let h = bvh.closest_point(p).unwrap();
+            check_hit(&mesh, p, &h);
+            assert_eq!(h.distance_sq, brute(&mesh, &first_two, p), "{p}");
+            assert!(h.face < 2, "the lowest face of the copies, not {}", h.face);
+        }
+        // Distinct triangles are all searched.
+        let foot = crate::shapes::foot(8);
+        assert_eq!(TriangleBvh::new(&foot).searched_len(), foot.faces.len());
     }
 
     #[test]

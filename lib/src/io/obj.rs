@@ -575,6 +575,9 @@ pub(crate) fn check_keypoint_name(name: &str) -> Result<()> {
     Ok(())
 }
 
+/// The largest material (MTL) file read: 16 MB, thousands of materials.
+pub const MAX_MTL_BYTES: u64 = 16_000_000;
+
 fn load_texture(folder: &Path, mtllibs: &[(String, usize)], used: &[String]) -> Result<Option<Texture>> {
     let mut materials = Vec::new();
     for (names, _) in mtllibs {
@@ -583,6 +586,21 @@ fn load_texture(folder: &Path, mtllibs: &[(String, usize)], used: &[String]) -> 
             let mtl_path = crate::io::names::join(folder, name, crate::io::names::Name::Relative, "mtllib")
                 .map_err(|e| e.at("mtllib"))?;
             crate::io::names::ensure_regular(&mtl_path, "mtllib")?;
+            let size = std::fs::metadata(&mtl_path).map(|m| m.len()).unwrap_or(0);
+            if size > MAX_MTL_BYTES {
+                // A material file is a few lines a material; one of gigabytes is not one.
+                return Err(Error::new(
+                    crate::error::ErrorKind::Io,
+                    format!(
+                        "the material file is {} MB; one over {} MB is not read",
+                        size / 1_000_000,
+                        MAX_MTL_BYTES / 1_000_000
+                    ),
+                )
+                .with_path(&mtl_path)
+                .at("mtllib")
+                .with_fix("give the OBJ its own small MTL file, or remove the mtllib line"));
+            }
             let file = std::fs::File::open(&mtl_path).map_err(|e| {
                 Error::io(e)
                     .with_path(&mtl_path)

@@ -117,9 +117,11 @@ impl Mesh {
         0.5 * (b - a).cross(c - a).length()
     }
 
-    /// Total surface area.
+    /// Total surface area, summed in f64 from f64 products (a mesh of 10²⁰ m had its f32
+    /// cross products overflow to an infinite area).
     pub fn area(&self) -> f64 {
-        (0..self.faces.len()).map(|f| self.face_area(f) as f64).sum()
+        let p = |i: u32| self.positions[i as usize].as_dvec3();
+        self.faces.iter().map(|&[a, b, c]| 0.5 * (p(b) - p(a)).cross(p(c) - p(a)).length()).sum()
     }
 
     /// Signed volume enclosed (positive for a closed, outward-oriented mesh).

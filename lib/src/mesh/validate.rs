@@ -22,7 +22,48 @@ impl ValidationReport {
     }
 }
 
+/// The largest coordinate magnitude a mesh may have: cubes of it (volumes, moments) stay
+/// within f32 (10³⁶ < 3.4·10³⁸). A foot is 0.3 m, or 300,000 µm.
+pub const MAX_COORDINATE: f64 = 1e12;
+
+/// The coarsest rounding a mesh is taken with, as a share of its size: the step between
+/// neighbouring 32-bit floats at its farthest coordinate must be at most this share of its
+/// largest side (a foot 0.27 m long may lie up to about 220 m from the origin; at 1 km its
+/// girths were 0.5 mm off, at 10 km its cuts crossed themselves, at 10,000 km its area read 0).
+pub const PRECISION_SHARE: f64 = 1e-4;
+
 impl Mesh {
+    /// Refuses a mesh whose coordinates cannot hold its shape: one past [`MAX_COORDINATE`],
+    /// or one so far from the origin for its size that 32-bit rounding (the mesh's and the
+    /// file's storage) moves its points by more than [`PRECISION_SHARE`] of its size.
+    pub fn check_precision(&self) -> Result<()> {
+        let Some((lo, hi)) = self.bounds() else { return Ok(()) };
+        let (lo, hi) = (lo.as_dvec3(), hi.as_dvec3());
+        let far = lo.abs().max(hi.abs()).max_element();
+        if far > MAX_COORDINATE {
+            return Err(Error::invalid_data(format!(
+                "a coordinate is {far:.3e}; at most {MAX_COORDINATE:e} is taken (its volume would overflow)"
+            ))
+            .with_fix("scale the mesh to metres (or give --units for millimetres or centimetres)"));
+        }
+        let size = (hi - lo).max_element();
+        // The gap between neighbouring f32 values at `far`: 2^(exponent − 23).
+        let step = if far > 0.0 { 2f64.powi(far.log2().floor() as i32 - 23) } else { 0.0 };
+        if size > 0.0 && step > PRECISION_SHARE * size {
+            return Err(Error::invalid_data(format!(
+                "the mesh lies {far:.3e} from the origin, where 32-bit coordinates step by {step:.2e}, \
+                 {:.2} % of its {size:.3e} size (at most {} % keeps its shape)",
+                100.0 * step / size,
+                100.0 * PRECISION_SHARE
+            ))
+            .with_fix(
+                "move the mesh near the origin (subtract its centre, in 64-bit, in the program that wrote it) \
+                 before saving it",
+            ));
+        }
+        Ok(())
+    }
+
     /// Refuses to write what cannot be read back: non-finite values, out-of-range indices,
     /// per-element data of the wrong length. (What [`Mesh::validate`] checks, without its
     /// degenerate-face scan, which a writer does not need.)
@@ -69,6 +110,7 @@ impl Mesh {
                     .with_fix("remove or repair NaN/Inf vertices before processing"));
             }
         }
+        self.check_precision()?;
         let mut referenced = vec![false; nv];
         let mut report = ValidationReport::default();
         let diag = self.diagonal().max(f32::MIN_POSITIVE);

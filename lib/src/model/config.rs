@@ -100,6 +100,16 @@ pub struct ModelConfig {
     pub displacement_scale: f64,
 }
 
+/// The most layers in the trunk or a head.
+pub const MAX_LAYERS: usize = 64;
+/// The widest layer, code or Fourier feature count.
+pub const MAX_WIDTH: usize = 4096;
+/// The most positional-encoding frequencies (2⁶⁴π overflows f32 long before).
+pub const MAX_FREQUENCIES: usize = 64;
+/// The largest displacement scale, metres: a displacement is a foot's deformation of its
+/// template (the official model's is 0.1 m; `1e30` made a mesh 5e29 m across).
+pub const MAX_DISPLACEMENT_SCALE: f64 = 1.0;
+
 impl ModelConfig {
     /// The paper's architecture: γ with N = 10 frequencies and x, 4 trunk layers of 256,
     /// heads of 3 hidden layers, tanh, codes of 100.
@@ -140,14 +150,42 @@ impl ModelConfig {
             }
             _ => {}
         }
+        match self.encoding {
+            Encoding::Positional { frequencies, .. } if frequencies > MAX_FREQUENCIES => {
+                return bad(&format!("the positional encoding takes at most {MAX_FREQUENCIES} frequencies"))
+            }
+            Encoding::GaussianFourier { features, .. } if features > MAX_WIDTH => {
+                return bad(&format!("Gaussian Fourier features take at most {MAX_WIDTH} columns"))
+            }
+            Encoding::GaussianFourier { sigma, .. } if !(sigma.is_finite() && sigma > 0.0) => {
+                return bad("the Gaussian Fourier features' sigma must be positive and finite")
+            }
+            _ => {}
+        }
         if self.trunk_layers == 0 {
             return bad("trunk_layers must be at least 1");
         }
         if self.width == 0 {
             return bad("width must be at least 1");
         }
-        if !(self.displacement_scale > 0.0) || !self.displacement_scale.is_finite() {
-            return bad("displacement_scale must be positive and finite");
+        // A tampered config must not make a network of terabytes: far past any FIND model.
+        let sizes = [
+            ("trunk_layers", self.trunk_layers, MAX_LAYERS),
+            ("head_layers", self.head_layers, MAX_LAYERS),
+            ("width", self.width, MAX_WIDTH),
+            ("shape_code", self.shape_code, MAX_WIDTH),
+            ("pose_code", self.pose_code, MAX_WIDTH),
+            ("texture_code", self.texture_code, MAX_WIDTH),
+        ];
+        if let Some((name, v, most)) = sizes.into_iter().find(|&(_, v, most)| v > most) {
+            return bad(&format!("{name} is {v}; at most {most}"));
+        }
+        if !(self.displacement_scale > 0.0 && self.displacement_scale <= MAX_DISPLACEMENT_SCALE) {
+            return bad(&format!(
+                "displacement_scale must be positive and at most {MAX_DISPLACEMENT_SCALE} m (a foot's \
+                 deformation), not {}",
+                self.displacement_scale
+            ));
         }
         Ok(())
     }
@@ -209,5 +247,23 @@ mod tests {
         c.trunk_layers = 0;
         assert!(c.validate().is_err());
         assert!(ModelConfig::from_json("{\"width\": 3}").is_err());
+        // Tampered sizes and scales (a folder's model.json is read on every load).
+        let official = ModelConfig::official().to_json();
+        for (from, to) in [
+            ("\"displacement_scale\": 0.1", "\"displacement_scale\": 1e30"),
+            ("\"displacement_scale\": 0.1", "\"displacement_scale\": -0.1"),
+            ("\"width\": 256", "\"width\": 1000000000"),
+            ("\"shape_code\": 100", "\"shape_code\": 100000"),
+            ("\"trunk_layers\": 5", "\"trunk_layers\": 100000"),
+            ("\"sigma\": 10.0", "\"sigma\": 0.0"),
+        ] {
+            assert!(official.contains(from), "{from} in {official}");
+            let e = ModelConfig::from_json(&official.replace(from, to)).unwrap_err();
+            let field = from.split('"').nth(1).unwrap();
+            assert!(e.message().contains(field), "{to}: {}", e.message());
+        }
+        let mut c = ModelConfig::official();
+        c.displacement_scale = MAX_DISPLACEMENT_SCALE;
+        c.validate().unwrap();
     }
 }

@@ -38,6 +38,29 @@ use renders::{Picture, Renders};
 pub const PARTS: usize = 20;
 /// Classes: background + parts.
 pub const CLASSES: usize = PARTS + 1;
+/// The largest picture side a parts network works at (a 1024² picture's labels and
+/// features fit in memory; `"size": 1e9` in a tampered parts.json had overflowed).
+pub const MAX_SIZE: usize = 1024;
+/// The widest parts network (its weights are `O(width²)`).
+pub const MAX_WIDTH: usize = 512;
+
+/// Checks a picture side and network width: the side a multiple of 8 from 16 to
+/// [`MAX_SIZE`], the width even from 2 to [`MAX_WIDTH`] (an invalid-argument error naming
+/// what is wrong).
+pub fn check_size_width(size: usize, width: usize) -> Result<()> {
+    if !(16..=MAX_SIZE).contains(&size) || !size.is_multiple_of(8) {
+        return Err(Error::invalid_argument(format!(
+            "the picture side must be a multiple of 8 from 16 to {MAX_SIZE}, not {size}"
+        )));
+    }
+    if !(2..=MAX_WIDTH).contains(&width) || !width.is_multiple_of(2) {
+        return Err(Error::invalid_argument(format!(
+            "the network width must be even, from 2 to {MAX_WIDTH}, not {width}"
+        )));
+    }
+    Ok(())
+}
+
 /// ε of the vertex logits `ln((p + ε)/ε)`: a sure vertex has logit ≈ 6.9 against the
 /// background's 0.
 const LOGIT_EPS: f64 = 1e-3;
@@ -427,6 +450,11 @@ impl PartsModel {
             ))
             .with_path(&jp));
         }
+        check_size_width(info.size, info.width).map_err(|e| {
+            Error::invalid_data(e.message())
+                .with_path(&jp)
+                .with_fix("rebuild the parts folder (find-parts build)")
+        })?;
         let wp = dir.join("network.safetensors");
         let t = candle_core::safetensors::load(&wp, &Device::Cpu).map_err(|e| {
             Error::from(e).with_path(&wp).with_fix("rebuild the parts folder (find-parts build)")

@@ -210,22 +210,26 @@ pub struct Plan {
     pub stop_after: Option<usize>,
     /// Make the loss of this (stage, step) NaN; for tests of the NaN stop.
     pub nan_at: Option<(u8, usize)>,
+    /// The run's folder is scratch, deleted when the run ends (a fit's): a failure names no
+    /// checkpoint in it and offers no `--resume`.
+    pub scratch: bool,
 }
 
 impl Plan {
     /// All three stages.
     pub fn all() -> Self {
-        Plan { stages: vec![1, 2, 3], stop_after: None, nan_at: None }
+        Plan { stages: vec![1, 2, 3], stop_after: None, nan_at: None, scratch: false }
     }
 
-    /// Fitting new scans to a trained network: registration, then latent refinement.
+    /// Fitting new scans to a trained network: registration, then latent refinement, in a
+    /// scratch folder.
     pub fn fit() -> Self {
-        Plan { stages: vec![1, 3], stop_after: None, nan_at: None }
+        Plan { stages: vec![1, 3], stop_after: None, nan_at: None, scratch: true }
     }
 
     /// One stage.
     pub fn only(stage: u8) -> Self {
-        Plan { stages: vec![stage], stop_after: None, nan_at: None }
+        Plan { stages: vec![stage], stop_after: None, nan_at: None, scratch: false }
     }
 }
 
@@ -1010,6 +1014,17 @@ impl Trainer {
                 let (loss, mut row) = self.batch_loss(stage, step, &batch)?;
                 if plan.nan_at == Some((stage, step)) {
                     row.total = f64::NAN;
+                }
+                if !row.total.is_finite() && plan.scratch {
+                    return Err(Error::new(
+                        ErrorKind::Unreachable,
+                        format!(
+                            "the loss is not finite at step {} of the fit (chamfer {:e}); the fit stopped, nothing written",
+                            step + 1,
+                            row.chamfer,
+                        ),
+                    )
+                    .with_fix("lower the learning rate (--lr) or the loss weights"));
                 }
                 if !row.total.is_finite() {
                     let last = checkpoints(out).last().map(|c| c.1.display().to_string());
