@@ -63,28 +63,49 @@ const SUFFIXES: [&str; 3] = ["tmp", "tmpdir", "old"];
 /// told from a dead one). A temporary of a live process, this one included, is left alone.
 pub fn sweep_stale(path: &Path) {
     let Some(name) = path.file_name().map(|n| n.to_string_lossy().into_owned()) else { return };
-    let proc = Path::new("/proc");
-    if !proc.join("self").exists() {
-        return;
+    if let Some(stale) = stale_in(folder_of(path)).get(&name) {
+        remove_all(stale);
     }
-    let dir = match path.parent() {
+}
+
+/// The folder `path` is in (`.` for a bare name).
+fn folder_of(path: &Path) -> &Path {
+    match path.parent() {
         Some(p) if !p.as_os_str().is_empty() => p,
         _ => Path::new("."),
-    };
-    let Ok(entries) = std::fs::read_dir(dir) else { return };
-    let prefix = format!(".{name}.");
+    }
+}
+
+/// The temporaries in `dir` that runs no longer running left ([`sweep_stale`]), by the name
+/// of the target they were for: one listing of the folder for every target in it.
+fn stale_in(dir: &Path) -> std::collections::HashMap<String, Vec<PathBuf>> {
+    let mut out: std::collections::HashMap<String, Vec<PathBuf>> = Default::default();
+    let proc = Path::new("/proc");
+    if !proc.join("self").exists() {
+        return out;
+    }
+    let Ok(entries) = std::fs::read_dir(dir) else { return out };
     let me = std::process::id();
     for e in entries.flatten() {
         let file = e.file_name();
-        let Some(rest) = file.to_str().and_then(|f| f.strip_prefix(&prefix)) else { continue };
-        let Some((stem, suffix)) = rest.rsplit_once('.') else { continue };
+        // `.NAME.PID-K.SUFFIX`, NAME itself possibly holding dots.
+        let Some(rest) = file.to_str().and_then(|f| f.strip_prefix('.')) else { continue };
+        let Some((head, suffix)) = rest.rsplit_once('.') else { continue };
+        let Some((name, stem)) = head.rsplit_once('.') else { continue };
         let Some((pid, k)) = stem.split_once('-') else { continue };
         let (Ok(pid), Ok(_)) = (pid.parse::<u32>(), k.parse::<u64>()) else { continue };
-        if !SUFFIXES.contains(&suffix) || pid == me || proc.join(pid.to_string()).exists() {
+        if name.is_empty() || !SUFFIXES.contains(&suffix) || pid == me || proc.join(pid.to_string()).exists()
+        {
             continue;
         }
-        let p = e.path();
-        let _ = if p.is_dir() { std::fs::remove_dir_all(&p) } else { std::fs::remove_file(&p) };
+        out.entry(name.to_string()).or_default().push(e.path());
+    }
+    out
+}
+
+fn remove_all(paths: &[PathBuf]) {
+    for p in paths {
+        let _ = if p.is_dir() { std::fs::remove_dir_all(p) } else { std::fs::remove_file(p) };
     }
 }
 
@@ -192,6 +213,9 @@ pub struct Outputs {
     /// What each output staged so far names (files written directly included), so that
     /// one file is never written twice by one set.
     written: std::collections::HashMap<crate::io::paths::Identity, PathBuf>,
+    /// The stale temporaries of each folder written into, listed once ([`stale_in`]; a
+    /// listing per file made 32,000 views take over 200 s).
+    stale: std::collections::HashMap<PathBuf, std::collections::HashMap<String, Vec<PathBuf>>>,
 }
 
 impl Outputs {
@@ -230,7 +254,11 @@ impl Outputs {
             }
             Target::File(fin) => fin,
         };
-        sweep_stale(&fin);
+        let dir = folder_of(&fin).to_path_buf();
+        let stale = self.stale.entry(dir).or_insert_with_key(|d| stale_in(d));
+        if let Some(paths) = fin.file_name().and_then(|n| stale.remove(n.to_string_lossy().as_ref())) {
+            remove_all(&paths);
+        }
         let tmp = temp_path(&fin);
         let keep = create_temp(&tmp, &fin)?;
         if let Err(e) = write(&tmp).and_then(|()| keep.apply(&tmp)) {
@@ -342,6 +370,21 @@ mod tests {
         for k in &keep {
             assert!(dir.join(k).exists(), "{k} was removed");
         }
+        // A set of outputs in one folder, names with dots: the folder is listed once, each
+        // target's own stale temporaries go.
+        let more = [format!(".a.b.npy.{dead}-7.tmp"), format!(".c.{dead}-1.tmpdir")];
+        for m in &more {
+            std::fs::write(dir.join(m), "half").unwrap();
+        }
+        let mut o = Outputs::new();
+        for name in ["a.b.npy", "c", "other.ply"] {
+            o.stage(&dir.join(name), |t| std::fs::write(t, "x").map_err(Error::io)).unwrap();
+        }
+        o.commit().unwrap();
+        for gone in more.iter().chain([&keep[0]]) {
+            assert!(!dir.join(gone).exists(), "{gone} is left");
+        }
+        assert!(dir.join(&keep[2]).exists(), "the live temporary was removed");
         std::fs::remove_dir_all(&dir).unwrap();
     }
 

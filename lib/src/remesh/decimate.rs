@@ -422,7 +422,14 @@ fn same_direction(f: &[u32; 3], g: &[u32; 3], a: u32, b: u32) -> bool {
     dir(f) == dir(g)
 }
 
-/// Freezes vertices whose faces form more than one fan (bow ties).
+/// The most faces a vertex may be in and still move or go: weighing a collapse at a vertex
+/// walks its whole fan, so a polygon of 100,000 corners fanned around one vertex (every
+/// collapse next to it costing 100,000 steps) took 22 s, and one of a million would take
+/// hours. A real mesh's vertices are in 4–12 faces.
+const MAX_VALENCE: usize = 1024;
+
+/// Freezes vertices whose faces form more than one fan (bow ties), and those in more than
+/// [`MAX_VALENCE`] faces.
 fn mark_bow_ties(mesh: &Mesh, alive: &[bool], frozen: &mut [bool]) {
     let nv = mesh.positions.len();
     let mut start = vec![0u32; nv + 1];
@@ -449,6 +456,10 @@ fn mark_bow_ties(mesh: &Mesh, alive: &[bool], frozen: &mut [bool]) {
     let (mut sets, mut scratch) = (crate::mesh::UnionFind::default(), Vec::new());
     for v in 0..nv {
         let fan = &vf[start[v] as usize..start[v + 1] as usize];
+        if fan.len() > MAX_VALENCE {
+            frozen[v] = true;
+            continue;
+        }
         if fan.len() < 2 {
             continue;
         }
@@ -704,6 +715,30 @@ mod tests {
         }
         assert_eq!(r.map.face.len(), r.mesh.vertex_count());
         r.mesh.validate().unwrap();
+    }
+
+    #[test]
+    fn a_polygon_fanned_around_one_vertex_decimates_with_its_hub_in_place() {
+        // A disc of 3,000 rim corners fanned around its first corner (as a reader fans one
+        // polygon): the hub, in more faces than MAX_VALENCE, stays; the rim collapses.
+        let n = 3000;
+        let positions: Vec<Vec3> = (0..n)
+            .map(|i| {
+                let a = std::f32::consts::TAU * i as f32 / n as f32;
+                Vec3::new(0.1 * a.cos(), 0.1 * a.sin(), 0.0)
+            })
+            .collect();
+        let faces = (1..n as u32 - 1).map(|i| [0, i, i + 1]).collect();
+        let m = Mesh::new(positions, faces);
+        let r = decimate(&m, &opts(200)).unwrap();
+        assert!(r.mesh.face_count() <= 200, "{} faces", r.mesh.face_count());
+        assert!(r.mesh.positions.contains(&m.positions[0]), "the hub moved");
+        // Still the disc: its area within 1 % of the input's, every vertex on the rim.
+        let (a, b) = (r.mesh.area(), m.area());
+        assert!((a - b).abs() < 0.01 * b, "{a} vs {b}");
+        for p in &r.mesh.positions {
+            assert!((p.length() - 0.1).abs() < 1e-4, "{p}");
+        }
     }
 
     #[test]

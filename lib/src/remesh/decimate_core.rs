@@ -182,6 +182,9 @@ struct Engine {
     v_alive: Vec<bool>,
     stamp: Vec<u32>,
     nface: Vec<u32>,
+    /// Corners of dead faces still in each vertex's list (dropped in bulk by
+    /// [`Engine::tidy`], so that a vertex of a huge fan is not walked at every collapse).
+    dead: Vec<u32>,
     faces: Vec<[u32; 3]>,
     f_alive: Vec<bool>,
     /// Bit k: side (corner k, corner k+1) is a feature edge.
@@ -218,6 +221,7 @@ pub(super) fn run(
         v_alive: vec![true; nv],
         stamp: vec![0; nv],
         nface: vec![0; nv],
+        dead: vec![0; nv],
         f_alive: face_alive,
         side,
         head: vec![NIL; nv],
@@ -361,9 +365,16 @@ impl Engine {
         }
     }
 
+    /// The length of `v`'s corner list, live and dead corners.
+    fn list_len(&self, v: u32) -> u32 {
+        self.nface[v as usize] + self.dead[v as usize]
+    }
+
     /// The feature bits of the edge `a`–`b` (`None` when no live face has it), and the
     /// number of live faces on it.
     fn edge_info(&self, a: u32, b: u32) -> (bool, u32) {
+        // The faces on a–b are in both lists: walk the shorter.
+        let (a, b) = if self.list_len(b) < self.list_len(a) { (b, a) } else { (a, b) };
         let mut feature = false;
         let mut count = 0;
         let mut c = self.head[a as usize];
@@ -631,6 +642,8 @@ impl Engine {
     /// Sets the feature bit of the side `x`–`y` on every live face other than `skip`
     /// around `x` that has that side.
     fn flag_side(&mut self, x: u32, y: u32, skip: usize) {
+        // The faces on x–y are in both lists: walk the shorter.
+        let (x, y) = if self.list_len(y) < self.list_len(x) { (y, x) } else { (x, y) };
         let mut c = self.head[x as usize];
         while c != NIL {
             let f = (c / 3) as usize;
@@ -679,8 +692,9 @@ impl Engine {
             }
             for v in t {
                 self.nface[v as usize] -= 1;
+                self.dead[v as usize] += 1;
             }
-            self.unlink_dead(x);
+            self.tidy(x);
         }
         // 2. Rename a → b and splice a's live corners in front of b's.
         let mut first = NIL;
@@ -701,7 +715,8 @@ impl Engine {
             cc = nxt;
         }
         self.head[a as usize] = NIL;
-        self.unlink_dead(b);
+        self.dead[a as usize] = 0;
+        self.tidy(b);
         if last != NIL {
             self.next[last as usize] = self.head[b as usize];
             self.head[b as usize] = first;
@@ -715,8 +730,17 @@ impl Engine {
         self.stamp[b as usize] = self.stamp[b as usize].wrapping_add(1);
     }
 
+    /// Drops the corners of dead faces from `v`'s list once they outnumber its live ones
+    /// (amortised: each dead corner is walked past a bounded number of times).
+    fn tidy(&mut self, v: u32) {
+        if self.dead[v as usize] > self.nface[v as usize] + 8 {
+            self.unlink_dead(v);
+        }
+    }
+
     /// Drops the corners of dead faces from `v`'s list.
     fn unlink_dead(&mut self, v: u32) {
+        self.dead[v as usize] = 0;
         let mut prev = NIL;
         let mut cc = self.head[v as usize];
         while cc != NIL {

@@ -184,6 +184,10 @@ type Pose = (u32, String, u32, DMat3, DVec3);
 /// a line of 2D points (skipped; it may be empty). `#` comments.
 fn parse_images(text: &str, path: &Path) -> Result<Vec<Pose>> {
     let mut out = Vec::new();
+    // The line each IMAGE_ID and NAME was first given on: a repeated one is refused (16,000
+    // copies of one image had been taken as 16,000 cameras).
+    let mut ids = std::collections::HashMap::new();
+    let mut names = std::collections::HashMap::new();
     let mut lines = text.lines().enumerate();
     while let Some((n, line)) = lines.next() {
         let line = line.trim();
@@ -213,6 +217,16 @@ fn parse_images(text: &str, path: &Path) -> Result<Vec<Pose>> {
         let len = q.length();
         if !(len > 0.5 && len < 2.0) {
             return Err(at(Error::invalid_data(format!("image {id}'s quaternion has length {len}, not 1"))));
+        }
+        if let Some(first) = ids.insert(id, n + 1) {
+            return Err(at(Error::invalid_data(format!(
+                "image id {id} is given twice (first on line {first})"
+            ))));
+        }
+        if let Some(first) = names.insert(name.clone(), n + 1) {
+            return Err(at(Error::invalid_data(format!(
+                "image {name} is given twice (first on line {first})"
+            ))));
         }
         out.push((id, name, camera, DMat3::from_quat(q.normalize()), DVec3::new(v[4], v[5], v[6])));
         lines.next(); // its 2D points
@@ -564,6 +578,13 @@ mod tests {
             // Names are looked up in the masks' folder: never outside it.
             ("1 PINHOLE 100 80 90 90 50 40\n", "1 1 0 0 0 0 0 0.5 1 /abs/secret.png\n\n", "absolute path"),
             ("1 PINHOLE 100 80 90 90 50 40\n", "1 1 0 0 0 0 0 0.5 1 ../../../../private/secret\n\n", "'..'"),
+            // Each image once.
+            (
+                "1 PINHOLE 100 80 90 90 50 40\n",
+                &img.replace("\n2 ", "\n1 "),
+                "id 1 is given twice (first on line 2)",
+            ),
+            ("1 PINHOLE 100 80 90 90 50 40\n", &img.replace("b.jpg", "a.jpg"), "a.jpg is given twice"),
         ] {
             let e = case(cameras, images).unwrap_err();
             assert!(e.contains(want), "'{want}' not in '{e}'");
