@@ -332,3 +332,53 @@ fn landmarks_are_drawn_and_pictured() {
     let img = image::open(&png).unwrap();
     assert_eq!((img.width(), img.height()), (3 * 512, 512));
 }
+
+/// A noisy scan is told (issue 43's item 12: σ 2–3 mm of noise added 20–36 mm to a ball
+/// girth, silently). A dense foot (find-shapes, 200,000 faces, 1.4 mm edges) with Gaussian
+/// noise of σ 1 and 2 mm along its normals measures with a warning on stderr and σ read
+/// within 20 %; the clean foot and the real retail scans measure without one.
+#[test]
+fn a_noisy_scan_is_measured_with_a_warning_naming_its_noise() {
+    let dir = tempdir();
+    let clean = dir.path().join("clean.ply");
+    let o = run(bin("find-shapes").args(["foot", "--faces", "200000", "-o"]).arg(&clean));
+    assert!(o.status.success(), "{}", stderr(&o));
+    let foot = find::io::read_mesh(&clean).unwrap();
+    let normals = foot.compute_vertex_normals();
+    let mut rng = <rand::rngs::StdRng as rand::SeedableRng>::seed_from_u64(7);
+    let mut inputs: Vec<(PathBuf, Option<f64>)> = vec![(clean.clone(), None)];
+    for sigma in [1.0f64, 2.0] {
+        let mut m = Mesh::new(foot.positions.clone(), foot.faces.clone());
+        for (p, n) in m.positions.iter_mut().zip(&normals) {
+            *p += *n * (sigma * 1e-3 * find::seed::normal(&mut rng)) as f32;
+        }
+        let path = dir.path().join(format!("noise-{sigma}.ply"));
+        find::io::write_mesh(&path, &m).unwrap();
+        inputs.push((path, Some(sigma)));
+    }
+    if let Some(data) = util::shared_data() {
+        for f in ["left_foot.stl", "right_foot.stl"] {
+            inputs.push((data.join("real-feet").join(f), None));
+        }
+    }
+    for (path, sigma) in &inputs {
+        let o = run(bin("find-measure").arg(path).arg("--json"));
+        let err = stderr(&o);
+        assert!(o.status.success(), "{}: {err}", path.display());
+        let r = util::json(String::from_utf8_lossy(&o.stdout).trim());
+        let read = mm(&r, "surface_noise_mm");
+        match sigma {
+            Some(s) => {
+                assert!(err.contains("warning") && err.contains("rough"), "{}: {err}", path.display());
+                assert!((read / s - 1.0).abs() < 0.2, "{}: σ {s} mm read as {read}", path.display());
+                assert_eq!(r["warnings"].as_array().unwrap().len(), 1, "{r}");
+            }
+            None => {
+                assert!(!err.contains("rough"), "{}: {err}", path.display());
+                // The retail scans' 3.6 mm facets read 0.1 mm; the dense foot under 0.01.
+                assert!(read < 0.2, "{}: a clean surface reads {read} mm", path.display());
+                assert!(r["warnings"].as_array().unwrap().is_empty(), "{r}");
+            }
+        }
+    }
+}

@@ -524,3 +524,40 @@ fn find_fit_refuses_a_file_as_its_output_folder_before_the_fit() {
         assert_eq!(fs::read(&file).unwrap(), b"my file");
     }
 }
+
+/// Two runs writing the same mesh and map at once leave one run's pair, never a mesh of
+/// one and a map of the other (issue 43's item 11: 4 of 20 rounds had mixed them). The
+/// runs ask for different face counts, so the map's rows (one per output vertex) tell
+/// which run wrote it. (Without the lock every round mixes them.)
+#[test]
+fn two_runs_writing_one_mesh_and_map_at_once_leave_one_runs_pair() {
+    let dir = tempdir();
+    let input = dir.path().join("foot.ply");
+    foot(&input, 8000);
+    let (mesh, map) = (dir.path().join("m.ply"), dir.path().join("m.npy"));
+    let start = |faces: &str, pause: &str| {
+        let mut c = bin("find-template-resample");
+        c.arg(&input).arg("-o").arg(&mesh).arg("--map").arg(&map).args(["--faces", faces, "-q"]);
+        // The first run pauses between its renames, so the second, started 0.3 s later,
+        // commits in the middle of the first's commit unless the lock holds it.
+        c.env("FIND_DEBUG_COMMIT_PAUSE_MS", pause);
+        c.stderr(std::process::Stdio::piped()).spawn().unwrap()
+    };
+    for round in 0..3 {
+        let a = start("600", "700");
+        std::thread::sleep(std::time::Duration::from_millis(300));
+        let b = start("900", "0");
+        for child in [a, b] {
+            let o = child.wait_with_output().unwrap();
+            assert!(o.status.success(), "round {round}: {}", stderr(&o));
+        }
+        let vertices = find::io::read_mesh(&mesh).unwrap().vertex_count();
+        let rows = find::io::read_npy(&map).unwrap().shape[0];
+        assert_eq!(
+            rows, vertices,
+            "round {round}: a map of {rows} rows beside a mesh of {vertices} vertices"
+        );
+    }
+    let left: Vec<_> = fs::read_dir(dir.path()).unwrap().map(|e| e.unwrap().file_name()).collect();
+    assert_eq!(left.len(), 3, "no temporaries left: {left:?}");
+}

@@ -295,6 +295,9 @@ fn run() -> Result<ExitCode> {
             ));
         }
         for (j, report) in reports.iter().enumerate() {
+            for w in &report.warnings {
+                eprintln!("{TOOL}: warning: {name}: {w}");
+            }
             if args.json {
                 let mut v = serde_json::to_value(report)?;
                 v.as_object_mut().expect("object").insert("file".into(), name.clone().into());

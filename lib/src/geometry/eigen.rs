@@ -123,6 +123,24 @@ pub fn symmetric_eigen_n(a: &[f64], n: usize) -> (Vec<f64>, Vec<f64>) {
     (values, vectors)
 }
 
+/// Solves `a x = b` for a symmetric positive definite `a` (n×n, row-major) through its
+/// eigen-decomposition ([`symmetric_eigen_n`]); directions of
+/// zero or negative eigenvalue are left out (a least-squares solution of a singular system).
+pub fn solve_spd(a: &[f64], b: &[f64], n: usize) -> Vec<f64> {
+    let (values, vectors) = symmetric_eigen_n(a, n);
+    let mut x = vec![0f64; n];
+    for k in 0..n {
+        if values[k] <= 0.0 {
+            continue;
+        }
+        let proj: f64 = (0..n).map(|i| vectors[i * n + k] * b[i]).sum::<f64>() / values[k];
+        for i in 0..n {
+            x[i] += vectors[i * n + k] * proj;
+        }
+    }
+    x
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -170,5 +188,16 @@ mod tests {
         // Repeated eigenvalues and an already diagonal matrix.
         let (vals, _) = symmetric_eigen(DMat3::from_diagonal(DVec3::new(1.0, 3.0, 1.0)));
         assert_eq!(vals, DVec3::new(3.0, 1.0, 1.0));
+    }
+
+    #[test]
+    fn solve_spd_inverts() {
+        let a = [4.0, 1.0, 0.5, 1.0, 3.0, 0.2, 0.5, 0.2, 2.0];
+        let x = [0.3, -1.2, 2.0];
+        let b: Vec<f64> = (0..3).map(|i| (0..3).map(|j| a[i * 3 + j] * x[j]).sum()).collect();
+        let got = solve_spd(&a, &b, 3);
+        for (g, w) in got.iter().zip(x) {
+            assert!((g - w).abs() < 1e-10, "{got:?}");
+        }
     }
 }

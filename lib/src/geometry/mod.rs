@@ -15,7 +15,7 @@ pub use bvh::{ClosestHit, TriangleBvh};
 pub use distance::{
     hausdorff, point_to_surface, ChamferDistance, DistanceStats, HausdorffOptions, HausdorffReport,
 };
-pub use eigen::{symmetric_eigen, symmetric_eigen_n};
+pub use eigen::{solve_spd, symmetric_eigen, symmetric_eigen_n};
 pub use frame::Frame;
 pub use kdtree::{kept_by_distance, Nearest, PointTree};
 pub use plane::{fit_loop_plane, surface_centroid, Plane};

@@ -12,6 +12,7 @@
 //! Lengths are in metres inside and millimetres in the [`Measurements`] (named `_mm`).
 
 pub mod frame;
+pub mod noise;
 pub mod scale;
 pub mod section;
 pub mod sizes;
@@ -164,6 +165,13 @@ pub struct Report {
     pub frame: FrameReport,
     /// How things were decided (side, levelling, keypoints).
     pub notes: Vec<String>,
+    /// The surface's vertex-to-vertex roughness σ, millimetres ([`noise::surface_noise`]):
+    /// a dense scan's noise; on a coarse mesh (edges over ~2 mm) its facets read too, which
+    /// is why a warning also weighs the edge length. `None` for a mesh without edges.
+    pub surface_noise_mm: Option<f64>,
+    /// What makes the measurements doubtful (a rough surface); a tool prints these as
+    /// warnings.
+    pub warnings: Vec<String>,
 }
 
 /// The foot frame in input coordinates.
@@ -679,8 +687,20 @@ pub fn measure_in_frame(mesh: &Mesh, options: &MeasureOptions) -> Result<Report>
         y: frame.direction_to_input(DVec3::Y).to_array(),
         z: frame.direction_to_input(DVec3::Z).to_array(),
     };
+    let noise = noise::surface_noise(mesh);
+    let mut warnings = Vec::new();
+    if let Some((sigma, _)) = noise.filter(|&(s, e)| noise::is_rough(s, e)) {
+        warnings.push(format!(
+            "the surface is rough (noise σ about {:.1} mm, from how far smoothing moves its vertices): the tape \
+             rides on the bumps, so the girths read long and the side may be misread; smooth the scan (e.g. \
+             Taubin smoothing) and measure again",
+            sigma * 1e3
+        ));
+    }
     Ok(Report {
         side: if frame.right { "right" } else { "left" },
+        surface_noise_mm: noise.map(|(s, _)| s * 1e3),
+        warnings,
         measurements,
         sizes,
         landmarks: landmarks.into_iter().map(|(k, v)| (k, to_input(v))).collect(),

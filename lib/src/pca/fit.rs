@@ -85,23 +85,6 @@ fn distance(a: &Mesh, b: &Mesh) -> f64 {
     .mean()
 }
 
-/// Solves `a x = b` for a symmetric positive definite `a` (n×n, row-major) through its
-/// eigen-decomposition ([`crate::geometry::symmetric_eigen_n`]).
-fn solve_spd(a: &[f64], b: &[f64], n: usize) -> Vec<f64> {
-    let (values, vectors) = crate::geometry::symmetric_eigen_n(a, n);
-    let mut x = vec![0f64; n];
-    for k in 0..n {
-        if values[k] <= 0.0 {
-            continue;
-        }
-        let proj: f64 = (0..n).map(|i| vectors[i * n + k] * b[i]).sum::<f64>() / values[k];
-        for i in 0..n {
-            x[i] += vectors[i * n + k] * proj;
-        }
-    }
-    x
-}
-
 /// The coefficients best fitting the targets in the point-to-plane sense: per vertex, the
 /// sum of its targets, their count and the vertex normal, so that each residual is
 /// `nᵀ(mean_v + C_v z − target)` (a vertex is not pulled along the surface by targets that
@@ -133,7 +116,7 @@ fn solve_codes(model: &PcaModel, sums: &[Vec3], counts: &[f32], normals: &[Vec3]
         }
         a[i * b + i] += lambda;
     }
-    solve_spd(&a, &rhs, b).into_iter().map(|x| x as f32).collect()
+    crate::geometry::solve_spd(&a, &rhs, b).into_iter().map(|x| x as f32).collect()
 }
 
 /// Fits `model` to `scan` (metres, anywhere; a left foot, or mirrored by the caller).
@@ -218,18 +201,4 @@ pub fn fit_scan(
     let (fitted, z, reg) = best;
     let mesh = model.mesh(&z, Some(&reg))?;
     Ok(PcaFit { mesh, codes: z, registration: reg, registered, fitted, log })
-}
-
-#[cfg(test)]
-mod tests {
-    #[test]
-    fn solve_spd_inverts() {
-        let a = [4.0, 1.0, 0.5, 1.0, 3.0, 0.2, 0.5, 0.2, 2.0];
-        let x = [0.3, -1.2, 2.0];
-        let b: Vec<f64> = (0..3).map(|i| (0..3).map(|j| a[i * 3 + j] * x[j]).sum()).collect();
-        let got = super::solve_spd(&a, &b, 3);
-        for (g, w) in got.iter().zip(x) {
-            assert!((g - w).abs() < 1e-10, "{got:?}");
-        }
-    }
 }
