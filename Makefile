@@ -44,7 +44,7 @@ BIN     ?= $(RELEASE)
 TOOLS   := $(if $(filter $(RELEASE),$(BIN)),build,)
 DEMO    ?= out/demo
 
-.PHONY: all build install test venv python bench-python corpus lint doc demo bench bench-slice bench-render bench-synth data data-preview resample register slice clean bench-venv train-demo bench-model fit measure-study bench-measure bench-train-scale paper fit-scans real-scans-study
+.PHONY: all build install test venv python bench-python corpus lint doc demo bench bench-slice bench-render bench-synth data data-preview resample register slice clean bench-venv train-demo bench-model fit measure-study bench-measure bench-train-scale paper fit-scans real-scans-study measure-noise
 .DELETE_ON_ERROR:
 
 all: build
@@ -360,6 +360,10 @@ endif
 endif
 
 # Real scans in, right numbers out (scripts/real_scans_study.py): docs/real-scans.md.
+# find-measure's roughness reading on a scan with noise added (docs/find-measure.md).
+measure-noise: build venv
+	$(PY) scripts/measure_noise.py --bin $(RELEASE) --scan out/demo/scan.ply
+
 real-scans-study: build venv
 	$(PY) scripts/real_scans_study.py --bin $(RELEASE) --work out/real-scans
 

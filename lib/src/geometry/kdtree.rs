@@ -48,19 +48,6 @@ impl PointTree {
         (r.item, r.distance)
     }
 
-    /// The `k` points nearest to `q` (fewer when the tree has fewer), nearest first: index
-    /// and squared distance.
-    pub fn nearest_k(&self, q: Vec3, k: usize) -> Vec<(u32, f32)> {
-        let Some(k) = std::num::NonZeroUsize::new(k.min(self.len)) else { return Vec::new() };
-        self.tree
-            .query(&q.to_array())
-            .nearest_n::<SquaredEuclidean<f32>>(k)
-            .execute()
-            .into_iter()
-            .map(|r| (r.item, r.distance))
-            .collect()
-    }
-
     /// Nearest neighbours of all `queries` (in parallel, results in query order).
     pub fn nearest_all(&self, queries: &[Vec3]) -> Nearest {
         let mut index = vec![0u32; queries.len()];
