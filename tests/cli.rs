@@ -1,15 +1,11 @@
 //! The binaries driven as a user would: success paths, pipes, exit codes, one-line
 //! errors naming the file, and no half-written outputs.
 
-use crate::util::{self, bin, run, tempdir};
+use crate::util::{self, bin, run, run_ok, stderr, tempdir};
 use std::fs;
 use std::io::Write;
 use std::path::Path;
 use std::process::Stdio;
-
-fn stderr(o: &std::process::Output) -> String {
-    String::from_utf8_lossy(&o.stderr).into_owned()
-}
 
 /// Writes a procedural foot with `faces` faces to `path` using find-shapes.
 fn shape(path: &Path, kind: &str, faces: usize) {
@@ -25,15 +21,16 @@ fn resample_decimates_and_carries_the_cap_mask() {
     let out = dir.path().join("foot-2k.ply");
     let map = dir.path().join("map.npy");
     let cap = dir.path().join("cap.npy");
-    let o = run(bin("find-template-resample")
-        .arg(&input)
-        .arg("-o")
-        .arg(&out)
-        .args(["--faces", "2000", "--map"])
-        .arg(&map)
-        .arg("--write-face-mask")
-        .arg(format!("cap={}", cap.display())));
-    assert!(o.status.success(), "{}", stderr(&o));
+    run_ok(
+        bin("find-template-resample")
+            .arg(&input)
+            .arg("-o")
+            .arg(&out)
+            .args(["--faces", "2000", "--map"])
+            .arg(&map)
+            .arg("--write-face-mask")
+            .arg(format!("cap={}", cap.display())),
+    );
     let m = find::io::read_mesh(&out).unwrap();
     assert!((m.face_count() as f64 - 2000.0).abs() <= 20.0, "{} faces", m.face_count());
     // The map has one row per output vertex, with a valid face and barycentrics summing to 1.
@@ -161,8 +158,7 @@ element face 1\nproperty list uchar int vertex_indices\nend_header\n"
     let dir = tempdir();
     let p = dir.path().join("newline.ply");
     fs::write(&p, [&good[..], b"\n"].concat()).unwrap();
-    let o = run(bin("find-info").arg(&p));
-    assert!(o.status.success(), "{}", stderr(&o));
+    run_ok(bin("find-info").arg(&p));
 }
 
 #[test]
@@ -219,8 +215,7 @@ fn info_reports_topology_and_distance() {
     let b = dir.path().join("b.ply");
     shape(&a, "foot", 5_000);
     shape(&b, "torus", 2_000);
-    let o = run(bin("find-info").arg("--json").arg("--reference").arg(&a).arg(&a).arg(&b));
-    assert!(o.status.success(), "{}", stderr(&o));
+    let o = run_ok(bin("find-info").arg("--json").arg("--reference").arg(&a).arg(&a).arg(&b));
     let rows: Vec<serde_json::Value> =
         String::from_utf8(o.stdout).unwrap().lines().map(|l| serde_json::from_str(l).unwrap()).collect();
     assert_eq!(rows.len(), 2);
@@ -242,15 +237,15 @@ fn outputs_have_normal_permissions() {
     // What this process's umask gives a plain file (the children inherit it).
     fs::write(d.join("plain"), b"x").unwrap();
     let want = fs::metadata(d.join("plain")).unwrap().permissions().mode() & 0o777;
-    let o = run(bin("find-shapes").args(["sphere", "--faces", "320", "-o"]).arg(d.join("s.ply")));
-    assert!(o.status.success(), "{}", stderr(&o));
-    let o = run(bin("find-template-resample")
-        .arg(d.join("s.ply"))
-        .args(["--faces", "100", "--map"])
-        .arg(d.join("map.npy"))
-        .arg("-o")
-        .arg(d.join("r.obj")));
-    assert!(o.status.success(), "{}", stderr(&o));
+    run_ok(bin("find-shapes").args(["sphere", "--faces", "320", "-o"]).arg(d.join("s.ply")));
+    run_ok(
+        bin("find-template-resample")
+            .arg(d.join("s.ply"))
+            .args(["--faces", "100", "--map"])
+            .arg(d.join("map.npy"))
+            .arg("-o")
+            .arg(d.join("r.obj")),
+    );
     for name in ["s.ply", "r.obj", "map.npy"] {
         let mode = fs::metadata(d.join(name)).unwrap().permissions().mode() & 0o777;
         assert_eq!(mode, want, "{name}: mode {mode:o}, a plain file gets {want:o}");
@@ -288,8 +283,7 @@ fn a_failed_later_output_leaves_no_earlier_output() {
     let dir = tempdir();
     let d = dir.path();
     let foot = d.join("foot.ply");
-    let o = run(bin("find-shapes").args(["foot", "--faces", "2000", "-o"]).arg(&foot));
-    assert!(o.status.success(), "{}", stderr(&o));
+    run_ok(bin("find-shapes").args(["foot", "--faces", "2000", "-o"]).arg(&foot));
     let missing = d.join("no-such-folder");
     let listing = || -> Vec<String> {
         let mut v: Vec<String> =
@@ -350,8 +344,7 @@ fn a_failed_later_output_leaves_no_earlier_output() {
 #[test]
 fn mesh_format_flags_mean_the_same_in_every_tool() {
     let pipe = piped;
-    let o = run(bin("find-shapes").args(["scan", "--faces", "6000", "-o", "-", "--output-format", "stl"]));
-    assert!(o.status.success(), "{}", stderr(&o));
+    let o = run_ok(bin("find-shapes").args(["scan", "--faces", "6000", "-o", "-", "--output-format", "stl"]));
     let stl = o.stdout;
     let source =
         find::io::read_mesh_from(&mut &stl[..], find::io::MeshFormat::Stl, Path::new("s.stl")).unwrap();
@@ -811,8 +804,7 @@ fn progress_is_a_line_every_few_seconds_in_a_log() {
             c.arg("-q");
         }
         let started = std::time::Instant::now();
-        let o = run(&mut c);
-        assert!(o.status.success(), "{}", stderr(&o));
+        let o = run_ok(&mut c);
         (stderr(&o), started.elapsed().as_secs_f64())
     };
     let (log, seconds) = register(Some("0.05"), false);

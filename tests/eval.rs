@@ -3,21 +3,16 @@
 //! keypoints from a find-synth annotation file, a millimetre truth, pairs files, the
 //! coloured error mesh, and bad input.
 
-use crate::util::{self, bin, run, tempdir};
+use crate::util::{self, bin, run, run_ok, stderr, tempdir};
 use find::eval::{self, EvalOptions};
 use find::Mesh;
 use glam::Vec3;
 use serde_json::Value;
 use std::path::Path;
 
-fn stderr(o: &std::process::Output) -> String {
-    String::from_utf8_lossy(&o.stderr).into_owned()
-}
-
 /// find-eval PRED TRUTH --json with `extra` flags: the one JSON object it prints.
 fn eval_json(pred: &Path, truth: &Path, extra: &[&str]) -> Value {
-    let o = run(bin("find-eval").arg(pred).arg(truth).arg("--json").args(extra));
-    assert!(o.status.success(), "{}", stderr(&o));
+    let o = run_ok(bin("find-eval").arg(pred).arg(truth).arg("--json").args(extra));
     let text = String::from_utf8_lossy(&o.stdout).into_owned();
     assert_eq!(text.lines().count(), 1, "{text}");
     util::json(&text)
@@ -118,12 +113,13 @@ fn analytic_answers_through_the_tool() {
 /// One find-synth scan in the canonical frame: (dataset folder, the scan's OBJ).
 fn synth_scan(dir: &Path) -> (std::path::PathBuf, std::path::PathBuf) {
     let data = dir.join("data");
-    let o = run(bin("find-synth")
-        .arg("-o")
-        .arg(&data)
-        .args(util::one_scan_synth_args(64))
-        .args(["--placement", "canonical"]));
-    assert!(o.status.success(), "{}", stderr(&o));
+    run_ok(
+        bin("find-synth")
+            .arg("-o")
+            .arg(&data)
+            .args(util::one_scan_synth_args(64))
+            .args(["--placement", "canonical"]),
+    );
     let obj = data.join("0001/A/0001-A.obj");
     assert!(obj.is_file());
     (data, obj)
@@ -209,8 +205,7 @@ fn pairs_files_give_one_line_per_pair_and_a_mean() {
     }
     let pairs = dir.path().join("pairs.csv");
     std::fs::write(&pairs, "name,pred,truth\nbulge,p.ply,t.ply\nsame,t.ply,t.ply\n").unwrap();
-    let o = run(bin("find-eval").arg("--pairs").arg(&pairs).args(["--json", "--views", "2"]));
-    assert!(o.status.success(), "{}", stderr(&o));
+    let o = run_ok(bin("find-eval").arg("--pairs").arg(&pairs).args(["--json", "--views", "2"]));
     let lines: Vec<Value> = String::from_utf8_lossy(&o.stdout).lines().map(util::json).collect();
     assert_eq!(lines.len(), 2);
     assert_eq!((lines[0]["name"].as_str(), lines[1]["name"].as_str()), (Some("bulge"), Some("same")));
@@ -234,8 +229,7 @@ fn the_error_mesh_colours_where_the_fit_is_wrong() {
     let (pp, tp, out) = (dir.path().join("p.ply"), dir.path().join("t.ply"), dir.path().join("errors.ply"));
     find::io::write_mesh(&pp, &pred).unwrap();
     find::io::write_mesh(&tp, &truth).unwrap();
-    let o = run(bin("find-eval").arg(&pp).arg(&tp).arg("--errors-ply").arg(&out).args(["--views", "0"]));
-    assert!(o.status.success(), "{}", stderr(&o));
+    run_ok(bin("find-eval").arg(&pp).arg(&tp).arg("--errors-ply").arg(&out).args(["--views", "0"]));
     let e = find::io::read_mesh(&out).unwrap();
     assert_eq!((e.vertex_count(), e.face_count()), (pred.vertex_count(), pred.face_count()));
     let errs = eval::vertex_errors(&pred, &truth);
@@ -310,10 +304,11 @@ fn bad_input_is_refused_naming_the_file() {
     let o = run(bin("find-eval").arg(&pp).arg(&tp).args(["--samples", "0"]));
     assert_eq!(o.status.code(), Some(2), "{}", stderr(&o));
     // The prediction from stdin works.
-    let o = run(bin("find-eval")
-        .arg("-")
-        .arg(&tp)
-        .args(["--format", "ply", "--json", "--views", "0"])
-        .stdin(std::fs::File::open(&pp).unwrap()));
-    assert!(o.status.success(), "{}", stderr(&o));
+    run_ok(
+        bin("find-eval")
+            .arg("-")
+            .arg(&tp)
+            .args(["--format", "ply", "--json", "--views", "0"])
+            .stdin(std::fs::File::open(&pp).unwrap()),
+    );
 }

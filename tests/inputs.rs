@@ -4,15 +4,11 @@
 //! their bound. Each is refused with exit 1 (2 for a flag) and one line on stderr that
 //! starts with the tool's name and names what is wrong; nothing is written, nothing hangs.
 
-use crate::util::{bin, run, run_guarded, tempdir};
+use crate::util::{bin, run, run_guarded, run_ok, stderr, tempdir};
 use std::fs;
 use std::path::{Path, PathBuf};
 use std::process::{Command, Output};
 use std::time::Duration;
-
-fn stderr(o: &Output) -> String {
-    String::from_utf8_lossy(&o.stderr).into_owned()
-}
 
 /// Asserts exit `code` and one line on stderr starting with `tool: ` that holds every one of
 /// `needles`.
@@ -385,8 +381,7 @@ fn counts_past_the_memory_available_are_refused_before_allocating() {
     let dir = tempdir();
     let d = dir.path();
     let foot = d.join("foot.ply");
-    let o = run(bin("find-shapes").args(["foot", "-n", "2000", "-o"]).arg(&foot));
-    assert!(o.status.success(), "{}", stderr(&o));
+    run_ok(bin("find-shapes").args(["foot", "-n", "2000", "-o"]).arg(&foot));
     let f = foot.display().to_string();
     let out = |name: &str| d.join(name).display().to_string();
     let (views, big, resampled, cams) = (out("views"), out("big.ply"), out("r.ply"), out("cams.json"));
@@ -449,8 +444,7 @@ fn counts_past_the_memory_available_are_refused_before_allocating() {
 fn the_environment_cannot_crash_or_stall_a_tool() {
     let dir = tempdir();
     let foot = dir.path().join("foot.ply");
-    let o = run(bin("find-shapes").args(["foot", "-n", "2000", "-o"]).arg(&foot));
-    assert!(o.status.success(), "{}", stderr(&o));
+    run_ok(bin("find-shapes").args(["foot", "-n", "2000", "-o"]).arg(&foot));
     let out = dir.path().join("r.ply");
     let resample = |var: &str, value: &str| {
         let mut c = bin("find-template-resample");
@@ -477,7 +471,7 @@ fn a_mesh_far_from_the_origin_or_past_the_largest_coordinate_is_refused_when_rea
     let dir = tempdir();
     let base = dir.path();
     let data = base.join("data");
-    let o = run(bin("find-synth").arg("-o").arg(&data).args([
+    run_ok(bin("find-synth").arg("-o").arg(&data).args([
         "--subjects",
         "1",
         "--scans-per-subject",
@@ -488,7 +482,6 @@ fn a_mesh_far_from_the_origin_or_past_the_largest_coordinate_is_refused_when_rea
         "canonical",
         "--quiet",
     ]));
-    assert!(o.status.success(), "{}", stderr(&o));
     let obj = files(&data).into_iter().find(|p| p.extension().is_some_and(|e| e == "obj")).unwrap();
     let foot = find::io::read_mesh(&data.join(obj)).unwrap();
     let moved = |name: &str, f: &dyn Fn(glam::Vec3) -> glam::Vec3| {

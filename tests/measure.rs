@@ -2,20 +2,16 @@
 //! find-synth records, girths against trimesh sections, files written by trimesh, a right
 //! foot, another resolution, the FIND template, and bad input.
 
-use crate::util::{self, bin, run, tempdir};
+use crate::util::{self, bin, run, run_ok, stderr, tempdir};
 use find::Mesh;
 use glam::Vec3;
 use serde_json::Value;
 use std::path::{Path, PathBuf};
 
-fn stderr(o: &std::process::Output) -> String {
-    String::from_utf8_lossy(&o.stderr).into_owned()
-}
-
 /// A find-synth dataset in the canonical frame: `subjects` feet, `scans` scans each (A is
 /// the T-pose), and each scan's OBJ with its ground truth (`synth.shape_params`).
 fn dataset(dir: &Path, subjects: usize, scans: usize, seed: u64) -> Vec<(PathBuf, Value)> {
-    let o = run(bin("find-synth").arg("-o").arg(dir).args([
+    run_ok(bin("find-synth").arg("-o").arg(dir).args([
         "--subjects",
         &subjects.to_string(),
         "--scans-per-subject",
@@ -28,7 +24,6 @@ fn dataset(dir: &Path, subjects: usize, scans: usize, seed: u64) -> Vec<(PathBuf
         &seed.to_string(),
         "--quiet",
     ]));
-    assert!(o.status.success(), "{}", stderr(&o));
     let ann: Value =
         serde_json::from_str(&std::fs::read_to_string(dir.join("annotations.json")).unwrap()).unwrap();
     ann["data"]
@@ -44,8 +39,7 @@ fn dataset(dir: &Path, subjects: usize, scans: usize, seed: u64) -> Vec<(PathBuf
 
 /// find-measure --json over `paths` with `extra` flags: one report per path.
 fn measure(paths: &[&Path], extra: &[&str]) -> Vec<Value> {
-    let o = run(bin("find-measure").args(paths).arg("--json").args(extra));
-    assert!(o.status.success(), "{}", stderr(&o));
+    let o = run_ok(bin("find-measure").args(paths).arg("--json").args(extra));
     String::from_utf8_lossy(&o.stdout).lines().map(util::json).collect()
 }
 
@@ -135,8 +129,7 @@ fn girths_match_trimesh_sections() {
     let dir = tempdir();
     let data = dataset(dir.path(), 2, 1, 5);
     for (path, _) in &data {
-        let o = run(bin("find-measure").arg(path).arg("--json"));
-        assert!(o.status.success(), "{}", stderr(&o));
+        let o = run_ok(bin("find-measure").arg(path).arg("--json"));
         let report = dir.path().join("report.json");
         std::fs::write(&report, &o.stdout).unwrap();
         let r = util::json(&String::from_utf8_lossy(&o.stdout));
@@ -198,8 +191,7 @@ fn a_right_foot_and_another_resolution_measure_the_same() {
     let bare = dir.path().join("bare.ply");
     find::io::write_mesh(&bare, &Mesh::new(left.positions.clone(), left.faces.clone())).unwrap();
     let low = dir.path().join("low.ply");
-    let o = run(bin("find-template-resample").arg(&bare).arg("-o").arg(&low).args(["--faces", "5000"]));
-    assert!(o.status.success(), "{}", stderr(&o));
+    run_ok(bin("find-template-resample").arg(&bare).arg("-o").arg(&low).args(["--faces", "5000"]));
     let r = measure(&[obj, &right_path, &low], &[]);
     assert_eq!((r[0]["side"].as_str(), r[1]["side"].as_str()), (Some("left"), Some("right")));
     for (key, _) in TRUTH {
@@ -317,8 +309,7 @@ fn landmarks_are_drawn_and_pictured() {
     let data = dataset(&dir.path().join("d"), 1, 1, 4);
     let obj = &data[0].0;
     let (ply, png) = (dir.path().join("l.ply"), dir.path().join("l.png"));
-    let o = run(bin("find-measure").arg(obj).arg("--landmarks-ply").arg(&ply).arg("--picture").arg(&png));
-    assert!(o.status.success(), "{}", stderr(&o));
+    let o = run_ok(bin("find-measure").arg(obj).arg("--landmarks-ply").arg(&ply).arg("--picture").arg(&png));
     let table = String::from_utf8_lossy(&o.stdout);
     for row in ["foot length", "ball girth", "instep girth", "arch height", "shoe size", "note: side: left"] {
         assert!(table.contains(row), "{row} in\n{table}");
@@ -341,8 +332,7 @@ fn landmarks_are_drawn_and_pictured() {
 fn a_noisy_scan_is_measured_with_a_warning_naming_its_noise() {
     let dir = tempdir();
     let clean = dir.path().join("clean.ply");
-    let o = run(bin("find-shapes").args(["foot", "--faces", "200000", "-o"]).arg(&clean));
-    assert!(o.status.success(), "{}", stderr(&o));
+    run_ok(bin("find-shapes").args(["foot", "--faces", "200000", "-o"]).arg(&clean));
     let foot = find::io::read_mesh(&clean).unwrap();
     let normals = foot.compute_vertex_normals();
     let mut rng = <rand::rngs::StdRng as rand::SeedableRng>::seed_from_u64(7);

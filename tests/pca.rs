@@ -2,12 +2,8 @@
 //! folder read by numpy, find-train sample at the mean and at σ offsets, find-fit scan on a
 //! left and a mirrored right foot measured by find-eval, and bad input.
 
-use crate::util::{self, bin, run, tempdir};
+use crate::util::{self, bin, run, stderr, tempdir};
 use std::path::{Path, PathBuf};
-
-fn stderr(o: &std::process::Output) -> String {
-    String::from_utf8_lossy(&o.stderr).into_owned()
-}
 
 fn ok(o: std::process::Output) -> std::process::Output {
     assert!(o.status.success(), "{}", stderr(&o));

@@ -2,7 +2,7 @@
 //! and on the real FIND template (clean, and with noise and holes), chamfer values
 //! against scipy's cKDTree on the same samples, and the tool's contract on bad input.
 
-use crate::util::{self, bin, run, tempdir};
+use crate::util::{self, bin, run, run_ok, stderr, tempdir};
 use find::register::params::rotation_angle_between;
 use find::register::{self, ChamferOptions, Convention, Distance, Params, RegisterOptions};
 use find::Mesh;
@@ -205,10 +205,6 @@ fn chamfer_matches_scipy_ckdtree_on_the_same_samples() {
 
 // ---- the tool ----
 
-fn stderr(o: &std::process::Output) -> String {
-    String::from_utf8_lossy(&o.stderr).into_owned()
-}
-
 /// A template (foot, 1200 faces) and a scan (a finer foot moved by `truth`) in `dir`.
 fn write_pair(dir: &Path, truth: &Params) -> (std::path::PathBuf, std::path::PathBuf) {
     let t = dir.join("template.ply");
@@ -234,17 +230,18 @@ fn tool_registers_one_scan_and_writes_params_sidecar_and_mesh() {
     let (t, s) = write_pair(dir.path(), &truth());
     let out = dir.path().join("reg.npy");
     let mesh_out = dir.path().join("registered.ply");
-    let o = run(bin("find-register")
-        .arg("--template")
-        .arg(&t)
-        .arg("--scan")
-        .arg(&s)
-        .arg("-o")
-        .arg(&out)
-        .arg("--registered")
-        .arg(&mesh_out)
-        .args(FAST));
-    assert!(o.status.success(), "{}", stderr(&o));
+    run_ok(
+        bin("find-register")
+            .arg("--template")
+            .arg(&t)
+            .arg("--scan")
+            .arg(&s)
+            .arg("-o")
+            .arg(&out)
+            .arg("--registered")
+            .arg(&mesh_out)
+            .args(FAST),
+    );
     let a = find::io::npy::read_npy(&out).unwrap();
     assert_eq!(a.shape, vec![9]);
     assert_eq!(a.dtype_name(), "float32");
@@ -283,15 +280,9 @@ fn tool_registers_one_scan_and_writes_params_sidecar_and_mesh() {
     }
     // Same seed, same bytes.
     let out2 = dir.path().join("reg2.npy");
-    let o = run(bin("find-register")
-        .arg("--template")
-        .arg(&t)
-        .arg("--scan")
-        .arg(&s)
-        .arg("-o")
-        .arg(&out2)
-        .args(FAST));
-    assert!(o.status.success(), "{}", stderr(&o));
+    run_ok(
+        bin("find-register").arg("--template").arg(&t).arg("--scan").arg(&s).arg("-o").arg(&out2).args(FAST),
+    );
     assert_eq!(std::fs::read(&out).unwrap(), std::fs::read(&out2).unwrap());
 }
 
@@ -309,15 +300,16 @@ fn tool_registers_a_folder_of_scans_into_a_folder() {
     )
     .unwrap();
     let out = dir.path().join("params");
-    let o = run(bin("find-register")
-        .arg("--template")
-        .arg(&t)
-        .arg("--scans")
-        .arg(&scans)
-        .arg("-o")
-        .arg(&out)
-        .args(FAST));
-    assert!(o.status.success(), "{}", stderr(&o));
+    run_ok(
+        bin("find-register")
+            .arg("--template")
+            .arg(&t)
+            .arg("--scans")
+            .arg(&scans)
+            .arg("-o")
+            .arg(&out)
+            .args(FAST),
+    );
     for (name, want) in [("a", truth()), ("b", second)] {
         let a = find::io::npy::read_npy(&out.join(format!("{name}.npy"))).unwrap();
         let got = Params::from_values(&a.to_f64_vec().unwrap()).unwrap();
@@ -440,14 +432,9 @@ fn tool_applies_given_parameters_without_a_scan() {
     )
     .unwrap();
     let out = d.join("moved.ply");
-    let o = run(bin("find-register")
-        .arg("--template")
-        .arg(&t)
-        .arg("--params")
-        .arg(&p)
-        .arg("--registered")
-        .arg(&out));
-    assert!(o.status.success(), "{}", stderr(&o));
+    run_ok(
+        bin("find-register").arg("--template").arg(&t).arg("--params").arg(&p).arg("--registered").arg(&out),
+    );
     let m = find::io::read_mesh(&out).unwrap();
     let template = find::io::read_mesh(&t).unwrap();
     let want = Params::from_values(&truth().to_f32_array().map(|v| v as f64)).unwrap();
@@ -467,17 +454,18 @@ fn overlay_shows_the_scan_and_the_registered_template_together() {
     let dir = tempdir();
     let (t, s) = write_pair(dir.path(), &truth());
     let overlay = |png: &Path, extra: &[&str]| {
-        let o = run(bin("find-register")
-            .arg("--template")
-            .arg(&t)
-            .arg("--scan")
-            .arg(&s)
-            .arg("-o")
-            .arg(dir.path().join("reg.npy"))
-            .arg("--overlay")
-            .arg(png)
-            .args(extra));
-        assert!(o.status.success(), "{}", stderr(&o));
+        run_ok(
+            bin("find-register")
+                .arg("--template")
+                .arg(&t)
+                .arg("--scan")
+                .arg(&s)
+                .arg("-o")
+                .arg(dir.path().join("reg.npy"))
+                .arg("--overlay")
+                .arg(png)
+                .args(extra),
+        );
         let img = image::open(png).unwrap().to_rgb8();
         assert_eq!((img.width(), img.height()), (960, 320));
         // Per view, the share of the covered pixels that are the blend: grey has b ≈ r,
@@ -516,19 +504,20 @@ fn overlay_shows_the_scan_and_the_registered_template_together() {
     // Several scans: a folder with one picture per scan.
     let s2 = dir.path().join("scan2.ply");
     std::fs::copy(&s, &s2).unwrap();
-    let o = run(bin("find-register")
-        .arg("--template")
-        .arg(&t)
-        .arg("--scan")
-        .arg(&s)
-        .arg("--scan")
-        .arg(&s2)
-        .arg("-o")
-        .arg(dir.path().join("params"))
-        .arg("--overlay")
-        .arg(dir.path().join("overlays"))
-        .args(FAST));
-    assert!(o.status.success(), "{}", stderr(&o));
+    run_ok(
+        bin("find-register")
+            .arg("--template")
+            .arg(&t)
+            .arg("--scan")
+            .arg(&s)
+            .arg("--scan")
+            .arg(&s2)
+            .arg("-o")
+            .arg(dir.path().join("params"))
+            .arg("--overlay")
+            .arg(dir.path().join("overlays"))
+            .args(FAST),
+    );
     for n in ["scan.png", "scan2.png"] {
         assert!(dir.path().join("overlays").join(n).is_file(), "{n}");
     }

@@ -1,14 +1,10 @@
 //! find-render driven as a user would: outputs, camera files that travel with the images,
 //! the cap mask, and bad input (one-line errors naming the file, exit 1, nothing written).
 
-use crate::util::{bin, run, shared_data, tempdir};
+use crate::util::{bin, run, run_ok, shared_data, stderr, tempdir};
 use find::io::npy;
 use find::mesh::{Attribute, AttributeValues};
 use std::path::Path;
-
-fn stderr(o: &std::process::Output) -> String {
-    String::from_utf8_lossy(&o.stderr).into_owned()
-}
 
 fn foot(path: &Path, faces: usize) {
     let o = run(bin("find-shapes").args(["foot", "--faces", &faces.to_string(), "-o"]).arg(path));
@@ -20,15 +16,16 @@ fn renders_views_sheet_and_cameras_that_round_trip() {
     let dir = tempdir();
     let d = dir.path();
     foot(&d.join("foot.ply"), 3000);
-    let o = run(bin("find-render")
-        .arg(d.join("foot.ply"))
-        .args(["--views", "3", "--size", "64", "--mode", "silhouette", "-o"])
-        .arg(d.join("sil"))
-        .arg("--contact-sheet")
-        .arg(d.join("sheet.png"))
-        .arg("--write-cameras")
-        .arg(d.join("cams.json")));
-    assert!(o.status.success(), "{}", stderr(&o));
+    run_ok(
+        bin("find-render")
+            .arg(d.join("foot.ply"))
+            .args(["--views", "3", "--size", "64", "--mode", "silhouette", "-o"])
+            .arg(d.join("sil"))
+            .arg("--contact-sheet")
+            .arg(d.join("sheet.png"))
+            .arg("--write-cameras")
+            .arg(d.join("cams.json")),
+    );
     for k in 0..3 {
         let img = image::open(d.join(format!("sil/{k:03}.png"))).unwrap().into_luma8();
         assert_eq!(img.dimensions(), (64, 64));
@@ -40,13 +37,14 @@ fn renders_views_sheet_and_cameras_that_round_trip() {
     // 3 views → 2×2 grid.
     assert_eq!(image::open(d.join("sheet.png")).unwrap().into_rgb8().dimensions(), (128, 128));
     // Rendering again from the written camera file gives the same images.
-    let o = run(bin("find-render")
-        .arg(d.join("foot.ply"))
-        .arg("--cameras")
-        .arg(d.join("cams.json"))
-        .args(["--mode", "silhouette", "-q", "-o"])
-        .arg(d.join("again.png")));
-    assert!(o.status.success(), "{}", stderr(&o));
+    let o = run_ok(
+        bin("find-render")
+            .arg(d.join("foot.ply"))
+            .arg("--cameras")
+            .arg(d.join("cams.json"))
+            .args(["--mode", "silhouette", "-q", "-o"])
+            .arg(d.join("again.png")),
+    );
     assert!(o.stderr.is_empty(), "--quiet: {}", stderr(&o));
     for k in 0..3 {
         assert_eq!(
@@ -63,13 +61,14 @@ fn depth_png_is_16_bit_metres_and_npy_is_hwc() {
     foot(&d.join("foot.ply"), 3000);
     let cams = r#"{"width":160,"height":128,"eye":[0,0,0.4],"at":[0,0,0],"up":[1,0,0]}"#;
     std::fs::write(d.join("top.json"), cams).unwrap();
-    let o = run(bin("find-render")
-        .arg(d.join("foot.ply"))
-        .arg("--cameras")
-        .arg(d.join("top.json"))
-        .args(["--mode", "depth", "-o"])
-        .arg(d.join("depth.png")));
-    assert!(o.status.success(), "{}", stderr(&o));
+    run_ok(
+        bin("find-render")
+            .arg(d.join("foot.ply"))
+            .arg("--cameras")
+            .arg(d.join("top.json"))
+            .args(["--mode", "depth", "-o"])
+            .arg(d.join("depth.png")),
+    );
     let img = image::open(d.join("depth.png")).unwrap().into_luma16();
     assert_eq!(img.dimensions(), (160, 128));
     // The foot (z from 0 to ~0.09 m) seen from z = 0.4: depths between 0.31 and 0.4 m (units of 0.1 mm).
@@ -137,11 +136,12 @@ fn attribute_maps_interpolate_vertex_values() {
     let z: Vec<f32> = m.positions.iter().flat_map(|p| [p.z, 1.0]).collect();
     m.vertex_attributes.insert("zone".into(), Attribute { dim: 2, values: AttributeValues::F32(z) });
     find::io::write_mesh(&d.join("foot.ply"), &m).unwrap();
-    let o = run(bin("find-render")
-        .arg(d.join("foot.ply"))
-        .args(["--views", "1", "--size", "48", "--mode", "attr", "--attr", "zone", "-o"])
-        .arg(d.join("zone.npy")));
-    assert!(o.status.success(), "{}", stderr(&o));
+    run_ok(
+        bin("find-render")
+            .arg(d.join("foot.ply"))
+            .args(["--views", "1", "--size", "48", "--mode", "attr", "--attr", "zone", "-o"])
+            .arg(d.join("zone.npy")),
+    );
     let a = npy::read_npy(&d.join("zone.npy")).unwrap();
     assert_eq!(a.shape, vec![48, 48, 2]);
     let v = a.to_f32_vec().unwrap();
@@ -158,11 +158,12 @@ fn attribute_maps_interpolate_vertex_values() {
     assert!(covered > 200);
     // The soft blend of the same attribute: same shape, the constant channel is 1 wherever
     // any face is near (the blend normalises), and the heights stay in range.
-    let o = run(bin("find-render")
-        .arg(d.join("foot.ply"))
-        .args(["--views", "1", "--size", "48", "--mode", "soft-attr", "--attr", "zone", "-o"])
-        .arg(d.join("soft.npy")));
-    assert!(o.status.success(), "{}", stderr(&o));
+    run_ok(
+        bin("find-render")
+            .arg(d.join("foot.ply"))
+            .args(["--views", "1", "--size", "48", "--mode", "soft-attr", "--attr", "zone", "-o"])
+            .arg(d.join("soft.npy")),
+    );
     let s = npy::read_npy(&d.join("soft.npy")).unwrap();
     assert_eq!(s.shape, vec![48, 48, 2]);
     let s = s.to_f32_vec().unwrap();
@@ -247,14 +248,15 @@ fn find_template_cap_is_invisible() {
     let dir = tempdir();
     let d = dir.path();
     let t = data.join("find-template");
-    let o = run(bin("find-render")
-        .arg(t.join("template.obj"))
-        .arg("--mask-faces")
-        .arg(t.join("templ_masked_faces.npy"))
-        .args(["--views", "5", "--size", "96", "--mode", "faces", "-o"])
-        .arg(d.join("f"))
-        .args(["--image-format", "npy"]));
-    assert!(o.status.success(), "{}", stderr(&o));
+    run_ok(
+        bin("find-render")
+            .arg(t.join("template.obj"))
+            .arg("--mask-faces")
+            .arg(t.join("templ_masked_faces.npy"))
+            .args(["--views", "5", "--size", "96", "--mode", "faces", "-o"])
+            .arg(d.join("f"))
+            .args(["--image-format", "npy"]),
+    );
     let cap: Vec<i64> = npy::read_npy(&t.join("templ_masked_faces.npy")).unwrap().to_i64_vec().unwrap();
     let cap: std::collections::HashSet<i32> = cap.into_iter().map(|f| f as i32).collect();
     let mut covered = 0;
@@ -273,14 +275,15 @@ fn find_template_cap_is_invisible() {
     }
     let bool_mask = d.join("cap-bool.npy");
     npy::write_npy(&bool_mask, &npy::NpyArray::from_bool(flags, &[faces]).unwrap()).unwrap();
-    let o = run(bin("find-render")
-        .arg(t.join("template.obj"))
-        .arg("--mask-faces")
-        .arg(&bool_mask)
-        .args(["--views", "5", "--size", "96", "--mode", "faces", "-o"])
-        .arg(d.join("b"))
-        .args(["--image-format", "npy"]));
-    assert!(o.status.success(), "{}", stderr(&o));
+    run_ok(
+        bin("find-render")
+            .arg(t.join("template.obj"))
+            .arg("--mask-faces")
+            .arg(&bool_mask)
+            .args(["--views", "5", "--size", "96", "--mode", "faces", "-o"])
+            .arg(d.join("b"))
+            .args(["--image-format", "npy"]),
+    );
     for k in 0..5 {
         let name = format!("{k:03}.npy");
         assert_eq!(
@@ -289,15 +292,16 @@ fn find_template_cap_is_invisible() {
         );
     }
     let resampled_cap = |mask: &Path, name: &str| {
-        let o = run(bin("find-template-resample")
-            .arg(t.join("template.obj"))
-            .arg("--face-mask")
-            .arg(format!("cap={}", mask.display()))
-            .args(["--faces", "20000", "--write-face-mask"])
-            .arg(format!("cap={}", d.join(name).display()))
-            .arg("-o")
-            .arg(d.join(format!("{name}.ply"))));
-        assert!(o.status.success(), "{}", stderr(&o));
+        run_ok(
+            bin("find-template-resample")
+                .arg(t.join("template.obj"))
+                .arg("--face-mask")
+                .arg(format!("cap={}", mask.display()))
+                .args(["--faces", "20000", "--write-face-mask"])
+                .arg(format!("cap={}", d.join(name).display()))
+                .arg("-o")
+                .arg(d.join(format!("{name}.ply"))),
+        );
         npy::read_npy(&d.join(name)).unwrap().to_i64_vec().unwrap()
     };
     let (from_bool, from_list) =
@@ -305,12 +309,13 @@ fn find_template_cap_is_invisible() {
     assert!(from_list.len() > 100, "{}", from_list.len());
     assert_eq!(from_bool, from_list, "a bool mask must mark its true faces, not faces 0 and 1");
     // Without the mask the cap is seen from the top of the arc.
-    let o = run(bin("find-render")
-        .arg(t.join("template.obj"))
-        .args(["--views", "5", "--size", "96", "--mode", "faces", "--no-mask", "-o"])
-        .arg(d.join("g"))
-        .args(["--image-format", "npy"]));
-    assert!(o.status.success(), "{}", stderr(&o));
+    run_ok(
+        bin("find-render")
+            .arg(t.join("template.obj"))
+            .args(["--views", "5", "--size", "96", "--mode", "faces", "--no-mask", "-o"])
+            .arg(d.join("g"))
+            .args(["--image-format", "npy"]),
+    );
     let seen = (0..5).any(|k| {
         let f = npy::read_npy(&d.join(format!("g/{k:03}.npy"))).unwrap().to_i32_vec().unwrap();
         f.iter().any(|id| cap.contains(id))

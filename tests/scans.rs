@@ -5,7 +5,7 @@
 //! retail scans of `../shared/data/real-feet` against a measurement of their own sections
 //! made with trimesh and shapely.
 
-use crate::util::{self, bin, json, run, tempdir};
+use crate::util::{self, bin, json, run, run_ok, stderr, tempdir};
 use find::foot::{self, BodyKind, Sole, Top};
 use find::synth::{self, Extras, Placement, Pose, ScanOptions, Scanner};
 use glam::{DMat4, DVec3};
@@ -100,10 +100,6 @@ fn both_feet_a_floor_and_a_soup_are_told_apart() {
     assert!(e.to_string().contains("two feet") && e.to_string().contains("--foot"), "{e}");
     let (right, _) = foot::locate(&s.mesh, foot::FootChoice::Right).unwrap();
     assert!(right.right);
-}
-
-fn stderr(o: &std::process::Output) -> String {
-    String::from_utf8_lossy(&o.stderr).into_owned()
 }
 
 /// One scan of `kind` through `find-synth`, as a user makes one: the OBJ and its truth.
@@ -223,8 +219,7 @@ fn millimetres_and_both_feet_through_the_binaries() {
     assert_eq!(o.status.code(), Some(1));
     assert!(stderr(&o).contains("--foot"), "{}", stderr(&o));
     assert!(!out.exists());
-    let o = run(bin("find-slice").arg(&pair).arg("-o").arg(&out).args(["--foot", "right"]));
-    assert!(o.status.success(), "{}", stderr(&o));
+    let o = run_ok(bin("find-slice").arg(&pair).arg("-o").arg(&out).args(["--foot", "right"]));
     assert!(stderr(&o).contains("a right foot") && stderr(&o).contains("left out"), "{}", stderr(&o));
 }
 
@@ -360,8 +355,7 @@ fn a_scan_in_unknown_units_is_scaled_to_a_known_foot_length() {
         assert!((a - b).abs() < tol, "{k}: {a:.2} scaled, {b:.2} in metres");
     }
     let sliced = dir.path().join("sliced.ply");
-    let o = run(bin("find-slice").arg(&unknown).arg("--foot-length").arg(&given).arg("-o").arg(&sliced));
-    assert!(o.status.success(), "{}", stderr(&o));
+    let o = run_ok(bin("find-slice").arg(&unknown).arg("--foot-length").arg(&given).arg("-o").arg(&sliced));
     assert!(stderr(&o).contains("scaled ×"), "{}", stderr(&o));
     let s = measure_json(&sliced, &[]).remove(0)["foot_length_mm"].as_f64().unwrap();
     assert!((s - length).abs() < 1.0, "sliced {s:.1} mm, given {length:.1}");
@@ -387,8 +381,7 @@ fn a_scan_in_unknown_units_is_scaled_to_a_known_foot_length() {
 fn find_info_describes_a_soup_as_its_surface() {
     let dir = tempdir();
     let info = |p: &Path| {
-        let o = run(bin("find-info").arg(p).arg("--json"));
-        assert!(o.status.success(), "{}", stderr(&o));
+        let o = run_ok(bin("find-info").arg(p).arg("--json"));
         json(String::from_utf8_lossy(&o.stdout).lines().next().unwrap())
     };
     for kind in ["shin", "flat-cut"] {
@@ -402,5 +395,40 @@ fn find_info_describes_a_soup_as_its_surface() {
         assert_eq!(s["components"], 1, "{kind}: {s}");
         let (vi, vs) = (i["vertices"].as_u64().unwrap(), s["vertices"].as_u64().unwrap());
         assert_eq!(s["coincident_vertices"].as_u64().unwrap(), vs - vi, "{kind}: {s} vs {i}");
+    }
+}
+
+/// The README's scan → fit → measure chain on the real left retail scan, no flag: the fit
+/// lies within 2.5 mm of the scanned surface (issue 37's goal; measured 1.63 mm), and the
+/// fit measures the same in the scan's frame (`fit.ply`) as in the canonical one
+/// (`fit-canonical.ply`), within 1 mm: one mesh, one set of numbers. Until the foot axis
+/// took the second toe only when three or more tips are told apart, the fit's two tips
+/// (the hallux and a fused lesser-toe blob) set an axis 7.7° off in one frame and not the
+/// other, and its ball girth read 256.7 mm in one and 261.4 mm in the other.
+#[test]
+fn a_real_scan_fitted_measures_alike_in_both_frames() {
+    let dir = tempdir();
+    let Some((model, template)) = util::demo_model(dir.path()) else { return };
+    let scan = util::shared_data().unwrap().join("real-feet").join("left_foot.stl");
+    let out = dir.path().join("fit");
+    run_ok(
+        bin("find-fit")
+            .args(["scan", "--model"])
+            .arg(&model)
+            .arg("-t")
+            .arg(&template)
+            .arg("--scan")
+            .arg(&scan)
+            .args(["-q", "-o"])
+            .arg(&out),
+    );
+    let report = json(&std::fs::read_to_string(out.join("report.json")).unwrap());
+    let fitted = report["mean_surface_distance_mm"]["fitted"].as_f64().unwrap();
+    assert!(fitted < 2.5, "the fit lies {fitted} mm from the scan");
+    let a = measure_json(&out.join("fit.ply"), &[]).remove(0);
+    let b = measure_json(&out.join("fit-canonical.ply"), &[]).remove(0);
+    for k in ["foot_length_mm", "ball_breadth_mm", "ball_girth_mm", "instep_girth_mm"] {
+        let (x, y) = (a[k].as_f64().unwrap(), b[k].as_f64().unwrap());
+        assert!((x - y).abs() < 1.0, "{k}: {x} in the scan's frame, {y} in the canonical one");
     }
 }

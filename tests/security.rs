@@ -4,7 +4,7 @@
 //! reads a mesh). Each is refused with exit 1 and one line naming the field, and nothing
 //! appears anywhere outside the folders the test made.
 
-use crate::util::{bin, run, tempdir};
+use crate::util::{bin, run, run_ok, stderr, tempdir};
 use std::collections::BTreeSet;
 use std::fs;
 use std::path::{Path, PathBuf};
@@ -25,20 +25,17 @@ fn tree(root: &Path) -> BTreeSet<PathBuf> {
     out
 }
 
-fn stderr(o: &std::process::Output) -> String {
-    String::from_utf8_lossy(&o.stderr).into_owned()
-}
-
 /// A one-scan raw dataset at `base/raw`, with a copy of the scan's files at `base/x.*`,
 /// where a hostile `OBJ file` could read them from.
 fn dataset(base: &Path) -> (PathBuf, serde_json::Value) {
     let raw = base.join("raw");
-    let o = run(bin("find-synth")
-        .arg("-o")
-        .arg(&raw)
-        .args(crate::util::one_scan_synth_args(64))
-        .args(["--seed", "1"]));
-    assert!(o.status.success(), "{}", stderr(&o));
+    run_ok(
+        bin("find-synth")
+            .arg("-o")
+            .arg(&raw)
+            .args(crate::util::one_scan_synth_args(64))
+            .args(["--seed", "1"]),
+    );
     for ext in ["obj", "mtl", "png"] {
         fs::copy(raw.join("0001/A").join(format!("0001-A.{ext}")), base.join(format!("x.{ext}"))).unwrap();
     }
@@ -53,8 +50,7 @@ fn hostile_names_in_annotations_are_refused_and_nothing_escapes() {
     let base = dir.path();
     let (raw, doc) = dataset(base);
     let template = base.join("template.ply");
-    let o = run(bin("find-synth").arg("--template").arg("-o").arg(&template).args(["--faces", "1000", "-q"]));
-    assert!(o.status.success(), "{}", stderr(&o));
+    run_ok(bin("find-synth").arg("--template").arg("-o").arg(&template).args(["--faces", "1000", "-q"]));
     let outside = base.join("away");
     fs::create_dir(&outside).unwrap();
     let abs = outside.join("escaped").display().to_string();
@@ -106,8 +102,7 @@ fn hostile_names_in_annotations_are_refused_and_nothing_escapes() {
     // The good annotations still work, and the sliced entry names the files written.
     fs::write(raw.join("annotations.json"), serde_json::to_string(&doc).unwrap()).unwrap();
     let out = base.join("sliced");
-    let o = run(bin("find-synth").arg("--slice").arg(&raw).arg("-o").arg(&out).arg("-q"));
-    assert!(o.status.success(), "{}", stderr(&o));
+    run_ok(bin("find-synth").arg("--slice").arg(&raw).arg("-o").arg(&out).arg("-q"));
     let sliced: serde_json::Value =
         serde_json::from_str(&fs::read_to_string(out.join("annotations.json")).unwrap()).unwrap();
     for key in ["OBJ file", "MTL file", "PNG file"] {

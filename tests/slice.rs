@@ -1,7 +1,7 @@
 //! find-slice and `find::slice` against trimesh `slice_plane(cap=True)`, frame recovery
 //! under known rigid transforms, the FIND template, UVs through the cut, and bad input.
 
-use crate::util::{bin, json, python, run, run_python, shared_data, tempdir};
+use crate::util::{bin, json, python, run, run_ok, run_python, shared_data, stderr, tempdir};
 use find::mesh::{Mesh, Topology, CAP_ATTRIBUTE};
 use find::slice::{slice, Frame, Plane, SliceOptions, Sliced};
 use glam::{DMat3, DVec3, Vec3};
@@ -278,10 +278,6 @@ fn slice_keeps_the_largest_component_unless_asked() {
     assert!(Topology::of(&all.mesh).is_watertight());
 }
 
-fn stderr(o: &std::process::Output) -> String {
-    String::from_utf8_lossy(&o.stderr).into_owned()
-}
-
 #[test]
 fn slice_cli_writes_mesh_transform_and_sidecar() {
     let dir = tempdir();
@@ -293,14 +289,15 @@ fn slice_cli_writes_mesh_transform_and_sidecar() {
     find::io::write_mesh(&input, &placed).unwrap();
     let out = dir.path().join("sliced.ply");
     let tr = dir.path().join("sliced-T.npy");
-    let o = run(bin("find-slice")
-        .arg(&input)
-        .arg("-o")
-        .arg(&out)
-        .arg("--transform")
-        .arg(&tr)
-        .args(["--from", "lowest", "-q"]));
-    assert!(o.status.success(), "{}", stderr(&o));
+    let o = run_ok(
+        bin("find-slice")
+            .arg(&input)
+            .arg("-o")
+            .arg(&out)
+            .arg("--transform")
+            .arg(&tr)
+            .args(["--from", "lowest", "-q"]),
+    );
     assert!(stderr(&o).is_empty());
     let m = find::io::read_mesh(&out).unwrap();
     assert!(Topology::of(&m).is_watertight());
@@ -339,8 +336,7 @@ fn slice_cli_warns_of_holes_below_the_cut() {
         let input = dir.path().join(format!("{name}.ply"));
         find::io::write_mesh(&input, mesh).unwrap();
         let out = dir.path().join(format!("{name}-sliced.ply"));
-        let o = run(bin("find-slice").arg(&input).arg("-o").arg(&out));
-        assert!(o.status.success(), "{}", stderr(&o));
+        let o = run_ok(bin("find-slice").arg(&input).arg("-o").arg(&out));
         let err = stderr(&o);
         let warning =
             err.lines().filter(|l| l.contains("warning: the result has 1 open boundary loops")).count();

@@ -10,16 +10,12 @@
 //! full devices in the temporary folder with `mknod`; run as anyone else they write through
 //! links to `/dev/null` and `/dev/full`, which a wrong tool could not replace.
 
-use crate::util::{bin, run, tempdir};
+use crate::util::{bin, run, run_ok, stderr, tempdir};
 use std::collections::BTreeMap;
 use std::fs;
 use std::os::unix::fs::{FileTypeExt, PermissionsExt};
 use std::path::{Path, PathBuf};
 use std::process::{Command, Output};
-
-fn stderr(o: &Output) -> String {
-    String::from_utf8_lossy(&o.stderr).into_owned()
-}
 
 /// Every entry under `root` (relative path → its kind and, for files, bytes; links not
 /// followed), so that "byte-identical afterwards" covers links and special files too.
@@ -61,8 +57,7 @@ fn refused(o: &Output, tool: &str, code: i32, words: &[&str], what: &str) {
 
 /// A small foot mesh at `path` (find-shapes).
 fn foot(path: &Path, faces: usize) {
-    let o = run(bin("find-shapes").args(["foot", "--faces", &faces.to_string(), "-o"]).arg(path));
-    assert!(o.status.success(), "{}", stderr(&o));
+    run_ok(bin("find-shapes").args(["foot", "--faces", &faces.to_string(), "-o"]).arg(path));
 }
 
 fn resample(input: &Path, output: &Path) -> Command {
@@ -133,8 +128,7 @@ fn a_fifo_output_is_written_into_and_stays_a_fifo() {
     let fifo = d.join("pipe.ply");
     mkfifo(&fifo);
     let reader = read_fifo(&fifo);
-    let o = run(&mut resample(&input, &fifo));
-    assert!(o.status.success(), "{}", stderr(&o));
+    run_ok(&mut resample(&input, &fifo));
     assert_eq!(reader.join().unwrap(), fs::read(&reference).unwrap(), "the FIFO's reader got the mesh");
     assert!(fs::symlink_metadata(&fifo).unwrap().file_type().is_fifo(), "the FIFO was replaced");
     // A link to the FIFO, and find-register's parameters (no JSON sidecar beside a FIFO).
@@ -146,15 +140,16 @@ fn a_fifo_output_is_written_into_and_stays_a_fifo() {
     let params = d.join("params.npy");
     mkfifo(&params);
     let reader = read_fifo(&params);
-    let o = run(bin("find-register")
-        .arg("-t")
-        .arg(&reference)
-        .arg("--scan")
-        .arg(&input)
-        .arg("-o")
-        .arg(&params)
-        .args(["--steps", "5", "--init-candidates", "1", "--samples", "200", "-q"]));
-    assert!(o.status.success(), "{}", stderr(&o));
+    run_ok(
+        bin("find-register")
+            .arg("-t")
+            .arg(&reference)
+            .arg("--scan")
+            .arg(&input)
+            .arg("-o")
+            .arg(&params)
+            .args(["--steps", "5", "--init-candidates", "1", "--samples", "200", "-q"]),
+    );
     let npy = reader.join().unwrap();
     assert!(npy.starts_with(b"\x93NUMPY") && npy.len() > 36, "9 float32 parameters in an NPY");
     assert!(fs::symlink_metadata(&params).unwrap().file_type().is_fifo());
@@ -173,8 +168,7 @@ fn a_link_to_dev_null_stays_a_device_and_dev_full_fails_with_exit_1() {
     let null = d.join("null.ply");
     let Some(dev_null) = device(d, 3) else { return };
     std::os::unix::fs::symlink(&dev_null, &null).unwrap();
-    let o = run(&mut resample(&input, &null));
-    assert!(o.status.success(), "{}", stderr(&o));
+    run_ok(&mut resample(&input, &null));
     assert!(is_char_device(&dev_null), "{} is no longer a device", dev_null.display());
     assert!(fs::symlink_metadata(&null).unwrap().file_type().is_symlink(), "the link was replaced");
     // An OBJ with a texture would put its MTL and PNG beside it: not beside a device. And
@@ -196,8 +190,7 @@ fn a_link_to_dev_null_stays_a_device_and_dev_full_fails_with_exit_1() {
     std::os::unix::fs::symlink("/proc/self/fd/1", &stdout).unwrap();
     let reference = d.join("reference.ply");
     assert!(run(&mut resample(&input, &reference)).status.success());
-    let o = run(&mut resample(&input, &stdout));
-    assert!(o.status.success(), "{}", stderr(&o));
+    let o = run_ok(&mut resample(&input, &stdout));
     assert_eq!(o.stdout, fs::read(&reference).unwrap(), "the mesh went to stdout");
     assert!(fs::symlink_metadata(&stdout).unwrap().file_type().is_symlink(), "the /proc link was replaced");
 }
@@ -233,8 +226,7 @@ fn a_device_node_is_written_into_not_replaced() {
         assert!(o.status.success(), "{extra:?}: {}", stderr(&o));
         assert!(is_char_device(&node), "{extra:?}: the device node was replaced");
     }
-    let o = run(bin("find-slice").arg(&input).arg("-o").arg(&node).args(["--output-format", "ply"]));
-    assert!(o.status.success(), "{}", stderr(&o));
+    run_ok(bin("find-slice").arg(&input).arg("-o").arg(&node).args(["--output-format", "ply"]));
     let o = run(bin("find-slice").arg(&input).arg("-o").arg(d.join("s.ply")).arg("--transform").arg(&node));
     refused(&o, "find-slice", 2, &["--transform", "device"], "--transform to a device");
     assert!(is_char_device(&node));
@@ -262,8 +254,7 @@ fn a_link_to_a_file_replaces_the_file_and_keeps_the_link() {
     let dangling = d.join("dangling.ply");
     std::os::unix::fs::symlink("real/new.ply", &dangling).unwrap();
     for (target, file) in [(&link, &file), (&chain, &file), (&dangling, &d.join("real/new.ply"))] {
-        let o = run(&mut resample(&input, target));
-        assert!(o.status.success(), "{}", stderr(&o));
+        run_ok(&mut resample(&input, target));
         assert!(fs::symlink_metadata(target).unwrap().file_type().is_symlink(), "{}", target.display());
         assert_eq!(fs::read(file).unwrap(), fs::read(&reference).unwrap(), "{}", target.display());
     }
@@ -367,13 +358,11 @@ fn force_replaces_only_a_folder_of_the_tools_own_output() {
     // An empty folder is used; the tool's own output is replaced with --force, and only then.
     let ds = d.join("ds");
     fs::create_dir(&ds).unwrap();
-    let o = run(&mut synth(&ds));
-    assert!(o.status.success(), "{}", stderr(&o));
+    run_ok(&mut synth(&ds));
     assert!(ds.join(find::io::folder::MARKER).is_file(), "no marker in the dataset");
     let o = run(&mut synth(&ds));
     refused(&o, "find-synth", 1, &["earlier output", "--force"], "its own output without --force");
-    let o = run(synth(&ds).arg("--force"));
-    assert!(o.status.success(), "{}", stderr(&o));
+    run_ok(synth(&ds).arg("--force"));
     // A file added to it by hand makes it someone's again.
     fs::write(ds.join("0001/notes.txt"), "mine").unwrap();
     let before = snapshot(d);

@@ -43,6 +43,21 @@ pub fn run(cmd: &mut Command) -> Output {
     cmd.output().expect("spawn the command")
 }
 
+/// A command's stderr as text.
+pub fn stderr(o: &Output) -> String {
+    String::from_utf8_lossy(&o.stderr).into_owned()
+}
+
+/// Runs a command that must succeed and returns its output; when it fails, the panic shows
+/// the command line, its exit status and its stderr.
+#[track_caller]
+pub fn run_ok(cmd: &mut Command) -> Output {
+    let shown = format!("{cmd:?}");
+    let o = run(cmd);
+    assert!(o.status.success(), "{shown} exited with {}:\n{}", o.status, stderr(&o));
+    o
+}
+
 /// Runs `cmd` with its output captured; `None` when it runs past `limit` (it is then killed).
 pub fn run_with_timeout(cmd: &mut Command, limit: std::time::Duration) -> Option<Output> {
     use std::io::Read;

@@ -344,8 +344,9 @@ pub const HALLUX_SHORTFALL: f64 = 0.012;
 
 /// The foot axis' two ends in foot-frame points (pternion at x = 0, floor at z = 0, medial
 /// −y), as (x, y), and what the front end is: the heel centre and the second toe tip, or —
-/// when fewer than two toes can be told apart (toes fused on a coarse mesh, the FIND demo's
-/// 1,002-vertex template) — the ball centre, the middle of the metatarsal heads, which lies
+/// when fewer than three toes can be told apart (toes fused on a coarse mesh, the FIND demo's
+/// 1,002-vertex template; with two, the second is a blob of fused lesser toes whose tip turns
+/// the axis by the placement: 7.7° on a fit of a real scan) — the ball centre, the middle of the metatarsal heads, which lies
 /// within 1.5° of the second-toe axis on the FIND template and on synthetic feet. `None`
 /// for a mesh without heel or forefoot.
 pub fn axis_points(local: &[DVec3]) -> Option<(DVec2, DVec2, &'static str)> {
@@ -357,12 +358,12 @@ pub fn axis_points(local: &[DVec3]) -> Option<(DVec2, DVec2, &'static str)> {
     let (lo, hi) = frame::extent(&heel, |p| p.y);
     let heel = DVec2::new(0.175 * l, 0.5 * (lo + hi));
     let tips = toe_tips(local);
-    if tips.len() >= 2 {
+    if tips.len() >= 3 {
         return Some((heel, tips[1], "heel centre → second toe tip"));
     }
     let (mt1, mt5) = y_extremes(&band(local, l, BALL_BAND, 0.2))?;
     let ball = DVec2::new(0.5 * (mt1.x + mt5.x), 0.5 * (mt1.y + mt5.y));
-    Some((heel, ball, "heel centre → ball centre, fewer than two toes told apart"))
+    Some((heel, ball, "heel centre → ball centre, fewer than three toes told apart"))
 }
 
 /// Measures every foot in `mesh` (metres): one report for a mesh roughly in the canonical
