@@ -34,6 +34,36 @@ def run(cmd, **kw):
     return r
 
 
+def fibulare_at(report):
+    """Where a report's metatarsale fibulare lies along its foot axis, as a fraction of the foot length."""
+    o = report["frame"]["origin"]
+    x = report["frame"]["x"]
+    q = report["landmarks"]["metatarsale fibulare"]
+    along = sum((q[i] - o[i]) * x[i] for i in range(3))
+    return along / (report["foot_length_mm"] / 1e3)
+
+
+def lateral_at(mesh_path, report, fractions):
+    """The forefoot's lateral half-breadth (mm, from the foot axis) in slabs 2.5 % of the length
+    wide at `fractions` of the length, on 200,000 surface samples, in the report's frame."""
+    import numpy as np
+    import trimesh
+
+    m = trimesh.load(mesh_path, process=False)
+    p = trimesh.sample.sample_surface(m, 200000, seed=0)[0]
+    f = report["frame"]
+    axes = np.stack([f["x"], f["y"], f["z"]], 1)
+    # The report's frame has +y lateral for either foot (a right foot's mirrored back).
+    q = (p - np.array(f["origin"])) @ axes
+    length = report["foot_length_mm"] / 1e3
+    q = q[q[:, 2] < 0.2 * length]
+    out = []
+    for t in fractions:
+        s = q[(q[:, 0] >= t * length) & (q[:, 0] < (t + 0.025) * length)]
+        out.append(1e3 * s[:, 1].max())
+    return out
+
+
 def measure(bin_, path, *extra):
     r = run([bin_ / "find-measure", path, "--json", *extra])
     if r.returncode != 0:
@@ -161,8 +191,14 @@ def main():
             "reported ball-girth plane, by the same trimesh measurement: how far the two surfaces differ "
             "there, apart from where each one's landmarks put its plane.")
         out("")
-        out("| scan | side | read as | length scan / manual / fit | ball breadth scan / manual / fit | ball girth scan / manual / fit | fit at the scan's plane | scan → fit | fit time |")
-        out("|---|---|---|---|---|---|---:|---:|---:|")
+        out("`fibulare at`: where the ball girth's lateral landmark (metatarsale fibulare, the lateral "
+            "extreme of the forefoot between 0.6 and 0.8 of the length) lies along the foot, as a fraction "
+            "of its length, on the scan / on the fit, each in its own frame. `lateral at 0.6 / 0.7`: the "
+            "forefoot's lateral half-breadth from the foot axis (mm) in slabs at 0.6 and 0.7 of the length, "
+            "scan → fit.")
+        out("")
+        out("| scan | side | read as | length scan / manual / fit | ball breadth scan / manual / fit | ball girth scan / manual / fit | fit at the scan's plane | fibulare at | lateral at 0.6 / 0.7 | scan → fit | fit time |")
+        out("|---|---|---|---|---|---|---:|---:|---:|---:|---:|")
         for name in ["left_foot.stl", "right_foot.stl"]:
             scan = real / name
             sl = work / f"{name}.sliced.ply"
@@ -170,19 +206,23 @@ def main():
             read = r.stderr.split("read as: ")[1].split(";")[0] if "read as: " in r.stderr else r.stderr.strip()
             m, err = measure(bin_, scan)
             if m is None:
-                out(f"| {name} | - | {read} | {err} | | | | |")
+                out(f"| {name} | - | {read} | {err} | | | | | | |")
                 continue
             m = m[0]
             rep = work / f"{name}.json"
             rep.write_text(json.dumps(m))
             man = json.loads(run([py, REPO / "tests/python/manual_measure.py", scan, rep]).stdout)
-            fm, dist, secs, at_plane = None, "-", "-", "-"
+            fm, dist, secs, at_plane, fib, lat = None, "-", "-", "-", "-", "-"
             if model:
                 fo = work / f"{name}.fit"
                 ok, secs, err = fit(bin_, model, template, scan, fo)
                 secs = f"{secs:.1f} s"
                 if ok:
                     fm = measure(bin_, fo / "fit-canonical.ply")[0][0]
+                    fib = f"{fibulare_at(m):.3f} / {fibulare_at(fm):.3f}"
+                    ls = lateral_at(scan, m, [0.6, 0.7])
+                    lf = lateral_at(fo / "fit-canonical.ply", fm, [0.6, 0.7])
+                    lat = f"{ls[0]:.1f} → {lf[0]:.1f} / {ls[1]:.1f} → {lf[1]:.1f}"
                     there = run([py, REPO / "tests/python/manual_measure.py", fo / "fit.ply", rep])
                     if there.returncode == 0:
                         at_plane = f"{json.loads(there.stdout)['ball_girth_mm']:.1f}"
@@ -192,7 +232,7 @@ def main():
                         dist = f"{e['truth_to_pred_mm']['mean']:.2f} mm"
             cell = lambda k: f"{m[k]:.1f} / {man[k]:.1f} / {fm[k]:.1f}" if fm else f"{m[k]:.1f} / {man[k]:.1f} / -"
             out(f"| {name} | {m['side']} | {read} | {cell('foot_length_mm')} | {cell('ball_breadth_mm')} | "
-                f"{cell('ball_girth_mm')} | {at_plane} | {dist} | {secs} |")
+                f"{cell('ball_girth_mm')} | {at_plane} | {fib} | {lat} | {dist} | {secs} |")
     out("")
     out("## Reading it")
     out("")
@@ -207,9 +247,12 @@ def main():
         "so lengths and girths of these fits stay 4–10 mm off (the issue's 2–3 mm goals are not met on them).")
     out("- On the real scans the fit lies 1.6 mm from the scanned surface, and at the scan's own ball-girth "
         "plane its girth is within 3 mm of the scan's; the ball girth each measures is 10–12 mm apart because "
-        "the plane runs through each one's medial and lateral extremes, and the lateral one sits 2 cm further "
-        "forward on the fit's (FIND-shaped) forefoot than on the scan's straight lateral border: the plane "
-        "turns 8°. The fit is 5–6 mm longer than the scan (its toes). Issue 37 stays open on both.")
+        "the plane runs through each one's medial and lateral extremes, and the lateral one lies further "
+        "forward on the fit (`fibulare at`): the fit's lateral forefoot bulges at 0.7 of the length where "
+        "the scan's narrows towards its little toes (`lateral at`), a shape the network's fit does not "
+        "follow, so the plane turns. The fit is 5–6 mm longer than the scan (its toes). Both are the fit's shape, not "
+        "the tape: the same fit measured in the scan's frame and in the canonical one gives the same "
+        "numbers within 1 mm (tests/scans.rs). Issue 37 stays open on both.")
     a.doc.write_text("\n".join(lines) + "\n")
     print("\n".join(lines))
 

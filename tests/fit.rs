@@ -5,7 +5,7 @@
 
 use std::path::Path;
 
-use crate::util::{bin, demo_model, json, python, run, run_python, tempdir};
+use crate::util::{bin, demo_model, json, python, run, run_ok, run_python, tempdir};
 use find::io::npy;
 
 /// `find-fit scan` of `scan` into `out` with the test's settings (150 steps, 1500 samples,
@@ -28,14 +28,15 @@ fn fit_scan(model: &Path, template: &Path, scan: &Path, out: &Path, extra: &[&st
 /// texture +1σ, moved as the module doc says, written without colours as ASCII PLY.
 pub(crate) fn target(dir: &Path, model: &Path, template: &Path) -> (std::path::PathBuf, find::Mesh) {
     let sampled = dir.join("sampled.ply");
-    let o = run(bin("find-train")
-        .args(["sample", "--model"])
-        .arg(model)
-        .arg("-t")
-        .arg(template)
-        .args(["--shape-sigma", "1.5,-1,0.5", "--pose-example", "7", "--texture-sigma", "1", "-q", "-o"])
-        .arg(&sampled));
-    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    run_ok(
+        bin("find-train")
+            .args(["sample", "--model"])
+            .arg(model)
+            .arg("-t")
+            .arg(template)
+            .args(["--shape-sigma", "1.5,-1,0.5", "--pose-example", "7", "--texture-sigma", "1", "-q", "-o"])
+            .arg(&sampled),
+    );
     let mut m = find::io::read_mesh(&sampled).unwrap();
     let r = glam::Mat3::from_rotation_x(8f32.to_radians()) * glam::Mat3::from_rotation_z(25f32.to_radians());
     for p in &mut m.positions {
@@ -88,20 +89,21 @@ fn scan_fit_recovers_a_representable_foot_placed_anywhere() {
     // fit.ply again (a consistency check of the outputs through find-train sample).
     let shape = out.join("shape.npy");
     let again = dir.path().join("again.ply");
-    let o = run(bin("find-train")
-        .args(["sample", "--model"])
-        .arg(&model)
-        .arg("-t")
-        .arg(&template)
-        .arg("--shape")
-        .arg(&shape)
-        .arg("--pose")
-        .arg(out.join("pose.npy"))
-        .arg("--texture")
-        .arg(out.join("texture.npy"))
-        .args(["-q", "-o"])
-        .arg(&again));
-    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    run_ok(
+        bin("find-train")
+            .args(["sample", "--model"])
+            .arg(&model)
+            .arg("-t")
+            .arg(&template)
+            .arg("--shape")
+            .arg(&shape)
+            .arg("--pose")
+            .arg(out.join("pose.npy"))
+            .arg("--texture")
+            .arg(out.join("texture.npy"))
+            .args(["-q", "-o"])
+            .arg(&again),
+    );
     let unplaced = find::io::read_mesh(&again).unwrap();
     assert_eq!(unplaced.colors, fit.colors, "the same codes give the same colours");
     // The same foot as a right foot (mirrored in y, winding flipped), fitted with --right:
@@ -201,14 +203,15 @@ pub(crate) fn silhouettes(
     seed: u64,
 ) -> (std::path::PathBuf, std::path::PathBuf) {
     let (cams, masks) = (dir.join(format!("{name}-cams.json")), dir.join(format!("{name}-masks")));
-    let o = run(bin("find-render")
-        .arg(mesh_file)
-        .args(["--views", &views.to_string(), "--view-set", "random", "--seed", &seed.to_string()])
-        .args(["--size", "128", "--mode", "silhouette", "-q", "--write-cameras"])
-        .arg(&cams)
-        .arg("-o")
-        .arg(&masks));
-    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    run_ok(
+        bin("find-render")
+            .arg(mesh_file)
+            .args(["--views", &views.to_string(), "--view-set", "random", "--seed", &seed.to_string()])
+            .args(["--size", "128", "--mode", "silhouette", "-q", "--write-cameras"])
+            .arg(&cams)
+            .arg("-o")
+            .arg(&masks),
+    );
     (cams, masks)
 }
 
@@ -538,24 +541,26 @@ fn image_fit_with_rgb_images_fits_the_colours() {
     let dir = tempdir();
     let Some((model, template)) = demo_model(dir.path()) else { return };
     let truth_file = dir.path().join("coloured.ply");
-    let o = run(bin("find-train")
-        .args(["sample", "--model"])
-        .arg(&model)
-        .arg("-t")
-        .arg(&template)
-        .args(["--shape-sigma", "1,-1", "--texture-sigma", "3,-2,2", "-q", "-o"])
-        .arg(&truth_file));
-    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    run_ok(
+        bin("find-train")
+            .args(["sample", "--model"])
+            .arg(&model)
+            .arg("-t")
+            .arg(&template)
+            .args(["--shape-sigma", "1,-1", "--texture-sigma", "3,-2,2", "-q", "-o"])
+            .arg(&truth_file),
+    );
     let truth = find::io::read_mesh(&truth_file).unwrap();
     let (cams, masks) = silhouettes(dir.path(), "rgb", &truth_file, 3, 2);
     let rgb = dir.path().join("rgb");
-    let o = run(bin("find-render")
-        .arg(&truth_file)
-        .arg("--cameras")
-        .arg(&cams)
-        .args(["--mode", "rgb", "-q", "-o"])
-        .arg(&rgb));
-    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    run_ok(
+        bin("find-render")
+            .arg(&truth_file)
+            .arg("--cameras")
+            .arg(&cams)
+            .args(["--mode", "rgb", "-q", "-o"])
+            .arg(&rgb),
+    );
     let colour_error = |out: &Path| {
         let fit = find::io::read_mesh(&out.join("fit.ply")).unwrap();
         let (a, b) = (fit.colors.unwrap(), truth.colors.clone().unwrap());
@@ -699,13 +704,14 @@ fn colmap_model_to_a_fitted_foot() {
         c.principal = Some([128.0 + 9.0 * k as f64 - 7.0, 96.0 - 6.0 * k as f64 + 4.0]);
     }
     find::render::camera::write_cameras(&d.join("true.json"), &cams).unwrap();
-    let o = run(bin("find-render")
-        .arg(&scan)
-        .arg("--cameras")
-        .arg(d.join("true.json"))
-        .args(["--mode", "silhouette", "-q", "-o"])
-        .arg(d.join("sil")));
-    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    run_ok(
+        bin("find-render")
+            .arg(&scan)
+            .arg("--cameras")
+            .arg(d.join("true.json"))
+            .args(["--mode", "silhouette", "-q", "-o"])
+            .arg(d.join("sil")),
+    );
     let names: Vec<String> = (0..3).map(|k| format!("IMG_{k:04}.JPG")).collect();
     std::fs::create_dir_all(d.join("photos-masks")).unwrap();
     for (k, n) in names.iter().enumerate() {
@@ -727,14 +733,15 @@ fn colmap_model_to_a_fitted_foot() {
     let metres = glam::DVec3::from(cams[0].eye).distance(glam::DVec3::from(cams[2].eye));
     let spec = format!("IMG_0000.JPG,IMG_0002.JPG,{metres}");
     let target_dir = d.join("foot");
-    let o = run(bin("find-fit")
-        .arg("colmap")
-        .arg(&sparse)
-        .arg("--masks")
-        .arg(d.join("photos-masks"))
-        .args(["--distance", &spec, "--width", "128", "-q", "-o"])
-        .arg(&target_dir));
-    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    run_ok(
+        bin("find-fit")
+            .arg("colmap")
+            .arg(&sparse)
+            .arg("--masks")
+            .arg(d.join("photos-masks"))
+            .args(["--distance", &spec, "--width", "128", "-q", "-o"])
+            .arg(&target_dir),
+    );
     let got = find::render::camera::read_cameras(&target_dir.join("cams.json")).unwrap();
     assert_eq!(got.len(), 3);
     for (g, c) in got.iter().zip(&cams) {

@@ -4,7 +4,7 @@
 
 use std::path::Path;
 
-use crate::util::{bin, demo_model, run, tempdir};
+use crate::util::{bin, demo_model, run, run_ok, tempdir};
 
 /// `find-parts build` at tiny sizes (a few seconds in a debug build).
 fn build(model: &Path, template: &Path, out: &Path, extra: &[&str]) -> std::process::Output {
@@ -77,54 +77,58 @@ fn parts_pipeline_label_and_fit() {
 
     // A foot rendered as a user would: masks and RGB from two random views.
     let foot = dir.path().join("foot.ply");
-    let o = run(bin("find-train")
-        .args(["sample", "--model"])
-        .arg(&model)
-        .arg("-t")
-        .arg(&template)
-        .args(["--shape-sigma", "1,-0.5", "--texture-sigma", "1", "-q", "-o"])
-        .arg(&foot));
-    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    run_ok(
+        bin("find-train")
+            .args(["sample", "--model"])
+            .arg(&model)
+            .arg("-t")
+            .arg(&template)
+            .args(["--shape-sigma", "1,-0.5", "--texture-sigma", "1", "-q", "-o"])
+            .arg(&foot),
+    );
     let (cams, masks, rgb) = (dir.path().join("cams.json"), dir.path().join("masks"), dir.path().join("rgb"));
-    let o = run(bin("find-render")
-        .arg(&foot)
-        .args([
-            "--views",
-            "2",
-            "--view-set",
-            "random",
-            "--seed",
-            "2",
-            "--size",
-            "64",
-            "--mode",
-            "silhouette",
-            "-q",
-        ])
-        .arg("--write-cameras")
-        .arg(&cams)
-        .arg("-o")
-        .arg(&masks));
-    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
-    let o = run(bin("find-render")
-        .arg(&foot)
-        .arg("--cameras")
-        .arg(&cams)
-        .args(["--mode", "rgb", "-q", "-o"])
-        .arg(&rgb));
-    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    run_ok(
+        bin("find-render")
+            .arg(&foot)
+            .args([
+                "--views",
+                "2",
+                "--view-set",
+                "random",
+                "--seed",
+                "2",
+                "--size",
+                "64",
+                "--mode",
+                "silhouette",
+                "-q",
+            ])
+            .arg("--write-cameras")
+            .arg(&cams)
+            .arg("-o")
+            .arg(&masks),
+    );
+    run_ok(
+        bin("find-render")
+            .arg(&foot)
+            .arg("--cameras")
+            .arg(&cams)
+            .args(["--mode", "rgb", "-q", "-o"])
+            .arg(&rgb),
+    );
 
     let labels = dir.path().join("labels.npy");
-    let o = run(bin("find-parts")
-        .args(["label", "--parts"])
-        .arg(&a)
-        .arg("--image")
-        .arg(rgb.join("000.png"))
-        .arg("--mask")
-        .arg(masks.join("000.png"))
-        .arg("-o")
-        .arg(&labels));
-    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    run_ok(
+        bin("find-parts")
+            .args(["label", "--parts"])
+            .arg(&a)
+            .arg("--image")
+            .arg(rgb.join("000.png"))
+            .arg("--mask")
+            .arg(masks.join("000.png"))
+            .arg("-o")
+            .arg(&labels),
+    );
     let l = find::io::read_npy(&labels).unwrap();
     assert_eq!(l.shape, vec![64, 64]);
     let l = l.to_i64_vec().unwrap();
@@ -137,16 +141,17 @@ fn parts_pipeline_label_and_fit() {
     }
     assert!(seen.len() >= 4, "several parts on one view: {seen:?}");
     let png = dir.path().join("labels.png");
-    let o = run(bin("find-parts")
-        .args(["label", "--parts"])
-        .arg(&a)
-        .arg("--image")
-        .arg(rgb.join("000.png"))
-        .arg("--mask")
-        .arg(masks.join("000.png"))
-        .arg("-o")
-        .arg(&png));
-    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    run_ok(
+        bin("find-parts")
+            .args(["label", "--parts"])
+            .arg(&a)
+            .arg("--image")
+            .arg(rgb.join("000.png"))
+            .arg("--mask")
+            .arg(masks.join("000.png"))
+            .arg("-o")
+            .arg(&png),
+    );
     assert_eq!(image::open(&png).unwrap().width(), 64);
 
     let fit_with_parts = |out: &Path, extra: &[&str]| {

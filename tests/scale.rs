@@ -2,7 +2,7 @@
 //! `scripts/slurm/find-scans.sbatch` checked and run without Slurm, as a user checks it
 //! before submitting.
 
-use crate::util::{self, bin, run, tempdir};
+use crate::util::{self, bin, run, run_ok, tempdir};
 use std::path::{Path, PathBuf};
 use std::process::Command;
 
@@ -39,8 +39,7 @@ fn slurm_array_tasks_split_the_scans_and_resume() {
     let d = dir.path();
     let Some((model, template)) = util::demo_model(d) else { return };
     let raw = d.join("raw");
-    let o = run(bin("find-synth").arg("-o").arg(&raw).args(util::synth_args(2, 1, 3000, 32)));
-    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    run_ok(bin("find-synth").arg("-o").arg(&raw).args(util::synth_args(2, 1, 3000, 32)));
     let scans = [raw.join("0001/A/0001-A.obj"), d.join("missing.ply"), raw.join("0002/A/0002-A.obj")];
     let list = d.join("scans.txt");
     std::fs::write(&list, scans.iter().map(|s| s.display().to_string() + "\n").collect::<String>()).unwrap();

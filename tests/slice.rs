@@ -179,13 +179,12 @@ fn slice_template_lower_matches_trimesh_and_the_cap_convention() {
     against_trimesh(&py, &input, &out, dir.path(), "FIND template at z = 0.03");
     // Through the CLI to OBJ: the cap faces come back from FIND's UV convention.
     let obj = dir.path().join("template-low.obj");
-    let o = run(bin("find-slice").arg(&template).arg("-o").arg(&obj).args([
+    run_ok(bin("find-slice").arg(&template).arg("-o").arg(&obj).args([
         "--plane",
         "0,0,0.03,0,0,1",
         "--at-plane",
         "-q",
     ]));
-    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
     let text = fs::read_to_string(&obj).unwrap();
     let last_vt = text.lines().rfind(|l| l.starts_with("vt ")).unwrap();
     let uv: Vec<f64> = last_vt.split_whitespace().skip(1).map(|x| x.parse().unwrap()).collect();

@@ -1,7 +1,7 @@
 //! find-train and `find::train` on a small synthetic Foot3D-layout dataset built here:
 //! procedural feet with per-foot size changes, per-scan toe bends, UVs and a texture PNG.
 
-use crate::util::{bin, run, tempdir};
+use crate::util::{bin, run, run_ok, tempdir};
 use find::mesh::Texture;
 use find::model::{Encoding, ModelConfig};
 use find::train::{Data, Plan, Supervision, TrainConfig, Trainer};
@@ -545,8 +545,7 @@ fn train_args(f: &Fixture, out: &Path) -> Vec<String> {
 fn resume_after_kill_equals_an_uninterrupted_run() {
     let f = fixture();
     let full = f._tmp.path().join("full");
-    let out = run(bin("find-train").args(train_args(&f, &full)));
-    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    run_ok(bin("find-train").args(train_args(&f, &full)));
     let killed = f._tmp.path().join("killed");
     let mut child = bin("find-train").args(train_args(&f, &killed)).spawn().unwrap();
     // Kill it once a stage-2 checkpoint is on disk (or it ends by itself, then stop it
@@ -578,8 +577,7 @@ fn resume_after_kill_equals_an_uninterrupted_run() {
     eprintln!("killed: {was_killed}, resuming from {:?}", last.last().unwrap().0);
     let mut args = train_args(&f, &killed);
     args.push("--resume".into());
-    let out = run(bin("find-train").args(args));
-    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    run_ok(bin("find-train").args(args));
     for ((name, a), (_, b)) in files_of(&full).iter().zip(files_of(&killed)) {
         assert!(*a == b, "{name} differs between the uninterrupted and the resumed run");
     }
@@ -599,8 +597,7 @@ fn resume_after_kill_equals_an_uninterrupted_run() {
 fn train_fit_takes_the_code_prior_and_trim_of_find_fit_scan() {
     let f = fixture();
     let model = f._tmp.path().join("model");
-    let out = run(bin("find-train").args(train_args(&f, &model)));
-    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    run_ok(bin("find-train").args(train_args(&f, &model)));
     let fit = |name: &str, extra: &[&str]| {
         let dir = f._tmp.path().join(name);
         let mut c = bin("find-train");
@@ -670,8 +667,7 @@ fn nan_loss_stops_with_the_last_good_checkpoint_kept() {
     assert_eq!(cks.last().unwrap().0, find::train::Position { stage: 2, step: 10 });
     let mut args = train_args(&f, &out_dir);
     args.push("--resume".into());
-    let out = run(bin("find-train").args(&args));
-    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    run_ok(bin("find-train").args(&args));
     assert!(out_dir.join("weights.safetensors").is_file());
 }
 
@@ -695,8 +691,7 @@ fn read_ply(p: &Path) -> find::Mesh {
 fn sample_meshes_at_two_resolutions() {
     let f = fixture();
     let model = f._tmp.path().join("model");
-    let out = run(bin("find-train").args(train_args(&f, &model)));
-    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    run_ok(bin("find-train").args(train_args(&f, &model)));
     let fine = f._tmp.path().join("fine.ply");
     let mut t = find::shapes::foot(14);
     t.colors = None;
@@ -705,8 +700,7 @@ fn sample_meshes_at_two_resolutions() {
     let coarse = find::io::read_mesh(&f.template).unwrap();
     for (template, n) in [(&f.template, coarse.vertex_count()), (&fine, t.vertex_count())] {
         let o = f._tmp.path().join(format!("s-{n}.ply"));
-        let r = run(sample_cmd(&model, template).args(["--scan", "0001-B", "-o"]).arg(&o));
-        assert!(r.status.success(), "{}", String::from_utf8_lossy(&r.stderr));
+        run_ok(sample_cmd(&model, template).args(["--scan", "0001-B", "-o"]).arg(&o));
         let m = read_ply(&o);
         assert_eq!(m.vertex_count(), n);
         let cols = m.colors.as_ref().expect("vertex colours");
@@ -724,8 +718,7 @@ fn sample_meshes_at_two_resolutions() {
     // --registered lands on the scan's own file (a right foot: mirrored back).
     for scan in ["0001-B", "0002-B"] {
         let o = f._tmp.path().join(format!("reg-{scan}.ply"));
-        let r = run(sample_cmd(&model, &fine).args(["--scan", scan, "--registered", "-o"]).arg(&o));
-        assert!(r.status.success(), "{}", String::from_utf8_lossy(&r.stderr));
+        run_ok(sample_cmd(&model, &fine).args(["--scan", scan, "--registered", "-o"]).arg(&o));
         let (foot, s) = scan.split_once('-').unwrap();
         let scan_mesh = find::io::read_mesh(&f.data.join(foot).join(s).join(format!("{scan}.obj"))).unwrap();
         let h = find::geometry::hausdorff(
@@ -739,8 +732,7 @@ fn sample_meshes_at_two_resolutions() {
     }
     // The mean, and three codes from NPY files (shape N×C, pose C, texture absent → mean).
     let o = f._tmp.path().join("mean.obj");
-    let r = run(sample_cmd(&model, &f.template).arg("--mean").arg("-o").arg(&o));
-    assert!(r.status.success(), "{}", String::from_utf8_lossy(&r.stderr));
+    run_ok(sample_cmd(&model, &f.template).arg("--mean").arg("-o").arg(&o));
     assert_eq!(find::io::read_mesh(&o).unwrap().vertex_count(), coarse.vertex_count());
     let shape = f._tmp.path().join("shape3.npy");
     let pose = f._tmp.path().join("pose1.npy");
@@ -748,14 +740,9 @@ fn sample_meshes_at_two_resolutions() {
     find::io::npy::write_npy(&shape, &find::io::NpyArray::from_f32(v, &[3, 8]).unwrap()).unwrap();
     find::io::npy::write_npy(&pose, &find::io::NpyArray::from_f32(vec![0.1; 8], &[8]).unwrap()).unwrap();
     let o = f._tmp.path().join("batch.ply");
-    let r = run(sample_cmd(&model, &f.template)
-        .arg("--shape")
-        .arg(&shape)
-        .arg("--pose")
-        .arg(&pose)
-        .arg("-o")
-        .arg(&o));
-    assert!(r.status.success(), "{}", String::from_utf8_lossy(&r.stderr));
+    run_ok(
+        sample_cmd(&model, &f.template).arg("--shape").arg(&shape).arg("--pose").arg(&pose).arg("-o").arg(&o),
+    );
     let outs: Vec<find::Mesh> =
         (0..3).map(|i| read_ply(&f._tmp.path().join(format!("batch-{i:03}.ply")))).collect();
     assert!(outs[0].positions != outs[1].positions, "different shape codes give different meshes");
@@ -774,10 +761,8 @@ fn sample_meshes_at_two_resolutions() {
     let pose_npy = f._tmp.path().join("pose-b.npy");
     find::io::npy::write_npy(&pose_npy, &find::io::NpyArray::from_f32(pose_row, &[8]).unwrap()).unwrap();
     let (a, b) = (f._tmp.path().join("ex.ply"), f._tmp.path().join("npy.ply"));
-    let r = run(sample_cmd(&model, &f.template).args(["--pose-example", "1", "-o"]).arg(&a));
-    assert!(r.status.success(), "{}", String::from_utf8_lossy(&r.stderr));
-    let r = run(sample_cmd(&model, &f.template).arg("--pose").arg(&pose_npy).arg("-o").arg(&b));
-    assert!(r.status.success(), "{}", String::from_utf8_lossy(&r.stderr));
+    run_ok(sample_cmd(&model, &f.template).args(["--pose-example", "1", "-o"]).arg(&a));
+    run_ok(sample_cmd(&model, &f.template).arg("--pose").arg(&pose_npy).arg("-o").arg(&b));
     let d = read_ply(&a)
         .positions
         .iter()
@@ -786,10 +771,11 @@ fn sample_meshes_at_two_resolutions() {
         .fold(0.0, f32::max);
     assert!(d < 1e-5, "--pose-example 1 vs the scan's pose code: {d} m");
     let sweep = f._tmp.path().join("sweep.ply");
-    let r = run(sample_cmd(&model, &f.template)
-        .args(["--shape-sigma=-2", "--shape-sigma", "0", "--shape-sigma", "2", "-o"])
-        .arg(&sweep));
-    assert!(r.status.success(), "{}", String::from_utf8_lossy(&r.stderr));
+    run_ok(
+        sample_cmd(&model, &f.template)
+            .args(["--shape-sigma=-2", "--shape-sigma", "0", "--shape-sigma", "2", "-o"])
+            .arg(&sweep),
+    );
     let sw: Vec<find::Mesh> =
         (0..3).map(|i| read_ply(&f._tmp.path().join(format!("sweep-{i:03}.ply")))).collect();
     let mean_mesh = read_ply(&f._tmp.path().join("mean.obj"));
@@ -809,8 +795,7 @@ fn sample_meshes_at_two_resolutions() {
     old.as_object_mut().unwrap().remove("network_input");
     std::fs::write(&frame_path, old.to_string()).unwrap();
     let legacy = f._tmp.path().join("legacy.obj");
-    let r = run(sample_cmd(&model, &f.template).arg("--mean").arg("-o").arg(&legacy));
-    assert!(r.status.success(), "{}", String::from_utf8_lossy(&r.stderr));
+    run_ok(sample_cmd(&model, &f.template).arg("--mean").arg("-o").arg(&legacy));
     assert_eq!(std::fs::read(&legacy).unwrap(), std::fs::read(f._tmp.path().join("mean.obj")).unwrap());
     std::fs::write(&frame_path, frame).unwrap();
 
@@ -934,8 +919,7 @@ fn bad_input_is_refused_clearly() {
     let mut a = train_args(&f, &out_dir);
     a.retain(|s| s != "--quiet");
     a.extend(["--debug-stop-after".to_string(), "1".to_string()]);
-    let o = run(bin("find-train").args(a));
-    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let o = run_ok(bin("find-train").args(a));
     assert!(String::from_utf8_lossy(&o.stderr).contains("saved no checkpoint"));
     assert!(!find::train::checkpoints(&out_dir).is_empty());
     // Now it is a model: a fresh run is refused.
@@ -999,8 +983,7 @@ fn stage_by_stage_equals_all_at_once_and_tpose_only_has_no_pose_code() {
     let tp = f._tmp.path().join("tpose");
     let mut a = train_args(&f, &tp);
     a.push("--tpose-only".into());
-    let o = run(bin("find-train").args(a));
-    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    run_ok(bin("find-train").args(a));
     let m = find::train::TrainedModel::load(&tp, &candle_core::Device::Cpu).unwrap();
     assert_eq!(m.config.pose_code, 0);
     let codes = m.codes.unwrap();
@@ -1010,8 +993,7 @@ fn stage_by_stage_equals_all_at_once_and_tpose_only_has_no_pose_code() {
         ["0001-A", "0002-A", "0003-A"]
     );
     let o = f._tmp.path().join("tp.ply");
-    let r = run(sample_cmd(&tp, &f.template).args(["--scan", "0003-A", "-o"]).arg(&o));
-    assert!(r.status.success(), "{}", String::from_utf8_lossy(&r.stderr));
+    run_ok(sample_cmd(&tp, &f.template).args(["--scan", "0003-A", "-o"]).arg(&o));
     let pose = f._tmp.path().join("pose.npy");
     find::io::npy::write_npy(&pose, &find::io::NpyArray::from_f32(vec![0.0; 8], &[8]).unwrap()).unwrap();
     let r = run(sample_cmd(&tp, &f.template).arg("--pose").arg(&pose).arg("-o").arg(&o));
@@ -1031,8 +1013,7 @@ fn texture_pool_trains_as_the_full_texture_does() {
     for (out, extra) in [(&pool, &[][..]), (&fresh, &["--texture-pool", "0"][..])] {
         let mut a = train_args(&f, out);
         a.extend(extra.iter().map(|s| s.to_string()));
-        let o = run(bin("find-train").args(a));
-        assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+        run_ok(bin("find-train").args(a));
     }
     let cfg = |d: &Path| crate::util::json(&std::fs::read_to_string(d.join("train.json")).unwrap());
     assert_eq!(cfg(&pool)["texture_pool"], 100_000);

@@ -76,6 +76,8 @@ pub mod seed;
 pub mod shapes;
 pub mod slice;
 pub mod synth;
+#[cfg(test)]
+pub(crate) mod testing;
 pub mod train;
 pub mod units;
 

@@ -39,20 +39,7 @@ fn analytic(f: LossFn, x: &[f64], rows: usize) -> (f64, Vec<f64>) {
     (scalar(&l), grad)
 }
 
-/// Central differences of `f` at `x` with step `h`.
-fn numeric(f: &dyn Fn(&[f64]) -> f64, x: &[f64], h: f64) -> Vec<f64> {
-    let mut y = x.to_vec();
-    (0..x.len())
-        .map(|i| {
-            y[i] = x[i] + h;
-            let p = f(&y);
-            y[i] = x[i] - h;
-            let m = f(&y);
-            y[i] = x[i];
-            (p - m) / (2.0 * h)
-        })
-        .collect()
-}
+use crate::testing::central_differences as numeric;
 
 /// Asserts autodiff = central differences to `tol` relative to the largest component.
 fn check_gradient(f: LossFn, x: &[f64], rows: usize, h: f64, tol: f64) -> Vec<f64> {

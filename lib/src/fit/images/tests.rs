@@ -1,5 +1,6 @@
 //! Tests of the image fit: finite-difference gradients end to end, starts, fits.
 
+use crate::testing::{central_difference, relative_error};
 use candle_core::{DType, Tensor};
 use glam::{DVec3, Vec3};
 
@@ -87,18 +88,12 @@ fn gradients_match_finite_differences_end_to_end() {
         let e = problem.evaluate(&theta, true).unwrap();
         assert!(e.terms.silhouette > 1e-3, "the loss should not vanish: {:?}", e.terms);
         assert!(e.grad[..7].iter().all(|g| g.abs() > 1e-6), "the codes move the loss: {:?}", &e.grad[..7]);
-        let h = 1e-7;
+        let loss = |t: &[f64]| problem.evaluate(t, false).unwrap().terms.total;
         let mut worst: f64 = 0.0;
         for i in 0..theta.len() {
-            let mut a = theta.clone();
-            let mut b = theta.clone();
-            a[i] += h;
-            b[i] -= h;
-            let fd = (problem.evaluate(&a, false).unwrap().terms.total
-                - problem.evaluate(&b, false).unwrap().terms.total)
-                / (2.0 * h);
+            let fd = central_difference(&loss, &theta, i, 1e-7);
             let g = e.grad[i];
-            let err = (g - fd).abs() / (fd.abs().max(g.abs()).max(1e-6));
+            let err = relative_error(g, fd, 1e-6);
             // The texture code does not move the silhouette: both vanish.
             if (7..9).contains(&i) {
                 assert!(g.abs() < 1e-12 && fd.abs() < 1e-9, "texture {i}: {g} {fd}");
@@ -148,16 +143,11 @@ fn rgb_gradients_match_finite_differences() {
         let e = problem.evaluate(&theta, true).unwrap();
         assert!(e.terms.rgb > 1e-3, "the colour loss should not vanish: {:?}", e.terms);
         let mut worst: f64 = 0.0;
+        let loss = |t: &[f64]| problem.evaluate(t, false).unwrap().terms.total;
         for i in check {
-            let h = 1e-7;
-            let (mut a, mut b) = (theta.clone(), theta.clone());
-            a[i] += h;
-            b[i] -= h;
-            let fa = problem.evaluate(&a, false).unwrap().terms.total;
-            let fb = problem.evaluate(&b, false).unwrap().terms.total;
-            let fd = (fa - fb) / (2.0 * h);
+            let fd = central_difference(&loss, &theta, i, 1e-7);
             let g = e.grad[i];
-            let err = (g - fd).abs() / fd.abs().max(g.abs()).max(1e-6);
+            let err = relative_error(g, fd, 1e-6);
             assert!(err < 1e-4, "flat={flat} θ[{i}]: analytic {g:.6e} vs fd {fd:.6e} (rel {err:.2e})");
             worst = worst.max(err);
         }
@@ -240,14 +230,8 @@ fn part_loss_gradients_match_finite_differences() {
     assert!(e.grad[..7].iter().all(|g| g.abs() > 1e-6), "the codes move the loss: {:?}", &e.grad[..7]);
     /// The relative error of `grad[i]` against central differences at h = 1e-7, with both.
     fn fd_error(p: &Problem, theta: &[f64], grad: &[f64], i: usize) -> (f64, f64, f64) {
-        let h = 1e-7;
-        let (mut a, mut b) = (theta.to_vec(), theta.to_vec());
-        a[i] += h;
-        b[i] -= h;
-        let fd = (p.evaluate(&a, false).unwrap().terms.total - p.evaluate(&b, false).unwrap().terms.total)
-            / (2.0 * h);
-        let g = grad[i];
-        ((g - fd).abs() / fd.abs().max(g.abs()).max(1e-6), g, fd)
+        let fd = central_difference(&|t: &[f64]| p.evaluate(t, false).unwrap().terms.total, theta, i, 1e-7);
+        (relative_error(grad[i], fd, 1e-6), grad[i], fd)
     }
     let mut worst: f64 = 0.0;
     for i in (0..7).chain(9..18) {
@@ -387,21 +371,16 @@ fn perceptual_gradients_match_finite_differences() {
     assert!(e.terms.perceptual > 1e-4, "the term should not vanish: {:?}", e.terms);
     let mut worst: f64 = 0.0;
     let mut checked = 0;
+    let loss = |t: &[f64]| problem.evaluate(t, false).unwrap().terms.total;
     for i in 9..18 {
-        let h = 1e-5;
-        let (mut a, mut b) = (theta.clone(), theta.clone());
-        a[i] += h;
-        b[i] -= h;
-        let fd = (problem.evaluate(&a, false).unwrap().terms.total
-            - problem.evaluate(&b, false).unwrap().terms.total)
-            / (2.0 * h);
+        let fd = central_difference(&loss, &theta, i, 1e-5);
         let g = e.grad[i];
         // Below 3e-3 the f32 network's rounding is a few % of the difference (measured:
         // 2.4 % at 1.3e-3, 9 % at 1e-4).
         if g.abs().max(fd.abs()) < 3e-3 {
             continue;
         }
-        let err = (g - fd).abs() / fd.abs().max(g.abs());
+        let err = relative_error(g, fd, 0.0);
         assert!(err < 2e-2, "θ[{i}]: analytic {g:.6e} vs fd {fd:.6e} (rel {err:.2e})");
         worst = worst.max(err);
         checked += 1;
