@@ -5,17 +5,13 @@
 
 use std::path::Path;
 
-use crate::util::{bin, demo_model, json, python, run, run_ok, run_python, tempdir};
+use crate::util::{bin, demo_model, json, python, run, run_ok, run_python, tempdir, with_model};
 use find::io::npy;
 
 /// `find-fit scan` of `scan` into `out` with the test's settings (150 steps, 1500 samples,
 /// 200 registration steps) and `extra` flags.
 fn fit_scan(model: &Path, template: &Path, scan: &Path, out: &Path, extra: &[&str]) -> std::process::Output {
-    run(bin("find-fit")
-        .args(["scan", "--model"])
-        .arg(model)
-        .arg("-t")
-        .arg(template)
+    run(with_model("find-fit", "scan", model, template)
         .arg("--scan")
         .arg(scan)
         .args(["--steps", "150", "--samples", "1500", "--register-steps", "200", "-q"])
@@ -29,11 +25,7 @@ fn fit_scan(model: &Path, template: &Path, scan: &Path, out: &Path, extra: &[&st
 pub(crate) fn target(dir: &Path, model: &Path, template: &Path) -> (std::path::PathBuf, find::Mesh) {
     let sampled = dir.join("sampled.ply");
     run_ok(
-        bin("find-train")
-            .args(["sample", "--model"])
-            .arg(model)
-            .arg("-t")
-            .arg(template)
+        with_model("find-train", "sample", model, template)
             .args(["--shape-sigma", "1.5,-1,0.5", "--pose-example", "7", "--texture-sigma", "1", "-q", "-o"])
             .arg(&sampled),
     );
@@ -90,11 +82,7 @@ fn scan_fit_recovers_a_representable_foot_placed_anywhere() {
     let shape = out.join("shape.npy");
     let again = dir.path().join("again.ply");
     run_ok(
-        bin("find-train")
-            .args(["sample", "--model"])
-            .arg(&model)
-            .arg("-t")
-            .arg(&template)
+        with_model("find-train", "sample", &model, &template)
             .arg("--shape")
             .arg(&shape)
             .arg("--pose")
@@ -126,15 +114,8 @@ fn scan_fit_recovers_a_representable_foot_placed_anywhere() {
     assert!(fit_right.volume() > 0.0, "the mirrored fit keeps its winding outward");
     // A second fit into the same folder is refused without --force, and changes nothing.
     let before = std::fs::read(out.join("fit.ply")).unwrap();
-    let o = run(bin("find-fit")
-        .args(["scan", "--model"])
-        .arg(&model)
-        .arg("-t")
-        .arg(&template)
-        .arg("--scan")
-        .arg(&scan)
-        .arg("-o")
-        .arg(&out));
+    let o =
+        run(with_model("find-fit", "scan", &model, &template).arg("--scan").arg(&scan).arg("-o").arg(&out));
     assert_eq!(o.status.code(), Some(1));
     assert!(String::from_utf8_lossy(&o.stderr).contains("--force"));
     assert_eq!(std::fs::read(out.join("fit.ply")).unwrap(), before);
@@ -148,11 +129,7 @@ fn scan_fit_refuses_bad_input_and_writes_nothing() {
     let dir = tempdir();
     let Some((model, template)) = demo_model(dir.path()) else { return };
     let fit = |scan: &Path, template: &Path, out: &Path, extra: &[&str]| {
-        run(bin("find-fit")
-            .args(["scan", "--model"])
-            .arg(&model)
-            .arg("-t")
-            .arg(template)
+        run(with_model("find-fit", "scan", &model, template)
             .arg("--scan")
             .arg(scan)
             .args(extra)
@@ -223,11 +200,7 @@ fn fit_images(
     out: &Path,
     extra: &[&str],
 ) -> std::process::Output {
-    run(bin("find-fit")
-        .args(["images", "--model"])
-        .arg(model)
-        .arg("-t")
-        .arg(template)
+    run(with_model("find-fit", "images", model, template)
         .arg("--cameras")
         .arg(cams)
         .arg("--masks")
@@ -316,11 +289,7 @@ fn image_fit_of_a_right_foot() {
     // did (the same loss at σ_end; fit.ply's float32 positions differ from the fit's f64
     // ones by ~1e-8 m), and the truth (the template's topology too) is seen as well.
     let score = |extra: &[&str], meshes: &[&Path]| {
-        run(bin("find-fit")
-            .args(["score", "--model"])
-            .arg(&model)
-            .arg("-t")
-            .arg(&template)
+        run(with_model("find-fit", "score", &model, &template)
             .arg("--cameras")
             .arg(&cams)
             .arg("--masks")
@@ -494,11 +463,7 @@ fn image_fit_of_a_folder_of_targets() {
     std::fs::remove_file(targets.join("broken/masks/001.png")).unwrap();
     let out = dir.path().join("fits");
     let go = || {
-        run(bin("find-fit")
-            .args(["images", "--model"])
-            .arg(&model)
-            .arg("-t")
-            .arg(&template)
+        run(with_model("find-fit", "images", &model, &template)
             .arg("--targets")
             .arg(&targets)
             .args(["-j", "2", "--steps", "4", "--register-steps", "2", "-o"])
@@ -542,11 +507,7 @@ fn image_fit_with_rgb_images_fits_the_colours() {
     let Some((model, template)) = demo_model(dir.path()) else { return };
     let truth_file = dir.path().join("coloured.ply");
     run_ok(
-        bin("find-train")
-            .args(["sample", "--model"])
-            .arg(&model)
-            .arg("-t")
-            .arg(&template)
+        with_model("find-train", "sample", &model, &template)
             .args(["--shape-sigma", "1,-1", "--texture-sigma", "3,-2,2", "-q", "-o"])
             .arg(&truth_file),
     );

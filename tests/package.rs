@@ -7,7 +7,7 @@
 use std::path::{Path, PathBuf};
 use std::process::Command;
 
-use crate::util::{bin, json, python, repo, run, run_python, tempdir};
+use crate::util::{bin, json, python, repo, run, run_python, tempdir, with_model};
 
 /// The venv's interpreter when findfoot imports in it; `None`, with a message, when it
 /// does not (a failure under CI, which installs it first).
@@ -126,11 +126,7 @@ fn package_samples_and_fits_the_official_network_as_the_tools_do() {
     let Some((model, template)) = crate::util::demo_model(d) else { return };
     std::fs::copy(&template, d.join("template.obj")).unwrap();
     let sample = |extra: &[&str], out: &str| {
-        ok(run(bin("find-train")
-            .args(["sample", "--model"])
-            .arg(&model)
-            .arg("-t")
-            .arg(&template)
+        ok(run(with_model("find-train", "sample", &model, &template)
             .args(extra)
             .args(["-q", "-o"])
             .arg(d.join(out))));
@@ -139,11 +135,7 @@ fn package_samples_and_fits_the_official_network_as_the_tools_do() {
     sample(&["--shape-sigma", "1.5,-1,0.5"], "sigma.ply");
     let (scan, _) = crate::fit::target(d, &model, &template);
     assert_eq!(scan, d.join("scan.ply"));
-    ok(run(bin("find-fit")
-        .args(["scan", "--model"])
-        .arg(&model)
-        .arg("-t")
-        .arg(&template)
+    ok(run(with_model("find-fit", "scan", &model, &template)
         .arg("--scan")
         .arg(&scan)
         .args(["--steps", "30", "--samples", "1000", "--register-steps", "60", "-q", "-o"])
@@ -151,11 +143,7 @@ fn package_samples_and_fits_the_official_network_as_the_tools_do() {
     let (cams, masks) = crate::fit::silhouettes(d, "v2", &scan, 2, 3);
     std::fs::rename(&cams, d.join("cams.json")).unwrap();
     std::fs::rename(&masks, d.join("masks")).unwrap();
-    ok(run(bin("find-fit")
-        .args(["images", "--model"])
-        .arg(&model)
-        .arg("-t")
-        .arg(&template)
+    ok(run(with_model("find-fit", "images", &model, &template)
         .arg("--cameras")
         .arg(d.join("cams.json"))
         .arg("--masks")

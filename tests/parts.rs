@@ -4,15 +4,11 @@
 
 use std::path::Path;
 
-use crate::util::{bin, demo_model, run, run_ok, tempdir};
+use crate::util::{bin, demo_model, run, run_ok, tempdir, with_model};
 
 /// `find-parts build` at tiny sizes (a few seconds in a debug build).
 fn build(model: &Path, template: &Path, out: &Path, extra: &[&str]) -> std::process::Output {
-    run(bin("find-parts")
-        .args(["build", "--model"])
-        .arg(model)
-        .arg("-t")
-        .arg(template)
+    run(with_model("find-parts", "build", model, template)
         .args(["--quick", "--feet", "6", "--views", "4", "--steps", "8", "--lift-views", "16", "-q"])
         .args(extra)
         .arg("-o")
@@ -78,11 +74,7 @@ fn parts_pipeline_label_and_fit() {
     // A foot rendered as a user would: masks and RGB from two random views.
     let foot = dir.path().join("foot.ply");
     run_ok(
-        bin("find-train")
-            .args(["sample", "--model"])
-            .arg(&model)
-            .arg("-t")
-            .arg(&template)
+        with_model("find-train", "sample", &model, &template)
             .args(["--shape-sigma", "1,-0.5", "--texture-sigma", "1", "-q", "-o"])
             .arg(&foot),
     );
@@ -155,11 +147,7 @@ fn parts_pipeline_label_and_fit() {
     assert_eq!(image::open(&png).unwrap().width(), 64);
 
     let fit_with_parts = |out: &Path, extra: &[&str]| {
-        run(bin("find-fit")
-            .args(["images", "--model"])
-            .arg(&model)
-            .arg("-t")
-            .arg(&template)
+        run(with_model("find-fit", "images", &model, &template)
             .arg("--cameras")
             .arg(&cams)
             .arg("--masks")
@@ -221,15 +209,9 @@ fn parts_bad_input_is_refused() {
     assert_eq!(o.status.code(), Some(1));
     assert!(String::from_utf8_lossy(&o.stderr).contains("--force"));
     let foot = dir.path().join("foot.ply");
-    assert!(run(bin("find-train")
-        .args(["sample", "--model"])
-        .arg(&model)
-        .arg("-t")
-        .arg(&template)
-        .args(["-q", "-o"])
-        .arg(&foot))
-    .status
-    .success());
+    assert!(run(with_model("find-train", "sample", &model, &template).args(["-q", "-o"]).arg(&foot))
+        .status
+        .success());
     let (cams, masks, rgb) = (dir.path().join("cams.json"), dir.path().join("masks"), dir.path().join("rgb"));
     assert!(run(bin("find-render")
         .arg(&foot)

@@ -2,7 +2,7 @@
 //! folder read by numpy, find-train sample at the mean and at σ offsets, find-fit scan on a
 //! left and a mirrored right foot measured by find-eval, and bad input.
 
-use crate::util::{self, bin, run, stderr, tempdir};
+use crate::util::{self, bin, run, stderr, tempdir, with_model};
 use std::path::{Path, PathBuf};
 
 fn ok(o: std::process::Output) -> std::process::Output {
@@ -58,22 +58,8 @@ fn build_sample_fit_and_evaluate() {
     }
     // The mean and a σ offset along the first component, against the arrays.
     let (mean_ply, sig) = (dir.path().join("mean.ply"), dir.path().join("s.ply"));
-    ok(run(bin("find-train")
-        .args(["sample", "--model"])
-        .arg(&model)
-        .arg("-t")
-        .arg(&t)
-        .arg("--mean")
-        .arg("-o")
-        .arg(&mean_ply)));
-    ok(run(bin("find-train")
-        .args(["sample", "--model"])
-        .arg(&model)
-        .arg("-t")
-        .arg(&t)
-        .arg("--shape-sigma=2")
-        .arg("-o")
-        .arg(&sig)));
+    ok(run(with_model("find-train", "sample", &model, &t).arg("--mean").arg("-o").arg(&mean_ply)));
+    ok(run(with_model("find-train", "sample", &model, &t).arg("--shape-sigma=2").arg("-o").arg(&sig)));
     let read = |p: &Path| find::io::npy::read_npy(p).unwrap().to_f32_vec().unwrap();
     let (mean, comp) = (read(&model.join("mean.npy")), read(&model.join("components.npy")));
     let (m, s) = (find::io::read_mesh(&mean_ply).unwrap(), find::io::read_mesh(&sig).unwrap());
@@ -87,11 +73,7 @@ fn build_sample_fit_and_evaluate() {
     // A held-out scan fitted: closer than the registered mean, and measured by find-eval.
     let scan = data.join("0005/A/0005-A.obj");
     let fit = dir.path().join("fit");
-    let o = ok(run(bin("find-fit")
-        .args(["scan", "--model"])
-        .arg(&model)
-        .arg("-t")
-        .arg(&t)
+    let o = ok(run(with_model("find-fit", "scan", &model, &t)
         .arg("--scan")
         .arg(&scan)
         .arg("-o")
@@ -119,16 +101,13 @@ fn build_sample_fit_and_evaluate() {
     let rp = dir.path().join("right.ply");
     find::io::write_mesh(&rp, &right).unwrap();
     let rfit = dir.path().join("rfit");
-    ok(run(bin("find-fit")
-        .args(["scan", "--model"])
-        .arg(&model)
-        .arg("-t")
-        .arg(&t)
-        .arg("--scan")
-        .arg(&rp)
-        .arg("-o")
-        .arg(&rfit)
-        .args(["--register-steps", "150", "--pca-iterations", "4", "--right"])));
+    ok(run(with_model("find-fit", "scan", &model, &t).arg("--scan").arg(&rp).arg("-o").arg(&rfit).args([
+        "--register-steps",
+        "150",
+        "--pca-iterations",
+        "4",
+        "--right",
+    ])));
     let r = util::json(&String::from_utf8_lossy(
         &ok(run(bin("find-eval").arg(rfit.join("fit.ply")).arg(&rp).args(["--json", "--views", "0"]))).stdout,
     ));
@@ -146,29 +125,15 @@ fn bad_input_is_refused() {
     // Another template: the PCA lives on its own template's vertices.
     let other = dir.path().join("t3.ply");
     ok(run(bin("find-synth").arg("--template").arg("-o").arg(&other).args(["--faces", "3000", "-q"])));
-    let o = run(bin("find-train")
-        .args(["sample", "--model"])
-        .arg(&model)
-        .arg("-t")
-        .arg(&other)
-        .arg("-o")
-        .arg(&out));
+    let o = run(with_model("find-train", "sample", &model, &other).arg("-o").arg(&out));
     assert_eq!(o.status.code(), Some(1), "{}", stderr(&o));
     assert!(stderr(&o).contains("t3.ply") && stderr(&o).contains("own template"), "{}", stderr(&o));
     // Codes a PCA does not have.
-    let o = run(bin("find-train")
-        .args(["sample", "--model"])
-        .arg(&model)
-        .arg("-t")
-        .arg(&t)
-        .arg("--pose-sigma=1")
-        .arg("-o")
-        .arg(&out));
+    let o = run(with_model("find-train", "sample", &model, &t).arg("--pose-sigma=1").arg("-o").arg(&out));
     assert_eq!(o.status.code(), Some(2), "{}", stderr(&o));
     // A corrupt array names its file.
     std::fs::write(model.join("components.npy"), b"\x93NUMPY garbage").unwrap();
-    let o =
-        run(bin("find-train").args(["sample", "--model"]).arg(&model).arg("-t").arg(&t).arg("-o").arg(&out));
+    let o = run(with_model("find-train", "sample", &model, &t).arg("-o").arg(&out));
     assert_eq!(o.status.code(), Some(1), "{}", stderr(&o));
     assert!(stderr(&o).contains("components.npy"), "{}", stderr(&o));
     assert!(!out.exists());

@@ -5,7 +5,7 @@
 //! retail scans of `../shared/data/real-feet` against a measurement of their own sections
 //! made with trimesh and shapely.
 
-use crate::util::{self, bin, json, run, run_ok, stderr, tempdir};
+use crate::util::{self, bin, json, run, run_ok, stderr, tempdir, with_model};
 use find::foot::{self, BodyKind, Sole, Top};
 use find::synth::{self, Extras, Placement, Pose, ScanOptions, Scanner};
 use glam::{DMat4, DVec3};
@@ -412,11 +412,7 @@ fn a_real_scan_fitted_measures_alike_in_both_frames() {
     let scan = util::shared_data().unwrap().join("real-feet").join("left_foot.stl");
     let out = dir.path().join("fit");
     run_ok(
-        bin("find-fit")
-            .args(["scan", "--model"])
-            .arg(&model)
-            .arg("-t")
-            .arg(&template)
+        with_model("find-fit", "scan", &model, &template)
             .arg("--scan")
             .arg(&scan)
             .args(["-q", "-o"])

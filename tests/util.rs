@@ -43,6 +43,19 @@ pub fn run(cmd: &mut Command) -> Output {
     cmd.output().expect("spawn the command")
 }
 
+/// `tool sub --model MODEL -t TEMPLATE`: the start of every command that runs a trained
+/// model (find-train sample/fit, find-fit images/scan/colmap, find-parts build).
+pub fn with_model(
+    tool: &str,
+    sub: &str,
+    model: impl AsRef<std::ffi::OsStr>,
+    template: impl AsRef<std::ffi::OsStr>,
+) -> Command {
+    let mut c = bin(tool);
+    c.args([sub, "--model"]).arg(model).arg("-t").arg(template);
+    c
+}
+
 /// A command's stderr as text.
 pub fn stderr(o: &Output) -> String {
     String::from_utf8_lossy(&o.stderr).into_owned()
