@@ -305,6 +305,9 @@ pub fn sample_clouds(pred: &Mesh, truth: &Mesh, options: &EvalOptions) -> (Vec<V
 /// Every metric of `pred` against `truth` (both in metres, in one frame: see
 /// [`check_comparable`], which this calls first).
 pub fn evaluate(pred: &Subject, truth: &Subject, options: &EvalOptions) -> Result<Metrics> {
+    for (what, s) in [("prediction", pred), ("truth", truth)] {
+        s.mesh.check_usable(crate::mesh::Needs::SURFACE).map_err(|e| e.within(what))?;
+    }
     check_comparable(pred.mesh, truth.mesh)?;
     if options.samples == 0 {
         return Err(Error::invalid_argument("0 samples measure nothing").with_fix("give --samples ≥ 1"));
@@ -322,11 +325,6 @@ pub fn evaluate(pred: &Subject, truth: &Subject, options: &EvalOptions) -> Resul
         }
     }
     let (pa, tb) = sample_clouds(pred.mesh, truth.mesh, options);
-    if pa.is_empty() || tb.is_empty() {
-        return Err(
-            Error::invalid_data("a mesh has zero surface area").with_fix("evaluate non-degenerate meshes")
-        );
-    }
     let pt = direction_stats(point_to_surface(&TriangleBvh::new(truth.mesh), &pa));
     let tp = direction_stats(point_to_surface(&TriangleBvh::new(pred.mesh), &tb));
     let sq = chamfer_squared(&pa, &tb)? * 1e6;

@@ -20,7 +20,7 @@ pub(crate) use topology::position_key;
 pub use topology::{boundary_loops, coincident_vertices, vertex_faces, welded_topology, EdgeMap, Topology};
 pub use transform::{mirror_y, vertex_mean};
 pub use union_find::{face_components, fan_count, UnionFind};
-pub use validate::{ValidationReport, MAX_COORDINATE, PRECISION_SHARE};
+pub use validate::{Needs, ValidationReport, MAX_COORDINATE, PRECISION_SHARE};
 
 use glam::{Vec2, Vec3};
 use std::collections::BTreeMap;

@@ -32,7 +32,42 @@ pub const MAX_COORDINATE: f64 = 1e12;
 /// girths were 0.5 mm off, at 10 km its cuts crossed themselves, at 10,000 km its area read 0).
 pub const PRECISION_SHARE: f64 = 1e-4;
 
+/// What a computation needs of a mesh beyond what [`Mesh::validate`] checks
+/// ([`Mesh::check_usable`]): the one usability check, its requirements the caller's.
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq)]
+pub struct Needs {
+    /// At least one face (a point cloud is refused).
+    pub faces: bool,
+    /// A positive, finite surface area (not every face degenerate).
+    pub area: bool,
+}
+
+impl Needs {
+    /// Faces and a positive area: what sampling a surface, registering and evaluating need.
+    pub const SURFACE: Needs = Needs { faces: true, area: true };
+    /// Faces: what cutting needs.
+    pub const FACES: Needs = Needs { faces: true, area: false };
+}
+
 impl Mesh {
+    /// [`Mesh::validate`], then what `needs` asks for, each refusal with its fix.
+    #[allow(clippy::neg_cmp_op_on_partial_ord)] // NaN must fail the area check too
+    pub fn check_usable(&self, needs: Needs) -> Result<ValidationReport> {
+        let report = self.validate()?;
+        if needs.faces && self.faces.is_empty() {
+            return Err(Error::invalid_data("the mesh has no faces")
+                .with_fix("give a triangle mesh, not a point cloud"));
+        }
+        if needs.area {
+            let area = self.area();
+            if !(area > 0.0) || !area.is_finite() {
+                return Err(Error::invalid_data("the mesh has zero surface area (every face is degenerate)")
+                    .with_fix("give a mesh with non-degenerate triangles"));
+            }
+        }
+        Ok(report)
+    }
+
     /// Refuses a mesh whose coordinates cannot hold its shape: one past [`MAX_COORDINATE`],
     /// or one so far from the origin for its size that 32-bit rounding (the mesh's and the
     /// file's storage) moves its points by more than [`PRECISION_SHARE`] of its size.
@@ -186,7 +221,7 @@ impl Mesh {
 
 #[cfg(test)]
 mod tests {
-    use crate::mesh::{Attribute, AttributeValues, Mesh};
+    use crate::mesh::{Attribute, AttributeValues, Mesh, Needs};
     use glam::Vec3;
 
     #[test]
@@ -197,6 +232,20 @@ mod tests {
         let m = Mesh::new(vec![Vec3::ZERO, Vec3::new(f32::NAN, 0.0, 0.0), Vec3::Y], vec![[0, 1, 2]]);
         let e = m.validate().unwrap_err().to_string();
         assert!(e.contains("vertex 1") && e.contains("not finite"), "{e}");
+    }
+
+    #[test]
+    fn usability_is_what_the_caller_needs() {
+        let tri = Mesh::new(vec![Vec3::ZERO, Vec3::X, Vec3::Y], vec![[0, 1, 2]]);
+        tri.check_usable(Needs::SURFACE).unwrap();
+        let cloud = Mesh::new(vec![Vec3::ZERO, Vec3::X], Vec::new());
+        cloud.check_usable(Needs::default()).unwrap();
+        let e = cloud.check_usable(Needs::FACES).unwrap_err();
+        assert!(e.message().contains("no faces"), "{e}");
+        let flat = Mesh::new(vec![Vec3::ZERO, Vec3::X, Vec3::X * 2.0], vec![[0, 1, 2]]);
+        flat.check_usable(Needs::FACES).unwrap();
+        let e = flat.check_usable(Needs::SURFACE).unwrap_err();
+        assert!(e.message().contains("zero surface area"), "{e}");
     }
 
     #[test]

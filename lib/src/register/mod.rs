@@ -232,21 +232,10 @@ impl Registration {
 }
 
 /// Checks that a mesh can take part in a registration: it validates, has faces and a
-/// non-zero area. The caller names the file.
-#[allow(clippy::neg_cmp_op_on_partial_ord)] // NaN must fail the check too
+/// non-zero area ([`Mesh::check_usable`] with [`crate::mesh::Needs::SURFACE`]). The caller
+/// names the file.
 pub fn check_mesh(mesh: &Mesh) -> Result<()> {
-    mesh.validate()?;
-    if mesh.face_count() == 0 {
-        return Err(
-            Error::invalid_data("the mesh has no faces").with_fix("give a triangle mesh, not a point cloud")
-        );
-    }
-    let area = mesh.area();
-    if !(area > 0.0) || !area.is_finite() {
-        return Err(Error::invalid_data("the mesh has zero surface area (every face is degenerate)")
-            .with_fix("give a mesh with non-degenerate triangles"));
-    }
-    Ok(())
+    mesh.check_usable(crate::mesh::Needs::SURFACE).map(|_| ())
 }
 
 use crate::seed::mix;

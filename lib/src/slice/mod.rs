@@ -168,20 +168,6 @@ impl Sliced {
     }
 }
 
-fn check_finite(mesh: &Mesh) -> Result<()> {
-    if let Some(i) = mesh.positions.iter().position(|p| !p.is_finite()) {
-        return Err(Error::invalid_data(format!(
-            "vertex {i} has a non-finite coordinate {:?}",
-            mesh.positions[i].to_array()
-        ))
-        .with_fix("remove or repair the NaN/infinite vertices"));
-    }
-    if mesh.faces.is_empty() {
-        return Err(Error::invalid_data("the mesh has no faces"));
-    }
-    Ok(())
-}
-
 /// Slices a raw foot scan: finds (or takes) the slice plane, moves the mesh into the
 /// canonical frame, cuts it at [`SliceOptions::height`] above its lowest point, caps the
 /// cut with cap faces facing +Z (marked in the `cap` mask; on OBJ output they follow
@@ -198,7 +184,7 @@ fn check_finite(mesh: &Mesh) -> Result<()> {
 /// not a foot, the plane does not meet the mesh, the height reaches the scan's own open
 /// boundary, the cut loops are degenerate or cross, or the result is not a foot.
 pub fn slice(mesh: &Mesh, options: &SliceOptions) -> Result<Sliced> {
-    check_finite(mesh)?;
+    mesh.check_usable(crate::mesh::Needs::FACES)?;
     let tol = options.tolerance;
     let mut work = mesh.clone();
     work.weld_coincident();
