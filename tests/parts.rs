@@ -3,10 +3,24 @@
 //! --parts` (its log and picture); bad input refused with the file named and nothing left.
 
 use std::path::Path;
+use std::process::Command;
 
 use crate::util::{bin, demo_model, run, run_ok, tempdir, with_model};
 
 /// `find-parts build` at tiny sizes (a few seconds in a debug build).
+/// `find-parts label --parts PARTS --image IMAGE --mask MASK -o OUT`.
+fn label(parts: &Path, image: impl AsRef<Path>, mask: impl AsRef<Path>, out: impl AsRef<Path>) -> Command {
+    let mut c = bin("find-parts");
+    c.args(["label", "--parts"])
+        .arg(parts)
+        .arg("--image")
+        .arg(image.as_ref())
+        .arg("--mask")
+        .arg(mask.as_ref());
+    c.arg("-o").arg(out.as_ref());
+    c
+}
+
 fn build(model: &Path, template: &Path, out: &Path, extra: &[&str]) -> std::process::Output {
     run(with_model("find-parts", "build", model, template)
         .args(["--quick", "--feet", "6", "--views", "4", "--steps", "8", "--lift-views", "16", "-q"])
@@ -110,17 +124,7 @@ fn parts_pipeline_label_and_fit() {
     );
 
     let labels = dir.path().join("labels.npy");
-    run_ok(
-        bin("find-parts")
-            .args(["label", "--parts"])
-            .arg(&a)
-            .arg("--image")
-            .arg(rgb.join("000.png"))
-            .arg("--mask")
-            .arg(masks.join("000.png"))
-            .arg("-o")
-            .arg(&labels),
-    );
+    run_ok(&mut label(&a, rgb.join("000.png"), masks.join("000.png"), &labels));
     let l = find::io::read_npy(&labels).unwrap();
     assert_eq!(l.shape, vec![64, 64]);
     let l = l.to_i64_vec().unwrap();
@@ -133,17 +137,7 @@ fn parts_pipeline_label_and_fit() {
     }
     assert!(seen.len() >= 4, "several parts on one view: {seen:?}");
     let png = dir.path().join("labels.png");
-    run_ok(
-        bin("find-parts")
-            .args(["label", "--parts"])
-            .arg(&a)
-            .arg("--image")
-            .arg(rgb.join("000.png"))
-            .arg("--mask")
-            .arg(masks.join("000.png"))
-            .arg("-o")
-            .arg(&png),
-    );
+    run_ok(&mut label(&a, rgb.join("000.png"), masks.join("000.png"), &png));
     assert_eq!(image::open(&png).unwrap().width(), 64);
 
     let fit_with_parts = |out: &Path, extra: &[&str]| {
@@ -281,15 +275,12 @@ fn parts_bad_input_is_refused() {
     assert_eq!(err.lines().count(), 1, "one line: {err}");
     assert!(!out.exists(), "no fit folder left behind");
     // `label` with an image of another size than its mask.
-    let o = run(bin("find-parts")
-        .args(["label", "--parts"])
-        .arg(&parts)
-        .arg("--image")
-        .arg(dir.path().join("parts/parts.png"))
-        .arg("--mask")
-        .arg(masks.join("000.png"))
-        .arg("-o")
-        .arg(dir.path().join("l.png")));
+    let o = run(&mut label(
+        &parts,
+        dir.path().join("parts/parts.png"),
+        masks.join("000.png"),
+        dir.path().join("l.png"),
+    ));
     assert_eq!(o.status.code(), Some(1));
     assert!(String::from_utf8_lossy(&o.stderr).contains("parts.png"));
     assert!(!dir.path().join("l.png").exists());
@@ -303,15 +294,8 @@ fn parts_bad_input_is_refused() {
     ] {
         assert!(info.contains(&from), "{from} in {info}");
         std::fs::write(broken.join("parts.json"), info.replace(&from, &to)).unwrap();
-        let o = run(bin("find-parts")
-            .args(["label", "--parts"])
-            .arg(&broken)
-            .arg("--image")
-            .arg(rgb.join("000.png"))
-            .arg("--mask")
-            .arg(masks.join("000.png"))
-            .arg("-o")
-            .arg(dir.path().join("l.png")));
+        let o =
+            run(&mut label(&broken, rgb.join("000.png"), masks.join("000.png"), dir.path().join("l.png")));
         let err = String::from_utf8_lossy(&o.stderr);
         assert_eq!(o.status.code(), Some(1), "{to}: {err}");
         assert!(err.contains("parts.json") && err.contains(needle) && !err.contains("panicked"), "{err}");

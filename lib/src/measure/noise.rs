@@ -1,4 +1,4 @@
-//! How rough a surface is: the scatter of its vertices about smooth local patches. A scan
+//! How rough a surface is: how far its vertices lie from the surface smoothed. A scan
 //! with noise of a few millimetres measures long girths (the tape, a convex hull of the
 //! section, rides on the outermost bumps: σ 2–3 mm of Gaussian noise added 20–36 mm to a
 //! ball girth) and can have its side misread, with nothing else to show it; this estimate
@@ -14,8 +14,9 @@
 //!
 //! A coarse mesh (a template of a few thousand faces) moves too, by its own shape: the
 //! surface is called rough only when σ is over [`ROUGH`] and over [`ROUGH_SHARE`] of the
-//! median edge length. So noise of σ ≥ 0.7 mm is told on a scan of 1 mm edges; on one of
-//! 3.5 mm edges only noise over 1.6 mm is.
+//! median edge length (which noise lengthens): on the demo scan's 1.1 mm edges noise of 1 mm
+//! is told and of 0.5 mm not (`make measure-noise`); on the retail scans' 3.6 mm edges only
+//! noise over about 1.6 mm would be.
 
 use glam::DVec3;
 
@@ -37,7 +38,7 @@ const PASSES: usize = 10;
 /// edges.
 pub fn surface_noise(mesh: &Mesh) -> Option<(f64, f64)> {
     let welded = crate::mesh::welded_topology(mesh);
-    let (offsets, list) = crate::register::nonrigid::vertex_neighbours(&welded);
+    let (offsets, list) = crate::mesh::vertex_neighbours(&welded);
     let original: Vec<DVec3> = mesh.positions.iter().map(|p| p.as_dvec3()).collect();
     let ring = |v: usize| &list[offsets[v] as usize..offsets[v + 1] as usize];
     let used: Vec<usize> = (0..original.len()).filter(|&v| !ring(v).is_empty()).collect();

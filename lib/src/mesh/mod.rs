@@ -17,7 +17,9 @@ pub use attributes::{Attribute, AttributeValues};
 pub(crate) use sample::check_faces;
 pub use sample::{draw_surface_samples, SurfaceSampler, SurfaceSamples};
 pub(crate) use topology::position_key;
-pub use topology::{boundary_loops, coincident_vertices, vertex_faces, welded_topology, EdgeMap, Topology};
+pub use topology::{
+    boundary_loops, coincident_vertices, vertex_faces, vertex_neighbours, welded_topology, EdgeMap, Topology,
+};
 pub use transform::{mirror_y, vertex_mean};
 pub use union_find::{face_components, fan_count, UnionFind};
 pub use validate::{Needs, ValidationReport, MAX_COORDINATE, PRECISION_SHARE};

@@ -218,6 +218,29 @@ pub fn welded_topology(mesh: &Mesh) -> Mesh {
     Mesh::new(mesh.positions.clone(), mesh.faces.iter().map(|t| t.map(|v| first[v as usize])).collect())
 }
 
+/// The vertex neighbours of a mesh as CSR (offsets, neighbours), from its unique edges.
+pub fn vertex_neighbours(mesh: &Mesh) -> (Vec<u32>, Vec<u32>) {
+    let em = EdgeMap::new(mesh);
+    let mut count = vec![0u32; mesh.vertex_count() + 1];
+    for [a, b] in &em.edges {
+        count[*a as usize + 1] += 1;
+        count[*b as usize + 1] += 1;
+    }
+    for i in 1..count.len() {
+        count[i] += count[i - 1];
+    }
+    let offsets = count.clone();
+    let mut fill = count;
+    let mut list = vec![0u32; em.edges.len() * 2];
+    for [a, b] in &em.edges {
+        list[fill[*a as usize] as usize] = *b;
+        fill[*a as usize] += 1;
+        list[fill[*b as usize] as usize] = *a;
+        fill[*b as usize] += 1;
+    }
+    (offsets, list)
+}
+
 /// CSR offsets of the corners of `faces` by vertex (`nv` vertices, every index below it):
 /// vertex `v`'s corners are entries `offsets[v]..offsets[v + 1]`.
 fn corner_offsets(faces: &[[u32; 3]], nv: usize) -> Vec<u32> {

@@ -914,7 +914,7 @@ pub fn build(
     let (mean_views, _) =
         renders::render_feet(model, template, 1, o.lift_views, s, seed(6), true, &mut |_| {})?;
     let votes = vote(&parts, &mean_views.pictures, template)?;
-    let neighbours = crate::register::nonrigid::vertex_neighbours(template);
+    let neighbours = crate::mesh::vertex_neighbours(template);
     let probs = votes.probabilities(&neighbours, o.smoothing);
     parts.vertex_logits = logits_of(&probs);
     let vlabels = lift::labels_of(&probs, PARTS);

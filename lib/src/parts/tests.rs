@@ -26,7 +26,7 @@ fn lift_round_trip_recovers_geometric_parts() {
     let (centres, _) = kmeans::kmeans(&rows, 3, PARTS, 50, 7);
     let truth: Vec<usize> = rows.chunks_exact(3).map(|r| kmeans::nearest(r, &centres, 3).0).collect();
     let cams = random_views(60, 64, 0.3, DVec3::ZERO, 3);
-    let neighbours = crate::register::nonrigid::vertex_neighbours(&mesh);
+    let neighbours = crate::mesh::vertex_neighbours(&mesh);
     let interior: Vec<bool> = (0..v)
         .map(|i| {
             let (o, l) = (&neighbours.0, &neighbours.1);
@@ -68,7 +68,7 @@ fn lift_round_trip_recovers_geometric_parts() {
 #[test]
 fn unseen_vertices_are_filled_from_neighbours() {
     let mesh = ellipsoid();
-    let neighbours = crate::register::nonrigid::vertex_neighbours(&mesh);
+    let neighbours = crate::mesh::vertex_neighbours(&mesh);
     let votes = lift::Votes::new(mesh.vertex_count(), PARTS);
     let p = votes.probabilities(&neighbours, 0);
     assert!(p.iter().all(|&x| (x - 1.0 / PARTS as f32).abs() < 1e-6));

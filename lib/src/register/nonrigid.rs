@@ -18,7 +18,7 @@
 
 use crate::error::{Error, Result};
 use crate::geometry::{PointTree, TriangleBvh};
-use crate::mesh::{EdgeMap, Mesh};
+use crate::mesh::{vertex_neighbours, Mesh};
 use glam::Vec3;
 use rayon::prelude::*;
 
@@ -61,29 +61,6 @@ impl Default for NonRigidOptions {
             seed: 0,
         }
     }
-}
-
-/// The vertex neighbours of a mesh as CSR (offsets, neighbours), from its unique edges.
-pub fn vertex_neighbours(mesh: &Mesh) -> (Vec<u32>, Vec<u32>) {
-    let em = EdgeMap::new(mesh);
-    let mut count = vec![0u32; mesh.vertex_count() + 1];
-    for [a, b] in &em.edges {
-        count[*a as usize + 1] += 1;
-        count[*b as usize + 1] += 1;
-    }
-    for i in 1..count.len() {
-        count[i] += count[i - 1];
-    }
-    let offsets = count.clone();
-    let mut fill = count;
-    let mut list = vec![0u32; em.edges.len() * 2];
-    for [a, b] in &em.edges {
-        list[fill[*a as usize] as usize] = *b;
-        fill[*a as usize] += 1;
-        list[fill[*b as usize] as usize] = *a;
-        fill[*b as usize] += 1;
-    }
-    (offsets, list)
 }
 
 /// `passes` Jacobi steps of uniform Laplacian smoothing of the per-vertex vectors `u`:
@@ -206,7 +183,7 @@ mod tests {
         let m = crate::shapes::grid(3, 0.0);
         let (off, list) = vertex_neighbours(&m);
         assert_eq!(off.len(), m.vertex_count() + 1);
-        assert_eq!(list.len(), 2 * EdgeMap::new(&m).len());
+        assert_eq!(list.len(), 2 * crate::mesh::EdgeMap::new(&m).len());
         // Smoothing keeps a constant field and shrinks a spike.
         let mut u = vec![Vec3::X; m.vertex_count()];
         smooth_field(&mut u, &(off.clone(), list.clone()), 5);
