@@ -17,6 +17,8 @@
 #   make real-scans-study  every scanner convention (find-synth --scanner …, any orientation)
 #                 sliced, measured and fitted with no flag against the truth, and the real
 #                 retail scans of ../shared/data: writes docs/real-scans.md
+#   make bench-fit-scan  find-fit scan at the full FIND template, the old way (codes at every
+#                 face, no detail stage) beside the defaults, paired, on the real retail scans
 #   make data     the built-in synthetic dataset (find-synth): out/data/raw in Foot3D's
 #                 layout and its FIND-style sliced copy out/data/sliced, with contact sheets
 #
@@ -44,7 +46,7 @@ BIN     ?= $(RELEASE)
 TOOLS   := $(if $(filter $(RELEASE),$(BIN)),build,)
 DEMO    ?= out/demo
 
-.PHONY: all build install test venv python bench-python corpus lint doc demo bench bench-slice bench-render bench-synth data data-preview resample register slice clean bench-venv train-demo bench-model fit measure-study bench-measure bench-train-scale paper fit-scans real-scans-study measure-noise
+.PHONY: all build install test venv python bench-python corpus lint doc demo bench bench-slice bench-render bench-synth data data-preview resample register slice clean bench-venv train-demo bench-model fit measure-study bench-measure bench-train-scale paper fit-scans real-scans-study measure-noise bench-fit-scan
 .DELETE_ON_ERROR:
 
 all: build
@@ -202,6 +204,9 @@ measure-study: build venv
 	$(PY) scripts/measure_study.py $(RELEASE) out/measure-study/loose 20 3 100 loose
 
 # find-measure against trimesh + scipy on the FIND template (in-process and whole process).
+bench-fit-scan: build venv
+	$(PY) scripts/bench_fit_scan.py --bin $(RELEASE)
+
 bench-measure: build venv
 	$(PY) scripts/bench_measure.py --bin $(RELEASE) --mesh $(OFFICIAL)/../find-template/template.obj
 
@@ -344,10 +349,11 @@ fit-scans: $(patsubst $(SCANS_OUT)/%,$(SCANFITS_OUT)/%/measurements.json,$(SLICE
 .PRECIOUS: $(SCANFITS_OUT)/%/fit.ply
 $(SCANFITS_OUT)/%/fit.ply: $(SCANS_OUT)/%.ply | $(TOOLS)
 	$(BIN)/find-fit scan --model $(MODEL) --template $(FIT_TEMPLATE) --scan $< -o $(@D) --force --quiet $(SCANFIT_FLAGS)
-# The fit in the scan's canonical frame (written beside fit.ply, before it) is measured;
+# The fit in the scan's canonical frame (written beside fit.ply, before it) is measured in
+# that frame (--frame canonical: it is there by construction);
 # a failed measurement leaves neither the JSON nor its temporary.
 $(SCANFITS_OUT)/%/measurements.json: $(SCANFITS_OUT)/%/fit.ply
-	$(BIN)/find-measure $(@D)/fit-canonical.ply --json > $@.tmp || { rm -f $@.tmp; exit 1; }
+	$(BIN)/find-measure $(@D)/fit-canonical.ply --frame canonical --json > $@.tmp || { rm -f $@.tmp; exit 1; }
 	mv $@.tmp $@
 
 # make splits names at spaces: the folder rules refuse a folder holding such a file, naming

@@ -64,6 +64,18 @@ def lateral_at(mesh_path, report, fractions):
     return out
 
 
+def in_scan_frame(fit_dir, name):
+    """`fit_dir/name` (a canonical-frame mesh) moved back into the scan's frame by the
+    inverse of frame.npy, written beside it as `name`.scan.ply."""
+    import numpy as np
+    import trimesh
+    m = trimesh.load(fit_dir / name, process=False)
+    m.apply_transform(np.linalg.inv(np.load(fit_dir / "frame.npy")))
+    out = fit_dir / (name + ".scan.ply")
+    m.export(out)
+    return out
+
+
 def measure(bin_, path, *extra):
     r = run([bin_ / "find-measure", path, "--json", *extra])
     if r.returncode != 0:
@@ -85,6 +97,10 @@ def stats(xs):
     return f"{statistics.mean(xs):.1f} / {max(xs):.1f}"
 
 
+# The two fitted meshes: report.json's distance for each.
+FITS = {"model": "fitted", "fit": "refined", "fit, --frame canonical": "refined"}
+
+
 def main():
     ap = argparse.ArgumentParser()
     ap.add_argument("--bin", type=Path, default=REPO / "target/release")
@@ -101,9 +117,13 @@ def main():
     demo = a.data / "find-demo-model"
     model = template = None
     if (demo / "model.onnx").exists():
-        model, template = work / "demo-model", demo / "template.obj"
+        model = work / "demo-model"
+        # Fits at the full FIND template (44,395 vertices): find-fit fits the codes on a
+        # 2,000-face decimation of it and evaluates the network at every vertex.
+        template = a.data / "find-template" / "template.obj"
         if not (model / "weights.safetensors").exists():
-            r = run([bin_ / "find-train", "import-onnx", demo / "model.onnx", "-t", template, "-o", model, "-q"])
+            r = run([bin_ / "find-train", "import-onnx", demo / "model.onnx", "-t", demo / "template.obj", "-o",
+                     model, "-q"])
             assert r.returncode == 0, r.stderr
     lines = []
     out = lines.append
@@ -117,13 +137,15 @@ def main():
     out("")
     out(f"find-synth scans ({a.subjects} subjects per convention, T-pose, {a.faces:,} faces, "
         "`--placement any`: a uniformly random orientation), truth = `synth.dimensions`. "
-        "Errors |measured − truth| in mm, mean / worst; the fit is the official network on the "
-        "1,002-vertex demo template fitted to the sliced scan (`find-fit scan` defaults) and measured "
-        "in its canonical frame (`fit-canonical.ply`); girths have no generator truth, so the fit's "
-        "ball girth is against the sliced scan's own; `fit ↔ scan` is the fit's mean point-to-surface "
-        "distance to the scan (report.json's, over the whole surfaces, mm).")
+        "Errors |measured − truth| in mm, mean / worst. The fit is the official network on the full "
+        "FIND template (44,395 vertices; the codes fitted on its 2,000-face decimation) fitted to the "
+        "sliced scan with `find-fit scan`'s defaults: `model` is the network's foot at the fitted codes "
+        "(`model-canonical.ply`), `fit` the same after the detail stage (`fit-canonical.ply`), each "
+        "measured in the canonical frame; girths have no generator truth, so their ball girth is against "
+        "the sliced scan's own; `↔ scan` is the mean point-to-surface distance to the scan (report.json's "
+        "`fitted` and `refined`, over the whole surfaces, mm).")
     out("")
-    out("| convention | measured | length | ball breadth | heel breadth | instep height | ball girth vs scan | fit ↔ scan | failures |")
+    out("| convention | measured | length | ball breadth | heel breadth | instep height | ball girth vs scan | ↔ scan | failures |")
     out("|---|---|---:|---:|---:|---:|---:|---:|---|")
     for kind in KINDS:
         d = work / kind
@@ -133,8 +155,8 @@ def main():
                  a.faces, "--scanner", kind, "--placement", "any", "--seed", 21, "-q"])
         assert r.returncode == 0, r.stderr
         ann = json.load(open(d / "annotations.json"))
-        rows = {"raw": [], "sliced": [], "fit": []}
-        fails = {"raw": [], "sliced": [], "fit": []}
+        rows = {"raw": [], "sliced": [], "model": [], "fit": [], "fit, --frame canonical": []}
+        fails = {k: [] for k in rows}
         for e in ann["data"]:
             f = d / e["Foot ID"] / e["Scan ID"] / e["OBJ file"]
             truth = e["synth"]["dimensions"]
@@ -149,7 +171,10 @@ def main():
                 got["sliced"] = (None, r.stderr.strip())
             if model and r.returncode == 0:
                 ok, _, err = fit(bin_, model, template, sliced, f.parent / "fit")
+                got["model"] = measure(bin_, f.parent / "fit/model-canonical.ply") if ok else (None, err)
                 got["fit"] = measure(bin_, f.parent / "fit/fit-canonical.ply") if ok else (None, err)
+                got["fit, --frame canonical"] = (measure(bin_, f.parent / "fit/fit-canonical.ply", "--frame", "canonical")
+                                                 if ok else (None, err))
             scan_girth = got["sliced"][0][0]["ball_girth_mm"] if got["sliced"][0] else None
             for what, (m, err) in got.items():
                 if m is None:
@@ -161,19 +186,19 @@ def main():
                     "ball": m["ball_breadth_mm"] - 1e3 * truth["ball_breadth"],
                     "heel": m["heel_breadth_mm"] - 1e3 * truth["heel_breadth"],
                     "instep": m["instep_height_mm"] - 1e3 * truth["instep_height"],
-                    "girth": (m["ball_girth_mm"] - scan_girth) if (what == "fit" and scan_girth) else None,
-                    "distance": (json.load(open(f.parent / "fit/report.json"))["mean_surface_distance_mm"]["fitted"]
-                                 if what == "fit" else None),
+                    "girth": (m["ball_girth_mm"] - scan_girth) if (what in FITS and scan_girth) else None,
+                    "distance": (json.load(open(f.parent / "fit/report.json"))["mean_surface_distance_mm"][FITS[what]]
+                                 if what in FITS else None),
                     "side": m["side"],
                 })
-        for what in ["raw", "sliced", "fit"]:
-            if what == "fit" and not model:
+        for what in rows:
+            if what in FITS and not model:
                 continue
             rs = rows[what]
             col = lambda k: stats([x[k] for x in rs if x[k] is not None])
             sides = "" if all(x["side"] == "left" for x in rs) else " (a side misread)"
             out(f"| {kind} | {what} | {col('length')} | {col('ball')} | {col('heel')} | {col('instep')} | "
-                f"{col('girth') if what == 'fit' else '-'} | {col('distance') if what == 'fit' else '-'} | "
+                f"{col('girth') if what in FITS else '-'} | {col('distance') if what in FITS else '-'} | "
                 f"{len(fails[what])}{sides} {'; '.join(fails[what])} |")
     # Real scans.
     real = a.data / "real-feet"
@@ -184,21 +209,19 @@ def main():
         out("Closed, cut flat at 10 cm, standing, in the scanner's frame (the foot along its Y). "
             "`manual` is tests/python/manual_measure.py: the scan's own sections cut with trimesh in the "
             "reported frame and planes, the tape as shapely's convex hull. The fit: official network, "
-            "demo template, `find-fit scan` defaults on the raw scan; `scan → fit` is find-eval's "
-            "truth→prediction mean (the scanned surface's distance to the fit).")
-        out("")
-        out("`fit at the scan's plane`: the fit (`fit.ply`, in the scan's frame) cut by the scan's own "
-            "reported ball-girth plane, by the same trimesh measurement: how far the two surfaces differ "
-            "there, apart from where each one's landmarks put its plane.")
+            "full FIND template, `find-fit scan` defaults on the raw scan; `model` is the network's foot "
+            "at the fitted codes (`model-canonical.ply`), `fit` the same after the detail stage "
+            "(`fit-canonical.ply`); `scan → fit` is find-eval's truth→prediction mean (the scanned "
+            "surface's distance to each), model / fit.")
         out("")
         out("`fibulare at`: where the ball girth's lateral landmark (metatarsale fibulare, the lateral "
             "extreme of the forefoot between 0.6 and 0.8 of the length) lies along the foot, as a fraction "
-            "of its length, on the scan / on the fit, each in its own frame. `lateral at 0.6 / 0.7`: the "
-            "forefoot's lateral half-breadth from the foot axis (mm) in slabs at 0.6 and 0.7 of the length, "
-            "scan → fit.")
+            "of its length, on the scan / on the model's foot, each in its own frame. `lateral at 0.6 / 0.7`: "
+            "the forefoot's lateral half-breadth from the foot axis (mm) in slabs at 0.6 and 0.7 of the "
+            "length, scan → model → fit.")
         out("")
-        out("| scan | side | read as | length scan / manual / fit | ball breadth scan / manual / fit | ball girth scan / manual / fit | fit at the scan's plane | fibulare at | lateral at 0.6 / 0.7 | scan → fit | fit time |")
-        out("|---|---|---|---|---|---|---:|---:|---:|---:|---:|")
+        out("| scan | side | read as | length scan / manual / model / fit | ball breadth scan / manual / model / fit | ball girth scan / manual / model / fit | instep girth scan / model / fit | fibulare at | lateral at 0.6 / 0.7 | scan → fit | fit time |")
+        out("|---|---|---|---|---|---|---|---:|---:|---:|---:|")
         for name in ["left_foot.stl", "right_foot.stl"]:
             scan = real / name
             sl = work / f"{name}.sliced.ply"
@@ -206,53 +229,66 @@ def main():
             read = r.stderr.split("read as: ")[1].split(";")[0] if "read as: " in r.stderr else r.stderr.strip()
             m, err = measure(bin_, scan)
             if m is None:
-                out(f"| {name} | - | {read} | {err} | | | | | | |")
+                out(f"| {name} | - | {read} | {err} | | | | | | | |")
                 continue
             m = m[0]
             rep = work / f"{name}.json"
             rep.write_text(json.dumps(m))
             man = json.loads(run([py, REPO / "tests/python/manual_measure.py", scan, rep]).stdout)
-            fm, dist, secs, at_plane, fib, lat = None, "-", "-", "-", "-", "-"
+            mm = fm = None
+            dist, secs, fib, lat = "-", "-", "-", "-"
             if model:
                 fo = work / f"{name}.fit"
                 ok, secs, err = fit(bin_, model, template, scan, fo)
                 secs = f"{secs:.1f} s"
                 if ok:
+                    mm = measure(bin_, fo / "model-canonical.ply")[0][0]
                     fm = measure(bin_, fo / "fit-canonical.ply")[0][0]
-                    fib = f"{fibulare_at(m):.3f} / {fibulare_at(fm):.3f}"
+                    fib = f"{fibulare_at(m):.3f} / {fibulare_at(mm):.3f}"
                     ls = lateral_at(scan, m, [0.6, 0.7])
+                    lm = lateral_at(fo / "model-canonical.ply", mm, [0.6, 0.7])
                     lf = lateral_at(fo / "fit-canonical.ply", fm, [0.6, 0.7])
-                    lat = f"{ls[0]:.1f} → {lf[0]:.1f} / {ls[1]:.1f} → {lf[1]:.1f}"
-                    there = run([py, REPO / "tests/python/manual_measure.py", fo / "fit.ply", rep])
-                    if there.returncode == 0:
-                        at_plane = f"{json.loads(there.stdout)['ball_girth_mm']:.1f}"
-                    ev = run([bin_ / "find-eval", fo / "fit.ply", scan, "--json"])
-                    if ev.returncode == 0:
-                        e = json.loads(ev.stdout.splitlines()[0])
-                        dist = f"{e['truth_to_pred_mm']['mean']:.2f} mm"
-            cell = lambda k: f"{m[k]:.1f} / {man[k]:.1f} / {fm[k]:.1f}" if fm else f"{m[k]:.1f} / {man[k]:.1f} / -"
+                    lat = " / ".join(f"{ls[i]:.1f} → {lm[i]:.1f} → {lf[i]:.1f}" for i in range(2))
+                    ds = []
+                    for mesh in ["model-canonical.ply", "fit-canonical.ply"]:
+                        # find-eval compares in one frame: the scan's, so the canonical mesh is
+                        # taken back by frame.npy's inverse.
+                        ev = run([bin_ / "find-eval", in_scan_frame(fo, mesh), scan, "--json"])
+                        ds.append(f"{json.loads(ev.stdout.splitlines()[0])['truth_to_pred_mm']['mean']:.2f}"
+                                  if ev.returncode == 0 else "-")
+                    dist = " / ".join(ds) + " mm"
+            cell = lambda k: (f"{m[k]:.1f} / {man[k]:.1f} / {mm[k]:.1f} / {fm[k]:.1f}" if fm
+                              else f"{m[k]:.1f} / {man[k]:.1f} / - / -")
+            inst = f"{m['instep_girth_mm']:.1f} / {mm['instep_girth_mm']:.1f} / {fm['instep_girth_mm']:.1f}" if fm else "-"
             out(f"| {name} | {m['side']} | {read} | {cell('foot_length_mm')} | {cell('ball_breadth_mm')} | "
-                f"{cell('ball_girth_mm')} | {at_plane} | {fib} | {lat} | {dist} | {secs} |")
+                f"{cell('ball_girth_mm')} | {inst} | {fib} | {lat} | {dist} | {secs} |")
     out("")
     out("## Reading it")
     out("")
     out("- Raw and sliced scans of every convention measure with no flag. The sliced flat-cut instep is "
         "limited by the 8 cm cut (find-measure says so in a note); a standing foot's instep is low raw and "
         "sliced alike (it stands flattened under its weight, the truth is the unloaded foot's).")
-    out("- The fits of sliced find-synth scans stand upright now: the registration's starts are held within "
-        "45° of a scan placed by its geometry (a start turned over won on cut scans before, and every such "
-        "fit came out upside down: instep heights 23–36 mm and girths 13–24 mm off), and a standing scan's "
-        "filled sole is compared as the surface it is. They are still 4–6 mm from their scans on average (`fit ↔ scan`): "
-        "find-synth's five long, separate toes are not in the shape space of the network trained on Foot3D, "
-        "so lengths and girths of these fits stay 4–10 mm off (the issue's 2–3 mm goals are not met on them).")
-    out("- On the real scans the fit lies 1.6 mm from the scanned surface, and at the scan's own ball-girth "
-        "plane its girth is within 3 mm of the scan's; the ball girth each measures is 10–12 mm apart because "
-        "the plane runs through each one's medial and lateral extremes, and the lateral one lies further "
-        "forward on the fit (`fibulare at`): the fit's lateral forefoot bulges at 0.7 of the length where "
-        "the scan's narrows towards its little toes (`lateral at`), a shape the network's fit does not "
-        "follow, so the plane turns. The fit is 5–6 mm longer than the scan (its toes). Both are the fit's shape, not "
-        "the tape: the same fit measured in the scan's frame and in the canonical one gives the same "
-        "numbers within 1 mm (tests/scans.rs). Issue 37 stays open on both.")
+    out("- The model's foot alone (`model`) stays 4–7 mm from its scan on average on find-synth's "
+        "scans (their five long, separate toes are not in the shape space of the network trained on "
+        "Foot3D) and its lengths, breadths and girths are 3–23 mm off on average. The detail stage "
+        "(`fit`: the model's foot deformed onto the scan where it has surface, `find-fit scan "
+        "--refine`, default 40 iterations) brings length and ball breadth within 2 mm of the truth "
+        "and the ball girth within 3.2 mm of the scan's (1.5–1.7 mm on average) on the standing, "
+        "standing-closed and flat-cut scans; the remaining `↔ scan` distance is the model's leg above "
+        "the scan's cut and the toe gaps the smooth deformation does not open. The instep height of a "
+        "standing scan is the flattened foot's, raw, sliced and fitted alike.")
+    out("- Shin scans (a foot held in the air, its toes some 15° down): find-measure reads one of "
+        "the four fits (`fit-canonical.ply`) from its geometry as a right foot 11 mm long (its closed, "
+        "rounded leg, which the scan's cut leaves the model's, taken for the top of a footprint); "
+        "told the frame (`fit, --frame canonical`: the fit is in it by construction) every fit measures "
+        "as its scan. Issue 37 stays open on it.")
+    out("- The real retail scans: the model's foot alone lies 2.2 mm from the scanned surface, 5 mm "
+        "long and 8–12 mm short in ball girth (`fibulare at`, `lateral at`: its lateral forefoot "
+        "bulges at 0.7 of the length where the scans narrow towards the little toes, so the girth "
+        "plane turns). With the detail stage the fit lies under 0.1 mm from the scanned surface and "
+        "measures within 0.3 mm of the scan on length, ball breadth and both girths, at the full "
+        "template's 44,395 vertices in about 4 s (the codes fitted on a 2,000-face decimation: "
+        "`make bench-fit-scan`, docs/benchmarks.md).")
     a.doc.write_text("\n".join(lines) + "\n")
     print("\n".join(lines))
 

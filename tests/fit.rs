@@ -44,7 +44,8 @@ pub(crate) fn target(dir: &Path, model: &Path, template: &Path) -> (std::path::P
 /// fitted mesh lies on the moved target to well under 1 mm (mean point-to-surface
 /// distance, both ways; measured 0.42 mm at these settings, against 2.3 mm after the
 /// registration alone), in the target's frame; every output is written and consistent.
-/// The mirror image, fitted with `--right`, comes out as close.
+/// The mirror image, fitted with `--right`, comes out as close. The codes alone
+/// (report.json's `fitted`) are under 1 mm too, and the detail stage keeps it there.
 #[test]
 fn scan_fit_recovers_a_representable_foot_placed_anywhere() {
     let dir = tempdir();
@@ -70,6 +71,11 @@ fn scan_fit_recovers_a_representable_foot_placed_anywhere() {
     );
     assert!(h.mean() < 1e-3, "fitted mesh {:.3} mm from the truth", h.mean() * 1e3);
     assert!(fitted < 0.5 * registered, "{registered} → {fitted}");
+    // The codes alone (the model's foot, before the detail stage) fit as closely: the
+    // detail stage is not what makes this test pass, and it does not move the fit away.
+    let refined = report["mean_surface_distance_mm"]["refined"].as_f64().unwrap();
+    assert!(fitted < 1.0, "the codes alone end {fitted:.3} mm from the scan");
+    assert!(refined <= fitted + 0.05, "the detail stage moved the fit away: {fitted} → {refined}");
     for (name, len) in [("shape.npy", 100), ("pose.npy", 100), ("texture.npy", 100), ("registration.npy", 9)]
     {
         let a = npy::read_npy(&out.join(name)).unwrap();
@@ -575,7 +581,15 @@ fn scan_fit_of_a_partial_scan_with_trim() {
         let out = dir.path().join(format!("fit-trim-{trim}"));
         // The trim itself, on the scan as it lies and compared whole (the default compares
         // only where the scan has surface, which leaves the toes' opening out already).
-        let o = fit_scan(&model, &template, &partial_file, &out, &["--trim", trim, "--whole", "--no-locate"]);
+        // The codes' fit alone (`--refine 0`): the detail stage would pull the whole foot
+        // onto the cut scan.
+        let o = fit_scan(
+            &model,
+            &template,
+            &partial_file,
+            &out,
+            &["--trim", trim, "--whole", "--no-locate", "--refine", "0"],
+        );
         assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
         let report: serde_json::Value =
             serde_json::from_str(&std::fs::read_to_string(out.join("report.json")).unwrap()).unwrap();
@@ -620,7 +634,13 @@ fn scan_fit_of_a_partial_scan_with_trim() {
     };
     let free = sigma_distance(&dir.path().join("fit-trim-0.1"));
     let out = dir.path().join("fit-prior");
-    let o = fit_scan(&model, &template, &partial_file, &out, &["--trim", "0.1", "--weight-prior", "0.1"]);
+    let o = fit_scan(
+        &model,
+        &template,
+        &partial_file,
+        &out,
+        &["--trim", "0.1", "--weight-prior", "0.1", "--refine", "0"],
+    );
     assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
     let held = sigma_distance(&out);
     let report: serde_json::Value =

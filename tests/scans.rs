@@ -410,15 +410,7 @@ fn a_real_scan_fitted_measures_alike_in_both_frames() {
     let dir = tempdir();
     let Some((model, template)) = util::demo_model(dir.path()) else { return };
     let scan = util::shared_data().unwrap().join("real-feet").join("left_foot.stl");
-    let out = dir.path().join("fit");
-    run_ok(
-        with_model("find-fit", "scan", &model, &template)
-            .arg("--scan")
-            .arg(&scan)
-            .args(["-q", "-o"])
-            .arg(&out),
-    );
-    let report = json(&std::fs::read_to_string(out.join("report.json")).unwrap());
+    let (out, report) = fit_scan_defaults(dir.path(), &model, &template, &scan);
     let fitted = report["mean_surface_distance_mm"]["fitted"].as_f64().unwrap();
     assert!(fitted < 2.5, "the fit lies {fitted} mm from the scan");
     let a = measure_json(&out.join("fit.ply"), &[]).remove(0);
@@ -427,4 +419,59 @@ fn a_real_scan_fitted_measures_alike_in_both_frames() {
         let (x, y) = (a[k].as_f64().unwrap(), b[k].as_f64().unwrap());
         assert!((x - y).abs() < 1.0, "{k}: {x} in the scan's frame, {y} in the canonical one");
     }
+}
+
+/// `find-fit scan` with no flag into `dir/fit`: the folder and its report.json.
+fn fit_scan_defaults(
+    dir: &Path,
+    model: &Path,
+    template: &Path,
+    scan: &Path,
+) -> (std::path::PathBuf, serde_json::Value) {
+    let out = dir.join("fit");
+    run_ok(
+        with_model("find-fit", "scan", model, template).arg("--scan").arg(scan).args(["-q", "-o"]).arg(&out),
+    );
+    let report = json(&std::fs::read_to_string(out.join("report.json")).unwrap());
+    (out, report)
+}
+
+/// What a shoe fitter runs on a real retail scan (the right foot: mirrored for the left-foot
+/// network and back), with no flag: `find-fit scan` with the full FIND template (44,395
+/// vertices; the codes fitted at 2,000 faces), then `find-measure` on `fit-canonical.ply`.
+/// The fit's length, ball breadth and ball and instep girths lie within 3 mm of the scan's
+/// own (measured 2026-12-24: within 0.3 mm; the model's foot alone, `model-canonical.ply`,
+/// is 5.5 mm long and 7.6 mm short in ball girth, and the test checks the detail stage is
+/// what closes that gap); the fit keeps the template's 44,395 vertices.
+#[test]
+fn a_real_scan_fitted_at_the_full_template_measures_as_the_scan() {
+    let dir = tempdir();
+    let Some((model, _)) = util::demo_model(dir.path()) else { return };
+    let data = util::shared_data().unwrap();
+    let template = data.join("find-template").join("template.obj");
+    let scan = data.join("real-feet").join("right_foot.stl");
+    let (out, report) = fit_scan_defaults(dir.path(), &model, &template, &scan);
+    assert_eq!(report["fitted_faces"].as_u64(), Some(2000), "{report}");
+    assert!(report["right"].as_bool().unwrap(), "the right foot was read as a left one");
+    let truth = measure_json(&scan, &[]).remove(0);
+    let fit = measure_json(&out.join("fit-canonical.ply"), &[]).remove(0);
+    let alone = measure_json(&out.join("model-canonical.ply"), &[]).remove(0);
+    let info = run_ok(bin("find-info").arg(out.join("fit.ply")).arg("--json"));
+    assert_eq!(
+        json(String::from_utf8_lossy(&info.stdout).lines().next().unwrap())["vertices"].as_u64(),
+        Some(44395)
+    );
+    let mut model_off = 0f64;
+    for k in ["foot_length_mm", "ball_breadth_mm", "ball_girth_mm", "instep_girth_mm"] {
+        let (t, f, m) = (truth[k].as_f64().unwrap(), fit[k].as_f64().unwrap(), alone[k].as_f64().unwrap());
+        assert!(
+            (f - t).abs() < 3.0,
+            "{k}: the fit measures {f:.1}, the scan {t:.1} (the model alone {m:.1})"
+        );
+        model_off = model_off.max((m - t).abs());
+    }
+    assert!(
+        model_off > 3.0,
+        "the model's own foot is within 3 mm on every measure: the detail stage is not tested"
+    );
 }

@@ -327,7 +327,9 @@ class ScanFit:
     in the scan's canonical frame (``canonical``, what ``measure`` takes), the codes, the
     registration (9 float32, row convention, in the scan's centred canonical frame:
     ``centre`` is added after it), the side it was fitted as, how the scan was read
-    (``notes``) and the mean surface distance after registration and after fitting."""
+    (``notes``), the mean surface distance after registration, after fitting the codes and
+    after the detail stage (``refined_mm``), and the model's own foot before that stage in
+    the canonical frame (``model_canonical``; None without the stage)."""
 
     mesh: Mesh
     shape: np.ndarray
@@ -340,6 +342,9 @@ class ScanFit:
     notes: List[str]
     registered_mm: float
     fitted_mm: float
+    refined_mm: Optional[float]
+    fitted_faces: int
+    model_canonical: Optional[Mesh]
     seconds: float
     log: List[Dict[str, float]]
 
@@ -436,6 +441,8 @@ class Model:
         seed: int = 0,
         locate: bool = True,
         partial: bool = True,
+        fit_faces: int = 2000,
+        refine: int = 40,
     ) -> ScanFit:
         """Fits the model (frozen) to a scan in metres, anywhere and in any scanner's
         convention (``find-fit scan``, the same defaults): the foot placed by its geometry
@@ -443,10 +450,13 @@ class Model:
         ``right=True``), registration, then the codes by chamfer with Adam, compared only
         where the scan has surface (``partial``). ``trim`` for a partial scan, with
         ``weight_prior`` (e.g. 0.01) to keep the codes of what the scan lacks among the
-        trained feet."""
+        trained feet. The codes are fitted on a ``fit_faces``-face decimation of a finer
+        template and the network evaluated at its own vertices; ``refine`` iterations of the
+        detail stage then deform that foot onto the scan where it has surface (0: the model's
+        foot alone, which is ``model_canonical`` otherwise)."""
         d = self._m.fit_scan(
             template, scan, steps, lr, samples, register_steps, register_init, "right" if right else side, smooth,
-            trim, weight_prior, seed, locate, partial,
+            trim, weight_prior, seed, locate, partial, fit_faces, refine,
         )
         d["log"] = json.loads(d["log"])
         return ScanFit(**d)

@@ -169,10 +169,10 @@ impl PyModel {
 
     /// fit_scan(template, scan, steps=300, lr=0.01, samples=5000, register_steps=400,
     /// register_init=True, side="auto", smooth=0.0, trim=0.0, weight_prior=0.0, seed=0,
-    /// locate=True, partial=True) -> dict
+    /// locate=True, partial=True, fit_faces=2000, refine=40) -> dict
     #[pyo3(signature = (template, scan, steps=300, lr=0.01, samples=5000, register_steps=400,
         register_init=true, side="auto", smooth=0.0, trim=0.0, weight_prior=0.0, seed=0, locate=true,
-        partial=true))]
+        partial=true, fit_faces=2000, refine=40))]
     #[allow(clippy::too_many_arguments)]
     fn fit_scan<'py>(
         &self,
@@ -191,6 +191,8 @@ impl PyModel {
         seed: u64,
         locate: bool,
         partial: bool,
+        fit_faces: usize,
+        refine: usize,
     ) -> PyResult<Bound<'py, PyDict>> {
         let side = match side {
             "auto" => find::measure::Side::Auto,
@@ -212,6 +214,8 @@ impl PyModel {
             smooth,
             trim,
             weight_prior,
+            fit_faces,
+            refine,
             seed,
         };
         let (t, s) = (&template.inner, &scan.inner);
@@ -239,6 +243,9 @@ impl PyModel {
         d.set_item("notes", fit.notes)?;
         d.set_item("registered_mm", fit.registered * 1e3)?;
         d.set_item("fitted_mm", fit.fitted * 1e3)?;
+        d.set_item("refined_mm", fit.refined.map(|r| r * 1e3))?;
+        d.set_item("fitted_faces", fit.fitted_faces)?;
+        d.set_item("model_canonical", fit.model.map(PyMesh::of))?;
         d.set_item("seconds", started.elapsed().as_secs_f64())?;
         d.set_item("log", json(&fit.log)?)?;
         Ok(d)

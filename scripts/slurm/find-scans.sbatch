@@ -68,9 +68,9 @@ while IFS= read -r scan || [ -n "$scan" ]; do
         run "$(tool find-fit)" scan --model "$model" --template "$template" --scan "$out/sliced/$name.ply" \
             -o "$out/fits/$name" --force --quiet ${FIT_FLAGS:-} &&
         if [ "${DRY_RUN:-0}" = 1 ]; then
-            run "$(tool find-measure)" "$out/fits/$name/fit-canonical.ply" --json ${MEASURE_FLAGS:-}
+            run "$(tool find-measure)" "$out/fits/$name/fit-canonical.ply" --frame canonical --json ${MEASURE_FLAGS:-}
         else
-            "$(tool find-measure)" "$out/fits/$name/fit-canonical.ply" --json ${MEASURE_FLAGS:-} > "$measured.tmp" &&
+            "$(tool find-measure)" "$out/fits/$name/fit-canonical.ply" --frame canonical --json ${MEASURE_FLAGS:-} > "$measured.tmp" &&
                 mv "$measured.tmp" "$measured"
         fi; then
         done=$((done + 1))

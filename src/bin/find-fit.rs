@@ -222,7 +222,8 @@ struct ScanArgs {
     scan: PathBuf,
 
     /// The output folder: fit.ply (on the scan), fit-canonical.ply (in the scan's canonical
-    /// frame, for find-measure), frame.npy (scan → canonical, 4×4), shape.npy, pose.npy,
+    /// frame, for find-measure), model-canonical.ply (the model's foot at the codes, before
+    /// the detail stage), frame.npy (scan → canonical, 4×4), shape.npy, pose.npy,
     /// texture.npy, registration.npy, report.json, log.csv (must not hold a fit already,
     /// unless --force).
     #[arg(short, long, value_name = "DIR")]
@@ -283,6 +284,26 @@ struct ScanArgs {
     /// --trim: what the scan lacks then stays like the trained feet, e.g. 0.01.
     #[arg(long, default_value_t = ScanFitOptions::default().weight_prior, value_name = "W")]
     weight_prior: f64,
+
+    /// The template's cap (its ankle slice: not foot surface) from an NPY list of face
+    /// indices, e.g. FIND's templ_masked_faces.npy beside its template.obj. Without it a
+    /// template carrying no `cap` mask gets one from its flat top, when it has one (the FIND
+    /// template's slice is not flat: pass its mask).
+    #[arg(long, value_name = "FACES.npy")]
+    cap_mask: Option<PathBuf>,
+
+    /// Fit the codes on the template decimated to about this many faces when it has more
+    /// than twice as many, then evaluate the network at the template's own vertices (the
+    /// fit comes out at the template's resolution); 0: fit at the template's resolution
+    /// (slower, no more accurate).
+    #[arg(long, default_value_t = ScanFitOptions::default().fit_faces, value_name = "N")]
+    fit_faces: usize,
+
+    /// Iterations of the detail stage: the model's foot deformed onto the scan, smoothly,
+    /// along its normals and only where the scan has surface (the template's vertices kept);
+    /// 0: the model's foot alone.
+    #[arg(long, default_value_t = ScanFitOptions::default().refine, value_name = "N")]
+    refine: usize,
 
     /// Seed of the samples.
     #[arg(long, default_value_t = 0)]
@@ -701,6 +722,7 @@ const IMAGE_FILES: &[&str] = &[
 const SCAN_FILES: &[&str] = &[
     "fit.ply",
     "fit-canonical.ply",
+    "model-canonical.ply",
     "frame.npy",
     "shape.npy",
     "pose.npy",
@@ -910,6 +932,8 @@ fn cmd_scan(a: ScanArgs) -> Result<ExitCode> {
         ("--samples", Some(a.samples), MAX_SAMPLES),
         ("--register-steps", Some(a.register_steps), MAX_STEPS),
         ("--pca-iterations", Some(a.pca_iterations), MAX_STEPS),
+        ("--refine", Some(a.refine), MAX_STEPS),
+        ("--fit-faces", Some(a.fit_faces), MAX_SAMPLES),
     ])?;
     common::one_stdin(&[("--template", &a.template), ("--scan", &a.scan)])?;
     if a.steps == 0 || a.samples == 0 || !(a.lr.is_finite() && a.lr > 0.0) {
@@ -925,7 +949,8 @@ fn cmd_scan(a: ScanArgs) -> Result<ExitCode> {
     let paths = common::Paths::new()
         .add("--model", &a.model, Role::InputFolder)
         .add("--template", &a.template, Role::Input)
-        .add("--scan", &a.scan, Role::Input);
+        .add("--scan", &a.scan, Role::Input)
+        .opt("--cap-mask", a.cap_mask.as_ref(), Role::Input);
     fit_files(paths, &a.output, SCAN_FILES, a.sidecars).check()?;
     if !a.force && a.output.join("fit.ply").exists() {
         anyhow::bail!(
@@ -938,7 +963,13 @@ fn cmd_scan(a: ScanArgs) -> Result<ExitCode> {
     }
     let model = TrainedModel::load(&a.model, &candle_core::Device::Cpu)?;
     let (template_format, scan_format) = a.format.template_and_scans(&a.template);
-    let template = common::read_mesh(&a.template, template_format)?;
+    let mut template = common::read_mesh(&a.template, template_format)?;
+    if let Some(path) = &a.cap_mask {
+        let mask = find::io::npy::read_npy(path)?
+            .to_mask(template.face_count(), "--cap-mask")
+            .map_err(|e| e.with_path(path))?;
+        template.set_face_mask(find::mesh::CAP_ATTRIBUTE, &mask);
+    }
     let scan = a.units.read(&a.scan, scan_format, a.quiet)?;
     let options = ScanFitOptions {
         steps: a.steps,
@@ -956,6 +987,8 @@ fn cmd_scan(a: ScanArgs) -> Result<ExitCode> {
         smooth: a.weight_smooth,
         trim: a.trim,
         weight_prior: a.weight_prior,
+        fit_faces: a.fit_faces,
+        refine: a.refine,
         seed: a.seed,
     };
     // The optimiser's scratch folder beside the output (`.OUT.PID-K.tmpdir`): what a run
@@ -990,11 +1023,13 @@ fn cmd_scan(a: ScanArgs) -> Result<ExitCode> {
         TOOL,
         a.quiet,
         format!(
-            "{}: mean surface distance {:.3} mm after registration, {:.3} mm fitted ({} steps, {:.1} s)",
+            "{}: mean surface distance {:.3} mm after registration, {:.3} mm fitted ({} steps at {} faces){}, {:.1} s",
             a.output.display(),
             fit.registered * 1e3,
             fit.fitted * 1e3,
             a.steps,
+            fit.fitted_faces,
+            fit.refined.map(|r| format!(", {:.3} mm with the detail", r * 1e3)).unwrap_or_default(),
             seconds
         ),
     );
@@ -1121,6 +1156,13 @@ fn write_outputs(
     let mut outputs = common::Outputs::new();
     let path = |n: &str| a.output.join(n);
     stage_fit(&mut outputs, &path("fit-canonical.ply"), &fit.canonical, a.sidecars)?;
+    // Always written (the same mesh without a detail stage): no stale one is left by --force.
+    stage_fit(
+        &mut outputs,
+        &path("model-canonical.ply"),
+        fit.model.as_ref().unwrap_or(&fit.canonical),
+        a.sidecars,
+    )?;
     let m = fit.frame.matrix();
     let rows: Vec<f64> = (0..4).flat_map(|r| (0..4).map(move |c| m.col(c)[r])).collect();
     common::stage_npy(
@@ -1148,9 +1190,14 @@ fn write_outputs(
             "locate": options.locate, "partial": options.partial,
             "register_steps": options.register_steps, "register_init": options.register_init,
             "weight_smooth": options.smooth, "trim": options.trim, "weight_prior": options.weight_prior,
-            "seed": options.seed,
+            "fit_faces": options.fit_faces, "refine": options.refine, "seed": options.seed,
         },
-        "mean_surface_distance_mm": {"registered": fit.registered * 1e3, "fitted": fit.fitted * 1e3},
+        "fitted_faces": fit.fitted_faces,
+        "mean_surface_distance_mm": {
+            "registered": fit.registered * 1e3,
+            "fitted": fit.fitted * 1e3,
+            "refined": fit.refined.map(|r| r * 1e3),
+        },
         "chamfer_squared_mm2": {"first_step": first.map(|c| c * 1e6), "last_step": last.map(|c| c * 1e6)},
         "code_prior": {
             "first_step": fit.log.first().map(|r| r.prior),
@@ -1160,8 +1207,9 @@ fn write_outputs(
             "order": ["tx", "ty", "tz", "rx", "ry", "rz", "sx", "sy", "sz"],
             "params": fit.registration.to_f32_array(),
             "convention": "row",
-            "frame": "applied to the template in the model's input frame, then the centre added (and y mirrored back for a right foot): the fit in the scan's canonical frame (fit-canonical.ply); frame.npy takes the scan there",
+            "frame": "applied to the template in the model's input frame, then the centre added (and y mirrored back for a right foot): the model's foot in the levelled frame; `level` (3×3, row-major) takes the canonical frame (fit-canonical.ply's) there, and frame.npy takes the scan to the canonical frame",
             "centre": fit.centre.to_array(),
+            "level": (0..3).flat_map(|r| (0..3).map(move |c| fit.level.rotation.col(c)[r])).collect::<Vec<f64>>(),
         },
         "seconds": seconds,
     });

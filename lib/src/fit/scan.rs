@@ -69,9 +69,27 @@ pub struct ScanFitOptions {
     /// scan constrains every code; a partial one (with `trim`) leaves the codes of what it
     /// lacks free, and the prior keeps them among the trained feet.
     pub weight_prior: f64,
+    /// Fit the codes and the registration on the template decimated to about this many
+    /// faces when it has more than twice as many ([`COARSE_SHARE`]), then sample the
+    /// network at the template's own vertices: FIND is a field over the template's surface,
+    /// so the codes fitted at 2,000 faces describe the same foot at 88,000. 0: fit at the
+    /// template's own resolution.
+    pub fit_faces: usize,
+    /// Iterations of the detail stage ([`crate::register::nonrigid::deform`]): the model's
+    /// foot at the fitted codes, at the template's resolution, deformed onto the scan along
+    /// its normals, smoothly, and (with `partial`) only where the scan has surface; 0: the
+    /// model's foot alone. The network's shape space does not follow every foot (the real
+    /// retail scans: toes 5 mm long, the lateral forefoot 5 mm wide, the ball girth 10–12
+    /// mm low); the detail stage keeps the template's vertices and faces (its
+    /// correspondences) and what the scan lacks from the model.
+    pub refine: usize,
     /// Seed of the samples.
     pub seed: u64,
 }
+
+/// A template with more than this many times [`ScanFitOptions::fit_faces`] faces is fitted
+/// on a decimation of itself.
+pub const COARSE_SHARE: usize = 2;
 
 impl Default for ScanFitOptions {
     fn default() -> Self {
@@ -87,6 +105,8 @@ impl Default for ScanFitOptions {
             smooth: 0.0,
             trim: 0.0,
             weight_prior: 0.0,
+            fit_faces: 2000,
+            refine: 40,
             seed: 0,
         }
     }
@@ -103,6 +123,10 @@ pub struct ScanFit {
     pub canonical: Mesh,
     /// Scan → canonical frame (identity without [`ScanFitOptions::locate`]).
     pub frame: crate::geometry::Frame,
+    /// Canonical → the levelled frame the registration and codes were fitted in (a turn
+    /// about Y standing the sole level under the heel and the forefoot, as FIND's template
+    /// stands: [`crate::foot::level::level`]); the identity without locating.
+    pub level: crate::geometry::Frame,
     /// Whether the scan was fitted as a right foot.
     pub right: bool,
     /// How the scan was read, in words (convention, side, what was left out).
@@ -116,8 +140,15 @@ pub struct ScanFit {
     pub centre: glam::Vec3,
     /// Mean point-to-surface distance to the scan after the registration alone (metres).
     pub registered: f64,
-    /// The same after fitting the codes (metres).
+    /// The same after fitting the codes (metres), at the resolution fitted at.
     pub fitted: f64,
+    /// The same after the detail stage (metres); `None` without one.
+    pub refined: Option<f64>,
+    /// The model's foot at the fitted codes before the detail stage, in the canonical frame
+    /// (`None` without one: [`ScanFit::canonical`] is the model's foot then).
+    pub model: Option<Mesh>,
+    /// The number of template faces the codes were fitted at.
+    pub fitted_faces: usize,
     /// Every code step's loss terms.
     pub log: Vec<LogRow>,
 }
@@ -140,7 +171,7 @@ pub fn fit_scan(
         return Err(Error::invalid_argument("fitting needs at least one step and one sample"));
     }
     let mut notes = Vec::new();
-    let (mut mesh, frame, detected) = if options.locate {
+    let (mut mesh, frame, detected, flat_top, levelled) = if options.locate {
         let (foot, survey) =
             crate::foot::locate(scan, crate::foot::FootChoice::Only).map_err(|e| e.with_path(scan_path))?;
         let mut m = foot.part_of(scan);
@@ -152,10 +183,10 @@ pub fn fit_scan(
         let level = crate::foot::level::level(&points);
         let levelled = crate::geometry::Frame { rotation: level, translation: glam::DVec3::ZERO };
         levelled.transform_mesh(&mut m);
-        let frame = crate::geometry::Frame {
-            rotation: level * foot.frame.rotation,
-            translation: level * foot.frame.translation,
-        };
+        // The fit comes out in the located frame (as find-slice places the scan: the leg up,
+        // the heel's back at x = 0), not the levelled one, so that a fit and its scan are in
+        // one frame: a foot scanned in the air, its toes 15° down, is levelled by 15°.
+        let frame = foot.frame;
         notes.push(format!(
             "read as: {}; a {} foot (up from {})",
             foot.convention(),
@@ -165,10 +196,20 @@ pub fn fit_scan(
         if let Some(o) = survey.others_text() {
             notes.push(format!("left out: {o}"));
         }
-        (m, frame, Some(foot.right))
+        (m, frame, Some(foot.right), foot.top == crate::foot::Top::Flat, levelled)
     } else {
-        (scan.clone(), crate::geometry::Frame::IDENTITY, None)
+        (scan.clone(), crate::geometry::Frame::IDENTITY, None, false, crate::geometry::Frame::IDENTITY)
     };
+    // What the detail stage deforms onto: the scan in the frame the fit comes out in, its
+    // flat cut at the leg (a retail scan's closed top) marked as the cap no scanner saw.
+    let mut target = (options.refine > 0).then(|| mesh.clone());
+    if let Some(t) =
+        target.as_mut().filter(|t| options.partial && t.face_mask(crate::mesh::CAP_ATTRIBUTE).is_none())
+    {
+        if flat_top {
+            crate::foot::mark_flat_top(t);
+        }
+    }
     let right = match (options.side, detected) {
         (Side::Right, _) => true,
         (Side::Left, _) => false,
@@ -207,14 +248,35 @@ pub fn fit_scan(
     for p in &mut mesh.positions {
         *p -= centre;
     }
+    // The codes are fitted on a decimation of a fine template (see ScanFitOptions::fit_faces).
+    let coarse = if options.fit_faces > 0 && template.faces.len() > COARSE_SHARE * options.fit_faces {
+        let o = crate::remesh::DecimateOptions {
+            exact: false,
+            ..crate::remesh::DecimateOptions::with_target(options.fit_faces)
+        };
+        Some(
+            crate::remesh::decimate(template, &o)
+                .map_err(|e| e.at("template").with_path(template_path))?
+                .mesh,
+        )
+    } else {
+        None
+    };
+    let fitted_at = coarse.as_ref().unwrap_or(template);
     let offset = model.input_offset();
-    let mut input = template.clone();
+    let mut input = fitted_at.clone();
     for p in &mut input.positions {
         *p -= offset;
     }
     if options.partial && input.face_mask(crate::mesh::CAP_ATTRIBUTE).is_none() {
         // The template's cap (FIND's ankle slice) is not a scanned surface either.
-        crate::foot::mark_flat_top(&mut input);
+        if crate::foot::mark_flat_top(&mut input) == 0 {
+            notes.push(
+                "the template has no cap mask and no flat top: its ankle slice is compared as surface \
+                 (--cap-mask gives its faces, e.g. FIND's templ_masked_faces.npy)"
+                    .into(),
+            );
+        }
     }
     let index = CodeIndex::new(std::slice::from_ref(&entry), Supervision::Unsupervised);
     let data = Data {
@@ -273,7 +335,47 @@ pub fn fit_scan(
         pose_vector: [0.0; 8],
     };
     let placement = Placement::Scan { scan: Box::new(scan_codes), registration };
-    let canonical = model.sample(template, &codes, &placement)?;
+    // The model's foot at the template's own resolution; with the cap of a template that
+    // has no mask marked for the detail stage (and taken off again after).
+    let mut full = template.clone();
+    let marked = options.partial
+        && target.is_some()
+        && full.face_mask(crate::mesh::CAP_ATTRIBUTE).is_none()
+        && crate::foot::mark_flat_top(&mut full) > 0;
+    let mut canonical = model.sample(&full, &codes, &placement)?;
+    let (model_mesh, refined) = match &target {
+        Some(t) => {
+            let nonrigid = crate::register::nonrigid::NonRigidOptions {
+                iterations: options.refine,
+                partial: options.partial,
+                seed: options.seed,
+                ..Default::default()
+            };
+            let before = canonical.clone();
+            canonical.positions = crate::register::nonrigid::deform(&canonical, t, &nonrigid)?;
+            let o = crate::geometry::HausdorffOptions {
+                sample_vertices: false,
+                face_samples: 2000,
+                seed: options.seed,
+            };
+            (Some(before), Some(crate::geometry::hausdorff(&canonical, t, &o).mean()))
+        }
+        None => (None, None),
+    };
+    let unmark = |m: &mut Mesh| {
+        if marked {
+            m.face_attributes.remove(crate::mesh::CAP_ATTRIBUTE);
+        }
+    };
+    // From the levelled frame the fit was made in to the located one.
+    let unlevel = levelled.inverse();
+    unmark(&mut canonical);
+    unlevel.transform_mesh(&mut canonical);
+    let model_mesh = model_mesh.map(|mut m| {
+        unmark(&mut m);
+        unlevel.transform_mesh(&mut m);
+        m
+    });
     let mut fitted_mesh = canonical.clone();
     let back = frame.inverse();
     back.transform_mesh(&mut fitted_mesh);
@@ -299,6 +401,7 @@ pub fn fit_scan(
         mesh: fitted_mesh,
         canonical,
         frame,
+        level: levelled,
         right,
         notes,
         codes,
@@ -306,6 +409,9 @@ pub fn fit_scan(
         centre,
         registered,
         fitted,
+        refined,
+        model: model_mesh,
+        fitted_faces: fitted_at.faces.len(),
         log: trainer.log().to_vec(),
     })
 }

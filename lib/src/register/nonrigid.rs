@@ -17,6 +17,7 @@
 //! geometrically from `stiff_passes` to `final_passes`: coarse first, then fine.
 
 use crate::error::{Error, Result};
+use crate::geometry::overlap::{self, Role};
 use crate::geometry::{PointTree, TriangleBvh};
 use crate::mesh::{vertex_neighbours, Mesh};
 use glam::Vec3;
@@ -44,6 +45,11 @@ pub struct NonRigidOptions {
     /// 8 mm edges after 30 iterations, measured); along the normals the correspondence stays
     /// where the rigid registration put it. Default: 0.
     pub tangential: f32,
+    /// Compare only where the scan has surface ([`crate::geometry::overlap`]): a template
+    /// vertex whose closest scan point lies on a cap or a rim is not pulled, nor is one on
+    /// the template's own cap, and scan samples on a cap pull nothing. Off, every vertex
+    /// is pulled onto the scan (a whole scan). Default: off.
+    pub partial: bool,
     /// Seed of the scan samples.
     pub seed: u64,
 }
@@ -58,6 +64,7 @@ impl Default for NonRigidOptions {
             scan_samples: 20_000,
             trim: 0.0,
             tangential: 0.0,
+            partial: false,
             seed: 0,
         }
     }
@@ -91,7 +98,26 @@ pub fn deform(template: &Mesh, scan: &Mesh, options: &NonRigidOptions) -> Result
         )));
     }
     let bvh = TriangleBvh::new(scan);
-    let samples = scan.sample_surface_points(options.scan_samples.max(1), options.seed);
+    let drawn = scan.sample_surface(options.scan_samples.max(1), options.seed);
+    let samples = drawn.positions(&scan.positions, &scan.faces);
+    // Which pulls count (see NonRigidOptions::partial): by the roles of the scan's faces, and
+    // of the template's vertices (one on a cap face of its own is unseen).
+    let (scan_roles, vertex_unseen) = if options.partial {
+        let roles = overlap::face_roles(scan);
+        let mut unseen = vec![false; template.vertex_count()];
+        for (t, r) in template.faces.iter().zip(overlap::face_roles(template)) {
+            if r == Role::Unseen {
+                t.iter().for_each(|&v| unseen[v as usize] = true);
+            }
+        }
+        (Some(roles), unseen)
+    } else {
+        (None, vec![false; template.vertex_count()])
+    };
+    let sample_counts: Vec<bool> = match &scan_roles {
+        Some(roles) => drawn.face.iter().map(|&f| roles[f as usize] != Role::Unseen).collect(),
+        None => vec![true; samples.len()],
+    };
     if samples.is_empty() {
         return Err(Error::invalid_data("the scan has no surface area to deform onto"));
     }
@@ -102,17 +128,23 @@ pub fn deform(template: &Mesh, scan: &Mesh, options: &NonRigidOptions) -> Result
         // Forward pulls: each vertex to its closest point on the scan.
         let forward: Vec<(Vec3, f32)> = x
             .par_iter()
-            .map(|&p| match bvh.closest_point(p) {
-                Some(h) => (h.point - p, h.distance_sq),
-                None => (Vec3::ZERO, f32::INFINITY),
+            .enumerate()
+            .map(|(v, &p)| match bvh.closest_point(p) {
+                Some(h)
+                    if !vertex_unseen[v]
+                        && scan_roles.as_ref().is_none_or(|r| r[h.face as usize] == Role::Surface) =>
+                {
+                    (h.point - p, h.distance_sq)
+                }
+                _ => (Vec3::ZERO, f32::INFINITY),
             })
             .collect();
         let keep =
             crate::geometry::kept_by_distance(&forward.iter().map(|f| f.1).collect::<Vec<_>>(), options.trim);
         let mut pull = vec![Vec3::ZERO; x.len()];
         let mut weight = vec![0f32; x.len()];
-        for (v, (d, _)) in forward.iter().enumerate() {
-            if keep[v] {
+        for (v, (d, d2)) in forward.iter().enumerate() {
+            if keep[v] && d2.is_finite() {
                 pull[v] += *d;
                 weight[v] += 1.0;
             }
@@ -120,7 +152,10 @@ pub fn deform(template: &Mesh, scan: &Mesh, options: &NonRigidOptions) -> Result
         // Backward pulls: each scan sample on its nearest template vertex.
         let tree = PointTree::new(&x)?;
         let near = tree.nearest_all(&samples);
-        for (s, &v) in samples.iter().zip(&near.index) {
+        for ((s, &v), _) in samples.iter().zip(&near.index).zip(&sample_counts).filter(|(_, &c)| c) {
+            if vertex_unseen[v as usize] {
+                continue;
+            }
             pull[v as usize] += *s - x[v as usize];
             weight[v as usize] += 1.0;
         }
@@ -176,6 +211,35 @@ mod tests {
             })
             .count();
         assert_eq!(flipped, 0);
+    }
+
+    /// A sphere (5 cm) onto the same sphere cut flat at z = 3 cm and closed there, its cap
+    /// marked: by default the template's top is pulled down onto the cap (a squashed foot);
+    /// compared only where the scan has surface, it stays round above the cut while every
+    /// vertex below it lies on the scan.
+    #[test]
+    fn a_partial_deform_leaves_what_the_scan_lacks_alone() {
+        let mut template = crate::shapes::cube_sphere(16);
+        template.positions.iter_mut().for_each(|p| *p *= 0.05);
+        let mut scan = crate::shapes::cube_sphere(40);
+        scan.positions.iter_mut().for_each(|p| {
+            *p *= 0.05;
+            p.z = p.z.min(0.03);
+        });
+        let cap: Vec<bool> = (0..scan.face_count())
+            .map(|f| scan.triangle(f).iter().all(|p| (p.z - 0.03).abs() < 1e-6))
+            .collect();
+        assert!(cap.iter().filter(|&&c| c).count() > 50);
+        scan.set_face_mask(crate::mesh::CAP_ATTRIBUTE, &cap);
+        let top = |x: &[Vec3]| x.iter().map(|p| p.z).fold(f32::MIN, f32::max);
+        let whole = deform(&template, &scan, &NonRigidOptions::default()).unwrap();
+        assert!(top(&whole) < 0.032, "the whole deform leaves the top at {}", top(&whole));
+        let o = NonRigidOptions { partial: true, ..Default::default() };
+        let partial = deform(&template, &scan, &o).unwrap();
+        assert!(top(&partial) > 0.047, "the partial deform pulled the top to {}", top(&partial));
+        let below =
+            partial.iter().filter(|p| p.z < 0.02).map(|p| (p.length() - 0.05).abs()).fold(0.0, f32::max);
+        assert!(below < 5e-4, "a vertex below the cut is {below} m off the sphere");
     }
 
     #[test]
