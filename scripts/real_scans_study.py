@@ -64,6 +64,22 @@ def lateral_at(mesh_path, report, fractions):
     return out
 
 
+# The standing-closed scans mirrored into right feet: the same truth, read as right.
+MIRRORED = "standing-closed, mirrored (right feet)"
+
+
+def mirror(path):
+    """`path` mirrored in y (a right foot from a left one), faces turned to stay outward,
+    written beside it as STEM.right.ply."""
+    import trimesh
+    m = trimesh.load(path, process=False, force="mesh")
+    v = m.vertices.copy()
+    v[:, 1] *= -1
+    out = path.with_suffix(".right.ply")
+    trimesh.Trimesh(v, m.faces[:, ::-1], process=False).export(out)
+    return out
+
+
 def in_scan_frame(fit_dir, name):
     """`fit_dir/name` (a canonical-frame mesh) moved back into the scan's frame by the
     inverse of frame.npy, written beside it as `name`.scan.ply."""
@@ -143,23 +159,30 @@ def main():
         "(`model-canonical.ply`), `fit` the same after the detail stage (`fit-canonical.ply`), each "
         "measured in the canonical frame; girths have no generator truth, so their ball girth is against "
         "the sliced scan's own; `↔ scan` is the mean point-to-surface distance to the scan (report.json's "
-        "`fitted` and `refined`, over the whole surfaces, mm).")
+        "`fitted` and `refined`, over the whole surfaces, mm). The last rows are the standing-closed "
+        "scans mirrored into right feet (trimesh, y → −y): fitted by the same left-foot network, each "
+        "must read as a right foot and measure as the left one does.")
     out("")
     out("| convention | measured | length | ball breadth | heel breadth | instep height | ball girth vs scan | ↔ scan | failures |")
     out("|---|---|---:|---:|---:|---:|---:|---:|---|")
-    for kind in KINDS:
-        d = work / kind
-        # The study's own folder, with its sliced scans and fits in it: made afresh.
-        shutil.rmtree(d, ignore_errors=True)
-        r = run([bin_ / "find-synth", "-o", d, "--subjects", a.subjects, "--scans-per-subject", 1, "--faces",
-                 a.faces, "--scanner", kind, "--placement", "any", "--seed", 21, "-q"])
-        assert r.returncode == 0, r.stderr
+    for kind in KINDS + [MIRRORED]:
+        mirrored = kind == MIRRORED
+        d = work / ("standing-closed" if mirrored else kind)
+        if not mirrored:
+            # The study's own folder, with its sliced scans and fits in it: made afresh.
+            shutil.rmtree(d, ignore_errors=True)
+            r = run([bin_ / "find-synth", "-o", d, "--subjects", a.subjects, "--scans-per-subject", 1, "--faces",
+                     a.faces, "--scanner", kind, "--placement", "any", "--seed", 21, "-q"])
+            assert r.returncode == 0, r.stderr
         ann = json.load(open(d / "annotations.json"))
         rows = {"raw": [], "sliced": [], "model": [], "fit": [], "fit, --frame canonical": []}
         fails = {k: [] for k in rows}
         for e in ann["data"]:
             f = d / e["Foot ID"] / e["Scan ID"] / e["OBJ file"]
+            if mirrored:
+                f = mirror(f)
             truth = e["synth"]["dimensions"]
+            fit_dir = f.parent / ("fit-right" if mirrored else "fit")
             sliced = f.with_suffix(".sliced.ply")
             r = run([bin_ / "find-slice", f, "-o", sliced, "-q"])
             got = {}
@@ -170,10 +193,10 @@ def main():
             else:
                 got["sliced"] = (None, r.stderr.strip())
             if model and r.returncode == 0:
-                ok, _, err = fit(bin_, model, template, sliced, f.parent / "fit")
-                got["model"] = measure(bin_, f.parent / "fit/model-canonical.ply") if ok else (None, err)
-                got["fit"] = measure(bin_, f.parent / "fit/fit-canonical.ply") if ok else (None, err)
-                got["fit, --frame canonical"] = (measure(bin_, f.parent / "fit/fit-canonical.ply", "--frame", "canonical")
+                ok, _, err = fit(bin_, model, template, sliced, fit_dir)
+                got["model"] = measure(bin_, fit_dir / "model-canonical.ply") if ok else (None, err)
+                got["fit"] = measure(bin_, fit_dir / "fit-canonical.ply") if ok else (None, err)
+                got["fit, --frame canonical"] = (measure(bin_, fit_dir / "fit-canonical.ply", "--frame", "canonical")
                                                  if ok else (None, err))
             scan_girth = got["sliced"][0][0]["ball_girth_mm"] if got["sliced"][0] else None
             for what, (m, err) in got.items():
@@ -187,7 +210,7 @@ def main():
                     "heel": m["heel_breadth_mm"] - 1e3 * truth["heel_breadth"],
                     "instep": m["instep_height_mm"] - 1e3 * truth["instep_height"],
                     "girth": (m["ball_girth_mm"] - scan_girth) if (what in FITS and scan_girth) else None,
-                    "distance": (json.load(open(f.parent / "fit/report.json"))["mean_surface_distance_mm"][FITS[what]]
+                    "distance": (json.load(open(fit_dir / "report.json"))["mean_surface_distance_mm"][FITS[what]]
                                  if what in FITS else None),
                     "side": m["side"],
                 })
@@ -196,7 +219,8 @@ def main():
                 continue
             rs = rows[what]
             col = lambda k: stats([x[k] for x in rs if x[k] is not None])
-            sides = "" if all(x["side"] == "left" for x in rs) else " (a side misread)"
+            side = "right" if mirrored else "left"
+            sides = "" if all(x["side"] == side for x in rs) else " (a side misread)"
             out(f"| {kind} | {what} | {col('length')} | {col('ball')} | {col('heel')} | {col('instep')} | "
                 f"{col('girth') if what in FITS else '-'} | {col('distance') if what in FITS else '-'} | "
                 f"{len(fails[what])}{sides} {'; '.join(fails[what])} |")
@@ -274,7 +298,10 @@ def main():
         "(`fit`: the model's foot deformed onto the scan where it has surface, `find-fit scan "
         "--refine`, default 40 iterations) brings length and ball breadth within 2 mm of the truth "
         "and the ball girth within 3.2 mm of the scan's (1.5–1.7 mm on average) on the standing, "
-        "standing-closed and flat-cut scans; the remaining `↔ scan` distance is the model's leg above "
+        "standing-closed and flat-cut scans. Mirrored into right feet, the standing-closed scans "
+        "read as right feet and their fits measure as the left ones on length and breadth (1.0 / 1.4 "
+        "and 0.2 / 0.5 mm), their ball girths up to 4.4 mm from the scan's (3.0 mm for the left "
+        "ones). The remaining `↔ scan` distance is the model's leg above "
         "the scan's cut and the toe gaps the smooth deformation does not open. The instep height of a "
         "standing scan is the flattened foot's, raw, sliced and fitted alike.")
     out("- Shin scans (a foot held in the air, its toes some 15° down): find-measure reads one of "
@@ -287,7 +314,7 @@ def main():
         "bulges at 0.7 of the length where the scans narrow towards the little toes, so the girth "
         "plane turns). With the detail stage the fit lies under 0.1 mm from the scanned surface and "
         "measures within 0.3 mm of the scan on length, ball breadth and both girths, at the full "
-        "template's 44,395 vertices in about 4 s (the codes fitted on a 2,000-face decimation: "
+        "template's 44,395 vertices in 4–5 s (the codes fitted on a 2,000-face decimation: "
         "`make bench-fit-scan`, docs/benchmarks.md).")
     a.doc.write_text("\n".join(lines) + "\n")
     print("\n".join(lines))

@@ -303,3 +303,53 @@ fn package_manual_example_runs() {
     assert!(text.contains("foot length"), "{text}");
     assert!(dir.path().join("out/sliced.ply").is_file());
 }
+
+/// The package's `fit_scan` keywords default to what `find-fit scan` defaults to: every
+/// keyword with a flag of its name (`smooth` is `--weight-smooth`) whose default `--help`
+/// shows has the same value there. The defaults are written in both places today (the
+/// library's `ScanFitOptions::default()` behind the flags, literals in the package); this
+/// keeps them from drifting apart until the package reads the library's.
+#[test]
+fn package_fit_scan_defaults_are_the_tools() {
+    let Some(py) = package() else { return };
+    let script = "import findfoot, inspect, json; print(json.dumps({k: p.default for k, p in \
+                  inspect.signature(findfoot.Model.fit_scan).parameters.items() \
+                  if p.default is not inspect.Parameter.empty}))";
+    let o = Command::new(&py).args(["-c", script]).current_dir(repo()).output().expect("spawn python");
+    ok(o.clone());
+    let package = json(String::from_utf8_lossy(&o.stdout).trim());
+    let help = run(bin("find-fit").args(["scan", "--help"]));
+    let mut defaults = std::collections::HashMap::new();
+    let mut flag = None;
+    for line in String::from_utf8_lossy(&help.stdout).lines() {
+        let t = line.trim_start();
+        if let Some(long) = t.strip_prefix("--").or_else(|| t.split_once(", --").map(|(_, l)| l)) {
+            flag = long.split([' ', '<']).next().map(str::to_string);
+        } else if let (Some(d), Some(f)) =
+            (t.strip_prefix("[default: ").and_then(|d| d.strip_suffix(']')), &flag)
+        {
+            defaults.insert(f.clone(), d.to_string());
+        }
+    }
+    let mut compared = Vec::new();
+    for (key, value) in package.as_object().unwrap() {
+        let name = if key == "smooth" { "weight-smooth".to_string() } else { key.replace('_', "-") };
+        let Some(tool) = defaults.get(&name) else { continue };
+        match value {
+            serde_json::Value::Number(n) => {
+                let (p, t) = (n.as_f64().unwrap(), tool.parse::<f64>().unwrap());
+                assert!(
+                    (p - t).abs() <= 1e-12 * t.abs(),
+                    "{key}={p} in the package, --{name} {t} in find-fit"
+                );
+            }
+            serde_json::Value::String(s) => assert_eq!(s, tool, "{key} in the package, --{name} in find-fit"),
+            other => panic!("{key}: a default {other} with a flag default {tool}"),
+        }
+        compared.push(key.clone());
+    }
+    assert!(
+        compared.len() >= 11,
+        "only {compared:?} compared: the help's defaults were not read ({defaults:?})"
+    );
+}
