@@ -224,24 +224,20 @@ fn truth() -> Params {
     }
 }
 
+/// `find-register --template T --scan S -o OUT`, for more arguments.
+fn register_one(t: &Path, s: &Path, out: &Path) -> std::process::Command {
+    let mut c = bin("find-register");
+    c.arg("--template").arg(t).arg("--scan").arg(s).arg("-o").arg(out);
+    c
+}
+
 #[test]
 fn tool_registers_one_scan_and_writes_params_sidecar_and_mesh() {
     let dir = tempdir();
     let (t, s) = write_pair(dir.path(), &truth());
     let out = dir.path().join("reg.npy");
     let mesh_out = dir.path().join("registered.ply");
-    run_ok(
-        bin("find-register")
-            .arg("--template")
-            .arg(&t)
-            .arg("--scan")
-            .arg(&s)
-            .arg("-o")
-            .arg(&out)
-            .arg("--registered")
-            .arg(&mesh_out)
-            .args(FAST),
-    );
+    run_ok(register_one(&t, &s, &out).arg("--registered").arg(&mesh_out).args(FAST));
     let a = find::io::npy::read_npy(&out).unwrap();
     assert_eq!(a.shape, vec![9]);
     assert_eq!(a.dtype_name(), "float32");
@@ -280,9 +276,7 @@ fn tool_registers_one_scan_and_writes_params_sidecar_and_mesh() {
     }
     // Same seed, same bytes.
     let out2 = dir.path().join("reg2.npy");
-    run_ok(
-        bin("find-register").arg("--template").arg(&t).arg("--scan").arg(&s).arg("-o").arg(&out2).args(FAST),
-    );
+    run_ok(register_one(&t, &s, &out2).args(FAST));
     assert_eq!(std::fs::read(&out).unwrap(), std::fs::read(&out2).unwrap());
 }
 
@@ -454,18 +448,7 @@ fn overlay_shows_the_scan_and_the_registered_template_together() {
     let dir = tempdir();
     let (t, s) = write_pair(dir.path(), &truth());
     let overlay = |png: &Path, extra: &[&str]| {
-        run_ok(
-            bin("find-register")
-                .arg("--template")
-                .arg(&t)
-                .arg("--scan")
-                .arg(&s)
-                .arg("-o")
-                .arg(dir.path().join("reg.npy"))
-                .arg("--overlay")
-                .arg(png)
-                .args(extra),
-        );
+        run_ok(register_one(&t, &s, &dir.path().join("reg.npy")).arg("--overlay").arg(png).args(extra));
         let img = image::open(png).unwrap().to_rgb8();
         assert_eq!((img.width(), img.height()), (960, 320));
         // Per view, the share of the covered pixels that are the blend: grey has b ≈ r,

@@ -248,35 +248,37 @@ pub fn fit_scan(
     for p in &mut mesh.positions {
         *p -= centre;
     }
-    // The codes are fitted on a decimation of a fine template (see ScanFitOptions::fit_faces).
-    let coarse = if options.fit_faces > 0 && template.faces.len() > COARSE_SHARE * options.fit_faces {
-        let o = crate::remesh::DecimateOptions {
-            exact: false,
-            ..crate::remesh::DecimateOptions::with_target(options.fit_faces)
-        };
-        Some(
-            crate::remesh::decimate(template, &o)
-                .map_err(|e| e.at("template").with_path(template_path))?
-                .mesh,
-        )
-    } else {
-        None
-    };
-    let fitted_at = coarse.as_ref().unwrap_or(template);
-    let offset = model.input_offset();
-    let mut input = fitted_at.clone();
-    for p in &mut input.positions {
-        *p -= offset;
-    }
-    if options.partial && input.face_mask(crate::mesh::CAP_ATTRIBUTE).is_none() {
-        // The template's cap (FIND's ankle slice) is not a scanned surface either.
-        if crate::foot::mark_flat_top(&mut input) == 0 {
+    // The template's cap (FIND's ankle slice) is not a scanned surface either: marked from
+    // its flat top when it carries no mask (and taken off the outputs again), once, before
+    // the decimation below carries it across.
+    let mut full = template.clone();
+    let marked = options.partial && full.face_mask(crate::mesh::CAP_ATTRIBUTE).is_none() && {
+        let n = crate::foot::mark_flat_top(&mut full);
+        if n == 0 {
             notes.push(
                 "the template has no cap mask and no flat top: its ankle slice is compared as surface \
                  (--cap-mask gives its faces, e.g. FIND's templ_masked_faces.npy)"
                     .into(),
             );
         }
+        n > 0
+    };
+    // The codes are fitted on a decimation of a fine template (see ScanFitOptions::fit_faces).
+    let coarse = if options.fit_faces > 0 && full.faces.len() > COARSE_SHARE * options.fit_faces {
+        let o = crate::remesh::DecimateOptions {
+            exact: false,
+            ..crate::remesh::DecimateOptions::with_target(options.fit_faces)
+        };
+        Some(crate::remesh::decimate(&full, &o).map_err(|e| e.at("template").with_path(template_path))?.mesh)
+    } else {
+        None
+    };
+    let fitted_at = coarse.as_ref().unwrap_or(&full);
+    let fitted_faces = fitted_at.faces.len();
+    let offset = model.input_offset();
+    let mut input = fitted_at.clone();
+    for p in &mut input.positions {
+        *p -= offset;
     }
     let index = CodeIndex::new(std::slice::from_ref(&entry), Supervision::Unsupervised);
     let data = Data {
@@ -335,13 +337,7 @@ pub fn fit_scan(
         pose_vector: [0.0; 8],
     };
     let placement = Placement::Scan { scan: Box::new(scan_codes), registration };
-    // The model's foot at the template's own resolution; with the cap of a template that
-    // has no mask marked for the detail stage (and taken off again after).
-    let mut full = template.clone();
-    let marked = options.partial
-        && target.is_some()
-        && full.face_mask(crate::mesh::CAP_ATTRIBUTE).is_none()
-        && crate::foot::mark_flat_top(&mut full) > 0;
+    // The model's foot at the template's own resolution.
     let mut canonical = model.sample(&full, &codes, &placement)?;
     let (model_mesh, refined) = match &target {
         Some(t) => {
@@ -411,7 +407,7 @@ pub fn fit_scan(
         fitted,
         refined,
         model: model_mesh,
-        fitted_faces: fitted_at.faces.len(),
+        fitted_faces,
         log: trainer.log().to_vec(),
     })
 }

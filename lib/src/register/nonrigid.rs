@@ -99,27 +99,23 @@ pub fn deform(template: &Mesh, scan: &Mesh, options: &NonRigidOptions) -> Result
     }
     let bvh = TriangleBvh::new(scan);
     let drawn = scan.sample_surface(options.scan_samples.max(1), options.seed);
-    let samples = drawn.positions(&scan.positions, &scan.faces);
-    // Which pulls count (see NonRigidOptions::partial): by the roles of the scan's faces, and
-    // of the template's vertices (one on a cap face of its own is unseen).
-    let (scan_roles, vertex_unseen) = if options.partial {
-        let roles = overlap::face_roles(scan);
-        let mut unseen = vec![false; template.vertex_count()];
+    let mut samples = drawn.positions(&scan.positions, &scan.faces);
+    // Which pulls count (see NonRigidOptions::partial): by the roles of the scan's faces (a
+    // sample on a cap pulls nothing, so it is not kept), and of the template's vertices
+    // (one on a cap face of its own is unseen).
+    let mut vertex_unseen = vec![false; template.vertex_count()];
+    let scan_roles = options.partial.then(|| overlap::face_roles(scan));
+    if let Some(roles) = &scan_roles {
+        let mut kept = drawn.face.iter().map(|&f| roles[f as usize] != Role::Unseen);
+        samples.retain(|_| kept.next().unwrap_or(false));
         for (t, r) in template.faces.iter().zip(overlap::face_roles(template)) {
             if r == Role::Unseen {
-                t.iter().for_each(|&v| unseen[v as usize] = true);
+                t.iter().for_each(|&v| vertex_unseen[v as usize] = true);
             }
         }
-        (Some(roles), unseen)
-    } else {
-        (None, vec![false; template.vertex_count()])
-    };
-    let sample_counts: Vec<bool> = match &scan_roles {
-        Some(roles) => drawn.face.iter().map(|&f| roles[f as usize] != Role::Unseen).collect(),
-        None => vec![true; samples.len()],
-    };
+    }
     if samples.is_empty() {
-        return Err(Error::invalid_data("the scan has no surface area to deform onto"));
+        return Err(Error::invalid_data("the scan has no surface area (outside a cap) to deform onto"));
     }
     let neighbours = vertex_neighbours(template);
     let mut x = template.positions.clone();
@@ -152,10 +148,7 @@ pub fn deform(template: &Mesh, scan: &Mesh, options: &NonRigidOptions) -> Result
         // Backward pulls: each scan sample on its nearest template vertex.
         let tree = PointTree::new(&x)?;
         let near = tree.nearest_all(&samples);
-        for ((s, &v), _) in samples.iter().zip(&near.index).zip(&sample_counts).filter(|(_, &c)| c) {
-            if vertex_unseen[v as usize] {
-                continue;
-            }
+        for (s, &v) in samples.iter().zip(&near.index).filter(|(_, &v)| !vertex_unseen[v as usize]) {
             pull[v as usize] += *s - x[v as usize];
             weight[v as usize] += 1.0;
         }
