@@ -550,3 +550,69 @@ fn two_runs_writing_one_mesh_and_map_at_once_leave_one_runs_pair() {
     let left: Vec<_> = fs::read_dir(dir.path()).unwrap().map(|e| e.unwrap().file_name()).collect();
     assert_eq!(left.len(), 3, "no temporaries left: {left:?}");
 }
+
+/// The files of the folder open as `dir` (a descriptor held, so that a folder swapped away
+/// while it is read is still the one read): name → bytes, or `None` when a file went
+/// missing under the reader (the old folder being deleted after a swap).
+fn read_held(dir: &fs::File) -> Option<BTreeMap<String, Vec<u8>>> {
+    use std::os::fd::AsRawFd;
+    let at = PathBuf::from(format!("/proc/self/fd/{}", dir.as_raw_fd()));
+    let mut out = BTreeMap::new();
+    for e in fs::read_dir(&at).ok()? {
+        let e = e.ok()?;
+        let name = e.file_name().to_string_lossy().into_owned();
+        if name.starts_with('.') {
+            continue;
+        }
+        out.insert(name, fs::read(at.join(e.file_name())).ok()?);
+    }
+    Some(out)
+}
+
+/// A folder of views is swapped in whole: a reader watching it while find-render replaces
+/// twelve views sees the old twelve or the new twelve, never some of each, even with the
+/// renames of the set slowed to 150 ms apart (`FIND_DEBUG_COMMIT_PAUSE_MS`; renamed one
+/// by one, the old and the new would be mixed for over 1.5 s). A folder holding a file of
+/// the user's has the views renamed in beside it and keeps that file.
+#[test]
+fn a_folder_of_views_is_swapped_in_whole() {
+    let dir = tempdir();
+    let d = dir.path();
+    let input = d.join("foot.ply");
+    foot(&input, 2000);
+    let views = d.join("views");
+    let render = |size: &str, pause: &str| {
+        let mut c = bin("find-render");
+        c.arg(&input).args(["--views", "12", "--size", size, "-o"]).arg(&views);
+        c.arg("--contact-sheet").arg(d.join("sheet.png")).arg("-q");
+        c.env("FIND_DEBUG_COMMIT_PAUSE_MS", pause);
+        c
+    };
+    run_ok(&mut render("48", "0"));
+    let held = || read_held(&fs::File::open(&views).unwrap());
+    let old = held().unwrap();
+    assert_eq!(old.len(), 12);
+    let mut child = render("56", "150").stderr(std::process::Stdio::piped()).spawn().unwrap();
+    let mut seen = Vec::new();
+    while child.try_wait().unwrap().is_none() {
+        if let Some(now) = held() {
+            seen.push(now);
+        }
+    }
+    let o = child.wait_with_output().unwrap();
+    assert!(o.status.success(), "{}", stderr(&o));
+    let new = held().unwrap();
+    assert_eq!(new.len(), 12);
+    assert!(old.values().zip(new.values()).all(|(a, b)| a != b), "every view changed");
+    let mixed = seen.iter().filter(|s| **s != old && **s != new).count();
+    assert_eq!(mixed, 0, "{mixed} of {} looks at the folder saw old and new views together", seen.len());
+    let left: Vec<_> = fs::read_dir(d).unwrap().map(|e| e.unwrap().file_name()).collect();
+    assert_eq!(left.len(), 3, "the mesh, the views, the sheet and nothing else: {left:?}");
+    // A file of the user's in the folder: kept, the views renamed in beside it.
+    fs::write(views.join("notes.txt"), "mine").unwrap();
+    run_ok(&mut render("48", "0"));
+    let now = held().unwrap();
+    assert_eq!(now.get("notes.txt").map(|v| v.as_slice()), Some(&b"mine"[..]));
+    assert_eq!(now.len(), 13);
+    assert!(old.iter().all(|(k, v)| now.get(k) == Some(v)), "the views are the new run's");
+}

@@ -464,16 +464,13 @@ fn run() -> Result<ExitCode> {
     }
     bar.finish_and_clear();
     // Everything rendered: now write. Every output is staged first and renamed into place
-    // together at the end; a folder made here is removed again if that fails.
-    let made = match &config.target {
-        Target::Folder { dir, .. } if !dir.exists() => {
-            std::fs::create_dir_all(dir).map_err(|e| find::Error::io(e).with_path(dir))?;
-            Some(dir.clone())
-        }
-        _ => None,
-    };
+    // together at the end; a folder of views is swapped in whole (the old views or the new
+    // ones, never some of each).
     let written = (|| -> Result<()> {
         let mut outputs = common::Outputs::new();
+        if let Target::Folder { dir, .. } = &config.target {
+            outputs.whole_folder(dir)?;
+        }
         for (k, r) in rendered.iter().enumerate() {
             stage_image(&mut outputs, r, &config.path_of(k, rendered.len()), config.format(), &config)?;
         }
@@ -490,9 +487,6 @@ fn run() -> Result<ExitCode> {
         }
         Ok(outputs.commit()?)
     })();
-    if let (Err(_), Some(dir)) = (&written, &made) {
-        let _ = std::fs::remove_dir(dir);
-    }
     written?;
     note(
         TOOL,

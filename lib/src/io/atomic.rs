@@ -9,6 +9,12 @@
 //! its temporary files). A set that would write one file twice (two outputs naming it,
 //! through links or `..` or not) is refused when the second is staged ([`crate::io::paths`]).
 //!
+//! A set can also write a whole folder ([`Outputs::whole_folder`], a folder of views): its
+//! files are built in a temporary folder beside it and the finished folder is swapped in at
+//! once, so a reader or a killed run sees the old folder or the new one, never some files
+//! of each. The swap is Linux's `renameat2(RENAME_EXCHANGE)` (through rustix); where a
+//! system cannot exchange, the files are renamed in one by one, as any set.
+//!
 //! Temporaries are named `.NAME.PID-K.tmp` (files), `.NAME.PID-K.tmpdir` (folders) and
 //! `.NAME.PID-K.old` (a replaced folder being deleted) beside their target, so the next
 //! write of the same target finds what a killed run left and removes it ([`sweep_stale`]).
@@ -216,12 +222,121 @@ pub struct Outputs {
     /// The stale temporaries of each folder written into, listed once ([`stale_in`]; a
     /// listing per file made 32,000 views take over 200 s).
     stale: std::collections::HashMap<PathBuf, std::collections::HashMap<String, Vec<PathBuf>>>,
+    /// The folders written whole ([`Outputs::whole_folder`]).
+    whole: Vec<Whole>,
+}
+
+/// A folder a set writes whole.
+#[derive(Debug)]
+struct Whole {
+    /// The folder as given, and at the end of its links.
+    given: PathBuf,
+    dir: PathBuf,
+    /// Where its files are staged: `.NAME.PID-K.tmpdir` beside it.
+    tmp: PathBuf,
+    /// The names staged into it.
+    names: std::collections::BTreeSet<std::ffi::OsString>,
+}
+
+impl Whole {
+    /// True when `dir` may be replaced by the staged folder: it does not exist, or holds
+    /// nothing but regular files of the staged names (no other file, no folder or link, no
+    /// live writer's temporary).
+    fn replaceable(&self) -> bool {
+        let Ok(entries) = std::fs::read_dir(&self.dir) else {
+            return !self.dir.exists();
+        };
+        entries.into_iter().all(|e| {
+            e.is_ok_and(|e| e.file_type().is_ok_and(|t| t.is_file()) && self.names.contains(&e.file_name()))
+        })
+    }
+
+    /// Puts the staged folder in place of `dir` when [`Whole::replaceable`]: renamed in
+    /// where there is none, exchanged with it at once (its permissions kept, the old one then
+    /// removed) where there is. False when it was not (the files are then renamed in one by
+    /// one).
+    fn swap_in(&self) -> Result<bool> {
+        if !self.replaceable() {
+            return Ok(false);
+        }
+        if !self.dir.exists() {
+            std::fs::rename(&self.tmp, &self.dir)
+                .map_err(|e| Error::io(e).with_path(&self.dir).at("moving the finished folder into place"))?;
+            return Ok(true);
+        }
+        if let Ok(m) = std::fs::metadata(&self.dir) {
+            let _ = std::fs::set_permissions(&self.tmp, m.permissions());
+        }
+        if exchange(&self.tmp, &self.dir).is_err() {
+            return Ok(false);
+        }
+        std::fs::remove_dir_all(&self.tmp)
+            .map_err(|e| Error::io(e).with_path(&self.tmp).at("removing the replaced folder"))?;
+        Ok(true)
+    }
+}
+
+/// Swaps two paths at once (Linux's `renameat2` with `RENAME_EXCHANGE`). An error where the
+/// system or the file system cannot; the caller falls back.
+fn exchange(a: &Path, b: &Path) -> std::io::Result<()> {
+    #[cfg(target_os = "linux")]
+    {
+        use rustix::fs::{renameat_with, RenameFlags, CWD};
+        renameat_with(CWD, a, CWD, b, RenameFlags::EXCHANGE).map_err(std::io::Error::from)
+    }
+    #[cfg(not(target_os = "linux"))]
+    {
+        let _ = (a, b);
+        Err(std::io::ErrorKind::Unsupported.into())
+    }
 }
 
 impl Outputs {
     /// An empty set.
     pub fn new() -> Self {
         Outputs::default()
+    }
+
+    /// Declares that the files this set stages into `dir` make up the whole of that folder
+    /// (a folder of views): they are staged in a temporary folder beside it, and at the
+    /// commit, when `dir` holds nothing but files of the staged names (or does not exist),
+    /// the finished folder replaces it at once (see the module docs). A `dir` that holds
+    /// anything else has the files renamed in one by one, its other entries kept. A `dir`
+    /// that cannot be replaced whole (the current, home or root folder or one holding them,
+    /// a mount point) is written into file by file. `dir` is created where missing.
+    pub fn whole_folder(&mut self, dir: &Path) -> Result<()> {
+        let resolved = crate::io::paths::follow_links(dir);
+        let meta = std::fs::metadata(&resolved);
+        if meta.as_ref().is_ok_and(|m| !m.is_dir()) {
+            return Err(Error::invalid_argument("exists and is not a folder")
+                .with_path(dir)
+                .with_fix("remove it or name a folder"));
+        }
+        let parent = folder_of(&resolved).to_path_buf();
+        let create = |d: &Path| {
+            std::fs::create_dir_all(d).map_err(|e| {
+                Error::io(e)
+                    .with_path(d)
+                    .at("creating the folder")
+                    .with_fix("write to a folder you can create")
+            })
+        };
+        create(&parent)?;
+        #[cfg(unix)]
+        let mount_point = {
+            use std::os::unix::fs::MetadataExt;
+            let dev = |p: &Path| std::fs::metadata(p).map(|m| m.dev()).ok();
+            meta.is_ok() && dev(&resolved) != dev(&parent)
+        };
+        #[cfg(not(unix))]
+        let mount_point = false;
+        if mount_point || crate::io::paths::holds_working_ground(&resolved).is_some() {
+            return create(&resolved);
+        }
+        let tmp = temp_dir_for(&resolved);
+        create(&tmp)?;
+        self.whole.push(Whole { given: dir.to_path_buf(), dir: resolved, tmp, names: Default::default() });
+        Ok(())
     }
 
     /// Writes `path` now, by calling `write` on a temporary path in the same folder; it is
@@ -259,7 +374,16 @@ impl Outputs {
         if let Some(paths) = fin.file_name().and_then(|n| stale.remove(n.to_string_lossy().as_ref())) {
             remove_all(&paths);
         }
-        let tmp = temp_path(&fin);
+        let whole = self.whole.iter_mut().find(|w| {
+            folder_of(&fin) == w.dir || (folder_of(path) == w.given && fin.parent() == path.parent())
+        });
+        let tmp = match (whole, fin.file_name()) {
+            (Some(w), Some(name)) => {
+                w.names.insert(name.to_os_string());
+                w.tmp.join(name)
+            }
+            _ => temp_path(&fin),
+        };
         let keep = create_temp(&tmp, &fin)?;
         if let Err(e) = write(&tmp).and_then(|()| keep.apply(&tmp)) {
             let _ = std::fs::remove_file(&tmp);
@@ -278,9 +402,45 @@ impl Outputs {
     /// at once leave all of one run's files, never a mesh of one and a map of the other
     /// (4 of 20 rounds of two concurrent `find-template-resample -o m.ply --map m.npy`
     /// did). Where a folder cannot be locked the renames go ahead unlocked.
+    ///
+    /// A folder written whole ([`Outputs::whole_folder`]) is swapped in first, under a lock
+    /// on the folder that holds it.
     pub fn commit(mut self) -> Result<()> {
-        let staged = std::mem::take(&mut self.staged);
-        let _locks = if staged.len() > 1 { lock_folders(&staged) } else { Vec::new() };
+        let mut staged = std::mem::take(&mut self.staged);
+        let wholes = std::mem::take(&mut self.whole);
+        let folders = staged.iter().map(|(_, fin)| folder_of(fin).to_path_buf());
+        let folders = folders.map(|d| match wholes.iter().find(|w| w.dir == d) {
+            Some(w) => folder_of(&w.dir).to_path_buf(),
+            None => d,
+        });
+        let _locks = if staged.len() > 1 || !wholes.is_empty() { lock_folders(folders) } else { Vec::new() };
+        let done = (|| {
+            for w in &wholes {
+                if w.swap_in()? {
+                    staged.retain(|(tmp, _)| !tmp.starts_with(&w.tmp));
+                }
+            }
+            Ok(())
+        })();
+        let remove_wholes = || {
+            for w in &wholes {
+                let _ = std::fs::remove_dir_all(&w.tmp);
+            }
+        };
+        if let Err(e) = done {
+            for (t, _) in &staged {
+                let _ = std::fs::remove_file(t);
+            }
+            remove_wholes();
+            return Err(e);
+        }
+        let renamed = Self::rename_all(staged);
+        remove_wholes();
+        renamed
+    }
+
+    /// Renames each staged file into place, in order (see [`Outputs::commit`]).
+    fn rename_all(staged: Vec<(PathBuf, PathBuf)>) -> Result<()> {
         let pause = if staged.len() > 1 { debug_commit_pause() } else { None };
         let mut it = staged.into_iter();
         let mut first = true;
@@ -310,9 +470,8 @@ fn debug_commit_pause() -> Option<std::time::Duration> {
 
 /// Exclusive locks on the folders the staged files go into, in path order (so two sets
 /// never wait on each other crosswise); released when the files are dropped.
-fn lock_folders(staged: &[(PathBuf, PathBuf)]) -> Vec<std::fs::File> {
-    let folders: std::collections::BTreeSet<PathBuf> =
-        staged.iter().map(|(_, fin)| folder_of(fin).to_path_buf()).collect();
+fn lock_folders(folders: impl Iterator<Item = PathBuf>) -> Vec<std::fs::File> {
+    let folders: std::collections::BTreeSet<PathBuf> = folders.collect();
     folders
         .iter()
         .filter_map(|d| {
@@ -329,6 +488,9 @@ impl Drop for Outputs {
         for (tmp, _) in &self.staged {
             let _ = std::fs::remove_file(tmp);
         }
+        for w in &self.whole {
+            let _ = std::fs::remove_dir_all(&w.tmp);
+        }
     }
 }
 
@@ -340,10 +502,12 @@ pub fn write_atomic(path: &Path, write: impl FnOnce(&Path) -> Result<()>) -> Res
     o.commit()
 }
 
-/// Moves the finished folder `new` to `target`, replacing a folder already there so that
-/// at every moment one of them is whole at `target` or beside it: the old one is renamed
-/// aside first, the new one renamed in, and only then the old one deleted (a kill during
-/// the delete leaves the new folder in place and a `.NAME.PID-K.old` to remove). On
+/// Moves the finished folder `new` to `target`, replacing a folder already there: the two
+/// are exchanged at once where the system can ([`exchange`]; the old one, now at `new`,
+/// then deleted); elsewhere, so that at every moment one of them is whole at `target` or
+/// beside it, the old one is renamed aside first, the new one renamed in, and only then the
+/// old one deleted (a kill during the delete leaves the new folder in place and a
+/// `.NAME.PID-K.old` or `.NAME.PID-K.tmpdir` to remove). On
 /// failure `new` is removed and the old folder put back. The new folder gets the old one's
 /// permissions. Whether `target` may be replaced at all is [`crate::io::folder`]'s to say.
 pub fn replace_dir(new: &Path, target: &Path) -> Result<()> {
@@ -353,6 +517,11 @@ pub fn replace_dir(new: &Path, target: &Path) -> Result<()> {
         // The new folder keeps the old one's permissions (a private folder stays private).
         if let Ok(m) = std::fs::metadata(target) {
             let _ = std::fs::set_permissions(new, m.permissions());
+        }
+        // Where the system can, the two are exchanged at once: no moment without a folder.
+        if exchange(new, target).is_ok() {
+            return std::fs::remove_dir_all(new)
+                .map_err(|e| Error::io(e).with_path(new).at("removing the replaced folder"));
         }
         if let Err(e) = std::fs::rename(target, old) {
             let _ = std::fs::remove_dir_all(new);
@@ -435,6 +604,51 @@ mod tests {
         assert_eq!(std::fs::read_to_string(target.join("f.txt")).unwrap(), "new");
         assert_eq!(std::fs::read_dir(&base).unwrap().count(), 1, "the old folder and the temporary are gone");
         std::fs::remove_dir_all(&base).unwrap();
+    }
+
+    #[test]
+    fn a_whole_folder_is_created_swapped_or_written_into() {
+        let base = tempfile::tempdir().unwrap();
+        let views = base.path().join("views");
+        let stage_all = |o: &mut Outputs, text: &str| {
+            for name in ["0.txt", "1.txt"] {
+                o.stage(&views.join(name), |t| std::fs::write(t, text).map_err(Error::io)).unwrap();
+            }
+        };
+        // Dropped before the commit: no folder, no temporary.
+        let mut o = Outputs::new();
+        o.whole_folder(&views).unwrap();
+        stage_all(&mut o, "a");
+        drop(o);
+        assert_eq!(std::fs::read_dir(base.path()).unwrap().count(), 0);
+        // Missing: created with the files; then replaced whole (a new folder, the files new).
+        let mut inodes = Vec::new();
+        for text in ["a", "b"] {
+            let mut o = Outputs::new();
+            o.whole_folder(&views).unwrap();
+            stage_all(&mut o, text);
+            assert!(!views.join("0.txt").exists() || text == "b", "nothing in place before the commit");
+            o.commit().unwrap();
+            assert_eq!(std::fs::read_to_string(views.join("1.txt")).unwrap(), text);
+            assert_eq!(std::fs::read_dir(base.path()).unwrap().count(), 1, "no temporary beside it");
+            #[cfg(unix)]
+            inodes.push(std::os::unix::fs::MetadataExt::ino(&std::fs::metadata(&views).unwrap()));
+        }
+        #[cfg(target_os = "linux")]
+        assert_ne!(inodes[0], inodes[1], "the second folder was swapped in, not written into");
+        // A subfolder of the user's: the files are renamed in beside it.
+        std::fs::create_dir(views.join("mine")).unwrap();
+        let mut o = Outputs::new();
+        o.whole_folder(&views).unwrap();
+        stage_all(&mut o, "c");
+        o.commit().unwrap();
+        assert!(views.join("mine").is_dir());
+        assert_eq!(std::fs::read_to_string(views.join("0.txt")).unwrap(), "c");
+        assert_eq!(std::fs::read_dir(base.path()).unwrap().count(), 1);
+        // A file where the folder should be: refused.
+        let file = base.path().join("file");
+        std::fs::write(&file, "x").unwrap();
+        assert!(Outputs::new().whole_folder(&file).is_err());
     }
 
     #[test]

@@ -119,26 +119,13 @@ impl FolderOutput {
     fn check(&self) -> Result<()> {
         let dir = &self.target;
         let refuse = |why: String, fix: &str| Err(Error::invalid_argument(why).with_path(dir).with_fix(fix));
-        let resolved = crate::io::paths::resolve(dir);
-        let another = "choose another -o";
-        if resolved.parent().is_none() {
-            return refuse("is the root folder: a folder output replaces its target whole".into(), another);
-        }
-        if let Ok(cwd) = std::env::current_dir().and_then(std::fs::canonicalize) {
-            if cwd.starts_with(&resolved) {
-                return refuse(
-                    "is the current folder or holds it: a folder output replaces its target whole".into(),
-                    "choose another -o (a new folder)",
-                );
-            }
-        }
-        if let Some(home) = std::env::var_os("HOME").filter(|h| !h.is_empty()) {
-            if std::fs::canonicalize(&home).is_ok_and(|h| h.starts_with(&resolved)) {
-                return refuse(
-                    "is your home folder or holds it: a folder output replaces its target whole".into(),
-                    "choose another -o (a new folder)",
-                );
-            }
+        if let Some(what) = crate::io::paths::holds_working_ground(dir) {
+            let fix = if what == "the root folder" {
+                "choose another -o"
+            } else {
+                "choose another -o (a new folder)"
+            };
+            return refuse(format!("is {what}: a folder output replaces its target whole"), fix);
         }
         let meta = match std::fs::symlink_metadata(dir) {
             Err(e) if e.kind() == std::io::ErrorKind::NotFound => return Ok(()),

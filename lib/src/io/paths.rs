@@ -139,6 +139,28 @@ pub fn follow_links(path: &Path) -> PathBuf {
     p
 }
 
+/// What replacing the folder `dir` whole would pull from under the user, if anything: `dir`
+/// (resolved) is the root folder, or is the current folder or holds it, or is the user's
+/// home folder or holds it. The one rule for every folder replaced whole (a folder output,
+/// a folder of views swapped in at once).
+pub fn holds_working_ground(dir: &Path) -> Option<&'static str> {
+    let resolved = resolve(dir);
+    if resolved.parent().is_none() {
+        return Some("the root folder");
+    }
+    if let Ok(cwd) = std::env::current_dir().and_then(std::fs::canonicalize) {
+        if cwd.starts_with(&resolved) {
+            return Some("the current folder or holds it");
+        }
+    }
+    if let Some(home) = std::env::var_os("HOME").filter(|h| !h.is_empty()) {
+        if std::fs::canonicalize(&home).is_ok_and(|h| h.starts_with(&resolved)) {
+            return Some("your home folder or holds it");
+        }
+    }
+    None
+}
+
 /// True when `path` is `dir` or lies inside it, both resolved ([`resolve`]).
 pub fn lies_in(path: &Path, dir: &Path) -> bool {
     resolve(path).starts_with(resolve(dir))
