@@ -503,7 +503,7 @@ pub fn write_atomic(path: &Path, write: impl FnOnce(&Path) -> Result<()>) -> Res
 }
 
 /// Moves the finished folder `new` to `target`, replacing a folder already there: the two
-/// are exchanged at once where the system can ([`exchange`]; the old one, now at `new`,
+/// are exchanged at once where the system can (Linux's `renameat2` exchange; the old one, now at `new`,
 /// then deleted); elsewhere, so that at every moment one of them is whole at `target` or
 /// beside it, the old one is renamed aside first, the new one renamed in, and only then the
 /// old one deleted (a kill during the delete leaves the new folder in place and a
