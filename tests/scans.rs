@@ -475,3 +475,56 @@ fn a_real_scan_fitted_at_the_full_template_measures_as_the_scan() {
         "the model's own foot is within 3 mm on every measure: the detail stage is not tested"
     );
 }
+
+/// Fits of shin scans (a foot held in the air, pointed some 15° down) come out closed and
+/// pointed, with nothing for the geometry to place them by but a support plane, and the
+/// line of a pointed foot's instep and shin is one: `find-measure` read one of these fits
+/// as a right foot 11 mm too long, and three of the four model feet as right feet (the
+/// real-scans study, 2026-12-24). Measured with no flag, every `fit-canonical.ply` and
+/// `model-canonical.ply` must give what `--frame canonical` gives (they are in that frame
+/// by construction), and read as left feet. find-synth's shin scans of the study (seed 21,
+/// 20,000 faces, any placement), sliced, fitted with the full FIND template.
+#[test]
+fn fits_of_pointed_feet_measure_in_the_frame_they_were_written_in() {
+    let dir = tempdir();
+    let d = dir.path();
+    let Some((model, _)) = util::demo_model(d) else { return };
+    let template = util::shared_data().unwrap().join("find-template").join("template.obj");
+    let ds = d.join("shin");
+    run_ok(bin("find-synth").arg("-o").arg(&ds).args([
+        "--subjects",
+        "4",
+        "--scans-per-subject",
+        "1",
+        "--faces",
+        "20000",
+        "--scanner",
+        "shin",
+        "--placement",
+        "any",
+        "--seed",
+        "21",
+        "-q",
+    ]));
+    for subject in ["0001", "0003"] {
+        let scan = ds.join(subject).join("A").join(format!("{subject}-A.obj"));
+        let sliced = d.join(format!("{subject}.sliced.ply"));
+        run_ok(bin("find-slice").arg(&scan).arg("-o").arg(&sliced).arg("-q"));
+        let here = d.join(subject);
+        std::fs::create_dir_all(&here).unwrap();
+        let (out, _) = fit_scan_defaults(&here, &model, &template, &sliced);
+        for mesh in ["fit-canonical.ply", "model-canonical.ply"] {
+            let path = out.join(mesh);
+            let auto = measure_json(&path, &[]).remove(0);
+            let canonical = measure_json(&path, &["--frame", "canonical"]).remove(0);
+            assert_eq!(auto["side"], "left", "{subject} {mesh}: {:?}", auto["notes"]);
+            for k in ["foot_length_mm", "ball_breadth_mm", "ball_girth_mm"] {
+                let (a, c) = (auto[k].as_f64().unwrap(), canonical[k].as_f64().unwrap());
+                assert!(
+                    (a - c).abs() < 0.5,
+                    "{subject} {mesh} {k}: {a:.1} with no flag, {c:.1} in its frame"
+                );
+            }
+        }
+    }
+}

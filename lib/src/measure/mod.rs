@@ -386,7 +386,12 @@ pub fn measure_all(mesh: &Mesh, options: &MeasureOptions) -> Result<Vec<Report>>
         _ => vec![crate::foot::locate(mesh, options.foot)?.0],
     };
     if let [foot] = feet.as_slice() {
-        if survey.others.is_empty() && agrees_with_input(foot) && looks_canonical(mesh) {
+        // A lone foot already in the canonical frame is measured as it stands when the
+        // geometry agrees, or when all it found is a support plane (no leg cut, no sole
+        // cue): a closed model foot or fit, pointed down, also rests on the line of its
+        // instep and shin, and that guess must not overrule the frame it was written in.
+        let guessed = foot.leg.is_none() && foot.floor.is_none();
+        if survey.others.is_empty() && (agrees_with_input(foot) || guessed) && looks_canonical(mesh) {
             return Ok(vec![measure_in_frame(mesh, options)?]);
         }
     }
