@@ -304,11 +304,13 @@ def main():
         "ones). The remaining `↔ scan` distance is the model's leg above "
         "the scan's cut and the toe gaps the smooth deformation does not open. The instep height of a "
         "standing scan is the flattened foot's, raw, sliced and fitted alike.")
-    out("- Shin scans (a foot held in the air, its toes some 15° down): find-measure reads one of "
-        "the four fits (`fit-canonical.ply`) from its geometry as a right foot 11 mm long (its closed, "
-        "rounded leg, which the scan's cut leaves the model's, taken for the top of a footprint); "
-        "told the frame (`fit, --frame canonical`: the fit is in it by construction) every fit measures "
-        "as its scan. Issue 37 stays open on it.")
+    out("- Shin scans (a foot held in the air, its toes some 15° down): their fits and model feet "
+        "are closed and pointed, and a pointed foot also rests on the line of its instep and shin; "
+        "find-measure measures such a foot as it stands when it looks canonical and the geometry "
+        "finds only a support plane (it had read one fit as a right foot 11 mm long and three of the "
+        "four model feet as right feet), so `fit` and `fit, --frame canonical` agree on every "
+        "convention. One standing model foot still reads as a right foot from its geometry "
+        "(find-measure `--keypoints` with the template's keypoints, or `--side`, settles it).")
     out("- The real retail scans: the model's foot alone lies 2.2 mm from the scanned surface, 5 mm "
         "long and 8–12 mm short in ball girth (`fibulare at`, `lateral at`: its lateral forefoot "
         "bulges at 0.7 of the length where the scans narrow towards the little toes, so the girth "

@@ -349,7 +349,19 @@ fn bad_latents_frames_and_codes_are_refused() {
     );
     expect_error(
         util::run(sample_cmd(&model, &template).args(["--shape-sigma", "1,2,3,4", "-o"]).arg(&o)),
-        &["--shape-sigma 1,2,3,4", "3 principal directions"],
+        &["shape σ offsets 1,2,3,4", "3 principal directions"],
+    );
+    // Two shape codes with three texture codes: no way to pair them.
+    let two = tmp.path().join("two.npy");
+    npy::write_npy(&two, &find::io::NpyArray::from_f32(vec![0.0; 200], &[2, 100]).unwrap()).unwrap();
+    let mut three = sample_cmd(&model, &template);
+    three.arg("--shape").arg(&two);
+    for s in ["1", "0", "-1"] {
+        three.args(["--texture-sigma", s]);
+    }
+    expect_error(
+        util::run(three.arg("-o").arg(&o)),
+        &["different numbers of codes", "shape: 2, others: 3", "fix:"],
     );
     let r = util::run(sample_cmd(&model, &template).args(["--shape-sigma", "1,x", "-o"]).arg(&o));
     assert_eq!(r.status.code(), Some(2), "a malformed σ list is a usage error");

@@ -101,16 +101,15 @@ impl PyModel {
     fn code_distribution<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyDict>> {
         let l = self.inner.latents().py_err()?;
         let d = PyDict::new(py);
-        for (name, dist) in [("shape", Some(&l.shape)), ("pose", l.pose.as_ref()), ("texture", Some(&l.tex))]
-        {
-            let Some(dist) = dist else { continue };
+        for kind in find::model::CodeKind::ALL {
+            let Some(dist) = kind.distribution(l) else { continue };
             let e = PyDict::new(py);
             e.set_item("mean", arrays::f32_out(py, &dist.mean))?;
             let n = dist.mean.len();
             let rows: Vec<f32> = dist.directions.iter().flatten().copied().collect();
             e.set_item("directions", arrays::f32_rows_out(py, rows, n))?;
             e.set_item("stddev", arrays::f32_out(py, &dist.stddev))?;
-            d.set_item(name, e)?;
+            d.set_item(kind.name(), e)?;
         }
         Ok(d)
     }

@@ -8,9 +8,9 @@ mod common;
 use anyhow::Result;
 use clap::{Args as ClapArgs, Parser, Subcommand};
 use common::{note, usage, Role};
+use find::fit::folder::{FitFolder, Sources};
 use find::fit::images::{FitEvent, Start};
 use find::fit::{fit_images, fit_scan, ImageFitOptions, ImageTarget, MeshFile, ScanFitOptions};
-use find::io::NpyArray;
 use find::train::{Event, TrainedModel};
 use std::path::PathBuf;
 use std::process::ExitCode;
@@ -569,7 +569,7 @@ fn cmd_images(a: ImageArgs) -> Result<ExitCode> {
             .opt("--registration", a.registration.as_ref(), Role::Input)
             .opt("--targets", a.targets.as_ref(), Role::InputFolder);
         match &a.targets {
-            None => fit_files(paths, &a.output, IMAGE_FILES, a.sidecars),
+            None => fit_files(paths, &a.output, find::fit::folder::IMAGE_FILES, a.sidecars),
             Some(_) => paths,
         }
         .check()?;
@@ -705,33 +705,6 @@ fn cmd_images(a: ImageArgs) -> Result<ExitCode> {
     }
 }
 
-/// The files a fit of images writes into its folder.
-const IMAGE_FILES: &[&str] = &[
-    "fit.ply",
-    "shape.npy",
-    "pose.npy",
-    "texture.npy",
-    "registration.npy",
-    "overlay.png",
-    "parts.png",
-    "report.json",
-    "log.csv",
-];
-
-/// The files a fit of a scan writes into its folder.
-const SCAN_FILES: &[&str] = &[
-    "fit.ply",
-    "fit-canonical.ply",
-    "model-canonical.ply",
-    "frame.npy",
-    "shape.npy",
-    "pose.npy",
-    "texture.npy",
-    "registration.npy",
-    "report.json",
-    "log.csv",
-];
-
 /// `paths` with the files a fit writes into `dir` (and `--sidecars` beside fit.ply), as
 /// outputs.
 fn fit_files(
@@ -844,13 +817,9 @@ fn write_image_outputs(
     start_iou: f64,
     seconds: f64,
 ) -> Result<()> {
-    let mut outputs = common::Outputs::new();
-    let path = |n: &str| job.output.join(n);
-    let code = |v: &[f32]| NpyArray::from_f32(v.to_vec(), &[v.len()]);
-    common::stage_npy(&mut outputs, &path("shape.npy"), &code(&fit.codes.shape)?)?;
-    common::stage_npy(&mut outputs, &path("pose.npy"), &code(&fit.codes.pose)?)?;
-    common::stage_npy(&mut outputs, &path("texture.npy"), &code(&fit.codes.texture)?)?;
-    common::stage_npy(&mut outputs, &path("registration.npy"), &code(&fit.registration.to_f32_array())?)?;
+    let mut out = FitFolder::new(&job.output, a.sidecars);
+    out.codes(&fit.codes)?;
+    out.registration(&fit.registration)?;
     let views: Vec<(usize, usize, Vec<u8>)> = target
         .masks
         .iter()
@@ -859,17 +828,11 @@ fn write_image_outputs(
         .collect();
     let labels: Vec<String> =
         fit.views.iter().enumerate().map(|(k, v)| format!("view {k} IoU {:.3}", v.iou)).collect();
-    let (w, h, px) = find::render::png::labelled_sheet(&views, &labels);
-    common::stage(&mut outputs, &path("overlay.png"), |tmp| {
-        Ok(find::render::png::write_png8(tmp, w, h, 3, &px)?)
-    })?;
+    out.png("overlay.png", find::render::png::labelled_sheet(&views, &labels))?;
     if let Some(tp) = &target.parts {
         let views =
             find::fit::images::part_overlay(&fit.mesh, &target.cameras, &tp.labels, &tp.vertex_logits)?;
-        let (w, h, px) = find::render::png::contact_sheet(&views);
-        common::stage(&mut outputs, &path("parts.png"), |tmp| {
-            Ok(find::render::png::write_png8(tmp, w, h, 3, &px)?)
-        })?;
+        out.png("parts.png", find::render::png::contact_sheet(&views))?;
     }
     let start = match &options.start {
         Start::Search => "searched from the masks",
@@ -901,15 +864,13 @@ fn write_image_outputs(
         "views": fit.views,
         "iou": fit.views.iter().map(|v| v.iou).sum::<f64>() / fit.views.len() as f64,
         "soft_iou": fit.views.iter().map(|v| v.soft_iou).sum::<f64>() / fit.views.len() as f64,
-        "registration": {
-            "order": ["tx", "ty", "tz", "rx", "ry", "rz", "sx", "sy", "sz"],
-            "params": fit.registration.to_f32_array(),
-            "convention": "row",
-            "frame": "applied to the template's own coordinates plus the network's displacements, into the cameras' frame (then y mirrored for --right)",
-        },
+        "registration": find::fit::folder::registration_report(
+            &fit.registration,
+            "applied to the template's own coordinates plus the network's displacements, into the cameras' frame (then y mirrored for --right)",
+        ),
         "seconds": seconds,
     });
-    common::stage_text(&mut outputs, &path("report.json"), &(serde_json::to_string_pretty(&report)? + "\n"))?;
+    out.report(&report)?;
     let mut csv = String::from("step,stage,silhouette,rgb,parts,perceptual,prior,total,soft_iou\n");
     for r in &fit.log {
         let t = r.terms;
@@ -918,11 +879,8 @@ fn write_image_outputs(
             r.step, r.stage, t.silhouette, t.rgb, t.parts, t.perceptual, t.prior, t.total, t.soft_iou
         );
     }
-    common::stage_text(&mut outputs, &path("log.csv"), &csv)?;
-    // The mesh last: renamed into place last, so a make rule on fit.ply never sees a
-    // folder missing the rest.
-    stage_fit(&mut outputs, &path("fit.ply"), &fit.mesh, a.sidecars)?;
-    Ok(outputs.commit()?)
+    out.text("log.csv", &csv)?;
+    Ok(out.finish(&fit.mesh)?)
 }
 
 fn cmd_scan(a: ScanArgs) -> Result<ExitCode> {
@@ -951,7 +909,7 @@ fn cmd_scan(a: ScanArgs) -> Result<ExitCode> {
         .add("--template", &a.template, Role::Input)
         .add("--scan", &a.scan, Role::Input)
         .opt("--cap-mask", a.cap_mask.as_ref(), Role::Input);
-    fit_files(paths, &a.output, SCAN_FILES, a.sidecars).check()?;
+    fit_files(paths, &a.output, find::fit::folder::SCAN_FILES, a.sidecars).check()?;
     if !a.force && a.output.join("fit.ply").exists() {
         anyhow::bail!(
             "{}: the folder holds a fit already; fix: choose another -o or add --force",
@@ -1018,7 +976,10 @@ fn cmd_scan(a: ScanArgs) -> Result<ExitCode> {
     bar.finish_and_clear();
     let seconds = started.elapsed().as_secs_f64();
     // Everything computed: stage every output and rename them into place together.
-    common::write_in_folder(&a.output, || write_outputs(&a, &fit, &options, seconds))?;
+    let sources = Sources { tool: TOOL, model: &a.model, template: &a.template, scan: &a.scan };
+    common::write_in_folder(&a.output, || {
+        Ok(find::fit::folder::write_scan_fit(&a.output, &fit, &options, &sources, seconds, a.sidecars)?)
+    })?;
     note(
         TOOL,
         a.quiet,
@@ -1078,45 +1039,11 @@ fn cmd_scan_pca(a: &ScanArgs) -> Result<ExitCode> {
     }
     fit.mesh.keypoints = template.keypoints.clone();
     let seconds = started.elapsed().as_secs_f64();
+    let sources = Sources { tool: TOOL, model: &a.model, template: &a.template, scan: &a.scan };
     common::write_in_folder(&a.output, || {
-        let mut outputs = common::Outputs::new();
-        let path = |n: &str| a.output.join(n);
-        stage_fit(&mut outputs, &path("fit.ply"), &fit.mesh, a.sidecars)?;
-        let code = |v: &[f32]| NpyArray::from_f32(v.to_vec(), &[v.len()]);
-        common::stage_npy(&mut outputs, &path("shape.npy"), &code(&fit.codes)?)?;
-        common::stage_npy(&mut outputs, &path("registration.npy"), &code(&fit.registration.to_f32_array())?)?;
-        let report = serde_json::json!({
-            "tool": TOOL,
-            "version": env!("CARGO_PKG_VERSION"),
-            "model": a.model.display().to_string(),
-            "model_kind": "pca",
-            "template": a.template.display().to_string(),
-            "scan": a.scan.display().to_string(),
-            "right": a.right,
-            "options": {
-                "iterations": options.iterations, "prior": options.prior, "register_steps": a.register_steps,
-                "register_init": !a.no_register_init, "samples": a.samples, "trim": a.trim, "seed": a.seed,
-            },
-            "mean_surface_distance_mm": {"registered": fit.registered * 1e3, "fitted": fit.fitted * 1e3},
-            "registration": {
-                "order": ["tx", "ty", "tz", "rx", "ry", "rz", "sx", "sy", "sz"],
-                "params": fit.registration.to_f32_array(),
-                "convention": "row",
-                "frame": "applied to the PCA shape in the model's (template's) frame; the result is in the scan's frame (y mirrored back for --right)",
-            },
-            "seconds": seconds,
-        });
-        common::stage_text(
-            &mut outputs,
-            &path("report.json"),
-            &(serde_json::to_string_pretty(&report)? + "\n"),
-        )?;
-        let mut log = String::from("iteration,mean_surface_distance_mm\n");
-        for (k, d) in fit.log.iter().enumerate() {
-            log += &format!("{},{}\n", k + 1, d * 1e3);
-        }
-        common::stage_text(&mut outputs, &path("log.csv"), &log)?;
-        Ok(outputs.commit()?)
+        Ok(find::fit::folder::write_pca_fit(
+            &a.output, &fit, &options, &sources, a.right, seconds, a.sidecars,
+        )?)
     })?;
     note(
         TOOL,
@@ -1131,94 +1058,6 @@ fn cmd_scan_pca(a: &ScanArgs) -> Result<ExitCode> {
         ),
     );
     Ok(ExitCode::SUCCESS)
-}
-
-/// Stages the fitted mesh at `path`, with `--sidecars` its template's face masks and
-/// keypoints beside it (find::io::sidecar) first.
-fn stage_fit(
-    outputs: &mut common::Outputs,
-    path: &std::path::Path,
-    mesh: &find::Mesh,
-    sidecars: bool,
-) -> Result<()> {
-    if sidecars {
-        find::io::sidecar::stage_sidecars(outputs, path, mesh)?;
-    }
-    common::stage_mesh(outputs, path, None, mesh)
-}
-
-fn write_outputs(
-    a: &ScanArgs,
-    fit: &find::fit::ScanFit,
-    options: &ScanFitOptions,
-    seconds: f64,
-) -> Result<()> {
-    let mut outputs = common::Outputs::new();
-    let path = |n: &str| a.output.join(n);
-    stage_fit(&mut outputs, &path("fit-canonical.ply"), &fit.canonical, a.sidecars)?;
-    // Always written (the same mesh without a detail stage): no stale one is left by --force.
-    stage_fit(
-        &mut outputs,
-        &path("model-canonical.ply"),
-        fit.model.as_ref().unwrap_or(&fit.canonical),
-        a.sidecars,
-    )?;
-    let m = fit.frame.matrix();
-    let rows: Vec<f64> = (0..4).flat_map(|r| (0..4).map(move |c| m.col(c)[r])).collect();
-    common::stage_npy(
-        &mut outputs,
-        &path("frame.npy"),
-        &NpyArray { shape: vec![4, 4], data: find::io::NpyData::F64(rows) },
-    )?;
-    let code = |v: &[f32]| NpyArray::from_f32(v.to_vec(), &[v.len()]);
-    common::stage_npy(&mut outputs, &path("shape.npy"), &code(&fit.codes.shape)?)?;
-    common::stage_npy(&mut outputs, &path("pose.npy"), &code(&fit.codes.pose)?)?;
-    common::stage_npy(&mut outputs, &path("texture.npy"), &code(&fit.codes.texture)?)?;
-    common::stage_npy(&mut outputs, &path("registration.npy"), &code(&fit.registration.to_f32_array())?)?;
-    let first = fit.log.first().map(|r| r.chamfer);
-    let last = fit.log.last().map(|r| r.chamfer);
-    let report = serde_json::json!({
-        "tool": TOOL,
-        "version": env!("CARGO_PKG_VERSION"),
-        "model": a.model.display().to_string(),
-        "template": a.template.display().to_string(),
-        "scan": a.scan.display().to_string(),
-        "right": fit.right,
-        "notes": fit.notes,
-        "options": {
-            "steps": options.steps, "lr": options.lr, "samples": options.samples,
-            "locate": options.locate, "partial": options.partial,
-            "register_steps": options.register_steps, "register_init": options.register_init,
-            "weight_smooth": options.smooth, "trim": options.trim, "weight_prior": options.weight_prior,
-            "fit_faces": options.fit_faces, "refine": options.refine, "seed": options.seed,
-        },
-        "fitted_faces": fit.fitted_faces,
-        "mean_surface_distance_mm": {
-            "registered": fit.registered * 1e3,
-            "fitted": fit.fitted * 1e3,
-            "refined": fit.refined.map(|r| r * 1e3),
-        },
-        "chamfer_squared_mm2": {"first_step": first.map(|c| c * 1e6), "last_step": last.map(|c| c * 1e6)},
-        "code_prior": {
-            "first_step": fit.log.first().map(|r| r.prior),
-            "last_step": fit.log.last().map(|r| r.prior),
-        },
-        "registration": {
-            "order": ["tx", "ty", "tz", "rx", "ry", "rz", "sx", "sy", "sz"],
-            "params": fit.registration.to_f32_array(),
-            "convention": "row",
-            "frame": "applied to the template in the model's input frame, then the centre added (and y mirrored back for a right foot): the model's foot in the levelled frame; `level` (3×3, row-major) takes the canonical frame (fit-canonical.ply's) there, and frame.npy takes the scan to the canonical frame",
-            "centre": fit.centre.to_array(),
-            "level": (0..3).flat_map(|r| (0..3).map(move |c| fit.level.rotation.col(c)[r])).collect::<Vec<f64>>(),
-        },
-        "seconds": seconds,
-    });
-    common::stage_text(&mut outputs, &path("report.json"), &(serde_json::to_string_pretty(&report)? + "\n"))?;
-    common::stage_text(&mut outputs, &path("log.csv"), &find::train::trainer::log_csv(&fit.log))?;
-    // The mesh last: renamed into place last, so a make rule on fit.ply never sees a
-    // folder half written.
-    stage_fit(&mut outputs, &path("fit.ply"), &fit.mesh, a.sidecars)?;
-    Ok(outputs.commit()?)
 }
 
 /// `find-fit colmap`: a COLMAP model → an image-fit target folder.

@@ -11,8 +11,7 @@ mod common;
 use anyhow::{Context, Result};
 use clap::{Args as ClapArgs, Parser, Subcommand, ValueEnum};
 use common::{note, usage};
-use find::io::npy::read_npy;
-use find::model::{Encoding, ModelConfig};
+use find::model::{CodeChoice, Encoding, ModelConfig};
 use find::train::{
     self, CodeInit, CodeSet, Data, Event, Outcome, Placement, Plan, Selection, StageSettings, Supervision,
     TrainConfig, TrainedModel, Trainer,
@@ -837,24 +836,6 @@ fn cmd_fit(a: FitArgs) -> Result<ExitCode> {
     drive(trainer, out, &plan, d.quiet)
 }
 
-/// Reads a code file: float32 (or any float) NPY of length `len` or N×`len`.
-fn read_codes(path: &Path, len: usize, what: &str) -> Result<Vec<Vec<f32>>> {
-    let a = read_npy(path)?;
-    let values = a.to_f32_vec().map_err(|e| e.with_path(path))?;
-    let rows = match a.shape.as_slice() {
-        [l] if *l == len => 1,
-        [n, l] if *l == len && *n > 0 => *n,
-        s => anyhow::bail!(
-            "{}: the {what} codes have shape {s:?}; this model needs [{len}] or [N, {len}]",
-            path.display()
-        ),
-    };
-    if values.iter().any(|v| !v.is_finite()) {
-        anyhow::bail!("{}: the {what} codes hold a value that is not finite", path.display());
-    }
-    Ok(values.chunks(len).take(rows).map(<[f32]>::to_vec).collect())
-}
-
 /// Parses σ offsets "2,0,-1".
 fn parse_sigmas(s: &str, flag: &str) -> Result<Vec<f32>> {
     match s.split(',').map(|x| x.trim().parse::<f32>()).collect::<Result<Vec<_>, _>>() {
@@ -863,54 +844,17 @@ fn parse_sigmas(s: &str, flag: &str) -> Result<Vec<f32>> {
     }
 }
 
-/// The codes of one kind, from the first of: NPY files, σ offsets, pose examples, the mean.
-fn codes_of_kind(
-    model: &TrainedModel,
-    npy: &Option<PathBuf>,
+/// One kind's choice of codes from its flags (σ lists parsed here: a malformed one is a
+/// usage error).
+fn choice<'a>(
+    npy: &'a Option<PathBuf>,
     sigmas: &[String],
     examples: &[usize],
     kind: &str,
-) -> Result<Vec<Vec<f32>>> {
-    let cfg = &model.config;
-    let len = match kind {
-        "shape" => cfg.shape_code,
-        "pose" => cfg.pose_code,
-        _ => cfg.texture_code,
-    };
-    if len == 0 {
-        if npy.is_some() || !sigmas.is_empty() || !examples.is_empty() {
-            return usage("this model is T-pose only: it takes no pose code");
-        }
-        return Ok(vec![Vec::new()]);
-    }
-    if let Some(p) = npy {
-        return read_codes(p, len, kind);
-    }
-    if sigmas.is_empty() && examples.is_empty() {
-        let m = model.mean_codes()?;
-        return Ok(vec![match kind {
-            "shape" => m.shape,
-            "pose" => m.pose,
-            _ => m.texture,
-        }]);
-    }
-    let l = model.latents()?;
-    let dist = match kind {
-        "shape" => Some(&l.shape),
-        "pose" => l.pose.as_ref(),
-        _ => Some(&l.tex),
-    }
-    .expect("a model with a pose code has pose statistics");
+) -> Result<CodeChoice<'a>> {
     let flag = format!("--{kind}-sigma");
-    let mut out: Vec<Vec<f32>> = Vec::new();
-    for s in sigmas {
-        let v = parse_sigmas(s, &flag)?;
-        out.push(dist.at_sigma(&v).map_err(|e| anyhow::anyhow!("{flag} {s}: {}", e.message()))?);
-    }
-    for &k in examples {
-        out.push(l.pose_example(k).map_err(|e| anyhow::anyhow!("--pose-example {k}: {}", e.message()))?);
-    }
-    Ok(out)
+    let sigmas = sigmas.iter().map(|s| parse_sigmas(s, &flag)).collect::<Result<Vec<_>>>()?;
+    Ok(CodeChoice { file: npy.as_deref(), sigmas, examples: examples.to_vec() })
 }
 
 /// A contact-sheet label: the file name of the sampled mesh (`s-003`; `stdout` for `-`).
@@ -963,20 +907,10 @@ fn cmd_sample(a: SampleArgs) -> Result<ExitCode> {
         let (codes, placement) = model.scan_codes(id)?;
         sets.push((codes, if a.registered { placement } else { Placement::Template }));
     } else {
-        let s = codes_of_kind(&model, &a.shape, &a.shape_sigma, &[], "shape")?;
-        let p = codes_of_kind(&model, &a.pose, &a.pose_sigma, &a.pose_example, "pose")?;
-        let t = codes_of_kind(&model, &a.texture, &a.texture_sigma, &[], "texture")?;
-        let n = s.len().max(p.len()).max(t.len());
-        for (name, l) in [("shape", s.len()), ("pose", p.len()), ("texture", t.len())] {
-            if l != 1 && l != n {
-                return usage(format!(
-                    "the codes given hold different numbers of codes ({name}: {l}, others: {n})"
-                ));
-            }
-        }
-        let pick = |v: &Vec<Vec<f32>>, i: usize| v[if v.len() == 1 { 0 } else { i }].clone();
-        for i in 0..n {
-            let codes = CodeSet { shape: pick(&s, i), pose: pick(&p, i), texture: pick(&t, i) };
+        let shape = choice(&a.shape, &a.shape_sigma, &[], "shape")?;
+        let pose = choice(&a.pose, &a.pose_sigma, &a.pose_example, "pose")?;
+        let texture = choice(&a.texture, &a.texture_sigma, &[], "texture")?;
+        for codes in model.code_sets(&shape, &pose, &texture)? {
             sets.push((codes, Placement::Template));
         }
     }
@@ -1121,7 +1055,7 @@ fn cmd_sample_pca(a: SampleArgs) -> Result<ExitCode> {
         };
         vec![z[i].clone()]
     } else if let Some(p) = &a.shape {
-        read_codes(p, b, "shape")?
+        find::model::choice::read_code_rows(p, b, "shape")?
     } else if !a.shape_sigma.is_empty() {
         let mut out = Vec::new();
         for s in &a.shape_sigma {

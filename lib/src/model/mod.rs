@@ -16,6 +16,8 @@
 //!
 //! The trained model, the layer fitting, parts, training and the package share:
 //!
+//! - [`choice`]: the kind of a code ([`CodeKind`]) and which codes to evaluate the model
+//!   at ([`CodeChoice`]: a file, σ offsets, pose examples, the mean);
 //! - [`codes`]: which foot a scan is ([`Footedness`]), how its codes are tied
 //!   ([`Supervision`]), the code tables and their index ([`Codes`]);
 //! - [`folder`]: the model folder (config, weights, frame, codes, log) as
@@ -26,6 +28,7 @@
 //!   frame or onto a training scan: where the network's input frame is applied.
 
 pub mod chain;
+pub mod choice;
 pub mod codes;
 pub mod config;
 pub mod folder;
@@ -36,6 +39,7 @@ pub mod onnx;
 pub mod ops;
 pub mod sample;
 
+pub use choice::{CodeChoice, CodeKind};
 pub use config::{Activation, Encoding, ModelConfig};
 pub use folder::{
     Codes, CodesFile, Footedness, NetworkInput, ScanCodes, Supervision, TemplateFrame, TrainedModel,

@@ -1,0 +1,273 @@
+//! A fit's output folder: the one place that names a fit's files, says what its report
+//! holds, and writes them (`find-fit scan` with a FIND or a PCA model, `find-fit images`).
+//! Every file is staged in one [`Outputs`] and renamed into place together, the fitted
+//! mesh `fit.ply` last, so a make rule on `fit.ply` never sees a folder half written.
+//!
+//! | file | written by | what |
+//! |---|---|---|
+//! | `fit.ply` | every fit | the model's mesh at the fitted codes, in the target's frame |
+//! | `fit-canonical.ply` | scan | the fit in the scan's canonical frame, after the detail stage |
+//! | `model-canonical.ply` | scan | the model's own foot in that frame (no detail stage) |
+//! | `frame.npy` | scan | 4×4, scan → canonical frame |
+//! | `shape.npy`, `pose.npy`, `texture.npy` | FIND | the codes (PCA: `shape.npy`, its coefficients) |
+//! | `registration.npy` | every fit | the 9 registration parameters (`tx ty tz rx ry rz sx sy sz`) |
+//! | `report.json` | every fit | inputs, options, distances or IoUs, the registration explained |
+//! | `log.csv` | every fit | one row per step (per alternation for PCA) |
+//! | `overlay.png`, `parts.png` | images | the fit over the masks; the parts over the views |
+//!
+//! With `sidecars`, each mesh gets its template's face masks and keypoints beside it
+//! ([`crate::io::sidecar`]).
+
+use std::path::{Path, PathBuf};
+
+use serde_json::{json, Value};
+
+use crate::error::Result;
+use crate::io::{NpyArray, NpyData, Outputs};
+use crate::mesh::Mesh;
+use crate::model::CodeSet;
+use crate::register::Params;
+
+use super::{ScanFit, ScanFitOptions};
+
+/// The files a fit of images writes into its folder.
+pub const IMAGE_FILES: &[&str] = &[
+    "fit.ply",
+    "shape.npy",
+    "pose.npy",
+    "texture.npy",
+    "registration.npy",
+    "overlay.png",
+    "parts.png",
+    "report.json",
+    "log.csv",
+];
+
+/// The files a fit of a scan writes into its folder (a PCA fit: some of them).
+pub const SCAN_FILES: &[&str] = &[
+    "fit.ply",
+    "fit-canonical.ply",
+    "model-canonical.ply",
+    "frame.npy",
+    "shape.npy",
+    "pose.npy",
+    "texture.npy",
+    "registration.npy",
+    "report.json",
+    "log.csv",
+];
+
+/// What a fit was made from, as its report names it.
+#[derive(Debug, Clone, Copy)]
+pub struct Sources<'a> {
+    /// The tool that ran the fit (`find-fit`).
+    pub tool: &'a str,
+    /// The model folder.
+    pub model: &'a Path,
+    /// The template.
+    pub template: &'a Path,
+    /// The scan fitted.
+    pub scan: &'a Path,
+}
+
+/// A fit's output folder being written (see the module docs).
+pub struct FitFolder {
+    dir: PathBuf,
+    sidecars: bool,
+    outputs: Outputs,
+}
+
+impl FitFolder {
+    /// Starts writing the folder `dir` (which must exist); `sidecars`: each mesh with its
+    /// template's face masks and keypoints beside it.
+    pub fn new(dir: &Path, sidecars: bool) -> FitFolder {
+        FitFolder { dir: dir.to_path_buf(), sidecars, outputs: Outputs::new() }
+    }
+
+    /// Where file `name` of the folder goes.
+    pub fn path(&self, name: &str) -> PathBuf {
+        self.dir.join(name)
+    }
+
+    /// The staged outputs, for a file this module has no writer for.
+    pub fn outputs(&mut self) -> &mut Outputs {
+        &mut self.outputs
+    }
+
+    /// Stages a mesh as PLY (with its sidecars when asked).
+    pub fn mesh(&mut self, name: &str, mesh: &Mesh) -> Result<()> {
+        let path = self.path(name);
+        if self.sidecars {
+            crate::io::sidecar::stage_sidecars(&mut self.outputs, &path, mesh)?;
+        }
+        crate::io::stage_mesh(&mut self.outputs, &path, crate::io::MeshFormat::Ply, mesh)
+    }
+
+    /// Stages a float32 vector as a 1-D NPY.
+    pub fn vector(&mut self, name: &str, values: &[f32]) -> Result<()> {
+        self.npy(name, &NpyArray::from_f32(values.to_vec(), &[values.len()])?)
+    }
+
+    /// Stages an NPY array.
+    pub fn npy(&mut self, name: &str, array: &NpyArray) -> Result<()> {
+        let path = self.path(name);
+        self.outputs.stage(&path, |tmp| crate::io::npy::write_npy(tmp, array))
+    }
+
+    /// Stages the codes: `shape.npy`, `pose.npy`, `texture.npy`.
+    pub fn codes(&mut self, codes: &CodeSet) -> Result<()> {
+        self.vector("shape.npy", &codes.shape)?;
+        self.vector("pose.npy", &codes.pose)?;
+        self.vector("texture.npy", &codes.texture)
+    }
+
+    /// Stages `registration.npy`.
+    pub fn registration(&mut self, params: &Params) -> Result<()> {
+        self.vector("registration.npy", &params.to_f32_array())
+    }
+
+    /// Stages a text file.
+    pub fn text(&mut self, name: &str, text: &str) -> Result<()> {
+        let path = self.path(name);
+        self.outputs
+            .stage(&path, |tmp| std::fs::write(tmp, text).map_err(|e| crate::Error::io(e).with_path(&path)))
+    }
+
+    /// Stages `report.json` (pretty, one trailing newline).
+    pub fn report(&mut self, report: &Value) -> Result<()> {
+        let text = serde_json::to_string_pretty(report).expect("a JSON value serialises") + "\n";
+        self.text("report.json", &text)
+    }
+
+    /// Stages an 8-bit RGB PNG.
+    pub fn png(&mut self, name: &str, (width, height, pixels): (usize, usize, Vec<u8>)) -> Result<()> {
+        let path = self.path(name);
+        self.outputs.stage(&path, |tmp| crate::render::png::write_png8(tmp, width, height, 3, &pixels))
+    }
+
+    /// Stages the fitted mesh `fit.ply` last and renames every file into place.
+    pub fn finish(mut self, fit: &Mesh) -> Result<()> {
+        self.mesh("fit.ply", fit)?;
+        self.outputs.commit()
+    }
+}
+
+/// The `registration` entry of a report: the parameters, their order and convention, and
+/// `frame`, what they map from and to.
+pub fn registration_report(params: &Params, frame: &str) -> Value {
+    json!({
+        "order": ["tx", "ty", "tz", "rx", "ry", "rz", "sx", "sy", "sz"],
+        "params": params.to_f32_array(),
+        "convention": "row",
+        "frame": frame,
+    })
+}
+
+/// Writes a FIND scan fit into `dir`: both canonical meshes, `frame.npy`, the codes, the
+/// registration, `report.json`, `log.csv` and `fit.ply`.
+pub fn write_scan_fit(
+    dir: &Path,
+    fit: &ScanFit,
+    options: &ScanFitOptions,
+    sources: &Sources,
+    seconds: f64,
+    sidecars: bool,
+) -> Result<()> {
+    let mut out = FitFolder::new(dir, sidecars);
+    out.mesh("fit-canonical.ply", &fit.canonical)?;
+    // Always written (the same mesh without a detail stage): no stale one is left by --force.
+    out.mesh("model-canonical.ply", fit.model.as_ref().unwrap_or(&fit.canonical))?;
+    let m = fit.frame.matrix();
+    let rows: Vec<f64> = (0..4).flat_map(|r| (0..4).map(move |c| m.col(c)[r])).collect();
+    out.npy("frame.npy", &NpyArray { shape: vec![4, 4], data: NpyData::F64(rows) })?;
+    out.codes(&fit.codes)?;
+    out.registration(&fit.registration)?;
+    out.report(&scan_report(fit, options, sources, seconds))?;
+    out.text("log.csv", &crate::train::trainer::log_csv(&fit.log))?;
+    out.finish(&fit.mesh)
+}
+
+/// `report.json` of a FIND scan fit.
+pub fn scan_report(fit: &ScanFit, options: &ScanFitOptions, sources: &Sources, seconds: f64) -> Value {
+    let first = fit.log.first().map(|r| r.chamfer);
+    let last = fit.log.last().map(|r| r.chamfer);
+    let mut registration = registration_report(
+        &fit.registration,
+        "applied to the template in the model's input frame, then the centre added (and y mirrored back for a right foot): the model's foot in the levelled frame; `level` (3×3, row-major) takes the canonical frame (fit-canonical.ply's) there, and frame.npy takes the scan to the canonical frame",
+    );
+    registration["centre"] = json!(fit.centre.to_array());
+    registration["level"] =
+        json!((0..3).flat_map(|r| (0..3).map(move |c| fit.level.rotation.col(c)[r])).collect::<Vec<f64>>());
+    json!({
+        "tool": sources.tool,
+        "version": env!("CARGO_PKG_VERSION"),
+        "model": sources.model.display().to_string(),
+        "template": sources.template.display().to_string(),
+        "scan": sources.scan.display().to_string(),
+        "right": fit.right,
+        "notes": fit.notes,
+        "options": {
+            "steps": options.steps, "lr": options.lr, "samples": options.samples,
+            "locate": options.locate, "partial": options.partial,
+            "register_steps": options.register_steps, "register_init": options.register_init,
+            "weight_smooth": options.smooth, "trim": options.trim, "weight_prior": options.weight_prior,
+            "fit_faces": options.fit_faces, "refine": options.refine, "seed": options.seed,
+        },
+        "fitted_faces": fit.fitted_faces,
+        "mean_surface_distance_mm": {
+            "registered": fit.registered * 1e3,
+            "fitted": fit.fitted * 1e3,
+            "refined": fit.refined.map(|r| r * 1e3),
+        },
+        "chamfer_squared_mm2": {"first_step": first.map(|c| c * 1e6), "last_step": last.map(|c| c * 1e6)},
+        "code_prior": {
+            "first_step": fit.log.first().map(|r| r.prior),
+            "last_step": fit.log.last().map(|r| r.prior),
+        },
+        "registration": registration,
+        "seconds": seconds,
+    })
+}
+
+/// Writes a PCA scan fit into `dir`: `shape.npy` (the coefficients), the registration,
+/// `report.json`, `log.csv` (the distance after each alternation) and `fit.ply`.
+pub fn write_pca_fit(
+    dir: &Path,
+    fit: &crate::pca::fit::PcaFit,
+    options: &crate::pca::fit::PcaFitOptions,
+    sources: &Sources,
+    right: bool,
+    seconds: f64,
+    sidecars: bool,
+) -> Result<()> {
+    let mut out = FitFolder::new(dir, sidecars);
+    let r = &options.register;
+    let report = json!({
+        "tool": sources.tool,
+        "version": env!("CARGO_PKG_VERSION"),
+        "model": sources.model.display().to_string(),
+        "model_kind": "pca",
+        "template": sources.template.display().to_string(),
+        "scan": sources.scan.display().to_string(),
+        "right": right,
+        "options": {
+            "iterations": options.iterations, "prior": options.prior, "register_steps": r.steps,
+            "register_init": r.init, "samples": r.samples, "trim": options.trim, "seed": options.seed,
+        },
+        "mean_surface_distance_mm": {"registered": fit.registered * 1e3, "fitted": fit.fitted * 1e3},
+        "registration": registration_report(
+            &fit.registration,
+            "applied to the PCA shape in the model's (template's) frame; the result is in the scan's frame (y mirrored back for --right)",
+        ),
+        "seconds": seconds,
+    });
+    out.vector("shape.npy", &fit.codes)?;
+    out.registration(&fit.registration)?;
+    out.report(&report)?;
+    let mut log = String::from("iteration,mean_surface_distance_mm\n");
+    for (k, d) in fit.log.iter().enumerate() {
+        log += &format!("{},{}\n", k + 1, d * 1e3);
+    }
+    out.text("log.csv", &log)?;
+    out.finish(&fit.mesh)
+}
