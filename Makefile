@@ -46,7 +46,7 @@ BIN     ?= $(RELEASE)
 TOOLS   := $(if $(filter $(RELEASE),$(BIN)),build,)
 DEMO    ?= out/demo
 
-.PHONY: all build install test venv python bench-python corpus lint doc demo bench bench-slice bench-render bench-synth data data-preview resample register slice clean bench-venv train-demo bench-model fit measure-study bench-measure bench-train-scale paper fit-scans real-scans-study measure-noise bench-fit-scan
+.PHONY: all build install test venv python bench-python corpus lint doc demo bench bench-slice bench-render bench-synth data data-preview resample register slice clean bench-venv train-demo bench-model fit measure-study bench-measure bench-train-scale paper fit-scans real-scans-study measure-noise bench-fit-scan install-size
 .DELETE_ON_ERROR:
 
 all: build
@@ -79,7 +79,13 @@ $(CORPUS)/manifest.json: scripts/reader_corpus.py $(VENV)/.stamp
 PREFIX ?= /usr/local
 install: build
 	install -d $(DESTDIR)$(PREFIX)/bin
-	for t in $(RELEASE)/find-*; do case $$t in *.d) ;; *) install -m 755 $$t $(DESTDIR)$(PREFIX)/bin/ ;; esac; done
+	for t in $(RELEASE)/find-*; do case $$t in *.d) ;; *) install -s -m 755 $$t $(DESTDIR)$(PREFIX)/bin/ ;; esac; done
+
+# What make install puts on disk (into a temporary PREFIX), beside the release build's size.
+install-size: build
+	@tmp=$$(mktemp -d) && $(MAKE) -s install PREFIX=$$tmp >/dev/null && \
+	  echo "installed: $$(ls $$tmp/bin | wc -l) tools, $$(du -sh $$tmp/bin | cut -f1)" && \
+	  echo "release build: $$(du -shc $$(ls $(RELEASE)/find-* | grep -v '\.d$$') | tail -1 | cut -f1)" && rm -rf $$tmp
 
 # The Python package findfoot (python/, docs/python.md) installed into the test venv, in the
 # debug profile so that it reuses the test build's compiled dependencies (a user's

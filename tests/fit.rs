@@ -263,9 +263,16 @@ fn image_fit_recovers_a_representable_foot_from_five_and_two_silhouettes() {
         }
         let log = std::fs::read_to_string(out.join("log.csv")).unwrap();
         assert_eq!(log.lines().count(), 401, "a header and one row a step (100 + 300)");
-        let overlay = image::open(out.join("overlay.png")).unwrap();
-        let cols = (views as f64).sqrt().ceil() as u32;
-        assert_eq!((overlay.width(), overlay.height()), (128 * cols, 128 * (views as u32).div_ceil(cols)));
+        // One row per view of three tiles (target, fit, difference), the 128² masks enlarged
+        // twice, 8-pixel gaps; every view's misses (red) and spills (blue) drawn as 2×2
+        // blocks, as many as the report's IoU leaves (plus the legend's swatches).
+        let overlay = image::open(out.join("overlay.png")).unwrap().into_rgb8();
+        assert_eq!(overlay.width(), 3 * 256 + 4 * 8);
+        assert!(overlay.height() as usize > views * 256, "{views} rows of 256-pixel tiles");
+        let (missed, spilled) = (find::fit::images::overlay::MISSED, find::fit::images::overlay::SPILLED);
+        let coloured = overlay.pixels().filter(|p| p.0 == missed || p.0 == spilled).count();
+        let swatches = 2 * 12 * 12;
+        assert!(coloured > swatches && (coloured - swatches) % 4 == 0, "{coloured} red and blue pixels");
         assert!(find::io::read_mesh(&out.join("fit.ply")).unwrap().colors.is_some());
     }
 }

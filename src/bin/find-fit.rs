@@ -820,15 +820,8 @@ fn write_image_outputs(
     let mut out = FitFolder::new(&job.output, a.sidecars);
     out.codes(&fit.codes)?;
     out.registration(&fit.registration)?;
-    let views: Vec<(usize, usize, Vec<u8>)> = target
-        .masks
-        .iter()
-        .zip(&fit.silhouettes)
-        .map(|(m, s)| (m.width, m.height, find::fit::images::overlay(m, s)))
-        .collect();
-    let labels: Vec<String> =
-        fit.views.iter().enumerate().map(|(k, v)| format!("view {k} IoU {:.3}", v.iou)).collect();
-    out.png("overlay.png", find::render::png::labelled_sheet(&views, &labels))?;
+    let ious: Vec<f64> = fit.views.iter().map(|v| v.iou).collect();
+    out.png("overlay.png", find::fit::images::overlay_sheet(&target.masks, &fit.silhouettes, &ious))?;
     if let Some(tp) = &target.parts {
         let views =
             find::fit::images::part_overlay(&fit.mesh, &target.cameras, &tp.labels, &tp.vertex_logits)?;

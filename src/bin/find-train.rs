@@ -907,6 +907,10 @@ fn cmd_sample(a: SampleArgs) -> Result<ExitCode> {
         let (codes, placement) = model.scan_codes(id)?;
         sets.push((codes, if a.registered { placement } else { Placement::Template }));
     } else {
+        let posed = a.pose.is_some() || !a.pose_sigma.is_empty() || !a.pose_example.is_empty();
+        if model.config.pose_code == 0 && posed {
+            return usage("this model is T-pose only: it takes no pose code");
+        }
         let shape = choice(&a.shape, &a.shape_sigma, &[], "shape")?;
         let pose = choice(&a.pose, &a.pose_sigma, &a.pose_example, "pose")?;
         let texture = choice(&a.texture, &a.texture_sigma, &[], "texture")?;

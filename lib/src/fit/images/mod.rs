@@ -47,7 +47,7 @@ mod tests;
 pub use options::{
     FitEvent, ImageFit, ImageFitOptions, ImageLogRow, Start, StartScore, Terms, ViewScore, PROBE_STEPS,
 };
-pub use overlay::{overlay, part_overlay};
+pub use overlay::{overlay, overlay_sheet, part_overlay};
 pub use problem::{Evaluation, Perceptual, Problem};
 pub use run::{fit_images, score_meshes};
 pub use target::{ImageTarget, Mask, TargetParts};
