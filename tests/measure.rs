@@ -2,7 +2,7 @@
 //! find-synth records, girths against trimesh sections, files written by trimesh, a right
 //! foot, another resolution, the FIND template, and bad input.
 
-use crate::util::{self, bin, run, run_ok, stderr, tempdir};
+use crate::util::{self, bin, json, run, run_ok, stderr, tempdir};
 use find::Mesh;
 use glam::Vec3;
 use serde_json::Value;
@@ -320,8 +320,41 @@ fn landmarks_are_drawn_and_pictured() {
     let colors = drawn.colors.as_ref().expect("colours");
     assert!(colors.iter().any(|c| c.x > 0.8 && c.y < 0.2), "red markers");
     assert!(colors.iter().any(|c| c.z > 0.8 && c.x < 0.2), "blue loops");
-    let img = image::open(&png).unwrap();
-    assert_eq!((img.width(), img.height()), (3 * 512, 512));
+    // The length ruler: beside the foot (outside its most lateral point), on the floor, as
+    // long as the foot.
+    let report =
+        json(String::from_utf8_lossy(&run_ok(bin("find-measure").arg(obj).arg("--json")).stdout).trim());
+    let v = |k: &str| glam::DVec3::from_array(serde_json::from_value(report["frame"][k].clone()).unwrap());
+    let (origin, x, y) = (v("origin"), v("x"), v("y"));
+    let lateral = if report["side"] == "right" { -y } else { y };
+    let reach = foot.positions.iter().map(|p| (p.as_dvec3() - origin).dot(lateral)).fold(f64::MIN, f64::max);
+    let ruler: Vec<glam::DVec3> = drawn
+        .positions
+        .iter()
+        .zip(colors)
+        .filter(|(_, c)| c.x > 0.9 && c.y > 0.6 && c.z < 0.2)
+        .map(|(p, _)| p.as_dvec3() - origin)
+        .collect();
+    assert!(!ruler.is_empty(), "a yellow ruler");
+    assert!(ruler.iter().all(|p| p.dot(lateral) > reach + 0.01), "the ruler lies outside the foot");
+    let along = ruler.iter().map(|p| p.dot(x)).fold(f64::MIN, f64::max)
+        - ruler.iter().map(|p| p.dot(x)).fold(f64::MAX, f64::min);
+    let length = report["foot_length_mm"].as_f64().unwrap();
+    assert!(
+        (along * 1e3 - length).abs() < 2.5,
+        "a ruler {:.1} mm long for a foot of {length:.1} mm",
+        along * 1e3
+    );
+    // The picture: three 512-pixel views under a title, a legend and the numbers, each
+    // view captioned (black text on the white band above and below the views).
+    let img = image::open(&png).unwrap().into_rgb8();
+    assert_eq!(img.width(), 3 * 512);
+    assert!(img.height() > 512 + 60, "{}", img.height());
+    let dark_rows = |y0: u32, y1: u32| {
+        (y0..y1).filter(|&y| (0..img.width()).any(|x| img.get_pixel(x, y).0 == [0, 0, 0])).count()
+    };
+    assert!(dark_rows(0, 40) > 10, "a title");
+    assert!(dark_rows(img.height() - 30, img.height()) > 5, "captions under the views");
 }
 
 /// A noisy scan is told (issue 43's item 12: σ 2–3 mm of noise added 20–36 mm to a ball

@@ -317,7 +317,8 @@ fn bad_latents_frames_and_codes_are_refused() {
 
     // A good import, then its frame removed, or replaced by what an older import wrote.
     let model = tmp.path().join("demo");
-    assert!(import(&demo.join("model.onnx"), &[], &model).status.success());
+    let o = import(&demo.join("model.onnx"), &[], &model);
+    assert!(o.status.success(), "{}", util::stderr(&o));
     let o = tmp.path().join("never.ply");
     let frame_path = model.join("template.json");
     let frame = std::fs::read_to_string(&frame_path).unwrap();

@@ -5,7 +5,7 @@
 use std::path::Path;
 use std::process::Command;
 
-use crate::util::{bin, demo_model, run, run_ok, tempdir, with_model};
+use crate::util::{bin, demo_model, run, run_ok, stderr, tempdir, with_model};
 
 /// `find-parts build` at tiny sizes (a few seconds in a debug build).
 /// `find-parts label --parts PARTS --image IMAGE --mask MASK -o OUT`.
@@ -69,7 +69,8 @@ fn parts_pipeline_label_and_fit() {
     assert!(z.chunks(21).all(|r| r[0] == 0.0), "the background logit is 0");
     // Reproducible by seed.
     let b = dir.path().join("b");
-    assert!(build(&model, &template, &b, &[]).status.success());
+    let o = build(&model, &template, &b, &[]);
+    assert!(o.status.success(), "{}", stderr(&o));
     assert_eq!(
         std::fs::read(a.join("vertex_logits.npy")).unwrap(),
         std::fs::read(b.join("vertex_logits.npy")).unwrap()
@@ -79,7 +80,8 @@ fn parts_pipeline_label_and_fit() {
         std::fs::read(b.join("network.safetensors")).unwrap()
     );
     let c = dir.path().join("c");
-    assert!(build(&model, &template, &c, &["--seed", "4"]).status.success());
+    let o = build(&model, &template, &c, &["--seed", "4"]);
+    assert!(o.status.success(), "{}", stderr(&o));
     assert_ne!(
         std::fs::read(a.join("vertex_logits.npy")).unwrap(),
         std::fs::read(c.join("vertex_logits.npy")).unwrap()
@@ -197,7 +199,8 @@ fn parts_bad_input_is_refused() {
     let dir = tempdir();
     let Some((model, template)) = demo_model(dir.path()) else { return };
     let parts = dir.path().join("parts");
-    assert!(build(&model, &template, &parts, &[]).status.success());
+    let o = build(&model, &template, &parts, &[]);
+    assert!(o.status.success(), "{}", stderr(&o));
     // Building into an existing folder without --force.
     let o = build(&model, &template, &parts, &[]);
     assert_eq!(o.status.code(), Some(1));

@@ -276,7 +276,7 @@ fn a_sliced_scan_is_fitted_without_squashing() {
     let Some((model, template)) = util::demo_model(dir.path()) else { return };
     let (raw, _) = synth_scan(dir.path(), "flat-cut", 10, &[]).remove(0);
     let sliced = dir.path().join("sliced.ply");
-    assert!(run(bin("find-slice").arg(&raw).arg("-o").arg(&sliced).arg("-q")).status.success());
+    run_ok(bin("find-slice").arg(&raw).arg("-o").arg(&sliced).arg("-q"));
     let scan_instep = measure_json(&sliced, &[])[0]["instep_height_mm"].as_f64().unwrap();
     let mut error = Vec::new();
     for (name, extra) in [("partial", &[][..]), ("whole", &["--whole"][..])] {

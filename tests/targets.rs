@@ -124,7 +124,7 @@ fn a_fifo_output_is_written_into_and_stays_a_fifo() {
     let input = d.join("foot.ply");
     foot(&input, 2000);
     let reference = d.join("reference.ply");
-    assert!(run(&mut resample(&input, &reference)).status.success());
+    run_ok(&mut resample(&input, &reference));
     let fifo = d.join("pipe.ply");
     mkfifo(&fifo);
     let reader = read_fifo(&fifo);
@@ -135,7 +135,7 @@ fn a_fifo_output_is_written_into_and_stays_a_fifo() {
     let link = d.join("link.ply");
     std::os::unix::fs::symlink(&fifo, &link).unwrap();
     let reader = read_fifo(&fifo);
-    assert!(run(&mut resample(&input, &link)).status.success());
+    run_ok(&mut resample(&input, &link));
     assert_eq!(reader.join().unwrap(), fs::read(&reference).unwrap());
     let params = d.join("params.npy");
     mkfifo(&params);
@@ -189,7 +189,7 @@ fn a_link_to_dev_null_stays_a_device_and_dev_full_fails_with_exit_1() {
     let stdout = d.join("stdout.ply");
     std::os::unix::fs::symlink("/proc/self/fd/1", &stdout).unwrap();
     let reference = d.join("reference.ply");
-    assert!(run(&mut resample(&input, &reference)).status.success());
+    run_ok(&mut resample(&input, &reference));
     let o = run_ok(&mut resample(&input, &stdout));
     assert_eq!(o.stdout, fs::read(&reference).unwrap(), "the mesh went to stdout");
     assert!(fs::symlink_metadata(&stdout).unwrap().file_type().is_symlink(), "the /proc link was replaced");
@@ -242,7 +242,7 @@ fn a_link_to_a_file_replaces_the_file_and_keeps_the_link() {
     let input = d.join("foot.ply");
     foot(&input, 2000);
     let reference = d.join("reference.ply");
-    assert!(run(&mut resample(&input, &reference)).status.success());
+    run_ok(&mut resample(&input, &reference));
     fs::create_dir(d.join("real")).unwrap();
     let file = d.join("real/mesh.ply");
     fs::write(&file, "old").unwrap();

@@ -570,7 +570,7 @@ fn resume_after_kill_equals_an_uninterrupted_run() {
         std::fs::remove_dir_all(&killed).unwrap();
         let mut args = train_args(&f, &killed);
         args.extend(["--debug-stop-after".to_string(), "12".to_string()]);
-        assert!(run(bin("find-train").args(args)).status.success());
+        run_ok(bin("find-train").args(args));
     }
     let last = find::train::checkpoints(&killed);
     assert!(!last.is_empty(), "no checkpoint to resume from");
@@ -958,7 +958,7 @@ fn bad_input_is_refused_clearly() {
 fn stage_by_stage_equals_all_at_once_and_tpose_only_has_no_pose_code() {
     let f = fixture();
     let full = f._tmp.path().join("full");
-    assert!(run(bin("find-train").args(train_args(&f, &full))).status.success());
+    run_ok(bin("find-train").args(train_args(&f, &full)));
     let staged = f._tmp.path().join("staged");
     for s in ["1", "2", "3"] {
         let mut a = train_args(&f, &staged);

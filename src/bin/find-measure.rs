@@ -328,11 +328,8 @@ fn run() -> Result<ExitCode> {
                 common::stage_mesh(&mut outputs, p, None, &drawing)?;
             }
             if let Some(p) = &args.picture {
-                let views = find::render::preview::views_around(&drawing, 512)?;
-                common::stage(&mut outputs, p, |tmp| {
-                    let (w, h, px) = &views;
-                    Ok(find::render::png::write_png8(tmp, *w, *h, 3, px)?)
-                })?;
+                let (w, h, px) = measure::picture(&mesh, report, &name, 512)?;
+                common::stage(&mut outputs, p, |tmp| Ok(find::render::png::write_png8(tmp, w, h, 3, &px)?))?;
             }
             outputs.commit().context("writing the drawing")?;
         }

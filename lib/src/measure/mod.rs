@@ -7,12 +7,14 @@
 //! lateral metatarsal heads, heel sides, instep and arch points, malleoli), and measures
 //! between them: lengths and breadths along and across the axis, heights above the sole
 //! plane, girths as a tape laid around a [section]. [`sizes`] turns length and breadth
-//! into shoe sizes. Every definition, with its standard, is in `docs/find-measure.md`.
+//! into shoe sizes. [`mod@picture`] draws where each number comes from (`--landmarks-ply`,
+//! `--picture`). Every definition, with its standard, is in `docs/find-measure.md`.
 //!
 //! Lengths are in metres inside and millimetres in the [`Measurements`] (named `_mm`).
 
 pub mod frame;
 pub mod noise;
+pub mod picture;
 pub mod scale;
 pub mod section;
 pub mod sizes;
@@ -25,6 +27,7 @@ use serde::Serialize;
 use crate::error::{Error, Result};
 use crate::mesh::Mesh;
 pub use frame::FootFrame;
+pub use picture::{landmarks_mesh, picture};
 pub use scale::scale_to_foot_length;
 pub use section::TapeLoop;
 pub use sizes::{Loading, ShoeSizes};
@@ -780,93 +783,6 @@ fn check_closed_ends(loops: &[Vec<u32>], local: &[DVec3], used: &[bool]) -> Resu
         }
     }
     Ok(open_sole)
-}
-
-/// The mesh with the landmarks and the tape loops drawn on it, for checking where each
-/// number comes from: the foot light grey, every landmark a red octahedron (3 mm), each
-/// girth a blue tube (1 mm) and the foot axis a yellow one. Input coordinates; no UVs,
-/// texture or attributes (the drawing adds faces).
-pub fn landmarks_mesh(mesh: &Mesh, report: &Report) -> Mesh {
-    let mut positions = mesh.positions.clone();
-    let mut faces = mesh.faces.clone();
-    let mut colors = vec![glam::Vec3::splat(0.8); positions.len()];
-    let red = glam::Vec3::new(0.9, 0.1, 0.1);
-    for p in report.landmarks.values() {
-        marker(&mut positions, &mut faces, &mut colors, DVec3::from_array(*p), 0.003, red);
-    }
-    let blue = glam::Vec3::new(0.1, 0.3, 0.95);
-    for g in report.girths.values() {
-        let n = g.polygon.len();
-        for i in 0..n {
-            let (a, b) = (DVec3::from_array(g.polygon[i]), DVec3::from_array(g.polygon[(i + 1) % n]));
-            tube(&mut positions, &mut faces, &mut colors, a, b, 0.0007, blue);
-        }
-    }
-    let o = DVec3::from_array(report.frame.origin);
-    let x = DVec3::from_array(report.frame.x);
-    let yellow = glam::Vec3::new(0.95, 0.85, 0.1);
-    tube(
-        &mut positions,
-        &mut faces,
-        &mut colors,
-        o,
-        o + x * report.measurements.foot_length_mm * 1e-3,
-        0.0007,
-        yellow,
-    );
-    let mut out = Mesh::new(positions, faces);
-    out.colors = Some(colors);
-    out
-}
-
-fn marker(
-    positions: &mut Vec<glam::Vec3>,
-    faces: &mut Vec<[u32; 3]>,
-    colors: &mut Vec<glam::Vec3>,
-    c: DVec3,
-    r: f64,
-    color: glam::Vec3,
-) {
-    let base = positions.len() as u32;
-    for d in [DVec3::X, DVec3::NEG_X, DVec3::Y, DVec3::NEG_Y, DVec3::Z, DVec3::NEG_Z] {
-        positions.push((c + d * r).as_vec3());
-        colors.push(color);
-    }
-    // Octahedron: corners +X 0, −X 1, +Y 2, −Y 3, +Z 4, −Z 5; faces counter-clockwise outside.
-    for [a, b, t] in [[0, 2, 4], [2, 1, 4], [1, 3, 4], [3, 0, 4], [2, 0, 5], [1, 2, 5], [3, 1, 5], [0, 3, 5]]
-    {
-        faces.push([base + a, base + b, base + t]);
-    }
-}
-
-fn tube(
-    positions: &mut Vec<glam::Vec3>,
-    faces: &mut Vec<[u32; 3]>,
-    colors: &mut Vec<glam::Vec3>,
-    a: DVec3,
-    b: DVec3,
-    r: f64,
-    color: glam::Vec3,
-) {
-    let d = b - a;
-    if d.length() < 1e-9 {
-        return;
-    }
-    let u = d.normalize().any_orthonormal_vector();
-    let v = d.normalize().cross(u);
-    let base = positions.len() as u32;
-    for end in [a, b] {
-        for k in 0..3 {
-            let t = std::f64::consts::TAU * k as f64 / 3.0;
-            positions.push((end + (u * t.cos() + v * t.sin()) * r).as_vec3());
-            colors.push(color);
-        }
-    }
-    for k in 0..3u32 {
-        let (i, j) = (k, (k + 1) % 3);
-        faces.push([base + i, base + j, base + 3 + j]);
-        faces.push([base + i, base + 3 + j, base + 3 + i]);
-    }
 }
 
 #[cfg(test)]
