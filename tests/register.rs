@@ -450,13 +450,19 @@ fn overlay_shows_the_scan_and_the_registered_template_together() {
     let overlay = |png: &Path, extra: &[&str]| {
         run_ok(register_one(&t, &s, &dir.path().join("reg.npy")).arg("--overlay").arg(png).args(extra));
         let img = image::open(png).unwrap().to_rgb8();
-        assert_eq!((img.width(), img.height()), (960, 320));
+        // Three 320-pixel views under a header (title, legend, the distance) on white paper
+        // and over their captions: the views start at the first row whose left edge is the
+        // views' black background.
+        let top = (0..img.height()).find(|&y| img.get_pixel(0, y).0 == [0, 0, 0]).expect("the views");
+        assert!(top > 40, "a header above the views ({top} rows)");
+        assert_eq!(img.width(), 960);
+        assert!(img.height() > top + 320, "captions under the views");
         // Per view, the share of the covered pixels that are the blend: grey has b ≈ r,
         // orange b ≈ 0.15 r, their mean b ≈ 0.53 r.
         (0..3)
             .map(|v| {
                 let (mut blend, mut covered) = (0usize, 0usize);
-                for y in 0..320 {
+                for y in top..top + 320 {
                     for x in 320 * v..320 * (v + 1) {
                         let [r, _, b] = img.get_pixel(x, y).0.map(f64::from);
                         if r < 20.0 {

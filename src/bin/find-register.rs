@@ -462,7 +462,8 @@ fn run_job(
         io.sidecars.stage_sidecars(&mut outputs, path, m)?;
     }
     if let (Some(path), Some(m)) = (&job.overlay, &moved) {
-        let (w, h, px) = find::render::preview::pair_views(&scan, m, 320)?;
+        let name = job.scan.display().to_string();
+        let (w, h, px) = register::overlay_picture(&scan, m, &r, &name)?;
         common::stage(&mut outputs, path, |tmp| Ok(find::render::png::write_png8(tmp, w, h, 3, &px)?))?;
     }
     outputs.commit()?;

@@ -63,7 +63,6 @@ pub const VIEWS: [&str; 3] = ["medial side", "lateral side", "from above"];
 /// side and the length), a legend of the colours and the key measurements, each view
 /// captioned. RGB, `(width, height, pixels)`.
 pub fn picture(mesh: &Mesh, report: &Report, title: &str, size: u32) -> Result<(usize, usize, Vec<u8>)> {
-    use crate::render::text::{draw_label, label_size};
     let f = &report.frame;
     let (o, x, z) = (DVec3::from_array(f.origin), DVec3::from_array(f.x), DVec3::from_array(f.z));
     // A proper rotation (never a mirror) into the foot's frame, +Y = Z × X.
@@ -83,47 +82,22 @@ pub fn picture(mesh: &Mesh, report: &Report, title: &str, size: u32) -> Result<(
         }
     }
     let (vw, vh, views) = crate::render::preview::views_around(&drawing, size)?;
-    let (ink, paper) = ([0u8, 0, 0], [255u8, 255, 255]);
-    let (big, small) = (2, 1);
-    let line = |scale: usize| label_size("x", scale).1;
-    let gap = 8;
-    let header = gap + line(big) + gap + line(small) + gap + line(small) + gap;
-    let (width, height) = (vw, header + vh + line(big) + gap);
-    let mut px = vec![255u8; width * height * 3];
     let m = &report.measurements;
-    let heading = format!("{title}: {} foot, {:.1} mm long", report.side, m.foot_length_mm);
-    draw_label(&mut px, width, height, gap, gap, &heading, big, ink, paper);
-    let mut xx = gap;
-    let y0 = gap + line(big) + gap;
     let to8 = |c: [f32; 3]| c.map(|v| (v * 255.0).round() as u8);
-    for (colour, text) in [
-        (LANDMARK, "landmarks"),
-        (TAPE, "girth tapes (ball, instep)"),
-        (RULER, "foot length: heel to longest toe"),
-    ] {
-        let s = line(small);
-        for yy in y0..y0 + s {
-            for x in xx..xx + s {
-                px[(yy * width + x) * 3..][..3].copy_from_slice(&to8(colour));
-            }
-        }
-        draw_label(&mut px, width, height, xx + s + 2, y0, text, small, ink, paper);
-        xx += s + 2 + label_size(text, small).0 + 2 * gap;
-    }
-    let numbers = format!(
-        "length {:.1}  ball breadth {:.1}  heel breadth {:.1}  ball girth {:.1}  instep girth {:.1}  instep height {:.1} mm",
-        m.foot_length_mm, m.ball_breadth_mm, m.heel_breadth_mm, m.ball_girth_mm, m.instep_girth_mm, m.instep_height_mm
-    );
-    draw_label(&mut px, width, height, gap, y0 + line(small) + gap, &numbers, small, ink, paper);
-    for yy in 0..vh {
-        let at = ((header + yy) * width) * 3;
-        px[at..at + width * 3].copy_from_slice(&views[yy * vw * 3..(yy + 1) * vw * 3]);
-    }
-    let cell = vw / VIEWS.len();
-    for (k, name) in VIEWS.iter().enumerate() {
-        draw_label(&mut px, width, height, k * cell + gap, header + vh, name, big, ink, paper);
-    }
-    Ok((width, height, px))
+    let header = crate::render::text::Header {
+        title: format!("{title}: {} foot, {:.1} mm long", report.side, m.foot_length_mm),
+        legend: vec![
+            (to8(LANDMARK), "landmarks"),
+            (to8(TAPE), "girth tapes (ball, instep)"),
+            (to8(RULER), "foot length: heel to longest toe"),
+        ],
+        notes: vec![format!(
+            "length {:.1}  ball breadth {:.1}  heel breadth {:.1}  ball girth {:.1}  instep girth {:.1}  instep height {:.1} mm",
+            m.foot_length_mm, m.ball_breadth_mm, m.heel_breadth_mm, m.ball_girth_mm, m.instep_girth_mm, m.instep_height_mm
+        )],
+        captions: VIEWS.to_vec(),
+    };
+    Ok(crate::render::text::with_header((vw, vh, &views), &header))
 }
 
 fn marker(

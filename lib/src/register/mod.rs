@@ -624,6 +624,40 @@ pub fn evaluate(
     Problem::new(template, scan, &opts).evaluate(params, samples.max(1), seed)
 }
 
+/// `find-register --overlay`: the scan (grey) and the registered template (orange) laid
+/// over each other from both sides and above ([`crate::render::preview::pair_views`],
+/// 320 px each), under a title naming the scan, a legend, and the registration's mean
+/// distance, squared chamfer and scales. RGB, `(width, height, pixels)`.
+pub fn overlay_picture(
+    scan: &Mesh,
+    registered: &Mesh,
+    registration: &Registration,
+    name: &str,
+) -> Result<(usize, usize, Vec<u8>)> {
+    let (w, h, px) = crate::render::preview::pair_views(scan, registered, 320)?;
+    let p = registration.params.to_f32_array();
+    let c = &registration.chamfer;
+    let header = crate::render::text::Header {
+        title: format!("{name}: the template registered to the scan"),
+        legend: vec![
+            ([204, 204, 204], "the scan"),
+            ([255, 140, 38], "the registered template"),
+            ([230, 172, 121], "both, blended (a band of one colour: that surface sticks out)"),
+        ],
+        notes: vec![format!(
+            "mean surface distance {:.2} mm (both ways), squared chamfer {:.2} mm^2, scale {:.3} {:.3} {:.3}, {} iterations",
+            c.mean_distance * 1e3,
+            c.squared * 1e6,
+            p[6],
+            p[7],
+            p[8],
+            registration.iterations
+        )],
+        captions: vec!["from -Y", "from +Y", "from above"],
+    };
+    Ok(crate::render::text::with_header((w, h, &px), &header))
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;

@@ -65,9 +65,96 @@ pub fn draw_label(
     }
 }
 
+/// What a picture says about itself ([`with_header`]): a title, a legend (a swatch of each
+/// colour and what it means), lines of notes (the key numbers), and a caption under each of
+/// the picture's equal-width columns (its views).
+#[derive(Debug, Clone, Default)]
+pub struct Header<'a> {
+    /// The title, in 16-pixel glyphs (8-pixel ones when it would not fit).
+    pub title: String,
+    /// Each colour shown and what it means, in one line.
+    pub legend: Vec<([u8; 3], &'a str)>,
+    /// Lines of notes under the legend, in 8-pixel glyphs.
+    pub notes: Vec<String>,
+    /// A caption under each column of the picture, in 16-pixel glyphs.
+    pub captions: Vec<&'a str>,
+}
+
+/// `picture` (RGB, `width` × `height`) on white paper, under `header`'s title, legend and
+/// notes and over its captions: the one layout of the pictures the tools write for a person
+/// to read (find-measure's, find-register's). RGB, `(width, height, pixels)`.
+pub fn with_header(picture: (usize, usize, &[u8]), header: &Header) -> (usize, usize, Vec<u8>) {
+    let (pw, ph, body) = picture;
+    let (ink, paper) = ([0u8, 0, 0], [255u8, 255, 255]);
+    let (big, small) = (2, 1);
+    let line = |scale: usize| label_size("x", scale).1;
+    let gap = 8;
+    let legend_h = if header.legend.is_empty() { 0 } else { line(small) + gap };
+    let top = gap + line(big) + gap + legend_h + header.notes.len() * (line(small) + 2);
+    let bottom = if header.captions.is_empty() { 0 } else { line(big) + gap };
+    let (width, height) = (pw, top + ph + bottom);
+    let mut px = vec![255u8; width * height * 3];
+    // A title too long for the large glyphs is drawn in the small ones.
+    let title_scale = if label_size(&header.title, big).0 + 2 * gap <= width { big } else { small };
+    draw_label(&mut px, width, height, gap, gap, &header.title, title_scale, ink, paper);
+    let mut y = gap + line(big) + gap;
+    if !header.legend.is_empty() {
+        let mut x = gap;
+        let s = line(small);
+        for (colour, text) in &header.legend {
+            for yy in y..(y + s).min(height) {
+                for xx in x..(x + s).min(width) {
+                    px[(yy * width + xx) * 3..][..3].copy_from_slice(colour);
+                }
+            }
+            draw_label(&mut px, width, height, x + s + 2, y, text, small, ink, paper);
+            x += s + 2 + label_size(text, small).0 + 2 * gap;
+        }
+        y += legend_h;
+    }
+    for note in &header.notes {
+        draw_label(&mut px, width, height, gap, y, note, small, ink, paper);
+        y += line(small) + 2;
+    }
+    for row in 0..ph {
+        let at = (top + row) * width * 3;
+        px[at..at + pw * 3].copy_from_slice(&body[row * pw * 3..(row + 1) * pw * 3]);
+    }
+    let cell = pw / header.captions.len().max(1);
+    for (k, caption) in header.captions.iter().enumerate() {
+        draw_label(&mut px, width, height, k * cell + gap, top + ph, caption, big, ink, paper);
+    }
+    (width, height, px)
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    /// The picture is copied whole below the header, the legend's swatches are painted, and
+    /// every text part inks something.
+    #[test]
+    fn a_header_sits_over_the_picture_and_captions_under_it() {
+        let (w, h) = (300, 40);
+        let body: Vec<u8> = (0..w * h * 3).map(|i| (i % 7) as u8 + 100).collect();
+        let header = Header {
+            title: "title".into(),
+            legend: vec![([200, 10, 10], "red")],
+            notes: vec!["a note".into()],
+            captions: vec!["one", "two"],
+        };
+        let (ow, oh, px) = with_header((w, h, &body), &header);
+        assert_eq!(ow, w);
+        let top = oh - h - (label_size("x", 2).1 + 8);
+        for y in 0..h {
+            assert_eq!(&px[(top + y) * w * 3..(top + y + 1) * w * 3], &body[y * w * 3..(y + 1) * w * 3]);
+        }
+        assert!(px.chunks(3).filter(|p| *p == [200, 10, 10]).count() >= 12 * 12, "the swatch");
+        let dark = |y0: usize, y1: usize| {
+            (y0..y1).any(|y| px[y * w * 3..(y + 1) * w * 3].chunks(3).any(|p| p == [0, 0, 0]))
+        };
+        assert!(dark(0, top) && dark(top + h, oh), "text above and below");
+    }
 
     /// An 'I' drawn at scale 1 inks its font8x8 column pattern and nothing outside the box;
     /// text off the edge is clipped, not a panic.
