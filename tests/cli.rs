@@ -224,6 +224,19 @@ fn info_reports_topology_and_distance() {
     assert!(rows[0]["distance_max_mm"].as_f64().unwrap() < 1e-3, "a mesh is at distance 0 from itself");
     assert_eq!(rows[1]["euler_characteristic"], 0);
     assert!(rows[1]["distance_mean_mm"].as_f64().unwrap() > 10.0);
+    // A folder of scans as a shell glob gives it (`find-info scans/*`): every mesh
+    // described, each file that is not one named on stderr, exit 1 at the end.
+    let mtl = dir.path().join("material.mtl");
+    std::fs::write(&mtl, "newmtl skin\n").unwrap();
+    let o = run(bin("find-info").arg("--json").arg(&a).arg(&mtl).arg(&b));
+    assert_eq!(o.status.code(), Some(1), "{}", stderr(&o));
+    assert_eq!(String::from_utf8_lossy(&o.stdout).lines().count(), 2, "both meshes described");
+    let e = stderr(&o);
+    assert!(e.contains("material.mtl") && e.contains("1 of 3 files"), "{e}");
+    // One input that is not a mesh: the error alone, as before.
+    let o = run(bin("find-info").arg(&mtl));
+    assert_eq!(o.status.code(), Some(1));
+    assert_eq!(stderr(&o).trim_end().lines().count(), 1, "{}", stderr(&o));
 }
 
 /// Outputs written through the atomic temp-file-and-rename have the permissions of any
@@ -745,6 +758,17 @@ fn dash_reads_stdin_and_writes_stdout_in_every_tool() {
         .arg(&demo_template));
     ok(&o, "find-train sample --contact-sheet");
     assert!(d.join("s-000.ply").is_file() && d.join("s-001.ply").is_file());
+    // Not quiet, it names the files it wrote (not -o's own name, which it did not write).
+    let o = run(bin("find-train")
+        .args(["sample", "--shape-sigma", "0,1", "--shape-sigma", "1,0", "--model"])
+        .arg(&model)
+        .arg("-t")
+        .arg(&demo_template)
+        .arg("-o")
+        .arg(d.join("m.ply")));
+    ok(&o, "find-train sample of two codes");
+    let e = stderr(&o);
+    assert!(e.contains("2 meshes") && e.contains("m-000.ply") && e.contains("m-001.ply"), "{e}");
     let img = image::open(&sheet).unwrap().to_rgb8();
     assert_eq!((img.width(), img.height()), (512, 256));
     for cell in 0..2u32 {

@@ -246,6 +246,20 @@ fn the_error_mesh_colours_where_the_fit_is_wrong() {
         (0..errs.len()).min_by(|&i, &j| errs[i].total_cmp(&errs[j])).unwrap(),
     );
     assert!(colours[hi].y > colours[lo].y + 0.1, "{} vs {}", colours[hi], colours[lo]);
+    // --errors-png: the same colours seen from three sides (400 px each) under a header,
+    // with a colour bar running from viridis's dark purple at 0 to its yellow at
+    // --errors-max, and the mean error of the vertices written on it.
+    let png = dir.path().join("errors.png");
+    run_ok(bin("find-eval").arg(&pp).arg(&tp).arg("--errors-png").arg(&png).args(["--views", "0"]));
+    let img = image::open(&png).unwrap().into_rgb8();
+    assert_eq!(img.width(), 3 * 400);
+    assert!(img.height() > 400 + 60);
+    let has = |c: [u8; 3]| img.pixels().filter(|p| p.0 == c).count();
+    let (purple, yellow) = ([68, 1, 84], [253, 231, 37]);
+    assert!(has(purple) >= 16 && has(yellow) >= 16, "the bar's two ends");
+    // Over the views: the shaded colours of the errors, greener where the bulge is.
+    let views_green = img.pixels().filter(|p| p.0[1] > 150 && p.0[2] < 120 && p.0[0] < 200).count();
+    assert!(views_green > 100, "{views_green} green-to-yellow pixels: the bulge shows");
 }
 
 #[test]

@@ -104,7 +104,12 @@ struct Args {
     #[arg(long, value_name = "OUT.ply")]
     errors_ply: Option<PathBuf>,
 
-    /// The distance at which the --errors-ply colour scale saturates, mm.
+    /// Write a picture of the prediction coloured by its error (as --errors-ply; one pair
+    /// only): both sides and above, with a colour bar in mm and the mean and largest error.
+    #[arg(long, value_name = "OUT.png")]
+    errors_png: Option<PathBuf>,
+
+    /// The distance at which the --errors-ply and --errors-png colour scale saturates, mm.
     #[arg(long, default_value_t = 10.0, value_name = "MM")]
     errors_max: f64,
 
@@ -164,8 +169,10 @@ impl Args {
         if !(self.errors_max > 0.0 && self.errors_max.is_finite()) {
             return usage("--errors-max must be a positive number of millimetres");
         }
-        if self.pairs.is_some() && self.errors_ply.is_some() {
-            return usage("--errors-ply colours one prediction: give PRED and TRUTH, not --pairs");
+        if self.pairs.is_some() && (self.errors_ply.is_some() || self.errors_png.is_some()) {
+            return usage(
+                "--errors-ply and --errors-png colour one prediction: give PRED and TRUTH, not --pairs",
+            );
         }
         if self.truth.as_deref().is_some_and(common::is_stdio) {
             return usage("only the prediction can be read from stdin (`-`); give the truth as a file");
@@ -182,7 +189,15 @@ impl Args {
             .opt("--mask-faces", self.mask_faces.as_ref(), Role::Input)
             .opt("--truth-mask-faces", self.truth_mask_faces.as_ref(), Role::Input)
             .opt("--errors-ply", self.errors_ply.as_ref(), Role::Output)
+            .opt("--errors-png", self.errors_png.as_ref(), Role::Output)
             .check()?;
+        if let Some(p) = &self.errors_png {
+            let ext = p.extension().and_then(|e| e.to_str()).map(str::to_ascii_lowercase);
+            if ext.as_deref() != Some("png") {
+                return usage(format!("--errors-png {}: the picture is a .png", p.display()));
+            }
+            common::check_parent(p)?;
+        }
         if let Some(p) = &self.errors_ply {
             let ext = p.extension().and_then(|e| e.to_str()).map(str::to_ascii_lowercase);
             if ext.as_deref() != Some("ply") {
@@ -404,10 +419,18 @@ fn run() -> Result<ExitCode> {
     let mut rows = Vec::with_capacity(jobs.len());
     for job in &jobs {
         let (m, pred, truth) = measure(&args, job)?;
-        if let Some(p) = &args.errors_ply {
+        if args.errors_ply.is_some() || args.errors_png.is_some() {
             let coloured = eval::errors_mesh(&pred, &truth, args.errors_max);
-            common::write_mesh(p, Some(find::io::MeshFormat::Ply), &coloured)
-                .context("writing --errors-ply")?;
+            let mut outputs = common::Outputs::new();
+            if let Some(p) = &args.errors_ply {
+                common::stage_mesh(&mut outputs, p, Some(find::io::MeshFormat::Ply), &coloured)?;
+            }
+            if let Some(p) = &args.errors_png {
+                let name = job.pred.display().to_string();
+                let (w, h, px) = eval::errors_picture(&coloured, args.errors_max, &name, 400)?;
+                common::stage(&mut outputs, p, |tmp| Ok(find::render::png::write_png8(tmp, w, h, 3, &px)?))?;
+            }
+            outputs.commit().context("writing --errors-ply/--errors-png")?;
         }
         if args.json {
             serde_json::to_writer(&mut out, &json_line(job, &m)?)?;

@@ -145,23 +145,35 @@ fn run() -> Result<ExitCode> {
     let opts = HausdorffOptions { sample_vertices: true, face_samples: args.samples, seed: args.seed };
     let mut rows = Vec::new();
     let units = common::UnitsArg { units: args.units, foot_length: None }.get();
+    // A batch describes every mesh it can and names each file it cannot (like find-measure).
+    let mut failed = 0;
     for input in &args.inputs {
-        let mut mesh = common::read_mesh(input, args.format.get())?;
-        // find-info describes any mesh: a large one is a note, not a refusal.
-        if units == find::units::Units::Auto {
-            let e = find::units::extent(&mesh);
-            if let Some(u) = find::units::guess(e) {
-                eprintln!(
-                    "{TOOL}: note: {}: {e:.1} units across, taken as metres; if it is in {}, pass --units {}",
-                    input.display(),
-                    if u == find::units::Units::Mm { "millimetres" } else { "centimetres" },
-                    u.name()
-                );
+        let row = (|| -> Result<Info> {
+            let mut mesh = common::read_mesh(input, args.format.get())?;
+            // find-info describes any mesh: a large one is a note, not a refusal.
+            if units == find::units::Units::Auto {
+                let e = find::units::extent(&mesh);
+                if let Some(u) = find::units::guess(e) {
+                    eprintln!(
+                        "{TOOL}: note: {}: {e:.1} units across, taken as metres; if it is in {}, pass --units {}",
+                        input.display(),
+                        if u == find::units::Units::Mm { "millimetres" } else { "centimetres" },
+                        u.name()
+                    );
+                }
+            } else {
+                find::units::to_metres(&mut mesh, units).map_err(|e| e.with_path(input))?;
             }
-        } else {
-            find::units::to_metres(&mut mesh, units).map_err(|e| e.with_path(input))?;
+            describe(input.display().to_string(), &mesh, reference.as_ref().map(|r| (r, &opts)))
+        })();
+        match row {
+            Ok(r) => rows.push(r),
+            Err(e) if args.inputs.len() > 1 => {
+                eprintln!("{TOOL}: {}", common::one_line(&e));
+                failed += 1;
+            }
+            Err(e) => return Err(e),
         }
-        rows.push(describe(input.display().to_string(), &mesh, reference.as_ref().map(|r| (r, &opts)))?);
     }
     let mut out = common::stdout();
     use std::io::Write;
@@ -206,6 +218,10 @@ fn run() -> Result<ExitCode> {
         }
     }
     out.flush()?;
+    if failed > 0 {
+        common::note(TOOL, false, format!("{failed} of {} files could not be described", args.inputs.len()));
+        return Ok(ExitCode::from(common::EXIT_BAD_INPUT));
+    }
     Ok(ExitCode::SUCCESS)
 }
 

@@ -857,6 +857,24 @@ fn choice<'a>(
     Ok(CodeChoice { file: npy.as_deref(), sigmas, examples: examples.to_vec() })
 }
 
+/// "1 mesh", "5 meshes".
+fn meshes_named(n: usize) -> String {
+    if n == 1 {
+        "1 mesh".into()
+    } else {
+        format!("{n} meshes")
+    }
+}
+
+/// The files written, as a message names them: one, or the first … the last.
+fn files_named(paths: &[PathBuf]) -> String {
+    match paths {
+        [] => String::new(),
+        [one] => one.display().to_string(),
+        [first, .., last] => format!("{} … {}", first.display(), last.display()),
+    }
+}
+
 /// A contact-sheet label: the file name of the sampled mesh (`s-003`; `stdout` for `-`).
 fn sheet_label(path: &Path) -> String {
     if common::is_stdio(path) {
@@ -946,10 +964,10 @@ fn cmd_sample(a: SampleArgs) -> Result<ExitCode> {
         TOOL,
         a.quiet,
         format!(
-            "wrote {} mesh(es) of {} vertices to {}",
-            outputs.len(),
+            "wrote {} of {} vertices: {}",
+            meshes_named(outputs.len()),
             template.vertex_count(),
-            a.output.display()
+            files_named(&outputs.iter().map(|(p, _)| p.clone()).collect::<Vec<_>>())
         ),
     );
     Ok(ExitCode::SUCCESS)
@@ -1095,7 +1113,7 @@ fn cmd_sample_pca(a: SampleArgs) -> Result<ExitCode> {
         common::stage(&mut staged, sheet, |tmp| Ok(find::render::png::write_png8(tmp, w, h, 3, &px)?))?;
     }
     staged.commit()?;
-    note(TOOL, a.quiet, format!("wrote {} PCA mesh(es) to {}", meshes.len(), a.output.display()));
+    note(TOOL, a.quiet, format!("wrote {} (PCA): {}", meshes_named(meshes.len()), files_named(&paths)));
     Ok(ExitCode::SUCCESS)
 }
 

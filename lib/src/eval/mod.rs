@@ -28,9 +28,11 @@
 
 mod keypoints;
 mod pairs;
+mod picture;
 
 pub use keypoints::{read_keypoints_file, KeypointsFile};
 pub use pairs::{parse_pairs, read_pairs, Pair};
+pub use picture::errors_picture;
 
 use crate::error::{Error, Result};
 use crate::geometry::{distance::point_to_surface, PointTree, TriangleBvh};
