@@ -53,7 +53,9 @@ fn package_gives_what_the_tools_give() {
     ok(run(bin("find-shapes").args(["scan", "-n", "20000", "--seed", "4", "-o"]).arg(d.join("scan.ply"))));
     ok(run(bin("find-slice")
         .arg(d.join("scan.ply"))
-        .args(["-q", "--sidecars", "-o"])
+        .args(["-q", "--sidecars", "--transform"])
+        .arg(d.join("sliced-T.npy"))
+        .arg("-o")
         .arg(d.join("sliced.ply"))));
     // A registration target: the resampled foot moved, turned and stretched.
     let template = find::io::read_mesh(&d.join("resampled.ply")).unwrap();
@@ -97,6 +99,7 @@ fn package_gives_what_the_tools_give() {
     assert!(f(&r, "resample_cap_faces") > 0.0, "the cap mask is carried across");
     assert_eq!(r["slice_cap_equal"], true);
     assert!(f(&r, "slice_matrix_m") < 1e-5, "the matrix maps the scan onto the sliced mesh");
+    assert!(f(&r, "slice_info_gap") < 1e-9, "Sliced.info is find-slice's sidecar: {}", r["slice_info_keys"]);
     assert!(f(&r, "register_params") < 1e-5);
     // Point-to-surface (the sample-to-sample chamfer_mm is ~1.5 mm of sample spacing here).
     assert!(f(&r, "evaluate_chamfer_mm") < 0.5, "the registration finds the moved foot");

@@ -148,6 +148,9 @@ class Sliced:
     mesh: Mesh
     matrix: np.ndarray
     ankle_length: float
+    #: How it was sliced: the object ``find-slice --transform`` writes as its JSON sidecar
+    #: (``plane``, ``cut_plane``, ``height``, ``convention``, ``side``, ``transform``, …), less
+    #: ``input``.
     info: Dict[str, Any] = field(default_factory=dict)
 
 
@@ -168,8 +171,9 @@ def slice(
     above its heel (``from_="lowest"``: above its lowest point, for a leg square to the sole; or at
     the plane itself with ``at_plane=True``), caps the cut and keeps the largest component.
     """
-    m, info = _native.slice_mesh(mesh, height, at_plane, from_, plane, tolerance, refine, keep_all)
-    return Sliced(m, info.pop("matrix"), info["ankle_length"], info)
+    m, native = _native.slice_mesh(mesh, height, at_plane, from_, plane, tolerance, refine, keep_all)
+    info = json.loads(native["report"])
+    return Sliced(m, native["matrix"], info["ankle_length"], info)
 
 
 @dataclass

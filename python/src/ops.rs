@@ -137,26 +137,10 @@ fn slice_mesh<'py>(
     let m = &mesh.inner;
     crate::check_metres(m, "mesh")?;
     let s = py.detach(|| slice::slice(m, &options)).py_err()?;
+    // The report as find-slice's --transform sidecar writes it (one schema), and the matrix.
     let d = PyDict::new(py);
     d.set_item("matrix", matrix_out(py, s.matrix()))?;
-    d.set_item("plane_point", s.plane.point.to_array().to_vec())?;
-    d.set_item("plane_normal", s.plane.normal.to_array().to_vec())?;
-    d.set_item("plane_source", s.plane_source.name())?;
-    d.set_item("convention", s.convention.clone())?;
-    d.set_item("side", s.side)?;
-    d.set_item("left_out", s.left_out.clone())?;
-    d.set_item("fill_faces", s.fill_faces)?;
-    d.set_item("cut_point", s.cut_plane.point.to_array().to_vec())?;
-    d.set_item("cut_normal", s.cut_plane.normal.to_array().to_vec())?;
-    d.set_item("height", s.height)?;
-    d.set_item("from", s.from.name())?;
-    d.set_item("ankle_length", s.ankle_length)?;
-    d.set_item("dropped_components", s.dropped_components)?;
-    d.set_item("dropped_faces", s.dropped_faces)?;
-    d.set_item(
-        "cap_faces",
-        s.mesh.face_mask(find::mesh::CAP_ATTRIBUTE).map(|m| m.iter().filter(|&&c| c).count()),
-    )?;
+    d.set_item("report", s.report().to_string())?;
     Ok((PyMesh::of(s.mesh), d))
 }
 

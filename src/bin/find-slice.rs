@@ -167,10 +167,6 @@ impl Config {
     }
 }
 
-fn plane_json(p: &Plane) -> serde_json::Value {
-    serde_json::json!({ "point": p.point.to_array(), "normal": p.normal.to_array() })
-}
-
 fn run() -> Result<ExitCode> {
     let args = Args::parse();
     let config = Config::new(&args)?;
@@ -227,24 +223,8 @@ fn run() -> Result<ExitCode> {
         // Row-major 4×4, as numpy reads it.
         let rows: Vec<f64> = (0..4).flat_map(|r| (0..4).map(move |c| m.col(c)[r])).collect();
         common::stage_npy(&mut outputs, t, &NpyArray { shape: vec![4, 4], data: NpyData::F64(rows) })?;
-        let source = sliced.plane_source.name();
-        let doc = serde_json::json!({
-            "input": args.input.display().to_string(),
-            "plane": plane_json(&sliced.plane),
-            "plane_source": source,
-            "cut_plane": plane_json(&sliced.cut_plane),
-            "height": sliced.height,
-            "height_from": sliced.from.name(),
-            "ankle_length": sliced.ankle_length,
-            "cap_loops": sliced.cap.loops,
-            "cap_faces": sliced.cap.faces,
-            "dropped_components": sliced.dropped_components,
-            "convention": sliced.convention,
-            "side": sliced.side,
-            "left_out": sliced.left_out,
-            "fill_faces": sliced.fill_faces,
-            "transform": (0..4).map(|r| (0..4).map(|c| m.col(c)[r]).collect::<Vec<f64>>()).collect::<Vec<_>>(),
-        });
+        let mut doc = sliced.report();
+        doc["input"] = args.input.display().to_string().into();
         let text = serde_json::to_string_pretty(&doc)? + "\n";
         common::stage_text(&mut outputs, side, &text)?;
     }

@@ -44,13 +44,13 @@ def numbers(a, b, path=""):
             worst, missing = max(worst, w), missing + m
     elif isinstance(a, list):
         if len(a) != len(b):
-            return float("inf"), [path]
+            return 1e9, [path]
         for i, (x, y) in enumerate(zip(a, b)):
             w, m = numbers(x, y, f"{path}/{i}")
             worst, missing = max(worst, w), missing + m
     elif isinstance(a, (int, float)) and not isinstance(a, bool) and a is not None:
         if b is None:
-            return float("inf"), [path]
+            return 1e9, [path]
         worst = abs(float(a) - float(b))
     elif a != b:
         missing.append(path)
@@ -85,6 +85,24 @@ def tools(d: Path):
     tree = trimesh.proximity.ProximityQuery(trimesh.Trimesh(moved, scan.faces, process=False))
     out["slice_matrix_m"] = float(np.median(np.abs(tree.signed_distance(s.mesh.vertices[:500]))))
     out["slice_ankle_length"] = s.ankle_length
+    # One schema: Sliced.info is find-slice's --transform sidecar less `input`, key for key,
+    # numbers equal to 1e-9.
+    cli = json.loads((d / "sliced-T.json").read_text())
+    cli.pop("input")
+
+    def gap(a, b):
+        if isinstance(a, dict) and isinstance(b, dict):
+            if a.keys() != b.keys():
+                return 1e9
+            return max([gap(a[k], b[k]) for k in a] or [0.0])
+        if isinstance(a, list) and isinstance(b, list):
+            return 1e9 if len(a) != len(b) else max([gap(x, y) for x, y in zip(a, b)] or [0.0])
+        if isinstance(a, (int, float)) and isinstance(b, (int, float)) and not isinstance(a, bool):
+            return abs(a - b)
+        return 0.0 if a == b else 1e9
+
+    out["slice_info_gap"] = gap(s.info, cli)
+    out["slice_info_keys"] = sorted(s.info)
 
     template = ff.read_mesh(d / "template.ply")
     target = ff.read_mesh(d / "target.ply")

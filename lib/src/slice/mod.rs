@@ -166,6 +166,33 @@ impl Sliced {
     pub fn matrix(&self) -> DMat4 {
         self.frame.matrix()
     }
+
+    /// How the scan was sliced, as one JSON object: `find-slice --transform`'s sidecar
+    /// (with `input` added there) and the package's `Sliced.info` are this, so the two
+    /// never differ. `transform` is the row-major 4×4 of [`Sliced::matrix`]; planes are
+    /// `{point, normal}` in input coordinates (`cut_plane`: in the canonical frame).
+    pub fn report(&self) -> serde_json::Value {
+        let plane =
+            |p: &Plane| serde_json::json!({ "point": p.point.to_array(), "normal": p.normal.to_array() });
+        let m = self.matrix();
+        serde_json::json!({
+            "plane": plane(&self.plane),
+            "plane_source": self.plane_source.name(),
+            "cut_plane": plane(&self.cut_plane),
+            "height": self.height,
+            "height_from": self.from.name(),
+            "ankle_length": self.ankle_length,
+            "cap_loops": self.cap.loops,
+            "cap_faces": self.cap.faces,
+            "dropped_components": self.dropped_components,
+            "dropped_faces": self.dropped_faces,
+            "convention": self.convention,
+            "side": self.side,
+            "left_out": self.left_out,
+            "fill_faces": self.fill_faces,
+            "transform": (0..4).map(|r| (0..4).map(|c| m.col(c)[r]).collect::<Vec<f64>>()).collect::<Vec<_>>(),
+        })
+    }
 }
 
 /// Slices a raw foot scan: finds (or takes) the slice plane, moves the mesh into the
