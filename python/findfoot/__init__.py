@@ -548,15 +548,24 @@ def to_trimesh(mesh: Mesh):
     return t
 
 
+#: Face attributes trimesh's readers add for themselves, left out by :func:`from_trimesh`.
+_TRIMESH_BOOKKEEPING = frozenset({"stl"})
+
+
 def from_trimesh(t) -> Mesh:
     """A ``trimesh.Trimesh`` as a Mesh: vertices, faces, vertex colours (when its visual
-    holds them), keypoints from ``metadata["keypoints"]`` and its face attributes."""
+    holds them), keypoints from ``metadata["keypoints"]`` and its face attributes (but
+    trimesh's own ``stl`` attribute word)."""
     colors = None
     visual = getattr(t, "visual", None)
     if visual is not None and getattr(visual, "kind", None) == "vertex":
         colors = np.asarray(visual.vertex_colors)[:, :3]
     m = Mesh(np.asarray(t.vertices, dtype=np.float64), np.asarray(t.faces, dtype=np.int64), colors=colors)
     for name, values in getattr(t, "face_attributes", {}).items():
+        # trimesh's own bookkeeping is not the mesh's: its STL reader keeps each facet's
+        # 2-byte attribute word as `stl`.
+        if name in _TRIMESH_BOOKKEEPING:
+            continue
         m.set_face_attribute(name, np.asarray(values))
     k = t.metadata.get("keypoints") if hasattr(t, "metadata") else None
     if k:

@@ -156,6 +156,10 @@ def main(d: Path):
     out["from_trimesh_vertices"] = float(np.abs(b.vertices - v).max())
     out["from_trimesh_cap_equal"] = bool(np.array_equal(b.face_mask("cap"), cap))
     out["from_trimesh_keypoints"] = b.keypoints
+    # An STL trimesh read carries its per-facet attribute word as face_attributes["stl"]:
+    # not one of the mesh's attributes.
+    from_stl = ff.from_trimesh(trimesh.load(str(stl)))
+    out["from_trimesh_stl_attributes"] = sorted(from_stl.face_attributes)
 
     # Units: a millimetre copy is refused with the fix, read with units="mm", and written
     # files are metres.
