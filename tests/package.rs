@@ -234,6 +234,7 @@ fn package_meshes_round_trip_and_bad_input_raises_clear_errors() {
     assert_eq!(f(&r, "ply_pymeshlab_colours"), 0.0);
     assert_eq!(r["ply_back_part_dtype"], "int32");
     assert_eq!(r["from_trimesh_stl_attributes"], serde_json::json!([]), "trimesh's `stl` word is left out");
+    assert_eq!(r["dir_beyond_all"], serde_json::json!([]), "dir(findfoot) is the API");
     let kp = serde_json::json!({"big toe": 3, "heel": 40});
     for key in ["ply_back_keypoints", "to_trimesh_keypoints", "from_trimesh_keypoints"] {
         assert_eq!(r[key], kp, "{key}");

@@ -56,6 +56,11 @@ __all__ = [
     "write_mesh",
 ]
 
+
+def __dir__() -> List[str]:
+    """``dir(findfoot)``: the API (``__all__``), not the modules it is written with."""
+    return sorted(__all__)
+
 PathLike = Union[str, "Path"]
 
 

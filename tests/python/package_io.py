@@ -147,6 +147,9 @@ def main(d: Path):
     out["resample_seconds"] = t1 - t0
     out["counted_during_resample"] = sum(1 for t in seen if t0 + 0.02 < t < t1 - 0.02)
 
+    # dir(findfoot) lists the API, not json, np, dataclass or typing's names.
+    out["dir_beyond_all"] = [n for n in dir(ff) if n not in ff.__all__]
+
     # trimesh objects both ways.
     t = ff.to_trimesh(m)
     out["to_trimesh_colours_equal"] = bool(np.array_equal(np.asarray(t.visual.vertex_colors)[:, :3], colours))
