@@ -533,3 +533,37 @@ fn overlay_shows_the_scan_and_the_registered_template_together() {
         assert!(stderr(&o).contains("--overlay"), "{}", stderr(&o));
     }
 }
+
+/// A scan cut lower than the template (the template a find-shapes foot closed at 9 cm, the
+/// scan the same foot cut at 5 cm by find-slice, its cut capped and marked `cap`): by
+/// default find-register compares only where the scan has surface and finds the foot
+/// upright and unsquashed (measured: z scale 0.92, turned under 0.3°, 1.8 mm); with
+/// `--whole` the template's leg is pulled down onto the scan's cap (z scale 0.59). Before
+/// the initialisation judged a partial comparison's refined candidates by the scan's own
+/// surface, `--partial` picked the foot turned 92° on its side (5.4 mm).
+#[test]
+fn a_scan_cut_lower_than_the_template_is_registered_without_squashing() {
+    let dir = tempdir();
+    let (foot, scan) = (dir.path().join("foot.ply"), dir.path().join("scan.ply"));
+    run_ok(bin("find-shapes").args(["foot", "--faces", "20000", "-o"]).arg(&foot));
+    run_ok(
+        bin("find-slice")
+            .arg(&foot)
+            .args(["--plane", "-0.09,0,0.05,0,0,1", "--at-plane", "-q", "-o"])
+            .arg(&scan),
+    );
+    let params = |extra: &[&str]| {
+        let out = dir.path().join("p.npy");
+        run_ok(register_one(&foot, &scan, &out).arg("-q").args(extra));
+        let v = find::io::read_npy(&out).unwrap().to_f32_vec().unwrap();
+        v.iter().map(|&x| x as f64).collect::<Vec<f64>>()
+    };
+    for seed in ["0", "3"] {
+        let p = params(&["--seed", seed]);
+        assert!(p[3..6].iter().all(|r| r.abs() < 0.05), "seed {seed}: turned {:?}", &p[3..6]);
+        assert!((p[6] - 1.0).abs() < 0.04 && (p[7] - 1.0).abs() < 0.04, "seed {seed}: scales {:?}", &p[6..9]);
+        assert!((0.85..1.05).contains(&p[8]), "seed {seed}: z scale {:.3}", p[8]);
+    }
+    let whole = params(&["--whole"]);
+    assert!(whole[8] < 0.7, "--whole pulls the template down onto the cap: z scale {:.3}", whole[8]);
+}

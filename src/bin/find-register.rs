@@ -135,10 +135,15 @@ struct Args {
     #[arg(long, default_value_t = 0.0, value_name = "FRACTION")]
     trim: f32,
 
-    /// Compare only where the scan has surface: its `cap` and `fill` faces (find-slice marks
-    /// them), a template's cap and the rims of the scan's openings are left out of the
-    /// chamfer, so a scan cut lower than the template does not squash it.
+    /// Compare the whole surfaces, caps, fills and openings included. By default only where
+    /// the scan has surface: its `cap` and `fill` faces (find-slice marks them), a template's
+    /// cap and the rims of the scan's openings are left out of the chamfer, so a scan cut
+    /// lower than the template does not squash it (as find-fit scan).
     #[arg(long)]
+    whole: bool,
+
+    /// The default (only where the scan has surface); kept for scripts that name it.
+    #[arg(long, hide = true, conflicts_with = "whole")]
     partial: bool,
 
     /// Squared or plain nearest-neighbour distances.
@@ -285,7 +290,7 @@ impl Config {
                 trim: args.trim,
             },
             loss_weight: args.loss_weight,
-            partial: args.partial,
+            partial: !args.whole,
             init: !args.no_init && args.params.is_none(),
             init_candidates: args.init_candidates,
             init_steps: args.init_steps,

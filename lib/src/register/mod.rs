@@ -436,6 +436,23 @@ impl<'a> Problem<'a> {
         s
     }
 
+    /// How a refined candidate of the initialisation is judged: [`Problem::score_whole`],
+    /// or for a partial comparison the scan → template direction alone, over the scan's own
+    /// surface. Restricted both ways, the comparison lets a template turned or squashed
+    /// into the scan's cap hide its parts; judged on the whole surfaces, a template taller
+    /// than a scan cut low is penalised for the leg the scan lacks, and a foot turned on its
+    /// side (the leg folded into the foot) scored lower than the foot upright (a find-shapes
+    /// foot onto itself cut at 5 cm: turned 92°, 5.4 mm, against 1.8 mm upright). Every point
+    /// of the scan's surface must be near the template, however the template is placed.
+    fn score_refined(&mut self, params: &Params, n: usize, seed: u64) -> Result<f64> {
+        if self.roles.is_none() {
+            return self.score_whole(params, n, seed);
+        }
+        let sides = self.sides(params, n, (mix(seed ^ 0xE7A1), mix(seed ^ 0x5CA7)))?;
+        let pairs = self.pairs(&sides, self.options.chamfer.trim);
+        Ok(chamfer::chamfer_of_pairs(&pairs, self.options.chamfer.distance).backward)
+    }
+
     fn score(&mut self, params: &Params, n: usize, seed: u64) -> Result<f64> {
         let r = self.evaluate(params, n, seed)?;
         Ok(match self.options.chamfer.distance {
@@ -562,7 +579,7 @@ pub fn register(
                     1 + i as u64,
                     progress,
                 )?;
-                Ok((n, p.score_whole(&refined, eval_samples, options.seed ^ 0x2417)?, refined))
+                Ok((n, p.score_refined(&refined, eval_samples, options.seed ^ 0x2417)?, refined))
             })
             .collect();
         let (mut best_near, mut best_far) = (None::<(f64, Params)>, None::<(f64, Params)>);
