@@ -297,10 +297,10 @@ def main():
         "Foot3D) and its lengths, breadths and girths are 3–23 mm off on average. The detail stage "
         "(`fit`: the model's foot deformed onto the scan where it has surface, `find-fit scan "
         "--refine`, default 40 iterations) brings length and ball breadth within 2 mm of the truth "
-        "and the ball girth within 3.2 mm of the scan's (1.5–1.7 mm on average) on the standing, "
+        "and the ball girth within 3.2 mm of the scan's (1.4–1.9 mm on average) on the standing, "
         "standing-closed and flat-cut scans. Mirrored into right feet, the standing-closed scans "
-        "read as right feet and their fits measure as the left ones on length and breadth (1.0 / 1.4 "
-        "and 0.2 / 0.5 mm), their ball girths up to 4.4 mm from the scan's (3.0 mm for the left "
+        "read as right feet and their fits measure as the left ones on length and breadth (1.1 / 1.6 "
+        "and 0.2 / 0.5 mm), their ball girths up to 4.7 mm from the scan's (2.9 mm for the left "
         "ones). The remaining `↔ scan` distance is the model's leg above "
         "the scan's cut and the toe gaps the smooth deformation does not open. The instep height of a "
         "standing scan is the flattened foot's, raw, sliced and fitted alike.")

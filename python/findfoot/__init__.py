@@ -215,14 +215,17 @@ def register(
     start: Optional[Sequence[float]] = None,
     warmup_samples: int = 1250,
     warmup: float = 0.75,
+    whole: bool = False,
 ) -> Registration:
     """Registers ``template`` to ``scan`` by chamfer over translation, rotation and
     anisotropic scale (``find-register``, the same defaults): a robust start from principal
     axes and flips (``init``), then Adam with cosine decay. ``trim`` drops that fraction of
     the largest distances (partial scans); ``start`` (9 values) skips the initialisation.
     ``warmup_samples`` per side are drawn for the candidates' refinement and the first
-    ``warmup`` of the steps (0: ``samples`` throughout). Raises :class:`FindError` when the
-    result is still far from the scan.
+    ``warmup`` of the steps (0: ``samples`` throughout). Only where the scan has surface is
+    compared (its ``cap`` and ``fill`` faces, the template's cap and the rims of its openings
+    left out) unless ``whole``. Raises :class:`FindError` when the result is still far from
+    the scan.
     """
     d = _native.register_mesh(
         template,
@@ -243,6 +246,7 @@ def register(
         None if start is None else [float(v) for v in start],
         warmup_samples,
         warmup,
+        whole,
     )
     return Registration(**d)
 

@@ -158,7 +158,7 @@ fn convention(name: &str) -> PyResult<Convention> {
 #[pyfunction]
 #[pyo3(signature = (template, scan, steps=400, lr=0.005, samples=5000, distance="squared", trim=0.0,
     init=true, candidates=4, init_steps=40, optimiser="adam", momentum=0.9, seed=0, convention="row",
-    max_mean_distance=None, start=None, warmup_samples=1250, warmup=0.75))]
+    max_mean_distance=None, start=None, warmup_samples=1250, warmup=0.75, whole=false))]
 #[allow(clippy::too_many_arguments)]
 fn register_mesh<'py>(
     py: Python<'py>,
@@ -180,6 +180,7 @@ fn register_mesh<'py>(
     start: Option<Vec<f64>>,
     warmup_samples: usize,
     warmup: f64,
+    whole: bool,
 ) -> PyResult<Bound<'py, PyDict>> {
     let distance = match distance {
         "squared" => Distance::Squared,
@@ -207,6 +208,7 @@ fn register_mesh<'py>(
         seed,
         start,
         max_mean_distance,
+        partial: !whole,
         ..RegisterOptions::DEFAULT
     };
     let (t, s) = (&template.inner, &scan.inner);
