@@ -363,6 +363,24 @@ fn image_fit_coarse_to_fine() {
     );
     let log = std::fs::read_to_string(out.join("log.csv")).unwrap();
     assert_eq!(log.lines().count(), 401, "a header and one row a step (100 + 300)");
+    // Not quiet, the summary's step count is the log's, and it names the probes of the
+    // other starts that the progress also counted (its total: every step run).
+    let o = run(with_model("find-fit", "images", &model, &template)
+        .arg("--cameras")
+        .arg(&cams)
+        .arg("--masks")
+        .arg(&masks)
+        .args(["--steps", "10", "--register-steps", "40", "-o"])
+        .arg(dir.path().join("fit-said")));
+    let said = String::from_utf8_lossy(&o.stderr).to_string();
+    assert!(o.status.success(), "{said}");
+    let r: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(dir.path().join("fit-said/report.json")).unwrap())
+            .unwrap();
+    let starts = r["start"]["tried"].as_array().map_or(0, |t| t.len());
+    assert!(said.contains("(50 steps"), "{said}");
+    assert_eq!(starts, 4, "the default --starts");
+    assert!(said.contains("from the best of 4 starts"), "{said}");
     // At 1/128 every mask is one pixel, less than half of it foreground: refused, naming
     // the level and the flag.
     let bad = dir.path().join("fit-bad");

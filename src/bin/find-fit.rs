@@ -797,13 +797,18 @@ fn fit_job(
         fit.views.iter().map(f).sum::<f64>() / fit.views.len() as f64
     };
     Ok(format!(
-        "{}: IoU {:.4} (soft {:.4}) over {} views, from {:.4} at the start ({} steps, {:.1} s)",
+        "{}: IoU {:.4} (soft {:.4}) over {} views, from {:.4} at the start ({} steps{}, {:.1} s)",
         job.output.display(),
         mean(|v| v.iou),
         mean(|v| v.soft_iou),
         fit.views.len(),
         start_iou,
         fit.log.len(),
+        if fit.steps_run > fit.log.len() {
+            format!(" from the best of {} starts, {} with their probes", fit.starts.len(), fit.steps_run)
+        } else {
+            String::new()
+        },
         seconds
     ))
 }

@@ -197,6 +197,9 @@ pub struct ImageFit {
     pub starts: Vec<StartScore>,
     /// Which of them went on.
     pub chosen: usize,
+    /// Every step taken, the probes of every start included (what the progress counts;
+    /// `log` holds the chosen start's steps only).
+    pub steps_run: usize,
     /// The terms at the start (after the start was chosen) and at the end.
     pub first: Terms,
     /// The terms at the end.

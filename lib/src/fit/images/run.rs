@@ -185,6 +185,7 @@ pub fn fit_images(
         start,
         starts: tried,
         chosen,
+        steps_run: done,
         first: first.unwrap_or(end.terms),
         last: end.terms,
         views,
