@@ -913,3 +913,38 @@ fn our_outputs_read_whole_in_trimesh_and_pymeshlab() {
     assert_eq!(r["pymeshlab"]["vertices"], ours.vertex_count(), "{r}");
     assert_eq!(r["pymeshlab"]["faces"], ours.face_count(), "{r}");
 }
+
+/// find-eval's `--errors-ply`: pymeshlab (MeshLab's library) reads the error as each vertex's
+/// quality, the PLY property `quality` (MeshLab's colour scales and histograms work on it),
+/// equal to `error_mm` to float precision; trimesh sees the colours.
+#[test]
+fn the_error_mesh_gives_meshlab_its_quality() {
+    let Some(py) = util::python() else { return };
+    let dir = util::tempdir();
+    let d = dir.path();
+    let (pred, truth, out) = (d.join("pred.ply"), d.join("truth.ply"), d.join("errors.ply"));
+    util::run_ok(util::bin("find-shapes").args(["foot", "--faces", "4000", "-o"]).arg(&truth));
+    let mut moved = io::read_mesh(&truth).unwrap();
+    for p in &mut moved.positions {
+        p.z *= 1.05;
+    }
+    io::write_mesh(&pred, &moved).unwrap();
+    util::run_ok(
+        util::bin("find-eval").arg(&pred).arg(&truth).arg("--errors-ply").arg(&out).args(["--views", "0"]),
+    );
+    let peers = d.join("peers");
+    std::fs::create_dir(&peers).unwrap();
+    let r = peers_read(&py, &out, &peers, &[]);
+    assert_eq!(r["pymeshlab"]["vertex_scalar"], true, "{}", r["pymeshlab"]);
+    assert_eq!(r["trimesh"]["kind"], "vertex", "{}", r["trimesh"]);
+    let q = npy_f64(&peers.join("ml_q.npy"));
+    let ours = io::read_mesh(&out).unwrap();
+    let Some(find::mesh::AttributeValues::F32(mm)) =
+        ours.vertex_attributes.get("error_mm").map(|a| a.values.clone())
+    else {
+        panic!("no error_mm")
+    };
+    assert_eq!(q.len(), mm.len());
+    assert!(q.iter().zip(&mm).all(|(a, b)| (a - *b as f64).abs() < 1e-5), "quality is error_mm");
+    assert!(mm.iter().any(|&v| v > 1.0), "a foot 5 % taller is millimetres off somewhere");
+}

@@ -7,6 +7,7 @@
     tm_uv.npy            its per-vertex UVs, when it shows the mesh by texture
     ml_c.npy             pymeshlab's vertex colours (RGBA in 0-1), when it has them
     ml_wuv.npy           pymeshlab's per-corner (wedge) UVs, F*3 x 2, when it has them
+    ml_q.npy             pymeshlab's per-vertex scalar (PLY `quality`), when it has one
   trimesh also reports the mesh loaded with merge_tex=True (what its users do with a
   per-triangle texture atlas), the PLY face properties it keeps in metadata['_ply_raw'],
   and the texture image's size; pymeshlab its texture names. Each SIDECAR is read as a
@@ -70,6 +71,9 @@ def main():
         np.save(f"{out}/ml_c.npy", ml.vertex_color_matrix())
     if info["wedge_uv"]:
         np.save(f"{out}/ml_wuv.npy", ml.wedge_tex_coord_matrix())
+    info["vertex_scalar"] = bool(ml.has_vertex_scalar())
+    if info["vertex_scalar"]:
+        np.save(f"{out}/ml_q.npy", ml.vertex_scalar_array())
     sidecars = {}
     for side in sys.argv[3:]:
         if side.endswith(".npy"):

@@ -413,16 +413,16 @@ pub fn error_colour(mm: f64, max_mm: f64) -> Vec3 {
 }
 
 /// `pred` coloured by each vertex's distance to `truth`'s surface ([`error_colour`], saturating
-/// at `max_mm`), with the distances kept as the per-vertex attribute `error_mm` (a float PLY
-/// property MeshLab shows as a scalar field).
+/// at `max_mm`), with the distances in mm kept as the per-vertex attributes `error_mm` (the
+/// name says what it is) and `quality` (the PLY property name MeshLab and pymeshlab read as a
+/// vertex's scalar quality, so the error is their colour scale and histogram too).
 pub fn errors_mesh(pred: &Mesh, truth: &Mesh, max_mm: f64) -> Mesh {
     let e = vertex_errors(pred, truth);
     let mut out = pred.clone();
     out.colors = Some(e.iter().map(|&d| error_colour(d * 1e3, max_mm)).collect());
-    out.vertex_attributes.insert(
-        "error_mm".into(),
-        Attribute::scalar(AttributeValues::F32(e.iter().map(|d| (d * 1e3) as f32).collect())),
-    );
+    let mm: Vec<f32> = e.iter().map(|d| (d * 1e3) as f32).collect();
+    out.vertex_attributes.insert("quality".into(), Attribute::scalar(AttributeValues::F32(mm.clone())));
+    out.vertex_attributes.insert("error_mm".into(), Attribute::scalar(AttributeValues::F32(mm)));
     out
 }
 
