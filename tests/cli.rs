@@ -847,3 +847,25 @@ fn progress_is_a_line_every_few_seconds_in_a_log() {
     let (log, _) = register(Some("0.05"), true);
     assert!(log.is_empty(), "-q: {log}");
 }
+
+/// A flag mistyped is told like every other message, after the tool's name, with the flag
+/// meant when one is a letter or a swapped pair away (clap's own matcher misses `--cvs`);
+/// exit 2, nothing on stdout. `--help` still prints on stdout with exit 0.
+#[test]
+fn a_mistyped_flag_is_named_after_the_tool_with_the_flag_meant() {
+    for (tool, args, meant) in [
+        ("find-measure", vec!["foot.ply", "--cvs"], "--csv"),
+        ("find-measure", vec!["foot.ply", "--jsno"], "--json"),
+        ("find-fit", vec!["scan", "--stepz", "3"], "--steps"),
+        ("find-slice", vec!["scan.ply", "--hieght", "0.1"], "--height"),
+    ] {
+        let o = run(bin(tool).args(&args));
+        let e = stderr(&o);
+        assert_eq!(o.status.code(), Some(2), "{tool} {args:?}: {e}");
+        assert!(e.starts_with(&format!("{tool}: ")), "{tool} {args:?}: {e}");
+        assert!(e.contains(&format!("'{meant}'")), "{tool} {args:?}: {meant} not suggested in {e}");
+        assert!(o.stdout.is_empty());
+    }
+    let o = run_ok(bin("find-info").arg("--help"));
+    assert!(String::from_utf8_lossy(&o.stdout).contains("Usage: find-info"));
+}

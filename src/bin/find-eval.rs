@@ -406,7 +406,7 @@ fn table(out: &mut impl Write, rows: &[(String, Metrics)]) -> std::io::Result<()
 }
 
 fn run() -> Result<ExitCode> {
-    let args = Args::parse();
+    let args = common::parse_args::<Args>();
     common::counts::check(&[("--samples", Some(args.samples), common::counts::MAX_SAMPLES)])?;
     // The IoU views are held while a pair is measured: about 16 bytes a pixel.
     let pixels = args.view_size as f64 * args.view_size as f64;

@@ -1159,7 +1159,7 @@ fn cmd_colmap(a: ColmapArgs) -> Result<ExitCode> {
 }
 
 fn run() -> Result<ExitCode> {
-    match Cli::parse().command {
+    match common::parse_args::<Cli>().command {
         Command::Images(a) => cmd_images(a),
         Command::Scan(a) => cmd_scan(a),
         Command::Colmap(a) => cmd_colmap(a),

@@ -136,7 +136,7 @@ fn describe(file: String, mesh: &Mesh, reference: Option<(&Mesh, &HausdorffOptio
 }
 
 fn run() -> Result<ExitCode> {
-    let args = Args::parse();
+    let args = common::parse_args::<Args>();
     common::counts::check(&[("--samples", Some(args.samples), common::counts::MAX_SAMPLES)])?;
     let reference = match &args.reference {
         Some(p) => Some(common::read_mesh(p, None)?),

@@ -254,7 +254,7 @@ fn table(out: &mut impl Write, file: &str, r: &Report) -> std::io::Result<()> {
 }
 
 fn run() -> Result<ExitCode> {
-    let args = Args::parse();
+    let args = common::parse_args::<Args>();
     if (args.landmarks_ply.is_some() || args.picture.is_some()) && args.inputs.len() != 1 {
         return usage("--landmarks-ply and --picture draw one mesh: give one input");
     }

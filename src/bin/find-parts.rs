@@ -266,7 +266,7 @@ fn cmd_label(a: LabelArgs) -> Result<ExitCode> {
 }
 
 fn run() -> Result<ExitCode> {
-    let cli = Cli::parse();
+    let cli = common::parse_args::<Cli>();
     match cli.command {
         Command::Build(a) => cmd_build(a),
         Command::Label(a) => cmd_label(a),

@@ -489,7 +489,7 @@ struct MeshIo {
 }
 
 fn run() -> Result<ExitCode> {
-    let args = Args::parse();
+    let args = common::parse_args::<Args>();
     let quiet = args.quiet;
     let in_dir = match &args.scans {
         Some(dir) => {

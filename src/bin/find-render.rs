@@ -370,7 +370,7 @@ fn check_paths(config: &Config) -> Result<()> {
 }
 
 fn run() -> Result<ExitCode> {
-    let config = Config::new(Args::parse())?;
+    let config = Config::new(common::parse_args::<Args>())?;
     check_paths(&config)?;
     let a = &config.args;
     let mut mesh = a.units.read(&a.input, a.format.get(), a.quiet)?;

@@ -61,7 +61,7 @@ struct Args {
 }
 
 fn run() -> Result<ExitCode> {
-    let args = Args::parse();
+    let args = common::parse_args::<Args>();
     if args.faces < 12 {
         return common::usage("--faces must be at least 12");
     }

@@ -168,7 +168,7 @@ impl Config {
 }
 
 fn run() -> Result<ExitCode> {
-    let args = Args::parse();
+    let args = common::parse_args::<Args>();
     let config = Config::new(&args)?;
     // No output over an input or over another output, before any work.
     common::Paths::new()

@@ -204,7 +204,7 @@ fn options(args: &Args) -> Result<DatasetOptions> {
 }
 
 fn run() -> Result<ExitCode> {
-    let args = Args::parse();
+    let args = common::parse_args::<Args>();
     let o = options(&args)?;
     if !args.template && (args.output_format.output_format.is_some() || args.output_format.sidecars) {
         return usage(

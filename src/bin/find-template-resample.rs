@@ -193,7 +193,7 @@ fn name_and_path(spec: &str, flag: &str) -> Result<(String, PathBuf)> {
 const RESAMPLE_BYTES_PER_FACE: f64 = 1500.0;
 
 fn run() -> Result<ExitCode> {
-    let args = Args::parse();
+    let args = common::parse_args::<Args>();
     // Check the flags that need no input before reading it.
     args.output_format.check_sidecars(&args.output)?;
     let masks: Vec<(String, PathBuf)> =

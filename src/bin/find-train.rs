@@ -1161,7 +1161,7 @@ fn cmd_import(a: ImportArgs) -> Result<ExitCode> {
 }
 
 fn run() -> Result<ExitCode> {
-    let cli = Cli::parse();
+    let cli = common::parse_args::<Cli>();
     match cli.command {
         Command::Train(a) => cmd_train(a),
         Command::Fit(a) => cmd_fit(a),

@@ -53,6 +53,51 @@ pub fn main_with(tool: &'static str, run: impl FnOnce() -> Result<ExitCode>) -> 
     }
 }
 
+/// The command line parsed as `T`; on a parse error, the error on stderr after the tool's
+/// name as every other message (`find-measure: unexpected argument '--cvs' found`), with a
+/// suggestion where clap has none but a flag is one edit or one swapped pair of letters away
+/// (`--cvs` → `--csv`), and exit 2. `--help` and `--version` print as clap prints them.
+pub fn parse_args<T: clap::Parser>() -> T {
+    use clap::error::{ContextKind, ContextValue, ErrorKind};
+    let e = match T::try_parse() {
+        Ok(args) => return args,
+        Err(e) => e,
+    };
+    if matches!(
+        e.kind(),
+        ErrorKind::DisplayHelp
+            | ErrorKind::DisplayVersion
+            | ErrorKind::DisplayHelpOnMissingArgumentOrSubcommand
+    ) {
+        e.exit();
+    }
+    let tool = TOOL_NAME.get().copied().unwrap_or("find");
+    let text = e.render().to_string();
+    let mut text = text.strip_prefix("error: ").unwrap_or(&text).to_string();
+    let unknown = match e.get(ContextKind::InvalidArg) {
+        Some(ContextValue::String(a)) if e.get(ContextKind::SuggestedArg).is_none() => a.strip_prefix("--"),
+        _ => None,
+    };
+    if let Some(near) = unknown.and_then(|a| near_flag(&T::command(), a)) {
+        if let Some(at) = text.find("\n\n") {
+            text.insert_str(at, &format!("\n\n  tip: a similar argument exists: '--{near}'"));
+        }
+    }
+    eprint!("{tool}: {text}");
+    std::process::exit(EXIT_USAGE as i32)
+}
+
+/// The long flag of `cmd` or its subcommands one edit or one swapped pair away from `given`.
+fn near_flag(cmd: &clap::Command, given: &str) -> Option<String> {
+    let mut all = Vec::new();
+    let mut stack = vec![cmd];
+    while let Some(c) = stack.pop() {
+        all.extend(c.get_arguments().filter_map(|a| a.get_long().map(str::to_string)));
+        stack.extend(c.get_subcommands());
+    }
+    all.into_iter().filter(|l| strsim::osa_distance(l, given) == 1).min()
+}
+
 /// An error in how the tool was called (flags that parse but do not fit together): exit 2.
 #[derive(Debug)]
 pub struct UsageError(pub String);
