@@ -89,11 +89,6 @@ impl FitFolder {
         self.dir.join(name)
     }
 
-    /// The staged outputs, for a file this module has no writer for.
-    pub fn outputs(&mut self) -> &mut Outputs {
-        &mut self.outputs
-    }
-
     /// Stages a mesh as PLY (with its sidecars when asked).
     pub fn mesh(&mut self, name: &str, mesh: &Mesh) -> Result<()> {
         let path = self.path(name);
