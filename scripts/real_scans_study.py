@@ -310,7 +310,7 @@ def main():
         "finds only a support plane (it had read one fit as a right foot 11 mm long and three of the "
         "four model feet as right feet), so `fit` and `fit, --frame canonical` agree on every "
         "convention. One standing model foot still reads as a right foot from its geometry "
-        "(find-measure `--keypoints` with the template's keypoints, or `--side`, settles it).")
+        "(find-fit scan `--keypoints` with the template's keypoints.csv, find-measure `--keypoints`, or `--side` settles it).")
     out("- The real retail scans: the model's foot alone lies 2.2 mm from the scanned surface, 5 mm "
         "long and 8–12 mm short in ball girth (`fibulare at`, `lateral at`: its lateral forefoot "
         "bulges at 0.7 of the length where the scans narrow towards the little toes, so the girth "

@@ -528,3 +528,54 @@ fn fits_of_pointed_feet_measure_in_the_frame_they_were_written_in() {
         }
     }
 }
+
+/// `find-fit scan --keypoints` with the FIND template's keypoints.csv: every fitted mesh
+/// carries the template's 12 keypoints, and find-measure reads a right scan's fit as a right
+/// foot from them rather than from the geometry. A keypoints file of another template (an
+/// index past the template's vertices) is refused before the fit, naming the file, with
+/// nothing written.
+#[test]
+fn a_fit_carries_the_template_keypoints_and_measures_its_side_by_them() {
+    let dir = tempdir();
+    let d = dir.path();
+    let Some((model, _)) = util::demo_model(d) else { return };
+    let data = util::shared_data().unwrap();
+    let template = data.join("find-template").join("template.obj");
+    let keypoints = data.join("find-template").join("keypoints.csv");
+    let scan = data.join("real-feet").join("right_foot.stl");
+    let out = d.join("fit");
+    run_ok(
+        with_model("find-fit", "scan", &model, &template)
+            .arg("--scan")
+            .arg(&scan)
+            .arg("--keypoints")
+            .arg(&keypoints)
+            .args(["-q", "-o"])
+            .arg(&out),
+    );
+    for mesh in ["fit.ply", "fit-canonical.ply", "model-canonical.ply"] {
+        let m = find::io::read_mesh(&out.join(mesh)).unwrap();
+        assert_eq!(m.keypoints.len(), 12, "{mesh}");
+        let r = measure_json(&out.join(mesh), &[]).remove(0);
+        assert_eq!(r["side"], "right", "{mesh}");
+        let notes = r["notes"].as_array().unwrap();
+        assert!(
+            notes.iter().any(|n| n.as_str().unwrap().contains("from the keypoints")),
+            "{mesh}: {notes:?}"
+        );
+    }
+    let wrong = d.join("wrong.csv");
+    std::fs::write(&wrong, "Model,heel,toe\nFIND,3,99999\n").unwrap();
+    let bad = d.join("bad");
+    let o = run(with_model("find-fit", "scan", &model, &template)
+        .arg("--scan")
+        .arg(&scan)
+        .arg("--keypoints")
+        .arg(&wrong)
+        .args(["-q", "-o"])
+        .arg(&bad));
+    let e = stderr(&o);
+    assert_eq!(o.status.code(), Some(1), "{e}");
+    assert!(e.contains("wrong.csv") && e.contains("99999"), "{e}");
+    assert!(!bad.join("fit.ply").exists());
+}

@@ -292,6 +292,11 @@ struct ScanArgs {
     #[arg(long, value_name = "FACES.npy")]
     cap_mask: Option<PathBuf>,
 
+    /// The template's keypoints: the fitted meshes carry them (find-measure then reads the
+    /// side from them, not from the geometry).
+    #[command(flatten)]
+    keypoints: common::KeypointsArg,
+
     /// Fit the codes on the template decimated to about this many faces when it has more
     /// than twice as many, then evaluate the network at the template's own vertices (the
     /// fit comes out at the template's resolution); 0: fit at the template's resolution
@@ -906,7 +911,8 @@ fn cmd_scan(a: ScanArgs) -> Result<ExitCode> {
         .add("--model", &a.model, Role::InputFolder)
         .add("--template", &a.template, Role::Input)
         .add("--scan", &a.scan, Role::Input)
-        .opt("--cap-mask", a.cap_mask.as_ref(), Role::Input);
+        .opt("--cap-mask", a.cap_mask.as_ref(), Role::Input)
+        .opt("--keypoints", a.keypoints.keypoints.as_ref(), Role::Input);
     fit_files(paths, &a.output, find::fit::folder::SCAN_FILES, a.sidecars).check()?;
     if !a.force && a.output.join("fit.ply").exists() {
         anyhow::bail!(
@@ -926,6 +932,7 @@ fn cmd_scan(a: ScanArgs) -> Result<ExitCode> {
             .map_err(|e| e.with_path(path))?;
         template.set_face_mask(find::mesh::CAP_ATTRIBUTE, &mask);
     }
+    a.keypoints.attach(&mut template, &a.template)?;
     let scan = a.units.read(&a.scan, scan_format, a.quiet)?;
     let options = ScanFitOptions {
         steps: a.steps,
@@ -1003,7 +1010,8 @@ fn cmd_scan_pca(a: &ScanArgs) -> Result<ExitCode> {
     }
     let model = find::pca::PcaModel::read(&a.model)?;
     let (template_format, scan_format) = a.format.template_and_scans(&a.template);
-    let template = common::read_mesh(&a.template, template_format)?;
+    let mut template = common::read_mesh(&a.template, template_format)?;
+    a.keypoints.attach(&mut template, &a.template)?;
     model.check_template(&template, &a.template)?;
     let mut scan = a.units.read(&a.scan, scan_format, a.quiet)?;
     if a.right {

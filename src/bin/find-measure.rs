@@ -67,13 +67,8 @@ struct Args {
     #[command(flatten)]
     units: common::UnitsArg,
 
-    /// Keypoints (FIND keypoints CSV of vertex indices) for meshes on the template's vertices.
-    #[arg(long, value_name = "KEYPOINTS.csv")]
-    keypoints: Option<PathBuf>,
-
-    /// The row of --keypoints to use.
-    #[arg(long, default_value = "FIND", value_name = "MODEL")]
-    keypoints_row: String,
+    #[command(flatten)]
+    keypoints: common::KeypointsArg,
 
     /// Write the mesh with the landmarks (red), girth loops (blue) and foot axis (yellow) drawn
     /// (one input only).
@@ -154,19 +149,7 @@ impl Args {
 /// Reads one input in metres with its keypoints.
 fn load(args: &Args, path: &Path) -> Result<Mesh> {
     let mut mesh = args.units.read(path, args.format.get(), args.quiet)?;
-    if let Some(csv) = &args.keypoints {
-        let k = find::io::read_keypoints_csv(csv, &args.keypoints_row)?;
-        if let Some((name, &i)) = k.iter().find(|(_, &i)| i as usize >= mesh.vertex_count()) {
-            anyhow::bail!(find::Error::invalid_data(format!(
-                "keypoint '{name}' is vertex {i}, but {} has {} vertices",
-                path.display(),
-                mesh.vertex_count()
-            ))
-            .with_path(csv)
-            .with_fix("give keypoints of the template this mesh was sampled on"));
-        }
-        mesh.keypoints = k;
-    }
+    args.keypoints.attach(&mut mesh, path)?;
     Ok(mesh)
 }
 
@@ -261,7 +244,7 @@ fn run() -> Result<ExitCode> {
     // No output over an input or over another output, before any work.
     common::Paths::new()
         .all("the input", &args.inputs, common::Role::Input)
-        .opt("--keypoints", args.keypoints.as_ref(), common::Role::Input)
+        .opt("--keypoints", args.keypoints.keypoints.as_ref(), common::Role::Input)
         .opt("--landmarks-ply", args.landmarks_ply.as_ref(), common::Role::Output)
         .opt("--picture", args.picture.as_ref(), common::Role::Output)
         .check()?;

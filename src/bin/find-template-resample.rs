@@ -74,13 +74,8 @@ struct Args {
     #[arg(long = "write-face-mask", value_name = "NAME=FACES.npy")]
     write_face_masks: Vec<String>,
 
-    /// Read keypoints from a FIND keypoints CSV (header `Model,<names>`, one row per model).
-    #[arg(long, value_name = "CSV")]
-    keypoints: Option<PathBuf>,
-
-    /// The row of the keypoints CSV to use.
-    #[arg(long, default_value = "FIND", value_name = "MODEL")]
-    keypoints_row: String,
+    #[command(flatten)]
+    keypoints: common::KeypointsArg,
 
     #[command(flatten)]
     format: common::InputFormat,
@@ -206,7 +201,7 @@ fn run() -> Result<ExitCode> {
         .add("the input", &args.input, Role::Input)
         .add("-o", &args.output, Role::Output)
         .opt("--map", args.map.as_ref(), Role::Output)
-        .opt("--keypoints", args.keypoints.as_ref(), Role::Input)
+        .opt("--keypoints", args.keypoints.keypoints.as_ref(), Role::Input)
         .all("--sidecars", args.output_format.known_sidecars(&args.output, &mask_names), Role::Output);
     for (name, path) in &masks {
         paths = paths.add(format!("--face-mask {name}"), path, Role::Input);
@@ -225,9 +220,7 @@ fn run() -> Result<ExitCode> {
         let mask = npy::read_face_mask(path, mesh.face_count())?;
         mesh.set_face_mask(name, &mask);
     }
-    if let Some(csv) = &args.keypoints {
-        mesh.keypoints = find::io::read_keypoints_csv(csv, &args.keypoints_row)?;
-    }
+    args.keypoints.attach(&mut mesh, &args.input)?;
     let quiet = args.quiet;
     let report = mesh.validate().map_err(|e| e.with_path(&args.input))?;
     if report.degenerate_faces() > 0 {

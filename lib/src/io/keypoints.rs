@@ -8,6 +8,23 @@ use crate::error::{Error, Result};
 use std::collections::BTreeMap;
 use std::path::Path;
 
+/// Puts the keypoints of row `model` of the CSV file `csv` on `mesh` (replacing any it has),
+/// after checking that every one names a vertex of it: the one way a tool attaches FIND's
+/// `keypoints.csv` to a mesh on the template's vertices. `what` names the mesh in the error.
+pub fn attach_csv(mesh: &mut crate::mesh::Mesh, csv: &Path, model: &str, what: &str) -> Result<()> {
+    let k = read_keypoints_csv(csv, model)?;
+    if let Some((name, &i)) = k.iter().find(|(_, &i)| i as usize >= mesh.vertex_count()) {
+        return Err(Error::invalid_data(format!(
+            "keypoint '{name}' is vertex {i}, but {what} has {} vertices",
+            mesh.vertex_count()
+        ))
+        .with_path(csv)
+        .with_fix("give the keypoints of the template this mesh is on"));
+    }
+    mesh.keypoints = k;
+    Ok(())
+}
+
 /// Reads the keypoints of row `model` from a keypoints CSV file.
 pub fn read_keypoints_csv(path: &Path, model: &str) -> Result<BTreeMap<String, u32>> {
     let text = std::fs::read_to_string(path).map_err(|e| Error::io(e).with_path(path))?;

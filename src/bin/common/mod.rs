@@ -98,6 +98,31 @@ fn near_flag(cmd: &clap::Command, given: &str) -> Option<String> {
     all.into_iter().filter(|l| strsim::osa_distance(l, given) == 1).min()
 }
 
+/// `--keypoints CSV` and `--keypoints-row MODEL`: FIND's keypoints CSV put on a mesh that
+/// lies on the template's vertices (find-measure's input, find-template-resample's input,
+/// find-fit scan's template: the fit carries them, and find-measure reads its side from them).
+#[derive(clap::Args, Debug, Clone)]
+pub struct KeypointsArg {
+    /// Keypoints from a FIND keypoints CSV (header `Model,<names>`, one row per model: vertex
+    /// indices of the template this mesh is on), e.g. keypoints.csv beside FIND's template.
+    #[arg(long, value_name = "KEYPOINTS.csv")]
+    pub keypoints: Option<PathBuf>,
+
+    /// The row of --keypoints to use.
+    #[arg(long, default_value = "FIND", value_name = "MODEL")]
+    pub keypoints_row: String,
+}
+
+impl KeypointsArg {
+    /// Puts the keypoints on `mesh` (read from `path`), when given.
+    pub fn attach(&self, mesh: &mut Mesh, path: &Path) -> Result<()> {
+        if let Some(csv) = &self.keypoints {
+            find::io::keypoints::attach_csv(mesh, csv, &self.keypoints_row, &path.display().to_string())?;
+        }
+        Ok(())
+    }
+}
+
 /// An error in how the tool was called (flags that parse but do not fit together): exit 2.
 #[derive(Debug)]
 pub struct UsageError(pub String);
