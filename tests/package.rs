@@ -260,6 +260,10 @@ fn package_meshes_round_trip_and_bad_input_raises_clear_errors() {
     error(&r["mm_refused"], "FindError", &["mm.stl", "millimetres", "units=mm"]);
     assert!(r["mm_refused"]["mro"].as_array().unwrap().contains(&serde_json::json!("ValueError")));
     error(&r["mm_slice_refused"], "FindError", &["millimetres"]);
+    error(&r["units_measure_refused"], "FindError", &["units=mm"]);
+    assert!(f(&r, "units_measure_gap_mm") < 1e-6, "a millimetre foot measured with units=mm");
+    assert!((0.0..1e-6).contains(&f(&r, "units_slice_gap_m")), "a millimetre scan sliced with units=mm");
+    assert_eq!(r["in_metres_keeps"], true);
     assert_eq!(f(&r, "lenient_faces"), 1.0);
     let w = &r["lenient_warnings"];
     assert_eq!(w.as_array().unwrap().len(), 1, "{w}");

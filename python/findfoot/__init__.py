@@ -64,6 +64,12 @@ def __dir__() -> List[str]:
 PathLike = Union[str, "Path"]
 
 
+def _metres(mesh: Mesh, units: str) -> Mesh:
+    """``mesh`` in metres for ``units=`` (the library itself refuses, naming the mesh's role,
+    a mesh that cannot be metres when ``units="auto"``)."""
+    return mesh if units == "auto" else mesh.in_metres(units)
+
+
 def read_mesh(path: PathLike, *, format: Optional[str] = None, units: str = "auto", strict: bool = False) -> Mesh:
     """Reads an OBJ (with its MTL and texture), PLY (ASCII or binary, with colours, UVs,
     texture, keypoints and custom attributes) or STL (binary or ASCII) file.
@@ -169,6 +175,7 @@ def slice(
     tolerance: float = 1e-7,
     refine: bool = False,
     keep_all: bool = False,
+    units: str = "auto",
 ) -> Sliced:
     """Slices a raw foot scan (``find-slice``): fits the slice plane to its longest open
     boundary (or to the ``cap`` faces of a closed mesh; or takes ``plane=(point, normal)``,
@@ -176,6 +183,7 @@ def slice(
     above its heel (``from_="lowest"``: above its lowest point, for a leg square to the sole; or at
     the plane itself with ``at_plane=True``), caps the cut and keeps the largest component.
     """
+    mesh = _metres(mesh, units)
     m, native = _native.slice_mesh(mesh, height, at_plane, from_, plane, tolerance, refine, keep_all)
     info = json.loads(native["report"])
     return Sliced(m, native["matrix"], info["ankle_length"], info)
@@ -216,6 +224,7 @@ def register(
     warmup_samples: int = 1250,
     warmup: float = 0.75,
     whole: bool = False,
+    units: str = "auto",
 ) -> Registration:
     """Registers ``template`` to ``scan`` by chamfer over translation, rotation and
     anisotropic scale (``find-register``, the same defaults): a robust start from principal
@@ -229,7 +238,7 @@ def register(
     """
     d = _native.register_mesh(
         template,
-        scan,
+        _metres(scan, units),
         steps,
         lr,
         samples,
@@ -271,6 +280,8 @@ def evaluate(
     pred_keypoints: Optional[Dict[str, Sequence[float]]] = None,
     truth_keypoints: Optional[Dict[str, Sequence[float]]] = None,
     mask: bool = True,
+    units: str = "auto",
+    pred_units: str = "auto",
 ) -> Dict[str, Any]:
     """The metrics of ``find-eval`` for one prediction against its truth (both metres, one
     frame): point-to-surface distances both ways (mean, RMS, median, p95, max, mm), FIND's
@@ -279,8 +290,8 @@ def evaluate(
     cameras (cap faces left out unless ``mask=False``). Returns a dict.
     """
     text = _native.evaluate(
-        pred,
-        truth,
+        _metres(pred, pred_units),
+        _metres(truth, units),
         samples,
         seed,
         z_cutoff,
@@ -302,7 +313,9 @@ def _positions(k: Optional[Dict[str, Sequence[float]]]) -> Optional[Dict[str, Li
     return {str(name): [float(v) for v in np.asarray(p, dtype=float).ravel()] for name, p in k.items()}
 
 
-def measure(mesh: Mesh, *, side: str = "auto", sole_plane: str = "auto", loading: str = "unloaded") -> Dict[str, Any]:
+def measure(
+    mesh: Mesh, *, side: str = "auto", sole_plane: str = "auto", loading: str = "unloaded", units: str = "auto"
+) -> Dict[str, Any]:
     """Foot measurements for shoe fitting (``find-measure``): foot and ball length, ball
     and heel breadth, ball and instep girth, instep and arch height, arch height index,
     ankle width, toe tips and shape, shoe sizes (Mondopoint, EU, UK, US, breadth class),
@@ -310,7 +323,7 @@ def measure(mesh: Mesh, *, side: str = "auto", sole_plane: str = "auto", loading
     ``side``: ``"auto"``, ``"left"``, ``"right"``; ``sole_plane``: ``"auto"`` (levelled
     along the foot) or ``"z0"``; ``loading``: ``"unloaded"`` or ``"standing"``.
     """
-    return json.loads(_native.measure(mesh, side, sole_plane, loading))
+    return json.loads(_native.measure(_metres(mesh, units), side, sole_plane, loading))
 
 
 def scale_to_foot_length(mesh: Mesh, length_mm: float) -> Tuple[Mesh, float]:
@@ -456,6 +469,7 @@ class Model:
         partial: bool = True,
         fit_faces: int = 2000,
         refine: int = 40,
+        units: str = "auto",
     ) -> ScanFit:
         """Fits the model (frozen) to a scan in metres, anywhere and in any scanner's
         convention (``find-fit scan``, the same defaults): the foot placed by its geometry
@@ -468,7 +482,7 @@ class Model:
         detail stage then deform that foot onto the scan where it has surface (0: the model's
         foot alone, which is ``model_canonical`` otherwise)."""
         d = self._m.fit_scan(
-            template, scan, steps, lr, samples, register_steps, register_init, "right" if right else side, smooth,
+            template, _metres(scan, units), steps, lr, samples, register_steps, register_init, "right" if right else side, smooth,
             trim, weight_prior, seed, locate, partial, fit_faces, refine,
         )
         d["log"] = json.loads(d["log"])

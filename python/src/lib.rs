@@ -88,7 +88,15 @@ pub(crate) fn bad(message: impl Into<String>) -> PyErr {
 /// Refuses a mesh made in memory that looks like millimetres or centimetres, as the tools
 /// refuse such a file; `what` names it ("scan").
 pub(crate) fn check_metres(mesh: &find::Mesh, what: &str) -> PyResult<()> {
-    find::units::check_metres(mesh).map_err(|e| to_py(e.at(what)))
+    find::units::check_metres(mesh).map_err(|e| {
+        // A mesh made in memory is given its units as the functions' `units=` (the tools'
+        // `--units`).
+        let e = match find::units::guess(find::units::extent(mesh)) {
+            Some(u) => e.with_fix(format!("pass --units {} to this function, or scale it to metres", u.name())),
+            None => e,
+        };
+        to_py(e.at(what))
+    })
 }
 
 /// Result of a library call, as Python sees it.

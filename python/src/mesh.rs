@@ -288,6 +288,18 @@ impl PyMesh {
         Ok(d)
     }
 
+    /// in_metres(units="auto") -> Mesh
+    ///
+    /// A copy in metres, every attribute kept, as the tools' `--units` reads a file:
+    /// "mm" or "cm" scaled (refused when the result is not foot-sized), "m" as it is, "auto"
+    /// as it is when it can be metres, else refused naming the units it looks like.
+    #[pyo3(signature = (units="auto"))]
+    fn in_metres(&self, units: &str) -> PyResult<PyMesh> {
+        let mut m = self.inner.clone();
+        find::units::to_metres(&mut m, self::units(units)?).map_err(crate::to_py)?;
+        Ok(PyMesh { inner: m })
+    }
+
     /// The mesh as the bytes of a file: `format` "ply" (binary, every attribute but the
     /// texture image), "obj" (positions, UVs, normals; no MTL) or "stl".
     #[pyo3(signature = (format="ply"))]

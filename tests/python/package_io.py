@@ -174,6 +174,25 @@ def main(d: Path):
     out["mm_read_area_gap"] = abs(back_mm.area - m.area)
     out["mm_read_extent_m"] = float(np.ptp(back_mm.vertices, axis=0).max())
     out["mm_slice_refused"] = err(lambda: ff.slice(mm))
+    # units= on the functions that take a mesh as the tools take a file (--units): a
+    # millimetre foot measured, a millimetre scan sliced, as their metre copies are.
+    foot = ff.procedural_foot(4000)
+    foot_mm = ff.Mesh(foot.vertices * 1000.0, foot.faces)
+    out["units_measure_gap_mm"] = abs(
+        ff.measure(foot_mm, units="mm")["foot_length_mm"] - ff.measure(foot)["foot_length_mm"]
+    )
+    scan, _ = ff.procedural_scan(20000, seed=2)
+    scan_mm = ff.Mesh(scan.vertices * 1000.0, scan.faces)
+    a, b = ff.slice(scan_mm, units="mm").mesh, ff.slice(ff.Mesh(scan.vertices, scan.faces)).mesh
+    out["units_slice_gap_m"] = float(np.abs(a.vertices - b.vertices).max()) if a.vertices.shape == b.vertices.shape else -1.0
+    out["units_measure_refused"] = err(lambda: ff.measure(foot_mm))
+    # in_metres keeps every attribute (the cap mask, the colours).
+    back = ff.Mesh(foot.vertices, foot.faces, colors=foot.colors)
+    back.set_face_attribute("cap", foot.face_mask("cap"))
+    kept = back.in_metres("m")
+    out["in_metres_keeps"] = bool(
+        np.array_equal(kept.face_mask("cap"), foot.face_mask("cap")) and np.array_equal(kept.colors, back.colors)
+    )
 
     # Lenient reading: an OBJ whose MTL is missing reads with a UserWarning, strict raises.
     bad_obj = d / "no-mtl.obj"
