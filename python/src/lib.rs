@@ -92,7 +92,9 @@ pub(crate) fn check_metres(mesh: &find::Mesh, what: &str) -> PyResult<()> {
         // A mesh made in memory is given its units as the functions' `units=` (the tools'
         // `--units`).
         let e = match find::units::guess(find::units::extent(mesh)) {
-            Some(u) => e.with_fix(format!("pass --units {} to this function, or scale it to metres", u.name())),
+            Some(u) => {
+                e.with_fix(format!("pass --units {} to this function, or scale it to metres", u.name()))
+            }
             None => e,
         };
         to_py(e.at(what))
