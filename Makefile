@@ -46,7 +46,7 @@ BIN     ?= $(RELEASE)
 TOOLS   := $(if $(filter $(RELEASE),$(BIN)),build,)
 DEMO    ?= out/demo
 
-.PHONY: all build install test venv python bench-python corpus lint doc demo bench bench-slice bench-render bench-synth data data-preview resample register slice clean bench-venv train-demo bench-model fit measure-study bench-measure bench-train-scale paper fit-scans real-scans-study measure-noise bench-fit-scan install-size
+.PHONY: all build install test venv python bench-python corpus lint doc demo bench bench-slice bench-render bench-synth data data-preview resample register slice clean bench-venv train-demo bench-model fit measure-study bench-measure bench-train-scale paper fit-scans real-scans-study measure-noise bench-fit-scan install-size install-python-time
 .DELETE_ON_ERROR:
 
 all: build
@@ -86,6 +86,14 @@ install-size: build
 	@tmp=$$(mktemp -d) && $(MAKE) -s install PREFIX=$$tmp >/dev/null && \
 	  echo "installed: $$(ls $$tmp/bin | wc -l) tools, $$(du -sh $$tmp/bin | cut -f1)" && \
 	  echo "release build: $$(du -shc $$(ls $(RELEASE)/find-* | grep -v '\.d$$') | tail -1 | cut -f1)" && rm -rf $$tmp
+
+# What `pip install ./python` takes in a fresh venv (the README's figure): the time of the
+# install (a release build of the package's crate, into target/) and the venv's size.
+install-python-time:
+	@tmp=$$(mktemp -d) && python3 -m venv $$tmp/venv && start=$$(date +%s) && \
+	  $$tmp/venv/bin/pip install --quiet ./python && end=$$(date +%s) && \
+	  echo "pip install ./python: $$((end - start)) s on $$(nproc) cores; venv $$(du -sh $$tmp/venv | cut -f1)" && \
+	  rm -rf $$tmp
 
 # The Python package findfoot (python/, docs/python.md) installed into the test venv, in the
 # debug profile so that it reuses the test build's compiled dependencies (a user's
