@@ -543,16 +543,14 @@ fn a_fit_carries_the_template_keypoints_and_measures_its_side_by_them() {
     let template = data.join("find-template").join("template.obj");
     let keypoints = data.join("find-template").join("keypoints.csv");
     let scan = data.join("real-feet").join("right_foot.stl");
+    let fit = |keypoints: &Path, out: &Path| {
+        let mut c = with_model("find-fit", "scan", &model, &template);
+        c.arg("--scan").arg(&scan).arg("--keypoints").arg(keypoints).args(["-q", "-o"]).arg(out);
+        run(&mut c)
+    };
     let out = d.join("fit");
-    run_ok(
-        with_model("find-fit", "scan", &model, &template)
-            .arg("--scan")
-            .arg(&scan)
-            .arg("--keypoints")
-            .arg(&keypoints)
-            .args(["-q", "-o"])
-            .arg(&out),
-    );
+    let o = fit(&keypoints, &out);
+    assert!(o.status.success(), "{}", stderr(&o));
     for mesh in ["fit.ply", "fit-canonical.ply", "model-canonical.ply"] {
         let m = find::io::read_mesh(&out.join(mesh)).unwrap();
         assert_eq!(m.keypoints.len(), 12, "{mesh}");
@@ -567,13 +565,7 @@ fn a_fit_carries_the_template_keypoints_and_measures_its_side_by_them() {
     let wrong = d.join("wrong.csv");
     std::fs::write(&wrong, "Model,heel,toe\nFIND,3,99999\n").unwrap();
     let bad = d.join("bad");
-    let o = run(with_model("find-fit", "scan", &model, &template)
-        .arg("--scan")
-        .arg(&scan)
-        .arg("--keypoints")
-        .arg(&wrong)
-        .args(["-q", "-o"])
-        .arg(&bad));
+    let o = fit(&wrong, &bad);
     let e = stderr(&o);
     assert_eq!(o.status.code(), Some(1), "{e}");
     assert!(e.contains("wrong.csv") && e.contains("99999"), "{e}");
