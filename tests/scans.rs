@@ -506,6 +506,7 @@ fn fits_of_pointed_feet_measure_in_the_frame_they_were_written_in() {
         "21",
         "-q",
     ]));
+    let mut said = 0;
     for subject in ["0001", "0003"] {
         let scan = ds.join(subject).join("A").join(format!("{subject}-A.obj"));
         let sliced = d.join(format!("{subject}.sliced.ply"));
@@ -518,6 +519,13 @@ fn fits_of_pointed_feet_measure_in_the_frame_they_were_written_in() {
             let auto = measure_json(&path, &[]).remove(0);
             let canonical = measure_json(&path, &["--frame", "canonical"]).remove(0);
             assert_eq!(auto["side"], "left", "{subject} {mesh}: {:?}", auto["notes"]);
+            // Said, not silent, where the support plane disagreed.
+            said += auto["notes"]
+                .as_array()
+                .unwrap()
+                .iter()
+                .any(|n| n.as_str().unwrap().starts_with("measured as it stands"))
+                as usize;
             for k in ["foot_length_mm", "ball_breadth_mm", "ball_girth_mm"] {
                 let (a, c) = (auto[k].as_f64().unwrap(), canonical[k].as_f64().unwrap());
                 assert!(
@@ -527,6 +535,7 @@ fn fits_of_pointed_feet_measure_in_the_frame_they_were_written_in() {
             }
         }
     }
+    assert!(said > 0, "no mesh needed its frame kept: the case this test is for did not arise");
 }
 
 /// `find-fit scan --keypoints` with the FIND template's keypoints.csv: every fitted mesh

@@ -394,8 +394,17 @@ pub fn measure_all(mesh: &Mesh, options: &MeasureOptions) -> Result<Vec<Report>>
         // cue): a closed model foot or fit, pointed down, also rests on the line of its
         // instep and shin, and that guess must not overrule the frame it was written in.
         let guessed = foot.leg.is_none() && foot.floor.is_none();
-        if survey.others.is_empty() && (agrees_with_input(foot) || guessed) && looks_canonical(mesh) {
-            return Ok(vec![measure_in_frame(mesh, options)?]);
+        let agrees = agrees_with_input(foot);
+        if survey.others.is_empty() && (agrees || guessed) && looks_canonical(mesh) {
+            let mut report = measure_in_frame(mesh, options)?;
+            if !agrees {
+                report.notes.insert(
+                    0,
+                    "measured as it stands: it looks canonical, and its geometry gave no leg cut or sole,                      only a support plane that disagrees (--frame canonical to insist)"
+                        .into(),
+                );
+            }
+            return Ok(vec![report]);
         }
     }
     feet.iter().map(|f| measure_located(mesh, f, &survey, options)).collect()
