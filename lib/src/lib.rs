@@ -73,6 +73,7 @@ pub mod register;
 pub mod remesh;
 pub mod render;
 pub mod seed;
+pub mod shape_model;
 pub mod shapes;
 pub mod slice;
 pub mod synth;

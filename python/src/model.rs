@@ -216,6 +216,7 @@ impl PyModel {
             fit_faces,
             refine,
             seed,
+            ..ScanFitOptions::default()
         };
         let (t, s) = (&template.inner, &scan.inner);
         crate::check_metres(s, "scan")?;

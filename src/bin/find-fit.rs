@@ -8,10 +8,11 @@ mod common;
 use anyhow::Result;
 use clap::{Args as ClapArgs, Parser, Subcommand};
 use common::{note, usage, Role};
-use find::fit::folder::{FitFolder, Sources};
+use find::fit::batch::{Listing, TargetFolder};
+use find::fit::folder::{write_image_fit, ImageSources, Sources};
 use find::fit::images::{FitEvent, Start};
-use find::fit::{fit_images, fit_scan, ImageFitOptions, ImageTarget, MeshFile, ScanFitOptions};
-use find::train::{Event, TrainedModel};
+use find::fit::{fit_images, ImageFitOptions, ImageTarget, MeshFile, ScanFitOptions};
+use find::train::TrainedModel;
 use std::path::PathBuf;
 use std::process::ExitCode;
 
@@ -628,11 +629,10 @@ fn cmd_images(a: ImageArgs) -> Result<ExitCode> {
         coarse_until: a.coarse_until,
     };
     let Some(dir) = &a.targets else {
-        let (cams, masks) = (a.cameras.clone().expect("clap"), a.masks.clone().expect("clap"));
-        let job = Job {
+        let job = TargetFolder {
             name: String::new(),
-            cameras: cams,
-            masks,
+            cameras: a.cameras.clone().expect("clap"),
+            masks: a.masks.clone().expect("clap"),
             images: a.images.clone(),
             output: a.output.clone(),
         };
@@ -641,57 +641,21 @@ fn cmd_images(a: ImageArgs) -> Result<ExitCode> {
         return Ok(ExitCode::SUCCESS);
     };
     // A folder of targets: names from the listing go through the one name check.
-    let listing = std::fs::read_dir(dir).map_err(|e| find::Error::io(e).with_path(dir))?;
-    let mut jobs = Vec::new();
-    let mut skipped = 0;
-    for entry in listing {
-        let entry = entry.map_err(|e| find::Error::io(e).with_path(dir))?;
-        if !entry.path().is_dir() {
-            continue;
-        }
-        let Some(name) = entry.file_name().to_str().map(str::to_string) else {
-            anyhow::bail!("{}: a target folder's name is not UTF-8; fix: rename it", entry.path().display());
-        };
-        let output = find::io::names::join(&a.output, &name, find::io::names::Name::Plain, "target folder")
-            .map_err(|e| e.with_path(dir))?;
-        if !a.force && output.join("fit.ply").exists() {
-            skipped += 1;
-            continue;
-        }
-        let t = entry.path();
-        let images = t.join("rgb").is_dir().then(|| t.join("rgb"));
-        jobs.push(Job { name, cameras: t.join("cams.json"), masks: t.join("masks"), images, output });
-    }
-    jobs.sort_by(|x, y| x.name.cmp(&y.name));
-    if jobs.is_empty() && skipped == 0 {
-        anyhow::bail!("{}: no target folders (each needs cams.json and masks/)", dir.display());
-    }
+    let Listing { targets, skipped } = find::fit::batch::list_targets(dir, &a.output, a.force)?;
     std::fs::create_dir_all(&a.output).map_err(|e| find::Error::io(e).with_path(&a.output))?;
-    let bar = common::progress(jobs.len() as u64, "targets", a.quiet);
-    let next = std::sync::atomic::AtomicUsize::new(0);
-    let results: std::sync::Mutex<Vec<(usize, std::result::Result<String, String>)>> = Default::default();
-    std::thread::scope(|scope| {
-        for _ in 0..a.jobs.min(jobs.len().max(1)) {
-            scope.spawn(|| loop {
-                let k = next.fetch_add(1, std::sync::atomic::Ordering::Relaxed);
-                let Some(job) = jobs.get(k) else { break };
-                let r =
-                    fit_job(&a, &model, &template, parts, &options, job, false).map_err(|e| format!("{e:#}"));
-                bar.inc(1);
-                results.lock().expect("not poisoned").push((k, r));
-            });
-        }
-    });
+    let bar = common::progress(targets.len() as u64, "targets", a.quiet);
+    let fit_one = |job: &TargetFolder| {
+        fit_job(&a, &model, &template, parts, &options, job, false).map_err(|e| format!("{e:#}"))
+    };
+    let results = find::fit::batch::run_in_order(&targets, a.jobs, fit_one, || bar.inc(1));
     bar.finish_and_clear();
-    let mut results = results.into_inner().expect("not poisoned");
-    results.sort_by_key(|r| r.0);
     let mut failed = Vec::new();
-    for (k, r) in &results {
+    for (job, r) in targets.iter().zip(&results) {
         match r {
             Ok(line) => note(TOOL, a.quiet, line),
             Err(e) => {
-                eprintln!("{TOOL}: {}: {e}", jobs[*k].name);
-                failed.push(jobs[*k].name.as_str());
+                eprintln!("{TOOL}: {}: {e}", job.name);
+                failed.push(job.name.as_str());
             }
         }
     }
@@ -730,15 +694,6 @@ fn fit_files(
     paths
 }
 
-/// One image target: its cameras, masks and output folder.
-struct Job {
-    name: String,
-    cameras: PathBuf,
-    masks: PathBuf,
-    images: Option<PathBuf>,
-    output: PathBuf,
-}
-
 /// Fits one target and writes its folder; returns the line to report.
 fn fit_job(
     a: &ImageArgs,
@@ -746,7 +701,7 @@ fn fit_job(
     template: &find::Mesh,
     parts: Option<&find::parts::PartsModel>,
     options: &ImageFitOptions,
-    job: &Job,
+    job: &TargetFolder,
     show_progress: bool,
 ) -> Result<String> {
     let mut target = ImageTarget::read(&job.cameras, &job.masks)?;
@@ -791,99 +746,27 @@ fn fit_job(
     .map_err(|e| if e.path().is_none() { e.with_path(&job.masks) } else { e })?;
     bar.finish_and_clear();
     let seconds = started.elapsed().as_secs_f64();
+    let sources = ImageSources {
+        tool: TOOL,
+        model: &a.model,
+        template: &a.template,
+        cameras: &job.cameras,
+        images: job.images.as_deref(),
+        parts: a.parts.as_deref(),
+        parts_soft: a.parts_soft,
+        perceptual: a.perceptual,
+        registration: a.registration.as_deref(),
+        light: &a.light,
+    };
     common::write_in_folder(&job.output, || {
         if !job.name.is_empty() {
             // A target's folder is named from a listing: it must not lead out of -o (a link).
             find::io::names::ensure_inside(&a.output, &job.output.join("fit.ply"))?;
         }
-        write_image_outputs(a, job, &fit, &target, options, start_iou, seconds)
+        let (dir, sidecars) = (&job.output, a.sidecars);
+        Ok(write_image_fit(dir, &fit, &target, options, &sources, start_iou, seconds, sidecars)?)
     })?;
-    let mean = |f: fn(&find::fit::images::ViewScore) -> f64| {
-        fit.views.iter().map(f).sum::<f64>() / fit.views.len() as f64
-    };
-    Ok(format!(
-        "{}: IoU {:.4} (soft {:.4}) over {} views, from {:.4} at the start ({} steps{}, {:.1} s)",
-        job.output.display(),
-        mean(|v| v.iou),
-        mean(|v| v.soft_iou),
-        fit.views.len(),
-        start_iou,
-        fit.log.len(),
-        if fit.steps_run > fit.log.len() {
-            format!(" from the best of {} starts, {} with their probes", fit.starts.len(), fit.steps_run)
-        } else {
-            String::new()
-        },
-        seconds
-    ))
-}
-
-fn write_image_outputs(
-    a: &ImageArgs,
-    job: &Job,
-    fit: &find::fit::ImageFit,
-    target: &ImageTarget,
-    options: &ImageFitOptions,
-    start_iou: f64,
-    seconds: f64,
-) -> Result<()> {
-    let mut out = FitFolder::new(&job.output, a.sidecars);
-    out.codes(&fit.codes)?;
-    out.registration(&fit.registration)?;
-    let ious: Vec<f64> = fit.views.iter().map(|v| v.iou).collect();
-    out.png("overlay.png", find::fit::images::overlay_sheet(&target.masks, &fit.silhouettes, &ious))?;
-    if let Some(tp) = &target.parts {
-        let views =
-            find::fit::images::part_overlay(&fit.mesh, &target.cameras, &tp.labels, &tp.vertex_logits)?;
-        out.png("parts.png", find::render::png::contact_sheet(&views))?;
-    }
-    let start = match &options.start {
-        Start::Search => "searched from the masks",
-        Start::Given(_) if a.identity => "identity",
-        Start::Given(_) => "registration file",
-    };
-    let report = serde_json::json!({
-        "tool": TOOL,
-        "version": env!("CARGO_PKG_VERSION"),
-        "model": a.model.display().to_string(),
-        "template": a.template.display().to_string(),
-        "cameras": job.cameras.display().to_string(),
-        "masks": target.mask_files.iter().map(|p| p.display().to_string()).collect::<Vec<_>>(),
-        "right": a.right,
-        "options": {
-            "steps": options.steps, "register_steps": options.register_steps,
-            "lr": options.lr_codes, "lr_registration": options.lr_registration,
-            "sigma": options.sigma, "sigma_end": options.sigma_end, "weight_silhouette": options.weight_silhouette,
-            "images": job.images.as_ref().map(|p| p.display().to_string()),
-            "weight_rgb": options.weight_rgb, "light": a.light,
-            "parts": a.parts.as_ref().map(|p| p.display().to_string()), "weight_parts": options.weight_parts, "parts_mask_gradient": options.parts_mask_gradient, "parts_soft": a.parts_soft,
-            "perceptual": a.perceptual, "weight_perceptual": options.weight_perceptual,
-            "weight_prior": options.weight_prior, "weight_anisotropy": options.weight_anisotropy, "fix_registration": options.fix_registration,
-            "fix_scale": options.fix_scale, "start": start, "coarse": options.coarse, "coarse_until": options.coarse_until,
-            "registration_file": a.registration.as_ref().map(|p| p.display().to_string()),
-        },
-        "start": {"iou": start_iou, "params": fit.start.to_f32_array(), "chosen": fit.chosen, "tried": fit.starts},
-        "loss": {"first_step": fit.first, "end": fit.last},
-        "views": fit.views,
-        "iou": fit.views.iter().map(|v| v.iou).sum::<f64>() / fit.views.len() as f64,
-        "soft_iou": fit.views.iter().map(|v| v.soft_iou).sum::<f64>() / fit.views.len() as f64,
-        "registration": find::fit::folder::registration_report(
-            &fit.registration,
-            "applied to the template's own coordinates plus the network's displacements, into the cameras' frame (then y mirrored for --right)",
-        ),
-        "seconds": seconds,
-    });
-    out.report(&report)?;
-    let mut csv = String::from("step,stage,silhouette,rgb,parts,perceptual,prior,total,soft_iou\n");
-    for r in &fit.log {
-        let t = r.terms;
-        csv += &format!(
-            "{},{},{:e},{:e},{:e},{:e},{:e},{:e},{:.6}\n",
-            r.step, r.stage, t.silhouette, t.rgb, t.parts, t.perceptual, t.prior, t.total, t.soft_iou
-        );
-    }
-    out.text("log.csv", &csv)?;
-    Ok(out.finish(&fit.mesh)?)
+    Ok(format!("{}: {}", job.output.display(), fit.summary(start_iou, seconds)))
 }
 
 fn cmd_scan(a: ScanArgs) -> Result<ExitCode> {
@@ -920,10 +803,10 @@ fn cmd_scan(a: ScanArgs) -> Result<ExitCode> {
             a.output.display()
         );
     }
-    if find::pca::is_pca_folder(&a.model) {
-        return cmd_scan_pca(&a);
+    if !(a.pca_prior >= 0.0 && a.pca_prior.is_finite()) {
+        return usage("--pca-prior must be a number ≥ 0");
     }
-    let model = TrainedModel::load(&a.model, &candle_core::Device::Cpu)?;
+    let model = find::shape_model::open(&a.model, &candle_core::Device::Cpu)?;
     let (template_format, scan_format) = a.format.template_and_scans(&a.template);
     let mut template = common::read_mesh(&a.template, template_format)?;
     if let Some(path) = &a.cap_mask {
@@ -953,6 +836,8 @@ fn cmd_scan(a: ScanArgs) -> Result<ExitCode> {
         fit_faces: a.fit_faces,
         refine: a.refine,
         seed: a.seed,
+        pca_iterations: a.pca_iterations,
+        pca_prior: a.pca_prior,
     };
     // The optimiser's scratch folder beside the output (`.OUT.PID-K.tmpdir`): what a run
     // killed by a signal left there is swept first, as every tool's temporaries are.
@@ -962,107 +847,14 @@ fn cmd_scan(a: ScanArgs) -> Result<ExitCode> {
     let quiet = a.quiet;
     let (template, scan) =
         (MeshFile { mesh: &template, path: &a.template }, MeshFile { mesh: &scan, path: &a.scan });
-    let fit = fit_scan(&model, template, scan, &options, &work, &mut |e| match e {
-        Event::RegisterStart(_) => {
-            bar.finish_and_clear();
-            bar = common::spinner("registering", quiet);
-        }
-        Event::StageStart(_, done, all) => {
-            bar.finish_and_clear();
-            bar = common::progress(all as u64, "fitting the codes", quiet);
-            bar.set_position(done as u64);
-        }
-        Event::Step(r) => {
-            bar.set_message(format!("chamfer {:.3} mm²", r.chamfer * 1e6));
-            bar.set_position(r.step as u64);
-        }
-        _ => {}
-    })?;
+    let fit = model
+        .fit_scan(template, scan, &options, &work, &mut |p| common::show_progress(&mut bar, p, quiet))?;
     bar.finish_and_clear();
     let seconds = started.elapsed().as_secs_f64();
     // Everything computed: stage every output and rename them into place together.
     let sources = Sources { tool: TOOL, model: &a.model, template: &a.template, scan: &a.scan };
-    common::write_in_folder(&a.output, || {
-        Ok(find::fit::folder::write_scan_fit(&a.output, &fit, &options, &sources, seconds, a.sidecars)?)
-    })?;
-    note(
-        TOOL,
-        a.quiet,
-        format!(
-            "{}: mean surface distance {:.3} mm after registration, {:.3} mm fitted ({} steps at {} faces){}, {:.1} s",
-            a.output.display(),
-            fit.registered * 1e3,
-            fit.fitted * 1e3,
-            a.steps,
-            fit.fitted_faces,
-            fit.refined.map(|r| format!(", {:.3} mm with the detail", r * 1e3)).unwrap_or_default(),
-            seconds
-        ),
-    );
-    Ok(ExitCode::SUCCESS)
-}
-
-/// `find-fit scan` with a PCA model: registration and coefficients by alternation.
-fn cmd_scan_pca(a: &ScanArgs) -> Result<ExitCode> {
-    use find::pca::fit::{fit_scan, PcaFitOptions};
-    if !(a.pca_prior >= 0.0 && a.pca_prior.is_finite()) {
-        return usage("--pca-prior must be a number ≥ 0");
-    }
-    let model = find::pca::PcaModel::read(&a.model)?;
-    let (template_format, scan_format) = a.format.template_and_scans(&a.template);
-    let mut template = common::read_mesh(&a.template, template_format)?;
-    a.keypoints.attach(&mut template, &a.template)?;
-    model.check_template(&template, &a.template)?;
-    let mut scan = a.units.read(&a.scan, scan_format, a.quiet)?;
-    if a.right {
-        find::train::dataset::mirror_y(&mut scan);
-    }
-    let options = PcaFitOptions {
-        iterations: a.pca_iterations,
-        register: find::register::RegisterOptions {
-            steps: a.register_steps,
-            samples: a.samples,
-            init: !a.no_register_init,
-            chamfer: find::register::ChamferOptions {
-                trim: a.trim,
-                ..find::register::RegisterOptions::DEFAULT.chamfer
-            },
-            seed: a.seed,
-            ..find::register::RegisterOptions::DEFAULT
-        },
-        prior: a.pca_prior,
-        trim: a.trim,
-        seed: a.seed,
-        ..PcaFitOptions::default()
-    };
-    let started = std::time::Instant::now();
-    let bar = common::progress(options.iterations as u64, "fitting the PCA", a.quiet);
-    let mut fit = fit_scan(&model, &scan, &options, &|k| bar.set_position(k as u64))
-        .map_err(|e| e.with_path(&a.scan))?;
-    bar.finish_and_clear();
-    if a.right {
-        find::train::dataset::mirror_y(&mut fit.mesh);
-    }
-    fit.mesh.keypoints = template.keypoints.clone();
-    let seconds = started.elapsed().as_secs_f64();
-    let sources = Sources { tool: TOOL, model: &a.model, template: &a.template, scan: &a.scan };
-    common::write_in_folder(&a.output, || {
-        Ok(find::fit::folder::write_pca_fit(
-            &a.output, &fit, &options, &sources, a.right, seconds, a.sidecars,
-        )?)
-    })?;
-    note(
-        TOOL,
-        a.quiet,
-        format!(
-            "{}: PCA fit: mean surface distance {:.3} mm after registration, {:.3} mm fitted ({} alternations, {:.1} s)",
-            a.output.display(),
-            fit.registered * 1e3,
-            fit.fitted * 1e3,
-            options.iterations,
-            seconds
-        ),
-    );
+    common::write_in_folder(&a.output, || Ok(fit.write(&a.output, &sources, seconds, a.sidecars)?))?;
+    note(TOOL, a.quiet, format!("{}: {}, {seconds:.1} s", a.output.display(), fit.summary()));
     Ok(ExitCode::SUCCESS)
 }
 

@@ -11,10 +11,10 @@ mod common;
 use anyhow::{Context, Result};
 use clap::{Args as ClapArgs, Parser, Subcommand, ValueEnum};
 use common::{note, usage};
-use find::model::{CodeChoice, Encoding, ModelConfig};
+use find::model::{CodeChoice, CodeKind, Encoding, ModelConfig};
 use find::train::{
-    self, CodeInit, CodeSet, Data, Event, Outcome, Placement, Plan, Selection, StageSettings, Supervision,
-    TrainConfig, TrainedModel, Trainer,
+    self, CodeInit, Data, Event, Outcome, Plan, Selection, StageSettings, Supervision, TrainConfig,
+    TrainedModel, Trainer,
 };
 use glam::Vec3;
 use std::path::{Path, PathBuf};
@@ -913,35 +913,45 @@ fn cmd_sample(a: SampleArgs) -> Result<ExitCode> {
             .all("--sidecars", a.output_format.known_sidecars(&a.output, &[]), Role::Output)
             .check()?;
     }
-    if find::pca::is_pca_folder(&a.model) {
-        return cmd_sample_pca(a);
+    let model = find::shape_model::open(&a.model, &candle_core::Device::Cpu)?;
+    let kinds = model.code_kinds();
+    let given = [
+        (CodeKind::Pose, a.pose.is_some() || !a.pose_sigma.is_empty() || !a.pose_example.is_empty()),
+        (CodeKind::Texture, a.texture.is_some() || !a.texture_sigma.is_empty()),
+    ];
+    for (kind, given) in given {
+        if given && !kinds.contains(&kind) {
+            let has: Vec<&str> = kinds.iter().map(|k| k.name()).collect();
+            return usage(format!(
+                "this {} model takes no {} code (its codes: {})",
+                model.kind().name(),
+                kind.name(),
+                has.join(", ")
+            ));
+        }
     }
-    let device = candle_core::Device::Cpu;
-    let model = TrainedModel::load(&a.model, &device)?;
+    if a.registered && !model.keeps_placements() {
+        return usage(format!(
+            "--registered puts a sample onto its training scan: this {} model keeps no scan placements",
+            model.kind().name()
+        ));
+    }
     let template = common::read_mesh(&a.template, a.format.get())?;
     model.check_template(&template, &a.template)?;
-    let mut sets: Vec<(CodeSet, Placement)> = Vec::new();
-    if let Some(id) = &a.scan {
-        let (codes, placement) = model.scan_codes(id)?;
-        sets.push((codes, if a.registered { placement } else { Placement::Template }));
-    } else {
-        let posed = a.pose.is_some() || !a.pose_sigma.is_empty() || !a.pose_example.is_empty();
-        if model.config.pose_code == 0 && posed {
-            return usage("this model is T-pose only: it takes no pose code");
-        }
-        let shape = choice(&a.shape, &a.shape_sigma, &[], "shape")?;
-        let pose = choice(&a.pose, &a.pose_sigma, &a.pose_example, "pose")?;
-        let texture = choice(&a.texture, &a.texture_sigma, &[], "texture")?;
-        for codes in model.code_sets(&shape, &pose, &texture)? {
-            sets.push((codes, Placement::Template));
-        }
-    }
-    let mut outputs = Vec::new();
-    for (i, (codes, placement)) in sets.iter().enumerate() {
-        let mesh = model.sample(&template, codes, placement)?;
-        let path = numbered_output(&a.output, i, sets.len())?;
-        outputs.push((path, mesh));
-    }
+    let request = find::shape_model::SampleRequest {
+        scan: a.scan.as_deref(),
+        registered: a.registered,
+        shape: choice(&a.shape, &a.shape_sigma, &[], "shape")?,
+        pose: choice(&a.pose, &a.pose_sigma, &a.pose_example, "pose")?,
+        texture: choice(&a.texture, &a.texture_sigma, &[], "texture")?,
+    };
+    let meshes = model.sample(&template, &request)?;
+    let n = meshes.len();
+    let outputs: Vec<(PathBuf, find::Mesh)> = meshes
+        .into_iter()
+        .enumerate()
+        .map(|(i, mesh)| Ok((numbered_output(&a.output, i, n)?, mesh)))
+        .collect::<Result<_>>()?;
     if let Some(sheet) = &a.contact_sheet {
         if sheet.extension().is_none_or(|e| !e.eq_ignore_ascii_case("png")) {
             return usage("--contact-sheet must be a .png file");
@@ -964,9 +974,10 @@ fn cmd_sample(a: SampleArgs) -> Result<ExitCode> {
         TOOL,
         a.quiet,
         format!(
-            "wrote {} of {} vertices: {}",
+            "wrote {} of {} vertices ({}): {}",
             meshes_named(outputs.len()),
             template.vertex_count(),
+            model.kind().name(),
             files_named(&outputs.iter().map(|(p, _)| p.clone()).collect::<Vec<_>>())
         ),
     );
@@ -1050,70 +1061,6 @@ fn cmd_pca(a: PcaArgs) -> Result<ExitCode> {
             started.elapsed().as_secs_f64()
         ),
     );
-    Ok(ExitCode::SUCCESS)
-}
-
-/// `find-train sample` for a PCA model folder: shape coefficients only.
-fn cmd_sample_pca(a: SampleArgs) -> Result<ExitCode> {
-    let model = find::pca::PcaModel::read(&a.model)?;
-    if a.pose.is_some()
-        || a.texture.is_some()
-        || !a.pose_sigma.is_empty()
-        || !a.texture_sigma.is_empty()
-        || !a.pose_example.is_empty()
-    {
-        return usage("a PCA model has shape coefficients only (no pose or texture codes)");
-    }
-    if a.registered {
-        return usage("--registered is for FIND models: a PCA model keeps no scan centres");
-    }
-    let template = common::read_mesh(&a.template, a.format.get())?;
-    model.check_template(&template, &a.template)?;
-    let b = model.components.len();
-    let codes: Vec<Vec<f32>> = if let Some(id) = &a.scan {
-        let (z, _) = find::pca::PcaModel::training_codes(&a.model, &model.info)?;
-        let Some(i) = model.info.scans.iter().position(|s| s == id) else {
-            anyhow::bail!("{}: the model has no scan {id}", a.model.display());
-        };
-        vec![z[i].clone()]
-    } else if let Some(p) = &a.shape {
-        find::model::choice::read_code_rows(p, b, "shape")?
-    } else if !a.shape_sigma.is_empty() {
-        let mut out = Vec::new();
-        for s in &a.shape_sigma {
-            let v = parse_sigmas(s, "--shape-sigma")?;
-            if v.len() > b {
-                return usage(format!("--shape-sigma {s}: the model has {b} components"));
-            }
-            let mut z = vec![0.0; b];
-            z[..v.len()].copy_from_slice(&v);
-            out.push(z);
-        }
-        out
-    } else {
-        vec![vec![0.0; b]]
-    };
-    let mut staged = common::Outputs::new();
-    let (mut meshes, mut paths) = (Vec::new(), Vec::new());
-    for (i, z) in codes.iter().enumerate() {
-        let mut mesh = model.mesh(z, None)?;
-        mesh.keypoints = template.keypoints.clone();
-        let path = numbered_output(&a.output, i, codes.len())?;
-        common::stage_mesh(&mut staged, &path, a.output_format.or(&a.format), &mesh)?;
-        a.output_format.stage_sidecars(&mut staged, &path, &mesh)?;
-        meshes.push(mesh);
-        paths.push(path);
-    }
-    if let Some(sheet) = &a.contact_sheet {
-        if sheet.extension().is_none_or(|e| !e.eq_ignore_ascii_case("png")) {
-            return usage("--contact-sheet must be a .png file");
-        }
-        let labels: Vec<String> = paths.iter().map(|p| sheet_label(p)).collect();
-        let (w, h, px) = find::render::preview_sheet(&meshes, &labels, 256)?;
-        common::stage(&mut staged, sheet, |tmp| Ok(find::render::png::write_png8(tmp, w, h, 3, &px)?))?;
-    }
-    staged.commit()?;
-    note(TOOL, a.quiet, format!("wrote {} (PCA): {}", meshes_named(meshes.len()), files_named(&paths)));
     Ok(ExitCode::SUCCESS)
 }
 

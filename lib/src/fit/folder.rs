@@ -28,7 +28,8 @@ use crate::mesh::Mesh;
 use crate::model::CodeSet;
 use crate::register::Params;
 
-use super::{ScanFit, ScanFitOptions};
+use super::images::Start;
+use super::{ImageFit, ImageFitOptions, ImageTarget, ScanFit, ScanFitOptions};
 
 /// The files a fit of images writes into its folder.
 pub const IMAGE_FILES: &[&str] = &[
@@ -265,4 +266,116 @@ pub fn write_pca_fit(
     }
     out.text("log.csv", &log)?;
     out.finish(&fit.mesh)
+}
+
+/// What a fit of images was made from, as its report names it.
+#[derive(Debug, Clone, Copy)]
+pub struct ImageSources<'a> {
+    /// The tool that ran the fit (`find-fit`).
+    pub tool: &'a str,
+    /// The model folder.
+    pub model: &'a Path,
+    /// The template.
+    pub template: &'a Path,
+    /// The cameras' file.
+    pub cameras: &'a Path,
+    /// The RGB images' folder, when the target has them.
+    pub images: Option<&'a Path>,
+    /// The parts model's folder (`--parts`).
+    pub parts: Option<&'a Path>,
+    /// Part labels taken soft (`--parts-soft`).
+    pub parts_soft: bool,
+    /// The perceptual term's features on (`--perceptual`).
+    pub perceptual: bool,
+    /// The registration file the fit started from (`--registration`).
+    pub registration: Option<&'a Path>,
+    /// The light as given (`--light`).
+    pub light: &'a str,
+}
+
+/// Writes a fit of images into `dir`: the codes, the registration, `overlay.png` (and
+/// `parts.png` with part labels), `report.json`, `log.csv` and `fit.ply`. `start_iou` is the
+/// hard IoU of the chosen start.
+#[allow(clippy::too_many_arguments)]
+pub fn write_image_fit(
+    dir: &Path,
+    fit: &ImageFit,
+    target: &ImageTarget,
+    options: &ImageFitOptions,
+    sources: &ImageSources,
+    start_iou: f64,
+    seconds: f64,
+    sidecars: bool,
+) -> Result<()> {
+    let mut out = FitFolder::new(dir, sidecars);
+    out.codes(&fit.codes)?;
+    out.registration(&fit.registration)?;
+    let ious: Vec<f64> = fit.views.iter().map(|v| v.iou).collect();
+    out.png("overlay.png", super::images::overlay_sheet(&target.masks, &fit.silhouettes, &ious))?;
+    if let Some(tp) = &target.parts {
+        let views = super::images::part_overlay(&fit.mesh, &target.cameras, &tp.labels, &tp.vertex_logits)?;
+        out.png("parts.png", crate::render::png::contact_sheet(&views))?;
+    }
+    out.report(&image_report(fit, target, options, sources, start_iou, seconds))?;
+    let mut csv = String::from("step,stage,silhouette,rgb,parts,perceptual,prior,total,soft_iou\n");
+    for r in &fit.log {
+        let t = r.terms;
+        csv += &format!(
+            "{},{},{:e},{:e},{:e},{:e},{:e},{:e},{:.6}\n",
+            r.step, r.stage, t.silhouette, t.rgb, t.parts, t.perceptual, t.prior, t.total, t.soft_iou
+        );
+    }
+    out.text("log.csv", &csv)?;
+    out.finish(&fit.mesh)
+}
+
+/// `report.json` of a fit of images.
+pub fn image_report(
+    fit: &ImageFit,
+    target: &ImageTarget,
+    options: &ImageFitOptions,
+    sources: &ImageSources,
+    start_iou: f64,
+    seconds: f64,
+) -> Value {
+    let shown = |p: Option<&Path>| p.map(|p| p.display().to_string());
+    let start = match (&options.start, sources.registration) {
+        (Start::Search, _) => "searched from the masks",
+        (Start::Given(_), None) => "identity",
+        (Start::Given(_), Some(_)) => "registration file",
+    };
+    let o = options;
+    json!({
+        "tool": sources.tool,
+        "version": env!("CARGO_PKG_VERSION"),
+        "model": sources.model.display().to_string(),
+        "template": sources.template.display().to_string(),
+        "cameras": sources.cameras.display().to_string(),
+        "masks": target.mask_files.iter().map(|p| p.display().to_string()).collect::<Vec<_>>(),
+        "right": o.right,
+        "options": {
+            "steps": o.steps, "register_steps": o.register_steps,
+            "lr": o.lr_codes, "lr_registration": o.lr_registration,
+            "sigma": o.sigma, "sigma_end": o.sigma_end, "weight_silhouette": o.weight_silhouette,
+            "images": shown(sources.images),
+            "weight_rgb": o.weight_rgb, "light": sources.light,
+            "parts": shown(sources.parts), "weight_parts": o.weight_parts,
+            "parts_mask_gradient": o.parts_mask_gradient, "parts_soft": sources.parts_soft,
+            "perceptual": sources.perceptual, "weight_perceptual": o.weight_perceptual,
+            "weight_prior": o.weight_prior, "weight_anisotropy": o.weight_anisotropy,
+            "fix_registration": o.fix_registration, "fix_scale": o.fix_scale, "start": start,
+            "coarse": o.coarse, "coarse_until": o.coarse_until,
+            "registration_file": shown(sources.registration),
+        },
+        "start": {"iou": start_iou, "params": fit.start.to_f32_array(), "chosen": fit.chosen, "tried": fit.starts},
+        "loss": {"first_step": fit.first, "end": fit.last},
+        "views": fit.views,
+        "iou": fit.mean_iou(),
+        "soft_iou": fit.mean_soft_iou(),
+        "registration": registration_report(
+            &fit.registration,
+            "applied to the template's own coordinates plus the network's displacements, into the cameras' frame (then y mirrored for --right)",
+        ),
+        "seconds": seconds,
+    })
 }

@@ -4,10 +4,12 @@
 //! - [`scan`]: to a scan (a mesh, anywhere): registration, then the codes by chamfer.
 //! - [`images`]: to multi-view silhouettes: the codes and the 9-DoF registration by the
 //!   soft silhouette's analytic gradients, chained through the network's heads.
+//! - [`batch`]: a folder of image targets, listed and fitted on a few threads.
 //! - [`folder`]: a fit's output folder, its files and its report, written in one place.
 //! - [`start`]: where a foot is from its masks alone, the registration start of an image
 //!   fit (in [`images`], re-exported here).
 
+pub mod batch;
 pub mod folder;
 pub mod images;
 pub mod scan;

@@ -85,6 +85,12 @@ pub struct ScanFitOptions {
     pub refine: usize,
     /// Seed of the samples.
     pub seed: u64,
+    /// A PCA model's alternations of registration and coefficients
+    /// ([`crate::pca::fit::PcaFitOptions::iterations`]); FIND fits do not use it.
+    pub pca_iterations: usize,
+    /// A PCA model's prior weight ([`crate::pca::fit::PcaFitOptions::prior`]); FIND fits do
+    /// not use it.
+    pub pca_prior: f64,
 }
 
 /// A template with more than this many times [`ScanFitOptions::fit_faces`] faces is fitted
@@ -108,6 +114,8 @@ impl Default for ScanFitOptions {
             fit_faces: 2000,
             refine: 40,
             seed: 0,
+            pca_iterations: crate::pca::fit::PcaFitOptions::DEFAULT_ITERATIONS,
+            pca_prior: crate::pca::fit::PcaFitOptions::DEFAULT_PRIOR,
         }
     }
 }

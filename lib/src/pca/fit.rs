@@ -43,13 +43,20 @@ pub struct PcaFitOptions {
     pub seed: u64,
 }
 
+impl PcaFitOptions {
+    /// The default number of alternations.
+    pub const DEFAULT_ITERATIONS: usize = 8;
+    /// The default prior weight (see [`PcaFitOptions::prior`]).
+    pub const DEFAULT_PRIOR: f64 = 0.01;
+}
+
 impl Default for PcaFitOptions {
     fn default() -> Self {
         PcaFitOptions {
-            iterations: 8,
+            iterations: Self::DEFAULT_ITERATIONS,
             register: RegisterOptions::DEFAULT,
             reregister_steps: 100,
-            prior: 0.01,
+            prior: Self::DEFAULT_PRIOR,
             scan_samples: 10_000,
             trim: 0.0,
             seed: 0,

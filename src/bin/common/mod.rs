@@ -901,6 +901,29 @@ pub fn no_progress() -> ProgressBar {
     ProgressBar::hidden()
 }
 
+/// Shows a library fit's [`find::shape_model::Progress`] on `bar`: a phase starts a fresh
+/// spinner or counted bar, a step moves it.
+pub fn show_progress(bar: &mut ProgressBar, p: find::shape_model::Progress, quiet: bool) {
+    use find::shape_model::Progress;
+    match p {
+        Progress::Phase(what) => {
+            bar.finish_and_clear();
+            *bar = spinner(what, quiet);
+        }
+        Progress::Counted(what, done, all) => {
+            bar.finish_and_clear();
+            *bar = progress(all as u64, what, quiet);
+            bar.set_position(done as u64);
+        }
+        Progress::At(done, message) => {
+            if let Some(m) = message {
+                bar.set_message(m);
+            }
+            bar.set_position(done as u64);
+        }
+    }
+}
+
 /// Prints a message for people on stderr, prefixed with the tool's name, unless quiet.
 pub fn note(tool: &str, quiet: bool, message: impl std::fmt::Display) {
     if !quiet {

@@ -211,3 +211,38 @@ pub struct ImageFit {
     /// The hard silhouettes of the fitted mesh, one per view (0/1, row-major).
     pub silhouettes: Vec<Vec<f32>>,
 }
+
+impl ImageFit {
+    /// The hard IoU, mean over the views.
+    pub fn mean_iou(&self) -> f64 {
+        self.views.iter().map(|v| v.iou).sum::<f64>() / self.views.len() as f64
+    }
+
+    /// The soft IoU, mean over the views.
+    pub fn mean_soft_iou(&self) -> f64 {
+        self.views.iter().map(|v| v.soft_iou).sum::<f64>() / self.views.len() as f64
+    }
+
+    /// One line on the fit: "IoU 0.9812 (soft 0.9650) over 5 views, from 0.8123 at the
+    /// start (400 steps from the best of 4 starts, 520 with their probes, 12.5 s)";
+    /// `start_iou` is the chosen start's hard IoU, `seconds` the fit's time.
+    pub fn summary(&self, start_iou: f64, seconds: f64) -> String {
+        format!(
+            "IoU {:.4} (soft {:.4}) over {} views, from {:.4} at the start ({} steps{}, {seconds:.1} s)",
+            self.mean_iou(),
+            self.mean_soft_iou(),
+            self.views.len(),
+            start_iou,
+            self.log.len(),
+            if self.steps_run > self.log.len() {
+                format!(
+                    " from the best of {} starts, {} with their probes",
+                    self.starts.len(),
+                    self.steps_run
+                )
+            } else {
+                String::new()
+            },
+        )
+    }
+}
