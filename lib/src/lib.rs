@@ -31,7 +31,17 @@
 //! - [`synth`]: Foot3D-like synthetic scans with ground truth (sampled anatomy, the Foot3D
 //!   pose vocabulary, implicit surface meshed at an exact face count, open shin cut, UV skin
 //!   texture, loose placement) and whole datasets in Foot3D's layout.
-//! - [`fit`]: a trained model fitted (network frozen) to a scan: registration, then codes.
+//! - [`fit`]: a trained model fitted (network frozen) to a scan (registration, codes, a
+//!   detail stage) or to multi-view silhouettes; a fit's output folder; a folder of targets.
+//! - [`pca`]: the paper's PCA baseline: built from registered templates, fitted to scans.
+//! - [`shape_model`]: one interface over FIND and PCA ([`shape_model::ShapeModel`]) for the
+//!   tools that sample or fit either.
+//! - [`optim`]: Adam (over candle variables and over `f64` parameters) and SGD with
+//!   momentum, one update rule, and the learning-rate schedule.
+//! - [`parts`]: the part-based loss's pieces: per-vertex parts, a pixel labeller, labels.
+//! - [`eval`]: a prediction against a truth (chamfer, point-to-surface, keypoints,
+//!   pictures of the errors), the paper's metrics.
+//! - [`units`]: millimetres, centimetres or metres, told from a mesh's size or given.
 //! - [`foot`]: a foot found in a mesh from its geometry (pieces, leg cut, sole, heel → toe,
 //!   side, the scanner's convention), for scans in any placement.
 //! - [`measure`]: foot measurements (lengths, breadths, girths, heights, toe shape) and shoe
@@ -67,6 +77,7 @@ pub mod loss;
 pub mod measure;
 pub mod mesh;
 pub mod model;
+pub mod optim;
 pub mod parts;
 pub mod pca;
 pub mod register;

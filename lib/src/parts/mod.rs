@@ -30,7 +30,7 @@ use crate::error::{Error, Result};
 use crate::io::NpyArray;
 use crate::mesh::Mesh;
 use crate::model::TrainedModel;
-use crate::train::{Adam, AdamConfig};
+use crate::optim::{AdamConfig, VarAdam};
 use net::{FeatureNet, Projection, TrainOptions};
 use renders::{Picture, Renders};
 
@@ -682,7 +682,7 @@ pub fn train_network(
     }
     let vars: Vec<(String, Var)> =
         net.vars().into_iter().enumerate().map(|(k, v)| (format!("v{k}"), v)).collect();
-    let mut adam = Adam::new(vars, AdamConfig::with_lr(options.lr))?;
+    let mut adam = VarAdam::new(vars, AdamConfig::with_lr(options.lr))?;
     let mut rng = StdRng::seed_from_u64(seed);
     let tail = (options.steps / 10).max(1);
     let (mut ra, mut rc, mut m) = (0.0, 0.0, 0);
@@ -725,7 +725,7 @@ fn train_head(rows: &[f32], labels: &[usize], dims: usize, steps: usize) -> Resu
     let w = Var::from_tensor(&Tensor::zeros((PARTS, dims), DType::F32, &Device::Cpu)?)?;
     let b = Var::from_tensor(&Tensor::zeros((1, PARTS), DType::F32, &Device::Cpu)?)?;
     let mut adam =
-        Adam::new(vec![("w".into(), w.clone()), ("b".into(), b.clone())], AdamConfig::with_lr(0.05))?;
+        VarAdam::new(vec![("w".into(), w.clone()), ("b".into(), b.clone())], AdamConfig::with_lr(0.05))?;
     for _ in 0..steps {
         let logits = x.matmul(&w.as_tensor().t()?)?.broadcast_add(b.as_tensor())?;
         let loss = candle_nn::loss::cross_entropy(&logits, &y)?;

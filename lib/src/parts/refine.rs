@@ -146,7 +146,7 @@ pub fn refine(
         .collect::<Result<_>>()?;
     let sils: Vec<_> = rasters.iter().map(|r| r.forward()).collect();
     let mut z = start.to_vec();
-    let mut adam = crate::register::Adam::new(z.len());
+    let mut adam = crate::optim::Adam::new(z.len());
     let lr: Vec<f64> = (0..z.len()).map(|i| if i % CLASSES == 0 { 0.0 } else { options.lr }).collect();
     let (mut first, mut last) = (0.0, 0.0);
     for step in 0..=options.steps {

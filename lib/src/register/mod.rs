@@ -12,7 +12,7 @@
 //!   respect to the nine parameters in closed form with the pairs held fixed (the same
 //!   gradient autodiff gives through PyTorch3D's `chamfer_distance`, whose `knn` indices
 //!   carry no gradient; face areas for sampling carry none either);
-//! - the update is Adam or SGD with momentum ([`optimise`]);
+//! - the update is Adam or SGD with momentum ([`crate::optim`]);
 //! - a robust initialisation ([`init`]: centroids, principal axes, axis flips and swaps,
 //!   a short refinement of the best few candidates) makes arbitrary starting rotations
 //!   converge.
@@ -30,11 +30,10 @@
 pub mod chamfer;
 pub mod init;
 pub mod nonrigid;
-pub mod optimise;
 pub mod params;
 
+pub use crate::optim::{OptimiserKind, Schedule};
 pub use chamfer::{Chamfer, ChamferOptions, Distance};
-pub use optimise::{Adam, OptimiserKind, Schedule};
 pub use params::{Convention, Params};
 
 use crate::error::{Error, ErrorKind, Result};
@@ -389,7 +388,7 @@ impl<'a> Problem<'a> {
         progress: &dyn Fn(),
     ) -> Result<Params> {
         let mut theta = start.to_array();
-        let mut opt = optimise::Optimiser::<9>::new(self.options.optimiser);
+        let mut opt = crate::optim::Optimiser::<9>::new(self.options.optimiser);
         let few = match self.options.warmup_samples {
             0 => self.options.samples,
             n => n.min(self.options.samples),

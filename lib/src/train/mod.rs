@@ -13,9 +13,7 @@
 //! sampling) is [`crate::model`]'s: fitting, parts and the package read it there without
 //! going through training. Its old paths here (`train::model_folder`, `train::latents`,
 //! `train::sample`) stay as re-exports.
-//! - [`adam`]: Adam over candle variables with its moments in the open, for checkpoints.
 
-pub mod adam;
 pub mod config;
 pub mod dataset;
 pub mod trainer;
@@ -26,7 +24,6 @@ pub use crate::model::{
     CodeSet, Codes, CodesFile, Distribution, Latents, NetworkInput, Placement, PoseExample,
 };
 pub use crate::model::{TemplateFrame, TrainedModel};
-pub use adam::{Adam, AdamConfig};
 pub use config::{CodeInit, RegisterSettings, StageSettings, TrainConfig};
 pub use dataset::{Annotations, CodeIndex, Entry, Footedness, Scan, Selection, Supervision};
 pub use trainer::{checkpoints, Data, Event, LogRow, Outcome, Plan, Position, Trainer};

@@ -26,7 +26,6 @@ use rand::{Rng, SeedableRng};
 use rayon::prelude::*;
 use serde::{Deserialize, Serialize};
 
-use super::adam::{Adam, AdamConfig};
 use super::config::{CodeInit, TrainConfig};
 use super::dataset::{Annotations, CodeIndex, Scan, Supervision};
 use crate::error::{Error, ErrorKind, Result};
@@ -36,6 +35,7 @@ use crate::mesh::Mesh;
 use crate::model::folder::{Codes, CodesFile, NetworkInput, ScanCodes, Table, TemplateFrame};
 use crate::model::latents::KindPrior;
 use crate::model::{init, ModelConfig, Network};
+use crate::optim::{AdamConfig, VarAdam};
 use crate::register::{self, Convention, Params, RegisterOptions};
 
 use crate::seed::mix;
@@ -339,7 +339,7 @@ pub struct Trainer {
     /// Where the run is.
     pub position: Position,
     log: Vec<LogRow>,
-    adam: Option<Adam>,
+    adam: Option<VarAdam>,
     /// Whether the network is trained here (false for fitting a trained network).
     train_network: bool,
     /// Stage 3's frozen network and template features, made at its first step (emptied
@@ -958,7 +958,7 @@ impl Trainer {
         v
     }
 
-    fn new_adam(&self, stage: u8) -> Result<Adam> {
+    fn new_adam(&self, stage: u8) -> Result<VarAdam> {
         let (vars, lr) = if stage == 2 {
             let mut v = self.net_vars.clone();
             v.extend(self.code_vars());
@@ -966,7 +966,7 @@ impl Trainer {
         } else {
             (self.code_vars(), self.config.refine.lr)
         };
-        Adam::new(vars, AdamConfig::with_lr(lr))
+        VarAdam::new(vars, AdamConfig::with_lr(lr))
     }
 
     /// Runs the plan, writing checkpoints and, when done, the model folder `out`.

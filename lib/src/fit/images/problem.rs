@@ -12,7 +12,8 @@ use crate::mesh::{Mesh, CAP_ATTRIBUTE};
 use crate::model::latents::KindPrior;
 use crate::model::Network;
 use crate::model::{CodeSet, TrainedModel};
-use crate::register::{Adam, Convention, Params};
+use crate::optim::Adam;
+use crate::register::{Convention, Params};
 use crate::render::raster::rasterize;
 use crate::render::{BlendOptions, Camera, Light, SoftOptions, SoftRasterizer};
 

@@ -9,7 +9,8 @@ use super::target::*;
 use crate::error::{Error, Result};
 use crate::fit::MeshFile;
 use crate::model::TrainedModel;
-use crate::register::{Adam, Params};
+use crate::optim::Adam;
+use crate::register::Params;
 
 /// Fits `model` (frozen) on `template` (in the model's frame) to `target`; with
 /// `perceptual`, adds the perceptual term through that parts model's network (the target

@@ -1,20 +1,17 @@
-//! Adam and SGD with momentum for the nine registration parameters, and the learning-rate
-//! schedule.
+//! Adam and SGD with momentum over plain `f64` parameters, and the learning-rate schedule.
 //!
-//! The project's rule is that the neural network, its autodiff and its optimisers use
-//! candle. Registration is not that: it has nine scalars whose gradient is written in
-//! closed form (see `register/mod.rs`), so a candle graph would only wrap nine numbers in
-//! tensors and add a dependency to this module for no gain. The two optimisers here are a
-//! few lines each and follow PyTorch's update rules exactly, so that runs can be compared
-//! with the official code:
+//! Registration has nine scalars whose gradient is written in closed form (see
+//! `register/mod.rs`); the image and part fits chain their gradients by hand too. Both
+//! optimisers follow PyTorch's update rules exactly, so that runs can be compared with the
+//! official code:
 //!
-//! - **Adam** (`torch.optim.Adam`, `amsgrad=False`, no weight decay), step `k = 1, 2, …`:
-//!   `m ← β₁m + (1−β₁)g`, `v ← β₂v + (1−β₂)g²`,
-//!   `θ ← θ − (lr / (1−β₁ᵏ)) · m / (√v / √(1−β₂ᵏ) + ε)`, with PyTorch's defaults
-//!   `β₁ = 0.9`, `β₂ = 0.999`, `ε = 1e-8`;
+//! - **Adam**: the rule of [`crate::optim`], written `θ ← θ − (lr / (1−β₁ᵏ)) · m / (√v /
+//!   √(1−β₂ᵏ) + ε)`;
 //! - **SGD with momentum** (`torch.optim.SGD(momentum=μ)`, no dampening, not Nesterov):
 //!   `b ← g` on the first step, then `b ← μb + g`; `θ ← θ − lr·b` (the official stage 1
 //!   uses `μ = 0.9`, `lr = 1e-5` on a loss weighted by 1e4).
+
+use super::{ADAM_BETA1, ADAM_BETA2, ADAM_EPS};
 
 /// Which optimiser, with its own constants.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -46,13 +43,6 @@ pub struct Optimiser<const N: usize> {
     m: [f64; N],
     v: [f64; N],
 }
-
-/// Adam's `β₁` (PyTorch default).
-pub const ADAM_BETA1: f64 = 0.9;
-/// Adam's `β₂` (PyTorch default).
-pub const ADAM_BETA2: f64 = 0.999;
-/// Adam's `ε` (PyTorch default).
-pub const ADAM_EPS: f64 = 1e-8;
 
 impl<const N: usize> Optimiser<N> {
     /// A fresh optimiser (zero moments, step 0).

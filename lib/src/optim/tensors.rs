@@ -1,14 +1,8 @@
-//! Adam over candle variables, with its state in the open.
+//! Adam over candle variables, with its state in the open ([`VarAdam`]).
 //!
 //! candle-nn's `AdamW` keeps its moments and step count private, so a checkpoint could not
 //! hold them and a resumed run would restart the moment estimates (and differ from an
-//! uninterrupted one). This is PyTorch's `torch.optim.Adam` with its defaults (β₁ = 0.9,
-//! β₂ = 0.999, ε = 1e-8, no weight decay, bias-corrected):
-//!
-//! ```text
-//! m ← β₁m + (1−β₁)g      v ← β₂v + (1−β₂)g²
-//! θ ← θ − lr · (m / (1−β₁ᵗ)) / (√(v / (1−β₂ᵗ)) + ε)
-//! ```
+//! uninterrupted one). The update is the module's rule ([`crate::optim`]).
 //!
 //! A variable with no gradient in a step is left alone, moments included (PyTorch skips a
 //! parameter whose `.grad` is `None`). A code table is one variable, so its rows that a
@@ -20,31 +14,12 @@ use std::collections::HashMap;
 use candle_core::backprop::GradStore;
 use candle_core::{Tensor, Var};
 
+use super::AdamConfig;
 use crate::error::{Error, Result};
-
-/// Adam's hyper-parameters.
-#[derive(Debug, Clone, Copy, PartialEq)]
-pub struct AdamConfig {
-    /// Learning rate.
-    pub lr: f64,
-    /// β₁.
-    pub beta1: f64,
-    /// β₂.
-    pub beta2: f64,
-    /// ε.
-    pub eps: f64,
-}
-
-impl AdamConfig {
-    /// PyTorch's defaults at learning rate `lr`.
-    pub fn with_lr(lr: f64) -> Self {
-        AdamConfig { lr, beta1: 0.9, beta2: 0.999, eps: 1e-8 }
-    }
-}
 
 /// Adam over named variables.
 #[derive(Debug)]
-pub struct Adam {
+pub struct VarAdam {
     /// The hyper-parameters.
     pub config: AdamConfig,
     /// Steps taken (t in the bias corrections).
@@ -54,13 +29,13 @@ pub struct Adam {
     v: Vec<Tensor>,
 }
 
-impl Adam {
+impl VarAdam {
     /// Adam over `vars` (name, variable), moments zero.
     pub fn new(vars: Vec<(String, Var)>, config: AdamConfig) -> Result<Self> {
         let zeros = |v: &Var| v.as_tensor().zeros_like().map_err(Error::from);
         let m = vars.iter().map(|(_, v)| zeros(v)).collect::<Result<Vec<_>>>()?;
         let v = vars.iter().map(|(_, v)| zeros(v)).collect::<Result<Vec<_>>>()?;
-        Ok(Adam { config, step: 0, vars, m, v })
+        Ok(VarAdam { config, step: 0, vars, m, v })
     }
 
     /// The variables, in order.
@@ -106,7 +81,7 @@ impl Adam {
         out
     }
 
-    /// Restores the moments saved by [`Adam::state`] and the step count. Fails, naming
+    /// Restores the moments saved by [`VarAdam::state`] and the step count. Fails, naming
     /// the tensor, when one is missing or has the wrong shape.
     pub fn restore(&mut self, tensors: &HashMap<String, Tensor>, prefix: &str, step: u64) -> Result<()> {
         for (i, (name, var)) in self.vars.iter().enumerate() {
@@ -141,7 +116,7 @@ mod tests {
     fn matches_hand_computed_pytorch_adam_steps() {
         // Minimise (x − 3)² from x = 0 with lr 0.1, against the update written out in f64.
         let x = Var::from_tensor(&Tensor::new(&[0.0f32], &Device::Cpu).unwrap()).unwrap();
-        let mut adam = Adam::new(vec![("x".into(), x.clone())], AdamConfig::with_lr(0.1)).unwrap();
+        let mut adam = VarAdam::new(vec![("x".into(), x.clone())], AdamConfig::with_lr(0.1)).unwrap();
         let (mut xr, mut m, mut v) = (0.0f64, 0.0f64, 0.0f64);
         for t in 1..=5 {
             let loss = (x.as_tensor() - 3.0).unwrap().sqr().unwrap().sum_all().unwrap();
@@ -156,7 +131,7 @@ mod tests {
         assert!((xr - 0.5).abs() < 0.1, "five steps of about lr each: {xr}");
         // The state round-trips.
         let state = adam.state("adam.");
-        let mut b = Adam::new(vec![("x".into(), x.clone())], AdamConfig::with_lr(0.1)).unwrap();
+        let mut b = VarAdam::new(vec![("x".into(), x.clone())], AdamConfig::with_lr(0.1)).unwrap();
         b.restore(&state, "adam.", adam.step).unwrap();
         assert_eq!(b.step, 5);
         assert!(b.restore(&HashMap::new(), "adam.", 3).is_err());
@@ -169,7 +144,7 @@ mod tests {
     fn moments_keep_no_graph_from_step_to_step() {
         let w = Var::from_tensor(&Tensor::new(&[1.0f32, 2.0], &Device::Cpu).unwrap()).unwrap();
         let x = Var::from_tensor(&Tensor::new(&[0.5f32, -1.0], &Device::Cpu).unwrap()).unwrap();
-        let mut adam = Adam::new(vec![("x".into(), x.clone())], AdamConfig::with_lr(0.1)).unwrap();
+        let mut adam = VarAdam::new(vec![("x".into(), x.clone())], AdamConfig::with_lr(0.1)).unwrap();
         for _ in 0..3 {
             // The gradient of x depends on w (a variable): it tracks ops.
             let loss = (x.as_tensor() * w.as_tensor()).unwrap().sqr().unwrap().sum_all().unwrap();
