@@ -192,7 +192,7 @@ fn chamfer_matches_scipy_ckdtree_on_the_same_samples() {
     for trim in [0.0f32, 0.1] {
         let v = util::json(&util::run_python(&py, "chamfer.py", &[&pa, &pb, &trim.to_string()]));
         for distance in [Distance::Squared, Distance::Euclidean] {
-            let ours = register::chamfer::chamfer(&a, &b, &ChamferOptions { distance, trim }).unwrap();
+            let ours = find::geometry::chamfer::chamfer(&a, &b, &ChamferOptions { distance, trim }).unwrap();
             let key = distance.name();
             let (f, bw) = (v[key]["forward"].as_f64().unwrap(), v[key]["backward"].as_f64().unwrap());
             for (o, s) in [(ours.forward, f), (ours.backward, bw)] {

@@ -35,7 +35,7 @@ pub use pairs::{parse_pairs, read_pairs, Pair};
 pub use picture::errors_picture;
 
 use crate::error::{Error, Result};
-use crate::geometry::{distance::point_to_surface, PointTree, TriangleBvh};
+use crate::geometry::{distance::point_to_surface, TriangleBvh};
 use crate::mesh::{Attribute, AttributeValues, Mesh, CAP_ATTRIBUTE};
 use crate::render::camera::{arc_views, Camera};
 use crate::render::raster::rasterize;
@@ -224,24 +224,7 @@ fn direction_stats(mut d: Vec<f64>) -> DirectionStats {
     }
 }
 
-/// FIND's chamfer of two point clouds: the mean squared distance from each point of `a` to
-/// its nearest point of `b`, plus the same from `b` to `a`, m² (PyTorch3D's
-/// `chamfer_distance` with its defaults).
-pub fn chamfer_squared(a: &[Vec3], b: &[Vec3]) -> Result<f64> {
-    let one_way = |from: &[Vec3], to: &[Vec3]| -> Result<f64> {
-        let tree = PointTree::new(to)?;
-        let near = tree.nearest_all(from);
-        // The distance is recomputed in f64 from the matched points (kiddo's is f32).
-        let sum: f64 = near
-            .index
-            .iter()
-            .zip(from)
-            .map(|(&j, p)| (*p - to[j as usize]).as_dvec3().length_squared())
-            .sum();
-        Ok(sum / from.len() as f64)
-    };
-    Ok(one_way(a, b)? + one_way(b, a)?)
-}
+pub use crate::geometry::chamfer::chamfer_squared;
 
 /// The distance of every vertex of `pred` to the surface of `truth`, m.
 pub fn vertex_errors(pred: &Mesh, truth: &Mesh) -> Vec<f64> {

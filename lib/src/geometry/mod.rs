@@ -1,8 +1,10 @@
 //! Geometric queries: closest points on meshes through a bounding-volume hierarchy,
+//! chamfer distances between point sets (with pairs and gradients),
 //! point-to-surface and Hausdorff distances built on them, nearest neighbours in point sets
 //! (KD-tree), oriented planes and rigid frames, symmetric eigen-decomposition (3×3 and n×n) and similarity Procrustes.
 
 pub mod bvh;
+pub mod chamfer;
 pub mod distance;
 pub mod eigen;
 pub mod frame;

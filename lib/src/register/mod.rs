@@ -4,7 +4,7 @@
 //! The template is moved by nine parameters `[tx, ty, tz, rx, ry, rz, sx, sy, sz]`
 //! (translation, XYZ Euler angles, per-axis scale; [`params`] says exactly how, in the
 //! official code's row-vector convention by default) to minimise the chamfer distance
-//! ([`chamfer`]) between area-weighted samples of the moved template and of the scan:
+//! ([`crate::geometry::chamfer`]) between area-weighted samples of the moved template and of the scan:
 //!
 //! - every step draws fresh samples ([`RegisterOptions::samples`] per side, 5000 as in the
 //!   official code, seeded) on the moved template and on the scan, finds nearest
@@ -27,13 +27,12 @@
 //! ∂L/∂rⱼ = Σₐ,ᵦ (H diag(s))ₐᵦ (∂M/∂rⱼ)ₐᵦ
 //! ```
 
-pub mod chamfer;
 pub mod init;
 pub mod nonrigid;
 pub mod params;
 
+pub use crate::geometry::chamfer::{self, Chamfer, ChamferOptions, Distance};
 pub use crate::optim::{OptimiserKind, Schedule};
-pub use chamfer::{Chamfer, ChamferOptions, Distance};
 pub use params::{Convention, Params};
 
 use crate::error::{Error, ErrorKind, Result};

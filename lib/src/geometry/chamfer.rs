@@ -15,6 +15,15 @@
 //! chamfer ([`ChamferOptions::trim`] = f > 0) keeps in each direction only the
 //! `⌈(1 − f)·n⌉` points with the smallest distances, so that template points over a hole
 //! in a partial scan (or scan points on clutter) do not pull the fit.
+//!
+//! The chamfers of the crate, side by side:
+//!
+//! | what | where | used by |
+//! |---|---|---|
+//! | point sets, trimmed, with the pairs and `∂/∂A` | [`chamfer`], [`chamfer_pairs`], [`gradient_wrt_a`] | registration |
+//! | point sets, squared, distances in f64 | [`chamfer_squared`] | the evaluation (Table 1's chamfer) |
+//! | point-set tensors, differentiable in both | [`crate::loss::chamfer()`] (candle) | training, scan fits |
+//! | surfaces (point to triangle), both ways | [`crate::geometry::hausdorff`] | every "mean surface distance" |
 
 use crate::error::Result;
 use glam::{DVec3, Vec3};
@@ -151,6 +160,27 @@ pub fn gradient_wrt_a(a: &[Vec3], b: &[Vec3], pairs: &ChamferPairs, distance: Di
         }
     }
     g
+}
+
+/// FIND's chamfer of two point clouds as the evaluation reports it: the mean squared
+/// distance from each point of `a` to its nearest point of `b`, plus the same from `b` to
+/// `a`, m² (PyTorch3D's `chamfer_distance` with its defaults), each distance recomputed in
+/// f64 from the matched points ([`chamfer`] with [`Distance::Squared`] sums the KD-tree's f32
+/// distances).
+pub fn chamfer_squared(a: &[Vec3], b: &[Vec3]) -> Result<f64> {
+    let one_way = |from: &[Vec3], to: &[Vec3]| -> Result<f64> {
+        let tree = PointTree::new(to)?;
+        let near = tree.nearest_all(from);
+        // The distance is recomputed in f64 from the matched points (kiddo's is f32).
+        let sum: f64 = near
+            .index
+            .iter()
+            .zip(from)
+            .map(|(&j, p)| (*p - to[j as usize]).as_dvec3().length_squared())
+            .sum();
+        Ok(sum / from.len() as f64)
+    };
+    Ok(one_way(a, b)? + one_way(b, a)?)
 }
 
 #[cfg(test)]
