@@ -313,52 +313,69 @@ fn package_manual_example_runs() {
     assert!(dir.path().join("out/sliced.ply").is_file());
 }
 
-/// The package's `fit_scan` keywords default to what `find-fit scan` defaults to: every
-/// keyword with a flag of its name (`smooth` is `--weight-smooth`) whose default `--help`
-/// shows has the same value there. The defaults are written in both places today (the
-/// library's `ScanFitOptions::default()` behind the flags, literals in the package); this
-/// keeps them from drifting apart until the package reads the library's.
+/// The package's keywords default to what the tools' flags default to: for `register`
+/// (`find-register`), `Model.fit_scan` (`find-fit scan`) and `Model.fit_images`
+/// (`find-fit images`), every keyword with a flag of its name (or the one named below)
+/// whose default `--help` shows has the same value there. Both read the library's
+/// defaults (the package through `defaults()`); this holds the two readings together,
+/// through the installed package's signatures and the binaries' help.
 #[test]
-fn package_fit_scan_defaults_are_the_tools() {
+fn package_defaults_are_the_tools() {
     let Some(py) = package() else { return };
-    let script = "import findfoot, inspect, json; print(json.dumps({k: p.default for k, p in \
-                  inspect.signature(findfoot.Model.fit_scan).parameters.items() \
-                  if p.default is not inspect.Parameter.empty}))";
-    let o = Command::new(&py).args(["-c", script]).current_dir(repo()).output().expect("spawn python");
-    ok(o.clone());
-    let package = json(String::from_utf8_lossy(&o.stdout).trim());
-    let help = run(bin("find-fit").args(["scan", "--help"]));
-    let mut defaults = std::collections::HashMap::new();
-    let mut flag = None;
-    for line in String::from_utf8_lossy(&help.stdout).lines() {
-        let t = line.trim_start();
-        if let Some(long) = t.strip_prefix("--").or_else(|| t.split_once(", --").map(|(_, l)| l)) {
-            flag = long.split([' ', '<']).next().map(str::to_string);
-        } else if let (Some(d), Some(f)) =
-            (t.strip_prefix("[default: ").and_then(|d| d.strip_suffix(']')), &flag)
-        {
-            defaults.insert(f.clone(), d.to_string());
-        }
-    }
-    let mut compared = Vec::new();
-    for (key, value) in package.as_object().unwrap() {
-        let name = if key == "smooth" { "weight-smooth".to_string() } else { key.replace('_', "-") };
-        let Some(tool) = defaults.get(&name) else { continue };
-        match value {
-            serde_json::Value::Number(n) => {
-                let (p, t) = (n.as_f64().unwrap(), tool.parse::<f64>().unwrap());
-                assert!(
-                    (p - t).abs() <= 1e-12 * t.abs(),
-                    "{key}={p} in the package, --{name} {t} in find-fit"
-                );
+    // The function, the tool's command line, keywords whose flag has another name, and how
+    // many keywords must at least be compared.
+    type Case<'a> = (&'a str, &'a [&'a str], &'a [(&'a str, &'a str)], usize);
+    let cases: [Case; 3] = [
+        ("findfoot.register", &["find-register"], &[("candidates", "init-candidates")], 9),
+        ("findfoot.Model.fit_scan", &["find-fit", "scan"], &[("smooth", "weight-smooth")], 11),
+        ("findfoot.Model.fit_images", &["find-fit", "images"], &[("lr_codes", "lr")], 10),
+    ];
+    for (function, tool, renamed, at_least) in cases {
+        let script = format!(
+            "import findfoot, inspect, json; print(json.dumps({{k: p.default for k, p in \
+             inspect.signature({function}).parameters.items() if p.default is not inspect.Parameter.empty}}))"
+        );
+        let o = Command::new(&py).args(["-c", &script]).current_dir(repo()).output().expect("spawn python");
+        ok(o.clone());
+        let package = json(String::from_utf8_lossy(&o.stdout).trim());
+        let help = run(bin(tool[0]).args(&tool[1..]).arg("--help"));
+        let mut defaults = std::collections::HashMap::new();
+        let mut flag = None;
+        for line in String::from_utf8_lossy(&help.stdout).lines() {
+            let t = line.trim_start();
+            if let Some(long) = t.strip_prefix("--").or_else(|| t.split_once(", --").map(|(_, l)| l)) {
+                flag = long.split([' ', '<']).next().map(str::to_string);
+            } else if let (Some(d), Some(f)) =
+                (t.strip_prefix("[default: ").and_then(|d| d.strip_suffix(']')), &flag)
+            {
+                defaults.insert(f.clone(), d.to_string());
             }
-            serde_json::Value::String(s) => assert_eq!(s, tool, "{key} in the package, --{name} in find-fit"),
-            other => panic!("{key}: a default {other} with a flag default {tool}"),
         }
-        compared.push(key.clone());
+        let mut compared = Vec::new();
+        for (key, value) in package.as_object().unwrap() {
+            let name = renamed
+                .iter()
+                .find(|(k, _)| k == key)
+                .map_or_else(|| key.replace('_', "-"), |(_, f)| f.to_string());
+            let Some(given) = defaults.get(&name) else { continue };
+            match value {
+                serde_json::Value::Number(n) => {
+                    let (p, t) = (n.as_f64().unwrap(), given.parse::<f64>().unwrap());
+                    assert!(
+                        (p - t).abs() <= 1e-12 * t.abs(),
+                        "{function}: {key}={p} in the package, --{name} {t} in {tool:?}"
+                    );
+                }
+                serde_json::Value::String(s) => {
+                    assert_eq!(s, given, "{function}: {key} in the package, --{name} in {tool:?}")
+                }
+                other => panic!("{function}: {key}: a default {other} with a flag default {given}"),
+            }
+            compared.push(key.clone());
+        }
+        assert!(
+            compared.len() >= at_least,
+            "{function}: only {compared:?} compared: the help's defaults were not read ({defaults:?})"
+        );
     }
-    assert!(
-        compared.len() >= 11,
-        "only {compared:?} compared: the help's defaults were not read ({defaults:?})"
-    );
 }

@@ -40,7 +40,8 @@ fn main() {
         scale: DVec3::new(1.12, 0.91, 1.05),
     };
     let scan = truth.apply_mesh(Convention::RowVector, &find::shapes::foot(91)); // 99,372 faces
-    let opts = RegisterOptions::DEFAULT;
+                                                                                 // Whole surfaces, as the figures in docs/benchmarks.md were measured.
+    let opts = RegisterOptions::WHOLE;
     let errors = |p: &Params| {
         let deg =
             rotation_angle_between(p.linear(opts.convention), truth.linear(opts.convention)).to_degrees();

@@ -327,7 +327,7 @@ impl ShapeModel for PcaFolder {
                 init: options.register_init,
                 chamfer: ChamferOptions { trim: options.trim, ..RegisterOptions::DEFAULT.chamfer },
                 seed: options.seed,
-                ..RegisterOptions::DEFAULT
+                ..RegisterOptions::WHOLE
             },
             prior: options.pca_prior,
             trim: options.trim,

@@ -112,6 +112,39 @@ impl<T> OrPy<T> for find::error::Result<T> {
     }
 }
 
+/// defaults() -> str: the library's option defaults, as JSON keyed by the package's
+/// function and argument names (`register`, `fit_scan`, `fit_images`): the one home the
+/// package's signatures read theirs from, as the tools' flags do.
+#[pyfunction]
+fn defaults() -> PyResult<String> {
+    use find::fit::{ImageFitOptions, ScanFitOptions};
+    use find::register::RegisterOptions;
+    let (r, s, i) = (RegisterOptions::DEFAULT, ScanFitOptions::default(), ImageFitOptions::default());
+    let d = serde_json::json!({
+        "register": {
+            "steps": r.steps, "lr": r.lr, "samples": r.samples, "distance": r.chamfer.distance.name(),
+            "trim": r.chamfer.trim, "init": r.init, "candidates": r.init_candidates,
+            "init_steps": r.init_steps, "optimiser": r.optimiser.name(),
+            "momentum": find::optim::SGD_MOMENTUM, "seed": r.seed, "convention": r.convention.name(),
+            "warmup_samples": r.warmup_samples, "warmup": r.warmup, "whole": !r.partial,
+        },
+        "fit_scan": {
+            "steps": s.steps, "lr": s.lr, "samples": s.samples, "register_steps": s.register_steps,
+            "register_init": s.register_init, "side": s.side.name(), "smooth": s.smooth, "trim": s.trim,
+            "weight_prior": s.weight_prior, "seed": s.seed, "locate": s.locate, "partial": s.partial,
+            "fit_faces": s.fit_faces, "refine": s.refine,
+        },
+        "fit_images": {
+            "steps": i.steps, "register_steps": i.register_steps, "lr_codes": i.lr_codes,
+            "lr_registration": i.lr_registration, "sigma": i.sigma, "sigma_end": i.sigma_end,
+            "weight_silhouette": i.weight_silhouette, "weight_rgb": i.weight_rgb,
+            "weight_prior": i.weight_prior, "starts": i.starts, "fix_scale": i.fix_scale,
+            "fix_registration": i.fix_registration, "right": i.right,
+        },
+    });
+    Ok(d.to_string())
+}
+
 #[pymodule]
 fn _findfoot(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add("FindError", m.py().get_type::<FindError>())?;
@@ -119,5 +152,6 @@ fn _findfoot(m: &Bound<'_, PyModule>) -> PyResult<()> {
     mesh::register(m)?;
     ops::register(m)?;
     model::register(m)?;
+    m.add_function(wrap_pyfunction!(defaults, m)?)?;
     Ok(())
 }

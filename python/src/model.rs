@@ -166,12 +166,9 @@ impl PyModel {
         Ok(PyMesh::of(mesh))
     }
 
-    /// fit_scan(template, scan, steps=300, lr=0.01, samples=5000, register_steps=400,
-    /// register_init=True, side="auto", smooth=0.0, trim=0.0, weight_prior=0.0, seed=0,
-    /// locate=True, partial=True, fit_faces=2000, refine=40) -> dict
-    #[pyo3(signature = (template, scan, steps=300, lr=0.01, samples=5000, register_steps=400,
-        register_init=true, side="auto", smooth=0.0, trim=0.0, weight_prior=0.0, seed=0, locate=true,
-        partial=true, fit_faces=2000, refine=40))]
+    /// fit_scan(template, scan, steps, lr, samples, register_steps, register_init, side, smooth, trim, weight_prior, seed, locate, partial, fit_faces,
+    /// refine) -> dict; every argument given (the package's defaults are the library's,
+    /// `defaults()`).
     #[allow(clippy::too_many_arguments)]
     fn fit_scan<'py>(
         &self,
@@ -193,13 +190,8 @@ impl PyModel {
         fit_faces: usize,
         refine: usize,
     ) -> PyResult<Bound<'py, PyDict>> {
-        let side = match side {
-            "auto" => find::measure::Side::Auto,
-            "left" => find::measure::Side::Left,
-            "right" => find::measure::Side::Right,
-            other => {
-                return Err(crate::bad(format!("side must be 'auto', 'left' or 'right', not {other:?}")))
-            }
+        let Some(side) = find::measure::Side::from_name(side) else {
+            return Err(crate::bad(format!("side must be 'auto', 'left' or 'right', not {side:?}")));
         };
         let options = ScanFitOptions {
             steps,
@@ -251,12 +243,9 @@ impl PyModel {
         Ok(d)
     }
 
-    /// fit_images(template, cameras, masks, images=None, ...) -> dict; `cameras` is the JSON
-    /// text of find-render's camera list.
-    #[pyo3(signature = (template, cameras, masks, images=None, steps=300, register_steps=100,
-        lr_codes=0.01, lr_registration=0.001, sigma=1e-4, sigma_end=1e-6, weight_silhouette=5.0,
-        weight_rgb=1.0, weight_prior=1e-2, starts=4, start=None, fix_scale=false,
-        fix_registration=false, right=false))]
+    /// fit_images(template, cameras, masks, images, steps, …, right) -> dict; `cameras` is
+    /// the JSON text of find-render's camera list; every argument given (the defaults are
+    /// the library's, `defaults()`).
     #[allow(clippy::too_many_arguments)]
     fn fit_images<'py>(
         &self,

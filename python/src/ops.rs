@@ -152,13 +152,11 @@ fn convention(name: &str) -> PyResult<Convention> {
     }
 }
 
-/// register(template, scan, steps=400, lr=0.005, samples=5000, distance="squared", trim=0.0,
-/// init=True, candidates=4, init_steps=40, optimiser="adam", momentum=0.9, seed=0,
-/// convention="row", max_mean_distance=None, start=None, warmup_samples=1250, warmup=0.75) -> dict
+/// register(template, scan, steps, lr, samples, distance, trim, init, candidates, init_steps,
+/// optimiser, momentum, seed, convention, max_mean_distance, start, warmup_samples, warmup,
+/// whole) -> dict; every argument given (the package's defaults are the library's,
+/// `defaults()`).
 #[pyfunction]
-#[pyo3(signature = (template, scan, steps=400, lr=0.005, samples=5000, distance="squared", trim=0.0,
-    init=true, candidates=4, init_steps=40, optimiser="adam", momentum=0.9, seed=0, convention="row",
-    max_mean_distance=None, start=None, warmup_samples=1250, warmup=0.75, whole=false))]
 #[allow(clippy::too_many_arguments)]
 fn register_mesh<'py>(
     py: Python<'py>,

@@ -110,7 +110,7 @@ struct Args {
     optimiser: OptimiserArg,
 
     /// SGD momentum.
-    #[arg(long, default_value_t = 0.9)]
+    #[arg(long, default_value_t = find::optim::SGD_MOMENTUM)]
     momentum: f64,
 
     /// Learning-rate schedule.
@@ -132,7 +132,7 @@ struct Args {
     warmup: f64,
 
     /// Fraction of the largest distances dropped in each direction (partial scans, holes).
-    #[arg(long, default_value_t = 0.0, value_name = "FRACTION")]
+    #[arg(long, default_value_t = RegisterOptions::DEFAULT.chamfer.trim, value_name = "FRACTION")]
     trim: f32,
 
     /// Compare the whole surfaces, caps, fills and openings included. By default only where

@@ -1021,7 +1021,7 @@ fn cmd_pca(a: PcaArgs) -> Result<ExitCode> {
             steps: a.register_steps,
             seed: a.seed,
             max_mean_distance: Some(0.1 * template.diagonal() as f64),
-            ..find::register::RegisterOptions::DEFAULT
+            ..find::register::RegisterOptions::WHOLE
         },
         nonrigid: find::register::nonrigid::NonRigidOptions {
             iterations: a.iterations,

@@ -44,6 +44,22 @@ pub enum Side {
     Right,
 }
 
+impl Side {
+    /// `auto`, `left` or `right`, as flags and reports spell it.
+    pub fn name(self) -> &'static str {
+        match self {
+            Side::Auto => "auto",
+            Side::Left => "left",
+            Side::Right => "right",
+        }
+    }
+
+    /// The side a name spells ([`Side::name`]), if any.
+    pub fn from_name(name: &str) -> Option<Side> {
+        [Side::Auto, Side::Left, Side::Right].into_iter().find(|s| s.name() == name)
+    }
+}
+
 /// Where the sole plane (the floor heights are measured from) is.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
 pub enum SolePlane {

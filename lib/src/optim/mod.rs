@@ -34,6 +34,9 @@ pub const ADAM_BETA2: f64 = 0.999;
 /// Adam's `ε` (PyTorch default).
 pub const ADAM_EPS: f64 = 1e-8;
 
+/// SGD's default momentum μ (the official stage 1's).
+pub const SGD_MOMENTUM: f64 = 0.9;
+
 /// Adam's hyper-parameters.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct AdamConfig {

@@ -54,7 +54,7 @@ impl Default for PcaFitOptions {
     fn default() -> Self {
         PcaFitOptions {
             iterations: Self::DEFAULT_ITERATIONS,
-            register: RegisterOptions::DEFAULT,
+            register: RegisterOptions::WHOLE,
             reregister_steps: 100,
             prior: Self::DEFAULT_PRIOR,
             scan_samples: 10_000,

@@ -253,7 +253,7 @@ impl Default for BuildOptions {
     fn default() -> Self {
         BuildOptions {
             components: None,
-            register: RegisterOptions::DEFAULT,
+            register: RegisterOptions::WHOLE,
             nonrigid: NonRigidOptions::default(),
             trained_on: "all".into(),
         }

@@ -17,7 +17,7 @@ fn fields(template: &Mesh) -> [Vec<Vec3>; 2] {
 }
 
 fn quick_register() -> RegisterOptions {
-    RegisterOptions { steps: 150, samples: 2000, init_steps: 20, ..RegisterOptions::DEFAULT }
+    RegisterOptions { steps: 150, samples: 2000, init_steps: 20, ..RegisterOptions::WHOLE }
 }
 
 /// The template deformed by `a·f0 + b·f1`, then placed by a small random rigid motion.

@@ -106,7 +106,8 @@ pub const FAR_START_MARGIN: f64 = 0.5;
 impl RegisterOptions {
     /// The defaults: 400 Adam steps at lr 0.005 with cosine decay, 5000 samples (1250
     /// while warming up: the candidates' refinement and the first 75 % of the main steps),
-    /// squared chamfer, no trim, initialisation with 4 candidates refined for 40 steps each.
+    /// squared chamfer, no trim, initialisation with 4 candidates refined for 40 steps each,
+    /// compared only where the scan has surface (`partial`).
     pub const DEFAULT: RegisterOptions = RegisterOptions {
         steps: 400,
         lr: 0.005,
@@ -125,8 +126,13 @@ impl RegisterOptions {
         start: None,
         max_turn: None,
         max_mean_distance: None,
-        partial: false,
+        partial: true,
     };
+
+    /// [`RegisterOptions::DEFAULT`] comparing the whole surfaces, caps, fills and openings
+    /// included (`find-register --whole`): the PCA baseline's registrations, the
+    /// evaluation of given parameters.
+    pub const WHOLE: RegisterOptions = RegisterOptions { partial: false, ..RegisterOptions::DEFAULT };
 
     /// Total number of steps a registration takes at most (for progress bars).
     pub fn total_steps(&self) -> usize {
@@ -635,7 +641,7 @@ pub fn evaluate(
     check_mesh(template).map_err(|e| e.at("template"))?;
     check_mesh(scan).map_err(|e| e.at("scan"))?;
     let opts =
-        RegisterOptions { convention, chamfer: options, samples: samples.max(1), ..RegisterOptions::DEFAULT };
+        RegisterOptions { convention, chamfer: options, samples: samples.max(1), ..RegisterOptions::WHOLE };
     Problem::new(template, scan, &opts).evaluate(params, samples.max(1), seed)
 }
 

@@ -36,7 +36,7 @@ pub fn compare(real: &Mesh, synth: &Mesh, height: f64, n: usize) -> Result<Reali
     let opts = SliceOptions { height: Some(height), ..SliceOptions::default() };
     let r = slice(real, &opts)?.mesh;
     let s = slice(synth, &opts)?.mesh;
-    let reg_opts = RegisterOptions { samples: 5000, steps: 400, ..RegisterOptions::DEFAULT };
+    let reg_opts = RegisterOptions { samples: 5000, steps: 400, ..RegisterOptions::WHOLE };
     let reg = register(&s, &r, &reg_opts, &|| {})?;
     let moved = reg.params.apply_mesh(reg.convention, &s);
     let (bvh_r, bvh_s) = (TriangleBvh::new(&r), TriangleBvh::new(&moved));
