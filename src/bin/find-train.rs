@@ -8,7 +8,7 @@
 
 mod common;
 
-use anyhow::{Context, Result};
+use anyhow::Result;
 use clap::{Args as ClapArgs, Parser, Subcommand, ValueEnum};
 use common::{note, usage};
 use find::model::{CodeChoice, CodeKind, Encoding, ModelConfig};
@@ -16,7 +16,6 @@ use find::train::{
     self, CodeInit, Data, Event, Outcome, Plan, Selection, StageSettings, Supervision, TrainConfig,
     TrainedModel, Trainer,
 };
-use glam::Vec3;
 use std::path::{Path, PathBuf};
 use std::process::ExitCode;
 
@@ -630,51 +629,23 @@ fn plan_of(stages: Plan, a: &DataArgs) -> Plan {
     }
 }
 
-/// A fresh output folder must not hold a model already (nothing is overwritten silently).
-/// A folder holding only the `train.json`/`config.json` of a run that failed before its
-/// first checkpoint is no model: a fresh run starts over it, and says so.
-fn check_fresh(out: &Path, quiet: bool) -> Result<()> {
-    if !train::checkpoints(out).is_empty() || out.join("weights.safetensors").exists() {
-        anyhow::bail!(
-            "{}: the folder already holds a model; fix: add --resume to continue it, or choose another -o",
-            out.display()
-        );
-    }
-    if out.join("train.json").exists() {
-        note(
-            TOOL,
-            quiet,
-            format!("{}: the train.json of a run that saved no checkpoint is replaced", out.display()),
-        );
-    }
-    Ok(())
-}
-
-fn start_or_resume(
+/// Opens the run in `-o` ([`train::session::open`]), telling what it noticed and which
+/// scans it left out.
+fn open_run(
     a: &DataArgs,
     config: TrainConfig,
-    make: impl FnOnce(TrainConfig, Data) -> Result<Trainer>,
     resume: bool,
+    make: impl FnOnce(TrainConfig, Data) -> find::Result<Trainer>,
 ) -> Result<Trainer> {
-    let out = &a.output;
-    if !resume {
-        check_fresh(out, a.quiet)?;
-    }
-    let (data, skipped) = Data::load_with(&config, a.skip_bad)?;
-    for e in &skipped {
+    let opened = train::session::open(&a.output, config, resume, a.skip_bad, make)?;
+    for e in &opened.skipped {
         eprintln!("{TOOL}: warning: skipped: {e}");
     }
-    let _ = SKIPPED.set(skipped.iter().map(|e| e.to_string()).collect());
-    let mut trainer = make(config, data)?;
-    if resume {
-        match train::checkpoints(out).last() {
-            Some((_, dir)) => trainer.restore(dir)?,
-            None => note(TOOL, a.quiet, format!("{}: no checkpoint yet, starting afresh", out.display())),
-        }
+    for n in &opened.notes {
+        note(TOOL, a.quiet, n);
     }
-    std::fs::create_dir_all(out).with_context(|| format!("{}: cannot create the folder", out.display()))?;
-    find::io::write_text(&out.join("train.json"), &(trainer.config.to_json() + "\n"))?;
-    Ok(trainer)
+    let _ = SKIPPED.set(opened.skipped);
+    Ok(opened.trainer)
 }
 
 /// The paths train and fit share: no model folder over the dataset or (fit) the model it
@@ -705,12 +676,8 @@ fn cmd_train(a: TrainArgs) -> Result<ExitCode> {
     let d = &a.data;
     let out = &d.output;
     let resume = d.resume || a.stage.is_some_and(|s| s > 1);
-    let (config, model) = if resume && out.join("train.json").exists() {
-        let mut c = TrainConfig::read(&out.join("train.json"))?;
-        // The data and template given now (a template of another vertex count is refused
-        // when the checkpoint is restored).
-        c.data.clone_from(&d.data);
-        c.template.clone_from(&d.template);
+    let resumed = if resume { train::session::resumed_config(out, &d.data, &d.template)? } else { None };
+    let (config, model) = if let Some(mut c) = resumed {
         let m = ModelConfig::read(&out.join("config.json"))
             .or_else(|_| model_config(&a).map_err(|e| find::Error::invalid_argument(e.to_string())))?;
         if let Some(s) = a.steps {
@@ -746,8 +713,7 @@ fn cmd_train(a: TrainArgs) -> Result<ExitCode> {
         (c, model_config(&a)?)
     };
     let device = candle_core::Device::Cpu;
-    let trainer =
-        start_or_resume(d, config, |c, data| Ok(Trainer::new(c, model.clone(), data, &device)?), resume)?;
+    let trainer = open_run(d, config, resume, |c, data| Trainer::new(c, model.clone(), data, &device))?;
     std::fs::create_dir_all(out)?;
     model.write(&out.join("config.json"))?;
     let plan = plan_of(a.stage.map(Plan::only).unwrap_or_else(Plan::all), d);
@@ -766,10 +732,8 @@ fn cmd_fit(a: FitArgs) -> Result<ExitCode> {
     let d = &a.data;
     let out = &d.output;
     let src = TrainedModel::load(&a.model, &candle_core::Device::Cpu)?;
-    let (config, model) = if d.resume && out.join("train.json").exists() {
-        let mut c = TrainConfig::read(&out.join("train.json"))?;
-        c.data.clone_from(&d.data);
-        c.template.clone_from(&d.template);
+    let resumed = if d.resume { train::session::resumed_config(out, &d.data, &d.template)? } else { None };
+    let config = if let Some(mut c) = resumed {
         if let Some(s) = a.steps.or(d.refine_steps) {
             c.refine.steps = s;
         }
@@ -779,21 +743,10 @@ fn cmd_fit(a: FitArgs) -> Result<ExitCode> {
         if let Some(w) = a.weight_prior {
             c.code_prior = w;
         }
-        (c, src.config.clone())
+        c
     } else {
         // The trained model's settings, on the new data.
-        let base = a.model.join("train.json");
-        let mut c = if base.is_file() {
-            TrainConfig::read(&base)?
-        } else {
-            TrainConfig::new(d.data.clone(), d.template.clone())
-        };
-        c.data = d.data.clone();
-        c.template = d.template.clone();
-        c.selection = Selection::default();
-        if c.supervision == Supervision::Pose {
-            c.supervision = Supervision::Identity;
-        }
+        let mut c = find::fit::held_out::held_out_config(&src, &d.data, &d.template)?;
         if let Some(s) = a.steps {
             c.refine.steps = s;
         }
@@ -802,35 +755,14 @@ fn cmd_fit(a: FitArgs) -> Result<ExitCode> {
         }
         c.chamfer_trim = a.trim.unwrap_or(0.0);
         c.code_prior = a.weight_prior.unwrap_or(0.0);
-        if src.config.pose_code == 0 {
-            c.selection.tpose_only = true;
-        }
         apply_common(&mut c, d)?;
-        (c, src.config.clone())
+        c
     };
     let device = candle_core::Device::Cpu;
-    let frame = src.frame.clone();
-    let trainer = start_or_resume(
-        d,
-        config,
-        |c, data| {
-            if frame.network_input != train::NetworkInput::Centred {
-                anyhow::bail!(
-                    "{}: the network reads template points raw (an imported network); find-train fit refines \
-                     codes of networks trained by find-train (centred input); fix: give a model folder written by find-train train",
-                    a.model.display()
-                );
-            }
-            // The held-out fit must use the model's template frame.
-            let mut t = data.template.clone();
-            for p in &mut t.positions {
-                *p += Vec3::from_array(data.frame.offset);
-            }
-            frame.check(&t, &c.template)?;
-            Ok(find::fit::fit_trainer(&src, c, data, &device)?)
-        },
-        d.resume,
-    )?;
+    let trainer = open_run(d, config, d.resume, |c, data| {
+        find::fit::held_out::held_out_trainer(&src, c, data, &device)
+    })?;
+    let model = &src.config;
     model.write(&out.join("config.json"))?;
     let plan = plan_of(Plan::fit(), d);
     drive(trainer, out, &plan, d.quiet)

@@ -5,12 +5,14 @@
 //! - [`images`]: to multi-view silhouettes: the codes and the 9-DoF registration by the
 //!   soft silhouette's analytic gradients, chained through the network's heads.
 //! - [`batch`]: a folder of image targets, listed and fitted on a few threads.
+//! - [`held_out`]: a dataset folder of held-out scans (`find-train fit`).
 //! - [`folder`]: a fit's output folder, its files and its report, written in one place.
 //! - [`start`]: where a foot is from its masks alone, the registration start of an image
 //!   fit (in [`images`], re-exported here).
 
 pub mod batch;
 pub mod folder;
+pub mod held_out;
 pub mod images;
 pub mod scan;
 

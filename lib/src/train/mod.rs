@@ -8,6 +8,7 @@
 //!   samples, stages.
 //! - [`trainer`]: stage 1 (registration), stage 2 (network + codes), stage 3 (codes only,
 //!   also how held-out scans are fitted), checkpoints and resuming.
+//! - [`session`]: a run's folder: fresh or resumed, data loaded, `train.json` written.
 //!
 //! The trained model that training writes (its folder, code tables, code distribution and
 //! sampling) is [`crate::model`]'s: fitting, parts and the package read it there without
@@ -16,6 +17,7 @@
 
 pub mod config;
 pub mod dataset;
+pub mod session;
 pub mod trainer;
 
 pub use crate::model::{folder as model_folder, latents, sample};
