@@ -32,6 +32,9 @@ pub enum ErrorKind {
     InvalidArgument,
     /// The operation could not reach what was asked of it (e.g. a face count).
     Unreachable,
+    /// The arguments cannot run together, whatever the files hold (two outputs naming one
+    /// file, an output over an input): a usage error, exit status 2.
+    Usage,
 }
 
 /// The library's error: what went wrong, where, and how to fix it.
@@ -59,6 +62,11 @@ impl Error {
     /// A [`ErrorKind::InvalidData`] error.
     pub fn invalid_data(message: impl Into<String>) -> Self {
         Self::new(ErrorKind::InvalidData, message)
+    }
+
+    /// A [`ErrorKind::Usage`] error.
+    pub fn usage(message: impl Into<String>) -> Self {
+        Self::new(ErrorKind::Usage, message)
     }
 
     /// A [`ErrorKind::InvalidArgument`] error.
@@ -133,11 +141,14 @@ impl Error {
         &self.message
     }
 
-    /// The process exit status a tool should return for this error: 1 for every
-    /// failure caused by input data or the operating system (usage errors, status 2,
-    /// are the command-line parser's business).
+    /// The process exit status a tool should return for this error: 2 for a usage error
+    /// ([`ErrorKind::Usage`]), 1 for every failure caused by input data or the operating
+    /// system.
     pub fn exit_code(&self) -> u8 {
-        1
+        match self.kind {
+            ErrorKind::Usage => 2,
+            _ => 1,
+        }
     }
 
     /// True when the error is a broken pipe (the reader of our output went away),

@@ -420,7 +420,7 @@ fn check_paths(args: &Args, plan: &Plan) -> Result<()> {
             }
         }
     }
-    paths.check()
+    Ok(paths.check()?)
 }
 
 /// Reads a mesh and checks it can be registered, naming the file and its role.

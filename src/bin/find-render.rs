@@ -366,7 +366,7 @@ fn check_paths(config: &Config) -> Result<()> {
         }
         (Target::Files { path, .. }, _) => paths.add("-o", path, Role::Output),
     };
-    paths.check()
+    Ok(paths.check()?)
 }
 
 fn run() -> Result<ExitCode> {

@@ -12,6 +12,8 @@
 
 use std::path::{Component, Path, PathBuf};
 
+use crate::error::{Error, Result};
+
 /// What a path names, for comparing with another.
 #[derive(Debug, Clone, PartialEq, Eq, Hash)]
 pub enum Identity {
@@ -164,6 +166,150 @@ pub fn holds_working_ground(dir: &Path) -> Option<&'static str> {
 /// True when `path` is `dir` or lies inside it, both resolved ([`resolve`]).
 pub fn lies_in(path: &Path, dir: &Path) -> bool {
     resolve(path).starts_with(resolve(dir))
+}
+
+/// What a command does with a path it was given, for [`CommandPaths`].
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Role {
+    /// A file read.
+    Input,
+    /// A folder whose files are read.
+    InputFolder,
+    /// A file written (replaced whole, atomically).
+    Output,
+    /// A folder the command writes files of its own naming into (`000.png`, …), keeping
+    /// what else is there.
+    OutputFolder,
+    /// A folder built whole and swapped in: whatever was in it is replaced.
+    ReplacedFolder,
+}
+
+/// The paths of one command with their flags and roles, checked once right after parsing,
+/// before any work ([`CommandPaths::check`]): no two outputs may name one file and no output may
+/// name an input, whatever the spelling (symbolic links, `.` and `..`, hard links:
+/// this module). `-` (stdin, stdout) is exempt, and so are devices and FIFOs
+/// (`/dev/null` twice loses nothing). Files a command derives from a flag (a sidecar
+/// `T.json` beside `--transform T.npy`) are outputs too.
+#[derive(Debug, Default)]
+pub struct CommandPaths(Vec<(String, PathBuf, Role)>);
+
+impl CommandPaths {
+    /// No paths yet.
+    pub fn new() -> Self {
+        CommandPaths::default()
+    }
+
+    /// Adds `path`, given by `flag` (`-o`, `--map`, `the input`), in `role`.
+    pub fn add(mut self, flag: impl Into<String>, path: impl AsRef<Path>, role: Role) -> Self {
+        self.0.push((flag.into(), path.as_ref().to_path_buf(), role));
+        self
+    }
+
+    /// [`CommandPaths::add`] of an optional path.
+    pub fn opt(self, flag: impl Into<String>, path: Option<impl AsRef<Path>>, role: Role) -> Self {
+        match path {
+            Some(p) => self.add(flag, p, role),
+            None => self,
+        }
+    }
+
+    /// [`CommandPaths::add`] of several paths under one flag.
+    pub fn all<P: AsRef<Path>>(mut self, flag: &str, paths: impl IntoIterator<Item = P>, role: Role) -> Self {
+        for p in paths {
+            self = self.add(flag, p, role);
+        }
+        self
+    }
+
+    /// Fails with a usage error ([`Error::usage`], exit 2) naming both flags when two outputs name one file,
+    /// an output names an input, or something lies inside a folder that is replaced whole;
+    /// when an output folder is also an input folder (its files could be named alike).
+    pub fn check(&self) -> Result<()> {
+        struct Item<'a> {
+            flag: &'a str,
+            path: &'a Path,
+            role: Role,
+            id: Identity,
+            resolved: PathBuf,
+        }
+        let items: Vec<Item> = self
+            .0
+            .iter()
+            .filter(|(_, p, _)| p.as_os_str() != "-")
+            .map(|(flag, path, role)| Item {
+                flag,
+                path,
+                role: *role,
+                id: identity(path),
+                resolved: resolve(path),
+            })
+            .collect();
+        // One file named twice: by identity, in the order given (linear in the paths, for
+        // thousands of scans).
+        let mut seen: std::collections::HashMap<&Identity, Vec<usize>> = std::collections::HashMap::new();
+        for (j, y) in items.iter().enumerate() {
+            if y.id == Identity::Special {
+                continue;
+            }
+            let earlier = seen.entry(&y.id).or_default();
+            for &i in earlier.iter() {
+                let x = &items[i];
+                let message = match (x.role, y.role) {
+                    (Role::Output, Role::Output) => format!(
+                        "{} and {} both name {}: give each output its own file",
+                        x.flag,
+                        y.flag,
+                        x.path.display()
+                    ),
+                    (Role::Output, Role::Input) | (Role::Input, Role::Output) => {
+                        let (o, i) = if x.role == Role::Output { (x, y) } else { (y, x) };
+                        format!(
+                            "{} and {} name one file, {}: an output must not overwrite an input; \
+                             write {} to another file",
+                            o.flag,
+                            i.flag,
+                            o.path.display(),
+                            o.flag
+                        )
+                    }
+                    (Role::OutputFolder, Role::InputFolder) | (Role::InputFolder, Role::OutputFolder) => {
+                        let (o, i) = if x.role == Role::OutputFolder { (x, y) } else { (y, x) };
+                        format!(
+                            "{} and {} name one folder, {}: its files would be written over the inputs; \
+                             choose another folder for {}",
+                            o.flag,
+                            i.flag,
+                            o.path.display(),
+                            o.flag
+                        )
+                    }
+                    _ => continue,
+                };
+                return Err(Error::usage(message));
+            }
+            earlier.push(j);
+        }
+        // Anything inside a folder that is replaced whole (few such folders: one per tool).
+        for (i, f) in items.iter().enumerate().filter(|(_, f)| f.role == Role::ReplacedFolder) {
+            for (j, y) in items.iter().enumerate() {
+                if i == j || !y.resolved.starts_with(&f.resolved) {
+                    continue;
+                }
+                let fix = match y.role {
+                    Role::Input | Role::InputFolder => format!("choose another folder for {}", f.flag),
+                    _ => format!("write {} outside it", y.flag),
+                };
+                return Err(Error::usage(format!(
+                    "{} {} lies inside {} {}, which is replaced whole: {fix}",
+                    y.flag,
+                    y.path.display(),
+                    f.flag,
+                    f.path.display()
+                )));
+            }
+        }
+        Ok(())
+    }
 }
 
 #[cfg(test)]
