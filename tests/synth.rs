@@ -68,7 +68,7 @@ fn measured_dimensions_match_the_ground_truth() {
         let id = synth::sample_identity(&mut rng);
         let s = scan(&id, &tex(seed), &Pose::t_pose(), &fast(20_000), seed).unwrap();
         let p = canonical(&s);
-        let l = id.foot_length as f32;
+        let l = id.dims.foot_length as f32;
         let front = p.iter().map(|q| q.x).fold(f32::MIN, f32::max);
         let back =
             p.iter().filter(|q| q.z > 0.05 * l && q.z < 0.15 * l).map(|q| q.x).fold(f32::MAX, f32::min);
@@ -84,17 +84,17 @@ fn measured_dimensions_match_the_ground_truth() {
         eprintln!(
             "seed {seed}: L {:.1}/{:.1} mm, ball {:.1}/{:.1} mm, heel {:.1}/{:.1} mm",
             length * 1e3,
-            id.foot_length * 1e3,
+            id.dims.foot_length * 1e3,
             ball * 1e3,
-            id.ball_breadth * 1e3,
+            id.dims.ball_breadth * 1e3,
             heel * 1e3,
-            id.heel_breadth * 1e3
+            id.dims.heel_breadth * 1e3
         );
-        assert!((length as f64 - id.foot_length).abs() < 0.002, "length");
-        assert!((ball as f64 - id.ball_breadth).abs() < 0.003, "ball breadth");
-        assert!((heel as f64 - id.heel_breadth).abs() < 0.003, "heel breadth");
+        assert!((length as f64 - id.dims.foot_length).abs() < 0.002, "length");
+        assert!((ball as f64 - id.dims.ball_breadth).abs() < 0.003, "ball breadth");
+        assert!((heel as f64 - id.dims.heel_breadth).abs() < 0.003, "heel breadth");
         // Within ANSUR's range after the non-weight-bearing factor.
-        assert!((0.2..0.31).contains(&id.foot_length));
+        assert!((0.2..0.31).contains(&id.dims.foot_length));
     }
 }
 
@@ -139,7 +139,7 @@ fn arch_is_only_medial() {
     for seed in [1u64, 4] {
         let id = synth::sample_identity(&mut rand::rngs::StdRng::seed_from_u64(seed));
         let s = scan(&id, &tex(seed), &Pose::t_pose(), &fast(20_000), seed).unwrap();
-        let l = id.foot_length as f32;
+        let l = id.dims.foot_length as f32;
         let p = canonical(&s);
         let floor = p.iter().map(|q| q.z).fold(f32::MAX, f32::min);
         let band: Vec<&Vec3> =

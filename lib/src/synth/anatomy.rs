@@ -180,13 +180,13 @@ impl Foot {
     /// Builds the posed foot of `identity` in pose `angles`. `top` is the closing plane of
     /// the leg (point, unit normal), metres.
     pub fn new(id: &Identity, angles: &JointAngles, top: (Vec3, Vec3)) -> Foot {
-        let l = id.foot_length as f32;
-        let sy_heel = (id.heel_breadth / (0.243 * id.foot_length)) as f32;
-        let sy_ball = (id.ball_breadth / (0.352 * id.foot_length)) as f32;
-        let fz_top = (id.instep_height / (0.355 * id.foot_length)) as f32;
-        let fz_arch = (id.arch_height / (0.083 * id.foot_length)) as f32;
+        let l = id.dims.foot_length as f32;
+        let sy_heel = (id.dims.heel_breadth / (0.243 * id.dims.foot_length)) as f32;
+        let sy_ball = (id.dims.ball_breadth / (0.352 * id.dims.foot_length)) as f32;
+        let fz_top = (id.dims.instep_height / (0.355 * id.dims.foot_length)) as f32;
+        let fz_arch = (id.dims.arch_height / (0.083 * id.dims.foot_length)) as f32;
         let soft = id.soft_tissue as f32;
-        let sy_ankle = (id.ankle_width / (0.270 * id.foot_length)) as f32;
+        let sy_ankle = (id.dims.ankle_width / (0.270 * id.dims.foot_length)) as f32;
 
         // Joints (rest frame, metres).
         let ankle_c = Vec3::new(0.21, 0.0075, 0.25) * l;

@@ -10,29 +10,12 @@
 //! `find::measure`. Lengths in metres.
 
 use glam::Vec3;
-use serde::{Deserialize, Serialize};
 
 use super::anatomy::Foot;
 use super::identity::Identity;
 use super::pose::JointAngles;
 
-/// A foot's dimensions on its rest-posture surface, metres.
-#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
-pub struct Dimensions {
-    /// Pternion (the heel's most posterior point below 0.15 L) to the most anterior point.
-    pub foot_length: f64,
-    /// Greatest breadth across the axis between 0.6 and 0.8 L, below 0.2 L.
-    pub ball_breadth: f64,
-    /// Greatest breadth across the axis between 0.1 and 0.25 L, below 0.15 L.
-    pub heel_breadth: f64,
-    /// Height of the dorsum at 0.5 L above the lowest point.
-    pub instep_height: f64,
-    /// Lowest point of the medial sole at 0.45 L (medial of half the medial extent) above
-    /// the lowest point.
-    pub arch_height: f64,
-    /// Greatest breadth across the axis between 0.05 and 0.45 L, 0.2–0.45 L up (the malleoli).
-    pub ankle_width: f64,
-}
+pub use super::identity::Dimensions;
 
 /// Marches from `origin` along the unit `dir` to the first point inside the surface, at
 /// most `max` metres; returns the distance to it (bisected to 1 µm), or `None`.
@@ -71,10 +54,10 @@ fn steps(a: f32, b: f32, step: f32) -> impl Iterator<Item = f32> {
 
 /// The dimensions of `identity`'s foot in the rest posture.
 pub fn rest_dimensions(identity: &Identity) -> Dimensions {
-    let l = identity.foot_length as f32;
+    let l = identity.dims.foot_length as f32;
     // The leg closed high above the ankle, so nothing below 0.5 L is cut.
     let normal = super::rest_cut_normal().as_vec3();
-    let top = super::leg_axis_point(identity.foot_length, 0.7 * identity.foot_length).as_vec3();
+    let top = super::leg_axis_point(identity.dims.foot_length, 0.7 * identity.dims.foot_length).as_vec3();
     let foot = Foot::new(identity, &JointAngles::default(), (top, normal));
     let sdf = |p: Vec3| foot.sdf(p);
     let far = 2.0 * l;
@@ -168,10 +151,10 @@ mod tests {
         let id = super::super::template_identity();
         let d = rest_dimensions(&id);
         eprintln!("{d:?}");
-        assert!((d.foot_length - id.foot_length).abs() < 0.003, "length {}", d.foot_length);
-        assert!((d.ball_breadth - id.ball_breadth).abs() < 0.004, "ball {}", d.ball_breadth);
-        assert!((d.heel_breadth - id.heel_breadth).abs() < 0.004, "heel {}", d.heel_breadth);
-        assert!(d.arch_height > 0.005 && d.arch_height < id.arch_height, "arch {}", d.arch_height);
+        assert!((d.foot_length - id.dims.foot_length).abs() < 0.003, "length {}", d.foot_length);
+        assert!((d.ball_breadth - id.dims.ball_breadth).abs() < 0.004, "ball {}", d.ball_breadth);
+        assert!((d.heel_breadth - id.dims.heel_breadth).abs() < 0.004, "heel {}", d.heel_breadth);
+        assert!(d.arch_height > 0.005 && d.arch_height < id.dims.arch_height, "arch {}", d.arch_height);
         assert!(d.instep_height > 0.05 && d.instep_height < 0.12, "instep {}", d.instep_height);
         assert!(d.ankle_width > 0.05 && d.ankle_width < 0.1, "ankle {}", d.ankle_width);
     }

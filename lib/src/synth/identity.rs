@@ -45,6 +45,25 @@ pub enum ToeType {
     Square,
 }
 
+/// A foot's six dimensions on its rest-posture surface, metres: the one type of them, for
+/// the generator's targets ([`Identity::dims`]) and the measured truth alike.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+pub struct Dimensions {
+    /// Pternion (the heel's most posterior point below 0.15 L) to the most anterior point.
+    pub foot_length: f64,
+    /// Greatest breadth across the axis between 0.6 and 0.8 L, below 0.2 L.
+    pub ball_breadth: f64,
+    /// Greatest breadth across the axis between 0.1 and 0.25 L, below 0.15 L.
+    pub heel_breadth: f64,
+    /// Height of the dorsum at 0.5 L above the lowest point.
+    pub instep_height: f64,
+    /// Lowest point of the medial sole at 0.45 L (medial of half the medial extent) above
+    /// the lowest point.
+    pub arch_height: f64,
+    /// Greatest breadth across the axis between 0.05 and 0.45 L, 0.2–0.45 L up (the malleoli).
+    pub ankle_width: f64,
+}
+
 /// The identity (shape) parameters of one synthetic foot. Lengths are in metres; the
 /// foot is non-weight-bearing (held in the air, as most Foot3D scans are).
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
@@ -55,18 +74,12 @@ pub struct Identity {
     pub age: u32,
     /// Stature in centimetres (metadata, from the stature-on-foot-length regression).
     pub height_cm: f64,
-    /// Foot length: pternion to the tip of the longest toe, along the foot axis.
-    pub foot_length: f64,
-    /// Ball breadth: the forefoot's greatest width perpendicular to the foot axis.
-    pub ball_breadth: f64,
-    /// Heel breadth: the hindfoot's width at 0.1–0.25 L.
-    pub heel_breadth: f64,
-    /// Dorsal (instep) height at 0.5 L above the floor in the rest posture.
-    pub instep_height: f64,
-    /// Medial arch clearance: height of the medial sole above the floor at 0.45 L.
-    pub arch_height: f64,
-    /// Ankle width (bimalleolar breadth).
-    pub ankle_width: f64,
+    /// The six dimensions the foot is generated to (foot length pternion → longest toe tip
+    /// along the foot axis, ball and heel breadth, instep height at 0.5 L and medial arch
+    /// clearance at 0.45 L in the rest posture, ankle width); what its surface then measures
+    /// is [`super::dimensions::measure`]'s, in the same type. Flattened in JSON.
+    #[serde(flatten)]
+    pub dims: Dimensions,
     /// Toe-length pattern.
     pub toe_type: ToeType,
     /// Toe-tip positions along the foot axis in units of L, hallux first (the longest is 1).
@@ -93,12 +106,14 @@ pub fn template_identity() -> Identity {
         sex: Sex::Male,
         age: 30,
         height_cm: 172.0,
-        foot_length: l,
-        ball_breadth: 0.352 * l,
-        heel_breadth: 0.243 * l,
-        instep_height: 0.355 * l,
-        arch_height: 0.083 * l,
-        ankle_width: 0.276 * l,
+        dims: Dimensions {
+            foot_length: l,
+            ball_breadth: 0.352 * l,
+            heel_breadth: 0.243 * l,
+            instep_height: 0.355 * l,
+            arch_height: 0.083 * l,
+            ankle_width: 0.276 * l,
+        },
         toe_type: ToeType::Egyptian,
         toe_tips: [1.0, 0.973, 0.936, 0.880, 0.823],
         hallux_valgus_deg: 11.0,
@@ -167,13 +182,15 @@ pub fn sample_identity(rng: &mut StdRng) -> Identity {
         sex,
         age: rng.random_range(18..=70),
         height_cm,
-        foot_length: l,
-        ball_breadth: ball_mm * 1e-3,
-        heel_breadth: heel_mm * 1e-3,
-        instep_height: l * (0.355 + 0.012 * normal(rng).clamp(-2.5, 2.5))
-            + 0.2 * (ball_mm * 1e-3 - 0.352 * l),
-        arch_height: l * (0.083 + 0.012 * normal(rng).clamp(-2.5, 2.5)),
-        ankle_width: ankle_mm * 1e-3,
+        dims: Dimensions {
+            foot_length: l,
+            ball_breadth: ball_mm * 1e-3,
+            heel_breadth: heel_mm * 1e-3,
+            instep_height: l * (0.355 + 0.012 * normal(rng).clamp(-2.5, 2.5))
+                + 0.2 * (ball_mm * 1e-3 - 0.352 * l),
+            arch_height: l * (0.083 + 0.012 * normal(rng).clamp(-2.5, 2.5)),
+            ankle_width: ankle_mm * 1e-3,
+        },
         toe_type,
         toe_tips: tips,
         hallux_valgus_deg: (11.0 + 4.0 * normal(rng)).clamp(0.0, 25.0),
@@ -190,12 +207,12 @@ impl Identity {
     /// valgus (degrees), splay, soft tissue, malleolus prominence (metres), nail scale.
     pub fn to_vector(&self) -> Vec<f64> {
         let mut v = vec![
-            self.foot_length,
-            self.ball_breadth,
-            self.heel_breadth,
-            self.instep_height,
-            self.arch_height,
-            self.ankle_width,
+            self.dims.foot_length,
+            self.dims.ball_breadth,
+            self.dims.heel_breadth,
+            self.dims.instep_height,
+            self.dims.arch_height,
+            self.dims.ankle_width,
         ];
         v.extend_from_slice(&self.toe_tips);
         v.extend_from_slice(&[

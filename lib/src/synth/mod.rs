@@ -407,7 +407,7 @@ pub fn scan(
         clock = std::time::Instant::now();
     };
     let mut rng = StdRng::seed_from_u64(seed ^ 0x5ca7_f007_d00d_0001);
-    let l = identity.foot_length;
+    let l = identity.dims.foot_length;
     // Cut plane (canonical).
     let height = rng.random_range(options.cut_height.0..=options.cut_height.1);
     let tilt = rng.random_range(0.0..=options.cut_tilt_deg.max(0.0));
