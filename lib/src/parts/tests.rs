@@ -1,7 +1,15 @@
+use super::build::*;
+use super::model::*;
+use super::net::{FeatureNet, Projection, TrainOptions};
+use super::renders::{Picture, Renders};
 use super::*;
+use crate::mesh::Mesh;
 use crate::render::camera::random_views;
 use crate::render::raster::rasterize;
+use candle_core::{Device, Tensor};
 use glam::DVec3;
+use rand::rngs::StdRng;
+use rand::{Rng, SeedableRng};
 
 /// A foot-sized ellipsoid (24 × 9 × 6 cm) of about 1.5K vertices.
 fn ellipsoid() -> Mesh {

@@ -77,7 +77,7 @@ pub struct Identity {
     /// The six dimensions the foot is generated to (foot length pternion → longest toe tip
     /// along the foot axis, ball and heel breadth, instep height at 0.5 L and medial arch
     /// clearance at 0.45 L in the rest posture, ankle width); what its surface then measures
-    /// is [`super::dimensions::measure`]'s, in the same type. Flattened in JSON.
+    /// is [`super::dimensions::rest_dimensions`]'s, in the same type. Flattened in JSON.
     #[serde(flatten)]
     pub dims: Dimensions,
     /// Toe-length pattern.
