@@ -2,6 +2,7 @@
 
 use super::*;
 use crate::error::ErrorKind;
+use glam::Vec3;
 
 fn tetra() -> Mesh {
     let mut m = Mesh::new(
