@@ -95,7 +95,8 @@ fn build_sample_fit_and_evaluate() {
     ));
     assert!(e["chamfer_mm"].as_f64().unwrap() < 2.5, "{e}");
     assert_eq!(e["keypoints_mm"].as_object().unwrap().len(), 12, "keypoints from the fit and the scan: {e}");
-    // The same scan mirrored into a right foot, fitted with --right: the mirrored fit.
+    // The same scan mirrored into a right foot, fitted with --side right (as --right): the
+    // mirrored fit (the PCA fit had taken only --right and fitted this as a left foot).
     let mut right = find::io::read_mesh(&scan).unwrap();
     find::train::dataset::mirror_y(&mut right);
     let rp = dir.path().join("right.ply");
@@ -106,7 +107,8 @@ fn build_sample_fit_and_evaluate() {
         "150",
         "--pca-iterations",
         "4",
-        "--right",
+        "--side",
+        "right",
     ])));
     let r = util::json(&String::from_utf8_lossy(
         &ok(run(bin("find-eval").arg(rfit.join("fit.ply")).arg(&rp).args(["--json", "--views", "0"]))).stdout,
