@@ -894,54 +894,15 @@ fn cmd_colmap(a: ColmapArgs) -> Result<ExitCode> {
     }
     common::check_parent(&a.output)?;
     let options = ColmapOptions { scale, width: a.width, ..ColmapOptions::default() };
-    let images = colmap::read_colmap(&a.model, &options)?;
     // Everything read and converted before anything is written.
-    let mut masks = Vec::new();
-    if let Some(dir) = &a.masks {
-        for im in &images {
-            let file = colmap::file_for(dir, &im.name)?;
-            let m = colmap::mask_for(im, &file)?;
-            if !m.iter().any(|&v| v > 0) {
-                anyhow::bail!(
-                    "{}: the mask of {} is empty; fix: leave the image out of the model, or give its mask",
-                    file.display(),
-                    im.name
-                );
-            }
-            masks.push(m);
-        }
-    }
-    let mut photos = Vec::new();
-    if let Some(dir) = &a.images {
-        for im in &images {
-            photos.push(colmap::rgb_for(im, &colmap::file_for(dir, &im.name)?)?);
-        }
-    }
-    let cameras: Vec<find::render::Camera> = images.iter().map(|i| i.camera.clone()).collect();
-    let names: String = images.iter().map(|i| format!("{}\n", i.name)).collect();
+    let target = colmap::ColmapTarget::read(&a.model, &options, a.masks.as_deref(), a.images.as_deref())?;
     common::write_in_folder(&a.output, || {
         let mut outputs = common::Outputs::new();
-        common::stage_text(
-            &mut outputs,
-            &a.output.join("cams.json"),
-            &find::render::camera::cameras_to_json(&cameras),
-        )?;
-        common::stage_text(&mut outputs, &a.output.join("names.txt"), &names)?;
-        for (sub, list, channels) in [("masks", &masks, 1usize), ("rgb", &photos, 3)] {
-            if list.is_empty() {
-                continue;
-            }
-            let d = a.output.join(sub);
-            std::fs::create_dir_all(&d).map_err(|e| find::Error::io(e).with_path(&d))?;
-            for (k, (px, im)) in list.iter().zip(&images).enumerate() {
-                let (w, h) = (im.camera.width as usize, im.camera.height as usize);
-                common::stage(&mut outputs, &d.join(format!("{k:03}.png")), |tmp| {
-                    Ok(find::render::png::write_png8(tmp, w, h, channels, px)?)
-                })?;
-            }
-        }
+        target.stage(&a.output, &mut outputs)?;
         Ok(outputs.commit()?)
     })?;
+    let cameras = target.cameras();
+    let (masks, photos) = (&target.masks, &target.photos);
     note(
         TOOL,
         a.quiet,

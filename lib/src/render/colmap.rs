@@ -429,6 +429,85 @@ pub fn rgb_for(image: &ColmapImage, file: &Path) -> Result<Vec<u8>> {
     Ok(at_camera_size(file, image.size, &image.camera)?.to_rgb8().into_raw())
 }
 
+/// An image-fit target read from a COLMAP model: its cameras, their image names, and the
+/// masks and photos resized to the cameras (either may be empty), everything in memory
+/// before a file is written.
+#[derive(Debug, Clone)]
+pub struct ColmapTarget {
+    /// The images, in the model's order.
+    pub images: Vec<ColmapImage>,
+    /// One 8-bit mask per image (empty without a masks folder).
+    pub masks: Vec<Vec<u8>>,
+    /// One RGB photo per image (empty without an images folder).
+    pub photos: Vec<Vec<u8>>,
+}
+
+impl ColmapTarget {
+    /// Reads the model in `dir` and, when given, each image's mask from `masks` and photo
+    /// from `images` (found by [`file_for`]). Fails on a mask with no foreground, naming it.
+    pub fn read(
+        dir: &Path,
+        options: &ColmapOptions,
+        masks: Option<&Path>,
+        images: Option<&Path>,
+    ) -> Result<Self> {
+        let list = read_colmap(dir, options)?;
+        let mut mask_list = Vec::new();
+        if let Some(d) = masks {
+            for im in &list {
+                let file = file_for(d, &im.name)?;
+                let m = mask_for(im, &file)?;
+                if !m.iter().any(|&v| v > 0) {
+                    return Err(Error::invalid_data(format!("the mask of {} is empty", im.name))
+                        .with_path(&file)
+                        .with_fix("leave the image out of the model, or give its mask"));
+                }
+                mask_list.push(m);
+            }
+        }
+        let mut photos = Vec::new();
+        if let Some(d) = images {
+            for im in &list {
+                photos.push(rgb_for(im, &file_for(d, &im.name)?)?);
+            }
+        }
+        Ok(ColmapTarget { images: list, masks: mask_list, photos })
+    }
+
+    /// The cameras, in the images' order.
+    pub fn cameras(&self) -> Vec<Camera> {
+        self.images.iter().map(|i| i.camera.clone()).collect()
+    }
+
+    /// Stages the target folder's files in `outputs`: `cams.json`, `names.txt` (one image
+    /// name a line) and, when read, `masks/NNN.png` and `rgb/NNN.png` (the folders are
+    /// created here; the files appear when `outputs` is committed).
+    pub fn stage(&self, dir: &Path, outputs: &mut crate::io::Outputs) -> Result<()> {
+        let names: String = self.images.iter().map(|i| format!("{}\n", i.name)).collect();
+        for (name, body) in
+            [("cams.json", super::camera::cameras_to_json(&self.cameras())), ("names.txt", names)]
+        {
+            let path = dir.join(name);
+            outputs
+                .stage(&path, |tmp| std::fs::write(tmp, &body).map_err(|e| Error::io(e).with_path(&path)))?;
+        }
+        for (sub, list, channels) in [("masks", &self.masks, 1usize), ("rgb", &self.photos, 3)] {
+            if list.is_empty() {
+                continue;
+            }
+            let d = dir.join(sub);
+            std::fs::create_dir_all(&d).map_err(|e| Error::io(e).with_path(&d))?;
+            for (k, (px, im)) in list.iter().zip(&self.images).enumerate() {
+                let (w, h) = (im.camera.width as usize, im.camera.height as usize);
+                outputs.stage(&d.join(format!("{k:03}.png")), |tmp| {
+                    super::png::write_png8(tmp, w, h, channels, px)
+                })?;
+            }
+        }
+        Ok(())
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
