@@ -267,11 +267,13 @@ mod tests {
                 };
                 for i in [0, 7, 33] {
                     for k in 0..3 {
-                        let h = 1e-3f32;
-                        let (mut ap, mut am) = (a.clone(), a.clone());
-                        ap[i][k] += h;
-                        am[i][k] -= h;
-                        let fd = (value(&ap) - value(&am)) / (2.0 * h as f64);
+                        // The chamfer as a function of this one coordinate.
+                        let along = |v: &[f64]| {
+                            let mut moved = a.clone();
+                            moved[i][k] = v[0] as f32;
+                            value(&moved)
+                        };
+                        let fd = crate::testing::central_difference(&along, &[a[i][k] as f64], 0, 1e-3);
                         assert!(
                             (fd - g[i][k]).abs() < 2e-4 * (1.0 + g[i][k].abs()),
                             "{distance:?} {trim} {i} {k}: {fd} vs {}",

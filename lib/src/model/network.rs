@@ -480,7 +480,6 @@ mod tests {
                 ("pose".into(), p.clone()),
                 ("texture".into(), t.clone()),
             ]);
-            let h = 1e-6;
             let mut checked = 0;
             for (name, var) in &vars {
                 let g = grads.get(var).unwrap_or_else(|| panic!("no gradient for {name}"));
@@ -488,13 +487,11 @@ mod tests {
                 let v0 = var.flatten_all().unwrap().to_vec1::<f64>().unwrap();
                 // A few entries of each tensor, spread over it.
                 for k in (0..v0.len()).step_by((v0.len() / 4).max(1)) {
-                    let at = |d: f64| {
-                        let mut v = v0.clone();
-                        v[k] += d;
-                        var.set(&Tensor::from_vec(v, var.dims(), &dev).unwrap()).unwrap();
+                    let at = |v: &[f64]| {
+                        var.set(&Tensor::from_vec(v.to_vec(), var.dims(), &dev).unwrap()).unwrap();
                         loss().to_scalar::<f64>().unwrap()
                     };
-                    let fd = (at(h) - at(-h)) / (2.0 * h);
+                    let fd = crate::testing::central_difference(&at, &v0, k, 1e-6);
                     var.set(&Tensor::from_vec(v0.clone(), var.dims(), &dev).unwrap()).unwrap();
                     let tol = 1e-6 * (1.0 + fd.abs());
                     assert!((g[k] - fd).abs() < tol, "{name}[{k}] (per point {per_point}): {} vs {fd}", g[k]);

@@ -456,11 +456,10 @@ mod tests {
         let loss = (&y * &w).unwrap().sum_all().unwrap();
         let grad = loss.backward().unwrap().get(&v).unwrap().to_vec1::<f64>().unwrap();
         let got = y.to_vec1::<f64>().unwrap();
-        let h = 1e-6;
         for (i, &x) in xs.iter().enumerate() {
             assert_eq!(got[i], x.tanh());
             let wi = 1.0 + 0.01 * i as f64;
-            let fd = wi * ((x + h).tanh() - (x - h).tanh()) / (2.0 * h);
+            let fd = crate::testing::central_difference(&|v: &[f64]| wi * v[0].tanh(), &[x], 0, 1e-6);
             assert!((grad[i] - fd).abs() < 1e-8, "x = {x}: {} vs {fd}", grad[i]);
         }
     }

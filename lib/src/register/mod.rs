@@ -734,12 +734,9 @@ mod tests {
                     fw / nf + bw / nb
                 };
                 let a = at.to_array();
+                let of_values = |v: &[f64]| loss(&Params::from_values(v).expect("nine values"));
                 for k in 0..9 {
-                    let h = 1e-5;
-                    let (mut ap, mut am) = (a, a);
-                    ap[k] += h;
-                    am[k] -= h;
-                    let fd = (loss(&Params::from_array(ap)) - loss(&Params::from_array(am))) / (2.0 * h);
+                    let fd = crate::testing::central_difference(&of_values, &a, k, 1e-5);
                     let tol = 1e-3 * grad.iter().map(|v| v.abs()).fold(0.0, f64::max);
                     assert!(
                         (fd - grad[k]).abs() < tol,

@@ -290,12 +290,16 @@ mod tests {
         for conv in [Convention::RowVector, Convention::ColumnVector] {
             let d = p.linear_derivatives(conv);
             for j in 0..3 {
-                let h = 1e-6;
-                let (mut a, mut b) = (p, p);
-                a.rotation[j] += h;
-                b.rotation[j] -= h;
-                let fd = (a.linear(conv) - b.linear(conv)) * (0.5 / h);
-                assert!((fd - d[j]).to_cols_array().iter().all(|v| v.abs() < 1e-8), "{conv:?} {j}");
+                // Each entry of the 3×3 linear part as a function of rotation angle j.
+                for e in 0..9 {
+                    let entry = |v: &[f64]| {
+                        let mut q = p;
+                        q.rotation[j] = v[0];
+                        q.linear(conv).to_cols_array()[e]
+                    };
+                    let fd = crate::testing::central_difference(&entry, &[p.rotation[j]], 0, 1e-6);
+                    assert!((fd - d[j].to_cols_array()[e]).abs() < 1e-8, "{conv:?} {j} entry {e}");
+                }
             }
         }
     }

@@ -4,6 +4,7 @@ use super::super::camera::random_views;
 use super::super::raster::rasterize;
 use super::*;
 use crate::shapes;
+use crate::testing::central_difference;
 use rand::{Rng, SeedableRng};
 
 /// Central differences (h = 1e-7) of `loss` on the 24 largest coordinates of `grad`:
@@ -12,14 +13,14 @@ fn worst_coordinate_error(pos: &[DVec3], grad: &[DVec3], loss: &dyn Fn(&[DVec3])
     let mut coords: Vec<(usize, usize, f64)> =
         grad.iter().enumerate().flat_map(|(v, g)| (0..3).map(move |c| (v, c, g[c]))).collect();
     coords.sort_by(|a, b| b.2.abs().total_cmp(&a.2.abs()));
-    let h = 1e-7;
     let mut worst: f64 = 0.0;
     for &(v, c, g) in coords.iter().take(24) {
-        let mut p = pos.to_vec();
-        p[v][c] += h;
-        let up = loss(&p);
-        p[v][c] -= 2.0 * h;
-        let fd = (up - loss(&p)) / (2.0 * h);
+        let along = |x: &[f64]| {
+            let mut p = pos.to_vec();
+            p[v][c] = x[0];
+            loss(&p)
+        };
+        let fd = central_difference(&along, &[pos[v][c]], 0, 1e-7);
         worst = worst.max((fd - g).abs() / g.abs());
     }
     (worst, coords.first().map_or(0.0, |c| c.2.abs()))
@@ -38,9 +39,8 @@ fn directional(
             DVec3::new(rng.random_range(-1.0..1.0), rng.random_range(-1.0..1.0), rng.random_range(-1.0..1.0))
         })
         .collect();
-    let h = 1e-7;
-    let shifted = |s: f64| -> Vec<DVec3> { pos.iter().zip(&dir).map(|(p, d)| *p + *d * s).collect() };
-    let fd = (loss(&shifted(h)) - loss(&shifted(-h))) / (2.0 * h);
+    let shifted = |s: &[f64]| loss(&pos.iter().zip(&dir).map(|(p, d)| *p + *d * s[0]).collect::<Vec<_>>());
+    let fd = central_difference(&shifted, &[0.0], 0, 1e-7);
     (grad.iter().zip(&dir).map(|(g, d)| g.dot(*d)).sum(), fd)
 }
 
@@ -124,14 +124,9 @@ fn attribute_gradients_match_finite_differences() {
         // Values: L is linear in them, so central differences are exact up to rounding.
         let mut order: Vec<usize> = (0..vals.len()).collect();
         order.sort_by(|a, b| grad.values[*b].abs().total_cmp(&grad.values[*a].abs()));
-        let hv = 1e-4;
         let mut worst_v: f64 = 0.0;
         for &q in order.iter().take(24) {
-            let mut v = vals.clone();
-            v[q] += hv;
-            let up = loss(&pos, &v);
-            v[q] -= 2.0 * hv;
-            let fd = (up - loss(&pos, &v)) / (2.0 * hv);
+            let fd = central_difference(&|v: &[f64]| loss(&pos, v), &vals, q, 1e-4);
             worst_v = worst_v.max((fd - grad.values[q]).abs() / grad.values[q].abs());
         }
         eprintln!(
@@ -197,11 +192,12 @@ fn attribute_gradients_include_the_max_depth_term() {
         let r = SoftRasterizer::new(p, &faces, &cam, &opts, None).unwrap();
         r.soft_attributes(&vals, 1, &[1.0], &blend).unwrap()[band]
     };
-    let h = 1e-7;
-    let (mut up, mut down) = (pos, pos);
-    up[2].x += h;
-    down[2].x -= h;
-    let fd = (loss(&up) - loss(&down)) / (2.0 * h);
+    let x2 = |x: &[f64]| {
+        let mut p = pos;
+        p[2].x = x[0];
+        loss(&p)
+    };
+    let fd = central_difference(&x2, &[pos[2].x], 0, 1e-7);
     eprintln!(
         "band pixel {band}: along the eye rays {along:e} (scale {norm:e}); x₂ {} vs FD {fd}",
         grad.positions[2].x

@@ -65,11 +65,8 @@ fn the_code_prior_is_the_mean_squared_sigma_coordinate() {
     let g = prior.value([Some(z.as_tensor()), None, None]).unwrap().unwrap().backward().unwrap();
     let g: Vec<f32> = g.get(z.as_tensor()).unwrap().to_vec1().unwrap();
     for i in 0..2 {
-        let h = 1e-3;
-        let (mut a, mut b) = ([1.3, 0.2], [1.3, 0.2]);
-        a[i] += h;
-        b[i] -= h;
-        let fd = (by_hand(a, 1.0) - by_hand(b, 1.0)) / (2.0 * h);
+        let fd =
+            crate::testing::central_difference(&|v: &[f64]| by_hand([v[0], v[1]], 1.0), &[1.3, 0.2], i, 1e-3);
         assert!((fd - g[i] as f64).abs() < 1e-4 * fd.abs().max(1.0), "{i}: {fd} vs {}", g[i]);
     }
 }
