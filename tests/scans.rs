@@ -580,3 +580,57 @@ fn a_fit_carries_the_template_keypoints_and_measures_its_side_by_them() {
     assert!(e.contains("wrong.csv") && e.contains("99999"), "{e}");
     assert!(!bad.join("fit.ply").exists());
 }
+
+/// A retail (flat-cut) scan placed anywhere, sliced at find-slice's default 8 cm and fitted
+/// with the full FIND template: the cap find-slice marked is the leg cut, however low (that
+/// seed's sliced foot has no toes hanging below its cut and a pressed sole too short to
+/// read, and find-fit had refused it as "not a foot": 3 of 25 flat-cut scans of a batch).
+/// The fit measures within 3 mm of the truth on length and 2 mm on ball breadth.
+#[test]
+fn a_flat_cut_scan_sliced_low_is_placed_by_its_marked_cap() {
+    let dir = tempdir();
+    let Some((model, _)) = util::demo_model(dir.path()) else { return };
+    let template =
+        util::shared_data().expect("the demo model needs the shared data").join("find-template/template.obj");
+    let raw = dir.path().join("raw");
+    run_ok(bin("find-synth").arg("-o").arg(&raw).args([
+        "--subjects",
+        "1",
+        "--scans-per-subject",
+        "1",
+        "--faces",
+        "5000",
+        "--scanner",
+        "flat-cut",
+        "--placement",
+        "any",
+        "--seed",
+        "7",
+        "-q",
+    ]));
+    let a = json(&std::fs::read_to_string(raw.join("annotations.json")).unwrap());
+    let truth = &a["data"][0]["synth"]["dimensions"];
+    let sliced = dir.path().join("sliced.ply");
+    run_ok(bin("find-slice").arg(raw.join("0001/A/0001-A.obj")).arg("-o").arg(&sliced).arg("-q"));
+    let fit = dir.path().join("fit");
+    run_ok(
+        bin("find-fit")
+            .args(["scan", "--model"])
+            .arg(&model)
+            .arg("--template")
+            .arg(&template)
+            .arg("--scan")
+            .arg(&sliced)
+            .arg("-o")
+            .arg(&fit)
+            .arg("-q"),
+    );
+    let m = &measure_json(&fit.join("fit-canonical.ply"), &["--frame", "canonical"])[0];
+    let (length, breadth) = (m["foot_length_mm"].as_f64().unwrap(), m["ball_breadth_mm"].as_f64().unwrap());
+    let (tl, tb) =
+        (truth["foot_length"].as_f64().unwrap() * 1e3, truth["ball_breadth"].as_f64().unwrap() * 1e3);
+    eprintln!("fit: length {length:.1} mm (truth {tl:.1}), ball breadth {breadth:.1} mm (truth {tb:.1})");
+    assert!((length - tl).abs() < 3.0, "length {length:.1} vs {tl:.1} mm");
+    assert!((breadth - tb).abs() < 2.0, "ball breadth {breadth:.1} vs {tb:.1} mm");
+    assert_eq!(m["side"], "left", "{m}");
+}

@@ -16,7 +16,9 @@
 //!    least 4 cm above it, and neither end of the foot high over it: the outline of a sole
 //!    the scanner never saw, or a sole pressed flat on its glass. (A cap low over the ankle
 //!    is long too, and a heel pressed on glass is round: the ends tell them from a sole
-//!    and a cut.)
+//!    and a cut.) A flat region made mostly of faces its writer marked `cap` (find-slice's
+//!    output) is the leg cut whatever its shape: a standing foot cut at 8 cm has no toes
+//!    hanging below it.
 //! 3. **Up.** +Z is the leg cut's normal when there is one (FIND's canonical frame: the
 //!    slice plane's normal), else the sole's. With neither, the support plane of the
 //!    surface that looks most like a sole is searched for over 1,000 directions
@@ -224,6 +226,8 @@ pub fn survey(mesh: &Mesh) -> Result<Survey> {
     }
     let welded = crate::mesh::welded_topology(mesh);
     let pieces = bodies(&welded);
+    // The faces a writer marked as the cap over the leg cut (find-slice's `cap`).
+    let cap = mesh.face_mask(crate::mesh::CAP_ATTRIBUTE).filter(|c| c.len() == mesh.face_count());
     let mut feet = Vec::new();
     let mut others = Vec::new();
     let mut refusal = None;
@@ -236,7 +240,7 @@ pub fn survey(mesh: &Mesh) -> Result<Survey> {
             others.push((BodyKind::Fragment, b.faces.len(), b.area));
             continue;
         }
-        match locate_body(&welded, &b) {
+        match locate_body(&welded, &b, cap.as_deref()) {
             Ok(l) => feet.push(l),
             // A large piece that is not a foot (a platform, a second object) is set aside;
             // the first refusal is what a mesh without any foot reports.
@@ -296,7 +300,7 @@ pub fn locate(mesh: &Mesh, choice: FootChoice) -> Result<(Located, Survey)> {
 }
 
 /// Locates the foot made of `body`'s faces of `welded`.
-fn locate_body(welded: &Mesh, body: &Body) -> Result<Located> {
+fn locate_body(welded: &Mesh, body: &Body, cap: Option<&[bool]>) -> Result<Located> {
     let m = submesh(welded, &body.faces);
     let samples: Vec<DVec3> =
         m.sample_surface_points(SAMPLES, 0x0f00_7f3a).iter().map(|p| p.as_dvec3()).collect();
@@ -307,9 +311,24 @@ fn locate_body(welded: &Mesh, body: &Body) -> Result<Located> {
     }
     let mut all = cues::loops(&m, &samples);
     all.extend(cues::flats(&m, &samples));
+    // A cap its writer marked (find-slice's `cap` faces) is where the leg was cut, however
+    // low: the flat region made mostly of marked faces. (A standing foot cut at 8 cm has no
+    // toes hanging below its cut, so the shape rules below need not take it for one.)
+    let marked = cap.and_then(|cap| {
+        all.iter()
+            .filter(|c| c.kind == CueKind::Flat && is_extreme(c) && !c.faces.is_empty())
+            .filter(|c| {
+                let on_cap = c.faces.iter().filter(|&&f| cap[body.faces[f as usize] as usize]).count();
+                2 * on_cap >= c.faces.len()
+            })
+            .max_by(|a, b| a.area.total_cmp(&b.area))
+            .cloned()
+    });
     // The foot spreads out below a leg cut: of two candidates (a heel patch on glass looks
     // like a cut from below), the one with the longer far side.
-    let strict = all.iter().filter(|c| is_leg(c)).max_by(|a, b| a.far_major.total_cmp(&b.far_major)).cloned();
+    let strict = marked.or_else(|| {
+        all.iter().filter(|c| is_leg(c)).max_by(|a, b| a.far_major.total_cmp(&b.far_major)).cloned()
+    });
     // A leg cut no rule above recognises (a foot plantarflexed far down the leg's axis,
     // turned out of the plane): the longest open loop where the body ends that is not a sole.
     let leg = strict.or_else(|| {
