@@ -46,7 +46,7 @@ BIN     ?= $(RELEASE)
 TOOLS   := $(if $(filter $(RELEASE),$(BIN)),build,)
 DEMO    ?= out/demo
 
-.PHONY: all build install test venv python bench-python corpus lint doc demo bench bench-slice bench-render bench-synth data data-preview resample register slice clean bench-venv train-demo bench-model fit measure-study bench-measure bench-train-scale paper fit-scans real-scans-study measure-noise bench-fit-scan install-size install-python-time
+.PHONY: all build install test venv python bench-python corpus lint doc demo bench bench-slice bench-render bench-synth data data-preview resample register slice clean bench-venv train-demo bench-model fit measure-study bench-measure bench-train-scale paper fit-scans real-scans-study measure-noise bench-fit-scan bench-batch install-size install-python-time
 .DELETE_ON_ERROR:
 
 all: build
@@ -220,6 +220,11 @@ measure-study: build venv
 # find-measure against trimesh + scipy on the FIND template (in-process and whole process).
 bench-fit-scan: build venv
 	$(PY) scripts/bench_fit_scan.py --bin $(RELEASE)
+
+# 100 find-synth scans of every convention through `make -k -j2 slice fit-scans`, timed
+# (docs/benchmarks.md); needs the imported network (make real-scans-study makes it).
+bench-batch: build
+	scripts/bench_batch.sh out/bench-batch
 
 bench-measure: build venv
 	$(PY) scripts/bench_measure.py --bin $(RELEASE) --mesh $(OFFICIAL)/../find-template/template.obj
