@@ -113,8 +113,9 @@ impl FittedScan {
                 f.fitted_faces,
                 f.refined.map(|r| format!(", {:.3} mm with the detail", r * 1e3)).unwrap_or_default(),
             ),
-            FittedScan::Pca(f, o, _) => format!(
-                "PCA fit: mean surface distance {:.3} mm after registration, {:.3} mm fitted ({} alternations)",
+            FittedScan::Pca(f, o, right) => format!(
+                "PCA fit of a {} (a PCA fit takes the side as given: --side), mean surface distance {:.3} mm after registration, {:.3} mm fitted ({} alternations)",
+                if *right { "right foot" } else { "left foot" },
                 f.registered * 1e3,
                 f.fitted * 1e3,
                 o.iterations,
