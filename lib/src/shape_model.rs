@@ -313,13 +313,12 @@ impl ShapeModel for PcaFolder {
     ) -> Result<FittedScan> {
         self.model.check_template(template.mesh, template.path)?;
         let right = options.side == Side::Right;
-        let mut mirrored;
-        let mut target = scan.mesh;
-        if right {
-            mirrored = scan.mesh.clone();
-            mirror_y(&mut mirrored);
-            target = &mirrored;
-        }
+        let mirrored = right.then(|| {
+            let mut m = scan.mesh.clone();
+            mirror_y(&mut m);
+            m
+        });
+        let target = mirrored.as_ref().unwrap_or(scan.mesh);
         let pca = PcaFitOptions {
             iterations: options.pca_iterations,
             register: RegisterOptions {

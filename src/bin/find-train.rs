@@ -534,11 +534,9 @@ fn model_config(a: &TrainArgs) -> Result<ModelConfig> {
     Ok(m)
 }
 
-/// Runs a trainer with a progress bar; maps the outcome to the exit status.
-/// The scans `--skip-bad` left out, listed again when the run ends.
-static SKIPPED: std::sync::OnceLock<Vec<String>> = std::sync::OnceLock::new();
-
-fn drive(mut trainer: Trainer, out: &Path, plan: &Plan, quiet: bool) -> Result<ExitCode> {
+/// Runs a trainer with a progress bar; maps the outcome to the exit status. `skipped`:
+/// the scans `--skip-bad` left out, listed again when the run ends.
+fn drive(mut trainer: Trainer, skipped: &[String], out: &Path, plan: &Plan, quiet: bool) -> Result<ExitCode> {
     let started = std::time::Instant::now();
     let mut bar = common::no_progress();
     let mut stage_started = std::time::Instant::now();
@@ -610,7 +608,7 @@ fn drive(mut trainer: Trainer, out: &Path, plan: &Plan, quiet: bool) -> Result<E
             );
         }
     }
-    if let Some(skipped) = SKIPPED.get().filter(|s| !s.is_empty()) {
+    if !skipped.is_empty() {
         eprintln!("{TOOL}: warning: {} scans were left out (--skip-bad):", skipped.len());
         for e in skipped {
             eprintln!("{TOOL}: warning:   {e}");
@@ -630,13 +628,13 @@ fn plan_of(stages: Plan, a: &DataArgs) -> Plan {
 }
 
 /// Opens the run in `-o` ([`train::session::open`]), telling what it noticed and which
-/// scans it left out.
+/// scans it left out (returned too, for the end of the run).
 fn open_run(
     a: &DataArgs,
     config: TrainConfig,
     resume: bool,
     make: impl FnOnce(TrainConfig, Data) -> find::Result<Trainer>,
-) -> Result<Trainer> {
+) -> Result<(Trainer, Vec<String>)> {
     let opened = train::session::open(&a.output, config, resume, a.skip_bad, make)?;
     for e in &opened.skipped {
         eprintln!("{TOOL}: warning: skipped: {e}");
@@ -644,8 +642,7 @@ fn open_run(
     for n in &opened.notes {
         note(TOOL, a.quiet, n);
     }
-    let _ = SKIPPED.set(opened.skipped);
-    Ok(opened.trainer)
+    Ok((opened.trainer, opened.skipped))
 }
 
 /// The paths train and fit share: no model folder over the dataset or (fit) the model it
@@ -713,11 +710,12 @@ fn cmd_train(a: TrainArgs) -> Result<ExitCode> {
         (c, model_config(&a)?)
     };
     let device = candle_core::Device::Cpu;
-    let trainer = open_run(d, config, resume, |c, data| Trainer::new(c, model.clone(), data, &device))?;
+    let (trainer, skipped) =
+        open_run(d, config, resume, |c, data| Trainer::new(c, model.clone(), data, &device))?;
     std::fs::create_dir_all(out)?;
     model.write(&out.join("config.json"))?;
     let plan = plan_of(a.stage.map(Plan::only).unwrap_or_else(Plan::all), d);
-    drive(trainer, out, &plan, d.quiet)
+    drive(trainer, &skipped, out, &plan, d.quiet)
 }
 
 fn cmd_fit(a: FitArgs) -> Result<ExitCode> {
@@ -759,13 +757,13 @@ fn cmd_fit(a: FitArgs) -> Result<ExitCode> {
         c
     };
     let device = candle_core::Device::Cpu;
-    let trainer = open_run(d, config, d.resume, |c, data| {
+    let (trainer, skipped) = open_run(d, config, d.resume, |c, data| {
         find::fit::held_out::held_out_trainer(&src, c, data, &device)
     })?;
     let model = &src.config;
     model.write(&out.join("config.json"))?;
     let plan = plan_of(Plan::fit(), d);
-    drive(trainer, out, &plan, d.quiet)
+    drive(trainer, &skipped, out, &plan, d.quiet)
 }
 
 /// Parses σ offsets "2,0,-1".
