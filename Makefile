@@ -17,6 +17,8 @@
 #   make real-scans-study  every scanner convention (find-synth --scanner …, any orientation)
 #                 sliced, measured and fitted with no flag against the truth, and the real
 #                 retail scans of ../shared/data: writes docs/real-scans.md
+#   make slice-frame-study  find-slice's +X against the true heel -> toe on 100 find-synth
+#                 scans placed at random (docs/find-slice.md)
 #   make bench-fit-scan  find-fit scan at the full FIND template, the old way (codes at every
 #                 face, no detail stage) beside the defaults, paired, on the real retail scans
 #   make data     the built-in synthetic dataset (find-synth): out/data/raw in Foot3D's
@@ -46,7 +48,7 @@ BIN     ?= $(RELEASE)
 TOOLS   := $(if $(filter $(RELEASE),$(BIN)),build,)
 DEMO    ?= out/demo
 
-.PHONY: all build install test venv python bench-python corpus lint doc demo bench bench-slice bench-render bench-synth data data-preview resample register slice clean bench-venv train-demo bench-model fit measure-study bench-measure bench-train-scale paper fit-scans real-scans-study measure-noise bench-fit-scan bench-batch install-size install-python-time
+.PHONY: all build install test venv python bench-python corpus lint doc demo bench bench-slice bench-render bench-synth data data-preview resample register slice clean bench-venv train-demo bench-model fit measure-study bench-measure bench-train-scale paper fit-scans real-scans-study slice-frame-study measure-noise bench-fit-scan bench-batch install-size install-python-time
 .DELETE_ON_ERROR:
 
 all: build
@@ -391,6 +393,11 @@ measure-noise: build venv
 
 real-scans-study: build venv
 	$(PY) scripts/real_scans_study.py --bin $(RELEASE) --work out/real-scans
+
+# find-slice's heel -> toe against the truth on 100 find-synth scans placed at random
+# (scripts/slice_frame_study.py): docs/find-slice.md.
+slice-frame-study: build venv
+	$(PY) scripts/slice_frame_study.py --bin $(RELEASE) --work out/slice-frame
 
 clean:
 	$(CARGO) clean

@@ -102,7 +102,8 @@ fn both_feet_a_floor_and_a_soup_are_told_apart() {
     assert!(right.right);
 }
 
-/// One scan of `kind` through `find-synth`, as a user makes one: the OBJ and its truth.
+/// One scan of `kind` through `find-synth`, as a user makes one: the OBJ and its truth
+/// (the annotation's `synth` object: `dimensions`, `rigid_transform`, …).
 fn synth_scan(
     dir: &Path,
     kind: &str,
@@ -144,7 +145,7 @@ fn synth_scan(
                 .join(e["Foot ID"].as_str().unwrap())
                 .join(e["Scan ID"].as_str().unwrap())
                 .join(e["OBJ file"].as_str().unwrap());
-            (f, e["synth"]["dimensions"].clone())
+            (f, e["synth"].clone())
         })
         .collect()
 }
@@ -165,7 +166,8 @@ fn scans_of_every_convention_slice_and_measure_to_the_truth() {
     let dir = tempdir();
     let mut worst: (f64, f64) = (0.0, 0.0);
     for kind in ["shin", "standing", "standing-closed", "flat-cut"] {
-        for (raw, truth) in synth_scan(dir.path(), kind, 7, &[]) {
+        for (raw, synth) in synth_scan(dir.path(), kind, 7, &[]) {
+            let truth = &synth["dimensions"];
             let sliced = raw.with_extension("sliced.ply");
             let o = run(bin("find-slice").arg(&raw).arg("-o").arg(&sliced));
             assert!(o.status.success(), "find-slice {kind}: {}", stderr(&o));
@@ -483,7 +485,9 @@ fn a_real_scan_fitted_at_the_full_template_measures_as_the_scan() {
 /// real-scans study, 2026-12-24). Measured with no flag, every `fit-canonical.ply` and
 /// `model-canonical.ply` must give what `--frame canonical` gives (they are in that frame
 /// by construction), and read as left feet. find-synth's shin scans of the study (seed 21,
-/// 20,000 faces, any placement), sliced, fitted with the full FIND template.
+/// 20,000 faces, any placement), sliced, fitted with the full FIND template: subjects 1 and
+/// 2 (subject 2's fit rests on such a line; since find-slice turns a shin scan heel → toe
+/// by its foot rather than by its leg, subject 3's fits no longer do).
 #[test]
 fn fits_of_pointed_feet_measure_in_the_frame_they_were_written_in() {
     let dir = tempdir();
@@ -507,7 +511,7 @@ fn fits_of_pointed_feet_measure_in_the_frame_they_were_written_in() {
         "-q",
     ]));
     let mut said = 0;
-    for subject in ["0001", "0003"] {
+    for subject in ["0001", "0002"] {
         let scan = ds.join(subject).join("A").join(format!("{subject}-A.obj"));
         let sliced = d.join(format!("{subject}.sliced.ply"));
         run_ok(bin("find-slice").arg(&scan).arg("-o").arg(&sliced).arg("-q"));
@@ -633,4 +637,120 @@ fn a_flat_cut_scan_sliced_low_is_placed_by_its_marked_cap() {
     assert!((length - tl).abs() < 3.0, "length {length:.1} vs {tl:.1} mm");
     assert!((breadth - tb).abs() < 2.0, "ball breadth {breadth:.1} vs {tb:.1} mm");
     assert_eq!(m["side"], "left", "{m}");
+}
+
+/// How far (degrees, signed) +X of `rotation` (input → canonical) turns from the true heel →
+/// toe `truth_x` (input coordinates), seen along the frame's +Z: the yaw, whatever the leg's
+/// lean (which tilts +Z off the foot's own up and is not the heel → toe axis's error).
+fn yaw_deg(x: DVec3, z: DVec3, truth_x: DVec3) -> f64 {
+    let t = (truth_x - truth_x.dot(z) * z).normalize();
+    x.cross(t).dot(z).atan2(x.dot(t)).to_degrees()
+}
+
+/// The geometry turns an open scan heel → toe by its foot, not by its leg: +X within 8° of
+/// the generator's heel → toe, seen along +Z, and the convention read as generated, on
+/// find-synth's shin, standing and standing-closed scans whose leg leans or whose sole has a
+/// slit between the toes (seeds 14 and 15 lean, 21 and 29 have the slit). Measured over
+/// seeds 1–30 of each convention at 8,000 faces: worst 4.9°; the frame from the leg cut's
+/// centre to the centroid alone was up to 26° off on these, and took a 3 × 0.6 cm slit for
+/// the leg cut, standing the foot on its head (165° and 179°).
+#[test]
+fn the_foot_frame_turns_heel_to_toe_by_the_foot_whatever_the_leg() {
+    for (kind, seeds) in
+        [(Scanner::Shin, [14u64, 15]), (Scanner::Standing, [14, 15]), (Scanner::StandingClosed, [21, 29])]
+    {
+        for seed in seeds {
+            let s = scan(kind, seed, Extras::default());
+            let label = format!("{} seed {seed}", kind.name());
+            let f = &foot::survey(&s.mesh).unwrap_or_else(|e| panic!("{label}: {e}")).feet[0];
+            let want = if kind == Scanner::StandingClosed { Top::Closed } else { Top::Open };
+            assert_eq!(f.top, want, "{label}: read as {}", f.convention());
+            let t = rigid(&s.truth.rigid_transform).transform_vector3(DVec3::X);
+            let (x, z) = (f.frame.rotation.row(0), f.frame.rotation.row(2));
+            let yaw = yaw_deg(x, z, t);
+            assert!(yaw.abs() < 8.0, "{label}: +X {yaw:.1}° from heel → toe");
+        }
+    }
+}
+
+/// `find-slice` with no flag turns open scans heel → toe by the foot: the `--transform`
+/// matrix's +X within 8° of the generator's heel → toe, seen along the leg, on shin, standing
+/// and standing-closed scans (find-synth seeds 2 and 3, two scans each), and every one sliced.
+/// Measured over seeds 1–6 (36 scans at 8,000 faces): worst 6.4°; the frame from the leg
+/// cut's centre to the centroid alone was up to 12.4° off, 31° on 20,000-face scans, where
+/// it sliced 180 × 160 mm "feet" and refused them, and it refused standing-closed seed 3's
+/// second scan (a slit between the toes taken for the leg cut).
+#[test]
+fn find_slice_turns_open_scans_heel_to_toe_by_the_foot() {
+    let dir = tempdir();
+    let mut worst: f64 = 0.0;
+    for kind in ["shin", "standing", "standing-closed"] {
+        for seed in [2u64, 3] {
+            for (i, (raw, synth)) in synth_scan(dir.path(), kind, seed, &[]).into_iter().enumerate() {
+                let label = format!("{kind} seed {seed} scan {}", i + 1);
+                let (sliced, t) = (dir.path().join("s.ply"), dir.path().join("t.npy"));
+                let o = run(bin("find-slice").arg(&raw).arg("-o").arg(&sliced).arg("--transform").arg(&t));
+                assert!(o.status.success(), "{label}: {}", stderr(&o));
+                let m = find::io::npy::read_npy(&t).unwrap().to_f64_vec().unwrap();
+                let row = |r: usize| DVec3::new(m[4 * r], m[4 * r + 1], m[4 * r + 2]);
+                let rt = &synth["rigid_transform"];
+                let col0 = |r: usize| rt[r][0].as_f64().unwrap();
+                let yaw = yaw_deg(row(0), row(2), DVec3::new(col0(0), col0(1), col0(2)));
+                assert!(yaw.abs() < 8.0, "{label}: +X {yaw:.1}° from heel → toe");
+                worst = worst.max(yaw.abs());
+            }
+        }
+    }
+    eprintln!("worst +X turn over 12 scans: {worst:.1}°");
+}
+
+/// A closed retail scan cut flat low over the ankle (6.5 cm, under find-slice's default
+/// 8 cm), as an STL (no `cap` mask), turned and moved anywhere: `find-slice` with no flag
+/// reads it as cut flat at the leg and cuts it at its own cut, saying so; `--height 0.08`
+/// asked for is refused naming the height the scan has; `find-measure` measures the sliced
+/// foot and the raw scan alike (0.1 mm), and `find-fit scan` on the raw scan gives a foot
+/// within 3 mm of the truth's length and 2 mm of its ball breadth (measured 0.6 and 0.4 mm
+/// at 8,000 faces). The geometry had read such a scan as no foot at all ("no leg cut, no
+/// sole": its toes do not hang far below so low a cut).
+#[test]
+fn a_closed_scan_cut_low_is_sliced_at_its_own_cut() {
+    let dir = tempdir();
+    let d = dir.path();
+    let (raw, synth) = synth_scan(d, "flat-cut", 5, &[]).remove(1);
+    let low = d.join("low.stl");
+    run_ok(bin("find-slice").arg(&raw).arg("-o").arg(&low).args(["--height", "0.065", "-q"]));
+    // Turned and moved as a scanner might write it.
+    let mut m = find::io::read_mesh(&low).unwrap();
+    let turn = DMat4::from_rotation_translation(
+        glam::DQuat::from_euler(glam::EulerRot::XYZ, 0.7, -1.9, 2.4),
+        DVec3::new(0.3, -0.2, 0.5),
+    );
+    for p in &mut m.positions {
+        *p = turn.transform_point3(p.as_dvec3()).as_vec3();
+    }
+    let scan = d.join("retail.stl");
+    find::io::write_mesh(&scan, &m).unwrap();
+    let sliced = d.join("sliced.ply");
+    let o = run_ok(bin("find-slice").arg(&scan).arg("-o").arg(&sliced));
+    let said = stderr(&o);
+    assert!(said.contains("read as: cut flat and closed at the leg"), "{said}");
+    assert!(said.contains("cut at 6.5 cm instead"), "{said}");
+    let o = run(bin("find-slice").arg(&scan).arg("-o").arg(d.join("no.ply")).args(["--height", "0.08"]));
+    assert_eq!(o.status.code(), Some(1), "{}", stderr(&o));
+    assert!(stderr(&o).contains("use a --height below 0.06"), "{}", stderr(&o));
+    assert!(!d.join("no.ply").exists());
+    let (a, b) = (&measure_json(&sliced, &[])[0], &measure_json(&scan, &[])[0]);
+    for k in ["foot_length_mm", "ball_breadth_mm", "ball_girth_mm"] {
+        let (x, y) = (a[k].as_f64().unwrap(), b[k].as_f64().unwrap());
+        assert!((x - y).abs() < 0.1, "{k}: sliced {x:.1}, raw {y:.1} mm");
+    }
+    let Some((model, _)) = util::demo_model(d) else { return };
+    let template = util::shared_data().unwrap().join("find-template").join("template.obj");
+    let (fit, _) = fit_scan_defaults(d, &model, &template, &scan);
+    let f = &measure_json(&fit.join("fit-canonical.ply"), &["--frame", "canonical"])[0];
+    let truth = &synth["dimensions"];
+    let dl = f["foot_length_mm"].as_f64().unwrap() - truth["foot_length"].as_f64().unwrap() * 1e3;
+    let db = f["ball_breadth_mm"].as_f64().unwrap() - truth["ball_breadth"].as_f64().unwrap() * 1e3;
+    eprintln!("fit: length {dl:+.1} mm, ball breadth {db:+.1} mm from the truth");
+    assert!(dl.abs() < 3.0 && db.abs() < 2.0, "fit: length {dl:+.1} mm, ball breadth {db:+.1} mm");
 }

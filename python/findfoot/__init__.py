@@ -172,7 +172,7 @@ class Sliced:
 def slice(
     mesh: Mesh,
     *,
-    height: float = 0.08,
+    height: Optional[float] = None,
     at_plane: bool = False,
     from_: str = "heel",
     plane: Optional[Tuple[Sequence[float], Sequence[float]]] = None,
@@ -186,6 +186,9 @@ def slice(
     normal away from the foot), moves it into the canonical frame, cuts it ``height`` metres
     above its heel (``from_="lowest"``: above its lowest point, for a leg square to the sole; or at
     the plane itself with ``at_plane=True``), caps the cut and keeps the largest component.
+    ``height=None`` is ``find-slice``'s default: 0.08, or the scan's own top where it ends
+    lower (``info["lowered_from"]`` then holds 0.08); a height given is refused when the scan
+    ends under it.
     """
     mesh = _metres(mesh, units)
     m, native = _native.slice_mesh(mesh, height, at_plane, from_, plane, tolerance, refine, keep_all)

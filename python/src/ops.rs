@@ -93,16 +93,17 @@ fn resample<'py>(
     ))
 }
 
-/// slice(mesh, height=0.08, at_plane=False, from_="heel", plane=None, tolerance=1e-7,
-/// refine=False, keep_all=False) -> (Mesh, dict)
+/// slice(mesh, height=None, at_plane=False, from_="heel", plane=None, tolerance=1e-7,
+/// refine=False, keep_all=False) -> (Mesh, dict); `height=None` is find-slice's default (8 cm,
+/// or the scan's own top where it ends lower).
 #[pyfunction]
-#[pyo3(signature = (mesh, height=slice::DEFAULT_HEIGHT, at_plane=false, from_="heel", plane=None,
+#[pyo3(signature = (mesh, height=None, at_plane=false, from_="heel", plane=None,
     tolerance=slice::DEFAULT_TOLERANCE, refine=false, keep_all=false))]
 #[allow(clippy::too_many_arguments)]
 fn slice_mesh<'py>(
     py: Python<'py>,
     mesh: PyRef<'py, PyMesh>,
-    height: f64,
+    height: Option<f64>,
     at_plane: bool,
     from_: &str,
     plane: Option<(Vec<f64>, Vec<f64>)>,
@@ -115,6 +116,8 @@ fn slice_mesh<'py>(
         "heel" => HeightFrom::Heel,
         _ => return Err(bad(format!("from_ must be 'lowest' or 'heel', not '{from_}'"))),
     };
+    let lower_to_top = height.is_none();
+    let height = height.unwrap_or(slice::DEFAULT_HEIGHT);
     let in_metres = height > 0.0 && height < 1.0;
     if !at_plane && !in_metres {
         return Err(bad(format!(
@@ -128,6 +131,7 @@ fn slice_mesh<'py>(
     let options = SliceOptions {
         plane,
         height: if at_plane { None } else { Some(height) },
+        lower_to_top,
         from,
         tolerance,
         refine,

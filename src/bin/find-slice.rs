@@ -37,9 +37,11 @@ struct Args {
     output: PathBuf,
 
     /// Cut height above the heel's lowest point (or, with --from lowest, above the lowest
-    /// point of the foot) along the slice plane's normal, metres.
-    #[arg(long, default_value_t = slice::DEFAULT_HEIGHT, value_name = "H")]
-    height: f64,
+    /// point of the foot) along the slice plane's normal, metres [default: 0.08; a scan that
+    /// ends lower is cut just under its own top, with a note; a height given is refused when
+    /// the scan ends under it].
+    #[arg(long, value_name = "H")]
+    height: Option<f64>,
 
     /// What --height is measured from: `heel`, the lowest point of the foot's posterior
     /// third along +X, or `lowest`, the lowest point of the whole foot (for a leg cut that
@@ -131,8 +133,8 @@ fn parse_plane(s: &str) -> Result<Plane> {
 
 impl Config {
     fn new(args: &Args) -> Result<Config> {
-        if !(args.height.is_finite() && args.height > 0.0) {
-            return usage(format!("--height must be a positive number of metres, got {}", args.height));
+        if let Some(h) = args.height.filter(|h| !(h.is_finite() && *h > 0.0)) {
+            return usage(format!("--height must be a positive number of metres, got {h}"));
         }
         if !(args.tolerance.is_finite() && args.tolerance >= 0.0) {
             return usage("--tolerance must be a non-negative number of metres");
@@ -150,7 +152,8 @@ impl Config {
         Ok(Config {
             options: SliceOptions {
                 plane,
-                height: if args.at_plane { None } else { Some(args.height) },
+                height: if args.at_plane { None } else { Some(args.height.unwrap_or(slice::DEFAULT_HEIGHT)) },
+                lower_to_top: args.height.is_none(),
                 from: match args.from {
                     HeightFromArg::Heel => slice::HeightFrom::Heel,
                     HeightFromArg::Lowest => slice::HeightFrom::Lowest,
@@ -242,6 +245,22 @@ fn run() -> Result<ExitCode> {
             read += &format!("; left out: {o}");
         }
         note(TOOL, quiet, format!("{}: {read}", args.input.display()));
+    }
+    if let (Some(asked), Some(h)) = (sliced.lowered_from, sliced.height) {
+        let from = match sliced.from {
+            slice::HeightFrom::Heel => "heel",
+            slice::HeightFrom::Lowest => "lowest point",
+        };
+        note(
+            TOOL,
+            quiet,
+            format!(
+                "{}: the scan ends under the default {:.0} cm above its {from}: cut at {:.1} cm instead, at (or just under) the scan's own top (--height asks for a height, and refuses a scan that ends under it)",
+                args.input.display(),
+                asked * 100.0,
+                h * 100.0
+            ),
+        );
     }
     note(
         TOOL,

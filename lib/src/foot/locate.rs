@@ -8,26 +8,29 @@
 //! 2. **Cues** ([`super::cues`]): the foot's open boundary loops and flat regions, each a
 //!    plane with the body on one side. A *leg cut* is a cue where the body ends (nothing
 //!    beyond it), roughly round (at most [`LEG_ELONGATION`] long for its width), 3–25 cm
-//!    across, with the foot reaching out beyond it (less than [`SOLE_INSIDE`] of the
+//!    across and at least [`LEG_MIN_WIDTH`] wide, with the foot reaching out beyond it (less than [`SOLE_INSIDE`] of the
 //!    surface over it), at least 5 cm below it, and one end of the foot (the toes) hanging
 //!    far below it ([`LEG_FAR_END`]). A *sole* is a cue where the body ends that is 12–45
 //!    cm long and at least [`SOLE_ELONGATION`] times as long as it is wide, with the foot
 //!    standing over it (at least [`SOLE_INSIDE`] of the surface over its extent), rising at
-//!    least 4 cm above it, and neither end of the foot high over it: the outline of a sole
+//!    least 4 cm above it, the body's far side (the ankle) shorter than it, and neither end
+//!    of the foot high over it: the outline of a sole
 //!    the scanner never saw, or a sole pressed flat on its glass. (A cap low over the ankle
 //!    is long too, and a heel pressed on glass is round: the ends tell them from a sole
 //!    and a cut.) A flat region made mostly of faces its writer marked `cap` (find-slice's
 //!    output) is the leg cut whatever its shape: a standing foot cut at 8 cm has no toes
-//!    hanging below it.
+//!    hanging below it. Unmarked, a cut that low is taken by the foot spreading out below
+//!    it: its far side (the sole) at least [`LOW_CUT_SPREAD`] times as long as the cut.
 //! 3. **Up.** +Z is the leg cut's normal when there is one (FIND's canonical frame: the
 //!    slice plane's normal), else the sole's. With neither, the support plane of the
 //!    surface that looks most like a sole is searched for over 1,000 directions
 //!    ([`search_sole`]): the plane under the surface whose contact patch (within 6 mm) is
 //!    long and narrow like a footprint and has the highest part of the foot (the ankle)
 //!    over one end of it.
-//! 4. **Heel → toe.** With a leg cut, +X is the projection onto its plane of the vector from
-//!    its centre to the surface's centroid (the ankle sits over the heel; `find-slice`'s
-//!    frame); otherwise the long axis of the footprint (the surface within 5 cm of the
+//! 4. **Heel → toe.** With a leg cut, +X is the long axis, seen along the leg, of the
+//!    foot's lower part, pointing the way of the vector from the cut's centre to the
+//!    surface's centroid (the ankle sits over the heel; `find-slice`'s frame;
+//!    [`super::axis`]); otherwise the long axis of the footprint (the surface within 5 cm of the
 //!    lowest point), pointing away from the highest part (the ankle, over the heel).
 //! 5. **Side.** Left or right from the arch and the hallux ([`super::side`]).
 //! 6. **A foot?** The result is refused unless its length is 10–45 cm and its breadth a
@@ -182,6 +185,16 @@ pub const LEG_ELONGATION: f64 = 2.6;
 /// rises on average that high (the heel end's surface is mostly heel, the leg above it is
 /// narrow). Measured: legs and caps 0.72–0.95, soles 0.39–0.48.
 pub const LEG_FAR_END: f64 = 0.6;
+/// A leg cut is at least this wide every way, metres: a slit the scanner left between the
+/// toes or under the arch (2–3 cm by 5–8 mm in find-synth's standing scans) is no leg.
+pub const LEG_MIN_WIDTH: f64 = 0.03;
+/// Below a leg cut low over the ankle the foot's far side (the sole) is at least this many
+/// times as long as the cut; over a sole the far side (the ankle) is shorter than the sole.
+/// Measured: cuts at 6.5–9.5 cm 1.46–1.98; soles 0.5–0.6.
+pub const LOW_CUT_SPREAD: f64 = 1.25;
+/// The least share of the surface under a low leg cut: a heel pressed on glass, whose far
+/// side is long too, has some 0.17 over it; low cuts 0.52–0.69.
+pub const LOW_CUT_INSIDE: f64 = 0.4;
 /// A sole is at least this many times as long as it is wide.
 pub const SOLE_ELONGATION: f64 = 1.8;
 /// The share of the surface over a sole's extent that tells a sole from a leg cut.
@@ -200,13 +213,28 @@ fn is_leg(c: &Cue) -> bool {
     is_extreme(c)
         && (0.03..=0.25).contains(&c.major)
         && c.major <= LEG_ELONGATION * c.minor
+        && c.minor >= LEG_MIN_WIDTH
         && c.depth >= 0.05
         && c.inside < SOLE_INSIDE
         && c.ends.1 >= LEG_FAR_END
 }
 
+/// A leg cut low over the ankle: at least [`LOW_CUT_INSIDE`] of the surface under it (it
+/// reaches from the back of the ankle over the instep), the foot's far side (its sole) at
+/// least [`LOW_CUT_SPREAD`] times as long as the cut and foot-long, 4 cm or more below it.
+fn is_low_leg(c: &Cue) -> bool {
+    is_extreme(c)
+        && (0.03..=0.30).contains(&c.major)
+        && c.minor >= LEG_MIN_WIDTH
+        && c.depth >= 0.04
+        && c.inside >= LOW_CUT_INSIDE
+        && c.far_major >= LOW_CUT_SPREAD * c.major
+        && (LENGTH_RANGE.0..=LENGTH_RANGE.1).contains(&c.far_major)
+}
+
 fn is_sole(c: &Cue) -> bool {
     is_extreme(c)
+        && c.far_major < c.major
         && (0.12..=0.45).contains(&c.major)
         && c.major >= SOLE_ELONGATION * c.minor
         && c.depth >= 0.04
@@ -329,11 +357,21 @@ fn locate_body(welded: &Mesh, body: &Body, cap: Option<&[bool]>) -> Result<Locat
     let strict = marked.or_else(|| {
         all.iter().filter(|c| is_leg(c)).max_by(|a, b| a.far_major.total_cmp(&b.far_major)).cloned()
     });
+    // A leg cut low over the ankle (a retail scan cut at 6–8 cm): the toes do not hang far
+    // below it, but the foot spreads out below it, longer than the cut.
+    let low = strict
+        .or_else(|| all.iter().filter(|c| is_low_leg(c)).max_by(|a, b| a.area.total_cmp(&b.area)).cloned());
     // A leg cut no rule above recognises (a foot plantarflexed far down the leg's axis,
     // turned out of the plane): the longest open loop where the body ends that is not a sole.
-    let leg = strict.or_else(|| {
+    let leg = low.or_else(|| {
         all.iter()
-            .filter(|c| c.kind == CueKind::Loop && is_extreme(c) && !is_sole(c) && c.depth >= 0.05)
+            .filter(|c| {
+                c.kind == CueKind::Loop
+                    && is_extreme(c)
+                    && !is_sole(c)
+                    && c.depth >= 0.05
+                    && c.minor >= LEG_MIN_WIDTH
+            })
             .max_by(|a, b| a.perimeter.total_cmp(&b.perimeter))
             .cloned()
     });
@@ -483,15 +521,18 @@ fn principal(points: &[DVec2]) -> Option<(DVec2, DVec2)> {
     Some((DVec2::new(t.cos(), t.sin()), m))
 }
 
-/// +X for up `z`: from the leg's centre towards the centroid (with a leg cut), else along
-/// the footprint's long axis away from the highest part. `None` when neither decides.
+/// +X for up `z`: with a leg cut, the long axis of the foot's lower part pointing from the
+/// leg's centre towards the centroid ([`super::axis::long_axis`]; that direction itself
+/// when the part is not elongated), else along the footprint's long axis away from the
+/// highest part. `None` when neither decides.
 fn heel_to_toe(samples: &[DVec3], z: DVec3, leg_centre: Option<DVec3>) -> Option<DVec3> {
     let centroid = samples.iter().copied().sum::<DVec3>() / samples.len() as f64;
     if let Some(c) = leg_centre {
         let d = centroid - c;
         let along = d - d.dot(z) * z;
         if along.length() > 0.01 {
-            return Some(along.normalize());
+            let weighted: Vec<(DVec3, f64)> = samples.iter().map(|&s| (s, 1.0)).collect();
+            return Some(super::axis::long_axis(&weighted, z, along).unwrap_or(along.normalize()));
         }
     }
     let h: Vec<f64> = samples.iter().map(|s| s.dot(z)).collect();

@@ -8,6 +8,7 @@
 //! else is there; [`locate()`] the one foot a tool works on. `find-slice`, `find-measure`,
 //! `find-fit scan` and the Python package build on it.
 //!
+//! - [`axis`]: heel → toe about a known up, the long axis of the foot's lower part;
 //! - [`bodies`]: the connected pieces, classified (feet, floor sheets, fragments);
 //! - [`cues`]: open boundary loops and flat regions as planes the body lies against;
 //! - [`locate()`](mod@locate): the frame from the cues (or a search for the sole), the
@@ -15,6 +16,7 @@
 //! - [`level`]: the sole levelled along the foot (under the heel and the forefoot);
 //! - [`side`]: left or right from the arch, the hallux, the toe tip and the floor contact.
 
+pub mod axis;
 pub mod bodies;
 pub mod cues;
 pub mod level;

@@ -1,7 +1,7 @@
 //! The canonical frame of a sliced foot, as the FIND template uses it: metres, +Z along the
-//! slice plane's normal (away from the foot, up the leg), +X from heel to toes (the
-//! projection onto the plane of the vector from the plane's centre to the foot's
-//! centroid), +Y = Z × X (right-handed).
+//! slice plane's normal (away from the foot, up the leg), +X from heel to toes (the long
+//! axis of the foot's lower part seen along the leg, pointing the way of the vector from the
+//! plane's centre to the foot's centroid: [`crate::foot::axis`]), +Y = Z × X (right-handed).
 
 use super::plane::Plane;
 use crate::error::{Error, Result};
@@ -10,14 +10,16 @@ use crate::mesh::Mesh;
 use glam::{DMat3, DVec3};
 
 /// The rotation of the canonical frame for `mesh` sliced by `plane` (normal away from the
-/// foot), with the plane's centre at the origin: Z is the normal, X the projection onto
-/// the plane of the vector from the plane's centre to the area-weighted centroid of the
-/// faces on the foot side. Fails when that vector is (nearly) along the normal, so that
+/// foot), with the plane's centre at the origin: Z is the normal, X the long axis of the
+/// lower part of the faces on the foot side ([`crate::foot::axis::long_axis`]), pointing
+/// along the projection onto the plane of the vector from the plane's centre to their
+/// area-weighted centroid (that projection itself when the part is not elongated). Fails when that vector is (nearly) along the normal, so that
 /// heel and toes cannot be told apart.
 pub fn plane_frame(mesh: &Mesh, plane: &Plane) -> Result<Frame> {
     let z = plane.normal;
     let mut total = 0.0;
     let mut sum = DVec3::ZERO;
+    let mut below = Vec::new();
     for f in 0..mesh.faces.len() {
         let [a, b, c] = mesh.triangle(f).map(|p| p.as_dvec3());
         let m = (a + b + c) / 3.0;
@@ -25,6 +27,7 @@ pub fn plane_frame(mesh: &Mesh, plane: &Plane) -> Result<Frame> {
             let w = 0.5 * (b - a).cross(c - a).length();
             total += w;
             sum += w * m;
+            below.push((m, w));
         }
     }
     if total <= 0.0 {
@@ -40,7 +43,7 @@ pub fn plane_frame(mesh: &Mesh, plane: &Plane) -> Result<Frame> {
         )
         .with_fix("check that the mesh is a foot cut at the shin"));
     }
-    let x = along.normalize();
+    let x = crate::foot::axis::long_axis(&below, z, along).unwrap_or(along.normalize());
     let y = z.cross(x);
     let rotation = DMat3::from_cols(x, y, z).transpose();
     Ok(Frame { rotation, translation: -(rotation * plane.point) })

@@ -50,6 +50,14 @@ pub const DEFAULT_HEIGHT: f64 = 0.08;
 /// The default distance (metres) within which vertices are snapped onto the cut plane.
 pub const DEFAULT_TOLERANCE: f64 = 1e-7;
 
+/// How far under a scan's own top a cut lowered to it lies ([`SliceOptions::lower_to_top`]),
+/// metres: clear of a rounded top and of an open boundary's lowest point.
+pub const TOP_MARGIN: f64 = 0.005;
+
+/// The lowest a lowered cut may lie above the height's reference, metres: under it the
+/// scan ends too low for a foot up to the ankle.
+pub const MIN_LOWERED_HEIGHT: f64 = 0.04;
+
 /// The point a cut height is measured from, along the canonical +Z (the shin's axis).
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
 pub enum HeightFrom {
@@ -90,6 +98,12 @@ pub struct SliceOptions {
     pub height: Option<f64>,
     /// What the height is measured from.
     pub from: HeightFrom,
+    /// When the scan ends under [`SliceOptions::height`] (its own top, open or closed, is
+    /// lower), cut at its top instead of refusing (a flat top at itself, an open or rounded
+    /// one [`TOP_MARGIN`] under its lowest point), as long as that is
+    /// [`MIN_LOWERED_HEIGHT`] above the reference: `find-slice` without `--height` (a height
+    /// the user asked for is refused when the scan cannot give it).
+    pub lower_to_top: bool,
     /// Snapping distance to the cut plane (metres).
     pub tolerance: f64,
     /// Refine the cap towards the cut's mean edge length.
@@ -113,6 +127,7 @@ impl Default for SliceOptions {
             plane: None,
             height: Some(DEFAULT_HEIGHT),
             from: HeightFrom::Heel,
+            lower_to_top: false,
             tolerance: DEFAULT_TOLERANCE,
             refine: false,
             keep_all_components: false,
@@ -136,8 +151,12 @@ pub struct Sliced {
     pub plane_source: PlaneSource,
     /// The plane the mesh was cut at, in input coordinates.
     pub cut_plane: Plane,
-    /// The requested height above the reference point (`None`: cut at the slice plane).
+    /// The height above the reference point the mesh was cut at: the requested one, or
+    /// the lowered one when the scan ended under it (`None`: cut at the slice plane).
     pub height: Option<f64>,
+    /// The requested height, when the scan ended under it and the cut was lowered to just
+    /// under its top ([`SliceOptions::lower_to_top`]).
+    pub lowered_from: Option<f64>,
     /// What the height was measured from.
     pub from: HeightFrom,
     /// Distance from the lowest point of the output to its cap plane (metres): the
@@ -180,6 +199,7 @@ impl Sliced {
             "plane_source": self.plane_source.name(),
             "cut_plane": plane(&self.cut_plane),
             "height": self.height,
+            "lowered_from": self.lowered_from,
             "height_from": self.from.name(),
             "ankle_length": self.ankle_length,
             "cap_loops": self.cap.loops,
@@ -296,6 +316,7 @@ pub fn slice(mesh: &Mesh, options: &SliceOptions) -> Result<Sliced> {
     };
     // The scan's top: its open boundary (non-planar in a real scan), or the plane itself.
     let top = reach.min(0.0);
+    let mut lowered_from = None;
     let h = match options.height {
         Some(hh) if !(hh.is_finite() && hh > 0.0) => {
             return Err(Error::invalid_argument(format!(
@@ -305,7 +326,18 @@ pub fn slice(mesh: &Mesh, options: &SliceOptions) -> Result<Sliced> {
         }
         Some(hh) => {
             let h = reference + hh;
-            if h >= top - tol {
+            // A flat top (a retail scan's cut, cap faces, a given plane) is cut at itself, as
+            // --at-plane does; an open or rounded one just under its lowest point.
+            let lowered = match source {
+                PlaneSource::FlatCut | PlaneSource::CapMask | PlaneSource::Given => 0.0,
+                PlaneSource::OpenBoundary | PlaneSource::Sole => top - TOP_MARGIN,
+            };
+            if h < top - tol {
+                h
+            } else if options.lower_to_top && lowered - reference >= MIN_LOWERED_HEIGHT {
+                lowered_from = Some(hh);
+                lowered
+            } else {
                 return Err(Error::invalid_argument(format!(
                     "the height {hh} m reaches the scan's slice plane, which is only {:.4} m above the {}",
                     top - reference,
@@ -313,7 +345,6 @@ pub fn slice(mesh: &Mesh, options: &SliceOptions) -> Result<Sliced> {
                 ))
                 .with_fix(format!("use a --height below {:.4}", top - reference)));
             }
-            h
         }
         None => 0.0,
     };
@@ -346,7 +377,11 @@ pub fn slice(mesh: &Mesh, options: &SliceOptions) -> Result<Sliced> {
         plane,
         plane_source: source,
         cut_plane: cut_in,
-        height: options.height,
+        height: match lowered_from {
+            Some(_) => Some(h - reference),
+            None => options.height,
+        },
+        lowered_from,
         from: options.from,
         ankle_length: h - zmin,
         cap: report,
