@@ -544,7 +544,10 @@ fn fits_of_pointed_feet_measure_in_the_frame_they_were_written_in() {
 
 /// `find-fit scan --keypoints` with the FIND template's keypoints.csv: every fitted mesh
 /// carries the template's 12 keypoints, and find-measure reads a right scan's fit as a right
-/// foot from them rather than from the geometry. A keypoints file of another template (an
+/// foot from them rather than from the geometry. With no flag the keypoints.csv beside the
+/// template (FIND's layout) is taken, with a note; a template alone in its folder gives the
+/// same fit, byte for byte in its codes, with no keypoints (the decimation the codes are
+/// fitted on had kept the keypoints' vertices, and their fits differed). A keypoints file of another template (an
 /// index past the template's vertices) is refused before the fit, naming the file, with
 /// nothing written.
 #[test]
@@ -574,6 +577,37 @@ fn a_fit_carries_the_template_keypoints_and_measures_its_side_by_them() {
             notes.iter().any(|n| n.as_str().unwrap().contains("from the keypoints")),
             "{mesh}: {notes:?}"
         );
+    }
+    // With no flag, FIND's layout: the keypoints.csv beside the template is taken, said so.
+    let beside = d.join("beside");
+    let mut c = with_model("find-fit", "scan", &model, &template);
+    let o = run_ok(c.arg("--scan").arg(&scan).arg("-o").arg(&beside));
+    assert!(
+        stderr(&o).contains("keypoints: row FIND of") && stderr(&o).contains("beside the template"),
+        "{}",
+        stderr(&o)
+    );
+    let m = find::io::read_mesh(&beside.join("fit-canonical.ply")).unwrap();
+    assert_eq!(m.keypoints.len(), 12);
+    // A template alone in its folder: no keypoints, and the same fit (they are labels, not
+    // shape: the codes byte for byte, the fitted vertices alike).
+    let alone = d.join("alone");
+    std::fs::create_dir_all(&alone).unwrap();
+    std::fs::copy(&template, alone.join("template.obj")).unwrap();
+    let plain = d.join("plain");
+    run_ok(
+        with_model("find-fit", "scan", &model, &alone.join("template.obj"))
+            .arg("--scan")
+            .arg(&scan)
+            .args(["-q", "-o"])
+            .arg(&plain),
+    );
+    let p = find::io::read_mesh(&plain.join("fit-canonical.ply")).unwrap();
+    assert!(p.keypoints.is_empty());
+    assert_eq!(p.positions, m.positions, "the keypoints changed the fit");
+    for codes in ["shape.npy", "pose.npy", "registration.npy"] {
+        let (a, b) = (std::fs::read(out.join(codes)).unwrap(), std::fs::read(plain.join(codes)).unwrap());
+        assert!(a == b, "{codes}: the keypoints changed the fit");
     }
     let wrong = d.join("wrong.csv");
     std::fs::write(&wrong, "Model,heel,toe\nFIND,3,99999\n").unwrap();

@@ -294,7 +294,8 @@ struct ScanArgs {
     cap_mask: Option<PathBuf>,
 
     /// The template's keypoints: the fitted meshes carry them (find-measure then reads the
-    /// side from them, not from the geometry).
+    /// side from them, not from the geometry). Without it, a keypoints.csv beside the
+    /// template (FIND's layout: find-template/keypoints.csv) is taken when it fits, with a note.
     #[command(flatten)]
     keypoints: common::KeypointsArg,
 
@@ -815,7 +816,9 @@ fn cmd_scan(a: ScanArgs) -> Result<ExitCode> {
             .map_err(|e| e.with_path(path))?;
         template.set_face_mask(find::mesh::CAP_ATTRIBUTE, &mask);
     }
-    a.keypoints.attach(&mut template, &a.template)?;
+    if let Some(said) = a.keypoints.attach_or_beside(&mut template, &a.template)? {
+        note(TOOL, a.quiet, said);
+    }
     let scan = a.units.read(&a.scan, scan_format, a.quiet)?;
     let options = ScanFitOptions {
         steps: a.steps,

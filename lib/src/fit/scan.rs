@@ -271,13 +271,21 @@ pub fn fit_scan(
         }
         n > 0
     };
-    // The codes are fitted on a decimation of a fine template (see ScanFitOptions::fit_faces).
+    // The codes are fitted on a decimation of a fine template (see ScanFitOptions::fit_faces),
+    // made without the template's keypoints: the decimation would keep their vertices, and
+    // they are labels, not shape (a fit is the same with `--keypoints` or without).
     let coarse = if options.fit_faces > 0 && full.faces.len() > COARSE_SHARE * options.fit_faces {
         let o = crate::remesh::DecimateOptions {
             exact: false,
             ..crate::remesh::DecimateOptions::with_target(options.fit_faces)
         };
-        Some(crate::remesh::decimate(&full, &o).map_err(|e| e.at("template").with_path(template_path))?.mesh)
+        let mut unlabelled = full.clone();
+        unlabelled.keypoints.clear();
+        Some(
+            crate::remesh::decimate(&unlabelled, &o)
+                .map_err(|e| e.at("template").with_path(template_path))?
+                .mesh,
+        )
     } else {
         None
     };

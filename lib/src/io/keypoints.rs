@@ -25,6 +25,14 @@ pub fn attach_csv(mesh: &mut crate::mesh::Mesh, csv: &Path, model: &str, what: &
     Ok(())
 }
 
+/// FIND's layout: the `keypoints.csv` in the folder of `template` (FIND's
+/// `find-template/keypoints.csv` beside its `template.obj`), when there is one.
+pub fn beside(template: &Path) -> Option<std::path::PathBuf> {
+    let dir = template.parent().map(|d| if d.as_os_str().is_empty() { Path::new(".") } else { d })?;
+    let csv = dir.join("keypoints.csv");
+    csv.is_file().then_some(csv)
+}
+
 /// Reads the keypoints of row `model` from a keypoints CSV file.
 pub fn read_keypoints_csv(path: &Path, model: &str) -> Result<BTreeMap<String, u32>> {
     let text = std::fs::read_to_string(path).map_err(|e| Error::io(e).with_path(path))?;

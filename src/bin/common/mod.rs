@@ -121,6 +121,32 @@ impl KeypointsArg {
         }
         Ok(())
     }
+
+    /// As [`KeypointsArg::attach`]; without `--keypoints`, FIND's layout: the keypoints.csv
+    /// beside `path` ([`find::io::keypoints::beside`]), its `--keypoints-row` put on `mesh`
+    /// when every index names a vertex of it. Returns a note saying which file was taken, or
+    /// why one beside was not (the mesh then carries none); a mesh with keypoints of its own
+    /// keeps them.
+    pub fn attach_or_beside(&self, mesh: &mut Mesh, path: &Path) -> Result<Option<String>> {
+        if self.keypoints.is_some() {
+            return self.attach(mesh, path).map(|_| None);
+        }
+        let Some(csv) = find::io::keypoints::beside(path).filter(|_| mesh.keypoints.is_empty()) else {
+            return Ok(None);
+        };
+        let what = path.display().to_string();
+        Ok(Some(match find::io::keypoints::attach_csv(mesh, &csv, &self.keypoints_row, &what) {
+            Ok(()) => format!(
+                "keypoints: row {} of {} beside the template (FIND's layout): the fitted meshes carry them",
+                self.keypoints_row,
+                csv.display()
+            ),
+            Err(e) => format!(
+                "keypoints: {} beside the template not taken ({e}): the fits carry none",
+                csv.display()
+            ),
+        }))
+    }
 }
 
 /// An error in how the tool was called (flags that parse but do not fit together): exit 2.
