@@ -788,3 +788,39 @@ fn a_closed_scan_cut_low_is_sliced_at_its_own_cut() {
     eprintln!("fit: length {dl:+.1} mm, ball breadth {db:+.1} mm from the truth");
     assert!(dl.abs() < 3.0 && db.abs() < 2.0, "fit: length {dl:+.1} mm, ball breadth {db:+.1} mm");
 }
+
+/// `find-fit scan` takes the scan's side from the keypoints it carries, as find-measure
+/// does, before its geometry (whose arch and hallux cues read one of the real-scans study's
+/// rough standing scans as a right foot, and its fit came out a right foot): a find-synth
+/// scan sliced, its big and little toe keypoints swapped, is fitted as a right foot, said so,
+/// and its fit measures as one; the scan as sliced is fitted as the left foot it is.
+#[test]
+fn a_scan_fit_takes_the_side_from_the_scans_keypoints() {
+    let dir = tempdir();
+    let d = dir.path();
+    let Some((model, template)) = util::demo_model(d) else { return };
+    let (raw, _) = synth_scan(d, "standing", 3, &[]).remove(0);
+    let sliced = d.join("sliced.ply");
+    run_ok(bin("find-slice").arg(&raw).arg("-o").arg(&sliced).arg("-q"));
+    let mut m = find::io::read_mesh(&sliced).unwrap();
+    let (big, little) = (m.keypoints["big toe"], m.keypoints["little toe"]);
+    m.keypoints.insert("big toe".into(), little);
+    m.keypoints.insert("little toe".into(), big);
+    let swapped = d.join("swapped.ply");
+    find::io::write_mesh(&swapped, &m).unwrap();
+    for (scan, side) in [(&swapped, "right"), (&sliced, "left")] {
+        let out = d.join(format!("fit-{side}"));
+        run_ok(
+            with_model("find-fit", "scan", &model, &template)
+                .arg("--scan")
+                .arg(scan)
+                .args(["--steps", "20", "--register-steps", "40", "--refine", "0", "-q", "-o"])
+                .arg(&out),
+        );
+        let report = json(&std::fs::read_to_string(out.join("report.json")).unwrap());
+        let notes = report["notes"].to_string();
+        assert!(notes.contains(&format!("a {side} foot from its keypoints")), "{notes}");
+        let f = &measure_json(&out.join("fit.ply"), &["--frame", "canonical"])[0];
+        assert_eq!(f["side"], side, "{:?}", f["notes"]);
+    }
+}

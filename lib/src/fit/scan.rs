@@ -195,16 +195,23 @@ pub fn fit_scan(
         // the heel's back at x = 0), not the levelled one, so that a fit and its scan are in
         // one frame: a foot scanned in the air, its toes 15° down, is levelled by 15°.
         let frame = foot.frame;
+        // The side from the scan's keypoints when it carries them (find-synth's scans and
+        // find-slice's output keep them; find-measure reads them first too), else from the
+        // geometry, whose arch and hallux cues a rough standing scan can turn.
+        let (right, from) = match crate::measure::keypoint_side(&m) {
+            Some(r) => (r, "from its keypoints"),
+            None => (foot.right, "from the geometry"),
+        };
         notes.push(format!(
-            "read as: {}; a {} foot (up from {})",
+            "read as: {}; a {} foot {from} (up from {})",
             foot.convention(),
-            foot.side(),
+            if right { "right" } else { "left" },
             foot.up_from
         ));
         if let Some(o) = survey.others_text() {
             notes.push(format!("left out: {o}"));
         }
-        (m, frame, Some(foot.right), foot.top == crate::foot::Top::Flat, levelled)
+        (m, frame, Some(right), foot.top == crate::foot::Top::Flat, levelled)
     } else {
         (scan.clone(), crate::geometry::Frame::IDENTITY, None, false, crate::geometry::Frame::IDENTITY)
     };
@@ -227,7 +234,7 @@ pub fn fit_scan(
     if let (Side::Left | Side::Right, Some(r)) = (options.side, detected) {
         if r != right {
             notes.push(format!(
-                "side: given as {}, though the geometry reads a {} foot",
+                "side: given as {}, though the scan reads as a {} foot",
                 if right { "right" } else { "left" },
                 if r { "right" } else { "left" }
             ));

@@ -759,8 +759,10 @@ fn girth(
     section::tape(&pts, point, u, v)
 }
 
-/// Whether the keypoints say a right foot: the big toe on the +Y side of the little toe.
-fn keypoint_side(mesh: &Mesh) -> Option<bool> {
+/// Whether the keypoints say a right foot: the big toe on the +Y side of the little toe, in a
+/// frame with +X heel → toe and +Z up (the canonical one, or [`crate::foot::Located`]'s).
+/// `None` without both keypoints.
+pub fn keypoint_side(mesh: &Mesh) -> Option<bool> {
     let big = *mesh.keypoints.get("big toe")? as usize;
     let little = *mesh.keypoints.get("little toe")? as usize;
     let (b, s) = (mesh.positions.get(big)?, mesh.positions.get(little)?);
