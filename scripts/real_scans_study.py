@@ -297,10 +297,10 @@ def main():
         "Foot3D) and its lengths, breadths and girths are 3–23 mm off on average. The detail stage "
         "(`fit`: the model's foot deformed onto the scan where it has surface, `find-fit scan "
         "--refine`, default 40 iterations) brings length and ball breadth within 2 mm of the truth "
-        "and the ball girth within 3.2 mm of the scan's (1.4–1.9 mm on average) on the standing, "
-        "standing-closed and flat-cut scans. Mirrored into right feet, the standing-closed scans "
-        "read as right feet and their fits measure as the left ones on length and breadth (1.1 / 1.6 "
-        "and 0.2 / 0.5 mm), their ball girths up to 4.7 mm from the scan's (2.9 mm for the left "
+        "and the ball girth within 3.9 mm of the scan's (1.1–1.8 mm on average: the 3 mm goal is missed on the standing, "
+        "standing-closed and flat-cut rows, 3.9, 3.7 and 3.2 mm at worst). Mirrored into right feet, the standing-closed scans "
+        "read as right feet and their fits measure as the left ones on length and breadth (1.1 / 1.7 "
+        "and 0.3 / 0.6 mm), their ball girths up to 5.2 mm from the scan's (3.7 mm for the left "
         "ones). The remaining `↔ scan` distance is the model's leg above "
         "the scan's cut and the toe gaps the smooth deformation does not open. The instep height of a "
         "standing scan is the flattened foot's, raw, sliced and fitted alike.")
@@ -309,8 +309,8 @@ def main():
         "find-measure measures such a foot as it stands when it looks canonical and the geometry "
         "finds only a support plane (it had read one fit as a right foot 11 mm long and three of the "
         "four model feet as right feet), so `fit` and `fit, --frame canonical` agree on every "
-        "convention. One standing model foot still reads as a right foot from its geometry "
-        "(find-fit scan `--keypoints` with the template's keypoints.csv, find-measure `--keypoints`, or `--side` settles it).")
+        "convention. Every fit and model foot reads as the side it was fitted as: find-fit scan takes the scan's side from its keypoints when it carries them "
+        "(the geometry alone had read one standing scan as a right foot) and puts the template's keypoints (the keypoints.csv beside it) on the fits, which find-measure reads the side from.")
     out("- The real retail scans: the model's foot alone lies 2.2 mm from the scanned surface, 5 mm "
         "long and 8–12 mm short in ball girth (`fibulare at`, `lateral at`: its lateral forefoot "
         "bulges at 0.7 of the length where the scans narrow towards the little toes, so the girth "
