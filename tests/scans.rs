@@ -596,7 +596,7 @@ fn a_fit_carries_the_template_keypoints_and_measures_its_side_by_them() {
     std::fs::copy(&template, alone.join("template.obj")).unwrap();
     let plain = d.join("plain");
     run_ok(
-        with_model("find-fit", "scan", &model, &alone.join("template.obj"))
+        with_model("find-fit", "scan", &model, alone.join("template.obj"))
             .arg("--scan")
             .arg(&scan)
             .args(["-q", "-o"])

@@ -154,8 +154,8 @@ pub struct Sliced {
     /// The height above the reference point the mesh was cut at: the requested one, or
     /// the lowered one when the scan ended under it (`None`: cut at the slice plane).
     pub height: Option<f64>,
-    /// The requested height, when the scan ended under it and the cut was lowered to just
-    /// under its top ([`SliceOptions::lower_to_top`]).
+    /// The requested height, when the scan ended under it and the cut was lowered to its
+    /// top ([`SliceOptions::lower_to_top`]).
     pub lowered_from: Option<f64>,
     /// What the height was measured from.
     pub from: HeightFrom,
