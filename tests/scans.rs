@@ -650,19 +650,7 @@ fn a_flat_cut_scan_sliced_low_is_placed_by_its_marked_cap() {
     let truth = &a["data"][0]["synth"]["dimensions"];
     let sliced = dir.path().join("sliced.ply");
     run_ok(bin("find-slice").arg(raw.join("0001/A/0001-A.obj")).arg("-o").arg(&sliced).arg("-q"));
-    let fit = dir.path().join("fit");
-    run_ok(
-        bin("find-fit")
-            .args(["scan", "--model"])
-            .arg(&model)
-            .arg("--template")
-            .arg(&template)
-            .arg("--scan")
-            .arg(&sliced)
-            .arg("-o")
-            .arg(&fit)
-            .arg("-q"),
-    );
+    let (fit, _) = fit_scan_defaults(dir.path(), &model, &template, &sliced);
     let m = &measure_json(&fit.join("fit-canonical.ply"), &["--frame", "canonical"])[0];
     let (length, breadth) = (m["foot_length_mm"].as_f64().unwrap(), m["ball_breadth_mm"].as_f64().unwrap());
     let (tl, tb) =

@@ -8,14 +8,14 @@
 //! 2. **Cues** ([`super::cues`]): the foot's open boundary loops and flat regions, each a
 //!    plane with the body on one side. A *leg cut* is a cue where the body ends (nothing
 //!    beyond it), roughly round (at most [`LEG_ELONGATION`] long for its width), 3–25 cm
-//!    across and at least [`LEG_MIN_WIDTH`] wide, with the foot reaching out beyond it (less than [`SOLE_INSIDE`] of the
-//!    surface over it), at least 5 cm below it, and one end of the foot (the toes) hanging
-//!    far below it ([`LEG_FAR_END`]). A *sole* is a cue where the body ends that is 12–45
+//!    across and at least [`LEG_MIN_WIDTH`] wide, with the foot reaching out beyond it
+//!    (less than [`SOLE_INSIDE`] of the surface over it), at least 5 cm below it, and one
+//!    end of the foot (the toes) hanging far below it ([`LEG_FAR_END`]). A *sole* is a cue where the body ends that is 12–45
 //!    cm long and at least [`SOLE_ELONGATION`] times as long as it is wide, with the foot
 //!    standing over it (at least [`SOLE_INSIDE`] of the surface over its extent), rising at
 //!    least 4 cm above it, the body's far side (the ankle) shorter than it, and neither end
-//!    of the foot high over it: the outline of a sole
-//!    the scanner never saw, or a sole pressed flat on its glass. (A cap low over the ankle
+//!    of the foot high over it: the outline of a sole the scanner never saw, or a sole
+//!    pressed flat on its glass. (A cap low over the ankle
 //!    is long too, and a heel pressed on glass is round: the ends tell them from a sole
 //!    and a cut.) A flat region made mostly of faces its writer marked `cap` (find-slice's
 //!    output) is the leg cut whatever its shape: a standing foot cut at 8 cm has no toes
@@ -30,8 +30,8 @@
 //! 4. **Heel → toe.** With a leg cut, +X is the long axis, seen along the leg, of the
 //!    foot's lower part, pointing the way of the vector from the cut's centre to the
 //!    surface's centroid (the ankle sits over the heel; `find-slice`'s frame;
-//!    [`super::axis`]); otherwise the long axis of the footprint (the surface within 5 cm of the
-//!    lowest point), pointing away from the highest part (the ankle, over the heel).
+//!    [`super::axis`]); otherwise the long axis of the footprint (the surface within 5 cm
+//!    of the lowest point), pointing away from the highest part (the ankle, over the heel).
 //! 5. **Side.** Left or right from the arch and the hallux ([`super::side`]).
 //! 6. **A foot?** The result is refused unless its length is 10–45 cm and its breadth a
 //!    fifth to two thirds of it, with the measured extents in the message.
