@@ -80,6 +80,30 @@ def mirror(path):
     return out
 
 
+def strip_keypoints(obj):
+    """Rewrites a find-synth OBJ without its keypoint comments (`# find-keypoint`)."""
+    lines = obj.read_text().splitlines(keepends=True)
+    obj.write_text("".join(l for l in lines if not l.startswith("# find-keypoint")))
+
+
+def remeshed_girths(bin_, sliced, side, work):
+    """The ball girth of `sliced` and of two pymeshlab remeshings of it (tests/python/remesh.py:
+    isotropic 2.5 mm edges, quadric decimation to 8,000 faces), measured with the side given
+    (the remeshings keep no face marks): the differences from the sliced scan's, mm."""
+    out = work / (sliced.stem + ".remeshed")
+    r = run([sys.executable, REPO / "tests/python/remesh.py", sliced, out, 2.5, 8000])
+    if r.returncode != 0:
+        return []
+    ms, _ = measure(bin_, sliced, "--side", side)
+    base = ms[0]["ball_girth_mm"] if ms else None
+    diffs = []
+    for name in ["isotropic.ply", "decimated.ply"]:
+        m, _ = measure(bin_, out / name, "--side", side)
+        if m and base is not None:
+            diffs.append(m[0]["ball_girth_mm"] - base)
+    return diffs
+
+
 def in_scan_frame(fit_dir, name):
     """`fit_dir/name` (a canonical-frame mesh) moved back into the scan's frame by the
     inverse of frame.npy, written beside it as `name`.scan.ply."""
@@ -165,6 +189,7 @@ def main():
     out("")
     out("| convention | measured | length | ball breadth | heel breadth | instep height | ball girth vs scan | ↔ scan | failures |")
     out("|---|---|---:|---:|---:|---:|---:|---:|---|")
+    remeshed = {}
     for kind in KINDS + [MIRRORED]:
         mirrored = kind == MIRRORED
         d = work / ("standing-closed" if mirrored else kind)
@@ -174,6 +199,9 @@ def main():
             r = run([bin_ / "find-synth", "-o", d, "--subjects", a.subjects, "--scans-per-subject", 1, "--faces",
                      a.faces, "--scanner", kind, "--placement", "any", "--seed", 21, "-q"])
             assert r.returncode == 0, r.stderr
+            # As a scanner writes them: find-synth's keypoints would tell every tool the side.
+            for obj in d.glob("*/*/*.obj"):
+                strip_keypoints(obj)
         ann = json.load(open(d / "annotations.json"))
         rows = {"raw": [], "sliced": [], "model": [], "fit": [], "fit, --frame canonical": []}
         fails = {k: [] for k in rows}
@@ -190,6 +218,7 @@ def main():
             got["raw"] = (m, err)
             if r.returncode == 0:
                 got["sliced"] = measure(bin_, sliced)
+                remeshed.setdefault(kind, []).extend(remeshed_girths(bin_, sliced, "right" if mirrored else "left", work))
             else:
                 got["sliced"] = (None, r.stderr.strip())
             if model and r.returncode == 0:
@@ -224,6 +253,16 @@ def main():
             out(f"| {kind} | {what} | {col('length')} | {col('ball')} | {col('heel')} | {col('instep')} | "
                 f"{col('girth') if what in FITS else '-'} | {col('distance') if what in FITS else '-'} | "
                 f"{len(fails[what])}{sides} {'; '.join(fails[what])} |")
+    out("")
+    out("The sliced scans remeshed by pymeshlab (tests/python/remesh.py: isotropic remeshing to 2.5 mm "
+        "edges, quadric decimation to 8,000 faces) and measured again, the side given: the ball girth's "
+        "difference from the sliced scan's, mm, mean / worst — how much of `ball girth vs scan` the "
+        "measurement itself can account for.")
+    out("")
+    out("| convention | remeshings | ball girth difference |")
+    out("|---|---:|---:|")
+    for kind, diffs in remeshed.items():
+        out(f"| {kind} | {len(diffs)} | {stats(diffs)} |")
     # Real scans.
     real = a.data / "real-feet"
     if real.exists():

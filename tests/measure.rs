@@ -207,6 +207,41 @@ fn a_right_foot_and_another_resolution_measure_the_same() {
     assert!(mm(&wrong[0], "arch_height_mm") < mm(&r[1], "arch_height_mm") - 3.0);
 }
 
+/// The ball girth is a property of the surface, not of its mesh: the same feet remeshed by
+/// pymeshlab (isotropic remeshing to 2.5 mm edges, quadric decimation to 8,000 faces) measure
+/// within 1.2 mm of their own ball girth and 0.6 mm of their ball breadth. The girth's plane
+/// is drawn through the forefoot's medial and lateral extremes; read on vertices and
+/// samples they had moved along nearly straight borders by millimetres from one mesh to the
+/// next, and the girth with them (2–5 mm apart on remeshings of one scan; measured now: within
+/// 1.1 mm over 16 scans × 5 remeshings, docs/find-measure.md).
+#[test]
+fn a_remeshed_foot_measures_the_same_ball_girth() {
+    let Some(py) = util::python() else { return };
+    let dir = tempdir();
+    let mut worst: f64 = 0.0;
+    for (k, (obj, _)) in dataset(&dir.path().join("d"), 4, 1, 11).iter().enumerate() {
+        let foot = find::io::read_mesh(obj).unwrap();
+        let bare = dir.path().join(format!("bare-{k}.ply"));
+        find::io::write_mesh(&bare, &Mesh::new(foot.positions.clone(), foot.faces.clone())).unwrap();
+        let out = dir.path().join(format!("remeshed-{k}"));
+        util::run_python(&py, "remesh.py", &[&bare, &out, &"2.5", &"8000"]);
+        let (iso, dec) = (out.join("isotropic.ply"), out.join("decimated.ply"));
+        // The side given: pymeshlab keeps no keypoints, and the side is not what is tried here.
+        let r = measure(&[&bare, &iso, &dec], &["--side", "left"]);
+        let (g, b) = (mm(&r[0], "ball_girth_mm"), mm(&r[0], "ball_breadth_mm"));
+        for (what, m) in [("isotropic", &r[1]), ("decimated", &r[2])] {
+            let (dg, db) = (mm(m, "ball_girth_mm") - g, mm(m, "ball_breadth_mm") - b);
+            eprintln!("foot {k} {what}: ball girth {dg:+.2} mm, ball breadth {db:+.2} mm");
+            assert!(
+                dg.abs() < 1.2 && db.abs() < 0.6,
+                "foot {k} {what}: girth {dg:+.2} mm, breadth {db:+.2} mm"
+            );
+            worst = worst.max(dg.abs());
+        }
+    }
+    eprintln!("worst ball girth difference: {worst:.2} mm");
+}
+
 /// The FIND template (a real Foot3D scan) measures as the dimensions the project measured
 /// it at for find-synth (docs/find-synth.md: 255.3 mm long, ball 0.352 L, heel 0.243 L,
 /// instep 0.355 L, arch 0.083 L), with its keypoints deciding the side.

@@ -150,6 +150,19 @@ fn synth_scan(
         .collect()
 }
 
+/// `path` (a find-synth OBJ) rewritten beside it without its keypoints, as `STEM.bare.obj`
+/// (its material and texture kept): a scanner writes none, and with them the side is read
+/// from the keypoints rather than the geometry.
+fn without_keypoints(path: &Path) -> std::path::PathBuf {
+    let text = std::fs::read_to_string(path).unwrap();
+    let kept: String =
+        text.lines().filter(|l| !l.starts_with("# find-keypoint")).map(|l| format!("{l}\n")).collect();
+    assert!(kept.len() < text.len(), "{} carries no keypoints", path.display());
+    let out = path.with_extension("bare.obj");
+    std::fs::write(&out, kept).unwrap();
+    out
+}
+
 fn measure_json(path: &Path, extra: &[&str]) -> Vec<serde_json::Value> {
     let o = run(bin("find-measure").arg(path).arg("--json").args(extra));
     assert!(o.status.success(), "find-measure {}: {}", path.display(), stderr(&o));
@@ -160,13 +173,16 @@ fn measure_json(path: &Path, extra: &[&str]) -> Vec<serde_json::Value> {
 /// the convention (and says so), `find-measure` takes the sliced foot and the raw scan as
 /// they are. Foot length within 6 mm and ball breadth within 4 mm of the generator's truth
 /// (measured at 8,000 faces over these scans: length within 5.1 mm, breadth 3.0 mm; at
-/// 20,000 faces within 4.7 and 2.9 mm, docs/find-measure.md); a left foot every time.
+/// 20,000 faces within 4.7 and 2.9 mm, docs/find-measure.md); a left foot every time, read
+/// from the geometry (the scans without their keypoints, as a scanner writes them: a
+/// standing scan's sole closed by find-slice had been read as a right foot's).
 #[test]
 fn scans_of_every_convention_slice_and_measure_to_the_truth() {
     let dir = tempdir();
     let mut worst: (f64, f64) = (0.0, 0.0);
     for kind in ["shin", "standing", "standing-closed", "flat-cut"] {
         for (raw, synth) in synth_scan(dir.path(), kind, 7, &[]) {
+            let raw = without_keypoints(&raw);
             let truth = &synth["dimensions"];
             let sliced = raw.with_extension("sliced.ply");
             let o = run(bin("find-slice").arg(&raw).arg("-o").arg(&sliced));
@@ -177,7 +193,7 @@ fn scans_of_every_convention_slice_and_measure_to_the_truth() {
                 let dl = r["foot_length_mm"].as_f64().unwrap() - truth["foot_length"].as_f64().unwrap() * 1e3;
                 let db =
                     r["ball_breadth_mm"].as_f64().unwrap() - truth["ball_breadth"].as_f64().unwrap() * 1e3;
-                assert_eq!(r["side"], "left", "{kind} {what}");
+                assert_eq!(r["side"], "left", "{kind} {what}: {}", r["notes"]);
                 assert!(
                     dl.abs() < 6.0 && db.abs() < 4.0,
                     "{kind} {what}: length {dl:+.1} mm, breadth {db:+.1} mm"
@@ -810,5 +826,44 @@ fn a_scan_fit_takes_the_side_from_the_scans_keypoints() {
         assert!(notes.contains(&format!("a {side} foot from its keypoints")), "{notes}");
         let f = &measure_json(&out.join("fit.ply"), &["--frame", "canonical"])[0];
         assert_eq!(f["side"], side, "{:?}", f["notes"]);
+    }
+}
+
+/// A standing scan as a scanner writes it (no keypoints), sliced by find-slice (its open sole
+/// closed by `fill` faces), is fitted as the side it is: find-fit scan reads the side on the
+/// surface the scanner saw. The closed sole had stood for the arch and the floor contact,
+/// and read standing scans as right feet (of these two, find-fit had fitted the first as a
+/// right foot, and find-measure had measured both as right feet). Mirrored, with its marks,
+/// each is fitted and measured as a right foot.
+#[test]
+fn a_sliced_standing_scan_without_keypoints_is_fitted_as_its_side() {
+    let dir = tempdir();
+    let d = dir.path();
+    let Some((model, template)) = util::demo_model(d) else { return };
+    for (k, (raw, _)) in synth_scan(d, "standing", 7, &[]).into_iter().enumerate() {
+        let raw = without_keypoints(&raw);
+        let sliced = d.join(format!("sliced-{k}.ply"));
+        run_ok(bin("find-slice").arg(&raw).arg("-o").arg(&sliced).arg("-q"));
+        let left = find::io::read_mesh(&sliced).unwrap();
+        assert!(left.keypoints.is_empty() && left.face_mask(find::mesh::FILL_ATTRIBUTE).is_some());
+        let mut right = left.clone();
+        find::mesh::mirror_y(&mut right);
+        let mirrored = d.join(format!("mirrored-{k}.ply"));
+        find::io::write_mesh(&mirrored, &right).unwrap();
+        for (scan, side) in [(&sliced, "left"), (&mirrored, "right")] {
+            let out = d.join(format!("fit-{k}-{side}"));
+            run_ok(
+                with_model("find-fit", "scan", &model, &template)
+                    .arg("--scan")
+                    .arg(scan)
+                    .args(["--steps", "20", "--register-steps", "40", "--refine", "0", "-q", "-o"])
+                    .arg(&out),
+            );
+            let report = json(&std::fs::read_to_string(out.join("report.json")).unwrap());
+            let notes = report["notes"].to_string();
+            assert!(notes.contains(&format!("a {side} foot from the geometry")), "scan {k}: {notes}");
+            let m = &measure_json(scan, &[])[0];
+            assert_eq!(m["side"], side, "scan {k}, find-measure: {:?}", m["notes"]);
+        }
     }
 }

@@ -256,6 +256,8 @@ pub fn survey(mesh: &Mesh) -> Result<Survey> {
     let pieces = bodies(&welded);
     // The faces a writer marked as the cap over the leg cut (find-slice's `cap`).
     let cap = mesh.face_mask(crate::mesh::CAP_ATTRIBUTE).filter(|c| c.len() == mesh.face_count());
+    // The faces a writer marked as closing an opening no scanner saw (find-slice's `fill`).
+    let fill = mesh.face_mask(crate::mesh::FILL_ATTRIBUTE).filter(|c| c.len() == mesh.face_count());
     let mut feet = Vec::new();
     let mut others = Vec::new();
     let mut refusal = None;
@@ -268,7 +270,7 @@ pub fn survey(mesh: &Mesh) -> Result<Survey> {
             others.push((BodyKind::Fragment, b.faces.len(), b.area));
             continue;
         }
-        match locate_body(&welded, &b, cap.as_deref()) {
+        match locate_body(&welded, &b, cap.as_deref(), fill.as_deref()) {
             Ok(l) => feet.push(l),
             // A large piece that is not a foot (a platform, a second object) is set aside;
             // the first refusal is what a mesh without any foot reports.
@@ -327,8 +329,9 @@ pub fn locate(mesh: &Mesh, choice: FootChoice) -> Result<(Located, Survey)> {
     Ok((foot, s))
 }
 
-/// Locates the foot made of `body`'s faces of `welded`.
-fn locate_body(welded: &Mesh, body: &Body, cap: Option<&[bool]>) -> Result<Located> {
+/// Locates the foot made of `body`'s faces of `welded` (`cap`, `fill`: the faces a writer
+/// marked as the cap over the leg cut and as closing an unseen opening, per face of `welded`).
+fn locate_body(welded: &Mesh, body: &Body, cap: Option<&[bool]>, fill: Option<&[bool]>) -> Result<Located> {
     let m = submesh(welded, &body.faces);
     let samples: Vec<DVec3> =
         m.sample_surface_points(SAMPLES, 0x0f00_7f3a).iter().map(|p| p.as_dvec3()).collect();
@@ -441,7 +444,24 @@ fn locate_body(welded: &Mesh, body: &Body, cap: Option<&[bool]>) -> Result<Locat
         p.z -= sz;
     }
     let open_sole = floor.as_ref().is_some_and(|f| f.kind == CueKind::Loop);
-    let score = super::side::side_score_of(&standing, open_sole);
+    // A sole closed by find-slice (its `fill` faces) is no evidence of the arch or of the
+    // floor contact: the side is read on the surface the scanner saw, as on the open scan.
+    let seen: Vec<u32> = fill
+        .map_or_else(Vec::new, |fill| body.faces.iter().copied().filter(|&f| !fill[f as usize]).collect());
+    let score = if !seen.is_empty() && seen.len() < body.faces.len() {
+        let seen_samples = submesh(welded, &seen).sample_surface_points(SAMPLES, 0x0f00_7f3a);
+        let mut seen_standing: Vec<DVec3> =
+            seen_samples.iter().map(|p| lv * (rotation * p.as_dvec3() - origin)).collect();
+        let (sx, _) = super::extent(&seen_standing, |p| p.x);
+        let (sz, _) = super::extent(&seen_standing, |p| p.z);
+        for p in &mut seen_standing {
+            p.x -= sx;
+            p.z -= sz;
+        }
+        super::side::side_score_of(&seen_standing, true)
+    } else {
+        super::side::side_score_of(&standing, open_sole)
+    };
     let top = match &leg {
         Some(l) if l.kind == CueKind::Loop => Top::Open,
         Some(_) => Top::Flat,

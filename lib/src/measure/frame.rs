@@ -120,6 +120,17 @@ pub fn check_canonical(points: &[DVec3]) -> Result<()> {
     Ok(())
 }
 
+/// What [`build`] may read the side from, besides the geometry of all its points.
+#[derive(Debug, Clone, Copy, Default)]
+pub struct SideEvidence<'a> {
+    /// Whether the keypoints say a right foot (`None`: no keypoints to tell).
+    pub keypoints: Option<bool>,
+    /// The surface a scanner saw, when the mesh also has faces that close an opening (a
+    /// standing scan's sole, closed by `find-slice`): the side is read on these alone,
+    /// as on an open sole.
+    pub seen: Option<&'a [DVec3]>,
+}
+
 /// What [`build`] found on the way, for the report.
 #[derive(Debug, Clone, PartialEq)]
 pub struct FrameNotes {
@@ -151,7 +162,7 @@ fn zero(local: &mut [DVec3]) -> DVec3 {
 }
 
 /// The foot frame of `points` (metres, roughly canonical): levelled per `sole`, the side
-/// per `side` (`keypoint_side`: whether the keypoints say it is a right foot), the foot axis
+/// per `side` (with `evidence`: the keypoints, the surface a scanner saw), the foot axis
 /// from `axis_points` (called on foot-frame points with the pternion at x = 0 and the floor
 /// at z = 0, returning the axis' two ends as (x, y) and what they are). Returns the frame
 /// and the foot-frame points.
@@ -159,7 +170,7 @@ pub fn build(
     points: &[DVec3],
     sole: SolePlane,
     side: Side,
-    keypoint_side: Option<bool>,
+    evidence: SideEvidence,
     axis_points: impl Fn(&[DVec3]) -> Option<(DVec2, DVec2, &'static str)>,
 ) -> Result<(FootFrame, Vec<DVec3>, FrameNotes)> {
     check_canonical(points)?;
@@ -173,12 +184,22 @@ pub fn build(
     let (right, side_from) = match side {
         Side::Left => (false, "given (--side left)"),
         Side::Right => (true, "given (--side right)"),
-        Side::Auto => match keypoint_side {
-            Some(r) => (r, "the keypoints (the big toe is medial)"),
-            None => {
+        Side::Auto => match (evidence.keypoints, evidence.seen) {
+            (Some(r), _) => (r, "the keypoints (the big toe is medial)"),
+            (None, None) => {
                 let mut local = to_foot(&frame);
                 zero(&mut local);
                 (medial_is_positive_y(&local), "the geometry (the arch and the hallux are medial)")
+            }
+            // A closed sole no scanner saw says nothing of the arch or the floor contact:
+            // the side is read as on the open scan (the rim of the opening is its floor).
+            (None, Some(seen)) => {
+                let mut local: Vec<DVec3> = seen.iter().map(|&p| frame.to_foot(p)).collect();
+                zero(&mut local);
+                (
+                    crate::foot::side::side_score_of(&local, true) > 0.0,
+                    "the geometry, leaving out the closed sole no scanner saw (the hallux and the floor contact)",
+                )
             }
         },
     };
