@@ -48,7 +48,7 @@ BIN     ?= $(RELEASE)
 TOOLS   := $(if $(filter $(RELEASE),$(BIN)),build,)
 DEMO    ?= out/demo
 
-.PHONY: all build install test venv python bench-python corpus lint doc demo bench bench-slice bench-render bench-synth data data-preview resample register slice clean bench-venv train-demo bench-model fit measure-study bench-measure bench-train-scale paper fit-scans real-scans-study slice-frame-study measure-noise bench-fit-scan bench-batch install-size install-python-time
+.PHONY: all build install test venv python bench-python corpus lint doc demo bench bench-slice bench-render bench-synth data data-preview resample register slice clean bench-venv train-demo bench-model fit measure-study bench-measure measure-samples bench-train-scale paper fit-scans real-scans-study slice-frame-study measure-noise bench-fit-scan bench-batch install-size install-python-time
 .DELETE_ON_ERROR:
 
 all: build
@@ -227,6 +227,13 @@ bench-fit-scan: build venv
 # (docs/benchmarks.md); needs the imported network (make real-scans-study makes it).
 bench-batch: build
 	scripts/bench_batch.sh out/bench-batch
+
+# The official network's mean foot and ±2σ along its first three shape directions, on the
+# 44K-vertex FIND template, measured (scripts/network_samples.py): docs/find-measure.md.
+measure-samples: build venv
+	$(RELEASE)/find-train import-onnx $(OFFICIAL)/model.onnx -t $(OFFICIAL)/template.obj -o out/measure-samples/official -q
+	$(PY) scripts/network_samples.py --bin $(RELEASE) --model out/measure-samples/official \
+	    --template $(OFFICIAL)/../find-template/template.obj --work out/measure-samples
 
 bench-measure: build venv
 	$(PY) scripts/bench_measure.py --bin $(RELEASE) --mesh $(OFFICIAL)/../find-template/template.obj

@@ -185,7 +185,8 @@ def main():
         "the sliced scan's own; `↔ scan` is the mean point-to-surface distance to the scan (report.json's "
         "`fitted` and `refined`, over the whole surfaces, mm). The last rows are the standing-closed "
         "scans mirrored into right feet (trimesh, y → −y): fitted by the same left-foot network, each "
-        "must read as a right foot and measure as the left one does.")
+        "must read as a right foot and measure as the left one does. Every scan is fed without the "
+        "keypoints find-synth writes (a scanner writes none), so every side is read from the geometry.")
     out("")
     out("| convention | measured | length | ball breadth | heel breadth | instep height | ball girth vs scan | ↔ scan | failures |")
     out("|---|---|---:|---:|---:|---:|---:|---:|---|")
@@ -329,27 +330,38 @@ def main():
     out("## Reading it")
     out("")
     out("- Raw and sliced scans of every convention measure with no flag. The sliced flat-cut instep is "
-        "limited by the 8 cm cut (find-measure says so in a note); a standing foot's instep is low raw and "
-        "sliced alike (it stands flattened under its weight, the truth is the unloaded foot's).")
+        "limited by the 8 cm cut (find-measure says so in a note). A standing foot's instep reads low raw "
+        "and sliced alike, 13.7 mm on average against 4.9 mm for the same feet scanned on glass "
+        "(flat-cut): both stand flattened 6 mm under their weight (the truth is the unloaded foot's), "
+        "and the standing scanner never saw the heel's underside, unseen up to 2 cm above the floor, so "
+        "the heights are taken above the lowest points it saw and the sole is levelled on the heel's "
+        "rim (find-measure says so in a note).")
     out("- The model's foot alone (`model`) stays 4–7 mm from its scan on average on find-synth's "
         "scans (their five long, separate toes are not in the shape space of the network trained on "
         "Foot3D) and its lengths, breadths and girths are 3–23 mm off on average. The detail stage "
         "(`fit`: the model's foot deformed onto the scan where it has surface, `find-fit scan "
         "--refine`, default 40 iterations) brings length and ball breadth within 2 mm of the truth "
-        "and the ball girth within 3.9 mm of the scan's (1.1–1.8 mm on average: the 3 mm goal is missed on the standing, "
-        "standing-closed and flat-cut rows, 3.9, 3.7 and 3.2 mm at worst). Mirrored into right feet, the standing-closed scans "
-        "read as right feet and their fits measure as the left ones on length and breadth (1.1 / 1.7 "
-        "and 0.3 / 0.6 mm), their ball girths up to 5.2 mm from the scan's (3.7 mm for the left "
-        "ones). The remaining `↔ scan` distance is the model's leg above "
+        "and the ball girth within 1.5 mm of the scan's (0.3–1.0 mm on average). The girth's plane is "
+        "drawn through the forefoot's medial and lateral extremes, which find-measure reads on the "
+        "exact sections across the foot: read on vertices and samples, they had moved along the "
+        "nearly straight borders from one mesh to the next, and the fits' ball girths had been up to "
+        "3.9 mm from the scans' (5.2 mm mirrored) with the scans' own remeshings up to 5 mm apart; the "
+        "remeshing table shows what the measurement itself now accounts for. Mirrored into right feet, "
+        "the standing-closed scans read as right feet and their fits measure as the left ones do "
+        "(length 1.1 / 1.7, ball breadth 0.2 / 0.5, ball girth 0.9 / 1.9 mm). The remaining `↔ scan` distance is the model's leg above "
         "the scan's cut and the toe gaps the smooth deformation does not open. The instep height of a "
-        "standing scan is the flattened foot's, raw, sliced and fitted alike.")
+        "standing scan is the flattened, partly unseen foot's, raw, sliced and fitted alike.")
     out("- Shin scans (a foot held in the air, its toes some 15° down): their fits and model feet "
         "are closed and pointed, and a pointed foot also rests on the line of its instep and shin; "
         "find-measure measures such a foot as it stands when it looks canonical and the geometry "
         "finds only a support plane (it had read one fit as a right foot 11 mm long and three of the "
         "four model feet as right feet), so `fit` and `fit, --frame canonical` agree on every "
-        "convention. Every fit and model foot reads as the side it was fitted as: find-fit scan takes the scan's side from its keypoints when it carries them "
-        "(the geometry alone had read one standing scan as a right foot) and puts the template's keypoints (the keypoints.csv beside it) on the fits, which find-measure reads the side from.")
+        "convention. Every scan, sliced scan, fit and model foot reads as its side, though the scans "
+        "carry no keypoints: find-slice, find-fit scan and find-measure read it from the geometry, and "
+        "on a scan whose open sole find-slice closed, from the surface the scanner saw (the closed "
+        "sole had stood for the arch and the floor contact: two of the four standing scans, sliced, "
+        "had read as right feet); the fits carry the template's keypoints (the keypoints.csv beside "
+        "it), which find-measure reads the side from.")
     out("- The real retail scans: the model's foot alone lies 2.2 mm from the scanned surface, 5 mm "
         "long and 8–12 mm short in ball girth (`fibulare at`, `lateral at`: its lateral forefoot "
         "bulges at 0.7 of the length where the scans narrow towards the little toes, so the girth "

@@ -212,8 +212,8 @@ fn a_right_foot_and_another_resolution_measure_the_same() {
 /// within 1.2 mm of their own ball girth and 0.6 mm of their ball breadth. The girth's plane
 /// is drawn through the forefoot's medial and lateral extremes; read on vertices and
 /// samples they had moved along nearly straight borders by millimetres from one mesh to the
-/// next, and the girth with them (2–5 mm apart on remeshings of one scan; measured now: within
-/// 1.1 mm over 16 scans × 5 remeshings, docs/find-measure.md).
+/// next, and the girth with them (millimetres apart on such remeshings; measured now: within
+/// 0.25 mm on these feet, and 1.1 mm on the sliced scans of `make real-scans-study`).
 #[test]
 fn a_remeshed_foot_measures_the_same_ball_girth() {
     let Some(py) = util::python() else { return };

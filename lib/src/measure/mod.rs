@@ -649,7 +649,15 @@ pub fn measure_in_frame(mesh: &Mesh, options: &MeasureOptions) -> Result<Report>
     let loops = crate::mesh::boundary_loops(&crate::mesh::welded_topology(mesh));
     if check_closed_ends(&loops, &local_vertices, &used)? {
         report_notes.push(
-            "open sole (a standing scan's): the girths' tapes span it; the arch height is the opening's edge"
+            "open sole (a standing scan's): the girths' tapes span it; the arch height is the opening's edge; \
+             heights are above the lowest points the scanner saw (the heel's unseen underside may lie lower: \
+             they can read several mm low)"
+                .into(),
+        );
+    } else if seen.is_some() {
+        report_notes.push(
+            "sole closed by find-slice (faces marked fill, the scanner never saw them): heights are above the \
+             lowest points the scanner saw (the heel's unseen underside may lie lower: they can read several mm low)"
                 .into(),
         );
     }
