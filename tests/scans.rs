@@ -867,3 +867,47 @@ fn a_sliced_standing_scan_without_keypoints_is_fitted_as_its_side() {
         }
     }
 }
+
+/// Shoe sizes are of the standing foot, and find-measure reads how the scan was loaded from
+/// its geometry (`--loading auto`, the default): a foot standing on glass (its sole pressed
+/// flat) or with its sole unseen (a standing scan's, open or closed by find-slice) is sized
+/// as measured; a foot held in the air (a shin scan) is first scaled to its standing length
+/// and breadth (×1.034, ×1.060). `--loading` given overrides the reading. Each Mondopoint is
+/// checked against its own length and breadth.
+#[test]
+fn shoe_sizes_follow_how_the_scan_was_loaded() {
+    let dir = tempdir();
+    let mondopoint = |r: &serde_json::Value, (kl, kb): (f64, f64)| {
+        let (l, b) =
+            (r["foot_length_mm"].as_f64().unwrap() * kl, r["ball_breadth_mm"].as_f64().unwrap() * kb);
+        format!("{:.0}/{:.0}", (l / 5.0).round() * 5.0, b.round())
+    };
+    let unloaded = (1.034, 1.060);
+    for (kind, standing) in [("flat-cut", true), ("standing", true), ("shin", false)] {
+        let (raw, _) = synth_scan(dir.path(), kind, 5, &[]).remove(0);
+        let raw = without_keypoints(&raw);
+        let mut paths = vec![raw.clone()];
+        if kind == "standing" {
+            let sliced = raw.with_extension("sliced.ply");
+            run_ok(bin("find-slice").arg(&raw).arg("-o").arg(&sliced).arg("-q"));
+            paths.push(sliced);
+        }
+        for path in &paths {
+            let r = &measure_json(path, &[])[0];
+            let notes = r["notes"].to_string();
+            let want = if standing { (1.0, 1.0) } else { unloaded };
+            assert_eq!(r["sizes"]["mondopoint"].as_str().unwrap(), mondopoint(r, want), "{kind}: {notes}");
+            let read = if standing { "read as standing" } else { "read as unloaded" };
+            assert!(notes.contains(read), "{kind} {}: {notes}", path.display());
+            // Given, the loading is taken as it is.
+            let given = if standing { "unloaded" } else { "standing" };
+            let g = &measure_json(path, &["--loading", given])[0];
+            let want = if standing { unloaded } else { (1.0, 1.0) };
+            assert_eq!(
+                g["sizes"]["mondopoint"].as_str().unwrap(),
+                mondopoint(g, want),
+                "{kind} --loading {given}"
+            );
+        }
+    }
+}

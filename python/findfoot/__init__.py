@@ -321,14 +321,14 @@ def _positions(k: Optional[Dict[str, Sequence[float]]]) -> Optional[Dict[str, Li
 
 
 def measure(
-    mesh: Mesh, *, side: str = "auto", sole_plane: str = "auto", loading: str = "unloaded", units: str = "auto"
+    mesh: Mesh, *, side: str = "auto", sole_plane: str = "auto", loading: str = "auto", units: str = "auto"
 ) -> Dict[str, Any]:
     """Foot measurements for shoe fitting (``find-measure``): foot and ball length, ball
     and heel breadth, ball and instep girth, instep and arch height, arch height index,
     ankle width, toe tips and shape, shoe sizes (Mondopoint, EU, UK, US, breadth class),
     landmarks, girth loops and the foot frame, in a dict (millimetres; positions in metres).
     ``side``: ``"auto"``, ``"left"``, ``"right"``; ``sole_plane``: ``"auto"`` (levelled
-    along the foot) or ``"z0"``; ``loading``: ``"unloaded"`` or ``"standing"``.
+    along the foot) or ``"z0"``; ``loading``: ``"auto"`` (standing when the sole is pressed flat or unseen), ``"unloaded"`` or ``"standing"``.
     """
     return json.loads(_native.measure(_metres(mesh, units), side, sole_plane, loading))
 

@@ -302,10 +302,10 @@ fn evaluate(
     serde_json::to_string(&m).map_err(|e| bad(e.to_string()))
 }
 
-/// measure(mesh, side="auto", sole_plane="auto", loading="unloaded") -> JSON text of the
+/// measure(mesh, side="auto", sole_plane="auto", loading="auto") -> JSON text of the
 /// report (find-measure's)
 #[pyfunction]
-#[pyo3(signature = (mesh, side="auto", sole_plane="auto", loading="unloaded"))]
+#[pyo3(signature = (mesh, side="auto", sole_plane="auto", loading="auto"))]
 fn measure(
     py: Python<'_>,
     mesh: PyRef<'_, PyMesh>,
@@ -327,9 +327,12 @@ fn measure(
             _ => return Err(bad(format!("sole_plane must be 'auto' or 'z0', not '{sole_plane}'"))),
         },
         loading: match loading {
+            "auto" => Loading::Auto,
             "unloaded" => Loading::Unloaded,
             "standing" => Loading::Standing,
-            _ => return Err(bad(format!("loading must be 'unloaded' or 'standing', not '{loading}'"))),
+            _ => {
+                return Err(bad(format!("loading must be 'auto', 'unloaded' or 'standing', not '{loading}'")))
+            }
         },
         ..MeasureOptions::default()
     };

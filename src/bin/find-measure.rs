@@ -60,8 +60,9 @@ struct Args {
     #[arg(long, value_enum, value_name = "SIDE")]
     foot: Option<common::FootArg>,
 
-    /// How the foot was loaded when scanned (shoe sizes are of the standing foot).
-    #[arg(long, value_enum, default_value_t = LoadingArg::Unloaded)]
+    /// How the foot was loaded when scanned (shoe sizes are of the standing foot): auto reads
+    /// it as standing when its sole is pressed flat on the floor or was never seen.
+    #[arg(long, value_enum, default_value_t = LoadingArg::Auto)]
     loading: LoadingArg,
 
     #[command(flatten)]
@@ -115,6 +116,8 @@ enum SoleArg {
 
 #[derive(Debug, Clone, Copy, PartialEq, Eq, ValueEnum)]
 enum LoadingArg {
+    /// Standing when the sole is pressed flat on the floor (over 9 cm² in one plane) or was never seen (open, or closed by find-slice), else unloaded.
+    Auto,
     /// Held in the air (Foot3D, FIND).
     Unloaded,
     /// Standing on a scanner's platform.
@@ -139,6 +142,7 @@ impl Args {
                 SoleArg::Z0 => SolePlane::Z0,
             },
             loading: match self.loading {
+                LoadingArg::Auto => Loading::Auto,
                 LoadingArg::Unloaded => Loading::Unloaded,
                 LoadingArg::Standing => Loading::Standing,
             },

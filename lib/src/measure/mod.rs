@@ -576,6 +576,43 @@ fn measure_located(
     Ok(r)
 }
 
+/// The area of the sole of `local` (foot frame, floor at z = 0) that lies in one plane,
+/// m²: of the faces under 15 mm that face within 25° of down, the most area whose heights
+/// along their mean normal fall within 0.5 mm of each other. A sole pressed on glass is one
+/// plane whatever the levelling made of it (a flat-cut scan's sole levelled 3° off the
+/// floor), a sole held in the air touches a plane over a few cm².
+fn pressed_sole_area(local: &[DVec3], faces: &[[u32; 3]]) -> f64 {
+    let down: Vec<(DVec3, DVec3, f64)> = faces
+        .iter()
+        .map(|t| t.map(|i| local[i as usize]))
+        .filter(|t| t.iter().all(|p| p.z < 0.015))
+        .filter_map(|[a, b, c]| {
+            let n = (b - a).cross(c - a);
+            let area = 0.5 * n.length();
+            // Either winding: a scan wound inward faces its sole up.
+            (area > 0.0 && n.z.abs() > 0.9063 * n.length())
+                .then(|| ((a + b + c) / 3.0, n.normalize() * n.z.signum(), area))
+        })
+        .collect();
+    let mean = down.iter().map(|(_, n, a)| *n * *a).sum::<DVec3>();
+    if mean.length() == 0.0 {
+        return 0.0;
+    }
+    let axis = mean.normalize();
+    let mut heights: Vec<(f64, f64)> = down.iter().map(|(c, _, a)| (c.dot(axis), *a)).collect();
+    heights.sort_by(|a, b| a.0.total_cmp(&b.0));
+    let (mut best, mut window, mut lo) = (0.0f64, 0.0, 0);
+    for hi in 0..heights.len() {
+        window += heights[hi].1;
+        while heights[hi].0 - heights[lo].0 > 0.0005 {
+            window -= heights[lo].1;
+            lo += 1;
+        }
+        best = best.max(window);
+    }
+    best
+}
+
 /// The surface of `mesh` a scanner saw, as points (the vertices of faces not marked
 /// [`crate::mesh::FILL_ATTRIBUTE`] and samples on them), when it also has faces that close
 /// an unseen opening; `None` when it has none.
@@ -647,7 +684,8 @@ pub fn measure_in_frame(mesh: &Mesh, options: &MeasureOptions) -> Result<Report>
     let local_vertices: Vec<DVec3> = vertices.iter().map(|&p| frame.to_foot(p)).collect();
     // Open boundaries with corners a writer split at seams welded (seams are not openings).
     let loops = crate::mesh::boundary_loops(&crate::mesh::welded_topology(mesh));
-    if check_closed_ends(&loops, &local_vertices, &used)? {
+    let open_sole = check_closed_ends(&loops, &local_vertices, &used)?;
+    if open_sole {
         report_notes.push(
             "open sole (a standing scan's): the girths' tapes span it; the arch height is the opening's edge; \
              heights are above the lowest points the scanner saw (the heel's unseen underside may lie lower: \
@@ -790,14 +828,33 @@ pub fn measure_in_frame(mesh: &Mesh, options: &MeasureOptions) -> Result<Report>
         longest_toe,
         toe_shape,
     };
-    let sizes = sizes::shoe_sizes(measurements.foot_length_mm, measurements.ball_breadth_mm, options.loading);
-    if options.loading == Loading::Unloaded {
-        report_notes.push(format!(
-            "shoe sizes: from the standing length and breadth estimated from this unloaded foot (×{:.3}, ×{:.3}; --loading standing if it stood)",
+    let pressed = pressed_sole_area(&local_vertices, &mesh.faces);
+    let unseen = open_sole || seen.is_some();
+    let loading = match options.loading {
+        Loading::Auto if unseen || pressed > sizes::PRESSED_SOLE_AREA => Loading::Standing,
+        Loading::Auto => Loading::Unloaded,
+        given => given,
+    };
+    let sizes = sizes::shoe_sizes(measurements.foot_length_mm, measurements.ball_breadth_mm, loading);
+    let why = match (options.loading, unseen) {
+        (Loading::Auto, true) => {
+            "read as standing: its sole was never seen, as a standing scan's".to_string()
+        }
+        (Loading::Auto, false) => format!(
+            "read as {}: {:.1} cm² of its sole lie flat on the floor",
+            if loading == Loading::Standing { "standing" } else { "unloaded" },
+            pressed * 1e4
+        ),
+        _ => "given".to_string(),
+    };
+    report_notes.push(match loading {
+        Loading::Standing => format!("shoe sizes: of the foot as measured ({why}; --loading unloaded if it was held in the air)"),
+        _ => format!(
+            "shoe sizes: from the standing length and breadth estimated from this unloaded foot (×{:.3}, ×{:.3}; {why}; --loading standing if it stood)",
             sizes::STANDING_LENGTH,
             sizes::STANDING_BREADTH
-        ));
-    }
+        ),
+    });
     let to_input = |q: DVec3| frame.to_input(q).to_array();
     let mut girths = BTreeMap::new();
     for (name, point, normal, tape) in

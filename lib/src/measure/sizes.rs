@@ -12,12 +12,22 @@ use serde::Serialize;
 /// How the foot was loaded when it was scanned.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
 pub enum Loading {
-    /// Held in the air (non-weight-bearing), as Foot3D's scans and FIND's meshes are.
+    /// Read from the geometry ([`crate::measure::measure`]): standing when the sole is pressed
+    /// flat on the floor over more than [`PRESSED_SOLE_AREA`] or was never seen (open, or
+    /// closed by find-slice), else unloaded. ([`shoe_sizes`] takes it as unloaded.)
     #[default]
+    Auto,
+    /// Held in the air (non-weight-bearing), as Foot3D's scans and FIND's meshes are.
     Unloaded,
     /// Standing (full weight-bearing), as a foot scanner's platform scans.
     Standing,
 }
+
+/// The area of sole lying in one plane (within 0.5 mm of it) above which a foot stood on
+/// it, m²: find-synth's feet scanned on glass press 12–20 cm² flat (their fits too), the real
+/// retail scans 158–162 cm², while the FIND template, its network's samples and feet held in
+/// the air touch 3.2–6.8 cm² (`find-measure`'s note on `make real-scans-study`'s scans and fits).
+pub const PRESSED_SOLE_AREA: f64 = 9e-4;
 
 /// Standing / unloaded foot length (Tsung et al. 2003, n = 16: +3.4 ± 1.3 %).
 pub const STANDING_LENGTH: f64 = 1.034;
@@ -57,7 +67,7 @@ fn half(x: f64) -> f64 {
 /// under `loading`.
 pub fn shoe_sizes(length_mm: f64, breadth_mm: f64, loading: Loading) -> ShoeSizes {
     let (length, breadth) = match loading {
-        Loading::Unloaded => (length_mm * STANDING_LENGTH, breadth_mm * STANDING_BREADTH),
+        Loading::Unloaded | Loading::Auto => (length_mm * STANDING_LENGTH, breadth_mm * STANDING_BREADTH),
         Loading::Standing => (length_mm, breadth_mm),
     };
     let last = length + TOE_ALLOWANCE;
