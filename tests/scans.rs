@@ -834,7 +834,9 @@ fn a_scan_fit_takes_the_side_from_the_scans_keypoints() {
 /// surface the scanner saw. The closed sole had stood for the arch and the floor contact,
 /// and read standing scans as right feet (of these two, find-fit had fitted the first as a
 /// right foot, and find-measure had measured both as right feet). Mirrored, with its marks,
-/// each is fitted and measured as a right foot.
+/// each is fitted and measured as a right foot. The fits mark their faces over the closed
+/// sole as `fill` too, and measure as standing feet, as their scans do (they had been sized
+/// as feet held in the air, 3.4 % longer).
 #[test]
 fn a_sliced_standing_scan_without_keypoints_is_fitted_as_its_side() {
     let dir = tempdir();
@@ -864,6 +866,21 @@ fn a_sliced_standing_scan_without_keypoints_is_fitted_as_its_side() {
             assert!(notes.contains(&format!("a {side} foot from the geometry")), "scan {k}: {notes}");
             let m = &measure_json(scan, &[])[0];
             assert_eq!(m["side"], side, "scan {k}, find-measure: {:?}", m["notes"]);
+            // The fit carries what the scanner never saw as the scan does (`fill`), so it is
+            // read as standing, as its scan is, and sized alike.
+            let fit = find::io::read_mesh(&out.join("fit-canonical.ply")).unwrap();
+            let over =
+                fit.face_mask(find::mesh::FILL_ATTRIBUTE).map_or(0, |m| m.iter().filter(|&&f| f).count());
+            assert!(over > 100, "scan {k} {side}: {over} fit faces over the scan's closed sole");
+            let f = &measure_json(&out.join("fit-canonical.ply"), &[])[0];
+            assert_eq!(f["side"], side, "scan {k}, the fit: {:?}", f["notes"]);
+            for r in [m, f] {
+                assert!(
+                    r["notes"].to_string().contains("read as standing"),
+                    "scan {k} {side}: {}",
+                    r["notes"]
+                );
+            }
         }
     }
 }

@@ -218,6 +218,8 @@ pub fn fit_scan(
     // What the detail stage deforms onto: the scan in the frame the fit comes out in, its
     // flat cut at the leg (a retail scan's closed top) marked as the cap no scanner saw.
     let mut target = (options.refine > 0).then(|| mesh.clone());
+    // The scan as located (before any mirroring), for the fit's faces over its closed sole.
+    let located = mesh.clone();
     if let Some(t) =
         target.as_mut().filter(|t| options.partial && t.face_mask(crate::mesh::CAP_ATTRIBUTE).is_none())
     {
@@ -362,7 +364,7 @@ pub fn fit_scan(
     let placement = Placement::Scan { scan: Box::new(scan_codes), registration };
     // The model's foot at the template's own resolution.
     let mut canonical = model.sample(&full, &codes, &placement)?;
-    let (model_mesh, refined) = match &target {
+    let (mut model_mesh, refined) = match &target {
         Some(t) => {
             let nonrigid = crate::register::nonrigid::NonRigidOptions {
                 iterations: options.refine,
@@ -381,6 +383,14 @@ pub fn fit_scan(
         }
         None => (None, None),
     };
+    // What the scanner never saw of the foot (a standing scan's sole, closed by find-slice)
+    // is marked on the fits as on the scan: find-measure reads their side and loading as the
+    // scan's (a fit of a standing scan had been sized as a foot held in the air).
+    for m in std::iter::once(&mut canonical).chain(model_mesh.as_mut()) {
+        if let Some(mask) = crate::geometry::overlap::faces_over_fill(m, &located) {
+            m.set_face_mask(crate::mesh::FILL_ATTRIBUTE, &mask);
+        }
+    }
     let unmark = |m: &mut Mesh| {
         if marked {
             m.face_attributes.remove(crate::mesh::CAP_ATTRIBUTE);

@@ -99,6 +99,32 @@ pub fn restrict(keep: &mut [bool], query: &[Role], nearest: &Nearest, matched: &
     }
 }
 
+/// How near (metres) a model's face must lie to a scan's `fill` face to be over it.
+pub const OVER_FILL_DISTANCE: f32 = 0.005;
+
+/// The faces of `model` that lie over `scan`'s `fill` faces (find-slice's closing of a
+/// standing scan's unseen sole): the nearest of 20,000 seeded samples on the scan is on a
+/// fill face, within [`OVER_FILL_DISTANCE`]. `None` when the scan has no fill. A fit carries
+/// them as its own `fill`, so that what reads a scan's side and loading from the surface a
+/// scanner saw (find-measure) reads the fit as it read the scan.
+pub fn faces_over_fill(model: &Mesh, scan: &Mesh) -> Option<Vec<bool>> {
+    let fill = scan.face_mask(crate::mesh::FILL_ATTRIBUTE).filter(|m| m.iter().any(|&f| f))?;
+    let samples = scan.sample_surface(20_000, 0x5ca1_ab1e);
+    let tree = PointTree::new(&samples.positions(&scan.positions, &scan.faces)).ok()?;
+    let centroids: Vec<Vec3> = model
+        .faces
+        .iter()
+        .map(|t| t.iter().map(|&v| model.positions[v as usize]).sum::<Vec3>() / 3.0)
+        .collect();
+    let near = tree.nearest_all(&centroids);
+    let r2 = OVER_FILL_DISTANCE * OVER_FILL_DISTANCE;
+    Some(
+        (0..model.faces.len())
+            .map(|f| near.dist2[f] <= r2 && fill[samples.face[near.index[f] as usize] as usize])
+            .collect(),
+    )
+}
+
 /// The role of each sample, from the roles of the faces they were drawn on.
 pub fn sample_roles(face_roles: &[Role], sample_faces: &[u32]) -> Vec<Role> {
     sample_faces.iter().map(|&f| face_roles[f as usize]).collect()
@@ -107,6 +133,28 @@ pub fn sample_roles(face_roles: &[Role], sample_faces: &[u32]) -> Vec<Role> {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    /// A model lying on a scan whose sole is marked `fill` is over it at the sole and nowhere
+    /// else; lifted 2 cm off the scan, nowhere; a scan without a fill gives none.
+    #[test]
+    fn a_model_over_a_closed_sole_is_marked_there() {
+        let mut scan = crate::shapes::foot(16);
+        let sole = scan.face_mask("sole").unwrap();
+        let model = scan.clone();
+        assert!(faces_over_fill(&model, &scan).is_none());
+        scan.set_face_mask(crate::mesh::FILL_ATTRIBUTE, &sole);
+        let over = faces_over_fill(&model, &scan).unwrap();
+        let (hits, soles) =
+            (over.iter().zip(&sole).filter(|(&o, &s)| o && s).count(), sole.iter().filter(|&&s| s).count());
+        let stray = over.iter().zip(&sole).filter(|(&o, &s)| o && !s).count();
+        assert!(hits as f64 > 0.95 * soles as f64, "{hits} of {soles} sole faces");
+        assert!((stray as f64) < 0.05 * soles as f64, "{stray} faces off the sole");
+        let mut lifted = model.clone();
+        for p in &mut lifted.positions {
+            p.z += 0.02;
+        }
+        assert!(!faces_over_fill(&lifted, &scan).unwrap().iter().any(|&o| o));
+    }
 
     /// The procedural foot: its cap faces are unseen, a fill (its sole marked so) is not;
     /// with the cap removed, the faces along the open top are rim and the cap is gone; the

@@ -694,8 +694,9 @@ pub fn measure_in_frame(mesh: &Mesh, options: &MeasureOptions) -> Result<Report>
         );
     } else if seen.is_some() {
         report_notes.push(
-            "sole closed by find-slice (faces marked fill, the scanner never saw them): heights are above the \
-             lowest points the scanner saw (the heel's unseen underside may lie lower: they can read several mm low)"
+            "sole partly unseen (faces marked fill: closed by find-slice, or a fit's over them): heights are \
+             above the lowest points of the surface (the heel's unseen underside may lie lower: they can read \
+             several mm low)"
                 .into(),
         );
     }
