@@ -440,6 +440,19 @@ fn a_real_scan_fitted_measures_alike_in_both_frames() {
 }
 
 /// `find-fit scan` with no flag into `dir/fit`: the folder and its report.json.
+/// `find-fit scan` of `scan` into `out`, short (20 steps, the model's foot alone): enough to
+/// read how the scan was taken; its report.
+fn quick_fit(model: &Path, template: &Path, scan: &Path, out: &Path) -> serde_json::Value {
+    run_ok(
+        with_model("find-fit", "scan", model, template)
+            .arg("--scan")
+            .arg(scan)
+            .args(["--steps", "20", "--register-steps", "40", "--refine", "0", "-q", "-o"])
+            .arg(out),
+    );
+    json(&std::fs::read_to_string(out.join("report.json")).unwrap())
+}
+
 fn fit_scan_defaults(
     dir: &Path,
     model: &Path,
@@ -814,15 +827,7 @@ fn a_scan_fit_takes_the_side_from_the_scans_keypoints() {
     find::io::write_mesh(&swapped, &m).unwrap();
     for (scan, side) in [(&swapped, "right"), (&sliced, "left")] {
         let out = d.join(format!("fit-{side}"));
-        run_ok(
-            with_model("find-fit", "scan", &model, &template)
-                .arg("--scan")
-                .arg(scan)
-                .args(["--steps", "20", "--register-steps", "40", "--refine", "0", "-q", "-o"])
-                .arg(&out),
-        );
-        let report = json(&std::fs::read_to_string(out.join("report.json")).unwrap());
-        let notes = report["notes"].to_string();
+        let notes = quick_fit(&model, &template, scan, &out)["notes"].to_string();
         assert!(notes.contains(&format!("a {side} foot from its keypoints")), "{notes}");
         let f = &measure_json(&out.join("fit.ply"), &["--frame", "canonical"])[0];
         assert_eq!(f["side"], side, "{:?}", f["notes"]);
@@ -854,15 +859,7 @@ fn a_sliced_standing_scan_without_keypoints_is_fitted_as_its_side() {
         find::io::write_mesh(&mirrored, &right).unwrap();
         for (scan, side) in [(&sliced, "left"), (&mirrored, "right")] {
             let out = d.join(format!("fit-{k}-{side}"));
-            run_ok(
-                with_model("find-fit", "scan", &model, &template)
-                    .arg("--scan")
-                    .arg(scan)
-                    .args(["--steps", "20", "--register-steps", "40", "--refine", "0", "-q", "-o"])
-                    .arg(&out),
-            );
-            let report = json(&std::fs::read_to_string(out.join("report.json")).unwrap());
-            let notes = report["notes"].to_string();
+            let notes = quick_fit(&model, &template, scan, &out)["notes"].to_string();
             assert!(notes.contains(&format!("a {side} foot from the geometry")), "scan {k}: {notes}");
             let m = &measure_json(scan, &[])[0];
             assert_eq!(m["side"], side, "scan {k}, find-measure: {:?}", m["notes"]);
