@@ -146,6 +146,31 @@ pub trait ShapeModel: Send + Sync {
     /// [`ShapeModel::check_template`] by the caller), with its keypoints.
     fn sample(&self, template: &Mesh, request: &SampleRequest) -> Result<Vec<Mesh>>;
 
+    /// Refuses, as a usage error, a request for codes of a kind the model does not take
+    /// (a pose code of a T-pose-only or PCA model, a texture of a PCA model) or for a
+    /// placement onto its training scan it does not keep.
+    fn check_request(&self, request: &SampleRequest) -> Result<()> {
+        let kinds = self.code_kinds();
+        for (kind, choice) in [(CodeKind::Pose, &request.pose), (CodeKind::Texture, &request.texture)] {
+            if !choice.is_empty() && !kinds.contains(&kind) {
+                let has: Vec<&str> = kinds.iter().map(|k| k.name()).collect();
+                return Err(Error::usage(format!(
+                    "this {} model takes no {} code (its codes: {})",
+                    self.kind().name(),
+                    kind.name(),
+                    has.join(", ")
+                )));
+            }
+        }
+        if request.registered && !self.keeps_placements() {
+            return Err(Error::usage(format!(
+                "--registered puts a sample onto its training scan: this {} model keeps no scan placements",
+                self.kind().name()
+            )));
+        }
+        Ok(())
+    }
+
     /// Fits the model to `scan`. `work` is a scratch folder a FIND fit may use (removed
     /// after); `progress` hears each phase and step.
     fn fit_scan(
@@ -311,6 +336,7 @@ impl ShapeModel for PcaFolder {
         _work: &Path,
         progress: &mut dyn FnMut(Progress),
     ) -> Result<FittedScan> {
+        options.check()?;
         self.model.check_template(template.mesh, template.path)?;
         let right = options.side == Side::Right;
         let mirrored = right.then(|| {

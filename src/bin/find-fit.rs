@@ -530,64 +530,31 @@ fn cmd_images(a: ImageArgs) -> Result<ExitCode> {
         ("--register-steps", Some(a.register_steps), MAX_STEPS),
         ("--starts", Some(a.starts), MAX_CANDIDATES),
     ])?;
-    let rate_ok = |r: f64| r.is_finite() && r >= 0.0;
-    if !(rate_ok(a.lr)
-        && rate_ok(a.lr_registration)
-        && rate_ok(a.weight_prior)
-        && rate_ok(a.weight_anisotropy)
-        && rate_ok(a.weight_parts)
-        && rate_ok(a.weight_perceptual))
-    {
-        return usage("--lr, --lr-registration and the weights must be finite and not negative");
-    }
-    if !(a.sigma.is_finite()
-        && a.sigma > 0.0
-        && a.sigma_end.is_finite()
-        && a.sigma_end > 0.0
-        && a.weight_silhouette.is_finite()
-        && a.weight_silhouette > 0.0)
-    {
-        return usage("--sigma and --weight-silhouette must be positive");
-    }
-    if a.steps + a.register_steps == 0 {
-        return usage("--steps and --register-steps cannot both be 0");
-    }
-    if a.fix_registration && !a.identity && a.registration.is_none() {
-        return usage("--fix-registration needs a start: --identity or --registration FILE");
-    }
     if a.parts.is_some() && a.images.is_none() && a.targets.is_none() {
         return usage("--parts needs the target's RGB images: add --images DIR");
     }
-    if a.jobs == 0 || a.starts == 0 {
-        return usage("-j and --starts must be at least 1");
+    if a.jobs == 0 {
+        return usage("-j must be at least 1");
     }
-    if a.coarse == 0 || !(0.0..=1.0).contains(&a.coarse_until) {
-        return usage("--coarse must be at least 1 and --coarse-until a fraction in [0, 1]");
-    }
+    let options = image_options(&a)?;
+    options.check()?;
     common::check_folder(&a.output)?;
-    {
-        let paths = common::Paths::new()
-            .add("--model", &a.model, Role::InputFolder)
-            .add("--template", &a.template, Role::Input)
-            .opt("--cameras", a.cameras.as_ref(), Role::Input)
-            .opt("--masks", a.masks.as_ref(), Role::InputFolder)
-            .opt("--images", a.images.as_ref(), Role::InputFolder)
-            .opt("--parts", a.parts.as_ref(), Role::InputFolder)
-            .opt("--registration", a.registration.as_ref(), Role::Input)
-            .opt("--targets", a.targets.as_ref(), Role::InputFolder);
-        match &a.targets {
-            None => fit_files(paths, &a.output, find::fit::folder::IMAGE_FILES, a.sidecars),
-            Some(_) => paths,
-        }
-        .check()?;
+    let paths = common::Paths::new()
+        .add("--model", &a.model, Role::InputFolder)
+        .add("--template", &a.template, Role::Input)
+        .opt("--cameras", a.cameras.as_ref(), Role::Input)
+        .opt("--masks", a.masks.as_ref(), Role::InputFolder)
+        .opt("--images", a.images.as_ref(), Role::InputFolder)
+        .opt("--parts", a.parts.as_ref(), Role::InputFolder)
+        .opt("--registration", a.registration.as_ref(), Role::Input)
+        .opt("--targets", a.targets.as_ref(), Role::InputFolder);
+    match &a.targets {
+        None => fit_files(paths, &a.output, find::fit::folder::IMAGE_FILES, a.sidecars).check()?,
+        Some(_) => paths.check()?,
     }
-    if a.targets.is_none() && !a.force && a.output.join("fit.ply").exists() {
-        anyhow::bail!(
-            "{}: the folder holds a fit already; fix: choose another -o or add --force",
-            a.output.display()
-        );
+    if a.targets.is_none() {
+        find::fit::folder::check_free(&a.output, "fit.ply", "a fit", a.force)?;
     }
-    let light = find::render::Light { direction: common::light_direction(&a.light)?, ..Default::default() };
     let model = TrainedModel::load(&a.model, &candle_core::Device::Cpu)?;
     let template = common::read_mesh(&a.template, a.format.get())?;
     let parts = match &a.parts {
@@ -599,44 +566,9 @@ fn cmd_images(a: ImageArgs) -> Result<ExitCode> {
         None => None,
     };
     let parts = parts.as_ref();
-    let start = match (&a.registration, a.identity) {
-        (Some(p), _) => Start::Given(find::register::Params::read_npy(p)?),
-        (None, true) => Start::Given(find::register::Params::IDENTITY),
-        (None, false) => Start::Search,
-    };
-    let options = ImageFitOptions {
-        register_steps: a.register_steps,
-        steps: a.steps,
-        lr_codes: a.lr,
-        lr_registration: a.lr_registration,
-        sigma: a.sigma,
-        sigma_end: a.sigma_end,
-        weight_silhouette: a.weight_silhouette,
-        weight_rgb: a.weight_rgb,
-        weight_parts: a.weight_parts,
-        parts_mask_gradient: !a.parts_mask_detached,
-        weight_perceptual: a.weight_perceptual,
-        blur_cutoff: ImageFitOptions::default().blur_cutoff,
-        light,
-        blend: Default::default(),
-        weight_prior: a.weight_prior,
-        weight_anisotropy: a.weight_anisotropy,
-        fix_registration: a.fix_registration,
-        fix_scale: a.fix_scale,
-        start,
-        starts: a.starts,
-        right: a.right,
-        coarse: a.coarse,
-        coarse_until: a.coarse_until,
-    };
     let Some(dir) = &a.targets else {
-        let job = TargetFolder {
-            name: String::new(),
-            cameras: a.cameras.clone().expect("clap"),
-            masks: a.masks.clone().expect("clap"),
-            images: a.images.clone(),
-            output: a.output.clone(),
-        };
+        let (cameras, masks) = (a.cameras.clone().expect("clap"), a.masks.clone().expect("clap"));
+        let job = TargetFolder::lone(cameras, masks, a.images.clone(), a.output.clone());
         let line = fit_job(&a, &model, &template, parts, &options, &job, !a.quiet)?;
         note(TOOL, a.quiet, line);
         return Ok(ExitCode::SUCCESS);
@@ -663,16 +595,44 @@ fn cmd_images(a: ImageArgs) -> Result<ExitCode> {
     let done = results.len() - failed.len();
     if failed.is_empty() {
         note(TOOL, a.quiet, format!("{done} targets fitted, {skipped} already fitted and skipped"));
-        Ok(ExitCode::SUCCESS)
-    } else {
-        eprintln!(
-            "{TOOL}: {} of {} targets failed: {}; {done} fitted, {skipped} skipped",
-            failed.len(),
-            results.len(),
-            failed.join(", ")
-        );
-        Ok(ExitCode::from(1))
+        return Ok(ExitCode::SUCCESS);
     }
+    let (n, all) = (failed.len(), results.len());
+    eprintln!("{TOOL}: {n} of {all} targets failed: {}; {done} fitted, {skipped} skipped", failed.join(", "));
+    Ok(ExitCode::from(1))
+}
+
+/// The image fit's options from its flags (the registration's start read from its file).
+fn image_options(a: &ImageArgs) -> Result<ImageFitOptions> {
+    let start = match (&a.registration, a.identity) {
+        (Some(p), _) => Start::Given(find::register::Params::read_npy(p)?),
+        (None, true) => Start::Given(find::register::Params::IDENTITY),
+        (None, false) => Start::Search,
+    };
+    Ok(ImageFitOptions {
+        register_steps: a.register_steps,
+        steps: a.steps,
+        lr_codes: a.lr,
+        lr_registration: a.lr_registration,
+        sigma: a.sigma,
+        sigma_end: a.sigma_end,
+        weight_silhouette: a.weight_silhouette,
+        weight_rgb: a.weight_rgb,
+        weight_parts: a.weight_parts,
+        parts_mask_gradient: !a.parts_mask_detached,
+        weight_perceptual: a.weight_perceptual,
+        light: find::render::Light { direction: common::light_direction(&a.light)?, ..Default::default() },
+        weight_prior: a.weight_prior,
+        weight_anisotropy: a.weight_anisotropy,
+        fix_registration: a.fix_registration,
+        fix_scale: a.fix_scale,
+        start,
+        starts: a.starts,
+        right: a.right,
+        coarse: a.coarse,
+        coarse_until: a.coarse_until,
+        ..ImageFitOptions::default()
+    })
 }
 
 /// `paths` with the files a fit writes into `dir` (and `--sidecars` beside fit.ply), as
@@ -705,23 +665,7 @@ fn fit_job(
     job: &TargetFolder,
     show_progress: bool,
 ) -> Result<String> {
-    let mut target = ImageTarget::read(&job.cameras, &job.masks)?;
-    if let Some(dir) = &job.images {
-        target.read_images(dir)?;
-    }
-    if let Some(p) = parts.filter(|_| options.weight_parts > 0.0 || a.perceptual) {
-        if job.images.is_none() {
-            return Err(find::Error::invalid_argument(
-                "the part loss needs RGB images and this target has none",
-            )
-            .with_path(&job.masks)
-            .with_fix("put the RGB images beside the masks (rgb/000.png, …) or fit without --parts")
-            .into());
-        }
-        if options.weight_parts > 0.0 {
-            target.label_parts(p, a.parts_soft)?;
-        }
-    }
+    let target = job.read(parts, options, a.perceptual, a.parts_soft)?;
     let started = std::time::Instant::now();
     let mut bar = common::no_progress();
     let mut start_iou = 0.0;
@@ -781,15 +725,8 @@ fn cmd_scan(a: ScanArgs) -> Result<ExitCode> {
         ("--fit-faces", Some(a.fit_faces), MAX_SAMPLES),
     ])?;
     common::one_stdin(&[("--template", &a.template), ("--scan", &a.scan)])?;
-    if a.steps == 0 || a.samples == 0 || !(a.lr.is_finite() && a.lr > 0.0) {
-        return usage("--steps and --samples must be at least 1 and --lr positive");
-    }
-    if !(0.0..0.5).contains(&a.trim) {
-        return usage(format!("--trim must be in [0, 0.5), got {}", a.trim));
-    }
-    if !(a.weight_prior >= 0.0 && a.weight_prior.is_finite()) {
-        return usage(format!("--weight-prior must be a number ≥ 0, got {}", a.weight_prior));
-    }
+    let options = scan_options(&a);
+    options.check()?;
     common::check_folder(&a.output)?;
     let paths = common::Paths::new()
         .add("--model", &a.model, Role::InputFolder)
@@ -798,29 +735,40 @@ fn cmd_scan(a: ScanArgs) -> Result<ExitCode> {
         .opt("--cap-mask", a.cap_mask.as_ref(), Role::Input)
         .opt("--keypoints", a.keypoints.keypoints.as_ref(), Role::Input);
     fit_files(paths, &a.output, find::fit::folder::SCAN_FILES, a.sidecars).check()?;
-    if !a.force && a.output.join("fit.ply").exists() {
-        anyhow::bail!(
-            "{}: the folder holds a fit already; fix: choose another -o or add --force",
-            a.output.display()
-        );
-    }
-    if !(a.pca_prior >= 0.0 && a.pca_prior.is_finite()) {
-        return usage("--pca-prior must be a number ≥ 0");
-    }
+    find::fit::folder::check_free(&a.output, "fit.ply", "a fit", a.force)?;
     let model = find::shape_model::open(&a.model, &candle_core::Device::Cpu)?;
     let (template_format, scan_format) = a.format.template_and_scans(&a.template);
     let mut template = common::read_mesh(&a.template, template_format)?;
     if let Some(path) = &a.cap_mask {
-        let mask = find::io::npy::read_npy(path)?
-            .to_mask(template.face_count(), "--cap-mask")
-            .map_err(|e| e.with_path(path))?;
+        let mask = find::io::npy::read_face_mask(path, template.face_count())?;
         template.set_face_mask(find::mesh::CAP_ATTRIBUTE, &mask);
     }
     if let Some(said) = a.keypoints.attach_or_beside(&mut template, &a.template)? {
         note(TOOL, a.quiet, said);
     }
     let scan = a.units.read(&a.scan, scan_format, a.quiet)?;
-    let options = ScanFitOptions {
+    // The optimiser's scratch folder beside the output (`.OUT.PID-K.tmpdir`): what a run
+    // killed by a signal left there is swept first, as every tool's temporaries are.
+    let work = find::io::atomic::temp_dir_for(&a.output);
+    let started = std::time::Instant::now();
+    let mut bar = common::no_progress();
+    let quiet = a.quiet;
+    let (template, scan) =
+        (MeshFile { mesh: &template, path: &a.template }, MeshFile { mesh: &scan, path: &a.scan });
+    let fit = model
+        .fit_scan(template, scan, &options, &work, &mut |p| common::show_progress(&mut bar, p, quiet))?;
+    bar.finish_and_clear();
+    let seconds = started.elapsed().as_secs_f64();
+    // Everything computed: stage every output and rename them into place together.
+    let sources = Sources { tool: TOOL, model: &a.model, template: &a.template, scan: &a.scan };
+    common::write_in_folder(&a.output, || Ok(fit.write(&a.output, &sources, seconds, a.sidecars)?))?;
+    note(TOOL, a.quiet, format!("{}: {}, {seconds:.1} s", a.output.display(), fit.summary()));
+    Ok(ExitCode::SUCCESS)
+}
+
+/// The scan fit's options from its flags.
+fn scan_options(a: &ScanArgs) -> ScanFitOptions {
+    ScanFitOptions {
         steps: a.steps,
         lr: a.lr,
         samples: a.samples,
@@ -841,44 +789,13 @@ fn cmd_scan(a: ScanArgs) -> Result<ExitCode> {
         seed: a.seed,
         pca_iterations: a.pca_iterations,
         pca_prior: a.pca_prior,
-    };
-    // The optimiser's scratch folder beside the output (`.OUT.PID-K.tmpdir`): what a run
-    // killed by a signal left there is swept first, as every tool's temporaries are.
-    let work = find::io::atomic::temp_dir_for(&a.output);
-    let started = std::time::Instant::now();
-    let mut bar = common::no_progress();
-    let quiet = a.quiet;
-    let (template, scan) =
-        (MeshFile { mesh: &template, path: &a.template }, MeshFile { mesh: &scan, path: &a.scan });
-    let fit = model
-        .fit_scan(template, scan, &options, &work, &mut |p| common::show_progress(&mut bar, p, quiet))?;
-    bar.finish_and_clear();
-    let seconds = started.elapsed().as_secs_f64();
-    // Everything computed: stage every output and rename them into place together.
-    let sources = Sources { tool: TOOL, model: &a.model, template: &a.template, scan: &a.scan };
-    common::write_in_folder(&a.output, || Ok(fit.write(&a.output, &sources, seconds, a.sidecars)?))?;
-    note(TOOL, a.quiet, format!("{}: {}, {seconds:.1} s", a.output.display(), fit.summary()));
-    Ok(ExitCode::SUCCESS)
+    }
 }
 
 /// `find-fit colmap`: a COLMAP model → an image-fit target folder.
 fn cmd_colmap(a: ColmapArgs) -> Result<ExitCode> {
     use find::render::colmap::{self, ColmapOptions, Scale};
-    let scale =
-        match (&a.scale, &a.distance) {
-            (Some(f), _) => Scale::Factor(*f),
-            (None, Some(spec)) => {
-                let parts: Vec<&str> = spec.rsplitn(3, ',').collect();
-                let metres = parts.first().and_then(|m| m.trim().parse::<f64>().ok());
-                match (parts.len(), metres) {
-                    (3, Some(m)) if m > 0.0 => Scale::Distance(parts[2].to_string(), parts[1].to_string(), m),
-                    _ => return usage(format!("--distance takes NAME_A,NAME_B,METRES, not '{spec}'")),
-                }
-            }
-            (None, None) => return usage(
-                "say how COLMAP's units become metres: --scale FACTOR, or --distance NAME_A,NAME_B,METRES",
-            ),
-        };
+    let scale = Scale::from_flags(a.scale, a.distance.as_deref())?;
     common::check_folder(&a.output)?;
     common::Paths::new()
         .add("the COLMAP model", &a.model, Role::InputFolder)
@@ -889,12 +806,7 @@ fn cmd_colmap(a: ColmapArgs) -> Result<ExitCode> {
         .add("-o (masks/)", a.output.join("masks"), Role::OutputFolder)
         .add("-o (rgb/)", a.output.join("rgb"), Role::OutputFolder)
         .check()?;
-    if !a.force && a.output.join("cams.json").exists() {
-        anyhow::bail!(
-            "{}: the folder holds a target already; fix: choose another -o or add --force",
-            a.output.display()
-        );
-    }
+    find::fit::folder::check_free(&a.output, "cams.json", "a target", a.force)?;
     common::check_parent(&a.output)?;
     let options = ColmapOptions { scale, width: a.width, ..ColmapOptions::default() };
     // Everything read and converted before anything is written.

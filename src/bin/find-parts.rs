@@ -202,12 +202,7 @@ fn cmd_build(a: BuildArgs) -> Result<ExitCode> {
         b.finish_and_clear();
     }
     let pictures = parts::pictures(&built, &model, &template, 6, find::seed::mix(o.seed ^ 0x5eed))?;
-    let tmp = folder.temp()?;
-    if let Err(e) = built.write(&tmp, &pictures) {
-        let _ = std::fs::remove_dir_all(&tmp);
-        return Err(e.into());
-    }
-    folder.commit(&tmp)?;
+    folder.write(|tmp| built.write(tmp, &pictures))?;
     let m = &built.info.measures;
     let cross: Vec<String> = m.cross_foot_agreement.iter().map(|c| format!("{c:.2}")).collect();
     note(

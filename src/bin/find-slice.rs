@@ -187,9 +187,7 @@ fn run() -> Result<ExitCode> {
     args.output_format.check_sidecars(&args.output)?;
     let mut mesh = args.units.read(&args.input, args.format.get(), args.quiet)?;
     if let Some(path) = &args.cap_mask {
-        let mask = find::io::npy::read_npy(path)?
-            .to_mask(mesh.face_count(), "--cap-mask")
-            .map_err(|e| e.with_path(path))?;
+        let mask = find::io::npy::read_face_mask(path, mesh.face_count())?;
         mesh.set_face_mask(find::mesh::CAP_ATTRIBUTE, &mask);
     }
     let started = std::time::Instant::now();

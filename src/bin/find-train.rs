@@ -11,7 +11,7 @@ mod common;
 use anyhow::Result;
 use clap::{Args as ClapArgs, Parser, Subcommand, ValueEnum};
 use common::{note, usage};
-use find::model::{CodeChoice, CodeKind, Encoding, ModelConfig};
+use find::model::{CodeChoice, Encoding, ModelConfig};
 use find::train::{
     self, CodeInit, Data, Event, Outcome, Plan, Selection, StageSettings, Supervision, TrainConfig,
     TrainedModel, Trainer,
@@ -813,20 +813,6 @@ fn sheet_label(path: &Path) -> String {
     path.file_stem().map(|s| s.to_string_lossy().into_owned()).unwrap_or_default()
 }
 
-/// Where output `i` of `n` sampled meshes goes: `output` itself for one mesh, else
-/// OUT-000.ply, OUT-001.ply, … beside it (stdout holds one mesh only).
-fn numbered_output(output: &Path, i: usize, n: usize) -> Result<PathBuf> {
-    if n == 1 {
-        return Ok(output.to_path_buf());
-    }
-    if common::is_stdio(output) {
-        return usage(format!("{n} codes make {n} meshes, and stdout (`-o -`) holds one: give -o OUT.ply"));
-    }
-    let stem = output.file_stem().map(|s| s.to_string_lossy().into_owned()).unwrap_or_default();
-    let ext = output.extension().map(|s| s.to_string_lossy().into_owned()).unwrap_or("ply".into());
-    Ok(output.with_file_name(format!("{stem}-{i:03}.{ext}")))
-}
-
 fn cmd_sample(a: SampleArgs) -> Result<ExitCode> {
     common::check_parent(&a.output)?;
     a.output_format.check_sidecars(&a.output)?;
@@ -844,30 +830,6 @@ fn cmd_sample(a: SampleArgs) -> Result<ExitCode> {
             .check()?;
     }
     let model = find::shape_model::open(&a.model, &candle_core::Device::Cpu)?;
-    let kinds = model.code_kinds();
-    let given = [
-        (CodeKind::Pose, a.pose.is_some() || !a.pose_sigma.is_empty() || !a.pose_example.is_empty()),
-        (CodeKind::Texture, a.texture.is_some() || !a.texture_sigma.is_empty()),
-    ];
-    for (kind, given) in given {
-        if given && !kinds.contains(&kind) {
-            let has: Vec<&str> = kinds.iter().map(|k| k.name()).collect();
-            return usage(format!(
-                "this {} model takes no {} code (its codes: {})",
-                model.kind().name(),
-                kind.name(),
-                has.join(", ")
-            ));
-        }
-    }
-    if a.registered && !model.keeps_placements() {
-        return usage(format!(
-            "--registered puts a sample onto its training scan: this {} model keeps no scan placements",
-            model.kind().name()
-        ));
-    }
-    let template = common::read_mesh(&a.template, a.format.get())?;
-    model.check_template(&template, &a.template)?;
     let request = find::shape_model::SampleRequest {
         scan: a.scan.as_deref(),
         registered: a.registered,
@@ -875,12 +837,15 @@ fn cmd_sample(a: SampleArgs) -> Result<ExitCode> {
         pose: choice(&a.pose, &a.pose_sigma, &a.pose_example, "pose")?,
         texture: choice(&a.texture, &a.texture_sigma, &[], "texture")?,
     };
+    model.check_request(&request)?;
+    let template = common::read_mesh(&a.template, a.format.get())?;
+    model.check_template(&template, &a.template)?;
     let meshes = model.sample(&template, &request)?;
     let n = meshes.len();
     let outputs: Vec<(PathBuf, find::Mesh)> = meshes
         .into_iter()
         .enumerate()
-        .map(|(i, mesh)| Ok((numbered_output(&a.output, i, n)?, mesh)))
+        .map(|(i, mesh)| Ok((find::io::paths::numbered(&a.output, i, n)?, mesh)))
         .collect::<Result<_>>()?;
     if let Some(sheet) = &a.contact_sheet {
         if sheet.extension().is_none_or(|e| !e.eq_ignore_ascii_case("png")) {
@@ -966,12 +931,7 @@ fn cmd_pca(a: PcaArgs) -> Result<ExitCode> {
     let built = pca::build(&template, &scans, &options, &|| bar.inc(1)).map_err(|e| e.with_path(&a.data))?;
     bar.finish_and_clear();
     // Written beside the target and swapped in, so a failure leaves no half-written model.
-    let tmp = folder.temp()?;
-    if let Err(e) = built.write(&tmp) {
-        let _ = std::fs::remove_dir_all(&tmp);
-        return Err(e.into());
-    }
-    folder.commit(&tmp)?;
+    folder.write(|tmp| built.write(tmp))?;
     let info = &built.model.info;
     let three: f64 = info.explained_variance.iter().take(3).sum();
     let worst = info.deformation_mean_distance.iter().copied().fold(0.0, f64::max);

@@ -13,8 +13,10 @@ use std::path::{Path, PathBuf};
 use std::sync::atomic::{AtomicUsize, Ordering};
 use std::sync::Mutex;
 
+use super::{ImageFitOptions, ImageTarget};
 use crate::error::{Error, Result};
 use crate::io::names::{self, Name};
+use crate::parts::PartsModel;
 
 /// One target of a folder: its cameras, masks, photos and the folder its fit goes to.
 #[derive(Debug, Clone, PartialEq)]
@@ -29,6 +31,42 @@ pub struct TargetFolder {
     pub images: Option<PathBuf>,
     /// Where its fit is written (`OUT/NAME`).
     pub output: PathBuf,
+}
+
+impl TargetFolder {
+    /// A lone target given by its files (no name), fitted into `output`.
+    pub fn lone(cameras: PathBuf, masks: PathBuf, images: Option<PathBuf>, output: PathBuf) -> TargetFolder {
+        TargetFolder { name: String::new(), cameras, masks, images, output }
+    }
+
+    /// Reads the target for a fit with `options`: its cameras and masks, its photos when
+    /// it has them, and its part labels by `parts` (arg-max labels, or the probabilities
+    /// with `soft`) when the part term is weighed. A target without photos is refused
+    /// when `parts` is given for the part or the `perceptual` term, which read them.
+    pub fn read(
+        &self,
+        parts: Option<&PartsModel>,
+        options: &ImageFitOptions,
+        perceptual: bool,
+        soft: bool,
+    ) -> Result<ImageTarget> {
+        let mut target = ImageTarget::read(&self.cameras, &self.masks)?;
+        if let Some(dir) = &self.images {
+            target.read_images(dir)?;
+        }
+        let Some(parts) = parts.filter(|_| options.weight_parts > 0.0 || perceptual) else {
+            return Ok(target);
+        };
+        if self.images.is_none() {
+            return Err(Error::invalid_argument("the part loss needs RGB images and this target has none")
+                .with_path(&self.masks)
+                .with_fix("put the RGB images beside the masks (rgb/000.png, …) or fit without --parts"));
+        }
+        if options.weight_parts > 0.0 {
+            target.label_parts(parts, soft)?;
+        }
+        Ok(target)
+    }
 }
 
 /// The targets of a folder still to fit, in name order, and how many were skipped.

@@ -58,6 +58,17 @@ pub const SCAN_FILES: &[&str] = &[
     "log.csv",
 ];
 
+/// Refuses to write into `dir` when it holds `marker` already (`fit.ply`: a fit;
+/// `cams.json`: a target), unless `force`: `what` names what it holds, for the message.
+pub fn check_free(dir: &Path, marker: &str, what: &str, force: bool) -> Result<()> {
+    if force || !dir.join(marker).exists() {
+        return Ok(());
+    }
+    Err(crate::Error::invalid_argument(format!("the folder holds {what} already"))
+        .with_path(dir)
+        .with_fix("choose another -o or add --force"))
+}
+
 /// What a fit was made from, as its report names it.
 #[derive(Debug, Clone, Copy)]
 pub struct Sources<'a> {

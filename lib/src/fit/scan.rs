@@ -120,6 +120,38 @@ impl Default for ScanFitOptions {
     }
 }
 
+impl ScanFitOptions {
+    /// Refuses options no fit can run with, as a usage error naming the flag (the
+    /// package's keywords are the flags' names): at least one step and one sample, a
+    /// positive rate, a trim in [0, 0.5), prior weights finite and not negative.
+    pub fn check(&self) -> Result<()> {
+        if self.steps == 0 || self.samples == 0 {
+            return Err(Error::usage(format!(
+                "--steps and --samples must be at least 1 (got {} and {})",
+                self.steps, self.samples
+            )));
+        }
+        if !(self.lr.is_finite() && self.lr > 0.0) {
+            return Err(Error::usage(format!("--lr must be a positive number, not {}", self.lr)));
+        }
+        if !(0.0..0.5).contains(&self.trim) {
+            return Err(Error::usage(format!(
+                "--trim takes a fraction in [0, 0.5): the share of the worst matches to drop, not {}",
+                self.trim
+            )));
+        }
+        let weights = [
+            ("--weight-prior", self.weight_prior),
+            ("--pca-prior", self.pca_prior),
+            ("--weight-smooth", self.smooth),
+        ];
+        if let Some((flag, w)) = weights.iter().find(|(_, w)| !(w.is_finite() && *w >= 0.0)) {
+            return Err(Error::usage(format!("{flag} must be a finite number ≥ 0, not {w}")));
+        }
+        Ok(())
+    }
+}
+
 /// A fitted scan.
 #[derive(Debug, Clone)]
 pub struct ScanFit {
@@ -175,9 +207,7 @@ pub fn fit_scan(
     let (template, template_path, scan, scan_path) = (template.mesh, template.path, scan.mesh, scan.path);
     model.check_template(template, template_path)?;
     crate::register::check_mesh(scan).map_err(|e| e.at("scan").with_path(scan_path))?;
-    if options.steps == 0 || options.samples == 0 {
-        return Err(Error::invalid_argument("fitting needs at least one step and one sample"));
-    }
+    options.check()?;
     let mut notes = Vec::new();
     let (mut mesh, frame, detected, flat_top, levelled) = if options.locate {
         let (foot, survey) =
@@ -480,5 +510,32 @@ impl ScratchDir {
 impl Drop for ScratchDir {
     fn drop(&mut self) {
         let _ = std::fs::remove_dir_all(&self.0);
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::error::ErrorKind;
+
+    /// The defaults pass; each broken option is refused as a usage error naming its flag.
+    #[test]
+    fn options_no_fit_can_run_with_are_refused_naming_the_flag() {
+        ScanFitOptions::default().check().unwrap();
+        let d = ScanFitOptions::default;
+        let cases: Vec<(ScanFitOptions, &str)> = vec![
+            (ScanFitOptions { steps: 0, ..d() }, "--steps"),
+            (ScanFitOptions { samples: 0, ..d() }, "--samples"),
+            (ScanFitOptions { lr: 0.0, ..d() }, "--lr"),
+            (ScanFitOptions { trim: 0.5, ..d() }, "--trim"),
+            (ScanFitOptions { trim: -0.1, ..d() }, "--trim"),
+            (ScanFitOptions { weight_prior: f64::NAN, ..d() }, "--weight-prior"),
+            (ScanFitOptions { pca_prior: -1.0, ..d() }, "--pca-prior"),
+        ];
+        for (options, flag) in cases {
+            let e = options.check().unwrap_err();
+            assert_eq!(e.kind(), ErrorKind::Usage, "{e}");
+            assert!(e.to_string().contains(flag), "{flag}: {e}");
+        }
     }
 }

@@ -92,6 +92,24 @@ impl FolderOutput {
         Ok(tmp)
     }
 
+    /// Builds the folder: `fill` writes its files into a fresh temporary folder beside the
+    /// target ([`FolderOutput::temp`]), which is then moved into place
+    /// ([`FolderOutput::commit`]); when `fill` fails the temporary folder is removed and the
+    /// target left as it was.
+    pub fn write<T>(&self, fill: impl FnOnce(&Path) -> Result<T>) -> Result<T> {
+        let tmp = self.temp()?;
+        match fill(&tmp) {
+            Ok(value) => {
+                self.commit(&tmp)?;
+                Ok(value)
+            }
+            Err(e) => {
+                let _ = std::fs::remove_dir_all(&tmp);
+                Err(e)
+            }
+        }
+    }
+
     /// Writes the marker into the finished folder `tmp`, checks the target again (files
     /// may have been added while the work ran) and moves `tmp` into place
     /// ([`crate::io::atomic::replace_dir`]). On failure `tmp` is removed.

@@ -168,6 +168,23 @@ pub fn lies_in(path: &Path, dir: &Path) -> bool {
     resolve(path).starts_with(resolve(dir))
 }
 
+/// Where output `i` of `n` goes when one flag names them all: `output` itself for one,
+/// else `OUT-000.ply`, `OUT-001.ply`, … beside it (the extension kept, `ply` without one).
+/// `-` (stdout) holds one output only: more are refused as a usage error.
+pub fn numbered(output: &Path, i: usize, n: usize) -> crate::Result<PathBuf> {
+    if n == 1 {
+        return Ok(output.to_path_buf());
+    }
+    if output.as_os_str() == "-" {
+        return Err(crate::Error::usage(format!(
+            "{n} codes make {n} meshes, and stdout (`-o -`) holds one: give -o OUT.ply"
+        )));
+    }
+    let stem = output.file_stem().map(|s| s.to_string_lossy().into_owned()).unwrap_or_default();
+    let ext = output.extension().map(|s| s.to_string_lossy().into_owned()).unwrap_or("ply".into());
+    Ok(output.with_file_name(format!("{stem}-{i:03}.{ext}")))
+}
+
 /// What a command does with a path it was given, for [`CommandPaths`].
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub enum Role {
@@ -315,6 +332,16 @@ impl CommandPaths {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn numbered_outputs_lie_beside_the_one_named() {
+        let out = Path::new("dir/s.obj");
+        assert_eq!(numbered(out, 0, 1).unwrap(), out);
+        assert_eq!(numbered(out, 7, 12).unwrap(), Path::new("dir/s-007.obj"));
+        assert_eq!(numbered(Path::new("s"), 1, 2).unwrap(), Path::new("s-001.ply"));
+        assert_eq!(numbered(Path::new("-"), 0, 1).unwrap(), Path::new("-"));
+        assert_eq!(numbered(Path::new("-"), 0, 2).unwrap_err().kind(), crate::ErrorKind::Usage);
+    }
 
     #[test]
     fn links_dots_and_hard_links_are_one_file() {

@@ -76,7 +76,8 @@ pub struct CodeChoice<'a> {
 }
 
 impl CodeChoice<'_> {
-    fn is_empty(&self) -> bool {
+    /// True when it names no code (the kind's mean is then taken).
+    pub fn is_empty(&self) -> bool {
         self.file.is_none() && self.sigmas.is_empty() && self.examples.is_empty()
     }
 }

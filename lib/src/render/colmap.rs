@@ -32,6 +32,31 @@ pub enum Scale {
     Distance(String, String, f64),
 }
 
+impl Scale {
+    /// The scale from find-fit colmap's flags: a factor (`--scale`), or a known distance
+    /// `NAME_A,NAME_B,METRES` (`--distance`; the names may hold commas, the last two
+    /// commas part them). One of the two must be given.
+    pub fn from_flags(factor: Option<f64>, distance: Option<&str>) -> Result<Scale> {
+        match (factor, distance) {
+            (Some(f), _) if f.is_finite() && f > 0.0 => Ok(Scale::Factor(f)),
+            (Some(f), _) => Err(Error::usage(format!("--scale must be a positive factor, not {f}"))),
+            (None, Some(spec)) => {
+                let parts: Vec<&str> = spec.rsplitn(3, ',').collect();
+                let metres = parts.first().and_then(|m| m.trim().parse::<f64>().ok());
+                match (parts.len(), metres) {
+                    (3, Some(m)) if m > 0.0 && m.is_finite() => {
+                        Ok(Scale::Distance(parts[2].to_string(), parts[1].to_string(), m))
+                    }
+                    _ => Err(Error::usage(format!("--distance takes NAME_A,NAME_B,METRES, not '{spec}'"))),
+                }
+            }
+            (None, None) => Err(Error::usage(
+                "say how COLMAP's units become metres: --scale FACTOR, or --distance NAME_A,NAME_B,METRES",
+            )),
+        }
+    }
+}
+
 /// How to read a COLMAP model.
 #[derive(Debug, Clone, PartialEq)]
 pub struct ColmapOptions {
@@ -672,5 +697,25 @@ mod tests {
         std::fs::remove_file(dir.path().join("images.txt")).unwrap();
         let e = read_colmap(dir.path(), &ColmapOptions::default()).unwrap_err().to_string();
         assert!(e.contains("images.txt") && e.contains("model_converter"), "{e}");
+    }
+
+    #[test]
+    fn the_scale_flags_read_a_factor_or_a_distance_between_named_images() {
+        assert_eq!(Scale::from_flags(Some(0.5), None).unwrap(), Scale::Factor(0.5));
+        // Names may hold commas: the last two commas part them.
+        assert_eq!(
+            Scale::from_flags(None, Some("a,1.jpg,b.jpg,0.42")).unwrap(),
+            Scale::Distance("a,1.jpg".into(), "b.jpg".into(), 0.42)
+        );
+        for bad in [
+            (Some(-1.0), None),
+            (Some(f64::NAN), None),
+            (None, Some("a.jpg,0.4")),
+            (None, Some("a,b,-1")),
+            (None, None),
+        ] {
+            let e = Scale::from_flags(bad.0, bad.1).unwrap_err();
+            assert_eq!(e.kind(), crate::error::ErrorKind::Usage, "{bad:?}: {e}");
+        }
     }
 }

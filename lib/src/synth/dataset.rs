@@ -177,15 +177,7 @@ pub fn write_dataset_with(
     options.check()?;
     let folder =
         crate::io::folder::FolderOutput::prepare(dir, WRITER, options.overwrite, Some(legacy_layout))?;
-    let tmp = folder.temp()?;
-    let scans = match write_into(&tmp, options, progress) {
-        Ok(s) => s,
-        Err(e) => {
-            let _ = std::fs::remove_dir_all(&tmp);
-            return Err(e);
-        }
-    };
-    folder.commit(&tmp)?;
+    let scans = folder.write(|tmp| write_into(tmp, options, progress))?;
     Ok(DatasetSummary {
         dir: dir.to_path_buf(),
         scans,

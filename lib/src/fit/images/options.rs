@@ -1,6 +1,7 @@
 //! What an image fit takes and gives: its options, starts, loss terms, log rows, events
 //! and result.
 
+use crate::error::{Error, Result};
 use crate::mesh::Mesh;
 use crate::model::CodeSet;
 use crate::register::Params;
@@ -106,6 +107,56 @@ impl Default for ImageFitOptions {
             coarse: 1,
             coarse_until: 0.5,
         }
+    }
+}
+
+impl ImageFitOptions {
+    /// Refuses options no fit can run with, as a usage error naming the flag (the
+    /// package's keywords are the flags' names): rates and weights finite and not
+    /// negative, σ and the silhouette weight positive, some step to take, at least one
+    /// start, a coarse factor of at least 1 over a fraction of the steps, and a start to
+    /// keep when the registration is fixed.
+    pub fn check(&self) -> Result<()> {
+        let not_negative = |x: f64| x.is_finite() && x >= 0.0;
+        let positive = |x: f64| x.is_finite() && x > 0.0;
+        let rates = [
+            ("--lr", self.lr_codes),
+            ("--lr-registration", self.lr_registration),
+            ("--weight-rgb", self.weight_rgb),
+            ("--weight-parts", self.weight_parts),
+            ("--weight-perceptual", self.weight_perceptual),
+            ("--weight-prior", self.weight_prior),
+            ("--weight-anisotropy", self.weight_anisotropy),
+        ];
+        if let Some((flag, x)) = rates.iter().find(|(_, x)| !not_negative(*x)) {
+            return Err(Error::usage(format!("{flag} must be a finite number ≥ 0, not {x}")));
+        }
+        let positives = [
+            ("--sigma", self.sigma),
+            ("--sigma-end", self.sigma_end),
+            ("--weight-silhouette", self.weight_silhouette),
+        ];
+        if let Some((flag, x)) = positives.iter().find(|(_, x)| !positive(*x)) {
+            return Err(Error::usage(format!("{flag} must be a positive number, not {x}")));
+        }
+        if self.steps + self.register_steps == 0 {
+            return Err(Error::usage(
+                "--steps and --register-steps cannot both be 0: there would be nothing to fit",
+            ));
+        }
+        if self.starts == 0 {
+            return Err(Error::usage("--starts must be at least 1"));
+        }
+        if self.coarse == 0 || !(0.0..=1.0).contains(&self.coarse_until) {
+            return Err(Error::usage(format!(
+                "--coarse must be at least 1 (got {}) and --coarse-until a fraction in [0, 1] (got {})",
+                self.coarse, self.coarse_until
+            )));
+        }
+        if self.fix_registration && self.start == Start::Search {
+            return Err(Error::usage("--fix-registration needs a start: --identity or --registration FILE"));
+        }
+        Ok(())
     }
 }
 
@@ -244,5 +295,37 @@ impl ImageFit {
                 String::new()
             },
         )
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::error::ErrorKind;
+
+    /// The defaults pass; each broken option is refused as a usage error naming its flag.
+    #[test]
+    fn options_no_fit_can_run_with_are_refused_naming_the_flag() {
+        ImageFitOptions::default().check().unwrap();
+        let d = ImageFitOptions::default;
+        let cases: Vec<(ImageFitOptions, &str)> = vec![
+            (ImageFitOptions { lr_codes: f64::NAN, ..d() }, "--lr "),
+            (ImageFitOptions { weight_prior: -1.0, ..d() }, "--weight-prior"),
+            (ImageFitOptions { sigma: 0.0, ..d() }, "--sigma "),
+            (ImageFitOptions { sigma_end: f64::INFINITY, ..d() }, "--sigma-end"),
+            (ImageFitOptions { weight_silhouette: 0.0, ..d() }, "--weight-silhouette"),
+            (ImageFitOptions { steps: 0, register_steps: 0, ..d() }, "--register-steps"),
+            (ImageFitOptions { starts: 0, ..d() }, "--starts"),
+            (ImageFitOptions { coarse: 0, ..d() }, "--coarse "),
+            (ImageFitOptions { coarse_until: 1.5, ..d() }, "--coarse-until"),
+            (ImageFitOptions { fix_registration: true, ..d() }, "--identity"),
+        ];
+        for (options, flag) in cases {
+            let e = options.check().unwrap_err();
+            assert_eq!(e.kind(), ErrorKind::Usage, "{e}");
+            assert!(e.to_string().contains(flag), "{flag}: {e}");
+        }
+        let kept = ImageFitOptions { fix_registration: true, start: Start::Given(Params::IDENTITY), ..d() };
+        kept.check().unwrap();
     }
 }

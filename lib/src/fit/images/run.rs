@@ -23,6 +23,7 @@ pub fn fit_images(
     options: &ImageFitOptions,
     events: &mut dyn FnMut(FitEvent),
 ) -> Result<ImageFit> {
+    options.check()?;
     model.check_template(template.mesh, template.path)?;
     target.check()?;
     let mut problem = model_problem(model, template.mesh, &target.cameras, &target.masks, true, options)?;
