@@ -452,15 +452,4 @@ fn run() -> Result<ExitCode> {
     Ok(ExitCode::SUCCESS)
 }
 
-fn main() -> ExitCode {
-    common::main_with(TOOL, run)
-}
-
-#[cfg(test)]
-mod tests {
-    #[test]
-    fn verify_cli() {
-        use clap::CommandFactory;
-        super::Args::command().debug_assert();
-    }
-}
+common::tool_main!(Args);

@@ -843,17 +843,4 @@ fn run() -> Result<ExitCode> {
     }
 }
 
-fn main() -> ExitCode {
-    common::main_with(TOOL, run)
-}
-
-#[cfg(test)]
-mod tests {
-    use super::*;
-    use clap::CommandFactory;
-
-    #[test]
-    fn verify_cli() {
-        Cli::command().debug_assert();
-    }
-}
+common::tool_main!(Cli);

@@ -268,6 +268,4 @@ fn run() -> Result<ExitCode> {
     }
 }
 
-fn main() -> ExitCode {
-    common::main_with(TOOL, run)
-}
+common::tool_main!(Cli);

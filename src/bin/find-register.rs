@@ -243,37 +243,13 @@ impl Config {
             ("--init-candidates", Some(args.init_candidates), MAX_CANDIDATES),
             ("--init-steps", Some(args.init_steps), MAX_STEPS),
         ])?;
-        if args.samples == 0 {
-            return usage("--samples must be at least 1");
-        }
-        if !(0.0..1.0).contains(&args.trim) {
-            return usage(format!("--trim must be in [0, 1), not {}", args.trim));
-        }
-        if !(0.0..1.0).contains(&args.momentum) {
-            return usage(format!("--momentum must be in [0, 1), not {}", args.momentum));
-        }
-        if let Some(lr) = args.lr {
-            if !(lr > 0.0 && lr.is_finite()) {
-                return usage(format!("--lr must be positive, not {lr}"));
-            }
-        }
-        if args.init_candidates == 0 {
-            return usage("--init-candidates must be at least 1");
-        }
-        if !(0.0..=1.0).contains(&args.warmup) {
-            return usage("--warmup takes a fraction in [0, 1]");
-        }
         let optimiser = match args.optimiser {
             OptimiserArg::Adam => OptimiserKind::Adam,
             OptimiserArg::Sgd => OptimiserKind::Sgd { momentum: args.momentum },
         };
         let options = RegisterOptions {
             steps: args.steps,
-            lr: args.lr.unwrap_or(if args.optimiser == OptimiserArg::Adam {
-                RegisterOptions::DEFAULT.lr
-            } else {
-                1e-5
-            }),
+            lr: args.lr.unwrap_or(RegisterOptions::default_lr(optimiser)),
             optimiser,
             schedule: match args.schedule {
                 ScheduleArg::Cosine => Schedule::Cosine,
@@ -303,6 +279,7 @@ impl Config {
             max_turn: None,
             max_mean_distance: args.max_distance_mm.map(|mm| mm * 1e-3),
         };
+        options.check()?;
         let mut scans = args.scan.clone();
         if let Some(dir) = &args.scans {
             if scans_in_dir.is_empty() {
@@ -593,19 +570,11 @@ fn run() -> Result<ExitCode> {
     }
 }
 
-fn main() -> ExitCode {
-    common::main_with(TOOL, run)
-}
+common::tool_main!(Args);
 
 #[cfg(test)]
 mod tests {
     use super::*;
-    use clap::CommandFactory;
-
-    #[test]
-    fn verify_cli() {
-        Args::command().debug_assert();
-    }
 
     fn config(argv: &[&str]) -> Result<Config> {
         let mut full = vec![TOOL, "--template", "t.obj"];
@@ -614,7 +583,7 @@ mod tests {
     }
 
     fn is_usage(r: Result<Config>) -> bool {
-        r.is_err_and(|e| e.downcast_ref::<common::UsageError>().is_some())
+        r.is_err_and(|e| common::is_usage(&e))
     }
 
     #[test]

@@ -510,19 +510,11 @@ fn view_label(k: usize, cam: &camera::Camera, centre: glam::DVec3) -> String {
     format!("{k}: az {azimuth:.0} el {elevation:.0}")
 }
 
-fn main() -> ExitCode {
-    common::main_with(TOOL, run)
-}
+common::tool_main!(Args);
 
 #[cfg(test)]
 mod tests {
     use super::*;
-    use clap::CommandFactory;
-
-    #[test]
-    fn verify_cli() {
-        Args::command().debug_assert();
-    }
 
     fn config(argv: &[&str]) -> Result<Config> {
         let mut full = vec![TOOL, "in.ply"];
@@ -556,7 +548,7 @@ mod tests {
             &["--views", "1", "-o", "a.png", "--distance", "0"],
         ] {
             let e = config(argv).unwrap_err();
-            assert!(e.downcast_ref::<common::UsageError>().is_some(), "{argv:?}: {e}");
+            assert!(common::is_usage(&e), "{argv:?}: {e}");
         }
     }
 }

@@ -276,19 +276,11 @@ fn run() -> Result<ExitCode> {
     Ok(ExitCode::SUCCESS)
 }
 
-fn main() -> ExitCode {
-    common::main_with(TOOL, run)
-}
+common::tool_main!(Args);
 
 #[cfg(test)]
 mod tests {
     use super::*;
-    use clap::CommandFactory;
-
-    #[test]
-    fn verify_cli() {
-        Args::command().debug_assert();
-    }
 
     fn config(argv: &[&str]) -> Result<Config> {
         let mut full = vec![TOOL, "in.ply", "-o", "out.ply"];
@@ -313,7 +305,7 @@ mod tests {
             &["--transform", "-"],
         ] {
             let e = config(bad).unwrap_err();
-            assert!(e.downcast_ref::<common::UsageError>().is_some(), "{bad:?}: {e}");
+            assert!(common::is_usage(&e), "{bad:?}: {e}");
         }
     }
 }

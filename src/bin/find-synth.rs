@@ -331,19 +331,11 @@ fn preview(args: &Args) -> Result<()> {
     Ok(())
 }
 
-fn main() -> ExitCode {
-    common::main_with(TOOL, run)
-}
+common::tool_main!(Args);
 
 #[cfg(test)]
 mod tests {
     use super::*;
-    use clap::CommandFactory;
-
-    #[test]
-    fn verify_cli() {
-        Args::command().debug_assert();
-    }
 
     #[test]
     fn ranges_are_checked() {
@@ -363,7 +355,7 @@ mod tests {
             &["--cut-tilt", "90"],
         ] {
             let e = parse(bad).unwrap_err();
-            assert!(e.downcast_ref::<common::UsageError>().is_some(), "{bad:?}: {e}");
+            assert!(common::is_usage(&e), "{bad:?}: {e}");
         }
     }
 }

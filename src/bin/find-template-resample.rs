@@ -300,19 +300,11 @@ fn run() -> Result<ExitCode> {
     Ok(ExitCode::SUCCESS)
 }
 
-fn main() -> ExitCode {
-    common::main_with(TOOL, run)
-}
+common::tool_main!(Args);
 
 #[cfg(test)]
 mod tests {
     use super::*;
-    use clap::CommandFactory;
-
-    #[test]
-    fn verify_cli() {
-        Args::command().debug_assert();
-    }
 
     fn config(argv: &[&str]) -> Result<Config> {
         let mut full = vec![TOOL, "in.ply", "-o", "out.ply"];
@@ -337,7 +329,7 @@ mod tests {
             &["-m", "loop", "-n", "5", "-k", "1"],
         ] {
             let e = config(argv).unwrap_err();
-            assert!(e.downcast_ref::<common::UsageError>().is_some(), "{argv:?}: {e}");
+            assert!(common::is_usage(&e), "{argv:?}: {e}");
         }
         assert!(name_and_path("cap", "--face-mask").is_err());
         assert_eq!(

@@ -1016,19 +1016,11 @@ enum ContrastiveForm {
     Official,
 }
 
-fn main() -> ExitCode {
-    common::main_with(TOOL, run)
-}
+common::tool_main!(Cli);
 
 #[cfg(test)]
 mod tests {
     use super::*;
-    use clap::CommandFactory;
-
-    #[test]
-    fn verify_cli() {
-        Cli::command().debug_assert();
-    }
 
     #[test]
     fn pose_supervision_needs_a_batch_of_two() {
@@ -1051,6 +1043,6 @@ mod tests {
         let mut c = TrainConfig::new("d".into(), "t.ply".into());
         c.supervision = Supervision::Pose;
         let e = apply_common(&mut c, &a.data).unwrap_err();
-        assert!(e.downcast_ref::<common::UsageError>().is_some(), "{e}");
+        assert!(common::is_usage(&e), "{e}");
     }
 }

@@ -140,23 +140,38 @@ impl RegisterOptions {
         self.steps + if self.init { groups * self.init_candidates.max(1) * self.init_steps } else { 0 }
     }
 
-    fn check(&self) -> Result<()> {
-        let bad = |m: String| Err(Error::invalid_argument(m));
+    /// Adam's rate, or the plain gradient step's with SGD: `DEFAULT.lr` (0.005) for Adam;
+    /// 1e-5 for SGD, whose step scales with the gradient of the weighted loss
+    /// ([`RegisterOptions::loss_weight`]).
+    pub fn default_lr(optimiser: OptimiserKind) -> f64 {
+        match optimiser {
+            OptimiserKind::Adam => RegisterOptions::DEFAULT.lr,
+            OptimiserKind::Sgd { .. } => 1e-5,
+        }
+    }
+
+    /// Refuses options no registration can run with, as a usage error naming the flag (the
+    /// package's keywords are the flags' names); [`register`] checks them first.
+    pub fn check(&self) -> Result<()> {
+        let bad = |m: String| Err(Error::usage(m));
         if self.samples == 0 {
-            return bad("the number of samples must be at least 1".into());
+            return bad("--samples must be at least 1".into());
+        }
+        if self.init && self.init_candidates == 0 {
+            return bad("--init-candidates must be at least 1".into());
         }
         if !(self.lr > 0.0 && self.lr.is_finite()) {
-            return bad(format!("the learning rate must be positive, not {}", self.lr));
+            return bad(format!("--lr must be positive, not {}", self.lr));
         }
         if !(0.0..=1.0).contains(&self.warmup) {
-            return bad(format!("the warm-up fraction must be in [0, 1], not {}", self.warmup));
+            return bad(format!("--warmup takes a fraction in [0, 1], not {}", self.warmup));
         }
         if !(0.0..1.0).contains(&self.chamfer.trim) {
-            return bad(format!("the trimmed fraction must be in [0, 1), not {}", self.chamfer.trim));
+            return bad(format!("--trim must be in [0, 1), not {}", self.chamfer.trim));
         }
         if let OptimiserKind::Sgd { momentum } = self.optimiser {
             if !(0.0..1.0).contains(&momentum) {
-                return bad(format!("the momentum must be in [0, 1), not {momentum}"));
+                return bad(format!("--momentum must be in [0, 1), not {momentum}"));
             }
         }
         Ok(())
@@ -683,6 +698,32 @@ pub fn overlay_picture(
 mod tests {
     use super::*;
     use crate::register::params::rotation_angle_between;
+
+    /// The defaults pass; each broken option is refused as a usage error naming its flag,
+    /// by `register` itself too.
+    #[test]
+    fn options_no_registration_can_run_with_are_refused_naming_the_flag() {
+        RegisterOptions::DEFAULT.check().unwrap();
+        let d = RegisterOptions::DEFAULT;
+        let sgd = |momentum| RegisterOptions { optimiser: OptimiserKind::Sgd { momentum }, lr: 1e-5, ..d };
+        sgd(0.9).check().unwrap();
+        let cases = [
+            (RegisterOptions { samples: 0, ..d }, "--samples"),
+            (RegisterOptions { init_candidates: 0, ..d }, "--init-candidates"),
+            (RegisterOptions { lr: f64::NAN, ..d }, "--lr"),
+            (RegisterOptions { warmup: 1.5, ..d }, "--warmup"),
+            (RegisterOptions { chamfer: ChamferOptions { trim: 1.0, ..d.chamfer }, ..d }, "--trim"),
+            (sgd(1.0), "--momentum"),
+        ];
+        let foot = crate::shapes::foot(3);
+        for (options, flag) in cases {
+            for e in [options.check().unwrap_err(), register(&foot, &foot, &options, &|| {}).unwrap_err()] {
+                assert_eq!(e.kind(), crate::ErrorKind::Usage, "{e}");
+                assert!(e.to_string().contains(flag), "{flag}: {e}");
+            }
+        }
+        assert_eq!(RegisterOptions::default_lr(OptimiserKind::Adam), d.lr);
+    }
 
     #[test]
     fn parameter_gradient_matches_finite_differences() {

@@ -41,17 +41,31 @@ pub fn main_with(tool: &'static str, run: impl FnOnce() -> Result<ExitCode>) -> 
                 return ExitCode::from(EXIT_OK);
             }
             eprintln!("{tool}: {}", one_line(&err));
-            if err.downcast_ref::<UsageError>().is_some() {
-                ExitCode::from(EXIT_USAGE)
-            } else {
-                // The library's errors say their own status (1 for bad input).
-                ExitCode::from(
-                    err.downcast_ref::<find::Error>().map_or(EXIT_BAD_INPUT, find::Error::exit_code),
-                )
-            }
+            // The library's errors say their own status (2 for usage, 1 for bad input).
+            ExitCode::from(err.downcast_ref::<find::Error>().map_or(EXIT_BAD_INPUT, find::Error::exit_code))
         }
     }
 }
+
+/// A tool's `main` (its `run` through [`main_with`], named by its `TOOL`) and the test
+/// that its flag definitions (`$args`, the clap parser) are consistent.
+macro_rules! tool_main {
+    ($args:ident) => {
+        fn main() -> std::process::ExitCode {
+            common::main_with(TOOL, run)
+        }
+
+        #[cfg(test)]
+        mod flag_definitions {
+            #[test]
+            fn verify_cli() {
+                use clap::CommandFactory;
+                super::$args::command().debug_assert();
+            }
+        }
+    };
+}
+pub(crate) use tool_main;
 
 /// The command line parsed as `T`; on a parse error, the error on stderr after the tool's
 /// name as every other message (`find-measure: unexpected argument '--cvs' found`), with a
@@ -149,21 +163,17 @@ impl KeypointsArg {
     }
 }
 
-/// An error in how the tool was called (flags that parse but do not fit together): exit 2.
-#[derive(Debug)]
-pub struct UsageError(pub String);
-
-impl std::fmt::Display for UsageError {
-    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
-        f.write_str(&self.0)
-    }
+/// Fails with a usage error (flags that parse but do not fit together: exit 2), the
+/// library's [`find::ErrorKind::Usage`], so that the tools' own checks and the library's
+/// option checks are one kind of error.
+pub fn usage<T>(message: impl Into<String>) -> Result<T> {
+    Err(find::Error::usage(message).into())
 }
 
-impl std::error::Error for UsageError {}
-
-/// Fails with a [`UsageError`].
-pub fn usage<T>(message: impl Into<String>) -> Result<T> {
-    Err(UsageError(message.into()).into())
+/// True for a usage error ([`usage`], or the library's option checks).
+#[allow(dead_code)] // the tools' flag tests ask it
+pub fn is_usage(err: &anyhow::Error) -> bool {
+    err.downcast_ref::<find::Error>().is_some_and(|e| e.kind() == find::ErrorKind::Usage)
 }
 
 /// `--light X,Y,Z|camera` (find-render, find-fit): the direction towards the light, or
