@@ -114,20 +114,40 @@ impl ScanSelection {
     }
 }
 
-/// What selects the scans and sets the losses (shared by train and fit).
+/// The dataset read, the template the model lives on and the model folder written (train,
+/// fit and pca).
 #[derive(Debug, ClapArgs)]
-struct DataArgs {
+struct DatasetPaths {
     /// The dataset folder (annotations.json and the meshes in FOOT_ID/SCAN_ID/).
     #[arg(long, value_name = "DIR")]
     data: PathBuf,
 
-    /// The template mesh (.obj, .ply or .stl), in the dataset's frame (metres).
+    /// The template mesh (.obj, .ply or .stl), in the dataset's frame (metres); the model
+    /// lives on its vertices.
     #[arg(short, long, value_name = "MESH")]
     template: PathBuf,
 
     /// The model folder to write.
     #[arg(short, long, value_name = "MODEL")]
     output: PathBuf,
+}
+
+impl DatasetPaths {
+    /// The three as the path check takes them, the model folder in `role`.
+    fn paths(&self, role: common::Role) -> common::Paths {
+        use common::Role;
+        common::Paths::new()
+            .add("--data", &self.data, Role::InputFolder)
+            .add("--template", &self.template, Role::Input)
+            .add("-o", &self.output, role)
+    }
+}
+
+/// What selects the scans and sets the losses (shared by train and fit).
+#[derive(Debug, ClapArgs)]
+struct DataArgs {
+    #[command(flatten)]
+    io: DatasetPaths,
 
     #[command(flatten)]
     select: ScanSelection,
@@ -371,17 +391,8 @@ struct SampleArgs {
 
 #[derive(Debug, ClapArgs)]
 struct PcaArgs {
-    /// The dataset folder (annotations.json and the meshes in FOOT_ID/SCAN_ID/).
-    #[arg(long, value_name = "DIR")]
-    data: PathBuf,
-
-    /// The template mesh, in the dataset's frame (metres); the model lives on its vertices.
-    #[arg(short, long, value_name = "MESH")]
-    template: PathBuf,
-
-    /// The model folder to write.
-    #[arg(short, long, value_name = "MODEL")]
-    output: PathBuf,
+    #[command(flatten)]
+    io: DatasetPaths,
 
     /// Only scans whose pose list holds the T-pose (the paper's "T-pose only" PCA).
     #[arg(long)]
@@ -635,7 +646,7 @@ fn open_run(
     resume: bool,
     make: impl FnOnce(TrainConfig, Data) -> find::Result<Trainer>,
 ) -> Result<(Trainer, Vec<String>)> {
-    let opened = train::session::open(&a.output, config, resume, a.skip_bad, make)?;
+    let opened = train::session::open(&a.io.output, config, resume, a.skip_bad, make)?;
     for e in &opened.skipped {
         eprintln!("{TOOL}: warning: skipped: {e}");
     }
@@ -659,21 +670,14 @@ fn check_counts(d: &DataArgs, steps: Option<usize>) -> Result<()> {
     ])
 }
 
-fn data_paths(d: &DataArgs) -> common::Paths {
-    use common::Role;
-    common::Paths::new()
-        .add("--data", &d.data, Role::InputFolder)
-        .add("--template", &d.template, Role::Input)
-        .add("-o", &d.output, Role::OutputFolder)
-}
-
 fn cmd_train(a: TrainArgs) -> Result<ExitCode> {
     check_counts(&a.data, a.steps)?;
-    data_paths(&a.data).check()?;
+    a.data.io.paths(common::Role::OutputFolder).check()?;
     let d = &a.data;
-    let out = &d.output;
+    let out = &d.io.output;
     let resume = d.resume || a.stage.is_some_and(|s| s > 1);
-    let resumed = if resume { train::session::resumed_config(out, &d.data, &d.template)? } else { None };
+    let resumed =
+        if resume { train::session::resumed_config(out, &d.io.data, &d.io.template)? } else { None };
     let (config, model) = if let Some(mut c) = resumed {
         let m = ModelConfig::read(&out.join("config.json"))
             .or_else(|_| model_config(&a).map_err(|e| find::Error::invalid_argument(e.to_string())))?;
@@ -693,7 +697,7 @@ fn cmd_train(a: TrainArgs) -> Result<ExitCode> {
                 a.stage.unwrap_or(2)
             );
         }
-        let mut c = TrainConfig::new(d.data.clone(), d.template.clone());
+        let mut c = TrainConfig::new(d.io.data.clone(), d.io.template.clone());
         c.supervision = match a.supervision {
             SupervisionArg::Unsupervised => Supervision::Unsupervised,
             SupervisionArg::Identity => Supervision::Identity,
@@ -726,11 +730,16 @@ fn cmd_fit(a: FitArgs) -> Result<ExitCode> {
     if a.weight_prior.is_some_and(|w| !(w >= 0.0 && w.is_finite())) {
         return usage("--weight-prior must be a finite number ≥ 0");
     }
-    data_paths(&a.data).add("--model", &a.model, common::Role::InputFolder).check()?;
+    a.data
+        .io
+        .paths(common::Role::OutputFolder)
+        .add("--model", &a.model, common::Role::InputFolder)
+        .check()?;
     let d = &a.data;
-    let out = &d.output;
+    let out = &d.io.output;
     let src = TrainedModel::load(&a.model, &candle_core::Device::Cpu)?;
-    let resumed = if d.resume { train::session::resumed_config(out, &d.data, &d.template)? } else { None };
+    let resumed =
+        if d.resume { train::session::resumed_config(out, &d.io.data, &d.io.template)? } else { None };
     let config = if let Some(mut c) = resumed {
         if let Some(s) = a.steps.or(d.refine_steps) {
             c.refine.steps = s;
@@ -744,7 +753,7 @@ fn cmd_fit(a: FitArgs) -> Result<ExitCode> {
         c
     } else {
         // The trained model's settings, on the new data.
-        let mut c = find::fit::held_out::held_out_config(&src, &d.data, &d.template)?;
+        let mut c = find::fit::held_out::held_out_config(&src, &d.io.data, &d.io.template)?;
         if let Some(s) = a.steps {
             c.refine.steps = s;
         }
@@ -892,20 +901,17 @@ fn cmd_pca(a: PcaArgs) -> Result<ExitCode> {
     if a.components == Some(0) {
         return usage("--components must be at least 1");
     }
-    common::Paths::new()
-        .add("--data", &a.data, common::Role::InputFolder)
-        .add("--template", &a.template, common::Role::Input)
-        .add("-o", &a.output, common::Role::ReplacedFolder)
-        .check()?;
+    a.io.paths(common::Role::ReplacedFolder).check()?;
+    let (data, template_path, output) = (&a.io.data, &a.io.template, &a.io.output);
     let folder = find::io::folder::FolderOutput::prepare(
-        &a.output,
+        output,
         find::pca::WRITER,
         a.force,
         Some(find::pca::legacy_layout),
     )?;
-    common::check_parent(&a.output)?;
-    let template = common::read_mesh(&a.template, None)?;
-    let annotations = train::dataset::Annotations::read(&a.data)?;
+    common::check_parent(output)?;
+    let template = common::read_mesh(template_path, None)?;
+    let annotations = train::dataset::Annotations::read(data)?;
     let selection = a.select.get(a.tpose_only);
     let entries = selection.apply(&annotations)?;
     let loaded = train::dataset::load_scans(&entries)?;
@@ -928,7 +934,7 @@ fn cmd_pca(a: PcaArgs) -> Result<ExitCode> {
     };
     let started = std::time::Instant::now();
     let bar = common::progress(scans.len() as u64, "registering and deforming", a.quiet);
-    let built = pca::build(&template, &scans, &options, &|| bar.inc(1)).map_err(|e| e.with_path(&a.data))?;
+    let built = pca::build(&template, &scans, &options, &|| bar.inc(1)).map_err(|e| e.with_path(data))?;
     bar.finish_and_clear();
     // Written beside the target and swapped in, so a failure leaves no half-written model.
     folder.write(|tmp| built.write(tmp))?;
@@ -941,7 +947,7 @@ fn cmd_pca(a: PcaArgs) -> Result<ExitCode> {
         format!(
             "{}: PCA of {} scans ({}) on {} vertices: {} components, the first 3 explain {:.1} % of the variance; \
              deformed templates within {:.2} mm of their scans (mean; worst scan); {:.1} s",
-            a.output.display(),
+            output.display(),
             info.scans.len(),
             info.trained_on,
             info.vertices,

@@ -428,23 +428,9 @@ mod tests {
         assert!(t.is_manifold() && t.boundary_loops == loops);
     }
 
+    /// An open n × n sheet (the shapes module's, flat): one rim of 4n edges.
     fn grid(n: usize) -> Mesh {
-        let mut p = Vec::new();
-        for j in 0..=n {
-            for i in 0..=n {
-                p.push(Vec3::new(i as f32, j as f32, 0.0));
-            }
-        }
-        let mut f = Vec::new();
-        let w = (n + 1) as u32;
-        for j in 0..n as u32 {
-            for i in 0..n as u32 {
-                let a = j * w + i;
-                f.push([a, a + 1, a + w + 1]);
-                f.push([a, a + w + 1, a + w]);
-            }
-        }
-        Mesh::new(p, f)
+        crate::shapes::grid(n, 0.0)
     }
 
     #[test]

@@ -11,7 +11,7 @@
 //! taken (or halved, then dropped) only if no face around the vertex flips or turns into a
 //! sliver.
 
-use super::core::{Kind, Outcome};
+use super::core::{solve_symmetric, Kind, Outcome};
 use crate::geometry::TriangleBvh;
 use crate::mesh::Mesh;
 use glam::{DVec3, Vec3};
@@ -220,7 +220,7 @@ pub(super) fn refine(
                 a[3] += lambda;
                 a[5] += lambda;
                 rhs += lambda * anchor[v];
-                let Some(x) = solve(&a, rhs) else { continue };
+                let Some(x) = solve_symmetric(&a, rhs, 0.0) else { continue };
                 let old = o.positions[v];
                 for step in [1.0, 0.5] {
                     let p = old + (x - old) * step;
@@ -275,26 +275,4 @@ fn acceptable(o: &Outcome, star: &[u32], v: u32, p: DVec3) -> bool {
         }
     }
     true
-}
-
-/// Solves the symmetric positive definite 3 × 3 system `a x = rhs` (packed xx xy xz yy yz zz).
-fn solve(a: &[f64; 6], rhs: DVec3) -> Option<DVec3> {
-    let [xx, xy, xz, yy, yz, zz] = *a;
-    let c00 = yy * zz - yz * yz;
-    let c01 = xz * yz - xy * zz;
-    let c02 = xy * yz - xz * yy;
-    let det = xx * c00 + xy * c01 + xz * c02;
-    if !(det.abs() > 0.0) {
-        return None;
-    }
-    let c11 = xx * zz - xz * xz;
-    let c12 = xy * xz - xx * yz;
-    let c22 = xx * yy - xy * xy;
-    let inv = 1.0 / det;
-    let x = DVec3::new(
-        (c00 * rhs.x + c01 * rhs.y + c02 * rhs.z) * inv,
-        (c01 * rhs.x + c11 * rhs.y + c12 * rhs.z) * inv,
-        (c02 * rhs.x + c12 * rhs.y + c22 * rhs.z) * inv,
-    );
-    x.is_finite().then_some(x)
 }
