@@ -237,19 +237,8 @@ impl Config {
         if !(args.distance > 0.0 && args.distance.is_finite()) {
             return usage(format!("--distance {} must be a positive number of metres", args.distance));
         }
-        let attr_mode = matches!(args.mode, Mode::Attr | Mode::SoftAttr);
-        if attr_mode && args.attr.is_none() {
-            return usage("--mode attr and soft-attr need --attr NAME (a per-vertex attribute of the mesh)");
-        }
-        if !attr_mode && args.attr.is_some() {
-            return usage("--attr goes with --mode attr or soft-attr");
-        }
-        if !(args.gamma > 0.0 && args.gamma.is_finite()) {
-            return usage(format!("--gamma {} must be positive", args.gamma));
-        }
-        if matches!(args.mode, Mode::Soft | Mode::SoftAttr) && !(args.sigma > 0.0 && args.sigma.is_finite()) {
-            return usage(format!("--sigma {} must be positive", args.sigma));
-        }
+        let light = common::light_direction(&args.light)?;
+        view_options(&args, light).check()?;
         if !(args.depth_scale > 0.0 && args.depth_scale.is_finite()) {
             return usage("--depth-scale must be positive");
         }
@@ -279,7 +268,6 @@ impl Config {
                 return usage("--contact-sheet must be a .png file");
             }
         }
-        let light = common::light_direction(&args.light)?;
         Ok(Config { args, cameras, target, light })
     }
 
@@ -305,6 +293,21 @@ impl Config {
     }
 }
 
+/// The library's view options from the flags.
+fn view_options(a: &Args, light: Option<DVec3>) -> ViewOptions<'_> {
+    ViewOptions {
+        mode: a.mode.into(),
+        mask_mode: match a.mask_mode {
+            MaskMode::Hide => find::render::MaskMode::Hide,
+            MaskMode::Blank => find::render::MaskMode::Blank,
+        },
+        sigma: a.sigma,
+        gamma: a.gamma,
+        light,
+        attribute: a.attr.as_deref(),
+    }
+}
+
 /// Writes one rendered view: NPY as it is, PNG 16-bit for depth, 8-bit grey for the
 /// silhouettes, the RGB preview otherwise.
 fn stage_image(
@@ -323,26 +326,8 @@ fn stage_image(
         };
         return common::stage_npy(outputs, path, &array);
     }
-    common::stage(outputs, path, |tmp| {
-        match mode {
-            Mode::Depth => {
-                let s = config.args.depth_scale;
-                let d: Vec<u16> =
-                    image.values.iter().map(|&d| (d as f64 * s).round().clamp(0.0, 65535.0) as u16).collect();
-                png::write_png16(tmp, w, h, &d)?;
-            }
-            Mode::Silhouette | Mode::Soft => {
-                let g: Vec<u8> =
-                    image.values.iter().map(|v| (v.clamp(0.0, 1.0) * 255.0).round() as u8).collect();
-                png::write_png8(tmp, w, h, 1, &g)?;
-            }
-            _ => {
-                let (pw, ph, px) = image.preview(mode.into());
-                png::write_png8(tmp, pw, ph, 3, &px)?;
-            }
-        }
-        Ok(())
-    })
+    let encoded = image.png(mode.into(), config.args.depth_scale);
+    common::stage(outputs, path, |tmp| Ok(png::write_encoded(tmp, &encoded)?))
 }
 
 /// Views whose file names are listed for the path check (more are checked as they are
@@ -375,33 +360,13 @@ fn run() -> Result<ExitCode> {
     let a = &config.args;
     let mut mesh = a.units.read(&a.input, a.format.get(), a.quiet)?;
     mesh.validate().map_err(|e| e.with_path(&a.input))?;
-    if mesh.face_count() == 0 {
-        return Err(find::Error::invalid_data("the mesh has no faces")
-            .with_path(&a.input)
-            .with_fix("give a mesh with triangles")
-            .into());
-    }
     if let Some(p) = &a.mask_faces {
         let mask = npy::read_face_mask(p, mesh.face_count())?;
         mesh.set_face_mask(&a.mask, &mask);
     }
     let skip = if a.no_mask { None } else { mesh.face_mask(&a.mask) };
-    let drawn: Vec<DVec3> = match &skip {
-        Some(s) => mesh
-            .faces
-            .iter()
-            .zip(s)
-            .filter(|(_, &m)| !m)
-            .flat_map(|(f, _)| f.map(|v| mesh.positions[v as usize].as_dvec3()))
-            .collect(),
-        None => mesh.positions.iter().map(|p| p.as_dvec3()).collect(),
-    };
-    if drawn.is_empty() {
-        return Err(find::Error::invalid_data(format!("every face is in the mask '{}'", a.mask))
-            .with_path(&a.input)
-            .with_fix("use --no-mask or another --mask")
-            .into());
-    }
+    let drawn =
+        find::render::drawn_points(&mesh, skip.as_deref(), &a.mask).map_err(|e| e.with_path(&a.input))?;
     let (cams, source): (Vec<Camera>, Option<PathBuf>) = match &config.cameras {
         Cameras::File(p) => (camera::read_cameras(p)?, Some(p.clone())),
         Cameras::Views { n, set } => {
@@ -442,17 +407,7 @@ fn run() -> Result<ExitCode> {
             None => e.at(format!("--views camera {k}")).with_path(&a.input),
         })?;
     }
-    let view_options = ViewOptions {
-        mode: a.mode.into(),
-        mask_mode: match a.mask_mode {
-            MaskMode::Hide => find::render::MaskMode::Hide,
-            MaskMode::Blank => find::render::MaskMode::Blank,
-        },
-        sigma: a.sigma,
-        gamma: a.gamma,
-        light: config.light,
-        attribute: a.attr.as_deref(),
-    };
+    let view_options = view_options(a, config.light);
     let started = std::time::Instant::now();
     let bar = common::progress(cams.len() as u64, "rendering", a.quiet);
     let mut rendered = Vec::with_capacity(cams.len());
@@ -501,12 +456,9 @@ fn run() -> Result<ExitCode> {
     Ok(ExitCode::SUCCESS)
 }
 
-/// A contact-sheet label: the view's number and where its camera looks from, as azimuth
-/// (degrees from +X towards +Y) and elevation (degrees above the XY plane) about `centre`.
+/// A contact-sheet label: the view's number and where its camera looks from about `centre`.
 fn view_label(k: usize, cam: &camera::Camera, centre: glam::DVec3) -> String {
-    let d = glam::DVec3::from_array(cam.eye) - centre;
-    let azimuth = d.y.atan2(d.x).to_degrees();
-    let elevation = (d.z / d.length().max(1e-12)).clamp(-1.0, 1.0).asin().to_degrees();
+    let (azimuth, elevation) = cam.azimuth_elevation(centre);
     format!("{k}: az {azimuth:.0} el {elevation:.0}")
 }
 

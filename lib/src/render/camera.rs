@@ -262,6 +262,15 @@ impl Camera {
         })
     }
 
+    /// Where the camera looks from about `centre`: azimuth (degrees from +X towards +Y)
+    /// and elevation (degrees above the XY plane).
+    pub fn azimuth_elevation(&self, centre: DVec3) -> (f64, f64) {
+        let d = DVec3::from_array(self.eye) - centre;
+        let azimuth = d.y.atan2(d.x).to_degrees();
+        let elevation = (d.z / d.length().max(1e-12)).clamp(-1.0, 1.0).asin().to_degrees();
+        (azimuth, elevation)
+    }
+
     /// Checks that the camera sees `positions` from outside: the eye must not lie inside
     /// their bounding box, and some point must be in front of the near plane and inside the
     /// image.

@@ -28,4 +28,4 @@ pub use camera::{Camera, View};
 pub use preview::{preview, preview_sheet};
 pub use raster::{rasterize, rasterize_mesh, Fragments, Light};
 pub use soft::{soft_silhouette, AttributeGrads, BlendOptions, SoftOptions, SoftRasterizer, SoftSilhouette};
-pub use view::{render_view, Image, MaskMode, Mode, ViewOptions};
+pub use view::{drawn_points, render_view, Encoded, Image, MaskMode, Mode, ViewOptions};

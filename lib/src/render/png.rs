@@ -70,6 +70,14 @@ pub fn write_png16(path: &Path, width: usize, height: usize, data: &[u16]) -> Re
     saved(img.save_with_format(path, image::ImageFormat::Png), path)
 }
 
+/// Writes a view as [`super::Image::png`] encoded it.
+pub fn write_encoded(path: &Path, image: &super::view::Encoded) -> Result<()> {
+    match image {
+        super::view::Encoded::Png8(w, h, c, px) => write_png8(path, *w, *h, *c, px),
+        super::view::Encoded::Png16(w, h, d) => write_png16(path, *w, *h, d),
+    }
+}
+
 /// Lays RGB 8-bit views (`(width, height, pixels)`) out in a grid of ⌈√n⌉ columns, each
 /// cell as large as the largest view, white between: returns `(width, height, pixels)`.
 pub fn contact_sheet(views: &[(usize, usize, Vec<u8>)]) -> (usize, usize, Vec<u8>) {

@@ -75,6 +75,30 @@ impl Default for ViewOptions<'_> {
     }
 }
 
+impl ViewOptions<'_> {
+    /// Refuses options no view can be rendered with, as a usage error naming find-render's
+    /// flag: γ and (in the soft modes) σ positive, an attribute named exactly for the
+    /// attribute modes.
+    pub fn check(&self) -> Result<()> {
+        let attr_mode = matches!(self.mode, Mode::Attr | Mode::SoftAttr);
+        if attr_mode && self.attribute.is_none() {
+            return Err(Error::usage(
+                "--mode attr and soft-attr need --attr NAME (a per-vertex attribute of the mesh)",
+            ));
+        }
+        if !attr_mode && self.attribute.is_some() {
+            return Err(Error::usage("--attr goes with --mode attr or soft-attr"));
+        }
+        if !(self.gamma > 0.0 && self.gamma.is_finite()) {
+            return Err(Error::usage(format!("--gamma {} must be positive", self.gamma)));
+        }
+        if matches!(self.mode, Mode::Soft | Mode::SoftAttr) && !(self.sigma > 0.0 && self.sigma.is_finite()) {
+            return Err(Error::usage(format!("--sigma {} must be positive", self.sigma)));
+        }
+        Ok(())
+    }
+}
+
 /// One rendered view: H×W×C values (row-major), and the face ids of [`Mode::Faces`].
 #[derive(Debug, Clone, PartialEq)]
 pub struct Image {
@@ -176,7 +200,67 @@ pub fn render_view(mesh: &Mesh, mask: Option<&[bool]>, cam: &Camera, options: &V
     Ok(Image { width: w, height: h, channels, values, faces })
 }
 
+/// How a view is written to a file.
+#[derive(Debug, Clone, PartialEq)]
+pub enum Encoded {
+    /// 8-bit PNG: width, height, channels (1 grey, 3 RGB), the bytes.
+    Png8(usize, usize, usize, Vec<u8>),
+    /// 16-bit grey PNG (depth): width, height, the values.
+    Png16(usize, usize, Vec<u16>),
+}
+
+/// The points of `mesh` a camera must see: the corners of the faces drawn (those not in
+/// `skip`), or every vertex without a mask. Fails for a mesh without faces, or when every
+/// face is in the mask (`mask` names it in the message).
+pub fn drawn_points(mesh: &Mesh, skip: Option<&[bool]>, mask: &str) -> Result<Vec<DVec3>> {
+    if mesh.face_count() == 0 {
+        return Err(Error::invalid_data("the mesh has no faces").with_fix("give a mesh with triangles"));
+    }
+    let drawn: Vec<DVec3> = match skip {
+        Some(s) => mesh
+            .faces
+            .iter()
+            .zip(s)
+            .filter(|(_, &m)| !m)
+            .flat_map(|(f, _)| f.map(|v| mesh.positions[v as usize].as_dvec3()))
+            .collect(),
+        None => mesh.positions.iter().map(|p| p.as_dvec3()).collect(),
+    };
+    if drawn.is_empty() {
+        return Err(Error::invalid_data(format!("every face is in the mask '{mask}'"))
+            .with_fix("use --no-mask or another --mask"));
+    }
+    Ok(drawn)
+}
+
 impl Image {
+    /// The view as a PNG holds it: depth as 16-bit metres × `depth_scale` (rounded,
+    /// clamped to 0…65535; 0 is background), silhouettes as 8-bit grey, every other mode
+    /// as its RGB [`Image::preview`].
+    pub fn png(&self, mode: Mode, depth_scale: f64) -> Encoded {
+        let (w, h) = (self.width, self.height);
+        match mode {
+            Mode::Depth => Encoded::Png16(
+                w,
+                h,
+                self.values
+                    .iter()
+                    .map(|&d| (d as f64 * depth_scale).round().clamp(0.0, 65535.0) as u16)
+                    .collect(),
+            ),
+            Mode::Silhouette | Mode::Soft => Encoded::Png8(
+                w,
+                h,
+                1,
+                self.values.iter().map(|v| (v.clamp(0.0, 1.0) * 255.0).round() as u8).collect(),
+            ),
+            _ => {
+                let (pw, ph, px) = self.preview(mode);
+                Encoded::Png8(pw, ph, 3, px)
+            }
+        }
+    }
+
     /// An 8-bit RGB preview of the view as rendered in `mode` (the contact sheet, and the
     /// PNG of 3-channel modes): normals mapped from [-1, 1], depth near-bright over a black
     /// background, face ids hashed to colours, one channel as grey.
