@@ -76,6 +76,14 @@ fn package_gives_what_the_tools_give() {
         .arg(d.join("registered.ply"))
         .arg("-o")
         .arg(d.join("params.npy"))));
+    // SGD with no rate given: the tool's and the package's default rate is SGD's own.
+    ok(run(bin("find-register")
+        .arg("-t")
+        .arg(d.join("template.ply"))
+        .arg("-s")
+        .arg(d.join("target.ply"))
+        .args(["--seed", "3", "-q", "--optimiser", "sgd", "--steps", "60", "--max-distance-mm", "1000", "-o"])
+        .arg(d.join("params-sgd.npy"))));
     let o = run(bin("find-eval")
         .arg(d.join("registered.ply"))
         .arg(d.join("target.ply"))
@@ -101,6 +109,7 @@ fn package_gives_what_the_tools_give() {
     assert!(f(&r, "slice_matrix_m") < 1e-5, "the matrix maps the scan onto the sliced mesh");
     assert!(f(&r, "slice_info_gap") < 1e-9, "Sliced.info is find-slice's sidecar: {}", r["slice_info_keys"]);
     assert!(f(&r, "register_params") < 1e-5);
+    assert!(f(&r, "register_sgd_params") < 1e-5, "optimiser=\"sgd\" takes SGD's rate, as the tool does");
     // Point-to-surface (the sample-to-sample chamfer_mm is ~1.5 mm of sample spacing here).
     assert!(f(&r, "evaluate_chamfer_mm") < 0.5, "the registration finds the moved foot");
     assert!(f(&r, "apply_registration_m") < 1e-6);
@@ -289,7 +298,7 @@ fn package_meshes_round_trip_and_bad_input_raises_clear_errors() {
     error(&e["resample_method"], "FindError", &["magic"]);
     error(&e["slice_closed"], "FindError", &["not a foot", "plane=(point, normal)"]);
     error(&e["register_far"], "FindError", &["scan", "metres"]);
-    error(&e["register_warmup"], "FindError", &["warm-up", "1.5"]);
+    error(&e["register_warmup"], "FindError", &["warmup", "1.5"]);
     error(&e["model_missing"], "FindError", &["no-model", "find-train"]);
     assert_eq!(r["folder_after_errors"], serde_json::json!([]), "no temporary files left");
 }

@@ -215,7 +215,7 @@ def register(
     scan: Mesh,
     *,
     steps: int = _DEFAULTS["register"]["steps"],
-    lr: float = _DEFAULTS["register"]["lr"],
+    lr: Optional[float] = None,
     samples: int = _DEFAULTS["register"]["samples"],
     distance: str = _DEFAULTS["register"]["distance"],
     trim: float = _DEFAULTS["register"]["trim"],
@@ -235,7 +235,8 @@ def register(
 ) -> Registration:
     """Registers ``template`` to ``scan`` by chamfer over translation, rotation and
     anisotropic scale (``find-register``, the same defaults): a robust start from principal
-    axes and flips (``init``), then Adam with cosine decay. ``trim`` drops that fraction of
+    axes and flips (``init``), then Adam with cosine decay (``lr`` by default Adam's 0.005, or
+    1e-5 with ``optimiser="sgd"``, as the tool's). ``trim`` drops that fraction of
     the largest distances (partial scans); ``start`` (9 values) skips the initialisation.
     ``warmup_samples`` per side are drawn for the candidates' refinement and the first
     ``warmup`` of the steps (0: ``samples`` throughout). Only where the scan has surface is

@@ -122,7 +122,7 @@ fn defaults() -> PyResult<String> {
     let (r, s, i) = (RegisterOptions::DEFAULT, ScanFitOptions::default(), ImageFitOptions::default());
     let d = serde_json::json!({
         "register": {
-            "steps": r.steps, "lr": r.lr, "samples": r.samples, "distance": r.chamfer.distance.name(),
+            "steps": r.steps, "samples": r.samples, "distance": r.chamfer.distance.name(),
             "trim": r.chamfer.trim, "init": r.init, "candidates": r.init_candidates,
             "init_steps": r.init_steps, "optimiser": r.optimiser.name(),
             "momentum": find::optim::SGD_MOMENTUM, "seed": r.seed, "convention": r.convention.name(),

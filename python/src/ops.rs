@@ -167,7 +167,7 @@ fn register_mesh<'py>(
     template: PyRef<'py, PyMesh>,
     scan: PyRef<'py, PyMesh>,
     steps: usize,
-    lr: f64,
+    lr: Option<f64>,
     samples: usize,
     distance: &str,
     trim: f32,
@@ -197,7 +197,7 @@ fn register_mesh<'py>(
     let start = start.map(|v| Params::from_values(&v)).transpose().py_err()?;
     let options = RegisterOptions {
         steps,
-        lr,
+        lr: lr.unwrap_or(RegisterOptions::default_lr(optimiser)),
         optimiser,
         samples,
         warmup_samples,

@@ -5,7 +5,7 @@ mod common;
 use anyhow::{Context, Result};
 use clap::Parser;
 use common::{note, usage};
-use find::eval::{self, EvalOptions, KeypointsFile, Metrics, Subject};
+use find::eval::{self, EvalOptions, Metrics, Subject};
 use find::Mesh;
 use serde_json::json;
 use std::io::Write;
@@ -155,17 +155,7 @@ impl Args {
     }
 
     fn check(&self) -> Result<()> {
-        if self.samples == 0 {
-            return usage("--samples must be at least 1");
-        }
-        if self.views > 0 && !(8..=4096).contains(&self.view_size) {
-            return usage(format!("--view-size {} is outside 8–4096 pixels", self.view_size));
-        }
-        if let Some(h) = self.z_cutoff {
-            if !h.is_finite() {
-                return usage("--z-cutoff must be a finite height in metres");
-            }
-        }
+        self.options().check()?;
         if !(self.errors_max > 0.0 && self.errors_max.is_finite()) {
             return usage("--errors-max must be a positive number of millimetres");
         }
@@ -244,30 +234,6 @@ fn mask(args: &Args, file: Option<&Path>, mesh: &Mesh) -> Result<Option<Vec<bool
     }
 }
 
-/// The keypoints of one side: from a file when given, else the mesh's own.
-fn keypoints(
-    file: Option<&Path>,
-    template: Option<&Path>,
-    row: &str,
-    mesh_path: &Path,
-    mesh: &Mesh,
-) -> Result<std::collections::BTreeMap<String, glam::Vec3>> {
-    let from = |f: &Path| -> Result<_> {
-        let k = eval::read_keypoints_file(f, mesh_path, row)?;
-        Ok(k.positions(mesh).map_err(|e| e.with_path(f))?)
-    };
-    match (file, template) {
-        (Some(f), _) => from(f),
-        (None, Some(t)) => {
-            let k = KeypointsFile::Indices(find::io::read_keypoints_csv(t, row)?);
-            Ok(k.positions(mesh).map_err(|e| e.with_path(t))?)
-        }
-        (None, None) => {
-            Ok(eval::keypoint_positions(mesh, &mesh.keypoints).map_err(|e| e.with_path(mesh_path))?)
-        }
-    }
-}
-
 /// Reads one pair and measures it.
 fn measure(args: &Args, job: &Job) -> Result<(Metrics, Mesh, Mesh)> {
     let pred = common::read_scan(&job.pred, args.format.get(), args.pred_units.into())?;
@@ -276,18 +242,24 @@ fn measure(args: &Args, job: &Job) -> Result<(Metrics, Mesh, Mesh)> {
     let p = Subject {
         mesh: &pred,
         masked: mask(args, args.mask_faces.as_deref(), &pred)?,
-        keypoints: keypoints(
+        keypoints: eval::keypoints_of(
+            &pred,
+            &job.pred,
             job.keypoints_pred.as_deref(),
             args.template_keypoints.as_deref(),
             &args.keypoints_row,
-            &job.pred,
-            &pred,
         )?,
     };
     let t = Subject {
         mesh: &truth,
         masked: mask(args, args.truth_mask_faces.as_deref(), &truth)?,
-        keypoints: keypoints(job.keypoints_truth.as_deref(), None, &args.keypoints_row, &job.truth, &truth)?,
+        keypoints: eval::keypoints_of(
+            &truth,
+            &job.truth,
+            job.keypoints_truth.as_deref(),
+            None,
+            &args.keypoints_row,
+        )?,
     };
     let m = eval::evaluate(&p, &t, &args.options())
         .map_err(|e| e.within(format!("{} against {}", shown(&job.pred).display(), job.truth.display())))?;

@@ -536,7 +536,7 @@ fn cmd_images(a: ImageArgs) -> Result<ExitCode> {
     if a.jobs == 0 {
         return usage("-j must be at least 1");
     }
-    let options = image_options(&a)?;
+    let mut options = image_options(&a)?;
     options.check()?;
     common::check_folder(&a.output)?;
     let paths = common::Paths::new()
@@ -554,6 +554,9 @@ fn cmd_images(a: ImageArgs) -> Result<ExitCode> {
     }
     if a.targets.is_none() {
         find::fit::folder::check_free(&a.output, "fit.ply", "a fit", a.force)?;
+    }
+    if let Some(p) = &a.registration {
+        options.start = Start::Given(find::register::Params::read_npy(p)?);
     }
     let model = TrainedModel::load(&a.model, &candle_core::Device::Cpu)?;
     let template = common::read_mesh(&a.template, a.format.get())?;
@@ -602,13 +605,11 @@ fn cmd_images(a: ImageArgs) -> Result<ExitCode> {
     Ok(ExitCode::from(1))
 }
 
-/// The image fit's options from its flags (the registration's start read from its file).
+/// The image fit's options from its flags; a start from `--registration` is the identity
+/// here, its parameters read from the file after the path check.
 fn image_options(a: &ImageArgs) -> Result<ImageFitOptions> {
-    let start = match (&a.registration, a.identity) {
-        (Some(p), _) => Start::Given(find::register::Params::read_npy(p)?),
-        (None, true) => Start::Given(find::register::Params::IDENTITY),
-        (None, false) => Start::Search,
-    };
+    let given = a.registration.is_some() || a.identity;
+    let start = if given { Start::Given(find::register::Params::IDENTITY) } else { Start::Search };
     Ok(ImageFitOptions {
         register_steps: a.register_steps,
         steps: a.steps,

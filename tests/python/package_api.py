@@ -108,6 +108,8 @@ def tools(d: Path):
     target = ff.read_mesh(d / "target.ply")
     reg = ff.register(template, target, seed=3)
     out["register_params"] = float(np.abs(reg.params - np.load(d / "params.npy")).max())
+    sgd = ff.register(template, target, seed=3, optimiser="sgd", steps=60, max_mean_distance=1.0)
+    out["register_sgd_params"] = float(np.abs(sgd.params - np.load(d / "params-sgd.npy")).max())
     out["register_mesh_m"] = mesh_gap(reg.registered, d / "registered.ply")
     out["register_chamfer_mm"] = reg.chamfer_mm
     again = ff.apply_registration(template, reg.params)

@@ -47,6 +47,27 @@ pub fn read_keypoints_file(path: &Path, mesh_path: &Path, row: &str) -> Result<K
     out.map_err(|e| if e.path().is_none() { e.with_path(path) } else { e })
 }
 
+/// The keypoints of one side of an evaluation, on `mesh` (read from `mesh_path`): from
+/// `file` when given ([`read_keypoints_file`]), else from the `template`'s keypoints CSV
+/// (FIND's vertex indices, for a mesh on the template's vertices: a fit), else the mesh's
+/// own. `row` is the CSV row. Indices past the mesh's vertices are an error naming the file.
+pub fn keypoints_of(
+    mesh: &Mesh,
+    mesh_path: &Path,
+    file: Option<&Path>,
+    template: Option<&Path>,
+    row: &str,
+) -> Result<BTreeMap<String, Vec3>> {
+    match (file, template) {
+        (Some(f), _) => read_keypoints_file(f, mesh_path, row)?.positions(mesh).map_err(|e| e.with_path(f)),
+        (None, Some(t)) => {
+            let k = KeypointsFile::Indices(crate::io::read_keypoints_csv(t, row)?);
+            k.positions(mesh).map_err(|e| e.with_path(t))
+        }
+        (None, None) => super::keypoint_positions(mesh, &mesh.keypoints).map_err(|e| e.with_path(mesh_path)),
+    }
+}
+
 /// The keypoints of the entry of `mesh_path` in the annotation text of `path`.
 fn annotation_keypoints(text: &str, path: &Path, mesh_path: &Path) -> Result<BTreeMap<String, u32>> {
     let json: serde_json::Value =

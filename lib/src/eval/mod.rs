@@ -30,7 +30,7 @@ mod keypoints;
 mod pairs;
 mod picture;
 
-pub use keypoints::{read_keypoints_file, KeypointsFile};
+pub use keypoints::{keypoints_of, read_keypoints_file, KeypointsFile};
 pub use pairs::{parse_pairs, read_pairs, Pair};
 pub use picture::errors_picture;
 
@@ -71,6 +71,23 @@ pub struct EvalOptions {
     pub sigma: f64,
     /// The keypoints to compare, by name; `None` for every name both meshes have.
     pub keypoint_names: Option<Vec<String>>,
+}
+
+impl EvalOptions {
+    /// Refuses options no evaluation can run with, as a usage error naming find-eval's
+    /// flag: at least one sample, views of 8–4096 pixels, a finite z cut-off.
+    pub fn check(&self) -> Result<()> {
+        if self.samples == 0 {
+            return Err(Error::usage("--samples must be at least 1: 0 samples measure nothing"));
+        }
+        if self.views > 0 && !(8..=4096).contains(&self.view_size) {
+            return Err(Error::usage(format!("--view-size {} is outside 8–4096 pixels", self.view_size)));
+        }
+        if self.z_cutoff.is_some_and(|h| !h.is_finite()) {
+            return Err(Error::usage("--z-cutoff must be a finite height in metres"));
+        }
+        Ok(())
+    }
 }
 
 impl Default for EvalOptions {
@@ -294,9 +311,7 @@ pub fn evaluate(pred: &Subject, truth: &Subject, options: &EvalOptions) -> Resul
         s.mesh.check_usable(crate::mesh::Needs::SURFACE).map_err(|e| e.within(what))?;
     }
     check_comparable(pred.mesh, truth.mesh)?;
-    if options.samples == 0 {
-        return Err(Error::invalid_argument("0 samples measure nothing").with_fix("give --samples ≥ 1"));
-    }
+    options.check()?;
     for (what, s) in [("prediction", pred), ("truth", truth)] {
         if let Some(m) = &s.masked {
             if m.len() != s.mesh.face_count() {
