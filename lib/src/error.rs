@@ -54,6 +54,13 @@ impl Error {
         Error { kind, path: None, place: None, message: message.into(), fix: None, source: None }
     }
 
+    /// The same error as a usage error ([`ErrorKind::Usage`]): a value the caller's
+    /// flags or keywords gave, not one read from a file.
+    pub fn into_usage(mut self) -> Self {
+        self.kind = ErrorKind::Usage;
+        self
+    }
+
     /// A [`ErrorKind::Parse`] error.
     pub fn parse(message: impl Into<String>) -> Self {
         Self::new(ErrorKind::Parse, message)

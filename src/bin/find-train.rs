@@ -13,8 +13,7 @@ use clap::{Args as ClapArgs, Parser, Subcommand, ValueEnum};
 use common::{note, usage};
 use find::model::{CodeChoice, Encoding, ModelConfig};
 use find::train::{
-    self, CodeInit, Data, Event, Outcome, Plan, Selection, StageSettings, Supervision, TrainConfig,
-    TrainedModel, Trainer,
+    self, Data, Event, Outcome, Plan, Selection, Supervision, TrainConfig, TrainedModel, Trainer,
 };
 use std::path::{Path, PathBuf};
 use std::process::ExitCode;
@@ -455,66 +454,32 @@ struct ImportArgs {
     quiet: bool,
 }
 
-/// Applies the options given on the command line to `c`.
-fn apply_common(c: &mut TrainConfig, a: &DataArgs) -> Result<()> {
-    if let Some(v) = a.seed {
-        c.seed = v;
-    }
-    if let Some(v) = a.batch {
-        c.batch = v;
-    }
-    if let Some(v) = a.register_steps {
-        c.register.steps = v;
-    }
-    if a.register_init {
-        c.register.init = true;
-    }
-    if let Some(v) = a.samples {
-        c.chamfer_samples = v;
-        c.register.samples = v;
-    }
-    if let Some(v) = a.texture_pool {
-        c.texture_pool = v;
-    }
-    if let Some(v) = a.texture_samples {
-        c.texture_samples = v;
-    }
-    if let Some(v) = a.refine_steps {
-        c.refine.steps = v;
-    }
-    if let Some(v) = a.refine_lr {
-        c.refine.lr = v;
-    }
-    if let Some(v) = a.weight_chamfer {
-        c.weights.chamfer = v;
-    }
-    if let Some(v) = a.weight_smooth {
-        c.weights.smooth = v;
-    }
-    if let Some(v) = a.weight_texture {
-        c.weights.texture = v;
-    }
-    if let Some(v) = a.weight_contrastive {
-        c.weights.contrastive = v;
-    }
-    if let Some(f) = a.contrastive {
-        c.contrastive = match f {
+/// What the command line changes in the run's settings.
+fn overrides(a: &DataArgs) -> train::Overrides {
+    train::Overrides {
+        seed: a.seed,
+        batch: a.batch,
+        register_steps: a.register_steps,
+        register_init: a.register_init,
+        samples: a.samples,
+        texture_pool: a.texture_pool,
+        texture_samples: a.texture_samples,
+        refine_steps: a.refine_steps,
+        refine_lr: a.refine_lr,
+        weight_chamfer: a.weight_chamfer,
+        weight_smooth: a.weight_smooth,
+        weight_texture: a.weight_texture,
+        weight_contrastive: a.weight_contrastive,
+        contrastive: a.contrastive.map(|f| match f {
             ContrastiveForm::Bounded => find::loss::ContrastiveOptions::default(),
             ContrastiveForm::Paper => find::loss::ContrastiveOptions::paper(),
             ContrastiveForm::Official => find::loss::ContrastiveOptions::official(),
-        };
+        }),
+        checkpoint_every: a.checkpoint_every,
+        code_sigma: a.code_sigma,
+        selection: Some(a.select.get(false)),
+        ..train::Overrides::default()
     }
-    if let Some(v) = a.checkpoint_every {
-        c.checkpoint_every = v;
-    }
-    if let Some(s) = a.code_sigma {
-        c.code_init = CodeInit::Normal { sigma: s };
-    }
-    c.selection = a.select.get(c.selection.tpose_only);
-    if let Err(e) = c.check() {
-        return usage(e.to_string());
-    }
-    Ok(())
 }
 
 fn model_config(a: &TrainArgs) -> Result<ModelConfig> {
@@ -678,15 +643,11 @@ fn cmd_train(a: TrainArgs) -> Result<ExitCode> {
     let resume = d.resume || a.stage.is_some_and(|s| s > 1);
     let resumed =
         if resume { train::session::resumed_config(out, &d.io.data, &d.io.template)? } else { None };
+    let changes = train::Overrides { steps: a.steps, lr: a.lr, ..overrides(d) };
     let (config, model) = if let Some(mut c) = resumed {
         let m = ModelConfig::read(&out.join("config.json"))
             .or_else(|_| model_config(&a).map_err(|e| find::Error::invalid_argument(e.to_string())))?;
-        if let Some(s) = a.steps {
-            c.network.steps = s;
-        }
-        if let Some(s) = d.refine_steps {
-            c.refine.steps = s;
-        }
+        changes.apply_resumed(&mut c)?;
         (c, m)
     } else {
         if resume && a.stage.is_some_and(|s| s > 1) {
@@ -703,14 +664,8 @@ fn cmd_train(a: TrainArgs) -> Result<ExitCode> {
             SupervisionArg::Identity => Supervision::Identity,
             SupervisionArg::Pose => Supervision::Pose,
         };
-        c.selection = Selection { tpose_only: a.tpose_only, ..Selection::default() };
-        if let Some(s) = a.steps {
-            c.network.steps = s;
-        }
-        if let Some(lr) = a.lr {
-            c.network = StageSettings { lr, ..c.network };
-        }
-        apply_common(&mut c, d)?;
+        c.selection.tpose_only = a.tpose_only;
+        changes.apply(&mut c)?;
         (c, model_config(&a)?)
     };
     let device = candle_core::Device::Cpu;
@@ -724,12 +679,6 @@ fn cmd_train(a: TrainArgs) -> Result<ExitCode> {
 
 fn cmd_fit(a: FitArgs) -> Result<ExitCode> {
     check_counts(&a.data, a.steps)?;
-    if a.trim.is_some_and(|t| !(0.0..0.5).contains(&t)) {
-        return usage("--trim takes a fraction in [0, 0.5): the share of the worst matches to drop");
-    }
-    if a.weight_prior.is_some_and(|w| !(w >= 0.0 && w.is_finite())) {
-        return usage("--weight-prior must be a finite number ≥ 0");
-    }
     a.data
         .io
         .paths(common::Role::OutputFolder)
@@ -740,29 +689,21 @@ fn cmd_fit(a: FitArgs) -> Result<ExitCode> {
     let src = TrainedModel::load(&a.model, &candle_core::Device::Cpu)?;
     let resumed =
         if d.resume { train::session::resumed_config(out, &d.io.data, &d.io.template)? } else { None };
+    // A held-out fit runs stage 3 only: its --steps and --lr are the refinement's.
+    let changes = train::Overrides {
+        refine_steps: a.steps.or(d.refine_steps),
+        refine_lr: a.lr.or(d.refine_lr),
+        trim: a.trim,
+        code_prior: a.weight_prior,
+        ..overrides(d)
+    };
     let config = if let Some(mut c) = resumed {
-        if let Some(s) = a.steps.or(d.refine_steps) {
-            c.refine.steps = s;
-        }
-        if let Some(t) = a.trim {
-            c.chamfer_trim = t;
-        }
-        if let Some(w) = a.weight_prior {
-            c.code_prior = w;
-        }
+        changes.apply_resumed(&mut c)?;
         c
     } else {
         // The trained model's settings, on the new data.
         let mut c = find::fit::held_out::held_out_config(&src, &d.io.data, &d.io.template)?;
-        if let Some(s) = a.steps {
-            c.refine.steps = s;
-        }
-        if let Some(lr) = a.lr {
-            c.refine.lr = lr;
-        }
-        c.chamfer_trim = a.trim.unwrap_or(0.0);
-        c.code_prior = a.weight_prior.unwrap_or(0.0);
-        apply_common(&mut c, d)?;
+        changes.apply(&mut c)?;
         c
     };
     let device = candle_core::Device::Cpu;
@@ -1048,7 +989,7 @@ mod tests {
         let Command::Train(a) = cli.command else { panic!() };
         let mut c = TrainConfig::new("d".into(), "t.ply".into());
         c.supervision = Supervision::Pose;
-        let e = apply_common(&mut c, &a.data).unwrap_err();
-        assert!(common::is_usage(&e), "{e}");
+        let e = overrides(&a.data).apply(&mut c).unwrap_err();
+        assert_eq!(e.kind(), find::ErrorKind::Usage, "{e}");
     }
 }

@@ -14,7 +14,8 @@ use crate::train::{Data, Selection, Supervision, TrainConfig, Trainer};
 /// The config of a held-out fit: the trained model's own settings (its `train.json`, else
 /// the defaults) on the new data and template, every scan selected, the codes tied per
 /// identity where the model tied them per pose (held-out poses have no labels), T-pose
-/// scans only for a model without a pose code.
+/// scans only for a model without a pose code, every match kept and no code prior (the
+/// fit's own choices: `find-train fit --trim`, `--weight-prior`).
 pub fn held_out_config(model: &TrainedModel, data: &Path, template: &Path) -> Result<TrainConfig> {
     let base = model.dir.join("train.json");
     let mut c = if base.is_file() {
@@ -25,6 +26,8 @@ pub fn held_out_config(model: &TrainedModel, data: &Path, template: &Path) -> Re
     c.data = data.to_path_buf();
     c.template = template.to_path_buf();
     c.selection = Selection::default();
+    c.chamfer_trim = 0.0;
+    c.code_prior = 0.0;
     if c.supervision == Supervision::Pose {
         c.supervision = Supervision::Identity;
     }

@@ -118,6 +118,111 @@ pub struct TrainConfig {
     pub checkpoint_every: usize,
 }
 
+/// Settings a command line gives over a run's own (its `train.json`, or the defaults),
+/// each `None` keeping the setting. A fresh run takes every one ([`Overrides::apply`]); a
+/// resumed run only the step counts, the chamfer trim and the code prior
+/// ([`Overrides::apply_resumed`]): the rest would change a run half done.
+#[derive(Debug, Clone, Default)]
+pub struct Overrides {
+    /// The seed of everything random.
+    pub seed: Option<u64>,
+    /// Scans per step.
+    pub batch: Option<usize>,
+    /// Stage 1's registration steps per scan.
+    pub register_steps: Option<usize>,
+    /// Stage 1 starts from the robust initialisation (`true` sets it; `false` keeps the run's).
+    pub register_init: bool,
+    /// Surface samples per side, for the chamfer and the registration alike.
+    pub samples: Option<usize>,
+    /// Textured samples drawn once per scan.
+    pub texture_pool: Option<usize>,
+    /// Texture samples drawn every step.
+    pub texture_samples: Option<usize>,
+    /// Stage 2's steps.
+    pub steps: Option<usize>,
+    /// Stage 2's learning rate.
+    pub lr: Option<f64>,
+    /// Stage 3's steps.
+    pub refine_steps: Option<usize>,
+    /// Stage 3's learning rate.
+    pub refine_lr: Option<f64>,
+    /// λchamf.
+    pub weight_chamfer: Option<f64>,
+    /// λsmooth.
+    pub weight_smooth: Option<f64>,
+    /// λtex.
+    pub weight_texture: Option<f64>,
+    /// λcontr.
+    pub weight_contrastive: Option<f64>,
+    /// The contrastive loss's form.
+    pub contrastive: Option<crate::loss::ContrastiveOptions>,
+    /// A checkpoint every this many steps.
+    pub checkpoint_every: Option<usize>,
+    /// Codes start from N(0, σ²).
+    pub code_sigma: Option<f64>,
+    /// The chamfer's trimmed fraction.
+    pub trim: Option<f32>,
+    /// The code prior's weight.
+    pub code_prior: Option<f64>,
+    /// Which scans (its `tpose_only` kept from the run's).
+    pub selection: Option<Selection>,
+}
+
+impl Overrides {
+    /// Every setting given, then the run's check, whose refusal is a usage error (the
+    /// values came from the caller).
+    pub fn apply(&self, c: &mut TrainConfig) -> Result<()> {
+        fn set<T: Copy>(to: &mut T, from: Option<T>) {
+            if let Some(v) = from {
+                *to = v;
+            }
+        }
+        set(&mut c.seed, self.seed);
+        set(&mut c.batch, self.batch);
+        set(&mut c.register.steps, self.register_steps);
+        c.register.init |= self.register_init;
+        set(&mut c.chamfer_samples, self.samples);
+        set(&mut c.register.samples, self.samples);
+        set(&mut c.texture_pool, self.texture_pool);
+        set(&mut c.texture_samples, self.texture_samples);
+        set(&mut c.network.lr, self.lr);
+        set(&mut c.refine.lr, self.refine_lr);
+        set(&mut c.weights.chamfer, self.weight_chamfer);
+        set(&mut c.weights.smooth, self.weight_smooth);
+        set(&mut c.weights.texture, self.weight_texture);
+        set(&mut c.weights.contrastive, self.weight_contrastive);
+        if let Some(form) = &self.contrastive {
+            c.contrastive = form.clone();
+        }
+        set(&mut c.checkpoint_every, self.checkpoint_every);
+        if let Some(sigma) = self.code_sigma {
+            c.code_init = CodeInit::Normal { sigma };
+        }
+        if let Some(selection) = &self.selection {
+            c.selection = Selection { tpose_only: c.selection.tpose_only, ..selection.clone() };
+        }
+        self.apply_resumed(c)
+    }
+
+    /// The settings a resumed run may change: the step counts of stages 2 and 3, the
+    /// chamfer trim and the code prior; then the run's check (a usage error).
+    pub fn apply_resumed(&self, c: &mut TrainConfig) -> Result<()> {
+        if let Some(v) = self.steps {
+            c.network.steps = v;
+        }
+        if let Some(v) = self.refine_steps {
+            c.refine.steps = v;
+        }
+        if let Some(v) = self.trim {
+            c.chamfer_trim = v;
+        }
+        if let Some(v) = self.code_prior {
+            c.code_prior = v;
+        }
+        c.check().map_err(Error::into_usage)
+    }
+}
+
 impl TrainConfig {
     /// The paper's settings for `data` and `template`: identity supervision, batch 1,
     /// λ defaults, 5000/1000 samples, Adam lr 5e-5 for stage 2 and the official 1e-4 for
@@ -212,4 +317,61 @@ fn is_zero(x: &f32) -> bool {
 
 fn is_zero_f64(x: &f64) -> bool {
     *x == 0.0
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// A fresh run takes every setting given; a resumed one only the step counts, trim and
+    /// prior; a value the run's check refuses is a usage error.
+    #[test]
+    fn overrides_change_a_fresh_run_whole_and_a_resumed_one_in_its_counts() {
+        let given = Overrides {
+            seed: Some(7),
+            batch: Some(3),
+            samples: Some(900),
+            steps: Some(11),
+            refine_steps: Some(5),
+            lr: Some(0.02),
+            weight_smooth: Some(0.5),
+            code_sigma: Some(0.1),
+            trim: Some(0.1),
+            code_prior: Some(0.01),
+            selection: Some(Selection { feet: vec!["0003".into()], ..Selection::default() }),
+            ..Overrides::default()
+        };
+        let base = || {
+            let mut c = TrainConfig::new("d".into(), "t.ply".into());
+            c.selection.tpose_only = true;
+            c
+        };
+        let mut fresh = base();
+        given.apply(&mut fresh).unwrap();
+        assert_eq!(
+            (fresh.seed, fresh.batch, fresh.chamfer_samples, fresh.register.samples),
+            (7, 3, 900, 900)
+        );
+        assert_eq!((fresh.network.steps, fresh.refine.steps, fresh.network.lr), (11, 5, 0.02));
+        assert_eq!((fresh.weights.smooth, fresh.code_init), (0.5, CodeInit::Normal { sigma: 0.1 }));
+        assert_eq!((fresh.chamfer_trim, fresh.code_prior), (0.1, 0.01));
+        assert_eq!(fresh.selection.feet, ["0003"]);
+        assert!(fresh.selection.tpose_only, "the run's T-pose choice is kept");
+        let mut resumed = base();
+        given.apply_resumed(&mut resumed).unwrap();
+        let untouched = base();
+        assert_eq!((resumed.network.steps, resumed.refine.steps, resumed.chamfer_trim), (11, 5, 0.1));
+        assert_eq!(
+            (resumed.seed, resumed.batch, resumed.network.lr),
+            (untouched.seed, untouched.batch, untouched.network.lr)
+        );
+        assert_eq!(resumed.selection, untouched.selection);
+        for bad in [
+            Overrides { batch: Some(0), ..Overrides::default() },
+            Overrides { trim: Some(0.5), ..Overrides::default() },
+        ] {
+            let e = bad.apply(&mut base()).unwrap_err();
+            assert_eq!(e.kind(), crate::ErrorKind::Usage, "{e}");
+        }
+    }
 }

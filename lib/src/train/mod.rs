@@ -26,6 +26,6 @@ pub use crate::model::{
     CodeSet, Codes, CodesFile, Distribution, Latents, NetworkInput, Placement, PoseExample,
 };
 pub use crate::model::{TemplateFrame, TrainedModel};
-pub use config::{CodeInit, RegisterSettings, StageSettings, TrainConfig};
+pub use config::{CodeInit, Overrides, RegisterSettings, StageSettings, TrainConfig};
 pub use dataset::{Annotations, CodeIndex, Entry, Footedness, Scan, Selection, Supervision};
 pub use trainer::{checkpoints, Data, Event, LogRow, Outcome, Plan, Position, Trainer};
