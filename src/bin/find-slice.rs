@@ -9,7 +9,6 @@ use clap::Parser;
 use common::{note, usage, Role};
 use find::io::{MeshFormat, NpyArray, NpyData};
 use find::slice::{self, Plane, SliceOptions};
-use glam::DVec3;
 use std::path::PathBuf;
 use std::process::ExitCode;
 
@@ -119,27 +118,9 @@ struct Config {
     sidecar: Option<PathBuf>,
 }
 
-/// Parses `px,py,pz,nx,ny,nz`.
-fn parse_plane(s: &str) -> Result<Plane> {
-    let v: Vec<f64> = match s.split(',').map(|x| x.trim().parse::<f64>()).collect::<Result<Vec<_>, _>>() {
-        Ok(v) if v.len() == 6 && v.iter().all(|x| x.is_finite()) => v,
-        _ => return usage(format!("--plane expects six finite numbers px,py,pz,nx,ny,nz, got '{s}'")),
-    };
-    match Plane::new(DVec3::new(v[0], v[1], v[2]), DVec3::new(v[3], v[4], v[5])) {
-        Ok(p) => Ok(p),
-        Err(e) => usage(format!("--plane: {}", e.message())),
-    }
-}
-
 impl Config {
     fn new(args: &Args) -> Result<Config> {
-        if let Some(h) = args.height.filter(|h| !(h.is_finite() && *h > 0.0)) {
-            return usage(format!("--height must be a positive number of metres, got {h}"));
-        }
-        if !(args.tolerance.is_finite() && args.tolerance >= 0.0) {
-            return usage("--tolerance must be a non-negative number of metres");
-        }
-        let plane = args.plane.as_deref().map(parse_plane).transpose()?;
+        let plane = args.plane.as_deref().map(Plane::parse).transpose()?;
         let sidecar = match &args.transform {
             Some(t) if common::is_stdio(t) || find::io::atomic::is_direct(t) => {
                 return usage(
@@ -149,7 +130,7 @@ impl Config {
             Some(t) => Some(t.with_extension("json")),
             None => None,
         };
-        Ok(Config {
+        let config = Config {
             options: SliceOptions {
                 plane,
                 height: if args.at_plane { None } else { Some(args.height.unwrap_or(slice::DEFAULT_HEIGHT)) },
@@ -166,7 +147,9 @@ impl Config {
                 check: true,
             },
             sidecar,
-        })
+        };
+        config.options.check()?;
+        Ok(config)
     }
 }
 
@@ -281,6 +264,7 @@ common::tool_main!(Args);
 #[cfg(test)]
 mod tests {
     use super::*;
+    use glam::DVec3;
 
     fn config(argv: &[&str]) -> Result<Config> {
         let mut full = vec![TOOL, "in.ply", "-o", "out.ply"];

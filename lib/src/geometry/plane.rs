@@ -32,6 +32,22 @@ impl Plane {
         Ok(Plane { point, normal: normal.normalize() })
     }
 
+    /// A plane from `px,py,pz,nx,ny,nz` (find-slice's `--plane`): six finite numbers, a
+    /// non-zero normal; anything else is a usage error naming the flag.
+    pub fn parse(text: &str) -> Result<Plane> {
+        let v: Vec<f64> =
+            match text.split(',').map(|x| x.trim().parse::<f64>()).collect::<Result<Vec<_>, _>>() {
+                Ok(v) if v.len() == 6 && v.iter().all(|x| x.is_finite()) => v,
+                _ => {
+                    return Err(Error::usage(format!(
+                        "--plane expects six finite numbers px,py,pz,nx,ny,nz, got '{text}'"
+                    )))
+                }
+            };
+        Plane::new(DVec3::new(v[0], v[1], v[2]), DVec3::new(v[3], v[4], v[5]))
+            .map_err(|e| Error::usage(format!("--plane: {}", e.message())))
+    }
+
     /// Signed distance of `p` from the plane (positive on the side the normal points to).
     pub fn distance(&self, p: DVec3) -> f64 {
         (p - self.point).dot(self.normal)
@@ -100,6 +116,17 @@ pub fn surface_centroid(mesh: &Mesh) -> DVec3 {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn a_plane_parses_from_six_numbers_and_nothing_else() {
+        let p = Plane::parse("0, 0, 0.1, 0, 0, -2").unwrap();
+        assert_eq!((p.point, p.normal), (DVec3::new(0.0, 0.0, 0.1), DVec3::NEG_Z));
+        for bad in ["1,2,3", "0,0,0,0,0,0", "0,0,nan,0,0,1", "a,b,c,d,e,f", "1,2,3,4,5,6,7"] {
+            let e = Plane::parse(bad).unwrap_err();
+            assert_eq!(e.kind(), crate::ErrorKind::Usage, "{bad}: {e}");
+            assert!(e.to_string().contains("--plane"), "{bad}: {e}");
+        }
+    }
 
     #[test]
     fn tilted_circle_gives_its_plane_and_collinear_points_fail() {

@@ -121,6 +121,23 @@ pub struct SliceOptions {
     pub check: bool,
 }
 
+impl SliceOptions {
+    /// Refuses options no slice can be made with, as a usage error naming find-slice's
+    /// flag: a positive, finite height and a finite tolerance ≥ 0.
+    pub fn check(&self) -> Result<()> {
+        if let Some(h) = self.height.filter(|h| !(h.is_finite() && *h > 0.0)) {
+            return Err(Error::usage(format!("--height must be a positive number of metres, got {h}")));
+        }
+        if !(self.tolerance.is_finite() && self.tolerance >= 0.0) {
+            return Err(Error::usage(format!(
+                "--tolerance must be a non-negative number of metres, got {}",
+                self.tolerance
+            )));
+        }
+        Ok(())
+    }
+}
+
 impl Default for SliceOptions {
     fn default() -> Self {
         SliceOptions {
@@ -231,6 +248,7 @@ impl Sliced {
 /// not a foot, the plane does not meet the mesh, the height reaches the scan's own open
 /// boundary, the cut loops are degenerate or cross, or the result is not a foot.
 pub fn slice(mesh: &Mesh, options: &SliceOptions) -> Result<Sliced> {
+    options.check()?;
     mesh.check_usable(crate::mesh::Needs::FACES)?;
     let tol = options.tolerance;
     let mut work = mesh.clone();

@@ -207,6 +207,14 @@ impl Overrides {
     /// The settings a resumed run may change: the step counts of stages 2 and 3, the
     /// chamfer trim and the code prior; then the run's check (a usage error).
     pub fn apply_resumed(&self, c: &mut TrainConfig) -> Result<()> {
+        if let Some(t) = self.trim.filter(|t| !(0.0..0.5).contains(t)) {
+            return Err(Error::usage(format!(
+                "--trim takes a fraction in [0, 0.5): the share of the worst matches to drop, not {t}"
+            )));
+        }
+        if let Some(w) = self.code_prior.filter(|w| !(*w >= 0.0 && w.is_finite())) {
+            return Err(Error::usage(format!("--weight-prior must be a finite number ≥ 0, not {w}")));
+        }
         if let Some(v) = self.steps {
             c.network.steps = v;
         }
