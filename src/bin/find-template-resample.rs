@@ -183,7 +183,6 @@ fn name_and_path(spec: &str, flag: &str) -> Result<(String, PathBuf)> {
     }
 }
 
-/// Attaches the face mask listed (as face indices) in an NPY file.
 /// Memory an output face of an upsampling takes, bytes (1.2 KB measured, with a margin).
 const RESAMPLE_BYTES_PER_FACE: f64 = 1500.0;
 

@@ -141,9 +141,55 @@ pub fn solve_spd(a: &[f64], b: &[f64], n: usize) -> Vec<f64> {
     x
 }
 
+/// Solves the symmetric positive semi-definite 3 × 3 system `a x = rhs` (`a` packed xx xy
+/// xz yy yz zz) by cofactors — no iteration, for the decimation's quadric minimisers, solved
+/// once per candidate collapse —, when it is well conditioned: `|det a| > relative · trace³`
+/// (the trace is the sum of the non-negative eigenvalues; `relative` 1e-10 refuses a
+/// smallest-to-largest eigenvalue ratio below about 1e-5, 0 only a singular system).
+pub fn solve_symmetric3(a: &[f64; 6], rhs: DVec3, relative: f64) -> Option<DVec3> {
+    let [xx, xy, xz, yy, yz, zz] = *a;
+    let c00 = yy * zz - yz * yz;
+    let c01 = xz * yz - xy * zz;
+    let c02 = xy * yz - xz * yy;
+    let det = xx * c00 + xy * c01 + xz * c02;
+    let norm = xx + yy + zz;
+    if !(norm > 0.0) || !(det.abs() > relative * norm * norm * norm) {
+        return None;
+    }
+    let c11 = xx * zz - xz * xz;
+    let c12 = xy * xz - xx * yz;
+    let c22 = xx * yy - xy * xy;
+    let inv = 1.0 / det;
+    let x = DVec3::new(
+        (c00 * rhs.x + c01 * rhs.y + c02 * rhs.z) * inv,
+        (c01 * rhs.x + c11 * rhs.y + c12 * rhs.z) * inv,
+        (c02 * rhs.x + c12 * rhs.y + c22 * rhs.z) * inv,
+    );
+    x.is_finite().then_some(x)
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    /// The closed form agrees with the eigen solver on a well-conditioned system and
+    /// refuses a nearly singular one at the decimation's threshold (accepted at 0).
+    #[test]
+    fn the_closed_form_3x3_solve_matches_the_eigen_solver() {
+        let q = DMat3::from_euler(glam::EulerRot::XYZ, 0.3, 1.0, -0.6);
+        let solve = |d: DVec3, relative: f64| {
+            let m = q * DMat3::from_diagonal(d) * q.transpose();
+            let packed = [m.x_axis.x, m.y_axis.x, m.z_axis.x, m.y_axis.y, m.z_axis.y, m.z_axis.z];
+            let flat: Vec<f64> = (0..9).map(|i| m.col(i % 3)[i / 3]).collect();
+            let b = DVec3::new(0.4, -1.0, 2.5);
+            (solve_symmetric3(&packed, b, relative), DVec3::from_slice(&solve_spd(&flat, &b.to_array(), 3)))
+        };
+        let (x, reference) = solve(DVec3::new(2.0, 5.0, 0.5), 1e-10);
+        assert!((x.unwrap() - reference).length() < 1e-12 * reference.length(), "{x:?} vs {reference}");
+        let thin = DVec3::new(1.0, 1e-6, 1e-6);
+        assert_eq!(solve(thin, 1e-10).0, None, "eigenvalue ratios of 1e-6 are refused");
+        assert!(solve(thin, 0.0).0.is_some());
+    }
 
     #[test]
     fn n_by_n_matches_the_3x3_solver_and_reconstructs() {

@@ -63,7 +63,7 @@ impl Quadric {
     /// The minimiser, when the system is well conditioned (smallest-to-largest eigenvalue
     /// ratio roughly above `1e-5`, judged from the determinant and the norm).
     fn minimum(&self) -> Option<DVec3> {
-        solve_symmetric(&self.a, -DVec3::from(self.b), 1e-10)
+        crate::geometry::eigen::solve_symmetric3(&self.a, -DVec3::from(self.b), 1e-10)
     }
 
     /// The minimiser on the segment `p..q`.
@@ -736,32 +736,6 @@ impl Engine {
             cc = nxt;
         }
     }
-}
-
-/// Solves the symmetric positive semi-definite 3 × 3 system `a x = rhs` (`a` packed xx xy
-/// xz yy yz zz) by cofactors, when it is well conditioned: `|det a| > relative · trace³`
-/// (the trace is the sum of the non-negative eigenvalues; `relative` 1e-10 refuses a
-/// smallest-to-largest eigenvalue ratio below about 1e-5, 0 only a singular system).
-pub(super) fn solve_symmetric(a: &[f64; 6], rhs: DVec3, relative: f64) -> Option<DVec3> {
-    let [xx, xy, xz, yy, yz, zz] = *a;
-    let c00 = yy * zz - yz * yz;
-    let c01 = xz * yz - xy * zz;
-    let c02 = xy * yz - xz * yy;
-    let det = xx * c00 + xy * c01 + xz * c02;
-    let norm = xx + yy + zz;
-    if !(norm > 0.0) || !(det.abs() > relative * norm * norm * norm) {
-        return None;
-    }
-    let c11 = xx * zz - xz * xz;
-    let c12 = xy * xz - xx * yz;
-    let c22 = xx * yy - xy * xy;
-    let inv = 1.0 / det;
-    let x = DVec3::new(
-        (c00 * rhs.x + c01 * rhs.y + c02 * rhs.z) * inv,
-        (c01 * rhs.x + c11 * rhs.y + c12 * rhs.z) * inv,
-        (c02 * rhs.x + c12 * rhs.y + c22 * rhs.z) * inv,
-    );
-    x.is_finite().then_some(x)
 }
 
 #[cfg(test)]

@@ -11,7 +11,8 @@
 //! taken (or halved, then dropped) only if no face around the vertex flips or turns into a
 //! sliver.
 
-use super::core::{solve_symmetric, Kind, Outcome};
+use super::core::{Kind, Outcome};
+use crate::geometry::eigen::solve_symmetric3;
 use crate::geometry::TriangleBvh;
 use crate::mesh::Mesh;
 use glam::{DVec3, Vec3};
@@ -220,7 +221,7 @@ pub(super) fn refine(
                 a[3] += lambda;
                 a[5] += lambda;
                 rhs += lambda * anchor[v];
-                let Some(x) = solve_symmetric(&a, rhs, 0.0) else { continue };
+                let Some(x) = solve_symmetric3(&a, rhs, 0.0) else { continue };
                 let old = o.positions[v];
                 for step in [1.0, 0.5] {
                     let p = old + (x - old) * step;
