@@ -7,7 +7,7 @@
 use std::path::{Path, PathBuf};
 use std::process::Command;
 
-use crate::util::{bin, json, python, repo, run, run_python, tempdir, with_model};
+use crate::util::{bin, json, ok, python, repo, run, run_python, tempdir, with_model};
 
 /// The venv's interpreter when findfoot imports in it; `None`, with a message, when it
 /// does not (a failure under CI, which installs it first).
@@ -24,10 +24,6 @@ fn package() -> Option<PathBuf> {
     }
     eprintln!("skipped: findfoot is not installed in {} (run `make python`)", py.display());
     None
-}
-
-fn ok(o: std::process::Output) {
-    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
 }
 
 fn f(v: &serde_json::Value, key: &str) -> f64 {

@@ -2,13 +2,8 @@
 //! folder read by numpy, find-train sample at the mean and at σ offsets, find-fit scan on a
 //! left and a mirrored right foot measured by find-eval, and bad input.
 
-use crate::util::{self, bin, run, stderr, tempdir, with_model};
+use crate::util::{self, bin, ok, run, stderr, tempdir, with_model};
 use std::path::{Path, PathBuf};
-
-fn ok(o: std::process::Output) -> std::process::Output {
-    assert!(o.status.success(), "{}", stderr(&o));
-    o
-}
 
 /// A sliced find-synth dataset (5 feet × 2 scans at 3,000 faces), a 2,000-face template and
 /// a PCA built on feet 0001–0004 (0005 held out): (dir, data, template, model).

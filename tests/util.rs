@@ -71,6 +71,14 @@ pub fn run_ok(cmd: &mut Command) -> Output {
     o
 }
 
+/// Checks that a finished command succeeded and hands its output on; when it failed, the
+/// panic shows its exit status and its stderr.
+#[track_caller]
+pub fn ok(o: Output) -> Output {
+    assert!(o.status.success(), "exited with {}:\n{}", o.status, stderr(&o));
+    o
+}
+
 /// Runs `cmd` with its output captured; `None` when it runs past `limit` (it is then killed).
 pub fn run_with_timeout(cmd: &mut Command, limit: std::time::Duration) -> Option<Output> {
     use std::io::Read;
