@@ -1,5 +1,6 @@
 //! Helpers the library's unit tests share: the one finite-difference checker (central
-//! differences and the relative error the gradient tests compare with).
+//! differences and the relative error the gradient tests compare with), and the check that
+//! an option is refused as a usage error naming its flag.
 
 /// The central difference `(f(x + h·eᵢ) − f(x − h·eᵢ)) / 2h` of `f` at `x` along
 /// coordinate `i`.
@@ -21,6 +22,14 @@ pub fn central_differences(f: &dyn Fn(&[f64]) -> f64, x: &[f64], h: f64) -> Vec<
 /// relative to the larger, with `floor` keeping two vanishing ones from dividing by zero.
 pub fn relative_error(a: f64, n: f64, floor: f64) -> f64 {
     (a - n).abs() / a.abs().max(n.abs()).max(floor)
+}
+
+/// Asserts that `checked` (an options check) failed with a usage error naming `flag`.
+#[track_caller]
+pub fn assert_usage_naming(checked: crate::Result<()>, flag: &str) {
+    let e = checked.expect_err(flag);
+    assert_eq!(e.kind(), crate::ErrorKind::Usage, "{flag}: {e}");
+    assert!(e.to_string().contains(flag), "{flag}: {e}");
 }
 
 #[cfg(test)]

@@ -852,17 +852,12 @@ fn cmd_pca(a: PcaArgs) -> Result<ExitCode> {
     )?;
     common::check_parent(output)?;
     let template = common::read_mesh(template_path, None)?;
-    let annotations = train::dataset::Annotations::read(data)?;
-    let selection = a.select.get(a.tpose_only);
-    let entries = selection.apply(&annotations)?;
-    let loaded = train::dataset::load_scans(&entries)?;
-    let scans: Vec<(String, find::Mesh)> = loaded.into_iter().map(|s| (s.entry.name(), s.mesh)).collect();
+    let scans = train::dataset::load_selected(data, &a.select.get(a.tpose_only))?;
     let options = BuildOptions {
         components: a.components,
         register: find::register::RegisterOptions {
             steps: a.register_steps,
             seed: a.seed,
-            max_mean_distance: Some(0.1 * template.diagonal() as f64),
             ..find::register::RegisterOptions::WHOLE
         },
         nonrigid: find::register::nonrigid::NonRigidOptions {

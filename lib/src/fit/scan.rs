@@ -516,7 +516,6 @@ impl Drop for ScratchDir {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::error::ErrorKind;
 
     /// The defaults pass; each broken option is refused as a usage error naming its flag.
     #[test]
@@ -533,9 +532,7 @@ mod tests {
             (ScanFitOptions { pca_prior: -1.0, ..d() }, "--pca-prior"),
         ];
         for (options, flag) in cases {
-            let e = options.check().unwrap_err();
-            assert_eq!(e.kind(), ErrorKind::Usage, "{e}");
-            assert!(e.to_string().contains(flag), "{flag}: {e}");
+            crate::testing::assert_usage_naming(options.check(), flag);
         }
     }
 }

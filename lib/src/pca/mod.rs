@@ -236,12 +236,19 @@ impl PcaModel {
     }
 }
 
+/// The share of the template's diagonal a training scan's registration may end from it
+/// when [`BuildOptions::register`] sets no bound (a deformable template starts far from
+/// feet of other proportions: the registration's own default, 2 %, would refuse them).
+pub const TRAINING_DISTANCE_SHARE: f64 = 0.1;
+
 /// How [`build`] runs.
 #[derive(Debug, Clone, PartialEq)]
 pub struct BuildOptions {
     /// At most this many components (`None`: every one with variance, at most N − 1).
     pub components: Option<usize>,
-    /// The rigid step (defaults: `find-register`'s).
+    /// The rigid step (defaults: `find-register`'s). Its `max_mean_distance` unset, a
+    /// training scan whose registration ends farther than [`TRAINING_DISTANCE_SHARE`] of the
+    /// template's bounding-box diagonal is refused (a scan of something else, or flipped).
     pub register: RegisterOptions,
     /// The non-rigid step.
     pub nonrigid: NonRigidOptions,
@@ -297,6 +304,10 @@ pub fn build(
         .map(|(i, (name, scan))| {
             let opts = RegisterOptions {
                 seed: crate::seed::mix(options.register.seed ^ i as u64),
+                max_mean_distance: options
+                    .register
+                    .max_mean_distance
+                    .or(Some(TRAINING_DISTANCE_SHARE * template.diagonal() as f64)),
                 ..options.register.clone()
             };
             let reg = crate::register::register(template, scan, &opts, &|| {})

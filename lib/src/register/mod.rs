@@ -717,10 +717,8 @@ mod tests {
         ];
         let foot = crate::shapes::foot(3);
         for (options, flag) in cases {
-            for e in [options.check().unwrap_err(), register(&foot, &foot, &options, &|| {}).unwrap_err()] {
-                assert_eq!(e.kind(), crate::ErrorKind::Usage, "{e}");
-                assert!(e.to_string().contains(flag), "{flag}: {e}");
-            }
+            crate::testing::assert_usage_naming(options.check(), flag);
+            crate::testing::assert_usage_naming(register(&foot, &foot, &options, &|| {}).map(|_| ()), flag);
         }
         assert_eq!(RegisterOptions::default_lr(OptimiserKind::Adam), d.lr);
     }

@@ -329,6 +329,13 @@ pub fn load_scans(entries: &[Entry]) -> Result<Vec<Scan>> {
     entries.par_iter().map(load_scan).collect()
 }
 
+/// The scans `selection` picks in the dataset folder `data`, each named `FOOT-SCAN` and
+/// centred as [`load_scan`] centres it, in the annotations' order.
+pub fn load_selected(data: &Path, selection: &Selection) -> Result<Vec<(String, Mesh)>> {
+    let entries = selection.apply(&Annotations::read(data)?)?;
+    Ok(load_scans(&entries)?.into_iter().map(|s| (s.entry.name(), s.mesh)).collect())
+}
+
 /// The rows of the code tables: which code every scan uses, and the key of every row.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct CodeIndex {

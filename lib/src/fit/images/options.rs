@@ -301,7 +301,6 @@ impl ImageFit {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::error::ErrorKind;
 
     /// The defaults pass; each broken option is refused as a usage error naming its flag.
     #[test]
@@ -321,9 +320,7 @@ mod tests {
             (ImageFitOptions { fix_registration: true, ..d() }, "--identity"),
         ];
         for (options, flag) in cases {
-            let e = options.check().unwrap_err();
-            assert_eq!(e.kind(), ErrorKind::Usage, "{e}");
-            assert!(e.to_string().contains(flag), "{flag}: {e}");
+            crate::testing::assert_usage_naming(options.check(), flag);
         }
         let kept = ImageFitOptions { fix_registration: true, start: Start::Given(Params::IDENTITY), ..d() };
         kept.check().unwrap();
