@@ -191,9 +191,7 @@ impl Overrides {
         set(&mut c.weights.smooth, self.weight_smooth);
         set(&mut c.weights.texture, self.weight_texture);
         set(&mut c.weights.contrastive, self.weight_contrastive);
-        if let Some(form) = &self.contrastive {
-            c.contrastive = form.clone();
-        }
+        set(&mut c.contrastive, self.contrastive);
         set(&mut c.checkpoint_every, self.checkpoint_every);
         if let Some(sigma) = self.code_sigma {
             c.code_init = CodeInit::Normal { sigma };
