@@ -295,6 +295,9 @@ fn package_meshes_round_trip_and_bad_input_raises_clear_errors() {
     error(&e["slice_closed"], "FindError", &["not a foot", "plane=(point, normal)"]);
     error(&e["register_far"], "FindError", &["scan", "metres"]);
     error(&e["register_warmup"], "FindError", &["warmup", "1.5"]);
+    // The library's option checks, as the tools run them, named by the keyword.
+    error(&e["register_candidates"], "FindError", &["candidates must be at least 1"]);
+    error(&e["slice_tolerance"], "FindError", &["tolerance must be a non-negative number", "-1"]);
     error(&e["model_missing"], "FindError", &["no-model", "find-train"]);
     assert_eq!(r["folder_after_errors"], serde_json::json!([]), "no temporary files left");
 }

@@ -45,9 +45,17 @@ pub(crate) fn to_py(e: find::Error) -> PyErr {
     FindError::new_err(text)
 }
 
+/// Words that go on a sentence after a flag's name, never its value.
+const SENTENCE_WORDS: &[&str] = &[
+    "must", "and", "or", "takes", "expects", "needs", "goes", "cannot", "is", "are", "writes", "reads",
+    "with", "to", "for", "of", "in", "not", "only", "puts",
+];
+
 /// The library's fixes name the tools' flags (`pass --units mm`); here they name the
 /// keyword arguments that do the same (`pass units=mm`): `--name VALUE` → `name=VALUE`,
-/// `--name` before anything else → `name`, with `-` → `_` (and `from` → `from_`).
+/// `--name` before anything else → `name`, with `-` → `_` (and `from` → `from_`, and the
+/// flags whose keyword has another name: `--init-candidates` → `candidates`,
+/// `--weight-smooth` → `smooth`).
 fn keyword_arguments(text: &str) -> String {
     let text = text.replace("--plane px,py,pz,nx,ny,nz", "plane=(point, normal)");
     let mut out = String::with_capacity(text.len());
@@ -63,11 +71,21 @@ fn keyword_arguments(text: &str) -> String {
             continue;
         }
         let name = after[..len].replace('-', "_");
-        out.push_str(if name == "from" { "from_" } else { &name });
+        out.push_str(match name.as_str() {
+            "from" => "from_",
+            "init_candidates" => "candidates",
+            "weight_smooth" => "smooth",
+            n => n,
+        });
         let tail = &after[len..];
+        // A word the sentence goes on with is no value: "--trim must be …", "--steps and
+        // --samples …" (a value follows in "--units mm", "--height 0.1").
+        let next_word =
+            |t: &str| t.split(|c: char| !c.is_ascii_alphabetic()).next().unwrap_or("").to_string();
         let value = tail
             .strip_prefix(' ')
-            .filter(|t| t.starts_with(|c: char| c.is_ascii_alphanumeric() || c == '\''));
+            .filter(|t| t.starts_with(|c: char| c.is_ascii_alphanumeric() || c == '\''))
+            .filter(|t| !SENTENCE_WORDS.contains(&next_word(t).as_str()));
         match value {
             Some(v) => {
                 out.push('=');

@@ -225,6 +225,8 @@ def main(d: Path):
         "slice_closed": err(lambda: ff.slice(ff.Mesh(v, f))),
         "register_far": err(lambda: ff.register(m, ff.Mesh(v * 30.0, f))),
         "register_warmup": err(lambda: ff.register(m, m, warmup=1.5)),
+        "register_candidates": err(lambda: ff.register(m, m, candidates=0)),
+        "slice_tolerance": err(lambda: ff.slice(m, tolerance=-1.0)),
         "model_missing": err(lambda: ff.Model(d / "no-model")),
     }
     out["folder_after_errors"] = sorted(p for p in os.listdir(d) if p.startswith(".") or "tmp" in p)
