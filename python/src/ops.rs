@@ -217,7 +217,7 @@ fn register_mesh<'py>(
     crate::check_metres(s, "scan")?;
     let r = py.detach(|| register::register(t, s, &options, &|| {})).py_err()?;
     // The mesh from the parameters as find-register writes them (float32), so they agree.
-    let written = Params::from_values(&r.params.to_f32_array().map(f64::from)).py_err()?;
+    let written = r.params.as_written().py_err()?;
     let moved = written.apply_mesh(options.convention, t);
     let d = PyDict::new(py);
     d.set_item("params", arrays::f32_out(py, &r.params.to_f32_array()))?;

@@ -10,7 +10,6 @@ mod common;
 use anyhow::{Context, Result};
 use clap::{Parser, ValueEnum};
 use common::{note, usage};
-use find::io::NpyArray;
 use find::register::{
     self, ChamferOptions, Convention, Distance, OptimiserKind, Params, RegisterOptions, Registration,
     Schedule,
@@ -424,9 +423,9 @@ fn run_job(
 ) -> Result<Registration> {
     let scan = read_checked(&job.scan, "scan", io.scans, &io.units, io.quiet)?;
     let r = register::register(template, &scan, options, progress).map_err(|e| e.with_path(&job.scan))?;
-    let array = NpyArray::from_f32(r.params.to_f32_array().to_vec(), &[9])?;
+    let array = r.params.to_npy();
     // The mesh from the parameters as written (float32), so the two files agree exactly.
-    let written = Params::from_values(&r.params.to_f32_array().map(f64::from))?;
+    let written = r.params.as_written()?;
     let moved = job
         .registered
         .as_ref()

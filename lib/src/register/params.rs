@@ -128,6 +128,18 @@ impl Params {
         self.to_array().map(|v| v as f32)
     }
 
+    /// The parameters as a parameter file holds them: every value rounded to float32 (what
+    /// reading the file back gives), so that what they place agrees with the file exactly.
+    /// Fails, as [`Params::from_values`], when a value does not survive the rounding.
+    pub fn as_written(&self) -> Result<Params> {
+        Params::from_values(&self.to_f32_array().map(f64::from))
+    }
+
+    /// The parameter file's array: 9 float32 values, shape `[9]`.
+    pub fn to_npy(&self) -> crate::io::NpyArray {
+        crate::io::NpyArray::from_f32(self.to_f32_array().to_vec(), &[9]).expect("9 values of shape [9]")
+    }
+
     /// From file order `[tx, ty, tz, rx, ry, rz, sx, sy, sz]`.
     pub fn from_array(a: [f64; 9]) -> Params {
         Params {

@@ -827,7 +827,7 @@ impl Trainer {
             let r = r?;
             events(Event::Registered(self.data.index.scans[i].clone(), r.chamfer.mean_distance));
             // Frozen as written (float32), so a resumed run sees the same values.
-            regs.push(Params::from_values(&r.params.to_f32_array().map(f64::from))?);
+            regs.push(r.params.as_written()?);
         }
         self.registrations = Some(regs);
         Ok(())
