@@ -436,23 +436,7 @@ fn read_mesh(
     let fmt = format_of(&path, format)?;
     let explicit = format.is_some().then_some(fmt);
     let p = path.clone();
-    let (mut mesh, warnings) = py
-        .detach(move || -> find::error::Result<(Mesh, Vec<io::Warning>)> {
-            match (explicit, strict) {
-                (Some(fmt), _) => {
-                    let file = std::fs::File::open(&p).map_err(|e| find::Error::io(e).with_path(&p))?;
-                    let mut r = BufReader::new(file);
-                    if strict {
-                        Ok((io::read_mesh_from(&mut r, fmt, &p)?, Vec::new()))
-                    } else {
-                        io::read_mesh_from_lenient(&mut r, fmt, &p)
-                    }
-                }
-                (None, true) => Ok((io::read_mesh(&p)?, Vec::new())),
-                (None, false) => io::read_mesh_lenient(&p),
-            }
-        })
-        .py_err()?;
+    let (mut mesh, warnings) = py.detach(move || io::read_mesh_file(&p, explicit, strict)).py_err()?;
     warn(py, &path, warnings)?;
     to_metres(&mut mesh, u, &path)?;
     Ok(PyMesh { inner: mesh })
@@ -509,16 +493,8 @@ fn read_mesh_bytes(py: Python<'_>, data: &[u8], format: &str, units: &str, stric
     let u = self::units(units)?;
     let fmt = MeshFormat::from_name(format).py_err()?;
     let name = Path::new("<bytes>");
-    let (mut mesh, warnings) = py
-        .detach(|| -> find::error::Result<(Mesh, Vec<io::Warning>)> {
-            let mut r = data;
-            if strict {
-                Ok((io::read_mesh_from(&mut r, fmt, name)?, Vec::new()))
-            } else {
-                io::read_mesh_from_lenient(&mut r, fmt, name)
-            }
-        })
-        .py_err()?;
+    let (mut mesh, warnings) =
+        py.detach(|| io::read_mesh_stream(&mut { data }, fmt, name, strict)).py_err()?;
     warn(py, name, warnings)?;
     to_metres(&mut mesh, u, name)?;
     Ok(PyMesh { inner: mesh })

@@ -136,6 +136,32 @@ pub fn read_mesh_as(path: &Path, format: MeshFormat, lenient: bool) -> Result<(M
     parse_mesh(&bytes, format, lenient, path)
 }
 
+/// How the tools and the package read a mesh file: in `format` when given (whatever its
+/// extension, [`read_mesh_as`]), else by its extension; `strict` fails on a problem in an
+/// attribute ([`read_mesh`]), otherwise the attribute is dropped and a [`Warning`] returned
+/// ([`read_mesh_lenient`]).
+pub fn read_mesh_file(path: &Path, format: Option<MeshFormat>, strict: bool) -> Result<(Mesh, Vec<Warning>)> {
+    match (format, strict) {
+        (Some(f), _) => read_mesh_as(path, f, !strict),
+        (None, true) => Ok((read_mesh(path)?, Vec::new())),
+        (None, false) => read_mesh_lenient(path),
+    }
+}
+
+/// [`read_mesh_file`] from a stream (stdin, bytes) in `format`; `name` is used in messages.
+pub fn read_mesh_stream(
+    reader: &mut dyn BufRead,
+    format: MeshFormat,
+    name: &Path,
+    strict: bool,
+) -> Result<(Mesh, Vec<Warning>)> {
+    if strict {
+        Ok((read_mesh_from(reader, format, name)?, Vec::new()))
+    } else {
+        read_mesh_from_lenient(reader, format, name)
+    }
+}
+
 /// A mesh in `format` from its bytes, validated; `name` is used in error messages.
 fn parse_mesh(bytes: &[u8], format: MeshFormat, lenient: bool, name: &Path) -> Result<(Mesh, Vec<Warning>)> {
     let (mesh, warnings) = match format {

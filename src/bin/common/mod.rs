@@ -384,25 +384,11 @@ pub fn mesh_format(path: &Path, format: Option<MeshFormat>) -> Result<MeshFormat
 /// attributes drop the attribute with a warning on stderr (`tool: warning: file: line: …`),
 /// or fail under [`strict`].
 pub fn read_mesh(path: &Path, format: Option<MeshFormat>) -> Result<Mesh> {
-    let strict = strict();
-    let read =
-        |r: &mut dyn std::io::BufRead, fmt: MeshFormat, name: &Path| -> Result<(Mesh, Vec<io::Warning>)> {
-            Ok(if strict {
-                (io::read_mesh_from(r, fmt, name)?, Vec::new())
-            } else {
-                io::read_mesh_from_lenient(r, fmt, name)?
-            })
-        };
     let (mesh, warnings) = if is_stdio(path) {
         let fmt = mesh_format(path, format)?;
-        read(&mut std::io::stdin().lock(), fmt, Path::new("<stdin>"))?
-    } else if let Some(fmt) = format {
-        // An explicit format overrides the extension (and an OBJ so read has no folder for an MTL).
-        io::read_mesh_as(path, fmt, !strict)?
-    } else if strict {
-        (io::read_mesh(path)?, Vec::new())
+        io::read_mesh_stream(&mut std::io::stdin().lock(), fmt, Path::new("<stdin>"), strict())?
     } else {
-        io::read_mesh_lenient(path)?
+        io::read_mesh_file(path, format, strict())?
     };
     let tool = TOOL_NAME.get().copied().unwrap_or("find");
     for w in warnings {
