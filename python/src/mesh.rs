@@ -3,7 +3,6 @@
 //! the texture and, on request, the sidecars beside the mesh).
 
 use std::collections::BTreeMap;
-use std::io::BufReader;
 use std::path::{Path, PathBuf};
 
 use find::io::{self, MeshFormat};
