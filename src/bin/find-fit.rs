@@ -9,7 +9,7 @@ use anyhow::Result;
 use clap::{Args as ClapArgs, Parser, Subcommand};
 use common::{note, usage, Role};
 use find::fit::batch::{Listing, TargetFolder};
-use find::fit::folder::{write_image_fit, ImageSources, Sources};
+use find::fit::folder::{write_image_fit, ImageSources, Origin, Sources};
 use find::fit::images::{FitEvent, Start};
 use find::fit::{fit_images, ImageFitOptions, ImageTarget, MeshFile, ScanFitOptions};
 use find::train::TrainedModel;
@@ -693,9 +693,7 @@ fn fit_job(
     bar.finish_and_clear();
     let seconds = started.elapsed().as_secs_f64();
     let sources = ImageSources {
-        tool: TOOL,
-        model: &a.model,
-        template: &a.template,
+        origin: Origin { tool: TOOL, model: &a.model, template: &a.template },
         cameras: &job.cameras,
         images: job.images.as_deref(),
         parts: a.parts.as_deref(),
@@ -761,7 +759,8 @@ fn cmd_scan(a: ScanArgs) -> Result<ExitCode> {
     bar.finish_and_clear();
     let seconds = started.elapsed().as_secs_f64();
     // Everything computed: stage every output and rename them into place together.
-    let sources = Sources { tool: TOOL, model: &a.model, template: &a.template, scan: &a.scan };
+    let sources =
+        Sources { origin: Origin { tool: TOOL, model: &a.model, template: &a.template }, scan: &a.scan };
     common::write_in_folder(&a.output, || Ok(fit.write(&a.output, &sources, seconds, a.sidecars)?))?;
     note(TOOL, a.quiet, format!("{}: {}, {seconds:.1} s", a.output.display(), fit.summary()));
     Ok(ExitCode::SUCCESS)

@@ -69,15 +69,35 @@ pub fn check_free(dir: &Path, marker: &str, what: &str, force: bool) -> Result<(
         .with_fix("choose another -o or add --force"))
 }
 
-/// What a fit was made from, as its report names it.
+/// What every fit was made with, as its report names it.
 #[derive(Debug, Clone, Copy)]
-pub struct Sources<'a> {
+pub struct Origin<'a> {
     /// The tool that ran the fit (`find-fit`).
     pub tool: &'a str,
     /// The model folder.
     pub model: &'a Path,
     /// The template.
     pub template: &'a Path,
+}
+
+impl Origin<'_> {
+    /// A report: the fit's own fields `rest` (an object) with the tool and its version,
+    /// the model and the template.
+    fn report(&self, mut rest: Value) -> Value {
+        let o = rest.as_object_mut().expect("a report is an object");
+        o.insert("tool".into(), json!(self.tool));
+        o.insert("version".into(), json!(env!("CARGO_PKG_VERSION")));
+        o.insert("model".into(), json!(self.model.display().to_string()));
+        o.insert("template".into(), json!(self.template.display().to_string()));
+        rest
+    }
+}
+
+/// What a scan fit was made from, as its report names it.
+#[derive(Debug, Clone, Copy)]
+pub struct Sources<'a> {
+    /// The tool, the model and the template.
+    pub origin: Origin<'a>,
     /// The scan fitted.
     pub scan: &'a Path,
 }
@@ -205,11 +225,7 @@ pub fn scan_report(fit: &ScanFit, options: &ScanFitOptions, sources: &Sources, s
     registration["centre"] = json!(fit.centre.to_array());
     registration["level"] =
         json!((0..3).flat_map(|r| (0..3).map(move |c| fit.level.rotation.col(c)[r])).collect::<Vec<f64>>());
-    json!({
-        "tool": sources.tool,
-        "version": env!("CARGO_PKG_VERSION"),
-        "model": sources.model.display().to_string(),
-        "template": sources.template.display().to_string(),
+    sources.origin.report(json!({
         "scan": sources.scan.display().to_string(),
         "right": fit.right,
         "notes": fit.notes,
@@ -233,7 +249,7 @@ pub fn scan_report(fit: &ScanFit, options: &ScanFitOptions, sources: &Sources, s
         },
         "registration": registration,
         "seconds": seconds,
-    })
+    }))
 }
 
 /// Writes a PCA scan fit into `dir`: `shape.npy` (the coefficients), the registration,
@@ -249,12 +265,8 @@ pub fn write_pca_fit(
 ) -> Result<()> {
     let mut out = FitFolder::new(dir, sidecars);
     let r = &options.register;
-    let report = json!({
-        "tool": sources.tool,
-        "version": env!("CARGO_PKG_VERSION"),
-        "model": sources.model.display().to_string(),
+    let report = sources.origin.report(json!({
         "model_kind": "pca",
-        "template": sources.template.display().to_string(),
         "scan": sources.scan.display().to_string(),
         "right": right,
         "options": {
@@ -267,7 +279,7 @@ pub fn write_pca_fit(
             "applied to the PCA shape in the model's (template's) frame; the result is in the scan's frame (y mirrored back for --right)",
         ),
         "seconds": seconds,
-    });
+    }));
     out.vector("shape.npy", &fit.codes)?;
     out.registration(&fit.registration)?;
     out.report(&report)?;
@@ -282,12 +294,8 @@ pub fn write_pca_fit(
 /// What a fit of images was made from, as its report names it.
 #[derive(Debug, Clone, Copy)]
 pub struct ImageSources<'a> {
-    /// The tool that ran the fit (`find-fit`).
-    pub tool: &'a str,
-    /// The model folder.
-    pub model: &'a Path,
-    /// The template.
-    pub template: &'a Path,
+    /// The tool, the model and the template.
+    pub origin: Origin<'a>,
     /// The cameras' file.
     pub cameras: &'a Path,
     /// The RGB images' folder, when the target has them.
@@ -356,11 +364,7 @@ pub fn image_report(
         (Start::Given(_), Some(_)) => "registration file",
     };
     let o = options;
-    json!({
-        "tool": sources.tool,
-        "version": env!("CARGO_PKG_VERSION"),
-        "model": sources.model.display().to_string(),
-        "template": sources.template.display().to_string(),
+    sources.origin.report(json!({
         "cameras": sources.cameras.display().to_string(),
         "masks": target.mask_files.iter().map(|p| p.display().to_string()).collect::<Vec<_>>(),
         "right": o.right,
@@ -388,5 +392,5 @@ pub fn image_report(
             "applied to the template's own coordinates plus the network's displacements, into the cameras' frame (then y mirrored for --right)",
         ),
         "seconds": seconds,
-    })
+    }))
 }
