@@ -103,14 +103,15 @@ struct ScoreArgs {
 }
 
 fn cmd_score(a: ScoreArgs) -> Result<ExitCode> {
-    let positive = |x: f64| x.is_finite() && x > 0.0;
-    if !(positive(a.sigma)
-        && positive(a.weight_silhouette)
-        && a.weight_parts.is_finite()
-        && a.weight_parts >= 0.0)
-    {
-        return usage("--sigma and --weight-silhouette must be positive, --weight-parts not negative");
-    }
+    // Scored at one σ: the fit's first and last alike (the checks then name --sigma).
+    let options = ImageFitOptions {
+        sigma: a.sigma,
+        sigma_end: a.sigma,
+        weight_silhouette: a.weight_silhouette,
+        weight_parts: a.weight_parts,
+        ..ImageFitOptions::default()
+    };
+    options.check()?;
     let model = TrainedModel::load(&a.model, &candle_core::Device::Cpu)?;
     let template = common::read_mesh(&a.template, a.format.get())?;
     let mut target = ImageTarget::read(&a.cameras, &a.masks)?;
@@ -120,12 +121,6 @@ fn cmd_score(a: ScoreArgs) -> Result<ExitCode> {
         p.check_template(&template, &a.template, dir)?;
         target.label_parts(&p, a.parts_soft)?;
     }
-    let options = ImageFitOptions {
-        sigma_end: a.sigma,
-        weight_silhouette: a.weight_silhouette,
-        weight_parts: a.weight_parts,
-        ..ImageFitOptions::default()
-    };
     // Every mesh read and checked before anything is written.
     let meshes = a.meshes.iter().map(|p| common::read_mesh(p, a.format.get())).collect::<Result<Vec<_>>>()?;
     let files: Vec<MeshFile> =

@@ -215,6 +215,7 @@ pub fn score_meshes(
     meshes: &[MeshFile],
     options: &ImageFitOptions,
 ) -> Result<Vec<Evaluation>> {
+    options.check()?;
     model.check_template(template.mesh, template.path)?;
     target.check()?;
     // A right foot's fit has every face's winding flipped (`mirror_y` swaps two corners).
