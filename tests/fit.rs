@@ -379,6 +379,12 @@ fn image_fit_coarse_to_fine() {
             .unwrap();
     let starts = r["start"]["tried"].as_array().map_or(0, |t| t.len());
     assert!(said.contains("(50 steps"), "{said}");
+    // At the defaults (--coarse auto) the 128² masks are fitted at 64² for the start
+    // search and the first half of the 50 steps, then at their own size; the demo
+    // template (2,000 faces) is fitted as it is.
+    assert_eq!(r["options"]["coarse"], "auto");
+    assert_eq!(r["levels"], serde_json::json!([{"factor": 2, "size": [64, 64], "until_step": 25}]));
+    assert_eq!(r["fitted_faces"].as_u64(), Some(find::io::read_mesh(&template).unwrap().faces.len() as u64));
     assert_eq!(starts, 4, "the default --starts");
     assert!(said.contains("from the best of 4 starts"), "{said}");
     // At 1/128 every mask is one pixel, less than half of it foreground: refused, naming
@@ -393,6 +399,32 @@ fn image_fit_coarse_to_fine() {
         let o = fit_images(&model, &template, &cams, &masks, &bad, &extra);
         assert_eq!(o.status.code(), Some(2), "{extra:?}: {}", String::from_utf8_lossy(&o.stderr));
     }
+}
+
+/// A fine template (FIND's, 88,786 faces) at the defaults: the codes and registration are
+/// fitted on its 2,000-face decimation and the network evaluated at its own 44,395
+/// vertices: the fit comes out at the template's resolution, on the truth (a foot the
+/// network represents, sampled at the fine template) within the 2 mm of the 5-view goal.
+#[test]
+fn image_fit_at_a_fine_template_fits_coarse_and_comes_out_fine() {
+    let dir = tempdir();
+    let Some((model, _)) = demo_model(dir.path()) else { return };
+    let fine = crate::util::shared_data().expect("demo_model found it").join("find-template/template.obj");
+    let (scan, truth) = target(dir.path(), &model, &fine);
+    let (cams, masks) = silhouettes(dir.path(), "fine", &scan, 5, 3);
+    let out = dir.path().join("fit-fine");
+    let o = fit_images(&model, &fine, &cams, &masks, &out, &[]);
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let fit = find::io::read_mesh(&out.join("fit.ply")).unwrap();
+    let template = find::io::read_mesh(&fine).unwrap();
+    assert_eq!((fit.vertex_count(), fit.faces.len()), (template.vertex_count(), template.faces.len()));
+    let r = json(&std::fs::read_to_string(out.join("report.json")).unwrap());
+    let fitted = r["fitted_faces"].as_u64().unwrap();
+    assert!((1000..=4000).contains(&fitted), "fitted on {fitted} faces");
+    let d = distance_to(&out, &truth);
+    eprintln!("fine template, 5 views: {:.3} mm from the truth, IoU {}", d * 1e3, r["iou"]);
+    assert!(d < 2e-3, "{:.3} mm from the truth", d * 1e3);
+    assert!(r["iou"].as_f64().unwrap() > 0.95, "{}", r["iou"]);
 }
 
 /// Bad input → exit 1, one line naming the file, nothing in the output folder: a mask

@@ -175,6 +175,9 @@ fn package_samples_and_fits_the_official_network_as_the_tools_do() {
     assert_eq!(r["fit_images_iou"], r["fit_images_cli_iou"]);
     assert_eq!(r["fit_images_silhouettes"], r["fit_images_cameras"]);
     assert!(f(&r, "fit_images_list_shape") < 1e-9);
+    // The image size's schedule by keyword, refused in its own name.
+    let bad = r["fit_images_bad_coarse"].as_str().unwrap();
+    assert!(bad.contains("coarse must be auto") && !bad.contains("--"), "{bad}");
 }
 
 /// Meshes built in numpy keep everything through findfoot's writers as trimesh and

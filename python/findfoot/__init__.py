@@ -517,12 +517,17 @@ class Model:
         fix_scale: bool = _DEFAULTS["fit_images"]["fix_scale"],
         fix_registration: bool = _DEFAULTS["fit_images"]["fix_registration"],
         right: bool = _DEFAULTS["fit_images"]["right"],
+        coarse: Union[str, int] = _DEFAULTS["fit_images"]["coarse"],
+        fit_faces: int = _DEFAULTS["fit_images"]["fit_faces"],
     ) -> ImageFit:
         """Fits the model (frozen) to multi-view silhouettes (``find-fit images``, the same
         defaults): ``cameras`` is a camera JSON file, its text, or the list of dicts
         ``find-render`` writes; ``masks`` one (H, W) array per camera (bool, uint8 with
         foreground > 127, or floats > 0.5); ``images`` optional (H, W, 3) RGB for the colour
-        term. The registration starts from a search over orientations unless ``start``."""
+        term. The registration starts from a search over orientations unless ``start``.
+        ``coarse``: ``"auto"`` (most steps at 64–128 px a side, the last tenth at the masks'
+        size) or a factor (1: every step at the masks' size); ``fit_faces``: a finer
+        template is fitted on its decimation to about that many faces (0: as it is)."""
         d = self._m.fit_images(
             template,
             _cameras_text(cameras),
@@ -542,6 +547,8 @@ class Model:
             fix_scale,
             fix_registration,
             right,
+            str(coarse),
+            int(fit_faces),
         )
         for k in ("views", "first", "last", "log"):
             d[k] = json.loads(d[k])

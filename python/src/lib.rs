@@ -158,6 +158,7 @@ fn defaults() -> PyResult<String> {
             "weight_silhouette": i.weight_silhouette, "weight_rgb": i.weight_rgb,
             "weight_prior": i.weight_prior, "starts": i.starts, "fix_scale": i.fix_scale,
             "fix_registration": i.fix_registration, "right": i.right,
+            "coarse": i.coarse.to_string(), "fit_faces": i.fit_faces,
         },
     });
     Ok(d.to_string())

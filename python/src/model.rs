@@ -268,7 +268,10 @@ impl PyModel {
         fix_scale: bool,
         fix_registration: bool,
         right: bool,
+        coarse: &str,
+        fit_faces: usize,
     ) -> PyResult<Bound<'py, PyDict>> {
+        let coarse: fit::images::Coarse = coarse.parse().py_err()?;
         let cams: Vec<Camera> =
             find::render::camera::parse_cameras(cameras, std::path::Path::new("cameras")).py_err()?;
         let mut mask_list = Vec::with_capacity(masks.len());
@@ -318,6 +321,8 @@ impl PyModel {
             fix_scale,
             fix_registration,
             right,
+            coarse,
+            fit_faces,
             ..ImageFitOptions::default()
         };
         let t = &template.inner;

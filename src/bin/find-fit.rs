@@ -10,7 +10,7 @@ use clap::{Args as ClapArgs, Parser, Subcommand};
 use common::{note, usage, Role};
 use find::fit::batch::{Listing, TargetFolder};
 use find::fit::folder::{write_image_fit, ImageSources, Origin, Sources};
-use find::fit::images::{FitEvent, Start};
+use find::fit::images::{Coarse, FitEvent, Start};
 use find::fit::{fit_images, ImageFitOptions, ImageTarget, MeshFile, ScanFitOptions};
 use find::train::TrainedModel;
 use std::path::PathBuf;
@@ -482,16 +482,26 @@ struct ImageArgs {
     #[arg(long, default_value_t = ImageFitOptions::default().starts)]
     starts: usize,
 
-    /// Coarse to fine in image size: the start search and the first --coarse-until of the
-    /// steps fit the target at 1/F its resolution (cameras scaled, masks and images
-    /// averaged over F×F blocks); 1: every step at full size.
-    #[arg(long, value_name = "F", default_value_t = ImageFitOptions::default().coarse)]
-    coarse: usize,
+    /// Coarse to fine in image size. auto (the default): chosen from the masks' size — the
+    /// start search and the first half of the steps at ≤ 64 px a side, then ≤ 128 px until
+    /// the last tenth, which runs at the masks' own size (every step at full size with
+    /// --parts or --perceptual). F: the start search and the first --coarse-until of the
+    /// steps at 1/F the resolution (cameras scaled, masks and images averaged over F×F
+    /// blocks), the rest at full size; 1: every step at full size.
+    #[arg(long, value_name = "auto|F", default_value_t = ImageFitOptions::default().coarse)]
+    coarse: Coarse,
 
-    /// The fraction of the steps (registration and codes) at the coarse level; the part and
-    /// perceptual terms join at the fine level.
+    /// With --coarse F: the fraction of the steps (registration and codes) at the coarse
+    /// level; the part and perceptual terms join at the fine level.
     #[arg(long, value_name = "FRACTION", default_value_t = ImageFitOptions::default().coarse_until)]
     coarse_until: f64,
+
+    /// Fit on the template decimated to about this many faces when it has more than twice
+    /// as many, then evaluate the network at the template's own vertices (the fit comes out
+    /// at the template's resolution); 0: fit at the template's resolution. With --parts or
+    /// --perceptual the fit runs at the template's resolution.
+    #[arg(long, default_value_t = ImageFitOptions::default().fit_faces, value_name = "N")]
+    fit_faces: usize,
 
     /// Keep the registration at its start (with --identity or --registration).
     #[arg(long)]
@@ -627,6 +637,7 @@ fn image_options(a: &ImageArgs) -> Result<ImageFitOptions> {
         right: a.right,
         coarse: a.coarse,
         coarse_until: a.coarse_until,
+        fit_faces: a.fit_faces,
         ..ImageFitOptions::default()
     })
 }

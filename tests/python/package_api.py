@@ -182,6 +182,11 @@ def model(d: Path):
     # The same fit from the camera list as Python objects, and from bool masks.
     again = net.fit_images(template, cams, [m > 127 for m in masks], steps=12, register_steps=8, starts=2)
     out["fit_images_list_shape"] = float(np.abs(again.shape - img.shape).max())
+    try:
+        net.fit_images(template, cams, masks, steps=2, register_steps=2, coarse="fine")
+        out["fit_images_bad_coarse"] = "accepted"
+    except ValueError as e:
+        out["fit_images_bad_coarse"] = str(e)
     print(json.dumps(out))
 
 

@@ -28,7 +28,7 @@ use crate::mesh::Mesh;
 use crate::model::CodeSet;
 use crate::register::Params;
 
-use super::images::Start;
+use super::images::{Coarse, Start};
 use super::{ImageFit, ImageFitOptions, ImageTarget, ScanFit, ScanFitOptions};
 
 /// The files a fit of images writes into its folder.
@@ -379,12 +379,18 @@ pub fn image_report(
             "perceptual": sources.perceptual, "weight_perceptual": o.weight_perceptual,
             "weight_prior": o.weight_prior, "weight_anisotropy": o.weight_anisotropy,
             "fix_registration": o.fix_registration, "fix_scale": o.fix_scale, "start": start,
-            "coarse": o.coarse, "coarse_until": o.coarse_until,
+            "coarse": match o.coarse {
+                Coarse::Auto => json!("auto"),
+                Coarse::Factor(k) => json!(k),
+            },
+            "coarse_until": o.coarse_until, "fit_faces": o.fit_faces,
             "registration_file": shown(sources.registration),
         },
         "start": {"iou": start_iou, "params": fit.start.to_f32_array(), "chosen": fit.chosen, "tried": fit.starts},
         "loss": {"first_step": fit.first, "end": fit.last},
         "views": fit.views,
+        "levels": fit.levels,
+        "fitted_faces": fit.fitted_faces,
         "iou": fit.mean_iou(),
         "soft_iou": fit.mean_soft_iou(),
         "registration": registration_report(

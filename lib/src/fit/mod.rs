@@ -7,10 +7,12 @@
 //! - [`batch`]: a folder of image targets, listed and fitted on a few threads.
 //! - [`held_out`]: a dataset folder of held-out scans (`find-train fit`).
 //! - [`folder`]: a fit's output folder, its files and its report, written in one place.
+//! - [`coarse`]: a fine template's decimation to fit on (both fits).
 //! - [`start`]: where a foot is from its masks alone, the registration start of an image
 //!   fit (in [`images`], re-exported here).
 
 pub mod batch;
+pub mod coarse;
 pub mod folder;
 pub mod held_out;
 pub mod images;

@@ -93,9 +93,7 @@ pub struct ScanFitOptions {
     pub pca_prior: f64,
 }
 
-/// A template with more than this many times [`ScanFitOptions::fit_faces`] faces is fitted
-/// on a decimation of itself.
-pub const COARSE_SHARE: usize = 2;
+pub use super::coarse::COARSE_SHARE;
 
 impl Default for ScanFitOptions {
     fn default() -> Self {
@@ -310,24 +308,9 @@ pub fn fit_scan(
         }
         n > 0
     };
-    // The codes are fitted on a decimation of a fine template (see ScanFitOptions::fit_faces),
-    // made without the template's keypoints: the decimation would keep their vertices, and
-    // they are labels, not shape (a fit is the same with `--keypoints` or without).
-    let coarse = if options.fit_faces > 0 && full.faces.len() > COARSE_SHARE * options.fit_faces {
-        let o = crate::remesh::DecimateOptions {
-            exact: false,
-            ..crate::remesh::DecimateOptions::with_target(options.fit_faces)
-        };
-        let mut unlabelled = full.clone();
-        unlabelled.keypoints.clear();
-        Some(
-            crate::remesh::decimate(&unlabelled, &o)
-                .map_err(|e| e.at("template").with_path(template_path))?
-                .mesh,
-        )
-    } else {
-        None
-    };
+    // The codes are fitted on a decimation of a fine template (see ScanFitOptions::fit_faces).
+    let coarse = super::coarse::coarse_template(&full, options.fit_faces)
+        .map_err(|e| e.at("template").with_path(template_path))?;
     let fitted_at = coarse.as_ref().unwrap_or(&full);
     let fitted_faces = fitted_at.faces.len();
     let offset = model.input_offset();

@@ -80,22 +80,32 @@ fn adam_update(
     g: &[f64],
     lr: impl Fn(usize) -> f64,
 ) {
-    let k = step as i32;
-    let bc1 = 1.0 - ADAM_BETA1.powi(k);
-    let bc2 = 1.0 - ADAM_BETA2.powi(k);
     for i in 0..theta.len() {
-        m[i] = ADAM_BETA1 * m[i] + (1.0 - ADAM_BETA1) * g[i];
-        v[i] = ADAM_BETA2 * v[i] + (1.0 - ADAM_BETA2) * g[i] * g[i];
-        let denom = v[i].sqrt() / bc2.sqrt() + ADAM_EPS;
-        theta[i] -= lr(i) / bc1 * m[i] / denom;
+        adam_one(step, &mut m[i], &mut v[i], &mut theta[i], g[i], lr(i));
     }
 }
 
+/// Adam's update of one parameter at its step `step` (1-based).
+#[inline]
+fn adam_one(step: u32, m: &mut f64, v: &mut f64, theta: &mut f64, g: f64, lr: f64) {
+    let k = step as i32;
+    let bc1 = 1.0 - ADAM_BETA1.powi(k);
+    let bc2 = 1.0 - ADAM_BETA2.powi(k);
+    *m = ADAM_BETA1 * *m + (1.0 - ADAM_BETA1) * g;
+    *v = ADAM_BETA2 * *v + (1.0 - ADAM_BETA2) * g * g;
+    let denom = v.sqrt() / bc2.sqrt() + ADAM_EPS;
+    *theta -= lr / bc1 * *m / denom;
+}
+
 /// Adam over any number of parameters, each with its own learning rate (the fits'
-/// optimiser: codes and registration in one vector). The same update as [`Optimiser`].
+/// optimiser: codes and registration in one vector). The same update as [`Optimiser`],
+/// with a step count per parameter: a parameter at rate 0 is held, not stepped (its moments
+/// and count stay where they are), as a parameter left out of a PyTorch optimiser's groups.
+/// A fit that frees its codes after registration-only steps starts their Adam fresh, and
+/// their gradients are not needed while they are held.
 #[derive(Debug, Clone)]
 pub struct Adam {
-    step: u32,
+    steps: Vec<u32>,
     m: Vec<f64>,
     v: Vec<f64>,
 }
@@ -103,14 +113,18 @@ pub struct Adam {
 impl Adam {
     /// Fresh state for `n` parameters.
     pub fn new(n: usize) -> Adam {
-        Adam { step: 0, m: vec![0.0; n], v: vec![0.0; n] }
+        Adam { steps: vec![0; n], m: vec![0.0; n], v: vec![0.0; n] }
     }
 
-    /// One update; `lr[i]` is parameter `i`'s rate (0 holds it fixed).
+    /// One update; `lr[i]` is parameter `i`'s rate (0 holds it: not stepped).
     pub fn step(&mut self, theta: &mut [f64], g: &[f64], lr: &[f64]) {
         assert!(theta.len() == self.m.len() && g.len() == theta.len() && lr.len() == theta.len());
-        self.step += 1;
-        adam_update(self.step, &mut self.m, &mut self.v, theta, g, |i| lr[i]);
+        for i in 0..theta.len() {
+            if lr[i] != 0.0 {
+                self.steps[i] += 1;
+                adam_one(self.steps[i], &mut self.m[i], &mut self.v[i], &mut theta[i], g[i], lr[i]);
+            }
+        }
     }
 }
 
@@ -172,6 +186,33 @@ mod tests {
             o.step(&mut x, &[g], 0.05);
         }
         assert!(x[0].abs() < 0.05, "{}", x[0]);
+    }
+
+    /// A parameter held at rate 0 for some steps, then freed, moves as a fresh Adam would
+    /// from there (its first step exactly its rate, as PyTorch's first step), whatever
+    /// gradients it was given while held; the parameter stepped all along is unaffected.
+    #[test]
+    fn a_held_parameter_starts_fresh_when_freed() {
+        let mut adam = Adam::new(2);
+        let mut fresh = Optimiser::<1>::new(OptimiserKind::Adam);
+        let mut alone = Optimiser::<1>::new(OptimiserKind::Adam);
+        let (mut x, mut y, mut z) = ([1.0, 1.0], [1.0], [1.0]);
+        for step in 0..20 {
+            let held = step < 8;
+            let g = [2.0 * x[0], if held { 1e3 } else { 2.0 * x[1] }];
+            adam.step(&mut x, &g, &[0.1, if held { 0.0 } else { 0.1 }]);
+            let gz = 2.0 * z[0];
+            alone.step(&mut z, &[gz], 0.1);
+            if held {
+                assert_eq!(x[1], 1.0, "held at step {step}");
+            } else {
+                let g = 2.0 * y[0];
+                fresh.step(&mut y, &[g], 0.1);
+                assert!((x[1] - y[0]).abs() < 1e-15, "step {step}: {} against a fresh Adam's {}", x[1], y[0]);
+            }
+            assert!((x[0] - z[0]).abs() < 1e-15);
+        }
+        assert!((1.0 - 0.1 - y[0]).abs() > 0.1, "it went on moving");
     }
 
     #[test]

@@ -45,7 +45,8 @@ pub mod target;
 mod tests;
 
 pub use options::{
-    FitEvent, ImageFit, ImageFitOptions, ImageLogRow, Start, StartScore, Terms, ViewScore, PROBE_STEPS,
+    Coarse, FitEvent, ImageFit, ImageFitOptions, ImageLogRow, Level, Start, StartScore, Terms, ViewScore,
+    AUTO_COARSE_SIDE, AUTO_COARSE_UNTIL, AUTO_FULL_FROM, AUTO_SIDE, PROBE_STEPS,
 };
 pub use overlay::{overlay, overlay_sheet, part_overlay};
 pub use problem::{Evaluation, Perceptual, Problem};

@@ -70,14 +70,84 @@ pub struct ImageFitOptions {
     pub starts: usize,
     /// The foot is a right foot: the left-foot model is mirrored in y into the cameras' frame.
     pub right: bool,
-    /// Coarse to fine in image size: the start search and the first
-    /// [`ImageFitOptions::coarse_until`] of the steps run on the target at `1/coarse` the
-    /// resolution ([`super::ImageTarget::downsampled`]); 1: every step at the target's size.
-    pub coarse: usize,
-    /// The fraction of the steps (registration and codes together) at the coarse level.
-    /// The part and perceptual terms need labels and features at the target's own size:
-    /// they join at the fine level.
+    /// Coarse to fine in image size ([`Coarse`]; [`ImageFitOptions::levels`]): by default
+    /// chosen from the masks' size, so that most steps run at 64–128 px a side and the
+    /// last ones at the masks' own size.
+    pub coarse: Coarse,
+    /// With [`Coarse::Factor`]: the fraction of the steps (registration and codes
+    /// together) at the coarse level. The part and perceptual terms need labels and
+    /// features at the target's own size: they join at the fine level.
     pub coarse_until: f64,
+    /// Fit on the template decimated to about this many faces when it has more than twice
+    /// as many ([`crate::fit::coarse::coarse_template`]), then evaluate the network at the
+    /// template's own vertices for the result (FIND is a field: the codes fitted at 2,000
+    /// faces describe the same foot at 88,000); 0: fit at the template's own resolution.
+    /// With part labels or the perceptual term (made for the template's own vertices) the
+    /// fit runs at the template's resolution.
+    pub fit_faces: usize,
+}
+
+/// Coarse to fine in image size: which steps fit the target at a fraction of its
+/// resolution ([`super::ImageTarget::downsampled`]: each camera scaled, masks and images
+/// averaged over blocks).
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Coarse {
+    /// Chosen from the masks' size: the start search and the first
+    /// [`AUTO_COARSE_UNTIL`] of the steps at no more than [`AUTO_COARSE_SIDE`] pixels a
+    /// side, then up to [`AUTO_FULL_FROM`] of them at no more than [`AUTO_SIDE`], the rest
+    /// at the masks' own size (each level a power-of-two factor; a level at which a mask
+    /// would be lost is left out). With part labels or the perceptual term every step runs
+    /// at the masks' size: those terms do not average over blocks, and a coarse level
+    /// would leave them a tenth of the steps.
+    Auto,
+    /// The start search and the first [`ImageFitOptions::coarse_until`] of the steps at
+    /// `1/F` the size, the rest at the masks' own; `Factor(1)`: every step at full size
+    /// (the default before 2026-12-25).
+    Factor(usize),
+}
+
+/// [`Coarse::Auto`]: the largest side of the start search's and the first steps' level.
+pub const AUTO_COARSE_SIDE: u32 = 64;
+/// [`Coarse::Auto`]: the fraction of the steps at the coarsest level.
+pub const AUTO_COARSE_UNTIL: f64 = 0.5;
+/// [`Coarse::Auto`]: the largest side of the middle level.
+pub const AUTO_SIDE: u32 = 128;
+/// [`Coarse::Auto`]: the fraction of the steps after which every step is at the masks' size.
+pub const AUTO_FULL_FROM: f64 = 0.9;
+
+impl std::fmt::Display for Coarse {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        match self {
+            Coarse::Auto => f.write_str("auto"),
+            Coarse::Factor(k) => write!(f, "{k}"),
+        }
+    }
+}
+
+impl std::str::FromStr for Coarse {
+    type Err = Error;
+    /// `auto` or a whole factor of at least 1.
+    fn from_str(s: &str) -> Result<Coarse> {
+        match s.trim() {
+            "auto" => Ok(Coarse::Auto),
+            t => match t.parse::<usize>() {
+                Ok(k) if k >= 1 => Ok(Coarse::Factor(k)),
+                _ => Err(Error::usage(format!("--coarse must be auto or a whole factor ≥ 1, not {s:?}"))),
+            },
+        }
+    }
+}
+
+/// One coarse level of a fit: the factor its target is shrunk by, and the step (of the
+/// registration and code steps counted together) before which the fit runs at it.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, serde::Serialize)]
+pub struct Level {
+    /// The image size is `1/factor` the masks' (⌊W/F⌋ × ⌊H/F⌋).
+    pub factor: usize,
+    /// Width and height of the largest camera at this level, pixels.
+    pub size: [u32; 2],
+    /// Steps before this one run at this level (or a coarser one).
+    pub until_step: usize,
 }
 
 impl Default for ImageFitOptions {
@@ -104,13 +174,45 @@ impl Default for ImageFitOptions {
             start: Start::Search,
             starts: 4,
             right: false,
-            coarse: 1,
+            coarse: Coarse::Auto,
             coarse_until: 0.5,
+            fit_faces: 2000,
         }
     }
 }
 
 impl ImageFitOptions {
+    /// The coarse levels of a fit to masks whose largest side is `side` pixels, coarsest
+    /// first, with the fraction of the `steps` (registration and codes together) before
+    /// which each runs; the steps after the last run at the masks' size. `fine_terms`: the
+    /// fit has part labels or the perceptual term ([`Coarse::Auto`] then has no levels).
+    pub fn levels(&self, side: u32, fine_terms: bool) -> Vec<(usize, f64)> {
+        match self.coarse {
+            Coarse::Factor(f) if f > 1 => vec![(f, self.coarse_until)],
+            Coarse::Factor(_) => Vec::new(),
+            Coarse::Auto if fine_terms => Vec::new(),
+            Coarse::Auto => {
+                // The smallest power of two that brings the side to at most `max`.
+                let factor = |max: u32| {
+                    let mut f = 1usize;
+                    while side as usize > max as usize * f {
+                        f *= 2;
+                    }
+                    f
+                };
+                let (coarsest, middle) = (factor(AUTO_COARSE_SIDE), factor(AUTO_SIDE));
+                let mut levels = Vec::new();
+                if coarsest > 1 {
+                    levels.push((coarsest, AUTO_COARSE_UNTIL));
+                }
+                if middle > 1 && middle < coarsest {
+                    levels.push((middle, AUTO_FULL_FROM));
+                }
+                levels
+            }
+        }
+    }
+
     /// Refuses options no fit can run with, as a usage error naming the flag (the
     /// package's keywords are the flags' names): rates and weights finite and not
     /// negative, σ and the silhouette weight positive, some step to take, at least one
@@ -147,9 +249,9 @@ impl ImageFitOptions {
         if self.starts == 0 {
             return Err(Error::usage("--starts must be at least 1"));
         }
-        if self.coarse == 0 || !(0.0..=1.0).contains(&self.coarse_until) {
+        if self.coarse == Coarse::Factor(0) || !(0.0..=1.0).contains(&self.coarse_until) {
             return Err(Error::usage(format!(
-                "--coarse must be at least 1 (got {}) and --coarse-until a fraction in [0, 1] (got {})",
+                "--coarse must be auto or at least 1 (got {}) and --coarse-until a fraction in [0, 1] (got {})",
                 self.coarse, self.coarse_until
             )));
         }
@@ -261,6 +363,11 @@ pub struct ImageFit {
     pub log: Vec<ImageLogRow>,
     /// The hard silhouettes of the fitted mesh, one per view (0/1, row-major).
     pub silhouettes: Vec<Vec<f32>>,
+    /// The coarse levels the fit ran at, coarsest first (none: every step at the masks' size).
+    pub levels: Vec<Level>,
+    /// The faces of the template the codes and registration were fitted on (fewer than the
+    /// result's when a fine template was decimated, [`ImageFitOptions::fit_faces`]).
+    pub fitted_faces: usize,
 }
 
 impl ImageFit {
@@ -315,7 +422,7 @@ mod tests {
             (ImageFitOptions { weight_silhouette: 0.0, ..d() }, "--weight-silhouette"),
             (ImageFitOptions { steps: 0, register_steps: 0, ..d() }, "--register-steps"),
             (ImageFitOptions { starts: 0, ..d() }, "--starts"),
-            (ImageFitOptions { coarse: 0, ..d() }, "--coarse "),
+            (ImageFitOptions { coarse: Coarse::Factor(0), ..d() }, "--coarse "),
             (ImageFitOptions { coarse_until: 1.5, ..d() }, "--coarse-until"),
             (ImageFitOptions { fix_registration: true, ..d() }, "--identity"),
         ];
@@ -324,5 +431,35 @@ mod tests {
         }
         let kept = ImageFitOptions { fix_registration: true, start: Start::Given(Params::IDENTITY), ..d() };
         kept.check().unwrap();
+    }
+
+    /// The levels `auto` chooses from the masks' largest side (powers of two down to at most
+    /// 64 px for the first half, 128 px until nine tenths), none with the part or perceptual
+    /// terms; a factor given is one level until its fraction; `--coarse` parses.
+    #[test]
+    fn coarse_levels_from_the_masks_size() {
+        let auto = ImageFitOptions::default();
+        assert_eq!(auto.coarse, Coarse::Auto);
+        assert_eq!(auto.levels(256, false), vec![(4, 0.5), (2, 0.9)]);
+        assert_eq!(auto.levels(200, false), vec![(4, 0.5), (2, 0.9)], "200 → 50, then 100 px");
+        assert_eq!(auto.levels(512, false), vec![(8, 0.5), (4, 0.9)]);
+        assert_eq!(auto.levels(128, false), vec![(2, 0.5)], "128 → 64 px, then the masks' size");
+        assert_eq!(auto.levels(100, false), vec![(2, 0.5)]);
+        assert_eq!(auto.levels(64, false), vec![]);
+        assert_eq!(auto.levels(256, true), vec![], "parts or perceptual: every step at full size");
+        let given = |f, u| ImageFitOptions {
+            coarse: Coarse::Factor(f),
+            coarse_until: u,
+            ..ImageFitOptions::default()
+        };
+        assert_eq!(given(3, 0.8).levels(256, true), vec![(3, 0.8)]);
+        assert_eq!(given(1, 0.5).levels(256, false), vec![]);
+        assert_eq!("auto".parse::<Coarse>().unwrap(), Coarse::Auto);
+        assert_eq!("2".parse::<Coarse>().unwrap(), Coarse::Factor(2));
+        assert_eq!(Coarse::Factor(2).to_string(), "2");
+        assert_eq!(Coarse::Auto.to_string(), "auto");
+        for bad in ["0", "-1", "1.5", "fine"] {
+            crate::testing::assert_usage_naming(bad.parse::<Coarse>().map(|_| ()), "--coarse");
+        }
     }
 }

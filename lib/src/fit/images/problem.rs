@@ -140,6 +140,16 @@ pub struct Problem<'a> {
     light: Light,
     blend: BlendOptions,
     mirror: bool,
+    /// The network's outputs at the last held codes ([`Problem::evaluate_held`]): the
+    /// codes, the displacements and the colours (when fitted).
+    held: std::sync::Mutex<Option<HeldOutputs>>,
+}
+
+/// The network's outputs at codes that do not change (a registration-only step).
+struct HeldOutputs {
+    codes: Vec<f64>,
+    displacement: Tensor,
+    colour: Option<Tensor>,
 }
 
 /// The loss, its terms and gradient at one `θ`.
@@ -206,6 +216,7 @@ impl<'a> Problem<'a> {
             light: options.light,
             blend: options.blend,
             mirror: options.right,
+            held: std::sync::Mutex::new(None),
         })
     }
 
@@ -362,20 +373,60 @@ impl<'a> Problem<'a> {
 
     /// The loss at `θ`; with `grad`, also `∂L/∂θ`.
     pub fn evaluate(&self, theta: &[f64], grad: bool) -> Result<Evaluation> {
-        assert_eq!(theta.len(), self.len(), "θ has the problem's length");
-        // Both heads when colours are fitted; else the displacement head alone.
-        let (d, colour, vars) = match self.images {
+        self.evaluate_with(theta, grad, true)
+    }
+
+    /// The loss at `θ` and its gradient with respect to the registration only, the codes
+    /// held (a registration-only step): the network runs once for codes that do not change
+    /// between calls and never backward; the codes' entries of the gradient are 0. The
+    /// loss is [`Problem::evaluate`]'s, and so is the registration's gradient.
+    pub fn evaluate_held(&self, theta: &[f64]) -> Result<Evaluation> {
+        self.evaluate_with(theta, true, false)
+    }
+
+    /// The network's displacements and colours (when fitted) at the codes of `θ`, held:
+    /// from the last call's when the codes are the same.
+    fn held_outputs(&self, theta: &[f64]) -> Result<(Tensor, Option<Tensor>)> {
+        let codes = &theta[..self.codes_len()];
+        let mut held = self.held.lock().unwrap_or_else(|e| e.into_inner());
+        if let Some(h) = held.as_ref().filter(|h| h.codes == codes) {
+            return Ok((h.displacement.clone(), h.colour.clone()));
+        }
+        let (d, colour) = self.network_outputs(theta)?;
+        let (d, colour) = (d.detach(), colour.map(|c| c.detach()));
+        *held = Some(HeldOutputs { codes: codes.to_vec(), displacement: d.clone(), colour: colour.clone() });
+        Ok((d, colour))
+    }
+
+    /// Both heads when colours are fitted, else the displacement head alone, at the codes
+    /// of `θ` as variables.
+    fn network_outputs_vars(&self, theta: &[f64]) -> Result<(Tensor, Option<Tensor>, Vec<Var>)> {
+        match self.images {
             Some(_) => {
                 let vars = self.vars(theta)?;
                 let pose = (self.sizes[1] > 0).then(|| vars[1].as_tensor());
                 let out =
                     self.network.heads(&self.features, vars[0].as_tensor(), pose, vars[2].as_tensor())?;
-                (out.displacement, Some(out.colour), vars)
+                Ok((out.displacement, Some(out.colour), vars))
             }
             None => {
                 let (d, vars) = self.displacement(theta)?;
-                (d, None, vars)
+                Ok((d, None, vars))
             }
+        }
+    }
+
+    fn network_outputs(&self, theta: &[f64]) -> Result<(Tensor, Option<Tensor>)> {
+        self.network_outputs_vars(theta).map(|(d, c, _)| (d, c))
+    }
+
+    fn evaluate_with(&self, theta: &[f64], grad: bool, code_grad: bool) -> Result<Evaluation> {
+        assert_eq!(theta.len(), self.len(), "θ has the problem's length");
+        let (d, colour, vars) = if code_grad {
+            self.network_outputs_vars(theta)?
+        } else {
+            let (d, c) = self.held_outputs(theta)?;
+            (d, c, Vec::new())
         };
         let p = self.displaced(&d)?;
         let (_, reg) = self.split(theta);
@@ -433,28 +484,32 @@ impl<'a> Problem<'a> {
                 let dp = back * reg.scale;
                 gp.extend_from_slice(&[dp.x, dp.y, dp.z]);
             }
-            // ∂L/∂z through the heads: the surrogate Σ D · ∂L/∂P.
-            let dtype = self.features.dtype();
-            let gpt = Tensor::from_vec(gp, (p.len(), 3), &candle_core::Device::Cpu)?.to_dtype(dtype)?;
-            let mut surrogate = (&d * &gpt)?.sum_all()?;
-            if let Some(c) = &colour {
-                let gc =
-                    Tensor::from_vec(g_albedo, (p.len(), 3), &candle_core::Device::Cpu)?.to_dtype(dtype)?;
-                surrogate = (surrogate + (c * &gc)?.sum_all()?)?;
-            }
-            let grads = surrogate.backward()?;
-            let mut at = 0;
-            for (k, len) in self.sizes.iter().enumerate() {
-                if *len > 0 {
-                    if let Some(g) = grads.get(vars[k].as_tensor()) {
-                        for (acc, v) in
-                            gcodes[at..at + len].iter_mut().zip(g.to_dtype(DType::F64)?.to_vec1::<f64>()?)
-                        {
-                            *acc += v;
+            // ∂L/∂z through the heads: the surrogate Σ D · ∂L/∂P (not when the codes are held:
+            // their entries are 0).
+            if code_grad {
+                let dtype = self.features.dtype();
+                let gpt = Tensor::from_vec(gp, (p.len(), 3), &candle_core::Device::Cpu)?.to_dtype(dtype)?;
+                let mut surrogate = (&d * &gpt)?.sum_all()?;
+                if let Some(c) = &colour {
+                    let gc = Tensor::from_vec(g_albedo, (p.len(), 3), &candle_core::Device::Cpu)?
+                        .to_dtype(dtype)?;
+                    surrogate = (surrogate + (c * &gc)?.sum_all()?)?;
+                }
+                let grads = surrogate.backward()?;
+                let mut at = 0;
+                for (k, len) in self.sizes.iter().enumerate() {
+                    if *len > 0 {
+                        if let Some(g) = grads.get(vars[k].as_tensor()) {
+                            let g = g.to_dtype(DType::F64)?.to_vec1::<f64>()?;
+                            for (acc, v) in gcodes[at..at + len].iter_mut().zip(g) {
+                                *acc += v;
+                            }
                         }
                     }
+                    at += len;
                 }
-                at += len;
+            } else {
+                gcodes.fill(0.0);
             }
             gradient = gcodes;
             gradient.extend(gt.to_array());

@@ -26,7 +26,17 @@ pub fn fit_images(
     options.check()?;
     model.check_template(template.mesh, template.path)?;
     target.check()?;
-    let mut problem = model_problem(model, template.mesh, &target.cameras, &target.masks, true, options)?;
+    // A fine template is fitted on its decimation, and the network evaluated at its own
+    // vertices at the end (not with part labels or the perceptual term: they are made for
+    // the template's own vertices).
+    let fine_terms = target.parts.is_some() || perceptual.is_some();
+    let decimated = match fine_terms {
+        true => None,
+        false => super::super::coarse::coarse_template(template.mesh, options.fit_faces)
+            .map_err(|e| e.at("template").with_path(template.path))?,
+    };
+    let fitted_at = decimated.as_ref().unwrap_or(template.mesh);
+    let mut problem = model_problem(model, fitted_at, &target.cameras, &target.masks, true, options)?;
     // The images cost both heads and the colour blend at every step: only when a term
     // uses them (the part loss's labels were taken from them before).
     if let Some(images) = target.images.as_ref().filter(|_| options.weight_rgb > 0.0 || perceptual.is_some())
@@ -39,31 +49,41 @@ pub fn fit_images(
     if let Some(p) = perceptual {
         problem = problem.with_perceptual(p)?;
     }
-    if options.coarse == 0 || !(0.0..=1.0).contains(&options.coarse_until) {
-        return Err(Error::invalid_argument(format!(
-            "a coarse factor of {} until {} of the steps is not a factor ≥ 1 and a fraction in [0, 1]",
-            options.coarse, options.coarse_until
-        )));
-    }
-    // The coarse level: the same fit on the target at 1/coarse the resolution (silhouette,
-    // RGB and prior; the part and perceptual terms join at the fine level).
-    let coarse_target = (options.coarse > 1).then(|| target.downsampled(options.coarse));
-    if let Some(c) = &coarse_target {
-        c.check().map_err(|e| {
-            e.at(format!("the target at 1/{} its size", options.coarse))
-                .with_fix("give a smaller coarse factor (--coarse): at this size a mask is lost")
-        })?;
-    }
-    let mut coarse = match &coarse_target {
-        Some(c) => {
-            let mut p = model_problem(model, template.mesh, &c.cameras, &c.masks, true, options)?;
-            if let Some(images) = c.images.as_ref().filter(|_| options.weight_rgb > 0.0) {
-                p = p.with_images(images);
+    let reg_steps = if options.fix_registration { 0 } else { options.register_steps };
+    let all_steps = reg_steps + options.steps;
+    // The coarse levels: the same fit on the target at a fraction of its resolution
+    // (silhouette, RGB and prior; the part and perceptual terms join at the fine level).
+    let side = target.cameras.iter().map(|c| c.width.max(c.height)).max().unwrap_or(0);
+    let mut shrunk = Vec::new();
+    for (factor, until) in options.levels(side, fine_terms) {
+        let t = target.downsampled(factor);
+        match t.check() {
+            Ok(()) => shrunk.push((t, factor, (until * all_steps as f64).round() as usize)),
+            // A level chosen for the user that would lose a mask is left out.
+            Err(_) if options.coarse == Coarse::Auto => {}
+            Err(e) => {
+                return Err(e
+                    .at(format!("the target at 1/{factor} its size"))
+                    .with_fix("give a smaller coarse factor (--coarse): at this size a mask is lost"))
             }
-            Some(p)
         }
-        None => None,
-    };
+    }
+    let mut coarse = Vec::with_capacity(shrunk.len());
+    for (t, _, until) in &shrunk {
+        let mut p = model_problem(model, fitted_at, &t.cameras, &t.masks, true, options)?;
+        if let Some(images) = t.images.as_ref().filter(|_| options.weight_rgb > 0.0) {
+            p = p.with_images(images);
+        }
+        coarse.push((p, *until));
+    }
+    let levels: Vec<Level> = shrunk
+        .iter()
+        .map(|(t, factor, until)| Level {
+            factor: *factor,
+            size: t.cameras.iter().fold([0, 0], |s, c| [s[0].max(c.width), s[1].max(c.height)]),
+            until_step: *until,
+        })
+        .collect();
     let codes = model.mean_codes()?;
     let theta = problem.theta(&codes, &Params::IDENTITY);
     let n = problem.codes_len();
@@ -74,12 +94,11 @@ pub fn fit_images(
         }
         Start::Search => {
             let keep = if options.fix_registration { 1 } else { options.starts };
-            let (s, tried) = coarse.as_ref().unwrap_or(&problem).search_start(&theta, keep)?;
+            let (s, tried) = coarse.first().map_or(&problem, |(p, _)| p).search_start(&theta, keep)?;
             events(FitEvent::Searched(tried));
             s
         }
     };
-    let reg_steps = if options.fix_registration { 0 } else { options.register_steps };
     // Every start runs the first `probe` registration steps; the lowest loss goes on.
     let probe = if starts.len() > 1 { reg_steps.min(PROBE_STEPS) } else { reg_steps };
     let total = starts.len() * probe + (reg_steps - probe) + options.steps;
@@ -91,19 +110,13 @@ pub fn fit_images(
         };
         options.sigma * (options.sigma_end / options.sigma).powf(frac)
     };
-    // Steps before this run at the coarse level.
-    let fine_from = if coarse.is_some() {
-        (options.coarse_until * (reg_steps + options.steps) as f64).round() as usize
-    } else {
-        0
-    };
-    // The problem of a step, its σ set.
+    // The problem of a step (its level's), its σ set.
     macro_rules! level {
         ($step:expr) => {{
             let step = $step;
-            let p = match coarse.as_mut() {
-                Some(c) if step < fine_from => c,
-                _ => &mut problem,
+            let p = match coarse.iter_mut().find(|(_, until)| step < *until) {
+                Some((c, _)) => c,
+                None => &mut problem,
             };
             p.set_sigma(schedule(step));
             &*p
@@ -125,7 +138,8 @@ pub fn fit_images(
         let mut adam = Adam::new(t.len());
         let mut log = Vec::with_capacity(reg_steps + options.steps);
         for step in 0..probe {
-            let e = level!(step).evaluate(&t, true)?;
+            // The codes are held through the registration steps: no gradient of theirs.
+            let e = level!(step).evaluate_held(&t)?;
             check_gradient(&e, step)?;
             let row = ImageLogRow { step: step + 1, stage: 1, terms: e.terms };
             log.push(row);
@@ -147,7 +161,11 @@ pub fn fit_images(
         if step == reg_steps {
             lr[..n].fill(options.lr_codes);
         }
-        let e = level!(step).evaluate(&theta, true)?;
+        let e = if step < reg_steps {
+            level!(step).evaluate_held(&theta)?
+        } else {
+            level!(step).evaluate(&theta, true)?
+        };
         check_gradient(&e, step)?;
         let row = ImageLogRow { step: step + 1, stage, terms: e.terms };
         log.push(row);
@@ -174,10 +192,17 @@ pub fn fit_images(
             .with_fix("lower --lr (the codes') or --lr-registration"));
         }
     }
-    let mesh = problem.mesh(&theta, template.mesh)?;
+    // The result at the template's own resolution (the fitted template's problem when it
+    // was not decimated).
+    let full = match decimated {
+        Some(_) => Some(model_problem(model, template.mesh, &target.cameras, &target.masks, false, options)?),
+        None => None,
+    };
+    let at_full = full.as_ref().unwrap_or(&problem);
+    let mesh = at_full.mesh(&theta, template.mesh)?;
     // The fitted mesh's own positions (a right foot's winding flip does not change a silhouette).
     let world: Vec<DVec3> = mesh.positions.iter().map(|p| p.as_dvec3()).collect();
-    let (_, hard, silhouettes) = problem.hard_iou(&world)?;
+    let (_, hard, silhouettes) = at_full.hard_iou(&world)?;
     let views = hard.iter().zip(&end.soft_iou).map(|(&iou, &soft_iou)| ViewScore { iou, soft_iou }).collect();
     let (codes, registration) = problem.split(&theta);
     Ok(ImageFit {
@@ -193,6 +218,8 @@ pub fn fit_images(
         views,
         log,
         silhouettes,
+        levels,
+        fitted_faces: fitted_at.faces.len(),
     })
 }
 

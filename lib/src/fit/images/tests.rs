@@ -106,6 +106,51 @@ fn gradients_match_finite_differences_end_to_end() {
     }
 }
 
+/// A registration-only step with the codes held gives the full evaluation's loss and
+/// registration gradient, 0 for the codes' entries, at any registration (the network's
+/// outputs reused while the codes stay), and follows the codes when they change; with RGB
+/// images too (both heads held).
+#[test]
+fn held_codes_give_the_registration_gradient_of_the_full_evaluation() {
+    let net = network();
+    let template = sphere();
+    let (cams, _, masks) = two_view_target(&template, 9);
+    let images: Vec<Vec<f64>> = cams.iter().map(|c| vec![0.5; (c.width * c.height * 3) as usize]).collect();
+    let options = ImageFitOptions { sigma: 1e-3, ..ImageFitOptions::default() };
+    for rgb in [false, true] {
+        let mut problem = Problem::new(&net, &template, Vec3::ZERO, &cams, &masks, None, &options).unwrap();
+        if rgb {
+            problem = problem.with_images(&images);
+        }
+        let n = problem.codes_len();
+        let mut codes =
+            CodeSet { shape: vec![0.3, -0.2, 0.5, 0.1], pose: vec![0.2, 0.4, -0.3], texture: vec![0.1, 0.2] };
+        for k in 0..3 {
+            let reg = Params::from_array([
+                0.004 * k as f64,
+                -0.003,
+                0.002,
+                0.05,
+                -0.04,
+                0.1 * k as f64,
+                1.02,
+                0.97,
+                1.01,
+            ]);
+            if k == 2 {
+                codes.shape[0] = -0.4;
+            }
+            let theta = problem.theta(&codes, &reg);
+            let (full, held) =
+                (problem.evaluate(&theta, true).unwrap(), problem.evaluate_held(&theta).unwrap());
+            assert_eq!(full.terms, held.terms, "rgb {rgb}, call {k}");
+            assert!(held.grad[..n].iter().all(|&g| g == 0.0));
+            assert_eq!(&full.grad[n..], &held.grad[n..], "rgb {rgb}, call {k}: the registration's gradient");
+            assert!(full.grad[..n].iter().any(|&g| g != 0.0));
+        }
+    }
+}
+
 /// With RGB images: the colour term's gradient (through the soft colour blend into the
 /// positions, and through the colour head into the texture code) against central
 /// differences. Flat light (ambient 1): every parameter; Lambertian light (normals held
