@@ -322,8 +322,13 @@ pub fn fit_scan(
     let data = Data {
         template: input,
         frame: model.frame.clone(),
+        // The steps' texture samples are drawn from one pool on the scan, whose trunk
+        // features the frozen network computes once.
+        texture_pools: vec![Some(
+            crate::train::trainer::fit_texture_pool(&mesh, options.seed)
+                .map_err(|e| e.with_path(scan_path))?,
+        )],
         scans: vec![Scan { entry, mesh, centre }],
-        texture_pools: vec![None],
         index,
     };
     let mut config = TrainConfig::new(scan_path.to_path_buf(), template_path.to_path_buf());

@@ -36,6 +36,13 @@ impl TextureSamples {
     /// drawn once (find-train's texture pool, which keeps no texture in memory). Empty when
     /// the pool is.
     pub fn draw(&self, n: usize, rng: &mut rand::rngs::StdRng) -> TextureSamples {
+        self.draw_indexed(n, rng).0
+    }
+
+    /// [`TextureSamples::draw`] with the pool's index of every sample drawn (the same draws
+    /// from the same generator): a frozen network's trunk features of the pool, computed
+    /// once, are gathered at them.
+    pub fn draw_indexed(&self, n: usize, rng: &mut rand::rngs::StdRng) -> (TextureSamples, Vec<u32>) {
         use rand::Rng;
         let len = self.points.len();
         let mut out = TextureSamples {
@@ -43,16 +50,18 @@ impl TextureSamples {
             colours: Vec::with_capacity(n),
             mask: Vec::with_capacity(n),
         };
+        let mut drawn = Vec::with_capacity(n);
         if len == 0 {
-            return out;
+            return (out, drawn);
         }
         for _ in 0..n {
             let i = rng.random_range(0..len);
             out.points.push(self.points[i]);
             out.colours.push(self.colours[i]);
             out.mask.push(self.mask[i]);
+            drawn.push(i as u32);
         }
-        out
+        (out, drawn)
     }
 }
 

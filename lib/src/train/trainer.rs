@@ -286,6 +286,24 @@ impl CodePrior {
 struct Frozen {
     network: Network,
     template: Tensor,
+    /// The trunk features of each scan's texture pool, when it is at most
+    /// [`FROZEN_POOL_MAX`] samples (a fit's: [`FIT_TEXTURE_POOL`]), made on its first use.
+    pools: Vec<std::sync::OnceLock<Option<Tensor>>>,
+}
+
+/// The largest texture pool whose trunk features stage 3 keeps (`width` floats a sample:
+/// 32 MB at 256 wide). Training's pools (100,000 samples a scan, for every scan) are drawn
+/// through the trunk at each step instead.
+pub const FROZEN_POOL_MAX: usize = 32_768;
+
+/// The texture pool a fit draws its steps' texture samples from (drawn once on the scan;
+/// its trunk features computed once): 300 steps of 1,000 samples draw each about 15 times.
+pub const FIT_TEXTURE_POOL: usize = 20_000;
+
+/// A fit's texture pool on `mesh` ([`FIT_TEXTURE_POOL`] samples, seeded by `seed`).
+pub fn fit_texture_pool(mesh: &crate::mesh::Mesh, seed: u64) -> Result<loss::TextureSamples> {
+    let mut rng = StdRng::seed_from_u64(step_seed(seed, 0, 0, DRAW_TEXTURE_POOL, 0));
+    loss::sample_texture(mesh, FIT_TEXTURE_POOL, &mut rng)
 }
 
 fn zeros_or_normal(init: CodeInit, rows: usize, width: usize, seed: u64) -> Vec<f32> {
@@ -492,7 +510,26 @@ impl Trainer {
             .collect();
         let network = Network::new(&self.model, VarBuilder::from_tensors(tensors, DType::F32, &self.device))?;
         let template = network.feature(&self.template_t)?;
-        Ok(self.frozen.get_or_init(|| Frozen { network, template }))
+        let pools = (0..self.data.scans.len()).map(|_| std::sync::OnceLock::new()).collect();
+        Ok(self.frozen.get_or_init(|| Frozen { network, template, pools }))
+    }
+
+    /// The trunk features of scan `i`'s texture pool through the frozen network, when it has
+    /// a pool of at most [`FROZEN_POOL_MAX`] samples with some colour.
+    fn pool_features<'f>(&self, f: &'f Frozen, i: usize) -> Result<Option<&'f Tensor>> {
+        let cell = &f.pools[i];
+        if let Some(t) = cell.get() {
+            return Ok(t.as_ref());
+        }
+        let features = match self.data.texture_pools.get(i).and_then(Option::as_ref) {
+            Some(pool) if pool.points.len() <= FROZEN_POOL_MAX && pool.mask.iter().any(|&m| m) => {
+                let flat: Vec<f32> = pool.points.iter().flat_map(|p| p.to_array()).collect();
+                let points = Tensor::from_vec(flat, (pool.points.len(), 3), &self.device)?;
+                Some(f.network.feature(&points)?)
+            }
+            _ => None,
+        };
+        Ok(cell.get_or_init(|| features).as_ref())
     }
 
     /// The moved template `[V,3]` of scan `i` for displacements `d` `[V,3]`.
@@ -532,17 +569,24 @@ impl Trainer {
         let v = self.data.template.vertex_count();
         let seed = c.seed;
         // Texture samples on every scan of the batch (ground truth, no gradient).
-        let tex: Vec<loss::TextureSamples> = batch
+        // With each sample's index in the scan's pool, when it has one.
+        let (tex, drawn): (Vec<loss::TextureSamples>, Vec<Option<Vec<u32>>>) = batch
             .par_iter()
             .map(|&i| {
                 let mut rng = StdRng::seed_from_u64(step_seed(seed, stage, step, DRAW_TEXTURE, i));
                 match self.data.texture_pools.get(i).and_then(Option::as_ref) {
-                    Some(pool) => Ok(pool.draw(c.texture_samples, &mut rng)),
+                    Some(pool) => {
+                        let (t, at) = pool.draw_indexed(c.texture_samples, &mut rng);
+                        Ok((t, Some(at)))
+                    }
                     None => loss::sample_texture(&self.data.scans[i].mesh, c.texture_samples, &mut rng)
+                        .map(|t| (t, None))
                         .map_err(|e| e.at(format!("scan {}", ix.scans[i]))),
                 }
             })
-            .collect::<Result<_>>()?;
+            .collect::<Result<Vec<_>>>()?
+            .into_iter()
+            .unzip();
         let d = &self.device;
         // Texture samples that are all masked (a scan without colours) add a loss of 0 and
         // no gradient: the network is not evaluated on them.
@@ -575,7 +619,12 @@ impl Trainer {
                 };
                 let disp = f.network.displacement_head(&f.template, &zs, zp.as_ref())?;
                 let colour = if counted[k] > 0 {
-                    let g = f.network.feature(&tex_points(k)?)?;
+                    // The trunk features of a small pool are computed once per fit; a step
+                    // gathers its samples' rows (the same values as the trunk at them).
+                    let g = match (self.pool_features(f, i)?, &drawn[k]) {
+                        (Some(pool), Some(at)) => pool.index_select(&rows(at.clone())?, 0)?,
+                        _ => f.network.feature(&tex_points(k)?)?,
+                    };
                     Some(f.network.colour_head(&g, &self.texture.as_tensor().get(ix.texture_of[i])?)?)
                 } else {
                     None

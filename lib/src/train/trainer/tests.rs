@@ -73,9 +73,16 @@ fn the_code_prior_is_the_mean_squared_sigma_coordinate() {
 
 /// Stage 3 through the frozen network (trunk features once, codes as vectors, no weight
 /// gradients, uncoloured samples skipped) gives the loss and the code gradients of the
-/// whole network's forward and backward, on a batch of a coloured and an uncoloured scan.
+/// whole network's forward and backward, on a batch of a coloured and an uncoloured scan:
+/// with texture samples drawn afresh, and drawn from a fit's pools (the frozen path then
+/// gathers the pool's trunk features, computed once, at the drawn samples).
 #[test]
 fn the_frozen_network_gives_the_whole_networks_loss_and_code_gradients() {
+    frozen_against_whole(false);
+    frozen_against_whole(true);
+}
+
+fn frozen_against_whole(pooled: bool) {
     let mut template = crate::shapes::foot(6);
     template.colors = None;
     template.uvs = None;
@@ -87,7 +94,11 @@ fn the_frozen_network_gives_the_whole_networks_loss_and_code_gradients() {
     let scans = vec![scan(0, 1.0, true), scan(1, 1.05, false)];
     let entries: Vec<Entry> = scans.iter().map(|s| s.entry.clone()).collect();
     let index = CodeIndex::new(&entries, Supervision::Unsupervised);
-    let data = Data { template, frame, scans, texture_pools: vec![None, None], index };
+    let texture_pools = match pooled {
+        true => scans.iter().map(|s| Some(super::fit_texture_pool(&s.mesh, 3).unwrap())).collect(),
+        false => vec![None, None],
+    };
+    let data = Data { template, frame, scans, texture_pools, index };
     let mut config = TrainConfig::new(PathBuf::from("data"), PathBuf::from("template.ply"));
     config.supervision = Supervision::Unsupervised;
     config.code_init = CodeInit::Normal { sigma: 0.3 };
@@ -114,6 +125,11 @@ fn the_frozen_network_gives_the_whole_networks_loss_and_code_gradients() {
     let (whole, row_whole) = t.batch_loss_via(3, 4, &[0, 1], false).unwrap();
     let (frozen, row_frozen) = t.batch_loss_via(3, 4, &[0, 1], true).unwrap();
     assert!(row_whole.texture > 0.0, "the coloured scan has a texture term");
+    let cached =
+        t.frozen.get().unwrap().pools.iter().map(|c| c.get().map(Option::is_some)).collect::<Vec<_>>();
+    // Asked for the coloured scan only (the uncoloured one's samples are skipped), kept
+    // only when it has a pool.
+    assert_eq!(cached, vec![Some(pooled), None], "the pools' trunk features");
     for (a, b, what) in [
         (row_whole.total, row_frozen.total, "total"),
         (row_whole.chamfer, row_frozen.chamfer, "chamfer"),
