@@ -237,6 +237,7 @@ pub fn scan_report(fit: &ScanFit, options: &ScanFitOptions, sources: &Sources, s
             "fit_faces": options.fit_faces, "refine": options.refine, "seed": options.seed,
         },
         "fitted_faces": fit.fitted_faces,
+        "phase_seconds": fit.phases.iter().map(|(n, s)| json!({"phase": n, "seconds": s})).collect::<Vec<_>>(),
         "mean_surface_distance_mm": {
             "registered": fit.registered * 1e3,
             "fitted": fit.fitted * 1e3,

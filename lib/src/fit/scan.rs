@@ -189,6 +189,9 @@ pub struct ScanFit {
     pub fitted_faces: usize,
     /// Every code step's loss terms.
     pub log: Vec<LogRow>,
+    /// Where the time went: each phase's name and wall-clock seconds, in order (report.json's
+    /// `phase_seconds`).
+    pub phases: Vec<(&'static str, f64)>,
 }
 
 /// Fits `model` (frozen) on `template` (in the model's frame) to `scan` (metres, anywhere).
@@ -206,6 +209,7 @@ pub fn fit_scan(
     model.check_template(template, template_path)?;
     crate::register::check_mesh(scan).map_err(|e| e.at("scan").with_path(scan_path))?;
     options.check()?;
+    let mut clock = Phases::start();
     let mut notes = Vec::new();
     let (mut mesh, frame, detected, flat_top, levelled) = if options.locate {
         let (foot, survey) =
@@ -309,8 +313,10 @@ pub fn fit_scan(
         n > 0
     };
     // The codes are fitted on a decimation of a fine template (see ScanFitOptions::fit_faces).
+    clock.lap("locate");
     let coarse = super::coarse::coarse_template(&full, options.fit_faces)
         .map_err(|e| e.at("template").with_path(template_path))?;
+    clock.lap("decimate");
     let fitted_at = coarse.as_ref().unwrap_or(&full);
     let fitted_faces = fitted_at.faces.len();
     let offset = model.input_offset();
@@ -354,9 +360,11 @@ pub fn fit_scan(
     let mut trainer = fit_trainer(model, config, data, &Device::Cpu)?;
     let scratch = ScratchDir::create(work)?;
     let mut distances = Vec::new();
+    clock.lap("setup");
     trainer.run(&scratch.0, &Plan::fit(), &mut |e| {
-        if let Event::StageDone(_, d) = &e {
+        if let Event::StageDone(stage, d) = &e {
             distances.push(*d);
+            clock.lap(if *stage == 1 { "register" } else { "codes" });
         }
         events(e)
     })?;
@@ -382,6 +390,7 @@ pub fn fit_scan(
     let placement = Placement::Scan { scan: Box::new(scan_codes), registration };
     // The model's foot at the template's own resolution.
     let mut canonical = model.sample(&full, &codes, &placement)?;
+    clock.lap("sample");
     let (mut model_mesh, refined) = match &target {
         Some(t) => {
             let nonrigid = crate::register::nonrigid::NonRigidOptions {
@@ -397,7 +406,10 @@ pub fn fit_scan(
                 face_samples: 2000,
                 seed: options.seed,
             };
-            (Some(before), Some(crate::geometry::hausdorff(&canonical, t, &o).mean()))
+            clock.lap("detail");
+            let d = crate::geometry::hausdorff(&canonical, t, &o).mean();
+            clock.lap("detail distance");
+            (Some(before), Some(d))
         }
         None => (None, None),
     };
@@ -460,7 +472,30 @@ pub fn fit_scan(
         model: model_mesh,
         fitted_faces,
         log: trainer.log().to_vec(),
+        phases: {
+            clock.lap("outputs");
+            clock.phases
+        },
     })
+}
+
+/// Wall-clock laps of a fit's phases.
+struct Phases {
+    last: std::time::Instant,
+    phases: Vec<(&'static str, f64)>,
+}
+
+impl Phases {
+    fn start() -> Phases {
+        Phases { last: std::time::Instant::now(), phases: Vec::new() }
+    }
+
+    /// Ends the phase named `name` now.
+    fn lap(&mut self, name: &'static str) {
+        let now = std::time::Instant::now();
+        self.phases.push((name, (now - self.last).as_secs_f64()));
+        self.last = now;
+    }
 }
 
 /// The trainer of a fit (stage 3 of `find-train`'s plan, [`Plan::fit`]): `model`'s network

@@ -105,6 +105,9 @@ impl Float for f64 {
 struct Plan {
     /// (in, out, act) per layer.
     layers: Vec<(usize, usize, Act)>,
+    /// The first layer's product x·W₀ᵀ is the input itself (in₀ = out₀, no W₀): the chain
+    /// starts at act(x + b₀) ([`prepared_chain`]).
+    given: bool,
 }
 
 impl Plan {
@@ -114,7 +117,7 @@ impl Plan {
         let mut out = Vec::with_capacity(self.layers.len());
         for (i, &(inp, o, _)) in self.layers.iter().enumerate() {
             let w = at;
-            at += inp * o;
+            at += self.weight_len(i, inp, o);
             let b = if i == 0 {
                 None
             } else {
@@ -127,7 +130,20 @@ impl Plan {
     }
 
     fn params(&self) -> usize {
-        self.layers.iter().enumerate().map(|(i, &(inp, o, _))| inp * o + if i == 0 { 0 } else { o }).sum()
+        self.layers
+            .iter()
+            .enumerate()
+            .map(|(i, &(inp, o, _))| self.weight_len(i, inp, o) + if i == 0 { 0 } else { o })
+            .sum()
+    }
+
+    /// The length of layer i's weight in the flattened parameters (0 for a given product).
+    fn weight_len(&self, i: usize, inp: usize, out: usize) -> usize {
+        if i == 0 && self.given {
+            0
+        } else {
+            inp * out
+        }
     }
 
     /// The widest layer input or output.
@@ -205,6 +221,18 @@ fn layer_into<T: Float>(y: &mut [T], x: &[T], w: &[T], b: &[T], inp: usize, out:
     });
 }
 
+/// y `[n,out]` = act(x + b) into `y` (x `[n,out]`), by row blocks: a layer whose product
+/// x·Wᵀ is given ([`prepared_chain`]).
+fn bias_act_into<T: Float>(y: &mut [T], x: &[T], b: &[T], out: usize, act: Act) {
+    y.par_chunks_mut(ROWS * out).zip(x.par_chunks(ROWS * out)).for_each(|(yb, xb)| {
+        for (row, xr) in yb.chunks_mut(out).zip(xb.chunks(out)) {
+            for ((v, &x), &b) in row.iter_mut().zip(xr).zip(b) {
+                *v = T::act(act, x + b);
+            }
+        }
+    });
+}
+
 /// dz = dz·act′(y) in place over a block of rows, with the column sums of each
 /// [`GRAD_ROWS`] rows (in order: the bias gradient's partial sums).
 fn act_grad_rows<T: Float>(dz: &mut [T], y: &[T], m: usize, act: Act) -> Vec<Vec<T>> {
@@ -243,7 +271,7 @@ fn forward<T: Float>(plan: &Plan, x: &[T], b0: &[T], p: &[T], n: usize, keep: bo
     let mut input: Option<usize> = None; // which spare holds the current input (None: x or saved)
     for (i, &(inp, out, act)) in plan.layers.iter().enumerate() {
         let (wo, bo) = offsets[i];
-        let w = &p[wo..wo + inp * out];
+        let w = if i == 0 && plan.given { &p[..0] } else { &p[wo..wo + inp * out] };
         let b = match bo {
             Some(bo) => &p[bo..bo + out],
             None => b0,
@@ -262,7 +290,11 @@ fn forward<T: Float>(plan: &Plan, x: &[T], b0: &[T], p: &[T], n: usize, keep: bo
                 (_, Some(k)) => &spare[k],
                 (_, None) => &saved[i - 1],
             };
-            layer_into(&mut y, xin, w, b, inp, out, act);
+            if i == 0 && plan.given {
+                bias_act_into(&mut y, xin, b, out, act);
+            } else {
+                layer_into(&mut y, xin, w, b, inp, out, act);
+            }
         }
         if i == last {
             return (y, saved);
@@ -382,6 +414,14 @@ fn backward<T: Float>(
                 }
             }
             None => db0 = Some(std::mem::take(&mut db)),
+        }
+        if i == 0 && plan.given {
+            // The input is the layer's product: its gradient is dz itself.
+            if want_dx {
+                next[..n * inp].copy_from_slice(dz);
+                std::mem::swap(&mut cur, &mut next);
+            }
+            continue;
         }
         let xin: &[T] = if i == 0 { x } else { saved[i - 1] };
         if want_dp {
@@ -582,9 +622,60 @@ pub fn linear_chain(x: &Tensor, layers: &[ChainLayer<'_>]) -> candle_core::Resul
         }
         return Ok(h);
     }
-    let mut plan = Vec::with_capacity(layers.len());
+    chain_op(x, first.bias, None, layers)
+}
+
+/// A chain whose first layer's product is given: act₀(`pre` + `bias`) `pre` `[N,out₀]`,
+/// then `rest` as [`linear_chain`] — a head run at many codes on the same points, whose
+/// first-layer product g·W_gᵀ is computed once ([`super::network::Network::prepare`]).
+/// Differentiable in `pre`, `bias` and every weight of `rest`.
+pub fn prepared_chain(
+    pre: &Tensor,
+    bias: &Tensor,
+    act: Act,
+    rest: &[ChainLayer<'_>],
+) -> candle_core::Result<Tensor> {
+    let dtype = pre.dtype();
+    let cpu = pre.device().is_cpu() && matches!(dtype, candle_core::DType::F32 | candle_core::DType::F64);
+    let same =
+        bias.dtype() == dtype && rest.iter().all(|l| l.weight.dtype() == dtype && l.bias.dtype() == dtype);
+    if !cpu || !same || pre.rank() != 2 {
+        let h = pre.broadcast_add(bias)?;
+        let mut h = match act {
+            Act::Identity => h,
+            Act::Relu => h.relu()?,
+            Act::Tanh => super::ops::tanh(&h)?,
+        };
+        for l in rest {
+            h = linear_act(&h, l.weight, l.bias, l.act)?;
+        }
+        return Ok(h);
+    }
+    let out0 = pre.dim(1)?;
+    if bias.dims1()? != out0 || out0 == 0 {
+        candle_core::bail!(
+            "prepared chain: a product {:?} and a first bias {:?} (want [N,out] and [out], out above 0)",
+            pre.dims(),
+            bias.dims()
+        );
+    }
+    chain_op(pre, bias, Some(act), rest)
+}
+
+/// The chain as one node: with `given` the input is the first layer's product (act given),
+/// `layers` the rest; else `layers` are all the layers, `b0` the first's bias.
+fn chain_op(
+    x: &Tensor,
+    b0: &Tensor,
+    given: Option<Act>,
+    layers: &[ChainLayer<'_>],
+) -> candle_core::Result<Tensor> {
+    let mut plan = Vec::with_capacity(layers.len() + 1);
     let mut parts = Vec::with_capacity(2 * layers.len());
     let mut width = x.dim(1)?;
+    if let Some(act) = given {
+        plan.push((width, width, act));
+    }
     for (i, l) in layers.iter().enumerate() {
         let (out, inp) = l.weight.dims2()?;
         if inp != width || l.bias.dims1()? != out || inp == 0 || out == 0 {
@@ -597,16 +688,19 @@ pub fn linear_chain(x: &Tensor, layers: &[ChainLayer<'_>]) -> candle_core::Resul
         }
         plan.push((inp, out, l.act));
         parts.push(l.weight.contiguous()?.flatten_all()?);
-        if i > 0 {
+        if i > 0 || given.is_some() {
             parts.push(l.bias.contiguous()?);
         }
         width = out;
     }
-    let params = Tensor::cat(&parts, 0)?;
-    let b0 = first.bias.contiguous()?;
+    // A chain with no parameter (a given product alone) still passes a vector.
+    let params =
+        if parts.is_empty() { Tensor::zeros(0, x.dtype(), x.device())? } else { Tensor::cat(&parts, 0)? };
+    let b0 = b0.contiguous()?;
     let x = x.contiguous()?;
     let keep = x.track_op() || b0.track_op() || params.track_op();
-    x.apply_op3(&b0, &params, Chain { plan: Plan { layers: plan }, keep, saved: Mutex::new(Vec::new()) })
+    let plan = Plan { layers: plan, given: given.is_some() };
+    x.apply_op3(&b0, &params, Chain { plan, keep, saved: Mutex::new(Vec::new()) })
 }
 
 #[cfg(test)]
@@ -684,6 +778,88 @@ mod tests {
                         (a - b).abs() < 1e-12 * (1.0 + b.abs()),
                         "{act:?}, x trained {x_trained}: {a} vs {b}"
                     );
+                }
+            }
+        }
+    }
+
+    /// A chain whose first product is given equals the chain with that layer in it: value and
+    /// the gradients of the given product, the first bias and every later parameter, f64,
+    /// each activation, N = 300 and 1300; a given product alone (no later layer) too.
+    #[test]
+    fn prepared_chain_equals_the_chain_with_its_first_layer() {
+        for n in [300usize, 1300] {
+            let mut rng = rand::rngs::StdRng::seed_from_u64(41 + n as u64);
+            let widths = [7usize, 9, 5, 4];
+            let mut dims: Vec<Vec<usize>> = vec![vec![n, widths[0]]];
+            for k in 0..3 {
+                dims.push(vec![widths[k + 1], widths[k]]);
+                dims.push(vec![widths[k + 1]]);
+            }
+            let dims_ref: Vec<&[usize]> = dims.iter().map(|d| d.as_slice()).collect();
+            let v = vars(&mut rng, &dims_ref);
+            let x = v[0].as_tensor().detach();
+            for act in [Act::Identity, Act::Relu, Act::Tanh] {
+                for depth in [1usize, 3] {
+                    let acts = [act, act, Act::Tanh];
+                    let layers: Vec<ChainLayer> = (0..depth)
+                        .map(|k| ChainLayer {
+                            weight: v[1 + 2 * k].as_tensor(),
+                            bias: v[2 + 2 * k].as_tensor(),
+                            act: acts[k],
+                        })
+                        .collect();
+                    let out = widths[depth];
+                    let r = vars(&mut rng, &[&[n, out]])[0].as_tensor().detach();
+                    // The product as a variable of its own, so its gradient can be compared with
+                    // the first layer's input gradient pulled through W₀.
+                    let pre = Var::from_tensor(&x.matmul(&v[1].as_tensor().t().unwrap()).unwrap()).unwrap();
+                    let y_given =
+                        prepared_chain(pre.as_tensor(), v[2].as_tensor(), act, &layers[1..]).unwrap();
+                    let y_whole = linear_chain(&x, &layers).unwrap();
+                    let flat = |t: &Tensor| t.flatten_all().unwrap().to_vec1::<f64>().unwrap();
+                    let close = |a: &[f64], b: &[f64], what: &str| {
+                        assert_eq!(a.len(), b.len(), "{what}");
+                        for (p, q) in a.iter().zip(b) {
+                            assert!(
+                                (p - q).abs() < 1e-12 * (1.0 + q.abs()),
+                                "{act:?} depth {depth} {what}: {p} vs {q}"
+                            );
+                        }
+                    };
+                    close(&flat(&y_given), &flat(&y_whole), "value");
+                    let gg = (&y_given * &r).unwrap().sum_all().unwrap().backward().unwrap();
+                    let gw = (&y_whole * &r).unwrap().sum_all().unwrap().backward().unwrap();
+                    for k in 2..1 + 2 * depth {
+                        close(
+                            &flat(gg.get(v[k].as_tensor()).unwrap()),
+                            &flat(gw.get(v[k].as_tensor()).unwrap()),
+                            "parameter",
+                        );
+                    }
+                    assert!(gg.get(v[1].as_tensor()).is_none(), "W₀ is not in a prepared chain");
+                    // ∂L/∂pre: the first layer's pre-activation gradient, checked by finite
+                    // differences on a few entries.
+                    let dpre = flat(gg.get(pre.as_tensor()).unwrap());
+                    let loss_at = |pre: &Tensor| {
+                        let y = prepared_chain(pre, v[2].as_tensor(), act, &layers[1..]).unwrap();
+                        (&y * &r).unwrap().sum_all().unwrap().to_scalar::<f64>().unwrap()
+                    };
+                    let base = flat(pre.as_tensor());
+                    for &e in &[0usize, 13, widths[1] * n - 1] {
+                        let h = 1e-6;
+                        let at = |d: f64| {
+                            let mut p = base.clone();
+                            p[e] += d;
+                            loss_at(&Tensor::from_vec(p, (n, widths[1]), &Device::Cpu).unwrap())
+                        };
+                        let fd = (at(h) - at(-h)) / (2.0 * h);
+                        assert!(
+                            (fd - dpre[e]).abs() < 1e-6 * (1.0 + fd.abs()),
+                            "{act:?} depth {depth} ∂pre[{e}]: {fd} vs {}",
+                            dpre[e]
+                        );
+                    }
                 }
             }
         }

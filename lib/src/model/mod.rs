@@ -45,6 +45,6 @@ pub use folder::{
     Codes, CodesFile, Footedness, NetworkInput, ScanCodes, Supervision, TemplateFrame, TrainedModel,
 };
 pub use latents::{Distribution, Latents, PoseExample};
-pub use network::{Network, Output};
+pub use network::{Head, Network, Output, Prepared};
 pub use onnx::{import_onnx, import_onnx_to_dir};
 pub use sample::{CodeSet, Placement};

@@ -36,7 +36,7 @@ use candle_core::{DType, Device, Tensor};
 use candle_nn::{Linear, VarBuilder};
 use glam::Vec3;
 
-use super::chain::{linear_chain, ChainLayer};
+use super::chain::{linear_chain, prepared_chain, ChainLayer};
 use super::config::{Activation, Encoding, ModelConfig};
 use super::ops::Act;
 use crate::error::{Error, Result};
@@ -48,6 +48,41 @@ pub struct Output {
     pub displacement: Tensor,
     /// Colours `[N,3]`, RGB in `[0, 1]`.
     pub colour: Tensor,
+}
+
+/// One of the network's two heads.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Head {
+    /// The displacement head (shape and pose codes).
+    Displacement,
+    /// The colour head (texture code).
+    Colour,
+}
+
+/// Trunk features prepared for one head ([`Network::prepare`]): its first layer's product
+/// `g·W_gᵀ`, computed once for points whose head runs at many codes.
+#[derive(Debug, Clone)]
+pub struct Prepared {
+    head: Head,
+    pre: Tensor,
+}
+
+impl Prepared {
+    /// The prepared rows at `rows` (indices `[M]`, u32), in that order: a step's draw from
+    /// a prepared pool.
+    pub fn rows(&self, rows: &Tensor) -> Result<Prepared> {
+        Ok(Prepared { head: self.head, pre: self.pre.index_select(rows, 0)? })
+    }
+
+    /// The number of points prepared.
+    pub fn len(&self) -> usize {
+        self.pre.dim(0).unwrap_or(0)
+    }
+
+    /// Whether no point is prepared.
+    pub fn is_empty(&self) -> bool {
+        self.len() == 0
+    }
 }
 
 /// The FIND network: encoding, trunk and the two heads.
@@ -305,6 +340,96 @@ impl Network {
         Ok((self.head(&self.displacement, g, &d_codes)? * c.displacement_scale)?)
     }
 
+    /// A head's first-layer product `g·W_gᵀ` `[N,out₀]` on trunk features `g` `[N,width]`,
+    /// made once for a fixed set of points (a fit's template, its texture pool): each step
+    /// then runs the head at new codes from it ([`Network::displacement_prepared`],
+    /// [`Network::colour_prepared`]) with its first layer's product left out — a third of
+    /// the head's forward and backward. No gradient reaches `g` or the weights from it.
+    pub fn prepare(&self, head: Head, g: &Tensor) -> Result<Prepared> {
+        let width = self.config.width;
+        if !matches!(*g.dims(), [_, w] if w == width) {
+            return Err(Error::invalid_argument(format!(
+                "trunk features must be [N,{width}], got {:?}",
+                g.dims()
+            )));
+        }
+        let first = &self.layers(head)[0];
+        let wg = first.weight().narrow(1, 0, width)?.t()?.contiguous()?;
+        Ok(Prepared { head, pre: g.detach().matmul(&wg)?.detach() })
+    }
+
+    fn layers(&self, head: Head) -> &[Linear] {
+        match head {
+            Head::Displacement => &self.displacement,
+            Head::Colour => &self.colour,
+        }
+    }
+
+    /// A head from its prepared first-layer product and one code vector of each kind it
+    /// takes: `act(pre + b₀ + W_z·z)`, then the head's other layers as one chain.
+    fn head_prepared(&self, p: &Prepared, head: Head, codes: &[(&Tensor, usize, &str)]) -> Result<Tensor> {
+        if p.head != head {
+            return Err(Error::invalid_argument(format!(
+                "features prepared for the {:?} head were given to the {head:?} head",
+                p.head
+            )));
+        }
+        let layers = self.layers(head);
+        let mut z = Vec::with_capacity(codes.len());
+        for &(t, len, what) in codes {
+            if !matches!(*t.dims(), [l] if l == len) {
+                return Err(Error::invalid_argument(format!(
+                    "the {what} code of a prepared head must be [{len}], got {:?}",
+                    t.dims()
+                )));
+            }
+            z.push(t.contiguous()?);
+        }
+        let width = self.config.width;
+        let first = &layers[0];
+        let b0 = first.bias().expect("every layer has a bias");
+        let bias = if z.is_empty() {
+            b0.clone()
+        } else {
+            let z = Tensor::cat(&z, 0)?;
+            let wz = first.weight().narrow(1, width, z.dim(0)?)?;
+            (b0 + wz.matmul(&z.unsqueeze(1)?)?.squeeze(1)?)?
+        };
+        let last = layers.len() - 1;
+        let act = |i: usize| if i == last { Act::Tanh } else { self.act() };
+        let chain: Vec<ChainLayer> =
+            layers[1..].iter().enumerate().map(|(i, l)| chain_layer(l, act(i + 1))).collect();
+        Ok(prepared_chain(&p.pre, &bias, act(0), &chain)?)
+    }
+
+    /// [`Network::displacement_head`] from features prepared for it ([`Network::prepare`]
+    /// with [`Head::Displacement`]), at one shape (and pose) code vector.
+    pub fn displacement_prepared(
+        &self,
+        p: &Prepared,
+        shape: &Tensor,
+        pose: Option<&Tensor>,
+    ) -> Result<Tensor> {
+        let c = &self.config;
+        let mut codes = vec![(shape, c.shape_code, "shape")];
+        match (pose, c.pose_code) {
+            (None, 0) => {}
+            (Some(t), len) if len > 0 => codes.push((t, len, "pose")),
+            (None, len) => {
+                return Err(Error::invalid_argument(format!("this model needs a pose code of {len}")))
+            }
+            (Some(_), _) => return Err(Error::invalid_argument("this model has no pose code (T-pose only)")),
+        }
+        Ok((self.head_prepared(p, Head::Displacement, &codes)? * c.displacement_scale)?)
+    }
+
+    /// [`Network::colour_head`] from features prepared for it ([`Network::prepare`] with
+    /// [`Head::Colour`]), at one texture code vector: RGB in `[0, 1]`.
+    pub fn colour_prepared(&self, p: &Prepared, texture: &Tensor) -> Result<Tensor> {
+        let codes = [(texture, self.config.texture_code, "texture")];
+        Ok(((self.head_prepared(p, Head::Colour, &codes)? + 1.0)? * 0.5)?)
+    }
+
     /// Checks that `g` is `[N,width]` and the code `t` is `[len]` or `[N,len]`; returns it
     /// contiguous.
     fn code(&self, g: &Tensor, t: &Tensor, len: usize, what: &str) -> Result<Tensor> {
@@ -362,6 +487,7 @@ impl Network {
 #[cfg(test)]
 mod tests {
     use super::*;
+    use candle_core::Var;
     use candle_nn::VarMap;
 
     #[test]
@@ -568,5 +694,73 @@ mod tests {
         assert_eq!(a.colour.to_vec2::<f32>().unwrap(), b.colour.to_vec2::<f32>().unwrap());
         let err = net.forward_encoded(&x, &z, Some(&z), &z).unwrap_err();
         assert!(err.to_string().contains("[N,63]"), "{err}");
+    }
+
+    /// The prepared heads (a fit's path: the first layer's product computed once) give the
+    /// heads' values and the codes' gradients, f64, relu and tanh, with enough points for
+    /// several row blocks; a prepared head refuses the other head's features and per-point
+    /// codes.
+    #[test]
+    fn prepared_heads_equal_the_heads_in_value_and_code_gradients() {
+        let dev = Device::Cpu;
+        for act in [Activation::Tanh, Activation::Relu] {
+            let config = tiny_config(act);
+            let (_vm, net) = tiny(&config, 21);
+            let n = 700;
+            let x = Tensor::from_vec(seeded(3 * n, 22, 0.2), (n, 3), &dev).unwrap();
+            let g = net.feature(&x).unwrap();
+            let var = |len: usize, seed| Var::from_vec(seeded(len, seed, 0.7), len, &dev).unwrap();
+            let (s, p, t) = (var(3, 23), var(2, 24), var(3, 25));
+            let r = Tensor::from_vec(seeded(3 * n, 26, 1.0), (n, 3), &dev).unwrap();
+            let flat = |t: &Tensor| t.flatten_all().unwrap().to_vec1::<f64>().unwrap();
+            // Each output, then the gradient of Σ r·output for each code it takes.
+            let run = |prepared: bool| {
+                let (d, c) = if prepared {
+                    let pd = net.prepare(Head::Displacement, &g).unwrap();
+                    let pc = net.prepare(Head::Colour, &g).unwrap();
+                    (
+                        net.displacement_prepared(&pd, s.as_tensor(), Some(p.as_tensor())).unwrap(),
+                        net.colour_prepared(&pc, t.as_tensor()).unwrap(),
+                    )
+                } else {
+                    (
+                        net.displacement_head(&g, s.as_tensor(), Some(p.as_tensor())).unwrap(),
+                        net.colour_head(&g, t.as_tensor()).unwrap(),
+                    )
+                };
+                let loss =
+                    ((&d * &r).unwrap().sum_all().unwrap() + (&c * &r).unwrap().sum_all().unwrap()).unwrap();
+                let grads = loss.backward().unwrap();
+                let mut all = flat(&d);
+                all.extend(flat(&c));
+                for v in [&s, &p, &t] {
+                    all.extend(flat(grads.get(v.as_tensor()).expect("every code has a gradient")));
+                }
+                all
+            };
+            let (ours, theirs) = (run(true), run(false));
+            assert_eq!(ours.len(), theirs.len());
+            for (a, b) in ours.iter().zip(&theirs) {
+                assert!((a - b).abs() < 1e-12 * (1.0 + b.abs()), "{act:?}: {a} vs {b}");
+            }
+            // A draw of prepared rows equals the head at those points.
+            let at = Tensor::new(&[5u32, 699, 0, 5], &dev).unwrap();
+            let pc = net.prepare(Head::Colour, &g).unwrap().rows(&at).unwrap();
+            assert_eq!(pc.len(), 4);
+            let got = net.colour_prepared(&pc, t.as_tensor()).unwrap();
+            let want = net.colour_head(&g.index_select(&at, 0).unwrap(), t.as_tensor()).unwrap();
+            let diff = (got - want).unwrap().abs().unwrap().max_all().unwrap().to_scalar::<f64>().unwrap();
+            assert!(diff < 1e-14, "{diff}");
+            // The wrong head's features, and a code per point, are refused.
+            let pd = net.prepare(Head::Displacement, &g).unwrap();
+            let e = net.colour_prepared(&pd, t.as_tensor()).unwrap_err().to_string();
+            assert!(e.contains("Displacement") && e.contains("Colour"), "{e}");
+            let rows = t.as_tensor().unsqueeze(0).unwrap().broadcast_as((n, 3)).unwrap();
+            let e =
+                net.colour_prepared(&net.prepare(Head::Colour, &g).unwrap(), &rows).unwrap_err().to_string();
+            assert!(e.contains("must be [3]"), "{e}");
+            let e = net.prepare(Head::Colour, &x).unwrap_err().to_string();
+            assert!(e.contains("[N,5]"), "{e}");
+        }
     }
 }

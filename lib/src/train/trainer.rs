@@ -34,7 +34,7 @@ use crate::loss;
 use crate::mesh::Mesh;
 use crate::model::folder::{Codes, CodesFile, NetworkInput, ScanCodes, Table, TemplateFrame};
 use crate::model::latents::KindPrior;
-use crate::model::{init, ModelConfig, Network};
+use crate::model::{init, Head, ModelConfig, Network, Prepared};
 use crate::optim::{AdamConfig, VarAdam};
 use crate::register::{self, Convention, Params, RegisterOptions};
 
@@ -285,10 +285,12 @@ impl CodePrior {
 /// does not see the codes).
 struct Frozen {
     network: Network,
-    template: Tensor,
-    /// The trunk features of each scan's texture pool, when it is at most
-    /// [`FROZEN_POOL_MAX`] samples (a fit's: [`FIT_TEXTURE_POOL`]), made on its first use.
-    pools: Vec<std::sync::OnceLock<Option<Tensor>>>,
+    /// The template's trunk features, prepared for the displacement head.
+    template: Prepared,
+    /// The trunk features of each scan's texture pool prepared for the colour head, when
+    /// it is at most [`FROZEN_POOL_MAX`] samples (a fit's: [`FIT_TEXTURE_POOL`]), made on
+    /// its first use.
+    pools: Vec<std::sync::OnceLock<Option<Prepared>>>,
 }
 
 /// The largest texture pool whose trunk features stage 3 keeps (`width` floats a sample:
@@ -509,14 +511,14 @@ impl Trainer {
             .map(|(n, v)| (n.clone(), v.as_tensor().detach()))
             .collect();
         let network = Network::new(&self.model, VarBuilder::from_tensors(tensors, DType::F32, &self.device))?;
-        let template = network.feature(&self.template_t)?;
+        let template = network.prepare(Head::Displacement, &network.feature(&self.template_t)?)?;
         let pools = (0..self.data.scans.len()).map(|_| std::sync::OnceLock::new()).collect();
         Ok(self.frozen.get_or_init(|| Frozen { network, template, pools }))
     }
 
     /// The trunk features of scan `i`'s texture pool through the frozen network, when it has
     /// a pool of at most [`FROZEN_POOL_MAX`] samples with some colour.
-    fn pool_features<'f>(&self, f: &'f Frozen, i: usize) -> Result<Option<&'f Tensor>> {
+    fn pool_features<'f>(&self, f: &'f Frozen, i: usize) -> Result<Option<&'f Prepared>> {
         let cell = &f.pools[i];
         if let Some(t) = cell.get() {
             return Ok(t.as_ref());
@@ -525,7 +527,7 @@ impl Trainer {
             Some(pool) if pool.points.len() <= FROZEN_POOL_MAX && pool.mask.iter().any(|&m| m) => {
                 let flat: Vec<f32> = pool.points.iter().flat_map(|p| p.to_array()).collect();
                 let points = Tensor::from_vec(flat, (pool.points.len(), 3), &self.device)?;
-                Some(f.network.feature(&points)?)
+                Some(f.network.prepare(Head::Colour, &f.network.feature(&points)?)?)
             }
             _ => None,
         };
@@ -617,15 +619,15 @@ impl Trainer {
                     Some(p) => Some(p.as_tensor().get(ix.pose_of[i])?),
                     None => None,
                 };
-                let disp = f.network.displacement_head(&f.template, &zs, zp.as_ref())?;
+                let disp = f.network.displacement_prepared(&f.template, &zs, zp.as_ref())?;
                 let colour = if counted[k] > 0 {
-                    // The trunk features of a small pool are computed once per fit; a step
-                    // gathers its samples' rows (the same values as the trunk at them).
+                    // The trunk features of a small pool are computed (and prepared) once per
+                    // fit; a step gathers its samples' rows (the same values as at them).
                     let g = match (self.pool_features(f, i)?, &drawn[k]) {
-                        (Some(pool), Some(at)) => pool.index_select(&rows(at.clone())?, 0)?,
-                        _ => f.network.feature(&tex_points(k)?)?,
+                        (Some(pool), Some(at)) => pool.rows(&rows(at.clone())?)?,
+                        _ => f.network.prepare(Head::Colour, &f.network.feature(&tex_points(k)?)?)?,
                     };
-                    Some(f.network.colour_head(&g, &self.texture.as_tensor().get(ix.texture_of[i])?)?)
+                    Some(f.network.colour_prepared(&g, &self.texture.as_tensor().get(ix.texture_of[i])?)?)
                 } else {
                     None
                 };

@@ -10,8 +10,8 @@ use super::target::*;
 use crate::error::{Error, Result};
 use crate::mesh::{Mesh, CAP_ATTRIBUTE};
 use crate::model::latents::KindPrior;
-use crate::model::Network;
 use crate::model::{CodeSet, TrainedModel};
+use crate::model::{Head, Network, Prepared};
 use crate::optim::Adam;
 use crate::register::{Convention, Params};
 use crate::render::raster::rasterize;
@@ -117,7 +117,10 @@ pub(super) struct ImageTerms {
 /// any parameter vector `θ = [shape | pose | texture | t, r, s]`.
 pub struct Problem<'a> {
     network: &'a Network,
-    features: Tensor,
+    /// The template's trunk features prepared for each head (computed once: the trunk
+    /// does not see the codes).
+    features: [Prepared; 2],
+    dtype: DType,
     template: Vec<DVec3>,
     faces: Vec<[u32; 3]>,
     skip: Option<Vec<bool>>,
@@ -182,7 +185,8 @@ impl<'a> Problem<'a> {
             template.positions.iter().flat_map(|p| (*p - input_offset).as_dvec3().to_array()).collect();
         let points = Tensor::from_vec(flat, (template.positions.len(), 3), &candle_core::Device::Cpu)?
             .to_dtype(dtype)?;
-        let features = network.feature(&points)?.detach();
+        let g = network.feature(&points)?.detach();
+        let features = [network.prepare(Head::Displacement, &g)?, network.prepare(Head::Colour, &g)?];
         let priors = match latents {
             Some(l) => [
                 Some(KindPrior::of(&l.shape)),
@@ -194,6 +198,7 @@ impl<'a> Problem<'a> {
         Ok(Problem {
             network,
             features,
+            dtype,
             template: template.positions.iter().map(|p| p.as_dvec3()).collect(),
             faces: template.faces.clone(),
             skip: template.face_mask(CAP_ATTRIBUTE),
@@ -332,7 +337,7 @@ impl<'a> Problem<'a> {
 
     /// The code variables of `θ` (for gradients).
     pub(super) fn vars(&self, theta: &[f64]) -> Result<Vec<Var>> {
-        let dtype = self.features.dtype();
+        let dtype = self.dtype;
         let mut vars = Vec::new();
         let mut at = 0;
         for &len in &self.sizes {
@@ -349,7 +354,7 @@ impl<'a> Problem<'a> {
     pub(super) fn displacement(&self, theta: &[f64]) -> Result<(Tensor, Vec<Var>)> {
         let vars = self.vars(theta)?;
         let pose = (self.sizes[1] > 0).then(|| vars[1].as_tensor());
-        let d = self.network.displacement_head(&self.features, vars[0].as_tensor(), pose)?;
+        let d = self.network.displacement_prepared(&self.features[0], vars[0].as_tensor(), pose)?;
         Ok((d, vars))
     }
 
@@ -405,15 +410,22 @@ impl<'a> Problem<'a> {
             Some(_) => {
                 let vars = self.vars(theta)?;
                 let pose = (self.sizes[1] > 0).then(|| vars[1].as_tensor());
-                let out =
-                    self.network.heads(&self.features, vars[0].as_tensor(), pose, vars[2].as_tensor())?;
-                Ok((out.displacement, Some(out.colour), vars))
+                let (d, c) = self.heads(&vars, pose)?;
+                Ok((d, Some(c), vars))
             }
             None => {
                 let (d, vars) = self.displacement(theta)?;
                 Ok((d, None, vars))
             }
         }
+    }
+
+    /// Both heads at the code variables `vars` (shape, pose, texture): displacements and
+    /// colours.
+    fn heads(&self, vars: &[Var], pose: Option<&Tensor>) -> Result<(Tensor, Tensor)> {
+        let d = self.network.displacement_prepared(&self.features[0], vars[0].as_tensor(), pose)?;
+        let c = self.network.colour_prepared(&self.features[1], vars[2].as_tensor())?;
+        Ok((d, c))
     }
 
     fn network_outputs(&self, theta: &[f64]) -> Result<(Tensor, Option<Tensor>)> {
@@ -487,7 +499,7 @@ impl<'a> Problem<'a> {
             // ∂L/∂z through the heads: the surrogate Σ D · ∂L/∂P (not when the codes are held:
             // their entries are 0).
             if code_grad {
-                let dtype = self.features.dtype();
+                let dtype = self.dtype;
                 let gpt = Tensor::from_vec(gp, (p.len(), 3), &candle_core::Device::Cpu)?.to_dtype(dtype)?;
                 let mut surrogate = (&d * &gpt)?.sum_all()?;
                 if let Some(c) = &colour {
@@ -729,10 +741,9 @@ impl<'a> Problem<'a> {
     pub fn mesh(&self, theta: &[f64], template: &Mesh) -> Result<Mesh> {
         let vars = self.vars(theta)?;
         let pose = (self.sizes[1] > 0).then(|| vars[1].as_tensor());
-        let out = self.network.heads(&self.features, vars[0].as_tensor(), pose, vars[2].as_tensor())?;
-        let p = self.displaced(&out.displacement)?;
-        let colours: Vec<Vec3> = out
-            .colour
+        let (displacement, colour) = self.heads(&vars, pose)?;
+        let p = self.displaced(&displacement)?;
+        let colours: Vec<Vec3> = colour
             .to_dtype(DType::F32)?
             .to_vec2::<f32>()?
             .into_iter()
