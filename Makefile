@@ -48,7 +48,7 @@ BIN     ?= $(RELEASE)
 TOOLS   := $(if $(filter $(RELEASE),$(BIN)),build,)
 DEMO    ?= out/demo
 
-.PHONY: all build install test venv python bench-python corpus lint doc demo bench bench-slice bench-render bench-synth data data-preview resample register slice clean bench-venv train-demo bench-model fit measure-study bench-measure measure-samples bench-train-scale paper fit-scans real-scans-study slice-frame-study measure-noise bench-fit-scan bench-batch install-size install-python-time
+.PHONY: all build install test system-packages venv python bench-python corpus lint doc demo bench bench-slice bench-render bench-synth data data-preview resample register slice clean bench-venv train-demo bench-model fit measure-study bench-measure measure-samples bench-train-scale paper fit-scans real-scans-study slice-frame-study measure-noise bench-fit-scan bench-batch bench-scale install-size install-python-time
 .DELETE_ON_ERROR:
 
 all: build
@@ -110,8 +110,13 @@ $(VENV)/.findfoot-stamp: $(VENV)/.stamp Cargo.lock python/Cargo.toml python/pypr
 # against the venv. The package is tested from Python (its crate has no Rust tests); it is
 # built here as maturin builds it (PYO3_BUILD_EXTENSION_MODULE: no libpython linked), so
 # the package's build and the tests' share every compiled dependency and feature set.
-test: venv corpus lint doc python
+test: venv corpus lint doc python system-packages
 	PYO3_BUILD_EXTENSION_MODULE=1 FIND_PYTHON=$(abspath $(PY)) FIND_CORPUS=$(abspath $(CORPUS)) $(CARGO) test --workspace --locked
+
+# The Debian packages of the real-scheduler tests (Slurm, munge, GNU parallel): installed
+# when missing and this user may (scripts/system-packages.sh says what to do otherwise).
+system-packages:
+	bash scripts/system-packages.sh
 
 lint:
 	$(CARGO) fmt --all -- --check
@@ -223,6 +228,11 @@ measure-study: build venv
 bench-fit-scan: build venv
 	$(PY) scripts/bench_fit_scan.py --bin $(RELEASE)
 
+# Throughput of slice + fit scan + measure three ways on this machine (make -j2, GNU parallel,
+# the Slurm array on a one-node cluster of this machine): docs/scale-out.md.
+bench-scale: build system-packages
+	scripts/bench_scale.sh out/bench-scale 8
+
 # 100 find-synth scans of every convention through `make -k -j2 slice fit-scans`, timed
 # (docs/benchmarks.md); needs the imported network (make real-scans-study makes it).
 bench-batch: build
@@ -311,8 +321,10 @@ bench-model: bench-venv
 bench-slice: build venv
 	$(PY) scripts/bench_slice.py --bin $(RELEASE) --work out/bench
 
-# Slice every raw scan in SCANS_IN (OBJ, PLY or STL) into the canonical frame at SLICE_HEIGHT
-# above its lowest point, capped, with its input→canonical matrix and JSON sidecar.
+# Slice every raw scan in SCANS_IN (OBJ, PLY or STL) into the canonical frame, capped, with
+# its input→canonical matrix and JSON sidecar: at find-slice's default height (8 cm above the
+# heel, or just under the top of a scan that ends lower, as scripts/slurm/find-scans.sbatch
+# slices), or at SLICE_HEIGHT when it is given (then a scan that ends under it is refused).
 # Incremental (only changed scans are redone) and parallel with make -j.
 SCANS_IN     ?= scans
 SCANS_OUT    ?= out/sliced
@@ -320,17 +332,18 @@ SLICE_HEIGHT ?= 0.08
 SLICE_FLAGS  ?=
 SLICE_SRC    := $(wildcard $(SCANS_IN)/*.obj $(SCANS_IN)/*.ply $(SCANS_IN)/*.stl)
 SLICE_DST    := $(patsubst $(SCANS_IN)/%,$(SCANS_OUT)/%,$(basename $(SLICE_SRC)))
+SLICE_AT     := $(if $(filter command line environment,$(origin SLICE_HEIGHT)),--height $(SLICE_HEIGHT))
 slice: $(addsuffix .ply,$(SLICE_DST))
 
 $(SCANS_OUT)/%.ply: $(SCANS_IN)/%.obj | $(TOOLS)
 	@mkdir -p $(@D)
-	$(BIN)/find-slice $< -o $@ --height $(SLICE_HEIGHT) --transform $(SCANS_OUT)/$*-T.npy --quiet $(SLICE_FLAGS)
+	$(BIN)/find-slice $< -o $@ $(SLICE_AT) --transform $(SCANS_OUT)/$*-T.npy --quiet $(SLICE_FLAGS)
 $(SCANS_OUT)/%.ply: $(SCANS_IN)/%.ply | $(TOOLS)
 	@mkdir -p $(@D)
-	$(BIN)/find-slice $< -o $@ --height $(SLICE_HEIGHT) --transform $(SCANS_OUT)/$*-T.npy --quiet $(SLICE_FLAGS)
+	$(BIN)/find-slice $< -o $@ $(SLICE_AT) --transform $(SCANS_OUT)/$*-T.npy --quiet $(SLICE_FLAGS)
 $(SCANS_OUT)/%.ply: $(SCANS_IN)/%.stl | $(TOOLS)
 	@mkdir -p $(@D)
-	$(BIN)/find-slice $< -o $@ --height $(SLICE_HEIGHT) --transform $(SCANS_OUT)/$*-T.npy --quiet $(SLICE_FLAGS)
+	$(BIN)/find-slice $< -o $@ $(SLICE_AT) --transform $(SCANS_OUT)/$*-T.npy --quiet $(SLICE_FLAGS)
 # Register every scan in SCANS_IN (OBJ, PLY or STL) to TEMPLATE: REG_OUT/<scan>.npy (9 float32
 # parameters, official order and convention) and REG_OUT/<scan>.json beside it.
 SCANS_IN  ?= scans

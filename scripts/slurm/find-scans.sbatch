@@ -1,8 +1,8 @@
 #!/usr/bin/env bash
 #SBATCH --job-name=find-scans
 #SBATCH --array=0-99
-#SBATCH --cpus-per-task=2
-#SBATCH --mem=4G
+#SBATCH --cpus-per-task=1
+#SBATCH --mem=2G
 #SBATCH --time=04:00:00
 #SBATCH --output=find-scans-%A_%a.log
 #
