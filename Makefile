@@ -77,7 +77,8 @@ corpus: $(CORPUS)/manifest.json
 $(CORPUS)/manifest.json: scripts/reader_corpus.py $(VENV)/.stamp
 	$(PY) scripts/reader_corpus.py $(CORPUS)
 
-# The tools on PATH: make install PREFIX=~/.local (or cargo install --path . --locked).
+# The tools on PATH, stripped: make install PREFIX=~/.local (or cargo install --path . --locked
+# --profile dist).
 PREFIX ?= /usr/local
 install: build
 	install -d $(DESTDIR)$(PREFIX)/bin

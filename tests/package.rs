@@ -172,6 +172,26 @@ fn package_samples_and_fits_the_official_network_as_the_tools_do() {
     }
     assert!(f(&r, "fit_scan_fitted_mm") < 5.0, "the scan fit lands on the scan");
     assert_eq!(f(&r, "fit_scan_log_rows"), 30.0);
+    // Progress: the registration, then the codes step by step to 30 of 30, never backwards;
+    // the image fit's search, then its steps to the last; a callback's exception raised.
+    let calls = |key: &str| -> Vec<(String, u64, u64)> {
+        r[key]
+            .as_array()
+            .unwrap_or_else(|| panic!("{key}: {r}"))
+            .iter()
+            .map(|c| (c[0].as_str().unwrap().to_string(), c[1].as_u64().unwrap(), c[2].as_u64().unwrap()))
+            .collect()
+    };
+    let scan = calls("fit_scan_progress");
+    assert_eq!(scan[..2], [("register".into(), 0, 1), ("register".into(), 1, 1)], "{scan:?}");
+    assert_eq!(scan.last(), Some(&("codes".to_string(), 30, 30)), "{scan:?}");
+    assert!(scan[2..].windows(2).all(|w| w[0].0 == "codes" && w[0].1 <= w[1].1 && w[0].2 == 30), "{scan:?}");
+    let images = calls("fit_images_progress");
+    assert_eq!(images.first(), Some(&("search".to_string(), 1, 1)), "{images:?}");
+    let (stage, done, total) = images.last().unwrap().clone();
+    assert!(stage == "fit" && done == total && total >= 12, "{images:?}");
+    assert!(images[1..].windows(2).all(|w| w[0].1 <= w[1].1 && w[0].2 == total), "{images:?}");
+    assert_eq!(r["progress_raise"], "stopped at search 1/1", "{r}");
     assert_eq!(r["fit_images_iou"], r["fit_images_cli_iou"]);
     assert_eq!(r["fit_images_silhouettes"], r["fit_images_cameras"]);
     assert!(f(&r, "fit_images_list_shape") < 1e-9);
@@ -299,7 +319,15 @@ fn package_meshes_round_trip_and_bad_input_raises_clear_errors() {
     error(&e["register_far"], "FindError", &["scan", "metres"]);
     error(&e["register_warmup"], "FindError", &["warmup", "1.5"]);
     // The library's option checks, as the tools run them, named by the keyword.
-    error(&e["register_candidates"], "FindError", &["candidates must be at least 1"]);
+    error(&e["register_candidates"], "FindError", &["init_candidates must be at least 1"]);
+    error(&e["register_old_name"], "FindError", &["init_candidates must be at least 1"]);
+    assert_eq!(
+        r["old_name_warnings"],
+        serde_json::json!([
+            "candidates= is now init_candidates= (the tool's flag's name); candidates= will be removed"
+        ]),
+        "{r}"
+    );
     error(&e["slice_tolerance"], "FindError", &["tolerance must be a non-negative number", "-1"]);
     error(&e["model_missing"], "FindError", &["no-model", "find-train"]);
     assert_eq!(r["folder_after_errors"], serde_json::json!([]), "no temporary files left");
@@ -324,51 +352,75 @@ fn package_manual_example_runs() {
     assert!(dir.path().join("out/sliced.ply").is_file());
 }
 
-/// The package's keywords default to what the tools' flags default to: for `register`
-/// (`find-register`), `Model.fit_scan` (`find-fit scan`) and `Model.fit_images`
-/// (`find-fit images`), every keyword with a flag of its name (or the one named below)
-/// whose default `--help` shows has the same value there. Both read the library's
-/// defaults (the package through `defaults()`); this holds the two readings together,
-/// through the installed package's signatures and the binaries' help.
+/// Every keyword of `register` (`find-register`), `Model.fit_scan` (`find-fit scan`) and
+/// `Model.fit_images` (`find-fit images`) is a flag of its tool by name (`-` → `_`), but for
+/// the few the package alone has (listed below, each with why), and each whose default
+/// `--help` shows has the same value there. Both read the library's defaults (the package
+/// through `defaults()`); this holds the two readings together, through the installed
+/// package's signatures and the binaries' help, so the names cannot drift.
 #[test]
-fn package_defaults_are_the_tools() {
+fn package_keywords_are_the_tools_flags_with_their_defaults() {
     let Some(py) = package() else { return };
-    // The function, the tool's command line, keywords whose flag has another name, and how
-    // many keywords must at least be compared.
-    type Case<'a> = (&'a str, &'a [&'a str], &'a [(&'a str, &'a str)], usize);
+    // The function, the tool's command line, the keywords without a flag of their name, and
+    // how many defaults must at least be compared.
+    type Case<'a> = (&'a str, &'a [&'a str], &'a [&'a str], usize);
+    // progress: a callback (the tools draw their own bar); candidates, start,
+    // max_mean_distance, smooth, partial, lr_codes, start: the old names of init_candidates,
+    // params, max_distance_mm, weight_smooth, whole (its opposite), lr and registration,
+    // still taken with a warning. A bool keyword `x`
+    // is the flag `--no-x` when that is the tool's (`init`, `--no-init`).
     let cases: [Case; 3] = [
-        ("findfoot.register", &["find-register"], &[("candidates", "init-candidates")], 9),
-        ("findfoot.Model.fit_scan", &["find-fit", "scan"], &[("smooth", "weight-smooth")], 11),
-        ("findfoot.Model.fit_images", &["find-fit", "images"], &[("lr_codes", "lr")], 10),
+        ("findfoot.register", &["find-register"], &["candidates", "start", "max_mean_distance"], 9),
+        ("findfoot.Model.fit_scan", &["find-fit", "scan"], &["progress", "smooth", "partial"], 11),
+        ("findfoot.Model.fit_images", &["find-fit", "images"], &["progress", "lr_codes", "start"], 10),
     ];
-    for (function, tool, renamed, at_least) in cases {
+    for (function, tool, package_only, at_least) in cases {
         let script = format!(
-            "import findfoot, inspect, json; print(json.dumps({{k: p.default for k, p in \
-             inspect.signature({function}).parameters.items() if p.default is not inspect.Parameter.empty}}))"
+            "import findfoot, inspect, json; print(json.dumps({{k: (None if p.default is inspect.Parameter.empty \
+             else [p.default]) for k, p in inspect.signature({function}).parameters.items() \
+             if p.kind == p.KEYWORD_ONLY}}))"
         );
         let o = Command::new(&py).args(["-c", &script]).current_dir(repo()).output().expect("spawn python");
         ok(o.clone());
         let package = json(String::from_utf8_lossy(&o.stdout).trim());
         let help = run(bin(tool[0]).args(&tool[1..]).arg("--help"));
+        let mut flags = std::collections::HashSet::new();
         let mut defaults = std::collections::HashMap::new();
         let mut flag = None;
         for line in String::from_utf8_lossy(&help.stdout).lines() {
             let t = line.trim_start();
             if let Some(long) = t.strip_prefix("--").or_else(|| t.split_once(", --").map(|(_, l)| l)) {
                 flag = long.split([' ', '<']).next().map(str::to_string);
+                flags.extend(flag.clone());
             } else if let (Some(d), Some(f)) =
                 (t.strip_prefix("[default: ").and_then(|d| d.strip_suffix(']')), &flag)
             {
                 defaults.insert(f.clone(), d.to_string());
             }
         }
+        let keywords = package.as_object().unwrap();
+        assert!(keywords.len() >= at_least, "{function}: only {} keywords read", keywords.len());
+        let unknown: Vec<&String> = keywords
+            .keys()
+            .filter(|k| {
+                let name = k.trim_end_matches('_').replace('_', "-");
+                !flags.contains(&name)
+                    && !(keywords[k.as_str()].get(0).is_some_and(|v| v.is_boolean())
+                        && flags.contains(&format!("no-{name}")))
+                    && !package_only.contains(&k.as_str())
+            })
+            .collect();
+        assert!(
+            unknown.is_empty(),
+            "{function}: keywords with no flag of their name in {tool:?}: {unknown:?}"
+        );
+        for k in package_only {
+            assert!(keywords.contains_key(*k), "{function}: the listed {k} is not a keyword any more");
+        }
         let mut compared = Vec::new();
-        for (key, value) in package.as_object().unwrap() {
-            let name = renamed
-                .iter()
-                .find(|(k, _)| k == key)
-                .map_or_else(|| key.replace('_', "-"), |(_, f)| f.to_string());
-            let Some(given) = defaults.get(&name) else { continue };
+        for (key, value) in keywords {
+            let name = key.trim_end_matches('_').replace('_', "-");
+            let (Some(given), Some(value)) = (defaults.get(&name), value.get(0)) else { continue };
             match value {
                 serde_json::Value::Number(n) => {
                     let (p, t) = (n.as_f64().unwrap(), given.parse::<f64>().unwrap());

@@ -195,6 +195,30 @@ fn a_link_to_dev_null_stays_a_device_and_dev_full_fails_with_exit_1() {
     assert!(fs::symlink_metadata(&stdout).unwrap().file_type().is_symlink(), "the /proc link was replaced");
 }
 
+/// A textured OBJ written over a folder (`-o out.obj` where out.obj is a folder) is refused,
+/// exit 1 naming it, and leaves nothing behind: not the MTL and PNG that would have gone
+/// beside it, not a temporary, and the folder as it was.
+#[test]
+fn a_textured_obj_over_a_folder_leaves_no_mtl_or_png_behind() {
+    let dir = tempdir();
+    let d = dir.path();
+    run_ok(&mut synth(&d.join("raw")));
+    let scan = d.join("raw/0001/A/0001-A.obj");
+    assert!(fs::read_to_string(&scan).unwrap().contains("mtllib"), "the input is textured");
+    let out = d.join("out");
+    fs::create_dir_all(out.join("out.obj")).unwrap();
+    fs::write(out.join("out.obj/kept.txt"), "mine").unwrap();
+    let before = snapshot(&out);
+    let o = run(&mut resample(&scan, &out.join("out.obj")));
+    refused(&o, "find-template-resample", 1, &["out.obj"], "a textured OBJ over a folder");
+    assert_eq!(snapshot(&out), before, "a refused textured write left something behind");
+    // The same write to a free name puts all three there.
+    run_ok(&mut resample(&scan, &out.join("free.obj")));
+    for f in ["free.obj", "free.mtl", "free.png"] {
+        assert!(out.join(f).is_file(), "{f} missing");
+    }
+}
+
 /// The real user id: `id -u` (the tests use no libc).
 fn is_root() -> bool {
     let o = run(Command::new("id").arg("-u"));

@@ -1043,3 +1043,30 @@ fn texture_pool_trains_as_the_full_texture_does() {
     eprintln!("texture term at the end of stage 2: pool {a:.5}, fresh {b:.5}");
     assert!((a - b).abs() <= 0.25 * b, "pool {a} against fresh {b}");
 }
+
+/// A trained model folder that lost its codes.json (the index of its training scans' codes)
+/// is refused, naming what it holds and the fix, before anything is written; the imported
+/// official network, which has no code tables, loads as before.
+#[test]
+fn a_trained_folder_without_codes_json_is_refused() {
+    let dir = tempdir();
+    let d = dir.path();
+    let Some((model, template)) = crate::util::demo_model(d) else { return };
+    let out = d.join("foot.ply");
+    run_ok(sample_cmd(&model, &template).arg("-o").arg(&out));
+    assert!(out.is_file());
+    std::fs::write(model.join("train.json"), "{}\n").unwrap();
+    std::fs::write(model.join("shape.npy"), b"\x93NUMPY").unwrap();
+    let lost = d.join("lost.ply");
+    let o = run(sample_cmd(&model, &template).arg("-o").arg(&lost));
+    let e = crate::util::stderr(&o);
+    assert_eq!(o.status.code(), Some(1), "{e}");
+    assert!(e.starts_with("find-train: "), "{e}");
+    assert!(
+        e.contains("train.json, shape.npy")
+            && e.contains("no codes.json")
+            && e.contains("copy codes.json back"),
+        "{e}"
+    );
+    assert!(!lost.exists(), "a refused model wrote {}", lost.display());
+}

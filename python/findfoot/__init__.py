@@ -23,7 +23,9 @@ from __future__ import annotations
 import json
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any, Dict, List, Optional, Sequence, Tuple, Union
+from typing import Any, Callable, Dict, List, Optional, Sequence, Tuple, Union
+import sys as _sys
+import warnings as _warnings
 
 import numpy as np
 
@@ -66,6 +68,16 @@ def __dir__() -> List[str]:
     return sorted(__all__)
 
 PathLike = Union[str, "Path"]
+
+
+def _renamed(old: str, old_value: Any, new: str, new_value: Any) -> Any:
+    """A keyword renamed to its flag's name: the old one still taken, with a warning."""
+    if old_value is None:
+        return new_value
+    _warnings.warn(
+        f"{old}= is now {new}= (the tool's flag's name); {old}= will be removed", DeprecationWarning, stacklevel=3
+    )
+    return old_value
 
 
 def _metres(mesh: Mesh, units: str) -> Mesh:
@@ -220,30 +232,40 @@ def register(
     distance: str = _DEFAULTS["register"]["distance"],
     trim: float = _DEFAULTS["register"]["trim"],
     init: bool = _DEFAULTS["register"]["init"],
-    candidates: int = _DEFAULTS["register"]["candidates"],
+    init_candidates: int = _DEFAULTS["register"]["init_candidates"],
     init_steps: int = _DEFAULTS["register"]["init_steps"],
     optimiser: str = _DEFAULTS["register"]["optimiser"],
     momentum: float = _DEFAULTS["register"]["momentum"],
     seed: int = _DEFAULTS["register"]["seed"],
     convention: str = _DEFAULTS["register"]["convention"],
-    max_mean_distance: Optional[float] = None,
-    start: Optional[Sequence[float]] = None,
+    max_distance_mm: Optional[float] = None,
+    params: Optional[Sequence[float]] = None,
     warmup_samples: int = _DEFAULTS["register"]["warmup_samples"],
     warmup: float = _DEFAULTS["register"]["warmup"],
     whole: bool = _DEFAULTS["register"]["whole"],
     units: str = "auto",
+    candidates: Optional[int] = None,
+    max_mean_distance: Optional[float] = None,
+    start: Optional[Sequence[float]] = None,
 ) -> Registration:
     """Registers ``template`` to ``scan`` by chamfer over translation, rotation and
     anisotropic scale (``find-register``, the same defaults): a robust start from principal
     axes and flips (``init``), then Adam with cosine decay (``lr`` by default Adam's 0.005, or
     1e-5 with ``optimiser="sgd"``, as the tool's). ``trim`` drops that fraction of
-    the largest distances (partial scans); ``start`` (9 values) skips the initialisation.
+    the largest distances (partial scans); ``params`` (9 values) starts from them instead of
+    the initialisation; ``max_distance_mm``: the final mean distance above which it fails (by
+    default 2 % of the template's bounding-box diagonal).
     ``warmup_samples`` per side are drawn for the candidates' refinement and the first
     ``warmup`` of the steps (0: ``samples`` throughout). Only where the scan has surface is
     compared (its ``cap`` and ``fill`` faces, the template's cap and the rims of its openings
     left out) unless ``whole``. Raises :class:`FindError` when the result is still far from
-    the scan.
+    the scan. (Old names, still taken: ``candidates=`` for ``init_candidates=``, ``start=``
+    for ``params=``, ``max_mean_distance=`` in metres for ``max_distance_mm=``.)
     """
+    init_candidates = _renamed("candidates", candidates, "init_candidates", init_candidates)
+    params = _renamed("start", start, "params", params)
+    if max_mean_distance is not None:
+        max_distance_mm = _renamed("max_mean_distance", max_mean_distance * 1e3, "max_distance_mm (millimetres)", None)
     d = _native.register_mesh(
         template,
         _metres(scan, units),
@@ -253,14 +275,14 @@ def register(
         distance,
         trim,
         init,
-        candidates,
+        init_candidates,
         init_steps,
         optimiser,
         momentum,
         seed,
         convention,
-        max_mean_distance,
-        None if start is None else [float(v) for v in start],
+        None if max_distance_mm is None else max_distance_mm / 1e3,
+        None if params is None else [float(v) for v in params],
         warmup_samples,
         warmup,
         whole,
@@ -469,29 +491,40 @@ class Model:
         register_init: bool = _DEFAULTS["fit_scan"]["register_init"],
         side: str = _DEFAULTS["fit_scan"]["side"],
         right: bool = False,
-        smooth: float = _DEFAULTS["fit_scan"]["smooth"],
+        weight_smooth: float = _DEFAULTS["fit_scan"]["weight_smooth"],
         trim: float = _DEFAULTS["fit_scan"]["trim"],
         weight_prior: float = _DEFAULTS["fit_scan"]["weight_prior"],
         seed: int = _DEFAULTS["fit_scan"]["seed"],
         locate: bool = _DEFAULTS["fit_scan"]["locate"],
-        partial: bool = _DEFAULTS["fit_scan"]["partial"],
+        whole: bool = _DEFAULTS["fit_scan"]["whole"],
         fit_faces: int = _DEFAULTS["fit_scan"]["fit_faces"],
         refine: int = _DEFAULTS["fit_scan"]["refine"],
         units: str = "auto",
+        progress: Union[Progress, None, bool] = None,
+        smooth: Optional[float] = None,
+        partial: Optional[bool] = None,
     ) -> ScanFit:
         """Fits the model (frozen) to a scan in metres, anywhere and in any scanner's
         convention (``find-fit scan``, the same defaults): the foot placed by its geometry
         (``locate``), its side read from it (``side="auto"``; ``"left"``, ``"right"``, or
         ``right=True``), registration, then the codes by chamfer with Adam, compared only
-        where the scan has surface (``partial``). ``trim`` for a partial scan, with
+        where the scan has surface (unless ``whole``). ``trim`` for a partial scan, with
         ``weight_prior`` (e.g. 0.01) to keep the codes of what the scan lacks among the
         trained feet. The codes are fitted on a ``fit_faces``-face decimation of a finer
         template and the network evaluated at its own vertices; ``refine`` iterations of the
         detail stage then deform that foot onto the scan where it has surface (0: the model's
-        foot alone, which is ``model_canonical`` otherwise)."""
+        foot alone, which is ``model_canonical`` otherwise). ``progress(stage, done, total)``
+        is called as the fit goes (``"register"`` 0/1 and 1/1, then ``"codes"`` step by step,
+        at most every 0.1 s and at the last step); by default a line on stderr when it is a
+        terminal, ``False`` for none. An exception it raises is raised when the fit ends.
+        (Old names, still taken: ``smooth=`` for ``weight_smooth=``, ``partial=`` for ``not
+        whole``.)"""
+        weight_smooth = _renamed("smooth", smooth, "weight_smooth", weight_smooth)
+        if partial is not None:
+            whole = not _renamed("partial", partial, "whole (its opposite)", None)
         d = self._m.fit_scan(
-            template, _metres(scan, units), steps, lr, samples, register_steps, register_init, "right" if right else side, smooth,
-            trim, weight_prior, seed, locate, partial, fit_faces, refine,
+            template, _metres(scan, units), steps, lr, samples, register_steps, register_init, "right" if right else side, weight_smooth,
+            trim, weight_prior, seed, locate, not whole, fit_faces, refine, _progress(progress, "fit_scan"),
         )
         d["log"] = json.loads(d["log"])
         return ScanFit(**d)
@@ -505,7 +538,7 @@ class Model:
         images: Optional[Sequence[np.ndarray]] = None,
         steps: int = _DEFAULTS["fit_images"]["steps"],
         register_steps: int = _DEFAULTS["fit_images"]["register_steps"],
-        lr_codes: float = _DEFAULTS["fit_images"]["lr_codes"],
+        lr: float = _DEFAULTS["fit_images"]["lr"],
         lr_registration: float = _DEFAULTS["fit_images"]["lr_registration"],
         sigma: float = _DEFAULTS["fit_images"]["sigma"],
         sigma_end: float = _DEFAULTS["fit_images"]["sigma_end"],
@@ -513,21 +546,31 @@ class Model:
         weight_rgb: float = _DEFAULTS["fit_images"]["weight_rgb"],
         weight_prior: float = _DEFAULTS["fit_images"]["weight_prior"],
         starts: int = _DEFAULTS["fit_images"]["starts"],
-        start: Optional[Sequence[float]] = None,
+        registration: Optional[Sequence[float]] = None,
         fix_scale: bool = _DEFAULTS["fit_images"]["fix_scale"],
         fix_registration: bool = _DEFAULTS["fit_images"]["fix_registration"],
         right: bool = _DEFAULTS["fit_images"]["right"],
         coarse: Union[str, int] = _DEFAULTS["fit_images"]["coarse"],
         fit_faces: int = _DEFAULTS["fit_images"]["fit_faces"],
+        progress: Union[Progress, None, bool] = None,
+        lr_codes: Optional[float] = None,
+        start: Optional[Sequence[float]] = None,
     ) -> ImageFit:
         """Fits the model (frozen) to multi-view silhouettes (``find-fit images``, the same
         defaults): ``cameras`` is a camera JSON file, its text, or the list of dicts
         ``find-render`` writes; ``masks`` one (H, W) array per camera (bool, uint8 with
         foreground > 127, or floats > 0.5); ``images`` optional (H, W, 3) RGB for the colour
-        term. The registration starts from a search over orientations unless ``start``.
+        term. The registration starts from a search over orientations unless ``registration``
+        (9 values, find-register's order, as ``--registration``'s file holds).
         ``coarse``: ``"auto"`` (most steps at 64–128 px a side, the last tenth at the masks'
         size) or a factor (1: every step at the masks' size); ``fit_faces``: a finer
-        template is fitted on its decimation to about that many faces (0: as it is)."""
+        template is fitted on its decimation to about that many faces (0: as it is).
+        ``progress(stage, done, total)``: ``"search"`` 1/1 once the start search is done, then
+        ``"fit"`` step by step (every start's registration steps counted), as for
+        :meth:`fit_scan`. (Old names, still taken: ``lr_codes=`` for ``lr=``, the codes' rate,
+        ``start=`` for ``registration=``.)"""
+        lr = _renamed("lr_codes", lr_codes, "lr", lr)
+        registration = _renamed("start", start, "registration", registration)
         d = self._m.fit_images(
             template,
             _cameras_text(cameras),
@@ -535,7 +578,7 @@ class Model:
             None if images is None else list(images),
             steps,
             register_steps,
-            lr_codes,
+            lr,
             lr_registration,
             sigma,
             sigma_end,
@@ -543,16 +586,40 @@ class Model:
             weight_rgb,
             weight_prior,
             starts,
-            None if start is None else [float(v) for v in start],
+            None if registration is None else [float(v) for v in registration],
             fix_scale,
             fix_registration,
             right,
             str(coarse),
             int(fit_faces),
+            _progress(progress, "fit_images"),
         )
         for k in ("views", "first", "last", "log"):
             d[k] = json.loads(d[k])
         return ImageFit(**d)
+
+
+#: A fit's progress callback: ``progress(stage, done, total)``.
+Progress = Callable[[str, int, int], None]
+
+
+def _progress(progress: Optional[Progress], what: str) -> Optional[Progress]:
+    """The callback a fit reports to: the caller's, or, when there is none and stderr is a
+    terminal, a line on stderr redrawn in place (as the tools' progress; nothing when stderr
+    is a file or a pipe). ``progress=False`` is silent everywhere."""
+    if progress is False:
+        return None
+    if progress is not None:
+        return progress
+    if not (hasattr(_sys.stderr, "isatty") and _sys.stderr.isatty()):
+        return None
+
+    def line(stage: str, done: int, total: int) -> None:
+        end = "\n" if done >= total and stage in ("codes", "fit") else ""
+        _sys.stderr.write(f"\rfindfoot: {what}: {stage} {done}/{total}\x1b[K{end}")
+        _sys.stderr.flush()
+
+    return line
 
 
 def _cameras_text(cameras: Any) -> str:

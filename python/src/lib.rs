@@ -53,9 +53,8 @@ const SENTENCE_WORDS: &[&str] = &[
 
 /// The library's fixes name the tools' flags (`pass --units mm`); here they name the
 /// keyword arguments that do the same (`pass units=mm`): `--name VALUE` → `name=VALUE`,
-/// `--name` before anything else → `name`, with `-` → `_` (and `from` → `from_`, and the
-/// flags whose keyword has another name: `--init-candidates` → `candidates`,
-/// `--weight-smooth` → `smooth`).
+/// `--name` before anything else → `name`, with `-` → `_` (and `from` → `from_`: every
+/// keyword is its flag's name).
 fn keyword_arguments(text: &str) -> String {
     let text = text.replace("--plane px,py,pz,nx,ny,nz", "plane=(point, normal)");
     let mut out = String::with_capacity(text.len());
@@ -73,8 +72,6 @@ fn keyword_arguments(text: &str) -> String {
         let name = after[..len].replace('-', "_");
         out.push_str(match name.as_str() {
             "from" => "from_",
-            "init_candidates" => "candidates",
-            "weight_smooth" => "smooth",
             n => n,
         });
         let tail = &after[len..];
@@ -141,19 +138,19 @@ fn defaults() -> PyResult<String> {
     let d = serde_json::json!({
         "register": {
             "steps": r.steps, "samples": r.samples, "distance": r.chamfer.distance.name(),
-            "trim": r.chamfer.trim, "init": r.init, "candidates": r.init_candidates,
+            "trim": r.chamfer.trim, "init": r.init, "init_candidates": r.init_candidates,
             "init_steps": r.init_steps, "optimiser": r.optimiser.name(),
             "momentum": find::optim::SGD_MOMENTUM, "seed": r.seed, "convention": r.convention.name(),
             "warmup_samples": r.warmup_samples, "warmup": r.warmup, "whole": !r.partial,
         },
         "fit_scan": {
             "steps": s.steps, "lr": s.lr, "samples": s.samples, "register_steps": s.register_steps,
-            "register_init": s.register_init, "side": s.side.name(), "smooth": s.smooth, "trim": s.trim,
-            "weight_prior": s.weight_prior, "seed": s.seed, "locate": s.locate, "partial": s.partial,
+            "register_init": s.register_init, "side": s.side.name(), "weight_smooth": s.smooth, "trim": s.trim,
+            "weight_prior": s.weight_prior, "seed": s.seed, "locate": s.locate, "whole": !s.partial,
             "fit_faces": s.fit_faces, "refine": s.refine,
         },
         "fit_images": {
-            "steps": i.steps, "register_steps": i.register_steps, "lr_codes": i.lr_codes,
+            "steps": i.steps, "register_steps": i.register_steps, "lr": i.lr_codes,
             "lr_registration": i.lr_registration, "sigma": i.sigma, "sigma_end": i.sigma_end,
             "weight_silhouette": i.weight_silhouette, "weight_rgb": i.weight_rgb,
             "weight_prior": i.weight_prior, "starts": i.starts, "fix_scale": i.fix_scale,

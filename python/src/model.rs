@@ -11,6 +11,9 @@ use find::render::Camera;
 use pyo3::prelude::*;
 use pyo3::types::PyDict;
 
+use find::fit::images::FitEvent;
+use find::train::Event;
+
 use crate::arrays;
 use crate::mesh::PyMesh;
 use crate::{bad, OrPy};
@@ -167,7 +170,7 @@ impl PyModel {
     }
 
     /// fit_scan(template, scan, steps, lr, samples, register_steps, register_init, side, smooth, trim, weight_prior, seed, locate, partial, fit_faces,
-    /// refine) -> dict; every argument given (the package's defaults are the library's,
+    /// refine, progress) -> dict; every argument given (the package's defaults are the library's,
     /// `defaults()`).
     #[allow(clippy::too_many_arguments)]
     fn fit_scan<'py>(
@@ -189,6 +192,7 @@ impl PyModel {
         partial: bool,
         fit_faces: usize,
         refine: usize,
+        progress: Option<Py<PyAny>>,
     ) -> PyResult<Bound<'py, PyDict>> {
         let Some(side) = find::measure::Side::from_name(side) else {
             return Err(crate::bad(format!("side must be 'auto', 'left' or 'right', not {side:?}")));
@@ -216,18 +220,30 @@ impl PyModel {
         let work = scratch();
         let w = &work.0;
         let started = std::time::Instant::now();
+        let mut report = Progress::new(progress);
         let fit = py
             .detach(|| {
+                let mut codes_total = 0;
                 fit::fit_scan(
                     model,
                     MeshFile { mesh: t, path: std::path::Path::new("template") },
                     MeshFile { mesh: s, path: std::path::Path::new("scan") },
                     &options,
                     w,
-                    &mut |_| {},
+                    &mut |e| match e {
+                        Event::RegisterStart(_) => report.call("register", 0, 1),
+                        Event::Registered(..) => report.call("register", 1, 1),
+                        Event::StageStart(3, done, total) => {
+                            codes_total = total;
+                            report.call("codes", done, total)
+                        }
+                        Event::Step(row) if row.stage == 3 => report.call("codes", row.step, codes_total),
+                        _ => {}
+                    },
                 )
             })
             .py_err()?;
+        report.finish()?;
         let d = fitted(py, &fit.codes, fit.mesh, &fit.registration)?;
         d.set_item("centre", fit.centre.to_array().to_vec())?;
         d.set_item("canonical", PyMesh::of(fit.canonical))?;
@@ -270,6 +286,7 @@ impl PyModel {
         right: bool,
         coarse: &str,
         fit_faces: usize,
+        progress: Option<Py<PyAny>>,
     ) -> PyResult<Bound<'py, PyDict>> {
         let coarse: fit::images::Coarse = coarse.parse().py_err()?;
         let cams: Vec<Camera> =
@@ -328,6 +345,7 @@ impl PyModel {
         let t = &template.inner;
         let model = &self.inner;
         let started = std::time::Instant::now();
+        let mut report = Progress::new(progress);
         let fit = py
             .detach(|| {
                 fit::fit_images(
@@ -336,10 +354,15 @@ impl PyModel {
                     &target,
                     None,
                     &options,
-                    &mut |_| {},
+                    &mut |e| match e {
+                        FitEvent::Searched(_) => report.call("search", 1, 1),
+                        FitEvent::Step(_, total, done) => report.call("fit", done, total),
+                        FitEvent::Started(..) => {}
+                    },
                 )
             })
             .py_err()?;
+        report.finish()?;
         let d = fitted(py, &fit.codes, fit.mesh, &fit.registration)?;
         d.set_item("views", json(&fit.views)?)?;
         d.set_item("first", json(&fit.first)?)?;
@@ -399,4 +422,39 @@ fn mask_of(obj: &Bound<'_, PyAny>, what: &str) -> PyResult<Mask> {
 pub fn register(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_class::<PyModel>()?;
     Ok(())
+}
+
+/// A fit's progress reported to a Python callable `progress(stage, done, total)` from the
+/// fit's events, which run without the GIL: at most every 0.1 s, and always at a stage's
+/// last step. The first exception the callable raises stops the calls and is raised when
+/// the fit ends (the fit itself runs to its end: the library has no cancellation).
+struct Progress {
+    callback: Option<Py<PyAny>>,
+    last: Option<std::time::Instant>,
+    error: Option<PyErr>,
+}
+
+impl Progress {
+    fn new(callback: Option<Py<PyAny>>) -> Progress {
+        Progress { callback, last: None, error: None }
+    }
+
+    fn call(&mut self, stage: &str, done: usize, total: usize) {
+        let Some(cb) = &self.callback else { return };
+        if self.error.is_some() {
+            return;
+        }
+        let now = std::time::Instant::now();
+        if done < total && self.last.is_some_and(|t| now - t < std::time::Duration::from_millis(100)) {
+            return;
+        }
+        self.last = Some(now);
+        if let Err(e) = Python::attach(|py| cb.call1(py, (stage, done, total)).map(|_| ())) {
+            self.error = Some(e);
+        }
+    }
+
+    fn finish(self) -> PyResult<()> {
+        self.error.map_or(Ok(()), Err)
+    }
 }

@@ -108,7 +108,7 @@ def tools(d: Path):
     target = ff.read_mesh(d / "target.ply")
     reg = ff.register(template, target, seed=3)
     out["register_params"] = float(np.abs(reg.params - np.load(d / "params.npy")).max())
-    sgd = ff.register(template, target, seed=3, optimiser="sgd", steps=60, max_mean_distance=1.0)
+    sgd = ff.register(template, target, seed=3, optimiser="sgd", steps=60, max_distance_mm=1000.0)
     out["register_sgd_params"] = float(np.abs(sgd.params - np.load(d / "params-sgd.npy")).max())
     out["register_mesh_m"] = mesh_gap(reg.registered, d / "registered.ply")
     out["register_chamfer_mm"] = reg.chamfer_mm
@@ -157,7 +157,11 @@ def model(d: Path):
     out["sample_sigma_m"] = mesh_gap(net.sample(template, shape=shape), d / "sigma.ply")
 
     scan = ff.read_mesh(d / "scan.ply")
-    fit = net.fit_scan(template, scan, steps=30, samples=1000, register_steps=60)
+    calls = []
+    fit = net.fit_scan(
+        template, scan, steps=30, samples=1000, register_steps=60, progress=lambda *a: calls.append(list(a))
+    )
+    out["fit_scan_progress"] = calls
     cli = d / "fit-scan"
     out["fit_scan_shape"] = float(np.abs(fit.shape - np.load(cli / "shape.npy")).max())
     out["fit_scan_registration"] = float(np.abs(fit.registration - np.load(cli / "registration.npy")).max())
@@ -169,7 +173,20 @@ def model(d: Path):
     from PIL import Image
 
     masks = [np.asarray(Image.open(p).convert("L")) for p in sorted((d / "masks").glob("*.png"))]
-    img = net.fit_images(template, d / "cams.json", masks, steps=12, register_steps=8, starts=2)
+    calls = []
+    img = net.fit_images(
+        template, d / "cams.json", masks, steps=12, register_steps=8, starts=2, progress=lambda *a: calls.append(list(a))
+    )
+    out["fit_images_progress"] = calls
+
+    def boom(stage, done, total):
+        raise RuntimeError(f"stopped at {stage} {done}/{total}")
+
+    try:
+        net.fit_images(template, d / "cams.json", masks, steps=2, register_steps=2, starts=1, progress=boom)
+        out["progress_raise"] = "no exception"
+    except RuntimeError as e:
+        out["progress_raise"] = str(e)
     cli = d / "fit-images"
     out["fit_images_shape"] = float(np.abs(img.shape - np.load(cli / "shape.npy")).max())
     out["fit_images_registration"] = float(np.abs(img.registration - np.load(cli / "registration.npy")).max())

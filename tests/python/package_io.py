@@ -225,10 +225,15 @@ def main(d: Path):
         "slice_closed": err(lambda: ff.slice(ff.Mesh(v, f))),
         "register_far": err(lambda: ff.register(m, ff.Mesh(v * 30.0, f))),
         "register_warmup": err(lambda: ff.register(m, m, warmup=1.5)),
-        "register_candidates": err(lambda: ff.register(m, m, candidates=0)),
+        "register_candidates": err(lambda: ff.register(m, m, init_candidates=0)),
         "slice_tolerance": err(lambda: ff.slice(m, tolerance=-1.0)),
         "model_missing": err(lambda: ff.Model(d / "no-model")),
     }
+    # A keyword's old name is still taken, with a DeprecationWarning naming the new one.
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always")
+        out["errors"]["register_old_name"] = err(lambda: ff.register(m, m, candidates=0))
+    out["old_name_warnings"] = [str(w.message) for w in caught if issubclass(w.category, DeprecationWarning)]
     out["folder_after_errors"] = sorted(p for p in os.listdir(d) if p.startswith(".") or "tmp" in p)
     print(json.dumps(out))
 

@@ -231,6 +231,25 @@ impl TrainedModel {
             }
             Some(Codes { index, shape, pose, texture, registration })
         } else {
+            // A trained folder (find-train writes train.json and the code tables beside
+            // codes.json) without its index would load as a network alone, its training
+            // scans' codes silently gone.
+            let trained: Vec<&str> = ["train.json", "shape.npy", "texture.npy", "registration.npy"]
+                .into_iter()
+                .filter(|f| dir.join(f).is_file())
+                .collect();
+            if !trained.is_empty() {
+                return Err(Error::invalid_data(format!(
+                    "the model folder holds {} of a trained model but no codes.json (the index of its \
+                     training scans' codes)",
+                    trained.join(", ")
+                ))
+                .with_path(dir)
+                .with_fix(
+                    "copy codes.json back from where the model was trained (find-train train writes it), or \
+                     train again",
+                ));
+            }
             None
         };
         let latents_path = dir.join("latents.json");

@@ -144,6 +144,17 @@ fn bad_input_is_an_error_naming_the_element() {
     // A face with two corners.
     let e = parse_ply(&ascii_ply(&format!("{HEAD}0 0 0\n1 0 0\n0 1 0\n2 0 1\n"))).unwrap_err();
     assert!(e.message().contains("at least 3"), "{e}");
+    // A triangle's texcoord list with 4 values (two corners' u v) instead of 6, and one with
+    // 6 read as its three corners' UVs.
+    let uv_head = HEAD.replace(
+        "vertex_indices\nend_header",
+        "vertex_indices\nproperty list uchar float texcoord\nend_header",
+    );
+    let e = parse_ply(&ascii_ply(&format!("{uv_head}0 0 0\n1 0 0\n0 1 0\n3 0 1 2 4 0 0 1 0\n"))).unwrap_err();
+    assert!(e.message().contains("texcoord has 4 values but the face has 3 corners"), "{e}");
+    assert_eq!(e.place(), Some("line 14 (face 0)"), "{e}");
+    let m = parse_ply(&ascii_ply(&format!("{uv_head}0 0 0\n1 0 0\n0 1 0\n3 0 1 2 6 0 0 1 0 0 1\n"))).unwrap();
+    assert!(m.uvs.is_some(), "six values are the corners' UVs");
     // Truncated binary: element named, no line.
     let m = tetra();
     let b = bytes(&m, PlyEncoding::BinaryLittleEndian);
