@@ -404,10 +404,9 @@ fn package_keywords_are_the_tools_flags_with_their_defaults() {
             .keys()
             .filter(|k| {
                 let name = k.trim_end_matches('_').replace('_', "-");
-                !flags.contains(&name)
-                    && !(keywords[k.as_str()].get(0).is_some_and(|v| v.is_boolean())
-                        && flags.contains(&format!("no-{name}")))
-                    && !package_only.contains(&k.as_str())
+                let negated = keywords[k.as_str()].get(0).is_some_and(|v| v.is_boolean())
+                    && flags.contains(&format!("no-{name}"));
+                !(flags.contains(&name) || negated || package_only.contains(&k.as_str()))
             })
             .collect();
         assert!(
