@@ -48,7 +48,7 @@ BIN     ?= $(RELEASE)
 TOOLS   := $(if $(filter $(RELEASE),$(BIN)),build,)
 DEMO    ?= out/demo
 
-.PHONY: all build install test system-packages venv python bench-python corpus lint doc demo bench bench-slice bench-render bench-synth data data-preview resample register slice clean bench-venv train-demo bench-model fit measure-study bench-measure measure-samples bench-train-scale paper fit-scans real-scans-study slice-frame-study measure-noise bench-fit-scan bench-batch bench-scale install-size install-python-time
+.PHONY: all build install test system-packages venv python bench-python corpus lint doc demo bench bench-slice bench-render bench-synth data data-preview resample register slice clean bench-venv train-demo bench-model fit measure-study bench-measure measure-samples bench-train-scale paper fit-scans real-scans-study slice-frame-study measure-noise bench-fit-scan bench-batch bench-scale install-size install-time install-python-time
 .DELETE_ON_ERROR:
 
 all: build
@@ -92,6 +92,17 @@ install-size: build
 
 # What `pip install ./python` takes in a fresh venv (the README's figure): the time of the
 # install (a release build of the package's crate, into target/) and the venv's size.
+# make install and pip install ./python from nothing built (a fresh clone; the crates already
+# downloaded): each timed in a fresh target folder of its own (README).
+install-time:
+	@tmp=$$(mktemp -d) && start=$$(date +%s) && \
+	  CARGO_TARGET_DIR=$$tmp/target $(CARGO) build --release --locked --quiet && mid=$$(date +%s) && \
+	  echo "make install's build from nothing: $$((mid - start)) s on $$(nproc) cores" && \
+	  python3 -m venv $$tmp/venv && mid=$$(date +%s) && \
+	  CARGO_TARGET_DIR=$$tmp/target-python $$tmp/venv/bin/pip install --quiet ./python && end=$$(date +%s) && \
+	  echo "pip install ./python from nothing built: $$((end - mid)) s on $$(nproc) cores" && \
+	  rm -rf $$tmp
+
 install-python-time:
 	@tmp=$$(mktemp -d) && python3 -m venv $$tmp/venv && start=$$(date +%s) && \
 	  $$tmp/venv/bin/pip install --quiet ./python && end=$$(date +%s) && \

@@ -83,6 +83,7 @@ fn scan_fit_recovers_a_representable_foot_placed_anywhere() {
     }
     let log = std::fs::read_to_string(out.join("log.csv")).unwrap();
     assert_eq!(log.lines().count(), 151, "a header and one row a step");
+    curves_drawn(&out.join("curves.png"), "total");
     // The codes are the model's: sampling them and placing with the registration gives
     // fit.ply again (a consistency check of the outputs through find-train sample).
     let shape = out.join("shape.npy");
@@ -263,6 +264,7 @@ fn image_fit_recovers_a_representable_foot_from_five_and_two_silhouettes() {
         }
         let log = std::fs::read_to_string(out.join("log.csv")).unwrap();
         assert_eq!(log.lines().count(), 401, "a header and one row a step (100 + 300)");
+        curves_drawn(&out.join("curves.png"), "silhouette");
         // One row per view of three tiles (target, fit, difference), the 128² masks enlarged
         // twice, 8-pixel gaps; every view's misses (red) and spills (blue) drawn as 2×2
         // blocks, as many as the report's IoU leaves (plus the legend's swatches).
@@ -881,4 +883,33 @@ fn fits_write_sidecars_on_request() {
         assert_eq!(csv, "Model,big toe,heel\nFIND,100,5\n", "{kind}");
         assert_eq!(fit.keypoints.get("heel"), Some(&5), "{kind}: and in the PLY");
     }
+}
+
+/// `curves.png` is the fit's log drawn: 800 × 400, the first legend colour (the total) along
+/// the plot, falling from its start to its end (a fit lowers its loss), and the title's,
+/// axes' and legend's ink (`what` names a curve for the message).
+fn curves_drawn(path: &Path, what: &str) {
+    let png = image::open(path).unwrap_or_else(|e| panic!("{}: {e}", path.display())).into_rgb8();
+    assert_eq!((png.width(), png.height()), (800, 400), "{}", path.display());
+    // The legend's first colour: Tableau 10's blue, #4e79a7.
+    let blue = [0x4e, 0x79, 0xa7];
+    // Within the plot (64 px of labels on the left, the legend in the last 150).
+    let total: Vec<(u32, u32)> = png
+        .enumerate_pixels()
+        .filter(|(x, _, p)| p.0 == blue && *x > 64 && *x <= 650)
+        .map(|(x, y, _)| (x, y))
+        .collect();
+    let (first, last) =
+        (total.iter().min_by_key(|p| p.0).unwrap(), total.iter().max_by_key(|p| p.0).unwrap());
+    assert!(last.0 - first.0 > 400, "the total spans the plot: {first:?} → {last:?} ({what})");
+    let mean_y = |x0: u32, x1: u32| {
+        let ys: Vec<u32> = total.iter().filter(|p| p.0 >= x0 && p.0 < x1).map(|p| p.1).collect();
+        ys.iter().sum::<u32>() as f64 / ys.len().max(1) as f64
+    };
+    assert!(
+        mean_y(first.0, first.0 + 40) < mean_y(last.0 - 40, last.0 + 1),
+        "the total falls (lower on the picture at the end) ({what})"
+    );
+    let ink = png.enumerate_pixels().filter(|(_, y, p)| *y < 14 && p.0 == [0, 0, 0]).count();
+    assert!(ink > 100, "a title is written ({ink} ink pixels in the top rows)");
 }

@@ -13,6 +13,7 @@
 //! | `registration.npy` | every fit | the 9 registration parameters (`tx ty tz rx ry rz sx sy sz`) |
 //! | `report.json` | every fit | inputs, options, distances or IoUs, the registration explained |
 //! | `log.csv` | every fit | one row per step (per alternation for PCA) |
+//! | `curves.png` | FIND fits (scan, images) | `log.csv` drawn: each term per step, log scale |
 //! | `overlay.png`, `parts.png` | images | the fit over the masks; the parts over the views |
 //!
 //! With `sidecars`, each mesh gets its template's face masks and keypoints beside it
@@ -42,6 +43,7 @@ pub const IMAGE_FILES: &[&str] = &[
     "parts.png",
     "report.json",
     "log.csv",
+    "curves.png",
 ];
 
 /// The files a fit of a scan writes into its folder (a PCA fit: some of them).
@@ -56,6 +58,7 @@ pub const SCAN_FILES: &[&str] = &[
     "registration.npy",
     "report.json",
     "log.csv",
+    "curves.png",
 ];
 
 /// Refuses to write into `dir` when it holds `marker` already (`fit.ply`: a fit;
@@ -211,6 +214,10 @@ pub fn write_scan_fit(
     out.registration(&fit.registration)?;
     out.report(&scan_report(fit, options, sources, seconds))?;
     out.text("log.csv", &crate::train::trainer::log_csv(&fit.log))?;
+    let title = "find-fit scan: every loss term per code step";
+    if let Some(picture) = crate::train::trainer::loss_curves(&fit.log, title) {
+        out.png("curves.png", picture)?;
+    }
     out.finish(&fit.mesh)
 }
 
@@ -346,6 +353,9 @@ pub fn write_image_fit(
         );
     }
     out.text("log.csv", &csv)?;
+    if let Some(picture) = image_curves(&fit.log) {
+        out.png("curves.png", picture)?;
+    }
     out.finish(&fit.mesh)
 }
 
@@ -400,4 +410,33 @@ pub fn image_report(
         ),
         "seconds": seconds,
     }))
+}
+
+/// An image fit's `log.csv` drawn (800 × 400 RGB): each weighted term and the total against
+/// the step (the registration-only steps, then a dashed line where the codes join), log scale;
+/// `None` when no term is positive.
+pub fn image_curves(log: &[crate::fit::images::ImageLogRow]) -> Option<(usize, usize, Vec<u8>)> {
+    use crate::render::chart::{log_chart, Labels, Series};
+    let term = |name: &str, f: fn(&crate::fit::images::Terms) -> f64| Series {
+        name: name.into(),
+        points: log.iter().map(|r| (r.step as f64, f(&r.terms))).collect(),
+    };
+    let series = [
+        term("total", |t| t.total),
+        term("silhouette", |t| t.silhouette),
+        term("rgb", |t| t.rgb),
+        term("parts", |t| t.parts),
+        term("perceptual", |t| t.perceptual),
+        term("prior", |t| t.prior),
+    ];
+    // The first step of stage 2 (the codes freed), if the fit had both stages.
+    let marks: Vec<f64> =
+        log.windows(2).filter(|w| w[0].stage != w[1].stage).map(|w| w[1].step as f64).collect();
+    let labels = Labels {
+        title: "find-fit images: every loss term per step (dashed: the codes join the registration)",
+        x: "step",
+        y: "loss term, log scale (weighted, as log.csv; unitless)",
+    };
+    let (w, h) = (800, 400);
+    log_chart(&series, &marks, &labels, w, h).map(|px| (w, h, px))
 }

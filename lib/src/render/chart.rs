@@ -17,19 +17,38 @@ pub struct Series {
     pub points: Vec<(f64, f64)>,
 }
 
+/// What a chart says in words: a title over it, the x axis's name (with its unit) under its
+/// ticks, and the y axis's over the axis.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Labels<'a> {
+    /// The title, top left.
+    pub title: &'a str,
+    /// The x axis: what and in what unit.
+    pub x: &'a str,
+    /// The y axis: what and in what unit.
+    pub y: &'a str,
+}
+
 const MARGIN_LEFT: usize = 64;
 const MARGIN_RIGHT: usize = 150;
-const MARGIN_TOP: usize = 12;
-const MARGIN_BOTTOM: usize = 28;
+const MARGIN_TOP: usize = 40;
+const MARGIN_BOTTOM: usize = 42;
 const INK: [u8; 3] = [0, 0, 0];
 const PAPER: [u8; 3] = [255, 255, 255];
 
 /// A `width` × `height` RGB chart (row-major bytes) of `series` on a log₁₀ y axis with a
 /// tick and label at every decade (at least the range's two ends), x from the smallest to
 /// the largest x with 5 labelled ticks, a dashed vertical line at each of `marks` (stage
-/// boundaries), and a legend on the right in Tableau-10 colours. Series with no drawable
+/// boundaries), a legend on the right in Tableau-10 colours, and `labels`: the title at the
+/// top, the y axis's name over it, the x axis's under its ticks. Series with no drawable
 /// point are left out of the legend. `None` when no series has a drawable point.
-pub fn log_chart(series: &[Series], marks: &[f64], width: usize, height: usize) -> Option<Vec<u8>> {
+pub fn log_chart(
+    series: &[Series],
+    marks: &[f64],
+    labels: &Labels<'_>,
+    width: usize,
+    height: usize,
+) -> Option<Vec<u8>> {
     let width = width.max(MARGIN_LEFT + MARGIN_RIGHT + 40);
     let height = height.max(MARGIN_TOP + MARGIN_BOTTOM + 40);
     let ok = |&(x, y): &(f64, f64)| x.is_finite() && y.is_finite() && y > 0.0;
@@ -55,6 +74,21 @@ pub fn log_chart(series: &[Series], marks: &[f64], width: usize, height: usize) 
             px[i..i + 3].copy_from_slice(&c);
         }
     };
+    // The words: title, the y axis's name over the axis, the x axis's under its ticks.
+    draw_label(&mut px, width, height, 6, 4, labels.title, 1, INK, PAPER);
+    draw_label(&mut px, width, height, 6, top - 14, labels.y, 1, INK, PAPER);
+    let (xw, _) = label_size(labels.x, 1);
+    draw_label(
+        &mut px,
+        width,
+        height,
+        (left + right).saturating_sub(xw) / 2,
+        bottom + 20,
+        labels.x,
+        1,
+        INK,
+        PAPER,
+    );
     // Axes, decade grid lines and labels.
     for x in left..=right {
         dot(&mut px, x as i64, bottom as i64, INK);
@@ -149,7 +183,8 @@ mod tests {
         };
         let zeros =
             Series { name: "contrastive".into(), points: (0..=100).map(|i| (i as f64, 0.0)).collect() };
-        let px = log_chart(&[zeros.clone(), falling], &[50.0], w, h).unwrap();
+        let labels = Labels { title: "a falling curve", x: "step", y: "loss (m²)" };
+        let px = log_chart(&[zeros.clone(), falling], &[50.0], &labels, w, h).unwrap();
         let c = colorous::TABLEAU10[0];
         let coloured: Vec<(usize, usize)> = (0..h)
             .flat_map(|y| (0..w).map(move |x| (x, y)))
@@ -160,6 +195,13 @@ mod tests {
         let last = coloured.iter().max_by_key(|p| p.0).unwrap();
         assert!(first.0 <= MARGIN_LEFT + 2 && first.1 <= MARGIN_TOP + 3, "{first:?}");
         assert!(last.0 >= w - MARGIN_RIGHT - 2 && last.1 >= h - MARGIN_BOTTOM - 3, "{last:?}");
-        assert!(log_chart(&[zeros], &[], w, h).is_none());
+        assert!(log_chart(&[zeros], &[], &labels, w, h).is_none());
+        // The words are drawn: ink in the title's row, over the plot, and under the x ticks.
+        let inked = |y0: usize, y1: usize| {
+            (y0..y1).any(|y| (0..w).any(|x| px[(y * w + x) * 3..(y * w + x) * 3 + 3] == INK))
+        };
+        assert!(inked(4, 12), "no title");
+        assert!(inked(MARGIN_TOP - 14, MARGIN_TOP - 6), "no y axis name");
+        assert!(inked(h - MARGIN_BOTTOM + 20, h - MARGIN_BOTTOM + 28), "no x axis name");
     }
 }

@@ -65,7 +65,7 @@ pub struct Position {
     pub step: usize,
 }
 
-pub use log::{log_csv, write_curves, LogRow};
+pub use log::{log_csv, loss_curves, write_curves, LogRow};
 
 /// What happened, for progress displays.
 #[derive(Debug, Clone)]

@@ -89,7 +89,20 @@ pub fn log_csv(rows: &[LogRow]) -> String {
 /// ([`crate::render::chart::log_chart`]). Terms that are zero throughout are left out;
 /// nothing is written for an empty log.
 pub fn write_curves(dir: &Path, rows: &[LogRow]) -> Result<()> {
-    use crate::render::chart::{log_chart, Series};
+    let Some((w, h, px)) =
+        loss_curves(rows, "find-train: every loss term per step, the stages in turn (dashed: a new stage)")
+    else {
+        return Ok(());
+    };
+    let path = dir.join("curves.png");
+    crate::io::atomic::write_atomic(&path, |tmp| crate::render::png::write_png8(tmp, w, h, 3, &px))
+}
+
+/// `rows` drawn as `curves.png` shows them (800 × 400 RGB: width, height, pixels) under
+/// `title`: each term and the total against the step, one stage after the other (a dashed
+/// line where a stage starts), log scale; `None` when no term has a positive value.
+pub fn loss_curves(rows: &[LogRow], title: &str) -> Option<(usize, usize, Vec<u8>)> {
+    use crate::render::chart::{log_chart, Labels, Series};
     let mut offset = 0usize;
     let mut stage = None;
     let mut marks = Vec::new();
@@ -119,8 +132,7 @@ pub fn write_curves(dir: &Path, rows: &[LogRow]) -> Result<()> {
         term("contrastive", |r| r.contrastive),
         term("prior", |r| r.prior),
     ];
+    let labels = Labels { title, x: "step", y: "loss term, log scale (raw, as log.csv; chamfer in m^2)" };
     let (w, h) = (800, 400);
-    let Some(px) = log_chart(&series, &marks, w, h) else { return Ok(()) };
-    let path = dir.join("curves.png");
-    crate::io::atomic::write_atomic(&path, |tmp| crate::render::png::write_png8(tmp, w, h, 3, &px))
+    log_chart(&series, &marks, &labels, w, h).map(|px| (w, h, px))
 }
