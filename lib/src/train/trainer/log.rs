@@ -132,7 +132,11 @@ pub fn loss_curves(rows: &[LogRow], title: &str) -> Option<(usize, usize, Vec<u8
         term("contrastive", |r| r.contrastive),
         term("prior", |r| r.prior),
     ];
-    let labels = Labels { title, x: "step", y: "loss term, log scale (raw, as log.csv; chamfer in m^2)" };
+    let labels = Labels {
+        title,
+        x: "step",
+        y: "loss term, log scale (as log.csv: the raw terms, chamfer in m^2; the total weighted)",
+    };
     let (w, h) = (800, 400);
     log_chart(&series, &marks, &labels, w, h).map(|px| (w, h, px))
 }
