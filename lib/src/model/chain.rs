@@ -718,6 +718,19 @@ mod tests {
             .collect()
     }
 
+    /// The widths of a 3-layer chain (7 → 9 → 5 → 4) and its variables, random: the input
+    /// `[n,7]`, then each layer's weight and bias.
+    fn three_layers(rng: &mut rand::rngs::StdRng, n: usize) -> ([usize; 4], Vec<Var>) {
+        let widths = [7usize, 9, 5, 4];
+        let mut dims: Vec<Vec<usize>> = vec![vec![n, widths[0]]];
+        for k in 0..3 {
+            dims.push(vec![widths[k + 1], widths[k]]);
+            dims.push(vec![widths[k + 1]]);
+        }
+        let dims_ref: Vec<&[usize]> = dims.iter().map(|d| d.as_slice()).collect();
+        (widths, vars(rng, &dims_ref))
+    }
+
     /// Value and every gradient of a 3-layer chain equal the per-layer ops', f64, each
     /// activation, with the input trained or constant; N = 300 (a full and a partial row
     /// block, one weight-gradient chunk) and N = 1300 (six row blocks, three chunks).
@@ -730,14 +743,7 @@ mod tests {
 
     fn chain_matches_per_layer(n: usize) {
         let mut rng = rand::rngs::StdRng::seed_from_u64(11 + n as u64);
-        let widths = [7usize, 9, 5, 4];
-        let mut dims: Vec<Vec<usize>> = vec![vec![n, widths[0]]];
-        for k in 0..3 {
-            dims.push(vec![widths[k + 1], widths[k]]);
-            dims.push(vec![widths[k + 1]]);
-        }
-        let dims_ref: Vec<&[usize]> = dims.iter().map(|d| d.as_slice()).collect();
-        let v = vars(&mut rng, &dims_ref);
+        let (widths, v) = three_layers(&mut rng, n);
         let r = vars(&mut rng, &[&[n, widths[3]]])[0].as_tensor().detach();
         for act in [Act::Identity, Act::Relu, Act::Tanh] {
             for x_trained in [true, false] {
@@ -790,14 +796,7 @@ mod tests {
     fn prepared_chain_equals_the_chain_with_its_first_layer() {
         for n in [300usize, 1300] {
             let mut rng = rand::rngs::StdRng::seed_from_u64(41 + n as u64);
-            let widths = [7usize, 9, 5, 4];
-            let mut dims: Vec<Vec<usize>> = vec![vec![n, widths[0]]];
-            for k in 0..3 {
-                dims.push(vec![widths[k + 1], widths[k]]);
-                dims.push(vec![widths[k + 1]]);
-            }
-            let dims_ref: Vec<&[usize]> = dims.iter().map(|d| d.as_slice()).collect();
-            let v = vars(&mut rng, &dims_ref);
+            let (widths, v) = three_layers(&mut rng, n);
             let x = v[0].as_tensor().detach();
             for act in [Act::Identity, Act::Relu, Act::Tanh] {
                 for depth in [1usize, 3] {
