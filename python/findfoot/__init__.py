@@ -70,12 +70,15 @@ def __dir__() -> List[str]:
 PathLike = Union[str, "Path"]
 
 
-def _renamed(old: str, old_value: Any, new: str, new_value: Any) -> Any:
-    """A keyword renamed to its flag's name: the old one still taken, with a warning."""
+def _renamed(old: str, old_value: Any, new: str, new_value: Any, how: str = "") -> Any:
+    """A keyword renamed to its flag's name: the old one still taken, with a warning (``how``
+    says how the new one differs, when it does)."""
     if old_value is None:
         return new_value
     _warnings.warn(
-        f"{old}= is now {new}= (the tool's flag's name); {old}= will be removed", DeprecationWarning, stacklevel=3
+        f"{old}= is now {new}= (the tool's flag's name{how}); {old}= will be removed",
+        DeprecationWarning,
+        stacklevel=3,
     )
     return old_value
 
@@ -265,7 +268,9 @@ def register(
     init_candidates = _renamed("candidates", candidates, "init_candidates", init_candidates)
     params = _renamed("start", start, "params", params)
     if max_mean_distance is not None:
-        max_distance_mm = _renamed("max_mean_distance", max_mean_distance * 1e3, "max_distance_mm (millimetres)", None)
+        max_distance_mm = _renamed(
+            "max_mean_distance", max_mean_distance * 1e3, "max_distance_mm", None, ", in millimetres"
+        )
     d = _native.register_mesh(
         template,
         _metres(scan, units),
@@ -521,7 +526,7 @@ class Model:
         whole``.)"""
         weight_smooth = _renamed("smooth", smooth, "weight_smooth", weight_smooth)
         if partial is not None:
-            whole = not _renamed("partial", partial, "whole (its opposite)", None)
+            whole = not _renamed("partial", partial, "whole", None, ", its opposite")
         d = self._m.fit_scan(
             template, _metres(scan, units), steps, lr, samples, register_steps, register_init, "right" if right else side, weight_smooth,
             trim, weight_prior, seed, locate, not whole, fit_faces, refine, _progress(progress, "fit_scan"),
