@@ -21,6 +21,12 @@
 #                 scans placed at random (docs/find-slice.md)
 #   make bench-fit-scan  find-fit scan at the full FIND template, the old way (codes at every
 #                 face, no detail stage) beside the defaults, paired, on the real retail scans
+#   make web      the browser viewer (find-view): the page built (make web-page: the library in
+#                 WebAssembly, three.js) with a model, in out/web; MODEL=DIR (default: the
+#                 official network from ../shared/data, imported); serve it with
+#                 target/release/find-view serve out/web
+#   make bench-web  the viewer's update rate while dragging a slider in headless Chromium at
+#                 1,002 and 10,002 vertices, and its network against the native one
 #   make data     the built-in synthetic dataset (find-synth): out/data/raw in Foot3D's
 #                 layout and its FIND-style sliced copy out/data/sliced, with contact sheets
 #
@@ -48,7 +54,7 @@ BIN     ?= $(RELEASE)
 TOOLS   := $(if $(filter $(RELEASE),$(BIN)),build,)
 DEMO    ?= out/demo
 
-.PHONY: all build install test system-packages venv python bench-python corpus lint doc demo bench bench-slice bench-render bench-synth data data-preview resample register slice clean bench-venv train-demo bench-model fit measure-study bench-measure measure-samples bench-train-scale paper fit-scans real-scans-study slice-frame-study measure-noise bench-fit-scan bench-batch bench-scale install-size install-time install-python-time
+.PHONY: all build install test system-packages web web-page bench-web venv python bench-python corpus lint doc demo bench bench-slice bench-render bench-synth data data-preview resample register slice clean bench-venv train-demo bench-model fit measure-study bench-measure measure-samples bench-train-scale paper fit-scans real-scans-study slice-frame-study measure-noise bench-fit-scan bench-batch bench-scale install-size install-time install-python-time
 .DELETE_ON_ERROR:
 
 all: build
@@ -123,7 +129,27 @@ $(VENV)/.findfoot-stamp: $(VENV)/.stamp Cargo.lock python/Cargo.toml python/pypr
 # built here as maturin builds it (PYO3_BUILD_EXTENSION_MODULE: no libpython linked), so
 # the package's build and the tests' share every compiled dependency and feature set.
 test: venv corpus lint doc python system-packages
-	PYO3_BUILD_EXTENSION_MODULE=1 FIND_PYTHON=$(abspath $(PY)) FIND_CORPUS=$(abspath $(CORPUS)) $(CARGO) test --workspace --locked
+	bash scripts/web-page.sh --if-possible $(WEB_PAGE)
+	PYO3_BUILD_EXTENSION_MODULE=1 FIND_PYTHON=$(abspath $(PY)) FIND_CORPUS=$(abspath $(CORPUS)) FIND_WEB_PAGE=$(abspath $(WEB_PAGE)) $(CARGO) test --workspace --locked
+
+# The browser viewer's page (scripts/web-page.sh: the wasm32 target, wasm-bindgen-cli and
+# the npm packages installed when missing), then a page folder with a model in it.
+WEB_PAGE ?= target/web/page
+WEB_OUT  ?= out/web
+OFFICIAL ?= ../shared/data/find-demo-model
+web-page:
+	bash scripts/web-page.sh $(WEB_PAGE)
+
+web: web-page build
+	@if [ -z "$(MODEL)" ] && [ ! -f $(OFFICIAL)/model.onnx ]; then \
+		echo "make web: give MODEL=DIR (a find-train model folder); the official network is not at $(OFFICIAL)" >&2; exit 1; fi
+	@if [ -z "$(MODEL)" ] && [ ! -f target/web/official/config.json ]; then \
+		$(RELEASE)/find-train import-onnx $(OFFICIAL)/model.onnx -t $(OFFICIAL)/template.obj -o target/web/official; fi
+	$(RELEASE)/find-view build --model $(or $(MODEL),target/web/official) \
+		$(if $(MODEL),$(if $(TEMPLATE),-t $(TEMPLATE)),-t $(OFFICIAL)/template.obj) --page $(WEB_PAGE) -o $(WEB_OUT) --force
+
+bench-web: web-page build system-packages
+	bash scripts/bench_web.sh out/bench-web
 
 # The Debian packages of the real-scheduler tests (Slurm, munge, GNU parallel): installed
 # when missing and this user may (scripts/system-packages.sh says what to do otherwise).

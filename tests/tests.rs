@@ -77,3 +77,6 @@ mod scale;
 
 // The Python package findfoot against the tools, trimesh and pymeshlab; its errors.
 mod package;
+
+// The browser viewer (find-view, the page in web/) in headless Chromium against the CLI.
+mod web;

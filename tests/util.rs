@@ -31,6 +31,7 @@ pub fn bin(name: &str) -> Command {
         "find-fit" => env!("CARGO_BIN_EXE_find-fit"),
         "find-eval" => env!("CARGO_BIN_EXE_find-eval"),
         "find-parts" => env!("CARGO_BIN_EXE_find-parts"),
+        "find-view" => env!("CARGO_BIN_EXE_find-view"),
         other => panic!("unknown binary {other}"),
     };
     let mut c = Command::new(path);

@@ -148,6 +148,7 @@ pub fn is_direct(path: &Path) -> bool {
 
 /// The mode (and owner) a staged file gets before it is renamed into place.
 #[derive(Debug, Clone, Copy)]
+#[cfg_attr(not(unix), allow(dead_code))]
 struct Keep {
     /// Permission bits: the replaced file's, or what the umask gives a new file.
     mode: u32,

@@ -20,6 +20,7 @@ pub mod obj;
 pub mod paths;
 pub mod ply;
 pub mod sidecar;
+pub mod site;
 pub mod stl;
 
 pub use atomic::{write_atomic, write_text, Outputs};

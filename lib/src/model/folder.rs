@@ -262,6 +262,50 @@ impl TrainedModel {
     }
 }
 
+/// The model files the browser viewer reads (`find-view build` writes them under the
+/// page's `model/`): the network, its frame, its code distribution and the template; no
+/// code tables or checkpoints.
+pub const VIEW_FILES: [&str; 5] =
+    ["config.json", "weights.safetensors", "template.json", "latents.json", "template.obj"];
+
+impl TrainedModel {
+    /// A model from the contents of the [`VIEW_FILES`] (the browser, which has no file
+    /// system): the same checks as [`TrainedModel::load`] on the config, the weights and the
+    /// code distribution. `name` stands for the folder in messages.
+    pub fn from_memory(name: &str, config: &str, weights: &[u8], frame: &str, latents: &str) -> Result<Self> {
+        let dir = PathBuf::from(name);
+        let config = ModelConfig::from_json(config).map_err(|e| e.with_path(dir.join("config.json")))?;
+        let network = Network::from_bytes(&config, weights, &Device::Cpu)
+            .map_err(|e| e.with_path(dir.join("weights.safetensors")))?;
+        let frame: TemplateFrame = serde_json::from_str(frame)
+            .map_err(|e| Error::parse(format!("template frame: {e}")).with_path(dir.join("template.json")))?;
+        let latents =
+            Latents::from_json(latents, &config).map_err(|e| e.with_path(dir.join("latents.json")))?;
+        Ok(TrainedModel { dir, config, network, frame, codes: None, latents: Some(latents) })
+    }
+
+    /// Writes the [`VIEW_FILES`] into `out` (an existing folder): the weights copied, the
+    /// frame and the code distribution as loaded (computed from the trained codes when the
+    /// folder has no `latents.json`), `template` as OBJ. Fails, with the fix, for a model
+    /// without a code distribution (the sliders move along its principal directions) or a
+    /// template that is not the model's.
+    pub fn write_view(&self, template: &Mesh, template_path: &Path, out: &Path) -> Result<()> {
+        self.check_template(template, template_path)?;
+        let latents = self.latents()?;
+        let weights = self.dir.join("weights.safetensors");
+        write_atomic(&out.join("weights.safetensors"), |tmp| {
+            std::fs::copy(&weights, tmp).map(|_| ()).map_err(|e| Error::io(e).with_path(&weights))
+        })?;
+        write_text(
+            &out.join("template.json"),
+            &(serde_json::to_string_pretty(&self.frame).expect("serialises") + "\n"),
+        )?;
+        latents.write(&out.join("latents.json"))?;
+        crate::io::write_mesh(&out.join("template.obj"), template)?;
+        self.config.write(&out.join("config.json"))
+    }
+}
+
 /// The files [`import_official`] writes into its model folder.
 pub const IMPORTED_FILES: [&str; 4] = ["weights.safetensors", "template.json", "latents.json", "config.json"];
 

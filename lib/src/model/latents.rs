@@ -213,10 +213,14 @@ impl Latents {
     /// more coordinates than there are pose directions.
     pub fn read(path: &Path, config: &ModelConfig) -> Result<Latents> {
         let text = std::fs::read_to_string(path).map_err(|e| Error::io(e).with_path(path))?;
-        let l: Latents = serde_json::from_str(&text)
-            .map_err(|e| Error::parse(format!("latent statistics: {e}")).with_path(path))?;
-        l.check(config)
-            .map_err(|e| e.with_path(path).with_fix("give the latents.json that came with this network"))?;
+        Self::from_json(&text, config).map_err(|e| e.with_path(path))
+    }
+
+    /// [`Latents::read`] from the file's text.
+    pub fn from_json(text: &str, config: &ModelConfig) -> Result<Latents> {
+        let l: Latents =
+            serde_json::from_str(text).map_err(|e| Error::parse(format!("latent statistics: {e}")))?;
+        l.check(config).map_err(|e| e.with_fix("give the latents.json that came with this network"))?;
         Ok(l)
     }
 

@@ -47,4 +47,4 @@ pub use folder::{
 pub use latents::{Distribution, Latents, PoseExample};
 pub use network::{Head, Network, Output, Prepared};
 pub use onnx::{import_onnx, import_onnx_to_dir};
-pub use sample::{CodeSet, Placement};
+pub use sample::{CodeSet, OnTemplate, Placement};

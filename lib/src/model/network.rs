@@ -159,6 +159,21 @@ impl Network {
                 .with_path(path)
                 .with_fix("give a safetensors file written by scripts/onnx_to_safetensors.py or find-train")
         })?;
+        Self::from_tensors(config, tensors, device).map_err(|e| e.with_path(path))
+    }
+
+    /// [`Network::load`] from the bytes of a safetensors file (the browser viewer, which has
+    /// no file system).
+    pub fn from_bytes(config: &ModelConfig, bytes: &[u8], device: &Device) -> Result<Self> {
+        let tensors = candle_core::safetensors::load_buffer(bytes, device).map_err(|e| {
+            Error::from(e)
+                .at("weights.safetensors")
+                .with_fix("give a safetensors file written by scripts/onnx_to_safetensors.py or find-train")
+        })?;
+        Self::from_tensors(config, tensors, device)
+    }
+
+    fn from_tensors(config: &ModelConfig, tensors: HashMap<String, Tensor>, device: &Device) -> Result<Self> {
         // Damaged weights are refused here: a NaN in a trunk weight gave a plausible foot
         // 2.5 cm off (the ReLU hides it), an infinite bias one moved 12 cm.
         let mut names: Vec<&String> = tensors.keys().collect();
@@ -167,12 +182,16 @@ impl Network {
             let values = tensors[name].flatten_all()?.to_dtype(DType::F64)?.to_vec1::<f64>()?;
             if let Some(k) = values.iter().position(|v| !v.is_finite()) {
                 return Err(Error::invalid_data(format!("weight '{name}' holds {} at {k}", values[k]))
-                    .with_path(path)
                     .with_fix("the weights are damaged: import or train the model again"));
             }
         }
         let vb = VarBuilder::from_tensors(tensors, DType::F32, device);
-        Self::new(config, vb).map_err(|e| e.with_path(path))
+        Self::new(config, vb)
+    }
+
+    /// The device the weights are on.
+    pub fn device(&self) -> Device {
+        self.trunk[0].weight().device().clone()
     }
 
     /// The architecture.
