@@ -185,7 +185,7 @@ fn create_temp(tmp: &Path, target: &Path) -> Result<Keep> {
     }
     #[cfg(not(unix))]
     {
-        drop(file);
+        let _ = file;
         Ok(Keep { mode: 0, owner: None })
     }
 }
