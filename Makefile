@@ -22,8 +22,8 @@
 #   make bench-fit-scan  find-fit scan at the full FIND template, the old way (codes at every
 #                 face, no detail stage) beside the defaults, paired, on the real retail scans
 #   make web      the browser viewer (find-view): the page built (make web-page: the library in
-#                 WebAssembly, three.js) with a model, in out/web; MODEL=DIR (default: the
-#                 official network from ../shared/data, imported); serve it with
+#                 WebAssembly, three.js) with a model, in out/web; WEB_MODEL=DIR [WEB_TEMPLATE=
+#                 MESH] (default: the official network from ../shared/data, imported); serve it with
 #                 target/release/find-view serve out/web
 #   make bench-web  the viewer's update rate while dragging a slider in headless Chromium at
 #                 1,002 and 10,002 vertices, and its network against the native one
@@ -141,12 +141,12 @@ web-page:
 	bash scripts/web-page.sh $(WEB_PAGE)
 
 web: web-page build
-	@if [ -z "$(MODEL)" ] && [ ! -f $(OFFICIAL)/model.onnx ]; then \
-		echo "make web: give MODEL=DIR (a find-train model folder); the official network is not at $(OFFICIAL)" >&2; exit 1; fi
-	@if [ -z "$(MODEL)" ] && [ ! -f target/web/official/config.json ]; then \
+	@if [ -z "$(WEB_MODEL)" ] && [ ! -f $(OFFICIAL)/model.onnx ]; then \
+		echo "make web: give WEB_MODEL=DIR (a find-train model folder); the official network is not at $(OFFICIAL)" >&2; exit 1; fi
+	@if [ -z "$(WEB_MODEL)" ] && [ ! -f target/web/official/config.json ]; then \
 		$(RELEASE)/find-train import-onnx $(OFFICIAL)/model.onnx -t $(OFFICIAL)/template.obj -o target/web/official; fi
-	$(RELEASE)/find-view build --model $(or $(MODEL),target/web/official) \
-		$(if $(MODEL),$(if $(TEMPLATE),-t $(TEMPLATE)),-t $(OFFICIAL)/template.obj) --page $(WEB_PAGE) -o $(WEB_OUT) --force
+	$(RELEASE)/find-view build --model $(or $(WEB_MODEL),target/web/official) \
+		$(if $(WEB_MODEL),$(if $(WEB_TEMPLATE),-t $(WEB_TEMPLATE)),-t $(OFFICIAL)/template.obj) --page $(WEB_PAGE) -o $(WEB_OUT) --force
 
 bench-web: web-page build system-packages
 	bash scripts/bench_web.sh out/bench-web

@@ -17,11 +17,11 @@ const TOOL: &str = "find-view";
 /// Make a browser page of a FIND model, or serve one on this machine.
 ///
 /// The page (HTML, JavaScript, three.js and the library compiled to WebAssembly) is built by
-/// `make web-page` into target/web/page; `make web MODEL=DIR` builds it and runs
+/// `make web-page` into target/web/page; `make web WEB_MODEL=DIR` builds it and runs
 /// find-view build. The page needs no network: open it through any static web server.
 ///
 /// Examples:
-///   make web MODEL=model OUT=site
+///   make web WEB_MODEL=model WEB_OUT=site
 ///   find-view build --model model --page target/web/page -o site
 ///   find-view serve site
 #[derive(Debug, Parser)]
