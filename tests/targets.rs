@@ -619,7 +619,11 @@ fn a_folder_of_views_is_swapped_in_whole() {
     let mut child = render("56", "150").stderr(std::process::Stdio::piped()).spawn().unwrap();
     let mut seen = Vec::new();
     while child.try_wait().unwrap().is_none() {
-        if let Some(now) = held() {
+        // A look with fewer than the twelve names opened the old folder just before the swap
+        // and listed it while it was being deleted (under the suite's load, once in a few
+        // hundred looks): that folder is no longer at the path, so it is not counted. Views
+        // renamed in one by one would show all twelve names, some old and some new.
+        if let Some(now) = held().filter(|now| now.len() == old.len()) {
             seen.push(now);
         }
     }

@@ -163,6 +163,34 @@ fn browser_viewer_matches_the_cli_and_shows_fits_and_bad_files() {
     )
     .unwrap();
 
+    // A scan fit's folder as make fit-scans leaves it (find-fit scan, then find-measure of
+    // the canonical fit), opened with the scan it was fitted to: a short fit, the viewer
+    // being what is tested.
+    let scan = dir.join("scan.ply");
+    util::run_ok(util::bin("find-shapes").args(["scan", "--faces", "6000", "--seed", "5", "-o"]).arg(&scan));
+    let fit_dir = dir.join("fit");
+    util::run_ok(
+        util::bin("find-fit")
+            .args(["scan", "-q", "--steps", "20", "--register-steps", "100", "--model"])
+            .arg(&model)
+            .arg("--template")
+            .arg(&template)
+            .arg("--scan")
+            .arg(&scan)
+            .arg("-o")
+            .arg(&fit_dir),
+    );
+    let fit_measured = util::run_ok(util::bin("find-measure").arg(fit_dir.join("fit-canonical.ply")).args([
+        "--frame",
+        "canonical",
+        "--json",
+    ]));
+    std::fs::write(fit_dir.join("measurements.json"), &fit_measured.stdout).unwrap();
+    let mut fit_files: Vec<String> =
+        std::fs::read_dir(&fit_dir).unwrap().map(|e| e.unwrap().path().display().to_string()).collect();
+    fit_files.sort();
+    fit_files.push(scan.display().to_string());
+
     let server = Server::start(&site);
     let out = dir.join("browser");
     let files = [&fit, &errors, &fit_json].map(|p| p.display().to_string()).join(",");
@@ -174,6 +202,7 @@ fn browser_viewer_matches_the_cli_and_shows_fits_and_bad_files() {
             .arg(&out)
             .args(["--open", &files, "--bad"])
             .arg(&broken)
+            .args(["--fit", &fit_files.join(",")])
             .env("CHROMIUM", &chromium),
         std::time::Duration::from_secs(900),
     );
@@ -249,9 +278,48 @@ fn browser_viewer_matches_the_cli_and_shows_fits_and_bad_files() {
     assert_eq!(opened["colourbar"], "block");
     let bad = &r["bad"];
     let msg = bad["message"].as_str().unwrap();
-    assert!(msg.starts_with("broken.ply: ") && bad["shown"] != "none" && bad["file"]["ok"] == false, "{bad}");
+    let last = bad["files"].as_array().unwrap().last().unwrap();
+    assert!(msg.starts_with("broken.ply: ") && bad["shown"] != "none" && last["ok"] == false, "{bad}");
     let still = foot_pixels(&out.join("bad.png"), &r["canvas"]);
     assert!(still > 0.02, "after the broken file only {:.1} % of the canvas is drawn", still * 100.0);
+
+    // (d) The fit folder: its canonical mesh and measurements shown, its distance listed, the
+    // scan placed under it by frame.npy (applied here to the file's vertices).
+    let f = &r["fit"];
+    assert_eq!(f["message"], "", "{f}");
+    let fm: serde_json::Value = serde_json::from_slice(&fit_measured.stdout).unwrap();
+    let want = format!("{:.1}", fm["foot_length_mm"].as_f64().unwrap());
+    assert_eq!(f["table"]["foot_length_mm"].as_str(), Some(want.as_str()), "{}", f["table"]);
+    let report: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(fit_dir.join("report.json")).unwrap()).unwrap();
+    let d = &report["mean_surface_distance_mm"];
+    let distance = d["refined"].as_f64().or(d["fitted"].as_f64()).unwrap();
+    let list: Vec<&str> = f["list"].as_array().unwrap().iter().map(|v| v.as_str().unwrap()).collect();
+    assert!(
+        list.iter().any(|l| l.starts_with("fit/fit-canonical.ply")
+            && l.contains(&format!("mean surface distance {distance:.2} mm"))),
+        "{list:?}"
+    );
+    let objects = f["objects"].as_array().unwrap();
+    let object =
+        |name: &str| objects.iter().find(|o| o["name"] == name).unwrap_or_else(|| panic!("no {name} drawn"));
+    let canonical = find::io::read_mesh(&fit_dir.join("fit-canonical.ply")).unwrap();
+    let dc = max_diff(&floats(&object("fit/fit-canonical.ply")["positions"]), &flat(&canonical));
+    assert!(dc <= 1e-5, "the fit is drawn {dc} m from its file");
+    let m = find::io::read_npy(&fit_dir.join("frame.npy")).unwrap().to_f64_vec().unwrap();
+    let mut placed = Vec::new();
+    for p in find::io::read_mesh(&scan).unwrap().positions {
+        let p = [p.x as f64, p.y as f64, p.z as f64];
+        placed.extend(
+            (0..3).map(|r| m[4 * r] * p[0] + m[4 * r + 1] * p[1] + m[4 * r + 2] * p[2] + m[4 * r + 3]),
+        );
+    }
+    let ds = max_diff(&floats(&object("scan.ply")["positions"]), &placed);
+    assert!(ds <= 1e-5, "the scan is drawn {ds} m from where frame.npy puts it");
+    assert!(
+        list.iter().any(|l| l.starts_with("scan.ply") && l.contains("placed by the fit's frame.npy")),
+        "{list:?}"
+    );
 
     for drag in r["drags"].as_array().unwrap() {
         let ms = floats(&drag["eval_ms"]);

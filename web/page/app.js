@@ -6,7 +6,7 @@
 // the page stays responsive while they work, and a slider's update uses every core.
 import * as THREE from 'three';
 import { OrbitControls } from 'three/addons/controls/OrbitControls.js';
-import init, { Info, DroppedMesh, error_colours } from './pkg/find_web.js';
+import init, { Info, DroppedMesh, error_colours, read_matrix4 } from './pkg/find_web.js';
 
 const $ = (id) => document.getElementById(id);
 const KINDS = ['shape', 'pose', 'texture'];
@@ -28,7 +28,9 @@ const state = {
   pending: false,    // an update is asked for or under way
   inFlight: null,    // the update the workers are computing
   updates: [],       // {at, ms, eval_ms} of every update (ms: from the request to the draw)
-  files: [],         // {name, ok, kind, error?}
+  files: [],         // {name, ok, error?}: a fit folder is one entry
+  batches: 0,        // how many openings (a choice of files, a drop) have been read
+  frame: null,       // an opened scan fit's frame.npy (scan → canonical), a THREE.Matrix4
   measurements: null,
   message: '',
 };
@@ -296,23 +298,55 @@ const PALETTE = [0xb0b0b0, 0x4f86c6, 0xe07b39, 0x5aa469];
 const dropped = new THREE.Group();
 scene.add(dropped);
 
+// A fit folder's files (find-fit writes report.json and fit.ply; make fit-scans adds
+// measurements.json) are recognised among what is opened, however they came: the folder
+// chosen, dropped, or its files picked. A scan fit is shown in its canonical frame
+// (fit-canonical.ply, where measurements.json was measured), and every other mesh opened
+// with or after it is placed there by its frame.npy — the scan it was fitted to lands under it.
+// Every file find-fit writes (fit/folder.rs: IMAGE_FILES, SCAN_FILES) and make fit-scans'
+// measurements.json; those not shown are left aside, anything else opens on its own.
+const FIT_FILES = ['fit.ply', 'fit-canonical.ply', 'model-canonical.ply', 'frame.npy', 'shape.npy', 'pose.npy',
+  'texture.npy', 'registration.npy', 'overlay.png', 'parts.png', 'report.json', 'log.csv', 'curves.png',
+  'measurements.json'];
+
 async function openFiles(list) {
   const files = [...list];
-  // find-measure output last: its landmarks are drawn over the meshes.
-  files.sort((a, b) => a.name.endsWith('.json') - b.name.endsWith('.json'));
   const errors = [];
+  const fits = new Map();
   for (const f of files) {
-    try {
-      await openFile(f);
-      state.files.push({ name: f.name, ok: true });
-    } catch (e) {
-      const why = String(e.message || e);
-      errors.push(why.startsWith(f.name) ? why : `${f.name}: ${why}`);
-      state.files.push({ name: f.name, ok: false, error: why });
-      addListItem(f.name, null, why);
+    const dir = (f.relPath || f.webkitRelativePath || '').split('/').slice(0, -1).join('/');
+    if (!fits.has(dir)) fits.set(dir, []);
+    fits.get(dir).push(f);
+  }
+  const loose = [];
+  const fitted = [];
+  for (const [dir, group] of fits) {
+    const ofFit = group.filter((f) => FIT_FILES.includes(f.name));
+    const names = new Map(ofFit.map((f) => [f.name, f]));
+    if (names.has('report.json') && names.has('fit.ply')) {
+      fitted.push([dir, names]);
+      loose.push(...group.filter((f) => !FIT_FILES.includes(f.name)));
+    } else {
+      loose.push(...group);
     }
   }
+  const attempt = async (name, work) => {
+    try {
+      await work();
+      state.files.push({ name, ok: true });
+    } catch (e) {
+      const why = String(e.message || e);
+      errors.push(why.startsWith(name) ? why : `${name}: ${why}`);
+      state.files.push({ name, ok: false, error: why });
+      addListItem(name, null, why);
+    }
+  };
+  for (const [dir, names] of fitted) await attempt(dir || 'fit', () => openFit(dir || 'fit', names));
+  // find-measure output last: its landmarks are drawn over the meshes.
+  loose.sort((a, b) => a.name.endsWith('.json') - b.name.endsWith('.json'));
+  for (const f of loose) await attempt(f.name, () => openFile(f));
   message(errors.join('\n'));
+  state.batches += 1;
   const box = new THREE.Box3().setFromObject(dropped);
   if (!box.isEmpty()) {
     if (model) model.visible = false;
@@ -322,7 +356,28 @@ async function openFiles(list) {
   render();
 }
 
-async function openFile(file) {
+async function openFit(dir, names) {
+  let report;
+  try {
+    report = JSON.parse(await names.get('report.json').text());
+  } catch (e) {
+    throw new Error(`report.json: not JSON (${e.message})`);
+  }
+  const canonical = names.get('fit-canonical.ply');
+  const d = report.mean_surface_distance_mm;
+  const distance = d ? d.refined ?? d.fitted : null;
+  const note = typeof distance === 'number' ? `mean surface distance ${distance.toFixed(2)} mm` : '';
+  await openFile(canonical || names.get('fit.ply'), `${dir}/${(canonical || names.get('fit.ply')).name}`, note);
+  if (canonical && names.has('frame.npy')) {
+    const m = read_matrix4(new Uint8Array(await names.get('frame.npy').arrayBuffer()), `${dir}/frame.npy`);
+    state.frame = new THREE.Matrix4().set(...m);
+  }
+  if (names.has('measurements.json')) {
+    openMeasurements(`${dir}/measurements.json`, await names.get('measurements.json').text());
+  }
+}
+
+async function openFile(file, label = file.name, fitNote = '') {
   const bytes = new Uint8Array(await file.arrayBuffer());
   const ext = file.name.toLowerCase().split('.').pop();
   if (ext === 'json') return openMeasurements(file.name, new TextDecoder().decode(bytes));
@@ -342,9 +397,12 @@ async function openFile(file) {
   }
   const n = dropped.children.length;
   const obj = surface(geometry(m.positions(), m.faces(), colours), PALETTE[n % PALETTE.length], n > 0 && !errors.length ? 0.65 : 1);
-  obj.name = file.name;
+  obj.name = label;
+  const placed = !fitNote && state.frame !== null;
+  if (placed) obj.applyMatrix4(state.frame);
   dropped.add(obj);
-  addListItem(file.name, obj, '', `${m.positions().length / 3} vertices` + (note ? `; ${note}` : ''));
+  const notes = [`${m.positions().length / 3} vertices`, note, fitNote, placed ? "placed by the fit's frame.npy" : ''];
+  addListItem(label, obj, '', notes.filter(Boolean).join('; '));
 }
 
 function addListItem(name, obj, error, info = '') {
@@ -434,13 +492,52 @@ function escapeHtml(s) {
   return s.replace(/[&<>"]/g, (c) => ({ '&': '&amp;', '<': '&lt;', '>': '&gt;', '"': '&quot;' }[c]));
 }
 
+// A dropped folder's files, each with its path in the folder (relPath).
+async function entryFiles(entry, prefix = '') {
+  if (entry.isFile) {
+    const f = await new Promise((ok, fail) => entry.file(ok, fail));
+    f.relPath = prefix + f.name;
+    return [f];
+  }
+  const reader = entry.createReader();
+  const all = [];
+  for (;;) {
+    const batch = await new Promise((ok, fail) => reader.readEntries(ok, fail));
+    if (!batch.length) break;
+    for (const e of batch) all.push(...(await entryFiles(e, `${prefix}${entry.name}/`)));
+  }
+  return all;
+}
+
 $('open').onchange = (e) => openFiles(e.target.files);
+$('open-folder').onchange = (e) => openFiles(e.target.files);
 view.addEventListener('dragover', (e) => { e.preventDefault(); $('drop').style.display = 'block'; });
 view.addEventListener('dragleave', () => { $('drop').style.display = 'none'; });
-view.addEventListener('drop', (e) => {
+view.addEventListener('drop', async (e) => {
   e.preventDefault();
   $('drop').style.display = 'none';
-  openFiles(e.dataTransfer.files);
+  const entries = [...e.dataTransfer.items].map((i) => i.webkitGetAsEntry && i.webkitGetAsEntry()).filter(Boolean);
+  if (entries.length && entries.some((x) => x.isDirectory)) {
+    const files = [];
+    for (const x of entries) files.push(...(await entryFiles(x)));
+    openFiles(files);
+  } else {
+    openFiles(e.dataTransfer.files);
+  }
+});
+
+// What is drawn of the opened files, for tests: each object's name and its vertices where
+// they are drawn (after any placement).
+state.objects = () => dropped.children.filter((o) => o.geometry).map((o) => {
+  o.updateMatrixWorld(true);
+  const p = o.geometry.getAttribute('position');
+  const v = new THREE.Vector3();
+  const out = new Array(3 * p.count);
+  for (let i = 0; i < p.count; i++) {
+    v.fromBufferAttribute(p, i).applyMatrix4(o.matrixWorld);
+    out[3 * i] = v.x; out[3 * i + 1] = v.y; out[3 * i + 2] = v.z;
+  }
+  return { name: o.name, positions: out };
 });
 
 // --- start ----------------------------------------------------------------------------

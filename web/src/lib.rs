@@ -225,3 +225,17 @@ impl DroppedMesh {
 pub fn error_colours(mm: &[f32], max_mm: f64) -> Vec<f32> {
     mm.iter().flat_map(|&e| find::eval::error_colour(e as f64, max_mm).to_array()).collect()
 }
+
+/// A 4×4 matrix from an NPY file's bytes (a scan fit's `frame.npy`: scan → canonical frame,
+/// for column vectors), row by row.
+#[wasm_bindgen]
+pub fn read_matrix4(bytes: &[u8], name: &str) -> Result<Vec<f64>, JsError> {
+    let a = find::io::npy::read_npy_from(&mut &bytes[..]).map_err(|e| js(e.with_path(name)))?;
+    if a.shape != [4, 4] {
+        return Err(JsError::new(&format!(
+            "{name}: a 4×4 matrix was expected, the file holds {:?}",
+            a.shape
+        )));
+    }
+    a.to_f64_vec().map_err(|e| js(e.with_path(name)))
+}

@@ -3,7 +3,10 @@
 // page's file input, takes screenshots. Writes what the page shows to OUT/result.json for
 // tests/web.rs to check against the command-line tools.
 //
-//   node web/test/browser.mjs URL OUT [--open F1,F2,..] [--bad F] [--drag-ms MS]
+//   node web/test/browser.mjs URL OUT [--open F1,F2,..] [--fit F1,F2,..] [--bad F] [--drag-ms MS]
+//
+// --open, --fit and --bad each go through the page's file input as one choice of files;
+// --fit is a fit folder's files with the scan it was fitted to.
 import fs from 'node:fs';
 import path from 'node:path';
 import puppeteer from 'puppeteer-core';
@@ -18,6 +21,7 @@ const opt = (name) => {
   return i >= 0 ? rest[i + 1] : undefined;
 };
 const open = opt('--open') ? opt('--open').split(',') : [];
+const fit = opt('--fit') ? opt('--fit').split(',') : [];
 const bad = opt('--bad');
 const dragMs = Number(opt('--drag-ms') || 2000);
 fs.mkdirSync(out, { recursive: true });
@@ -111,33 +115,36 @@ try {
   });
   await page.screenshot({ path: path.join(out, 'model.png') });
 
-  if (open.length) {
-    step = 'opening files';
-    const input = await page.$('#open');
-    await input.uploadFile(...open);
-    await page.waitForFunction((n) => window.findView.files.length >= n, {}, open.length);
-    result.opened = await page.evaluate(() => ({
+  // One choice of files through the page's file input, read when the page says so.
+  async function choose(files) {
+    const before = await page.evaluate(() => window.findView.batches);
+    await (await page.$('#open')).uploadFile(...files);
+    await page.waitForFunction((n) => window.findView.batches > n, {}, before);
+    return page.evaluate(() => ({
       files: window.findView.files,
       message: window.findView.message,
+      shown: getComputedStyle(document.getElementById('message')).display,
       list: [...document.querySelectorAll('#files li')].map((li) => li.textContent),
       colourbar: getComputedStyle(document.getElementById('colourbar')).display,
       table: Object.fromEntries([...document.querySelectorAll('#measurements tr')].map((tr) =>
         [tr.dataset.key, tr.querySelector('.v').textContent])),
     }));
+  }
+  if (open.length) {
+    step = 'opening files';
+    result.opened = await choose(open);
     await page.screenshot({ path: path.join(out, 'files.png') });
   }
   if (bad) {
     step = 'opening a bad file';
-    const before = await page.evaluate(() => window.findView.files.length);
-    const input = await page.$('#open');
-    await input.uploadFile(bad);
-    await page.waitForFunction((n) => window.findView.files.length > n, {}, before);
-    result.bad = await page.evaluate(() => ({
-      message: document.getElementById('message').textContent,
-      shown: getComputedStyle(document.getElementById('message')).display,
-      file: window.findView.files[window.findView.files.length - 1],
-    }));
+    result.bad = await choose([bad]);
     await page.screenshot({ path: path.join(out, 'bad.png') });
+  }
+  if (fit.length) {
+    step = 'opening a fit folder';
+    result.fit = await choose(fit);
+    result.fit.objects = await page.evaluate(() => window.findView.objects());
+    await page.screenshot({ path: path.join(out, 'fit.png') });
   }
 } catch (e) {
   result.errors.push(`driver, ${step}: ${e.stack || e}`);
