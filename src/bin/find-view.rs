@@ -134,31 +134,14 @@ fn serve(a: Serve) -> Result<ExitCode> {
             .with_fix("give a folder written by find-view build")
             .into());
     }
-    let server = tiny_http::Server::http(("127.0.0.1", a.port))
+    let listener = std::net::TcpListener::bind(("127.0.0.1", a.port))
         .map_err(|e| anyhow::anyhow!("cannot listen on 127.0.0.1:{}: {e}", a.port))?;
-    let port = server.server_addr().to_ip().map_or(a.port, |s| s.port());
+    let port = listener.local_addr()?.port();
     let mut out = std::io::stdout();
     writeln!(out, "http://127.0.0.1:{port}/")?;
     out.flush()?;
     common::note(TOOL, a.quiet, format!("serving {} (Ctrl-C stops)", a.dir.display()));
-    for request in server.incoming_requests() {
-        let found = match request.method() {
-            tiny_http::Method::Get | tiny_http::Method::Head => site::resolve(&a.dir, request.url()),
-            _ => None,
-        };
-        let response = match found.and_then(|p| std::fs::File::open(&p).ok().map(|f| (p, f))) {
-            Some((path, file)) => {
-                let kind = tiny_http::Header::from_bytes("Content-Type", site::content_type(&path))
-                    .expect("a valid header");
-                let fresh =
-                    tiny_http::Header::from_bytes("Cache-Control", "no-cache").expect("a valid header");
-                request.respond(tiny_http::Response::from_file(file).with_header(kind).with_header(fresh))
-            }
-            None => request.respond(tiny_http::Response::from_string("not found").with_status_code(404)),
-        };
-        // A browser that went away mid-answer is not the server's failure.
-        let _ = response;
-    }
+    site::serve(listener, &a.dir)?;
     Ok(ExitCode::SUCCESS)
 }
 

@@ -21,6 +21,7 @@ const WORKERS = Math.max(1, Math.min(8, Number(params.get('workers')) || navigat
 // The page's state, also what tests and the console read (window.findView).
 const state = {
   ready: false,
+  loading: 'starting',  // where loading is (a test that waits says where it stopped)
   info: null,        // the model's template and code distribution (no network)
   workers: [],       // {worker, start, end}
   sigmas: { shape: [], pose: [], texture: [] },
@@ -123,14 +124,18 @@ async function fetchOk(path, how) {
 }
 
 async function loadModel() {
+  state.loading = 'fetching the model files';
   const [config, weights, frameJson, latents, template] = await Promise.all([
     fetchOk('config.json', 'text'), fetchOk('weights.safetensors'), fetchOk('template.json', 'text'),
     fetchOk('latents.json', 'text'), fetchOk('template.obj'),
   ]);
+  state.loading = 'reading the template';
   const info = new Info(config, latents, template);
   state.info = info;
   const n = info.vertices();
   const parts = Math.min(WORKERS, n);
+  let started = 0;
+  state.loading = `workers ready: 0 of ${parts}`;
   const positions = new Float32Array(3 * n), colours = new Float32Array(3 * n);
   await Promise.all(Array.from({ length: parts }, (_, k) => new Promise((ready, fail) => {
     const start = Math.floor((k * n) / parts), end = Math.floor(((k + 1) * n) / parts);
@@ -143,6 +148,7 @@ async function loadModel() {
         positions.set(m.positions, 3 * start);
         colours.set(m.colours, 3 * start);
         worker.onmessage = (e2) => reply(w, e2.data);
+        state.loading = `workers ready: ${++started} of ${parts}`;
         ready();
       } else {
         fail(new Error(m.message));
@@ -543,9 +549,13 @@ state.objects = () => dropped.children.filter((o) => o.geometry).map((o) => {
 // --- start ----------------------------------------------------------------------------
 resize();
 render();
+state.loading = 'loading the WebAssembly';
 init()
   .then(loadModel)
-  .then(() => { state.ready = true; })
+  .then(() => {
+    state.loading = 'done';
+    state.ready = true;
+  })
   .catch((e) => {
     message(`the model could not be loaded: ${e.message || e}`);
     $('status').textContent = 'no model';

@@ -37,12 +37,21 @@ const browser = await puppeteer.launch({
 const result = { console: [], errors: [] };
 let page = null;
 let step = 'opening the page';
+const pending = new Map();
 try {
   page = await browser.newPage();
   // Generous: the test shares two cores with the rest of the suite.
   page.setDefaultTimeout(180000);
   page.on('console', (m) => result.console.push(`${m.type()}: ${m.text()}`));
   page.on('pageerror', (e) => result.errors.push(String(e)));
+  // The requests under way, for a failure's report.
+  page.on('request', (r) => pending.set(r, `${r.method()} ${r.url()} (${r.resourceType()})`));
+  page.on('requestfinished', (r) => pending.delete(r));
+  page.on('requestfailed', (r) => {
+    pending.delete(r);
+    result.console.push(`request failed: ${r.url()}: ${r.failure() && r.failure().errorText}`);
+  });
+  page.on('workercreated', (w) => result.workers = (result.workers || 0) + 1);
   const t0 = Date.now();
   await page.goto(url, { waitUntil: 'load' });
   step = 'waiting for the model';
@@ -153,9 +162,11 @@ try {
     result.page_at_failure = await page.evaluate(() => ({
       status: document.getElementById('status').textContent,
       message: document.getElementById('message').textContent,
-      state: window.findView && { ready: window.findView.ready, pending: window.findView.pending,
+      state: window.findView && { ready: window.findView.ready, loading: window.findView.loading,
+        pending: window.findView.pending,
         files: window.findView.files, updates: window.findView.updates.length },
     })).catch((err) => String(err));
+    result.requests_under_way = [...pending.values()];
     await page.screenshot({ path: path.join(out, 'failure.png') }).catch(() => {});
   }
 } finally {
