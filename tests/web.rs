@@ -99,6 +99,62 @@ fn foot_pixels(png: &Path, canvas: &serde_json::Value) -> f64 {
     n as f64 / (w * h) as f64
 }
 
+/// `find-view` on bad input, before any work and with nothing written: a page folder that
+/// is not a built page (exit 1, naming `make web-page`), an output inside the page or the
+/// model folder (exit 2, naming the flag), a model folder that does not exist (exit 1), a
+/// folder to serve without index.html (exit 1). No browser needed.
+#[test]
+fn find_view_refuses_bad_input_and_writes_nothing() {
+    let d = util::tempdir();
+    let dir = d.path();
+    let (page, model) = (dir.join("page"), dir.join("model"));
+    for f in ["index.html", "app.js", "pkg/find_web_bg.wasm", "three/three.module.js"] {
+        std::fs::create_dir_all(page.join(f).parent().unwrap()).unwrap();
+        std::fs::write(page.join(f), "x").unwrap();
+    }
+    std::fs::create_dir(&model).unwrap();
+    let build = |page: &Path, out: &Path, model: &Path| {
+        let mut c = util::bin("find-view");
+        c.args(["build", "--model"]).arg(model).arg("--page").arg(page).arg("-o").arg(out);
+        util::run(&mut c)
+    };
+    let listing = |p: &Path| {
+        let mut v: Vec<_> = walk(p);
+        v.sort();
+        v
+    };
+    fn walk(p: &Path) -> Vec<PathBuf> {
+        std::fs::read_dir(p)
+            .unwrap()
+            .flat_map(|e| {
+                let p = e.unwrap().path();
+                if p.is_dir() {
+                    walk(&p).into_iter().chain([p]).collect()
+                } else {
+                    vec![p]
+                }
+            })
+            .collect()
+    }
+    let before = listing(dir);
+    let cases: [(&Path, PathBuf, &Path, i32, &[&str]); 4] = [
+        (&dir.join("nopage"), dir.join("site"), &model, 1, &["the page has no index.html", "make web-page"]),
+        (&page, page.join("site"), &model, 2, &["lies in --page", "its own input"]),
+        (&page, model.join("site"), &model, 2, &["lies in --model"]),
+        (&page, dir.join("site"), &dir.join("missing"), 1, &["the model folder does not exist"]),
+    ];
+    for (p, out, m, code, needles) in cases {
+        let o = build(p, &out, m);
+        let err = util::stderr(&o);
+        assert_eq!(o.status.code(), Some(code), "{err}");
+        assert!(err.starts_with("find-view: ") && needles.iter().all(|n| err.contains(n)), "{err}");
+        assert_eq!(listing(dir), before, "{err}: something was written");
+    }
+    let o = util::run(util::bin("find-view").args(["serve", "--port", "0"]).arg(&model));
+    assert_eq!(o.status.code(), Some(1), "{}", util::stderr(&o));
+    assert!(util::stderr(&o).contains("no index.html"), "{}", util::stderr(&o));
+}
+
 /// The page on the official network (the demo's 1,002-vertex template): (a) its vertices at
 /// load and after three sliders were dragged with the mouse equal `find-train sample` at the
 /// same σ offsets within 1e-5 m, its colours within 1/255 (PLY bytes); (b) the screenshot

@@ -99,13 +99,12 @@ fn build(a: Build) -> Result<ExitCode> {
                 .into());
         }
     }
+    site::check_output(&a.output, &[("--page", &a.page), ("--model", &a.model)])?;
     let model = TrainedModel::load(&a.model, &candle_core::Device::Cpu)?;
     let template_path = a.template.clone().unwrap_or_else(|| model.frame.path.clone());
     let template = common::read_mesh(&template_path, None).with_context(|| {
         format!("the template (give it with -t if it is not {})", template_path.display())
     })?;
-    model.check_template(&template, &template_path)?;
-    model.latents()?;
     let out = FolderOutput::prepare(&a.output, "find-view build", a.force, None)?;
     out.write(|tmp| {
         site::copy_tree(&a.page, tmp)?;

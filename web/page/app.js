@@ -44,7 +44,7 @@ function message(text) {
 
 // --- three.js scene -------------------------------------------------------------------
 const view = $('view');
-const renderer = new THREE.WebGLRenderer({ antialias: !params.has('noaa'), preserveDrawingBuffer: true });
+const renderer = new THREE.WebGLRenderer({ antialias: true, preserveDrawingBuffer: true });
 renderer.setPixelRatio(window.devicePixelRatio);
 view.prepend(renderer.domElement);
 const scene = new THREE.Scene();
@@ -104,14 +104,14 @@ function geometry(positions, faces, colours) {
 
 function surface(g, colour, opacity = 1) {
   const vertexColors = g.getAttribute('color') !== undefined;
-  const mat = new THREE.MeshStandardMaterial({
-    color: vertexColors ? 0xffffff : colour, vertexColors, roughness: 0.8, metalness: 0,
-    side: THREE.DoubleSide, transparent: opacity < 1, opacity,
-  });
+  const base = vertexColors ? 0xffffff : colour;
   if (g.index === null) {
-    return new THREE.Points(g, new THREE.PointsMaterial({ size: 2, sizeAttenuation: false, vertexColors, color: vertexColors ? 0xffffff : colour }));
+    return new THREE.Points(g, new THREE.PointsMaterial({ size: 2, sizeAttenuation: false, vertexColors, color: base }));
   }
-  return new THREE.Mesh(g, mat);
+  return new THREE.Mesh(g, new THREE.MeshStandardMaterial({
+    color: base, vertexColors, roughness: 0.8, metalness: 0,
+    side: THREE.DoubleSide, transparent: opacity < 1, opacity,
+  }));
 }
 
 // --- the model ------------------------------------------------------------------------
@@ -468,7 +468,9 @@ function openMeasurements(name, text) {
   const s = m.sizes || {};
   const extra = [['side', m.side], ['toe shape', m.toe_shape], ['EU', s.eu], ['UK', s.uk], ['US men', s.us_men],
     ['Mondopoint', s.mondopoint], ['breadth', s.breadth_class]].filter(([, v]) => v !== undefined);
-  for (const [label, v] of extra) rows.push(`<tr data-key="${label}"><td>${label}</td><td class="v">${v}</td><td></td></tr>`);
+  for (const [label, v] of extra) {
+    rows.push(`<tr data-key="${label}"><td>${label}</td><td class="v">${escapeHtml(String(v))}</td><td></td></tr>`);
+  }
   $('measurements').innerHTML = `<h2>Measurements — ${escapeHtml(name)}</h2><table>${rows.join('')}</table>`;
   const marks = new THREE.Group();
   marks.name = name;

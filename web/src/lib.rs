@@ -12,7 +12,7 @@
 use std::path::Path;
 
 use find::mesh::Mesh;
-use find::model::{CodeSet, Latents, OnTemplate, TrainedModel};
+use find::model::{CodeKind, CodeSet, Latents, OnTemplate, TrainedModel};
 use glam::Vec3;
 use wasm_bindgen::prelude::*;
 
@@ -32,16 +32,17 @@ fn read_template(template_obj: &[u8]) -> Result<Mesh, JsError> {
 const TEMPLATE: &str = "model/template.obj";
 
 /// The codes at σ offsets along each kind's principal directions (fewer offsets than
-/// directions: the rest are 0).
+/// directions: the rest are 0), by `Distribution::at_sigma` as `find-train sample
+/// --shape-sigma` takes them.
 fn codes_at(latents: &Latents, shape: &[f32], pose: &[f32], texture: &[f32]) -> Result<CodeSet, JsError> {
-    let code = |d: Option<&find::model::Distribution>, s: &[f32]| match d {
+    let code = |kind: CodeKind, s: &[f32]| match kind.distribution(latents) {
         Some(d) => d.at_sigma(s).map_err(js),
         None => Ok(Vec::new()),
     };
     Ok(CodeSet {
-        shape: code(Some(&latents.shape), shape)?,
-        pose: code(latents.pose.as_ref(), pose)?,
-        texture: code(Some(&latents.tex), texture)?,
+        shape: code(CodeKind::Shape, shape)?,
+        pose: code(CodeKind::Pose, pose)?,
+        texture: code(CodeKind::Texture, texture)?,
     })
 }
 
@@ -65,13 +66,11 @@ impl Info {
 
     /// The number of principal directions of `kind` (shape, pose, texture).
     pub fn directions(&self, kind: &str) -> usize {
-        let l = &self.latents;
-        match kind {
-            "shape" => l.shape.directions.len(),
-            "pose" => l.pose.as_ref().map_or(0, |p| p.directions.len()),
-            "texture" => l.tex.directions.len(),
-            _ => 0,
-        }
+        CodeKind::ALL
+            .into_iter()
+            .find(|k| k.name() == kind)
+            .and_then(|k| k.distribution(&self.latents))
+            .map_or(0, |d| d.directions.len())
     }
 
     /// The pose examples as JSON: `[{"label": "T-Pose", "sigmas": [..]}, ..]`.

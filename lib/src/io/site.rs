@@ -145,6 +145,23 @@ fn respond(
     stream.flush()
 }
 
+/// Refuses a page folder `out` inside one of its `inputs` (flag, folder): the copy of the
+/// page would copy itself, the page would land among the model's files. A usage error
+/// naming both flags, before any work.
+pub fn check_output(out: &Path, inputs: &[(&str, &Path)]) -> Result<()> {
+    for (flag, dir) in inputs {
+        if crate::io::paths::lies_in(out, dir) {
+            return Err(Error::usage(format!(
+                "-o {} lies in {flag} {}: the page would be written into its own input",
+                out.display(),
+                dir.display()
+            ))
+            .with_fix("write the page folder somewhere else"));
+        }
+    }
+    Ok(())
+}
+
 /// Copies the folder `from` into the existing folder `to`, files and subfolders (symbolic
 /// links followed); returns the bytes copied.
 pub fn copy_tree(from: &Path, to: &Path) -> Result<u64> {

@@ -488,7 +488,7 @@ impl Network {
         pose: &[f32],
         texture: &[f32],
     ) -> Result<(Vec<Vec3>, Vec<[f32; 3]>)> {
-        let device = self.trunk[0].weight().device().clone();
+        let device = self.device();
         let flat: Vec<f32> = points.iter().flat_map(|p| p.to_array()).collect();
         let t = |v: Vec<f32>, shape: &[usize]| Tensor::from_vec(v, shape, &device).map_err(Error::from);
         let x = t(flat, &[points.len(), 3])?;

@@ -217,7 +217,6 @@ impl OnTemplate {
     /// The template's vertices moved by the network at `codes` (in the template's frame) and
     /// the network's colours (RGB in [0, 1]).
     pub fn eval(&self, model: &TrainedModel, codes: &CodeSet) -> Result<(Vec<Vec3>, Vec<Vec3>)> {
-        model.check_codes(codes)?;
         Ok((self.positions(model, codes)?, self.colours(model, codes)?))
     }
 
