@@ -9,7 +9,9 @@ use anyhow::Result;
 use clap::{Args as ClapArgs, Parser, Subcommand};
 use common::{note, usage, Role};
 use find::fit::batch::{Listing, TargetFolder};
-use find::fit::folder::{write_image_fit, ImageSources, Origin, Sources};
+use find::fit::folder::{
+    outputs as fit_outputs, write_image_fit, ImageSources, Origin, Sources, IMAGE_FILES, SCAN_FILES,
+};
 use find::fit::images::{Coarse, FitEvent, Start};
 use find::fit::{fit_images, ImageFitOptions, ImageTarget, MeshFile, ScanFitOptions};
 use find::train::TrainedModel;
@@ -554,7 +556,7 @@ fn cmd_images(a: ImageArgs) -> Result<ExitCode> {
         .opt("--registration", a.registration.as_ref(), Role::Input)
         .opt("--targets", a.targets.as_ref(), Role::InputFolder);
     match &a.targets {
-        None => fit_files(paths, &a.output, find::fit::folder::IMAGE_FILES, a.sidecars).check()?,
+        None => paths.named(fit_outputs(&a.output, IMAGE_FILES, a.sidecars), Role::Output).check()?,
         Some(_) => paths.check()?,
     }
     if a.targets.is_none() {
@@ -642,26 +644,6 @@ fn image_options(a: &ImageArgs) -> Result<ImageFitOptions> {
     })
 }
 
-/// `paths` with the files a fit writes into `dir` (and `--sidecars` beside fit.ply), as
-/// outputs.
-fn fit_files(
-    mut paths: common::Paths,
-    dir: &std::path::Path,
-    files: &[&str],
-    sidecars: bool,
-) -> common::Paths {
-    for f in files {
-        paths = paths.add(format!("-o ({f})"), dir.join(f), Role::Output);
-    }
-    if sidecars {
-        let fit = dir.join("fit.ply");
-        for f in ["cap.npy", "sole.npy", "keypoints.csv"] {
-            paths = paths.add("--sidecars", find::io::sidecar::path_of(&fit, f), Role::Output);
-        }
-    }
-    paths
-}
-
 /// Fits one target and writes its folder; returns the line to report.
 fn fit_job(
     a: &ImageArgs,
@@ -739,7 +721,7 @@ fn cmd_scan(a: ScanArgs) -> Result<ExitCode> {
         .add("--scan", &a.scan, Role::Input)
         .opt("--cap-mask", a.cap_mask.as_ref(), Role::Input)
         .opt("--keypoints", a.keypoints.keypoints.as_ref(), Role::Input);
-    fit_files(paths, &a.output, find::fit::folder::SCAN_FILES, a.sidecars).check()?;
+    paths.named(fit_outputs(&a.output, SCAN_FILES, a.sidecars), Role::Output).check()?;
     find::fit::folder::check_free(&a.output, "fit.ply", "a fit", a.force)?;
     let model = find::shape_model::open(&a.model, &candle_core::Device::Cpu)?;
     let (template_format, scan_format) = a.format.template_and_scans(&a.template);

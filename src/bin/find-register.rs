@@ -9,7 +9,8 @@ mod common;
 
 use anyhow::{Context, Result};
 use clap::{Parser, ValueEnum};
-use common::{note, usage};
+use common::note;
+use find::register::jobs::{self, Job, Plan};
 use find::register::{
     self, ChamferOptions, Convention, Distance, OptimiserKind, Params, RegisterOptions, Registration,
     Schedule,
@@ -192,16 +193,6 @@ struct Args {
     quiet: bool,
 }
 
-/// One scan to register and where its results go.
-#[derive(Debug, Clone, PartialEq)]
-struct Job {
-    scan: PathBuf,
-    params: PathBuf,
-    sidecar: Option<PathBuf>,
-    registered: Option<PathBuf>,
-    overlay: Option<PathBuf>,
-}
-
 /// What to do, after the cross-flag checks.
 #[derive(Debug)]
 struct Config {
@@ -209,30 +200,8 @@ struct Config {
     plan: Plan,
 }
 
-#[derive(Debug, PartialEq)]
-enum Plan {
-    /// Apply --params to the template and write it to this mesh.
-    Apply(PathBuf),
-    /// Register; `batch` when the outputs are folders.
-    Register { jobs: Vec<Job>, batch: bool },
-}
-
-/// The sidecar beside a parameter file: `reg.npy` → `reg.json` (none for stdout or a device).
-fn sidecar_of(params: &Path) -> Option<PathBuf> {
-    // A device has no folder to put it beside, as stdout has none.
-    if common::is_stdio(params) || find::io::atomic::is_direct(params) {
-        None
-    } else {
-        Some(params.with_extension("json"))
-    }
-}
-
-fn is_mesh_file(p: &Path) -> bool {
-    p.is_file() && find::io::MeshFormat::from_path(p).is_ok()
-}
-
 impl Config {
-    /// Checks the flags; `scans_in_dir` lists the --scans folder (sorted).
+    /// Checks the flags; `scans_in_dir` lists the --scans folder ([`jobs::scans_in`]).
     fn new(args: &Args, scans_in_dir: Vec<PathBuf>) -> Result<Config> {
         use common::counts::{MAX_CANDIDATES, MAX_SAMPLES, MAX_STEPS};
         common::counts::check(&[
@@ -279,84 +248,19 @@ impl Config {
             max_mean_distance: args.max_distance_mm.map(|mm| mm * 1e-3),
         };
         options.check()?;
-        let mut scans = args.scan.clone();
-        if let Some(dir) = &args.scans {
-            if scans_in_dir.is_empty() {
-                return Err(anyhow::anyhow!(
-                    "{}: the folder holds no .obj, .ply or .stl meshes",
-                    dir.display()
-                ));
-            }
-            scans.extend(scans_in_dir);
-        }
         if let Some(r) = &args.registered {
             args.output_format.check_sidecars(r)?;
         }
-        if args.overlay.as_deref().is_some_and(common::is_stdio) {
-            return usage("--overlay writes a PNG file (or a folder with several scans), not stdout");
-        }
-        if scans.is_empty() && args.overlay.is_some() {
-            return usage("--overlay shows a scan beside the registered template: give the scan with --scan");
-        }
-        if scans.is_empty() {
-            return match (&args.params, &args.registered, &args.output) {
-                (Some(_), Some(out), None) => Ok(Config { options, plan: Plan::Apply(out.clone()) }),
-                (Some(_), _, Some(_)) => {
-                    usage("-o writes the parameters a registration finds: give a scan with --scan or --scans")
-                }
-                (Some(_), None, None) => {
-                    usage("--params without a scan applies them: say where with --registered")
-                }
-                (None, _, _) => usage("give a scan to register to with --scan S or --scans DIR"),
-            };
-        }
-        let Some(output) = args.output.clone() else {
-            return usage("say where the parameters go with -o PARAMS.npy (a folder with several scans)");
+        let request = jobs::Request {
+            scans: args.scan.clone(),
+            folder: args.scans.clone().map(|dir| (dir, scans_in_dir)),
+            output: args.output.clone(),
+            registered: args.registered.clone(),
+            overlay: args.overlay.clone(),
+            params: args.params.clone(),
+            template: args.template.clone(),
         };
-        let batch = scans.len() > 1 || args.scans.is_some();
-        let mut inputs = vec![("--template", args.template.as_path())];
-        inputs.extend(scans.iter().map(|s| ("--scan", s.as_path())));
-        common::one_stdin(&inputs)?;
-        if batch && scans.iter().any(|s| common::is_stdio(s)) {
-            return usage("stdin (`--scan -`) is one scan: register several scans from files");
-        }
-        if !batch {
-            let job = Job {
-                scan: scans.remove(0),
-                sidecar: sidecar_of(&output),
-                params: output,
-                registered: args.registered.clone(),
-                overlay: args.overlay.clone(),
-            };
-            if job.registered.as_deref().is_some_and(common::is_stdio) && common::is_stdio(&job.params) {
-                return usage("only one of -o and --registered can be stdout");
-            }
-            return Ok(Config { options, plan: Plan::Register { jobs: vec![job], batch } });
-        }
-        if common::is_stdio(&output) || args.registered.as_deref().is_some_and(common::is_stdio) {
-            return usage("with several scans, -o and --registered are folders, not stdout");
-        }
-        let mut seen = std::collections::BTreeMap::new();
-        let mut jobs = Vec::new();
-        for scan in scans {
-            let stem = scan.file_stem().map(|s| s.to_string_lossy().into_owned()).unwrap_or_default();
-            if let Some(other) = seen.insert(stem.clone(), scan.clone()) {
-                return usage(format!(
-                    "{} and {} would both write {stem}.npy: rename one",
-                    other.display(),
-                    scan.display()
-                ));
-            }
-            let params = output.join(format!("{stem}.npy"));
-            jobs.push(Job {
-                sidecar: sidecar_of(&params),
-                params,
-                registered: args.registered.as_ref().map(|d| d.join(format!("{stem}.ply"))),
-                overlay: args.overlay.as_ref().map(|d| d.join(format!("{stem}.png"))),
-                scan,
-            });
-        }
-        Ok(Config { options, plan: Plan::Register { jobs, batch } })
+        Ok(Config { options, plan: jobs::plan(&request)? })
     }
 }
 
@@ -468,14 +372,7 @@ fn run() -> Result<ExitCode> {
     let args = common::parse_args::<Args>();
     let quiet = args.quiet;
     let in_dir = match &args.scans {
-        Some(dir) => {
-            let entries = std::fs::read_dir(dir)
-                .with_context(|| format!("{}: cannot read the folder", dir.display()))?;
-            let mut v: Vec<PathBuf> =
-                entries.filter_map(|e| e.ok()).map(|e| e.path()).filter(|p| is_mesh_file(p)).collect();
-            v.sort();
-            v
-        }
+        Some(dir) => jobs::scans_in(dir)?,
         None => Vec::new(),
     };
     let mut config = Config::new(&args, in_dir)?;
@@ -581,12 +478,8 @@ mod tests {
         Config::new(&Args::try_parse_from(full)?, Vec::new())
     }
 
-    fn is_usage(r: Result<Config>) -> bool {
-        r.is_err_and(|e| common::is_usage(&e))
-    }
-
     #[test]
-    fn one_scan_writes_a_file_and_its_sidecar() {
+    fn the_flags_make_the_options_and_the_plan() {
         let c = config(&["--scan", "s.ply", "-o", "out/reg.npy"]).unwrap();
         let Plan::Register { jobs, batch } = c.plan else { panic!() };
         assert!(!batch);
@@ -597,35 +490,13 @@ mod tests {
             config(&["--scan", "s.ply", "-o", "r.npy", "--optimiser", "sgd", "--params", "p.npy"]).unwrap();
         assert_eq!(c.options.lr, 1e-5);
         assert!(!c.options.init, "--params starts from the given parameters");
-    }
-
-    #[test]
-    fn several_scans_write_into_folders() {
-        let c = config(&["--scan", "a/x.ply", "--scan", "b/y.obj", "-o", "p", "--registered", "r"]).unwrap();
-        let Plan::Register { jobs, batch } = c.plan else { panic!() };
-        assert!(batch);
-        assert_eq!(jobs[1].params, PathBuf::from("p/y.npy"));
-        assert_eq!(jobs[1].registered, Some(PathBuf::from("r/y.ply")));
-        assert!(is_usage(config(&["--scan", "a/x.ply", "--scan", "b/x.obj", "-o", "p"])));
-    }
-
-    #[test]
-    fn flags_that_do_not_fit_are_usage_errors() {
         for argv in [
-            &[][..],
-            &["--scan", "s.ply"],
+            &["--scan", "s.ply"][..],
             &["--scan", "s.ply", "-o", "r.npy", "--trim", "1"],
             &["--scan", "s.ply", "-o", "r.npy", "--samples", "0"],
             &["--scan", "s.ply", "-o", "r.npy", "--lr", "0"],
-            &["--params", "p.npy"],
-            &["--params", "p.npy", "-o", "r.npy"],
-            &["--scan", "a.ply", "--scan", "b.ply", "-o", "-"],
         ] {
-            assert!(is_usage(config(argv)), "{argv:?}");
+            assert!(config(argv).is_err_and(|e| common::is_usage(&e)), "{argv:?}");
         }
-        assert_eq!(
-            config(&["--params", "p.npy", "--registered", "m.ply"]).unwrap().plan,
-            Plan::Apply("m.ply".into())
-        );
     }
 }

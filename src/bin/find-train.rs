@@ -11,7 +11,7 @@ mod common;
 use anyhow::Result;
 use clap::{Args as ClapArgs, Parser, Subcommand, ValueEnum};
 use common::{note, usage};
-use find::model::{CodeChoice, Encoding, ModelConfig};
+use find::model::{CodeChoice, ModelChanges, ModelConfig};
 use find::train::{
     self, Data, Event, Outcome, Plan, Selection, Supervision, TrainConfig, TrainedModel, Trainer,
 };
@@ -482,32 +482,18 @@ fn overrides(a: &DataArgs) -> train::Overrides {
     }
 }
 
-fn model_config(a: &TrainArgs) -> Result<ModelConfig> {
-    let mut m = match a.arch {
+/// The architecture a fresh run gets: the `--arch` preset with the size flags.
+fn model_config(a: &TrainArgs) -> find::Result<ModelConfig> {
+    let preset = match a.arch {
         ArchArg::Paper => ModelConfig::paper(),
         ArchArg::Official => ModelConfig::official(),
     };
-    if let Some(w) = a.width {
-        m.width = w;
-    }
-    if let Some(n) = a.frequencies {
-        match &mut m.encoding {
-            Encoding::Positional { frequencies, .. } => *frequencies = n,
-            _ => return usage("--frequencies is for the paper preset's positional encoding"),
-        }
-    }
-    if let Some(c) = a.code_size {
-        m.shape_code = c;
-        m.pose_code = c;
-        m.texture_code = c;
-    }
-    if a.tpose_only {
-        m.pose_code = 0;
-    }
-    if let Err(e) = m.validate() {
-        return usage(e.to_string());
-    }
-    Ok(m)
+    preset.with_changes(&ModelChanges {
+        width: a.width,
+        frequencies: a.frequencies,
+        code_size: a.code_size,
+        no_pose: a.tpose_only,
+    })
 }
 
 /// Runs a trainer with a progress bar; maps the outcome to the exit status. `skipped`:
@@ -641,32 +627,23 @@ fn cmd_train(a: TrainArgs) -> Result<ExitCode> {
     let d = &a.data;
     let out = &d.io.output;
     let resume = d.resume || a.stage.is_some_and(|s| s > 1);
-    let resumed =
-        if resume { train::session::resumed_config(out, &d.io.data, &d.io.template)? } else { None };
     let changes = train::Overrides { steps: a.steps, lr: a.lr, ..overrides(d) };
-    let (config, model) = if let Some(mut c) = resumed {
-        let m = ModelConfig::read(&out.join("config.json"))
-            .or_else(|_| model_config(&a).map_err(|e| find::Error::invalid_argument(e.to_string())))?;
-        changes.apply_resumed(&mut c)?;
-        (c, m)
-    } else {
-        if resume && a.stage.is_some_and(|s| s > 1) {
-            anyhow::bail!(
-                "{}: --stage {} needs the earlier stages in this model folder, and it holds no train.json; \
-                 fix: run without --stage, or --stage 1 first",
-                out.display(),
-                a.stage.unwrap_or(2)
-            );
-        }
-        let mut c = TrainConfig::new(d.io.data.clone(), d.io.template.clone());
-        c.supervision = match a.supervision {
-            SupervisionArg::Unsupervised => Supervision::Unsupervised,
-            SupervisionArg::Identity => Supervision::Identity,
-            SupervisionArg::Pose => Supervision::Pose,
-        };
-        c.selection.tpose_only = a.tpose_only;
-        changes.apply(&mut c)?;
-        (c, model_config(&a)?)
+    let (config, resumed) =
+        train::session::settings(out, &d.io.data, &d.io.template, resume, &changes, || {
+            let mut c =
+                train::session::fresh_from_stage(out, &d.io.data, &d.io.template, a.stage.map(usize::from))?;
+            c.supervision = match a.supervision {
+                SupervisionArg::Unsupervised => Supervision::Unsupervised,
+                SupervisionArg::Identity => Supervision::Identity,
+                SupervisionArg::Pose => Supervision::Pose,
+            };
+            c.selection.tpose_only = a.tpose_only;
+            Ok(c)
+        })?;
+    // A resumed run keeps its architecture (the flags' only where its config.json is gone).
+    let model = match resumed {
+        true => ModelConfig::read(&out.join("config.json")).or_else(|_| model_config(&a))?,
+        false => model_config(&a)?,
     };
     let device = candle_core::Device::Cpu;
     let (trainer, skipped) =
@@ -687,8 +664,6 @@ fn cmd_fit(a: FitArgs) -> Result<ExitCode> {
     let d = &a.data;
     let out = &d.io.output;
     let src = TrainedModel::load(&a.model, &candle_core::Device::Cpu)?;
-    let resumed =
-        if d.resume { train::session::resumed_config(out, &d.io.data, &d.io.template)? } else { None };
     // A held-out fit runs stage 3 only: its --steps and --lr are the refinement's.
     let changes = train::Overrides {
         refine_steps: a.steps.or(d.refine_steps),
@@ -697,15 +672,10 @@ fn cmd_fit(a: FitArgs) -> Result<ExitCode> {
         code_prior: a.weight_prior,
         ..overrides(d)
     };
-    let config = if let Some(mut c) = resumed {
-        changes.apply_resumed(&mut c)?;
-        c
-    } else {
-        // The trained model's settings, on the new data.
-        let mut c = find::fit::held_out::held_out_config(&src, &d.io.data, &d.io.template)?;
-        changes.apply(&mut c)?;
-        c
-    };
+    // A fresh fit takes the trained model's settings, on the new data.
+    let (config, _) = train::session::settings(out, &d.io.data, &d.io.template, d.resume, &changes, || {
+        find::fit::held_out::held_out_config(&src, &d.io.data, &d.io.template)
+    })?;
     let device = candle_core::Device::Cpu;
     let (trainer, skipped) = open_run(d, config, d.resume, |c, data| {
         find::fit::held_out::held_out_trainer(&src, c, data, &device)
@@ -836,23 +806,6 @@ fn cmd_pca(a: PcaArgs) -> Result<ExitCode> {
         ("--register-steps", Some(a.register_steps), MAX_STEPS),
         ("--iterations", Some(a.iterations), MAX_STEPS),
     ])?;
-    if !(0.0..0.5).contains(&a.trim) {
-        return usage(format!("--trim must be in [0, 0.5), got {}", a.trim));
-    }
-    if a.components == Some(0) {
-        return usage("--components must be at least 1");
-    }
-    a.io.paths(common::Role::ReplacedFolder).check()?;
-    let (data, template_path, output) = (&a.io.data, &a.io.template, &a.io.output);
-    let folder = find::io::folder::FolderOutput::prepare(
-        output,
-        find::pca::WRITER,
-        a.force,
-        Some(find::pca::legacy_layout),
-    )?;
-    common::check_parent(output)?;
-    let template = common::read_mesh(template_path, None)?;
-    let scans = train::dataset::load_selected(data, &a.select.get(a.tpose_only))?;
     let options = BuildOptions {
         components: a.components,
         register: find::register::RegisterOptions {
@@ -868,6 +821,18 @@ fn cmd_pca(a: PcaArgs) -> Result<ExitCode> {
         },
         trained_on: if a.tpose_only { "tpose".into() } else { "all".into() },
     };
+    options.check()?;
+    a.io.paths(common::Role::ReplacedFolder).check()?;
+    let (data, template_path, output) = (&a.io.data, &a.io.template, &a.io.output);
+    let folder = find::io::folder::FolderOutput::prepare(
+        output,
+        find::pca::WRITER,
+        a.force,
+        Some(find::pca::legacy_layout),
+    )?;
+    common::check_parent(output)?;
+    let template = common::read_mesh(template_path, None)?;
+    let scans = train::dataset::load_selected(data, &a.select.get(a.tpose_only))?;
     let started = std::time::Instant::now();
     let bar = common::progress(scans.len() as u64, "registering and deforming", a.quiet);
     let built = pca::build(&template, &scans, &options, &|| bar.inc(1)).map_err(|e| e.with_path(data))?;

@@ -61,6 +61,21 @@ pub const SCAN_FILES: &[&str] = &[
     "curves.png",
 ];
 
+/// The files a fit writes into `dir` (`files`: [`IMAGE_FILES`] or [`SCAN_FILES`]) and,
+/// with `sidecars`, the sidecars beside its `fit.ply`, each named as a message names it
+/// (`-o (fit.ply)`, `--sidecars`): the outputs a command checks against its inputs first.
+pub fn outputs(dir: &Path, files: &[&str], sidecars: bool) -> Vec<(String, PathBuf)> {
+    let mut named: Vec<(String, PathBuf)> =
+        files.iter().map(|f| (format!("-o ({f})"), dir.join(f))).collect();
+    if sidecars {
+        let fit = dir.join("fit.ply");
+        for f in ["cap.npy", "sole.npy", "keypoints.csv"] {
+            named.push(("--sidecars".into(), crate::io::sidecar::path_of(&fit, f)));
+        }
+    }
+    named
+}
+
 /// Refuses to write into `dir` when it holds `marker` already (`fit.ply`: a fit;
 /// `cams.json`: a target), unless `force`: `what` names what it holds, for the message.
 pub fn check_free(dir: &Path, marker: &str, what: &str, force: bool) -> Result<()> {

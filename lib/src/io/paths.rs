@@ -168,6 +168,23 @@ pub fn lies_in(path: &Path, dir: &Path) -> bool {
     resolve(path).starts_with(resolve(dir))
 }
 
+/// True for the path `-` (stdin for an input, stdout for an output).
+pub fn is_stdio(path: &Path) -> bool {
+    path.as_os_str() == "-"
+}
+
+/// Refuses more than one input read from `-` (a usage error): stdin can be read once.
+/// `inputs` are the flags and their paths.
+pub fn one_stdin(inputs: &[(&str, &Path)]) -> crate::Result<()> {
+    let mut from_stdin = inputs.iter().filter(|(_, p)| is_stdio(p)).map(|(flag, _)| *flag);
+    match (from_stdin.next(), from_stdin.next()) {
+        (Some(a), Some(b)) => Err(crate::Error::usage(format!(
+            "{a} and {b} both read stdin (`-`), which can be read once: give one of them as a file"
+        ))),
+        _ => Ok(()),
+    }
+}
+
 /// Where output `i` of `n` goes when one flag names them all: `output` itself for one,
 /// else `OUT-000.ply`, `OUT-001.ply`, … beside it (the extension kept, `ply` without one).
 /// `-` (stdout) holds one output only: more are refused as a usage error.
@@ -175,7 +192,7 @@ pub fn numbered(output: &Path, i: usize, n: usize) -> crate::Result<PathBuf> {
     if n == 1 {
         return Ok(output.to_path_buf());
     }
-    if output.as_os_str() == "-" {
+    if is_stdio(output) {
         return Err(crate::Error::usage(format!(
             "{n} codes make {n} meshes, and stdout (`-o -`) holds one: give -o OUT.ply"
         )));
@@ -233,6 +250,14 @@ impl CommandPaths {
     /// [`CommandPaths::add`] of several paths under one flag.
     pub fn all<P: AsRef<Path>>(mut self, flag: &str, paths: impl IntoIterator<Item = P>, role: Role) -> Self {
         for p in paths {
+            self = self.add(flag, p, role);
+        }
+        self
+    }
+
+    /// [`CommandPaths::add`] of several paths, each under its own name.
+    pub fn named(mut self, paths: impl IntoIterator<Item = (String, PathBuf)>, role: Role) -> Self {
+        for (flag, p) in paths {
             self = self.add(flag, p, role);
         }
         self

@@ -100,6 +100,19 @@ pub struct ModelConfig {
     pub displacement_scale: f64,
 }
 
+/// What a training run changes in a preset ([`ModelConfig::with_changes`]).
+#[derive(Debug, Clone, Copy, Default, PartialEq)]
+pub struct ModelChanges {
+    /// Every hidden layer's width.
+    pub width: Option<usize>,
+    /// The positional encoding's frequency count (the `paper` preset only).
+    pub frequencies: Option<usize>,
+    /// The length of all three codes.
+    pub code_size: Option<usize>,
+    /// No pose code (a T-pose-only model).
+    pub no_pose: bool,
+}
+
 /// The most layers in the trunk or a head.
 pub const MAX_LAYERS: usize = 64;
 /// The widest layer, code or Fourier feature count.
@@ -136,6 +149,31 @@ impl ModelConfig {
             trunk_layers: 5,
             ..Self::paper()
         }
+    }
+
+    /// This architecture with a training run's changes (find-train's `--width`,
+    /// `--frequencies`, `--code-size`, `--tpose-only`), checked: a change that does not fit the
+    /// preset, or sizes that make no network, are usage errors naming the flag.
+    pub fn with_changes(mut self, changes: &ModelChanges) -> Result<Self> {
+        if let Some(w) = changes.width {
+            self.width = w;
+        }
+        if let Some(n) = changes.frequencies {
+            match &mut self.encoding {
+                Encoding::Positional { frequencies, .. } => *frequencies = n,
+                _ => return Err(Error::usage("--frequencies is for the paper preset's positional encoding")),
+            }
+        }
+        if let Some(c) = changes.code_size {
+            self.shape_code = c;
+            self.pose_code = c;
+            self.texture_code = c;
+        }
+        if changes.no_pose {
+            self.pose_code = 0;
+        }
+        self.validate().map_err(Error::into_usage)?;
+        Ok(self)
     }
 
     /// Checks that the sizes make a network.
@@ -265,5 +303,26 @@ mod tests {
         let mut c = ModelConfig::official();
         c.displacement_scale = MAX_DISPLACEMENT_SCALE;
         c.validate().unwrap();
+    }
+
+    #[test]
+    fn a_run_changes_a_preset_or_says_which_flag_does_not_fit() {
+        let changes =
+            ModelChanges { width: Some(64), frequencies: Some(6), code_size: Some(8), no_pose: true };
+        let c = ModelConfig::paper().with_changes(&changes).unwrap();
+        assert_eq!((c.width, c.shape_code, c.pose_code, c.texture_code), (64, 8, 0, 8));
+        assert_eq!(c.encoding, Encoding::Positional { frequencies: 6, include_input: true });
+        assert_eq!(
+            ModelConfig::official().with_changes(&ModelChanges::default()).unwrap(),
+            ModelConfig::official()
+        );
+        let e = ModelConfig::official()
+            .with_changes(&ModelChanges { frequencies: Some(6), ..ModelChanges::default() })
+            .unwrap_err();
+        assert_eq!(e.kind(), crate::ErrorKind::Usage);
+        assert!(e.message().contains("--frequencies"), "{e}");
+        let e =
+            ModelConfig::paper().with_changes(&ModelChanges { width: Some(0), ..ModelChanges::default() });
+        assert_eq!(e.unwrap_err().kind(), crate::ErrorKind::Usage);
     }
 }

@@ -40,7 +40,7 @@ pub mod ops;
 pub mod sample;
 
 pub use choice::{CodeChoice, CodeKind};
-pub use config::{Activation, Encoding, ModelConfig};
+pub use config::{Activation, Encoding, ModelChanges, ModelConfig};
 pub use folder::{
     Codes, CodesFile, Footedness, NetworkInput, ScanCodes, Supervision, TemplateFrame, TrainedModel,
 };

@@ -267,6 +267,20 @@ impl Default for BuildOptions {
     }
 }
 
+impl BuildOptions {
+    /// Refuses options that build no model, naming find-train pca's flag (a usage error):
+    /// no components, a non-rigid trim outside [0, 0.5), and the two steps' own checks.
+    pub fn check(&self) -> Result<()> {
+        if self.components == Some(0) {
+            return Err(Error::usage("--components must be at least 1"));
+        }
+        if !(0.0..0.5).contains(&self.nonrigid.trim) {
+            return Err(Error::usage(format!("--trim must be in [0, 0.5), got {}", self.nonrigid.trim)));
+        }
+        self.register.check()
+    }
+}
+
 /// A built model and the training scans' coefficients and registrations.
 #[derive(Debug, Clone)]
 pub struct Built {
@@ -293,6 +307,7 @@ pub fn build(
     options: &BuildOptions,
     progress: &(dyn Fn() + Sync),
 ) -> Result<Built> {
+    options.check()?;
     if scans.len() < 2 {
         return Err(Error::invalid_argument(format!("a PCA needs at least 2 scans, got {}", scans.len()))
             .with_fix("give a dataset with more scans (or leave the T-pose filter off)"));

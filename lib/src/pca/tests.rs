@@ -100,6 +100,28 @@ fn bad_models_and_codes_are_refused() {
     let e =
         build(&template, &[("one".into(), template.clone())], &BuildOptions::default(), &|| {}).unwrap_err();
     assert!(e.to_string().contains("at least 2"), "{e}");
+    let two = [("one".into(), template.clone()), ("two".into(), template.clone())];
+    for (options, flag) in [
+        (BuildOptions { components: Some(0), ..BuildOptions::default() }, "--components"),
+        (
+            BuildOptions {
+                nonrigid: NonRigidOptions { trim: 0.5, ..NonRigidOptions::default() },
+                ..BuildOptions::default()
+            },
+            "--trim",
+        ),
+        (
+            BuildOptions {
+                register: RegisterOptions { samples: 0, ..quick_register() },
+                ..BuildOptions::default()
+            },
+            "--samples",
+        ),
+    ] {
+        let e = build(&template, &two, &options, &|| {}).unwrap_err();
+        assert_eq!(e.kind(), crate::ErrorKind::Usage, "{e}");
+        assert!(e.to_string().contains(flag), "{flag}: {e}");
+    }
     let model = PcaModel {
         template: template.clone(),
         mean: template.positions.clone(),

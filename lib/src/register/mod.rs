@@ -28,6 +28,7 @@
 //! ```
 
 pub mod init;
+pub mod jobs;
 pub mod nonrigid;
 pub mod params;
 

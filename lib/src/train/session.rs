@@ -5,7 +5,7 @@
 
 use std::path::Path;
 
-use super::config::TrainConfig;
+use super::config::{Overrides, TrainConfig};
 use super::trainer::{checkpoints, Data, Trainer};
 use crate::error::{Error, Result};
 
@@ -46,6 +46,50 @@ pub fn resumed_config(out: &Path, data: &Path, template: &Path) -> Result<Option
     c.data = data.to_path_buf();
     c.template = template.to_path_buf();
     Ok(Some(c))
+}
+
+/// A run's settings, and whether they are a resumed run's: `out`'s own when `resume` and it
+/// holds a `train.json` ([`resumed_config`]) with the changes a resumed run takes
+/// ([`Overrides::apply_resumed`]), else `fresh()`'s with every change ([`Overrides::apply`]).
+pub fn settings(
+    out: &Path,
+    data: &Path,
+    template: &Path,
+    resume: bool,
+    changes: &Overrides,
+    fresh: impl FnOnce() -> Result<TrainConfig>,
+) -> Result<(TrainConfig, bool)> {
+    let resumed = if resume { resumed_config(out, data, template)? } else { None };
+    match resumed {
+        Some(mut c) => {
+            changes.apply_resumed(&mut c)?;
+            Ok((c, true))
+        }
+        None => {
+            let mut c = fresh()?;
+            changes.apply(&mut c)?;
+            Ok((c, false))
+        }
+    }
+}
+
+/// The settings of a fresh training run from `stage` (`find-train train --stage`): a run
+/// from stage 2 or 3 needs the earlier stages' folder, so with no `train.json` to resume
+/// it is refused.
+pub fn fresh_from_stage(
+    out: &Path,
+    data: &Path,
+    template: &Path,
+    stage: Option<usize>,
+) -> Result<TrainConfig> {
+    if let Some(s) = stage.filter(|&s| s > 1) {
+        return Err(Error::invalid_argument(format!(
+            "--stage {s} needs the earlier stages in this model folder, and it holds no train.json"
+        ))
+        .with_path(out)
+        .with_fix("run without --stage, or --stage 1 first"));
+    }
+    Ok(TrainConfig::new(data.to_path_buf(), template.to_path_buf()))
 }
 
 /// Opens the run in `out`: a fresh one checked with [`check_fresh`], the data loaded

@@ -218,22 +218,8 @@ fn is_broken_pipe(err: &anyhow::Error) -> bool {
     })
 }
 
-/// True for the path `-` (stdin or stdout).
-pub fn is_stdio(path: &Path) -> bool {
-    path.as_os_str() == "-"
-}
-
-/// Refuses more than one input read from `-`: stdin can be read once. `inputs` are the
-/// flags and their paths.
-pub fn one_stdin(inputs: &[(&str, &Path)]) -> Result<()> {
-    let mut from_stdin = inputs.iter().filter(|(_, p)| is_stdio(p)).map(|(flag, _)| *flag);
-    match (from_stdin.next(), from_stdin.next()) {
-        (Some(a), Some(b)) => usage(format!(
-            "{a} and {b} both read stdin (`-`), which can be read once: give one of them as a file"
-        )),
-        _ => Ok(()),
-    }
-}
+#[allow(unused_imports)] // not every tool reads stdin
+pub use find::io::paths::{is_stdio, one_stdin};
 
 #[allow(unused_imports)] // not every tool checks paths
 pub use find::io::paths::{CommandPaths as Paths, Role};
