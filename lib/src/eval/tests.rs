@@ -1,5 +1,7 @@
 use super::*;
+use crate::mesh::{Attribute, AttributeValues, Mesh};
 use crate::shapes;
+use glam::Vec3;
 
 /// A unit cube-sphere scaled to radius `r` (m) and moved by `shift`.
 fn sphere(r: f32, n: usize, shift: Vec3) -> Mesh {

@@ -1,6 +1,12 @@
 use super::fit::{fit_scan, PcaFitOptions};
 use super::*;
+use crate::io::npy::NpyArray;
+use crate::mesh::Mesh;
+use crate::register::nonrigid::NonRigidOptions;
+use crate::register::{Convention, Params, RegisterOptions};
+use glam::{DVec3, Vec3};
 use rand::{Rng, SeedableRng};
+use std::path::Path;
 
 /// Two smooth deformation fields no 9-DoF transform can imitate: a bulge over the instep
 /// and a lift of the toes (metres per unit coefficient).

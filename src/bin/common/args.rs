@@ -179,7 +179,7 @@ impl OutputFormat {
     }
 
     /// The sidecars `--sidecars` writes beside `mesh` that can be named before the mesh is
-    /// made, for [`Paths`]: the keypoints CSV and the NPY of each mask in `masks` and of the
+    /// made, for [`Paths`](super::Paths): the keypoints CSV and the NPY of each mask in `masks` and of the
     /// masks the tools make themselves (`cap`, `sole`). None without `--sidecars`.
     pub fn known_sidecars(&self, mesh: &Path, masks: &[&str]) -> Vec<PathBuf> {
         if !self.sidecars || is_stdio(mesh) {

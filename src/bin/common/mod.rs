@@ -1,7 +1,7 @@
 //! Glue shared by the `find-*` binaries: the `main` wrapper and exit codes, parse errors and
 //! messages on stderr prefixed with the tool's name (here); the flag groups every tool shares
 //! ([`args`]); reading from files or stdin and atomic writes to files or stdout ([`files`]);
-//! progress bars that hide themselves when nobody is watching ([`progress`]).
+//! progress bars that hide themselves when nobody is watching ([`mod@progress`]).
 
 #![allow(dead_code)]
 

@@ -1,5 +1,6 @@
 use super::*;
-use crate::train::dataset::{Entry, Footedness};
+use crate::model::folder::{NetworkInput, TemplateFrame};
+use crate::train::dataset::{Entry, Footedness, Scan};
 
 /// A scan for the test: the procedural foot scaled, with or without vertex colours.
 fn scan(index: usize, scale: f32, coloured: bool) -> Scan {
