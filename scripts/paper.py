@@ -8,8 +8,9 @@ Usage: paper.py OUT [--size quick|default|full] [--bin target/release] [--result
    The last H Foot IDs are held out (never trained on); every one of their scans is a target.
 2. Models: FIND trained on all training scans (pose supervision: identity sharing plus the
    contrastive pose loss, the paper's full model), on T-pose scans only, without the pose
-   vector (identity supervision), without the texture loss; PCA on all and on T-pose scans
-   (find-train pca).
+   vector (--no-pose-code: no pose code, every pose trained on), without the contrastive
+   loss (identity supervision, the pose code kept: not a row of the paper's), without the
+   texture loss; PCA on all and on T-pose scans (find-train pca).
 3. Table 1 and 3 (3D): every held-out scan fitted by every model (find-fit scan), measured by
    find-eval against the scan: surface distance (mm), FIND's chamfer (mm^2, its "um"),
    keypoint error (mm, 12 keypoints), soft IoU over the 50-view arc.
@@ -139,7 +140,11 @@ def main():
     models = {
         "FIND all": ["--supervision", "pose"],
         "FIND T-pose only": ["--tpose-only"],
-        "FIND - pose vector": ["--supervision", "identity"],
+        # The paper's "- pose vector": no pose code at all, trained on every pose (identity
+        # supervision, as there is no pose code for the contrastive loss).
+        "FIND - pose vector": ["--no-pose-code"],
+        # The pose code kept, the contrastive loss off: identity supervision only.
+        "FIND - contrastive": ["--supervision", "identity"],
         "FIND - texture loss": ["--supervision", "pose", "--weight-texture", 0],
     }
     mdir = lambda name: out / "models" / name.replace(" ", "-").replace("--", "-no")
@@ -310,10 +315,12 @@ def main():
     L.append("## Table 3: ablations (3D fits of held-out scans)\n")
     L.append("| model | surface mm | chamfer mm^2 | keypoint mm | IoU | paper: chamfer, keypoint, IoU |")
     L.append("|---|---:|---:|---:|---:|---|")
-    for label, exp in [("Full model", "FIND all"), ("- Pose vector", "FIND - pose vector"), ("- Texture loss", "FIND - texture loss")]:
+    for label, exp in [("Full model", "FIND all"), ("- Pose vector", "FIND - pose vector"),
+                       ("- Contrastive loss (ours)", "FIND - contrastive"), ("- Texture loss", "FIND - texture loss")]:
         c = cells(exp)
-        p = PAPER_T3[label]
-        L.append(f"| {label}{failed(exp)} | {c[0]:.2f} | {c[1]:.2f} | {c[2]:.2f} | {c[3]:.3f} | {p[0]}, {p[1]}, {p[2]} |")
+        p = PAPER_T3.get(label)
+        paper = f"{p[0]}, {p[1]}, {p[2]}" if p else "not in the paper"
+        L.append(f"| {label}{failed(exp)} | {c[0]:.2f} | {c[1]:.2f} | {c[2]:.2f} | {c[3]:.3f} | {paper} |")
     # The paper's orderings, checked and stated.
     L.append("\n## Diagnostic: training scans fitted the same way\n")
     L.append("The first three training scans, fitted by the two `All` models exactly as the held-out scans are: "
@@ -331,6 +338,7 @@ def main():
         ("FIND above PCA in IoU (All)", cells("FIND all")[3] > cells("PCA all")[3]),
         ("FIND All at or below FIND T-pose only (surface)", cells("FIND all")[0] <= cells("FIND T-pose only")[0]),
         ("Full model at or below - pose vector (surface)", cells("FIND all")[0] <= cells("FIND - pose vector")[0]),
+        ("Full model at or below - contrastive loss (surface)", cells("FIND all")[0] <= cells("FIND - contrastive")[0]),
         ("Full model at or below - texture loss (surface)", cells("FIND all")[0] <= cells("FIND - texture loss")[0]),
         ("5 views below 2 views (surface)", c5[0] < c2[0]),
         ("Sil + CE below Sil at 2 views (surface)", cells("Sil + CE 2 views")[0] < c2[0]),

@@ -998,6 +998,31 @@ fn stage_by_stage_equals_all_at_once_and_tpose_only_has_no_pose_code() {
     find::io::npy::write_npy(&pose, &find::io::NpyArray::from_f32(vec![0.0; 8], &[8]).unwrap()).unwrap();
     let r = run(sample_cmd(&tp, &f.template).arg("--pose").arg(&pose).arg("-o").arg(&o));
     assert_eq!(r.status.code(), Some(2), "a pose code for a T-pose-only model is a usage error");
+
+    // --no-pose-code: no pose code either, but every selected scan trained on, whatever its
+    // pose (the paper's "− pose vector"); held-out fits then take every scan too.
+    let np = f._tmp.path().join("no-pose");
+    let mut a = train_args(&f, &np);
+    a.push("--no-pose-code".into());
+    run_ok(bin("find-train").args(a));
+    let m = find::train::TrainedModel::load(&np, &candle_core::Device::Cpu).unwrap();
+    assert_eq!(m.config.pose_code, 0);
+    let codes = m.codes.as_ref().unwrap();
+    assert!(codes.pose.is_none() && !np.join("pose.npy").exists());
+    let all: Vec<&str> = codes.index.scans.iter().map(|s| s.name.as_str()).collect();
+    assert!(all.len() > 3 && all.iter().any(|n| !n.ends_with("-A")), "every pose trained on: {all:?}");
+    let held = find::fit::held_out::held_out_config(&m, &f.data, &f.template).unwrap();
+    assert!(!held.selection.tpose_only, "a held-out fit of it takes every scan");
+    let tp_model = find::train::TrainedModel::load(&tp, &candle_core::Device::Cpu).unwrap();
+    let held = find::fit::held_out::held_out_config(&tp_model, &f.data, &f.template).unwrap();
+    assert!(held.selection.tpose_only, "one of a T-pose-only model takes T-poses only");
+    // Pose supervision needs the pose code: refused, naming the flags.
+    let mut a = train_args(&f, &f._tmp.path().join("no-pose-pose"));
+    a.extend(["--no-pose-code", "--supervision", "pose"].map(String::from));
+    let o = run(bin("find-train").args(a));
+    let e = crate::util::stderr(&o);
+    assert_eq!(o.status.code(), Some(1), "{e}");
+    assert!(e.contains("--no-pose-code"), "{e}");
 }
 
 /// Issue 22: the texture pool (textured samples drawn once per scan at loading, the

@@ -257,6 +257,11 @@ struct TrainArgs {
     #[arg(long)]
     tpose_only: bool,
 
+    /// A model without a pose code, trained on every selected scan, whatever its pose (the
+    /// paper's "− pose vector" ablation); takes --supervision identity or unsupervised.
+    #[arg(long)]
+    no_pose_code: bool,
+
     /// Stage 2 steps (at most 10,000,000).
     #[arg(long, value_name = "N")]
     steps: Option<usize>,
@@ -492,7 +497,7 @@ fn model_config(a: &TrainArgs) -> find::Result<ModelConfig> {
         width: a.width,
         frequencies: a.frequencies,
         code_size: a.code_size,
-        no_pose: a.tpose_only,
+        no_pose: a.tpose_only || a.no_pose_code,
     })
 }
 

@@ -14,14 +14,17 @@ use crate::train::{Data, Selection, Supervision, TrainConfig, Trainer};
 /// The config of a held-out fit: the trained model's own settings (its `train.json`, else
 /// the defaults) on the new data and template, every scan selected, the codes tied per
 /// identity where the model tied them per pose (held-out poses have no labels), T-pose
-/// scans only for a model without a pose code, every match kept and no code prior (the
-/// fit's own choices: `find-train fit --trim`, `--weight-prior`).
+/// scans only for a model trained on T-poses only (`--tpose-only`; without a train.json, a
+/// model without a pose code), every match kept and no code prior (the fit's own choices:
+/// `find-train fit --trim`, `--weight-prior`).
 pub fn held_out_config(model: &TrainedModel, data: &Path, template: &Path) -> Result<TrainConfig> {
     let base = model.dir.join("train.json");
-    let mut c = if base.is_file() {
-        TrainConfig::read(&base)?
+    let (mut c, tposes) = if base.is_file() {
+        let c = TrainConfig::read(&base)?;
+        let tposes = c.selection.tpose_only;
+        (c, tposes)
     } else {
-        TrainConfig::new(data.to_path_buf(), template.to_path_buf())
+        (TrainConfig::new(data.to_path_buf(), template.to_path_buf()), model.config.pose_code == 0)
     };
     c.data = data.to_path_buf();
     c.template = template.to_path_buf();
@@ -31,9 +34,7 @@ pub fn held_out_config(model: &TrainedModel, data: &Path, template: &Path) -> Re
     if c.supervision == Supervision::Pose {
         c.supervision = Supervision::Identity;
     }
-    if model.config.pose_code == 0 {
-        c.selection.tpose_only = true;
-    }
+    c.selection.tpose_only = tposes;
     Ok(c)
 }
 

@@ -304,9 +304,9 @@ impl Trainer {
     ) -> Result<Self> {
         if config.supervision == Supervision::Pose && model.pose_code == 0 {
             return Err(Error::invalid_argument(
-                "pose supervision needs a pose code, and a T-pose-only model has none",
+                "pose supervision needs a pose code, and this model has none (--tpose-only, --no-pose-code)",
             )
-            .with_fix("use --supervision identity with --tpose-only"));
+            .with_fix("use --supervision identity"));
         }
         let before = varmap.all_vars().len();
         let network = Network::new(&model, VarBuilder::from_varmap(&varmap, DType::F32, device))?;
