@@ -16,6 +16,25 @@ import random
 import sys
 
 
+def paired(rows, a, b, key="chamfer_mm", resamples=10000, seed=0):
+    """A − B over the targets both have `key` for (`rows`: (experiment, target) → find-eval
+    line): the per-target (target, a, b), the mean, its bootstrap 95 % interval, how many
+    targets A is below B on, and the targets left out; None with fewer than 2 pairs."""
+    targets = sorted({t for e, t in rows if e == a} & {t for e, t in rows if e == b})
+    pairs = [(t, rows[(a, t)][key], rows[(b, t)][key]) for t in targets
+             if key in rows[(a, t)] and key in rows[(b, t)]]
+    left_out = [t for t in targets if t not in {p[0] for p in pairs}]
+    if len(pairs) < 2:
+        return None
+    d = [x - y for _, x, y in pairs]
+    n = len(d)
+    rng = random.Random(seed)
+    means = sorted(sum(d[rng.randrange(n)] for _ in range(n)) / n for _ in range(resamples))
+    lo, hi = means[int(0.025 * resamples)], means[min(resamples - 1, int(0.975 * resamples))]
+    return dict(pairs=pairs, mean=sum(d) / n, lo=lo, hi=hi, below=sum(1 for x in d if x < 0), n=n,
+                left_out=left_out)
+
+
 def main():
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("metrics")
@@ -33,30 +52,17 @@ def main():
     for name in (args.a, args.b):
         if name not in experiments:
             sys.exit(f"paired: no experiment '{name}' in {args.metrics}; there are: {', '.join(experiments)}")
-    targets = sorted({t for e, t in rows if e == args.a} & {t for e, t in rows if e == args.b})
-    pairs, left_out = [], []
-    for t in targets:
-        ra, rb = rows[(args.a, t)], rows[(args.b, t)]
-        if args.key not in ra or args.key not in rb:
-            left_out.append(t)
-            continue
-        pairs.append((t, ra[args.key], rb[args.key]))
-    if len(pairs) < 2:
-        sys.exit(f"paired: {len(pairs)} targets with '{args.key}' in both; need at least 2")
-    d = [a - b for _, a, b in pairs]
-    n = len(d)
-    rng = random.Random(args.seed)
-    means = sorted(sum(d[rng.randrange(n)] for _ in range(n)) / n for _ in range(args.resamples))
-    lo, hi = means[int(0.025 * args.resamples)], means[min(args.resamples - 1, int(0.975 * args.resamples))]
-    for t, a, b in pairs:
+    r = paired(rows, args.a, args.b, args.key, args.resamples, args.seed)
+    if r is None:
+        sys.exit(f"paired: fewer than 2 targets with '{args.key}' in both")
+    for t, a, b in r["pairs"]:
         print(f"{t}\t{a:.3f}\t{b:.3f}\t{a - b:+.3f}")
-    below = sum(1 for x in d if x < 0)
-    va, vb = [a for _, a, _ in pairs], [b for _, _, b in pairs]
-    print(f"{args.a} − {args.b} ({args.key}, {n} targets): mean {sum(d) / n:+.3f} "
-          f"[{lo:+.3f}, {hi:+.3f}] (bootstrap 95 %, {args.resamples} resamples, seed {args.seed}); "
-          f"A below B on {below} of {n}; A {min(va):.2f}–{max(va):.2f}, B {min(vb):.2f}–{max(vb):.2f}")
-    if left_out:
-        print(f"left out (a fit without '{args.key}', e.g. failed): {', '.join(left_out)}")
+    va, vb = [a for _, a, _ in r["pairs"]], [b for _, _, b in r["pairs"]]
+    print(f"{args.a} − {args.b} ({args.key}, {r['n']} targets): mean {r['mean']:+.3f} "
+          f"[{r['lo']:+.3f}, {r['hi']:+.3f}] (bootstrap 95 %, {args.resamples} resamples, seed {args.seed}); "
+          f"A below B on {r['below']} of {r['n']}; A {min(va):.2f}–{max(va):.2f}, B {min(vb):.2f}–{max(vb):.2f}")
+    if r["left_out"]:
+        print(f"left out (a fit without '{args.key}', e.g. failed): {', '.join(r['left_out'])}")
 
 
 if __name__ == "__main__":

@@ -40,6 +40,8 @@ import sys
 import time
 from pathlib import Path
 
+from paired import paired
+
 SIZES = {
     # A few minutes: checks the pipeline, the numbers mean little.
     "quick": dict(subjects=4, scans=2, held=1, faces=4000, texture=128, width=32, steps=120, refine=30,
@@ -68,6 +70,9 @@ PAPER_T1 = {
 }
 PAPER_T2 = {"Sil": (9.0, 14.4, 4.1, 7.7), "Sil + VGG": (8.9, 13.1, 4.0, 7.3), "Sil + CE": (6.8, 10.3, 4.0, 6.4)}
 PAPER_T3 = {"Full model": (3.5, 5.9, 0.931), "- Pose vector": (3.6, 6.2, 0.926), "- Texture loss": (3.7, 6.8, 0.928)}
+
+# The fewest paired targets whose bootstrap interval is read as supporting or contradicting an ordering.
+MIN_PAIRED = 5
 
 LOG = []
 TIMES = None  # OUT/times.json: every timed run, kept across resumed runs
@@ -332,20 +337,40 @@ def main():
         h, t = cells(exp), cells(exp + " (training scans)")
         L.append(f"| {exp} | {h[0]:.2f} | {t[0]:.2f} | {h[2]:.2f} | {t[2]:.2f} |")
     L.append("\n## The paper's orderings on our data\n")
+    # Each ordering: A, B, the find-eval field, and whether A should be below (or above) B.
+    # The verdict is the means'; the paired difference over the same targets, with its
+    # bootstrap 95 % interval (scripts/paired.py), says whether the targets support it.
     checks = [
-        ("FIND below PCA in surface distance (All)", cells("FIND all")[0] < cells("PCA all")[0]),
-        ("FIND below PCA in keypoint error (All)", cells("FIND all")[2] < cells("PCA all")[2]),
-        ("FIND above PCA in IoU (All)", cells("FIND all")[3] > cells("PCA all")[3]),
-        ("FIND All at or below FIND T-pose only (surface)", cells("FIND all")[0] <= cells("FIND T-pose only")[0]),
-        ("Full model at or below - pose vector (surface)", cells("FIND all")[0] <= cells("FIND - pose vector")[0]),
-        ("Full model at or below - contrastive loss (surface)", cells("FIND all")[0] <= cells("FIND - contrastive")[0]),
-        ("Full model at or below - texture loss (surface)", cells("FIND all")[0] <= cells("FIND - texture loss")[0]),
-        ("5 views below 2 views (surface)", c5[0] < c2[0]),
-        ("Sil + CE below Sil at 2 views (surface)", cells("Sil + CE 2 views")[0] < c2[0]),
-        ("Sil + CE below Sil at 2 views (keypoints)", cells("Sil + CE 2 views")[2] < c2[2]),
+        ("FIND below PCA in surface distance (All)", "FIND all", "PCA all", "chamfer_mm", "below"),
+        ("FIND below PCA in keypoint error (All)", "FIND all", "PCA all", "keypoint_mm", "below"),
+        ("FIND above PCA in IoU (All)", "FIND all", "PCA all", "iou_soft", "above"),
+        ("FIND All at or below FIND T-pose only (surface)", "FIND all", "FIND T-pose only", "chamfer_mm", "below"),
+        ("Full model at or below - pose vector (surface)", "FIND all", "FIND - pose vector", "chamfer_mm", "below"),
+        ("Full model at or below - contrastive loss (surface)", "FIND all", "FIND - contrastive", "chamfer_mm", "below"),
+        ("Full model at or below - texture loss (surface)", "FIND all", "FIND - texture loss", "chamfer_mm", "below"),
+        ("5 views below 2 views (surface)", "Sil 5 views", "Sil 2 views", "chamfer_mm", "below"),
+        ("Sil + CE below Sil at 2 views (surface)", "Sil + CE 2 views", "Sil 2 views", "chamfer_mm", "below"),
+        ("Sil + CE below Sil at 2 views (keypoints)", "Sil + CE 2 views", "Sil 2 views", "keypoint_mm", "below"),
     ]
-    for text, ok in checks:
-        L.append(f"- {text}: **{'holds' if ok else 'does not hold'}**")
+    col = {"chamfer_mm": 0, "keypoint_mm": 2, "iou_soft": 3}
+    L.append("Each line: the verdict of the means, then A − B over the targets both fitted with its bootstrap "
+             "95 % interval (`scripts/paired.py OUT/metrics.jsonl A B --key K`: 10,000 resamples, seed 0) and "
+             "whether the interval supports the ordering (excludes 0 on its side), contradicts it (excludes 0 "
+             f"on the other) or does not separate the two; with fewer than {MIN_PAIRED} targets it is not read.\n")
+    for text, ea, eb, key, sense in checks:
+        ma, mb = cells(ea)[col[key]], cells(eb)[col[key]]
+        ok = (ma < mb if "at or below" not in text else ma <= mb) if sense == "below" else ma > mb
+        r = paired(rows, ea, eb, key)
+        if r is None:
+            L.append(f"- {text}: **{'holds' if ok else 'does not hold'}** (fewer than 2 paired targets)")
+            continue
+        good = r["hi"] < 0 if sense == "below" else r["lo"] > 0
+        bad = r["lo"] > 0 if sense == "below" else r["hi"] < 0
+        # A bootstrap over a handful of targets has a few distinct means: no interval to judge by.
+        said = ("too few targets to tell" if r["n"] < MIN_PAIRED else
+                "supported" if good else "contradicted" if bad else "not separated")
+        L.append(f"- {text}: **{'holds' if ok else 'does not hold'}**; {key} {r['mean']:+.3f} "
+                 f"[{r['lo']:+.3f}, {r['hi']:+.3f}], A below B on {r['below']} of {r['n']}: {said}")
     L.append("\n## Figures\n")
     L.append(f"- Latent sample sheet: `{sheet}` (the full model at ±2.5σ along its first {min(3, directions)} shape directions).")
     if pose_info:
