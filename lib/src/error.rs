@@ -192,7 +192,7 @@ fn candle_message(e: &candle_core::Error) -> String {
 impl fmt::Display for Error {
     fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
         if let Some(p) = &self.path {
-            if p.as_os_str() == "-" {
+            if crate::io::paths::is_stdio(p) {
                 write!(f, "<stdin/stdout>: ")?;
             } else {
                 write!(f, "{}: ", p.display())?;

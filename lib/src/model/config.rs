@@ -109,7 +109,7 @@ pub struct ModelChanges {
     pub frequencies: Option<usize>,
     /// The length of all three codes.
     pub code_size: Option<usize>,
-    /// No pose code (a T-pose-only model).
+    /// No pose code (`--tpose-only`, `--no-pose-code`).
     pub no_pose: bool,
 }
 
@@ -152,7 +152,7 @@ impl ModelConfig {
     }
 
     /// This architecture with a training run's changes (find-train's `--width`,
-    /// `--frequencies`, `--code-size`, `--tpose-only`), checked: a change that does not fit the
+    /// `--frequencies`, `--code-size`, `--tpose-only` or `--no-pose-code`), checked: a change that does not fit the
     /// preset, or sizes that make no network, are usage errors naming the flag.
     pub fn with_changes(mut self, changes: &ModelChanges) -> Result<Self> {
         if let Some(w) = changes.width {

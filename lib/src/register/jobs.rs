@@ -1,8 +1,8 @@
 //! Which scans one registration run covers and where each one's results go (find-register's
-//! and the package's plan): one scan to files, several to folders named by each scan's stem,
-//! or a parameter file applied to the template with no scan at all.
+//! plan): one scan to files, several to folders named by each scan's stem, or a parameter
+//! file applied to the template with no scan at all.
 //!
-//! The plan is made from the paths alone, before any file is read, so a run that cannot
+//! The plan is made from the paths alone, before any mesh is read, so a run that cannot
 //! write its results stops before its first registration.
 
 use crate::error::{Error, Result};
@@ -245,7 +245,8 @@ mod tests {
 
     #[test]
     fn a_folder_lists_its_meshes_sorted() {
-        let dir = std::env::temp_dir().join(format!("find-jobs-{}", std::process::id()));
+        let tmp = tempfile::tempdir().unwrap();
+        let dir = tmp.path().join("scans");
         std::fs::create_dir_all(dir.join("sub.ply")).unwrap();
         for name in ["b.stl", "a.PLY", "c.obj", "notes.txt"] {
             std::fs::write(dir.join(name), b"").unwrap();
